@@ -1,0 +1,125 @@
+"""Reading and writing audio (WAV/FLAC, soundfile) and scores (MIDI, pretty_midi).
+
+Stereo input is mixed down and other sample rates are resampled, each with a logged line.
+Missing, corrupt, empty or silent input raises :class:`~musician.errors.AudioInputError`.
+Writes are atomic: a file appears complete under its final name or not at all.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from musician import dsp
+from musician.errors import AudioInputError
+from musician.types import DEFAULT_SAMPLE_RATE, Audio, NoteEvent, Score
+
+log = logging.getLogger(__name__)
+
+
+def read_audio(path: str | Path, sample_rate: int = DEFAULT_SAMPLE_RATE,
+               allow_silent: bool = False) -> Audio:
+    """Read a WAV or FLAC file as float32 mono at ``sample_rate`` Hz."""
+    import soundfile as sf
+
+    path = Path(path)
+    if not path.is_file():
+        raise AudioInputError(f"audio file {str(path)!r} does not exist",
+                              hint="give a WAV or FLAC file")
+    try:
+        data, rate = sf.read(str(path), dtype="float32", always_2d=True)
+    except Exception as exc:  # soundfile raises LibsndfileError, RuntimeError, TypeError...
+        raise AudioInputError(f"audio file {str(path)!r} cannot be read: "
+                              f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
+                              hint="is it a valid WAV or FLAC file?") from None
+    if data.shape[0] == 0:
+        raise AudioInputError(f"audio file {str(path)!r} is empty (0 samples)")
+    if data.shape[1] > 1:
+        log.info("%s: mixed %d channels down to mono", path.name, data.shape[1])
+    samples = data.mean(axis=1).astype(np.float32)
+    if rate != sample_rate:
+        import librosa
+
+        log.info("%s: resampled from %d Hz to %d Hz", path.name, rate, sample_rate)
+        samples = librosa.resample(samples, orig_sr=rate, target_sr=sample_rate).astype(np.float32)
+    if not np.all(np.isfinite(samples)):
+        raise AudioInputError(f"audio file {str(path)!r} contains NaN or infinite samples")
+    if not allow_silent and dsp.is_silent(samples):
+        raise AudioInputError(f"audio file {str(path)!r} is silent (peak below -60 dBFS)",
+                              hint="record or choose a file with sound in it")
+    return Audio(samples, sample_rate)
+
+
+def write_audio(path: str | Path, audio: Audio) -> Path:
+    """Write audio as WAV (or FLAC by suffix) atomically; samples are clipped to [-1, 1]."""
+    import soundfile as sf
+
+    path = Path(path)
+    fmt = "FLAC" if path.suffix.lower() == ".flac" else "WAV"
+    subtype = "PCM_24" if fmt == "FLAC" else "FLOAT"
+    samples = np.clip(audio.samples, -1.0, 1.0)
+
+    def _write(tmp: Path) -> None:
+        sf.write(str(tmp), samples, audio.sample_rate, format=fmt, subtype=subtype)
+
+    return atomic_write(path, _write)
+
+
+def read_score(path: str | Path) -> Score:
+    """Read a MIDI file into a :class:`Score` (all non-drum notes, onsets in seconds)."""
+    import pretty_midi
+
+    path = Path(path)
+    if not path.is_file():
+        raise AudioInputError(f"MIDI file {str(path)!r} does not exist")
+    try:
+        midi = pretty_midi.PrettyMIDI(str(path))
+    except Exception as exc:
+        raise AudioInputError(f"MIDI file {str(path)!r} cannot be read: {type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
+    notes = [NoteEvent(float(n.start), int(n.pitch), float(n.velocity), float(n.end - n.start))
+             for inst in midi.instruments if not inst.is_drum for n in inst.notes]
+    if not notes:
+        raise AudioInputError(f"MIDI file {str(path)!r} holds no notes")
+    return Score(tuple(notes))
+
+
+def write_score(path: str | Path, score: Score, program: int = 0, tempo_bpm: float = 120.0) -> Path:
+    """Write a score as a one-track MIDI file atomically."""
+    import pretty_midi
+
+    midi = pretty_midi.PrettyMIDI(initial_tempo=tempo_bpm)
+    inst = pretty_midi.Instrument(program=program)
+    for n in score:
+        if n.pitch is None:
+            continue
+        end = n.onset_s + (n.duration_s if n.duration_s > 0 else 0.25)
+        velocity = int(np.clip(round(n.velocity), 1, 127))
+        inst.notes.append(pretty_midi.Note(velocity, int(n.pitch), float(n.onset_s), float(end)))
+    midi.instruments.append(inst)
+    return atomic_write(Path(path), lambda tmp: midi.write(str(tmp)))
+
+
+def atomic_write(path: Path, write) -> Path:
+    """Call ``write(tmp_path)`` then rename the temporary file to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write text atomically (UTF-8)."""
+    return atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))

@@ -1,0 +1,50 @@
+"""The one exception hierarchy of musician.
+
+Every error a user can cause (a bad file, a bad config value, an unknown plugin) is a
+:class:`MusicianError`. The CLI prints such an error as one line, ``error: <cause> (hint: <hint>)``,
+and exits with code 2; ``--debug`` shows the traceback instead. Anything else is a bug.
+"""
+
+from __future__ import annotations
+
+
+class MusicianError(Exception):
+    """Base class of every error the framework raises on purpose.
+
+    Parameters
+    ----------
+    message:
+        The cause, one line.
+    hint:
+        What the user can do about it, one line (optional).
+    """
+
+    exit_code = 2
+
+    def __init__(self, message: str, hint: str | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.hint = hint
+
+    def one_line(self) -> str:
+        """The error as the CLI prints it."""
+        text = f"{type(self).__name__}: {self.message}"
+        if self.hint:
+            text += f" (hint: {self.hint})"
+        return " ".join(text.split())
+
+
+class ConfigError(MusicianError):
+    """A configuration value or key is invalid (unknown key, wrong type, out of range)."""
+
+
+class PluginError(MusicianError):
+    """A plugin is unknown, broken, registers something invalid, or clashes with another."""
+
+
+class AudioInputError(MusicianError):
+    """An audio or MIDI input is missing, corrupt, empty, silent or otherwise unusable."""
+
+
+class SimulationError(MusicianError):
+    """The physics simulation failed: a model did not load, a state became NaN, a limit broke."""

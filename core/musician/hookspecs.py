@@ -1,0 +1,79 @@
+"""The hook specifications of musician: the reference for plugin authors.
+
+A plugin is a Python module exposed through the entry-point group ``musician``; the entry-point
+name is the plugin's name::
+
+    # pyproject.toml of your distribution
+    [project.entry-points.musician]
+    drum_pad = "musician_drum_pad.plugin"
+
+The module implements hooks with :data:`musician.hookimpl`. There is one hook,
+:func:`register_components`; everything a plugin offers goes through the registrar it receives,
+which checks each component's type and name as it arrives and records which distribution sent it::
+
+    import musician
+
+    @musician.hookimpl
+    def register_components(registrar):
+        registrar.config(DrumPadConfig)           # a dataclass; defaults = the paper's parameters
+        registrar.instrument(DrumPad)             # musician.Instrument subclass
+        registrar.actuator(OneJointFinger)        # musician.Actuator subclass
+        registrar.percept_extractor(DrumOnsets)   # musician.PerceptExtractor subclass
+        registrar.learner(TinyLearner)            # musician.Learner subclass
+        registrar.evaluator(DrumEvaluator)        # musician.Evaluator subclass
+        registrar.uses_backend("mujoco")          # a backend some plugin registers
+        registrar.default_target(audio=path_to_wav, score=path_to_mid)   # optional
+        registrar.check_overrides({"babbling_s": 5.0})   # small config for the conformance kit
+
+A plugin may also register physics backends (``registrar.backend("name", BackendClass)``), as the
+built-in ``backends`` plugin does. Keep the module light: import heavy libraries (torch, engines)
+inside functions, so that ``musician plugins`` stays fast.
+
+Construction: the runner builds ``Instrument(config)``, ``Actuator(config)``,
+``PerceptExtractor(config)``, ``Learner(config, instrument, actuator, extractor)``,
+``Evaluator(config, instrument)`` and ``Backend()``, with the resolved config dataclass.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import pluggy
+
+if TYPE_CHECKING:  # pragma: no cover
+    from musician.registry import Registrar
+
+PROJECT_NAME = "musician"
+"""The pluggy project name and the entry-point group."""
+
+hookspec = pluggy.HookspecMarker(PROJECT_NAME)
+hookimpl = pluggy.HookimplMarker(PROJECT_NAME)
+
+
+@hookspec
+def register_components(registrar: "Registrar") -> None:
+    """Register this plugin's components with ``registrar``.
+
+    Called once per plugin, right after it is loaded. Use the registrar's methods:
+
+    ``registrar.config(cls)``
+        The plugin's configuration: a dataclass whose fields all have defaults (the paper's
+        parameters) and type hints of ``bool``, ``int``, ``float``, ``str``, ``tuple[...]``,
+        ``list[...]``, ``Optional[...]``, ``Literal[...]`` or nested dataclasses (keys ``a.b``).
+        A ``__post_init__`` may raise :class:`musician.ConfigError` for bad values.
+    ``registrar.instrument(cls)``, ``registrar.actuator(cls)``,
+    ``registrar.percept_extractor(cls)``, ``registrar.learner(cls)``, ``registrar.evaluator(cls)``
+        Subclasses of the interfaces in :mod:`musician.interfaces`.
+    ``registrar.uses_backend(name)``
+        The physics backend the plugin runs on (a name some plugin registers).
+    ``registrar.backend(name, cls)``
+        A :class:`musician.PhysicsBackend` subclass under a global name.
+    ``registrar.default_target(audio=None, score=None)``
+        What ``musician run`` hears and scores when ``--target``/``--score`` are not given (paths).
+    ``registrar.check_overrides(mapping)``
+        Config overrides that make a run small enough for the conformance kit (seconds, not
+        minutes).
+
+    Each call is checked at once; a wrong type or name raises :class:`musician.PluginError`,
+    which marks the plugin broken with that reason.
+    """

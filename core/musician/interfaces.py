@@ -1,0 +1,403 @@
+"""The typed interfaces every plugin component implements.
+
+A plugin supplies classes; the runner builds each from the plugin's resolved configuration
+(``Component(config)``) and wires them as ``../shared/DESIGN.md`` sketches:
+
+1. ``world = World(backend, instrument, actuator, seed)``: the physics scene.
+2. ``experience = learner.explore(world, target, rng, progress)``.
+3. ``learner.fit(experience)``; ``learner.save(dir)``.
+4. ``target.percepts = (learner.extractor() or extractor).extract(target.audio)``, or the notes
+   of the score for a plugin whose default target is a score alone.
+5. ``plan = learner.plan(target)``; ``performance = learner.perform(world, plan, context)``.
+6. ``metrics = evaluator.evaluate(EvaluationInputs(...))``; ``evaluator.plot(...)``.
+
+The core knows no instrument: nothing here names a key, a string or a bar.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from musician.types import (
+    Audio,
+    Contact,
+    Excitation,
+    GroundTruth,
+    JointState,
+    MetricSpec,
+    NoteEvent,
+    SafetyLimits,
+    Score,
+    Take,
+    Target,
+    note_name,
+)
+
+if TYPE_CHECKING:  # pragma: no cover
+    import gymnasium
+
+    from musician.progress import Progress
+    from musician.world import World
+
+
+# --------------------------------------------------------------------------------------------
+# Physical models
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class JointSpring:
+    """A passive spring-damper on a joint: torque = -stiffness (q - rest) - damping q'."""
+
+    stiffness: float
+    """N m/rad (hinge) or N/m (slide)."""
+    damping: float = 0.0
+    """N m s/rad or N s/m."""
+    rest_position: float = 0.0
+    """rad or m."""
+
+
+@dataclass(frozen=True)
+class ModelPart:
+    """One part of a scene (an instrument, a robot), in the formats of the engines that load it.
+
+    Attributes
+    ----------
+    name:
+        The part's name, for messages.
+    mjcf:
+        MuJoCo: XML fragments by MJCF section, e.g. ``{"worldbody": "<body>...</body>",
+        "tendon": "...", "actuator": "...", "default": "...", "asset": "...", "contact": "..."}``.
+        The MuJoCo backend merges the fragments of all parts into one ``<mujoco>`` document.
+    pybullet:
+        PyBullet: a function ``build(client_id) -> None`` that creates the part's bodies in a
+        connected client (``loadURDF``, ``createMultiBody``, constraints).
+    joint_springs:
+        Passive springs by joint name, applied by backends whose engine has none (PyBullet);
+        MuJoCo parts should use the joint's own ``stiffness``/``damping`` attributes instead.
+    position_motors:
+        Joint names driven by position control where the engine needs to be told (PyBullet),
+        mapped to the maximum motor force or torque (N or N m).
+    """
+
+    name: str
+    mjcf: Mapping[str, str] = field(default_factory=dict)
+    pybullet: Callable[[int], None] | None = None
+    joint_springs: Mapping[str, JointSpring] = field(default_factory=dict)
+    position_motors: Mapping[str, float] = field(default_factory=dict)
+
+
+class PhysicsBackend(abc.ABC):
+    """A headless physics engine behind one interface.
+
+    Implementations live in the ``backends`` plugin (``mujoco``, ``pybullet``); an instrument plugin
+    names the one it needs. Controls are set by actuator name (MuJoCo ``<actuator>`` names;
+    PyBullet joint names of :attr:`ModelPart.position_motors`, whose value is a target position,
+    or of other joints, whose value is a torque).
+    """
+
+    name: str = ""
+    """Registered name, e.g. ``"mujoco"``."""
+
+    @abc.abstractmethod
+    def load(self, parts: Sequence[ModelPart], timestep_s: float = 0.001,
+             gravity_m_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
+        """Build the scene from its parts. Raises :class:`~musician.errors.SimulationError`."""
+
+    @abc.abstractmethod
+    def reset(self, seed: int) -> None:
+        """Return to the initial state. ``seed`` seeds any randomness of the engine."""
+
+    @abc.abstractmethod
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps of :attr:`timestep_s`."""
+
+    @property
+    @abc.abstractmethod
+    def time_s(self) -> float:
+        """Simulated time since the last reset, in seconds."""
+
+    @property
+    @abc.abstractmethod
+    def timestep_s(self) -> float:
+        """Physics step in seconds."""
+
+    @abc.abstractmethod
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of all joints in the scene."""
+
+    @abc.abstractmethod
+    def joint_state(self, names: Sequence[str] | None = None) -> JointState:
+        """Positions and velocities of the named joints (all if ``None``)."""
+
+    @abc.abstractmethod
+    def set_joint_positions(self, positions: Mapping[str, float]) -> None:
+        """Teleport joints to positions (rad or m) with zero velocity (for resets)."""
+
+    @abc.abstractmethod
+    def set_controls(self, controls: Mapping[str, float]) -> None:
+        """Set control values by actuator name; they hold until changed."""
+
+    @abc.abstractmethod
+    def contacts(self) -> list[Contact]:
+        """Active contacts with their normal forces in newtons."""
+
+    @abc.abstractmethod
+    def body_position(self, body: str) -> np.ndarray:
+        """World position (m) of a body's (or link's) origin."""
+
+    @property
+    @abc.abstractmethod
+    def native(self) -> Any:
+        """The engine's own handle, for plugin code that needs engine features
+        (MuJoCo: ``(model, data)``; PyBullet: the client id)."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Release the engine. Safe to call more than once."""
+
+    def max_contact_force_n(self) -> float:
+        """Largest normal contact force now, in newtons (0 without contacts)."""
+        return max((c.normal_force_n for c in self.contacts()), default=0.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Instrument and robot
+# --------------------------------------------------------------------------------------------
+
+
+class Instrument(abc.ABC):
+    """A musical instrument: its notes, its physical model, its audio model and its limits.
+
+    Subclasses are built as ``Instrument(config)`` with the plugin's resolved config.
+    """
+
+    sample_rate: int = 44100
+    """Rate of :meth:`sound` output, in Hz."""
+
+    @property
+    @abc.abstractmethod
+    def notes(self) -> tuple[int, ...]:
+        """MIDI numbers of the notes it can sound, ascending."""
+
+    @property
+    def note_names(self) -> tuple[str, ...]:
+        """Names of :attr:`notes`, e.g. ``("C3", "D3")``."""
+        return tuple(note_name(n) for n in self.notes)
+
+    @property
+    @abc.abstractmethod
+    def safety(self) -> SafetyLimits:
+        """Limits that must never be exceeded."""
+
+    @abc.abstractmethod
+    def model(self) -> ModelPart:
+        """The instrument's physical model for a backend."""
+
+    def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
+        """Called after each backend reset (forget sounding state, randomise what is seeded)."""
+
+    @abc.abstractmethod
+    def listen(self, backend: PhysicsBackend) -> Sequence[Excitation]:
+        """Watch the simulation after one physics step; return the excitations that just happened
+        (key passed its threshold, string slipped free, mallet hit). Called every step."""
+
+    @abc.abstractmethod
+    def sound(self, excitations: Sequence[Excitation], duration_s: float,
+              rng: np.random.Generator) -> Audio:
+        """The audio model: what the simulation did, to ``duration_s`` seconds of audio at
+        :attr:`sample_rate` Hz (float32 mono)."""
+
+    @abc.abstractmethod
+    def nominal_excitation(self, note: NoteEvent) -> Excitation:
+        """A typical excitation that sounds ``note`` (for reference renders and conformance)."""
+
+    def truth(self) -> Mapping[str, Any]:
+        """Plugin-specific ground truth after a take (true geometry, impact velocities, ...), stored
+        in :attr:`GroundTruth.extra`. Only evaluators see it."""
+        return {}
+
+    def render(self, score: Score, rng: np.random.Generator, tail_s: float = 1.0) -> Audio:
+        """Audio of a score through the audio model alone (no physics): for tests and references."""
+        excitations = [self.nominal_excitation(n) for n in score]
+        return self.sound(excitations, score.end_s + tail_s, rng)
+
+    def close(self) -> None:
+        """Release resources. Safe to call more than once."""
+
+
+class Actuator(abc.ABC):
+    """The robot: what commands it takes, how a command becomes controls, its physical model.
+
+    Built as ``Actuator(config)``. A *command* is one element of :attr:`action_space`; a *plan* is a
+    sequence of ``(start_s, command)`` pairs that :class:`~musician.world.World` plays.
+    """
+
+    control_period_s: float = 0.01
+    """How often :meth:`controls` is asked for new controls, in seconds."""
+
+    @property
+    @abc.abstractmethod
+    def action_space(self) -> "gymnasium.spaces.Space":
+        """The commands it accepts (a gymnasium space)."""
+
+    @abc.abstractmethod
+    def model(self) -> ModelPart:
+        """The robot's physical model for a backend."""
+
+    def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
+        """Called after each backend reset."""
+
+    @abc.abstractmethod
+    def command_duration_s(self, command: Any) -> float:
+        """How long a command takes to execute, in seconds."""
+
+    @abc.abstractmethod
+    def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
+        """Controls (by actuator name) ``elapsed_s`` seconds into executing ``command``. It may
+        read proprioception from ``backend`` (joint states) but not the instrument's truth."""
+
+    def idle_controls(self, backend: PhysicsBackend) -> Mapping[str, float]:
+        """Controls while no command runs (default: none changed)."""
+        return {}
+
+    def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
+        """The robot's own sensor readings now (e.g. fingertip pressure); recorded every control
+        period into :attr:`Take.sensors`."""
+        return {}
+
+    def close(self) -> None:
+        """Release resources. Safe to call more than once."""
+
+
+# --------------------------------------------------------------------------------------------
+# Hearing, learning, judging
+# --------------------------------------------------------------------------------------------
+
+
+class PerceptExtractor(abc.ABC):
+    """Audio to percepts: note events with onset (s), pitch (MIDI) and intensity or loudness.
+
+    Built as ``PerceptExtractor(config)``. It may need training (the piano hand learns to hear
+    from its own babbling): then the learner fits it and hands it back through
+    :meth:`Learner.extractor`.
+    """
+
+    @abc.abstractmethod
+    def extract(self, audio: Audio) -> list[NoteEvent]:
+        """Note events heard in ``audio``, sorted by onset. Raises
+        :class:`~musician.errors.AudioInputError` for unusable audio (silent, empty)."""
+
+
+@dataclass
+class RunContext:
+    """What a learner gets from the runner besides the world.
+
+    Attributes
+    ----------
+    seed:
+        The run's seed.
+    rng:
+        A generator derived from the seed for this stage (explore, fit and perform get
+        independent streams).
+    progress:
+        Progress reporting for long stages.
+    workdir:
+        A directory in the run directory that survives an interrupted run (``experience/``):
+        learners that can resume (an append-only pluck database) keep their state here.
+    """
+
+    seed: int
+    rng: np.random.Generator
+    progress: "Progress"
+    workdir: Path
+
+
+class Learner(abc.ABC):
+    """Gathers experience, fits a model, saves and loads it, and turns a target into a plan.
+
+    Built as ``Learner(config, instrument, actuator, extractor)``.
+    """
+
+    @abc.abstractmethod
+    def explore(self, world: "World", target: Target, context: RunContext) -> Any:
+        """Gather experience in ``world`` (babbling, exploration, RL rollouts). ``target`` is
+        given for learners whose reward depends on it (its ``percepts`` are empty at this point);
+        others ignore it. Returns the experience, which :meth:`fit` receives."""
+
+    @abc.abstractmethod
+    def fit(self, experience: Any, context: RunContext) -> None:
+        """Fit the model from experience."""
+
+    @abc.abstractmethod
+    def save(self, directory: Path) -> None:
+        """Write the fitted model into ``directory`` (created by the caller)."""
+
+    @abc.abstractmethod
+    def load(self, directory: Path) -> None:
+        """Read a model written by :meth:`save`; raises PluginError for a foreign or bad file.
+        Must not unpickle arbitrary objects."""
+
+    @abc.abstractmethod
+    def plan(self, target: Target) -> list[tuple[float, Any]]:
+        """Commands that reproduce ``target``: ``(start_s, command)`` pairs, deterministic."""
+
+    def perform(self, world: "World", plan: list[tuple[float, Any]], context: RunContext) -> Take:
+        """Play the plan in the world and return the performance take (default: one reset take)."""
+        return world.perform(plan, reset=True)
+
+    def extractor(self) -> PerceptExtractor | None:
+        """The percept extractor this learner trained, if it trains one (used to hear the target)."""
+        return None
+
+    def report(self) -> dict[str, Any]:
+        """Figures about learning (cross-validated accuracy, episodes, ...) for the evaluator."""
+        return {}
+
+    def artifacts(self) -> Mapping[str, Audio]:
+        """Extra audio to keep in the run directory as ``audio/<name>.wav``."""
+        return {}
+
+
+@dataclass(frozen=True)
+class EvaluationInputs:
+    """Everything an evaluator may use.
+
+    ``truth`` is the ground truth of the performance take(s) and ``learner_report`` the learner's
+    own figures; ``score`` is the true score (``--score``) or ``None``.
+    """
+
+    target: Target
+    performance: Take
+    truth: GroundTruth
+    score: Score | None
+    performance_percepts: tuple[NoteEvent, ...] = ()
+    learner_report: Mapping[str, Any] = field(default_factory=dict)
+    truth_log: tuple[GroundTruth, ...] = ()
+    """Ground truth of every take of the run (exploration included), in order."""
+
+
+class Evaluator(abc.ABC):
+    """Target versus performance to a flat, JSON-serialisable metrics dict.
+
+    Built as ``Evaluator(config, instrument)``. Every key it returns is documented in
+    :attr:`metric_specs` with unit and direction.
+    """
+
+    @property
+    @abc.abstractmethod
+    def metric_specs(self) -> Mapping[str, MetricSpec]:
+        """Documentation of every metric :meth:`evaluate` returns."""
+
+    @abc.abstractmethod
+    def evaluate(self, inputs: EvaluationInputs) -> dict[str, float | int | bool | None]:
+        """The metrics. Must be deterministic for the same inputs."""
+
+    def plot(self, inputs: EvaluationInputs, metrics: Mapping[str, Any], plots_dir: Path) -> list[Path]:
+        """Write figures (PNG) into ``plots_dir``; returns their paths."""
+        return []

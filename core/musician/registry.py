@@ -1,0 +1,266 @@
+"""Plugin discovery and registration: pluggy, fed only by the entry-point group ``musician``.
+
+:class:`PluginRegistry` lists entry points without importing them, loads the ones asked for,
+calls their :func:`~musician.hookspecs.register_components` hook with a :class:`Registrar` that
+knows which plugin and distribution is registering, and keeps broken plugins (with the reason)
+instead of failing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata as md
+import keyword
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import pluggy
+
+from musician import hookspecs
+from musician.errors import MusicianError, PluginError
+from musician.interfaces import (
+    Actuator,
+    Evaluator,
+    Instrument,
+    Learner,
+    PerceptExtractor,
+    PhysicsBackend,
+)
+
+log = logging.getLogger(__name__)
+
+COMPONENT_KINDS: dict[str, type] = {
+    "instrument": Instrument,
+    "actuator": Actuator,
+    "percept_extractor": PerceptExtractor,
+    "learner": Learner,
+    "evaluator": Evaluator,
+}
+"""Interface each component kind must implement."""
+
+RUNNABLE_KINDS = ("config", *COMPONENT_KINDS)
+"""What a plugin must register to be run with ``musician run``."""
+
+
+@dataclass
+class PluginInfo:
+    """One plugin: where it came from, what it registered, and whether it works."""
+
+    name: str
+    distribution: str
+    version: str
+    module: str
+    status: str = "not loaded"
+    """``"ok"``, ``"broken"`` or ``"not loaded"``."""
+    reason: str = ""
+    components: dict[str, type] = field(default_factory=dict)
+    config_class: type | None = None
+    backend_name: str | None = None
+    backends: dict[str, type] = field(default_factory=dict)
+    default_target_audio: Path | None = None
+    default_score: Path | None = None
+    check_overrides: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def runnable(self) -> bool:
+        """True if it registered everything ``musician run`` needs."""
+        return self.config_class is not None and all(k in self.components for k in COMPONENT_KINDS)
+
+    def component(self, kind: str) -> type:
+        """The class registered for ``kind``; PluginError if none."""
+        if kind not in self.components:
+            raise PluginError(f"plugin {self.name!r} registers no {kind}",
+                              hint="see `musician plugins` for what each plugin provides")
+        return self.components[kind]
+
+
+class Registrar:
+    """Handed to :func:`~musician.hookspecs.register_components`; checks each registration."""
+
+    def __init__(self, info: PluginInfo, registry: "PluginRegistry") -> None:
+        self._info = info
+        self._registry = registry
+
+    def _component(self, kind: str, cls: Any) -> None:
+        interface = COMPONENT_KINDS[kind]
+        if not (isinstance(cls, type) and issubclass(cls, interface)):
+            raise PluginError(
+                f"plugin {self._info.name!r} registered {cls!r} as {kind}, which is not a "
+                f"subclass of musician.{interface.__name__}")
+        if getattr(cls, "__abstractmethods__", None):
+            missing = ", ".join(sorted(cls.__abstractmethods__))
+            raise PluginError(f"plugin {self._info.name!r}: {kind} {cls.__name__} does not "
+                              f"implement {missing}")
+        if kind in self._info.components:
+            raise PluginError(f"plugin {self._info.name!r} registered two {kind}s")
+        self._info.components[kind] = cls
+
+    def instrument(self, cls: type[Instrument]) -> None:
+        """Register the plugin's :class:`~musician.interfaces.Instrument` class."""
+        self._component("instrument", cls)
+
+    def actuator(self, cls: type[Actuator]) -> None:
+        """Register the plugin's :class:`~musician.interfaces.Actuator` class."""
+        self._component("actuator", cls)
+
+    def percept_extractor(self, cls: type[PerceptExtractor]) -> None:
+        """Register the plugin's :class:`~musician.interfaces.PerceptExtractor` class."""
+        self._component("percept_extractor", cls)
+
+    def learner(self, cls: type[Learner]) -> None:
+        """Register the plugin's :class:`~musician.interfaces.Learner` class."""
+        self._component("learner", cls)
+
+    def evaluator(self, cls: type[Evaluator]) -> None:
+        """Register the plugin's :class:`~musician.interfaces.Evaluator` class."""
+        self._component("evaluator", cls)
+
+    def config(self, cls: type) -> None:
+        """Register the plugin's configuration dataclass (every field with a default)."""
+        if not dataclasses.is_dataclass(cls) or not isinstance(cls, type):
+            raise PluginError(f"plugin {self._info.name!r}: config {cls!r} is not a dataclass")
+        for f in dataclasses.fields(cls):
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise PluginError(f"plugin {self._info.name!r}: config field {f.name!r} has no "
+                                  "default (defaults are the paper's parameters)")
+        self._info.config_class = cls
+
+    def uses_backend(self, name: str) -> None:
+        """Name the physics backend the plugin runs on."""
+        _check_name(name, "backend", self._info.name)
+        self._info.backend_name = name
+
+    def backend(self, name: str, cls: type[PhysicsBackend]) -> None:
+        """Register a physics backend under a global ``name``."""
+        _check_name(name, "backend", self._info.name)
+        if not (isinstance(cls, type) and issubclass(cls, PhysicsBackend)):
+            raise PluginError(f"plugin {self._info.name!r}: backend {cls!r} is not a subclass "
+                              "of musician.PhysicsBackend")
+        owner = self._registry.backend_owner(name)
+        if owner is not None and owner.name != self._info.name:
+            raise PluginError(
+                f"backend name {name!r} is registered twice: by plugin {owner.name!r} of "
+                f"distribution {owner.distribution!r} and by plugin {self._info.name!r} of "
+                f"distribution {self._info.distribution!r}")
+        self._info.backends[name] = cls
+
+    def default_target(self, audio: str | Path | None = None, score: str | Path | None = None) -> None:
+        """Files ``musician run`` uses when ``--target``/``--score`` are not given."""
+        self._info.default_target_audio = Path(audio) if audio is not None else None
+        self._info.default_score = Path(score) if score is not None else None
+
+    def check_overrides(self, overrides: Mapping[str, Any]) -> None:
+        """Config overrides that make a run small enough for the conformance kit."""
+        self._info.check_overrides = dict(overrides)
+
+
+def _check_name(name: Any, what: str, plugin: str) -> None:
+    if not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name):
+        raise PluginError(f"plugin {plugin!r}: {what} name {name!r} is not a valid identifier")
+
+
+class PluginRegistry:
+    """The installed plugins, found through entry points and loaded on demand."""
+
+    def __init__(self, entry_points: Iterable[md.EntryPoint] | None = None) -> None:
+        self.pm = pluggy.PluginManager(hookspecs.PROJECT_NAME)
+        self.pm.add_hookspecs(hookspecs)
+        self.plugins: dict[str, PluginInfo] = {}
+        self._entry_points: dict[str, md.EntryPoint] = {}
+        self.duplicates: list[str] = []
+        eps = entry_points if entry_points is not None else md.entry_points(group=hookspecs.PROJECT_NAME)
+        for ep in sorted(eps, key=lambda e: e.name):
+            dist = getattr(ep, "dist", None)
+            dist_name = dist.metadata["Name"] if dist is not None else "?"
+            version = dist.version if dist is not None else "?"
+            if ep.name in self.plugins:
+                first = self.plugins[ep.name]
+                message = (f"plugin name {ep.name!r} is registered twice: by distribution "
+                           f"{first.distribution!r} and by distribution {dist_name!r}")
+                first.status, first.reason = "broken", message
+                self.duplicates.append(ep.name)
+                continue
+            self.plugins[ep.name] = PluginInfo(ep.name, dist_name, version, ep.value)
+            self._entry_points[ep.name] = ep
+
+    # -- loading -----------------------------------------------------------------------------
+
+    def load(self, name: str) -> PluginInfo:
+        """Import and register one plugin (once). Broken plugins are marked, not raised."""
+        info = self.plugins.get(name)
+        if info is None:
+            raise PluginError(self.unknown_message(name),
+                              hint="install the plugin, then check `musician plugins`")
+        if info.status != "not loaded":
+            return info
+        try:
+            module = self._entry_points[name].load()
+            self.pm.register(module, name=name)
+            self.pm.check_pending()
+            impls = [i for i in self.pm.hook.register_components.get_hookimpls()
+                     if i.plugin_name == name]
+            if not impls:
+                raise PluginError(f"plugin {name!r} implements no register_components hook")
+            registrar = Registrar(info, self)
+            for impl in impls:
+                impl.function(registrar=registrar)
+        except MusicianError as exc:
+            info.status, info.reason = "broken", exc.message
+        except Exception as exc:  # a plugin's import or registration failed: report, don't crash
+            info.status, info.reason = "broken", f"{type(exc).__name__}: {exc}"
+        else:
+            info.status = "ok"
+        if info.status == "broken":
+            log.debug("plugin %s is broken: %s", name, info.reason)
+            info.components.clear()
+            info.backends.clear()
+            if self.pm.is_registered(self.pm.get_plugin(name)):
+                self.pm.unregister(name=name)
+        return info
+
+    def load_all(self) -> list[PluginInfo]:
+        """Load every installed plugin; returns them sorted by name."""
+        for name in list(self.plugins):
+            self.load(name)
+        return [self.plugins[n] for n in sorted(self.plugins)]
+
+    def get(self, name: str) -> PluginInfo:
+        """A loaded, working plugin; PluginError if unknown or broken."""
+        info = self.load(name)
+        if info.status != "ok":
+            raise PluginError(f"plugin {name!r} is broken: {info.reason}",
+                              hint="reinstall it or see `musician plugins`")
+        return info
+
+    def unknown_message(self, name: str) -> str:
+        """One line naming the installed plugins."""
+        installed = ", ".join(sorted(self.plugins)) or "none"
+        return f"no plugin named {name!r}; installed plugins: {installed}"
+
+    # -- backends ----------------------------------------------------------------------------
+
+    def backend_owner(self, name: str) -> PluginInfo | None:
+        """The loaded plugin that registered backend ``name``, if any."""
+        for info in self.plugins.values():
+            if name in info.backends:
+                return info
+        return None
+
+    def backend_class(self, name: str) -> type[PhysicsBackend]:
+        """The backend class named ``name``, loading other plugins until one provides it."""
+        owner = self.backend_owner(name)
+        if owner is None:
+            for other in self.plugins:
+                if self.plugins[other].status == "not loaded":
+                    self.load(other)
+                    owner = self.backend_owner(name)
+                    if owner is not None:
+                        break
+        if owner is None:
+            known = sorted(n for i in self.plugins.values() for n in i.backends)
+            raise PluginError(f"no physics backend named {name!r}; known backends: "
+                              f"{', '.join(known) or 'none'}",
+                              hint="install the plugin that provides it (e.g. musician's backends)")
+        return owner.backends[name]

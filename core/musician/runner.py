@@ -1,0 +1,270 @@
+"""The runner: one plugin, one seed, one run directory.
+
+:func:`build_components` makes the components of a plugin from its resolved config;
+:func:`run_pipeline` runs the loop of ``DESIGN.md`` (explore, fit, hear, plan, perform,
+evaluate) and returns its results without touching the disk; :func:`run` does the same and
+writes the run directory::
+
+    runs/<plugin>/<timestamp>/
+        config.json    resolved configuration
+        meta.json      seed, versions, start/end time, wall time
+        metrics.json   the evaluator's metrics (written last, atomically)
+        audio/         target.wav, performance.wav, and the learner's artifacts
+        plots/         the evaluator's figures
+        model/         the fitted learner
+        experience/    the learner's resumable state
+        run.log        the log
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import importlib.metadata as md
+import json
+import logging
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from musician import audio_io
+from musician.config import build_config, to_dict
+from musician.errors import AudioInputError, PluginError
+from musician.interfaces import (
+    Actuator,
+    EvaluationInputs,
+    Evaluator,
+    Instrument,
+    Learner,
+    PerceptExtractor,
+    PhysicsBackend,
+    RunContext,
+)
+from musician.progress import SILENT, Progress
+from musician.registry import PluginInfo, PluginRegistry
+from musician.types import Audio, MetricSpec, Score, Take, Target, flatten_metrics
+from musician.world import World
+
+log = logging.getLogger(__name__)
+
+KEY_DEPENDENCIES = ("numpy", "scipy", "librosa", "torch", "mujoco", "pybullet", "gymnasium",
+                    "stable-baselines3", "scikit-learn", "pluggy")
+"""Distributions whose versions meta.json records when installed."""
+
+
+@dataclass
+class Components:
+    """The components of one plugin, built from one config."""
+
+    config: Any
+    instrument: Instrument
+    actuator: Actuator
+    extractor: PerceptExtractor
+    learner: Learner
+    evaluator: Evaluator
+    backend: PhysicsBackend
+
+    def close(self) -> None:
+        """Close what holds resources; safe twice."""
+        for part in (self.backend, self.instrument, self.actuator):
+            part.close()
+
+
+@dataclass
+class RunResult:
+    """What a pipeline run produced."""
+
+    config: Any
+    target: Target
+    score: Score | None
+    performance: Take
+    metrics: dict[str, Any]
+    metric_specs: Mapping[str, MetricSpec]
+    learner: Learner
+    evaluation: EvaluationInputs
+    components: Components
+    world: World
+    artifacts: dict[str, Audio] = field(default_factory=dict)
+
+
+def resolve_config(info: PluginInfo, *layers: Mapping[str, Any]) -> Any:
+    """The plugin's config dataclass with the override layers applied (validated)."""
+    if info.config_class is None:
+        raise PluginError(f"plugin {info.name!r} registers no config", hint="it cannot be run")
+    return build_config(info.config_class, *layers)
+
+
+def build_components(registry: PluginRegistry, info: PluginInfo, config: Any) -> Components:
+    """Instantiate every component of ``info`` with ``config``."""
+    if not info.runnable:
+        missing = [k for k in ("config", "instrument", "actuator", "percept_extractor", "learner",
+                               "evaluator") if k != "config" and k not in info.components]
+        raise PluginError(f"plugin {info.name!r} cannot be run: it registers no "
+                          f"{', '.join(missing) or 'config'}",
+                          hint="it may only provide components to other plugins")
+    if info.backend_name is None:
+        raise PluginError(f"plugin {info.name!r} names no physics backend (uses_backend)")
+    backend_cls = registry.backend_class(info.backend_name)
+    instrument = info.component("instrument")(config)
+    actuator = info.component("actuator")(config)
+    extractor = info.component("percept_extractor")(config)
+    learner = info.component("learner")(config, instrument, actuator, extractor)
+    evaluator = info.component("evaluator")(config, instrument)
+    return Components(config, instrument, actuator, extractor, learner, evaluator, backend_cls())
+
+
+def load_inputs(info: PluginInfo, target_path: Path | None, score_path: Path | None,
+                sample_rate: int) -> tuple[Audio | None, Score | None, str]:
+    """Read the target audio and score, falling back to the plugin's defaults."""
+    if target_path is None and score_path is None:
+        target_path, score_path = info.default_target_audio, info.default_score
+    audio = audio_io.read_audio(target_path, sample_rate) if target_path is not None else None
+    score = audio_io.read_score(score_path) if score_path is not None else None
+    source = str(target_path) if target_path is not None else (str(score_path) if score_path else "")
+    return audio, score, source
+
+
+def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: int, workdir: Path,
+                 target_path: Path | None = None, score_path: Path | None = None,
+                 progress: Progress = SILENT, model_dir: Path | None = None,
+                 plots_dir: Path | None = None) -> RunResult:
+    """Run explore, fit, hear, plan, perform and evaluate for one plugin; returns the results."""
+    parts = build_components(registry, info, config)
+    try:
+        audio, score, source = load_inputs(info, target_path, score_path, parts.instrument.sample_rate)
+        streams = np.random.SeedSequence(seed).spawn(3)
+        contexts = [RunContext(seed, np.random.default_rng(s), progress, workdir) for s in streams]
+        timestep = float(getattr(config, "timestep_s", 0.001))
+        world = World(parts.backend, parts.instrument, parts.actuator, seed=seed, timestep_s=timestep)
+        log.info("exploring")
+        experience = parts.learner.explore(world, Target(audio, (), source), contexts[0])
+        log.info("fitting")
+        parts.learner.fit(experience, contexts[1])
+        if model_dir is not None:
+            model_dir.mkdir(parents=True, exist_ok=True)
+            parts.learner.save(model_dir)
+        hearing = parts.learner.extractor() or parts.extractor
+        if audio is not None:
+            log.info("hearing the target once")
+            percepts = tuple(hearing.extract(audio))
+            if not percepts:
+                raise AudioInputError(f"no notes were heard in the target {source!r}",
+                                      hint="is it a recording of this instrument's notes?")
+        elif score is not None:
+            percepts = tuple(score.notes)
+        else:
+            percepts = ()
+        target = Target(audio, percepts, source)
+        plan = parts.learner.plan(target)
+        log.info("performing %d commands", len(plan))
+        performance = parts.learner.perform(world, plan, contexts[2])
+        performance_percepts: tuple = ()
+        try:
+            performance_percepts = tuple(hearing.extract(performance.audio))
+        except AudioInputError as exc:
+            log.warning("the performance could not be heard: %s", exc.message)
+        truth = world.truth_log[-1] if world.truth_log else None
+        inputs = EvaluationInputs(target=target, performance=performance,
+                                  truth=truth if truth is not None else _empty_truth(),
+                                  score=score, performance_percepts=performance_percepts,
+                                  learner_report=parts.learner.report(),
+                                  truth_log=tuple(world.truth_log))
+        metrics = flatten_metrics(parts.evaluator.evaluate(inputs))
+        if plots_dir is not None:
+            plots_dir.mkdir(parents=True, exist_ok=True)
+            parts.evaluator.plot(inputs, metrics, plots_dir)
+        return RunResult(config, target, score, performance, metrics, parts.evaluator.metric_specs,
+                         parts.learner, inputs, parts, world, dict(parts.learner.artifacts()))
+    except BaseException:
+        parts.close()
+        raise
+
+
+def _empty_truth():
+    from musician.types import GroundTruth
+
+    return GroundTruth()
+
+
+def default_run_dir(plugin: str) -> Path:
+    """``runs/<plugin>/<timestamp>/`` in the current directory."""
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / plugin / stamp
+
+
+def versions(plugin: PluginInfo) -> dict[str, str]:
+    """Versions of the core, the plugin's distribution and key dependencies."""
+    out = {"musician": _version("musician"), plugin.distribution: plugin.version,
+           "python": platform.python_version()}
+    for name in KEY_DEPENDENCIES:
+        v = _version(name)
+        if v != "not installed":
+            out[name] = v
+    return out
+
+
+def _version(dist: str) -> str:
+    try:
+        return md.version(dist)
+    except md.PackageNotFoundError:
+        return "not installed"
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON atomically, sorted keys, two-space indent."""
+    audio_io.atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]], seed: int,
+        out_dir: Path | None, target_path: Path | None = None, score_path: Path | None = None,
+        progress: Progress = SILENT) -> tuple[Path, RunResult]:
+    """Run a plugin and write its run directory; returns ``(run_dir, result)``."""
+    info = registry.get(plugin)
+    config = resolve_config(info, *overrides)
+    run_dir = out_dir if out_dir is not None else default_run_dir(plugin)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(run_dir / "run.log", encoding="utf-8")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger()
+    root.addHandler(handler)
+    start_wall = time.time()
+    start = dt.datetime.now(dt.timezone.utc)
+    meta: dict[str, Any] = {"plugin": plugin, "seed": seed, "versions": versions(info),
+                            "start_time": start.isoformat(), "status": "running",
+                            "target": str(target_path or info.default_target_audio or ""),
+                            "score": str(score_path or info.default_score or "")}
+    try:
+        write_json(run_dir / "config.json", to_dict(config))
+        write_json(run_dir / "meta.json", meta)
+        log.info("running plugin %s with seed %d into %s", plugin, seed, run_dir)
+        result = run_pipeline(registry, info, config, seed, run_dir / "experience", target_path,
+                              score_path, progress, model_dir=run_dir / "model",
+                              plots_dir=run_dir / "plots")
+        try:
+            audio_dir = run_dir / "audio"
+            if result.target.audio is not None:
+                audio_io.write_audio(audio_dir / "target.wav", result.target.audio)
+            audio_io.write_audio(audio_dir / "performance.wav", result.performance.audio)
+            for name, audio in result.artifacts.items():
+                audio_io.write_audio(audio_dir / f"{name}.wav", audio)
+            write_json(run_dir / "metric_specs.json",
+                       {k: dataclasses.asdict(v) for k, v in result.metric_specs.items()})
+            write_json(run_dir / "metrics.json", result.metrics)
+        finally:
+            result.components.close()
+        meta["status"] = "finished"
+        return run_dir, result
+    except BaseException as exc:
+        meta["status"] = f"failed: {type(exc).__name__}: {exc}"
+        raise
+    finally:
+        end = dt.datetime.now(dt.timezone.utc)
+        meta["end_time"] = end.isoformat()
+        meta["wall_time_s"] = round(time.time() - start_wall, 3)
+        write_json(run_dir / "meta.json", meta)
+        root.removeHandler(handler)
+        handler.close()

@@ -1,0 +1,132 @@
+"""The world: one instrument played by one actuator inside one physics backend, seeded.
+
+:meth:`World.perform` plays a plan (``(start_s, command)`` pairs) in the simulation. Every physics
+step the instrument listens for excitations; every control period the actuator turns the running
+command into controls and its sensors are read; the largest contact force is tracked against the
+instrument's safety limit. Afterwards the instrument's audio model turns the excitations into
+audio. The robot gets a :class:`~musician.types.Take`; the simulation's
+:class:`~musician.types.GroundTruth` goes to :attr:`World.truth_log`, which only evaluators read.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any, Sequence
+
+import numpy as np
+
+from musician.errors import SimulationError
+from musician.interfaces import Actuator, Instrument, PhysicsBackend
+from musician.types import Excitation, GroundTruth, Take
+
+log = logging.getLogger(__name__)
+
+
+class World:
+    """A seeded scene of ``instrument`` and ``actuator`` in ``backend``.
+
+    Parameters
+    ----------
+    backend, instrument, actuator:
+        The components; the backend is loaded here with both models.
+    seed:
+        Seeds the world's random generator (audio noise, engine randomness).
+    timestep_s:
+        Physics step in seconds.
+    """
+
+    def __init__(self, backend: PhysicsBackend, instrument: Instrument, actuator: Actuator,
+                 seed: int = 0, timestep_s: float = 0.001) -> None:
+        self.backend = backend
+        self.instrument = instrument
+        self.actuator = actuator
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.truth_log: list[GroundTruth] = []
+        """Ground truth of every take, in order: for evaluators only."""
+        backend.load([instrument.model(), actuator.model()], timestep_s=timestep_s)
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reset the backend, instrument and actuator. ``seed`` reseeds the world's generator."""
+        if seed is not None:
+            self.seed = int(seed)
+            self.rng = np.random.default_rng(self.seed)
+        self.backend.reset(int(self.rng.integers(2**31 - 1)))
+        self.instrument.reset(self.backend, self.rng)
+        self.actuator.reset(self.backend, self.rng)
+
+    def perform(self, plan: Sequence[tuple[float, Any]], duration_s: float | None = None,
+                reset: bool = False) -> Take:
+        """Play ``plan`` from the current state and return what the robot perceived.
+
+        ``duration_s`` defaults to the end of the last command plus one second. Commands run one
+        at a time; a command that starts while another runs replaces it. The ground truth is
+        appended to :attr:`truth_log`.
+        """
+        if reset:
+            self.reset()
+        plan = sorted(((float(t), c) for t, c in plan), key=lambda tc: tc[0])
+        if duration_s is None:
+            end = max((t + self.actuator.command_duration_s(c) for t, c in plan), default=0.0)
+            duration_s = end + 1.0
+        backend, instrument, actuator = self.backend, self.instrument, self.actuator
+        dt = backend.timestep_s
+        steps_per_control = max(1, int(round(actuator.control_period_s / dt)))
+        n_steps = int(round(duration_s / dt))
+        t0 = backend.time_s
+        excitations: list[Excitation] = []
+        sensors: dict[str, list[float]] = {}
+        max_force = 0.0
+        next_index = 0
+        current: tuple[float, Any] | None = None
+        for step in range(n_steps):
+            now = step * dt
+            if step % steps_per_control == 0:
+                while next_index < len(plan) and plan[next_index][0] <= now + 1e-12:
+                    current = plan[next_index]
+                    next_index += 1
+                if current is not None and now - current[0] > actuator.command_duration_s(current[1]):
+                    current = None
+                if current is None:
+                    controls = actuator.idle_controls(backend)
+                else:
+                    controls = actuator.controls(current[1], now - current[0], backend)
+                if controls:
+                    backend.set_controls(controls)
+                for name, value in actuator.sense(backend).items():
+                    sensors.setdefault(name, []).append(float(value))
+            backend.step(1)
+            for excitation in instrument.listen(backend):
+                excitations.append(_shift(excitation, -t0))
+            max_force = max(max_force, backend.max_contact_force_n())
+        state = backend.joint_state()
+        if not (np.all(np.isfinite(state.positions)) and np.all(np.isfinite(state.velocities))):
+            raise SimulationError("the simulation produced NaN joint states",
+                                  hint="reduce the timestep or the command strength")
+        audio = instrument.sound(excitations, duration_s, self.rng)
+        self.truth_log.append(GroundTruth(tuple(excitations), max_force, duration_s,
+                                          dict(instrument.truth())))
+        sensor_rate = 1.0 / (steps_per_control * dt)
+        return Take(audio, {k: np.asarray(v) for k, v in sensors.items()}, sensor_rate, plan)
+
+    @property
+    def last_truth(self) -> GroundTruth:
+        """Ground truth of the latest take (evaluators only)."""
+        if not self.truth_log:
+            raise SimulationError("no take has been performed yet")
+        return self.truth_log[-1]
+
+    def close(self) -> None:
+        """Close backend, instrument and actuator. Safe to call more than once."""
+        self.backend.close()
+        self.instrument.close()
+        self.actuator.close()
+
+
+def _shift(excitation: Excitation, offset_s: float) -> Excitation:
+    if offset_s == 0.0:
+        return excitation
+    release = None if excitation.release_s is None else excitation.release_s + offset_s
+    return Excitation(excitation.time_s + offset_s, excitation.element, excitation.strength,
+                      release, excitation.params)

@@ -1,0 +1,47 @@
+"""Shared fixtures: install throw-away plugins as real distributions (dist-info + entry points)."""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+import sys
+from pathlib import Path
+
+import pytest
+
+FIXTURES = Path(__file__).parent / "fixtures"
+
+
+def write_distribution(root: Path, dist: str, plugins: dict[str, str], modules: dict[str, str]) -> Path:
+    """Write modules and a ``<dist>-0.1.dist-info`` declaring ``musician`` entry points into root."""
+    root.mkdir(parents=True, exist_ok=True)
+    for module, source in modules.items():
+        (root / f"{module}.py").write_text(source)
+    info = root / f"{dist.replace('-', '_')}-0.1.dist-info"
+    info.mkdir(exist_ok=True)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.1\n")
+    lines = ["[musician]"] + [f"{name} = {module}" for name, module in plugins.items()]
+    (info / "entry_points.txt").write_text("\n".join(lines) + "\n")
+    return root
+
+
+def toy_source(broken: bool = False) -> str:
+    """Source of the toy bell plugin, optionally the broken variant."""
+    text = (FIXTURES / "toy_bell.py").read_text()
+    return text.replace("BROKEN = False", "BROKEN = True") if broken else text
+
+
+@pytest.fixture
+def fake_plugins(tmp_path, monkeypatch):
+    """Install distributions in a temp dir; returns a function giving their entry points."""
+    roots: list[Path] = []
+
+    def install(dist: str, plugins: dict[str, str], modules: dict[str, str]):
+        root = write_distribution(tmp_path / f"site_{len(roots)}", dist, plugins, modules)
+        roots.append(root)
+        monkeypatch.syspath_prepend(str(root))
+        for module in modules:
+            sys.modules.pop(module, None)
+        return [ep for d in md.distributions(path=[str(r) for r in roots])
+                for ep in d.entry_points if ep.group == "musician"]
+
+    return install

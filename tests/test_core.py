@@ -1,0 +1,165 @@
+"""The core: value types, audio and MIDI files, config validation, plugin registry, runner."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from conftest import toy_source
+from musician import Audio, AudioInputError, ConfigError, NoteEvent, Score
+from musician.audio_io import read_audio, read_score, write_audio, write_score
+from musician.config import build_config, parse_set_options, read_config_file, valid_keys
+from musician.registry import PluginRegistry
+from musician.runner import run
+
+
+# ---- value types and files -------------------------------------------------------------------
+
+
+def test_audio_is_float32_mono_and_rejects_stereo_arrays():
+    audio = Audio(np.zeros(10, dtype=np.float64), 8000)
+    assert audio.samples.dtype == np.float32 and audio.duration_s == pytest.approx(10 / 8000)
+    with pytest.raises(AudioInputError):
+        Audio(np.zeros((10, 2)), 8000)
+
+
+def test_read_audio_mixes_stereo_and_resamples_with_a_log_line(tmp_path, caplog):
+    t = np.arange(22050) / 22050
+    tone = 0.5 * np.sin(2 * np.pi * 440 * t)
+    path = tmp_path / "stereo.wav"
+    sf.write(path, np.stack([tone, tone], axis=1), 22050)
+    with caplog.at_level("INFO"):
+        audio = read_audio(path, 44100)
+    assert audio.sample_rate == 44100 and abs(len(audio.samples) - 44100) <= 2
+    assert audio.peak() == pytest.approx(0.5, abs=0.02)
+    assert "mixed 2 channels" in caplog.text and "resampled from 22050 Hz" in caplog.text
+
+
+@pytest.mark.parametrize("content", ["missing", "corrupt", "silent", "empty"])
+def test_bad_audio_files_raise_one_clear_error(tmp_path, content):
+    path = tmp_path / "x.wav"
+    if content == "corrupt":
+        path.write_bytes(b"RIFF\x00\x00not a wave file at all")
+    elif content == "silent":
+        sf.write(path, np.zeros(4410), 44100)
+    elif content == "empty":
+        sf.write(path, np.zeros(0), 44100)
+    with pytest.raises(AudioInputError) as info:
+        read_audio(path)
+    assert "\n" not in info.value.one_line()
+
+
+def test_audio_and_score_round_trip(tmp_path):
+    audio = Audio(np.linspace(-0.5, 0.5, 1000, dtype=np.float32), 44100)
+    write_audio(tmp_path / "a.wav", audio)
+    assert np.allclose(read_audio(tmp_path / "a.wav", allow_silent=True).samples, audio.samples, atol=1e-6)
+    score = Score((NoteEvent(0.0, 48, 100, 0.5), NoteEvent(0.667, 50, 40, 0.5)))
+    write_score(tmp_path / "s.mid", score)
+    back = read_score(tmp_path / "s.mid")
+    assert back.pitches == [48, 50]
+    assert np.allclose(back.onsets_s, [0.0, 0.667], atol=0.01)
+    assert [n.velocity for n in back] == [100, 40]
+    assert not list(tmp_path.glob(".*")), "atomic writes leave no temporary files"
+
+
+# ---- config ----------------------------------------------------------------------------------
+
+
+@dataclass
+class Inner:
+    learning_rate: float = 0.03
+
+
+@dataclass
+class Outer:
+    babbling_s: float = 120.0
+    folds: int = 5
+    backend_noise: bool = False
+    name: str = "m1"
+    levels: tuple[float, ...] = (0.25, 0.5)
+    ppo: Inner = field(default_factory=Inner)
+
+
+def test_config_parses_set_values_by_type_and_nested_keys():
+    config = build_config(Outer, parse_set_options(["folds=3", "backend_noise=true",
+                                                    "ppo.learning_rate=0.001", "levels=0.1,0.2,0.3"]))
+    assert config.folds == 3 and config.backend_noise is True
+    assert config.ppo.learning_rate == 0.001 and config.levels == (0.1, 0.2, 0.3)
+    assert "ppo.learning_rate" in valid_keys(Outer)
+
+
+def test_config_unknown_key_lists_valid_keys_and_wrong_type_names_key(tmp_path):
+    with pytest.raises(ConfigError, match="valid keys: babbling_s, folds"):
+        build_config(Outer, {"no_such_key": "1"})
+    with pytest.raises(ConfigError, match="'folds' expects an integer"):
+        build_config(Outer, {"folds": "three"})
+    path = tmp_path / "c.toml"
+    path.write_text("folds = 4\n[ppo]\nlearning_rate = 0.5\n")
+    assert build_config(Outer, read_config_file(path)).ppo.learning_rate == 0.5
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(ConfigError, match="not valid"):
+        read_config_file(tmp_path / "bad.json")
+
+
+# ---- registry --------------------------------------------------------------------------------
+
+
+def test_registry_reports_broken_plugin_and_duplicate_names(fake_plugins):
+    fake_plugins("dist-one", {"bell": "toy_bell_a", "crash": "crashes_on_import"},
+                 {"toy_bell_a": toy_source(), "crashes_on_import": "raise RuntimeError('no luck')\n"})
+    eps = fake_plugins("dist-two", {"bell": "toy_bell_b"}, {"toy_bell_b": toy_source()})
+    registry = PluginRegistry(eps)
+    crash = registry.load("crash")
+    assert crash.status == "broken" and "RuntimeError: no luck" in crash.reason
+    bell = registry.load("bell")
+    assert bell.status == "broken"
+    assert "dist-one" in bell.reason and "dist-two" in bell.reason
+
+
+def test_registry_loads_components_and_knows_distribution(fake_plugins):
+    registry = PluginRegistry(fake_plugins("toy-dist", {"bell": "toy_bell_c"}, {"toy_bell_c": toy_source()}))
+    info = registry.get("bell")
+    assert info.distribution == "toy-dist" and info.version == "0.1"
+    assert set(info.components) == {"instrument", "actuator", "percept_extractor", "learner", "evaluator"}
+    assert info.backend_name == "toy_slide" and registry.backend_class("toy_slide").__name__ == "SlideBackend"
+
+
+def test_registrar_rejects_wrong_component_types(fake_plugins):
+    source = ("import musician\n@musician.hookimpl\ndef register_components(registrar):\n"
+              "    registrar.instrument(dict)\n")
+    registry = PluginRegistry(fake_plugins("bad-dist", {"bad": "bad_types"}, {"bad_types": source}))
+    info = registry.load("bad")
+    assert info.status == "broken" and "not a subclass of musician.Instrument" in info.reason
+
+
+# ---- runner ----------------------------------------------------------------------------------
+
+
+def test_run_writes_a_complete_run_directory_and_is_deterministic(fake_plugins, tmp_path):
+    eps = fake_plugins("toy-dist", {"bell": "toy_bell_d"}, {"toy_bell_d": toy_source()})
+    target = tmp_path / "target.wav"
+    score_path = tmp_path / "target.mid"
+    score = Score((NoteEvent(0.5, 69, 100, 0.3), NoteEvent(1.5, 69, 100, 0.3)))
+    from toy_bell_d import Bell, BellConfig
+    write_audio(target, Bell(BellConfig()).render(score, np.random.default_rng(0)))
+    write_score(score_path, score)
+    outs = []
+    for i in range(2):
+        out, result = run(PluginRegistry(eps), "bell", [{"trials": "3"}], seed=7, out_dir=tmp_path / f"r{i}",
+                          target_path=target, score_path=score_path)
+        outs.append(out)
+    for name in ("config.json", "meta.json", "metrics.json", "run.log", "audio/target.wav",
+                 "audio/performance.wav", "metric_specs.json"):
+        assert (outs[0] / name).is_file(), name
+    meta = json.loads((outs[0] / "meta.json").read_text())
+    assert meta["seed"] == 7 and meta["status"] == "finished" and meta["wall_time_s"] > 0
+    assert "musician" in meta["versions"] and "toy-dist" in meta["versions"]
+    assert json.loads((outs[0] / "config.json").read_text())["trials"] == 3
+    metrics = [(o / "metrics.json").read_text() for o in outs]
+    assert metrics[0] == metrics[1]
+    assert json.loads(metrics[0])["count_ok"] == 1.0
+    assert json.loads(metrics[0])["onset_error_ms"] < 15.0
