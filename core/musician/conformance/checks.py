@@ -326,7 +326,20 @@ def _backend_check(name: str) -> list[tuple[str, Check]]:
             backend.close()
         raise AssertionError("loading a broken model did not raise SimulationError")
 
+    def check_backend_steps_and_resets(ctx: CheckContext) -> None:
+        backend = ctx.info.backends[name]()
+        try:
+            backend.load([ModelPart("empty")], timestep_s=0.002)
+            backend.reset(0)
+            backend.step(10)
+            assert abs(backend.time_s - 0.02) < 1e-9, f"time after 10 steps of 2 ms: {backend.time_s}"
+            backend.reset(0)
+            assert backend.time_s == 0.0, "reset() did not return to time 0"
+        finally:
+            backend.close()
+
     return [(f"backend[{name}]_implements_interface", check_backend_interface),
+            (f"backend[{name}]_steps_and_resets", check_backend_steps_and_resets),
             (f"backend[{name}]_close_twice_is_safe", check_backend_close_twice),
             (f"backend[{name}]_bad_model_raises_simulation_error", check_backend_bad_model_raises)]
 
