@@ -55,17 +55,36 @@ def pick_peaks(envelope: np.ndarray, times_s: np.ndarray, min_separation_s: floa
 
 def onset_times_from_flux(y: np.ndarray, sr: int, hop_length: int = 512, *, fmin_hz: float = 32.7,
                           n_bins: int = 84, bins_per_octave: int = 12, delta: float = 0.07,
-                          wait_s: float = 0.03, backtrack: bool = False) -> np.ndarray:
-    """Onset times in seconds from spectral flux of a constant-Q spectrogram (librosa)."""
+                          wait_s: float = 0.03) -> np.ndarray:
+    """Onset times in seconds from spectral flux of a constant-Q spectrogram."""
     import librosa
 
     C = cqt_db(y, sr, hop_length=hop_length, fmin_hz=fmin_hz, n_bins=n_bins,
                bins_per_octave=bins_per_octave)
     env = librosa.onset.onset_strength(S=C, sr=sr, hop_length=hop_length)
-    frames = librosa.onset.onset_detect(onset_envelope=env, sr=sr, hop_length=hop_length,
-                                        delta=delta, wait=max(1, int(wait_s * sr / hop_length)),
-                                        backtrack=backtrack, units="frames")
-    return librosa.frames_to_time(frames, sr=sr, hop_length=hop_length)
+    return pick_onsets(env, sr, hop_length, delta=delta, wait_s=wait_s)
+
+
+def pick_onsets(envelope: np.ndarray, sr: int, hop_length: int, delta: float = 0.07,
+                wait_s: float = 0.03, mean_window_s: float = 0.1) -> np.ndarray:
+    """Onset times in seconds from an onset-strength envelope (one value per hop).
+
+    The envelope is scaled to [0, 1]; a peak counts if it exceeds the mean of the
+    ``mean_window_s`` around it by ``delta`` and is at least ``wait_s`` after the previous one.
+    (librosa's own ``peak_pick`` is avoided: it crashes the interpreter with some numba builds.)
+    """
+    from scipy.ndimage import uniform_filter1d
+    from scipy.signal import find_peaks
+
+    env = np.asarray(envelope, np.float64)
+    if len(env) < 3 or not np.isfinite(env).all() or env.max() <= env.min():
+        return np.zeros(0)
+    env = (env - env.min()) / (env.max() - env.min())
+    frame_s = hop_length / sr
+    local_mean = uniform_filter1d(env, size=max(1, int(round(mean_window_s / frame_s))), mode="nearest")
+    peaks, _ = find_peaks(env, distance=max(1, int(round(wait_s / frame_s))))
+    peaks = peaks[env[peaks] >= local_mean[peaks] + delta]
+    return peaks * frame_s
 
 
 def cqt_db(y: np.ndarray, sr: int, hop_length: int = 512, fmin_hz: float = 32.7, n_bins: int = 84,
@@ -95,10 +114,7 @@ def mel_flux_onsets(y: np.ndarray, sr: int, hop_length: int = 512, n_mels: int =
 
     env = librosa.onset.onset_strength(y=np.asarray(y, np.float32), sr=sr, hop_length=hop_length,
                                        n_mels=n_mels)
-    frames = librosa.onset.onset_detect(onset_envelope=env, sr=sr, hop_length=hop_length,
-                                        delta=delta, wait=max(1, int(wait_s * sr / hop_length)),
-                                        units="frames")
-    return librosa.frames_to_time(frames, sr=sr, hop_length=hop_length)
+    return pick_onsets(env, sr, hop_length, delta=delta, wait_s=wait_s)
 
 
 def estimate_pitch_hz(y: np.ndarray, sr: int, fmin_hz: float, fmax_hz: float,
@@ -179,3 +195,14 @@ def is_silent(y: np.ndarray, threshold_db: float = -60.0) -> bool:
         return True
     peak = float(np.max(np.abs(y)))
     return peak <= 10.0 ** (threshold_db / 20.0)
+
+
+def spectral_flux(S: np.ndarray, floor_db: float = -80.0) -> np.ndarray:
+    """Half-wave rectified spectral flux of a power spectrogram ``S`` (bins x frames): per frame,
+    the mean over bins of the rise in dB since the previous frame (levels below ``floor_db`` re
+    the maximum are raised to it). Frame 0 is 0. Pick onsets on it with :func:`pick_peaks`
+    (this path avoids ``librosa.util.peak_pick``, which segfaults with some numba builds)."""
+    db = 10.0 * np.log10(np.maximum(np.asarray(S, np.float64), 1e-30))
+    db = np.maximum(db, db.max() + floor_db)
+    rise = np.diff(db, axis=1, prepend=db[:, :1]).clip(min=0.0)
+    return rise.mean(axis=0)

@@ -73,7 +73,8 @@ class ModelPart:
     mjcf:
         MuJoCo: XML fragments by MJCF section, e.g. ``{"worldbody": "<body>...</body>",
         "tendon": "...", "actuator": "...", "default": "...", "asset": "...", "contact": "..."}``.
-        The MuJoCo backend merges the fragments of all parts into one ``<mujoco>`` document.
+        The MuJoCo backend merges the fragments of all parts into one ``<mujoco>`` document
+        with ``<compiler angle="radian" autolimits="true"/>``: every angle is in radians.
     pybullet:
         PyBullet: a function ``build(client_id) -> None`` that creates the part's bodies in a
         connected client (``loadURDF``, ``createMultiBody``, constraints).
@@ -161,9 +162,13 @@ class PhysicsBackend(abc.ABC):
     def close(self) -> None:
         """Release the engine. Safe to call more than once."""
 
-    def max_contact_force_n(self) -> float:
-        """Largest normal contact force now, in newtons (0 without contacts)."""
-        return max((c.normal_force_n for c in self.contacts()), default=0.0)
+    def max_contact_force_n(self, bodies: Sequence[str] | None = None) -> float:
+        """Largest normal contact force now, in newtons (0 without contacts), over the contacts
+        that touch one of ``bodies`` (all contacts if ``None``). Impact forces depend on the
+        engine and the timestep (an impulse divided by a step), so limits are engine-specific."""
+        wanted = None if bodies is None else set(bodies)
+        return max((c.normal_force_n for c in self.contacts()
+                    if wanted is None or c.body_a in wanted or c.body_b in wanted), default=0.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -199,6 +204,11 @@ class Instrument(abc.ABC):
     def model(self) -> ModelPart:
         """The instrument's physical model for a backend."""
 
+    @property
+    def safety_bodies(self) -> tuple[str, ...] | None:
+        """Bodies whose contact forces :attr:`safety` limits (``None``: every contact)."""
+        return None
+
     def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
         """Called after each backend reset (forget sounding state, randomise what is seeded)."""
 
@@ -206,6 +216,11 @@ class Instrument(abc.ABC):
     def listen(self, backend: PhysicsBackend) -> Sequence[Excitation]:
         """Watch the simulation after one physics step; return the excitations that just happened
         (key passed its threshold, string slipped free, mallet hit). Called every step."""
+
+    def finish(self, backend: PhysicsBackend) -> Sequence[Excitation]:
+        """Called once at the end of a take: excitations still in progress (a strike whose
+        contact has not ended yet). Default: none."""
+        return ()
 
     @abc.abstractmethod
     def sound(self, excitations: Sequence[Excitation], duration_s: float,

@@ -78,6 +78,7 @@ class World:
         excitations: list[Excitation] = []
         sensors: dict[str, list[float]] = {}
         max_force = 0.0
+        safety_bodies = instrument.safety_bodies
         next_index = 0
         current: tuple[float, Any] | None = None
         for step in range(n_steps):
@@ -99,7 +100,9 @@ class World:
             backend.step(1)
             for excitation in instrument.listen(backend):
                 excitations.append(_shift(excitation, -t0))
-            max_force = max(max_force, backend.max_contact_force_n())
+            max_force = max(max_force, backend.max_contact_force_n(safety_bodies))
+        for excitation in instrument.finish(backend):
+            excitations.append(_shift(excitation, -t0))
         state = backend.joint_state()
         if not (np.all(np.isfinite(state.positions)) and np.all(np.isfinite(state.velocities))):
             raise SimulationError("the simulation produced NaN joint states",

@@ -1,0 +1,22 @@
+"""Physics backends for musician: MuJoCo (``"mujoco"``) and PyBullet (``"pybullet"``).
+
+Both implement :class:`musician.PhysicsBackend`, plus ``body_names()`` and an optional ``bodies``
+filter of ``max_contact_force_n(bodies)`` (the largest force on, say, the instrument's bodies). The engines are imported lazily (inside methods),
+so importing this package, or listing plugins, stays fast.
+
+Modules:
+
+- :mod:`musician_backends.mujoco_backend`: :class:`MujocoBackend`, which merges the MJCF fragments
+  of all model parts into one document.
+- :mod:`musician_backends.pybullet_backend`: :class:`PybulletBackend`, one ``DIRECT`` client per
+  instance, with the passive springs and position motors of the model parts applied per step;
+  helpers ``load_urdf_string`` (named joints and links from URDF text) and ``import_pybullet``.
+- :mod:`musician_backends.test_scene`: a spring-loaded hinged key struck by a falling striker,
+  described for both engines; the shared test scene of the two backends.
+- :mod:`musician_backends.plugin`: registration.
+"""
+
+from musician_backends.mujoco_backend import MujocoBackend
+from musician_backends.pybullet_backend import PybulletBackend
+
+__all__ = ["MujocoBackend", "PybulletBackend"]

@@ -1,0 +1,396 @@
+"""The MuJoCo backend: MJCF fragments of all model parts merged into one ``<mujoco>`` document.
+
+Document the backend writes (parts supply everything inside the sections)::
+
+    <mujoco model="musician">
+      <compiler angle="radian" autolimits="true"/>
+      <option timestep="..." gravity="..." integrator="implicitfast" [part option attributes]/>
+      <default>...</default> <asset>...</asset> <worldbody>...</worldbody>
+      <contact>...</contact> <equality>...</equality> <tendon>...</tendon>
+      <actuator>...</actuator> <sensor>...</sensor>
+    </mujoco>
+
+Angles in the fragments are therefore in **radians** (``range``, ``euler``, ``ref``), and a
+``range`` implies ``limited``. A part may add attributes to ``<option>`` (not ``timestep`` or
+``gravity``, which :meth:`MujocoBackend.load` sets) through the pseudo-section ``"option"``, e.g.
+``{"option": 'cone="elliptic" impratio="10"'}``; parts must not contradict each other there.
+
+Joints, bodies and actuators are addressed by their MJCF names; unnamed joints are left out of
+:meth:`MujocoBackend.joint_names`. A free or ball joint reports its first position coordinate and
+first velocity coordinate in :meth:`MujocoBackend.joint_state` and cannot be set by
+:meth:`MujocoBackend.set_joint_positions`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Collection, Mapping, Sequence
+
+import numpy as np
+
+from musician.errors import SimulationError
+from musician.interfaces import ModelPart, PhysicsBackend
+from musician.types import Contact, JointState
+
+SECTIONS: tuple[str, ...] = ("default", "asset", "worldbody", "contact", "equality", "tendon",
+                             "actuator", "sensor")
+"""MJCF sections a part may contribute to, in document order."""
+
+OPTION_KEY = "option"
+"""Pseudo-section: extra attributes of ``<option>`` (a string of ``name="value"`` pairs)."""
+
+_SCALAR_CONTACTS = 8
+"""Up to this many contacts, :meth:`MujocoBackend.max_contact_force_n` loops in Python (faster than
+numpy for few contacts); beyond, it is vectorised."""
+
+DEFAULT_INTEGRATOR = "implicitfast"
+"""Integrator unless a part's option attributes name another (stable with stiff position gains)."""
+
+
+def merge_mjcf(parts: Sequence[ModelPart], timestep_s: float,
+               gravity_m_s2: tuple[float, float, float]) -> str:
+    """The ``<mujoco>`` document of ``parts``, sections concatenated in part order.
+
+    Raises :class:`SimulationError` for an unknown section name.
+    """
+    chunks: dict[str, list[str]] = {s: [] for s in SECTIONS}
+    option_attrs: list[str] = []
+    for part in parts:
+        for section, text in part.mjcf.items():
+            if section == OPTION_KEY:
+                if "timestep" in text or "gravity" in text:
+                    raise SimulationError(
+                        f"model part {part.name!r}: option attributes may not set timestep or "
+                        "gravity", hint="pass timestep_s/gravity_m_s2 to load()")
+                option_attrs.append(text.strip())
+            elif section in chunks:
+                chunks[section].append(text)
+            else:
+                raise SimulationError(
+                    f"model part {part.name!r} has unknown MJCF section {section!r}",
+                    hint=f"use one of {', '.join(SECTIONS)} or {OPTION_KEY!r}")
+    extra = " ".join(a for a in option_attrs if a)
+    if "integrator" not in extra:
+        extra = f'integrator="{DEFAULT_INTEGRATOR}" {extra}'.strip()
+    gx, gy, gz = (float(g) for g in gravity_m_s2)
+    lines = ['<mujoco model="musician">',
+             '  <compiler angle="radian" autolimits="true"/>',
+             f'  <option timestep="{float(timestep_s)!r}" gravity="{gx!r} {gy!r} {gz!r}" {extra}/>']
+    for section in SECTIONS:
+        if chunks[section]:
+            lines.append(f"  <{section}>")
+            lines.extend(chunks[section])
+            lines.append(f"  </{section}>")
+    lines.append("</mujoco>")
+    return "\n".join(lines)
+
+
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split())
+    return text[:300] if text else type(error).__name__
+
+
+class MujocoBackend(PhysicsBackend):
+    """MuJoCo behind :class:`musician.PhysicsBackend`.
+
+    Controls are MuJoCo actuator controls (``data.ctrl``) by ``<actuator>`` name; MuJoCo clamps
+    them to ``ctrlrange`` where the actuator is ``ctrllimited``. ``native`` is ``(model, data)``.
+    """
+
+    name = "mujoco"
+
+    def __init__(self) -> None:
+        self._model: Any = None
+        self._data: Any = None
+        self._xml: str = ""
+        self._timestep_s = 0.001
+        self._closed = False
+        self._joint_names: tuple[str, ...] = ()
+        self._joint_qadr: dict[str, int] = {}
+        self._joint_dadr: dict[str, int] = {}
+        self._joint_scalar: dict[str, bool] = {}
+        self._state_index: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._actuator_id: dict[str, int] = {}
+        self._body_id: dict[str, int] = {}
+        self._body_names: tuple[str, ...] = ()
+        self._pyramidal = True
+        self._geom_masks: dict[frozenset[str], np.ndarray] = {}
+
+    # -- building ------------------------------------------------------------------------------
+
+    def load(self, parts: Sequence[ModelPart], timestep_s: float = 0.001,
+             gravity_m_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
+        """Merge the parts' MJCF, compile it and run ``mj_forward``.
+
+        Raises :class:`SimulationError` with MuJoCo's message when the document does not compile.
+        """
+        import mujoco
+
+        if self._closed:
+            raise SimulationError("the MuJoCo backend is closed", hint="create a new backend")
+        if not timestep_s > 0:
+            raise SimulationError(f"timestep_s must be positive, got {timestep_s}")
+        xml = merge_mjcf(parts, timestep_s, gravity_m_s2)
+        names = ", ".join(p.name for p in parts) or "no parts"
+        try:
+            model = mujoco.MjModel.from_xml_string(xml)
+        except Exception as error:  # MuJoCo raises ValueError; XML errors vary.
+            raise SimulationError(f"MuJoCo could not compile the model of {names}: "
+                                  f"{_one_line(error)}",
+                                  hint="check the MJCF fragments of the model parts") from None
+        self._xml = xml
+        self._model = model
+        self._data = mujoco.MjData(model)
+        self._timestep_s = float(model.opt.timestep)
+        self._pyramidal = int(model.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
+        self._index_names(mujoco)
+        mujoco.mj_forward(model, self._data)
+
+    def _index_names(self, mujoco: Any) -> None:
+        m = self._model
+        free_or_ball = {int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)}
+        joints = []
+        self._joint_qadr.clear()
+        self._joint_dadr.clear()
+        self._joint_scalar.clear()
+        self._state_index.clear()
+        for j in range(m.njnt):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+            if not name:
+                continue
+            joints.append(name)
+            self._joint_qadr[name] = int(m.jnt_qposadr[j])
+            self._joint_dadr[name] = int(m.jnt_dofadr[j])
+            self._joint_scalar[name] = int(m.jnt_type[j]) not in free_or_ball
+        self._joint_names = tuple(joints)
+        self._actuator_id = {}
+        for a in range(m.nu):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+            if name:
+                self._actuator_id[name] = a
+        self._body_id = {}
+        bodies = []
+        for b in range(m.nbody):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
+            self._body_id[name] = b
+            bodies.append(name)
+        self._body_names = tuple(bodies)
+        self._geom_masks = {}
+
+    def _require(self) -> None:
+        if self._closed:
+            raise SimulationError("the MuJoCo backend is closed", hint="create a new backend")
+        if self._model is None:
+            raise SimulationError("the MuJoCo backend has no model", hint="call load() first")
+
+    # -- time ----------------------------------------------------------------------------------
+
+    def reset(self, seed: int) -> None:
+        """``mj_resetData`` + ``mj_forward``. MuJoCo is deterministic; ``seed`` changes nothing."""
+        import mujoco
+
+        self._require()
+        mujoco.mj_resetData(self._model, self._data)
+        mujoco.mj_forward(self._model, self._data)
+
+    def step(self, n: int = 1) -> None:
+        """``n`` calls of ``mj_step`` (one C call)."""
+        import mujoco
+
+        self._require()
+        if n > 0:
+            mujoco.mj_step(self._model, self._data, int(n))
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since the last reset, in seconds."""
+        self._require()
+        return float(self._data.time)
+
+    @property
+    def timestep_s(self) -> float:
+        """Physics step in seconds."""
+        return self._timestep_s
+
+    # -- joints and controls -------------------------------------------------------------------
+
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of all named joints, in model order."""
+        self._require()
+        return self._joint_names
+
+    def _indices(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        cached = self._state_index.get(names)
+        if cached is None:
+            missing = [n for n in names if n not in self._joint_qadr]
+            if missing:
+                raise SimulationError(f"unknown joint(s) {', '.join(map(repr, missing))}",
+                                      hint=f"known joints: {', '.join(self._joint_names)}")
+            cached = (np.array([self._joint_qadr[n] for n in names], dtype=np.intp),
+                      np.array([self._joint_dadr[n] for n in names], dtype=np.intp))
+            self._state_index[names] = cached
+        return cached
+
+    def joint_state(self, names: Sequence[str] | None = None) -> JointState:
+        """Positions (rad or m) and velocities of the named joints (all named if ``None``)."""
+        self._require()
+        key = self._joint_names if names is None else tuple(names)
+        qadr, dadr = self._indices(key)
+        return JointState(key, self._data.qpos[qadr], self._data.qvel[dadr])
+
+    def set_joint_positions(self, positions: Mapping[str, float]) -> None:
+        """Teleport hinge/slide joints with zero velocity, then ``mj_forward``."""
+        import mujoco
+
+        self._require()
+        for name, value in positions.items():
+            if name not in self._joint_qadr:
+                raise SimulationError(f"unknown joint {name!r}",
+                                      hint=f"known joints: {', '.join(self._joint_names)}")
+            if not self._joint_scalar[name]:
+                raise SimulationError(f"joint {name!r} is a free or ball joint; it has no single "
+                                      "position to set", hint="use native (model, data) for it")
+            self._data.qpos[self._joint_qadr[name]] = float(value)
+            self._data.qvel[self._joint_dadr[name]] = 0.0
+        mujoco.mj_forward(self._model, self._data)
+
+    def set_controls(self, controls: Mapping[str, float]) -> None:
+        """Set ``data.ctrl`` by actuator name; an unknown name raises :class:`SimulationError`."""
+        self._require()
+        ctrl = self._data.ctrl
+        ids = self._actuator_id
+        for name, value in controls.items():
+            index = ids.get(name)
+            if index is None:
+                raise SimulationError(f"unknown actuator {name!r}",
+                                      hint=f"known actuators: {', '.join(ids) or 'none'}")
+            ctrl[index] = value
+
+    # -- contacts and bodies -------------------------------------------------------------------
+
+    def _normal_forces(self, geom_mask: np.ndarray | None = None) -> np.ndarray:
+        """Normal force (N) of each active contact, vectorised (same as ``mj_contactForce``);
+        with ``geom_mask``, only contacts with a masked geom."""
+        d = self._data
+        ncon = int(d.ncon)
+        if ncon == 0:
+            return np.zeros(0)
+        contact = d.contact
+        addr = np.asarray(contact.efc_address[:ncon])
+        dim = np.asarray(contact.dim[:ncon])
+        valid = addr >= 0
+        if geom_mask is not None:
+            valid &= geom_mask[np.asarray(contact.geom1[:ncon])] | \
+                geom_mask[np.asarray(contact.geom2[:ncon])]
+        addr, dim = addr[valid], dim[valid]
+        if addr.size == 0:
+            return np.zeros(0)
+        force = d.efc_force
+        if not self._pyramidal:
+            return force[addr].copy()
+        rows = np.where(dim == 1, 1, 2 * (dim - 1))
+        cumulative = np.concatenate(([0.0], np.cumsum(force)))
+        return cumulative[addr + rows] - cumulative[addr]
+
+    def _geom_mask(self, bodies: Collection[str]) -> np.ndarray:
+        key = frozenset(bodies)
+        mask = self._geom_masks.get(key)
+        if mask is None:
+            missing = sorted(b for b in key if b not in self._body_id)
+            if missing:
+                raise SimulationError(f"unknown body(ies) {', '.join(map(repr, missing))}",
+                                      hint=f"known bodies: {', '.join(self._body_names)}")
+            ids = np.array([self._body_id[b] for b in key], dtype=int)
+            mask = np.isin(np.asarray(self._model.geom_bodyid), ids)
+            self._geom_masks[key] = mask
+        return mask
+
+    def max_contact_force_n(self, bodies: Collection[str] | None = None) -> float:
+        """Largest normal contact force now (N), without building :class:`Contact` objects.
+
+        ``bodies`` (an extension of the interface) keeps only contacts that touch one of the
+        named bodies, e.g. the instrument's.
+        """
+        if self._data is None:
+            self._require()
+        d = self._data
+        ncon = d.ncon
+        if ncon == 0:
+            return 0.0
+        if bodies is not None:
+            forces = self._normal_forces(self._geom_mask(bodies))
+            return float(forces.max()) if forces.size else 0.0
+        if ncon > _SCALAR_CONTACTS:
+            forces = self._normal_forces()
+            return float(forces.max()) if forces.size else 0.0
+        contact = d.contact
+        addresses = contact.efc_address[:ncon].tolist()
+        force = d.efc_force.tolist()
+        best = 0.0
+        if self._pyramidal:
+            dims = contact.dim[:ncon].tolist()
+            for a, dim in zip(addresses, dims):
+                if a < 0:
+                    continue
+                value = force[a] if dim == 1 else sum(force[a:a + 2 * (dim - 1)])
+                if value > best:
+                    best = value
+        else:
+            for a in addresses:
+                if a >= 0 and force[a] > best:
+                    best = force[a]
+        return float(best)
+
+    def contacts(self) -> list[Contact]:
+        """Active contacts: body names, position (m) and normal force (N, ``mj_contactForce``)."""
+        import mujoco
+
+        self._require()
+        m, d = self._model, self._data
+        out: list[Contact] = []
+        wrench = np.zeros(6)
+        names = self._body_names
+        for i in range(int(d.ncon)):
+            c = d.contact[i]
+            if c.efc_address < 0:
+                continue
+            mujoco.mj_contactForce(m, d, i, wrench)
+            body_a = names[int(m.geom_bodyid[c.geom1])]
+            body_b = names[int(m.geom_bodyid[c.geom2])]
+            out.append(Contact(body_a, body_b, tuple(float(x) for x in c.pos), float(wrench[0])))
+        return out
+
+    def body_position(self, body: str) -> np.ndarray:
+        """World position (m) of body ``body``'s frame (``data.xpos``)."""
+        self._require()
+        index = self._body_id.get(body)
+        if index is None:
+            raise SimulationError(f"unknown body {body!r}",
+                                  hint=f"known bodies: {', '.join(self._body_names)}")
+        return self._data.xpos[index].copy()
+
+    def body_names(self) -> tuple[str, ...]:
+        """Names of all bodies (``"world"`` first; unnamed bodies as ``body<i>``)."""
+        self._require()
+        return self._body_names
+
+    def actuator_names(self) -> tuple[str, ...]:
+        """Names of all named actuators."""
+        self._require()
+        return tuple(self._actuator_id)
+
+    @property
+    def xml(self) -> str:
+        """The merged MJCF document of the last :meth:`load`."""
+        return self._xml
+
+    @property
+    def native(self) -> Any:
+        """``(mujoco.MjModel, mujoco.MjData)``."""
+        self._require()
+        return self._model, self._data
+
+    def close(self) -> None:
+        """Drop the model and data. Safe to call more than once."""
+        self._model = None
+        self._data = None
+        self._closed = True
