@@ -140,7 +140,8 @@ def test_registrar_rejects_wrong_component_types(fake_plugins):
 
 
 def test_run_writes_a_complete_run_directory_and_is_deterministic(fake_plugins, tmp_path):
-    eps = fake_plugins("toy-dist", {"bell": "toy_bell_d"}, {"toy_bell_d": toy_source()})
+    eps = fake_plugins("toy-dist", {"bell": "toy_bell_d", "other": "toy_other"},
+                       {"toy_bell_d": toy_source(), "toy_other": "raise SystemExit('must not load')\n"})
     target = tmp_path / "target.wav"
     score_path = tmp_path / "target.mid"
     score = Score((NoteEvent(0.5, 69, 100, 0.3), NoteEvent(1.5, 69, 100, 0.3)))
@@ -149,9 +150,11 @@ def test_run_writes_a_complete_run_directory_and_is_deterministic(fake_plugins, 
     write_score(score_path, score)
     outs = []
     for i in range(2):
-        out, result = run(PluginRegistry(eps), "bell", [{"trials": "3"}], seed=7, out_dir=tmp_path / f"r{i}",
+        registry = PluginRegistry(eps)
+        out, result = run(registry, "bell", [{"trials": "3"}], seed=7, out_dir=tmp_path / f"r{i}",
                           target_path=target, score_path=score_path)
         outs.append(out)
+        assert registry.plugins["other"].status == "not loaded", "run loads only the plugin it runs"
     for name in ("config.json", "meta.json", "metrics.json", "run.log", "audio/target.wav",
                  "audio/performance.wav", "metric_specs.json"):
         assert (outs[0] / name).is_file(), name
