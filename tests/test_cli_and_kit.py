@@ -56,13 +56,13 @@ def test_user_errors_are_one_line_with_exit_code_2(site, tmp_path):
     assert "bell" in unknown.stderr
     bad_key = musician(env, "run", "--plugin", "bell", "--set", "no_such_key=1", "--out", str(tmp_path / "o"))
     assert bad_key.returncode == 2 and "valid keys: trials, strike_speed_m_s" in bad_key.stderr
-    bad_type = musician(env, "run", "--plugin", "bell", "--set", "trials=many")
+    bad_type = musician(env, "run", "--plugin", "bell", "--set", "trials=many", cwd=tmp_path)
     assert bad_type.returncode == 2 and "'trials' expects an integer" in bad_type.stderr
-    crash = musician(env, "run", "--plugin", "crash")
+    crash = musician(env, "run", "--plugin", "crash", cwd=tmp_path)
     assert crash.returncode == 2 and "broken" in crash.stderr and "Traceback" not in crash.stderr
-    missing = musician(env, "run", "--plugin", "bell", "--target", str(tmp_path / "nope.wav"))
+    missing = musician(env, "run", "--plugin", "bell", "--target", str(tmp_path / "nope.wav"), cwd=tmp_path)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
-    debug = musician(env, "--debug", "run", "--plugin", "bell", "--set", "trials=many")
+    debug = musician(env, "--debug", "run", "--plugin", "bell", "--set", "trials=many", cwd=tmp_path)
     assert "Traceback" in debug.stderr
 
 
