@@ -1,0 +1,138 @@
+"""Benchmark of guzheng_pr2: plucks per second of the whole loop, default run wall time against
+the paper's, and the GP step cost (incremental against a from-scratch refit).
+
+    .venv/bin/python benchmarks/bench_guzheng_pr2.py [--run-dir DIR] [--plucks N]
+
+* Whole loop: ``N`` AVPE plucks on F#4 (simulation, audio synthesis, CQT analysis, validation,
+  GP update and next-pluck selection), timed end to end.
+* Default run: the wall time in ``DIR/meta.json`` of a finished default run (``musician run
+  --plugin guzheng_pr2 --out DIR``); without ``--run-dir`` the default run is started here.
+  Compared with the paper's 2 hours for 1300 plucks (V-C).
+* GP step cost at n = 500, 1000, 2000 observations: adding one observation and predicting 400
+  Monte Carlo candidates, incrementally (rank-1 Cholesky extension) against a from-scratch refit
+  (full Cholesky) measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+PAPER_S_PER_PLUCK = 2 * 3600 / 1300
+"""The paper's whole-instrument run: 1300 plucks in two hours."""
+
+
+def loop_rate(n_plucks: int) -> float:
+    """Plucks per second of the exploration loop (AVPE on F#4)."""
+    from musician.interfaces import RunContext
+    from musician.progress import SILENT
+    from musician.types import Target
+    from musician.world import World
+    from musician_backends.pybullet_backend import PybulletBackend
+
+    from musician_guzheng_pr2.config import GuzhengConfig
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+    from musician_guzheng_pr2.learner import GuzhengLearner
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import KukaPlectrum
+
+    config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",), geometry_valid_plucks=10,
+                           avpe_plucks=0, focus_plucks=0, baseline_plucks=0, test_plucks=0, target_levels=0)
+    instrument, actuator = GuzhengInstrument(config), KukaPlectrum(config)
+    learner = GuzhengLearner(config, instrument, actuator, GuzhengPercepts(config))
+    world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=config.timestep_s)
+    with tempfile.TemporaryDirectory() as tmp:
+        context = RunContext(0, np.random.default_rng(0), SILENT, Path(tmp))
+        learner.explore(world, Target(None), context)  # warm up: noise floor, geometry
+        config.focus_plucks = n_plucks
+        from musician_guzheng_pr2.learner import PluckDatabase
+
+        db = PluckDatabase(Path(tmp) / "plucks.jsonl")
+        start = time.perf_counter()
+        learner._avpe(world, db, lambda amount=1: None)
+        elapsed = time.perf_counter() - start
+        done = sum(1 for r in db.records if r["phase"] == "focus")
+    world.close()
+    learner.close()
+    return done / elapsed
+
+
+def gp_costs(sizes: tuple[int, ...] = (500, 1000, 2000), candidates: int = 400) -> list[tuple[int, float, float]]:
+    """(n, incremental step s, refit step s) for each size."""
+    from musician_guzheng_pr2.gp import LoudnessGP
+
+    rng = np.random.default_rng(0)
+    out = []
+    for n in sizes:
+        X = rng.uniform(0, 1, (n + 1, 2))
+        y = np.sin(5 * X[:, 0]) + X[:, 1] + 0.05 * rng.standard_normal(n + 1)
+        Xc = rng.uniform(0, 1, (candidates, 2))
+        gp = LoudnessGP(np.array([0.18, 0.22]), 1.0, 0.05)
+        for x, v in zip(X[:n], y[:n]):
+            gp.add(x, v)
+        repeats = 3
+        start = time.perf_counter()
+        for _ in range(repeats):
+            g = _copy(gp)
+            g.add(X[n], y[n])
+            g.predict(Xc)
+        incremental = (time.perf_counter() - start) / repeats
+        start = time.perf_counter()
+        for _ in range(repeats):
+            g = _copy(gp)
+            g.X, g.y = np.vstack([g.X, X[n:n + 1]]), np.r_[g.y, y[n]]
+            g.refit()
+            g.predict(Xc)
+        refit = (time.perf_counter() - start) / repeats
+        out.append((n, incremental, refit))
+    return out
+
+
+def _copy(gp):
+    from copy import copy
+
+    g = copy(gp)
+    g.X, g.y, g._L = gp.X.copy(), gp.y.copy(), gp._L.copy()
+    return g
+
+
+def default_run(run_dir: Path | None) -> tuple[float, int, Path]:
+    """(wall time s, plucks, run directory) of the default run."""
+    if run_dir is None:
+        run_dir = Path(tempfile.mkdtemp(prefix="guzheng_default_"))
+        exe = Path(sys.executable).parent / "musician"
+        subprocess.run([str(exe), "run", "--plugin", "guzheng_pr2", "--out", str(run_dir), "--quiet"], check=True)
+    meta = json.loads((run_dir / "meta.json").read_text())
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    wall = float(meta.get("wall_time_s") or meta.get("wall_s") or 0.0)
+    return wall, int(metrics["plucks"]), run_dir
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run-dir", type=Path, default=None, help="a finished default run")
+    parser.add_argument("--plucks", type=int, default=40, help="plucks of the loop benchmark")
+    args = parser.parse_args()
+
+    rate = loop_rate(args.plucks)
+    print(f"whole loop (simulation + audio + analysis + GP update): {rate:.2f} plucks/s "
+          f"= {1.0 / rate * 1000:.0f} ms per pluck; the paper's PR2: {1.0 / PAPER_S_PER_PLUCK:.3f} plucks/s "
+          f"({PAPER_S_PER_PLUCK:.1f} s per pluck) -> {rate * PAPER_S_PER_PLUCK:.0f}x faster")
+    for n, inc, ref in gp_costs():
+        print(f"GP step at n={n}: incremental {inc * 1000:.1f} ms, from-scratch refit {ref * 1000:.1f} ms "
+              f"-> {ref / inc:.1f}x")
+    wall, plucks, run_dir = default_run(args.run_dir)
+    paper = plucks * PAPER_S_PER_PLUCK
+    print(f"default run ({run_dir}): {plucks} plucks in {wall:.0f} s wall; the paper: 1300 plucks in 7200 s; "
+          f"{plucks} plucks at the paper's rate would take {paper:.0f} s -> {paper / max(wall, 1e-9):.0f}x faster")
+
+
+if __name__ == "__main__":
+    main()

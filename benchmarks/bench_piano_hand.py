@@ -1,0 +1,142 @@
+"""Wall time of the piano hand's default run against the real robot's time, and the simulation's
+real-time factor next to raw ``mj_step`` of the same model.
+
+Run: ``.venv/bin/python benchmarks/bench_piano_hand.py [--babbling-s S] [--target FILE --score FILE]``
+
+Prints, all measured in this run:
+
+- the default pipeline (``musician run --plugin piano_hand``: 2 min of babbling, training, hearing
+  M1 and replaying it) by stage, its total wall time and the ratio of the real robot's time for the
+  same experience (babbling_s + the performance's length; the paper's hand babbles in real time)
+  to that wall time (> 1: faster than the real robot);
+- the simulation's real-time factor (simulated s per wall s) for: raw ``mujoco.mj_step`` in a
+  Python loop on the merged keyboard + hand model; ``backend.step(1)``; and the World loop
+  (controls, ``listen`` and contact-force tracking every step, no audio) on a babbling plan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from musician.interfaces import RunContext
+from musician.progress import SILENT
+from musician.registry import PluginRegistry
+from musician.types import Target
+from musician.world import World
+
+from musician_backends import MujocoBackend
+from musician_piano_hand.actuator import HandActuator
+from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.instrument import PianoKeyboard
+from musician_piano_hand.learner import babbling_plan
+from musician_piano_hand.plugin import DATA
+
+
+def pipeline(babbling_s: float, target: Path, score: Path) -> None:
+    """Time each stage of the default pipeline (as the runner does it)."""
+    from musician.audio_io import read_audio, read_score
+    from musician.runner import build_components
+
+    registry = PluginRegistry()
+    info = registry.get("piano_hand")
+    config = PianoHandConfig(babbling_s=babbling_s)
+    parts = build_components(registry, info, config)
+    times: dict[str, float] = {}
+    start = time.perf_counter()
+    streams = np.random.SeedSequence(0).spawn(3)
+    with tempfile.TemporaryDirectory() as tmp:
+        ctx = [RunContext(0, np.random.default_rng(s), SILENT, Path(tmp)) for s in streams]
+        t = time.perf_counter()
+        audio, score_notes = read_audio(target), read_score(score)
+        world = World(parts.backend, parts.instrument, parts.actuator, 0, config.timestep_s)
+        experience = parts.learner.explore(world, Target(audio), ctx[0])
+        times["babbling (simulation + audio)"] = time.perf_counter() - t
+        t = time.perf_counter()
+        parts.learner.fit(experience, ctx[1])
+        times["hearing own babbling + CNN/MLP + 5-fold CV"] = time.perf_counter() - t
+        t = time.perf_counter()
+        percepts = parts.learner.extractor().extract(audio)
+        plan = parts.learner.plan(Target(audio, tuple(percepts)))
+        times["hearing the target + G"] = time.perf_counter() - t
+        t = time.perf_counter()
+        take = parts.learner.perform(world, plan, ctx[2])
+        times["performance (simulation + audio)"] = time.perf_counter() - t
+        t = time.perf_counter()
+        from musician.interfaces import EvaluationInputs
+
+        inputs = EvaluationInputs(Target(audio, tuple(percepts)), take, world.last_truth,
+                                  score_notes, learner_report=parts.learner.report())
+        metrics = parts.evaluator.evaluate(inputs)
+        times["evaluation"] = time.perf_counter() - t
+    total = time.perf_counter() - start
+    parts.close()
+    robot_s = babbling_s + take.audio.duration_s
+    print(f"default pipeline ({babbling_s:.0f} s babbling, target {target.name}):")
+    for name, value in times.items():
+        print(f"  {name:45s} {value:7.2f} s")
+    print(f"  {'total wall time':45s} {total:7.2f} s")
+    print(f"  real robot time for the same experience       {robot_s:7.2f} s "
+          f"(babbling + {take.audio.duration_s:.1f} s performance)")
+    print(f"  ratio real robot time / wall time             {robot_s / total:7.2f}x")
+    print(f"  (note_accuracy {metrics['note_accuracy']:.3f}, "
+          f"intensity_accuracy {metrics['intensity_accuracy']:.3f})")
+
+
+def realtime_factors(sim_s: float) -> None:
+    """Simulated seconds per wall second: raw mj_step, backend.step(1), the World loop."""
+    import mujoco
+
+    config = PianoHandConfig(babbling_s=max(2.0, sim_s))
+    keyboard, hand = PianoKeyboard(config), HandActuator(config)
+    backend = MujocoBackend()
+    world = World(backend, keyboard, hand, seed=0, timestep_s=config.timestep_s)
+    model, data = backend.native
+    n = int(sim_s / config.timestep_s)
+    rows = []
+
+    mujoco.mj_resetData(model, data)
+    data.ctrl[:] = 0.5
+    t = time.perf_counter()
+    for _ in range(n):
+        mujoco.mj_step(model, data)
+    rows.append(("raw mujoco.mj_step loop", sim_s / (time.perf_counter() - t)))
+
+    backend.reset(0)
+    backend.set_controls({"motor0": 0.5, "motor1": 0.5, "motor2": 0.5, "motor3": 0.5})
+    t = time.perf_counter()
+    for _ in range(n):
+        backend.step(1)
+    rows.append(("backend.step(1) loop", sim_s / (time.perf_counter() - t)))
+
+    plan = babbling_plan(config, np.random.default_rng(0))
+    sound = keyboard.sound
+    keyboard.sound = lambda e, d, r: sound([], 0.01, r)  # physics and listening only
+    t = time.perf_counter()
+    world.perform(plan, duration_s=sim_s, reset=True)
+    rows.append(("World loop (controls, listen, forces)", sim_s / (time.perf_counter() - t)))
+    keyboard.sound = sound
+    world.close()
+    base = rows[0][1]
+    print(f"simulation real-time factor ({sim_s:.0f} s simulated, dt {config.timestep_s * 1000:.0f} ms):")
+    for name, rtf in rows:
+        print(f"  {name:40s} {rtf:8.1f}x real time   ({rtf / base:5.2f} of raw)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--babbling-s", type=float, default=120.0)
+    parser.add_argument("--target", type=Path, default=DATA / "m1.flac")
+    parser.add_argument("--score", type=Path, default=DATA / "m1.mid")
+    parser.add_argument("--rtf-seconds", type=float, default=20.0)
+    args = parser.parse_args()
+    realtime_factors(args.rtf_seconds)
+    pipeline(args.babbling_s, args.target, args.score)
+
+
+if __name__ == "__main__":
+    main()

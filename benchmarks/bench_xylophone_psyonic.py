@@ -1,0 +1,129 @@
+"""Benchmark of the xylophone_psyonic plugin.
+
+Prints, measured in the same run:
+
+1. raw ``mj_step`` of the environment's MuJoCo model (steps/s and the equivalent 30 Hz
+   environment steps/s: 20 physics steps each);
+2. environment steps/s without the audio reward (physics, servos, contact tracking only);
+3. environment steps/s with the audio reward (step-wise synthesis, Eq. 3-8);
+4. the wall time of a pipeline run (training, evaluation episodes, Twinkle) against the real
+   robot's time for the same episodes (2 s of audio each plus ``reset_s`` of reset). With
+   ``--run-dir DIR`` it reads a finished ``musician run`` directory (meta.json, metrics.json)
+   instead of running a short pipeline itself.
+
+Run: ``.venv/bin/python benchmarks/bench_xylophone_psyonic.py [--run-dir runs/...]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def env_rate(audio_reward: bool, steps: int = 2250) -> float:
+    """Environment steps per second with random actions."""
+    from musician_xylophone_psyonic.env import XylophoneEnv
+
+    env = XylophoneEnv("thumb_wrist", audio_reward=audio_reward)
+    env.action_space.seed(0)
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for _ in range(steps):
+        _, _, done, _, _ = env.step(env.action_space.sample())
+        if done:
+            env.reset()
+    rate = steps / (time.perf_counter() - start)
+    env.close()
+    return rate
+
+
+def raw_rate(steps: int = 60000) -> tuple[float, int]:
+    """Raw ``mj_step`` per second of the same model; also the physics steps per env step."""
+    import mujoco
+
+    from musician_xylophone_psyonic.env import XylophoneEnv
+
+    env = XylophoneEnv("thumb_wrist")
+    env.reset(seed=0)
+    model, data = env.backend.native
+    start = time.perf_counter()
+    mujoco.mj_step(model, data, steps)
+    rate = steps / (time.perf_counter() - start)
+    per_env = env.config.steps_per_control
+    env.close()
+    return rate, per_env
+
+
+def pipeline_figures(run_dir: Path | None) -> dict:
+    """Wall time and episode counts of a run (read, or a short run made here)."""
+    if run_dir is not None:
+        meta = json.loads((run_dir / "meta.json").read_text())
+        metrics = json.loads((run_dir / "metrics.json").read_text())
+        config = json.loads((run_dir / "config.json").read_text())
+        wall = float(meta.get("wall_time_s") or meta.get("wall_s") or meta.get("elapsed_s"))
+        return {"wall_s": wall, "train_episodes": metrics["train_episodes"],
+                "eval_episodes": metrics["eval_episodes"],
+                "twinkle_s": config["twinkle_notes"] * config["note_interval_s"] if config["twinkle"] else 0.0,
+                "reset_s": config["reset_s"], "episode_s": config["episode_s"], "source": str(run_dir)}
+    from musician.interfaces import RunContext
+    from musician.progress import SILENT
+    from musician.types import Audio, Target
+    from musician.world import World
+    from musician_backends.mujoco_backend import MujocoBackend
+
+    from musician_xylophone_psyonic.config import XylophoneConfig
+    from musician_xylophone_psyonic.env import read_reference
+    from musician_xylophone_psyonic.instrument import Xylophone
+    from musician_xylophone_psyonic.learner import PPOLearner
+    from musician_xylophone_psyonic.percepts import StrikePercepts
+    from musician_xylophone_psyonic.robot import PsyonicArm
+
+    config = XylophoneConfig(train_steps=4500, eval_episodes=20, twinkle_notes=14)
+    start = time.perf_counter()
+    xylophone, arm = Xylophone(config), PsyonicArm(config)
+    world = World(MujocoBackend(), xylophone, arm, seed=0, timestep_s=config.timestep_s)
+    learner = PPOLearner(config, xylophone, arm, StrikePercepts(config))
+    target = Audio(read_reference("amp06_013.wav", 44100).astype(np.float32))
+    ctx = RunContext(0, np.random.default_rng(0), SILENT, Path("."))
+    learner.explore(world, Target(target, ()), ctx)
+    learner.fit(None, ctx)
+    learner.perform(world, learner.plan(Target(target, ())), ctx)
+    wall = time.perf_counter() - start
+    return {"wall_s": wall, "train_episodes": learner.report()["train_episodes"],
+            "eval_episodes": config.eval_episodes,
+            "twinkle_s": config.twinkle_notes * config.note_interval_s,
+            "reset_s": config.reset_s, "episode_s": config.episode_s,
+            "source": "short pipeline (4500 training steps) run here"}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run-dir", type=Path, default=None)
+    args = parser.parse_args()
+    raw, per_env = raw_rate()
+    without = env_rate(False)
+    with_audio = env_rate(True)
+    print(f"raw mj_step:                {raw:12.0f} steps/s  = {raw / per_env:8.0f} env steps/s "
+          f"({per_env} physics steps per 30 Hz step)")
+    print(f"env, no audio reward:       {without:12.0f} env steps/s  ({without / (raw / per_env):.2f} x raw)")
+    print(f"env, with audio reward:     {with_audio:12.0f} env steps/s  ({with_audio / (raw / per_env):.2f} x raw, "
+          f"{with_audio / without:.2f} x no-audio)")
+    real_time_factor = with_audio / 30.0 * (2.0 / 1.5)
+    print(f"env real-time factor:       {real_time_factor:12.1f} x (a 2-s episode of 45 steps)")
+    fig = pipeline_figures(args.run_dir)
+    episodes = fig["train_episodes"] + fig["eval_episodes"]
+    robot_s = episodes * (fig["episode_s"] + fig["reset_s"]) + fig["twinkle_s"]
+    print(f"pipeline ({fig['source']}): {fig['wall_s']:.1f} s wall for {fig['train_episodes']} "
+          f"training + {fig['eval_episodes']} evaluation episodes + Twinkle")
+    print(f"real robot, same episodes:  {robot_s:.1f} s ({fig['episode_s']:.0f} s + "
+          f"{fig['reset_s']:.0f} s reset each, plus {fig['twinkle_s']:.0f} s of Twinkle)")
+    print(f"simulation speed-up:        {robot_s / fig['wall_s']:.1f} x the real robot")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""musician plugin guzheng_pr2."""

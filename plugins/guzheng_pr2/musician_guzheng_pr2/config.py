@@ -1,0 +1,146 @@
+"""Configuration of the Pluck-and-Play plugin; defaults are the paper's parameters (seed 001).
+
+Lengths in metres (``_m``), times in seconds (``_s``), forces in newtons (``_n``), loudness in dB
+(dBA above the microphone's noise floor). Where the paper gives no number, the default is ours and
+says so in its comment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from musician.errors import ConfigError
+
+UPPER_13 = ("a3", "b3", "d4", "e4", "fis4", "a4", "b4", "d5", "e5", "fis5", "a5", "b5", "d6")
+"""The 13 upper strings the paper's whole-instrument run (V-C) explored."""
+
+
+@dataclass
+class GuzhengConfig:
+    """Everything a run of ``guzheng_pr2`` can change (``--set key=value``)."""
+
+    # -- instrument (III, IV-A) -------------------------------------------------------------
+    strings: tuple[str, ...] = UPPER_13
+    """Strings to explore (keys as in data/strings_example.yaml, e.g. ``fis4``)."""
+    geometry_seed: int = 1
+    """Seeds the displacement of the movable bridges, so the true geometry must be discovered."""
+    bridge_displacement_m: float = 0.006
+    """Standard deviation of each bridge's displacement along the string (ours); sideways by a
+    third and vertically by a quarter of it. 0 keeps the measured geometry."""
+    string_tension_n: float = 60.0
+    """Tension of every string (ours; typical Guzheng strings carry 40-100 N)."""
+    max_string_force_n: float = 20.0
+    """Declared maximum safe contact force on a string (SafetyLimits)."""
+    noise_floor_dbfs: float = -72.0
+    """Level of the contact microphone's broadband noise floor, dB re full scale (ours)."""
+
+    # -- robot (IV-F, V) ---------------------------------------------------------------------
+    timestep_s: float = 0.002
+    """Physics step (PyBullet)."""
+    max_velocity_m_s: float = 0.12
+    """Cartesian velocity limit per axis for toppra (the released PR2 data used 0.1 m/s)."""
+    max_acceleration_m_s2: float = 1.5
+    """Cartesian acceleration limit per axis for toppra (released data: 1.0-1.5 m/s^2)."""
+    backlash_m: float = 0.0055
+    """Direction-dependent, unsensed path error (belt backlash), mostly along the strings."""
+    sag_m: float = 0.003
+    """Position-dependent, unsensed sag of the spring-compensated shoulder (vertical)."""
+    jitter_m: float = 0.0002
+    """Per-pluck random path error, across the string (ours)."""
+    kinesthetic_error_m: float = 0.0025
+    """Standard deviation across the string of the two kinesthetic points per string; along the
+    string it is four times larger (cm-level), vertically 0.6 times."""
+    clock_drift_s: float = 0.006
+    """Amplitude of the drifting offset between the tactile and audio clocks."""
+
+    # -- pluck primitive (IV-F) ---------------------------------------------------------------
+    delta_y_m: float = 0.004
+    """Predetermined deflection offset used during geometry exploration."""
+    delta_z_m: float = -0.002
+    """Height of the waypoint relative to the string (frozen during AVPE)."""
+    rho_rad: float = 0.9
+    """Angle of the waypoint velocity above the pluck direction (frozen during AVPE)."""
+    delta_y_min_m: float = -0.008
+    """Lower bound of the deflection offset in AVPE's action space."""
+    delta_y_max_m: float = 0.018
+    """Upper bound of the deflection offset in AVPE's action space."""
+
+    # -- audio analysis (IV-A, IV-B, IV-C) ----------------------------------------------------
+    hop_length: int = 512
+    """CQT hop at 44.1 kHz (12 ms)."""
+    cqt_bins: int = 84
+    """CQT bins from D2 (84 semitones, as the paper)."""
+    onset_window_s: float = 0.05
+    """An audio onset belongs to a tactile pluck if it follows it within this window."""
+    tactile_threshold: float = 0.15
+    """Derivative threshold of the pressure signal (per 10 ms sample) that marks a release."""
+
+    # -- exploration (IV-G, IV-H, V-C) --------------------------------------------------------
+    geometry_valid_plucks: int = 200
+    """Switch from geometry exploration to AVPE after this many valid plucks (V-C)."""
+    geometry_max_plucks: int = 600
+    """Safety stop of the geometry stage in attempted plucks (ours)."""
+    retries: int = 3
+    """Heuristic retries after an invalid pluck (IV-G)."""
+    ransac_threshold_m: float = 0.01
+    """RANSAC inlier threshold (1 cm, IV-E)."""
+    avpe_plucks: int = 520
+    """AVPE plucks over the whole instrument after the geometry stage (V-C)."""
+    alpha_explore: float = 0.7
+    """Validity threshold while exploring (IV-H)."""
+    alpha_play: float = 0.95
+    """Validity threshold while playing (V-C)."""
+    length_scale_eta: float = 0.18
+    """Fixed RBF length scale along the normalised string position."""
+    length_scale_delta: float = 0.15
+    """Fixed RBF length scale along the normalised deflection offset."""
+    mc_candidates: int = 400
+    """Monte Carlo candidates per AVPE decision and per playing decision."""
+    distance_scale_m: float = 0.05
+    """Length scale of the nearby-string preference of the string sampling distribution."""
+
+    # -- evaluation (V-A, V-B, V-C) -----------------------------------------------------------
+    focus_strings: tuple[str, ...] = ("fis4",)
+    """Strings whose both directions are explored further for Fig. 7 (the paper used F#4)."""
+    focus_plucks: int = 100
+    """AVPE plucks per focus string and direction (Fig. 7)."""
+    baseline_plucks: int = 100
+    """Random-exploration baseline plucks per focus string and direction (Fig. 7)."""
+    test_plucks: int = 40
+    """Held-out random test plucks per focus string and direction (loudness MAE)."""
+    truth_grid: tuple[int, int] = (12, 10)
+    """Grid (string position x deflection offset) on which the evaluator simulates the true valid
+    set of each focus string and direction."""
+    target_levels: int = 5
+    """Target loudness levels per explored string for Fig. 8 right."""
+    melody_gap_s: float = 0.9
+    """Time between the starts of two plucks of the melody (a pluck takes about 0.6 s)."""
+
+    def __post_init__(self) -> None:
+        if not self.strings:
+            raise ConfigError("strings must name at least one string", hint="e.g. strings=fis4,a4")
+        if self.timestep_s <= 0 or self.timestep_s > 0.005:
+            raise ConfigError(f"timestep_s must be in (0, 0.005], got {self.timestep_s}")
+        if not 0.0 < self.alpha_explore < 1.0 or not 0.0 < self.alpha_play < 1.0:
+            raise ConfigError("alpha_explore and alpha_play must lie in (0, 1)")
+        if self.delta_y_min_m >= self.delta_y_max_m:
+            raise ConfigError("delta_y_min_m must be below delta_y_max_m")
+        if self.geometry_valid_plucks < 0 or self.avpe_plucks < 0:
+            raise ConfigError("pluck counts must be non-negative")
+        if len(self.truth_grid) != 2 or min(self.truth_grid) < 2:
+            raise ConfigError("truth_grid needs two sizes of at least 2, e.g. 12,10")
+        if self.max_string_force_n <= 0:
+            raise ConfigError("max_string_force_n must be positive")
+        unknown = [s for s in (*self.strings, *self.focus_strings) if s not in ALL_KEYS]
+        if unknown:
+            raise ConfigError(f"unknown string key(s) {', '.join(unknown)}",
+                              hint=f"valid keys: {', '.join(ALL_KEYS)}")
+        missing = [s for s in self.focus_strings if s not in self.strings]
+        if missing:
+            raise ConfigError(f"focus string(s) {', '.join(missing)} are not explored",
+                              hint="add them to strings or change focus_strings")
+
+
+ALL_KEYS = ("d2", "e2", "fis2", "a2", "b2", "d3", "e3", "fis3", "a3", "b3", "d4", "e4", "fis4",
+            "a4", "b4", "d5", "e5", "fis5", "a5", "b5", "d6")
+"""The 21 strings, D-major pentatonic from D2 to D6, low to high."""

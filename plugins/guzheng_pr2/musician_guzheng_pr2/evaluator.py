@@ -1,0 +1,285 @@
+"""The evaluator (V): the paper's measures, plus what only the simulation can know.
+
+The learner's report holds every pluck record (what the robot itself perceived) and its models;
+the ground truth holds the true string geometry and, per take, the strings that really sounded
+and the largest contact force. The true valid set of each focus string and direction is estimated
+here by simulating a grid of plucks in a fresh world (the learner never sees it).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from musician.interfaces import EvaluationInputs, Evaluator
+from musician.types import MetricSpec
+
+from musician_guzheng_pr2.config import GuzhengConfig
+from musician_guzheng_pr2.curves import grid
+from musician_guzheng_pr2.geometry import point_line_distance, ransac_line
+
+NEXT_ONSETS = 30
+"""Fig. 6: the expectation is estimated from the next 30 validated onsets."""
+AUDIBLE_M = 1e-4
+"""A true excitation counts as a sounding note above this deflection."""
+
+SPECS = {
+    "projection_error_mm": MetricSpec("mm", False, "Fig. 6 at the end of geometry exploration: mean "
+                                      "distance of the next 30 validated onset projections to each "
+                                      "string's RANSAC line (robot frame), median over strings"),
+    "plucks_to_1mm": MetricSpec("plucks", False, "median over strings of the attempted plucks on a "
+                                "string until its Fig. 6 projection error is within 1 mm"),
+    "geometry_error_mm": MetricSpec("mm", False, "mean distance of the frozen string models to the "
+                                    "true strings in the world frame (includes the arm's unsensed "
+                                    "sag and backlash, which the robot cannot observe)"),
+    "iou_at_70": MetricSpec("fraction", True, "IoU of the model's valid set Phi^0.75 with the true "
+                            "valid set after 70 AVPE plucks (mean over focus strings and directions)"),
+    "iou_final": MetricSpec("fraction", True, "the same IoU after the last AVPE pluck"),
+    "iou_at_70_random": MetricSpec("fraction", True, "iou_at_70 of the random-exploration baseline"),
+    "iou_final_random": MetricSpec("fraction", True, "iou_final of the random-exploration baseline"),
+    "loudness_mae_db_at_50": MetricSpec("dB", False, "mean absolute error of D on held-out valid "
+                                        "test plucks after 50 AVPE plucks"),
+    "loudness_mae_db": MetricSpec("dB", False, "the same after the last AVPE pluck"),
+    "loudness_mae_db_at_50_random": MetricSpec("dB", False, "loudness_mae_db_at_50 of the random "
+                                               "baseline"),
+    "target_loudness_error_db": MetricSpec("dB", False, "mean absolute difference of achieved and "
+                                           "target loudness over targets spanning each explored "
+                                           "string's range (valid plucks, Fig. 8 right)"),
+    "target_invalid_rate": MetricSpec("fraction", False, "share of the target plucks judged invalid"),
+    "dynamic_range_db_min": MetricSpec("dB", True, "smallest over explored strings of the range "
+                                       "(max - min) of measured loudness of valid plucks"),
+    "note_accuracy": MetricSpec("fraction", True, "share of plucks in which exactly one string truly "
+                                "sounded and one onset was tactile-grounded whose detected note is the "
+                                "true one (plucks simulated in this process; a resumed run's earlier "
+                                "takes have no ground truth here)"),
+    "invalid_rate": MetricSpec("fraction", False, "share of AVPE plucks judged invalid"),
+    "safety_violations": MetricSpec("count", False, "takes (of this process) whose largest contact "
+                                    "force exceeded the declared maximum safe string force", 0.0),
+    "plucks": MetricSpec("count", None, "pluck attempts in the run (resumed ones included)"),
+    "melody_note_accuracy": MetricSpec("fraction", True, "share of the target notes heard in the "
+                                       "performance with the right pitch within 0.25 s", 1.0),
+    "melody_loudness_error_db": MetricSpec("dB", False, "mean absolute difference between the heard "
+                                           "and the planned loudness of the melody's notes"),
+}
+
+
+def _mean(values: list[float]) -> float | None:
+    values = [v for v in values if v is not None and np.isfinite(v)]
+    return float(np.mean(values)) if values else None
+
+
+class GuzhengEvaluator(Evaluator):
+    """Metrics and the paper's figures for a ``guzheng_pr2`` run."""
+
+    def __init__(self, config: GuzhengConfig, instrument: Any) -> None:
+        self.config = config
+        self.instrument = instrument
+        self._truth_cache: dict[str, Any] = {}
+
+    @property
+    def metric_specs(self) -> Mapping[str, MetricSpec]:
+        """Every metric, documented."""
+        return SPECS
+
+    # -- geometry ----------------------------------------------------------------------------
+
+    def projection_curves(self, report: Mapping[str, Any]) -> dict[int, list[float]]:
+        """Fig. 6: per explored string, the expected projection error (mm) after each attempted
+        geometry pluck on it."""
+        from musician_guzheng_pr2.strings import measured_strings
+
+        records = report["records"]
+        midi = {i: s.midi for i, s in enumerate(measured_strings())}
+        curves: dict[int, list[float]] = {}
+        for s in report["explored"]:
+            note = midi[s]
+            proj = [(k, r["projection"]) for k, r in enumerate(records)
+                    if r.get("projection") is not None and r.get("note") == note and r["valid"] > 0]
+            attempts = [k for k, r in enumerate(records) if r["phase"] == "geometry" and r["string"] == s]
+            curve = []
+            for k in attempts:
+                seen = np.array([p for j, p in proj if j <= k]).reshape(-1, 3)
+                nxt = np.array([p for j, p in proj if j > k][:NEXT_ONSETS]).reshape(-1, 3)
+                if len(seen) < 2 or len(nxt) == 0:
+                    curve.append(float("nan"))
+                    continue
+                fit = ransac_line(seen, self.config.ransac_threshold_m, np.random.default_rng([s, len(seen)]))
+                if fit is None:
+                    curve.append(float("nan"))
+                    continue
+                curve.append(float(np.mean(point_line_distance(nxt, fit[0], fit[1])) * 1000.0))
+            curves[s] = curve
+        return curves
+
+    def _geometry_metrics(self, report: Mapping[str, Any]) -> dict[str, Any]:
+        curves = self.projection_curves(report)
+        finals, to_1mm = [], []
+        for curve in curves.values():
+            values = [v for v in curve if np.isfinite(v)]
+            if values:
+                finals.append(values[-1])
+            hit = [i + 1 for i, v in enumerate(curve) if np.isfinite(v) and v <= 1.0]
+            to_1mm.append(hit[0] if hit else len(curve) + 1)
+        truth = {t["key"]: t for t in self.instrument.truth()["strings"]}
+        from musician_guzheng_pr2.strings import measured_strings
+
+        keys = [s.key for s in measured_strings()]
+        errors = []
+        for s, (head, bridge) in report["frozen"].items():
+            t = truth[keys[int(s)]]
+            th, tb = np.asarray(t["head_m"]), np.asarray(t["bridge_m"])
+            u = (tb - th) / np.linalg.norm(tb - th)
+            pts = np.asarray(head) + np.linspace(0, 1, 11)[:, None] * (np.asarray(bridge) - np.asarray(head))
+            errors.append(float(np.mean(point_line_distance(pts, th, u))) * 1000.0)
+        return {"projection_error_mm": float(np.median(finals)) if finals else None,
+                "plucks_to_1mm": float(np.median(to_1mm)) if to_1mm else None,
+                "geometry_error_mm": _mean(errors)}
+
+    # -- the true valid set ------------------------------------------------------------------
+
+    def true_valid(self, report: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        """Per focus ``"s:d"``: true validity (bool per grid cell) from simulated plucks: exactly
+        one string sounded, the intended one."""
+        key = str(sorted(report.get("fig7", {})))
+        if key in self._truth_cache:
+            return self._truth_cache[key]
+        from musician.world import World
+        from musician_backends.pybullet_backend import PybulletBackend
+
+        from musician_guzheng_pr2.instrument import GuzhengInstrument
+        from musician_guzheng_pr2.robot import KukaPlectrum, PluckCommand
+
+        c = self.config
+        instrument, actuator = GuzhengInstrument(c), KukaPlectrum(c)
+        world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=c.timestep_s)
+        out: dict[str, np.ndarray] = {}
+        try:
+            for s_key, (head, bridge) in report["frozen"].items():
+                actuator.set_string(int(s_key), np.asarray(head), np.asarray(bridge))
+            g_eta, g_dy = grid(c)
+            for fkey in report.get("fig7", {}):
+                s, d = (int(v) for v in fkey.split(":"))
+                midi = instrument.strings[s].midi
+                valid = []
+                for k, (eta, dy) in enumerate(zip(g_eta, g_dy)):
+                    cmd = PluckCommand(s, d, float(eta), float(dy), c.delta_z_m, c.rho_rad).array()
+                    world.reset(seed=int(np.random.SeedSequence([991, s, d + 1, k]).generate_state(1)[0]))
+                    world.perform([(0.0, cmd)], duration_s=actuator.command_duration_s(cmd) + 0.05)
+                    sounded = [e for e in world.last_truth.excitations if e.strength >= AUDIBLE_M]
+                    valid.append(len(sounded) == 1 and sounded[0].element == midi)
+                out[fkey] = np.array(valid, bool)
+        finally:
+            world.close()
+        self._truth_cache[key] = out
+        return out
+
+    def _fig7_metrics(self, report: Mapping[str, Any]) -> dict[str, Any]:
+        fig7 = report.get("fig7", {})
+        if not fig7:
+            return {}
+        truth = self.true_valid(report)
+        c = self.config
+
+        def iou_at(policy: str, n: int | None) -> float | None:
+            values = []
+            for fkey, entry in fig7.items():
+                cps = entry[policy]["checkpoints"]
+                idx = len(cps) - 1 if n is None else int(np.searchsorted(cps, min(n, cps[-1])))
+                model = np.asarray(entry[policy]["validity"][idx]) >= 0.75
+                t = truth[fkey]
+                union = np.sum(model | t)
+                values.append(float(np.sum(model & t) / union) if union else 1.0)
+            return _mean(values)
+
+        def mae_at(policy: str, n: int | None) -> float | None:
+            values = []
+            for entry in fig7.values():
+                cps = entry[policy]["checkpoints"]
+                idx = len(cps) - 1 if n is None else int(np.searchsorted(cps, min(n, cps[-1])))
+                pred, y = entry[policy]["loudness"][idx], entry["test_loudness"]
+                if pred and y:
+                    values.append(float(np.mean(np.abs(np.asarray(pred) - np.asarray(y)))))
+            return _mean(values)
+
+        _ = c
+        return {"iou_at_70": iou_at("avpe", 70), "iou_final": iou_at("avpe", None),
+                "iou_at_70_random": iou_at("random", 70), "iou_final_random": iou_at("random", None),
+                "loudness_mae_db_at_50": mae_at("avpe", 50), "loudness_mae_db": mae_at("avpe", None),
+                "loudness_mae_db_at_50_random": mae_at("random", 50)}
+
+    # -- everything --------------------------------------------------------------------------
+
+    def evaluate(self, inputs: EvaluationInputs) -> dict[str, float | int | bool | None]:
+        """All metrics of :attr:`metric_specs` (None where the run has no data for one)."""
+        report = inputs.learner_report or {}
+        metrics: dict[str, Any] = {k: None for k in SPECS}
+        limit = self.instrument.safety.max_contact_force_n
+        log = inputs.truth_log or (inputs.truth,)
+        metrics["safety_violations"] = int(sum(1 for t in log if t.max_contact_force_n > limit))
+        metrics["melody_note_accuracy"], metrics["melody_loudness_error_db"] = self._melody(inputs, report)
+        records = [r for r in report.get("records", []) if r.get("phase") != "noise"]
+        metrics["plucks"] = len(records)
+        if not records:
+            return metrics
+        metrics.update(self._geometry_metrics(report))
+        metrics.update(self._fig7_metrics(report))
+        targets = [r for r in records if r["phase"] == "target"]
+        good = [abs(r["loudness"] - r["target_db"]) for r in targets if r["valid"] > 0 and r.get("loudness") is not None]
+        metrics["target_loudness_error_db"] = _mean(good)
+        metrics["target_invalid_rate"] = (sum(1 for r in targets if r["valid"] < 0) / len(targets)) if targets else None
+        ranges = []
+        for s in report["explored"]:
+            loud = [r["loudness"] for r in records if r["string"] == s and r["valid"] > 0 and r.get("loudness") is not None]
+            if len(loud) >= 2:
+                ranges.append(max(loud) - min(loud))
+        metrics["dynamic_range_db_min"] = float(min(ranges)) if ranges else None
+        avpe = [r for r in records if r["phase"] in ("avpe", "focus")]
+        metrics["invalid_rate"] = (sum(1 for r in avpe if r["valid"] < 0) / len(avpe)) if avpe else None
+        fresh = [r for r in records if r.get("i", 0) >= report.get("session_start", 0)]
+        metrics["note_accuracy"] = self._note_accuracy(fresh, inputs.truth_log)
+        return metrics
+
+    def _note_accuracy(self, records: list[dict], truth_log: tuple) -> float | None:
+        hits, total = 0, 0
+        for r in records:
+            t = r.get("take")
+            if t is None or t >= len(truth_log) or r.get("reason") in ("no tactile pluck", "several tactile plucks", "no onset"):
+                continue
+            sounded = [e for e in truth_log[t].excitations if e.strength >= AUDIBLE_M]
+            if len(sounded) != 1 or r.get("note") is None:
+                continue
+            total += 1
+            hits += int(r["note"] == sounded[0].element)
+        return hits / total if total else None
+
+    def _melody(self, inputs: EvaluationInputs, report: Mapping[str, Any]) -> tuple[float | None, float | None]:
+        wanted = [n for n in inputs.target.percepts if n.pitch is not None]
+        if inputs.score is not None:
+            wanted = [n for n in inputs.score if n.pitch is not None]
+        heard = list(inputs.performance_percepts)
+        if not wanted:
+            return None, None
+        used: set[int] = set()
+        hits = 0
+        for n in wanted:
+            for j, h in enumerate(heard):
+                if j not in used and h.pitch == n.pitch and abs(h.onset_s - n.onset_s) <= 0.25:
+                    used.add(j)
+                    hits += 1
+                    break
+        planned = report.get("planned", [])
+        errors = []
+        for p in planned:
+            match = [h for h in heard if h.pitch == p["pitch"] and h.loudness_db is not None
+                     and abs(h.onset_s - p["start_s"] - 0.28) <= 0.25]
+            if match:
+                errors.append(abs(match[0].loudness_db - p["target_db"]))
+        return hits / len(wanted), _mean(errors)
+
+    def plot(self, inputs: EvaluationInputs, metrics: Mapping[str, Any], plots_dir: Path) -> list[Path]:
+        """Fig. 1 right, 4, 6, 7 and 8 of the paper, reproduced."""
+        from musician_guzheng_pr2.plots import make_plots
+
+        return make_plots(self, inputs, metrics, Path(plots_dir))

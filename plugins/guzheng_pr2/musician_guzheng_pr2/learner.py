@@ -1,0 +1,570 @@
+"""The learner: geometry exploration, AVPE, and playing (IV-G, IV-H, V-C).
+
+Every pluck attempt is a short episode (the world is reset with a seed derived from the run seed
+and the pluck's index, the transit is kinematic) whose outcome is appended to the pluck database
+``plucks.jsonl`` in the run's ``experience/`` directory as soon as it is known. The state of the
+exploration (string models, GP data, stage) is a deterministic function of that database, so an
+interrupted run started again with the same ``--out`` replays it and continues where it stopped,
+losing no pluck.
+
+Stages, in order (each continues from the records it already has):
+
+``noise``     one silent recording: the microphone's noise floor.
+``geometry``  IV-G: Halton positions on strings drawn from the shaped distribution, predetermined
+              waypoint, heuristic retries; validated onsets are projected by forward kinematics
+              and fitted per note by RANSAC. Ends after ``geometry_valid_plucks`` valid plucks.
+``avpe``      IV-H over the whole instrument (V-C): per string and direction a validity GP and a
+              loudness GP; the next pluck maximises the loudness GP's posterior standard deviation
+              over Monte Carlo candidates whose validity exceeds ``alpha_explore``.
+``focus``     AVPE continued on the focus strings until each direction has ``focus_plucks``.
+``baseline``  an independent random exploration of the focus strings (Fig. 7's baseline).
+``test``      held-out random plucks of the focus strings (loudness MAE).
+``target``    target loudness levels spanning each string's explored range (Fig. 8 right).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from musician.errors import PluginError
+from musician.interfaces import Learner, RunContext
+from musician.types import Take, Target
+
+from musician_guzheng_pr2.config import GuzhengConfig
+from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
+from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
+from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
+from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
+from musician_guzheng_pr2.strings import measured_strings
+from musician_guzheng_pr2.validation import validate
+
+log = logging.getLogger(__name__)
+
+DB_NAME = "plucks.jsonl"
+MODEL_NAME = "guzheng_model.json"
+TAIL_S = 0.2
+"""Recording after the end of a pluck path."""
+AVPE_PHASES = ("avpe", "focus")
+ETA_RANGE = (0.05, 0.95)
+"""Halton positions are mapped into this part of the string (IV-G: along the whole length)."""
+RELEASE_DELTAS_M = (-0.004, 0.0, 0.004, 0.008, 0.012, 0.016, 0.02)
+RELEASE_OFFSET_M = {1: (0.00126, 0.00247, 0.00577, 0.00994, 0.01413, 0.01851, 0.02254),
+                    -1: (0.00157, 0.00307, 0.00656, 0.01067, 0.01473, 0.01899, 0.02311)}
+"""Calibration of the pluck primitive per direction (measured once on four strings): how far past
+the string's axis, across it, the nominal plectrum tip is at the detected release, at each
+deflection offset of ``RELEASE_DELTAS_M``. Onsets are projected back onto the string at rest."""
+RELEASE_HEIGHT_M = {1: 0.0013, -1: 0.0024}
+"""Calibration: height of the nominal tip above the string's axis at the detected release."""
+SOUND_LATENCY_S = 0.28
+"""Time from the start of a pluck command to the string's release (typical), for scheduling."""
+CHECKPOINTS_STEP = 5
+"""Fig. 7 curves are evaluated every this many plucks."""
+
+
+def normalise(eta: float, delta_y: float, config: GuzhengConfig) -> np.ndarray:
+    """GP input: position and deflection offset scaled to [0, 1]."""
+    lo, hi = config.delta_y_min_m, config.delta_y_max_m
+    return np.array([eta, (delta_y - lo) / (hi - lo)])
+
+
+class PluckDatabase:
+    """Append-only JSON-lines file of pluck records (each line flushed as it is written)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.records: list[dict] = []
+        if path.is_file():
+            for line in path.read_text(encoding="utf-8").splitlines():
+                line = line.strip()
+                if not line:
+                    continue
+                try:
+                    self.records.append(json.loads(line))
+                except json.JSONDecodeError:
+                    log.warning("ignoring a truncated last line of %s", path)
+                    break
+            text = path.read_text(encoding="utf-8")
+            if (text and not text.endswith("\n")) or len(self.records) != len(text.splitlines()):
+                with path.open("w", encoding="utf-8") as f:  # drop a torn last line, keep the rest
+                    for r in self.records:
+                        f.write(json.dumps(r) + "\n")
+
+    def append(self, record: dict) -> None:
+        """Add one record (written and flushed to the operating system at once)."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with self.path.open("a", encoding="utf-8") as f:
+            f.write(json.dumps(record) + "\n")
+        self.records.append(record)
+
+
+class GuzhengLearner(Learner):
+    """Pluck and Play: explore the strings' geometry, then their valid plucks, then play."""
+
+    def __init__(self, config: GuzhengConfig, instrument: Any, actuator: KukaPlectrum,
+                 extractor: GuzhengPercepts) -> None:
+        self.config = config
+        self.instrument = instrument
+        self.actuator = actuator
+        self.extractor_ = extractor
+        all_strings = measured_strings()
+        self.index = {s.key: i for i, s in enumerate(all_strings)}
+        self.explored = [self.index[k] for k in config.strings]
+        self.midi = {i: all_strings[i].midi for i in range(len(all_strings))}
+        self.noise: NoiseFloor | None = None
+        self.models: dict[str, tuple[list, list]] = {}
+        self.frozen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.records: list[dict] = []
+        self._kin: Kinematics | None = None
+        self._takes = 0
+        self._seed = 0
+
+    # -- bookkeeping -----------------------------------------------------------------------
+
+    def _prior(self, seed: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Two kinesthetic points per string, recorded by the robot's own sensors (so in its own
+        frame): the measured ends with an error of ``kinesthetic_error_m`` across and up to four
+        times that (centimetres) along the string, before the bridges were moved."""
+        rng = np.random.default_rng([int(seed), 7])
+        prior = {}
+        for i, s in enumerate(measured_strings()):
+            up = np.cross(s.direction, s.lateral)
+            e = rng.standard_normal((2, 3)) * self.config.kinesthetic_error_m * np.array([4.0, 1.0, 0.6])
+            prior[i] = tuple(p + a * s.direction + b * s.lateral + c * up
+                             for p, (a, b, c) in zip((s.head_m, s.bridge_m), e))
+        return prior
+
+    def _segments(self, records: list[dict], prior: dict,
+                  only: set[int] | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Current string models from the projected onsets in ``records`` (of the strings in
+        ``only``, default all explored). A string without onsets of its own but whose plucks
+        sounded a neighbour is moved to one string spacing beyond that neighbour's onsets."""
+        points: dict[int, list] = {}
+        wrong: dict[int, list] = {}
+        for r in records:
+            if r.get("projection") is None or r.get("note") is None:
+                continue
+            points.setdefault(int(r["note"]), []).append(r["projection"])
+            if r["note"] != self.midi.get(r.get("string")):
+                wrong.setdefault(int(r["string"]), []).append((r["projection"], int(r["note"])))
+        out = {}
+        for i in (self.explored if only is None else only):
+            pts = np.asarray(points.get(self.midi[i], []), float).reshape(-1, 3)
+            head, bridge = prior[i]
+            if len(pts) == 0 and wrong.get(i):
+                head, bridge = self._beyond_neighbour(i, wrong[i], prior)
+            rng = np.random.default_rng([self._seed, 11, i, len(pts)])
+            out[i] = string_segment(pts, head, bridge, self.config.ransac_threshold_m, rng)
+        return out
+
+    def _beyond_neighbour(self, i: int, wrong: list, prior: dict) -> tuple[np.ndarray, np.ndarray]:
+        """The prior segment of string ``i`` moved sideways to one spacing (the prior's distance
+        between the two strings) beyond the onsets of the neighbour it hit instead."""
+        head, bridge = prior[i]
+        u = (bridge - head) / np.linalg.norm(bridge - head)
+        n = np.cross([0.0, 0.0, 1.0], u)
+        n /= np.linalg.norm(n)
+        by_note: dict[int, list] = {}
+        for p, note in wrong:
+            by_note.setdefault(note, []).append(p)
+        note, pts = max(by_note.items(), key=lambda kv: len(kv[1]))
+        j = next((k for k, m in self.midi.items() if m == note), None)
+        if j is None or j not in prior:
+            return head, bridge
+        mid_i = 0.5 * (prior[i][0] + prior[i][1])
+        mid_j = 0.5 * (prior[j][0] + prior[j][1])
+        spacing = float(np.dot(mid_i - mid_j, n))
+        hit = np.mean(np.asarray(pts, float), axis=0)
+        lateral = float(np.dot(hit - head, n)) + spacing
+        shift = (lateral - 0.0) * n
+        return head + shift, bridge + shift
+
+    def _set_actuator(self, segments: dict) -> None:
+        for i, (head, bridge) in segments.items():
+            self.actuator.set_string(i, head, bridge)
+
+    # -- one pluck -------------------------------------------------------------------------
+
+    def _pluck(self, world: Any, db: PluckDatabase, cmd: PluckCommand, phase: str,
+               extra: dict | None = None) -> dict:
+        index = len(db.records)
+        world.reset(seed=int(np.random.SeedSequence([self._seed, index]).generate_state(1)[0]))
+        array = cmd.array()
+        duration = self.actuator.command_duration_s(array) + TAIL_S
+        take = world.perform([(0.0, array)], duration_s=duration)
+        take_index = self._takes
+        self._takes += 1
+        record = self._judge(take, cmd, phase)
+        record.update({"i": index, "take": take_index, **(extra or {})})
+        db.append(record)
+        return record
+
+    def _judge(self, take: Take, cmd: PluckCommand, phase: str) -> dict:
+        onsets = analyse(take.audio.samples, take.audio.sample_rate, self.config, self.noise)
+        outcome = validate(take, onsets, self.midi[cmd.string], self.config.tactile_threshold,
+                           self.config.onset_window_s)
+        projection = None
+        if outcome.note is not None and outcome.n_onsets == 1 and outcome.tactile_index is not None:
+            tip = self.kinematics.tip_m(self._joints_at(take, outcome.tactile_index))
+            _, _, n, w, _ = self.actuator.string_frame(cmd.string)
+            table = RELEASE_OFFSET_M[cmd.direction]
+            lateral = float(np.interp(cmd.delta_y_m, RELEASE_DELTAS_M, table))
+            if cmd.delta_y_m > RELEASE_DELTAS_M[-1]:
+                lateral += cmd.delta_y_m - RELEASE_DELTAS_M[-1]
+            height = RELEASE_HEIGHT_M[cmd.direction]
+            projection = (tip - cmd.direction * lateral * n - height * w).tolist()
+        return {"phase": phase, "string": cmd.string, "direction": cmd.direction, "eta": cmd.eta,
+                "delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m, "rho": cmd.rho_rad,
+                "valid": outcome.valid, "note": outcome.note, "loudness": outcome.loudness_db,
+                "projection": projection, "reason": outcome.reason,
+                "onsets": [[round(o.time_s, 4), o.midi] for o in onsets]}
+
+    @staticmethod
+    def _joints_at(take: Take, index: float) -> np.ndarray:
+        """Sensed joint angles at a fractional sensor sample index (linear interpolation)."""
+        n_samples = len(take.sensors["q0"])
+        lo = int(np.clip(np.floor(index), 0, n_samples - 1))
+        hi = min(lo + 1, n_samples - 1)
+        frac = float(np.clip(index - lo, 0.0, 1.0))
+        return np.array([(1 - frac) * take.sensors[f"q{j}"][lo] + frac * take.sensors[f"q{j}"][hi]
+                         for j in range(7)])
+
+    @property
+    def kinematics(self) -> Kinematics:
+        """The robot's own forward kinematics (built on first use)."""
+        if self._kin is None:
+            self._kin = Kinematics(self.actuator)
+        return self._kin
+
+    # -- exploration -----------------------------------------------------------------------
+
+    def explore(self, world: Any, target: Target, context: RunContext) -> list[dict]:
+        """Run (or resume) every stage; returns the pluck records."""
+        c = self.config
+        self._seed = int(context.seed)
+        db = PluckDatabase(Path(context.workdir) / DB_NAME)
+        self._session_start = len(db.records)
+        if db.records:
+            log.info("resuming from %d pluck records", len(db.records))
+        noise_rec = next((r for r in db.records if r["phase"] == "noise"), None)
+        if noise_rec is None:
+            world.reset(seed=self._seed)
+            take = world.perform([], duration_s=1.0)
+            self._takes += 1
+            noise_rec = {"phase": "noise", "i": len(db.records), "noise": NoiseFloor.measure(
+                take.audio.samples, take.audio.sample_rate, c).to_dict()}
+            db.append(noise_rec)
+        self.noise = NoiseFloor.from_dict(noise_rec["noise"])
+        self.extractor_ = GuzhengPercepts(c, self.noise)
+        prior = self._prior(self._seed)
+        total = (c.geometry_valid_plucks * 1.3 + c.avpe_plucks
+                 + len(c.focus_strings) * 2 * (c.focus_plucks + c.baseline_plucks + c.test_plucks)
+                 + len(self.explored) * c.target_levels)
+        with context.progress.task("plucking", total=total) as advance:
+            self._geometry(world, db, prior, advance)
+            geometry_records = [r for r in db.records if r["phase"] == "geometry"]
+            self.frozen = self._segments(geometry_records, prior)
+            self._set_actuator(self.frozen)
+            self._avpe(world, db, advance)
+            self._baseline_and_test(world, db, advance)
+            self._fit_models(db.records)
+            self._targets(world, db, advance)
+        self.records = db.records
+        return db.records
+
+    def _geometry(self, world: Any, db: PluckDatabase, prior: dict, advance: Any) -> None:
+        c = self.config
+        recs = [r for r in db.records if r["phase"] == "geometry"]
+        self._set_actuator(self._segments(recs, prior))
+        valid = sum(1 for r in recs if r["valid"] > 0 and r.get("retry", 0) >= 0)
+        per_string = {i: sum(1 for r in recs if r["string"] == i and r.get("retry", 0) == 0) for i in self.explored}
+        evidence = {i: sum(1 for r in recs if r.get("note") == self.midi[i] and r["valid"] > 0)
+                    + 0.3 * per_string[i] for i in self.explored}
+        pending = recs[-1] if recs and recs[-1]["valid"] < 0 and recs[-1].get("retry", 0) < c.retries else None
+        current = self.actuator.string_frame(recs[-1]["string"])[0] if recs else measured_strings()[self.explored[0]].head_m
+        while valid < c.geometry_valid_plucks and len(recs) < c.geometry_max_plucks:
+            rng = np.random.default_rng([self._seed, 3, len(db.records)])
+            if pending is not None:
+                cmd = self._retry(pending)
+                retry = pending.get("retry", 0) + 1
+            else:
+                mids = np.array([self.actuator.string_frame(i)[0] + 0.5 * self.actuator.string_frame(i)[4]
+                                 * self.actuator.string_frame(i)[1] for i in self.explored])
+                ev = np.array([evidence[i] for i in self.explored])
+                probs = string_distribution(mids, current, ev, c.distance_scale_m)
+                s = self.explored[int(rng.choice(len(self.explored), p=probs))]
+                per_string[s] += 1
+                eta = ETA_RANGE[0] + (ETA_RANGE[1] - ETA_RANGE[0]) * halton(per_string[s] + 7 * s, 2)
+                cmd = PluckCommand(s, 1 if rng.random() < 0.5 else -1, eta, c.delta_y_m, c.delta_z_m, c.rho_rad)
+                retry = 0
+            rec = self._pluck(world, db, cmd, "geometry", {"retry": retry})
+            advance(1)
+            recs.append(rec)
+            current = self.actuator.string_frame(cmd.string)[0]
+            if retry == 0:
+                evidence[cmd.string] += 0.3
+            if rec["valid"] > 0:
+                valid += 1
+            if rec.get("note") is not None and rec.get("projection") is not None:
+                touched = {i for i in self.explored if self.midi[i] == rec["note"]} | {cmd.string}
+                if rec["valid"] > 0:
+                    for i in touched:
+                        if self.midi[i] == rec["note"]:
+                            evidence[i] += 1
+                self._set_actuator(self._segments(recs, prior, touched))
+            pending = rec if rec["valid"] < 0 and retry < c.retries else None
+
+    def _retry(self, rec: dict) -> PluckCommand:
+        """IV-G's heuristic: on a missing onset lower the waypoint and move it along the pluck
+        direction; on an invalid onset rotate rho upwards and move the waypoint back."""
+        dy, dz, rho = rec["delta_y"], rec["delta_z"], rec["rho"]
+        if rec["reason"] in ("no tactile pluck", "no onset"):
+            dy, dz = dy + 0.0015, dz - 0.001
+        else:
+            dy, rho = dy - 0.0015, min(rho + 0.15, 1.2)
+        lo, hi = self.config.delta_y_min_m, self.config.delta_y_max_m
+        return PluckCommand(rec["string"], rec["direction"], rec["eta"], float(np.clip(dy, lo, hi)),
+                            float(np.clip(dz, -0.004, 0.002)), rho)
+
+    def _gps(self, records: list[dict], key: tuple[int, int], phases: tuple[str, ...]) -> tuple[ValidityGP, LoudnessGP]:
+        c = self.config
+        scales = np.array([c.length_scale_eta, c.length_scale_delta])
+        v, d = ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
+        for r in records:
+            if r["phase"] in phases and (r["string"], r["direction"]) == key:
+                self._observe(v, d, r)
+        return v, d
+
+    def _observe(self, v: ValidityGP, d: LoudnessGP, r: dict) -> None:
+        # only plucks with the frozen primitive shape (AVPE's action space) inform V and D
+        if abs(r["delta_z"] - self.config.delta_z_m) > 1e-9 or abs(r["rho"] - self.config.rho_rad) > 1e-9:
+            return
+        x = normalise(r["eta"], r["delta_y"], self.config)
+        v.add(x, float(r["valid"]))
+        if r["valid"] > 0 and r.get("loudness") is not None:
+            d.add(x, float(r["loudness"]))
+
+    def _candidates(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        c = self.config
+        eta = rng.uniform(0.0, 1.0, c.mc_candidates)
+        dy = rng.uniform(c.delta_y_min_m, c.delta_y_max_m, c.mc_candidates)
+        return eta, dy
+
+    def _next_avpe(self, v: ValidityGP, d: LoudnessGP, rng: np.random.Generator) -> tuple[float, float]:
+        eta, dy = self._candidates(rng)
+        X = np.column_stack([eta, (dy - self.config.delta_y_min_m)
+                             / (self.config.delta_y_max_m - self.config.delta_y_min_m)])
+        validity = v.validity(X)
+        _, std = d.predict(X)
+        ok = validity > self.config.alpha_explore
+        k = int(np.argmax(np.where(ok, std, -np.inf))) if ok.any() else int(np.argmax(validity))
+        return float(eta[k]), float(dy[k])
+
+    def _avpe(self, world: Any, db: PluckDatabase, advance: Any) -> None:
+        c = self.config
+        phases = ("geometry",) + AVPE_PHASES
+        gps = {(i, d): self._gps(db.records, (i, d), phases) for i in self.explored for d in (1, -1)}
+        counts = {i: sum(1 for r in db.records if r["phase"] in AVPE_PHASES and r["string"] == i)
+                  for i in self.explored}
+        done = sum(1 for r in db.records if r["phase"] == "avpe")
+        current = self.actuator.string_frame(self.explored[0])[0]
+        while done < c.avpe_plucks:
+            rng = np.random.default_rng([self._seed, 5, len(db.records)])
+            mids = np.array([self.frozen[i][0] * 0.5 + self.frozen[i][1] * 0.5 for i in self.explored])
+            probs = string_distribution(mids, current, np.array([counts[i] for i in self.explored]),
+                                        c.distance_scale_m)
+            s = self.explored[int(rng.choice(len(self.explored), p=probs))]
+            direction = 1 if rng.random() < 0.5 else -1
+            self._avpe_pluck(world, db, gps, s, direction, rng, "avpe")
+            counts[s] += 1
+            done += 1
+            current = self.frozen[s][0]
+            advance(1)
+        for key in c.focus_strings:
+            s = self.index[key]
+            for direction in (1, -1):
+                while sum(1 for r in db.records if r["phase"] in AVPE_PHASES
+                          and (r["string"], r["direction"]) == (s, direction)) < c.focus_plucks:
+                    rng = np.random.default_rng([self._seed, 5, len(db.records)])
+                    self._avpe_pluck(world, db, gps, s, direction, rng, "focus")
+                    advance(1)
+
+    def _avpe_pluck(self, world: Any, db: PluckDatabase, gps: dict, s: int, direction: int,
+                    rng: np.random.Generator, phase: str) -> None:
+        v, d = gps[(s, direction)]
+        eta, dy = self._next_avpe(v, d, rng)
+        c = self.config
+        rec = self._pluck(world, db, PluckCommand(s, direction, eta, dy, c.delta_z_m, c.rho_rad), phase)
+        self._observe(v, d, rec)
+
+    def _baseline_and_test(self, world: Any, db: PluckDatabase, advance: Any) -> None:
+        c = self.config
+        for phase, count in (("baseline", c.baseline_plucks), ("test", c.test_plucks)):
+            for key in c.focus_strings:
+                s = self.index[key]
+                for direction in (1, -1):
+                    while sum(1 for r in db.records if r["phase"] == phase
+                              and (r["string"], r["direction"]) == (s, direction)) < count:
+                        rng = np.random.default_rng([self._seed, 9, len(db.records)])
+                        eta = float(rng.uniform(0, 1))
+                        dy = float(rng.uniform(c.delta_y_min_m, c.delta_y_max_m))
+                        self._pluck(world, db, PluckCommand(s, direction, eta, dy, c.delta_z_m, c.rho_rad), phase)
+                        advance(1)
+
+    def _targets(self, world: Any, db: PluckDatabase, advance: Any) -> None:
+        c = self.config
+        for s in self.explored:
+            lo, hi = self.loudness_range(s)
+            levels = np.linspace(lo, hi, c.target_levels) if c.target_levels > 1 else np.array([0.5 * (lo + hi)])
+            for k, level in enumerate(levels):
+                if any(r["phase"] == "target" and r["string"] == s and r.get("level") == k for r in db.records):
+                    continue
+                cmd = self.choose(s, float(level), np.random.default_rng([self._seed, 13, s, k]))
+                self._pluck(world, db, cmd, "target", {"target_db": float(level), "level": k})
+                advance(1)
+
+    # -- models and playing ----------------------------------------------------------------
+
+    def _fit_models(self, records: list[dict]) -> None:
+        phases = ("geometry",) + AVPE_PHASES
+        self.models = {}
+        for s in self.explored:
+            for d in (1, -1):
+                v, g = self._gps(records, (s, d), phases)
+                self.models[f"{s}:{d}"] = (v, g)
+
+    def fit(self, experience: Any, context: RunContext) -> None:
+        """Fit the final V and D of every explored string and direction from the records."""
+        if experience:
+            self.records = list(experience)
+        self._fit_models(self.records)
+
+    def _feasible(self, s: int, rng: np.random.Generator) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+        out = []
+        for d in (1, -1):
+            v, g = self.models[f"{s}:{d}"]
+            eta, dy = self._candidates(rng)
+            X = np.column_stack([eta, (dy - self.config.delta_y_min_m)
+                                 / (self.config.delta_y_max_m - self.config.delta_y_min_m)])
+            ok = v.validity(X) > self.config.alpha_play
+            mean, _ = g.predict(X)
+            out.append((d, eta[ok], dy[ok], mean[ok]))
+        return out
+
+    def loudness_range(self, s: int) -> tuple[float, float]:
+        """The explored loudness range of string ``s``: 5th to 95th percentile of D over the
+        plucks predicted valid with probability above ``alpha_play``."""
+        values = np.concatenate([m for _, _, _, m in self._feasible(s, np.random.default_rng([29, s]))])
+        if len(values) == 0:
+            loud = [r["loudness"] for r in self.records if r.get("string") == s and r.get("valid", 0) > 0]
+            values = np.asarray(loud if loud else [30.0], float)
+        return float(np.percentile(values, 5)), float(np.percentile(values, 95))
+
+    def choose(self, s: int, level_db: float, rng: np.random.Generator) -> PluckCommand:
+        """argmin (D - psi)^2 subject to V > alpha_play over Monte Carlo candidates (V-C)."""
+        best = None
+        for d, eta, dy, mean in self._feasible(s, rng):
+            if len(mean):
+                k = int(np.argmin((mean - level_db) ** 2))
+                cost = float((mean[k] - level_db) ** 2)
+                if best is None or cost < best[0]:
+                    best = (cost, d, float(eta[k]), float(dy[k]))
+        c = self.config
+        if best is None:
+            return PluckCommand(s, 1, 0.5, c.delta_y_m, c.delta_z_m, c.rho_rad)
+        return PluckCommand(s, best[1], best[2], best[3], c.delta_z_m, c.rho_rad)
+
+    def _string_for(self, pitch: int) -> int | None:
+        for s in self.explored:
+            if self.midi[s] == pitch:
+                return s
+        same = [s for s in self.explored if (self.midi[s] - pitch) % 12 == 0]
+        if same:
+            return min(same, key=lambda s: abs(self.midi[s] - pitch))
+        return None
+
+    def plan(self, target: Target) -> list[tuple[float, Any]]:
+        """Plucks for the target notes: MIDI velocities map linearly onto each string's explored
+        loudness range; notes of unexplored strings move by octaves to an explored string."""
+        notes = [n for n in target.percepts if n.pitch is not None]
+        if not notes or not self.models:
+            return []
+        velocities = np.array([n.velocity for n in notes], float)
+        vmin, vmax = float(velocities.min()), float(velocities.max())
+        plan: list[tuple[float, Any]] = []
+        self.planned = []
+        next_free = 0.0
+        for k, note in enumerate(notes):
+            s = self._string_for(int(note.pitch))
+            if s is None:
+                log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
+                continue
+            lo, hi = self.loudness_range(s)
+            share = 0.5 if vmax <= vmin else (note.velocity - vmin) / (vmax - vmin)
+            level = lo + share * (hi - lo)
+            cmd = self.choose(s, level, np.random.default_rng([31, k]))
+            array = cmd.array()
+            start = max(next_free, float(note.onset_s) - SOUND_LATENCY_S)
+            plan.append((start, array))
+            self.planned.append({"pitch": self.midi[s], "target_db": level, "start_s": start})
+            next_free = start + self.actuator.command_duration_s(array) + 0.05
+        return plan
+
+    def perform(self, world: Any, plan: list[tuple[float, Any]], context: RunContext) -> Take:
+        """Play the whole plan in one take (transits between plucks are kinematic)."""
+        return world.perform(plan, reset=True)
+
+    def extractor(self) -> GuzhengPercepts | None:
+        """The percept extractor calibrated to this microphone's noise floor."""
+        return self.extractor_ if self.noise is not None else None
+
+    # -- persistence and report ------------------------------------------------------------
+
+    def save(self, directory: Path) -> None:
+        """The pluck records, the frozen string models and the noise floor, as JSON."""
+        data = {"format": "guzheng_pr2/1", "seed": self._seed,
+                "noise": self.noise.to_dict() if self.noise else None,
+                "frozen": {str(i): [h.tolist(), b.tolist()] for i, (h, b) in self.frozen.items()},
+                "records": self.records}
+        (Path(directory) / MODEL_NAME).write_text(json.dumps(data), encoding="utf-8")
+
+    def load(self, directory: Path) -> None:
+        """Read :meth:`save`'s file; PluginError for a missing or foreign one."""
+        path = Path(directory) / MODEL_NAME
+        if not path.is_file():
+            raise PluginError(f"no {MODEL_NAME} in {str(directory)!r}", hint="save a guzheng_pr2 model first")
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise PluginError(f"{path} is not valid JSON: {exc}") from None
+        if not isinstance(data, dict) or data.get("format") != "guzheng_pr2/1":
+            raise PluginError(f"{path} is not a guzheng_pr2 model")
+        self._seed = int(data["seed"])
+        self.noise = NoiseFloor.from_dict(data["noise"]) if data.get("noise") else None
+        if self.noise is not None:
+            self.extractor_ = GuzhengPercepts(self.config, self.noise)
+        self.frozen = {int(k): (np.asarray(v[0]), np.asarray(v[1])) for k, v in data["frozen"].items()}
+        self._set_actuator(self.frozen)
+        self.records = list(data["records"])
+        self._fit_models(self.records)
+
+    def report(self) -> dict[str, Any]:
+        """Raw figures for the evaluator: every record, the string models, Fig. 7 predictions."""
+        from musician_guzheng_pr2.curves import fig7_predictions
+
+        return {"records": self.records,
+                "frozen": {str(i): [h.tolist(), b.tolist()] for i, (h, b) in self.frozen.items()},
+                "planned": list(getattr(self, "planned", [])),
+                "fig7": fig7_predictions(self, self.records),
+                "explored": list(self.explored),
+                "session_start": int(getattr(self, "_session_start", len(self.records)))}
+
+    def close(self) -> None:
+        """Release the kinematic model."""
+        if self._kin is not None:
+            self._kin.close()
+            self._kin = None

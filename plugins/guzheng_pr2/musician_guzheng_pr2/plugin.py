@@ -1,0 +1,50 @@
+"""Registration of ``guzheng_pr2``: "Pluck and Play" (seed 001) on PyBullet.
+
+A KUKA iiwa with a compliant plectrum discovers where the strings of a Guzheng are by plucking and
+listening, explores which plucks are valid and how loud they are (AVPE), then plays a melody at
+the requested loudness. The default target is a short melody with a crescendo (data/melody.mid).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import musician
+
+from musician_guzheng_pr2.config import GuzhengConfig
+from musician_guzheng_pr2.evaluator import GuzhengEvaluator
+from musician_guzheng_pr2.instrument import GuzhengInstrument
+from musician_guzheng_pr2.learner import GuzhengLearner
+from musician_guzheng_pr2.percepts import GuzhengPercepts
+from musician_guzheng_pr2.robot import KukaPlectrum
+
+DATA = Path(__file__).parent / "data"
+
+CHECK_OVERRIDES = {
+    "strings": ["fis4", "a4"],
+    "focus_strings": ["fis4"],
+    "geometry_valid_plucks": 8,
+    "geometry_max_plucks": 30,
+    "avpe_plucks": 6,
+    "focus_plucks": 8,
+    "baseline_plucks": 6,
+    "test_plucks": 6,
+    "truth_grid": [3, 3],
+    "target_levels": 2,
+    "mc_candidates": 100,
+}
+"""A run of a few dozen plucks: the whole pipeline in well under 30 s."""
+
+
+@musician.hookimpl
+def register_components(registrar) -> None:
+    """Register the config, components, backend, default melody and the check config."""
+    registrar.config(GuzhengConfig)
+    registrar.instrument(GuzhengInstrument)
+    registrar.actuator(KukaPlectrum)
+    registrar.percept_extractor(GuzhengPercepts)
+    registrar.learner(GuzhengLearner)
+    registrar.evaluator(GuzhengEvaluator)
+    registrar.uses_backend("pybullet")
+    registrar.default_target(score=DATA / "melody.mid")
+    registrar.check_overrides(CHECK_OVERRIDES)

@@ -1,0 +1,388 @@
+"""The robot (IV-B, IV-F): a 7-DoF KUKA iiwa with a compliant plectrum, imprecise as the PR2.
+
+* Model: ``kuka_iiwa/model.urdf`` from ``pybullet_data`` with a tool: a finger on two spring
+  joints (``plectrum_flex_y`` across the string, ``plectrum_flex_z`` along the tool axis) that
+  carries a plectrum blade. The springs play the role of the PR2's compliant finger joints: they
+  store the pluck's energy and bound the force on a string.
+* Commands: one pluck primitive (IV-F) as an array ``[string, direction, eta, delta_y, delta_z,
+  rho]``; the string frame comes from the robot's current belief of the string geometry
+  (:meth:`KukaPlectrum.set_string`), initially the measured geometry. The Cartesian path in the
+  string's frame starts beside the string, dives between two strings, reaches the waypoint
+  ``(delta_y, delta_z)`` moving at angle ``rho`` upwards and ends above and behind the string; it
+  is time-parametrised by toppra under per-axis velocity and acceleration limits and mapped to
+  joint space by PyBullet's inverse kinematics. The transit to the start pose is kinematic.
+* Imprecision: the arm really goes to the commanded path plus a direction-dependent backlash
+  (mostly along the strings, above 5 mm), a position-dependent shoulder sag and a small jitter;
+  its joint sensors report the commanded joint path (the error is behind the sensors).
+* Sensors at 100 Hz: the fingertip pressure (BioTac-like, from the finger spring force), the
+  seven sensed joint angles, and the sensor clock, which drifts slowly against the audio clock.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from musician.errors import SimulationError
+from musician.interfaces import Actuator, JointSpring, ModelPart, PhysicsBackend
+
+from musician_guzheng_pr2.config import GuzhengConfig
+from musician_guzheng_pr2.strings import ARM_BASE_M, measured_strings, shoulder_sag_m
+
+ARM_JOINTS = tuple(f"lbr_iiwa_joint_{i}" for i in range(1, 8))
+"""The seven arm joints."""
+FLEX_JOINTS = ("plectrum_flex_y", "plectrum_flex_z")
+"""The finger's spring joints (passive)."""
+BASE_POSITION_M = ARM_BASE_M
+"""Where the arm stands relative to the instrument (robot base frame = instrument frame)."""
+FLANGE_TO_TIP_M = 0.145
+"""Distance from the last link's origin to the plectrum tip along the tool axis."""
+FLEX_STIFFNESS = (800.0, 1000.0)
+"""Finger spring stiffness across the string and along the tool axis, N/m."""
+FLEX_MASS_KG = 0.05
+"""Mass of each finger link."""
+REST_POSE = (0.0, 0.6, 0.0, -1.2, 0.0, 1.3, 0.0)
+"""Null-space rest pose for inverse kinematics (rad)."""
+KNOT_PERIOD_S = 0.045
+"""Spacing of the inverse-kinematics knots along a pluck path."""
+COMMAND_SIZE = 6
+"""Length of a command array."""
+
+
+@dataclass(frozen=True)
+class PluckCommand:
+    """One pluck primitive: a string, a direction, a position on the string and the waypoint."""
+
+    string: int
+    """Index into the instrument's 21 strings (0 = D2)."""
+    direction: int
+    """+1 inwards (along the string's lateral axis), -1 outwards."""
+    eta: float
+    """Normalised position along the robot's model of the string (0 head end, 1 bridge end)."""
+    delta_y_m: float
+    """Deflection offset: waypoint past the string in the pluck direction."""
+    delta_z_m: float
+    """Waypoint height relative to the string."""
+    rho_rad: float
+    """Angle of the waypoint velocity above the pluck direction."""
+
+    def array(self) -> np.ndarray:
+        """The command as an element of the action space."""
+        return np.array([self.string + 0.5, float(self.direction), self.eta, self.delta_y_m,
+                         self.delta_z_m, self.rho_rad], dtype=np.float64)
+
+    @classmethod
+    def from_array(cls, a: Any) -> "PluckCommand":
+        """Decode an action-space element."""
+        a = np.asarray(a, dtype=float).ravel()
+        if a.shape[0] != COMMAND_SIZE:
+            raise SimulationError(f"a pluck command has {COMMAND_SIZE} values, got {a.shape[0]}")
+        return cls(int(np.clip(np.floor(a[0]), 0, 20)), 1 if a[1] >= 0 else -1,
+                   float(np.clip(a[2], 0.0, 1.0)), float(a[3]), float(a[4]), float(a[5]))
+
+
+@lru_cache(maxsize=1)
+def _kuka_urdf_text() -> str:
+    import pybullet_data
+
+    root = Path(pybullet_data.getDataPath()) / "kuka_iiwa"
+    text = (root / "model.urdf").read_text(encoding="utf-8")
+    return text.replace('filename="meshes/', f'filename="{root.as_posix()}/meshes/')
+
+
+def _tool_urdf() -> str:
+    inertia = '<inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/>'
+    return (
+        '<joint name="tool_mount" type="fixed"><parent link="lbr_iiwa_link_7"/><child link="tool_base"/>'
+        '<origin xyz="0 0 0.045" rpy="0 0 0"/></joint>'
+        f'<link name="tool_base"><inertial><mass value="0.1"/>{inertia}</inertial></link>'
+        '<joint name="plectrum_flex_y" type="prismatic"><parent link="tool_base"/><child link="finger"/>'
+        '<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>'
+        '<limit lower="-1" upper="1" effort="1000" velocity="10"/></joint>'
+        f'<link name="finger"><inertial><mass value="{FLEX_MASS_KG}"/>{inertia}</inertial></link>'
+        '<joint name="plectrum_flex_z" type="prismatic"><parent link="finger"/><child link="plectrum"/>'
+        f'<origin xyz="0 0 {FLANGE_TO_TIP_M - 0.045:.4f}" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1000" velocity="10"/></joint>'
+        f'<link name="plectrum"><inertial><mass value="{FLEX_MASS_KG}"/>{inertia}</inertial>'
+        '<collision><origin xyz="0 0 -0.0075" rpy="0 0 0"/><geometry><box size="0.012 0.001 0.015"/>'
+        '</geometry></collision></link>')
+
+
+def tool_orientation(lateral: np.ndarray) -> np.ndarray:
+    """Rotation matrix of the tool: axis pointing down, blade thin along ``lateral``."""
+    z = np.array([0.0, 0.0, -1.0])
+    y = np.asarray(lateral, float)
+    y = y - np.dot(y, z) * z
+    y /= np.linalg.norm(y)
+    return np.column_stack([np.cross(y, z), y, z])
+
+
+def _quaternion(rot: np.ndarray) -> list[float]:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(rot).as_quat().tolist()
+
+
+def pluck_waypoints(cmd: PluckCommand) -> np.ndarray:
+    """The primitive's waypoints (y across in the pluck direction, z up) in the string frame, m."""
+    c, s = np.cos(cmd.rho_rad), np.sin(cmd.rho_rad)
+    p2 = np.array([cmd.delta_y_m, cmd.delta_z_m])
+    return np.array([[-0.006, 0.012], [-0.0045, -0.006], p2, p2 + 0.002 * np.array([c, s]),
+                     p2 + 0.016 * np.array([c, s])])
+
+
+class Kinematics:
+    """The robot's own kinematic model: the nominal plectrum tip from sensed joint angles
+    (a private PyBullet client, so that the simulation is never disturbed)."""
+
+    def __init__(self, actuator: "KukaPlectrum") -> None:
+        import pybullet as p
+
+        self._p = p
+        self._client = p.connect(p.DIRECT)
+        actuator._build(self._client)
+        self._uid = actuator._uid.pop(self._client)
+
+    def tip_m(self, joints: np.ndarray) -> np.ndarray:
+        """Position of the plectrum tip (finger springs at rest) for seven joint angles."""
+        p, c = self._p, self._client
+        for i, q in enumerate(joints):
+            p.resetJointState(self._uid, i, float(q), physicsClientId=c)
+        return np.asarray(p.getLinkState(self._uid, 9, computeForwardKinematics=True,
+                                         physicsClientId=c)[4], float)
+
+    def close(self) -> None:
+        """Disconnect the private client (safe twice)."""
+        if self._client is not None:
+            self._p.disconnect(physicsClientId=self._client)
+            self._client = None
+
+
+class KukaPlectrum(Actuator):
+    """The KUKA iiwa with a spring-mounted plectrum, playing pluck primitives."""
+
+    control_period_s = 0.01
+
+    def __init__(self, config: GuzhengConfig) -> None:
+        self.config = config
+        self._tmpdir: Path | None = None
+        self._uid: dict[int, int] = {}
+        self._frames: dict[int, tuple[np.ndarray, np.ndarray]] = {
+            i: (s.head_m.copy(), s.bridge_m.copy()) for i, s in enumerate(measured_strings())}
+        self._cart_cache: dict[bytes, tuple[float, Any, np.ndarray]] = {}
+        self._plan: dict[str, Any] | None = None
+        self._rng = np.random.default_rng(0)
+        self._clock_s = 0.0
+        self._targets: np.ndarray | None = None
+
+    # -- the robot's belief of the strings -----------------------------------------------------
+
+    def set_string(self, index: int, head_m: np.ndarray, bridge_m: np.ndarray) -> None:
+        """Set the robot's model of string ``index`` (a segment in its own frame)."""
+        self._frames[int(index)] = (np.asarray(head_m, float).copy(), np.asarray(bridge_m, float).copy())
+        self._cart_cache.clear()
+
+    def string_frame(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+        """``(head, u along, n lateral, w up, length)`` of the robot's model of a string."""
+        head, bridge = self._frames[int(index)]
+        d = bridge - head
+        length = float(np.linalg.norm(d))
+        u = d / length
+        n = np.cross([0.0, 0.0, 1.0], u)
+        n /= np.linalg.norm(n)
+        return head, u, n, np.cross(u, n), length
+
+    # -- gymnasium space and model -------------------------------------------------------------
+
+    @property
+    def action_space(self):
+        """Box ``[string, direction, eta, delta_y (m), delta_z (m), rho (rad)]``."""
+        from gymnasium.spaces import Box
+
+        c = self.config
+        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, -0.004, 0.3])
+        high = np.array([20.999, 1.0, 1.0, c.delta_y_max_m, 0.002, 1.2])
+        return Box(low, high, dtype=np.float64)
+
+    def model(self) -> ModelPart:
+        """KUKA iiwa plus tool; arm joints position-controlled, finger joints on springs."""
+        springs = {
+            FLEX_JOINTS[0]: JointSpring(FLEX_STIFFNESS[0], 2 * 0.9 * np.sqrt(FLEX_STIFFNESS[0] * 2 * FLEX_MASS_KG)),
+            FLEX_JOINTS[1]: JointSpring(FLEX_STIFFNESS[1], 2 * 0.9 * np.sqrt(FLEX_STIFFNESS[1] * FLEX_MASS_KG))}
+        return ModelPart(name="kuka_iiwa_plectrum", pybullet=self._build, joint_springs=springs,
+                         position_motors={j: 300.0 for j in ARM_JOINTS})
+
+    def _build(self, client: int) -> None:
+        import pybullet as p
+
+        if self._tmpdir is None:
+            self._tmpdir = Path(tempfile.mkdtemp(prefix="kuka_"))
+        path = self._tmpdir / "kuka_plectrum.urdf"
+        text = _kuka_urdf_text().replace("</robot>", _tool_urdf() + "</robot>")
+        path.write_text(text, encoding="utf-8")
+        uid = p.loadURDF(str(path), BASE_POSITION_M, useFixedBase=True, physicsClientId=client)
+        # The arm's controller compensates gravity (the PR2's shoulders are spring-compensated);
+        # nothing else in the scene moves vertically, so the scene runs without gravity.
+        p.setGravity(0.0, 0.0, 0.0, physicsClientId=client)
+        # a plucking scene needs few solver iterations; the default 50 triples the step cost
+        p.setPhysicsEngineParameter(numSolverIterations=12, physicsClientId=client)
+        n = p.getNumJoints(uid, physicsClientId=client)
+        for j in range(-1, n):
+            p.setCollisionFilterGroupMask(uid, j, 4, 0, physicsClientId=client)
+        p.setCollisionFilterGroupMask(uid, n - 1, 1, 2, physicsClientId=client)
+        for i, q in enumerate(REST_POSE):
+            p.resetJointState(uid, i, q, physicsClientId=client)
+        self._uid[client] = uid
+
+    # -- the pluck path --------------------------------------------------------------------------
+
+    def _cartesian(self, command: Any) -> tuple[float, Any, PluckCommand]:
+        key = np.asarray(command, float).tobytes()
+        hit = self._cart_cache.get(key)
+        if hit is not None:
+            return hit
+        import toppra as ta
+        import toppra.constraint as constraint
+
+        cmd = PluckCommand.from_array(command)
+        head, u, n, w, length = self.string_frame(cmd.string)
+        origin = head + cmd.eta * length * u
+        way = pluck_waypoints(cmd)
+        points = np.array([origin + cmd.direction * y * n + z * w for y, z in way])
+        chord = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
+        path = ta.SplineInterpolator(chord / chord[-1], points)
+        v, a = self.config.max_velocity_m_s, self.config.max_acceleration_m_s2
+        pc = constraint.JointVelocityConstraint(np.array([[-v, v]] * 3))
+        pa = constraint.JointAccelerationConstraint(np.array([[-a, a]] * 3))
+        algo = ta.algorithm.TOPPRA([pc, pa], path, gridpoints=np.linspace(0, 1, 40),
+                                   parametrizer="ParametrizeConstAccel")
+        traj = algo.compute_trajectory(0.0, 0.0)
+        if traj is None:
+            raise SimulationError("toppra found no time parametrisation for a pluck path",
+                                  hint="raise max_velocity_m_s or max_acceleration_m_s2")
+        result = (float(traj.duration), traj, cmd)
+        if len(self._cart_cache) > 256:
+            self._cart_cache.clear()
+        self._cart_cache[key] = result
+        return result
+
+    def command_duration_s(self, command: Any) -> float:
+        """Duration of the time-parametrised pluck path."""
+        return self._cartesian(command)[0]
+
+    def path_error_m(self, point_m: np.ndarray, pluck_dir: np.ndarray) -> np.ndarray:
+        """The unsensed systematic error of the arm at ``point_m`` moving along ``pluck_dir``:
+        direction-dependent backlash (mostly along the strings) plus shoulder sag."""
+        c = self.config
+        sx = 1.0 if pluck_dir[0] >= 0 else -1.0
+        backlash = sx * np.array([0.04, 1.0, 0.02]) * c.backlash_m
+        return backlash + shoulder_sag_m(point_m, c.sag_m)
+
+    def _ik(self, client: int, uid: int, tip_m: np.ndarray, rot: np.ndarray, seed: np.ndarray,
+            quat: list[float] | None = None) -> np.ndarray:
+        """Arm joints that put the plectrum tip at ``tip_m`` with orientation ``rot`` (PyBullet
+        IK from ``seed``; it moves the arm's joints, so call it only while planning)."""
+        import pybullet as p
+
+        flange = (tip_m - rot[:, 2] * FLANGE_TO_TIP_M).tolist()
+        quat = _quaternion(rot) if quat is None else quat
+        for i, q in enumerate(seed):
+            p.resetJointState(uid, i, float(q), physicsClientId=client)
+        q = p.calculateInverseKinematics(uid, 6, flange, quat, maxNumIterations=40,
+                                         residualThreshold=1e-6, physicsClientId=client)
+        return np.asarray(q[:7], float)
+
+    def _prepare(self, command: Any, backend: PhysicsBackend) -> None:
+        import pybullet as p
+
+        duration, traj, cmd = self._cartesian(command)
+        client = backend.native
+        uid = self._uid[client]
+        _, _, n, _, _ = self.string_frame(cmd.string)
+        rot = tool_orientation(n)
+        times = np.r_[np.arange(0.0, duration, KNOT_PERIOD_S), duration]
+        tips = np.asarray(traj(times))
+        error = self.path_error_m(tips[0], cmd.direction * n)
+        jitter = self._rng.standard_normal(3) * self.config.jitter_m * np.array([1.0, 3.0, 1.0])
+        seed = np.asarray(REST_POSE, float)
+        quat = _quaternion(rot)
+        q_phys, q_nom = [], []
+        for k, tip in enumerate(tips):
+            for _ in range(4 if k == 0 else 1):
+                seed = self._ik(client, uid, tip + error + jitter, rot, seed, quat)
+            q_phys.append(seed)
+            q_nom.append(self._ik(client, uid, tip, rot, seed, quat))
+        q_phys_a, q_nom_a = np.array(q_phys), np.array(q_nom)
+        for i, q in enumerate(q_phys_a[0]):
+            p.resetJointState(uid, i, float(q), 0.0, physicsClientId=client)
+        for j in (8, 9):
+            p.resetJointState(uid, j, 0.0, 0.0, physicsClientId=client)
+        self._plan = {"key": np.asarray(command, float).tobytes(), "times": times, "q": q_phys_a,
+                      "offset": q_phys_a - q_nom_a, "duration": duration}
+
+    def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
+        """Joint targets along the planned path (the first call places the arm at its start)."""
+        key = np.asarray(command, float).tobytes()
+        if self._plan is None or self._plan["key"] != key or elapsed_s <= 1e-9:
+            self._prepare(command, backend)
+        import pybullet as p
+
+        plan = self._plan
+        t = float(np.clip(elapsed_s + self.control_period_s, 0.0, plan["duration"]))
+        q = np.array([np.interp(t, plan["times"], plan["q"][:, i]) for i in range(7)])
+        t2 = min(t + 0.005, plan["duration"])
+        q2 = np.array([np.interp(t2, plan["times"], plan["q"][:, i]) for i in range(7)])
+        qd = (q2 - q) / 0.005 if t2 > t else np.zeros(7)
+        # Position servo with velocity feed-forward on the engine itself (the backend's position
+        # motors use PyBullet's default gains, which lag a fast pluck by about 20 ms).
+        client = backend.native
+        p.setJointMotorControlArray(self._uid[client], list(range(7)), p.POSITION_CONTROL,
+                                    targetPositions=q.tolist(), targetVelocities=qd.tolist(),
+                                    positionGains=[0.4] * 7, velocityGains=[1.0] * 7,
+                                    forces=[300.0] * 7, physicsClientId=client)
+        self._targets = q
+        return {}
+
+    def idle_controls(self, backend: PhysicsBackend) -> Mapping[str, float]:
+        """Hold the last target."""
+        return {}
+
+    def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
+        """Forget the running plan; take the world's generator for the path jitter."""
+        self._plan = None
+        self._rng = rng
+
+    def _offset_now(self, elapsed_s: float) -> np.ndarray:
+        plan = self._plan
+        if plan is None:
+            return np.zeros(7)
+        t = float(np.clip(elapsed_s, 0.0, plan["duration"]))
+        return np.array([np.interp(t, plan["times"], plan["offset"][:, i]) for i in range(7)])
+
+    def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
+        """Pressure (1 + finger spring force in N, plus noise), sensed joints, sensor clock (s)."""
+        state = backend.joint_state(ARM_JOINTS + FLEX_JOINTS)
+        fy = FLEX_STIFFNESS[0] * state.positions[7]
+        fz = FLEX_STIFFNESS[1] * state.positions[8]
+        pressure = 1.0 + float(np.hypot(fy, fz)) + 0.01 * float(self._rng.standard_normal())
+        elapsed = backend.time_s
+        offset = self._offset_now(elapsed)
+        out = {"pressure": pressure}
+        for i in range(7):
+            out[f"q{i}"] = float(state.positions[i] - offset[i])
+        drift = -0.004 - self.config.clock_drift_s * 0.5 * (1.0 + np.sin(2 * np.pi * self._clock_s / 300.0))
+        out["clock_s"] = elapsed + drift
+        self._clock_s += self.control_period_s
+        return out
+
+    def close(self) -> None:
+        """Remove the temporary URDF."""
+        if self._tmpdir is not None:
+            shutil.rmtree(self._tmpdir, ignore_errors=True)
+            self._tmpdir = None

@@ -1,0 +1,1 @@
+"""musician plugin piano_hand."""

@@ -1,0 +1,173 @@
+"""The tendon-driven hand and its Hill-type motor activations (paper 000, Fig. 3-4, Eq. 1-2).
+
+Four fingers, one above each key. Each finger has a proximal and a distal phalanx on hinge joints
+(flexion is positive rotation about y, which brings the tip down onto the key), a passive extension
+spring on each joint, a foam fingertip (a soft sphere contact, ``fingertip_solref``) and a flexor
+tendon (a MuJoCo fixed tendon whose joint coefficients are the moment arms r of Eq. 2). A DC motor
+(a MuJoCo ``general`` actuator on the tendon with ``gear = F0`` and a first-order lag for its electrical and
+mechanical time constant) pulls the tendon: the joint torques are ``T = r F0 a`` (Eq. 2) with
+``a`` the normalised activation in [0, 1].
+
+Activation profiles (Fig. 4A): profile i rises exponentially toward its plateau ``K_i`` with time
+constant ``tau_i`` for ``hold_s`` seconds, then falls exponentially (``fall_tau_s``):
+
+    a(t) = level K_i (1 - exp(-t / tau_i))                     0 <= t < hold_s
+    a(t) = a(hold_s) exp(-(t - hold_s) / fall_tau_s)           t >= hold_s
+
+Commands: a :class:`Press` (one finger, one profile, one level; one babbling action of
+``action_s``) or an :class:`ActivationSequence` (the generator's A(t) for all four fingers, Eq. 7).
+A bare 4-vector in [0, 1] (an element of :attr:`HandActuator.action_space`) gives the plateaus of
+the four motors for one action, with the fastest profile's rise time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from musician.errors import ConfigError
+from musician.interfaces import Actuator, ModelPart, PhysicsBackend
+
+from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.instrument import key_y_m
+
+N_FINGERS = 4
+MOTORS = tuple(f"motor{i}" for i in range(N_FINGERS))
+"""Actuator names (Fig. 3B: Motor0-3); finger i rests above key i (C3, D3, E3, F3)."""
+
+PROXIMAL_ARM_M = 0.010
+DISTAL_ARM_M = 0.007
+"""Tendon moment arms r (Eq. 2) at the proximal and distal joints."""
+PIP_MAX_RAD = 0.5
+"""Flexion range of the distal joint (a fingertip curled further would hook the key down)."""
+
+
+@dataclass(frozen=True)
+class Press:
+    """One babbling action: finger ``finger`` (0-3) runs profile ``profile`` (0-3) at ``level``."""
+
+    finger: int
+    profile: int
+    level: float
+
+
+@dataclass(frozen=True, eq=False)
+class ActivationSequence:
+    """Activations A(t) of the four motors: ``values`` (frames x 4) every ``period_s`` seconds."""
+
+    values: np.ndarray
+    period_s: float
+
+    @property
+    def duration_s(self) -> float:
+        """Length in seconds."""
+        return len(self.values) * self.period_s
+
+
+def profile_activation(t_s: np.ndarray | float, k: float, tau_s: float, hold_s: float,
+                       fall_tau_s: float) -> np.ndarray:
+    """The Hill-type activation profile (Fig. 4A) at times ``t_s`` after its start (0 before)."""
+    t = np.asarray(t_s, dtype=float)
+    rise = k * (1.0 - np.exp(-np.clip(t, 0.0, hold_s) / tau_s))
+    fall = np.exp(-np.maximum(0.0, t - hold_s) / fall_tau_s)
+    return np.where(t < 0, 0.0, rise * fall)
+
+
+class HandActuator(Actuator):
+    """Four tendon-driven fingers pulled by four motors."""
+
+    def __init__(self, config: PianoHandConfig) -> None:
+        self.config = config
+        self.control_period_s = float(config.control_period_s)
+
+    @property
+    def action_space(self):
+        """One frame of motor activations, each in [0, 1]."""
+        import gymnasium
+
+        return gymnasium.spaces.Box(0.0, 1.0, shape=(N_FINGERS,), dtype=np.float32)
+
+    def profile(self, index: int, level: float, t_s: np.ndarray | float,
+                hold_s: float | None = None) -> np.ndarray:
+        """Activation of profile ``index`` (0-3) scaled by ``level`` at ``t_s`` after its start,
+        rising for ``hold_s`` (default: the config's) before it falls."""
+        c = self.config
+        hold = c.hold_s if hold_s is None else hold_s
+        return level * profile_activation(t_s, c.profiles_k[index], c.profiles_tau_s[index],
+                                          hold, c.fall_tau_s)
+
+    def model(self) -> ModelPart:
+        """MJCF of the hand: palm, four two-phalanx fingers, flexor tendons and motors."""
+        c = self.config
+        k = c.finger_stiffness_nm_per_rad
+        solref = f"{c.fingertip_solref[0]} {c.fingertip_solref[1]}"
+        fingers, tendons, motors = [], [], []
+        for i in range(N_FINGERS):
+            y = key_y_m(i, c)
+            fingers.append(
+                f'<body name="proximal{i}" pos="0.07 {y:.5f} 0.035" gravcomp="1">'
+                f'<joint name="mcp{i}" type="hinge" axis="0 1 0" limited="true" range="0 1.2" '
+                f'stiffness="{k}" springref="-0.15" damping="0.002" armature="0.00005"/>'
+                f'<geom type="capsule" fromto="0 0 0 0.04 0 -0.01" size="0.0075" mass="0.012" '
+                f'contype="0" conaffinity="0" rgba="0.6 0.6 0.65 1"/>'
+                f'<body name="distal{i}" pos="0.04 0 -0.01" gravcomp="1">'
+                f'<joint name="pip{i}" type="hinge" axis="0 1 0" limited="true" range="0 {PIP_MAX_RAD}" '
+                f'stiffness="{k}" springref="-0.15" damping="0.002" armature="0.00005"/>'
+                f'<geom type="capsule" fromto="0 0 0 0.024 0 -0.011" size="0.0065" mass="0.008" '
+                f'contype="0" conaffinity="0" rgba="0.6 0.6 0.65 1"/>'
+                f'<geom name="fingertip{i}" type="sphere" pos="0.025 0 -0.013" size="0.007" '
+                f'mass="0.003" contype="2" conaffinity="1" condim="3" friction="0.8" '
+                f'solref="{solref}" solimp="0.6 0.95 0.004" rgba="0.2 0.5 0.9 1"/>'
+                f'</body></body>')
+            tendons.append(f'<fixed name="flexor{i}"><joint joint="mcp{i}" coef="{PROXIMAL_ARM_M}"/>'
+                           f'<joint joint="pip{i}" coef="{DISTAL_ARM_M}"/></fixed>')
+            motors.append(f'<general name="{MOTORS[i]}" tendon="flexor{i}" gear="{c.motor_force_n}" '
+                          f'ctrllimited="true" ctrlrange="0 1" dyntype="filter" gainprm="1" '
+                          f'dynprm="{c.motor_time_constant_s}"/>')
+        palm = ('<geom name="palm" type="box" pos="0.05 0 0.05" size="0.025 0.05 0.01" '
+                'contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>')
+        return ModelPart(name="tendon-driven hand",
+                         mjcf={"worldbody": palm + "".join(fingers), "tendon": "".join(tendons),
+                               "actuator": "".join(motors)})
+
+    # -- commands ------------------------------------------------------------------------------
+
+    def command_duration_s(self, command: Any) -> float:
+        if isinstance(command, ActivationSequence):
+            return command.duration_s
+        return self.config.action_s
+
+    def activations(self, command: Any, elapsed_s: float) -> np.ndarray:
+        """The four motor activations ``elapsed_s`` seconds into ``command``."""
+        a = np.zeros(N_FINGERS)
+        if isinstance(command, Press):
+            a[command.finger] = float(self.profile(command.profile, command.level, elapsed_s))
+        elif isinstance(command, ActivationSequence):
+            frame = int(elapsed_s / command.period_s + 1e-9)
+            if 0 <= frame < len(command.values):
+                a = np.asarray(command.values[frame], float)
+        else:
+            vec = np.asarray(command, float).reshape(-1)
+            if vec.shape != (N_FINGERS,):
+                raise ConfigError(f"a hand command needs {N_FINGERS} activations, got {vec.shape}")
+            c = self.config
+            a = vec * profile_activation(elapsed_s, 1.0, min(c.profiles_tau_s), c.hold_s,
+                                         c.fall_tau_s)
+        return np.clip(a, 0.0, 1.0)
+
+    def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
+        a = self.activations(command, elapsed_s)
+        return {m: float(v) for m, v in zip(MOTORS, a)}
+
+    def idle_controls(self, backend: PhysicsBackend) -> Mapping[str, float]:
+        """Motors off: the springs extend the fingers."""
+        return {m: 0.0 for m in MOTORS}
+
+    def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
+        """Proximal joint angles (rad), the hand's own proprioception."""
+        state = backend.joint_state([f"mcp{i}" for i in range(N_FINGERS)])
+        return {f"mcp{i}": float(q) for i, q in enumerate(state.positions)}
+
+

@@ -1,0 +1,165 @@
+"""Configuration of the piano hand: defaults are the paper's parameters (seed 000, "Play it by Ear").
+
+Units: seconds (``_s``), metres (``_m``), newtons (``_n``), Hz (``_hz``), dB (``_db``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from musician.errors import ConfigError
+
+
+@dataclass
+class PianoHandConfig:
+    """Every tunable of the piano-hand pipeline (paper 000, Methods)."""
+
+    # --- simulation ---------------------------------------------------------------------------
+    timestep_s: float = 0.002
+    """MuJoCo physics step."""
+    control_period_s: float = 0.005
+    """How often the motor activations are updated (the DAQ loop)."""
+
+    # --- keyboard (instrument) ----------------------------------------------------------------
+    key_length_m: float = 0.15
+    key_width_m: float = 0.023
+    key_travel_m: float = 0.010
+    """Depth of the key front at the bottom stop."""
+    key_mass_kg: float = 0.08
+    key_stiffness_nm_per_rad: float = 1.5
+    """Return spring of each key (about its hinge)."""
+    key_preload_rad: float = 0.02
+    """The spring's rest angle lies this far above the key's top stop (preload)."""
+    key_damping_nms_per_rad: float = 0.004
+    sound_threshold: float = 0.7
+    """Fraction of the key travel at which the key sounds (hammer escapement)."""
+    release_threshold: float = 0.3
+    """Fraction of the travel above which a sounding key counts as released (damper falls)."""
+    velocity_ref_m_s: float = 1.0
+    """Key-front speed that a keyboard reports as MIDI velocity 127 (velocity curve)."""
+    velocity_exponent: float = 1.0
+    """MIDI velocity = 127 * (v / velocity_ref_m_s) ** velocity_exponent, clipped to 1..127."""
+    max_contact_force_n: float = 80.0
+    """Safety limit on any contact force on the keyboard."""
+
+    # --- audio model --------------------------------------------------------------------------
+    sample_rate: int = 44100
+    n_partials: int = 16
+    inharmonicity: float = 0.0004
+    """B of f_n = n f0 sqrt(1 + B n^2) (a C3 string on a grand piano: 2e-4..6e-4)."""
+    decay_s: float = 2.5
+    """Decay time constant of the fundamental; partial n decays n ** decay_exponent times faster."""
+    decay_exponent: float = 0.7
+    release_decay_s: float = 0.08
+    """Decay time constant after the damper falls (key released)."""
+    room_noise_db: float = -70.0
+    """Level of white room noise re full scale (-inf disables it)."""
+    output_gain: float = 0.25
+
+    # --- hand (actuator) ----------------------------------------------------------------------
+    motor_force_n: float = 40.0
+    """F0 of Eq. 2: the motor's largest tendon force."""
+    motor_time_constant_s: float = 0.008
+    """First-order lag of the DC motor's force behind its command."""
+    finger_stiffness_nm_per_rad: float = 0.06
+    """Passive extension spring on each finger joint."""
+    fingertip_solref: tuple[float, float] = (0.01, 1.0)
+    """Soft foam fingertip contact (MuJoCo solref: time constant s, damping ratio)."""
+    profiles_k: tuple[float, float, float, float] = (0.42, 0.56, 0.75, 1.0)
+    """Plateaus K_1..K_4 of the four Hill-type activation profiles (Fig. 4), soft to loud."""
+    profiles_tau_s: tuple[float, float, float, float] = (0.060, 0.040, 0.025, 0.015)
+    """Rise time constants tau_1..tau_4 of the four profiles."""
+    hold_s: float = 0.15
+    """How long each profile keeps rising toward K before it falls."""
+    fall_tau_s: float = 0.03
+    """Fall time constant of every profile."""
+    action_s: float = 0.5
+    """Length of one babbling action (and of one press command)."""
+
+    # --- babbling -----------------------------------------------------------------------------
+    babbling_s: float = 120.0
+    level_min: float = 0.75
+    level_max: float = 1.0
+
+    # --- percepts -----------------------------------------------------------------------------
+    n_fft: int = 2048
+    hop_length: int = 256
+    percept_s: float = 0.2
+    """Length of spectrogram after each onset that forms one percept."""
+    fmin_hz: float = 100.0
+    fmax_hz: float = 2000.0
+    bands_per_semitone: int = 2
+    onset_method: str = "flux"
+    """``"flux"`` (positive log-spectral change, default) or ``"energy"`` (peaks of E(t), Eq. 11)."""
+    flux_threshold: float = 0.095
+    """A flux peak must reach this fraction of the recording's largest one."""
+    flux_fmax_hz: float = 800.0
+    """Upper edge of the band whose spectral change marks onsets (the fundamentals and first
+    partials of C3-F3; above it a real piano's partials bloom after the attack)."""
+    onset_min_separation_s: float = 0.2
+    """Onsets closer than this are one note (the paper's 200 ms percept assumes andante)."""
+    onset_threshold_db: float = -35.0
+    """An E(t) peak must be within this many dB of the recording's largest one."""
+    onset_prominence_db: float = 6.0
+    """... and rise this many dB above the preceding valley."""
+    background_lead_s: float = 0.06
+    """Intensity percepts subtract what was ringing before the onset, measured this long before it
+    (half an analysis window) and extrapolated along its decay."""
+    background_min_decay_db_per_s: float = 40.0
+    """The least decay rate assumed for the ringing background (a damper decays about 40 dB/s)."""
+    note_floor_db: float = 60.0
+    """Dynamic range kept in the note CNN's log-compressed percepts."""
+    intensity_floor_db: float = 40.0
+    """Dynamic range kept in the intensity MLP's percept energy."""
+    novelty_semitones: float = 0.6
+    """A heard note whose pitch class lies farther than this from every babbled note is unknown."""
+
+    # --- learning -----------------------------------------------------------------------------
+    cnn_epochs: int = 5
+    mlp_epochs: int = 20
+    batch_size: int = 16
+    learning_rate: float = 1e-3
+    """Adam step of the CNN."""
+    mlp_learning_rate: float = 1e-2
+    """Adam step of the MLP (20 epochs of a few hundred percepts need a larger step)."""
+    cv_folds: int = 5
+    augment_copies: int = 3
+    """Augmented copies of each babbling percept (random spectral tilt and colouring, noise)."""
+
+    # --- generator ----------------------------------------------------------------------------
+    play_level: float = 0.875
+    """Activation level G uses (the middle of the babbled range)."""
+    legato: bool = True
+    """G holds each key until shortly before the next heard note (the babbled profiles hold
+    ``hold_s``); the strike, and so the note and its loudness, is unchanged."""
+    legato_gap_s: float = 0.12
+    """With ``legato``: the finger lets go this long before the next heard onset."""
+    max_hold_s: float = 1.5
+    """With ``legato``: the longest hold."""
+    key_recovery_s: float = 0.15
+    """With ``legato``: time the key needs to rise before the same finger presses again."""
+
+    def __post_init__(self) -> None:
+        if self.timestep_s <= 0 or self.timestep_s > 0.005:
+            raise ConfigError(f"timestep_s must be in (0, 0.005], got {self.timestep_s}")
+        if self.control_period_s < self.timestep_s:
+            raise ConfigError("control_period_s must be at least timestep_s")
+        if self.babbling_s < 4 * self.action_s:
+            raise ConfigError(f"babbling_s must cover at least 4 actions ({4 * self.action_s} s), "
+                              f"got {self.babbling_s}", hint="use babbling_s >= 2")
+        if not 0 < self.level_min <= self.level_max <= 1:
+            raise ConfigError("need 0 < level_min <= level_max <= 1")
+        if len(self.profiles_k) != 4 or len(self.profiles_tau_s) != 4:
+            raise ConfigError("profiles_k and profiles_tau_s need four values each")
+        if any(k <= 0 or k > 1 for k in self.profiles_k):
+            raise ConfigError("profiles_k must lie in (0, 1]")
+        if any(t <= 0 for t in self.profiles_tau_s):
+            raise ConfigError("profiles_tau_s must be positive")
+        if not 0 < self.release_threshold < self.sound_threshold < 1:
+            raise ConfigError("need 0 < release_threshold < sound_threshold < 1")
+        if self.onset_method not in ("flux", "energy"):
+            raise ConfigError(f"onset_method must be 'flux' or 'energy', got {self.onset_method!r}")
+        if self.cv_folds < 2:
+            raise ConfigError("cv_folds must be at least 2")
+        if self.percept_s <= 0 or self.fmin_hz >= self.fmax_hz:
+            raise ConfigError("percept_s must be positive and fmin_hz < fmax_hz")

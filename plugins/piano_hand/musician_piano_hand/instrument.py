@@ -1,0 +1,153 @@
+"""The keyboard: four hinged white keys C3 D3 E3 F3 that sound like a piano (paper 000, Fig. 3).
+
+Each key is a body on a hinge at its back end with a preloaded return spring, damping, a top stop
+(joint angle 0) and a bottom stop (``key_travel_m`` at the key front). As a MIDI keyboard does, a
+key *sounds* when its front passes ``sound_threshold`` of the travel; the key-front speed at that
+moment (m/s) is the excitation strength and sets the note velocity. When the key rises back above
+``release_threshold`` the damper falls and the note is damped (``release_s``).
+
+:meth:`PianoKeyboard.listen` emits an :class:`~musician.types.Excitation` once the note is released
+(its ``time_s`` is the strike time, so the event carries both the strike and the release).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from musician.interfaces import Instrument, ModelPart, PhysicsBackend
+from musician.types import Audio, Excitation, NoteEvent, SafetyLimits
+
+from musician_piano_hand.audio import synthesize
+from musician_piano_hand.config import PianoHandConfig
+
+KEY_PITCHES: tuple[int, ...] = (48, 50, 52, 53)
+"""MIDI numbers of the four keys: C3, D3, E3, F3."""
+
+KEY_PITCH_TO_NAME = {48: "C3", 50: "D3", 52: "E3", 53: "F3"}
+
+
+def key_joint(pitch: int) -> str:
+    """Name of the hinge joint of the key tuned to ``pitch``."""
+    return f"key_{KEY_PITCH_TO_NAME[pitch]}"
+
+
+def key_y_m(index: int, config: PianoHandConfig) -> float:
+    """Lateral position (m) of the centre of key ``index`` (0 = C3)."""
+    pitch = config.key_width_m + 0.0005
+    return (index - 1.5) * pitch
+
+
+class PianoKeyboard(Instrument):
+    """Four hinged piano keys and a piano-like audio model (44.1 kHz)."""
+
+    def __init__(self, config: PianoHandConfig) -> None:
+        self.config = config
+        self.sample_rate = int(config.sample_rate)
+        self._max_angle_rad = config.key_travel_m / config.key_length_m
+        self._joints = tuple(key_joint(p) for p in KEY_PITCHES)
+        self._reset_state()
+
+    # -- description ---------------------------------------------------------------------------
+
+    @property
+    def notes(self) -> tuple[int, ...]:
+        return KEY_PITCHES
+
+    @property
+    def safety(self) -> SafetyLimits:
+        return SafetyLimits(max_contact_force_n=self.config.max_contact_force_n)
+
+    def model(self) -> ModelPart:
+        """MJCF of the keyboard: four hinged keys on a fixed keybed."""
+        c = self.config
+        half_l, half_w, half_h = c.key_length_m / 2, c.key_width_m / 2, 0.01
+        bodies = []
+        for i, pitch in enumerate(KEY_PITCHES):
+            name = key_joint(pitch)
+            bodies.append(
+                f'<body name="{name}" pos="0 {key_y_m(i, c):.5f} 0" gravcomp="1">'
+                f'<joint name="{name}" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" '
+                f'range="0 {self._max_angle_rad:.5f}" stiffness="{c.key_stiffness_nm_per_rad}" '
+                f'springref="{-c.key_preload_rad}" damping="{c.key_damping_nms_per_rad}" '
+                f'armature="0.0001" solreflimit="0.004 1" solimplimit="0.95 0.99 0.001"/>'
+                f'<geom name="{name}_geom" type="box" pos="{half_l:.4f} 0 {-half_h}" '
+                f'size="{half_l:.4f} {half_w - 0.0005:.4f} {half_h}" mass="{c.key_mass_kg}" '
+                f'contype="1" conaffinity="2" rgba="0.95 0.95 0.92 1"/>'
+                f'</body>')
+        keybed = ('<geom name="keybed" type="box" pos="0.075 0 -0.035" size="0.09 0.06 0.01" '
+                  'contype="0" conaffinity="0" rgba="0.2 0.2 0.2 1"/>')
+        return ModelPart(name="keyboard C3-F3", mjcf={"worldbody": keybed + "".join(bodies)})
+
+    # -- listening -----------------------------------------------------------------------------
+
+    def _reset_state(self) -> None:
+        self._sounding: dict[int, tuple[float, float]] = {}
+        self._armed = {p: True for p in KEY_PITCHES}
+        self._prev_angle = {p: 0.0 for p in KEY_PITCHES}
+        self._strikes: list[tuple[float, int, float]] = []
+
+    def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
+        self._reset_state()
+
+    def listen(self, backend: PhysicsBackend) -> Sequence[Excitation]:
+        """Detect key strikes (travel threshold crossed downward) and releases from joint states."""
+        c = self.config
+        state = backend.joint_state(self._joints)
+        now = backend.time_s
+        out: list[Excitation] = []
+        strike_angle = c.sound_threshold * self._max_angle_rad
+        release_angle = c.release_threshold * self._max_angle_rad
+        for pitch, q, qd in zip(KEY_PITCHES, state.positions, state.velocities):
+            q = float(q)
+            if self._armed[pitch] and q >= strike_angle > self._prev_angle[pitch]:
+                speed_m_s = max(0.0, float(qd)) * c.key_length_m
+                self._sounding[pitch] = (now, speed_m_s)
+                self._strikes.append((now, pitch, speed_m_s))
+                self._armed[pitch] = False
+            elif not self._armed[pitch] and q < release_angle:
+                self._armed[pitch] = True
+                if pitch in self._sounding:
+                    t_strike, speed_m_s = self._sounding.pop(pitch)
+                    out.append(Excitation(t_strike, pitch, speed_m_s, release_s=now,
+                                          params={"midi_velocity": self.midi_velocity(speed_m_s)}))
+            self._prev_angle[pitch] = q
+        return out
+
+    def truth(self) -> Mapping[str, Any]:
+        """Every strike of the take: ``strikes`` = [(time_s, pitch, key speed m/s)]."""
+        return {"strikes": [list(s) for s in self._strikes],
+                "held_at_end": sorted(self._sounding)}
+
+    # -- velocity curve ------------------------------------------------------------------------
+
+    def midi_velocity(self, speed_m_s: float) -> float:
+        """The keyboard's velocity curve: key-front speed (m/s) to MIDI velocity 1..127."""
+        c = self.config
+        ratio = max(0.0, speed_m_s) / c.velocity_ref_m_s
+        return float(np.clip(127.0 * ratio ** c.velocity_exponent, 1.0, 127.0))
+
+    def key_speed_m_s(self, midi_velocity: float) -> float:
+        """Inverse velocity curve: MIDI velocity to key-front speed (m/s)."""
+        c = self.config
+        return c.velocity_ref_m_s * (float(np.clip(midi_velocity, 1, 127)) / 127.0) ** (
+            1.0 / c.velocity_exponent)
+
+    # -- audio ---------------------------------------------------------------------------------
+
+    def sound(self, excitations: Sequence[Excitation], duration_s: float,
+              rng: np.random.Generator) -> Audio:
+        """Piano-like tones of every key strike (see :mod:`musician_piano_hand.audio`)."""
+        notes = [(e.time_s, e.element, self.midi_velocity(e.strength), e.release_s)
+                 for e in excitations]
+        samples = synthesize(notes, duration_s, self.config, rng)
+        return Audio(samples, self.sample_rate)
+
+    def nominal_excitation(self, note: NoteEvent) -> Excitation:
+        """The strike that sounds ``note`` at its velocity, released after its duration."""
+        duration = note.duration_s if note.duration_s > 0 else 0.3
+        speed = self.key_speed_m_s(note.velocity)
+        pitch = int(note.pitch) if note.pitch is not None else KEY_PITCHES[0]
+        return Excitation(note.onset_s, pitch, speed, release_s=note.onset_s + duration,
+                          params={"midi_velocity": float(note.velocity)})

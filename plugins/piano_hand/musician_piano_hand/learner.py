@@ -1,0 +1,407 @@
+"""Play it by Ear: motor babbling, the inverse map psi = G . {CNN, MLP} . E, and replay (Eq. 3-7).
+
+1. :meth:`PlayByEar.explore`: two minutes of babbling, 500 ms actions. One generator draws the
+   order of (finger, profile) pairs (a shuffled block of all 16 pairs at a time, so every finger
+   and every profile is tried equally often), the other the activation level in [75 %, 100 %].
+2. :meth:`PlayByEar.fit`: hears its own babbling (onsets, percepts), labels each percept with what
+   it *commanded* (finger -> note class, profile -> intensity class), trains the CNN and the MLP
+   (5-fold cross-validated accuracy reported, then fitted on everything), learns each note class's
+   pitch (median YIN f0 of its percepts) and each profile's latency from command start to the heard
+   onset (median). It never reads the simulation's ground truth.
+3. :meth:`PlayByEar.plan` (the generator G, Eq. 7): each heard note (onset, pitch, intensity) becomes
+   the finger that sounded that pitch during babbling running the profile of that intensity at
+   the middle babbled level, started one learnt latency early; all presses form one activation
+   sequence A(t) for the four motors.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from musician.errors import AudioInputError, PluginError
+from musician.interfaces import Learner, RunContext
+from musician.types import Audio, NoteEvent, Take, Target, hz_to_midi, midi_to_hz, note_name
+
+from musician_piano_hand import networks
+from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
+from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.percepts import (
+    INTENSITY_VELOCITY,
+    HandListener,
+    Spectra,
+    analyse,
+    intensity_input,
+    loudest_note_db,
+    note_input,
+    percept_energy_db,
+    percept_pitch_hz,
+    percept_windows,
+    pitch_class_distance,
+)
+
+log = logging.getLogger(__name__)
+
+N_PROFILES = 4
+MODEL_FORMAT = "musician_piano_hand/percept-models/1"
+
+
+@dataclass
+class Babbling:
+    """What babbling gave the robot: its own recording and what it commanded."""
+
+    audio: Audio
+    plan: list[tuple[float, Press]]
+
+
+@dataclass
+class BabblingData:
+    """Percepts of the babbling recording, labelled with the commands that caused them."""
+
+    windows_db: np.ndarray
+    """Percepts as heard (n x bands x frames, dB)."""
+    new_db: np.ndarray
+    """Percepts with the ringing background removed."""
+    onsets_s: np.ndarray
+    finger: np.ndarray
+    profile: np.ndarray
+    latency_s: np.ndarray
+    reference_db: float
+    """Typical peak E of the hand's loudest profile: the level a heard melody's loudest note
+    is mapped to."""
+    n_actions: int
+
+
+def babbling_plan(config: PianoHandConfig, rng: np.random.Generator) -> list[tuple[float, Press]]:
+    """The babbling commands: ``babbling_s / action_s`` presses of ``action_s`` each."""
+    order_rng = np.random.default_rng(rng.integers(2**63 - 1))
+    level_rng = np.random.default_rng(rng.integers(2**63 - 1))
+    n_actions = int(config.babbling_s / config.action_s)
+    pairs = [(f, p) for f in range(N_FINGERS) for p in range(N_PROFILES)]
+    order: list[tuple[int, int]] = []
+    while len(order) < n_actions:
+        order.extend(pairs[i] for i in order_rng.permutation(len(pairs)))
+    levels = level_rng.uniform(config.level_min, config.level_max, size=n_actions)
+    return [(i * config.action_s, Press(f, p, float(lv)))
+            for i, ((f, p), lv) in enumerate(zip(order[:n_actions], levels))]
+
+
+class PerceptModels:
+    """Everything learnt from babbling that hearing needs: the networks and each class's pitch."""
+
+    def __init__(self, config: PianoHandConfig, cnn: Any, mlp: Any, class_midi: list[float],
+                 latency_s: list[float], shape: tuple[int, int], n_levels_in: int) -> None:
+        self.config = config
+        self.cnn = cnn
+        self.mlp = mlp
+        self.class_midi = class_midi
+        """Fractional MIDI pitch heard from each finger during babbling."""
+        self.latency_s = latency_s
+        """Median delay (s) from command start to the heard onset, per profile."""
+        self.shape = shape
+        """(bands, frames) of the CNN input."""
+        self.unknown: dict[float, float] = {}
+        """Onset (s, rounded to ms) -> heard MIDI pitch of notes that match no babbled note."""
+        self.n_levels_in = n_levels_in
+        """Input size of the MLP."""
+
+    def class_pitch(self, index: int) -> int:
+        """The MIDI note of note class (finger) ``index``."""
+        return int(round(self.class_midi[index]))
+
+    def hear(self, audio: Audio, spectra: Spectra) -> list[NoteEvent]:
+        """Note events for each onset of ``spectra`` (the CNN names the note, the MLP its level)."""
+        c = self.config
+        raw = percept_windows(spectra, spectra.onsets_s, c)
+        new = percept_windows(spectra, spectra.onsets_s, c, subtract_background=True)
+        notes = networks.predict(self.cnn, note_input(raw, new, c))
+        levels = networks.predict(self.mlp, intensity_input(new, loudest_note_db(new), c))
+        f0 = percept_pitch_hz(audio, spectra.onsets_s, c)
+        out: list[NoteEvent] = []
+        for t, pn, pi, hz in zip(spectra.onsets_s, notes, levels, f0):
+            cls, level = int(np.argmax(pn)), int(np.argmax(pi))
+            pitch: int | None = self.class_pitch(cls)
+            if np.isfinite(hz) and hz > 0:
+                heard = hz_to_midi(hz)
+                near = [pitch_class_distance(heard, m) for m in self.class_midi]
+                if min(near) > c.novelty_semitones:
+                    self.unknown[round(float(t), 3)] = heard
+                    log.warning("note at %.2f s sounds like %s (%.0f Hz), which babbling never "
+                                "produced", t, note_name(int(round(heard))), hz)
+                    pitch = None
+            out.append(NoteEvent(float(t), pitch, INTENSITY_VELOCITY[level], 0.0, level, None))
+        return out
+
+
+class PlayByEar(Learner):
+    """Babble, learn to hear, replay what was heard."""
+
+    def __init__(self, config: PianoHandConfig, instrument: Any, actuator: HandActuator,
+                 extractor: HandListener) -> None:
+        self.config = config
+        self.actuator = actuator if isinstance(actuator, HandActuator) else HandActuator(config)
+        self.listener = extractor if isinstance(extractor, HandListener) else HandListener(config)
+        self._report: dict[str, Any] = {}
+        self._babbling_audio: Audio | None = None
+        self.seed = 0
+
+    # -- 1. babbling ---------------------------------------------------------------------------
+
+    def explore(self, world: Any, target: Target, context: RunContext) -> Babbling:
+        """Two minutes (``babbling_s``) of random presses; the robot records what it hears."""
+        plan = babbling_plan(self.config, context.rng)
+        with context.progress.task("babbling", total=1) as advance:
+            take: Take = world.perform(plan, reset=True)
+            advance(1)
+        self._babbling_audio = take.audio
+        return Babbling(take.audio, plan)
+
+    # -- 2. learning to hear -------------------------------------------------------------------
+
+    def label(self, babbling: Babbling) -> BabblingData:
+        """Percepts of the babbling audio, each labelled by the command whose window holds it."""
+        c = self.config
+        spectra = analyse(babbling.audio, c)
+        onsets = spectra.onsets_s
+        kept_onsets, fingers, profiles, latency = [], [], [], []
+        for start, press in babbling.plan:
+            inside = onsets[(onsets >= start) & (onsets < start + c.action_s)]
+            if len(inside) == 0:
+                continue
+            kept_onsets.append(inside[0])
+            fingers.append(press.finger)
+            profiles.append(press.profile)
+            latency.append(inside[0] - start)
+        onsets_kept = np.asarray(kept_onsets)
+        profiles_arr = np.asarray(profiles, int)
+        raw = percept_windows(spectra, onsets_kept, c)
+        new = percept_windows(spectra, onsets_kept, c, subtract_background=True)
+        peaks = percept_energy_db(new).max(axis=1) if len(onsets_kept) else np.zeros(0)
+        loudest = peaks[profiles_arr == N_PROFILES - 1]
+        reference = float(np.median(loudest)) if len(loudest) else loudest_note_db(new)
+        return BabblingData(raw, new, onsets_kept, np.asarray(fingers, int), profiles_arr,
+                            np.asarray(latency), reference, len(babbling.plan))
+
+    def fit(self, experience: Babbling, context: RunContext) -> None:
+        """Train the CNN and MLP on the labelled babbling percepts (and cross-validate them)."""
+        from sklearn.model_selection import StratifiedKFold
+
+        networks.setup_torch()
+        c = self.config
+        self.seed = int(context.seed)
+        data = self.label(experience)
+        if len(data.finger) < 2 * c.cv_folds or len(set(data.finger.tolist())) < N_FINGERS:
+            raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
+                              f"(of {data.n_actions} actions)", hint="babble longer (babbling_s)")
+        note_x = note_input(data.windows_db, data.new_db, c)
+        level_x = intensity_input(data.new_db, data.reference_db, c)
+        aug_rng = np.random.default_rng(self.seed + 17)
+        strat = data.finger * N_PROFILES + data.profile
+        folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
+        note_acc, level_acc = [], []
+        split_labels = strat if np.bincount(strat).min() >= c.cv_folds else data.finger
+        with context.progress.task("cross-validation", total=c.cv_folds) as advance:
+            for k, (train, test) in enumerate(folds.split(note_x, split_labels)):
+                cnn, mlp = self._train(data, train, aug_rng, self.seed + 100 * (k + 1))
+                note_acc.append(float(np.mean(np.argmax(networks.predict(
+                    cnn, note_x[test]), 1) == data.finger[test])))
+                level_acc.append(float(np.mean(np.argmax(networks.predict(
+                    mlp, level_x[test]), 1) == data.profile[test])))
+                advance(1)
+        cnn, mlp = self._train(data, np.arange(len(data.finger)), aug_rng, self.seed)
+        class_midi = self._class_pitches(experience.audio, data)
+        latency = [float(np.median(data.latency_s[data.profile == p])) if np.any(data.profile == p)
+                   else float(np.median(data.latency_s)) for p in range(N_PROFILES)]
+        self.listener.models = PerceptModels(c, cnn, mlp, class_midi, latency,
+                                             (int(note_x.shape[2]), int(note_x.shape[3])),
+                                             int(level_x.shape[1]))
+        self._report = {
+            "cv_note_accuracy": float(np.mean(note_acc)),
+            "cv_intensity_accuracy": float(np.mean(level_acc)),
+            "babbling_actions": int(data.n_actions),
+            "babbling_notes_heard": int(len(data.finger)),
+            "latency_ms": [1000.0 * x for x in latency],
+            "class_pitch": [self.listener.models.class_pitch(i) for i in range(N_FINGERS)],
+        }
+
+    def _train(self, data: BabblingData, index: np.ndarray, rng: np.random.Generator,
+               seed: int) -> tuple[Any, Any]:
+        """A CNN (on timbre-augmented copies too) and an MLP fitted on the percepts ``index``."""
+        c = self.config
+        raw, new = data.windows_db[index], data.new_db[index]
+        copies = [(raw, new)]
+        for _ in range(c.augment_copies):
+            child = int(rng.integers(2**62))  # the same random timbre for both views
+            copies.append((augment_timbre(raw, np.random.default_rng(child)),
+                           augment_timbre(new, np.random.default_rng(child))))
+        note_x = np.concatenate([note_input(a, b, c) for a, b in copies])
+        note_y = np.tile(data.finger[index], len(copies))
+        cnn = networks.train(networks.build_cnn(note_x.shape[2], note_x.shape[3], 2), note_x,
+                             note_y, c.cnn_epochs, c.batch_size, c.learning_rate, seed)
+        level_x = intensity_input(new, data.reference_db, c)
+        mlp = networks.build_mlp(level_x.shape[1])
+        networks.fit_standardizer(mlp, level_x)
+        mlp = networks.train(mlp, level_x, data.profile[index], c.mlp_epochs, c.batch_size,
+                             c.mlp_learning_rate, seed + 1)
+        return cnn, mlp
+
+    def _class_pitches(self, audio: Audio, data: BabblingData) -> list[float]:
+        f0 = percept_pitch_hz(audio, data.onsets_s, self.config)
+        out = []
+        for f in range(N_FINGERS):
+            hz = f0[(data.finger == f) & np.isfinite(f0)]
+            if len(hz) == 0:
+                raise PluginError(f"no pitch heard from finger {f} during babbling")
+            out.append(float(np.median([hz_to_midi(h) for h in hz])))
+        return out
+
+    # -- saving --------------------------------------------------------------------------------
+
+    def save(self, directory: Path) -> None:
+        """Weights as ``percept_models.npz`` (plain arrays) and ``percept_models.json``."""
+        models = self._models()
+        directory = Path(directory)
+        arrays = {f"cnn.{k}": v.numpy() for k, v in models.cnn.state_dict().items()}
+        arrays.update({f"mlp.{k}": v.numpy() for k, v in models.mlp.state_dict().items()})
+        np.savez(directory / "percept_models.npz", **arrays)
+        meta = {"format": MODEL_FORMAT, "class_midi": models.class_midi,
+                "latency_s": models.latency_s, "shape": list(models.shape),
+                "mlp_inputs": models.n_levels_in, "report": self._report}
+        (directory / "percept_models.json").write_text(json.dumps(meta, indent=2))
+
+    def load(self, directory: Path) -> None:
+        """Read :meth:`save`'s files (no pickles)."""
+        import torch
+
+        directory = Path(directory)
+        try:
+            meta = json.loads((directory / "percept_models.json").read_text())
+            if meta.get("format") != MODEL_FORMAT:
+                raise ValueError(f"format {meta.get('format')!r}")
+            arrays = dict(np.load(directory / "percept_models.npz", allow_pickle=False))
+            n_bands, n_frames = meta["shape"]
+            n_in = int(meta["mlp_inputs"])
+            cnn, mlp = networks.build_cnn(n_bands, n_frames, 2), networks.build_mlp(n_in)
+            cnn.load_state_dict({k[4:]: torch.from_numpy(v) for k, v in arrays.items()
+                                 if k.startswith("cnn.")})
+            mlp.load_state_dict({k[4:]: torch.from_numpy(v) for k, v in arrays.items()
+                                 if k.startswith("mlp.")})
+        except (OSError, ValueError, KeyError, RuntimeError) as exc:
+            raise PluginError(f"{directory} holds no piano-hand model: {exc}".splitlines()[0],
+                              hint="point to a run directory written by this plugin") from None
+        cnn.eval()
+        mlp.eval()
+        self.listener.models = PerceptModels(self.config, cnn, mlp, list(meta["class_midi"]),
+                                             list(meta["latency_s"]), (n_bands, n_frames), n_in)
+        self._report = dict(meta.get("report", {}))
+
+    def _models(self) -> PerceptModels:
+        if self.listener.models is None:
+            raise PluginError("the piano hand has not learnt yet", hint="call fit() first")
+        return self.listener.models
+
+    # -- 3. replay (the generator G) -----------------------------------------------------------
+
+    def plan(self, target: Target) -> list[tuple[float, Any]]:
+        """One activation sequence A(t) that replays the heard notes (Eq. 7)."""
+        c = self.config
+        models = self._models()
+        pitches = [models.class_pitch(i) for i in range(N_FINGERS)]
+        unknown = [n for n in target.percepts if n.pitch not in pitches]
+        if unknown:
+            first = unknown[0]
+            heard = models.unknown.get(round(first.onset_s, 3))
+            what = (note_name(first.pitch) if first.pitch is not None else
+                    f"~{note_name(int(round(heard)))} ({midi_to_hz(heard):.0f} Hz)" if heard is not None
+                    else "a note of unknown pitch")
+            raise AudioInputError(
+                f"the target has {len(unknown)} note(s) the hand never played while babbling "
+                f"(first: {what} at {first.onset_s:.2f} s); it can play only "
+                f"{' '.join(note_name(p) for p in pitches)}",
+                hint="give a melody on the babbled notes")
+        presses = []
+        for note in target.percepts:
+            level = int(np.clip(note.intensity if note.intensity is not None
+                                else _velocity_level(note.velocity), 0, N_PROFILES - 1))
+            presses.append((note.onset_s - models.latency_s[level], pitches.index(note.pitch), level,
+                            note.onset_s))
+        if not presses:
+            return []
+        shift = max(0.0, -min(p[0] for p in presses))
+        if shift > 0:
+            log.warning("the first note comes %.0f ms too early for the hand; the whole "
+                        "performance starts that much later", 1000 * shift)
+        period = c.control_period_s
+        holds = self._holds(presses)
+        end = max(p[0] + h for p, h in zip(presses, holds)) + shift + c.action_s
+        n_frames = int(np.ceil(end / period)) + 1
+        times = np.arange(n_frames) * period
+        values = np.zeros((n_frames, N_FINGERS))
+        for (start, finger, level, _), hold in zip(presses, holds):
+            a = self.actuator.profile(level, c.play_level, times - (start + shift), hold)
+            values[:, finger] = np.maximum(values[:, finger], a)
+        return [(0.0, ActivationSequence(values, period))]
+
+    def _holds(self, presses: list[tuple[float, int, int, float]]) -> list[float]:
+        """How long each press keeps pulling: with ``legato`` until just before the next heard
+        note (at most ``max_hold_s``), but released in time for the same finger's next press;
+        otherwise the babbled ``hold_s``."""
+        c = self.config
+        holds = []
+        for i, (start, finger, _, onset) in enumerate(presses):
+            hold = c.hold_s
+            if c.legato:
+                later = [p for p in presses[i + 1:] if p[3] > onset]
+                if later:
+                    hold = max(hold, min(later[0][3] - onset - c.legato_gap_s, c.max_hold_s))
+                else:
+                    hold = max(hold, c.max_hold_s / 2)
+                same = [p for p in presses[i + 1:] if p[1] == finger]
+                if same:
+                    hold = min(hold, max(c.hold_s, same[0][0] - start - c.key_recovery_s))
+            holds.append(float(hold))
+        return holds
+
+    # -- reporting -----------------------------------------------------------------------------
+
+    def extractor(self) -> HandListener:
+        return self.listener
+
+    def report(self) -> dict[str, Any]:
+        return dict(self._report)
+
+    def artifacts(self) -> Mapping[str, Audio]:
+        return {"babbling": self._babbling_audio} if self._babbling_audio is not None else {}
+
+
+def _velocity_level(velocity: float) -> int:
+    """Intensity level of a MIDI velocity (for symbolic targets without a heard intensity)."""
+    return int(np.argmin([abs(velocity - v) for v in INTENSITY_VELOCITY]))
+
+
+def augment_timbre(windows_db: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Copies of percepts (dB, n x bands x frames) heard through another instrument and room:
+    a random spectral tilt (+-6 dB/octave), a random colouring of the spectrum (cosines of 1 to
+    8 periods across the band, up to 3 dB each: partials of another strength), another
+    percept ringing underneath (-6 to -25 dB) and a random noise floor."""
+    n, bands, frames = windows_db.shape
+    x = np.linspace(0.0, 1.0, bands)[None, :, None]
+    octaves = x * bands / 24.0
+    tilt = rng.uniform(-6.0, 6.0, size=(n, 1, 1)) * octaves
+    colour = np.zeros((n, bands, 1))
+    for k in range(1, 9):
+        colour += rng.uniform(0, 3.0, (n, 1, 1)) * np.cos(
+            2 * np.pi * k * x + rng.uniform(0, 2 * np.pi, (n, 1, 1)))
+    out = windows_db + tilt + colour
+    peak = out.max(axis=(1, 2), keepdims=True)
+    other = windows_db[rng.integers(0, n, size=n)]
+    other = other - other.max(axis=(1, 2), keepdims=True) + peak - rng.uniform(6, 25, (n, 1, 1))
+    noise = peak - rng.uniform(45, 75, (n, 1, 1)) + rng.normal(0, 2, out.shape)
+    power = 10 ** (out / 10) + 10 ** (other / 10) * (rng.uniform(size=(n, 1, 1)) < 0.5) \
+        + 10 ** (noise / 10)
+    return (10 * np.log10(power)).astype(np.float32)

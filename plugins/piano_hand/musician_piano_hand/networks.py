@@ -1,0 +1,112 @@
+"""The two perception networks of paper 000 (Methods, "Structure of the ANN"), in torch.
+
+* Note detector: conv(32) -> max-pool -> conv(64) -> max-pool -> dense(64, ReLU) -> dense(64, ReLU)
+  -> 4-way softmax; 5 epochs.
+* Intensity estimator: dense(32, ReLU) -> 4-way softmax; 20 epochs.
+
+Both: Adam, categorical cross-entropy (softmax is folded into the loss; :func:`predict` applies it).
+torch is imported inside the functions (it is slow to import).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+N_CLASSES = 4
+
+
+def build_cnn(n_bands: int, n_frames: int, channels: int = 1) -> Any:
+    """The note-detector CNN for inputs of shape (channels, n_bands, n_frames)."""
+    import torch.nn as nn
+
+    h, w = n_bands, n_frames
+    for _ in range(2):
+        h, w = max(1, h // 2), max(1, w // 2)
+    return nn.Sequential(
+        nn.Conv2d(channels, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, ceil_mode=False),
+        nn.Conv2d(32, 64, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, ceil_mode=False),
+        nn.Flatten(), nn.Linear(64 * h * w, 64), nn.ReLU(), nn.Linear(64, 64), nn.ReLU(),
+        nn.Linear(64, N_CLASSES))
+
+
+def build_mlp(n_inputs: int) -> Any:
+    """The intensity-estimator MLP, behind a standardisation of its inputs (see
+    :func:`fit_standardizer`)."""
+    import torch
+    import torch.nn as nn
+
+    class Standardize(nn.Module):
+        """(x - mean) / std with the training set's statistics (saved with the weights)."""
+
+        def __init__(self, n: int) -> None:
+            super().__init__()
+            self.register_buffer("mean", torch.zeros(n))
+            self.register_buffer("std", torch.ones(n))
+
+        def forward(self, x: Any) -> Any:
+            return (x.flatten(1) - self.mean) / self.std
+
+    return nn.Sequential(Standardize(n_inputs), nn.Linear(n_inputs, 32), nn.ReLU(),
+                         nn.Linear(32, N_CLASSES))
+
+
+def fit_standardizer(model: Any, x: np.ndarray) -> None:
+    """Set the MLP's input standardisation from training inputs ``x`` (n x features)."""
+    import torch
+
+    flat = np.asarray(x, np.float64).reshape(len(x), -1)
+    model[0].mean.copy_(torch.from_numpy(flat.mean(axis=0).astype(np.float32)))
+    model[0].std.copy_(torch.from_numpy((flat.std(axis=0) + 1e-3).astype(np.float32)))
+
+
+def train(model: Any, x: np.ndarray, y: np.ndarray, epochs: int, batch_size: int,
+          learning_rate: float, seed: int) -> Any:
+    """Adam + cross-entropy for ``epochs`` over (x, y), shuffled by ``seed``; returns the model."""
+    import torch
+
+    torch.manual_seed(seed)
+    _reset(model, seed)
+    gen = np.random.default_rng(seed)
+    opt = torch.optim.Adam(model.parameters(), lr=learning_rate)
+    loss_fn = torch.nn.CrossEntropyLoss()
+    xt = torch.from_numpy(np.ascontiguousarray(x, np.float32))
+    yt = torch.from_numpy(np.asarray(y, np.int64))
+    model.train()
+    for _ in range(epochs):
+        order = gen.permutation(len(x))
+        for start in range(0, len(order), batch_size):
+            idx = torch.from_numpy(order[start:start + batch_size])
+            opt.zero_grad()
+            loss = loss_fn(model(xt[idx]), yt[idx])
+            loss.backward()
+            opt.step()
+    model.eval()
+    return model
+
+
+def predict(model: Any, x: np.ndarray) -> np.ndarray:
+    """Softmax class probabilities (n x 4)."""
+    import torch
+
+    with torch.no_grad():
+        logits = model(torch.from_numpy(np.ascontiguousarray(x, np.float32)))
+        return torch.softmax(logits, dim=1).numpy()
+
+
+def _reset(model: Any, seed: int) -> None:
+    import torch
+
+    torch.manual_seed(seed)
+    for layer in model.modules():
+        if isinstance(layer, (torch.nn.Conv2d, torch.nn.Linear)):
+            layer.reset_parameters()
+
+
+def setup_torch() -> None:
+    """Deterministic single-threaded torch (same seed, same weights, same metrics)."""
+    import torch
+
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)

@@ -1,0 +1,230 @@
+"""Hearing: spectrogram, short-time energy, onsets and 200 ms percepts (paper 000, Eq. 8-11, Fig. 5).
+
+* ``S = |STFT(x)|^2`` (Eq. 8-9, :func:`musician.dsp.stft_power`) and the short-time energy
+  ``E(t) = integral S df`` between ``fmin_hz`` and ``fmax_hz`` (Eq. 10,
+  :func:`musician.dsp.short_time_energy`).
+* Onsets (Eq. 11, :func:`musician.dsp.pick_peaks`): ``onset_method = "energy"`` picks the peaks of
+  E(t) in dB as the paper does. The default ``"flux"`` picks the peaks of the positive change of the
+  log-compressed spectrogram (the energy of *new* sound), which still finds a soft note struck while
+  a loud one rings, as happens in a legato melody on a real piano.
+* A percept is the ``percept_s`` (200 ms) of spectrogram after an onset, band-limited to
+  ``fmin_hz``..``fmax_hz`` and pooled into ``bands_per_semitone`` log-frequency bands, in dB. Two
+  normalisations (both "divide by the maximum absolute value", on the log scale):
+  :meth:`note_features` relative to the percept's own maximum (loudness-free, for the note CNN) and
+  :meth:`intensity_features` relative to the loudest percept of the recording (for the intensity
+  MLP).
+
+The extractor also holds what the learner learnt from babbling (the networks, each class's pitch,
+the intensity of each class); until then :meth:`HandListener.extract` raises PluginError.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from musician import dsp
+from musician.errors import AudioInputError, PluginError
+from musician.interfaces import PerceptExtractor
+from musician.types import Audio, NoteEvent, hz_to_midi, midi_to_hz
+
+from musician_piano_hand.config import PianoHandConfig
+
+log = logging.getLogger(__name__)
+
+N_FFT_PERCEPT = 4096
+"""STFT length of the percept spectrogram (10.8 Hz bins: a semitone at C3 is 7.8 Hz wide)."""
+HOP_PERCEPT = 512
+
+INTENSITY_VELOCITY = (40.0, 61.0, 86.0, 112.0)
+"""Nominal MIDI velocity written for each heard intensity level (centres of the evaluator's bins)."""
+
+
+@dataclass
+class Spectra:
+    """Everything hearing computes from one recording."""
+
+    energy: np.ndarray
+    """E(t) (Eq. 10), linear power."""
+    energy_times_s: np.ndarray
+    novelty: np.ndarray
+    """Positive log-spectral change per frame (onset strength)."""
+    onsets_s: np.ndarray
+    bands_db: np.ndarray
+    """Log-frequency band levels in dB (bands x frames) of the percept spectrogram."""
+    band_times_s: np.ndarray
+
+
+def band_matrix(freqs_hz: np.ndarray, config: PianoHandConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Triangular log-frequency filterbank (bands x bins) and its centre frequencies in Hz."""
+    lo, hi = hz_to_midi(config.fmin_hz), hz_to_midi(config.fmax_hz)
+    step = 1.0 / config.bands_per_semitone
+    centres = np.arange(lo, hi + 1e-9, step)
+    fm = np.array([hz_to_midi(max(f, 1e-3)) for f in freqs_hz])
+    weights = np.maximum(0.0, 1.0 - np.abs(fm[None, :] - centres[:, None]) / step)
+    # bins wider than a band fall between centres: give each band at least its nearest bin
+    nearest = np.argmin(np.abs(fm[None, :] - centres[:, None]), axis=1)
+    weights[np.arange(len(centres)), nearest] = np.maximum(weights[np.arange(len(centres)), nearest], 1.0)
+    return weights.astype(np.float32), np.array([midi_to_hz(c) for c in centres])
+
+
+def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
+    """Spectrograms, E(t), onset strength and onsets of a recording."""
+    y, sr = audio.samples, audio.sample_rate
+    S, times, freqs = dsp.stft_power(y, sr, n_fft=config.n_fft, hop_length=config.hop_length)
+    energy = dsp.short_time_energy(S, freqs, config.fmin_hz, config.fmax_hz)
+    band = (freqs >= config.fmin_hz) & (freqs <= config.flux_fmax_hz)
+    log_s = np.log10(1.0 + S[band] / (np.max(S[band]) * 1e-5 + 1e-20))
+    novelty = np.concatenate(([0.0], np.maximum(0.0, np.diff(log_s, axis=1)).sum(axis=0)))
+    if config.onset_method == "energy":
+        e_db = 10.0 * np.log10(energy + 1e-20)
+        onsets = dsp.pick_peaks(e_db, times, config.onset_min_separation_s,
+                                threshold=float(e_db.max()) + config.onset_threshold_db,
+                                prominence=config.onset_prominence_db)
+    else:
+        onsets = _flux_onsets(novelty, energy, times, config)
+    P, ptimes, pfreqs = dsp.stft_power(y, sr, n_fft=N_FFT_PERCEPT, hop_length=HOP_PERCEPT)
+    W, _ = band_matrix(pfreqs, config)
+    bands_db = 10.0 * np.log10(W @ P + 1e-12)
+    return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes)
+
+
+def _flux_onsets(novelty: np.ndarray, energy: np.ndarray, times: np.ndarray,
+                 config: PianoHandConfig) -> np.ndarray:
+    """Peaks of the onset strength that stand out of its running median, in loud enough frames."""
+    from scipy.ndimage import median_filter
+
+    frame_s = float(times[1] - times[0]) if len(times) > 1 else 1.0
+    smooth = np.convolve(novelty, np.ones(3) / 3.0, mode="same")
+    baseline = median_filter(smooth, size=max(3, int(round(0.5 / frame_s))), mode="nearest")
+    strength = smooth - baseline
+    if strength.max() <= 0:
+        return np.zeros(0)
+    peaks = dsp.pick_peaks(strength, times, config.onset_min_separation_s,
+                           threshold=config.flux_threshold * float(strength.max()))
+    e_db = 10.0 * np.log10(energy + 1e-20)
+    loud = e_db >= e_db.max() + config.onset_threshold_db
+    frames = np.clip(np.searchsorted(times, peaks), 0, len(times) - 1)
+    # a note's energy peaks within a few frames of its onset
+    win = max(1, int(round(0.03 / frame_s)))
+    keep = [loud[max(0, f - 1):f + win].any() for f in frames]
+    return peaks[np.asarray(keep, bool)] if len(peaks) else peaks
+
+
+def percept_windows(spectra: Spectra, onsets_s: np.ndarray, config: PianoHandConfig,
+                    subtract_background: bool = False) -> np.ndarray:
+    """Band levels (dB) of ``percept_s`` after each onset: (n, bands, frames).
+
+    With ``subtract_background`` (used for intensity) what was still ringing is removed first: the power of each band
+    in two frames before the onset (``background_lead_s`` earlier and 35 ms before that) gives its
+    exponential decay, which is extrapolated over the percept and subtracted, so that a percept
+    holds the *new* note. The decay is taken at least ``background_min_decay_db_per_s`` (a note
+    still held before the onset is usually damped just before a key is struck again).
+    """
+    frame_s = float(spectra.band_times_s[1] - spectra.band_times_s[0])
+    n_frames = max(1, int(round(config.percept_s / frame_s)))
+    lead = max(1, int(round(config.background_lead_s / frame_s)))
+    gap = max(1, int(round(0.035 / frame_s)))
+    floor = float(spectra.bands_db.max()) - 160.0
+    out = np.full((len(onsets_s), spectra.bands_db.shape[0], n_frames), floor, np.float32)
+    steps = (lead + np.arange(n_frames))[None, :] / gap
+    for i, t in enumerate(onsets_s):
+        start = int(np.searchsorted(spectra.band_times_s, t - 1e-9))
+        chunk = spectra.bands_db[:, start:start + n_frames]
+        if subtract_background and start - lead - gap >= 0:
+            b1 = spectra.bands_db[:, start - lead][:, None]
+            b0 = spectra.bands_db[:, start - lead - gap][:, None]
+            decay_db = np.minimum(b1 - b0, -config.background_min_decay_db_per_s * gap * frame_s)
+            background_db = b1 + decay_db * steps[:, :chunk.shape[1]]
+            power = np.maximum(10.0 ** (chunk / 10.0) - 10.0 ** (background_db / 10.0),
+                               10.0 ** (floor / 10.0))
+            chunk = 10.0 * np.log10(power)
+        out[i, :, :chunk.shape[1]] = chunk
+    return out
+
+
+def chroma_db(windows_db: np.ndarray, bands_per_octave: int) -> np.ndarray:
+    """Percepts folded onto one octave (pitch-class bands), in dB: (n, bands_per_octave, frames)."""
+    n, bands, frames = windows_db.shape
+    k = (bands // bands_per_octave) * bands_per_octave
+    power = (10.0 ** (windows_db[:, :k] / 10.0)).reshape(n, k // bands_per_octave,
+                                                          bands_per_octave, frames).sum(axis=1)
+    return 10.0 * np.log10(power + 1e-30)
+
+
+def note_features(windows_db: np.ndarray, floor_db: float) -> np.ndarray:
+    """Each percept in [0, 1] relative to its own maximum (dB), floored ``floor_db`` below it."""
+    peak = windows_db.max(axis=(1, 2), keepdims=True)
+    return np.clip((windows_db - peak + floor_db) / floor_db, 0.0, 1.0).astype(np.float32)
+
+
+def note_input(raw_db: np.ndarray, new_db: np.ndarray, config: PianoHandConfig) -> np.ndarray:
+    """The CNN's input: pitch-class percepts as heard and with the ringing background removed,
+    each normalised by its own maximum: (n, 2, 12 * bands_per_semitone, frames)."""
+    per_octave = 12 * config.bands_per_semitone
+    return np.stack([note_features(chroma_db(raw_db, per_octave), config.note_floor_db),
+                     note_features(chroma_db(new_db, per_octave), config.note_floor_db)], axis=1)
+
+
+def percept_energy_db(windows_db: np.ndarray) -> np.ndarray:
+    """E(t) of each percept (Eq. 10 over its bands), in dB: (n, frames)."""
+    return 10.0 * np.log10((10.0 ** (windows_db / 10.0)).sum(axis=1) + 1e-30)
+
+
+def intensity_input(new_db: np.ndarray, reference_db: float, config: PianoHandConfig) -> np.ndarray:
+    """The MLP's input: E(t) over the percept (background removed), in [0, 1] relative to the
+    recording's reference level (its loudest note), floored ``intensity_floor_db`` below it."""
+    energy = percept_energy_db(new_db)
+    floor = config.intensity_floor_db
+    return np.clip((energy - reference_db + floor) / floor, 0.0, 1.0).astype(np.float32)
+
+
+def loudest_note_db(new_db: np.ndarray) -> float:
+    """Peak E(t) (dB) of the loudest percept of a recording: the reference of a heard melody."""
+    return float(percept_energy_db(new_db).max()) if new_db.size else 0.0
+
+
+def percept_pitch_hz(audio: Audio, onsets_s: np.ndarray, config: PianoHandConfig) -> np.ndarray:
+    """YIN fundamental (Hz) of the ``percept_s`` after each onset (nan if too short)."""
+    out = np.full(len(onsets_s), np.nan)
+    for i, t in enumerate(onsets_s):
+        seg = audio.segment(t, t + max(config.percept_s, 0.1)).samples
+        out[i] = dsp.estimate_pitch_hz(seg, audio.sample_rate, 60.0, 500.0, frame_length=2048)
+    return out
+
+
+def pitch_class_distance(a_midi: float, b_midi: float) -> float:
+    """Distance in semitones between two pitches, ignoring octaves (0..6)."""
+    d = abs(a_midi - b_midi) % 12.0
+    return min(d, 12.0 - d)
+
+
+class HandListener(PerceptExtractor):
+    """Onsets from E/flux, notes from the CNN, intensities from the MLP; trained by the learner."""
+
+    def __init__(self, config: PianoHandConfig) -> None:
+        self.config = config
+        self.models: Any = None
+        """The fitted :class:`musician_piano_hand.learner.PerceptModels`, set by the learner."""
+
+    @property
+    def trained(self) -> bool:
+        """True once the learner has fitted the networks."""
+        return self.models is not None
+
+    def extract(self, audio: Audio) -> list[NoteEvent]:
+        """Note events heard in ``audio``: onset, pitch (None if never babbled), intensity 0-3."""
+        if len(audio.samples) == 0 or dsp.is_silent(audio.samples):
+            raise AudioInputError("the target audio is silent or empty",
+                                  hint="give a recording of a melody on C3-F3")
+        if not self.trained:
+            raise PluginError("the piano hand's listener is not trained yet",
+                              hint="run the learner's explore and fit first")
+        spectra = analyse(audio, self.config)
+        if len(spectra.onsets_s) == 0:
+            raise AudioInputError("no note onsets found in the target audio",
+                                  hint="is it a recording of a melody?")
+        return self.models.hear(audio, spectra)

@@ -1,0 +1,30 @@
+"""Registration of the piano hand ("Play it by Ear", paper 000) with musician."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import musician
+
+from musician_piano_hand.actuator import HandActuator
+from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.evaluator import PianoHandEvaluator
+from musician_piano_hand.instrument import PianoKeyboard
+from musician_piano_hand.learner import PlayByEar
+from musician_piano_hand.percepts import HandListener
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@musician.hookimpl
+def register_components(registrar) -> None:
+    """Keyboard, tendon hand, listener, Play-it-by-Ear learner and evaluator on MuJoCo."""
+    registrar.config(PianoHandConfig)
+    registrar.instrument(PianoKeyboard)
+    registrar.actuator(HandActuator)
+    registrar.percept_extractor(HandListener)
+    registrar.learner(PlayByEar)
+    registrar.evaluator(PianoHandEvaluator)
+    registrar.uses_backend("mujoco")
+    registrar.default_target(audio=DATA / "m1.flac", score=DATA / "m1.mid")
+    registrar.check_overrides({"babbling_s": 16.0, "cv_folds": 2, "augment_copies": 2})

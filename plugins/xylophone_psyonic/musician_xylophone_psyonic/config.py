@@ -1,0 +1,200 @@
+"""Configuration of the xylophone-playing Psyonic hand (seed 002, "Learning Tone").
+
+Defaults are the paper's parameters (Tables I-III, Sections III-IV) where the paper gives them;
+the simulation's physical constants are documented where they are chosen. Units: seconds (``_s``),
+metres (``_m``), newtons (``_n``), Hz (``_hz``), radians unless a name says ``_deg``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from musician.errors import ConfigError
+
+THUMB_MOVES_DEG: tuple[float, ...] = (-20.0, -10.0, 0.0, 5.0, 10.0, 20.0)
+"""Table I: thumb joint move (degrees) per discrete action 0..5."""
+
+WRIST_MOVES_RAD: tuple[float, ...] = (-0.075, -0.0375, -0.01875, 0.0, 0.01875, 0.0375, 0.075)
+"""Table II: wrist joint move (radians) per discrete action 0..6."""
+
+PAPER_LEARNING_RATE = 0.03
+"""Table III's learning rate. In simulation it makes PPO collapse (see the README and
+``scripts/lr_sweep.py``); :attr:`XylophoneConfig.learning_rate` defaults to the value that works."""
+
+
+@dataclass
+class XylophoneConfig:
+    """Every tunable of the xylophone pipeline."""
+
+    # --- task ---------------------------------------------------------------------------------
+    control: Literal["thumb", "thumb_wrist"] = "thumb_wrist"
+    """Mallet holding method (Sec. III-B): thumb-control or thumb-wrist-control."""
+    double_hit: bool | None = None
+    """Use the double-hit amplitude weight (Table III: 30 instead of 10). ``None``: decide from the
+    number of strikes heard in the target (two or more: double hit)."""
+    timestep_s: float = 1.0 / 600.0
+    """MuJoCo physics step (20 steps per 30 Hz control period)."""
+    control_hz: float = 30.0
+    """Position-control rate of thumb and wrist (Sec. III-B)."""
+    episode_s: float = 2.0
+    """Audio recorded per episode (Sec. IV-A)."""
+    action_s: float = 1.5
+    """Actions are taken only in the first 1.5 s, then the hand holds still (Sec. IV-A)."""
+    reset_s: float = 1.0
+    """The real robot's reset time between episodes (for the benchmark's real-time comparison)."""
+
+    # --- xylophone (instrument) ---------------------------------------------------------------
+    bar_notes: tuple[int, ...] = (84, 86, 88, 89, 91, 93, 95, 96)
+    """MIDI notes of the bars: the C major scale C6..C7 (the recordings' key B is B6 = 95)."""
+    strike_note: int = 95
+    """The bar the strike is learned on (key B of the recordings)."""
+    tuning_a4_hz: float = 443.0
+    """Reference pitch; calibrated: the recordings' B6 sounds at 1989 Hz (A4 = 443 Hz)."""
+    bar_spacing_m: float = 0.045
+    bar_width_m: float = 0.036
+    bar_thickness_m: float = 0.018
+    bar_length_b6_m: float = 0.17
+    """Length of the B6 bar; the others scale as 1/sqrt(f) (uniform bars of equal thickness)."""
+    bar_density_kg_m3: float = 850.0
+    """Rosewood."""
+    support_stiffness_n_m: float = 3000.0
+    """Felt support cords under the nodal points, per bar (vertical)."""
+    support_damping_ns_m: float = 4.0
+    contact_timeconst_s: float = 0.012
+    """MuJoCo soft-contact time constant of mallet head and bar (at least ~8 physics steps:
+    stiffer contacts chatter when the thumb presses the mallet onto the bar)."""
+    contact_dampratio: float = 0.6
+    """MuJoCo contact damping ratio; below 1 the head rebounds (with the grip's compliance the
+    mallet bounces off the bar)."""
+    max_contact_force_n: float = 400.0
+    """Safety limit on any contact force on the bars (a hard mallet at 3 m/s peaks near
+    m v / tau = 300 N; rosewood bars take far more)."""
+    rest_after_s: float = 0.012
+    """A mallet still touching a bar this long after impact rests on it and damps it."""
+    rest_damping_per_s: float = 30.0
+    """Extra decay rate (1/s) of every partial while the mallet rests on the bar."""
+
+    # --- audio model ----------------------------------------------------------------------------
+    sample_rate: int = 44100
+    min_impact_speed_m_s: float = 0.3
+    """Contacts slower than this make no sound of their own: the mallet settling, or chattering
+    while the thumb presses it onto the bar (its rests damp the bar instead)."""
+    mallet_modulus_pa: float = 4.0e9
+    """Effective Young's modulus E* of the Hertz contact of mallet head and bar."""
+    noise_db: float = -72.0
+    """Recording noise floor (white, re full scale), as in the real recordings."""
+
+    # --- robot (actuator) ---------------------------------------------------------------------
+    thumb_rest_deg: float = 15.0
+    """Thumb angle at the start of an episode (mallet raised above the bar)."""
+    thumb_range_deg: tuple[float, float] = (-25.0, 40.0)
+    """Range of the thumb pitch joint holding the mallet (contact with the bar near -10.7 deg)."""
+    thumb_kp: float = 12.0
+    """Thumb position-servo stiffness (N m/rad)."""
+    thumb_kv: float = 0.30
+    """Thumb servo damping (N m s/rad)."""
+    thumb_max_torque_nm: float = 1.6
+    thumb_deadband_deg: float = 2.5
+    """Under-actuation: the thumb drive ignores target changes smaller than this (degrees)."""
+    thumb_sticky_deadband_deg: float = 4.0
+    """The larger deadband in the sticky angle band (the thumb is worse at certain angles)."""
+    thumb_sticky_band_deg: tuple[float, float] = (-5.0, 20.0)
+    thumb_deadband_spread: float = 0.15
+    """Relative per-episode spread of the thumb's deadband (seeded): the thumb is not reliable."""
+    thumb_friction_nm: float = 0.08
+    """Coulomb friction of the thumb joint (N m)."""
+    thumb_noise_deg: float = 0.7
+    """Standard deviation of the thumb's execution error per command (degrees, seeded)."""
+    grip_stiffness_nm: float = 12.0
+    """Compliance of the fingers and shaft holding the mallet (N m/rad about the thumb axis)."""
+    grip_damping_nms: float = 0.08
+    """Damping of the grip (N m s/rad)."""
+    wrist_kp: float = 40.0
+    """Wrist servo stiffness (N m/rad): precise, slower than the thumb."""
+    wrist_kv: float = 2.0
+    wrist_range: tuple[float, float] = (-0.2, 0.3)
+    """Range of the wrist joint (rad) in thumb-wrist control."""
+    arm_move_s: float = 0.6
+    """Duration of the predefined arm motion from one bar to another (minimum jerk)."""
+
+    # --- rewards (Eq. 3-8, Table III) ---------------------------------------------------------
+    weight_step: float = 0.1
+    weight_amplitude: float = 10.0
+    weight_amplitude_double: float = 30.0
+    weight_shape: float = 0.5
+    weight_timing: float = 10.0
+    weight_times: float = 10.0
+    weight_movement: float = 0.005
+    strike_jump: float = 0.1
+    """Eq. 3: a step whose peak amplitude rises by more than this over the previous step strikes."""
+    window_s: float = 0.1
+    """Eq. 3: half width of the sliding window W of the reference around the current step."""
+    onset_delta: float = 0.3
+    """Eq. 6: peak-picking threshold of the normalised spectral-flux onset envelope."""
+    onset_wait_s: float = 0.1
+    """Eq. 6: minimum time between two strikes."""
+    strike_min_amplitude: float = 0.1
+    """An onset counts as a strike if the peak amplitude after it exceeds this (Eq. 3's 0.1)."""
+    n_mels: int = 40
+    """Eq. 7: mel filterbanks for the DTW shape reward."""
+
+    # --- learner (PPO, Table III) -------------------------------------------------------------
+    net_arch: tuple[int, ...] = (64, 64)
+    n_epochs: int = 20
+    n_steps: int = 1000
+    batch_size: int = 100
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.01
+    learning_rate: float = 1.0e-2
+    """The value that works in simulation; the paper's 0.03 (:data:`PAPER_LEARNING_RATE`)
+    diverges (documented in the README with its learning curve)."""
+    clip_range: float = 0.2
+    train_steps: int = 90000
+    """Environment steps of PPO training (45 steps per 2-s episode)."""
+    eval_episodes: int = 20
+    """Evaluation episodes of the trained policy (the performance)."""
+    twinkle: bool = True
+    """Play "Twinkle Twinkle Little Star" with the learned strike after evaluation (V-D)."""
+    twinkle_notes: int = 14
+    """How many notes of the melody to play (14: the first two phrases)."""
+    note_interval_s: float = 2.0
+    """One note every 2 s (V-D)."""
+
+    def __post_init__(self) -> None:
+        if self.control not in ("thumb", "thumb_wrist"):
+            raise ConfigError(f"control must be 'thumb' or 'thumb_wrist', got {self.control!r}")
+        if not 0 < self.action_s <= self.episode_s:
+            raise ConfigError("action_s must lie in (0, episode_s]",
+                              hint="the paper acts 1.5 s of a 2 s episode")
+        if self.timestep_s <= 0 or self.timestep_s > 0.005:
+            raise ConfigError(f"timestep_s must be in (0, 0.005], got {self.timestep_s}")
+        if self.strike_note not in self.bar_notes:
+            raise ConfigError(f"strike_note {self.strike_note} is not one of the bars {self.bar_notes}")
+        if list(self.bar_notes) != sorted(set(self.bar_notes)):
+            raise ConfigError("bar_notes must be ascending and unique")
+        if self.train_steps < 0 or self.eval_episodes < 1:
+            raise ConfigError("train_steps must be >= 0 and eval_episodes >= 1")
+        if self.n_steps < 2 or self.batch_size < 2:
+            raise ConfigError("n_steps and batch_size must be at least 2")
+
+    @property
+    def control_period_s(self) -> float:
+        """Seconds between two position commands (1/30 s)."""
+        return 1.0 / self.control_hz
+
+    @property
+    def steps_per_control(self) -> int:
+        """Physics steps per control period."""
+        return max(1, int(round(self.control_period_s / self.timestep_s)))
+
+    @property
+    def action_steps(self) -> int:
+        """Agent steps per episode: the 45 control periods of the first 1.5 s."""
+        return int(round(self.action_s * self.control_hz))
+
+    @property
+    def episode_steps(self) -> int:
+        """Control periods per episode (60 for 2 s)."""
+        return int(round(self.episode_s * self.control_hz))

@@ -1,0 +1,255 @@
+"""The gymnasium environments of Sec. IV: thumb-control and thumb-wrist-control.
+
+Importing this module registers ``musician/XylophoneThumb-v0`` (Discrete(6), Eq. 1, reference
+``amp043_05.wav``) and ``musician/XylophoneThumbWrist-v0`` (MultiDiscrete([6, 7]), Eq. 2,
+reference ``amp06_013.wav``); ``gymnasium.make(id, target=path)`` takes another reference.
+
+One episode records 2 s of audio at 44.1 kHz. The agent acts on each of the 45 control periods of
+the first 1.5 s; its last step then simulates the remaining 0.5 s with the hand holding still and
+adds the end-of-episode rewards. Physics is MuJoCo through the backends plugin's
+:class:`~musician_backends.mujoco_backend.MujocoBackend`; audio is synthesised step by step from
+the impacts the simulation produced (:class:`~musician_xylophone_psyonic.audio.BarSynth`).
+
+Every reward term is logged in ``info["terms"]`` (unweighted, this step) and, at the end of the
+episode, ``info["episode_terms"]`` (unweighted sums over the episode) and ``info["strikes"]``.
+The same seed gives the same episode: the thumb's friction, its execution errors and the
+recording noise are drawn from the generator ``reset(seed=...)`` seeds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from musician.errors import ConfigError
+
+from musician_xylophone_psyonic.audio import BarSynth, noise
+from musician_xylophone_psyonic.config import WRIST_MOVES_RAD, XylophoneConfig
+from musician_xylophone_psyonic.rewards import END_TERMS, TERMS, Reference, RewardFunction
+
+DATA_DIR = Path(__file__).parent / "data"
+THUMB_ID = "musician/XylophoneThumb-v0"
+THUMB_WRIST_ID = "musician/XylophoneThumbWrist-v0"
+DEFAULT_TARGETS = {"thumb": "amp043_05.wav", "thumb_wrist": "amp06_013.wav"}
+
+
+def read_reference(target: Any, sample_rate: int) -> np.ndarray:
+    """Samples of a reference: a path (WAV/FLAC), an Audio, or an array."""
+    from musician.audio_io import read_audio
+    from musician.types import Audio
+
+    if target is None:
+        raise ConfigError("no reference audio given")
+    if isinstance(target, Audio):
+        return np.asarray(target.samples, np.float64)
+    if isinstance(target, (str, Path)):
+        path = Path(target)
+        if not path.is_absolute() and not path.exists():
+            path = DATA_DIR / path
+        return np.asarray(read_audio(path, sample_rate).samples, np.float64)
+    return np.asarray(target, np.float64)
+
+
+class XylophoneEnv(gym.Env):
+    """Strike the xylophone's B bar so that it sounds like the reference recording.
+
+    Parameters
+    ----------
+    control:
+        ``"thumb"`` or ``"thumb_wrist"`` (overrides ``config.control``).
+    target:
+        The reference: path, :class:`musician.Audio` or samples (44.1 kHz); default per control.
+    config:
+        The plugin config (defaults if ``None``).
+    backend, instrument, actuator:
+        Components of an existing :class:`musician.World` to drive (the learner passes them); if
+        ``None`` the environment builds its own MuJoCo scene.
+    audio_reward:
+        ``False`` skips the audio and every audio reward (only the movement penalty remains): the
+        benchmark's measure of what the audio costs.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, control: str | None = None, target: Any = None,
+                 config: XylophoneConfig | None = None, backend: Any = None,
+                 instrument: Any = None, actuator: Any = None, audio_reward: bool = True) -> None:
+        from dataclasses import replace
+
+        from musician_xylophone_psyonic.percepts import single_threaded_blas
+
+        single_threaded_blas()
+        config = config or XylophoneConfig()
+        if control is not None and control != config.control:
+            config = replace(config, control=control)
+        self.config = config
+        if backend is None:
+            from musician_backends.mujoco_backend import MujocoBackend
+
+            from musician_xylophone_psyonic.instrument import Xylophone
+            from musician_xylophone_psyonic.robot import PsyonicArm
+
+            instrument, actuator = Xylophone(config), PsyonicArm(config)
+            backend = MujocoBackend()
+            backend.load([instrument.model(), actuator.model()], timestep_s=config.timestep_s)
+            self._owns_backend = True
+        else:
+            self._owns_backend = False
+        self.backend, self.instrument, self.actuator = backend, instrument, actuator
+        self.sample_rate = int(config.sample_rate)
+        target = target if target is not None else DEFAULT_TARGETS[config.control]
+        self.reference = Reference.from_audio(read_reference(target, self.sample_rate),
+                                              self.sample_rate, config)
+        self.rewards = RewardFunction(config, self.reference, self.sample_rate)
+        self.wrist = config.control == "thumb_wrist"
+        self.audio_reward = bool(audio_reward)
+        self.action_space = actuator.action_space
+        dim = 4 if self.wrist else 2
+        self.observation_space = spaces.Box(-3.0, 3.0, shape=(dim,), dtype=np.float32)
+        self.synth = BarSynth(instrument.modes, self.sample_rate, config.rest_damping_per_s)
+        self.n_samples = int(round(config.episode_s * self.sample_rate))
+        self.period_samples = int(round(self.sample_rate / config.control_hz))
+        self._audio = np.zeros(self.n_samples)
+        self._t = 0
+        self._sim_rng = np.random.default_rng(0)
+        self._episode_terms = dict.fromkeys(TERMS, 0.0)
+
+    # -- helpers -------------------------------------------------------------------------------
+
+    def _moves(self, action: Any) -> np.ndarray:
+        """The action in Table I/II units (thumb degrees, wrist 10^-2 rad)."""
+        thumb, wrist = self.actuator.decode(action)
+        if self.wrist:
+            return np.array([np.rad2deg(thumb), wrist * 100.0])
+        return np.array([np.rad2deg(thumb)])
+
+    def _observation(self) -> np.ndarray:
+        """Eq. 1 (thumb) or Eq. 2 (thumb-wrist)."""
+        phase = 2.0 * np.pi * self._t / self.config.action_steps
+        s, c = np.sin(phase), np.cos(phase)
+        q, w = self.actuator.joint_angles(self.backend)
+        obs = [q + s, self._q_prev + c]
+        if self.wrist:
+            obs += [w + s, self._w_prev + c]
+        return np.clip(np.asarray(obs, np.float32), -3.0, 3.0)
+
+    def _simulate_period(self) -> np.ndarray:
+        """One control period of physics; returns its audio."""
+        backend, tracker = self.backend, self.instrument.tracker
+        _, data = backend.native
+        impacts: list = []
+        rests: list = []
+        t0 = backend.time_s
+        for _ in range(self.config.steps_per_control):
+            backend.step(1)
+            new_impacts, new_rests = tracker.update(data, backend.time_s - self._t0)
+            impacts += new_impacts
+            rests += new_rests
+            if data.ncon:
+                self._max_force = max(self._max_force, backend.max_contact_force_n())
+        end_s = backend.time_s - self._t0
+        if not self.audio_reward:
+            return np.zeros(0)
+        segment = self.synth.advance(end_s, impacts, rests)
+        a = int(round((t0 - self._t0) * self.sample_rate))
+        b = min(self.n_samples, a + len(segment))
+        self._audio[a:b] = segment[:b - a]
+        return self._audio[a:b] + self._noise[a:b]
+
+    # -- gymnasium API -------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode: mallet raised over the B bar, thumb friction drawn for it."""
+        super().reset(seed=seed)
+        self._sim_rng = np.random.default_rng(int(self.np_random.integers(2 ** 63 - 1)))
+        self.backend.reset(0)
+        self._t0 = self.backend.time_s
+        self.instrument.reset(self.backend, self._sim_rng)
+        self.actuator.reset(self.backend, self._sim_rng)
+        self.synth.reset()
+        self._audio = np.zeros(self.n_samples)
+        self._noise = noise(self._sim_rng, self.n_samples, self.config.noise_db)
+        self._t = 0
+        self._max_force = 0.0
+        self._prev_peak = 0.0
+        self._prev_moves = np.zeros(2 if self.wrist else 1)
+        self._q_prev, self._w_prev = self.actuator.joint_angles(self.backend)
+        self._episode_terms = dict.fromkeys(TERMS, 0.0)
+        return self._observation(), {}
+
+    def step(self, action: Any):
+        """One 30 Hz step; the 45th also records the remaining 0.5 s and ends the episode."""
+        if not self.action_space.contains(np.asarray(action) if self.wrist else int(np.asarray(action))):
+            raise ValueError(f"action {action!r} is not in {self.action_space}")
+        self._q_prev, self._w_prev = self.actuator.joint_angles(self.backend)
+        self.actuator.apply_move(self.backend, action)
+        start_s = self._t * self.config.control_period_s
+        segment = self._simulate_period()
+        if self.audio_reward:
+            step_term, self._prev_peak = self.rewards.step_reward(self._t, segment, self._prev_peak,
+                                                                  start_s)
+        else:
+            step_term = 0.0
+        moves = self._moves(action)
+        move_term = self.rewards.movement(moves, self._prev_moves)
+        self._prev_moves = moves
+        terms = {"step": step_term, "movement": move_term}
+        self._t += 1
+        terminated = self._t >= self.config.action_steps
+        info: dict[str, Any] = {}
+        if terminated:
+            for _ in range(self.config.episode_steps - self.config.action_steps):
+                self.actuator.idle_controls(self.backend)
+                self._simulate_period()
+            if self.audio_reward:
+                end_terms, strikes = self.rewards.end_terms(self.episode_audio())
+                terms.update(end_terms)
+                info["strikes"] = {"times_s": strikes.times_s.tolist(),
+                                   "amplitudes": strikes.amplitudes.tolist()}
+            else:
+                info["strikes"] = {"times_s": [], "amplitudes": []}
+        for key, value in terms.items():
+            self._episode_terms[key] += value
+        reward = self.rewards.weighted(terms)
+        info["terms"] = terms
+        if terminated:
+            info["episode_terms"] = dict(self._episode_terms)
+            info["episode_reward"] = self.rewards.weighted(self._episode_terms)
+        obs = self._observation()
+        return obs, float(reward), terminated, False, info
+
+    def episode_audio(self) -> np.ndarray:
+        """The 2 s recorded so far (synthesised audio plus the noise floor), float64."""
+        return np.clip(self._audio + self._noise, -1.0, 1.0)
+
+    @property
+    def max_contact_force_n(self) -> float:
+        """Largest mallet-bar force of the episode (N), for evaluators."""
+        return self._max_force
+
+    def close(self) -> None:
+        """Release the scene if this environment built it."""
+        if self._owns_backend:
+            self.backend.close()
+
+
+def wrist_table_units() -> np.ndarray:
+    """Table II's wrist moves in 10^-2 rad (as the paper prints them)."""
+    return np.asarray(WRIST_MOVES_RAD) * 100.0
+
+
+def register_envs() -> None:
+    """Register both environments with gymnasium (idempotent)."""
+    for env_id, control in ((THUMB_ID, "thumb"), (THUMB_WRIST_ID, "thumb_wrist")):
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="musician_xylophone_psyonic.env:XylophoneEnv",
+                         kwargs={"control": control})
+
+
+register_envs()
+
+__all__ = ["XylophoneEnv", "THUMB_ID", "THUMB_WRIST_ID", "END_TERMS", "register_envs"]

@@ -1,0 +1,300 @@
+"""PPO-Clip from audio rewards alone (Sec. IV-D, Table III), the evaluation episodes, and Twinkle.
+
+* :meth:`PPOLearner.explore` builds the environment on the world's MuJoCo scene and trains
+  stable-baselines3's PPO for ``train_steps`` environment steps; every episode's reward terms are
+  logged (the learning curve of Fig. 5/7). PPO is on-policy, so rollouts and updates interleave:
+  the policy is trained here and :meth:`fit` only keeps its weights.
+* :meth:`save` writes the policy's ``state_dict`` with ``torch.save`` and a JSON description;
+  :meth:`load` reads them back with ``torch.load(weights_only=True)`` (no unpickling of objects).
+* :meth:`plan` is the learned strike: the deterministic policy rolled out on the commanded
+  joint targets (what the policy intends when every move executes exactly), one action per 30 Hz
+  step.
+* :meth:`perform` plays ``eval_episodes`` closed-loop episodes of the deterministic policy on the
+  simulated robot (the performance the evaluator scores, episodes concatenated), then
+  "Twinkle Twinkle Little Star": the arm moves to each bar by its predefined motion and replays
+  the learned strike, one note every 2 s (V-D); kept as ``audio/twinkle.wav``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from musician.errors import PluginError
+from musician.interfaces import Learner, RunContext
+from musician.types import Audio, Take, Target
+
+from musician_xylophone_psyonic.config import XylophoneConfig
+
+POLICY_FILE = "policy.pt"
+META_FILE = "policy.json"
+FORMAT = "musician-xylophone-psyonic-ppo-1"
+TWINKLE = (84, 84, 91, 91, 93, 93, 91, 89, 89, 88, 88, 86, 86, 84,
+           91, 91, 89, 89, 88, 88, 86, 91, 91, 89, 89, 88, 88, 86,
+           84, 84, 91, 91, 93, 93, 91, 89, 89, 88, 88, 86, 86, 84)
+"""Twinkle Twinkle Little Star in C (C6 = 84): C C G G A A G, F F E E D D C, ..."""
+
+
+def _policy_kwargs(config: XylophoneConfig) -> dict:
+    import torch
+
+    arch = list(config.net_arch)
+    return {"net_arch": {"pi": arch, "vf": arch}, "activation_fn": torch.nn.Tanh}
+
+
+class EpisodeLog:
+    """Per-episode reward terms gathered from the environment's ``info`` (a SB3 callback)."""
+
+    def __init__(self) -> None:
+        self.episodes: list[dict[str, float]] = []
+
+    def callback(self):
+        """A stable-baselines3 callback appending each finished episode's terms."""
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        log = self
+
+        class _Log(BaseCallback):
+            def _on_step(self) -> bool:
+                for info in self.locals.get("infos", []):
+                    if "episode_terms" in info:
+                        entry = {k: float(v) for k, v in info["episode_terms"].items()}
+                        entry["reward"] = float(info["episode_reward"])
+                        entry["strikes"] = float(len(info["strikes"]["times_s"]))
+                        log.episodes.append(entry)
+                return True
+
+        return _Log()
+
+
+class PPOLearner(Learner):
+    """Learns the strike with PPO; see the module docstring."""
+
+    def __init__(self, config: XylophoneConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
+        self.config = config
+        self.instrument = instrument
+        self.actuator = actuator
+        self._extractor = extractor
+        self.policy: Any = None
+        self.log = EpisodeLog()
+        self.env_steps = 0
+        self._twinkle: Audio | None = None
+        self._first_episode: Audio | None = None
+        self._eval: list[dict[str, Any]] = []
+        self._target_source = ""
+        self._target_audio: Audio | None = None
+
+    # -- training ------------------------------------------------------------------------------
+
+    def make_env(self, world: Any, target_audio: Audio):
+        """The environment on the world's scene with ``target_audio`` as reference."""
+        from musician_xylophone_psyonic.env import XylophoneEnv
+
+        return XylophoneEnv(target=target_audio, config=self.config, backend=world.backend,
+                            instrument=self.instrument, actuator=self.actuator)
+
+    def explore(self, world: Any, target: Target, context: RunContext) -> Any:
+        """Train PPO (Table III) on the reference ``target.audio``."""
+        import torch
+        from stable_baselines3 import PPO
+
+        if target.audio is None:
+            raise PluginError("the xylophone learner needs a reference recording",
+                              hint="pass --target FILE (a WAV of one or two strikes)")
+        self._target_source = target.source
+        self._target_audio = target.audio
+        torch.manual_seed(context.seed)
+        torch.set_num_threads(1)
+        env = self.make_env(world, target.audio)
+        self._env = env
+        cfg = self.config
+        model = PPO("MlpPolicy", env, learning_rate=cfg.learning_rate, n_steps=cfg.n_steps,
+                    batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
+                    gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
+                    policy_kwargs=_policy_kwargs(cfg), seed=context.seed, device="cpu", verbose=0)
+        env.reset(seed=context.seed)
+        if cfg.train_steps > 0:
+            with context.progress.task("PPO training", total=cfg.train_steps) as advance:
+                from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+                class _Advance(BaseCallback):
+                    def _on_step(self) -> bool:
+                        advance(1)
+                        return True
+
+                model.learn(total_timesteps=cfg.train_steps,
+                            callback=CallbackList([self.log.callback(), _Advance()]))
+        self.env_steps = int(model.num_timesteps)
+        self.policy = model.policy
+        return {"episodes": list(self.log.episodes), "env_steps": self.env_steps}
+
+    def fit(self, experience: Any, context: RunContext) -> None:
+        """Keep the trained policy (PPO trained it during :meth:`explore`)."""
+        if self.policy is None:
+            raise PluginError("no policy was trained", hint="run explore() first")
+        self.policy.set_training_mode(False)
+
+    # -- persistence ---------------------------------------------------------------------------
+
+    def _spaces(self):
+        from gymnasium import spaces
+
+        dim = 4 if self.config.control == "thumb_wrist" else 2
+        return spaces.Box(-3.0, 3.0, shape=(dim,), dtype=np.float32), self.actuator.action_space
+
+    def _new_policy(self):
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        obs_space, act_space = self._spaces()
+        return ActorCriticPolicy(obs_space, act_space, lambda _: self.config.learning_rate,
+                                 **_policy_kwargs(self.config))
+
+    def save(self, directory: Path) -> None:
+        """``policy.pt`` (state_dict tensors only) and ``policy.json`` (what it is)."""
+        import torch
+
+        if self.policy is None:
+            raise PluginError("no policy to save", hint="train it first")
+        directory = Path(directory)
+        state = {k: v.detach().cpu().clone() for k, v in self.policy.state_dict().items()}
+        torch.save(state, directory / POLICY_FILE)
+        meta = {"format": FORMAT, "control": self.config.control,
+                "net_arch": list(self.config.net_arch), "env_steps": self.env_steps,
+                "train_episodes": len(self.log.episodes), "target": self._target_source}
+        (directory / META_FILE).write_text(json.dumps(meta, indent=1), encoding="utf-8")
+
+    def load(self, directory: Path) -> None:
+        """Read a policy written by :meth:`save` (``torch.load(weights_only=True)``)."""
+        import torch
+
+        directory = Path(directory)
+        meta_path, weights = directory / META_FILE, directory / POLICY_FILE
+        if not meta_path.is_file() or not weights.is_file():
+            raise PluginError(f"no xylophone policy in {str(directory)!r}",
+                              hint=f"expected {META_FILE} and {POLICY_FILE} written by save()")
+        try:
+            meta = json.loads(meta_path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise PluginError(f"{META_FILE} is not valid JSON: {exc}") from None
+        if meta.get("format") != FORMAT:
+            raise PluginError(f"{META_FILE} is not a xylophone policy (format {meta.get('format')!r})")
+        if meta.get("control") != self.config.control or list(meta.get("net_arch", [])) != list(self.config.net_arch):
+            raise PluginError(f"the saved policy is for control={meta.get('control')!r}, "
+                              f"net_arch={meta.get('net_arch')}",
+                              hint="use the same control and net_arch as when it was trained")
+        try:
+            state = torch.load(weights, map_location="cpu", weights_only=True)
+            policy = self._new_policy()
+            policy.load_state_dict(state)
+        except Exception as exc:  # unpickling refused, wrong tensors, corrupt file
+            raise PluginError(f"{POLICY_FILE} cannot be loaded: {type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else ''}") from None
+        policy.set_training_mode(False)
+        self.policy = policy
+        self.env_steps = int(meta.get("env_steps", 0))
+
+    # -- acting --------------------------------------------------------------------------------
+
+    def act(self, obs: np.ndarray) -> Any:
+        """The deterministic policy's action for one observation."""
+        action, _ = self.policy.predict(np.asarray(obs, np.float32), deterministic=True)
+        return action
+
+    def plan(self, target: Target) -> list[tuple[float, Any]]:
+        """The learned strike as ``(start_s, action)`` pairs: the policy rolled out on its own
+        commanded joint targets (every move executed exactly)."""
+        from musician_xylophone_psyonic.config import THUMB_MOVES_DEG, WRIST_MOVES_RAD
+
+        if self.policy is None:
+            raise PluginError("no policy", hint="train or load one first")
+        cfg = self.config
+        lo, hi = np.deg2rad(cfg.thumb_range_deg)
+        q = q_prev = np.deg2rad(cfg.thumb_rest_deg)
+        w = w_prev = 0.0
+        plan = []
+        steps = cfg.action_steps
+        for t in range(steps):
+            phase = 2 * np.pi * t / steps
+            obs = [q + np.sin(phase), q_prev + np.cos(phase)]
+            if cfg.control == "thumb_wrist":
+                obs += [w + np.sin(phase), w_prev + np.cos(phase)]
+            action = np.asarray(self.act(np.clip(np.asarray(obs, np.float32), -3, 3))).reshape(-1)
+            q_prev, w_prev = q, w
+            q = float(np.clip(q + np.deg2rad(THUMB_MOVES_DEG[int(action[0])]), lo, hi))
+            if cfg.control == "thumb_wrist":
+                w = float(np.clip(w + WRIST_MOVES_RAD[int(action[1])], *cfg.wrist_range))
+            plan.append((round(t * cfg.control_period_s, 6), [int(a) for a in action]))
+        return plan
+
+    def evaluation_episodes(self, world: Any, target_audio: Audio, rng: np.random.Generator) -> list[np.ndarray]:
+        """Audio of ``eval_episodes`` closed-loop episodes of the deterministic policy."""
+        env = self.make_env(world, target_audio)
+        episodes = []
+        self._eval = []
+        for _ in range(self.config.eval_episodes):
+            obs, _ = env.reset(seed=int(rng.integers(2 ** 31 - 1)))
+            done = False
+            info: dict = {}
+            while not done:
+                action = self.act(obs)
+                action = action if self.config.control == "thumb_wrist" else int(action)
+                obs, _, done, _, info = env.step(action)
+            episodes.append(env.episode_audio())
+            self._eval.append({"episode_reward": float(info["episode_reward"]),
+                               "max_contact_force_n": float(env.max_contact_force_n)})
+        return episodes
+
+    def perform(self, world: Any, plan: list[tuple[float, Any]], context: RunContext) -> Take:
+        """Evaluation episodes (the performance) and, if configured, Twinkle."""
+        env_target = self._reference_for_perform()
+        episodes = self.evaluation_episodes(world, env_target, context.rng)
+        self._first_episode = Audio(episodes[0].astype(np.float32), self.instrument.sample_rate)
+        if self.config.twinkle:
+            self._twinkle = self.play_twinkle(world, plan)
+        audio = Audio(np.concatenate(episodes).astype(np.float32), self.instrument.sample_rate)
+        return Take(audio, {}, 0.0, plan)
+
+    def _reference_for_perform(self) -> Audio:
+        if self._target_audio is not None:
+            return self._target_audio
+        from musician_xylophone_psyonic.env import DEFAULT_TARGETS, read_reference
+
+        y = read_reference(DEFAULT_TARGETS[self.config.control], self.instrument.sample_rate)
+        return Audio(y.astype(np.float32), self.instrument.sample_rate)
+
+    def play_twinkle(self, world: Any, plan: list[tuple[float, Any]]) -> Audio:
+        """The melody with the learned strike: move to the bar, strike, one note every 2 s."""
+        from musician_xylophone_psyonic.robot import MoveToBar, Strike
+
+        cfg = self.config
+        strike = Strike(tuple(tuple(int(x) for x in np.atleast_1d(a)) for _, a in plan))
+        commands: list[tuple[float, Any]] = []
+        for i, note in enumerate(TWINKLE[:cfg.twinkle_notes]):
+            start = i * cfg.note_interval_s
+            commands.append((start, MoveToBar(note)))
+            commands.append((start + cfg.arm_move_s + cfg.control_period_s, strike))
+        duration = cfg.twinkle_notes * cfg.note_interval_s + 1.0
+        world.reset()
+        take = world.perform(commands, duration_s=duration)
+        return take.audio
+
+    # -- reporting -----------------------------------------------------------------------------
+
+    def report(self) -> dict[str, Any]:
+        """Training figures and the learning curve (per-episode reward terms)."""
+        return {"train_episodes": len(self.log.episodes), "env_steps": self.env_steps,
+                "learning_curve": list(self.log.episodes), "eval_episodes": list(self._eval),
+                "reward_weights": dict(self._env.rewards.weights) if hasattr(self, "_env") else {},
+                "episode_s": self.config.episode_s}
+
+    def artifacts(self) -> Mapping[str, Audio]:
+        """``twinkle`` (the melody) and ``learned_strike`` (the first evaluation episode)."""
+        out: dict[str, Audio] = {}
+        if self._first_episode is not None:
+            out["learned_strike"] = self._first_episode
+        if self._twinkle is not None:
+            out["twinkle"] = self._twinkle
+        return out

@@ -1,0 +1,39 @@
+"""Registration of the ``xylophone_psyonic`` plugin (seed 002, "Learning Tone").
+
+A Psyonic-like hand on a 6-DoF arm learns with PPO, from audio rewards alone, to strike a
+xylophone bar so that it sounds like a human's recording. Runs on the ``mujoco`` backend. The
+default target is the paper's thumb-wrist high-amplitude recording ``amp06_013.wav``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import musician
+
+from musician_xylophone_psyonic.config import XylophoneConfig
+from musician_xylophone_psyonic.evaluator import StrikeEvaluator
+from musician_xylophone_psyonic.instrument import Xylophone
+from musician_xylophone_psyonic.learner import PPOLearner
+from musician_xylophone_psyonic.percepts import StrikePercepts
+from musician_xylophone_psyonic.robot import PsyonicArm
+
+DATA = Path(__file__).parent / "data"
+
+CHECK_OVERRIDES = {"train_steps": 400, "n_steps": 200, "batch_size": 100, "n_epochs": 2,
+                   "eval_episodes": 2, "twinkle_notes": 2}
+"""A run of a few seconds for the conformance kit."""
+
+
+@musician.hookimpl
+def register_components(registrar) -> None:
+    """Register config, xylophone, hand, strike percepts, PPO learner and evaluator."""
+    registrar.config(XylophoneConfig)
+    registrar.instrument(Xylophone)
+    registrar.actuator(PsyonicArm)
+    registrar.percept_extractor(StrikePercepts)
+    registrar.learner(PPOLearner)
+    registrar.evaluator(StrikeEvaluator)
+    registrar.uses_backend("mujoco")
+    registrar.default_target(audio=DATA / "amp06_013.wav")
+    registrar.check_overrides(CHECK_OVERRIDES)

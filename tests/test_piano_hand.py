@@ -1,0 +1,215 @@
+"""Tests of the piano_hand plugin (paper 000, "Play it by Ear"): keys, hand, audio, hearing,
+learning and replay, on short configurations (20-24 s of babbling instead of 120 s)."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from musician.audio_io import read_audio, read_score, write_audio
+from musician.conformance import parametrize_with_checks
+from musician.errors import AudioInputError
+from musician.registry import PluginRegistry
+from musician.runner import run_pipeline
+from musician.types import Audio, NoteEvent, Score, Target, midi_to_hz
+from musician.world import World
+
+from musician_backends.mujoco_backend import MujocoBackend
+from musician_piano_hand.actuator import ActivationSequence, HandActuator, Press, profile_activation
+from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.evaluator import compare, velocity_level
+from musician_piano_hand.instrument import PianoKeyboard
+from musician_piano_hand.learner import babbling_plan
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "plugins/piano_hand/musician_piano_hand/data"
+SHORT = {"babbling_s": 24.0, "cv_folds": 3}
+
+
+def make_world(config: PianoHandConfig) -> tuple[World, PianoKeyboard, HandActuator]:
+    """A seeded world of the keyboard and the hand on MuJoCo."""
+    keyboard, hand = PianoKeyboard(config), HandActuator(config)
+    return World(MujocoBackend(), keyboard, hand, seed=0, timestep_s=config.timestep_s), keyboard, hand
+
+
+# ---- keyboard and hand --------------------------------------------------------------------------
+
+
+def test_each_profile_presses_its_key_harder_than_the_last():
+    config = PianoHandConfig()
+    world, keyboard, _ = make_world(config)
+    plan = [(0.2 + 0.5 * p, Press(1, p, 0.875)) for p in range(4)]
+    world.perform(plan)
+    strikes = world.last_truth.extra["strikes"]
+    assert [s[1] for s in strikes] == [50, 50, 50, 50]  # finger 1 rests above D3
+    speeds = [s[2] for s in strikes]
+    assert speeds == sorted(speeds) and speeds[0] > 0.1
+    levels = [velocity_level(keyboard.midi_velocity(v)) for v in speeds]
+    assert levels == [0, 1, 2, 3], levels  # four profiles, four loudness levels
+    released = world.last_truth.excitations
+    assert len(released) == 4 and all(e.release_s > e.time_s for e in released)
+    assert world.last_truth.max_contact_force_n < keyboard.safety.max_contact_force_n
+
+
+def test_a_key_struck_twice_in_an_eighth_note_sounds_twice():
+    config = PianoHandConfig()
+    world, _, hand = make_world(config)
+    t = np.arange(int(1.2 / config.control_period_s)) * config.control_period_s
+    values = np.zeros((len(t), 4))
+    values[:, 0] = np.maximum(hand.profile(3, 0.875, t - 0.1), hand.profile(2, 0.875, t - 0.433))
+    world.perform([(0.0, ActivationSequence(values, config.control_period_s))])
+    assert [s[1] for s in world.last_truth.extra["strikes"]] == [48, 48]
+
+
+def test_hill_profile_rises_to_its_plateau_then_falls():
+    t = np.array([0.0, 0.015, 0.149, 0.3])
+    a = profile_activation(t, k=0.8, tau_s=0.015, hold_s=0.15, fall_tau_s=0.03)
+    assert a[0] == 0.0
+    assert a[1] == pytest.approx(0.8 * (1 - np.exp(-1)), rel=1e-6)
+    assert a[2] == pytest.approx(0.8, abs=1e-3)
+    assert a[3] < 0.01
+
+
+def test_babbling_uses_every_finger_and_profile_with_levels_in_range():
+    config = PianoHandConfig(babbling_s=16.0)
+    plan = babbling_plan(config, np.random.default_rng(0))
+    assert len(plan) == 32
+    assert [t for t, _ in plan] == pytest.approx(np.arange(32) * 0.5)
+    pairs = [(p.finger, p.profile) for _, p in plan]
+    assert sorted(pairs) == sorted([(f, q) for f in range(4) for q in range(4)] * 2)
+    assert all(0.75 <= p.level <= 1.0 for _, p in plan)
+
+
+# ---- audio model ----------------------------------------------------------------------------
+
+
+def test_audio_model_partials_are_inharmonic_and_louder_strikes_brighter():
+    config = PianoHandConfig(room_noise_db=float("-inf"))
+    keyboard = PianoKeyboard(config)
+    rng = np.random.default_rng(0)
+    soft = keyboard.render(Score((NoteEvent(0.0, 48, 40.0, 1.0),)), rng).samples
+    loud = keyboard.render(Score((NoteEvent(0.0, 48, 120.0, 1.0),)), rng).samples
+    n = 44100
+    spectrum = np.abs(np.fft.rfft(loud[:n] * np.hanning(n)))
+    freqs = np.fft.rfftfreq(n, 1 / 44100)
+    f0, partial = midi_to_hz(48), 6
+    expected = partial * f0 * np.sqrt(1 + config.inharmonicity * partial ** 2)
+    assert expected - partial * f0 > 5.0  # noticeably sharp of the harmonic
+    band = (freqs > partial * f0 - 4) & (freqs < expected + 4)
+    assert abs(freqs[band][np.argmax(spectrum[band])] - expected) < 1.5
+
+    def centroid(y):
+        s = np.abs(np.fft.rfft(y[:n]))
+        return float((s * freqs).sum() / s.sum())
+
+    assert np.sqrt(np.mean(loud ** 2)) > 5 * np.sqrt(np.mean(soft ** 2))
+    assert centroid(loud) > centroid(soft)
+    # the damper: 0.3 s after the 1.0 s release, the note has nearly gone
+    assert np.abs(loud[int(1.3 * 44100):int(1.4 * 44100)]).max() < 0.02 * np.abs(loud).max()
+
+
+# ---- the whole pipeline ---------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    registry = PluginRegistry()
+    info = registry.get("piano_hand")
+    config = PianoHandConfig(**SHORT)
+    result = run_pipeline(registry, info, config, seed=3, workdir=tmp_path_factory.mktemp("exp"),
+                          target_path=DATA / "m3.flac", score_path=DATA / "m3.mid")
+    yield result
+    result.components.close()
+
+
+def test_short_babbling_learns_to_hear_and_replays_m3(short_run):
+    metrics = short_run.metrics
+    assert metrics["cv_note_accuracy"] >= 0.9
+    assert metrics["cv_intensity_accuracy"] >= 0.7
+    assert metrics["percept_note_accuracy"] >= 0.9
+    assert metrics["note_accuracy"] >= 0.9
+    assert metrics["intensity_accuracy"] >= 0.6
+    assert metrics["onset_time_diff_ms"] <= 60.0
+    assert metrics["notes_performed"] == metrics["notes_in_score"] == 14
+    report = short_run.learner.report()
+    assert report["class_pitch"] == [48, 50, 52, 53]  # learnt from its own babbling
+    # softer profiles take longer from command to sound
+    assert report["latency_ms"] == sorted(report["latency_ms"], reverse=True)
+
+
+def test_performance_is_measured_from_the_keys_not_the_plan(short_run):
+    evaluator = short_run.components.evaluator
+    inputs = short_run.evaluation
+    performed = evaluator.performed_notes(inputs)
+    assert len(performed) == len(inputs.truth.excitations)
+    fewer = type(inputs.truth)(inputs.truth.excitations[:-3], 0.0, inputs.truth.duration_s)
+    lost = evaluator.evaluate(type(inputs)(**{**inputs.__dict__, "truth": fewer}))
+    assert lost["note_accuracy"] == pytest.approx(short_run.metrics["note_accuracy"] - 3 / 14)
+
+
+def test_a_note_never_babbled_is_reported_not_played(short_run):
+    render = _render_module()
+    samples = render.voice(render.load_samples({48, 55}))
+    notes = [(0.5, 48, 90, 0.5), (1.2, 55, 90, 0.5), (1.9, 48, 90, 0.5)]
+    audio = Audio(render.render(notes, samples), 44100)
+    heard = short_run.learner.extractor().extract(audio)
+    assert [n.pitch for n in heard] == [48, None, 48]
+    expected = r"never played while babbling \(first: ~G3 \(19\d Hz\) at 1.19 s\)"
+    with pytest.raises(AudioInputError, match=expected):
+        short_run.learner.plan(Target(audio, tuple(heard)))
+
+
+def test_note_matching_counts_missing_and_extra_notes():
+    score = [NoteEvent(1.0, 48, 40.0), NoteEvent(2.0, 50, 110.0)]
+    assert compare(score, [NoteEvent(1.01, 48, 40.0), NoteEvent(2.0, 50, 110.0)])["note"] == 1.0
+    missing = compare(score, [NoteEvent(1.01, 48, 40.0)])
+    assert missing["note"] == 0.5
+    extra = compare(score, [NoteEvent(1.0, 48, 40.0), NoteEvent(1.5, 52, 60.0),
+                            NoteEvent(2.0, 50, 60.0)])
+    assert extra["note"] == pytest.approx(2 / 3) and extra["intensity"] == pytest.approx(1 / 3)
+
+
+@parametrize_with_checks("piano_hand")
+def test_conformance(check):
+    check()
+
+
+# ---- user errors ----------------------------------------------------------------------------
+
+
+def test_silent_or_corrupt_target_is_one_line_and_exit_2(tmp_path):
+    silent = tmp_path / "silent.wav"
+    write_audio(silent, Audio.silence(2.0))
+    corrupt = tmp_path / "corrupt.wav"
+    corrupt.write_bytes(b"RIFF not really a wave file")
+    for target in (silent, corrupt):
+        proc = subprocess.run([sys.executable, "-m", "musician.cli", "run", "--plugin", "piano_hand",
+                               "--target", str(target), "--out", str(tmp_path / "run"), "--quiet"],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2, proc.stderr
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1 and "AudioInputError" in lines[0], proc.stderr
+
+
+def test_shipped_melodies_match_their_scores():
+    for name, count in (("m1", 37), ("m2", 18), ("m3", 14)):
+        score = read_score(DATA / f"{name}.mid")
+        audio = read_audio(DATA / f"{name}.flac")
+        assert len(score) == count
+        assert {n.pitch for n in score} <= {48, 50, 52, 53}
+        assert len({velocity_level(n.velocity) for n in score}) == 4  # varied dynamics
+        assert audio.duration_s >= score.end_s
+    assert 28.0 <= read_score(DATA / "m1.mid").end_s <= 30.5
+
+
+def _render_module():
+    path = ROOT / "plugins/piano_hand/scripts/render_melodies.py"
+    spec = importlib.util.spec_from_file_location("render_melodies", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
