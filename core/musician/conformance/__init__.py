@@ -14,6 +14,7 @@ declares (see :mod:`musician.conformance.checks`). In pytest, two lines test a p
 
 from __future__ import annotations
 
+import atexit
 import functools
 import logging
 import shutil
@@ -80,9 +81,20 @@ def check_plugin(name: str, registry: PluginRegistry | None = None) -> list[Chec
 
 @functools.lru_cache(maxsize=None)
 def _shared_context(name: str) -> CheckContext | None:
+    """One context per plugin for a whole pytest session (the pipeline runs once), removed at
+    interpreter exit."""
     registry = PluginRegistry()
     info = registry.load(name)
-    return new_context(registry, info) if info.status == "ok" else None
+    if info.status != "ok":
+        return None
+    ctx = new_context(registry, info)
+
+    def cleanup() -> None:
+        ctx.close()
+        shutil.rmtree(ctx.workdir, ignore_errors=True)
+
+    atexit.register(cleanup)
+    return ctx
 
 
 def parametrize_with_checks(name: str) -> Callable:
