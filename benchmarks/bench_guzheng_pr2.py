@@ -64,8 +64,10 @@ def loop_rate(n_plucks: int) -> float:
     return done / elapsed
 
 
-def gp_costs(sizes: tuple[int, ...] = (500, 1000, 2000), candidates: int = 400) -> list[tuple[int, float, float]]:
-    """(n, incremental step s, refit step s) for each size."""
+def gp_costs(sizes: tuple[int, ...] = (500, 1000, 2000),
+             candidates: int = 400) -> list[tuple[int, float, float, float, float]]:
+    """(n, incremental step s, refit step s, incremental update alone s, refit alone s): a step
+    adds one observation and predicts ``candidates`` Monte Carlo candidates."""
     from musician_guzheng_pr2.gp import LoudnessGP
 
     rng = np.random.default_rng(0)
@@ -91,7 +93,17 @@ def gp_costs(sizes: tuple[int, ...] = (500, 1000, 2000), candidates: int = 400) 
             g.refit()
             g.predict(Xc)
         refit = (time.perf_counter() - start) / repeats
-        out.append((n, incremental, refit))
+        start = time.perf_counter()
+        for _ in range(repeats):
+            _copy(gp).add(X[n], y[n])
+        add_only = (time.perf_counter() - start) / repeats
+        start = time.perf_counter()
+        for _ in range(repeats):
+            g = _copy(gp)
+            g.X, g.y = np.vstack([g.X, X[n:n + 1]]), np.r_[g.y, y[n]]
+            g.refit()
+        refit_only = (time.perf_counter() - start) / repeats
+        out.append((n, incremental, refit, add_only, refit_only))
     return out
 
 
@@ -125,9 +137,10 @@ def main() -> None:
     print(f"whole loop (simulation + audio + analysis + GP update): {rate:.2f} plucks/s "
           f"= {1.0 / rate * 1000:.0f} ms per pluck; the paper's PR2: {1.0 / PAPER_S_PER_PLUCK:.3f} plucks/s "
           f"({PAPER_S_PER_PLUCK:.1f} s per pluck) -> {rate * PAPER_S_PER_PLUCK:.0f}x faster")
-    for n, inc, ref in gp_costs():
-        print(f"GP step at n={n}: incremental {inc * 1000:.1f} ms, from-scratch refit {ref * 1000:.1f} ms "
-              f"-> {ref / inc:.1f}x")
+    for n, inc, ref, add, refit in gp_costs():
+        print(f"GP step at n={n} (update + predict 400 candidates): incremental {inc * 1000:.1f} ms, "
+              f"from-scratch refit {ref * 1000:.1f} ms -> {ref / inc:.1f}x; update alone: rank-1 "
+              f"{add * 1000:.1f} ms, refit {refit * 1000:.1f} ms -> {refit / add:.1f}x")
     wall, plucks, run_dir = default_run(args.run_dir)
     paper = plucks * PAPER_S_PER_PLUCK
     print(f"default run ({run_dir}): {plucks} plucks in {wall:.0f} s wall; the paper: 1300 plucks in 7200 s; "

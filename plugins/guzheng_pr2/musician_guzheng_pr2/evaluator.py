@@ -180,7 +180,6 @@ class GuzhengEvaluator(Evaluator):
         if not fig7:
             return {}
         truth = self.true_valid(report)
-        c = self.config
 
         def iou_at(policy: str, n: int | None) -> float | None:
             values = []
@@ -203,7 +202,6 @@ class GuzhengEvaluator(Evaluator):
                     values.append(float(np.mean(np.abs(np.asarray(pred) - np.asarray(y)))))
             return _mean(values)
 
-        _ = c
         return {"iou_at_70": iou_at("avpe", 70), "iou_final": iou_at("avpe", None),
                 "iou_at_70_random": iou_at("random", 70), "iou_final_random": iou_at("random", None),
                 "loudness_mae_db_at_50": mae_at("avpe", 50), "loudness_mae_db": mae_at("avpe", None),

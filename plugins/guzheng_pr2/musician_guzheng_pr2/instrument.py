@@ -42,6 +42,9 @@ DAMPING_RATIO = 0.7
 """Damping of the string body's spring (the audio model carries the real vibration)."""
 RELEASE_STEPS = 2
 """Steps without contact after which a deflected string counts as released."""
+COLLISION_OVERHANG_M = 0.03
+"""The string's collision body runs this far beyond the measured segment at each end (the real
+string continues to its bridges), so that a pluck at the segment's end meets the string's side."""
 MIN_DEFLECTION_M = 5e-5
 """Deflections below this make no sound (a graze)."""
 BODY_MODES = ((185.0, 9.0, 0.6), (420.0, 12.0, 0.4), (910.0, 15.0, 0.25))
@@ -112,7 +115,7 @@ class GuzhengInstrument(Instrument):
             rot = np.column_stack([n, w, u])  # local x across (joint axis), local z along
             rpy = Rotation.from_matrix(rot).as_euler("xyz")
             mid = 0.5 * (s.head_m + s.bridge_m)
-            length = s.length_m + 0.01
+            length = s.length_m + 2 * COLLISION_OVERHANG_M
             r = string_radius_m(i)
             parts.append(
                 f'<link name="string_{s.key}"><inertial><mass value="{STRING_MASS_KG}"/>'

@@ -53,12 +53,12 @@ AVPE_PHASES = ("avpe", "focus")
 ETA_RANGE = (0.05, 0.95)
 """Halton positions are mapped into this part of the string (IV-G: along the whole length)."""
 RELEASE_DELTAS_M = (-0.004, 0.0, 0.004, 0.008, 0.012, 0.016, 0.02)
-RELEASE_OFFSET_M = {1: (0.00126, 0.00247, 0.00577, 0.00994, 0.01413, 0.01851, 0.02254),
-                    -1: (0.00157, 0.00307, 0.00656, 0.01067, 0.01473, 0.01899, 0.02311)}
+RELEASE_OFFSET_M = {1: (0.0014, 0.00269, 0.00630, 0.01062, 0.01422, 0.01851, 0.02274),
+                    -1: (0.0017, 0.00318, 0.00674, 0.01083, 0.01491, 0.01916, 0.02339)}
 """Calibration of the pluck primitive per direction (measured once on four strings): how far past
 the string's axis, across it, the nominal plectrum tip is at the detected release, at each
 deflection offset of ``RELEASE_DELTAS_M``. Onsets are projected back onto the string at rest."""
-RELEASE_HEIGHT_M = {1: 0.0013, -1: 0.0024}
+RELEASE_HEIGHT_M = {1: 0.0017, -1: 0.0026}
 """Calibration: height of the nominal tip above the string's axis at the detected release."""
 SOUND_LATENCY_S = 0.28
 """Time from the start of a pluck command to the string's release (typical), for scheduling."""
@@ -371,7 +371,8 @@ class GuzhengLearner(Learner):
         counts = {i: sum(1 for r in db.records if r["phase"] in AVPE_PHASES and r["string"] == i)
                   for i in self.explored}
         done = sum(1 for r in db.records if r["phase"] == "avpe")
-        current = self.actuator.string_frame(self.explored[0])[0]
+        previous = [r for r in db.records if r["phase"] == "avpe"]
+        current = self.frozen[previous[-1]["string"] if previous else self.explored[0]][0]
         while done < c.avpe_plucks:
             rng = np.random.default_rng([self._seed, 5, len(db.records)])
             mids = np.array([self.frozen[i][0] * 0.5 + self.frozen[i][1] * 0.5 for i in self.explored])
@@ -498,10 +499,13 @@ class GuzhengLearner(Learner):
         plan: list[tuple[float, Any]] = []
         self.planned = []
         next_free = 0.0
+        skipped: set[int] = set()
         for k, note in enumerate(notes):
             s = self._string_for(int(note.pitch))
             if s is None:
-                log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
+                if int(note.pitch) not in skipped:
+                    log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
+                    skipped.add(int(note.pitch))
                 continue
             lo, hi = self.loudness_range(s)
             share = 0.5 if vmax <= vmin else (note.velocity - vmin) / (vmax - vmin)

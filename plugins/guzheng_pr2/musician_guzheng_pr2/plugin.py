@@ -23,14 +23,14 @@ DATA = Path(__file__).parent / "data"
 CHECK_OVERRIDES = {
     "strings": ["fis4", "a4"],
     "focus_strings": ["fis4"],
-    "geometry_valid_plucks": 8,
-    "geometry_max_plucks": 30,
-    "avpe_plucks": 6,
-    "focus_plucks": 8,
-    "baseline_plucks": 6,
-    "test_plucks": 6,
-    "truth_grid": [3, 3],
-    "target_levels": 2,
+    "geometry_valid_plucks": 6,
+    "geometry_max_plucks": 24,
+    "avpe_plucks": 4,
+    "focus_plucks": 6,
+    "baseline_plucks": 4,
+    "test_plucks": 4,
+    "truth_grid": [3, 2],
+    "target_levels": 1,
     "mc_candidates": 100,
 }
 """A run of a few dozen plucks: the whole pipeline in well under 30 s."""

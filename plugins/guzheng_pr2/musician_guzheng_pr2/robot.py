@@ -43,7 +43,7 @@ BASE_POSITION_M = ARM_BASE_M
 """Where the arm stands relative to the instrument (robot base frame = instrument frame)."""
 FLANGE_TO_TIP_M = 0.145
 """Distance from the last link's origin to the plectrum tip along the tool axis."""
-FLEX_STIFFNESS = (800.0, 1000.0)
+FLEX_STIFFNESS = (600.0, 700.0)
 """Finger spring stiffness across the string and along the tool axis, N/m."""
 FLEX_MASS_KG = 0.05
 """Mass of each finger link."""
@@ -133,7 +133,7 @@ def pluck_waypoints(cmd: PluckCommand) -> np.ndarray:
     """The primitive's waypoints (y across in the pluck direction, z up) in the string frame, m."""
     c, s = np.cos(cmd.rho_rad), np.sin(cmd.rho_rad)
     p2 = np.array([cmd.delta_y_m, cmd.delta_z_m])
-    return np.array([[-0.006, 0.012], [-0.0045, -0.006], p2, p2 + 0.002 * np.array([c, s]),
+    return np.array([[-0.006, 0.007], [-0.0045, -0.006], p2, p2 + 0.002 * np.array([c, s]),
                      p2 + 0.016 * np.array([c, s])])
 
 

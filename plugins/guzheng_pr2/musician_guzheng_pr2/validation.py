@@ -10,8 +10,6 @@ from musician.types import Take
 
 from musician_guzheng_pr2.percepts import Onset
 
-CONTACT_RISE = 0.1
-"""Pressure rise above the resting level that marks the start of a contact."""
 LEAD_TOLERANCE_S = 0.012
 """An onset may precede its tactile pluck by one CQT hop (frame quantisation)."""
 
@@ -30,9 +28,6 @@ class PluckOutcome:
     """Sensor-clock time of the single tactile pluck, if there is exactly one."""
     tactile_index: float | None
     """Fractional sensor sample index of that pluck."""
-    contact_index: float | None
-    """Fractional sample index at which the contact that ended in that pluck began (pressure
-    rising through ``CONTACT_RISE`` above its resting level)."""
     n_onsets: int
     n_tactile: int
     reason: str
@@ -51,19 +46,6 @@ def tactile_plucks(pressure: np.ndarray, threshold: float, min_gap: int = 4) -> 
     return events
 
 
-def contact_start(pressure: np.ndarray, release: int) -> float:
-    """Fractional index where the pressure, going back from ``release``, last rose through
-    ``CONTACT_RISE`` above its resting level (the first sample)."""
-    p = np.asarray(pressure, float)
-    rest = float(p[0])
-    k = max(1, int(release) - 1)
-    while k > 0 and p[k] - rest > CONTACT_RISE:
-        k -= 1
-    a, b = p[k] - rest, p[k + 1] - rest
-    frac = (CONTACT_RISE - a) / (b - a) if b > a else 0.0
-    return k + float(np.clip(frac, 0.0, 1.0))
-
-
 def validate(take: Take, onsets: list[Onset], intended_note: int, threshold: float,
              window_s: float) -> PluckOutcome:
     """Score a pluck: +1 only for one tactile pluck with exactly one grounded onset, of the
@@ -72,20 +54,19 @@ def validate(take: Take, onsets: list[Onset], intended_note: int, threshold: flo
     clock = take.sensors.get("clock_s", np.zeros(0))
     events = tactile_plucks(pressure, threshold)
     if not events:
-        return PluckOutcome(-1, None, None, None, None, None, len(onsets), 0, "no tactile pluck")
+        return PluckOutcome(-1, None, None, None, None, len(onsets), 0, "no tactile pluck")
     times = [float(clock[k]) - 0.5 / take.sensor_rate_hz for k in events]
     grounded = [o for o in onsets if any(t - LEAD_TOLERANCE_S <= o.time_s <= t + window_s for t in times)]
     if len(events) > 1:
-        return PluckOutcome(-1, None, None, None, None, None, len(onsets), len(events), "several tactile plucks")
+        return PluckOutcome(-1, None, None, None, None, len(onsets), len(events), "several tactile plucks")
     t, k = times[0], events[0] - 0.5
-    c = contact_start(pressure, events[0])
     if not grounded:
-        return PluckOutcome(-1, None, None, t, k, c, len(onsets), 1, "no onset")
+        return PluckOutcome(-1, None, None, t, k, len(onsets), 1, "no onset")
     if len(grounded) > 1:
-        return PluckOutcome(-1, None, None, t, k, c, len(onsets), 1, "several onsets")
+        return PluckOutcome(-1, None, None, t, k, len(onsets), 1, "several onsets")
     onset = grounded[0]
     if len(onsets) > 1:
-        return PluckOutcome(-1, onset.midi, onset.loudness_db, t, k, c, len(onsets), 1, "unmatched onset")
+        return PluckOutcome(-1, onset.midi, onset.loudness_db, t, k, len(onsets), 1, "unmatched onset")
     if onset.midi != intended_note:
-        return PluckOutcome(-1, onset.midi, onset.loudness_db, t, k, c, 1, 1, "wrong note")
-    return PluckOutcome(1, onset.midi, onset.loudness_db, t, k, c, 1, 1, "valid")
+        return PluckOutcome(-1, onset.midi, onset.loudness_db, t, k, 1, 1, "wrong note")
+    return PluckOutcome(1, onset.midi, onset.loudness_db, t, k, 1, 1, "valid")
