@@ -87,8 +87,9 @@ def pipeline(babbling_s: float, target: Path, score: Path) -> None:
           f"intensity_accuracy {metrics['intensity_accuracy']:.3f})")
 
 
-def realtime_factors(sim_s: float) -> None:
-    """Simulated seconds per wall second: raw mj_step, backend.step(1), the World loop."""
+def realtime_factors(sim_s: float, rounds: int = 5) -> None:
+    """Simulated seconds per wall second: raw mj_step, backend.step(1), the World loop; the best
+    of ``rounds`` interleaved rounds (a busy machine slows all three alike)."""
     import mujoco
 
     config = PianoHandConfig(babbling_s=max(2.0, sim_s))
@@ -97,33 +98,42 @@ def realtime_factors(sim_s: float) -> None:
     world = World(backend, keyboard, hand, seed=0, timestep_s=config.timestep_s)
     model, data = backend.native
     n = int(sim_s / config.timestep_s)
-    rows = []
-
-    mujoco.mj_resetData(model, data)
-    data.ctrl[:] = 0.5
-    t = time.perf_counter()
-    for _ in range(n):
-        mujoco.mj_step(model, data)
-    rows.append(("raw mujoco.mj_step loop", sim_s / (time.perf_counter() - t)))
-
-    backend.reset(0)
-    backend.set_controls({"motor0": 0.5, "motor1": 0.5, "motor2": 0.5, "motor3": 0.5})
-    t = time.perf_counter()
-    for _ in range(n):
-        backend.step(1)
-    rows.append(("backend.step(1) loop", sim_s / (time.perf_counter() - t)))
-
     plan = babbling_plan(config, np.random.default_rng(0))
     sound = keyboard.sound
-    keyboard.sound = lambda e, d, r: sound([], 0.01, r)  # physics and listening only
-    t = time.perf_counter()
-    world.perform(plan, duration_s=sim_s, reset=True)
-    rows.append(("World loop (controls, listen, forces)", sim_s / (time.perf_counter() - t)))
-    keyboard.sound = sound
+
+    def raw() -> None:
+        mujoco.mj_resetData(model, data)
+        data.ctrl[:] = 0.5
+        for _ in range(n):
+            mujoco.mj_step(model, data)
+
+    def stepped() -> None:
+        backend.reset(0)
+        backend.set_controls({f"motor{i}": 0.5 for i in range(4)})
+        for _ in range(n):
+            backend.step(1)
+
+    def world_loop() -> None:
+        keyboard.sound = lambda e, d, r: sound([], 0.01, r)  # physics and listening only
+        try:
+            world.perform(plan, duration_s=sim_s, reset=True)
+        finally:
+            keyboard.sound = sound
+
+    runs = [("raw mujoco.mj_step loop", raw), ("backend.step(1) loop", stepped),
+            ("World loop (controls, listen, forces)", world_loop)]
+    best = {name: 0.0 for name, _ in runs}
+    for _ in range(rounds):
+        for name, run in runs:
+            t = time.perf_counter()
+            run()
+            best[name] = max(best[name], sim_s / (time.perf_counter() - t))
     world.close()
-    base = rows[0][1]
-    print(f"simulation real-time factor ({sim_s:.0f} s simulated, dt {config.timestep_s * 1000:.0f} ms):")
-    for name, rtf in rows:
+    base = best[runs[0][0]]
+    print(f"simulation real-time factor ({sim_s:.0f} s simulated, dt {config.timestep_s * 1000:.0f} ms, "
+          f"best of {rounds}):")
+    for name, _ in runs:
+        rtf = best[name]
         print(f"  {name:40s} {rtf:8.1f}x real time   ({rtf / base:5.2f} of raw)")
 
 
@@ -132,7 +142,7 @@ def main() -> None:
     parser.add_argument("--babbling-s", type=float, default=120.0)
     parser.add_argument("--target", type=Path, default=DATA / "m1.flac")
     parser.add_argument("--score", type=Path, default=DATA / "m1.mid")
-    parser.add_argument("--rtf-seconds", type=float, default=20.0)
+    parser.add_argument("--rtf-seconds", type=float, default=10.0)
     args = parser.parse_args()
     realtime_factors(args.rtf_seconds)
     pipeline(args.babbling_s, args.target, args.score)

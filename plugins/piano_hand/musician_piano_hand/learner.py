@@ -10,8 +10,9 @@
    onset (median). It never reads the simulation's ground truth.
 3. :meth:`PlayByEar.plan` (the generator G, Eq. 7): each heard note (onset, pitch, intensity) becomes
    the finger that sounded that pitch during babbling running the profile of that intensity at
-   the middle babbled level, started one learnt latency early; all presses form one activation
-   sequence A(t) for the four motors.
+   the middle babbled level, started one learnt latency early (and, with ``legato``, holding the
+   key until shortly before the next heard note); all presses form one activation sequence A(t)
+   for the four motors.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from musician_piano_hand.percepts import (
     loudest_note_db,
     note_input,
     percept_energy_db,
+    percept_pitch_frames,
     percept_pitch_hz,
     percept_windows,
     pitch_class_distance,
@@ -72,8 +74,8 @@ class BabblingData:
     profile: np.ndarray
     latency_s: np.ndarray
     reference_db: float
-    """Typical peak E of the hand's loudest profile: the level a heard melody's loudest note
-    is mapped to."""
+    """Peak E (``reference_percentile``) of the hand's loudest profile: the level a heard melody's
+    loudest note is mapped to."""
     n_actions: int
 
 
@@ -117,19 +119,22 @@ class PerceptModels:
     def hear(self, audio: Audio, spectra: Spectra) -> list[NoteEvent]:
         """Note events for each onset of ``spectra`` (the CNN names the note, the MLP its level)."""
         c = self.config
+        self.unknown = {}
         raw = percept_windows(spectra, spectra.onsets_s, c)
         new = percept_windows(spectra, spectra.onsets_s, c, subtract_background=True)
         notes = networks.predict(self.cnn, note_input(raw, new, c))
         levels = networks.predict(self.mlp, intensity_input(new, loudest_note_db(new), c))
-        f0 = percept_pitch_hz(audio, spectra.onsets_s, c)
+        frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
-        for t, pn, pi, hz in zip(spectra.onsets_s, notes, levels, f0):
+        for t, pn, pi, midi in zip(spectra.onsets_s, notes, levels, frames):
             cls, level = int(np.argmax(pn)), int(np.argmax(pi))
             pitch: int | None = self.class_pitch(cls)
-            if np.isfinite(hz) and hz > 0:
-                heard = hz_to_midi(hz)
-                near = [pitch_class_distance(heard, m) for m in self.class_midi]
-                if min(near) > c.novelty_semitones:
+            if len(midi):
+                known = [min(pitch_class_distance(m, k) for k in self.class_midi)
+                         <= c.novelty_semitones for m in midi]
+                heard = float(np.median(midi))
+                hz = midi_to_hz(heard)
+                if np.mean(known) < 0.5:
                     self.unknown[round(float(t), 3)] = heard
                     log.warning("note at %.2f s sounds like %s (%.0f Hz), which babbling never "
                                 "produced", t, note_name(int(round(heard))), hz)
@@ -183,7 +188,8 @@ class PlayByEar(Learner):
         new = percept_windows(spectra, onsets_kept, c, subtract_background=True)
         peaks = percept_energy_db(new).max(axis=1) if len(onsets_kept) else np.zeros(0)
         loudest = peaks[profiles_arr == N_PROFILES - 1]
-        reference = float(np.median(loudest)) if len(loudest) else loudest_note_db(new)
+        reference = (float(np.percentile(loudest, self.config.reference_percentile)) if len(loudest)
+                     else loudest_note_db(new))
         return BabblingData(raw, new, onsets_kept, np.asarray(fingers, int), profiles_arr,
                             np.asarray(latency), reference, len(babbling.plan))
 
@@ -243,10 +249,14 @@ class PlayByEar(Learner):
         note_y = np.tile(data.finger[index], len(copies))
         cnn = networks.train(networks.build_cnn(note_x.shape[2], note_x.shape[3], 2), note_x,
                              note_y, c.cnn_epochs, c.batch_size, c.learning_rate, seed)
-        level_x = intensity_input(new, data.reference_db, c)
+        # the melody's loudest note is not exactly the hand's typical loudest: copies with the
+        # reference shifted by a few dB keep the MLP's boundaries in the middle between levels
+        offsets = [0.0] + list(rng.normal(0.0, c.level_jitter_db, size=c.augment_copies))
+        level_x = np.concatenate([intensity_input(new, data.reference_db + o, c) for o in offsets])
+        level_y = np.tile(data.profile[index], len(offsets))
         mlp = networks.build_mlp(level_x.shape[1])
         networks.fit_standardizer(mlp, level_x)
-        mlp = networks.train(mlp, level_x, data.profile[index], c.mlp_epochs, c.batch_size,
+        mlp = networks.train(mlp, level_x, level_y, c.mlp_epochs, c.batch_size,
                              c.mlp_learning_rate, seed + 1)
         return cnn, mlp
 

@@ -196,6 +196,23 @@ def percept_pitch_hz(audio: Audio, onsets_s: np.ndarray, config: PianoHandConfig
     return out
 
 
+def percept_pitch_frames(audio: Audio, onsets_s: np.ndarray, config: PianoHandConfig) -> list[np.ndarray]:
+    """YIN pitch (fractional MIDI) of each 2048-sample frame (hop 512) of the ``percept_s`` after
+    each onset."""
+    import librosa
+
+    out = []
+    for t in onsets_s:
+        seg = audio.segment(t, t + max(config.percept_s, 0.1)).samples
+        if len(seg) < 2048:
+            out.append(np.zeros(0))
+            continue
+        f0 = librosa.yin(seg, fmin=60.0, fmax=500.0, sr=audio.sample_rate, frame_length=2048,
+                         hop_length=512, center=False)
+        out.append(np.array([hz_to_midi(f) for f in f0 if np.isfinite(f) and f > 0]))
+    return out
+
+
 def pitch_class_distance(a_midi: float, b_midi: float) -> float:
     """Distance in semitones between two pitches, ignoring octaves (0..6)."""
     d = abs(a_midi - b_midi) % 12.0
