@@ -28,7 +28,7 @@ from gymnasium import spaces
 from musician.errors import ConfigError
 
 from musician_xylophone_psyonic.audio import BarSynth, noise
-from musician_xylophone_psyonic.config import WRIST_MOVES_RAD, XylophoneConfig
+from musician_xylophone_psyonic.config import XylophoneConfig
 from musician_xylophone_psyonic.rewards import END_TERMS, TERMS, Reference, RewardFunction
 
 DATA_DIR = Path(__file__).parent / "data"
@@ -235,11 +235,6 @@ class XylophoneEnv(gym.Env):
         """Release the scene if this environment built it."""
         if self._owns_backend:
             self.backend.close()
-
-
-def wrist_table_units() -> np.ndarray:
-    """Table II's wrist moves in 10^-2 rad (as the paper prints them)."""
-    return np.asarray(WRIST_MOVES_RAD) * 100.0
 
 
 def register_envs() -> None:

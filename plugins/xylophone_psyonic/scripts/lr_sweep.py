@@ -44,8 +44,8 @@ def train(rate: float, steps: int, seed: int) -> dict:
     tail = curve[-100:]
     import torch
 
-    obs = torch.zeros((1, 4))
-    entropy = float(learner.policy.get_distribution(obs).entropy().mean())
+    with torch.no_grad():
+        entropy = float(learner.policy.get_distribution(torch.zeros((1, 4))).entropy().mean())
     return {"learning_rate": rate, "rewards": rewards,
             "final_mean_reward": float(np.mean([c["reward"] for c in tail])),
             "final_single_strike_fraction": float(np.mean([c["strikes"] == 1 for c in tail])),
