@@ -41,8 +41,6 @@ def _setup_logging(quiet: bool) -> None:
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(levelname)s: %(message)s"))
     root = logging.getLogger()
-    root.handlers = [h for h in root.handlers if not isinstance(h, logging.StreamHandler)
-                     or isinstance(h, logging.FileHandler)]
     root.addHandler(handler)
     root.setLevel(logging.INFO)
     handler.setLevel(logging.WARNING if quiet else logging.INFO)

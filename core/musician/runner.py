@@ -46,7 +46,7 @@ from musician.interfaces import (
 )
 from musician.progress import SILENT, Progress
 from musician.registry import PluginInfo, PluginRegistry
-from musician.types import Audio, MetricSpec, Score, Take, Target, flatten_metrics
+from musician.types import Audio, GroundTruth, MetricSpec, Score, Take, Target, flatten_metrics
 from musician.world import World
 
 log = logging.getLogger(__name__)
@@ -167,9 +167,8 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
             performance_percepts = tuple(hearing.extract(performance.audio))
         except AudioInputError as exc:
             log.warning("the performance could not be heard: %s", exc.message)
-        truth = world.truth_log[-1] if world.truth_log else None
         inputs = EvaluationInputs(target=target, performance=performance,
-                                  truth=truth if truth is not None else _empty_truth(),
+                                  truth=world.truth_log[-1] if world.truth_log else GroundTruth(),
                                   score=score, performance_percepts=performance_percepts,
                                   learner_report=parts.learner.report(),
                                   truth_log=tuple(world.truth_log))
@@ -182,12 +181,6 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
     except BaseException:
         parts.close()
         raise
-
-
-def _empty_truth():
-    from musician.types import GroundTruth
-
-    return GroundTruth()
 
 
 def default_run_dir(plugin: str) -> Path:
