@@ -44,7 +44,7 @@ def _setup_logging(quiet: bool) -> None:
     root.addHandler(handler)
     root.setLevel(logging.INFO)
     handler.setLevel(logging.WARNING if quiet else logging.INFO)
-    for noisy in ("numba", "matplotlib", "PIL", "h5py"):
+    for noisy in ("numba", "matplotlib", "PIL", "h5py", "toppra"):
         logging.getLogger(noisy).setLevel(logging.WARNING)
 
 
