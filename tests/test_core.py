@@ -166,3 +166,15 @@ def test_run_writes_a_complete_run_directory_and_is_deterministic(fake_plugins, 
     assert metrics[0] == metrics[1]
     assert json.loads(metrics[0])["count_ok"] == 1.0
     assert json.loads(metrics[0])["onset_error_ms"] < 15.0
+
+
+def test_a_score_only_target_is_rendered_for_listening(fake_plugins, tmp_path):
+    eps = fake_plugins("toy-dist", {"bell": "toy_bell_e"}, {"toy_bell_e": toy_source()})
+    score_path = tmp_path / "only.mid"
+    write_score(score_path, Score((NoteEvent(0.5, 69, 100, 0.3),)))
+    out, result = run(PluginRegistry(eps), "bell", [], seed=1, out_dir=tmp_path / "r",
+                      score_path=score_path)
+    assert result.target.audio is None and [n.pitch for n in result.target.percepts] == [69]
+    rendered = read_audio(out / "audio" / "target.wav")
+    assert rendered.duration_s > 1.0
+    assert json.loads((out / "metrics.json").read_text())["count_ok"] == 1.0

@@ -239,8 +239,14 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
                               plots_dir=run_dir / "plots")
         try:
             audio_dir = run_dir / "audio"
-            if result.target.audio is not None:
-                audio_io.write_audio(audio_dir / "target.wav", result.target.audio)
+            target_audio = result.target.audio
+            if target_audio is None and result.target.percepts:
+                log.info("the target is a score: audio/target.wav is that score rendered by the "
+                         "instrument's audio model, for listening")
+                target_audio = result.components.instrument.render(
+                    Score(result.target.percepts), np.random.default_rng(seed))
+            if target_audio is not None:
+                audio_io.write_audio(audio_dir / "target.wav", target_audio)
             audio_io.write_audio(audio_dir / "performance.wav", result.performance.audio)
             for name, audio in result.artifacts.items():
                 audio_io.write_audio(audio_dir / f"{name}.wav", audio)
