@@ -48,7 +48,7 @@ def fig7_predictions(learner: Any, records: list[dict]) -> dict[str, Any]:
                 v, d = ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
                 for r in mine:
                     if r["phase"] == "geometry":
-                        learner._observe(v, d, r)
+                        learner.observe(v, d, r)
                 stage = [r for r in mine if r["phase"] in phases]
                 checkpoints, vs, ds, invalid = [], [], [], []
                 for n in range(0, len(stage) + 1):
@@ -58,7 +58,7 @@ def fig7_predictions(learner: Any, records: list[dict]) -> dict[str, Any]:
                         ds.append(np.round(d.predict(Xt)[0], 3).tolist() if len(Xt) else [])
                         invalid.append(sum(1 for r in stage[:n] if r["valid"] < 0))
                     if n < len(stage):
-                        learner._observe(v, d, stage[n])
+                        learner.observe(v, d, stage[n])
                 entry[policy] = {"checkpoints": checkpoints, "validity": vs, "loudness": ds,
                                  "invalid": invalid}
             out[f"{s}:{direction}"] = entry

@@ -336,10 +336,11 @@ class GuzhengLearner(Learner):
         v, d = ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
         for r in records:
             if r["phase"] in phases and (r["string"], r["direction"]) == key:
-                self._observe(v, d, r)
+                self.observe(v, d, r)
         return v, d
 
-    def _observe(self, v: ValidityGP, d: LoudnessGP, r: dict) -> None:
+    def observe(self, v: ValidityGP, d: LoudnessGP, r: dict) -> None:
+        """Add one pluck record to a validity and a loudness GP (AVPE's action space only)."""
         # only plucks with the frozen primitive shape (AVPE's action space) inform V and D
         if abs(r["delta_z"] - self.config.delta_z_m) > 1e-9 or abs(r["rho"] - self.config.rho_rad) > 1e-9:
             return
@@ -400,7 +401,7 @@ class GuzhengLearner(Learner):
         eta, dy = self._next_avpe(v, d, rng)
         c = self.config
         rec = self._pluck(world, db, PluckCommand(s, direction, eta, dy, c.delta_z_m, c.rho_rad), phase)
-        self._observe(v, d, rec)
+        self.observe(v, d, rec)
 
     def _baseline_and_test(self, world: Any, db: PluckDatabase, advance: Any) -> None:
         c = self.config

@@ -52,38 +52,10 @@ class Onset:
     """Share of the winning note in the harmonic sums of all candidates."""
 
 
-_FILTER_CACHE: dict = {}
-
-
-def _memoise_cqt_filters() -> None:
-    """librosa rebuilds the CQT filter bank on every call (its own cache is off unless
-    ``LIBROSA_CACHE_DIR`` is set), which costs half of a short pluck's analysis: keep the
-    filters of each octave in memory instead."""
-    import librosa.core.constantq as cq
-
-    original = cq.__dict__.get("__vqt_filter_fft")
-    if original is None or getattr(original, "_guzheng_memo", False):
-        return
-
-    def memo(sr, freqs, filter_scale, norm, sparsity, hop_length=None, window="hann", gamma=0.0,
-             dtype=np.complex64, alpha=None):
-        key = (sr, np.asarray(freqs).tobytes(), filter_scale, norm, sparsity, hop_length, str(window),
-               gamma, str(dtype), None if alpha is None else np.asarray(alpha).tobytes())
-        if key not in _FILTER_CACHE:
-            _FILTER_CACHE[key] = original(sr, freqs, filter_scale, norm, sparsity, hop_length=hop_length,
-                                          window=window, gamma=gamma, dtype=dtype, alpha=alpha)
-        basis, n_fft, lengths = _FILTER_CACHE[key]
-        return basis.copy(), n_fft, lengths  # the caller rescales the basis in place
-
-    memo._guzheng_memo = True
-    cq.__dict__["__vqt_filter_fft"] = memo
-
-
 def cqt_magnitude(y: np.ndarray, sr: int, config: GuzhengConfig) -> np.ndarray:
     """|CQT| (bins x frames) from D2, ``config.cqt_bins`` semitones, hop ``config.hop_length``."""
     import librosa
 
-    _memoise_cqt_filters()
     return np.abs(librosa.cqt(np.asarray(y, np.float32), sr=sr, hop_length=config.hop_length,
                               fmin=D2_HZ, n_bins=config.cqt_bins, bins_per_octave=12))
 
