@@ -194,3 +194,18 @@ def test_short_ppo_training_beats_a_random_policy(tmp_path):
     heard = StrikePercepts(config).extract(learner.play_twinkle(world, firm))
     assert [e.pitch for e in heard] == [84, 84, 91]
     assert np.allclose(np.diff([e.onset_s for e in heard]), 2.0, atol=0.02)
+
+
+def test_timing_reward_scale_and_cap():
+    """Eq. 6 with the default 0.5 s scale: a strike late by d costs d / 0.5, capped at a miss's 1."""
+    from musician_xylophone_psyonic.rewards import Reference, RewardFunction
+
+    y = read_reference(DATA / "amp045_025.wav", 44100)[:88200]
+    for scale_s, delay_s, expected in ((2.0, 0.2, 0.9), (0.5, 0.2, 0.6), (0.5, 0.8, 0.0)):
+        config = XylophoneConfig(timing_scale_s=scale_s)
+        rewards = RewardFunction(config, Reference.from_audio(y, 44100, config), 44100)
+        late = np.concatenate([np.zeros(int(delay_s * 44100)), y])[:88200]
+        terms, strikes = rewards.end_terms(late)
+        assert len(strikes) == 1
+        assert abs(terms["timing"] - expected) < 0.05, (scale_s, delay_s, terms["timing"])
+        assert rewards.end_terms(y)[0]["timing"] == pytest.approx(1.0)

@@ -22,6 +22,9 @@ PAPER_LEARNING_RATE = 0.03
 """Table III's learning rate. In simulation it makes PPO collapse (see the README and
 ``scripts/lr_sweep.py``); :attr:`XylophoneConfig.learning_rate` defaults to the value that works."""
 
+PAPER_TIMING_SCALE_S = 2.0
+"""The normaliser of Eq. 6 as printed (``|t_rec - t_ref| / 2``); see ``timing_scale_s``."""
+
 
 @dataclass
 class XylophoneConfig:
@@ -128,6 +131,10 @@ class XylophoneConfig:
     weight_movement: float = 0.005
     strike_jump: float = 0.1
     """Eq. 3: a step whose peak amplitude rises by more than this over the previous step strikes."""
+    timing_scale_s: float = 0.5
+    """Eq. 6: a strike's time error is divided by this and capped at 1 (a missing strike's
+    contribution). The paper prints 2 (the episode, ``PAPER_TIMING_SCALE_S``); with it a strike
+    0.4 s late costs only 2 of the reward's points and the policy learned strikes 76-512 ms off."""
     window_s: float = 0.1
     """Eq. 3: half width of the sliding window W of the reference around the current step."""
     onset_delta: float = 0.3

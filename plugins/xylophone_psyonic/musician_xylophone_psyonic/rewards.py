@@ -14,7 +14,8 @@ End-of-episode terms (on the whole 2 s):
 
 * Eq. 5 amplitude ``1 - sum_i |d_rec_i - d_ref_i| / d_ref_i`` over the reference strikes, matched in
   order (a missing strike contributes 1);
-* Eq. 6 timing ``1 - sum_i |t_rec_i - t_ref_i| / 2`` (a missing strike contributes 1, i.e. 2 s);
+* Eq. 6 timing ``1 - sum_i min(|t_rec_i - t_ref_i| / timing_scale_s, 1)`` (a missing strike
+  contributes 1; default ``timing_scale_s`` 0.5 s; the paper prints 2 s, the episode length);
 * Eq. 7 shape ``-DTW(M_rec, M_ref)`` of the mel filterbanks (negated: the paper's DTW is a
   distance, and a reward must grow as the shapes agree);
 * Eq. 8 hitting times ``-min(|n_rec - n_ref|, 20)``.
@@ -107,7 +108,8 @@ class RewardFunction:
         for i in range(len(ref)):
             if i < len(rec):
                 amp_err += abs(rec.amplitudes[i] - ref.amplitudes[i]) / ref.amplitudes[i]
-                time_err += abs(rec.times_s[i] - ref.times_s[i]) / 2.0
+                time_err += min(abs(rec.times_s[i] - ref.times_s[i])
+                                / self.config.timing_scale_s, 1.0)
             else:
                 amp_err += 1.0
                 time_err += 1.0
