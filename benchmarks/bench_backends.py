@@ -41,18 +41,9 @@ def rates(runs: list[tuple[str, Callable[[int], None]]], steps: int) -> list[tup
     return [(label, best[label]) for label, _ in runs]
 
 
-def bench_mujoco(steps: int) -> list[tuple[str, float]]:
-    import mujoco
-
-    backend = MujocoBackend()
-    backend.load([key_scene()])
-    model, data = backend.native
-
-    def raw(n: int) -> None:
-        mujoco.mj_resetData(model, data)
-        step = mujoco.mj_step
-        for _ in range(n):
-            step(model, data)
+def backend_workloads(backend) -> tuple:
+    """The three backend workloads timed on both engines: ``step(1)`` n times, one ``step(n)``,
+    and the per-step work of World (step, largest contact force, one joint state)."""
 
     def one_by_one(n: int) -> None:
         backend.reset(0)
@@ -70,6 +61,24 @@ def bench_mujoco(steps: int) -> list[tuple[str, float]]:
             backend.step(1)
             backend.max_contact_force_n()
             backend.joint_state(names)
+
+    return one_by_one, batched, world_like
+
+
+def bench_mujoco(steps: int) -> list[tuple[str, float]]:
+    import mujoco
+
+    backend = MujocoBackend()
+    backend.load([key_scene()])
+    model, data = backend.native
+
+    def raw(n: int) -> None:
+        mujoco.mj_resetData(model, data)
+        step = mujoco.mj_step
+        for _ in range(n):
+            step(model, data)
+
+    one_by_one, batched, world_like = backend_workloads(backend)
 
     rows = rates([("raw mj_step", raw), ("backend.step(1)", one_by_one),
                   ("backend.step(N)", batched), ("world-like", world_like)], steps)
@@ -105,22 +114,7 @@ def bench_pybullet(steps: int) -> list[tuple[str, float]]:
                                     physicsClientId=client)
             p.stepSimulation(physicsClientId=client)
 
-    def one_by_one(n: int) -> None:
-        backend.reset(0)
-        for _ in range(n):
-            backend.step(1)
-
-    def batched(n: int) -> None:
-        backend.reset(0)
-        backend.step(n)
-
-    def world_like(n: int) -> None:
-        backend.reset(0)
-        names = ["key_hinge"]
-        for _ in range(n):
-            backend.step(1)
-            backend.max_contact_force_n()
-            backend.joint_state(names)
+    one_by_one, batched, world_like = backend_workloads(backend)
 
     rows = rates([("raw stepSimulation", raw), ("raw+spring", raw_spring),
                   ("backend.step(1)", one_by_one), ("backend.step(N)", batched),
