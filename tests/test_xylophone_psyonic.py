@@ -152,7 +152,8 @@ def test_short_ppo_training_beats_a_random_policy(tmp_path):
     from musician_xylophone_psyonic.robot import PsyonicArm
 
     config = XylophoneConfig(train_steps=4000, n_steps=500, eval_episodes=6, twinkle=True,
-                             twinkle_notes=3, learning_rate=3e-3)
+                             twinkle_notes=3, learning_rate=3e-3, checkpoint_every_steps=1000,
+                             checkpoint_episodes=2)
     xylophone, arm = Xylophone(config), PsyonicArm(config)
     world = World(MujocoBackend(), xylophone, arm, seed=0, timestep_s=config.timestep_s)
     learner = PPOLearner(config, xylophone, arm, StrikePercepts(config))
@@ -162,6 +163,12 @@ def test_short_ppo_training_beats_a_random_policy(tmp_path):
     learner.fit(None, context)
     curve = learner.report()["learning_curve"]
     assert len(curve) >= 80 and learner.report()["env_steps"] >= 4000
+    # the kept policy is the checkpoint whose deterministic trials earned the most reward
+    checkpoints = learner.report()["checkpoints"]
+    assert len(checkpoints) >= 4
+    best = max(c["mean_reward"] for c in checkpoints)
+    assert learner.checkpoints.trial_reward(learner.policy) == pytest.approx(best)
+    assert learner.report()["selected_env_steps"] in [c["env_steps"] for c in checkpoints]
     # the trained (deterministic) policy against a uniformly random one, same seeds
     env = learner.make_env(world, target)
     trained, random_returns = [], []

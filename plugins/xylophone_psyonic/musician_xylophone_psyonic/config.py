@@ -157,9 +157,19 @@ class XylophoneConfig:
     learning_rate: float = 1.0e-2
     """The value that works in simulation; the paper's 0.03 (:data:`PAPER_LEARNING_RATE`)
     diverges (documented in the README with its learning curve)."""
+    learning_rate_schedule: Literal["constant", "linear"] = "linear"
+    """``"linear"`` anneals the learning rate from ``learning_rate`` to 0 over the training
+    (SB3's ``progress_remaining``); ``"constant"`` keeps it (the paper gives a single value)."""
     clip_range: float = 0.2
-    train_steps: int = 90000
-    """Environment steps of PPO training (45 steps per 2-s episode)."""
+    train_steps: int = 120000
+    """Environment steps of PPO training (45 steps per 2-s episode: 2666 episodes)."""
+    checkpoint_every_steps: int = 5000
+    """Every this many training steps (rounded up to whole PPO updates) the deterministic policy
+    plays ``checkpoint_episodes`` episodes on a scene of its own and its mean episode reward (the
+    audio reward, nothing else) is recorded; the policy that scored best is the one kept. 0 keeps
+    the last policy."""
+    checkpoint_episodes: int = 10
+    """Episodes of each checkpoint's deterministic trial."""
     eval_episodes: int = 20
     """Evaluation episodes of the trained policy (the performance)."""
     twinkle: bool = True
@@ -183,6 +193,11 @@ class XylophoneConfig:
             raise ConfigError("bar_notes must be ascending and unique")
         if self.train_steps < 0 or self.eval_episodes < 1:
             raise ConfigError("train_steps must be >= 0 and eval_episodes >= 1")
+        if self.learning_rate_schedule not in ("constant", "linear"):
+            raise ConfigError("learning_rate_schedule must be 'constant' or 'linear', "
+                              f"got {self.learning_rate_schedule!r}")
+        if self.checkpoint_every_steps < 0 or self.checkpoint_episodes < 1:
+            raise ConfigError("checkpoint_every_steps must be >= 0 and checkpoint_episodes >= 1")
         if self.n_steps < 2 or self.batch_size < 2:
             raise ConfigError("n_steps and batch_size must be at least 2")
 

@@ -44,6 +44,9 @@ METRICS: dict[str, MetricSpec] = {
                                            "Peak amplitude of the reference's first strike."),
     "train_episodes": MetricSpec("count", None, "Training episodes of PPO."),
     "env_steps": MetricSpec("count", None, "Environment steps (30 Hz) of PPO training."),
+    "selected_env_steps": MetricSpec("count", None, "Training steps after which the kept policy "
+                                     "was taken (the checkpoint whose deterministic trial "
+                                     "episodes earned the highest reward)."),
     "max_contact_force_n": MetricSpec("N", False, "Largest mallet-bar force in the scored takes "
                                       "(simulation truth)."),
 }
@@ -114,6 +117,7 @@ class StrikeEvaluator(Evaluator):
             "peak_amplitude_reference": float(ref.amplitudes[0]) if len(ref) else 0.0,
             "train_episodes": int(report.get("train_episodes", 0)),
             "env_steps": int(report.get("env_steps", 0)),
+            "selected_env_steps": int(report.get("selected_env_steps", report.get("env_steps", 0))),
             "max_contact_force_n": float(max(forces)),
         }
 
@@ -128,8 +132,10 @@ class StrikeEvaluator(Evaluator):
         curve = list((inputs.learner_report or {}).get("learning_curve", []))
         if curve:
             weights = (inputs.learner_report or {}).get("reward_weights") or None
+            checkpoints = (inputs.learner_report or {}).get("checkpoints") or None
             paths.append(plot_learning_curve(curve, Path(plots_dir) / "learning_curve.png",
-                                             self.config, weights=weights))
+                                             self.config, weights=weights,
+                                             checkpoints=checkpoints))
         sr = self.config.sample_rate
         ref_y = self._episode(inputs.target.audio.samples)
         learned = self.episodes(inputs)[0]
@@ -152,8 +158,10 @@ class StrikeEvaluator(Evaluator):
 
 def plot_learning_curve(curve: list[Mapping[str, float]], path: Path, config: XylophoneConfig,
                         title: str = "Learning curve",
-                        weights: Mapping[str, float] | None = None) -> Path:
-    """Episode reward and every weighted reward term, smoothed over 20 episodes."""
+                        weights: Mapping[str, float] | None = None,
+                        checkpoints: list[Mapping[str, float]] | None = None) -> Path:
+    """Episode reward and every weighted reward term, smoothed over 20 episodes; ``checkpoints``
+    (``env_steps``, ``mean_reward`` of the deterministic trials) are drawn as points."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -176,6 +184,13 @@ def plot_learning_curve(curve: list[Mapping[str, float]], path: Path, config: Xy
     axes[0].plot(episodes, reward, color="0.8", lw=0.6)
     axes[0].plot(episodes[len(episodes) - len(smooth(reward)):], smooth(reward), color="k",
                  label="episode reward (smoothed)")
+    if checkpoints:
+        steps = np.array([c["env_steps"] for c in checkpoints]) / config.action_steps
+        trial = np.array([c["mean_reward"] for c in checkpoints])
+        axes[0].plot(steps, trial, "o", ms=3, color="tab:red",
+                     label="deterministic policy (checkpoint trials)")
+        best = int(np.argmax(trial))
+        axes[0].plot(steps[best], trial[best], "*", ms=10, color="tab:red", label="kept policy")
     axes[0].set_ylabel("reward")
     axes[0].legend(fontsize=8)
     axes[0].set_title(title, fontsize=10)

@@ -70,6 +70,84 @@ class EpisodeLog:
         return _Log()
 
 
+class CheckpointSelector:
+    """Keeps the best policy seen during training, judged by what the robot hears.
+
+    Every ``checkpoint_every_steps`` the deterministic policy plays ``checkpoint_episodes``
+    episodes on a scene of its own (the same episode seeds at every checkpoint, drawn once from
+    the run's seed) and its mean episode reward is recorded; :meth:`restore_best` loads the
+    weights of the best one. The trial episodes are not counted as training steps.
+    """
+
+    def __init__(self, config: XylophoneConfig, target_audio: Audio, seed: int) -> None:
+        self.config = config
+        self.target_audio = target_audio
+        rng = np.random.default_rng([int(seed), 0x5EED])
+        self.seeds = [int(s) for s in rng.integers(2 ** 31 - 1, size=config.checkpoint_episodes)]
+        self.history: list[dict[str, float]] = []
+        self.best_reward = -np.inf
+        self.best_steps = 0
+        self._best_state: dict | None = None
+        self._env: Any = None
+        self._last_steps = 0
+
+    def trial_reward(self, policy: Any) -> float:
+        """Mean episode reward of the deterministic ``policy`` over the trial episodes."""
+        from musician_xylophone_psyonic.env import XylophoneEnv
+
+        if self._env is None:
+            self._env = XylophoneEnv(target=self.target_audio, config=self.config)
+        wrist = self.config.control == "thumb_wrist"
+        rewards = []
+        for seed in self.seeds:
+            obs, _ = self._env.reset(seed=seed)
+            done, info = False, {}
+            while not done:
+                action, _ = policy.predict(np.asarray(obs, np.float32), deterministic=True)
+                obs, _, done, _, info = self._env.step(action if wrist else int(action))
+            rewards.append(float(info["episode_reward"]))
+        return float(np.mean(rewards))
+
+    def consider(self, policy: Any, env_steps: int) -> None:
+        """Score ``policy`` now and keep its weights if it is the best so far."""
+        reward = self.trial_reward(policy)
+        self.history.append({"env_steps": float(env_steps), "mean_reward": reward})
+        if reward > self.best_reward:
+            self.best_reward, self.best_steps = reward, int(env_steps)
+            self._best_state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+
+    def restore_best(self, policy: Any) -> None:
+        """Load the best weights into ``policy`` (no-op if nothing was scored)."""
+        if self._best_state is not None:
+            policy.load_state_dict(self._best_state)
+
+    def callback(self):
+        """A stable-baselines3 callback scoring the policy after every ``checkpoint_every_steps``."""
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        selector = self
+
+        class _Checkpoint(BaseCallback):
+            def _on_step(self) -> bool:
+                return True
+
+            def _on_rollout_start(self) -> None:
+                # called after each PPO update (and once before the first rollout)
+                steps = int(self.model.num_timesteps)
+                if steps - selector._last_steps >= selector.config.checkpoint_every_steps:
+                    selector._last_steps = steps
+                    selector.consider(self.model.policy, steps)
+                    self.model.policy.set_training_mode(False)
+
+        return _Checkpoint()
+
+    def close(self) -> None:
+        """Release the trial scene."""
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+
+
 class PPOLearner(Learner):
     """Learns the strike with PPO; see the module docstring."""
 
@@ -111,11 +189,19 @@ class PPOLearner(Learner):
         env = self.make_env(world, target.audio)
         self._env = env
         cfg = self.config
-        model = PPO("MlpPolicy", env, learning_rate=cfg.learning_rate, n_steps=cfg.n_steps,
+        rate = cfg.learning_rate
+        learning_rate = (rate if cfg.learning_rate_schedule == "constant"
+                         else (lambda remaining: rate * remaining))
+        model = PPO("MlpPolicy", env, learning_rate=learning_rate, n_steps=cfg.n_steps,
                     batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
                     policy_kwargs=_policy_kwargs(cfg), seed=context.seed, device="cpu", verbose=0)
+        from stable_baselines3.common.logger import Logger
+
+        model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-* folder in /tmp
         env.reset(seed=context.seed)
+        selector = CheckpointSelector(cfg, target.audio, context.seed)
+        self.checkpoints = selector
         if cfg.train_steps > 0:
             with context.progress.task("PPO training", total=cfg.train_steps) as advance:
                 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
@@ -125,8 +211,14 @@ class PPOLearner(Learner):
                         advance(1)
                         return True
 
-                model.learn(total_timesteps=cfg.train_steps,
-                            callback=CallbackList([self.log.callback(), _Advance()]))
+                callbacks = [self.log.callback(), _Advance()]
+                if cfg.checkpoint_every_steps > 0:
+                    callbacks.append(selector.callback())
+                model.learn(total_timesteps=cfg.train_steps, callback=CallbackList(callbacks))
+            if cfg.checkpoint_every_steps > 0:
+                selector.consider(model.policy, int(model.num_timesteps))
+                selector.restore_best(model.policy)
+        selector.close()
         self.env_steps = int(model.num_timesteps)
         self.policy = model.policy
         return {"episodes": list(self.log.episodes), "env_steps": self.env_steps}
@@ -285,7 +377,11 @@ class PPOLearner(Learner):
 
     def report(self) -> dict[str, Any]:
         """Training figures and the learning curve (per-episode reward terms)."""
+        checkpoints = getattr(self, "checkpoints", None)
         return {"train_episodes": len(self.log.episodes), "env_steps": self.env_steps,
+                "checkpoints": list(checkpoints.history) if checkpoints else [],
+                "selected_env_steps": checkpoints.best_steps if checkpoints and
+                checkpoints.history else self.env_steps,
                 "learning_curve": list(self.log.episodes), "eval_episodes": list(self._eval),
                 "reward_weights": dict(self._env.rewards.weights) if hasattr(self, "_env") else {},
                 "episode_s": self.config.episode_s}
