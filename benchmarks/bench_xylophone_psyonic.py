@@ -6,8 +6,9 @@ Prints, measured in the same run:
    environment steps/s: 20 physics steps each);
 2. environment steps/s without the audio reward (physics, servos, contact tracking only);
 3. environment steps/s with the audio reward (step-wise synthesis, Eq. 3-8);
-4. the wall time of a pipeline run (training, evaluation episodes, Twinkle) against the real
-   robot's time for the same episodes (2 s of audio each plus ``reset_s`` of reset). With
+4. the wall time of a pipeline run (training, checkpoint trials, evaluation episodes, Twinkle)
+   against the real robot's time for the same episodes (2 s of audio each plus ``reset_s`` of
+   reset). With
    ``--run-dir DIR`` it reads a finished ``musician run`` directory (meta.json, metrics.json)
    instead of running a short pipeline itself.
 
@@ -67,6 +68,7 @@ def pipeline_figures(run_dir: Path | None) -> dict:
         wall = float(meta.get("wall_time_s") or meta.get("wall_s") or meta.get("elapsed_s"))
         return {"wall_s": wall, "train_episodes": metrics["train_episodes"],
                 "eval_episodes": metrics["eval_episodes"],
+                "trial_episodes": metrics.get("trial_episodes", 0),
                 "twinkle_s": config["twinkle_notes"] * config["note_interval_s"] if config["twinkle"] else 0.0,
                 "reset_s": config["reset_s"], "episode_s": config["episode_s"], "source": str(run_dir)}
     from musician.interfaces import RunContext
@@ -95,6 +97,7 @@ def pipeline_figures(run_dir: Path | None) -> dict:
     wall = time.perf_counter() - start
     return {"wall_s": wall, "train_episodes": learner.report()["train_episodes"],
             "eval_episodes": config.eval_episodes,
+            "trial_episodes": learner.report()["trial_episodes"],
             "twinkle_s": config.twinkle_notes * config.note_interval_s,
             "reset_s": config.reset_s, "episode_s": config.episode_s,
             "source": "short pipeline (4500 training steps) run here"}
@@ -115,10 +118,11 @@ def main() -> int:
     real_time_factor = with_audio / 30.0 * (2.0 / 1.5)
     print(f"env real-time factor:       {real_time_factor:12.1f} x (a 2-s episode of 45 steps)")
     fig = pipeline_figures(args.run_dir)
-    episodes = fig["train_episodes"] + fig["eval_episodes"]
+    episodes = fig["train_episodes"] + fig["eval_episodes"] + fig["trial_episodes"]
     robot_s = episodes * (fig["episode_s"] + fig["reset_s"]) + fig["twinkle_s"]
     print(f"pipeline ({fig['source']}): {fig['wall_s']:.1f} s wall for {fig['train_episodes']} "
-          f"training + {fig['eval_episodes']} evaluation episodes + Twinkle")
+          f"training + {fig['trial_episodes']} checkpoint-trial + {fig['eval_episodes']} "
+          "evaluation episodes + Twinkle")
     print(f"real robot, same episodes:  {robot_s:.1f} s ({fig['episode_s']:.0f} s + "
           f"{fig['reset_s']:.0f} s reset each, plus {fig['twinkle_s']:.0f} s of Twinkle)")
     print(f"simulation speed-up:        {robot_s / fig['wall_s']:.1f} x the real robot")

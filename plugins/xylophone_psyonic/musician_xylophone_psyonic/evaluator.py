@@ -47,6 +47,8 @@ METRICS: dict[str, MetricSpec] = {
     "selected_env_steps": MetricSpec("count", None, "Training steps after which the kept policy "
                                      "was taken (the checkpoint whose deterministic trial "
                                      "episodes earned the highest reward)."),
+    "trial_episodes": MetricSpec("count", None, "Episodes the checkpoint trials played (not "
+                                 "training episodes; the real robot would play them too)."),
     "max_contact_force_n": MetricSpec("N", False, "Largest mallet-bar force in the scored takes "
                                       "(simulation truth)."),
 }
@@ -118,6 +120,7 @@ class StrikeEvaluator(Evaluator):
             "train_episodes": int(report.get("train_episodes", 0)),
             "env_steps": int(report.get("env_steps", 0)),
             "selected_env_steps": int(report.get("selected_env_steps", report.get("env_steps", 0))),
+            "trial_episodes": int(report.get("trial_episodes", 0)),
             "max_contact_force_n": float(max(forces)),
         }
 

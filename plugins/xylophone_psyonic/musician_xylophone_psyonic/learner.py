@@ -2,8 +2,10 @@
 
 * :meth:`PPOLearner.explore` builds the environment on the world's MuJoCo scene and trains
   stable-baselines3's PPO for ``train_steps`` environment steps; every episode's reward terms are
-  logged (the learning curve of Fig. 5/7). PPO is on-policy, so rollouts and updates interleave:
-  the policy is trained here and :meth:`fit` only keeps its weights.
+  logged (the learning curve of Fig. 5/7), the learning rate decays linearly (by default), and
+  :class:`CheckpointSelector` keeps the policy whose deterministic trial episodes earned the most
+  reward. PPO is on-policy, so rollouts and updates interleave: the policy is trained here and
+  :meth:`fit` only keeps its weights.
 * :meth:`save` writes the policy's ``state_dict`` with ``torch.save`` and a JSON description;
   :meth:`load` reads them back with ``torch.load(weights_only=True)`` (no unpickling of objects).
 * :meth:`plan` is the learned strike: the deterministic policy rolled out on the commanded
@@ -116,6 +118,12 @@ class CheckpointSelector:
             self.best_reward, self.best_steps = reward, int(env_steps)
             self._best_state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
 
+    def consider_if_due(self, policy: Any, env_steps: int) -> None:
+        """:meth:`consider` once ``checkpoint_every_steps`` have passed since the last trial."""
+        if env_steps - self._last_steps >= self.config.checkpoint_every_steps:
+            self._last_steps = env_steps
+            self.consider(policy, env_steps)
+
     def restore_best(self, policy: Any) -> None:
         """Load the best weights into ``policy`` (no-op if nothing was scored)."""
         if self._best_state is not None:
@@ -133,11 +141,7 @@ class CheckpointSelector:
 
             def _on_rollout_start(self) -> None:
                 # called after each PPO update (and once before the first rollout)
-                steps = int(self.model.num_timesteps)
-                if steps - selector._last_steps >= selector.config.checkpoint_every_steps:
-                    selector._last_steps = steps
-                    selector.consider(self.model.policy, steps)
-                    self.model.policy.set_training_mode(False)
+                selector.consider_if_due(self.model.policy, int(self.model.num_timesteps))
 
         return _Checkpoint()
 
@@ -215,7 +219,7 @@ class PPOLearner(Learner):
                 if cfg.checkpoint_every_steps > 0:
                     callbacks.append(selector.callback())
                 model.learn(total_timesteps=cfg.train_steps, callback=CallbackList(callbacks))
-            if cfg.checkpoint_every_steps > 0:
+            if selector.history:  # the last policy against the best checkpoint
                 selector.consider(model.policy, int(model.num_timesteps))
                 selector.restore_best(model.policy)
         selector.close()
@@ -382,6 +386,8 @@ class PPOLearner(Learner):
                 "checkpoints": list(checkpoints.history) if checkpoints else [],
                 "selected_env_steps": checkpoints.best_steps if checkpoints and
                 checkpoints.history else self.env_steps,
+                "trial_episodes": len(checkpoints.history) * len(checkpoints.seeds)
+                if checkpoints else 0,
                 "learning_curve": list(self.log.episodes), "eval_episodes": list(self._eval),
                 "reward_weights": dict(self._env.rewards.weights) if hasattr(self, "_env") else {},
                 "episode_s": self.config.episode_s}

@@ -1,7 +1,7 @@
 """Learning-rate sweep of PPO on the thumb-wrist environment: the paper's 0.03 against smaller ones.
 
 Trains the default thumb-wrist setup on ``amp06_013.wav`` once per learning rate (same seed and
-budget), then writes the learning curves (episode reward, smoothed) to ``--out`` (PNG) and the
+budget; constant rate unless ``--schedule linear``; no checkpoint selection), then writes the learning curves (episode reward, smoothed) to ``--out`` (PNG) and the
 figures per rate (final mean reward, policy entropy, fraction of episodes with one strike) to a
 JSON file next to it.
 
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 
-def train(rate: float, steps: int, seed: int) -> dict:
+def train(rate: float, steps: int, seed: int, schedule: str = "constant") -> dict:
     """One training run; returns its learning curve and final figures."""
     from musician.interfaces import RunContext
     from musician.progress import SILENT
@@ -33,7 +33,9 @@ def train(rate: float, steps: int, seed: int) -> dict:
     from musician_xylophone_psyonic.percepts import StrikePercepts
     from musician_xylophone_psyonic.robot import PsyonicArm
 
-    config = XylophoneConfig(train_steps=steps, learning_rate=rate, twinkle=False)
+    # the raw effect of the rate: no checkpoint selection (the last policy is measured)
+    config = XylophoneConfig(train_steps=steps, learning_rate=rate, twinkle=False,
+                             learning_rate_schedule=schedule, checkpoint_every_steps=0)
     xylophone, arm = Xylophone(config), PsyonicArm(config)
     world = World(MujocoBackend(), xylophone, arm, seed=seed, timestep_s=config.timestep_s)
     learner = PPOLearner(config, xylophone, arm, StrikePercepts(config))
@@ -58,13 +60,15 @@ def main() -> int:
     parser.add_argument("--rates", type=float, nargs="+", default=[0.03, 0.01, 0.003, 0.0003])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("lr_sweep.png"))
+    parser.add_argument("--schedule", choices=("constant", "linear"), default="constant",
+                        help="constant (the paper's single rate, default) or linear decay to 0")
     args = parser.parse_args()
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    results = [train(rate, args.steps, args.seed) for rate in args.rates]
+    results = [train(rate, args.steps, args.seed, args.schedule) for rate in args.rates]
     fig, ax = plt.subplots(figsize=(8, 4))
     for r in results:
         rewards = np.asarray(r["rewards"])
@@ -73,7 +77,8 @@ def main() -> int:
         ax.plot(np.arange(len(smooth)) + k - 1, smooth, label=f"lr {r['learning_rate']:g}")
     ax.set_xlabel("training episode")
     ax.set_ylabel("episode reward (30-episode mean)")
-    ax.set_title(f"PPO learning rate, thumb-wrist on amp06_013.wav, {args.steps} steps, seed {args.seed}")
+    ax.set_title(f"PPO learning rate ({args.schedule}), thumb-wrist on amp06_013.wav, "
+                 f"{args.steps} steps, seed {args.seed}")
     ax.legend()
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
