@@ -19,7 +19,6 @@ Audio model
 
 from __future__ import annotations
 
-import shutil
 import tempfile
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -68,7 +67,6 @@ class GuzhengInstrument(Instrument):
         self.strings: tuple[StringGeometry, ...] = displaced_strings(
             config.geometry_seed, config.bridge_displacement_m, config.sag_m)
         self._midi_index = {s.midi: i for i, s in enumerate(self.strings)}
-        self._tmpdir: Path | None = None
         self._uid: dict[int, int] = {}
         self._truth: dict[str, Any] = {"strings": [
             {"key": s.key, "midi": s.midi, "head_m": s.head_m.tolist(), "bridge_m": s.bridge_m.tolist()}
@@ -132,11 +130,10 @@ class GuzhengInstrument(Instrument):
     def _build(self, client: int) -> None:
         import pybullet as p
 
-        if self._tmpdir is None:
-            self._tmpdir = Path(tempfile.mkdtemp(prefix="guzheng_"))
-        path = self._tmpdir / "guzheng.urdf"
-        path.write_text(self._urdf(), encoding="utf-8")
-        uid = p.loadURDF(str(path), useFixedBase=True, physicsClientId=client)
+        with tempfile.TemporaryDirectory(prefix="guzheng_") as directory:  # read once by loadURDF
+            path = Path(directory) / "guzheng.urdf"
+            path.write_text(self._urdf(), encoding="utf-8")
+            uid = p.loadURDF(str(path), useFixedBase=True, physicsClientId=client)
         for j in range(p.getNumJoints(uid, physicsClientId=client)):
             p.setCollisionFilterGroupMask(uid, j, 2, 1, physicsClientId=client)
         p.setCollisionFilterGroupMask(uid, -1, 0, 0, physicsClientId=client)
@@ -280,7 +277,4 @@ class GuzhengInstrument(Instrument):
         return Excitation(note.onset_s, pitch, deflection, None, {"position": 0.35})
 
     def close(self) -> None:
-        """Remove the temporary URDF."""
-        if self._tmpdir is not None:
-            shutil.rmtree(self._tmpdir, ignore_errors=True)
-            self._tmpdir = None
+        """Nothing to release: the URDF lives only while PyBullet loads it."""

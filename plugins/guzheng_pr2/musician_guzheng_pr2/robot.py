@@ -20,7 +20,6 @@
 
 from __future__ import annotations
 
-import shutil
 import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
@@ -171,7 +170,6 @@ class KukaPlectrum(Actuator):
 
     def __init__(self, config: GuzhengConfig) -> None:
         self.config = config
-        self._tmpdir: Path | None = None
         self._uid: dict[int, int] = {}
         self._frames: dict[int, tuple[np.ndarray, np.ndarray]] = {
             i: (s.head_m.copy(), s.bridge_m.copy()) for i, s in enumerate(measured_strings())}
@@ -221,12 +219,11 @@ class KukaPlectrum(Actuator):
     def _build(self, client: int) -> None:
         import pybullet as p
 
-        if self._tmpdir is None:
-            self._tmpdir = Path(tempfile.mkdtemp(prefix="kuka_"))
-        path = self._tmpdir / "kuka_plectrum.urdf"
         text = _kuka_urdf_text().replace("</robot>", _tool_urdf() + "</robot>")
-        path.write_text(text, encoding="utf-8")
-        uid = p.loadURDF(str(path), BASE_POSITION_M, useFixedBase=True, physicsClientId=client)
+        with tempfile.TemporaryDirectory(prefix="kuka_") as directory:  # read once by loadURDF
+            path = Path(directory) / "kuka_plectrum.urdf"
+            path.write_text(text, encoding="utf-8")
+            uid = p.loadURDF(str(path), BASE_POSITION_M, useFixedBase=True, physicsClientId=client)
         # The arm's controller compensates gravity (the PR2's shoulders are spring-compensated);
         # nothing else in the scene moves vertically, so the scene runs without gravity.
         p.setGravity(0.0, 0.0, 0.0, physicsClientId=client)
@@ -382,7 +379,4 @@ class KukaPlectrum(Actuator):
         return out
 
     def close(self) -> None:
-        """Remove the temporary URDF."""
-        if self._tmpdir is not None:
-            shutil.rmtree(self._tmpdir, ignore_errors=True)
-            self._tmpdir = None
+        """Nothing to release: the URDF lives only while PyBullet loads it."""
