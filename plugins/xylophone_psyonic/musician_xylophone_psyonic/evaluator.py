@@ -17,8 +17,8 @@ from musician.interfaces import EvaluationInputs, Evaluator
 from musician.types import MetricSpec
 
 from musician_xylophone_psyonic.config import XylophoneConfig
-from musician_xylophone_psyonic.percepts import (detect_strikes, dtw_cost, power_spectrogram,
-                                                 shape_features)
+from musician_xylophone_psyonic.percepts import (detect_strikes, dtw_cost, match_strikes,
+                                                 power_spectrogram, shape_features)
 
 METRICS: dict[str, MetricSpec] = {
     "amplitude_error": MetricSpec(
@@ -93,12 +93,12 @@ class StrikeEvaluator(Evaluator):
             rec = detect_strikes(y, sr, self.config, power=power)
             counts.append(len(rec))
             hits.append(len(rec) == len(ref))
-            for i in range(len(ref)):
-                if i < len(rec):
-                    amp_errors.append(abs(rec.amplitudes[i] - ref.amplitudes[i]) / ref.amplitudes[i])
-                    time_errors.append(abs(rec.times_s[i] - ref.times_s[i]))
-                else:
+            for match in match_strikes(rec, ref):
+                if match is None:  # a missing strike
                     amp_errors.append(1.0)
+                else:
+                    amp_errors.append(match[0])
+                    time_errors.append(match[1])
             if len(rec) == 0 and len(ref):
                 time_errors.append(self.config.episode_s)
             if len(rec):

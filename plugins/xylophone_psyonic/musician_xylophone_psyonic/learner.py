@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -45,6 +45,22 @@ def _policy_kwargs(config: XylophoneConfig) -> dict:
 
     arch = list(config.net_arch)
     return {"net_arch": {"pi": arch, "vf": arch}, "activation_fn": torch.nn.Tanh}
+
+
+def play_episode(env: Any, act: Callable[[np.ndarray], Any], seed: int) -> dict[str, Any]:
+    """One episode of ``env`` from ``reset(seed=seed)`` with ``act`` (observation -> action);
+    returns the last step's ``info`` (episode reward, terms, strikes)."""
+    obs, _ = env.reset(seed=seed)
+    done, info = False, {}
+    while not done:
+        action = act(obs)
+        obs, _, done, _, info = env.step(action if env.wrist else int(action))
+    return info
+
+
+def deterministic_actor(policy: Any) -> Callable[[np.ndarray], Any]:
+    """The deterministic action of an SB3 ``policy`` for one observation."""
+    return lambda obs: policy.predict(np.asarray(obs, np.float32), deterministic=True)[0]
 
 
 class EpisodeLog:
@@ -99,16 +115,9 @@ class CheckpointSelector:
 
         if self._env is None:
             self._env = XylophoneEnv(target=self.target_audio, config=self.config)
-        wrist = self.config.control == "thumb_wrist"
-        rewards = []
-        for seed in self.seeds:
-            obs, _ = self._env.reset(seed=seed)
-            done, info = False, {}
-            while not done:
-                action, _ = policy.predict(np.asarray(obs, np.float32), deterministic=True)
-                obs, _, done, _, info = self._env.step(action if wrist else int(action))
-            rewards.append(float(info["episode_reward"]))
-        return float(np.mean(rewards))
+        act = deterministic_actor(policy)
+        return float(np.mean([play_episode(self._env, act, seed)["episode_reward"]
+                              for seed in self.seeds]))
 
     def consider(self, policy: Any, env_steps: int) -> None:
         """Score ``policy`` now and keep its weights if it is the best so far."""
@@ -296,8 +305,7 @@ class PPOLearner(Learner):
 
     def act(self, obs: np.ndarray) -> Any:
         """The deterministic policy's action for one observation."""
-        action, _ = self.policy.predict(np.asarray(obs, np.float32), deterministic=True)
-        return action
+        return deterministic_actor(self.policy)(obs)
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """The learned strike as ``(start_s, action)`` pairs: the policy rolled out on its own
@@ -331,13 +339,7 @@ class PPOLearner(Learner):
         episodes = []
         self._eval = []
         for _ in range(self.config.eval_episodes):
-            obs, _ = env.reset(seed=int(rng.integers(2 ** 31 - 1)))
-            done = False
-            info: dict = {}
-            while not done:
-                action = self.act(obs)
-                action = action if self.config.control == "thumb_wrist" else int(action)
-                obs, _, done, _, info = env.step(action)
+            info = play_episode(env, self.act, int(rng.integers(2 ** 31 - 1)))
             episodes.append(env.episode_audio())
             self._eval.append({"episode_reward": float(info["episode_reward"]),
                                "max_contact_force_n": float(env.max_contact_force_n)})

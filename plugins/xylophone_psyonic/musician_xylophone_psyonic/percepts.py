@@ -97,6 +97,14 @@ class Strikes:
         return len(self.times_s)
 
 
+def match_strikes(heard: Strikes, reference: Strikes) -> list[tuple[float, float] | None]:
+    """Per reference strike, in order: ``(|d_rec - d_ref| / d_ref, |t_rec - t_ref| in s)`` of the
+    heard strike with the same index, or ``None`` if fewer strikes were heard (Eq. 5, 6)."""
+    return [(abs(heard.amplitudes[i] - reference.amplitudes[i]) / reference.amplitudes[i],
+             abs(heard.times_s[i] - reference.times_s[i])) if i < len(heard) else None
+            for i in range(len(reference))]
+
+
 def detect_strikes(y: np.ndarray, sr: int, config: XylophoneConfig,
                    power: np.ndarray | None = None) -> Strikes:
     """Strike times and amplitudes of ``y`` (Eq. 5, 6, 8)."""

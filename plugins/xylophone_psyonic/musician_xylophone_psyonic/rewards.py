@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from musician_xylophone_psyonic.config import XylophoneConfig
-from musician_xylophone_psyonic.percepts import (Strikes, detect_strikes, dtw_cost,
+from musician_xylophone_psyonic.percepts import (Strikes, detect_strikes, dtw_cost, match_strikes,
                                                  power_spectrogram, shape_features)
 
 STEP_TERMS = ("step", "movement")
@@ -105,14 +105,13 @@ class RewardFunction:
         ref = self.reference.strikes
         amp_err = 0.0
         time_err = 0.0
-        for i in range(len(ref)):
-            if i < len(rec):
-                amp_err += abs(rec.amplitudes[i] - ref.amplitudes[i]) / ref.amplitudes[i]
-                time_err += min(abs(rec.times_s[i] - ref.times_s[i])
-                                / self.config.timing_scale_s, 1.0)
-            else:
+        for match in match_strikes(rec, ref):
+            if match is None:  # a missing strike
                 amp_err += 1.0
                 time_err += 1.0
+            else:
+                amp_err += match[0]
+                time_err += min(match[1] / self.config.timing_scale_s, 1.0)
         shape = dtw_cost(shape_features(y, self.sample_rate, self.config.n_mels, power=power),
                          self.reference.features)
         return ({"amplitude": 1.0 - amp_err, "timing": 1.0 - time_err, "shape": -shape,
