@@ -48,3 +48,10 @@ class AudioInputError(MusicianError):
 
 class SimulationError(MusicianError):
     """The physics simulation failed: a model did not load, a state became NaN, a limit broke."""
+
+
+def exception_line(error: BaseException, limit: int = 300) -> str:
+    """A foreign exception's message (an engine's, a library's) as one line of at most ``limit``
+    characters, or its type name if it has no message: for quoting in a :class:`MusicianError`."""
+    text = " ".join(str(error).split())
+    return text[:limit] if text else type(error).__name__

@@ -1,8 +1,8 @@
 """Physics backends for musician: MuJoCo (``"mujoco"``) and PyBullet (``"pybullet"``).
 
-Both implement :class:`musician.PhysicsBackend`, plus ``body_names()`` and an optional ``bodies``
-filter of ``max_contact_force_n(bodies)`` (the largest force on, say, the instrument's bodies). The engines are imported lazily (inside methods),
-so importing this package, or listing plugins, stays fast.
+Both implement :class:`musician.PhysicsBackend` (including the ``bodies`` filter of
+``max_contact_force_n``), plus ``body_names()``. The engines are imported lazily (inside
+methods), so importing this package, or listing plugins, stays fast.
 
 Modules:
 

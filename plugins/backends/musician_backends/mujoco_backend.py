@@ -27,7 +27,7 @@ from typing import Any, Collection, Mapping, Sequence
 
 import numpy as np
 
-from musician.errors import SimulationError
+from musician.errors import SimulationError, exception_line
 from musician.interfaces import ModelPart, PhysicsBackend
 from musician.types import Contact, JointState
 
@@ -84,11 +84,6 @@ def merge_mjcf(parts: Sequence[ModelPart], timestep_s: float,
     return "\n".join(lines)
 
 
-def _one_line(error: BaseException) -> str:
-    text = " ".join(str(error).split())
-    return text[:300] if text else type(error).__name__
-
-
 class MujocoBackend(PhysicsBackend):
     """MuJoCo behind :class:`musician.PhysicsBackend`.
 
@@ -135,7 +130,7 @@ class MujocoBackend(PhysicsBackend):
             model = mujoco.MjModel.from_xml_string(xml)
         except Exception as error:  # MuJoCo raises ValueError; XML errors vary.
             raise SimulationError(f"MuJoCo could not compile the model of {names}: "
-                                  f"{_one_line(error)}",
+                                  f"{exception_line(error)}",
                                   hint="check the MJCF fragments of the model parts") from None
         self._xml = xml
         self._model = model
@@ -307,8 +302,8 @@ class MujocoBackend(PhysicsBackend):
     def max_contact_force_n(self, bodies: Collection[str] | None = None) -> float:
         """Largest normal contact force now (N), without building :class:`Contact` objects.
 
-        ``bodies`` (an extension of the interface) keeps only contacts that touch one of the
-        named bodies, e.g. the instrument's.
+        ``bodies`` keeps only contacts that touch one of the named bodies, e.g. the
+        instrument's.
         """
         if self._data is None:
             self._require()

@@ -33,7 +33,7 @@ from typing import Any, Collection, Mapping, Sequence
 
 import numpy as np
 
-from musician.errors import SimulationError
+from musician.errors import SimulationError, exception_line
 from musician.interfaces import JointSpring, ModelPart, PhysicsBackend
 from musician.types import Contact, JointState
 
@@ -45,11 +45,6 @@ _FIXED = 4
 class _Joint:
     body: int
     index: int
-    name: str
-    lower: float
-    """Lower limit (rad or m)."""
-    upper: float
-    """Upper limit (rad or m)."""
 
 
 def import_pybullet() -> Any:
@@ -116,14 +111,9 @@ def load_urdf_string(client_id: int, urdf: str, base_position_m: Sequence[float]
                                     useFixedBase=bool(fixed_base), flags=flags,
                                     physicsClientId=client_id)
         except pybullet.error as error:
-            raise SimulationError(f"PyBullet could not load a URDF: {_one_line(error)}",
+            raise SimulationError(f"PyBullet could not load a URDF: {exception_line(error)}",
                                   hint="check the URDF text") from None
     return int(uid)
-
-
-def _one_line(error: BaseException) -> str:
-    text = " ".join(str(error).split())
-    return text[:300] if text else type(error).__name__
 
 
 class PybulletBackend(PhysicsBackend):
@@ -142,7 +132,6 @@ class PybulletBackend(PhysicsBackend):
         self._joint_names: tuple[str, ...] = ()
         self._bodies: dict[str, tuple[int, int]] = {}
         self._body_by_key: dict[tuple[int, int], str] = {}
-        self._springs: dict[str, JointSpring] = {}
         self._motors: dict[str, float] = {}
         self._initial_targets: dict[str, float] = {}
         self._torques: dict[str, float] = {}
@@ -190,7 +179,7 @@ class PybulletBackend(PhysicsBackend):
             except Exception as error:
                 self._disconnect()
                 raise SimulationError(f"PyBullet could not build model part {part.name!r}: "
-                                      f"{_one_line(error)}",
+                                      f"{exception_line(error)}",
                                       hint="check the part's pybullet builder") from None
             springs.update(part.joint_springs)
             motors.update(part.position_motors)
@@ -204,10 +193,9 @@ class PybulletBackend(PhysicsBackend):
                 self._disconnect()
                 raise SimulationError(f"spring or position motor on unknown joint {name!r}",
                                       hint=f"known joints: {', '.join(self._joint_names)}")
-        self._springs = springs
         self._motors = {k: float(v) for k, v in motors.items()}
         self._initial_targets = {k: self._position(k) for k in self._motors}
-        self._build_spring_groups()
+        self._build_spring_groups(springs)
         self._apply_motor_modes()
         self._state_id = pybullet.saveState(physicsClientId=client)
         self._steps = 0
@@ -239,7 +227,7 @@ class PybulletBackend(PhysicsBackend):
                 seen_here.add(name)
                 if name in self._joints:
                     name = f"{name}@{uid}"
-                self._joints[name] = _Joint(uid, j, name, float(info[8]), float(info[9]))
+                self._joints[name] = _Joint(uid, j)
                 names.append(name)
         self._joint_names = tuple(names)
 
@@ -249,9 +237,9 @@ class PybulletBackend(PhysicsBackend):
         self._bodies[name] = (uid, link)
         self._body_by_key[(uid, link)] = name
 
-    def _build_spring_groups(self) -> None:
+    def _build_spring_groups(self, springs: Mapping[str, JointSpring]) -> None:
         groups: dict[int, list[tuple[int, JointSpring]]] = {}
-        for name, spring in self._springs.items():
+        for name, spring in springs.items():
             joint = self._joints[name]
             groups.setdefault(joint.body, []).append((joint.index, spring))
         self._spring_groups = [
@@ -310,14 +298,6 @@ class PybulletBackend(PhysicsBackend):
     def _apply_torques(self) -> None:
         p, c = self._p, self._client
         torque_mode = p.TORQUE_CONTROL
-        if not self._torque_groups:
-            for uid, indices, k, damping, rest in self._spring_groups:
-                states = p.getJointStates(uid, indices, physicsClientId=c)
-                taus = [-ki * (s[0] - ri) - di * s[1]
-                        for s, ki, di, ri in zip(states, k, damping, rest)]
-                p.setJointMotorControlArray(uid, indices, torque_mode, forces=taus,
-                                            physicsClientId=c)
-            return
         per_body: dict[int, tuple[list[int], list[float]]] = {}
         for uid, indices, k, damping, rest in self._spring_groups:
             states = p.getJointStates(uid, indices, physicsClientId=c)
@@ -436,8 +416,8 @@ class PybulletBackend(PhysicsBackend):
         return out
 
     def max_contact_force_n(self, bodies: Collection[str] | None = None) -> float:
-        """Largest normal force of the contact points now (N); with ``bodies`` (an extension of
-        the interface), only of contacts that touch one of the named bodies or links."""
+        """Largest normal force of the contact points now (N); with ``bodies``, only of contacts
+        that touch one of the named bodies or links."""
         self._require()
         points = self._p.getContactPoints(physicsClientId=self._client)
         if bodies is None:

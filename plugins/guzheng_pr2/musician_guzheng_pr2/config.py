@@ -113,8 +113,6 @@ class GuzhengConfig:
     set of each focus string and direction."""
     target_levels: int = 5
     """Target loudness levels per explored string for Fig. 8 right."""
-    melody_gap_s: float = 0.9
-    """Time between the starts of two plucks of the melody (a pluck takes about 0.6 s)."""
 
     def __post_init__(self) -> None:
         if not self.strings:

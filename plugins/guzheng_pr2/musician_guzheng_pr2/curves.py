@@ -27,11 +27,9 @@ def grid(config: Any) -> tuple[np.ndarray, np.ndarray]:
 def fig7_predictions(learner: Any, records: list[dict]) -> dict[str, Any]:
     """Per focus key ``"s:d"``: checkpoints, V on the grid and D on the test set for both
     policies, and the test set's measured loudness."""
-    from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
-    from musician_guzheng_pr2.learner import normalise
+    from musician_guzheng_pr2.learner import new_gps, normalise, observe_pluck
 
     c = learner.config
-    scales = np.array([c.length_scale_eta, c.length_scale_delta])
     g_eta, g_dy = grid(c)
     Xg = np.array([normalise(e, d, c) for e, d in zip(g_eta, g_dy)])
     out: dict[str, Any] = {}
@@ -45,10 +43,10 @@ def fig7_predictions(learner: Any, records: list[dict]) -> dict[str, Any]:
             entry: dict[str, Any] = {"test_loudness": yt, "grid_eta": g_eta.tolist(),
                                      "grid_delta_y": g_dy.tolist()}
             for policy, phases in (("avpe", ("avpe", "focus")), ("random", ("baseline",))):
-                v, d = ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
+                v, d = new_gps(c)
                 for r in mine:
                     if r["phase"] == "geometry":
-                        learner.observe(v, d, r)
+                        observe_pluck(c, v, d, r)
                 stage = [r for r in mine if r["phase"] in phases]
                 checkpoints, vs, ds, invalid = [], [], [], []
                 for n in range(0, len(stage) + 1):
@@ -58,7 +56,7 @@ def fig7_predictions(learner: Any, records: list[dict]) -> dict[str, Any]:
                         ds.append(np.round(d.predict(Xt)[0], 3).tolist() if len(Xt) else [])
                         invalid.append(sum(1 for r in stage[:n] if r["valid"] < 0))
                     if n < len(stage):
-                        learner.observe(v, d, stage[n])
+                        observe_pluck(c, v, d, stage[n])
                 entry[policy] = {"checkpoints": checkpoints, "validity": vs, "loudness": ds,
                                  "invalid": invalid}
             out[f"{s}:{direction}"] = entry

@@ -19,11 +19,22 @@ from musician.types import MetricSpec
 from musician_guzheng_pr2.config import GuzhengConfig
 from musician_guzheng_pr2.curves import grid
 from musician_guzheng_pr2.geometry import point_line_distance, ransac_line
+from musician_guzheng_pr2.learner import SOUND_LATENCY_S
 
 NEXT_ONSETS = 30
 """Fig. 6: the expectation is estimated from the next 30 validated onsets."""
 AUDIBLE_M = 1e-4
 """A true excitation counts as a sounding note above this deflection."""
+VALID_LEVEL = 0.75
+"""The model's valid set is Phi^0.75: the actions whose predicted validity is at least this."""
+
+
+def valid_set_iou(validity: Any, truth: np.ndarray) -> float:
+    """IoU of the model's valid set (validity >= ``VALID_LEVEL``) with the true valid set."""
+    model = np.asarray(validity) >= VALID_LEVEL
+    union = np.sum(model | truth)
+    return float(np.sum(model & truth) / union) if union else 1.0
+
 
 SPECS = {
     "projection_error_mm": MetricSpec("mm", False, "Fig. 6 at the end of geometry exploration: mean "
@@ -186,10 +197,7 @@ class GuzhengEvaluator(Evaluator):
             for fkey, entry in fig7.items():
                 cps = entry[policy]["checkpoints"]
                 idx = len(cps) - 1 if n is None else int(np.searchsorted(cps, min(n, cps[-1])))
-                model = np.asarray(entry[policy]["validity"][idx]) >= 0.75
-                t = truth[fkey]
-                union = np.sum(model | t)
-                values.append(float(np.sum(model & t) / union) if union else 1.0)
+                values.append(valid_set_iou(entry[policy]["validity"][idx], truth[fkey]))
             return _mean(values)
 
         def mae_at(policy: str, n: int | None) -> float | None:
@@ -271,7 +279,7 @@ class GuzhengEvaluator(Evaluator):
         errors = []
         for p in planned:
             match = [h for h in heard if h.pitch == p["pitch"] and h.loudness_db is not None
-                     and abs(h.onset_s - p["start_s"] - 0.28) <= 0.25]
+                     and abs(h.onset_s - p["start_s"] - SOUND_LATENCY_S) <= 0.25]
             if match:
                 errors.append(abs(match[0].loudness_db - p["target_db"]))
         return hits / len(wanted), _mean(errors)

@@ -62,14 +62,39 @@ RELEASE_HEIGHT_M = {1: 0.0017, -1: 0.0026}
 """Calibration: height of the nominal tip above the string's axis at the detected release."""
 SOUND_LATENCY_S = 0.28
 """Time from the start of a pluck command to the string's release (typical), for scheduling."""
-CHECKPOINTS_STEP = 5
-"""Fig. 7 curves are evaluated every this many plucks."""
 
 
 def normalise(eta: float, delta_y: float, config: GuzhengConfig) -> np.ndarray:
     """GP input: position and deflection offset scaled to [0, 1]."""
     lo, hi = config.delta_y_min_m, config.delta_y_max_m
     return np.array([eta, (delta_y - lo) / (hi - lo)])
+
+
+def new_gps(config: GuzhengConfig) -> tuple[ValidityGP, LoudnessGP]:
+    """An empty validity GP V and loudness GP D with the configured length scales."""
+    scales = np.array([config.length_scale_eta, config.length_scale_delta])
+    return ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
+
+
+def observe_pluck(config: GuzhengConfig, v: ValidityGP, d: LoudnessGP, r: dict) -> None:
+    """Add one pluck record to V and D; only plucks with the frozen primitive shape (AVPE's
+    action space) inform them, and only valid ones with a loudness inform D."""
+    if abs(r["delta_z"] - config.delta_z_m) > 1e-9 or abs(r["rho"] - config.rho_rad) > 1e-9:
+        return
+    x = normalise(r["eta"], r["delta_y"], config)
+    v.add(x, float(r["valid"]))
+    if r["valid"] > 0 and r.get("loudness") is not None:
+        d.add(x, float(r["loudness"]))
+
+
+def gps_from_records(config: GuzhengConfig, records: list[dict], key: tuple[int, int],
+                     phases: tuple[str, ...]) -> tuple[ValidityGP, LoudnessGP]:
+    """V and D of string and direction ``key`` from the records of the given phases, in order."""
+    v, d = new_gps(config)
+    for r in records:
+        if r["phase"] in phases and (r["string"], r["direction"]) == key:
+            observe_pluck(config, v, d, r)
+    return v, d
 
 
 class PluckDatabase:
@@ -79,7 +104,8 @@ class PluckDatabase:
         self.path = path
         self.records: list[dict] = []
         if path.is_file():
-            for line in path.read_text(encoding="utf-8").splitlines():
+            text = path.read_text(encoding="utf-8")
+            for line in text.splitlines():
                 line = line.strip()
                 if not line:
                     continue
@@ -88,7 +114,6 @@ class PluckDatabase:
                 except json.JSONDecodeError:
                     log.warning("ignoring a truncated last line of %s", path)
                     break
-            text = path.read_text(encoding="utf-8")
             if (text and not text.endswith("\n")) or len(self.records) != len(text.splitlines()):
                 with path.open("w", encoding="utf-8") as f:  # drop a torn last line, keep the rest
                     for r in self.records:
@@ -330,25 +355,6 @@ class GuzhengLearner(Learner):
         return PluckCommand(rec["string"], rec["direction"], rec["eta"], float(np.clip(dy, lo, hi)),
                             float(np.clip(dz, -0.004, 0.002)), rho)
 
-    def _gps(self, records: list[dict], key: tuple[int, int], phases: tuple[str, ...]) -> tuple[ValidityGP, LoudnessGP]:
-        c = self.config
-        scales = np.array([c.length_scale_eta, c.length_scale_delta])
-        v, d = ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
-        for r in records:
-            if r["phase"] in phases and (r["string"], r["direction"]) == key:
-                self.observe(v, d, r)
-        return v, d
-
-    def observe(self, v: ValidityGP, d: LoudnessGP, r: dict) -> None:
-        """Add one pluck record to a validity and a loudness GP (AVPE's action space only)."""
-        # only plucks with the frozen primitive shape (AVPE's action space) inform V and D
-        if abs(r["delta_z"] - self.config.delta_z_m) > 1e-9 or abs(r["rho"] - self.config.rho_rad) > 1e-9:
-            return
-        x = normalise(r["eta"], r["delta_y"], self.config)
-        v.add(x, float(r["valid"]))
-        if r["valid"] > 0 and r.get("loudness") is not None:
-            d.add(x, float(r["loudness"]))
-
     def _candidates(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         c = self.config
         eta = rng.uniform(0.0, 1.0, c.mc_candidates)
@@ -368,7 +374,7 @@ class GuzhengLearner(Learner):
     def _avpe(self, world: Any, db: PluckDatabase, advance: Any) -> None:
         c = self.config
         phases = ("geometry",) + AVPE_PHASES
-        gps = {(i, d): self._gps(db.records, (i, d), phases) for i in self.explored for d in (1, -1)}
+        gps = {(i, d): gps_from_records(self.config, db.records, (i, d), phases) for i in self.explored for d in (1, -1)}
         counts = {i: sum(1 for r in db.records if r["phase"] in AVPE_PHASES and r["string"] == i)
                   for i in self.explored}
         done = sum(1 for r in db.records if r["phase"] == "avpe")
@@ -401,7 +407,7 @@ class GuzhengLearner(Learner):
         eta, dy = self._next_avpe(v, d, rng)
         c = self.config
         rec = self._pluck(world, db, PluckCommand(s, direction, eta, dy, c.delta_z_m, c.rho_rad), phase)
-        self.observe(v, d, rec)
+        observe_pluck(c, v, d, rec)
 
     def _baseline_and_test(self, world: Any, db: PluckDatabase, advance: Any) -> None:
         c = self.config
@@ -436,7 +442,7 @@ class GuzhengLearner(Learner):
         self.models = {}
         for s in self.explored:
             for d in (1, -1):
-                v, g = self._gps(records, (s, d), phases)
+                v, g = gps_from_records(self.config, records, (s, d), phases)
                 self.models[f"{s}:{d}"] = (v, g)
 
     def fit(self, experience: Any, context: RunContext) -> None:

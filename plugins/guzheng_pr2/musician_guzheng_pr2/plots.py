@@ -48,14 +48,14 @@ def make_plots(evaluator: Any, inputs: Any, metrics: Mapping[str, Any], out: Pat
     if fig7:
         fkey = sorted(fig7)[0]
         s, d = (int(v) for v in fkey.split(":"))
-        learner_models = _refit(evaluator.config, records, s, d)
+        from musician_guzheng_pr2.learner import AVPE_PHASES, gps_from_records, normalise
+
+        # the learner's final V and D of that string and direction
+        v, g = gps_from_records(evaluator.config, records, (s, d), ("geometry",) + AVPE_PHASES)
         e = np.linspace(0, 1, 60)
         dy = np.linspace(evaluator.config.delta_y_min_m, evaluator.config.delta_y_max_m, 50)
         E, Dy = np.meshgrid(e, dy, indexing="ij")
-        from musician_guzheng_pr2.learner import normalise
-
         X = np.array([normalise(a, b, evaluator.config) for a, b in zip(E.ravel(), Dy.ravel())])
-        v, g = learner_models
         V = v.validity(X).reshape(E.shape)
         D = g.predict(X)[0].reshape(E.shape)
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
@@ -95,6 +95,8 @@ def make_plots(evaluator: Any, inputs: Any, metrics: Mapping[str, Any], out: Pat
 
     # Fig. 7: IoU and MAE, AVPE against random
     if fig7:
+        from musician_guzheng_pr2.evaluator import valid_set_iou
+
         truth = evaluator.true_valid(report)
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
         for fkey, entry in sorted(fig7.items()):
@@ -104,9 +106,7 @@ def make_plots(evaluator: Any, inputs: Any, metrics: Mapping[str, Any], out: Pat
                 cps = entry[policy]["checkpoints"]
                 ious, maes = [], []
                 for k in range(len(cps)):
-                    model = np.asarray(entry[policy]["validity"][k]) >= 0.75
-                    union = np.sum(model | truth[fkey])
-                    ious.append(np.sum(model & truth[fkey]) / union if union else 1.0)
+                    ious.append(valid_set_iou(entry[policy]["validity"][k], truth[fkey]))
                     pred = entry[policy]["loudness"][k]
                     maes.append(np.mean(np.abs(np.asarray(pred) - np.asarray(entry["test_loudness"])))
                                 if pred else np.nan)
@@ -148,23 +148,6 @@ def make_plots(evaluator: Any, inputs: Any, metrics: Mapping[str, Any], out: Pat
     axes[1].set_title("Target against achieved loudness (ours; paper: Fig. 8 right)", fontsize=9)
     paths.append(_save(fig, out / "fig8_loudness.png"))
     return paths
-
-
-def _refit(config: Any, records: list[dict], s: int, d: int):
-    from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
-    from musician_guzheng_pr2.learner import normalise
-
-    scales = np.array([config.length_scale_eta, config.length_scale_delta])
-    v, g = ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
-    for r in records:
-        if r["string"] == s and r["direction"] == d and r["phase"] in ("geometry", "avpe", "focus"):
-            if abs(r["delta_z"] - config.delta_z_m) > 1e-9 or abs(r["rho"] - config.rho_rad) > 1e-9:
-                continue
-            x = normalise(r["eta"], r["delta_y"], config)
-            v.add(x, float(r["valid"]))
-            if r["valid"] > 0 and r.get("loudness") is not None:
-                g.add(x, float(r["loudness"]))
-    return v, g
 
 
 def _save(fig: Any, path: Path) -> Path:

@@ -177,7 +177,6 @@ class KukaPlectrum(Actuator):
         self._plan: dict[str, Any] | None = None
         self._rng = np.random.default_rng(0)
         self._clock_s = 0.0
-        self._targets: np.ndarray | None = None
 
     # -- the robot's belief of the strings -----------------------------------------------------
 
@@ -343,7 +342,6 @@ class KukaPlectrum(Actuator):
                                     targetPositions=q.tolist(), targetVelocities=qd.tolist(),
                                     positionGains=[0.4] * 7, velocityGains=[1.0] * 7,
                                     forces=[300.0] * 7, physicsClientId=client)
-        self._targets = q
         return {}
 
     def idle_controls(self, backend: PhysicsBackend) -> Mapping[str, float]:

@@ -99,12 +99,3 @@ def displaced_strings(seed: int, displacement_m: float, sag_m: float = 0.0) -> t
         head = s.head_m + shoulder_sag_m(s.head_m, sag_m)
         out.append(StringGeometry(s.key, s.midi, head, bridge + shoulder_sag_m(s.bridge_m, sag_m)))
     return tuple(out)
-
-
-def string_by_key(strings: tuple[StringGeometry, ...], key: str) -> StringGeometry:
-    """The string named ``key``."""
-    for s in strings:
-        if s.key == key:
-            return s
-    raise KeyError(key)
-

@@ -187,7 +187,14 @@ def _maybe(x: Any) -> float | None:
     return None if x is None else float(x)
 
 
-def _log_spectrogram(audio: Audio, n_frames: int | None = None) -> np.ndarray:
+def _fit_length(y: np.ndarray, n: int) -> np.ndarray:
+    """``y`` cropped or padded with silence to ``n`` samples (float32)."""
+    out = np.zeros(n, np.float32)
+    out[:min(n, len(y))] = y[:n]
+    return out
+
+
+def _log_spectrogram(audio: Audio) -> np.ndarray:
     S, _, _ = dsp.stft_power(audio.samples, audio.sample_rate, n_fft=2048, hop_length=512)
     return 10.0 * np.log10(S + 1e-10)
 
@@ -197,9 +204,7 @@ def spectrogram_ssim(a: Audio, b: Audio) -> float:
     the performance cropped or padded with silence to the target's length."""
     from skimage.metrics import structural_similarity
 
-    n = len(a.samples)
-    y = np.zeros(n, np.float32)
-    y[:min(n, len(b.samples))] = b.samples[:n]
+    y = _fit_length(b.samples, len(a.samples))
     A, B = _log_spectrogram(a), _log_spectrogram(Audio(y, b.sample_rate))
     top = max(A.max(), B.max())
     A, B = np.clip(A, top - 80, top), np.clip(B, top - 80, top)
@@ -209,9 +214,7 @@ def spectrogram_ssim(a: Audio, b: Audio) -> float:
 def mfcc_cosine(a: Audio, b: Audio) -> float:
     """Mean over time-aligned frames of the cosine similarity of MFCC vectors (1-19); frames
     digitally silent in both count as equal."""
-    n = len(a.samples)
-    y = np.zeros(n, np.float32)
-    y[:min(n, len(b.samples))] = b.samples[:n]
+    y = _fit_length(b.samples, len(a.samples))
     A = dsp.mfcc(a.samples, a.sample_rate)[1:]
     B = dsp.mfcc(y, b.sample_rate)[1:]
     na, nb = np.linalg.norm(A, axis=0), np.linalg.norm(B, axis=0)

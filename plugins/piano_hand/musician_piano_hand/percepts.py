@@ -11,7 +11,7 @@
   ``fmin_hz``..``fmax_hz`` and pooled into ``bands_per_semitone`` log-frequency bands, in dB. Two
   normalisations (both "divide by the maximum absolute value", on the log scale):
   :meth:`note_features` relative to the percept's own maximum (loudness-free, for the note CNN) and
-  :meth:`intensity_features` relative to the loudest percept of the recording (for the intensity
+  :func:`intensity_input` relative to the loudest percept of the recording (for the intensity
   MLP).
 
 The extractor also holds what the learner learnt from babbling (the networks, each class's pitch,
@@ -20,7 +20,6 @@ the intensity of each class); until then :meth:`HandListener.extract` raises Plu
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,8 +31,6 @@ from musician.interfaces import PerceptExtractor
 from musician.types import Audio, NoteEvent, hz_to_midi, midi_to_hz
 
 from musician_piano_hand.config import PianoHandConfig
-
-log = logging.getLogger(__name__)
 
 N_FFT_PERCEPT = 4096
 """STFT length of the percept spectrogram (10.8 Hz bins: a semitone at C3 is 7.8 Hz wide)."""
@@ -71,11 +68,19 @@ def band_matrix(freqs_hz: np.ndarray, config: PianoHandConfig) -> tuple[np.ndarr
     return weights.astype(np.float32), np.array([midi_to_hz(c) for c in centres])
 
 
+def power_and_energy(audio: Audio, config: PianoHandConfig) -> tuple[np.ndarray, np.ndarray,
+                                                                       np.ndarray, np.ndarray]:
+    """``(S, frame times s, bin frequencies Hz, E(t))``: the power spectrogram and the short-time
+    energy in ``fmin_hz``..``fmax_hz`` (Eq. 8-10)."""
+    S, times, freqs = dsp.stft_power(audio.samples, audio.sample_rate, n_fft=config.n_fft,
+                                     hop_length=config.hop_length)
+    return S, times, freqs, dsp.short_time_energy(S, freqs, config.fmin_hz, config.fmax_hz)
+
+
 def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
     """Spectrograms, E(t), onset strength and onsets of a recording."""
     y, sr = audio.samples, audio.sample_rate
-    S, times, freqs = dsp.stft_power(y, sr, n_fft=config.n_fft, hop_length=config.hop_length)
-    energy = dsp.short_time_energy(S, freqs, config.fmin_hz, config.fmax_hz)
+    S, times, freqs, energy = power_and_energy(audio, config)
     band = (freqs >= config.fmin_hz) & (freqs <= config.flux_fmax_hz)
     log_s = np.log10(1.0 + S[band] / (np.max(S[band]) * 1e-5 + 1e-20))
     novelty = np.concatenate(([0.0], np.maximum(0.0, np.diff(log_s, axis=1)).sum(axis=0)))

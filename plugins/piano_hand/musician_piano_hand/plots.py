@@ -54,15 +54,15 @@ def _energy(audios: list[tuple[str, Audio]], inputs: EvaluationInputs, path: Pat
             config: PianoHandConfig) -> Path:
     import matplotlib.pyplot as plt
 
-    from musician_piano_hand.percepts import analyse
+    from musician_piano_hand.percepts import power_and_energy
 
     onsets = {"target": [n.onset_s for n in inputs.target.percepts],
               "performance": [n.onset_s for n in inputs.performance_percepts]}
     fig, axes = plt.subplots(len(audios), 1, figsize=(10, 2.6 * len(audios)), squeeze=False)
     for ax, (name, audio) in zip(axes[:, 0], audios):
-        spectra = analyse(audio, config)
-        e_db = 10 * np.log10(spectra.energy + 1e-20)
-        ax.plot(spectra.energy_times_s, e_db, lw=0.8, color="k", label="E(t)")
+        _, times, _, energy = power_and_energy(audio, config)
+        e_db = 10 * np.log10(energy + 1e-20)
+        ax.plot(times, e_db, lw=0.8, color="k", label="E(t)")
         for i, t in enumerate(onsets.get(name, [])):
             ax.axvspan(t, t + config.percept_s, color="r", alpha=0.2,
                        label="200 ms percept" if i == 0 else None)

@@ -106,7 +106,6 @@ def main() -> int:
     from musician_xylophone_psyonic import audio
 
     audio.load_calibration.cache_clear()
-    cal = audio.load_calibration()
     modulus = 4.0e9
     tau = audio.hertz_contact_s(V_REF_M_S, modulus)
     h = audio.brightness(f1 * ratios, tau)
