@@ -16,6 +16,7 @@ import click
 
 from musician import __version__
 from musician.errors import ConfigError, MusicianError
+from musician.failures import OneLineGroup, plugin_bug
 
 log = logging.getLogger("musician")
 
@@ -34,6 +35,12 @@ def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
         except KeyboardInterrupt:
             click.echo("interrupted: what was written so far is kept", err=True)
             sys.exit(130)
+        except Exception as exc:  # the last resort: a bug, said in one line (exit 1)
+            if debug:
+                raise
+            bug = plugin_bug(exc, kwargs.get("plugin"))
+            click.echo(f"error: {bug.one_line()}", err=True)
+            sys.exit(bug.exit_code)
     return wrapper
 
 
@@ -48,7 +55,7 @@ def _setup_logging(quiet: bool) -> None:
         logging.getLogger(noisy).setLevel(logging.WARNING)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=OneLineGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="musician")
 @click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
 def main(debug: bool) -> None:
@@ -83,9 +90,15 @@ def plugins_command() -> None:
               help="TOML or JSON file of config overrides.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override one config key (repeatable; dotted keys for nested values).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of every random draw.")
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
-              help="Run directory [default: runs/<plugin>/<timestamp>/].")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of every random draw, in [0, 2^63).")
+@click.option("--out", "out_dir", type=click.Path(), default=None,
+              help="Run directory [default: runs/<plugin>/<timestamp>/]. A rerun into it resumes "
+                   "only with the same plugin, version, config and seed.")
+@click.option("--force", is_flag=True,
+              help="Start afresh in --out even if it holds another run (moved aside first).")
+@click.option("--keys", "list_keys", is_flag=True,
+              help="List the plugin's config keys with type, default and allowed range; exit.")
 @click.option("--target", "target", type=click.Path(path_type=Path), default=None,
               help="Audio file (WAV/FLAC) the robot hears; the plugin says what it does with it.")
 @click.option("--score", "score", type=click.Path(path_type=Path), default=None,
@@ -93,29 +106,50 @@ def plugins_command() -> None:
 @click.option("--quiet", is_flag=True, help="No progress bars, warnings only.")
 @_handle_errors
 def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], seed: int,
-                out_dir: Path | None, target: Path | None, score: Path | None, quiet: bool) -> None:
-    """Run a plugin end to end and write its run directory."""
+                out_dir: str | None, target: Path | None, score: Path | None, quiet: bool,
+                force: bool = False, list_keys: bool = False) -> None:
+    """Run a plugin end to end and write its run directory.
+
+    Every numeric config value is checked against its range before any work (see --keys)."""
     from musician import runner
     from musician.config import parse_set_options, read_config_file
     from musician.progress import Progress
     from musician.registry import PluginRegistry
 
+    from musician.domains import check_seed
+    from musician.rundir import check_out_dir
+
     _setup_logging(quiet)
-    if seed < 0:
-        raise ConfigError(f"--seed must be a non-negative integer, got {seed}")
+    check_seed(seed)
+    out_path = check_out_dir(out_dir, create=False)
     registry = PluginRegistry()
     if plugin not in registry.plugins:
         raise MusicianError(registry.unknown_message(plugin),
                             hint="install it, or choose one of those")
+    if list_keys:
+        _print_keys(registry, plugin)
+        return
     layers = []
     if config_file is not None:
         layers.append(read_config_file(config_file))
     layers.append(parse_set_options(sets))
     progress = Progress(enabled=False if quiet else None)
-    run_dir, result = runner.run(registry, plugin, layers, seed, out_dir, target, score, progress)
+    run_dir, result = runner.run(registry, plugin, layers, seed, out_path, target, score, progress,
+                                 force=force)
     click.echo(f"run directory: {run_dir}")
     for key in sorted(result.metrics):
         click.echo(f"  {key}: {result.metrics[key]}")
+
+
+def _print_keys(registry: Any, plugin: str) -> None:
+    """``key  type  default  range`` of every config key of ``plugin``."""
+    from musician.config import key_table
+
+    info = registry.get(plugin)
+    if info.config_class is None:
+        raise MusicianError(f"plugin {plugin!r} registers no config")
+    for key, type_name, default, domain in key_table(info.config_class):
+        click.echo(f"{key}\t{type_name}\t{default}\t{domain}".rstrip())
 
 
 @main.command("check")

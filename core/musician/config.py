@@ -9,12 +9,19 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import tomllib
 import types
 from pathlib import Path
 from typing import Any, Literal, Mapping, Union, get_args, get_origin, get_type_hints
 
+from musician.domains import Range, check_domains, domain_fields
 from musician.errors import ConfigError
+
+MAX_CONFIG_FILE_BYTES = 1_000_000
+"""A config file larger than this is refused (a config is a few kilobytes)."""
+MAX_CONFIG_DEPTH = 8
+"""A config file nested deeper than this is refused (configs nest two or three levels)."""
 
 
 def valid_keys(cls: type) -> list[str]:
@@ -35,19 +42,49 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} does not exist")
+    if path.suffix.lower() not in (".json", ".toml"):
+        raise ConfigError(f"config file {str(path)!r} is neither .toml nor .json")
+    size = path.stat().st_size
+    if size > MAX_CONFIG_FILE_BYTES:
+        raise ConfigError(f"config file {str(path)!r} is {size} bytes, more than a config can be "
+                          f"({MAX_CONFIG_FILE_BYTES} bytes at most)")
     try:
         text = path.read_text(encoding="utf-8")
         if path.suffix.lower() == ".json":
-            data = json.loads(text)
-        elif path.suffix.lower() == ".toml":
-            data = tomllib.loads(text)
+            data = json.loads(text, parse_constant=_refuse_constant)
         else:
-            raise ConfigError(f"config file {str(path)!r} is neither .toml nor .json")
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"config file {str(path)!r} is not valid: {exc}") from None
+            data = tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError, ValueError) as exc:
+        raise ConfigError(f"config file {str(path)!r} is not valid: "
+                          f"{' '.join(str(exc).split())[:200]}") from None
+    except RecursionError:
+        raise ConfigError(f"config file {str(path)!r} is nested too deeply "
+                          f"({MAX_CONFIG_DEPTH} levels at most)") from None
     if not isinstance(data, dict):
         raise ConfigError(f"config file {str(path)!r} must hold a table/object of keys")
+    if _depth(data) > MAX_CONFIG_DEPTH:
+        raise ConfigError(f"config file {str(path)!r} is nested too deeply "
+                          f"({MAX_CONFIG_DEPTH} levels at most)")
     return data
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not JSON (write numbers, or a string such as \"-inf\")")
+
+
+def _depth(value: Any, level: int = 0) -> int:
+    """Nesting depth of dicts and lists (iterative: a deep file cannot exhaust the stack)."""
+    deepest, stack = level, [(value, level)]
+    while stack:
+        item, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > MAX_CONFIG_DEPTH:
+            break
+        if isinstance(item, dict):
+            stack.extend((v, d + 1) for v in item.values())
+        elif isinstance(item, list):
+            stack.extend((v, d + 1) for v in item)
+    return deepest
 
 
 def parse_set_options(items: list[str] | tuple[str, ...]) -> dict[str, str]:
@@ -84,8 +121,49 @@ def build_config(cls: type, *layers: Mapping[str, Any]) -> Any:
     keys = valid_keys(cls)
     for key in merged:
         if key not in keys:
-            raise ConfigError(f"unknown config key {key!r}; valid keys: {', '.join(keys)}")
-    return _build(cls, merged, "")
+            raise ConfigError(f"unknown config key {key!r}; valid keys: {describe_keys(cls)}")
+    config = _build(cls, merged, "")
+    check_domains(config)
+    return config
+
+
+def describe_keys(cls: type) -> str:
+    """Every key of ``cls``, those with a declared domain with it: ``a (float in (0, 1]), b``."""
+    domains = {fd.key: fd for fd in domain_fields(cls)}
+    parts = []
+    for key in valid_keys(cls):
+        fd = domains.get(key)
+        parts.append(f"{key} ({_type_name(fd.hint)} in {fd.domain.describe()})"
+                     if fd and fd.declared else key)
+    return ", ".join(parts)
+
+
+def key_table(cls: type, config: Any | None = None) -> list[tuple[str, str, str, str]]:
+    """``(key, type, default, domain)`` of every key of ``cls`` (for ``musician run --keys``)."""
+    config = config if config is not None else cls()
+    domains = {fd.key: fd for fd in domain_fields(cls)}
+    hints = {**_flat_hints(cls)}
+    rows = []
+    for key in valid_keys(cls):
+        value: Any = config
+        for part in key.split("."):
+            value = getattr(value, part)
+        fd = domains.get(key)
+        rows.append((key, _type_name(hints[key]), json.dumps(_jsonable(value)),
+                     fd.domain.describe() if fd else ""))
+    return rows
+
+
+def _flat_hints(cls: type, prefix: str = "") -> dict[str, Any]:
+    hints = get_type_hints(cls)
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        hint = hints[f.name]
+        if _is_dataclass_type(hint):
+            out.update(_flat_hints(hint, f"{prefix}{f.name}."))
+        else:
+            out[prefix + f.name] = hint
+    return out
 
 
 def _build(cls: type, values: Mapping[str, Any], prefix: str) -> Any:
@@ -100,17 +178,39 @@ def _build(cls: type, values: Mapping[str, Any], prefix: str) -> Any:
                 kwargs[f.name] = _build(hint, values, dotted + ".")
         elif dotted in values:
             kwargs[f.name] = coerce(values[dotted], hint, dotted)
+            _field_domain(cls, f.name, hint).check(dotted, kwargs[f.name])
     try:
         return cls(**kwargs)
     except ConfigError:
         raise
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"invalid configuration: {exc}") from None
+    except (TypeError, ValueError, ArithmeticError) as exc:
+        raise ConfigError(f"invalid configuration: {type(exc).__name__}: {exc}") from None
+
+
+def _field_domain(cls: type, name: str, hint: Any) -> Range:
+    """The declared domain of field ``name`` of ``cls``; FINITE for an undeclared float."""
+    for fd in domain_fields(cls):
+        if fd.key == name:
+            return fd.domain if fd.declared or "float" in str(fd.hint) else Range(finite=False)
+    return Range(finite=False)
 
 
 def to_dict(config: Any) -> dict[str, Any]:
-    """A config dataclass as a JSON-ready nested dict."""
-    return json.loads(json.dumps(dataclasses.asdict(config), default=_json_default))
+    """A config dataclass as a nested dict of strict JSON (a non-finite float, which only a
+    field that admits it can hold, becomes the string ``"inf"``/``"-inf"``, which reads back)."""
+    return _jsonable(json.loads(json.dumps(dataclasses.asdict(config), default=_json_default)))
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value
 
 
 def _json_default(value: Any) -> Any:
@@ -215,5 +315,5 @@ def coerce(value: Any, hint: Any, key: str) -> Any:
 
 
 __all__ = ["valid_keys", "read_config_file", "parse_set_options", "build_config", "to_dict",
-           "coerce", "flatten"]
+           "coerce", "flatten", "describe_keys", "key_table"]
 

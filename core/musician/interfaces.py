@@ -195,6 +195,11 @@ class Instrument(abc.ABC):
         """Names of :attr:`notes`, e.g. ``("C3", "D3")``."""
         return tuple(note_name(n) for n in self.notes)
 
+    def playable(self, pitch: int) -> bool:
+        """Whether a score or heard note of MIDI ``pitch`` can be played (the runner refuses a
+        target with notes that cannot be, before any exploration). Default: one of :attr:`notes`."""
+        return int(pitch) in self.notes
+
     @property
     @abc.abstractmethod
     def safety(self) -> SafetyLimits:

@@ -19,7 +19,7 @@ from typing import Any, Iterable, Mapping
 import pluggy
 
 from musician import hookspecs
-from musician.errors import MusicianError, PluginError
+from musician.errors import MusicianError, PluginError, exception_line
 from musician.interfaces import (
     Actuator,
     Evaluator,
@@ -43,6 +43,14 @@ COMPONENT_KINDS: dict[str, type] = {
 RUNNABLE_KINDS = ("config", *COMPONENT_KINDS)
 """What a plugin must register to be run with ``musician run``."""
 
+BACKENDS_GROUP = "musician.backends"
+"""Entry-point group declaring who provides a backend without importing anyone: each entry's
+name is a backend name, its value the name of the plugin (``musician`` entry point) that
+registers it, e.g. ``mujoco = "backends"``."""
+
+DEFAULT_LONGEST_TARGET_S = 300.0
+"""The longest target (seconds) of a plugin that declares none (``registrar.longest_target``)."""
+
 
 @dataclass
 class PluginInfo:
@@ -62,6 +70,8 @@ class PluginInfo:
     default_target_audio: Path | None = None
     default_score: Path | None = None
     check_overrides: dict[str, Any] = field(default_factory=dict)
+    longest_target_s: float = DEFAULT_LONGEST_TARGET_S
+    """The longest target audio or score (seconds) the plugin accepts."""
 
     @property
     def runnable(self) -> bool:
@@ -140,6 +150,10 @@ class Registrar:
                               "of musician.PhysicsBackend")
         owner = self._registry.backend_owner(name)
         if owner is not None and owner.name != self._info.name:
+            self._registry.backend_clashes.setdefault(name, []).extend(
+                f"plugin {p.name!r} of distribution {p.distribution!r}" for p in (owner, self._info)
+                if f"plugin {p.name!r} of distribution {p.distribution!r}"
+                not in self._registry.backend_clashes.get(name, []))
             raise PluginError(
                 f"backend name {name!r} is registered twice: by plugin {owner.name!r} of "
                 f"distribution {owner.distribution!r} and by plugin {self._info.name!r} of "
@@ -154,6 +168,14 @@ class Registrar:
     def check_overrides(self, overrides: Mapping[str, Any]) -> None:
         """Config overrides that make a run small enough for the conformance kit."""
         self._info.check_overrides = dict(overrides)
+
+    def longest_target(self, seconds: float) -> None:
+        """The longest target audio or score (seconds) the plugin accepts; a longer one is
+        refused before any work (and before the audio is decoded)."""
+        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 0 < seconds < 1e6:
+            raise PluginError(f"plugin {self._info.name!r}: longest_target {seconds!r} is not a "
+                              "positive number of seconds")
+        self._info.longest_target_s = float(seconds)
 
 
 def _check_name(name: Any, what: str, plugin: str) -> None:
@@ -170,7 +192,12 @@ class PluginRegistry:
         self.plugins: dict[str, PluginInfo] = {}
         self._entry_points: dict[str, md.EntryPoint] = {}
         self.duplicates: list[str] = []
-        eps = entry_points if entry_points is not None else md.entry_points(group=hookspecs.PROJECT_NAME)
+        self.backend_clashes: dict[str, list[str]] = {}
+        """Backend name -> the plugins (with distributions) that registered it, when two did."""
+        eps = list(entry_points if entry_points is not None
+                   else md.entry_points(group=hookspecs.PROJECT_NAME))
+        self.backend_declarations = _backend_declarations(eps, entry_points is None)
+        """Backend name -> names of the plugins whose distribution declares they provide it."""
         for ep in sorted(eps, key=lambda e: e.name):
             dist = getattr(ep, "dist", None)
             dist_name = dist.metadata["Name"] if dist is not None else "?"
@@ -208,8 +235,10 @@ class PluginRegistry:
                 impl.function(registrar=registrar)
         except MusicianError as exc:
             info.status, info.reason = "broken", exc.message
-        except Exception as exc:  # a plugin's import or registration failed: report, don't crash
-            info.status, info.reason = "broken", f"{type(exc).__name__}: {exc}"
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # import or registration failed (even sys.exit): report
+            info.status, info.reason = "broken", f"{type(exc).__name__}: {exception_line(exc, 200)}"
         else:
             info.status = "ok"
         if info.status == "broken":
@@ -248,19 +277,56 @@ class PluginRegistry:
                 return info
         return None
 
-    def backend_class(self, name: str) -> type[PhysicsBackend]:
-        """The backend class named ``name``, loading other plugins until one provides it."""
+    def backend_provider(self, name: str) -> PluginInfo:
+        """The plugin (with its distribution) that supplies backend ``name``; see
+        :meth:`backend_class`."""
+        self.backend_class(name)
         owner = self.backend_owner(name)
-        if owner is None:
-            for other in self.plugins:
-                if self.plugins[other].status == "not loaded":
-                    self.load(other)
-                    owner = self.backend_owner(name)
-                    if owner is not None:
-                        break
+        assert owner is not None
+        return owner
+
+    def backend_class(self, name: str) -> type[PhysicsBackend]:
+        """The backend class named ``name``.
+
+        Loads only the plugins that declare it (entry-point group ``musician.backends``); if no
+        installed distribution declares it, every plugin (each load is isolated). Two plugins
+        registering the name is a PluginError naming both distributions. A backend registered
+        by a plugin already loaded (the one asked for) and declared by none needs no search."""
+        declared = [p for p in self.backend_declarations.get(name, ()) if p in self.plugins]
+        if not declared and self.backend_owner(name) is None:
+            declared = list(self.plugins)  # fallback: nobody declares it, look everywhere
+        for other in declared:
+            if self.plugins[other].status == "not loaded":
+                self.load(other)
+        if name in self.backend_clashes:
+            raise PluginError(f"backend name {name!r} is registered by "
+                              f"{' and by '.join(self.backend_clashes[name])}",
+                              hint="uninstall one of them")
+        owner = self.backend_owner(name)
         if owner is None:
             known = sorted(n for i in self.plugins.values() for n in i.backends)
             raise PluginError(f"no physics backend named {name!r}; known backends: "
                               f"{', '.join(known) or 'none'}",
                               hint="install the plugin that provides it (e.g. musician's backends)")
         return owner.backends[name]
+
+
+def _backend_declarations(eps: list[md.EntryPoint], installed: bool) -> dict[str, list[str]]:
+    """Backend name -> plugin names, from ``musician.backends`` entry points: those installed,
+    or (for a given list of plugin entry points) those of the same distributions."""
+    if installed:
+        declarations = list(md.entry_points(group=BACKENDS_GROUP))
+    else:
+        seen, declarations = set(), []
+        for ep in eps:
+            dist = getattr(ep, "dist", None)
+            if dist is None or dist.metadata["Name"] in seen:
+                continue
+            seen.add(dist.metadata["Name"])
+            declarations += [e for e in dist.entry_points if e.group == BACKENDS_GROUP]
+    out: dict[str, list[str]] = {}
+    for ep in declarations:
+        plugin = ep.value.strip()
+        if plugin not in out.setdefault(ep.name, []):
+            out[ep.name].append(plugin)
+    return out

@@ -23,6 +23,7 @@ import datetime as dt
 import importlib.metadata as md
 import json
 import logging
+import os
 import platform
 import time
 from dataclasses import dataclass, field
@@ -32,6 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from musician import audio_io
+from musician import inputs as input_checks
 from musician.config import build_config, to_dict
 from musician.errors import AudioInputError, PluginError
 from musician.interfaces import (
@@ -46,6 +48,7 @@ from musician.interfaces import (
 )
 from musician.progress import SILENT, Progress
 from musician.registry import PluginInfo, PluginRegistry
+from musician.rundir import Manifest, RunDirectory, check_out_dir, config_hash
 from musician.types import Audio, GroundTruth, MetricSpec, Score, Take, Target, flatten_metrics
 from musician.world import World
 
@@ -122,6 +125,8 @@ def load_inputs(info: PluginInfo, target_path: Path | None, score_path: Path | N
     """Read the target audio and score, falling back to the plugin's defaults."""
     if target_path is None and score_path is None:
         target_path, score_path = info.default_target_audio, info.default_score
+    if target_path is not None:  # refused from its header before it is decoded
+        input_checks.check_audio_file(target_path, info.longest_target_s, info.name)
     audio = audio_io.read_audio(target_path, sample_rate) if target_path is not None else None
     score = audio_io.read_score(score_path) if score_path is not None else None
     source = str(target_path) if target_path is not None else (str(score_path) if score_path else "")
@@ -136,6 +141,10 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
     parts = build_components(registry, info, config)
     try:
         audio, score, source = load_inputs(info, target_path, score_path, parts.instrument.sample_rate)
+        if score is not None:  # before any exploration
+            score_source = str(score_path or info.default_score or "")
+            input_checks.check_score_length(score.end_s, info.longest_target_s, score_source, info.name)
+            input_checks.check_playable(score.notes, parts.instrument, score_source, "score")
         streams = np.random.SeedSequence(seed).spawn(3)
         contexts = [RunContext(seed, np.random.default_rng(s), progress, workdir) for s in streams]
         timestep = float(getattr(config, "timestep_s", 0.001))
@@ -158,8 +167,13 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
             percepts = tuple(score.notes)
         else:
             percepts = ()
+        if audio is not None:
+            input_checks.check_playable(percepts, parts.instrument, source, "target")
         target = Target(audio, percepts, source)
         plan = parts.learner.plan(target)
+        if percepts and not plan:
+            raise AudioInputError(f"none of the {len(percepts)} notes of the target {source!r} "
+                                  "can be played", hint="give a target on the instrument's notes")
         log.info("performing %d commands", len(plan))
         performance = parts.learner.perform(world, plan, contexts[2])
         performance_percepts: tuple = ()
@@ -214,12 +228,17 @@ def write_json(path: Path, data: Any) -> None:
 
 def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]], seed: int,
         out_dir: Path | None, target_path: Path | None = None, score_path: Path | None = None,
-        progress: Progress = SILENT) -> tuple[Path, RunResult]:
-    """Run a plugin and write its run directory; returns ``(run_dir, result)``."""
+        progress: Progress = SILENT, force: bool = False) -> tuple[Path, RunResult]:
+    """Run a plugin and write its run directory; returns ``(run_dir, result)``.
+
+    The directory is guarded by :class:`~musician.rundir.RunDirectory` (one run at a time, a
+    rerun only with the same plugin, version, config and seed; ``force`` moves it aside)."""
     info = registry.get(plugin)
     config = resolve_config(info, *overrides)
-    run_dir = out_dir if out_dir is not None else default_run_dir(plugin)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    run_dir = check_out_dir(out_dir if out_dir is not None else default_run_dir(plugin))
+    provider = registry.backend_provider(info.backend_name) if info.backend_name else None
+    guard = RunDirectory(run_dir, force=force)
+    guard.open(Manifest(plugin, info.version, config_hash(to_dict(config)), seed))
     handler = logging.FileHandler(run_dir / "run.log", encoding="utf-8")
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     root = logging.getLogger()
@@ -229,7 +248,13 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     meta: dict[str, Any] = {"plugin": plugin, "seed": seed, "versions": versions(info),
                             "start_time": start.isoformat(), "status": "running",
                             "target": str(target_path or info.default_target_audio or ""),
-                            "score": str(score_path or info.default_score or "")}
+                            "score": str(score_path or info.default_score or ""),
+                            "pid": os.getpid(), "after_interrupted_run": guard.was_interrupted}
+    if provider is not None:
+        meta["backend"] = {"name": info.backend_name, "plugin": provider.name,
+                           "distribution": provider.distribution, "version": provider.version}
+    if guard.moved_aside is not None:
+        meta["previous_run_moved_to"] = str(guard.moved_aside)
     try:
         write_json(run_dir / "config.json", to_dict(config))
         write_json(run_dir / "meta.json", meta)
@@ -258,7 +283,8 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         meta["status"] = "finished"
         return run_dir, result
     except BaseException as exc:
-        meta["status"] = f"failed: {type(exc).__name__}: {exc}"
+        meta["status"] = ("interrupted" if isinstance(exc, KeyboardInterrupt)
+                          else f"failed: {type(exc).__name__}: {exc}")
         raise
     finally:
         end = dt.datetime.now(dt.timezone.utc)
@@ -267,3 +293,4 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         write_json(run_dir / "meta.json", meta)
         root.removeHandler(handler)
         handler.close()
+        guard.close()

@@ -19,6 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from musician.config import build_config
+from musician.domains import domain_fields
 from musician.errors import AudioInputError, ConfigError, MusicianError, SimulationError
 from musician.interfaces import Instrument, Learner, ModelPart, PhysicsBackend
 from musician.registry import COMPONENT_KINDS, PluginInfo, PluginRegistry
@@ -89,14 +90,22 @@ def check_config_validation(ctx: CheckContext) -> None:
         assert "valid keys" in exc.message, "an unknown key must list the valid keys"
     else:
         raise AssertionError("an unknown config key was accepted")
-    numeric = [f for f in dataclasses.fields(cls) if f.type in (int, float, "int", "float")]
+    numeric = [fd for fd in domain_fields(cls) if fd.hint in (int, float)]
     if numeric:
         try:
-            build_config(cls, {numeric[0].name: "not-a-number"})
+            build_config(cls, {numeric[0].key: "not-a-number"})
         except ConfigError as exc:
-            assert numeric[0].name in exc.message, "a type error must name the key"
+            assert numeric[0].key in exc.message, "a type error must name the key"
         else:
-            raise AssertionError(f"config key {numeric[0].name!r} accepted 'not-a-number'")
+            raise AssertionError(f"config key {numeric[0].key!r} accepted 'not-a-number'")
+    for fd in domain_fields(cls):  # NaN is never a valid value (musician.domains)
+        if fd.hint is float:
+            try:
+                build_config(cls, {fd.key: "nan"})
+            except ConfigError as exc:
+                assert fd.key in exc.message, "a domain error must name the key"
+            else:
+                raise AssertionError(f"config key {fd.key!r} accepted NaN")
 
 
 # ---- instrument ----------------------------------------------------------------------------

@@ -3,32 +3,34 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 from musician import ConfigError
+from musician.domains import Range
 
 
 @dataclass
 class DrumPadConfig:
     """Parameters of the pad, the finger, the learner and the evaluator."""
 
-    timestep_s: float = 0.001
+    timestep_s: Annotated[float, Range(gt=0, le=0.002)] = 0.001
     """Physics step (the runner reads this field)."""
-    pad_note: int = 50
+    pad_note: Annotated[int, Range(ge=0, le=127)] = 50
     """MIDI note of the membrane's fundamental (50 = D3, 146.8 Hz)."""
-    pad_mass_kg: float = 0.05
-    pad_stiffness_n_m: float = 3000.0
+    pad_mass_kg: Annotated[float, Range(gt=0, le=10)] = 0.05
+    pad_stiffness_n_m: Annotated[float, Range(gt=0, le=1e6)] = 3000.0
     """Spring that holds the pad up."""
-    pad_damping_n_s_m: float = 4.0
-    max_contact_force_n: float = 40.0
+    pad_damping_n_s_m: Annotated[float, Range(ge=0, le=1e4)] = 4.0
+    max_contact_force_n: Annotated[float, Range(gt=0, le=1e5)] = 40.0
     """Safety limit on the pad."""
-    finger_kp_n_m_rad: float = 1.0
+    finger_kp_n_m_rad: Annotated[float, Range(gt=0, le=1000)] = 1.0
     """Position gain of the finger's servo."""
-    finger_kv_n_m_s_rad: float = 0.02
-    babble_strikes: int = 8
+    finger_kv_n_m_s_rad: Annotated[float, Range(ge=0, le=100)] = 0.02
+    babble_strikes: Annotated[int, Range(ge=2, le=1000)] = 8
     """How many strike strengths the learner tries."""
-    loudness_window_s: float = 0.05
+    loudness_window_s: Annotated[float, Range(gt=0, le=1)] = 0.05
     """Loudness of a hit = RMS level of this much audio after its onset."""
-    match_tolerance_s: float = 0.05
+    match_tolerance_s: Annotated[float, Range(gt=0, le=1)] = 0.05
     """Evaluator: a performed hit matches a target hit this close in time."""
 
     def __post_init__(self) -> None:

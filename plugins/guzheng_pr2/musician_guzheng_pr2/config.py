@@ -8,7 +8,9 @@ says so in its comment.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
+from musician.domains import SEED_LIMIT, Range
 from musician.errors import ConfigError
 
 UPPER_13 = ("a3", "b3", "d4", "e4", "fis4", "a4", "b4", "d5", "e5", "fis5", "a5", "b5", "d6")
@@ -22,96 +24,96 @@ class GuzhengConfig:
     # -- instrument (III, IV-A) -------------------------------------------------------------
     strings: tuple[str, ...] = UPPER_13
     """Strings to explore (keys as in data/strings_example.yaml, e.g. ``fis4``)."""
-    geometry_seed: int = 1
+    geometry_seed: Annotated[int, Range(ge=0, lt=SEED_LIMIT)] = 1
     """Seeds the displacement of the movable bridges, so the true geometry must be discovered."""
-    bridge_displacement_m: float = 0.006
+    bridge_displacement_m: Annotated[float, Range(ge=0, le=0.05)] = 0.006
     """Standard deviation of each bridge's displacement along the string (ours); sideways by a
     third and vertically by a quarter of it. 0 keeps the measured geometry."""
-    string_tension_n: float = 60.0
+    string_tension_n: Annotated[float, Range(gt=0, le=1000)] = 60.0
     """Tension of every string (ours; typical Guzheng strings carry 40-100 N)."""
-    max_string_force_n: float = 20.0
+    max_string_force_n: Annotated[float, Range(gt=0, le=1000)] = 20.0
     """Declared maximum safe contact force on a string (SafetyLimits)."""
-    noise_floor_dbfs: float = -72.0
+    noise_floor_dbfs: Annotated[float, Range(ge=-200, le=0)] = -72.0
     """Level of the contact microphone's broadband noise floor, dB re full scale (ours)."""
 
     # -- robot (IV-F, V) ---------------------------------------------------------------------
-    timestep_s: float = 0.002
+    timestep_s: Annotated[float, Range(gt=0, le=0.005)] = 0.002
     """Physics step (PyBullet)."""
-    max_velocity_m_s: float = 0.12
+    max_velocity_m_s: Annotated[float, Range(gt=0, le=2)] = 0.12
     """Cartesian velocity limit per axis for toppra (the released PR2 data used 0.1 m/s)."""
-    max_acceleration_m_s2: float = 1.5
+    max_acceleration_m_s2: Annotated[float, Range(gt=0, le=50)] = 1.5
     """Cartesian acceleration limit per axis for toppra (released data: 1.0-1.5 m/s^2)."""
-    backlash_m: float = 0.0055
+    backlash_m: Annotated[float, Range(ge=0, le=0.05)] = 0.0055
     """Direction-dependent, unsensed path error (belt backlash), mostly along the strings."""
-    sag_m: float = 0.003
+    sag_m: Annotated[float, Range(ge=0, le=0.05)] = 0.003
     """Position-dependent, unsensed sag of the spring-compensated shoulder (vertical)."""
-    jitter_m: float = 0.0002
+    jitter_m: Annotated[float, Range(ge=0, le=0.01)] = 0.0002
     """Per-pluck random path error, across the string (ours)."""
-    kinesthetic_error_m: float = 0.0025
+    kinesthetic_error_m: Annotated[float, Range(ge=0, le=0.05)] = 0.0025
     """Standard deviation across the string of the two kinesthetic points per string; along the
     string it is four times larger (cm-level), vertically 0.6 times."""
-    clock_drift_s: float = 0.006
+    clock_drift_s: Annotated[float, Range(ge=0, le=1)] = 0.006
     """Amplitude of the drifting offset between the tactile and audio clocks."""
 
     # -- pluck primitive (IV-F) ---------------------------------------------------------------
-    delta_y_m: float = 0.004
+    delta_y_m: Annotated[float, Range(ge=-0.05, le=0.05)] = 0.004
     """Predetermined deflection offset used during geometry exploration."""
-    delta_z_m: float = -0.002
+    delta_z_m: Annotated[float, Range(ge=-0.05, le=0.05)] = -0.002
     """Height of the waypoint relative to the string (frozen during AVPE)."""
-    rho_rad: float = 0.9
+    rho_rad: Annotated[float, Range(ge=-1.5708, le=1.5708)] = 0.9
     """Angle of the waypoint velocity above the pluck direction (frozen during AVPE)."""
-    delta_y_min_m: float = -0.008
+    delta_y_min_m: Annotated[float, Range(ge=-0.05, le=0.05)] = -0.008
     """Lower bound of the deflection offset in AVPE's action space."""
-    delta_y_max_m: float = 0.018
+    delta_y_max_m: Annotated[float, Range(ge=-0.05, le=0.05)] = 0.018
     """Upper bound of the deflection offset in AVPE's action space."""
 
     # -- audio analysis (IV-A, IV-B, IV-C) ----------------------------------------------------
-    hop_length: int = 512
+    hop_length: Annotated[int, Range(ge=16, le=8192)] = 512
     """CQT hop at 44.1 kHz (12 ms)."""
-    cqt_bins: int = 84
+    cqt_bins: Annotated[int, Range(ge=12, le=96)] = 84
     """CQT bins from D2 (84 semitones, as the paper)."""
-    onset_window_s: float = 0.05
+    onset_window_s: Annotated[float, Range(gt=0, le=1)] = 0.05
     """An audio onset belongs to a tactile pluck if it follows it within this window."""
-    tactile_threshold: float = 0.15
+    tactile_threshold: Annotated[float, Range(gt=0, le=10)] = 0.15
     """Derivative threshold of the pressure signal (per 10 ms sample) that marks a release."""
 
     # -- exploration (IV-G, IV-H, V-C) --------------------------------------------------------
-    geometry_valid_plucks: int = 200
+    geometry_valid_plucks: Annotated[int, Range(ge=1, le=5000)] = 200
     """Switch from geometry exploration to AVPE after this many valid plucks (V-C)."""
-    geometry_max_plucks: int = 600
+    geometry_max_plucks: Annotated[int, Range(ge=1, le=20000)] = 600
     """Safety stop of the geometry stage in attempted plucks (ours)."""
-    retries: int = 3
+    retries: Annotated[int, Range(ge=0, le=20)] = 3
     """Heuristic retries after an invalid pluck (IV-G)."""
-    ransac_threshold_m: float = 0.01
+    ransac_threshold_m: Annotated[float, Range(gt=0, le=0.1)] = 0.01
     """RANSAC inlier threshold (1 cm, IV-E)."""
-    avpe_plucks: int = 520
+    avpe_plucks: Annotated[int, Range(ge=1, le=10000)] = 520
     """AVPE plucks over the whole instrument after the geometry stage (V-C)."""
-    alpha_explore: float = 0.7
+    alpha_explore: Annotated[float, Range(gt=0, lt=1)] = 0.7
     """Validity threshold while exploring (IV-H)."""
-    alpha_play: float = 0.95
+    alpha_play: Annotated[float, Range(gt=0, lt=1)] = 0.95
     """Validity threshold while playing (V-C)."""
-    length_scale_eta: float = 0.18
+    length_scale_eta: Annotated[float, Range(gt=0, le=10)] = 0.18
     """Fixed RBF length scale along the normalised string position."""
-    length_scale_delta: float = 0.15
+    length_scale_delta: Annotated[float, Range(gt=0, le=10)] = 0.15
     """Fixed RBF length scale along the normalised deflection offset."""
-    mc_candidates: int = 400
+    mc_candidates: Annotated[int, Range(ge=1, le=100000)] = 400
     """Monte Carlo candidates per AVPE decision and per playing decision."""
-    distance_scale_m: float = 0.05
+    distance_scale_m: Annotated[float, Range(gt=0, le=1)] = 0.05
     """Length scale of the nearby-string preference of the string sampling distribution."""
 
     # -- evaluation (V-A, V-B, V-C) -----------------------------------------------------------
     focus_strings: tuple[str, ...] = ("fis4",)
     """Strings whose both directions are explored further for Fig. 7 (the paper used F#4)."""
-    focus_plucks: int = 100
+    focus_plucks: Annotated[int, Range(ge=1, le=5000)] = 100
     """AVPE plucks per focus string and direction (Fig. 7)."""
-    baseline_plucks: int = 100
+    baseline_plucks: Annotated[int, Range(ge=1, le=5000)] = 100
     """Random-exploration baseline plucks per focus string and direction (Fig. 7)."""
-    test_plucks: int = 40
+    test_plucks: Annotated[int, Range(ge=1, le=5000)] = 40
     """Held-out random test plucks per focus string and direction (loudness MAE)."""
-    truth_grid: tuple[int, int] = (12, 10)
+    truth_grid: Annotated[tuple[int, int], Range(ge=2, le=50, min_items=2, max_items=2)] = (12, 10)
     """Grid (string position x deflection offset) on which the evaluator simulates the true valid
     set of each focus string and direction."""
-    target_levels: int = 5
+    target_levels: Annotated[int, Range(ge=1, le=100)] = 5
     """Target loudness levels per explored string for Fig. 8 right."""
 
     def __post_init__(self) -> None:

@@ -29,7 +29,7 @@ from musician.interfaces import Instrument, ModelPart, PhysicsBackend
 from musician.types import Audio, Excitation, NoteEvent, SafetyLimits
 
 from musician_guzheng_pr2.config import GuzhengConfig
-from musician_guzheng_pr2.strings import StringGeometry, displaced_strings
+from musician_guzheng_pr2.strings import StringGeometry, displaced_strings, key_to_midi
 
 HEAD_MARGIN_M = 0.06
 """Vibrating string beyond the measured head end (to the tuning-head bridge)."""
@@ -79,6 +79,11 @@ class GuzhengInstrument(Instrument):
     def notes(self) -> tuple[int, ...]:
         """D-major pentatonic from D2 (38) to D6 (86)."""
         return tuple(s.midi for s in self.strings)
+
+    def playable(self, pitch: int) -> bool:
+        """A note is playable when an explored string (``config.strings``) has its pitch class:
+        the learner moves notes of unexplored strings by octaves (IV-I)."""
+        return any((key_to_midi(k) - int(pitch)) % 12 == 0 for k in self.config.strings)
 
     @property
     def safety(self) -> SafetyLimits:

@@ -6,7 +6,9 @@ Units: seconds (``_s``), metres (``_m``), newtons (``_n``), Hz (``_hz``), dB (``
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
+from musician.domains import Range
 from musician.errors import ConfigError
 
 
@@ -15,135 +17,137 @@ class PianoHandConfig:
     """Every tunable of the piano-hand pipeline (paper 000, Methods)."""
 
     # --- simulation ---------------------------------------------------------------------------
-    timestep_s: float = 0.002
+    timestep_s: Annotated[float, Range(gt=0, le=0.005)] = 0.002
     """MuJoCo physics step."""
-    control_period_s: float = 0.005
+    control_period_s: Annotated[float, Range(gt=0, le=0.1)] = 0.005
     """How often the motor activations are updated (the DAQ loop)."""
 
     # --- keyboard (instrument) ----------------------------------------------------------------
-    key_length_m: float = 0.15
-    key_width_m: float = 0.023
-    key_travel_m: float = 0.010
+    key_length_m: Annotated[float, Range(gt=0, le=1)] = 0.15
+    key_width_m: Annotated[float, Range(gt=0, le=0.1)] = 0.023
+    key_travel_m: Annotated[float, Range(gt=0, le=0.05)] = 0.010
     """Depth of the key front at the bottom stop."""
-    key_mass_kg: float = 0.08
-    key_stiffness_nm_per_rad: float = 1.5
+    key_mass_kg: Annotated[float, Range(gt=0, le=10)] = 0.08
+    key_stiffness_nm_per_rad: Annotated[float, Range(gt=0, le=1000)] = 1.5
     """Return spring of each key (about its hinge)."""
-    key_preload_rad: float = 0.02
+    key_preload_rad: Annotated[float, Range(ge=0, le=0.5)] = 0.02
     """The spring's rest angle lies this far above the key's top stop (preload)."""
-    key_damping_nms_per_rad: float = 0.004
-    sound_threshold: float = 0.7
+    key_damping_nms_per_rad: Annotated[float, Range(ge=0, le=10)] = 0.004
+    sound_threshold: Annotated[float, Range(gt=0, lt=1)] = 0.7
     """Fraction of the key travel at which the key sounds (hammer escapement)."""
-    release_threshold: float = 0.3
+    release_threshold: Annotated[float, Range(gt=0, lt=1)] = 0.3
     """Fraction of the travel above which a sounding key counts as released (damper falls)."""
-    velocity_ref_m_s: float = 1.0
+    velocity_ref_m_s: Annotated[float, Range(gt=0, le=100)] = 1.0
     """Key-front speed that a keyboard reports as MIDI velocity 127 (velocity curve)."""
-    velocity_exponent: float = 1.0
+    velocity_exponent: Annotated[float, Range(gt=0, le=10)] = 1.0
     """MIDI velocity = 127 * (v / velocity_ref_m_s) ** velocity_exponent, clipped to 1..127."""
-    max_contact_force_n: float = 80.0
+    max_contact_force_n: Annotated[float, Range(gt=0, le=1e5)] = 80.0
     """Safety limit on any contact force on the keyboard."""
 
     # --- audio model --------------------------------------------------------------------------
-    sample_rate: int = 44100
-    n_partials: int = 16
-    inharmonicity: float = 0.0004
+    sample_rate: Annotated[int, Range(ge=8000, le=192000)] = 44100
+    n_partials: Annotated[int, Range(ge=1, le=128)] = 16
+    inharmonicity: Annotated[float, Range(ge=0, le=0.1)] = 0.0004
     """B of f_n = n f0 sqrt(1 + B n^2) (a C3 string on a grand piano: 2e-4..6e-4)."""
-    decay_s: float = 2.5
+    decay_s: Annotated[float, Range(gt=0, le=60)] = 2.5
     """Decay time constant of the fundamental; partial n decays n ** decay_exponent times faster."""
-    decay_exponent: float = 0.7
-    release_decay_s: float = 0.08
+    decay_exponent: Annotated[float, Range(ge=0, le=5)] = 0.7
+    release_decay_s: Annotated[float, Range(gt=0, le=10)] = 0.08
     """Decay time constant after the damper falls (key released)."""
-    room_noise_db: float = -70.0
+    room_noise_db: Annotated[float, Range(le=-20, finite=False)] = -70.0
     """Level of white room noise re full scale (-inf disables it)."""
-    output_gain: float = 0.25
+    output_gain: Annotated[float, Range(gt=0, le=10)] = 0.25
 
     # --- hand (actuator) ----------------------------------------------------------------------
-    motor_force_n: float = 40.0
+    motor_force_n: Annotated[float, Range(gt=0, le=1000)] = 40.0
     """F0 of Eq. 2: the motor's largest tendon force."""
-    motor_time_constant_s: float = 0.008
+    motor_time_constant_s: Annotated[float, Range(gt=0, le=1)] = 0.008
     """First-order lag of the DC motor's force behind its command."""
-    finger_stiffness_nm_per_rad: float = 0.06
+    finger_stiffness_nm_per_rad: Annotated[float, Range(gt=0, le=100)] = 0.06
     """Passive extension spring on each finger joint."""
-    fingertip_solref: tuple[float, float] = (0.01, 1.0)
+    fingertip_solref: Annotated[tuple[float, float], Range(gt=0, le=10)] = (0.01, 1.0)
     """Soft foam fingertip contact (MuJoCo solref: time constant s, damping ratio)."""
-    profiles_k: tuple[float, float, float, float] = (0.42, 0.56, 0.75, 1.0)
+    profiles_k: Annotated[tuple[float, float, float, float], Range(gt=0, le=1)] = (
+        0.42, 0.56, 0.75, 1.0)
     """Plateaus K_1..K_4 of the four Hill-type activation profiles (Fig. 4), soft to loud."""
-    profiles_tau_s: tuple[float, float, float, float] = (0.060, 0.040, 0.025, 0.015)
+    profiles_tau_s: Annotated[tuple[float, float, float, float], Range(gt=0, le=1)] = (
+        0.060, 0.040, 0.025, 0.015)
     """Rise time constants tau_1..tau_4 of the four profiles."""
-    hold_s: float = 0.15
+    hold_s: Annotated[float, Range(gt=0, le=10)] = 0.15
     """How long each profile keeps rising toward K before it falls."""
-    fall_tau_s: float = 0.03
+    fall_tau_s: Annotated[float, Range(gt=0, le=1)] = 0.03
     """Fall time constant of every profile."""
-    action_s: float = 0.5
+    action_s: Annotated[float, Range(gt=0, le=10)] = 0.5
     """Length of one babbling action (and of one press command)."""
 
     # --- babbling -----------------------------------------------------------------------------
-    babbling_s: float = 120.0
-    level_min: float = 0.75
-    level_max: float = 1.0
+    babbling_s: Annotated[float, Range(gt=0, le=1800)] = 120.0
+    level_min: Annotated[float, Range(gt=0, le=1)] = 0.75
+    level_max: Annotated[float, Range(gt=0, le=1)] = 1.0
 
     # --- percepts -----------------------------------------------------------------------------
-    n_fft: int = 2048
-    hop_length: int = 256
-    percept_s: float = 0.2
+    n_fft: Annotated[int, Range(ge=256, le=16384)] = 2048
+    hop_length: Annotated[int, Range(ge=16, le=4096)] = 256
+    percept_s: Annotated[float, Range(gt=0, le=2)] = 0.2
     """Length of spectrogram after each onset that forms one percept."""
-    fmin_hz: float = 100.0
-    fmax_hz: float = 2000.0
-    bands_per_semitone: int = 2
+    fmin_hz: Annotated[float, Range(gt=0, le=20000)] = 100.0
+    fmax_hz: Annotated[float, Range(gt=0, le=22050)] = 2000.0
+    bands_per_semitone: Annotated[int, Range(ge=1, le=8)] = 2
     onset_method: str = "flux"
     """``"flux"`` (positive log-spectral change, default) or ``"energy"`` (peaks of E(t), Eq. 11)."""
-    flux_threshold: float = 0.095
+    flux_threshold: Annotated[float, Range(ge=0, le=1)] = 0.095
     """A flux peak must reach this fraction of the recording's largest one."""
-    flux_fmax_hz: float = 800.0
+    flux_fmax_hz: Annotated[float, Range(gt=0, le=22050)] = 800.0
     """Upper edge of the band whose spectral change marks onsets (the fundamentals and first
     partials of C3-F3; above it a real piano's partials bloom after the attack)."""
-    onset_min_separation_s: float = 0.2
+    onset_min_separation_s: Annotated[float, Range(gt=0, le=10)] = 0.2
     """Onsets closer than this are one note (the paper's 200 ms percept assumes andante)."""
-    onset_threshold_db: float = -35.0
+    onset_threshold_db: Annotated[float, Range(ge=-200, le=0)] = -35.0
     """An E(t) peak must be within this many dB of the recording's largest one."""
-    onset_prominence_db: float = 6.0
+    onset_prominence_db: Annotated[float, Range(ge=0, le=100)] = 6.0
     """... and rise this many dB above the preceding valley."""
-    background_lead_s: float = 0.06
+    background_lead_s: Annotated[float, Range(ge=0, le=1)] = 0.06
     """Intensity percepts subtract what was ringing before the onset, measured this long before it
     (half an analysis window) and extrapolated along its decay."""
-    background_min_decay_db_per_s: float = 40.0
+    background_min_decay_db_per_s: Annotated[float, Range(ge=0, le=1000)] = 40.0
     """The least decay rate assumed for the ringing background (a damper decays about 40 dB/s)."""
-    note_floor_db: float = 60.0
+    note_floor_db: Annotated[float, Range(gt=0, le=200)] = 60.0
     """Dynamic range kept in the note CNN's log-compressed percepts."""
-    intensity_floor_db: float = 40.0
+    intensity_floor_db: Annotated[float, Range(gt=0, le=200)] = 40.0
     """Dynamic range kept in the intensity MLP's percept energy."""
-    novelty_semitones: float = 0.6
+    novelty_semitones: Annotated[float, Range(gt=0, le=12)] = 0.6
     """A heard note is unknown when most YIN frames of its percept lie farther than this
     (semitones, octaves ignored) from every babbled note."""
 
     # --- learning -----------------------------------------------------------------------------
-    cnn_epochs: int = 5
-    mlp_epochs: int = 20
-    batch_size: int = 16
-    learning_rate: float = 1e-3
+    cnn_epochs: Annotated[int, Range(ge=1, le=1000)] = 5
+    mlp_epochs: Annotated[int, Range(ge=1, le=10000)] = 20
+    batch_size: Annotated[int, Range(ge=1, le=4096)] = 16
+    learning_rate: Annotated[float, Range(gt=0, le=1)] = 1e-3
     """Adam step of the CNN."""
-    mlp_learning_rate: float = 1e-2
+    mlp_learning_rate: Annotated[float, Range(gt=0, le=1)] = 1e-2
     """Adam step of the MLP (20 epochs of a few hundred percepts need a larger step)."""
-    cv_folds: int = 5
-    augment_copies: int = 3
+    cv_folds: Annotated[int, Range(ge=2, le=20)] = 5
+    augment_copies: Annotated[int, Range(ge=0, le=50)] = 3
     """Augmented copies of each babbling percept (random spectral tilt and colouring, noise)."""
-    reference_percentile: float = 75.0
+    reference_percentile: Annotated[float, Range(ge=0, le=100)] = 75.0
     """Which percentile of the percept levels of the hand's loudest profile a melody's loudest note
     is mapped to. Chosen by comparing 50 / 75 / 90 on M1-M3 with seeds 0-2 (worst intensity
     accuracy 0.838 / 0.929 / 0.857): this one was tuned on the shipped targets."""
-    level_jitter_db: float = 1.0
+    level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0
     """Standard deviation of the reference-level shift of the intensity MLP's augmented copies."""
 
     # --- generator ----------------------------------------------------------------------------
-    play_level: float = 0.875
+    play_level: Annotated[float, Range(gt=0, le=1)] = 0.875
     """Activation level G uses (the middle of the babbled range)."""
     legato: bool = True
     """G holds each key until shortly before the next heard note (the babbled profiles hold
     ``hold_s``); the strike, and so the note and its loudness, is unchanged."""
-    legato_gap_s: float = 0.12
+    legato_gap_s: Annotated[float, Range(ge=0, le=5)] = 0.12
     """With ``legato``: the finger lets go this long before the next heard onset."""
-    max_hold_s: float = 1.5
+    max_hold_s: Annotated[float, Range(gt=0, le=10)] = 1.5
     """With ``legato``: the longest hold."""
-    key_recovery_s: float = 0.15
+    key_recovery_s: Annotated[float, Range(ge=0, le=5)] = 0.15
     """With ``legato``: time the key needs to rise before the same finger presses again."""
 
     def __post_init__(self) -> None:

@@ -8,8 +8,9 @@ metres (``_m``), newtons (``_n``), Hz (``_hz``), radians unless a name says ``_d
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
+from musician.domains import Range
 from musician.errors import ConfigError
 
 THUMB_MOVES_DEG: tuple[float, ...] = (-20.0, -10.0, 0.0, 5.0, 10.0, 20.0)
@@ -36,147 +37,148 @@ class XylophoneConfig:
     double_hit: bool | None = None
     """Use the double-hit amplitude weight (Table III: 30 instead of 10). ``None``: decide from the
     number of strikes heard in the target (two or more: double hit)."""
-    timestep_s: float = 1.0 / 600.0
+    timestep_s: Annotated[float, Range(gt=0, le=0.005)] = 1.0 / 600.0
     """MuJoCo physics step (20 steps per 30 Hz control period)."""
-    control_hz: float = 30.0
+    control_hz: Annotated[float, Range(ge=1, le=600)] = 30.0
     """Position-control rate of thumb and wrist (Sec. III-B)."""
-    episode_s: float = 2.0
+    episode_s: Annotated[float, Range(gt=0, le=20)] = 2.0
     """Audio recorded per episode (Sec. IV-A)."""
-    action_s: float = 1.5
+    action_s: Annotated[float, Range(gt=0, le=20)] = 1.5
     """Actions are taken only in the first 1.5 s, then the hand holds still (Sec. IV-A)."""
-    reset_s: float = 1.0
+    reset_s: Annotated[float, Range(ge=0, le=60)] = 1.0
     """The real robot's reset time between episodes (for the benchmark's real-time comparison)."""
 
     # --- xylophone (instrument) ---------------------------------------------------------------
-    bar_notes: tuple[int, ...] = (84, 86, 88, 89, 91, 93, 95, 96)
+    bar_notes: Annotated[tuple[int, ...], Range(ge=0, le=127, min_items=1, max_items=32)] = (
+        84, 86, 88, 89, 91, 93, 95, 96)
     """MIDI notes of the bars: the C major scale C6..C7 (the recordings' key B is B6 = 95)."""
-    strike_note: int = 95
+    strike_note: Annotated[int, Range(ge=0, le=127)] = 95
     """The bar the strike is learned on (key B of the recordings)."""
-    tuning_a4_hz: float = 443.0
+    tuning_a4_hz: Annotated[float, Range(ge=400, le=480)] = 443.0
     """Reference pitch; calibrated: the recordings' B6 sounds at 1989 Hz (A4 = 443 Hz)."""
-    bar_spacing_m: float = 0.045
-    bar_width_m: float = 0.036
-    bar_thickness_m: float = 0.018
-    bar_length_b6_m: float = 0.17
+    bar_spacing_m: Annotated[float, Range(gt=0, le=0.5)] = 0.045
+    bar_width_m: Annotated[float, Range(gt=0, le=0.5)] = 0.036
+    bar_thickness_m: Annotated[float, Range(gt=0, le=0.1)] = 0.018
+    bar_length_b6_m: Annotated[float, Range(gt=0, le=1)] = 0.17
     """Length of the B6 bar; the others scale as 1/sqrt(f) (uniform bars of equal thickness)."""
-    bar_density_kg_m3: float = 850.0
+    bar_density_kg_m3: Annotated[float, Range(gt=0, le=20000)] = 850.0
     """Rosewood."""
-    support_stiffness_n_m: float = 3000.0
+    support_stiffness_n_m: Annotated[float, Range(gt=0, le=1e6)] = 3000.0
     """Felt support cords under the nodal points, per bar (vertical)."""
-    support_damping_ns_m: float = 4.0
-    contact_timeconst_s: float = 0.012
+    support_damping_ns_m: Annotated[float, Range(ge=0, le=1e4)] = 4.0
+    contact_timeconst_s: Annotated[float, Range(gt=0, le=1)] = 0.012
     """MuJoCo soft-contact time constant of mallet head and bar (at least ~8 physics steps:
     stiffer contacts chatter when the thumb presses the mallet onto the bar)."""
-    contact_dampratio: float = 0.6
+    contact_dampratio: Annotated[float, Range(gt=0, le=10)] = 0.6
     """MuJoCo contact damping ratio; below 1 the head rebounds (with the grip's compliance the
     mallet bounces off the bar)."""
-    max_contact_force_n: float = 400.0
+    max_contact_force_n: Annotated[float, Range(gt=0, le=1e5)] = 400.0
     """Safety limit on any contact force on the bars (a hard mallet at 3 m/s peaks near
     m v / tau = 300 N; rosewood bars take far more)."""
-    rest_after_s: float = 0.012
+    rest_after_s: Annotated[float, Range(ge=0, le=1)] = 0.012
     """A mallet still touching a bar this long after impact rests on it and damps it."""
-    rest_damping_per_s: float = 30.0
+    rest_damping_per_s: Annotated[float, Range(ge=0, le=1e4)] = 30.0
     """Extra decay rate (1/s) of every partial while the mallet rests on the bar."""
 
     # --- audio model ----------------------------------------------------------------------------
-    sample_rate: int = 44100
-    min_impact_speed_m_s: float = 0.3
+    sample_rate: Annotated[int, Range(ge=8000, le=192000)] = 44100
+    min_impact_speed_m_s: Annotated[float, Range(ge=0, le=10)] = 0.3
     """Contacts slower than this make no sound of their own: the mallet settling, or chattering
     while the thumb presses it onto the bar (its rests damp the bar instead)."""
-    mallet_modulus_pa: float = 4.0e9
+    mallet_modulus_pa: Annotated[float, Range(gt=0, le=1e12)] = 4.0e9
     """Effective Young's modulus E* of the Hertz contact of mallet head and bar."""
-    noise_db: float = -72.0
+    noise_db: Annotated[float, Range(ge=-200, le=0)] = -72.0
     """Recording noise floor (white, re full scale), as in the real recordings."""
 
     # --- robot (actuator) ---------------------------------------------------------------------
-    thumb_rest_deg: float = 15.0
+    thumb_rest_deg: Annotated[float, Range(ge=-90, le=90)] = 15.0
     """Thumb angle at the start of an episode (mallet raised above the bar)."""
-    thumb_range_deg: tuple[float, float] = (-25.0, 40.0)
+    thumb_range_deg: Annotated[tuple[float, float], Range(ge=-90, le=90)] = (-25.0, 40.0)
     """Range of the thumb pitch joint holding the mallet (contact with the bar near -10.7 deg)."""
-    thumb_kp: float = 12.0
+    thumb_kp: Annotated[float, Range(gt=0, le=1e4)] = 12.0
     """Thumb position-servo stiffness (N m/rad)."""
-    thumb_kv: float = 0.30
+    thumb_kv: Annotated[float, Range(ge=0, le=1000)] = 0.30
     """Thumb servo damping (N m s/rad)."""
-    thumb_max_torque_nm: float = 1.6
-    thumb_deadband_deg: float = 2.5
+    thumb_max_torque_nm: Annotated[float, Range(gt=0, le=100)] = 1.6
+    thumb_deadband_deg: Annotated[float, Range(ge=0, le=45)] = 2.5
     """Under-actuation: the thumb drive ignores target changes smaller than this (degrees)."""
-    thumb_sticky_deadband_deg: float = 4.0
+    thumb_sticky_deadband_deg: Annotated[float, Range(ge=0, le=45)] = 4.0
     """The larger deadband in the sticky angle band (the thumb is worse at certain angles)."""
-    thumb_sticky_band_deg: tuple[float, float] = (-5.0, 20.0)
-    thumb_deadband_spread: float = 0.15
+    thumb_sticky_band_deg: Annotated[tuple[float, float], Range(ge=-90, le=90)] = (-5.0, 20.0)
+    thumb_deadband_spread: Annotated[float, Range(ge=0, le=1)] = 0.15
     """Relative per-episode spread of the thumb's deadband (seeded): the thumb is not reliable."""
-    thumb_friction_nm: float = 0.08
+    thumb_friction_nm: Annotated[float, Range(ge=0, le=10)] = 0.08
     """Coulomb friction of the thumb joint (N m)."""
-    thumb_noise_deg: float = 0.7
+    thumb_noise_deg: Annotated[float, Range(ge=0, le=45)] = 0.7
     """Standard deviation of the thumb's execution error per command (degrees, seeded)."""
-    grip_stiffness_nm: float = 12.0
+    grip_stiffness_nm: Annotated[float, Range(gt=0, le=1e4)] = 12.0
     """Compliance of the fingers and shaft holding the mallet (N m/rad about the thumb axis)."""
-    grip_damping_nms: float = 0.08
+    grip_damping_nms: Annotated[float, Range(ge=0, le=1000)] = 0.08
     """Damping of the grip (N m s/rad)."""
-    wrist_kp: float = 40.0
+    wrist_kp: Annotated[float, Range(gt=0, le=1e4)] = 40.0
     """Wrist servo stiffness (N m/rad): precise, slower than the thumb."""
-    wrist_kv: float = 2.0
-    wrist_range: tuple[float, float] = (-0.2, 0.3)
+    wrist_kv: Annotated[float, Range(ge=0, le=1000)] = 2.0
+    wrist_range: Annotated[tuple[float, float], Range(ge=-1.5708, le=1.5708)] = (-0.2, 0.3)
     """Range of the wrist joint (rad) in thumb-wrist control."""
-    arm_move_s: float = 0.6
+    arm_move_s: Annotated[float, Range(gt=0, le=10)] = 0.6
     """Duration of the predefined arm motion from one bar to another (minimum jerk)."""
 
     # --- rewards (Eq. 3-8, Table III) ---------------------------------------------------------
-    weight_step: float = 0.1
-    weight_amplitude: float = 10.0
-    weight_amplitude_double: float = 30.0
-    weight_shape: float = 0.5
-    weight_timing: float = 10.0
-    weight_times: float = 10.0
-    weight_movement: float = 0.005
-    strike_jump: float = 0.1
+    weight_step: Annotated[float, Range(ge=0, le=1e4)] = 0.1
+    weight_amplitude: Annotated[float, Range(ge=0, le=1e4)] = 10.0
+    weight_amplitude_double: Annotated[float, Range(ge=0, le=1e4)] = 30.0
+    weight_shape: Annotated[float, Range(ge=0, le=1e4)] = 0.5
+    weight_timing: Annotated[float, Range(ge=0, le=1e4)] = 10.0
+    weight_times: Annotated[float, Range(ge=0, le=1e4)] = 10.0
+    weight_movement: Annotated[float, Range(ge=0, le=1e4)] = 0.005
+    strike_jump: Annotated[float, Range(ge=0, le=10)] = 0.1
     """Eq. 3: a step whose peak amplitude rises by more than this over the previous step strikes."""
-    timing_scale_s: float = 0.5
+    timing_scale_s: Annotated[float, Range(gt=0, le=100)] = 0.5
     """Eq. 6: a strike's time error is divided by this and capped at 1 (a missing strike's
     contribution). The paper prints 2 (the episode, ``PAPER_TIMING_SCALE_S``); with it a strike
     0.4 s late costs only 2 of the reward's points and the policy learned strikes 76-512 ms off."""
-    window_s: float = 0.1
+    window_s: Annotated[float, Range(gt=0, le=2)] = 0.1
     """Eq. 3: half width of the sliding window W of the reference around the current step."""
-    onset_delta: float = 0.3
+    onset_delta: Annotated[float, Range(ge=0, le=10)] = 0.3
     """Eq. 6: peak-picking threshold of the normalised spectral-flux onset envelope."""
-    onset_wait_s: float = 0.1
+    onset_wait_s: Annotated[float, Range(ge=0, le=10)] = 0.1
     """Eq. 6: minimum time between two strikes."""
-    strike_min_amplitude: float = 0.1
+    strike_min_amplitude: Annotated[float, Range(ge=0, le=10)] = 0.1
     """An onset counts as a strike if the peak amplitude after it exceeds this (Eq. 3's 0.1)."""
-    n_mels: int = 40
+    n_mels: Annotated[int, Range(ge=1, le=256)] = 40
     """Eq. 7: mel filterbanks for the DTW shape reward."""
 
     # --- learner (PPO, Table III) -------------------------------------------------------------
-    net_arch: tuple[int, ...] = (64, 64)
-    n_epochs: int = 20
-    n_steps: int = 1000
-    batch_size: int = 100
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    ent_coef: float = 0.01
-    learning_rate: float = 1.0e-2
+    net_arch: Annotated[tuple[int, ...], Range(ge=1, le=4096, min_items=1, max_items=8)] = (64, 64)
+    n_epochs: Annotated[int, Range(ge=1, le=1000)] = 20
+    n_steps: Annotated[int, Range(ge=2, le=100000)] = 1000
+    batch_size: Annotated[int, Range(ge=2, le=100000)] = 100
+    gamma: Annotated[float, Range(ge=0, le=1)] = 0.99
+    gae_lambda: Annotated[float, Range(ge=0, le=1)] = 0.95
+    ent_coef: Annotated[float, Range(ge=0, le=1)] = 0.01
+    learning_rate: Annotated[float, Range(gt=0, le=1)] = 1.0e-2
     """The value that works in simulation; the paper's 0.03 (:data:`PAPER_LEARNING_RATE`)
     diverges (documented in the README with its learning curve)."""
     learning_rate_schedule: Literal["constant", "linear"] = "linear"
     """``"linear"`` anneals the learning rate from ``learning_rate`` to 0 over the training
     (SB3's ``progress_remaining``); ``"constant"`` keeps it (the paper gives a single value)."""
-    clip_range: float = 0.2
-    train_steps: int = 120000
+    clip_range: Annotated[float, Range(gt=0, le=10)] = 0.2
+    train_steps: Annotated[int, Range(ge=0, le=5000000)] = 120000
     """Environment steps of PPO training (45 steps per 2-s episode: 2666 episodes)."""
-    checkpoint_every_steps: int = 5000
+    checkpoint_every_steps: Annotated[int, Range(ge=0, le=5000000)] = 5000
     """Every this many training steps (rounded up to whole PPO updates) the deterministic policy
     plays ``checkpoint_episodes`` episodes on a scene of its own and its mean episode reward (the
     audio reward, nothing else) is recorded; the policy that scored best is the one kept. 0 keeps
     the last policy."""
-    checkpoint_episodes: int = 10
+    checkpoint_episodes: Annotated[int, Range(ge=1, le=1000)] = 10
     """Episodes of each checkpoint's deterministic trial."""
-    eval_episodes: int = 20
+    eval_episodes: Annotated[int, Range(ge=1, le=1000)] = 20
     """Evaluation episodes of the trained policy (the performance)."""
     twinkle: bool = True
     """Play "Twinkle Twinkle Little Star" with the learned strike after evaluation (V-D)."""
-    twinkle_notes: int = 14
+    twinkle_notes: Annotated[int, Range(ge=1, le=1000)] = 14
     """How many notes of the melody to play (14: the first two phrases)."""
-    note_interval_s: float = 2.0
+    note_interval_s: Annotated[float, Range(gt=0, le=60)] = 2.0
     """One note every 2 s (V-D)."""
 
     def __post_init__(self) -> None:
