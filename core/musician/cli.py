@@ -46,8 +46,11 @@ def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
 
 def _setup_logging(quiet: bool) -> None:
     handler = logging.StreamHandler(sys.stderr)
+    handler.set_name("musician-cli")
     handler.setFormatter(logging.Formatter("%(levelname)s: %(message)s"))
     root = logging.getLogger()
+    for old in [h for h in root.handlers if h.get_name() == "musician-cli"]:
+        root.removeHandler(old)  # a second command in one process (tests) replaces the first's
     root.addHandler(handler)
     root.setLevel(logging.INFO)
     handler.setLevel(logging.WARNING if quiet else logging.INFO)

@@ -24,9 +24,15 @@ which checks each component's type and name as it arrives and records which dist
         registrar.uses_backend("mujoco")          # a backend some plugin registers
         registrar.default_target(audio=path_to_wav, score=path_to_mid)   # optional
         registrar.check_overrides({"babbling_s": 5.0})   # small config for the conformance kit
+        registrar.longest_target(60.0)            # seconds of target audio or score it accepts
 
 A plugin may also register physics backends (``registrar.backend("name", BackendClass)``), as the
-built-in ``backends`` plugin does. Keep the module light: import heavy libraries (torch, engines)
+built-in ``backends`` plugin does. Declare each one in the entry-point group ``musician.backends``
+(backend name = plugin name), so that ``musician run`` finds its provider without importing
+every installed plugin; two plugins registering one backend name is an error naming both::
+
+    [project.entry-points."musician.backends"]
+    mujoco = "backends" Keep the module light: import heavy libraries (torch, engines)
 inside functions, so that ``musician plugins`` stays fast.
 
 Construction: the runner builds ``Instrument(config)``, ``Actuator(config)``,
@@ -60,7 +66,10 @@ def register_components(registrar: "Registrar") -> None:
         The plugin's configuration: a dataclass whose fields all have defaults (the paper's
         parameters) and type hints of ``bool``, ``int``, ``float``, ``str``, ``tuple[...]``,
         ``list[...]``, ``Optional[...]``, ``Literal[...]`` or nested dataclasses (keys ``a.b``).
-        A ``__post_init__`` may raise :class:`musician.ConfigError` for bad values.
+        Give every numeric field its domain, ``Annotated[float, Range(gt=0, le=...)]`` (see
+        :mod:`musician.domains`): the builder refuses a value outside it in one line, and a float
+        without one must at least be finite. A ``__post_init__`` may raise
+        :class:`musician.ConfigError` for what one field's range cannot say.
     ``registrar.instrument(cls)``, ``registrar.actuator(cls)``,
     ``registrar.percept_extractor(cls)``, ``registrar.learner(cls)``, ``registrar.evaluator(cls)``
         Subclasses of the interfaces in :mod:`musician.interfaces`.
@@ -70,6 +79,9 @@ def register_components(registrar: "Registrar") -> None:
         A :class:`musician.PhysicsBackend` subclass under a global name.
     ``registrar.default_target(audio=None, score=None)``
         What ``musician run`` hears and scores when ``--target``/``--score`` are not given (paths).
+    ``registrar.longest_target(seconds)``
+        The longest target audio or score the plugin accepts (default 300 s). A longer file is
+        refused from its header, before it is decoded.
     ``registrar.check_overrides(mapping)``
         Config overrides that make a run small enough for the conformance kit (seconds, not
         minutes).

@@ -26,4 +26,5 @@ def register_components(registrar) -> None:
     registrar.evaluator(DrumEvaluator)
     registrar.uses_backend("mujoco")
     registrar.default_target(audio=DATA / "target.wav")  # written by make_target.py
+    registrar.longest_target(60.0)  # seconds of target audio
     registrar.check_overrides({"babble_strikes": 4})

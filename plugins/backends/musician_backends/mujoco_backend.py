@@ -120,6 +120,10 @@ class MujocoBackend(PhysicsBackend):
         """
         import mujoco
 
+        from musician_backends.mujoco_log import route_mujoco_warnings
+
+        route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the current directory
+
         if self._closed:
             raise SimulationError("the MuJoCo backend is closed", hint="create a new backend")
         if not timestep_s > 0:

@@ -29,7 +29,7 @@ from musician.interfaces import Instrument, ModelPart, PhysicsBackend
 from musician.types import Audio, Excitation, NoteEvent, SafetyLimits
 
 from musician_guzheng_pr2.config import GuzhengConfig
-from musician_guzheng_pr2.strings import StringGeometry, displaced_strings, key_to_midi
+from musician_guzheng_pr2.strings import StringGeometry, displaced_strings
 
 HEAD_MARGIN_M = 0.06
 """Vibrating string beyond the measured head end (to the tuning-head bridge)."""
@@ -81,9 +81,10 @@ class GuzhengInstrument(Instrument):
         return tuple(s.midi for s in self.strings)
 
     def playable(self, pitch: int) -> bool:
-        """A note is playable when an explored string (``config.strings``) has its pitch class:
-        the learner moves notes of unexplored strings by octaves (IV-I)."""
-        return any((key_to_midi(k) - int(pitch)) % 12 == 0 for k in self.config.strings)
+        """A note is playable when a string has its pitch class (D E F# A B): the learner moves
+        notes by octaves onto the explored strings (and skips, with a warning, a pitch class
+        that ``config.strings`` leaves out)."""
+        return any((s.midi - int(pitch)) % 12 == 0 for s in self.strings)
 
     @property
     def safety(self) -> SafetyLimits:

@@ -47,4 +47,5 @@ def register_components(registrar) -> None:
     registrar.evaluator(GuzhengEvaluator)
     registrar.uses_backend("pybullet")
     registrar.default_target(score=DATA / "melody.mid")
+    registrar.longest_target(120.0)  # seconds of melody (one pluck per note, ~1 s each)
     registrar.check_overrides(CHECK_OVERRIDES)

@@ -27,4 +27,5 @@ def register_components(registrar) -> None:
     registrar.evaluator(PianoHandEvaluator)
     registrar.uses_backend("mujoco")
     registrar.default_target(audio=DATA / "m1.flac", score=DATA / "m1.mid")
+    registrar.longest_target(120.0)  # seconds: M1 lasts 30 s; babbling dominates memory anyway
     registrar.check_overrides({"babbling_s": 16.0, "cv_folds": 2, "augment_copies": 2})

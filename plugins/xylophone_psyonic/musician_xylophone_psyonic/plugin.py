@@ -36,4 +36,5 @@ def register_components(registrar) -> None:
     registrar.evaluator(StrikeEvaluator)
     registrar.uses_backend("mujoco")
     registrar.default_target(audio=DATA / "amp06_013.wav")
+    registrar.longest_target(10.0)  # seconds: the strike recordings last 2-2.5 s (episode_s)
     registrar.check_overrides(CHECK_OVERRIDES)
