@@ -98,16 +98,17 @@ class Range:
                 raise ConfigError(f"config key {key!r} takes at most {self.max_items} value(s) "
                                   f"({self.describe()}), got {len(value)}")
             for item in value:
-                self._check_number(key, item)
+                self._check_number(key, item, "every value of ")
             return
         self._check_number(key, value)
 
-    def _check_number(self, key: str, value: Any) -> None:
+    def _check_number(self, key: str, value: Any, which: str = "") -> None:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return
         if not self.admits(value):
-            raise ConfigError(f"config key {key!r} must be in {self.describe()}, got {_num(value)}",
-                              hint=f"see `musician run --plugin <name> --keys` for every key's range")
+            bounds = dataclasses.replace(self, min_items=None, max_items=None).describe()
+            raise ConfigError(f"{which}config key {key!r} must be in {bounds}, got {_num(value)}",
+                              hint="`musician run --plugin <name> --keys` lists every key's range")
 
 
 FINITE = Range()
