@@ -171,6 +171,7 @@ CONFIG_CASES = [
     ("piano_hand", "babbling_s=nan"), ("piano_hand", "babbling_s=inf"),
     ("piano_hand", "batch_size=0"), ("piano_hand", "hop_length=0"), ("piano_hand", "n_fft=-1"),
     ("piano_hand", "sample_rate=0"), ("piano_hand", "sample_rate=100000000"),
+    ("piano_hand", "sample_rate=1e8"),
     ("piano_hand", "learning_rate=nan"), ("piano_hand", "learning_rate=-1"),
     ("piano_hand", "cnn_epochs=-1"), ("xylophone_psyonic", "control_hz=0"),
     ("xylophone_psyonic", "learning_rate=nan"), ("xylophone_psyonic", "n_epochs=0"),
