@@ -33,7 +33,7 @@ class GuzhengConfig:
     """Tension of every string (ours; typical Guzheng strings carry 40-100 N)."""
     max_string_force_n: Annotated[float, Range(gt=0, le=1000)] = 20.0
     """Declared maximum safe contact force on a string (SafetyLimits)."""
-    noise_floor_dbfs: Annotated[float, Range(ge=-200, le=0)] = -72.0
+    noise_floor_dbfs: Annotated[float, Range(ge=-200, le=-20)] = -72.0
     """Level of the contact microphone's broadband noise floor, dB re full scale (ours)."""
 
     # -- robot (IV-F, V) ---------------------------------------------------------------------

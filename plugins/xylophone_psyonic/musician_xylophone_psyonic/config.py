@@ -87,7 +87,7 @@ class XylophoneConfig:
     while the thumb presses it onto the bar (its rests damp the bar instead)."""
     mallet_modulus_pa: Annotated[float, Range(gt=0, le=1e12)] = 4.0e9
     """Effective Young's modulus E* of the Hertz contact of mallet head and bar."""
-    noise_db: Annotated[float, Range(ge=-200, le=0)] = -72.0
+    noise_db: Annotated[float, Range(ge=-200, le=-20)] = -72.0
     """Recording noise floor (white, re full scale), as in the real recordings."""
 
     # --- robot (actuator) ---------------------------------------------------------------------
@@ -202,6 +202,13 @@ class XylophoneConfig:
             raise ConfigError("checkpoint_every_steps must be >= 0 and checkpoint_episodes >= 1")
         if self.n_steps < 2 or self.batch_size < 2:
             raise ConfigError("n_steps and batch_size must be at least 2")
+        for name in ("thumb_range_deg", "wrist_range", "thumb_sticky_band_deg"):
+            low, high = getattr(self, name)
+            if not low < high:
+                raise ConfigError(f"{name} must be (low, high) with low < high, got {(low, high)}")
+        if not self.thumb_range_deg[0] <= self.thumb_rest_deg <= self.thumb_range_deg[1]:
+            raise ConfigError(f"thumb_rest_deg {self.thumb_rest_deg} lies outside thumb_range_deg "
+                              f"{self.thumb_range_deg}")
 
     @property
     def control_period_s(self) -> float:
