@@ -9,7 +9,6 @@ toy bell's (numpy, milliseconds) for the run-directory cases.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -106,8 +105,9 @@ def test_generated_numeric_probe(plugin, key, text, fd):
     outside the declared domain, and an admitted one builds or is a ConfigError, nothing else."""
     cls = CONFIGS[plugin]
     value = _number(text)
-    must_refuse = math.isnan(value) or value > 1e20 or (math.isinf(value) and fd.domain.finite) or \
-        not fd.domain.admits(value if "float" in str(fd.hint) or not value.is_integer() else int(value))
+    as_int = "float" not in str(fd.hint) and value.is_integer()
+    must_refuse = math.isnan(value) or value > 1e20 or (math.isinf(value) and fd.domain.finite) \
+        or not fd.domain.admits(int(value) if as_int else value)
     try:
         build_config(cls, {key: text})
     except ConfigError as exc:
@@ -215,6 +215,8 @@ def test_seeds_outside_0_to_2_63_are_refused(seed):
     (_write_nested_json, "nested too deeply"),
     (lambda p: (p.write_text('{"babbling_s": NaN}'), p)[1], "not JSON"),
     (lambda p: (p.write_text(" " * 2_000_001 + "{}"), p)[1], "bytes"),
+    (lambda p: (p.with_suffix(".toml").write_text("a = " + "[" * 5000 + "]" * 5000),
+                p.with_suffix(".toml"))[1], "nested too deeply"),
 ])
 def test_unreasonable_config_files_are_refused(make, needle, tmp_path):
     path = make(tmp_path / "c.json")
@@ -253,12 +255,25 @@ def test_out_into_a_foreign_non_empty_directory_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("plugin", BUILT_IN)
-def test_a_30_minute_target_is_refused_from_its_header_in_seconds(plugin, tmp_path):
+def test_a_30_minute_target_is_refused_from_its_header_in_seconds(plugin, tmp_path, monkeypatch):
     target = _write_long_wav(tmp_path / "long.wav")
+
+    def never(*args, **kwargs):
+        raise AssertionError("the target was decoded")
+
+    monkeypatch.setattr(sf, "read", never)
     result = _cli(["run", "--plugin", plugin, "--quiet", "--target", str(target),
                    "--out", str(tmp_path / "run")])
     _assert_one_line_error(result, needle="accepts targets of at most")
     assert result.seconds < 20
+
+
+def test_a_score_longer_than_the_plugin_accepts_is_refused(tmp_path):
+    score = _write_midi(tmp_path / "long.mid", [62, 66, 69] * 70, spacing_s=1.0)  # 210 s
+    result = _cli(["run", "--plugin", "guzheng_pr2", "--quiet", "--score", str(score),
+                   "--out", str(tmp_path / "run")])
+    _assert_one_line_error(result, needle="accepts targets of at most 120 s")
+    assert result.seconds < 30
 
 
 def test_a_truncated_file_gives_a_warning(tmp_path, caplog):
@@ -382,7 +397,8 @@ def test_a_rerun_with_another_seed_or_config_is_refused_and_force_moves_it_aside
     out = tmp_path / "run"
     assert _bell(out).exit_code == 0
     manifest = json.loads((out / "experience" / "manifest.json").read_text())
-    assert manifest["plugin"] == "bell" and manifest["seed"] == 0 and len(manifest["config_sha256"]) == 64
+    assert manifest["plugin"] == "bell" and manifest["seed"] == 0
+    assert len(manifest["config_sha256"]) == 64
     assert _bell(out).exit_code == 0  # the same run again: allowed (resumes)
     _assert_one_line_error(_bell(out, "--seed", "1"), needle="seed 0 (now 1)")
     _assert_one_line_error(_bell(out, "--set", "trials=3"), needle="another config")
@@ -430,7 +446,8 @@ def test_a_killed_run_is_marked_interrupted_at_the_next_start(toys, tmp_path):
         os.write(fd, b'{{"pid": %d}}' % os.getpid())
         print("locked", flush=True)
         time.sleep(60)
-        """)], stdout=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+        """)], stdout=subprocess.PIPE, text=True,
+        env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
     assert child.stdout.readline().strip() == "locked"
     _assert_one_line_error(_bell(out), needle="is writing into")  # alive: refused
     os.kill(child.pid, signal.SIGKILL)

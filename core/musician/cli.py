@@ -15,7 +15,7 @@ from typing import Any, Callable
 import click
 
 from musician import __version__
-from musician.errors import ConfigError, MusicianError
+from musician.errors import MusicianError
 from musician.failures import OneLineGroup, plugin_bug
 
 log = logging.getLogger("musician")
@@ -116,10 +116,9 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
     Every numeric config value is checked against its range before any work (see --keys)."""
     from musician import runner
     from musician.config import parse_set_options, read_config_file
+    from musician.domains import check_seed
     from musician.progress import Progress
     from musician.registry import PluginRegistry
-
-    from musician.domains import check_seed
     from musician.rundir import check_out_dir
 
     _setup_logging(quiet)

@@ -59,7 +59,8 @@ def check_playable(notes: Iterable[NoteEvent], instrument: Instrument, source: s
     unplayable = [p for p in pitched if not instrument.playable(p)]
     if unplayable:
         playable = [p for p in pitched if p not in unplayable]
-        extent = "none of its notes" if not playable else f"{len(unplayable)} of its {len(pitched)} notes"
+        extent = ("none of its notes" if not playable
+                  else f"{len(unplayable)} of its {len(pitched)} notes")
         raise AudioInputError(
             f"the {what} {source!r} asks for notes the instrument cannot play ({extent}): "
             f"{_names(unplayable)}; it plays {_names(instrument.notes)}",

@@ -172,7 +172,8 @@ class Registrar:
     def longest_target(self, seconds: float) -> None:
         """The longest target audio or score (seconds) the plugin accepts; a longer one is
         refused before any work (and before the audio is decoded)."""
-        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 0 < seconds < 1e6:
+        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) \
+                or not 0 < seconds < 1e6:
             raise PluginError(f"plugin {self._info.name!r}: longest_target {seconds!r} is not a "
                               "positive number of seconds")
         self._info.longest_target_s = float(seconds)

@@ -143,7 +143,8 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
         audio, score, source = load_inputs(info, target_path, score_path, parts.instrument.sample_rate)
         if score is not None:  # before any exploration
             score_source = str(score_path or info.default_score or "")
-            input_checks.check_score_length(score.end_s, info.longest_target_s, score_source, info.name)
+            input_checks.check_score_length(score.end_s, info.longest_target_s, score_source,
+                                            info.name)
             input_checks.check_playable(score.notes, parts.instrument, score_source, "score")
         streams = np.random.SeedSequence(seed).spawn(3)
         contexts = [RunContext(seed, np.random.default_rng(s), progress, workdir) for s in streams]
