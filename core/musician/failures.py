@@ -103,6 +103,9 @@ class OneLineGroup(click.Group):
         try:
             result = super().main(args, prog_name, complete_var, False, **extra)
         except click.ClickException as exc:
+            if type(exc).__name__ == "NoArgsIsHelpError":  # bare `musician`: the help, as click
+                click.echo(exc.format_message(), err=True)
+                sys.exit(exc.exit_code)
             command = exc.ctx.command_path if getattr(exc, "ctx", None) is not None else "musician"
             click.echo(f"error: {' '.join(exc.format_message().split())} "
                        f"(hint: see `{command} --help`)", err=True)
