@@ -467,3 +467,22 @@ def test_files_written_atomically_have_normal_permissions(tmp_path):
     finally:
         os.umask(old)
     assert (path.stat().st_mode & 0o777) == 0o644
+
+
+def test_no_mujoco_log_file_is_dropped_into_the_current_directory(tmp_path, monkeypatch):
+    from musician import ModelPart, SimulationError
+    from musician_backends.mujoco_backend import MujocoBackend
+
+    monkeypatch.chdir(tmp_path)
+    backend = MujocoBackend()
+    backend.load([ModelPart("unstable", mjcf={"worldbody": (
+        "<body><joint name='j' type='hinge' stiffness='1e12'/><geom size='0.1' mass='0.01'/>"
+        "</body>")})], timestep_s=0.005)
+    try:
+        backend.set_joint_positions({"j": 0.1})
+        backend.step(50)
+    except SimulationError:
+        pass  # a backend that stops at the first instability is fine too
+    finally:
+        backend.close()
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
