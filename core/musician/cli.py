@@ -1,4 +1,4 @@
-"""The ``musician`` command line: ``plugins``, ``run`` and ``check``.
+"""The ``musician`` command line: ``plugins``, ``run``, ``report`` and ``check``.
 
 A user error (:class:`~musician.errors.MusicianError`) prints one line with the cause and a
 hint and exits with code 2; ``--debug`` shows the traceback instead.
@@ -116,6 +116,20 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
     click.echo(f"run directory: {run_dir}")
     for key in sorted(result.metrics):
         click.echo(f"  {key}: {result.metrics[key]}")
+
+
+@main.command("report")
+@click.argument("dirs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--out", "out", type=click.Path(path_type=Path), default=None,
+              help="Page to write [default: DIR/report.html; compare.html for several runs].")
+@click.option("--embed", is_flag=True, help="Inline images and audio: one file to mail.")
+@_handle_errors
+def report_command(dirs: tuple[Path, ...], out: Path | None, embed: bool) -> None:
+    """Write report.html of a run, sweep or verify directory, or compare several runs."""
+    from musician.report import write_report
+
+    _setup_logging(quiet=True)
+    click.echo(f"report: {write_report(list(dirs), out, embed=embed)}")
 
 
 @main.command("check")

@@ -13,7 +13,9 @@ writes the run directory::
         plots/         the evaluator's figures
         model/         the fitted learner
         experience/    the learner's resumable state
+        notes.json     the notes heard in the target and in the performance
         run.log        the log
+        report.html    the page to look at and listen to (musician.report), even for a failed run
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ import numpy as np
 
 from musician import audio_io
 from musician.config import build_config, to_dict
-from musician.errors import AudioInputError, PluginError
+from musician.errors import AudioInputError, PluginError, exception_line
 from musician.interfaces import (
     Actuator,
     EvaluationInputs,
@@ -46,6 +48,7 @@ from musician.interfaces import (
 )
 from musician.progress import SILENT, Progress
 from musician.registry import PluginInfo, PluginRegistry
+from musician.report.notes import NOTES_FILE, notes_record
 from musician.types import Audio, GroundTruth, MetricSpec, Score, Take, Target, flatten_metrics
 from musician.world import World
 
@@ -252,6 +255,8 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
                 audio_io.write_audio(audio_dir / f"{name}.wav", audio)
             write_json(run_dir / "metric_specs.json",
                        {k: dataclasses.asdict(v) for k, v in result.metric_specs.items()})
+            write_json(run_dir / NOTES_FILE, notes_record(
+                result.target.percepts, result.evaluation.performance_percepts))
             write_json(run_dir / "metrics.json", result.metrics)
         finally:
             result.components.close()
@@ -265,5 +270,19 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         meta["end_time"] = end.isoformat()
         meta["wall_time_s"] = round(time.time() - start_wall, 3)
         write_json(run_dir / "meta.json", meta)
+        write_report(run_dir, info)
         root.removeHandler(handler)
         handler.close()
+
+
+def write_report(run_dir: Path, info: PluginInfo) -> None:
+    """Write ``run_dir/report.html`` and log its time; a failure only logs a warning."""
+    started = time.perf_counter()
+    try:
+        from musician.report import write_run_report
+
+        write_run_report(run_dir, plugin=info)
+    except Exception as exc:  # the report must never mask the run's own result or error
+        log.warning("report.html could not be written: %s", exception_line(exc))
+        return
+    log.info("report written in %.2f s", time.perf_counter() - started)

@@ -1,0 +1,40 @@
+"""How a report points at its images and audio: relative URLs, or data URIs with ``--embed``."""
+
+from __future__ import annotations
+
+import base64
+import mimetypes
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import quote
+
+MIME_TYPES = {".png": "image/png", ".wav": "audio/wav", ".flac": "audio/flac",
+              ".html": "text/html", ".svg": "image/svg+xml"}
+
+
+@dataclass(frozen=True)
+class Linker:
+    """URLs of files as seen from the page written into ``page_dir``."""
+
+    page_dir: Path
+    embed: bool = False
+
+    def url(self, path: Path) -> str:
+        """A data URI of ``path`` when embedding media, else its relative, percent-quoted URL."""
+        path = Path(path)
+        if self.embed and path.suffix.lower() in (".png", ".wav", ".flac"):
+            return data_uri(path)
+        return self.href(path)
+
+    def href(self, path: Path) -> str:
+        """The relative, percent-quoted URL of ``path`` (never inlined: for links to pages)."""
+        rel = os.path.relpath(Path(path).resolve(), Path(self.page_dir).resolve())
+        return quote(Path(rel).as_posix())
+
+
+def data_uri(path: Path) -> str:
+    """``data:<mime>;base64,...`` of a file."""
+    mime = MIME_TYPES.get(path.suffix.lower()) or mimetypes.guess_type(path.name)[0] \
+        or "application/octet-stream"
+    return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode('ascii')}"

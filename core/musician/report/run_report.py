@@ -1,0 +1,293 @@
+"""``report.html`` of one run directory, and a page comparing several runs side by side.
+
+Everything comes from the run directory's files (``meta.json``, ``config.json``,
+``metrics.json``, ``metric_specs.json``, ``notes.json``, ``audio/*.wav``, ``plots/*.png``,
+``run.log``); a missing file leaves its section out. The report's own figures (spectrograms,
+piano roll) are written to ``report/`` inside the run directory.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from musician.report.claims import Claim, plugin_claims_file, read_claims
+from musician.report.links import Linker
+from musician.report.notes import read_notes
+
+log = logging.getLogger(__name__)
+
+REPORT_FILE = "report.html"
+FIGURES_DIR = "report"
+LOG_TAIL_LINES = 80
+FIRST_AUDIO = ("target", "performance")
+"""Audio shown first, in this order; the learner's artifacts follow by name."""
+
+
+@dataclass
+class AudioItem:
+    """One audio file of a run with its spectrogram."""
+
+    name: str
+    path: Path
+    duration_s: float
+    spectrogram: Path | None
+
+
+@dataclass
+class MetricRow:
+    """One line of the metrics table."""
+
+    name: str
+    value: Any
+    unit: str
+    direction: str
+    description: str
+    claims: list[tuple[Claim, str]] = field(default_factory=list)
+
+
+@dataclass
+class ConfigRow:
+    """One resolved config value and its default."""
+
+    key: str
+    value: Any
+    default: Any
+    changed: bool
+
+
+@dataclass
+class RunView:
+    """What a run report shows, read from one run directory."""
+
+    run_dir: Path
+    meta: dict[str, Any]
+    metrics: dict[str, Any]
+    metric_rows: list[MetricRow]
+    config_rows: list[ConfigRow]
+    audio: list[AudioItem]
+    plots: list[Path]
+    piano_roll: Path | None
+    log_tail: list[str]
+    has_claims: bool
+
+    @property
+    def learner(self) -> str:
+        """The learner that ran (``meta.json``'s ``learner``; ``"default"`` when absent)."""
+        return str(self.meta.get("learner") or "default")
+
+    @property
+    def status(self) -> str:
+        """``finished``, ``failed``, ``running`` or ``interrupted`` (the first word of meta's)."""
+        text = str(self.meta.get("status", "unknown"))
+        return text.split(":", 1)[0].strip() or "unknown"
+
+    @property
+    def error(self) -> str:
+        """The run's error line, empty when it did not fail."""
+        text = str(self.meta.get("status", ""))
+        return text.split(":", 1)[1].strip() if self.status == "failed" and ":" in text else ""
+
+    @property
+    def title(self) -> str:
+        """A short name of the run: plugin, learner, seed."""
+        return f"{self.meta.get('plugin', '?')} · {self.learner} · seed {self.meta.get('seed', '?')}"
+
+
+def is_run_dir(path: Path) -> bool:
+    """True for a directory the runner wrote (it has ``meta.json``)."""
+    return (Path(path) / "meta.json").is_file()
+
+
+def write_run_report(run_dir: Path, out: Path | None = None, *, embed: bool = False,
+                     plugin: Any = None) -> Path:
+    """Write the report of one run directory; returns its path (``run_dir/report.html``).
+
+    ``plugin`` is the run's :class:`~musician.registry.PluginInfo` when the caller has it (for
+    the config defaults and the plugin's ``claims.toml``); otherwise it is looked up in the
+    installed plugins by ``meta.json``'s name, and left out when it is not installed. ``embed``
+    inlines images and audio as data URIs (one file to mail).
+    """
+    from musician.report.render import write_page
+
+    run_dir = Path(run_dir)
+    out = Path(out) if out is not None else run_dir / REPORT_FILE
+    view = read_run(run_dir, plugin)
+    return write_page("run.html", out, run=view, link=Linker(out.parent, embed),
+                      page_title=f"musician run: {view.title}")
+
+
+def write_compare_report(run_dirs: Sequence[Path], out: Path, *, embed: bool = False) -> Path:
+    """Write one page comparing runs side by side: metrics in columns, audio players in rows."""
+    from musician.report.render import write_page
+
+    views = [read_run(Path(d), None) for d in run_dirs]
+    out = Path(out)
+    metric_names = sorted({name for v in views for name in v.metrics})
+    audio_names = _ordered({a.name for v in views for a in v.audio})
+    units = {row.name: row for v in views for row in v.metric_rows}
+    config_keys = sorted({row.key for v in views for row in v.config_rows})
+    config = {v.run_dir: {row.key: row.value for row in v.config_rows} for v in views}
+    differing = [k for k in config_keys if len({json.dumps(config[v.run_dir].get(k), default=str)
+                                                for v in views}) > 1]
+    reports = {v.run_dir: v.run_dir / REPORT_FILE for v in views}
+    return write_page("compare.html", out, runs=views, metric_names=metric_names,
+                      audio_names=audio_names, units=units, differing=differing, config=config,
+                      reports=reports, link=Linker(out.parent, embed),
+                      page_title=f"musician: {len(views)} runs compared")
+
+
+def read_run(run_dir: Path, plugin: Any = None) -> RunView:
+    """Read a run directory and draw its figures into ``run_dir/report/``."""
+    meta = _read_json(run_dir / "meta.json")
+    metrics = _read_json(run_dir / "metrics.json")
+    specs = _read_json(run_dir / "metric_specs.json")
+    config = _read_json(run_dir / "config.json")
+    if plugin is None:
+        plugin = _installed_plugin(str(meta.get("plugin", "")))
+    defaults = _config_defaults(plugin)
+    claims = _claims(plugin)
+    figures = run_dir / FIGURES_DIR
+    audio = [_audio_item(p, figures) for p in _audio_files(run_dir / "audio")]
+    return RunView(
+        run_dir=run_dir, meta=meta, metrics=metrics,
+        metric_rows=[_metric_row(k, v, specs.get(k), claims) for k, v in sorted(metrics.items())],
+        config_rows=_config_rows(config, defaults), audio=audio,
+        plots=sorted((run_dir / "plots").glob("*.png")),
+        piano_roll=_piano_roll(run_dir, meta, figures), log_tail=_log_tail(run_dir / "run.log"),
+        has_claims=bool(claims))
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _installed_plugin(name: str) -> Any:
+    if not name:
+        return None
+    try:
+        from musician.registry import PluginRegistry
+
+        return PluginRegistry().get(name)
+    except Exception as exc:  # an uninstalled or broken plugin: report without its defaults
+        log.info("plugin %r not available for the report (%s)", name, exc)
+        return None
+
+
+def _config_defaults(plugin: Any) -> dict[str, Any] | None:
+    cls = getattr(plugin, "config_class", None)
+    if cls is None:
+        return None
+    try:
+        from musician.config import flatten, to_dict
+
+        return flatten(to_dict(cls()))
+    except Exception as exc:
+        log.info("no config defaults for the report (%s)", exc)
+        return None
+
+
+def _claims(plugin: Any) -> dict[str, list[Claim]]:
+    module = getattr(plugin, "module", None)
+    by_metric: dict[str, list[Claim]] = {}
+    for claim in read_claims(plugin_claims_file(module) if module else None):
+        by_metric.setdefault(claim.metric, []).append(claim)
+    return by_metric
+
+
+def _ordered(names: set[str]) -> list[str]:
+    return [n for n in FIRST_AUDIO if n in names] + sorted(names - set(FIRST_AUDIO))
+
+
+def _audio_files(folder: Path) -> list[Path]:
+    files = {p.stem: p for p in sorted(folder.glob("*.wav"))} if folder.is_dir() else {}
+    return [files[name] for name in _ordered(set(files))]
+
+
+def _audio_item(wav: Path, figures: Path) -> AudioItem:
+    from musician.report.figures import spectrogram_png
+
+    png = figures / f"spectrogram_{_safe(wav.stem)}.png"
+    try:
+        if png.is_file() and png.stat().st_mtime >= wav.stat().st_mtime:
+            import soundfile as sf
+
+            return AudioItem(wav.stem, wav, float(sf.info(str(wav)).duration), png)
+        png, duration = spectrogram_png(wav, png)
+        return AudioItem(wav.stem, wav, duration, png)
+    except Exception as exc:  # an unreadable file is listed without its spectrogram
+        log.warning("no spectrogram of %s: %s", wav.name, exc)
+        return AudioItem(wav.stem, wav, 0.0, None)
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def _direction(spec: Mapping[str, Any] | None) -> str:
+    better = (spec or {}).get("higher_is_better")
+    return "higher is better" if better is True else "lower is better" if better is False else ""
+
+
+def _metric_row(name: str, value: Any, spec: Mapping[str, Any] | None,
+                claims: Mapping[str, list[Claim]]) -> MetricRow:
+    spec = spec if isinstance(spec, Mapping) else {}
+    metrics = {name: value}
+    return MetricRow(name, value, str(spec.get("unit", "")), _direction(spec),
+                     str(spec.get("description", "")),
+                     [(c, c.judge(metrics)) for c in claims.get(name, [])])
+
+
+def _config_rows(config: Mapping[str, Any], defaults: Mapping[str, Any] | None) -> list[ConfigRow]:
+    from musician.config import flatten
+
+    flat = flatten(config)
+    rows = []
+    for key in sorted(flat):
+        default = defaults.get(key) if defaults is not None else None
+        changed = defaults is not None and (key not in defaults or defaults[key] != flat[key])
+        rows.append(ConfigRow(key, flat[key], default, changed))
+    return rows
+
+
+def _piano_roll(run_dir: Path, meta: Mapping[str, Any], figures: Path) -> Path | None:
+    from musician.report.figures import piano_roll_png
+
+    notes = read_notes(run_dir)
+    lanes: dict[str, list[dict]] = {}
+    score_path = Path(str(meta.get("score") or ""))
+    if meta.get("score") and score_path.is_file():
+        try:
+            from dataclasses import asdict
+
+            from musician.audio_io import read_score
+
+            lanes["score"] = [asdict(n) for n in read_score(score_path)]
+        except Exception as exc:
+            log.warning("the score %s could not be read for the piano roll: %s", score_path, exc)
+    if notes["target"]:
+        lanes["heard"] = notes["target"]
+    if notes["performance"]:
+        lanes["played"] = notes["performance"]
+    if not any(n.get("pitch") is not None for notes in lanes.values() for n in notes):
+        return None
+    try:
+        return piano_roll_png(lanes, figures / "piano_roll.png")
+    except Exception as exc:
+        log.warning("no piano roll: %s", exc)
+        return None
+
+
+def _log_tail(path: Path, lines: int = LOG_TAIL_LINES) -> list[str]:
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return []
+    return text.splitlines()[-lines:]

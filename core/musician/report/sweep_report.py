@@ -1,0 +1,166 @@
+"""``report.html`` of a sweep directory, and of a verify directory (a sweep plus ``claims.json``).
+
+It reads the files of the agreed sweep format (``sweep.json``, ``results.csv``, ``summary.csv``,
+``comparisons.csv``, ``plots/<metric>.png``, ``cells/<cell>/``, and for ``musician verify``
+``claims.json``); each missing file leaves its section out. When the sweep wrote no per-metric
+plots, the report draws them from ``results.csv`` into ``DIR/report/``.
+
+The sweep and verify commands call :func:`write_sweep_report` (or :func:`write_verify_report`)
+once their CSVs are written.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from musician.report.links import Linker
+from musician.report.run_report import FIGURES_DIR, REPORT_FILE, is_run_dir
+
+RESULT_FIXED = ("cell", "learner", "target", "seed", "status", "wall_time_s", "error")
+"""Columns of results.csv that are neither overrides (``set.*``) nor metrics."""
+
+
+@dataclass
+class Estimate:
+    """A metric of one group: mean and 95 % confidence interval over seeds."""
+
+    mean: float | None
+    ci_low: float | None
+    ci_high: float | None
+
+    @property
+    def half_width(self) -> float | None:
+        """Half the confidence interval (the ``±`` of ``mean ± CI``)."""
+        if self.ci_low is None or self.ci_high is None:
+            return None
+        return (self.ci_high - self.ci_low) / 2
+
+
+def is_sweep_dir(path: Path) -> bool:
+    """True for a sweep or verify directory (it has ``sweep.json`` or ``results.csv``)."""
+    path = Path(path)
+    return (path / "sweep.json").is_file() or (path / "results.csv").is_file()
+
+
+def write_verify_report(verify_dir: Path, out: Path | None = None, *, embed: bool = False) -> Path:
+    """Write the report of a ``musician verify`` directory: the claims table with verdicts,
+    then everything a sweep report shows. Same as :func:`write_sweep_report`."""
+    return write_sweep_report(verify_dir, out, embed=embed)
+
+
+def write_sweep_report(sweep_dir: Path, out: Path | None = None, *, embed: bool = False) -> Path:
+    """Write ``DIR/report.html`` for a sweep directory; returns its path.
+
+    Shows the claims (when ``claims.json`` exists), the summary as mean ± 95 % CI per group,
+    the comparisons of learners, a plot per metric with a point per seed, and a table of the
+    cells, each linked to its own report. ``embed`` inlines the plots as data URIs.
+    """
+    from musician.report.render import write_page
+
+    sweep_dir = Path(sweep_dir)
+    out = Path(out) if out is not None else sweep_dir / REPORT_FILE
+    sweep = _read_json(sweep_dir / "sweep.json")
+    results = _read_csv(sweep_dir / "results.csv")
+    summary = _read_csv(sweep_dir / "summary.csv")
+    metrics = _metric_names(results, summary)
+    specs = _first_specs(sweep_dir, results)
+    claims = _read_json(sweep_dir / "claims.json").get("claims", [])
+    cells = [dict(row, report=_cell_page(sweep_dir, row.get("cell", ""))) for row in results]
+    return write_page(
+        "sweep.html", out, sweep=sweep, sweep_dir=sweep_dir, claims=claims if isinstance(claims, list) else [],
+        metrics=metrics, specs=specs, summary=summary,
+        estimates={(row.get("group", ""), m): _estimate(row, m) for row in summary for m in metrics},
+        group_columns=[c for c in (summary[0] if summary else {}) if c == "learner" or c.startswith("set.") or c == "target"],
+        comparisons=_read_csv(sweep_dir / "comparisons.csv"), cells=cells,
+        plots=_metric_plots(sweep_dir, results, metrics), link=Linker(out.parent, embed),
+        is_verify=(sweep_dir / "claims.json").is_file(),
+        page_title=f"musician {'verify' if (sweep_dir / 'claims.json').is_file() else 'sweep'}: "
+                   f"{sweep.get('plugin', sweep_dir.name)}")
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    try:
+        with path.open(newline="", encoding="utf-8") as handle:
+            return list(csv.DictReader(handle))
+    except OSError:
+        return []
+
+
+def number(text: Any) -> float | None:
+    """A CSV cell as a float; ``None`` for empty or non-numeric text."""
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        return None
+    return value if math.isfinite(value) else None
+
+
+def _metric_names(results: list[dict], summary: list[dict]) -> list[str]:
+    if results:
+        columns = list(results[0])
+        start = columns.index("error") + 1 if "error" in columns else len(columns)
+        return columns[start:]
+    if summary:
+        return [c[: -len(".mean")] for c in summary[0] if c.endswith(".mean")]
+    return []
+
+
+def _estimate(row: dict[str, str], metric: str) -> Estimate:
+    return Estimate(number(row.get(f"{metric}.mean")), number(row.get(f"{metric}.ci_low")),
+                    number(row.get(f"{metric}.ci_high")))
+
+
+def _first_specs(sweep_dir: Path, results: list[dict]) -> dict[str, Any]:
+    for row in results:
+        specs = _read_json(sweep_dir / "cells" / row.get("cell", "") / "metric_specs.json")
+        if specs:
+            return specs
+    return {}
+
+
+def _cell_page(sweep_dir: Path, cell: str) -> Path | None:
+    folder = sweep_dir / "cells" / cell
+    if cell and (folder / REPORT_FILE).is_file():
+        return folder / REPORT_FILE
+    return folder if cell and is_run_dir(folder) else None
+
+
+def group_of(row: dict[str, str]) -> str:
+    """The group of a results row: its cell id without the seed (learner, overrides, target)."""
+    parts = [f"learner={row.get('learner', '')}"]
+    parts += [f"{k[4:]}={v}" for k, v in row.items() if k.startswith("set.")]
+    parts.append(f"target={row.get('target', '')}")
+    return "__".join(parts)
+
+
+def _metric_plots(sweep_dir: Path, results: list[dict], metrics: list[str]) -> list[Path]:
+    from musician.report.figures import seed_points_png
+
+    plots = []
+    for metric in metrics:
+        written = sweep_dir / "plots" / f"{metric}.png"
+        if written.is_file():
+            plots.append(written)
+            continue
+        groups: dict[str, list[float]] = {}
+        for row in results:
+            value = number(row.get(metric))
+            if value is not None:
+                groups.setdefault(group_of(row), []).append(value)
+        if groups:
+            safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in metric)
+            plots.append(seed_points_png(metric, groups, sweep_dir / FIGURES_DIR / f"{safe}.png"))
+    return plots
