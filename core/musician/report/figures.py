@@ -16,6 +16,8 @@ SPECTROGRAM_COLUMNS = 1200
 """At most this many time frames per spectrogram (longer audio gets a longer hop)."""
 SPECTROGRAM_FMAX_HZ = 8000.0
 """Top of the mel spectrogram, in Hz."""
+UNKNOWN_DURATION_S = 0.25
+"""Drawn length, in seconds, of a piano-roll note whose duration is unknown (0)."""
 DPI = 80
 """Resolution of every report figure, in dots per inch."""
 
@@ -35,16 +37,19 @@ def spectrogram_png(wav: Path, png: Path) -> tuple[Path, float]:
     import soundfile as sf
     from matplotlib.figure import Figure
 
-    samples, rate = sf.read(str(wav), dtype="float32", always_2d=True)
-    y = samples.mean(axis=1)
+    from musician.dsp import stft_power
+
+    samples, rate = sf.read(str(wav), dtype="float32")
+    y = samples if samples.ndim == 1 else samples.mean(axis=1)
     duration_s = len(y) / rate
     hop = max(512, int(math.ceil(len(y) / SPECTROGRAM_COLUMNS)))
-    fig = Figure(figsize=(7.5, 2.2), layout="constrained")
+    fig = Figure(figsize=(7.5, 2.2))
+    fig.subplots_adjust(left=0.09, right=0.99, bottom=0.2, top=0.97)
     ax = fig.add_subplot()
     if len(y) >= 2048:
         fmax = min(SPECTROGRAM_FMAX_HZ, rate / 2)
-        mel = librosa.feature.melspectrogram(y=y, sr=rate, n_fft=2048, hop_length=hop, n_mels=80,
-                                             fmax=fmax)
+        power, _, _ = stft_power(y, rate, n_fft=2048, hop_length=hop)
+        mel = librosa.filters.mel(sr=rate, n_fft=2048, n_mels=80, fmax=fmax) @ power
         db = librosa.power_to_db(mel, ref=max(float(mel.max()), 1e-12), top_db=80.0)
         ax.imshow(db, origin="lower", aspect="auto", cmap="magma", interpolation="nearest",
                   extent=(0.0, duration_s, 0, db.shape[0]))
@@ -64,7 +69,8 @@ def piano_roll_png(lanes: Mapping[str, Sequence[Mapping]], png: Path) -> Path:
     """Draw note lanes (e.g. score, heard, played) on one time axis, one row per lane.
 
     Each note is a mapping with ``onset_s``, ``pitch`` (MIDI, ``None`` is drawn at the lane's
-    bottom in grey) and optionally ``duration_s`` (a note of unknown length is drawn 0.1 s long).
+    bottom in grey) and optionally ``duration_s`` (a note of unknown length is drawn
+    ``UNKNOWN_DURATION_S`` long).
     """
     from matplotlib.figure import Figure
 
@@ -72,15 +78,17 @@ def piano_roll_png(lanes: Mapping[str, Sequence[Mapping]], png: Path) -> Path:
 
     pitches = [n["pitch"] for notes in lanes.values() for n in notes if n.get("pitch") is not None]
     low, high = (min(pitches) - 1, max(pitches) + 1) if pitches else (59, 61)
-    end = max([float(n["onset_s"]) + max(float(n.get("duration_s") or 0.0), 0.1)
+    end = max([float(n["onset_s"]) + _length(n)
                for notes in lanes.values() for n in notes] or [1.0])
-    fig = Figure(figsize=(7.5, 0.9 + 1.1 * len(lanes)), layout="constrained")
+    height = 0.6 + 1.1 * len(lanes)
+    fig = Figure(figsize=(7.5, height))
+    fig.subplots_adjust(left=0.12, right=0.99, bottom=0.45 / height, top=1 - 0.1 / height, hspace=0.12)
     axes = fig.subplots(len(lanes), 1, sharex=True, squeeze=False)[:, 0]
     colours = ("#555555", "#1f77b4", "#d62728", "#2ca02c")
     for i, (ax, (name, notes)) in enumerate(zip(axes, lanes.items())):
         for note in notes:
             pitch = note.get("pitch")
-            width = max(float(note.get("duration_s") or 0.0), 0.1)
+            width = _length(note)
             y, colour = (pitch - 0.4, colours[i % 4]) if pitch is not None else (low - 0.4, "#bbbbbb")
             ax.broken_barh([(float(note["onset_s"]), width)], (y, 0.8), facecolors=colour)
         ax.set_ylim(low - 0.6, high + 0.6)
@@ -93,6 +101,11 @@ def piano_roll_png(lanes: Mapping[str, Sequence[Mapping]], png: Path) -> Path:
     axes[-1].set_xlim(0.0, end * 1.02)
     axes[-1].set_xlabel("time (s)")
     return _save(fig, png)
+
+
+def _length(note: Mapping) -> float:
+    duration = float(note.get("duration_s") or 0.0)
+    return duration if duration > 0 else UNKNOWN_DURATION_S
 
 
 def seed_points_png(metric: str, groups: Mapping[str, Sequence[float]], png: Path) -> Path:
