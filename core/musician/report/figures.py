@@ -27,7 +27,7 @@ def _save(fig, path: Path) -> Path:
 
     FigureCanvasAgg(fig)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": 3})
     return path
 
 
@@ -72,6 +72,7 @@ def piano_roll_png(lanes: Mapping[str, Sequence[Mapping]], png: Path) -> Path:
     bottom in grey) and optionally ``duration_s`` (a note of unknown length is drawn
     ``UNKNOWN_DURATION_S`` long).
     """
+    from matplotlib.collections import PolyCollection
     from matplotlib.figure import Figure
 
     from musician.types import note_name
@@ -86,11 +87,14 @@ def piano_roll_png(lanes: Mapping[str, Sequence[Mapping]], png: Path) -> Path:
     axes = fig.subplots(len(lanes), 1, sharex=True, squeeze=False)[:, 0]
     colours = ("#555555", "#1f77b4", "#d62728", "#2ca02c")
     for i, (ax, (name, notes)) in enumerate(zip(axes, lanes.items())):
+        boxes, faces = [], []
         for note in notes:
             pitch = note.get("pitch")
-            width = _length(note)
-            y, colour = (pitch - 0.4, colours[i % 4]) if pitch is not None else (low - 0.4, "#bbbbbb")
-            ax.broken_barh([(float(note["onset_s"]), width)], (y, 0.8), facecolors=colour)
+            x0, x1 = float(note["onset_s"]), float(note["onset_s"]) + _length(note)
+            y0 = (pitch if pitch is not None else low) - 0.4
+            boxes.append([(x0, y0), (x1, y0), (x1, y0 + 0.8), (x0, y0 + 0.8)])
+            faces.append(colours[i % 4] if pitch is not None else "#bbbbbb")
+        ax.add_collection(PolyCollection(boxes, facecolors=faces, linewidths=0))
         ax.set_ylim(low - 0.6, high + 0.6)
         step = max(1, (high - low) // 4)
         ticks = list(range(low, high + 1, step))
