@@ -277,7 +277,7 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
 
 def write_report(run_dir: Path, info: PluginInfo) -> None:
     """Write ``run_dir/report.html`` and log its time; a failure only logs a warning."""
-    started = time.perf_counter()
+    started, started_cpu = time.perf_counter(), time.process_time()
     try:
         from musician.report import write_run_report
 
@@ -285,4 +285,5 @@ def write_report(run_dir: Path, info: PluginInfo) -> None:
     except Exception as exc:  # the report must never mask the run's own result or error
         log.warning("report.html could not be written: %s", exception_line(exc))
         return
-    log.info("report written in %.2f s", time.perf_counter() - started)
+    log.info("report written in %.2f s (%.2f s of CPU)", time.perf_counter() - started,
+             time.process_time() - started_cpu)
