@@ -115,6 +115,9 @@ def make_run(folder: Path, *, status: str = "finished", seed: int = 0, speed: fl
 
 def test_run_report_escapes_every_string_and_links_its_media_relatively(tmp_path):
     run = make_run(tmp_path / "run")
+    artifact = '"><img src=x onerror=alert(3)>'
+    (run / "audio" / "target.wav").rename(run / "audio" / f"{artifact}.wav")
+    (run / "audio" / "target.wav").symlink_to(run / "audio" / f"{artifact}.wav")
     page_path = write_run_report(run, plugin=FakePlugin())
     html = page_path.read_text()
     page = Page(html)
@@ -123,8 +126,9 @@ def test_run_report_escapes_every_string_and_links_its_media_relatively(tmp_path
                    for tag, attrs in page.tags)
     text = "".join(page.text)
     assert f"/data/{EVIL}" in text and "<img src=x onerror=alert(2)>" in text and "<b>odd</b>" in text
+    assert artifact in text
     images, audio = page.sources("img"), page.sources("audio")
-    assert len(audio) == 2 and len(images) == 4  # two spectrograms, the piano roll, one plot
+    assert len(audio) == 3 and len(images) == 5  # three spectrograms, the piano roll, one plot
     for src in images + audio:
         assert not src.startswith(("/", "http", "data:")) and (run / unquote(src)).is_file()
     values = page.column("metrics", "value")

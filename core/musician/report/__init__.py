@@ -46,7 +46,7 @@ def write_report(dirs: Sequence[Path], out: Path | None = None, *, embed: bool =
         if not (is_sweep_dir(d) or is_run_dir(d)):
             raise ReportError(f"{d} is not a run, sweep or verify directory",
                                 hint="a run directory has meta.json; a sweep directory has "
-                                     "sweep.json or results.csv")
+                                     "sweep.json or results.csv; a verify one claims.json")
     if len(dirs) == 1:
         if is_sweep_dir(dirs[0]):
             return write_sweep_report(dirs[0], out, embed=embed)

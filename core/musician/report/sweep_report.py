@@ -42,9 +42,9 @@ class Estimate:
 
 
 def is_sweep_dir(path: Path) -> bool:
-    """True for a sweep or verify directory (it has ``sweep.json`` or ``results.csv``)."""
+    """True for a sweep or verify directory (``sweep.json``, ``results.csv`` or ``claims.json``)."""
     path = Path(path)
-    return (path / "sweep.json").is_file() or (path / "results.csv").is_file()
+    return any((path / name).is_file() for name in ("sweep.json", "results.csv", "claims.json"))
 
 
 def write_verify_report(verify_dir: Path, out: Path | None = None, *, embed: bool = False) -> Path:
