@@ -53,7 +53,11 @@ def pipeline(babbling_s: float, target: Path, score: Path) -> None:
         ctx = [RunContext(0, np.random.default_rng(s), SILENT, Path(tmp)) for s in streams]
         t = time.perf_counter()
         audio, score_notes = read_audio(target), read_score(score)
-        world = World(parts.backend, parts.instrument, parts.actuator, 0, config.timestep_s)
+        from musician.truth import TruthLog
+
+        truth = TruthLog()
+        world = World(parts.backend, parts.instrument, parts.actuator, 0, config.timestep_s,
+                      truth=truth)
         experience = parts.learner.explore(world, Target(audio), ctx[0])
         times["babbling (simulation + audio)"] = time.perf_counter() - t
         t = time.perf_counter()
@@ -69,7 +73,7 @@ def pipeline(babbling_s: float, target: Path, score: Path) -> None:
         t = time.perf_counter()
         from musician.interfaces import EvaluationInputs
 
-        inputs = EvaluationInputs(Target(audio, tuple(percepts)), take, world.last_truth,
+        inputs = EvaluationInputs(Target(audio, tuple(percepts)), take, truth.last,
                                   score_notes, learner_report=parts.learner.report())
         metrics = parts.evaluator.evaluate(inputs)
         times["evaluation"] = time.perf_counter() - t

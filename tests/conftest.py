@@ -16,12 +16,21 @@ def write_distribution(root: Path, dist: str, plugins: dict[str, str], modules: 
     root.mkdir(parents=True, exist_ok=True)
     for module, source in modules.items():
         (root / f"{module}.py").write_text(source)
+    write_toy_score(root / "toy_bell_score.mid")
     info = root / f"{dist.replace('-', '_')}-0.1.dist-info"
     info.mkdir(exist_ok=True)
     (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.1\n")
     lines = ["[musician]"] + [f"{name} = {module}" for name, module in plugins.items()]
     (info / "entry_points.txt").write_text("\n".join(lines) + "\n")
     return root
+
+
+def write_toy_score(path: Path) -> Path:
+    """The toy bell's default target: three A4 notes at 0.5, 1.5 and 2.5 s."""
+    from musician.audio_io import write_score
+    from musician.types import NoteEvent, Score
+
+    return write_score(path, Score(tuple(NoteEvent(0.5 + i, 69, 90.0, 0.4) for i in range(3))))
 
 
 def toy_source(broken: bool = False) -> str:

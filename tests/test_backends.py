@@ -258,6 +258,7 @@ def test_mujoco_merges_parts_and_options():
 def test_world_runs_on_both_backends():
     """The core World loop drives each backend through an instrument and an actuator."""
     from musician_backends.test_scene import key_scene as scene
+    from musician.truth import TruthLog
     from musician.world import World
 
     class Key:  # minimal duck-typed instrument/actuator pair for World
@@ -315,9 +316,10 @@ def test_world_runs_on_both_backends():
 
     times = []
     for cls in ENGINES:
-        world = World(cls(), Key(), Nothing(), seed=1)
+        log = TruthLog()
+        world = World(cls(), Key(), Nothing(), seed=1, truth=log)
         world.perform([(0.0, None)], duration_s=0.2)
-        truth = world.last_truth
+        truth = log.last
         assert len(truth.excitations) == 1 and truth.max_contact_force_n > 0.4
         times.append(truth.excitations[0].time_s)
         world.close()

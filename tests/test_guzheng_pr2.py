@@ -33,6 +33,10 @@ def small_config(**extra) -> GuzhengConfig:
     return build_config(GuzhengConfig, {**SMALL, **extra})
 
 
+TRUTH: dict = {}
+"""The ground truth of each test world, by id (a world hides it from its users)."""
+
+
 @pytest.fixture(scope="module")
 def world():
     from musician.world import World
@@ -40,7 +44,12 @@ def world():
 
     config = GuzhengConfig()
     instrument, actuator = GuzhengInstrument(config), KukaPlectrum(config)
-    w = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=config.timestep_s)
+    from musician.truth import TruthLog
+
+    truth = TruthLog()
+    w = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=config.timestep_s,
+              truth=truth)
+    TRUTH[id(w)] = truth
     yield w
     w.close()
 
@@ -63,7 +72,7 @@ def _pluck(world, string: int, direction: int, eta: float, delta_y: float, seed:
     cmd = PluckCommand(string, direction, eta, delta_y, config.delta_z_m, config.rho_rad).array()
     world.reset(seed=seed)
     take = world.perform([(0.0, cmd)], duration_s=world.actuator.command_duration_s(cmd) + 0.2)
-    return take, world.last_truth
+    return take, TRUTH[id(world)].last
 
 
 def test_deeper_plucks_deflect_more_in_both_directions_within_the_force_limit(world):

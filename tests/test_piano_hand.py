@@ -17,6 +17,7 @@ from musician.errors import AudioInputError
 from musician.registry import PluginRegistry
 from musician.runner import run_pipeline
 from musician.types import Audio, NoteEvent, Score, Target, midi_to_hz
+from musician.truth import TruthLog
 from musician.world import World
 
 from musician_backends.mujoco_backend import MujocoBackend
@@ -31,10 +32,11 @@ DATA = ROOT / "plugins/piano_hand/musician_piano_hand/data"
 SHORT = {"babbling_s": 24.0, "cv_folds": 3}
 
 
-def make_world(config: PianoHandConfig) -> tuple[World, PianoKeyboard, HandActuator]:
+def make_world(config: PianoHandConfig) -> tuple[World, PianoKeyboard, HandActuator, TruthLog]:
     """A seeded world of the keyboard and the hand on MuJoCo."""
-    keyboard, hand = PianoKeyboard(config), HandActuator(config)
-    return World(MujocoBackend(), keyboard, hand, seed=0, timestep_s=config.timestep_s), keyboard, hand
+    keyboard, hand, truth = PianoKeyboard(config), HandActuator(config), TruthLog()
+    world = World(MujocoBackend(), keyboard, hand, seed=0, timestep_s=config.timestep_s, truth=truth)
+    return world, keyboard, hand, truth
 
 
 # ---- keyboard and hand --------------------------------------------------------------------------
@@ -42,28 +44,28 @@ def make_world(config: PianoHandConfig) -> tuple[World, PianoKeyboard, HandActua
 
 def test_each_profile_presses_its_key_harder_than_the_last():
     config = PianoHandConfig()
-    world, keyboard, _ = make_world(config)
+    world, keyboard, _, truth = make_world(config)
     plan = [(0.2 + 0.5 * p, Press(1, p, 0.875)) for p in range(4)]
     world.perform(plan)
-    strikes = world.last_truth.extra["strikes"]
+    strikes = truth.last.extra["strikes"]
     assert [s[1] for s in strikes] == [50, 50, 50, 50]  # finger 1 rests above D3
     speeds = [s[2] for s in strikes]
     assert speeds == sorted(speeds) and speeds[0] > 0.1
     levels = [velocity_level(keyboard.midi_velocity(v)) for v in speeds]
     assert levels == [0, 1, 2, 3], levels  # four profiles, four loudness levels
-    released = world.last_truth.excitations
+    released = truth.last.excitations
     assert len(released) == 4 and all(e.release_s > e.time_s for e in released)
-    assert world.last_truth.max_contact_force_n < keyboard.safety.max_contact_force_n
+    assert truth.last.max_contact_force_n < keyboard.safety.max_contact_force_n
 
 
 def test_a_key_struck_twice_in_an_eighth_note_sounds_twice():
     config = PianoHandConfig()
-    world, _, hand = make_world(config)
+    world, _, hand, truth = make_world(config)
     t = np.arange(int(1.2 / config.control_period_s)) * config.control_period_s
     values = np.zeros((len(t), 4))
     values[:, 0] = np.maximum(hand.profile(3, 0.875, t - 0.1), hand.profile(2, 0.875, t - 0.433))
     world.perform([(0.0, ActivationSequence(values, config.control_period_s))])
-    assert [s[1] for s in world.last_truth.extra["strikes"]] == [48, 48]
+    assert [s[1] for s in truth.last.extra["strikes"]] == [48, 48]
 
 
 def test_hill_profile_rises_to_its_plateau_then_falls():

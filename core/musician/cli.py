@@ -119,22 +119,32 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
 
 
 @main.command("check")
-@click.option("--plugin", "plugin", required=True, help="Plugin to check.")
+@click.option("--plugin", "plugin", default=None, help="Plugin to check.")
+@click.option("--list", "list_only", is_flag=True,
+              help="Print every check with what it guards, and exit.")
 @_handle_errors
-def check_command(plugin: str) -> None:
-    """Run the conformance kit on a plugin: one line per check; exit 1 on failure."""
-    from musician.conformance import check_plugin
+def check_command(plugin: str | None, list_only: bool) -> None:
+    """Run the conformance kit on a plugin: one line per check (with the cause and a hint when
+    it fails); exit 1 if any failed."""
+    from musician.conformance import check_plugin, list_checks
 
+    if list_only:
+        for name, stage, guards in list_checks():
+            click.echo(f"{name} [{stage}]: {guards}")
+        return
+    if plugin is None:
+        raise click.UsageError("give --plugin NAME (or --list)")
     _setup_logging(quiet=True)
-    failed = 0
+    failed = not_run = 0
     for result in check_plugin(plugin):
         line = f"{result.status.upper():7s} {result.name}"
         if result.reason:
             line += f": {result.reason}"
         click.echo(line)
         failed += result.status == "failed"
-    if failed:
-        click.echo(f"{failed} check(s) failed", err=True)
+        not_run += result.status == "not run"
+    if failed or not_run:
+        click.echo(f"{failed} check(s) failed, {not_run} not run", err=True)
         sys.exit(1)
 
 

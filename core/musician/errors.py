@@ -55,3 +55,13 @@ def exception_line(error: BaseException, limit: int = 300) -> str:
     characters, or its type name if it has no message: for quoting in a :class:`MusicianError`."""
     text = " ".join(str(error).split())
     return text[:limit] if text else type(error).__name__
+
+
+class TargetError(MusicianError):
+    """A target the learner cannot plan: it holds no notes, or notes the instrument cannot sound
+    (a pitch outside :attr:`Instrument.notes`, an unpitched note for a pitched instrument)."""
+
+
+class TruthAccessError(MusicianError):
+    """Code that learns or performs asked for the simulation's ground truth, which only
+    evaluators receive (through :class:`~musician.interfaces.EvaluationInputs`)."""

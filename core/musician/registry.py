@@ -55,6 +55,8 @@ class PluginInfo:
     status: str = "not loaded"
     """``"ok"``, ``"broken"`` or ``"not loaded"``."""
     reason: str = ""
+    hint: str = ""
+    """What to do about :attr:`reason` (a broken plugin)."""
     components: dict[str, type] = field(default_factory=dict)
     config_class: type | None = None
     backend_name: str | None = None
@@ -87,14 +89,13 @@ class Registrar:
         interface = COMPONENT_KINDS[kind]
         if not (isinstance(cls, type) and issubclass(cls, interface)):
             raise PluginError(
-                f"plugin {self._info.name!r} registered {cls!r} as {kind}, which is not a "
-                f"subclass of musician.{interface.__name__}")
+                f"registered {cls!r} as {kind}, which is not a subclass of "
+                f"musician.{interface.__name__}")
         if getattr(cls, "__abstractmethods__", None):
             missing = ", ".join(sorted(cls.__abstractmethods__))
-            raise PluginError(f"plugin {self._info.name!r}: {kind} {cls.__name__} does not "
-                              f"implement {missing}")
+            raise PluginError(f"{kind} {cls.__name__} does not implement {missing}")
         if kind in self._info.components:
-            raise PluginError(f"plugin {self._info.name!r} registered two {kind}s")
+            raise PluginError(f"registered two {kind}s")
         self._info.components[kind] = cls
 
     def instrument(self, cls: type[Instrument]) -> None:
@@ -120,11 +121,12 @@ class Registrar:
     def config(self, cls: type) -> None:
         """Register the plugin's configuration dataclass (every field with a default)."""
         if not dataclasses.is_dataclass(cls) or not isinstance(cls, type):
-            raise PluginError(f"plugin {self._info.name!r}: config {cls!r} is not a dataclass")
+            raise PluginError(f"config {cls!r} is not a dataclass")
         for f in dataclasses.fields(cls):
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise PluginError(f"plugin {self._info.name!r}: config field {f.name!r} has no "
-                                  "default (defaults are the paper's parameters)")
+                raise PluginError(f"config field {f.name!r} has no default (defaults are the "
+                                  "paper's parameters)",
+                                  hint=f"give {cls.__name__}.{f.name} a default value")
         self._info.config_class = cls
 
     def uses_backend(self, name: str) -> None:
@@ -136,8 +138,7 @@ class Registrar:
         """Register a physics backend under a global ``name``."""
         _check_name(name, "backend", self._info.name)
         if not (isinstance(cls, type) and issubclass(cls, PhysicsBackend)):
-            raise PluginError(f"plugin {self._info.name!r}: backend {cls!r} is not a subclass "
-                              "of musician.PhysicsBackend")
+            raise PluginError(f"backend {cls!r} is not a subclass of musician.PhysicsBackend")
         owner = self._registry.backend_owner(name)
         if owner is not None and owner.name != self._info.name:
             raise PluginError(
@@ -152,13 +153,28 @@ class Registrar:
         self._info.default_score = Path(score) if score is not None else None
 
     def check_overrides(self, overrides: Mapping[str, Any]) -> None:
-        """Config overrides that make a run small enough for the conformance kit."""
+        """Config overrides that make a run small enough for the conformance kit (checked against
+        the config when registration ends)."""
         self._info.check_overrides = dict(overrides)
+
+    def finish(self) -> None:
+        """Called once every hook has registered: the check overrides must be valid config."""
+        from musician.config import build_config
+        from musician.errors import ConfigError
+
+        cls = self._info.config_class
+        if not self._info.check_overrides or cls is None:
+            return
+        try:
+            build_config(cls, self._info.check_overrides)
+        except ConfigError as exc:
+            raise PluginError(f"check_overrides: {exc.message}",
+                              hint="check_overrides takes keys of the registered config") from None
 
 
 def _check_name(name: Any, what: str, plugin: str) -> None:
     if not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name):
-        raise PluginError(f"plugin {plugin!r}: {what} name {name!r} is not a valid identifier")
+        raise PluginError(f"{what} name {name!r} is not a valid identifier")
 
 
 class PluginRegistry:
@@ -202,14 +218,17 @@ class PluginRegistry:
             impls = [i for i in self.pm.hook.register_components.get_hookimpls()
                      if i.plugin_name == name]
             if not impls:
-                raise PluginError(f"plugin {name!r} implements no register_components hook")
+                raise PluginError("it implements no register_components hook")
             registrar = Registrar(info, self)
             for impl in impls:
                 impl.function(registrar=registrar)
+            registrar.finish()
         except MusicianError as exc:
             info.status, info.reason = "broken", exc.message
+            info.hint = exc.hint or "fix the plugin's register_components hook"
         except Exception as exc:  # a plugin's import or registration failed: report, don't crash
             info.status, info.reason = "broken", f"{type(exc).__name__}: {exc}"
+            info.hint = "reinstall it (a dependency may be missing)"
         else:
             info.status = "ok"
         if info.status == "broken":
@@ -231,7 +250,7 @@ class PluginRegistry:
         info = self.load(name)
         if info.status != "ok":
             raise PluginError(f"plugin {name!r} is broken: {info.reason}",
-                              hint="reinstall it or see `musician plugins`")
+                              hint=info.hint or "reinstall it or see `musician plugins`")
         return info
 
     def unknown_message(self, name: str) -> str:

@@ -47,6 +47,7 @@ from musician.interfaces import (
 from musician.progress import SILENT, Progress
 from musician.registry import PluginInfo, PluginRegistry
 from musician.types import Audio, GroundTruth, MetricSpec, Score, Take, Target, flatten_metrics
+from musician.truth import TruthLog
 from musician.world import World
 
 log = logging.getLogger(__name__)
@@ -89,6 +90,8 @@ class RunResult:
     components: Components
     world: World
     artifacts: dict[str, Audio] = field(default_factory=dict)
+    truth: TruthLog = field(default_factory=TruthLog)
+    """The ground truth of every take of :attr:`world` (the learner never saw it)."""
 
 
 def resolve_config(info: PluginInfo, *layers: Mapping[str, Any]) -> Any:
@@ -139,7 +142,9 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
         streams = np.random.SeedSequence(seed).spawn(3)
         contexts = [RunContext(seed, np.random.default_rng(s), progress, workdir) for s in streams]
         timestep = float(getattr(config, "timestep_s", 0.001))
-        world = World(parts.backend, parts.instrument, parts.actuator, seed=seed, timestep_s=timestep)
+        truth = TruthLog()  # the learner gets the world, never this log
+        world = World(parts.backend, parts.instrument, parts.actuator, seed=seed, timestep_s=timestep,
+                      truth=truth)
         log.info("exploring")
         experience = parts.learner.explore(world, Target(audio, (), source), contexts[0])
         log.info("fitting")
@@ -168,16 +173,16 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
         except AudioInputError as exc:
             log.warning("the performance could not be heard: %s", exc.message)
         inputs = EvaluationInputs(target=target, performance=performance,
-                                  truth=world.truth_log[-1] if world.truth_log else GroundTruth(),
+                                  truth=truth.last if len(truth) else GroundTruth(),
                                   score=score, performance_percepts=performance_percepts,
                                   learner_report=parts.learner.report(),
-                                  truth_log=tuple(world.truth_log))
+                                  truth_log=truth.takes)
         metrics = flatten_metrics(parts.evaluator.evaluate(inputs))
         if plots_dir is not None:
             plots_dir.mkdir(parents=True, exist_ok=True)
             parts.evaluator.plot(inputs, metrics, plots_dir)
         return RunResult(config, target, score, performance, metrics, parts.evaluator.metric_specs,
-                         parts.learner, inputs, parts, world, dict(parts.learner.artifacts()))
+                         parts.learner, inputs, parts, world, dict(parts.learner.artifacts()), truth)
     except BaseException:
         parts.close()
         raise

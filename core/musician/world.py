@@ -5,7 +5,9 @@ step the instrument listens for excitations; every control period the actuator t
 command into controls and its sensors are read; the largest contact force is tracked against the
 instrument's safety limit. Afterwards the instrument's audio model turns the excitations into
 audio. The robot gets a :class:`~musician.types.Take`; the simulation's
-:class:`~musician.types.GroundTruth` goes to :attr:`World.truth_log`, which only evaluators read.
+:class:`~musician.types.GroundTruth` goes to the :class:`~musician.truth.TruthLog` handed to the
+world by whoever built it (the runner), never to the world's users: reading ``world.truth_log`` or
+``world.last_truth`` raises :class:`~musician.errors.TruthAccessError`.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 
 from musician.errors import SimulationError
 from musician.interfaces import Actuator, Instrument, PhysicsBackend
+from musician.truth import TruthLog, truth_access_error
 from musician.types import Excitation, GroundTruth, Take
 
 log = logging.getLogger(__name__)
@@ -33,17 +36,19 @@ class World:
         Seeds the world's random generator (audio noise, engine randomness).
     timestep_s:
         Physics step in seconds.
+    truth:
+        Where the ground truth of each take is recorded; the caller keeps it (the world exposes
+        none). ``None``: a log nobody reads.
     """
 
     def __init__(self, backend: PhysicsBackend, instrument: Instrument, actuator: Actuator,
-                 seed: int = 0, timestep_s: float = 0.001) -> None:
+                 seed: int = 0, timestep_s: float = 0.001, truth: TruthLog | None = None) -> None:
         self.backend = backend
         self.instrument = instrument
         self.actuator = actuator
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
-        self.truth_log: list[GroundTruth] = []
-        """Ground truth of every take, in order: for evaluators only."""
+        self._truth = truth if truth is not None else TruthLog()
         backend.load([instrument.model(), actuator.model()], timestep_s=timestep_s)
         self.reset()
 
@@ -62,7 +67,7 @@ class World:
 
         ``duration_s`` defaults to the end of the last command plus one second. Commands run one
         at a time; a command that starts while another runs replaces it. The ground truth is
-        appended to :attr:`truth_log`.
+        recorded in the world's :class:`~musician.truth.TruthLog`.
         """
         if reset:
             self.reset()
@@ -108,17 +113,20 @@ class World:
             raise SimulationError("the simulation produced NaN joint states",
                                   hint="reduce the timestep or the command strength")
         audio = instrument.sound(excitations, duration_s, self.rng)
-        self.truth_log.append(GroundTruth(tuple(excitations), max_force, duration_s,
-                                          dict(instrument.truth())))
+        self._truth.record(GroundTruth(tuple(excitations), max_force, duration_s,
+                                       dict(instrument.truth())))
         sensor_rate = 1.0 / (steps_per_control * dt)
         return Take(audio, {k: np.asarray(v) for k, v in sensors.items()}, sensor_rate, plan)
 
     @property
+    def truth_log(self) -> list[GroundTruth]:
+        """Not available: raises TruthAccessError (the truth is the world builder's TruthLog)."""
+        raise truth_access_error("truth_log")
+
+    @property
     def last_truth(self) -> GroundTruth:
-        """Ground truth of the latest take (evaluators only)."""
-        if not self.truth_log:
-            raise SimulationError("no take has been performed yet")
-        return self.truth_log[-1]
+        """Not available: raises TruthAccessError (the truth is the world builder's TruthLog)."""
+        raise truth_access_error("last_truth")
 
     def close(self) -> None:
         """Close backend, instrument and actuator. Safe to call more than once."""

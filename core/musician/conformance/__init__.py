@@ -9,7 +9,11 @@ declares (see :mod:`musician.conformance.checks`). In pytest, two lines test a p
     def test_drum_pad(check):
         check()
 
-``musician check --plugin NAME`` prints the same checks, one line each.
+``musician check --plugin NAME`` prints the same checks, one line each; ``musician check --list``
+prints every check with what it guards. Static checks (registration, config, metric specs, the
+audio model, the model loading in its backend) run first; the pipeline checks share one small run.
+A check whose prerequisite failed is reported as ``not run`` with the cause in a few words; the
+cause itself is reported in full by the one check that guards it.
 """
 
 from __future__ import annotations
@@ -18,12 +22,16 @@ import atexit
 import functools
 import logging
 import shutil
-import traceback
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
-from musician.conformance.checks import CheckContext, CheckSkipped, generate_checks, new_context
-from musician.errors import MusicianError
+from musician.conformance.checks import (
+    CheckSpec,
+    all_checks,
+    generate_checks,
+    new_context,
+)
+from musician.conformance.context import CheckContext, CheckSkipped, NotRun, describe
 from musician.registry import PluginRegistry
 
 log = logging.getLogger(__name__)
@@ -31,52 +39,70 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class CheckResult:
-    """The outcome of one check: ``status`` is ``"passed"``, ``"failed"`` or ``"skipped"``."""
+    """The outcome of one check: ``status`` is ``"passed"``, ``"failed"``, ``"skipped"`` or
+    ``"not run"`` (something it needs failed; ``reason`` says what)."""
 
     name: str
     status: str
     reason: str = ""
 
 
-def _reason(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    if not isinstance(exc, (AssertionError, MusicianError, CheckSkipped)):
-        text = f"{type(exc).__name__}: {text}"
-        frames = traceback.extract_tb(exc.__traceback__)
-        if frames:
-            last = frames[-1]
-            text += f" (at {last.filename.rsplit('/', 1)[-1]}:{last.lineno})"
-    return " ".join(text.split())[:500]
+def run_check(spec: CheckSpec, ctx: CheckContext, specs: dict[str, CheckSpec] | None = None) -> CheckResult:
+    """Run one check (its prerequisites first, each once per context) and return its result."""
+    if spec.name in ctx.outcomes:
+        return ctx.outcomes[spec.name]
+    specs = specs if specs is not None else {s.name: s for s in generate_checks(ctx.info)}
+    for need in spec.needs:
+        if need in specs and run_check(specs[need], ctx, specs).status in ("failed", "not run"):
+            result = CheckResult(spec.name, "not run", f"{need} failed")
+            ctx.outcomes[spec.name] = result
+            return result
+    try:
+        spec.function(ctx)
+    except CheckSkipped as exc:
+        result = CheckResult(spec.name, "skipped", describe(exc))
+    except NotRun as exc:
+        result = CheckResult(spec.name, "not run", describe(exc))
+    except Exception as exc:  # a failing check reports; the kit goes on
+        log.debug("check %s failed", spec.name, exc_info=True)
+        result = CheckResult(spec.name, "failed", describe(exc))
+    else:
+        result = CheckResult(spec.name, "passed")
+    ctx.outcomes[spec.name] = result
+    return result
 
 
 def iter_checks(name: str, registry: PluginRegistry | None = None) -> Iterator[CheckResult]:
-    """Run each check of plugin ``name`` and yield its result as it completes."""
+    """Run each check of plugin ``name`` (static ones first) and yield its result as it completes."""
     registry = registry or PluginRegistry()
     info = registry.load(name)
     if info.status != "ok":
-        yield CheckResult("plugin_loads", "failed", info.reason)
+        reason = info.reason + (f" (hint: {info.hint})" if info.hint else "")
+        yield CheckResult("plugin_loads", "failed", f"plugin {name!r} does not load: {reason}")
         return
     yield CheckResult("plugin_loads", "passed")
     ctx = new_context(registry, info)
+    specs = generate_checks(info)
+    by_name = {s.name: s for s in specs}
     try:
-        for check_name, check in generate_checks(info):
-            try:
-                check(ctx)
-            except CheckSkipped as exc:
-                yield CheckResult(check_name, "skipped", _reason(exc))
-            except Exception as exc:  # a failing check reports; the kit goes on
-                log.debug("check %s failed", check_name, exc_info=True)
-                yield CheckResult(check_name, "failed", _reason(exc))
-            else:
-                yield CheckResult(check_name, "passed")
+        for spec in specs:
+            yield run_check(spec, ctx, by_name)
     finally:
         ctx.close()
         shutil.rmtree(ctx.workdir, ignore_errors=True)
 
 
 def check_plugin(name: str, registry: PluginRegistry | None = None) -> list[CheckResult]:
-    """One result per check of plugin ``name`` (passed, failed or skipped, with the reason)."""
+    """One result per check of plugin ``name`` (passed, failed, skipped or not run, with the
+    reason)."""
     return list(iter_checks(name, registry))
+
+
+def list_checks() -> list[tuple[str, str, str]]:
+    """``(name, stage, what it guards)`` for every check of the kit, in the order they run."""
+    return [("plugin_loads", "static", "The plugin imports and registers without error (config "
+             "fields with defaults, valid check_overrides keys, valid names).")] + [
+        (s.name, s.stage, s.guards) for s in all_checks()]
 
 
 @functools.lru_cache(maxsize=None)
@@ -98,29 +124,34 @@ def _shared_context(name: str) -> CheckContext | None:
 
 
 def parametrize_with_checks(name: str) -> Callable:
-    """A pytest decorator: one test per check of plugin ``name``; the test calls ``check()``."""
+    """A pytest decorator: one test per check of plugin ``name``; the test calls ``check()``.
+
+    A failed check fails its test with the check's reason; a check that does not apply, or whose
+    prerequisite failed, is skipped with the reason."""
     import pytest
 
     registry = PluginRegistry()
     info = registry.load(name)
     if info.status != "ok":
-        reason = info.reason
+        reason = info.reason + (f" (hint: {info.hint})" if info.hint else "")
 
         def broken() -> None:
             raise AssertionError(f"plugin {name!r} does not load: {reason}")
 
         return pytest.mark.parametrize("check", [broken], ids=["plugin_loads"])
     params = []
-    for check_name, check in generate_checks(info):
-        def bound(check=check) -> None:
+    for spec in generate_checks(info):
+        def bound(spec=spec) -> None:
             ctx = _shared_context(name)
             assert ctx is not None
-            try:
-                check(ctx)
-            except CheckSkipped as exc:
-                pytest.skip(str(exc))
-        params.append(pytest.param(bound, id=check_name))
+            result = run_check(spec, ctx)
+            if result.status == "failed":
+                raise AssertionError(result.reason)
+            if result.status in ("skipped", "not run"):
+                pytest.skip(f"{result.status}: {result.reason}")
+        params.append(pytest.param(bound, id=spec.name))
     return pytest.mark.parametrize("check", params)
 
 
-__all__ = ["CheckResult", "check_plugin", "iter_checks", "parametrize_with_checks"]
+__all__ = ["CheckResult", "check_plugin", "iter_checks", "list_checks", "parametrize_with_checks",
+           "run_check"]

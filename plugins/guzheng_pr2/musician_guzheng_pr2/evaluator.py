@@ -156,6 +156,7 @@ class GuzhengEvaluator(Evaluator):
         key = str(sorted(report.get("fig7", {})))
         if key in self._truth_cache:
             return self._truth_cache[key]
+        from musician.truth import TruthLog
         from musician.world import World
         from musician_backends.pybullet_backend import PybulletBackend
 
@@ -164,7 +165,9 @@ class GuzhengEvaluator(Evaluator):
 
         c = self.config
         instrument, actuator = GuzhengInstrument(c), KukaPlectrum(c)
-        world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=c.timestep_s)
+        truth_log = TruthLog()
+        world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=c.timestep_s,
+                      truth=truth_log)
         out: dict[str, np.ndarray] = {}
         try:
             for s_key, (head, bridge) in report["frozen"].items():
@@ -178,7 +181,7 @@ class GuzhengEvaluator(Evaluator):
                     cmd = PluckCommand(s, d, float(eta), float(dy), c.delta_z_m, c.rho_rad).array()
                     world.reset(seed=int(np.random.SeedSequence([991, s, d + 1, k]).generate_state(1)[0]))
                     world.perform([(0.0, cmd)], duration_s=actuator.command_duration_s(cmd) + 0.05)
-                    sounded = [e for e in world.last_truth.excitations if e.strength >= AUDIBLE_M]
+                    sounded = [e for e in truth_log.last.excitations if e.strength >= AUDIBLE_M]
                     valid.append(len(sounded) == 1 and sounded[0].element == midi)
                 out[fkey] = np.array(valid, bool)
         finally:
