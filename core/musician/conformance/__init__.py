@@ -53,8 +53,10 @@ def run_check(spec: CheckSpec, ctx: CheckContext, specs: dict[str, CheckSpec] | 
         return ctx.outcomes[spec.name]
     specs = specs if specs is not None else {s.name: s for s in generate_checks(ctx.info)}
     for need in spec.needs:
-        if need in specs and run_check(specs[need], ctx, specs).status in ("failed", "not run"):
-            result = CheckResult(spec.name, "not run", f"{need} failed")
+        prerequisite = run_check(specs[need], ctx, specs) if need in specs else None
+        if prerequisite is not None and prerequisite.status in ("failed", "not run"):
+            reason = f"{need} failed" if prerequisite.status == "failed" else prerequisite.reason
+            result = CheckResult(spec.name, "not run", reason)
             ctx.outcomes[spec.name] = result
             return result
     try:

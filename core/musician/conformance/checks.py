@@ -55,7 +55,7 @@ class CheckSpec:
     @property
     def guards(self) -> str:
         """The first line of the check's docstring."""
-        return (self.function.__doc__ or "").strip().splitlines()[0]
+        return " ".join((self.function.__doc__ or "").strip().split("\n\n")[0].split())
 
     def __iter__(self):  # ``for name, function in generate_checks(info)`` keeps working
         return iter((self.name, self.function))

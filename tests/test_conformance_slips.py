@@ -1,0 +1,137 @@
+"""The conformance kit catches the mistakes a plugin author makes: each slip below is a small source
+substitution in the toy bell plugin (tests/fixtures/toy_bell.py) and must be flagged by the check
+that guards it, with a message naming the cause; the good toy passes every check."""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+import sys
+from dataclasses import dataclass
+
+import pytest
+
+from conftest import toy_source, write_distribution
+from musician.conformance import check_plugin
+from musician.registry import PluginRegistry
+
+
+@dataclass(frozen=True)
+class Slip:
+    """A mistake: ``old`` replaced by ``new`` in the toy's source; ``check`` must fail with a
+    reason containing each of ``names``."""
+
+    old: str
+    new: str
+    check: str
+    names: tuple[str, ...]
+
+
+SLIPS: dict[str, Slip] = {
+    "safety_body_typo": Slip('return ("bell",)', 'return ("bel",)',
+                             "model_loads_in_declared_backend", ("safety body 'bel'",)),
+    "spring_joint_typo": Slip('joint_springs={"hammer": JointSpring(0.0)}',
+                              'joint_springs={"hamer": JointSpring(0.0)}',
+                              "model_loads_in_declared_backend", ("hamer",)),
+    "control_name_typo": Slip('return {"hammer": 1.0 + 0.2 * gain', 'return {"hamer": 1.0 + 0.2 * gain',
+                              "model_loads_in_declared_backend", ("controls", "hamer")),
+    "body_name_typo_in_listen": Slip('backend.body_position("hammer")', 'backend.body_position("hamer")',
+                                     "model_loads_in_declared_backend", ("unknown body 'hamer'",)),
+    "unseeded_randomness_in_plan": Slip(
+        "np.array([1.0], np.float32)) for n in target.percepts]",
+        "np.random.default_rng().uniform(0.9, 1.1, 1).astype(np.float32)) for n in target.percepts]",
+        "plan_is_deterministic", ("deterministic",)),
+    "list_valued_metric": Slip('"count_ok": float(len(want) == len(got))',
+                               '"count_ok": [float(len(want) == len(got))]',
+                               "metrics_documented_and_serialisable", ("count_ok", "list")),
+    "config_field_without_default": Slip("trials: int = 6", "trials: int", "plugin_loads",
+                                         ("config field 'trials' has no default",)),
+    "missing_uses_backend": Slip('registrar.uses_backend("toy_slide")', "pass",
+                                 "components_registered", ("uses_backend",)),
+    "safety_limit_below_a_full_strike": Slip("max_contact_force_n=10.0", "max_contact_force_n=7.0",
+                                             "safety_limits_hold_over_the_action_space",
+                                             ("7.00 N", "corner")),
+    "load_accepts_a_foreign_model": Slip('data.get("format") != MODEL_FORMAT', "False",
+                                         "learner_load_rejects_foreign_or_corrupt_model",
+                                         ("accepted", "another format")),
+    "learner_reads_ground_truth": Slip("heard = self.extractor_.extract(take.audio)",
+                                       "heard = world.last_truth.excitations",
+                                       "learner_cannot_read_ground_truth", ("world.last_truth",)),
+    "keyerror_in_plan_for_a_foreign_pitch": Slip(
+        "            if n.pitch != PITCH:\n", "            if {PITCH: False}[n.pitch]:\n",
+        "plan_rejects_foreign_targets", ("KeyError", "not one of the instrument's notes")),
+    "misspelt_check_overrides_key": Slip('check_overrides({"trials": 2})', 'check_overrides({"trails": 2})',
+                                         "plugin_loads", ("check_overrides", "'trails'")),
+    "evaluator_prefers_heard_notes_over_the_score": Slip(
+        "want = [n.onset_s for n in (inputs.score or inputs.target.percepts)]",
+        "want = [n.onset_s for n in (inputs.target.percepts or inputs.score)]",
+        "evaluator_judges_against_the_true_score", ("inputs.score",)),
+    "extractor_deaf_to_foreign_audio": Slip(
+        "        if BROKEN:\n            return []\n",
+        "        if BROKEN or float(np.abs(audio.samples).max()) > 0.32:\n            return []\n",
+        "percepts_hear_core_rendered_tones", ("core-rendered", "heard 0")),
+}
+"""The slips an author planted in a plugin written from the guide (the first 13), and two the kit
+could not see before."""
+
+
+def slipped_source(slip: Slip) -> str:
+    """The toy's source with one slip; it runs on the good toy's backend (a backend name is
+    registered once)."""
+    source = toy_source()
+    assert source.count(slip.old) == 1, f"{slip.old!r} must occur once in the toy"
+    source = source.replace(slip.old, slip.new)
+    return source.replace('registrar.backend("toy_slide", SlideBackend)', "pass")
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    """The kit's results for the good toy and every slipped toy, by plugin name (one install)."""
+    modules = {"toy_good": toy_source()}
+    modules.update({f"toy_{name}": slipped_source(slip) for name, slip in SLIPS.items()})
+    root = write_distribution(tmp_path_factory.mktemp("slips"), "toy-slips",
+                              {m.removeprefix("toy_"): m for m in modules}, modules)
+    sys.path.insert(0, str(root))
+    try:
+        eps = [ep for d in md.distributions(path=[str(root)]) for ep in d.entry_points
+               if ep.group == "musician"]
+        registry = PluginRegistry(eps)
+        return {name: {r.name: r for r in check_plugin(name, registry)}
+                for name in ["good", *SLIPS]}
+    finally:
+        sys.path.remove(str(root))
+        for module in modules:
+            sys.modules.pop(module, None)
+
+
+def test_the_good_toy_passes_every_check(results):
+    flagged = {n: r.reason for n, r in results["good"].items() if r.status != "passed"}
+    assert not flagged, flagged
+    assert len(results["good"]) >= 28
+
+
+@pytest.mark.parametrize("name", list(SLIPS))
+def test_each_slip_is_caught_by_its_check_naming_the_cause(results, name):
+    slip, outcome = SLIPS[name], results[name]
+    result = outcome[slip.check]
+    assert result.status == "failed", (slip.check, result, [r for r in outcome.values() if r.status != "passed"])
+    for text in slip.names:
+        assert text in result.reason, result.reason
+    static = {"plugin_loads", "components_registered", "config_validation",
+              "check_overrides_are_config_keys", "metric_specs_documented",
+              "instrument_declares_notes_and_limits", "instrument_audio",
+              "model_loads_in_declared_backend", "close_twice_is_safe"}
+    if slip.check not in static:  # a pipeline slip leaves every static check passing
+        assert all(outcome[c].status == "passed" for c in static if c in outcome), outcome
+
+
+def test_one_root_cause_is_reported_once(results):
+    outcome = results["body_name_typo_in_listen"]
+    mentions = [r.name for r in outcome.values() if "hamer" in r.reason]
+    assert mentions == ["model_loads_in_declared_backend"]
+    pipeline = [r for r in outcome.values() if r.status == "not run"]
+    assert len(pipeline) >= 12 and all(r.reason == "model_loads_in_declared_backend failed" for r in pipeline)
+    truth = results["learner_reads_ground_truth"]
+    assert truth["pipeline_runs"].status == "not run"
+    assert [r.name for r in truth.values() if "last_truth" in r.reason] == ["learner_cannot_read_ground_truth"]
+    assert all("learner_cannot_read_ground_truth" in r.reason
+               for r in truth.values() if r.status == "not run")
