@@ -85,6 +85,20 @@ def test_check_passes_the_good_toy_and_fails_the_broken_one(site):
             "same_seed_same_audio_and_metrics"} <= failed
 
 
+def test_check_list_prints_every_check_and_failures_show_their_hint(site):
+    _, env = site
+    listed = musician(env, "check", "--list")
+    assert listed.returncode == 0
+    lines = listed.stdout.splitlines()
+    assert len(lines) >= 28 and all(": " in line for line in lines)
+    for name in ("plan_rejects_foreign_targets", "learner_cannot_read_ground_truth",
+                 "safety_limits_hold_over_the_action_space", "percepts_hear_core_rendered_tones"):
+        assert any(line.startswith(name + " [pipeline]: ") for line in lines), name
+    crash = musician(env, "check", "--plugin", "crash")
+    assert crash.returncode == 1 and "no_such_module_anywhere" in crash.stdout
+    assert "(hint: reinstall it" in crash.stdout
+
+
 def test_pytest_integration_runs_every_check_as_a_test(site, pytester, monkeypatch):
     _, env = site
     monkeypatch.setenv("PYTHONPATH", env["PYTHONPATH"])

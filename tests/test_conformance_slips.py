@@ -135,3 +135,35 @@ def test_one_root_cause_is_reported_once(results):
     assert [r.name for r in truth.values() if "last_truth" in r.reason] == ["learner_cannot_read_ground_truth"]
     assert all("learner_cannot_read_ground_truth" in r.reason
                for r in truth.values() if r.status == "not run")
+
+
+def test_a_registration_error_reads_once_with_its_own_hint(results):
+    reason = results["config_field_without_default"]["plugin_loads"].reason
+    assert reason.count("config_field_without_default") == 1, reason
+    assert "hint: give BellConfig.trials a default value" in reason and "reinstall" not in reason
+
+
+def test_backend_less_plugin_is_told_to_name_one_not_given_a_none_backend(results):
+    outcome = results["missing_uses_backend"]
+    assert not [r for r in outcome.values() if "None" in r.reason]
+    assert outcome["close_twice_is_safe"].status == "not run"
+    assert outcome["close_twice_is_safe"].reason == "components_registered failed"
+
+
+def test_the_world_a_learner_gets_raises_on_ground_truth(tmp_path):
+    """By API, not by convention: the world records truth only into its builder's TruthLog."""
+    from musician.errors import TruthAccessError
+    from musician.truth import TruthLog
+    from musician.world import World
+
+    module = {}
+    exec(compile(toy_source(), "toy_bell.py", "exec"), module)
+    config = module["BellConfig"]()
+    truth = TruthLog()
+    world = World(module["SlideBackend"](), module["Bell"](config), module["Hammer"](config), truth=truth)
+    world.perform([(0.1, module["np"].array([1.5], module["np"].float32))], duration_s=1.0)
+    for name in ("truth_log", "last_truth"):
+        with pytest.raises(TruthAccessError, match="only the evaluator"):
+            getattr(world, name)
+    assert len(truth) == 1 and len(truth.last.excitations) == 1
+    assert 0 < truth.last.max_contact_force_n < 10.0

@@ -36,6 +36,8 @@ def describe(exc: BaseException) -> str:
         text = exc.message + (f" (hint: {exc.hint})" if exc.hint else "")
     else:
         text = str(exc).strip() or type(exc).__name__
+    if isinstance(exc, AssertionError) and "\nassert " in text:
+        text = text.split("\nassert ", 1)[0]  # pytest's assertion rewriting adds the expression
     if not isinstance(exc, (AssertionError, MusicianError, CheckSkipped, NotRun)):
         text = f"{type(exc).__name__}: {text}"
         where = location(exc)

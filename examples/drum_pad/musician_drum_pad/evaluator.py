@@ -28,7 +28,8 @@ METRICS = {
 
 
 class DrumEvaluator(Evaluator):
-    """Greedy matching in time order; each performed hit matches at most one target hit."""
+    """Greedy matching in time order; each performed hit matches at most one target hit. The
+    target hits are those of the true score (``--score``) when one is given, else those heard."""
 
     def __init__(self, config, instrument) -> None:
         self.config, self.instrument = config, instrument
@@ -38,7 +39,9 @@ class DrumEvaluator(Evaluator):
         return METRICS
 
     def _hits(self, inputs: EvaluationInputs) -> tuple[list[NoteEvent], list[NoteEvent]]:
-        want = list(inputs.target.percepts) or list(inputs.score or ())
+        # The true score, when one is given, is what should have been played; what was heard
+        # in the target recording is only the robot's belief about it.
+        want = list(inputs.score) if inputs.score is not None else list(inputs.target.percepts)
         got = list(inputs.performance_percepts)
         if not got:
             try:

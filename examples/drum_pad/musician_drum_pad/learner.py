@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from musician import AudioInputError, Learner, PluginError, SimulationError, Target
+from musician.targets import require_playable
 
 FORMAT = "musician-drum-pad/loudness-map/1"
 """Tag of the saved model file, checked on load."""
@@ -21,7 +22,7 @@ class LoudnessMap(Learner):
     delay (s) from command to heard onset at each strength. It learns only from what it hears."""
 
     def __init__(self, config, instrument, actuator, extractor) -> None:
-        self.config, self.hearing = config, extractor
+        self.config, self.hearing, self.notes = config, extractor, tuple(instrument.notes)
         self.strength = self.loudness_db = self.latency_s = np.zeros(0)
 
     def explore(self, world, target: Target, context) -> list[dict[str, float]]:
@@ -53,11 +54,12 @@ class LoudnessMap(Learner):
         self.latency_s = np.array([r["latency_s"] for r in rows])
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
-        """One strike per heard hit, started early by the learned latency."""
+        """One strike per heard hit, started early by the learned latency; TargetError for a
+        target with no hits or with notes that are not the pad's."""
         if len(self.strength) == 0:
             raise PluginError("the drum pad learner has not been fitted or loaded")
         plan = []
-        for note in target.percepts:
+        for note in require_playable(target, self.notes, "the drum pad"):
             loudness = note.loudness_db if note.loudness_db is not None else np.median(self.loudness_db)
             s = float(np.interp(loudness, self.loudness_db, self.strength))
             latency = float(np.interp(s, self.strength, self.latency_s))

@@ -31,8 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from musician.errors import PluginError
+from musician.errors import PluginError, TargetError
 from musician.interfaces import Learner, RunContext
+from musician.targets import require_playable
 from musician.types import Take, Target
 
 from musician_guzheng_pr2.config import GuzhengConfig
@@ -497,9 +498,16 @@ class GuzhengLearner(Learner):
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """Plucks for the target notes: MIDI velocities map linearly onto each string's explored
-        loudness range; notes of unexplored strings move by octaves to an explored string."""
-        notes = [n for n in target.percepts if n.pitch is not None]
-        if not notes or not self.models:
+        loudness range; notes of unexplored strings move by octaves to an explored string.
+        Notes of unknown pitch are skipped; TargetError for a target with no note of known pitch
+        or with a pitch no string has."""
+        pitched = tuple(n for n in target.percepts if n.pitch is not None)
+        if target.percepts and not pitched:
+            raise TargetError("no note of the target has a known pitch",
+                              hint="give a melody the guzheng's strings can play")
+        notes = list(require_playable(Target(target.audio, pitched, target.source),
+                                      self.instrument.notes, "the guzheng"))
+        if not self.models:
             return []
         velocities = np.array([n.velocity for n in notes], float)
         vmin, vmax = float(velocities.min()), float(velocities.max())
@@ -550,7 +558,7 @@ class GuzhengLearner(Learner):
             raise PluginError(f"no {MODEL_NAME} in {str(directory)!r}", hint="save a guzheng_pr2 model first")
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise PluginError(f"{path} is not valid JSON: {exc}") from None
         if not isinstance(data, dict) or data.get("format") != "guzheng_pr2/1":
             raise PluginError(f"{path} is not a guzheng_pr2 model")

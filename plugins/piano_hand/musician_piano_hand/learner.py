@@ -25,7 +25,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from musician.errors import AudioInputError, PluginError
+from musician.errors import AudioInputError, PluginError, TargetError
 from musician.interfaces import Learner, RunContext
 from musician.types import Audio, NoteEvent, Take, Target, hz_to_midi, midi_to_hz, note_name
 
@@ -321,6 +321,8 @@ class PlayByEar(Learner):
         """One activation sequence A(t) that replays the heard notes (Eq. 7)."""
         c = self.config
         models = self._models()
+        if not target.percepts:
+            raise TargetError("the target holds no notes", hint="give a melody on the babbled notes")
         pitches = [models.class_pitch(i) for i in range(N_FINGERS)]
         unknown = [n for n in target.percepts if n.pitch not in pitches]
         if unknown:

@@ -17,7 +17,7 @@ from musician.interfaces import EvaluationInputs, Evaluator
 from musician.types import MetricSpec
 
 from musician_xylophone_psyonic.config import XylophoneConfig
-from musician_xylophone_psyonic.percepts import (detect_strikes, dtw_cost, match_strikes,
+from musician_xylophone_psyonic.percepts import (Strikes, detect_strikes, dtw_cost, match_strikes,
                                                  power_spectrogram, shape_features)
 
 METRICS: dict[str, MetricSpec] = {
@@ -79,13 +79,24 @@ class StrikeEvaluator(Evaluator):
         count = max(1, len(y) // n)
         return [self._episode(y[i * n:(i + 1) * n]) for i in range(count)]
 
+    def score_strikes(self, score: Any, heard: Strikes) -> Strikes:
+        """The true score's strikes within one episode: its onsets (s), with the peak amplitudes
+        heard in the reference (same index), else the note's velocity / 127."""
+        notes = [n for n in score if n.onset_s < self.config.episode_s]
+        amplitudes = [float(heard.amplitudes[i]) if i < len(heard) else n.velocity / 127.0
+                      for i, n in enumerate(notes)]
+        return Strikes(np.array([n.onset_s for n in notes], float), np.array(amplitudes, float))
+
     def evaluate(self, inputs: EvaluationInputs) -> dict[str, float | int | bool | None]:
-        """The metrics over all evaluation episodes."""
+        """The metrics over all evaluation episodes, against the strikes of the true score
+        (``--score``) when one is given, else against those heard in the reference audio."""
         sr = self.config.sample_rate
         if inputs.target.audio is None:
             raise ValueError("the xylophone evaluator needs the reference audio")
         ref_y = self._episode(inputs.target.audio.samples)
         ref = detect_strikes(ref_y, sr, self.config)
+        if inputs.score is not None:
+            ref = self.score_strikes(inputs.score, ref)
         ref_features = shape_features(ref_y, sr, self.config.n_mels)
         amp_errors, time_errors, hits, dtws, counts, peaks = [], [], [], [], [], []
         for y in self.episodes(inputs):
