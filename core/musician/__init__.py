@@ -6,7 +6,15 @@ signal processing (:mod:`musician.dsp`), the world loop (:mod:`musician.world`),
 ``musician`` command line.
 """
 
-from musician.errors import AudioInputError, ConfigError, MusicianError, PluginError, SimulationError
+from musician.errors import (
+    AudioInputError,
+    ConfigError,
+    MusicianError,
+    PluginError,
+    SimulationError,
+    TargetError,
+    TruthAccessError,
+)
 from musician.hookspecs import hookimpl
 from musician.interfaces import (
     Actuator,
@@ -39,6 +47,7 @@ __version__ = "0.1.0"
 __all__ = [
     "__version__", "hookimpl",
     "MusicianError", "ConfigError", "PluginError", "AudioInputError", "SimulationError",
+    "TargetError", "TruthAccessError",
     "Actuator", "Evaluator", "EvaluationInputs", "Instrument", "JointSpring", "Learner",
     "ModelPart", "PerceptExtractor", "PhysicsBackend", "RunContext",
     "Audio", "Contact", "Excitation", "GroundTruth", "JointState", "MetricSpec", "NoteEvent",

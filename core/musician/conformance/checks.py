@@ -212,6 +212,8 @@ def check_model_loads_in_declared_backend(ctx: CheckContext) -> None:
         world.reset(0)
     finally:
         backend.close()
+        instrument.close()
+        actuator.close()
 
 
 def check_close_twice_is_safe(ctx: CheckContext) -> None:
