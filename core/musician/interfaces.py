@@ -343,7 +343,9 @@ class Learner(abc.ABC):
     def explore(self, world: "World", target: Target, context: RunContext) -> Any:
         """Gather experience in ``world`` (babbling, exploration, RL rollouts). ``target`` is
         given for learners whose reward depends on it (its ``percepts`` are empty at this point);
-        others ignore it. Returns the experience, which :meth:`fit` receives."""
+        others ignore it. The world holds no ground truth: ``world.truth_log`` and
+        ``world.last_truth`` raise :class:`~musician.errors.TruthAccessError`. Returns the
+        experience, which :meth:`fit` receives."""
 
     @abc.abstractmethod
     def fit(self, experience: Any, context: RunContext) -> None:
@@ -360,7 +362,10 @@ class Learner(abc.ABC):
 
     @abc.abstractmethod
     def plan(self, target: Target) -> list[tuple[float, Any]]:
-        """Commands that reproduce ``target``: ``(start_s, command)`` pairs, deterministic."""
+        """Commands that reproduce ``target``: ``(start_s, command)`` pairs, deterministic.
+        A target it cannot play (no notes, a pitch outside the instrument's notes, an unpitched
+        note for a pitched instrument) raises :class:`~musician.errors.TargetError` (see
+        :func:`musician.targets.require_playable`)."""
 
     def perform(self, world: "World", plan: list[tuple[float, Any]], context: RunContext) -> Take:
         """Play the plan in the world and return the performance take (default: one reset take)."""
