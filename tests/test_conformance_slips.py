@@ -45,6 +45,9 @@ SLIPS: dict[str, Slip] = {
                                "metrics_documented_and_serialisable", ("count_ok", "list")),
     "config_field_without_default": Slip("trials: int = 6", "trials: int", "plugin_loads",
                                          ("config field 'trials' has no default",)),
+    "config_default_of_the_wrong_type": Slip("strike_speed_m_s: float = 1.0",
+                                             'strike_speed_m_s: float = "fast"', "config_validation",
+                                             ("default of 'strike_speed_m_s' expects a number",)),
     "missing_uses_backend": Slip('registrar.uses_backend("toy_slide")', "pass",
                                  "components_registered", ("uses_backend",)),
     "safety_limit_below_a_full_strike": Slip("max_contact_force_n=10.0", "max_contact_force_n=7.0",
@@ -70,8 +73,8 @@ SLIPS: dict[str, Slip] = {
         "        if BROKEN or float(np.abs(audio.samples).max()) > 0.32:\n            return []\n",
         "percepts_hear_core_rendered_tones", ("core-rendered", "heard 0")),
 }
-"""The slips an author planted in a plugin written from the guide (the first 13), and two the kit
-could not see before."""
+"""The slips an author planted in a plugin written from the guide (the issue's 11, its typos
+counted one by one), a mistyped default, and two mistakes the kit could not see before."""
 
 
 def slipped_source(slip: Slip) -> str:

@@ -18,11 +18,11 @@ import math
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, get_type_hints
 
 import numpy as np
 
-from musician.config import build_config
+from musician.config import build_config, coerce, to_dict
 from musician.errors import AudioInputError, ConfigError, MusicianError, SimulationError, TruthAccessError
 from musician.interfaces import Instrument, Learner, ModelPart, PhysicsBackend
 from musician.conformance.context import CheckContext, CheckSkipped, NotRun, describe
@@ -78,12 +78,19 @@ def check_components_registered(ctx: CheckContext) -> None:
 
 
 def check_config_validation(ctx: CheckContext) -> None:
-    """The config builds from its defaults, and unknown keys or ill-typed values raise ConfigError
-    naming the key."""
+    """The config builds from its defaults, every default is of its field's type, the resolved
+    config (config.json) builds the same config again, and unknown keys or ill-typed values
+    raise ConfigError naming the key."""
     cls = ctx.info.config_class
     if cls is None:
         raise NotRun("no config is registered (see components_registered)")
-    build_config(cls)
+    defaults = build_config(cls)
+    _check_defaults_typed(defaults, "")
+    try:
+        again = build_config(cls, to_dict(defaults))
+    except ConfigError as exc:
+        raise AssertionError(f"the resolved defaults (config.json) do not build again: {exc.message}") from None
+    assert again == defaults, "the resolved defaults (config.json) build a different config"
     try:
         build_config(cls, {"no_such_key_for_conformance": 1})
     except ConfigError as exc:
@@ -98,6 +105,19 @@ def check_config_validation(ctx: CheckContext) -> None:
             assert f.name in exc.message, f"the type error of {f.name!r} must name the key"
         else:
             raise AssertionError(f"config key {f.name!r} accepted 'not-a-number'")
+
+
+def _check_defaults_typed(config: Any, prefix: str) -> None:
+    hints = get_type_hints(type(config))
+    for f in dataclasses.fields(config):
+        value, key = getattr(config, f.name), prefix + f.name
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            _check_defaults_typed(value, key + ".")
+            continue
+        try:
+            coerce(value, hints[f.name], key)
+        except ConfigError as exc:
+            raise AssertionError(f"the default of {exc.message.removeprefix('config key ')}") from None
 
 
 def check_overrides_are_config_keys(ctx: CheckContext) -> None:
