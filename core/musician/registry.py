@@ -211,8 +211,10 @@ class PluginRegistry:
                               hint="install the plugin, then check `musician plugins`")
         if info.status != "not loaded":
             return info
+        imported = False
         try:
             module = self._entry_points[name].load()
+            imported = True
             self.pm.register(module, name=name)
             self.pm.check_pending()
             impls = [i for i in self.pm.hook.register_components.get_hookimpls()
@@ -228,7 +230,8 @@ class PluginRegistry:
             info.hint = exc.hint or "fix the plugin's register_components hook"
         except Exception as exc:  # a plugin's import or registration failed: report, don't crash
             info.status, info.reason = "broken", f"{type(exc).__name__}: {exc}"
-            info.hint = "reinstall it (a dependency may be missing)"
+            info.hint = ("fix the plugin's register_components hook" if imported
+                         else "reinstall it (a dependency may be missing)")
         else:
             info.status = "ok"
         if info.status == "broken":
