@@ -25,7 +25,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from musician.errors import PluginError
+from musician.errors import PluginError, TargetError
 from musician.interfaces import Learner, RunContext
 from musician.targets import require_playable
 from musician.types import Audio, Take, Target
@@ -310,13 +310,17 @@ class PPOLearner(Learner):
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """The learned strike as ``(start_s, action)`` pairs: the policy rolled out on its own
-        commanded joint targets (every move executed exactly). TargetError for a target with no
-        strikes or with a note that is not one of the bars."""
+        commanded joint targets (every move executed exactly). TargetError for a target with
+        neither audio nor notes, or with a note that is not one of the bars."""
         from musician_xylophone_psyonic.config import THUMB_MOVES_DEG, WRIST_MOVES_RAD
 
         if self.policy is None:
             raise PluginError("no policy", hint="train or load one first")
-        require_playable(target, self.instrument.notes, "the xylophone")
+        if target.percepts:  # the strike imitates the target audio; its notes must be bars
+            require_playable(target, self.instrument.notes, "the xylophone")
+        elif target.audio is None:
+            raise TargetError("the target holds neither audio nor notes",
+                              hint="give the recording of a strike to imitate")
         cfg = self.config
         lo, hi = np.deg2rad(cfg.thumb_range_deg)
         q = q_prev = np.deg2rad(cfg.thumb_rest_deg)
