@@ -14,14 +14,21 @@ from conftest import toy_source, write_distribution
 pytest_plugins = ["pytester"]
 
 
+PEEKING_TOY = toy_source().replace(
+    "heard = self.extractor_.extract(take.audio)", "heard = world.last_truth.excitations").replace(
+    'registrar.backend("toy_slide", SlideBackend)', "pass")
+"""The good toy, but its learner reads the simulation's ground truth (on the good toy's backend)."""
+
+
 @pytest.fixture
 def site(tmp_path):
     """A directory with the toy plugins installed, and an env whose PYTHONPATH finds them."""
     root = write_distribution(
         tmp_path / "site", "toy-bells",
-        {"bell": "toy_bell_good", "bad_bell": "toy_bell_broken", "crash": "toy_crash"},
+        {"bell": "toy_bell_good", "bad_bell": "toy_bell_broken", "crash": "toy_crash",
+         "peek": "toy_bell_peek"},
         {"toy_bell_good": toy_source(), "toy_bell_broken": toy_source(broken=True),
-         "toy_crash": "import no_such_module_anywhere\n"})
+         "toy_crash": "import no_such_module_anywhere\n", "toy_bell_peek": PEEKING_TOY})
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
     return root, env
 
@@ -63,6 +70,14 @@ def test_user_errors_are_one_line_with_exit_code_2(site, tmp_path):
     assert missing.returncode == 2 and "does not exist" in missing.stderr
     debug = musician(env, "--debug", "run", "--plugin", "bell", "--set", "trials=many", cwd=tmp_path)
     assert "Traceback" in debug.stderr
+
+
+def test_a_learner_reading_ground_truth_stops_the_run_with_one_line(site, tmp_path):
+    _, env = site
+    result = musician(env, "run", "--plugin", "peek", "--quiet", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    line = result.stderr.strip().splitlines()[-1]
+    assert line.startswith("error: TruthAccessError: world.last_truth was read") and "hint:" in line
 
 
 def test_run_writes_the_run_directory_under_runs_by_default(site, tmp_path):
