@@ -14,14 +14,20 @@ from conftest import toy_source, write_distribution
 pytest_plugins = ["pytester"]
 
 
+PEEKING_TOY = toy_source().replace(
+    "heard = self.extractor_.extract(take.audio)", "heard = world.last_truth.excitations")
+"""The good toy, but its learner reads the simulation's ground truth."""
+
+
 @pytest.fixture
 def site(tmp_path):
     """A directory with the toy plugins installed, and an env whose PYTHONPATH finds them."""
     root = write_distribution(
         tmp_path / "site", "toy-bells",
-        {"bell": "toy_bell_good", "bad_bell": "toy_bell_broken", "crash": "toy_crash"},
+        {"bell": "toy_bell_good", "bad_bell": "toy_bell_broken", "crash": "toy_crash",
+         "peek": "toy_bell_peek"},
         {"toy_bell_good": toy_source(), "toy_bell_broken": toy_source(broken=True),
-         "toy_crash": "import no_such_module_anywhere\n"})
+         "toy_crash": "import no_such_module_anywhere\n", "toy_bell_peek": PEEKING_TOY})
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
     return root, env
 
@@ -65,6 +71,14 @@ def test_user_errors_are_one_line_with_exit_code_2(site, tmp_path):
     assert "Traceback" in debug.stderr
 
 
+def test_a_learner_reading_ground_truth_stops_the_run_with_one_line(site, tmp_path):
+    _, env = site
+    result = musician(env, "run", "--plugin", "peek", "--quiet", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    line = result.stderr.strip().splitlines()[-1]
+    assert line.startswith("error: TruthAccessError: world.last_truth was read") and "hint:" in line
+
+
 def test_run_writes_the_run_directory_under_runs_by_default(site, tmp_path):
     _, env = site
     result = musician(env, "run", "--plugin", "bell", "--quiet", cwd=tmp_path)
@@ -83,6 +97,20 @@ def test_check_passes_the_good_toy_and_fails_the_broken_one(site):
     failed = {line.split()[1].rstrip(":") for line in bad.stdout.splitlines() if line.startswith("FAILED")}
     assert {"instrument_audio", "percepts_recover_rendered_notes",
             "same_seed_same_audio_and_metrics"} <= failed
+
+
+def test_check_list_prints_every_check_and_failures_show_their_hint(site):
+    _, env = site
+    listed = musician(env, "check", "--list")
+    assert listed.returncode == 0
+    lines = listed.stdout.splitlines()
+    assert len(lines) >= 28 and all(": " in line for line in lines)
+    for name in ("plan_rejects_foreign_targets", "learner_cannot_read_ground_truth",
+                 "safety_limits_hold_over_the_action_space", "percepts_hear_core_rendered_tones"):
+        assert any(line.startswith(name + " [pipeline]: ") for line in lines), name
+    crash = musician(env, "check", "--plugin", "crash")
+    assert crash.returncode == 1 and "no_such_module_anywhere" in crash.stdout
+    assert "(hint: reinstall it" in crash.stdout
 
 
 def test_pytest_integration_runs_every_check_as_a_test(site, pytester, monkeypatch):
