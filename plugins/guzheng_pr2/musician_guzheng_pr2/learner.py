@@ -33,6 +33,7 @@ import numpy as np
 
 from musician.errors import PluginError
 from musician.interfaces import Learner, RunContext
+from musician.store import RecordStore
 from musician.types import Take, Target
 
 from musician_guzheng_pr2.config import GuzhengConfig
@@ -98,33 +99,28 @@ def gps_from_records(config: GuzhengConfig, records: list[dict], key: tuple[int,
 
 
 class PluckDatabase:
-    """Append-only JSON-lines file of pluck records (each line flushed as it is written)."""
+    """The pluck records: an append-only :class:`~musician.store.RecordStore` (each record one
+    line, written at once). On opening, a bad line is skipped with a warning and the records after
+    it are kept; a symlinked database is refused without touching what it points to."""
 
     def __init__(self, path: Path) -> None:
-        self.path = path
-        self.records: list[dict] = []
-        if path.is_file():
-            text = path.read_text(encoding="utf-8")
-            for line in text.splitlines():
-                line = line.strip()
-                if not line:
-                    continue
-                try:
-                    self.records.append(json.loads(line))
-                except json.JSONDecodeError:
-                    log.warning("ignoring a truncated last line of %s", path)
-                    break
-            if (text and not text.endswith("\n")) or len(self.records) != len(text.splitlines()):
-                with path.open("w", encoding="utf-8") as f:  # drop a torn last line, keep the rest
-                    for r in self.records:
-                        f.write(json.dumps(r) + "\n")
+        self.store = RecordStore(path, check=_check_record)
+        self.path = self.store.path
+        self.records, _ = self.store.load(repair=True)
 
     def append(self, record: dict) -> None:
-        """Add one record (written and flushed to the operating system at once)."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        with self.path.open("a", encoding="utf-8") as f:
-            f.write(json.dumps(record) + "\n")
+        """Add one record (written to the operating system at once)."""
+        self.store.append(record)
         self.records.append(record)
+
+
+def _check_record(record: dict) -> str | None:
+    """Why a loaded pluck record is unusable, or ``None``."""
+    if record.get("phase") == "noise":
+        return None if isinstance(record.get("noise"), dict) else "a noise record without 'noise'"
+    missing = [k for k in ("phase", "string", "direction", "eta", "delta_y", "delta_z", "rho",
+                           "valid") if k not in record]
+    return f"missing {', '.join(missing)}" if missing else None
 
 
 class GuzhengLearner(Learner):
