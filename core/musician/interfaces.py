@@ -84,6 +84,10 @@ class ModelPart:
     position_motors:
         Joint names driven by position control where the engine needs to be told (PyBullet),
         mapped to the maximum motor force or torque (N or N m).
+    instability_hints:
+        Config keys that usually make this part's simulation blow up (a stiffness or a gain too
+        large for the timestep): a backend that detects an unstable simulation names them in
+        its :class:`~musician.errors.SimulationError`.
     """
 
     name: str
@@ -91,6 +95,7 @@ class ModelPart:
     pybullet: Callable[[int], None] | None = None
     joint_springs: Mapping[str, JointSpring] = field(default_factory=dict)
     position_motors: Mapping[str, float] = field(default_factory=dict)
+    instability_hints: tuple[str, ...] = ()
 
 
 class PhysicsBackend(abc.ABC):

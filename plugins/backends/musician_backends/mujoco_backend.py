@@ -19,10 +19,20 @@ Joints, bodies and actuators are addressed by their MJCF names; unnamed joints a
 :meth:`MujocoBackend.joint_names`. A free or ball joint reports its first position coordinate and
 first velocity coordinate in :meth:`MujocoBackend.joint_state` and cannot be set by
 :meth:`MujocoBackend.set_joint_positions`.
+
+Blow-ups: MuJoCo meets a NaN, infinite or huge position, velocity or acceleration by warning and
+resetting the state (``mjWARN_BADQPOS``/``BADQVEL``/``BADQACC``; ``BADCTRL`` for bad controls), so
+a run would go on from rest and fail later for another reason. :meth:`MujocoBackend.step` counts
+these warnings in ``mjData.warning`` and raises :class:`SimulationError` at the first one, naming
+the parts, the simulated time and the parts' ``instability_hints``. MuJoCo's warning text goes to
+the ``musician_backends.mujoco_backend`` logger instead of stdout and ``MUJOCO_LOG.TXT`` in the
+current directory (:func:`route_mujoco_warnings`).
 """
 
 from __future__ import annotations
 
+import logging
+import re
 from typing import Any, Collection, Mapping, Sequence
 
 import numpy as np
@@ -30,6 +40,30 @@ import numpy as np
 from musician.errors import SimulationError, exception_line
 from musician.interfaces import ModelPart, PhysicsBackend
 from musician.types import Contact, JointState
+
+from musician_backends.instability import hint_keys, instability_error
+
+log = logging.getLogger(__name__)
+
+UNSTABLE_WARNINGS: tuple[str, ...] = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC",
+                                      "mjWARN_BADCTRL")
+"""MuJoCo warnings that mean the simulation blew up (MuJoCo resets the state on the first three)."""
+
+_MESSAGES: list[str] = []
+"""MuJoCo warning texts since the last :meth:`MujocoBackend.step` looked (see
+:func:`route_mujoco_warnings`)."""
+
+
+def _collect_warning(message: str) -> None:
+    _MESSAGES.append(" ".join(str(message).split()))
+    del _MESSAGES[:-100]  # keep the latest only
+
+
+def route_mujoco_warnings(mujoco: Any) -> None:
+    """Send MuJoCo's warnings to this module instead of stdout and ``MUJOCO_LOG.TXT`` (MuJoCo
+    writes that file into the current directory whenever it warns). Idempotent, process-wide."""
+    if mujoco.get_mju_user_warning() is not _collect_warning:
+        mujoco.set_mju_user_warning(_collect_warning)
 
 SECTIONS: tuple[str, ...] = ("default", "asset", "worldbody", "contact", "equality", "tendon",
                              "actuator", "sensor")
@@ -109,6 +143,9 @@ class MujocoBackend(PhysicsBackend):
         self._body_names: tuple[str, ...] = ()
         self._pyramidal = True
         self._geom_masks: dict[frozenset[str], np.ndarray] = {}
+        self._part_names: tuple[str, ...] = ()
+        self._hints: tuple[str, ...] = ()
+        self._unstable: list[tuple[str, Any]] = []
 
     # -- building ------------------------------------------------------------------------------
 
@@ -124,6 +161,7 @@ class MujocoBackend(PhysicsBackend):
             raise SimulationError("the MuJoCo backend is closed", hint="create a new backend")
         if not timestep_s > 0:
             raise SimulationError(f"timestep_s must be positive, got {timestep_s}")
+        route_mujoco_warnings(mujoco)
         xml = merge_mjcf(parts, timestep_s, gravity_m_s2)
         names = ", ".join(p.name for p in parts) or "no parts"
         try:
@@ -138,7 +176,12 @@ class MujocoBackend(PhysicsBackend):
         self._timestep_s = float(model.opt.timestep)
         self._pyramidal = int(model.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
         self._index_names(mujoco)
+        self._part_names = tuple(p.name for p in parts)
+        self._hints = hint_keys(parts)
+        self._unstable = [(name, self._data.warning[int(getattr(mujoco.mjtWarning, name))])
+                          for name in UNSTABLE_WARNINGS]
         mujoco.mj_forward(model, self._data)
+        self._report_warnings()
 
     def _index_names(self, mujoco: Any) -> None:
         m = self._model
@@ -188,12 +231,46 @@ class MujocoBackend(PhysicsBackend):
         mujoco.mj_forward(self._model, self._data)
 
     def step(self, n: int = 1) -> None:
-        """``n`` calls of ``mj_step`` (one C call)."""
+        """``n`` calls of ``mj_step`` (one C call). Raises :class:`SimulationError` if MuJoCo
+        warned that the simulation became unstable (see the module docstring)."""
         import mujoco
 
         self._require()
         if n > 0:
+            before = float(self._data.time)
             mujoco.mj_step(self._model, self._data, int(n))
+            for _, stat in self._unstable:
+                if stat.number:
+                    self._blow_up(before, int(n))
+            if _MESSAGES:
+                self._report_warnings()
+
+    def _report_warnings(self) -> None:
+        """Log MuJoCo's warnings gathered so far (not blow-ups: :meth:`step` raises for those)."""
+        for message in _MESSAGES:
+            log.warning("MuJoCo: %s", message)
+        _MESSAGES.clear()
+
+    def _blow_up(self, before_s: float, n: int) -> None:
+        """Raise the :class:`SimulationError` of an unstable step that started at ``before_s``."""
+        import mujoco
+
+        bad = [(name, stat) for name, stat in self._unstable if stat.number]
+        first = _MESSAGES[0].rstrip(".") if _MESSAGES else f"MuJoCo warning {bad[0][0]}"
+        time_s = before_s
+        if n > 1:  # MuJoCo's own text holds the time of the first event of this call
+            match = re.search(r"Time = (\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)", first)
+            time_s = float(match.group(1)) if match else before_s
+        joint = ""
+        name, stat = bad[0]
+        if name != "mjWARN_BADCTRL" and 0 <= int(stat.lastinfo) < self._model.nv:
+            jid = int(self._model.dof_jntid[int(stat.lastinfo)])
+            joint = mujoco.mj_id2name(self._model, mujoco.mjtObj.mjOBJ_JOINT, jid) or ""
+        _MESSAGES.clear()
+        first = re.sub(r"\.? ?Time = [0-9.eE+-]+$", "", first)
+        where = f", joint {joint!r}" if joint else ""
+        raise instability_error("MuJoCo", self._part_names, time_s,
+                                f"MuJoCo: {first}{where}; it reset the state", self._hints)
 
     @property
     def time_s(self) -> float:

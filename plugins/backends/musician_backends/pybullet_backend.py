@@ -28,6 +28,7 @@ by the timestep (several times MuJoCo's peak on the test scene; see the benchmar
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Collection, Mapping, Sequence
 
@@ -36,6 +37,12 @@ import numpy as np
 from musician.errors import SimulationError, exception_line
 from musician.interfaces import JointSpring, ModelPart, PhysicsBackend
 from musician.types import Contact, JointState
+
+from musician_backends.instability import hint_keys, instability_error
+
+CHECK_EVERY_S = 0.01
+"""How often (simulated seconds) :meth:`PybulletBackend.step` checks that every joint state and
+body position is finite: PyBullet does not report a blow-up itself."""
 
 _FIXED = 4
 """``pybullet.JOINT_FIXED``."""
@@ -138,6 +145,10 @@ class PybulletBackend(PhysicsBackend):
         self._state_index: dict[tuple[str, ...], list[tuple[int, list[int], np.ndarray]]] = {}
         self._spring_groups: list[tuple[int, list[int], list[float], list[float], list[float]]] = []
         self._torque_groups: list[tuple[int, list[int], list[str]]] = []
+        self._part_names: tuple[str, ...] = ()
+        self._hints: tuple[str, ...] = ()
+        self._check_every = 1
+        self._unchecked = 0
 
     # -- building ------------------------------------------------------------------------------
 
@@ -199,6 +210,10 @@ class PybulletBackend(PhysicsBackend):
         self._apply_motor_modes()
         self._state_id = pybullet.saveState(physicsClientId=client)
         self._steps = 0
+        self._part_names = tuple(p.name for p in parts)
+        self._hints = hint_keys(parts)
+        self._check_every = max(1, int(round(CHECK_EVERY_S / self._timestep_s)))
+        self._unchecked = 0
         self._torques = {}
         self._torque_groups = []
 
@@ -289,11 +304,39 @@ class PybulletBackend(PhysicsBackend):
             for _ in range(int(n)):
                 p.stepSimulation(physicsClientId=c)
             self._steps += max(0, int(n))
+            self._count_unchecked(int(n))
             return
         for _ in range(int(n)):
             self._apply_torques()
             p.stepSimulation(physicsClientId=c)
             self._steps += 1
+        self._count_unchecked(int(n))
+
+    def _count_unchecked(self, n: int) -> None:
+        self._unchecked += max(0, n)
+        if self._unchecked >= self._check_every:
+            self._unchecked = 0
+            self.check_finite()
+
+    def check_finite(self) -> None:
+        """Raise :class:`SimulationError` if a joint state or a body position is NaN or infinite
+        (the simulation blew up), naming the parts, the time and the parts' instability hints."""
+        self._require()
+        p, c = self._p, self._client
+        for uid, indices, _ in self._groups(self._joint_names):
+            for index, state in zip(indices, p.getJointStates(uid, indices, physicsClientId=c)):
+                if not (math.isfinite(state[0]) and math.isfinite(state[1])):
+                    name = self._body_by_key.get((uid, index), f"body{uid}")
+                    self._blow_up(f"joint state of link {name!r} is {state[0]}, {state[1]}")
+        for uid, link in self._bodies.values():
+            if link == -1:
+                position = p.getBasePositionAndOrientation(uid, physicsClientId=c)[0]
+                if not all(math.isfinite(x) for x in position):
+                    self._blow_up(f"position of body {self._body_by_key[(uid, -1)]!r} is {position}")
+
+    def _blow_up(self, detail: str) -> None:
+        raise instability_error("PyBullet", self._part_names, self.time_s,
+                                f"by then the {detail}", self._hints)
 
     def _apply_torques(self) -> None:
         p, c = self._p, self._client

@@ -99,7 +99,8 @@ class GuzhengInstrument(Instrument):
 
     def model(self) -> ModelPart:
         """One URDF: a fixed body with 21 prismatic string links (``string_<key>``)."""
-        return ModelPart(name="guzheng", pybullet=self._build)
+        return ModelPart(name="guzheng", pybullet=self._build,
+                         instability_hints=("string_tension_n", "timestep_s"))
 
     def _urdf(self) -> str:
         from scipy.spatial.transform import Rotation

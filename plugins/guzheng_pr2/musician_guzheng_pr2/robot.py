@@ -213,7 +213,8 @@ class KukaPlectrum(Actuator):
             FLEX_JOINTS[0]: JointSpring(FLEX_STIFFNESS[0], 2 * 0.9 * np.sqrt(FLEX_STIFFNESS[0] * 2 * FLEX_MASS_KG)),
             FLEX_JOINTS[1]: JointSpring(FLEX_STIFFNESS[1], 2 * 0.9 * np.sqrt(FLEX_STIFFNESS[1] * FLEX_MASS_KG))}
         return ModelPart(name="kuka_iiwa_plectrum", pybullet=self._build, joint_springs=springs,
-                         position_motors={j: 300.0 for j in ARM_JOINTS})
+                         position_motors={j: 300.0 for j in ARM_JOINTS},
+                         instability_hints=("timestep_s",))
 
     def _build(self, client: int) -> None:
         import pybullet as p

@@ -130,7 +130,8 @@ class HandActuator(Actuator):
                 'contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>')
         return ModelPart(name="tendon-driven hand",
                          mjcf={"worldbody": palm + "".join(fingers), "tendon": "".join(tendons),
-                               "actuator": "".join(motors)})
+                               "actuator": "".join(motors)},
+                         instability_hints=("finger_stiffness_nm_per_rad", "motor_force_n"))
 
     # -- commands ------------------------------------------------------------------------------
 

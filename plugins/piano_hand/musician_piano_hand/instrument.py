@@ -78,7 +78,9 @@ class PianoKeyboard(Instrument):
                 f'</body>')
         keybed = ('<geom name="keybed" type="box" pos="0.075 0 -0.035" size="0.09 0.06 0.01" '
                   'contype="0" conaffinity="0" rgba="0.2 0.2 0.2 1"/>')
-        return ModelPart(name="keyboard C3-F3", mjcf={"worldbody": keybed + "".join(bodies)})
+        return ModelPart(name="keyboard C3-F3", mjcf={"worldbody": keybed + "".join(bodies)},
+                         instability_hints=("key_stiffness_nm_per_rad", "key_damping_nms_per_rad",
+                                            "timestep_s"))
 
     # -- listening -----------------------------------------------------------------------------
 

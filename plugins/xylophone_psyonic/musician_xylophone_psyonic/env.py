@@ -14,6 +14,9 @@ Every reward term is logged in ``info["terms"]`` (unweighted, this step) and, at
 episode, ``info["episode_terms"]`` (unweighted sums over the episode) and ``info["strikes"]``.
 The same seed gives the same episode: the thumb's friction, its execution errors and the
 recording noise are drawn from the generator ``reset(seed=...)`` seeds.
+
+A blown-up simulation raises :class:`~musician.errors.SimulationError` (from the backend, or here
+for a non-finite observation or reward); PPO never sees a NaN.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from musician.errors import ConfigError
+from musician.errors import ConfigError, SimulationError
 
 from musician_xylophone_psyonic.audio import BarSynth, noise
 from musician_xylophone_psyonic.config import XylophoneConfig
@@ -135,7 +138,20 @@ class XylophoneEnv(gym.Env):
         obs = [q + s, self._q_prev + c]
         if self.wrist:
             obs += [w + s, self._w_prev + c]
-        return np.clip(np.asarray(obs, np.float32), -3.0, 3.0)
+        obs = np.asarray(obs, np.float32)
+        if not np.all(np.isfinite(obs)):
+            raise self._unstable(f"the joint angles are not finite ({q!r}, {w!r})")
+        return np.clip(obs, -3.0, 3.0)
+
+    def _unstable(self, detail: str) -> SimulationError:
+        """The error of a blown-up episode (never a NaN observation or reward for PPO)."""
+        keys = [k for part in (self.instrument.model(), self.actuator.model())
+                for k in part.instability_hints]
+        return SimulationError(
+            f"the xylophone environment became unstable at t = "
+            f"{self.backend.time_s - self._t0:.4f} s of the episode: {detail}",
+            hint=f"this usually comes from {', '.join(dict.fromkeys(keys))}: lower them or the "
+                 "timestep")
 
     def _simulate_period(self) -> np.ndarray:
         """One control period of physics; returns its audio."""
@@ -215,6 +231,8 @@ class XylophoneEnv(gym.Env):
         for key, value in terms.items():
             self._episode_terms[key] += value
         reward = self.rewards.weighted(terms)
+        if not np.isfinite(reward):
+            raise self._unstable(f"the reward is {reward} (terms {terms})")
         info["terms"] = terms
         if terminated:
             info["episode_terms"] = dict(self._episode_terms)

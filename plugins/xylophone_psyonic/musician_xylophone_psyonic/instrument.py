@@ -206,7 +206,8 @@ class Xylophone(Instrument):
 
     def model(self) -> ModelPart:
         """Frame, supports and bars."""
-        return ModelPart("xylophone", mjcf=xylophone_mjcf(self.config))
+        return ModelPart("xylophone", mjcf=xylophone_mjcf(self.config),
+                         instability_hints=("support_stiffness_n_m",))
 
     def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
         """Forget the contact state."""

@@ -177,7 +177,8 @@ class PsyonicArm(Actuator):
 
     def model(self) -> ModelPart:
         """Arm, hand, mallet and servos."""
-        return ModelPart("psyonic_arm", mjcf=robot_mjcf(self.config))
+        return ModelPart("psyonic_arm", mjcf=robot_mjcf(self.config),
+                         instability_hints=("thumb_kp", "thumb_kv", "wrist_kp", "timestep_s"))
 
     # -- reset and joints ----------------------------------------------------------------------
 
