@@ -78,6 +78,10 @@ class PianoHandConfig:
 
     # --- babbling -----------------------------------------------------------------------------
     babbling_s: float = 120.0
+    babbling_take_s: float = 10.0
+    """Babbling is recorded in takes of this length (rounded to whole actions), each from rest and
+    each saved under the run's ``experience/`` as soon as it is recorded, so that a killed run
+    resumes at the take it stopped in (ours: the paper records two minutes in one go)."""
     level_min: float = 0.75
     level_max: float = 1.0
 
@@ -154,6 +158,9 @@ class PianoHandConfig:
         if self.babbling_s < 4 * self.action_s:
             raise ConfigError(f"babbling_s must cover at least 4 actions ({4 * self.action_s} s), "
                               f"got {self.babbling_s}", hint="use babbling_s >= 2")
+        if not self.babbling_take_s >= self.action_s:
+            raise ConfigError(f"babbling_take_s must be at least one action ({self.action_s} s), "
+                              f"got {self.babbling_take_s}")
         if not 0 < self.level_min <= self.level_max <= 1:
             raise ConfigError("need 0 < level_min <= level_max <= 1")
         if len(self.profiles_k) != 4 or len(self.profiles_tau_s) != 4:

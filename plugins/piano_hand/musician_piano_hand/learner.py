@@ -27,11 +27,12 @@ import numpy as np
 
 from musician.errors import AudioInputError, PluginError
 from musician.interfaces import Learner, RunContext
-from musician.types import Audio, NoteEvent, Take, Target, hz_to_midi, midi_to_hz, note_name
+from musician.types import Audio, NoteEvent, Target, hz_to_midi, midi_to_hz, note_name
 
 from musician_piano_hand import networks
 from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.takes import TakeArchive, commands_digest
 from musician_piano_hand.percepts import (
     INTENSITY_VELOCITY,
     HandListener,
@@ -51,6 +52,15 @@ log = logging.getLogger(__name__)
 
 N_PROFILES = 4
 MODEL_FORMAT = "musician_piano_hand/percept-models/1"
+BABBLING_DIR = "babbling"
+"""Subdirectory of the run's ``experience/`` holding the babbling takes."""
+TAKE_TAIL_S = 1.0
+"""Recording after a take's last press (s): the ringing, added to the next take's start."""
+
+
+def _take_seed(seed: int, index: int) -> int:
+    """Seed of the world before babbling take ``index`` (and after the last take)."""
+    return int(np.random.SeedSequence([int(seed), 0xBABB1E, int(index)]).generate_state(1)[0])
 
 
 @dataclass
@@ -158,13 +168,52 @@ class PlayByEar(Learner):
     # -- 1. babbling ---------------------------------------------------------------------------
 
     def explore(self, world: Any, target: Target, context: RunContext) -> Babbling:
-        """Two minutes (``babbling_s``) of random presses; the robot records what it hears."""
-        plan = babbling_plan(self.config, context.rng)
-        with context.progress.task("babbling", total=1) as advance:
-            take: Take = world.perform(plan, reset=True)
-            advance(1)
-        self._babbling_audio = take.audio
-        return Babbling(take.audio, plan)
+        """Two minutes (``babbling_s``) of random presses; the robot records what it hears.
+
+        The presses are played in takes of ``babbling_take_s``, each from rest (the world reset
+        with a seed of the run's seed and the take's index) and saved in
+        ``experience/babbling/`` as soon as it is recorded; takes already there (an interrupted
+        run) are read back instead of played again. The takes' audio is laid end to end, each
+        take's last second of ringing added to the start of the next, so the recording is one
+        ``babbling_s`` + 1 s long track as before. Afterwards the world is reseeded the same way
+        whether takes were played or read, so a resumed run continues exactly as an
+        uninterrupted one.
+        """
+        c = self.config
+        plan = babbling_plan(c, context.rng)
+        per_take = max(1, int(round(c.babbling_take_s / c.action_s)))
+        starts = list(range(0, len(plan), per_take))
+        archive = TakeArchive(Path(context.workdir) / BABBLING_DIR)
+        rate = int(world.instrument.sample_rate)
+        take_s = per_take * c.action_s
+        track = np.zeros(int(round((len(plan) * c.action_s + TAKE_TAIL_S) * rate)) + 1, np.float32)
+        resumed = 0
+        with context.progress.task("babbling", total=len(starts)) as advance:
+            for index, first in enumerate(starts):
+                commands = [(t - first * c.action_s, press)
+                            for t, press in plan[first:first + per_take]]
+                digest = commands_digest(commands)
+                samples = archive.load(index, digest, rate)
+                if samples is None:
+                    world.reset(seed=_take_seed(context.seed, index))
+                    length = len(commands) * c.action_s + TAKE_TAIL_S
+                    take = world.perform(commands, duration_s=length)
+                    samples = np.asarray(take.audio.samples, np.float32)  # as stored
+                    archive.save(index, digest, samples, rate)
+                else:
+                    resumed += 1
+                offset = int(round(index * take_s * rate))
+                end = min(len(track), offset + len(samples))
+                track[offset:end] += samples[:end - offset]
+                advance(1)
+        if resumed:
+            log.info("babbling: %d of %d takes read back from %s", resumed, len(starts),
+                     archive.directory)
+        world.reset(seed=_take_seed(context.seed, len(starts)))
+        n = int(round((len(plan) * c.action_s + TAKE_TAIL_S) * rate))
+        audio = Audio(np.clip(track[:n], -1.0, 1.0).astype(np.float32), rate)
+        self._babbling_audio = audio
+        return Babbling(audio, plan)
 
     # -- 2. learning to hear -------------------------------------------------------------------
 

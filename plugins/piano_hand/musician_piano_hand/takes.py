@@ -1,0 +1,74 @@
+"""Babbling takes kept on disk, so that an interrupted run resumes its babbling.
+
+Each take is one ``.npz`` file in ``experience/babbling/`` (``take_0003.npz``): the recorded samples
+(float32) and a JSON description naming the take's index, sample rate and a digest of the commands
+it played. A file is written atomically (temporary file and ``os.replace``, never through a
+symlink), so after SIGKILL a take is either complete or absent. A file whose digest does not match
+the commands the run would play now (another seed or config) is not used: that take is recorded
+again, with a warning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from musician.store import refuse_symlink, write_bytes_atomic
+
+log = logging.getLogger(__name__)
+
+FORMAT = "musician_piano_hand/babbling-take/1"
+
+
+def commands_digest(commands: Sequence[tuple[float, Any]]) -> str:
+    """SHA-256 of a take's ``(start_s, Press)`` commands (their start, finger, profile, level)."""
+    text = json.dumps([[round(float(t), 9), c.finger, c.profile, repr(float(c.level))]
+                       for t, c in commands])
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+class TakeArchive:
+    """The babbling takes of one run under ``directory`` (created on the first save)."""
+
+    def __init__(self, directory: str | Path) -> None:
+        self.directory = Path(directory)
+
+    def path(self, index: int) -> Path:
+        """File of take ``index``."""
+        return self.directory / f"take_{index:04d}.npz"
+
+    def load(self, index: int, digest: str, sample_rate: int) -> np.ndarray | None:
+        """The samples of take ``index`` if it was recorded with the same commands, else ``None``."""
+        path = self.path(index)
+        refuse_symlink(path, "babbling take")
+        if not path.is_file():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                samples = np.asarray(data["samples"], np.float32)
+        except (OSError, ValueError, KeyError) as exc:
+            log.warning("%s cannot be read (%s); recording that take again", path, exc)
+            return None
+        if (meta.get("format") != FORMAT or meta.get("digest") != digest
+                or int(meta.get("sample_rate", 0)) != int(sample_rate)):
+            log.warning("%s was recorded with other commands (another seed or config); "
+                        "recording that take again", path)
+            return None
+        return samples
+
+    def save(self, index: int, digest: str, samples: np.ndarray, sample_rate: int) -> Path:
+        """Keep take ``index`` (atomically)."""
+        meta = {"format": FORMAT, "index": int(index), "digest": digest,
+                "sample_rate": int(sample_rate)}
+        buffer = io.BytesIO()
+        np.savez(buffer, samples=np.asarray(samples, np.float32), meta=np.array(json.dumps(meta)))
+        refuse_symlink(self.directory, "experience directory")
+        self.directory.mkdir(parents=True, exist_ok=True)
+        return write_bytes_atomic(self.path(index), buffer.getvalue())

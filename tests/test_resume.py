@@ -1,0 +1,65 @@
+"""A run killed with SIGKILL resumes from its experience/ and ends with the same metrics.json as
+an uninterrupted run (piano_hand: babbling takes; xylophone_psyonic: PPO checkpoints). The
+guzheng's resume test is in test_guzheng_pr2.py."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from musician.audio_io import read_audio
+
+PIANO_SMALL = {"babbling_s": 16.0, "cv_folds": 2, "augment_copies": 2, "babbling_take_s": 2.0}
+"""32 babbling actions in 8 takes of 2 s."""
+XYLO_SMALL = {"train_steps": 600, "n_steps": 100, "batch_size": 50, "n_epochs": 2,
+              "eval_episodes": 2, "twinkle_notes": 2, "checkpoint_every_steps": 200,
+              "checkpoint_episodes": 2}
+"""Six PPO rollouts of 100 steps (a resumable checkpoint after each), three trial checkpoints."""
+
+
+def command(plugin: str, config: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "musician.cli", "run", "--plugin", plugin, "--config",
+            str(config), "--out", str(out), "--quiet"]
+
+
+def kill_when(cmd: list[str], ready, timeout_s: float = 120.0) -> None:
+    """Start ``cmd`` and SIGKILL its process group as soon as ``ready()`` is true."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + timeout_s
+    while time.time() < deadline and proc.poll() is None and not ready():
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def finish(cmd: list[str]) -> subprocess.CompletedProcess:
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done
+
+
+def test_piano_killed_while_babbling_resumes_to_the_same_metrics(tmp_path):
+    config = tmp_path / "small.json"
+    config.write_text(json.dumps(PIANO_SMALL))
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    finish(command("piano_hand", config, whole))
+    takes = killed / "experience" / "babbling"
+    kill_when(command("piano_hand", config, killed), lambda: (takes / "take_0002.npz").is_file())
+    kept = sorted(p.name for p in takes.glob("take_*.npz"))
+    assert 3 <= len(kept) < 8, kept  # killed in the middle of babbling
+    assert not (killed / "metrics.json").exists()
+    finish(command("piano_hand", config, killed))
+    assert json.loads((killed / "metrics.json").read_text()) == \
+        json.loads((whole / "metrics.json").read_text())
+    for name in ("babbling.wav", "performance.wav"):  # the audio too, sample for sample
+        assert np.array_equal(read_audio(killed / "audio" / name).samples,
+                              read_audio(whole / "audio" / name).samples)
+    assert f"{len(kept)} of 8 takes read back" in (killed / "run.log").read_text()
