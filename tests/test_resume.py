@@ -63,3 +63,31 @@ def test_piano_killed_while_babbling_resumes_to_the_same_metrics(tmp_path):
         assert np.array_equal(read_audio(killed / "audio" / name).samples,
                               read_audio(whole / "audio" / name).samples)
     assert f"{len(kept)} of 8 takes read back" in (killed / "run.log").read_text()
+
+
+def test_xylophone_killed_while_training_resumes_to_the_same_metrics(tmp_path):
+    config = tmp_path / "small.json"
+    config.write_text(json.dumps(XYLO_SMALL))
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    finish(command("xylophone_psyonic", config, whole))
+    checkpoint = killed / "experience" / "ppo_checkpoint.pt"
+    versions: set[int] = set()
+
+    def two_checkpoints() -> bool:  # killed after the second update, in the middle of an episode
+        if checkpoint.is_file():
+            versions.add(checkpoint.stat().st_mtime_ns)
+        return len(versions) >= 2
+
+    kill_when(command("xylophone_psyonic", config, killed), two_checkpoints)
+    assert checkpoint.is_file() and not (killed / "metrics.json").exists()
+    finish(command("xylophone_psyonic", config, killed))
+    log = (killed / "run.log").read_text()
+    resumed = [int(line.split(" at ")[-1].split()[0]) for line in log.splitlines()
+               if "PPO training resumed" in line]
+    assert len(resumed) == 1 and 0 < resumed[0] < XYLO_SMALL["train_steps"], log[-2000:]
+    assert resumed[0] % 45 != 0  # the unfinished episode was rebuilt, not started afresh
+    assert json.loads((killed / "metrics.json").read_text()) == \
+        json.loads((whole / "metrics.json").read_text())
+    for name in ("performance.wav", "learned_strike.wav"):
+        assert np.array_equal(read_audio(killed / "audio" / name).samples,
+                              read_audio(whole / "audio" / name).samples)

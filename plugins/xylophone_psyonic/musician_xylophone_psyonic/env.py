@@ -120,6 +120,11 @@ class XylophoneEnv(gym.Env):
         self._t = 0
         self._sim_rng = np.random.default_rng(0)
         self._episode_terms = dict.fromkeys(TERMS, 0.0)
+        self.episode_start_rng: dict | None = None
+        """State of :attr:`np_random` when the current episode started; with
+        :attr:`episode_actions` (its actions so far) enough to rebuild the episode exactly
+        (:meth:`replay_episode`, for resumed training)."""
+        self.episode_actions: list = []
 
     # -- helpers -------------------------------------------------------------------------------
 
@@ -181,6 +186,8 @@ class XylophoneEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode: mallet raised over the B bar, thumb friction drawn for it."""
         super().reset(seed=seed)
+        self.episode_start_rng = self.np_random.bit_generator.state
+        self.episode_actions = []
         self._sim_rng = np.random.default_rng(int(self.np_random.integers(2 ** 63 - 1)))
         self.backend.reset(0)
         self._t0 = self.backend.time_s
@@ -201,6 +208,7 @@ class XylophoneEnv(gym.Env):
         """One 30 Hz step; the 45th also records the remaining 0.5 s and ends the episode."""
         if not self.action_space.contains(np.asarray(action) if self.wrist else int(np.asarray(action))):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
+        self.episode_actions.append(np.asarray(action).tolist())
         self._q_prev, self._w_prev = self.actuator.joint_angles(self.backend)
         self.actuator.apply_move(self.backend, action)
         start_s = self._t * self.config.control_period_s
@@ -239,6 +247,19 @@ class XylophoneEnv(gym.Env):
             info["episode_reward"] = self.rewards.weighted(self._episode_terms)
         obs = self._observation()
         return obs, float(reward), terminated, False, info
+
+    def replay_episode(self, start_rng: dict, actions: list, wrapper: Any = None) -> np.ndarray:
+        """Rebuild an unfinished episode: ``np_random`` set back to ``start_rng`` (an
+        :attr:`episode_start_rng`), reset, and ``actions`` stepped again; returns the observation.
+        ``wrapper`` (e.g. SB3's ``Monitor`` around this env) is reset and stepped instead."""
+        self.np_random.bit_generator.state = start_rng
+        outer = wrapper if wrapper is not None else self
+        obs, _ = outer.reset()
+        for action in actions:
+            obs, _, done, _, _ = outer.step(np.asarray(action) if self.wrist else int(action))
+            if done:
+                raise ValueError("the replayed actions end the episode")
+        return obs
 
     def episode_audio(self) -> np.ndarray:
         """The 2 s recorded so far (synthesised audio plus the noise floor), float64."""

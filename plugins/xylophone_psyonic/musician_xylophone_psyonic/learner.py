@@ -30,6 +30,7 @@ from musician.interfaces import Learner, RunContext
 from musician.types import Audio, Take, Target
 
 from musician_xylophone_psyonic.config import XylophoneConfig
+from musician_xylophone_psyonic.resume import CHECKPOINT_FILE, TrainingCheckpoint, training_digest
 
 POLICY_FILE = "policy.pt"
 META_FILE = "policy.json"
@@ -68,6 +69,14 @@ class EpisodeLog:
 
     def __init__(self) -> None:
         self.episodes: list[dict[str, float]] = []
+
+    def state(self) -> dict:
+        """What a resumed run needs (JSON-serialisable)."""
+        return {"episodes": [dict(e) for e in self.episodes]}
+
+    def load_state(self, state: Mapping[str, Any]) -> None:
+        """Continue from :meth:`state`."""
+        self.episodes = [dict(e) for e in state["episodes"]]
 
     def callback(self):
         """A stable-baselines3 callback appending each finished episode's terms."""
@@ -132,6 +141,20 @@ class CheckpointSelector:
         if env_steps - self._last_steps >= self.config.checkpoint_every_steps:
             self._last_steps = env_steps
             self.consider(policy, env_steps)
+
+    def state(self) -> tuple[dict, dict | None]:
+        """What a resumed run needs: JSON-serialisable figures and the best weights (or None)."""
+        return ({"history": [dict(h) for h in self.history], "best_reward": self.best_reward,
+                 "best_steps": self.best_steps, "last_steps": self._last_steps},
+                self._best_state)
+
+    def load_state(self, figures: Mapping[str, Any], best_state: dict | None) -> None:
+        """Continue from :meth:`state`."""
+        self.history = [dict(h) for h in figures["history"]]
+        self.best_reward = float(figures["best_reward"])
+        self.best_steps = int(figures["best_steps"])
+        self._last_steps = int(figures["last_steps"])
+        self._best_state = best_state
 
     def restore_best(self, policy: Any) -> None:
         """Load the best weights into ``policy`` (no-op if nothing was scored)."""
@@ -215,7 +238,11 @@ class PPOLearner(Learner):
         env.reset(seed=context.seed)
         selector = CheckpointSelector(cfg, target.audio, context.seed)
         self.checkpoints = selector
+        resume = TrainingCheckpoint(Path(context.workdir) / CHECKPOINT_FILE,
+                                    training_digest(cfg, context.seed, target.audio))
         if cfg.train_steps > 0:
+            resume.restore(model, env, self.log, selector)
+            remaining = cfg.train_steps - int(model.num_timesteps)
             with context.progress.task("PPO training", total=cfg.train_steps) as advance:
                 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
@@ -224,10 +251,14 @@ class PPOLearner(Learner):
                         advance(1)
                         return True
 
+                advance(int(model.num_timesteps))
                 callbacks = [self.log.callback(), _Advance()]
                 if cfg.checkpoint_every_steps > 0:
                     callbacks.append(selector.callback())
-                model.learn(total_timesteps=cfg.train_steps, callback=CallbackList(callbacks))
+                callbacks.append(resume.callback(env, self.log, selector))  # after the trial
+                if remaining > 0:
+                    model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
+                                reset_num_timesteps=int(model.num_timesteps) == 0)
             if selector.history:  # the last policy against the best checkpoint
                 selector.consider(model.policy, int(model.num_timesteps))
                 selector.restore_best(model.policy)
