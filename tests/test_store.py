@@ -53,6 +53,31 @@ def test_a_torn_last_line_is_dropped_and_the_next_append_starts_a_new_line(tmp_p
     assert path.read_text() == '{"i": 0}\n{"i": 1}\n{"i": 2}\n'
 
 
+def test_a_complete_last_record_without_its_newline_is_kept(tmp_path):
+    path = tmp_path / "s.jsonl"
+    path.write_text('{"i": 0}\n{"i": 1}')
+    records, problems = RecordStore(path).load()
+    assert records == [{"i": 0}, {"i": 1}] and problems == []
+    assert path.read_text() == '{"i": 0}\n{"i": 1}\n'
+
+
+def test_guzheng_pluck_database_keeps_the_plucks_after_a_damaged_one(tmp_path, caplog):
+    from musician_guzheng_pr2.learner import PluckDatabase
+
+    pluck = {"phase": "geometry", "string": 3, "direction": 1, "eta": 0.5, "delta_y": 0.004,
+             "delta_z": 0.0, "rho": 0.6, "valid": 1}
+    lines = [json.dumps({"phase": "noise", "i": 0, "noise": {}})]
+    lines += [json.dumps({**pluck, "i": i}) for i in range(1, 6)]
+    lines[2] = lines[2][:40]  # damaged by hand in the middle
+    lines[4] = json.dumps({"phase": "geometry", "i": 4})  # not a pluck record
+    write_lines(tmp_path / "plucks.jsonl", lines)
+    with caplog.at_level(logging.WARNING):
+        db = PluckDatabase(tmp_path / "plucks.jsonl")
+    assert [r["i"] for r in db.records] == [0, 1, 3, 5]
+    assert "line 3" in caplog.text and "line 5" in caplog.text and "missing string" in caplog.text
+    assert db.next_index == 6  # a skipped pluck's index is not given to a new one
+
+
 def test_a_symlinked_store_is_refused_without_touching_its_target(tmp_path):
     precious = tmp_path / "precious.txt"
     precious.write_text("do not truncate me\n")

@@ -95,9 +95,10 @@ class RecordStore:
         """Every good record in file order, and the problems of the bad lines.
 
         Each bad line is logged as a warning with its line number; the records after it are
-        kept. A torn last line (no newline: the writer was killed) is a problem too. With
-        ``repair`` and any problem, the file is rewritten atomically with the good records and
-        the bad lines are appended to :attr:`skipped_path`. A missing file is an empty store.
+        kept. A last line torn by a killed writer is a bad line like any other (a complete
+        record that only lacks its newline is kept). With ``repair`` and any problem or a
+        missing final newline, the file is rewritten atomically with the good records and the
+        bad lines are appended to :attr:`skipped_path`. A missing file is an empty store.
         """
         refuse_symlink(self.path, "experience file")
         if not self.path.exists():
@@ -131,8 +132,6 @@ class RecordStore:
                 reason = f"a JSON {type(record).__name__}, not an object"
             if reason is None and self.check is not None:
                 reason = self.check(record)
-            if reason is None and torn and number == len(lines):
-                reason = "no newline at the end (the writer was interrupted)"
             if reason is None:
                 records.append(record)
             else:

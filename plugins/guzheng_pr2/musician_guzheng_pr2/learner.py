@@ -113,6 +113,12 @@ class PluckDatabase:
         self.store.append(record)
         self.records.append(record)
 
+    @property
+    def next_index(self) -> int:
+        """Index ``i`` of the next record: one past the last (its line number, unless a bad line
+        was skipped, whose index is then not reused)."""
+        return int(self.records[-1].get("i", len(self.records) - 1)) + 1 if self.records else 0
+
 
 def _check_record(record: dict) -> str | None:
     """Why a loaded pluck record is unusable, or ``None``."""
@@ -212,7 +218,7 @@ class GuzhengLearner(Learner):
 
     def _pluck(self, world: Any, db: PluckDatabase, cmd: PluckCommand, phase: str,
                extra: dict | None = None) -> dict:
-        index = len(db.records)
+        index = db.next_index
         world.reset(seed=int(np.random.SeedSequence([self._seed, index]).generate_state(1)[0]))
         array = cmd.array()
         duration = self.actuator.command_duration_s(array) + TAIL_S
@@ -276,7 +282,7 @@ class GuzhengLearner(Learner):
             world.reset(seed=self._seed)
             take = world.perform([], duration_s=1.0)
             self._takes += 1
-            noise_rec = {"phase": "noise", "i": len(db.records), "noise": NoiseFloor.measure(
+            noise_rec = {"phase": "noise", "i": db.next_index, "noise": NoiseFloor.measure(
                 take.audio.samples, take.audio.sample_rate, c).to_dict()}
             db.append(noise_rec)
         self.noise = NoiseFloor.from_dict(noise_rec["noise"])
