@@ -91,3 +91,23 @@ def test_xylophone_killed_while_training_resumes_to_the_same_metrics(tmp_path):
     for name in ("performance.wav", "learned_strike.wav"):
         assert np.array_equal(read_audio(killed / "audio" / name).samples,
                               read_audio(whole / "audio" / name).samples)
+
+
+def test_a_babbling_take_of_another_config_or_seed_is_recorded_again(tmp_path, caplog):
+    from musician_piano_hand.actuator import Press
+    from musician_piano_hand.config import PianoHandConfig
+    from musician_piano_hand.takes import TakeArchive, take_digest
+
+    commands = [(0.0, Press(0, 1, 0.8)), (0.5, Press(2, 3, 0.9))]
+    config = PianoHandConfig(babbling_s=16.0)
+    digest = take_digest(config, 0, commands)
+    archive = TakeArchive(tmp_path / "babbling")
+    samples = np.linspace(-0.5, 0.5, 1000, dtype=np.float32)
+    archive.save(0, digest, samples, 44100)
+    assert np.array_equal(archive.load(0, digest, 44100), samples)
+    for other in (take_digest(config, 1, commands),
+                  take_digest(PianoHandConfig(babbling_s=16.0, key_stiffness_nm_per_rad=2.0), 0,
+                              commands)):
+        assert other != digest and archive.load(0, other, 44100) is None
+    assert "recorded with other commands, config or seed" in caplog.text
+    assert archive.load(1, digest, 44100) is None  # not recorded yet

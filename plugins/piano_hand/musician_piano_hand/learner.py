@@ -32,7 +32,7 @@ from musician.types import Audio, NoteEvent, Target, hz_to_midi, midi_to_hz, not
 from musician_piano_hand import networks
 from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
-from musician_piano_hand.takes import TakeArchive, commands_digest
+from musician_piano_hand.takes import TakeArchive, take_digest
 from musician_piano_hand.percepts import (
     INTENSITY_VELOCITY,
     HandListener,
@@ -192,7 +192,7 @@ class PlayByEar(Learner):
             for index, first in enumerate(starts):
                 commands = [(t - first * c.action_s, press)
                             for t, press in plan[first:first + per_take]]
-                digest = commands_digest(commands)
+                digest = take_digest(c, context.seed, commands)
                 samples = archive.load(index, digest, rate)
                 if samples is None:
                     world.reset(seed=_take_seed(context.seed, index))

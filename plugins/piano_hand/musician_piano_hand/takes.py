@@ -1,8 +1,8 @@
 """Babbling takes kept on disk, so that an interrupted run resumes its babbling.
 
 Each take is one ``.npz`` file in ``experience/babbling/`` (``take_0003.npz``): the recorded samples
-(float32) and a JSON description naming the take's index, sample rate and a digest of the commands
-it played. A file is written atomically (temporary file and ``os.replace``, never through a
+(float32) and a JSON description naming the take's index, sample rate and a digest of the config,
+seed and commands it was recorded with. A file is written atomically (temporary file and ``os.replace``, never through a
 symlink), so after SIGKILL a take is either complete or absent. A file whose digest does not match
 the commands the run would play now (another seed or config) is not used: that take is recorded
 again, with a warning.
@@ -10,6 +10,7 @@ again, with a warning.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -26,10 +27,12 @@ log = logging.getLogger(__name__)
 FORMAT = "musician_piano_hand/babbling-take/1"
 
 
-def commands_digest(commands: Sequence[tuple[float, Any]]) -> str:
-    """SHA-256 of a take's ``(start_s, Press)`` commands (their start, finger, profile, level)."""
-    text = json.dumps([[round(float(t), 9), c.finger, c.profile, repr(float(c.level))]
-                       for t, c in commands])
+def take_digest(config: Any, seed: int, commands: Sequence[tuple[float, Any]]) -> str:
+    """SHA-256 of what a take depends on: the resolved config (a dataclass), the run's seed and
+    the take's ``(start_s, Press)`` commands (start, finger, profile, level)."""
+    text = json.dumps({"config": dataclasses.asdict(config), "seed": int(seed),
+                       "commands": [[round(float(t), 9), c.finger, c.profile, repr(float(c.level))]
+                                    for t, c in commands]}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
@@ -58,7 +61,7 @@ class TakeArchive:
             return None
         if (meta.get("format") != FORMAT or meta.get("digest") != digest
                 or int(meta.get("sample_rate", 0)) != int(sample_rate)):
-            log.warning("%s was recorded with other commands (another seed or config); "
+            log.warning("%s was recorded with other commands, config or seed; "
                         "recording that take again", path)
             return None
         return samples
