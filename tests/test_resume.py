@@ -111,3 +111,49 @@ def test_a_babbling_take_of_another_config_or_seed_is_recorded_again(tmp_path, c
         assert other != digest and archive.load(0, other, 44100) is None
     assert "recorded with other commands, config or seed" in caplog.text
     assert archive.load(1, digest, 44100) is None  # not recorded yet
+
+
+def test_a_ppo_checkpoint_of_another_seed_is_ignored_and_a_finished_one_is_not_retrained(
+        tmp_path, caplog):
+    import logging
+
+    from musician.interfaces import RunContext
+    from musician.progress import SILENT
+    from musician.types import Audio, Target
+    from musician.world import World
+    from musician_backends.mujoco_backend import MujocoBackend
+
+    from musician_xylophone_psyonic.config import XylophoneConfig
+    from musician_xylophone_psyonic.env import DATA_DIR, read_reference
+    from musician_xylophone_psyonic.instrument import Xylophone
+    from musician_xylophone_psyonic.learner import PPOLearner
+    from musician_xylophone_psyonic.percepts import StrikePercepts
+    from musician_xylophone_psyonic.robot import PsyonicArm
+
+    config = XylophoneConfig(train_steps=100, n_steps=50, batch_size=25, n_epochs=1,
+                             checkpoint_every_steps=0)
+    target = Target(Audio(read_reference(DATA_DIR / "amp06_013.wav", 44100).astype(np.float32)), ())
+
+    def train(seed: int, workdir: Path) -> PPOLearner:
+        xylophone, arm = Xylophone(config), PsyonicArm(config)
+        world = World(MujocoBackend(), xylophone, arm, seed=seed, timestep_s=config.timestep_s)
+        learner = PPOLearner(config, xylophone, arm, StrikePercepts(config))
+        learner.explore(world, target, RunContext(seed, np.random.default_rng(seed), SILENT, workdir))
+        world.close()
+        return learner
+
+    first = train(0, tmp_path / "a")
+    with caplog.at_level(logging.INFO):
+        other_seed = train(1, tmp_path / "a")
+    assert "belongs to another config, seed or target; training starts afresh" in caplog.text
+    fresh = train(1, tmp_path / "b")
+    assert other_seed.report()["learning_curve"] == fresh.report()["learning_curve"]
+    caplog.clear()
+    with caplog.at_level(logging.INFO):
+        again = train(1, tmp_path / "b")  # finished: read back, not trained again
+    assert "resumed from" in caplog.text and "at 100 environment steps" in caplog.text
+    assert again.report()["learning_curve"] == fresh.report()["learning_curve"]
+    weights = [v for v in again.policy.state_dict().values()]
+    assert all(np.array_equal(a.numpy(), b.numpy())
+               for a, b in zip(weights, fresh.policy.state_dict().values()))
+    assert first.report()["learning_curve"] != fresh.report()["learning_curve"]
