@@ -29,7 +29,10 @@ def test_a_far_too_stiff_spring_stops_mujoco_at_the_first_unstable_step(tmp_path
     # MuJoCo warns and resets the state; the run stops at that step instead of going on from rest
     assert f"MuJoCo simulation of key_scene became unstable at t = {(steps - 1) * 0.005:.4f} s" in message
     assert steps < 40 and "QACC" in message and "joint 'key_hinge'" in message and "spring_n_m_rad" in message
-    backend.reset(0)  # a reset clears MuJoCo's warnings: a normal step passes again
+    backend.reset(0)  # a reset clears MuJoCo's warnings
+    with pytest.raises(SimulationError) as many:
+        backend.step(200)  # one C call: the time is still that of the first unstable step
+    assert f"at t = {(steps - 1) * 0.005:.4f} s" in many.value.one_line()
     backend.close()
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
@@ -103,3 +106,13 @@ def test_xylophone_env_raises_instead_of_returning_nan_observations(monkeypatch)
     assert "xylophone environment became unstable" in caught.value.one_line()
     assert "thumb_kp" in caught.value.one_line()
     env.close()
+
+
+def test_a_nan_control_stops_mujoco_at_once():
+    backend = MujocoBackend()
+    backend.load([key_scene()], timestep_s=0.001)
+    backend.step(10)
+    backend.set_controls({"striker_slide": float("nan")})
+    with pytest.raises(SimulationError, match=r"unstable at t = 0\.0100 s .*CTRL at ACTUATOR 0"):
+        backend.step(1)
+    backend.close()

@@ -269,8 +269,9 @@ class MujocoBackend(PhysicsBackend):
         _MESSAGES.clear()
         first = re.sub(r"\.? ?Time = [0-9.eE+-]+$", "", first)
         where = f", joint {joint!r}" if joint else ""
+        reset = "" if name == "mjWARN_BADCTRL" else "; it reset the state"
         raise instability_error("MuJoCo", self._part_names, time_s,
-                                f"MuJoCo: {first}{where}; it reset the state", self._hints)
+                                f"MuJoCo: {first}{where}{reset}", self._hints)
 
     @property
     def time_s(self) -> float:
