@@ -33,6 +33,7 @@ import numpy as np
 
 from musician.errors import PluginError, TargetError
 from musician.interfaces import Learner, RunContext
+from musician.store import RecordStore
 from musician.targets import require_playable
 from musician.types import Take, Target
 
@@ -99,33 +100,34 @@ def gps_from_records(config: GuzhengConfig, records: list[dict], key: tuple[int,
 
 
 class PluckDatabase:
-    """Append-only JSON-lines file of pluck records (each line flushed as it is written)."""
+    """The pluck records: an append-only :class:`~musician.store.RecordStore` (each record one
+    line, written at once). On opening, a bad line is skipped with a warning and the records after
+    it are kept; a symlinked database is refused without touching what it points to."""
 
     def __init__(self, path: Path) -> None:
-        self.path = path
-        self.records: list[dict] = []
-        if path.is_file():
-            text = path.read_text(encoding="utf-8")
-            for line in text.splitlines():
-                line = line.strip()
-                if not line:
-                    continue
-                try:
-                    self.records.append(json.loads(line))
-                except json.JSONDecodeError:
-                    log.warning("ignoring a truncated last line of %s", path)
-                    break
-            if (text and not text.endswith("\n")) or len(self.records) != len(text.splitlines()):
-                with path.open("w", encoding="utf-8") as f:  # drop a torn last line, keep the rest
-                    for r in self.records:
-                        f.write(json.dumps(r) + "\n")
+        self.store = RecordStore(path, check=_check_record)
+        self.path = self.store.path
+        self.records, _ = self.store.load(repair=True)
 
     def append(self, record: dict) -> None:
-        """Add one record (written and flushed to the operating system at once)."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        with self.path.open("a", encoding="utf-8") as f:
-            f.write(json.dumps(record) + "\n")
+        """Add one record (written to the operating system at once)."""
+        self.store.append(record)
         self.records.append(record)
+
+    @property
+    def next_index(self) -> int:
+        """Index ``i`` of the next record: one past the last (its line number, unless a bad line
+        was skipped, whose index is then not reused)."""
+        return int(self.records[-1].get("i", len(self.records) - 1)) + 1 if self.records else 0
+
+
+def _check_record(record: dict) -> str | None:
+    """Why a loaded pluck record is unusable, or ``None``."""
+    if record.get("phase") == "noise":
+        return None if isinstance(record.get("noise"), dict) else "a noise record without 'noise'"
+    missing = [k for k in ("phase", "string", "direction", "eta", "delta_y", "delta_z", "rho",
+                           "valid") if k not in record]
+    return f"missing {', '.join(missing)}" if missing else None
 
 
 class GuzhengLearner(Learner):
@@ -217,7 +219,7 @@ class GuzhengLearner(Learner):
 
     def _pluck(self, world: Any, db: PluckDatabase, cmd: PluckCommand, phase: str,
                extra: dict | None = None) -> dict:
-        index = len(db.records)
+        index = db.next_index
         world.reset(seed=int(np.random.SeedSequence([self._seed, index]).generate_state(1)[0]))
         array = cmd.array()
         duration = self.actuator.command_duration_s(array) + TAIL_S
@@ -281,7 +283,7 @@ class GuzhengLearner(Learner):
             world.reset(seed=self._seed)
             take = world.perform([], duration_s=1.0)
             self._takes += 1
-            noise_rec = {"phase": "noise", "i": len(db.records), "noise": NoiseFloor.measure(
+            noise_rec = {"phase": "noise", "i": db.next_index, "noise": NoiseFloor.measure(
                 take.audio.samples, take.audio.sample_rate, c).to_dict()}
             db.append(noise_rec)
         self.noise = NoiseFloor.from_dict(noise_rec["noise"])

@@ -14,6 +14,9 @@ Every reward term is logged in ``info["terms"]`` (unweighted, this step) and, at
 episode, ``info["episode_terms"]`` (unweighted sums over the episode) and ``info["strikes"]``.
 The same seed gives the same episode: the thumb's friction, its execution errors and the
 recording noise are drawn from the generator ``reset(seed=...)`` seeds.
+
+A blown-up simulation raises :class:`~musician.errors.SimulationError` (from the backend, or here
+for a non-finite observation or reward); PPO never sees a NaN.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from musician.errors import ConfigError
+from musician.errors import ConfigError, SimulationError
 
 from musician_xylophone_psyonic.audio import BarSynth, noise
 from musician_xylophone_psyonic.config import XylophoneConfig
@@ -117,6 +120,11 @@ class XylophoneEnv(gym.Env):
         self._t = 0
         self._sim_rng = np.random.default_rng(0)
         self._episode_terms = dict.fromkeys(TERMS, 0.0)
+        self.episode_start_rng: dict | None = None
+        """State of :attr:`np_random` when the current episode started; with
+        :attr:`episode_actions` (its actions so far) enough to rebuild the episode exactly
+        (:meth:`replay_episode`, for resumed training)."""
+        self.episode_actions: list = []
 
     # -- helpers -------------------------------------------------------------------------------
 
@@ -135,7 +143,20 @@ class XylophoneEnv(gym.Env):
         obs = [q + s, self._q_prev + c]
         if self.wrist:
             obs += [w + s, self._w_prev + c]
-        return np.clip(np.asarray(obs, np.float32), -3.0, 3.0)
+        obs = np.asarray(obs, np.float32)
+        if not np.all(np.isfinite(obs)):
+            raise self._unstable(f"the joint angles are not finite ({q!r}, {w!r})")
+        return np.clip(obs, -3.0, 3.0)
+
+    def _unstable(self, detail: str) -> SimulationError:
+        """The error of a blown-up episode (never a NaN observation or reward for PPO)."""
+        keys = [k for part in (self.instrument.model(), self.actuator.model())
+                for k in part.instability_hints]
+        return SimulationError(
+            f"the xylophone environment became unstable at t = "
+            f"{self.backend.time_s - self._t0:.4f} s of the episode: {detail}",
+            hint=f"this usually comes from {', '.join(dict.fromkeys(keys))}: lower them or the "
+                 "timestep")
 
     def _simulate_period(self) -> np.ndarray:
         """One control period of physics; returns its audio."""
@@ -165,6 +186,8 @@ class XylophoneEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode: mallet raised over the B bar, thumb friction drawn for it."""
         super().reset(seed=seed)
+        self.episode_start_rng = self.np_random.bit_generator.state
+        self.episode_actions = []
         self._sim_rng = np.random.default_rng(int(self.np_random.integers(2 ** 63 - 1)))
         self.backend.reset(0)
         self._t0 = self.backend.time_s
@@ -185,6 +208,7 @@ class XylophoneEnv(gym.Env):
         """One 30 Hz step; the 45th also records the remaining 0.5 s and ends the episode."""
         if not self.action_space.contains(np.asarray(action) if self.wrist else int(np.asarray(action))):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
+        self.episode_actions.append(np.asarray(action).tolist())
         self._q_prev, self._w_prev = self.actuator.joint_angles(self.backend)
         self.actuator.apply_move(self.backend, action)
         start_s = self._t * self.config.control_period_s
@@ -215,12 +239,27 @@ class XylophoneEnv(gym.Env):
         for key, value in terms.items():
             self._episode_terms[key] += value
         reward = self.rewards.weighted(terms)
+        if not np.isfinite(reward):
+            raise self._unstable(f"the reward is {reward} (terms {terms})")
         info["terms"] = terms
         if terminated:
             info["episode_terms"] = dict(self._episode_terms)
             info["episode_reward"] = self.rewards.weighted(self._episode_terms)
         obs = self._observation()
         return obs, float(reward), terminated, False, info
+
+    def replay_episode(self, start_rng: dict, actions: list, wrapper: Any = None) -> np.ndarray:
+        """Rebuild an unfinished episode: ``np_random`` set back to ``start_rng`` (an
+        :attr:`episode_start_rng`), reset, and ``actions`` stepped again; returns the observation.
+        ``wrapper`` (e.g. SB3's ``Monitor`` around this env) is reset and stepped instead."""
+        self.np_random.bit_generator.state = start_rng
+        outer = wrapper if wrapper is not None else self
+        obs, _ = outer.reset()
+        for action in actions:
+            obs, _, done, _, _ = outer.step(np.asarray(action) if self.wrist else int(action))
+            if done:
+                raise ValueError("the replayed actions end the episode")
+        return obs
 
     def episode_audio(self) -> np.ndarray:
         """The 2 s recorded so far (synthesised audio plus the noise floor), float64."""
