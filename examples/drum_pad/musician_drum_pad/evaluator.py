@@ -8,6 +8,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from musician import AudioInputError, EvaluationInputs, Evaluator, MetricSpec, NoteEvent
+from musician.matching import NOTE_METRIC_SPECS, match_notes, note_metrics
 
 from musician_drum_pad.percepts import DrumOnsets
 
@@ -20,6 +21,7 @@ METRICS = {
                                  "if none matched)", perfect=0.0),
     "loudness_error_db": MetricSpec("dB", False, "mean |loudness difference| of matched hits "
                                     "(null if none matched)", perfect=0.0),
+    "onset_f1": NOTE_METRIC_SPECS["onset_f1"],
     "max_contact_force_n": MetricSpec("N", False, "largest contact force on the pad (simulation "
                                       "truth)"),
     "within_safety_limit": MetricSpec("bool", True, "max_contact_force_n <= the pad's limit",
@@ -28,7 +30,7 @@ METRICS = {
 
 
 class DrumEvaluator(Evaluator):
-    """Greedy matching in time order; each performed hit matches at most one target hit."""
+    """Hits matched one to one in time; mir_eval's onset F-measure."""
 
     def __init__(self, config, instrument) -> None:
         self.config, self.instrument = config, instrument
@@ -48,14 +50,10 @@ class DrumEvaluator(Evaluator):
         return want, got
 
     def _match(self, want: list[NoteEvent], got: list[NoteEvent]) -> list[tuple[NoteEvent, NoteEvent]]:
-        pairs, free = [], list(got)
-        for w in want:
-            near = [g for g in free if abs(g.onset_s - w.onset_s) <= self.config.match_tolerance_s]
-            if near:
-                best = min(near, key=lambda g: abs(g.onset_s - w.onset_s))
-                free.remove(best)
-                pairs.append((w, best))
-        return pairs
+        """One-to-one pairs within ``match_tolerance_s`` (mir_eval's bipartite matching,
+        :func:`musician.matching.match_notes`)."""
+        pairs = match_notes(want, got, onset_tolerance_s=self.config.match_tolerance_s)
+        return [(want[i], got[j]) for i, j in pairs]
 
     def evaluate(self, inputs: EvaluationInputs) -> dict[str, Any]:
         want, got = self._hits(inputs)
@@ -69,6 +67,7 @@ class DrumEvaluator(Evaluator):
             "matched_hits": len(pairs),
             "onset_error_ms": float(np.mean(onset)) if onset else None,
             "loudness_error_db": float(np.mean(loud)) if loud else None,
+            "onset_f1": note_metrics(want, got, self.config.match_tolerance_s)["onset_f1"],
             "max_contact_force_n": force,
             "within_safety_limit": force <= self.instrument.safety.max_contact_force_n,
         }

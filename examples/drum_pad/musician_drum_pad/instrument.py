@@ -7,6 +7,8 @@ from typing import Sequence
 import numpy as np
 
 from musician import Audio, Excitation, Instrument, ModelPart, NoteEvent, SafetyLimits
+from musician.impacts import ImpactDetector
+from musician.modal import ModalModel, modal_sound
 from musician.types import midi_to_hz
 
 PAD_BODY = "drum_pad"
@@ -34,8 +36,10 @@ class DrumPad(Instrument):
 
     def __init__(self, config) -> None:
         self.config = config
-        self._hit: list[float] | None = None  # [onset_s, peak velocity m/s] of the impact now
-        self._last_onset_s = -np.inf
+        self.impacts = ImpactDetector((PAD_BODY,), refractory_s=REFRACTORY_S)
+        self.modes = ModalModel.scaled_decays(
+            midi_to_hz(config.pad_note), MODE_RATIOS, MODE_WEIGHTS, FUNDAMENTAL_DECAY_S,
+            full_scale_strength=FULL_SCALE_VELOCITY_M_S, click_level=0.1, click_s=0.002)
 
     @property
     def notes(self) -> tuple[int, ...]:
@@ -57,45 +61,29 @@ class DrumPad(Instrument):
         return ModelPart("drum_pad", mjcf={"worldbody": body})
 
     def reset(self, backend, rng: np.random.Generator) -> None:
-        self._hit, self._last_onset_s = None, -np.inf
+        self.impacts.reset()
 
     def listen(self, backend) -> Sequence[Excitation]:
         """An impact starts when something touches the pad and ends when it lets go (or after
-        the refractory time); its strength is the pad's peak velocity in between."""
-        touching = any(PAD_BODY in (c.body_a, c.body_b) and c.normal_force_n > 0
-                       for c in backend.contacts())
-        now = backend.time_s
+        the refractory time); its strength is the pad's peak downward velocity in between
+        (:class:`musician.impacts.ImpactDetector`)."""
         velocity = -float(backend.joint_state((PAD_JOINT,)).velocities[0])
-        if self._hit is None:
-            if touching and now - self._last_onset_s >= REFRACTORY_S:
-                self._hit, self._last_onset_s = [now, velocity], now
+        return self._excitation(self.impacts.update(backend, strength=velocity))
+
+    def finish(self, backend) -> Sequence[Excitation]:
+        """A strike still touching the pad when the take ends."""
+        return self._excitation(self.impacts.finish(backend))
+
+    def _excitation(self, impact) -> tuple[Excitation, ...]:
+        if impact is None:
             return ()
-        self._hit[1] = max(self._hit[1], velocity)
-        if touching and now - self._hit[0] < REFRACTORY_S:
-            return ()
-        onset, peak = self._hit
-        self._hit = None
-        return (Excitation(onset, self.config.pad_note, max(peak, 0.0)),)
+        return (Excitation(impact.onset_s, self.config.pad_note, max(impact.peak_strength, 0.0)),)
 
     def sound(self, excitations: Sequence[Excitation], duration_s: float,
               rng: np.random.Generator) -> Audio:
         """Each impact rings the membrane's modes (amplitude proportional to the pad velocity)
-        plus a 2 ms noise click of the finger's contact."""
-        sr = self.sample_rate
-        out = np.zeros(int(round(duration_s * sr)), np.float64)
-        f0 = midi_to_hz(self.config.pad_note)
-        ratios = np.array(MODE_RATIOS)[:, None]
-        for e in excitations:
-            start = int(round(e.time_s * sr))
-            n = min(len(out) - start, int(5 * FUNDAMENTAL_DECAY_S * sr))
-            if n <= 0:
-                continue
-            t = np.arange(n) / sr
-            modes = np.sin(2 * np.pi * f0 * ratios * t) * np.exp(-t * ratios / FUNDAMENTAL_DECAY_S)
-            click = rng.standard_normal(n) * np.exp(-t / 0.002) * 0.1
-            amplitude = e.strength / FULL_SCALE_VELOCITY_M_S
-            out[start:start + n] += amplitude * (MODE_WEIGHTS @ modes + click)
-        return Audio(out.astype(np.float32), sr)
+        plus a 2 ms noise click of the finger's contact (:mod:`musician.modal`)."""
+        return modal_sound(excitations, duration_s, rng, self.modes, self.sample_rate)
 
     def nominal_excitation(self, note: NoteEvent) -> Excitation:
         """MIDI velocity 127 is a pad velocity of 0.4 m/s (the finger's hardest strike gives

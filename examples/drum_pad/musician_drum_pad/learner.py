@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from musician import AudioInputError, Learner, PluginError, SimulationError, Target
+from musician.persist import load_model, save_model
 
-FORMAT = "musician-drum-pad/loudness-map/1"
-"""Tag of the saved model file, checked on load."""
+FORMAT = "musician-drum-pad/loudness-map"
+"""Format tag of the saved model file (version 1), checked on load."""
+MODEL_FILE = "loudness_map.json"
 STRIKE_AT_S = 0.05
 """When a babbling strike starts in its take."""
 
@@ -65,20 +66,20 @@ class LoudnessMap(Learner):
         return plan
 
     def save(self, directory: Path) -> None:
-        data = {"format": FORMAT, "strength": self.strength.tolist(),
-                "loudness_db": self.loudness_db.tolist(), "latency_s": self.latency_s.tolist()}
-        (Path(directory) / "loudness_map.json").write_text(json.dumps(data, indent=2))
+        save_model(Path(directory) / MODEL_FILE, FORMAT, {
+            "strength": self.strength, "loudness_db": self.loudness_db, "latency_s": self.latency_s})
 
     def load(self, directory: Path) -> None:
-        path = Path(directory) / "loudness_map.json"
+        """Read :meth:`save`'s file; PluginError for a missing, foreign or corrupt one."""
+        path = Path(directory) / MODEL_FILE
+        data = load_model(path, FORMAT, required=("strength", "loudness_db", "latency_s"))
         try:
-            data = json.loads(path.read_text())
             arrays = [np.array(data[k], float) for k in ("strength", "loudness_db", "latency_s")]
-            if data["format"] != FORMAT or len({len(a) for a in arrays}) != 1:
-                raise ValueError("foreign or inconsistent model file")
-        except (OSError, ValueError, KeyError, TypeError):
-            raise PluginError(f"{str(path)!r} is not a drum pad loudness map",
-                              hint="load a model directory written by this plugin") from None
+        except (TypeError, ValueError):
+            arrays = []
+        if not arrays or len({a.shape for a in arrays}) != 1 or arrays[0].ndim != 1:
+            raise PluginError(f"{str(path)!r} is not a consistent drum pad loudness map",
+                              hint="load a model directory written by this plugin")
         self.strength, self.loudness_db, self.latency_s = arrays
 
     def report(self) -> dict[str, Any]:

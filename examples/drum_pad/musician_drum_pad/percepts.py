@@ -1,11 +1,9 @@
 """Hearing: onsets from peaks of the spectral flux, sharpened on the waveform, and loudness
-in dB."""
+in dB (the core's :mod:`musician.analysis`)."""
 
 from __future__ import annotations
 
-import numpy as np
-
-from musician import Audio, AudioInputError, NoteEvent, PerceptExtractor, dsp
+from musician import Audio, AudioInputError, NoteEvent, PerceptExtractor, analysis, dsp
 
 
 FLUX_THRESHOLD_DB = 3.0
@@ -25,30 +23,10 @@ class DrumOnsets(PerceptExtractor):
         if dsp.is_silent(y):
             raise AudioInputError(f"no drum hits can be heard in {audio!r}: it is silent or empty",
                                   hint="give a recording of the drum pad")
-        S, frame_times, freqs = dsp.stft_power(y, sr, n_fft=1024, hop_length=256)
-        flux_db = dsp.spectral_flux(S)
-        peaks = dsp.pick_peaks(flux_db, frame_times, min_separation_s=0.1,
-                               threshold=FLUX_THRESHOLD_DB)
-        # The flux frame is 23 ms long; the click of the contact (the high-passed waveform)
-        # gives the onset to the millisecond.
-        clicks, times = dsp.amplitude_envelope(np.diff(y, prepend=y[:1]), sr, hop_s=0.001)
-        notes = []
-        for peak_s in peaks:
-            near = np.flatnonzero(np.abs(times - peak_s) <= 0.015)
-            if len(near) == 0:
-                continue
-            local = clicks[near]
-            onset_s = float(times[near[np.argmax(local >= 0.5 * local.max())]])
-            notes.append(NoteEvent(onset_s, self.config.pad_note,
-                                   loudness_db=self._loudness_db(audio, onset_s)))
-        return notes
-
-    def _loudness_db(self, audio: Audio, onset_s: float) -> float:
-        """RMS level after the onset, less the power of the ringing before it (an earlier hit's
-        tail), in dB re full scale."""
-        after = audio.segment(onset_s, onset_s + self.config.loudness_window_s).samples
-        before = audio.segment(onset_s - 0.02, onset_s).samples
-        power = np.mean(np.square(after, dtype=np.float64))
-        if len(before):
-            power -= np.mean(np.square(before, dtype=np.float64))
-        return 10.0 * float(np.log10(max(power, 1e-12)))
+        onsets = analysis.detect_onsets(y, sr, threshold_db=FLUX_THRESHOLD_DB,
+                                        min_separation_s=0.1, n_fft=1024, hop_length=256)
+        return [NoteEvent(float(t), self.config.pad_note,
+                          loudness_db=analysis.level_db_at(audio, float(t),
+                                                           self.config.loudness_window_s,
+                                                           less_before_s=0.02))
+                for t in onsets]

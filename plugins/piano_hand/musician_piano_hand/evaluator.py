@@ -27,9 +27,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from musician import dsp
+from musician import dsp, matching
 from musician.interfaces import EvaluationInputs, Evaluator
-from musician.types import Audio, MetricSpec, NoteEvent, midi_to_hz
+from musician.types import Audio, MetricSpec, NoteEvent
 
 from musician_piano_hand.config import PianoHandConfig
 
@@ -56,14 +56,9 @@ def velocity_level(velocity: float) -> int:
 
 def match_notes(reference: Sequence[NoteEvent], estimate: Sequence[NoteEvent],
                 window_s: float = MATCH_WINDOW_S) -> list[tuple[int, int]]:
-    """Index pairs (reference, estimate) of notes matched by onset (mir_eval bipartite matching)."""
-    import mir_eval
-
-    if not reference or not estimate:
-        return []
-    ref = np.array([n.onset_s for n in reference])
-    est = np.array([n.onset_s for n in estimate])
-    return sorted((int(i), int(j)) for i, j in mir_eval.util.match_events(ref, est, window_s))
+    """Index pairs (reference, estimate) of notes matched by onset (mir_eval bipartite matching,
+    :func:`musician.matching.match_notes`)."""
+    return matching.match_notes(reference, estimate, onset_tolerance_s=window_s)
 
 
 def compare(reference: Sequence[NoteEvent], estimate: Sequence[NoteEvent],
@@ -225,23 +220,9 @@ def mfcc_cosine(a: Audio, b: Audio) -> float:
 
 
 def transcription_scores(reference: Sequence[NoteEvent], performed: Sequence[NoteEvent]) -> dict[str, float]:
-    """mir_eval onset F-measure and onset-only note F-measure (50 ms)."""
-    import mir_eval
-
+    """mir_eval onset F-measure and onset-only note F-measure (50 ms), from
+    :func:`musician.matching.note_metrics`."""
     if not reference or not performed:
         return {"onset_f1": 0.0, "note_f1": 0.0}
-    ref_on = np.array([n.onset_s for n in reference])
-    est_on = np.array([n.onset_s for n in performed])
-    onset_f1 = mir_eval.onset.f_measure(ref_on, est_on, window=0.05)[0]
-
-    def intervals(notes: Sequence[NoteEvent]) -> np.ndarray:
-        return np.array([[n.onset_s, n.onset_s + max(n.duration_s, 0.05)] for n in notes])
-
-    def hz(notes: Sequence[NoteEvent]) -> np.ndarray:
-        return np.array([midi_to_hz(n.pitch if n.pitch is not None else 0) for n in notes])
-
-    ok_ref = [n for n in reference if n.pitch is not None]
-    note_f1 = mir_eval.transcription.precision_recall_f1_overlap(
-        intervals(ok_ref), hz(ok_ref), intervals(performed), hz(performed),
-        onset_tolerance=0.05, offset_ratio=None)[2] if ok_ref else 0.0
-    return {"onset_f1": float(onset_f1), "note_f1": float(note_f1)}
+    scores = matching.note_metrics(reference, performed, onset_tolerance_s=0.05)
+    return {"onset_f1": float(scores["onset_f1"]), "note_f1": float(scores["note_f1"])}
