@@ -116,7 +116,9 @@ class MujocoBackend(PhysicsBackend):
              gravity_m_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
         """Merge the parts' MJCF, compile it and run ``mj_forward``.
 
-        Raises :class:`SimulationError` with MuJoCo's message when the document does not compile.
+        Raises :class:`SimulationError` with MuJoCo's message when the document does not compile,
+        and "part X has no MJCF model" for a part that has only a PyBullet builder (a part with
+        neither is an empty part, allowed).
         """
         import mujoco
 
@@ -124,6 +126,11 @@ class MujocoBackend(PhysicsBackend):
             raise SimulationError("the MuJoCo backend is closed", hint="create a new backend")
         if not timestep_s > 0:
             raise SimulationError(f"timestep_s must be positive, got {timestep_s}")
+        for part in parts:
+            if not part.mjcf and part.pybullet is not None:
+                raise SimulationError(f"part {part.name!r} has no MJCF model",
+                                      hint="give its ModelPart mjcf fragments, or run the plugin "
+                                           "on the pybullet backend (registrar.uses_backend)")
         xml = merge_mjcf(parts, timestep_s, gravity_m_s2)
         names = ", ".join(p.name for p in parts) or "no parts"
         try:

@@ -2,8 +2,8 @@
 
 :meth:`PybulletBackend.load` connects, sets the timestep and gravity, and calls each part's
 ``pybullet(client_id)`` builder. It then discovers every body and joint by name: joint names
-from ``getJointInfo``, link names and base names (``getBodyInfo``) as body names (see "Names"
-below).
+from ``getJointInfo``, link names and base names (``getBodyInfo``) as body names (see
+``docs/engines.md`` for how names map in each engine).
 
 Joint semantics match the MuJoCo backend's, where joints are passive unless an actuator drives
 them:
@@ -11,7 +11,9 @@ them:
 - Every movable joint's default velocity motor is switched off (``VELOCITY_CONTROL``, force 0).
 - A joint of :attr:`ModelPart.position_motors` is driven by ``POSITION_CONTROL`` with the given
   maximum force (N or N m); its control value is the target position (rad or m); the initial
-  target is the joint's position after loading.
+  target is the joint's position after loading. :meth:`PybulletBackend.set_motor_forces` changes
+  the maximum force per command; :func:`musician.control.pd_torques` computes PD torques for a
+  torque-driven joint instead.
 - Any other movable joint named in :meth:`PybulletBackend.set_controls` gets that value as a
   torque (N m) or force (N), held until changed.
 - :attr:`ModelPart.joint_springs` are applied as torques, ``-k (q - rest) - c q'``, computed from
@@ -133,6 +135,8 @@ class PybulletBackend(PhysicsBackend):
         self._bodies: dict[str, tuple[int, int]] = {}
         self._body_by_key: dict[tuple[int, int], str] = {}
         self._motors: dict[str, float] = {}
+        self._motor_forces: dict[str, float] = {}
+        self._targets: dict[str, float] = {}
         self._initial_targets: dict[str, float] = {}
         self._torques: dict[str, float] = {}
         self._state_index: dict[tuple[str, ...], list[tuple[int, list[int], np.ndarray]]] = {}
@@ -145,7 +149,9 @@ class PybulletBackend(PhysicsBackend):
              gravity_m_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
         """Connect a ``DIRECT`` client, build every part and index the scene's names.
 
-        Raises :class:`SimulationError` when a part has no PyBullet model or its builder fails.
+        Raises :class:`SimulationError` ("part X has no PyBullet model") when a part has MJCF
+        fragments but no builder (a part with neither is an empty part, allowed), or when a
+        builder fails.
         """
         pybullet = import_pybullet()
         if self._closed:
@@ -168,8 +174,9 @@ class PybulletBackend(PhysicsBackend):
             if part.pybullet is None:
                 if part.mjcf:
                     self._disconnect()
-                    raise SimulationError(f"model part {part.name!r} has no PyBullet model",
-                                          hint="run it on the mujoco backend")
+                    raise SimulationError(f"part {part.name!r} has no PyBullet model",
+                                          hint="give its ModelPart a pybullet builder, or run the "
+                                               "plugin on the mujoco backend (registrar.uses_backend)")
                 continue
             try:
                 part.pybullet(client)
@@ -194,7 +201,9 @@ class PybulletBackend(PhysicsBackend):
                 raise SimulationError(f"spring or position motor on unknown joint {name!r}",
                                       hint=f"known joints: {', '.join(self._joint_names)}")
         self._motors = {k: float(v) for k, v in motors.items()}
+        self._motor_forces = dict(self._motors)
         self._initial_targets = {k: self._position(k) for k in self._motors}
+        self._targets = dict(self._initial_targets)
         self._build_spring_groups(springs)
         self._apply_motor_modes()
         self._state_id = pybullet.saveState(physicsClientId=client)
@@ -249,6 +258,8 @@ class PybulletBackend(PhysicsBackend):
 
     def _apply_motor_modes(self) -> None:
         p, c = self._p, self._client
+        self._motor_forces = dict(self._motors)
+        self._targets = dict(self._initial_targets)
         for name, joint in self._joints.items():
             if name in self._motors:
                 p.setJointMotorControl2(joint.body, joint.index, p.POSITION_CONTROL,
@@ -385,9 +396,10 @@ class PybulletBackend(PhysicsBackend):
                 raise SimulationError(f"unknown actuator {name!r}",
                                       hint=f"controllable joints: {', '.join(self._joint_names)}")
             if name in self._motors:
+                self._targets[name] = float(value)
                 p.setJointMotorControl2(joint.body, joint.index, p.POSITION_CONTROL,
-                                        targetPosition=float(value), force=self._motors[name],
-                                        physicsClientId=c)
+                                        targetPosition=float(value),
+                                        force=self._motor_forces[name], physicsClientId=c)
             else:
                 if name not in self._torques:
                     torques_changed = True
@@ -400,6 +412,28 @@ class PybulletBackend(PhysicsBackend):
                 indices.append(joint.index)
                 names.append(name)
             self._torque_groups = [(uid, idx, nm) for uid, (idx, nm) in groups.items()]
+
+    def set_motor_forces(self, forces: Mapping[str, float]) -> None:
+        """Change the maximum force (N) or torque (N m) of position motors, e.g. per command
+        for a strike whose strength is the motor's force; the current target is kept. Held until
+        changed; :meth:`reset` restores the forces of :attr:`ModelPart.position_motors`.
+
+        Raises :class:`SimulationError` for a joint that is not a position motor or a negative
+        force.
+        """
+        self._require()
+        p, c = self._p, self._client
+        for name, force in forces.items():
+            if name not in self._motors:
+                raise SimulationError(f"{name!r} is not a position motor",
+                                      hint=f"position motors: {', '.join(self._motors) or 'none'}")
+            if not force >= 0:
+                raise SimulationError(f"motor force of {name!r} must be >= 0, got {force}")
+            joint = self._joints[name]
+            self._motor_forces[name] = float(force)
+            p.setJointMotorControl2(joint.body, joint.index, p.POSITION_CONTROL,
+                                    targetPosition=self._targets[name], force=float(force),
+                                    physicsClientId=c)
 
     # -- contacts and bodies -------------------------------------------------------------------
 

@@ -19,8 +19,6 @@ Audio model
 
 from __future__ import annotations
 
-import tempfile
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -129,11 +127,9 @@ class GuzhengInstrument(Instrument):
 
     def _build(self, client: int) -> None:
         import pybullet as p
+        from musician_backends.pybullet_backend import load_urdf_string
 
-        with tempfile.TemporaryDirectory(prefix="guzheng_") as directory:  # read once by loadURDF
-            path = Path(directory) / "guzheng.urdf"
-            path.write_text(self._urdf(), encoding="utf-8")
-            uid = p.loadURDF(str(path), useFixedBase=True, physicsClientId=client)
+        uid = load_urdf_string(client, self._urdf(), fixed_base=True, flags=0)
         for j in range(p.getNumJoints(uid, physicsClientId=client)):
             p.setCollisionFilterGroupMask(uid, j, 2, 1, physicsClientId=client)
         p.setCollisionFilterGroupMask(uid, -1, 0, 0, physicsClientId=client)

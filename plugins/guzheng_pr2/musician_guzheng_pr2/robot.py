@@ -20,7 +20,6 @@
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -217,12 +216,10 @@ class KukaPlectrum(Actuator):
 
     def _build(self, client: int) -> None:
         import pybullet as p
+        from musician_backends.pybullet_backend import load_urdf_string
 
         text = _kuka_urdf_text().replace("</robot>", _tool_urdf() + "</robot>")
-        with tempfile.TemporaryDirectory(prefix="kuka_") as directory:  # read once by loadURDF
-            path = Path(directory) / "kuka_plectrum.urdf"
-            path.write_text(text, encoding="utf-8")
-            uid = p.loadURDF(str(path), BASE_POSITION_M, useFixedBase=True, physicsClientId=client)
+        uid = load_urdf_string(client, text, BASE_POSITION_M, fixed_base=True, flags=0)
         # The arm's controller compensates gravity (the PR2's shoulders are spring-compensated);
         # nothing else in the scene moves vertically, so the scene runs without gravity.
         p.setGravity(0.0, 0.0, 0.0, physicsClientId=client)
