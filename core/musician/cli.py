@@ -60,6 +60,7 @@ def main(debug: bool) -> None:
 def plugins_command() -> None:
     """List installed plugins: name, version, distribution, components, backend, status."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from musician.registry import PluginRegistry
@@ -71,9 +72,9 @@ def plugins_command() -> None:
     for info in registry.load_all():
         components = sorted(info.components) + (["config"] if info.config_class else [])
         components += [f"backend:{b}" for b in sorted(info.backends)]
-        status = "ok" if info.status == "ok" else f"broken: {info.reason}"
+        status = {"ok": "ok", "needs": info.reason}.get(info.status, f"broken: {info.reason}")
         table.add_row(info.name, info.version, info.distribution, ", ".join(components) or "-",
-                      info.backend_name or "-", status)
+                      info.backend_name or "-", escape(status))  # "musician[rl]" is not markup
     Console(width=200).print(table)
 
 

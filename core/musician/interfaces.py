@@ -104,6 +104,9 @@ class PhysicsBackend(abc.ABC):
 
     name: str = ""
     """Registered name, e.g. ``"mujoco"``."""
+    requires: tuple[str, ...] = ()
+    """Modules the engine imports (e.g. ``("mujoco",)``); a plugin on this backend is listed as
+    needing the extra that provides a missing one (:mod:`musician.extras`)."""
 
     @abc.abstractmethod
     def load(self, parts: Sequence[ModelPart], timestep_s: float = 0.001,

@@ -18,7 +18,7 @@ from typing import Any, Iterable, Mapping
 
 import pluggy
 
-from musician import hookspecs
+from musician import extras, hookspecs
 from musician.errors import MusicianError, PluginError
 from musician.interfaces import (
     Actuator,
@@ -53,7 +53,8 @@ class PluginInfo:
     version: str
     module: str
     status: str = "not loaded"
-    """``"ok"``, ``"broken"`` or ``"not loaded"``."""
+    """``"ok"``, ``"broken"``, ``"needs"`` (an optional dependency is missing; ``reason`` says
+    what to install) or ``"not loaded"``."""
     reason: str = ""
     components: dict[str, type] = field(default_factory=dict)
     config_class: type | None = None
@@ -62,6 +63,9 @@ class PluginInfo:
     default_target_audio: Path | None = None
     default_score: Path | None = None
     check_overrides: dict[str, Any] = field(default_factory=dict)
+    requires: tuple[str, ...] = ()
+    """Modules the plugin needs at run time (``registrar.requires``)."""
+    requirements_checked: bool = False
 
     @property
     def runnable(self) -> bool:
@@ -151,6 +155,15 @@ class Registrar:
         self._info.default_target_audio = Path(audio) if audio is not None else None
         self._info.default_score = Path(score) if score is not None else None
 
+    def requires(self, *modules: str) -> None:
+        """Name modules the plugin imports lazily at run time (e.g. ``"torch"``); if one is not
+        installed, ``musician plugins`` shows the plugin as needing the extra that provides it
+        (:mod:`musician.extras`) instead of failing at run time."""
+        for module in modules:
+            if not isinstance(module, str) or not all(p.isidentifier() for p in module.split(".")):
+                raise PluginError(f"plugin {self._info.name!r}: requires({module!r}): not a module name")
+        self._info.requires += tuple(modules)
+
     def check_overrides(self, overrides: Mapping[str, Any]) -> None:
         """Config overrides that make a run small enough for the conformance kit."""
         self._info.check_overrides = dict(overrides)
@@ -208,11 +221,14 @@ class PluginRegistry:
                 impl.function(registrar=registrar)
         except MusicianError as exc:
             info.status, info.reason = "broken", exc.message
+        except ModuleNotFoundError as exc:
+            needs = extras.extra_of_missing_import(exc)
+            info.status, info.reason = ("needs", needs) if needs else ("broken", f"{type(exc).__name__}: {exc}")
         except Exception as exc:  # a plugin's import or registration failed: report, don't crash
             info.status, info.reason = "broken", f"{type(exc).__name__}: {exc}"
         else:
             info.status = "ok"
-        if info.status == "broken":
+        if info.status in ("broken", "needs"):
             log.debug("plugin %s is broken: %s", name, info.reason)
             info.components.clear()
             info.backends.clear()
@@ -224,11 +240,34 @@ class PluginRegistry:
         """Load every installed plugin; returns them sorted by name."""
         for name in list(self.plugins):
             self.load(name)
+        for info in list(self.plugins.values()):
+            self.check_requirements(info)
         return [self.plugins[n] for n in sorted(self.plugins)]
+
+    def check_requirements(self, info: PluginInfo) -> None:
+        """Mark a loaded plugin ``"needs"`` if a module it requires, or its backend requires
+        (:attr:`PhysicsBackend.requires`), is not installed."""
+        if info.status != "ok" or info.requirements_checked:
+            return
+        info.requirements_checked = True
+        modules = list(info.requires)
+        if info.backend_name:
+            try:
+                modules += list(getattr(self.backend_class(info.backend_name), "requires", ()))
+            except PluginError:
+                pass  # an unknown backend is reported when the plugin runs
+        missing = extras.missing_modules(modules)
+        if missing:
+            info.status, info.reason = "needs", extras.needs_message(missing)
 
     def get(self, name: str) -> PluginInfo:
         """A loaded, working plugin; PluginError if unknown or broken."""
         info = self.load(name)
+        self.check_requirements(info)
+        if info.status == "needs":
+            raise PluginError(f"plugin {name!r} {info.reason}",
+                              hint="install that optional dependency group, then check "
+                                   "`musician plugins`")
         if info.status != "ok":
             raise PluginError(f"plugin {name!r} is broken: {info.reason}",
                               hint="reinstall it or see `musician plugins`")

@@ -92,6 +92,7 @@ class MujocoBackend(PhysicsBackend):
     """
 
     name = "mujoco"
+    requires = ("mujoco",)
 
     def __init__(self) -> None:
         self._model: Any = None

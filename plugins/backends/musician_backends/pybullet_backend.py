@@ -122,6 +122,7 @@ class PybulletBackend(PhysicsBackend):
     """PyBullet behind :class:`musician.PhysicsBackend`. ``native`` is the client id."""
 
     name = "pybullet"
+    requires = ("pybullet",)
 
     def __init__(self) -> None:
         self._p: Any = None

@@ -46,5 +46,6 @@ def register_components(registrar) -> None:
     registrar.learner(GuzhengLearner)
     registrar.evaluator(GuzhengEvaluator)
     registrar.uses_backend("pybullet")
+    registrar.requires("pybullet_data", "toppra", "yaml")  # imported at run time (see musician.extras)
     registrar.default_target(score=DATA / "melody.mid")
     registrar.check_overrides(CHECK_OVERRIDES)

@@ -26,5 +26,6 @@ def register_components(registrar) -> None:
     registrar.learner(PlayByEar)
     registrar.evaluator(PianoHandEvaluator)
     registrar.uses_backend("mujoco")
+    registrar.requires("torch", "sklearn", "skimage")  # imported at run time (see musician.extras)
     registrar.default_target(audio=DATA / "m1.flac", score=DATA / "m1.mid")
     registrar.check_overrides({"babbling_s": 16.0, "cv_folds": 2, "augment_copies": 2})

@@ -35,5 +35,6 @@ def register_components(registrar) -> None:
     registrar.learner(PPOLearner)
     registrar.evaluator(StrikeEvaluator)
     registrar.uses_backend("mujoco")
+    registrar.requires("torch", "stable_baselines3", "threadpoolctl")  # imported at run time (see musician.extras)
     registrar.default_target(audio=DATA / "amp06_013.wav")
     registrar.check_overrides(CHECK_OVERRIDES)
