@@ -1,4 +1,4 @@
-"""The ``musician`` command line: ``plugins``, ``run`` and ``check``.
+"""The ``musician`` command line: ``plugins``, ``run``, ``check`` and ``render``.
 
 A user error (:class:`~musician.errors.MusicianError`) prints one line with the cause and a
 hint and exits with code 2; ``--debug`` shows the traceback instead.
@@ -137,6 +137,38 @@ def check_command(plugin: str) -> None:
     if failed:
         click.echo(f"{failed} check(s) failed", err=True)
         sys.exit(1)
+
+
+@main.command("render")
+@click.option("--plugin", "plugin", required=True, help="Plugin whose audio model renders.")
+@click.option("--score", "score", required=True, type=click.Path(path_type=Path),
+              help="MIDI file to render.")
+@click.option("-o", "--out", "out", required=True, type=click.Path(path_type=Path),
+              help="Audio file to write (.wav or .flac).")
+@click.option("--config", "config_file", type=click.Path(path_type=Path), default=None,
+              help="TOML or JSON file of config overrides.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override one config key.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the audio model.")
+@click.option("--tail", "tail_s", type=float, default=1.0, show_default=True,
+              help="Seconds of audio after the score ends.")
+@_handle_errors
+def render_command(plugin: str, score: Path, out: Path, config_file: Path | None,
+                   sets: tuple[str, ...], seed: int, tail_s: float) -> None:
+    """Render a score through a plugin's audio model (no physics) to a WAV or FLAC file."""
+    from musician.config import parse_set_options, read_config_file
+    from musician.registry import PluginRegistry
+    from musician.render import render_score
+
+    if seed < 0 or tail_s < 0:
+        raise ConfigError(f"--seed and --tail must be non-negative, got {seed} and {tail_s}")
+    registry = PluginRegistry()
+    if plugin not in registry.plugins:
+        raise MusicianError(registry.unknown_message(plugin),
+                            hint="install it, or choose one of those")
+    layers = [read_config_file(config_file)] if config_file is not None else []
+    layers.append(parse_set_options(sets))
+    audio = render_score(registry, plugin, score, out, layers, seed, tail_s)
+    click.echo(f"wrote {out} ({audio.duration_s:.2f} s at {audio.sample_rate} Hz)")
 
 
 if __name__ == "__main__":  # pragma: no cover
