@@ -171,5 +171,21 @@ def render_command(plugin: str, score: Path, out: Path, config_file: Path | None
     click.echo(f"wrote {out} ({audio.duration_s:.2f} s at {audio.sample_rate} Hz)")
 
 
+@main.command("new-plugin")
+@click.argument("name")
+@click.option("--backend", type=click.Choice(["mujoco", "pybullet"]), default="mujoco",
+              show_default=True, help="Physics engine of the new plugin.")
+@click.option("--dir", "directory", type=click.Path(path_type=Path), default=Path("."),
+              show_default=True, help="Folder in which the package folder NAME is written.")
+@_handle_errors
+def new_plugin_command(name: str, backend: str, directory: Path) -> None:
+    """Write a new plugin package NAME that passes `musician check` untouched."""
+    from musician.scaffold import write_plugin
+
+    root = write_plugin(name, directory, backend)
+    click.echo(f"wrote {root}")
+    click.echo(f"next: pip install -e {root} && musician check --plugin {name}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -1,0 +1,89 @@
+"""``musician new-plugin``: a new plugin package, written from the templates in ``templates/``.
+
+The package is a complete, conforming plugin built on the core's shared helpers: a tuned bar on a
+spring struck by a one-joint striker, in MuJoCo or PyBullet. Untouched it installs with pip and
+passes ``musician check``, ``musician run`` and its own pytest. Templates are filled with
+:class:`string.Template` (``$name``, ``$package``, ``$dist``, ``$backend``); ``PACKAGE`` in a
+path is the package name, and ``model_<backend>.py.tmpl`` becomes ``model.py``.
+"""
+
+from __future__ import annotations
+
+import keyword
+import re
+import string
+from importlib import resources
+from pathlib import Path
+
+from musician.errors import ConfigError
+
+BACKENDS = ("mujoco", "pybullet")
+"""Engines the scaffold can target."""
+
+MAX_CONTACT_FORCE_N = {"mujoco": 20.0, "pybullet": 60.0}
+"""Default safety limit on the bar per engine, N: about 1.5-2 times a full strike's peak in that
+engine (9.7 N in MuJoCo, 39.7 N in PyBullet; contact forces differ, see docs/engines.md)."""
+FULL_SCALE_VELOCITY_M_S = {"mujoco": 0.5, "pybullet": 1.2}
+"""Bar velocity that sounds at full scale, per engine (a full strike gives 0.33 m/s in MuJoCo,
+0.80 m/s in PyBullet, whose contacts are stiffer)."""
+
+TARGET_VELOCITIES = (100, 50, 80, 30, 120, 60)
+"""MIDI velocities of the default target's notes, one every 0.4 s from 0.3 s."""
+
+
+def package_names(name: str) -> dict[str, str]:
+    """Template values for plugin ``name``: ``name`` (the entry point), ``package``
+    (``musician_<name>``) and ``dist`` (``musician-<name>`` with dashes)."""
+    if not re.fullmatch(r"[a-z][a-z0-9_]*", name) or keyword.iskeyword(name):
+        raise ConfigError(f"plugin name {name!r} is not a lower-case Python identifier",
+                          hint="use letters, digits and underscores, e.g. glass_harp")
+    return {"name": name, "package": f"musician_{name}", "dist": f"musician-{name.replace('_', '-')}",
+            "title": name.replace("_", " ")}
+
+
+def write_plugin(name: str, directory: Path, backend: str = "mujoco") -> Path:
+    """Write the package of plugin ``name`` into ``directory / name``; returns that folder.
+
+    Raises :class:`ConfigError` for a bad name or backend, or a folder that already exists.
+    """
+    if backend not in BACKENDS:
+        raise ConfigError(f"unknown backend {backend!r}", hint=f"choose one of {', '.join(BACKENDS)}")
+    values = {**package_names(name), "backend": backend,
+              "max_force": repr(MAX_CONTACT_FORCE_N[backend]),
+              "full_scale": repr(FULL_SCALE_VELOCITY_M_S[backend])}
+    root = Path(directory) / name
+    if root.exists():
+        raise ConfigError(f"{str(root)!r} already exists", hint="choose another --dir or name")
+    templates = resources.files("musician.scaffold") / "templates"
+    for source, relative in _walk(templates, ""):
+        if relative.endswith(".py.tmpl") and "/model_" in f"/{relative}":
+            if not relative.endswith(f"model_{backend}.py.tmpl"):
+                continue
+            relative = relative.replace(f"model_{backend}.py.tmpl", "model.py.tmpl")
+        target = root / relative.replace("PACKAGE", values["package"]).removesuffix(".tmpl")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(string.Template(source.read_text(encoding="utf-8")).substitute(values),
+                          encoding="utf-8")
+    write_target(root / values["package"] / "data" / "target.mid")
+    return root
+
+
+def write_target(path: Path, pitch: int = 69) -> Path:
+    """The default target: six notes of ``pitch`` (the bar's default note, A4) at varied
+    velocities, as a MIDI file."""
+    from musician.audio_io import write_score
+    from musician.types import NoteEvent, Score
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    notes = [NoteEvent(0.3 + 0.4 * i, pitch, float(v), 0.3) for i, v in enumerate(TARGET_VELOCITIES)]
+    return write_score(path, Score(tuple(notes)))
+
+
+def _walk(folder, prefix: str):
+    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
+        relative = f"{prefix}{entry.name}"
+        if entry.is_dir():
+            if entry.name != "__pycache__":
+                yield from _walk(entry, relative + "/")
+        elif entry.name.endswith(".tmpl"):
+            yield entry, relative
