@@ -156,3 +156,13 @@ def test_model_files_round_trip_and_refuse_missing_foreign_corrupt_and_old(tmp_p
     with pytest.raises(PluginError, match="cannot be saved as JSON"):
         save_model(tmp_path / "obj.json", "toy/map", {"f": object()})
     assert json.loads(path.read_text())["format"] == "toy/map"
+
+
+def test_loudness_less_the_ringing_before_an_onset():
+    ringing = sine(600.0, 1.0, amplitude=0.5).samples
+    new = np.zeros_like(ringing)
+    new[22050:] = sine(1000.0, 0.5, amplitude=0.1).samples[:22050]
+    audio = Audio(ringing + new, SR)
+    alone = analysis.loudness_dba_at(Audio(new, SR), 0.5)
+    assert analysis.loudness_dba_at(audio, 0.5) > alone + 10  # the ringing dominates
+    assert analysis.loudness_dba_at(audio, 0.5, less_before_s=0.02) == pytest.approx(alone, abs=1.0)
