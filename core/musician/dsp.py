@@ -13,7 +13,7 @@ import numpy as np
 
 def stft_power(y: np.ndarray, sr: int, n_fft: int = 2048, hop_length: int = 512,
                window: str = "hann") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Power spectrogram ``S = |STFT(y)|^2`` (paper 000, Eq. 8-9).
+    """Power spectrogram ``S = |STFT(y)|^2``.
 
     Returns ``(S, times_s, freqs_hz)`` with ``S`` of shape (n_fft // 2 + 1, frames).
     """
@@ -29,7 +29,7 @@ def stft_power(y: np.ndarray, sr: int, n_fft: int = 2048, hop_length: int = 512,
 
 def short_time_energy(S: np.ndarray, freqs_hz: np.ndarray, fmin_hz: float = 0.0,
                       fmax_hz: float | None = None) -> np.ndarray:
-    """``E(t) = integral of S(t, f) df`` between ``fmin_hz`` and ``fmax_hz`` (paper 000, Eq. 10)."""
+    """``E(t) = integral of S(t, f) df`` between ``fmin_hz`` and ``fmax_hz``."""
     fmax_hz = float(freqs_hz[-1]) if fmax_hz is None else fmax_hz
     band = (freqs_hz >= fmin_hz) & (freqs_hz <= fmax_hz)
     df = float(freqs_hz[1] - freqs_hz[0]) if len(freqs_hz) > 1 else 1.0
@@ -38,7 +38,7 @@ def short_time_energy(S: np.ndarray, freqs_hz: np.ndarray, fmin_hz: float = 0.0,
 
 def pick_peaks(envelope: np.ndarray, times_s: np.ndarray, min_separation_s: float,
                threshold: float, prominence: float | None = None) -> np.ndarray:
-    """Times of local maxima of ``envelope`` above ``threshold`` (paper 000, Eq. 11).
+    """Times of local maxima of ``envelope`` above ``threshold``.
 
     A peak must be the largest value within ``min_separation_s`` on each side; ``prominence``
     (same units as the envelope) rejects ripples on a decaying note.

@@ -15,7 +15,7 @@ which checks each component's type and name as it arrives and records which dist
 
     @musician.hookimpl
     def register_components(registrar):
-        registrar.config(DrumPadConfig)           # a dataclass; defaults = the paper's parameters
+        registrar.config(DrumPadConfig)           # a dataclass; every field has a default
         registrar.instrument(DrumPad)             # musician.Instrument subclass
         registrar.actuator(OneJointFinger)        # musician.Actuator subclass
         registrar.percept_extractor(DrumOnsets)   # musician.PerceptExtractor subclass
@@ -24,6 +24,7 @@ which checks each component's type and name as it arrives and records which dist
         registrar.uses_backend("mujoco")          # a backend some plugin registers
         registrar.default_target(audio=path_to_wav, score=path_to_mid)   # optional
         registrar.check_overrides({"babbling_s": 5.0})   # small config for the conformance kit
+        registrar.requires("torch")               # optional: modules imported at run time
 
 A plugin may also register physics backends (``registrar.backend("name", BackendClass)``), as the
 built-in ``backends`` plugin does. Keep the module light: import heavy libraries (torch, engines)
@@ -57,8 +58,8 @@ def register_components(registrar: "Registrar") -> None:
     Called once per plugin, right after it is loaded. Use the registrar's methods:
 
     ``registrar.config(cls)``
-        The plugin's configuration: a dataclass whose fields all have defaults (the paper's
-        parameters) and type hints of ``bool``, ``int``, ``float``, ``str``, ``tuple[...]``,
+        The plugin's configuration: a dataclass whose fields all have defaults (for a plugin
+        that reproduces a publication, its parameters) and type hints of ``bool``, ``int``, ``float``, ``str``, ``tuple[...]``,
         ``list[...]``, ``Optional[...]``, ``Literal[...]`` or nested dataclasses (keys ``a.b``).
         A ``__post_init__`` may raise :class:`musician.ConfigError` for bad values.
     ``registrar.instrument(cls)``, ``registrar.actuator(cls)``,
@@ -73,6 +74,10 @@ def register_components(registrar: "Registrar") -> None:
     ``registrar.check_overrides(mapping)``
         Config overrides that make a run small enough for the conformance kit (seconds, not
         minutes).
+    ``registrar.requires(*modules)``
+        Modules the plugin imports at run time (inside functions). If one is missing,
+        ``musician plugins`` lists the plugin as "needs `pip install musician[EXTRA]`"
+        (:mod:`musician.extras`) instead of it failing during a run.
 
     Each call is checked at once; a wrong type or name raises :class:`musician.PluginError`,
     which marks the plugin broken with that reason.

@@ -1,11 +1,11 @@
 """The typed interfaces every plugin component implements.
 
 A plugin supplies classes; the runner builds each from the plugin's resolved configuration
-(``Component(config)``) and wires them as ``../shared/DESIGN.md`` sketches:
+(``Component(config)``) and wires them as ``docs/design.md`` describes:
 
-1. ``world = World(backend, instrument, actuator, seed)``: the physics scene.
-2. ``experience = learner.explore(world, target, rng, progress)``.
-3. ``learner.fit(experience)``; ``learner.save(dir)``.
+1. ``world = World(backend, instrument, actuator, seed, timestep_s)``: the physics scene.
+2. ``experience = learner.explore(world, target, context)`` (a :class:`RunContext`).
+3. ``learner.fit(experience, context)``; ``learner.save(directory)``.
 4. ``target.percepts = (learner.extractor() or extractor).extract(target.audio)``, or the notes
    of the score for a plugin whose default target is a score alone.
 5. ``plan = learner.plan(target)``; ``performance = learner.perform(world, plan, context)``.

@@ -1,7 +1,7 @@
 """The runner: one plugin, one seed, one run directory.
 
 :func:`build_components` makes the components of a plugin from its resolved config;
-:func:`run_pipeline` runs the loop of ``DESIGN.md`` (explore, fit, hear, plan, perform,
+:func:`run_pipeline` runs the loop of ``docs/design.md`` (explore, fit, hear, plan, perform,
 evaluate) and returns its results without touching the disk; :func:`run` does the same and
 writes the run directory::
 
