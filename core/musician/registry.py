@@ -229,7 +229,7 @@ class PluginRegistry:
         else:
             info.status = "ok"
         if info.status in ("broken", "needs"):
-            log.debug("plugin %s is broken: %s", name, info.reason)
+            log.debug("plugin %s is %s: %s", name, info.status, info.reason)
             info.components.clear()
             info.backends.clear()
             if self.pm.is_registered(self.pm.get_plugin(name)):
