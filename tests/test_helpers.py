@@ -166,3 +166,14 @@ def test_loudness_less_the_ringing_before_an_onset():
     alone = analysis.loudness_dba_at(Audio(new, SR), 0.5)
     assert analysis.loudness_dba_at(audio, 0.5) > alone + 10  # the ringing dominates
     assert analysis.loudness_dba_at(audio, 0.5, less_before_s=0.02) == pytest.approx(alone, abs=1.0)
+
+
+def test_spectral_rise_names_a_soft_note_over_a_loud_ringing_one():
+    t = np.arange(SR) / SR
+    ringing = 0.5 * np.sin(2 * np.pi * 600.0 * t) * np.exp(-t / 2.0)
+    new = np.where(t >= 0.5, 0.05 * np.sin(2 * np.pi * 1000.0 * (t - 0.5)), 0.0)
+    rise = analysis.spectral_rise_at(Audio((ringing + new).astype(np.float32), SR), 0.5, 100, 5000)
+    assert rise.peak_hz == pytest.approx(1000.0, abs=5.0) and rise.peak_rise_db > 20
+    assert rise.new_dba == pytest.approx(analysis.loudness_dba_at(sine(1000.0, amplitude=0.05), 0.1), abs=1.5)
+    decay = analysis.spectral_rise_at(Audio(ringing.astype(np.float32), SR), 0.5, 100, 5000)
+    assert decay.new_dba < rise.new_dba - 20  # a ringing note that only decays adds nothing

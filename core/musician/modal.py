@@ -117,7 +117,7 @@ def modal_sound(excitations: Sequence[Excitation], duration_s: float, rng: np.ra
     """
     out = np.zeros(int(round(duration_s * sample_rate)), np.float64)
     for e in excitations:
-        m = model(e) if callable(model) and not isinstance(model, ModalModel) else model
+        m = model if isinstance(model, ModalModel) else model(e)
         start = int(round(e.time_s * sample_rate))
         n = min(len(out) - start, int(m.ring_s * sample_rate))
         if n <= 0 or start < 0:
