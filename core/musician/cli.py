@@ -1,4 +1,5 @@
-"""The ``musician`` command line: ``plugins``, ``run``, ``report`` and ``check``.
+"""The ``musician`` command line: ``plugins``, ``run``, ``check``, ``report``, ``render`` and
+``new-plugin``.
 
 A user error (:class:`~musician.errors.MusicianError`) prints one line with the cause and a
 hint and exits with code 2; ``--debug`` shows the traceback instead.
@@ -70,6 +71,7 @@ def main(debug: bool) -> None:
 def plugins_command() -> None:
     """List installed plugins: name, version, distribution, components, backend, status."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from musician.registry import PluginRegistry
@@ -81,9 +83,9 @@ def plugins_command() -> None:
     for info in registry.load_all():
         components = sorted(info.components) + (["config"] if info.config_class else [])
         components += [f"backend:{b}" for b in sorted(info.backends)]
-        status = "ok" if info.status == "ok" else f"broken: {info.reason}"
+        status = {"ok": "ok", "needs": info.reason}.get(info.status, f"broken: {info.reason}")
         table.add_row(info.name, info.version, info.distribution, ", ".join(components) or "-",
-                      info.backend_name or "-", status)
+                      info.backend_name or "-", escape(status))  # "musician[rl]" is not markup
     Console(width=200).print(table)
 
 
@@ -196,6 +198,54 @@ def check_command(plugin: str | None, list_only: bool) -> None:
     if failed or not_run:
         click.echo(f"{failed} check(s) failed, {not_run} not run", err=True)
         sys.exit(1)
+
+
+@main.command("render")
+@click.option("--plugin", "plugin", required=True, help="Plugin whose audio model renders.")
+@click.option("--score", "score", required=True, type=click.Path(path_type=Path),
+              help="MIDI file to render.")
+@click.option("-o", "--out", "out", required=True, type=click.Path(path_type=Path),
+              help="Audio file to write (.wav or .flac).")
+@click.option("--config", "config_file", type=click.Path(path_type=Path), default=None,
+              help="TOML or JSON file of config overrides.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override one config key.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the audio model.")
+@click.option("--tail", "tail_s", type=float, default=1.0, show_default=True,
+              help="Seconds of audio after the score ends.")
+@_handle_errors
+def render_command(plugin: str, score: Path, out: Path, config_file: Path | None,
+                   sets: tuple[str, ...], seed: int, tail_s: float) -> None:
+    """Render a score through a plugin's audio model (no physics) to a WAV or FLAC file."""
+    from musician.config import parse_set_options, read_config_file
+    from musician.registry import PluginRegistry
+    from musician.render import render_score
+
+    if seed < 0 or tail_s < 0:
+        raise ConfigError(f"--seed and --tail must be non-negative, got {seed} and {tail_s}")
+    registry = PluginRegistry()
+    if plugin not in registry.plugins:
+        raise MusicianError(registry.unknown_message(plugin),
+                            hint="install it, or choose one of those")
+    layers = [read_config_file(config_file)] if config_file is not None else []
+    layers.append(parse_set_options(sets))
+    audio = render_score(registry, plugin, score, out, layers, seed, tail_s)
+    click.echo(f"wrote {out} ({audio.duration_s:.2f} s at {audio.sample_rate} Hz)")
+
+
+@main.command("new-plugin")
+@click.argument("name")
+@click.option("--backend", type=click.Choice(["mujoco", "pybullet"]), default="mujoco",
+              show_default=True, help="Physics engine of the new plugin.")
+@click.option("--dir", "directory", type=click.Path(path_type=Path), default=Path("."),
+              show_default=True, help="Folder in which the package folder NAME is written.")
+@_handle_errors
+def new_plugin_command(name: str, backend: str, directory: Path) -> None:
+    """Write a new plugin package NAME that passes `musician check` untouched."""
+    from musician.scaffold import write_plugin
+
+    root = write_plugin(name, directory, backend)
+    click.echo(f"wrote {root}")
+    click.echo(f"next: pip install -e {root} && musician check --plugin {name}")
 
 
 if __name__ == "__main__":  # pragma: no cover

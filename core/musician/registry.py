@@ -18,7 +18,7 @@ from typing import Any, Iterable, Mapping
 
 import pluggy
 
-from musician import hookspecs
+from musician import extras, hookspecs
 from musician.errors import MusicianError, PluginError, exception_line
 from musician.interfaces import (
     Actuator,
@@ -61,7 +61,8 @@ class PluginInfo:
     version: str
     module: str
     status: str = "not loaded"
-    """``"ok"``, ``"broken"`` or ``"not loaded"``."""
+    """``"ok"``, ``"broken"``, ``"needs"`` (an optional dependency is missing; ``reason`` says
+    what to install) or ``"not loaded"``."""
     reason: str = ""
     hint: str = ""
     """What to do about :attr:`reason` (a broken plugin)."""
@@ -74,6 +75,9 @@ class PluginInfo:
     check_overrides: dict[str, Any] = field(default_factory=dict)
     longest_target_s: float = DEFAULT_LONGEST_TARGET_S
     """The longest target audio or score (seconds) the plugin accepts."""
+    requires: tuple[str, ...] = ()
+    """Modules the plugin needs at run time (``registrar.requires``)."""
+    requirements_checked: bool = False
 
     @property
     def runnable(self) -> bool:
@@ -165,6 +169,15 @@ class Registrar:
         """Files ``musician run`` uses when ``--target``/``--score`` are not given."""
         self._info.default_target_audio = Path(audio) if audio is not None else None
         self._info.default_score = Path(score) if score is not None else None
+
+    def requires(self, *modules: str) -> None:
+        """Name modules the plugin imports lazily at run time (e.g. ``"torch"``); if one is not
+        installed, ``musician plugins`` shows the plugin as needing the extra that provides it
+        (:mod:`musician.extras`) instead of failing at run time."""
+        for module in modules:
+            if not isinstance(module, str) or not all(p.isidentifier() for p in module.split(".")):
+                raise PluginError(f"requires({module!r}): not a module name")
+        self._info.requires += tuple(modules)
 
     def check_overrides(self, overrides: Mapping[str, Any]) -> None:
         """Config overrides that make a run small enough for the conformance kit (checked against
@@ -258,14 +271,21 @@ class PluginRegistry:
             info.hint = exc.hint or "fix the plugin's register_components hook"
         except KeyboardInterrupt:
             raise
+        except ModuleNotFoundError as exc:
+            needs = extras.extra_of_missing_import(exc)
+            if needs:
+                info.status, info.reason = "needs", needs
+            else:
+                info.status, info.reason = "broken", f"{type(exc).__name__}: {exception_line(exc, 200)}"
+                info.hint = "reinstall it (a dependency may be missing)"
         except BaseException as exc:  # import or registration failed (even sys.exit): report
             info.status, info.reason = "broken", f"{type(exc).__name__}: {exception_line(exc, 200)}"
             info.hint = ("fix the plugin's register_components hook" if imported
                          else "reinstall it (a dependency may be missing)")
         else:
             info.status = "ok"
-        if info.status == "broken":
-            log.debug("plugin %s is broken: %s", name, info.reason)
+        if info.status in ("broken", "needs"):
+            log.debug("plugin %s is %s: %s", name, info.status, info.reason)
             info.components.clear()
             info.backends.clear()
             if self.pm.is_registered(self.pm.get_plugin(name)):
@@ -276,11 +296,34 @@ class PluginRegistry:
         """Load every installed plugin; returns them sorted by name."""
         for name in list(self.plugins):
             self.load(name)
+        for info in list(self.plugins.values()):
+            self.check_requirements(info)
         return [self.plugins[n] for n in sorted(self.plugins)]
+
+    def check_requirements(self, info: PluginInfo) -> None:
+        """Mark a loaded plugin ``"needs"`` if a module it requires, or its backend requires
+        (:attr:`PhysicsBackend.requires`), is not installed."""
+        if info.status != "ok" or info.requirements_checked:
+            return
+        info.requirements_checked = True
+        modules = list(info.requires)
+        if info.backend_name:
+            try:
+                modules += list(getattr(self.backend_class(info.backend_name), "requires", ()))
+            except PluginError:
+                pass  # an unknown backend is reported when the plugin runs
+        missing = extras.missing_modules(modules)
+        if missing:
+            info.status, info.reason = "needs", extras.needs_message(missing)
 
     def get(self, name: str) -> PluginInfo:
         """A loaded, working plugin; PluginError if unknown or broken."""
         info = self.load(name)
+        self.check_requirements(info)
+        if info.status == "needs":
+            raise PluginError(f"plugin {name!r} {info.reason}",
+                              hint="install that optional dependency group, then check "
+                                   "`musician plugins`")
         if info.status != "ok":
             raise PluginError(f"plugin {name!r} is broken: {info.reason}",
                               hint=info.hint or "reinstall it or see `musician plugins`")

@@ -46,6 +46,7 @@ def register_components(registrar) -> None:
     registrar.learner(GuzhengLearner)
     registrar.evaluator(GuzhengEvaluator)
     registrar.uses_backend("pybullet")
+    registrar.requires("pybullet_data", "toppra", "yaml")  # imported at run time (see musician.extras)
     registrar.default_target(score=DATA / "melody.mid")
     registrar.longest_target(120.0)  # seconds of melody (one pluck per note, ~1 s each)
     registrar.check_overrides(CHECK_OVERRIDES)
