@@ -66,14 +66,17 @@ def plugins_command() -> None:
 
     registry = PluginRegistry()
     table = Table(show_lines=False)
-    for column in ("name", "version", "distribution", "components", "backend", "status"):
+    for column in ("name", "version", "distribution", "components", "learners", "backend",
+                   "status"):
         table.add_column(column)
     for info in registry.load_all():
         components = sorted(info.components) + (["config"] if info.config_class else [])
         components += [f"backend:{b}" for b in sorted(info.backends)]
         status = "ok" if info.status == "ok" else f"broken: {info.reason}"
+        learners = ", ".join(f"{n} (default)" if n == info.default_learner else n
+                             for n in info.learners)
         table.add_row(info.name, info.version, info.distribution, ", ".join(components) or "-",
-                      info.backend_name or "-", status)
+                      learners or "-", info.backend_name or "-", status)
     Console(width=200).print(table)
 
 
@@ -84,6 +87,8 @@ def plugins_command() -> None:
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override one config key (repeatable; dotted keys for nested values).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of every random draw.")
+@click.option("--learner", "learner", default=None, metavar="NAME",
+              help="One of the plugin's learners (see `musician plugins`) [default: its default].")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Run directory [default: runs/<plugin>/<timestamp>/].")
 @click.option("--target", "target", type=click.Path(path_type=Path), default=None,
@@ -93,7 +98,8 @@ def plugins_command() -> None:
 @click.option("--quiet", is_flag=True, help="No progress bars, warnings only.")
 @_handle_errors
 def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], seed: int,
-                out_dir: Path | None, target: Path | None, score: Path | None, quiet: bool) -> None:
+                learner: str | None, out_dir: Path | None, target: Path | None,
+                score: Path | None, quiet: bool) -> None:
     """Run a plugin end to end and write its run directory."""
     from musician import runner
     from musician.config import parse_set_options, read_config_file
@@ -112,7 +118,8 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
         layers.append(read_config_file(config_file))
     layers.append(parse_set_options(sets))
     progress = Progress(enabled=False if quiet else None)
-    run_dir, result = runner.run(registry, plugin, layers, seed, out_dir, target, score, progress)
+    run_dir, result = runner.run(registry, plugin, layers, seed, out_dir, target, score, progress,
+                                 learner=learner)
     click.echo(f"run directory: {run_dir}")
     for key in sorted(result.metrics):
         click.echo(f"  {key}: {result.metrics[key]}")

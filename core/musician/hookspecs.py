@@ -19,11 +19,13 @@ which checks each component's type and name as it arrives and records which dist
         registrar.instrument(DrumPad)             # musician.Instrument subclass
         registrar.actuator(OneJointFinger)        # musician.Actuator subclass
         registrar.percept_extractor(DrumOnsets)   # musician.PerceptExtractor subclass
-        registrar.learner(TinyLearner)            # musician.Learner subclass
+        registrar.learner(TinyLearner, name="tiny", default=True)   # musician.Learner subclass
+        registrar.learner(RandomHits, name="random")  # more learners: baselines (--learner)
         registrar.evaluator(DrumEvaluator)        # musician.Evaluator subclass
         registrar.uses_backend("mujoco")          # a backend some plugin registers
         registrar.default_target(audio=path_to_wav, score=path_to_mid)   # optional
         registrar.check_overrides({"babbling_s": 5.0})   # small config for the conformance kit
+        registrar.cpus_per_run(1)                 # optional: cores one run keeps busy (sweeps)
 
 A plugin may also register physics backends (``registrar.backend("name", BackendClass)``), as the
 built-in ``backends`` plugin does. Keep the module light: import heavy libraries (torch, engines)
@@ -64,6 +66,12 @@ def register_components(registrar: "Registrar") -> None:
     ``registrar.instrument(cls)``, ``registrar.actuator(cls)``,
     ``registrar.percept_extractor(cls)``, ``registrar.learner(cls)``, ``registrar.evaluator(cls)``
         Subclasses of the interfaces in :mod:`musician.interfaces`.
+    ``registrar.learner(cls, name="default", default=None)``
+        May be called several times, each learner with its own ``name`` (the plugin's method and
+        its baselines); ``default=True`` marks the one ``musician run`` uses without
+        ``--learner`` (else the first registered).
+    ``registrar.cpus_per_run(n)``
+        CPU cores one run keeps busy (default 1): ``musician sweep`` schedules cells by it.
     ``registrar.uses_backend(name)``
         The physics backend the plugin runs on (a name some plugin registers).
     ``registrar.backend(name, cls)``

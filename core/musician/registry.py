@@ -62,6 +62,12 @@ class PluginInfo:
     default_target_audio: Path | None = None
     default_score: Path | None = None
     check_overrides: dict[str, Any] = field(default_factory=dict)
+    learners: dict[str, type] = field(default_factory=dict)
+    """Every registered learner by name, in registration order."""
+    default_learner: str | None = None
+    """The name of the learner ``musician run`` uses without ``--learner``."""
+    cpus_per_run: float = 1.0
+    """CPU cores one run of this plugin keeps busy (a sweep schedules its cells by it)."""
 
     @property
     def runnable(self) -> bool:
@@ -75,6 +81,23 @@ class PluginInfo:
                               hint="see `musician plugins` for what each plugin provides")
         return self.components[kind]
 
+    def learner_name(self, name: str | None = None) -> str:
+        """``name`` checked against the registered learners (``None``: the default learner);
+        PluginError naming the valid ones otherwise."""
+        if name is None or name == "":
+            if self.default_learner is None:
+                raise PluginError(f"plugin {self.name!r} registers no learner")
+            return self.default_learner
+        if name not in self.learners:
+            valid = ", ".join(self.learners) or "none"
+            raise PluginError(f"plugin {self.name!r} has no learner named {name!r}; its learners: "
+                              f"{valid}", hint="see `musician plugins`")
+        return name
+
+    def learner_class(self, name: str | None = None) -> type:
+        """The learner class registered as ``name`` (``None``: the default learner)."""
+        return self.learners[self.learner_name(name)]
+
 
 class Registrar:
     """Handed to :func:`~musician.hookspecs.register_components`; checks each registration."""
@@ -82,8 +105,15 @@ class Registrar:
     def __init__(self, info: PluginInfo, registry: "PluginRegistry") -> None:
         self._info = info
         self._registry = registry
+        self._explicit_default: str | None = None
 
     def _component(self, kind: str, cls: Any) -> None:
+        self._check_component(kind, cls)
+        if kind in self._info.components:
+            raise PluginError(f"plugin {self._info.name!r} registered two {kind}s")
+        self._info.components[kind] = cls
+
+    def _check_component(self, kind: str, cls: Any) -> None:
         interface = COMPONENT_KINDS[kind]
         if not (isinstance(cls, type) and issubclass(cls, interface)):
             raise PluginError(
@@ -93,9 +123,6 @@ class Registrar:
             missing = ", ".join(sorted(cls.__abstractmethods__))
             raise PluginError(f"plugin {self._info.name!r}: {kind} {cls.__name__} does not "
                               f"implement {missing}")
-        if kind in self._info.components:
-            raise PluginError(f"plugin {self._info.name!r} registered two {kind}s")
-        self._info.components[kind] = cls
 
     def instrument(self, cls: type[Instrument]) -> None:
         """Register the plugin's :class:`~musician.interfaces.Instrument` class."""
@@ -109,9 +136,38 @@ class Registrar:
         """Register the plugin's :class:`~musician.interfaces.PerceptExtractor` class."""
         self._component("percept_extractor", cls)
 
-    def learner(self, cls: type[Learner]) -> None:
-        """Register the plugin's :class:`~musician.interfaces.Learner` class."""
-        self._component("learner", cls)
+    def learner(self, cls: type[Learner], name: str | None = None,
+                default: bool | None = None) -> None:
+        """Register a :class:`~musician.interfaces.Learner` class under ``name``.
+
+        A plugin may register several learners (its method and honest baselines); one is the
+        default, which ``musician run`` uses without ``--learner``: the one registered with
+        ``default=True``, else the first registered. A single unnamed learner is named
+        ``"default"``.
+        """
+        self._check_component("learner", cls)
+        info = self._info
+        name = "default" if name is None else name
+        _check_name(name, "learner", info.name)
+        if name in info.learners:
+            raise PluginError(f"plugin {info.name!r} registered two learners named {name!r}",
+                              hint="give each learner its own name=")
+        if default and self._explicit_default is not None:
+            raise PluginError(f"plugin {info.name!r} registered two default learners: "
+                              f"{self._explicit_default!r} and {name!r}")
+        info.learners[name] = cls
+        if default:
+            self._explicit_default = name
+        if default or info.default_learner is None:
+            info.default_learner = name
+            info.components["learner"] = cls
+
+    def cpus_per_run(self, cpus: float) -> None:
+        """CPU cores one run keeps busy (default 1); a sweep gives each cell this many."""
+        if not isinstance(cpus, (int, float)) or isinstance(cpus, bool) or cpus <= 0:
+            raise PluginError(f"plugin {self._info.name!r}: cpus_per_run must be a positive "
+                              f"number, got {cpus!r}")
+        self._info.cpus_per_run = float(cpus)
 
     def evaluator(self, cls: type[Evaluator]) -> None:
         """Register the plugin's :class:`~musician.interfaces.Evaluator` class."""
@@ -216,6 +272,8 @@ class PluginRegistry:
             log.debug("plugin %s is broken: %s", name, info.reason)
             info.components.clear()
             info.backends.clear()
+            info.learners.clear()
+            info.default_learner = None
             if self.pm.is_registered(self.pm.get_plugin(name)):
                 self.pm.unregister(name=name)
         return info

@@ -7,7 +7,7 @@ writes the run directory::
 
     runs/<plugin>/<timestamp>/
         config.json    resolved configuration
-        meta.json      seed, versions, start/end time, wall time
+        meta.json      learner, seed, versions, start/end time, wall time
         metrics.json   the evaluator's metrics (written last, atomically)
         audio/         target.wav, performance.wav, and the learner's artifacts
         plots/         the evaluator's figures
@@ -98,8 +98,10 @@ def resolve_config(info: PluginInfo, *layers: Mapping[str, Any]) -> Any:
     return build_config(info.config_class, *layers)
 
 
-def build_components(registry: PluginRegistry, info: PluginInfo, config: Any) -> Components:
-    """Instantiate every component of ``info`` with ``config``."""
+def build_components(registry: PluginRegistry, info: PluginInfo, config: Any,
+                     learner: str | None = None) -> Components:
+    """Instantiate every component of ``info`` with ``config``; ``learner`` names one of the
+    plugin's learners (``None``: its default)."""
     if not info.runnable:
         missing = [k for k in ("config", "instrument", "actuator", "percept_extractor", "learner",
                                "evaluator") if k != "config" and k not in info.components]
@@ -112,9 +114,10 @@ def build_components(registry: PluginRegistry, info: PluginInfo, config: Any) ->
     instrument = info.component("instrument")(config)
     actuator = info.component("actuator")(config)
     extractor = info.component("percept_extractor")(config)
-    learner = info.component("learner")(config, instrument, actuator, extractor)
+    learner_cls = info.learner_class(learner)
+    learner_obj = learner_cls(config, instrument, actuator, extractor)
     evaluator = info.component("evaluator")(config, instrument)
-    return Components(config, instrument, actuator, extractor, learner, evaluator, backend_cls())
+    return Components(config, instrument, actuator, extractor, learner_obj, evaluator, backend_cls())
 
 
 def load_inputs(info: PluginInfo, target_path: Path | None, score_path: Path | None,
@@ -131,9 +134,10 @@ def load_inputs(info: PluginInfo, target_path: Path | None, score_path: Path | N
 def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: int, workdir: Path,
                  target_path: Path | None = None, score_path: Path | None = None,
                  progress: Progress = SILENT, model_dir: Path | None = None,
-                 plots_dir: Path | None = None) -> RunResult:
-    """Run explore, fit, hear, plan, perform and evaluate for one plugin; returns the results."""
-    parts = build_components(registry, info, config)
+                 plots_dir: Path | None = None, learner: str | None = None) -> RunResult:
+    """Run explore, fit, hear, plan, perform and evaluate for one plugin; returns the results.
+    ``learner`` names one of the plugin's learners (``None``: its default)."""
+    parts = build_components(registry, info, config, learner)
     try:
         audio, score, source = load_inputs(info, target_path, score_path, parts.instrument.sample_rate)
         streams = np.random.SeedSequence(seed).spawn(3)
@@ -214,9 +218,11 @@ def write_json(path: Path, data: Any) -> None:
 
 def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]], seed: int,
         out_dir: Path | None, target_path: Path | None = None, score_path: Path | None = None,
-        progress: Progress = SILENT) -> tuple[Path, RunResult]:
-    """Run a plugin and write its run directory; returns ``(run_dir, result)``."""
+        progress: Progress = SILENT, learner: str | None = None) -> tuple[Path, RunResult]:
+    """Run a plugin and write its run directory; returns ``(run_dir, result)``. ``learner``
+    names one of the plugin's learners (``None``: its default); meta.json records it."""
     info = registry.get(plugin)
+    learner_name = info.learner_name(learner)
     config = resolve_config(info, *overrides)
     run_dir = out_dir if out_dir is not None else default_run_dir(plugin)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -226,7 +232,8 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     root.addHandler(handler)
     start_wall = time.time()
     start = dt.datetime.now(dt.timezone.utc)
-    meta: dict[str, Any] = {"plugin": plugin, "seed": seed, "versions": versions(info),
+    meta: dict[str, Any] = {"plugin": plugin, "learner": learner_name, "seed": seed,
+                            "versions": versions(info),
                             "start_time": start.isoformat(), "status": "running",
                             "target": str(target_path or info.default_target_audio or ""),
                             "score": str(score_path or info.default_score or "")}
@@ -236,7 +243,7 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         log.info("running plugin %s with seed %d into %s", plugin, seed, run_dir)
         result = run_pipeline(registry, info, config, seed, run_dir / "experience", target_path,
                               score_path, progress, model_dir=run_dir / "model",
-                              plots_dir=run_dir / "plots")
+                              plots_dir=run_dir / "plots", learner=learner_name)
         try:
             audio_dir = run_dir / "audio"
             target_audio = result.target.audio

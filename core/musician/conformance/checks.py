@@ -9,6 +9,7 @@ backends gets the backend checks; a runnable plugin gets the full set.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import tempfile
@@ -39,22 +40,25 @@ class CheckContext:
     registry: PluginRegistry
     info: PluginInfo
     workdir: Path
-    _runs: dict[int, Any] = field(default_factory=dict)
+    _runs: dict[Any, Any] = field(default_factory=dict)
 
     def config(self) -> Any:
         """The plugin's config with its check overrides (small and fast)."""
         return build_config(self.info.config_class, self.info.check_overrides)
 
-    def pipeline(self, index: int = 0) -> Any:
-        """A pipeline run with seed 0 on the check config (run ``index`` is a fresh repeat)."""
-        if index not in self._runs:
+    def pipeline(self, index: int = 0, learner: str | None = None) -> Any:
+        """A pipeline run with seed 0 on the check config (run ``index`` is a fresh repeat) with
+        learner ``learner`` (``None``: the plugin's default learner)."""
+        name = self.info.learner_name(learner)
+        key = index if name == self.info.default_learner else (index, name)
+        if key not in self._runs:
             from musician.runner import run_pipeline
 
-            workdir = self.workdir / f"run{index}"
+            workdir = self.workdir / (f"run{index}" if key == index else f"run{index}-{name}")
             workdir.mkdir(parents=True, exist_ok=True)
-            self._runs[index] = run_pipeline(self.registry, self.info, self.config(), seed=0,
-                                             workdir=workdir / "experience")
-        return self._runs[index]
+            self._runs[key] = run_pipeline(self.registry, self.info, self.config(), seed=0,
+                                           workdir=workdir / "experience", learner=name)
+        return self._runs[key]
 
     def close(self) -> None:
         """Close every component the runs built."""
@@ -213,10 +217,10 @@ def check_evaluator_scores_target_against_itself_as_perfect(ctx: CheckContext) -
     assert not wrong, "not perfect against itself: " + ", ".join(wrong)
 
 
-def check_metrics_documented_and_serialisable(ctx: CheckContext) -> None:
+def check_metrics_documented_and_serialisable(ctx: CheckContext, learner: str | None = None) -> None:
     """metrics.json is flat, JSON-serialisable, and every key is documented with unit and
     direction."""
-    result = ctx.pipeline()
+    result = ctx.pipeline(0, learner)
     specs = result.metric_specs
     text = json.dumps(result.metrics, allow_nan=True)
     back = json.loads(text)
@@ -235,26 +239,26 @@ def check_same_seed_same_audio_and_metrics(ctx: CheckContext) -> None:
         "metrics differ between two runs with the same seed")
 
 
-def check_learner_save_load_acts_identically(ctx: CheckContext) -> None:
+def check_learner_save_load_acts_identically(ctx: CheckContext, learner: str | None = None) -> None:
     """A learner saved and loaded plans identically."""
-    result = ctx.pipeline()
-    directory = ctx.workdir / "saved_model"
+    result = ctx.pipeline(0, learner)
+    directory = ctx.workdir / f"saved_model-{ctx.info.learner_name(learner)}"
     directory.mkdir(parents=True, exist_ok=True)
     result.learner.save(directory)
     parts = result.components
-    fresh: Learner = ctx.info.component("learner")(parts.config, parts.instrument, parts.actuator,
-                                                   parts.extractor)
+    fresh: Learner = ctx.info.learner_class(learner)(parts.config, parts.instrument,
+                                                     parts.actuator, parts.extractor)
     fresh.load(directory)
     before = result.learner.plan(result.target)
     after = fresh.plan(result.target)
     assert _plans_equal(before, after), "plans differ after save and load"
 
 
-def check_learner_load_rejects_bad_directory(ctx: CheckContext) -> None:
+def check_learner_load_rejects_bad_directory(ctx: CheckContext, learner: str | None = None) -> None:
     """Loading a model from a directory that holds none raises a musician error."""
-    parts = ctx.pipeline().components
-    fresh: Learner = ctx.info.component("learner")(parts.config, parts.instrument, parts.actuator,
-                                                   parts.extractor)
+    parts = ctx.pipeline(0, learner).components
+    fresh: Learner = ctx.info.learner_class(learner)(parts.config, parts.instrument,
+                                                     parts.actuator, parts.extractor)
     empty = ctx.workdir / "empty_model"
     empty.mkdir(parents=True, exist_ok=True)
     try:
@@ -363,6 +367,14 @@ RUNNABLE_CHECKS: tuple[Check, ...] = (
 )
 
 
+LEARNER_CHECKS: tuple[Callable[..., None], ...] = (
+    check_metrics_documented_and_serialisable,
+    check_learner_save_load_acts_identically,
+    check_learner_load_rejects_bad_directory,
+)
+"""Checks run once more for every learner besides the default (named ``learner[NAME]_...``)."""
+
+
 def generate_checks(info: PluginInfo) -> list[tuple[str, Check]]:
     """The checks that apply to what ``info`` declares, as ``(name, function)`` pairs."""
     checks: list[tuple[str, Check]] = []
@@ -370,6 +382,10 @@ def generate_checks(info: PluginInfo) -> list[tuple[str, Check]]:
         checks.extend(_backend_check(name))
     if info.components or info.config_class is not None:
         checks.extend((c.__name__.removeprefix("check_"), c) for c in RUNNABLE_CHECKS)
+        for learner in info.learners:
+            if learner != info.default_learner:
+                checks.extend((f"learner[{learner}]_{c.__name__.removeprefix('check_')}",
+                               functools.partial(c, learner=learner)) for c in LEARNER_CHECKS)
     return checks
 
 
