@@ -97,6 +97,12 @@ def gps_from_records(config: GuzhengConfig, records: list[dict], key: tuple[int,
     return v, d
 
 
+def random_pluck(config: GuzhengConfig, rng: np.random.Generator) -> tuple[float, float]:
+    """A uniformly random pluck on a string: position eta in [0, 1] and deflection delta_y (m)
+    in the configured range (Fig. 7's random-exploration baseline)."""
+    return float(rng.uniform(0, 1)), float(rng.uniform(config.delta_y_min_m, config.delta_y_max_m))
+
+
 class PluckDatabase:
     """Append-only JSON-lines file of pluck records (each line flushed as it is written)."""
 
@@ -401,10 +407,15 @@ class GuzhengLearner(Learner):
                     self._avpe_pluck(world, db, gps, s, direction, rng, "focus")
                     advance(1)
 
+    def next_pluck(self, v: ValidityGP, d: LoudnessGP, rng: np.random.Generator) -> tuple[float, float]:
+        """Where (eta, delta_y in m) the next exploration pluck goes, given the string's current
+        V and D: AVPE's choice (IV-H). Baseline learners override it."""
+        return self._next_avpe(v, d, rng)
+
     def _avpe_pluck(self, world: Any, db: PluckDatabase, gps: dict, s: int, direction: int,
                     rng: np.random.Generator, phase: str) -> None:
         v, d = gps[(s, direction)]
-        eta, dy = self._next_avpe(v, d, rng)
+        eta, dy = self.next_pluck(v, d, rng)
         c = self.config
         rec = self._pluck(world, db, PluckCommand(s, direction, eta, dy, c.delta_z_m, c.rho_rad), phase)
         observe_pluck(c, v, d, rec)
@@ -418,8 +429,7 @@ class GuzhengLearner(Learner):
                     while sum(1 for r in db.records if r["phase"] == phase
                               and (r["string"], r["direction"]) == (s, direction)) < count:
                         rng = np.random.default_rng([self._seed, 9, len(db.records)])
-                        eta = float(rng.uniform(0, 1))
-                        dy = float(rng.uniform(c.delta_y_min_m, c.delta_y_max_m))
+                        eta, dy = random_pluck(c, rng)
                         self._pluck(world, db, PluckCommand(s, direction, eta, dy, c.delta_z_m, c.rho_rad), phase)
                         advance(1)
 

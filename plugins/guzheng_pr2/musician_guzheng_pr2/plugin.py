@@ -16,6 +16,7 @@ from musician_guzheng_pr2.evaluator import GuzhengEvaluator
 from musician_guzheng_pr2.instrument import GuzhengInstrument
 from musician_guzheng_pr2.learner import GuzhengLearner
 from musician_guzheng_pr2.percepts import GuzhengPercepts
+from musician_guzheng_pr2.random_plucks import RandomPlucks
 from musician_guzheng_pr2.robot import KukaPlectrum
 
 DATA = Path(__file__).parent / "data"
@@ -43,7 +44,8 @@ def register_components(registrar) -> None:
     registrar.instrument(GuzhengInstrument)
     registrar.actuator(KukaPlectrum)
     registrar.percept_extractor(GuzhengPercepts)
-    registrar.learner(GuzhengLearner)
+    registrar.learner(GuzhengLearner, name="avpe", default=True)
+    registrar.learner(RandomPlucks, name="random")
     registrar.evaluator(GuzhengEvaluator)
     registrar.uses_backend("pybullet")
     registrar.default_target(score=DATA / "melody.mid")

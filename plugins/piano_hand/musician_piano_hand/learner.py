@@ -116,14 +116,22 @@ class PerceptModels:
         """The MIDI note of note class (finger) ``index``."""
         return int(round(self.class_midi[index]))
 
+    def note_probabilities(self, note_x: np.ndarray) -> np.ndarray:
+        """The CNN's note-class probabilities (n x 4) of percepts in its input form."""
+        return networks.predict(self.cnn, note_x)
+
+    def level_probabilities(self, level_x: np.ndarray) -> np.ndarray:
+        """The MLP's intensity-class probabilities (n x 4) of percepts in its input form."""
+        return networks.predict(self.mlp, level_x)
+
     def hear(self, audio: Audio, spectra: Spectra) -> list[NoteEvent]:
         """Note events for each onset of ``spectra`` (the CNN names the note, the MLP its level)."""
         c = self.config
         self.unknown = {}
         raw = percept_windows(spectra, spectra.onsets_s, c)
         new = percept_windows(spectra, spectra.onsets_s, c, subtract_background=True)
-        notes = networks.predict(self.cnn, note_input(raw, new, c))
-        levels = networks.predict(self.mlp, intensity_input(new, loudest_note_db(new), c))
+        notes = self.note_probabilities(note_input(raw, new, c))
+        levels = self.level_probabilities(intensity_input(new, loudest_note_db(new), c))
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
         for t, pn, pi, midi in zip(spectra.onsets_s, notes, levels, frames):
@@ -220,9 +228,8 @@ class PlayByEar(Learner):
                     mlp, level_x[test]), 1) == data.profile[test])))
                 advance(1)
         cnn, mlp = self._train(data, np.arange(len(data.finger)), aug_rng, self.seed)
-        class_midi = self._class_pitches(experience.audio, data)
-        latency = [float(np.median(data.latency_s[data.profile == p])) if np.any(data.profile == p)
-                   else float(np.median(data.latency_s)) for p in range(N_PROFILES)]
+        class_midi = self.class_pitches(experience.audio, data)
+        latency = profile_latencies(data)
         self.listener.models = PerceptModels(c, cnn, mlp, class_midi, latency,
                                              (int(note_x.shape[2]), int(note_x.shape[3])),
                                              int(level_x.shape[1]))
@@ -260,7 +267,8 @@ class PlayByEar(Learner):
                              c.mlp_learning_rate, seed + 1)
         return cnn, mlp
 
-    def _class_pitches(self, audio: Audio, data: BabblingData) -> list[float]:
+    def class_pitches(self, audio: Audio, data: BabblingData) -> list[float]:
+        """Fractional MIDI pitch of each note class (finger): median YIN f0 of its percepts."""
         f0 = percept_pitch_hz(audio, data.onsets_s, self.config)
         out = []
         for f in range(N_FINGERS):
@@ -387,6 +395,12 @@ class PlayByEar(Learner):
 
     def artifacts(self) -> Mapping[str, Audio]:
         return {"babbling": self._babbling_audio} if self._babbling_audio is not None else {}
+
+
+def profile_latencies(data: BabblingData) -> list[float]:
+    """Median delay (s) from command start to the heard onset, per profile."""
+    return [float(np.median(data.latency_s[data.profile == p])) if np.any(data.profile == p)
+            else float(np.median(data.latency_s)) for p in range(N_PROFILES)]
 
 
 def _velocity_level(velocity: float) -> int:

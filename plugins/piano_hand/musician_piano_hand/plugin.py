@@ -11,6 +11,7 @@ from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.evaluator import PianoHandEvaluator
 from musician_piano_hand.instrument import PianoKeyboard
 from musician_piano_hand.learner import PlayByEar
+from musician_piano_hand.nearest_babble import NearestBabble
 from musician_piano_hand.percepts import HandListener
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -23,7 +24,8 @@ def register_components(registrar) -> None:
     registrar.instrument(PianoKeyboard)
     registrar.actuator(HandActuator)
     registrar.percept_extractor(HandListener)
-    registrar.learner(PlayByEar)
+    registrar.learner(PlayByEar, name="play_by_ear", default=True)
+    registrar.learner(NearestBabble, name="nearest")
     registrar.evaluator(PianoHandEvaluator)
     registrar.uses_backend("mujoco")
     registrar.default_target(audio=DATA / "m1.flac", score=DATA / "m1.mid")

@@ -172,6 +172,13 @@ class XylophoneConfig:
     """Episodes of each checkpoint's deterministic trial."""
     eval_episodes: int = 20
     """Evaluation episodes of the trained policy (the performance)."""
+    scripted_lead_steps: tuple[int, ...] = (0, 1, 2, 3, 4, 6)
+    """Baseline ``--learner scripted``: how many 30 Hz steps before each reference strike the
+    open-loop strike starts (grid)."""
+    scripted_hold_steps: tuple[int, ...] = (1, 2, 3)
+    """Baseline ``scripted``: steps of the down move and as many of the mirrored up move (grid)."""
+    scripted_trials: int = 2
+    """Baseline ``scripted``: episodes that score each open-loop candidate (mean reward)."""
     twinkle: bool = True
     """Play "Twinkle Twinkle Little Star" with the learned strike after evaluation (V-D)."""
     twinkle_notes: int = 14
@@ -198,6 +205,10 @@ class XylophoneConfig:
                               f"got {self.learning_rate_schedule!r}")
         if self.checkpoint_every_steps < 0 or self.checkpoint_episodes < 1:
             raise ConfigError("checkpoint_every_steps must be >= 0 and checkpoint_episodes >= 1")
+        if (self.scripted_trials < 1 or not self.scripted_lead_steps or not self.scripted_hold_steps
+                or min(self.scripted_lead_steps) < 0 or min(self.scripted_hold_steps) < 1):
+            raise ConfigError("scripted_trials and scripted_hold_steps must be >= 1, "
+                              "scripted_lead_steps >= 0 (and neither grid empty)")
         if self.n_steps < 2 or self.batch_size < 2:
             raise ConfigError("n_steps and batch_size must be at least 2")
 

@@ -187,6 +187,11 @@ class PPOLearner(Learner):
         return XylophoneEnv(target=target_audio, config=self.config, backend=world.backend,
                             instrument=self.instrument, actuator=self.actuator)
 
+    def remember_target(self, target: Target) -> None:
+        """Keep the reference recording: the evaluation episodes are scored against it."""
+        self._target_source = target.source
+        self._target_audio = target.audio
+
     def explore(self, world: Any, target: Target, context: RunContext) -> Any:
         """Train PPO (Table III) on the reference ``target.audio``."""
         import torch
@@ -195,8 +200,7 @@ class PPOLearner(Learner):
         if target.audio is None:
             raise PluginError("the xylophone learner needs a reference recording",
                               hint="pass --target FILE (a WAV of one or two strikes)")
-        self._target_source = target.source
-        self._target_audio = target.audio
+        self.remember_target(target)
         torch.manual_seed(context.seed)
         torch.set_num_threads(1)
         env = self.make_env(world, target.audio)

@@ -17,11 +17,13 @@ from musician_xylophone_psyonic.instrument import Xylophone
 from musician_xylophone_psyonic.learner import PPOLearner
 from musician_xylophone_psyonic.percepts import StrikePercepts
 from musician_xylophone_psyonic.robot import PsyonicArm
+from musician_xylophone_psyonic.scripted import ScriptedStrike
 
 DATA = Path(__file__).parent / "data"
 
 CHECK_OVERRIDES = {"train_steps": 400, "n_steps": 200, "batch_size": 100, "n_epochs": 2,
-                   "eval_episodes": 2, "twinkle_notes": 2}
+                   "eval_episodes": 2, "twinkle_notes": 2,
+                   "scripted_lead_steps": [0, 3], "scripted_hold_steps": [1, 2], "scripted_trials": 1}
 """A run of a few seconds for the conformance kit."""
 
 
@@ -32,7 +34,8 @@ def register_components(registrar) -> None:
     registrar.instrument(Xylophone)
     registrar.actuator(PsyonicArm)
     registrar.percept_extractor(StrikePercepts)
-    registrar.learner(PPOLearner)
+    registrar.learner(PPOLearner, name="ppo", default=True)
+    registrar.learner(ScriptedStrike, name="scripted")
     registrar.evaluator(StrikeEvaluator)
     registrar.uses_backend("mujoco")
     registrar.default_target(audio=DATA / "amp06_013.wav")

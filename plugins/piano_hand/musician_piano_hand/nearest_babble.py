@@ -1,0 +1,133 @@
+"""A baseline for Play it by Ear (``--learner nearest``): hearing by the nearest babbled percept.
+
+The same babbling, labelling, pitch and latency learning and the same generator G as
+:class:`~musician_piano_hand.learner.PlayByEar`, but without the CNN and the MLP: a heard percept
+takes the note class (finger) of the babbled percept whose CNN input (pitch-class spectrogram
+window, as heard and with the ringing background removed) is nearest in Euclidean distance, and
+the intensity class of the babbled percept whose MLP input (energy envelope relative to the
+recording's loudest note) is nearest. It measures what the networks add over memorising the
+babbling (scikit-learn's 1-nearest-neighbour classifier; cross-validated the same way).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from musician.errors import PluginError
+from musician.interfaces import RunContext
+
+from musician_piano_hand.actuator import N_FINGERS
+from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.learner import (
+    N_PROFILES,
+    Babbling,
+    PerceptModels,
+    PlayByEar,
+    profile_latencies,
+)
+from musician_piano_hand.percepts import intensity_input, note_input
+
+MODEL_FORMAT = "musician_piano_hand/nearest-babble/1"
+MODEL_FILES = ("nearest_babble.npz", "nearest_babble.json")
+
+
+def nearest_classifier(x: np.ndarray, y: np.ndarray) -> Any:
+    """A 1-nearest-neighbour classifier (Euclidean) on flattened percepts ``x`` with labels ``y``."""
+    from sklearn.neighbors import KNeighborsClassifier
+
+    return KNeighborsClassifier(n_neighbors=1).fit(x.reshape(len(x), -1), y)
+
+
+def one_hot(labels: np.ndarray, n: int) -> np.ndarray:
+    """Class labels as probabilities (n_labels x n)."""
+    out = np.zeros((len(labels), n), np.float32)
+    out[np.arange(len(labels)), labels.astype(int)] = 1.0
+    return out
+
+
+class NearestModels(PerceptModels):
+    """Percept models whose note and intensity classes are those of the nearest babbled percept."""
+
+    def __init__(self, config: PianoHandConfig, note_x: np.ndarray, finger: np.ndarray,
+                 level_x: np.ndarray, profile: np.ndarray, class_midi: list[float],
+                 latency_s: list[float]) -> None:
+        super().__init__(config, None, None, class_midi, latency_s,
+                         (int(note_x.shape[2]), int(note_x.shape[3])), int(level_x.shape[1]))
+        self.arrays = {"note_x": note_x, "finger": finger, "level_x": level_x, "profile": profile}
+        self.notes = nearest_classifier(note_x, finger)
+        self.levels = nearest_classifier(level_x, profile)
+
+    def note_probabilities(self, note_x: np.ndarray) -> np.ndarray:
+        """The finger of the nearest babbled percept, one-hot (n x 4)."""
+        return one_hot(self.notes.predict(note_x.reshape(len(note_x), -1)), N_FINGERS)
+
+    def level_probabilities(self, level_x: np.ndarray) -> np.ndarray:
+        """The profile of the nearest babbled percept, one-hot (n x 4)."""
+        return one_hot(self.levels.predict(level_x.reshape(len(level_x), -1)), N_PROFILES)
+
+
+class NearestBabble(PlayByEar):
+    """Babble, then hear a note as the nearest babbled percept; replay as Play it by Ear."""
+
+    def fit(self, experience: Babbling, context: RunContext) -> None:
+        """Keep the labelled babbling percepts (and cross-validate the nearest-neighbour rule)."""
+        from sklearn.model_selection import StratifiedKFold
+
+        c = self.config
+        self.seed = int(context.seed)
+        data = self.label(experience)
+        if len(data.finger) < 2 * c.cv_folds or len(set(data.finger.tolist())) < N_FINGERS:
+            raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
+                              f"(of {data.n_actions} actions)", hint="babble longer (babbling_s)")
+        note_x = note_input(data.windows_db, data.new_db, c).astype(np.float32)
+        level_x = intensity_input(data.new_db, data.reference_db, c)
+        folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
+        note_acc, level_acc = [], []
+        for train, test in folds.split(note_x, data.finger):
+            notes = nearest_classifier(note_x[train], data.finger[train])
+            levels = nearest_classifier(level_x[train], data.profile[train])
+            note_acc.append(float(np.mean(notes.predict(note_x[test].reshape(len(test), -1))
+                                          == data.finger[test])))
+            level_acc.append(float(np.mean(levels.predict(level_x[test]) == data.profile[test])))
+        class_midi = self.class_pitches(experience.audio, data)
+        latency = profile_latencies(data)
+        self.listener.models = NearestModels(c, note_x, data.finger, level_x, data.profile,
+                                             class_midi, latency)
+        self._report = {
+            "cv_note_accuracy": float(np.mean(note_acc)),
+            "cv_intensity_accuracy": float(np.mean(level_acc)),
+            "babbling_actions": int(data.n_actions),
+            "babbling_notes_heard": int(len(data.finger)),
+            "latency_ms": [1000.0 * x for x in latency],
+            "class_pitch": [self.listener.models.class_pitch(i) for i in range(N_FINGERS)],
+        }
+
+    def save(self, directory: Path) -> None:
+        """The babbled percepts and labels as ``nearest_babble.npz``, the rest as JSON."""
+        models = self._models()
+        directory = Path(directory)
+        np.savez(directory / MODEL_FILES[0], **models.arrays)
+        meta = {"format": MODEL_FORMAT, "class_midi": models.class_midi,
+                "latency_s": models.latency_s, "report": self._report}
+        (directory / MODEL_FILES[1]).write_text(json.dumps(meta, indent=2))
+
+    def load(self, directory: Path) -> None:
+        """Read :meth:`save`'s files (no pickles)."""
+        directory = Path(directory)
+        try:
+            meta = json.loads((directory / MODEL_FILES[1]).read_text())
+            if meta.get("format") != MODEL_FORMAT:
+                raise ValueError(f"format {meta.get('format')!r}")
+            arrays = dict(np.load(directory / MODEL_FILES[0], allow_pickle=False))
+            models = NearestModels(self.config, arrays["note_x"], arrays["finger"],
+                                   arrays["level_x"], arrays["profile"], list(meta["class_midi"]),
+                                   list(meta["latency_s"]))
+        except (OSError, ValueError, KeyError) as exc:
+            raise PluginError(f"{directory} holds no nearest-babble model: {exc}".splitlines()[0],
+                              hint="point to a run directory written by --learner nearest") from None
+        self.listener.models = models
+        self._report = dict(meta.get("report", {}))
