@@ -125,6 +125,63 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
         click.echo(f"  {key}: {result.metrics[key]}")
 
 
+def _sweep_options(func: Callable[..., Any]) -> Callable[..., Any]:
+    """Options ``sweep`` and ``verify`` share."""
+    func = click.option("--address", default=None, metavar="ADDR",
+                        help="An existing Ray cluster (auto, host:port) [default: an embedded "
+                             "local Ray].")(func)
+    func = click.option("--workers", type=int, default=2, show_default=True,
+                        help="CPU cores of the embedded Ray (cells run side by side).")(func)
+    func = click.option("--quiet", is_flag=True, help="No progress bar, warnings only.")(func)
+    return func
+
+
+@main.command("sweep")
+@click.option("--plugin", "plugin", required=True, help="Plugin to sweep.")
+@click.option("--learner", "learners", default="", metavar="A,B",
+              help="Learners, comma-separated [default: the plugin's default].")
+@click.option("--seeds", default="0", show_default=True, metavar="0-4",
+              help="Seeds: ranges and numbers (0-4, 0,2,5).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=V1,V2",
+              help="Config values to sweep (repeatable; the grid is their Cartesian product).")
+@click.option("--config", "config_file", type=click.Path(path_type=Path), default=None,
+              help="TOML or JSON file of overrides every cell gets.")
+@click.option("--target", "targets", default="", metavar="F1.wav,F2.wav",
+              help="Target audio files, comma-separated [default: the plugin's default target].")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Sweep directory [default: runs/<plugin>/sweep/].")
+@_sweep_options
+@_handle_errors
+def sweep_command(plugin: str, learners: str, seeds: str, sets: tuple[str, ...],
+                  config_file: Path | None, targets: str, out_dir: Path | None, address: str | None,
+                  workers: int, quiet: bool) -> None:
+    """Run a grid of runs (learners x --set values x targets x seeds) on Ray; write
+    results.csv, summary.csv, comparisons.csv and plots/ in the sweep directory."""
+    from musician.config import read_config_file
+    from musician.sweep import SweepSpec, parse_grid_sets, parse_seeds, split_values
+
+    _setup_logging(quiet)
+    spec = SweepSpec(plugin, split_values(learners), parse_seeds(seeds), parse_grid_sets(sets),
+                     split_values(targets) or [""],
+                     read_config_file(config_file) if config_file is not None else {})
+    outcome = _run_sweep(spec, out_dir or Path("runs") / plugin / "sweep", workers, address, quiet)
+    click.echo(f"sweep directory: {outcome.out_dir}")
+
+
+def _run_sweep(spec: Any, out_dir: Path, workers: int, address: str | None, quiet: bool) -> Any:
+    """Run a sweep with its progress display; print the cell counts."""
+    from musician.sweep import cell_finished, run_sweep
+    from musician.sweep_progress import sweep_progress
+
+    cells = spec.cells()
+    already = sum(cell_finished(out_dir / "cells" / c.cell_id) for c in cells)
+    with sweep_progress(len(cells), already, enabled=False if quiet else None) as report:
+        outcome = run_sweep(spec, out_dir, workers, address, report=report)
+    click.echo(f"cells: {len(outcome.cells)} ({outcome.count('skipped')} finished earlier, "
+               f"{outcome.count('finished')} run now, {outcome.count('failed')} failed)")
+    return outcome
+
+
 @main.command("check")
 @click.option("--plugin", "plugin", required=True, help="Plugin to check.")
 @_handle_errors

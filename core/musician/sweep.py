@@ -1,0 +1,405 @@
+"""``musician sweep``: a Cartesian grid of runs (learners x overrides x targets x seeds) on Ray.
+
+Each cell of the grid is one Ray task that calls the ordinary runner (:func:`musician.runner.run`)
+and writes an ordinary run directory under ``DIR/cells/<cell_id>/``. By default the sweep starts
+an embedded local Ray (``ray.init(num_cpus=workers)``, its temporary files in a fresh directory of
+the system temp directory, removed with every Ray process when the sweep ends); ``address``
+connects to an existing cluster instead (``auto`` or ``host:port``, started by the user with
+``ray start --head`` and ``ray start --address=...`` on other machines, each with musician and the
+plugins installed). A plugin declares how many cores one run keeps busy
+(``registrar.cpus_per_run``); each task asks Ray for that many.
+
+A failing cell is recorded with its one-line error and does not stop the others; Ctrl-C cancels
+the outstanding tasks and keeps the finished cells; running the same sweep again skips finished
+cells (``meta.json`` status ``finished`` with a ``metrics.json``) and reruns the others. When every
+cell is finished, Ray is not started at all. The result files are described in
+:mod:`musician.sweep_results`.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import itertools
+import json
+import logging
+import os
+import re
+import secrets
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+from musician.errors import AudioInputError, ConfigError, MusicianError, exception_line
+
+log = logging.getLogger(__name__)
+
+OBJECT_STORE_BYTES = 128 * 1024 ** 2
+"""Shared memory of the embedded Ray's object store (cells return small dicts only)."""
+
+
+# ---- the grid --------------------------------------------------------------------------------
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"``, ``"0,2,5"`` or ``"0-2,7"`` to a sorted list of distinct non-negative seeds."""
+    seeds: set[int] = set()
+    for part in (p.strip() for p in str(text).split(",")):
+        match = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if not match:
+            raise ConfigError(f"--seeds expects ranges and numbers like 0-4 or 0,2,5, got {text!r}")
+        low = int(match.group(1))
+        high = int(match.group(2)) if match.group(2) is not None else low
+        if high < low:
+            raise ConfigError(f"--seeds range {part!r} runs backwards")
+        seeds.update(range(low, high + 1))
+    return sorted(seeds)
+
+
+def split_values(text: str) -> list[str]:
+    """Comma-separated values, commas inside brackets kept (``[a,b],[c]`` is two values)."""
+    values, depth, current = [], 0, ""
+    for char in text:
+        if char in "[(":
+            depth += 1
+        elif char in "])":
+            depth -= 1
+        if char == "," and depth == 0:
+            values.append(current.strip())
+            current = ""
+        else:
+            current += char
+    values.append(current.strip())
+    return [v for v in values if v != ""]
+
+
+def parse_grid_sets(items: Sequence[str]) -> dict[str, list[str]]:
+    """``["babbling_s=30,60", "legato=true"]`` to ``{"babbling_s": ["30", "60"], ...}``."""
+    out: dict[str, list[str]] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"--set expects key=value[,value...], got {item!r}")
+        values = split_values(value)
+        if not values:
+            raise ConfigError(f"--set {key} has no values")
+        out[key] = values
+    return out
+
+
+def _safe(text: str) -> str:
+    """A filesystem-safe, readable piece of a cell id."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", str(text)).strip("-") or "x"
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One run of the grid."""
+
+    learner: str
+    sets: tuple[tuple[str, str], ...]
+    """Override key and value (as given on the command line), in the sweep's key order."""
+    target: str
+    """Target audio file, or ``""`` for the plugin's default target."""
+    seed: int
+
+    @property
+    def target_label(self) -> str:
+        """``default`` or the target file's stem."""
+        return Path(self.target).stem if self.target else "default"
+
+    @property
+    def group_id(self) -> str:
+        """The cell id without its seed: the cells of one group differ only in seed."""
+        parts = [f"learner={_safe(self.learner)}"]
+        parts += [f"{_safe(k)}={_safe(v)}" for k, v in self.sets]
+        parts.append(f"target={_safe(self.target_label)}")
+        return "__".join(parts)
+
+    @property
+    def cell_id(self) -> str:
+        """A readable, filesystem-safe name, e.g. ``learner=a__babbling_s=30__target=default__seed=0``."""
+        return f"{self.group_id}__seed={self.seed}"
+
+    @property
+    def condition(self) -> tuple:
+        """Everything but learner and seed: cells of two learners with equal conditions pair up."""
+        return (self.sets, self.target)
+
+    def overrides(self) -> dict[str, str]:
+        """The cell's config overrides (strings, as ``--set`` gives them)."""
+        return dict(self.sets)
+
+
+@dataclass
+class SweepSpec:
+    """What to sweep: a plugin, its learners, seeds, override values and targets."""
+
+    plugin: str
+    learners: list[str]
+    seeds: list[int]
+    sets: dict[str, list[str]] = field(default_factory=dict)
+    targets: list[str] = field(default_factory=lambda: [""])
+    base: dict[str, Any] = field(default_factory=dict)
+    """Overrides every cell gets underneath ``sets`` (a config file's, or a claims file's)."""
+
+    def cells(self) -> list[Cell]:
+        """The Cartesian grid, ordered learner, overrides, target, seed."""
+        keys = list(self.sets)
+        combos = list(itertools.product(*(self.sets[k] for k in keys))) if keys else [()]
+        return [Cell(learner, tuple(zip(keys, combo)), target, seed)
+                for learner in self.learners for combo in combos
+                for target in self.targets for seed in self.seeds]
+
+    def to_json(self, created: str) -> dict[str, Any]:
+        """``sweep.json``'s content."""
+        return {"plugin": self.plugin, "learners": list(self.learners), "seeds": list(self.seeds),
+                "sets": {k: list(v) for k, v in self.sets.items()},
+                "targets": [t or "default" for t in self.targets], "created": created,
+                "base": dict(self.base)}
+
+
+def validate(spec: SweepSpec, registry: Any) -> Any:
+    """Check the plugin, learners, every override combination and every target before anything
+    runs; returns the plugin's :class:`~musician.registry.PluginInfo`. Raises MusicianError."""
+    from musician.runner import resolve_config
+
+    if spec.plugin not in registry.plugins:
+        raise MusicianError(registry.unknown_message(spec.plugin), hint="install it, or choose one of those")
+    info = registry.get(spec.plugin)
+    if not spec.learners:
+        spec.learners = [info.learner_name(None)]
+    spec.learners = [info.learner_name(name) for name in spec.learners]
+    if len(set(spec.learners)) != len(spec.learners):
+        raise ConfigError(f"--learner names a learner twice: {','.join(spec.learners)}")
+    if not spec.seeds:
+        raise ConfigError("a sweep needs at least one seed")
+    for cell in {(c.sets): c for c in spec.cells()}.values():
+        resolve_config(info, spec.base, cell.overrides())
+    for target in spec.targets:
+        if target and not Path(target).is_file():
+            raise AudioInputError(f"target file {target!r} does not exist")
+    return info
+
+
+# ---- one cell (runs inside a Ray task) ---------------------------------------------------------
+
+
+def cell_finished(cell_dir: Path) -> bool:
+    """True if ``cell_dir`` holds a finished run (meta.json says so and metrics.json exists)."""
+    try:
+        meta = json.loads((cell_dir / "meta.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return meta.get("status") == "finished" and (cell_dir / "metrics.json").is_file()
+
+
+def run_cell(plugin: str, learner: str, base: Mapping[str, Any], overrides: Mapping[str, str],
+             seed: int, target: str, cell_dir: str) -> dict[str, Any]:
+    """Run one cell with the ordinary runner; returns ``{"status", "wall_time_s", "error"}``.
+    Never raises for a failing run: the error comes back as one line."""
+    from musician import runner
+    from musician.registry import PluginRegistry
+
+    logging.getLogger().setLevel(logging.INFO)
+    start = time.perf_counter()
+    try:
+        runner.run(PluginRegistry(), plugin, [dict(base), dict(overrides)], seed, Path(cell_dir),
+                   Path(target) if target else None, None, learner=learner)
+    except MusicianError as exc:
+        return {"status": "failed", "wall_time_s": time.perf_counter() - start,
+                "error": exc.one_line()}
+    except Exception as exc:  # a plugin's bug fails its cell, not the sweep
+        return {"status": "failed", "wall_time_s": time.perf_counter() - start,
+                "error": f"{type(exc).__name__}: {exception_line(exc)}"}
+    return {"status": "finished", "wall_time_s": time.perf_counter() - start, "error": ""}
+
+
+# ---- Ray ----------------------------------------------------------------------------------------
+
+
+@dataclass
+class RayCluster:
+    """A connection to Ray: an embedded cluster this process started, or an existing one."""
+
+    embedded: bool
+    temp_dir: Path | None
+    start_s: float
+    """Seconds ``ray.init`` took."""
+    token_set: bool = False
+    """True if this process pointed RAY_AUTH_TOKEN_PATH at the embedded cluster's token."""
+
+    def shutdown(self) -> None:
+        """Disconnect (and, for an embedded cluster, stop its processes and remove its files)."""
+        import ray
+
+        ray.shutdown()
+        if self.token_set:
+            os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+        if self.temp_dir is not None:
+            shutil.rmtree(self.temp_dir, ignore_errors=True)
+
+
+def start_ray(workers: int, address: str | None = None) -> RayCluster:
+    """Connect to the cluster at ``address``, or start an embedded one with ``workers`` CPUs
+    whose workers import what this process imports (its ``sys.path`` as their PYTHONPATH)."""
+    try:
+        import ray
+    except ImportError:  # pragma: no cover - ray is a dependency
+        raise MusicianError("ray is not installed", hint="pip install ray") from None
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage reports: nothing leaves
+    start = time.perf_counter()
+    if address:
+        try:
+            ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise MusicianError(f"cannot connect to the Ray cluster at {address!r}: "
+                                f"{exception_line(exc, 200)}",
+                                hint="start one with `ray start --head`, or leave out --address") from None
+        return RayCluster(False, None, time.perf_counter() - start)
+    temp_dir = Path(tempfile.mkdtemp(prefix="musician-ray-"))
+    saved = os.environ.get("PYTHONPATH")
+    paths = [p for p in sys.path if p and Path(p).exists()]
+    os.environ["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
+    token_set = not ({"RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH"} & set(os.environ))
+    if token_set:
+        # the embedded cluster's token lives with its other files, not in ~/.ray
+        token = temp_dir / "auth_token"
+        token.write_text(secrets.token_hex(32), encoding="utf-8")
+        token.chmod(0o600)
+        os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
+    try:
+        ray.init(num_cpus=workers, include_dashboard=False, _temp_dir=str(temp_dir),
+                 object_store_memory=OBJECT_STORE_BYTES, log_to_driver=False,
+                 logging_level=logging.WARNING)
+    except Exception:
+        if token_set:
+            os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+        shutil.rmtree(temp_dir, ignore_errors=True)
+        raise
+    finally:
+        if saved is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = saved
+    return RayCluster(True, temp_dir, time.perf_counter() - start, token_set)
+
+
+# ---- the sweep ---------------------------------------------------------------------------------
+
+
+@dataclass
+class CellOutcome:
+    """What became of one cell in this invocation."""
+
+    status: str
+    """``finished``, ``failed``, ``interrupted`` or ``skipped`` (finished earlier)."""
+    wall_time_s: float | None = None
+    error: str = ""
+
+
+@dataclass
+class SweepOutcome:
+    """The sweep's cells and what became of each, and the Ray start-up time (None: not started)."""
+
+    spec: SweepSpec
+    out_dir: Path
+    cells: list[Cell]
+    outcomes: dict[str, CellOutcome]
+    ray_start_s: float | None = None
+    interrupted: bool = False
+
+    def count(self, status: str) -> int:
+        """How many cells ended with ``status``."""
+        return sum(1 for o in self.outcomes.values() if o.status == status)
+
+
+Reporter = Callable[[str, CellOutcome, int, int, int], None]
+"""Called after each cell: ``(cell_id, outcome, done, failed, total)``."""
+
+
+def write_sweep_json(spec: SweepSpec, out_dir: Path) -> None:
+    """``DIR/sweep.json`` (its ``created`` time kept from an earlier run of the same directory)."""
+    from musician.runner import write_json
+
+    path = out_dir / "sweep.json"
+    created = dt.datetime.now(dt.timezone.utc).isoformat()
+    try:
+        created = json.loads(path.read_text(encoding="utf-8")).get("created", created)
+    except (OSError, ValueError):
+        pass
+    write_json(path, spec.to_json(created))
+
+
+def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | None = None,
+              registry: Any = None, report: Reporter | None = None) -> SweepOutcome:
+    """Run every unfinished cell of ``spec`` as a Ray task and write the result files."""
+    from musician import sweep_results
+    from musician.registry import PluginRegistry
+
+    if workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {workers}")
+    registry = registry or PluginRegistry()
+    info = validate(spec, registry)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "cells").mkdir(exist_ok=True)
+    write_sweep_json(spec, out_dir)
+    cells = spec.cells()
+    outcomes = {c.cell_id: CellOutcome("skipped") for c in cells
+                if cell_finished(out_dir / "cells" / c.cell_id)}
+    todo = [c for c in cells if c.cell_id not in outcomes]
+    outcome = SweepOutcome(spec, out_dir, cells, outcomes)
+    if todo:
+        log.info("%d of %d cells to run (%d finished earlier)", len(todo), len(cells), len(outcomes))
+        try:
+            _run_on_ray(spec, info, out_dir, todo, workers, address, outcome, report)
+        finally:
+            sweep_results.write_all(outcome)
+    else:
+        log.info("all %d cells finished earlier; nothing to run", len(cells))
+        sweep_results.write_all(outcome)
+    return outcome
+
+
+def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], workers: int,
+                address: str | None, outcome: SweepOutcome, report: Reporter | None) -> None:
+    import ray
+
+    cluster = start_ray(workers, address)
+    outcome.ray_start_s = cluster.start_s
+    try:
+        cpus = info.cpus_per_run if address else min(info.cpus_per_run, float(workers))
+        task = ray.remote(num_cpus=cpus, max_retries=0)(run_cell)
+        pending = {task.remote(spec.plugin, c.learner, spec.base, c.overrides(), c.seed, c.target,
+                               str(out_dir / "cells" / c.cell_id)): c for c in todo}
+        total = len(outcome.cells)
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+                for ref in ready:
+                    cell = pending.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                        done = CellOutcome(result["status"], result["wall_time_s"], result["error"])
+                    except Exception as exc:  # the worker died (killed, out of memory)
+                        done = CellOutcome("failed", None, f"{type(exc).__name__}: "
+                                                           f"{exception_line(exc, 200)}")
+                    outcome.outcomes[cell.cell_id] = done
+                    if done.status == "failed":
+                        log.warning("cell %s failed: %s", cell.cell_id, done.error)
+                    if report is not None:
+                        finished = sum(1 for o in outcome.outcomes.values()
+                                       if o.status in ("finished", "skipped"))
+                        report(cell.cell_id, done, finished, outcome.count("failed"), total)
+        except KeyboardInterrupt:
+            outcome.interrupted = True
+            for ref, cell in pending.items():
+                ray.cancel(ref, force=True)
+                outcome.outcomes[cell.cell_id] = CellOutcome("interrupted", None, "interrupted")
+            raise
+    finally:
+        cluster.shutdown()
