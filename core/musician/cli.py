@@ -1,4 +1,4 @@
-"""The ``musician`` command line: ``plugins``, ``run`` and ``check``.
+"""The ``musician`` command line: ``plugins``, ``run``, ``sweep``, ``verify`` and ``check``.
 
 A user error (:class:`~musician.errors.MusicianError`) prints one line with the cause and a
 hint and exits with code 2; ``--debug`` shows the traceback instead.
@@ -180,6 +180,42 @@ def _run_sweep(spec: Any, out_dir: Path, workers: int, address: str | None, quie
     click.echo(f"cells: {len(outcome.cells)} ({outcome.count('skipped')} finished earlier, "
                f"{outcome.count('finished')} run now, {outcome.count('failed')} failed)")
     return outcome
+
+
+@main.command("verify")
+@click.option("--plugin", "plugin", required=True, help="Plugin whose paper's claims to check.")
+@click.option("--seeds", type=int, default=None, metavar="N",
+              help="Seeds 0..N-1 [default: the claims file's, usually 5].")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Verify directory [default: runs/<plugin>/verify/].")
+@click.option("--claims", "claims_path", type=click.Path(path_type=Path), default=None,
+              help="A claims.toml other than the plugin's own.")
+@click.option("--strict", is_flag=True, help="Exit 1 unless every claim holds.")
+@click.option("--markdown", is_flag=True, help="Also print the table as Markdown.")
+@_sweep_options
+@_handle_errors
+def verify_command(plugin: str, seeds: int | None, out_dir: Path | None, claims_path: Path | None,
+                   strict: bool, markdown: bool, address: str | None, workers: int,
+                   quiet: bool) -> None:
+    """Run the sweep the plugin's claims.toml needs; one row per claim: holds, fails or
+    inconclusive (writes claims.json)."""
+    from rich.console import Console
+
+    from musician.verify import claims_markdown, claims_table, verify
+
+    _setup_logging(quiet)
+    out = out_dir or Path("runs") / plugin / "verify"
+    result = verify(plugin, out, lambda spec, d: _run_sweep(spec, d, workers, address, quiet),
+                    seeds, claims_path)
+    Console(width=200).print(claims_table(result.entries))
+    if markdown:
+        click.echo(claims_markdown(result.entries))
+    counts = {s: sum(e["status"] == s for e in result.entries)
+              for s in ("holds", "fails", "inconclusive")}
+    click.echo(f"claims: {counts['holds']} hold, {counts['fails']} fail, "
+               f"{counts['inconclusive']} inconclusive; {out / 'claims.json'}")
+    if strict and not result.all_hold:
+        sys.exit(1)
 
 
 @main.command("check")

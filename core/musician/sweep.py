@@ -244,6 +244,16 @@ class RayCluster:
             shutil.rmtree(self.temp_dir, ignore_errors=True)
 
 
+_TOKEN: list[str] = []
+
+
+def _process_token() -> str:
+    """One random authentication token per process (Ray keeps the first one it read)."""
+    if not _TOKEN:
+        _TOKEN.append(secrets.token_hex(32))
+    return _TOKEN[0]
+
+
 def start_ray(workers: int, address: str | None = None) -> RayCluster:
     """Connect to the cluster at ``address``, or start an embedded one with ``workers`` CPUs
     whose workers import what this process imports (its ``sys.path`` as their PYTHONPATH)."""
@@ -269,7 +279,7 @@ def start_ray(workers: int, address: str | None = None) -> RayCluster:
     if token_set:
         # the embedded cluster's token lives with its other files, not in ~/.ray
         token = temp_dir / "auth_token"
-        token.write_text(secrets.token_hex(32), encoding="utf-8")
+        token.write_text(_process_token(), encoding="utf-8")
         token.chmod(0o600)
         os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
     try:

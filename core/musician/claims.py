@@ -1,0 +1,247 @@
+"""The papers' claims, checkable: ``claims.toml``, verdicts, and ``musician verify``'s sweep.
+
+A plugin ships ``claims.toml`` next to its ``plugin.py``::
+
+    [sweep]                      # what every verify cell runs
+    seeds = 5                    # default of --seeds
+    set = { babbling_s = 60 }    # config overrides of every cell (optional)
+
+    [[claims]]
+    id = "onset_timing"
+    paper = "the robot's notes are within 60 ms of the target's"     # the paper's words
+    paper_figure = "Fig. 6: 130-260 ms for the paper's robot"         # the paper's figure
+    where = "Results, Fig. 6"
+    metric = "onset_time_diff_ms"
+    test = "onset_time_diff_ms <= 60"      # a threshold: METRIC OP NUMBER
+    learner = "play_by_ear"                # optional: whose runs (default learner)
+
+    [[claims]]
+    id = "avpe_beats_random"
+    metric = "iou_at_70"
+    test = "avpe > random"                 # a comparison of two learners on `metric`
+    ...
+    # or a comparison of two metrics of one learner's runs: "iou_at_70 > iou_at_70_random"
+
+Verdicts (95 % level, seeds 0..n-1, :mod:`musician.stats`):
+
+* a threshold **holds** when the whole t confidence interval of the mean lies on the claimed side
+  of the number, **fails** when it lies wholly on the other side, and is **inconclusive**
+  otherwise (or with fewer than two finished seeds);
+* a comparison ``A > B`` (``<``, ``>=``, ``<=``) pairs the seeds finished by both and **holds**
+  when the one-sided exact Wilcoxon signed-rank test in the claimed direction gives p < 0.05,
+  **fails** when the one-sided test in the opposite direction does, and is **inconclusive**
+  otherwise. One-sided, because a claim has a direction: with 5 seeds the two-sided test can
+  never reach p < 0.05 (its minimum is 0.0625), the one-sided one reaches 0.03125 when all 5
+  differences agree. The reported ``p_value`` is that of the claimed direction.
+"""
+
+from __future__ import annotations
+
+import operator
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from musician import stats
+from musician.errors import ConfigError
+
+CLAIMS_FILE = "claims.toml"
+OPERATORS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
+TEST_PATTERN = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*(>=|<=|>|<)\s*(\S+)\s*$")
+DEFAULT_SEEDS = 5
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of a paper, in a form a sweep can test."""
+
+    id: str
+    paper: str
+    paper_figure: str
+    where: str
+    metric: str
+    test: str
+    kind: str
+    """``threshold`` or ``comparison``."""
+    left: str
+    op: str
+    right: str
+    """Threshold: metric, op, number. Comparison: learner or metric names on either side."""
+    learner: str | None = None
+    """The learner whose runs a threshold or a metric comparison reads (None: the default)."""
+
+    @property
+    def threshold(self) -> float:
+        """The number of a threshold claim."""
+        return float(self.right)
+
+
+@dataclass
+class ClaimsFile:
+    """A plugin's claims and the sweep they need."""
+
+    claims: list[Claim]
+    seeds: int = DEFAULT_SEEDS
+    sets: dict[str, Any] = field(default_factory=dict)
+    source: str = ""
+
+    def learners(self, known: list[str], default: str) -> list[str]:
+        """Every learner the claims read, the default first, in ``known``'s order."""
+        wanted = {default}
+        for c in self.claims:
+            if c.kind == "comparison" and c.left in known:
+                wanted.update((c.left, c.right))
+            else:
+                wanted.add(c.learner or default)
+        return [default] + [name for name in known if name in wanted and name != default]
+
+
+def parse_claim(entry: Mapping[str, Any], learners: list[str], source: str) -> Claim:
+    """One ``[[claims]]`` table; ConfigError naming the claim if malformed."""
+    cid = str(entry.get("id", "")).strip()
+    where = f"{source}: claim {cid or '?'}"
+    for key in ("id", "metric", "test"):
+        if not str(entry.get(key, "")).strip():
+            raise ConfigError(f"{where} has no {key!r}")
+    match = TEST_PATTERN.match(str(entry["test"]))
+    if not match:
+        raise ConfigError(f"{where}: test {entry['test']!r} is not 'A OP B' with OP one of "
+                          ">=, <=, >, <")
+    left, op, right = match.groups()
+    metric = str(entry["metric"])
+    learner = entry.get("learner")
+    if learner is not None and learner not in learners:
+        raise ConfigError(f"{where}: no learner named {learner!r} (learners: {', '.join(learners)})")
+    try:
+        float(right)
+        kind = "threshold"
+        if left != metric:
+            raise ConfigError(f"{where}: a threshold test must be on its metric {metric!r}, "
+                              f"got {left!r}")
+    except ValueError:
+        kind = "comparison"
+        if (left in learners) != (right in learners):
+            raise ConfigError(f"{where}: compare two learners or two metrics, got {left!r} "
+                              f"and {right!r} (learners: {', '.join(learners)})")
+    return Claim(cid, str(entry.get("paper", "")), str(entry.get("paper_figure", "")),
+                 str(entry.get("where", "")), metric, str(entry["test"]).strip(), kind, left, op,
+                 right, learner)
+
+
+def read_claims(path: Path, learners: list[str]) -> ClaimsFile:
+    """Read and check a ``claims.toml``; ConfigError for a malformed one."""
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read claims file {str(path)!r}: {exc}") from None
+    sweep = data.get("sweep", {})
+    claims = [parse_claim(entry, learners, str(path)) for entry in data.get("claims", [])]
+    if not claims:
+        raise ConfigError(f"{path} declares no [[claims]]")
+    ids = [c.id for c in claims]
+    if len(set(ids)) != len(ids):
+        raise ConfigError(f"{path}: claim ids must be unique")
+    return ClaimsFile(claims, int(sweep.get("seeds", DEFAULT_SEEDS)), dict(sweep.get("set", {})),
+                      str(path))
+
+
+def plugin_claims_path(info: Any) -> Path:
+    """``claims.toml`` of a plugin's package (next to the module its entry point names)."""
+    import importlib.util
+
+    module = info.module.split(":")[0]
+    package = module.rsplit(".", 1)[0] if "." in module else module
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
+        origin = importlib.util.find_spec(module)
+        folder = Path(origin.origin).parent if origin and origin.origin else Path(".")
+    else:
+        folder = Path(list(spec.submodule_search_locations)[0])
+    return folder / CLAIMS_FILE
+
+
+# ---- verdicts -----------------------------------------------------------------------------------
+
+
+def _fmt(x: float | None) -> str:
+    return "?" if x is None else f"{x:.3g}"
+
+
+def threshold_verdict(values: list[float], op: str, threshold: float) -> dict[str, Any]:
+    """Mean, 95 % interval and verdict of ``mean OP threshold`` over ``values`` (one per seed)."""
+    s = stats.summarise(values)
+    entry: dict[str, Any] = {"mean": s.mean, "ci_low": s.ci_low, "ci_high": s.ci_high, "n": s.n,
+                             "p_value": None}
+    if s.n == 0:
+        return {**entry, "ours": "no finished runs (n=0)", "status": "inconclusive"}
+    half = (s.ci_high - s.ci_low) / 2 if s.ci_low is not None else None
+    entry["ours"] = (f"{_fmt(s.mean)} ± {_fmt(half)} (n={s.n})" if half is not None
+                     else f"{_fmt(s.mean)} (n={s.n}, no interval)")
+    if s.ci_low is None:
+        return {**entry, "status": "inconclusive"}
+    compare = OPERATORS[op]
+    if op in (">=", ">"):
+        holds, fails = compare(s.ci_low, threshold), not compare(s.ci_high, threshold)
+    else:
+        holds, fails = compare(s.ci_high, threshold), not compare(s.ci_low, threshold)
+    return {**entry, "status": "holds" if holds else "fails" if fails else "inconclusive"}
+
+
+def comparison_verdict(a: list[float], b: list[float], op: str) -> dict[str, Any]:
+    """Paired ``a - b`` (same seeds, same order) against the claimed direction ``a OP b``."""
+    diff = stats.paired_difference(a, b)
+    entry: dict[str, Any] = {"mean": diff.mean_diff, "ci_low": diff.ci_low,
+                             "ci_high": diff.ci_high, "n": diff.n}
+    if diff.n == 0:
+        return {**entry, "p_value": None, "ours": "no paired runs (n=0)", "status": "inconclusive"}
+    claimed, opposite = ("greater", "less") if op in (">", ">=") else ("less", "greater")
+    d = [x - y for x, y in zip(a, b)]
+    p = stats.wilcoxon_p(d, claimed)
+    p_wrong = stats.wilcoxon_p(d, opposite)
+    half = (diff.ci_high - diff.ci_low) / 2 if diff.ci_low is not None else None
+    entry["p_value"] = p
+    entry["ours"] = (f"diff {diff.mean_diff:+.3g}" + (f" ± {_fmt(half)}" if half is not None else "")
+                     + f" (n={diff.n}, p={_fmt(p)})")
+    if p is not None and p < stats.ALPHA:
+        status = "holds"
+    elif p_wrong is not None and p_wrong < stats.ALPHA:
+        status = "fails"
+    else:
+        status = "inconclusive"
+    return {**entry, "status": status}
+
+
+def judge(claim: Claim, runs: Mapping[str, Mapping[int, Mapping[str, float]]],
+          default_learner: str) -> dict[str, Any]:
+    """The claims.json entry of ``claim`` given ``runs[learner][seed][metric]`` (finished runs
+    only)."""
+    base = {"id": claim.id, "paper": claim.paper, "paper_figure": claim.paper_figure,
+            "where": claim.where, "metric": claim.metric, "test": claim.test, "kind": claim.kind}
+    learner = claim.learner or default_learner
+    if claim.kind == "threshold":
+        mine = runs.get(learner, {})
+        values = [m[claim.metric] for _, m in sorted(mine.items()) if claim.metric in m]
+        return {**base, **threshold_verdict(values, claim.op, claim.threshold)}
+    if claim.left in runs or claim.right in runs:  # two learners on one metric
+        left, right = runs.get(claim.left, {}), runs.get(claim.right, {})
+        seeds = sorted(s for s in set(left) & set(right)
+                       if claim.metric in left[s] and claim.metric in right[s])
+        a = [left[s][claim.metric] for s in seeds]
+        b = [right[s][claim.metric] for s in seeds]
+    else:  # two metrics of one learner's runs
+        mine = runs.get(learner, {})
+        seeds = sorted(s for s, m in mine.items() if claim.left in m and claim.right in m)
+        a = [mine[s][claim.left] for s in seeds]
+        b = [mine[s][claim.right] for s in seeds]
+    return {**base, **comparison_verdict(a, b, claim.op)}
+
+
+def finished_runs(rows: list[Any]) -> dict[str, dict[int, dict[str, float]]]:
+    """``{learner: {seed: metrics}}`` of the finished rows of a sweep (one condition)."""
+    out: dict[str, dict[int, dict[str, float]]] = {}
+    for row in rows:
+        if row.status == "finished":
+            out.setdefault(row.cell.learner, {})[row.cell.seed] = dict(row.metrics)
+    return out

@@ -1,0 +1,103 @@
+"""``musician verify``: run the sweep a plugin's claims need and judge every claim.
+
+The sweep directory gets, besides the sweep's files, ``claims.json``:
+``{"plugin": str, "claims": [{"id", "paper", "paper_figure", "where", "metric", "test", "kind",
+"ours", "mean", "ci_low", "ci_high", "n", "p_value", "status"}, ...]}`` (see
+:mod:`musician.claims` for the verdict rules).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from musician.claims import ClaimsFile, finished_runs, judge, plugin_claims_path, read_claims
+from musician.errors import ConfigError, PluginError
+from musician.sweep import SweepSpec
+
+
+@dataclass
+class Verification:
+    """The claims file, the sweep's outcome and one claims.json entry per claim."""
+
+    claims: ClaimsFile
+    outcome: Any
+    entries: list[dict[str, Any]]
+
+    @property
+    def all_hold(self) -> bool:
+        """True if every claim holds."""
+        return all(e["status"] == "holds" for e in self.entries)
+
+
+def _set_string(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+def verify_spec(plugin: str, info: Any, claims: ClaimsFile, seeds: int | None) -> SweepSpec:
+    """The sweep the claims need: their learners, seeds 0..n-1, the claims' overrides (scalar
+    ones as one-valued grid keys, so that they name the cells)."""
+    n = seeds if seeds is not None else claims.seeds
+    if n < 1:
+        raise ConfigError(f"--seeds must be at least 1, got {n}")
+    scalars = {k: [_set_string(v)] for k, v in claims.sets.items()
+               if isinstance(v, (bool, int, float, str))}
+    others = {k: v for k, v in claims.sets.items() if k not in scalars}
+    return SweepSpec(plugin, claims.learners(list(info.learners), info.default_learner),
+                     list(range(n)), scalars, [""], others)
+
+
+def verify(plugin: str, out_dir: Path, run_sweep: Callable[[SweepSpec, Path], Any],
+           seeds: int | None = None, claims_path: Path | None = None,
+           registry: Any = None) -> Verification:
+    """Read the plugin's claims, run their sweep with ``run_sweep(spec, out_dir)``, judge each
+    claim and write ``out_dir/claims.json``."""
+    from musician.registry import PluginRegistry
+    from musician.runner import write_json
+    from musician.sweep_results import collect_rows
+
+    registry = registry or PluginRegistry()
+    info = registry.get(plugin)
+    path = claims_path or plugin_claims_path(info)
+    if not Path(path).is_file():
+        raise PluginError(f"plugin {plugin!r} ships no claims file ({path})",
+                          hint="write a claims.toml next to its plugin.py, or pass --claims FILE")
+    claims = read_claims(Path(path), list(info.learners))
+    spec = verify_spec(plugin, info, claims, seeds)
+    outcome = run_sweep(spec, out_dir)
+    runs = finished_runs(collect_rows(outcome))
+    entries = [judge(c, runs, info.default_learner) for c in claims.claims]
+    write_json(out_dir / "claims.json", {"plugin": plugin, "claims": entries})
+    return Verification(claims, outcome, entries)
+
+
+def claims_table(entries: list[dict[str, Any]]) -> Any:
+    """A rich table: claim, paper's figure, test, ours, verdict."""
+    from rich.table import Table
+
+    table = Table(show_lines=False)
+    for column in ("claim", "paper", "test", "ours (mean ± 95 % CI)", "status"):
+        table.add_column(column)
+    colours = {"holds": "green", "fails": "red", "inconclusive": "yellow"}
+    for e in entries:
+        table.add_row(e["id"], e["paper_figure"], e["test"], e["ours"],
+                      f"[{colours[e['status']]}]{e['status']}[/]")
+    return table
+
+
+def claims_markdown(entries: list[dict[str, Any]]) -> str:
+    """The claims as a Markdown table (for a README)."""
+    lines = ["| claim | paper | test | ours (mean ± 95 % CI, n) | status |", "|---|---|---|---|---|"]
+    for e in entries:
+        lines.append(f"| {e['id']} | {e['paper_figure']} | `{e['test']}` | {e['ours']} | "
+                     f"{e['status']} |")
+    return "\n".join(lines)
+
+
+def load_claims_json(path: Path) -> list[dict[str, Any]]:
+    """The entries of a claims.json."""
+    return list(json.loads(Path(path).read_text(encoding="utf-8"))["claims"])

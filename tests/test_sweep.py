@@ -1,0 +1,170 @@
+"""`musician sweep` on Ray and `musician verify`, on the toy bell with three learners.
+
+One sweep (learners bell, late, flaky x seeds 0, 1, two workers) runs once for the module; the
+tests read its files, judge claims on it, then kill part of it and resume it.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from toy_learners import install_toy_learners
+
+from musician.registry import PluginRegistry
+from musician.sweep import SweepSpec, parse_grid_sets, parse_seeds, run_sweep
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    """The toy installed and importable here (and by Ray's workers, through sys.path)."""
+    root = tmp_path_factory.mktemp("site")
+    env = install_toy_learners(root)
+    sys.path.insert(0, str(root))
+    importlib.invalidate_caches()
+    yield root, env
+    sys.path.remove(str(root))
+
+
+@pytest.fixture(scope="module")
+def swept(toy, tmp_path_factory):
+    """The 6-cell sweep, run once with two workers."""
+    out = tmp_path_factory.mktemp("sweep") / "sw"
+    spec = SweepSpec("bells", ["bell", "late", "flaky"], [0, 1])
+    outcome = run_sweep(spec, out, workers=2, registry=PluginRegistry())
+    return out, outcome
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_grid_parsing():
+    assert parse_seeds("0-3") == [0, 1, 2, 3] and parse_seeds("0,2-3,7") == [0, 2, 3, 7]
+    assert parse_grid_sets(["a=1,2", "b=[x,y],[z]"]) == {"a": ["1", "2"], "b": ["[x,y]", "[z]"]}
+    cells = SweepSpec("p", ["l1", "l2"], [0, 1], {"a": ["1", "2"]}).cells()
+    assert len(cells) == 8 and cells[0].cell_id == "learner=l1__a=1__target=default__seed=0"
+
+
+def test_sweep_writes_one_row_per_cell_and_compares_learners_on_the_same_seeds(swept):
+    out, outcome = swept
+    assert outcome.ray_start_s is not None and outcome.count("finished") == 5
+    rows = read_csv(out / "results.csv")
+    assert list(rows[0])[:7] == ["cell", "learner", "target", "seed", "status", "wall_time_s", "error"]
+    assert [(r["learner"], r["seed"], r["status"]) for r in rows] == [
+        ("bell", "0", "finished"), ("bell", "1", "finished"), ("late", "0", "finished"),
+        ("late", "1", "finished"), ("flaky", "0", "finished"), ("flaky", "1", "failed")]
+    late = {r["seed"]: float(r["onset_error_ms"]) for r in rows if r["learner"] == "late"}
+    bell = {r["seed"]: float(r["onset_error_ms"]) for r in rows if r["learner"] == "bell"}
+    assert late["1"] > late["0"] > bell["0"] + 20  # 30 + 5 * seed ms late (10 ms control steps)
+    for r in rows[:5]:
+        meta = json.loads((out / "cells" / r["cell"] / "meta.json").read_text())
+        assert meta["learner"] == r["learner"] and meta["seed"] == int(r["seed"])
+    summary = {r["group"]: r for r in read_csv(out / "summary.csv")}
+    assert summary["learner=late__target=default"]["n"] == "2"
+    assert summary["learner=flaky__target=default"]["n"] == "1"
+    mean = float(summary["learner=late__target=default"]["onset_error_ms.mean"])
+    assert mean == pytest.approx((late["0"] + late["1"]) / 2)
+    comparisons = read_csv(out / "comparisons.csv")
+    pair = [c for c in comparisons if (c["learner_a"], c["learner_b"], c["metric"])
+            == ("bell", "late", "onset_error_ms")]
+    assert len(pair) == 1 and pair[0]["n"] == "2"
+    expected = sum(bell[s] - late[s] for s in "01") / 2
+    assert float(pair[0]["mean_diff"]) == pytest.approx(expected)
+    assert float(pair[0]["p_value"]) == pytest.approx(0.5)  # two seeds cannot decide
+    assert pair[0]["better"] == "none"
+    flaky = [c for c in comparisons if c["learner_b"] == "flaky" and c["metric"] == "onset_error_ms"]
+    assert flaky and all(c["n"] == "1" for c in flaky)  # only the seed both finished
+    assert (out / "plots" / "onset_error_ms.png").stat().st_size > 1000
+    assert json.loads((out / "sweep.json").read_text())["learners"] == ["bell", "late", "flaky"]
+
+
+def test_a_failing_cell_is_recorded_and_the_others_finish(swept):
+    out, _ = swept
+    failed = [r for r in read_csv(out / "results.csv") if r["status"] == "failed"]
+    assert len(failed) == 1 and failed[0]["cell"] == "learner=flaky__target=default__seed=1"
+    assert failed[0]["error"] == "PluginError: flaky learner fails on seed 1"
+    assert failed[0]["onset_error_ms"] == ""
+
+
+def test_verify_judges_claims_on_the_sweep(swept, tmp_path):
+    from musician.verify import verify
+
+    out, _ = swept
+    claims = tmp_path / "claims.toml"
+    claims.write_text('''
+[sweep]
+seeds = 2
+[[claims]]
+id = "bell_on_time"
+paper_figure = "bell within 5 ms"
+metric = "onset_error_ms"
+test = "onset_error_ms <= 5"
+[[claims]]
+id = "late_by_100"
+metric = "onset_error_ms"
+test = "onset_error_ms >= 100"
+learner = "late"
+[[claims]]
+id = "bell_before_late"
+metric = "onset_error_ms"
+test = "bell < late"
+''')
+    calls = []
+
+    def sweep(spec, directory):
+        calls.append(spec.learners)
+        return run_sweep(spec, directory, workers=1)
+
+    result = verify("bells", out, sweep, claims_path=claims)
+    assert calls == [["bell", "late"]]
+    assert result.outcome.ray_start_s is None  # every cell was finished: Ray never started
+    status = {e["id"]: e["status"] for e in result.entries}
+    assert status == {"bell_on_time": "holds", "late_by_100": "fails",
+                      "bell_before_late": "inconclusive"}  # two seeds: p = 0.25 at best
+    written = json.loads((out / "claims.json").read_text())
+    assert written["plugin"] == "bells" and written["claims"][0]["n"] == 2
+    assert set(written["claims"][0]) >= {"id", "paper", "paper_figure", "where", "metric", "test",
+                                         "kind", "ours", "mean", "ci_low", "ci_high", "n",
+                                         "p_value", "status"}
+
+
+def test_sweep_user_errors_are_one_line_before_ray_starts(toy, tmp_path):
+    _, env = toy
+    for args, text in ((["--learner", "bell,nope"], "no learner named 'nope'"),
+                       (["--seeds", "4-1"], "runs backwards"),
+                       (["--set", "trials=many"], "'trials' expects an integer")):
+        done = subprocess.run([sys.executable, "-m", "musician.cli", "sweep", "--plugin", "bells",
+                               *args, "--out", str(tmp_path / "x")], env=env, capture_output=True,
+                              text=True, timeout=120)
+        assert done.returncode == 2 and text in done.stderr and done.stderr.count("\n") == 1
+
+
+def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(swept):
+    out, _ = swept
+    cells = out / "cells"
+    keep = ["learner=bell__target=default__seed=0", "learner=late__target=default__seed=0"]
+    stamps = {c: (cells / c / "metrics.json").stat().st_mtime_ns for c in keep}
+    # what a kill leaves: one cell still "running" without metrics, one never started
+    killed = cells / "learner=late__target=default__seed=1"
+    meta = json.loads((killed / "meta.json").read_text())
+    meta["status"] = "running"
+    (killed / "meta.json").write_text(json.dumps(meta))
+    (killed / "metrics.json").unlink()
+    import shutil
+
+    shutil.rmtree(cells / "learner=bell__target=default__seed=1")
+    spec = SweepSpec("bells", ["bell", "late", "flaky"], [0, 1])
+    outcome = run_sweep(spec, out, workers=2)
+    assert outcome.count("skipped") == 3  # bell 0, late 0, flaky 0
+    assert outcome.count("finished") == 2 and outcome.count("failed") == 1
+    assert {c: (cells / c / "metrics.json").stat().st_mtime_ns for c in keep} == stamps
+    statuses = [r["status"] for r in read_csv(out / "results.csv")]
+    assert statuses == ["finished"] * 5 + ["failed"]
