@@ -24,7 +24,7 @@ def test_registry_keeps_every_learner_and_the_default(fake_plugins):
     eps = fake_plugins("toy-l", {"bells": "toy_l", "bell": "toy_single"},
                        {"toy_l": toy_learners_source(), "toy_single": toy_source()})
     info = PluginRegistry([e for e in eps if e.name == "bells"]).get("bells")
-    assert list(info.learners) == ["bell", "late", "flaky"]
+    assert list(info.learners) == ["bell", "late", "flaky", "slow"]
     assert info.default_learner == "bell"
     assert info.learner_class("late").__name__ == "LateLearner"
     assert info.learner_class(None).__name__ == "BellLearner"
@@ -57,15 +57,16 @@ def test_run_learner_is_recorded_and_an_unknown_one_lists_the_valid_ones(tmp_pat
     assert late_error > bell_error + 20  # the late learner really ran
     unknown = musician(env, "run", "--plugin", "bells", "--learner", "nope", "--out", str(tmp_path / "x"))
     assert unknown.returncode == 2 and unknown.stderr.count("\n") == 1
-    assert "no learner named 'nope'" in unknown.stderr and "bell, late, flaky" in unknown.stderr
+    assert "no learner named 'nope'" in unknown.stderr and "bell, late, flaky, slow" in unknown.stderr
     assert not (tmp_path / "x").exists()
     listed = musician(env, "plugins")
-    assert "bell (default), late, flaky" in listed.stdout
+    assert "bell (default), late, flaky, slow" in listed.stdout
 
 
 def test_kit_runs_its_learner_checks_on_every_learner(fake_plugins):
     eps = fake_plugins("toy-k", {"bells": "toy_k"},
-                       {"toy_k": toy_learners_source().replace("    registrar.learner(FlakyLearner, name='flaky')\n", "")})
+                       {"toy_k": toy_learners_source().replace("    registrar.learner(FlakyLearner, name='flaky')\n", "")
+                                            .replace("    registrar.learner(SlowLearner, name='slow')\n", "")})
     results = {r.name: r for r in check_plugin("bells", PluginRegistry(eps))}
     for name in ("learner_save_load_acts_identically", "learner[late]_learner_save_load_acts_identically",
                  "learner[late]_learner_load_rejects_bad_directory",

@@ -1,7 +1,7 @@
 """`musician sweep` on Ray and `musician verify`, on the toy bell with three learners.
 
 One sweep (learners bell, late, flaky x seeds 0, 1, two workers) runs once for the module; the
-tests read its files, judge claims on it, then kill part of it and resume it.
+tests read its files and judge claims on it; another sweep is interrupted with SIGINT and resumed.
 """
 
 from __future__ import annotations
@@ -9,8 +9,10 @@ from __future__ import annotations
 import csv
 import importlib
 import json
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -147,24 +149,28 @@ def test_sweep_user_errors_are_one_line_before_ray_starts(toy, tmp_path):
         assert done.returncode == 2 and text in done.stderr and done.stderr.count("\n") == 1
 
 
-def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(swept):
-    out, _ = swept
-    cells = out / "cells"
-    keep = ["learner=bell__target=default__seed=0", "learner=late__target=default__seed=0"]
-    stamps = {c: (cells / c / "metrics.json").stat().st_mtime_ns for c in keep}
-    # what a kill leaves: one cell still "running" without metrics, one never started
-    killed = cells / "learner=late__target=default__seed=1"
-    meta = json.loads((killed / "meta.json").read_text())
-    meta["status"] = "running"
-    (killed / "meta.json").write_text(json.dumps(meta))
-    (killed / "metrics.json").unlink()
-    import shutil
-
-    shutil.rmtree(cells / "learner=bell__target=default__seed=1")
-    spec = SweepSpec("bells", ["bell", "late", "flaky"], [0, 1])
-    outcome = run_sweep(spec, out, workers=2)
-    assert outcome.count("skipped") == 3  # bell 0, late 0, flaky 0
-    assert outcome.count("finished") == 2 and outcome.count("failed") == 1
-    assert {c: (cells / c / "metrics.json").stat().st_mtime_ns for c in keep} == stamps
-    statuses = [r["status"] for r in read_csv(out / "results.csv")]
-    assert statuses == ["finished"] * 5 + ["failed"]
+def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, tmp_path):
+    """Ctrl-C (SIGINT) on `musician sweep` after the first cell: exit 130, finished cells kept,
+    the rest marked interrupted; the same sweep again runs only the unfinished cells."""
+    _, env = toy
+    out = tmp_path / "sw"
+    command = [sys.executable, "-m", "musician.cli", "sweep", "--plugin", "bells", "--learner",
+               "slow", "--seeds", "0-3", "--workers", "1", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.time() + 120
+    while not list((out / "cells").glob("*/metrics.json")) and time.time() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    rows = read_csv(out / "results.csv")
+    finished = [r["cell"] for r in rows if r["status"] == "finished"]
+    assert 1 <= len(finished) < 4
+    assert all(r["status"] == "interrupted" for r in rows if r["cell"] not in finished)
+    stamps = {c: (out / "cells" / c / "metrics.json").stat().st_mtime_ns for c in finished}
+    outcome = run_sweep(SweepSpec("bells", ["slow"], [0, 1, 2, 3]), out, workers=2)
+    assert outcome.count("skipped") == len(finished)
+    assert outcome.count("finished") == 4 - len(finished)
+    assert {c: (out / "cells" / c / "metrics.json").stat().st_mtime_ns for c in finished} == stamps
+    assert [r["status"] for r in read_csv(out / "results.csv")] == ["finished"] * 4

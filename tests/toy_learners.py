@@ -1,7 +1,7 @@
 """The toy bell with three named learners, for the tests of named learners, sweeps and claims.
 
 ``bell`` (default) is the toy's learner; ``late`` plays ``30 + 5 * seed`` ms late (a worse
-baseline whose lateness varies over seeds); ``flaky`` fails on seed 1 (a failing cell).
+baseline whose lateness varies over seeds); ``flaky`` fails on seed 1 (a failing cell); ``slow`` takes 2 s longer.
 """
 
 from __future__ import annotations
@@ -19,6 +19,16 @@ class LateLearner(BellLearner):
     def fit(self, experience, context) -> None:
         super().fit(experience, context)
         self.delay_s -= 0.030 + 0.005 * int(context.seed)
+
+
+class SlowLearner(BellLearner):
+    """The toy learner, taking 2 s longer (a cell to interrupt)."""
+
+    def explore(self, world, target, context):
+        import time
+
+        time.sleep(2.0)
+        return super().explore(world, target, context)
 
 
 class FlakyLearner(BellLearner):
@@ -54,6 +64,7 @@ def toy_learners_source(score: Path | None = None) -> str:
                         "    registrar.learner(BellLearner, name='bell', default=True)\n"
                         "    registrar.learner(LateLearner, name='late')\n"
                         "    registrar.learner(FlakyLearner, name='flaky')\n"
+                        "    registrar.learner(SlowLearner, name='slow')\n"
                         + (f"    registrar.default_target(score={str(score)!r})\n" if score else ""))
     return head + EXTRA + "\n\n" + hook + tail
 
