@@ -157,10 +157,12 @@ class SweepSpec:
 
     def to_json(self, created: str) -> dict[str, Any]:
         """``sweep.json``'s content."""
-        return {"plugin": self.plugin, "learners": list(self.learners), "seeds": list(self.seeds),
+        data = {"plugin": self.plugin, "learners": list(self.learners), "seeds": list(self.seeds),
                 "sets": {k: list(v) for k, v in self.sets.items()},
-                "targets": [t or "default" for t in self.targets], "created": created,
-                "base": dict(self.base)}
+                "targets": [t or "default" for t in self.targets], "created": created}
+        if self.base:  # overrides every cell shares (a --config file's), only when there are some
+            data["base"] = dict(self.base)
+        return data
 
 
 def validate(spec: SweepSpec, registry: Any) -> Any:
