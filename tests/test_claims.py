@@ -82,3 +82,4 @@ def test_every_built_in_plugin_ships_at_least_three_claims_with_a_baseline(plugi
     assert len(info.learners) >= 2  # the method and at least one honest baseline
     for c in claims.claims:
         assert c.paper_figure and c.where and c.metric
+    assert set(claims.learners(list(info.learners), info.default_learner)) <= set(info.learners)

@@ -5,6 +5,7 @@ A plugin ships ``claims.toml`` next to its ``plugin.py``::
     [sweep]                      # what every verify cell runs
     seeds = 5                    # default of --seeds
     set = { babbling_s = 60 }    # config overrides of every cell (optional)
+    learners = ["random"]        # learners to run besides those the claims name (optional)
 
     [[claims]]
     id = "onset_timing"
@@ -86,10 +87,14 @@ class ClaimsFile:
     seeds: int = DEFAULT_SEEDS
     sets: dict[str, Any] = field(default_factory=dict)
     source: str = ""
+    extra_learners: list[str] = field(default_factory=list)
+    """``[sweep] learners``: learners to run besides those the claims read (baselines whose
+    comparisons.csv rows are worth having)."""
 
     def learners(self, known: list[str], default: str) -> list[str]:
-        """Every learner the claims read, the default first, in ``known``'s order."""
-        wanted = {default}
+        """Every learner the claims read (and ``extra_learners``), the default first, in
+        ``known``'s order."""
+        wanted = {default, *self.extra_learners}
         for c in self.claims:
             if c.kind == "comparison" and c.left in known:
                 wanted.update((c.left, c.right))
@@ -143,8 +148,13 @@ def read_claims(path: Path, learners: list[str]) -> ClaimsFile:
     ids = [c.id for c in claims]
     if len(set(ids)) != len(ids):
         raise ConfigError(f"{path}: claim ids must be unique")
+    extra = [str(name) for name in sweep.get("learners", [])]
+    unknown = [name for name in extra if name not in learners]
+    if unknown:
+        raise ConfigError(f"{path}: [sweep] learners names no learner {unknown[0]!r} (learners: "
+                          f"{', '.join(learners)})")
     return ClaimsFile(claims, int(sweep.get("seeds", DEFAULT_SEEDS)), dict(sweep.get("set", {})),
-                      str(path))
+                      str(path), extra)
 
 
 def plugin_claims_path(info: Any) -> Path:
