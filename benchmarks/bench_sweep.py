@@ -10,7 +10,9 @@ Prints, all measured in this run:
 - the same 4-cell sweep with 1 and with 2 workers (fresh directories): wall times and their ratio;
 - per-task overhead: the 1-worker sweep's wall time less the cluster's start-up, per cell, minus
   the wall time of a plain ``musician run`` subprocess of cell 0 (interpreter start and imports
-  included, as a user would run it); and the same less the runner's own ``wall_time_s``.
+  included, as a user would run it); and the same less the runner's own ``wall_time_s``;
+- the gap between consecutive cells of the 1-worker sweep (one cell's ``end_time`` to the next
+  one's ``start_time`` in meta.json): Ray's per-task cost once its worker is warm.
 """
 
 from __future__ import annotations
@@ -24,6 +26,20 @@ import time
 from pathlib import Path
 
 from musician.sweep import SweepSpec, parse_grid_sets, run_sweep, start_ray
+
+
+def dispatch_gaps(out: Path, cells: list) -> list[float]:
+    """Seconds between one cell's end and the next one's start (meta.json times) in a 1-worker
+    sweep: what Ray and the task's set-up add per cell once the worker is warm."""
+    import datetime as dt
+
+    times = []
+    for c in cells:
+        meta = json.loads((out / "cells" / c.cell_id / "meta.json").read_text())
+        times.append((dt.datetime.fromisoformat(meta["start_time"]),
+                      dt.datetime.fromisoformat(meta["end_time"])))
+    times.sort()
+    return [(b[0] - a[1]).total_seconds() for a, b in zip(times, times[1:])]
 
 
 def timed_sweep(spec: SweepSpec, out: Path, workers: int) -> tuple[float, float, list[float]]:
@@ -78,7 +94,11 @@ def main() -> None:
               f"the runner); in the 1-worker sweep: {per_cell:.1f} s per cell "
               f"({sum(walls_one) / len(walls_one):.1f} s inside the runner)")
         print(f"per-task overhead against a plain run: {per_cell - plain:+.2f} s; Ray's own "
-              f"per-task overhead beyond the runner: {per_cell - sum(walls_one) / len(walls_one):+.2f} s")
+              f"per-task overhead beyond the runner: {per_cell - sum(walls_one) / len(walls_one):+.2f} s "
+              f"(first cell's imports in the fresh worker included)")
+        gaps = dispatch_gaps(tmp_path / "w1", spec.cells())
+        print(f"warm worker, 1-worker sweep: gap between one cell's end and the next one's start "
+              f"{sum(gaps) / len(gaps):.3f} s on average (max {max(gaps):.3f} s)")
 
 
 if __name__ == "__main__":
