@@ -73,6 +73,11 @@ class NearestModels(PerceptModels):
 class NearestBabble(PlayByEar):
     """Babble, then hear a note as the nearest babbled percept; replay as Play it by Ear."""
 
+    def __init__(self, config: PianoHandConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
+        super().__init__(config, instrument, actuator, extractor)
+        self.figures: dict[str, Any] = {}
+        """What :meth:`report` returns: cross-validated accuracies, babbling counts, latencies."""
+
     def fit(self, experience: Babbling, context: RunContext) -> None:
         """Keep the labelled babbling percepts (and cross-validate the nearest-neighbour rule)."""
         from sklearn.model_selection import StratifiedKFold
@@ -97,7 +102,7 @@ class NearestBabble(PlayByEar):
         latency = profile_latencies(data)
         self.listener.models = NearestModels(c, note_x, data.finger, level_x, data.profile,
                                              class_midi, latency)
-        self._report = {
+        self.figures = {
             "cv_note_accuracy": float(np.mean(note_acc)),
             "cv_intensity_accuracy": float(np.mean(level_acc)),
             "babbling_actions": int(data.n_actions),
@@ -108,11 +113,13 @@ class NearestBabble(PlayByEar):
 
     def save(self, directory: Path) -> None:
         """The babbled percepts and labels as ``nearest_babble.npz``, the rest as JSON."""
-        models = self._models()
+        models = self.listener.models
+        if not isinstance(models, NearestModels):
+            raise PluginError("the nearest-babble learner has not learnt yet", hint="call fit() first")
         directory = Path(directory)
         np.savez(directory / MODEL_FILES[0], **models.arrays)
         meta = {"format": MODEL_FORMAT, "class_midi": models.class_midi,
-                "latency_s": models.latency_s, "report": self._report}
+                "latency_s": models.latency_s, "report": self.figures}
         (directory / MODEL_FILES[1]).write_text(json.dumps(meta, indent=2))
 
     def load(self, directory: Path) -> None:
@@ -130,4 +137,8 @@ class NearestBabble(PlayByEar):
             raise PluginError(f"{directory} holds no nearest-babble model: {exc}".splitlines()[0],
                               hint="point to a run directory written by --learner nearest") from None
         self.listener.models = models
-        self._report = dict(meta.get("report", {}))
+        self.figures = dict(meta.get("report", {}))
+
+    def report(self) -> dict[str, Any]:
+        """Cross-validated accuracies of the nearest-neighbour rule and the babbling figures."""
+        return dict(self.figures)
