@@ -386,8 +386,10 @@ def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], wor
     try:
         cpus = info.cpus_per_run if address else min(info.cpus_per_run, float(workers))
         task = ray.remote(num_cpus=cpus, max_retries=0)(run_cell)
-        pending = {task.remote(spec.plugin, c.learner, spec.base, c.overrides(), c.seed, c.target,
-                               str(out_dir / "cells" / c.cell_id)): c for c in todo}
+        cells_dir = out_dir.resolve() / "cells"  # workers may run in another directory
+        pending = {task.remote(spec.plugin, c.learner, spec.base, c.overrides(), c.seed,
+                               str(Path(c.target).resolve()) if c.target else "",
+                               str(cells_dir / c.cell_id)): c for c in todo}
         total = len(outcome.cells)
         try:
             while pending:
