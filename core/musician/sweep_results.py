@@ -219,7 +219,7 @@ def write_plots(plots_dir: Path, rows: list[Row], metrics: list[str],
     names = list(grouped)
     written = []
     for m in metrics:
-        fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(names) + 2), 3.6))
+        fig, ax = plt.subplots(figsize=(max(4.5, 1.2 * len(names) + 2), 3.8))
         for x, name in enumerate(names):
             points = [(r.cell.seed, r.metrics[m]) for r in grouped[name]
                       if r.status == "finished" and m in r.metrics]
@@ -237,7 +237,7 @@ def write_plots(plots_dir: Path, rows: list[Row], metrics: list[str],
         spec = specs.get(m, {})
         unit = spec.get("unit", "")
         ax.set_ylabel(f"{m} ({unit})" if unit else m)
-        ax.set_title(f"{m}: seeds (points), mean (line), 95 % CI (bar)", fontsize=9)
+        ax.set_title(f"{m}\nseeds (points), mean (line), 95 % CI (bar)", fontsize=8)
         fig.tight_layout()
         path = plots_dir / f"{re.sub(r'[^A-Za-z0-9._-]+', '_', m)}.png"
         fig.savefig(path, dpi=90)
