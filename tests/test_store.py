@@ -111,7 +111,7 @@ def test_guzheng_run_into_a_symlinked_pluck_database_is_one_line_exit_2(tmp_path
     from musician.rundir import MANIFEST, Manifest, config_hash
     from musician_guzheng_pr2.config import GuzhengConfig
     manifest = Manifest("guzheng_pr2", importlib.metadata.version("musician"),
-                        config_hash(to_dict(GuzhengConfig())), 0)
+                        config_hash(to_dict(GuzhengConfig())), 0, "avpe")
     (out / MANIFEST).write_text(json.dumps(dataclasses.asdict(manifest)))
     done = subprocess.run([sys.executable, "-m", "musician.cli", "run", "--plugin", "guzheng_pr2",
                            "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=120)

@@ -1,5 +1,5 @@
-"""The ``musician`` command line: ``plugins``, ``run``, ``check``, ``report``, ``render`` and
-``new-plugin``.
+"""The ``musician`` command line: ``plugins``, ``run``, ``sweep``, ``verify``, ``check``,
+``report``, ``render`` and ``new-plugin``.
 
 A user error (:class:`~musician.errors.MusicianError`) prints one line with the cause and a
 hint and exits with code 2; ``--debug`` shows the traceback instead.
@@ -78,14 +78,18 @@ def plugins_command() -> None:
 
     registry = PluginRegistry()
     table = Table(show_lines=False)
-    for column in ("name", "version", "distribution", "components", "backend", "status"):
+    for column in ("name", "version", "distribution", "components", "learners", "backend",
+                   "status"):
         table.add_column(column)
     for info in registry.load_all():
         components = sorted(info.components) + (["config"] if info.config_class else [])
         components += [f"backend:{b}" for b in sorted(info.backends)]
         status = {"ok": "ok", "needs": info.reason}.get(info.status, f"broken: {info.reason}")
+        learners = ", ".join(f"{n} (default)" if n == info.default_learner else n
+                             for n in info.learners)
         table.add_row(info.name, info.version, info.distribution, ", ".join(components) or "-",
-                      info.backend_name or "-", escape(status))  # "musician[rl]" is not markup
+                      learners or "-", info.backend_name or "-",
+                      escape(status))  # "musician[rl]" is not markup
     Console(width=200).print(table)
 
 
@@ -99,11 +103,13 @@ def plugins_command() -> None:
               help="Seed of every random draw, in [0, 2^63).")
 @click.option("--out", "out_dir", type=click.Path(), default=None,
               help="Run directory [default: runs/<plugin>/<timestamp>/]. A rerun into it resumes "
-                   "only with the same plugin, version, config and seed.")
+                   "only with the same plugin, version, learner, config and seed.")
 @click.option("--force", is_flag=True,
               help="Start afresh in --out even if it holds another run (moved aside first).")
 @click.option("--keys", "list_keys", is_flag=True,
               help="List the plugin's config keys with type, default and allowed range; exit.")
+@click.option("--learner", "learner", default=None, metavar="NAME",
+              help="One of the plugin's learners (see `musician plugins`) [default: its default].")
 @click.option("--target", "target", type=click.Path(path_type=Path), default=None,
               help="Audio file (WAV/FLAC) the robot hears; the plugin says what it does with it.")
 @click.option("--score", "score", type=click.Path(path_type=Path), default=None,
@@ -112,7 +118,7 @@ def plugins_command() -> None:
 @_handle_errors
 def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], seed: int,
                 out_dir: str | None, target: Path | None, score: Path | None, quiet: bool,
-                force: bool = False, list_keys: bool = False) -> None:
+                force: bool = False, list_keys: bool = False, learner: str | None = None) -> None:
     """Run a plugin end to end and write its run directory.
 
     Every numeric config value is checked against its range before any work (see --keys)."""
@@ -139,10 +145,103 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
     layers.append(parse_set_options(sets))
     progress = Progress(enabled=False if quiet else None)
     run_dir, result = runner.run(registry, plugin, layers, seed, out_path, target, score, progress,
-                                 force=force)
+                                 force=force, learner=learner)
     click.echo(f"run directory: {run_dir}")
     for key in sorted(result.metrics):
         click.echo(f"  {key}: {result.metrics[key]}")
+
+
+def _sweep_options(func: Callable[..., Any]) -> Callable[..., Any]:
+    """Options ``sweep`` and ``verify`` share."""
+    func = click.option("--address", default=None, metavar="ADDR",
+                        help="An existing Ray cluster (auto, host:port) [default: an embedded "
+                             "local Ray].")(func)
+    func = click.option("--workers", type=int, default=2, show_default=True,
+                        help="CPU cores of the embedded Ray (cells run side by side).")(func)
+    func = click.option("--quiet", is_flag=True, help="No progress bar, warnings only.")(func)
+    return func
+
+
+@main.command("sweep")
+@click.option("--plugin", "plugin", required=True, help="Plugin to sweep.")
+@click.option("--learner", "learners", default="", metavar="A,B",
+              help="Learners, comma-separated [default: the plugin's default].")
+@click.option("--seeds", default="0", show_default=True, metavar="0-4",
+              help="Seeds: ranges and numbers (0-4, 0,2,5).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=V1,V2",
+              help="Config values to sweep (repeatable; the grid is their Cartesian product).")
+@click.option("--config", "config_file", type=click.Path(path_type=Path), default=None,
+              help="TOML or JSON file of overrides every cell gets.")
+@click.option("--target", "targets", default="", metavar="F1.wav,F2.wav",
+              help="Target audio files, comma-separated [default: the plugin's default target].")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Sweep directory [default: runs/<plugin>/sweep/].")
+@_sweep_options
+@_handle_errors
+def sweep_command(plugin: str, learners: str, seeds: str, sets: tuple[str, ...],
+                  config_file: Path | None, targets: str, out_dir: Path | None, address: str | None,
+                  workers: int, quiet: bool) -> None:
+    """Run a grid of runs (learners x --set values x targets x seeds) on Ray; write
+    results.csv, summary.csv, comparisons.csv and plots/ in the sweep directory."""
+    from musician.config import read_config_file
+    from musician.sweep import SweepSpec, parse_grid_sets, parse_seeds, split_values
+
+    _setup_logging(quiet)
+    spec = SweepSpec(plugin, split_values(learners), parse_seeds(seeds), parse_grid_sets(sets),
+                     split_values(targets) or [""],
+                     read_config_file(config_file) if config_file is not None else {})
+    outcome = _run_sweep(spec, out_dir or Path("runs") / plugin / "sweep", workers, address, quiet)
+    click.echo(f"sweep directory: {outcome.out_dir}")
+
+
+def _run_sweep(spec: Any, out_dir: Path, workers: int, address: str | None, quiet: bool) -> Any:
+    """Run a sweep with its progress display; print the cell counts."""
+    from musician.sweep import cell_finished, run_sweep
+    from musician.sweep_progress import sweep_progress
+
+    cells = spec.cells()
+    already = sum(cell_finished(out_dir / "cells" / c.cell_id) for c in cells)
+    with sweep_progress(len(cells), already, enabled=False if quiet else None) as report:
+        outcome = run_sweep(spec, out_dir, workers, address, report=report)
+    click.echo(f"cells: {len(outcome.cells)} ({outcome.count('skipped')} finished earlier, "
+               f"{outcome.count('finished')} run now, {outcome.count('failed')} failed)")
+    return outcome
+
+
+@main.command("verify")
+@click.option("--plugin", "plugin", required=True, help="Plugin whose paper's claims to check.")
+@click.option("--seeds", type=int, default=None, metavar="N",
+              help="Seeds 0..N-1 [default: the claims file's, usually 5].")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Verify directory [default: runs/<plugin>/verify/].")
+@click.option("--claims", "claims_path", type=click.Path(path_type=Path), default=None,
+              help="A claims.toml other than the plugin's own.")
+@click.option("--strict", is_flag=True, help="Exit 1 unless every claim holds.")
+@click.option("--markdown", is_flag=True, help="Also print the table as Markdown.")
+@_sweep_options
+@_handle_errors
+def verify_command(plugin: str, seeds: int | None, out_dir: Path | None, claims_path: Path | None,
+                   strict: bool, markdown: bool, address: str | None, workers: int,
+                   quiet: bool) -> None:
+    """Run the sweep the plugin's claims.toml needs; one row per claim: holds, fails or
+    inconclusive (writes claims.json)."""
+    from rich.console import Console
+
+    from musician.verify import claims_markdown, claims_table, verify
+
+    _setup_logging(quiet)
+    out = out_dir or Path("runs") / plugin / "verify"
+    result = verify(plugin, out, lambda spec, d: _run_sweep(spec, d, workers, address, quiet),
+                    seeds, claims_path)
+    Console(width=200).print(claims_table(result.entries))
+    if markdown:
+        click.echo(claims_markdown(result.entries))
+    counts = {s: sum(e["status"] == s for e in result.entries)
+              for s in ("holds", "fails", "inconclusive")}
+    click.echo(f"claims: {counts['holds']} hold, {counts['fails']} fail, "
+               f"{counts['inconclusive']} inconclusive; {out / 'claims.json'}")
+    if strict and not result.all_hold:
+        sys.exit(1)
 
 
 def _print_keys(registry: Any, plugin: str) -> None:

@@ -100,6 +100,8 @@ class Manifest:
     version: str
     config_sha256: str
     seed: int
+    learner: str = ""
+    """The learner that gathered the experience (the plugin's default: its name)."""
 
     def differences(self, other: "Manifest") -> list[str]:
         """What differs from ``other`` (the directory's), one phrase each."""
@@ -113,6 +115,8 @@ class Manifest:
                        f"now {self.config_sha256[:12]})")
         if self.seed != other.seed:
             out.append(f"seed {other.seed} (now {self.seed})")
+        if self.learner != other.learner:
+            out.append(f"learner {other.learner!r} (now {self.learner!r})")
         return out
 
 

@@ -13,6 +13,7 @@ pipeline run and run only if the static checks they need passed.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import tempfile
@@ -270,13 +271,13 @@ def check_pipeline_runs(ctx: CheckContext) -> None:
     raise AssertionError(f"the pipeline failed: {describe(failure.error)}")
 
 
-def check_learner_cannot_read_ground_truth(ctx: CheckContext) -> None:
+def check_learner_cannot_read_ground_truth(ctx: CheckContext, learner: str | None = None) -> None:
     """The learner explores and performs without reading ground truth (the world it gets raises
     TruthAccessError on world.truth_log and world.last_truth)."""
-    failure = ctx.pipeline_failure()
+    failure = ctx.pipeline_failure(0, learner)
     if failure is not None and isinstance(failure.error, TruthAccessError):
         raise AssertionError(f"the learner read ground truth: {describe(failure.error)}")
-    world = ctx.pipeline().world
+    world = ctx.pipeline(0, learner).world
     for name in ("truth_log", "last_truth"):
         try:
             getattr(world, name)
@@ -378,10 +379,10 @@ def check_bad_audio_raises(ctx: CheckContext) -> None:
         raise AssertionError(f"extract() accepted {audio!r} without AudioInputError")
 
 
-def check_plan_rejects_foreign_targets(ctx: CheckContext) -> None:
+def check_plan_rejects_foreign_targets(ctx: CheckContext, learner: str | None = None) -> None:
     """plan() of a target the instrument cannot play (a pitch outside its notes, an unpitched
     note, no notes) raises a musician error such as TargetError, not a KeyError or a plan."""
-    result = ctx.pipeline()
+    result = ctx.pipeline(0, learner)
     notes = tuple(result.components.instrument.notes)
     pitched = all(n.pitch is not None for n in result.target.percepts)
     for what, target in probes.foreign_targets(notes, pitched):
@@ -396,9 +397,9 @@ def check_plan_rejects_foreign_targets(ctx: CheckContext) -> None:
                              f"of raising musician.errors.TargetError")
 
 
-def check_plan_is_deterministic(ctx: CheckContext) -> None:
+def check_plan_is_deterministic(ctx: CheckContext, learner: str | None = None) -> None:
     """plan() of the same target twice gives the same plan (no unseeded randomness)."""
-    result = ctx.pipeline()
+    result = ctx.pipeline(0, learner)
     first, second = result.learner.plan(result.target), result.learner.plan(result.target)
     assert _plans_equal(first, second), ("two plan() calls on the same target differ: plan() "
                                          "must be deterministic (seed any random draw)")
@@ -463,10 +464,10 @@ def check_evaluator_judges_against_the_true_score(ctx: CheckContext) -> None:
             f"inputs.target.percepts)")
 
 
-def check_metrics_documented_and_serialisable(ctx: CheckContext) -> None:
+def check_metrics_documented_and_serialisable(ctx: CheckContext, learner: str | None = None) -> None:
     """metrics.json is flat, JSON-serialisable, and every key is documented with unit and
     direction."""
-    result = ctx.pipeline()
+    result = ctx.pipeline(0, learner)
     specs = result.metric_specs
     for key, value in result.metrics.items():
         assert isinstance(value, (int, float, bool, str, type(None))), (
@@ -489,38 +490,41 @@ def check_same_seed_same_audio_and_metrics(ctx: CheckContext) -> None:
 # ---- learner persistence -----------------------------------------------------------------------
 
 
-def _fresh_learner(ctx: CheckContext) -> Learner:
-    parts = ctx.pipeline().components
-    return ctx.info.component("learner")(parts.config, parts.instrument, parts.actuator,
-                                         parts.extractor)
+def _fresh_learner(ctx: CheckContext, learner: str | None = None) -> Learner:
+    parts = ctx.pipeline(0, learner).components
+    return ctx.info.learner_class(learner)(parts.config, parts.instrument, parts.actuator,
+                                           parts.extractor)
 
 
-def _saved_model(ctx: CheckContext) -> Path:
+def _saved_model(ctx: CheckContext, learner: str | None = None) -> Path:
+    name = ctx.info.learner_name(learner)
+
     def make() -> Path:
-        directory = ctx.workdir / "saved_model"
+        directory = ctx.workdir / f"saved_model-{name}"
         directory.mkdir(parents=True, exist_ok=True)
-        ctx.pipeline().learner.save(directory)
+        ctx.pipeline(0, learner).learner.save(directory)
         return directory
 
-    return ctx.shared("saved_model", make)
+    return ctx.shared(f"saved_model-{name}", make)
 
 
-def check_learner_save_load_acts_identically(ctx: CheckContext) -> None:
+def check_learner_save_load_acts_identically(ctx: CheckContext, learner: str | None = None) -> None:
     """A learner saved and loaded plans identically."""
-    result = ctx.pipeline()
-    fresh = _fresh_learner(ctx)
-    fresh.load(_saved_model(ctx))
+    result = ctx.pipeline(0, learner)
+    fresh = _fresh_learner(ctx, learner)
+    fresh.load(_saved_model(ctx, learner))
     assert _plans_equal(result.learner.plan(result.target), fresh.plan(result.target)), (
         "plans differ after save and load")
 
 
-def check_learner_load_rejects_foreign_or_corrupt_model(ctx: CheckContext) -> None:
+def check_learner_load_rejects_foreign_or_corrupt_model(ctx: CheckContext,
+                                                        learner: str | None = None) -> None:
     """load() refuses, with a musician error, an empty directory, a corrupt model and a model of
     another format."""
-    saved = _saved_model(ctx)
+    saved = _saved_model(ctx, learner)
     for what, directory in probes.spoilt_model_directories(saved, ctx.workdir):
         try:
-            _fresh_learner(ctx).load(directory)
+            _fresh_learner(ctx, learner).load(directory)
         except MusicianError:
             continue
         except Exception as exc:
@@ -652,13 +656,32 @@ RUNNABLE_CHECKS: tuple[CheckSpec, ...] = (
 """The checks of a runnable plugin, static first, in the order they run."""
 
 
+LEARNER_CHECKS: tuple[Callable[..., None], ...] = (
+    check_learner_cannot_read_ground_truth,
+    check_plan_rejects_foreign_targets,
+    check_plan_is_deterministic,
+    check_metrics_documented_and_serialisable,
+    check_learner_save_load_acts_identically,
+    check_learner_load_rejects_foreign_or_corrupt_model,
+)
+"""Checks run once more for every learner besides the default (named ``learner[NAME]_...``)."""
+
+
 def generate_checks(info: PluginInfo) -> list[CheckSpec]:
-    """The checks that apply to what ``info`` declares, in the order they run."""
+    """The checks that apply to what ``info`` declares, in the order they run: a runnable
+    plugin's, then :data:`LEARNER_CHECKS` for each learner besides the default."""
     checks: list[CheckSpec] = []
     for name in sorted(info.backends):
         checks.extend(_backend_check(name))
     if info.components or info.config_class is not None:
         checks.extend(RUNNABLE_CHECKS)
+        for learner in info.learners:
+            if learner == info.default_learner:
+                continue
+            for check in LEARNER_CHECKS:
+                function = functools.wraps(check)(functools.partial(check, learner=learner))
+                checks.append(CheckSpec(f"learner[{learner}]_{check.__name__.removeprefix('check_')}",
+                                        function, "pipeline", _RUNS))
     return checks
 
 

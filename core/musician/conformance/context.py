@@ -88,8 +88,8 @@ class CheckContext:
     registry: PluginRegistry
     info: PluginInfo
     workdir: Path
-    _runs: dict[int, Any] = field(default_factory=dict)
-    _failures: dict[int, PipelineFailure] = field(default_factory=dict)
+    _runs: dict[Any, Any] = field(default_factory=dict)
+    _failures: dict[Any, PipelineFailure] = field(default_factory=dict)
     outcomes: dict[str, Any] = field(default_factory=dict)
     """Results of the checks run so far, by name (see :func:`musician.conformance.run_check`)."""
     cache: dict[str, Any] = field(default_factory=dict)
@@ -104,33 +104,37 @@ class CheckContext:
         config, without the pipeline."""
         return self.info.component(kind)(self.config())
 
-    def pipeline(self, index: int = 0) -> Any:
-        """A pipeline run with seed 0 on the check config (run ``index`` is a fresh repeat).
+    def pipeline(self, index: int = 0, learner: str | None = None) -> Any:
+        """A pipeline run with seed 0 on the check config (run ``index`` is a fresh repeat) with
+        learner ``learner`` (``None``: the plugin's default learner).
 
         If the run fails, :class:`NotRun` naming the cause in a few words; the check that guards
         the cause reads it in full from :meth:`pipeline_failure`."""
-        if index in self._failures:
-            raise NotRun(self._failures[index].summary)
-        if index not in self._runs:
+        name = self.info.learner_name(learner)
+        key: Any = index if name == self.info.default_learner else (index, name)
+        if key in self._failures:
+            raise NotRun(self._failures[key].summary)
+        if key not in self._runs:
             from musician.runner import run_pipeline
 
-            workdir = self.workdir / f"run{index}"
+            workdir = self.workdir / (f"run{index}" if key == index else f"run{index}-{name}")
             workdir.mkdir(parents=True, exist_ok=True)
             try:
-                self._runs[index] = run_pipeline(self.registry, self.info, self.config(), seed=0,
-                                                 workdir=workdir / "experience")
+                self._runs[key] = run_pipeline(self.registry, self.info, self.config(), seed=0,
+                                               workdir=workdir / "experience", learner=name)
             except Exception as exc:
-                self._failures[index] = PipelineFailure(exc, root_check_of(exc))
-                raise NotRun(self._failures[index].summary) from None
-        return self._runs[index]
+                self._failures[key] = PipelineFailure(exc, root_check_of(exc))
+                raise NotRun(self._failures[key].summary) from None
+        return self._runs[key]
 
-    def pipeline_failure(self, index: int = 0) -> PipelineFailure | None:
+    def pipeline_failure(self, index: int = 0, learner: str | None = None) -> PipelineFailure | None:
         """The failure of run ``index`` (running it if it has not run yet), or None."""
         try:
-            self.pipeline(index)
+            self.pipeline(index, learner)
         except NotRun:
             pass
-        return self._failures.get(index)
+        name = self.info.learner_name(learner)
+        return self._failures.get(index if name == self.info.default_learner else (index, name))
 
     def shared(self, key: str, make: Callable[[], Any]) -> Any:
         """``make()``, computed once per context under ``key``."""

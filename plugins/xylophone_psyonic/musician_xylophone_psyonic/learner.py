@@ -211,6 +211,11 @@ class PPOLearner(Learner):
         return XylophoneEnv(target=target_audio, config=self.config, backend=world.backend,
                             instrument=self.instrument, actuator=self.actuator)
 
+    def remember_target(self, target: Target) -> None:
+        """Keep the reference recording: the evaluation episodes are scored against it."""
+        self._target_source = target.source
+        self._target_audio = target.audio
+
     def explore(self, world: Any, target: Target, context: RunContext) -> Any:
         """Train PPO (Table III) on the reference ``target.audio``."""
         import torch
@@ -219,8 +224,7 @@ class PPOLearner(Learner):
         if target.audio is None:
             raise PluginError("the xylophone learner needs a reference recording",
                               hint="pass --target FILE (a WAV of one or two strikes)")
-        self._target_source = target.source
-        self._target_audio = target.audio
+        self.remember_target(target)
         torch.manual_seed(context.seed)
         torch.set_num_threads(1)
         env = self.make_env(world, target.audio)
@@ -339,6 +343,15 @@ class PPOLearner(Learner):
         """The deterministic policy's action for one observation."""
         return deterministic_actor(self.policy)(obs)
 
+    def check_target(self, target: Target) -> None:
+        """TargetError for a target with neither audio nor notes, or with a note that is not one
+        of the bars (the strike imitates the target audio; its notes must be bars)."""
+        if target.percepts:
+            require_playable(target, self.instrument.notes, "the xylophone")
+        elif target.audio is None:
+            raise TargetError("the target holds neither audio nor notes",
+                              hint="give the recording of a strike to imitate")
+
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """The learned strike as ``(start_s, action)`` pairs: the policy rolled out on its own
         commanded joint targets (every move executed exactly). TargetError for a target with
@@ -347,11 +360,7 @@ class PPOLearner(Learner):
 
         if self.policy is None:
             raise PluginError("no policy", hint="train or load one first")
-        if target.percepts:  # the strike imitates the target audio; its notes must be bars
-            require_playable(target, self.instrument.notes, "the xylophone")
-        elif target.audio is None:
-            raise TargetError("the target holds neither audio nor notes",
-                              hint="give the recording of a strike to imitate")
+        self.check_target(target)
         cfg = self.config
         lo, hi = np.deg2rad(cfg.thumb_range_deg)
         q = q_prev = np.deg2rad(cfg.thumb_rest_deg)
