@@ -60,7 +60,7 @@ def test_user_errors_are_one_line_with_exit_code_2(site, tmp_path):
     assert unknown.stderr.strip().count("\n") == 0 and "installed plugins:" in unknown.stderr
     assert "bell" in unknown.stderr
     bad_key = musician(env, "run", "--plugin", "bell", "--set", "no_such_key=1", "--out", str(tmp_path / "o"))
-    assert bad_key.returncode == 2 and "valid keys: trials, strike_speed_m_s" in bad_key.stderr
+    assert bad_key.returncode == 2 and "valid keys: trials (int in [1, 64]), strike_speed_m_s" in bad_key.stderr
     bad_type = musician(env, "run", "--plugin", "bell", "--set", "trials=many", cwd=tmp_path)
     assert bad_type.returncode == 2 and "'trials' expects an integer" in bad_type.stderr
     crash = musician(env, "run", "--plugin", "crash", cwd=tmp_path)

@@ -43,11 +43,15 @@ SLIPS: dict[str, Slip] = {
     "list_valued_metric": Slip('"count_ok": float(len(want) == len(got))',
                                '"count_ok": [float(len(want) == len(got))]',
                                "metrics_documented_and_serialisable", ("count_ok", "list")),
-    "config_field_without_default": Slip("trials: int = 6", "trials: int", "plugin_loads",
+    "config_field_without_default": Slip("trials: Annotated[int, Range(ge=1, le=64)] = 6",
+                                         "trials: Annotated[int, Range(ge=1, le=64)]", "plugin_loads",
                                          ("config field 'trials' has no default",)),
-    "config_default_of_the_wrong_type": Slip("strike_speed_m_s: float = 1.0",
+    "config_default_of_the_wrong_type": Slip("strike_speed_m_s: Annotated[float, Range(gt=0, le=10)] = 1.0",
                                              'strike_speed_m_s: float = "fast"', "config_validation",
                                              ("default of 'strike_speed_m_s' expects a number",)),
+    "numeric_field_without_a_range": Slip("strike_speed_m_s: Annotated[float, Range(gt=0, le=10)] = 1.0",
+                                          "strike_speed_m_s: float = 1.0", "config_validation",
+                                          ("without a declared range: strike_speed_m_s", "Range(")),
     "missing_uses_backend": Slip('registrar.uses_backend("toy_slide")', "pass",
                                  "components_registered", ("uses_backend",)),
     "safety_limit_below_a_full_strike": Slip("max_contact_force_n=10.0", "max_contact_force_n=7.0",
@@ -74,7 +78,8 @@ SLIPS: dict[str, Slip] = {
         "percepts_hear_core_rendered_tones", ("core-rendered", "heard 0")),
 }
 """The slips an author planted in a plugin written from the guide (the issue's 11, its typos
-counted one by one), a mistyped default, and two mistakes the kit could not see before."""
+counted one by one), a mistyped default, a numeric field without a range, and two mistakes the
+kit could not see before."""
 
 
 def slipped_source(slip: Slip) -> str:

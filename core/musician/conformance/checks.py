@@ -81,8 +81,8 @@ def check_components_registered(ctx: CheckContext) -> None:
 
 def check_config_validation(ctx: CheckContext) -> None:
     """The config builds from its defaults, every default is of its field's type, the resolved
-    config (config.json) builds the same config again, and unknown keys or ill-typed values
-    raise ConfigError naming the key."""
+    config (config.json) builds the same config again, every numeric field declares its Range,
+    and unknown keys or ill-typed values raise ConfigError naming the key."""
     cls = ctx.info.config_class
     if cls is None:
         raise NotRun("no config is registered (see components_registered)")
@@ -115,6 +115,11 @@ def check_config_validation(ctx: CheckContext) -> None:
                 assert fd.key in exc.message, "a domain error must name the key"
             else:
                 raise AssertionError(f"config key {fd.key!r} accepted NaN")
+    bare = [fd.key for fd in domain_fields(cls) if not fd.declared]
+    assert not bare, (
+        f"numeric config field(s) of {cls.__name__} without a declared range: {', '.join(bare)} "
+        "(declare each in its hint, e.g. `mass_kg: Annotated[float, Range(gt=0, le=1)] = 0.05`, "
+        "with `from typing import Annotated` and `from musician.domains import Range`)")
 
 
 def _check_defaults_typed(config: Any, prefix: str) -> None:
