@@ -63,6 +63,10 @@ def test_user_errors_are_one_line_with_exit_code_2(site, tmp_path):
     assert bad_key.returncode == 2 and "valid keys: trials (int in [1, 64]), strike_speed_m_s" in bad_key.stderr
     bad_type = musician(env, "run", "--plugin", "bell", "--set", "trials=many", cwd=tmp_path)
     assert bad_type.returncode == 2 and "'trials' expects an integer" in bad_type.stderr
+    out_of_range = musician(env, "run", "--plugin", "bell", "--set", "trials=0", cwd=tmp_path)
+    assert out_of_range.returncode == 2 and out_of_range.stderr.startswith(
+        "error: ConfigError: config key 'trials' must be in [1, 64], got 0")
+    assert "(hint: `musician run --plugin bell --keys` lists every key's range)" in out_of_range.stderr
     crash = musician(env, "run", "--plugin", "crash", cwd=tmp_path)
     assert crash.returncode == 2 and "broken" in crash.stderr and "Traceback" not in crash.stderr
     missing = musician(env, "run", "--plugin", "bell", "--target", str(tmp_path / "nope.wav"), cwd=tmp_path)

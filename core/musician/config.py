@@ -110,10 +110,11 @@ def flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def build_config(cls: type, *layers: Mapping[str, Any]) -> Any:
+def build_config(cls: type, *layers: Mapping[str, Any], plugin: str | None = None) -> Any:
     """An instance of ``cls`` with each layer of (dotted or nested) overrides applied in order.
 
     String values (from ``--set``) are parsed to the field's type; other values are checked.
+    ``plugin`` (its name, when known) goes into the hint of an out-of-range error.
     """
     merged: dict[str, Any] = {}
     for layer in layers:
@@ -122,8 +123,8 @@ def build_config(cls: type, *layers: Mapping[str, Any]) -> Any:
     for key in merged:
         if key not in keys:
             raise ConfigError(f"unknown config key {key!r}; valid keys: {describe_keys(cls)}")
-    config = _build(cls, merged, "")
-    check_domains(config)
+    config = _build(cls, merged, "", plugin)
+    check_domains(config, plugin=plugin)
     return config
 
 
@@ -166,7 +167,7 @@ def _flat_hints(cls: type, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _build(cls: type, values: Mapping[str, Any], prefix: str) -> Any:
+def _build(cls: type, values: Mapping[str, Any], prefix: str, plugin: str | None = None) -> Any:
     hints = get_type_hints(cls)
     kwargs: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
@@ -175,10 +176,10 @@ def _build(cls: type, values: Mapping[str, Any], prefix: str) -> Any:
         if _is_dataclass_type(hint):
             sub = {k: v for k, v in values.items() if k.startswith(dotted + ".")}
             if sub:
-                kwargs[f.name] = _build(hint, values, dotted + ".")
+                kwargs[f.name] = _build(hint, values, dotted + ".", plugin)
         elif dotted in values:
             kwargs[f.name] = coerce(values[dotted], hint, dotted)
-            _field_domain(cls, f.name, hint).check(dotted, kwargs[f.name])
+            _field_domain(cls, f.name, hint).check(dotted, kwargs[f.name], plugin)
     try:
         return cls(**kwargs)
     except ConfigError:

@@ -85,9 +85,9 @@ class Range:
             text += f", {lo_n}-{hi_n} items"
         return text
 
-    def check(self, key: str, value: Any) -> None:
+    def check(self, key: str, value: Any, plugin: str | None = None) -> None:
         """ConfigError naming ``key`` unless ``value`` (a number, a tuple/list of them, or None)
-        lies in the range."""
+        lies in the range; its hint names ``plugin`` when given."""
         if value is None or isinstance(value, (bool, str)):
             return
         if isinstance(value, (tuple, list)):
@@ -98,17 +98,23 @@ class Range:
                 raise ConfigError(f"config key {key!r} takes at most {self.max_items} value(s) "
                                   f"({self.describe()}), got {len(value)}")
             for item in value:
-                self._check_number(key, item, "every value of ")
+                self._check_number(key, item, plugin, "every value of ")
             return
-        self._check_number(key, value)
+        self._check_number(key, value, plugin)
 
-    def _check_number(self, key: str, value: Any, which: str = "") -> None:
+    def _check_number(self, key: str, value: Any, plugin: str | None, which: str = "") -> None:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return
         if not self.admits(value):
             bounds = dataclasses.replace(self, min_items=None, max_items=None).describe()
             raise ConfigError(f"{which}config key {key!r} must be in {bounds}, got {_num(value)}",
-                              hint="`musician run --plugin <name> --keys` lists every key's range")
+                              hint=keys_hint(plugin))
+
+
+def keys_hint(plugin: str | None = None) -> str:
+    """The hint of a domain error: the command that lists every key's range (``plugin`` filled in
+    when known, else the placeholder ``<name>``)."""
+    return f"`musician run --plugin {plugin or '<name>'} --keys` lists every key's range"
 
 
 FINITE = Range()
@@ -177,14 +183,15 @@ def domain_fields(cls: type, prefix: str = "") -> list[FieldDomain]:
     return out
 
 
-def check_domains(config: Any, cls: type | None = None) -> None:
-    """ConfigError for the first numeric field of the config instance outside its domain."""
+def check_domains(config: Any, cls: type | None = None, plugin: str | None = None) -> None:
+    """ConfigError for the first numeric field of the config instance outside its domain (its
+    hint names ``plugin`` when given)."""
     for fd in domain_fields(cls or type(config)):
         value: Any = config
         for part in fd.key.split("."):
             value = getattr(value, part)
         if fd.declared or _has_float(fd.hint):
-            fd.domain.check(fd.key, value)
+            fd.domain.check(fd.key, value, plugin)
 
 
 def check_seed(seed: Any, what: str = "--seed") -> int:
@@ -198,4 +205,4 @@ SEED = Range(ge=0, lt=SEED_LIMIT)
 """The domain of a seed field."""
 
 __all__ = ["Range", "FINITE", "SEED", "SEED_LIMIT", "FieldDomain", "domain_fields",
-           "check_domains", "check_seed"]
+           "check_domains", "check_seed", "keys_hint"]

@@ -104,7 +104,7 @@ def resolve_config(info: PluginInfo, *layers: Mapping[str, Any]) -> Any:
     """The plugin's config dataclass with the override layers applied (validated)."""
     if info.config_class is None:
         raise PluginError(f"plugin {info.name!r} registers no config", hint="it cannot be run")
-    return build_config(info.config_class, *layers)
+    return build_config(info.config_class, *layers, plugin=info.name)
 
 
 def build_components(registry: PluginRegistry, info: PluginInfo, config: Any,
