@@ -42,5 +42,6 @@ def test_render_writes_the_score_through_the_audio_model(tmp_path):
     result = musician(env, "render", "--plugin", "bell", "--score", str(foreign), "-o",
                       str(tmp_path / "c4.wav"))
     assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.startswith("error: TargetError: ")  # as plan() says it, not an audio error
     assert "C4 (60)" in result.stderr and "A4" in result.stderr
     assert not (tmp_path / "c4.wav").exists()

@@ -15,7 +15,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from musician import audio_io
-from musician.errors import AudioInputError, PluginError
+from musician.errors import AudioInputError, PluginError, TargetError
 from musician.registry import PluginRegistry
 from musician.types import Audio, note_name
 
@@ -25,9 +25,9 @@ def render_score(registry: PluginRegistry, plugin: str, score_path: Path, out_pa
                  tail_s: float = 1.0) -> Audio:
     """Render ``score_path`` through ``plugin``'s instrument to ``out_path``; returns the audio.
 
-    Raises :class:`AudioInputError` for an unreadable score or one with pitches the instrument
-    does not have (naming them and the instrument's notes), :class:`PluginError` for a plugin
-    without an instrument or config.
+    Raises :class:`AudioInputError` for an unreadable score, :class:`TargetError` for one with
+    pitches the instrument does not have (naming them and the instrument's notes, as ``plan()``
+    does for such a target), :class:`PluginError` for a plugin without an instrument or config.
     """
     from musician.runner import resolve_config
 
@@ -43,7 +43,7 @@ def render_score(registry: PluginRegistry, plugin: str, score_path: Path, out_pa
                          key=lambda p: -1 if p is None else p)
         if foreign:
             names = ", ".join("unpitched" if p is None else f"{note_name(p)} ({p})" for p in foreign)
-            raise AudioInputError(
+            raise TargetError(
                 f"score {str(score_path)!r} has notes the {plugin} instrument lacks: {names}",
                 hint=f"its notes are {', '.join(instrument.note_names)}")
         audio = instrument.render(score, np.random.default_rng(seed), tail_s=tail_s)
