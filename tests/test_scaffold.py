@@ -36,6 +36,13 @@ def test_new_plugin_is_conforming_untouched(tmp_path, backend):
     env = installed(tmp_path, name, root)
     check = musician(env, "check", "--plugin", name)
     assert check.returncode == 0, check.stdout + check.stderr
+    keys = musician(env, "run", "--plugin", name, "--keys")
+    assert keys.returncode == 0 and "bar_mass_kg" in keys.stdout
+    assert "any finite number" not in keys.stdout  # every numeric key has its range
+    negative = musician(env, "run", "--plugin", name, "--set", "bar_mass_kg=-5", "--out", str(tmp_path / "neg"))
+    assert negative.returncode == 2 and negative.stderr.startswith(
+        "error: ConfigError: config key 'bar_mass_kg' must be in (0, 1], got -5"), negative.stderr
+    assert f"--plugin {name} --keys" in negative.stderr and not (tmp_path / "neg").exists()
     run = musician(env, "run", "--plugin", name, "--quiet", "--out", str(tmp_path / "run"))
     assert run.returncode == 0, run.stderr
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
