@@ -1,8 +1,9 @@
 """The one exception hierarchy of musician.
 
 Every error a user can cause (a bad file, a bad config value, an unknown plugin) is a
-:class:`MusicianError`. The CLI prints such an error as one line, ``error: <cause> (hint: <hint>)``,
-and exits with code 2; ``--debug`` shows the traceback instead. Anything else is a bug.
+:class:`MusicianError`. The CLI prints such an error as one line,
+``error: <ErrorClass>: <cause> (hint: <hint>)`` (:meth:`MusicianError.one_line`), and exits with
+code 2; ``--debug`` shows the traceback instead. Anything else is a bug.
 """
 
 from __future__ import annotations
