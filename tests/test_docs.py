@@ -1,0 +1,38 @@
+"""The guide's tables say what the code does: the check tables of README.md and
+examples/drum_pad/README.md list exactly the kit's checks, as ``musician check --list`` prints
+them."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from musician.conformance import list_checks
+
+ROOT = Path(__file__).resolve().parents[1]
+ROW = re.compile(r"^\| `(?P<name>[^`]+)` \| (?P<stage>\w+) \| (?P<text>.*) \|$")
+
+
+def check_table(path: Path) -> list[tuple[str, str, str]]:
+    """The rows ``(check, stage, what it guards)`` of the table headed ``| check | stage | ...``."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    start = lines.index("| check | stage | what it guards |")
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        match = ROW.match(line)
+        assert match, f"{path.name}: a row that is not '| `check` | stage | text |': {line!r}"
+        rows.append((match["name"], match["stage"], match["text"]))
+    return rows
+
+
+@pytest.mark.parametrize("readme", ["README.md", "examples/drum_pad/README.md"])
+def test_readme_check_table_is_the_kits_list(readme):
+    rows = check_table(ROOT / readme)
+    kit = list_checks()
+    assert [r[0] for r in rows] == [k[0] for k in kit], "the table's checks differ from the kit's"
+    for row, check in zip(rows, kit):
+        assert row == check, f"{readme}: {row[0]} reads {row[1:]!r}, `musician check --list` {check[1:]!r}"
