@@ -36,3 +36,16 @@ def test_readme_check_table_is_the_kits_list(readme):
     assert [r[0] for r in rows] == [k[0] for k in kit], "the table's checks differ from the kit's"
     for row, check in zip(rows, kit):
         assert row == check, f"{readme}: {row[0]} reads {row[1:]!r}, `musician check --list` {check[1:]!r}"
+
+
+def test_readme_says_how_big_the_scaffold_is(tmp_path):
+    """Section 13's "about N lines in M text files" is what `musician new-plugin` writes."""
+    from musician.scaffold import write_plugin
+
+    said = re.search(r"about (\d+) lines in (\d+) text files", (ROOT / "README.md").read_text())
+    assert said, "README section 13 no longer says how big the scaffold is"
+    root = write_plugin("sized", tmp_path)
+    texts = [p for p in root.rglob("*") if p.is_file() and p.suffix != ".mid"]
+    lines = sum(len(p.read_text(encoding="utf-8").splitlines()) for p in texts)
+    assert int(said[2]) == len(texts)
+    assert abs(int(said[1]) - lines) <= 0.05 * lines, f"the scaffold has {lines} lines"
