@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import importlib
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -136,6 +137,9 @@ test = "bell < late"
     assert set(written["claims"][0]) >= {"id", "paper", "paper_figure", "where", "metric", "test",
                                          "kind", "ours", "mean", "ci_low", "ci_high", "n",
                                          "p_value", "status"}
+    page = (out / "report.html").read_text()  # the verify directory's page shows the verdicts
+    assert "bell_on_time" in page and "late_by_100" in page and "inconclusive" in page
+    assert all((out / "cells" / c / "report.html").is_file() for c in os.listdir(out / "cells"))
 
 
 def test_sweep_user_errors_are_one_line_before_ray_starts(toy, tmp_path):

@@ -261,3 +261,15 @@ def write_all(outcome: Any) -> None:
         write_plots(out / "plots", rows, metrics, specs)
     except Exception as exc:  # plots are a convenience; the CSVs are the results
         log.warning("sweep plots could not be written: %s", exc)
+    write_sweep_page(out)
+
+
+def write_sweep_page(out_dir: Path) -> None:
+    """``out_dir/report.html`` of a sweep or verify directory (musician.report); a failure only
+    logs a warning: the CSVs and claims.json are the results."""
+    try:
+        from musician.report import write_sweep_report
+
+        write_sweep_report(out_dir)
+    except Exception as exc:
+        log.warning("report.html of %s could not be written: %s", out_dir, exc)

@@ -58,7 +58,7 @@ def verify(plugin: str, out_dir: Path, run_sweep: Callable[[SweepSpec, Path], An
     claim and write ``out_dir/claims.json``."""
     from musician.registry import PluginRegistry
     from musician.runner import write_json
-    from musician.sweep_results import collect_rows
+    from musician.sweep_results import collect_rows, write_sweep_page
 
     registry = registry or PluginRegistry()
     info = registry.get(plugin)
@@ -72,6 +72,7 @@ def verify(plugin: str, out_dir: Path, run_sweep: Callable[[SweepSpec, Path], An
     runs = finished_runs(collect_rows(outcome))
     entries = [judge(c, runs, info.default_learner) for c in claims.claims]
     write_json(out_dir / "claims.json", {"plugin": plugin, "claims": entries})
+    write_sweep_page(out_dir)  # again, now with the claims table
     return Verification(claims, outcome, entries)
 
 

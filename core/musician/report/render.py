@@ -18,6 +18,7 @@ def environment():
                              autoescape=True, undefined=jinja2.StrictUndefined,
                              trim_blocks=True, lstrip_blocks=True)
     env.filters["num"] = format_value
+    env.filters["csvnum"] = format_csv_number
     return env
 
 
@@ -34,6 +35,15 @@ def format_value(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(format_value(v) for v in value) + "]"
     return str(value)
+
+
+def format_csv_number(value: Any) -> str:
+    """A number read from a CSV cell (a string) formatted as :func:`format_value` does; other
+    text unchanged."""
+    try:
+        return format_value(float(value))
+    except (TypeError, ValueError):
+        return format_value(value)
 
 
 def write_page(template: str, path, **context: Any):
