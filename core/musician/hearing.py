@@ -1,0 +1,243 @@
+"""Hearing in the core: transcribe a monophonic recording of any instrument into a :class:`Score`.
+
+The transcriber is librosa's probabilistic YIN (pYIN, Mauch & Dixon 2014) for the fundamental
+frequency, and an onset detector on the spectral flux of a log-magnitude mel spectrogram
+(librosa's ``onset_strength``) for where notes begin. Each note runs from one onset to the next
+(or to where the sound fades); its pitch is the median pYIN pitch over its voiced frames, rounded
+to the nearest MIDI number; an onset whose segment has no stable pitch is dropped, and two
+segments of one pitch with no new attack between them are joined.
+
+Loudness of a note is the largest RMS level, in dB re full scale (dBFS), in the first
+``attack_window_s`` seconds after its onset. The MIDI velocity is estimated from it by inverting
+the General-MIDI loudness curve ``L = L_127 + 40 log10(v / 127)`` with ``L_127`` =
+:data:`VELOCITY_127_DBFS`; on a recording of arbitrary gain only the velocities' order and
+differences mean anything.
+
+Chords are reduced to their top voice (see :func:`count_top_voice_reductions`), with a warning that
+gives the count. Units: seconds, Hz, dBFS.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from musician.errors import AudioInputError
+from musician.types import Audio, NoteEvent, Score
+
+log = logging.getLogger(__name__)
+
+ANALYSIS_RATE_HZ = 22050
+"""Audio is resampled to this rate before analysis (pitches up to C7 stay well below Nyquist)."""
+VELOCITY_127_DBFS = -12.0
+"""Attack RMS level, in dBFS, heard as MIDI velocity 127 (calibrated on the FluidR3 fixtures)."""
+
+
+@dataclass(frozen=True)
+class HearingSettings:
+    """Parameters of :func:`transcribe` (frequencies in Hz, times in s, levels in dB)."""
+
+    fmin_hz: float = 60.0
+    """Lowest fundamental searched (about B1)."""
+    fmax_hz: float = 2200.0
+    """Highest fundamental searched (about C#7)."""
+    hop_s: float = 0.0116
+    """Analysis hop (256 samples at 22.05 kHz)."""
+    pitch_resolution: float = 0.2
+    """pYIN pitch-bin width in semitones."""
+    onset_threshold: float = 0.06
+    """Onset-strength peak prominence, as a fraction of the recording's largest onset strength."""
+    min_note_s: float = 0.06
+    """Shortest note; onsets closer than this are one onset."""
+    silence_db: float = 40.0
+    """A note ends where the level falls this far below its attack peak."""
+    attack_window_s: float = 0.15
+    """Window after an onset in which the note's loudness is measured."""
+    backtrack_s: float = 0.05
+    """An onset moves back at most this far, to where the level starts rising."""
+    floor_db: float = 60.0
+    """Sound this far below the loudest attack is not a note."""
+    settle_s: float = 0.1
+    """A pitch change without an attack must hold this long, and come this long after the last
+    attack (pitch scoops at a note's start are not notes)."""
+    legato_range_db: float = 35.0
+    """A pitch change without an attack starts a new note only this close to the attack level."""
+    legato_backtrack_s: float = 0.3
+    """Such a note is placed at the level minimum up to this long before its pitch is heard."""
+    rejoin_rise_db: float = 6.0
+    """Two same-pitch segments are joined unless the level rises this much at the second."""
+
+
+def transcribe(audio: Audio, settings: HearingSettings | None = None) -> Score:
+    """The notes of a monophonic recording: onset, duration, pitch, loudness (dBFS), velocity.
+
+    Raises :class:`~musician.errors.AudioInputError` for audio too short to analyse.
+    """
+    import librosa
+
+    s = settings or HearingSettings()
+    y = np.asarray(audio.samples, np.float32)
+    if audio.sample_rate != ANALYSIS_RATE_HZ:
+        y = librosa.resample(y, orig_sr=audio.sample_rate, target_sr=ANALYSIS_RATE_HZ)
+    sr = ANALYSIS_RATE_HZ
+    hop = max(1, int(round(s.hop_s * sr)))
+    if len(y) < 4 * hop + 1024:
+        raise AudioInputError(f"audio of {audio.duration_s:.3f} s is too short to transcribe",
+                              hint="give at least 0.1 s of sound")
+    f0, voiced, _ = librosa.pyin(y, fmin=s.fmin_hz, fmax=s.fmax_hz, sr=sr, frame_length=1024,
+                                 hop_length=hop, resolution=s.pitch_resolution, n_thresholds=50)
+    rms = librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
+    level_db = 20.0 * np.log10(np.maximum(rms, 1e-6))
+    onsets = detect_onsets(y, sr, hop, s)
+    n = min(len(f0), len(level_db))
+    midi = np.full(n, np.nan)
+    good = voiced[:n] & np.isfinite(f0[:n])
+    midi[good] = 69.0 + 12.0 * np.log2(f0[:n][good] / 440.0)
+    S = np.abs(librosa.stft(y, n_fft=4096, hop_length=hop))[:, :n]
+    spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
+    notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum)
+    return Score(tuple(notes))
+
+
+def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings) -> np.ndarray:
+    """Frame indices of note onsets: peaks of the mel spectral flux (librosa ``onset_strength``),
+    at least ``s.min_note_s`` apart and above ``s.onset_threshold`` times the largest peak."""
+    import librosa
+    from scipy.signal import find_peaks
+
+    envelope = librosa.onset.onset_strength(y=y, sr=sr, hop_length=hop, lag=1, max_size=3)
+    if envelope.max() <= 0:
+        return np.zeros(0, int)
+    distance = max(1, int(round(s.min_note_s * sr / hop)))
+    peaks, _ = find_peaks(envelope, prominence=s.onset_threshold * envelope.max(),
+                          distance=distance)
+    if s.backtrack_s <= 0 or len(peaks) == 0:
+        return peaks.astype(int)
+    # An attack is heard where the sound starts to rise, not where it rises fastest.
+    rms = librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
+    early = librosa.onset.onset_backtrack(peaks, rms)
+    limit = max(1, int(round(s.backtrack_s * sr / hop)))
+    return np.maximum(early, peaks - limit).astype(int)
+
+
+def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, frame_s: float,
+                  s: HearingSettings, spectrum: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> list[NoteEvent]:
+    """Notes from onset frames, a per-frame fractional MIDI pitch (nan where unvoiced), a
+    per-frame level in dBFS and the magnitude spectrogram ``(S, freqs_hz)`` with the same frames
+    (used to place legato notes; without it they start where their pitch is first heard)."""
+    n = len(midi)
+    attack = max(1, int(round(s.attack_window_s / frame_s)))
+    min_frames = max(2, int(round(s.min_note_s / frame_s)))
+    attacks = [int(a) for a in onsets if a < n]
+    if not attacks or attacks[0] > 0:
+        attacks = [0] + attacks  # a note may sound from the start (no attack heard)
+    bounds = []
+    for start, stop in zip(attacks, attacks[1:] + [n]):
+        bounds.append(start)
+        peak_db = float(level_db[start:min(stop, start + attack)].max())
+        loud = np.where(level_db[start:stop] > peak_db - s.legato_range_db, midi[start:stop], np.nan)
+        settle = max(min_frames, int(round(s.settle_s / frame_s)))
+        for change in pitch_changes(loud, settle):
+            if settle <= change <= stop - start - min_frames:
+                # the new note began where its own partials rose fastest
+                lo = max(min_frames, change - int(round(s.legato_backtrack_s / frame_s)))
+                if spectrum is None:
+                    bounds.append(start + change)
+                    continue
+                new_pitch = float(np.nanmedian(loud[change:change + settle]))
+                rise = np.diff(partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1])
+                bounds.append(start + lo + int(np.argmax(rise)))
+    bounds.append(n)
+    loudest_db = float(level_db.max())
+    notes: list[NoteEvent] = []
+    for start, stop in zip(bounds[:-1], bounds[1:]):
+        peak_db = float(level_db[start:min(stop, start + attack)].max())
+        if peak_db < loudest_db - s.floor_db:
+            continue
+        top = start + int(np.argmax(level_db[start:min(stop, start + attack)]))
+        quiet = np.nonzero(level_db[top:stop] < peak_db - s.silence_db)[0]
+        end = top + int(quiet[0]) if len(quiet) else stop
+        pitches = midi[top:end]  # from the attack's peak: the rise before it is noisy
+        pitches = pitches[np.isfinite(pitches)]
+        if len(pitches) < 2:
+            continue
+        pitch = int(np.round(np.median(pitches)))
+        rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
+        if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
+                and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
+            last = notes.pop()
+            notes.append(NoteEvent(last.onset_s, pitch, last.velocity,
+                                   end * frame_s - last.onset_s, None, last.loudness_db))
+            continue
+        notes.append(NoteEvent(onset_s=start * frame_s, pitch=pitch,
+                               velocity=velocity_from_db(peak_db),
+                               duration_s=(end - start) * frame_s, loudness_db=peak_db))
+    return notes
+
+
+def partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
+                n_partials: int = 3) -> np.ndarray:
+    """Per frame, the level in dB of the first ``n_partials`` harmonics of a MIDI pitch (the
+    largest bin within a quarter tone of each) in a magnitude spectrogram ``(S, freqs_hz)``."""
+    S, freqs = spectrum
+    f0 = 440.0 * 2.0 ** ((pitch - 69.0) / 12.0)
+    total = np.zeros(S.shape[1])
+    for k in range(1, n_partials + 1):
+        band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
+        if band.any():
+            total += S[band].max(axis=0) ** 2
+    return 10.0 * np.log10(np.maximum(total, 1e-12))
+
+
+def pitch_changes(midi: np.ndarray, min_frames: int) -> list[int]:
+    """Frames at which the rounded pitch track changes to another pitch that then holds for at
+    least ``min_frames`` frames (legato notes without a new attack)."""
+    rounded = np.where(np.isfinite(midi), np.round(np.nan_to_num(midi)), np.nan)
+    changes, current, run_pitch, run_start, run = [], np.nan, np.nan, 0, 0
+    for i, p in enumerate(rounded):
+        if not np.isfinite(p):
+            run = 0
+            continue
+        if p == run_pitch:
+            run += 1
+        else:
+            run_pitch, run_start, run = p, i, 1
+        if run == min_frames and run_pitch != current:
+            if np.isfinite(current):
+                changes.append(run_start)
+            current = run_pitch
+    return changes
+
+
+def velocity_from_db(level_db: float, velocity_127_db: float = VELOCITY_127_DBFS) -> float:
+    """MIDI velocity (1-127) of an attack level in dBFS, by the GM curve 40 log10(v / 127) dB."""
+    return float(np.clip(127.0 * 10.0 ** ((level_db - velocity_127_db) / 40.0), 1.0, 127.0))
+
+
+def note_f1(reference: Score, estimate: Score, onset_tolerance_s: float = 0.05,
+            pitch_tolerance_cents: float = 50.0) -> float:
+    """mir_eval's note F-measure (onsets within ``onset_tolerance_s``, pitch within
+    ``pitch_tolerance_cents``, offsets ignored) of an estimated score against a reference."""
+    import mir_eval
+
+    def intervals_pitches(score: Score) -> tuple[np.ndarray, np.ndarray]:
+        notes = [n for n in score if n.pitch is not None]
+        if not notes:
+            return np.zeros((0, 2)), np.zeros(0)
+        iv = np.array([[n.onset_s, n.onset_s + max(n.duration_s, 0.01)] for n in notes])
+        hz = np.array([440.0 * 2.0 ** ((n.pitch - 69) / 12.0) for n in notes])
+        return iv, hz
+
+    ref_iv, ref_hz = intervals_pitches(reference)
+    est_iv, est_hz = intervals_pitches(estimate)
+    if len(ref_hz) == 0 or len(est_hz) == 0:
+        return 1.0 if len(ref_hz) == len(est_hz) else 0.0
+    _, _, f1, _ = mir_eval.transcription.precision_recall_f1_overlap(
+        ref_iv, ref_hz, est_iv, est_hz, onset_tolerance=onset_tolerance_s,
+        pitch_tolerance=pitch_tolerance_cents, offset_ratio=None)
+    return float(f1)
+
+

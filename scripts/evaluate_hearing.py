@@ -1,0 +1,67 @@
+"""Note F1 and loudness/velocity Spearman of ``musician.hearing.transcribe`` on audio+MIDI pairs.
+
+Usage: ``python scripts/evaluate_hearing.py [--split dev|test|all] [FILES.flac ...]``; each audio
+file is scored against the MIDI file of the same stem. Prints one line per file and per instrument.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+FIXTURES = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "hearing"
+
+
+def main() -> None:
+    from scipy.stats import spearmanr
+
+    from musician.audio_io import read_audio, read_score
+    from musician.hearing import note_f1, transcribe
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--split", default="all", choices=("dev", "test", "all"))
+    parser.add_argument("files", nargs="*", type=Path)
+    args = parser.parse_args()
+    files = args.files
+    if not files:
+        index = json.loads((FIXTURES / "index.json").read_text())
+        files = [FIXTURES / f"{stem}.flac" for stem, info in index.items()
+                 if args.split in ("all", info["split"])]
+    groups: dict[str, list] = defaultdict(list)
+    for path in files:
+        audio = read_audio(path)
+        truth = read_score(path.with_suffix(".mid"))
+        t0, c0 = time.perf_counter(), time.process_time()
+        heard = transcribe(audio)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        f1 = note_f1(truth, heard)
+        loud, vel = matched_loudness(truth, heard)
+        rho = spearmanr(loud, vel).statistic if len(loud) > 2 else float("nan")
+        print(f"{path.stem:24s} F1 {f1:.3f}  notes {len(heard):2d}/{len(truth):2d}  "
+              f"spearman {rho:.3f}  {wall:.2f} s wall {cpu:.2f} s cpu for {audio.duration_s:.1f} s")
+        groups[path.stem.split("_")[0]].append((f1, loud, vel))
+    for name, rows in groups.items():
+        loud = np.concatenate([r[1] for r in rows])
+        vel = np.concatenate([r[2] for r in rows])
+        print(f"== {name:12s} mean F1 {np.mean([r[0] for r in rows]):.3f}  min F1 "
+              f"{min(r[0] for r in rows):.3f}  spearman (pooled) {spearmanr(loud, vel).statistic:.3f}")
+
+
+def matched_loudness(truth, heard, tolerance_s: float = 0.05):
+    """Heard loudness (dB) and true velocity of notes matched by onset and pitch."""
+    loud, vel = [], []
+    for ref in truth:
+        best = [h for h in heard if h.pitch == ref.pitch and abs(h.onset_s - ref.onset_s) <= tolerance_s]
+        if best:
+            loud.append(best[0].loudness_db)
+            vel.append(ref.velocity)
+    return np.array(loud), np.array(vel)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""Render the multi-instrument melody fixtures of ``tests/fixtures/hearing/`` (run once, offline).
+
+Seeded random monophonic melodies (tempos 60-160 BPM, dynamics pp to ff) are written as MIDI with
+pretty_midi and rendered by the FluidSynth command line with the FluidR3 General-MIDI soundfont
+(Debian: ``apt-get install -y fluidsynth fluid-soundfont-gm``). The renders are mixed to mono,
+resampled to 22.05 kHz and written as 16-bit FLAC beside their MIDI ground truth, so the tests
+need neither FluidSynth nor the soundfont.
+
+Usage: ``python scripts/render_hearing_fixtures.py [--out tests/fixtures/hearing] [--seed 13]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+SOUNDFONT = Path("/usr/share/sounds/sf2/FluidR3_GM.sf2")
+SAMPLE_RATE_HZ = 22050
+
+# name: (General-MIDI program, lowest pitch, highest pitch)
+INSTRUMENTS: dict[str, tuple[int, int, int]] = {
+    "piano": (0, 48, 84),
+    "marimba": (12, 48, 84),
+    "xylophone": (13, 65, 96),
+    "violin": (40, 55, 88),
+    "flute": (73, 60, 93),
+    "koto": (107, 55, 84),
+}
+TEMPOS_BPM = (60, 110, 160)
+"""One melody per tempo per instrument; the first (60 BPM) is the development melody."""
+DYNAMICS = {"pp": 20, "p": 38, "mp": 56, "mf": 74, "f": 96, "ff": 120}
+"""MIDI velocity of each dynamic marking."""
+MAJOR = np.array([0, 2, 4, 5, 7, 9, 11])
+NOTES_PER_MELODY = 12
+LEAD_IN_S = 0.5
+
+
+def random_melody(rng: np.random.Generator, low: int, high: int, tempo_bpm: float
+                  ) -> list[tuple[float, float, int, int]]:
+    """Notes ``(start_s, end_s, pitch, velocity)``: a random walk on a random major scale, note
+    values of an eighth to a half note, held 85 % of their value; every dynamic occurs."""
+    tonic = int(rng.integers(0, 12))
+    scale = [p for p in range(low, high + 1) if (p - tonic) % 12 in MAJOR]
+    index = int(rng.integers(len(scale) // 4, 3 * len(scale) // 4))
+    beat_s = 60.0 / tempo_bpm
+    values = np.array([0.5, 0.5, 1.0, 1.5]) if tempo_bpm < 100 else np.array([0.5, 1.0, 1.0, 2.0])
+    dynamics = list(DYNAMICS.values())
+    order = list(rng.permutation(dynamics))  # every dynamic at least once
+    notes, t = [], LEAD_IN_S
+    while len(notes) < NOTES_PER_MELODY:
+        value_s = float(rng.choice(values)) * beat_s
+        velocity = int(order.pop()) if order else int(rng.choice(dynamics))
+        velocity = int(np.clip(velocity + rng.integers(-4, 5), 1, 127))
+        notes.append((t, t + 0.85 * value_s, scale[index], velocity))
+        step = int(rng.choice([-3, -2, -1, -1, 1, 1, 2, 3, 4]))
+        index = int(np.clip(index + step, 0, len(scale) - 1))
+        t += value_s
+    return notes
+
+
+def write_midi(path: Path, notes: list[tuple[float, float, int, int]], program: int,
+               tempo_bpm: float) -> None:
+    import pretty_midi
+
+    midi = pretty_midi.PrettyMIDI(initial_tempo=tempo_bpm)
+    inst = pretty_midi.Instrument(program=program)
+    inst.notes = [pretty_midi.Note(v, p, s, e) for s, e, p, v in notes]
+    midi.instruments.append(inst)
+    midi.write(str(path))
+
+
+def render(midi_path: Path, flac_path: Path, end_s: float) -> float:
+    """Render with FluidSynth (reverb on, chorus off), write mono 16-bit FLAC; the peak level."""
+    import librosa
+    import soundfile as sf
+
+    with tempfile.TemporaryDirectory() as tmp:
+        wav = Path(tmp) / "render.wav"
+        subprocess.run(["fluidsynth", "-ni", "-q", "-C", "0", "-R", "1", "-g", "1.0",
+                        "-r", "44100", "-F", str(wav), str(SOUNDFONT), str(midi_path)],
+                       check=True, capture_output=True)
+        y, sr = sf.read(str(wav), dtype="float32", always_2d=True)
+    y = librosa.resample(y.mean(axis=1), orig_sr=sr, target_sr=SAMPLE_RATE_HZ)
+    y = y[: int((end_s + 0.8) * SAMPLE_RATE_HZ)]  # FluidSynth renders a long reverb tail
+    peak = float(np.max(np.abs(y)))
+    if peak > 0.99:
+        raise SystemExit(f"{flac_path.name}: render clips (peak {peak:.2f}); lower the gain")
+    sf.write(str(flac_path), y, SAMPLE_RATE_HZ, format="FLAC", subtype="PCM_16")
+    return peak
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("tests/fixtures/hearing"))
+    parser.add_argument("--seed", type=int, default=13)
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(args.seed)
+    index = {}
+    for name, (program, low, high) in INSTRUMENTS.items():
+        for k, tempo in enumerate(TEMPOS_BPM):
+            stem = f"{name}_{tempo}bpm"
+            notes = random_melody(rng, low, high, tempo)
+            write_midi(args.out / f"{stem}.mid", notes, program, tempo)
+            peak = render(args.out / f"{stem}.mid", args.out / f"{stem}.flac", notes[-1][1])
+            index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
+                           "notes": len(notes), "split": "dev" if k == 0 else "test",
+                           "peak": round(peak, 3)}
+            print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
+    (args.out / "index.json").write_text(json.dumps(index, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
