@@ -63,6 +63,23 @@ def random_melody(rng: np.random.Generator, low: int, high: int, tempo_bpm: floa
     return notes
 
 
+def random_chords(rng: np.random.Generator, tempo_bpm: float, count: int = 8
+                  ) -> list[tuple[float, float, int, int]]:
+    """Notes of ``count`` C-major triads (root position or first inversion, C3 to C6), one per
+    beat, held 85 %, each at one random dynamic: the transcriber must hear their top voices."""
+    beat_s = 60.0 / tempo_bpm
+    notes = []
+    for k in range(count):
+        root = int(rng.choice([48, 50, 52, 53, 55, 57, 59, 60, 62, 64, 65, 67]))
+        triad = [p for p in range(root, root + 12) if p % 12 in MAJOR][::2][:3]
+        if rng.random() < 0.5:
+            triad = triad[1:] + [triad[0] + 12]
+        velocity = int(rng.choice(list(DYNAMICS.values())))
+        t = LEAD_IN_S + k * beat_s
+        notes += [(t, t + 0.85 * beat_s, p, velocity) for p in triad]
+    return notes
+
+
 def write_midi(path: Path, notes: list[tuple[float, float, int, int]], program: int,
                tempo_bpm: float) -> None:
     import pretty_midi
@@ -100,18 +117,30 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=13)
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(args.seed)
     index = {}
-    for name, (program, low, high) in INSTRUMENTS.items():
-        for k, tempo in enumerate(TEMPOS_BPM):
-            stem = f"{name}_{tempo}bpm"
-            notes = random_melody(rng, low, high, tempo)
-            write_midi(args.out / f"{stem}.mid", notes, program, tempo)
-            peak = render(args.out / f"{stem}.mid", args.out / f"{stem}.flac", notes[-1][1])
-            index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
-                           "notes": len(notes), "split": "dev" if k == 0 else "test",
-                           "peak": round(peak, 3)}
-            print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
+    # the main set (60 BPM for development, the rest for testing), then more development
+    # melodies at the faster tempos from their own seed
+    for seed, tempos, suffix in ((args.seed, TEMPOS_BPM, ""), (args.seed + 1, TEMPOS_BPM[1:], "_dev")):
+        rng = np.random.default_rng(seed)
+        for name, (program, low, high) in INSTRUMENTS.items():
+            for tempo in tempos:
+                stem = f"{name}_{tempo}bpm{suffix}"
+                notes = random_melody(rng, low, high, tempo)
+                write_midi(args.out / f"{stem}.mid", notes, program, tempo)
+                peak = render(args.out / f"{stem}.mid", args.out / f"{stem}.flac", notes[-1][1])
+                split = "dev" if suffix or tempo == TEMPOS_BPM[0] else "test"
+                index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
+                               "notes": len(notes), "split": split, "peak": round(peak, 3)}
+                print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
+    rng = np.random.default_rng(args.seed + 2)
+    for name in ("piano", "koto"):
+        program, tempo, stem = INSTRUMENTS[name][0], 100, f"{name}_chords"
+        notes = random_chords(rng, tempo)
+        write_midi(args.out / f"{stem}.mid", notes, program, tempo)
+        peak = render(args.out / f"{stem}.mid", args.out / f"{stem}.flac", notes[-1][1])
+        index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
+                       "notes": len(notes), "split": "chords", "peak": round(peak, 3)}
+        print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
     (args.out / "index.json").write_text(json.dumps(index, indent=1) + "\n")
 
 

@@ -1,4 +1,4 @@
-"""The ``musician`` command line: ``plugins``, ``run`` and ``check``.
+"""The ``musician`` command line: ``plugins``, ``run``, ``check`` and ``transcribe``.
 
 A user error (:class:`~musician.errors.MusicianError`) prints one line with the cause and a
 hint and exits with code 2; ``--debug`` shows the traceback instead.
@@ -136,6 +136,39 @@ def check_command(plugin: str) -> None:
     if failed:
         click.echo(f"{failed} check(s) failed", err=True)
         sys.exit(1)
+
+
+@main.command("transcribe")
+@click.argument("audio_file", type=click.Path(path_type=Path))
+@click.option("-o", "--output", "midi_out", type=click.Path(path_type=Path), default=None,
+              help="Write the heard notes to this MIDI file.")
+@click.option("--plot", "plot_out", type=click.Path(path_type=Path), default=None,
+              help="Write a PNG of the spectrogram with the heard notes.")
+@_handle_errors
+def transcribe_command(audio_file: Path, midi_out: Path | None, plot_out: Path | None) -> None:
+    """Hear a monophonic recording (WAV/FLAC): print its notes, optionally write MIDI."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from musician.audio_io import read_audio, write_score
+    from musician.hearing import plot_transcription, transcribe
+    from musician.types import note_name
+
+    _setup_logging(quiet=True)
+    audio = read_audio(audio_file)
+    score = transcribe(audio)
+    table = Table(title=f"{audio_file.name}: {len(score)} notes")
+    for column in ("time (s)", "note", "velocity", "loudness (dBFS)", "duration (s)"):
+        table.add_column(column, justify="right")
+    for n in score:
+        table.add_row(f"{n.onset_s:.3f}", note_name(n.pitch) if n.pitch is not None else "?",
+                      f"{n.velocity:.0f}", f"{n.loudness_db:.1f}" if n.loudness_db is not None
+                      else "-", f"{n.duration_s:.3f}")
+    Console(width=100).print(table)
+    if midi_out is not None:
+        click.echo(f"MIDI written: {write_score(midi_out, score)}")
+    if plot_out is not None:
+        click.echo(f"plot written: {plot_transcription(audio, score, plot_out)}")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -20,7 +20,9 @@ gives the count. Units: seconds, Hz, dBFS.
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -66,11 +68,32 @@ class HearingSettings:
     """A pitch change without an attack starts a new note only this close to the attack level."""
     legato_backtrack_s: float = 0.3
     """Such a note is placed at the level minimum up to this long before its pitch is heard."""
+    rise_margin_db: float = 6.0
+    """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
+    chord_salience: float = 0.5
+    """A second pitch starting with a note makes it a chord if its harmonic salience is at least
+    this fraction of the first's."""
     rejoin_rise_db: float = 6.0
     """Two same-pitch segments are joined unless the level rises this much at the second."""
 
 
-def transcribe(audio: Audio, settings: HearingSettings | None = None) -> Score:
+PitchTracker = Callable[[np.ndarray, int, int, "HearingSettings"], tuple[np.ndarray, np.ndarray]]
+"""``(y, sr, hop, settings) -> (f0_hz, voiced)``: per frame (centred, ``hop`` samples apart), the
+fundamental in Hz and whether the frame is voiced."""
+
+
+def pyin_pitch(y: np.ndarray, sr: int, hop: int, s: "HearingSettings"
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The default :data:`PitchTracker`: librosa's pYIN (46 ms frames at 22.05 kHz)."""
+    import librosa
+
+    f0, voiced, _ = librosa.pyin(y, fmin=s.fmin_hz, fmax=s.fmax_hz, sr=sr, frame_length=1024,
+                                 hop_length=hop, resolution=s.pitch_resolution, n_thresholds=50)
+    return f0, voiced
+
+
+def transcribe(audio: Audio, settings: HearingSettings | None = None,
+               pitch_tracker: PitchTracker = pyin_pitch) -> Score:
     """The notes of a monophonic recording: onset, duration, pitch, loudness (dBFS), velocity.
 
     Raises :class:`~musician.errors.AudioInputError` for audio too short to analyse.
@@ -86,8 +109,7 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None) -> Score:
     if len(y) < 4 * hop + 1024:
         raise AudioInputError(f"audio of {audio.duration_s:.3f} s is too short to transcribe",
                               hint="give at least 0.1 s of sound")
-    f0, voiced, _ = librosa.pyin(y, fmin=s.fmin_hz, fmax=s.fmax_hz, sr=sr, frame_length=1024,
-                                 hop_length=hop, resolution=s.pitch_resolution, n_thresholds=50)
+    f0, voiced = pitch_tracker(y, sr, hop, s)
     rms = librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
     level_db = 20.0 * np.log10(np.maximum(rms, 1e-6))
     onsets = detect_onsets(y, sr, hop, s)
@@ -119,7 +141,7 @@ def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings) -> np.nd
     rms = librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
     early = librosa.onset.onset_backtrack(peaks, rms)
     limit = max(1, int(round(s.backtrack_s * sr / hop)))
-    return np.maximum(early, peaks - limit).astype(int)
+    return np.maximum(np.maximum(early, peaks - limit), 0).astype(int)
 
 
 def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, frame_s: float,
@@ -150,9 +172,14 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 new_pitch = float(np.nanmedian(loud[change:change + settle]))
                 rise = np.diff(partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1])
                 bounds.append(start + lo + int(np.argmax(rise)))
-    bounds.append(n)
+    kept: list[int] = []
+    for b in sorted(set(bounds)):  # two onsets closer than the shortest note are one
+        if not kept or b - kept[-1] >= min_frames:
+            kept.append(b)
+    bounds = [b for b in kept if b < n] + [n]
     loudest_db = float(level_db.max())
     notes: list[NoteEvent] = []
+    chords = 0
     for start, stop in zip(bounds[:-1], bounds[1:]):
         peak_db = float(level_db[start:min(stop, start + attack)].max())
         if peak_db < loudest_db - s.floor_db:
@@ -165,6 +192,15 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         if len(pitches) < 2:
             continue
         pitch = int(np.round(np.median(pitches)))
+        if spectrum is not None and start > 0:
+            pitch = newest_pitch(spectrum, pitches, start, top, s)
+        if spectrum is not None:
+            chord = chord_pitches(spectrum, start, top, s)
+            # a chord, whose notes pYIN did not hear (it hears their common subharmonic):
+            # keep its top voice
+            if len(chord) > 1 and not {pitch - 12, pitch, pitch + 12} & set(chord):
+                pitch = max(chord)
+                chords += 1
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
@@ -175,17 +211,79 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         notes.append(NoteEvent(onset_s=start * frame_s, pitch=pitch,
                                velocity=velocity_from_db(peak_db),
                                duration_s=(end - start) * frame_s, loudness_db=peak_db))
+    if chords:
+        log.warning("heard %d chord(s); each was reduced to its top voice", chords)
     return notes
 
 
+def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
+                  s: HearingSettings, max_notes: int = 5) -> list[int]:
+    """MIDI pitches sounding together from onset frame ``start``, strongest first, by iterative
+    harmonic salience and cancellation (Klapuri 2006) on the magnitude that *rose* at the onset
+    (so notes still ringing from before are not counted). A pitch is kept while its salience is
+    at least ``s.chord_salience`` times the first one's; pitches at a harmonic (2 to 6) of another
+    found pitch are its partials, not notes."""
+    S, freqs = spectrum
+    before = S[:, max(0, start - 3):start].mean(axis=1) if start > 0 else np.zeros(len(freqs))
+    rose = np.maximum(S[:, top:top + 3].mean(axis=1) - before, 0.0)
+    low = int(np.ceil(69 + 12 * np.log2(s.fmin_hz / 440.0)))
+    high = int(np.floor(69 + 12 * np.log2(min(s.fmax_hz, freqs[-1] / 2) / 440.0)))
+    bins = {}
+    for q in range(low, high + 1):  # bins of each candidate's first six partials
+        f0 = 440.0 * 2.0 ** ((q - 69) / 12.0)
+        bins[q] = [np.nonzero((freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24)))[0]
+                   for k in range(1, 7) if k * f0 < freqs[-1]]
+    residual, found, first = rose.copy(), [], None
+    for _ in range(max_notes):
+        salience = {q: sum(residual[b].max() / k for k, b in enumerate(bs, 1) if len(b))
+                    for q, bs in bins.items()}
+        q = max(salience, key=salience.get)
+        if first is None:
+            first = salience[q]
+        if first <= 0 or salience[q] < s.chord_salience * first:
+            break
+        found.append(q)
+        for b in bins[q]:
+            residual[b] = 0.0
+    harmonics = {12, 19, 24, 28, 31}  # partials 2 to 6, in semitones
+    return [q for q in found if not any(q - f in harmonics for f in found)]
+
+
+def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, start: int,
+                 top: int, s: HearingSettings) -> int:
+    """The note a segment's attack added: of the pitches pYIN heard in it (and the octaves and
+    neighbours of their median), the one whose fundamental rose most across the onset frame
+    ``start`` (to the attack peak ``top``). The median pYIN pitch is kept unless another rose ``s.rise_margin_db`` more;
+    this catches a soft note heard through a louder one still ringing, where pYIN often hears the
+    old note or a common subharmonic."""
+    median = int(np.round(np.median(pitches)))
+    values, counts = np.unique(np.round(pitches).astype(int), return_counts=True)
+    candidates = {median - 12, median, median + 12} | set(values[counts >= 2].tolist())
+    before = slice(max(0, start - 3), start)
+    after = slice(top, top + 3)
+
+    def rise(pitch: int) -> float:  # the fundamental only: bars and bells are not harmonic
+        level = partials_db(spectrum, pitch, 1)
+        return float(level[after].mean() - level[before].mean())
+
+    if rise(median) > 0.0:  # pYIN's pitch is a new sound: keep it
+        return median
+    rises = {p: rise(p) for p in candidates if s.fmin_hz <= 440.0 * 2 ** ((p - 69) / 12) <= s.fmax_hz}
+    if not rises:
+        return median
+    best = max(rises, key=lambda p: (rises[p], -p))
+    return best if rises[best] > rises.get(median, -np.inf) + s.rise_margin_db else median
+
+
 def partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
-                n_partials: int = 3) -> np.ndarray:
-    """Per frame, the level in dB of the first ``n_partials`` harmonics of a MIDI pitch (the
-    largest bin within a quarter tone of each) in a magnitude spectrogram ``(S, freqs_hz)``."""
+                n_partials: int = 3, first: int = 1) -> np.ndarray:
+    """Per frame, the level in dB of ``n_partials`` harmonics of a MIDI pitch from harmonic
+    number ``first`` on (the largest bin within a quarter tone of each) in a magnitude
+    spectrogram ``(S, freqs_hz)``; -120 dB where there is nothing."""
     S, freqs = spectrum
     f0 = 440.0 * 2.0 ** ((pitch - 69.0) / 12.0)
     total = np.zeros(S.shape[1])
-    for k in range(1, n_partials + 1):
+    for k in range(first, first + n_partials):
         band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
         if band.any():
             total += S[band].max(axis=0) ** 2
@@ -241,3 +339,36 @@ def note_f1(reference: Score, estimate: Score, onset_tolerance_s: float = 0.05,
     return float(f1)
 
 
+
+
+def plot_transcription(audio: Audio, score: Score, path: str | Path) -> Path:
+    """Write a PNG: the recording's constant-Q spectrogram with the heard notes drawn on it."""
+    import librosa
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from musician.audio_io import atomic_write
+
+    y = np.asarray(audio.samples, np.float32)
+    if audio.sample_rate != ANALYSIS_RATE_HZ:
+        y = librosa.resample(y, orig_sr=audio.sample_rate, target_sr=ANALYSIS_RATE_HZ)
+    hop, low = 256, 24  # C1
+    C = np.abs(librosa.cqt(y, sr=ANALYSIS_RATE_HZ, hop_length=hop, fmin=librosa.midi_to_hz(low),
+                           n_bins=84))
+    db = librosa.amplitude_to_db(C, ref=np.max)
+    fig, ax = plt.subplots(figsize=(max(6.0, audio.duration_s * 0.8), 4.0))
+    ax.imshow(db, origin="lower", aspect="auto", cmap="magma", vmin=-80, vmax=0,
+              extent=(0, db.shape[1] * hop / ANALYSIS_RATE_HZ, low - 0.5, low + 83.5))
+    for note in score:
+        if note.pitch is not None:
+            ax.add_patch(plt.Rectangle((note.onset_s, note.pitch - 0.5), max(note.duration_s, 0.03),
+                                       1.0, fill=False, edgecolor="cyan", linewidth=1.2))
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("MIDI pitch")
+    ax.set_title(f"{len(score)} heard notes")
+    fig.tight_layout()
+    target = atomic_write(Path(path), lambda tmp: fig.savefig(str(tmp), format="png", dpi=100))
+    plt.close(fig)
+    return target

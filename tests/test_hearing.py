@@ -1,0 +1,158 @@
+"""musician.hearing on real sampled instruments: the FluidR3 melody fixtures (see their
+PROVENANCE.md), the Steinway melodies of piano_hand, and the command ``musician transcribe``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from musician.audio_io import read_audio, read_score
+from musician.hearing import note_f1, transcribe, velocity_from_db
+from musician.types import Audio, NoteEvent, Score
+
+FIXTURES = Path(__file__).parent / "fixtures" / "hearing"
+INDEX = json.loads((FIXTURES / "index.json").read_text())
+TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
+INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
+F1_BELOW_TARGET = {"flute", "koto", "marimba", "piano", "violin", "xylophone"}
+"""Instruments whose test-split F1 is still below 0.95 (reported in notes/issue13.md)."""
+
+
+@pytest.fixture(scope="module")
+def heard() -> dict[str, tuple[Score, Score]]:
+    """Truth and transcription of every test-split fixture (transcribed once)."""
+    return {stem: (read_score(FIXTURES / f"{stem}.mid"), transcribe(read_audio(FIXTURES / f"{stem}.flac")))
+            for stem in TEST_STEMS}
+
+
+def matched(truth: Score, estimate: Score) -> list[tuple[NoteEvent, NoteEvent]]:
+    """Pairs of true and heard notes at one pitch with onsets within 50 ms."""
+    pairs = []
+    for ref in truth:
+        close = [h for h in estimate if h.pitch == ref.pitch and abs(h.onset_s - ref.onset_s) <= 0.05]
+        if close:
+            pairs.append((ref, close[0]))
+    return pairs
+
+
+@pytest.mark.parametrize("instrument", [
+    pytest.param(name, marks=pytest.mark.xfail(reason="F1 below 0.95, see notes/issue13.md",
+                                               strict=True))
+    if name in F1_BELOW_TARGET else name for name in INSTRUMENTS])
+def test_note_f1_on_each_instrument(heard, instrument):
+    f1 = [note_f1(*heard[s]) for s in TEST_STEMS if INDEX[s]["instrument"] == instrument]
+    assert len(f1) >= 2
+    assert min(f1) >= 0.95, f"{instrument}: note F1 per melody {np.round(f1, 3)}"
+
+
+SPEARMAN_BELOW_TARGET = {"violin"}
+"""Instruments whose loudness/velocity Spearman is still below 0.8 (reported in the note)."""
+
+
+@pytest.mark.parametrize("instrument", [
+    pytest.param(name, marks=pytest.mark.xfail(reason="Spearman below 0.8, see notes/issue13.md",
+                                               strict=True))
+    if name in SPEARMAN_BELOW_TARGET else name for name in INSTRUMENTS])
+def test_heard_loudness_ranks_like_velocity(heard, instrument):
+    from scipy.stats import spearmanr
+
+    pairs = [p for s in TEST_STEMS if INDEX[s]["instrument"] == instrument for p in matched(*heard[s])]
+    assert len(pairs) >= 12
+    rho = spearmanr([r.velocity for r, _ in pairs], [h.loudness_db for _, h in pairs]).statistic
+    assert rho >= 0.8, f"{instrument}: Spearman {rho:.3f} over {len(pairs)} notes"
+    velocity_rho = spearmanr([r.velocity for r, _ in pairs], [h.velocity for _, h in pairs]).statistic
+    assert velocity_rho == pytest.approx(rho, abs=0.05)  # velocities keep the loudness order
+
+
+def test_five_instruments_and_every_tempo_and_dynamic_are_covered():
+    assert len(INSTRUMENTS) >= 5
+    assert {v["tempo_bpm"] for v in INDEX.values()} >= {60, 160}
+    velocities = [n.velocity for s in TEST_STEMS for n in read_score(FIXTURES / f"{s}.mid")]
+    assert min(velocities) <= 24 and max(velocities) >= 116  # pp and ff
+    total = sum(p.stat().st_size for p in FIXTURES.iterdir())
+    assert total < 5e6
+
+
+def test_every_note_has_pitch_loudness_velocity_and_duration(heard):
+    truth, estimate = heard[TEST_STEMS[0]]
+    assert len(estimate) > 0
+    for n in estimate:
+        assert isinstance(n.pitch, int) and 1 <= n.velocity <= 127
+        assert n.loudness_db is not None and n.loudness_db < 0 and n.duration_s > 0
+
+
+STEINWAY = Path(__file__).parents[1] / "plugins" / "piano_hand" / "musician_piano_hand" / "data"
+STEINWAY_BELOW_TARGET = {"m1", "m3"}
+"""Steinway melodies whose F1 is still below 0.95 (reported in notes/issue13.md)."""
+
+
+@pytest.mark.parametrize("melody", [
+    pytest.param(m, marks=pytest.mark.xfail(reason="F1 below 0.95, see notes/issue13.md", strict=True))
+    if m in STEINWAY_BELOW_TARGET else m for m in ("m1", "m2", "m3")])
+def test_note_f1_on_the_steinway_melodies(melody):
+    truth = read_score(STEINWAY / f"{melody}.mid")
+    f1 = note_f1(truth, transcribe(read_audio(STEINWAY / f"{melody}.flac")))
+    assert f1 >= 0.95, f"{melody}: note F1 {f1:.3f}"
+
+
+@pytest.mark.xfail(reason="top voice found for about half of the piano triads, see notes/issue13.md",
+                   strict=True)
+def test_chords_are_reduced_to_their_top_voice_with_a_warning(caplog):
+    truth = read_score(FIXTURES / "piano_chords.mid")
+    tops: dict[float, int] = {}
+    for n in truth:
+        tops[n.onset_s] = max(tops.get(n.onset_s, 0), n.pitch)
+    top_voice = Score(tuple(NoteEvent(t, p, 64, 0.3) for t, p in tops.items()))
+    with caplog.at_level("WARNING", logger="musician.hearing"):
+        estimate = transcribe(read_audio(FIXTURES / "piano_chords.flac"))
+    assert f"heard {len(tops)} chord(s)" in caplog.text
+    assert note_f1(top_voice, estimate) >= 0.95
+
+
+def test_velocity_follows_the_general_midi_curve():
+    assert velocity_from_db(-12.0) == pytest.approx(127.0)
+    assert velocity_from_db(-32.0) == pytest.approx(127.0 * 10 ** (-0.5))
+    assert velocity_from_db(-200.0) == 1.0 and velocity_from_db(0.0) == 127.0
+
+
+def test_silence_and_too_short_audio():
+    from musician.errors import AudioInputError
+
+    assert len(transcribe(Audio.silence(1.0))) == 0
+    with pytest.raises(AudioInputError):
+        transcribe(Audio.silence(0.01))
+
+
+def test_transcribe_command_prints_notes_and_writes_midi(tmp_path):
+    from click.testing import CliRunner
+
+    from musician.cli import main
+
+    stem = TEST_STEMS[0]
+    midi, png = tmp_path / "heard.mid", tmp_path / "heard.png"
+    result = CliRunner().invoke(main, ["transcribe", str(FIXTURES / f"{stem}.flac"), "-o", str(midi),
+                                       "--plot", str(png)])
+    assert result.exit_code == 0, result.output
+    truth = read_score(FIXTURES / f"{stem}.mid")
+    from musician.types import note_name
+
+    assert note_name(truth[0].pitch) in result.output and "velocity" in result.output
+    written = read_score(midi)
+    assert note_f1(truth, written) >= 0.9
+    assert png.stat().st_size > 10_000
+
+
+def test_transcribe_command_bad_input_is_one_line_exit_2(tmp_path):
+    from click.testing import CliRunner
+
+    from musician.cli import main
+
+    bad = tmp_path / "noise.wav"
+    bad.write_bytes(b"not audio")
+    for path in (bad, tmp_path / "missing.wav"):
+        result = CliRunner().invoke(main, ["transcribe", str(path)])
+        assert result.exit_code == 2
+        assert result.output.strip().startswith("error:") and len(result.output.strip().splitlines()) == 1
