@@ -173,9 +173,12 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 rise = np.diff(partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1])
                 bounds.append(start + lo + int(np.argmax(rise)))
     kept: list[int] = []
-    for b in sorted(set(bounds)):  # two onsets closer than the shortest note are one
-        if not kept or b - kept[-1] >= min_frames:
-            kept.append(b)
+    for b in sorted(set(bounds)):
+        if kept and b - kept[-1] < min_frames:
+            continue  # two onsets closer than the shortest note are one
+        if kept and b - kept[-1] < attack and b < n and level_db[b] >= level_db[kept[-1]:b].max():
+            continue  # the sound is still rising: a second flux peak of one slow attack
+        kept.append(b)
     bounds = [b for b in kept if b < n] + [n]
     loudest_db = float(level_db.max())
     notes: list[NoteEvent] = []
