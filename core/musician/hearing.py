@@ -70,6 +70,8 @@ class HearingSettings:
     """Such a note is placed at the level minimum up to this long before its pitch is heard."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
+    masked_rise_db: float = 6.0
+    """An onset whose level rises less than this is a note masked by one still ringing."""
     chord_salience: float = 0.5
     """A second pitch starting with a note makes it a chord if its harmonic salience is at least
     this fraction of the first's."""
@@ -197,6 +199,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         pitch = int(np.round(np.median(pitches)))
         if spectrum is not None and start > 0:
             pitch = newest_pitch(spectrum, pitches, start, top, s)
+        rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         if spectrum is not None:
             chord = chord_pitches(spectrum, start, top, s)
             # a chord, whose notes pYIN did not hear (it hears their common subharmonic):
@@ -204,7 +207,11 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             if len(chord) > 1 and not {pitch - 12, pitch, pitch + 12} & set(chord):
                 pitch = max(chord)
                 chords += 1
-        rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
+            # a soft note under a louder one still ringing: pYIN hears the mixture, the
+            # spectrum that rose at the onset hears the new note
+            elif (start > 0 and rise_db < s.masked_rise_db and chord
+                  and chord[0] not in {pitch - 12, pitch, pitch + 12}):
+                pitch = chord[0]
         if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
             last = notes.pop()
