@@ -158,7 +158,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     attacks = [int(a) for a in onsets if a < n]
     if not attacks or attacks[0] > 0:
         attacks = [0] + attacks  # a note may sound from the start (no attack heard)
-    bounds = []
+    bounds: list[int] = []
+    legato: dict[int, tuple[int, int]] = {}  # bound -> (pitch, frame where it was first heard)
     for start, stop in zip(attacks, attacks[1:] + [n]):
         bounds.append(start)
         peak_db = float(level_db[start:min(stop, start + attack)].max())
@@ -170,10 +171,14 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 lo = max(min_frames, change - int(round(s.legato_backtrack_s / frame_s)))
                 if spectrum is None:
                     bounds.append(start + change)
+                    legato[start + change] = (int(np.nanmedian(loud[change:change + settle]).round()),
+                                              start + change)
                     continue
                 new_pitch = float(np.nanmedian(loud[change:change + settle]))
                 rise = np.diff(partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1])
-                bounds.append(start + lo + int(np.argmax(rise)))
+                begin = start + lo + int(np.argmax(rise))
+                bounds.append(begin)
+                legato[begin] = (int(round(new_pitch)), start + change)
     kept: list[int] = []
     for b in sorted(set(bounds)):
         if kept and b - kept[-1] < min_frames:
@@ -186,6 +191,15 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     notes: list[NoteEvent] = []
     chords = 0
     for start, stop in zip(bounds[:-1], bounds[1:]):
+        if start in legato:  # a pitch change without an attack: its pitch is known
+            pitch, heard = legato[start]
+            peak_db = float(level_db[heard:min(stop, heard + attack)].max(initial=-120.0))
+            if peak_db < loudest_db - s.floor_db:
+                continue
+            notes.append(NoteEvent(onset_s=start * frame_s, pitch=pitch,
+                                   velocity=velocity_from_db(peak_db),
+                                   duration_s=(stop - start) * frame_s, loudness_db=peak_db))
+            continue
         peak_db = float(level_db[start:min(stop, start + attack)].max())
         if peak_db < loudest_db - s.floor_db:
             continue
