@@ -47,7 +47,7 @@ class HearingSettings:
     """Highest fundamental searched (about C#7)."""
     hop_s: float = 0.0116
     """Analysis hop (256 samples at 22.05 kHz)."""
-    pitch_resolution: float = 0.2
+    pitch_resolution: float = 0.25
     """pYIN pitch-bin width in semitones."""
     onset_threshold: float = 0.06
     """Onset-strength peak prominence, as a fraction of the recording's largest onset strength."""
@@ -59,6 +59,9 @@ class HearingSettings:
     """Window after an onset in which the note's loudness is measured."""
     backtrack_s: float = 0.05
     """An onset moves back at most this far, to where the level starts rising."""
+    noise_jump_db: float = 3.0
+    """An onset after which the level rises less than this within 35 ms is a noise, not an attack,
+    when a real attack follows within ``attack_window_s``."""
     floor_db: float = 60.0
     """Sound this far below the loudest attack is not a note."""
     settle_s: float = 0.1
@@ -156,7 +159,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     attack = max(1, int(round(s.attack_window_s / frame_s)))
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
     attacks = [int(a) for a in onsets if a < n]
-    if not attacks or attacks[0] > 0:
+    attack_at_start = bool(attacks) and attacks[0] == 0
+    if not attack_at_start:
         attacks = [0] + attacks  # a note may sound from the start (no attack heard)
     bounds: list[int] = []
     legato: dict[int, tuple[int, int]] = {}  # bound -> (pitch, frame where it was first heard)
@@ -184,7 +188,12 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         if kept and b - kept[-1] < min_frames:
             continue  # two onsets closer than the shortest note are one
         if kept and b - kept[-1] < attack and b < n and level_db[b] >= level_db[kept[-1]:b].max():
-            continue  # the sound is still rising: a second flux peak of one slow attack
+            # the sound is still rising: one attack, a slow one with two flux peaks (it starts
+            # at the first), or a noise before a strike (the level hardly rose after the first)
+            if (kept[-1] == 0 and not attack_at_start
+                    or jump(level_db, kept[-1], n) < s.noise_jump_db) and kept[-1] not in legato:
+                kept[-1] = b
+            continue
         kept.append(b)
     bounds = [b for b in kept if b < n] + [n]
     loudest_db = float(level_db.max())
@@ -297,6 +306,11 @@ def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, s
         return median
     best = max(rises, key=lambda p: (rises[p], -p))
     return best if rises[best] > rises.get(median, -np.inf) + s.rise_margin_db else median
+
+
+def jump(level_db: np.ndarray, frame: int, n: int, frames: int = 3) -> float:
+    """Rise of the level in dB over the ``frames`` frames after ``frame``."""
+    return float(level_db[min(frame + frames, n - 1)] - level_db[frame])
 
 
 def partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
