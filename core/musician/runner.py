@@ -9,6 +9,7 @@ writes the run directory::
         config.json    resolved configuration
         meta.json      seed, versions, start/end time, wall time
         metrics.json   the evaluator's metrics (written last, atomically)
+        heard.mid      what the plugin's percept extractor heard in an audio target
         audio/         target.wav, performance.wav, and the learner's artifacts
         plots/         the evaluator's figures
         model/         the fitted learner
@@ -247,6 +248,8 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
                     Score(result.target.percepts), np.random.default_rng(seed))
             if target_audio is not None:
                 audio_io.write_audio(audio_dir / "target.wav", target_audio)
+            if result.target.audio is not None:  # what the robot heard in it, through its ears
+                audio_io.write_score(run_dir / "heard.mid", Score(result.target.percepts))
             audio_io.write_audio(audio_dir / "performance.wav", result.performance.audio)
             for name, audio in result.artifacts.items():
                 audio_io.write_audio(audio_dir / f"{name}.wav", audio)
