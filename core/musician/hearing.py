@@ -169,10 +169,15 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         peak_db = float(level_db[start:min(stop, start + attack)].max())
         loud = np.where(level_db[start:stop] > peak_db - s.legato_range_db, midi[start:stop], np.nan)
         settle = max(min_frames, int(round(s.settle_s / frame_s)))
+        previous = 0
         for change in pitch_changes(loud, settle):
             if settle <= change <= stop - start - min_frames:
-                # the new note began where its own partials rose fastest
-                lo = max(min_frames, change - int(round(s.legato_backtrack_s / frame_s)))
+                # the new note began where its own partials rose fastest, after the last note
+                lo = max(min_frames, previous + min_frames,
+                         change - int(round(s.legato_backtrack_s / frame_s)))
+                previous = change
+                if lo > change:
+                    continue
                 if spectrum is None:
                     bounds.append(start + change)
                     legato[start + change] = (int(np.nanmedian(loud[change:change + settle]).round()),
