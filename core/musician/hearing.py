@@ -57,6 +57,10 @@ class HearingSettings:
     """A note ends where the level falls this far below its attack peak."""
     attack_window_s: float = 0.15
     """Window after an onset in which the note's loudness is measured."""
+    weak_onset_threshold: float = 0.015
+    """Prominence (same scale) of weak onsets, kept where a new pitch starts."""
+    weak_onset_rise_db: float = 10.0
+    """How much the new pitch's fundamental must rise at a weak onset."""
     backtrack_s: float = 0.05
     """An onset moves back at most this far, to where the level starts rising."""
     noise_jump_db: float = 3.0
@@ -124,13 +128,17 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     midi[good] = 69.0 + 12.0 * np.log2(f0[:n][good] / 440.0)
     S = np.abs(librosa.stft(y, n_fft=4096, hop_length=hop))[:, :n]
     spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
+    weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold)
+    onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s))
     notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum)
     return Score(tuple(notes))
 
 
-def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings) -> np.ndarray:
+def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings,
+                  threshold: float | None = None) -> np.ndarray:
     """Frame indices of note onsets: peaks of the mel spectral flux (librosa ``onset_strength``),
-    at least ``s.min_note_s`` apart and above ``s.onset_threshold`` times the largest peak."""
+    at least ``s.min_note_s`` apart, of prominence above ``threshold`` (default
+    ``s.onset_threshold``) times the largest peak."""
     import librosa
     from scipy.signal import find_peaks
 
@@ -138,7 +146,8 @@ def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings) -> np.nd
     if envelope.max() <= 0:
         return np.zeros(0, int)
     distance = max(1, int(round(s.min_note_s * sr / hop)))
-    peaks, _ = find_peaks(envelope, prominence=s.onset_threshold * envelope.max(),
+    threshold = s.onset_threshold if threshold is None else threshold
+    peaks, _ = find_peaks(envelope, prominence=threshold * envelope.max(),
                           distance=distance)
     if s.backtrack_s <= 0 or len(peaks) == 0:
         return peaks.astype(int)
@@ -147,6 +156,31 @@ def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings) -> np.nd
     early = librosa.onset.onset_backtrack(peaks, rms)
     limit = max(1, int(round(s.backtrack_s * sr / hop)))
     return np.maximum(np.maximum(early, peaks - limit), 0).astype(int)
+
+
+def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray,
+                          spectrum: tuple[np.ndarray, np.ndarray], frame_s: float,
+                          s: HearingSettings) -> list[int]:
+    """Weak onsets (flux peaks too small alone) at which a new pitch starts: its fundamental
+    rises by ``s.weak_onset_rise_db`` and it is not the pitch pYIN heard just before. These are
+    soft notes under louder ones still ringing."""
+    min_frames = max(2, int(round(s.min_note_s / frame_s)))
+    n = len(midi)
+    confirmed = []
+    for c in (int(w) for w in weak):
+        if c < 3 or c + 4 >= n or (len(strong) and np.min(np.abs(strong - c)) < min_frames):
+            continue
+        found = chord_pitches(spectrum, c, c + 1, s, max_notes=1)
+        if not found:
+            continue
+        level = partials_db(spectrum, found[0], 1)
+        before = midi[max(0, c - 4):c]
+        before = before[np.isfinite(before)]
+        old = int(np.round(np.median(before))) if len(before) else None
+        if level[c + 1:c + 4].mean() - level[c - 3:c].mean() >= s.weak_onset_rise_db and \
+                found[0] != old:
+            confirmed.append(c)
+    return confirmed
 
 
 def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, frame_s: float,
