@@ -66,7 +66,7 @@ class HearingSettings:
     noise_jump_db: float = 3.0
     """An onset after which the level rises less than this within 35 ms is a noise, not an attack,
     when a real attack follows within ``attack_window_s``."""
-    floor_db: float = 60.0
+    floor_db: float = 45.0
     """Sound this far below the loudest attack is not a note."""
     settle_s: float = 0.1
     """A pitch change without an attack must hold this long, and come this long after the last
@@ -77,6 +77,8 @@ class HearingSettings:
     """Such a note is placed at the level minimum up to this long before its pitch is heard."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
+    new_partial_db: float = 4.0
+    """... and is no note at all unless its pitch's fundamental rises this much."""
     masked_rise_db: float = 6.0
     """An onset whose level rises less than this is a note masked by one still ringing."""
     chord_salience: float = 0.5
@@ -271,9 +273,12 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 chords += 1
             # a soft note under a louder one still ringing: pYIN hears the mixture, the
             # spectrum that rose at the onset hears the new note
-            elif (start > 0 and rise_db < s.masked_rise_db and chord
-                  and chord[0] not in {pitch - 12, pitch, pitch + 12}):
-                pitch = chord[0]
+            elif start > 0 and rise_db < s.masked_rise_db:
+                if chord and chord[0] not in {pitch - 12, pitch, pitch + 12}:
+                    pitch = chord[0]
+                own = partials_db(spectrum, pitch, 1)
+                if own[top:top + 3].mean() - own[max(0, start - 3):start].mean() < s.new_partial_db:
+                    continue  # no level rise and no new partial: a flux peak in noise
         if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
             last = notes.pop()
