@@ -17,7 +17,7 @@ FIXTURES = Path(__file__).parent / "fixtures" / "hearing"
 INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
-F1_BELOW_TARGET = {"flute", "koto", "marimba", "violin"}
+F1_BELOW_TARGET = {"flute", "koto", "violin"}
 """Instruments whose test-split F1 is still below 0.95 (reported in notes/issue13.md)."""
 
 
