@@ -4,8 +4,13 @@ The transcriber is librosa's probabilistic YIN (pYIN, Mauch & Dixon 2014) for th
 frequency, and an onset detector on the spectral flux of a log-magnitude mel spectrogram
 (librosa's ``onset_strength``) for where notes begin. Each note runs from one onset to the next
 (or to where the sound fades); its pitch is the median pYIN pitch over its voiced frames, rounded
-to the nearest MIDI number; an onset whose segment has no stable pitch is dropped, and two
-segments of one pitch with no new attack between them are joined.
+to the nearest MIDI number. On top of that, from the magnitude spectrogram:
+
+* a pitch change without an attack (legato) starts a note where the new pitch's partials rise;
+* a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
+  ringing), and such a masked note takes the pitch that rose, not pYIN's mixture;
+* a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
+  with no new attack between them are joined.
 
 Loudness of a note is the largest RMS level, in dB re full scale (dBFS), in the first
 ``attack_window_s`` seconds after its onset. The MIDI velocity is estimated from it by inverting
@@ -13,15 +18,16 @@ the General-MIDI loudness curve ``L = L_127 + 40 log10(v / 127)`` with ``L_127``
 :data:`VELOCITY_127_DBFS`; on a recording of arbitrary gain only the velocities' order and
 differences mean anything.
 
-Chords are reduced to their top voice (see :func:`count_top_voice_reductions`), with a warning that
-gives the count. Units: seconds, Hz, dBFS.
+Chords are reduced to their top voice (:func:`chord_pitches`: iterative harmonic salience on the
+spectrum that rose at the onset), with a warning that gives the count. Settings were tuned on the
+development split of ``tests/fixtures/hearing``. Units: seconds, Hz, dBFS.
 """
 
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
