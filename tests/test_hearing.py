@@ -121,8 +121,10 @@ def test_chords_are_reduced_to_their_top_voice_with_a_warning(caplog):
 
 
 def test_velocity_follows_the_general_midi_curve():
-    assert velocity_from_db(-12.0) == pytest.approx(127.0)
-    assert velocity_from_db(-32.0) == pytest.approx(127.0 * 10 ** (-0.5))
+    from musician.hearing import VELOCITY_127_DBFS
+
+    assert velocity_from_db(VELOCITY_127_DBFS) == pytest.approx(127.0)
+    assert velocity_from_db(VELOCITY_127_DBFS - 20.0) == pytest.approx(127.0 * 10 ** (-0.5))
     assert velocity_from_db(-200.0) == 1.0 and velocity_from_db(0.0) == 127.0
 
 

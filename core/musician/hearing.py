@@ -39,8 +39,9 @@ log = logging.getLogger(__name__)
 
 ANALYSIS_RATE_HZ = 22050
 """Audio is resampled to this rate before analysis (pitches up to C7 stay well below Nyquist)."""
-VELOCITY_127_DBFS = -12.0
-"""Attack RMS level, in dBFS, heard as MIDI velocity 127 (calibrated on the FluidR3 fixtures)."""
+VELOCITY_127_DBFS = -17.5
+"""Attack RMS level, in dBFS, heard as MIDI velocity 127: the median over the development
+fixtures of ``L - 40 log10(v / 127)`` (-17.6 dB, interquartile range -22.5 to -13.8)."""
 
 
 @dataclass(frozen=True)
