@@ -1,0 +1,463 @@
+"""Hearing in the core: transcribe a monophonic recording of any instrument into a :class:`Score`.
+
+The transcriber is librosa's probabilistic YIN (pYIN, Mauch & Dixon 2014) for the fundamental
+frequency, and an onset detector on the spectral flux of a log-magnitude mel spectrogram
+(librosa's ``onset_strength``) for where notes begin. Each note runs from one onset to the next
+(or to where the sound fades); its pitch is the median pYIN pitch over its voiced frames, rounded
+to the nearest MIDI number. On top of that, from the magnitude spectrogram:
+
+* a pitch change without an attack (legato) starts a note where the new pitch's partials rise;
+* a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
+  ringing), and such a masked note takes the pitch that rose, not pYIN's mixture;
+* a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
+  with no new attack between them are joined.
+
+Loudness of a note is the largest RMS level, in dB re full scale (dBFS), in the first
+``attack_window_s`` seconds after its onset. The MIDI velocity is estimated from it by inverting
+the General-MIDI loudness curve ``L = L_127 + 40 log10(v / 127)`` with ``L_127`` =
+:data:`VELOCITY_127_DBFS`; on a recording of arbitrary gain only the velocities' order and
+differences mean anything.
+
+Chords are reduced to their top voice (:func:`chord_pitches`: iterative harmonic salience on the
+spectrum that rose at the onset), with a warning that gives the count. Settings were tuned on the
+development split of ``tests/fixtures/hearing``. Units: seconds, Hz, dBFS.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from musician.errors import AudioInputError
+from musician.types import Audio, NoteEvent, Score
+
+log = logging.getLogger(__name__)
+
+ANALYSIS_RATE_HZ = 22050
+"""Audio is resampled to this rate before analysis (pitches up to C7 stay well below Nyquist)."""
+VELOCITY_127_DBFS = -17.5
+"""Attack RMS level, in dBFS, heard as MIDI velocity 127: the median over the development
+fixtures of ``L - 40 log10(v / 127)`` (-17.6 dB, interquartile range -22.5 to -13.8)."""
+
+
+@dataclass(frozen=True)
+class HearingSettings:
+    """Parameters of :func:`transcribe` (frequencies in Hz, times in s, levels in dB)."""
+
+    fmin_hz: float = 60.0
+    """Lowest fundamental searched (about B1)."""
+    fmax_hz: float = 2200.0
+    """Highest fundamental searched (about C#7)."""
+    hop_s: float = 0.0116
+    """Analysis hop (256 samples at 22.05 kHz)."""
+    pitch_resolution: float = 0.25
+    """pYIN pitch-bin width in semitones."""
+    onset_threshold: float = 0.06
+    """Onset-strength peak prominence, as a fraction of the recording's largest onset strength."""
+    min_note_s: float = 0.06
+    """Shortest note; onsets closer than this are one onset."""
+    silence_db: float = 40.0
+    """A note ends where the level falls this far below its attack peak."""
+    attack_window_s: float = 0.15
+    """Window after an onset in which the note's loudness is measured."""
+    weak_onset_threshold: float = 0.015
+    """Prominence (same scale) of weak onsets, kept where a new pitch starts."""
+    weak_onset_rise_db: float = 10.0
+    """How much the new pitch's fundamental must rise at a weak onset."""
+    backtrack_s: float = 0.05
+    """An onset moves back at most this far, to where the level starts rising."""
+    noise_jump_db: float = 3.0
+    """An onset after which the level rises less than this within 35 ms is a noise, not an attack,
+    when a real attack follows within ``attack_window_s``."""
+    floor_db: float = 45.0
+    """Sound this far below the loudest attack is not a note."""
+    settle_s: float = 0.1
+    """A pitch change without an attack must hold this long, and come this long after the last
+    attack (pitch scoops at a note's start are not notes)."""
+    legato_range_db: float = 35.0
+    """A pitch change without an attack starts a new note only this close to the attack level."""
+    legato_backtrack_s: float = 0.3
+    """Such a note is placed at the level minimum up to this long before its pitch is heard."""
+    rise_margin_db: float = 6.0
+    """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
+    new_partial_db: float = 4.0
+    """... and is no note at all unless its pitch's fundamental rises this much."""
+    masked_rise_db: float = 6.0
+    """An onset whose level rises less than this is a note masked by one still ringing."""
+    chord_salience: float = 0.5
+    """A second pitch starting with a note makes it a chord if its harmonic salience is at least
+    this fraction of the first's."""
+    rejoin_rise_db: float = 6.0
+    """Two same-pitch segments are joined unless the level rises this much at the second."""
+
+
+PitchTracker = Callable[[np.ndarray, int, int, "HearingSettings"], tuple[np.ndarray, np.ndarray]]
+"""``(y, sr, hop, settings) -> (f0_hz, voiced)``: per frame (centred, ``hop`` samples apart), the
+fundamental in Hz and whether the frame is voiced."""
+
+
+def pyin_pitch(y: np.ndarray, sr: int, hop: int, s: "HearingSettings"
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The default :data:`PitchTracker`: librosa's pYIN (46 ms frames at 22.05 kHz)."""
+    import librosa
+
+    f0, voiced, _ = librosa.pyin(y, fmin=s.fmin_hz, fmax=s.fmax_hz, sr=sr, frame_length=1024,
+                                 hop_length=hop, resolution=s.pitch_resolution, n_thresholds=50)
+    return f0, voiced
+
+
+def transcribe(audio: Audio, settings: HearingSettings | None = None,
+               pitch_tracker: PitchTracker = pyin_pitch) -> Score:
+    """The notes of a monophonic recording: onset, duration, pitch, loudness (dBFS), velocity.
+
+    Raises :class:`~musician.errors.AudioInputError` for audio too short to analyse.
+    """
+    import librosa
+
+    s = settings or HearingSettings()
+    y = np.asarray(audio.samples, np.float32)
+    if audio.sample_rate != ANALYSIS_RATE_HZ:
+        y = librosa.resample(y, orig_sr=audio.sample_rate, target_sr=ANALYSIS_RATE_HZ)
+    sr = ANALYSIS_RATE_HZ
+    hop = max(1, int(round(s.hop_s * sr)))
+    if len(y) < 4 * hop + 1024:
+        raise AudioInputError(f"audio of {audio.duration_s:.3f} s is too short to transcribe",
+                              hint="give at least 0.1 s of sound")
+    f0, voiced = pitch_tracker(y, sr, hop, s)
+    rms = librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
+    level_db = 20.0 * np.log10(np.maximum(rms, 1e-6))
+    onsets = detect_onsets(y, sr, hop, s)
+    n = min(len(f0), len(level_db))
+    midi = np.full(n, np.nan)
+    good = voiced[:n] & np.isfinite(f0[:n])
+    midi[good] = 69.0 + 12.0 * np.log2(f0[:n][good] / 440.0)
+    S = np.abs(librosa.stft(y, n_fft=4096, hop_length=hop))[:, :n]
+    spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
+    weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold)
+    onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s))
+    notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum)
+    return Score(tuple(notes))
+
+
+def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings,
+                  threshold: float | None = None) -> np.ndarray:
+    """Frame indices of note onsets: peaks of the mel spectral flux (librosa ``onset_strength``),
+    at least ``s.min_note_s`` apart, of prominence above ``threshold`` (default
+    ``s.onset_threshold``) times the largest peak."""
+    import librosa
+    from scipy.signal import find_peaks
+
+    envelope = librosa.onset.onset_strength(y=y, sr=sr, hop_length=hop, lag=1, max_size=3)
+    if envelope.max() <= 0:
+        return np.zeros(0, int)
+    distance = max(1, int(round(s.min_note_s * sr / hop)))
+    threshold = s.onset_threshold if threshold is None else threshold
+    peaks, _ = find_peaks(envelope, prominence=threshold * envelope.max(),
+                          distance=distance)
+    if s.backtrack_s <= 0 or len(peaks) == 0:
+        return peaks.astype(int)
+    # An attack is heard where the sound starts to rise, not where it rises fastest.
+    rms = librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
+    early = librosa.onset.onset_backtrack(peaks, rms)
+    limit = max(1, int(round(s.backtrack_s * sr / hop)))
+    return np.maximum(np.maximum(early, peaks - limit), 0).astype(int)
+
+
+def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray,
+                          spectrum: tuple[np.ndarray, np.ndarray], frame_s: float,
+                          s: HearingSettings) -> list[int]:
+    """Weak onsets (flux peaks too small alone) at which a new pitch starts: its fundamental
+    rises by ``s.weak_onset_rise_db`` and it is not the pitch pYIN heard just before. These are
+    soft notes under louder ones still ringing."""
+    min_frames = max(2, int(round(s.min_note_s / frame_s)))
+    n = len(midi)
+    confirmed = []
+    for c in (int(w) for w in weak):
+        if c < 3 or c + 4 >= n or (len(strong) and np.min(np.abs(strong - c)) < min_frames):
+            continue
+        found = chord_pitches(spectrum, c, c + 1, s, max_notes=1)
+        if not found:
+            continue
+        level = partials_db(spectrum, found[0], 1)
+        before = midi[max(0, c - 4):c]
+        before = before[np.isfinite(before)]
+        old = int(np.round(np.median(before))) if len(before) else None
+        if level[c + 1:c + 4].mean() - level[c - 3:c].mean() >= s.weak_onset_rise_db and \
+                found[0] != old:
+            confirmed.append(c)
+    return confirmed
+
+
+def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, frame_s: float,
+                  s: HearingSettings, spectrum: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> list[NoteEvent]:
+    """Notes from onset frames, a per-frame fractional MIDI pitch (nan where unvoiced), a
+    per-frame level in dBFS and the magnitude spectrogram ``(S, freqs_hz)`` with the same frames
+    (used to place legato notes; without it they start where their pitch is first heard)."""
+    n = len(midi)
+    attack = max(1, int(round(s.attack_window_s / frame_s)))
+    min_frames = max(2, int(round(s.min_note_s / frame_s)))
+    attacks = [int(a) for a in onsets if a < n]
+    attack_at_start = bool(attacks) and attacks[0] == 0
+    if not attack_at_start:
+        attacks = [0] + attacks  # a note may sound from the start (no attack heard)
+    bounds: list[int] = []
+    legato: dict[int, tuple[int, int]] = {}  # bound -> (pitch, frame where it was first heard)
+    for start, stop in zip(attacks, attacks[1:] + [n]):
+        bounds.append(start)
+        peak_db = float(level_db[start:min(stop, start + attack)].max())
+        loud = np.where(level_db[start:stop] > peak_db - s.legato_range_db, midi[start:stop], np.nan)
+        settle = max(min_frames, int(round(s.settle_s / frame_s)))
+        previous = 0
+        for change in pitch_changes(loud, settle):
+            if settle <= change <= stop - start - min_frames:
+                # the new note began where its own partials rose fastest, after the last note
+                lo = max(min_frames, previous + min_frames,
+                         change - int(round(s.legato_backtrack_s / frame_s)))
+                previous = change
+                if lo > change:
+                    continue
+                if spectrum is None:
+                    bounds.append(start + change)
+                    legato[start + change] = (int(np.nanmedian(loud[change:change + settle]).round()),
+                                              start + change)
+                    continue
+                new_pitch = float(np.nanmedian(loud[change:change + settle]))
+                rise = np.diff(partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1])
+                begin = start + lo + int(np.argmax(rise))
+                bounds.append(begin)
+                legato[begin] = (int(round(new_pitch)), start + change)
+    kept: list[int] = []
+    for b in sorted(set(bounds)):
+        if kept and b - kept[-1] < min_frames:
+            continue  # two onsets closer than the shortest note are one
+        if kept and b - kept[-1] < attack and b < n and level_db[b] >= level_db[kept[-1]:b].max():
+            # the sound is still rising: one attack, a slow one with two flux peaks (it starts
+            # at the first), or a noise before a strike (the level hardly rose after the first)
+            if (kept[-1] == 0 and not attack_at_start
+                    or jump(level_db, kept[-1], n) < s.noise_jump_db) and kept[-1] not in legato:
+                kept[-1] = b
+            continue
+        kept.append(b)
+    bounds = [b for b in kept if b < n] + [n]
+    loudest_db = float(level_db.max())
+    notes: list[NoteEvent] = []
+    chords = 0
+    for start, stop in zip(bounds[:-1], bounds[1:]):
+        if start in legato:  # a pitch change without an attack: its pitch is known
+            pitch, heard = legato[start]
+            peak_db = float(level_db[heard:min(stop, heard + attack)].max(initial=-120.0))
+            if peak_db < loudest_db - s.floor_db:
+                continue
+            notes.append(NoteEvent(onset_s=start * frame_s, pitch=pitch,
+                                   velocity=velocity_from_db(peak_db),
+                                   duration_s=(stop - start) * frame_s, loudness_db=peak_db))
+            continue
+        peak_db = float(level_db[start:min(stop, start + attack)].max())
+        if peak_db < loudest_db - s.floor_db:
+            continue
+        top = start + int(np.argmax(level_db[start:min(stop, start + attack)]))
+        quiet = np.nonzero(level_db[top:stop] < peak_db - s.silence_db)[0]
+        end = top + int(quiet[0]) if len(quiet) else stop
+        pitches = midi[top:end]  # from the attack's peak: the rise before it is noisy
+        pitches = pitches[np.isfinite(pitches)]
+        if len(pitches) < 2:
+            continue
+        pitch = int(np.round(np.median(pitches)))
+        if spectrum is not None and start > 0:
+            pitch = newest_pitch(spectrum, pitches, start, top, s)
+        rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
+        if spectrum is not None:
+            chord = chord_pitches(spectrum, start, top, s)
+            # a chord, whose notes pYIN did not hear (it hears their common subharmonic):
+            # keep its top voice
+            if len(chord) > 1 and not {pitch - 12, pitch, pitch + 12} & set(chord):
+                pitch = max(chord)
+                chords += 1
+            # a soft note under a louder one still ringing: pYIN hears the mixture, the
+            # spectrum that rose at the onset hears the new note
+            elif start > 0 and rise_db < s.masked_rise_db:
+                if chord and chord[0] not in {pitch - 12, pitch, pitch + 12}:
+                    pitch = chord[0]
+                own = partials_db(spectrum, pitch, 1)
+                if own[top:top + 3].mean() - own[max(0, start - 3):start].mean() < s.new_partial_db:
+                    continue  # no level rise and no new partial: a flux peak in noise
+        if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
+                and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
+            last = notes.pop()
+            notes.append(NoteEvent(last.onset_s, pitch, last.velocity,
+                                   end * frame_s - last.onset_s, None, last.loudness_db))
+            continue
+        notes.append(NoteEvent(onset_s=start * frame_s, pitch=pitch,
+                               velocity=velocity_from_db(peak_db),
+                               duration_s=(end - start) * frame_s, loudness_db=peak_db))
+    if chords:
+        log.warning("heard %d chord(s); each was reduced to its top voice", chords)
+    return notes
+
+
+def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
+                  s: HearingSettings, max_notes: int = 5) -> list[int]:
+    """MIDI pitches sounding together from onset frame ``start``, strongest first, by iterative
+    harmonic salience and cancellation (Klapuri 2006) on the magnitude that *rose* at the onset
+    (so notes still ringing from before are not counted). A pitch is kept while its salience is
+    at least ``s.chord_salience`` times the first one's; pitches at a harmonic (2 to 6) of another
+    found pitch are its partials, not notes."""
+    S, freqs = spectrum
+    before = S[:, max(0, start - 3):start].mean(axis=1) if start > 0 else np.zeros(len(freqs))
+    rose = np.maximum(S[:, top:top + 3].mean(axis=1) - before, 0.0)
+    low = int(np.ceil(69 + 12 * np.log2(s.fmin_hz / 440.0)))
+    high = int(np.floor(69 + 12 * np.log2(min(s.fmax_hz, freqs[-1] / 2) / 440.0)))
+    bins = {}
+    for q in range(low, high + 1):  # bins of each candidate's first six partials
+        f0 = 440.0 * 2.0 ** ((q - 69) / 12.0)
+        bins[q] = [np.nonzero((freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24)))[0]
+                   for k in range(1, 7) if k * f0 < freqs[-1]]
+    residual, found, first = rose.copy(), [], None
+    for _ in range(max_notes):
+        salience = {q: sum(residual[b].max() / k for k, b in enumerate(bs, 1) if len(b))
+                    for q, bs in bins.items()}
+        q = max(salience, key=salience.get)
+        if first is None:
+            first = salience[q]
+        if first <= 0 or salience[q] < s.chord_salience * first:
+            break
+        found.append(q)
+        for b in bins[q]:
+            residual[b] = 0.0
+    harmonics = {12, 19, 24, 28, 31}  # partials 2 to 6, in semitones
+    return [q for q in found if not any(q - f in harmonics for f in found)]
+
+
+def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, start: int,
+                 top: int, s: HearingSettings) -> int:
+    """The note a segment's attack added: of the pitches pYIN heard in it (and the octaves and
+    neighbours of their median), the one whose fundamental rose most across the onset frame
+    ``start`` (to the attack peak ``top``). The median pYIN pitch is kept unless another rose ``s.rise_margin_db`` more;
+    this catches a soft note heard through a louder one still ringing, where pYIN often hears the
+    old note or a common subharmonic."""
+    median = int(np.round(np.median(pitches)))
+    values, counts = np.unique(np.round(pitches).astype(int), return_counts=True)
+    candidates = {median - 12, median, median + 12} | set(values[counts >= 2].tolist())
+    before = slice(max(0, start - 3), start)
+    after = slice(top, top + 3)
+
+    def rise(pitch: int) -> float:  # the fundamental only: bars and bells are not harmonic
+        level = partials_db(spectrum, pitch, 1)
+        return float(level[after].mean() - level[before].mean())
+
+    if rise(median) > 0.0:  # pYIN's pitch is a new sound: keep it
+        return median
+    rises = {p: rise(p) for p in candidates if s.fmin_hz <= 440.0 * 2 ** ((p - 69) / 12) <= s.fmax_hz}
+    if not rises:
+        return median
+    best = max(rises, key=lambda p: (rises[p], -p))
+    return best if rises[best] > rises.get(median, -np.inf) + s.rise_margin_db else median
+
+
+def jump(level_db: np.ndarray, frame: int, n: int, frames: int = 3) -> float:
+    """Rise of the level in dB over the ``frames`` frames after ``frame``."""
+    return float(level_db[min(frame + frames, n - 1)] - level_db[frame])
+
+
+def partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
+                n_partials: int = 3, first: int = 1) -> np.ndarray:
+    """Per frame, the level in dB of ``n_partials`` harmonics of a MIDI pitch from harmonic
+    number ``first`` on (the largest bin within a quarter tone of each) in a magnitude
+    spectrogram ``(S, freqs_hz)``; -120 dB where there is nothing."""
+    S, freqs = spectrum
+    f0 = 440.0 * 2.0 ** ((pitch - 69.0) / 12.0)
+    total = np.zeros(S.shape[1])
+    for k in range(first, first + n_partials):
+        band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
+        if band.any():
+            total += S[band].max(axis=0) ** 2
+    return 10.0 * np.log10(np.maximum(total, 1e-12))
+
+
+def pitch_changes(midi: np.ndarray, min_frames: int) -> list[int]:
+    """Frames at which the rounded pitch track changes to another pitch that then holds for at
+    least ``min_frames`` frames (legato notes without a new attack)."""
+    rounded = np.where(np.isfinite(midi), np.round(np.nan_to_num(midi)), np.nan)
+    changes, current, run_pitch, run_start, run = [], np.nan, np.nan, 0, 0
+    for i, p in enumerate(rounded):
+        if not np.isfinite(p):
+            run = 0
+            continue
+        if p == run_pitch:
+            run += 1
+        else:
+            run_pitch, run_start, run = p, i, 1
+        if run == min_frames and run_pitch != current:
+            if np.isfinite(current):
+                changes.append(run_start)
+            current = run_pitch
+    return changes
+
+
+def velocity_from_db(level_db: float, velocity_127_db: float = VELOCITY_127_DBFS) -> float:
+    """MIDI velocity (1-127) of an attack level in dBFS, by the GM curve 40 log10(v / 127) dB."""
+    return float(np.clip(127.0 * 10.0 ** ((level_db - velocity_127_db) / 40.0), 1.0, 127.0))
+
+
+def note_f1(reference: Score, estimate: Score, onset_tolerance_s: float = 0.05,
+            pitch_tolerance_cents: float = 50.0) -> float:
+    """mir_eval's note F-measure (onsets within ``onset_tolerance_s``, pitch within
+    ``pitch_tolerance_cents``, offsets ignored) of an estimated score against a reference."""
+    import mir_eval
+
+    def intervals_pitches(score: Score) -> tuple[np.ndarray, np.ndarray]:
+        notes = [n for n in score if n.pitch is not None]
+        if not notes:
+            return np.zeros((0, 2)), np.zeros(0)
+        iv = np.array([[n.onset_s, n.onset_s + max(n.duration_s, 0.01)] for n in notes])
+        hz = np.array([440.0 * 2.0 ** ((n.pitch - 69) / 12.0) for n in notes])
+        return iv, hz
+
+    ref_iv, ref_hz = intervals_pitches(reference)
+    est_iv, est_hz = intervals_pitches(estimate)
+    if len(ref_hz) == 0 or len(est_hz) == 0:
+        return 1.0 if len(ref_hz) == len(est_hz) else 0.0
+    _, _, f1, _ = mir_eval.transcription.precision_recall_f1_overlap(
+        ref_iv, ref_hz, est_iv, est_hz, onset_tolerance=onset_tolerance_s,
+        pitch_tolerance=pitch_tolerance_cents, offset_ratio=None)
+    return float(f1)
+
+
+
+
+def plot_transcription(audio: Audio, score: Score, path: str | Path) -> Path:
+    """Write a PNG: the recording's constant-Q spectrogram with the heard notes drawn on it."""
+    import librosa
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from musician.audio_io import atomic_write
+
+    y = np.asarray(audio.samples, np.float32)
+    if audio.sample_rate != ANALYSIS_RATE_HZ:
+        y = librosa.resample(y, orig_sr=audio.sample_rate, target_sr=ANALYSIS_RATE_HZ)
+    hop, low = 256, 24  # C1
+    C = np.abs(librosa.cqt(y, sr=ANALYSIS_RATE_HZ, hop_length=hop, fmin=librosa.midi_to_hz(low),
+                           n_bins=84))
+    db = librosa.amplitude_to_db(C, ref=np.max)
+    fig, ax = plt.subplots(figsize=(max(6.0, audio.duration_s * 0.8), 4.0))
+    ax.imshow(db, origin="lower", aspect="auto", cmap="magma", vmin=-80, vmax=0,
+              extent=(0, db.shape[1] * hop / ANALYSIS_RATE_HZ, low - 0.5, low + 83.5))
+    for note in score:
+        if note.pitch is not None:
+            ax.add_patch(plt.Rectangle((note.onset_s, note.pitch - 0.5), max(note.duration_s, 0.03),
+                                       1.0, fill=False, edgecolor="cyan", linewidth=1.2))
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("MIDI pitch")
+    ax.set_title(f"{len(score)} heard notes")
+    fig.tight_layout()
+    target = atomic_write(Path(path), lambda tmp: fig.savefig(str(tmp), format="png", dpi=100))
+    plt.close(fig)
+    return target
