@@ -8,7 +8,8 @@ Candidates:
 * ``basic-pitch``: Spotify's pretrained note transcriber, its ONNX model (in its wheel) run by
   onnxruntime, default thresholds.
 
-The last two cannot be project dependencies (see notes/issue13.md): the script runs a candidate
+The last two cannot be project dependencies (basic-pitch pulls TensorFlow 2.15 and pins numpy
+1.26; torchcrepe imports torchaudio, none of which loads beside torch 2.13.0): the script runs a candidate
 only if it imports. To measure them anyway, unpack their wheels without dependencies into a
 folder on PYTHONPATH: ``pip download --no-deps torchcrepe resampy basic-pitch onnxruntime
 flatbuffers`` then ``unzip`` each. torchcrepe imports torchaudio for file loading only, and no

@@ -18,7 +18,8 @@ INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
 F1_BELOW_TARGET = {"flute", "koto", "violin"}
-"""Instruments whose test-split F1 is still below 0.95 (reported in notes/issue13.md)."""
+"""Instruments whose test-split F1 is still below 0.95 (measured: koto 0.936, violin 0.723,
+flute 0.708; the hearing issue stays open until they reach it)."""
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +40,7 @@ def matched(truth: Score, estimate: Score) -> list[tuple[NoteEvent, NoteEvent]]:
 
 
 @pytest.mark.parametrize("instrument", [
-    pytest.param(name, marks=pytest.mark.xfail(reason="F1 below 0.95, see notes/issue13.md",
+    pytest.param(name, marks=pytest.mark.xfail(reason="F1 below the 0.95 target (measured figures above)",
                                                strict=True))
     if name in F1_BELOW_TARGET else name for name in INSTRUMENTS])
 def test_note_f1_on_each_instrument(heard, instrument):
@@ -61,7 +62,7 @@ SPEARMAN_BELOW_TARGET: set[str] = set()
 
 
 @pytest.mark.parametrize("instrument", [
-    pytest.param(name, marks=pytest.mark.xfail(reason="Spearman below 0.8, see notes/issue13.md",
+    pytest.param(name, marks=pytest.mark.xfail(reason="Spearman below the 0.8 target",
                                                strict=True))
     if name in SPEARMAN_BELOW_TARGET else name for name in INSTRUMENTS])
 def test_heard_loudness_ranks_like_velocity(heard, instrument):
@@ -94,11 +95,11 @@ def test_every_note_has_pitch_loudness_velocity_and_duration(heard):
 
 STEINWAY = Path(__file__).parents[1] / "plugins" / "piano_hand" / "musician_piano_hand" / "data"
 STEINWAY_BELOW_TARGET = {"m3"}
-"""Steinway melodies whose F1 is still below 0.95 (reported in notes/issue13.md)."""
+"""Steinway melodies whose F1 is still below 0.95 (measured: m3 0.857, two low notes wrong)."""
 
 
 @pytest.mark.parametrize("melody", [
-    pytest.param(m, marks=pytest.mark.xfail(reason="F1 below 0.95, see notes/issue13.md", strict=True))
+    pytest.param(m, marks=pytest.mark.xfail(reason="F1 below the 0.95 target (measured figures above)", strict=True))
     if m in STEINWAY_BELOW_TARGET else m for m in ("m1", "m2", "m3")])
 def test_note_f1_on_the_steinway_melodies(melody):
     truth = read_score(STEINWAY / f"{melody}.mid")
@@ -106,7 +107,7 @@ def test_note_f1_on_the_steinway_melodies(melody):
     assert f1 >= 0.95, f"{melody}: note F1 {f1:.3f}"
 
 
-@pytest.mark.xfail(reason="3 of 8 piano triads heard as chords, see notes/issue13.md",
+@pytest.mark.xfail(reason="only 3 of 8 piano triads heard as chords, top voice right in 2",
                    strict=True)
 def test_chords_are_reduced_to_their_top_voice_with_a_warning(caplog):
     truth = read_score(FIXTURES / "piano_chords.mid")
