@@ -178,3 +178,16 @@ def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, t
     assert outcome.count("finished") == 4 - len(finished)
     assert {c: (out / "cells" / c / "metrics.json").stat().st_mtime_ns for c in finished} == stamps
     assert [r["status"] for r in read_csv(out / "results.csv")] == ["finished"] * 4
+
+
+def test_the_embedded_cluster_listens_on_loopback_only():
+    """Nothing of the embedded Ray binds to the machine's network address."""
+    from musician.sweep import start_ray
+
+    cluster = start_ray(1)  # before this process imports ray (the CLI's order)
+    import ray
+
+    try:
+        assert {n["NodeManagerAddress"] for n in ray.nodes()} == {"127.0.0.1"}
+    finally:
+        cluster.shutdown()

@@ -256,14 +256,31 @@ def _process_token() -> str:
     return _TOKEN[0]
 
 
+LOOPBACK_SWITCH = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+"""Ray's environment switch that, set to 0 before Ray is imported, makes a local node use the
+loopback address (127.0.0.1) instead of the machine's network address."""
+
+
+def _is_loopback(address: str) -> bool:
+    """True for ``auto`` and a ``host:port`` whose host is this machine's loopback."""
+    host = address.rsplit(":", 1)[0].strip("[]")
+    return address == "auto" or host in ("localhost", "::1") or host.startswith("127.")
+
+
 def start_ray(workers: int, address: str | None = None) -> RayCluster:
     """Connect to the cluster at ``address``, or start an embedded one with ``workers`` CPUs
-    whose workers import what this process imports (its ``sys.path`` as their PYTHONPATH)."""
+    whose workers import what this process imports (its ``sys.path`` as their PYTHONPATH).
+
+    Call it before this process imports ray: the loopback switch is read at Ray's import."""
+    if address is None or _is_loopback(address):
+        # a cluster on this machine listens on loopback only (Ray's own switch for it): nothing
+        # binds to, or sends to, the machine's network addresses
+        os.environ.setdefault(LOOPBACK_SWITCH, "0")
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage reports: nothing leaves
     try:
         import ray
     except ImportError:  # pragma: no cover - the 'sweep' extra (in 'all') installs it
         raise MusicianError("ray is not installed", hint="pip install 'musician[sweep]'") from None
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage reports: nothing leaves
     start = time.perf_counter()
     if address:
         try:
@@ -379,9 +396,9 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
 
 def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], workers: int,
                 address: str | None, outcome: SweepOutcome, report: Reporter | None) -> None:
+    cluster = start_ray(workers, address)  # before this module imports ray (see start_ray)
     import ray
 
-    cluster = start_ray(workers, address)
     outcome.ray_start_s = cluster.start_s
     try:
         cpus = info.cpus_per_run if address else min(info.cpus_per_run, float(workers))
