@@ -6,8 +6,6 @@ import json
 import subprocess
 import sys
 
-import pytest
-
 from conftest import toy_source
 from toy_learners import install_toy_learners, toy_learners_source
 

@@ -316,11 +316,14 @@ def render_command(plugin: str, score: Path, out: Path, config_file: Path | None
                    sets: tuple[str, ...], seed: int, tail_s: float) -> None:
     """Render a score through a plugin's audio model (no physics) to a WAV or FLAC file."""
     from musician.config import parse_set_options, read_config_file
+    from musician.domains import check_seed
+    from musician.errors import ConfigError
     from musician.registry import PluginRegistry
     from musician.render import render_score
 
-    if seed < 0 or tail_s < 0:
-        raise ConfigError(f"--seed and --tail must be non-negative, got {seed} and {tail_s}")
+    check_seed(seed)
+    if not 0 <= tail_s <= 60:  # also refuses NaN
+        raise ConfigError(f"--tail must be between 0 and 60 s, got {tail_s}")
     registry = PluginRegistry()
     if plugin not in registry.plugins:
         raise MusicianError(registry.unknown_message(plugin),

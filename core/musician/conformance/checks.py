@@ -31,7 +31,6 @@ from musician.conformance.context import CheckContext, CheckSkipped, NotRun, des
 from musician.conformance import probes
 from musician.reference_audio import harmonic_tones
 from musician.registry import COMPONENT_KINDS, PluginInfo, PluginRegistry
-from musician.truth import TruthLog
 from musician.types import Audio, GroundTruth, MetricSpec, NoteEvent, Score, Take
 
 ONSET_TOLERANCE_S = 0.020

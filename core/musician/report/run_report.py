@@ -142,10 +142,10 @@ def write_compare_report(run_dirs: Sequence[Path], out: Path, *, embed: bool = F
 
 def read_run(run_dir: Path, plugin: Any = None) -> RunView:
     """Read a run directory and draw its figures into ``run_dir/report/``."""
-    meta = _read_json(run_dir / "meta.json")
-    metrics = _read_json(run_dir / "metrics.json")
-    specs = _read_json(run_dir / "metric_specs.json")
-    config = _read_json(run_dir / "config.json")
+    meta = read_json_object(run_dir / "meta.json")
+    metrics = read_json_object(run_dir / "metrics.json")
+    specs = read_json_object(run_dir / "metric_specs.json")
+    config = read_json_object(run_dir / "config.json")
     if plugin is None:
         plugin = _installed_plugin(str(meta.get("plugin", "")))
     defaults = _config_defaults(plugin)
@@ -161,7 +161,8 @@ def read_run(run_dir: Path, plugin: Any = None) -> RunView:
         has_claims=bool(claims))
 
 
-def _read_json(path: Path) -> dict[str, Any]:
+def read_json_object(path: Path) -> dict[str, Any]:
+    """The JSON object in ``path``, or ``{}`` when it is missing, unreadable or not an object."""
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):

@@ -12,14 +12,13 @@ once their CSVs are written.
 from __future__ import annotations
 
 import csv
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from musician.report.links import Linker
-from musician.report.run_report import FIGURES_DIR, REPORT_FILE, is_run_dir
+from musician.report.run_report import FIGURES_DIR, REPORT_FILE, is_run_dir, read_json_object
 
 RESULT_FIXED = ("cell", "learner", "target", "seed", "status", "wall_time_s", "error")
 """Columns of results.csv that are neither overrides (``set.*``) nor metrics."""
@@ -64,12 +63,12 @@ def write_sweep_report(sweep_dir: Path, out: Path | None = None, *, embed: bool 
 
     sweep_dir = Path(sweep_dir)
     out = Path(out) if out is not None else sweep_dir / REPORT_FILE
-    sweep = _read_json(sweep_dir / "sweep.json")
+    sweep = read_json_object(sweep_dir / "sweep.json")
     results = _read_csv(sweep_dir / "results.csv")
     summary = _read_csv(sweep_dir / "summary.csv")
     metrics = _metric_names(results, summary)
     specs = _first_specs(sweep_dir, results)
-    claims = _read_json(sweep_dir / "claims.json").get("claims", [])
+    claims = read_json_object(sweep_dir / "claims.json").get("claims", [])
     cells = [dict(row, report=_cell_page(sweep_dir, row.get("cell", ""))) for row in results]
     return write_page(
         "sweep.html", out, sweep=sweep, sweep_dir=sweep_dir, claims=claims if isinstance(claims, list) else [],
@@ -81,14 +80,6 @@ def write_sweep_report(sweep_dir: Path, out: Path | None = None, *, embed: bool 
         is_verify=(sweep_dir / "claims.json").is_file(),
         page_title=f"musician {'verify' if (sweep_dir / 'claims.json').is_file() else 'sweep'}: "
                    f"{sweep.get('plugin', sweep_dir.name)}")
-
-
-def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-    return data if isinstance(data, dict) else {}
 
 
 def _read_csv(path: Path) -> list[dict[str, str]]:
@@ -125,7 +116,7 @@ def _estimate(row: dict[str, str], metric: str) -> Estimate:
 
 def _first_specs(sweep_dir: Path, results: list[dict]) -> dict[str, Any]:
     for row in results:
-        specs = _read_json(sweep_dir / "cells" / row.get("cell", "") / "metric_specs.json")
+        specs = read_json_object(sweep_dir / "cells" / row.get("cell", "") / "metric_specs.json")
         if specs:
             return specs
     return {}

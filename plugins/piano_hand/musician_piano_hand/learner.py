@@ -282,14 +282,7 @@ class PlayByEar(Learner):
         self.listener.models = PerceptModels(c, cnn, mlp, class_midi, latency,
                                              (int(note_x.shape[2]), int(note_x.shape[3])),
                                              int(level_x.shape[1]))
-        self._report = {
-            "cv_note_accuracy": float(np.mean(note_acc)),
-            "cv_intensity_accuracy": float(np.mean(level_acc)),
-            "babbling_actions": int(data.n_actions),
-            "babbling_notes_heard": int(len(data.finger)),
-            "latency_ms": [1000.0 * x for x in latency],
-            "class_pitch": [self.listener.models.class_pitch(i) for i in range(N_FINGERS)],
-        }
+        self._report = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
     def _train(self, data: BabblingData, index: np.ndarray, rng: np.random.Generator,
                seed: int) -> tuple[Any, Any]:
@@ -446,6 +439,20 @@ class PlayByEar(Learner):
 
     def artifacts(self) -> Mapping[str, Audio]:
         return {"babbling": self._babbling_audio} if self._babbling_audio is not None else {}
+
+
+def learning_figures(note_acc: list[float], level_acc: list[float], data: Any,
+                     latency: Any, models: Any) -> dict[str, Any]:
+    """The learner's report: cross-validated accuracies (fractions), babbling counts, the
+    latency of each profile (ms) and the pitch each finger's class was heard at (MIDI)."""
+    return {
+        "cv_note_accuracy": float(np.mean(note_acc)),
+        "cv_intensity_accuracy": float(np.mean(level_acc)),
+        "babbling_actions": int(data.n_actions),
+        "babbling_notes_heard": int(len(data.finger)),
+        "latency_ms": [1000.0 * x for x in latency],
+        "class_pitch": [models.class_pitch(i) for i in range(N_FINGERS)],
+    }
 
 
 def profile_latencies(data: BabblingData) -> list[float]:

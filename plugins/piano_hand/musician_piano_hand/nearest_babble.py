@@ -27,6 +27,7 @@ from musician_piano_hand.learner import (
     Babbling,
     PerceptModels,
     PlayByEar,
+    learning_figures,
     profile_latencies,
 )
 from musician_piano_hand.percepts import intensity_input, note_input
@@ -102,14 +103,7 @@ class NearestBabble(PlayByEar):
         latency = profile_latencies(data)
         self.listener.models = NearestModels(c, note_x, data.finger, level_x, data.profile,
                                              class_midi, latency)
-        self.figures = {
-            "cv_note_accuracy": float(np.mean(note_acc)),
-            "cv_intensity_accuracy": float(np.mean(level_acc)),
-            "babbling_actions": int(data.n_actions),
-            "babbling_notes_heard": int(len(data.finger)),
-            "latency_ms": [1000.0 * x for x in latency],
-            "class_pitch": [self.listener.models.class_pitch(i) for i in range(N_FINGERS)],
-        }
+        self.figures = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
     def save(self, directory: Path) -> None:
         """The babbled percepts and labels as ``nearest_babble.npz``, the rest as JSON."""
