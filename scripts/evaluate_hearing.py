@@ -21,7 +21,8 @@ def main() -> None:
     from scipy.stats import spearmanr
 
     from musician.audio_io import read_audio, read_score
-    from musician.hearing import note_f1, transcribe
+    from musician.hearing import transcribe
+    from musician.matching import transcription_f1 as note_f1
 
     parser = argparse.ArgumentParser()
     parser.add_argument("--split", default="all", choices=("dev", "test", "all"))

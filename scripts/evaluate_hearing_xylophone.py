@@ -28,7 +28,8 @@ def strike_time_s(samples, sample_rate: int) -> float:
 
 def main() -> None:
     from musician.audio_io import read_audio
-    from musician.hearing import note_f1, transcribe
+    from musician.hearing import transcribe
+    from musician.matching import transcription_f1 as note_f1
     from musician.types import NoteEvent, Score
 
     data = Path(sys.argv[1]) if len(sys.argv) > 1 else DATA

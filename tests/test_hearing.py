@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from musician.audio_io import read_audio, read_score
-from musician.hearing import note_f1, transcribe, velocity_from_db
+from musician.hearing import transcribe, velocity_from_db
+from musician.matching import transcription_f1 as note_f1
 from musician.types import Audio, NoteEvent, Score
 
 FIXTURES = Path(__file__).parent / "fixtures" / "hearing"

@@ -404,32 +404,6 @@ def velocity_from_db(level_db: float, velocity_127_db: float = VELOCITY_127_DBFS
     return float(np.clip(127.0 * 10.0 ** ((level_db - velocity_127_db) / 40.0), 1.0, 127.0))
 
 
-def note_f1(reference: Score, estimate: Score, onset_tolerance_s: float = 0.05,
-            pitch_tolerance_cents: float = 50.0) -> float:
-    """mir_eval's note F-measure (onsets within ``onset_tolerance_s``, pitch within
-    ``pitch_tolerance_cents``, offsets ignored) of an estimated score against a reference."""
-    import mir_eval
-
-    def intervals_pitches(score: Score) -> tuple[np.ndarray, np.ndarray]:
-        notes = [n for n in score if n.pitch is not None]
-        if not notes:
-            return np.zeros((0, 2)), np.zeros(0)
-        iv = np.array([[n.onset_s, n.onset_s + max(n.duration_s, 0.01)] for n in notes])
-        hz = np.array([440.0 * 2.0 ** ((n.pitch - 69) / 12.0) for n in notes])
-        return iv, hz
-
-    ref_iv, ref_hz = intervals_pitches(reference)
-    est_iv, est_hz = intervals_pitches(estimate)
-    if len(ref_hz) == 0 or len(est_hz) == 0:
-        return 1.0 if len(ref_hz) == len(est_hz) else 0.0
-    _, _, f1, _ = mir_eval.transcription.precision_recall_f1_overlap(
-        ref_iv, ref_hz, est_iv, est_hz, onset_tolerance=onset_tolerance_s,
-        pitch_tolerance=pitch_tolerance_cents, offset_ratio=None)
-    return float(f1)
-
-
-
-
 def plot_transcription(audio: Audio, score: Score, path: str | Path) -> Path:
     """Write a PNG: the recording's constant-Q spectrogram with the heard notes drawn on it."""
     import librosa

@@ -99,3 +99,27 @@ def note_metrics(reference: Sequence[NoteEvent], estimate: Sequence[NoteEvent],
     total = out["note_precision"] + out["note_recall"]
     out["note_f1"] = 2 * out["note_precision"] * out["note_recall"] / total if total else 0.0
     return out
+
+
+def transcription_f1(reference: Sequence[NoteEvent], estimate: Sequence[NoteEvent],
+                      onset_tolerance_s: float = 0.05, pitch_tolerance_cents: float = 50.0) -> float:
+    """mir_eval's note F-measure (onsets within ``onset_tolerance_s``, pitch within
+    ``pitch_tolerance_cents``, offsets ignored) of an estimated score against a reference."""
+    import mir_eval
+
+    def intervals_pitches(score: Sequence[NoteEvent]) -> tuple[np.ndarray, np.ndarray]:
+        notes = [n for n in score if n.pitch is not None]
+        if not notes:
+            return np.zeros((0, 2)), np.zeros(0)
+        iv = np.array([[n.onset_s, n.onset_s + max(n.duration_s, 0.01)] for n in notes])
+        hz = np.array([midi_to_hz(n.pitch) for n in notes])
+        return iv, hz
+
+    ref_iv, ref_hz = intervals_pitches(reference)
+    est_iv, est_hz = intervals_pitches(estimate)
+    if len(ref_hz) == 0 or len(est_hz) == 0:
+        return 1.0 if len(ref_hz) == len(est_hz) else 0.0
+    _, _, f1, _ = mir_eval.transcription.precision_recall_f1_overlap(
+        ref_iv, ref_hz, est_iv, est_hz, onset_tolerance=onset_tolerance_s,
+        pitch_tolerance=pitch_tolerance_cents, offset_ratio=None)
+    return float(f1)

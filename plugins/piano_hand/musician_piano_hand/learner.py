@@ -250,6 +250,15 @@ class PlayByEar(Learner):
         return BabblingData(raw, new, onsets_kept, np.asarray(fingers, int), profiles_arr,
                             np.asarray(latency), reference, len(babbling.plan))
 
+    def heard_babbling(self, experience: Babbling) -> "BabblingData":
+        """The labelled babbling percepts (:meth:`label`); PluginError when too few notes were
+        heard to cross-validate (fewer than two per fold, or a finger never heard)."""
+        data = self.label(experience)
+        if len(data.finger) < 2 * self.config.cv_folds or len(set(data.finger.tolist())) < N_FINGERS:
+            raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
+                              f"(of {data.n_actions} actions)", hint="babble longer (babbling_s)")
+        return data
+
     def fit(self, experience: Babbling, context: RunContext) -> None:
         """Train the CNN and MLP on the labelled babbling percepts (and cross-validate them)."""
         from sklearn.model_selection import StratifiedKFold
@@ -257,10 +266,7 @@ class PlayByEar(Learner):
         networks.setup_torch()
         c = self.config
         self.seed = int(context.seed)
-        data = self.label(experience)
-        if len(data.finger) < 2 * c.cv_folds or len(set(data.finger.tolist())) < N_FINGERS:
-            raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
-                              f"(of {data.n_actions} actions)", hint="babble longer (babbling_s)")
+        data = self.heard_babbling(experience)
         note_x = note_input(data.windows_db, data.new_db, c)
         level_x = intensity_input(data.new_db, data.reference_db, c)
         aug_rng = np.random.default_rng(self.seed + 17)

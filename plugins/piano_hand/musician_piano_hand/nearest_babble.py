@@ -85,10 +85,7 @@ class NearestBabble(PlayByEar):
 
         c = self.config
         self.seed = int(context.seed)
-        data = self.label(experience)
-        if len(data.finger) < 2 * c.cv_folds or len(set(data.finger.tolist())) < N_FINGERS:
-            raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
-                              f"(of {data.n_actions} actions)", hint="babble longer (babbling_s)")
+        data = self.heard_babbling(experience)
         note_x = note_input(data.windows_db, data.new_db, c).astype(np.float32)
         level_x = intensity_input(data.new_db, data.reference_db, c)
         folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
