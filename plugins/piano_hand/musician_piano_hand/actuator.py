@@ -31,6 +31,14 @@ from musician.errors import ConfigError
 from musician.interfaces import Actuator, ModelPart, PhysicsBackend
 
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.hardware import (
+    HandHardware,
+    TrialNoise,
+    apply_hand,
+    draw_hand,
+    press_starts,
+    realistic,
+)
 from musician_piano_hand.instrument import key_y_m
 
 N_FINGERS = 4
@@ -81,6 +89,14 @@ class HandActuator(Actuator):
     def __init__(self, config: PianoHandConfig) -> None:
         self.config = config
         self.control_period_s = float(config.control_period_s)
+        self.hardware: HandHardware | None = None
+        """This hand's motors and tendons (``None`` with the ``ideal`` hardware)."""
+        self._noise: TrialNoise | None = None
+        self._running: Any = None
+        self._last_elapsed_s = 0.0
+        self._delays: Any = None
+        self._press_index: Any = None
+        self._gains: Any = None
 
     @property
     def action_space(self):
@@ -133,11 +149,29 @@ class HandActuator(Actuator):
                                "actuator": "".join(motors)},
                          instability_hints=("finger_stiffness_nm_per_rad", "motor_force_n"))
 
+    def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
+        """Realistic hardware: the first reset draws this hand's motors and tendons from ``rng``
+        (the run's seed) and writes them into the model; every reset starts the take's own
+        press-to-press noise from ``rng``."""
+        if not realistic(self.config):
+            return
+        if self.hardware is None:
+            self.hardware = draw_hand(self.config, rng, N_FINGERS)
+        apply_hand(self.hardware, backend, MOTORS, [f"flexor{i}" for i in range(N_FINGERS)])
+        self._noise = TrialNoise(self.config, rng)
+        self._running = None
+
     # -- commands ------------------------------------------------------------------------------
 
     def command_duration_s(self, command: Any) -> float:
+        """Length of a command (s); on the realistic hardware a sequence runs on for its
+        latest press's latency and slack."""
+        extra = 0.0
+        if self.hardware is not None and isinstance(command, ActivationSequence):
+            extra = (self.config.control_latency_s + 4 * self.config.control_jitter_s
+                     + float(self.hardware.slack_delay_s.max()))
         if isinstance(command, ActivationSequence):
-            return command.duration_s
+            return command.duration_s + extra
         return self.config.action_s
 
     def activations(self, command: Any, elapsed_s: float) -> np.ndarray:
@@ -159,8 +193,51 @@ class HandActuator(Actuator):
         return np.clip(a, 0.0, 1.0)
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
-        a = self.activations(command, elapsed_s)
+        if self.hardware is None or self._noise is None:
+            a = self.activations(command, elapsed_s)
+        else:
+            a = self._realistic_activations(command, elapsed_s)
         return {m: float(v) for m, v in zip(MOTORS, a)}
+
+    def _realistic_activations(self, command: Any, elapsed_s: float) -> np.ndarray:
+        """What the motors get ``elapsed_s`` into ``command`` on the real hardware: each press
+        late by its control latency plus its tendon's slack take-up, scaled by its trial error."""
+        if command is not self._running or elapsed_s < self._last_elapsed_s:
+            self._start(command)
+        self._last_elapsed_s = elapsed_s
+        slack = self.hardware.slack_delay_s
+        if isinstance(command, ActivationSequence):
+            values, period = command.values, command.period_s
+            first = self._frame(elapsed_s - self.config.control_latency_s - slack, period, len(values))
+            press = self._press_index[first, np.arange(N_FINGERS)]
+            ok = press >= 0
+            delay = np.where(ok, self._delays[np.maximum(press, 0), np.arange(N_FINGERS)], 0.0)
+            gain = np.where(ok, self._gains[np.maximum(press, 0), np.arange(N_FINGERS)], 1.0)
+            frame = self._frame(elapsed_s - delay - slack, period, len(values))
+            inside = (elapsed_s - delay - slack >= 0) & (frame < len(values))
+            a = np.where(inside, values[np.minimum(frame, len(values) - 1), np.arange(N_FINGERS)], 0.0)
+            return np.clip(a * gain, 0.0, 1.0)
+        late = elapsed_s - self._delays - slack
+        a = np.array([self.activations(command, t)[i] if t >= 0 else 0.0
+                      for i, t in enumerate(late)])
+        return np.clip(a * self._gains, 0.0, 1.0)
+
+    def _start(self, command: Any) -> None:
+        """Draw the latency and activation error of each press of a command that starts now."""
+        self._running = command
+        if isinstance(command, ActivationSequence):
+            self._press_index = press_starts(np.asarray(command.values))
+            n = int(self._press_index.max()) + 1 if self._press_index.size else 0
+            self._delays = self._noise.latency_s((max(n, 1), N_FINGERS))
+            self._gains = self._noise.gain((max(n, 1), N_FINGERS))
+        else:
+            self._delays = np.full(N_FINGERS, float(self._noise.latency_s()))
+            self._gains = np.full(N_FINGERS, float(self._noise.gain()))
+
+    @staticmethod
+    def _frame(t_s: np.ndarray, period_s: float, n: int) -> np.ndarray:
+        """Frame index of times ``t_s`` in a sequence of ``n`` frames (clipped to 0..n-1)."""
+        return np.clip((np.asarray(t_s) / period_s + 1e-9).astype(int), 0, max(n - 1, 0))
 
     def idle_controls(self, backend: PhysicsBackend) -> Mapping[str, float]:
         """Motors off: the springs extend the fingers."""

@@ -80,6 +80,54 @@ class PianoHandConfig:
     action_s: Annotated[float, Range(gt=0, le=10)] = 0.5
     """Length of one babbling action (and of one press command)."""
 
+    # --- real hardware (issue 14; see hardware.py) -------------------------------------------
+    hardware: str = "realistic"
+    """``"realistic"`` (default): every finger, tendon, key and press differs as below, drawn from
+    the run's seed. ``"ideal"``: none of it (the behaviour before issue 14, for debugging)."""
+    motor_time_constant_spread: Annotated[float, Range(ge=0, le=2)] = 0.3
+    """Lognormal sigma of each motor's time constant around ``motor_time_constant_s`` (0.3: about
+    5.9-10.8 ms for +-1 sigma). Assumption: small brushless DC motors' electrical and mechanical
+    time constants vary +-10-20 % between units in catalogue tolerances, and each finger's
+    driver tuning, gearing and inertia add as much again."""
+    motor_strength_spread: Annotated[float, Range(ge=0, le=0.5)] = 0.08
+    """Relative standard deviation of each motor's largest force around ``motor_force_n``.
+    Assumption: torque-constant tolerance of +-10 % in DC motor data sheets (about 5 % sd) plus
+    differences in tendon routing and spool radius."""
+    tendon_friction_n: Annotated[float, Range(ge=0, le=100)] = 1.5
+    """Mean Coulomb friction of a flexor tendon (N, MuJoCo ``tendon_frictionloss``): about 4 % of
+    F0. Assumption from the tendon-hand literature: routing over pins and sheaths loses a few to
+    some tens of percent of the motor force (Kaneko et al. 1991; Palli and Melchiorri 2006);
+    the paper's tendons run over short routings, so the low end."""
+    tendon_friction_spread: Annotated[float, Range(ge=0, lt=1)] = 0.5
+    """Each tendon's friction is the mean times a uniform factor in [1 - spread, 1 + spread]."""
+    tendon_slack_max_m: Annotated[float, Range(ge=0, le=0.01)] = 0.001
+    """Each tendon is slack by a uniform draw in [0, this] (m). Assumption: a hand-tied string
+    tendon keeps up to about a millimetre of slack against its return spring."""
+    tendon_take_up_speed_m_s: Annotated[float, Range(gt=0, le=10)] = 0.25
+    """Speed at which a motor reels in the slack before the tendon pulls (m/s): the slack costs
+    up to ``tendon_slack_max_m / this`` = 4 ms. Assumption: a small DC motor's no-load speed on
+    a 10 mm spool."""
+    control_latency_s: Annotated[float, Range(ge=0, le=0.2)] = 0.004
+    """Mean latency from a command to the motor (s). The paper: RT-Bridge over Ethernet with a
+    sub-millisecond round trip; assumption: plus a few ms of the DAQ loop and the motor driver on
+    a desktop OS."""
+    control_jitter_s: Annotated[float, Range(ge=0, le=0.1)] = 0.002
+    """Standard deviation of that latency from press to press (s). Assumption: the jitter of a
+    non-real-time DAQ loop at 1 kHz (1-3 ms)."""
+    activation_noise: Annotated[float, Range(ge=0, le=0.5)] = 0.04
+    """Relative standard deviation of a whole press's activation from trial to trial.
+    Assumption: open-loop voltage control of a DC motor whose temperature, supply and tendon
+    tension drift between presses (a few percent)."""
+    key_preload_spread: Annotated[float, Range(ge=0, le=1)] = 0.2
+    """Relative standard deviation of each key's spring preload around ``key_preload_rad``.
+    Assumption: the return springs of a consumer keyboard are matched to perhaps +-20 %."""
+    key_friction_n: Annotated[float, Range(ge=0, le=5)] = 0.08
+    """Mean Coulomb friction of a key, felt at its front (N). Piano technicians measure key
+    friction as half the difference of down- and up-weight: about 0.1-0.15 N (10-15 g) on an
+    acoustic action; a keyboard's plastic hinge is at the low end (assumption)."""
+    key_friction_spread: Annotated[float, Range(ge=0, lt=1)] = 0.5
+    """Each key's friction is the mean times a uniform factor in [1 - spread, 1 + spread]."""
+
     # --- babbling -----------------------------------------------------------------------------
     babbling_s: Annotated[float, Range(gt=0, le=1800)] = 120.0
     babbling_take_s: Annotated[float, Range(gt=0, le=1800)] = 10.0
@@ -175,6 +223,8 @@ class PianoHandConfig:
             raise ConfigError("profiles_tau_s must be positive")
         if not 0 < self.release_threshold < self.sound_threshold < 1:
             raise ConfigError("need 0 < release_threshold < sound_threshold < 1")
+        if self.hardware not in ("realistic", "ideal"):
+            raise ConfigError(f"hardware must be 'realistic' or 'ideal', got {self.hardware!r}")
         if self.onset_method not in ("flux", "energy"):
             raise ConfigError(f"onset_method must be 'flux' or 'energy', got {self.onset_method!r}")
         if self.cv_folds < 2:

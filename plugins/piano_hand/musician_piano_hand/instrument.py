@@ -21,6 +21,7 @@ from musician.types import Audio, Excitation, NoteEvent, SafetyLimits
 
 from musician_piano_hand.audio import synthesize
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.hardware import KeyboardHardware, apply_keyboard, draw_keyboard, realistic
 
 KEY_PITCHES: tuple[int, ...] = (48, 50, 52, 53)
 """MIDI numbers of the four keys: C3, D3, E3, F3."""
@@ -47,6 +48,8 @@ class PianoKeyboard(Instrument):
         self.sample_rate = int(config.sample_rate)
         self._max_angle_rad = config.key_travel_m / config.key_length_m
         self._joints = tuple(key_joint(p) for p in KEY_PITCHES)
+        self.hardware: KeyboardHardware | None = None
+        """This keyboard's springs and hinges (``None`` with the ``ideal`` hardware)."""
         self._reset_state()
 
     # -- description ---------------------------------------------------------------------------
@@ -91,7 +94,13 @@ class PianoKeyboard(Instrument):
         self._strikes: list[tuple[float, int, float]] = []
 
     def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
+        """Realistic hardware: the first reset draws each key's spring preload and hinge
+        friction from ``rng`` (the run's seed) and writes them into the model."""
         self._reset_state()
+        if realistic(self.config):
+            if self.hardware is None:
+                self.hardware = draw_keyboard(self.config, rng, len(KEY_PITCHES))
+            apply_keyboard(self.hardware, backend, self._joints)
 
     def listen(self, backend: PhysicsBackend) -> Sequence[Excitation]:
         """Detect key strikes (travel threshold crossed downward) and releases from joint states."""
