@@ -66,8 +66,8 @@ def compare(reference: Sequence[NoteEvent], estimate: Sequence[NoteEvent],
     """Note and intensity accuracy and onset differences of ``estimate`` against ``reference``."""
     pairs = match_notes(reference, estimate, window_s)
     denominator = len(reference) + (len(estimate) - len(pairs))
-    if denominator == 0:
-        return {"note": 1.0, "intensity": 1.0, "diff_ms": 0.0, "diff_std_ms": 0.0}
+    if denominator == 0:  # nothing asked, nothing played: no evidence of playing, not perfection
+        return {"note": 0.0, "intensity": 0.0, "diff_ms": float("nan"), "diff_std_ms": float("nan")}
     notes = sum(reference[i].pitch == estimate[j].pitch for i, j in pairs)
     levels = sum(velocity_level(reference[i].velocity) == _level(estimate[j]) for i, j in pairs)
     diffs = [1000.0 * abs(estimate[j].onset_s - reference[i].onset_s) for i, j in pairs]
