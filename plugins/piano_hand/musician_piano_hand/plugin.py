@@ -29,6 +29,7 @@ def register_components(registrar) -> None:
     registrar.evaluator(PianoHandEvaluator)
     registrar.uses_backend("mujoco")
     registrar.requires("torch", "sklearn", "skimage")  # imported at run time (see musician.extras)
-    registrar.default_target(audio=DATA / "m1.flac", score=DATA / "m1.mid")
-    registrar.longest_target(120.0)  # seconds: M1 lasts 30 s; babbling dominates memory anyway
+    # the held-out test set (heldout.py), not M1-M3, on which the hearing was developed
+    registrar.default_target(audio=DATA / "heldout" / "test.flac", score=DATA / "heldout" / "test.mid")
+    registrar.longest_target(120.0)  # seconds: the test set lasts 42 s, M1 30 s
     registrar.check_overrides({"babbling_s": 16.0, "cv_folds": 2, "augment_copies": 2})

@@ -1,0 +1,94 @@
+"""Held-out melodies (issue 14, item 3): a seeded procedural melody generator and two fixed sets.
+
+M1-M3 were used to develop the hearing (flux band, octave folding, voicing, learning rates,
+``reference_percentile``), so they cannot also report it. The generator composes melodies the
+development never saw:
+
+- pitches drawn from the keyboard's keys (a random walk of steps of at most two keys, with leaps
+  now and then);
+- a tempo drawn uniformly in 60-140 BPM per melody;
+- note values of 1/2, 1, 1.5 and 2 beats; eighths only while an eighth lasts at least
+  ``MIN_IOI_S`` (the paper's 200 ms percepts assume andante; the hand needs
+  ``key_recovery_s`` before the same key again), so at most 100 BPM for eighths;
+- continuous dynamics: a phrase contour (a random walk of MIDI velocity, reflected into 28-122)
+  plus per-note variation, so velocities fall anywhere in the bins, not at their centres.
+
+Two sets, each a few melodies one after another in one recording (the runner hears one target):
+``dev`` (generator seeds 1000-1003) for tuning and ``test`` (seeds 2000-2003) that is only
+reported. The configuration was frozen (issue 14) before the test set was first scored.
+``plugins/piano_hand/scripts/render_heldout.py`` renders both from real piano samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MIN_IOI_S = 0.3
+"""Shortest time between two onsets of a generated melody (s)."""
+VELOCITY_RANGE = (28.0, 122.0)
+"""MIDI velocities of the dynamics contour."""
+SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003)}
+"""Generator seeds of the melodies of each held-out set."""
+GAP_S = 2.0
+"""Silence between two melodies of a set (s)."""
+LEAD_IN_S = 1.0
+"""Silence before a set's first note (s)."""
+
+
+@dataclass(frozen=True)
+class GeneratedNote:
+    """One note of a generated melody: onset and duration (s), MIDI pitch and velocity."""
+
+    onset_s: float
+    pitch: int
+    velocity: int
+    duration_s: float
+
+
+def generate_melody(seed: int, pitches: tuple[int, ...] = (48, 50, 52, 53), n_notes: int = 12,
+                    bpm_range: tuple[float, float] = (60.0, 140.0),
+                    articulation: float = 0.9) -> tuple[float, list[GeneratedNote]]:
+    """A random melody of ``n_notes`` on ``pitches`` from ``seed``; returns (BPM, notes), the
+    first note at 0 s."""
+    rng = np.random.default_rng(seed)
+    bpm = float(rng.uniform(*bpm_range))
+    beat_s = 60.0 / bpm
+    values = [0.5, 1.0, 1.5, 2.0] if 0.5 * beat_s >= MIN_IOI_S else [1.0, 1.5, 2.0]
+    weights = np.array([2.0, 4.0, 1.0, 1.5][-len(values):])
+    lo, hi = VELOCITY_RANGE
+    index = int(rng.integers(len(pitches)))
+    contour = float(rng.uniform(lo, hi))
+    notes: list[GeneratedNote] = []
+    t = 0.0
+    for _ in range(n_notes):
+        beats = float(rng.choice(values, p=weights / weights.sum()))
+        velocity = contour + rng.normal(0.0, 8.0)
+        velocity = int(np.clip(round(velocity), 1, 127))
+        notes.append(GeneratedNote(t, int(pitches[index]), velocity,
+                                   articulation * beats * beat_s))
+        t += beats * beat_s
+        step = int(rng.choice([-2, -1, 1, 2], p=[0.2, 0.3, 0.3, 0.2]))
+        if rng.uniform() < 0.15:
+            step = int(rng.integers(-(len(pitches) - 1), len(pitches)))
+        index = int(np.clip(index + step, 0, len(pitches) - 1))
+        contour += rng.normal(0.0, 18.0)
+        while not lo <= contour <= hi:  # reflect into the range
+            contour = 2 * lo - contour if contour < lo else 2 * hi - contour
+    return bpm, notes
+
+
+def melody_set(name: str, pitches: tuple[int, ...] = (48, 50, 52, 53)) -> list[GeneratedNote]:
+    """The notes of held-out set ``name`` (``"dev"`` or ``"test"``), melodies one after another
+    with ``GAP_S`` between them, the first note at ``LEAD_IN_S``."""
+    if name not in SET_SEEDS:
+        raise ValueError(f"unknown held-out set {name!r}; sets: {', '.join(SET_SEEDS)}")
+    out: list[GeneratedNote] = []
+    start = LEAD_IN_S
+    for seed in SET_SEEDS[name]:
+        _, notes = generate_melody(seed, pitches)
+        out.extend(GeneratedNote(start + n.onset_s, n.pitch, n.velocity, n.duration_s)
+                   for n in notes)
+        start = out[-1].onset_s + out[-1].duration_s + GAP_S
+    return out

@@ -1,0 +1,53 @@
+"""The held-out melodies (issue 14, item 3): seeded, in the keyboard's range, 60-140 BPM,
+continuous dynamics; a development set and a test set that share no melody; the shipped renders
+are the generator's."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from musician.audio_io import read_audio, read_score
+
+from musician_piano_hand.evaluator import velocity_level
+from musician_piano_hand.heldout import SET_SEEDS, generate_melody, melody_set
+
+DATA = Path(__file__).resolve().parents[1] / "plugins/piano_hand/musician_piano_hand/data"
+KEYS = (48, 50, 52, 53)
+
+
+def test_generated_melodies_are_seeded_in_range_and_dynamically_continuous():
+    assert generate_melody(7) == generate_melody(7)
+    assert generate_melody(7) != generate_melody(8)
+    tempos, velocities = [], []
+    for seed in range(40):
+        bpm, notes = generate_melody(seed)
+        tempos.append(bpm)
+        velocities += [n.velocity for n in notes]
+        assert {n.pitch for n in notes} <= set(KEYS)
+        onsets = np.array([n.onset_s for n in notes])
+        assert np.all(np.diff(onsets) >= 0.3 - 1e-9)  # andante: the 200 ms percepts fit
+    assert min(tempos) >= 60 and max(tempos) <= 140 and np.ptp(tempos) > 50
+    counts = np.bincount([velocity_level(v) for v in velocities], minlength=4)
+    assert np.all(counts > 0.1 * len(velocities)), counts  # every dynamic level
+    assert len(set(velocities)) > 60  # continuous, not four bin centres
+
+
+def test_the_test_set_is_not_the_development_set():
+    assert not set(SET_SEEDS["dev"]) & set(SET_SEEDS["test"])
+    dev, test = melody_set("dev"), melody_set("test")
+    assert [n.pitch for n in dev] != [n.pitch for n in test]
+    with pytest.raises(ValueError):
+        melody_set("train")
+
+
+@pytest.mark.parametrize("name", ["dev", "test"])
+def test_shipped_heldout_renders_are_the_generators(name):
+    score, audio = read_score(DATA / f"heldout/{name}.mid"), read_audio(DATA / f"heldout/{name}.flac")
+    notes = melody_set(name)
+    assert [n.pitch for n in score] == [n.pitch for n in notes]
+    assert [n.velocity for n in score] == [n.velocity for n in notes]
+    assert np.allclose([n.onset_s for n in score], [n.onset_s for n in notes], atol=0.002)
+    assert audio.duration_s >= score.end_s
