@@ -152,7 +152,12 @@ class PianoKeyboard(Instrument):
         """Piano-like tones of every key strike (see :mod:`musician_piano_hand.audio`)."""
         notes = [(e.time_s, e.element, self.midi_velocity(e.strength), e.release_s)
                  for e in excitations]
-        samples = synthesize(notes, duration_s, self.config, rng)
+        if self.config.voice == "sampled":
+            from musician_piano_hand.sampled_voice import sampled
+
+            samples = sampled(notes, duration_s, self.config, rng, KEY_PITCHES)
+        else:
+            samples = synthesize(notes, duration_s, self.config, rng)
         return Audio(samples, self.sample_rate)
 
     def nominal_excitation(self, note: NoteEvent) -> Excitation:

@@ -36,6 +36,7 @@ from musician_piano_hand.takes import TakeArchive, take_digest
 from musician_piano_hand.percepts import (
     INTENSITY_VELOCITY,
     HandListener,
+    brightness_features,
     Spectra,
     analyse,
     intensity_input,
@@ -87,6 +88,45 @@ class BabblingData:
     """Peak E (``reference_percentile``) of the hand's loudest profile: the level a heard melody's
     loudest note is mapped to."""
     n_actions: int
+    brightness: np.ndarray | None = None
+    """Attack timbre of each percept (:func:`~musician_piano_hand.percepts.brightness_features`)."""
+
+
+@dataclass
+class TimbreLevel:
+    """What the babbling taught about how loud a blow of a given brightness is: a linear map
+    from the attack's octave shares (dB) to the percept's peak level (dB in the babbling
+    recording), and the babbling's reference level. It places a heard melody on the babbling's
+    level scale whatever the recording's gain (``intensity_reference = "timbre"``)."""
+
+    weights: list[float]
+    intercept: float
+    reference_db: float
+    mlp_brightness: bool
+
+    def reference_for(self, new_db: np.ndarray, brightness: np.ndarray) -> float:
+        """The level of ``reference_db`` in a heard recording: the median difference between
+        its notes' levels and the levels their brightness predicts, plus the reference."""
+        levels = percept_energy_db(new_db).max(axis=1)
+        predicted = brightness @ np.asarray(self.weights) + self.intercept
+        return float(np.median(levels - predicted)) + self.reference_db
+
+    def to_json(self) -> dict[str, Any]:
+        """The fit as plain JSON values."""
+        return {"weights": list(self.weights), "intercept": self.intercept,
+                "reference_db": self.reference_db, "mlp_brightness": self.mlp_brightness}
+
+
+def fit_timbre_level(data: "BabblingData", mlp_brightness: bool) -> TimbreLevel:
+    """Ridge regression (penalty 1) of the babbling percepts' peak levels (dB) on their
+    brightness features (dB)."""
+    x = np.asarray(data.brightness, float)
+    y = percept_energy_db(data.new_db).max(axis=1)
+    mean_x, mean_y = x.mean(axis=0), float(y.mean())
+    xc = x - mean_x
+    w = np.linalg.solve(xc.T @ xc + 1.0 * np.eye(x.shape[1]), xc.T @ (y - mean_y))
+    return TimbreLevel([float(v) for v in w], float(mean_y - mean_x @ w), float(data.reference_db),
+                       bool(mlp_brightness))
 
 
 def babbling_plan(config: PianoHandConfig, rng: np.random.Generator) -> list[tuple[float, Press]]:
@@ -107,8 +147,12 @@ class PerceptModels:
     """Everything learnt from babbling that hearing needs: the networks and each class's pitch."""
 
     def __init__(self, config: PianoHandConfig, cnn: Any, mlp: Any, class_midi: list[float],
-                 latency_s: list[float], shape: tuple[int, int], n_levels_in: int) -> None:
+                 latency_s: list[float], shape: tuple[int, int], n_levels_in: int,
+                 timbre: TimbreLevel | None = None) -> None:
         self.config = config
+        self.timbre = timbre
+        """How brightness places a heard melody's levels (``None``: its loudest note is the
+        babbling's reference, the behaviour before issue 14)."""
         self.cnn = cnn
         self.mlp = mlp
         self.class_midi = class_midi
@@ -121,6 +165,14 @@ class PerceptModels:
         """Onset (s, rounded to ms) -> heard MIDI pitch of notes that match no babbled note."""
         self.n_levels_in = n_levels_in
         """Input size of the MLP."""
+
+    def level_input(self, new_db: np.ndarray, spectra: Spectra) -> np.ndarray:
+        """The intensity MLP's input of heard percepts ``new_db`` (background removed)."""
+        if self.timbre is None:
+            return intensity_input(new_db, loudest_note_db(new_db), self.config)
+        bright = brightness_features(spectra, spectra.onsets_s)
+        x = intensity_input(new_db, self.timbre.reference_for(new_db, bright), self.config)
+        return np.concatenate([x, bright], axis=1) if self.timbre.mlp_brightness else x
 
     def class_pitch(self, index: int) -> int:
         """The MIDI note of note class (finger) ``index``."""
@@ -141,7 +193,7 @@ class PerceptModels:
         raw = percept_windows(spectra, spectra.onsets_s, c)
         new = percept_windows(spectra, spectra.onsets_s, c, subtract_background=True)
         notes = self.note_probabilities(note_input(raw, new, c))
-        levels = self.level_probabilities(intensity_input(new, loudest_note_db(new), c))
+        levels = self.level_probabilities(self.level_input(new, spectra))
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
         for t, pn, pi, midi in zip(spectra.onsets_s, notes, levels, frames):
@@ -171,6 +223,7 @@ class PlayByEar(Learner):
         self.listener = extractor if isinstance(extractor, HandListener) else HandListener(config)
         self._report: dict[str, Any] = {}
         self._babbling_audio: Audio | None = None
+        self._timbre: TimbreLevel | None = None
         self.seed = 0
 
     # -- 1. babbling ---------------------------------------------------------------------------
@@ -248,7 +301,8 @@ class PlayByEar(Learner):
         reference = (float(np.percentile(loudest, self.config.reference_percentile)) if len(loudest)
                      else loudest_note_db(new))
         return BabblingData(raw, new, onsets_kept, np.asarray(fingers, int), profiles_arr,
-                            np.asarray(latency), reference, len(babbling.plan))
+                            np.asarray(latency), reference, len(babbling.plan),
+                            brightness_features(spectra, onsets_kept))
 
     def heard_babbling(self, experience: Babbling) -> "BabblingData":
         """The labelled babbling percepts (:meth:`label`); PluginError when too few notes were
@@ -267,8 +321,10 @@ class PlayByEar(Learner):
         c = self.config
         self.seed = int(context.seed)
         data = self.heard_babbling(experience)
+        self._timbre = (fit_timbre_level(data, c.intensity_brightness_input)
+                        if c.intensity_reference == "timbre" else None)
         note_x = note_input(data.windows_db, data.new_db, c)
-        level_x = intensity_input(data.new_db, data.reference_db, c)
+        level_x = self._level_x(data, np.arange(len(data.finger)), 0.0)
         aug_rng = np.random.default_rng(self.seed + 17)
         strat = data.finger * N_PROFILES + data.profile
         folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
@@ -287,7 +343,7 @@ class PlayByEar(Learner):
         latency = profile_latencies(data)
         self.listener.models = PerceptModels(c, cnn, mlp, class_midi, latency,
                                              (int(note_x.shape[2]), int(note_x.shape[3])),
-                                             int(level_x.shape[1]))
+                                             int(level_x.shape[1]), self._timbre)
         self._report = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
     def _train(self, data: BabblingData, index: np.ndarray, rng: np.random.Generator,
@@ -307,13 +363,20 @@ class PlayByEar(Learner):
         # the melody's loudest note is not exactly the hand's typical loudest: copies with the
         # reference shifted by a few dB keep the MLP's boundaries in the middle between levels
         offsets = [0.0] + list(rng.normal(0.0, c.level_jitter_db, size=c.augment_copies))
-        level_x = np.concatenate([intensity_input(new, data.reference_db + o, c) for o in offsets])
+        level_x = np.concatenate([self._level_x(data, index, o) for o in offsets])
         level_y = np.tile(data.profile[index], len(offsets))
         mlp = networks.build_mlp(level_x.shape[1])
         networks.fit_standardizer(mlp, level_x)
         mlp = networks.train(mlp, level_x, level_y, c.mlp_epochs, c.batch_size,
                              c.mlp_learning_rate, seed + 1)
         return cnn, mlp
+
+    def _level_x(self, data: BabblingData, index: np.ndarray, offset_db: float) -> np.ndarray:
+        """The MLP's input of babbling percepts ``index``, the reference shifted ``offset_db``."""
+        x = intensity_input(data.new_db[index], data.reference_db + offset_db, self.config)
+        if self._timbre is not None and self._timbre.mlp_brightness:
+            x = np.concatenate([x, data.brightness[index]], axis=1)
+        return x
 
     def class_pitches(self, audio: Audio, data: BabblingData) -> list[float]:
         """Fractional MIDI pitch of each note class (finger): median YIN f0 of its percepts."""
@@ -337,7 +400,8 @@ class PlayByEar(Learner):
         np.savez(directory / "percept_models.npz", **arrays)
         meta = {"format": MODEL_FORMAT, "class_midi": models.class_midi,
                 "latency_s": models.latency_s, "shape": list(models.shape),
-                "mlp_inputs": models.n_levels_in, "report": self._report}
+                "mlp_inputs": models.n_levels_in, "report": self._report,
+                "timbre": models.timbre.to_json() if models.timbre is not None else None}
         (directory / "percept_models.json").write_text(json.dumps(meta, indent=2))
 
     def load(self, directory: Path) -> None:
@@ -362,8 +426,10 @@ class PlayByEar(Learner):
                               hint="point to a run directory written by this plugin") from None
         cnn.eval()
         mlp.eval()
+        timbre = meta.get("timbre")
         self.listener.models = PerceptModels(self.config, cnn, mlp, list(meta["class_midi"]),
-                                             list(meta["latency_s"]), (n_bands, n_frames), n_in)
+                                             list(meta["latency_s"]), (n_bands, n_frames), n_in,
+                                             TimbreLevel(**timbre) if timbre else None)
         self._report = dict(meta.get("report", {}))
 
     def _models(self) -> PerceptModels:

@@ -36,6 +36,16 @@ N_FFT_PERCEPT = 4096
 """STFT length of the percept spectrogram (10.8 Hz bins: a semitone at C3 is 7.8 Hz wide)."""
 HOP_PERCEPT = 512
 
+BRIGHTNESS_EDGES_HZ = (100.0, 400.0, 800.0, 1600.0, 3200.0, 6400.0, 16000.0)
+"""Edges of the octave bands whose shares of a note's attack describe its brightness."""
+BRIGHTNESS_S = 0.1
+"""Length of the attack whose spectrum gives a note's brightness (s)."""
+BRIGHTNESS_LEAD_S = 0.04
+"""What rang this long before the onset is subtracted from the attack's spectrum (s)."""
+BRIGHTNESS_FLOOR = 1e-6
+"""An octave's share is floored at -60 dB. (Tried on the development set: -40 dB and a
+four-frame mean of the ringing gave a mean intensity accuracy of 0.653 instead of 0.711.)"""
+
 INTENSITY_VELOCITY = (40.0, 61.0, 86.0, 112.0)
 """Nominal MIDI velocity written for each heard intensity level (centres of the evaluator's bins)."""
 
@@ -53,6 +63,8 @@ class Spectra:
     bands_db: np.ndarray
     """Log-frequency band levels in dB (bands x frames) of the percept spectrogram."""
     band_times_s: np.ndarray
+    octaves: np.ndarray | None = None
+    """Power in each octave band of ``BRIGHTNESS_EDGES_HZ`` (6 x frames, at ``energy_times_s``)."""
 
 
 def band_matrix(freqs_hz: np.ndarray, config: PianoHandConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -94,7 +106,26 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
     P, ptimes, pfreqs = dsp.stft_power(y, sr, n_fft=N_FFT_PERCEPT, hop_length=HOP_PERCEPT)
     W, _ = band_matrix(pfreqs, config)
     bands_db = 10.0 * np.log10(W @ P + 1e-12)
-    return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes)
+    octaves = np.stack([S[(freqs >= lo) & (freqs < hi)].sum(axis=0) for lo, hi in
+                        zip(BRIGHTNESS_EDGES_HZ[:-1], BRIGHTNESS_EDGES_HZ[1:])])
+    return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes, octaves)
+
+
+def brightness_features(spectra: Spectra, onsets_s: np.ndarray) -> np.ndarray:
+    """The timbre of each note's attack, whatever the recording's gain: the share (dB) of each
+    octave band in the power that is new in the ``BRIGHTNESS_S`` after the onset (the spectrum
+    ``BRIGHTNESS_LEAD_S`` before it subtracted), floored at ``BRIGHTNESS_FLOOR``: (n, 6). A
+    harder blow is brighter."""
+    P, times = spectra.octaves, spectra.energy_times_s
+    out = np.zeros((len(onsets_s), P.shape[0]), np.float32)
+    width = max(1, int(round(BRIGHTNESS_S / float(times[1] - times[0]))))
+    for i, t in enumerate(onsets_s):
+        start = int(np.searchsorted(times, t - 1e-9))
+        before = int(np.searchsorted(times, t - BRIGHTNESS_LEAD_S))
+        new = P[:, start:start + width].mean(axis=1) - (P[:, before] if before < start else 0.0)
+        total = max(float(np.maximum(new, 0.0).sum()), 1e-30)
+        out[i] = 10.0 * np.log10(np.maximum(new, BRIGHTNESS_FLOOR * total) / total)
+    return out
 
 
 def _flux_onsets(novelty: np.ndarray, energy: np.ndarray, times: np.ndarray,

@@ -35,25 +35,29 @@ def _melodies_script():
     return module
 
 
-def render(notes, samples: dict[int, np.ndarray]) -> np.ndarray:
-    """Offline mix of ``notes`` (GeneratedNote) with the held-out loudness law and room."""
+def render(notes, samples: dict[int, np.ndarray], exponent: float = LOUDNESS_EXPONENT,
+           rt60_s: float = RT60_S, wet_db: float = WET_DB) -> np.ndarray:
+    """Offline mix of ``notes`` (GeneratedNote) with the loudness law ``(v/127) ** exponent``
+    (the brightness law stays ``500 + 7000 (v/127) ** 1.6`` Hz) and a noise-reverb room
+    (``rt60_s``, ``wet_db``), normalised to a 0.5 peak."""
     from scipy.signal import butter, fftconvolve, sosfilt
 
     end_s = max(n.onset_s + n.duration_s for n in notes) + TAIL_S
     out = np.zeros(int(end_s * SAMPLE_RATE))
     for note in notes:
-        v = (note.velocity / 127.0) ** LOUDNESS_EXPONENT
+        v = (note.velocity / 127.0) ** exponent
+        brightness = (note.velocity / 127.0) ** LOUDNESS_EXPONENT  # the hammer's, whatever the gain law
         sample = samples[note.pitch]
         start = int(round(note.onset_s * SAMPLE_RATE))
         n = min(len(sample), len(out) - start, int((note.duration_s + 8 * DAMPER_TAU_S) * SAMPLE_RATE))
-        tone = sosfilt(butter(2, 500.0 + 7000.0 * v, fs=SAMPLE_RATE, output="sos"), sample[:n])
+        tone = sosfilt(butter(2, 500.0 + 7000.0 * brightness, fs=SAMPLE_RATE, output="sos"), sample[:n])
         t = np.arange(n) / SAMPLE_RATE
         tone = tone * np.exp(-np.maximum(0.0, t - note.duration_s) / DAMPER_TAU_S)
         out[start:start + n] += v * tone
     rng = np.random.default_rng(0)
-    t = np.arange(int(RT60_S * SAMPLE_RATE)) / SAMPLE_RATE
-    impulse = rng.standard_normal(len(t)) * np.exp(-6.9 * t / RT60_S)
-    impulse *= 10 ** (WET_DB / 20) / np.sqrt(np.sum(impulse ** 2))
+    t = np.arange(int(rt60_s * SAMPLE_RATE)) / SAMPLE_RATE
+    impulse = rng.standard_normal(len(t)) * np.exp(-6.9 * t / rt60_s)
+    impulse *= 10 ** (wet_db / 20) / np.sqrt(np.sum(impulse ** 2))
     out = out + fftconvolve(out, impulse)[:len(out)]
     return (0.5 * out / np.abs(out).max()).astype(np.float32)
 

@@ -1,0 +1,103 @@
+"""Intensity accuracy of the piano hand's hearing on dynamics it was not built for (issue 14).
+
+Learns once (babbling with the given config and seed, as ``musician run``), then hears variants
+of the held-out *development* melodies (never the test set) and reports, for each,
+``percept_intensity_accuracy`` (heard intensity level against the score's) and
+``percept_note_accuracy``:
+
+- loudness laws ``(v/127)^p`` for p = 1, 1.5, 2, 3 (dry);
+- 1 s of reverb (RT60 1 s, -6 dB wet);
+- all soft (velocities 20-45) and all loud (100-127), each normalised to the same peak;
+- continuous random velocities (uniform 1-127, note by note);
+- white noise at 30 dB SNR added to the development render.
+
+Run from the repository root::
+
+    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--set key=value ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, HERE / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def variants(notes, samples, heldout) -> dict[str, tuple[list, np.ndarray]]:
+    """name -> (notes, audio) of every variant."""
+    rng = np.random.default_rng(0)
+
+    def with_velocities(v):
+        return [dataclasses.replace(n, velocity=int(x)) for n, x in zip(notes, v)]
+
+    out = {}
+    for p in (1.0, 1.5, 2.0, 3.0):
+        out[f"law v^{p:g}"] = (notes, heldout.render(notes, samples, p, 0.05, -80.0))
+    out["reverb 1 s"] = (notes, heldout.render(notes, samples, rt60_s=1.0, wet_db=-6.0))
+    soft = with_velocities(rng.uniform(20, 45, len(notes)).round())
+    out["all soft"] = (soft, heldout.render(soft, samples))
+    loud = with_velocities(rng.uniform(100, 127, len(notes)).round())
+    out["all loud"] = (loud, heldout.render(loud, samples))
+    rand = with_velocities(rng.uniform(1, 127, len(notes)).round())
+    out["random velocities"] = (rand, heldout.render(rand, samples))
+    clean = heldout.render(notes, samples)
+    noise = rng.standard_normal(len(clean))
+    noise *= np.sqrt(np.mean(clean ** 2) / np.mean(noise ** 2)) * 10 ** (-30 / 20)
+    out["noise 30 dB SNR"] = (notes, (clean + noise).astype(np.float32))
+    return out
+
+
+def main() -> None:
+    from musician.config import build_config, parse_set_options
+    from musician.registry import PluginRegistry
+    from musician.runner import run_pipeline
+    from musician.types import Audio, NoteEvent
+
+    from musician_piano_hand.config import PianoHandConfig
+    from musician_piano_hand.evaluator import compare
+    from musician_piano_hand.heldout import melody_set
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args()
+    config = build_config(PianoHandConfig, parse_set_options(args.set))
+    registry = PluginRegistry()
+    data = HERE.parent / "musician_piano_hand" / "data" / "heldout"
+    result = run_pipeline(registry, registry.get("piano_hand"), config, args.seed,
+                          Path(tempfile.mkdtemp()), data / "dev.flac", data / "dev.mid")
+    hearing = result.learner.extractor()
+    heldout, melodies = _script("render_heldout"), _script("render_melodies")
+    notes = melody_set("dev")
+    samples = melodies.voice(melodies.load_samples({n.pitch for n in notes}))
+    figures = {}
+    for name, (ns, audio) in variants(notes, samples, heldout).items():
+        score = [NoteEvent(n.onset_s, n.pitch, float(n.velocity), n.duration_s) for n in ns]
+        heard = hearing.extract(Audio(audio, 44100))
+        c = compare(score, heard)
+        figures[name] = {"intensity": c["intensity"], "note": c["note"]}
+        print(f"{name:20s} intensity {c['intensity']:.3f}  notes {c['note']:.3f}")
+    mean = float(np.mean([f["intensity"] for f in figures.values()]))
+    print(f"{'mean':20s} intensity {mean:.3f}")
+    result.components.close()
+    if args.json:
+        args.json.write_text(json.dumps({"seed": args.seed, "figures": figures, "mean": mean}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
