@@ -144,8 +144,8 @@ def realtime_factors(sim_s: float, rounds: int = 5) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--babbling-s", type=float, default=120.0)
-    parser.add_argument("--target", type=Path, default=DATA / "m1.flac")
-    parser.add_argument("--score", type=Path, default=DATA / "m1.mid")
+    parser.add_argument("--target", type=Path, default=DATA / "heldout" / "dev.flac")
+    parser.add_argument("--score", type=Path, default=DATA / "heldout" / "dev.mid")
     parser.add_argument("--rtf-seconds", type=float, default=10.0)
     args = parser.parse_args()
     realtime_factors(args.rtf_seconds)

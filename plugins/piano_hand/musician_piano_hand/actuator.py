@@ -22,6 +22,7 @@ the four motors for one action, with the fastest profile's rise time.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -77,6 +78,11 @@ class ActivationSequence:
 def profile_activation(t_s: np.ndarray | float, k: float, tau_s: float, hold_s: float,
                        fall_tau_s: float) -> np.ndarray:
     """The Hill-type activation profile (Fig. 4A) at times ``t_s`` after its start (0 before)."""
+    if isinstance(t_s, float):  # the control loop's scalar case, without numpy's overhead
+        if t_s < 0:
+            return np.float64(0.0)
+        rise_s = k * (1.0 - math.exp(-min(t_s, hold_s) / tau_s))
+        return np.float64(rise_s * math.exp(-max(0.0, t_s - hold_s) / fall_tau_s))
     t = np.asarray(t_s, dtype=float)
     rise = k * (1.0 - np.exp(-np.clip(t, 0.0, hold_s) / tau_s))
     fall = np.exp(-np.maximum(0.0, t - hold_s) / fall_tau_s)
@@ -218,8 +224,14 @@ class HandActuator(Actuator):
             a = np.where(inside, values[np.minimum(frame, len(values) - 1), np.arange(N_FINGERS)], 0.0)
             return np.clip(a * gain, 0.0, 1.0)
         late = elapsed_s - self._delays - slack
-        a = np.array([self.activations(command, t)[i] if t >= 0 else 0.0
-                      for i, t in enumerate(late)])
+        if isinstance(command, Press):  # only the pressing finger moves
+            a = np.zeros(N_FINGERS)
+            t = float(late[command.finger])
+            if t >= 0:
+                a[command.finger] = self.activations(command, t)[command.finger]
+        else:
+            a = np.array([self.activations(command, float(t))[i] if t >= 0 else 0.0
+                          for i, t in enumerate(late)])
         return np.clip(a * self._gains, 0.0, 1.0)
 
     def _start(self, command: Any) -> None:
