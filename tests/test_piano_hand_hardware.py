@@ -54,7 +54,7 @@ def test_realistic_presses_vary_from_trial_to_trial_within_the_documented_magnit
 
 def test_each_robot_is_drawn_from_the_seed_and_its_fingers_differ():
     config = PianoHandConfig()
-    same = [_strikes(config, 5, f, 3) for f in range(2)]
+    same = [_strikes(config, 5, f, 3) for f in range(4)]
     again = _strikes(config, 5, 0, 3)
     np.testing.assert_array_equal(same[0], again)  # same seed, same robot, same presses
     other = _strikes(config, 6, 0, 3)
@@ -63,11 +63,11 @@ def test_each_robot_is_drawn_from_the_seed_and_its_fingers_differ():
     World(MujocoBackend(), PianoKeyboard(config), hand, seed=5, timestep_s=config.timestep_s).close()
     tau = hand.hardware.motor_time_constant_s
     assert np.ptp(tau) > 0.1 * np.mean(tau) and np.ptp(hand.hardware.motor_force_n) > 0.5
-    # the fingers' loud presses differ by more than their trial-to-trial scatter
-    means = [np.mean(s[:, 1]) for s in same]
-    scatter = max(np.std(s[:, 1]) for s in same)
-    assert abs(means[0] - means[1]) > scatter or abs(np.mean(same[0][:, 0]) - np.mean(
-        same[1][:, 0])) > np.std(same[0][:, 0])
+    # the fingers' loud presses differ (speed or timing) by more than their trial-to-trial scatter
+    speeds = [np.mean(s[:, 1]) for s in same]
+    delays = [np.mean(s[:, 0]) for s in same]
+    assert (np.ptp(speeds) > max(np.std(s[:, 1]) for s in same)
+            or np.ptp(delays) > max(np.std(s[:, 0]) for s in same)), (speeds, delays)
 
 
 def test_keys_differ_in_preload_and_friction():

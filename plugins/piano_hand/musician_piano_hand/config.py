@@ -109,11 +109,14 @@ class PianoHandConfig:
     """Relative standard deviation of each motor's largest force around ``motor_force_n``.
     Assumption: torque-constant tolerance of +-10 % in DC motor data sheets (about 5 % sd) plus
     differences in tendon routing and spool radius."""
-    tendon_friction_n: Annotated[float, Range(ge=0, le=100)] = 1.5
-    """Mean Coulomb friction of a flexor tendon (N, MuJoCo ``tendon_frictionloss``): about 4 % of
-    F0. Assumption from the tendon-hand literature: routing over pins and sheaths loses a few to
-    some tens of percent of the motor force (Kaneko et al. 1991; Palli and Melchiorri 2006);
-    the paper's tendons run over short routings, so the low end."""
+    tendon_friction_n: Annotated[float, Range(ge=0, le=100)] = 0.4
+    """Mean Coulomb friction of a flexor tendon (N, MuJoCo ``tendon_frictionloss``, constant).
+    The tendon-hand literature reports routing losses of a few percent of the tension
+    (Kaneko et al. 1991; Palli and Melchiorri 2006), about 0.3-1 N at this hand's 10-40 N. It is
+    bounded by the finger's return spring: 0.4 N costs 4 mN m at the 10 mm moment arm, about a
+    seventh of the spring's return torque, so the finger still lifts off its key. (1.5 N, the
+    first choice, held fingers on their keys: on the development set, seed 4, 13 of 48 notes
+    were never struck, repeated notes of the two stiffest tendons.)"""
     tendon_friction_spread: Annotated[float, Range(ge=0, lt=1)] = 0.5
     """Each tendon's friction is the mean times a uniform factor in [1 - spread, 1 + spread]."""
     tendon_slack_max_m: Annotated[float, Range(ge=0, le=0.01)] = 0.001
