@@ -132,17 +132,17 @@ def short_run(tmp_path_factory):
 def test_short_babbling_learns_to_hear_and_replays_m3(short_run):
     metrics = short_run.metrics
     # realistic hardware, sampled voice, 24 s of babbling (a fifth of the default), seed 3,
-    # measured: cv 1.0 / 0.726, heard 1.0 / 0.50, played 0.929 / 0.357 (one soft note too weak
-    # to sound), onsets 6.0 ms. 24 s leave the intensity under-learnt; the default run's figures
-    # are in the README (musician verify).
+    # measured: cv 0.958 / 0.938, heard 1.0 / 0.571, played 1.0 / 0.429, onsets 6.5 ms. 24 s
+    # leave the intensity under-learnt; the default run's figures are in the README (musician
+    # verify on the held-out test set).
     assert metrics["cv_note_accuracy"] >= 0.95
-    assert metrics["cv_intensity_accuracy"] >= 0.65
+    assert metrics["cv_intensity_accuracy"] >= 0.85
     assert metrics["percept_note_accuracy"] >= 0.95
-    assert metrics["percept_intensity_accuracy"] >= 0.45
-    assert metrics["note_accuracy"] >= 0.9
-    assert metrics["intensity_accuracy"] >= 0.3
+    assert metrics["percept_intensity_accuracy"] >= 0.5
+    assert metrics["note_accuracy"] >= 0.95
+    assert metrics["intensity_accuracy"] >= 0.35
     assert metrics["onset_time_diff_ms"] <= 12.0
-    assert metrics["notes_in_score"] == 14 and metrics["notes_performed"] >= 13
+    assert metrics["notes_performed"] == metrics["notes_in_score"] == 14
     report = short_run.learner.report()
     assert report["class_pitch"] == [48, 50, 52, 53]  # learnt from its own babbling
     # softer profiles take longer from command to sound
