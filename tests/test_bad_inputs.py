@@ -298,7 +298,7 @@ def test_a_score_the_instrument_cannot_play_fails_before_exploring(plugin, pitch
                                                                     tmp_path):
     score = _write_midi(tmp_path / "s.mid", pitches)
     result = _cli(["run", "--plugin", plugin, "--quiet", "--score", str(score),
-                   "--out", str(tmp_path / "run")])
+                   "--transpose", "none", "--out", str(tmp_path / "run")])
     _assert_one_line_error(result, needle=needle)
     assert result.seconds < 30
     meta = json.loads((tmp_path / "run" / "meta.json").read_text())

@@ -114,11 +114,18 @@ def plugins_command() -> None:
               help="Audio file (WAV/FLAC) the robot hears; the plugin says what it does with it.")
 @click.option("--score", "score", type=click.Path(path_type=Path), default=None,
               help="MIDI file of what the target contains (for the evaluator).")
+@click.option("--transpose", "transpose", default="auto", show_default=True, metavar="auto|none|N",
+              help="Shift of the target melody onto the instrument: auto (the shift that makes "
+                   "the most notes playable, the smallest on a tie), none, or N semitones.")
+@click.option("--unplayable", "unplayable", type=click.Choice(["error", "skip"]), default="error",
+              show_default=True, help="Notes still unplayable after transposing: refuse the "
+                                      "target before exploring (error), or list and skip them.")
 @click.option("--quiet", is_flag=True, help="No progress bars, warnings only.")
 @_handle_errors
 def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], seed: int,
                 out_dir: str | None, target: Path | None, score: Path | None, quiet: bool,
-                force: bool = False, list_keys: bool = False, learner: str | None = None) -> None:
+                force: bool = False, list_keys: bool = False, learner: str | None = None,
+                transpose: str = "auto", unplayable: str = "error") -> None:
     """Run a plugin end to end and write its run directory.
 
     Every numeric config value is checked against its range before any work (see --keys)."""
@@ -129,8 +136,11 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
     from musician.registry import PluginRegistry
     from musician.rundir import check_out_dir
 
+    from musician.melody_fit import check_modes
+
     _setup_logging(quiet)
     check_seed(seed)
+    check_modes(transpose, unplayable)
     out_path = check_out_dir(out_dir, create=False)
     registry = PluginRegistry()
     if plugin not in registry.plugins:
@@ -145,7 +155,8 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
     layers.append(parse_set_options(sets))
     progress = Progress(enabled=False if quiet else None)
     run_dir, result = runner.run(registry, plugin, layers, seed, out_path, target, score, progress,
-                                 force=force, learner=learner)
+                                 force=force, learner=learner, transpose=transpose,
+                                 unplayable=unplayable)
     click.echo(f"run directory: {run_dir}")
     for key in sorted(result.metrics):
         click.echo(f"  {key}: {result.metrics[key]}")

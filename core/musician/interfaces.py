@@ -321,6 +321,14 @@ class PerceptExtractor(abc.ABC):
         """Note events heard in ``audio``, sorted by onset. Raises
         :class:`~musician.errors.AudioInputError` for unusable audio (silent, empty)."""
 
+    def hears_target(self, audio: Audio) -> bool:
+        """Whether these ears hear the target recording ``audio`` (default: yes). ``False``: the
+        core's transcriber (:func:`musician.hearing.transcribe`, any monophonic instrument)
+        hears it, once, before exploring; the runner then refuses unplayable notes before any
+        exploration. Ears that hear the target themselves and need training (they raise
+        :class:`~musician.errors.PluginError` until trained) are checked after fitting."""
+        return True
+
 
 @dataclass
 class RunContext:

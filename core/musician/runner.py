@@ -39,6 +39,7 @@ from musician import audio_io
 from musician import inputs as input_checks
 from musician.config import build_config, to_dict
 from musician.errors import AudioInputError, PluginError, exception_line
+from musician import melody_fit
 from musician.interfaces import (
     Actuator,
     EvaluationInputs,
@@ -99,6 +100,10 @@ class RunResult:
     artifacts: dict[str, Audio] = field(default_factory=dict)
     truth: TruthLog = field(default_factory=TruthLog)
     """The ground truth of every take of :attr:`world` (the learner never saw it)."""
+    heard: tuple = ()
+    """The notes heard in an audio target, before transposing (written to heard.mid)."""
+    melody: "melody_fit.FittedMelody | None" = None
+    """The target melody fitted onto the instrument (shift, skipped notes), if there is one."""
 
 
 def resolve_config(info: PluginInfo, *layers: Mapping[str, Any]) -> Any:
@@ -146,17 +151,28 @@ def load_inputs(info: PluginInfo, target_path: Path | None, score_path: Path | N
 def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: int, workdir: Path,
                  target_path: Path | None = None, score_path: Path | None = None,
                  progress: Progress = SILENT, model_dir: Path | None = None,
-                 plots_dir: Path | None = None, learner: str | None = None) -> RunResult:
+                 plots_dir: Path | None = None, learner: str | None = None,
+                 transpose: str | int = "auto", unplayable: str = "error") -> RunResult:
     """Run explore, fit, hear, plan, perform and evaluate for one plugin; returns the results.
-    ``learner`` names one of the plugin's learners (``None``: its default)."""
+    ``learner`` names one of the plugin's learners (``None``: its default). ``transpose`` and
+    ``unplayable`` fit the target melody onto the instrument (:mod:`musician.melody_fit`)."""
+    melody_fit.check_modes(transpose, unplayable)
     parts = build_components(registry, info, config, learner)
     try:
         audio, score, source = load_inputs(info, target_path, score_path, parts.instrument.sample_rate)
+        fitted = None  # the reference melody fitted onto the instrument: the score's, else the target's
         if score is not None:  # before any exploration
             score_source = str(score_path or info.default_score or "")
             input_checks.check_score_length(score.end_s, info.longest_target_s, score_source,
                                             info.name)
-            input_checks.check_playable(score.notes, parts.instrument, score_source, "score")
+            fitted = melody_fit.fit_melody(score.notes, parts.instrument, transpose, unplayable,
+                                           score_source, "score")
+            input_checks.check_playable(fitted.notes, parts.instrument, score_source, "score")
+            score = Score(fitted.notes)
+        early, early_is_final = hear_before_exploring(parts.extractor, audio, source)
+        if early is not None:  # refused now, before any exploration, if it cannot be played
+            melody_fit.fit_melody(early, parts.instrument, _shift(fitted, transpose), unplayable,
+                                  source, "target")
         streams = np.random.SeedSequence(seed).spawn(3)
         contexts = [RunContext(seed, np.random.default_rng(s), progress, workdir) for s in streams]
         timestep = float(getattr(config, "timestep_s", 0.001))
@@ -171,18 +187,22 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
             model_dir.mkdir(parents=True, exist_ok=True)
             parts.learner.save(model_dir)
         hearing = parts.learner.extractor() or parts.extractor
+        heard: tuple = ()
         if audio is not None:
-            log.info("hearing the target once")
-            percepts = tuple(hearing.extract(audio))
-            if not percepts:
-                raise AudioInputError(f"no notes were heard in the target {source!r}",
-                                      hint="is it a recording of this instrument's notes?")
+            if early is not None and (early_is_final or parts.learner.extractor() is None):
+                heard = early
+            else:
+                log.info("hearing the target once")
+                heard = tuple(hearing.extract(audio))
+                _require_notes(heard, source)
+            target_fit = melody_fit.fit_melody(heard, parts.instrument, _shift(fitted, transpose),
+                                               unplayable, source, "target")
+            fitted = fitted or target_fit
+            percepts = target_fit.notes
         elif score is not None:
             percepts = tuple(score.notes)
         else:
             percepts = ()
-        if audio is not None:
-            input_checks.check_playable(percepts, parts.instrument, source, "target")
         target = Target(audio, percepts, source)
         plan = parts.learner.plan(target)
         if percepts and not plan:
@@ -201,14 +221,56 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
                                   learner_report=parts.learner.report(),
                                   truth_log=truth.takes)
         metrics = flatten_metrics(parts.evaluator.evaluate(inputs))
+        specs: Mapping[str, MetricSpec] = parts.evaluator.metric_specs
+        reference = score.notes if score is not None else percepts
+        if any(n.pitch is not None for n in reference):  # the common melody metrics
+            metrics, specs = melody_fit.merge_metrics(metrics, specs, melody_fit.common_melody_metrics(
+                reference, performance.audio, fitted))
         if plots_dir is not None:
             plots_dir.mkdir(parents=True, exist_ok=True)
             parts.evaluator.plot(inputs, metrics, plots_dir)
-        return RunResult(config, target, score, performance, metrics, parts.evaluator.metric_specs,
-                         parts.learner, inputs, parts, world, dict(parts.learner.artifacts()), truth)
+        return RunResult(config, target, score, performance, metrics, specs,
+                         parts.learner, inputs, parts, world, dict(parts.learner.artifacts()), truth,
+                         heard, fitted)
     except BaseException:
         parts.close()
         raise
+
+
+def _shift(fitted: "melody_fit.FittedMelody | None", transpose: str | int) -> str | int:
+    """The score's shift once a score fixed it (heard notes move with the score), else the mode."""
+    return fitted.transposition.shift_semitones if fitted is not None else transpose
+
+
+def _require_notes(heard: tuple, source: str) -> None:
+    if not heard:
+        raise AudioInputError(f"no notes were heard in the target {source!r}",
+                              hint="is it a recording of this instrument's notes?")
+
+
+def hear_before_exploring(extractor: PerceptExtractor, audio: Audio | None, source: str
+                          ) -> tuple[tuple | None, bool]:
+    """The target's notes heard before any exploration, cheaply, and whether they are final.
+
+    Heard by the core's transcriber when the plugin's ears decline the target
+    (:meth:`PerceptExtractor.hears_target`): those notes are the ones the learner plans from.
+    Otherwise heard by the plugin's own untrained ears, unless they need training (PluginError):
+    then ``(None, False)``, and the notes are checked after fitting."""
+    if audio is None:
+        return None, False
+    if not extractor.hears_target(audio):
+        from musician.hearing import transcribe
+
+        log.info("hearing the target once, with the core's transcriber")
+        heard = tuple(transcribe(audio).notes)
+        _require_notes(heard, source)
+        return heard, True
+    try:
+        heard = tuple(extractor.extract(audio))
+    except PluginError:
+        return None, False
+    _require_notes(heard, source)
+    return heard, False
 
 
 def default_run_dir(plugin: str) -> Path:
@@ -243,7 +305,8 @@ def write_json(path: Path, data: Any) -> None:
 def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]], seed: int,
         out_dir: Path | None, target_path: Path | None = None, score_path: Path | None = None,
         progress: Progress = SILENT, force: bool = False,
-        learner: str | None = None) -> tuple[Path, RunResult]:
+        learner: str | None = None, transpose: str | int = "auto",
+        unplayable: str = "error") -> tuple[Path, RunResult]:
     """Run a plugin and write its run directory; returns ``(run_dir, result)``. ``learner``
     names one of the plugin's learners (``None``: its default); meta.json records it.
 
@@ -280,7 +343,8 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         log.info("running plugin %s with seed %d into %s", plugin, seed, run_dir)
         result = run_pipeline(registry, info, config, seed, run_dir / "experience", target_path,
                               score_path, progress, model_dir=run_dir / "model",
-                              plots_dir=run_dir / "plots", learner=learner_name)
+                              plots_dir=run_dir / "plots", learner=learner_name,
+                              transpose=transpose, unplayable=unplayable)
         try:
             audio_dir = run_dir / "audio"
             target_audio = result.target.audio
@@ -292,7 +356,7 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
             if target_audio is not None:
                 audio_io.write_audio(audio_dir / "target.wav", target_audio)
             if result.target.audio is not None:  # what the robot heard in it, through its ears
-                audio_io.write_score(run_dir / "heard.mid", Score(result.target.percepts))
+                audio_io.write_score(run_dir / "heard.mid", Score(result.heard))
             audio_io.write_audio(audio_dir / "performance.wav", result.performance.audio)
             for name, audio in result.artifacts.items():
                 audio_io.write_audio(audio_dir / f"{name}.wav", audio)
