@@ -91,6 +91,9 @@ class HearingSettings:
     chord_salience: float = 0.5
     """A second pitch starting with a note makes it a chord if its harmonic salience is at least
     this fraction of the first's."""
+    between_semitones: float = 0.3
+    """A note whose median pYIN pitch lies this far (semitones) from the nearest MIDI number is
+    the neighbour whose fundamental rose more at the attack (pYIN hears a ringing note's mixture)."""
     rejoin_rise_db: float = 6.0
     """Two same-pitch segments are joined unless the level rises this much at the second."""
 
@@ -230,7 +233,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 rise = np.diff(partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1])
                 begin = start + lo + int(np.argmax(rise))
                 bounds.append(begin)
-                legato[begin] = (int(round(new_pitch)), start + change)
+                legato[begin] = (semitone_that_rose(spectrum, new_pitch, begin, start + change, s),
+                                 start + change)
     kept: list[int] = []
     for b in sorted(set(bounds)):
         if kept and b - kept[-1] < min_frames:
@@ -340,7 +344,7 @@ def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, s
     ``start`` (to the attack peak ``top``). The median pYIN pitch is kept unless another rose ``s.rise_margin_db`` more;
     this catches a soft note heard through a louder one still ringing, where pYIN often hears the
     old note or a common subharmonic."""
-    median = int(np.round(np.median(pitches)))
+    median = semitone_that_rose(spectrum, float(np.median(pitches)), start, top, s)
     values, counts = np.unique(np.round(pitches).astype(int), return_counts=True)
     candidates = {median - 12, median, median + 12} | set(values[counts >= 2].tolist())
     before = slice(max(0, start - 3), start)
@@ -357,6 +361,25 @@ def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, s
         return median
     best = max(rises, key=lambda p: (rises[p], -p))
     return best if rises[best] > rises.get(median, -np.inf) + s.rise_margin_db else median
+
+
+def semitone_that_rose(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int,
+                       top: int, s: HearingSettings) -> int:
+    """The MIDI number of a fractional pYIN pitch: the nearest one, unless the pitch lies more
+    than ``s.between_semitones`` from it (pYIN hears the mixture of a new note and one still
+    ringing between the two): then of the two neighbours the one whose fundamental rose more
+    from frame ``start`` to ``top`` (the other only catches the window's leak)."""
+    nearest = int(np.round(pitch))
+    if abs(pitch - nearest) <= s.between_semitones:
+        return nearest
+    other = nearest + (1 if pitch > nearest else -1)
+    before, after = slice(max(0, start - 3), start), slice(top, top + 3)
+
+    def rise(p: int) -> float:
+        level = partials_db(spectrum, p, 1)
+        return float(level[after].mean() - level[before].mean())
+
+    return other if rise(other) > rise(nearest) else nearest
 
 
 def jump(level_db: np.ndarray, frame: int, n: int, frames: int = 3) -> float:
