@@ -19,7 +19,7 @@ TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
 F1_BELOW_TARGET = {"flute", "koto", "violin"}
 """Instruments whose test-split F1 is still below 0.95 (measured: koto 0.936, violin 0.723,
-flute 0.750; the hearing issue stays open until they reach it)."""
+flute 0.735; the hearing issue stays open until they reach it)."""
 
 
 @pytest.fixture(scope="module")

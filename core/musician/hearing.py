@@ -84,8 +84,10 @@ class HearingSettings:
     """Such a note is placed at the level minimum up to this long before its pitch is heard."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
-    new_partial_db: float = 4.0
-    """... and is no note at all unless its pitch's fundamental rises this much."""
+    new_partial_db: float = 3.5
+    """... and is no note at all unless its pitch's fundamental rises this much (3.5, not the 4
+    tuned on the fixtures: a soft re-pluck of a guzheng string still ringing rises 3.5-4 dB;
+    on the fixtures this costs one flute note)."""
     masked_rise_db: float = 6.0
     """An onset whose level rises less than this is a note masked by one still ringing."""
     chord_salience: float = 0.5

@@ -38,6 +38,7 @@ from musician.targets import require_playable
 from musician.types import Take, Target
 
 from musician_guzheng_pr2.config import GuzhengConfig
+from musician_guzheng_pr2.dynamics import level_db, relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
@@ -509,20 +510,21 @@ class GuzhengLearner(Learner):
         return None
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
-        """Plucks for the target notes: MIDI velocities map linearly onto each string's explored
-        loudness range; notes of unexplored strings move by octaves to an explored string.
+        """Plucks for the target notes: their relative dynamics (heard loudness, else MIDI
+        velocity; see dynamics.py) map linearly onto each string's explored loudness range;
+        notes of unexplored strings move by octaves to an explored string.
         Notes of unknown pitch are skipped; TargetError for a target with no note of known pitch
         or with a pitch no string has."""
         pitched = tuple(n for n in target.percepts if n.pitch is not None)
         if target.percepts and not pitched:
             raise TargetError("no note of the target has a known pitch",
                               hint="give a melody the guzheng's strings can play")
-        notes = list(require_playable(Target(target.audio, pitched, target.source),
-                                      self.instrument.notes, "the guzheng"))
+        playable = [p for p in range(128) if self.instrument.playable(p)]  # every octave
+        notes = list(require_playable(Target(target.audio, pitched, target.source), playable,
+                                      "the guzheng"))
         if not self.models:
             return []
-        velocities = np.array([n.velocity for n in notes], float)
-        vmin, vmax = float(velocities.min()), float(velocities.max())
+        places = relative_dynamics(notes)  # heard loudness, or MIDI velocity (dynamics.py)
         plan: list[tuple[float, Any]] = []
         self.planned = []
         next_free = 0.0
@@ -534,9 +536,7 @@ class GuzhengLearner(Learner):
                     log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
                     skipped.add(int(note.pitch))
                 continue
-            lo, hi = self.loudness_range(s)
-            share = 0.5 if vmax <= vmin else (note.velocity - vmin) / (vmax - vmin)
-            level = lo + share * (hi - lo)
+            level = level_db(places[k], self.loudness_range(s))
             cmd = self.choose(s, level, np.random.default_rng([31, k]))
             array = cmd.array()
             start = max(next_free, float(note.onset_s) - SOUND_LATENCY_S)

@@ -163,6 +163,11 @@ class GuzhengPercepts(PerceptExtractor):
         self.config = config
         self.noise = noise
 
+    def hears_target(self, audio: Audio) -> bool:
+        """No: a target recording, of any instrument, is heard by the core's transcriber (these
+        ears name only the guzheng's 21 strings); these ears hear the robot's own plucks."""
+        return False
+
     def onsets(self, audio: Audio) -> list[Onset]:
         """Every onset in ``audio``."""
         return analyse(audio.samples, audio.sample_rate, self.config, self.noise)

@@ -1,0 +1,39 @@
+"""Play by ear across instruments (issue 13): a piano melody, heard by the core, on the guzheng."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from musician.audio_io import read_score
+from musician.registry import PluginRegistry
+from musician.runner import run
+
+FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
+SMALL = {"strings": ["fis4", "a4"], "focus_strings": ["fis4"], "geometry_valid_plucks": 10,
+         "geometry_max_plucks": 40, "avpe_plucks": 8, "focus_plucks": 10, "baseline_plucks": 6,
+         "test_plucks": 6, "truth_grid": [3, 3], "target_levels": 2, "mc_candidates": 100}
+"""tests/test_guzheng_pr2.py's small run: two strings, F#4 and A4."""
+
+
+def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
+    pytest.importorskip("pybullet")
+    target = FIXTURES / "piano_e4_g4.flac"  # G4 E4 G4 E4 ..., pp to ff: 2 up on the guzheng
+    out, result = run(PluginRegistry(), "guzheng_pr2", [SMALL], seed=0, out_dir=tmp_path / "r",
+                      target_path=target)
+    try:
+        metrics = json.loads((out / "metrics.json").read_text())
+        heard = read_score(out / "heard.mid")  # what the core heard, before transposing
+        assert heard.pitches == read_score(FIXTURES / "piano_e4_g4.mid").pitches
+        assert [n.pitch for n in result.target.percepts] == [p + 2 for p in heard.pitches]
+        assert metrics["melody_transposition_semitones"] == 2
+        assert metrics["melody_notes_unplayable"] == 0
+        assert metrics["melody_note_accuracy"] >= 0.9, metrics
+        assert metrics["melody_onset_time_diff_ms"] < 100
+        assert "plugin_melody_note_accuracy" in metrics  # the plugin's own figure, kept
+        specs = json.loads((out / "metric_specs.json").read_text())
+        assert specs["melody_dynamics_spearman"]["unit"] == "rank correlation"
+    finally:
+        result.components.close()
