@@ -49,3 +49,36 @@ def test_readme_says_how_big_the_scaffold_is(tmp_path):
     lines = sum(len(p.read_text(encoding="utf-8").splitlines()) for p in texts)
     assert int(said[2]) == len(texts)
     assert abs(int(said[1]) - lines) <= 0.05 * lines, f"the scaffold has {lines} lines"
+
+
+def example_commands(path: Path) -> list[list[str]]:
+    """The ``musician ...`` command lines of a Markdown file's ```bash blocks, split like a shell."""
+    import shlex
+
+    text = path.read_text(encoding="utf-8")
+    blocks = re.findall(r"```bash\n(.*?)```", text, flags=re.S)
+    return [shlex.split(line) for block in blocks for line in block.splitlines()
+            if line.startswith("musician ")]
+
+
+def test_the_cross_instrument_example_runs_valid_commands_on_shipped_files():
+    """examples/cross_instrument.md: every command parses with the CLI's own options (types,
+    choices, --transpose values), and every input it names outside runs/ is in the repository."""
+    from musician.cli import main
+    from musician.melody_fit import check_modes
+
+    commands = example_commands(ROOT / "examples" / "cross_instrument.md")
+    assert [c[1] for c in commands] == ["transcribe", "run", "run", "run", "report"]
+    for argv in commands:
+        with main.make_context("musician", argv[1:], resilient_parsing=False) as ctx:
+            sub = main.get_command(ctx, argv[1])
+            sub_ctx = sub.make_context(argv[1], argv[2:])
+        params = sub_ctx.params
+        if argv[1] == "run":
+            check_modes(params["transpose"], params["unplayable"])
+            assert params["plugin"] in {"piano_hand", "guzheng_pr2"}
+        for value in argv[2:]:
+            if "/" in value and not value.startswith("runs/"):
+                assert (ROOT / value).is_file(), f"the example names {value}, which is not shipped"
+    made = {str(p) for argv in commands for p in argv if p.startswith("runs/")}
+    assert "runs/cross/m1_heard.mid" in made  # step 1 writes what step 3's MIDI variant reads
