@@ -37,3 +37,13 @@ def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
         assert specs["melody_dynamics_spearman"]["unit"] == "rank correlation"
     finally:
         result.components.close()
+
+
+def test_the_piano_hand_hears_its_piano_itself_and_other_melodies_with_the_core():
+    from musician.audio_io import read_audio
+    from musician_piano_hand.ears import own_ears_hear
+    from musician_piano_hand.instrument import KEY_PITCHES
+
+    steinway = Path(__file__).parents[1] / "plugins" / "piano_hand" / "musician_piano_hand" / "data"
+    assert own_ears_hear(read_audio(steinway / "m3.flac"), KEY_PITCHES)  # on its keys C3-F3
+    assert not own_ears_hear(read_audio(FIXTURES / "piano_e4_g4.flac"), KEY_PITCHES)  # E4, G4

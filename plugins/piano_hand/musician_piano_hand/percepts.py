@@ -232,6 +232,14 @@ class HandListener(PerceptExtractor):
         self.models: Any = None
         """The fitted :class:`musician_piano_hand.learner.PerceptModels`, set by the learner."""
 
+    def hears_target(self, audio: Audio) -> bool:
+        """A melody on the hand's keys is heard by its own CNN/MLP, anything else by the core's
+        transcriber (ears.py)."""
+        from musician_piano_hand.ears import own_ears_hear
+        from musician_piano_hand.instrument import KEY_PITCHES
+
+        return own_ears_hear(audio, KEY_PITCHES)
+
     @property
     def trained(self) -> bool:
         """True once the learner has fitted the networks."""
