@@ -37,9 +37,9 @@ import numpy as np
 
 from musician import audio_io
 from musician import inputs as input_checks
+from musician import melody_fit
 from musician.config import build_config, to_dict
 from musician.errors import AudioInputError, PluginError, exception_line
-from musician import melody_fit
 from musician.interfaces import (
     Actuator,
     EvaluationInputs,
