@@ -47,3 +47,18 @@ def test_the_piano_hand_hears_its_piano_itself_and_other_melodies_with_the_core(
     steinway = Path(__file__).parents[1] / "plugins" / "piano_hand" / "musician_piano_hand" / "data"
     assert own_ears_hear(read_audio(steinway / "m3.flac"), KEY_PITCHES)  # on its keys C3-F3
     assert not own_ears_hear(read_audio(FIXTURES / "piano_e4_g4.flac"), KEY_PITCHES)  # E4, G4
+
+
+def test_guzheng_dynamics_follow_heard_loudness_else_velocity():
+    import numpy as np
+
+    from musician.types import NoteEvent
+    from musician_guzheng_pr2.dynamics import level_db, relative_dynamics
+
+    heard = [NoteEvent(0.0, 66, 100, loudness_db=-20.0), NoteEvent(1.0, 69, 30, loudness_db=-40.0),
+             NoteEvent(2.0, 66, 60, loudness_db=-30.0)]
+    assert np.allclose(relative_dynamics(heard), [1.0, 0.0, 0.5])  # dB, not the velocity guess
+    score = [NoteEvent(0.0, 66, 20), NoteEvent(1.0, 69, 120)]
+    assert np.allclose(relative_dynamics(score), [0.0, 1.0])
+    assert np.allclose(relative_dynamics(score[:1]), [0.5])
+    assert level_db(0.25, (30.0, 50.0)) == 35.0
