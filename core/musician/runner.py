@@ -170,9 +170,10 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
             input_checks.check_playable(fitted.notes, parts.instrument, score_source, "score")
             score = Score(fitted.notes)
         early, early_is_final = hear_before_exploring(parts.extractor, audio, source)
-        if early is not None:  # refused now, before any exploration, if it cannot be played
-            melody_fit.fit_melody(early, parts.instrument, _shift(fitted, transpose), unplayable,
-                                  source, "target")
+        early_fit = None  # refused now, before any exploration, if it cannot be played
+        if early is not None:
+            early_fit = melody_fit.fit_melody(early, parts.instrument, _shift(fitted, transpose),
+                                              unplayable, source, "target")
         streams = np.random.SeedSequence(seed).spawn(3)
         contexts = [RunContext(seed, np.random.default_rng(s), progress, workdir) for s in streams]
         timestep = float(getattr(config, "timestep_s", 0.001))
@@ -189,14 +190,15 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
         hearing = parts.learner.extractor() or parts.extractor
         heard: tuple = ()
         if audio is not None:
-            if early is not None and (early_is_final or parts.learner.extractor() is None):
-                heard = early
+            if early_fit is not None and (early_is_final or parts.learner.extractor() is None):
+                heard, target_fit = early, early_fit
             else:
                 log.info("hearing the target once")
                 heard = tuple(hearing.extract(audio))
                 _require_notes(heard, source)
-            target_fit = melody_fit.fit_melody(heard, parts.instrument, _shift(fitted, transpose),
-                                               unplayable, source, "target")
+                target_fit = melody_fit.fit_melody(heard, parts.instrument,
+                                                   _shift(fitted, transpose), unplayable, source,
+                                                   "target")
             fitted = fitted or target_fit
             percepts = target_fit.notes
         elif score is not None:
