@@ -31,10 +31,22 @@ class GuzhengConfig:
     third and vertically by a quarter of it. 0 keeps the measured geometry."""
     string_tension_n: Annotated[float, Range(gt=0, le=1000)] = 60.0
     """Tension of every string (ours; typical Guzheng strings carry 40-100 N)."""
-    max_string_force_n: Annotated[float, Range(gt=0, le=1000)] = 20.0
-    """Declared maximum safe contact force on a string (SafetyLimits)."""
-    noise_floor_dbfs: Annotated[float, Range(ge=-200, le=-20)] = -72.0
-    """Level of the contact microphone's broadband noise floor, dB re full scale (ours)."""
+    max_string_force_n: Annotated[float, Range(gt=0, le=1000)] = 12.0
+    """Declared maximum safe contact force on a string (SafetyLimits). Assumption: 12 N, about the
+    force a deep pluck (delta_y > 25 mm) or a low, flat one reaches in this model (up to ~23 N),
+    so the limit binds inside the explored space."""
+    safety_margin: Annotated[float, Range(gt=0, le=1)] = 0.75
+    """AVPE and playing accept a pluck only if its predicted peak finger force plus two standard
+    deviations stays below this share of ``max_string_force_n`` (assumption)."""
+    noise_floor_dbfs: Annotated[float, Range(ge=-200, le=-20)] = -45.0
+    """Level of the contact microphone's broadband noise floor, dB re full scale. Chosen so that
+    the quietest valid plucks sit about 20-30 dB above it and the loudest about 70 dB (paper: a
+    60-68 dBA room, published runs 21.5-65.9 dBA; data/plucks_example.json: 5-36 dB)."""
+    room_event_rate_hz: Annotated[float, Range(ge=0, le=10)] = 0.3
+    """Rate of room events (knocks, clicks, footsteps) in the recording, per second (assumption:
+    the paper's lab with a fan and people); each may be heard as a false onset."""
+    room_event_db: Annotated[float, Range(ge=0, le=80)] = 30.0
+    """Peak level of a room event above the noise floor, dB (assumption)."""
 
     # -- robot (IV-F, V) ---------------------------------------------------------------------
     timestep_s: Annotated[float, Range(gt=0, le=0.005)] = 0.002
@@ -44,11 +56,21 @@ class GuzhengConfig:
     max_acceleration_m_s2: Annotated[float, Range(gt=0, le=50)] = 1.5
     """Cartesian acceleration limit per axis for toppra (released data: 1.0-1.5 m/s^2)."""
     backlash_m: Annotated[float, Range(ge=0, le=0.05)] = 0.0055
-    """Direction-dependent, unsensed path error (belt backlash), mostly along the strings."""
+    """Direction-dependent, unsensed path error (belt backlash): 80 % of it along the strings,
+    50 % across them behind the motion (so inward and outward releases differ by this much) and
+    30 % vertically when moving one way (assumption; the PR2's belt-driven joints)."""
+    encoder_offset_rad: Annotated[float, Range(ge=0, le=0.05)] = 0.004
+    """Standard deviation of the constant, unsensed offset of each arm joint's encoder (seeded by
+    ``geometry_seed``): a configuration-dependent error of several mm that varies with the reach
+    (assumption: a calibration error of a quarter degree)."""
+    release_timing_noise_s: Annotated[float, Range(ge=0, le=0.05)] = 0.004
+    """Standard deviation of the tactile sensor's time stamps per pluck (assumption: a 100 Hz
+    sensor read over a busy bus); at 0.12 m/s it moves a projected onset by about 0.5 mm."""
     sag_m: Annotated[float, Range(ge=0, le=0.05)] = 0.003
     """Position-dependent, unsensed sag of the spring-compensated shoulder (vertical)."""
-    jitter_m: Annotated[float, Range(ge=0, le=0.01)] = 0.0002
-    """Per-pluck random path error, across the string (ours)."""
+    jitter_m: Annotated[float, Range(ge=0, le=0.01)] = 0.001
+    """Per-pluck random path error (the plectrum's unsensed deflection noise), across the string
+    and vertically; three times larger along it (issue: about 1 mm)."""
     kinesthetic_error_m: Annotated[float, Range(ge=0, le=0.05)] = 0.0025
     """Standard deviation across the string of the two kinesthetic points per string; along the
     string it is four times larger (cm-level), vertically 0.6 times."""
@@ -56,7 +78,7 @@ class GuzhengConfig:
     """Amplitude of the drifting offset between the tactile and audio clocks."""
 
     # -- pluck primitive (IV-F) ---------------------------------------------------------------
-    delta_y_m: Annotated[float, Range(ge=-0.05, le=0.05)] = 0.004
+    delta_y_m: Annotated[float, Range(ge=-0.05, le=0.05)] = 0.006
     """Predetermined deflection offset used during geometry exploration."""
     delta_z_m: Annotated[float, Range(ge=-0.05, le=0.05)] = -0.002
     """Height of the waypoint relative to the string (frozen during AVPE)."""
@@ -64,8 +86,18 @@ class GuzhengConfig:
     """Angle of the waypoint velocity above the pluck direction (frozen during AVPE)."""
     delta_y_min_m: Annotated[float, Range(ge=-0.05, le=0.05)] = -0.008
     """Lower bound of the deflection offset in AVPE's action space."""
-    delta_y_max_m: Annotated[float, Range(ge=-0.05, le=0.05)] = 0.018
-    """Upper bound of the deflection offset in AVPE's action space."""
+    delta_y_max_m: Annotated[float, Range(ge=-0.05, le=0.06)] = 0.040
+    """Upper bound of the deflection offset in AVPE's action space: past the neighbouring string
+    (strings are 13.5-18 mm apart, data/strings_example.yaml), so deep plucks touch or sound it."""
+    delta_z_min_m: Annotated[float, Range(ge=-0.05, le=0.05)] = -0.008
+    """Lower bound of the waypoint height in AVPE's action space (deep waypoints stall: the
+    plectrum ends its path still under the string)."""
+    delta_z_max_m: Annotated[float, Range(ge=-0.05, le=0.05)] = 0.001
+    """Upper bound of the waypoint height in AVPE's action space."""
+    rho_min_rad: Annotated[float, Range(ge=-1.5708, le=1.5708)] = 0.2
+    """Lower bound of the waypoint angle in AVPE's action space (flat: pushes into the neighbour)."""
+    rho_max_rad: Annotated[float, Range(ge=-1.5708, le=1.5708)] = 1.4
+    """Upper bound of the waypoint angle in AVPE's action space (steep: slips over early, weak)."""
 
     # -- audio analysis (IV-A, IV-B, IV-C) ----------------------------------------------------
     hop_length: Annotated[int, Range(ge=16, le=8192)] = 512
@@ -92,10 +124,14 @@ class GuzhengConfig:
     """Validity threshold while exploring (IV-H)."""
     alpha_play: Annotated[float, Range(gt=0, lt=1)] = 0.95
     """Validity threshold while playing (V-C)."""
-    length_scale_eta: Annotated[float, Range(gt=0, le=10)] = 0.18
+    length_scale_eta: Annotated[float, Range(gt=0, le=10)] = 0.25
     """Fixed RBF length scale along the normalised string position."""
-    length_scale_delta: Annotated[float, Range(gt=0, le=10)] = 0.15
+    length_scale_delta: Annotated[float, Range(gt=0, le=10)] = 0.25
     """Fixed RBF length scale along the normalised deflection offset."""
+    length_scale_z: Annotated[float, Range(gt=0, le=10)] = 0.4
+    """Fixed RBF length scale along the normalised waypoint height (assumption)."""
+    length_scale_rho: Annotated[float, Range(gt=0, le=10)] = 0.4
+    """Fixed RBF length scale along the normalised waypoint angle (assumption)."""
     mc_candidates: Annotated[int, Range(ge=1, le=100000)] = 400
     """Monte Carlo candidates per AVPE decision and per playing decision."""
     distance_scale_m: Annotated[float, Range(gt=0, le=1)] = 0.05
@@ -110,9 +146,10 @@ class GuzhengConfig:
     """Random-exploration baseline plucks per focus string and direction (Fig. 7)."""
     test_plucks: Annotated[int, Range(ge=1, le=5000)] = 40
     """Held-out random test plucks per focus string and direction (loudness MAE)."""
-    truth_grid: Annotated[tuple[int, int], Range(ge=2, le=50, min_items=2, max_items=2)] = (12, 10)
+    truth_grid: Annotated[tuple[int, int], Range(ge=2, le=50, min_items=2, max_items=2)] = (10, 12)
     """Grid (string position x deflection offset) on which the evaluator simulates the true valid
-    set of each focus string and direction."""
+    set of each focus string and direction; each cell gets one seeded waypoint height and angle
+    (a Latin hypercube over ``delta_z`` and ``rho``), so the 120 plucks sample the 4-D space."""
     target_levels: Annotated[int, Range(ge=1, le=100)] = 5
     """Target loudness levels per explored string for Fig. 8 right."""
 
@@ -125,6 +162,8 @@ class GuzhengConfig:
             raise ConfigError("alpha_explore and alpha_play must lie in (0, 1)")
         if self.delta_y_min_m >= self.delta_y_max_m:
             raise ConfigError("delta_y_min_m must be below delta_y_max_m")
+        if self.delta_z_min_m >= self.delta_z_max_m or self.rho_min_rad >= self.rho_max_rad:
+            raise ConfigError("delta_z_min_m/rho_min_rad must be below delta_z_max_m/rho_max_rad")
         if self.geometry_valid_plucks < 0 or self.avpe_plucks < 0:
             raise ConfigError("pluck counts must be non-negative")
         if len(self.truth_grid) != 2 or min(self.truth_grid) < 2:

@@ -17,7 +17,7 @@ from musician.interfaces import EvaluationInputs, Evaluator
 from musician.types import MetricSpec
 
 from musician_guzheng_pr2.config import GuzhengConfig
-from musician_guzheng_pr2.curves import grid
+from musician_guzheng_pr2.curves import truth_points
 from musician_guzheng_pr2.geometry import point_line_distance, ransac_line
 from musician_guzheng_pr2.learner import SOUND_LATENCY_S
 
@@ -66,8 +66,25 @@ SPECS = {
                                 "true one (plucks simulated in this process; a resumed run's earlier "
                                 "takes have no ground truth here)"),
     "invalid_rate": MetricSpec("fraction", False, "share of AVPE plucks judged invalid"),
-    "safety_violations": MetricSpec("count", False, "takes (of this process) whose largest contact "
-                                    "force exceeded the declared maximum safe string force", 0.0),
+    "safety_violations": MetricSpec("count", False, "takes (of this process) of the learner's own "
+                                    "choices (geometry, exploration, targets, melody) whose largest "
+                                    "contact force exceeded the declared maximum safe string force", 0.0),
+    "random_safety_violations": MetricSpec("count", False, "the same count over the takes of "
+                                           "uniformly random plucks (Fig. 7's baseline stage and the "
+                                           "held-out test plucks), which ignore the force model"),
+    "max_contact_force_n": MetricSpec("N", None, "largest contact force of any take of the learner's "
+                                      "own choices"),
+    "true_valid_fraction": MetricSpec("fraction", None, "share of the evaluation plucks (4-D "
+                                      "stratified sample of eta, delta_y, delta_z, rho) that are truly "
+                                      "valid: only the intended string released, audibly (mean over "
+                                      "focus strings and directions)"),
+    "iou_at_70_trivial": MetricSpec("fraction", True, "best IoU of a trivial predictor (all valid, all "
+                                    "invalid, nearest neighbour on AVPE's plucks up to 70) with the "
+                                    "true valid set"),
+    "invalid_at_70": MetricSpec("count", False, "invalid AVPE plucks among the first 70 per focus "
+                                "string and direction (Fig. 7)"),
+    "invalid_at_70_random": MetricSpec("count", False, "invalid random plucks among the first 70 "
+                                       "(Fig. 7)"),
     "plucks": MetricSpec("count", None, "pluck attempts in the run (resumed ones included)"),
     "melody_note_accuracy": MetricSpec("fraction", True, "share of the target notes heard in the "
                                        "performance with the right pitch within 0.25 s", 1.0),
@@ -172,17 +189,20 @@ class GuzhengEvaluator(Evaluator):
         try:
             for s_key, (head, bridge) in report["frozen"].items():
                 actuator.set_string(int(s_key), np.asarray(head), np.asarray(bridge))
-            g_eta, g_dy = grid(c)
+            points = truth_points(c)
             for fkey in report.get("fig7", {}):
                 s, d = (int(v) for v in fkey.split(":"))
                 midi = instrument.strings[s].midi
                 valid = []
-                for k, (eta, dy) in enumerate(zip(g_eta, g_dy)):
-                    cmd = PluckCommand(s, d, float(eta), float(dy), c.delta_z_m, c.rho_rad).array()
+                for k, (eta, dy, dz, rho) in enumerate(points):
+                    cmd = PluckCommand(s, d, float(eta), float(dy), float(dz), float(rho)).array()
                     world.reset(seed=int(np.random.SeedSequence([991, s, d + 1, k]).generate_state(1)[0]))
                     world.perform([(0.0, cmd)], duration_s=actuator.command_duration_s(cmd) + 0.05)
-                    sounded = [e for e in truth_log.last.excitations if e.strength >= AUDIBLE_M]
-                    valid.append(len(sounded) == 1 and sounded[0].element == midi)
+                    # every string the plectrum deflected and released (a touch of the neighbour
+                    # counts, even below audibility); valid: only the intended one, audibly
+                    released = list(truth_log.last.excitations)
+                    valid.append(len(released) == 1 and released[0].element == midi
+                                 and released[0].strength >= AUDIBLE_M)
                 out[fkey] = np.array(valid, bool)
         finally:
             world.close()
@@ -213,7 +233,27 @@ class GuzhengEvaluator(Evaluator):
                     values.append(float(np.mean(np.abs(np.asarray(pred) - np.asarray(y)))))
             return _mean(values)
 
-        return {"iou_at_70": iou_at("avpe", 70), "iou_final": iou_at("avpe", None),
+        trivial = []
+        for fkey, entry in fig7.items():
+            t = truth[fkey]
+            n_valid = int(t.sum())
+            all_valid = n_valid / len(t) if len(t) else None
+            all_invalid = 0.0 if n_valid else 1.0
+            nn = np.asarray(entry.get("nn_at_70_avpe", []), bool)
+            nn_iou = (float(np.sum(nn & t) / max(1, np.sum(nn | t))) if len(nn) == len(t) else 0.0)
+            trivial.append(max(all_valid or 0.0, all_invalid, nn_iou))
+
+        def invalid_at(policy: str, n: int) -> float | None:
+            values = []
+            for entry in fig7.values():
+                cps = entry[policy]["checkpoints"]
+                values.append(entry[policy]["invalid"][int(np.searchsorted(cps, min(n, cps[-1])))])
+            return _mean(values)
+
+        return {"true_valid_fraction": _mean([float(np.mean(t)) for t in truth.values()]),
+                "iou_at_70_trivial": _mean(trivial),
+                "invalid_at_70": invalid_at("avpe", 70), "invalid_at_70_random": invalid_at("random", 70),
+                "iou_at_70": iou_at("avpe", 70), "iou_final": iou_at("avpe", None),
                 "iou_at_70_random": iou_at("random", 70), "iou_final_random": iou_at("random", None),
                 "loudness_mae_db_at_50": mae_at("avpe", 50), "loudness_mae_db": mae_at("avpe", None),
                 "loudness_mae_db_at_50_random": mae_at("random", 50)}
@@ -226,7 +266,14 @@ class GuzhengEvaluator(Evaluator):
         metrics: dict[str, Any] = {k: None for k in SPECS}
         limit = self.instrument.safety.max_contact_force_n
         log = inputs.truth_log or (inputs.truth,)
-        metrics["safety_violations"] = int(sum(1 for t in log if t.max_contact_force_n > limit))
+        random_takes = {r["take"] for r in report.get("records", [])
+                        if r.get("phase") in ("baseline", "test") and r.get("take") is not None
+                        and r.get("i", 0) >= report.get("session_start", 0)}
+        own = [t for k, t in enumerate(log) if k not in random_takes]
+        metrics["safety_violations"] = int(sum(1 for t in own if t.max_contact_force_n > limit))
+        metrics["random_safety_violations"] = int(sum(1 for k, t in enumerate(log)
+                                                      if k in random_takes and t.max_contact_force_n > limit))
+        metrics["max_contact_force_n"] = float(max((t.max_contact_force_n for t in own), default=0.0))
         metrics["melody_note_accuracy"], metrics["melody_loudness_error_db"] = self._melody(inputs, report)
         records = [r for r in report.get("records", []) if r.get("phase") != "noise"]
         metrics["plucks"] = len(records)

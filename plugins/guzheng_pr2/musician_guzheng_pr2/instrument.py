@@ -63,7 +63,7 @@ class GuzhengInstrument(Instrument):
     def __init__(self, config: GuzhengConfig) -> None:
         self.config = config
         self.strings: tuple[StringGeometry, ...] = displaced_strings(
-            config.geometry_seed, config.bridge_displacement_m, config.sag_m)
+            config.geometry_seed, config.bridge_displacement_m)  # the arm's sag is not the strings'
         self._midi_index = {s.midi: i for i, s in enumerate(self.strings)}
         self._uid: dict[int, int] = {}
         self._truth: dict[str, Any] = {"strings": [
@@ -246,7 +246,24 @@ class GuzhengInstrument(Instrument):
         t = np.arange(n_total) / sr
         hum = 0.5 * noise_rms * (np.sin(2 * np.pi * 100.0 * t) + 0.5 * np.sin(2 * np.pi * 200.0 * t + 1.0))
         out += noise_rms * rng.standard_normal(n_total) + hum
+        out += self._room_events(n_total, noise_rms, rng)
         return Audio(out.astype(np.float32), sr)
+
+    def _room_events(self, n_total: int, noise_rms: float, rng: np.random.Generator) -> np.ndarray:
+        """Knocks and clicks of the room (Poisson, ``room_event_rate_hz``): short resonant bursts
+        ``room_event_db`` above the noise floor at a random pitch, heard as false onsets."""
+        sr = self.sample_rate
+        out = np.zeros(n_total)
+        count = rng.poisson(self.config.room_event_rate_hz * n_total / sr)
+        for _ in range(int(count)):
+            start = int(rng.integers(0, max(1, n_total)))
+            m = min(n_total - start, int(0.25 * sr))
+            t = np.arange(m) / sr
+            f = float(rng.uniform(80.0, 1500.0))
+            amp = noise_rms * 10.0 ** (self.config.room_event_db / 20.0) * np.sqrt(2.0)
+            burst = np.sin(2 * np.pi * f * t) * np.exp(-t / float(rng.uniform(0.02, 0.12)))
+            out[start:start + m] += amp * (burst + 0.3 * rng.standard_normal(m) * np.exp(-t / 0.01))
+        return out
 
     def _pluck(self, index: int, deflection_m: float, beta: float, m: int) -> np.ndarray:
         from scipy.signal import lfilter

@@ -37,11 +37,13 @@ from musician.store import RecordStore
 from musician.targets import require_playable
 from musician.types import Take, Target
 
+from musician_guzheng_pr2.calibration import ProjectionCalibration, fit_calibration
 from musician_guzheng_pr2.config import GuzhengConfig
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
+from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
 from musician_guzheng_pr2.validation import validate
 
@@ -54,39 +56,63 @@ TAIL_S = 0.2
 AVPE_PHASES = ("avpe", "focus")
 ETA_RANGE = (0.05, 0.95)
 """Halton positions are mapped into this part of the string (IV-G: along the whole length)."""
-RELEASE_DELTAS_M = (-0.004, 0.0, 0.004, 0.008, 0.012, 0.016, 0.02)
-RELEASE_OFFSET_M = {1: (0.0014, 0.00269, 0.00630, 0.01062, 0.01422, 0.01851, 0.02274),
-                    -1: (0.0017, 0.00318, 0.00674, 0.01083, 0.01491, 0.01916, 0.02339)}
-"""Calibration of the pluck primitive per direction (measured once on four strings): how far past
-the string's axis, across it, the nominal plectrum tip is at the detected release, at each
-deflection offset of ``RELEASE_DELTAS_M``. Onsets are projected back onto the string at rest."""
-RELEASE_HEIGHT_M = {1: 0.0017, -1: 0.0026}
-"""Calibration: height of the nominal tip above the string's axis at the detected release."""
+MIN_FEASIBLE = 8
+"""Where fewer candidates than this pass ``alpha_play``, the most certainly valid ones are used."""
 SOUND_LATENCY_S = 0.28
 """Time from the start of a pluck command to the string's release (typical), for scheduling."""
 
 
-def normalise(eta: float, delta_y: float, config: GuzhengConfig) -> np.ndarray:
-    """GP input: position and deflection offset scaled to [0, 1]."""
-    lo, hi = config.delta_y_min_m, config.delta_y_max_m
-    return np.array([eta, (delta_y - lo) / (hi - lo)])
+def _bounds(config: GuzhengConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of AVPE's action space ``(eta, delta_y m, delta_z m, rho rad)``."""
+    return (np.array([0.0, config.delta_y_min_m, config.delta_z_min_m, config.rho_min_rad]),
+            np.array([1.0, config.delta_y_max_m, config.delta_z_max_m, config.rho_max_rad]))
+
+
+def normalise(eta: float, delta_y: float, delta_z: float, rho: float, config: GuzhengConfig) -> np.ndarray:
+    """GP input: the primitive ``(eta, delta_y, delta_z, rho)`` scaled to [0, 1] each."""
+    lo, hi = _bounds(config)
+    return (np.array([eta, delta_y, delta_z, rho], float) - lo) / (hi - lo)
+
+
+def normalise_record(r: dict, config: GuzhengConfig) -> np.ndarray:
+    """:func:`normalise` of a pluck record."""
+    return normalise(r["eta"], r["delta_y"], r["delta_z"], r["rho"], config)
+
+
+def from_unit(U: np.ndarray, config: GuzhengConfig) -> np.ndarray:
+    """Rows of the unit cube to primitives ``(eta, delta_y, delta_z, rho)`` (inverse of normalise)."""
+    lo, hi = _bounds(config)
+    return lo + np.asarray(U, float) * (hi - lo)
+
+
+def length_scales(config: GuzhengConfig) -> np.ndarray:
+    """The fixed RBF length scales of the 4-D GP input."""
+    return np.array([config.length_scale_eta, config.length_scale_delta, config.length_scale_z,
+                     config.length_scale_rho])
 
 
 def new_gps(config: GuzhengConfig) -> tuple[ValidityGP, LoudnessGP]:
     """An empty validity GP V and loudness GP D with the configured length scales."""
-    scales = np.array([config.length_scale_eta, config.length_scale_delta])
+    scales = length_scales(config)
     return ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
 
 
 def observe_pluck(config: GuzhengConfig, v: ValidityGP, d: LoudnessGP, r: dict) -> None:
-    """Add one pluck record to V and D; only plucks with the frozen primitive shape (AVPE's
-    action space) inform them, and only valid ones with a loudness inform D."""
-    if abs(r["delta_z"] - config.delta_z_m) > 1e-9 or abs(r["rho"] - config.rho_rad) > 1e-9:
-        return
-    x = normalise(r["eta"], r["delta_y"], config)
+    """Add one pluck record to V and D (every primitive shape: AVPE explores eta, delta_y,
+    delta_z and rho); only valid ones with a loudness inform D."""
+    x = normalise_record(r, config)
     v.add(x, float(r["valid"]))
     if r["valid"] > 0 and r.get("loudness") is not None:
         d.add(x, float(r["loudness"]))
+
+
+def force_model_from_records(config: GuzhengConfig, records: list[dict], key: tuple[int, int]) -> ForceModel:
+    """The sensed-force model of string and direction ``key`` from every record with a peak force."""
+    f = ForceModel(length_scales(config))
+    for r in records:
+        if (r.get("string"), r.get("direction")) == key and r.get("peak_force_n") is not None:
+            f.add(normalise_record(r, config), r["delta_y"], r["peak_force_n"])
+    return f
 
 
 def gps_from_records(config: GuzhengConfig, records: list[dict], key: tuple[int, int],
@@ -99,10 +125,11 @@ def gps_from_records(config: GuzhengConfig, records: list[dict], key: tuple[int,
     return v, d
 
 
-def random_pluck(config: GuzhengConfig, rng: np.random.Generator) -> tuple[float, float]:
-    """A uniformly random pluck on a string: position eta in [0, 1] and deflection delta_y (m)
-    in the configured range (Fig. 7's random-exploration baseline)."""
-    return float(rng.uniform(0, 1)), float(rng.uniform(config.delta_y_min_m, config.delta_y_max_m))
+def random_pluck(config: GuzhengConfig, rng: np.random.Generator) -> tuple[float, float, float, float]:
+    """A uniformly random pluck on a string: ``(eta, delta_y m, delta_z m, rho rad)`` in AVPE's
+    action space (Fig. 7's random-exploration baseline; it ignores the force model)."""
+    eta, dy, dz, rho = from_unit(rng.uniform(0.0, 1.0, 4), config)
+    return float(eta), float(dy), float(dz), float(rho)
 
 
 class PluckDatabase:
@@ -154,22 +181,28 @@ class GuzhengLearner(Learner):
         self.frozen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.records: list[dict] = []
         self._kin: Kinematics | None = None
+        self.calibration = ProjectionCalibration()
+        self._prior_frames: dict[int, tuple[np.ndarray, ...]] = {}
         self._takes = 0
         self._seed = 0
 
     # -- bookkeeping -----------------------------------------------------------------------
 
     def _prior(self, seed: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-        """Two kinesthetic points per string, recorded by the robot's own sensors (so in its own
-        frame): the measured ends with an error of ``kinesthetic_error_m`` across and up to four
-        times that (centimetres) along the string, before the bridges were moved."""
+        """Two kinesthetic points per explored string, recorded by the robot's own sensors (so in
+        its own, erroneous frame): the measured ends held with an error of
+        ``kinesthetic_error_m`` across and up to four times that (centimetres) along the
+        string, before the bridges were moved. Other strings keep the measured geometry."""
         rng = np.random.default_rng([int(seed), 7])
         prior = {}
         for i, s in enumerate(measured_strings()):
             up = np.cross(s.direction, s.lateral)
             e = rng.standard_normal((2, 3)) * self.config.kinesthetic_error_m * np.array([4.0, 1.0, 0.6])
-            prior[i] = tuple(p + a * s.direction + b * s.lateral + c * up
-                             for p, (a, b, c) in zip((s.head_m, s.bridge_m), e))
+            held = [p + a * s.direction + b * s.lateral + c * up
+                    for p, (a, b, c) in zip((s.head_m, s.bridge_m), e)]
+            if i in self.explored:
+                held = list(self.actuator.kinesthetic_reading_m(np.array(held), s.lateral))
+            prior[i] = tuple(held)
         return prior
 
     def _segments(self, records: list[dict], prior: dict,
@@ -241,21 +274,43 @@ class GuzhengLearner(Learner):
         onsets = analyse(take.audio.samples, take.audio.sample_rate, self.config, self.noise)
         outcome = validate(take, onsets, self.midi[cmd.string], self.config.tactile_threshold,
                            self.config.onset_window_s)
-        projection = None
+        projection = tip = None
         if outcome.note is not None and outcome.n_onsets == 1 and outcome.tactile_index is not None:
             tip = self.kinematics.tip_m(self._joints_at(take, outcome.tactile_index))
-            _, _, n, w, _ = self.actuator.string_frame(cmd.string)
-            table = RELEASE_OFFSET_M[cmd.direction]
-            lateral = float(np.interp(cmd.delta_y_m, RELEASE_DELTAS_M, table))
-            if cmd.delta_y_m > RELEASE_DELTAS_M[-1]:
-                lateral += cmd.delta_y_m - RELEASE_DELTAS_M[-1]
-            height = RELEASE_HEIGHT_M[cmd.direction]
-            projection = (tip - cmd.direction * lateral * n - height * w).tolist()
+            projection = self._project(cmd.string, cmd.direction, cmd.delta_y_m, tip).tolist()
+            tip = np.round(tip, 6).tolist()
+        pressure = np.asarray(take.sensors.get("pressure", [1.0]), float)
         return {"phase": phase, "string": cmd.string, "direction": cmd.direction, "eta": cmd.eta,
                 "delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m, "rho": cmd.rho_rad,
+                "peak_force_n": round(float(pressure.max() - 1.0), 3) if len(pressure) else None,
                 "valid": outcome.valid, "note": outcome.note, "loudness": outcome.loudness_db,
-                "projection": projection, "reason": outcome.reason,
+                "projection": projection, "tip": tip, "reason": outcome.reason,
                 "onsets": [[round(o.time_s, 4), o.midi] for o in onsets]}
+
+    def _frame(self, s: int) -> tuple[np.ndarray, ...]:
+        """``(head, u, n, w)`` of the robot's prior model of string ``s`` (else its current one)."""
+        if s in self._prior_frames:
+            return self._prior_frames[s]
+        head, u, n, w, _ = self.actuator.string_frame(s)
+        return head, u, n, w
+
+    def _project(self, s: int, direction: int, delta_y_m: float, tip: np.ndarray) -> np.ndarray:
+        """The sensed tip at a release projected onto the string at rest (current calibration)."""
+        _, _, n, w = self._frame(s)
+        return self.calibration.project(tip, direction, delta_y_m, n, w)
+
+    def _recalibrate(self, records: list[dict]) -> None:
+        """Refit the projection calibration from the validated geometry onsets in ``records``
+        (:func:`~musician_guzheng_pr2.calibration.fit_calibration`) and re-project every onset
+        of ``records`` with it (in memory; the database keeps what was known at the time)."""
+        samples = [(int(r["string"]), int(r["direction"]), float(r["delta_y"]), np.asarray(r["tip"]))
+                   for r in records if r.get("tip") is not None and r["valid"] > 0]
+        frames = {i: self._frame(i) for i in self.explored}
+        self.calibration = fit_calibration(samples, frames)
+        for r in records:
+            if r.get("tip") is not None:
+                r["projection"] = self._project(int(r["string"]), int(r["direction"]),
+                                                float(r["delta_y"]), np.asarray(r["tip"])).tolist()
 
     @staticmethod
     def _joints_at(take: Take, index: float) -> np.ndarray:
@@ -295,12 +350,18 @@ class GuzhengLearner(Learner):
         self.noise = NoiseFloor.from_dict(noise_rec["noise"])
         self.extractor_ = GuzhengPercepts(c, self.noise)
         prior = self._prior(self._seed)
+        for i, (head, bridge) in prior.items():
+            u = (bridge - head) / np.linalg.norm(bridge - head)
+            n = np.cross([0.0, 0.0, 1.0], u)
+            n /= np.linalg.norm(n)
+            self._prior_frames[i] = (head, u, n, np.cross(u, n))
         total = (c.geometry_valid_plucks * 1.3 + c.avpe_plucks
                  + len(c.focus_strings) * 2 * (c.focus_plucks + c.baseline_plucks + c.test_plucks)
                  + len(self.explored) * c.target_levels)
         with context.progress.task("plucking", total=total) as advance:
             self._geometry(world, db, prior, advance)
             geometry_records = [r for r in db.records if r["phase"] == "geometry"]
+            self._recalibrate(geometry_records)
             self.frozen = self._segments(geometry_records, prior)
             self._set_actuator(self.frozen)
             self._avpe(world, db, advance)
@@ -313,6 +374,7 @@ class GuzhengLearner(Learner):
     def _geometry(self, world: Any, db: PluckDatabase, prior: dict, advance: Any) -> None:
         c = self.config
         recs = [r for r in db.records if r["phase"] == "geometry"]
+        self._recalibrate(recs)
         self._set_actuator(self._segments(recs, prior))
         valid = sum(1 for r in recs if r["valid"] > 0 and r.get("retry", 0) >= 0)
         per_string = {i: sum(1 for r in recs if r["string"] == i and r.get("retry", 0) == 0) for i in self.explored}
@@ -333,7 +395,12 @@ class GuzhengLearner(Learner):
                 s = self.explored[int(rng.choice(len(self.explored), p=probs))]
                 per_string[s] += 1
                 eta = ETA_RANGE[0] + (ETA_RANGE[1] - ETA_RANGE[0]) * halton(per_string[s] + 7 * s, 2)
-                cmd = PluckCommand(s, 1 if rng.random() < 0.5 else -1, eta, c.delta_y_m, c.delta_z_m, c.rho_rad)
+                # alternate the directions on each string: inward and outward onsets together are
+                # what identifies the projection calibration (calibration.py)
+                ins = sum(1 for r in recs if r["string"] == s and r["direction"] > 0)
+                outs = sum(1 for r in recs if r["string"] == s and r["direction"] < 0)
+                direction = (1 if rng.random() < 0.5 else -1) if ins == outs else (1 if ins < outs else -1)
+                cmd = PluckCommand(s, direction, eta, c.delta_y_m, c.delta_z_m, c.rho_rad)
                 retry = 0
             rec = self._pluck(world, db, cmd, "geometry", {"retry": retry})
             advance(1)
@@ -349,6 +416,7 @@ class GuzhengLearner(Learner):
                     for i in touched:
                         if self.midi[i] == rec["note"]:
                             evidence[i] += 1
+                self._recalibrate(recs)
                 self._set_actuator(self._segments(recs, prior, touched))
             pending = rec if rec["valid"] < 0 and retry < c.retries else None
 
@@ -359,31 +427,42 @@ class GuzhengLearner(Learner):
         if rec["reason"] in ("no tactile pluck", "no onset"):
             dy, dz = dy + 0.0015, dz - 0.001
         else:
-            dy, rho = dy - 0.0015, min(rho + 0.15, 1.2)
+            dy, rho = dy - 0.0015, rho + 0.15
         lo, hi = self.config.delta_y_min_m, self.config.delta_y_max_m
-        return PluckCommand(rec["string"], rec["direction"], rec["eta"], float(np.clip(dy, lo, hi)),
-                            float(np.clip(dz, -0.004, 0.002)), rho)
-
-    def _candidates(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         c = self.config
-        eta = rng.uniform(0.0, 1.0, c.mc_candidates)
-        dy = rng.uniform(c.delta_y_min_m, c.delta_y_max_m, c.mc_candidates)
-        return eta, dy
+        return PluckCommand(rec["string"], rec["direction"], rec["eta"], float(np.clip(dy, lo, hi)),
+                            float(np.clip(dz, c.delta_z_min_m, c.delta_z_max_m)),
+                            float(np.clip(rho, c.rho_min_rad, c.rho_max_rad)))
 
-    def _next_avpe(self, v: ValidityGP, d: LoudnessGP, rng: np.random.Generator) -> tuple[float, float]:
-        eta, dy = self._candidates(rng)
-        X = np.column_stack([eta, (dy - self.config.delta_y_min_m)
-                             / (self.config.delta_y_max_m - self.config.delta_y_min_m)])
+    def _candidates(self, rng: np.random.Generator, force: ForceModel | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """Monte Carlo candidates ``(unit inputs, primitives)``, only those the force model
+        predicts safe (``mean + 2 std < safety_margin * max_string_force_n``)."""
+        c = self.config
+        U = rng.uniform(0.0, 1.0, (c.mc_candidates, 4))
+        A = from_unit(U, c)
+        if force is not None:
+            safe = force.upper_n(U, A[:, 1]) < c.safety_margin * c.max_string_force_n
+            if not safe.any():  # keep the gentlest candidate rather than none
+                safe = A[:, 1] <= A[:, 1].min()
+            U, A = U[safe], A[safe]
+        return U, A
+
+    def _next_avpe(self, v: ValidityGP, d: LoudnessGP, rng: np.random.Generator
+                   ) -> tuple[float, float, float, float]:
+        X, A = self._candidates(rng, getattr(self, "_force_now", None))
         validity = v.validity(X)
         _, std = d.predict(X)
         ok = validity > self.config.alpha_explore
         k = int(np.argmax(np.where(ok, std, -np.inf))) if ok.any() else int(np.argmax(validity))
-        return float(eta[k]), float(dy[k])
+        return tuple(float(a) for a in A[k])
 
     def _avpe(self, world: Any, db: PluckDatabase, advance: Any) -> None:
         c = self.config
         phases = ("geometry",) + AVPE_PHASES
         gps = {(i, d): gps_from_records(self.config, db.records, (i, d), phases) for i in self.explored for d in (1, -1)}
+        own = [r for r in db.records if r["phase"] in phases]
+        self._force = {(i, d): force_model_from_records(c, own, (i, d)) for i in self.explored for d in (1, -1)}
         counts = {i: sum(1 for r in db.records if r["phase"] in AVPE_PHASES and r["string"] == i)
                   for i in self.explored}
         done = sum(1 for r in db.records if r["phase"] == "avpe")
@@ -410,18 +489,24 @@ class GuzhengLearner(Learner):
                     self._avpe_pluck(world, db, gps, s, direction, rng, "focus")
                     advance(1)
 
-    def next_pluck(self, v: ValidityGP, d: LoudnessGP, rng: np.random.Generator) -> tuple[float, float]:
-        """Where (eta, delta_y in m) the next exploration pluck goes, given the string's current
-        V and D: AVPE's choice (IV-H). Baseline learners override it."""
+    def next_pluck(self, v: ValidityGP, d: LoudnessGP, rng: np.random.Generator
+                   ) -> tuple[float, float, float, float]:
+        """Where ``(eta, delta_y m, delta_z m, rho rad)`` the next exploration pluck goes, given
+        the string's current V and D: AVPE's choice (IV-H) among the candidates the force model
+        predicts safe. Baseline learners override it."""
         return self._next_avpe(v, d, rng)
 
     def _avpe_pluck(self, world: Any, db: PluckDatabase, gps: dict, s: int, direction: int,
                     rng: np.random.Generator, phase: str) -> None:
         v, d = gps[(s, direction)]
-        eta, dy = self.next_pluck(v, d, rng)
+        force = self._force[(s, direction)]
+        self._force_now = force
+        eta, dy, dz, rho = self.next_pluck(v, d, rng)
         c = self.config
-        rec = self._pluck(world, db, PluckCommand(s, direction, eta, dy, c.delta_z_m, c.rho_rad), phase)
+        rec = self._pluck(world, db, PluckCommand(s, direction, eta, dy, dz, rho), phase)
         observe_pluck(c, v, d, rec)
+        if rec.get("peak_force_n") is not None:
+            force.add(normalise_record(rec, c), rec["delta_y"], rec["peak_force_n"])
 
     def _baseline_and_test(self, world: Any, db: PluckDatabase, advance: Any) -> None:
         c = self.config
@@ -432,8 +517,8 @@ class GuzhengLearner(Learner):
                     while sum(1 for r in db.records if r["phase"] == phase
                               and (r["string"], r["direction"]) == (s, direction)) < count:
                         rng = np.random.default_rng([self._seed, 9, len(db.records)])
-                        eta, dy = random_pluck(c, rng)
-                        self._pluck(world, db, PluckCommand(s, direction, eta, dy, c.delta_z_m, c.rho_rad), phase)
+                        eta, dy, dz, rho = random_pluck(c, rng)
+                        self._pluck(world, db, PluckCommand(s, direction, eta, dy, dz, rho), phase)
                         advance(1)
 
     def _targets(self, world: Any, db: PluckDatabase, advance: Any) -> None:
@@ -453,10 +538,13 @@ class GuzhengLearner(Learner):
     def _fit_models(self, records: list[dict]) -> None:
         phases = ("geometry",) + AVPE_PHASES
         self.models = {}
+        self.force_models: dict[str, ForceModel] = {}
+        own = [r for r in records if r.get("phase") in phases + ("target",)]
         for s in self.explored:
             for d in (1, -1):
                 v, g = gps_from_records(self.config, records, (s, d), phases)
                 self.models[f"{s}:{d}"] = (v, g)
+                self.force_models[f"{s}:{d}"] = force_model_from_records(self.config, own, (s, d))
 
     def fit(self, experience: Any, context: RunContext) -> None:
         """Fit the final V and D of every explored string and direction from the records."""
@@ -464,40 +552,45 @@ class GuzhengLearner(Learner):
             self.records = list(experience)
         self._fit_models(self.records)
 
-    def _feasible(self, s: int, rng: np.random.Generator) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    def _feasible(self, s: int, rng: np.random.Generator) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """Per direction: the safe candidates predicted valid above ``alpha_play`` (primitives
+        ``(eta, delta_y, delta_z, rho)`` per row) and their predicted loudness."""
         out = []
         for d in (1, -1):
             v, g = self.models[f"{s}:{d}"]
-            eta, dy = self._candidates(rng)
-            X = np.column_stack([eta, (dy - self.config.delta_y_min_m)
-                                 / (self.config.delta_y_max_m - self.config.delta_y_min_m)])
-            ok = v.validity(X) > self.config.alpha_play
+            X, A = self._candidates(rng, self.force_models.get(f"{s}:{d}"))
+            validity = v.validity(X)
+            ok = validity > self.config.alpha_play
+            if ok.sum() < MIN_FEASIBLE and len(validity) >= MIN_FEASIBLE:
+                # little explored: the most certainly valid candidates rather than none
+                ok = validity >= np.sort(validity)[-MIN_FEASIBLE]
             mean, _ = g.predict(X)
-            out.append((d, eta[ok], dy[ok], mean[ok]))
+            out.append((d, A[ok], mean[ok]))
         return out
 
     def loudness_range(self, s: int) -> tuple[float, float]:
-        """The explored loudness range of string ``s``: 5th to 95th percentile of D over the
+        """The explored loudness range of string ``s``: 1st to 99th percentile of D over the safe
         plucks predicted valid with probability above ``alpha_play``."""
-        values = np.concatenate([m for _, _, _, m in self._feasible(s, np.random.default_rng([29, s]))])
+        values = np.concatenate([m for _, _, m in self._feasible(s, np.random.default_rng([29, s]))])
         if len(values) == 0:
             loud = [r["loudness"] for r in self.records if r.get("string") == s and r.get("valid", 0) > 0]
             values = np.asarray(loud if loud else [30.0], float)
-        return float(np.percentile(values, 5)), float(np.percentile(values, 95))
+        return float(np.percentile(values, 1)), float(np.percentile(values, 99))
 
     def choose(self, s: int, level_db: float, rng: np.random.Generator) -> PluckCommand:
         """argmin (D - psi)^2 subject to V > alpha_play over Monte Carlo candidates (V-C)."""
         best = None
-        for d, eta, dy, mean in self._feasible(s, rng):
+        for d, A, mean in self._feasible(s, rng):
             if len(mean):
                 k = int(np.argmin((mean - level_db) ** 2))
                 cost = float((mean[k] - level_db) ** 2)
                 if best is None or cost < best[0]:
-                    best = (cost, d, float(eta[k]), float(dy[k]))
+                    best = (cost, d, A[k])
         c = self.config
         if best is None:
             return PluckCommand(s, 1, 0.5, c.delta_y_m, c.delta_z_m, c.rho_rad)
-        return PluckCommand(s, best[1], best[2], best[3], c.delta_z_m, c.rho_rad)
+        eta, dy, dz, rho = (float(a) for a in best[2])
+        return PluckCommand(s, best[1], eta, dy, dz, rho)
 
     def _string_for(self, pitch: int) -> int | None:
         for s in self.explored:
@@ -591,6 +684,7 @@ class GuzhengLearner(Learner):
                 "frozen": {str(i): [h.tolist(), b.tolist()] for i, (h, b) in self.frozen.items()},
                 "planned": list(getattr(self, "planned", [])),
                 "fig7": fig7_predictions(self, self.records),
+                "calibration": self.calibration.to_dict(),
                 "explored": list(self.explored),
                 "session_start": int(getattr(self, "_session_start", len(self.records)))}
 

@@ -76,7 +76,8 @@ class NoiseFloor:
     def measure(cls, y: np.ndarray, sr: int, config: GuzhengConfig) -> "NoiseFloor":
         """From a recording without plucks."""
         C = cqt_magnitude(y, sr, config)
-        bin_db = 20.0 * np.log10(np.mean(C[:, 2:-2], axis=1) + 1e-12)
+        # the median: a room event during the silent recording must not raise the floor
+        bin_db = 20.0 * np.log10(np.median(C[:, 2:-2], axis=1) + 1e-12)
         reference = float(np.mean(bin_db + a_weights_db(len(bin_db))))
         return cls(bin_db, reference)
 

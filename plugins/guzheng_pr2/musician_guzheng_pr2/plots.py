@@ -55,14 +55,16 @@ def make_plots(evaluator: Any, inputs: Any, metrics: Mapping[str, Any], out: Pat
         e = np.linspace(0, 1, 60)
         dy = np.linspace(evaluator.config.delta_y_min_m, evaluator.config.delta_y_max_m, 50)
         E, Dy = np.meshgrid(e, dy, indexing="ij")
-        X = np.array([normalise(a, b, evaluator.config) for a, b in zip(E.ravel(), Dy.ravel())])
+        c = evaluator.config
+        X = np.array([normalise(a, b, c.delta_z_m, c.rho_rad, c) for a, b in zip(E.ravel(), Dy.ravel())])
         V = v.validity(X).reshape(E.shape)
         D = g.predict(X)[0].reshape(E.shape)
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
         im = axes[0].pcolormesh(E, Dy * 1000, np.ma.masked_where(V < 0.5, D), shading="auto", cmap="viridis")
         axes[0].contour(E, Dy * 1000, V, levels=[0.5, 0.95], colors=["white", "red"])
         fig.colorbar(im, ax=axes[0], label="D: loudness (dBA above noise floor)")
-        axes[0].set_title(f"V and D of {strings[s].key} {'in' if d > 0 else 'out'}: contours "
+        axes[0].set_title(f"V and D of {strings[s].key} {'in' if d > 0 else 'out'} at delta_z, rho of "
+                          f"geometry exploration: contours "
                           "Phi^0.5 (white), Phi^0.95 (red)\n(ours; paper: Fig. 4 left, F#4)", fontsize=9)
         mine = [r for r in records if r["string"] == s and r["direction"] == d]
         ok = [r for r in mine if r["valid"] > 0]

@@ -12,8 +12,10 @@
   is time-parametrised by toppra under per-axis velocity and acceleration limits and mapped to
   joint space by PyBullet's inverse kinematics. The transit to the start pose is kinematic.
 * Imprecision: the arm really goes to the commanded path plus a direction-dependent backlash
-  (mostly along the strings, above 5 mm), a position-dependent shoulder sag and a small jitter;
-  its joint sensors report the commanded joint path (the error is behind the sensors).
+  (across the strings, 5.5 mm, and vertically), a reach-dependent shoulder sag, constant joint
+  encoder offsets (several mm, varying with the configuration) and a per-pluck jitter of about
+  1 mm; its joint sensors report the commanded joint path (the error is behind the sensors), and
+  their time stamps against the pressure sensor scatter by a few ms per pluck.
 * Sensors at 100 Hz: the fingertip pressure (BioTac-like, from the finger spring force), the
   seven sensed joint angles, and the sensor clock, which drifts slowly against the audio clock.
 """
@@ -176,6 +178,7 @@ class KukaPlectrum(Actuator):
         self._plan: dict[str, Any] | None = None
         self._rng = np.random.default_rng(0)
         self._clock_s = 0.0
+        self._stamp_error_s = 0.0
 
     # -- the robot's belief of the strings -----------------------------------------------------
 
@@ -202,8 +205,8 @@ class KukaPlectrum(Actuator):
         from gymnasium.spaces import Box
 
         c = self.config
-        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, -0.004, 0.3])
-        high = np.array([20.999, 1.0, 1.0, c.delta_y_max_m, 0.002, 1.2])
+        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, c.delta_z_min_m, c.rho_min_rad])
+        high = np.array([20.999, 1.0, 1.0, c.delta_y_max_m, c.delta_z_max_m, c.rho_max_rad])
         return Box(low, high, dtype=np.float64)
 
     def model(self) -> ModelPart:
@@ -271,12 +274,47 @@ class KukaPlectrum(Actuator):
         return self._cartesian(command)[0]
 
     def path_error_m(self, point_m: np.ndarray, pluck_dir: np.ndarray) -> np.ndarray:
-        """The unsensed systematic error of the arm at ``point_m`` moving along ``pluck_dir``:
-        direction-dependent backlash (mostly along the strings) plus shoulder sag."""
+        """The unsensed Cartesian error of the arm at ``point_m`` moving along ``pluck_dir``:
+        direction-dependent backlash (along the strings as on the PR2, half of it behind the
+        motion across the strings, and 30 % of it downwards when moving one way) plus the
+        reach-dependent shoulder
+        sag. The encoder offsets add a joint-space error on top (:meth:`encoder_offset_rad`)."""
         c = self.config
         sx = 1.0 if pluck_dir[0] >= 0 else -1.0
-        backlash = sx * np.array([0.04, 1.0, 0.02]) * c.backlash_m
+        backlash = np.array([-0.5 * sx, 0.8 * sx, -0.3 * (1.0 + sx) / 2.0]) * c.backlash_m
         return backlash + shoulder_sag_m(point_m, c.sag_m)
+
+    def encoder_offset_rad(self) -> np.ndarray:
+        """The constant, unsensed offset of the seven joint encoders (true angle = sensed angle +
+        offset), a property of this robot (seeded by ``geometry_seed``)."""
+        rng = np.random.default_rng([int(self.config.geometry_seed), 17])
+        return rng.standard_normal(7) * self.config.encoder_offset_rad
+
+    def kinesthetic_reading_m(self, points_m: np.ndarray, lateral: np.ndarray) -> np.ndarray:
+        """What the robot's own sensors record when a person holds its plectrum tip at the true
+        ``points_m`` (IV-G's kinesthetic demonstration): the sensed tip, which differs from the
+        true one by the shoulder sag and the encoder offsets at that configuration (m)."""
+        import pybullet as p
+
+        client = p.connect(p.DIRECT)
+        try:
+            self._build(client)
+            uid = self._uid.pop(client)
+            rot = tool_orientation(lateral)
+            quat = _quaternion(rot)
+            out = []
+            for point in np.asarray(points_m, float).reshape(-1, 3):
+                seed = np.asarray(REST_POSE, float)
+                for _ in range(4):
+                    seed = self._ik(client, uid, point - shoulder_sag_m(point, self.config.sag_m), rot, seed, quat)
+                sensed = seed - self.encoder_offset_rad()
+                for i, q in enumerate(sensed):
+                    p.resetJointState(uid, i, float(q), physicsClientId=client)
+                out.append(np.asarray(p.getLinkState(uid, 9, computeForwardKinematics=True,
+                                                     physicsClientId=client)[4], float))
+            return np.array(out)
+        finally:
+            p.disconnect(physicsClientId=client)
 
     def _ik(self, client: int, uid: int, tip_m: np.ndarray, rot: np.ndarray, seed: np.ndarray,
             quat: list[float] | None = None) -> np.ndarray:
@@ -312,7 +350,8 @@ class KukaPlectrum(Actuator):
                 seed = self._ik(client, uid, tip + error + jitter, rot, seed, quat)
             q_phys.append(seed)
             q_nom.append(self._ik(client, uid, tip, rot, seed, quat))
-        q_phys_a, q_nom_a = np.array(q_phys), np.array(q_nom)
+        q_phys_a = np.array(q_phys) + self.encoder_offset_rad()[None, :]
+        q_nom_a = np.array(q_nom)
         for i, q in enumerate(q_phys_a[0]):
             p.resetJointState(uid, i, float(q), 0.0, physicsClientId=client)
         for j in (8, 9):
@@ -350,6 +389,7 @@ class KukaPlectrum(Actuator):
         """Forget the running plan; take the world's generator for the path jitter."""
         self._plan = None
         self._rng = rng
+        self._stamp_error_s = float(rng.normal(0.0, self.config.release_timing_noise_s))
 
     def _offset_now(self, elapsed_s: float) -> np.ndarray:
         plan = self._plan
@@ -368,9 +408,11 @@ class KukaPlectrum(Actuator):
         offset = self._offset_now(elapsed)
         out = {"pressure": pressure}
         for i in range(7):
-            out[f"q{i}"] = float(state.positions[i] - offset[i])
+            # the joint readings lag (or lead) the pressure reading by this pluck's stamp error
+            q = state.positions[i] - self._stamp_error_s * state.velocities[i]
+            out[f"q{i}"] = float(q - offset[i])
         drift = -0.004 - self.config.clock_drift_s * 0.5 * (1.0 + np.sin(2 * np.pi * self._clock_s / 300.0))
-        out["clock_s"] = elapsed + drift
+        out["clock_s"] = elapsed + drift + self._stamp_error_s
         self._clock_s += self.control_period_s
         return out
 

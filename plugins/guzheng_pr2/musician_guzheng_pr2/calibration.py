@@ -1,0 +1,111 @@
+"""Calibration of the onset projection, learnt from the robot's own plucks (IV-D).
+
+At the detected release the plectrum tip is not on the string's axis: it is past it in the pluck
+direction (by about the deflection offset, plus the unsensed backlash that pulls the arm behind
+its motion) and a little above or below it. The robot cannot measure this offset directly; it
+learns it from the self-consistency of its own validated onsets:
+
+    lateral_i = L0_s + L1_s t_i + dir_i (a + b (delta_y_i - DELTA_REF_M))
+    height_i  = H0_s + H1_s t_i + dir_i c
+
+where ``t``, ``lateral`` and ``height`` are the sensed tip at the release in the frame of the
+robot's prior (kinesthetic) model of string ``s`` (along, across, up), ``dir`` is +1 inwards and
+-1 outwards, and ``(L0_s, L1_s, H0_s, H1_s)`` place each string's line. The shared ``a, b, c`` are
+what makes inward and outward onsets, at any deflection, fall on one line; they are estimated by
+ridge-regularised linear least squares towards the nominal primitive (``a = DELTA_REF_M, b = 1,
+c = 0``: the tip is at the waypoint, ``delta_y`` past the string). Only ``a + a`` (the in/out gap) is
+observable, so the string is assumed midway between the two (a symmetric release). No constant
+is taken from the simulator; :func:`fit_calibration` is the whole procedure, run by the learner
+after every geometry pluck.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DELTA_REF_M = 0.006
+"""Deflection offset about which the slope ``b`` is taken (the geometry stage's default)."""
+PRIOR_STD = (0.01, 0.5, 0.005)
+"""Prior standard deviations of ``a`` (m), ``b`` (1) and ``c`` (m) about the nominal primitive."""
+ONSET_STD_M = 0.001
+"""Expected scatter of one onset about its line (m), which weighs the data against the prior."""
+MIN_ONSETS = 4
+"""Fewer validated onsets than this leave the nominal calibration."""
+
+
+@dataclass(frozen=True)
+class ProjectionCalibration:
+    """Where the string is relative to the sensed tip at the release."""
+
+    a_m: float = DELTA_REF_M
+    """Lateral offset of the tip past the string in the pluck direction at ``DELTA_REF_M``."""
+    b: float = 1.0
+    """Growth of that offset per metre of deflection offset."""
+    c_m: float = 0.0
+    """Height of the tip above the string's axis times the direction (half the in/out gap)."""
+
+    def offset(self, direction: int, delta_y_m: float, n: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Vector from the string's projected point to the sensed tip (m)."""
+        lateral = self.a_m + self.b * (float(delta_y_m) - DELTA_REF_M)
+        return direction * (lateral * np.asarray(n, float) + self.c_m * np.asarray(w, float))
+
+    def project(self, tip_m: np.ndarray, direction: int, delta_y_m: float, n: np.ndarray,
+                w: np.ndarray) -> np.ndarray:
+        """The onset's point on the string at rest."""
+        return np.asarray(tip_m, float) - self.offset(direction, delta_y_m, n, w)
+
+    def to_dict(self) -> dict:
+        """Plain JSON values."""
+        return {"a_m": self.a_m, "b": self.b, "c_m": self.c_m}
+
+
+def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],
+                    frames: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+                    ) -> ProjectionCalibration:
+    """Least-squares calibration from validated onsets.
+
+    ``samples``: ``(string, direction, delta_y m, sensed tip m)`` per onset; ``frames``: per
+    string the prior frame ``(head, u along, n across, w up)``."""
+    samples = [s for s in samples if s[0] in frames]
+    if len(samples) < MIN_ONSETS:
+        return ProjectionCalibration()
+    strings = sorted({s for s, _, _, _ in samples})
+    col = {s: k for k, s in enumerate(strings)}
+    n_s = len(strings)
+    rows_lat, y_lat, rows_h, y_h = [], [], [], []
+    for s, direction, dy, tip in samples:
+        head, u, n, w = frames[s]
+        d = np.asarray(tip, float) - head
+        t = float(d @ u)
+        r = np.zeros(2 * n_s + 2)
+        r[2 * col[s]], r[2 * col[s] + 1] = 1.0, t
+        r[-2], r[-1] = direction, direction * (dy - DELTA_REF_M)
+        rows_lat.append(r)
+        y_lat.append(float(d @ n))
+        rh = np.zeros(2 * n_s + 1)
+        rh[2 * col[s]], rh[2 * col[s] + 1] = 1.0, t
+        rh[-1] = direction
+        rows_h.append(rh)
+        y_h.append(float(d @ w))
+    a, b = _ridge(np.array(rows_lat), np.array(y_lat), {-2: (DELTA_REF_M, PRIOR_STD[0]), -1: (1.0, PRIOR_STD[1])})
+    (c,) = _ridge(np.array(rows_h), np.array(y_h), {-1: (0.0, PRIOR_STD[2])})
+    return ProjectionCalibration(float(a), float(b), float(c))
+
+
+def _ridge(A: np.ndarray, y: np.ndarray, priors: dict[int, tuple[float, float]]) -> list[float]:
+    """Least squares ``A x = y`` (scatter ``ONSET_STD_M``) with Gaussian priors on some columns
+    (``column: (mean, std)``); returns the prior columns' estimates in the order given."""
+    extra_rows, extra_y = [], []
+    for j, (mean, std) in priors.items():
+        r = np.zeros(A.shape[1])
+        r[j] = ONSET_STD_M / std
+        extra_rows.append(r)
+        extra_y.append(mean * ONSET_STD_M / std)
+    # a tiny ridge on the line parameters keeps strings seen from one side only well-posed
+    tiny = np.eye(A.shape[1]) * 1e-6
+    M = np.vstack([A, np.array(extra_rows), tiny])
+    v = np.r_[y, extra_y, np.zeros(A.shape[1])]
+    x, *_ = np.linalg.lstsq(M, v, rcond=None)
+    return [float(x[j]) for j in priors]
