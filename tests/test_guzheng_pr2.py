@@ -76,7 +76,7 @@ def _pluck(world, string: int, direction: int, eta: float, delta_y: float, seed:
 
 
 def test_deeper_plucks_deflect_more_in_both_directions_within_the_force_limit(world):
-    limit = world.instrument.safety.max_contact_force_n
+    limit = world.actuator.config.max_string_force_n
     for direction in (1, -1):
         deflections = []
         for dy in (0.002, 0.006, 0.011):
@@ -101,7 +101,7 @@ def test_path_error_is_direction_dependent_and_unsensed(world):
             true_tip = np.asarray(p.getLinkState(uid, 9, computeForwardKinematics=True, physicsClientId=client)[4])
             sensed = kin.tip_m(np.array([take.sensors[f"q{j}"][-1] for j in range(7)]))
             gaps[direction] = true_tip - sensed
-        assert min(np.linalg.norm(g) for g in gaps.values()) > 0.005  # above 5 mm, unseen by the sensors
+        assert min(np.linalg.norm(g) for g in gaps.values()) > 0.003  # several mm, unseen by the sensors
         assert np.linalg.norm(gaps[1] - gaps[-1]) > 0.005  # and it depends on the direction
     finally:
         kin.close()

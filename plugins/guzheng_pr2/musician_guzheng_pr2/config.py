@@ -31,10 +31,17 @@ class GuzhengConfig:
     third and vertically by a quarter of it. 0 keeps the measured geometry."""
     string_tension_n: Annotated[float, Range(gt=0, le=1000)] = 60.0
     """Tension of every string (ours; typical Guzheng strings carry 40-100 N)."""
-    max_string_force_n: Annotated[float, Range(gt=0, le=1000)] = 12.0
-    """Declared maximum safe contact force on a string (SafetyLimits). Assumption: 12 N, about the
-    force a deep pluck (delta_y > 25 mm) or a low, flat one reaches in this model (up to ~23 N),
-    so the limit binds inside the explored space."""
+    max_string_force_n: Annotated[float, Range(gt=0, le=1000)] = 10.0
+    """Declared maximum safe contact force on a string (SafetyLimits). Assumption: 10 N, which the
+    deepest plucks of the explored space exceed (delta_y above about 30 mm reach 11-17 N in this
+    model), so the limit binds."""
+    string_damage_force_n: Annotated[float, Range(gt=0, le=1000)] = 40.0
+    """Force the strings take without damage (the declared SafetyLimits every action respects;
+    assumption: above the ~27 N the hardest plucks of the action space reach)."""
+    force_guard_share: Annotated[float, Range(ge=0, le=1)] = 0.7
+    """The learner's plucks carry a force guard at this share of ``max_string_force_n``: the arm
+    halts once the sensed finger force exceeds it (assumption; 0 disables it). The random
+    baseline's plucks carry none."""
     safety_margin: Annotated[float, Range(gt=0, le=1)] = 0.75
     """AVPE and playing accept a pluck only if its predicted peak finger force plus two standard
     deviations stays below this share of ``max_string_force_n`` (assumption)."""
@@ -57,7 +64,7 @@ class GuzhengConfig:
     """Cartesian acceleration limit per axis for toppra (released data: 1.0-1.5 m/s^2)."""
     backlash_m: Annotated[float, Range(ge=0, le=0.05)] = 0.0055
     """Direction-dependent, unsensed path error (belt backlash): 80 % of it along the strings,
-    50 % across them behind the motion (so inward and outward releases differ by this much) and
+    35 % across them behind the motion (so inward and outward releases differ by this much) and
     30 % vertically when moving one way (assumption; the PR2's belt-driven joints)."""
     encoder_offset_rad: Annotated[float, Range(ge=0, le=0.05)] = 0.004
     """Standard deviation of the constant, unsensed offset of each arm joint's encoder (seeded by
@@ -71,7 +78,7 @@ class GuzhengConfig:
     jitter_m: Annotated[float, Range(ge=0, le=0.01)] = 0.001
     """Per-pluck random path error (the plectrum's unsensed deflection noise), across the string
     and vertically; three times larger along it (issue: about 1 mm)."""
-    kinesthetic_error_m: Annotated[float, Range(ge=0, le=0.05)] = 0.0025
+    kinesthetic_error_m: Annotated[float, Range(ge=0, le=0.05)] = 0.0015
     """Standard deviation across the string of the two kinesthetic points per string; along the
     string it is four times larger (cm-level), vertically 0.6 times."""
     clock_drift_s: Annotated[float, Range(ge=0, le=1)] = 0.006

@@ -81,6 +81,7 @@ SPECS = {
     "iou_at_70_trivial": MetricSpec("fraction", True, "best IoU of a trivial predictor (all valid, all "
                                     "invalid, nearest neighbour on AVPE's plucks up to 70) with the "
                                     "true valid set"),
+    "iou_at_70_margin": MetricSpec("fraction", True, "iou_at_70 minus iou_at_70_trivial"),
     "invalid_at_70": MetricSpec("count", False, "invalid AVPE plucks among the first 70 per focus "
                                 "string and direction (Fig. 7)"),
     "invalid_at_70_random": MetricSpec("count", False, "invalid random plucks among the first 70 "
@@ -264,7 +265,7 @@ class GuzhengEvaluator(Evaluator):
         """All metrics of :attr:`metric_specs` (None where the run has no data for one)."""
         report = inputs.learner_report or {}
         metrics: dict[str, Any] = {k: None for k in SPECS}
-        limit = self.instrument.safety.max_contact_force_n
+        limit = self.config.max_string_force_n  # the experiment's safe force (not the damage limit)
         log = inputs.truth_log or (inputs.truth,)
         random_takes = {r["take"] for r in report.get("records", [])
                         if r.get("phase") in ("baseline", "test") and r.get("take") is not None
@@ -281,6 +282,8 @@ class GuzhengEvaluator(Evaluator):
             return metrics
         metrics.update(self._geometry_metrics(report))
         metrics.update(self._fig7_metrics(report))
+        if metrics.get("iou_at_70") is not None and metrics.get("iou_at_70_trivial") is not None:
+            metrics["iou_at_70_margin"] = metrics["iou_at_70"] - metrics["iou_at_70_trivial"]
         targets = [r for r in records if r["phase"] == "target"]
         good = [abs(r["loudness"] - r["target_db"]) for r in targets if r["valid"] > 0 and r.get("loudness") is not None]
         metrics["target_loudness_error_db"] = _mean(good)

@@ -46,6 +46,8 @@ MIN_DEFLECTION_M = 5e-5
 """Deflections below this make no sound (a graze)."""
 BODY_MODES = ((185.0, 9.0, 0.6), (420.0, 12.0, 0.4), (910.0, 15.0, 0.25))
 """Soundboard resonances: (frequency Hz, quality factor, gain)."""
+FADE_S = 0.5
+"""A tone is synthesised for 3 s and faded out over its last half second (a cut would click)."""
 GAIN = 40.0
 """Bridge-force to full-scale gain of the contact microphone."""
 
@@ -86,8 +88,10 @@ class GuzhengInstrument(Instrument):
 
     @property
     def safety(self) -> SafetyLimits:
-        """The declared maximum safe string force."""
-        return SafetyLimits(max_contact_force_n=float(self.config.max_string_force_n))
+        """The force the instrument takes without damage (``string_damage_force_n``), which
+        every action of the action space respects. The tighter ``max_string_force_n`` is the
+        experiment's safe string force that deep plucks exceed (the evaluator counts those)."""
+        return SafetyLimits(max_contact_force_n=float(self.config.string_damage_force_n))
 
     def vibrating_length_m(self, index: int) -> float:
         """Length of the vibrating string ``index``."""
@@ -234,7 +238,11 @@ class GuzhengInstrument(Instrument):
                 continue
             m = min(n_total - start, int(3.0 * sr))
             beta = float(ex.params.get("position", 0.4))
-            y[start:start + m] += self._pluck(index, float(ex.strength), beta, m)
+            tone = self._pluck(index, float(ex.strength), beta, m)
+            fade = min(m, int(FADE_S * sr))  # no click where the synthesised tone is cut off
+            if m == int(3.0 * sr) and fade > 0:
+                tone[-fade:] *= 0.5 * (1.0 + np.cos(np.linspace(0.0, np.pi, fade)))
+            y[start:start + m] += tone
         out = y.copy()
         for f, q, g in BODY_MODES:
             w = 2 * np.pi * f / sr
@@ -246,8 +254,17 @@ class GuzhengInstrument(Instrument):
         t = np.arange(n_total) / sr
         hum = 0.5 * noise_rms * (np.sin(2 * np.pi * 100.0 * t) + 0.5 * np.sin(2 * np.pi * 200.0 * t + 1.0))
         out += noise_rms * rng.standard_normal(n_total) + hum
-        out += self._room_events(n_total, noise_rms, rng)
+        if getattr(self, "_room", True):
+            out += self._room_events(n_total, noise_rms, rng)
         return Audio(out.astype(np.float32), sr)
+
+    def render(self, score: Any, rng: np.random.Generator, tail_s: float = 1.0) -> Audio:
+        """A reference render of a score: the audio model without the room's events."""
+        self._room = False
+        try:
+            return super().render(score, rng, tail_s)
+        finally:
+            self._room = True
 
     def _room_events(self, n_total: int, noise_rms: float, rng: np.random.Generator) -> np.ndarray:
         """Knocks and clicks of the room (Poisson, ``room_event_rate_hz``): short resonant bursts

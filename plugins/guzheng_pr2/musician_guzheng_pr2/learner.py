@@ -24,6 +24,7 @@ Stages, in order (each continues from the records it already has):
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -259,6 +260,8 @@ class GuzhengLearner(Learner):
     def _pluck(self, world: Any, db: PluckDatabase, cmd: PluckCommand, phase: str,
                extra: dict | None = None) -> dict:
         index = db.next_index
+        if self.guards(phase):
+            cmd = dataclasses.replace(cmd, guard_n=self.guard_n)
         world.reset(seed=int(np.random.SeedSequence([self._seed, index]).generate_state(1)[0]))
         array = cmd.array()
         duration = self.actuator.command_duration_s(array) + TAIL_S
@@ -286,6 +289,16 @@ class GuzhengLearner(Learner):
                 "valid": outcome.valid, "note": outcome.note, "loudness": outcome.loudness_db,
                 "projection": projection, "tip": tip, "reason": outcome.reason,
                 "onsets": [[round(o.time_s, 4), o.midi] for o in onsets]}
+
+    @property
+    def guard_n(self) -> float:
+        """The force guard of the learner's own plucks (N)."""
+        return self.config.force_guard_share * self.config.max_string_force_n
+
+    def guards(self, phase: str) -> bool:
+        """Whether plucks of ``phase`` carry the force guard: all of the learner's own choices,
+        not the uniformly random plucks of the baseline and test stages."""
+        return phase not in ("baseline", "test")
 
     def _frame(self, s: int) -> tuple[np.ndarray, ...]:
         """``(head, u, n, w)`` of the robot's prior model of string ``s`` (else its current one)."""
@@ -588,9 +601,9 @@ class GuzhengLearner(Learner):
                     best = (cost, d, A[k])
         c = self.config
         if best is None:
-            return PluckCommand(s, 1, 0.5, c.delta_y_m, c.delta_z_m, c.rho_rad)
+            return PluckCommand(s, 1, 0.5, c.delta_y_m, c.delta_z_m, c.rho_rad, self.guard_n)
         eta, dy, dz, rho = (float(a) for a in best[2])
-        return PluckCommand(s, best[1], eta, dy, dz, rho)
+        return PluckCommand(s, best[1], eta, dy, dz, rho, self.guard_n)
 
     def _string_for(self, pitch: int) -> int | None:
         for s in self.explored:

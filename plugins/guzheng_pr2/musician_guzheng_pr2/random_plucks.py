@@ -19,6 +19,10 @@ from musician_guzheng_pr2.learner import GuzhengLearner, random_pluck
 class RandomPlucks(GuzhengLearner):
     """Pluck and Play with uniformly random exploration plucks instead of AVPE."""
 
+    def guards(self, phase: str) -> bool:
+        """No force guard on the random exploration plucks (nor the baseline and test ones)."""
+        return phase not in ("avpe", "focus", "baseline", "test")
+
     def next_pluck(self, v: ValidityGP, d: LoudnessGP, rng: np.random.Generator
                    ) -> tuple[float, float, float, float]:
         """A uniformly random pluck; V, D and the force model are ignored."""

@@ -51,8 +51,8 @@ REST_POSE = (0.0, 0.6, 0.0, -1.2, 0.0, 1.3, 0.0)
 """Null-space rest pose for inverse kinematics (rad)."""
 KNOT_PERIOD_S = 0.045
 """Spacing of the inverse-kinematics knots along a pluck path."""
-COMMAND_SIZE = 6
-"""Length of a command array."""
+COMMAND_SIZE = 7
+"""Length of a command array (a 6-value array is read with no force guard)."""
 
 
 @dataclass(frozen=True)
@@ -71,20 +71,24 @@ class PluckCommand:
     """Waypoint height relative to the string."""
     rho_rad: float
     """Angle of the waypoint velocity above the pluck direction."""
+    guard_n: float = 0.0
+    """Force guard: the arm halts where it is once the sensed finger force exceeds this (N);
+    0 = no guard."""
 
     def array(self) -> np.ndarray:
         """The command as an element of the action space."""
         return np.array([self.string + 0.5, float(self.direction), self.eta, self.delta_y_m,
-                         self.delta_z_m, self.rho_rad], dtype=np.float64)
+                         self.delta_z_m, self.rho_rad, self.guard_n], dtype=np.float64)
 
     @classmethod
     def from_array(cls, a: Any) -> "PluckCommand":
         """Decode an action-space element."""
         a = np.asarray(a, dtype=float).ravel()
-        if a.shape[0] != COMMAND_SIZE:
+        if a.shape[0] not in (COMMAND_SIZE - 1, COMMAND_SIZE):
             raise SimulationError(f"a pluck command has {COMMAND_SIZE} values, got {a.shape[0]}")
+        guard = float(max(a[6], 0.0)) if a.shape[0] == COMMAND_SIZE else 0.0
         return cls(int(np.clip(np.floor(a[0]), 0, 20)), 1 if a[1] >= 0 else -1,
-                   float(np.clip(a[2], 0.0, 1.0)), float(a[3]), float(a[4]), float(a[5]))
+                   float(np.clip(a[2], 0.0, 1.0)), float(a[3]), float(a[4]), float(a[5]), guard)
 
 
 @lru_cache(maxsize=1)
@@ -201,12 +205,13 @@ class KukaPlectrum(Actuator):
 
     @property
     def action_space(self):
-        """Box ``[string, direction, eta, delta_y (m), delta_z (m), rho (rad)]``."""
+        """Box ``[string, direction, eta, delta_y (m), delta_z (m), rho (rad), guard (N)]``."""
         from gymnasium.spaces import Box
 
         c = self.config
-        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, c.delta_z_min_m, c.rho_min_rad])
-        high = np.array([20.999, 1.0, 1.0, c.delta_y_max_m, c.delta_z_max_m, c.rho_max_rad])
+        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, c.delta_z_min_m, c.rho_min_rad, 0.0])
+        high = np.array([20.999, 1.0, 1.0, c.delta_y_max_m, c.delta_z_max_m, c.rho_max_rad,
+                         c.max_string_force_n])
         return Box(low, high, dtype=np.float64)
 
     def model(self) -> ModelPart:
@@ -275,13 +280,13 @@ class KukaPlectrum(Actuator):
 
     def path_error_m(self, point_m: np.ndarray, pluck_dir: np.ndarray) -> np.ndarray:
         """The unsensed Cartesian error of the arm at ``point_m`` moving along ``pluck_dir``:
-        direction-dependent backlash (along the strings as on the PR2, half of it behind the
+        direction-dependent backlash (along the strings as on the PR2, 35 % of it behind the
         motion across the strings, and 30 % of it downwards when moving one way) plus the
         reach-dependent shoulder
         sag. The encoder offsets add a joint-space error on top (:meth:`encoder_offset_rad`)."""
         c = self.config
         sx = 1.0 if pluck_dir[0] >= 0 else -1.0
-        backlash = np.array([-0.5 * sx, 0.8 * sx, -0.3 * (1.0 + sx) / 2.0]) * c.backlash_m
+        backlash = np.array([-0.35 * sx, 0.8 * sx, -0.3 * (1.0 + sx) / 2.0]) * c.backlash_m
         return backlash + shoulder_sag_m(point_m, c.sag_m)
 
     def encoder_offset_rad(self) -> np.ndarray:
@@ -357,7 +362,8 @@ class KukaPlectrum(Actuator):
         for j in (8, 9):
             p.resetJointState(uid, j, 0.0, 0.0, physicsClientId=client)
         self._plan = {"key": np.asarray(command, float).tobytes(), "times": times, "q": q_phys_a,
-                      "offset": q_phys_a - q_nom_a, "duration": duration}
+                      "offset": q_phys_a - q_nom_a, "duration": duration, "guard": cmd.guard_n,
+                      "halt": None, "t": 0.0}
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
         """Joint targets along the planned path (the first call places the arm at its start)."""
@@ -368,6 +374,9 @@ class KukaPlectrum(Actuator):
 
         plan = self._plan
         t = float(np.clip(elapsed_s + self.control_period_s, 0.0, plan["duration"]))
+        if plan["halt"] is not None:  # the force guard tripped: hold where the arm was
+            t = plan["halt"]
+        plan["t"] = t
         q = np.array([np.interp(t, plan["times"], plan["q"][:, i]) for i in range(7)])
         t2 = min(t + 0.005, plan["duration"])
         q2 = np.array([np.interp(t2, plan["times"], plan["q"][:, i]) for i in range(7)])
@@ -404,6 +413,9 @@ class KukaPlectrum(Actuator):
         fy = FLEX_STIFFNESS[0] * state.positions[7]
         fz = FLEX_STIFFNESS[1] * state.positions[8]
         pressure = 1.0 + float(np.hypot(fy, fz)) + 0.01 * float(self._rng.standard_normal())
+        plan = self._plan
+        if plan is not None and plan["guard"] > 0 and plan["halt"] is None and pressure - 1.0 > plan["guard"]:
+            plan["halt"] = max(0.0, plan["t"] - self.control_period_s)
         elapsed = backend.time_s
         offset = self._offset_now(elapsed)
         out = {"pressure": pressure}

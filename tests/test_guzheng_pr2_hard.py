@@ -1,0 +1,109 @@
+"""guzheng_pr2 made as hard as the PR2's problem: a physical valid-set boundary, a binding force
+limit, the projection calibration learnt from the robot's own onsets, AVPE against random."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from musician_guzheng_pr2.calibration import DELTA_REF_M, ProjectionCalibration, fit_calibration
+from musician_guzheng_pr2.config import GuzhengConfig
+from musician_guzheng_pr2.strings import measured_strings
+
+
+def _frames(strings):
+    out = {}
+    for i, s in strings:
+        u = s.direction
+        n = s.lateral
+        out[i] = (s.head_m, u, n, np.cross(u, n))
+    return out
+
+
+@pytest.mark.parametrize("a_true, b_true, c_true", [(0.011, 0.7, 0.0015), (0.004, 1.2, -0.002)])
+def test_calibration_recovers_an_injected_offset(a_true, b_true, c_true):
+    """Onsets made with a known release offset (not the nominal one) and 1 mm scatter: the
+    procedure finds the offset, and the calibrated inward and outward onsets share one line."""
+    rng = np.random.default_rng(3)
+    strings = list(enumerate(measured_strings()))[8:14]
+    frames = _frames(strings)
+    samples, truth = [], []
+    for i, s in strings:
+        head, u, n, w = frames[i]
+        lateral0, slope = rng.normal(0, 0.003), rng.normal(0, 0.005)
+        for k in range(16):
+            t = rng.uniform(0.05, 0.95) * s.length_m
+            direction = 1 if k % 2 else -1
+            dy = DELTA_REF_M + rng.choice([-0.0015, 0.0, 0.0, 0.0015, 0.003])
+            on_string = head + t * u + (lateral0 + slope * t) * n
+            tip = (on_string + direction * (a_true + b_true * (dy - DELTA_REF_M)) * n
+                   + direction * c_true * w + rng.normal(0, 0.001, 3))
+            samples.append((i, direction, dy, tip))
+            truth.append(on_string)
+    cal = fit_calibration(samples, frames)
+    assert abs(cal.a_m - a_true) < 0.0005
+    assert abs(cal.c_m - c_true) < 0.0005
+    assert abs(cal.b - b_true) < 0.3
+    errors = [np.linalg.norm(cal.project(tip, d, dy, frames[i][2], frames[i][3]) - p)
+              for (i, d, dy, tip), p in zip(samples, truth)]
+    nominal = ProjectionCalibration()
+    before = [np.linalg.norm(nominal.project(tip, d, dy, frames[i][2], frames[i][3]) - p)
+              for (i, d, dy, tip), p in zip(samples, truth)]
+    assert np.mean(errors) < 0.0025 < np.mean(before) or np.mean(errors) < 0.5 * np.mean(before)
+
+
+def test_calibration_is_nominal_without_data():
+    cal = fit_calibration([], {})
+    assert cal == ProjectionCalibration()
+
+
+@pytest.fixture(scope="module")
+def robot_world():
+    from musician.truth import TruthLog
+    from musician.world import World
+    from musician_backends.pybullet_backend import PybulletBackend
+
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+    from musician_guzheng_pr2.learner import GuzhengLearner
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import KukaPlectrum
+
+    config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",))
+    instrument, actuator = GuzhengInstrument(config), KukaPlectrum(config)
+    learner = GuzhengLearner(config, instrument, actuator, GuzhengPercepts(config))
+    for i, (head, bridge) in learner._prior(0).items():  # the robot's kinesthetic belief
+        actuator.set_string(i, head, bridge)
+    truth = TruthLog()
+    world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=config.timestep_s, truth=truth)
+    yield world, truth
+    world.close()
+
+
+def _released(robot_world, eta, dy, dz, rho, direction=1):
+    from musician_guzheng_pr2.robot import PluckCommand
+
+    world, truth = robot_world
+    cmd = PluckCommand(12, direction, eta, dy, dz, rho).array()
+    world.reset(seed=5)
+    world.perform([(0.0, cmd)], duration_s=world.actuator.command_duration_s(cmd) + 0.05)
+    return {int(e.element): e.strength for e in truth.last.excitations}, truth.last.max_contact_force_n
+
+
+def test_the_valid_set_has_physical_boundaries(robot_world):
+    """Through the simulated contacts: a moderate pluck releases only F#4; a deep one also meets
+    the neighbouring string (and exceeds the force limit); a deep, flat waypoint stalls under
+    the string; a steep one slips over it early, with less deflection."""
+    limit = robot_world[0].actuator.config.max_string_force_n
+    for direction in (1, -1):
+        normal, force = _released(robot_world, 0.5, 0.008, -0.002, 0.9, direction)
+        assert set(normal) == {66} and force < limit, (direction, normal, force)
+        deep, deep_force = _released(robot_world, 0.5, 0.04, -0.004, 0.6, direction)
+        assert len(deep) >= 2 and 66 in deep, (direction, deep)  # the neighbour was touched
+        assert deep_force > limit
+    stall, _ = _released(robot_world, 0.5, 0.004, -0.008, 0.25)
+    assert 66 not in stall, stall
+    flat = [_released(robot_world, eta, 0.012, -0.002, 0.6, d)[0].get(66, 0.0)
+            for eta in (0.3, 0.6) for d in (1, -1)]
+    steep = [_released(robot_world, eta, 0.012, -0.002, 1.4, d)[0].get(66, 0.0)
+             for eta in (0.3, 0.6) for d in (1, -1)]
+    assert np.mean(steep) < 0.85 * np.mean(flat), (flat, steep)
