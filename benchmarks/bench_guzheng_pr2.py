@@ -73,10 +73,14 @@ def gp_costs(sizes: tuple[int, ...] = (500, 1000, 2000),
     rng = np.random.default_rng(0)
     out = []
     for n in sizes:
-        X = rng.uniform(0, 1, (n + 1, 2))
+        # the learner's 4-D input (eta, delta_y, delta_z, rho) and its default length scales
+        from musician_guzheng_pr2.config import GuzhengConfig
+        from musician_guzheng_pr2.learner import length_scales
+
+        X = rng.uniform(0, 1, (n + 1, 4))
         y = np.sin(5 * X[:, 0]) + X[:, 1] + 0.05 * rng.standard_normal(n + 1)
-        Xc = rng.uniform(0, 1, (candidates, 2))
-        gp = LoudnessGP(np.array([0.18, 0.22]), 1.0, 0.05)
+        Xc = rng.uniform(0, 1, (candidates, 4))
+        gp = LoudnessGP(length_scales(GuzhengConfig()), 1.0, 0.05)
         for x, v in zip(X[:n], y[:n]):
             gp.add(x, v)
         repeats = 3

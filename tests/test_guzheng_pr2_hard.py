@@ -107,3 +107,36 @@ def test_the_valid_set_has_physical_boundaries(robot_world):
     steep = [_released(robot_world, eta, 0.012, -0.002, 1.4, d)[0].get(66, 0.0)
              for eta in (0.3, 0.6) for d in (1, -1)]
     assert np.mean(steep) < 0.85 * np.mean(flat), (flat, steep)
+
+
+FIG7_SMALL = {"strings": ["fis4"], "focus_strings": ["fis4"], "geometry_valid_plucks": 12,
+              "geometry_max_plucks": 40, "avpe_plucks": 0, "focus_plucks": 40, "baseline_plucks": 40,
+              "test_plucks": 10, "truth_grid": [5, 6], "target_levels": 1, "mc_candidates": 150}
+"""Fig. 7 on one string: AVPE and the run's own random stage from the same geometry data."""
+
+
+def test_avpe_beats_random_and_stays_safe_over_seeds(tmp_path):
+    """Over three seeds AVPE's valid set is closer to the truth than random exploration's after
+    the same number of plucks, AVPE never exceeds the safe string force while the random plucks
+    do, and the true valid set is far from trivial (the paper's thresholds, on a small config)."""
+    from musician.config import build_config
+    from musician.registry import PluginRegistry
+    from musician.runner import run_pipeline
+
+    registry = PluginRegistry()
+    info = registry.get("guzheng_pr2")
+    avpe, random = [], []
+    for seed in (0, 1, 2):
+        config = build_config(GuzhengConfig, FIG7_SMALL)
+        result = run_pipeline(registry, info, config, seed=seed, workdir=tmp_path / f"s{seed}")
+        try:
+            m = result.metrics
+            avpe.append(m["iou_final"])
+            random.append(m["iou_final_random"])
+            assert m["safety_violations"] == 0
+            assert m["random_safety_violations"] > 0
+            assert 0.2 <= m["true_valid_fraction"] <= 0.75
+            assert m["invalid_at_70"] <= m["invalid_at_70_random"]
+        finally:
+            result.components.close()
+    assert np.mean(avpe) > np.mean(random), (avpe, random)
