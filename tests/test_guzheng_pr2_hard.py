@@ -110,7 +110,7 @@ def test_the_valid_set_has_physical_boundaries(robot_world):
 
 
 FIG7_SMALL = {"strings": ["fis4"], "focus_strings": ["fis4"], "geometry_valid_plucks": 12,
-              "geometry_max_plucks": 40, "avpe_plucks": 0, "focus_plucks": 40, "baseline_plucks": 40,
+              "geometry_max_plucks": 40, "avpe_plucks": 1, "focus_plucks": 40, "baseline_plucks": 40,
               "test_plucks": 10, "truth_grid": [5, 6], "target_levels": 1, "mc_candidates": 150}
 """Fig. 7 on one string: AVPE and the run's own random stage from the same geometry data."""
 
