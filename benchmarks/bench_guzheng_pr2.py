@@ -67,56 +67,46 @@ def loop_rate(n_plucks: int) -> float:
 def gp_costs(sizes: tuple[int, ...] = (500, 1000, 2000),
              candidates: int = 400) -> list[tuple[int, float, float, float, float]]:
     """(n, incremental step s, refit step s, incremental update alone s, refit alone s): a step
-    adds one observation and predicts ``candidates`` Monte Carlo candidates."""
+    adds one observation and predicts ``candidates`` Monte Carlo candidates (the learner's 4-D
+    input and length scales). Copies are made outside the timed sections."""
+    from copy import deepcopy
+
+    from musician_guzheng_pr2.config import GuzhengConfig
     from musician_guzheng_pr2.gp import LoudnessGP
+    from musician_guzheng_pr2.learner import length_scales
 
     rng = np.random.default_rng(0)
+    repeats = 3
     out = []
     for n in sizes:
-        # the learner's 4-D input (eta, delta_y, delta_z, rho) and its default length scales
-        from musician_guzheng_pr2.config import GuzhengConfig
-        from musician_guzheng_pr2.learner import length_scales
-
-        X = rng.uniform(0, 1, (n + 1, 4))
-        y = np.sin(5 * X[:, 0]) + X[:, 1] + 0.05 * rng.standard_normal(n + 1)
+        X = rng.uniform(0, 1, (n + repeats, 4))
+        y = np.sin(5 * X[:, 0]) + X[:, 1] + 0.05 * rng.standard_normal(n + repeats)
         Xc = rng.uniform(0, 1, (candidates, 4))
         gp = LoudnessGP(length_scales(GuzhengConfig()), 1.0, 0.05)
         for x, v in zip(X[:n], y[:n]):
             gp.add(x, v)
-        repeats = 3
-        start = time.perf_counter()
-        for _ in range(repeats):
-            g = _copy(gp)
-            g.add(X[n], y[n])
-            g.predict(Xc)
-        incremental = (time.perf_counter() - start) / repeats
-        start = time.perf_counter()
-        for _ in range(repeats):
-            g = _copy(gp)
-            g.X, g.y = np.vstack([g.X, X[n:n + 1]]), np.r_[g.y, y[n]]
+        base = deepcopy(gp)
+        step, add_only = [], []
+        for r in range(repeats):  # n, n+1, n+2 observations: the learner's own sequence
+            start = time.perf_counter()
+            gp.add(X[n + r], y[n + r])
+            mid = time.perf_counter()
+            gp.predict(Xc)
+            step.append(time.perf_counter() - start)
+            add_only.append(mid - start)
+        refit, refit_only = [], []
+        for r in range(repeats):
+            g = deepcopy(base)
+            g.X, g.y = np.vstack([g.X, X[n + r:n + r + 1]]), np.r_[g.y, y[n + r]]
+            start = time.perf_counter()
             g.refit()
+            mid = time.perf_counter()
             g.predict(Xc)
-        refit = (time.perf_counter() - start) / repeats
-        start = time.perf_counter()
-        for _ in range(repeats):
-            _copy(gp).add(X[n], y[n])
-        add_only = (time.perf_counter() - start) / repeats
-        start = time.perf_counter()
-        for _ in range(repeats):
-            g = _copy(gp)
-            g.X, g.y = np.vstack([g.X, X[n:n + 1]]), np.r_[g.y, y[n]]
-            g.refit()
-        refit_only = (time.perf_counter() - start) / repeats
-        out.append((n, incremental, refit, add_only, refit_only))
+            refit.append(time.perf_counter() - start)
+            refit_only.append(mid - start)
+        out.append((n, float(np.median(step)), float(np.median(refit)), float(np.median(add_only)),
+                    float(np.median(refit_only))))
     return out
-
-
-def _copy(gp):
-    from copy import copy
-
-    g = copy(gp)
-    g.X, g.y, g._L = gp.X.copy(), gp.y.copy(), gp._L.copy()
-    return g
 
 
 def default_run(run_dir: Path | None) -> tuple[float, int, Path]:
