@@ -12,8 +12,10 @@
   is time-parametrised by toppra under per-axis velocity and acceleration limits and mapped to
   joint space by PyBullet's inverse kinematics. The transit to the start pose is kinematic.
 * Imprecision: the arm really goes to the commanded path plus a direction-dependent backlash
-  (mostly along the strings, above 5 mm), a position-dependent shoulder sag and a small jitter;
-  its joint sensors report the commanded joint path (the error is behind the sensors).
+  (across the strings, 5.5 mm, and vertically), a reach-dependent shoulder sag, constant joint
+  encoder offsets (several mm, varying with the configuration) and a per-pluck jitter of about
+  1 mm; its joint sensors report the commanded joint path (the error is behind the sensors), and
+  their time stamps against the pressure sensor scatter by a few ms per pluck.
 * Sensors at 100 Hz: the fingertip pressure (BioTac-like, from the finger spring force), the
   seven sensed joint angles, and the sensor clock, which drifts slowly against the audio clock.
 """
@@ -49,8 +51,8 @@ REST_POSE = (0.0, 0.6, 0.0, -1.2, 0.0, 1.3, 0.0)
 """Null-space rest pose for inverse kinematics (rad)."""
 KNOT_PERIOD_S = 0.045
 """Spacing of the inverse-kinematics knots along a pluck path."""
-COMMAND_SIZE = 6
-"""Length of a command array."""
+COMMAND_SIZE = 7
+"""Length of a command array (a 6-value array is read with no force guard)."""
 
 
 @dataclass(frozen=True)
@@ -69,20 +71,24 @@ class PluckCommand:
     """Waypoint height relative to the string."""
     rho_rad: float
     """Angle of the waypoint velocity above the pluck direction."""
+    guard_n: float = 0.0
+    """Force guard: the arm halts where it is once the sensed finger force exceeds this (N);
+    0 = no guard."""
 
     def array(self) -> np.ndarray:
         """The command as an element of the action space."""
         return np.array([self.string + 0.5, float(self.direction), self.eta, self.delta_y_m,
-                         self.delta_z_m, self.rho_rad], dtype=np.float64)
+                         self.delta_z_m, self.rho_rad, self.guard_n], dtype=np.float64)
 
     @classmethod
     def from_array(cls, a: Any) -> "PluckCommand":
         """Decode an action-space element."""
         a = np.asarray(a, dtype=float).ravel()
-        if a.shape[0] != COMMAND_SIZE:
+        if a.shape[0] not in (COMMAND_SIZE - 1, COMMAND_SIZE):
             raise SimulationError(f"a pluck command has {COMMAND_SIZE} values, got {a.shape[0]}")
+        guard = float(max(a[6], 0.0)) if a.shape[0] == COMMAND_SIZE else 0.0
         return cls(int(np.clip(np.floor(a[0]), 0, 20)), 1 if a[1] >= 0 else -1,
-                   float(np.clip(a[2], 0.0, 1.0)), float(a[3]), float(a[4]), float(a[5]))
+                   float(np.clip(a[2], 0.0, 1.0)), float(a[3]), float(a[4]), float(a[5]), guard)
 
 
 @lru_cache(maxsize=1)
@@ -176,6 +182,7 @@ class KukaPlectrum(Actuator):
         self._plan: dict[str, Any] | None = None
         self._rng = np.random.default_rng(0)
         self._clock_s = 0.0
+        self._stamp_error_s = 0.0
 
     # -- the robot's belief of the strings -----------------------------------------------------
 
@@ -198,12 +205,13 @@ class KukaPlectrum(Actuator):
 
     @property
     def action_space(self):
-        """Box ``[string, direction, eta, delta_y (m), delta_z (m), rho (rad)]``."""
+        """Box ``[string, direction, eta, delta_y (m), delta_z (m), rho (rad), guard (N)]``."""
         from gymnasium.spaces import Box
 
         c = self.config
-        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, -0.004, 0.3])
-        high = np.array([20.999, 1.0, 1.0, c.delta_y_max_m, 0.002, 1.2])
+        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, c.delta_z_min_m, c.rho_min_rad, 0.0])
+        high = np.array([20.999, 1.0, 1.0, c.delta_y_max_m, c.delta_z_max_m, c.rho_max_rad,
+                         c.max_string_force_n])
         return Box(low, high, dtype=np.float64)
 
     def model(self) -> ModelPart:
@@ -271,12 +279,47 @@ class KukaPlectrum(Actuator):
         return self._cartesian(command)[0]
 
     def path_error_m(self, point_m: np.ndarray, pluck_dir: np.ndarray) -> np.ndarray:
-        """The unsensed systematic error of the arm at ``point_m`` moving along ``pluck_dir``:
-        direction-dependent backlash (mostly along the strings) plus shoulder sag."""
+        """The unsensed Cartesian error of the arm at ``point_m`` moving along ``pluck_dir``:
+        direction-dependent backlash (along the strings as on the PR2, 35 % of it behind the
+        motion across the strings, and 30 % of it downwards when moving one way) plus the
+        reach-dependent shoulder
+        sag. The encoder offsets add a joint-space error on top (:meth:`encoder_offset_rad`)."""
         c = self.config
         sx = 1.0 if pluck_dir[0] >= 0 else -1.0
-        backlash = sx * np.array([0.04, 1.0, 0.02]) * c.backlash_m
+        backlash = np.array([-0.35 * sx, 0.8 * sx, -0.3 * (1.0 + sx) / 2.0]) * c.backlash_m
         return backlash + shoulder_sag_m(point_m, c.sag_m)
+
+    def encoder_offset_rad(self) -> np.ndarray:
+        """The constant, unsensed offset of the seven joint encoders (true angle = sensed angle +
+        offset), a property of this robot (seeded by ``geometry_seed``)."""
+        rng = np.random.default_rng([int(self.config.geometry_seed), 17])
+        return rng.standard_normal(7) * self.config.encoder_offset_rad
+
+    def kinesthetic_reading_m(self, points_m: np.ndarray, lateral: np.ndarray) -> np.ndarray:
+        """What the robot's own sensors record when a person holds its plectrum tip at the true
+        ``points_m`` (IV-G's kinesthetic demonstration): the sensed tip, which differs from the
+        true one by the shoulder sag and the encoder offsets at that configuration (m)."""
+        import pybullet as p
+
+        client = p.connect(p.DIRECT)
+        try:
+            self._build(client)
+            uid = self._uid.pop(client)
+            rot = tool_orientation(lateral)
+            quat = _quaternion(rot)
+            out = []
+            for point in np.asarray(points_m, float).reshape(-1, 3):
+                seed = np.asarray(REST_POSE, float)
+                for _ in range(4):
+                    seed = self._ik(client, uid, point - shoulder_sag_m(point, self.config.sag_m), rot, seed, quat)
+                sensed = seed - self.encoder_offset_rad()
+                for i, q in enumerate(sensed):
+                    p.resetJointState(uid, i, float(q), physicsClientId=client)
+                out.append(np.asarray(p.getLinkState(uid, 9, computeForwardKinematics=True,
+                                                     physicsClientId=client)[4], float))
+            return np.array(out)
+        finally:
+            p.disconnect(physicsClientId=client)
 
     def _ik(self, client: int, uid: int, tip_m: np.ndarray, rot: np.ndarray, seed: np.ndarray,
             quat: list[float] | None = None) -> np.ndarray:
@@ -312,13 +355,15 @@ class KukaPlectrum(Actuator):
                 seed = self._ik(client, uid, tip + error + jitter, rot, seed, quat)
             q_phys.append(seed)
             q_nom.append(self._ik(client, uid, tip, rot, seed, quat))
-        q_phys_a, q_nom_a = np.array(q_phys), np.array(q_nom)
+        q_phys_a = np.array(q_phys) + self.encoder_offset_rad()[None, :]
+        q_nom_a = np.array(q_nom)
         for i, q in enumerate(q_phys_a[0]):
             p.resetJointState(uid, i, float(q), 0.0, physicsClientId=client)
         for j in (8, 9):
             p.resetJointState(uid, j, 0.0, 0.0, physicsClientId=client)
         self._plan = {"key": np.asarray(command, float).tobytes(), "times": times, "q": q_phys_a,
-                      "offset": q_phys_a - q_nom_a, "duration": duration}
+                      "offset": q_phys_a - q_nom_a, "duration": duration, "guard": cmd.guard_n,
+                      "halt": None, "t": 0.0}
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
         """Joint targets along the planned path (the first call places the arm at its start)."""
@@ -329,6 +374,9 @@ class KukaPlectrum(Actuator):
 
         plan = self._plan
         t = float(np.clip(elapsed_s + self.control_period_s, 0.0, plan["duration"]))
+        if plan["halt"] is not None:  # the force guard tripped: hold where the arm was
+            t = plan["halt"]
+        plan["t"] = t
         q = np.array([np.interp(t, plan["times"], plan["q"][:, i]) for i in range(7)])
         t2 = min(t + 0.005, plan["duration"])
         q2 = np.array([np.interp(t2, plan["times"], plan["q"][:, i]) for i in range(7)])
@@ -350,6 +398,7 @@ class KukaPlectrum(Actuator):
         """Forget the running plan; take the world's generator for the path jitter."""
         self._plan = None
         self._rng = rng
+        self._stamp_error_s = float(rng.normal(0.0, self.config.release_timing_noise_s))
 
     def _offset_now(self, elapsed_s: float) -> np.ndarray:
         plan = self._plan
@@ -364,13 +413,18 @@ class KukaPlectrum(Actuator):
         fy = FLEX_STIFFNESS[0] * state.positions[7]
         fz = FLEX_STIFFNESS[1] * state.positions[8]
         pressure = 1.0 + float(np.hypot(fy, fz)) + 0.01 * float(self._rng.standard_normal())
+        plan = self._plan
+        if plan is not None and plan["guard"] > 0 and plan["halt"] is None and pressure - 1.0 > plan["guard"]:
+            plan["halt"] = max(0.0, plan["t"] - self.control_period_s)
         elapsed = backend.time_s
         offset = self._offset_now(elapsed)
         out = {"pressure": pressure}
         for i in range(7):
-            out[f"q{i}"] = float(state.positions[i] - offset[i])
+            # the joint readings lag (or lead) the pressure reading by this pluck's stamp error
+            q = state.positions[i] - self._stamp_error_s * state.velocities[i]
+            out[f"q{i}"] = float(q - offset[i])
         drift = -0.004 - self.config.clock_drift_s * 0.5 * (1.0 + np.sin(2 * np.pi * self._clock_s / 300.0))
-        out["clock_s"] = elapsed + drift
+        out["clock_s"] = elapsed + drift + self._stamp_error_s
         self._clock_s += self.control_period_s
         return out
 
