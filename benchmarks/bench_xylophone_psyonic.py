@@ -6,13 +6,16 @@ Prints, measured in the same run:
    environment steps/s: 20 physics steps each);
 2. environment steps/s without the audio reward (physics, servos, contact tracking only);
 3. environment steps/s with the audio reward (step-wise synthesis, Eq. 3-8);
-4. the wall time of a pipeline run (training, checkpoint trials, evaluation episodes, Twinkle)
+4. milliseconds per 2-s episode with every reward (Eq. 3-8), the target being <= 40 ms;
+5. a short PPO training (``--short-steps``, 9000 by default) with one environment and with
+   ``n_envs`` = 2 worker processes, and their ratio (both cores against one);
+6. the wall time of a pipeline run (training, checkpoint trials, evaluation episodes, Twinkle)
    against the real robot's time for the same episodes (2 s of audio each plus ``reset_s`` of
-   reset). With
-   ``--run-dir DIR`` it reads a finished ``musician run`` directory (meta.json, metrics.json)
-   instead of running a short pipeline itself.
+   reset), the target for the default run being <= 150 s. ``--default-run`` runs the default
+   ``musician run --plugin xylophone_psyonic`` here; ``--run-dir DIR`` reads a finished run
+   directory (meta.json, metrics.json) instead; without either a short pipeline is run.
 
-Run: ``.venv/bin/python benchmarks/bench_xylophone_psyonic.py [--run-dir runs/...]``
+Run: ``python benchmarks/bench_xylophone_psyonic.py [--default-run | --run-dir runs/...]``
 """
 
 from __future__ import annotations
@@ -40,6 +43,63 @@ def env_rate(audio_reward: bool, steps: int = 2250) -> float:
     rate = steps / (time.perf_counter() - start)
     env.close()
     return rate
+
+
+def episode_ms(episodes: int = 20) -> float:
+    """Milliseconds per 2-s thumb-wrist episode with every reward, random actions."""
+    from musician_xylophone_psyonic.env import XylophoneEnv
+
+    env = XylophoneEnv("thumb_wrist")
+    env.action_space.seed(0)
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for k in range(episodes):
+        env.reset(seed=k)
+        done = False
+        while not done:
+            _, _, done, _, _ = env.step(env.action_space.sample())
+    ms = (time.perf_counter() - start) / episodes * 1000.0
+    env.close()
+    return ms
+
+
+def training_wall_s(n_envs: int, steps: int) -> float:
+    """Wall seconds of ``steps`` PPO training steps (Table III, default checkpoints) on the
+    default reference with ``n_envs`` environments."""
+    from musician.interfaces import RunContext
+    from musician.progress import SILENT
+    from musician.types import Audio, Target
+    from musician.world import World
+    from musician_backends.mujoco_backend import MujocoBackend
+
+    from musician_xylophone_psyonic.config import XylophoneConfig
+    from musician_xylophone_psyonic.env import read_reference
+    from musician_xylophone_psyonic.instrument import Xylophone
+    from musician_xylophone_psyonic.learner import PPOLearner
+    from musician_xylophone_psyonic.percepts import StrikePercepts
+    from musician_xylophone_psyonic.robot import PsyonicArm
+    import tempfile
+
+    config = XylophoneConfig(train_steps=steps, n_envs=n_envs)
+    xylophone, arm = Xylophone(config), PsyonicArm(config)
+    world = World(MujocoBackend(), xylophone, arm, seed=0, timestep_s=config.timestep_s)
+    learner = PPOLearner(config, xylophone, arm, StrikePercepts(config))
+    target = Audio(read_reference("amp06_013.wav", 44100).astype(np.float32))
+    with tempfile.TemporaryDirectory() as workdir:
+        ctx = RunContext(0, np.random.default_rng(0), SILENT, Path(workdir))
+        start = time.perf_counter()
+        learner.explore(world, Target(target, ()), ctx)
+        return time.perf_counter() - start
+
+
+def default_run(out: Path) -> Path:
+    """Run the default ``musician run --plugin xylophone_psyonic`` into ``out``."""
+    import subprocess
+    import sys
+
+    subprocess.run([sys.executable, "-m", "musician.cli", "run", "--plugin", "xylophone_psyonic",
+                    "--out", str(out), "--quiet"], check=True)
+    return out
 
 
 def raw_rate(steps: int = 60000) -> tuple[float, int]:
@@ -106,6 +166,9 @@ def pipeline_figures(run_dir: Path | None) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run-dir", type=Path, default=None)
+    parser.add_argument("--default-run", action="store_true",
+                        help="run the default pipeline here and time it")
+    parser.add_argument("--short-steps", type=int, default=9000)
     args = parser.parse_args()
     raw, per_env = raw_rate()
     without = env_rate(False)
@@ -117,7 +180,19 @@ def main() -> int:
           f"{with_audio / without:.2f} x no-audio)")
     real_time_factor = with_audio / 30.0 * (2.0 / 1.5)
     print(f"env real-time factor:       {real_time_factor:12.1f} x (a 2-s episode of 45 steps)")
-    fig = pipeline_figures(args.run_dir)
+    ms = episode_ms()
+    print(f"2-s episode, every reward:  {ms:12.1f} ms (target <= 40 ms: "
+          f"{'met' if ms <= 40 else 'NOT met'})")
+    one = training_wall_s(1, args.short_steps)
+    two = training_wall_s(2, args.short_steps)
+    print(f"PPO {args.short_steps} steps:        {one:8.1f} s with 1 env, {two:.1f} s with 2 worker "
+          f"processes ({one / two:.2f} x)")
+    run_dir = args.run_dir
+    if args.default_run:
+        import tempfile
+
+        run_dir = default_run(Path(tempfile.mkdtemp(prefix="bench_xylophone_")) / "run")
+    fig = pipeline_figures(run_dir)
     episodes = fig["train_episodes"] + fig["eval_episodes"] + fig["trial_episodes"]
     robot_s = episodes * (fig["episode_s"] + fig["reset_s"]) + fig["twinkle_s"]
     print(f"pipeline ({fig['source']}): {fig['wall_s']:.1f} s wall for {fig['train_episodes']} "
@@ -126,6 +201,9 @@ def main() -> int:
     print(f"real robot, same episodes:  {robot_s:.1f} s ({fig['episode_s']:.0f} s + "
           f"{fig['reset_s']:.0f} s reset each, plus {fig['twinkle_s']:.0f} s of Twinkle)")
     print(f"simulation speed-up:        {robot_s / fig['wall_s']:.1f} x the real robot")
+    if run_dir is not None:
+        print(f"default run wall time:      {fig['wall_s']:.1f} s (target <= 150 s: "
+              f"{'met' if fig['wall_s'] <= 150 else 'NOT met'})")
     return 0
 
 

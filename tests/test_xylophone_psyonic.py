@@ -203,12 +203,12 @@ def test_short_ppo_training_beats_a_random_policy(tmp_path):
     assert np.allclose(np.diff([e.onset_s for e in heard]), 2.0, atol=0.02)
 
 
-def test_timing_reward_scale_and_cap():
-    """Eq. 6 with the default 0.5 s scale: a strike late by d costs d / 0.5, capped at a miss's 1."""
+def test_timing_reward_scale_without_cap():
+    """Eq. 6 with the default 0.5 s scale: a strike late by d costs d / 0.5, with no cap."""
     from musician_xylophone_psyonic.rewards import Reference, RewardFunction
 
     y = read_reference(DATA / "amp045_025.wav", 44100)[:88200]
-    for scale_s, delay_s, expected in ((2.0, 0.2, 0.9), (0.5, 0.2, 0.6), (0.5, 0.8, 0.0)):
+    for scale_s, delay_s, expected in ((2.0, 0.2, 0.9), (0.5, 0.2, 0.6), (0.5, 0.8, -0.6)):
         config = XylophoneConfig(timing_scale_s=scale_s)
         rewards = RewardFunction(config, Reference.from_audio(y, 44100, config), 44100)
         late = np.concatenate([np.zeros(int(delay_s * 44100)), y])[:88200]

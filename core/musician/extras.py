@@ -26,6 +26,7 @@ MODULE_EXTRAS: dict[str, str] = {
     "toppra": "guzheng",
     "yaml": "guzheng",
     "threadpoolctl": "xylophone",
+    "python_speech_features": "xylophone",
     "ray": "sweep",
 }
 """Top-level module name -> the extra of musician that installs it."""

@@ -129,6 +129,7 @@ class BarSynth:
         self.state = np.zeros((n_bars, n_partials), complex)
         self.active = np.zeros(n_bars, bool)
         self.sample = 0
+        self._tables: dict[tuple[int, int], np.ndarray] = {}
 
     def reset(self) -> None:
         """Silence every bar and return to time 0."""
@@ -140,6 +141,28 @@ class BarSynth:
     def time_s(self) -> float:
         """Time of the next sample to render, in seconds."""
         return self.sample / self.sample_rate
+
+    def _phase(self, bar: int, count: int, rests: Iterable[tuple[int, int]]) -> np.ndarray:
+        """``P[k, n] = exp(-L_k[n] + i omega_k n)`` for n = 0..count, ``L`` the cumulative decay
+        (the bar's own, plus ``rest_damping_per_s`` over the samples in ``rests``). Without a rest
+        the table depends only on the bar and ``count`` and is computed once."""
+        rests = list(rests)
+        sigma = self.sigma[bar][:, None]
+        omega = self.omega[bar][:, None]
+        if not rests:
+            key = (int(bar), int(count))
+            table = self._tables.get(key)
+            if table is None:
+                k = np.arange(count + 1, dtype=float)[None, :]
+                table = np.exp((-sigma + 1j * omega) * k)
+                self._tables[key] = table
+            return table
+        decay = np.broadcast_to(sigma, (len(sigma), count)).copy()
+        for a, b in rests:
+            decay[:, a:b] += self.rest_damping_per_s / self.sample_rate
+        log_decay = np.concatenate((np.zeros((len(sigma), 1)), np.cumsum(decay, axis=1)), axis=1)
+        k = np.arange(count + 1, dtype=float)[None, :]
+        return np.exp(-log_decay + 1j * omega * k)
 
     def advance(self, end_s: float, impacts: Iterable[tuple[float, int, float]] = (),
                 rests: Iterable[tuple[int, float, float]] = ()) -> np.ndarray:
@@ -161,26 +184,20 @@ class BarSynth:
             b = min(count, int(round(end * self.sample_rate)) - n0)
             if b > a:
                 rest_by_bar.setdefault(index[note], []).append((a, b))
-        k = np.arange(count + 1, dtype=float)
         for bar in np.flatnonzero(self.active):
-            sigma = self.sigma[bar][:, None]
-            omega = self.omega[bar][:, None]
-            decay = np.broadcast_to(sigma, (len(sigma), count)).copy()
-            for a, b in rest_by_bar.get(bar, ()):
-                decay[:, a:b] += self.rest_damping_per_s / self.sample_rate
-            # cumulative log-decay L[n] = sum of decay before sample n (n = 0..count)
-            log_decay = np.concatenate((np.zeros((len(sigma), 1)), np.cumsum(decay, axis=1)), axis=1)
-            phase = np.exp(-log_decay + 1j * omega * k[None, :])
-            coefficient = np.broadcast_to(self.state[bar][:, None], phase.shape).copy()
+            phase = self._phase(bar, count, rest_by_bar.get(bar, ()))
+            # the ringing partials: Im(state_k * P_k[n]); an impact at sample s adds
+            # amp * exp(-(L[n] - L[s])) * sin(omega (n - s)) = Im(amp / P[s] * P[n]) for n >= s
+            out += np.imag(self.state[bar] @ phase[:, :count])
+            end_state = self.state[bar] * phase[:, count]
             for start, b_index, speed in impact_list:
                 if b_index != bar:
                     continue
-                amp = self.modes.amplitudes(self.modes.notes[bar], speed)[:, None]
-                # amp * exp(-(L[n] - L[s])) * sin(omega (n - s)) = Im(amp / P[s] * P[n]), n >= s
-                coefficient[:, start:] += amp / phase[:, start:start + 1]
-            wave = coefficient * phase
-            out += np.imag(wave[:, :count]).sum(axis=0)
-            self.state[bar] = wave[:, count]
+                amp = self.modes.amplitudes(self.modes.notes[bar], speed)
+                coefficient = amp / phase[:, start]
+                out[start:] += np.imag(coefficient @ phase[:, start:count])
+                end_state = end_state + coefficient * phase[:, count]
+            self.state[bar] = end_state
             if np.max(np.abs(self.state[bar])) < 1e-6:
                 self.active[bar] = False
                 self.state[bar] = 0.0

@@ -134,9 +134,15 @@ class XylophoneConfig:
     strike_jump: Annotated[float, Range(ge=0, le=10)] = 0.1
     """Eq. 3: a step whose peak amplitude rises by more than this over the previous step strikes."""
     timing_scale_s: Annotated[float, Range(gt=0, le=100)] = 0.5
-    """Eq. 6: a strike's time error is divided by this and capped at 1 (a missing strike's
-    contribution). The paper prints 2 (the episode, ``PAPER_TIMING_SCALE_S``); with it a strike
-    0.4 s late costs only 2 of the reward's points and the policy learned strikes 76-512 ms off."""
+    """Eq. 6: a strike's time error (s) is divided by this, with no cap (the term never goes
+    flat); a missing strike counts as an error of ``episode_s``. The paper prints 2 (the
+    episode, ``PAPER_TIMING_SCALE_S``); with it a strike 0.4 s late costs only 2 of the reward's
+    points and the policy learned strikes 76-512 ms off (README)."""
+    shape_scale: Annotated[float, Range(gt=0, le=1e9)] = 1000.0
+    """Eq. 7: the accumulated DTW cost of the log filterbanks is divided by this (the authors'
+    ``onset_shape_reward``: ``diff / 1000``; the paper gives no normaliser)."""
+    shape_cap: Annotated[float, Range(gt=0, le=1e6)] = 20.0
+    """Eq. 7: the normalised DTW cost is capped at this (the authors' ``min(diff / 1000, 20)``)."""
     window_s: Annotated[float, Range(gt=0, le=2)] = 0.1
     """Eq. 3: half width of the sliding window W of the reference around the current step."""
     onset_delta: Annotated[float, Range(ge=0, le=10)] = 0.3
@@ -163,6 +169,10 @@ class XylophoneConfig:
     """``"linear"`` anneals the learning rate from ``learning_rate`` to 0 over the training
     (SB3's ``progress_remaining``); ``"constant"`` keeps it (the paper gives a single value)."""
     clip_range: Annotated[float, Range(gt=0, le=10)] = 0.2
+    n_envs: Annotated[int, Range(ge=1, le=64)] = 2
+    """Training environments, one worker process each (SB3 ``SubprocVecEnv``; 1: the world's own
+    scene, no worker): both cores of the machine. ``n_steps`` (Table III's 1000 per update) is
+    split among them; same seed, same metrics for a given ``n_envs``."""
     train_steps: Annotated[int, Range(ge=0, le=5000000)] = 120000
     """Environment steps of PPO training (45 steps per 2-s episode: 2666 episodes)."""
     checkpoint_every_steps: Annotated[int, Range(ge=0, le=5000000)] = 5000
@@ -213,6 +223,10 @@ class XylophoneConfig:
                               "scripted_lead_steps >= 0 (and neither grid empty)")
         if self.n_steps < 2 or self.batch_size < 2:
             raise ConfigError("n_steps and batch_size must be at least 2")
+        if self.n_envs < 1 or self.n_steps % self.n_envs or self.n_steps // self.n_envs < 2:
+            raise ConfigError(f"n_steps ({self.n_steps}) must be a multiple of n_envs "
+                              f"({self.n_envs}), at least 2 steps per environment",
+                              hint="n_steps is the steps per update over all environments")
         for name in ("thumb_range_deg", "wrist_range", "thumb_sticky_band_deg"):
             low, high = getattr(self, name)
             if not low < high:

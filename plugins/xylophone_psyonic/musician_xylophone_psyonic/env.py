@@ -128,12 +128,12 @@ class XylophoneEnv(gym.Env):
 
     # -- helpers -------------------------------------------------------------------------------
 
-    def _moves(self, action: Any) -> np.ndarray:
-        """The action in Table I/II units (thumb degrees, wrist 10^-2 rad)."""
-        thumb, wrist = self.actuator.decode(action)
+    def _commanded_joints(self) -> np.ndarray:
+        """The commanded joint targets in Eq. 4's units (thumb degrees, wrist 10^-2 rad)."""
+        thumb = np.rad2deg(self.actuator.thumb_target)
         if self.wrist:
-            return np.array([np.rad2deg(thumb), wrist * 100.0])
-        return np.array([np.rad2deg(thumb)])
+            return np.array([thumb, self.actuator.wrist_target * 100.0])
+        return np.array([thumb])
 
     def _observation(self) -> np.ndarray:
         """Eq. 1 (thumb) or Eq. 2 (thumb-wrist)."""
@@ -199,7 +199,7 @@ class XylophoneEnv(gym.Env):
         self._t = 0
         self._max_force = 0.0
         self._prev_peak = 0.0
-        self._prev_moves = np.zeros(2 if self.wrist else 1)
+        self._prev_joints = self._commanded_joints()
         self._q_prev, self._w_prev = self.actuator.joint_angles(self.backend)
         self._episode_terms = dict.fromkeys(TERMS, 0.0)
         return self._observation(), {}
@@ -218,9 +218,9 @@ class XylophoneEnv(gym.Env):
                                                                   start_s)
         else:
             step_term = 0.0
-        moves = self._moves(action)
-        move_term = self.rewards.movement(moves, self._prev_moves)
-        self._prev_moves = moves
+        joints = self._commanded_joints()
+        move_term = self.rewards.movement(joints, self._prev_joints)
+        self._prev_joints = joints
         terms = {"step": step_term, "movement": move_term}
         self._t += 1
         terminated = self._t >= self.config.action_steps

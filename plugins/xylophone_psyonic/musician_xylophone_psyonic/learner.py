@@ -211,6 +211,14 @@ class PPOLearner(Learner):
         return XylophoneEnv(target=target_audio, config=self.config, backend=world.backend,
                             instrument=self.instrument, actuator=self.actuator)
 
+    @staticmethod
+    def reward_weights(env: Any) -> dict[str, float]:
+        """Table III's weights as the training environment(s) apply them."""
+        from musician_xylophone_psyonic.parallel import is_vector
+
+        rewards = env.get_attr("rewards", indices=[0])[0] if is_vector(env) else env.rewards
+        return {k: float(v) for k, v in rewards.weights.items()}
+
     def remember_target(self, target: Target) -> None:
         """Keep the reference recording: the evaluation episodes are scored against it."""
         self._target_source = target.source
@@ -219,7 +227,6 @@ class PPOLearner(Learner):
     def explore(self, world: Any, target: Target, context: RunContext) -> Any:
         """Train PPO (Table III) on the reference ``target.audio``."""
         import torch
-        from stable_baselines3 import PPO
 
         if target.audio is None:
             raise PluginError("the xylophone learner needs a reference recording",
@@ -227,20 +234,37 @@ class PPOLearner(Learner):
         self.remember_target(target)
         torch.manual_seed(context.seed)
         torch.set_num_threads(1)
-        env = self.make_env(world, target.audio)
-        self._env = env
+        from musician_xylophone_psyonic.parallel import training_envs
+
         cfg = self.config
+        env = (self.make_env(world, target.audio) if cfg.n_envs == 1
+               else training_envs(cfg, target.audio))
+        try:
+            self._train(env, target, context)
+        finally:
+            if cfg.n_envs > 1:
+                env.close()  # the worker processes
+        return {"episodes": list(self.log.episodes), "env_steps": self.env_steps}
+
+    def _train(self, env: Any, target: Target, context: RunContext) -> None:
+        """PPO on ``env`` (one environment or the workers' ``SubprocVecEnv``)."""
+        from stable_baselines3 import PPO
+
+        cfg = self.config
+        self._env = env
         rate = cfg.learning_rate
         learning_rate = (rate if cfg.learning_rate_schedule == "constant"
                          else (lambda remaining: rate * remaining))
-        model = PPO("MlpPolicy", env, learning_rate=learning_rate, n_steps=cfg.n_steps,
+        model = PPO("MlpPolicy", env, learning_rate=learning_rate,
+                    n_steps=cfg.n_steps // cfg.n_envs,
                     batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
                     policy_kwargs=_policy_kwargs(cfg), seed=context.seed, device="cpu", verbose=0)
         from stable_baselines3.common.logger import Logger
 
         model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-* folder in /tmp
-        env.reset(seed=context.seed)
+        if cfg.n_envs == 1:
+            env.reset(seed=context.seed)
         selector = CheckpointSelector(cfg, target.audio, context.seed)
         self.checkpoints = selector
         resume = TrainingCheckpoint(Path(context.workdir) / CHECKPOINT_FILE,
@@ -253,7 +277,7 @@ class PPOLearner(Learner):
 
                 class _Advance(BaseCallback):
                     def _on_step(self) -> bool:
-                        advance(1)
+                        advance(cfg.n_envs)
                         return True
 
                 advance(int(model.num_timesteps))
@@ -268,9 +292,9 @@ class PPOLearner(Learner):
                 selector.consider(model.policy, int(model.num_timesteps))
                 selector.restore_best(model.policy)
         selector.close()
+        self._reward_weights = self.reward_weights(env)
         self.env_steps = int(model.num_timesteps)
         self.policy = model.policy
-        return {"episodes": list(self.log.episodes), "env_steps": self.env_steps}
 
     def fit(self, experience: Any, context: RunContext) -> None:
         """Keep the trained policy (PPO trained it during :meth:`explore`)."""
@@ -438,7 +462,7 @@ class PPOLearner(Learner):
                 "trial_episodes": len(checkpoints.history) * len(checkpoints.seeds)
                 if checkpoints else 0,
                 "learning_curve": list(self.log.episodes), "eval_episodes": list(self._eval),
-                "reward_weights": dict(self._env.rewards.weights) if hasattr(self, "_env") else {},
+                "reward_weights": dict(getattr(self, "_reward_weights", {})),
                 "episode_s": self.config.episode_s}
 
     def artifacts(self) -> Mapping[str, Audio]:

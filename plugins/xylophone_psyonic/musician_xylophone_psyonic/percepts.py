@@ -126,26 +126,69 @@ def detect_strikes(y: np.ndarray, sr: int, config: XylophoneConfig,
     return Strikes(np.asarray(keep_t), np.asarray(keep_a))
 
 
-def dtw_cost(X: np.ndarray, Y: np.ndarray) -> float:
-    """DTW between feature sequences X (d x n) and Y (d x m), Euclidean frame distance, divided
-    by n + m (0 for identical sequences). Row-by-row dynamic programming in numpy."""
+def dtw_accumulated(X: np.ndarray, Y: np.ndarray) -> float:
+    """Exact DTW of feature sequences X (d x n) and Y (d x m) with the Euclidean frame distance:
+    the accumulated cost of the best warping path (steps right, down, diagonal), computed row
+    by row (vectorised numpy; ~2 ms for 200 x 200 frames)."""
     X = np.asarray(X, float)
     Y = np.asarray(Y, float)
     cost = np.sqrt(np.maximum(0.0, (X * X).sum(0)[:, None] + (Y * Y).sum(0)[None, :]
                               - 2.0 * X.T @ Y))
-    n, m = cost.shape
-    previous = np.cumsum(cost[0])
-    for i in range(1, n):
-        diag_up = np.minimum(previous, np.concatenate(([np.inf], previous[:-1]))) + cost[i]
-        row = np.empty(m)
-        acc = np.inf
-        # the left neighbour makes the row sequential: D[i,j] = min(diag_up[j], D[i,j-1] + c)
-        c = cost[i]
-        for j in range(m):
-            acc = min(diag_up[j], acc + c[j])
-            row[j] = acc
-        previous = row
-    return float(previous[-1] / (n + m))
+    # row by row: D[i, j] = min(c[i, j] + min(D[i-1, j], D[i-1, j-1]), D[i, j-1] + c[i, j]);
+    # the left recursion is a min-plus prefix scan, D[i] = S + cummin(diag_up - S), S = cumsum(c)
+    row = np.cumsum(cost[0])
+    for c in cost[1:]:
+        diag_up = c + np.minimum(row, np.concatenate(([np.inf], row[:-1])))
+        prefix = np.cumsum(c)
+        row = prefix + np.minimum.accumulate(diag_up - prefix)
+    return float(row[-1])
+
+
+def dtw_cost(X: np.ndarray, Y: np.ndarray) -> float:
+    """DTW between feature sequences X (d x n) and Y (d x m), Euclidean frame distance, divided
+    by n + m (0 for identical sequences): the evaluator's ``dtw_shape_distance``."""
+    X = np.asarray(X, float)
+    Y = np.asarray(Y, float)
+    return float(dtw_accumulated(X, Y) / (X.shape[1] + Y.shape[1]))
+
+
+@lru_cache(maxsize=4)
+def _authors_filterbank(sr: int, nfilt: int, nfft: int) -> np.ndarray:
+    """``python_speech_features.get_filterbanks`` (nfilt x nfft/2+1), computed once."""
+    from python_speech_features import get_filterbanks
+
+    return np.asarray(get_filterbanks(nfilt, nfft, sr, 0, sr / 2), float)
+
+
+def log_filterbank(y: np.ndarray, sr: int, nfilt: int = 26, nfft: int = 512,
+                   winlen_s: float = 0.025, winstep_s: float = 0.01,
+                   preemph: float = 0.97) -> np.ndarray:
+    """The authors' shape features, ``python_speech_features.logfbank(y[:2 s], sr)``: 26 natural-
+    log mel filterbank energies of 25 ms rectangular frames every 10 ms after pre-emphasis 0.97,
+    each frame's first 512 samples through a 512-point FFT (their nfft truncates a 25 ms frame at
+    44.1 kHz, as it did for them). Same steps as the library, with strided framing (the library
+    takes ~30 ms for 2 s; this ~2 ms; equal to 1e-9, tested). Shape (nfilt, frames)."""
+    from python_speech_features.sigproc import preemphasis
+
+    y = preemphasis(np.asarray(y, np.float64)[:2 * sr], preemph)
+    frame_len = int(round_half_up(winlen_s * sr))
+    step = int(round_half_up(winstep_s * sr))
+    n_frames = 1 if len(y) <= frame_len else 1 + int(np.ceil((len(y) - frame_len) / step))
+    padded = np.concatenate((y, np.zeros(max(0, (n_frames - 1) * step + frame_len - len(y)))))
+    frames = np.lib.stride_tricks.as_strided(
+        padded, shape=(n_frames, min(frame_len, nfft)), strides=(padded.strides[0] * step,
+                                                                  padded.strides[0]))
+    power = np.abs(np.fft.rfft(frames, nfft)) ** 2 / nfft
+    energies = power @ _authors_filterbank(sr, nfilt, nfft).T
+    energies = np.where(energies == 0, np.finfo(float).eps, energies)
+    return np.log(energies).T
+
+
+def round_half_up(x: float) -> float:
+    """Round halves away from zero, as ``python_speech_features`` rounds frame lengths."""
+    import decimal
+
+    return float(decimal.Decimal(x).quantize(decimal.Decimal("1"), rounding=decimal.ROUND_HALF_UP))
 
 
 def shape_features(y: np.ndarray, sr: int, n_mels: int,

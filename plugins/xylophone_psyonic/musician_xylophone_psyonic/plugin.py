@@ -38,7 +38,7 @@ def register_components(registrar) -> None:
     registrar.learner(ScriptedStrike, name="scripted")
     registrar.evaluator(StrikeEvaluator)
     registrar.uses_backend("mujoco")
-    registrar.requires("torch", "stable_baselines3", "threadpoolctl")  # imported at run time (see musician.extras)
+    registrar.requires("torch", "stable_baselines3", "threadpoolctl", "python_speech_features")  # imported at run time (see musician.extras)
     registrar.default_target(audio=DATA / "amp06_013.wav")
     registrar.longest_target(10.0)  # seconds: the strike recordings last 2-2.5 s (episode_s)
     registrar.check_overrides(CHECK_OVERRIDES)

@@ -10,10 +10,12 @@ atomically. It holds everything the rest of the training depends on:
   decay goes on from where it was), the last observation and episode-start flags;
 * every random stream: torch's CPU generator (action sampling), numpy's global generator
   (SB3's minibatch permutation), Python's ``random``, and the environment's own generator;
-* the unfinished training episode: its generator state at ``reset`` and its actions so far. The
-  simulation is deterministic, so the episode is rebuilt by replaying them
-  (:meth:`~musician_xylophone_psyonic.env.XylophoneEnv.replay_episode`) rather than by saving
-  MuJoCo's and the audio synthesiser's state;
+* the unfinished training episode of every training environment (one, or ``n_envs`` in worker
+  processes): its generator state at ``reset`` and its actions so far. The simulation is
+  deterministic, so the episode is rebuilt by replaying them
+  (:meth:`~musician_xylophone_psyonic.env.XylophoneEnv.replay_episode`, through
+  :func:`~musician_xylophone_psyonic.parallel.replay_episodes`) rather than by saving MuJoCo's
+  and the audio synthesiser's state;
 * the learning curve so far and the checkpoint selector's trials and best weights.
 
 Tensors are stored with ``torch.save`` and read back with ``torch.load(weights_only=True)``; the
@@ -36,10 +38,12 @@ import numpy as np
 
 from musician.store import refuse_symlink, write_bytes_atomic
 
+from musician_xylophone_psyonic.parallel import is_vector, replay_episodes, unfinished_episodes
+
 log = logging.getLogger(__name__)
 
 CHECKPOINT_FILE = "ppo_checkpoint.pt"
-FORMAT = "musician-xylophone-psyonic-ppo-resume-1"
+FORMAT = "musician-xylophone-psyonic-ppo-resume-2"
 
 
 def training_digest(config: Any, seed: int, target_audio: Any) -> str:
@@ -77,7 +81,7 @@ class TrainingCheckpoint:
             "numpy_rng": [np_state[0], np_state[1].tolist(), int(np_state[2]), int(np_state[3]),
                           float(np_state[4])],
             "python_rng": [py_state[0], list(py_state[1]), py_state[2]],
-            "episode": {"start_rng": env.episode_start_rng, "actions": list(env.episode_actions)},
+            "episodes": unfinished_episodes(env),
             "log": episode_log.state(),
             "selector": figures,
         }
@@ -113,8 +117,8 @@ class TrainingCheckpoint:
 
     def restore(self, model: Any, env: Any, episode_log: Any, selector: Any) -> bool:
         """Put a saved training state into a freshly built ``model``, ``env`` (the unwrapped
-        environment the model trains on), ``episode_log`` and ``selector``; ``False`` if there is
-        no usable checkpoint (training starts afresh)."""
+        environment the model trains on, or its ``SubprocVecEnv`` of workers), ``episode_log``
+        and ``selector``; ``False`` if there is no usable checkpoint (training starts afresh)."""
         import torch
 
         refuse_symlink(self.path, "PPO checkpoint")
@@ -133,10 +137,14 @@ class TrainingCheckpoint:
                         self.path)
             return False
         last_obs = np.asarray(meta["last_obs"], dtype=np.float32)
-        episode = meta["episode"]
-        monitor = model.get_env().envs[0]  # SB3's Monitor around env: it must see the steps too
-        obs = env.replay_episode(episode["start_rng"], episode["actions"], wrapper=monitor)
-        if not np.array_equal(np.asarray(obs, np.float32), last_obs[0]):
+        # one env: SB3's Monitor around it must see the replayed steps too
+        monitor = None if is_vector(env) else model.get_env().envs[0]
+        try:
+            obs = replay_episodes(env, meta["episodes"], wrapper=monitor)
+        except ValueError as exc:
+            log.warning("%s: %s; training starts afresh", self.path, exc)
+            return False
+        if not np.array_equal(obs, last_obs):
             log.warning("%s: the replayed episode does not end where the checkpoint did; "
                         "training starts afresh", self.path)
             return False

@@ -7,17 +7,23 @@ Step terms (every 30 Hz step ``t``):
   (``window_s`` either side) of a reference strike earns ``5 * beta``, where beta falls linearly
   from 1 (same time) to 0.5 (edge of W); a strike outside W earns -1; a step without a strike
   earns ``-|mean|d_rec_t| - mean|d_ref_t||`` (mean absolute amplitude of the step's audio).
-* Eq. 4, movement penalty: ``-|a(t) - a(t-1)|`` with the moves in the units of Tables I and II
-  (thumb degrees; wrist 10^-2 rad), summed over the controlled joints.
+* Eq. 4, movement penalty: ``-|q(t) - q(t-1)|``, the movement of the commanded joint targets
+  over the step (after the joint limits), thumb in degrees plus wrist in 10^-2 rad, as in the
+  authors' code (``abs(current_thumb_joint - previous_thumb_joint) + abs(wrist ...) * 100``).
 
 End-of-episode terms (on the whole 2 s):
 
 * Eq. 5 amplitude ``1 - sum_i |d_rec_i - d_ref_i| / d_ref_i`` over the reference strikes, matched in
   order (a missing strike contributes 1);
-* Eq. 6 timing ``1 - sum_i min(|t_rec_i - t_ref_i| / timing_scale_s, 1)`` (a missing strike
-  contributes 1; default ``timing_scale_s`` 0.5 s; the paper prints 2 s, the episode length);
-* Eq. 7 shape ``-DTW(M_rec, M_ref)`` of the mel filterbanks (negated: the paper's DTW is a
-  distance, and a reward must grow as the shapes agree);
+* Eq. 6 timing ``1 - sum_i |t_rec_i - t_ref_i| / timing_scale_s`` with no cap, so that it
+  never goes flat: a later strike always costs more; a missing strike counts as the largest
+  error an episode allows (``episode_s``), so a mistimed strike never costs more than none
+  (default ``timing_scale_s`` 0.5 s; the paper prints 2 s, the episode length);
+* Eq. 7 shape, the authors' version: ``-min(DTW(M_rec, M_ref) / shape_scale, shape_cap)`` with
+  ``M`` the log mel filterbank energies of ``python_speech_features.logfbank`` and DTW the
+  accumulated Euclidean cost of the warping path (their ``fastdtw``; exact DTW here),
+  ``shape_scale`` 1000 and ``shape_cap`` 20 as in their ``onset_shape_reward`` (negated: the
+  paper's DTW is a distance);
 * Eq. 8 hitting times ``-min(|n_rec - n_ref|, 20)``.
 
 Weights are Table III's (``weight_*`` in the config).
@@ -30,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from musician_xylophone_psyonic.config import XylophoneConfig
-from musician_xylophone_psyonic.percepts import (Strikes, detect_strikes, dtw_cost, match_strikes,
-                                                 power_spectrogram, shape_features)
+from musician_xylophone_psyonic.percepts import (Strikes, detect_strikes, dtw_accumulated,
+                                                 log_filterbank, match_strikes, power_spectrogram)
 
 STEP_TERMS = ("step", "movement")
 END_TERMS = ("amplitude", "timing", "shape", "times")
@@ -57,7 +63,7 @@ class Reference:
         period = int(round(sr / config.control_hz))
         steps = config.episode_steps
         means = np.array([np.mean(np.abs(y[i * period:(i + 1) * period])) for i in range(steps)])
-        return cls(y, detect_strikes(y, sr, config), means, shape_features(y, sr, config.n_mels))
+        return cls(y, detect_strikes(y, sr, config), means, log_filterbank(y, sr))
 
 
 def amplitude_weight(config: XylophoneConfig, reference: Reference) -> float:
@@ -94,9 +100,22 @@ class RewardFunction:
         return -abs(float(np.mean(np.abs(segment))) - float(ref_mean)), peak
 
     @staticmethod
-    def movement(move: np.ndarray, previous_move: np.ndarray) -> float:
-        """Eq. 4: ``-|a(t) - a(t-1)|`` (moves in Table I/II units)."""
-        return -float(np.sum(np.abs(np.asarray(move) - np.asarray(previous_move))))
+    def movement(joints: np.ndarray, previous_joints: np.ndarray) -> float:
+        """Eq. 4: ``-|q(t) - q(t-1)|``, the commanded joints' movement over the step (thumb in
+        degrees, wrist in 10^-2 rad, summed), as the authors' code computes it."""
+        return -float(np.sum(np.abs(np.asarray(joints) - np.asarray(previous_joints))))
+
+    def timing(self, errors_s: list[float | None]) -> float:
+        """Eq. 6 without a cap: ``1 - sum err_i / timing_scale_s``; a missing strike (None)
+        counts as an error of ``episode_s``."""
+        worst = self.config.episode_s
+        return 1.0 - sum((worst if e is None else min(float(e), worst)) for e in errors_s) \
+            / self.config.timing_scale_s
+
+    def shape(self, features: np.ndarray) -> float:
+        """Eq. 7, the authors' normalisation: ``-min(DTW / shape_scale, shape_cap)``."""
+        total = dtw_accumulated(features, self.reference.features)
+        return -min(total / self.config.shape_scale, self.config.shape_cap)
 
     def end_terms(self, y: np.ndarray) -> tuple[dict[str, float], Strikes]:
         """Eq. 5-8 on the whole episode's audio; also returns the strikes heard."""
@@ -104,17 +123,16 @@ class RewardFunction:
         rec = detect_strikes(y, self.sample_rate, self.config, power=power)
         ref = self.reference.strikes
         amp_err = 0.0
-        time_err = 0.0
+        time_errors: list[float | None] = []
         for match in match_strikes(rec, ref):
             if match is None:  # a missing strike
                 amp_err += 1.0
-                time_err += 1.0
+                time_errors.append(None)
             else:
                 amp_err += match[0]
-                time_err += min(match[1] / self.config.timing_scale_s, 1.0)
-        shape = dtw_cost(shape_features(y, self.sample_rate, self.config.n_mels, power=power),
-                         self.reference.features)
-        return ({"amplitude": 1.0 - amp_err, "timing": 1.0 - time_err, "shape": -shape,
+                time_errors.append(match[1])
+        shape = self.shape(log_filterbank(y, self.sample_rate))
+        return ({"amplitude": 1.0 - amp_err, "timing": self.timing(time_errors), "shape": shape,
                  "times": -float(min(abs(len(rec) - len(ref)), 20))}, rec)
 
     def weighted(self, terms: dict[str, float]) -> float:
