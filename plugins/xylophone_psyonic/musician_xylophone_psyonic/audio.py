@@ -79,7 +79,7 @@ class BarModes:
     """Frequencies, decay rates and excitation of the partials of every bar."""
 
     def __init__(self, notes: Sequence[int], tuning_a4_hz: float, modulus_pa: float,
-                 calibration: ModalCalibration | None = None) -> None:
+                 calibration: ModalCalibration | None = None, gain_scale: float = 1.0) -> None:
         cal = calibration or load_calibration()
         self.calibration = cal
         self.notes = tuple(int(n) for n in notes)
@@ -95,7 +95,9 @@ class BarModes:
         self.decay_per_s = sigma
         """(bars, partials) amplitude decay rates in 1/s (interpolated in log frequency)."""
         self.phi = np.asarray(cal.phi, float)
-        self.gain = cal.gain
+        self.gain = cal.gain * float(gain_scale)
+        """Output amplitude per m/s: the human-recording calibration's, times ``gain_scale``
+        (the real robot's sound chain, ``strike_gain``)."""
         self.index = {n: i for i, n in enumerate(self.notes)}
         # every bar is as loud as the recorded one at the reference speed (summed partials)
         tau_ref = hertz_contact_s(REFERENCE_SPEED_M_S, self.modulus_pa)

@@ -77,8 +77,11 @@ class XylophoneConfig:
     m v / tau = 300 N; rosewood bars take far more)."""
     rest_after_s: Annotated[float, Range(ge=0, le=1)] = 0.012
     """A mallet still touching a bar this long after impact rests on it and damps it."""
-    rest_damping_per_s: Annotated[float, Range(ge=0, le=1e4)] = 30.0
-    """Extra decay rate (1/s) of every partial while the mallet rests on the bar."""
+    rest_damping_per_s: Annotated[float, Range(ge=0, le=1e4)] = 31.7
+    """Extra decay rate (1/s) of every partial while the mallet rests on the bar, fitted
+    (``scripts/calibrate_robot.py``) so that pressed strikes decay as the real robot's resting
+    ones: fundamental 17.9 1/s (median) resting against 1.59 1/s lifted (a pressed simulated
+    mallet chatters, resting only part of the time, hence more than their difference)."""
 
     # --- audio model ----------------------------------------------------------------------------
     sample_rate: Annotated[int, Range(ge=8000, le=192000)] = 44100
@@ -87,8 +90,25 @@ class XylophoneConfig:
     while the thumb presses it onto the bar (its rests damp the bar instead)."""
     mallet_modulus_pa: Annotated[float, Range(gt=0, le=1e12)] = 4.0e9
     """Effective Young's modulus E* of the Hertz contact of mallet head and bar."""
-    noise_db: Annotated[float, Range(ge=-200, le=-20)] = -72.0
-    """Recording noise floor (white, re full scale), as in the real recordings."""
+    # --- the real robot's sound chain (scripts/calibrate_robot.py -> data/robot_calibration.json;
+    # fitted on the authors' recordings of the real hand, not on the human targets) -----------
+    noise_db: Annotated[float, Range(ge=-200, le=-20)] = -58.1
+    """Recording noise floor (white, RMS dB re full scale): the median floor of the real robot's
+    33 non-silent recordings (10-90 %: -63.5 .. -51.7 dB)."""
+    noise_spread_db: Annotated[float, Range(ge=0, le=40)] = 5.3
+    """Episode-to-episode standard deviation of the noise floor (dB, seeded): the real
+    recordings' spread."""
+    servo_noise_db: Annotated[float, Range(ge=-200, le=0)] = -45.0
+    """Servo (motor) noise while the thumb or wrist moves (white, RMS dB re full scale, a
+    Hann-shaped burst over every 30 Hz period in which a joint moves more than
+    ``servo_noise_move_deg``): the median of the real recordings' loudest strike-free windows of
+    the first 1.5 s (an upper bound: strike tails outside the bar's partials count too)."""
+    servo_noise_move_deg: Annotated[float, Range(ge=0, le=90)] = 0.5
+    """A joint that moves more than this within a 30 Hz period (degrees) is heard (assumption:
+    the servo whines whenever it drives)."""
+    strike_gain: Annotated[float, Range(gt=0, le=10)] = 0.968
+    """Scale of every impact's sound so that the hardest strike the simulated hand can make
+    peaks where the real robot's loudest strike does (0.77)."""
 
     # --- robot (actuator) ---------------------------------------------------------------------
     thumb_rest_deg: Annotated[float, Range(ge=-90, le=90)] = 15.0
@@ -111,6 +131,28 @@ class XylophoneConfig:
     """Coulomb friction of the thumb joint (N m)."""
     thumb_noise_deg: Annotated[float, Range(ge=0, le=45)] = 0.7
     """Standard deviation of the thumb's execution error per command (degrees, seeded)."""
+    wrist_noise_rad: Annotated[float, Range(ge=0, le=1)] = 0.003
+    """Standard deviation of the wrist's execution error per command (rad, seeded; assumption:
+    a tenth of Table II's smallest move, the wrist being the precise joint)."""
+    servo_latency_s: Annotated[float, Range(ge=0, le=1)] = 0.068
+    """Mean delay from a command to the servo acting on it (s): the real robot's earliest
+    strikes sound later than the simulated hand's fastest by this much (strike-to-sound
+    latency, ``scripts/calibrate_robot.py``)."""
+    servo_latency_jitter_s: Annotated[float, Range(ge=0, le=1)] = 0.01
+    """Episode-to-episode standard deviation of the servo latency (s, seeded; assumption: ROS
+    and serial-bus scheduling jitter of a few ms to a 30 Hz period)."""
+    encoder_noise_deg: Annotated[float, Range(ge=0, le=45)] = 0.3
+    """Standard deviation of the joint encoders' reading (degrees; the wrist's in the same
+    angle, seeded per observation; assumption: the Psyonic thumb's position feedback
+    resolves about 0.3 degree)."""
+    strike_threshold_sd_deg: Annotated[float, Range(ge=0, le=45)] = 4.0
+    """Trial-to-trial spread of the angle at which the mallet meets the bar (degrees, seeded
+    per episode): the mallet sits at a different angle in the grasp each time, so a move near
+    the threshold strikes in some trials and not in others (the paper's thumb problem, Sec.
+    V-B; assumption: a quarter of a -20 deg move)."""
+    mallet_slip_sd_deg: Annotated[float, Range(ge=0, le=45)] = 1.5
+    """At every impact the mallet turns in the grasp by a random angle of this standard
+    deviation (degrees, seeded; assumption)."""
     grip_stiffness_nm: Annotated[float, Range(gt=0, le=1e4)] = 12.0
     """Compliance of the fingers and shaft holding the mallet (N m/rad about the thumb axis)."""
     grip_damping_nms: Annotated[float, Range(ge=0, le=1000)] = 0.08

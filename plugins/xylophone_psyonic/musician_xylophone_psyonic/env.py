@@ -12,8 +12,12 @@ the impacts the simulation produced (:class:`~musician_xylophone_psyonic.audio.B
 
 Every reward term is logged in ``info["terms"]`` (unweighted, this step) and, at the end of the
 episode, ``info["episode_terms"]`` (unweighted sums over the episode) and ``info["strikes"]``.
-The same seed gives the same episode: the thumb's friction, its execution errors and the
-recording noise are drawn from the generator ``reset(seed=...)`` seeds.
+The same seed gives the same episode: everything uncertain about the real hand is drawn from
+the generator ``reset(seed=...)`` seeds: the thumb's friction and execution errors, the wrist's
+execution errors, the servo latency of the episode (commands act ``servo_latency_s`` late),
+the encoders' noise in every observation, the angle at which the mallet sits in the grasp (the
+strike threshold, different in every trial: the paper's thumb problem), the mallet's slip at
+every impact, the episode's noise floor and the servo noise while a joint drives.
 
 A blown-up simulation raises :class:`~musician.errors.SimulationError` (from the backend, or here
 for a non-finite observation or reward); PPO never sees a NaN.
@@ -130,16 +134,33 @@ class XylophoneEnv(gym.Env):
 
     def _commanded_joints(self) -> np.ndarray:
         """The commanded joint targets in Eq. 4's units (thumb degrees, wrist 10^-2 rad)."""
-        thumb = np.rad2deg(self.actuator.thumb_target)
         if self.wrist:
-            return np.array([thumb, self.actuator.wrist_target * 100.0])
-        return np.array([thumb])
+            return np.array([np.rad2deg(self._command[0]), self._command[1] * 100.0])
+        return np.array([np.rad2deg(self._command[0])])
+
+    def _command_move(self, action: Any) -> None:
+        """Integrate one action into the commanded targets, within the joints' ranges (what the
+        policy asks for; the servo executes it late, noisily, or not at all)."""
+        thumb, wrist = self.actuator.decode(action)
+        lo, hi = np.deg2rad(self.config.thumb_range_deg)
+        self._command[0] = float(np.clip(self._command[0] + thumb, lo, hi))
+        if self.wrist:
+            self._command[1] = float(np.clip(self._command[1] + wrist, *self.config.wrist_range))
+
+    def _measured_joints(self) -> tuple[float, float]:
+        """Thumb and wrist angles as the encoders read them (rad): true angle plus noise."""
+        q, w = self.actuator.joint_angles(self.backend)
+        sd = np.deg2rad(self.config.encoder_noise_deg)
+        if sd > 0:
+            q += sd * float(self._sim_rng.standard_normal())
+            w += sd * float(self._sim_rng.standard_normal())
+        return q, w
 
     def _observation(self) -> np.ndarray:
         """Eq. 1 (thumb) or Eq. 2 (thumb-wrist)."""
         phase = 2.0 * np.pi * self._t / self.config.action_steps
         s, c = np.sin(phase), np.cos(phase)
-        q, w = self.actuator.joint_angles(self.backend)
+        q, w = self._measured
         obs = [q + s, self._q_prev + c]
         if self.wrist:
             obs += [w + s, self._w_prev + c]
@@ -165,9 +186,15 @@ class XylophoneEnv(gym.Env):
         impacts: list = []
         rests: list = []
         t0 = backend.time_s
+        q0, w0 = self.actuator.joint_angles(backend)
         for _ in range(self.config.steps_per_control):
+            while self._pending and self._pending[0][0] <= self._physics_step:
+                self.actuator.apply_move(backend, self._pending.pop(0)[1])
             backend.step(1)
+            self._physics_step += 1
             new_impacts, new_rests = tracker.update(data, backend.time_s - self._t0)
+            if new_impacts:
+                self.actuator.slip(backend, len(new_impacts))
             impacts += new_impacts
             rests += new_rests
             if data.ncon:
@@ -179,6 +206,11 @@ class XylophoneEnv(gym.Env):
         a = int(round((t0 - self._t0) * self.sample_rate))
         b = min(self.n_samples, a + len(segment))
         self._audio[a:b] = segment[:b - a]
+        q1, w1 = self.actuator.joint_angles(backend)
+        moved_deg = np.rad2deg(max(abs(q1 - q0), abs(w1 - w0)))
+        if moved_deg > self.config.servo_noise_move_deg:  # the servos are heard while they drive
+            burst = noise(self._sim_rng, b - a, self.config.servo_noise_db)
+            self._noise[a:b] += burst * np.hanning(b - a)  # a motor winds up and down
         return self._audio[a:b] + self._noise[a:b]
 
     # -- gymnasium API -------------------------------------------------------------------------
@@ -195,12 +227,21 @@ class XylophoneEnv(gym.Env):
         self.actuator.reset(self.backend, self._sim_rng)
         self.synth.reset()
         self._audio = np.zeros(self.n_samples)
-        self._noise = noise(self._sim_rng, self.n_samples, self.config.noise_db)
+        floor_db = self.config.noise_db + self.config.noise_spread_db * float(
+            self._sim_rng.standard_normal())
+        self._noise = noise(self._sim_rng, self.n_samples, floor_db)
+        latency_s = max(0.0, self.config.servo_latency_s + self.config.servo_latency_jitter_s
+                        * float(self._sim_rng.standard_normal()))
+        self._latency_steps = int(round(latency_s / self.config.timestep_s))
+        self._pending: list[tuple[int, Any]] = []
+        self._physics_step = 0
+        self._command = [float(np.deg2rad(self.config.thumb_rest_deg)), 0.0]
         self._t = 0
         self._max_force = 0.0
         self._prev_peak = 0.0
         self._prev_joints = self._commanded_joints()
-        self._q_prev, self._w_prev = self.actuator.joint_angles(self.backend)
+        self._measured = self._measured_joints()
+        self._q_prev, self._w_prev = self._measured
         self._episode_terms = dict.fromkeys(TERMS, 0.0)
         return self._observation(), {}
 
@@ -209,8 +250,10 @@ class XylophoneEnv(gym.Env):
         if not self.action_space.contains(np.asarray(action) if self.wrist else int(np.asarray(action))):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         self.episode_actions.append(np.asarray(action).tolist())
-        self._q_prev, self._w_prev = self.actuator.joint_angles(self.backend)
-        self.actuator.apply_move(self.backend, action)
+        self._q_prev, self._w_prev = self._measured
+        # the servos act on the command after this episode's latency
+        self._pending.append((self._physics_step + self._latency_steps, action))
+        self._command_move(action)
         start_s = self._t * self.config.control_period_s
         segment = self._simulate_period()
         if self.audio_reward:
@@ -245,6 +288,7 @@ class XylophoneEnv(gym.Env):
         if terminated:
             info["episode_terms"] = dict(self._episode_terms)
             info["episode_reward"] = self.rewards.weighted(self._episode_terms)
+        self._measured = self._measured_joints()
         obs = self._observation()
         return obs, float(reward), terminated, False, info
 

@@ -189,7 +189,8 @@ class Xylophone(Instrument):
 
         self.config = config
         self.sample_rate = int(config.sample_rate)
-        self.modes = BarModes(config.bar_notes, config.tuning_a4_hz, config.mallet_modulus_pa)
+        self.modes = BarModes(config.bar_notes, config.tuning_a4_hz, config.mallet_modulus_pa,
+                              gain_scale=config.strike_gain)
         self.tracker = ContactTracker(config)
         self._time_s = 0.0
         self._speeds: list[float] = []

@@ -158,6 +158,7 @@ class PsyonicArm(Actuator):
         self._move_from = np.zeros(len(ARM_JOINTS))
         self._last_strike_step = -1
         self._last_move_elapsed = -1.0
+        self.grip_offset_rad = 0.0
 
     # -- spaces and models ---------------------------------------------------------------------
 
@@ -220,10 +221,14 @@ class PsyonicArm(Actuator):
         self.arm_target[ARM_JOINTS.index(WRIST)] = 0.0
         spread = self.config.thumb_deadband_spread
         self._friction_scale = float(np.clip(1.0 + spread * rng.standard_normal(), 0.3, 2.0))
-        _, data = backend.native
+        # the thumb problem: where the mallet sits in the grasp, so where it meets the bar
+        self.grip_offset_rad = float(np.deg2rad(self.config.strike_threshold_sd_deg)
+                                     * rng.standard_normal())
+        model, data = backend.native
+        model.qpos_spring[self.qadr[GRIP]] = self.grip_offset_rad
         data.qpos[self.arm_qadr] = self.arm_target
         data.qpos[self.qadr[THUMB]] = self.thumb_target
-        data.qpos[self.qadr[GRIP]] = 0.0
+        data.qpos[self.qadr[GRIP]] = self.grip_offset_rad
         data.qvel[:] = 0.0
         self._apply(backend)
         import mujoco
@@ -231,6 +236,15 @@ class PsyonicArm(Actuator):
         mujoco.mj_forward(self._model, data)
         self._last_strike_step = -1
         self._last_move_elapsed = -1.0
+
+    def slip(self, backend: PhysicsBackend, impacts: int = 1) -> None:
+        """The mallet turns in the grasp at each of ``impacts`` impacts (random, seeded)."""
+        if impacts <= 0 or self.config.mallet_slip_sd_deg <= 0:
+            return
+        model, _ = backend.native
+        turn = np.deg2rad(self.config.mallet_slip_sd_deg) * self._rng.standard_normal(impacts)
+        self.grip_offset_rad = float(np.clip(self.grip_offset_rad + turn.sum(), -0.25, 0.25))
+        model.qpos_spring[self.qadr[GRIP]] = self.grip_offset_rad
 
     def arm_posture(self, backend: PhysicsBackend, note: int) -> np.ndarray:
         """Arm joint angles (rad) that put the mallet over the bar of ``note`` (IK, cached)."""
@@ -294,8 +308,9 @@ class PsyonicArm(Actuator):
         self._bind(backend)
         thumb, wrist = self.decode(action)
         self.move_thumb(backend, thumb)
-        if self.wrist_controlled:
-            self.wrist_target = float(np.clip(self.wrist_target + wrist, *self.wrist_range))
+        if self.wrist_controlled and wrist != 0.0:
+            error = self.config.wrist_noise_rad * self._rng.standard_normal()
+            self.wrist_target = float(np.clip(self.wrist_target + wrist + error, *self.wrist_range))
         self._apply(backend)
 
     def thumb_deadband_rad(self, q_rad: float) -> float:
