@@ -11,6 +11,7 @@ from pathlib import Path
 
 import musician
 
+from musician_xylophone_psyonic.baselines import AuthorsPPO, PaperPPO, RandomStrikes
 from musician_xylophone_psyonic.config import XylophoneConfig
 from musician_xylophone_psyonic.evaluator import StrikeEvaluator
 from musician_xylophone_psyonic.instrument import Xylophone
@@ -36,6 +37,9 @@ def register_components(registrar) -> None:
     registrar.percept_extractor(StrikePercepts)
     registrar.learner(PPOLearner, name="ppo", default=True)
     registrar.learner(ScriptedStrike, name="scripted")
+    registrar.learner(RandomStrikes, name="random")
+    registrar.learner(PaperPPO, name="ppo_paper")
+    registrar.learner(AuthorsPPO, name="ppo_authors")
     registrar.evaluator(StrikeEvaluator)
     registrar.uses_backend("mujoco")
     registrar.requires("torch", "stable_baselines3", "threadpoolctl", "python_speech_features")  # imported at run time (see musician.extras)

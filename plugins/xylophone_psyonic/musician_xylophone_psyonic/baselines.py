@@ -1,0 +1,134 @@
+"""Baselines and configurations beside the default PPO learner (named learners).
+
+* ``random`` (:class:`RandomStrikes`): learns nothing; every step takes a uniformly random
+  action (Table I, or Tables I and II), drawn from the run's seed. Its evaluation episodes are
+  what chance sounds like on the realistic hand: the floor any learner must beat.
+* ``ppo_paper`` (:class:`PaperPPO`): PPO with Table III exactly: learning rate 0.03, constant
+  (the paper gives one value), Eq. 6 with the printed normaliser (2 s), every weight Table III's.
+* ``ppo_authors`` (:class:`AuthorsPPO`): PPO with the authors' repository configuration
+  (``psyonic_playing_xylophone/conf/*/train.yaml``): learning rate 0.003 (every config of theirs
+  that sets one), timing weight 40 with the time error over 1 s (the issue's reading of their
+  timing term), step weight 1 (their ``amplitude_step``) and movement weight 0.0025 (theirs,
+  "divided by 2 for adding wrist movements"); the learning rate constant as in SB3's default.
+
+The ``scripted`` baseline (the best open-loop strike of a small grid) is in
+:mod:`~musician_xylophone_psyonic.scripted`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from musician.errors import PluginError
+from musician.interfaces import RunContext
+from musician.types import Audio, Target
+
+from musician_xylophone_psyonic.config import PAPER_LEARNING_RATE, PAPER_TIMING_SCALE_S, XylophoneConfig
+from musician_xylophone_psyonic.learner import PPOLearner
+
+PAPER_PRESET: dict[str, Any] = {"learning_rate": PAPER_LEARNING_RATE,
+                                "learning_rate_schedule": "constant",
+                                "timing_scale_s": PAPER_TIMING_SCALE_S}
+"""Table III and Eq. 6 as printed."""
+AUTHORS_PRESET: dict[str, Any] = {"learning_rate": 0.003, "learning_rate_schedule": "constant",
+                                  "weight_timing": 40.0, "timing_scale_s": 1.0,
+                                  "weight_step": 1.0, "weight_movement": 0.0025}
+"""The authors' repository configuration (see the module docstring)."""
+
+FORMAT = "musician-xylophone-psyonic-random-1"
+MODEL_FILE = "random_strikes.json"
+
+
+def with_preset(config: XylophoneConfig, preset: dict[str, Any]) -> XylophoneConfig:
+    """``config`` with the preset's fields (the rest, e.g. ``train_steps``, as given)."""
+    return dataclasses.replace(config, **preset)
+
+
+class PaperPPO(PPOLearner):
+    """PPO with Table III's configuration (``PAPER_PRESET``)."""
+
+    def __init__(self, config: XylophoneConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
+        super().__init__(with_preset(config, PAPER_PRESET), instrument, actuator, extractor)
+
+
+class AuthorsPPO(PPOLearner):
+    """PPO with the authors' repository configuration (``AUTHORS_PRESET``)."""
+
+    def __init__(self, config: XylophoneConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
+        super().__init__(with_preset(config, AUTHORS_PRESET), instrument, actuator, extractor)
+
+
+class RandomStrikes(PPOLearner):
+    """Uniformly random actions, seeded: the chance baseline (see the module docstring)."""
+
+    def __init__(self, config: XylophoneConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
+        super().__init__(config, instrument, actuator, extractor)
+        self.seed: int | None = None
+        self._rng = np.random.default_rng(0)
+
+    def explore(self, world: Any, target: Target, context: RunContext) -> Any:
+        """Nothing to learn: keep the target and the seed of the random actions."""
+        if target.audio is None:
+            raise PluginError("the random xylophone baseline needs a reference recording",
+                              hint="pass --target FILE (a WAV of one or two strikes)")
+        self.remember_target(target)
+        self.seed = int(context.rng.integers(2 ** 31 - 1))
+        self.env_steps = 0
+        return {"seed": self.seed}
+
+    def fit(self, experience: Any, context: RunContext) -> None:
+        """Nothing to fit."""
+        if self.seed is None:
+            raise PluginError("no random baseline was set up", hint="run explore() first")
+
+    def save(self, directory: Path) -> None:
+        """``random_strikes.json``: the seed of the actions."""
+        if self.seed is None:
+            raise PluginError("nothing to save", hint="run explore() first")
+        data = {"format": FORMAT, "control": self.config.control, "seed": self.seed}
+        (Path(directory) / MODEL_FILE).write_text(json.dumps(data), encoding="utf-8")
+
+    def load(self, directory: Path) -> None:
+        """Read :meth:`save`'s file; PluginError for a missing or foreign one."""
+        path = Path(directory) / MODEL_FILE
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            if data.get("format") != FORMAT or data.get("control") != self.config.control:
+                raise ValueError(f"format {data.get('format')!r}, control {data.get('control')!r}")
+            self.seed = int(data["seed"])
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise PluginError(f"{directory} holds no random xylophone baseline: "
+                              f"{exc}".splitlines()[0],
+                              hint="point to a run directory written by --learner random") from None
+
+    def act(self, obs: np.ndarray) -> Any:
+        """A uniformly random action."""
+        if self.config.control == "thumb_wrist":
+            return self._rng.integers(0, (6, 7))
+        return int(self._rng.integers(0, 6))
+
+    def evaluation_episodes(self, world: Any, target_audio: Audio, rng: np.random.Generator) -> list[np.ndarray]:
+        """The PPO learner's evaluation episodes, played by random actions from the seed."""
+        self._rng = np.random.default_rng([int(self.seed or 0), 1])
+        return super().evaluation_episodes(world, target_audio, rng)
+
+    def plan(self, target: Target) -> list[tuple[float, Any]]:
+        """One random action per step (the same for the same seed)."""
+        if self.seed is None:
+            raise PluginError("no random baseline", hint="run explore() or load() first")
+        self.check_target(target)
+        self._rng = np.random.default_rng([int(self.seed), 2])
+        period = self.config.control_period_s
+        return [(round(t * period, 6), [int(a) for a in np.atleast_1d(self.act(None))])
+                for t in range(self.config.action_steps)]
+
+    def report(self) -> dict[str, Any]:
+        """The PPO learner's report (no training) plus the seed."""
+        out = super().report()
+        out["random_seed"] = self.seed
+        return out
