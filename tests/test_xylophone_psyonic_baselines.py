@@ -1,0 +1,64 @@
+"""The named learners beside PPO: random, and the paper's and the authors' configurations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from musician.errors import PluginError
+from musician.interfaces import RunContext
+from musician.progress import SILENT
+from musician.types import Audio, Target
+
+from musician_xylophone_psyonic.baselines import (AUTHORS_PRESET, PAPER_PRESET, AuthorsPPO, PaperPPO,
+                                                  RandomStrikes)
+from musician_xylophone_psyonic.config import XylophoneConfig
+from musician_xylophone_psyonic.env import read_reference
+from musician_xylophone_psyonic.instrument import Xylophone
+from musician_xylophone_psyonic.percepts import StrikePercepts
+from musician_xylophone_psyonic.robot import PsyonicArm
+
+
+def test_presets_are_the_papers_and_the_authors_configurations():
+    config = XylophoneConfig(train_steps=1000)
+    paper = PaperPPO(config, None, None, None).config
+    authors = AuthorsPPO(config, None, None, None).config
+    assert (paper.learning_rate, paper.learning_rate_schedule, paper.timing_scale_s) == \
+        (0.03, "constant", 2.0)
+    assert (authors.learning_rate, authors.weight_timing, authors.timing_scale_s) == \
+        (0.003, 40.0, 1.0)
+    assert paper.train_steps == authors.train_steps == 1000  # the rest as given
+    assert set(PAPER_PRESET) <= set(vars(config)) and set(AUTHORS_PRESET) <= set(vars(config))
+
+
+def test_random_baseline_is_seeded_and_sounds_like_chance(tmp_path):
+    from musician.world import World
+    from musician_backends.mujoco_backend import MujocoBackend
+
+    config = XylophoneConfig(eval_episodes=3, twinkle=False)
+    xylophone, arm = Xylophone(config), PsyonicArm(config)
+    world = World(MujocoBackend(), xylophone, arm, seed=0, timestep_s=config.timestep_s)
+    target = Target(Audio(read_reference("amp06_013.wav", 44100).astype(np.float32)), ())
+
+    def run(seed: int):
+        learner = RandomStrikes(config, xylophone, arm, StrikePercepts(config))
+        context = RunContext(seed, np.random.default_rng(seed), SILENT, tmp_path)
+        learner.explore(world, target, context)
+        learner.fit(None, context)
+        return learner, learner.perform(world, learner.plan(target), context)
+
+    first, take = run(0)
+    again, take_again = run(0)
+    other, take_other = run(1)
+    assert np.array_equal(take.audio.samples, take_again.audio.samples)
+    assert not np.array_equal(take.audio.samples, take_other.audio.samples)
+    assert first.plan(target) == again.plan(target) != other.plan(target)
+    first.save(tmp_path)
+    loaded = RandomStrikes(config, xylophone, arm, StrikePercepts(config))
+    loaded.load(tmp_path)
+    assert loaded.plan(target) == first.plan(target)
+    with pytest.raises(PluginError):
+        loaded.load(tmp_path / "nothing")
+    # random actions strike, but not as the reference does: many strikes, wrong loudness
+    rewards = [e["episode_reward"] for e in first.report()["eval_episodes"]]
+    assert np.mean(rewards) < 0
