@@ -192,10 +192,15 @@ def test_short_ppo_training_beats_a_random_policy(tmp_path):
     empty.mkdir()
     with pytest.raises(PluginError):
         fresh.load(empty)
-    # performance: the evaluation episodes, and Twinkle played with the learned strike
+    # performance: the evaluation episodes, and Twinkle played closed loop with the learned
+    # strike, scored note by note
     take = learner.perform(world, learner.plan(Target(target, ())), context)
     assert take.audio.duration_s == pytest.approx(6 * 2.0)
-    assert learner.artifacts()["twinkle"].duration_s == pytest.approx(3 * 2.0 + 1.0)
+    assert learner.artifacts()["twinkle"].duration_s == pytest.approx(3 * 2.0)
+    notes = learner.report()["melody_notes"]
+    assert [n["note"] for n in notes] == [84, 84, 91]
+    assert all(n["pitch"] == n["note"] for n in notes if n["strikes"])
+    assert 0.0 <= learner.report()["melody_loudness_error"] <= 1.0
     # the arm reaches each bar of the melody: a firm strike sounds C6 C6 G6
     firm = [(k / 30, a) for k, a in enumerate([[2, 3], [0, 3], [0, 3], [5, 3], [5, 3]])]
     heard = StrikePercepts(config).extract(learner.play_twinkle(world, firm))

@@ -62,3 +62,30 @@ def test_random_baseline_is_seeded_and_sounds_like_chance(tmp_path):
     # random actions strike, but not as the reference does: many strikes, wrong loudness
     rewards = [e["episode_reward"] for e in first.report()["eval_episodes"]]
     assert np.mean(rewards) < 0
+
+
+def test_melody_closed_loop_from_rest_scored_per_note():
+    """A firm strike (the first steps of the scripted candidates) on three bars, closed loop
+    through the realistic environment: heard at each bar's pitch, unclipped, scored per note."""
+    from musician_xylophone_psyonic.env import XylophoneEnv
+    from musician_xylophone_psyonic.melody import play_melody, summary
+
+    env = XylophoneEnv("thumb_wrist")
+    firm = [(2, 3), (2, 3), (0, 3), (0, 3), (5, 3), (5, 3)]
+
+    def actor():
+        steps = iter(firm)
+        return lambda obs: next(steps, (2, 3))
+
+    y, scores = play_melody(env, actor, (84, 91, 96), (1, 2, 3), target_peak=0.6,
+                            target_time_s=0.2)
+    assert len(y) == 3 * 88200
+    assert [s.pitch for s in scores] == [84, 91, 96]
+    assert all(s.strikes >= 1 for s in scores) and not any(s.clipped for s in scores)
+    figures = summary(scores)
+    assert figures["melody_one_strike_fraction"] == np.mean([s.strikes == 1 for s in scores])
+    assert figures["melody_loudness_error"] == pytest.approx(
+        np.mean([abs(s.peak - 0.6) / 0.6 for s in scores]))
+    with pytest.raises(ValueError):
+        env.reset(seed=0, options={"note": 60})
+    env.close()

@@ -216,7 +216,8 @@ class XylophoneEnv(gym.Env):
     # -- gymnasium API -------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Start an episode: mallet raised over the B bar, thumb friction drawn for it."""
+        """Start an episode: mallet raised over the B bar (or over the bar of
+        ``options["note"]``), everything uncertain drawn for it."""
         super().reset(seed=seed)
         self.episode_start_rng = self.np_random.bit_generator.state
         self.episode_actions = []
@@ -224,7 +225,10 @@ class XylophoneEnv(gym.Env):
         self.backend.reset(0)
         self._t0 = self.backend.time_s
         self.instrument.reset(self.backend, self._sim_rng)
-        self.actuator.reset(self.backend, self._sim_rng)
+        note = (options or {}).get("note")
+        if note is not None and note not in self.instrument.notes:
+            raise ValueError(f"note {note} is not one of the bars {self.instrument.notes}")
+        self.actuator.reset(self.backend, self._sim_rng, note=note)
         self.synth.reset()
         self._audio = np.zeros(self.n_samples)
         floor_db = self.config.noise_db + self.config.noise_spread_db * float(

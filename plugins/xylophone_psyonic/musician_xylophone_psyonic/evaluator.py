@@ -51,7 +51,22 @@ METRICS: dict[str, MetricSpec] = {
                                  "training episodes; the real robot would play them too)."),
     "max_contact_force_n": MetricSpec("N", False, "Largest mallet-bar force in the scored takes "
                                       "(simulation truth)."),
+    "melody_loudness_error": MetricSpec(
+        "fraction", False, "Twinkle, closed loop: mean over notes of the relative peak error of "
+        "each note's first strike against the target strike's peak (1 for a note not struck).",
+        perfect=0.0),
+    "melody_timing_error_ms": MetricSpec(
+        "ms", False, "Twinkle: mean over struck notes of |strike time - target strike time| "
+        "within each note's 2 s.", perfect=0.0),
+    "melody_one_strike_fraction": MetricSpec(
+        "fraction", True, "Twinkle: fraction of notes struck exactly once.", perfect=1.0),
+    "melody_clipped_notes": MetricSpec("count", False, "Twinkle: notes whose audio reached full "
+                                       "scale.", perfect=0),
+    "melody_pitch_accuracy": MetricSpec(
+        "fraction", True, "Twinkle: fraction of notes heard at their bar's pitch.", perfect=1.0),
 }
+MELODY_METRICS = ("melody_loudness_error", "melody_timing_error_ms", "melody_one_strike_fraction",
+                  "melody_clipped_notes", "melody_pitch_accuracy")
 
 
 class StrikeEvaluator(Evaluator):
@@ -133,6 +148,7 @@ class StrikeEvaluator(Evaluator):
             "selected_env_steps": int(report.get("selected_env_steps", report.get("env_steps", 0))),
             "trial_episodes": int(report.get("trial_episodes", 0)),
             "max_contact_force_n": float(max(forces)),
+            **{name: report[name] for name in MELODY_METRICS if name in report},
         }
 
     def plot(self, inputs: EvaluationInputs, metrics: Mapping[str, Any], plots_dir: Path) -> list[Path]:

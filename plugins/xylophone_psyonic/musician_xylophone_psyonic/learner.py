@@ -13,8 +13,10 @@
   step.
 * :meth:`perform` plays ``eval_episodes`` closed-loop episodes of the deterministic policy on the
   simulated robot (the performance the evaluator scores, episodes concatenated), then
-  "Twinkle Twinkle Little Star": the arm moves to each bar by its predefined motion and replays
-  the learned strike, one note every 2 s (V-D); kept as ``audio/twinkle.wav``.
+  "Twinkle Twinkle Little Star" closed loop: for each note the hand is back at rest over the
+  note's bar and the policy strikes from its measured joint angles, one note every 2 s (V-D),
+  scored per note (loudness error, timing, one strike, pitch, clipping); kept as
+  ``audio/twinkle.wav``.
 """
 
 from __future__ import annotations
@@ -422,7 +424,8 @@ class PPOLearner(Learner):
         episodes = self.evaluation_episodes(world, env_target, context.rng)
         self._first_episode = Audio(episodes[0].astype(np.float32), self.instrument.sample_rate)
         if self.config.twinkle:
-            self._twinkle = self.play_twinkle(world, plan)
+            self._twinkle, self._melody_scores = self.play_melody(
+                world, env_target, TWINKLE[:self.config.twinkle_notes], context.rng)
         audio = Audio(np.concatenate(episodes).astype(np.float32), self.instrument.sample_rate)
         return Take(audio, {}, 0.0, plan)
 
@@ -434,8 +437,29 @@ class PPOLearner(Learner):
         y = read_reference(DEFAULT_TARGETS[self.config.control], self.instrument.sample_rate)
         return Audio(y.astype(np.float32), self.instrument.sample_rate)
 
+    def episode_actor(self) -> Callable[[np.ndarray], Any]:
+        """The actor for one new episode (observation -> action): the deterministic policy."""
+        return self.act
+
+    def play_melody(self, world: Any, target_audio: Audio, notes: tuple[int, ...],
+                    rng: np.random.Generator) -> tuple[Audio, list]:
+        """``notes`` played closed loop with the learned strike, each from rest over its bar,
+        one every 2 s, scored per note against the target's strike
+        (:mod:`~musician_xylophone_psyonic.melody`)."""
+        from musician_xylophone_psyonic.melody import play_melody
+
+        env = self.make_env(world, target_audio)
+        strikes = env.reference.strikes
+        target_peak = float(strikes.amplitudes[0]) if len(strikes) else 0.5
+        target_time = float(strikes.times_s[0]) if len(strikes) else 0.5
+        seeds = [int(s) for s in rng.integers(2 ** 31 - 1, size=len(notes))]
+        y, scores = play_melody(env, self.episode_actor, notes, seeds, target_peak, target_time)
+        return Audio(y.astype(np.float32), self.instrument.sample_rate), scores
+
     def play_twinkle(self, world: Any, plan: list[tuple[float, Any]]) -> Audio:
-        """The melody with the learned strike: move to the bar, strike, one note every 2 s."""
+        """Open loop, with the arm's predefined motion between bars (the paper's demo): move to
+        the bar, replay ``plan``'s actions, one note every 2 s. The scored melody of a run is
+        :meth:`play_melody` (closed loop)."""
         from musician_xylophone_psyonic.robot import MoveToBar, Strike
 
         cfg = self.config
@@ -453,7 +477,10 @@ class PPOLearner(Learner):
     # -- reporting -----------------------------------------------------------------------------
 
     def report(self) -> dict[str, Any]:
-        """Training figures and the learning curve (per-episode reward terms)."""
+        """Training figures, the learning curve (per-episode reward terms) and the melody's
+        per-note scores."""
+        from musician_xylophone_psyonic.melody import as_dicts, summary
+
         checkpoints = getattr(self, "checkpoints", None)
         return {"train_episodes": len(self.log.episodes), "env_steps": self.env_steps,
                 "checkpoints": list(checkpoints.history) if checkpoints else [],
@@ -462,6 +489,8 @@ class PPOLearner(Learner):
                 "trial_episodes": len(checkpoints.history) * len(checkpoints.seeds)
                 if checkpoints else 0,
                 "learning_curve": list(self.log.episodes), "eval_episodes": list(self._eval),
+                "melody_notes": as_dicts(getattr(self, "_melody_scores", [])),
+                **summary(getattr(self, "_melody_scores", [])),
                 "reward_weights": dict(getattr(self, "_reward_weights", {})),
                 "episode_s": self.config.episode_s}
 

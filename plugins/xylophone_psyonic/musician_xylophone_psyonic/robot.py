@@ -209,12 +209,13 @@ class PsyonicArm(Actuator):
         self.head_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, HEAD_SITE)
         self.palm_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "palm")
 
-    def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
-        """Arm over the strike bar, thumb raised to its rest angle, wrist at 0; draw this
-        episode's thumb friction."""
+    def reset(self, backend: PhysicsBackend, rng: np.random.Generator,
+              note: int | None = None) -> None:
+        """Arm over the strike bar (or the bar of ``note``), thumb raised to its rest angle,
+        wrist at 0; draw this episode's thumb friction and grip angle."""
         self._bind(backend)
         self._rng = rng
-        self.bar = self.config.strike_note
+        self.bar = self.config.strike_note if note is None else int(note)
         self.arm_target = self.arm_posture(backend, self.bar)
         self.thumb_target = np.deg2rad(self.config.thumb_rest_deg)
         self.wrist_target = 0.0

@@ -155,6 +155,10 @@ class ScriptedStrike(PPOLearner):
         """The open-loop sequence, one step per call (restarted by each evaluation)."""
         return self._actor(obs)
 
+    def episode_actor(self) -> Any:
+        """The open-loop sequence from its first step (one per melody note)."""
+        return open_loop_actor(self.sequence, self.config.control == "thumb_wrist")
+
     def evaluation_episodes(self, world: Any, target_audio: Audio, rng: np.random.Generator) -> list[np.ndarray]:
         """The PPO learner's evaluation episodes, played by the open-loop sequence."""
         self._actor = open_loop_actor(self.sequence, self.config.control == "thumb_wrist")
