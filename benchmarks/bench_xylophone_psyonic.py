@@ -45,22 +45,24 @@ def env_rate(audio_reward: bool, steps: int = 2250) -> float:
     return rate
 
 
-def episode_ms(episodes: int = 20) -> float:
-    """Milliseconds per 2-s thumb-wrist episode with every reward, random actions."""
+def episode_ms(episodes: int = 20) -> tuple[float, float]:
+    """Milliseconds per 2-s thumb-wrist episode with every reward, random actions: wall clock
+    and this process's CPU time (the latter is what a shared, busy machine does not inflate)."""
     from musician_xylophone_psyonic.env import XylophoneEnv
 
     env = XylophoneEnv("thumb_wrist")
     env.action_space.seed(0)
     env.reset(seed=0)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for k in range(episodes):
         env.reset(seed=k)
         done = False
         while not done:
             _, _, done, _, _ = env.step(env.action_space.sample())
-    ms = (time.perf_counter() - start) / episodes * 1000.0
+    wall_ms = (time.perf_counter() - start) / episodes * 1000.0
+    cpu_ms = (time.process_time() - cpu) / episodes * 1000.0
     env.close()
-    return ms
+    return wall_ms, cpu_ms
 
 
 def training_wall_s(n_envs: int, steps: int) -> float:
@@ -180,9 +182,9 @@ def main() -> int:
           f"{with_audio / without:.2f} x no-audio)")
     real_time_factor = with_audio / 30.0 * (2.0 / 1.5)
     print(f"env real-time factor:       {real_time_factor:12.1f} x (a 2-s episode of 45 steps)")
-    ms = episode_ms()
-    print(f"2-s episode, every reward:  {ms:12.1f} ms (target <= 40 ms: "
-          f"{'met' if ms <= 40 else 'NOT met'})")
+    ms, cpu_ms = episode_ms()
+    print(f"2-s episode, every reward:  {ms:12.1f} ms wall, {cpu_ms:.1f} ms CPU (target <= 40 ms: "
+          f"{'met' if ms <= 40 else 'NOT met'} on the wall clock)")
     one = training_wall_s(1, args.short_steps)
     two = training_wall_s(2, args.short_steps)
     print(f"PPO {args.short_steps} steps:        {one:8.1f} s with 1 env, {two:.1f} s with 2 worker "

@@ -53,18 +53,18 @@ METRICS: dict[str, MetricSpec] = {
                                       "(simulation truth)."),
     "melody_loudness_error": MetricSpec(
         "fraction", False, "Twinkle, closed loop: mean over notes of the relative peak error of "
-        "each note's first strike against the target strike's peak (1 for a note not struck).",
-        perfect=0.0),
+        "each note's first strike against the target strike's peak (1 for a note not struck)."),
     "melody_timing_error_ms": MetricSpec(
         "ms", False, "Twinkle: mean over struck notes of |strike time - target strike time| "
-        "within each note's 2 s.", perfect=0.0),
+        "within each note's 2 s."),
     "melody_one_strike_fraction": MetricSpec(
-        "fraction", True, "Twinkle: fraction of notes struck exactly once.", perfect=1.0),
+        "fraction", True, "Twinkle: fraction of notes struck exactly once."),
     "melody_clipped_notes": MetricSpec("count", False, "Twinkle: notes whose audio reached full "
-                                       "scale.", perfect=0),
+                                       "scale."),
     "melody_pitch_accuracy": MetricSpec(
-        "fraction", True, "Twinkle: fraction of notes heard at their bar's pitch.", perfect=1.0),
+        "fraction", True, "Twinkle: fraction of notes heard at their bar's pitch."),
 }
+# (no "perfect" value: the melody is the learner's own performance, not a score of the take)
 MELODY_METRICS = ("melody_loudness_error", "melody_timing_error_ms", "melody_one_strike_fraction",
                   "melody_clipped_notes", "melody_pitch_accuracy")
 

@@ -24,8 +24,12 @@ DATA = Path(__file__).parent / "data"
 
 CHECK_OVERRIDES = {"train_steps": 400, "n_steps": 200, "batch_size": 100, "n_epochs": 2,
                    "eval_episodes": 2, "twinkle_notes": 2,
-                   "scripted_lead_steps": [0, 3], "scripted_hold_steps": [1, 2], "scripted_trials": 1}
-"""A run of a few seconds for the conformance kit."""
+                   "scripted_lead_steps": [0, 3], "scripted_hold_steps": [1, 2], "scripted_trials": 1,
+                   "strike_threshold_sd_deg": 0.0}
+"""A run of a few seconds for the conformance kit. The kit's probe plays one action from one
+reset; with the trial-to-trial strike threshold the strongest single action strikes in about
+half the trials (the thumb problem, tested in ``tests/test_xylophone_psyonic_robot.py``), so the
+kit's config holds the threshold at its mean."""
 
 
 @musician.hookimpl
