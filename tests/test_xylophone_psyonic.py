@@ -97,10 +97,13 @@ def test_both_environments_pass_check_env_and_are_deterministic():
     rng = np.random.default_rng(5)
     actions = [tuple(int(x) for x in rng.integers(0, (6, 7))) for _ in range(45)]
     first = run_episode(env, actions, seed=11)
+    first_audio = env.episode_audio().copy()
     second = run_episode(env, actions, seed=11)
     assert first[0] == second[0]
-    assert np.array_equal(env.episode_audio(), env.episode_audio())
+    assert np.array_equal(first_audio, env.episode_audio())  # same seed, same audio
     assert first[1]["episode_terms"] == second[1]["episode_terms"]
+    run_episode(env, actions, seed=12)
+    assert not np.array_equal(first_audio, env.episode_audio())  # another seed, another take
     env.close()
 
 
