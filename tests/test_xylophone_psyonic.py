@@ -97,10 +97,13 @@ def test_both_environments_pass_check_env_and_are_deterministic():
     rng = np.random.default_rng(5)
     actions = [tuple(int(x) for x in rng.integers(0, (6, 7))) for _ in range(45)]
     first = run_episode(env, actions, seed=11)
+    first_audio = env.episode_audio().copy()
     second = run_episode(env, actions, seed=11)
     assert first[0] == second[0]
-    assert np.array_equal(env.episode_audio(), env.episode_audio())
+    assert np.array_equal(first_audio, env.episode_audio())  # same seed, same audio
     assert first[1]["episode_terms"] == second[1]["episode_terms"]
+    run_episode(env, actions, seed=12)
+    assert not np.array_equal(first_audio, env.episode_audio())  # another seed, another take
     env.close()
 
 
@@ -192,10 +195,15 @@ def test_short_ppo_training_beats_a_random_policy(tmp_path):
     empty.mkdir()
     with pytest.raises(PluginError):
         fresh.load(empty)
-    # performance: the evaluation episodes, and Twinkle played with the learned strike
+    # performance: the evaluation episodes, and Twinkle played closed loop with the learned
+    # strike, scored note by note
     take = learner.perform(world, learner.plan(Target(target, ())), context)
     assert take.audio.duration_s == pytest.approx(6 * 2.0)
-    assert learner.artifacts()["twinkle"].duration_s == pytest.approx(3 * 2.0 + 1.0)
+    assert learner.artifacts()["twinkle"].duration_s == pytest.approx(3 * 2.0)
+    notes = learner.report()["melody_notes"]
+    assert [n["note"] for n in notes] == [84, 84, 91]
+    assert all(n["pitch"] == n["note"] for n in notes if n["strikes"])
+    assert 0.0 <= learner.report()["melody_loudness_error"] <= 1.0
     # the arm reaches each bar of the melody: a firm strike sounds C6 C6 G6
     firm = [(k / 30, a) for k, a in enumerate([[2, 3], [0, 3], [0, 3], [5, 3], [5, 3]])]
     heard = StrikePercepts(config).extract(learner.play_twinkle(world, firm))
@@ -203,12 +211,12 @@ def test_short_ppo_training_beats_a_random_policy(tmp_path):
     assert np.allclose(np.diff([e.onset_s for e in heard]), 2.0, atol=0.02)
 
 
-def test_timing_reward_scale_and_cap():
-    """Eq. 6 with the default 0.5 s scale: a strike late by d costs d / 0.5, capped at a miss's 1."""
+def test_timing_reward_scale_without_cap():
+    """Eq. 6 with the default 0.5 s scale: a strike late by d costs d / 0.5, with no cap."""
     from musician_xylophone_psyonic.rewards import Reference, RewardFunction
 
     y = read_reference(DATA / "amp045_025.wav", 44100)[:88200]
-    for scale_s, delay_s, expected in ((2.0, 0.2, 0.9), (0.5, 0.2, 0.6), (0.5, 0.8, 0.0)):
+    for scale_s, delay_s, expected in ((2.0, 0.2, 0.9), (0.5, 0.2, 0.6), (0.5, 0.8, -0.6)):
         config = XylophoneConfig(timing_scale_s=scale_s)
         rewards = RewardFunction(config, Reference.from_audio(y, 44100, config), 44100)
         late = np.concatenate([np.zeros(int(delay_s * 44100)), y])[:88200]

@@ -77,8 +77,11 @@ class XylophoneConfig:
     m v / tau = 300 N; rosewood bars take far more)."""
     rest_after_s: Annotated[float, Range(ge=0, le=1)] = 0.012
     """A mallet still touching a bar this long after impact rests on it and damps it."""
-    rest_damping_per_s: Annotated[float, Range(ge=0, le=1e4)] = 30.0
-    """Extra decay rate (1/s) of every partial while the mallet rests on the bar."""
+    rest_damping_per_s: Annotated[float, Range(ge=0, le=1e4)] = 31.7
+    """Extra decay rate (1/s) of every partial while the mallet rests on the bar, fitted
+    (``scripts/calibrate_robot.py``) so that pressed strikes decay as the real robot's resting
+    ones: fundamental 17.9 1/s (median) resting against 1.59 1/s lifted (a pressed simulated
+    mallet chatters, resting only part of the time, hence more than their difference)."""
 
     # --- audio model ----------------------------------------------------------------------------
     sample_rate: Annotated[int, Range(ge=8000, le=192000)] = 44100
@@ -87,8 +90,25 @@ class XylophoneConfig:
     while the thumb presses it onto the bar (its rests damp the bar instead)."""
     mallet_modulus_pa: Annotated[float, Range(gt=0, le=1e12)] = 4.0e9
     """Effective Young's modulus E* of the Hertz contact of mallet head and bar."""
-    noise_db: Annotated[float, Range(ge=-200, le=-20)] = -72.0
-    """Recording noise floor (white, re full scale), as in the real recordings."""
+    # --- the real robot's sound chain (scripts/calibrate_robot.py -> data/robot_calibration.json;
+    # fitted on the authors' recordings of the real hand, not on the human targets) -----------
+    noise_db: Annotated[float, Range(ge=-200, le=-20)] = -58.1
+    """Recording noise floor (white, RMS dB re full scale): the median floor of the real robot's
+    33 non-silent recordings (10-90 %: -63.5 .. -51.7 dB)."""
+    noise_spread_db: Annotated[float, Range(ge=0, le=40)] = 5.3
+    """Episode-to-episode standard deviation of the noise floor (dB, seeded): the real
+    recordings' spread."""
+    servo_noise_db: Annotated[float, Range(ge=-200, le=0)] = -45.0
+    """Servo (motor) noise while the thumb or wrist moves (white, RMS dB re full scale, a
+    Hann-shaped burst over every 30 Hz period in which a joint moves more than
+    ``servo_noise_move_deg``): the median of the real recordings' loudest strike-free windows of
+    the first 1.5 s (an upper bound: strike tails outside the bar's partials count too)."""
+    servo_noise_move_deg: Annotated[float, Range(ge=0, le=90)] = 0.5
+    """A joint that moves more than this within a 30 Hz period (degrees) is heard (assumption:
+    the servo whines whenever it drives)."""
+    strike_gain: Annotated[float, Range(gt=0, le=10)] = 0.968
+    """Scale of every impact's sound so that the hardest strike the simulated hand can make
+    peaks where the real robot's loudest strike does (0.77)."""
 
     # --- robot (actuator) ---------------------------------------------------------------------
     thumb_rest_deg: Annotated[float, Range(ge=-90, le=90)] = 15.0
@@ -111,6 +131,28 @@ class XylophoneConfig:
     """Coulomb friction of the thumb joint (N m)."""
     thumb_noise_deg: Annotated[float, Range(ge=0, le=45)] = 0.7
     """Standard deviation of the thumb's execution error per command (degrees, seeded)."""
+    wrist_noise_rad: Annotated[float, Range(ge=0, le=1)] = 0.003
+    """Standard deviation of the wrist's execution error per command (rad, seeded; assumption:
+    a tenth of Table II's smallest move, the wrist being the precise joint)."""
+    servo_latency_s: Annotated[float, Range(ge=0, le=1)] = 0.068
+    """Mean delay from a command to the servo acting on it (s): the real robot's earliest
+    strikes sound later than the simulated hand's fastest by this much (strike-to-sound
+    latency, ``scripts/calibrate_robot.py``)."""
+    servo_latency_jitter_s: Annotated[float, Range(ge=0, le=1)] = 0.01
+    """Episode-to-episode standard deviation of the servo latency (s, seeded; assumption: ROS
+    and serial-bus scheduling jitter of a few ms to a 30 Hz period)."""
+    encoder_noise_deg: Annotated[float, Range(ge=0, le=45)] = 0.3
+    """Standard deviation of the joint encoders' reading (degrees; the wrist's in the same
+    angle, seeded per observation; assumption: the Psyonic thumb's position feedback
+    resolves about 0.3 degree)."""
+    strike_threshold_sd_deg: Annotated[float, Range(ge=0, le=45)] = 4.0
+    """Trial-to-trial spread of the angle at which the mallet meets the bar (degrees, seeded
+    per episode): the mallet sits at a different angle in the grasp each time, so a move near
+    the threshold strikes in some trials and not in others (the paper's thumb problem, Sec.
+    V-B; assumption: a quarter of a -20 deg move)."""
+    mallet_slip_sd_deg: Annotated[float, Range(ge=0, le=45)] = 1.5
+    """At every impact the mallet turns in the grasp by a random angle of this standard
+    deviation (degrees, seeded; assumption)."""
     grip_stiffness_nm: Annotated[float, Range(gt=0, le=1e4)] = 12.0
     """Compliance of the fingers and shaft holding the mallet (N m/rad about the thumb axis)."""
     grip_damping_nms: Annotated[float, Range(ge=0, le=1000)] = 0.08
@@ -134,9 +176,15 @@ class XylophoneConfig:
     strike_jump: Annotated[float, Range(ge=0, le=10)] = 0.1
     """Eq. 3: a step whose peak amplitude rises by more than this over the previous step strikes."""
     timing_scale_s: Annotated[float, Range(gt=0, le=100)] = 0.5
-    """Eq. 6: a strike's time error is divided by this and capped at 1 (a missing strike's
-    contribution). The paper prints 2 (the episode, ``PAPER_TIMING_SCALE_S``); with it a strike
-    0.4 s late costs only 2 of the reward's points and the policy learned strikes 76-512 ms off."""
+    """Eq. 6: a strike's time error (s) is divided by this, with no cap (the term never goes
+    flat); a missing strike counts as an error of ``episode_s``. The paper prints 2 (the
+    episode, ``PAPER_TIMING_SCALE_S``); with it a strike 0.4 s late costs only 2 of the reward's
+    points and the policy learned strikes 76-512 ms off (README)."""
+    shape_scale: Annotated[float, Range(gt=0, le=1e9)] = 1000.0
+    """Eq. 7: the accumulated DTW cost of the log filterbanks is divided by this (the authors'
+    ``onset_shape_reward``: ``diff / 1000``; the paper gives no normaliser)."""
+    shape_cap: Annotated[float, Range(gt=0, le=1e6)] = 20.0
+    """Eq. 7: the normalised DTW cost is capped at this (the authors' ``min(diff / 1000, 20)``)."""
     window_s: Annotated[float, Range(gt=0, le=2)] = 0.1
     """Eq. 3: half width of the sliding window W of the reference around the current step."""
     onset_delta: Annotated[float, Range(ge=0, le=10)] = 0.3
@@ -163,6 +211,10 @@ class XylophoneConfig:
     """``"linear"`` anneals the learning rate from ``learning_rate`` to 0 over the training
     (SB3's ``progress_remaining``); ``"constant"`` keeps it (the paper gives a single value)."""
     clip_range: Annotated[float, Range(gt=0, le=10)] = 0.2
+    n_envs: Annotated[int, Range(ge=1, le=64)] = 2
+    """Training environments, one worker process each (SB3 ``SubprocVecEnv``; 1: the world's own
+    scene, no worker): both cores of the machine. ``n_steps`` (Table III's 1000 per update) is
+    split among them; same seed, same metrics for a given ``n_envs``."""
     train_steps: Annotated[int, Range(ge=0, le=5000000)] = 120000
     """Environment steps of PPO training (45 steps per 2-s episode: 2666 episodes)."""
     checkpoint_every_steps: Annotated[int, Range(ge=0, le=5000000)] = 5000
@@ -213,6 +265,10 @@ class XylophoneConfig:
                               "scripted_lead_steps >= 0 (and neither grid empty)")
         if self.n_steps < 2 or self.batch_size < 2:
             raise ConfigError("n_steps and batch_size must be at least 2")
+        if self.n_envs < 1 or self.n_steps % self.n_envs or self.n_steps // self.n_envs < 2:
+            raise ConfigError(f"n_steps ({self.n_steps}) must be a multiple of n_envs "
+                              f"({self.n_envs}), at least 2 steps per environment",
+                              hint="n_steps is the steps per update over all environments")
         for name in ("thumb_range_deg", "wrist_range", "thumb_sticky_band_deg"):
             low, high = getattr(self, name)
             if not low < high:

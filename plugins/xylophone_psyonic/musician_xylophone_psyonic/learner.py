@@ -13,8 +13,10 @@
   step.
 * :meth:`perform` plays ``eval_episodes`` closed-loop episodes of the deterministic policy on the
   simulated robot (the performance the evaluator scores, episodes concatenated), then
-  "Twinkle Twinkle Little Star": the arm moves to each bar by its predefined motion and replays
-  the learned strike, one note every 2 s (V-D); kept as ``audio/twinkle.wav``.
+  "Twinkle Twinkle Little Star" closed loop: for each note the hand is back at rest over the
+  note's bar and the policy strikes from its measured joint angles, one note every 2 s (V-D),
+  scored per note (loudness error, timing, one strike, pitch, clipping); kept as
+  ``audio/twinkle.wav``.
 """
 
 from __future__ import annotations
@@ -211,6 +213,14 @@ class PPOLearner(Learner):
         return XylophoneEnv(target=target_audio, config=self.config, backend=world.backend,
                             instrument=self.instrument, actuator=self.actuator)
 
+    @staticmethod
+    def reward_weights(env: Any) -> dict[str, float]:
+        """Table III's weights as the training environment(s) apply them."""
+        from musician_xylophone_psyonic.parallel import is_vector
+
+        rewards = env.get_attr("rewards", indices=[0])[0] if is_vector(env) else env.rewards
+        return {k: float(v) for k, v in rewards.weights.items()}
+
     def remember_target(self, target: Target) -> None:
         """Keep the reference recording: the evaluation episodes are scored against it."""
         self._target_source = target.source
@@ -219,7 +229,6 @@ class PPOLearner(Learner):
     def explore(self, world: Any, target: Target, context: RunContext) -> Any:
         """Train PPO (Table III) on the reference ``target.audio``."""
         import torch
-        from stable_baselines3 import PPO
 
         if target.audio is None:
             raise PluginError("the xylophone learner needs a reference recording",
@@ -227,20 +236,37 @@ class PPOLearner(Learner):
         self.remember_target(target)
         torch.manual_seed(context.seed)
         torch.set_num_threads(1)
-        env = self.make_env(world, target.audio)
-        self._env = env
+        from musician_xylophone_psyonic.parallel import training_envs
+
         cfg = self.config
+        env = (self.make_env(world, target.audio) if cfg.n_envs == 1
+               else training_envs(cfg, target.audio))
+        try:
+            self._train(env, target, context)
+        finally:
+            if cfg.n_envs > 1:
+                env.close()  # the worker processes
+        return {"episodes": list(self.log.episodes), "env_steps": self.env_steps}
+
+    def _train(self, env: Any, target: Target, context: RunContext) -> None:
+        """PPO on ``env`` (one environment or the workers' ``SubprocVecEnv``)."""
+        from stable_baselines3 import PPO
+
+        cfg = self.config
+        self._env = env
         rate = cfg.learning_rate
         learning_rate = (rate if cfg.learning_rate_schedule == "constant"
                          else (lambda remaining: rate * remaining))
-        model = PPO("MlpPolicy", env, learning_rate=learning_rate, n_steps=cfg.n_steps,
+        model = PPO("MlpPolicy", env, learning_rate=learning_rate,
+                    n_steps=cfg.n_steps // cfg.n_envs,
                     batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
                     policy_kwargs=_policy_kwargs(cfg), seed=context.seed, device="cpu", verbose=0)
         from stable_baselines3.common.logger import Logger
 
         model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-* folder in /tmp
-        env.reset(seed=context.seed)
+        if cfg.n_envs == 1:
+            env.reset(seed=context.seed)
         selector = CheckpointSelector(cfg, target.audio, context.seed)
         self.checkpoints = selector
         resume = TrainingCheckpoint(Path(context.workdir) / CHECKPOINT_FILE,
@@ -253,7 +279,7 @@ class PPOLearner(Learner):
 
                 class _Advance(BaseCallback):
                     def _on_step(self) -> bool:
-                        advance(1)
+                        advance(cfg.n_envs)
                         return True
 
                 advance(int(model.num_timesteps))
@@ -268,9 +294,9 @@ class PPOLearner(Learner):
                 selector.consider(model.policy, int(model.num_timesteps))
                 selector.restore_best(model.policy)
         selector.close()
+        self._reward_weights = self.reward_weights(env)
         self.env_steps = int(model.num_timesteps)
         self.policy = model.policy
-        return {"episodes": list(self.log.episodes), "env_steps": self.env_steps}
 
     def fit(self, experience: Any, context: RunContext) -> None:
         """Keep the trained policy (PPO trained it during :meth:`explore`)."""
@@ -398,7 +424,8 @@ class PPOLearner(Learner):
         episodes = self.evaluation_episodes(world, env_target, context.rng)
         self._first_episode = Audio(episodes[0].astype(np.float32), self.instrument.sample_rate)
         if self.config.twinkle:
-            self._twinkle = self.play_twinkle(world, plan)
+            self._twinkle, self._melody_scores = self.play_melody(
+                world, env_target, TWINKLE[:self.config.twinkle_notes], context.rng)
         audio = Audio(np.concatenate(episodes).astype(np.float32), self.instrument.sample_rate)
         return Take(audio, {}, 0.0, plan)
 
@@ -410,8 +437,29 @@ class PPOLearner(Learner):
         y = read_reference(DEFAULT_TARGETS[self.config.control], self.instrument.sample_rate)
         return Audio(y.astype(np.float32), self.instrument.sample_rate)
 
+    def episode_actor(self) -> Callable[[np.ndarray], Any]:
+        """The actor for one new episode (observation -> action): the deterministic policy."""
+        return self.act
+
+    def play_melody(self, world: Any, target_audio: Audio, notes: tuple[int, ...],
+                    rng: np.random.Generator) -> tuple[Audio, list]:
+        """``notes`` played closed loop with the learned strike, each from rest over its bar,
+        one every 2 s, scored per note against the target's strike
+        (:mod:`~musician_xylophone_psyonic.melody`)."""
+        from musician_xylophone_psyonic.melody import play_melody
+
+        env = self.make_env(world, target_audio)
+        strikes = env.reference.strikes
+        target_peak = float(strikes.amplitudes[0]) if len(strikes) else 0.5
+        target_time = float(strikes.times_s[0]) if len(strikes) else 0.5
+        seeds = [int(s) for s in rng.integers(2 ** 31 - 1, size=len(notes))]
+        y, scores = play_melody(env, self.episode_actor, notes, seeds, target_peak, target_time)
+        return Audio(y.astype(np.float32), self.instrument.sample_rate), scores
+
     def play_twinkle(self, world: Any, plan: list[tuple[float, Any]]) -> Audio:
-        """The melody with the learned strike: move to the bar, strike, one note every 2 s."""
+        """Open loop, with the arm's predefined motion between bars (the paper's demo): move to
+        the bar, replay ``plan``'s actions, one note every 2 s. The scored melody of a run is
+        :meth:`play_melody` (closed loop)."""
         from musician_xylophone_psyonic.robot import MoveToBar, Strike
 
         cfg = self.config
@@ -429,7 +477,10 @@ class PPOLearner(Learner):
     # -- reporting -----------------------------------------------------------------------------
 
     def report(self) -> dict[str, Any]:
-        """Training figures and the learning curve (per-episode reward terms)."""
+        """Training figures, the learning curve (per-episode reward terms) and the melody's
+        per-note scores."""
+        from musician_xylophone_psyonic.melody import as_dicts, summary
+
         checkpoints = getattr(self, "checkpoints", None)
         return {"train_episodes": len(self.log.episodes), "env_steps": self.env_steps,
                 "checkpoints": list(checkpoints.history) if checkpoints else [],
@@ -438,7 +489,9 @@ class PPOLearner(Learner):
                 "trial_episodes": len(checkpoints.history) * len(checkpoints.seeds)
                 if checkpoints else 0,
                 "learning_curve": list(self.log.episodes), "eval_episodes": list(self._eval),
-                "reward_weights": dict(self._env.rewards.weights) if hasattr(self, "_env") else {},
+                "melody_notes": as_dicts(getattr(self, "_melody_scores", [])),
+                **summary(getattr(self, "_melody_scores", [])),
+                "reward_weights": dict(getattr(self, "_reward_weights", {})),
                 "episode_s": self.config.episode_s}
 
     def artifacts(self) -> Mapping[str, Audio]:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import musician
 
+from musician_xylophone_psyonic.baselines import AuthorsPPO, PaperPPO, RandomStrikes
 from musician_xylophone_psyonic.config import XylophoneConfig
 from musician_xylophone_psyonic.evaluator import StrikeEvaluator
 from musician_xylophone_psyonic.instrument import Xylophone
@@ -23,8 +24,12 @@ DATA = Path(__file__).parent / "data"
 
 CHECK_OVERRIDES = {"train_steps": 400, "n_steps": 200, "batch_size": 100, "n_epochs": 2,
                    "eval_episodes": 2, "twinkle_notes": 2,
-                   "scripted_lead_steps": [0, 3], "scripted_hold_steps": [1, 2], "scripted_trials": 1}
-"""A run of a few seconds for the conformance kit."""
+                   "scripted_lead_steps": [0, 3], "scripted_hold_steps": [1, 2], "scripted_trials": 1,
+                   "strike_threshold_sd_deg": 0.0}
+"""A run of a few seconds for the conformance kit. The kit's probe plays one action from one
+reset; with the trial-to-trial strike threshold the strongest single action strikes in about
+half the trials (the thumb problem, tested in ``tests/test_xylophone_psyonic_robot.py``), so the
+kit's config holds the threshold at its mean."""
 
 
 @musician.hookimpl
@@ -36,9 +41,12 @@ def register_components(registrar) -> None:
     registrar.percept_extractor(StrikePercepts)
     registrar.learner(PPOLearner, name="ppo", default=True)
     registrar.learner(ScriptedStrike, name="scripted")
+    registrar.learner(RandomStrikes, name="random")
+    registrar.learner(PaperPPO, name="ppo_paper")
+    registrar.learner(AuthorsPPO, name="ppo_authors")
     registrar.evaluator(StrikeEvaluator)
     registrar.uses_backend("mujoco")
-    registrar.requires("torch", "stable_baselines3", "threadpoolctl")  # imported at run time (see musician.extras)
+    registrar.requires("torch", "stable_baselines3", "threadpoolctl", "python_speech_features")  # imported at run time (see musician.extras)
     registrar.default_target(audio=DATA / "amp06_013.wav")
     registrar.longest_target(10.0)  # seconds: the strike recordings last 2-2.5 s (episode_s)
     registrar.check_overrides(CHECK_OVERRIDES)
