@@ -387,9 +387,10 @@ def check_plan_rejects_foreign_targets(ctx: CheckContext, learner: str | None = 
     """plan() of a target the instrument cannot play (a pitch outside its notes, an unpitched
     note, no notes) raises a musician error such as TargetError, not a KeyError or a plan."""
     result = ctx.pipeline(0, learner)
-    notes = tuple(result.components.instrument.notes)
+    instrument = result.components.instrument
     pitched = all(n.pitch is not None for n in result.target.percepts)
-    for what, target in probes.foreign_targets(notes, pitched):
+    for what, target in probes.foreign_targets(tuple(instrument.notes), pitched,
+                                               instrument.playable):
         try:
             plan = result.learner.plan(target)
         except MusicianError:

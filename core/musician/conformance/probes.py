@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -53,22 +53,30 @@ def probe_actions(space: Any, seed: int = 0, n_random: int = RANDOM_ACTIONS) -> 
     return corners + randoms
 
 
-def foreign_pitch(notes: tuple[int, ...]) -> int:
-    """A MIDI pitch that is not among ``notes``: above the highest, else below the lowest, else
-    the first gap."""
+def foreign_pitch(notes: tuple[int, ...],
+                  playable: Callable[[int], bool] | None = None) -> int | None:
+    """A MIDI pitch the instrument cannot play: not among ``notes`` and, when ``playable`` is
+    given (:meth:`Instrument.playable`), one it declares unplayable (an instrument may play a
+    note by moving it an octave). Tried above the highest note, then below the lowest, then every
+    MIDI pitch; None when the instrument plays them all."""
     for pitch in [max(notes) + 7, min(notes) - 7, *range(128)]:
-        if 0 <= pitch <= 127 and pitch not in notes:
+        if 0 <= pitch <= 127 and pitch not in notes and (playable is None or not playable(pitch)):
             return pitch
-    raise ValueError("the instrument has every MIDI note")
+    return None
 
 
-def foreign_targets(notes: tuple[int, ...], pitched: bool) -> list[tuple[str, Target]]:
+def foreign_targets(notes: tuple[int, ...], pitched: bool,
+                    playable: Callable[[int], bool] | None = None) -> list[tuple[str, Target]]:
     """``(what, target)`` pairs a learner of an instrument sounding ``notes`` cannot play: a
-    pitch outside them, an empty target, and (for a pitched instrument) an unpitched note."""
-    pitch = foreign_pitch(notes)
-    out = [(f"a target of pitch {pitch}, which is not one of the instrument's notes",
-            Target(None, (NoteEvent(0.5, pitch, 90.0, 0.5),), "conformance: foreign pitch")),
-           ("an empty target (no notes)", Target(None, (), "conformance: empty"))]
+    pitch it declares unplayable (if there is one), an empty target, and (for a pitched
+    instrument) an unpitched note."""
+    out = [("an empty target (no notes)", Target(None, (), "conformance: empty"))]
+    pitch = foreign_pitch(notes, playable)
+    if pitch is not None:
+        out.insert(0, (f"a target of pitch {pitch}, which is not one of the instrument's notes "
+                       f"and which it declares unplayable",
+                       Target(None, (NoteEvent(0.5, pitch, 90.0, 0.5),),
+                              "conformance: foreign pitch")))
     if pitched:
         out.append(("an unpitched target (a note whose pitch is None)",
                     Target(None, (NoteEvent(0.5, None, 90.0, 0.5),), "conformance: unpitched")))
