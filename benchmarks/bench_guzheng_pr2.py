@@ -8,9 +8,9 @@ the paper's, and the GP step cost (incremental against a from-scratch refit).
 * Default run: the wall time in ``DIR/meta.json`` of a finished default run (``musician run
   --plugin guzheng_pr2 --out DIR``); without ``--run-dir`` the default run is started here.
   Compared with the paper's 2 hours for 1300 plucks (V-C).
-* GP step cost at n = 500, 1000, 2000 observations: adding one observation and predicting 400
-  Monte Carlo candidates, incrementally (rank-1 Cholesky extension) against a from-scratch refit
-  (full Cholesky) measured in the same run.
+* GP step cost at n = 500, 1000, 2000 observations: adding one observation and scoring 400
+  Monte Carlo candidates, incrementally (one row appended to the inverse Cholesky factor, one
+  blocked candidate product) against a from-scratch Cholesky solve measured in the same run.
 """
 
 from __future__ import annotations
@@ -66,46 +66,45 @@ def loop_rate(n_plucks: int) -> float:
 
 def gp_costs(sizes: tuple[int, ...] = (500, 1000, 2000),
              candidates: int = 400) -> list[tuple[int, float, float, float, float]]:
-    """(n, incremental step s, refit step s, incremental update alone s, refit alone s): a step
-    adds one observation and predicts ``candidates`` Monte Carlo candidates (the learner's 4-D
-    input and length scales). Copies are made outside the timed sections."""
+    """(n, incremental step s, direct step s, incremental update alone s, direct factorisation
+    alone s): a step adds the ``n``-th observation and scores ``candidates`` Monte Carlo
+    candidates (mean and std; the learner's 4-D input and length scales). The direct baseline is
+    the from-scratch Cholesky solve (:func:`gp.direct_posterior`), measured in the same run."""
     from copy import deepcopy
 
     from musician_guzheng_pr2.config import GuzhengConfig
-    from musician_guzheng_pr2.gp import LoudnessGP
+    from musician_guzheng_pr2.gp import LoudnessGP, direct_posterior, rbf_kernel
     from musician_guzheng_pr2.learner import length_scales
 
     rng = np.random.default_rng(0)
+    scales = length_scales(GuzhengConfig())
     repeats = 3
     out = []
     for n in sizes:
         X = rng.uniform(0, 1, (n + repeats, 4))
         y = np.sin(5 * X[:, 0]) + X[:, 1] + 0.05 * rng.standard_normal(n + repeats)
         Xc = rng.uniform(0, 1, (candidates, 4))
-        gp = LoudnessGP(length_scales(GuzhengConfig()), 1.0, 0.05)
-        for x, v in zip(X[:n], y[:n]):
+        gp = LoudnessGP(scales, 1.0, 0.05)
+        for x, v in zip(X[:n - 1], y[:n - 1]):
             gp.add(x, v)
-        base = deepcopy(gp)
-        step, add_only = [], []
-        for r in range(repeats):  # n, n+1, n+2 observations: the learner's own sequence
+        step, add_only, direct, factor_only = [], [], [], []
+        for r in range(repeats):  # the same step, n - 1 -> n observations, on a fresh copy
+            g = deepcopy(gp)
             start = time.perf_counter()
-            gp.add(X[n + r], y[n + r])
-            mid = time.perf_counter()
-            gp.predict(Xc)
-            step.append(time.perf_counter() - start)
-            add_only.append(mid - start)
-        refit, refit_only = [], []
-        for r in range(repeats):
-            g = deepcopy(base)
-            g.X, g.y = np.vstack([g.X, X[n + r:n + r + 1]]), np.r_[g.y, y[n + r]]
-            start = time.perf_counter()
-            g.refit()
+            g.add(X[n - 1], y[n - 1])
             mid = time.perf_counter()
             g.predict(Xc)
-            refit.append(time.perf_counter() - start)
-            refit_only.append(mid - start)
-        out.append((n, float(np.median(step)), float(np.median(refit)), float(np.median(add_only)),
-                    float(np.median(refit_only))))
+            step.append(time.perf_counter() - start)
+            add_only.append(mid - start)
+            start = time.perf_counter()
+            yn = (y[:n] - y[:n].mean()) / y[:n].std()
+            direct_posterior(X[:n], yn, Xc, scales, 1.0, 0.05)
+            direct.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            np.linalg.cholesky(rbf_kernel(X[:n], X[:n], scales, 1.0) + 0.05 * np.eye(n))
+            factor_only.append(time.perf_counter() - start)
+        out.append((n, float(np.median(step)), float(np.median(direct)), float(np.median(add_only)),
+                    float(np.median(factor_only))))
     return out
 
 
@@ -132,9 +131,9 @@ def main() -> None:
           f"= {1.0 / rate * 1000:.0f} ms per pluck; the paper's PR2: {1.0 / PAPER_S_PER_PLUCK:.3f} plucks/s "
           f"({PAPER_S_PER_PLUCK:.1f} s per pluck) -> {rate * PAPER_S_PER_PLUCK:.0f}x faster")
     for n, inc, ref, add, refit in gp_costs():
-        print(f"GP step at n={n} (update + predict 400 candidates): incremental {inc * 1000:.1f} ms, "
-              f"from-scratch refit {ref * 1000:.1f} ms -> {ref / inc:.1f}x; update alone: rank-1 "
-              f"{add * 1000:.1f} ms, refit {refit * 1000:.1f} ms -> {refit / add:.1f}x")
+        print(f"GP step at n={n} (update + score 400 candidates): incremental {inc * 1000:.1f} ms "
+              f"(target at n=2000: <= 20 ms), direct Cholesky solve {ref * 1000:.1f} ms -> {ref / inc:.1f}x; "
+              f"update alone: {add * 1000:.1f} ms, full factorisation {refit * 1000:.1f} ms -> {refit / add:.1f}x")
     wall, plucks, run_dir = default_run(args.run_dir)
     paper = plucks * PAPER_S_PER_PLUCK
     print(f"default run ({run_dir}): {plucks} plucks in {wall:.0f} s wall; the paper: 1300 plucks in 7200 s; "

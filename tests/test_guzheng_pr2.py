@@ -168,6 +168,33 @@ def test_incremental_gp_equals_refit_and_validity_probit():
     assert p[0] > 0.9 and p[1] < 0.1
 
 
+def test_fast_gp_matches_a_direct_cholesky_solve_on_random_data():
+    """The incremental model (inverse factor grown row by row, blocked candidate product) gives
+    the same posterior as a from-scratch Cholesky solve, across a block boundary."""
+    from musician_guzheng_pr2.gp import BLOCK_ROWS, IncrementalGP, direct_posterior
+
+    rng = np.random.default_rng(3)
+    n = BLOCK_ROWS + 37
+    X = rng.uniform(0, 1, (n, 4))
+    y = np.sin(5 * X[:, 0]) - X[:, 2] + 0.1 * rng.standard_normal(n)
+    Xs = rng.uniform(0, 1, (150, 4))
+    scales = np.array([0.25, 0.25, 0.4, 0.4])
+    for noise in (0.05, 0.5):
+        gp = LoudnessGP(scales, 1.0, noise)
+        plain = IncrementalGP(scales, 1.0, noise)
+        for x, v in zip(X, y):
+            gp.add(x, v)
+            plain.add(x, v)
+        mean, std = gp.predict(Xs)
+        ref_mean, ref_var = direct_posterior(X, (y - y.mean()) / y.std(), Xs, scales, 1.0, noise)
+        assert np.max(np.abs(mean - (y.mean() + y.std() * ref_mean))) < 1e-8
+        assert np.max(np.abs(std - y.std() * np.sqrt(ref_var))) < 1e-8
+        mean, std = plain.predict(Xs)
+        ref_mean, ref_var = direct_posterior(X, y, Xs, scales, 1.0, noise)
+        assert np.max(np.abs(mean - ref_mean)) < 1e-8 and np.max(np.abs(std - np.sqrt(ref_var))) < 1e-8
+        assert np.std(std) > 1e-3  # the candidates' uncertainties differ: the check is not vacuous
+
+
 def test_small_run_explores_plays_and_is_safe(tmp_path):
     from musician.registry import PluginRegistry
     from musician.runner import run_pipeline
