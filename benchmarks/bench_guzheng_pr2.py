@@ -129,7 +129,8 @@ def main() -> None:
     rate = loop_rate(args.plucks)
     print(f"whole loop (simulation + audio + analysis + GP update): {rate:.2f} plucks/s "
           f"= {1.0 / rate * 1000:.0f} ms per pluck; the paper's PR2: {1.0 / PAPER_S_PER_PLUCK:.3f} plucks/s "
-          f"({PAPER_S_PER_PLUCK:.1f} s per pluck) -> {rate * PAPER_S_PER_PLUCK:.0f}x faster")
+          f"({PAPER_S_PER_PLUCK:.1f} s per pluck) -> {rate * PAPER_S_PER_PLUCK:.0f}x faster; 1300 plucks at "
+          f"this rate: {1300 / rate:.0f} s (target <= 72 s)")
     for n, inc, ref, add, refit in gp_costs():
         print(f"GP step at n={n} (update + score 400 candidates): incremental {inc * 1000:.1f} ms "
               f"(target at n=2000: <= 20 ms), direct Cholesky solve {ref * 1000:.1f} ms -> {ref / inc:.1f}x; "
