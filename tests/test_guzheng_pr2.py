@@ -195,6 +195,21 @@ def test_fast_gp_matches_a_direct_cholesky_solve_on_random_data():
         assert np.std(std) > 1e-3  # the candidates' uncertainties differ: the check is not vacuous
 
 
+def test_joint_interpolation_is_bit_identical_to_np_interp():
+    """The controller's one-step interpolation of all joints gives exactly np.interp's values
+    (a faster path must not change what a run measures)."""
+    from musician_guzheng_pr2.robot import interp_rows
+
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        duration = float(rng.uniform(0.1, 0.6))
+        times = np.r_[np.arange(0.0, duration, 0.045), duration]
+        table = rng.standard_normal((len(times), 7))
+        for t in [*rng.uniform(-0.02, duration + 0.02, 4), *times]:
+            ref = np.array([np.interp(t, times, table[:, i]) for i in range(7)])
+            assert np.array_equal(interp_rows(float(t), times, table), ref)
+
+
 def test_small_run_explores_plays_and_is_safe(tmp_path):
     from musician.registry import PluginRegistry
     from musician.runner import run_pipeline

@@ -118,6 +118,19 @@ def _tool_urdf() -> str:
         '</geometry></collision></link>')
 
 
+def interp_rows(t: float, times: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Every column of ``table`` (knots x joints) linearly interpolated at time ``t`` (s): the
+    same arithmetic as ``np.interp`` per column (``slope * (t - t_j) + q_j``, the end values
+    outside the knots), in one step for all joints."""
+    j = int(np.searchsorted(times, t, side="right")) - 1
+    if j < 0:
+        return table[0].copy()
+    if j >= len(times) - 1:
+        return table[-1].copy()
+    slope = (table[j + 1] - table[j]) / (times[j + 1] - times[j])
+    return slope * (t - times[j]) + table[j]
+
+
 def tool_orientation(lateral: np.ndarray) -> np.ndarray:
     """Rotation matrix of the tool: axis pointing down, blade thin along ``lateral``."""
     z = np.array([0.0, 0.0, -1.0])
@@ -377,9 +390,9 @@ class KukaPlectrum(Actuator):
         if plan["halt"] is not None:  # the force guard tripped: hold where the arm was
             t = plan["halt"]
         plan["t"] = t
-        q = np.array([np.interp(t, plan["times"], plan["q"][:, i]) for i in range(7)])
+        q = interp_rows(t, plan["times"], plan["q"])
         t2 = min(t + 0.005, plan["duration"])
-        q2 = np.array([np.interp(t2, plan["times"], plan["q"][:, i]) for i in range(7)])
+        q2 = interp_rows(t2, plan["times"], plan["q"])
         qd = (q2 - q) / 0.005 if t2 > t else np.zeros(7)
         # Position servo with velocity feed-forward on the engine itself (the backend's position
         # motors use PyBullet's default gains, which lag a fast pluck by about 20 ms).
@@ -405,7 +418,7 @@ class KukaPlectrum(Actuator):
         if plan is None:
             return np.zeros(7)
         t = float(np.clip(elapsed_s, 0.0, plan["duration"]))
-        return np.array([np.interp(t, plan["times"], plan["offset"][:, i]) for i in range(7)])
+        return interp_rows(t, plan["times"], plan["offset"])
 
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
         """Pressure (1 + finger spring force in N, plus noise), sensed joints, sensor clock (s)."""
