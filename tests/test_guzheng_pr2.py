@@ -210,6 +210,28 @@ def test_joint_interpolation_is_bit_identical_to_np_interp():
             assert np.array_equal(interp_rows(float(t), times, table), ref)
 
 
+def test_one_pass_partial_synthesis_is_bit_identical_to_lfilter():
+    """The compiled additive synthesis gives exactly what filtering an impulse per partial with
+    scipy's lfilter and adding the partials in order gives."""
+    from scipy.signal import lfilter
+
+    from musician_guzheng_pr2.synthesis import partial_sum
+
+    rng = np.random.default_rng(2)
+    m = 20000
+    impulse = np.zeros(m)
+    impulse[0] = 1.0
+    for count in (1, 7, 30):
+        w = rng.uniform(0.01, 2.8, count)
+        r = np.exp(-1.0 / (rng.uniform(0.05, 4.0, count) * 44100.0))
+        c, a1, a2 = rng.normal(0.0, 0.01, count) * np.sin(w), -2 * r * np.cos(w), r * r
+        ref = np.zeros(m)
+        for k in range(count):
+            ref += lfilter([0.0, c[k]], [1.0, a1[k], a2[k]], impulse)
+        assert np.array_equal(partial_sum(c, a1, a2, m), ref)
+    assert np.array_equal(partial_sum(np.zeros(0), np.zeros(0), np.zeros(0), 5), np.zeros(5))
+
+
 def test_small_run_explores_plays_and_is_safe(tmp_path):
     from musician.registry import PluginRegistry
     from musician.runner import run_pipeline

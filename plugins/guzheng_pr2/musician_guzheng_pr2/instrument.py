@@ -283,15 +283,16 @@ class GuzhengInstrument(Instrument):
         return out
 
     def _pluck(self, index: int, deflection_m: float, beta: float, m: int) -> np.ndarray:
-        from scipy.signal import lfilter
+        """The string's tone: damped partials, each a two-pole resonator's impulse response,
+        summed in one pass by :func:`synthesis.partial_sum` (bit-identical to filtering an
+        impulse per partial with ``scipy.signal.lfilter`` and adding them in order)."""
+        from musician_guzheng_pr2.synthesis import partial_sum
 
         sr = self.sample_rate
         f0 = self.strings[index].frequency_hz
         n_partials = int(min(30, 9000.0 // f0))
         tau1 = float(np.clip(3.0 * (150.0 / f0) ** 0.5, 0.8, 4.0))
-        impulse = np.zeros(m)
-        impulse[0] = 1.0
-        y = np.zeros(m)
+        numerators, a1, a2 = [], [], []
         for k in range(1, n_partials + 1):
             fk = k * f0 * np.sqrt(1.0 + 2e-4 * k * k)
             if fk >= 0.45 * sr:
@@ -302,8 +303,10 @@ class GuzhengInstrument(Instrument):
             tau = tau1 / (1.0 + 0.35 * (k - 1))
             r = np.exp(-1.0 / (tau * sr))
             w = 2 * np.pi * fk / sr
-            y += lfilter([0.0, amp * np.sin(w)], [1.0, -2 * r * np.cos(w), r * r], impulse)
-        return y
+            numerators.append(amp * np.sin(w))
+            a1.append(-2 * r * np.cos(w))
+            a2.append(r * r)
+        return partial_sum(np.array(numerators), np.array(a1), np.array(a2), m)
 
     def nominal_excitation(self, note: NoteEvent) -> Excitation:
         """A pluck at 35 % of the string whose deflection grows with the MIDI velocity."""
