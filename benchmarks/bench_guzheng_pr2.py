@@ -7,7 +7,9 @@ the paper's, and the GP step cost (incremental against a from-scratch refit).
   GP update and next-pluck selection), timed end to end.
 * Default run: the wall time in ``DIR/meta.json`` of a finished default run (``musician run
   --plugin guzheng_pr2 --out DIR``); without ``--run-dir`` the default run is started here.
-  Compared with the paper's 2 hours for 1300 plucks (V-C).
+  Compared with the paper's 2 hours for 1300 plucks (V-C). The run's logged plucks are also
+  given the robot time they would take, transits included (kinematic in the simulation, timed
+  here with a trapezoidal profile at the configured limits).
 * GP step cost at n = 500, 1000, 2000 observations: adding one observation and scoring 400
   Monte Carlo candidates, incrementally (one row appended to the inverse Cholesky factor, one
   blocked candidate product) against a from-scratch Cholesky solve measured in the same run.
@@ -120,6 +122,43 @@ def default_run(run_dir: Path | None) -> tuple[float, int, Path]:
     return wall, int(metrics["plucks"]), run_dir
 
 
+def transit_s(distance_m: float, v_max: float, a_max: float) -> float:
+    """Duration (s) of a rest-to-rest straight transit with a trapezoidal speed profile."""
+    if distance_m <= v_max * v_max / a_max:
+        return 2.0 * float(np.sqrt(distance_m / a_max))
+    return distance_m / v_max + v_max / a_max
+
+
+def simulated_time(run_dir: Path) -> tuple[float, float, int]:
+    """(pluck time s, transit time s, plucks) the robot would spend on a run's logged plucks:
+    each pluck's time-parametrised path plus its recorded tail, and between consecutive plucks a
+    transit from one primitive's start to the next at ``max_velocity_m_s`` /
+    ``max_acceleration_m_s2`` (the simulation places the arm kinematically; this gives the
+    transits their duration)."""
+    from musician_guzheng_pr2.config import GuzhengConfig
+    from musician_guzheng_pr2.learner import TAIL_S
+    from musician_guzheng_pr2.robot import KukaPlectrum, PluckCommand, pluck_waypoints
+
+    config = GuzhengConfig()
+    robot = KukaPlectrum(config)
+    pluck, transit, count, previous = 0.0, 0.0, 0, None
+    for line in (run_dir / "experience" / "plucks.jsonl").read_text().splitlines():
+        r = json.loads(line)
+        if "string" not in r:
+            continue
+        cmd = PluckCommand(int(r["string"]), int(r["direction"]), float(r["eta"]), float(r["delta_y"]),
+                           float(r["delta_z"]), float(r["rho"]))
+        head, u, n, w, length = robot.string_frame(cmd.string)
+        y0, z0 = pluck_waypoints(cmd)[0]
+        start = head + cmd.eta * length * u + cmd.direction * y0 * n + z0 * w
+        if previous is not None:
+            transit += transit_s(float(np.linalg.norm(start - previous)), config.max_velocity_m_s,
+                                 config.max_acceleration_m_s2)
+        pluck += robot.command_duration_s(cmd.array()) + TAIL_S
+        previous, count = start, count + 1
+    return pluck, transit, count
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run-dir", type=Path, default=None, help="a finished default run")
@@ -139,6 +178,12 @@ def main() -> None:
     paper = plucks * PAPER_S_PER_PLUCK
     print(f"default run ({run_dir}): {plucks} plucks in {wall:.0f} s wall; the paper: 1300 plucks in 7200 s; "
           f"{plucks} plucks at the paper's rate would take {paper:.0f} s -> {paper / max(wall, 1e-9):.0f}x faster")
+    pluck_s, transit_total_s, logged = simulated_time(run_dir)
+    robot_s = pluck_s + transit_total_s
+    print(f"simulated robot time of the run's {logged} logged plucks: {pluck_s:.0f} s plucking + "
+          f"{transit_total_s:.0f} s of (kinematic) transits = {robot_s:.0f} s, {robot_s / max(logged, 1):.2f} s per "
+          f"pluck; {robot_s / max(wall, 1e-9):.1f}x the wall time; 1300 plucks in <= 72 s wall needs "
+          f"{1300 / 72:.1f} plucks/s, this run: {plucks / max(wall, 1e-9):.1f} plucks/s")
 
 
 if __name__ == "__main__":
