@@ -168,6 +168,70 @@ def test_incremental_gp_equals_refit_and_validity_probit():
     assert p[0] > 0.9 and p[1] < 0.1
 
 
+def test_fast_gp_matches_a_direct_cholesky_solve_on_random_data():
+    """The incremental model (inverse factor grown row by row, blocked candidate product) gives
+    the same posterior as a from-scratch Cholesky solve, across a block boundary."""
+    from musician_guzheng_pr2.gp import BLOCK_ROWS, IncrementalGP, direct_posterior
+
+    rng = np.random.default_rng(3)
+    n = BLOCK_ROWS + 37
+    X = rng.uniform(0, 1, (n, 4))
+    y = np.sin(5 * X[:, 0]) - X[:, 2] + 0.1 * rng.standard_normal(n)
+    Xs = rng.uniform(0, 1, (150, 4))
+    scales = np.array([0.25, 0.25, 0.4, 0.4])
+    for noise in (0.05, 0.5):
+        gp = LoudnessGP(scales, 1.0, noise)
+        plain = IncrementalGP(scales, 1.0, noise)
+        for x, v in zip(X, y):
+            gp.add(x, v)
+            plain.add(x, v)
+        mean, std = gp.predict(Xs)
+        ref_mean, ref_var = direct_posterior(X, (y - y.mean()) / y.std(), Xs, scales, 1.0, noise)
+        assert np.max(np.abs(mean - (y.mean() + y.std() * ref_mean))) < 1e-8
+        assert np.max(np.abs(std - y.std() * np.sqrt(ref_var))) < 1e-8
+        mean, std = plain.predict(Xs)
+        ref_mean, ref_var = direct_posterior(X, y, Xs, scales, 1.0, noise)
+        assert np.max(np.abs(mean - ref_mean)) < 1e-8 and np.max(np.abs(std - np.sqrt(ref_var))) < 1e-8
+        assert np.std(std) > 1e-3  # the candidates' uncertainties differ: the check is not vacuous
+
+
+def test_joint_interpolation_is_bit_identical_to_np_interp():
+    """The controller's one-step interpolation of all joints gives exactly np.interp's values
+    (a faster path must not change what a run measures)."""
+    from musician_guzheng_pr2.robot import interp_rows
+
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        duration = float(rng.uniform(0.1, 0.6))
+        times = np.r_[np.arange(0.0, duration, 0.045), duration]
+        table = rng.standard_normal((len(times), 7))
+        for t in [*rng.uniform(-0.02, duration + 0.02, 4), *times]:
+            ref = np.array([np.interp(t, times, table[:, i]) for i in range(7)])
+            assert np.array_equal(interp_rows(float(t), times, table), ref)
+
+
+def test_one_pass_partial_synthesis_is_bit_identical_to_lfilter():
+    """The compiled additive synthesis gives exactly what filtering an impulse per partial with
+    scipy's lfilter and adding the partials in order gives."""
+    from scipy.signal import lfilter
+
+    from musician_guzheng_pr2.synthesis import partial_sum
+
+    rng = np.random.default_rng(2)
+    m = 20000
+    impulse = np.zeros(m)
+    impulse[0] = 1.0
+    for count in (1, 7, 30):
+        w = rng.uniform(0.01, 2.8, count)
+        r = np.exp(-1.0 / (rng.uniform(0.05, 4.0, count) * 44100.0))
+        c, a1, a2 = rng.normal(0.0, 0.01, count) * np.sin(w), -2 * r * np.cos(w), r * r
+        ref = np.zeros(m)
+        for k in range(count):
+            ref += lfilter([0.0, c[k]], [1.0, a1[k], a2[k]], impulse)
+        assert np.array_equal(partial_sum(c, a1, a2, m), ref)
+    assert np.array_equal(partial_sum(np.zeros(0), np.zeros(0), np.zeros(0), 5), np.zeros(5))
+
+
 def test_small_run_explores_plays_and_is_safe(tmp_path):
     from musician.registry import PluginRegistry
     from musician.runner import run_pipeline
