@@ -200,6 +200,15 @@ def cell_finished(cell_dir: Path) -> bool:
     return meta.get("status") == "finished" and (cell_dir / "metrics.json").is_file()
 
 
+def finished_wall_time_s(cell_dir: Path) -> float | None:
+    """The runner's ``wall_time_s`` of a finished cell (meta.json), None if it has none."""
+    try:
+        value = json.loads((cell_dir / "meta.json").read_text(encoding="utf-8")).get("wall_time_s")
+    except (OSError, ValueError):
+        return None
+    return float(value) if isinstance(value, (int, float)) else None
+
+
 def run_cell(plugin: str, learner: str, base: Mapping[str, Any], overrides: Mapping[str, str],
              seed: int, target: str, cell_dir: str) -> dict[str, Any]:
     """Run one cell with the ordinary runner; returns ``{"status", "wall_time_s", "error"}``.
@@ -429,7 +438,16 @@ def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], wor
         except KeyboardInterrupt:
             outcome.interrupted = True
             for ref, cell in pending.items():
-                ray.cancel(ref, force=True)
+                cell_dir = cells_dir / cell.cell_id
+                if cell_finished(cell_dir):  # finished on disk; its reply had not come back yet
+                    outcome.outcomes[cell.cell_id] = CellOutcome("finished",
+                                                                 finished_wall_time_s(cell_dir))
+                    continue
+                if address:
+                    # An embedded cluster's shutdown (below) stops its workers. A force-cancel of
+                    # a task whose reply is on its way can abort Ray's core worker ("Tried to
+                    # complete task that was not pending"), so only a user's cluster gets one.
+                    ray.cancel(ref, force=True)
                 outcome.outcomes[cell.cell_id] = CellOutcome("interrupted", None, "interrupted")
             raise
     finally:
