@@ -41,10 +41,13 @@ from musician_piano_hand.hardware import (
     realistic,
 )
 from musician_piano_hand.instrument import key_y_m
+from musician_piano_hand.joint_reader import JointReader
 
 N_FINGERS = 4
 MOTORS = tuple(f"motor{i}" for i in range(N_FINGERS))
 """Actuator names (Fig. 3B: Motor0-3); finger i rests above key i (C3, D3, E3, F3)."""
+SENSED_JOINTS = tuple(f"mcp{i}" for i in range(N_FINGERS))
+"""Joints the hand senses (its proximal joints)."""
 
 PROXIMAL_ARM_M = 0.010
 DISTAL_ARM_M = 0.007
@@ -103,6 +106,8 @@ class HandActuator(Actuator):
         self._delays: Any = None
         self._press_index: Any = None
         self._gains: Any = None
+        self._press_scalars: Any = None
+        self._reader: JointReader | None = None
 
     @property
     def action_space(self):
@@ -159,6 +164,7 @@ class HandActuator(Actuator):
         """Realistic hardware: the first reset draws this hand's motors and tendons from ``rng``
         (the run's seed) and writes them into the model; every reset starts the take's own
         press-to-press noise from ``rng``."""
+        self._reader = JointReader(backend, SENSED_JOINTS)
         if not realistic(self.config):
             return
         if self.hardware is None:
@@ -201,9 +207,26 @@ class HandActuator(Actuator):
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
         if self.hardware is None or self._noise is None:
             a = self.activations(command, elapsed_s)
+        elif isinstance(command, Press):
+            return self._realistic_press(command, elapsed_s)
         else:
             a = self._realistic_activations(command, elapsed_s)
         return {m: float(v) for m, v in zip(MOTORS, a)}
+
+    def _realistic_press(self, command: Press, elapsed_s: float) -> dict[str, float]:
+        """:meth:`_realistic_activations` of a babbling press in plain floats (it runs every
+        control period): only the pressing finger moves, late by its latency and slack."""
+        if command is not self._running or elapsed_s < self._last_elapsed_s:
+            self._start(command)
+        self._last_elapsed_s = elapsed_s
+        delays, gains, slack = self._press_scalars
+        f = command.finger
+        out = dict.fromkeys(MOTORS, 0.0)
+        t = elapsed_s - delays[f] - slack[f]
+        if t >= 0:
+            a = min(max(float(self.profile(command.profile, command.level, t)), 0.0), 1.0)
+            out[MOTORS[f]] = min(max(a * gains[f], 0.0), 1.0)
+        return out
 
     def _realistic_activations(self, command: Any, elapsed_s: float) -> np.ndarray:
         """What the motors get ``elapsed_s`` into ``command`` on the real hardware: each press
@@ -245,6 +268,8 @@ class HandActuator(Actuator):
         else:
             self._delays = np.full(N_FINGERS, float(self._noise.latency_s()))
             self._gains = np.full(N_FINGERS, float(self._noise.gain()))
+            self._press_scalars = (self._delays.tolist(), self._gains.tolist(),
+                                   self.hardware.slack_delay_s.tolist())
 
     @staticmethod
     def _frame(t_s: np.ndarray, period_s: float, n: int) -> np.ndarray:
@@ -253,11 +278,13 @@ class HandActuator(Actuator):
 
     def idle_controls(self, backend: PhysicsBackend) -> Mapping[str, float]:
         """Motors off: the springs extend the fingers."""
-        return {m: 0.0 for m in MOTORS}
+        return dict.fromkeys(MOTORS, 0.0)
 
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
         """Proximal joint angles (rad), the hand's own proprioception."""
-        state = backend.joint_state([f"mcp{i}" for i in range(N_FINGERS)])
-        return {f"mcp{i}": float(q) for i, q in enumerate(state.positions)}
+        reader = self._reader
+        if reader is None or reader.backend is not backend:
+            reader = self._reader = JointReader(backend, SENSED_JOINTS)
+        return dict(zip(SENSED_JOINTS, reader.positions()))
 
 

@@ -21,6 +21,7 @@ from musician.types import Audio, Excitation, NoteEvent, SafetyLimits
 
 from musician_piano_hand.audio import synthesize
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.joint_reader import JointReader
 from musician_piano_hand.hardware import KeyboardHardware, apply_keyboard, draw_keyboard, realistic
 
 KEY_PITCHES: tuple[int, ...] = (48, 50, 52, 53)
@@ -48,7 +49,10 @@ class PianoKeyboard(Instrument):
         self.sample_rate = int(config.sample_rate)
         self._max_angle_rad = config.key_travel_m / config.key_length_m
         self._joints = tuple(key_joint(p) for p in KEY_PITCHES)
+        self._strike_angle = config.sound_threshold * self._max_angle_rad
+        self._release_angle = config.release_threshold * self._max_angle_rad
         self.hardware: KeyboardHardware | None = None
+        self._reader: JointReader | None = None
         """This keyboard's springs and hinges (``None`` with the ``ideal`` hardware)."""
         self._reset_state()
 
@@ -90,30 +94,42 @@ class PianoKeyboard(Instrument):
     def _reset_state(self) -> None:
         self._sounding: dict[int, tuple[float, float]] = {}
         self._armed = {p: True for p in KEY_PITCHES}
-        self._prev_angle = {p: 0.0 for p in KEY_PITCHES}
+        self._all_armed = True
+        self._prev_angles = [0.0] * len(KEY_PITCHES)
         self._strikes: list[tuple[float, int, float]] = []
 
     def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
         """Realistic hardware: the first reset draws each key's spring preload and hinge
         friction from ``rng`` (the run's seed) and writes them into the model."""
         self._reset_state()
+        self._reader = JointReader(backend, self._joints)
         if realistic(self.config):
             if self.hardware is None:
                 self.hardware = draw_keyboard(self.config, rng, len(KEY_PITCHES))
             apply_keyboard(self.hardware, backend, self._joints)
 
     def listen(self, backend: PhysicsBackend) -> Sequence[Excitation]:
-        """Detect key strikes (travel threshold crossed downward) and releases from joint states."""
+        """Detect key strikes (travel threshold crossed downward) and releases from joint states.
+
+        Called every physics step: while every key is up (armed) and below the strike angle
+        nothing can happen but the angles' bookkeeping, which is all it then does."""
+        reader = self._reader
+        if reader is None or reader.backend is not backend:
+            reader = self._reader = JointReader(backend, self._joints)
+        angles = reader.positions()
+        if self._all_armed and max(angles) < self._strike_angle:
+            self._prev_angles = angles
+            return ()
+        return self._events(angles, reader.velocities(), reader.time_s())
+
+    def _events(self, angles: list[float], speeds: list[float], now: float) -> list[Excitation]:
+        """Strikes and releases of this step (key angles rad, angular speeds rad/s, time s)."""
         c = self.config
-        state = backend.joint_state(self._joints)
-        now = backend.time_s
         out: list[Excitation] = []
-        strike_angle = c.sound_threshold * self._max_angle_rad
-        release_angle = c.release_threshold * self._max_angle_rad
-        for pitch, q, qd in zip(KEY_PITCHES, state.positions, state.velocities):
-            q = float(q)
-            if self._armed[pitch] and q >= strike_angle > self._prev_angle[pitch]:
-                speed_m_s = max(0.0, float(qd)) * c.key_length_m
+        strike_angle, release_angle = self._strike_angle, self._release_angle
+        for i, (pitch, q, qd) in enumerate(zip(KEY_PITCHES, angles, speeds)):
+            if self._armed[pitch] and q >= strike_angle > self._prev_angles[i]:
+                speed_m_s = max(0.0, qd) * c.key_length_m
                 self._sounding[pitch] = (now, speed_m_s)
                 self._strikes.append((now, pitch, speed_m_s))
                 self._armed[pitch] = False
@@ -123,7 +139,8 @@ class PianoKeyboard(Instrument):
                     t_strike, speed_m_s = self._sounding.pop(pitch)
                     out.append(Excitation(t_strike, pitch, speed_m_s, release_s=now,
                                           params={"midi_velocity": self.midi_velocity(speed_m_s)}))
-            self._prev_angle[pitch] = q
+        self._prev_angles = angles
+        self._all_armed = all(self._armed.values())
         return out
 
     def truth(self) -> Mapping[str, Any]:
