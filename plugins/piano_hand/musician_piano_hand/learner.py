@@ -33,6 +33,7 @@ from musician_piano_hand import networks
 from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.takes import TakeArchive, take_digest
+from musician_piano_hand.training_jobs import run_jobs
 from musician_piano_hand.percepts import (
     INTENSITY_VELOCITY,
     HandListener,
@@ -328,17 +329,25 @@ class PlayByEar(Learner):
         aug_rng = np.random.default_rng(self.seed + 17)
         strat = data.finger * N_PROFILES + data.profile
         folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
-        note_acc, level_acc = [], []
         split_labels = strat if np.bincount(strat).min() >= c.cv_folds else data.finger
+        everything = np.arange(len(data.finger))
+        # every training's random draws in the order of one training after another
+        jobs = []
+        for k, (train, test) in enumerate(folds.split(note_x, split_labels)):
+            jobs.append((c, data, self._timbre, train, *augment_draws(c, aug_rng),
+                         self.seed + 100 * (k + 1), test))
+        jobs.append((c, data, self._timbre, everything, *augment_draws(c, aug_rng), self.seed,
+                     None))
         with context.progress.task("cross-validation", total=c.cv_folds) as advance:
-            for k, (train, test) in enumerate(folds.split(note_x, split_labels)):
-                cnn, mlp = self._train(data, train, aug_rng, self.seed + 100 * (k + 1))
-                note_acc.append(float(np.mean(np.argmax(networks.predict(
-                    cnn, note_x[test]), 1) == data.finger[test])))
-                level_acc.append(float(np.mean(np.argmax(networks.predict(
-                    mlp, level_x[test]), 1) == data.profile[test])))
-                advance(1)
-        cnn, mlp = self._train(data, np.arange(len(data.finger)), aug_rng, self.seed)
+            results = run_jobs(train_job, jobs[-1:] + jobs[:-1], c.fit_processes)  # longest first
+            advance(c.cv_folds)
+        final, folds_done = results[0], results[1:]
+        note_acc = [r[0] for r in folds_done]
+        level_acc = [r[1] for r in folds_done]
+        cnn = networks.build_cnn(int(note_x.shape[2]), int(note_x.shape[3]), 2)
+        mlp = networks.build_mlp(int(level_x.shape[1]))
+        networks.load_weights(cnn, final[0])
+        networks.load_weights(mlp, final[1])
         class_midi = self.class_pitches(experience.audio, data)
         latency = profile_latencies(data)
         self.listener.models = PerceptModels(c, cnn, mlp, class_midi, latency,
@@ -346,37 +355,9 @@ class PlayByEar(Learner):
                                              int(level_x.shape[1]), self._timbre)
         self._report = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
-    def _train(self, data: BabblingData, index: np.ndarray, rng: np.random.Generator,
-               seed: int) -> tuple[Any, Any]:
-        """A CNN (on timbre-augmented copies too) and an MLP fitted on the percepts ``index``."""
-        c = self.config
-        raw, new = data.windows_db[index], data.new_db[index]
-        copies = [(raw, new)]
-        for _ in range(c.augment_copies):
-            child = int(rng.integers(2**62))  # the same random timbre for both views
-            copies.append((augment_timbre(raw, np.random.default_rng(child)),
-                           augment_timbre(new, np.random.default_rng(child))))
-        note_x = np.concatenate([note_input(a, b, c) for a, b in copies])
-        note_y = np.tile(data.finger[index], len(copies))
-        cnn = networks.train(networks.build_cnn(note_x.shape[2], note_x.shape[3], 2), note_x,
-                             note_y, c.cnn_epochs, c.batch_size, c.learning_rate, seed)
-        # the melody's loudest note is not exactly the hand's typical loudest: copies with the
-        # reference shifted by a few dB keep the MLP's boundaries in the middle between levels
-        offsets = [0.0] + list(rng.normal(0.0, c.level_jitter_db, size=c.augment_copies))
-        level_x = np.concatenate([self._level_x(data, index, o) for o in offsets])
-        level_y = np.tile(data.profile[index], len(offsets))
-        mlp = networks.build_mlp(level_x.shape[1])
-        networks.fit_standardizer(mlp, level_x)
-        mlp = networks.train(mlp, level_x, level_y, c.mlp_epochs, c.batch_size,
-                             c.mlp_learning_rate, seed + 1)
-        return cnn, mlp
-
     def _level_x(self, data: BabblingData, index: np.ndarray, offset_db: float) -> np.ndarray:
         """The MLP's input of babbling percepts ``index``, the reference shifted ``offset_db``."""
-        x = intensity_input(data.new_db[index], data.reference_db + offset_db, self.config)
-        if self._timbre is not None and self._timbre.mlp_brightness:
-            x = np.concatenate([x, data.brightness[index]], axis=1)
-        return x
+        return level_input(self.config, self._timbre, data, index, offset_db)
 
     def class_pitches(self, audio: Audio, data: BabblingData) -> list[float]:
         """Fractional MIDI pitch of each note class (finger): median YIN f0 of its percepts."""
@@ -511,6 +492,66 @@ class PlayByEar(Learner):
 
     def artifacts(self) -> Mapping[str, Audio]:
         return {"babbling": self._babbling_audio} if self._babbling_audio is not None else {}
+
+
+def augment_draws(config: PianoHandConfig, rng: np.random.Generator) -> tuple[list[int], list[float]]:
+    """One training's augmentation draws from ``rng``: a seed per timbre-augmented copy, then
+    the reference offset (dB) of each shifted copy of the MLP's input (the first copy: 0)."""
+    children = [int(rng.integers(2**62)) for _ in range(config.augment_copies)]
+    offsets = [0.0] + list(rng.normal(0.0, config.level_jitter_db, size=config.augment_copies))
+    return children, offsets
+
+
+def train_pair(config: PianoHandConfig, data: BabblingData, timbre: TimbreLevel | None,
+               index: np.ndarray, children: list[int], offsets: list[float],
+               seed: int) -> tuple[Any, Any]:
+    """A CNN (on timbre-augmented copies too, one copy per seed of ``children``) and an MLP
+    (on copies with the reference shifted by ``offsets`` dB) fitted on the percepts ``index``."""
+    c = config
+    raw, new = data.windows_db[index], data.new_db[index]
+    copies = [(raw, new)]
+    for child in children:  # the same random timbre for both views
+        copies.append((augment_timbre(raw, np.random.default_rng(child)),
+                       augment_timbre(new, np.random.default_rng(child))))
+    note_x = np.concatenate([note_input(a, b, c) for a, b in copies])
+    note_y = np.tile(data.finger[index], len(copies))
+    cnn = networks.train(networks.build_cnn(note_x.shape[2], note_x.shape[3], 2), note_x,
+                         note_y, c.cnn_epochs, c.batch_size, c.learning_rate, seed)
+    # the melody's loudest note is not exactly the hand's typical loudest: copies with the
+    # reference shifted by a few dB keep the MLP's boundaries in the middle between levels
+    level_x = np.concatenate([level_input(c, timbre, data, index, o) for o in offsets])
+    level_y = np.tile(data.profile[index], len(offsets))
+    mlp = networks.build_mlp(level_x.shape[1])
+    networks.fit_standardizer(mlp, level_x)
+    mlp = networks.train(mlp, level_x, level_y, c.mlp_epochs, c.batch_size,
+                         c.mlp_learning_rate, seed + 1)
+    return cnn, mlp
+
+
+def train_job(config: PianoHandConfig, data: BabblingData, timbre: TimbreLevel | None,
+              index: np.ndarray, children: list[int], offsets: list[float], seed: int,
+              test: np.ndarray | None) -> tuple[Any, Any]:
+    """One training of :meth:`PlayByEar.fit` (run by :func:`run_jobs`, maybe in a worker
+    process): with ``test``, the fold's note and intensity accuracies on those percepts;
+    without, the fitted CNN's and MLP's weights (numpy arrays)."""
+    networks.setup_torch()
+    cnn, mlp = train_pair(config, data, timbre, index, children, offsets, seed)
+    if test is None:
+        return networks.weights(cnn), networks.weights(mlp)
+    note_x = note_input(data.windows_db[test], data.new_db[test], config)
+    level_x = level_input(config, timbre, data, test, 0.0)
+    note_acc = float(np.mean(np.argmax(networks.predict(cnn, note_x), 1) == data.finger[test]))
+    level_acc = float(np.mean(np.argmax(networks.predict(mlp, level_x), 1) == data.profile[test]))
+    return note_acc, level_acc
+
+
+def level_input(config: PianoHandConfig, timbre: TimbreLevel | None, data: BabblingData,
+                index: np.ndarray, offset_db: float) -> np.ndarray:
+    """The MLP's input of babbling percepts ``index``, the reference shifted ``offset_db``."""
+    x = intensity_input(data.new_db[index], data.reference_db + offset_db, config)
+    if timbre is not None and timbre.mlp_brightness:
+        x = np.concatenate([x, data.brightness[index]], axis=1)
+    return x
 
 
 def learning_figures(note_acc: list[float], level_acc: list[float], data: Any,

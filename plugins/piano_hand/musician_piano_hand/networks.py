@@ -86,6 +86,20 @@ def train(model: Any, x: np.ndarray, y: np.ndarray, epochs: int, batch_size: int
     return model
 
 
+def weights(model: Any) -> dict[str, np.ndarray]:
+    """The model's parameters and buffers as numpy arrays (to send between processes)."""
+    return {k: v.detach().numpy().copy() for k, v in model.state_dict().items()}
+
+
+def load_weights(model: Any, arrays: dict[str, np.ndarray]) -> Any:
+    """Set the model's parameters and buffers from :func:`weights` (in evaluation mode)."""
+    import torch
+
+    model.load_state_dict({k: torch.from_numpy(v) for k, v in arrays.items()})
+    model.eval()
+    return model
+
+
 def predict(model: Any, x: np.ndarray) -> np.ndarray:
     """Softmax class probabilities (n x 4)."""
     import torch
