@@ -86,9 +86,11 @@ class World:
         safety_bodies = instrument.safety_bodies
         next_index = 0
         current: tuple[float, Any] | None = None
+        # bound once: the loop runs every physics step
+        step_physics, listen, contact_force = backend.step, instrument.listen, backend.max_contact_force_n
         for step in range(n_steps):
-            now = step * dt
             if step % steps_per_control == 0:
+                now = step * dt
                 while next_index < len(plan) and plan[next_index][0] <= now + 1e-12:
                     current = plan[next_index]
                     next_index += 1
@@ -102,10 +104,12 @@ class World:
                     backend.set_controls(controls)
                 for name, value in actuator.sense(backend).items():
                     sensors.setdefault(name, []).append(float(value))
-            backend.step(1)
-            for excitation in instrument.listen(backend):
+            step_physics(1)
+            for excitation in listen(backend):
                 excitations.append(_shift(excitation, -t0))
-            max_force = max(max_force, backend.max_contact_force_n(safety_bodies))
+            force = contact_force(safety_bodies)
+            if force > max_force:
+                max_force = force
         for excitation in instrument.finish(backend):
             excitations.append(_shift(excitation, -t0))
         state = backend.joint_state()
