@@ -1,0 +1,77 @@
+"""The piano hand's speed-ups change nothing a user sees: the fast joint reads are the backend's
+numbers, and the trainings give the same networks in one process or side by side in several."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from musician.interfaces import RunContext
+from musician.progress import SILENT
+from musician.types import Target
+from musician.world import World
+
+from musician_backends.mujoco_backend import MujocoBackend
+from musician_piano_hand.actuator import HandActuator, Press
+from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.instrument import PianoKeyboard, key_joint, KEY_PITCHES
+from musician_piano_hand.joint_reader import JointReader
+from musician_piano_hand.learner import PlayByEar
+from musician_piano_hand.percepts import HandListener
+
+
+def test_joint_reader_reads_what_the_backend_reports_while_keys_move():
+    config = PianoHandConfig()
+    keyboard, hand = PianoKeyboard(config), HandActuator(config)
+    backend = MujocoBackend()
+    World(backend, keyboard, hand, seed=0, timestep_s=config.timestep_s)
+    joints = [key_joint(p) for p in KEY_PITCHES][::-1]  # any order
+    reader = JointReader(backend, joints)
+    backend.set_controls({"motor0": 1.0, "motor2": 0.6})
+    moved = 0.0
+    for _ in range(60):
+        backend.step(1)
+        state = backend.joint_state(joints)
+        assert reader.positions() == state.positions.tolist()
+        assert reader.velocities() == state.velocities.tolist()
+        assert reader.time_s() == backend.time_s
+        moved = max(moved, max(reader.positions()))
+    assert moved > 0.01  # the keys did go down
+
+
+def test_joint_reader_falls_back_on_a_backend_that_is_not_mujoco():
+    class Other:
+        time_s = 1.5
+
+        def joint_state(self, names):
+            return type("S", (), {"positions": np.array([0.1, 0.2]),
+                                  "velocities": np.array([3.0, 4.0])})()
+
+    reader = JointReader(Other(), ["a", "b"])
+    assert reader.positions() == [0.1, 0.2] and reader.velocities() == [3.0, 4.0]
+    assert reader.time_s() == 1.5
+
+
+def _fit(config: PianoHandConfig, babbling, tmp: Path) -> PlayByEar:
+    learner = PlayByEar(config, PianoKeyboard(config), HandActuator(config), HandListener(config))
+    learner.fit(babbling, RunContext(0, np.random.default_rng(1), SILENT, tmp))
+    return learner
+
+
+def test_trainings_side_by_side_give_the_same_networks_and_figures(tmp_path):
+    config = PianoHandConfig(babbling_s=16.0, cv_folds=2, augment_copies=1, fit_processes=1)
+    keyboard, hand = PianoKeyboard(config), HandActuator(config)
+    world = World(MujocoBackend(), keyboard, hand, seed=0, timestep_s=config.timestep_s)
+    learner = PlayByEar(config, keyboard, hand, HandListener(config))
+    babbling = learner.explore(world, Target(None), RunContext(0, np.random.default_rng(0), SILENT,
+                                                              tmp_path))
+    one = _fit(config, babbling, tmp_path)
+    two = _fit(dataclasses.replace(config, fit_processes=2), babbling, tmp_path)
+    assert one.report() == two.report()
+    for a, b in [(one.listener.models.cnn, two.listener.models.cnn),
+                 (one.listener.models.mlp, two.listener.models.mlp)]:
+        sa, sb = a.state_dict(), b.state_dict()
+        assert sa.keys() == sb.keys()
+        assert all(np.array_equal(sa[k].numpy(), sb[k].numpy()) for k in sa)
