@@ -193,7 +193,10 @@ class PianoHandConfig:
     # --- learning -----------------------------------------------------------------------------
     cnn_epochs: Annotated[int, Range(ge=1, le=1000)] = 5
     mlp_epochs: Annotated[int, Range(ge=1, le=10000)] = 20
-    batch_size: Annotated[int, Range(ge=1, le=4096)] = 16
+    batch_size: Annotated[int, Range(ge=1, le=4096)] = 64
+    """Percepts per Adam step of both networks (16 before issue 14's speed item: 64 trains the
+    CNN about twice and the MLP about four times as fast; on the dev set, seeds 0 and 1, the same
+    mean accuracies: notes 0.979 / 0.979, intensity 0.604 / 0.604, CV intensity 0.975 / 0.980)."""
     learning_rate: Annotated[float, Range(gt=0, le=1)] = 1e-3
     """Adam step of the CNN."""
     mlp_learning_rate: Annotated[float, Range(gt=0, le=1)] = 1e-2
