@@ -37,14 +37,16 @@ from musician_piano_hand.learner import babbling_plan
 from musician_piano_hand.plugin import DATA
 
 
-def pipeline(babbling_s: float, target: Path, score: Path) -> None:
-    """Time each stage of the default pipeline (as the runner does it)."""
+def pipeline(babbling_s: float, target: Path, score: Path, label: str = "default pipeline",
+             **overrides: object) -> float:
+    """Time each stage of the default pipeline (as the runner does it); returns its wall time
+    (s). ``overrides``: config values other than the defaults."""
     from musician.audio_io import read_audio, read_score
     from musician.runner import build_components
 
     registry = PluginRegistry()
     info = registry.get("piano_hand")
-    config = PianoHandConfig(babbling_s=babbling_s)
+    config = PianoHandConfig(babbling_s=babbling_s, **overrides)
     parts = build_components(registry, info, config)
     times: dict[str, float] = {}
     start = time.perf_counter()
@@ -80,7 +82,7 @@ def pipeline(babbling_s: float, target: Path, score: Path) -> None:
     total = time.perf_counter() - start
     parts.close()
     robot_s = babbling_s + take.audio.duration_s
-    print(f"default pipeline ({babbling_s:.0f} s babbling, target {target.name}):")
+    print(f"{label} ({babbling_s:.0f} s babbling, target {target.name}):")
     for name, value in times.items():
         print(f"  {name:45s} {value:7.2f} s")
     print(f"  {'total wall time':45s} {total:7.2f} s")
@@ -89,6 +91,7 @@ def pipeline(babbling_s: float, target: Path, score: Path) -> None:
     print(f"  ratio real robot time / wall time             {robot_s / total:7.2f}x")
     print(f"  (note_accuracy {metrics['note_accuracy']:.3f}, "
           f"intensity_accuracy {metrics['intensity_accuracy']:.3f})")
+    return total
 
 
 def realtime_factors(sim_s: float, rounds: int = 5) -> None:
@@ -147,9 +150,18 @@ def main() -> None:
     parser.add_argument("--target", type=Path, default=DATA / "heldout" / "dev.flac")
     parser.add_argument("--score", type=Path, default=DATA / "heldout" / "dev.mid")
     parser.add_argument("--rtf-seconds", type=float, default=10.0)
+    parser.add_argument("--baseline", action="store_true",
+                        help="also time the training as before issue 14's speed item (batch 16, "
+                             "one process) in the same run, and print the ratio")
     args = parser.parse_args()
     realtime_factors(args.rtf_seconds)
-    pipeline(args.babbling_s, args.target, args.score)
+    total = pipeline(args.babbling_s, args.target, args.score)
+    if args.baseline:
+        before = pipeline(args.babbling_s, args.target, args.score,
+                          "same pipeline, training as before (batch_size 16, fit_processes 1)",
+                          batch_size=16, fit_processes=1)
+        print(f"speed-up of the default pipeline over the old training in this run: "
+              f"{before / total:.2f}x")
 
 
 if __name__ == "__main__":

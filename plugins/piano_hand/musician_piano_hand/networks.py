@@ -119,8 +119,13 @@ def _reset(model: Any, seed: int) -> None:
 
 
 def setup_torch() -> None:
-    """Deterministic single-threaded torch (same seed, same weights, same metrics)."""
+    """Deterministic single-threaded torch (same seed, same weights, same metrics).
+
+    The networks train on the CPU, whose convolution, pooling and linear kernels are
+    deterministic single-threaded; ``torch.use_deterministic_algorithms`` (which imports
+    ``torch._inductor``: 1-3 s) is only switched on where a GPU could be used."""
     import torch
 
     torch.set_num_threads(1)
-    torch.use_deterministic_algorithms(True)
+    if torch.cuda.is_available() and not torch.are_deterministic_algorithms_enabled():
+        torch.use_deterministic_algorithms(True)
