@@ -1,7 +1,7 @@
 """Wall time of the piano hand's default run against the real robot's time, and the simulation's
 real-time factor next to raw ``mj_step`` of the same model.
 
-Run: ``.venv/bin/python benchmarks/bench_piano_hand.py [--babbling-s S] [--target FILE --score FILE]``
+Run: ``.venv/bin/python benchmarks/bench_piano_hand.py [--babbling-s S] [--target FILE --score FILE] [--baseline]``
 
 Prints, all measured in this run:
 
@@ -155,6 +155,12 @@ def main() -> None:
                              "one process) in the same run, and print the ratio")
     args = parser.parse_args()
     realtime_factors(args.rtf_seconds)
+    if args.baseline:  # imports and first calls paid before either is timed
+        import contextlib
+        import io
+
+        with contextlib.redirect_stdout(io.StringIO()):
+            pipeline(8.0, args.target, args.score, cv_folds=2)
     total = pipeline(args.babbling_s, args.target, args.score)
     if args.baseline:
         before = pipeline(args.babbling_s, args.target, args.score,
