@@ -29,7 +29,7 @@ from musician_piano_hand.learner import babbling_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "plugins/piano_hand/musician_piano_hand/data"
-SHORT = {"babbling_s": 24.0, "cv_folds": 3}
+SHORT = {"babbling_s": 24.0, "cv_folds": 3, "batch_size": 16}  # short babbling: small batches
 
 
 def make_world(config: PianoHandConfig) -> tuple[World, PianoKeyboard, HandActuator, TruthLog]:

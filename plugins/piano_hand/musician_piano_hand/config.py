@@ -196,7 +196,9 @@ class PianoHandConfig:
     batch_size: Annotated[int, Range(ge=1, le=4096)] = 64
     """Percepts per Adam step of both networks (16 before issue 14's speed item: 64 trains the
     CNN about twice and the MLP about four times as fast; on the dev set, seeds 0 and 1, the same
-    mean accuracies: notes 0.979 / 0.979, intensity 0.604 / 0.604, CV intensity 0.975 / 0.980)."""
+    mean accuracies: notes 0.979 / 0.979, intensity 0.604 / 0.604, CV intensity 0.975 / 0.980).
+    With short babbling (well under the default 120 s) use 16: 24 s of babbling at 64 leaves
+    the CNN 15 Adam steps and it hears notes at chance (CV 0.75 instead of 1.0)."""
     learning_rate: Annotated[float, Range(gt=0, le=1)] = 1e-3
     """Adam step of the CNN."""
     mlp_learning_rate: Annotated[float, Range(gt=0, le=1)] = 1e-2

@@ -33,4 +33,6 @@ def register_components(registrar) -> None:
     # the held-out test set (heldout.py), not M1-M3, on which the hearing was developed
     registrar.default_target(audio=DATA / "heldout" / "test.flac", score=DATA / "heldout" / "test.mid")
     registrar.longest_target(120.0)  # seconds: the test set lasts 42 s, M1 30 s
-    registrar.check_overrides({"babbling_s": 16.0, "cv_folds": 2, "augment_copies": 2})
+    # short babbling has few percepts: small batches keep enough Adam steps (see batch_size)
+    registrar.check_overrides({"babbling_s": 16.0, "cv_folds": 2, "augment_copies": 2,
+                               "batch_size": 16})
