@@ -193,12 +193,22 @@ class PianoHandConfig:
     # --- learning -----------------------------------------------------------------------------
     cnn_epochs: Annotated[int, Range(ge=1, le=1000)] = 5
     mlp_epochs: Annotated[int, Range(ge=1, le=10000)] = 20
-    batch_size: Annotated[int, Range(ge=1, le=4096)] = 16
+    batch_size: Annotated[int, Range(ge=1, le=4096)] = 64
+    """Percepts per Adam step of both networks (16 before issue 14's speed item: 64 trains the
+    CNN about twice and the MLP about four times as fast; on the dev set, seeds 0 and 1, the same
+    mean accuracies: notes 0.979 / 0.979, intensity 0.604 / 0.604, CV intensity 0.975 / 0.980).
+    With short babbling (well under the default 120 s) use 16: 24 s of babbling at 64 leaves
+    the CNN 15 Adam steps and it hears notes at chance (CV 0.75 instead of 1.0)."""
     learning_rate: Annotated[float, Range(gt=0, le=1)] = 1e-3
     """Adam step of the CNN."""
     mlp_learning_rate: Annotated[float, Range(gt=0, le=1)] = 1e-2
     """Adam step of the MLP (20 epochs of a few hundred percepts need a larger step)."""
     cv_folds: Annotated[int, Range(ge=2, le=20)] = 5
+    fit_processes: Annotated[int, Range(ge=1, le=64)] = 1
+    """Processes that train the cross-validation folds and the final networks side by side
+    (results do not depend on it; 1: one after another in the run's process). 1 by default:
+    on the shared 2-core machine (load 3-5) two processes were slower (15.5 / 16.4 s against
+    14.4 / 13.9 s per fit); on an idle multi-core machine more can pay."""
     augment_copies: Annotated[int, Range(ge=0, le=50)] = 3
     """Augmented copies of each babbling percept (random spectral tilt and colouring, noise)."""
     reference_percentile: Annotated[float, Range(ge=0, le=100)] = 75.0

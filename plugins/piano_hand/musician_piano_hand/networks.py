@@ -86,6 +86,20 @@ def train(model: Any, x: np.ndarray, y: np.ndarray, epochs: int, batch_size: int
     return model
 
 
+def weights(model: Any) -> dict[str, np.ndarray]:
+    """The model's parameters and buffers as numpy arrays (to send between processes)."""
+    return {k: v.detach().numpy().copy() for k, v in model.state_dict().items()}
+
+
+def load_weights(model: Any, arrays: dict[str, np.ndarray]) -> Any:
+    """Set the model's parameters and buffers from :func:`weights` (in evaluation mode)."""
+    import torch
+
+    model.load_state_dict({k: torch.from_numpy(v) for k, v in arrays.items()})
+    model.eval()
+    return model
+
+
 def predict(model: Any, x: np.ndarray) -> np.ndarray:
     """Softmax class probabilities (n x 4)."""
     import torch
@@ -105,8 +119,13 @@ def _reset(model: Any, seed: int) -> None:
 
 
 def setup_torch() -> None:
-    """Deterministic single-threaded torch (same seed, same weights, same metrics)."""
+    """Deterministic single-threaded torch (same seed, same weights, same metrics).
+
+    The networks train on the CPU, whose convolution, pooling and linear kernels are
+    deterministic single-threaded; ``torch.use_deterministic_algorithms`` (which imports
+    ``torch._inductor``: 1-3 s) is only switched on where a GPU could be used."""
     import torch
 
     torch.set_num_threads(1)
-    torch.use_deterministic_algorithms(True)
+    if torch.cuda.is_available() and not torch.are_deterministic_algorithms_enabled():
+        torch.use_deterministic_algorithms(True)
