@@ -18,18 +18,19 @@ The ``scripted`` baseline (the best open-loop strike of a small grid) is in
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from musician.errors import PluginError
+from musician.persist import load_model, save_model
 from musician.interfaces import RunContext
 from musician.types import Audio, Target
 
 from musician_xylophone_psyonic.config import PAPER_LEARNING_RATE, PAPER_TIMING_SCALE_S, XylophoneConfig
 from musician_xylophone_psyonic.learner import PPOLearner
+from musician_xylophone_psyonic.scripted import require_control
 
 PAPER_PRESET: dict[str, Any] = {"learning_rate": PAPER_LEARNING_RATE,
                                 "learning_rate_schedule": "constant",
@@ -90,21 +91,14 @@ class RandomStrikes(PPOLearner):
         """``random_strikes.json``: the seed of the actions."""
         if self.seed is None:
             raise PluginError("nothing to save", hint="run explore() first")
-        data = {"format": FORMAT, "control": self.config.control, "seed": self.seed}
-        (Path(directory) / MODEL_FILE).write_text(json.dumps(data), encoding="utf-8")
+        save_model(Path(directory) / MODEL_FILE, FORMAT,
+                   {"control": self.config.control, "seed": self.seed})
 
     def load(self, directory: Path) -> None:
         """Read :meth:`save`'s file; PluginError for a missing or foreign one."""
-        path = Path(directory) / MODEL_FILE
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-            if data.get("format") != FORMAT or data.get("control") != self.config.control:
-                raise ValueError(f"format {data.get('format')!r}, control {data.get('control')!r}")
-            self.seed = int(data["seed"])
-        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-            raise PluginError(f"{directory} holds no random xylophone baseline: "
-                              f"{exc}".splitlines()[0],
-                              hint="point to a run directory written by --learner random") from None
+        data = load_model(Path(directory) / MODEL_FILE, FORMAT, required=("control", "seed"))
+        require_control(data, self.config.control, directory)
+        self.seed = int(data["seed"])
 
     def act(self, obs: np.ndarray) -> Any:
         """A uniformly random action."""

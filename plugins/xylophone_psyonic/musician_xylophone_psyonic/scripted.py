@@ -13,7 +13,6 @@ the target, and keeps the best; evaluation, Twinkle and the metrics are those of
 from __future__ import annotations
 
 import itertools
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from musician.errors import PluginError
+from musician.persist import load_model, save_model
 from musician.interfaces import RunContext
 from musician.types import Audio, Target
 
@@ -29,6 +29,15 @@ from musician_xylophone_psyonic.learner import PPOLearner, play_episode
 
 FORMAT = "musician-xylophone-psyonic-scripted-1"
 MODEL_FILE = "scripted_strike.json"
+
+
+def require_control(data: dict[str, Any], control: str, directory: Path) -> None:
+    """PluginError unless a saved baseline ``data`` was made for ``control`` (its action space)."""
+    if data.get("control") != control:
+        raise PluginError(f"{directory} holds a baseline for control {data.get('control')!r}, "
+                          f"not {control!r}", hint="load a model made with the same control")
+
+
 THUMB_REST = THUMB_MOVES_DEG.index(0.0)
 WRIST_REST = WRIST_MOVES_RAD.index(0.0)
 
@@ -130,20 +139,18 @@ class ScriptedStrike(PPOLearner):
         """``scripted_strike.json``: the chosen candidate and its action sequence."""
         if not self.sequence:
             raise PluginError("no open-loop strike to save", hint="run explore() first")
-        data = {"format": FORMAT, "control": self.config.control,
-                "strike": asdict(self.strike) if self.strike else None,
-                "actions": self.sequence, "env_steps": self.env_steps}
-        (Path(directory) / MODEL_FILE).write_text(json.dumps(data), encoding="utf-8")
+        save_model(Path(directory) / MODEL_FILE, FORMAT,
+                   {"control": self.config.control,
+                    "strike": asdict(self.strike) if self.strike else None,
+                    "actions": self.sequence, "env_steps": self.env_steps})
 
     def load(self, directory: Path) -> None:
         """Read :meth:`save`'s file; PluginError for a missing or foreign one."""
-        path = Path(directory) / MODEL_FILE
+        data = load_model(Path(directory) / MODEL_FILE, FORMAT, required=("control", "actions"))
+        require_control(data, self.config.control, directory)
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-            if data.get("format") != FORMAT or data.get("control") != self.config.control:
-                raise ValueError(f"format {data.get('format')!r}, control {data.get('control')!r}")
             sequence = [[int(a) for a in step] for step in data["actions"]]
-        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        except (ValueError, TypeError) as exc:
             raise PluginError(f"{directory} holds no scripted xylophone strike: "
                               f"{exc}".splitlines()[0],
                               hint="point to a run directory written by --learner scripted") from None
