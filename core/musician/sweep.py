@@ -28,6 +28,7 @@ import secrets
 import shutil
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -329,6 +330,26 @@ def start_ray(workers: int, address: str | None = None) -> RayCluster:
 
 # ---- the sweep ---------------------------------------------------------------------------------
 
+class BackgroundCall(threading.Thread):
+    """``fn(*args)`` on a thread; :meth:`join_or_raise` re-raises what it raised."""
+
+    def __init__(self, fn: Callable[..., None], *args: Any) -> None:
+        super().__init__(daemon=True, name=f"musician-sweep-{getattr(fn, '__name__', 'task')}")
+        self.fn, self.args, self.error = fn, args, None
+
+    def run(self) -> None:
+        try:
+            self.fn(*self.args)
+        except BaseException as exc:  # handed to the joining thread
+            self.error = exc
+
+    def join_or_raise(self) -> None:
+        """Wait for the thread; raise its exception, if any, in the caller."""
+        self.join()
+        if self.error is not None:
+            raise self.error
+
+
 
 @dataclass
 class CellOutcome:
@@ -393,10 +414,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     outcome = SweepOutcome(spec, out_dir, cells, outcomes)
     if todo:
         log.info("%d of %d cells to run (%d finished earlier)", len(todo), len(cells), len(outcomes))
-        try:
-            _run_on_ray(spec, info, out_dir, todo, workers, address, outcome, report)
-        finally:
-            sweep_results.write_all(outcome)
+        _run_on_ray(spec, info, out_dir, todo, workers, address, outcome, report,
+                    prepare=sweep_results.prepare, write=sweep_results.write_all)
     else:
         log.info("all %d cells finished earlier; nothing to run", len(cells))
         sweep_results.write_all(outcome)
@@ -404,7 +423,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
 
 
 def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], workers: int,
-                address: str | None, outcome: SweepOutcome, report: Reporter | None) -> None:
+                address: str | None, outcome: SweepOutcome, report: Reporter | None,
+                prepare: Callable[[], None], write: Callable[[SweepOutcome], None]) -> None:
+    """Run ``todo`` on Ray, filling ``outcome``; ``prepare()`` runs beside the cells and
+    ``write(outcome)`` (the result files) beside the cluster's shut-down, even after Ctrl-C."""
     cluster = start_ray(workers, address)  # before this module imports ray (see start_ray)
     import ray
 
@@ -416,6 +438,7 @@ def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], wor
         pending = {task.remote(spec.plugin, c.learner, spec.base, c.overrides(), c.seed,
                                str(Path(c.target).resolve()) if c.target else "",
                                str(cells_dir / c.cell_id)): c for c in todo}
+        BackgroundCall(prepare).start()  # the driver is idle while cells run
         total = len(outcome.cells)
         try:
             while pending:
@@ -451,4 +474,9 @@ def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], wor
                 outcome.outcomes[cell.cell_id] = CellOutcome("interrupted", None, "interrupted")
             raise
     finally:
-        cluster.shutdown()
+        writing = BackgroundCall(write, outcome)  # the result files do not need Ray
+        writing.start()
+        try:
+            cluster.shutdown()
+        finally:
+            writing.join_or_raise()

@@ -246,6 +246,16 @@ def write_plots(plots_dir: Path, rows: list[Row], metrics: list[str],
     return written
 
 
+def prepare() -> None:
+    """Import what writing the results needs (scipy.stats, matplotlib's Agg pyplot: about 2 s),
+    so that a sweep can do it while its cells run instead of after the last one."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+    import scipy.stats  # noqa: F401
+
+
 def write_all(outcome: Any) -> None:
     """results.csv, summary.csv, comparisons.csv and plots/ of a sweep."""
     rows = collect_rows(outcome)
