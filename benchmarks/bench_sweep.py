@@ -42,8 +42,22 @@ def dispatch_gaps(out: Path, cells: list) -> list[float]:
     return [(b[0] - a[1]).total_seconds() for a, b in zip(times, times[1:])]
 
 
+def cell_span(out: Path, cells: list) -> tuple[float, float]:
+    """(first cell's start, last cell's end) as POSIX seconds, from the cells' meta.json."""
+    import datetime as dt
+
+    starts, ends = [], []
+    for c in cells:
+        meta = json.loads((out / "cells" / c.cell_id / "meta.json").read_text())
+        starts.append(dt.datetime.fromisoformat(meta["start_time"]).timestamp())
+        ends.append(dt.datetime.fromisoformat(meta["end_time"]).timestamp())
+    return min(starts), max(ends)
+
+
 def timed_sweep(spec: SweepSpec, out: Path, workers: int) -> tuple[float, float, list[float]]:
-    """(wall s, ray start-up s, the runner's wall_time_s of each cell)."""
+    """(wall s, ray start-up s, the runner's wall_time_s of each cell); prints where the wall
+    time went: before the first cell starts, the cells, after the last cell ends."""
+    begun = time.time()
     start = time.perf_counter()
     outcome = run_sweep(spec, out, workers=workers)
     wall = time.perf_counter() - start
@@ -51,6 +65,10 @@ def timed_sweep(spec: SweepSpec, out: Path, workers: int) -> tuple[float, float,
         raise SystemExit(f"cells failed: {[(k, o.error) for k, o in outcome.outcomes.items()]}")
     walls = [json.loads((out / "cells" / c.cell_id / "meta.json").read_text())["wall_time_s"]
              for c in outcome.cells]
+    first, last = cell_span(out, outcome.cells)
+    print(f"  {workers} worker(s): {first - begun:.1f} s before the first cell starts, "
+          f"{last - first:.1f} s of cells, {begun + wall - last:.1f} s after the last one ends "
+          f"(its report, the result files, Ray's shut-down); cells {min(walls):.1f}-{max(walls):.1f} s")
     return wall, outcome.ray_start_s or 0.0, walls
 
 
