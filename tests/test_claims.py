@@ -83,3 +83,16 @@ def test_every_built_in_plugin_ships_at_least_three_claims_with_a_baseline(plugi
     for c in claims.claims:
         assert c.paper_figure and c.where and c.metric
     assert set(claims.learners(list(info.learners), info.default_learner)) <= set(info.learners)
+
+
+def test_verify_takes_a_seed_count_or_seeds_as_sweep_takes_them():
+    from musician.verify import verify_seeds
+
+    assert verify_seeds(None, 5) == [0, 1, 2, 3, 4]  # the claims file's count
+    assert verify_seeds("3", 5) == [0, 1, 2]  # a count
+    assert verify_seeds("0-4", 5) == [0, 1, 2, 3, 4]  # as `musician sweep --seeds 0-4`
+    assert verify_seeds("5-9", 5) == [5, 6, 7, 8, 9]  # fresh seeds, e.g. for a re-check
+    assert verify_seeds("0,2,7", 5) == [0, 2, 7]
+    for bad, text in (("0", "at least 1"), ("4-1", "runs backwards"), ("five", "like 0-4")):
+        with pytest.raises(ConfigError, match=text):
+            verify_seeds(bad, 5)

@@ -221,8 +221,9 @@ def _run_sweep(spec: Any, out_dir: Path, workers: int, address: str | None, quie
 
 @main.command("verify")
 @click.option("--plugin", "plugin", required=True, help="Plugin whose paper's claims to check.")
-@click.option("--seeds", type=int, default=None, metavar="N",
-              help="Seeds 0..N-1 [default: the claims file's, usually 5].")
+@click.option("--seeds", default=None, metavar="N|0-4",
+              help="A count N (seeds 0..N-1), or seeds as sweep takes them (0-4, 0,2,5) "
+                   "[default: the claims file's count, usually 5].")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Verify directory [default: runs/<plugin>/verify/].")
 @click.option("--claims", "claims_path", type=click.Path(path_type=Path), default=None,
@@ -231,7 +232,7 @@ def _run_sweep(spec: Any, out_dir: Path, workers: int, address: str | None, quie
 @click.option("--markdown", is_flag=True, help="Also print the table as Markdown.")
 @_sweep_options
 @_handle_errors
-def verify_command(plugin: str, seeds: int | None, out_dir: Path | None, claims_path: Path | None,
+def verify_command(plugin: str, seeds: str | None, out_dir: Path | None, claims_path: Path | None,
                    strict: bool, markdown: bool, address: str | None, workers: int,
                    quiet: bool) -> None:
     """Run the sweep the plugin's claims.toml needs; one row per claim: holds, fails or

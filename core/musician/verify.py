@@ -38,21 +38,35 @@ def _set_string(value: Any) -> str:
     return str(value)
 
 
-def verify_spec(plugin: str, info: Any, claims: ClaimsFile, seeds: int | None) -> SweepSpec:
-    """The sweep the claims need: their learners, seeds 0..n-1, the claims' overrides (scalar
-    ones as one-valued grid keys, so that they name the cells)."""
-    n = seeds if seeds is not None else claims.seeds
-    if n < 1:
-        raise ConfigError(f"--seeds must be at least 1, got {n}")
+def verify_seeds(text: str | int | None, default: int) -> list[int]:
+    """``--seeds`` of ``musician verify``: a count ``N`` (seeds 0..N-1), or seeds as
+    ``musician sweep`` takes them (``0-4``, ``0,2,5``); None gives seeds 0..default-1."""
+    from musician.sweep import parse_seeds
+
+    if text is None:
+        text = default
+    if isinstance(text, int) or str(text).strip().isdigit():
+        n = int(text)
+        if n < 1:
+            raise ConfigError(f"--seeds must be at least 1, got {n}")
+        return list(range(n))
+    return parse_seeds(str(text))
+
+
+def verify_spec(plugin: str, info: Any, claims: ClaimsFile,
+                seeds: str | int | None) -> SweepSpec:
+    """The sweep the claims need: their learners, the seeds (see :func:`verify_seeds`), the
+    claims' overrides (scalar ones as one-valued grid keys, so that they name the cells)."""
+    seed_list = verify_seeds(seeds, claims.seeds)
     scalars = {k: [_set_string(v)] for k, v in claims.sets.items()
                if isinstance(v, (bool, int, float, str))}
     others = {k: v for k, v in claims.sets.items() if k not in scalars}
     return SweepSpec(plugin, claims.learners(list(info.learners), info.default_learner),
-                     list(range(n)), scalars, [""], others)
+                     seed_list, scalars, [""], others)
 
 
 def verify(plugin: str, out_dir: Path, run_sweep: Callable[[SweepSpec, Path], Any],
-           seeds: int | None = None, claims_path: Path | None = None,
+           seeds: str | int | None = None, claims_path: Path | None = None,
            registry: Any = None) -> Verification:
     """Read the plugin's claims, run their sweep with ``run_sweep(spec, out_dir)``, judge each
     claim and write ``out_dir/claims.json``."""
