@@ -159,7 +159,27 @@ class GuzhengInstrument(Instrument):
         self._busy: set[int] = set()
 
     def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
-        """Strings at rest, no contact history."""
+        """Strings at rest, no contact history, and no spring force left pending on a string.
+
+        :meth:`listen` sets the strings' spring forces as PyBullet joint torques after each step,
+        to act in the next one. PyBullet adds such torques up until the next step and neither
+        ``restoreState`` nor a zero torque clears them, so the forces set after a take's last
+        step acted in the first step of the next take, on strings at rest: a string pressed at
+        the end of one take (a guarded pluck that halted against a neighbour, about 7 N) was
+        kicked to 0.3 m/s in the next and met the plectrum two string spacings aside (a 122 N
+        contact spike and a wrong note, found by replaying a verify run's plucks in order).
+        Here the pending forces are cancelled by their opposites."""
+        pending = getattr(self, "_pending", None)
+        if pending:
+            import pybullet as p
+
+            uid = self._uid.get(backend.native)
+            if uid is not None:
+                joints = sorted(pending)
+                p.setJointMotorControlArray(uid, joints, p.TORQUE_CONTROL,
+                                            forces=[-pending[j] for j in joints],
+                                            physicsClientId=backend.native)
+        self._pending: dict[int, float] = {}
         self._reset_state()
 
     def listen(self, backend: PhysicsBackend) -> Sequence[Excitation]:
@@ -171,6 +191,7 @@ class GuzhengInstrument(Instrument):
         uid = self._uid[client]
         points = p.getContactPoints(bodyA=uid, physicsClientId=client)
         if not points and not self._busy:
+            self._pending = {}
             return ()
         touching: set[int] = set()
         for point in points:
@@ -212,6 +233,7 @@ class GuzhengInstrument(Instrument):
             if j in touching or self._active[j] or abs(q) > 1e-6 or abs(qd) > 1e-5:
                 still_busy.add(j)
         p.setJointMotorControlArray(uid, joints, p.TORQUE_CONTROL, forces=forces, physicsClientId=client)
+        self._pending = dict(zip(joints, forces))  # they act in the next step (see reset)
         self._busy = still_busy
         return out
 
