@@ -50,6 +50,10 @@ FADE_S = 0.5
 """A tone is synthesised for 3 s and faded out over its last half second (a cut would click)."""
 GAIN = 40.0
 """Bridge-force to full-scale gain of the contact microphone."""
+DAMPED_TAU_S = 0.02
+"""Decay time constant (s) of a ringing string once something rests on it (the plectrum of a
+new pluck of the same string, or a touch that damps it): the contact takes the vibration's energy
+within tens of milliseconds (assumption; a guzheng player stops a string the same way)."""
 
 
 def string_radius_m(index: int) -> float:
@@ -157,6 +161,8 @@ class GuzhengInstrument(Instrument):
         self._max_q = np.zeros(n)
         self._active = np.zeros(n, bool)
         self._busy: set[int] = set()
+        self._touches: list[tuple[float, int]] = []
+        """``(time s, string)`` where a contact with a string began (in the backend's time)."""
 
     def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
         """Strings at rest, no contact history, and no spring force left pending on a string.
@@ -211,6 +217,8 @@ class GuzhengInstrument(Instrument):
         still_busy: set[int] = set()
         for j, (q, qd, _, _) in zip(joints, states):
             if j in touching:
+                if self._since_contact[j] > RELEASE_STEPS:  # a new contact: it damps the string
+                    self._touches.append((now, j))
                 self._since_contact[j] = 0
                 self._last_contact_q[j] = q
                 self._active[j] = True
@@ -237,6 +245,19 @@ class GuzhengInstrument(Instrument):
         self._busy = still_busy
         return out
 
+    def finish(self, backend: PhysicsBackend) -> Sequence[Excitation]:
+        """Nothing in progress; notes when the take ended (to place its touches in time)."""
+        self._take_end_s = float(backend.time_s)
+        return ()
+
+    def _damped_at(self, ex: Excitation, touches: list[tuple[float, int]]) -> float | None:
+        """When the tone of ``ex`` stops ringing freely (s, take time): its ``release_s``, or the
+        first new contact with its string after its release (a re-pluck or a damping touch)."""
+        index = self._midi_index.get(int(ex.element))
+        later = [t for t, j in touches if j == index and t > ex.time_s + 1e-9]
+        candidates = ([ex.release_s] if ex.release_s is not None else []) + later[:1]
+        return min(candidates) if candidates else None
+
     def truth(self) -> Mapping[str, Any]:
         """The true (displaced) string geometry."""
         return self._truth
@@ -251,6 +272,9 @@ class GuzhengInstrument(Instrument):
         sr = self.sample_rate
         n_total = int(round(duration_s * sr))
         y = np.zeros(n_total, np.float64)
+        start_s = getattr(self, "_take_end_s", duration_s) - duration_s  # the take's start
+        touches = [(t - start_s, j) for t, j in self._touches]
+        self._touches = []
         for ex in excitations:
             index = self._midi_index.get(int(ex.element))
             if index is None:
@@ -264,6 +288,10 @@ class GuzhengInstrument(Instrument):
             fade = min(m, int(FADE_S * sr))  # no click where the synthesised tone is cut off
             if m == int(3.0 * sr) and fade > 0:
                 tone[-fade:] *= 0.5 * (1.0 + np.cos(np.linspace(0.0, np.pi, fade)))
+            damped = self._damped_at(ex, touches)
+            if damped is not None and damped < ex.time_s + m / sr:
+                k = max(0, int(round((damped - ex.time_s) * sr)))
+                tone[k:] *= np.exp(-np.arange(m - k) / (DAMPED_TAU_S * sr))
             y[start:start + m] += tone
         out = y.copy()
         for f, q, g in BODY_MODES:

@@ -376,13 +376,18 @@ class KukaPlectrum(Actuator):
             p.resetJointState(uid, j, 0.0, 0.0, physicsClientId=client)
         self._plan = {"key": np.asarray(command, float).tobytes(), "times": times, "q": q_phys_a,
                       "offset": q_phys_a - q_nom_a, "duration": duration, "guard": cmd.guard_n,
-                      "halt": None, "t": 0.0}
+                      "halt": None, "t": 0.0, "elapsed": 0.0}
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
         """Joint targets along the planned path (the first call places the arm at its start)."""
         key = np.asarray(command, float).tobytes()
-        if self._plan is None or self._plan["key"] != key or elapsed_s <= 1e-9:
+        # a new command, or the same command again (its elapsed time starts over): plan it and
+        # place the arm at its start; the same command again used to follow the old plan from
+        # wherever the arm was, and the servo dragged the plectrum through the strings
+        if (self._plan is None or self._plan["key"] != key or elapsed_s <= 1e-9
+                or elapsed_s < self._plan["elapsed"]):
             self._prepare(command, backend)
+        self._plan["elapsed"] = elapsed_s
         import pybullet as p
 
         plan = self._plan
