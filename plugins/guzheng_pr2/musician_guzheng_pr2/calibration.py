@@ -5,7 +5,9 @@ direction (by about the deflection offset, plus the unsensed backlash that pulls
 its motion) and a little above or below it. The robot cannot measure this offset directly; it
 learns it from the self-consistency of its own validated onsets:
 
-    lateral_i = L0_s + L1_s t_i + dir_i (a + b (delta_y_i - DELTA_REF_M))
+    lateral_i = L0_s + L1_s t_i + dir_i (a + b (delta_y_i - DELTA_REF_M)
+                                         + e (delta_z_i - DELTA_Z_REF_M) + f (rho_i - RHO_REF_RAD)
+                                         + g (rho_i - RHO_REF_RAD)^2)
     height_i  = H0_s + H1_s t_i + dir_i c
 
 where ``t``, ``lateral`` and ``height`` are the sensed tip at the release in the frame of the
@@ -13,7 +15,12 @@ robot's prior (kinesthetic) model of string ``s`` (along, across, up), ``dir`` i
 -1 outwards, and ``(L0_s, L1_s, H0_s, H1_s)`` place each string's line. The shared ``a, b, c`` are
 what makes inward and outward onsets, at any deflection, fall on one line; they are estimated by
 ridge-regularised linear least squares towards the nominal primitive (``a = DELTA_REF_M, b = 1,
-c = 0``: the tip is at the waypoint, ``delta_y`` past the string). Only ``a + a`` (the in/out gap) is
+c = 0``: the tip is at the waypoint, ``delta_y`` past the string). ``e, f, g`` say how the release
+point moves with the waypoint's height and angle (a steep or deep waypoint lets the string slip
+off earlier or later; prior 0): the geometry stage's fixed waypoint leaves them at the prior, and
+they are learnt once AVPE's plucks vary ``delta_z`` and ``rho`` (the learner refits after every
+validated AVPE onset and projects each onset with the calibration of the onsets before it). Only
+``a + a`` (the in/out gap) is
 observable, so the string is assumed midway between the two (a symmetric release). No constant
 is taken from the simulator; :func:`fit_calibration` is the whole procedure, run by the learner
 after every geometry pluck.
@@ -27,8 +34,15 @@ import numpy as np
 
 DELTA_REF_M = 0.006
 """Deflection offset about which the slope ``b`` is taken (the geometry stage's default)."""
+DELTA_Z_REF_M = -0.002
+"""Waypoint height about which ``e`` is taken (the geometry stage's default ``delta_z_m``)."""
+RHO_REF_RAD = 0.9
+"""Waypoint angle about which ``f`` and ``g`` are taken (the geometry stage's default ``rho_rad``)."""
 PRIOR_STD = (0.01, 0.5, 0.005)
 """Prior standard deviations of ``a`` (m), ``b`` (1) and ``c`` (m) about the nominal primitive."""
+SHAPE_PRIOR_STD = (0.5, 0.005, 0.005)
+"""Prior standard deviations of ``e`` (1), ``f`` (m/rad) and ``g`` (m/rad^2) about 0 (assumption:
+a few millimetres over the explored ``delta_z`` and ``rho``, as the release geometry allows)."""
 ONSET_STD_M = 0.001
 """Expected scatter of one onset about its line (m), which weighs the data against the prior."""
 MIN_ONSETS = 4
@@ -45,20 +59,31 @@ class ProjectionCalibration:
     """Growth of that offset per metre of deflection offset."""
     c_m: float = 0.0
     """Height of the tip above the string's axis times the direction (half the in/out gap)."""
+    e: float = 0.0
+    """Growth of the lateral offset per metre of waypoint height ``delta_z``."""
+    f_m: float = 0.0
+    """Growth of the lateral offset per radian of waypoint angle ``rho`` (m/rad)."""
+    g_m: float = 0.0
+    """Curvature of the lateral offset in ``rho`` (m/rad^2)."""
 
-    def offset(self, direction: int, delta_y_m: float, n: np.ndarray, w: np.ndarray) -> np.ndarray:
+    def offset(self, direction: int, delta_y_m: float, n: np.ndarray, w: np.ndarray,
+               delta_z_m: float = DELTA_Z_REF_M, rho_rad: float = RHO_REF_RAD) -> np.ndarray:
         """Vector from the string's projected point to the sensed tip (m)."""
-        lateral = self.a_m + self.b * (float(delta_y_m) - DELTA_REF_M)
+        r = float(rho_rad) - RHO_REF_RAD
+        lateral = (self.a_m + self.b * (float(delta_y_m) - DELTA_REF_M)
+                   + self.e * (float(delta_z_m) - DELTA_Z_REF_M) + self.f_m * r + self.g_m * r * r)
         return direction * (lateral * np.asarray(n, float) + self.c_m * np.asarray(w, float))
 
     def project(self, tip_m: np.ndarray, direction: int, delta_y_m: float, n: np.ndarray,
-                w: np.ndarray) -> np.ndarray:
+                w: np.ndarray, delta_z_m: float = DELTA_Z_REF_M,
+                rho_rad: float = RHO_REF_RAD) -> np.ndarray:
         """The onset's point on the string at rest."""
-        return np.asarray(tip_m, float) - self.offset(direction, delta_y_m, n, w)
+        return np.asarray(tip_m, float) - self.offset(direction, delta_y_m, n, w, delta_z_m, rho_rad)
 
     def to_dict(self) -> dict:
         """Plain JSON values."""
-        return {"a_m": self.a_m, "b": self.b, "c_m": self.c_m}
+        return {"a_m": self.a_m, "b": self.b, "c_m": self.c_m, "e": self.e, "f_m": self.f_m,
+                "g_m": self.g_m}
 
 
 def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],
@@ -66,22 +91,24 @@ def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],
                     ) -> ProjectionCalibration:
     """Least-squares calibration from validated onsets.
 
-    ``samples``: ``(string, direction, delta_y m, sensed tip m)`` per onset; ``frames``: per
-    string the prior frame ``(head, u along, n across, w up)``."""
-    samples = [s for s in samples if s[0] in frames]
+    ``samples``: ``(string, direction, delta_y m, sensed tip m[, delta_z m, rho rad])`` per
+    onset (without the last two: the geometry stage's waypoint); ``frames``: per string the prior
+    frame ``(head, u along, n across, w up)``."""
+    samples = [tuple(s) + (DELTA_Z_REF_M, RHO_REF_RAD)[len(s) - 4:] for s in samples if s[0] in frames]
     if len(samples) < MIN_ONSETS:
         return ProjectionCalibration()
-    strings = sorted({s for s, _, _, _ in samples})
+    strings = sorted({s[0] for s in samples})
     col = {s: k for k, s in enumerate(strings)}
     n_s = len(strings)
     rows_lat, y_lat, rows_h, y_h = [], [], [], []
-    for s, direction, dy, tip in samples:
+    for s, direction, dy, tip, dz, rho in samples:
         head, u, n, w = frames[s]
         d = np.asarray(tip, float) - head
         t = float(d @ u)
-        r = np.zeros(2 * n_s + 2)
+        r = np.zeros(2 * n_s + 5)
         r[2 * col[s]], r[2 * col[s] + 1] = 1.0, t
-        r[-2], r[-1] = direction, direction * (dy - DELTA_REF_M)
+        dr = rho - RHO_REF_RAD
+        r[-5:] = direction * np.array([1.0, dy - DELTA_REF_M, dz - DELTA_Z_REF_M, dr, dr * dr])
         rows_lat.append(r)
         y_lat.append(float(d @ n))
         rh = np.zeros(2 * n_s + 1)
@@ -89,9 +116,11 @@ def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],
         rh[-1] = direction
         rows_h.append(rh)
         y_h.append(float(d @ w))
-    a, b = _ridge(np.array(rows_lat), np.array(y_lat), {-2: (DELTA_REF_M, PRIOR_STD[0]), -1: (1.0, PRIOR_STD[1])})
+    a, b, e, f, g = _ridge(np.array(rows_lat), np.array(y_lat), {
+        -5: (DELTA_REF_M, PRIOR_STD[0]), -4: (1.0, PRIOR_STD[1]), -3: (0.0, SHAPE_PRIOR_STD[0]),
+        -2: (0.0, SHAPE_PRIOR_STD[1]), -1: (0.0, SHAPE_PRIOR_STD[2])})
     (c,) = _ridge(np.array(rows_h), np.array(y_h), {-1: (0.0, PRIOR_STD[2])})
-    return ProjectionCalibration(float(a), float(b), float(c))
+    return ProjectionCalibration(float(a), float(b), float(c), float(e), float(f), float(g))
 
 
 def _ridge(A: np.ndarray, y: np.ndarray, priors: dict[int, tuple[float, float]]) -> list[float]:

@@ -281,7 +281,8 @@ class GuzhengLearner(Learner):
         projection = tip = None
         if outcome.note is not None and outcome.n_onsets == 1 and outcome.tactile_index is not None:
             tip = self.kinematics.tip_m(self._joints_at(take, outcome.tactile_index))
-            projection = self._project(cmd.string, cmd.direction, cmd.delta_y_m, tip).tolist()
+            projection = self._project(cmd.string, cmd.direction, cmd.delta_y_m, tip,
+                                       cmd.delta_z_m, cmd.rho_rad).tolist()
             tip = np.round(tip, 6).tolist()
         pressure = np.asarray(take.sensors.get("pressure", [1.0]), float)
         return {"phase": phase, "string": cmd.string, "direction": cmd.direction, "eta": cmd.eta,
@@ -308,23 +309,31 @@ class GuzhengLearner(Learner):
         head, u, n, w, _ = self.actuator.string_frame(s)
         return head, u, n, w
 
-    def _project(self, s: int, direction: int, delta_y_m: float, tip: np.ndarray) -> np.ndarray:
+    def _project(self, s: int, direction: int, delta_y_m: float, tip: np.ndarray,
+                 delta_z_m: float, rho_rad: float) -> np.ndarray:
         """The sensed tip at a release projected onto the string at rest (current calibration)."""
         _, _, n, w = self._frame(s)
-        return self.calibration.project(tip, direction, delta_y_m, n, w)
+        return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad)
 
-    def _recalibrate(self, records: list[dict]) -> None:
-        """Refit the projection calibration from the validated geometry onsets in ``records``
-        (:func:`~musician_guzheng_pr2.calibration.fit_calibration`) and re-project every onset
-        of ``records`` with it (in memory; the database keeps what was known at the time)."""
-        samples = [(int(r["string"]), int(r["direction"]), float(r["delta_y"]), np.asarray(r["tip"]))
+    def _fit_calibration(self, records: list[dict]) -> None:
+        """Refit the projection calibration from the validated onsets in ``records``
+        (:func:`~musician_guzheng_pr2.calibration.fit_calibration`)."""
+        samples = [(int(r["string"]), int(r["direction"]), float(r["delta_y"]), np.asarray(r["tip"]),
+                    float(r["delta_z"]), float(r["rho"]))
                    for r in records if r.get("tip") is not None and r["valid"] > 0]
         frames = {i: self._frame(i) for i in self.explored}
         self.calibration = fit_calibration(samples, frames)
+
+    def _recalibrate(self, records: list[dict]) -> None:
+        """Refit the projection calibration from the validated geometry onsets in ``records``
+        and re-project every onset of ``records`` with it (in memory; the database keeps what was
+        known at the time)."""
+        self._fit_calibration(records)
         for r in records:
             if r.get("tip") is not None:
                 r["projection"] = self._project(int(r["string"]), int(r["direction"]),
-                                                float(r["delta_y"]), np.asarray(r["tip"])).tolist()
+                                                float(r["delta_y"]), np.asarray(r["tip"]),
+                                                float(r["delta_z"]), float(r["rho"])).tolist()
 
     @staticmethod
     def _joints_at(take: Take, index: float) -> np.ndarray:
@@ -481,6 +490,10 @@ class GuzhengLearner(Learner):
                   for i in self.explored}
         done = sum(1 for r in db.records if r["phase"] == "avpe")
         previous = [r for r in db.records if r["phase"] == "avpe"]
+        # AVPE's plucks vary delta_z and rho: their validated onsets teach the calibration how the
+        # release point moves with them; each onset is projected with the onsets before it
+        self._calibration_records = [r for r in db.records if r["phase"] in phases]
+        self._fit_calibration(self._calibration_records)
         current = self.frozen[previous[-1]["string"] if previous else self.explored[0]][0]
         while done < c.avpe_plucks:
             rng = np.random.default_rng([self._seed, 5, len(db.records)])
@@ -518,6 +531,9 @@ class GuzhengLearner(Learner):
         eta, dy, dz, rho = self.next_pluck(v, d, rng)
         c = self.config
         rec = self._pluck(world, db, PluckCommand(s, direction, eta, dy, dz, rho), phase)
+        if rec.get("tip") is not None and rec["valid"] > 0:
+            self._calibration_records.append(rec)
+            self._fit_calibration(self._calibration_records)
         observe_pluck(c, v, d, rec)
         if rec.get("peak_force_n") is not None:
             force.add(normalise_record(rec, c), rec["delta_y"], rec["peak_force_n"])
