@@ -288,8 +288,11 @@ class PPOLearner(Learner):
                     callbacks.append(selector.callback())
                 callbacks.append(resume.callback(env, self.log, selector))  # after the trial
                 if remaining > 0:
-                    model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
-                                reset_num_timesteps=int(model.num_timesteps) == 0)
+                    from musician_xylophone_psyonic.fast_torch import unchecked_distributions
+
+                    with unchecked_distributions():
+                        model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
+                                    reset_num_timesteps=int(model.num_timesteps) == 0)
             if selector.history:  # the last policy against the best checkpoint
                 selector.consider(model.policy, int(model.num_timesteps))
                 selector.restore_best(model.policy)
