@@ -239,6 +239,13 @@ class XylophoneConfig:
     """How many notes of the melody to play (14: the first two phrases)."""
     note_interval_s: Annotated[float, Range(gt=0, le=60)] = 2.0
     """One note every 2 s (V-D)."""
+    repertoire_peaks: Annotated[tuple[float, ...], Range(gt=0, le=0.95, min_items=1, max_items=8)] = (
+        0.3, 0.45, 0.6)
+    """Learners ``repertoire`` / ``repertoire_scripted``: the loudness levels of the strike
+    repertoire, as the peak amplitude (full scale 1) of each level's reference strike (the
+    plugin's human reference scaled to it); one strike is learnt per level. Magnitudes: the
+    human recordings' own levels (``amp03``, ``amp045``, ``amp06`` of the paper's and the dev
+    recordings), inside the real robot's achievable peaks (0.10-0.77, robot calibration)."""
 
     def __post_init__(self) -> None:
         if self.control not in ("thumb", "thumb_wrist"):

@@ -94,6 +94,15 @@ class StrikeEvaluator(Evaluator):
         count = max(1, len(y) // n)
         return [self._episode(y[i * n:(i + 1) * n]) for i in range(count)]
 
+    def reference_samples(self, inputs: EvaluationInputs) -> np.ndarray:
+        """The target recording; for a score without one (a melody for the repertoire), the
+        plugin's default reference of the control."""
+        if inputs.target.audio is not None:
+            return np.asarray(inputs.target.audio.samples, np.float64)
+        from musician_xylophone_psyonic.env import DEFAULT_TARGETS, read_reference
+
+        return read_reference(DEFAULT_TARGETS[self.config.control], self.config.sample_rate)
+
     def score_strikes(self, score: Any, heard: Strikes) -> Strikes:
         """The true score's strikes within one episode: its onsets (s), with the peak amplitudes
         heard in the reference (same index), else the note's velocity / 127."""
@@ -106,9 +115,7 @@ class StrikeEvaluator(Evaluator):
         """The metrics over all evaluation episodes, against the strikes of the true score
         (``--score``) when one is given, else against those heard in the reference audio."""
         sr = self.config.sample_rate
-        if inputs.target.audio is None:
-            raise ValueError("the xylophone evaluator needs the reference audio")
-        ref_y = self._episode(inputs.target.audio.samples)
+        ref_y = self._episode(self.reference_samples(inputs))
         ref = detect_strikes(ref_y, sr, self.config)
         if inputs.score is not None:
             ref = self.score_strikes(inputs.score, ref)
@@ -167,7 +174,7 @@ class StrikeEvaluator(Evaluator):
                                              self.config, weights=weights,
                                              checkpoints=checkpoints))
         sr = self.config.sample_rate
-        ref_y = self._episode(inputs.target.audio.samples)
+        ref_y = self._episode(self.reference_samples(inputs))
         learned = self.episodes(inputs)[0]
         t = np.arange(len(ref_y)) / sr
         fig, ax = plt.subplots(figsize=(8, 3.2))

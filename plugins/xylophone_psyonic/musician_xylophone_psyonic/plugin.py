@@ -17,6 +17,7 @@ from musician_xylophone_psyonic.evaluator import StrikeEvaluator
 from musician_xylophone_psyonic.instrument import Xylophone
 from musician_xylophone_psyonic.learner import PPOLearner
 from musician_xylophone_psyonic.percepts import StrikePercepts
+from musician_xylophone_psyonic.repertoire import ScriptedRepertoire, StrikeRepertoire
 from musician_xylophone_psyonic.robot import PsyonicArm
 from musician_xylophone_psyonic.scripted import ScriptedStrike
 
@@ -44,6 +45,8 @@ def register_components(registrar) -> None:
     registrar.learner(RandomStrikes, name="random")
     registrar.learner(PaperPPO, name="ppo_paper")
     registrar.learner(AuthorsPPO, name="ppo_authors")
+    registrar.learner(StrikeRepertoire, name="repertoire")
+    registrar.learner(ScriptedRepertoire, name="repertoire_scripted")
     registrar.evaluator(StrikeEvaluator)
     registrar.uses_backend("mujoco")
     registrar.requires("torch", "stable_baselines3", "threadpoolctl", "python_speech_features")  # imported at run time (see musician.extras)
