@@ -8,7 +8,8 @@ Prints, measured in the same run:
 3. environment steps/s with the audio reward (step-wise synthesis, Eq. 3-8);
 4. milliseconds per 2-s episode with every reward (Eq. 3-8), the target being <= 40 ms;
 5. a short PPO training (``--short-steps``, 9000 by default) with one environment and with
-   ``n_envs`` = 2 worker processes, and their ratio (both cores against one);
+   ``n_envs`` = 2 worker processes, and their ratio (both cores against one); and one PPO
+   update with torch's distribution checks and without them (as the learner trains);
 6. the wall time of a pipeline run (training, checkpoint trials, evaluation episodes, Twinkle)
    against the real robot's time for the same episodes (2 s of audio each plus ``reset_s`` of
    reset), the target for the default run being <= 150 s. ``--default-run`` runs the default
@@ -92,6 +93,42 @@ def training_wall_s(n_envs: int, steps: int) -> float:
         start = time.perf_counter()
         learner.explore(world, Target(target, ()), ctx)
         return time.perf_counter() - start
+
+
+def update_seconds(repeats: int = 4) -> tuple[float, float]:
+    """Median wall seconds of one PPO update (Table III: 20 epochs x 10 minibatches of 100 on
+    1000 steps) with torch's distribution argument checks and without them (what the learner
+    trains with, :mod:`~musician_xylophone_psyonic.fast_torch`), alternating in this process on
+    the same rollout, one thread."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
+
+    from musician_xylophone_psyonic.config import XylophoneConfig
+    from musician_xylophone_psyonic.env import XylophoneEnv
+
+    torch.set_num_threads(1)
+    config = XylophoneConfig()
+    env = XylophoneEnv("thumb_wrist")
+    arch = list(config.net_arch)
+    model = PPO("MlpPolicy", env, n_steps=config.n_steps, batch_size=config.batch_size,
+                n_epochs=config.n_epochs, learning_rate=config.learning_rate,
+                policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "activation_fn": torch.nn.Tanh},
+                seed=0, device="cpu", verbose=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    model.learn(total_timesteps=config.n_steps)  # one rollout (and one update) to train on
+    times: dict[bool, list[float]] = {True: [], False: []}
+    try:
+        for k in range(2 * repeats):
+            checks = k % 2 == 0
+            torch.distributions.Distribution.set_default_validate_args(checks)
+            start = time.perf_counter()
+            model.train()
+            times[checks].append(time.perf_counter() - start)
+    finally:
+        torch.distributions.Distribution.set_default_validate_args(__debug__)
+        env.close()
+    return float(np.median(times[True])), float(np.median(times[False]))
 
 
 def default_run(out: Path) -> Path:
@@ -189,6 +226,9 @@ def main() -> int:
     two = training_wall_s(2, args.short_steps)
     print(f"PPO {args.short_steps} steps:        {one:8.1f} s with 1 env, {two:.1f} s with 2 worker "
           f"processes ({one / two:.2f} x)")
+    checked, unchecked = update_seconds()
+    print(f"one PPO update (20 x 10 x 100): {checked:.2f} s with torch's distribution checks, "
+          f"{unchecked:.2f} s without (the learner's; {checked / unchecked:.2f} x)")
     run_dir = args.run_dir
     if args.default_run:
         import tempfile
