@@ -46,11 +46,14 @@ def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
 def test_the_piano_hand_hears_its_piano_itself_and_other_melodies_with_the_core():
     from musician.audio_io import read_audio
     from musician_piano_hand.ears import own_ears_hear
-    from musician_piano_hand.instrument import KEY_PITCHES
+    from musician_piano_hand.config import PianoHandConfig
+    from musician_piano_hand.keyboard import parse_keys
+
+    keys = parse_keys(PianoHandConfig().keys)
 
     steinway = Path(__file__).parents[1] / "plugins" / "piano_hand" / "musician_piano_hand" / "data"
-    assert own_ears_hear(read_audio(steinway / "m3.flac"), KEY_PITCHES)  # on its keys C3-F3
-    assert not own_ears_hear(read_audio(FIXTURES / "piano_e4_g4.flac"), KEY_PITCHES)  # E4, G4
+    assert own_ears_hear(read_audio(steinway / "m3.flac"), keys)  # on its keys C3-F3
+    assert not own_ears_hear(read_audio(FIXTURES / "piano_e4_g4.flac"), keys)  # E4, G4
 
 
 def test_guzheng_dynamics_follow_heard_loudness_else_velocity():

@@ -16,7 +16,8 @@ from musician.world import World
 from musician_backends.mujoco_backend import MujocoBackend
 from musician_piano_hand.actuator import HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
-from musician_piano_hand.instrument import PianoKeyboard, key_joint, KEY_PITCHES
+from musician_piano_hand.instrument import PianoKeyboard, key_joint
+from musician_piano_hand.keyboard import parse_keys
 from musician_piano_hand.joint_reader import JointReader
 from musician_piano_hand.learner import PlayByEar
 from musician_piano_hand.percepts import HandListener
@@ -27,7 +28,7 @@ def test_joint_reader_reads_what_the_backend_reports_while_keys_move():
     keyboard, hand = PianoKeyboard(config), HandActuator(config)
     backend = MujocoBackend()
     World(backend, keyboard, hand, seed=0, timestep_s=config.timestep_s)
-    joints = [key_joint(p) for p in KEY_PITCHES][::-1]  # any order
+    joints = [key_joint(p) for p in parse_keys(PianoHandConfig().keys)][::-1]  # any order
     reader = JointReader(backend, joints)
     backend.set_controls({"motor0": 1.0, "motor2": 0.6})
     moved = 0.0

@@ -42,6 +42,7 @@ from musician_piano_hand.hardware import (
 )
 from musician_piano_hand.instrument import key_y_m
 from musician_piano_hand.joint_reader import JointReader
+from musician_piano_hand import rail
 
 N_FINGERS = 4
 MOTORS = tuple(f"motor{i}" for i in range(N_FINGERS))
@@ -58,11 +59,19 @@ PIP_MAX_RAD = 0.5
 
 @dataclass(frozen=True)
 class Press:
-    """One babbling action: finger ``finger`` (0-3) runs profile ``profile`` (0-3) at ``level``."""
+    """One babbling action: finger ``finger`` (0-3) runs profile ``profile`` (0-3) at ``level``;
+    on the rail (rail.py) with the hand held at ``position`` over key ``key`` (index)."""
 
     finger: int
     profile: int
     level: float
+    position: Any = None
+    key: int | None = None
+
+    @property
+    def key_index(self) -> int:
+        """The key (note class) the press sounds: ``key``, or the paper's finger i over key i."""
+        return self.finger if self.key is None else self.key
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +80,8 @@ class ActivationSequence:
 
     values: np.ndarray
     period_s: float
+    rail: np.ndarray | None = None
+    """With the rail: the carriage's reference (frames x 3: y, x, z in metres, rail.py)."""
 
     @property
     def duration_s(self) -> float:
@@ -108,6 +119,9 @@ class HandActuator(Actuator):
         self._gains: Any = None
         self._press_scalars: Any = None
         self._reader: JointReader | None = None
+        self.rail = rail.has_rail(config)
+        """Whether the hand rides the rail (more keys than its fingers cover, rail.py)."""
+        self._rail_ref = rail.axes_m(rail.home(config), config) if self.rail else None
 
     @property
     def action_space(self):
@@ -155,8 +169,12 @@ class HandActuator(Actuator):
                           f'dynprm="{c.motor_time_constant_s}"/>')
         palm = ('<geom name="palm" type="box" pos="0.05 0 0.05" size="0.025 0.05 0.01" '
                 'contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>')
-        return ModelPart(name="tendon-driven hand",
-                         mjcf={"worldbody": palm + "".join(fingers), "tendon": "".join(tendons),
+        bodies = palm + "".join(fingers)
+        if self.rail:
+            bodies, rail_motors = rail.carriage_mjcf(bodies, c)
+            motors.append(rail_motors)
+        return ModelPart(name="tendon-driven hand" + (" on a rail" if self.rail else ""),
+                         mjcf={"worldbody": bodies, "tendon": "".join(tendons),
                                "actuator": "".join(motors)},
                          instability_hints=("finger_stiffness_nm_per_rad", "motor_force_n"))
 
@@ -165,6 +183,8 @@ class HandActuator(Actuator):
         (the run's seed) and writes them into the model; every reset starts the take's own
         press-to-press noise from ``rng``."""
         self._reader = JointReader(backend, SENSED_JOINTS)
+        if self.rail:
+            self._rail_ref = rail.axes_m(rail.home(self.config), self.config)
         if not realistic(self.config):
             return
         if self.hardware is None:
@@ -184,11 +204,15 @@ class HandActuator(Actuator):
                      + float(self.hardware.slack_delay_s.max()))
         if isinstance(command, ActivationSequence):
             return command.duration_s + extra
+        if isinstance(command, rail.Move):
+            return max(self.config.action_s, rail.move_s(command.start, command.end, self.config))
         return self.config.action_s
 
     def activations(self, command: Any, elapsed_s: float) -> np.ndarray:
         """The four motor activations ``elapsed_s`` seconds into ``command``."""
         a = np.zeros(N_FINGERS)
+        if isinstance(command, rail.Move):
+            return a
         if isinstance(command, Press):
             a[command.finger] = float(self.profile(command.profile, command.level, elapsed_s))
         elif isinstance(command, ActivationSequence):
@@ -205,6 +229,27 @@ class HandActuator(Actuator):
         return np.clip(a, 0.0, 1.0)
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
+        if self.rail:
+            out = dict(self._finger_controls(command, elapsed_s, backend))
+            out.update(self._rail_controls(command, elapsed_s))
+            return out
+        return self._finger_controls(command, elapsed_s, backend)
+
+    def _rail_controls(self, command: Any, elapsed_s: float) -> dict[str, float]:
+        """The carriage servos' references (m): a move's profile, a press's position, a
+        sequence's track; otherwise where the hand was last sent."""
+        c = self.config
+        if isinstance(command, rail.Move):
+            self._rail_ref = rail.move_reference(command.start, command.end, elapsed_s, c)
+        elif isinstance(command, Press) and command.position is not None:
+            self._rail_ref = rail.axes_m(command.position, c)
+        elif isinstance(command, ActivationSequence) and command.rail is not None:
+            frame = min(max(int(elapsed_s / command.period_s + 1e-9), 0), len(command.rail) - 1)
+            self._rail_ref = tuple(float(v) for v in command.rail[frame])
+        return dict(zip(rail.AXES, self._rail_ref))
+
+    def _finger_controls(self, command: Any, elapsed_s: float,
+                         backend: PhysicsBackend) -> Mapping[str, float]:
         if self.hardware is None or self._noise is None:
             a = self.activations(command, elapsed_s)
         elif isinstance(command, Press):
@@ -277,8 +322,11 @@ class HandActuator(Actuator):
         return np.clip((np.asarray(t_s) / period_s + 1e-9).astype(int), 0, max(n - 1, 0))
 
     def idle_controls(self, backend: PhysicsBackend) -> Mapping[str, float]:
-        """Motors off: the springs extend the fingers."""
-        return dict.fromkeys(MOTORS, 0.0)
+        """Motors off: the springs extend the fingers; the carriage stays where it was sent."""
+        out = dict.fromkeys(MOTORS, 0.0)
+        if self.rail:
+            out.update(zip(rail.AXES, self._rail_ref))
+        return out
 
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
         """Proximal joint angles (rad), the hand's own proprioception."""

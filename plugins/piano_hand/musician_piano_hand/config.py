@@ -23,6 +23,17 @@ class PianoHandConfig:
     """How often the motor activations are updated (the DAQ loop)."""
 
     # --- keyboard (instrument) ----------------------------------------------------------------
+    keys: str = "C3 D3 E3 F3"
+    """The keyboard's keys (keyboard.py): note names (``"C3 D3 E3 F3"``, the paper's four white
+    keys), chromatic ranges (``"C3-C5"``: 25 keys) or both. More keys than the hand's four
+    fingers put the hand on a rail (rail.py)."""
+    black_key_length_m: Annotated[float, Range(gt=0, le=1)] = 0.100
+    """Black keys, hinge to front (a measured Kawai upright: 3 15/16 in at white-key level)."""
+    black_key_width_m: Annotated[float, Range(gt=0, le=0.05)] = 0.0119
+    """Black keys' width (the same Kawai: 15/32 in at white-key level; 13.7 mm is the back
+    spacing of the twelve keys of an octave)."""
+    black_key_rise_m: Annotated[float, Range(ge=0, le=0.05)] = 0.0064
+    """Height of a black key's top above the white keys' (the same Kawai: 1/4 in)."""
     key_length_m: Annotated[float, Range(gt=0, le=1)] = 0.15
     key_width_m: Annotated[float, Range(gt=0, le=0.1)] = 0.023
     key_travel_m: Annotated[float, Range(gt=0, le=0.05)] = 0.010
@@ -95,6 +106,25 @@ class PianoHandConfig:
     """Fall time constant of every profile."""
     action_s: Annotated[float, Range(gt=0, le=10)] = 0.5
     """Length of one babbling action (and of one press command)."""
+
+    # --- the rail (issue 14 item 4; rail.py): only when the keys need a moving hand --------
+    rail_speed_m_s: Annotated[float, Range(gt=0, le=10)] = 1.5
+    """Largest speed of each carriage axis (m/s). Assumption: toothed-belt linear axes are
+    rated for a few m/s (3-5 m/s in catalogues); a pianist's hand crosses an octave (16.5 cm)
+    in a few tenths of a second, about 1 m/s on average."""
+    rail_accel_m_s2: Annotated[float, Range(gt=0, le=500)] = 30.0
+    """Largest acceleration of each carriage axis (m/s^2). Assumption: belt axes are rated up
+    to about 50 m/s^2; 30 keeps the fingers (on their springs) from swinging into the keys."""
+    rail_kp_n_per_m: Annotated[float, Range(gt=0, le=1e6)] = 20000.0
+    """Stiffness of each axis' position servo (N/m; critically damped). With the moving mass
+    of about 0.5 kg: 200 rad/s (32 Hz), a stiff industrial servo loop (assumption)."""
+    rail_force_n: Annotated[float, Range(gt=0, le=10000)] = 60.0
+    """Peak force of each axis' motor (N). Assumption: a small linear stage's peak thrust;
+    0.5 kg at 30 m/s^2 needs 15 N."""
+    rail_carriage_kg: Annotated[float, Range(gt=0, le=100)] = 0.3
+    """Mass of the carriage that carries the palm (kg; assumption: an aluminium slide)."""
+    rail_clearance_m: Annotated[float, Range(ge=0, le=0.1)] = 0.005
+    """How far above the black keys' tops the hand lifts to change rows (m, assumption)."""
 
     # --- real hardware (issue 14; see hardware.py) -------------------------------------------
     hardware: str = "realistic"
@@ -239,6 +269,9 @@ class PianoHandConfig:
     """With ``legato``: time the key needs to rise before the same finger presses again."""
 
     def __post_init__(self) -> None:
+        from musician_piano_hand.keyboard import parse_keys
+
+        parse_keys(self.keys)
         if self.timestep_s <= 0 or self.timestep_s > 0.005:
             raise ConfigError(f"timestep_s must be in (0, 0.005], got {self.timestep_s}")
         if self.control_period_s < self.timestep_s:

@@ -15,7 +15,8 @@ development never saw:
 
 Two sets, each a few melodies one after another in one recording (the runner hears one target):
 ``dev`` (generator seeds 1000-1003) for tuning and ``test`` (seeds 2000-2003) that is only
-reported. The configuration was frozen (issue 14) before the test set was first scored.
+reported. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
+``dev_c3c5`` (seeds 3000-3003) and ``test_c3c5`` (4000-4003): chromatic C3-C5, 60-100 BPM. The configuration was frozen (issue 14) before the test set was first scored.
 ``plugins/piano_hand/scripts/render_heldout.py`` renders both from real piano samples.
 """
 
@@ -29,8 +30,13 @@ MIN_IOI_S = 0.3
 """Shortest time between two onsets of a generated melody (s)."""
 VELOCITY_RANGE = (28.0, 122.0)
 """MIDI velocities of the dynamics contour."""
-SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003)}
+SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
+             "dev_c3c5": (3000, 3001, 3002, 3003), "test_c3c5": (4000, 4001, 4002, 4003)}
 """Generator seeds of the melodies of each held-out set."""
+WIDE_KEYS = tuple(range(48, 73))
+"""Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
+WIDE_BPM = (60.0, 100.0)
+"""Tempi of the two-octave sets (issue 14's requirement: up to 100 BPM)."""
 GAP_S = 2.0
 """Silence between two melodies of a set (s)."""
 LEAD_IN_S = 1.0
@@ -84,10 +90,13 @@ def melody_set(name: str, pitches: tuple[int, ...] = (48, 50, 52, 53)) -> list[G
     with ``GAP_S`` between them, the first note at ``LEAD_IN_S``."""
     if name not in SET_SEEDS:
         raise ValueError(f"unknown held-out set {name!r}; sets: {', '.join(SET_SEEDS)}")
+    bpm = (60.0, 140.0)
+    if name.endswith("_c3c5"):  # the two-octave sets: C3-C5, at most 100 BPM
+        pitches, bpm = WIDE_KEYS, WIDE_BPM
     out: list[GeneratedNote] = []
     start = LEAD_IN_S
     for seed in SET_SEEDS[name]:
-        _, notes = generate_melody(seed, pitches)
+        _, notes = generate_melody(seed, pitches, bpm_range=bpm)
         out.extend(GeneratedNote(start + n.onset_s, n.pitch, n.velocity, n.duration_s)
                    for n in notes)
         start = out[-1].onset_s + out[-1].duration_s + GAP_S

@@ -1,4 +1,5 @@
-"""The keyboard: four hinged white keys C3 D3 E3 F3 that sound like a piano (paper 000, Fig. 3).
+"""The keyboard: hinged piano keys (the paper's four white keys C3 D3 E3 F3 by default, any
+``keys`` with keyboard.py's geometry) that sound like a piano (paper 000, Fig. 3).
 
 Each key is a body on a hinge at its back end with a preloaded return spring, damping, a top stop
 (joint angle 0) and a bottom stop (``key_travel_m`` at the key front). As a MIDI keyboard does, a
@@ -17,40 +18,42 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from musician.interfaces import Instrument, ModelPart, PhysicsBackend
-from musician.types import Audio, Excitation, NoteEvent, SafetyLimits
+from musician.types import Audio, Excitation, NoteEvent, SafetyLimits, note_name
 
 from musician_piano_hand.audio import synthesize
 from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.joint_reader import JointReader
 from musician_piano_hand.hardware import KeyboardHardware, apply_keyboard, draw_keyboard, realistic
-
-KEY_PITCHES: tuple[int, ...] = (48, 50, 52, 53)
-"""MIDI numbers of the four keys: C3, D3, E3, F3."""
-
-KEY_PITCH_TO_NAME = {48: "C3", 50: "D3", 52: "E3", 53: "F3"}
-
+from musician_piano_hand.keyboard import KEY_GAP_M, layout, touch_scale
 
 def key_joint(pitch: int) -> str:
-    """Name of the hinge joint of the key tuned to ``pitch``."""
-    return f"key_{KEY_PITCH_TO_NAME[pitch]}"
+    """Name of the hinge joint of the key tuned to ``pitch`` (``key_C3``, ``key_Cs3``)."""
+    return "key_" + note_name(pitch).replace("#", "s")
 
 
 def key_y_m(index: int, config: PianoHandConfig) -> float:
-    """Lateral position (m) of the centre of key ``index`` (0 = C3)."""
-    pitch = config.key_width_m + 0.0005
+    """Lateral position (m) of the centre of white key ``index`` (0 = the keyboard's first
+    white key; the paper's C3)."""
+    pitch = config.key_width_m + KEY_GAP_M
     return (index - 1.5) * pitch
 
 
 class PianoKeyboard(Instrument):
-    """Four hinged piano keys and a piano-like audio model (44.1 kHz)."""
+    """Hinged piano keys (``keys``) and a piano-like audio model (44.1 kHz)."""
 
     def __init__(self, config: PianoHandConfig) -> None:
         self.config = config
         self.sample_rate = int(config.sample_rate)
+        self.layout = layout(config)
+        self.pitches = self.layout.pitches
+        """MIDI numbers of the keys, ascending."""
+        self._lengths = [k.length_m for k in self.layout.keys]
+        self._max_angles = [config.key_travel_m / length for length in self._lengths]
         self._max_angle_rad = config.key_travel_m / config.key_length_m
-        self._joints = tuple(key_joint(p) for p in KEY_PITCHES)
-        self._strike_angle = config.sound_threshold * self._max_angle_rad
-        self._release_angle = config.release_threshold * self._max_angle_rad
+        self._joints = tuple(key_joint(p) for p in self.pitches)
+        self._strike_angles = [config.sound_threshold * a for a in self._max_angles]
+        self._release_angles = [config.release_threshold * a for a in self._max_angles]
+        self._strike_angle = min(self._strike_angles)
         self.hardware: KeyboardHardware | None = None
         self._reader: JointReader | None = None
         """This keyboard's springs and hinges (``None`` with the ``ideal`` hardware)."""
@@ -60,42 +63,81 @@ class PianoKeyboard(Instrument):
 
     @property
     def notes(self) -> tuple[int, ...]:
-        return KEY_PITCHES
+        return self.pitches
 
     @property
     def safety(self) -> SafetyLimits:
         return SafetyLimits(max_contact_force_n=self.config.max_contact_force_n)
 
     def model(self) -> ModelPart:
-        """MJCF of the keyboard: four hinged keys on a fixed keybed."""
+        """MJCF of the keyboard: hinged keys on a fixed keybed (keyboard.py's geometry)."""
         c = self.config
-        half_l, half_w, half_h = c.key_length_m / 2, c.key_width_m / 2, 0.01
+        half_h = 0.01
         bodies = []
-        for i, pitch in enumerate(KEY_PITCHES):
-            name = key_joint(pitch)
+        for key, max_angle in zip(self.layout.keys, self._max_angles):
+            name = key_joint(key.pitch)
+            geoms = self._key_geoms(name, key, half_h)
+            k_scale, preload_scale = touch_scale(key, c.key_length_m)
+            stiffness = c.key_stiffness_nm_per_rad * k_scale
+            damping = c.key_damping_nms_per_rad * k_scale
+            preload = -c.key_preload_rad * preload_scale
             bodies.append(
-                f'<body name="{name}" pos="0 {key_y_m(i, c):.5f} 0" gravcomp="1">'
+                f'<body name="{name}" pos="0 {key.y_m:.5f} 0" gravcomp="1">'
                 f'<joint name="{name}" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" '
-                f'range="0 {self._max_angle_rad:.5f}" stiffness="{c.key_stiffness_nm_per_rad}" '
-                f'springref="{-c.key_preload_rad}" damping="{c.key_damping_nms_per_rad}" '
+                f'range="0 {max_angle:.5f}" stiffness="{stiffness:g}" '
+                f'springref="{preload:g}" damping="{damping:g}" '
                 f'armature="0.0001" solreflimit="0.004 1" solimplimit="0.95 0.99 0.001"/>'
-                f'<geom name="{name}_geom" type="box" pos="{half_l:.4f} 0 {-half_h}" '
-                f'size="{half_l:.4f} {half_w - 0.0005:.4f} {half_h}" mass="{c.key_mass_kg}" '
-                f'contype="1" conaffinity="2" rgba="0.95 0.95 0.92 1"/>'
-                f'</body>')
-        keybed = ('<geom name="keybed" type="box" pos="0.075 0 -0.035" size="0.09 0.06 0.01" '
-                  'contype="0" conaffinity="0" rgba="0.2 0.2 0.2 1"/>')
-        return ModelPart(name="keyboard C3-F3", mjcf={"worldbody": keybed + "".join(bodies)},
+                f'{geoms}</body>')
+        left = min(k.y_m for k in self.layout.keys) - c.key_width_m
+        right = max(k.y_m for k in self.layout.keys) + c.key_width_m
+        centre, half = (left + right) / 2, max(0.06, (right - left) / 2)
+        keybed = (f'<geom name="keybed" type="box" pos="0.075 {centre if len(self.pitches) > 4 else 0} '
+                  f'-0.035" size="0.09 {half:.4f} 0.01" contype="0" conaffinity="0" '
+                  f'rgba="0.2 0.2 0.2 1"/>')
+        names = self.pitches
+        title = (f"keyboard {note_name(names[0])}-{note_name(names[-1])}" if len(names) > 1
+                 else f"keyboard {note_name(names[0])}")
+        return ModelPart(name=title, mjcf={"worldbody": keybed + "".join(bodies)},
                          instability_hints=("key_stiffness_nm_per_rad", "key_damping_nms_per_rad",
                                             "timestep_s"))
+
+    def _key_geoms(self, name: str, key, half_h: float) -> str:
+        """Box geoms of one key in its body's frame (hinge at the origin): a white key whole, or
+        with its tail narrowed next to black keys; a black key shorter, narrower and raised."""
+        c = self.config
+        common = 'contype="1" conaffinity="2"'
+        if key.black:
+            half_l = key.length_m / 2
+            mass = c.key_mass_kg * key.length_m / c.key_length_m  # assumption: same wood per length
+            return (f'<geom name="{name}_geom" type="box" pos="{half_l:.4f} 0 {key.rise_m - half_h:.4f}" '
+                    f'size="{half_l:.4f} {key.width_m / 2:.4f} {half_h}" mass="{mass:.4f}" '
+                    f'{common} rgba="0.08 0.08 0.08 1"/>')
+        half_l, half_w = c.key_length_m / 2, key.width_m / 2
+        lo, hi = key.tail_m
+        if hi - lo >= key.width_m - 1e-9:  # no black neighbour: one box, as in the paper
+            return (f'<geom name="{name}_geom" type="box" pos="{half_l:.4f} 0 {-half_h}" '
+                    f'size="{half_l:.4f} {half_w - KEY_GAP_M:.4f} {half_h}" mass="{c.key_mass_kg}" '
+                    f'{common} rgba="0.95 0.95 0.92 1"/>')
+        front = c.key_length_m - c.black_key_length_m
+        tail = c.black_key_length_m
+        a_front, a_tail = front * key.width_m, tail * (hi - lo)
+        m_front = c.key_mass_kg * a_front / (a_front + a_tail)
+        m_tail = c.key_mass_kg - m_front
+        tail_y = (lo + hi) / 2 - key.y_m
+        return (f'<geom name="{name}_geom" type="box" pos="{tail + front / 2:.4f} 0 {-half_h}" '
+                f'size="{front / 2:.4f} {half_w - KEY_GAP_M:.4f} {half_h}" mass="{m_front:.4f}" '
+                f'{common} rgba="0.95 0.95 0.92 1"/>'
+                f'<geom name="{name}_tail" type="box" pos="{tail / 2:.4f} {tail_y:.5f} {-half_h}" '
+                f'size="{tail / 2:.4f} {(hi - lo) / 2:.4f} {half_h}" mass="{m_tail:.4f}" '
+                f'{common} rgba="0.95 0.95 0.92 1"/>')
 
     # -- listening -----------------------------------------------------------------------------
 
     def _reset_state(self) -> None:
         self._sounding: dict[int, tuple[float, float]] = {}
-        self._armed = {p: True for p in KEY_PITCHES}
+        self._armed = {p: True for p in self.pitches}
         self._all_armed = True
-        self._prev_angles = [0.0] * len(KEY_PITCHES)
+        self._prev_angles = [0.0] * len(self.pitches)
         self._strikes: list[tuple[float, int, float]] = []
 
     def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
@@ -105,7 +147,11 @@ class PianoKeyboard(Instrument):
         self._reader = JointReader(backend, self._joints)
         if realistic(self.config):
             if self.hardware is None:
-                self.hardware = draw_keyboard(self.config, rng, len(KEY_PITCHES))
+                drawn = draw_keyboard(self.config, rng, len(self.pitches))
+                scales = [touch_scale(k, self.config.key_length_m) for k in self.layout.keys]
+                self.hardware = KeyboardHardware(  # black keys: the white keys' touch
+                    drawn.preload_rad * np.array([p for _, p in scales]),
+                    drawn.friction_nm / np.array([p for _, p in scales]))
             apply_keyboard(self.hardware, backend, self._joints)
 
     def listen(self, backend: PhysicsBackend) -> Sequence[Excitation]:
@@ -126,14 +172,14 @@ class PianoKeyboard(Instrument):
         """Strikes and releases of this step (key angles rad, angular speeds rad/s, time s)."""
         c = self.config
         out: list[Excitation] = []
-        strike_angle, release_angle = self._strike_angle, self._release_angle
-        for i, (pitch, q, qd) in enumerate(zip(KEY_PITCHES, angles, speeds)):
-            if self._armed[pitch] and q >= strike_angle > self._prev_angles[i]:
-                speed_m_s = max(0.0, qd) * c.key_length_m
+        strikes, releases, lengths = self._strike_angles, self._release_angles, self._lengths
+        for i, (pitch, q, qd) in enumerate(zip(self.pitches, angles, speeds)):
+            if self._armed[pitch] and q >= strikes[i] > self._prev_angles[i]:
+                speed_m_s = max(0.0, qd) * lengths[i]
                 self._sounding[pitch] = (now, speed_m_s)
                 self._strikes.append((now, pitch, speed_m_s))
                 self._armed[pitch] = False
-            elif not self._armed[pitch] and q < release_angle:
+            elif not self._armed[pitch] and q < releases[i]:
                 self._armed[pitch] = True
                 if pitch in self._sounding:
                     t_strike, speed_m_s = self._sounding.pop(pitch)
@@ -172,7 +218,7 @@ class PianoKeyboard(Instrument):
         if self.config.voice == "sampled":
             from musician_piano_hand.sampled_voice import sampled
 
-            samples = sampled(notes, duration_s, self.config, rng, KEY_PITCHES)
+            samples = sampled(notes, duration_s, self.config, rng, self.pitches)
         else:
             samples = synthesize(notes, duration_s, self.config, rng)
         return Audio(samples, self.sample_rate)
@@ -181,6 +227,6 @@ class PianoKeyboard(Instrument):
         """The strike that sounds ``note`` at its velocity, released after its duration."""
         duration = note.duration_s if note.duration_s > 0 else 0.3
         speed = self.key_speed_m_s(note.velocity)
-        pitch = int(note.pitch) if note.pitch is not None else KEY_PITCHES[0]
+        pitch = int(note.pitch) if note.pitch is not None else self.pitches[0]
         return Excitation(note.onset_s, pitch, speed, release_s=note.onset_s + duration,
                           params={"midi_velocity": float(note.velocity)})

@@ -29,7 +29,8 @@ from musician.errors import AudioInputError, PluginError, TargetError
 from musician.interfaces import Learner, RunContext
 from musician.types import Audio, NoteEvent, Target, hz_to_midi, midi_to_hz, note_name
 
-from musician_piano_hand import networks
+from musician_piano_hand import networks, rail
+from musician_piano_hand.keyboard import parse_keys
 from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.takes import TakeArchive, take_digest
@@ -131,7 +132,10 @@ def fit_timbre_level(data: "BabblingData", mlp_brightness: bool) -> TimbreLevel:
 
 
 def babbling_plan(config: PianoHandConfig, rng: np.random.Generator) -> list[tuple[float, Press]]:
-    """The babbling commands: ``babbling_s / action_s`` presses of ``action_s`` each."""
+    """The babbling commands: ``babbling_s / action_s`` presses of ``action_s`` each (on the
+    rail, moves to each hand position too: rail.py)."""
+    if rail.has_rail(config):
+        return rail.babbling_plan(config, rng, Press)
     order_rng = np.random.default_rng(rng.integers(2**63 - 1))
     level_rng = np.random.default_rng(rng.integers(2**63 - 1))
     n_actions = int(config.babbling_s / config.action_s)
@@ -286,11 +290,13 @@ class PlayByEar(Learner):
         onsets = spectra.onsets_s
         kept_onsets, fingers, profiles, latency = [], [], [], []
         for start, press in babbling.plan:
+            if not isinstance(press, Press):  # the rail's moves
+                continue
             inside = onsets[(onsets >= start) & (onsets < start + c.action_s)]
             if len(inside) == 0:
                 continue
             kept_onsets.append(inside[0])
-            fingers.append(press.finger)
+            fingers.append(press.key_index)
             profiles.append(press.profile)
             latency.append(inside[0] - start)
         onsets_kept = np.asarray(kept_onsets)
@@ -309,7 +315,8 @@ class PlayByEar(Learner):
         """The labelled babbling percepts (:meth:`label`); PluginError when too few notes were
         heard to cross-validate (fewer than two per fold, or a finger never heard)."""
         data = self.label(experience)
-        if len(data.finger) < 2 * self.config.cv_folds or len(set(data.finger.tolist())) < N_FINGERS:
+        if (len(data.finger) < 2 * self.config.cv_folds
+                or len(set(data.finger.tolist())) < n_keys(self.config)):
             raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
                               f"(of {data.n_actions} actions)", hint="babble longer (babbling_s)")
         return data
@@ -344,7 +351,7 @@ class PlayByEar(Learner):
         final, folds_done = results[0], results[1:]
         note_acc = [r[0] for r in folds_done]
         level_acc = [r[1] for r in folds_done]
-        cnn = networks.build_cnn(int(note_x.shape[2]), int(note_x.shape[3]), 2)
+        cnn = networks.build_cnn(int(note_x.shape[2]), int(note_x.shape[3]), 2, n_keys(c))
         mlp = networks.build_mlp(int(level_x.shape[1]))
         networks.load_weights(cnn, final[0])
         networks.load_weights(mlp, final[1])
@@ -360,13 +367,13 @@ class PlayByEar(Learner):
         return level_input(self.config, self._timbre, data, index, offset_db)
 
     def class_pitches(self, audio: Audio, data: BabblingData) -> list[float]:
-        """Fractional MIDI pitch of each note class (finger): median YIN f0 of its percepts."""
+        """Fractional MIDI pitch of each note class (key): median YIN f0 of its percepts."""
         f0 = percept_pitch_hz(audio, data.onsets_s, self.config)
         out = []
-        for f in range(N_FINGERS):
+        for f in range(n_keys(self.config)):
             hz = f0[(data.finger == f) & np.isfinite(f0)]
             if len(hz) == 0:
-                raise PluginError(f"no pitch heard from finger {f} during babbling")
+                raise PluginError(f"no pitch heard from key {f} during babbling")
             out.append(float(np.median([hz_to_midi(h) for h in hz])))
         return out
 
@@ -397,7 +404,8 @@ class PlayByEar(Learner):
             arrays = dict(np.load(directory / "percept_models.npz", allow_pickle=False))
             n_bands, n_frames = meta["shape"]
             n_in = int(meta["mlp_inputs"])
-            cnn, mlp = networks.build_cnn(n_bands, n_frames, 2), networks.build_mlp(n_in)
+            cnn = networks.build_cnn(n_bands, n_frames, 2, len(meta["class_midi"]))
+            mlp = networks.build_mlp(n_in)
             cnn.load_state_dict({k[4:]: torch.from_numpy(v) for k, v in arrays.items()
                                  if k.startswith("cnn.")})
             mlp.load_state_dict({k[4:]: torch.from_numpy(v) for k, v in arrays.items()
@@ -426,7 +434,7 @@ class PlayByEar(Learner):
         models = self._models()
         if not target.percepts:
             raise TargetError("the target holds no notes", hint="give a melody on the babbled notes")
-        pitches = [models.class_pitch(i) for i in range(N_FINGERS)]
+        pitches = [models.class_pitch(i) for i in range(len(models.class_midi))]
         unknown = [n for n in target.percepts if n.pitch not in pitches]
         if unknown:
             first = unknown[0]
@@ -447,12 +455,18 @@ class PlayByEar(Learner):
                             note.onset_s))
         if not presses:
             return []
+        travel = rail.plan_travel(c, presses, pitches) if self.actuator.rail else None
+        if travel is not None:  # on the rail: each note's finger, starts the moves may delay
+            presses = [(s, f, lv, on) for s, f, (_, _, lv, on) in
+                       zip(travel.starts, travel.fingers, presses)]
         shift = max(0.0, -min(p[0] for p in presses))
         if shift > 0:
             log.warning("the first note comes %.0f ms too early for the hand; the whole "
                         "performance starts that much later", 1000 * shift)
         period = c.control_period_s
         holds = self._holds(presses)
+        if travel is not None:  # let go before the hand moves on
+            holds = [max(0.0, min(h, limit)) for h, limit in zip(holds, travel.hold_limits)]
         end = max(p[0] + h for p, h in zip(presses, holds)) + shift + c.action_s
         n_frames = int(np.ceil(end / period)) + 1
         times = np.arange(n_frames) * period
@@ -460,7 +474,8 @@ class PlayByEar(Learner):
         for (start, finger, level, _), hold in zip(presses, holds):
             a = self.actuator.profile(level, c.play_level, times - (start + shift), hold)
             values[:, finger] = np.maximum(values[:, finger], a)
-        return [(0.0, ActivationSequence(values, period))]
+        track = travel.track(times, shift, c) if travel is not None else None
+        return [(0.0, ActivationSequence(values, period, track))]
 
     def _holds(self, presses: list[tuple[float, int, int, float]]) -> list[float]:
         """How long each press keeps pulling: with ``legato`` until just before the next heard
@@ -515,7 +530,7 @@ def train_pair(config: PianoHandConfig, data: BabblingData, timbre: TimbreLevel 
                        augment_timbre(new, np.random.default_rng(child))))
     note_x = np.concatenate([note_input(a, b, c) for a, b in copies])
     note_y = np.tile(data.finger[index], len(copies))
-    cnn = networks.train(networks.build_cnn(note_x.shape[2], note_x.shape[3], 2), note_x,
+    cnn = networks.train(networks.build_cnn(note_x.shape[2], note_x.shape[3], 2, n_keys(c)), note_x,
                          note_y, c.cnn_epochs, c.batch_size, c.learning_rate, seed)
     # the melody's loudest note is not exactly the hand's typical loudest: copies with the
     # reference shifted by a few dB keep the MLP's boundaries in the middle between levels
@@ -564,8 +579,13 @@ def learning_figures(note_acc: list[float], level_acc: list[float], data: Any,
         "babbling_actions": int(data.n_actions),
         "babbling_notes_heard": int(len(data.finger)),
         "latency_ms": [1000.0 * x for x in latency],
-        "class_pitch": [models.class_pitch(i) for i in range(N_FINGERS)],
+        "class_pitch": [models.class_pitch(i) for i in range(len(models.class_midi))],
     }
+
+
+def n_keys(config: PianoHandConfig) -> int:
+    """Note classes of the CNN: one per key."""
+    return len(parse_keys(config.keys))
 
 
 def profile_latencies(data: BabblingData) -> list[float]:

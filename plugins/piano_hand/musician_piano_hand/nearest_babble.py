@@ -20,8 +20,8 @@ import numpy as np
 from musician.errors import PluginError
 from musician.interfaces import RunContext
 
-from musician_piano_hand.actuator import N_FINGERS
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.learner import n_keys
 from musician_piano_hand.learner import (
     N_PROFILES,
     Babbling,
@@ -64,7 +64,7 @@ class NearestModels(PerceptModels):
 
     def note_probabilities(self, note_x: np.ndarray) -> np.ndarray:
         """The finger of the nearest babbled percept, one-hot (n x 4)."""
-        return one_hot(self.notes.predict(note_x.reshape(len(note_x), -1)), N_FINGERS)
+        return one_hot(self.notes.predict(note_x.reshape(len(note_x), -1)), n_keys(self.config))
 
     def level_probabilities(self, level_x: np.ndarray) -> np.ndarray:
         """The profile of the nearest babbled percept, one-hot (n x 4)."""

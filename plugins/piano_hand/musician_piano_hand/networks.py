@@ -17,8 +17,9 @@ import numpy as np
 N_CLASSES = 4
 
 
-def build_cnn(n_bands: int, n_frames: int, channels: int = 1) -> Any:
-    """The note-detector CNN for inputs of shape (channels, n_bands, n_frames)."""
+def build_cnn(n_bands: int, n_frames: int, channels: int = 1, n_classes: int = N_CLASSES) -> Any:
+    """The note-detector CNN for inputs of shape (channels, n_bands, n_frames), one output per
+    key (``n_classes``; the paper's four)."""
     import torch.nn as nn
 
     h, w = n_bands, n_frames
@@ -28,7 +29,7 @@ def build_cnn(n_bands: int, n_frames: int, channels: int = 1) -> Any:
         nn.Conv2d(channels, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, ceil_mode=False),
         nn.Conv2d(32, 64, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, ceil_mode=False),
         nn.Flatten(), nn.Linear(64 * h * w, 64), nn.ReLU(), nn.Linear(64, 64), nn.ReLU(),
-        nn.Linear(64, N_CLASSES))
+        nn.Linear(64, n_classes))
 
 
 def build_mlp(n_inputs: int) -> Any:

@@ -197,9 +197,30 @@ def note_features(windows_db: np.ndarray, floor_db: float) -> np.ndarray:
     return np.clip((windows_db - peak + floor_db) / floor_db, 0.0, 1.0).astype(np.float32)
 
 
+def folds_octaves(config: PianoHandConfig) -> bool:
+    """Whether the note CNN hears percepts folded onto one octave: yes while no two keys share
+    a pitch class (the paper's four keys); a keyboard of more than an octave needs the octave
+    the fold would lose, so its CNN hears the log-frequency bands as they are."""
+    from musician_piano_hand.keyboard import parse_keys
+
+    pitches = parse_keys(config.keys)
+    return len({p % 12 for p in pitches}) == len(pitches)
+
+
+def yin_fmax_hz(config: PianoHandConfig) -> float:
+    """Upper limit of the YIN pitch search (Hz): 500, or above the highest key's fundamental."""
+    from musician_piano_hand.keyboard import parse_keys
+
+    return max(500.0, 1.2 * midi_to_hz(max(parse_keys(config.keys))))
+
+
 def note_input(raw_db: np.ndarray, new_db: np.ndarray, config: PianoHandConfig) -> np.ndarray:
     """The CNN's input: pitch-class percepts as heard and with the ringing background removed,
-    each normalised by its own maximum: (n, 2, 12 * bands_per_semitone, frames)."""
+    each normalised by its own maximum: (n, 2, 12 * bands_per_semitone, frames); without
+    :func:`folds_octaves`, the bands themselves: (n, 2, bands, frames)."""
+    if not folds_octaves(config):
+        return np.stack([note_features(raw_db, config.note_floor_db),
+                         note_features(new_db, config.note_floor_db)], axis=1)
     per_octave = 12 * config.bands_per_semitone
     return np.stack([note_features(chroma_db(raw_db, per_octave), config.note_floor_db),
                      note_features(chroma_db(new_db, per_octave), config.note_floor_db)], axis=1)
@@ -228,7 +249,8 @@ def percept_pitch_hz(audio: Audio, onsets_s: np.ndarray, config: PianoHandConfig
     out = np.full(len(onsets_s), np.nan)
     for i, t in enumerate(onsets_s):
         seg = audio.segment(t, t + max(config.percept_s, 0.1)).samples
-        out[i] = dsp.estimate_pitch_hz(seg, audio.sample_rate, 60.0, 500.0, frame_length=2048)
+        out[i] = dsp.estimate_pitch_hz(seg, audio.sample_rate, 60.0, yin_fmax_hz(config),
+                                       frame_length=2048)
     return out
 
 
@@ -243,7 +265,8 @@ def percept_pitch_frames(audio: Audio, onsets_s: np.ndarray, config: PianoHandCo
         if len(seg) < 2048:
             out.append(np.zeros(0))
             continue
-        f0 = librosa.yin(seg, fmin=60.0, fmax=500.0, sr=audio.sample_rate, frame_length=2048,
+        f0 = librosa.yin(seg, fmin=60.0, fmax=yin_fmax_hz(config), sr=audio.sample_rate,
+                         frame_length=2048,
                          hop_length=512, center=False)
         out.append(np.array([hz_to_midi(f) for f in f0 if np.isfinite(f) and f > 0]))
     return out
@@ -267,9 +290,9 @@ class HandListener(PerceptExtractor):
         """A melody on the hand's keys is heard by its own CNN/MLP, anything else by the core's
         transcriber (ears.py)."""
         from musician_piano_hand.ears import own_ears_hear
-        from musician_piano_hand.instrument import KEY_PITCHES
+        from musician_piano_hand.keyboard import parse_keys
 
-        return own_ears_hear(audio, KEY_PITCHES)
+        return own_ears_hear(audio, parse_keys(self.config.keys))
 
     @property
     def trained(self) -> bool:
@@ -280,7 +303,7 @@ class HandListener(PerceptExtractor):
         """Note events heard in ``audio``: onset, pitch (None if never babbled), intensity 0-3."""
         if len(audio.samples) == 0 or dsp.is_silent(audio.samples):
             raise AudioInputError("the target audio is silent or empty",
-                                  hint="give a recording of a melody on C3-F3")
+                                  hint="give a recording of a melody on the hand's keys")
         if not self.trained:
             raise PluginError("the piano hand's listener is not trained yet",
                               hint="run the learner's explore and fit first")

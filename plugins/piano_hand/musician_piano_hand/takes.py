@@ -31,9 +31,20 @@ def take_digest(config: Any, seed: int, commands: Sequence[tuple[float, Any]]) -
     """SHA-256 of what a take depends on: the resolved config (a dataclass), the run's seed and
     the take's ``(start_s, Press)`` commands (start, finger, profile, level)."""
     text = json.dumps({"config": dataclasses.asdict(config), "seed": int(seed),
-                       "commands": [[round(float(t), 9), c.finger, c.profile, repr(float(c.level))]
-                                    for t, c in commands]}, sort_keys=True, default=str)
+                       "commands": [_command_key(t, c) for t, c in commands]},
+                      sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _command_key(t: float, command: Any) -> list[Any]:
+    """What a take's digest records of one command: a press's start, finger, profile and level
+    (and on the rail its position and key); a rail move's repr."""
+    if not hasattr(command, "finger"):
+        return [round(float(t), 9), repr(command)]
+    out = [round(float(t), 9), command.finger, command.profile, repr(float(command.level))]
+    if getattr(command, "position", None) is not None:
+        out += [repr(command.position), command.key]
+    return out
 
 
 class TakeArchive:

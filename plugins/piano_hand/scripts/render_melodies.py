@@ -43,6 +43,13 @@ ARTICULATION = 0.9
 
 PITCH = {"C": 48, "D": 50, "E": 52, "F": 53, "G": 55}
 SAMPLE_NAME = {48: "C3", 50: "D3", 52: "E3", 53: "F3", 55: "G3"}
+FLAT_NAMES = ("C", "Db", "D", "Eb", "E", "F", "Gb", "G", "Ab", "A", "Bb", "B")
+"""The Iowa files name black keys with flats."""
+
+
+def sample_name(pitch: int) -> str:
+    """The Iowa file name of a pitch (``C3``, ``Db3``)."""
+    return SAMPLE_NAME.get(pitch, f"{FLAT_NAMES[pitch % 12]}{pitch // 12 - 1}")
 DYNAMICS = {"pp": 40, "p": 61, "mf": 86, "f": 112}
 """MIDI velocity of each dynamic mark (each lies in the middle of its intensity bin)."""
 
@@ -93,7 +100,7 @@ def load_samples(pitches: set[int]) -> dict[int, np.ndarray]:
     with resources.as_file(archive) as path, zipfile.ZipFile(path) as zf:
         out = {}
         for pitch in sorted(pitches):
-            data, rate = sf.read(io.BytesIO(zf.read(f"Piano.ff.{SAMPLE_NAME[pitch]}.flac")),
+            data, rate = sf.read(io.BytesIO(zf.read(f"Piano.ff.{sample_name(pitch)}.flac")),
                                  always_2d=True)
             assert rate == SAMPLE_RATE, rate
             out[pitch] = data.mean(axis=1)
