@@ -13,9 +13,9 @@ fingertip strikes a black key as far from its front, and rests as high above it,
 white key in the white row. As a pianist's hand, the hand stays where it is while the next
 notes lie under its fingers and moves when a note does not:
 
-- along a row: the rail carries the hand sideways (the fingers clear the key tops of their row);
-- to the other row: up by ``black_key_rise_m + rail_clearance_m`` (above every key top), in
-  or out, sideways, then down.
+- up by ``rail_clearance_m`` above the key tops it passes (the black keys' when it leaves or
+  enters the black row), sideways (and in or out to change rows), then down, as a pianist
+  lifts the hand to shift it.
 
 Each axis follows a trapezoidal velocity profile limited by ``rail_speed_m_s`` and
 ``rail_accel_m_s2``; the servo (``rail_kp_n_per_m``, critically damped) tracks it. Planning
@@ -136,20 +136,25 @@ class Move:
 
 
 def _phases(a: HandPosition, b: HandPosition, config: Any) -> list[tuple[float, tuple, tuple]]:
-    """The move's phases: (duration s, from (y, x, z), to (y, x, z))."""
+    """The move's phases: (duration s, from (y, x, z), to (y, x, z)): up by
+    ``rail_clearance_m`` above the higher row's key tops, across (and in or out), down."""
     c = config
     pa, pb = axes_m(a, c), axes_m(b, c)
     speed, accel = c.rail_speed_m_s, c.rail_accel_m_s2
     if a == b:
         return []
-    if a.black == b.black:
-        return [(trapezoid_s(pb[0] - pa[0], speed, accel), pa, pb)]
-    top = c.black_key_rise_m + c.rail_clearance_m
+    top = (c.black_key_rise_m if (a.black or b.black) else 0.0) + c.rail_clearance_m
     up = (pa[0], pa[1], top)
     over = (pb[0], pb[1], top)
     travel = max(trapezoid_s(pb[0] - pa[0], speed, accel), trapezoid_s(pb[1] - pa[1], speed, accel))
     return [(trapezoid_s(top - pa[2], speed, accel), pa, up), (travel, up, over),
             (trapezoid_s(pb[2] - top, speed, accel), over, pb)]
+
+
+def release_s(config: Any) -> float:
+    """Time a finger needs to come off its key once its press ends (s): three fall time
+    constants of the activation and 30 ms for the spring to lift it (and the press's latency)."""
+    return 3.0 * config.fall_tau_s + 0.03
 
 
 def move_s(a: HandPosition, b: HandPosition, config: Any) -> float:
@@ -246,7 +251,8 @@ def plan_travel(config: Any, presses: Sequence[tuple[float, int, int, float]],
             options = []
             for g, a in enumerate(cands[i - 1]):
                 d = move_s(a, b, c)
-                need = (d + SETTLE_S + 0.08 + (presses[i - 1][3] - presses[i - 1][0])) if d > 0 else 0
+                need = (d + SETTLE_S + release_s(c) + RELEASE_AFTER_STRIKE_S
+                        + (presses[i - 1][3] - presses[i - 1][0])) if d > 0 else 0
                 late = max(0.0, need - gap)
                 options.append(cost[g] + d + 10.0 * late + (0.001 * abs(f - 1.5)))
             choice[f] = int(np.argmin(options))
@@ -259,7 +265,7 @@ def plan_travel(config: Any, presses: Sequence[tuple[float, int, int, float]],
         for i in range(n - 1, 0, -1):
             fingers[i - 1] = int(back[i - 1][fingers[i]])
     positions = [cands[i][fingers[i]] for i in range(n)]
-    lift = 2.0 * c.fall_tau_s + 0.02
+    lift = release_s(c)
     starts = [float(p[0]) for p in presses]
     limits = [math.inf] * n
     moves = []
