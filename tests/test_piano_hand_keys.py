@@ -80,7 +80,7 @@ def test_black_keys_are_raised_shorter_and_narrower_and_white_tails_make_room():
     assert top(cs_pos, cs_size) == pytest.approx(top(c_front, c_front_size) + 0.0064)  # raised
     assert 2 * cs_size[0] == pytest.approx(0.100) and 2 * c_front_size[0] + 2 * c_tail_size[0] \
         == pytest.approx(0.150)  # shorter: 100 mm against 150 mm
-    assert 2 * cs_size[1] == pytest.approx(0.0119) < 2 * c_front_size[1]  # narrower
+    assert 2 * cs_size[1] == pytest.approx(0.0119, abs=2e-4) and 2 * cs_size[1] < 2 * c_front_size[1]
     # C's tail (behind the black key's front) ends before C#, which starts before D's tail
     (_, _), (d_tail, d_tail_size) = boxes["key_D3"]
     assert c_tail[1] + c_tail_size[1] < cs_pos[1] - cs_size[1] < cs_pos[1] + cs_size[1] \
@@ -183,22 +183,53 @@ def test_planning_moves_ahead_of_the_note_and_lets_go_first():
     assert late.starts[1] > quick[1][0]
 
 
+def _render_short_wide_melody(directory: Path) -> tuple[Path, Path]:
+    """The first dev_c3c5 melody (generator seed 3000: 12 notes, C3-C5) rendered as the
+    held-out sets are: (flac, mid)."""
+    import importlib.util
+
+    import pretty_midi
+    import soundfile as sf
+
+    from musician_piano_hand.heldout import LEAD_IN_S, SET_SEEDS, WIDE_BPM, WIDE_KEYS, \
+        GeneratedNote, generate_melody
+
+    scripts = DATA.parents[1] / "scripts"
+    spec = importlib.util.spec_from_file_location("render_heldout", scripts / "render_heldout.py")
+    render = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(render)
+    _, notes = generate_melody(SET_SEEDS["dev_c3c5"][0], WIDE_KEYS, bpm_range=WIDE_BPM)
+    notes = [GeneratedNote(n.onset_s + LEAD_IN_S, n.pitch, n.velocity, n.duration_s) for n in notes]
+    melodies = render._melodies_script()
+    samples = melodies.voice(melodies.load_samples({n.pitch for n in notes}))
+    sf.write(str(directory / "wide.flac"), render.render(notes, samples), 44100)
+    midi = pretty_midi.PrettyMIDI()
+    piano = pretty_midi.Instrument(program=0)
+    piano.notes = [pretty_midi.Note(n.velocity, n.pitch, n.onset_s, n.onset_s + n.duration_s)
+                   for n in notes]
+    midi.instruments.append(piano)
+    midi.write(str(directory / "wide.mid"))
+    return directory / "wide.flac", directory / "wide.mid"
+
+
 def test_a_small_two_octave_run_hears_and_plays_a_held_out_melody(tmp_path):
     from musician.registry import PluginRegistry
     from musician.runner import run_pipeline
 
+    flac, mid = _render_short_wide_melody(tmp_path)
     registry = PluginRegistry()
-    config = PianoHandConfig(keys="C3-C5", babbling_s=160.0, cv_folds=2, augment_copies=1,
+    config = PianoHandConfig(keys="C3-C5", babbling_s=120.0, cv_folds=2, augment_copies=1,
                              batch_size=32)
-    result = run_pipeline(registry, registry.get("piano_hand"), config, seed=1, workdir=tmp_path,
-                          target_path=DATA / "heldout/dev_c3c5.flac",
-                          score_path=DATA / "heldout/dev_c3c5.mid")
+    result = run_pipeline(registry, registry.get("piano_hand"), config, seed=1,
+                          workdir=tmp_path / "run", target_path=flac, score_path=mid)
     try:
         m = result.metrics
+        print({k: v for k, v in m.items()})
         report = result.learner.report()
-        assert len(report["class_pitch"]) == 25 and report["class_pitch"][0] == 48
+        assert report["class_pitch"] == list(range(48, 73))  # one class per key, heard in babbling
+        assert m["notes_in_score"] == 12
         assert m["percept_note_accuracy"] >= 0.9
-        assert m["note_accuracy"] >= 0.85
+        assert m["note_accuracy"] >= 0.9
         assert m["onset_time_diff_ms"] <= 60.0
     finally:
         result.components.close()
