@@ -49,6 +49,7 @@ from musician_piano_hand.percepts import (
     percept_pitch_hz,
     percept_windows,
     pitch_class_distance,
+    with_register,
 )
 
 log = logging.getLogger(__name__)
@@ -198,7 +199,8 @@ class PerceptModels:
         raw = percept_windows(spectra, spectra.onsets_s, c)
         new = percept_windows(spectra, spectra.onsets_s, c, subtract_background=True)
         notes = self.note_probabilities(note_input(raw, new, c))
-        levels = self.level_probabilities(self.level_input(new, spectra))
+        levels = self.level_probabilities(with_register(self.level_input(new, spectra),
+                                                        np.argmax(notes, axis=1), c))
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
         for t, pn, pi, midi in zip(spectra.onsets_s, notes, levels, frames):
@@ -566,7 +568,7 @@ def level_input(config: PianoHandConfig, timbre: TimbreLevel | None, data: Babbl
     x = intensity_input(data.new_db[index], data.reference_db + offset_db, config)
     if timbre is not None and timbre.mlp_brightness:
         x = np.concatenate([x, data.brightness[index]], axis=1)
-    return x
+    return with_register(x, data.finger[index], config)
 
 
 def learning_figures(note_acc: list[float], level_acc: list[float], data: Any,

@@ -30,7 +30,7 @@ from musician_piano_hand.learner import (
     learning_figures,
     profile_latencies,
 )
-from musician_piano_hand.percepts import intensity_input, note_input
+from musician_piano_hand.percepts import intensity_input, note_input, with_register
 
 MODEL_FORMAT = "musician_piano_hand/nearest-babble/1"
 MODEL_FILES = ("nearest_babble.npz", "nearest_babble.json")
@@ -87,7 +87,7 @@ class NearestBabble(PlayByEar):
         self.seed = int(context.seed)
         data = self.heard_babbling(experience)
         note_x = note_input(data.windows_db, data.new_db, c).astype(np.float32)
-        level_x = intensity_input(data.new_db, data.reference_db, c)
+        level_x = with_register(intensity_input(data.new_db, data.reference_db, c), data.finger, c)
         folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
         note_acc, level_acc = [], []
         for train, test in folds.split(note_x, data.finger):

@@ -207,6 +207,21 @@ def folds_octaves(config: PianoHandConfig) -> bool:
     return len({p % 12 for p in pitches}) == len(pitches)
 
 
+def with_register(level_x: np.ndarray, classes: np.ndarray, config: PianoHandConfig) -> np.ndarray:
+    """The intensity MLP's input with, on a keyboard of more than an octave (not
+    :func:`folds_octaves`), each percept's register appended: its note class (key index,
+    the babbled key or the CNN's) in octaves from the keyboard's middle. Loudness and
+    brightness of one blow change with the register (a C5 has 3 partials below 2 kHz, a C3
+    15), so the MLP needs to know where a note lies to judge how hard it was struck."""
+    if folds_octaves(config):
+        return level_x
+    from musician_piano_hand.keyboard import parse_keys
+
+    n = len(parse_keys(config.keys))
+    register = (np.asarray(classes, float) - (n - 1) / 2.0) / 12.0
+    return np.concatenate([level_x, register[:, None].astype(level_x.dtype)], axis=1)
+
+
 def yin_fmax_hz(config: PianoHandConfig) -> float:
     """Upper limit of the YIN pitch search (Hz): 500, or above the highest key's fundamental."""
     from musician_piano_hand.keyboard import parse_keys
