@@ -4,7 +4,6 @@ small C3-C5 run end to end."""
 
 from __future__ import annotations
 
-import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -20,7 +19,7 @@ from musician.world import World
 
 from musician_backends.mujoco_backend import MujocoBackend
 from musician_piano_hand import rail
-from musician_piano_hand.actuator import ActivationSequence, HandActuator, Press
+from musician_piano_hand.actuator import HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.instrument import PianoKeyboard
 from musician_piano_hand.keyboard import layout, parse_keys

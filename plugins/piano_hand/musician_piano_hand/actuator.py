@@ -1,6 +1,7 @@
 """The tendon-driven hand and its Hill-type motor activations (paper 000, Fig. 3-4, Eq. 1-2).
 
-Four fingers, one above each key. Each finger has a proximal and a distal phalanx on hinge joints
+Four fingers, one above each of the paper's four keys (on a wider keyboard the hand rides a rail,
+rail.py, and each finger plays the key it is carried over). Each finger has a proximal and a distal phalanx on hinge joints
 (flexion is positive rotation about y, which brings the tip down onto the key), a passive extension
 spring on each joint, a foam fingertip (a soft sphere contact, ``fingertip_solref``) and a flexor
 tendon (a MuJoCo fixed tendon whose joint coefficients are the moment arms r of Eq. 2). A DC motor

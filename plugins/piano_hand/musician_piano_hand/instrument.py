@@ -49,11 +49,11 @@ class PianoKeyboard(Instrument):
         """MIDI numbers of the keys, ascending."""
         self._lengths = [k.length_m for k in self.layout.keys]
         self._max_angles = [config.key_travel_m / length for length in self._lengths]
-        self._max_angle_rad = config.key_travel_m / config.key_length_m
         self._joints = tuple(key_joint(p) for p in self.pitches)
         self._strike_angles = [config.sound_threshold * a for a in self._max_angles]
         self._release_angles = [config.release_threshold * a for a in self._max_angles]
         self._strike_angle = min(self._strike_angles)
+        """The lowest strike angle: below it no key can sound (``listen``'s quick test)."""
         self.hardware: KeyboardHardware | None = None
         self._reader: JointReader | None = None
         """This keyboard's springs and hinges (``None`` with the ``ideal`` hardware)."""
@@ -170,7 +170,6 @@ class PianoKeyboard(Instrument):
 
     def _events(self, angles: list[float], speeds: list[float], now: float) -> list[Excitation]:
         """Strikes and releases of this step (key angles rad, angular speeds rad/s, time s)."""
-        c = self.config
         out: list[Excitation] = []
         strikes, releases, lengths = self._strike_angles, self._release_angles, self._lengths
         for i, (pitch, q, qd) in enumerate(zip(self.pitches, angles, speeds)):

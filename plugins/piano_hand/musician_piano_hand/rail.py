@@ -36,7 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from musician_piano_hand.keyboard import Layout, layout
+from musician_piano_hand.keyboard import layout
 
 log = logging.getLogger(__name__)
 
