@@ -92,7 +92,8 @@ def test_black_keys_are_raised_shorter_and_narrower_and_white_tails_make_room():
     assert all(len(v) == 1 for v in default.values()) and len(default) == 4
     assert "rail" not in HandActuator(PianoHandConfig()).model().mjcf["actuator"]
     assert not rail.has_rail(PianoHandConfig())
-    assert rail.has_rail(PianoHandConfig(keys="C3-C5"))
+    assert rail.has_rail(PianoHandConfig(keys="C3-C5")) and rail.has_rail(PianoHandConfig(keys="C3"))
+    assert not rail.has_rail(PianoHandConfig(keys="G3 A3 B3 C4"))  # four white keys: no rail
 
 
 # ---- the rail ----------------------------------------------------------------------------------

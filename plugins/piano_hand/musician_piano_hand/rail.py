@@ -58,10 +58,10 @@ class HandPosition:
 
 
 def has_rail(config: Any) -> bool:
-    """Whether the hand rides the rail: more keys than fingers, or keys the four fingers of the
-    paper's hand do not lie over (black keys, or white keys beyond its four)."""
+    """Whether the hand rides the rail: unless the keys are four neighbouring white keys, one
+    under each finger of the paper's fixed hand."""
     keys = layout(config)
-    return not all(not k.black and 0 <= keys.slot(k.pitch) < N_FINGERS for k in keys.keys)
+    return sorted(keys.slot(p) for p in keys.pitches) != list(range(N_FINGERS))
 
 
 def axes_m(position: HandPosition, config: Any) -> tuple[float, float, float]:
