@@ -223,8 +223,7 @@ def test_a_small_two_octave_run_hears_and_plays_a_held_out_melody(tmp_path):
     result = run_pipeline(registry, registry.get("piano_hand"), config, seed=1,
                           workdir=tmp_path / "run", target_path=flac, score_path=mid)
     try:
-        m = result.metrics
-        print({k: v for k, v in m.items()})
+        m = result.metrics  # measured (seed 1): heard notes 1.0, notes 1.0, onsets 3.2 ms
         report = result.learner.report()
         assert report["class_pitch"] == list(range(48, 73))  # one class per key, heard in babbling
         assert m["notes_in_score"] == 12
