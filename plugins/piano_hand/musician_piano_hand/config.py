@@ -228,6 +228,11 @@ class PianoHandConfig:
     # --- generator ----------------------------------------------------------------------------
     play_level: Annotated[float, Range(gt=0, le=1)] = 0.875
     """Activation level G uses (the middle of the babbled range)."""
+    play_dynamics: str = "heard"
+    """How hard G pulls for a heard intensity class (``levels.py``): ``"fixed"`` (the paper:
+    profile k at ``play_level``, whatever the finger), ``"class"`` (each finger the profile and
+    level that, in its own babbling, sounded as loud as the class's babbled presses do on
+    average) or ``"heard"`` (each finger the command that sounded as loud as the note was heard)."""
     legato: bool = True
     """G holds each key until shortly before the next heard note (the babbled profiles hold
     ``hold_s``); the strike, and so the note and its loudness, is unchanged."""
@@ -235,8 +240,11 @@ class PianoHandConfig:
     """With ``legato``: the finger lets go this long before the next heard onset."""
     max_hold_s: Annotated[float, Range(gt=0, le=10)] = 1.5
     """With ``legato``: the longest hold."""
-    key_recovery_s: Annotated[float, Range(ge=0, le=5)] = 0.15
-    """With ``legato``: time the key needs to rise before the same finger presses again."""
+    key_recovery_s: Annotated[float, Range(ge=0, le=5)] = 0.2
+    """With ``legato``: time the key needs to rise before the same finger presses again. (0.15
+    before the level choice of ``play_dynamics``: a press at full activation lets its key rise
+    later, and M3's repeated C3 eighth was missed in 3 of 6 performances at 0.15, none at 0.2;
+    24 s babbling, seed 3.)"""
 
     def __post_init__(self) -> None:
         if self.timestep_s <= 0 or self.timestep_s > 0.005:
@@ -262,6 +270,9 @@ class PianoHandConfig:
         if self.intensity_reference not in ("timbre", "loudest"):
             raise ConfigError("intensity_reference must be 'timbre' or 'loudest', "
                               f"got {self.intensity_reference!r}")
+        if self.play_dynamics not in ("fixed", "class", "heard"):
+            raise ConfigError("play_dynamics must be 'fixed', 'class' or 'heard', "
+                              f"got {self.play_dynamics!r}")
         if self.voice not in ("sampled", "synth"):
             raise ConfigError(f"voice must be 'sampled' or 'synth', got {self.voice!r}")
         if self.hardware not in ("realistic", "ideal"):

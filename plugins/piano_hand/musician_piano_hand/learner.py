@@ -32,6 +32,7 @@ from musician.types import Audio, NoteEvent, Target, hz_to_midi, midi_to_hz, not
 from musician_piano_hand import networks
 from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.levels import LevelMap, fit_level_map
 from musician_piano_hand.takes import TakeArchive, take_digest
 from musician_piano_hand.training_jobs import run_jobs
 from musician_piano_hand.percepts import (
@@ -91,6 +92,10 @@ class BabblingData:
     n_actions: int
     brightness: np.ndarray | None = None
     """Attack timbre of each percept (:func:`~musician_piano_hand.percepts.brightness_features`)."""
+    level: np.ndarray | None = None
+    """Commanded activation level of the press that caused each percept."""
+    missed: np.ndarray | None = None
+    """(finger, profile, level) of each babbled press that was not heard (m x 3)."""
 
 
 @dataclass
@@ -166,6 +171,15 @@ class PerceptModels:
         """Onset (s, rounded to ms) -> heard MIDI pitch of notes that match no babbled note."""
         self.n_levels_in = n_levels_in
         """Input size of the MLP."""
+        self.level_map: LevelMap | None = None
+        """How hard each finger pulls for each heard loudness (``levels.py``; ``None``: G plays
+        the paper's fixed ``play_level``)."""
+
+    def heard_reference_db(self, new_db: np.ndarray, spectra: Spectra) -> float:
+        """The level in a heard recording that corresponds to the babbling's reference."""
+        if self.timbre is None:
+            return loudest_note_db(new_db)
+        return self.timbre.reference_for(new_db, brightness_features(spectra, spectra.onsets_s))
 
     def level_input(self, new_db: np.ndarray, spectra: Spectra) -> np.ndarray:
         """The intensity MLP's input of heard percepts ``new_db`` (background removed)."""
@@ -195,9 +209,10 @@ class PerceptModels:
         new = percept_windows(spectra, spectra.onsets_s, c, subtract_background=True)
         notes = self.note_probabilities(note_input(raw, new, c))
         levels = self.level_probabilities(self.level_input(new, spectra))
+        loudness = percept_energy_db(new).max(axis=1) - self.heard_reference_db(new, spectra)
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
-        for t, pn, pi, midi in zip(spectra.onsets_s, notes, levels, frames):
+        for t, pn, pi, midi, db in zip(spectra.onsets_s, notes, levels, frames, loudness):
             cls, level = int(np.argmax(pn)), int(np.argmax(pi))
             pitch: int | None = self.class_pitch(cls)
             if len(midi):
@@ -210,7 +225,7 @@ class PerceptModels:
                     log.warning("note at %.2f s sounds like %s (%.0f Hz), which babbling never "
                                 "produced", t, note_name(int(round(heard))), hz)
                     pitch = None
-            out.append(NoteEvent(float(t), pitch, INTENSITY_VELOCITY[level], 0.0, level, None))
+            out.append(NoteEvent(float(t), pitch, INTENSITY_VELOCITY[level], 0.0, level, float(db)))
         return out
 
 
@@ -284,14 +299,16 @@ class PlayByEar(Learner):
         c = self.config
         spectra = analyse(babbling.audio, c)
         onsets = spectra.onsets_s
-        kept_onsets, fingers, profiles, latency = [], [], [], []
+        kept_onsets, fingers, profiles, latency, levels, missed = [], [], [], [], [], []
         for start, press in babbling.plan:
             inside = onsets[(onsets >= start) & (onsets < start + c.action_s)]
             if len(inside) == 0:
+                missed.append((press.finger, press.profile, press.level))
                 continue
             kept_onsets.append(inside[0])
             fingers.append(press.finger)
             profiles.append(press.profile)
+            levels.append(press.level)
             latency.append(inside[0] - start)
         onsets_kept = np.asarray(kept_onsets)
         profiles_arr = np.asarray(profiles, int)
@@ -303,7 +320,8 @@ class PlayByEar(Learner):
                      else loudest_note_db(new))
         return BabblingData(raw, new, onsets_kept, np.asarray(fingers, int), profiles_arr,
                             np.asarray(latency), reference, len(babbling.plan),
-                            brightness_features(spectra, onsets_kept))
+                            brightness_features(spectra, onsets_kept), np.asarray(levels, float),
+                            np.asarray(missed, float).reshape(-1, 3))
 
     def heard_babbling(self, experience: Babbling) -> "BabblingData":
         """The labelled babbling percepts (:meth:`label`); PluginError when too few notes were
@@ -353,6 +371,7 @@ class PlayByEar(Learner):
         self.listener.models = PerceptModels(c, cnn, mlp, class_midi, latency,
                                              (int(note_x.shape[2]), int(note_x.shape[3])),
                                              int(level_x.shape[1]), self._timbre)
+        self.listener.models.level_map = babbling_level_map(c, data)
         self._report = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
     def _level_x(self, data: BabblingData, index: np.ndarray, offset_db: float) -> np.ndarray:
@@ -382,7 +401,8 @@ class PlayByEar(Learner):
         meta = {"format": MODEL_FORMAT, "class_midi": models.class_midi,
                 "latency_s": models.latency_s, "shape": list(models.shape),
                 "mlp_inputs": models.n_levels_in, "report": self._report,
-                "timbre": models.timbre.to_json() if models.timbre is not None else None}
+                "timbre": models.timbre.to_json() if models.timbre is not None else None,
+                "levels": models.level_map.to_json() if models.level_map is not None else None}
         (directory / "percept_models.json").write_text(json.dumps(meta, indent=2))
 
     def load(self, directory: Path) -> None:
@@ -411,6 +431,8 @@ class PlayByEar(Learner):
         self.listener.models = PerceptModels(self.config, cnn, mlp, list(meta["class_midi"]),
                                              list(meta["latency_s"]), (n_bands, n_frames), n_in,
                                              TimbreLevel(**timbre) if timbre else None)
+        if meta.get("levels"):
+            self.listener.models.level_map = LevelMap(**meta["levels"])
         self._report = dict(meta.get("report", {}))
 
     def _models(self) -> PerceptModels:
@@ -443,8 +465,9 @@ class PlayByEar(Learner):
         for note in target.percepts:
             level = int(np.clip(note.intensity if note.intensity is not None
                                 else _velocity_level(note.velocity), 0, N_PROFILES - 1))
-            presses.append((note.onset_s - models.latency_s[level], pitches.index(note.pitch), level,
-                            note.onset_s))
+            finger = pitches.index(note.pitch)
+            profile, strength, latency = self._command(models, finger, level, note)
+            presses.append((note.onset_s - latency, finger, profile, note.onset_s, strength))
         if not presses:
             return []
         shift = max(0.0, -min(p[0] for p in presses))
@@ -457,18 +480,32 @@ class PlayByEar(Learner):
         n_frames = int(np.ceil(end / period)) + 1
         times = np.arange(n_frames) * period
         values = np.zeros((n_frames, N_FINGERS))
-        for (start, finger, level, _), hold in zip(presses, holds):
-            a = self.actuator.profile(level, c.play_level, times - (start + shift), hold)
+        for (start, finger, profile, _, strength), hold in zip(presses, holds):
+            a = self.actuator.profile(profile, strength, times - (start + shift), hold)
             values[:, finger] = np.maximum(values[:, finger], a)
         return [(0.0, ActivationSequence(values, period))]
 
-    def _holds(self, presses: list[tuple[float, int, int, float]]) -> list[float]:
+    def _command(self, models: PerceptModels, finger: int, level: int,
+                 note: NoteEvent) -> tuple[int, float, float]:
+        """(profile, activation level, latency s) with which ``finger`` plays a note heard at
+        intensity ``level``: the paper's profile ``level`` at ``play_level`` (``play_dynamics =
+        "fixed"`` or no level map), else the command the level map finds for the class's
+        loudness (``"class"``) or the note's own heard loudness (``"heard"``)."""
+        c, lm = self.config, models.level_map
+        if lm is None or c.play_dynamics == "fixed":
+            return level, c.play_level, models.latency_s[level]
+        wanted = (note.loudness_db if c.play_dynamics == "heard" and note.loudness_db is not None
+                  else lm.class_db[level])
+        profile, strength = lm.command(finger, float(wanted))
+        return profile, strength, lm.latency_s[finger][profile]
+
+    def _holds(self, presses: list[tuple[float, int, int, float, float]]) -> list[float]:
         """How long each press keeps pulling: with ``legato`` until just before the next heard
         note (at most ``max_hold_s``), but released in time for the same finger's next press;
         otherwise the babbled ``hold_s``."""
         c = self.config
         holds = []
-        for i, (start, finger, _, onset) in enumerate(presses):
+        for i, (start, finger, _, onset, _) in enumerate(presses):
             hold = c.hold_s
             if c.legato:
                 later = [p for p in presses[i + 1:] if p[3] > onset]
@@ -566,6 +603,14 @@ def learning_figures(note_acc: list[float], level_acc: list[float], data: Any,
         "latency_ms": [1000.0 * x for x in latency],
         "class_pitch": [models.class_pitch(i) for i in range(N_FINGERS)],
     }
+
+
+def babbling_level_map(config: PianoHandConfig, data: BabblingData) -> LevelMap:
+    """The inverse model of ``levels.py`` fitted on the babbling's own heard outcomes: each
+    percept's peak level re the babbling reference, with the press that caused it."""
+    heard = percept_energy_db(data.new_db).max(axis=1) - data.reference_db
+    return fit_level_map(heard, data.finger, data.profile, data.level, data.latency_s, N_FINGERS,
+                         N_PROFILES, config.level_min, config.level_max, data.missed)
 
 
 def profile_latencies(data: BabblingData) -> list[float]:
