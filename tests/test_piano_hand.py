@@ -273,3 +273,33 @@ def _script(name: str):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def test_choosing_each_fingers_level_from_babbling_plays_the_dynamics_better(short_run):
+    """G with the level map (``play_dynamics = "heard"``, default) against the paper's fixed
+    level, the same learnt robot and the same heard M3, three performances each."""
+    import dataclasses
+
+    from musician.interfaces import RunContext
+    from musician.progress import SILENT
+
+    learner, evaluator = short_run.learner, short_run.components.evaluator
+    config, score = learner.config, list(short_run.score)
+    played = {}
+    try:
+        for mode in ("fixed", "heard"):
+            learner.config = dataclasses.replace(config, play_dynamics=mode)
+            figures = []
+            for k in range(3):
+                learner.perform(short_run.world, learner.plan(short_run.target),
+                                RunContext(3, np.random.default_rng(k), SILENT, Path(".")))
+                inputs = dataclasses.replace(short_run.evaluation, truth=short_run.truth.last)
+                c = compare(score, evaluator.performed_notes(inputs))
+                figures.append((c["note"], c["intensity"]))
+            played[mode] = np.array(figures)
+    finally:
+        learner.config = config
+    # measured (24 s of babbling, seed 3, rngs 0-5): intensity 0.405 fixed, 0.738 heard; notes 1.0
+    assert played["heard"][:, 0].min() == 1.0, played
+    assert played["heard"][:, 1].mean() >= played["fixed"][:, 1].mean() + 0.2, played
+    assert played["heard"][:, 1].mean() >= 0.6, played
