@@ -219,13 +219,13 @@ class HandActuator(Actuator):
         if command is not self._running or elapsed_s < self._last_elapsed_s:
             self._start(command)
         self._last_elapsed_s = elapsed_s
-        delays, gains, slack = self._press_scalars
-        f = command.finger
+        delay, slack, gain, motor, k, tau, hold, fall, level = self._press_scalars
         out = dict.fromkeys(MOTORS, 0.0)
-        t = elapsed_s - delays[f] - slack[f]
-        if t >= 0:
-            a = min(max(float(self.profile(command.profile, command.level, t)), 0.0), 1.0)
-            out[MOTORS[f]] = min(max(a * gains[f], 0.0), 1.0)
+        t = elapsed_s - delay - slack
+        if t >= 0:  # the Hill profile of profile_activation, the same operations in plain floats
+            rise = k * (1.0 - math.exp(-min(t, hold) / tau))
+            a = min(max(level * (rise * math.exp(-max(0.0, t - hold) / fall)), 0.0), 1.0)
+            out[motor] = min(max(a * gain, 0.0), 1.0)
         return out
 
     def _realistic_activations(self, command: Any, elapsed_s: float) -> np.ndarray:
@@ -268,8 +268,14 @@ class HandActuator(Actuator):
         else:
             self._delays = np.full(N_FINGERS, float(self._noise.latency_s()))
             self._gains = np.full(N_FINGERS, float(self._noise.gain()))
-            self._press_scalars = (self._delays.tolist(), self._gains.tolist(),
-                                   self.hardware.slack_delay_s.tolist())
+            if not isinstance(command, Press):
+                return
+            c, f = self.config, command.finger
+            self._press_scalars = (float(self._delays[f]), float(self.hardware.slack_delay_s[f]),
+                                   float(self._gains[f]), MOTORS[f],
+                                   float(c.profiles_k[command.profile]),
+                                   float(c.profiles_tau_s[command.profile]), float(c.hold_s),
+                                   float(c.fall_tau_s), float(command.level))
 
     @staticmethod
     def _frame(t_s: np.ndarray, period_s: float, n: int) -> np.ndarray:

@@ -9,6 +9,7 @@ same numbers, as plain floats. On any other backend it falls back to ``joint_sta
 
 from __future__ import annotations
 
+from operator import itemgetter
 from typing import Any, Sequence
 
 from musician.errors import MusicianError
@@ -41,13 +42,17 @@ class JointReader:
         """Joint positions now (rad or m)."""
         if self._qpos is None:
             return self.backend.joint_state(self.joints).positions.tolist()
-        return self._data.qpos[self._qpos].tolist()
+        if type(self._qpos) is slice:
+            return self._data.qpos[self._qpos].tolist()
+        return list(self._qpos(self._data.qpos.tolist()))
 
     def velocities(self) -> list[float]:
         """Joint velocities now (rad/s or m/s)."""
         if self._qvel is None:
             return self.backend.joint_state(self.joints).velocities.tolist()
-        return self._data.qvel[self._qvel].tolist()
+        if type(self._qvel) is slice:
+            return self._data.qvel[self._qvel].tolist()
+        return list(self._qvel(self._data.qvel.tolist()))
 
     def time_s(self) -> float:
         """Simulated time (s)."""
@@ -55,11 +60,15 @@ class JointReader:
 
 
 def _index(addresses: list[int]) -> Any:
-    """A slice for consecutive addresses (a view, no copy), else the list itself."""
+    """A slice for consecutive addresses (a view, no copy), else a getter of those items from
+    the whole array as a list (faster than numpy's fancy indexing for a few joints)."""
     first = addresses[0]
     if addresses == list(range(first, first + len(addresses))):
         return slice(first, first + len(addresses))
-    return addresses
+    getter = itemgetter(*addresses)
+    if len(addresses) == 1:
+        return lambda values: (getter(values),)
+    return getter
 
 
 def _mujoco_native(backend: PhysicsBackend) -> Any:
