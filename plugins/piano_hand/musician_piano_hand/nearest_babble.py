@@ -22,12 +22,14 @@ from musician.interfaces import RunContext
 
 from musician_piano_hand.actuator import N_FINGERS
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.levels import LevelMap
 from musician_piano_hand.learner import (
     N_PROFILES,
     Babbling,
     PerceptModels,
     PlayByEar,
     learning_figures,
+    babbling_level_map,
     profile_latencies,
 )
 from musician_piano_hand.percepts import intensity_input, note_input
@@ -100,6 +102,7 @@ class NearestBabble(PlayByEar):
         latency = profile_latencies(data)
         self.listener.models = NearestModels(c, note_x, data.finger, level_x, data.profile,
                                              class_midi, latency)
+        self.listener.models.level_map = babbling_level_map(c, data)  # the same G
         self.figures = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
     def save(self, directory: Path) -> None:
@@ -110,7 +113,8 @@ class NearestBabble(PlayByEar):
         directory = Path(directory)
         np.savez(directory / MODEL_FILES[0], **models.arrays)
         meta = {"format": MODEL_FORMAT, "class_midi": models.class_midi,
-                "latency_s": models.latency_s, "report": self.figures}
+                "latency_s": models.latency_s, "report": self.figures,
+                "levels": models.level_map.to_json() if models.level_map is not None else None}
         (directory / MODEL_FILES[1]).write_text(json.dumps(meta, indent=2))
 
     def load(self, directory: Path) -> None:
@@ -127,6 +131,8 @@ class NearestBabble(PlayByEar):
         except (OSError, ValueError, KeyError) as exc:
             raise PluginError(f"{directory} holds no nearest-babble model: {exc}".splitlines()[0],
                               hint="point to a run directory written by --learner nearest") from None
+        if meta.get("levels"):
+            models.level_map = LevelMap(**meta["levels"])
         self.listener.models = models
         self.figures = dict(meta.get("report", {}))
 
