@@ -11,9 +11,13 @@ of the held-out *development* melodies (never the test set) and reports, for eac
 - continuous random velocities (uniform 1-127, note by note);
 - white noise at 30 dB SNR added to the development render.
 
+With ``--play`` the robot also plays what it heard of each variant (the generator G with the
+configured ``play_dynamics``) and the played ``intensity_accuracy`` (key strikes against the
+variant's score) is reported next to the heard one.
+
 Run from the repository root::
 
-    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--set key=value ...]
+    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--play] [--set key=value ...]
 """
 
 from __future__ import annotations
@@ -65,7 +69,9 @@ def main() -> None:
     from musician.config import build_config, parse_set_options
     from musician.registry import PluginRegistry
     from musician.runner import run_pipeline
-    from musician.types import Audio, NoteEvent
+    from musician.interfaces import RunContext
+    from musician.progress import SILENT
+    from musician.types import Audio, NoteEvent, Target
 
     from musician_piano_hand.config import PianoHandConfig
     from musician_piano_hand.evaluator import compare
@@ -75,6 +81,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--json", type=Path, help="also write the figures here")
+    parser.add_argument("--play", action="store_true", help="also play each heard variant")
     args = parser.parse_args()
     config = build_config(PianoHandConfig, parse_set_options(args.set))
     registry = PluginRegistry()
@@ -91,9 +98,21 @@ def main() -> None:
         heard = hearing.extract(Audio(audio, 44100))
         c = compare(score, heard)
         figures[name] = {"intensity": c["intensity"], "note": c["note"]}
-        print(f"{name:20s} intensity {c['intensity']:.3f}  notes {c['note']:.3f}")
+        line = f"{name:20s} intensity {c['intensity']:.3f}  notes {c['note']:.3f}"
+        if args.play:
+            plan = result.learner.plan(Target(Audio(audio, 44100), tuple(heard)))
+            result.learner.perform(result.world, plan, RunContext(args.seed, np.random.default_rng(0),
+                                                                  SILENT, Path(tempfile.mkdtemp())))
+            inputs = dataclasses.replace(result.evaluation, truth=result.truth.last)
+            played = compare(score, result.components.evaluator.performed_notes(inputs))
+            figures[name].update(played_intensity=played["intensity"], played_note=played["note"])
+            line += f"  played intensity {played['intensity']:.3f}  notes {played['note']:.3f}"
+        print(line, flush=True)
     mean = float(np.mean([f["intensity"] for f in figures.values()]))
-    print(f"{'mean':20s} intensity {mean:.3f}")
+    line = f"{'mean':20s} intensity {mean:.3f}"
+    if args.play:
+        line += f"  played intensity {np.mean([f['played_intensity'] for f in figures.values()]):.3f}"
+    print(line)
     result.components.close()
     if args.json:
         args.json.write_text(json.dumps({"seed": args.seed, "figures": figures, "mean": mean}, indent=2))
