@@ -9,7 +9,9 @@ Prints, all measured in this run:
   M1 and replaying it) by stage, its total wall time and the ratio of the real robot's time for the
   same experience (babbling_s + the performance's length; the paper's hand babbles in real time)
   to that wall time (> 1: faster than the real robot);
-- the simulation's real-time factor (simulated s per wall s) for: raw ``mujoco.mj_step`` in a
+- the simulation's real-time factor (simulated s per wall s; and, since a shared machine's
+  load swings the wall-time ratio by +-0.15, the same ratio per second of this process's CPU
+  time, which waiting for a core does not count) for: raw ``mujoco.mj_step`` in a
   Python loop on the merged keyboard + hand model; ``backend.step(1)``; and the World loop
   (controls, ``listen`` and contact-force tracking every step, no audio) on a babbling plan.
 """
@@ -130,18 +132,22 @@ def realtime_factors(sim_s: float, rounds: int = 5) -> None:
     runs = [("raw mujoco.mj_step loop", raw), ("backend.step(1) loop", stepped),
             ("World loop (controls, listen, forces)", world_loop)]
     best = {name: 0.0 for name, _ in runs}
+    best_cpu = {name: 0.0 for name, _ in runs}
     for _ in range(rounds):
         for name, run in runs:
-            t = time.perf_counter()
+            t, cpu = time.perf_counter(), time.process_time()
             run()
             best[name] = max(best[name], sim_s / (time.perf_counter() - t))
+            best_cpu[name] = max(best_cpu[name], sim_s / max(time.process_time() - cpu, 1e-9))
     world.close()
     base = best[runs[0][0]]
     print(f"simulation real-time factor ({sim_s:.0f} s simulated, dt {config.timestep_s * 1000:.0f} ms, "
           f"best of {rounds}):")
+    base_cpu = best_cpu[runs[0][0]]
     for name, _ in runs:
         rtf = best[name]
-        print(f"  {name:40s} {rtf:8.1f}x real time   ({rtf / base:5.2f} of raw)")
+        print(f"  {name:40s} {rtf:8.1f}x real time   ({rtf / base:5.2f} of raw; "
+              f"per CPU second {best_cpu[name] / base_cpu:5.2f} of raw)")
 
 
 def main() -> None:
