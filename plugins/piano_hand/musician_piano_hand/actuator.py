@@ -107,6 +107,7 @@ class HandActuator(Actuator):
         self._press_index: Any = None
         self._gains: Any = None
         self._press_scalars: Any = None
+        self._sequence_lists: Any = None
         self._reader: JointReader | None = None
 
     @property
@@ -209,6 +210,8 @@ class HandActuator(Actuator):
             a = self.activations(command, elapsed_s)
         elif isinstance(command, Press):
             return self._realistic_press(command, elapsed_s)
+        elif isinstance(command, ActivationSequence):
+            return self._realistic_sequence(command, elapsed_s)
         else:
             a = self._realistic_activations(command, elapsed_s)
         return {m: float(v) for m, v in zip(MOTORS, a)}
@@ -226,6 +229,25 @@ class HandActuator(Actuator):
             rise = k * (1.0 - math.exp(-min(t, hold) / tau))
             a = min(max(level * (rise * math.exp(-max(0.0, t - hold) / fall)), 0.0), 1.0)
             out[motor] = min(max(a * gain, 0.0), 1.0)
+        return out
+
+    def _realistic_sequence(self, command: ActivationSequence, elapsed_s: float) -> dict[str, float]:
+        """:meth:`_realistic_activations` of an activation sequence in plain floats (the same
+        operations in the same order, on lists cached when the sequence starts)."""
+        if command is not self._running or elapsed_s < self._last_elapsed_s:
+            self._start(command)
+        self._last_elapsed_s = elapsed_s
+        values, press_index, delays, gains, slack, period, latency = self._sequence_lists
+        last = len(values) - 1
+        out = {}
+        for i, motor in enumerate(MOTORS):
+            first = min(max(int((elapsed_s - latency - slack[i]) / period + 1e-9), 0), max(last, 0))
+            press = press_index[first][i]
+            delay, gain = (delays[press][i], gains[press][i]) if press >= 0 else (0.0, 1.0)
+            late = elapsed_s - delay - slack[i]
+            frame = min(max(int(late / period + 1e-9), 0), max(last, 0))
+            a = values[min(frame, last)][i] if late >= 0 else 0.0
+            out[motor] = float(min(max(a * gain, 0.0), 1.0))
         return out
 
     def _realistic_activations(self, command: Any, elapsed_s: float) -> np.ndarray:
@@ -265,6 +287,10 @@ class HandActuator(Actuator):
             n = int(self._press_index.max()) + 1 if self._press_index.size else 0
             self._delays = self._noise.latency_s((max(n, 1), N_FINGERS))
             self._gains = self._noise.gain((max(n, 1), N_FINGERS))
+            self._sequence_lists = (np.asarray(command.values, float).tolist(),
+                                    self._press_index.tolist(), self._delays.tolist(),
+                                    self._gains.tolist(), self.hardware.slack_delay_s.tolist(),
+                                    float(command.period_s), float(self.config.control_latency_s))
         else:
             self._delays = np.full(N_FINGERS, float(self._noise.latency_s()))
             self._gains = np.full(N_FINGERS, float(self._noise.gain()))
