@@ -19,7 +19,7 @@ from musician.world import World
 
 from musician_backends.mujoco_backend import MujocoBackend
 from musician_piano_hand import rail
-from musician_piano_hand.actuator import HandActuator, Press
+from musician_piano_hand.actuator import N_FINGERS, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.instrument import PianoKeyboard
 from musician_piano_hand.keyboard import layout, parse_keys
@@ -230,5 +230,32 @@ def test_a_small_two_octave_run_hears_and_plays_a_held_out_melody(tmp_path):
         assert m["percept_note_accuracy"] >= 0.9
         assert m["note_accuracy"] >= 0.9
         assert m["onset_time_diff_ms"] <= 60.0
+        # the level map is per physical finger (the hand's four), the note classes per key
+        models = result.learner.listener.models
+        assert len(models.level_map.intercept) == N_FINGERS
+        # G asks the level map for the finger the rail's plan puts on each note, and pulls it
+        asked = []
+        real = models.level_map
+
+        class Spy:
+            def __getattr__(self, name):
+                return getattr(real, name)
+
+            def command(self, finger, wanted_db):
+                asked.append(finger)
+                return real.command(finger, wanted_db)
+
+        models.level_map = Spy()
+        try:
+            sequence = result.learner.plan(result.target)[0][1]
+        finally:
+            models.level_map = real
+        notes = result.target.percepts
+        assert len(asked) == len(notes) and set(asked) <= set(range(N_FINGERS))
+        assert len(set(asked)) > 1  # the melody is not played by one finger
+        times = np.arange(len(sequence.values)) * sequence.period_s
+        for note, finger in zip(notes, asked):
+            near = np.abs(times - note.onset_s) < 0.3
+            assert sequence.values[near, finger].max() > 0, (note.onset_s, finger)
     finally:
         result.components.close()

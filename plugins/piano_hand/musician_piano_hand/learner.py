@@ -33,6 +33,7 @@ from musician_piano_hand import networks, rail
 from musician_piano_hand.keyboard import parse_keys
 from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.levels import LevelMap, fit_level_map
 from musician_piano_hand.takes import TakeArchive, take_digest
 from musician_piano_hand.training_jobs import run_jobs
 from musician_piano_hand.percepts import (
@@ -85,6 +86,7 @@ class BabblingData:
     """Percepts with the ringing background removed."""
     onsets_s: np.ndarray
     finger: np.ndarray
+    """The hand's finger (0-3, the actuator's motor) of the press that caused each percept."""
     profile: np.ndarray
     latency_s: np.ndarray
     reference_db: float
@@ -93,6 +95,18 @@ class BabblingData:
     n_actions: int
     brightness: np.ndarray | None = None
     """Attack timbre of each percept (:func:`~musician_piano_hand.percepts.brightness_features`)."""
+    level: np.ndarray | None = None
+    """Commanded activation level of the press that caused each percept."""
+    missed: np.ndarray | None = None
+    """(finger, profile, level) of each babbled press that was not heard (m x 3)."""
+    key: np.ndarray | None = None
+    """The key (note class, index into the keys) each percept sounded; ``None``: ``finger``
+    (the paper's hand, finger i over key i)."""
+
+    @property
+    def note_class(self) -> np.ndarray:
+        """The note-class label of each percept: its key index."""
+        return self.finger if self.key is None else self.key
 
 
 @dataclass
@@ -171,6 +185,15 @@ class PerceptModels:
         """Onset (s, rounded to ms) -> heard MIDI pitch of notes that match no babbled note."""
         self.n_levels_in = n_levels_in
         """Input size of the MLP."""
+        self.level_map: LevelMap | None = None
+        """How hard each finger pulls for each heard loudness (``levels.py``; ``None``: G plays
+        the paper's fixed ``play_level``)."""
+
+    def heard_reference_db(self, new_db: np.ndarray, spectra: Spectra) -> float:
+        """The level in a heard recording that corresponds to the babbling's reference."""
+        if self.timbre is None:
+            return loudest_note_db(new_db)
+        return self.timbre.reference_for(new_db, brightness_features(spectra, spectra.onsets_s))
 
     def level_input(self, new_db: np.ndarray, spectra: Spectra) -> np.ndarray:
         """The intensity MLP's input of heard percepts ``new_db`` (background removed)."""
@@ -201,9 +224,10 @@ class PerceptModels:
         notes = self.note_probabilities(note_input(raw, new, c))
         levels = self.level_probabilities(with_register(self.level_input(new, spectra),
                                                         np.argmax(notes, axis=1), c))
+        loudness = percept_energy_db(new).max(axis=1) - self.heard_reference_db(new, spectra)
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
-        for t, pn, pi, midi in zip(spectra.onsets_s, notes, levels, frames):
+        for t, pn, pi, midi, db in zip(spectra.onsets_s, notes, levels, frames, loudness):
             cls, level = int(np.argmax(pn)), int(np.argmax(pi))
             pitch: int | None = self.class_pitch(cls)
             if len(midi):
@@ -216,7 +240,7 @@ class PerceptModels:
                     log.warning("note at %.2f s sounds like %s (%.0f Hz), which babbling never "
                                 "produced", t, note_name(int(round(heard))), hz)
                     pitch = None
-            out.append(NoteEvent(float(t), pitch, INTENSITY_VELOCITY[level], 0.0, level, None))
+            out.append(NoteEvent(float(t), pitch, INTENSITY_VELOCITY[level], 0.0, level, float(db)))
         return out
 
 
@@ -290,16 +314,19 @@ class PlayByEar(Learner):
         c = self.config
         spectra = analyse(babbling.audio, c)
         onsets = spectra.onsets_s
-        kept_onsets, fingers, profiles, latency = [], [], [], []
+        kept_onsets, fingers, keys, profiles, latency, levels, missed = [], [], [], [], [], [], []
         for start, press in babbling.plan:
             if not isinstance(press, Press):  # the rail's moves
                 continue
             inside = onsets[(onsets >= start) & (onsets < start + c.action_s)]
             if len(inside) == 0:
+                missed.append((press.finger, press.profile, press.level))
                 continue
             kept_onsets.append(inside[0])
-            fingers.append(press.key_index)
+            fingers.append(press.finger)
+            keys.append(press.key_index)
             profiles.append(press.profile)
+            levels.append(press.level)
             latency.append(inside[0] - start)
         onsets_kept = np.asarray(kept_onsets)
         profiles_arr = np.asarray(profiles, int)
@@ -311,14 +338,15 @@ class PlayByEar(Learner):
                      else loudest_note_db(new))
         return BabblingData(raw, new, onsets_kept, np.asarray(fingers, int), profiles_arr,
                             np.asarray(latency), reference, len(babbling.plan),
-                            brightness_features(spectra, onsets_kept))
+                            brightness_features(spectra, onsets_kept), np.asarray(levels, float),
+                            np.asarray(missed, float).reshape(-1, 3), np.asarray(keys, int))
 
     def heard_babbling(self, experience: Babbling) -> "BabblingData":
         """The labelled babbling percepts (:meth:`label`); PluginError when too few notes were
         heard to cross-validate (fewer than two per fold, or a finger never heard)."""
         data = self.label(experience)
         if (len(data.finger) < 2 * self.config.cv_folds
-                or len(set(data.finger.tolist())) < n_keys(self.config)):
+                or len(set(data.note_class.tolist())) < n_keys(self.config)):
             raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
                               f"(of {data.n_actions} actions)", hint="babble longer (babbling_s)")
         return data
@@ -336,9 +364,9 @@ class PlayByEar(Learner):
         note_x = note_input(data.windows_db, data.new_db, c)
         level_x = self._level_x(data, np.arange(len(data.finger)), 0.0)
         aug_rng = np.random.default_rng(self.seed + 17)
-        strat = data.finger * N_PROFILES + data.profile
+        strat = data.note_class * N_PROFILES + data.profile
         folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
-        split_labels = strat if np.bincount(strat).min() >= c.cv_folds else data.finger
+        split_labels = strat if np.bincount(strat).min() >= c.cv_folds else data.note_class
         everything = np.arange(len(data.finger))
         # every training's random draws in the order of one training after another
         jobs = []
@@ -362,6 +390,7 @@ class PlayByEar(Learner):
         self.listener.models = PerceptModels(c, cnn, mlp, class_midi, latency,
                                              (int(note_x.shape[2]), int(note_x.shape[3])),
                                              int(level_x.shape[1]), self._timbre)
+        self.listener.models.level_map = babbling_level_map(c, data)
         self._report = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
     def _level_x(self, data: BabblingData, index: np.ndarray, offset_db: float) -> np.ndarray:
@@ -373,7 +402,7 @@ class PlayByEar(Learner):
         f0 = percept_pitch_hz(audio, data.onsets_s, self.config)
         out = []
         for f in range(n_keys(self.config)):
-            hz = f0[(data.finger == f) & np.isfinite(f0)]
+            hz = f0[(data.note_class == f) & np.isfinite(f0)]
             if len(hz) == 0:
                 raise PluginError(f"no pitch heard from key {f} during babbling")
             out.append(float(np.median([hz_to_midi(h) for h in hz])))
@@ -391,7 +420,8 @@ class PlayByEar(Learner):
         meta = {"format": MODEL_FORMAT, "class_midi": models.class_midi,
                 "latency_s": models.latency_s, "shape": list(models.shape),
                 "mlp_inputs": models.n_levels_in, "report": self._report,
-                "timbre": models.timbre.to_json() if models.timbre is not None else None}
+                "timbre": models.timbre.to_json() if models.timbre is not None else None,
+                "levels": models.level_map.to_json() if models.level_map is not None else None}
         (directory / "percept_models.json").write_text(json.dumps(meta, indent=2))
 
     def load(self, directory: Path) -> None:
@@ -421,6 +451,8 @@ class PlayByEar(Learner):
         self.listener.models = PerceptModels(self.config, cnn, mlp, list(meta["class_midi"]),
                                              list(meta["latency_s"]), (n_bands, n_frames), n_in,
                                              TimbreLevel(**timbre) if timbre else None)
+        if meta.get("levels"):
+            self.listener.models.level_map = LevelMap(**meta["levels"])
         self._report = dict(meta.get("report", {}))
 
     def _models(self) -> PerceptModels:
@@ -449,18 +481,26 @@ class PlayByEar(Learner):
                 f"(first: {what} at {first.onset_s:.2f} s); it can play only "
                 f"{' '.join(note_name(p) for p in pitches)}",
                 hint="give a melody on the babbled notes")
-        presses = []
+        notes = []  # (key index, heard intensity class, note)
         for note in target.percepts:
             level = int(np.clip(note.intensity if note.intensity is not None
                                 else _velocity_level(note.velocity), 0, N_PROFILES - 1))
-            presses.append((note.onset_s - models.latency_s[level], pitches.index(note.pitch), level,
-                            note.onset_s))
-        if not presses:
+            notes.append((pitches.index(note.pitch), level, note))
+        if not notes:
             return []
-        travel = rail.plan_travel(c, presses, pitches) if self.actuator.rail else None
-        if travel is not None:  # on the rail: each note's finger, starts the moves may delay
-            presses = [(s, f, lv, on) for s, f, (_, _, lv, on) in
-                       zip(travel.starts, travel.fingers, presses)]
+        fingers = [key for key, _, _ in notes]  # the paper's hand: finger i over key i
+        if self.actuator.rail:  # on the rail: the finger the travel plan puts over each key
+            paper = [(n.onset_s - models.latency_s[lv], k, lv, n.onset_s) for k, lv, n in notes]
+            fingers = rail.choose_fingers(c, paper, pitches)
+        presses = []  # (start s, physical finger, profile, onset s, activation level)
+        for (_, level, note), finger in zip(notes, fingers):
+            profile, strength, latency = self._command(models, finger, level, note)
+            presses.append((note.onset_s - latency, finger, profile, note.onset_s, strength))
+        travel = None
+        if self.actuator.rail:  # the moves timed for these commands, on the same fingers
+            travel = rail.plan_travel(c, [(s, k, p, on) for (s, _, p, on, _), (k, _, _)
+                                          in zip(presses, notes)], pitches, fingers)
+            presses = [(s, f, p, on, st) for s, (_, f, p, on, st) in zip(travel.starts, presses)]
         shift = max(0.0, -min(p[0] for p in presses))
         if shift > 0:
             log.warning("the first note comes %.0f ms too early for the hand; the whole "
@@ -473,19 +513,33 @@ class PlayByEar(Learner):
         n_frames = int(np.ceil(end / period)) + 1
         times = np.arange(n_frames) * period
         values = np.zeros((n_frames, N_FINGERS))
-        for (start, finger, level, _), hold in zip(presses, holds):
-            a = self.actuator.profile(level, c.play_level, times - (start + shift), hold)
+        for (start, finger, profile, _, strength), hold in zip(presses, holds):
+            a = self.actuator.profile(profile, strength, times - (start + shift), hold)
             values[:, finger] = np.maximum(values[:, finger], a)
         track = travel.track(times, shift, c) if travel is not None else None
         return [(0.0, ActivationSequence(values, period, track))]
 
-    def _holds(self, presses: list[tuple[float, int, int, float]]) -> list[float]:
+    def _command(self, models: PerceptModels, finger: int, level: int,
+                 note: NoteEvent) -> tuple[int, float, float]:
+        """(profile, activation level, latency s) with which ``finger`` plays a note heard at
+        intensity ``level``: the paper's profile ``level`` at ``play_level`` (``play_dynamics =
+        "fixed"`` or no level map), else the command the level map finds for the class's
+        loudness (``"class"``) or the note's own heard loudness (``"heard"``)."""
+        c, lm = self.config, models.level_map
+        if lm is None or c.play_dynamics == "fixed":
+            return level, c.play_level, models.latency_s[level]
+        wanted = (note.loudness_db if c.play_dynamics == "heard" and note.loudness_db is not None
+                  else lm.class_db[level])
+        profile, strength = lm.command(finger, float(wanted))
+        return profile, strength, lm.latency_s[finger][profile]
+
+    def _holds(self, presses: list[tuple[float, int, int, float, float]]) -> list[float]:
         """How long each press keeps pulling: with ``legato`` until just before the next heard
         note (at most ``max_hold_s``), but released in time for the same finger's next press;
         otherwise the babbled ``hold_s``."""
         c = self.config
         holds = []
-        for i, (start, finger, _, onset) in enumerate(presses):
+        for i, (start, finger, _, onset, _) in enumerate(presses):
             hold = c.hold_s
             if c.legato:
                 later = [p for p in presses[i + 1:] if p[3] > onset]
@@ -531,7 +585,7 @@ def train_pair(config: PianoHandConfig, data: BabblingData, timbre: TimbreLevel 
         copies.append((augment_timbre(raw, np.random.default_rng(child)),
                        augment_timbre(new, np.random.default_rng(child))))
     note_x = np.concatenate([note_input(a, b, c) for a, b in copies])
-    note_y = np.tile(data.finger[index], len(copies))
+    note_y = np.tile(data.note_class[index], len(copies))
     cnn = networks.train(networks.build_cnn(note_x.shape[2], note_x.shape[3], 2, n_keys(c)), note_x,
                          note_y, c.cnn_epochs, c.batch_size, c.learning_rate, seed)
     # the melody's loudest note is not exactly the hand's typical loudest: copies with the
@@ -557,7 +611,7 @@ def train_job(config: PianoHandConfig, data: BabblingData, timbre: TimbreLevel |
         return networks.weights(cnn), networks.weights(mlp)
     note_x = note_input(data.windows_db[test], data.new_db[test], config)
     level_x = level_input(config, timbre, data, test, 0.0)
-    note_acc = float(np.mean(np.argmax(networks.predict(cnn, note_x), 1) == data.finger[test]))
+    note_acc = float(np.mean(np.argmax(networks.predict(cnn, note_x), 1) == data.note_class[test]))
     level_acc = float(np.mean(np.argmax(networks.predict(mlp, level_x), 1) == data.profile[test]))
     return note_acc, level_acc
 
@@ -568,7 +622,7 @@ def level_input(config: PianoHandConfig, timbre: TimbreLevel | None, data: Babbl
     x = intensity_input(data.new_db[index], data.reference_db + offset_db, config)
     if timbre is not None and timbre.mlp_brightness:
         x = np.concatenate([x, data.brightness[index]], axis=1)
-    return with_register(x, data.finger[index], config)
+    return with_register(x, data.note_class[index], config)
 
 
 def learning_figures(note_acc: list[float], level_acc: list[float], data: Any,
@@ -588,6 +642,15 @@ def learning_figures(note_acc: list[float], level_acc: list[float], data: Any,
 def n_keys(config: PianoHandConfig) -> int:
     """Note classes of the CNN: one per key."""
     return len(parse_keys(config.keys))
+
+
+def babbling_level_map(config: PianoHandConfig, data: BabblingData) -> LevelMap:
+    """The inverse model of ``levels.py`` fitted on the babbling's own heard outcomes: each
+    percept's peak level re the babbling reference, with the press that caused it (per physical
+    finger of the hand, ``data.finger``, whichever key it sounded on the rail)."""
+    heard = percept_energy_db(data.new_db).max(axis=1) - data.reference_db
+    return fit_level_map(heard, data.finger, data.profile, data.level, data.latency_s, N_FINGERS,
+                         N_PROFILES, config.level_min, config.level_max, data.missed)
 
 
 def profile_latencies(data: BabblingData) -> list[float]:

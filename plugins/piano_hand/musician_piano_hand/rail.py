@@ -230,41 +230,17 @@ class Travel:
 
 
 def plan_travel(config: Any, presses: Sequence[tuple[float, int, int, float]],
-                key_pitches: Sequence[int]) -> Travel:
+                key_pitches: Sequence[int], fingers: Sequence[int] | None = None) -> Travel:
     """Fingers, positions and timing of ``presses`` = [(start s, key index, profile, onset s)]
-    on the keys ``key_pitches`` (the learner's classes): see the module docstring."""
+    on the keys ``key_pitches`` (the learner's classes): see the module docstring. ``fingers``:
+    the finger of each press given (e.g. chosen by an earlier call), only the timing planned."""
     c = config
-    keys = layout(c)
-    slots = [keys.slot(p) for p in key_pitches]
-    black = [p % 12 in (1, 3, 6, 8, 10) for p in key_pitches]
     start_pos = home(c)
     n = len(presses)
-    # candidate positions of each press: each finger over its key
-    cands = [[HandPosition(slots[k] - f, black[k]) for f in range(N_FINGERS)]
-             for _, k, _, _ in presses]
-    cost = np.array([move_s(start_pos, p, c) for p in cands[0]]) if n else np.zeros(0)
-    back = []
-    for i in range(1, n):
-        gap = presses[i][0] - presses[i - 1][0]
-        new_cost, choice = np.empty(N_FINGERS), np.empty(N_FINGERS, int)
-        for f, b in enumerate(cands[i]):
-            options = []
-            for g, a in enumerate(cands[i - 1]):
-                d = move_s(a, b, c)
-                need = (d + SETTLE_S + release_s(c) + RELEASE_AFTER_STRIKE_S
-                        + (presses[i - 1][3] - presses[i - 1][0])) if d > 0 else 0
-                late = max(0.0, need - gap)
-                options.append(cost[g] + d + 10.0 * late + (0.001 * abs(f - 1.5)))
-            choice[f] = int(np.argmin(options))
-            new_cost[f] = options[choice[f]]
-        cost = new_cost
-        back.append(choice)
-    fingers = [0] * n
-    if n:
-        fingers[-1] = int(np.argmin(cost))
-        for i in range(n - 1, 0, -1):
-            fingers[i - 1] = int(back[i - 1][fingers[i]])
-    positions = [cands[i][fingers[i]] for i in range(n)]
+    cands = _candidates(c, presses, key_pitches)
+    if fingers is None:
+        fingers = choose_fingers(c, presses, key_pitches)
+    positions = [cands[i][int(fingers[i])] for i in range(n)]
     lift = release_s(c)
     starts = [float(p[0]) for p in presses]
     limits = [math.inf] * n
@@ -290,7 +266,50 @@ def plan_travel(config: Any, presses: Sequence[tuple[float, int, int, float]],
     if delayed:
         log.warning("the hand's travel delays %d of %d notes (the melody leaves too little time "
                     "to move)", delayed, n)
-    return Travel(fingers, positions, starts, limits, moves, start_pos)
+    return Travel([int(f) for f in fingers], positions, starts, limits, moves, start_pos)
+
+
+def _candidates(c: Any, presses: Sequence[tuple[float, int, int, float]],
+                key_pitches: Sequence[int]) -> list[list[HandPosition]]:
+    """Candidate positions of each press: each finger over its key."""
+    keys = layout(c)
+    slots = [keys.slot(p) for p in key_pitches]
+    black = [p % 12 in (1, 3, 6, 8, 10) for p in key_pitches]
+    return [[HandPosition(slots[k] - f, black[k]) for f in range(N_FINGERS)]
+            for _, k, _, _ in presses]
+
+
+def choose_fingers(config: Any, presses: Sequence[tuple[float, int, int, float]],
+                   key_pitches: Sequence[int]) -> list[int]:
+    """The finger (0-3) of each of ``presses`` (as :func:`plan_travel`'s), by dynamic
+    programming: least travel, a heavy cost on moves the melody leaves no time for."""
+    c = config
+    start_pos = home(c)
+    n = len(presses)
+    cands = _candidates(c, presses, key_pitches)
+    cost = np.array([move_s(start_pos, p, c) for p in cands[0]]) if n else np.zeros(0)
+    back = []
+    for i in range(1, n):
+        gap = presses[i][0] - presses[i - 1][0]
+        new_cost, choice = np.empty(N_FINGERS), np.empty(N_FINGERS, int)
+        for f, b in enumerate(cands[i]):
+            options = []
+            for g, a in enumerate(cands[i - 1]):
+                d = move_s(a, b, c)
+                need = (d + SETTLE_S + release_s(c) + RELEASE_AFTER_STRIKE_S
+                        + (presses[i - 1][3] - presses[i - 1][0])) if d > 0 else 0
+                late = max(0.0, need - gap)
+                options.append(cost[g] + d + 10.0 * late + (0.001 * abs(f - 1.5)))
+            choice[f] = int(np.argmin(options))
+            new_cost[f] = options[choice[f]]
+        cost = new_cost
+        back.append(choice)
+    fingers = [0] * n
+    if n:
+        fingers[-1] = int(np.argmin(cost))
+        for i in range(n - 1, 0, -1):
+            fingers[i - 1] = int(back[i - 1][fingers[i]])
+    return fingers
 
 
 # -- the model -------------------------------------------------------------------------------
