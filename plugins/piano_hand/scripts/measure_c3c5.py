@@ -77,7 +77,9 @@ def main() -> None:
         if k in TARGETS and s.mean is not None:
             op, bound = TARGETS[k]
             ok = s.mean >= bound if op == ">=" else s.mean <= bound
-            print(f"{k}: {s.mean:.3f} (95 % CI {s.ci_low:.3f}-{s.ci_high:.3f}, n={s.n}), "
+            ci = (f"95 % CI {s.ci_low:.3f}-{s.ci_high:.3f}" if s.ci_low is not None
+                  else "no CI")  # one seed: no interval
+            print(f"{k}: {s.mean:.3f} ({ci}, n={s.n}), "
                   f"target {op} {bound}: {'met' if ok else 'NOT met'}")
     (args.out / "summary.json").write_text(json.dumps(
         {"set": args.name, "seeds": seeds, "config": [*CONFIG, *args.override],
