@@ -1,6 +1,7 @@
 """The tendon-driven hand and its Hill-type motor activations (paper 000, Fig. 3-4, Eq. 1-2).
 
-Four fingers, one above each key. Each finger has a proximal and a distal phalanx on hinge joints
+Four fingers, one above each of the paper's four keys (on a wider keyboard the hand rides a rail,
+rail.py, and each finger plays the key it is carried over). Each finger has a proximal and a distal phalanx on hinge joints
 (flexion is positive rotation about y, which brings the tip down onto the key), a passive extension
 spring on each joint, a foam fingertip (a soft sphere contact, ``fingertip_solref``) and a flexor
 tendon (a MuJoCo fixed tendon whose joint coefficients are the moment arms r of Eq. 2). A DC motor
@@ -42,6 +43,7 @@ from musician_piano_hand.hardware import (
 )
 from musician_piano_hand.instrument import key_y_m
 from musician_piano_hand.joint_reader import JointReader
+from musician_piano_hand import rail
 
 N_FINGERS = 4
 MOTORS = tuple(f"motor{i}" for i in range(N_FINGERS))
@@ -58,11 +60,19 @@ PIP_MAX_RAD = 0.5
 
 @dataclass(frozen=True)
 class Press:
-    """One babbling action: finger ``finger`` (0-3) runs profile ``profile`` (0-3) at ``level``."""
+    """One babbling action: finger ``finger`` (0-3) runs profile ``profile`` (0-3) at ``level``;
+    on the rail (rail.py) with the hand held at ``position`` over key ``key`` (index)."""
 
     finger: int
     profile: int
     level: float
+    position: Any = None
+    key: int | None = None
+
+    @property
+    def key_index(self) -> int:
+        """The key (note class) the press sounds: ``key``, or the paper's finger i over key i."""
+        return self.finger if self.key is None else self.key
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +81,8 @@ class ActivationSequence:
 
     values: np.ndarray
     period_s: float
+    rail: np.ndarray | None = None
+    """With the rail: the carriage's reference (frames x 3: y, x, z in metres, rail.py)."""
 
     @property
     def duration_s(self) -> float:
@@ -107,7 +119,11 @@ class HandActuator(Actuator):
         self._press_index: Any = None
         self._gains: Any = None
         self._press_scalars: Any = None
+        self._sequence_lists: Any = None
         self._reader: JointReader | None = None
+        self.rail = rail.has_rail(config)
+        """Whether the hand rides the rail (more keys than its fingers cover, rail.py)."""
+        self._rail_ref = rail.axes_m(rail.home(config), config) if self.rail else None
 
     @property
     def action_space(self):
@@ -155,8 +171,12 @@ class HandActuator(Actuator):
                           f'dynprm="{c.motor_time_constant_s}"/>')
         palm = ('<geom name="palm" type="box" pos="0.05 0 0.05" size="0.025 0.05 0.01" '
                 'contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>')
-        return ModelPart(name="tendon-driven hand",
-                         mjcf={"worldbody": palm + "".join(fingers), "tendon": "".join(tendons),
+        bodies = palm + "".join(fingers)
+        if self.rail:
+            bodies, rail_motors = rail.carriage_mjcf(bodies, c)
+            motors.append(rail_motors)
+        return ModelPart(name="tendon-driven hand" + (" on a rail" if self.rail else ""),
+                         mjcf={"worldbody": bodies, "tendon": "".join(tendons),
                                "actuator": "".join(motors)},
                          instability_hints=("finger_stiffness_nm_per_rad", "motor_force_n"))
 
@@ -165,6 +185,8 @@ class HandActuator(Actuator):
         (the run's seed) and writes them into the model; every reset starts the take's own
         press-to-press noise from ``rng``."""
         self._reader = JointReader(backend, SENSED_JOINTS)
+        if self.rail:
+            self._rail_ref = rail.axes_m(rail.home(self.config), self.config)
         if not realistic(self.config):
             return
         if self.hardware is None:
@@ -184,11 +206,15 @@ class HandActuator(Actuator):
                      + float(self.hardware.slack_delay_s.max()))
         if isinstance(command, ActivationSequence):
             return command.duration_s + extra
+        if isinstance(command, rail.Move):
+            return max(self.config.action_s, rail.move_s(command.start, command.end, self.config))
         return self.config.action_s
 
     def activations(self, command: Any, elapsed_s: float) -> np.ndarray:
         """The four motor activations ``elapsed_s`` seconds into ``command``."""
         a = np.zeros(N_FINGERS)
+        if isinstance(command, rail.Move):
+            return a
         if isinstance(command, Press):
             a[command.finger] = float(self.profile(command.profile, command.level, elapsed_s))
         elif isinstance(command, ActivationSequence):
@@ -205,10 +231,33 @@ class HandActuator(Actuator):
         return np.clip(a, 0.0, 1.0)
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
+        if self.rail:
+            out = dict(self._finger_controls(command, elapsed_s, backend))
+            out.update(self._rail_controls(command, elapsed_s))
+            return out
+        return self._finger_controls(command, elapsed_s, backend)
+
+    def _rail_controls(self, command: Any, elapsed_s: float) -> dict[str, float]:
+        """The carriage servos' references (m): a move's profile, a press's position, a
+        sequence's track; otherwise where the hand was last sent."""
+        c = self.config
+        if isinstance(command, rail.Move):
+            self._rail_ref = rail.move_reference(command.start, command.end, elapsed_s, c)
+        elif isinstance(command, Press) and command.position is not None:
+            self._rail_ref = rail.axes_m(command.position, c)
+        elif isinstance(command, ActivationSequence) and command.rail is not None:
+            frame = min(max(int(elapsed_s / command.period_s + 1e-9), 0), len(command.rail) - 1)
+            self._rail_ref = tuple(float(v) for v in command.rail[frame])
+        return dict(zip(rail.AXES, self._rail_ref))
+
+    def _finger_controls(self, command: Any, elapsed_s: float,
+                         backend: PhysicsBackend) -> Mapping[str, float]:
         if self.hardware is None or self._noise is None:
             a = self.activations(command, elapsed_s)
         elif isinstance(command, Press):
             return self._realistic_press(command, elapsed_s)
+        elif isinstance(command, ActivationSequence):
+            return self._realistic_sequence(command, elapsed_s)
         else:
             a = self._realistic_activations(command, elapsed_s)
         return {m: float(v) for m, v in zip(MOTORS, a)}
@@ -219,13 +268,32 @@ class HandActuator(Actuator):
         if command is not self._running or elapsed_s < self._last_elapsed_s:
             self._start(command)
         self._last_elapsed_s = elapsed_s
-        delays, gains, slack = self._press_scalars
-        f = command.finger
+        delay, slack, gain, motor, k, tau, hold, fall, level = self._press_scalars
         out = dict.fromkeys(MOTORS, 0.0)
-        t = elapsed_s - delays[f] - slack[f]
-        if t >= 0:
-            a = min(max(float(self.profile(command.profile, command.level, t)), 0.0), 1.0)
-            out[MOTORS[f]] = min(max(a * gains[f], 0.0), 1.0)
+        t = elapsed_s - delay - slack
+        if t >= 0:  # the Hill profile of profile_activation, the same operations in plain floats
+            rise = k * (1.0 - math.exp(-min(t, hold) / tau))
+            a = min(max(level * (rise * math.exp(-max(0.0, t - hold) / fall)), 0.0), 1.0)
+            out[motor] = min(max(a * gain, 0.0), 1.0)
+        return out
+
+    def _realistic_sequence(self, command: ActivationSequence, elapsed_s: float) -> dict[str, float]:
+        """:meth:`_realistic_activations` of an activation sequence in plain floats (the same
+        operations in the same order, on lists cached when the sequence starts)."""
+        if command is not self._running or elapsed_s < self._last_elapsed_s:
+            self._start(command)
+        self._last_elapsed_s = elapsed_s
+        values, press_index, delays, gains, slack, period, latency = self._sequence_lists
+        last = len(values) - 1
+        out = {}
+        for i, motor in enumerate(MOTORS):
+            first = min(max(int((elapsed_s - latency - slack[i]) / period + 1e-9), 0), max(last, 0))
+            press = press_index[first][i]
+            delay, gain = (delays[press][i], gains[press][i]) if press >= 0 else (0.0, 1.0)
+            late = elapsed_s - delay - slack[i]
+            frame = min(max(int(late / period + 1e-9), 0), max(last, 0))
+            a = values[min(frame, last)][i] if late >= 0 else 0.0
+            out[motor] = float(min(max(a * gain, 0.0), 1.0))
         return out
 
     def _realistic_activations(self, command: Any, elapsed_s: float) -> np.ndarray:
@@ -265,11 +333,21 @@ class HandActuator(Actuator):
             n = int(self._press_index.max()) + 1 if self._press_index.size else 0
             self._delays = self._noise.latency_s((max(n, 1), N_FINGERS))
             self._gains = self._noise.gain((max(n, 1), N_FINGERS))
+            self._sequence_lists = (np.asarray(command.values, float).tolist(),
+                                    self._press_index.tolist(), self._delays.tolist(),
+                                    self._gains.tolist(), self.hardware.slack_delay_s.tolist(),
+                                    float(command.period_s), float(self.config.control_latency_s))
         else:
             self._delays = np.full(N_FINGERS, float(self._noise.latency_s()))
             self._gains = np.full(N_FINGERS, float(self._noise.gain()))
-            self._press_scalars = (self._delays.tolist(), self._gains.tolist(),
-                                   self.hardware.slack_delay_s.tolist())
+            if not isinstance(command, Press):
+                return
+            c, f = self.config, command.finger
+            self._press_scalars = (float(self._delays[f]), float(self.hardware.slack_delay_s[f]),
+                                   float(self._gains[f]), MOTORS[f],
+                                   float(c.profiles_k[command.profile]),
+                                   float(c.profiles_tau_s[command.profile]), float(c.hold_s),
+                                   float(c.fall_tau_s), float(command.level))
 
     @staticmethod
     def _frame(t_s: np.ndarray, period_s: float, n: int) -> np.ndarray:
@@ -277,8 +355,11 @@ class HandActuator(Actuator):
         return np.clip((np.asarray(t_s) / period_s + 1e-9).astype(int), 0, max(n - 1, 0))
 
     def idle_controls(self, backend: PhysicsBackend) -> Mapping[str, float]:
-        """Motors off: the springs extend the fingers."""
-        return dict.fromkeys(MOTORS, 0.0)
+        """Motors off: the springs extend the fingers; the carriage stays where it was sent."""
+        out = dict.fromkeys(MOTORS, 0.0)
+        if self.rail:
+            out.update(zip(rail.AXES, self._rail_ref))
+        return out
 
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
         """Proximal joint angles (rad), the hand's own proprioception."""

@@ -20,17 +20,19 @@ import numpy as np
 from musician.errors import PluginError
 from musician.interfaces import RunContext
 
-from musician_piano_hand.actuator import N_FINGERS
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.learner import n_keys
+from musician_piano_hand.levels import LevelMap
 from musician_piano_hand.learner import (
     N_PROFILES,
     Babbling,
     PerceptModels,
     PlayByEar,
     learning_figures,
+    babbling_level_map,
     profile_latencies,
 )
-from musician_piano_hand.percepts import intensity_input, note_input
+from musician_piano_hand.percepts import intensity_input, note_input, with_register
 
 MODEL_FORMAT = "musician_piano_hand/nearest-babble/1"
 MODEL_FILES = ("nearest_babble.npz", "nearest_babble.json")
@@ -64,7 +66,7 @@ class NearestModels(PerceptModels):
 
     def note_probabilities(self, note_x: np.ndarray) -> np.ndarray:
         """The finger of the nearest babbled percept, one-hot (n x 4)."""
-        return one_hot(self.notes.predict(note_x.reshape(len(note_x), -1)), N_FINGERS)
+        return one_hot(self.notes.predict(note_x.reshape(len(note_x), -1)), n_keys(self.config))
 
     def level_probabilities(self, level_x: np.ndarray) -> np.ndarray:
         """The profile of the nearest babbled percept, one-hot (n x 4)."""
@@ -87,19 +89,21 @@ class NearestBabble(PlayByEar):
         self.seed = int(context.seed)
         data = self.heard_babbling(experience)
         note_x = note_input(data.windows_db, data.new_db, c).astype(np.float32)
-        level_x = intensity_input(data.new_db, data.reference_db, c)
+        level_x = with_register(intensity_input(data.new_db, data.reference_db, c),
+                                data.note_class, c)
         folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
         note_acc, level_acc = [], []
-        for train, test in folds.split(note_x, data.finger):
-            notes = nearest_classifier(note_x[train], data.finger[train])
+        for train, test in folds.split(note_x, data.note_class):
+            notes = nearest_classifier(note_x[train], data.note_class[train])
             levels = nearest_classifier(level_x[train], data.profile[train])
             note_acc.append(float(np.mean(notes.predict(note_x[test].reshape(len(test), -1))
-                                          == data.finger[test])))
+                                          == data.note_class[test])))
             level_acc.append(float(np.mean(levels.predict(level_x[test]) == data.profile[test])))
         class_midi = self.class_pitches(experience.audio, data)
         latency = profile_latencies(data)
-        self.listener.models = NearestModels(c, note_x, data.finger, level_x, data.profile,
+        self.listener.models = NearestModels(c, note_x, data.note_class, level_x, data.profile,
                                              class_midi, latency)
+        self.listener.models.level_map = babbling_level_map(c, data)  # the same G
         self.figures = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
     def save(self, directory: Path) -> None:
@@ -110,7 +114,8 @@ class NearestBabble(PlayByEar):
         directory = Path(directory)
         np.savez(directory / MODEL_FILES[0], **models.arrays)
         meta = {"format": MODEL_FORMAT, "class_midi": models.class_midi,
-                "latency_s": models.latency_s, "report": self.figures}
+                "latency_s": models.latency_s, "report": self.figures,
+                "levels": models.level_map.to_json() if models.level_map is not None else None}
         (directory / MODEL_FILES[1]).write_text(json.dumps(meta, indent=2))
 
     def load(self, directory: Path) -> None:
@@ -127,6 +132,8 @@ class NearestBabble(PlayByEar):
         except (OSError, ValueError, KeyError) as exc:
             raise PluginError(f"{directory} holds no nearest-babble model: {exc}".splitlines()[0],
                               hint="point to a run directory written by --learner nearest") from None
+        if meta.get("levels"):
+            models.level_map = LevelMap(**meta["levels"])
         self.listener.models = models
         self.figures = dict(meta.get("report", {}))
 
