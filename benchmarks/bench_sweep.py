@@ -28,30 +28,23 @@ from pathlib import Path
 from musician.sweep import SweepSpec, parse_grid_sets, run_sweep, start_ray
 
 
-def dispatch_gaps(out: Path, cells: list) -> list[float]:
-    """Seconds between one cell's end and the next one's start (meta.json times) in a 1-worker
-    sweep: what Ray and the task's set-up add per cell once the worker is warm."""
+def cell_times(out: Path, cells: list) -> list[tuple[float, float]]:
+    """(start, end) of each cell as POSIX seconds, from its meta.json, in start order."""
     import datetime as dt
 
     times = []
     for c in cells:
         meta = json.loads((out / "cells" / c.cell_id / "meta.json").read_text())
-        times.append((dt.datetime.fromisoformat(meta["start_time"]),
-                      dt.datetime.fromisoformat(meta["end_time"])))
-    times.sort()
-    return [(b[0] - a[1]).total_seconds() for a, b in zip(times, times[1:])]
+        times.append((dt.datetime.fromisoformat(meta["start_time"]).timestamp(),
+                      dt.datetime.fromisoformat(meta["end_time"]).timestamp()))
+    return sorted(times)
 
 
-def cell_span(out: Path, cells: list) -> tuple[float, float]:
-    """(first cell's start, last cell's end) as POSIX seconds, from the cells' meta.json."""
-    import datetime as dt
-
-    starts, ends = [], []
-    for c in cells:
-        meta = json.loads((out / "cells" / c.cell_id / "meta.json").read_text())
-        starts.append(dt.datetime.fromisoformat(meta["start_time"]).timestamp())
-        ends.append(dt.datetime.fromisoformat(meta["end_time"]).timestamp())
-    return min(starts), max(ends)
+def dispatch_gaps(out: Path, cells: list) -> list[float]:
+    """Seconds between one cell's end and the next one's start (meta.json times) in a 1-worker
+    sweep: what Ray and the task's set-up add per cell once the worker is warm."""
+    times = cell_times(out, cells)
+    return [b[0] - a[1] for a, b in zip(times, times[1:])]
 
 
 def timed_sweep(spec: SweepSpec, out: Path, workers: int) -> tuple[float, float, list[float]]:
@@ -65,7 +58,8 @@ def timed_sweep(spec: SweepSpec, out: Path, workers: int) -> tuple[float, float,
         raise SystemExit(f"cells failed: {[(k, o.error) for k, o in outcome.outcomes.items()]}")
     walls = [json.loads((out / "cells" / c.cell_id / "meta.json").read_text())["wall_time_s"]
              for c in outcome.cells]
-    first, last = cell_span(out, outcome.cells)
+    times = cell_times(out, outcome.cells)
+    first, last = times[0][0], max(end for _, end in times)
     print(f"  {workers} worker(s): {first - begun:.1f} s before the first cell starts, "
           f"{last - first:.1f} s of cells, {begun + wall - last:.1f} s after the last one ends "
           f"(its report, the result files, Ray's shut-down); cells {min(walls):.1f}-{max(walls):.1f} s")

@@ -350,7 +350,6 @@ class BackgroundCall(threading.Thread):
             raise self.error
 
 
-
 @dataclass
 class CellOutcome:
     """What became of one cell in this invocation."""
