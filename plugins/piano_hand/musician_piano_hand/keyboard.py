@@ -142,10 +142,6 @@ class Layout:
     def pitches(self) -> tuple[int, ...]:
         return tuple(k.pitch for k in self.keys)
 
-    @property
-    def has_black(self) -> bool:
-        return any(k.black for k in self.keys)
-
     def slot(self, pitch: int) -> float:
         """Lateral place of a key in white-key pitches from the first white key (black keys at
         half places)."""
@@ -171,13 +167,6 @@ def key_layout(pitches: tuple[int, ...], white_length_m: float, white_width_m: f
             hi = y + pitch_m / 2 - black_width_m / 2 - KEY_GAP_M
         keys.append(Key(p, False, y, white_length_m, white_width_m, 0.0, (lo, hi)))
     return Layout(tuple(keys), pitch_m, origin)
-
-
-def keys_text(pitches: tuple[int, ...]) -> str:
-    """The keys as note names (``C3 D3 E3 F3``)."""
-    from musician.types import note_name
-
-    return " ".join(note_name(p) for p in pitches)
 
 
 def layout(config) -> Layout:

@@ -21,15 +21,15 @@ from musician.errors import PluginError
 from musician.interfaces import RunContext
 
 from musician_piano_hand.config import PianoHandConfig
-from musician_piano_hand.learner import n_keys
 from musician_piano_hand.levels import LevelMap
 from musician_piano_hand.learner import (
     N_PROFILES,
     Babbling,
     PerceptModels,
     PlayByEar,
-    learning_figures,
     babbling_level_map,
+    learning_figures,
+    n_keys,
     profile_latencies,
 )
 from musician_piano_hand.percepts import intensity_input, note_input, with_register

@@ -36,7 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from musician_piano_hand.keyboard import layout
+from musician_piano_hand.keyboard import KEY_GAP_M, is_black, layout
 
 log = logging.getLogger(__name__)
 
@@ -67,7 +67,7 @@ def has_rail(config: Any) -> bool:
 def axes_m(position: HandPosition, config: Any) -> tuple[float, float, float]:
     """The carriage's (y, x, z) in metres at ``position``."""
     c = config
-    pitch = c.key_width_m + 0.0005
+    pitch = c.key_width_m + KEY_GAP_M
     if position.black:
         return (position.slot * pitch, -(c.key_length_m - c.black_key_length_m),
                 c.black_key_rise_m)
@@ -86,7 +86,7 @@ def axis_ranges_m(config: Any) -> list[tuple[float, float]]:
     """Travel of each axis (y, x, z), metres (a little beyond the positions it must reach)."""
     c = config
     keys = layout(config)
-    pitch = c.key_width_m + 0.0005
+    pitch = c.key_width_m + KEY_GAP_M
     slots = [keys.slot(p) for p in keys.pitches]
     lo, hi = (min(slots) - N_FINGERS) * pitch, (max(slots) + 1) * pitch
     reach = c.key_length_m - c.black_key_length_m
@@ -274,7 +274,7 @@ def _candidates(c: Any, presses: Sequence[tuple[float, int, int, float]],
     """Candidate positions of each press: each finger over its key."""
     keys = layout(c)
     slots = [keys.slot(p) for p in key_pitches]
-    black = [p % 12 in (1, 3, 6, 8, 10) for p in key_pitches]
+    black = [is_black(p) for p in key_pitches]
     return [[HandPosition(slots[k] - f, black[k]) for f in range(N_FINGERS)]
             for _, k, _, _ in presses]
 
@@ -287,6 +287,7 @@ def choose_fingers(config: Any, presses: Sequence[tuple[float, int, int, float]]
     start_pos = home(c)
     n = len(presses)
     cands = _candidates(c, presses, key_pitches)
+    release = release_s(c)
     cost = np.array([move_s(start_pos, p, c) for p in cands[0]]) if n else np.zeros(0)
     back = []
     for i in range(1, n):
@@ -296,7 +297,7 @@ def choose_fingers(config: Any, presses: Sequence[tuple[float, int, int, float]]
             options = []
             for g, a in enumerate(cands[i - 1]):
                 d = move_s(a, b, c)
-                need = (d + SETTLE_S + release_s(c) + RELEASE_AFTER_STRIKE_S
+                need = (d + SETTLE_S + release + RELEASE_AFTER_STRIKE_S
                         + (presses[i - 1][3] - presses[i - 1][0])) if d > 0 else 0
                 late = max(0.0, need - gap)
                 options.append(cost[g] + d + 10.0 * late + (0.001 * abs(f - 1.5)))

@@ -23,8 +23,6 @@ against the recordings.
 
 from __future__ import annotations
 
-import json
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -127,9 +125,3 @@ def is_silent(y: np.ndarray) -> bool:
     """A recording of (nearly) digital silence, peak below -60 dBFS: two of the authors'
     episodes hold no sound at all."""
     return float(np.max(np.abs(y))) < 1e-3
-
-
-@lru_cache(maxsize=1)
-def load_robot_calibration(path: str = str(ROBOT_CALIBRATION_FILE)) -> dict:
-    """The fit written by ``scripts/calibrate_robot.py`` (package data)."""
-    return json.loads(Path(path).read_text(encoding="utf-8"))

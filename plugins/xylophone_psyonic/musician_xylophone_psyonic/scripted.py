@@ -168,7 +168,7 @@ class ScriptedStrike(PPOLearner):
 
     def evaluation_episodes(self, world: Any, target_audio: Audio, rng: np.random.Generator) -> list[np.ndarray]:
         """The PPO learner's evaluation episodes, played by the open-loop sequence."""
-        self._actor = open_loop_actor(self.sequence, self.config.control == "thumb_wrist")
+        self._actor = self.episode_actor()
         return super().evaluation_episodes(world, target_audio, rng)
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
