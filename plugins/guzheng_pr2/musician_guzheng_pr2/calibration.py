@@ -28,7 +28,7 @@ after every geometry pluck.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -82,8 +82,7 @@ class ProjectionCalibration:
 
     def to_dict(self) -> dict:
         """Plain JSON values."""
-        return {"a_m": self.a_m, "b": self.b, "c_m": self.c_m, "e": self.e, "f_m": self.f_m,
-                "g_m": self.g_m}
+        return asdict(self)
 
 
 def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],

@@ -73,20 +73,6 @@ class IncrementalGP:
         """Number of observations."""
         return self._n
 
-    @property
-    def X(self) -> np.ndarray:
-        """Observed inputs, one row each (a read-only view)."""
-        view = self._X[:self._n]
-        view.flags.writeable = False
-        return view
-
-    @property
-    def y(self) -> np.ndarray:
-        """Observed targets (a read-only view)."""
-        view = self._y[:self._n]
-        view.flags.writeable = False
-        return view
-
     def add(self, x: np.ndarray, y: float) -> None:
         """Add one observation: ``W``, ``W y`` and ``W 1`` grow by one row (O(n^2))."""
         n = self._n

@@ -451,8 +451,8 @@ class GuzhengLearner(Learner):
             dy, dz = dy + 0.0015, dz - 0.001
         else:
             dy, rho = dy - 0.0015, rho + 0.15
-        lo, hi = self.config.delta_y_min_m, self.config.delta_y_max_m
         c = self.config
+        lo, hi = c.delta_y_min_m, c.delta_y_max_m
         return PluckCommand(rec["string"], rec["direction"], rec["eta"], float(np.clip(dy, lo, hi)),
                             float(np.clip(dz, c.delta_z_min_m, c.delta_z_max_m)),
                             float(np.clip(rho, c.rho_min_rad, c.rho_max_rad)))
@@ -492,7 +492,7 @@ class GuzhengLearner(Learner):
         previous = [r for r in db.records if r["phase"] == "avpe"]
         # AVPE's plucks vary delta_z and rho: their validated onsets teach the calibration how the
         # release point moves with them; each onset is projected with the onsets before it
-        self._calibration_records = [r for r in db.records if r["phase"] in phases]
+        self._calibration_records = list(own)
         self._fit_calibration(self._calibration_records)
         current = self.frozen[previous[-1]["string"] if previous else self.explored[0]][0]
         while done < c.avpe_plucks:

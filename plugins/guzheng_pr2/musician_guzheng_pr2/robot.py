@@ -320,12 +320,12 @@ class KukaPlectrum(Actuator):
             uid = self._uid.pop(client)
             rot = tool_orientation(lateral)
             quat = _quaternion(rot)
-            out = []
+            offset, out = self.encoder_offset_rad(), []
             for point in np.asarray(points_m, float).reshape(-1, 3):
                 seed = np.asarray(REST_POSE, float)
                 for _ in range(4):
                     seed = self._ik(client, uid, point - shoulder_sag_m(point, self.config.sag_m), rot, seed, quat)
-                sensed = seed - self.encoder_offset_rad()
+                sensed = seed - offset
                 for i, q in enumerate(sensed):
                     p.resetJointState(uid, i, float(q), physicsClientId=client)
                 out.append(np.asarray(p.getLinkState(uid, 9, computeForwardKinematics=True,
