@@ -108,15 +108,18 @@ class CpuSampler(threading.Thread):
         me, pids, scanned = os.getpid(), [], 0.0
         while not self.stopping.is_set():
             now = time.time()
-            if now - scanned >= self.rescan_s:
+            rescan = now - scanned >= self.rescan_s
+            if rescan:  # Ray's agents rename themselves a while after they start
                 pids, scanned = descendants(me), now
             row = {}
             for pid in pids:
                 stat = read_stat(f"/proc/{pid}/stat")
                 if stat is not None:
                     row[pid] = stat[:2]
-                    if self.kinds.get(pid) in (None, "?"):
-                        self.kinds[pid] = process_kind(pid, me)
+                    if rescan or pid not in self.kinds:
+                        kind = process_kind(pid, me)
+                        if kind != "?":
+                            self.kinds[pid] = kind
             self.samples.append((now, row, time.thread_time()))
             self.stopping.wait(self.interval_s)
 
@@ -239,6 +242,10 @@ def timed_sweep(spec: SweepSpec, out: Path, workers: int) -> dict[str, Any]:
             "cells_s": last - first, "during": during}
 
 
+TARGET_SPEEDUP = 1.7
+"""Issue 9's target for the 1 to 2 worker speed-up on the 2-core machine."""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plugin", default="piano_hand")
@@ -271,6 +278,13 @@ def main() -> None:
               f"({100 * (cpu_two / cpu_one - 1):+.0f} %: the same work costing more CPU when both "
               f"cores are busy is lost to the hardware, not to scheduling)")
         split = greedy_split(walls_one, 2)
+        fixed_one, fixed_two = one - w1["cells_s"], two - w2["cells_s"]
+        needed = (one / TARGET_SPEEDUP) - fixed_two
+        print(f"outside the cells: {fixed_one:.1f} s with 1 worker, {fixed_two:.1f} s with 2; "
+              f"for {TARGET_SPEEDUP}x the 2-worker cells would have to take {needed:.1f} s "
+              f"(a cells-only speed-up of {w1['cells_s'] / needed:.2f}x)" if needed > 0 else
+              f"outside the cells: {fixed_one:.1f} s with 1 worker, {fixed_two:.1f} s with 2: "
+              f"more than the 1-worker wall time / {TARGET_SPEEDUP}")
         print(f"the 1-worker cell times split over 2 workers in the sweep's order: "
               f"{split:.1f} s (half their sum {sum(walls_one) / 2:.1f} s); the 2-worker cells "
               f"took {w2['cells_s']:.1f} s, their 1-worker {w1['cells_s']:.1f} s "
