@@ -275,8 +275,9 @@ def main() -> None:
         cpu_one = w1["during"]["by_kind"].get("cells", 0.0)
         cpu_two = w2["during"]["by_kind"].get("cells", 0.0)
         print(f"the cells' CPU seconds: {cpu_one:.1f} s with 1 worker, {cpu_two:.1f} s with 2 "
-              f"({100 * (cpu_two / cpu_one - 1):+.0f} %: the same work costing more CPU when both "
-              f"cores are busy is lost to the hardware, not to scheduling)")
+              f"({100 * (cpu_two / cpu_one - 1):+.0f} %; the same work, so more CPU with 2 is the "
+              f"other busy core slowing each cell: caches, memory bandwidth, clock, which no "
+              f"scheduling wins back; on a loaded machine both runs share their cores anyway)")
         split = greedy_split(walls_one, 2)
         fixed_one, fixed_two = one - w1["cells_s"], two - w2["cells_s"]
         needed = (one / TARGET_SPEEDUP) - fixed_two
