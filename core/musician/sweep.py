@@ -330,15 +330,6 @@ def start_ray(workers: int, address: str | None = None) -> RayCluster:
 
 # ---- the sweep ---------------------------------------------------------------------------------
 
-
-def usable_cores() -> int:
-    """The cores this process may run on (its CPU affinity where the platform tells it)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # not on Linux
-        return os.cpu_count() or 1
-
-
 class BackgroundCall(threading.Thread):
     """``fn(*args)`` on a thread; :meth:`join_or_raise` re-raises what it raised."""
 
@@ -446,16 +437,10 @@ def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], wor
         pending = {task.remote(spec.plugin, c.learner, spec.base, c.overrides(), c.seed,
                                str(Path(c.target).resolve()) if c.target else "",
                                str(cells_dir / c.cell_id)): c for c in todo}
-        # The driver is idle while cells run: the result files' imports take a core that no
-        # cell wants, at once if the sweep leaves one spare, else once fewer cells remain than
-        # the cluster has cores for (the last cells of an uneven split), or after the cells.
-        preparing = BackgroundCall(prepare)
-        spare_core = address is not None or workers < usable_cores()
+        BackgroundCall(prepare).start()  # the driver is idle while cells run
         total = len(outcome.cells)
         try:
             while pending:
-                if preparing.ident is None and (spare_core or len(pending) * cpus < workers):
-                    preparing.start()
                 ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
                 for ref in ready:
                     cell = pending.pop(ref)
