@@ -40,7 +40,7 @@ class GuzhengConfig:
     assumption: above the ~27 N the hardest plucks of the action space reach)."""
     force_guard_share: Annotated[float, Range(ge=0, le=1)] = 0.7
     """The learner's plucks carry a force guard at this share of ``max_string_force_n``: the arm
-    halts once the sensed finger force exceeds it (assumption; 0 disables it). The random
+    backs off once the sensed finger force exceeds it (assumption; 0 disables it). The random
     baseline's plucks carry none."""
     safety_margin: Annotated[float, Range(gt=0, le=1)] = 0.75
     """AVPE and playing accept a pluck only if its predicted peak finger force plus two standard

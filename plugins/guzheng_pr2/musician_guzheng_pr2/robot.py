@@ -43,6 +43,9 @@ BASE_POSITION_M = ARM_BASE_M
 """Where the arm stands relative to the instrument (robot base frame = instrument frame)."""
 FLANGE_TO_TIP_M = 0.145
 """Distance from the last link's origin to the plectrum tip along the tool axis."""
+BACKOFF_RATE = 1.0
+"""Once the force guard trips the arm retraces its path backwards at this multiple of the path's
+own speed (backing off, rather than holding the plectrum pressed against the string)."""
 FLEX_STIFFNESS = (600.0, 700.0)
 """Finger spring stiffness across the string and along the tool axis, N/m."""
 FLEX_MASS_KG = 0.05
@@ -72,8 +75,8 @@ class PluckCommand:
     rho_rad: float
     """Angle of the waypoint velocity above the pluck direction."""
     guard_n: float = 0.0
-    """Force guard: the arm halts where it is once the sensed finger force exceeds this (N);
-    0 = no guard."""
+    """Force guard: once the sensed finger force exceeds this (N) the arm backs off along the path
+    it came; 0 = no guard."""
 
     def array(self) -> np.ndarray:
         """The command as an element of the action space."""
@@ -392,13 +395,17 @@ class KukaPlectrum(Actuator):
 
         plan = self._plan
         t = float(np.clip(elapsed_s + self.control_period_s, 0.0, plan["duration"]))
-        if plan["halt"] is not None:  # the force guard tripped: hold where the arm was
-            t = plan["halt"]
+        step = 0.005
+        if plan["halt"] is not None:  # the force guard tripped: back off along the path it came
+            if plan.get("halt_at") is None:
+                plan["halt_at"] = elapsed_s
+            t = max(0.0, plan["halt"] - BACKOFF_RATE * (elapsed_s - plan["halt_at"]))
+            step = -0.005 if t > 0.0 else 0.0
         plan["t"] = t
         q = interp_rows(t, plan["times"], plan["q"])
-        t2 = min(t + 0.005, plan["duration"])
+        t2 = float(np.clip(t + step, 0.0, plan["duration"]))
         q2 = interp_rows(t2, plan["times"], plan["q"])
-        qd = (q2 - q) / 0.005 if t2 > t else np.zeros(7)
+        qd = (q2 - q) / abs(step) * (BACKOFF_RATE if step < 0 else 1.0) if t2 != t else np.zeros(7)
         # Position servo with velocity feed-forward on the engine itself (the backend's position
         # motors use PyBullet's default gains, which lag a fast pluck by about 20 ms).
         client = backend.native

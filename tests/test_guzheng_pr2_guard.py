@@ -1,0 +1,59 @@
+"""guzheng_pr2's force guard: once the sensed finger force passes the guard, the arm backs off
+along its path instead of holding the plectrum pressed against the string."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from musician_guzheng_pr2.config import GuzhengConfig
+
+
+@pytest.fixture(scope="module")
+def guarded_world():
+    from musician.truth import TruthLog
+    from musician.world import World
+    from musician_backends.pybullet_backend import PybulletBackend
+
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+    from musician_guzheng_pr2.learner import GuzhengLearner
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import KukaPlectrum
+
+    config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",))
+    instrument, actuator = GuzhengInstrument(config), KukaPlectrum(config)
+    learner = GuzhengLearner(config, instrument, actuator, GuzhengPercepts(config))
+    for i, (head, bridge) in learner._prior(0).items():  # the robot's kinesthetic belief
+        actuator.set_string(i, head, bridge)
+    truth = TruthLog()
+    world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=config.timestep_s, truth=truth)
+    yield config, world, truth
+    world.close()
+
+
+def _deep(guarded_world, guard_n, direction):
+    from musician_guzheng_pr2.robot import PluckCommand
+
+    config, world, truth = guarded_world
+    cmd = PluckCommand(12, direction, 0.5, 0.04, -0.004, 0.6, guard_n).array()
+    world.reset(seed=7)
+    take = world.perform([(0.0, cmd)], duration_s=world.actuator.command_duration_s(cmd) + 0.2)
+    force = np.asarray(take.sensors["pressure"], float) - 1.0
+    return force, truth.last.max_contact_force_n
+
+
+def test_a_tripped_guard_backs_off_and_stays_within_the_safe_force(guarded_world):
+    """A deep pluck that overloads the string without a guard stays within the safe string force
+    with it; after the trip the sensed force falls back below a third of the guard (the plectrum
+    is lifted off, not held pressed: holding it ended at 7.4 N)."""
+    config, direction = guarded_world[0], 1
+    limit = config.max_string_force_n
+    guard = config.force_guard_share * limit
+    _, free_peak = _deep(guarded_world, 0.0, direction)
+    assert free_peak > limit, free_peak
+    force, peak = _deep(guarded_world, guard, direction)
+    assert peak <= limit, (peak, limit)
+    trip = int(np.argmax(force > guard))
+    assert force[trip] > guard
+    assert force[-1] < guard / 3.0, force[trip:]
+    assert force.max() < guard + 0.15 * limit, force.max()
