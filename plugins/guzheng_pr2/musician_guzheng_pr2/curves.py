@@ -46,7 +46,7 @@ def nearest_neighbour_labels(X_train: np.ndarray, labels: np.ndarray, X_query: n
 def fig7_predictions(learner: Any, records: list[dict]) -> dict[str, Any]:
     """Per focus key ``"s:d"``: checkpoints, V on the grid and D on the test set for both
     policies, and the test set's measured loudness."""
-    from musician_guzheng_pr2.learner import new_gps, normalise, normalise_record, observe_pluck
+    from musician_guzheng_pr2.learner import new_gps, normalise, normalise_record, observe_pluck, validity_label
 
     c = learner.config
     points = truth_points(c)
@@ -72,7 +72,7 @@ def fig7_predictions(learner: Any, records: list[dict]) -> dict[str, Any]:
                 seen = [r for r in mine if r["phase"] == "geometry"] + stage[:70]
                 entry[f"nn_at_70_{policy}"] = nearest_neighbour_labels(
                     np.array([normalise_record(r, c) for r in seen]).reshape(-1, 4),
-                    np.array([r["valid"] for r in seen]), Xg).tolist()
+                    np.array([validity_label(c, r) for r in seen]), Xg).tolist()
                 for n in range(0, len(stage) + 1):
                     if n % CHECK_STEP == 0 or n == len(stage):
                         checkpoints.append(n)

@@ -46,7 +46,10 @@ SPECS = {
                                     "true strings in the world frame (includes the arm's unsensed "
                                     "sag and backlash, which the robot cannot observe)"),
     "iou_at_70": MetricSpec("fraction", True, "IoU of the model's valid set Phi^0.75 with the true "
-                            "valid set after 70 AVPE plucks (mean over focus strings and directions)"),
+                            "valid set (valid, and within the safe string force) after 70 AVPE "
+                            "plucks (mean over focus strings and directions)"),
+    "true_valid_fraction_any_force": MetricSpec("fraction", None, "true_valid_fraction ignoring the "
+                                                "force"),
     "iou_final": MetricSpec("fraction", True, "the same IoU after the last AVPE pluck"),
     "iou_at_70_random": MetricSpec("fraction", True, "iou_at_70 of the random-exploration baseline"),
     "iou_final_random": MetricSpec("fraction", True, "iou_final of the random-exploration baseline"),
@@ -76,7 +79,8 @@ SPECS = {
                                       "own choices"),
     "true_valid_fraction": MetricSpec("fraction", None, "share of the evaluation plucks (4-D "
                                       "stratified sample of eta, delta_y, delta_z, rho) that are truly "
-                                      "valid: only the intended string released, audibly (mean over "
+                                      "valid: only the intended string released, audibly, and the "
+                                      "largest contact force within max_string_force_n (mean over "
                                       "focus strings and directions)"),
     "iou_at_70_trivial": MetricSpec("fraction", True, "best IoU of a trivial predictor (all valid, all "
                                     "invalid, nearest neighbour on AVPE's plucks up to 70) with the "
@@ -168,9 +172,20 @@ class GuzhengEvaluator(Evaluator):
 
     # -- the true valid set ------------------------------------------------------------------
 
-    def true_valid(self, report: Mapping[str, Any]) -> dict[str, np.ndarray]:
-        """Per focus ``"s:d"``: true validity (bool per grid cell) from simulated plucks: exactly
-        one string sounded, the intended one."""
+    def true_valid(self, report: Mapping[str, Any], any_force: bool = False) -> dict[str, np.ndarray]:
+        """Per focus ``"s:d"``: the true valid set (bool per grid cell) from simulated plucks:
+        exactly one string sounded, the intended one, and the largest contact force stayed within
+        ``max_string_force_n`` (a pluck that overloads the string is no valid pluck; the learners'
+        V counts it invalid by the same rule, from the sensed force). ``any_force``: the force
+        ignored."""
+        valid, force = self._truth_grid(report)
+        if any_force:
+            return valid
+        return {k: v & (force[k] <= self.config.max_string_force_n) for k, v in valid.items()}
+
+    def _truth_grid(self, report: Mapping[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Per focus ``"s:d"``: validity ignoring the force (bool) and the largest contact force
+        (N) of each grid pluck."""
         key = str(sorted(report.get("fig7", {})))
         if key in self._truth_cache:
             return self._truth_cache[key]
@@ -187,6 +202,7 @@ class GuzhengEvaluator(Evaluator):
         world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=c.timestep_s,
                       truth=truth_log)
         out: dict[str, np.ndarray] = {}
+        forces: dict[str, np.ndarray] = {}
         try:
             for s_key, (head, bridge) in report["frozen"].items():
                 actuator.set_string(int(s_key), np.asarray(head), np.asarray(bridge))
@@ -194,7 +210,7 @@ class GuzhengEvaluator(Evaluator):
             for fkey in report.get("fig7", {}):
                 s, d = (int(v) for v in fkey.split(":"))
                 midi = instrument.strings[s].midi
-                valid = []
+                valid, peak = [], []
                 for k, (eta, dy, dz, rho) in enumerate(points):
                     cmd = PluckCommand(s, d, float(eta), float(dy), float(dz), float(rho)).array()
                     world.reset(seed=int(np.random.SeedSequence([991, s, d + 1, k]).generate_state(1)[0]))
@@ -204,17 +220,20 @@ class GuzhengEvaluator(Evaluator):
                     released = list(truth_log.last.excitations)
                     valid.append(len(released) == 1 and released[0].element == midi
                                  and released[0].strength >= AUDIBLE_M)
+                    peak.append(truth_log.last.max_contact_force_n)
                 out[fkey] = np.array(valid, bool)
+                forces[fkey] = np.array(peak, float)
         finally:
             world.close()
-        self._truth_cache[key] = out
-        return out
+        self._truth_cache[key] = (out, forces)
+        return out, forces
 
     def _fig7_metrics(self, report: Mapping[str, Any]) -> dict[str, Any]:
         fig7 = report.get("fig7", {})
         if not fig7:
             return {}
         truth = self.true_valid(report)
+        truth_any = self.true_valid(report, any_force=True)
 
         def iou_at(policy: str, n: int | None) -> float | None:
             values = []
@@ -252,6 +271,7 @@ class GuzhengEvaluator(Evaluator):
             return _mean(values)
 
         return {"true_valid_fraction": _mean([float(np.mean(t)) for t in truth.values()]),
+                "true_valid_fraction_any_force": _mean([float(np.mean(t)) for t in truth_any.values()]),
                 "iou_at_70_trivial": _mean(trivial),
                 "invalid_at_70": invalid_at("avpe", 70), "invalid_at_70_random": invalid_at("random", 70),
                 "iou_at_70": iou_at("avpe", 70), "iou_final": iou_at("avpe", None),

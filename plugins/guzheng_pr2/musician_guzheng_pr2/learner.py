@@ -99,11 +99,20 @@ def new_gps(config: GuzhengConfig) -> tuple[ValidityGP, LoudnessGP]:
     return ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
 
 
+def validity_label(config: GuzhengConfig, r: dict) -> float:
+    """V's label of a pluck record: +1 where it was judged valid and its sensed peak force stayed
+    within ``max_string_force_n`` (a pluck that overloads the string is no pluck to repeat), else
+    -1. The same rule for every policy; the robot senses the force itself."""
+    force = r.get("peak_force_n")
+    safe = force is None or force <= config.max_string_force_n
+    return 1.0 if r["valid"] > 0 and safe else -1.0
+
+
 def observe_pluck(config: GuzhengConfig, v: ValidityGP, d: LoudnessGP, r: dict) -> None:
-    """Add one pluck record to V and D (every primitive shape: AVPE explores eta, delta_y,
-    delta_z and rho); only valid ones with a loudness inform D."""
+    """Add one pluck record to V (:func:`validity_label`) and D (every primitive shape: AVPE
+    explores eta, delta_y, delta_z and rho); only valid ones with a loudness inform D."""
     x = normalise_record(r, config)
-    v.add(x, float(r["valid"]))
+    v.add(x, validity_label(config, r))
     if r["valid"] > 0 and r.get("loudness") is not None:
         d.add(x, float(r["loudness"]))
 

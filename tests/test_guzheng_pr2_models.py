@@ -1,0 +1,30 @@
+"""guzheng_pr2's validity labels, on hand-made data (no simulation)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from musician_guzheng_pr2.config import GuzhengConfig
+from musician_guzheng_pr2.learner import from_unit, gps_from_records
+
+
+def _record(u, valid, config, loudness=40.0):
+    eta, dy, dz, rho = from_unit(np.asarray(u, float), config)
+    return {"phase": "avpe", "string": 12, "direction": 1, "eta": eta, "delta_y": dy, "delta_z": dz,
+            "rho": rho, "valid": valid, "loudness": loudness if valid > 0 else None}
+
+
+def test_plucks_that_overloaded_the_string_teach_v_invalid():
+    """V's label counts a pluck judged valid but sensed above the safe string force as invalid
+    (the same rule for AVPE and random): a model fed such plucks does not call that place valid,
+    while the same plucks within the force do."""
+    config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",))
+    rng = np.random.default_rng(4)
+    place = rng.uniform(0.4, 0.6, (12, 4))
+    grid = np.array([[0.5, 0.5, 0.5, 0.5]])
+    seen = {}
+    for force in (4.0, config.max_string_force_n + 2.0):
+        records = [{**_record(u, 1, config), "peak_force_n": force} for u in place]
+        v, _ = gps_from_records(config, records, (12, 1), ("avpe",))
+        seen[force] = float(v.validity(grid)[0])
+    assert seen[4.0] > 0.9 and seen[config.max_string_force_n + 2.0] < 0.1, seen
