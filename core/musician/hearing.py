@@ -82,6 +82,10 @@ class HearingSettings:
     """A pitch change without an attack starts a new note only this close to the attack level."""
     legato_backtrack_s: float = 0.3
     """Such a note is placed at the level minimum up to this long before its pitch is heard."""
+    legato_rise_db: float = 3.0
+    """... and only if that pitch's partials rose this much before it is heard (else it is an
+    older note still ringing, heard again as the louder one fades: a guzheng string nobody
+    damped)."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
     new_partial_db: float = 3.5
@@ -98,6 +102,23 @@ class HearingSettings:
     the neighbour whose fundamental rose more at the attack (pYIN hears a ringing note's mixture)."""
     rejoin_rise_db: float = 6.0
     """Two same-pitch segments are joined unless the level rises this much at the second."""
+    stale_rise_db: float = 0.3
+    """A sound heard at the pitch of a note still sounding, whose partials 1-3 rose less than this
+    at its attack and whose harmonics did not rise (``knock_harmonic_db``), is not a new note: the
+    attack was another sound (a knock) over the ringing one. On the development fixtures no
+    note is both (the nearest: a koto note, 0.5 dB with harmonics 0.8 dB); on the guzheng's
+    performances 21 of 25 such extra notes are."""
+    knock_decay_s: float = 0.25
+    """How long after its attack peak a note's fundamental is followed to tell a knock (below)."""
+    knock_decay_db: float = 15.0
+    """A sound is a knock of the room, not a note, if its fundamental falls this much more
+    within ``knock_decay_s`` of its attack peak than the recording's median heard sound does
+    (a melody is one instrument: a knock dies much faster than its notes) ..."""
+    knock_harmonic_db: float = 6.0
+    """... and none of its harmonics 2-4 rose at the attack this much more than the spectrum
+    half-way between them did (a decaying sinusoid in a click). On the development fixtures no
+    note is both; on the guzheng's performances (verify runs of its own melody, room knocks
+    0.3/s) most knocks are (their pitch falls 14-54 dB in 0.25 s, a string's 2 dB)."""
 
 
 PitchTracker = Callable[[np.ndarray, int, int, "HearingSettings"], tuple[np.ndarray, np.ndarray]]
@@ -232,7 +253,10 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                                               start + change)
                     continue
                 new_pitch = float(np.nanmedian(loud[change:change + settle]))
-                rise = np.diff(partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1])
+                level = partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1]
+                if level[-1] - level.min() < s.legato_rise_db:
+                    continue  # a note still ringing heard again as a louder one fades: not new
+                rise = np.diff(level)
                 begin = start + lo + int(np.argmax(rise))
                 bounds.append(begin)
                 legato[begin] = (semitone_that_rose(spectrum, new_pitch, begin, start + change, s),
@@ -252,6 +276,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     bounds = [b for b in kept if b < n] + [n]
     loudest_db = float(level_db.max())
     notes: list[NoteEvent] = []
+    knock_like: dict[float, tuple[float, float]] = {}  # onset s -> knock_features of its note
     chords = 0
     for start, stop in zip(bounds[:-1], bounds[1:]):
         if start in legato:  # a pitch change without an attack: its pitch is known
@@ -292,6 +317,10 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 own = partials_db(spectrum, pitch, 1)
                 if own[top:top + 3].mean() - own[max(0, start - 3):start].mean() < s.new_partial_db:
                     continue  # no level rise and no new partial: a flux peak in noise
+        features = knock_features(spectrum, pitch, start, top, frame_s, s) if spectrum is not None \
+            else (np.nan, np.nan, np.nan)
+        if start > 0 and features[2] < s.stale_rise_db and features[1] < s.knock_harmonic_db:
+            continue  # nothing new at this pitch: a knock heard through a note still ringing
         if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
             last = notes.pop()
@@ -301,9 +330,30 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         notes.append(NoteEvent(onset_s=start * frame_s, pitch=pitch,
                                velocity=velocity_from_db(peak_db),
                                duration_s=(end - start) * frame_s, loudness_db=peak_db))
+        if spectrum is not None:
+            knock_like[notes[-1].onset_s] = features[:2]
     if chords:
         log.warning("heard %d chord(s); each was reduced to its top voice", chords)
-    return notes
+    return without_knocks(notes, knock_like, s)
+
+
+def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, float]],
+                   s: HearingSettings) -> list[NoteEvent]:
+    """``notes`` less the room's knocks: sounds whose fundamental died ``s.knock_decay_db``
+    faster than the recording's median heard sound and that had no harmonics
+    (``features``: :func:`knock_features` by onset time; notes without are kept)."""
+    decays = np.array([f[0] for f in features.values()], float)
+    decays = decays[np.isfinite(decays)]
+    if len(decays) < 3:
+        return notes
+    limit = float(np.median(decays)) + s.knock_decay_db
+    kept = []
+    for note in notes:
+        decay, harmonic = features.get(note.onset_s, (np.nan, np.nan))
+        if np.isfinite(decay) and decay >= limit and harmonic < s.knock_harmonic_db:
+            continue
+        kept.append(note)
+    return kept
 
 
 def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
@@ -348,7 +398,8 @@ def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, s
     old note or a common subharmonic."""
     median = semitone_that_rose(spectrum, float(np.median(pitches)), start, top, s)
     values, counts = np.unique(np.round(pitches).astype(int), return_counts=True)
-    candidates = {median - 12, median, median + 12} | set(values[counts >= 2].tolist())
+    candidates = {median - 12, median, median + 12, median + 19, median + 24} | \
+        set(values[counts >= 2].tolist())
     before = slice(max(0, start - 3), start)
     after = slice(top, top + 3)
 
@@ -356,7 +407,7 @@ def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, s
         level = partials_db(spectrum, pitch, 1)
         return float(level[after].mean() - level[before].mean())
 
-    if rise(median) > 0.0:  # pYIN's pitch is a new sound: keep it
+    if rise(median) > s.new_partial_db:  # pYIN's pitch is a new sound: keep it
         return median
     rises = {p: rise(p) for p in candidates if s.fmin_hz <= 440.0 * 2 ** ((p - 69) / 12) <= s.fmax_hz}
     if not rises:
@@ -382,6 +433,31 @@ def semitone_that_rose(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, st
         return float(level[after].mean() - level[before].mean())
 
     return other if rise(other) > rise(nearest) else nearest
+
+
+def knock_features(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int, top: int,
+                   frame_s: float, s: HearingSettings) -> tuple[float, float, float]:
+    """``(decay_db, harmonic_rise_db, own_rise_db)`` of the sound whose attack is at frame
+    ``start`` (peak at ``top``) and whose pitch is ``pitch``: how far its fundamental fell within
+    ``s.knock_decay_s`` of the peak, how much more its harmonics 2-4 rose across the attack than
+    the spectrum half-way between them did (the largest of the three), and how much its partials
+    1-3 together rose (dB)."""
+    S, _ = spectrum
+    n = S.shape[1]
+    later = min(n - 1, top + max(1, int(round(s.knock_decay_s / frame_s))))
+    fundamental = partials_db(spectrum, pitch, 1)
+    decay = float(fundamental[top] - fundamental[later])
+    before, after = slice(max(0, start - 3), start), slice(top, min(n, top + 3))
+
+    def rise(level: np.ndarray) -> float:
+        return float(level[after].mean() - level[before].mean()) if start > 0 else float(level[after].mean())
+
+    def band_db(semitones: float) -> np.ndarray:
+        return partials_db(spectrum, pitch + semitones, 1)
+
+    harmonic = [rise(band_db(12.0 * np.log2(k))) for k in (2, 3, 4)]
+    between = [rise(band_db(12.0 * np.log2(k + 0.5))) for k in (1, 2, 3)]
+    return decay, float(max(harmonic) - np.median(between)), rise(partials_db(spectrum, pitch, 3))
 
 
 def jump(level_db: np.ndarray, frame: int, n: int, frames: int = 3) -> float:
