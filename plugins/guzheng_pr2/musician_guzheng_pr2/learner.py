@@ -44,6 +44,7 @@ from musician_guzheng_pr2.dynamics import level_db, relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
+from musician_guzheng_pr2.performance import explored_range, shared_range, surest_pluck
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -585,6 +586,11 @@ class GuzhengLearner(Learner):
     def _feasible(self, s: int, rng: np.random.Generator) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Per direction: the safe candidates predicted valid above ``alpha_play`` (primitives
         ``(eta, delta_y, delta_z, rho)`` per row) and their predicted loudness."""
+        return [(d, A, mean) for d, A, mean, _ in self.melody_candidates(s, rng)]
+
+    def melody_candidates(self, s: int, rng: np.random.Generator
+                          ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+        """:meth:`_feasible` with the loudness GP's posterior std (dB) of each candidate."""
         out = []
         for d in (1, -1):
             v, g = self.models[f"{s}:{d}"]
@@ -594,8 +600,8 @@ class GuzhengLearner(Learner):
             if ok.sum() < MIN_FEASIBLE and len(validity) >= MIN_FEASIBLE:
                 # little explored: the most certainly valid candidates rather than none
                 ok = validity >= np.sort(validity)[-MIN_FEASIBLE]
-            mean, _ = g.predict(X)
-            out.append((d, A[ok], mean[ok]))
+            mean, std = g.predict(X)
+            out.append((d, A[ok], mean[ok], std[ok]))
         return out
 
     def loudness_range(self, s: int) -> tuple[float, float]:
@@ -633,8 +639,9 @@ class GuzhengLearner(Learner):
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """Plucks for the target notes: their relative dynamics (heard loudness, else MIDI
-        velocity; see dynamics.py) map linearly onto each string's explored loudness range;
-        notes of unexplored strings move by octaves to an explored string.
+        velocity; see dynamics.py) map linearly onto the loudness range the melody's strings
+        share, else each string's own; each note is played by the surest pluck of its level
+        (performance.py); notes of unexplored strings move by octaves to an explored string.
         Notes of unknown pitch are skipped; TargetError for a target with no note of known pitch
         or with a pitch no string has."""
         pitched = tuple(n for n in target.percepts if n.pitch is not None)
@@ -651,15 +658,22 @@ class GuzhengLearner(Learner):
         self.planned = []
         next_free = 0.0
         skipped: set[int] = set()
+        strings = {int(n.pitch): self._string_for(int(n.pitch)) for n in notes}
+        candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
+                      for s in set(strings.values()) if s is not None}
+        ranges = {s: explored_range(f) or self.loudness_range(s) for s, f in candidates.items()}
+        shared = shared_range(list(ranges.values()))  # one scale for the melody (performance.py)
         for k, note in enumerate(notes):
-            s = self._string_for(int(note.pitch))
+            s = strings[int(note.pitch)]
             if s is None:
                 if int(note.pitch) not in skipped:
                     log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
                     skipped.add(int(note.pitch))
                 continue
-            level = level_db(places[k], self.loudness_range(s))
-            cmd = self.choose(s, level, np.random.default_rng([31, k]))
+            level = level_db(places[k], shared or ranges[s])
+            chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level)
+            cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
+                   if chosen is not None else self.choose(s, level, np.random.default_rng([31, k])))
             array = cmd.array()
             start = max(next_free, float(note.onset_s) - SOUND_LATENCY_S)
             plan.append((start, array))
