@@ -1,0 +1,73 @@
+"""musician.hearing against what a robot's recordings hold besides its notes (issue 13): knocks of
+the room, and strings nobody damped ringing under the next note.
+
+Figures (note F1, 50 ms, before -> after the knock, stale and legato gates of hearing.py):
+piano/koto melodies with six knocks, three seeds: 0.81/0.82/0.81 -> 0.97/0.94/0.91 (piano),
+0.78/0.77/0.84 -> 0.90/0.91/0.97 (koto); the guzheng's own audio model, strings left ringing:
+0.83 -> 0.93 (piano melody), 0.75 -> 0.86 (koto melody; its soft re-plucks of a string still
+ringing are missed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from musician.audio_io import read_audio, read_score
+from musician.hearing import transcribe
+from musician.matching import transcription_f1
+from musician.types import Audio, NoteEvent, Score
+
+FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
+MELODIES = ("piano_f_pentatonic", "koto_c_pentatonic")
+
+
+def with_knocks(audio: Audio, rng: np.random.Generator, count: int = 6) -> tuple[Audio, list[float]]:
+    """``audio`` with ``count`` knocks of a room (a decaying sinusoid of random pitch, 80-1500 Hz,
+    20-120 ms, in a 10 ms click), each as loud as twice the recording's RMS; their times (s)."""
+    y = np.asarray(audio.samples, np.float64).copy()
+    sr = audio.sample_rate
+    amp = 2.0 * np.sqrt(np.mean(y ** 2)) * np.sqrt(2.0)
+    times = []
+    for _ in range(count):
+        start = int(rng.integers(int(0.3 * sr), len(y) - int(0.3 * sr)))
+        t = np.arange(int(0.25 * sr)) / sr
+        burst = np.sin(2 * np.pi * rng.uniform(80.0, 1500.0) * t) * np.exp(-t / rng.uniform(0.02, 0.12))
+        y[start:start + len(t)] += amp * (burst + 0.3 * rng.standard_normal(len(t)) * np.exp(-t / 0.01))
+        times.append(start / sr)
+    return Audio(y.astype(np.float32), sr), times
+
+
+def joined(scores: list[Score], gap_s: float = 100.0) -> Score:
+    """Scores one after another, ``gap_s`` apart (one F1 over all)."""
+    return Score(tuple(NoteEvent(n.onset_s + k * gap_s, n.pitch, n.velocity, n.duration_s)
+                       for k, score in enumerate(scores) for n in score))
+
+
+def test_room_knocks_are_not_heard_as_notes():
+    truths, heard = [], []
+    for stem in MELODIES:
+        audio, truth = read_audio(FIXTURES / f"{stem}.flac"), read_score(FIXTURES / f"{stem}.mid")
+        for seed in range(3):
+            knocked, _ = with_knocks(audio, np.random.default_rng(seed))
+            truths.append(truth)
+            heard.append(transcribe(knocked))
+    f1 = transcription_f1(joined(truths), joined(heard))
+    assert f1 >= 0.9, f"note F1 {f1:.3f} with knocks (0.81 before the knock gates)"
+
+
+def test_strings_left_ringing_under_the_next_note_are_not_heard_again():
+    pytest.importorskip("pybullet")
+    from musician_guzheng_pr2.config import GuzhengConfig
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+
+    instrument = GuzhengInstrument(GuzhengConfig())  # its render: no room, no damping touch
+    truths, heard = [], []
+    for stem, shift in zip(MELODIES, (-3, 2)):  # onto the guzheng's D-major pentatonic
+        truth = Score(tuple(NoteEvent(n.onset_s, n.pitch + shift, n.velocity, n.duration_s)
+                            for n in read_score(FIXTURES / f"{stem}.mid")))
+        truths.append(truth)
+        heard.append(transcribe(instrument.render(truth, np.random.default_rng(0))))
+    f1 = transcription_f1(joined(truths), joined(heard))
+    assert f1 >= 0.87, f"note F1 {f1:.3f} on ringing guzheng strings (0.79 before the gates)"
