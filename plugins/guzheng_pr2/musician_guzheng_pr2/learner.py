@@ -44,7 +44,7 @@ from musician_guzheng_pr2.dynamics import level_db, relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
-from musician_guzheng_pr2.performance import explored_range, shared_range, surest_pluck
+from musician_guzheng_pr2.performance import SoundLatency, explored_range, shared_range, surest_pluck
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -663,6 +663,7 @@ class GuzhengLearner(Learner):
                       for s in set(strings.values()) if s is not None}
         ranges = {s: explored_range(f) or self.loudness_range(s) for s, f in candidates.items()}
         shared = shared_range(list(ranges.values()))  # one scale for the melody (performance.py)
+        latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
         for k, note in enumerate(notes):
             s = strings[int(note.pitch)]
             if s is None:
@@ -675,11 +676,20 @@ class GuzhengLearner(Learner):
             cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
                    if chosen is not None else self.choose(s, level, np.random.default_rng([31, k])))
             array = cmd.array()
-            start = max(next_free, float(note.onset_s) - SOUND_LATENCY_S)
+            duration = self.actuator.command_duration_s(array)
+            sounds_after = latency.predict_s(duration, {"delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m,
+                                                        "rho": cmd.rho_rad, "direction": cmd.direction})
+            start = max(next_free, float(note.onset_s) - sounds_after)
             plan.append((start, array))
             self.planned.append({"pitch": self.midi[s], "target_db": level, "start_s": start})
-            next_free = start + self.actuator.command_duration_s(array) + 0.05
+            next_free = start + duration + 0.05
         return plan
+
+    def _record_duration_s(self, record: dict) -> float:
+        """Path duration (s) of a pluck record's command."""
+        cmd = PluckCommand(int(record["string"]), int(record["direction"]), float(record["eta"]),
+                           float(record["delta_y"]), float(record["delta_z"]), float(record["rho"]))
+        return self.actuator.command_duration_s(cmd.array())
 
     def perform(self, world: Any, plan: list[tuple[float, Any]], context: RunContext) -> Take:
         """Play the whole plan in one take (transits between plucks are kinematic)."""

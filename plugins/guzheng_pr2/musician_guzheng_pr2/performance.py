@@ -68,3 +68,51 @@ def surest_pluck(feasible: Feasible, level_db: float) -> tuple[int, np.ndarray] 
         if best is None or cost[k] < best[0]:
             best = (float(cost[k]), int(direction), np.asarray(actions[k], float))
     return None if best is None else (best[1], best[2])
+
+
+LATENCY_RECORDS = 300
+"""The sound latency is fitted on this many of the latest valid plucks (each costs one path
+time parametrisation)."""
+LATENCY_PHASES = ("avpe", "focus", "target")
+"""Plucks of these stages (chosen from the GPs, as the melody's are) teach the latency."""
+
+
+def latency_features(duration_s: float, record: dict) -> np.ndarray:
+    """Regressors of a pluck's sound latency: 1, the path's duration (s), ``delta_y``,
+    ``delta_z`` (m), ``rho`` (rad), direction."""
+    return np.array([1.0, duration_s, record["delta_y"], record["delta_z"], record["rho"],
+                     record["direction"]], float)
+
+
+class SoundLatency:
+    """When a pluck sounds after its command starts (s), learnt from the robot's own plucks.
+
+    Every pluck record holds its heard onset time in its take, which starts with the command. A
+    fixed latency (the learner's ``SOUND_LATENCY_S``, 0.28 s) missed the onsets of verify s4's
+    valid AVPE plucks by more than 50 ms for about half of them (seed 0: mean 0.34 s, sd 0.076 s);
+    a least-squares fit on :func:`latency_features` over half of them misses 10 % of the other half
+    by that much (seed 3: 17 %), the melody metric's tolerance being 100 ms."""
+
+    def __init__(self, coef: np.ndarray | None, fallback_s: float) -> None:
+        self.coef = coef
+        self.fallback_s = float(fallback_s)
+
+    @classmethod
+    def fit(cls, records: Sequence[dict], duration_s, fallback_s: float) -> "SoundLatency":
+        """From pluck records (valid, one heard onset, of :data:`LATENCY_PHASES`) and
+        ``duration_s(record) -> float`` (the path duration of its command)."""
+        usable = [r for r in records if r.get("phase") in LATENCY_PHASES and r.get("valid")
+                  and len(r.get("onsets") or ()) == 1][-LATENCY_RECORDS:]
+        if len(usable) < 20:
+            return cls(None, fallback_s)
+        F = np.array([latency_features(duration_s(r), r) for r in usable])
+        y = np.array([float(r["onsets"][0][0]) for r in usable])
+        ridge = 1e-6 * np.eye(F.shape[1])
+        coef = np.linalg.solve(F.T @ F + ridge, F.T @ y)
+        return cls(coef, fallback_s)
+
+    def predict_s(self, duration_s: float, record: dict) -> float:
+        """The latency (s) of a command described like a record (``delta_y`` ... ``direction``)."""
+        if self.coef is None:
+            return self.fallback_s
+        return float(np.clip(latency_features(duration_s, record) @ self.coef, 0.1, duration_s))
