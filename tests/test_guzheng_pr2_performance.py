@@ -1,0 +1,47 @@
+"""guzheng_pr2's melody playing (performance.py): the surest pluck, one loudness scale, and the
+sound latency learnt from the robot's own plucks. Pure arithmetic: no physics."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from musician_guzheng_pr2.performance import (MIN_SHARED_RANGE_DB, SoundLatency, explored_range,
+                                              shared_range, surest_pluck)
+
+
+def test_the_surest_of_two_plucks_at_the_level_is_chosen():
+    actions = np.array([[0.3, 0.01, 0.0, 0.9], [0.6, 0.02, 0.0, 0.5], [0.5, 0.0, 0.0, 1.0]])
+    feasible = [(1, actions, np.array([40.0, 40.5, 30.0]), np.array([8.0, 1.0, 1.0]))]
+    direction, action = surest_pluck(feasible, 40.0)
+    assert direction == 1 and np.allclose(action, actions[1])  # not the 40.0 dB guess of std 8
+    assert surest_pluck([(1, actions[:0], np.zeros(0), np.zeros(0))], 40.0) is None
+    other = [(-1, actions[2:], np.array([39.9]), np.array([0.5]))]
+    assert surest_pluck(feasible + other, 40.0)[0] == -1
+
+
+def test_the_melody_shares_its_strings_loudness_scale_when_they_overlap():
+    assert shared_range([(30.0, 50.0), (35.0, 55.0)]) == (35.0, 50.0)
+    assert shared_range([(30.0, 40.0), (40.0 - MIN_SHARED_RANGE_DB / 2, 60.0)]) is None
+    assert shared_range([]) is None
+    values = np.linspace(0.0, 100.0, 101)
+    low, high = explored_range([(1, np.zeros((101, 4)), values, np.ones(101))])
+    assert low == 5.0 and high == 95.0
+    assert explored_range([]) is None
+
+
+def test_the_sound_latency_is_learnt_from_the_plucks():
+    rng = np.random.default_rng(0)
+    records = []
+    for _ in range(200):
+        r = {"phase": "avpe", "valid": 1, "delta_y": rng.uniform(-0.008, 0.04),
+             "delta_z": rng.uniform(-0.008, 0.001), "rho": rng.uniform(0.2, 1.4),
+             "direction": int(rng.choice([-1, 1])), "duration": rng.uniform(0.4, 0.75)}
+        onset = 0.05 + 0.5 * r["duration"] + 2.0 * r["delta_y"] + rng.normal(0.0, 0.005)
+        records.append({**r, "onsets": [[onset, 66]]})
+    latency = SoundLatency.fit(records, lambda r: r["duration"], fallback_s=0.28)
+    probe = {"delta_y": 0.02, "delta_z": -0.002, "rho": 0.9, "direction": 1}
+    assert abs(latency.predict_s(0.6, probe) - (0.05 + 0.3 + 0.04)) < 0.01
+    few = SoundLatency.fit(records[:10], lambda r: r["duration"], fallback_s=0.28)
+    assert few.predict_s(0.6, probe) == 0.28  # too few plucks: the fixed latency
+    invalid = [{**r, "valid": 0} for r in records]
+    assert SoundLatency.fit(invalid, lambda r: r["duration"], 0.28).coef is None
