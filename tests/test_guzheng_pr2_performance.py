@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from musician_guzheng_pr2.performance import (MIN_SHARED_RANGE_DB, SoundLatency, explored_range,
-                                              shared_range, surest_pluck)
+from musician_guzheng_pr2.performance import (SoundLatency, common_range, explored_range,
+                                              level_on_string, surest_pluck, touch_start_s)
 
 
 def test_the_surest_of_two_plucks_at_the_level_is_chosen():
@@ -19,10 +19,16 @@ def test_the_surest_of_two_plucks_at_the_level_is_chosen():
     assert surest_pluck(feasible + other, 40.0)[0] == -1
 
 
-def test_the_melody_shares_its_strings_loudness_scale_when_they_overlap():
-    assert shared_range([(30.0, 50.0), (35.0, 55.0)]) == (35.0, 50.0)
-    assert shared_range([(30.0, 40.0), (40.0 - MIN_SHARED_RANGE_DB / 2, 60.0)]) is None
-    assert shared_range([]) is None
+def test_the_melody_plays_on_one_loudness_scale_for_its_strings():
+    scale = common_range([(30.0, 50.0), (36.0, 56.0), (40.0, 52.0)])
+    assert scale == (36.0, 52.0)
+    assert common_range([]) is None
+    assert level_on_string(0.5, scale, (30.0, 50.0)) == 44.0  # the same level on every string
+    assert level_on_string(0.5, scale, (40.0, 60.0)) == 44.0
+    assert level_on_string(0.0, scale, (40.0, 60.0)) == 40.0  # clipped to what the string has
+    assert level_on_string(1.0, scale, (30.0, 50.0)) == 50.0
+    assert touch_start_s(1.0, 1.5, 0.2) == 1.5 - 0.02 - 0.2  # as late as it fits
+    assert touch_start_s(1.4, 1.5, 0.2) is None  # the arm is still plucking
     values = np.linspace(0.0, 100.0, 101)
     low, high = explored_range([(1, np.zeros((101, 4)), values, np.ones(101))])
     assert low == 5.0 and high == 95.0

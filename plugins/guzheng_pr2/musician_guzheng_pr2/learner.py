@@ -40,11 +40,13 @@ from musician.types import Take, Target
 
 from musician_guzheng_pr2.calibration import ProjectionCalibration, fit_calibration
 from musician_guzheng_pr2.config import GuzhengConfig
-from musician_guzheng_pr2.dynamics import level_db, relative_dynamics
+from musician_guzheng_pr2.dynamics import relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
-from musician_guzheng_pr2.performance import SoundLatency, explored_range, shared_range, surest_pluck
+from musician_guzheng_pr2.performance import (SoundLatency, common_range, explored_range,
+                                              level_on_string, string_offset_m, surest_pluck,
+                                              touch_start_s)
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -61,6 +63,9 @@ ETA_RANGE = (0.05, 0.95)
 """Halton positions are mapped into this part of the string (IV-G: along the whole length)."""
 MIN_FEASIBLE = 8
 """Where fewer candidates than this pass ``alpha_play``, the most certainly valid ones are used."""
+TOUCH_GUARD_N = 1.0
+"""Force guard of a damping touch (N): it halts on the string, resting on it (assumption: a light
+touch; the tactile threshold is 0.15 N, a pluck's guard 7 N)."""
 SOUND_LATENCY_S = 0.28
 """Time from the start of a pluck command to the string's release (typical), for scheduling."""
 
@@ -639,8 +644,9 @@ class GuzhengLearner(Learner):
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """Plucks for the target notes: their relative dynamics (heard loudness, else MIDI
-        velocity; see dynamics.py) map linearly onto the loudness range the melody's strings
-        share, else each string's own; each note is played by the surest pluck of its level
+        velocity; see dynamics.py) map linearly onto one loudness scale for the melody's strings;
+        each note is played by the surest pluck of its level, started its learnt sound latency
+        early, and the previous string is stopped by a damping touch where the arm has the time
         (performance.py); notes of unexplored strings move by octaves to an explored string.
         Notes of unknown pitch are skipped; TargetError for a target with no note of known pitch
         or with a pitch no string has."""
@@ -662,8 +668,9 @@ class GuzhengLearner(Learner):
         candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
                       for s in set(strings.values()) if s is not None}
         ranges = {s: explored_range(f) or self.loudness_range(s) for s, f in candidates.items()}
-        shared = shared_range(list(ranges.values()))  # one scale for the melody (performance.py)
+        scale = common_range(list(ranges.values()))  # one scale for the melody (performance.py)
         latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
+        previous: PluckCommand | None = None
         for k, note in enumerate(notes):
             s = strings[int(note.pitch)]
             if s is None:
@@ -671,7 +678,7 @@ class GuzhengLearner(Learner):
                     log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
                     skipped.add(int(note.pitch))
                 continue
-            level = level_db(places[k], shared or ranges[s])
+            level = level_on_string(places[k], scale, ranges[s])
             chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level)
             cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
                    if chosen is not None else self.choose(s, level, np.random.default_rng([31, k])))
@@ -680,10 +687,28 @@ class GuzhengLearner(Learner):
             sounds_after = latency.predict_s(duration, {"delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m,
                                                         "rho": cmd.rho_rad, "direction": cmd.direction})
             start = max(next_free, float(note.onset_s) - sounds_after)
+            if previous is not None and previous.string != s:
+                touch = self._damping_touch(previous)
+                when = touch_start_s(next_free, start, self.actuator.command_duration_s(touch.array()))
+                if when is not None:  # stop the previous string before this note is plucked
+                    plan.append((when, touch.array()))
+            previous = cmd
             plan.append((start, array))
             self.planned.append({"pitch": self.midi[s], "target_db": level, "start_s": start})
             next_free = start + duration + 0.05
         return plan
+
+    def _damping_touch(self, pluck: PluckCommand) -> PluckCommand:
+        """A damping touch (robot.py) of the string ``pluck`` played, at its place, centred where
+        the robot's own plucks met that string (performance.string_offset_m), guarded at the
+        tactile threshold's force so that it rests on the string."""
+        from musician_guzheng_pr2.instrument import string_radius_m
+
+        head, _, lateral, _, _ = self.actuator.string_frame(pluck.string)
+        offset = string_offset_m(self.records, pluck.string, head, lateral, string_radius_m(pluck.string))
+        across = pluck.direction * (offset or 0.0)  # the touch's frame runs along the pluck's direction
+        return PluckCommand(pluck.string, pluck.direction, pluck.eta, across, 0.0, 0.0,
+                            TOUCH_GUARD_N, touch=True)
 
     def _record_duration_s(self, record: dict) -> float:
         """Path duration (s) of a pluck record's command."""

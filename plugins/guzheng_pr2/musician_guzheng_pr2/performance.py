@@ -10,11 +10,12 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
   default melody, plucks whose predicted 47 dB came out at a deflection of 0.25 mm, near the
   noise floor, which the core's transcriber then missed.
 * **One loudness scale for the whole melody.** Each note's place in the melody's dynamic range
-  (dynamics.py) maps onto the loudness range the melody's strings *share* (the overlap of their
-  explored 5th-95th percentiles, as in V-C), when the overlap spans at least
-  :data:`MIN_SHARED_RANGE_DB`; otherwise onto each string's own range, as before. With per-string
-  ranges the same place is a different level on each string, and the played loudness no longer
-  ranks like the heard one across strings.
+  (dynamics.py) maps onto one scale for all the melody's strings: from the median of their
+  explored ranges' low ends to the median of their high ends (5th-95th percentiles, as in V-C),
+  clipped to the string's own range. With per-string ranges the same place is a different level
+  on each string, and the played loudness no longer ranks like the heard one across strings; the
+  strings' *overlap* was tried first and is too narrow (about 10 dB on the piano melody's
+  strings, against a loudness model error of about 3 dB; measured: Spearman 0.22).
 
 Loudness in dBA above the microphone's noise floor (the plugin's ears, percepts.py).
 """
@@ -28,9 +29,6 @@ import numpy as np
 PLAY_PERCENTILES = (5.0, 95.0)
 """The explored loudness range of a string: these percentiles of the loudness GP's mean over the
 safe candidates predicted valid (V-C: 5th-95th)."""
-MIN_SHARED_RANGE_DB = 6.0
-"""The melody's strings share a loudness scale when their ranges overlap by at least this
-(assumption: below it the overlap would flatten the melody's dynamics)."""
 
 Feasible = Sequence[tuple[int, np.ndarray, np.ndarray, np.ndarray]]
 """Per pluck direction: ``(direction, actions, predicted loudness mean dB, its std dB)``."""
@@ -46,14 +44,19 @@ def explored_range(feasible: Feasible) -> tuple[float, float] | None:
     return float(low), float(high)
 
 
-def shared_range(ranges: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
-    """The overlap of the strings' loudness ranges (dB), or None if it spans less than
-    :data:`MIN_SHARED_RANGE_DB`."""
+def common_range(ranges: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
+    """One loudness scale for strings of these ranges (dB): the median low end to the median high
+    end; None without ranges."""
     if not ranges:
         return None
-    low = max(r[0] for r in ranges)
-    high = min(r[1] for r in ranges)
-    return (low, high) if high - low >= MIN_SHARED_RANGE_DB else None
+    return float(np.median([r[0] for r in ranges])), float(np.median([r[1] for r in ranges]))
+
+
+def level_on_string(place: float, scale: tuple[float, float], own: tuple[float, float]) -> float:
+    """The level (dB) at ``place`` (0-1) of the melody's ``scale``, clipped to the string's
+    ``own`` range."""
+    low, high = scale
+    return float(np.clip(low + place * (high - low), own[0], own[1]))
 
 
 def surest_pluck(feasible: Feasible, level_db: float) -> tuple[int, np.ndarray] | None:
@@ -116,3 +119,31 @@ class SoundLatency:
         if self.coef is None:
             return self.fallback_s
         return float(np.clip(latency_features(duration_s, record) @ self.coef, 0.1, duration_s))
+
+
+TOUCH_MARGIN_S = 0.02
+"""A damping touch ends at least this long before the next pluck starts."""
+BLADE_HALF_THICKNESS_M = 0.0005
+"""Half the plectrum blade's thickness (robot.py: 1 mm)."""
+
+
+def string_offset_m(records: Sequence[dict], string: int, head_m: np.ndarray, lateral: np.ndarray,
+                    radius_m: float) -> float | None:
+    """Where string ``string`` lies across the robot's model of it (m, along ``lateral`` from the
+    model's line through ``head_m``), from the robot's own plucks: at the first touch of a valid
+    pluck in direction ``d`` (its "tip", the plectrum tip from the sensed joints) the blade's side
+    meets the string's side, so the string's axis lies ``d (radius + half blade)`` beyond the tip.
+    The median over the string's valid plucks; None without any."""
+    offsets = [float(np.dot(np.asarray(r["tip"], float) - head_m, lateral))
+               + r["direction"] * (radius_m + BLADE_HALF_THICKNESS_M)
+               for r in records if r.get("string") == string and r.get("valid") and r.get("tip")]
+    return float(np.median(offsets)) if offsets else None
+
+
+def touch_start_s(previous_end_s: float, next_start_s: float, touch_s: float) -> float | None:
+    """When to touch the previous string: as late as possible, ending ``TOUCH_MARGIN_S`` before
+    the next pluck starts, and not before the previous pluck's path ended; None if it does not
+    fit (the arm has one plectrum: a pluck's path takes 0.43-0.73 s, the heard melodies' notes
+    are 0.6 s or more apart)."""
+    start = next_start_s - TOUCH_MARGIN_S - touch_s
+    return start if start >= previous_end_s else None

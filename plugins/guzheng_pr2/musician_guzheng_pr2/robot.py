@@ -51,8 +51,12 @@ REST_POSE = (0.0, 0.6, 0.0, -1.2, 0.0, 1.3, 0.0)
 """Null-space rest pose for inverse kinematics (rad)."""
 KNOT_PERIOD_S = 0.045
 """Spacing of the inverse-kinematics knots along a pluck path."""
-COMMAND_SIZE = 7
-"""Length of a command array (a 6-value array is read with no force guard)."""
+COMMAND_SIZE = 8
+"""Length of a command array (a 6-value array is read with no force guard, a 7-value one as a
+pluck)."""
+TOUCH_HEIGHTS_M = (0.008, 0.004, 0.0, -0.006)
+"""The damping touch's path, heights above the robot's model of the string (m): from above down
+to below it; the force guard halts it on the string."""
 
 
 @dataclass(frozen=True)
@@ -74,21 +78,30 @@ class PluckCommand:
     guard_n: float = 0.0
     """Force guard: the arm halts where it is once the sensed finger force exceeds this (N);
     0 = no guard."""
+    touch: bool = False
+    """A damping touch instead of a pluck: the plectrum, turned with its 12 mm blade across the
+    string, comes down on the string from above at ``eta`` and rests there (halted by the force
+    guard) until the next command, as a player stops a string still ringing. ``delta_y`` offsets
+    it across the string; ``direction`` is the side of the arm's backlash (that of the string's
+    last pluck); ``delta_z`` and ``rho`` are unused."""
 
     def array(self) -> np.ndarray:
-        """The command as an element of the action space."""
-        return np.array([self.string + 0.5, float(self.direction), self.eta, self.delta_y_m,
-                         self.delta_z_m, self.rho_rad, self.guard_n], dtype=np.float64)
+        """The command as an element of the action space (a pluck's 8th value, 0, is left out)."""
+        values = [self.string + 0.5, float(self.direction), self.eta, self.delta_y_m,
+                  self.delta_z_m, self.rho_rad, self.guard_n]
+        return np.array(values + [1.0] if self.touch else values, dtype=np.float64)
 
     @classmethod
     def from_array(cls, a: Any) -> "PluckCommand":
         """Decode an action-space element."""
         a = np.asarray(a, dtype=float).ravel()
-        if a.shape[0] not in (COMMAND_SIZE - 1, COMMAND_SIZE):
-            raise SimulationError(f"a pluck command has {COMMAND_SIZE} values, got {a.shape[0]}")
-        guard = float(max(a[6], 0.0)) if a.shape[0] == COMMAND_SIZE else 0.0
+        if a.shape[0] not in (COMMAND_SIZE - 2, COMMAND_SIZE - 1, COMMAND_SIZE):
+            raise SimulationError(f"a pluck command has {COMMAND_SIZE - 1} or {COMMAND_SIZE} values, got {a.shape[0]}")
+        guard = float(max(a[6], 0.0)) if a.shape[0] >= COMMAND_SIZE - 1 else 0.0
+        touch = bool(a.shape[0] == COMMAND_SIZE and a[7] >= 0.5)
         return cls(int(np.clip(np.floor(a[0]), 0, 20)), 1 if a[1] >= 0 else -1,
-                   float(np.clip(a[2], 0.0, 1.0)), float(a[3]), float(a[4]), float(a[5]), guard)
+                   float(np.clip(a[2], 0.0, 1.0)), float(a[3]), float(a[4]), float(a[5]), guard,
+                   touch)
 
 
 @lru_cache(maxsize=1)
@@ -148,6 +161,8 @@ def _quaternion(rot: np.ndarray) -> list[float]:
 
 def pluck_waypoints(cmd: PluckCommand) -> np.ndarray:
     """The primitive's waypoints (y across in the pluck direction, z up) in the string frame, m."""
+    if cmd.touch:
+        return np.array([[cmd.delta_y_m, z] for z in TOUCH_HEIGHTS_M])
     c, s = np.cos(cmd.rho_rad), np.sin(cmd.rho_rad)
     p2 = np.array([cmd.delta_y_m, cmd.delta_z_m])
     return np.array([[-0.006, 0.007], [-0.0045, -0.006], p2, p2 + 0.002 * np.array([c, s]),
@@ -218,13 +233,14 @@ class KukaPlectrum(Actuator):
 
     @property
     def action_space(self):
-        """Box ``[string, direction, eta, delta_y (m), delta_z (m), rho (rad), guard (N)]``."""
+        """Box ``[string, direction, eta, delta_y (m), delta_z (m), rho (rad), guard (N),
+        touch (>= 0.5: a damping touch)]``."""
         from gymnasium.spaces import Box
 
         c = self.config
-        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, c.delta_z_min_m, c.rho_min_rad, 0.0])
+        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, c.delta_z_min_m, c.rho_min_rad, 0.0, 0.0])
         high = np.array([20.999, 1.0, 1.0, c.delta_y_max_m, c.delta_z_max_m, c.rho_max_rad,
-                         c.max_string_force_n])
+                         c.max_string_force_n, 1.0])
         return Box(low, high, dtype=np.float64)
 
     def model(self) -> ModelPart:
@@ -354,8 +370,8 @@ class KukaPlectrum(Actuator):
         duration, traj, cmd = self._cartesian(command)
         client = backend.native
         uid = self._uid[client]
-        _, _, n, _, _ = self.string_frame(cmd.string)
-        rot = tool_orientation(n)
+        _, u, n, _, _ = self.string_frame(cmd.string)
+        rot = tool_orientation(u if cmd.touch else n)  # a touch lays the blade across the string
         times = np.r_[np.arange(0.0, duration, KNOT_PERIOD_S), duration]
         tips = np.asarray(traj(times))
         error = self.path_error_m(tips[0], cmd.direction * n)
