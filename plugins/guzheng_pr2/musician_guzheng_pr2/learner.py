@@ -63,6 +63,14 @@ ETA_RANGE = (0.05, 0.95)
 """Halton positions are mapped into this part of the string (IV-G: along the whole length)."""
 MIN_FEASIBLE = 8
 """Where fewer candidates than this pass ``alpha_play``, the most certainly valid ones are used."""
+DAMPING_TOUCHES = False
+"""Whether the melody stops the previous string with a damping touch (robot.py) where the arm has
+the time. Off: measured on verify s4 seed 0's default melody (resumed, all 15 touches fitted),
+the touches stop their strings but drag them 0.6-1.3 mm sideways by friction, so that each
+sounds when the arm leaves it for the next pluck (6 extra plucks, 2 of them a neighbour's string:
+the touch's place across the string is not known well enough); melody_note_accuracy 0.76
+against 0.83 without touches. A touch that lifts off slowly, letting the string slide back
+before contact ends, is the next step."""
 TOUCH_GUARD_N = 1.0
 """Force guard of a damping touch (N): it halts on the string, resting on it (assumption: a light
 touch; the tactile threshold is 0.15 N, a pluck's guard 7 N)."""
@@ -646,8 +654,9 @@ class GuzhengLearner(Learner):
         """Plucks for the target notes: their relative dynamics (heard loudness, else MIDI
         velocity; see dynamics.py) map linearly onto one loudness scale for the melody's strings;
         each note is played by the surest pluck of its level, started its learnt sound latency
-        early, and the previous string is stopped by a damping touch where the arm has the time
-        (performance.py); notes of unexplored strings move by octaves to an explored string.
+        early (performance.py), and, with ``DAMPING_TOUCHES``, the previous string is stopped by
+        a damping touch where the arm has the time; notes of unexplored strings move by octaves
+        to an explored string.
         Notes of unknown pitch are skipped; TargetError for a target with no note of known pitch
         or with a pitch no string has."""
         pitched = tuple(n for n in target.percepts if n.pitch is not None)
@@ -687,7 +696,7 @@ class GuzhengLearner(Learner):
             sounds_after = latency.predict_s(duration, {"delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m,
                                                         "rho": cmd.rho_rad, "direction": cmd.direction})
             start = max(next_free, float(note.onset_s) - sounds_after)
-            if previous is not None and previous.string != s:
+            if DAMPING_TOUCHES and previous is not None and previous.string != s:
                 touch = self._damping_touch(previous)
                 when = touch_start_s(next_free, start, self.actuator.command_duration_s(touch.array()))
                 if when is not None:  # stop the previous string before this note is plucked
