@@ -67,10 +67,11 @@ DAMPING_TOUCHES = False
 """Whether the melody stops the previous string with a damping touch (robot.py) where the arm has
 the time. Off: measured on verify s4 seed 0's default melody (resumed, all 15 touches fitted),
 the touches stop their strings but drag them 0.6-1.3 mm sideways by friction, so that each
-sounds when the arm leaves it for the next pluck (6 extra plucks, 2 of them a neighbour's string:
-the touch's place across the string is not known well enough); melody_note_accuracy 0.76
-against 0.83 without touches. A touch that lifts off slowly, letting the string slide back
-before contact ends, is the next step."""
+sounds when the arm leaves it for the next pluck (6 extra excitations for 16 notes, 2 of them on
+a neighbour's string: the touch's place across the string is not known well enough);
+melody_note_accuracy 0.76, against 0.83 for the same cell's logged performance (no touches)
+heard by the same hearing. A touch that lifts off slowly, letting the string slide back before
+contact ends, is the next step."""
 TOUCH_GUARD_N = 1.0
 """Force guard of a damping touch (N): it halts on the string, resting on it (assumption: a light
 touch; the tactile threshold is 0.15 N, a pluck's guard 7 N)."""
