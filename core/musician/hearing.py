@@ -10,7 +10,13 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
   ringing), and such a masked note takes the pitch that rose, not pYIN's mixture;
 * a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
-  with no new attack between them are joined.
+  with no new attack between them are joined;
+* what a robot's recording holds besides its notes is not a note (issue 13): a knock of the room
+  (a sound dying far faster than the recording's other sounds, without harmonics), an attack
+  that added nothing at the pitch heard (a knock over a string still ringing), and a note still
+  ringing heard again as a louder one fades (no rise of its partials); a pitch heard whose
+  fundamental did not rise is checked against its 3rd and 4th harmonics (pYIN's subharmonic of
+  two strings ringing together).
 
 Loudness of a note is the largest RMS level, in dB re full scale (dBFS), in the first
 ``attack_window_s`` seconds after its onset. The MIDI velocity is estimated from it by inverting

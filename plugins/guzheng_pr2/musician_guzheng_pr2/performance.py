@@ -17,7 +17,13 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
   strings' *overlap* was tried first and is too narrow (about 10 dB on the piano melody's
   strings, against a loudness model error of about 3 dB; measured: Spearman 0.22).
 
-Loudness in dBA above the microphone's noise floor (the plugin's ears, percepts.py).
+* **Its own sound latency.** Each pluck starts its *predicted* latency before its note
+  (:class:`SoundLatency`, learnt from the robot's own plucks), not a fixed 0.28 s.
+* **A damping touch** (:func:`string_offset_m`, :func:`touch_start_s`, robot.py's touch
+  primitive) can stop the previous string before the next pluck; it is off in the learner
+  (``DAMPING_TOUCHES``, with what was measured).
+
+Loudness in dBA above the microphone's noise floor (the plugin's ears, percepts.py); times in s.
 """
 
 from __future__ import annotations
