@@ -40,10 +40,13 @@ from musician.types import Take, Target
 
 from musician_guzheng_pr2.calibration import ProjectionCalibration, fit_calibration
 from musician_guzheng_pr2.config import GuzhengConfig
-from musician_guzheng_pr2.dynamics import level_db, relative_dynamics
+from musician_guzheng_pr2.dynamics import relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
+from musician_guzheng_pr2.performance import (SoundLatency, common_range, explored_range,
+                                              level_on_string, string_offset_m, surest_pluck,
+                                              touch_start_s)
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -60,6 +63,18 @@ ETA_RANGE = (0.05, 0.95)
 """Halton positions are mapped into this part of the string (IV-G: along the whole length)."""
 MIN_FEASIBLE = 8
 """Where fewer candidates than this pass ``alpha_play``, the most certainly valid ones are used."""
+DAMPING_TOUCHES = False
+"""Whether the melody stops the previous string with a damping touch (robot.py) where the arm has
+the time. Off: measured on verify s4 seed 0's default melody (resumed, all 15 touches fitted),
+the touches stop their strings but drag them 0.6-1.3 mm sideways by friction, so that each
+sounds when the arm leaves it for the next pluck (6 extra excitations for 16 notes, 2 of them on
+a neighbour's string: the touch's place across the string is not known well enough);
+melody_note_accuracy 0.76, against 0.83 for the same cell's logged performance (no touches)
+heard by the same hearing. A touch that lifts off slowly, letting the string slide back before
+contact ends, is the next step."""
+TOUCH_GUARD_N = 1.0
+"""Force guard of a damping touch (N): it halts on the string, resting on it (assumption: a light
+touch; the tactile threshold is 0.15 N, a pluck's guard 7 N)."""
 SOUND_LATENCY_S = 0.28
 """Time from the start of a pluck command to the string's release (typical), for scheduling."""
 
@@ -594,6 +609,11 @@ class GuzhengLearner(Learner):
     def _feasible(self, s: int, rng: np.random.Generator) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Per direction: the safe candidates predicted valid above ``alpha_play`` (primitives
         ``(eta, delta_y, delta_z, rho)`` per row) and their predicted loudness."""
+        return [(d, A, mean) for d, A, mean, _ in self.melody_candidates(s, rng)]
+
+    def melody_candidates(self, s: int, rng: np.random.Generator
+                          ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+        """:meth:`_feasible` with the loudness GP's posterior std (dB) of each candidate."""
         out = []
         for d in (1, -1):
             v, g = self.models[f"{s}:{d}"]
@@ -603,8 +623,8 @@ class GuzhengLearner(Learner):
             if ok.sum() < MIN_FEASIBLE and len(validity) >= MIN_FEASIBLE:
                 # little explored: the most certainly valid candidates rather than none
                 ok = validity >= np.sort(validity)[-MIN_FEASIBLE]
-            mean, _ = g.predict(X)
-            out.append((d, A[ok], mean[ok]))
+            mean, std = g.predict(X)
+            out.append((d, A[ok], mean[ok], std[ok]))
         return out
 
     def loudness_range(self, s: int) -> tuple[float, float]:
@@ -642,8 +662,11 @@ class GuzhengLearner(Learner):
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """Plucks for the target notes: their relative dynamics (heard loudness, else MIDI
-        velocity; see dynamics.py) map linearly onto each string's explored loudness range;
-        notes of unexplored strings move by octaves to an explored string.
+        velocity; see dynamics.py) map linearly onto one loudness scale for the melody's strings;
+        each note is played by the surest pluck of its level, started its learnt sound latency
+        early (performance.py), and, with ``DAMPING_TOUCHES``, the previous string is stopped by
+        a damping touch where the arm has the time; notes of unexplored strings move by octaves
+        to an explored string.
         Notes of unknown pitch are skipped; TargetError for a target with no note of known pitch
         or with a pitch no string has."""
         pitched = tuple(n for n in target.percepts if n.pitch is not None)
@@ -660,21 +683,57 @@ class GuzhengLearner(Learner):
         self.planned = []
         next_free = 0.0
         skipped: set[int] = set()
+        strings = {int(n.pitch): self._string_for(int(n.pitch)) for n in notes}
+        candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
+                      for s in set(strings.values()) if s is not None}
+        ranges = {s: explored_range(f) or self.loudness_range(s) for s, f in candidates.items()}
+        scale = common_range(list(ranges.values()))  # one scale for the melody (performance.py)
+        latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
+        previous: PluckCommand | None = None
         for k, note in enumerate(notes):
-            s = self._string_for(int(note.pitch))
+            s = strings[int(note.pitch)]
             if s is None:
                 if int(note.pitch) not in skipped:
                     log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
                     skipped.add(int(note.pitch))
                 continue
-            level = level_db(places[k], self.loudness_range(s))
-            cmd = self.choose(s, level, np.random.default_rng([31, k]))
+            level = level_on_string(places[k], scale, ranges[s])
+            chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level)
+            cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
+                   if chosen is not None else self.choose(s, level, np.random.default_rng([31, k])))
             array = cmd.array()
-            start = max(next_free, float(note.onset_s) - SOUND_LATENCY_S)
+            duration = self.actuator.command_duration_s(array)
+            sounds_after = latency.predict_s(duration, {"delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m,
+                                                        "rho": cmd.rho_rad, "direction": cmd.direction})
+            start = max(next_free, float(note.onset_s) - sounds_after)
+            if DAMPING_TOUCHES and previous is not None and previous.string != s:
+                touch = self._damping_touch(previous)
+                when = touch_start_s(next_free, start, self.actuator.command_duration_s(touch.array()))
+                if when is not None:  # stop the previous string before this note is plucked
+                    plan.append((when, touch.array()))
+            previous = cmd
             plan.append((start, array))
             self.planned.append({"pitch": self.midi[s], "target_db": level, "start_s": start})
-            next_free = start + self.actuator.command_duration_s(array) + 0.05
+            next_free = start + duration + 0.05
         return plan
+
+    def _damping_touch(self, pluck: PluckCommand) -> PluckCommand:
+        """A damping touch (robot.py) of the string ``pluck`` played, at its place, centred where
+        the robot's own plucks met that string (performance.string_offset_m), guarded at the
+        tactile threshold's force so that it rests on the string."""
+        from musician_guzheng_pr2.instrument import string_radius_m
+
+        head, _, lateral, _, _ = self.actuator.string_frame(pluck.string)
+        offset = string_offset_m(self.records, pluck.string, head, lateral, string_radius_m(pluck.string))
+        across = pluck.direction * (offset or 0.0)  # the touch's frame runs along the pluck's direction
+        return PluckCommand(pluck.string, pluck.direction, pluck.eta, across, 0.0, 0.0,
+                            TOUCH_GUARD_N, touch=True)
+
+    def _record_duration_s(self, record: dict) -> float:
+        """Path duration (s) of a pluck record's command."""
+        cmd = PluckCommand(int(record["string"]), int(record["direction"]), float(record["eta"]),
+                           float(record["delta_y"]), float(record["delta_z"]), float(record["rho"]))
+        return self.actuator.command_duration_s(cmd.array())
 
     def perform(self, world: Any, plan: list[tuple[float, Any]], context: RunContext) -> Take:
         """Play the whole plan in one take (transits between plucks are kinematic)."""

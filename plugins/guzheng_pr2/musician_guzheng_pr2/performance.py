@@ -1,0 +1,155 @@
+"""Playing a melody (V-C): which pluck plays each note, and at what loudness.
+
+The paper plays a note of loudness ``psi`` with ``argmin (D - psi)^2`` over candidates valid with
+probability above ``alpha_play``, ``D`` the loudness GP's mean. Two changes for melodies heard from
+a recording (issue 13), both measured on the guzheng's performances heard by the core:
+
+* **The surest pluck.** A candidate is chosen by the *expected* squared error under the GP's
+  posterior, ``(mean - psi)^2 + std^2``: of two plucks predicted at the level, the one the GP knows
+  (explored nearby) wins over one it extrapolates to. The mean alone picked, on verify runs of the
+  default melody, plucks whose predicted 47 dB came out at a deflection of 0.25 mm, near the
+  noise floor, which the core's transcriber then missed.
+* **One loudness scale for the whole melody.** Each note's place in the melody's dynamic range
+  (dynamics.py) maps onto one scale for all the melody's strings: from the median of their
+  explored ranges' low ends to the median of their high ends (5th-95th percentiles, as in V-C),
+  clipped to the string's own range. With per-string ranges the same place is a different level
+  on each string, and the played loudness no longer ranks like the heard one across strings; the
+  strings' *overlap* was tried first and is too narrow (about 10 dB on the piano melody's
+  strings, against a loudness model error of about 3 dB; measured: Spearman 0.22).
+
+* **Its own sound latency.** Each pluck starts its *predicted* latency before its note
+  (:class:`SoundLatency`, learnt from the robot's own plucks), not a fixed 0.28 s.
+* **A damping touch** (:func:`string_offset_m`, :func:`touch_start_s`, robot.py's touch
+  primitive) can stop the previous string before the next pluck; it is off in the learner
+  (``DAMPING_TOUCHES``, with what was measured).
+
+Loudness in dBA above the microphone's noise floor (the plugin's ears, percepts.py); times in s.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+PLAY_PERCENTILES = (5.0, 95.0)
+"""The explored loudness range of a string: these percentiles of the loudness GP's mean over the
+safe candidates predicted valid (V-C: 5th-95th)."""
+
+Feasible = Sequence[tuple[int, np.ndarray, np.ndarray, np.ndarray]]
+"""Per pluck direction: ``(direction, actions, predicted loudness mean dB, its std dB)``."""
+
+
+def explored_range(feasible: Feasible) -> tuple[float, float] | None:
+    """The :data:`PLAY_PERCENTILES` of the predicted loudness over a string's candidates (dB);
+    None when no candidate is feasible."""
+    values = np.concatenate([np.asarray(m, float) for _, _, m, _ in feasible]) if feasible else np.zeros(0)
+    if len(values) == 0:
+        return None
+    low, high = np.percentile(values, PLAY_PERCENTILES)
+    return float(low), float(high)
+
+
+def common_range(ranges: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
+    """One loudness scale for strings of these ranges (dB): the median low end to the median high
+    end; None without ranges."""
+    if not ranges:
+        return None
+    return float(np.median([r[0] for r in ranges])), float(np.median([r[1] for r in ranges]))
+
+
+def level_on_string(place: float, scale: tuple[float, float], own: tuple[float, float]) -> float:
+    """The level (dB) at ``place`` (0-1) of the melody's ``scale``, clipped to the string's
+    ``own`` range."""
+    low, high = scale
+    return float(np.clip(low + place * (high - low), own[0], own[1]))
+
+
+def surest_pluck(feasible: Feasible, level_db: float) -> tuple[int, np.ndarray] | None:
+    """The direction and action whose loudness is expected nearest ``level_db``: the least
+    ``(mean - level)^2 + std^2`` over the feasible candidates; None if there is none."""
+    best = None
+    for direction, actions, mean, std in feasible:
+        if len(mean) == 0:
+            continue
+        cost = (np.asarray(mean, float) - level_db) ** 2 + np.asarray(std, float) ** 2
+        k = int(np.argmin(cost))
+        if best is None or cost[k] < best[0]:
+            best = (float(cost[k]), int(direction), np.asarray(actions[k], float))
+    return None if best is None else (best[1], best[2])
+
+
+LATENCY_RECORDS = 300
+"""The sound latency is fitted on this many of the latest valid plucks (each costs one path
+time parametrisation)."""
+LATENCY_PHASES = ("avpe", "focus", "target")
+"""Plucks of these stages (chosen from the GPs, as the melody's are) teach the latency."""
+
+
+def latency_features(duration_s: float, record: dict) -> np.ndarray:
+    """Regressors of a pluck's sound latency: 1, the path's duration (s), ``delta_y``,
+    ``delta_z`` (m), ``rho`` (rad), direction."""
+    return np.array([1.0, duration_s, record["delta_y"], record["delta_z"], record["rho"],
+                     record["direction"]], float)
+
+
+class SoundLatency:
+    """When a pluck sounds after its command starts (s), learnt from the robot's own plucks.
+
+    Every pluck record holds its heard onset time in its take, which starts with the command. A
+    fixed latency (the learner's ``SOUND_LATENCY_S``, 0.28 s) missed the onsets of verify s4's
+    valid AVPE plucks by more than 50 ms for about half of them (seed 0: mean 0.34 s, sd 0.076 s);
+    a least-squares fit on :func:`latency_features` over half of them misses 10 % of the other half
+    by that much (seed 3: 17 %), the melody metric's tolerance being 100 ms."""
+
+    def __init__(self, coef: np.ndarray | None, fallback_s: float) -> None:
+        self.coef = coef
+        self.fallback_s = float(fallback_s)
+
+    @classmethod
+    def fit(cls, records: Sequence[dict], duration_s, fallback_s: float) -> "SoundLatency":
+        """From pluck records (valid, one heard onset, of :data:`LATENCY_PHASES`) and
+        ``duration_s(record) -> float`` (the path duration of its command)."""
+        usable = [r for r in records if r.get("phase") in LATENCY_PHASES and r.get("valid")
+                  and len(r.get("onsets") or ()) == 1][-LATENCY_RECORDS:]
+        if len(usable) < 20:
+            return cls(None, fallback_s)
+        F = np.array([latency_features(duration_s(r), r) for r in usable])
+        y = np.array([float(r["onsets"][0][0]) for r in usable])
+        ridge = 1e-6 * np.eye(F.shape[1])
+        coef = np.linalg.solve(F.T @ F + ridge, F.T @ y)
+        return cls(coef, fallback_s)
+
+    def predict_s(self, duration_s: float, record: dict) -> float:
+        """The latency (s) of a command described like a record (``delta_y`` ... ``direction``)."""
+        if self.coef is None:
+            return self.fallback_s
+        return float(np.clip(latency_features(duration_s, record) @ self.coef, 0.1, duration_s))
+
+
+TOUCH_MARGIN_S = 0.02
+"""A damping touch ends at least this long before the next pluck starts."""
+BLADE_HALF_THICKNESS_M = 0.0005
+"""Half the plectrum blade's thickness (robot.py: 1 mm)."""
+
+
+def string_offset_m(records: Sequence[dict], string: int, head_m: np.ndarray, lateral: np.ndarray,
+                    radius_m: float) -> float | None:
+    """Where string ``string`` lies across the robot's model of it (m, along ``lateral`` from the
+    model's line through ``head_m``), from the robot's own plucks: at the first touch of a valid
+    pluck in direction ``d`` (its "tip", the plectrum tip from the sensed joints) the blade's side
+    meets the string's side, so the string's axis lies ``d (radius + half blade)`` beyond the tip.
+    The median over the string's valid plucks; None without any."""
+    offsets = [float(np.dot(np.asarray(r["tip"], float) - head_m, lateral))
+               + r["direction"] * (radius_m + BLADE_HALF_THICKNESS_M)
+               for r in records if r.get("string") == string and r.get("valid") and r.get("tip")]
+    return float(np.median(offsets)) if offsets else None
+
+
+def touch_start_s(previous_end_s: float, next_start_s: float, touch_s: float) -> float | None:
+    """When to touch the previous string: as late as possible, ending ``TOUCH_MARGIN_S`` before
+    the next pluck starts, and not before the previous pluck's path ended; None if it does not
+    fit (the arm has one plectrum: a pluck's path takes 0.43-0.73 s, the heard melodies' notes
+    are 0.6 s or more apart)."""
+    start = next_start_s - TOUCH_MARGIN_S - touch_s
+    return start if start >= previous_end_s else None
