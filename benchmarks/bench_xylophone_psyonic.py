@@ -16,7 +16,15 @@ Prints, measured in the same run:
    ``musician run --plugin xylophone_psyonic`` here; ``--run-dir DIR`` reads a finished run
    directory (meta.json, metrics.json) instead; without either a short pipeline is run.
 
-Run: ``python benchmarks/bench_xylophone_psyonic.py [--default-run | --run-dir runs/...]``
+``--phases`` instead runs the default pipeline in this process and prints, per phase (rollouts,
+PPO updates, checkpoint trials, resume checkpoints, evaluation episodes and Twinkle, evaluator,
+the rest), its wall seconds, the main process's CPU seconds and the training workers' CPU
+seconds (from ``/proc``), and an estimate of the wall time on an idle 2-core machine: the main
+process's CPU plus, during the rollouts, the busier worker's CPU (the main process waits for
+the workers, which step in parallel). On a shared, busy machine the wall clock is inflated by
+the other processes; the CPU seconds are not (much).
+
+Run: ``python benchmarks/bench_xylophone_psyonic.py [--default-run | --run-dir runs/... | --phases]``
 """
 
 from __future__ import annotations
@@ -202,13 +210,132 @@ def pipeline_figures(run_dir: Path | None) -> dict:
             "source": "short pipeline (4500 training steps) run here"}
 
 
+_LAST_CPU_S: dict[int, float] = {}
+
+
+def _process_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (``/proc/PID/stat``); once it has ended, the
+    last figure read."""
+    import os
+
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except FileNotFoundError:
+        return _LAST_CPU_S.get(pid, 0.0)
+    _LAST_CPU_S[pid] = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return _LAST_CPU_S[pid]
+
+
+class PhaseClock:
+    """Wall, main-process CPU and worker CPU seconds of the pipeline's phases."""
+
+    def __init__(self) -> None:
+        self.wall: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
+        self.worker_cpu: dict[str, list[float]] = {}
+        self.workers: list[int] = []
+
+    def wrap(self, owner: type, name: str, phase: str) -> None:
+        """Time every call of ``owner.name`` as ``phase``; a timed call inside it (a checkpoint
+        trial inside a rollout, say) counts for its own phase only."""
+        import functools
+
+        original = getattr(owner, name)
+        clock = self
+        stack: list[list[float]] = self.__dict__.setdefault("_stack", [])
+
+        def now() -> list[float]:
+            return [time.perf_counter(), time.process_time()] + [_process_cpu_s(p) for p in clock.workers]
+
+        @functools.wraps(original)
+        def timed(*args, **kwargs):
+            if phase == "rollouts" and not clock.workers and hasattr(args[1], "processes"):
+                clock.workers = [p.pid for p in args[1].processes]
+            start = now()
+            stack.append([0.0] * len(start))  # time spent in nested timed calls
+            try:
+                return original(*args, **kwargs)
+            finally:
+                end = now()
+                inner = stack.pop()
+                spent = [b - a for a, b in zip(start, end)]
+                own = [x - y for x, y in zip(spent, inner)]
+                if stack:
+                    stack[-1] = [x + y for x, y in zip(stack[-1], spent)]
+                clock.wall[phase] = clock.wall.get(phase, 0.0) + own[0]
+                clock.cpu[phase] = clock.cpu.get(phase, 0.0) + own[1]
+                totals = clock.worker_cpu.setdefault(phase, [0.0] * len(own[2:]))
+                for i, x in enumerate(own[2:]):
+                    totals[i] += x
+
+        setattr(owner, name, timed)
+
+
+def phase_figures(out: Path) -> None:
+    """Run the default pipeline in this process with every phase timed; print the table."""
+    from stable_baselines3 import PPO
+
+    from musician.registry import PluginRegistry
+    from musician.runner import run
+    from musician_xylophone_psyonic.evaluator import StrikeEvaluator
+    from musician_xylophone_psyonic.learner import CheckpointSelector, PPOLearner
+    from musician_xylophone_psyonic.resume import TrainingCheckpoint
+
+    clock = PhaseClock()
+    clock.wrap(PPO, "collect_rollouts", "rollouts")
+    clock.wrap(PPO, "train", "PPO updates")
+    clock.wrap(CheckpointSelector, "trial_reward", "checkpoint trials")
+    clock.wrap(TrainingCheckpoint, "save", "resume checkpoints")
+    clock.wrap(PPOLearner, "perform", "evaluation + Twinkle")
+    clock.wrap(StrikeEvaluator, "evaluate", "evaluator")
+    from musician_xylophone_psyonic import parallel
+
+    start_workers = parallel.training_envs
+
+    def training_envs(*args, **kwargs):  # the workers' start-up (imports, scenes) counts here
+        w, c = time.perf_counter(), time.process_time()
+        env = start_workers(*args, **kwargs)
+        clock.workers = [p.pid for p in env.processes]
+        clock.wall["worker start"] = time.perf_counter() - w
+        clock.cpu["worker start"] = time.process_time() - c
+        clock.worker_cpu["worker start"] = [_process_cpu_s(p) for p in clock.workers]
+        return env
+
+    parallel.training_envs = training_envs
+    registry = PluginRegistry()
+    w0, c0 = time.perf_counter(), time.process_time()
+    run(registry, "xylophone_psyonic", [{}], 0, out)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    clock.wall["rest"] = wall - sum(clock.wall.values())
+    clock.cpu["rest"] = cpu - sum(clock.cpu.values())
+    print(f"{'phase':22s} {'wall s':>8s} {'main CPU s':>11s} {'workers CPU s':>16s} {'idle est. s':>12s}")
+    idle_total = 0.0
+    for phase in clock.wall:
+        workers = clock.worker_cpu.get(phase, [])
+        idle = clock.cpu[phase] + (max(workers) if workers else 0.0)
+        idle_total += idle
+        shown = " + ".join(f"{x:.1f}" for x in workers) if workers else "-"
+        print(f"{phase:22s} {clock.wall[phase]:8.1f} {clock.cpu[phase]:11.1f} {shown:>16s} {idle:12.1f}")
+    worker_total = sum(sum(v) for v in clock.worker_cpu.values())
+    print(f"{'total':22s} {wall:8.1f} {cpu:11.1f} {worker_total:16.1f} {idle_total:12.1f}")
+    print(f"default run: {wall:.1f} s wall, {cpu + worker_total:.1f} s CPU; estimated on an idle "
+          f"2-core machine {idle_total:.1f} s (target <= 150 s)")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run-dir", type=Path, default=None)
     parser.add_argument("--default-run", action="store_true",
                         help="run the default pipeline here and time it")
     parser.add_argument("--short-steps", type=int, default=9000)
+    parser.add_argument("--phases", action="store_true",
+                        help="only: the default run in this process, timed phase by phase")
     args = parser.parse_args()
+    if args.phases:
+        import tempfile
+
+        phase_figures(Path(tempfile.mkdtemp(prefix="bench_xylophone_")) / "run")
+        return 0
     raw, per_env = raw_rate()
     without = env_rate(False)
     with_audio = env_rate(True)
