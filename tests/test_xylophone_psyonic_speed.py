@@ -51,3 +51,50 @@ def test_unchecked_distributions_learn_the_same_weights(tmp_path, monkeypatch):
     checked = train_tiny(tmp_path, "checked")
     assert fast.keys() == checked.keys()
     assert all(torch.equal(fast[k], checked[k]) for k in fast)
+
+
+def test_checkpoint_trials_in_the_workers_score_exactly_as_the_main_process():
+    """The training workers play a checkpoint's trial episodes between them (both cores); each
+    episode's reward, the mean, and so the checkpoint kept, are those of the main process."""
+    import torch
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from musician.types import Audio
+
+    from musician_xylophone_psyonic.env import XylophoneEnv, read_reference
+    from musician_xylophone_psyonic.learner import (CheckpointSelector, deterministic_actor,
+                                                    play_episode, policy_kwargs)
+    from musician_xylophone_psyonic.parallel import training_envs
+    from musician_xylophone_psyonic.trials import trial_rewards_in_workers
+
+    config = XylophoneConfig(n_envs=2, checkpoint_episodes=5)
+    target = Audio(read_reference(DATA / "amp06_013.wav", 44100).astype(np.float32))
+    workers = training_envs(config, target)
+    try:
+        torch.manual_seed(5)
+        policy = ActorCriticPolicy(workers.observation_space, workers.action_space,
+                                   lambda _: 1e-3, **policy_kwargs(config))
+        with torch.no_grad():  # a policy that strikes differently in different episodes
+            for p in policy.parameters():
+                p.mul_(4.0)
+        main = CheckpointSelector(config, target, seed=2)
+        parallel = CheckpointSelector(config, target, seed=2, workers=workers)
+        first = main.trial_reward(policy)
+        env = XylophoneEnv(target=target, config=config)
+        main_episodes = [float(play_episode(env, deterministic_actor(policy), s)["episode_reward"])
+                         for s in main.seeds]
+        env.close()
+        assert float(np.mean(main_episodes)) == first
+        in_workers = trial_rewards_in_workers(workers, policy, main.seeds)
+        assert in_workers == main_episodes
+        assert len(set(in_workers)) > 1  # not a constant: the episodes differ
+        for steps in (1000, 2000):
+            main.consider(policy, steps)
+            parallel.consider(policy, steps)
+            with torch.no_grad():
+                next(policy.parameters()).add_(0.3)
+        assert parallel.history == main.history
+        assert parallel.history[0]["mean_reward"] == first
+        main.close()
+    finally:
+        workers.close()

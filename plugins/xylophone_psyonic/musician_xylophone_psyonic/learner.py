@@ -44,7 +44,8 @@ TWINKLE = (84, 84, 91, 91, 93, 93, 91, 89, 89, 88, 88, 86, 86, 84,
 """Twinkle Twinkle Little Star in C (C6 = 84): C C G G A A G, F F E E D D C, ..."""
 
 
-def _policy_kwargs(config: XylophoneConfig) -> dict:
+def policy_kwargs(config: XylophoneConfig) -> dict:
+    """The actor and critic networks of Table III (``net_arch``, tanh)."""
     import torch
 
     arch = list(config.net_arch)
@@ -106,12 +107,16 @@ class CheckpointSelector:
     Every ``checkpoint_every_steps`` the deterministic policy plays ``checkpoint_episodes``
     episodes on a scene of its own (the same episode seeds at every checkpoint, drawn once from
     the run's seed) and its mean episode reward is recorded; :meth:`restore_best` loads the
-    weights of the best one. The trial episodes are not counted as training steps.
+    weights of the best one. The trial episodes are not counted as training steps. Given the
+    training ``workers`` (a ``SubprocVecEnv``), they play the trial episodes between them, in
+    parallel, with the same rewards (:mod:`~musician_xylophone_psyonic.trials`).
     """
 
-    def __init__(self, config: XylophoneConfig, target_audio: Audio, seed: int) -> None:
+    def __init__(self, config: XylophoneConfig, target_audio: Audio, seed: int,
+                 workers: Any = None) -> None:
         self.config = config
         self.target_audio = target_audio
+        self.workers = workers
         rng = np.random.default_rng([int(seed), 0x5EED])
         self.seeds = [int(s) for s in rng.integers(2 ** 31 - 1, size=config.checkpoint_episodes)]
         self.history: list[dict[str, float]] = []
@@ -125,6 +130,10 @@ class CheckpointSelector:
         """Mean episode reward of the deterministic ``policy`` over the trial episodes."""
         from musician_xylophone_psyonic.env import XylophoneEnv
 
+        if self.workers is not None:
+            from musician_xylophone_psyonic.trials import trial_rewards_in_workers
+
+            return float(np.mean(trial_rewards_in_workers(self.workers, policy, self.seeds)))
         if self._env is None:
             self._env = XylophoneEnv(target=self.target_audio, config=self.config)
         act = deterministic_actor(policy)
@@ -261,13 +270,16 @@ class PPOLearner(Learner):
                     n_steps=cfg.n_steps // cfg.n_envs,
                     batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
-                    policy_kwargs=_policy_kwargs(cfg), seed=context.seed, device="cpu", verbose=0)
+                    policy_kwargs=policy_kwargs(cfg), seed=context.seed, device="cpu", verbose=0)
         from stable_baselines3.common.logger import Logger
 
         model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-* folder in /tmp
         if cfg.n_envs == 1:
             env.reset(seed=context.seed)
-        selector = CheckpointSelector(cfg, target.audio, context.seed)
+        from musician_xylophone_psyonic.parallel import is_vector
+
+        selector = CheckpointSelector(cfg, target.audio, context.seed,
+                                      workers=env if is_vector(env) else None)
         self.checkpoints = selector
         resume = TrainingCheckpoint(Path(context.workdir) / CHECKPOINT_FILE,
                                     training_digest(cfg, context.seed, target.audio))
@@ -320,7 +332,7 @@ class PPOLearner(Learner):
 
         obs_space, act_space = self._spaces()
         return ActorCriticPolicy(obs_space, act_space, lambda _: self.config.learning_rate,
-                                 **_policy_kwargs(self.config))
+                                 **policy_kwargs(self.config))
 
     def save(self, directory: Path) -> None:
         """``policy.pt`` (state_dict tensors only) and ``policy.json`` (what it is)."""

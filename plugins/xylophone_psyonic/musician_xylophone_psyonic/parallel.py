@@ -10,12 +10,13 @@ the same metrics. ``n_steps`` stays the steps per update over all environments (
 
 :func:`unfinished_episodes` and :func:`replay_episodes` give the resumable checkpoint
 (:mod:`~musician_xylophone_psyonic.resume`) the unfinished episode of every environment and
-rebuild them, in the main process or in the workers alike.
+rebuild them, in the main process or in the workers alike. Each worker also plays its share of
+the checkpoint trials (:mod:`~musician_xylophone_psyonic.trials`), on a scene of its own.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -30,14 +31,16 @@ class EnvFactory:
     config: XylophoneConfig
     target_samples: np.ndarray
     sample_rate: int
+    rank: int = 0
+    """The worker's index (0 .. n_envs - 1): which share of the checkpoint trials it plays."""
 
     def __call__(self):
         from musician.types import Audio
 
-        from musician_xylophone_psyonic.env import XylophoneEnv
+        from musician_xylophone_psyonic.trials import WorkerEnv
 
         target = Audio(np.asarray(self.target_samples, np.float32), self.sample_rate)
-        return XylophoneEnv(target=target, config=self.config)
+        return WorkerEnv(self.rank, target=target, config=self.config)
 
 
 def training_envs(config: XylophoneConfig, target_audio: Any) -> Any:
@@ -46,7 +49,8 @@ def training_envs(config: XylophoneConfig, target_audio: Any) -> Any:
 
     factory = EnvFactory(config, np.asarray(target_audio.samples, np.float32),
                          int(target_audio.sample_rate))
-    return SubprocVecEnv([factory] * config.n_envs, start_method="forkserver")
+    return SubprocVecEnv([replace(factory, rank=i) for i in range(config.n_envs)],
+                         start_method="forkserver")
 
 
 def is_vector(env: Any) -> bool:
