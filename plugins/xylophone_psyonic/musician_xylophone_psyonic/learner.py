@@ -52,14 +52,16 @@ def policy_kwargs(config: XylophoneConfig) -> dict:
     return {"net_arch": {"pi": arch, "vf": arch}, "activation_fn": torch.nn.Tanh}
 
 
-def play_episode(env: Any, act: Callable[[np.ndarray], Any], seed: int) -> dict[str, Any]:
-    """One episode of ``env`` from ``reset(seed=seed)`` with ``act`` (observation -> action);
-    returns the last step's ``info`` (episode reward, terms, strikes)."""
-    obs, _ = env.reset(seed=seed)
+def play_episode(env: Any, act: Callable[[np.ndarray], Any], seed: int,
+                 options: dict | None = None) -> dict[str, Any]:
+    """One episode of ``env`` from ``reset(seed=seed, options=options)`` (``{"note": n}``: from
+    rest over bar ``n``) with ``act`` (observation -> action); returns the last step's ``info``
+    (episode reward, terms, strikes); the episode's audio is then ``env.episode_audio()``."""
+    obs, _ = env.reset(seed=int(seed), options=options)
     done, info = False, {}
     while not done:
         action = act(obs)
-        obs, _, done, _, info = env.step(action if env.wrist else int(action))
+        obs, _, done, _, info = env.step(action if env.wrist else int(np.asarray(action).reshape(-1)[0]))
     return info
 
 

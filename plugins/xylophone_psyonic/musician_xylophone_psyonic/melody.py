@@ -62,14 +62,11 @@ def play_melody(env: Any, actor: Callable[[], Callable[[np.ndarray], Any]], note
     """Play ``notes`` on ``env`` (a :class:`~musician_xylophone_psyonic.env.XylophoneEnv`), one
     closed-loop episode each from rest over the note's bar; ``actor()`` gives a fresh actor
     (observation -> action) per note. Returns the audio (float64) and the per-note scores."""
+    from musician_xylophone_psyonic.learner import play_episode
+
     pieces, scores = [], []
     for note, seed in zip(notes, seeds):
-        act = actor()
-        obs, _ = env.reset(seed=int(seed), options={"note": int(note)})
-        done = False
-        while not done:
-            action = act(obs)
-            obs, _, done, _, _ = env.step(action if env.wrist else int(np.asarray(action)))
+        play_episode(env, actor(), int(seed), {"note": int(note)})
         y = env.episode_audio()
         pieces.append(y)
         scores.append(score_note(y, env.sample_rate, note, target_peak, target_time_s, env.config))

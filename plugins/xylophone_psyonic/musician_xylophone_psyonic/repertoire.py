@@ -42,7 +42,7 @@ from musician.persist import load_model, save_model
 from musician.types import Audio, NoteEvent, Take, Target
 
 from musician_xylophone_psyonic.config import XylophoneConfig
-from musician_xylophone_psyonic.learner import PPOLearner
+from musician_xylophone_psyonic.learner import PPOLearner, play_episode
 from musician_xylophone_psyonic.scripted import ScriptedStrike
 
 FORMAT = "musician-xylophone-psyonic-repertoire-1"
@@ -140,6 +140,7 @@ class StrikeRepertoire(PPOLearner):
         self.strikes: list[PPOLearner] = []
         self._notes: list = []
         self._melody: Audio | None = None
+        self._reference: Audio | None = None
 
     def new_strike(self) -> PPOLearner:
         """A fresh strike learner of this repertoire's kind."""
@@ -193,19 +194,18 @@ class StrikeRepertoire(PPOLearner):
     @staticmethod
     def play_note(env: Any, strike: PPOLearner, note: int, seed: int) -> np.ndarray:
         """One closed-loop episode of ``strike`` from rest over ``note``'s bar; its audio."""
-        act = strike.episode_actor()
-        obs, _ = env.reset(seed=int(seed), options={"note": int(note)})
-        done = False
-        while not done:
-            action = act(obs)
-            obs, _, done, _, _ = env.step(action if env.wrist else int(np.asarray(action)))
+        play_episode(env, strike.episode_actor(), int(seed), {"note": int(note)})
         return env.episode_audio()
 
     def _default_reference(self) -> Audio:
-        from musician_xylophone_psyonic.env import DEFAULT_TARGETS, read_reference
+        """The control's default reference recording, read once."""
+        if self._reference is None:
+            from musician_xylophone_psyonic.env import DEFAULT_TARGETS, read_reference
 
-        sr = self.instrument.sample_rate
-        return Audio(read_reference(DEFAULT_TARGETS[self.config.control], sr).astype(np.float32), sr)
+            sr = self.instrument.sample_rate
+            samples = read_reference(DEFAULT_TARGETS[self.config.control], sr)
+            self._reference = Audio(samples.astype(np.float32), sr)
+        return self._reference
 
     def fit(self, experience: Any, context: RunContext) -> None:
         """Nothing more to fit: every level's strike was learnt in :meth:`explore`."""
