@@ -12,8 +12,12 @@ prints, per learner, mean over seeds and episodes:
   100 ms (dB; a mallet left resting on the bar damps it), and the level above 12 kHz after the
   strike (dB re full scale; the bars have little energy there, the servos' noise does).
 
-Run: ``python plugins/xylophone_psyonic/scripts/shape_gap.py /work/verify/xylophone_psyonic_s4``
-(reads only; no simulation, no training).
+With ``--contacts`` it also loads each ``ppo`` and ``scripted`` cell's saved model and replays 5
+closed-loop episodes (seeds 100-104) to read the simulation's truth: the seconds per episode the
+mallet rests on the bar (contact beyond ``rest_after_s``, which damps it) and in contact at all.
+
+Run: ``python plugins/xylophone_psyonic/scripts/shape_gap.py /work/verify/xylophone_psyonic_s4
+[--contacts]`` (reads the cells; no training).
 """
 
 from __future__ import annotations
@@ -68,11 +72,38 @@ def cell_episodes(cell: Path, config, sr: int) -> np.ndarray:
     return np.array(rows, float)
 
 
+def contact_seconds(cell: Path, learner: str, config) -> tuple[float, float]:
+    """Mean seconds per episode of resting and of contact, 5 replayed episodes of the cell's
+    saved ``ppo`` or ``scripted`` model (simulation truth)."""
+    from musician_xylophone_psyonic.env import XylophoneEnv
+    from musician_xylophone_psyonic.instrument import Xylophone
+    from musician_xylophone_psyonic.learner import PPOLearner, play_episode
+    from musician_xylophone_psyonic.percepts import StrikePercepts
+    from musician_xylophone_psyonic.robot import PsyonicArm
+    from musician_xylophone_psyonic.scripted import ScriptedStrike
+
+    kind = {"ppo": PPOLearner, "scripted": ScriptedStrike}[learner]
+    model = kind(config, Xylophone(config), PsyonicArm(config), StrikePercepts(config))
+    model.load(cell / "model")
+    env = XylophoneEnv(config=config)
+    rest, contact = [], []
+    for seed in range(100, 105):
+        play_episode(env, model.episode_actor(), seed)
+        tracker = env.instrument.tracker
+        rests = tracker.rests + tracker.open_rest(config.episode_s)
+        rest.append(sum(end - start for _, start, end in rests))
+        contact.append(sum(tracker.contact_durations_s))
+    env.close()
+    return float(np.mean(rest)), float(np.mean(contact))
+
+
 def main(argv: list[str]) -> int:
     from musician_xylophone_psyonic.config import XylophoneConfig
 
+    contacts = "--contacts" in argv
+    argv = [a for a in argv if a != "--contacts"]
     if len(argv) != 1 or not (Path(argv[0]) / "cells").is_dir():
-        print("usage: shape_gap.py VERIFY_OR_SWEEP_DIR (with cells/)", file=sys.stderr)
+        print("usage: shape_gap.py VERIFY_OR_SWEEP_DIR (with cells/) [--contacts]", file=sys.stderr)
         return 2
     config, sr = XylophoneConfig(), 44100
     by_learner: dict[str, list[np.ndarray]] = {}
@@ -95,6 +126,13 @@ def main(argv: list[str]) -> int:
     t = float(detect_strikes(ref, sr, config).times_s[0])
     d1, d2, high = ring_figures(ref, t, sr)
     print(f"reference                                                  {d1:+13.1f} / {d2:+6.1f}      {high:8.1f}")
+    if contacts:
+        print("learner   cell                                     resting s / contact s per episode")
+        for cell in sorted((Path(argv[0]) / "cells").iterdir()):
+            learner = cell.name.split("__")[0].split("=", 1)[1]
+            if learner in ("ppo", "scripted") and (cell / "model").is_dir():
+                rest, contact = contact_seconds(cell, learner, config)
+                print(f"{learner:9s} {cell.name:40s} {rest:.3f} / {contact:.3f}")
     return 0
 
 
