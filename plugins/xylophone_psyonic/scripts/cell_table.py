@@ -1,0 +1,53 @@
+"""Mean ± 95 % t half-width per reference x learner from finished sweep / verify cells.
+
+Reads ``cells/*/metrics.json`` of one or more ``musician sweep`` / ``musician verify`` output
+directories (also while a sweep is still running: only finished cells count) and prints a
+Markdown table of the strike metrics and the Twinkle figures.
+
+Run: ``python plugins/xylophone_psyonic/scripts/cell_table.py DIR [DIR ...]``
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+
+KEYS = ("amplitude_error", "timing_error_ms", "hit_count_accuracy", "dtw_shape_distance",
+        "melody_loudness_error", "melody_one_strike_fraction", "melody_clipped_notes")
+CELL = re.compile(r"learner=(\w+)__target=(\w+)__seed=(\d+)")
+
+
+def mean_ci(values: list[float]) -> str:
+    """``mean ± half-width`` of the 95 % t interval (``(n=1)`` for one value)."""
+    from scipy import stats
+
+    v = np.asarray(values, float)
+    if len(v) < 2:
+        return f"{v.mean():.3g} (n=1)"
+    half = stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v))
+    return f"{v.mean():.3g} ± {half:.2g}"
+
+
+def main(dirs: list[str]) -> int:
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for d in dirs:
+        for path in sorted(Path(d).glob("cells/*/metrics.json")):
+            match = CELL.match(path.parent.name)
+            if match:
+                groups.setdefault((match.group(2), match.group(1)), []).append(
+                    json.loads(path.read_text()))
+    print("| reference | learner | n | " + " | ".join(KEYS) + " |")
+    print("|---" * (3 + len(KEYS)) + "|")
+    for (target, learner), cells in sorted(groups.items()):
+        figures = [mean_ci([c[k] for c in cells]) if all(c.get(k) is not None for c in cells)
+                   else "-" for k in KEYS]
+        print(f"| {target} | {learner} | {len(cells)} | " + " | ".join(figures) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
