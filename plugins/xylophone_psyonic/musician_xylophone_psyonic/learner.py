@@ -192,7 +192,9 @@ class CheckpointSelector:
         return _Checkpoint()
 
     def close(self) -> None:
-        """Release the trial scene."""
+        """Release the trial scene and forget the training workers (they close with the
+        training; a later trial plays in this process)."""
+        self.workers = None
         if self._env is not None:
             self._env.close()
             self._env = None
