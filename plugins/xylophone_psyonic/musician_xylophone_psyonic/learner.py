@@ -61,7 +61,9 @@ def play_episode(env: Any, act: Callable[[np.ndarray], Any], seed: int,
     done, info = False, {}
     while not done:
         action = act(obs)
-        obs, _, done, _, info = env.step(action if env.wrist else int(np.asarray(action).reshape(-1)[0]))
+        if not env.wrist:  # Discrete: one integer (a policy gives a 0-d or 1-element array)
+            action = int(np.asarray(action).reshape(-1)[0])
+        obs, _, done, _, info = env.step(action)
     return info
 
 
