@@ -44,21 +44,26 @@ TWINKLE = (84, 84, 91, 91, 93, 93, 91, 89, 89, 88, 88, 86, 86, 84,
 """Twinkle Twinkle Little Star in C (C6 = 84): C C G G A A G, F F E E D D C, ..."""
 
 
-def _policy_kwargs(config: XylophoneConfig) -> dict:
+def policy_kwargs(config: XylophoneConfig) -> dict:
+    """The actor and critic networks of Table III (``net_arch``, tanh)."""
     import torch
 
     arch = list(config.net_arch)
     return {"net_arch": {"pi": arch, "vf": arch}, "activation_fn": torch.nn.Tanh}
 
 
-def play_episode(env: Any, act: Callable[[np.ndarray], Any], seed: int) -> dict[str, Any]:
-    """One episode of ``env`` from ``reset(seed=seed)`` with ``act`` (observation -> action);
-    returns the last step's ``info`` (episode reward, terms, strikes)."""
-    obs, _ = env.reset(seed=seed)
+def play_episode(env: Any, act: Callable[[np.ndarray], Any], seed: int,
+                 options: dict | None = None) -> dict[str, Any]:
+    """One episode of ``env`` from ``reset(seed=seed, options=options)`` (``{"note": n}``: from
+    rest over bar ``n``) with ``act`` (observation -> action); returns the last step's ``info``
+    (episode reward, terms, strikes); the episode's audio is then ``env.episode_audio()``."""
+    obs, _ = env.reset(seed=int(seed), options=options)
     done, info = False, {}
     while not done:
         action = act(obs)
-        obs, _, done, _, info = env.step(action if env.wrist else int(action))
+        if not env.wrist:  # Discrete: one integer (a policy gives a 0-d or 1-element array)
+            action = int(np.asarray(action).reshape(-1)[0])
+        obs, _, done, _, info = env.step(action)
     return info
 
 
@@ -106,12 +111,16 @@ class CheckpointSelector:
     Every ``checkpoint_every_steps`` the deterministic policy plays ``checkpoint_episodes``
     episodes on a scene of its own (the same episode seeds at every checkpoint, drawn once from
     the run's seed) and its mean episode reward is recorded; :meth:`restore_best` loads the
-    weights of the best one. The trial episodes are not counted as training steps.
+    weights of the best one. The trial episodes are not counted as training steps. Given the
+    training ``workers`` (a ``SubprocVecEnv``), they play the trial episodes between them, in
+    parallel, with the same rewards (:mod:`~musician_xylophone_psyonic.trials`).
     """
 
-    def __init__(self, config: XylophoneConfig, target_audio: Audio, seed: int) -> None:
+    def __init__(self, config: XylophoneConfig, target_audio: Audio, seed: int,
+                 workers: Any = None) -> None:
         self.config = config
         self.target_audio = target_audio
+        self.workers = workers
         rng = np.random.default_rng([int(seed), 0x5EED])
         self.seeds = [int(s) for s in rng.integers(2 ** 31 - 1, size=config.checkpoint_episodes)]
         self.history: list[dict[str, float]] = []
@@ -125,6 +134,10 @@ class CheckpointSelector:
         """Mean episode reward of the deterministic ``policy`` over the trial episodes."""
         from musician_xylophone_psyonic.env import XylophoneEnv
 
+        if self.workers is not None:
+            from musician_xylophone_psyonic.trials import trial_rewards_in_workers
+
+            return float(np.mean(trial_rewards_in_workers(self.workers, policy, self.seeds)))
         if self._env is None:
             self._env = XylophoneEnv(target=self.target_audio, config=self.config)
         act = deterministic_actor(policy)
@@ -181,7 +194,9 @@ class CheckpointSelector:
         return _Checkpoint()
 
     def close(self) -> None:
-        """Release the trial scene."""
+        """Release the trial scene and forget the training workers (they close with the
+        training; a later trial plays in this process)."""
+        self.workers = None
         if self._env is not None:
             self._env.close()
             self._env = None
@@ -261,13 +276,16 @@ class PPOLearner(Learner):
                     n_steps=cfg.n_steps // cfg.n_envs,
                     batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
-                    policy_kwargs=_policy_kwargs(cfg), seed=context.seed, device="cpu", verbose=0)
+                    policy_kwargs=policy_kwargs(cfg), seed=context.seed, device="cpu", verbose=0)
         from stable_baselines3.common.logger import Logger
 
         model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-* folder in /tmp
         if cfg.n_envs == 1:
             env.reset(seed=context.seed)
-        selector = CheckpointSelector(cfg, target.audio, context.seed)
+        from musician_xylophone_psyonic.parallel import is_vector
+
+        selector = CheckpointSelector(cfg, target.audio, context.seed,
+                                      workers=env if is_vector(env) else None)
         self.checkpoints = selector
         resume = TrainingCheckpoint(Path(context.workdir) / CHECKPOINT_FILE,
                                     training_digest(cfg, context.seed, target.audio))
@@ -320,7 +338,7 @@ class PPOLearner(Learner):
 
         obs_space, act_space = self._spaces()
         return ActorCriticPolicy(obs_space, act_space, lambda _: self.config.learning_rate,
-                                 **_policy_kwargs(self.config))
+                                 **policy_kwargs(self.config))
 
     def save(self, directory: Path) -> None:
         """``policy.pt`` (state_dict tensors only) and ``policy.json`` (what it is)."""
