@@ -276,8 +276,9 @@ def _script(name: str):
 
 
 def test_choosing_each_fingers_level_from_babbling_plays_the_dynamics_better(short_run):
-    """G with the level map (``play_dynamics = "heard"``, default) against the paper's fixed
-    level, the same learnt robot and the same heard M3, three performances each."""
+    """G with the level map (``play_dynamics = "heard"``) and the velocity map (``"velocity"``,
+    default) against the paper's fixed level, the same learnt robot and the same heard M3,
+    three performances each."""
     import dataclasses
 
     from musician.interfaces import RunContext
@@ -287,7 +288,7 @@ def test_choosing_each_fingers_level_from_babbling_plays_the_dynamics_better(sho
     config, score = learner.config, list(short_run.score)
     played = {}
     try:
-        for mode in ("fixed", "heard"):
+        for mode in ("fixed", "heard", "velocity"):
             learner.config = dataclasses.replace(config, play_dynamics=mode)
             figures = []
             for k in range(3):
@@ -300,6 +301,34 @@ def test_choosing_each_fingers_level_from_babbling_plays_the_dynamics_better(sho
     finally:
         learner.config = config
     # measured (24 s of babbling, seed 3, rngs 0-5): intensity 0.405 fixed, 0.738 heard; notes 1.0
-    assert played["heard"][:, 0].min() == 1.0, played
-    assert played["heard"][:, 1].mean() >= played["fixed"][:, 1].mean() + 0.2, played
-    assert played["heard"][:, 1].mean() >= 0.6, played
+    # measured (24 s of babbling, seed 3, rngs 0-2, heard with the loudness law): intensity
+    # 0.643 fixed, 0.738 heard, 0.690 velocity; notes 1.0. (With the MLP's hearing of the
+    # fourth pass: 0.405 fixed, 0.738 heard.) On 14 notes "velocity" and "heard" do not
+    # differ beyond noise; on the development set "velocity" plays better (README).
+    for mode in ("heard", "velocity"):
+        assert played[mode][:, 0].min() == 1.0, played
+        assert played[mode][:, 1].mean() >= 0.6, played
+    assert played["heard"][:, 1].mean() >= played["fixed"][:, 1].mean() + 0.05, played
+    assert played["velocity"][:, 1].mean() >= played["fixed"][:, 1].mean(), played
+
+
+def test_the_learnt_loudness_law_hears_the_dynamics_better_than_the_mlp(short_run):
+    """The same robot (24 s of babbling, seed 3) hears M3 with each ``intensity_hearing``."""
+    import dataclasses
+
+    learner, score = short_run.learner, list(short_run.score)
+    models = learner.listener.models
+    assert models.loudness_law is not None and models.loudness_law.slope > 0
+    assert models.velocity_map is not None
+    heard = {}
+    config = models.config
+    try:
+        for mode in ("mlp", "loudness"):
+            models.config = dataclasses.replace(config, intensity_hearing=mode)
+            notes = learner.listener.extract(short_run.target.audio)
+            heard[mode] = compare(score, notes)
+    finally:
+        models.config = config
+    # measured: heard intensity 0.571 with the MLP, 0.786 with the loudness law; notes 1.0 both
+    assert heard["loudness"]["note"] == heard["mlp"]["note"]
+    assert heard["loudness"]["intensity"] >= heard["mlp"]["intensity"] + 0.1, heard

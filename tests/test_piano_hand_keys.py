@@ -230,12 +230,15 @@ def test_a_small_two_octave_run_hears_and_plays_a_held_out_melody(tmp_path):
         assert m["percept_note_accuracy"] >= 0.9
         assert m["note_accuracy"] >= 0.9
         assert m["onset_time_diff_ms"] <= 60.0
-        # the level map is per physical finger (the hand's four), the note classes per key
+        # the level and velocity maps are per physical finger (the hand's four), the note
+        # classes per key
         models = result.learner.listener.models
         assert len(models.level_map.intercept) == N_FINGERS
-        # G asks the level map for the finger the rail's plan puts on each note, and pulls it
+        assert len(models.velocity_map.intercept) == N_FINGERS
+        # G asks the velocity map (play_dynamics = "velocity", default) for the finger the
+        # rail's plan puts on each note, and pulls it
         asked = []
-        real = models.level_map
+        real = models.velocity_map
 
         class Spy:
             def __getattr__(self, name):
@@ -245,11 +248,11 @@ def test_a_small_two_octave_run_hears_and_plays_a_held_out_melody(tmp_path):
                 asked.append(finger)
                 return real.command(finger, wanted_db)
 
-        models.level_map = Spy()
+        models.velocity_map = Spy()
         try:
             sequence = result.learner.plan(result.target)[0][1]
         finally:
-            models.level_map = real
+            models.velocity_map = real
         notes = result.target.percepts
         assert len(asked) == len(notes) and set(asked) <= set(range(N_FINGERS))
         assert len(set(asked)) > 1  # the melody is not played by one finger

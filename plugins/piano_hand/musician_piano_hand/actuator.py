@@ -43,6 +43,7 @@ from musician_piano_hand.hardware import (
 )
 from musician_piano_hand.instrument import key_y_m
 from musician_piano_hand.joint_reader import JointReader
+from musician_piano_hand.key_sensor import key_joints, key_sensor_names
 from musician_piano_hand import rail
 
 N_FINGERS = 4
@@ -121,6 +122,9 @@ class HandActuator(Actuator):
         self._press_scalars: Any = None
         self._sequence_lists: Any = None
         self._reader: JointReader | None = None
+        self._sensed_joints = SENSED_JOINTS + key_joints(config)
+        angles, speeds = key_sensor_names(config)
+        self._sensor_names = SENSED_JOINTS + angles + speeds
         self.rail = rail.has_rail(config)
         """Whether the hand rides the rail (more keys than its fingers cover, rail.py)."""
         self._rail_ref = rail.axes_m(rail.home(config), config) if self.rail else None
@@ -184,7 +188,7 @@ class HandActuator(Actuator):
         """Realistic hardware: the first reset draws this hand's motors and tendons from ``rng``
         (the run's seed) and writes them into the model; every reset starts the take's own
         press-to-press noise from ``rng``."""
-        self._reader = JointReader(backend, SENSED_JOINTS)
+        self._reader = JointReader(backend, self._sensed_joints)
         if self.rail:
             self._rail_ref = rail.axes_m(rail.home(self.config), self.config)
         if not realistic(self.config):
@@ -362,10 +366,12 @@ class HandActuator(Actuator):
         return out
 
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
-        """Proximal joint angles (rad), the hand's own proprioception."""
+        """Proximal joint angles (rad), the hand's own proprioception, and each key's hinge
+        angle (rad) and angular speed (rad/s), the keyboard's key sensors (key_sensor.py)."""
         reader = self._reader
         if reader is None or reader.backend is not backend:
-            reader = self._reader = JointReader(backend, SENSED_JOINTS)
-        return dict(zip(SENSED_JOINTS, reader.positions()))
+            reader = self._reader = JointReader(backend, self._sensed_joints)
+        n = len(SENSED_JOINTS)
+        return dict(zip(self._sensor_names, reader.positions() + reader.velocities()[n:]))
 
 

@@ -250,6 +250,15 @@ class PianoHandConfig:
     (default) by the brightness of its attacks (a fit on the babbling of level against
     brightness; the recording's gain drops out), ``"loudest"`` by mapping its loudest note onto
     the hand's loudest profile (before issue 14: an all-soft melody was heard as all forte)."""
+    intensity_hearing: str = "loudness"
+    """Who names a heard note's intensity class: ``"loudness"`` (default) the keyboard's own
+    velocity-to-loudness law, learnt from babbling with the velocities the key sensors measured
+    (key_sensor.py; learner.LoudnessLaw): the note's heard level, placed by
+    ``intensity_reference``, gives the velocity that sounds it on this keyboard, and that
+    velocity's bin the class; ``"mlp"`` the paper's intensity MLP, trained on the commanded
+    profiles. Chosen on the development set (issue 14, fifth pass, seed 0, the nine
+    dynamics cases of ``scripts/measure_dynamics.py``: mean heard intensity 0.762 against 0.681
+    with the MLP; dev melodies, seeds 0-3: 0.797)."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0
@@ -258,11 +267,16 @@ class PianoHandConfig:
     # --- generator ----------------------------------------------------------------------------
     play_level: Annotated[float, Range(gt=0, le=1)] = 0.875
     """Activation level G uses (the middle of the babbled range)."""
-    play_dynamics: str = "heard"
-    """How hard G pulls for a heard intensity class (``levels.py``): ``"fixed"`` (the paper:
+    play_dynamics: str = "velocity"
+    """How hard G pulls for a heard intensity class (``levels.py``): ``"velocity"`` (default:
+    each finger the profile and level with which, by its key sensors while babbling, it strikes
+    the middle velocity of the class's bin, 40 / 61 / 86 / 112), ``"fixed"`` (the paper:
     profile k at ``play_level``, whatever the finger), ``"class"`` (each finger the profile and
     level that, in its own babbling, sounded as loud as the class's babbled presses do on
-    average) or ``"heard"`` (each finger the command that sounded as loud as the note was heard)."""
+    average) or ``"heard"`` (each finger the command that sounded as loud as the note was
+    heard; the default of the fourth pass). Chosen on the development set (issue 14, fifth
+    pass, ``scripts/compare_play_dynamics.py 0 1 2 3``, two performances per seed: played
+    intensity 0.776 "velocity", 0.698 "heard", 0.701 striking the heard velocity itself)."""
     legato: bool = True
     """G holds each key until shortly before the next heard note (the babbled profiles hold
     ``hold_s``); the strike, and so the note and its loudness, is unchanged."""
@@ -303,8 +317,11 @@ class PianoHandConfig:
         if self.intensity_reference not in ("timbre", "loudest"):
             raise ConfigError("intensity_reference must be 'timbre' or 'loudest', "
                               f"got {self.intensity_reference!r}")
-        if self.play_dynamics not in ("fixed", "class", "heard"):
-            raise ConfigError("play_dynamics must be 'fixed', 'class' or 'heard', "
+        if self.intensity_hearing not in ("loudness", "mlp"):
+            raise ConfigError("intensity_hearing must be 'loudness' or 'mlp', "
+                              f"got {self.intensity_hearing!r}")
+        if self.play_dynamics not in ("fixed", "class", "heard", "velocity"):
+            raise ConfigError("play_dynamics must be 'velocity', 'fixed', 'class' or 'heard', "
                               f"got {self.play_dynamics!r}")
         if self.voice not in ("sampled", "synth"):
             raise ConfigError(f"voice must be 'sampled' or 'synth', got {self.voice!r}")

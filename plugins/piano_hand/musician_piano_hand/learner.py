@@ -31,8 +31,10 @@ from musician.types import Audio, NoteEvent, Target, hz_to_midi, midi_to_hz, not
 
 from musician_piano_hand import networks, rail
 from musician_piano_hand.keyboard import parse_keys
+from musician_piano_hand.key_sensor import sensed_strikes
 from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.evaluator import VELOCITY_BIN_EDGES
 from musician_piano_hand.levels import LevelMap, fit_level_map
 from musician_piano_hand.takes import TakeArchive, take_digest
 from musician_piano_hand.training_jobs import run_jobs
@@ -74,6 +76,9 @@ class Babbling:
 
     audio: Audio
     plan: list[tuple[float, Press]]
+    strikes: np.ndarray | None = None
+    """What the key sensors measured (key_sensor.py): rows (time s in ``audio``, key index,
+    MIDI velocity); ``None``: not sensed."""
 
 
 @dataclass
@@ -102,6 +107,9 @@ class BabblingData:
     key: np.ndarray | None = None
     """The key (note class, index into the keys) each percept sounded; ``None``: ``finger``
     (the paper's hand, finger i over key i)."""
+    velocity: np.ndarray | None = None
+    """MIDI velocity the key sensors measured for the strike of each percept (nan: none
+    sensed; key_sensor.py); ``None``: the keys were not sensed."""
 
     @property
     def note_class(self) -> np.ndarray:
@@ -132,6 +140,42 @@ class TimbreLevel:
         """The fit as plain JSON values."""
         return {"weights": list(self.weights), "intercept": self.intercept,
                 "reference_db": self.reference_db, "mlp_brightness": self.mlp_brightness}
+
+
+@dataclass
+class LoudnessLaw:
+    """How loud the hand's own keyboard sounds a strike of a given velocity, learnt from
+    babbling: heard peak level (dB re the babbling reference) = ``intercept_db + slope *
+    20 log10(velocity)``, a least-squares line through the babbled percepts' heard levels and
+    the velocities the key sensors measured for them. Inverted, it turns a heard note's level
+    into the velocity that would sound it on this keyboard, and that velocity's dynamics bin
+    into the note's intensity class (``intensity_hearing = "loudness"``). It is the robot's
+    own instrument's law: the target's velocity law is never known."""
+
+    intercept_db: float
+    slope: float
+
+    def velocity(self, heard_db: np.ndarray) -> np.ndarray:
+        """The MIDI velocity (1-127) whose strike this keyboard sounds at ``heard_db``."""
+        v = 10.0 ** ((np.asarray(heard_db, float) - self.intercept_db) / (20.0 * self.slope))
+        return np.clip(v, 1.0, 127.0)
+
+    def to_json(self) -> dict[str, Any]:
+        """The fit as plain JSON values."""
+        return {"intercept_db": self.intercept_db, "slope": self.slope}
+
+
+def fit_loudness_law(data: "BabblingData") -> LoudnessLaw | None:
+    """:class:`LoudnessLaw` of the babbling percepts with a sensed velocity (``None``: fewer
+    than two, or no rise of level with velocity)."""
+    if data.velocity is None:
+        return None
+    heard = percept_energy_db(data.new_db).max(axis=1) - data.reference_db
+    ok = np.isfinite(data.velocity) & (data.velocity > 0)
+    if ok.sum() < 2:
+        return None
+    slope, intercept = np.polyfit(20.0 * np.log10(data.velocity[ok]), heard[ok], 1)
+    return LoudnessLaw(float(intercept), float(slope)) if slope > 0 else None
 
 
 def fit_timbre_level(data: "BabblingData", mlp_brightness: bool) -> TimbreLevel:
@@ -188,6 +232,13 @@ class PerceptModels:
         self.level_map: LevelMap | None = None
         """How hard each finger pulls for each heard loudness (``levels.py``; ``None``: G plays
         the paper's fixed ``play_level``)."""
+        self.loudness_law: LoudnessLaw | None = None
+        """The keyboard's velocity-to-loudness law learnt from babbling (``None``: the MLP
+        names each heard note's intensity class)."""
+        self.velocity_map: LevelMap | None = None
+        """How hard each finger pulls for each key velocity: ``levels.py``'s map fitted on the
+        velocities the key sensors measured (in dB, 20 log10 velocity), for ``play_dynamics =
+        "velocity"``."""
 
     def heard_reference_db(self, new_db: np.ndarray, spectra: Spectra) -> float:
         """The level in a heard recording that corresponds to the babbling's reference."""
@@ -227,8 +278,12 @@ class PerceptModels:
         loudness = percept_energy_db(new).max(axis=1) - self.heard_reference_db(new, spectra)
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
-        for t, pn, pi, midi, db in zip(spectra.onsets_s, notes, levels, frames, loudness):
-            cls, level = int(np.argmax(pn)), int(np.argmax(pi))
+        law = self.loudness_law if c.intensity_hearing == "loudness" else None
+        classes = (np.argmax(levels, axis=1) if law is None else
+                   np.searchsorted(VELOCITY_BIN_EDGES, np.round(law.velocity(loudness), 6),
+                                   side="right"))
+        for t, pn, level, midi, db in zip(spectra.onsets_s, notes, classes, frames, loudness):
+            cls, level = int(np.argmax(pn)), int(level)
             pitch: int | None = self.class_pitch(cls)
             if len(midi):
                 known = [min(pitch_class_distance(m, k) for k in self.class_midi)
@@ -240,7 +295,8 @@ class PerceptModels:
                     log.warning("note at %.2f s sounds like %s (%.0f Hz), which babbling never "
                                 "produced", t, note_name(int(round(heard))), hz)
                     pitch = None
-            out.append(NoteEvent(float(t), pitch, INTENSITY_VELOCITY[level], 0.0, level, float(db)))
+            velocity = INTENSITY_VELOCITY[level] if law is None else float(law.velocity(db))
+            out.append(NoteEvent(float(t), pitch, velocity, 0.0, level, float(db)))
         return out
 
 
@@ -280,6 +336,7 @@ class PlayByEar(Learner):
         take_s = per_take * c.action_s
         track = np.zeros(int(round((len(plan) * c.action_s + TAKE_TAIL_S) * rate)) + 1, np.float32)
         resumed = 0
+        strikes: list[np.ndarray] = []
         with context.progress.task("babbling", total=len(starts)) as advance:
             for index, first in enumerate(starts):
                 commands = [(t - first * c.action_s, press)
@@ -291,9 +348,12 @@ class PlayByEar(Learner):
                     length = len(commands) * c.action_s + TAKE_TAIL_S
                     take = world.perform(commands, duration_s=length)
                     samples = np.asarray(take.audio.samples, np.float32)  # as stored
-                    archive.save(index, digest, samples, rate)
+                    sensed = sensed_strikes(take.sensors, take.sensor_rate_hz, c)
+                    archive.save(index, digest, samples, rate, sensed)
                 else:
+                    sensed = archive.load_strikes(index)
                     resumed += 1
+                strikes.append(sensed + np.array([index * take_s, 0.0, 0.0]))
                 offset = int(round(index * take_s * rate))
                 end = min(len(track), offset + len(samples))
                 track[offset:end] += samples[:end - offset]
@@ -305,7 +365,7 @@ class PlayByEar(Learner):
         n = int(round((len(plan) * c.action_s + TAKE_TAIL_S) * rate))
         audio = Audio(np.clip(track[:n], -1.0, 1.0).astype(np.float32), rate)
         self._babbling_audio = audio
-        return Babbling(audio, plan)
+        return Babbling(audio, plan, np.concatenate(strikes) if strikes else np.zeros((0, 3)))
 
     # -- 2. learning to hear -------------------------------------------------------------------
 
@@ -315,6 +375,8 @@ class PlayByEar(Learner):
         spectra = analyse(babbling.audio, c)
         onsets = spectra.onsets_s
         kept_onsets, fingers, keys, profiles, latency, levels, missed = [], [], [], [], [], [], []
+        velocities = []
+        strikes = babbling.strikes if babbling.strikes is not None else np.zeros((0, 3))
         for start, press in babbling.plan:
             if not isinstance(press, Press):  # the rail's moves
                 continue
@@ -322,6 +384,9 @@ class PlayByEar(Learner):
             if len(inside) == 0:
                 missed.append((press.finger, press.profile, press.level))
                 continue
+            sensed = strikes[(strikes[:, 0] >= start) & (strikes[:, 0] < start + c.action_s)
+                             & (strikes[:, 1] == press.key_index)]
+            velocities.append(float(sensed[0, 2]) if len(sensed) else np.nan)
             kept_onsets.append(inside[0])
             fingers.append(press.finger)
             keys.append(press.key_index)
@@ -339,7 +404,8 @@ class PlayByEar(Learner):
         return BabblingData(raw, new, onsets_kept, np.asarray(fingers, int), profiles_arr,
                             np.asarray(latency), reference, len(babbling.plan),
                             brightness_features(spectra, onsets_kept), np.asarray(levels, float),
-                            np.asarray(missed, float).reshape(-1, 3), np.asarray(keys, int))
+                            np.asarray(missed, float).reshape(-1, 3), np.asarray(keys, int),
+                            np.asarray(velocities, float) if babbling.strikes is not None else None)
 
     def heard_babbling(self, experience: Babbling) -> "BabblingData":
         """The labelled babbling percepts (:meth:`label`); PluginError when too few notes were
@@ -391,6 +457,8 @@ class PlayByEar(Learner):
                                              (int(note_x.shape[2]), int(note_x.shape[3])),
                                              int(level_x.shape[1]), self._timbre)
         self.listener.models.level_map = babbling_level_map(c, data)
+        self.listener.models.loudness_law = fit_loudness_law(data)
+        self.listener.models.velocity_map = babbling_velocity_map(c, data)
         self._report = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
     def _level_x(self, data: BabblingData, index: np.ndarray, offset_db: float) -> np.ndarray:
@@ -421,7 +489,11 @@ class PlayByEar(Learner):
                 "latency_s": models.latency_s, "shape": list(models.shape),
                 "mlp_inputs": models.n_levels_in, "report": self._report,
                 "timbre": models.timbre.to_json() if models.timbre is not None else None,
-                "levels": models.level_map.to_json() if models.level_map is not None else None}
+                "levels": models.level_map.to_json() if models.level_map is not None else None,
+                "loudness_law": (models.loudness_law.to_json() if models.loudness_law is not None
+                                 else None),
+                "velocity_map": (models.velocity_map.to_json() if models.velocity_map is not None
+                                 else None)}
         (directory / "percept_models.json").write_text(json.dumps(meta, indent=2))
 
     def load(self, directory: Path) -> None:
@@ -453,6 +525,10 @@ class PlayByEar(Learner):
                                              TimbreLevel(**timbre) if timbre else None)
         if meta.get("levels"):
             self.listener.models.level_map = LevelMap(**meta["levels"])
+        if meta.get("loudness_law"):
+            self.listener.models.loudness_law = LoudnessLaw(**meta["loudness_law"])
+        if meta.get("velocity_map"):
+            self.listener.models.velocity_map = LevelMap(**meta["velocity_map"])
         self._report = dict(meta.get("report", {}))
 
     def _models(self) -> PerceptModels:
@@ -522,10 +598,18 @@ class PlayByEar(Learner):
     def _command(self, models: PerceptModels, finger: int, level: int,
                  note: NoteEvent) -> tuple[int, float, float]:
         """(profile, activation level, latency s) with which ``finger`` plays a note heard at
-        intensity ``level``: the paper's profile ``level`` at ``play_level`` (``play_dynamics =
-        "fixed"`` or no level map), else the command the level map finds for the class's
-        loudness (``"class"``) or the note's own heard loudness (``"heard"``)."""
+        intensity ``level``: with ``play_dynamics = "velocity"`` (and sensed babbling) the
+        command with which this finger struck the middle velocity of the class's bin
+        (``INTENSITY_VELOCITY``) while babbling (the velocity map); the paper's profile
+        ``level`` at ``play_level`` (``"fixed"`` or no level map); else the command the level
+        map finds for the class's loudness (``"class"``) or the note's own heard loudness
+        (``"heard"``)."""
         c, lm = self.config, models.level_map
+        vm = models.velocity_map
+        if c.play_dynamics == "velocity" and vm is not None:
+            wanted_velocity = INTENSITY_VELOCITY[level]
+            profile, strength = vm.command(finger, 20.0 * float(np.log10(wanted_velocity)))
+            return profile, strength, vm.latency_s[finger][profile]
         if lm is None or c.play_dynamics == "fixed":
             return level, c.play_level, models.latency_s[level]
         wanted = (note.loudness_db if c.play_dynamics == "heard" and note.loudness_db is not None
@@ -651,6 +735,18 @@ def babbling_level_map(config: PianoHandConfig, data: BabblingData) -> LevelMap:
     heard = percept_energy_db(data.new_db).max(axis=1) - data.reference_db
     return fit_level_map(heard, data.finger, data.profile, data.level, data.latency_s, N_FINGERS,
                          N_PROFILES, config.level_min, config.level_max, data.missed)
+
+
+def babbling_velocity_map(config: PianoHandConfig, data: BabblingData) -> LevelMap | None:
+    """``levels.py``'s inverse model fitted on the key velocities the sensors measured for the
+    babbled presses (as 20 log10 velocity, so the map's "dB" are velocity dB): the
+    (profile, level) with which each finger strikes a wanted velocity. ``None``: not sensed."""
+    if data.velocity is None or not np.isfinite(data.velocity).any():
+        return None
+    ok = np.isfinite(data.velocity) & (data.velocity > 0)
+    return fit_level_map(20.0 * np.log10(data.velocity[ok]), data.finger[ok], data.profile[ok],
+                         data.level[ok], data.latency_s[ok], N_FINGERS, N_PROFILES,
+                         config.level_min, config.level_max, data.missed)
 
 
 def profile_latencies(data: BabblingData) -> list[float]:

@@ -22,8 +22,10 @@ never heard (too soft to strike its key on this hand) sets, for its pair, the lo
 of the babbled range is not used.
 
 ``play_dynamics`` (config) chooses what G asks for: ``"fixed"`` (the paper: profile k at
-``play_level``), ``"class"`` (default: the heard class's loudness, on this finger) or ``"heard"``
-(the note's own heard level, on this finger).
+``play_level``), ``"class"`` (the heard class's loudness, on this finger), ``"heard"`` (the note's
+own heard level, on this finger) or ``"velocity"`` (default: the same map fitted on the key
+velocities the hand's key sensors measured while babbling, key_sensor.py, asked for the middle
+velocity of the heard class's bin).
 """
 
 from __future__ import annotations

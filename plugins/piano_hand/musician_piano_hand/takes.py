@@ -1,7 +1,8 @@
 """Babbling takes kept on disk, so that an interrupted run resumes its babbling.
 
 Each take is one ``.npz`` file in ``experience/babbling/`` (``take_0003.npz``): the recorded samples
-(float32) and a JSON description naming the take's index, sample rate and a digest of the config,
+(float32), the strikes the key sensors measured (``strikes``: time s, key index, MIDI velocity;
+key_sensor.py) and a JSON description naming the take's index, sample rate and a digest of the config,
 seed and commands it was recorded with. A file is written atomically (temporary file and ``os.replace``, never through a
 symlink), so after SIGKILL a take is either complete or absent. A file whose digest does not match
 the commands the run would play now (another seed or config) is not used: that take is recorded
@@ -24,7 +25,7 @@ from musician.store import refuse_symlink, write_bytes_atomic
 
 log = logging.getLogger(__name__)
 
-FORMAT = "musician_piano_hand/babbling-take/1"
+FORMAT = "musician_piano_hand/babbling-take/2"
 
 
 def take_digest(config: Any, seed: int, commands: Sequence[tuple[float, Any]]) -> str:
@@ -77,12 +78,25 @@ class TakeArchive:
             return None
         return samples
 
-    def save(self, index: int, digest: str, samples: np.ndarray, sample_rate: int) -> Path:
-        """Keep take ``index`` (atomically)."""
+    def load_strikes(self, index: int) -> np.ndarray:
+        """The sensed strikes (rows: time s, key index, MIDI velocity) kept with take
+        ``index`` (call after :meth:`load` found it); (0, 3) if none were kept."""
+        try:
+            with np.load(self.path(index), allow_pickle=False) as data:
+                return np.asarray(data["strikes"], float).reshape(-1, 3)
+        except (OSError, ValueError, KeyError):
+            return np.zeros((0, 3))
+
+    def save(self, index: int, digest: str, samples: np.ndarray, sample_rate: int,
+             strikes: np.ndarray | None = None) -> Path:
+        """Keep take ``index`` (atomically), with its sensed ``strikes`` (rows: time s, key
+        index, MIDI velocity)."""
         meta = {"format": FORMAT, "index": int(index), "digest": digest,
                 "sample_rate": int(sample_rate)}
         buffer = io.BytesIO()
-        np.savez(buffer, samples=np.asarray(samples, np.float32), meta=np.array(json.dumps(meta)))
+        kept = np.zeros((0, 3)) if strikes is None else np.asarray(strikes, float).reshape(-1, 3)
+        np.savez(buffer, samples=np.asarray(samples, np.float32), strikes=kept,
+                 meta=np.array(json.dumps(meta)))
         refuse_symlink(self.directory, "experience directory")
         self.directory.mkdir(parents=True, exist_ok=True)
         return write_bytes_atomic(self.path(index), buffer.getvalue())

@@ -6,6 +6,9 @@ twice (two draws of the press-to-press noise), and scored against the score.
 Run from the repository root::
 
     python plugins/piano_hand/scripts/compare_play_dynamics.py [SEED ...]   # default: 0 1 2 3
+
+It also prints each seed's heard intensity accuracy (the target's notes as heard, against the
+score). ``MUSICIAN_POLICIES=heard,velocity`` chooses the policies compared.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-POLICIES = ("fixed", "class", "heard")
+POLICIES = ("fixed", "class", "heard", "velocity")
 PERFORMANCES = 2
 
 
@@ -30,16 +33,21 @@ def main() -> None:
     from musician_piano_hand.config import PianoHandConfig
     from musician_piano_hand.evaluator import compare
 
+    import os
+
     seeds = [int(s) for s in sys.argv[1:]] or [0, 1, 2, 3]
+    policies = tuple(os.environ.get("MUSICIAN_POLICIES", ",".join(POLICIES)).split(","))
     registry = PluginRegistry()
     data = Path(__file__).resolve().parents[1] / "musician_piano_hand" / "data" / "heldout"
     config = PianoHandConfig()
-    figures: dict[str, list[float]] = {p: [] for p in POLICIES}
+    figures: dict[str, list[float]] = {p: [] for p in policies}
     for seed in seeds:
         r = run_pipeline(registry, registry.get("piano_hand"), config, seed,
                          Path(tempfile.mkdtemp()), data / "dev.flac", data / "dev.mid")
         score = list(r.score)
-        for policy in POLICIES:
+        print(f"seed {seed} heard intensity {compare(score, list(r.target.percepts))['intensity']:.3f}",
+              flush=True)
+        for policy in policies:
             r.learner.config = dataclasses.replace(config, play_dynamics=policy)
             scores = []
             for k in range(PERFORMANCES):
