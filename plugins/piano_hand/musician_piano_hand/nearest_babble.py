@@ -28,6 +28,7 @@ from musician_piano_hand.learner import (
     PerceptModels,
     PlayByEar,
     babbling_level_map,
+    babbling_velocity_map,
     learning_figures,
     n_keys,
     profile_latencies,
@@ -104,6 +105,7 @@ class NearestBabble(PlayByEar):
         self.listener.models = NearestModels(c, note_x, data.note_class, level_x, data.profile,
                                              class_midi, latency)
         self.listener.models.level_map = babbling_level_map(c, data)  # the same G
+        self.listener.models.velocity_map = babbling_velocity_map(c, data)
         self.figures = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
     def save(self, directory: Path) -> None:
@@ -115,7 +117,9 @@ class NearestBabble(PlayByEar):
         np.savez(directory / MODEL_FILES[0], **models.arrays)
         meta = {"format": MODEL_FORMAT, "class_midi": models.class_midi,
                 "latency_s": models.latency_s, "report": self.figures,
-                "levels": models.level_map.to_json() if models.level_map is not None else None}
+                "levels": models.level_map.to_json() if models.level_map is not None else None,
+                "velocity_map": (models.velocity_map.to_json() if models.velocity_map is not None
+                                 else None)}
         (directory / MODEL_FILES[1]).write_text(json.dumps(meta, indent=2))
 
     def load(self, directory: Path) -> None:
@@ -134,6 +138,8 @@ class NearestBabble(PlayByEar):
                               hint="point to a run directory written by --learner nearest") from None
         if meta.get("levels"):
             models.level_map = LevelMap(**meta["levels"])
+        if meta.get("velocity_map"):
+            models.velocity_map = LevelMap(**meta["velocity_map"])
         self.listener.models = models
         self.figures = dict(meta.get("report", {}))
 
