@@ -91,7 +91,7 @@ class PianoKeyboard(Instrument):
         left = min(k.y_m for k in self.layout.keys) - c.key_width_m
         right = max(k.y_m for k in self.layout.keys) + c.key_width_m
         centre, half = (left + right) / 2, max(0.06, (right - left) / 2)
-        keybed = (f'<geom name="keybed" type="box" pos="0.075 {centre if len(self.pitches) > 4 else 0} '
+        keybed = (f'<geom name="keybed" type="box" pos="0.075 {centre:g} '
                   f'-0.035" size="0.09 {half:.4f} 0.01" contype="0" conaffinity="0" '
                   f'rgba="0.2 0.2 0.2 1"/>')
         names = self.pitches

@@ -26,6 +26,7 @@ paper's C3 D3 E3 F3 keep their places):
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -73,9 +74,16 @@ def parse_note(text: str) -> int:
 
 def parse_keys(text: str) -> tuple[int, ...]:
     """The MIDI numbers of ``keys`` (see the module docstring), ascending; ConfigError (one
-    line) for an unknown note, an empty list, a reversed range or a key named twice."""
+    line) for an unknown note, an empty list, a reversed range or a key named twice. Parsed
+    once per distinct text (hearing asks for every onset)."""
     if not isinstance(text, str):
         text = " ".join(str(t) for t in text)
+    return _parse_keys_text(text)
+
+
+@functools.lru_cache(maxsize=64)
+def _parse_keys_text(text: str) -> tuple[int, ...]:
+    """:func:`parse_keys` of a string (an immutable tuple, so it can be cached)."""
     items = [t for t in re.split(r"[\s,]+", text.strip()) if t]
     if not items:
         raise ConfigError("keys is empty: name at least one key (e.g. 'C3 D3 E3 F3' or 'C3-C5')")
