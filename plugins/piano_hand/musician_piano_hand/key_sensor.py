@@ -3,9 +3,9 @@
 A digital piano measures each key's speed as it goes down and reports it as a MIDI velocity;
 a pianist knows, from the feel of the keys, how hard they played. The hand gets the same
 knowledge of its *own* strikes: besides its proximal joint angles, :meth:`HandActuator.sense`
-reports each key's hinge angle (rad) and angular speed (rad/s) every control period
-(``control_period_s``, 5 ms). :func:`sensed_strikes` turns those traces into strikes, as a
-keyboard's firmware would: a strike is the key passing ``sound_threshold`` of its travel on the
+reports each key's hinge angle (rad) and angular speed (rad/s) at every control step of
+the World (every 4 ms at the default 2 ms physics step and 5 ms ``control_period_s``).
+:func:`sensed_strikes` turns those traces into strikes, as a keyboard's firmware would: a strike is the key passing ``sound_threshold`` of its travel on the
 way down (armed again once it rises above ``release_threshold``), its key-front speed taken
 at the threshold (the last sample's speed carried over the remaining angle with the
 acceleration of the last two samples), and its velocity through the keyboard's velocity curve
@@ -14,8 +14,8 @@ piano's touch curve).
 
 This is knowledge of the robot's own strikes on its own keyboard, never of a target: the
 target's velocity law stays unknown (its recording is heard, nothing else). The samples are
-5 ms apart, so the speed is an estimate (on the babbling of the default config, seed 0, within
-a few velocity steps of the keyboard's own, which samples every 1 ms physics step).
+4 ms apart, so the speed is an estimate (on the babbling of the default config, seed 0, within
+a few velocity steps of the keyboard's own, which looks at every 2 ms physics step).
 """
 
 from __future__ import annotations
