@@ -6,8 +6,8 @@ knowledge of its *own* strikes: besides its proximal joint angles, :meth:`HandAc
 reports each key's hinge angle (rad) and angular speed (rad/s) at every control step of
 the World (every 4 ms at the default 2 ms physics step and 5 ms ``control_period_s``).
 :func:`sensed_strikes` turns those traces into strikes, as a keyboard's firmware would: a
-strike is the key passing ``sound_threshold`` of its travel on the way down (armed again once it rises above ``release_threshold``), its key-front speed taken
-at the threshold (the last sample's speed carried over the remaining angle with the
+strike is the key passing ``sound_threshold`` of its travel on the way down (armed again
+once it rises above ``release_threshold``), its key-front speed taken at the threshold (the last sample's speed carried over the remaining angle with the
 acceleration of the last two samples), and its velocity through the keyboard's velocity curve
 (``velocity_ref_m_s``, ``velocity_exponent``: the keyboard's own specification, like a digital
 piano's touch curve).
