@@ -7,10 +7,10 @@ reports each key's hinge angle (rad) and angular speed (rad/s) at every control 
 the World (every 4 ms at the default 2 ms physics step and 5 ms ``control_period_s``).
 :func:`sensed_strikes` turns those traces into strikes, as a keyboard's firmware would: a
 strike is the key passing ``sound_threshold`` of its travel on the way down (armed again
-once it rises above ``release_threshold``), its key-front speed taken at the threshold (the last sample's speed carried over the remaining angle with the
-acceleration of the last two samples), and its velocity through the keyboard's velocity curve
-(``velocity_ref_m_s``, ``velocity_exponent``: the keyboard's own specification, like a digital
-piano's touch curve).
+once it rises above ``release_threshold``), its key-front speed taken at the threshold (the
+last sample's speed carried over the remaining angle with the acceleration of the last two
+samples), and its velocity through the keyboard's velocity curve (``velocity_ref_m_s``,
+``velocity_exponent``: the keyboard's own specification, like a digital piano's touch curve).
 
 This is knowledge of the robot's own strikes on its own keyboard, never of a target: the
 target's velocity law stays unknown (its recording is heard, nothing else). The samples are
