@@ -54,3 +54,26 @@ def fake_plugins(tmp_path, monkeypatch):
                 for ep in d.entry_points if ep.group == "musician"]
 
     return install
+
+
+def one_string_guzheng_world():
+    """A PyBullet guzheng world with only F#4 explored, the arm told the robot's kinesthetic belief
+    of the strings (seed 0), and the truth logged: ``(config, world, truth)``. Close the world."""
+    from musician.truth import TruthLog
+    from musician.world import World
+    from musician_backends.pybullet_backend import PybulletBackend
+    from musician_guzheng_pr2.config import GuzhengConfig
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+    from musician_guzheng_pr2.learner import GuzhengLearner
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import KukaPlectrum
+
+    config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",))
+    instrument, actuator = GuzhengInstrument(config), KukaPlectrum(config)
+    learner = GuzhengLearner(config, instrument, actuator, GuzhengPercepts(config))
+    for i, (head, bridge) in learner.kinesthetic_prior(0).items():
+        actuator.set_string(i, head, bridge)
+    truth = TruthLog()
+    world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=config.timestep_s,
+                  truth=truth)
+    return config, world, truth

@@ -9,6 +9,7 @@ import pytest
 from musician_guzheng_pr2.calibration import DELTA_REF_M, ProjectionCalibration, fit_calibration
 from musician_guzheng_pr2.config import GuzhengConfig
 from musician_guzheng_pr2.strings import measured_strings
+from conftest import one_string_guzheng_world
 
 
 def _frames(strings):
@@ -59,22 +60,7 @@ def test_calibration_is_nominal_without_data():
 
 @pytest.fixture(scope="module")
 def robot_world():
-    from musician.truth import TruthLog
-    from musician.world import World
-    from musician_backends.pybullet_backend import PybulletBackend
-
-    from musician_guzheng_pr2.instrument import GuzhengInstrument
-    from musician_guzheng_pr2.learner import GuzhengLearner
-    from musician_guzheng_pr2.percepts import GuzhengPercepts
-    from musician_guzheng_pr2.robot import KukaPlectrum
-
-    config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",))
-    instrument, actuator = GuzhengInstrument(config), KukaPlectrum(config)
-    learner = GuzhengLearner(config, instrument, actuator, GuzhengPercepts(config))
-    for i, (head, bridge) in learner._prior(0).items():  # the robot's kinesthetic belief
-        actuator.set_string(i, head, bridge)
-    truth = TruthLog()
-    world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=config.timestep_s, truth=truth)
+    config, world, truth = one_string_guzheng_world()
     yield world, truth
     world.close()
 

@@ -214,7 +214,7 @@ class GuzhengLearner(Learner):
 
     # -- bookkeeping -----------------------------------------------------------------------
 
-    def _prior(self, seed: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    def kinesthetic_prior(self, seed: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         """Two kinesthetic points per explored string, recorded by the robot's own sensors (so in
         its own, erroneous frame): the measured ends held with an error of
         ``kinesthetic_error_m`` across and up to four times that (centimetres) along the
@@ -396,7 +396,7 @@ class GuzhengLearner(Learner):
             db.append(noise_rec)
         self.noise = NoiseFloor.from_dict(noise_rec["noise"])
         self.extractor_ = GuzhengPercepts(c, self.noise)
-        prior = self._prior(self._seed)
+        prior = self.kinesthetic_prior(self._seed)
         for i, (head, bridge) in prior.items():
             u = (bridge - head) / np.linalg.norm(bridge - head)
             n = np.cross([0.0, 0.0, 1.0], u)
