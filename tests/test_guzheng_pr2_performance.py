@@ -49,5 +49,5 @@ def test_the_sound_latency_is_learnt_from_the_plucks():
     assert abs(latency.predict_s(0.6, probe) - (0.05 + 0.3 + 0.04)) < 0.01
     few = SoundLatency.fit(records[:10], lambda r: r["duration"], fallback_s=0.28)
     assert few.predict_s(0.6, probe) == 0.28  # too few plucks: the fixed latency
-    invalid = [{**r, "valid": 0} for r in records]
+    invalid = [{**r, "valid": -1} for r in records]  # as validation.validate marks them
     assert SoundLatency.fit(invalid, lambda r: r["duration"], 0.28).coef is None

@@ -61,14 +61,16 @@ SPECS = {
     "target_loudness_error_db": MetricSpec("dB", False, "mean absolute difference of achieved and "
                                            "target loudness over targets spanning each explored "
                                            "string's range (valid plucks, Fig. 8 right)"),
-    "target_invalid_rate": MetricSpec("fraction", False, "share of the target plucks judged invalid"),
+    "target_invalid_rate": MetricSpec("fraction", False, "share of the target plucks judged invalid "
+                                      "by ear (IV-C; the force is not counted)"),
     "dynamic_range_db_min": MetricSpec("dB", True, "smallest over explored strings of the range "
                                        "(max - min) of measured loudness of valid plucks"),
     "note_accuracy": MetricSpec("fraction", True, "share of plucks in which exactly one string truly "
                                 "sounded and one onset was tactile-grounded whose detected note is the "
                                 "true one (plucks simulated in this process; a resumed run's earlier "
                                 "takes have no ground truth here)"),
-    "invalid_rate": MetricSpec("fraction", False, "share of AVPE plucks judged invalid"),
+    "invalid_rate": MetricSpec("fraction", False, "share of AVPE plucks judged invalid by ear (IV-C; "
+                                "the force is not counted)"),
     "safety_violations": MetricSpec("count", False, "takes (of this process) of the learner's own "
                                     "choices (geometry, exploration, targets, melody) whose largest "
                                     "contact force exceeded the declared maximum safe string force", 0.0),
@@ -86,10 +88,11 @@ SPECS = {
                                     "invalid, nearest neighbour on AVPE's plucks up to 70) with the "
                                     "true valid set"),
     "iou_at_70_margin": MetricSpec("fraction", True, "iou_at_70 minus iou_at_70_trivial"),
-    "invalid_at_70": MetricSpec("count", False, "invalid AVPE plucks among the first 70 per focus "
-                                "string and direction (Fig. 7)"),
-    "invalid_at_70_random": MetricSpec("count", False, "invalid random plucks among the first 70 "
-                                       "(Fig. 7)"),
+    "invalid_at_70": MetricSpec("count", False, "AVPE plucks judged invalid by ear (IV-C; the force "
+                                "is not counted) among the first 70 per focus string and "
+                                "direction (Fig. 7)"),
+    "invalid_at_70_random": MetricSpec("count", False, "random plucks judged invalid by ear among the "
+                                       "first 70 (Fig. 7)"),
     "plucks": MetricSpec("count", None, "pluck attempts in the run (resumed ones included)"),
     "melody_note_accuracy": MetricSpec("fraction", True, "share of the target notes heard in the "
                                        "performance with the right pitch within 0.25 s", 1.0),

@@ -638,18 +638,13 @@ class GuzhengLearner(Learner):
 
     def choose(self, s: int, level_db: float, rng: np.random.Generator) -> PluckCommand:
         """argmin (D - psi)^2 subject to V > alpha_play over Monte Carlo candidates (V-C)."""
-        best = None
-        for d, A, mean in self._feasible(s, rng):
-            if len(mean):
-                k = int(np.argmin((mean - level_db) ** 2))
-                cost = float((mean[k] - level_db) ** 2)
-                if best is None or cost < best[0]:
-                    best = (cost, d, A[k])
+        feasible = [(d, A, mean, np.zeros(len(mean))) for d, A, mean in self._feasible(s, rng)]
+        best = surest_pluck(feasible, level_db)
         c = self.config
         if best is None:
             return PluckCommand(s, 1, 0.5, c.delta_y_m, c.delta_z_m, c.rho_rad, self.guard_n)
-        eta, dy, dz, rho = (float(a) for a in best[2])
-        return PluckCommand(s, best[1], eta, dy, dz, rho, self.guard_n)
+        eta, dy, dz, rho = (float(a) for a in best[1])
+        return PluckCommand(s, best[0], eta, dy, dz, rho, self.guard_n)
 
     def _string_for(self, pitch: int) -> int | None:
         for s in self.explored:

@@ -28,9 +28,11 @@ Loudness in dBA above the microphone's noise floor (the plugin's ears, percepts.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
+
+from musician_guzheng_pr2.dynamics import level_db
 
 PLAY_PERCENTILES = (5.0, 95.0)
 """The explored loudness range of a string: these percentiles of the loudness GP's mean over the
@@ -61,18 +63,17 @@ def common_range(ranges: Sequence[tuple[float, float]]) -> tuple[float, float] |
 def level_on_string(place: float, scale: tuple[float, float], own: tuple[float, float]) -> float:
     """The level (dB) at ``place`` (0-1) of the melody's ``scale``, clipped to the string's
     ``own`` range."""
-    low, high = scale
-    return float(np.clip(low + place * (high - low), own[0], own[1]))
+    return float(np.clip(level_db(place, scale), own[0], own[1]))
 
 
-def surest_pluck(feasible: Feasible, level_db: float) -> tuple[int, np.ndarray] | None:
-    """The direction and action whose loudness is expected nearest ``level_db``: the least
+def surest_pluck(feasible: Feasible, psi_db: float) -> tuple[int, np.ndarray] | None:
+    """The direction and action whose loudness is expected nearest ``psi_db``: the least
     ``(mean - level)^2 + std^2`` over the feasible candidates; None if there is none."""
     best = None
     for direction, actions, mean, std in feasible:
         if len(mean) == 0:
             continue
-        cost = (np.asarray(mean, float) - level_db) ** 2 + np.asarray(std, float) ** 2
+        cost = (np.asarray(mean, float) - psi_db) ** 2 + np.asarray(std, float) ** 2
         k = int(np.argmin(cost))
         if best is None or cost[k] < best[0]:
             best = (float(cost[k]), int(direction), np.asarray(actions[k], float))
@@ -107,10 +108,10 @@ class SoundLatency:
         self.fallback_s = float(fallback_s)
 
     @classmethod
-    def fit(cls, records: Sequence[dict], duration_s, fallback_s: float) -> "SoundLatency":
+    def fit(cls, records: Sequence[dict], duration_s: Callable[[dict], float], fallback_s: float) -> "SoundLatency":
         """From pluck records (valid, one heard onset, of :data:`LATENCY_PHASES`) and
         ``duration_s(record) -> float`` (the path duration of its command)."""
-        usable = [r for r in records if r.get("phase") in LATENCY_PHASES and r.get("valid")
+        usable = [r for r in records if r.get("phase") in LATENCY_PHASES and (r.get("valid") or 0) > 0
                   and len(r.get("onsets") or ()) == 1][-LATENCY_RECORDS:]
         if len(usable) < 20:
             return cls(None, fallback_s)
@@ -142,7 +143,7 @@ def string_offset_m(records: Sequence[dict], string: int, head_m: np.ndarray, la
     The median over the string's valid plucks; None without any."""
     offsets = [float(np.dot(np.asarray(r["tip"], float) - head_m, lateral))
                + r["direction"] * (radius_m + BLADE_HALF_THICKNESS_M)
-               for r in records if r.get("string") == string and r.get("valid") and r.get("tip")]
+               for r in records if r.get("string") == string and (r.get("valid") or 0) > 0 and r.get("tip")]
     return float(np.median(offsets)) if offsets else None
 
 

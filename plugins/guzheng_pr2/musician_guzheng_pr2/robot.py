@@ -55,8 +55,8 @@ REST_POSE = (0.0, 0.6, 0.0, -1.2, 0.0, 1.3, 0.0)
 KNOT_PERIOD_S = 0.045
 """Spacing of the inverse-kinematics knots along a pluck path."""
 COMMAND_SIZE = 8
-"""Length of a command array (a 6-value array is read with no force guard, a 7-value one as a
-pluck)."""
+"""Length of a command array (an older 6-value array is read with no force guard, a 7-value one
+as a pluck)."""
 TOUCH_HEIGHTS_M = (0.008, 0.004, 0.0, -0.006)
 """The damping touch's path, heights above the robot's model of the string (m): from above down
 to below it; the force guard halts it on the string."""
@@ -89,17 +89,17 @@ class PluckCommand:
     last pluck); ``delta_z`` and ``rho`` are unused."""
 
     def array(self) -> np.ndarray:
-        """The command as an element of the action space (a pluck's 8th value, 0, is left out)."""
+        """The command as an element of the action space (8 values; the 8th is 1 for a touch)."""
         values = [self.string + 0.5, float(self.direction), self.eta, self.delta_y_m,
                   self.delta_z_m, self.rho_rad, self.guard_n]
-        return np.array(values + [1.0] if self.touch else values, dtype=np.float64)
+        return np.array(values + [1.0 if self.touch else 0.0], dtype=np.float64)
 
     @classmethod
     def from_array(cls, a: Any) -> "PluckCommand":
         """Decode an action-space element."""
         a = np.asarray(a, dtype=float).ravel()
         if a.shape[0] not in (COMMAND_SIZE - 2, COMMAND_SIZE - 1, COMMAND_SIZE):
-            raise SimulationError(f"a pluck command has {COMMAND_SIZE - 1} or {COMMAND_SIZE} values, got {a.shape[0]}")
+            raise SimulationError(f"a pluck command has {COMMAND_SIZE - 2}, {COMMAND_SIZE - 1} or {COMMAND_SIZE} values, got {a.shape[0]}")
         guard = float(max(a[6], 0.0)) if a.shape[0] >= COMMAND_SIZE - 1 else 0.0
         touch = bool(a.shape[0] == COMMAND_SIZE and a[7] >= 0.5)
         return cls(int(np.clip(np.floor(a[0]), 0, 20)), 1 if a[1] >= 0 else -1,
@@ -395,7 +395,8 @@ class KukaPlectrum(Actuator):
             p.resetJointState(uid, j, 0.0, 0.0, physicsClientId=client)
         self._plan = {"key": np.asarray(command, float).tobytes(), "times": times, "q": q_phys_a,
                       "offset": q_phys_a - q_nom_a, "duration": duration, "guard": cmd.guard_n,
-                      "touch": cmd.touch, "halt": None, "t": 0.0, "elapsed": 0.0}
+                      "touch": cmd.touch, "halt": None, "halt_at": None, "t": 0.0,
+                      "elapsed": 0.0}
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
         """Joint targets along the planned path (the first call places the arm at its start)."""
@@ -416,7 +417,7 @@ class KukaPlectrum(Actuator):
             t = plan["halt"]
             step = 0.0
         elif plan["halt"] is not None:  # the force guard tripped: back off along the path it came
-            if plan.get("halt_at") is None:
+            if plan["halt_at"] is None:
                 plan["halt_at"] = elapsed_s
             t = max(0.0, plan["halt"] - BACKOFF_RATE * (elapsed_s - plan["halt_at"]))
             step = -0.005 if t > 0.0 else 0.0

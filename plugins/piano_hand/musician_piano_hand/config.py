@@ -270,7 +270,7 @@ class PianoHandConfig:
     play_dynamics: str = "velocity"
     """How hard G pulls for a heard intensity class (``levels.py``): ``"velocity"`` (default:
     each finger the profile and level with which, by its key sensors while babbling, it strikes
-    the middle velocity of the class's bin, 40 / 61 / 86 / 112), ``"fixed"`` (the paper:
+    the class's nominal velocity, 40 / 61 / 86 / 112), ``"fixed"`` (the paper:
     profile k at ``play_level``, whatever the finger), ``"class"`` (each finger the profile and
     level that, in its own babbling, sounded as loud as the class's babbled presses do on
     average) or ``"heard"`` (each finger the command that sounded as loud as the note was

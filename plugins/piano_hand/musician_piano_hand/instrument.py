@@ -24,6 +24,7 @@ from musician_piano_hand.audio import synthesize
 from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.joint_reader import JointReader
 from musician_piano_hand.hardware import KeyboardHardware, apply_keyboard, draw_keyboard, realistic
+from musician_piano_hand.key_sensor import velocity_of_speed
 from musician_piano_hand.keyboard import KEY_GAP_M, layout, touch_scale
 
 def key_joint(pitch: int) -> str:
@@ -197,9 +198,7 @@ class PianoKeyboard(Instrument):
 
     def midi_velocity(self, speed_m_s: float) -> float:
         """The keyboard's velocity curve: key-front speed (m/s) to MIDI velocity 1..127."""
-        c = self.config
-        ratio = max(0.0, speed_m_s) / c.velocity_ref_m_s
-        return float(np.clip(127.0 * ratio ** c.velocity_exponent, 1.0, 127.0))
+        return velocity_of_speed(speed_m_s, self.config)
 
     def key_speed_m_s(self, midi_velocity: float) -> float:
         """Inverse velocity curve: MIDI velocity to key-front speed (m/s)."""

@@ -267,7 +267,8 @@ class PerceptModels:
         return networks.predict(self.mlp, level_x)
 
     def hear(self, audio: Audio, spectra: Spectra) -> list[NoteEvent]:
-        """Note events for each onset of ``spectra`` (the CNN names the note, the MLP its level)."""
+        """Note events for each onset of ``spectra`` (the CNN names the note; its level comes from the keyboard's loudness law, or the MLP
+        with ``intensity_hearing = "mlp"``)."""
         c = self.config
         self.unknown = {}
         raw = percept_windows(spectra, spectra.onsets_s, c)
@@ -599,7 +600,7 @@ class PlayByEar(Learner):
                  note: NoteEvent) -> tuple[int, float, float]:
         """(profile, activation level, latency s) with which ``finger`` plays a note heard at
         intensity ``level``: with ``play_dynamics = "velocity"`` (and sensed babbling) the
-        command with which this finger struck the middle velocity of the class's bin
+        command with which this finger struck the class's nominal velocity (40 / 61 / 86 / 112)
         (``INTENSITY_VELOCITY``) while babbling (the velocity map); the paper's profile
         ``level`` at ``play_level`` (``"fixed"`` or no level map); else the command the level
         map finds for the class's loudness (``"class"``) or the note's own heard loudness
