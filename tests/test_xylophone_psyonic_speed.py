@@ -57,13 +57,12 @@ def test_checkpoint_trials_in_the_workers_score_exactly_as_the_main_process():
     """The training workers play a checkpoint's trial episodes between them (both cores); each
     episode's reward, the mean, and so the checkpoint kept, are those of the main process."""
     import torch
-    from stable_baselines3.common.policies import ActorCriticPolicy
 
     from musician.types import Audio
 
     from musician_xylophone_psyonic.env import XylophoneEnv, read_reference
     from musician_xylophone_psyonic.learner import (CheckpointSelector, deterministic_actor,
-                                                    play_episode, policy_kwargs)
+                                                    new_policy, play_episode)
     from musician_xylophone_psyonic.parallel import training_envs
     from musician_xylophone_psyonic.trials import trial_rewards_in_workers
 
@@ -72,8 +71,7 @@ def test_checkpoint_trials_in_the_workers_score_exactly_as_the_main_process():
     workers = training_envs(config, target)
     try:
         torch.manual_seed(5)
-        policy = ActorCriticPolicy(workers.observation_space, workers.action_space,
-                                   lambda _: 1e-3, **policy_kwargs(config))
+        policy = new_policy(config, workers.observation_space, workers.action_space)
         with torch.no_grad():  # a policy that strikes differently in different episodes
             for p in policy.parameters():
                 p.mul_(4.0)

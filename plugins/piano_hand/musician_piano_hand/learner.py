@@ -34,7 +34,7 @@ from musician_piano_hand.keyboard import parse_keys
 from musician_piano_hand.key_sensor import sensed_strikes
 from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
-from musician_piano_hand.evaluator import VELOCITY_BIN_EDGES
+from musician_piano_hand.evaluator import velocity_level
 from musician_piano_hand.levels import LevelMap, fit_level_map
 from musician_piano_hand.takes import TakeArchive, take_digest
 from musician_piano_hand.training_jobs import run_jobs
@@ -281,8 +281,7 @@ class PerceptModels:
         out: list[NoteEvent] = []
         law = self.loudness_law if c.intensity_hearing == "loudness" else None
         classes = (np.argmax(levels, axis=1) if law is None else
-                   np.searchsorted(VELOCITY_BIN_EDGES, np.round(law.velocity(loudness), 6),
-                                   side="right"))
+                   [velocity_level(v) for v in law.velocity(loudness)])
         for t, pn, level, midi, db in zip(spectra.onsets_s, notes, classes, frames, loudness):
             cls, level = int(np.argmax(pn)), int(level)
             pitch: int | None = self.class_pitch(cls)

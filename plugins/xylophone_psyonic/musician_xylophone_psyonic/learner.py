@@ -52,6 +52,15 @@ def policy_kwargs(config: XylophoneConfig) -> dict:
     return {"net_arch": {"pi": arch, "vf": arch}, "activation_fn": torch.nn.Tanh}
 
 
+def new_policy(config: XylophoneConfig, observation_space: Any, action_space: Any) -> Any:
+    """A fresh SB3 actor-critic of :func:`policy_kwargs` for these spaces (its optimiser at
+    ``config.learning_rate``)."""
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    return ActorCriticPolicy(observation_space, action_space, lambda _: config.learning_rate,
+                             **policy_kwargs(config))
+
+
 def play_episode(env: Any, act: Callable[[np.ndarray], Any], seed: int,
                  options: dict | None = None) -> dict[str, Any]:
     """One episode of ``env`` from ``reset(seed=seed, options=options)`` (``{"note": n}``: from
@@ -334,11 +343,7 @@ class PPOLearner(Learner):
         return spaces.Box(-3.0, 3.0, shape=(dim,), dtype=np.float32), self.actuator.action_space
 
     def _new_policy(self):
-        from stable_baselines3.common.policies import ActorCriticPolicy
-
-        obs_space, act_space = self._spaces()
-        return ActorCriticPolicy(obs_space, act_space, lambda _: self.config.learning_rate,
-                                 **policy_kwargs(self.config))
+        return new_policy(self.config, *self._spaces())
 
     def save(self, directory: Path) -> None:
         """``policy.pt`` (state_dict tensors only) and ``policy.json`` (what it is)."""

@@ -34,14 +34,10 @@ class TrialPlayer:
         self._policy: Any = None
 
     def _build(self) -> None:
-        from stable_baselines3.common.policies import ActorCriticPolicy
-
-        from musician_xylophone_psyonic.learner import policy_kwargs
+        from musician_xylophone_psyonic.learner import new_policy
 
         self._env = XylophoneEnv(target=self.target_audio, config=self.config)
-        self._policy = ActorCriticPolicy(self.observation_space, self.action_space,
-                                         lambda _: self.config.learning_rate,
-                                         **policy_kwargs(self.config))
+        self._policy = new_policy(self.config, self.observation_space, self.action_space)
 
     def play(self, policy_state: dict, seeds: list[int]) -> list[float]:
         """Episode rewards of the deterministic policy with ``policy_state``, one per seed."""
