@@ -7,8 +7,12 @@ frequency, and an onset detector on the spectral flux of a log-magnitude mel spe
 to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 
 * a pitch change without an attack (legato) starts a note where the new pitch's partials rise;
+* a legato note begins where its *own* partials (those not shared with the note it follows) rise
+  fastest, or where the level dips if it has none of its own (a note a twelfth above);
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
-  ringing), and such a masked note takes the pitch that rose, not pYIN's mixture;
+  ringing), and such a masked note takes the pitch that rose, not pYIN's mixture; a bowed or
+  blown note that swells (its fundamental rises only within ``slow_attack_s``) takes the pitch
+  pYIN hears once it has settled; a note pYIN leaves unvoiced is named by the spectrum that rose;
 * a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
   with no new attack between them are joined;
 * what a robot's recording holds besides its notes is not a note (issue 13): a knock of the room
@@ -106,6 +110,9 @@ class HearingSettings:
     between_semitones: float = 0.3
     """A note whose median pYIN pitch lies this far (semitones) from the nearest MIDI number is
     the neighbour whose fundamental rose more at the attack (pYIN hears a ringing note's mixture)."""
+    slow_attack_s: float = 0.25
+    """A note that swells (bowed, blown) may take this long after its onset for its fundamental to
+    rise ``new_partial_db`` (its level is hidden under the last note's release before)."""
     rejoin_rise_db: float = 6.0
     """Two same-pitch segments are joined unless the level rises this much at the second."""
     stale_rise_db: float = 0.3
@@ -259,11 +266,17 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                                               start + change)
                     continue
                 new_pitch = float(np.nanmedian(loud[change:change + settle]))
+                heard_before = loud[max(0, change - settle):change]
+                heard_before = heard_before[np.isfinite(heard_before)]
+                old_pitch = float(np.median(heard_before)) if len(heard_before) else np.nan
                 level = partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1]
                 if level[-1] - level.min() < s.legato_rise_db:
                     continue  # a note still ringing heard again as a louder one fades: not new
-                rise = np.diff(level)
-                begin = start + lo + int(np.argmax(rise))
+                own = own_partials_db(spectrum, new_pitch, old_pitch)
+                if own is None:  # every partial is one of the old note's: where its sound dips
+                    begin = start + lo - 1 + int(np.argmin(level_db[start + lo - 1:start + change + 1]))
+                else:
+                    begin = start + lo + int(np.argmax(np.diff(own[start + lo - 1:start + change + 1])))
                 bounds.append(begin)
                 legato[begin] = (semitone_that_rose(spectrum, new_pitch, begin, start + change, s),
                                  start + change)
@@ -303,10 +316,19 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         pitches = midi[top:end]  # from the attack's peak: the rise before it is noisy
         pitches = pitches[np.isfinite(pitches)]
         if len(pitches) < 2:
-            continue
-        pitch = int(np.round(np.median(pitches)))
-        if spectrum is not None and start > 0:
-            pitch = newest_pitch(spectrum, pitches, start, top, s)
+            # pYIN heard no pitch (a short note under one still ringing): the spectrum that
+            # rose at the attack names it, if its fundamental rose as much as a weak onset's
+            found = chord_pitches(spectrum, start, top, s, max_notes=1) \
+                if spectrum is not None and start > 0 else []
+            rose = [q for q in (found[0] - 24, found[0] - 19, found[0] - 12, found[0])
+                    if rise_of(spectrum, q, start, top) >= s.weak_onset_rise_db] if found else []
+            if not rose:  # (the lowest that rose: salience may name the note's 2nd harmonic)
+                continue
+            pitch = rose[0]
+        else:
+            pitch = int(np.round(np.median(pitches)))
+            if spectrum is not None and start > 0:
+                pitch = newest_pitch(spectrum, pitches, start, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         if spectrum is not None:
             chord = chord_pitches(spectrum, start, top, s)
@@ -320,9 +342,12 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             elif start > 0 and rise_db < s.masked_rise_db:
                 if chord and chord[0] not in {pitch - 12, pitch, pitch + 12}:
                     pitch = chord[0]
-                own = partials_db(spectrum, pitch, 1)
-                if own[top:top + 3].mean() - own[max(0, start - 3):start].mean() < s.new_partial_db:
-                    continue  # no level rise and no new partial: a flux peak in noise
+                if rise_of(spectrum, pitch, start, top) < s.new_partial_db:
+                    # unless a bowed or blown note swells there (no attack peak of its own)
+                    slow = slow_attack_pitch(spectrum, midi, start, end, frame_s, s)
+                    if slow is None or (notes and notes[-1].pitch == slow):
+                        continue  # no level rise and no new partial: a flux peak in noise
+                    pitch = slow
         features = knock_features(spectrum, pitch, start, top, frame_s, s) if spectrum is not None \
             else (np.nan, np.nan, np.nan)
         if start > 0 and features[2] < s.stale_rise_db and features[1] < s.knock_harmonic_db:
@@ -341,6 +366,32 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     if chords:
         log.warning("heard %d chord(s); each was reduced to its top voice", chords)
     return without_knocks(notes, knock_like, s)
+
+
+def rise_of(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int, top: int) -> float:
+    """How much (dB) the fundamental of MIDI ``pitch`` rose from the 3 frames before onset frame
+    ``start`` to the 3 from the attack peak ``top``."""
+    level = partials_db(spectrum, pitch, 1)
+    return float(level[top:top + 3].mean() - level[max(0, start - 3):start].mean())
+
+
+def slow_attack_pitch(spectrum: tuple[np.ndarray, np.ndarray], midi: np.ndarray, start: int,
+                      end: int, frame_s: float, s: HearingSettings) -> int | None:
+    """The pitch of a note that swells (a bowed or blown note: no attack peak), from onset frame
+    ``start`` to ``end``: the pitch pYIN hears once it has settled (``s.settle_s`` after the onset),
+    if that pitch's fundamental rises ``s.new_partial_db`` within ``s.slow_attack_s`` of the onset;
+    else None."""
+    settle = max(2, int(round(s.settle_s / frame_s)))
+    late = midi[start + settle:end]
+    late = late[np.isfinite(late)]
+    if len(late) < settle:
+        return None
+    pitch = int(np.round(np.median(late)))
+    own = partials_db(spectrum, pitch, 1)
+    window = own[start:min(len(own), start + max(3, int(round(s.slow_attack_s / frame_s))))]
+    if window.max() - own[max(0, start - 3):start].mean() < s.new_partial_db:
+        return None
+    return pitch
 
 
 def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, float]],
@@ -484,6 +535,30 @@ def partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
         if band.any():
             total += S[band].max(axis=0) ** 2
     return 10.0 * np.log10(np.maximum(total, 1e-12))
+
+
+def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other: float,
+                    n_partials: int = 3) -> np.ndarray | None:
+    """Per frame, the level in dB of the first ``n_partials`` harmonics (of the first six) of MIDI
+    ``pitch`` that are not within a quarter tone of a harmonic (1-12) of MIDI ``other`` (a note
+    sounding before it): where the new note's own sound rises. None if it has none of its own."""
+    if not np.isfinite(other):
+        return partials_db(spectrum, pitch, n_partials)
+    f0, g0 = 440.0 * 2.0 ** ((pitch - 69.0) / 12.0), 440.0 * 2.0 ** ((other - 69.0) / 12.0)
+    S, freqs = spectrum
+    total, used = np.zeros(S.shape[1]), 0
+    for k in range(1, 7):
+        j = max(1, int(round(k * f0 / g0)))
+        if j <= 12 and abs(12.0 * np.log2(k * f0 / (j * g0))) < 0.5:
+            continue
+        band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
+        if not band.any():
+            break
+        total += S[band].max(axis=0) ** 2
+        used += 1
+        if used == n_partials:
+            break
+    return 10.0 * np.log10(np.maximum(total, 1e-12)) if used else None
 
 
 def pitch_changes(midi: np.ndarray, min_frames: int) -> list[int]:
