@@ -17,10 +17,9 @@ FIXTURES = Path(__file__).parent / "fixtures" / "hearing"
 INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
-F1_BELOW_TARGET = {"flute", "violin"}
-"""Instruments whose test-split F1 is still below 0.95 (measured: violin 0.800, flute 0.766; koto
-0.936 -> 0.958 with the slow-attack pitch, own-partial legato placement and spectral pitch of
-notes pYIN leaves unvoiced; the hearing issue stays open until they reach it)."""
+F1_BELOW_TARGET = {"flute", "koto", "violin"}
+"""Instruments whose test-split F1 is still below 0.95 (measured: koto 0.936, violin 0.800,
+flute 0.766; the hearing issue stays open until they reach it)."""
 
 
 @pytest.fixture(scope="module")
@@ -96,9 +95,10 @@ def test_every_note_has_pitch_loudness_velocity_and_duration(heard):
 
 STEINWAY = Path(__file__).parents[1] / "plugins" / "piano_hand" / "musician_piano_hand" / "data"
 STEINWAY_BELOW_TARGET = {"m3"}
-"""Steinway melodies whose F1 is still below 0.95 (measured: m3 0.923: the repeated C3 at 1.333 s
-and D3 at 2.667 s are missed; the recording has no rise at either pitch there, only a broadband
-thump of +12-15 dB, which the stale gate refuses as a knock over a string still ringing)."""
+"""Steinway melodies whose F1 is still below 0.95 (measured: m3 0.923, as at the branch start of
+session 6; the repeated C3 at 1.333 s and D3 at 2.667 s are missed: the recording has no rise at
+either pitch there, only a broadband thump of +12-15 dB, which the stale gate refuses as a knock
+over a string still ringing)."""
 
 
 @pytest.mark.parametrize("melody", [

@@ -71,3 +71,25 @@ def test_strings_left_ringing_under_the_next_note_are_not_heard_again():
         heard.append(transcribe(instrument.render(truth, np.random.default_rng(0))))
     f1 = transcription_f1(joined(truths), joined(heard))
     assert f1 >= 0.87, f"note F1 {f1:.3f} on ringing guzheng strings (0.79 before the gates)"
+
+
+def test_own_loudness_is_not_raised_by_strings_still_ringing():
+    pytest.importorskip("pybullet")
+    from scipy.stats import spearmanr
+
+    from musician.hearing import HearingSettings
+    from musician_guzheng_pr2.config import GuzhengConfig
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+
+    truth = Score(tuple(NoteEvent(n.onset_s, n.pitch - 3, n.velocity, n.duration_s)
+                        for n in read_score(FIXTURES / "piano_f_pentatonic.mid")))
+    audio = GuzhengInstrument(GuzhengConfig()).render(truth, np.random.default_rng(0))
+    rho = {}
+    for own in (False, True):
+        heard = transcribe(audio, HearingSettings(own_loudness=own))
+        pairs = [(r, h) for r in truth for h in heard
+                 if h.pitch == r.pitch and abs(h.onset_s - r.onset_s) <= 0.05]
+        assert len(pairs) >= 12
+        rho[own] = spearmanr([r.velocity for r, _ in pairs], [h.loudness_db for _, h in pairs]).statistic
+    # measured: 0.78 from the whole mixture's level, 0.98 from the note's own partials
+    assert rho[True] >= 0.95 and rho[True] > rho[False] + 0.1, rho

@@ -12,7 +12,7 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
   ringing), and such a masked note takes the pitch that rose, not pYIN's mixture; a bowed or
   blown note that swells (its fundamental rises only within ``slow_attack_s``) takes the pitch
-  pYIN hears once it has settled; a note pYIN leaves unvoiced is named by the spectrum that rose;
+  pYIN hears once it has settled;
 * a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
   with no new attack between them are joined;
 * what a robot's recording holds besides its notes is not a note (issue 13): a knock of the room
@@ -23,7 +23,9 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   two strings ringing together).
 
 Loudness of a note is the largest RMS level, in dB re full scale (dBFS), in the first
-``attack_window_s`` seconds after its onset. The MIDI velocity is estimated from it by inverting
+``attack_window_s`` seconds after its onset; with ``HearingSettings.own_loudness`` it is the
+note's own instead (:func:`note_loudness_db`: its partials' power less what they held before the
+onset), which another note still ringing does not raise. The MIDI velocity is estimated from it by inverting
 the General-MIDI loudness curve ``L = L_127 + 40 log10(v / 127)`` with ``L_127`` =
 :data:`VELOCITY_127_DBFS`; on a recording of arbitrary gain only the velocities' order and
 differences mean anything.
@@ -52,6 +54,9 @@ ANALYSIS_RATE_HZ = 22050
 VELOCITY_127_DBFS = -17.5
 """Attack RMS level, in dBFS, heard as MIDI velocity 127: the median over the development
 fixtures of ``L - 40 log10(v / 127)`` (-17.6 dB, interquartile range -22.5 to -13.8)."""
+OWN_VELOCITY_127_DBFS = -21.3
+"""The same for a note's own loudness (:func:`note_loudness_db`, ``HearingSettings.own_loudness``):
+-21.3 dB, interquartile range -28.1 to -15.8, on the development fixtures."""
 
 
 @dataclass(frozen=True)
@@ -113,6 +118,13 @@ class HearingSettings:
     slow_attack_s: float = 0.25
     """A note that swells (bowed, blown) may take this long after its onset for its fundamental to
     rise ``new_partial_db`` (its level is hidden under the last note's release before)."""
+    own_loudness: bool = False
+    """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
+    mixture's RMS. Measured (Spearman of heard loudness against MIDI velocity): the fixtures'
+    test split better on every instrument, the guzheng's own audio model with strings left
+    ringing 0.78 -> 0.98 (piano melody) and 0.93 -> 0.98 (koto); but on the guzheng's logged
+    performances of its default melody (verify s5, against the score's velocities) lower, e.g.
+    0.77/0.67/0.64 -> 0.66/0.49/0.52 on three cells, so it is off until that is understood."""
     rejoin_rise_db: float = 6.0
     """Two same-pitch segments are joined unless the level rises this much at the second."""
     stale_rise_db: float = 0.3
@@ -297,15 +309,18 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     notes: list[NoteEvent] = []
     knock_like: dict[float, tuple[float, float]] = {}  # onset s -> knock_features of its note
     chords = 0
+    calibration = OWN_VELOCITY_127_DBFS if s.own_loudness and spectrum is not None else VELOCITY_127_DBFS
     for start, stop in zip(bounds[:-1], bounds[1:]):
         if start in legato:  # a pitch change without an attack: its pitch is known
             pitch, heard = legato[start]
             peak_db = float(level_db[heard:min(stop, heard + attack)].max(initial=-120.0))
             if peak_db < loudest_db - s.floor_db:
                 continue
+            loud_db = peak_db if spectrum is None or not s.own_loudness else \
+                note_loudness_db(spectrum, pitch, start, min(stop, heard + attack))
             notes.append(NoteEvent(onset_s=start * frame_s, pitch=pitch,
-                                   velocity=velocity_from_db(peak_db),
-                                   duration_s=(stop - start) * frame_s, loudness_db=peak_db))
+                                   velocity=velocity_from_db(loud_db, calibration),
+                                   duration_s=(stop - start) * frame_s, loudness_db=loud_db))
             continue
         peak_db = float(level_db[start:min(stop, start + attack)].max())
         if peak_db < loudest_db - s.floor_db:
@@ -316,19 +331,10 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         pitches = midi[top:end]  # from the attack's peak: the rise before it is noisy
         pitches = pitches[np.isfinite(pitches)]
         if len(pitches) < 2:
-            # pYIN heard no pitch (a short note under one still ringing): the spectrum that
-            # rose at the attack names it, if its fundamental rose as much as a weak onset's
-            found = chord_pitches(spectrum, start, top, s, max_notes=1) \
-                if spectrum is not None and start > 0 else []
-            rose = [q for q in (found[0] - 24, found[0] - 19, found[0] - 12, found[0])
-                    if rise_of(spectrum, q, start, top) >= s.weak_onset_rise_db] if found else []
-            if not rose:  # (the lowest that rose: salience may name the note's 2nd harmonic)
-                continue
-            pitch = rose[0]
-        else:
-            pitch = int(np.round(np.median(pitches)))
-            if spectrum is not None and start > 0:
-                pitch = newest_pitch(spectrum, pitches, start, top, s)
+            continue
+        pitch = int(np.round(np.median(pitches)))
+        if spectrum is not None and start > 0:
+            pitch = newest_pitch(spectrum, pitches, start, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         if spectrum is not None:
             chord = chord_pitches(spectrum, start, top, s)
@@ -358,14 +364,38 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             notes.append(NoteEvent(last.onset_s, pitch, last.velocity,
                                    end * frame_s - last.onset_s, None, last.loudness_db))
             continue
+        loud_db = peak_db if spectrum is None or not s.own_loudness else \
+            note_loudness_db(spectrum, pitch, start, min(stop, start + attack))
         notes.append(NoteEvent(onset_s=start * frame_s, pitch=pitch,
-                               velocity=velocity_from_db(peak_db),
-                               duration_s=(end - start) * frame_s, loudness_db=peak_db))
+                               velocity=velocity_from_db(loud_db, calibration),
+                               duration_s=(end - start) * frame_s, loudness_db=loud_db))
         if spectrum is not None:
             knock_like[notes[-1].onset_s] = features[:2]
     if chords:
         log.warning("heard %d chord(s); each was reduced to its top voice", chords)
     return without_knocks(notes, knock_like, s)
+
+
+def note_loudness_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start: int, stop: int,
+                     n_partials: int = 8) -> float:
+    """A note's own loudness, in dB re full scale (the RMS of a sinusoid of the same power): the
+    largest power of its partials 1 to ``n_partials`` from onset frame ``start`` to ``stop``, less
+    what they held just before the onset (a note still ringing at its pitch or partials does not
+    make the new one louder; at most 13 dB is taken off). Other notes still ringing at other
+    pitches do not count at all, unlike the whole mixture's level."""
+    S, freqs = spectrum
+    f0 = 440.0 * 2.0 ** ((pitch - 69.0) / 12.0)
+    power = np.zeros(S.shape[1])
+    for k in range(1, n_partials + 1):
+        band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
+        if band.any():
+            power += S[band].max(axis=0) ** 2
+    peak = float(power[start:max(stop, start + 1)].max())
+    before = float(power[max(0, start - 3):start].mean()) if start > 0 else 0.0
+    added = max(peak - before, 0.05 * peak, 1e-12)
+    # a sinusoid of amplitude A peaks at A * n_fft / 4 in a Hann-windowed STFT; its RMS is A / sqrt 2
+    n_fft = 2 * (S.shape[0] - 1)
+    return float(10.0 * np.log10(added) - 20.0 * np.log10(n_fft / 4.0) - 10.0 * np.log10(2.0))
 
 
 def rise_of(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int, top: int) -> float:
