@@ -17,9 +17,10 @@ FIXTURES = Path(__file__).parent / "fixtures" / "hearing"
 INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
-F1_BELOW_TARGET = {"flute", "koto", "violin"}
-"""Instruments whose test-split F1 is still below 0.95 (measured: koto 0.936, violin 0.800,
-flute 0.766; the hearing issue stays open until they reach it)."""
+F1_BELOW_TARGET = {"flute", "violin"}
+"""Instruments whose test-split F1 is still below 0.95 (measured: violin 0.800, flute 0.766;
+koto 0.936 -> 0.958 with the spectral naming of notes pYIN leaves unvoiced; the hearing issue
+stays open until they reach it)."""
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,8 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
   ringing), and such a masked note takes the pitch that rose, not pYIN's mixture; a bowed or
   blown note that swells (its fundamental rises only within ``slow_attack_s``) takes the pitch
-  pYIN hears once it has settled;
+  pYIN hears once it has settled; a note pYIN leaves unvoiced, lasting as long as a settled
+  pitch and with harmonics, is named by the spectrum that rose;
 * a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
   with no new attack between them are joined;
 * what a robot's recording holds besides its notes is not a note (issue 13): a knock of the room
@@ -330,11 +331,18 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         end = top + int(quiet[0]) if len(quiet) else stop
         pitches = midi[top:end]  # from the attack's peak: the rise before it is noisy
         pitches = pitches[np.isfinite(pitches)]
-        if len(pitches) < 2:
-            continue
-        pitch = int(np.round(np.median(pitches)))
-        if spectrum is not None and start > 0:
-            pitch = newest_pitch(spectrum, pitches, start, top, s)
+        unvoiced = len(pitches) < 2
+        if unvoiced:
+            # pYIN heard no pitch (a short note under one still ringing): if the sound lasts as
+            # long as a settled pitch, the spectrum that rose at the attack names it
+            pitch = unvoiced_pitch(spectrum, start, top, end, frame_s, s) \
+                if spectrum is not None and start > 0 else None
+            if pitch is None:
+                continue
+        else:
+            pitch = int(np.round(np.median(pitches)))
+            if spectrum is not None and start > 0:
+                pitch = newest_pitch(spectrum, pitches, start, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         if spectrum is not None:
             chord = chord_pitches(spectrum, start, top, s)
@@ -358,6 +366,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             else (np.nan, np.nan, np.nan)
         if start > 0 and features[2] < s.stale_rise_db and features[1] < s.knock_harmonic_db:
             continue  # nothing new at this pitch: a knock heard through a note still ringing
+        if unvoiced and not features[1] >= s.knock_harmonic_db:
+            continue  # a pitchless sound named from the spectrum is a note only with harmonics
         if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
             last = notes.pop()
@@ -396,6 +406,24 @@ def note_loudness_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start:
     # a sinusoid of amplitude A peaks at A * n_fft / 4 in a Hann-windowed STFT; its RMS is A / sqrt 2
     n_fft = 2 * (S.shape[0] - 1)
     return float(10.0 * np.log10(added) - 20.0 * np.log10(n_fft / 4.0) - 10.0 * np.log10(2.0))
+
+
+def unvoiced_pitch(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int, end: int,
+                   frame_s: float, s: HearingSettings) -> int | None:
+    """The pitch of a sound from onset frame ``start`` (attack peak ``top``) to ``end`` in which
+    pYIN heard none: the strongest by harmonic salience of the spectrum that rose at the attack
+    (or its lower octave, if that one's fundamental rose about as much, ``s.rise_margin_db``:
+    salience may name a note's 2nd harmonic), if its fundamental rose ``s.weak_onset_rise_db``;
+    None if not, or if the sound is shorter than ``s.settle_s`` (a transient, not a note)."""
+    if end - start < max(2, int(round(s.settle_s / frame_s))):
+        return None
+    found = chord_pitches(spectrum, start, top, s, max_notes=1)
+    if not found:
+        return None
+    low, high = (rise_of(spectrum, q, start, top) for q in (found[0] - 12, found[0]))
+    if low >= s.weak_onset_rise_db and low >= high - s.rise_margin_db:
+        return found[0] - 12
+    return found[0] if high >= s.weak_onset_rise_db else None
 
 
 def rise_of(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int, top: int) -> float:
