@@ -102,6 +102,9 @@ class HearingSettings:
     """... and only if that pitch's partials rose this much before it is heard (else it is an
     older note still ringing, heard again as the louder one fades: a guzheng string nobody
     damped)."""
+    legato_onset_db: float = 20.0
+    """A legato note begins where its own partials were last this far below their level when its
+    pitch is heard (else where they rose fastest)."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
     new_partial_db: float = 3.5
@@ -262,8 +265,10 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     for start, stop in zip(attacks, attacks[1:] + [n]):
         bounds.append(start)
         peak_db = float(level_db[start:min(stop, start + attack)].max())
-        loud = np.where(level_db[start:stop] > peak_db - s.legato_range_db, midi[start:stop], np.nan)
         settle = max(min_frames, int(round(s.settle_s / frame_s)))
+        # (followed past the next onset: a pitch change just before a late-heard attack holds on)
+        ahead = min(n, stop + settle)
+        loud = np.where(level_db[start:ahead] > peak_db - s.legato_range_db, midi[start:ahead], np.nan)
         previous = 0
         for change in pitch_changes(loud, settle):
             if settle <= change <= stop - start - min_frames:
@@ -288,8 +293,11 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 own = own_partials_db(spectrum, new_pitch, old_pitch)
                 if own is None:  # every partial is one of the old note's: where its sound dips
                     begin = start + lo - 1 + int(np.argmin(level_db[start + lo - 1:start + change + 1]))
-                else:
-                    begin = start + lo + int(np.argmax(np.diff(own[start + lo - 1:start + change + 1])))
+                else:  # where its own partials were last legato_onset_db below their level then
+                    window = own[start + lo - 1:start + change + 1]
+                    below = np.nonzero(window < window[-1] - s.legato_onset_db)[0]
+                    begin = start + lo - 1 + (int(below[-1]) + 1 if len(below) else
+                                              int(np.argmax(np.diff(window))) + 1)
                 bounds.append(begin)
                 legato[begin] = (semitone_that_rose(spectrum, new_pitch, begin, start + change, s),
                                  start + change)
