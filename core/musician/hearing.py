@@ -124,8 +124,10 @@ class HearingSettings:
     rise ``new_partial_db`` (its level is hidden under the last note's release before)."""
     own_loudness: bool = False
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
-    mixture's RMS. Measured (Spearman of heard loudness against MIDI velocity): the fixtures'
-    test split better on every instrument, the guzheng's own audio model with strings left
+    mixture's RMS. Measured (Spearman of heard loudness against MIDI velocity): development
+    fixtures better on five of six instruments (piano 0.85 -> 0.93, violin 0.91 -> 0.96; the
+    xylophone 0.986 -> 0.981), test split violin 0.82 -> 0.90, marimba 0.96 -> 1.00, piano
+    0.927 -> 0.922; the guzheng's own audio model with strings left
     ringing 0.78 -> 0.98 (piano melody) and 0.93 -> 0.98 (koto); but on the guzheng's logged
     performances of its default melody (verify s5, against the score's velocities) lower, e.g.
     0.77/0.67/0.64 -> 0.66/0.49/0.52 on three cells, so it is off until that is understood."""
