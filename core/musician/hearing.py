@@ -7,6 +7,8 @@ frequency, and an onset detector on the spectral flux of a log-magnitude mel spe
 to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 
 * a pitch change without an attack (legato) starts a note where the new pitch's partials rise;
+* an attacked note whose own partials swelled before its onset (blown, bowed) begins where they
+  did, on a 46 ms-window spectrogram (:func:`swell_start`; the 186 ms one smears onsets);
 * a legato note begins where its *own* partials (those not shared with the note it follows) rise
   fastest, or where the level dips if it has none of its own (a note a twelfth above);
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
@@ -105,6 +107,8 @@ class HearingSettings:
     legato_onset_db: float = 20.0
     """A legato note begins where its own partials were last this far below their level when its
     pitch is heard (else where they rose fastest)."""
+    swell_s: float = 0.12
+    """How far before its heard onset a note may have begun swelling (:func:`swell_start`)."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
     new_partial_db: float = 3.5
@@ -196,7 +200,9 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
     weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold)
     onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s))
-    notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum)
+    short = (np.abs(librosa.stft(y, n_fft=1024, hop_length=hop))[:, :n],
+             librosa.fft_frequencies(sr=sr, n_fft=1024))
+    notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum, short)
     return Score(tuple(notes))
 
 
@@ -250,8 +256,8 @@ def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray
 
 
 def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, frame_s: float,
-                  s: HearingSettings, spectrum: tuple[np.ndarray, np.ndarray] | None = None
-                  ) -> list[NoteEvent]:
+                  s: HearingSettings, spectrum: tuple[np.ndarray, np.ndarray] | None = None,
+                  short: tuple[np.ndarray, np.ndarray] | None = None) -> list[NoteEvent]:
     """Notes from onset frames, a per-frame fractional MIDI pitch (nan where unvoiced), a
     per-frame level in dBFS and the magnitude spectrogram ``(S, freqs_hz)`` with the same frames
     (used to place legato notes; without it they start where their pitch is first heard)."""
@@ -386,9 +392,14 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             continue
         loud_db = peak_db if spectrum is None or not s.own_loudness else \
             note_loudness_db(spectrum, pitch, start, min(stop, start + attack))
-        notes.append(NoteEvent(onset_s=start * frame_s, pitch=pitch,
+        begin = start
+        if short is not None and start > 0:
+            begin = swell_start(short, pitch, notes[-1].pitch if notes else np.nan, start, top,
+                                int(np.ceil(notes[-1].onset_s / frame_s)) + min_frames if notes else 1,
+                                frame_s, s)
+        notes.append(NoteEvent(onset_s=begin * frame_s, pitch=pitch,
                                velocity=velocity_from_db(loud_db, calibration),
-                               duration_s=(end - start) * frame_s, loudness_db=loud_db))
+                               duration_s=(end - begin) * frame_s, loudness_db=loud_db))
         if spectrum is not None:
             knock_like[notes[-1].onset_s] = features[:2]
     if chords:
@@ -434,6 +445,26 @@ def unvoiced_pitch(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int
     if low >= s.weak_onset_rise_db and low >= high - s.rise_margin_db:
         return found[0] - 12
     return found[0] if high >= s.weak_onset_rise_db else None
+
+
+def swell_start(short: tuple[np.ndarray, np.ndarray], pitch: int, previous: float, start: int,
+                top: int, earliest: int, frame_s: float, s: HearingSettings) -> int:
+    """Where a note heard at onset frame ``start`` (attack peak ``top``) began, from a short-window
+    spectrogram ``short`` (46 ms: a long window smears any onset): the frame after its own
+    partials (not shared with the ``previous`` pitch) were last ``s.legato_onset_db`` below
+    their level at its peak (within 0.1 s of ``top``), if that is before ``start`` and at most
+    ``s.swell_s`` (a blown or bowed note swells under the last one's release before its level
+    peaks); never before frame ``earliest``. Pitches whose partials the short window cannot
+    resolve keep ``start``."""
+    own = own_partials_db(short, pitch, previous)
+    first = max(1, earliest, start - int(round(s.swell_s / frame_s)))
+    if own is None or own[top] <= -100.0 or first >= start:
+        return start
+    peak = int(top + np.argmax(own[top:top + max(1, int(round(0.1 / frame_s)))]))
+    below = np.nonzero(own[first:peak + 1] < own[peak] - s.legato_onset_db)[0]
+    if len(below) and first + int(below[-1]) + 1 < start:
+        return first + int(below[-1]) + 1
+    return start
 
 
 def rise_of(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int, top: int) -> float:
