@@ -5,6 +5,7 @@ from babbling inverts (the law on a learnt robot: tests/test_piano_hand.py)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from musician.truth import TruthLog
 from musician.world import World
@@ -48,3 +49,48 @@ def test_the_loudness_law_turns_a_heard_level_back_into_its_velocity():
     assert np.allclose(law.velocity(heard), velocities)
     assert law.velocity(np.array([-200.0, 50.0])).tolist() == [1.0, 127.0]  # clipped to MIDI
     assert LoudnessLaw(**law.to_json()) == law
+
+
+def test_a_per_key_loudness_law_learns_each_keys_own_loudness():
+    from types import SimpleNamespace
+
+    from musician_piano_hand.learner import fit_loudness_law
+
+    rng = np.random.default_rng(0)
+    keys = np.repeat(np.arange(4), 30)
+    velocity = rng.uniform(20, 127, len(keys))
+    offsets = np.array([-2.0, -1.8, 0.2, 0.0])  # C3 and D3 quieter, as Iowa's voiced samples are
+    heard = -58.0 + 1.4 * 20 * np.log10(velocity) + offsets[keys] + rng.normal(0, 0.3, len(keys))
+    frames = np.full((len(keys), 1, 3), -200.0)
+    frames[:, 0, 0] = heard  # one band: a percept's peak level is this value
+    data = SimpleNamespace(velocity=velocity, new_db=frames, reference_db=0.0, note_class=keys)
+    law = fit_loudness_law(data, per_key=True)
+    assert abs(law.slope - 1.4) < 0.05
+    assert np.allclose(law.key_offsets_db, offsets - offsets.mean(), atol=0.15)
+    one = fit_loudness_law(data)
+    assert one.key_offsets_db is None
+    # the same heard level is a louder strike on a quieter key, and per key the law inverts
+    assert law.velocity(-5.0, 0) > law.velocity(-5.0, 3)
+    errors = [np.abs(20 * np.log10(f.velocity(heard, keys if f is law else None) / velocity))
+              for f in (law, one)]
+    assert errors[0].mean() < 0.5 * errors[1].mean()
+    assert LoudnessLaw(**law.to_json()) == law
+    # a key struck too rarely gets the shared intercept, not a guess from one strike
+    rare = SimpleNamespace(velocity=velocity[:92], new_db=frames[:92], reference_db=0.0,
+                           note_class=keys[:92])
+    assert fit_loudness_law(rare, per_key=True).key_offsets_db[3] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_sampled_voice_voices_every_key_to_one_level():
+    from musician_piano_hand.sampled_voice import VOICING_S, load_samples
+
+    n = int(VOICING_S * 44100)
+    pitches = (48, 50, 52, 53)
+
+    def spread_db(samples):
+        rms = [20 * np.log10(np.sqrt(np.mean(samples[p][:n].astype(float) ** 2))) for p in pitches]
+        return max(rms) - min(rms)
+
+    assert spread_db(load_samples(pitches, even=True)) < 0.01
+    assert spread_db(load_samples(pitches, even=False)) > 2.0  # each key also over its own peak
+    assert max(np.abs(s).max() for s in load_samples(pitches, even=True).values()) < 1.5

@@ -77,6 +77,8 @@ class PianoHandConfig:
     """Sampled voice: amplitude ``(v/127) ** this``. Assumption: about 7.5 dB per doubling of
     hammer speed (a grand's 30-40 dB from pp to ff over a 10-20x range of hammer speeds); chosen
     to share no target's law (M1-M3: 2, held-out sets: 1.6)."""
+    sampled_even_voicing: bool = False
+    """Sampled voice: every key's sample at one RMS level (sampled_voice.load_samples)."""
     sampled_cutoff_min_hz: Annotated[float, Range(gt=0, le=20000)] = 400.0
     """Sampled voice: low-pass cutoff (6 dB/octave) of the softest blow."""
     sampled_cutoff_span_hz: Annotated[float, Range(ge=0, le=20000)] = 8000.0
@@ -259,6 +261,12 @@ class PianoHandConfig:
     profiles. Chosen on the development set (issue 14, fifth pass, seed 0, the nine
     dynamics cases of ``scripts/measure_dynamics.py``: mean heard intensity 0.762 against 0.681
     with the MLP; dev melodies, seeds 0-3: 0.797)."""
+    loudness_per_key: bool = False
+    """With ``intensity_hearing = "loudness"``: the loudness law gives each key its own
+    intercept (learner.LoudnessLaw), the key being the one the note CNN heard."""
+    timbre_level_offset_db: Annotated[float, Range(ge=-20, le=20)] = 0.0
+    """With ``intensity_reference = "timbre"`` and the loudness law: added to every heard
+    note's placed level (dB) before the law turns it into a velocity."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

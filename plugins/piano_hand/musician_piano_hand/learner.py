@@ -145,37 +145,76 @@ class TimbreLevel:
 @dataclass
 class LoudnessLaw:
     """How loud the hand's own keyboard sounds a strike of a given velocity, learnt from
-    babbling: heard peak level (dB re the babbling reference) = ``intercept_db + slope *
-    20 log10(velocity)``, a least-squares line through the babbled percepts' heard levels and
-    the velocities the key sensors measured for them. Inverted, it turns a heard note's level
-    into the velocity that would sound it on this keyboard, and that velocity's dynamics bin
-    into the note's intensity class (``intensity_hearing = "loudness"``). It is the robot's
-    own instrument's law: the target's velocity law is never known."""
+    babbling: heard peak level (dB re the babbling reference) = ``intercept_db +
+    key_offsets_db[key] + slope * 20 log10(velocity)``, a least-squares fit through the babbled
+    percepts' heard levels and the velocities the key sensors measured for them (one slope; with
+    ``key_offsets_db``, each key's own intercept: a piano's keys are not equally loud to the
+    ear at one velocity, since each pitch puts its partials in other bands). Inverted, it turns a
+    heard note's level into the velocity that would sound it on this keyboard, and that
+    velocity's dynamics bin into the note's intensity class (``intensity_hearing =
+    "loudness"``). It is the robot's own instrument's law: the target's velocity law is never
+    known."""
 
     intercept_db: float
     slope: float
+    key_offsets_db: list[float] | None = None
+    """Each key's intercept less ``intercept_db`` (dB; ``None``: one intercept for all keys)."""
 
-    def velocity(self, heard_db: np.ndarray) -> np.ndarray:
-        """The MIDI velocity (1-127) whose strike this keyboard sounds at ``heard_db``."""
-        v = 10.0 ** ((np.asarray(heard_db, float) - self.intercept_db) / (20.0 * self.slope))
+    def velocity(self, heard_db: np.ndarray, key: np.ndarray | int | None = None) -> np.ndarray:
+        """The MIDI velocity (1-127) whose strike of ``key`` (index into the keys; ``None``:
+        the keys' common intercept) this keyboard sounds at ``heard_db``."""
+        intercept = self.intercept_db
+        if key is not None and self.key_offsets_db is not None:
+            intercept = intercept + np.asarray(self.key_offsets_db, float)[np.asarray(key, int)]
+        v = 10.0 ** ((np.asarray(heard_db, float) - intercept) / (20.0 * self.slope))
         return np.clip(v, 1.0, 127.0)
 
     def to_json(self) -> dict[str, Any]:
         """The fit as plain JSON values."""
-        return {"intercept_db": self.intercept_db, "slope": self.slope}
+        out: dict[str, Any] = {"intercept_db": self.intercept_db, "slope": self.slope}
+        if self.key_offsets_db is not None:
+            out["key_offsets_db"] = [float(v) for v in self.key_offsets_db]
+        return out
 
 
-def fit_loudness_law(data: "BabblingData") -> LoudnessLaw | None:
+LAW_MIN_STRIKES_PER_KEY = 3
+"""Fewest sensed strikes of a key for its own intercept (fewer: the common one)."""
+
+
+def fit_loudness_law(data: "BabblingData", per_key: bool = False) -> LoudnessLaw | None:
     """:class:`LoudnessLaw` of the babbling percepts with a sensed velocity (``None``: fewer
-    than two, or no rise of level with velocity)."""
+    than two, or no rise of level with velocity). ``per_key``: one intercept per key (a
+    key struck fewer than ``LAW_MIN_STRIKES_PER_KEY`` times gets the other keys' mean)."""
     if data.velocity is None:
         return None
     heard = percept_energy_db(data.new_db).max(axis=1) - data.reference_db
     ok = np.isfinite(data.velocity) & (data.velocity > 0)
     if ok.sum() < 2:
         return None
-    slope, intercept = np.polyfit(20.0 * np.log10(data.velocity[ok]), heard[ok], 1)
-    return LoudnessLaw(float(intercept), float(slope)) if slope > 0 else None
+    x = 20.0 * np.log10(data.velocity[ok])
+    slope, intercept = np.polyfit(x, heard[ok], 1)
+    if slope <= 0:
+        return None
+    if not per_key:
+        return LoudnessLaw(float(intercept), float(slope))
+    keys = np.asarray(data.note_class)[ok]
+    n = int(data.note_class.max()) + 1
+    own = np.bincount(keys, minlength=n) >= LAW_MIN_STRIKES_PER_KEY
+    if not own.any():
+        return LoudnessLaw(float(intercept), float(slope))
+    pooled = np.where(own[keys], keys, n)  # keys with too few strikes share one intercept
+    # one slope through every key's strikes about its own means, then each key's intercept
+    means_x = np.bincount(pooled, x, n + 1) / np.maximum(np.bincount(pooled, minlength=n + 1), 1)
+    means_y = (np.bincount(pooled, heard[ok], n + 1)
+               / np.maximum(np.bincount(pooled, minlength=n + 1), 1))
+    dx, dy = x - means_x[pooled], heard[ok] - means_y[pooled]
+    if float(dx @ dx) <= 0 or float(dx @ dy) <= 0:
+        return LoudnessLaw(float(intercept), float(slope))
+    slope = float(dx @ dy) / float(dx @ dx)
+    intercepts = means_y - slope * means_x
+    per_key = np.where(own, intercepts[:n], float(np.mean(intercepts[:n][own])))
+    common = float(np.mean(per_key))
+    return LoudnessLaw(common, slope, [float(v - common) for v in per_key])
 
 
 def fit_timbre_level(data: "BabblingData", mlp_brightness: bool) -> TimbreLevel:
@@ -277,12 +316,17 @@ class PerceptModels:
         levels = self.level_probabilities(with_register(self.level_input(new, spectra),
                                                         np.argmax(notes, axis=1), c))
         loudness = percept_energy_db(new).max(axis=1) - self.heard_reference_db(new, spectra)
+        if self.timbre is not None:
+            loudness = loudness + c.timbre_level_offset_db
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
         law = self.loudness_law if c.intensity_hearing == "loudness" else None
+        heard_keys = np.argmax(notes, axis=1)
+        heard_velocity = law.velocity(loudness, heard_keys) if law is not None else None
         classes = (np.argmax(levels, axis=1) if law is None else
-                   [velocity_level(v) for v in law.velocity(loudness)])
-        for t, pn, level, midi, db in zip(spectra.onsets_s, notes, classes, frames, loudness):
+                   [velocity_level(v) for v in heard_velocity])
+        for i, (t, pn, level, midi, db) in enumerate(zip(spectra.onsets_s, notes, classes, frames,
+                                                         loudness)):
             cls, level = int(np.argmax(pn)), int(level)
             pitch: int | None = self.class_pitch(cls)
             if len(midi):
@@ -295,7 +339,7 @@ class PerceptModels:
                     log.warning("note at %.2f s sounds like %s (%.0f Hz), which babbling never "
                                 "produced", t, note_name(int(round(heard))), hz)
                     pitch = None
-            velocity = INTENSITY_VELOCITY[level] if law is None else float(law.velocity(db))
+            velocity = INTENSITY_VELOCITY[level] if law is None else float(heard_velocity[i])
             out.append(NoteEvent(float(t), pitch, velocity, 0.0, level, float(db)))
         return out
 
@@ -457,7 +501,7 @@ class PlayByEar(Learner):
                                              (int(note_x.shape[2]), int(note_x.shape[3])),
                                              int(level_x.shape[1]), self._timbre)
         self.listener.models.level_map = babbling_level_map(c, data)
-        self.listener.models.loudness_law = fit_loudness_law(data)
+        self.listener.models.loudness_law = fit_loudness_law(data, c.loudness_per_key)
         self.listener.models.velocity_map = babbling_velocity_map(c, data)
         self._report = learning_figures(note_acc, level_acc, data, latency, self.listener.models)
 
