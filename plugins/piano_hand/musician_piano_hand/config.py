@@ -77,8 +77,11 @@ class PianoHandConfig:
     """Sampled voice: amplitude ``(v/127) ** this``. Assumption: about 7.5 dB per doubling of
     hammer speed (a grand's 30-40 dB from pp to ff over a 10-20x range of hammer speeds); chosen
     to share no target's law (M1-M3: 2, held-out sets: 1.6)."""
-    sampled_even_voicing: bool = False
-    """Sampled voice: every key's sample at one RMS level (sampled_voice.load_samples)."""
+    sampled_even_voicing: bool = True
+    """Sampled voice: every key's sample at one RMS level over its first 0.3 s, as the
+    module docstring (and the held-out renders) say (sampled_voice.load_samples). ``False``:
+    each also divided by its own raw peak, the voicing before issue 14's sixth pass, which left
+    C3-F3 up to 3.3 dB apart (D3 loudest, E3 softest)."""
     sampled_cutoff_min_hz: Annotated[float, Range(gt=0, le=20000)] = 400.0
     """Sampled voice: low-pass cutoff (6 dB/octave) of the softest blow."""
     sampled_cutoff_span_hz: Annotated[float, Range(ge=0, le=20000)] = 8000.0
@@ -261,12 +264,23 @@ class PianoHandConfig:
     profiles. Chosen on the development set (issue 14, fifth pass, seed 0, the nine
     dynamics cases of ``scripts/measure_dynamics.py``: mean heard intensity 0.762 against 0.681
     with the MLP; dev melodies, seeds 0-3: 0.797)."""
-    loudness_per_key: bool = False
+    loudness_per_key: bool = True
     """With ``intensity_hearing = "loudness"``: the loudness law gives each key its own
-    intercept (learner.LoudnessLaw), the key being the one the note CNN heard."""
-    timbre_level_offset_db: Annotated[float, Range(ge=-20, le=20)] = 0.0
+    intercept (learner.LoudnessLaw), the key being the one the note CNN heard. An evenly voiced
+    piano is not equally loud to the hand's ear on every key (on the Iowa samples, in the
+    percept band, C3 and D3 sound about 2 dB below E3 and F3 at one velocity); babbling
+    measures this on the hand's own keyboard. Chosen on the development set (issue 14, sixth
+    pass, seeds 0-1 with even voicing: the heard velocity's error about its mean, dev melodies,
+    0.68 dB instead of 1.10)."""
+    timbre_level_offset_db: Annotated[float, Range(ge=-20, le=20)] = 1.0
     """With ``intensity_reference = "timbre"`` and the loudness law: added to every heard
-    note's placed level (dB) before the law turns it into a velocity."""
+    note's placed level (dB) before the law turns it into a velocity. The brightness placement
+    puts a piano darker than the hand's own (the held-out renders filter at 12 dB/octave, the
+    hand's voice at 6) too low: on the development melodies the heard velocities were 0.9 dB
+    (about 1.3 dB of level) below the score's. Calibrated on the development set only (issue
+    14, sixth pass, seeds 0-1, the nine dynamics cases: mean heard intensity 0.778 / 0.801 /
+    0.813 / 0.799 with 0 / 0.5 / 1 / 1.5 dB); an assumption about the target piano, like
+    ``reference_percentile``."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0
