@@ -280,7 +280,9 @@ class PianoHandConfig:
     (about 1.3 dB of level) below the score's. Calibrated on the development set only (issue
     14, sixth pass, seeds 0-1, the nine dynamics cases: mean heard intensity 0.778 / 0.801 /
     0.813 / 0.799 with 0 / 0.5 / 1 / 1.5 dB); an assumption about the target piano, like
-    ``reference_percentile``."""
+    ``reference_percentile``. It did not carry over: on dev seed 2 the variants' mean rose only
+    0.729 -> 0.764, and the test set's sixth scoring fell to 0.700 ± 0.176 (fifth: 0.779;
+    plugin README)."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0
