@@ -19,6 +19,17 @@ def test_the_surest_of_two_plucks_at_the_level_is_chosen():
     assert surest_pluck(feasible + other, 40.0)[0] == -1
 
 
+def test_a_pluck_the_validity_model_doubts_loses_to_a_sure_one_near_the_level():
+    actions = np.array([[0.3, 0.01, 0.0, 0.9], [0.6, 0.02, 0.0, 0.5]])
+    mean, std = np.array([40.0, 42.0]), np.array([1.0, 1.0])
+    doubted = [(1, actions, mean, std, np.array([0.80, 0.999]))]
+    assert np.allclose(surest_pluck(doubted, 40.0)[1], actions[1])  # 2 dB off, but it sounds
+    sure = [(1, actions, mean, std, np.array([0.99, 0.999]))]
+    assert np.allclose(surest_pluck(sure, 40.0)[1], actions[0])  # both sound: the level wins
+    far = [(1, actions, np.array([40.0, 55.0]), std, np.array([0.80, 0.999]))]
+    assert np.allclose(surest_pluck(far, 40.0)[1], actions[0])  # not at any price in loudness
+
+
 def test_the_melody_plays_on_one_loudness_scale_for_its_strings():
     scale = common_range([(30.0, 50.0), (36.0, 56.0), (40.0, 52.0)])
     assert scale == (36.0, 52.0)

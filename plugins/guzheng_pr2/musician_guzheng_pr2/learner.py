@@ -609,11 +609,12 @@ class GuzhengLearner(Learner):
     def _feasible(self, s: int, rng: np.random.Generator) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Per direction: the safe candidates predicted valid above ``alpha_play`` (primitives
         ``(eta, delta_y, delta_z, rho)`` per row) and their predicted loudness."""
-        return [(d, A, mean) for d, A, mean, _ in self.melody_candidates(s, rng)]
+        return [(d, A, mean) for d, A, mean, _, _ in self.melody_candidates(s, rng)]
 
     def melody_candidates(self, s: int, rng: np.random.Generator
-                          ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
-        """:meth:`_feasible` with the loudness GP's posterior std (dB) of each candidate."""
+                          ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """:meth:`_feasible` with the loudness GP's posterior std (dB) and the predicted validity
+        of each candidate."""
         out = []
         for d in (1, -1):
             v, g = self.models[f"{s}:{d}"]
@@ -624,7 +625,7 @@ class GuzhengLearner(Learner):
                 # little explored: the most certainly valid candidates rather than none
                 ok = validity >= np.sort(validity)[-MIN_FEASIBLE]
             mean, std = g.predict(X)
-            out.append((d, A[ok], mean[ok], std[ok]))
+            out.append((d, A[ok], mean[ok], std[ok], validity[ok]))
         return out
 
     def loudness_range(self, s: int) -> tuple[float, float]:

@@ -38,14 +38,21 @@ PLAY_PERCENTILES = (5.0, 95.0)
 """The explored loudness range of a string: these percentiles of the loudness GP's mean over the
 safe candidates predicted valid (V-C: 5th-95th)."""
 
-Feasible = Sequence[tuple[int, np.ndarray, np.ndarray, np.ndarray]]
-"""Per pluck direction: ``(direction, actions, predicted loudness mean dB, its std dB)``."""
+Feasible = Sequence[tuple]
+"""Per pluck direction: ``(direction, actions, predicted loudness mean dB, its std dB)``, and
+optionally, fifth, each candidate's predicted validity (the validity GP's ``V``, 0-1)."""
+
+INVALID_PLUCK_COST_DB = 15.0
+"""What an invalid pluck (a note not sounded, doubled or sounded on a neighbour) costs the
+melody, as a loudness error (dB): about one string's explored loudness range (14-17 dB between
+its 5th and 95th percentiles on the default run's strings; assumption: missing a note costs as
+much as playing it at the wrong end of its string's range)."""
 
 
 def explored_range(feasible: Feasible) -> tuple[float, float] | None:
     """The :data:`PLAY_PERCENTILES` of the predicted loudness over a string's candidates (dB);
     None when no candidate is feasible."""
-    values = np.concatenate([np.asarray(m, float) for _, _, m, _ in feasible]) if feasible else np.zeros(0)
+    values = np.concatenate([np.asarray(f[2], float) for f in feasible]) if feasible else np.zeros(0)
     if len(values) == 0:
         return None
     low, high = np.percentile(values, PLAY_PERCENTILES)
@@ -68,12 +75,17 @@ def level_on_string(place: float, scale: tuple[float, float], own: tuple[float, 
 
 def surest_pluck(feasible: Feasible, psi_db: float) -> tuple[int, np.ndarray] | None:
     """The direction and action whose loudness is expected nearest ``psi_db``: the least
-    ``(mean - level)^2 + std^2`` over the feasible candidates; None if there is none."""
+    expected squared error ``V ((mean - level)^2 + std^2) + (1 - V) c^2`` over the feasible
+    candidates, ``V`` the predicted validity (1 where not given) and ``c`` the
+    :data:`INVALID_PLUCK_COST_DB`; None if there is none."""
     best = None
-    for direction, actions, mean, std in feasible:
+    for entry in feasible:
+        direction, actions, mean, std = entry[:4]
         if len(mean) == 0:
             continue
-        cost = (np.asarray(mean, float) - psi_db) ** 2 + np.asarray(std, float) ** 2
+        valid = np.clip(np.asarray(entry[4], float), 0.0, 1.0) if len(entry) > 4 else 1.0
+        cost = (valid * ((np.asarray(mean, float) - psi_db) ** 2 + np.asarray(std, float) ** 2)
+                + (1.0 - valid) * INVALID_PLUCK_COST_DB ** 2)
         k = int(np.argmin(cost))
         if best is None or cost[k] < best[0]:
             best = (float(cost[k]), int(direction), np.asarray(actions[k], float))
