@@ -4,6 +4,7 @@ sound latency learnt from the robot's own plucks. Pure arithmetic: no physics.""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from musician_guzheng_pr2.performance import (SoundLatency, common_range, explored_range,
                                               level_on_string, surest_pluck, touch_start_s)
@@ -28,6 +29,20 @@ def test_a_pluck_the_validity_model_doubts_loses_to_a_sure_one_near_the_level():
     assert np.allclose(surest_pluck(sure, 40.0)[1], actions[0])  # both sound: the level wins
     far = [(1, actions, np.array([40.0, 55.0]), std, np.array([0.80, 0.999]))]
     assert np.allclose(surest_pluck(far, 40.0)[1], actions[0])  # not at any price in loudness
+
+
+def test_the_melody_scale_is_unweighted_so_a_low_string_is_not_played_louder():
+    import musician_guzheng_pr2.performance as performance
+
+    d4, d6 = performance.string_weight_db(62), performance.string_weight_db(86)
+    assert d6 - d4 > 6.0  # the plugin's dBA adds about 7 dB more at D6's fundamental
+    ranges, weights = {0: (40.0, 60.0), 1: (40.0, 60.0)}, {0: d4, 1: d6}
+    scale = performance.unweighted_scale(ranges, weights)
+    low = performance.note_level_dba(0.5, scale, ranges[0], d4)
+    high = performance.note_level_dba(0.5, scale, ranges[1], d6)
+    assert high - low > 6.0  # the same unweighted level: more dBA on D6 than on D4
+    assert 40.0 <= low <= 60.0 and 40.0 <= high <= 60.0  # within what each string has
+    assert performance.note_level_dba(1.0, scale, ranges[1], d6) == pytest.approx(60.0)  # clipped
 
 
 def test_the_melody_plays_on_one_loudness_scale_for_its_strings():

@@ -44,9 +44,9 @@ from musician_guzheng_pr2.dynamics import relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
-from musician_guzheng_pr2.performance import (SoundLatency, common_range, explored_range,
-                                              level_on_string, string_offset_m, surest_pluck,
-                                              touch_start_s)
+from musician_guzheng_pr2.performance import (SoundLatency, explored_range, note_level_dba,
+                                              string_offset_m, string_weight_db, surest_pluck,
+                                              touch_start_s, unweighted_scale)
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -683,7 +683,8 @@ class GuzhengLearner(Learner):
         candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
                       for s in set(strings.values()) if s is not None}
         ranges = {s: explored_range(f) or self.loudness_range(s) for s, f in candidates.items()}
-        scale = common_range(list(ranges.values()))  # one scale for the melody (performance.py)
+        weight = {s: string_weight_db(self.midi[s]) for s in candidates}  # dBA less dB
+        scale = unweighted_scale(ranges, weight)  # one scale for the melody (performance.py)
         latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
         previous: PluckCommand | None = None
         for k, note in enumerate(notes):
@@ -693,7 +694,7 @@ class GuzhengLearner(Learner):
                     log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
                     skipped.add(int(note.pitch))
                 continue
-            level = level_on_string(places[k], scale, ranges[s])
+            level = note_level_dba(places[k], scale, ranges[s], weight[s])
             chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level)
             cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
                    if chosen is not None else self.choose(s, level, np.random.default_rng([31, k])))

@@ -8,12 +8,18 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
   posterior, ``(mean - psi)^2 + std^2``: of two plucks predicted at the level, the one the GP knows
   (explored nearby) wins over one it extrapolates to. The mean alone picked, on verify runs of the
   default melody, plucks whose predicted 47 dB came out at a deflection of 0.25 mm, near the
-  noise floor, which the core's transcriber then missed.
+  noise floor, which the core's transcriber then missed. The validity GP weighs in too: a
+  candidate valid with probability ``V`` costs ``V ((mean - psi)^2 + std^2) + (1 - V) c^2``, an
+  invalid pluck (a note not sounded, or sounded on the neighbour) costing as much as a loudness
+  error ``c`` (:data:`INVALID_PLUCK_COST_DB`): of two plucks near the level, the one more surely
+  valid wins. Measured on verify s5 avpe seed 1's default melody (resumed, the same noise draws):
+  melody_note_accuracy 0.72 -> 0.78, melody_dynamics_spearman 0.40 -> 0.60.
 * **One loudness scale for the whole melody.** Each note's place in the melody's dynamic range
   (dynamics.py) maps onto one scale for all the melody's strings: from the median of their
   explored ranges' low ends to the median of their high ends (5th-95th percentiles, as in V-C),
-  clipped to the string's own range. With per-string ranges the same place is a different level
-  on each string, and the played loudness no longer ranks like the heard one across strings; the
+  clipped to the string's own range; laid out in unweighted dB (:data:`UNWEIGHTED_SCALE`), each
+  string's range less the A-weighting of its fundamental, as the heard dynamics are unweighted.
+  With per-string ranges the same place is a different level on each string, and the played loudness no longer ranks like the heard one across strings; the
   strings' *overlap* was tried first and is too narrow (about 10 dB on the piano melody's
   strings, against a loudness model error of about 3 dB; measured: Spearman 0.22).
 
@@ -65,6 +71,41 @@ def common_range(ranges: Sequence[tuple[float, float]]) -> tuple[float, float] |
     if not ranges:
         return None
     return float(np.median([r[0] for r in ranges])), float(np.median([r[1] for r in ranges]))
+
+
+UNWEIGHTED_SCALE = True
+"""Whether the melody's one loudness scale is laid out in *unweighted* level (each string's range
+less the A-weighting of its fundamental, :func:`string_weight_db`) rather than in the plugin's
+dBA. The plugin hears a string's loudness A-weighted at its fundamental (percepts.py), which
+adds 7 dB more to D6 than to D4 (1175 Hz against 294 Hz); the loudness a heard melody's
+dynamics are given in (the core's attack RMS, dBFS) is not weighted. On one dBA scale, the
+melody's lower strings came out louder than the higher ones planned at the same level (verify
+s5 avpe seed 1: D4 planned 51.7 dBA heard at -12.9 dBFS, F#5 planned 57.9 dBA at -20.1)."""
+
+
+def string_weight_db(midi: int) -> float:
+    """The A-weighting (dB) of a string's fundamental (0 unless :data:`UNWEIGHTED_SCALE`)."""
+    if not UNWEIGHTED_SCALE:
+        return 0.0
+    from musician.dsp import a_weighting_db
+    from musician.types import midi_to_hz
+
+    return float(a_weighting_db(np.array([midi_to_hz(int(midi))]))[0])
+
+
+def unweighted_scale(ranges_dba: dict[int, tuple[float, float]], weights_db: dict[int, float]
+                     ) -> tuple[float, float] | None:
+    """The melody's one scale (unweighted dB) for strings of these explored ranges (dBA) and
+    weightings (:func:`string_weight_db`, keyed alike): :func:`common_range` of the ranges less
+    their weighting."""
+    return common_range([(lo - weights_db[s], hi - weights_db[s]) for s, (lo, hi) in ranges_dba.items()])
+
+
+def note_level_dba(place: float, scale: tuple[float, float], own_dba: tuple[float, float],
+                   weight_db: float) -> float:
+    """The level (dBA, as the loudness GP predicts it) of a note at ``place`` of the
+    :func:`unweighted_scale` on a string of range ``own_dba`` and weighting ``weight_db``."""
+    return level_on_string(place, scale, (own_dba[0] - weight_db, own_dba[1] - weight_db)) + weight_db
 
 
 def level_on_string(place: float, scale: tuple[float, float], own: tuple[float, float]) -> float:
