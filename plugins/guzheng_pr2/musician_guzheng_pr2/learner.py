@@ -658,8 +658,9 @@ class GuzhengLearner(Learner):
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """Plucks for the target notes: their relative dynamics (heard loudness, else MIDI
-        velocity; see dynamics.py) map linearly onto one loudness scale for the melody's strings;
-        each note is played by the surest pluck of its level, started its learnt sound latency
+        velocity; see dynamics.py) map linearly onto one loudness scale for the melody's strings
+        (in unweighted dB); each note is played by the surest pluck of its level (loudness and
+        validity GPs), started its learnt sound latency
         early (performance.py), and, with ``DAMPING_TOUCHES``, the previous string is stopped by
         a damping touch where the arm has the time; notes of unexplored strings move by octaves
         to an explored string.
