@@ -20,10 +20,10 @@ SMALL = {"strings": ["fis4", "a4"], "focus_strings": ["fis4"], "geometry_valid_p
 
 @pytest.mark.xfail(strict=True, reason=(
     "measured: on the hardened guzheng of issue 15 (4-D primitive, a valid set of about 50 %), this "
-    "small run plays the heard melody with melody_note_accuracy 0.50 (plugin's own 0.625) against "
-    "the 0.9 target (0.25 before the core's hearing learnt to ignore knocks and strings still "
-    "ringing and the plucks their learnt latency; the small exploration's valid fraction is 0.28 "
-    "and the robot itself does not sound 2 of the 8 notes)"))
+    "small run plays the heard melody with melody_note_accuracy 0.75 (plugin's own 0.75) against "
+    "the 0.9 target (0.25, then 0.50 before the surest pluck weighed the validity GP; the small "
+    "exploration's valid fraction is 0.28, and the robot's A4 plucks at 0.48 s and 4.38 s do not "
+    "sound A4: 2 of the 8 notes, the core hears the other 6, all matched)"))
 def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
     pytest.importorskip("pybullet")
     target = FIXTURES / "piano_e4_g4.flac"  # G4 E4 G4 E4 ..., pp to ff: 2 up on the guzheng
