@@ -44,9 +44,9 @@ from musician_guzheng_pr2.dynamics import relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
-from musician_guzheng_pr2.performance import (SoundLatency, common_range, explored_range,
-                                              level_on_string, string_offset_m, surest_pluck,
-                                              touch_start_s)
+from musician_guzheng_pr2.performance import (SoundLatency, explored_range, note_level_dba,
+                                              string_offset_m, string_weight_db, surest_pluck,
+                                              touch_start_s, unweighted_scale)
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -609,11 +609,12 @@ class GuzhengLearner(Learner):
     def _feasible(self, s: int, rng: np.random.Generator) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Per direction: the safe candidates predicted valid above ``alpha_play`` (primitives
         ``(eta, delta_y, delta_z, rho)`` per row) and their predicted loudness."""
-        return [(d, A, mean) for d, A, mean, _ in self.melody_candidates(s, rng)]
+        return [(d, A, mean) for d, A, mean, _, _ in self.melody_candidates(s, rng)]
 
     def melody_candidates(self, s: int, rng: np.random.Generator
-                          ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
-        """:meth:`_feasible` with the loudness GP's posterior std (dB) of each candidate."""
+                          ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """:meth:`_feasible` with the loudness GP's posterior std (dB) and the predicted validity
+        of each candidate."""
         out = []
         for d in (1, -1):
             v, g = self.models[f"{s}:{d}"]
@@ -624,7 +625,7 @@ class GuzhengLearner(Learner):
                 # little explored: the most certainly valid candidates rather than none
                 ok = validity >= np.sort(validity)[-MIN_FEASIBLE]
             mean, std = g.predict(X)
-            out.append((d, A[ok], mean[ok], std[ok]))
+            out.append((d, A[ok], mean[ok], std[ok], validity[ok]))
         return out
 
     def loudness_range(self, s: int) -> tuple[float, float]:
@@ -657,8 +658,9 @@ class GuzhengLearner(Learner):
 
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """Plucks for the target notes: their relative dynamics (heard loudness, else MIDI
-        velocity; see dynamics.py) map linearly onto one loudness scale for the melody's strings;
-        each note is played by the surest pluck of its level, started its learnt sound latency
+        velocity; see dynamics.py) map linearly onto one loudness scale for the melody's strings
+        (in unweighted dB); each note is played by the surest pluck of its level (loudness and
+        validity GPs), started its learnt sound latency
         early (performance.py), and, with ``DAMPING_TOUCHES``, the previous string is stopped by
         a damping touch where the arm has the time; notes of unexplored strings move by octaves
         to an explored string.
@@ -682,7 +684,8 @@ class GuzhengLearner(Learner):
         candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
                       for s in set(strings.values()) if s is not None}
         ranges = {s: explored_range(f) or self.loudness_range(s) for s, f in candidates.items()}
-        scale = common_range(list(ranges.values()))  # one scale for the melody (performance.py)
+        weight = {s: string_weight_db(self.midi[s]) for s in candidates}  # dBA less dB
+        scale = unweighted_scale(ranges, weight)  # one scale for the melody (performance.py)
         latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
         previous: PluckCommand | None = None
         for k, note in enumerate(notes):
@@ -692,7 +695,7 @@ class GuzhengLearner(Learner):
                     log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
                     skipped.add(int(note.pitch))
                 continue
-            level = level_on_string(places[k], scale, ranges[s])
+            level = note_level_dba(places[k], scale, ranges[s], weight[s])
             chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level)
             cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
                    if chosen is not None else self.choose(s, level, np.random.default_rng([31, k])))
