@@ -22,9 +22,10 @@ the rest), its wall seconds, the main process's CPU seconds and the training wor
 seconds (from ``/proc``), and an estimate of the wall time on an idle 2-core machine: the main
 process's CPU plus, during the rollouts, the busier worker's CPU (the main process waits for
 the workers, which step in parallel). On a shared, busy machine the wall clock is inflated by
-the other processes; the CPU seconds are not (much).
+the other processes; the CPU seconds are not (much). ``--phases --set KEY=VALUE`` (repeatable,
+JSON values) times a candidate configuration the same way.
 
-Run: ``python benchmarks/bench_xylophone_psyonic.py [--default-run | --run-dir runs/... | --phases]``
+Run: ``python benchmarks/bench_xylophone_psyonic.py [--default-run | --run-dir runs/... | --phases [--set KEY=VALUE]]``
 """
 
 from __future__ import annotations
@@ -271,8 +272,9 @@ class PhaseClock:
         setattr(owner, name, timed)
 
 
-def phase_figures(out: Path) -> None:
-    """Run the default pipeline in this process with every phase timed; print the table."""
+def phase_figures(out: Path, overrides: dict | None = None) -> None:
+    """Run the default pipeline (with ``overrides``, config field -> value, e.g. a learner
+    candidate's) in this process with every phase timed; print the table."""
     from stable_baselines3 import PPO
 
     from musician.registry import PluginRegistry
@@ -304,7 +306,7 @@ def phase_figures(out: Path) -> None:
     parallel.training_envs = training_envs
     registry = PluginRegistry()
     w0, c0 = time.perf_counter(), time.process_time()
-    run(registry, "xylophone_psyonic", [{}], 0, out)
+    run(registry, "xylophone_psyonic", [dict(overrides or {})], 0, out)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     clock.wall["rest"] = wall - sum(clock.wall.values())
     clock.cpu["rest"] = cpu - sum(clock.cpu.values())
@@ -330,11 +332,17 @@ def main() -> int:
     parser.add_argument("--short-steps", type=int, default=9000)
     parser.add_argument("--phases", action="store_true",
                         help="only: the default run in this process, timed phase by phase")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="with --phases: a config override (JSON value), repeatable")
     args = parser.parse_args()
     if args.phases:
         import tempfile
 
-        phase_figures(Path(tempfile.mkdtemp(prefix="bench_xylophone_")) / "run")
+        overrides = {}
+        for item in args.overrides:
+            key, _, value = item.partition("=")
+            overrides[key] = json.loads(value)
+        phase_figures(Path(tempfile.mkdtemp(prefix="bench_xylophone_")) / "run", overrides)
         return 0
     raw, per_env = raw_rate()
     without = env_rate(False)
