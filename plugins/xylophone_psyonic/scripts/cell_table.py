@@ -2,7 +2,8 @@
 
 Reads ``cells/*/metrics.json`` of one or more ``musician sweep`` / ``musician verify`` output
 directories (also while a sweep is still running: only finished cells count) and prints a
-Markdown table of the strike metrics and the Twinkle figures.
+Markdown table of the strike metrics and the Twinkle figures. A sweep's ``--set`` values are
+part of the learner's label (``ppo train_steps=60000 weight_shape=2.0``).
 
 Run: ``python plugins/xylophone_psyonic/scripts/cell_table.py DIR [DIR ...]``
 """
@@ -18,7 +19,8 @@ import numpy as np
 
 KEYS = ("amplitude_error", "timing_error_ms", "hit_count_accuracy", "dtw_shape_distance",
         "melody_loudness_error", "melody_one_strike_fraction", "melody_clipped_notes")
-CELL = re.compile(r"learner=(\w+)__target=(\w+)__seed=(\d+)")
+CELL = re.compile(r"learner=(\w+?)((?:__\w+?=[\w.,\[\]-]+?)*)__target=(\w+)__seed=(\d+)$")
+"""A cell's directory name: learner, the sweep's ``--set`` values (if any), target, seed."""
 
 
 def mean_ci(values: list[float]) -> str:
@@ -38,7 +40,8 @@ def main(dirs: list[str]) -> int:
         for path in sorted(Path(d).glob("cells/*/metrics.json")):
             match = CELL.match(path.parent.name)
             if match:
-                groups.setdefault((match.group(2), match.group(1)), []).append(
+                label = match.group(1) + match.group(2).replace("__", " ")
+                groups.setdefault((match.group(3), label), []).append(
                     json.loads(path.read_text()))
     print("| reference | learner | n | " + " | ".join(KEYS) + " |")
     print("|---" * (3 + len(KEYS)) + "|")
