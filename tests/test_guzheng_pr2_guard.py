@@ -42,3 +42,16 @@ def test_a_tripped_guard_backs_off_and_stays_within_the_safe_force(guarded_world
     assert force[trip] > guard
     assert force[-1] < guard / 3.0, force[trip:]
     assert force.max() < guard + 0.15 * limit, force.max()
+
+
+def test_the_guard_trips_on_the_rising_force_so_an_outward_deep_pluck_stays_safe(guarded_world):
+    """The guard trips on the force extrapolated one control period ahead (the servo answers a
+    period late). Outwards, the same deep pluck overloaded the string with a guard on the force
+    now (14.9 N true contact force while the finger sensed 7.4 N); tripping on the rise, the arm
+    backs off before that contact builds up."""
+    config = guarded_world[0]
+    limit = config.max_string_force_n
+    guard = config.force_guard_share * limit
+    force, peak = _deep(guarded_world, guard, -1)
+    assert peak <= limit, (peak, limit)
+    assert force.max() < guard + 0.05 * limit, force.max()

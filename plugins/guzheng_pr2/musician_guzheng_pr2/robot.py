@@ -46,6 +46,13 @@ FLANGE_TO_TIP_M = 0.145
 BACKOFF_RATE = 1.0
 """Once the force guard trips the arm retraces its path backwards at this multiple of the path's
 own speed (backing off, rather than holding the plectrum pressed against the string)."""
+GUARD_LOOKAHEAD_PERIODS = 1.0
+"""The force guard trips on the sensed force extrapolated this many control periods ahead (its
+rise over the last period times this, added to it): the arm's servo answers a command one period
+later, so a guard on the force now lets it rise one more period (about 0.7 N on a fast press)
+after the trip. Replaying verify s5's one violation (seed 2, geometry pluck 198, B3 outwards
+pressing A3) gives 9.31 N true contact force with it and 10.03 N without; a deep outward pluck
+whose overload the finger does not sense (tests/test_guzheng_pr2_guard.py) 8.35 N against 14.89 N."""
 FLEX_STIFFNESS = (600.0, 700.0)
 """Finger spring stiffness across the string and along the tool axis, N/m."""
 FLEX_MASS_KG = 0.05
@@ -79,7 +86,8 @@ class PluckCommand:
     rho_rad: float
     """Angle of the waypoint velocity above the pluck direction."""
     guard_n: float = 0.0
-    """Force guard: once the sensed finger force exceeds this (N) a pluck backs off along the path
+    """Force guard: once the sensed finger force exceeds this (N), extrapolated one control period
+    ahead (``GUARD_LOOKAHEAD_PERIODS``), a pluck backs off along the path
     it came and a damping touch halts where it is; 0 = no guard."""
     touch: bool = False
     """A damping touch instead of a pluck: the plectrum, turned with its 12 mm blade across the
@@ -459,8 +467,12 @@ class KukaPlectrum(Actuator):
         fz = FLEX_STIFFNESS[1] * state.positions[8]
         pressure = 1.0 + float(np.hypot(fy, fz)) + 0.01 * float(self._rng.standard_normal())
         plan = self._plan
-        if plan is not None and plan["guard"] > 0 and plan["halt"] is None and pressure - 1.0 > plan["guard"]:
-            plan["halt"] = max(0.0, plan["t"] - self.control_period_s)
+        if plan is not None and plan["guard"] > 0 and plan["halt"] is None:
+            force = pressure - 1.0
+            rise = max(0.0, force - plan.get("force", force))
+            plan["force"] = force
+            if force + GUARD_LOOKAHEAD_PERIODS * rise > plan["guard"]:
+                plan["halt"] = max(0.0, plan["t"] - self.control_period_s)
         elapsed = backend.time_s
         offset = self._offset_now(elapsed)
         out = {"pressure": pressure}
