@@ -1,4 +1,4 @@
-"""guzheng_pr2's validity labels, on hand-made data (no simulation)."""
+"""guzheng_pr2's validity labels and explored loudness range, on hand-made data (no simulation)."""
 
 from __future__ import annotations
 
@@ -28,3 +28,26 @@ def test_plucks_that_overloaded_the_string_teach_v_invalid():
         v, _ = gps_from_records(config, records, (12, 1), ("avpe",))
         seen[force] = float(v.validity(grid)[0])
     assert seen[4.0] > 0.9 and seen[config.max_string_force_n + 2.0] < 0.1, seen
+
+
+def test_a_direction_never_valid_gives_no_0_db_end_to_the_explored_range():
+    """A string plucked validly only inwards: its explored loudness range (and so the target
+    stage's levels) comes from the valid inward plucks (40-60 dB), not from the outward loudness
+    model, which has no data and predicts its 0 dB prior (dev seed 10 targeted 0 and 15 dB)."""
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+    from musician_guzheng_pr2.learner import GuzhengLearner
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import KukaPlectrum
+
+    config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",), mc_candidates=200)
+    learner = GuzhengLearner(config, GuzhengInstrument(config), KukaPlectrum(config),
+                             GuzhengPercepts(config))
+    rng = np.random.default_rng(5)
+    records = []
+    for u in rng.uniform(0.0, 1.0, (40, 4)):
+        records.append({**_record(u, 1, config, 40.0 + 20.0 * u[1]), "peak_force_n": 3.0})
+        records.append({**_record(u, -1, config), "direction": -1, "peak_force_n": 3.0})
+    learner.fit(records, None)
+    low, high = learner.loudness_range(12)
+    assert 38.0 <= low < high <= 62.0, (low, high)
+    assert learner.choose(12, low, np.random.default_rng(0)).direction == 1

@@ -608,8 +608,12 @@ class GuzhengLearner(Learner):
 
     def _feasible(self, s: int, rng: np.random.Generator) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Per direction: the safe candidates predicted valid above ``alpha_play`` (primitives
-        ``(eta, delta_y, delta_z, rho)`` per row) and their predicted loudness."""
-        return [(d, A, mean) for d, A, mean, _ in self.melody_candidates(s, rng)]
+        ``(eta, delta_y, delta_z, rho)`` per row) and their predicted loudness. A direction in
+        which no pluck of the string was valid is left out: its D has no data and predicts its
+        0 dB prior, which made the explored range of such a string start at 0 dB (dev seed 10:
+        D4 and B5 outwards only, targets of 0 and 15 dB, one played 21 dB too loud)."""
+        return [(d, A, mean) for d, A, mean, _ in self.melody_candidates(s, rng)
+                if self.models[f"{s}:{d}"][1].n > 0]
 
     def melody_candidates(self, s: int, rng: np.random.Generator
                           ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
