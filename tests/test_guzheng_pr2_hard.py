@@ -133,7 +133,7 @@ def test_avpe_stays_safe_where_random_plucks_do_not(fig7_runs):
 
 @pytest.mark.xfail(strict=True, reason="measured: AVPE's IoU after 40 plucks is below random's on "
                    "this config (mean 0.431 against 0.472 over seeds 0-2 before overloads counted "
-                   "invalid; still below after, at 06f6580: strict xfail held); see the plugin "
+                   "invalid; still below after, at 06f6580 and 94e1058: strict xfail held); see the plugin "
                    "README's verify table for the default config")
 def test_avpe_beats_random_over_seeds(fig7_runs):
     """Fig. 7: after the same plucks AVPE's valid set is closer to the truth than random's."""
