@@ -335,13 +335,20 @@ def main() -> int:
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="with --phases: a config override (JSON value), repeatable")
     args = parser.parse_args()
+    if args.overrides and not args.phases:
+        parser.error("--set applies only with --phases")
     if args.phases:
         import tempfile
 
         overrides = {}
         for item in args.overrides:
-            key, _, value = item.partition("=")
-            overrides[key] = json.loads(value)
+            key, sep, value = item.partition("=")
+            try:
+                overrides[key] = json.loads(value)
+            except json.JSONDecodeError:
+                parser.error(f"--set {item!r}: expected KEY=VALUE with a JSON value")
+            if not sep or not key:
+                parser.error(f"--set {item!r}: expected KEY=VALUE")
         phase_figures(Path(tempfile.mkdtemp(prefix="bench_xylophone_")) / "run", overrides)
         return 0
     raw, per_env = raw_rate()

@@ -52,6 +52,8 @@ def test_the_guard_trips_on_the_rising_force_so_an_outward_deep_pluck_stays_safe
     config = guarded_world[0]
     limit = config.max_string_force_n
     guard = config.force_guard_share * limit
+    _, free_peak = _deep(guarded_world, 0.0, -1)
+    assert free_peak > limit, free_peak  # unguarded, this pluck does overload the string
     force, peak = _deep(guarded_world, guard, -1)
     assert peak <= limit, (peak, limit)
     assert force.max() < guard + 0.05 * limit, force.max()

@@ -50,4 +50,23 @@ def test_a_direction_never_valid_gives_no_0_db_end_to_the_explored_range():
     learner.fit(records, None)
     low, high = learner.loudness_range(12)
     assert 38.0 <= low < high <= 62.0, (low, high)
-    assert learner.choose(12, low, np.random.default_rng(0)).direction == 1
+    # asked for 0 dB, only the outward prior would win: the choice never sees it
+    assert learner.choose(12, 0.0, np.random.default_rng(0)).direction == 1
+
+
+def test_a_string_never_plucked_validly_falls_back_to_a_range_without_error():
+    """A string whose plucks were all invalid in both directions: its explored range is the
+    documented fallback (30 dB without any heard loudness), not an error in the target stage."""
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+    from musician_guzheng_pr2.learner import GuzhengLearner
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import KukaPlectrum
+
+    config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",), mc_candidates=200)
+    learner = GuzhengLearner(config, GuzhengInstrument(config), KukaPlectrum(config),
+                             GuzhengPercepts(config))
+    rng = np.random.default_rng(6)
+    records = [{**_record(u, -1, config), "direction": d, "peak_force_n": 3.0}
+               for u in rng.uniform(0.0, 1.0, (20, 4)) for d in (1, -1)]
+    learner.fit(records, None)
+    assert learner.loudness_range(12) == (30.0, 30.0)

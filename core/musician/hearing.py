@@ -9,8 +9,9 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a pitch change without an attack (legato) starts a note where the new pitch's partials rise;
 * an attacked note whose own partials swelled before its onset (blown, bowed) begins where they
   did, on a 46 ms-window spectrogram (:func:`swell_start`; the 186 ms one smears onsets);
-* a legato note begins where its *own* partials (those not shared with the note it follows) rise
-  fastest, or where the level dips if it has none of its own (a note a twelfth above);
+* a legato note begins where its *own* partials (those not shared with the note it follows) were
+  last ``legato_onset_db`` below their level when its pitch is heard (else where they rose
+  fastest), or where the level dips if it has none of its own (a note a twelfth above);
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
   ringing), and such a masked note takes the pitch that rose, not pYIN's mixture; a bowed or
   blown note that swells (its fundamental rises only within ``slow_attack_s``) takes the pitch
@@ -48,7 +49,7 @@ from typing import Callable
 import numpy as np
 
 from musician.errors import AudioInputError
-from musician.types import Audio, NoteEvent, Score
+from musician.types import Audio, NoteEvent, Score, midi_to_hz
 
 log = logging.getLogger(__name__)
 
@@ -106,7 +107,7 @@ class HearingSettings:
     damped)."""
     legato_onset_db: float = 20.0
     """A legato note begins where its own partials were last this far below their level when its
-    pitch is heard (else where they rose fastest)."""
+    pitch is heard (else, if they never were, where they rose fastest)."""
     swell_s: float = 0.12
     """How far before its heard onset a note may have begun swelling (:func:`swell_start`)."""
     rise_margin_db: float = 6.0
@@ -280,7 +281,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         previous = 0
         for change in pitch_changes(loud, settle):
             if settle <= change <= stop - start - min_frames:
-                # the new note began where its own partials rose fastest, after the last note
+                # the new note began where its own partials were last legato_onset_db below, after the last note
                 lo = max(min_frames, previous + min_frames,
                          change - int(round(s.legato_backtrack_s / frame_s)))
                 previous = change
@@ -415,7 +416,7 @@ def note_loudness_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start:
     make the new one louder; at most 13 dB is taken off). Other notes still ringing at other
     pitches do not count at all, unlike the whole mixture's level."""
     S, freqs = spectrum
-    f0 = 440.0 * 2.0 ** ((pitch - 69.0) / 12.0)
+    f0 = midi_to_hz(pitch)
     power = np.zeros(S.shape[1])
     for k in range(1, n_partials + 1):
         band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
@@ -526,7 +527,7 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
     high = int(np.floor(69 + 12 * np.log2(min(s.fmax_hz, freqs[-1] / 2) / 440.0)))
     bins = {}
     for q in range(low, high + 1):  # bins of each candidate's first six partials
-        f0 = 440.0 * 2.0 ** ((q - 69) / 12.0)
+        f0 = midi_to_hz(q)
         bins[q] = [np.nonzero((freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24)))[0]
                    for k in range(1, 7) if k * f0 < freqs[-1]]
     residual, found, first = rose.copy(), [], None
@@ -565,7 +566,7 @@ def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, s
 
     if rise(median) > s.new_partial_db:  # pYIN's pitch is a new sound: keep it
         return median
-    rises = {p: rise(p) for p in candidates if s.fmin_hz <= 440.0 * 2 ** ((p - 69) / 12) <= s.fmax_hz}
+    rises = {p: rise(p) for p in candidates if s.fmin_hz <= midi_to_hz(p) <= s.fmax_hz}
     if not rises:
         return median
     best = max(rises, key=lambda p: (rises[p], -p))
@@ -627,7 +628,7 @@ def partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
     number ``first`` on (the largest bin within a quarter tone of each) in a magnitude
     spectrogram ``(S, freqs_hz)``; -120 dB where there is nothing."""
     S, freqs = spectrum
-    f0 = 440.0 * 2.0 ** ((pitch - 69.0) / 12.0)
+    f0 = midi_to_hz(pitch)
     total = np.zeros(S.shape[1])
     for k in range(first, first + n_partials):
         band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
@@ -643,7 +644,7 @@ def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other
     sounding before it): where the new note's own sound rises. None if it has none of its own."""
     if not np.isfinite(other):
         return partials_db(spectrum, pitch, n_partials)
-    f0, g0 = 440.0 * 2.0 ** ((pitch - 69.0) / 12.0), 440.0 * 2.0 ** ((other - 69.0) / 12.0)
+    f0, g0 = midi_to_hz(pitch), midi_to_hz(other)
     S, freqs = spectrum
     total, used = np.zeros(S.shape[1]), 0
     for k in range(1, 7):

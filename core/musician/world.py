@@ -82,8 +82,6 @@ class World:
         t0 = backend.time_s
         excitations: list[Excitation] = []
         sensors: dict[str, list[float]] = {}
-        sensor_names: tuple[str, ...] | None = None  # the last reading's names, and their lists'
-        appends: list[Any] = []  # append methods, in that order (one dict lookup per take)
         max_force = 0.0
         safety_bodies = instrument.safety_bodies
         next_index = 0
@@ -104,12 +102,8 @@ class World:
                     controls = actuator.controls(current[1], now - current[0], backend)
                 if controls:
                     backend.set_controls(controls)
-                reading = actuator.sense(backend)
-                if tuple(reading) != sensor_names:  # first read, or the sensors changed
-                    sensor_names = tuple(reading)
-                    appends = [sensors.setdefault(name, []).append for name in sensor_names]
-                for append, value in zip(appends, reading.values()):
-                    append(float(value))
+                for name, value in actuator.sense(backend).items():
+                    sensors.setdefault(name, []).append(float(value))
             step_physics(1)
             for excitation in listen(backend):
                 excitations.append(_shift(excitation, -t0))

@@ -618,8 +618,8 @@ class GuzhengLearner(Learner):
     def melody_candidates(self, s: int, rng: np.random.Generator
                           ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         """:meth:`_feasible` with the loudness GP's posterior std (dB) and the predicted validity
-        of each candidate; a direction with no valid pluck is kept here (the melody's surest
-        pluck weighs its validity instead)."""
+        of each candidate. A direction with no valid pluck is kept here: the melody's surest
+        pluck weighs its validity, and :meth:`plan` leaves it out of the string's range."""
         out = []
         for d in (1, -1):
             v, g = self.models[f"{s}:{d}"]
@@ -636,8 +636,9 @@ class GuzhengLearner(Learner):
     def loudness_range(self, s: int) -> tuple[float, float]:
         """The explored loudness range of string ``s``: 1st to 99th percentile of D over the safe
         plucks predicted valid with probability above ``alpha_play``."""
-        values = np.concatenate([m for _, _, m in self._feasible(s, np.random.default_rng([29, s]))])
-        if len(values) == 0:
+        means = [m for _, _, m in self._feasible(s, np.random.default_rng([29, s]))]
+        values = np.concatenate(means) if means else np.zeros(0)
+        if len(values) == 0:  # no direction with a valid pluck: the heard loudness, else 30 dB
             loud = [r["loudness"] for r in self.records if r.get("string") == s and r.get("valid", 0) > 0]
             values = np.asarray(loud if loud else [30.0], float)
         return float(np.percentile(values, 1)), float(np.percentile(values, 99))
@@ -688,7 +689,8 @@ class GuzhengLearner(Learner):
         strings = {int(n.pitch): self._string_for(int(n.pitch)) for n in notes}
         candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
                       for s in set(strings.values()) if s is not None}
-        ranges = {s: explored_range(f) or self.loudness_range(s) for s, f in candidates.items()}
+        ranges = {s: explored_range([x for x in f if self.models[f"{s}:{x[0]}"][1].n > 0])
+                  or self.loudness_range(s) for s, f in candidates.items()}  # D with data only
         weight = {s: string_weight_db(self.midi[s]) for s in candidates}  # dBA less dB
         scale = unweighted_scale(ranges, weight)  # one scale for the melody (performance.py)
         latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)

@@ -12,8 +12,9 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
   candidate valid with probability ``V`` costs ``V ((mean - psi)^2 + std^2) + (1 - V) c^2``, an
   invalid pluck (a note not sounded, or sounded on the neighbour) costing as much as a loudness
   error ``c`` (:data:`INVALID_PLUCK_COST_DB`): of two plucks near the level, the one more surely
-  valid wins. Measured on verify s5 avpe seed 1's default melody (resumed, the same noise draws):
-  melody_note_accuracy 0.72 -> 0.78, melody_dynamics_spearman 0.40 -> 0.60.
+  valid wins. Measured on verify s5 avpe seeds 1 and 2's default melody (resumed, the same noise
+  draws): melody_note_accuracy 0.72 -> 0.78 and 0.75 -> 0.94, melody_dynamics_spearman
+  0.40 -> 0.60 and 0.48 -> 0.47.
 * **One loudness scale for the whole melody.** Each note's place in the melody's dynamic range
   (dynamics.py) maps onto one scale for all the melody's strings: from the median of their
   explored ranges' low ends to the median of their high ends (5th-95th percentiles, as in V-C),
@@ -80,7 +81,9 @@ dBA. The plugin hears a string's loudness A-weighted at its fundamental (percept
 adds 7 dB more to D6 than to D4 (1175 Hz against 294 Hz); the loudness a heard melody's
 dynamics are given in (the core's attack RMS, dBFS) is not weighted. On one dBA scale, the
 melody's lower strings came out louder than the higher ones planned at the same level (verify
-s5 avpe seed 1: D4 planned 51.7 dBA heard at -12.9 dBFS, F#5 planned 57.9 dBA at -20.1)."""
+s5 avpe seed 1: D4 planned 51.7 dBA heard at -12.9 dBFS, F#5 planned 57.9 dBA at -20.1).
+Measured on the same resumed cells as the validity weighting (seeds 1 / 2): melody_note_accuracy
+0.78 -> 0.72 / 0.94 -> 1.00, melody_dynamics_spearman 0.60 -> 0.76 / 0.47 -> 0.47."""
 
 
 def string_weight_db(midi: int) -> float:

@@ -86,8 +86,8 @@ class PluckCommand:
     rho_rad: float
     """Angle of the waypoint velocity above the pluck direction."""
     guard_n: float = 0.0
-    """Force guard: once the sensed finger force exceeds this (N), extrapolated one control period
-    ahead (``GUARD_LOOKAHEAD_PERIODS``), a pluck backs off along the path
+    """Force guard: once the sensed finger force exceeds this (N), extrapolated
+    ``GUARD_LOOKAHEAD_PERIODS`` control periods ahead, a pluck backs off along the path
     it came and a damping touch halts where it is; 0 = no guard."""
     touch: bool = False
     """A damping touch instead of a pluck: the plectrum, turned with its 12 mm blade across the

@@ -273,8 +273,9 @@ class PianoHandConfig:
     pass, seeds 0-1 with even voicing: the heard velocity's error about its mean, dev melodies,
     0.68 dB instead of 1.10)."""
     timbre_level_offset_db: Annotated[float, Range(ge=-20, le=20)] = 1.0
-    """With ``intensity_reference = "timbre"`` and the loudness law: added to every heard
-    note's placed level (dB) before the law turns it into a velocity. The brightness placement
+    """With ``intensity_reference = "timbre"``: added to every heard note's placed level (dB),
+    so to its ``loudness_db`` and, with the loudness law, before the law turns it into a
+    velocity (with ``play_dynamics = "heard"`` it also raises the level played). The brightness placement
     puts a piano darker than the hand's own (the held-out renders filter at 12 dB/octave, the
     hand's voice at 6) too low: on the development melodies the heard velocities were 0.9 dB
     (about 1.3 dB of level) below the score's. Calibrated on the development set only (issue

@@ -212,9 +212,9 @@ def fit_loudness_law(data: "BabblingData", per_key: bool = False) -> LoudnessLaw
         return LoudnessLaw(float(intercept), float(slope))
     slope = float(dx @ dy) / float(dx @ dx)
     intercepts = means_y - slope * means_x
-    per_key = np.where(own, intercepts[:n], float(np.mean(intercepts[:n][own])))
-    common = float(np.mean(per_key))
-    return LoudnessLaw(common, slope, [float(v - common) for v in per_key])
+    key_intercepts = np.where(own, intercepts[:n], float(np.mean(intercepts[:n][own])))
+    common = float(np.mean(key_intercepts))
+    return LoudnessLaw(common, slope, [float(v - common) for v in key_intercepts])
 
 
 def fit_timbre_level(data: "BabblingData", mlp_brightness: bool) -> TimbreLevel:
