@@ -415,13 +415,8 @@ def note_loudness_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start:
     what they held just before the onset (a note still ringing at its pitch or partials does not
     make the new one louder; at most 13 dB is taken off). Other notes still ringing at other
     pitches do not count at all, unlike the whole mixture's level."""
-    S, freqs = spectrum
-    f0 = midi_to_hz(pitch)
-    power = np.zeros(S.shape[1])
-    for k in range(1, n_partials + 1):
-        band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
-        if band.any():
-            power += S[band].max(axis=0) ** 2
+    S = spectrum[0]
+    power = partials_power(spectrum, pitch, n_partials)
     peak = float(power[start:max(stop, start + 1)].max())
     before = float(power[max(0, start - 3):start].mean()) if start > 0 else 0.0
     added = max(peak - before, 0.05 * peak, 1e-12)
@@ -528,7 +523,7 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
     bins = {}
     for q in range(low, high + 1):  # bins of each candidate's first six partials
         f0 = midi_to_hz(q)
-        bins[q] = [np.nonzero((freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24)))[0]
+        bins[q] = [np.nonzero(quarter_tone_band(freqs, k * f0))[0]
                    for k in range(1, 7) if k * f0 < freqs[-1]]
     residual, found, first = rose.copy(), [], None
     for _ in range(max_notes):
@@ -627,14 +622,26 @@ def partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
     """Per frame, the level in dB of ``n_partials`` harmonics of a MIDI pitch from harmonic
     number ``first`` on (the largest bin within a quarter tone of each) in a magnitude
     spectrogram ``(S, freqs_hz)``; -120 dB where there is nothing."""
+    return 10.0 * np.log10(np.maximum(partials_power(spectrum, pitch, n_partials, first), 1e-12))
+
+
+def partials_power(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
+                   n_partials: int = 3, first: int = 1) -> np.ndarray:
+    """Per frame, the summed power (squared magnitude) of ``n_partials`` harmonics of a MIDI
+    pitch from harmonic ``first`` on: the largest bin of each :func:`quarter_tone_band`."""
     S, freqs = spectrum
     f0 = midi_to_hz(pitch)
     total = np.zeros(S.shape[1])
     for k in range(first, first + n_partials):
-        band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
+        band = quarter_tone_band(freqs, k * f0)
         if band.any():
             total += S[band].max(axis=0) ** 2
-    return 10.0 * np.log10(np.maximum(total, 1e-12))
+    return total
+
+
+def quarter_tone_band(freqs: np.ndarray, hz: float) -> np.ndarray:
+    """Which of ``freqs`` (Hz) lie within a quarter tone of ``hz``."""
+    return (freqs >= hz * 2 ** (-1 / 24)) & (freqs <= hz * 2 ** (1 / 24))
 
 
 def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other: float,
@@ -651,7 +658,7 @@ def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other
         j = max(1, int(round(k * f0 / g0)))
         if j <= 12 and abs(12.0 * np.log2(k * f0 / (j * g0))) < 0.5:
             continue
-        band = (freqs >= k * f0 * 2 ** (-1 / 24)) & (freqs <= k * f0 * 2 ** (1 / 24))
+        band = quarter_tone_band(freqs, k * f0)
         if not band.any():
             break
         total += S[band].max(axis=0) ** 2

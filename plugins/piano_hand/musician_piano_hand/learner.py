@@ -204,9 +204,9 @@ def fit_loudness_law(data: "BabblingData", per_key: bool = False) -> LoudnessLaw
         return LoudnessLaw(float(intercept), float(slope))
     pooled = np.where(own[keys], keys, n)  # keys with too few strikes share one intercept
     # one slope through every key's strikes about its own means, then each key's intercept
-    means_x = np.bincount(pooled, x, n + 1) / np.maximum(np.bincount(pooled, minlength=n + 1), 1)
-    means_y = (np.bincount(pooled, heard[ok], n + 1)
-               / np.maximum(np.bincount(pooled, minlength=n + 1), 1))
+    counts = np.maximum(np.bincount(pooled, minlength=n + 1), 1)
+    means_x = np.bincount(pooled, x, n + 1) / counts
+    means_y = np.bincount(pooled, heard[ok], n + 1) / counts
     dx, dy = x - means_x[pooled], heard[ok] - means_y[pooled]
     if float(dx @ dx) <= 0 or float(dx @ dy) <= 0:
         return LoudnessLaw(float(intercept), float(slope))
@@ -325,9 +325,9 @@ class PerceptModels:
         heard_velocity = law.velocity(loudness, heard_keys) if law is not None else None
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])
-        for i, (t, pn, level, midi, db) in enumerate(zip(spectra.onsets_s, notes, classes, frames,
-                                                         loudness)):
-            cls, level = int(np.argmax(pn)), int(level)
+        for i, (t, cls, level, midi, db) in enumerate(zip(spectra.onsets_s, heard_keys, classes,
+                                                          frames, loudness)):
+            cls, level = int(cls), int(level)
             pitch: int | None = self.class_pitch(cls)
             if len(midi):
                 known = [min(pitch_class_distance(m, k) for k in self.class_midi)

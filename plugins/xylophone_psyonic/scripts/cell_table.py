@@ -24,14 +24,15 @@ CELL = re.compile(r"learner=(\w+?)((?:__\w+?=[\w.,\[\]-]+?)*)__target=(\w+)__see
 
 
 def mean_ci(values: list[float]) -> str:
-    """``mean ± half-width`` of the 95 % t interval (``(n=1)`` for one value)."""
-    from scipy import stats
+    """``mean ± half-width`` of the 95 % t interval (:func:`musician.stats.mean_interval`;
+    ``(n=1)`` for one value)."""
+    from musician.stats import mean_interval
 
     v = np.asarray(values, float)
-    if len(v) < 2:
+    low, high = mean_interval(v)
+    if low is None:
         return f"{v.mean():.3g} (n=1)"
-    half = stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v))
-    return f"{v.mean():.3g} ± {half:.2g}"
+    return f"{v.mean():.3g} ± {(high - low) / 2:.2g}"
 
 
 def main(dirs: list[str]) -> int:
