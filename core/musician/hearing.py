@@ -9,11 +9,15 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a pitch change without an attack (legato) starts a note where the new pitch's partials rise;
 * an attacked note whose own partials swelled before its onset (blown, bowed) begins where they
   did, on a 46 ms-window spectrogram (:func:`swell_start`; the 186 ms one smears onsets);
-* a legato note begins where its *own* partials (those not shared with the note it follows) were
-  last ``legato_onset_db`` below their level when its pitch is heard (else where they rose
-  fastest), or where the level dips if it has none of its own (a note a twelfth above);
+* a legato note begins where its *own* partials (those not shared with the note it follows, whose
+  pitch is the one pYIN heard before the new pitch's glide) were last ``legato_onset_db`` below
+  their settled level (else where they rose fastest), or where the level dips if it has none of
+  its own (a note a twelfth above);
+* a note repeated at the same pitch begins where the level began its unbroken rise
+  (:func:`rise_start`), up to ``swell_s`` before the onset detector's backtracked onset;
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
-  ringing), and such a masked note takes the pitch that rose, not pYIN's mixture; a bowed or
+  ringing), and such a masked note takes the pitch that rose, not pYIN's mixture (unless that
+  one's fundamental did not rise and pYIN's did, :func:`pyin_pitch_rose_instead`); a bowed or
   blown note that swells (its fundamental rises only within ``slow_attack_s``) takes the pitch
   pYIN hears once it has settled; a note pYIN leaves unvoiced, lasting as long as a settled
   pitch and with harmonics, is named by the spectrum that rose;
@@ -36,7 +40,8 @@ differences mean anything.
 
 Chords are reduced to their top voice (:func:`chord_pitches`: iterative harmonic salience on the
 spectrum that rose at the onset), with a warning that gives the count. Settings were tuned on the
-development split of ``tests/fixtures/hearing``. Units: seconds, Hz, dBFS.
+development split of ``tests/fixtures/hearing`` (and, from session 7 on, on 72 more development
+melodies rendered the same way from seeds 101-104, never the test split). Units: seconds, Hz, dBFS.
 """
 
 from __future__ import annotations
@@ -61,6 +66,9 @@ fixtures of ``L - 40 log10(v / 127)`` (-17.6 dB, interquartile range -22.5 to -1
 OWN_VELOCITY_127_DBFS = -21.3
 """The same for a note's own loudness (:func:`note_loudness_db`, ``HearingSettings.own_loudness``):
 -21.3 dB, interquartile range -28.1 to -15.8, on the development fixtures."""
+
+HARMONIC_SEMITONES = frozenset({12, 19, 24, 28, 31})
+"""Partials 2 to 6 of a harmonic sound, in semitones above its fundamental (rounded)."""
 
 
 @dataclass(frozen=True)
@@ -106,8 +114,9 @@ class HearingSettings:
     older note still ringing, heard again as the louder one fades: a guzheng string nobody
     damped)."""
     legato_onset_db: float = 20.0
-    """A legato note begins where its own partials were last this far below their level when its
-    pitch is heard (else, if they never were, where they rose fastest)."""
+    """A legato note begins where its own partials were last this far below their settled level
+    (the highest within ``settle_s`` of when its pitch is heard; else, if they never were, where
+    they rose fastest)."""
     swell_s: float = 0.12
     """How far before its heard onset a note may have begun swelling (:func:`swell_start`)."""
     rise_margin_db: float = 6.0
@@ -294,8 +303,10 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                     continue
                 new_pitch = float(np.nanmedian(loud[change:change + settle]))
                 heard_before = loud[max(0, change - settle):change]
-                heard_before = heard_before[np.isfinite(heard_before)]
-                old_pitch = float(np.median(heard_before)) if len(heard_before) else np.nan
+                # (not the new pitch's glide into place: pYIN hears its first frames between the two)
+                heard_before = heard_before[np.isfinite(heard_before)
+                                            & (np.round(heard_before) != np.round(new_pitch))]
+                old_pitch = float(np.round(np.median(heard_before))) if len(heard_before) else np.nan
                 level = partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1]
                 if level[-1] - level.min() < s.legato_rise_db:
                     continue  # a note still ringing heard again as a louder one fades: not new
@@ -304,7 +315,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                     begin = start + lo - 1 + int(np.argmin(level_db[start + lo - 1:start + change + 1]))
                 else:  # where its own partials were last legato_onset_db below their level then
                     window = own[start + lo - 1:start + change + 1]
-                    below = np.nonzero(window < window[-1] - s.legato_onset_db)[0]
+                    settled = float(own[start + change:start + change + settle].max())
+                    below = np.nonzero(window < settled - s.legato_onset_db)[0]
                     begin = start + lo - 1 + (int(below[-1]) + 1 if len(below) else
                                               int(np.argmax(np.diff(window))) + 1)
                 bounds.append(begin)
@@ -371,7 +383,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             # a soft note under a louder one still ringing: pYIN hears the mixture, the
             # spectrum that rose at the onset hears the new note
             elif start > 0 and rise_db < s.masked_rise_db:
-                if chord and chord[0] not in {pitch - 12, pitch, pitch + 12}:
+                if chord and chord[0] not in {pitch - 12, pitch, pitch + 12} and \
+                        not pyin_pitch_rose_instead(spectrum, pitch, chord[0], start, top, s):
                     pitch = chord[0]
                 if rise_of(spectrum, pitch, start, top) < s.new_partial_db:
                     # unless a bowed or blown note swells there (no attack peak of its own)
@@ -395,9 +408,12 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             note_loudness_db(spectrum, pitch, start, min(stop, start + attack))
         begin = start
         if short is not None and start > 0:
+            earliest = int(np.ceil(notes[-1].onset_s / frame_s)) + min_frames if notes else 1
             begin = swell_start(short, pitch, notes[-1].pitch if notes else np.nan, start, top,
-                                int(np.ceil(notes[-1].onset_s / frame_s)) + min_frames if notes else 1,
-                                frame_s, s)
+                                earliest, frame_s, s)
+            if notes and notes[-1].pitch == pitch:  # a note repeated: where the level rose
+                begin = rise_start(level_db, start, max(earliest, start - int(round(s.swell_s / frame_s))),
+                                   loudest_db - s.floor_db)
         notes.append(NoteEvent(onset_s=begin * frame_s, pitch=pitch,
                                velocity=velocity_from_db(loud_db, calibration),
                                duration_s=(end - begin) * frame_s, loudness_db=loud_db))
@@ -461,6 +477,32 @@ def swell_start(short: tuple[np.ndarray, np.ndarray], pitch: int, previous: floa
     if len(below) and first + int(below[-1]) + 1 < start:
         return first + int(below[-1]) + 1
     return start
+
+
+def pyin_pitch_rose_instead(spectrum: tuple[np.ndarray, np.ndarray], heard: int, rose: int,
+                            start: int, top: int, s: HearingSettings) -> bool:
+    """Whether a masked note is pYIN's pitch ``heard``, not ``rose``, the pitch whose harmonics
+    rose most at onset frame ``start`` (peak ``top``): ``rose``'s fundamental did not rise
+    ``s.new_partial_db``, ``heard``'s rose more, ``heard`` is none of ``rose``'s partials 2-6,
+    and is no leak of it (within ``s.legato_range_db`` of its level). An onset heard late, when
+    the new note had begun rising, looks like this."""
+    if heard - rose in HARMONIC_SEMITONES:
+        return False
+    rise_heard, rise_rose = (rise_of(spectrum, q, start, top) for q in (heard, rose))
+    if rise_rose >= min(s.new_partial_db, rise_heard):
+        return False
+    return float(partials_db(spectrum, heard, 1)[top]) > \
+        float(partials_db(spectrum, rose, 1)[top]) - s.legato_range_db
+
+
+def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
+    """The frame, at most back to ``earliest``, from which the level (dB per frame) rose without
+    pause to onset frame ``start``, from above ``floor_db`` (not from silence): a slow attack's
+    beginning, which the onset detector's backtracking (``backtrack_s``) stops short of."""
+    begin = start
+    while begin - 1 >= earliest and floor_db < level_db[begin - 1] < level_db[begin]:
+        begin -= 1
+    return begin
 
 
 def rise_of(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int, top: int) -> float:
@@ -537,8 +579,7 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
         found.append(q)
         for b in bins[q]:
             residual[b] = 0.0
-    harmonics = {12, 19, 24, 28, 31}  # partials 2 to 6, in semitones
-    return [q for q in found if not any(q - f in harmonics for f in found)]
+    return [q for q in found if not any(q - f in HARMONIC_SEMITONES for f in found)]
 
 
 def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, start: int,
