@@ -18,9 +18,10 @@ INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
 F1_BELOW_TARGET = {"flute", "violin"}
-"""Instruments whose test-split F1 is still below 0.95 (measured: violin 0.870, flute 0.894; violin
-0.844 before session 7's masked-note and onset rules (tuned on development melodies only), both
-0.800 and 0.766 before a swelling note's onset was taken from a short-window spectrogram; koto
+"""Instruments whose test-split F1 is still below 0.95 (measured: violin 0.913, flute 0.894; violin
+0.844 before session 7's masked-note, onset and partial-swell rules (tuned on development melodies
+only; flute's development F1 went 0.933 -> 0.968 on 72 more development melodies, its test F1 did
+not move), both 0.800 and 0.766 before a swelling note's onset was taken from a short-window spectrogram; koto
 0.936 -> 0.958 with the spectral naming of notes pYIN leaves unvoiced; the hearing issue stays
 open until they reach it)."""
 

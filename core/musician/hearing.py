@@ -22,7 +22,8 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   pYIN hears once it has settled; a note pYIN leaves unvoiced, lasting as long as a settled
   pitch and with harmonics, is named by the spectrum that rose;
 * a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
-  with no new attack between them are joined;
+  with no new attack between them are joined, and so is a segment in which pYIN still hears the
+  last note and all that rose are that note's partials 2-6 (a blown note's timbre swelling);
 * what a robot's recording holds besides its notes is not a note (issue 13): a knock of the room
   (a sound dying far faster than the recording's other sounds, without harmonics), an attack
   that added nothing at the pitch heard (a knock over a string still ringing), and a note still
@@ -318,7 +319,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                     settled = float(own[start + change:start + change + settle].max())
                     below = np.nonzero(window < settled - s.legato_onset_db)[0]
                     begin = start + lo - 1 + (int(below[-1]) + 1 if len(below) else
-                                              int(np.argmax(np.diff(window))) + 1)
+                                              len(window) - 1 - int(np.argmin(window[::-1])))
                 bounds.append(begin)
                 legato[begin] = (semitone_that_rose(spectrum, new_pitch, begin, start + change, s),
                                  start + change)
@@ -373,8 +374,18 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             if spectrum is not None and start > 0:
                 pitch = newest_pitch(spectrum, pitches, start, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
+        chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
+        if (not unvoiced and notes and pitch - notes[-1].pitch in HARMONIC_SEMITONES
+                and int(np.round(np.median(pitches))) == notes[-1].pitch
+                and rise_db < s.rejoin_rise_db
+                and all(q - notes[-1].pitch in HARMONIC_SEMITONES | {0} for q in chord)
+                and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
+            # the last note's own partial swelling (pYIN still hears that note): it goes on
+            last = notes.pop()
+            notes.append(NoteEvent(last.onset_s, last.pitch, last.velocity,
+                                   end * frame_s - last.onset_s, None, last.loudness_db))
+            continue
         if spectrum is not None:
-            chord = chord_pitches(spectrum, start, top, s)
             # a chord, whose notes pYIN did not hear (it hears their common subharmonic):
             # keep its top voice
             if len(chord) > 1 and not {pitch - 12, pitch, pitch + 12} & set(chord):
