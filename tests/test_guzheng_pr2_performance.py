@@ -47,10 +47,10 @@ def test_the_melody_scale_is_unweighted_so_a_low_string_is_not_played_louder():
 
 def test_the_melody_plays_on_one_loudness_scale_for_its_strings():
     scale = common_range([(30.0, 50.0), (36.0, 56.0), (40.0, 52.0)])
-    assert scale == (36.0, 52.0)
+    assert scale == (30.0, 56.0)  # the whole span the melody's strings have
     assert common_range([]) is None
-    assert level_on_string(0.5, scale, (30.0, 50.0)) == 44.0  # the same level on every string
-    assert level_on_string(0.5, scale, (40.0, 60.0)) == 44.0
+    assert level_on_string(0.5, scale, (30.0, 50.0)) == 43.0  # the same level on every string
+    assert level_on_string(0.5, scale, (40.0, 60.0)) == 43.0
     assert level_on_string(0.0, scale, (40.0, 60.0)) == 40.0  # clipped to what the string has
     assert level_on_string(1.0, scale, (30.0, 50.0)) == 50.0
     assert touch_start_s(1.0, 1.5, 0.2) == 1.5 - 0.02 - 0.2  # as late as it fits

@@ -16,9 +16,9 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
   draws): melody_note_accuracy 0.72 -> 0.78 and 0.75 -> 0.94, melody_dynamics_spearman
   0.40 -> 0.60 and 0.48 -> 0.47.
 * **One loudness scale for the whole melody.** Each note's place in the melody's dynamic range
-  (dynamics.py) maps onto one scale for all the melody's strings: from the median of their
-  explored ranges' low ends to the median of their high ends (5th-95th percentiles, as in V-C),
-  clipped to the string's own range; laid out in unweighted dB (:data:`UNWEIGHTED_SCALE`), each
+  (dynamics.py) maps onto one scale for all the melody's strings: from the lowest of their
+  explored ranges' low ends to the highest of their high ends (5th-95th percentiles, as in V-C;
+  :func:`common_range`), clipped to the string's own range; laid out in unweighted dB (:data:`UNWEIGHTED_SCALE`), each
   string's range less the A-weighting of its fundamental, as the heard dynamics are unweighted.
   With per-string ranges the same place is a different level on each string, and the played loudness no longer ranks like the heard one across strings; the
   strings' *overlap* was tried first and is too narrow (about 10 dB on the piano melody's
@@ -67,11 +67,20 @@ def explored_range(feasible: Feasible) -> tuple[float, float] | None:
 
 
 def common_range(ranges: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
-    """One loudness scale for strings of these ranges (dB): the median low end to the median high
-    end; None without ranges."""
+    """One loudness scale for strings of these ranges (dB): from the lowest low end to the highest
+    high end (each note is then clipped to its own string's range); None without ranges.
+
+    The median low end to the median high end (session 6) left the played notes a narrow span:
+    the core heard them over 8-17 dB (10.7 dB on average) against the targets' 31-36 dB. Measured
+    on two development melodies rendered for it (FluidSynth, not the reported fixtures) played
+    by verify s6 avpe cells 1 and 3, two noise draws each, the same draws for both scales: the
+    heard span 10.7 -> 13.9 dB on average, melody_dynamics_spearman 0.655 -> 0.707 (per take
+    0.643/0.468/0.713/0.797 -> 0.864/0.707/0.462/0.794), melody_note_accuracy 0.848 -> 0.825:
+    within the draw-to-draw noise of one take (about +-0.15), so it is the wider span, not a
+    measured gain in rank, that decided."""
     if not ranges:
         return None
-    return float(np.median([r[0] for r in ranges])), float(np.median([r[1] for r in ranges]))
+    return float(min(r[0] for r in ranges)), float(max(r[1] for r in ranges))
 
 
 UNWEIGHTED_SCALE = True
