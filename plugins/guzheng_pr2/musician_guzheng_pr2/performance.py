@@ -71,13 +71,12 @@ def common_range(ranges: Sequence[tuple[float, float]]) -> tuple[float, float] |
     high end (each note is then clipped to its own string's range); None without ranges.
 
     The median low end to the median high end (session 6) left the played notes a narrow span:
-    the core heard them over 8-17 dB (10.7 dB on average) against the targets' 31-36 dB. Measured
+    the core heard them over 8-17 dB (9.9 dB on average) against the targets' 31-36 dB. Measured
     on two development melodies rendered for it (FluidSynth, not the reported fixtures) played
-    by verify s6 avpe cells 1 and 3, two noise draws each, the same draws for both scales: the
-    heard span 10.7 -> 13.9 dB on average, melody_dynamics_spearman 0.655 -> 0.707 (per take
-    0.643/0.468/0.713/0.797 -> 0.864/0.707/0.462/0.794), melody_note_accuracy 0.848 -> 0.825:
-    within the draw-to-draw noise of one take (about +-0.15), so it is the wider span, not a
-    measured gain in rank, that decided."""
+    by verify s6 avpe cells 1 and 3, four noise draws each, the same draws for both scales (8
+    takes): heard span 9.9 -> 14.2 dB on average, melody_dynamics_spearman 0.640 -> 0.726 (better
+    on 5 takes of 8; one take moves by about +-0.15 between draws), melody_note_accuracy
+    0.804 -> 0.801."""
     if not ranges:
         return None
     return float(min(r[0] for r in ranges)), float(max(r[1] for r in ranges))
