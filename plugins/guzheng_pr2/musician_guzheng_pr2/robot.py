@@ -14,10 +14,16 @@
 * Imprecision: the arm really goes to the commanded path plus a direction-dependent backlash
   (across the strings, 5.5 mm, and vertically), a reach-dependent shoulder sag, constant joint
   encoder offsets (several mm, varying with the configuration) and a per-pluck jitter of about
-  1 mm; its joint sensors report the commanded joint path (the error is behind the sensors), and
-  their time stamps against the pressure sensor scatter by a few ms per pluck.
-* Sensors at 100 Hz: the fingertip pressure (BioTac-like, from the finger spring force), the
-  seven sensed joint angles, and the sensor clock, which drifts slowly against the audio clock.
+  1 mm; under the pluck's load its links yield behind the encoders (``link_compliance_rad_per_nm``:
+  ``J^T F`` times it per joint: 2.4 mm at 7 N on F#4, more at a long reach); its joint
+  sensors report the commanded joint path (the error is behind the sensors), and their time
+  stamps against the pressure sensor scatter by a few ms per pluck.
+* Guarded transit: the transit to the start pose is kinematic, but a guarded command whose start
+  pose lies in a string is felt on arrival; the arm stops above it and the pluck is not played.
+* Sensors at 100 Hz: the fingertip pressure (BioTac-like: the load on the plectrum, from the
+  finger springs across the string and along the tool axis and, along the blade's width where
+  the finger has no spring, from the contact itself), the seven sensed joint angles, and the
+  sensor clock, which drifts slowly against the audio clock.
 """
 
 from __future__ import annotations
@@ -53,6 +59,11 @@ later, so a guard on the force now lets it rise one more period (about 0.7 N on 
 after the trip. Replaying verify s5's one violation (seed 2, geometry pluck 198, B3 outwards
 pressing A3) gives 9.31 N true contact force with it and 10.03 N without; a deep outward pluck
 whose overload the finger does not sense (tests/test_guzheng_pr2_guard.py) 8.35 N against 14.89 N."""
+ARRIVAL_LIFT_M = 0.02
+"""A guarded transit that meets a string before its start pose stops this far above the start
+pose (m; the path's own clearance is 7 mm) and the pluck is not played."""
+PLECTRUM_LINK = 9
+"""PyBullet link index of the plectrum blade (7 arm links, the tool base, the finger)."""
 FLEX_STIFFNESS = (600.0, 700.0)
 """Finger spring stiffness across the string and along the tool axis, N/m."""
 FLEX_MASS_KG = 0.05
@@ -401,7 +412,18 @@ class KukaPlectrum(Actuator):
             p.resetJointState(uid, i, float(q), 0.0, physicsClientId=client)
         for j in (8, 9):
             p.resetJointState(uid, j, 0.0, 0.0, physicsClientId=client)
-        self._plan = {"key": np.asarray(command, float).tobytes(), "times": times, "q": q_phys_a,
+        blocked = cmd.guard_n > 0 and self._arrives_in_contact(client, uid)
+        if blocked:  # the guarded transit stopped on the string above the start pose: no pluck
+            seed = q_phys_a[0] - self.encoder_offset_rad()
+            for _ in range(4):
+                seed = self._ik(client, uid, tips[0] + error + jitter + ARRIVAL_LIFT_M * np.array([0.0, 0.0, 1.0]),
+                                rot, seed, quat)
+            q_phys_a = np.tile(seed + self.encoder_offset_rad(), (len(times), 1))
+            for i, q in enumerate(q_phys_a[0]):
+                p.resetJointState(uid, i, float(q), 0.0, physicsClientId=client)
+        self._plan = {"blocked": blocked, "key": np.asarray(command, float).tobytes(), "times": times, "q": q_phys_a,
+                      "rot": rot, "compliance": self._joint_compliance(client, uid, q_phys_a[0]),
+                      "load": np.zeros(3), "yield": np.zeros(7),
                       "offset": q_phys_a - q_nom_a, "duration": duration, "guard": cmd.guard_n,
                       "touch": cmd.touch, "halt": None, "halt_at": None, "t": 0.0,
                       "elapsed": 0.0}
@@ -430,9 +452,11 @@ class KukaPlectrum(Actuator):
             t = max(0.0, plan["halt"] - BACKOFF_RATE * (elapsed_s - plan["halt_at"]))
             step = -0.005 if t > 0.0 else 0.0
         plan["t"] = t
-        q = interp_rows(t, plan["times"], plan["q"])
+        # the links yield under the load on the plectrum (behind the encoders, unsensed)
+        plan["yield"] = plan["compliance"] @ plan["load"]
+        q = interp_rows(t, plan["times"], plan["q"]) + plan["yield"]
         t2 = float(np.clip(t + step, 0.0, plan["duration"]))
-        q2 = interp_rows(t2, plan["times"], plan["q"])
+        q2 = interp_rows(t2, plan["times"], plan["q"]) + plan["yield"]
         qd = (q2 - q) / abs(step) * (BACKOFF_RATE if step < 0 else 1.0) if t2 != t else np.zeros(7)
         # Position servo with velocity feed-forward on the engine itself (the backend's position
         # motors use PyBullet's default gains, which lag a fast pluck by about 20 ms).
@@ -460,13 +484,65 @@ class KukaPlectrum(Actuator):
         t = float(np.clip(elapsed_s, 0.0, plan["duration"]))
         return interp_rows(t, plan["times"], plan["offset"])
 
+    def _arrives_in_contact(self, client: int, uid: int) -> bool:
+        """Whether the plectrum, placed at a pluck's start pose, overlaps a string: the transit
+        (kinematic here) comes down to the start pose from above with the force guard on, so a
+        real arm would have felt the string on the way and stopped. The start pose lies 6 mm
+        beside and 7 mm above the robot's model of the string; only a badly wrong model (dev
+        seed 10's F#5: 4 mm into the string, 16 N that the finger barely sensed) puts it there."""
+        import pybullet as p
+
+        p.performCollisionDetection(physicsClientId=client)
+        return any(pt[8] < 0.0 for pt in p.getContactPoints(bodyA=uid, linkIndexA=PLECTRUM_LINK,
+                                                             physicsClientId=client))
+
+    def _joint_compliance(self, client: int, uid: int, q: np.ndarray) -> np.ndarray:
+        """The arm's link compliance at joint angles ``q`` (rad): a 7 x 3 map from a load on the
+        plectrum (N, world frame) to how far each joint yields (rad), ``J^T F / k`` with the
+        joint stiffness ``k`` of ``link_compliance_rad_per_nm`` and ``J`` the plectrum's position
+        Jacobian. The tip moves by ``J J^T F / k``: across the strings and vertically, more at
+        a long reach and for a deep pluck's load."""
+        import pybullet as p
+
+        c = float(self.config.link_compliance_rad_per_nm)
+        if c <= 0.0:
+            return np.zeros((7, 3))
+        for i, qi in enumerate(q):
+            p.resetJointState(uid, i, float(qi), physicsClientId=client)
+        joints = [float(x) for x in q] + [0.0, 0.0]
+        jac, _ = p.calculateJacobian(uid, PLECTRUM_LINK, [0.0, 0.0, 0.0], joints, [0.0] * 9,
+                                     [0.0] * 9, physicsClientId=client)
+        return c * np.asarray(jac, float)[:, :7].T
+
+    def _load_along_blade_n(self, backend: PhysicsBackend, axis: np.ndarray) -> float:
+        """The contact load on the plectrum along the blade's width ``axis`` (N): the finger has
+        no spring there, so the arm takes it rigidly; the fingertip's tactile sensor (a BioTac
+        gripping the plectrum senses shear as well as pressure) feels it all the same. Without it
+        a plectrum pressed end-on against a string (dev seed 10, F#5: 16 N) senses 3 N."""
+        import pybullet as p
+
+        client = backend.native
+        uid = self._uid[client]
+        total = np.zeros(3)
+        for pt in p.getContactPoints(bodyA=uid, linkIndexA=PLECTRUM_LINK, physicsClientId=client):
+            # normal on B points towards A (the plectrum): the force on A
+            total += pt[9] * np.asarray(pt[7]) + pt[10] * np.asarray(pt[11]) + pt[12] * np.asarray(pt[13])
+        for pt in p.getContactPoints(bodyB=uid, linkIndexB=PLECTRUM_LINK, physicsClientId=client):
+            total -= pt[9] * np.asarray(pt[7]) + pt[10] * np.asarray(pt[11]) + pt[12] * np.asarray(pt[13])
+        return float(np.dot(total, axis))
+
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
-        """Pressure (1 + finger spring force in N, plus noise), sensed joints, sensor clock (s)."""
+        """Pressure (1 + the load on the plectrum in N, plus noise), sensed joints (the link
+        compliance's yield is behind them), sensor clock (s)."""
         state = backend.joint_state(ARM_JOINTS + FLEX_JOINTS)
         fy = FLEX_STIFFNESS[0] * state.positions[7]
         fz = FLEX_STIFFNESS[1] * state.positions[8]
-        pressure = 1.0 + float(np.hypot(fy, fz)) + 0.01 * float(self._rng.standard_normal())
         plan = self._plan
+        fx = 0.0
+        if plan is not None:
+            fx = self._load_along_blade_n(backend, plan["rot"][:, 0])
+            plan["load"] = plan["rot"] @ np.array([fx, fy, fz])
+        pressure = 1.0 + float(np.sqrt(fx * fx + fy * fy + fz * fz)) + 0.01 * float(self._rng.standard_normal())
         if plan is not None and plan["guard"] > 0 and plan["halt"] is None:
             force = pressure - 1.0
             rise = max(0.0, force - plan.get("force", force))
@@ -479,7 +555,7 @@ class KukaPlectrum(Actuator):
         for i in range(7):
             # the joint readings lag (or lead) the pressure reading by this pluck's stamp error
             q = state.positions[i] - self._stamp_error_s * state.velocities[i]
-            out[f"q{i}"] = float(q - offset[i])
+            out[f"q{i}"] = float(q - offset[i] - (plan["yield"][i] if plan is not None else 0.0))
         drift = -0.004 - self.config.clock_drift_s * 0.5 * (1.0 + np.sin(2 * np.pi * self._clock_s / 300.0))
         out["clock_s"] = elapsed + drift + self._stamp_error_s
         self._clock_s += self.control_period_s

@@ -1,0 +1,91 @@
+"""guzheng_pr2's arm under the pluck's load: its links yield behind the encoders (an unsensed error
+that grows with the load), and a guarded transit that meets a string before the start pose stops
+there instead of pressing the plectrum into it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import one_string_guzheng_world
+
+STRING = 12
+"""F#4, the one explored string of the small world."""
+
+
+@pytest.fixture(scope="module")
+def plucking_world():
+    config, world, truth = one_string_guzheng_world()
+    yield config, world, truth
+    world.close()
+
+
+def _unsensed_error_mm(world, cmd, at_s: float) -> tuple[float, np.ndarray]:
+    """``(sensed force N, true minus sensed plectrum position mm)`` at ``at_s`` into the pluck:
+    the true tip less the finger springs' deflection, against the robot's own kinematics of its
+    sensed joint angles."""
+    from musician_guzheng_pr2.robot import FLEX_JOINTS, Kinematics, tool_orientation
+
+    actuator = world.actuator
+    world.reset(seed=7)
+    take = world.perform([(0.0, cmd)], duration_s=at_s)
+    q = np.array([take.sensors[f"q{i}"][-1] for i in range(7)])
+    rot = tool_orientation(actuator.string_frame(STRING)[2])
+    flex = np.asarray(world.backend.joint_state(FLEX_JOINTS).positions, float)
+    kin = Kinematics(actuator)
+    try:
+        error = world.backend.body_position("plectrum") - rot @ np.array([0.0, *flex]) - kin.tip_m(q)
+    finally:
+        kin.close()
+    return float(take.sensors["pressure"][-1] - 1.0), 1000.0 * error
+
+
+def test_the_arm_yields_under_the_pluck_load_and_its_sensors_do_not_see_it(plucking_world):
+    """Pressing the string at about 7 N moves the plectrum about 2 mm away from where a rigid arm
+    would hold it for the same sensed joint angles (measured 2.4 mm); before the plectrum touches
+    the string the two arms agree within 0.1 mm (the rest of the unsensed error, backlash, sag
+    and encoder offsets, is the same for both)."""
+    from musician_guzheng_pr2.robot import PluckCommand
+
+    config, world, _ = plucking_world
+    cmd = PluckCommand(STRING, 1, 0.5, 0.02, -0.002, 0.3, 0.0).array()
+    errors = {}
+    try:
+        for compliance in (0.0, config.link_compliance_rad_per_nm):
+            world.actuator.config = dataclasses.replace(config, link_compliance_rad_per_nm=compliance)
+            _, unloaded = _unsensed_error_mm(world, cmd, 0.15)
+            force, loaded = _unsensed_error_mm(world, cmd, 0.4)
+            assert force > 5.0, force
+            errors[compliance] = (unloaded, loaded)
+    finally:
+        world.actuator.config = config
+    rigid, compliant = errors[0.0], errors[config.link_compliance_rad_per_nm]
+    assert np.linalg.norm(compliant[0] - rigid[0]) < 0.1, errors
+    assert np.linalg.norm(compliant[1] - rigid[1]) > 1.5, errors
+
+
+def test_a_start_pose_inside_a_string_is_felt_on_arrival_and_not_plucked(plucking_world):
+    """A belief of the string so wrong that the start pose lies in the string (dev seed 10's F#5
+    pressed 16 N that way while the finger sensed 3 N): the guarded transit stops above, nothing
+    is touched or sounded; unguarded, the same pluck presses the string beyond the guard."""
+    from musician_guzheng_pr2.robot import PluckCommand
+
+    config, world, truth = plucking_world
+    actuator = world.actuator
+    head, u, n, w, length = actuator.string_frame(STRING)
+    guard = config.force_guard_share * config.max_string_force_n
+    shift = 0.006 * n - 0.007 * w  # the path's start pose, 6 mm beside and 7 mm above, on the string
+    actuator.set_string(STRING, head + shift, head + length * u + shift)
+    peaks = {}
+    try:
+        for guard_n in (0.0, guard):
+            cmd = PluckCommand(STRING, 1, 0.5, 0.01, 0.0, 0.3, guard_n).array()
+            world.reset(seed=7)
+            world.perform([(0.0, cmd)], duration_s=actuator.command_duration_s(cmd) + 0.2)
+            peaks[guard_n] = (truth.last.max_contact_force_n, len(truth.last.excitations))
+    finally:
+        actuator.set_string(STRING, head, head + length * u)
+    assert peaks[0.0][0] > guard, peaks
+    assert peaks[guard] == (0.0, 0), peaks
