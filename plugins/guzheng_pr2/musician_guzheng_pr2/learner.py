@@ -108,10 +108,22 @@ def length_scales(config: GuzhengConfig) -> np.ndarray:
                      config.length_scale_rho])
 
 
+VALIDITY_SIGNAL_VAR = 0.25
+"""Prior variance of V's latent function over the +-1 labels (s6: 1.0). Chosen on development
+seed 10 only, never on a verify seed, by refitting V from a run's own records (the Fig. 7
+predictions at 70 plucks, same plucks, truth grid of the evaluator), then confirmed on a second
+dev-seed-10 run with the link compliance: AVPE's ``iou_at_70`` 0.473 -> 0.578 and 0.586 ->
+0.704, its run's own random stage 0.451 -> 0.451 and 0.604 -> 0.612, margin over the trivial
+predictors +0.015 -> +0.120 and +0.109 -> +0.227. V changes AVPE's choices too (alpha_explore), so
+a run's figures differ from this refit."""
+VALIDITY_NOISE_VAR = 0.5
+"""Label noise variance of V (unchanged)."""
+
+
 def new_gps(config: GuzhengConfig) -> tuple[ValidityGP, LoudnessGP]:
     """An empty validity GP V and loudness GP D with the configured length scales."""
     scales = length_scales(config)
-    return ValidityGP(scales, 1.0, 0.5), LoudnessGP(scales, 1.0, 0.05)
+    return ValidityGP(scales, VALIDITY_SIGNAL_VAR, VALIDITY_NOISE_VAR), LoudnessGP(scales, 1.0, 0.05)
 
 
 def validity_label(config: GuzhengConfig, r: dict) -> float:
