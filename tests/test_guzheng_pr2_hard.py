@@ -131,12 +131,10 @@ def test_avpe_stays_safe_where_random_plucks_do_not(fig7_runs):
         assert 0.2 <= m["true_valid_fraction"] <= 0.75, m
 
 
-@pytest.mark.xfail(strict=True, reason="measured: AVPE's IoU after 40 plucks is below random's on "
-                   "this config (mean 0.431 against 0.472 over seeds 0-2 before overloads counted "
-                   "invalid; still below after, at 06f6580 and 94e1058: strict xfail held); see the plugin "
-                   "README's verify table for the default config")
 def test_avpe_beats_random_over_seeds(fig7_runs):
-    """Fig. 7: after the same plucks AVPE's valid set is closer to the truth than random's."""
+    """Fig. 7: after the same plucks AVPE's valid set is closer to the truth than random's. This was
+    a strict xfail up to session 6 (mean 0.431 against 0.472 over seeds 0-2); it passes at 8391712
+    (the link compliance, and V's latent prior variance 0.25: learner.VALIDITY_SIGNAL_VAR)."""
     avpe = [m["iou_final"] for m in fig7_runs]
     random = [m["iou_final_random"] for m in fig7_runs]
     assert np.mean(avpe) > np.mean(random), (avpe, random)
