@@ -25,6 +25,7 @@ for a non-finite observation or reward); PPO never sees a NaN.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +43,14 @@ DATA_DIR = Path(__file__).parent / "data"
 THUMB_ID = "musician/XylophoneThumb-v0"
 THUMB_WRIST_ID = "musician/XylophoneThumbWrist-v0"
 DEFAULT_TARGETS = {"thumb": "amp043_05.wav", "thumb_wrist": "amp06_013.wav"}
+
+
+@lru_cache(maxsize=8)
+def hann(n: int) -> np.ndarray:
+    """``np.hanning(n)``, computed once per length (read-only)."""
+    window = np.hanning(n)
+    window.flags.writeable = False
+    return window
 
 
 def read_reference(target: Any, sample_rate: int) -> np.ndarray:
@@ -180,37 +189,46 @@ class XylophoneEnv(gym.Env):
                  "timestep")
 
     def _simulate_period(self) -> np.ndarray:
-        """One control period of physics; returns its audio."""
-        backend, tracker = self.backend, self.instrument.tracker
+        """One control period of physics; returns its audio.
+
+        Written for speed (it runs 60 times an episode, 20 physics steps each): the servo
+        commands due in the period are applied at their physics step, the contact tracker runs
+        after every step, and the per-step work is bound to locals."""
+        backend, tracker, actuator = self.backend, self.instrument.tracker, self.actuator
         _, data = backend.native
+        step, update = backend.step, tracker.update
+        pending, origin = self._pending, self._t0
         impacts: list = []
         rests: list = []
         t0 = backend.time_s
-        q0, w0 = self.actuator.joint_angles(backend)
+        q0, w0 = actuator.joint_angles(backend)
+        physics_step = self._physics_step
         for _ in range(self.config.steps_per_control):
-            while self._pending and self._pending[0][0] <= self._physics_step:
-                self.actuator.apply_move(backend, self._pending.pop(0)[1])
-            backend.step(1)
-            self._physics_step += 1
-            new_impacts, new_rests = tracker.update(data, backend.time_s - self._t0)
+            while pending and pending[0][0] <= physics_step:
+                actuator.apply_move(backend, pending.pop(0)[1])
+            step(1)
+            physics_step += 1
+            new_impacts, new_rests = update(data, float(data.time) - origin)
             if new_impacts:
-                self.actuator.slip(backend, len(new_impacts))
-            impacts += new_impacts
-            rests += new_rests
+                actuator.slip(backend, len(new_impacts))
+                impacts += new_impacts
+            if new_rests:
+                rests += new_rests
             if data.ncon:
                 self._max_force = max(self._max_force, backend.max_contact_force_n())
-        end_s = backend.time_s - self._t0
+        self._physics_step = physics_step
+        end_s = backend.time_s - origin
         if not self.audio_reward:
             return np.zeros(0)
         segment = self.synth.advance(end_s, impacts, rests)
-        a = int(round((t0 - self._t0) * self.sample_rate))
+        a = int(round((t0 - origin) * self.sample_rate))
         b = min(self.n_samples, a + len(segment))
         self._audio[a:b] = segment[:b - a]
-        q1, w1 = self.actuator.joint_angles(backend)
+        q1, w1 = actuator.joint_angles(backend)
         moved_deg = np.rad2deg(max(abs(q1 - q0), abs(w1 - w0)))
         if moved_deg > self.config.servo_noise_move_deg:  # the servos are heard while they drive
             burst = noise(self._sim_rng, b - a, self.config.servo_noise_db)
-            self._noise[a:b] += burst * np.hanning(b - a)  # a motor winds up and down
+            self._noise[a:b] += burst * hann(b - a)  # a motor winds up and down
         return self._audio[a:b] + self._noise[a:b]
 
     # -- gymnasium API -------------------------------------------------------------------------

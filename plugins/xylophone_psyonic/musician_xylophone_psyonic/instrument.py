@@ -116,7 +116,8 @@ class ContactTracker:
         """Forget contacts (after a reset)."""
         self._in_contact: int | None = None
         self._contact_start_s = 0.0
-        self._prev_head = None
+        self._prev_head: float | None = None
+        """Height (m) of the mallet head after the previous physics step."""
         self._prev_time_s = 0.0
         self.max_force_n = 0.0
         self.impacts: list[tuple[float, int, float]] = []
@@ -140,13 +141,16 @@ class ContactTracker:
     def update(self, data: Any, time_s: float) -> tuple[list[tuple[float, int, float]], list[tuple[int, float, float]]]:
         """Call after each physics step with the take's time; returns the new impacts and the
         rest intervals (``end_s`` = now for an ongoing rest) of this step."""
-        head = data.site_xpos[self._head_site]
+        head_z = float(data.site_xpos[self._head_site, 2])
         new_impacts: list[tuple[float, int, float]] = []
         new_rests: list[tuple[int, float, float]] = []
         touching = self.touching(data) if data.ncon else None
+        if touching is None and self._in_contact is None:  # in the air: the common case
+            self._prev_head = head_z
+            return new_impacts, new_rests
         if touching is not None and self._in_contact is None:
             if self._prev_head is not None:
-                speed = -(head[2] - self._prev_head[2]) / max(self._dt, 1e-9)
+                speed = -(head_z - self._prev_head) / max(self._dt, 1e-9)
             else:
                 speed = 0.0
             self._in_contact = touching
@@ -165,7 +169,7 @@ class ContactTracker:
             rest_start = self._contact_start_s + self.config.rest_after_s
             if time_s > rest_start:
                 new_rests.append((self._in_contact, max(rest_start, time_s - self._dt), time_s))
-        self._prev_head = head.copy()
+        self._prev_head = head_z
         return new_impacts, new_rests
 
     def open_rest(self, time_s: float) -> list[tuple[int, float, float]]:

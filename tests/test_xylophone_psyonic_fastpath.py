@@ -1,0 +1,124 @@
+"""The xylophone's fast paths (issue 16, speed) give exactly what the plain code gives.
+
+Each test runs the plugin's code next to a plain re-statement of the same step (written here,
+the way the code read before it was made fast) and asserts equality to the bit: a speed-up
+that changed one sample of audio, one reward or one sampled action would change the results of
+every seeded run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from musician_xylophone_psyonic.env import XylophoneEnv
+
+
+class PlainContactTracker:
+    """The contact tracker's update as first written: the head position copied every step."""
+
+    def __init__(self, tracker) -> None:
+        self.t = tracker
+        self.prev = None
+
+    def update(self, data, time_s):
+        t = self.t
+        head = data.site_xpos[t._head_site]
+        new_impacts, new_rests = [], []
+        touching = t.touching(data) if data.ncon else None
+        if touching is not None and t._in_contact is None:
+            speed = -(head[2] - self.prev[2]) / max(t._dt, 1e-9) if self.prev is not None else 0.0
+            t._in_contact = touching
+            t._contact_start_s = time_s - t._dt
+            if speed >= t.config.min_impact_speed_m_s:
+                impact = (t._contact_start_s, touching, float(speed))
+                t.impacts.append(impact)
+                new_impacts.append(impact)
+        elif touching is None and t._in_contact is not None:
+            t.contact_durations_s.append(time_s - t._contact_start_s)
+            rest_start = t._contact_start_s + t.config.rest_after_s
+            if time_s > rest_start:
+                t.rests.append((t._in_contact, rest_start, time_s))
+            t._in_contact = None
+        if t._in_contact is not None:
+            rest_start = t._contact_start_s + t.config.rest_after_s
+            if time_s > rest_start:
+                new_rests.append((t._in_contact, max(rest_start, time_s - t._dt), time_s))
+        self.prev = head.copy()
+        return new_impacts, new_rests
+
+
+class PlainEnv(XylophoneEnv):
+    """The environment with the control period simulated the plain way."""
+
+    def reset(self, **kwargs):
+        out = super().reset(**kwargs)
+        self._plain_tracker = PlainContactTracker(self.instrument.tracker)
+        return out
+
+    def _simulate_period(self) -> np.ndarray:
+        backend = self.backend
+        _, data = backend.native
+        impacts, rests = [], []
+        t0 = backend.time_s
+        q0, w0 = self.actuator.joint_angles(backend)
+        for _ in range(self.config.steps_per_control):
+            while self._pending and self._pending[0][0] <= self._physics_step:
+                self.actuator.apply_move(backend, self._pending.pop(0)[1])
+            backend.step(1)
+            self._physics_step += 1
+            new_impacts, new_rests = self._plain_tracker.update(data, backend.time_s - self._t0)
+            if new_impacts:
+                self.actuator.slip(backend, len(new_impacts))
+            impacts += new_impacts
+            rests += new_rests
+            if data.ncon:
+                self._max_force = max(self._max_force, backend.max_contact_force_n())
+        end_s = backend.time_s - self._t0
+        segment = self.synth.advance(end_s, impacts, rests)
+        a = int(round((t0 - self._t0) * self.sample_rate))
+        b = min(self.n_samples, a + len(segment))
+        self._audio[a:b] = segment[:b - a]
+        q1, w1 = self.actuator.joint_angles(backend)
+        if np.rad2deg(max(abs(q1 - q0), abs(w1 - w0))) > self.config.servo_noise_move_deg:
+            from musician_xylophone_psyonic.audio import noise
+
+            burst = noise(self._sim_rng, b - a, self.config.servo_noise_db)
+            self._noise[a:b] += burst * np.hanning(b - a)
+        return self._audio[a:b] + self._noise[a:b]
+
+
+def episode(env, seed: int, actions) -> dict:
+    """Observations, rewards, the last info and the audio of one episode."""
+    obs, _ = env.reset(seed=seed)
+    observations, rewards = [obs], []
+    for action in actions:
+        obs, reward, done, _, info = env.step(action)
+        observations.append(obs)
+        rewards.append(reward)
+        if done:
+            break
+    return {"obs": np.array(observations), "rewards": np.array(rewards), "info": info,
+            "audio": env.episode_audio(), "impacts": list(env.instrument.tracker.impacts),
+            "rests": list(env.instrument.tracker.rests), "force": env.max_contact_force_n}
+
+
+def test_the_fast_control_period_gives_the_plain_episode_bit_for_bit():
+    """Strikes that bounce, rest on the bar and lift again, and random moves: every
+    observation, reward, reward term, strike, contact and audio sample is equal."""
+    fast, plain = XylophoneEnv("thumb_wrist"), PlainEnv("thumb_wrist")
+    rng = np.random.default_rng(7)
+    down, lift = [0, 3], [5, 3]  # -30 deg thumb moves strike; +30 lifts the mallet again
+    scripts = [[down, down] + [[2, 3]] * 43,                 # strike and press: the mallet rests
+               [down, down, lift, lift] + [[2, 3]] * 41,     # strike and lift
+               *[rng.integers(0, [6, 7], size=(45, 2)).tolist() for _ in range(4)]]
+    struck = rested = 0
+    for k, actions in enumerate(scripts):
+        a, b = episode(fast, 100 + k, actions), episode(plain, 100 + k, actions)
+        assert np.array_equal(a["obs"], b["obs"]) and np.array_equal(a["rewards"], b["rewards"])
+        assert np.array_equal(a["audio"], b["audio"])
+        assert a["info"]["episode_terms"] == b["info"]["episode_terms"]
+        assert a["info"]["strikes"] == b["info"]["strikes"]
+        assert (a["impacts"], a["rests"], a["force"]) == (b["impacts"], b["rests"], b["force"])
+        struck += len(a["impacts"]) > 0
+        rested += len(a["rests"]) > 0
+    assert struck >= 2 and rested >= 1  # the episodes exercised impacts and rests
