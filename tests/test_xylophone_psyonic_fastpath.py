@@ -122,3 +122,62 @@ def test_the_fast_control_period_gives_the_plain_episode_bit_for_bit():
         struck += len(a["impacts"]) > 0
         rested += len(a["rests"]) > 0
     assert struck >= 2 and rested >= 1  # the episodes exercised impacts and rests
+
+
+def policy_pair(action_space):
+    """SB3's actor-critic and the fast one, with the same weights (Table III's networks)."""
+    import torch
+    from gymnasium import spaces
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from musician_xylophone_psyonic.config import XylophoneConfig
+    from musician_xylophone_psyonic.fast_policy import FastActorCriticPolicy
+    from musician_xylophone_psyonic.learner import policy_kwargs
+
+    config = XylophoneConfig()
+    obs_space = spaces.Box(-3.0, 3.0, shape=(4,), dtype=np.float32)
+    torch.manual_seed(0)
+    plain = ActorCriticPolicy(obs_space, action_space, lambda _: 3e-4, **policy_kwargs(config))
+    fast = FastActorCriticPolicy(obs_space, action_space, lambda _: 3e-4, **policy_kwargs(config))
+    fast.load_state_dict(plain.state_dict())
+    return plain, fast
+
+
+def test_the_fast_policy_samples_and_learns_exactly_as_sb3s():
+    """Both action spaces: the same sampled actions from the same torch seed, values and
+    log-probabilities; in an update, the same log-probabilities, entropies and gradients."""
+    import torch
+    from gymnasium import spaces
+
+    from musician_xylophone_psyonic.fast_torch import unchecked_distributions
+
+    for action_space in (spaces.MultiDiscrete([6, 7]), spaces.Discrete(6)):
+        plain, fast = policy_pair(action_space)
+        obs = torch.as_tensor(np.random.default_rng(1).uniform(-3, 3, (100, 4)), dtype=torch.float32)
+        with unchecked_distributions(), torch.no_grad():
+            for deterministic in (False, True):
+                torch.manual_seed(5)
+                a = plain(obs[:2], deterministic)
+                torch.manual_seed(5)
+                b = fast(obs[:2], deterministic)
+                assert all(torch.equal(x, y) for x, y in zip(a, b))
+            torch.manual_seed(5)
+            actions = plain(obs)[0]
+            torch.manual_seed(5)
+            assert torch.equal(actions, fast(obs)[0])
+            assert len(torch.unique(actions)) > 1  # sampled, not one constant action
+        actions = actions.float() if isinstance(action_space, spaces.MultiDiscrete) else actions.long()
+        grads = []
+        for policy in (plain, fast):
+            with unchecked_distributions():
+                values, log_prob, entropy = policy.evaluate_actions(obs, actions)
+            loss = -(log_prob * torch.linspace(-1, 1, 100)).mean() + values.pow(2).mean() \
+                - 0.01 * entropy.mean()
+            policy.zero_grad()
+            loss.backward()
+            grads.append([p.grad.clone() for p in policy.parameters()])
+            outputs = (values, log_prob, entropy)
+            if policy is plain:
+                plain_outputs = outputs
+        assert all(torch.equal(x, y) for x, y in zip(plain_outputs, outputs))
+        assert all(torch.equal(x, y) for x, y in zip(*grads))

@@ -281,7 +281,9 @@ class PPOLearner(Learner):
         rate = cfg.learning_rate
         learning_rate = (rate if cfg.learning_rate_schedule == "constant"
                          else (lambda remaining: rate * remaining))
-        model = PPO("MlpPolicy", env, learning_rate=learning_rate,
+        from musician_xylophone_psyonic.fast_policy import FastActorCriticPolicy
+
+        model = PPO(FastActorCriticPolicy, env, learning_rate=learning_rate,
                     n_steps=cfg.n_steps // cfg.n_envs,
                     batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
