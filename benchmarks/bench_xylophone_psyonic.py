@@ -34,6 +34,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -212,6 +213,8 @@ def pipeline_figures(run_dir: Path | None) -> dict:
 
 
 _LAST_CPU_S: dict[int, float] = {}
+OVERLAP = " / env 0 in main"
+"""Suffix of the phases that are environment 0's work in the main process (parallel.py)."""
 
 
 def _process_cpu_s(pid: int) -> float:
@@ -236,16 +239,22 @@ class PhaseClock:
         self.worker_cpu: dict[str, list[float]] = {}
         self.workers: list[int] = []
 
-    def wrap(self, owner: type, name: str, phase: str) -> None:
+    def wrap(self, owner: Any, name: str, phase: str, overlapping: bool = False) -> None:
         """Time every call of ``owner.name`` as ``phase``; a timed call inside it (a checkpoint
-        trial inside a rollout, say) counts for its own phase only."""
+        trial inside a rollout, say) counts for its own phase only. ``overlapping``: the call is
+        environment 0's work in the main process, which runs while the workers step; it counts
+        as ``"<enclosing phase> / env 0 in main"``, and the enclosing phase's idle estimate
+        takes the longer of it and the busier worker (they run at once)."""
         import functools
 
         original = getattr(owner, name)
         clock = self
         stack: list[list[float]] = self.__dict__.setdefault("_stack", [])
+        names: list[str] = self.__dict__.setdefault("_names", [])
 
         def now() -> list[float]:
+            if overlapping:  # the workers' CPU meanwhile stays with the enclosing phase
+                return [time.perf_counter(), time.process_time()] + [0.0] * len(clock.workers)
             return [time.perf_counter(), time.process_time()] + [_process_cpu_s(p) for p in clock.workers]
 
         @functools.wraps(original)
@@ -254,18 +263,21 @@ class PhaseClock:
                 clock.workers = [p.pid for p in args[1].processes]
             start = now()
             stack.append([0.0] * len(start))  # time spent in nested timed calls
+            own_phase = f"{names[-1] if names else 'rest'}{OVERLAP}" if overlapping else phase
+            names.append(own_phase)
             try:
                 return original(*args, **kwargs)
             finally:
                 end = now()
+                names.pop()
                 inner = stack.pop()
                 spent = [b - a for a, b in zip(start, end)]
                 own = [x - y for x, y in zip(spent, inner)]
                 if stack:
                     stack[-1] = [x + y for x, y in zip(stack[-1], spent)]
-                clock.wall[phase] = clock.wall.get(phase, 0.0) + own[0]
-                clock.cpu[phase] = clock.cpu.get(phase, 0.0) + own[1]
-                totals = clock.worker_cpu.setdefault(phase, [0.0] * len(own[2:]))
+                clock.wall[own_phase] = clock.wall.get(own_phase, 0.0) + own[0]
+                clock.cpu[own_phase] = clock.cpu.get(own_phase, 0.0) + own[1]
+                totals = clock.worker_cpu.setdefault(own_phase, [0.0] * len(own[2:]))
                 for i, x in enumerate(own[2:]):
                     totals[i] += x
 
@@ -290,6 +302,9 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
     clock.wrap(TrainingCheckpoint, "save", "resume checkpoints")
     clock.wrap(PPOLearner, "perform", "evaluation + Twinkle")
     clock.wrap(StrikeEvaluator, "evaluate", "evaluator")
+    from musician_xylophone_psyonic.trials import WorkerEnv
+
+    clock.wrap(WorkerEnv, "play_trials", "", overlapping=True)  # environment 0's share
     from musician_xylophone_psyonic import parallel
 
     start_workers = parallel.training_envs
@@ -297,6 +312,8 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
     def training_envs(*args, **kwargs):  # the workers' start-up (imports, scenes) counts here
         w, c = time.perf_counter(), time.process_time()
         env = start_workers(*args, **kwargs)
+        if hasattr(env, "local_step"):  # environment 0 steps in the main process
+            clock.wrap(env, "local_step", "", overlapping=True)
         clock.workers = [p.pid for p in env.processes]
         clock.wall["worker start"] = time.perf_counter() - w
         clock.cpu["worker start"] = time.process_time() - c
@@ -314,9 +331,13 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
     idle_total = 0.0
     for phase in clock.wall:
         workers = clock.worker_cpu.get(phase, [])
-        idle = clock.cpu[phase] + (max(workers) if workers else 0.0)
-        idle_total += idle
         shown = " + ".join(f"{x:.1f}" for x in workers) if workers else "-"
+        if phase.endswith(OVERLAP):  # counted in its enclosing phase's estimate
+            print(f"{phase:22s} {clock.wall[phase]:8.1f} {clock.cpu[phase]:11.1f} {shown:>16s} {'(above)':>12s}")
+            continue
+        local = clock.cpu.get(phase + OVERLAP, 0.0)
+        idle = clock.cpu[phase] + max(max(workers) if workers else 0.0, local)
+        idle_total += idle
         print(f"{phase:22s} {clock.wall[phase]:8.1f} {clock.cpu[phase]:11.1f} {shown:>16s} {idle:12.1f}")
     worker_total = sum(sum(v) for v in clock.worker_cpu.values())
     print(f"{'total':22s} {wall:8.1f} {cpu:11.1f} {worker_total:16.1f} {idle_total:12.1f}")

@@ -181,3 +181,53 @@ def test_the_fast_policy_samples_and_learns_exactly_as_sb3s():
                 plain_outputs = outputs
         assert all(torch.equal(x, y) for x, y in zip(plain_outputs, outputs))
         assert all(torch.equal(x, y) for x, y in zip(*grads))
+
+
+def test_environment_0_in_the_main_process_steps_as_sb3s_worker_would():
+    """``training_envs``: environment 0 in the main process, the other in a worker, against
+    SB3's ``SubprocVecEnv`` with both in workers: the same observations, rewards, episode ends,
+    infos (reward terms, strikes, the terminal observation) over two episodes from the same
+    seeds, and the same answers to ``get_attr`` / ``env_method`` for each index."""
+    from dataclasses import replace
+
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from musician_xylophone_psyonic.config import XylophoneConfig
+    from musician_xylophone_psyonic.env import read_reference
+    from musician_xylophone_psyonic.parallel import EnvFactory, main_first_vec_env
+
+    factory = EnvFactory(XylophoneConfig(), read_reference("amp06_013.wav", 44100).astype(np.float32),
+                         44100)
+    factories = [replace(factory, rank=i) for i in range(2)]
+    actions = np.random.default_rng(3).integers(0, [6, 7], size=(90, 2, 2))
+    actions[:2, 0] = actions[45:47, 1] = [0, 3]  # strikes on both environments
+    runs = []
+    for venv in (SubprocVecEnv(factories, start_method="forkserver"), main_first_vec_env(factories)):
+        try:
+            venv.seed(11)
+            steps = [venv.reset()]
+            for a in actions:
+                obs, rewards, dones, infos = venv.step(a)
+                steps.append((obs, rewards, dones, [dict(i) for i in infos]))
+            attrs = (venv.get_attr("episode_actions"), venv.get_attr("rank", indices=[1]),
+                     venv.env_method("episode_audio", indices=[1])[0])
+            runs.append((steps, attrs))
+        finally:
+            venv.close()
+    (a_steps, a_attrs), (b_steps, b_attrs) = runs
+    assert np.array_equal(a_steps[0], b_steps[0])
+    ends = 0
+    for (o1, r1, d1, i1), (o2, r2, d2, i2) in zip(a_steps[1:], b_steps[1:]):
+        assert np.array_equal(o1, o2) and np.array_equal(r1, r2) and np.array_equal(d1, d2)
+        assert o1.dtype == o2.dtype and r1.dtype == r2.dtype and d1.dtype == d2.dtype
+        for x, y in zip(i1, i2):
+            assert x.keys() == y.keys()
+            for key in x:
+                if key == "terminal_observation":
+                    assert np.array_equal(x[key], y[key])
+                else:
+                    assert x[key] == y[key]
+        ends += int(d1.sum())
+    assert ends == 4  # both environments finished both episodes
+    assert a_attrs[0] == b_attrs[0] and a_attrs[1] == b_attrs[1] == [1]
+    assert np.array_equal(a_attrs[2], b_attrs[2])

@@ -83,8 +83,11 @@ def test_checkpoint_trials_in_the_workers_score_exactly_as_the_main_process():
                          for s in main.seeds]
         env.close()
         assert float(np.mean(main_episodes)) == first
+        generator = torch.get_rng_state()
         in_workers = trial_rewards_in_workers(workers, policy, main.seeds)
         assert in_workers == main_episodes
+        # environment 0 plays its share in this process: PPO's generator is left as it was
+        assert torch.equal(generator, torch.get_rng_state())
         assert len(set(in_workers)) > 1  # not a constant: the episodes differ
         for steps in (1000, 2000):
             main.consider(policy, steps)

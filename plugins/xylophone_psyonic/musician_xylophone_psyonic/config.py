@@ -212,9 +212,10 @@ class XylophoneConfig:
     (SB3's ``progress_remaining``); ``"constant"`` keeps it (the paper gives a single value)."""
     clip_range: Annotated[float, Range(gt=0, le=10)] = 0.2
     n_envs: Annotated[int, Range(ge=1, le=64)] = 2
-    """Training environments, one worker process each (SB3 ``SubprocVecEnv``; 1: the world's own
-    scene, no worker): both cores of the machine. ``n_steps`` (Table III's 1000 per update) is
-    split among them; same seed, same metrics for a given ``n_envs``."""
+    """Training environments: the first in the main process, each other one in a worker
+    process (SB3 ``SubprocVecEnv``, ``parallel.py``; 1: the world's own scene, no worker): both
+    cores of the machine. ``n_steps`` (Table III's 1000 per update) is split among them; same
+    seed, same metrics for a given ``n_envs``."""
     train_steps: Annotated[int, Range(ge=0, le=5000000)] = 120000
     """Environment steps of PPO training (45 steps per 2-s episode: 2666 episodes)."""
     checkpoint_every_steps: Annotated[int, Range(ge=0, le=5000000)] = 5000

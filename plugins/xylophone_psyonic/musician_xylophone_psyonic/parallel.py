@@ -1,8 +1,9 @@
 """PPO on both cores: ``n_envs`` training environments, each in a process of its own.
 
 With ``n_envs`` = 1 the learner trains on the world's own MuJoCo scene (SB3 wraps it in a
-``DummyVecEnv``). With more, :func:`training_envs` starts a stable-baselines3
-``SubprocVecEnv`` whose workers each build their own scene (:class:`EnvFactory`, picklable). PPO
+``DummyVecEnv``). With more, :func:`training_envs` builds environment 0 in the main process and
+starts a stable-baselines3 ``SubprocVecEnv`` of workers for the others, each on a scene of its
+own (:class:`EnvFactory`, picklable; :func:`main_first_vec_env`). PPO
 seeds worker ``i`` with ``seed + i`` at its first reset, and every later draw comes from each
 environment's own generator, so the same seed gives the same rollouts, the same updates and
 the same metrics. ``n_steps`` stays the steps per update over all environments (Table III's
@@ -44,13 +45,121 @@ class EnvFactory:
 
 
 def training_envs(config: XylophoneConfig, target_audio: Any) -> Any:
-    """A ``SubprocVecEnv`` of ``config.n_envs`` environments on ``target_audio``."""
-    from stable_baselines3.common.vec_env import SubprocVecEnv
-
+    """The ``config.n_envs`` training environments on ``target_audio``: the first in this
+    process, the others in worker processes (:func:`main_first_vec_env`)."""
     factory = EnvFactory(config, np.asarray(target_audio.samples, np.float32),
                          int(target_audio.sample_rate))
-    return SubprocVecEnv([replace(factory, rank=i) for i in range(config.n_envs)],
-                         start_method="forkserver")
+    return main_first_vec_env([replace(factory, rank=i) for i in range(config.n_envs)])
+
+
+def main_first_vec_env(factories: list[EnvFactory]) -> Any:
+    """A stable-baselines3 ``SubprocVecEnv`` whose environment 0 runs in this process.
+
+    SB3's ``SubprocVecEnv`` puts every environment in a worker and the main process waits
+    while they step; here the main process steps environment 0 itself while the workers step
+    the others (one pipe round trip fewer per step, and the main process's core works during
+    the steps). Environment 0 does exactly what a worker does with it (SB3's worker loop:
+    ``TimeLimit.truncated``, ``terminal_observation``, the reset after an episode), and an
+    episode depends only on its environment's own generator, so the rollouts, and the run's
+    results, are those of SB3's ``SubprocVecEnv`` (tested). ``env_method`` (the checkpoint
+    trials, the resumed episodes) sends to the workers first, runs environment 0's call, then
+    collects the workers' answers: all in parallel.
+    """
+    from stable_baselines3.common.env_util import is_wrapped
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+    class MainFirstVecEnv(SubprocVecEnv):
+        def __init__(self, env_fns: list) -> None:
+            self.local = env_fns[0]()
+            self._local_action: Any = None
+            self._local_reset_info: dict = {}
+            super().__init__(env_fns[1:], start_method="forkserver")
+            VecEnv.__init__(self, len(env_fns), self.observation_space, self.action_space)
+
+        # environment 0 as SB3's worker loop treats its environment
+        def local_step(self, action: Any) -> tuple:
+            observation, reward, terminated, truncated, info = self.local.step(action)
+            done = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            if done:
+                info["terminal_observation"] = observation
+                observation, self._local_reset_info = self.local.reset()
+            return observation, reward, done, info, self._local_reset_info
+
+        def step_async(self, actions: np.ndarray) -> None:
+            for remote, action in zip(self.remotes, actions[1:]):
+                remote.send(("step", action))
+            self._local_action = np.array(actions[0])  # a copy: the servo queue keeps it
+            self.waiting = True
+
+        def step_wait(self):
+            results = [self.local_step(self._local_action)]
+            results += [remote.recv() for remote in self.remotes]
+            self.waiting = False
+            obs, rews, dones, infos, self.reset_infos = zip(*results)
+            return np.stack(obs), np.stack(rews), np.stack(dones), infos
+
+        def reset(self):
+            for i, remote in enumerate(self.remotes, start=1):
+                remote.send(("reset", (self._seeds[i], self._options[i])))
+            options = {"options": self._options[0]} if self._options[0] else {}
+            observation, self._local_reset_info = self.local.reset(seed=self._seeds[0], **options)
+            results = [(observation, self._local_reset_info)]
+            results += [remote.recv() for remote in self.remotes]
+            obs, self.reset_infos = zip(*results)
+            self._reset_seeds()
+            self._reset_options()
+            return np.stack(obs)
+
+        def _call(self, indices: Any, message: tuple, here: Any) -> list:
+            """Send ``message`` to the chosen workers, run ``here(local_env)`` if environment 0
+            is chosen, then collect the workers' answers, in the indices' order."""
+            chosen = list(self._get_indices(indices))
+            for i in chosen:
+                if i > 0:
+                    self.remotes[i - 1].send(message)
+            answers = {0: here(self.local)} if 0 in chosen else {}
+            for i in chosen:
+                if i > 0:
+                    answers[i] = self.remotes[i - 1].recv()
+            return [answers[i] for i in chosen]
+
+        def get_attr(self, attr_name: str, indices: Any = None) -> list:
+            return self._call(indices, ("get_attr", attr_name),
+                              lambda env: env.get_wrapper_attr(attr_name))
+
+        def has_attr(self, attr_name: str) -> bool:
+            def here(env: Any) -> bool:
+                try:
+                    env.get_wrapper_attr(attr_name)
+                    return True
+                except AttributeError:
+                    return False
+
+            return all(self._call(None, ("has_attr", attr_name), here))
+
+        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+            self._call(indices, ("set_attr", (attr_name, value)),
+                       lambda env: setattr(env, attr_name, value))
+
+        def env_method(self, method_name: str, *method_args, indices: Any = None,
+                       **method_kwargs) -> list:
+            return self._call(indices, ("env_method", (method_name, method_args, method_kwargs)),
+                              lambda env: env.get_wrapper_attr(method_name)(*method_args,
+                                                                            **method_kwargs))
+
+        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list:
+            return self._call(indices, ("is_wrapped", wrapper_class),
+                              lambda env: is_wrapped(env, wrapper_class))
+
+        def close(self) -> None:
+            if self.closed:
+                return
+            super().close()
+            self.local.close()
+
+    return MainFirstVecEnv(list(factories))
 
 
 def is_vector(env: Any) -> bool:

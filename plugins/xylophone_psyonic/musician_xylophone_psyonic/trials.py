@@ -1,8 +1,9 @@
-"""Checkpoint trials played by the training workers, both at once (speed, same results).
+"""Checkpoint trials played by the training environments, all at once (speed, same results).
 
-With ``n_envs`` > 1 the training environments live in worker processes that wait while the main
-process scores a checkpoint (:class:`~musician_xylophone_psyonic.learner.CheckpointSelector`).
-:func:`trial_rewards_in_workers` hands the trial to them instead: every worker receives the
+With ``n_envs`` > 1 the training environments (environment 0 in the main process, the others in
+worker processes, :mod:`~musician_xylophone_psyonic.parallel`) would wait while the main process
+scores a checkpoint (:class:`~musician_xylophone_psyonic.learner.CheckpointSelector`).
+:func:`trial_rewards_in_workers` hands the trial to them instead: every environment receives the
 policy's weights and the trial's episode seeds, plays its share (every ``n``-th seed, from its
 rank) on a scene of its own (:class:`TrialPlayer`, built once per worker, apart from its training
 scene) with the deterministic policy, and returns the episode rewards; they are put back in the
@@ -36,8 +37,13 @@ class TrialPlayer:
     def _build(self) -> None:
         from musician_xylophone_psyonic.learner import new_policy
 
+        import torch
+
         self._env = XylophoneEnv(target=self.target_audio, config=self.config)
-        self._policy = new_policy(self.config, self.observation_space, self.action_space)
+        # the network's initialisation must not draw from the generator PPO samples with (this
+        # player may live in the main process, next to the training)
+        with torch.random.fork_rng(devices=[]):
+            self._policy = new_policy(self.config, self.observation_space, self.action_space)
 
     def play(self, policy_state: dict, seeds: list[int]) -> list[float]:
         """Episode rewards of the deterministic policy with ``policy_state``, one per seed."""
