@@ -21,7 +21,10 @@ PPO updates, checkpoint trials, resume checkpoints, evaluation episodes and Twin
 the rest), its wall seconds, the main process's CPU seconds and the training workers' CPU
 seconds (from ``/proc``), and an estimate of the wall time on an idle 2-core machine: the main
 process's CPU plus, during the rollouts, the busier worker's CPU (the main process waits for
-the workers, which step in parallel). On a shared, busy machine the wall clock is inflated by
+the workers, which step in parallel). Training environment 0 steps in the main process while
+the worker steps the other (``parallel.main_first_vec_env``): its CPU is shown on its own row
+(``... / env 0 in main``), and the enclosing phase's estimate is the rest of the main process's
+CPU plus the longer of environment 0's and the busier worker's. On a shared, busy machine the wall clock is inflated by
 the other processes; the CPU seconds are not (much). ``--phases --set KEY=VALUE`` (repeatable,
 JSON values) times a candidate configuration the same way.
 
