@@ -8,7 +8,8 @@ Prints, measured in the same run:
 3. environment steps/s with the audio reward (step-wise synthesis, Eq. 3-8);
 4. milliseconds per 2-s episode with every reward (Eq. 3-8), the target being <= 40 ms;
 5. a short PPO training (``--short-steps``, 9000 by default) with one environment and with
-   ``n_envs`` = 2 worker processes, and their ratio (both cores against one); and one PPO
+   ``n_envs`` = 2 (environment 0 in the main process, environment 1 in a worker), and their ratio
+   (both cores against one); and one PPO
    update with torch's distribution checks and without them (as the learner trains);
 6. the wall time of a pipeline run (training, checkpoint trials, evaluation episodes, Twinkle)
    against the real robot's time for the same episodes (2 s of audio each plus ``reset_s`` of
@@ -390,8 +391,8 @@ def main() -> int:
           f"{'met' if ms <= 40 else 'NOT met'} on the wall clock)")
     one = training_wall_s(1, args.short_steps)
     two = training_wall_s(2, args.short_steps)
-    print(f"PPO {args.short_steps} steps:        {one:8.1f} s with 1 env, {two:.1f} s with 2 worker "
-          f"processes ({one / two:.2f} x)")
+    print(f"PPO {args.short_steps} steps:        {one:8.1f} s with 1 env, {two:.1f} s with 2 envs "
+          f"(env 0 in the main process, env 1 in a worker; {one / two:.2f} x)")
     checked, unchecked = update_seconds()
     print(f"one PPO update (20 x 10 x 100): {checked:.2f} s with torch's distribution checks, "
           f"{unchecked:.2f} s without (the learner's; {checked / unchecked:.2f} x)")
