@@ -79,6 +79,7 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
 
         # environment 0 as SB3's worker loop treats its environment
         def local_step(self, action: Any) -> tuple:
+            """One step of environment 0, as SB3's worker loop steps its environment."""
             observation, reward, terminated, truncated, info = self.local.step(action)
             done = terminated or truncated
             info["TimeLimit.truncated"] = truncated and not terminated
@@ -88,12 +89,14 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
             return observation, reward, done, info, self._local_reset_info
 
         def step_async(self, actions: np.ndarray) -> None:
+            """Send the workers their actions; keep environment 0's."""
             for remote, action in zip(self.remotes, actions[1:]):
                 remote.send(("step", action))
             self._local_action = np.array(actions[0])  # a copy: the servo queue keeps it
             self.waiting = True
 
         def step_wait(self):
+            """Step environment 0 here while the workers step; stack all results."""
             results = [self.local_step(self._local_action)]
             results += [remote.recv() for remote in self.remotes]
             self.waiting = False
@@ -101,6 +104,7 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
             return np.stack(obs), np.stack(rews), np.stack(dones), infos
 
         def reset(self):
+            """Reset every environment with its seed and options (then forgotten, as SB3)."""
             for i, remote in enumerate(self.remotes, start=1):
                 remote.send(("reset", (self._seeds[i], self._options[i])))
             options = {"options": self._options[0]} if self._options[0] else {}
