@@ -8,7 +8,8 @@ Prints, measured in the same run:
 3. environment steps/s with the audio reward (step-wise synthesis, Eq. 3-8);
 4. milliseconds per 2-s episode with every reward (Eq. 3-8), the target being <= 40 ms;
 5. a short PPO training (``--short-steps``, 9000 by default) with one environment and with
-   ``n_envs`` = 2 worker processes, and their ratio (both cores against one); and one PPO
+   ``n_envs`` = 2 (environment 0 in the main process, environment 1 in a worker), and their ratio
+   (both cores against one); and one PPO
    update with torch's distribution checks and without them (as the learner trains);
 6. the wall time of a pipeline run (training, checkpoint trials, evaluation episodes, Twinkle)
    against the real robot's time for the same episodes (2 s of audio each plus ``reset_s`` of
@@ -21,7 +22,10 @@ PPO updates, checkpoint trials, resume checkpoints, evaluation episodes and Twin
 the rest), its wall seconds, the main process's CPU seconds and the training workers' CPU
 seconds (from ``/proc``), and an estimate of the wall time on an idle 2-core machine: the main
 process's CPU plus, during the rollouts, the busier worker's CPU (the main process waits for
-the workers, which step in parallel). On a shared, busy machine the wall clock is inflated by
+the workers, which step in parallel). Training environment 0 steps in the main process while
+the worker steps the other (``parallel.main_first_vec_env``): its CPU is shown on its own row
+(``... / env 0 in main``), and the enclosing phase's estimate is the rest of the main process's
+CPU plus the longer of environment 0's and the busier worker's. On a shared, busy machine the wall clock is inflated by
 the other processes; the CPU seconds are not (much). ``--phases --set KEY=VALUE`` (repeatable,
 JSON values) times a candidate configuration the same way.
 
@@ -34,6 +38,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -212,6 +217,8 @@ def pipeline_figures(run_dir: Path | None) -> dict:
 
 
 _LAST_CPU_S: dict[int, float] = {}
+OVERLAP = " / env 0 in main"
+"""Suffix of the phases that are environment 0's work in the main process (parallel.py)."""
 
 
 def _process_cpu_s(pid: int) -> float:
@@ -236,16 +243,22 @@ class PhaseClock:
         self.worker_cpu: dict[str, list[float]] = {}
         self.workers: list[int] = []
 
-    def wrap(self, owner: type, name: str, phase: str) -> None:
+    def wrap(self, owner: Any, name: str, phase: str, overlapping: bool = False) -> None:
         """Time every call of ``owner.name`` as ``phase``; a timed call inside it (a checkpoint
-        trial inside a rollout, say) counts for its own phase only."""
+        trial inside a rollout, say) counts for its own phase only. ``overlapping``: the call is
+        environment 0's work in the main process, which runs while the workers step; it counts
+        as ``"<enclosing phase> / env 0 in main"``, and the enclosing phase's idle estimate
+        takes the longer of it and the busier worker (they run at once)."""
         import functools
 
         original = getattr(owner, name)
         clock = self
         stack: list[list[float]] = self.__dict__.setdefault("_stack", [])
+        names: list[str] = self.__dict__.setdefault("_names", [])
 
         def now() -> list[float]:
+            if overlapping:  # the workers' CPU meanwhile stays with the enclosing phase
+                return [time.perf_counter(), time.process_time()] + [0.0] * len(clock.workers)
             return [time.perf_counter(), time.process_time()] + [_process_cpu_s(p) for p in clock.workers]
 
         @functools.wraps(original)
@@ -254,18 +267,21 @@ class PhaseClock:
                 clock.workers = [p.pid for p in args[1].processes]
             start = now()
             stack.append([0.0] * len(start))  # time spent in nested timed calls
+            own_phase = f"{names[-1] if names else 'rest'}{OVERLAP}" if overlapping else phase
+            names.append(own_phase)
             try:
                 return original(*args, **kwargs)
             finally:
                 end = now()
+                names.pop()
                 inner = stack.pop()
                 spent = [b - a for a, b in zip(start, end)]
                 own = [x - y for x, y in zip(spent, inner)]
                 if stack:
                     stack[-1] = [x + y for x, y in zip(stack[-1], spent)]
-                clock.wall[phase] = clock.wall.get(phase, 0.0) + own[0]
-                clock.cpu[phase] = clock.cpu.get(phase, 0.0) + own[1]
-                totals = clock.worker_cpu.setdefault(phase, [0.0] * len(own[2:]))
+                clock.wall[own_phase] = clock.wall.get(own_phase, 0.0) + own[0]
+                clock.cpu[own_phase] = clock.cpu.get(own_phase, 0.0) + own[1]
+                totals = clock.worker_cpu.setdefault(own_phase, [0.0] * len(own[2:]))
                 for i, x in enumerate(own[2:]):
                     totals[i] += x
 
@@ -290,6 +306,9 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
     clock.wrap(TrainingCheckpoint, "save", "resume checkpoints")
     clock.wrap(PPOLearner, "perform", "evaluation + Twinkle")
     clock.wrap(StrikeEvaluator, "evaluate", "evaluator")
+    from musician_xylophone_psyonic.trials import WorkerEnv
+
+    clock.wrap(WorkerEnv, "play_trials", "", overlapping=True)  # environment 0's share
     from musician_xylophone_psyonic import parallel
 
     start_workers = parallel.training_envs
@@ -297,6 +316,8 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
     def training_envs(*args, **kwargs):  # the workers' start-up (imports, scenes) counts here
         w, c = time.perf_counter(), time.process_time()
         env = start_workers(*args, **kwargs)
+        if hasattr(env, "local_step"):  # environment 0 steps in the main process
+            clock.wrap(env, "local_step", "", overlapping=True)
         clock.workers = [p.pid for p in env.processes]
         clock.wall["worker start"] = time.perf_counter() - w
         clock.cpu["worker start"] = time.process_time() - c
@@ -314,9 +335,13 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
     idle_total = 0.0
     for phase in clock.wall:
         workers = clock.worker_cpu.get(phase, [])
-        idle = clock.cpu[phase] + (max(workers) if workers else 0.0)
-        idle_total += idle
         shown = " + ".join(f"{x:.1f}" for x in workers) if workers else "-"
+        if phase.endswith(OVERLAP):  # counted in its enclosing phase's estimate
+            print(f"{phase:22s} {clock.wall[phase]:8.1f} {clock.cpu[phase]:11.1f} {shown:>16s} {'(above)':>12s}")
+            continue
+        local = clock.cpu.get(phase + OVERLAP, 0.0)
+        idle = clock.cpu[phase] + max(max(workers) if workers else 0.0, local)
+        idle_total += idle
         print(f"{phase:22s} {clock.wall[phase]:8.1f} {clock.cpu[phase]:11.1f} {shown:>16s} {idle:12.1f}")
     worker_total = sum(sum(v) for v in clock.worker_cpu.values())
     print(f"{'total':22s} {wall:8.1f} {cpu:11.1f} {worker_total:16.1f} {idle_total:12.1f}")
@@ -366,8 +391,8 @@ def main() -> int:
           f"{'met' if ms <= 40 else 'NOT met'} on the wall clock)")
     one = training_wall_s(1, args.short_steps)
     two = training_wall_s(2, args.short_steps)
-    print(f"PPO {args.short_steps} steps:        {one:8.1f} s with 1 env, {two:.1f} s with 2 worker "
-          f"processes ({one / two:.2f} x)")
+    print(f"PPO {args.short_steps} steps:        {one:8.1f} s with 1 env, {two:.1f} s with 2 envs "
+          f"(env 0 in the main process, env 1 in a worker; {one / two:.2f} x)")
     checked, unchecked = update_seconds()
     print(f"one PPO update (20 x 10 x 100): {checked:.2f} s with torch's distribution checks, "
           f"{unchecked:.2f} s without (the learner's; {checked / unchecked:.2f} x)")
