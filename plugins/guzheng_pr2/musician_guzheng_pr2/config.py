@@ -75,8 +75,9 @@ class GuzhengConfig:
     under the pluck's load on the plectrum the arm yields by ``J^T F`` times this, an unsensed
     error that grows with the reach and the load: at the 7 N guard about 1-1.6 mm across the
     strings and 2-3.3 mm vertically, the larger at the bass strings' longer reach (0.13-0.23 and
-    0.27-0.47 mm/N). Assumption: the PR2's cable-driven, counterbalanced arm in its usual
-    low-gain position control is of the order of 1-3 kN/m at the tool; no published figure."""
+    0.27-0.47 mm/N, i.e. 2-8 kN/m at the tool). Assumption: the PR2's cable-driven,
+    counterbalanced arm in its usual low-gain position control is a few kN/m stiff at the tool;
+    no published figure."""
     release_timing_noise_s: Annotated[float, Range(ge=0, le=0.05)] = 0.004
     """Standard deviation of the tactile sensor's time stamps per pluck (assumption: a 100 Hz
     sensor read over a busy bus); at 0.12 m/s it moves a projected onset by about 0.5 mm."""

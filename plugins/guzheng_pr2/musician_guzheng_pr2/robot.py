@@ -63,7 +63,8 @@ ARRIVAL_LIFT_M = 0.02
 """A guarded transit that meets a string before its start pose stops this far above the start
 pose (m; the path's own clearance is 7 mm) and the pluck is not played."""
 PLECTRUM_LINK = 9
-"""PyBullet link index of the plectrum blade (7 arm links, the tool base, the finger)."""
+"""PyBullet link index of the plectrum blade (links 0-6 the arm, 7-8 the finger's two flex
+joints ``FLEX_JOINTS``, 9 the blade)."""
 FLEX_STIFFNESS = (600.0, 700.0)
 """Finger spring stiffness across the string and along the tool axis, N/m."""
 FLEX_MASS_KG = 0.05
@@ -524,11 +525,11 @@ class KukaPlectrum(Actuator):
         client = backend.native
         uid = self._uid[client]
         total = np.zeros(3)
+        # filtered by body A, PyBullet returns every contact of the plectrum with the plectrum as
+        # A (it swaps a pair stored the other way round), so each contact is counted once
         for pt in p.getContactPoints(bodyA=uid, linkIndexA=PLECTRUM_LINK, physicsClientId=client):
             # normal on B points towards A (the plectrum): the force on A
             total += pt[9] * np.asarray(pt[7]) + pt[10] * np.asarray(pt[11]) + pt[12] * np.asarray(pt[13])
-        for pt in p.getContactPoints(bodyB=uid, linkIndexB=PLECTRUM_LINK, physicsClientId=client):
-            total -= pt[9] * np.asarray(pt[7]) + pt[10] * np.asarray(pt[11]) + pt[12] * np.asarray(pt[13])
         return float(np.dot(total, axis))
 
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
