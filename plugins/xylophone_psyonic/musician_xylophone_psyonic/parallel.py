@@ -69,12 +69,26 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
     from stable_baselines3.common.vec_env import SubprocVecEnv
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+    if len(factories) < 2:
+        raise ValueError(f"main_first_vec_env needs at least 2 environments, got {len(factories)}")
+
     class MainFirstVecEnv(SubprocVecEnv):
+        """SB3's ``SubprocVecEnv`` over environments 1..n-1, with environment 0 (``local``)
+        stepped in this process. It uses SB3's own bookkeeping (``_seeds``, ``_options``,
+        ``_reset_seeds``, ``_reset_options``, ``_get_indices``, checked against the installed
+        SB3 by tests/test_xylophone_psyonic_fastpath.py). ``get_attr`` on environment 0
+        returns the live object where a worker returns a pickled copy: callers only read."""
+
         def __init__(self, env_fns: list) -> None:
             self.local = env_fns[0]()
             self._local_action: Any = None
             self._local_reset_info: dict = {}
-            super().__init__(env_fns[1:], start_method="forkserver")
+            try:
+                super().__init__(env_fns[1:], start_method="forkserver")
+            except BaseException:
+                self.local.close()
+                raise
+            # the counts and spaces of all n environments (SubprocVecEnv set them for n-1)
             VecEnv.__init__(self, len(env_fns), self.observation_space, self.action_space)
 
         # environment 0 as SB3's worker loop treats its environment
@@ -130,10 +144,13 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
             return [answers[i] for i in chosen]
 
         def get_attr(self, attr_name: str, indices: Any = None) -> list:
+            """Each chosen environment's attribute ``attr_name``, in the indices' order."""
             return self._call(indices, ("get_attr", attr_name),
                               lambda env: env.get_wrapper_attr(attr_name))
 
         def has_attr(self, attr_name: str) -> bool:
+            """True when every environment has ``attr_name``."""
+
             def here(env: Any) -> bool:
                 try:
                     env.get_wrapper_attr(attr_name)
@@ -144,24 +161,31 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
             return all(self._call(None, ("has_attr", attr_name), here))
 
         def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+            """Set ``attr_name`` to ``value`` in each chosen environment."""
             self._call(indices, ("set_attr", (attr_name, value)),
                        lambda env: setattr(env, attr_name, value))
 
         def env_method(self, method_name: str, *method_args, indices: Any = None,
                        **method_kwargs) -> list:
+            """Call ``method_name`` on each chosen environment: the workers and environment 0
+            at the same time; the answers in the indices' order."""
             return self._call(indices, ("env_method", (method_name, method_args, method_kwargs)),
                               lambda env: env.get_wrapper_attr(method_name)(*method_args,
                                                                             **method_kwargs))
 
         def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list:
+            """Whether each chosen environment is wrapped in ``wrapper_class``."""
             return self._call(indices, ("is_wrapped", wrapper_class),
                               lambda env: is_wrapped(env, wrapper_class))
 
         def close(self) -> None:
+            """Close the workers, then environment 0 (also when closing the workers fails)."""
             if self.closed:
                 return
-            super().close()
-            self.local.close()
+            try:
+                super().close()
+            finally:
+                self.local.close()
 
     return MainFirstVecEnv(list(factories))
 
