@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from musician import dsp
+from musician import dsp, dsp_blocks
 from musician.errors import AudioInputError, PluginError
 from musician.interfaces import PerceptExtractor
 from musician.types import Audio, NoteEvent, hz_to_midi, midi_to_hz
@@ -90,11 +90,14 @@ def power_and_energy(audio: Audio, config: PianoHandConfig) -> tuple[np.ndarray,
 
 
 def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
-    """Spectrograms, E(t), onset strength and onsets of a recording."""
+    """Spectrograms, E(t), onset strength and onsets of a recording.
+
+    Both spectrograms are reduced a block of frames at a time (:mod:`musician.dsp_blocks`: the
+    same numbers as the whole-recording :func:`power_and_energy` and
+    :func:`musician.dsp.stft_power`, without holding two minutes of spectrogram at once)."""
     y, sr = audio.samples, audio.sample_rate
-    S, times, freqs, energy = power_and_energy(audio, config)
-    band = (freqs >= config.fmin_hz) & (freqs <= config.flux_fmax_hz)
-    log_s = np.log10(1.0 + S[band] / (np.max(S[band]) * 1e-5 + 1e-20))
+    times, freqs, energy, flux_band, octaves = _reduced_spectrogram(y, sr, config)
+    log_s = np.log10(1.0 + flux_band / (np.max(flux_band) * 1e-5 + 1e-20))
     novelty = np.concatenate(([0.0], np.maximum(0.0, np.diff(log_s, axis=1)).sum(axis=0)))
     if config.onset_method == "energy":
         e_db = 10.0 * np.log10(energy + 1e-20)
@@ -103,12 +106,48 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
                                 prominence=config.onset_prominence_db)
     else:
         onsets = _flux_onsets(novelty, energy, times, config)
-    P, ptimes, pfreqs = dsp.stft_power(y, sr, n_fft=N_FFT_PERCEPT, hop_length=HOP_PERCEPT)
-    W, _ = band_matrix(pfreqs, config)
-    bands_db = 10.0 * np.log10(W @ P + 1e-12)
-    octaves = np.stack([S[(freqs >= lo) & (freqs < hi)].sum(axis=0) for lo, hi in
-                        zip(BRIGHTNESS_EDGES_HZ[:-1], BRIGHTNESS_EDGES_HZ[1:])])
+    bands_db, ptimes = _band_levels_db(y, sr, config)
     return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes, octaves)
+
+
+def _frame_axes(n_samples: int, sr: int, n_fft: int, hop: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frame times (s) and bin frequencies (Hz) of :func:`musician.dsp.stft_power`."""
+    import librosa
+
+    n = dsp_blocks.n_stft_frames(n_samples, hop)
+    return (librosa.frames_to_time(np.arange(n), sr=sr, hop_length=hop),
+            librosa.fft_frequencies(sr=sr, n_fft=n_fft))
+
+
+def _reduced_spectrogram(y: np.ndarray, sr: int, config: PianoHandConfig) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What hearing needs of ``S`` (``n_fft``/``hop_length``): frame times (s), bin frequencies
+    (Hz), E(t) (Eq. 10), the flux band's rows (``fmin_hz``..``flux_fmax_hz``) and the power of
+    each octave band of ``BRIGHTNESS_EDGES_HZ`` (6 x frames)."""
+    times, freqs = _frame_axes(len(y), sr, config.n_fft, config.hop_length)
+    band = (freqs >= config.fmin_hz) & (freqs <= config.flux_fmax_hz)
+    octave_rows = [(freqs >= lo) & (freqs < hi) for lo, hi in
+                   zip(BRIGHTNESS_EDGES_HZ[:-1], BRIGHTNESS_EDGES_HZ[1:])]
+    energy, flux, octaves = [], [], []
+    for _, S in dsp_blocks.stft_power_blocks(y, config.n_fft, config.hop_length):
+        energy.append(dsp.short_time_energy(S, freqs, config.fmin_hz, config.fmax_hz))
+        flux.append(S[band])
+        octaves.append(np.stack([S[rows].sum(axis=0) for rows in octave_rows]))
+    return (times, freqs, np.concatenate(energy), np.concatenate(flux, axis=1),
+            np.concatenate(octaves, axis=1))
+
+
+def _band_levels_db(y: np.ndarray, sr: int, config: PianoHandConfig) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+    """Log-frequency band levels (dB, bands x frames) of the percept spectrogram and its frame
+    times (s). Only the bins up to the filterbank's last non-zero weight are kept (the bins above
+    add exact zeros at the end of each band's sum: the same numbers as ``W @ P``)."""
+    ptimes, pfreqs = _frame_axes(len(y), sr, N_FFT_PERCEPT, HOP_PERCEPT)
+    W, _ = band_matrix(pfreqs, config)
+    used = int(np.flatnonzero(W.any(axis=0))[-1]) + 1
+    P = np.concatenate([block[:used] for _, block in
+                        dsp_blocks.stft_power_blocks(y, N_FFT_PERCEPT, HOP_PERCEPT)], axis=1)
+    return 10.0 * np.log10(W[:, :used] @ P + 1e-12), ptimes
 
 
 def brightness_features(spectra: Spectra, onsets_s: np.ndarray) -> np.ndarray:
