@@ -1,12 +1,15 @@
 """Wall time of the piano hand's default run against the real robot's time, and the simulation's
 real-time factor next to raw ``mj_step`` of the same model.
 
-Run: ``.venv/bin/python benchmarks/bench_piano_hand.py [--babbling-s S] [--target FILE --score FILE] [--baseline]``
+Run: ``.venv/bin/python benchmarks/bench_piano_hand.py [--babbling-s S] [--target FILE --score FILE]
+[--baseline] [--fit-processes N]``
 
 Prints, all measured in this run:
 
 - the default pipeline (``musician run --plugin piano_hand``: 2 min of babbling, training, hearing
-  M1 and replaying it) by stage, its total wall time and the ratio of the real robot's time for the
+  M1 and replaying it) by stage, in wall seconds and in CPU seconds (this process and its worker
+  processes, user + system: what a shared machine's load does not stretch), its total wall time
+  and the ratio of the real robot's time for the
   same experience (babbling_s + the performance's length; the paper's hand babbles in real time)
   to that wall time (> 1: faster than the real robot);
 - the simulation's real-time factor (simulated s per wall s; and, since a shared machine's
@@ -19,6 +22,7 @@ Prints, all measured in this run:
 from __future__ import annotations
 
 import argparse
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -51,11 +55,12 @@ def pipeline(babbling_s: float, target: Path, score: Path, label: str = "default
     config = PianoHandConfig(babbling_s=babbling_s, **overrides)
     parts = build_components(registry, info, config)
     times: dict[str, float] = {}
-    start = time.perf_counter()
+    cpu: dict[str, float] = {}
+    start, start_cpu = time.perf_counter(), cpu_seconds()
     streams = np.random.SeedSequence(0).spawn(3)
     with tempfile.TemporaryDirectory() as tmp:
         ctx = [RunContext(0, np.random.default_rng(s), SILENT, Path(tmp)) for s in streams]
-        t = time.perf_counter()
+        t, c = time.perf_counter(), cpu_seconds()
         audio, score_notes = read_audio(target), read_score(score)
         from musician.truth import TruthLog
 
@@ -64,36 +69,48 @@ def pipeline(babbling_s: float, target: Path, score: Path, label: str = "default
                       truth=truth)
         experience = parts.learner.explore(world, Target(audio), ctx[0])
         times["babbling (simulation + audio)"] = time.perf_counter() - t
-        t = time.perf_counter()
+        cpu["babbling (simulation + audio)"] = cpu_seconds() - c
+        t, c = time.perf_counter(), cpu_seconds()
         parts.learner.fit(experience, ctx[1])
         times["hearing own babbling + CNN/MLP + 5-fold CV"] = time.perf_counter() - t
-        t = time.perf_counter()
+        cpu["hearing own babbling + CNN/MLP + 5-fold CV"] = cpu_seconds() - c
+        t, c = time.perf_counter(), cpu_seconds()
         percepts = parts.learner.extractor().extract(audio)
         plan = parts.learner.plan(Target(audio, tuple(percepts)))
         times["hearing the target + G"] = time.perf_counter() - t
-        t = time.perf_counter()
+        cpu["hearing the target + G"] = cpu_seconds() - c
+        t, c = time.perf_counter(), cpu_seconds()
         take = parts.learner.perform(world, plan, ctx[2])
         times["performance (simulation + audio)"] = time.perf_counter() - t
-        t = time.perf_counter()
+        cpu["performance (simulation + audio)"] = cpu_seconds() - c
+        t, c = time.perf_counter(), cpu_seconds()
         from musician.interfaces import EvaluationInputs
 
         inputs = EvaluationInputs(Target(audio, tuple(percepts)), take, truth.last,
                                   score_notes, learner_report=parts.learner.report())
         metrics = parts.evaluator.evaluate(inputs)
         times["evaluation"] = time.perf_counter() - t
-    total = time.perf_counter() - start
+        cpu["evaluation"] = cpu_seconds() - c
+    total, total_cpu = time.perf_counter() - start, cpu_seconds() - start_cpu
     parts.close()
     robot_s = babbling_s + take.audio.duration_s
     print(f"{label} ({babbling_s:.0f} s babbling, target {target.name}):")
     for name, value in times.items():
-        print(f"  {name:45s} {value:7.2f} s")
-    print(f"  {'total wall time':45s} {total:7.2f} s")
+        print(f"  {name:45s} {value:7.2f} s   (CPU {cpu[name]:6.2f} s)")
+    print(f"  {'total wall time':45s} {total:7.2f} s   (CPU {total_cpu:6.2f} s)")
     print(f"  real robot time for the same experience       {robot_s:7.2f} s "
           f"(babbling + {take.audio.duration_s:.1f} s performance)")
     print(f"  ratio real robot time / wall time             {robot_s / total:7.2f}x")
     print(f"  (note_accuracy {metrics['note_accuracy']:.3f}, "
           f"intensity_accuracy {metrics['intensity_accuracy']:.3f})")
     return total
+
+
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process and its finished worker processes."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    workers = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + workers.ru_utime + workers.ru_stime
 
 
 def realtime_factors(sim_s: float, rounds: int = 5) -> None:
@@ -159,6 +176,10 @@ def main() -> None:
     parser.add_argument("--baseline", action="store_true",
                         help="also time the training as before issue 14's speed item (batch 16, "
                              "one process) in the same run, and print the ratio")
+    parser.add_argument("--fit-processes", type=int, default=None, metavar="N",
+                        help="also time the default pipeline with fit_processes=N (the CV folds "
+                             "and final networks trained in N forked processes; identical "
+                             "results) in the same run, and print the ratio")
     args = parser.parse_args()
     realtime_factors(args.rtf_seconds)
     if args.baseline:  # imports and first calls paid before either is timed
@@ -168,6 +189,12 @@ def main() -> None:
         with contextlib.redirect_stdout(io.StringIO()):
             pipeline(8.0, args.target, args.score, cv_folds=2)
     total = pipeline(args.babbling_s, args.target, args.score)
+    if args.fit_processes is not None:
+        n = args.fit_processes
+        other = pipeline(args.babbling_s, args.target, args.score,
+                         f"same pipeline, the trainings in {n} process(es) (fit_processes {n})",
+                         fit_processes=n)
+        print(f"wall time with fit_processes={n} / default in this run: {other / total:.2f}")
     if args.baseline:
         before = pipeline(args.babbling_s, args.target, args.score,
                           "same pipeline, training as before (batch_size 16, fit_processes 1)",

@@ -14,7 +14,7 @@ from musician.types import Target
 from musician.world import World
 
 from musician_backends.mujoco_backend import MujocoBackend
-from musician_piano_hand.actuator import HandActuator, Press
+from musician_piano_hand.actuator import HandActuator
 from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.instrument import PianoKeyboard, key_joint
 from musician_piano_hand.keyboard import parse_keys
@@ -76,3 +76,17 @@ def test_trainings_side_by_side_give_the_same_networks_and_figures(tmp_path):
         sa, sb = a.state_dict(), b.state_dict()
         assert sa.keys() == sb.keys()
         assert all(np.array_equal(sa[k].numpy(), sb[k].numpy()) for k in sa)
+
+
+def test_spectrogram_in_blocks_is_the_whole_spectrogram_bit_for_bit():
+    from musician import dsp
+    from musician.dsp_blocks import stft_power_blocks
+
+    rng = np.random.default_rng(3)
+    y = (0.3 * rng.standard_normal(44100 + 777)).astype(np.float32)  # not a whole number of hops
+    for n_fft, hop in [(2048, 256), (4096, 512)]:
+        whole, _, _ = dsp.stft_power(y, 44100, n_fft=n_fft, hop_length=hop)
+        blocks = list(stft_power_blocks(y, n_fft, hop, block_frames=13))
+        assert [first for first, _ in blocks] == list(range(0, whole.shape[1], 13))
+        joined = np.concatenate([block for _, block in blocks], axis=1)
+        assert joined.dtype == whole.dtype and np.array_equal(joined, whole)
