@@ -182,7 +182,7 @@ def main() -> None:
                              "results) in the same run, and print the ratio")
     args = parser.parse_args()
     realtime_factors(args.rtf_seconds)
-    if args.baseline:  # imports and first calls paid before either is timed
+    if args.baseline or args.fit_processes is not None:  # imports paid before either is timed
         import contextlib
         import io
 
