@@ -190,12 +190,8 @@ def _fit_length(y: np.ndarray, n: int) -> np.ndarray:
 
 
 def _log_spectrogram(audio: Audio) -> np.ndarray:
-    """``10 log10(S + 1e-10)`` of :func:`musician.dsp.stft_power` (2048 / 512), a block of frames
-    at a time (:mod:`musician.dsp_blocks`: the same numbers)."""
-    from musician.dsp_blocks import stft_power_blocks
-
-    return np.concatenate([10.0 * np.log10(S + 1e-10) for _, S in
-                           stft_power_blocks(audio.samples, n_fft=2048, hop_length=512)], axis=1)
+    S, _, _ = dsp.stft_power(audio.samples, audio.sample_rate, n_fft=2048, hop_length=512)
+    return 10.0 * np.log10(S + 1e-10)
 
 
 def spectrogram_ssim(a: Audio, b: Audio) -> float:
