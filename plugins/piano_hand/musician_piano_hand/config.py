@@ -239,11 +239,14 @@ class PianoHandConfig:
     mlp_learning_rate: Annotated[float, Range(gt=0, le=1)] = 1e-2
     """Adam step of the MLP (20 epochs of a few hundred percepts need a larger step)."""
     cv_folds: Annotated[int, Range(ge=2, le=20)] = 5
-    fit_processes: Annotated[int, Range(ge=1, le=64)] = 1
+    fit_processes: Annotated[int, Range(ge=1, le=64)] = 2
     """Processes that train the cross-validation folds and the final networks side by side
-    (results do not depend on it; 1: one after another in the run's process). 1 by default:
-    on the shared 2-core machine (load 3-5) two processes were slower (15.5 / 16.4 s against
-    14.4 / 13.9 s per fit); on an idle multi-core machine more can pay."""
+    (results do not depend on it; 1: one after another in the run's process). 2 by default,
+    the 2-core machine's cores: nearly idle (load 1.3, issue 14's seventh pass) the cold
+    default pipeline's fit took 9.5 s with 2 against 13.2 s with 1; on the machine loaded by
+    other work (load 3-9) two processes were slower (15.5 / 16.4 s against 14.4 / 13.9 s per fit
+    at load 3-5), so there use 1. Inside a Ray worker (``verify``, ``sweep``) the trainings run
+    in one process whatever this says."""
     augment_copies: Annotated[int, Range(ge=0, le=50)] = 3
     """Augmented copies of each babbling percept (random spectral tilt and colouring, noise)."""
     reference_percentile: Annotated[float, Range(ge=0, le=100)] = 75.0
