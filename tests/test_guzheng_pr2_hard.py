@@ -134,7 +134,10 @@ def test_avpe_stays_safe_where_random_plucks_do_not(fig7_runs):
 def test_avpe_beats_random_over_seeds(fig7_runs):
     """Fig. 7: after the same plucks AVPE's valid set is closer to the truth than random's. This was
     a strict xfail up to session 6 (mean 0.431 against 0.472 over seeds 0-2); it passes at 8391712
-    (the link compliance, and V's latent prior variance 0.25: learner.VALIDITY_SIGNAL_VAR)."""
+    (the link compliance, and V's latent prior variance 0.25: learner.VALIDITY_SIGNAL_VAR): 0.438
+    against 0.368 (seeds 0-2: 0.475/0.406, 0.507/0.479, 0.333/0.219). On the default config,
+    verify s7 shows AVPE above the random learner at 70 plucks (+0.094, p = 0.031) but not
+    clearly above its own random stage (+0.082, p = 0.16; seeds 0 and 1 below it)."""
     avpe = [m["iou_final"] for m in fig7_runs]
     random = [m["iou_final_random"] for m in fig7_runs]
     assert np.mean(avpe) > np.mean(random), (avpe, random)
