@@ -22,9 +22,7 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   pYIN hears once it has settled; a note pYIN leaves unvoiced, lasting as long as a settled
   pitch and with harmonics, is named by the spectrum that rose;
 * a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
-  with no new attack between them are joined (also when the pitch's partials rose without falling
-  from the first onset to the second, within ``attack_window_s``: one pluck heard twice, first as
-  its partials rise under a louder string, :func:`still_rising`), and so is a segment in which pYIN still hears the
+  with no new attack between them are joined, and so is a segment in which pYIN still hears the
   last note and all that rose are that note's partials 2-6 (a blown note's timbre swelling);
 * what a robot's recording holds besides its notes is not a note (issue 13): a knock of the room
   (a sound dying far faster than the recording's other sounds, without harmonics), an attack
@@ -411,9 +409,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             continue  # nothing new at this pitch: a knock heard through a note still ringing
         if unvoiced and not features[1] >= s.knock_harmonic_db:
             continue  # a pitchless sound named from the spectrum is a note only with harmonics
-        if (notes and notes[-1].pitch == pitch
-                and (rise_db < s.rejoin_rise_db or spectrum is not None and still_rising(
-                    spectrum, pitch, int(round(notes[-1].onset_s / frame_s)), start, attack))
+        if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
             last = notes.pop()
             notes.append(NoteEvent(last.onset_s, pitch, last.velocity,
@@ -508,18 +504,6 @@ def pyin_pitch_rose_instead(spectrum: tuple[np.ndarray, np.ndarray], heard: int,
         return False
     return float(partials_db(spectrum, heard, 1)[top]) > \
         float(partials_db(spectrum, rose, 1)[top]) - s.legato_range_db
-
-
-def still_rising(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, first: int, start: int,
-                 attack: int) -> bool:
-    """Whether an onset at frame ``start`` of MIDI ``pitch`` is the same attack as the one at
-    ``first``, fewer than ``attack`` frames before: the pitch's partials rose without falling
-    (0.5 dB) from one to the other (one pluck heard twice: first as its partials begin to rise
-    under a louder sound, then as the mixture's level rises)."""
-    if not 0 < start - first < attack:
-        return False
-    level = partials_db(spectrum, pitch)[first:start + 1]
-    return bool(level[-1] > level[0] and np.all(np.diff(level) > -0.5))
 
 
 def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
