@@ -95,13 +95,10 @@ def test_own_loudness_is_not_raised_by_strings_still_ringing():
     assert rho[True] >= 0.95 and rho[True] > rho[False] + 0.1, rho
 
 
-def test_a_slow_attack_begins_where_its_level_starts_rising_and_one_pluck_is_one_attack():
-    """The two onset rules of session 7, on constructed signals: a repeated blown note begins at
-    its level's dip (not where the onset detector's 50 ms backtracking stops), never from
-    silence; a note whose partials rose without falling between two onsets is one attack."""
-    import librosa
-
-    from musician.hearing import rise_start, still_rising
+def test_a_slow_attack_begins_where_its_level_starts_rising():
+    """The onset rule of session 7, on a constructed level: a repeated blown note begins at its
+    level's dip (not where the onset detector's 50 ms backtracking stops), never from silence."""
+    from musician.hearing import rise_start
 
     dip_then_swell = np.array([-20.0, -24, -30, -38, -40, -38, -35, -31, -28, -25, -22, -20])
     assert rise_start(dip_then_swell, 8, 0, -90.0) == 4  # back to the dip, frame 4
@@ -109,15 +106,21 @@ def test_a_slow_attack_begins_where_its_level_starts_rising_and_one_pluck_is_one
     from_silence = np.array([-95.0, -94, -93, -92, -60, -40])
     assert rise_start(from_silence, 5, 0, -90.0) == 4  # silence's creep is not the attack
 
-    sr, hop = 22050, 256
-    t = np.arange(int(0.6 * sr)) / sr
-    tone = sum(np.sin(2 * np.pi * k * 880.0 * t) / k for k in (1, 2, 3))
-    swelling = np.clip((t - 0.1) / 0.15, 0, 1) * tone  # one attack rising for 0.15 s
-    plucked_twice = (np.exp(-np.clip(t - 0.1, 0, None) / 0.01) * (t >= 0.1)
-                     + (t >= 0.22)) * tone  # struck, dying, struck again 120 ms later
-    first, second = int(0.09 * sr / hop), int(0.22 * sr / hop)
-    for y, one_attack in ((swelling, True), (plucked_twice, False)):
-        S = np.abs(librosa.stft(y.astype(np.float32), n_fft=4096, hop_length=hop))
-        spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
-        assert still_rising(spectrum, 81, first, second, 13) is one_attack
-    assert not still_rising(spectrum, 81, first, second, second - first)  # not within the attack
+
+def test_a_decaying_note_struck_again_100_ms_later_is_heard_twice():
+    """A fast repeated note (a sixteenth at 150 BPM) over the first strike's slow decay is two
+    notes, at the loudness of the first or louder (session 7's withdrawn still-rising rule, read on
+    the 186 ms window, heard it as one)."""
+    from musician.hearing import transcribe
+
+    sr = 44100
+    t = np.arange(int(1.2 * sr)) / sr
+    tone = sum(np.sin(2 * np.pi * k * 440.0 * t) / k for k in (1, 2, 3, 4))
+    for gain in (1.0, 2.0):
+        envelope = (np.exp(-np.clip(t - 0.3, 0, None) / 0.6) * (t >= 0.3)
+                    + gain * np.exp(-np.clip(t - 0.4, 0, None) / 0.6) * (t >= 0.4))
+        y = (0.2 * envelope * tone).astype(np.float32)
+        notes = transcribe(Audio(y, sr)).notes
+        onsets = [round(n.onset_s, 2) for n in notes if n.pitch == 69]
+        assert len(onsets) == 2 and abs(onsets[0] - 0.3) < 0.05 and abs(onsets[1] - 0.4) < 0.05, \
+            (gain, [(n.onset_s, n.pitch) for n in notes])

@@ -20,7 +20,7 @@ def stft_power(y: np.ndarray, sr: int, n_fft: int = 2048, hop_length: int = 512,
     import librosa
 
     X = librosa.stft(np.asarray(y, np.float32), n_fft=n_fft, hop_length=hop_length, window=window,
-                     center=True)
+                     center=True, pad_mode="constant")
     S = (np.abs(X) ** 2).astype(np.float32)
     times = librosa.frames_to_time(np.arange(S.shape[1]), sr=sr, hop_length=hop_length)
     freqs = librosa.fft_frequencies(sr=sr, n_fft=n_fft)

@@ -11,7 +11,7 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   did, on a 46 ms-window spectrogram (:func:`swell_start`; the 186 ms one smears onsets);
 * a legato note begins where its *own* partials (those not shared with the note it follows, whose
   pitch is the one pYIN heard before the new pitch's glide) were last ``legato_onset_db`` below
-  their settled level (else where they rose fastest), or where the level dips if it has none of
+  their settled level (else at their last minimum), or where the level dips if it has none of
   its own (a note a twelfth above);
 * a note repeated at the same pitch begins where the level began its unbroken rise
   (:func:`rise_start`), up to ``swell_s`` before the onset detector's backtracked onset;
@@ -116,8 +116,8 @@ class HearingSettings:
     damped)."""
     legato_onset_db: float = 20.0
     """A legato note begins where its own partials were last this far below their settled level
-    (the highest within ``settle_s`` of when its pitch is heard; else, if they never were, where
-    they rose fastest)."""
+    (the highest within ``settle_s`` of when its pitch is heard; else, if they never were, at
+    their last minimum before it)."""
     swell_s: float = 0.12
     """How far before its heard onset a note may have begun swelling (:func:`swell_start`)."""
     rise_margin_db: float = 6.0

@@ -701,10 +701,14 @@ class GuzhengLearner(Learner):
         strings = {int(n.pitch): self._string_for(int(n.pitch)) for n in notes}
         candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
                       for s in set(strings.values()) if s is not None}
-        ranges = {s: explored_range([x for x in f if self.models[f"{s}:{x[0]}"][1].n > 0])
-                  or self.loudness_range(s) for s, f in candidates.items()}  # D with data only
+        explored = {s: explored_range([x for x in f if self.models[f"{s}:{x[0]}"][1].n > 0])
+                    for s, f in candidates.items()}  # D with data only
+        ranges = {s: r or self.loudness_range(s) for s, r in explored.items()}
         weight = {s: string_weight_db(self.midi[s]) for s in candidates}  # dBA less dB
-        scale = unweighted_scale(ranges, weight)  # one scale for the melody (performance.py)
+        # one scale for the melody (performance.py), set by the strings whose range was explored
+        # (a string without one falls back to its recorded plucks' percentiles, or a single
+        # point: it would stretch the whole scale), by all strings only if none was
+        scale = unweighted_scale({s: r for s, r in explored.items() if r} or ranges, weight)
         latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
         previous: PluckCommand | None = None
         for k, note in enumerate(notes):

@@ -79,7 +79,8 @@ def common_range(ranges: Sequence[tuple[float, float]]) -> tuple[float, float] |
     0.804 -> 0.801."""
     if not ranges:
         return None
-    return float(min(r[0] for r in ranges)), float(max(r[1] for r in ranges))
+    lows, highs = np.asarray(ranges, float).T
+    return float(np.min(lows)), float(np.max(highs))
 
 
 UNWEIGHTED_SCALE = True

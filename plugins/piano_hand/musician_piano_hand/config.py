@@ -243,7 +243,8 @@ class PianoHandConfig:
     """Processes that train the cross-validation folds and the final networks side by side
     (results do not depend on it; 1: one after another in the run's process). 2 by default,
     the 2-core machine's cores: nearly idle (load 1.3, issue 14's seventh pass) the cold
-    default pipeline's fit took 9.5 s with 2 against 13.2 s with 1; on the machine loaded by
+    default pipeline's fit took 10.2 s with 2 against 13.2 s with 1 (lead's idle rerun: 7.0 s
+    against 9.1 s, the whole pipeline 11.9 s against 14.0 s); on the machine loaded by
     other work (load 3-9) two processes were slower (15.5 / 16.4 s against 14.4 / 13.9 s per fit
     at load 3-5), so there use 1. Inside a Ray worker (``verify``, ``sweep``) the trainings run
     in one process whatever this says."""

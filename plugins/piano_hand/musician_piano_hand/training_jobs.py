@@ -26,9 +26,16 @@ def run_jobs(function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
     from concurrent.futures import ProcessPoolExecutor
 
     context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=min(processes, len(jobs)), mp_context=context) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(processes, len(jobs)), mp_context=context)
+    try:
         futures = [pool.submit(function, *job) for job in jobs]
-        return [f.result() for f in futures]
+        results = [f.result() for f in futures]
+    except BaseException:
+        # a failed training or Ctrl-C: drop the queued trainings instead of waiting for them
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return results
 
 
 def _can_fork() -> bool:
