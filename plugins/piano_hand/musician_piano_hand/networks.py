@@ -124,8 +124,13 @@ def setup_torch() -> None:
 
     The networks train on the CPU, whose convolution, pooling and linear kernels are
     deterministic single-threaded; ``torch.use_deterministic_algorithms`` (which imports
-    ``torch._inductor``: 1-3 s) is only switched on where a GPU could be used."""
+    ``torch._inductor``: 1-3 s) is only switched on where a GPU could be used.
+
+    ``torch._dynamo``, which ``torch.optim``'s optimisers import on their first step (~1 s
+    cold), is imported here, before the fit forks its training processes, so that they inherit
+    it instead of each importing it again (and a later fit in this process pays nothing)."""
     import torch
+    import torch._dynamo  # noqa: F401
 
     torch.set_num_threads(1)
     if torch.cuda.is_available() and not torch.are_deterministic_algorithms_enabled():
