@@ -507,9 +507,10 @@ def pyin_pitch_rose_instead(spectrum: tuple[np.ndarray, np.ndarray], heard: int,
 
 
 def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
-    """The frame, at most back to ``earliest``, from which the level (dB per frame) rose without
-    pause to onset frame ``start``, from above ``floor_db`` (not from silence): a slow attack's
-    beginning, which the onset detector's backtracking (``backtrack_s``) stops short of."""
+    """The frame, at most back to ``earliest``, from which ``level_db`` (one level per frame, dBFS)
+    rose without pause to onset frame ``start``, from above ``floor_db`` (dBFS, absolute: not from
+    silence): a slow attack's beginning, which the onset detector's backtracking
+    (``backtrack_s``) stops short of."""
     begin = start
     while begin - 1 >= earliest and floor_db < level_db[begin - 1] < level_db[begin]:
         begin -= 1

@@ -624,8 +624,13 @@ class GuzhengLearner(Learner):
         which no pluck of the string was valid is left out: its D has no data and predicts its
         0 dB prior, which made the explored range of such a string start at 0 dB (dev seed 10:
         D4 and B5 outwards only, targets of 0 and 15 dB, one played 21 dB too loud)."""
-        return [(d, A, mean) for d, A, mean, _, _ in self.melody_candidates(s, rng)
-                if self.models[f"{s}:{d}"][1].n > 0]
+        return [(d, A, mean) for d, A, mean, _, _ in
+                self.sounded_directions(s, self.melody_candidates(s, rng))]
+
+    def sounded_directions(self, s: int, candidates: list[tuple]) -> list[tuple]:
+        """The entries of ``candidates`` (per direction, as :meth:`melody_candidates` gives them)
+        whose direction has a valid pluck of string ``s``: its loudness GP D has data."""
+        return [entry for entry in candidates if self.models[f"{s}:{entry[0]}"][1].n > 0]
 
     def melody_candidates(self, s: int, rng: np.random.Generator
                           ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
@@ -701,7 +706,7 @@ class GuzhengLearner(Learner):
         strings = {int(n.pitch): self._string_for(int(n.pitch)) for n in notes}
         candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
                       for s in set(strings.values()) if s is not None}
-        explored = {s: explored_range([x for x in f if self.models[f"{s}:{x[0]}"][1].n > 0])
+        explored = {s: explored_range(self.sounded_directions(s, f))
                     for s, f in candidates.items()}  # D with data only
         ranges = {s: r or self.loudness_range(s) for s, r in explored.items()}
         weight = {s: string_weight_db(self.midi[s]) for s in candidates}  # dBA less dB

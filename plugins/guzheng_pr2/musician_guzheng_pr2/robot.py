@@ -413,8 +413,8 @@ class KukaPlectrum(Actuator):
             p.resetJointState(uid, i, float(q), 0.0, physicsClientId=client)
         for j in (8, 9):
             p.resetJointState(uid, j, 0.0, 0.0, physicsClientId=client)
-        blocked = cmd.guard_n > 0 and self._arrives_in_contact(client, uid)
-        if blocked:  # the guarded transit stopped on the string above the start pose: no pluck
+        if cmd.guard_n > 0 and self._arrives_in_contact(client, uid):
+            # the guarded transit stopped on the string above the start pose: no pluck
             seed = q_phys_a[0] - self.encoder_offset_rad()
             for _ in range(4):
                 seed = self._ik(client, uid, tips[0] + error + jitter + ARRIVAL_LIFT_M * np.array([0.0, 0.0, 1.0]),
@@ -422,7 +422,7 @@ class KukaPlectrum(Actuator):
             q_phys_a = np.tile(seed + self.encoder_offset_rad(), (len(times), 1))
             for i, q in enumerate(q_phys_a[0]):
                 p.resetJointState(uid, i, float(q), 0.0, physicsClientId=client)
-        self._plan = {"blocked": blocked, "key": np.asarray(command, float).tobytes(), "times": times, "q": q_phys_a,
+        self._plan = {"key": np.asarray(command, float).tobytes(), "times": times, "q": q_phys_a,
                       "rot": rot, "compliance": self._joint_compliance(client, uid, q_phys_a[0]),
                       "load": np.zeros(3), "yield": np.zeros(7),
                       "offset": q_phys_a - q_nom_a, "duration": duration, "guard": cmd.guard_n,

@@ -313,15 +313,15 @@ class PerceptModels:
         raw = percept_windows(spectra, spectra.onsets_s, c)
         new = percept_windows(spectra, spectra.onsets_s, c, subtract_background=True)
         notes = self.note_probabilities(note_input(raw, new, c))
+        heard_keys = np.argmax(notes, axis=1)
         levels = self.level_probabilities(with_register(self.level_input(new, spectra),
-                                                        np.argmax(notes, axis=1), c))
+                                                        heard_keys, c))
         loudness = percept_energy_db(new).max(axis=1) - self.heard_reference_db(new, spectra)
         if self.timbre is not None:
             loudness = loudness + c.timbre_level_offset_db
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
         law = self.loudness_law if c.intensity_hearing == "loudness" else None
-        heard_keys = np.argmax(notes, axis=1)
         heard_velocity = law.velocity(loudness, heard_keys) if law is not None else None
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])
