@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from musician_guzheng_pr2.performance import (SoundLatency, common_range, explored_range,
-                                              level_on_string, surest_pluck, touch_start_s)
+                                              heard_level_db, level_on_string, surest_pluck,
+                                              touch_start_s)
 
 
 def test_the_surest_of_two_plucks_at_the_level_is_chosen():
@@ -59,6 +60,20 @@ def test_the_melody_plays_on_one_loudness_scale_for_its_strings():
     low, high = explored_range([(1, np.zeros((101, 4)), values, np.ones(101))])
     assert low == 5.0 and high == 95.0
     assert explored_range([]) is None
+
+
+def test_a_soft_note_on_a_string_still_ringing_louder_is_raised_until_it_is_heard():
+    from musician_guzheng_pr2 import performance as gp
+
+    rise, decay = gp.REPLUCK_RISE_DB, gp.RING_DECAY_DB_PER_S
+    assert heard_level_db(40.0, None, 1.0, 60.0) == 40.0  # the string's first note: as planned
+    # plucked at 56 dB 1 s before, it still rings at 56 - decay: the re-pluck must rise above it
+    raised = heard_level_db(40.0, (0.0, 56.0), 1.0, 70.0)
+    assert raised == pytest.approx(56.0 - decay + rise) and raised > 56.0 - decay
+    assert heard_level_db(40.0, (0.0, 56.0), 10.0, 70.0) == 40.0  # long faded: as planned
+    assert heard_level_db(65.0, (0.0, 56.0), 1.0, 70.0) == 65.0  # louder anyway
+    assert heard_level_db(40.0, (0.0, 56.0), 1.0, 55.0) == 55.0  # no louder than the string plays
+    assert gp.ringing_floor_db(50.0, 2.0) == pytest.approx(50.0 - 2.0 * decay + rise)
 
 
 def test_the_sound_latency_is_learnt_from_the_plucks():

@@ -44,9 +44,9 @@ from musician_guzheng_pr2.dynamics import relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
-from musician_guzheng_pr2.performance import (SoundLatency, explored_range, note_level_dba,
-                                              string_offset_m, string_weight_db, surest_pluck,
-                                              touch_start_s, unweighted_scale)
+from musician_guzheng_pr2.performance import (SoundLatency, explored_range, heard_level_db,
+                                              note_level_dba, string_offset_m, string_weight_db,
+                                              surest_pluck, touch_start_s, unweighted_scale)
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -716,6 +716,7 @@ class GuzhengLearner(Learner):
         scale = unweighted_scale({s: r for s, r in explored.items() if r} or ranges, weight)
         latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
         previous: PluckCommand | None = None
+        rung: dict[int, tuple[float, float]] = {}  # string -> (onset s, level dBA) of its last note
         for k, note in enumerate(notes):
             s = strings[int(note.pitch)]
             if s is None:
@@ -723,7 +724,10 @@ class GuzhengLearner(Learner):
                     log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
                     skipped.add(int(note.pitch))
                 continue
-            level = note_level_dba(places[k], scale, ranges[s], weight[s])
+            scaled = note_level_dba(places[k], scale, ranges[s], weight[s])
+            # raised above what its string still rings at from its last note (performance.py)
+            level = heard_level_db(scaled, rung.get(s), float(note.onset_s), ranges[s][1])
+            rung[s] = (float(note.onset_s), level)
             chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level)
             cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
                    if chosen is not None else self.choose(s, level, np.random.default_rng([31, k])))
@@ -739,7 +743,8 @@ class GuzhengLearner(Learner):
                     plan.append((when, touch.array()))
             previous = cmd
             plan.append((start, array))
-            self.planned.append({"pitch": self.midi[s], "target_db": level, "start_s": start})
+            self.planned.append({"pitch": self.midi[s], "target_db": level, "start_s": start,
+                                 "raised_db": level - scaled})
             next_free = start + duration + 0.05
         return plan
 

@@ -24,6 +24,9 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
   strings' *overlap* was tried first and is too narrow (about 10 dB on the piano melody's
   strings, against a loudness model error of about 3 dB; measured: Spearman 0.22).
 
+* **A re-pluck rises above its ringing string.** A note on a string that still rings from its
+  last note is raised, if need be, to where that string still rings plus the rise a listener
+  needs to hear a new note (:func:`heard_level_db`): no damping touch stops a string here.
 * **Its own sound latency.** Each pluck starts its *predicted* latency before its note
   (:class:`SoundLatency`, learnt from the robot's own plucks), not a fixed 0.28 s.
 * **A damping touch** (:func:`string_offset_m`, :func:`touch_start_s`, robot.py's touch
@@ -124,6 +127,43 @@ def level_on_string(place: float, scale: tuple[float, float], own: tuple[float, 
     """The level (dB) at ``place`` (0-1) of the melody's ``scale``, clipped to the string's
     ``own`` range."""
     return float(np.clip(level_db(place, scale), own[0], own[1]))
+
+
+RING_DECAY_DB_PER_S = 4.0
+"""How fast a plucked string's sound fades while it rings on (dB/s; assumption: a guzheng string
+rings for seconds, its fundamental's amplitude decaying with a time constant of 1-3 s, 3-9 dB/s,
+faster for the higher strings)."""
+REPLUCK_RISE_DB = 6.0
+"""How much louder than a string still rings a re-pluck of it must be to be heard as a new note
+(dB): a re-pluck damps the ringing string for the moment of contact and sets it ringing again at
+its own level, so a listener hears a new note only where the level rises (the core's
+transcriber joins two notes of one pitch unless the level rises 6 dB at the second,
+``HearingSettings.rejoin_rise_db``)."""
+
+
+def ringing_floor_db(previous_db: float, gap_s: float) -> float:
+    """The softest level (dB) at which a string plucked ``gap_s`` seconds before at ``previous_db``
+    is heard plucked again: where it still rings (:data:`RING_DECAY_DB_PER_S`) plus
+    :data:`REPLUCK_RISE_DB`."""
+    return float(previous_db - RING_DECAY_DB_PER_S * max(0.0, gap_s) + REPLUCK_RISE_DB)
+
+
+def heard_level_db(level_db: float, previous: tuple[float, float] | None, onset_s: float,
+                   high_db: float) -> float:
+    """A note's level (dB) raised, if need be, to the :func:`ringing_floor_db` of its string's
+    ``previous`` pluck in the melody (``(onset s, level dB)``, None for the first), but not
+    above the string's explored ``high_db``: a soft note on a string that still rings louder is
+    not heard at all (the s7 runs' lost koto D5 and B4, the small run's A4 at 4.38 s).
+
+    Measured on development melodies rendered for it (not the reported fixtures), the same noise
+    draws with and without the floor: a 16-note piano melody on verify s7 avpe cell 1, draws
+    0-2: melody_note_accuracy 0.684/0.778/0.824 -> 0.889/0.833/0.882, melody_dynamics_spearman
+    0.797/0.802/0.802 -> 0.818/0.754/0.736; three 8-note E4/G4 melodies on the small test's
+    config, seeds 0-2 (9 runs): accuracy 0.787 -> 0.806 on average, better on 4, worse on 1."""
+    if previous is None:
+        return float(level_db)
+    floor = ringing_floor_db(previous[1], onset_s - previous[0])
+    return float(max(level_db, min(floor, high_db)))
 
 
 def surest_pluck(feasible: Feasible, psi_db: float) -> tuple[int, np.ndarray] | None:
