@@ -19,12 +19,12 @@ SMALL = {"strings": ["fis4", "a4"], "focus_strings": ["fis4"], "geometry_valid_p
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured (session 7, the melody's loudness scale over its strings' whole span): this small "
-    "run plays the heard melody with melody_note_accuracy 0.778 (plugin's own 1.0) against the "
-    "0.9 target; seeds 0/1/2 give 0.778/0.875/0.667 (the session-6 median scale 0.889/0.667/0.75; "
-    "A4 as a second focus string 1.0/0.667/0.5, not adopted: only seed 0 gains). Seed 0 loses a "
-    "note the core hears at 0.0 s (G#2, -46.8 dBFS, before the first pluck sounds at 0.46 s) and "
-    "the A4 at 4.38 s; the small exploration's valid fraction is 0.28"))
+    "measured (session 8, re-plucks raised above their ringing string): this small run plays "
+    "the heard melody with melody_note_accuracy 0.727 (plugin's own 1.0) against the 0.9 "
+    "target (session 7: 0.778). The ground truth has exactly one excitation per note, on its "
+    "string and on time, and the core hears all 8 notes; what it loses is 3 extra notes where "
+    "no string sounded: G#2 at 0.00 s (-46.5 dBFS, the microphone's hum at the file start), G#2 "
+    "at 0.66 s and F#2 at 7.53 s, the core's hearing"))
 def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
     pytest.importorskip("pybullet")
     target = FIXTURES / "piano_e4_g4.flac"  # G4 E4 G4 E4 ..., pp to ff: 2 up on the guzheng
