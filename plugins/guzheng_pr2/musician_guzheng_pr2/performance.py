@@ -159,7 +159,7 @@ def heard_level_db(level_db: float, previous: tuple[float, float] | None, onset_
     draws with and without the floor: a 16-note piano melody on verify s7 avpe cell 1, draws
     0-2: melody_note_accuracy 0.684/0.778/0.824 -> 0.889/0.833/0.882, melody_dynamics_spearman
     0.797/0.802/0.802 -> 0.818/0.754/0.736; three 8-note E4/G4 melodies on the small test's
-    config, seeds 0-2 (9 runs): accuracy 0.787 -> 0.806 on average, better on 4, worse on 1."""
+    config, seeds 0-2 (9 runs): accuracy 0.787 -> 0.806 on average, better on 3, worse on 1."""
     if previous is None:
         return float(level_db)
     floor = ringing_floor_db(previous[1], onset_s - previous[0])
