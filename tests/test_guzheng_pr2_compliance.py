@@ -33,18 +33,19 @@ def _unsensed_error_mm(world, cmd, at_s: float) -> tuple[float, np.ndarray]:
     take = world.perform([(0.0, cmd)], duration_s=at_s)
     q = np.array([take.sensors[f"q{i}"][-1] for i in range(7)])
     rot = tool_orientation(actuator.string_frame(STRING)[2])
-    flex = np.asarray(world.backend.joint_state(FLEX_JOINTS).positions, float)
+    fy, fz, fx = np.asarray(world.backend.joint_state(FLEX_JOINTS).positions, float)
     kin = Kinematics(actuator)
     try:
-        error = world.backend.body_position("plectrum") - rot @ np.array([0.0, *flex]) - kin.tip_m(q)
+        error = world.backend.body_position("plectrum") - rot @ np.array([fx, fy, fz]) - kin.tip_m(q)
     finally:
         kin.close()
     return float(take.sensors["pressure"][-1] - 1.0), 1000.0 * error
 
 
 def test_the_arm_yields_under_the_pluck_load_and_its_sensors_do_not_see_it(plucking_world):
-    """Pressing the string at about 7 N moves the plectrum about 2 mm away from where a rigid arm
-    would hold it for the same sensed joint angles (measured 2.4 mm); before the plectrum touches
+    """Pressing the string at about 7 N moves the plectrum over 1 mm away from where a rigid arm
+    would hold it for the same sensed joint angles (measured 1.26 mm; 2.4 mm before the blade's
+    sprung mount, which now takes the friction along the string); before the plectrum touches
     the string the two arms agree within 0.1 mm (the rest of the unsensed error, backlash, sag
     and encoder offsets, is the same for both)."""
     from musician_guzheng_pr2.robot import PluckCommand
@@ -63,7 +64,7 @@ def test_the_arm_yields_under_the_pluck_load_and_its_sensors_do_not_see_it(pluck
         world.actuator.config = config
     rigid, compliant = errors[0.0], errors[config.link_compliance_rad_per_nm]
     assert np.linalg.norm(compliant[0] - rigid[0]) < 0.1, errors
-    assert np.linalg.norm(compliant[1] - rigid[1]) > 1.5, errors
+    assert np.linalg.norm(compliant[1] - rigid[1]) > 1.0, errors
 
 
 def test_a_start_pose_inside_a_string_is_felt_on_arrival_and_not_plucked(plucking_world):
@@ -89,3 +90,38 @@ def test_a_start_pose_inside_a_string_is_felt_on_arrival_and_not_plucked(pluckin
         actuator.set_string(STRING, head, head + length * u)
     assert peaks[0.0][0] > guard, peaks
     assert peaks[guard] == (0.0, 0), peaks
+
+
+def test_a_blocked_arrival_is_its_own_outcome_and_its_retry_goes_shallower(plucking_world):
+    """The robot knows its guarded transit stopped: the take says so, the pluck is invalid as a
+    blocked arrival (not as a pluck that missed the string), and IV-G's retry then moves the
+    waypoint back and up, away from the string that is nearer than the model, where a missed
+    pluck's retry goes deeper (verify s7 retried blocked arrivals 1 mm deeper)."""
+    from musician_guzheng_pr2.learner import GuzhengLearner
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import PluckCommand
+    from musician_guzheng_pr2.validation import BLOCKED, validate
+
+    config, world, _ = plucking_world
+    actuator = world.actuator
+    head, u, n, w, length = actuator.string_frame(STRING)
+    guard = config.force_guard_share * config.max_string_force_n
+    shift = 0.006 * n - 0.007 * w
+    outcomes = {}
+    try:
+        for name, offset in (("blocked", shift), ("clear", 0.0 * shift)):
+            actuator.set_string(STRING, head + offset, head + length * u + offset)
+            cmd = PluckCommand(STRING, 1, 0.5, 0.01, 0.0, 0.3, guard).array()
+            world.reset(seed=7)
+            take = world.perform([(0.0, cmd)], duration_s=actuator.command_duration_s(cmd) + 0.2)
+            outcomes[name] = validate(take, [], 66, config.tactile_threshold, config.onset_window_s)
+    finally:
+        actuator.set_string(STRING, head, head + length * u)
+    assert outcomes["blocked"].reason == BLOCKED and outcomes["blocked"].valid < 0, outcomes
+    assert outcomes["clear"].reason != BLOCKED, outcomes  # a played pluck (no onset given here)
+    learner = GuzhengLearner(config, world.instrument, actuator, GuzhengPercepts(config))
+    rec = {"string": STRING, "direction": 1, "eta": 0.5, "delta_y": 0.01, "delta_z": 0.0, "rho": 0.3}
+    blocked = learner.retry({**rec, "reason": BLOCKED})
+    missed = learner.retry({**rec, "reason": "no tactile pluck"})
+    assert blocked.delta_y_m < 0.01 and blocked.delta_z_m > 0.0, blocked
+    assert missed.delta_y_m > 0.01 and missed.delta_z_m < 0.0, missed

@@ -327,7 +327,7 @@ class GuzhengEvaluator(Evaluator):
         hits, total = 0, 0
         for r in records:
             t = r.get("take")
-            if t is None or t >= len(truth_log) or r.get("reason") in ("no tactile pluck", "several tactile plucks", "no onset"):
+            if t is None or t >= len(truth_log) or r.get("reason") in ("no tactile pluck", "several tactile plucks", "no onset", "blocked arrival"):
                 continue
             sounded = [e for e in truth_log[t].excitations if e.strength >= AUDIBLE_M]
             if len(sounded) != 1 or r.get("note") is None:

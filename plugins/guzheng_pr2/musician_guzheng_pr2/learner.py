@@ -50,7 +50,7 @@ from musician_guzheng_pr2.performance import (SoundLatency, explored_range, note
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
-from musician_guzheng_pr2.validation import validate
+from musician_guzheng_pr2.validation import BLOCKED, validate
 
 log = logging.getLogger(__name__)
 
@@ -444,7 +444,7 @@ class GuzhengLearner(Learner):
         while valid < c.geometry_valid_plucks and len(recs) < c.geometry_max_plucks:
             rng = np.random.default_rng([self._seed, 3, len(db.records)])
             if pending is not None:
-                cmd = self._retry(pending)
+                cmd = self.retry(pending)
                 retry = pending.get("retry", 0) + 1
             else:
                 mids = np.array([self.actuator.string_frame(i)[0] + 0.5 * self.actuator.string_frame(i)[4]
@@ -479,11 +479,15 @@ class GuzhengLearner(Learner):
                 self._set_actuator(self._segments(recs, prior, touched))
             pending = rec if rec["valid"] < 0 and retry < c.retries else None
 
-    def _retry(self, rec: dict) -> PluckCommand:
+    def retry(self, rec: dict) -> PluckCommand:
         """IV-G's heuristic: on a missing onset lower the waypoint and move it along the pluck
-        direction; on an invalid onset rotate rho upwards and move the waypoint back."""
+        direction; on an invalid onset rotate rho upwards and move the waypoint back. A blocked
+        arrival (the guarded transit stopped on a string: the string is nearer or higher than
+        the model, not out of reach) goes the other way, shallower and back."""
         dy, dz, rho = rec["delta_y"], rec["delta_z"], rec["rho"]
-        if rec["reason"] in ("no tactile pluck", "no onset"):
+        if rec["reason"] == BLOCKED:
+            dy, dz = dy - 0.0015, dz + 0.001
+        elif rec["reason"] in ("no tactile pluck", "no onset"):
             dy, dz = dy + 0.0015, dz - 0.001
         else:
             dy, rho = dy - 0.0015, rho + 0.15

@@ -2,8 +2,9 @@
 
 * Model: ``kuka_iiwa/model.urdf`` from ``pybullet_data`` with a tool: a finger on two spring
   joints (``plectrum_flex_y`` across the string, ``plectrum_flex_z`` along the tool axis) that
-  carries a plectrum blade. The springs play the role of the PR2's compliant finger joints: they
-  store the pluck's energy and bound the force on a string.
+  carries a plectrum blade on a sprung mount along the blade's width (``plectrum_flex_x``). The
+  springs play the role of the PR2's compliant finger joints: they store the pluck's energy and
+  bound the force on a string, whichever face or edge of the blade meets it.
 * Commands: one pluck primitive (IV-F) as an array ``[string, direction, eta, delta_y, delta_z,
   rho]``; the string frame comes from the robot's current belief of the string geometry
   (:meth:`KukaPlectrum.set_string`), initially the measured geometry. The Cartesian path in the
@@ -19,11 +20,11 @@
   sensors report the commanded joint path (the error is behind the sensors), and their time
   stamps against the pressure sensor scatter by a few ms per pluck.
 * Guarded transit: the transit to the start pose is kinematic, but a guarded command whose start
-  pose lies in a string is felt on arrival; the arm stops above it and the pluck is not played.
+  pose lies in a string is felt on arrival; the arm stops above it, the pluck is not played, and
+  the ``blocked`` sensor channel says so.
 * Sensors at 100 Hz: the fingertip pressure (BioTac-like: the load on the plectrum, from the
-  finger springs across the string and along the tool axis and, along the blade's width where
-  the finger has no spring, from the contact itself), the seven sensed joint angles, and the
-  sensor clock, which drifts slowly against the audio clock.
+  three finger springs), the seven sensed joint angles, the sensor clock, which drifts slowly
+  against the audio clock, and whether the guarded transit was blocked.
 """
 
 from __future__ import annotations
@@ -43,8 +44,9 @@ from musician_guzheng_pr2.strings import ARM_BASE_M, measured_strings, shoulder_
 
 ARM_JOINTS = tuple(f"lbr_iiwa_joint_{i}" for i in range(1, 8))
 """The seven arm joints."""
-FLEX_JOINTS = ("plectrum_flex_y", "plectrum_flex_z")
-"""The finger's spring joints (passive)."""
+FLEX_JOINTS = ("plectrum_flex_y", "plectrum_flex_z", "plectrum_flex_x")
+"""The finger's spring joints (passive): across the string (the blade's thickness), along the
+tool axis, and along the blade's width (its mount)."""
 BASE_POSITION_M = ARM_BASE_M
 """Where the arm stands relative to the instrument (robot base frame = instrument frame)."""
 FLANGE_TO_TIP_M = 0.145
@@ -62,13 +64,21 @@ whose overload the finger does not sense (tests/test_guzheng_pr2_guard.py) 8.35 
 ARRIVAL_LIFT_M = 0.02
 """A guarded transit that meets a string before its start pose stops this far above the start
 pose (m; the path's own clearance is 7 mm) and the pluck is not played."""
-PLECTRUM_LINK = 9
-"""PyBullet link index of the plectrum blade (links 0-6 the arm, 7-8 the finger's two flex
-joints ``FLEX_JOINTS``, 9 the blade)."""
-FLEX_STIFFNESS = (600.0, 700.0)
-"""Finger spring stiffness across the string and along the tool axis, N/m."""
+PLECTRUM_LINK = 10
+"""PyBullet link index of the plectrum blade (links 0-6 the arm, 7 the tool base, 8-9 the
+finger's links on the ``FLEX_JOINTS`` across the string and along the tool axis, 10 the blade
+on its width-wise mount)."""
+FLEX_STIFFNESS = (600.0, 700.0, 1000.0)
+"""Finger spring stiffness across the string, along the tool axis, and of the blade's mount along
+its width, N/m. The third is an assumption (no published figure for the PR2's finger): a plectrum
+held between a gripper's rubber-padded fingers yields in its own plane too, somewhat stiffer than
+across it. Before it the blade's edge met a neighbour string rigidly (verify s7, seed 2, pluck
+443 on B5 outwards: 4.8 -> 10.45 N in 50 ms, faster than the 100 Hz guard); on the spring the load
+rises with the spring's deflection and the guard sees it."""
 FLEX_MASS_KG = 0.05
-"""Mass of each finger link."""
+"""Mass of the finger link and of the blade (kg)."""
+MOUNT_MASS_KG = 0.01
+"""Mass of the small carrier between the tool-axis spring and the blade's mount (kg)."""
 REST_POSE = (0.0, 0.6, 0.0, -1.2, 0.0, 1.3, 0.0)
 """Null-space rest pose for inverse kinematics (rad)."""
 KNOT_PERIOD_S = 0.045
@@ -146,8 +156,12 @@ def _tool_urdf() -> str:
         '<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>'
         '<limit lower="-1" upper="1" effort="1000" velocity="10"/></joint>'
         f'<link name="finger"><inertial><mass value="{FLEX_MASS_KG}"/>{inertia}</inertial></link>'
-        '<joint name="plectrum_flex_z" type="prismatic"><parent link="finger"/><child link="plectrum"/>'
+        '<joint name="plectrum_flex_z" type="prismatic"><parent link="finger"/><child link="mount"/>'
         f'<origin xyz="0 0 {FLANGE_TO_TIP_M - 0.045:.4f}" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1000" velocity="10"/></joint>'
+        f'<link name="mount"><inertial><mass value="{MOUNT_MASS_KG}"/>{inertia}</inertial></link>'
+        '<joint name="plectrum_flex_x" type="prismatic"><parent link="mount"/><child link="plectrum"/>'
+        '<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="1 0 0"/>'
         '<limit lower="-1" upper="1" effort="1000" velocity="10"/></joint>'
         f'<link name="plectrum"><inertial><mass value="{FLEX_MASS_KG}"/>{inertia}</inertial>'
         '<collision><origin xyz="0 0 -0.0075" rpy="0 0 0"/><geometry><box size="0.012 0.001 0.015"/>'
@@ -209,7 +223,7 @@ class Kinematics:
         p, c = self._p, self._client
         for i, q in enumerate(joints):
             p.resetJointState(self._uid, i, float(q), physicsClientId=c)
-        return np.asarray(p.getLinkState(self._uid, 9, computeForwardKinematics=True,
+        return np.asarray(p.getLinkState(self._uid, PLECTRUM_LINK, computeForwardKinematics=True,
                                          physicsClientId=c)[4], float)
 
     def close(self) -> None:
@@ -268,9 +282,10 @@ class KukaPlectrum(Actuator):
 
     def model(self) -> ModelPart:
         """KUKA iiwa plus tool; arm joints position-controlled, finger joints on springs."""
-        springs = {
-            FLEX_JOINTS[0]: JointSpring(FLEX_STIFFNESS[0], 2 * 0.9 * np.sqrt(FLEX_STIFFNESS[0] * 2 * FLEX_MASS_KG)),
-            FLEX_JOINTS[1]: JointSpring(FLEX_STIFFNESS[1], 2 * 0.9 * np.sqrt(FLEX_STIFFNESS[1] * FLEX_MASS_KG))}
+        # damping 0.9 of critical for the mass each spring carries
+        carried = (2 * FLEX_MASS_KG + MOUNT_MASS_KG, FLEX_MASS_KG + MOUNT_MASS_KG, FLEX_MASS_KG)
+        springs = {j: JointSpring(k, 2 * 0.9 * np.sqrt(k * m))
+                   for j, k, m in zip(FLEX_JOINTS, FLEX_STIFFNESS, carried)}
         return ModelPart(name="kuka_iiwa_plectrum", pybullet=self._build, joint_springs=springs,
                          position_motors={j: 300.0 for j in ARM_JOINTS},
                          instability_hints=("timestep_s",))
@@ -367,7 +382,7 @@ class KukaPlectrum(Actuator):
                 sensed = seed - offset
                 for i, q in enumerate(sensed):
                     p.resetJointState(uid, i, float(q), physicsClientId=client)
-                out.append(np.asarray(p.getLinkState(uid, 9, computeForwardKinematics=True,
+                out.append(np.asarray(p.getLinkState(uid, PLECTRUM_LINK, computeForwardKinematics=True,
                                                      physicsClientId=client)[4], float))
             return np.array(out)
         finally:
@@ -411,9 +426,10 @@ class KukaPlectrum(Actuator):
         q_nom_a = np.array(q_nom)
         for i, q in enumerate(q_phys_a[0]):
             p.resetJointState(uid, i, float(q), 0.0, physicsClientId=client)
-        for j in (8, 9):
+        for j in range(8, PLECTRUM_LINK + 1):
             p.resetJointState(uid, j, 0.0, 0.0, physicsClientId=client)
-        if cmd.guard_n > 0 and self._arrives_in_contact(client, uid):
+        blocked = bool(cmd.guard_n > 0 and self._arrives_in_contact(client, uid))
+        if blocked:
             # the guarded transit stopped on the string above the start pose: no pluck
             seed = q_phys_a[0] - self.encoder_offset_rad()
             for _ in range(4):
@@ -427,7 +443,7 @@ class KukaPlectrum(Actuator):
                       "load": np.zeros(3), "yield": np.zeros(7),
                       "offset": q_phys_a - q_nom_a, "duration": duration, "guard": cmd.guard_n,
                       "touch": cmd.touch, "halt": None, "halt_at": None, "t": 0.0,
-                      "elapsed": 0.0}
+                      "elapsed": 0.0, "blocked": blocked}
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
         """Joint targets along the planned path (the first call places the arm at its start)."""
@@ -510,38 +526,21 @@ class KukaPlectrum(Actuator):
             return np.zeros((7, 3))
         for i, qi in enumerate(q):
             p.resetJointState(uid, i, float(qi), physicsClientId=client)
-        joints = [float(x) for x in q] + [0.0, 0.0]
-        jac, _ = p.calculateJacobian(uid, PLECTRUM_LINK, [0.0, 0.0, 0.0], joints, [0.0] * 9,
-                                     [0.0] * 9, physicsClientId=client)
+        joints = [float(x) for x in q] + [0.0] * len(FLEX_JOINTS)
+        zeros = [0.0] * len(joints)
+        jac, _ = p.calculateJacobian(uid, PLECTRUM_LINK, [0.0, 0.0, 0.0], joints, zeros, zeros,
+                                     physicsClientId=client)
         return c * np.asarray(jac, float)[:, :7].T
 
-    def _load_along_blade_n(self, backend: PhysicsBackend, axis: np.ndarray) -> float:
-        """The contact load on the plectrum along the blade's width ``axis`` (N): the finger has
-        no spring there, so the arm takes it rigidly; the fingertip's tactile sensor (a BioTac
-        gripping the plectrum senses shear as well as pressure) feels it all the same. Without it
-        a plectrum pressed end-on against a string (dev seed 10, F#5: 16 N) senses 3 N."""
-        import pybullet as p
-
-        client = backend.native
-        uid = self._uid[client]
-        total = np.zeros(3)
-        # filtered by body A, PyBullet returns every contact of the plectrum with the plectrum as
-        # A (it swaps a pair stored the other way round), so each contact is counted once
-        for pt in p.getContactPoints(bodyA=uid, linkIndexA=PLECTRUM_LINK, physicsClientId=client):
-            # normal on B points towards A (the plectrum): the force on A
-            total += pt[9] * np.asarray(pt[7]) + pt[10] * np.asarray(pt[11]) + pt[12] * np.asarray(pt[13])
-        return float(np.dot(total, axis))
-
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
-        """Pressure (1 + the load on the plectrum in N, plus noise), sensed joints (the link
-        compliance's yield is behind them), sensor clock (s)."""
+        """Pressure (1 + the load on the plectrum in N, from the three finger springs, plus
+        noise), sensed joints (the link compliance's yield is behind them), sensor clock (s), and
+        ``blocked`` (1 when the guarded transit met a string before the start pose and the arm
+        stopped above it: the robot knows its transit halted)."""
         state = backend.joint_state(ARM_JOINTS + FLEX_JOINTS)
-        fy = FLEX_STIFFNESS[0] * state.positions[7]
-        fz = FLEX_STIFFNESS[1] * state.positions[8]
+        fy, fz, fx = (k * x for k, x in zip(FLEX_STIFFNESS, state.positions[7:10]))
         plan = self._plan
-        fx = 0.0
         if plan is not None:
-            fx = self._load_along_blade_n(backend, plan["rot"][:, 0])
             plan["load"] = plan["rot"] @ np.array([fx, fy, fz])
         pressure = 1.0 + float(np.sqrt(fx * fx + fy * fy + fz * fz)) + 0.01 * float(self._rng.standard_normal())
         if plan is not None and plan["guard"] > 0 and plan["halt"] is None:
@@ -552,7 +551,8 @@ class KukaPlectrum(Actuator):
                 plan["halt"] = max(0.0, plan["t"] - self.control_period_s)
         elapsed = backend.time_s
         offset = self._offset_now(elapsed)
-        out = {"pressure": pressure}
+        out = {"pressure": pressure,
+               "blocked": 1.0 if plan is not None and plan["blocked"] else 0.0}
         for i in range(7):
             # the joint readings lag (or lead) the pressure reading by this pluck's stamp error
             q = state.positions[i] - self._stamp_error_s * state.velocities[i]

@@ -12,6 +12,8 @@ from musician_guzheng_pr2.percepts import Onset
 
 LEAD_TOLERANCE_S = 0.012
 """An onset may precede its tactile pluck by one CQT hop (frame quantisation)."""
+BLOCKED = "blocked arrival"
+"""The reason of a pluck whose guarded transit stopped on a string before its start pose."""
 
 
 @dataclass(frozen=True)
@@ -49,9 +51,15 @@ def tactile_plucks(pressure: np.ndarray, threshold: float, min_gap: int = 4) -> 
 def validate(take: Take, onsets: list[Onset], intended_note: int, threshold: float,
              window_s: float) -> PluckOutcome:
     """Score a pluck: +1 only for one tactile pluck with exactly one grounded onset, of the
-    intended note, and no other onset; -1 otherwise (none, several, unmatched, wrong note)."""
+    intended note, and no other onset; -1 otherwise (none, several, unmatched, wrong note, or
+    a blocked arrival: the pluck was not played)."""
     pressure = take.sensors.get("pressure", np.zeros(0))
     clock = take.sensors.get("clock_s", np.zeros(0))
+    blocked = take.sensors.get("blocked", np.zeros(0))
+    if len(blocked) and float(np.max(blocked)) > 0.5:
+        # the guarded transit met a string above the start pose and the pluck was not played: the
+        # string is nearer than the robot's model says, not out of reach
+        return PluckOutcome(-1, None, None, None, None, len(onsets), 0, BLOCKED)
     events = tactile_plucks(pressure, threshold)
     if not events:
         return PluckOutcome(-1, None, None, None, None, len(onsets), 0, "no tactile pluck")
