@@ -60,7 +60,8 @@ rise over the last period times this, added to it): the arm's servo answers a co
 later, so a guard on the force now lets it rise one more period (about 0.7 N on a fast press)
 after the trip. Replaying verify s5's one violation (seed 2, geometry pluck 198, B3 outwards
 pressing A3) gives 9.31 N true contact force with it and 10.03 N without; a deep outward pluck
-whose overload the finger does not sense (tests/test_guzheng_pr2_guard.py) 8.35 N against 14.89 N."""
+whose overload the finger does not sense (tests/test_guzheng_pr2_guard.py) 8.35 N against 14.89 N
+(both measured in session 5, before the link compliance and the blade's sprung mount)."""
 ARRIVAL_LIFT_M = 0.02
 """A guarded transit that meets a string before its start pose stops this far above the start
 pose (m; the path's own clearance is 7 mm) and the pluck is not played."""
