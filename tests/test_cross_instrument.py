@@ -18,14 +18,10 @@ SMALL = {"strings": ["fis4", "a4"], "focus_strings": ["fis4"], "geometry_valid_p
 """tests/test_guzheng_pr2.py's small run: two strings, F#4 and A4."""
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured (session 8, re-plucks raised above their ringing string): this small run plays "
-    "the heard melody with melody_note_accuracy 0.727 (plugin's own 1.0) against the 0.9 "
-    "target (session 7: 0.778). The ground truth has exactly one excitation per note, on its "
-    "string and on time, and the core hears all 8 notes; what it loses is 3 extra notes where "
-    "no string sounded: G#2 at 0.00 s (-46.5 dBFS, the microphone's hum at the file start), G#2 "
-    "at 0.66 s and F#2 at 7.53 s, the core's hearing"))
 def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
+    """Issue 13's small-config acceptance: melody_note_accuracy >= 0.9. Measured on main after
+    session 8's merge (re-plucks raised above their ringing string, the blade's sprung mount):
+    1.0 on this test's seed 0; 1.0, 1.0 and 0.727 on seeds 0-2 through the CLI with SMALL."""
     pytest.importorskip("pybullet")
     target = FIXTURES / "piano_e4_g4.flac"  # G4 E4 G4 E4 ..., pp to ff: 2 up on the guzheng
     out, result = run(PluginRegistry(), "guzheng_pr2", [SMALL], seed=0, out_dir=tmp_path / "r",
