@@ -7,6 +7,13 @@ resampled to 22.05 kHz and written as 16-bit FLAC beside their MIDI ground truth
 need neither FluidSynth nor the soundfont.
 
 Usage: ``python scripts/render_hearing_fixtures.py [--out tests/fixtures/hearing] [--seed 13]``
+
+More development melodies, never committed (the hearing's settings are tuned on them and on the
+fixtures' development split, never on the test split): ``python scripts/render_hearing_fixtures.py
+--dev-seeds 101,102,103,104 --out /tmp/hearing_dev`` renders, from each seed, one melody per
+instrument per tempo exactly as the fixtures are, as ``<instrument>_<tempo>bpm_x<seed>`` (split
+``xdev`` in that folder's ``index.json``). Seeds the fixtures use (``--seed`` to ``--seed`` + 2)
+are refused: they would render the test melodies again.
 """
 
 from __future__ import annotations
@@ -111,11 +118,55 @@ def render(midi_path: Path, flac_path: Path, end_s: float) -> float:
     return peak
 
 
+FIXTURES = Path("tests/fixtures/hearing")
+
+
+def render_development_melodies(out: Path, seeds: list[int]) -> None:
+    """From each seed, one melody per instrument per tempo (the fixtures' generator and render),
+    written to ``out`` as ``<instrument>_<tempo>bpm_x<seed>``; ``out/index.json`` lists them
+    (merged with what it listed before, split ``xdev``)."""
+    out.mkdir(parents=True, exist_ok=True)
+    index_path = out / "index.json"
+    index = json.loads(index_path.read_text()) if index_path.exists() else {}
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        for name, (program, low, high) in INSTRUMENTS.items():
+            for tempo in TEMPOS_BPM:
+                stem = f"{name}_{tempo}bpm_x{seed}"
+                notes = random_melody(rng, low, high, tempo)
+                write_midi(out / f"{stem}.mid", notes, program, tempo)
+                peak = render(out / f"{stem}.mid", out / f"{stem}.flac", notes[-1][1])
+                index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
+                               "notes": len(notes), "split": "xdev", "peak": round(peak, 3),
+                               "seed": seed}
+                print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
+    index_path.write_text(json.dumps(index, indent=1) + "\n")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("tests/fixtures/hearing"))
-    parser.add_argument("--seed", type=int, default=13)
+    parser.add_argument("--out", type=Path, default=None,
+                        help=f"output folder (default {FIXTURES}; required with --dev-seeds)")
+    parser.add_argument("--seed", type=int, default=13,
+                        help="seed of the fixtures (it, and the next two, are theirs)")
+    parser.add_argument("--dev-seeds", default=None, metavar="S1,S2,...",
+                        help="render more development melodies from these seeds instead of the "
+                             "fixtures (e.g. 101,102,103,104)")
     args = parser.parse_args()
+    if args.dev_seeds is not None:
+        try:
+            seeds = [int(x) for x in args.dev_seeds.split(",") if x.strip()]
+        except ValueError:
+            parser.error(f"--dev-seeds takes integers separated by commas, not {args.dev_seeds!r}")
+        taken = sorted(set(seeds) & {args.seed, args.seed + 1, args.seed + 2})
+        if taken:
+            parser.error(f"--dev-seeds {taken}: the fixtures' seeds (they would render the test "
+                         "split's melodies again)")
+        if args.out is None or args.out.resolve() == FIXTURES.resolve():
+            parser.error("--dev-seeds needs --out, a folder other than the fixtures' (e.g. /tmp/hearing_dev)")
+        render_development_melodies(args.out, seeds)
+        return
+    args.out = args.out or FIXTURES
     args.out.mkdir(parents=True, exist_ok=True)
     index = {}
     # the main set (60 BPM for development, the rest for testing), then more development
