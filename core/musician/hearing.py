@@ -118,7 +118,7 @@ class HearingSettings:
     """A legato note begins where its own partials were last this far below their settled level
     (the highest within ``settle_s`` of when its pitch is heard; else, if they never were, at
     their last minimum before it)."""
-    swell_s: float = 0.12
+    swell_s: float = 0.2
     """How far before its heard onset a note may have begun swelling (:func:`swell_start`)."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
@@ -292,8 +292,11 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         for change in pitch_changes(loud, settle):
             if settle <= change <= stop - start - min_frames:
                 # the new note began where its own partials were last legato_onset_db below, after the last note
+                # (back across the frames just before in which no pitch was heard, too: a soft
+                # note's pitch is heard only once it has grown out of the last one's release)
+                gap = unheard_before(loud, change)
                 lo = max(min_frames, previous + min_frames,
-                         change - int(round(s.legato_backtrack_s / frame_s)))
+                         change - int(round(s.legato_backtrack_s / frame_s)) - gap)
                 previous = change
                 if lo > change:
                     continue
@@ -303,7 +306,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                                               start + change)
                     continue
                 new_pitch = float(np.nanmedian(loud[change:change + settle]))
-                heard_before = loud[max(0, change - settle):change]
+                # (what was heard last, before the frames with no pitch)
+                heard_before = loud[max(0, change - gap - settle):change - gap]
                 # (not the new pitch's glide into place: pYIN hears its first frames between the two)
                 heard_before = heard_before[np.isfinite(heard_before)
                                             & (np.round(heard_before) != np.round(new_pitch))]
@@ -533,12 +537,19 @@ def slow_attack_pitch(spectrum: tuple[np.ndarray, np.ndarray], midi: np.ndarray,
     settle = max(2, int(round(s.settle_s / frame_s)))
     late = midi[start + settle:end]
     late = late[np.isfinite(late)]
-    if len(late) < settle:
+    needed = s.new_partial_db
+    if len(late) >= settle:
+        pitch = int(np.round(np.median(late)))
+    elif end - start >= 2 * settle:  # pYIN hears no settled pitch: the spectrum that swelled names it
+        found = chord_pitches(spectrum, start, start + settle, s, max_notes=1)
+        if not found:
+            return None
+        pitch, needed = found[0], s.weak_onset_rise_db
+    else:
         return None
-    pitch = int(np.round(np.median(late)))
     own = partials_db(spectrum, pitch, 1)
     window = own[start:min(len(own), start + max(3, int(round(s.slow_attack_s / frame_s))))]
-    if window.max() - own[max(0, start - 3):start].mean() < s.new_partial_db:
+    if window.max() - own[max(0, start - 3):start].mean() < needed:
         return None
     return pitch
 
@@ -719,6 +730,14 @@ def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other
         if used == n_partials:
             break
     return 10.0 * np.log10(np.maximum(total, 1e-12)) if used else None
+
+
+def unheard_before(midi: np.ndarray, frame: int) -> int:
+    """How many frames just before ``frame`` have no pitch (nan: unvoiced, or too quiet)."""
+    count = 0
+    while frame - count - 1 >= 0 and not np.isfinite(midi[frame - count - 1]):
+        count += 1
+    return count
 
 
 def pitch_changes(midi: np.ndarray, min_frames: int) -> list[int]:
