@@ -379,12 +379,14 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 pitch = newest_pitch(spectrum, pitches, start, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
-        if (not unvoiced and notes and pitch - notes[-1].pitch in HARMONIC_SEMITONES
-                and int(np.round(np.median(pitches))) == notes[-1].pitch
-                and rise_db < s.rejoin_rise_db
+        if (not unvoiced and notes and rise_db < s.rejoin_rise_db
+                and (pitch - notes[-1].pitch in HARMONIC_SEMITONES
+                     and int(np.round(np.median(pitches))) == notes[-1].pitch
+                     or pitch == notes[-1].pitch - 12 and bool(chord))
                 and all(q - notes[-1].pitch in HARMONIC_SEMITONES | {0} for q in chord)
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
-            # the last note's own partial swelling (pYIN still hears that note): it goes on
+            # the last note's own partial swelling (pYIN still hears that note), or pYIN hearing
+            # its lower octave where only that note's partials rose: it goes on
             last = notes.pop()
             notes.append(NoteEvent(last.onset_s, last.pitch, last.velocity,
                                    end * frame_s - last.onset_s, None, last.loudness_db))
