@@ -137,6 +137,10 @@ class HearingSettings:
     slow_attack_s: float = 0.25
     """A note that swells (bowed, blown) may take this long after its onset for its fundamental to
     rise ``new_partial_db`` (its level is hidden under the last note's release before)."""
+    missing_fundamental_db: float = 40.0
+    """A heard pitch whose fundamental is this far below its octave's at the attack is the octave
+    (:func:`octave_up_if_no_fundamental`); a low piano string's fundamental is 10-20 dB weaker
+    than its second partial, pYIN's period doubling leaves 50 dB or more."""
     own_loudness: bool = False
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
     mixture's RMS. Measured (Spearman of heard loudness against MIDI velocity): development
@@ -377,6 +381,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             pitch = int(np.round(np.median(pitches)))
             if spectrum is not None and start > 0:
                 pitch = newest_pitch(spectrum, pitches, start, top, s)
+            if spectrum is not None:
+                pitch = octave_up_if_no_fundamental(spectrum, pitch, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
         if (not unvoiced and notes and rise_db < s.rejoin_rise_db
@@ -510,6 +516,16 @@ def pyin_pitch_rose_instead(spectrum: tuple[np.ndarray, np.ndarray], heard: int,
         return False
     return float(partials_db(spectrum, heard, 1)[top]) > \
         float(partials_db(spectrum, rose, 1)[top]) - s.legato_range_db
+
+
+def octave_up_if_no_fundamental(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, top: int,
+                                s: HearingSettings) -> int:
+    """MIDI ``pitch``, or the octave above if at the attack peak (frame ``top``) the heard
+    fundamental is ``s.missing_fundamental_db`` below the octave's: pYIN's period doubling on a
+    high note (a C7 heard as C6 with nothing at C6)."""
+    here = float(partials_db(spectrum, pitch, 1)[top])
+    octave = float(partials_db(spectrum, pitch + 12, 1)[top])
+    return pitch + 12 if octave - here >= s.missing_fundamental_db else pitch
 
 
 def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
