@@ -13,17 +13,24 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   pitch is the one pYIN heard before the new pitch's glide) were last ``legato_onset_db`` below
   their settled level (else at their last minimum), or where the level dips if it has none of
   its own (a note a twelfth above);
+* a legato note whose pitch pYIN hears only after frames with none (a soft note growing out of
+  the last one's release) is searched for back across those frames too;
+* a heard pitch is checked against the spectrum at the attack (:func:`pitch_with_its_fundamental`):
+  the octave above if nothing is at its fundamental (pYIN's period doubling), a semitone
+  neighbour if that one's fundamental is far stronger;
 * a note repeated at the same pitch begins where the level began its unbroken rise
   (:func:`rise_start`), up to ``swell_s`` before the onset detector's backtracked onset;
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
   ringing), and such a masked note takes the pitch that rose, not pYIN's mixture (unless that
   one's fundamental did not rise and pYIN's did, :func:`pyin_pitch_rose_instead`); a bowed or
   blown note that swells (its fundamental rises only within ``slow_attack_s``) takes the pitch
-  pYIN hears once it has settled; a note pYIN leaves unvoiced, lasting as long as a settled
+  pYIN hears once it has settled (or, if pYIN never settles, the pitch whose fundamental rose
+  most over ``settle_s``); a note pYIN leaves unvoiced, lasting as long as a settled
   pitch and with harmonics, is named by the spectrum that rose;
 * a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
   with no new attack between them are joined, and so is a segment in which pYIN still hears the
-  last note and all that rose are that note's partials 2-6 (a blown note's timbre swelling);
+  last note (or its lower octave) and all that rose are that note's partials (a blown note's
+  timbre swelling);
 * what a robot's recording holds besides its notes is not a note (issue 13): a knock of the room
   (a sound dying far faster than the recording's other sounds, without harmonics), an attack
   that added nothing at the pitch heard (a knock over a string still ringing), and a note still
@@ -42,7 +49,8 @@ differences mean anything.
 Chords are reduced to their top voice (:func:`chord_pitches`: iterative harmonic salience on the
 spectrum that rose at the onset), with a warning that gives the count. Settings were tuned on the
 development split of ``tests/fixtures/hearing`` (and, from session 7 on, on 72 more development
-melodies rendered the same way from seeds 101-104, never the test split). Units: seconds, Hz, dBFS.
+melodies rendered the same way from seeds 101-104, from session 8 on 144 from seeds 101-108:
+``scripts/render_hearing_fixtures.py --dev-seeds``; never the test split). Units: seconds, Hz, dBFS.
 """
 
 from __future__ import annotations
@@ -139,8 +147,13 @@ class HearingSettings:
     rise ``new_partial_db`` (its level is hidden under the last note's release before)."""
     missing_fundamental_db: float = 40.0
     """A heard pitch whose fundamental is this far below its octave's at the attack is the octave
-    (:func:`octave_up_if_no_fundamental`); a low piano string's fundamental is 10-20 dB weaker
-    than its second partial, pYIN's period doubling leaves 50 dB or more."""
+    (:func:`pitch_with_its_fundamental`); a low piano string's fundamental is 10-20 dB weaker
+    than its second partial, pYIN's period doubling leaves 50 dB or more (at 25 dB a koto note
+    of the development renders is lost)."""
+    neighbour_fundamental_db: float = 12.0
+    """A heard pitch whose semitone neighbour's fundamental is this much stronger at the attack is
+    that neighbour (8-12 dB hear the same development renders; at 5 dB a Steinway note is lost,
+    at 16 some xylophone notes stay a semitone off)."""
     own_loudness: bool = False
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
     mixture's RMS. Measured (Spearman of heard loudness against MIDI velocity): development
@@ -382,7 +395,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             if spectrum is not None and start > 0:
                 pitch = newest_pitch(spectrum, pitches, start, top, s)
             if spectrum is not None:
-                pitch = octave_up_if_no_fundamental(spectrum, pitch, top, s)
+                pitch = pitch_with_its_fundamental(spectrum, pitch, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
         if (not unvoiced and notes and rise_db < s.rejoin_rise_db
@@ -518,14 +531,20 @@ def pyin_pitch_rose_instead(spectrum: tuple[np.ndarray, np.ndarray], heard: int,
         float(partials_db(spectrum, rose, 1)[top]) - s.legato_range_db
 
 
-def octave_up_if_no_fundamental(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, top: int,
-                                s: HearingSettings) -> int:
-    """MIDI ``pitch``, or the octave above if at the attack peak (frame ``top``) the heard
-    fundamental is ``s.missing_fundamental_db`` below the octave's: pYIN's period doubling on a
-    high note (a C7 heard as C6 with nothing at C6)."""
+def pitch_with_its_fundamental(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, top: int,
+                               s: HearingSettings) -> int:
+    """MIDI ``pitch``, or the note whose fundamental the spectrum holds at the attack peak (frame
+    ``top``) instead: the octave above if the heard fundamental is ``s.missing_fundamental_db``
+    below the octave's (pYIN's period doubling on a high note: a C7 heard as C6 with nothing at
+    C6), else a semitone neighbour whose fundamental is ``s.neighbour_fundamental_db`` above the
+    heard one's (pYIN pulled between two semitones by a bar's inharmonic partials)."""
     here = float(partials_db(spectrum, pitch, 1)[top])
-    octave = float(partials_db(spectrum, pitch + 12, 1)[top])
-    return pitch + 12 if octave - here >= s.missing_fundamental_db else pitch
+    if float(partials_db(spectrum, pitch + 12, 1)[top]) - here >= s.missing_fundamental_db:
+        return pitch + 12
+    for neighbour in (pitch - 1, pitch + 1):
+        if float(partials_db(spectrum, neighbour, 1)[top]) - here >= s.neighbour_fundamental_db:
+            return neighbour
+    return pitch
 
 
 def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
