@@ -124,3 +124,26 @@ def test_a_decaying_note_struck_again_100_ms_later_is_heard_twice():
         onsets = [round(n.onset_s, 2) for n in notes if n.pitch == 69]
         assert len(onsets) == 2 and abs(onsets[0] - 0.3) < 0.05 and abs(onsets[1] - 0.4) < 0.05, \
             (gain, [(n.onset_s, n.pitch) for n in notes])
+
+
+def test_a_heard_pitch_is_checked_against_the_fundamental_in_the_spectrum():
+    """Session 8's pitch check, on constructed spectra: pYIN's period doubling (nothing at the
+    heard C6, a strong C7) is heard as C7; a pitch pulled a semitone off by a bar's partials takes
+    the neighbour whose fundamental is there; a real note with a weak fundamental stays."""
+    from musician.hearing import HearingSettings, pitch_with_its_fundamental
+    from musician.types import midi_to_hz
+
+    freqs = np.linspace(0.0, 11025.0, 2049)
+
+    def spectrum(*peaks: tuple[int, float]) -> tuple[np.ndarray, np.ndarray]:
+        S = np.full((len(freqs), 1), 1e-4)
+        for pitch, db in peaks:
+            S[int(np.argmin(np.abs(freqs - midi_to_hz(pitch)))), 0] = 10 ** (db / 20)
+        return S, freqs
+
+    s = HearingSettings()
+    assert pitch_with_its_fundamental(spectrum((96, 28.0)), 84, 0, s) == 96  # C6 empty, C7 there
+    assert pitch_with_its_fundamental(spectrum((70, 28.0), (69, 11.0)), 69, 0, s) == 70
+    # a low string's fundamental 15 dB under its octave: the note heard is kept
+    assert pitch_with_its_fundamental(spectrum((48, 10.0), (60, 25.0)), 48, 0, s) == 48
+    assert pitch_with_its_fundamental(spectrum((69, 20.0), (70, 25.0)), 69, 0, s) == 69
