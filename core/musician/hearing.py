@@ -13,17 +13,24 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   pitch is the one pYIN heard before the new pitch's glide) were last ``legato_onset_db`` below
   their settled level (else at their last minimum), or where the level dips if it has none of
   its own (a note a twelfth above);
+* a legato note whose pitch pYIN hears only after frames with none (a soft note growing out of
+  the last one's release) is searched for back across those frames too;
+* a heard pitch is checked against the spectrum at the attack (:func:`pitch_with_its_fundamental`):
+  the octave above if nothing is at its fundamental (pYIN's period doubling), a semitone
+  neighbour if that one's fundamental is far stronger;
 * a note repeated at the same pitch begins where the level began its unbroken rise
   (:func:`rise_start`), up to ``swell_s`` before the onset detector's backtracked onset;
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
   ringing), and such a masked note takes the pitch that rose, not pYIN's mixture (unless that
   one's fundamental did not rise and pYIN's did, :func:`pyin_pitch_rose_instead`); a bowed or
   blown note that swells (its fundamental rises only within ``slow_attack_s``) takes the pitch
-  pYIN hears once it has settled; a note pYIN leaves unvoiced, lasting as long as a settled
+  pYIN hears once it has settled (or, if pYIN never settles, the pitch whose fundamental rose
+  most over ``settle_s``); a note pYIN leaves unvoiced, lasting as long as a settled
   pitch and with harmonics, is named by the spectrum that rose;
 * a flux peak with neither a level rise nor a new partial is noise; two segments of one pitch
   with no new attack between them are joined, and so is a segment in which pYIN still hears the
-  last note and all that rose are that note's partials 2-6 (a blown note's timbre swelling);
+  last note (or its lower octave) and all that rose are that note's partials (a blown note's
+  timbre swelling);
 * what a robot's recording holds besides its notes is not a note (issue 13): a knock of the room
   (a sound dying far faster than the recording's other sounds, without harmonics), an attack
   that added nothing at the pitch heard (a knock over a string still ringing), and a note still
@@ -42,7 +49,8 @@ differences mean anything.
 Chords are reduced to their top voice (:func:`chord_pitches`: iterative harmonic salience on the
 spectrum that rose at the onset), with a warning that gives the count. Settings were tuned on the
 development split of ``tests/fixtures/hearing`` (and, from session 7 on, on 72 more development
-melodies rendered the same way from seeds 101-104, never the test split). Units: seconds, Hz, dBFS.
+melodies rendered the same way from seeds 101-104, from session 8 on 144 from seeds 101-108:
+``scripts/render_hearing_fixtures.py --dev-seeds``; never the test split). Units: seconds, Hz, dBFS.
 """
 
 from __future__ import annotations
@@ -118,7 +126,7 @@ class HearingSettings:
     """A legato note begins where its own partials were last this far below their settled level
     (the highest within ``settle_s`` of when its pitch is heard; else, if they never were, at
     their last minimum before it)."""
-    swell_s: float = 0.12
+    swell_s: float = 0.2
     """How far before its heard onset a note may have begun swelling (:func:`swell_start`)."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
@@ -137,6 +145,15 @@ class HearingSettings:
     slow_attack_s: float = 0.25
     """A note that swells (bowed, blown) may take this long after its onset for its fundamental to
     rise ``new_partial_db`` (its level is hidden under the last note's release before)."""
+    missing_fundamental_db: float = 40.0
+    """A heard pitch whose fundamental is this far below its octave's at the attack is the octave
+    (:func:`pitch_with_its_fundamental`); a low piano string's fundamental is 10-20 dB weaker
+    than its second partial, pYIN's period doubling leaves 50 dB or more (at 25 dB a koto note
+    of the development renders is lost)."""
+    neighbour_fundamental_db: float = 12.0
+    """A heard pitch whose semitone neighbour's fundamental is this much stronger at the attack is
+    that neighbour (8-12 dB hear the same development renders; at 5 dB a Steinway note is lost,
+    at 16 some xylophone notes stay a semitone off)."""
     own_loudness: bool = False
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
     mixture's RMS. Measured (Spearman of heard loudness against MIDI velocity): development
@@ -292,8 +309,11 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         for change in pitch_changes(loud, settle):
             if settle <= change <= stop - start - min_frames:
                 # the new note began where its own partials were last legato_onset_db below, after the last note
+                # (back across the frames just before in which no pitch was heard, too: a soft
+                # note's pitch is heard only once it has grown out of the last one's release)
+                gap = unheard_before(loud, change)
                 lo = max(min_frames, previous + min_frames,
-                         change - int(round(s.legato_backtrack_s / frame_s)))
+                         change - int(round(s.legato_backtrack_s / frame_s)) - gap)
                 previous = change
                 if lo > change:
                     continue
@@ -303,7 +323,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                                               start + change)
                     continue
                 new_pitch = float(np.nanmedian(loud[change:change + settle]))
-                heard_before = loud[max(0, change - settle):change]
+                # (what was heard last, before the frames with no pitch)
+                heard_before = loud[max(0, change - gap - settle):change - gap]
                 # (not the new pitch's glide into place: pYIN hears its first frames between the two)
                 heard_before = heard_before[np.isfinite(heard_before)
                                             & (np.round(heard_before) != np.round(new_pitch))]
@@ -373,14 +394,18 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             pitch = int(np.round(np.median(pitches)))
             if spectrum is not None and start > 0:
                 pitch = newest_pitch(spectrum, pitches, start, top, s)
+            if spectrum is not None:
+                pitch = pitch_with_its_fundamental(spectrum, pitch, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
-        if (not unvoiced and notes and pitch - notes[-1].pitch in HARMONIC_SEMITONES
-                and int(np.round(np.median(pitches))) == notes[-1].pitch
-                and rise_db < s.rejoin_rise_db
+        if (not unvoiced and notes and rise_db < s.rejoin_rise_db
+                and (pitch - notes[-1].pitch in HARMONIC_SEMITONES
+                     and int(np.round(np.median(pitches))) == notes[-1].pitch
+                     or pitch == notes[-1].pitch - 12 and bool(chord))
                 and all(q - notes[-1].pitch in HARMONIC_SEMITONES | {0} for q in chord)
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
-            # the last note's own partial swelling (pYIN still hears that note): it goes on
+            # the last note's own partial swelling (pYIN still hears that note), or pYIN hearing
+            # its lower octave where only that note's partials rose: it goes on
             last = notes.pop()
             notes.append(NoteEvent(last.onset_s, last.pitch, last.velocity,
                                    end * frame_s - last.onset_s, None, last.loudness_db))
@@ -506,6 +531,22 @@ def pyin_pitch_rose_instead(spectrum: tuple[np.ndarray, np.ndarray], heard: int,
         float(partials_db(spectrum, rose, 1)[top]) - s.legato_range_db
 
 
+def pitch_with_its_fundamental(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, top: int,
+                               s: HearingSettings) -> int:
+    """MIDI ``pitch``, or the note whose fundamental the spectrum holds at the attack peak (frame
+    ``top``) instead: the octave above if the heard fundamental is ``s.missing_fundamental_db``
+    below the octave's (pYIN's period doubling on a high note: a C7 heard as C6 with nothing at
+    C6), else a semitone neighbour whose fundamental is ``s.neighbour_fundamental_db`` above the
+    heard one's (pYIN pulled between two semitones by a bar's inharmonic partials)."""
+    here = float(partials_db(spectrum, pitch, 1)[top])
+    if float(partials_db(spectrum, pitch + 12, 1)[top]) - here >= s.missing_fundamental_db:
+        return pitch + 12
+    for neighbour in (pitch - 1, pitch + 1):
+        if float(partials_db(spectrum, neighbour, 1)[top]) - here >= s.neighbour_fundamental_db:
+            return neighbour
+    return pitch
+
+
 def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
     """The frame, at most back to ``earliest``, from which ``level_db`` (one level per frame, dBFS)
     rose without pause to onset frame ``start``, from above ``floor_db`` (dBFS, absolute: not from
@@ -533,12 +574,19 @@ def slow_attack_pitch(spectrum: tuple[np.ndarray, np.ndarray], midi: np.ndarray,
     settle = max(2, int(round(s.settle_s / frame_s)))
     late = midi[start + settle:end]
     late = late[np.isfinite(late)]
-    if len(late) < settle:
+    needed = s.new_partial_db
+    if len(late) >= settle:
+        pitch = int(np.round(np.median(late)))
+    elif end - start >= 2 * settle:  # pYIN hears no settled pitch: the spectrum that swelled names it
+        found = chord_pitches(spectrum, start, start + settle, s, max_notes=1)
+        if not found:
+            return None
+        pitch, needed = found[0], s.weak_onset_rise_db
+    else:
         return None
-    pitch = int(np.round(np.median(late)))
     own = partials_db(spectrum, pitch, 1)
     window = own[start:min(len(own), start + max(3, int(round(s.slow_attack_s / frame_s))))]
-    if window.max() - own[max(0, start - 3):start].mean() < s.new_partial_db:
+    if window.max() - own[max(0, start - 3):start].mean() < needed:
         return None
     return pitch
 
@@ -719,6 +767,14 @@ def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other
         if used == n_partials:
             break
     return 10.0 * np.log10(np.maximum(total, 1e-12)) if used else None
+
+
+def unheard_before(midi: np.ndarray, frame: int) -> int:
+    """How many frames just before ``frame`` have no pitch (nan: unvoiced, or too quiet)."""
+    count = 0
+    while frame - count - 1 >= 0 and not np.isfinite(midi[frame - count - 1]):
+        count += 1
+    return count
 
 
 def pitch_changes(midi: np.ndarray, min_frames: int) -> list[int]:
