@@ -118,6 +118,17 @@ def merge_mjcf(parts: Sequence[ModelPart], timestep_s: float,
     return "\n".join(lines)
 
 
+def _counts_view(data: Any, indices: Sequence[int]) -> np.ndarray | None:
+    """A live view of ``data.warning.number`` at ``indices`` where they are consecutive (MuJoCo
+    numbers the unstable warnings one after another) and the bindings give a view, not a copy
+    (which would not see later warnings); else ``None``."""
+    numbers = data.warning.number
+    first, last = min(indices), max(indices)
+    if list(indices) != list(range(first, last + 1)) or numbers.base is None:
+        return None
+    return numbers[first:last + 1]
+
+
 class MujocoBackend(PhysicsBackend):
     """MuJoCo behind :class:`musician.PhysicsBackend`.
 
@@ -147,6 +158,16 @@ class MujocoBackend(PhysicsBackend):
         self._part_names: tuple[str, ...] = ()
         self._hints: tuple[str, ...] = ()
         self._unstable: list[tuple[str, Any]] = []
+        self._unstable_counts: Any = None
+        """Live view of ``data.warning.number`` at the :data:`UNSTABLE_WARNINGS` (``None``:
+        :meth:`step` reads ``_unstable`` one by one)."""
+        self._no_unstable = b""
+        """``_unstable_counts.tobytes()`` while none of them has happened."""
+        self._mj_step: Any = None
+        self._ctrl: Any = None
+        """``data.ctrl``, a view that stays valid as long as the data (set every control period)."""
+        self._mj_contact_force: Any = None
+        self._wrench = np.zeros(6)
 
     # -- building ------------------------------------------------------------------------------
 
@@ -186,8 +207,13 @@ class MujocoBackend(PhysicsBackend):
         self._index_names(mujoco)
         self._part_names = tuple(p.name for p in parts)
         self._hints = hint_keys(parts)
-        self._unstable = [(name, self._data.warning[int(getattr(mujoco.mjtWarning, name))])
-                          for name in UNSTABLE_WARNINGS]
+        indices = [int(getattr(mujoco.mjtWarning, name)) for name in UNSTABLE_WARNINGS]
+        self._unstable = [(name, self._data.warning[i]) for name, i in zip(UNSTABLE_WARNINGS, indices)]
+        self._unstable_counts = _counts_view(self._data, indices)
+        self._no_unstable = b"" if self._unstable_counts is None else bytes(
+            self._unstable_counts.nbytes)
+        self._mj_step, self._mj_contact_force = mujoco.mj_step, mujoco.mj_contactForce
+        self._ctrl = self._data.ctrl
         mujoco.mj_forward(model, self._data)
         self._report_warnings()
 
@@ -240,16 +266,22 @@ class MujocoBackend(PhysicsBackend):
 
     def step(self, n: int = 1) -> None:
         """``n`` calls of ``mj_step`` (one C call). Raises :class:`SimulationError` if MuJoCo
-        warned that the simulation became unstable (see the module docstring)."""
-        import mujoco
+        warned that the simulation became unstable (see the module docstring).
 
-        self._require()
+        It runs every physics step of a World: the unstable warnings' counters are read as one
+        block of bytes (all zero: none happened) instead of one attribute at a time."""
+        data = self._data
+        if data is None:  # closed or never loaded (close() drops the data)
+            self._require()
         if n > 0:
-            before = float(self._data.time)
-            mujoco.mj_step(self._model, self._data, int(n))
-            for _, stat in self._unstable:
-                if stat.number:
+            before = float(data.time)
+            self._mj_step(self._model, data, int(n))
+            counts = self._unstable_counts
+            if counts is not None:
+                if counts.tobytes() != self._no_unstable:
                     self._blow_up(before, int(n))
+            elif any(stat.number for _, stat in self._unstable):
+                self._blow_up(before, int(n))
             if _MESSAGES:
                 self._report_warnings()
 
@@ -336,8 +368,9 @@ class MujocoBackend(PhysicsBackend):
 
     def set_controls(self, controls: Mapping[str, float]) -> None:
         """Set ``data.ctrl`` by actuator name; an unknown name raises :class:`SimulationError`."""
-        self._require()
-        ctrl = self._data.ctrl
+        if self._data is None:
+            self._require()
+        ctrl = self._ctrl
         ids = self._actuator_id
         for name, value in controls.items():
             index = ids.get(name)
@@ -403,22 +436,16 @@ class MujocoBackend(PhysicsBackend):
         if ncon > _SCALAR_CONTACTS:
             forces = self._normal_forces()
             return float(forces.max()) if forces.size else 0.0
-        contact = d.contact
-        addresses = contact.efc_address[:ncon].tolist()
-        force = d.efc_force.tolist()
+        # few contacts (the usual case, every physics step of a World): MuJoCo's own
+        # mj_contactForce per contact, whose normal is the sum of a pyramidal contact's edge
+        # forces in row order (or an elliptic contact's first row), zero for an excluded one
+        model, wrench, contact_force = self._model, self._wrench, self._mj_contact_force
         best = 0.0
-        if self._pyramidal:
-            dims = contact.dim[:ncon].tolist()
-            for a, dim in zip(addresses, dims):
-                if a < 0:
-                    continue
-                value = force[a] if dim == 1 else sum(force[a:a + 2 * (dim - 1)])
-                if value > best:
-                    best = value
-        else:
-            for a in addresses:
-                if a >= 0 and force[a] > best:
-                    best = force[a]
+        for i in range(ncon):
+            contact_force(model, d, i, wrench)
+            value = wrench[0]
+            if value > best:
+                best = value
         return float(best)
 
     def contacts(self) -> list[Contact]:
