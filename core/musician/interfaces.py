@@ -299,6 +299,16 @@ class Actuator(abc.ABC):
         period into :attr:`Take.sensors`."""
         return {}
 
+    sensor_names: tuple[str, ...] | None = None
+    """Optional: the names of :meth:`sense`'s readings, in order, where they are the same at
+    every control period. With them, the World records :meth:`sense_values` instead of
+    :meth:`sense` (no dict built per control period; the same :attr:`Take.sensors`)."""
+
+    def sense_values(self, backend: PhysicsBackend) -> Sequence[float]:
+        """:meth:`sense`'s values in the order of :attr:`sensor_names` (override it together
+        with them, to skip building the dict)."""
+        return tuple(self.sense(backend).values())
+
     def close(self) -> None:
         """Release resources. Safe to call more than once."""
 

@@ -13,11 +13,11 @@ world by whoever built it (the runner), never to the world's users: reading ``wo
 from __future__ import annotations
 
 import logging
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from musician.errors import SimulationError
+from musician.errors import PluginError, SimulationError
 from musician.interfaces import Actuator, Instrument, PhysicsBackend
 from musician.truth import TruthLog, truth_access_error
 from musician.types import Excitation, GroundTruth, Take
@@ -81,35 +81,42 @@ class World:
         n_steps = int(round(duration_s / dt))
         t0 = backend.time_s
         excitations: list[Excitation] = []
-        sensors: dict[str, list[float]] = {}
+        sensors = SensorRecorder()
         max_force = 0.0
         safety_bodies = instrument.safety_bodies
         next_index = 0
         current: tuple[float, Any] | None = None
+        current_duration_s = 0.0  # of the running command, asked once when it starts
         # bound once: the loop runs every physics step
         step_physics, listen, contact_force = backend.step, instrument.listen, backend.max_contact_force_n
+        set_controls, sense, record = backend.set_controls, actuator.sense, sensors.add
+        if actuator.sensor_names is not None:  # fixed names: their values only
+            names, sense = tuple(actuator.sensor_names), actuator.sense_values
+            record = sensors.values_recorder(names)
+        n_plan = len(plan)
         for step in range(n_steps):
             if step % steps_per_control == 0:
                 now = step * dt
-                while next_index < len(plan) and plan[next_index][0] <= now + 1e-12:
+                while next_index < n_plan and plan[next_index][0] <= now + 1e-12:
                     current = plan[next_index]
+                    current_duration_s = actuator.command_duration_s(current[1])
                     next_index += 1
-                if current is not None and now - current[0] > actuator.command_duration_s(current[1]):
+                if current is not None and now - current[0] > current_duration_s:
                     current = None
                 if current is None:
                     controls = actuator.idle_controls(backend)
                 else:
                     controls = actuator.controls(current[1], now - current[0], backend)
                 if controls:
-                    backend.set_controls(controls)
-                for name, value in actuator.sense(backend).items():
-                    sensors.setdefault(name, []).append(float(value))
+                    set_controls(controls)
+                record(sense(backend))
             step_physics(1)
             for excitation in listen(backend):
                 excitations.append(_shift(excitation, -t0))
             force = contact_force(safety_bodies)
             if force > max_force:
                 max_force = force
+        sensor_arrays = sensors.arrays()
         for excitation in instrument.finish(backend):
             excitations.append(_shift(excitation, -t0))
         state = backend.joint_state()
@@ -120,7 +127,7 @@ class World:
         self._truth.record(GroundTruth(tuple(excitations), max_force, duration_s,
                                        dict(instrument.truth())))
         sensor_rate = 1.0 / (steps_per_control * dt)
-        return Take(audio, {k: np.asarray(v) for k, v in sensors.items()}, sensor_rate, plan)
+        return Take(audio, sensor_arrays, sensor_rate, plan)
 
     @property
     def truth_log(self) -> list[GroundTruth]:
@@ -137,6 +144,49 @@ class World:
         self.backend.close()
         self.instrument.close()
         self.actuator.close()
+
+
+class SensorRecorder:
+    """The actuator's sensor readings of one take, one :meth:`add` per control period.
+
+    :meth:`arrays` gives each name's readings as a float64 array in the order they came, a name
+    that appears only in some readings getting only those (as appending ``float(value)`` to a list
+    per name would). Readings with the same names in the same order as the previous one (the
+    usual case) are kept as one tuple of values each and turned into floats once, at the end.
+    """
+
+    def __init__(self) -> None:
+        self._runs: list[tuple[tuple[str, ...], list[tuple[Any, ...]]]] = []
+        self._names: tuple[str, ...] | None = None
+        self._rows: list[tuple[Any, ...]] = []
+
+    def add(self, readings: Mapping[str, float]) -> None:
+        """Record one control period's readings (name -> value)."""
+        names = tuple(readings)
+        if names != self._names:
+            self._names, self._rows = names, []
+            self._runs.append((names, self._rows))
+        self._rows.append(tuple(readings.values()))
+
+    def values_recorder(self, names: Sequence[str]) -> Any:
+        """A function that records one control period's values of ``names`` (in that order;
+        a new tuple each period, as :meth:`~musician.interfaces.Actuator.sense_values` gives)."""
+        rows: list[Sequence[Any]] = []
+        self._names, self._rows = tuple(names), rows
+        self._runs.append((self._names, rows))
+        return rows.append
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Each name's readings so far, as float64 arrays, names in order of first appearance."""
+        lists: dict[str, list[float]] = {}
+        for names, rows in self._runs:
+            if set(map(len, rows)) - {len(names)}:
+                raise PluginError(f"the actuator's sensor readings do not match its {len(names)} "
+                                  f"sensor names", hint="sense_values must give one value per "
+                                                        "name of sensor_names")
+            for name, column in zip(names, zip(*rows)):
+                lists.setdefault(name, []).extend(map(float, column))
+        return {name: np.asarray(values) for name, values in lists.items()}
 
 
 def _shift(excitation: Excitation, offset_s: float) -> Excitation:
