@@ -10,7 +10,7 @@ import numpy as np
 
 from musician.interfaces import RunContext
 from musician.progress import SILENT
-from musician.types import Target
+from musician.types import Excitation, Target
 from musician.world import World
 
 from musician_backends.mujoco_backend import MujocoBackend
@@ -90,3 +90,85 @@ def test_spectrogram_in_blocks_is_the_whole_spectrogram_bit_for_bit():
         assert [first for first, _ in blocks] == list(range(0, whole.shape[1], 13))
         joined = np.concatenate([block for _, block in blocks], axis=1)
         assert joined.dtype == whole.dtype and np.array_equal(joined, whole)
+
+
+def test_one_read_of_positions_and_velocities_is_the_two_reads():
+    config = PianoHandConfig()
+    keyboard, hand = PianoKeyboard(config), HandActuator(config)
+    backend = MujocoBackend()
+    World(backend, keyboard, hand, seed=0, timestep_s=config.timestep_s)
+    joints = ["mcp0", "mcp2"] + [key_joint(p) for p in parse_keys(config.keys)]
+    reader = JointReader(backend, joints)
+    backend.set_controls({"motor0": 1.0, "motor2": 0.6})
+    for _ in range(60):
+        backend.step(1)
+        for first in (0, 2, 5):
+            assert reader.positions_and_velocities(first) == tuple(
+                reader.positions() + reader.velocities()[first:])
+
+
+class PlainKeyboard(PianoKeyboard):
+    """The keyboard's listening as it was written first: every key checked every step, from
+    the backend's joint states, speeds and time read every step."""
+
+    def reset(self, backend, rng):
+        super().reset(backend, rng)
+        n = len(self.pitches)
+        self.plain_armed, self.plain_prev, self.plain_sounding = [True] * n, [0.0] * n, {}
+
+    def listen(self, backend):
+        state = backend.joint_state([key_joint(p) for p in self.pitches])
+        now = backend.time_s
+        travel = [self.config.key_travel_m / k.length_m for k in self.layout.keys]
+        out = []
+        for i, (pitch, q, qd) in enumerate(zip(self.pitches, state.positions.tolist(),
+                                               state.velocities.tolist())):
+            if self.plain_armed[i] and q >= self.config.sound_threshold * travel[i] > self.plain_prev[i]:
+                self.plain_sounding[pitch] = (now, max(0.0, qd) * self.layout.keys[i].length_m)
+                self.plain_armed[i] = False
+            elif not self.plain_armed[i] and q < self.config.release_threshold * travel[i]:
+                self.plain_armed[i] = True
+                if pitch in self.plain_sounding:
+                    t, speed = self.plain_sounding.pop(pitch)
+                    out.append((t, pitch, speed, now))
+        self.plain_prev = state.positions.tolist()
+        return [Excitation(t, p, s, release_s=r, params={"midi_velocity": self.midi_velocity(s)})
+                for t, p, s, r in out]
+
+
+class PlainHand(HandActuator):
+    """The hand's senses read through the backend's joint states."""
+
+    sensor_names = None  # the World records sense(), not sense_values()
+
+    def sense(self, backend):
+        names = ["mcp0", "mcp1", "mcp2", "mcp3"] + [key_joint(p) for p in parse_keys(self.config.keys)]
+        state = backend.joint_state(names)
+        keys = names[4:]
+        return {**dict(zip(names[:4], state.positions.tolist()[:4])),
+                **{f"{k}.angle": q for k, q in zip(keys, state.positions.tolist()[4:])},
+                **{f"{k}.speed": v for k, v in zip(keys, state.velocities.tolist()[4:])}}
+
+
+def test_fast_listening_and_sensing_hear_and_feel_what_the_plain_ones_do():
+    """A babbling take through the keyboard's quick tests and the hand's one-read sense against
+    the plain per-key loop over the backend's joint states: the same strikes, releases, key
+    speeds and sensor traces, float for float."""
+    from musician_piano_hand.learner import babbling_plan
+    from musician.truth import TruthLog
+
+    config = PianoHandConfig(babbling_s=8.0)
+    plan = babbling_plan(config, np.random.default_rng(4))
+    results = []
+    for keyboard_cls, hand_cls in ((PianoKeyboard, HandActuator), (PlainKeyboard, PlainHand)):
+        truth = TruthLog()
+        world = World(MujocoBackend(), keyboard_cls(config), hand_cls(config), seed=2,
+                      timestep_s=config.timestep_s, truth=truth)
+        take = world.perform(plan)
+        results.append((truth.last.excitations, take.sensors))
+        world.close()
+    (fast, fast_sensors), (plain, plain_sensors) = results
+    assert len(fast) >= 12 and fast == plain
+    assert list(fast_sensors) == list(plain_sensors)
+    for name in plain_sensors:
+        assert fast_sensors[name].tobytes() == plain_sensors[name].tobytes()

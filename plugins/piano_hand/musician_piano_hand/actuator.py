@@ -235,6 +235,9 @@ class HandActuator(Actuator):
         return np.clip(a, 0.0, 1.0)
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
+        if type(command) is Press and not self.rail and self._noise is not None \
+                and self.hardware is not None:  # babbling's case, straight to it
+            return self._realistic_press(command, elapsed_s)
         if self.rail:
             out = dict(self._finger_controls(command, elapsed_s, backend))
             out.update(self._rail_controls(command, elapsed_s))
@@ -368,10 +371,19 @@ class HandActuator(Actuator):
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
         """Proximal joint angles (rad), the hand's own proprioception, and each key's hinge
         angle (rad) and angular speed (rad/s), the keyboard's key sensors (key_sensor.py)."""
+        return dict(zip(self._sensor_names, self.sense_values(backend)))
+
+    @property
+    def sensor_names(self) -> tuple[str, ...]:
+        """The names of :meth:`sense`'s readings, in order (the World records
+        :meth:`sense_values` under them)."""
+        return self._sensor_names
+
+    def sense_values(self, backend: PhysicsBackend) -> tuple[float, ...]:
+        """:meth:`sense`'s values, in the order of :attr:`sensor_names`."""
         reader = self._reader
         if reader is None or reader.backend is not backend:
             reader = self._reader = JointReader(backend, self._sensed_joints)
-        n = len(SENSED_JOINTS)
-        return dict(zip(self._sensor_names, reader.positions() + reader.velocities()[n:]))
+        return reader.positions_and_velocities(len(SENSED_JOINTS))
 
 

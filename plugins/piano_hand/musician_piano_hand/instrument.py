@@ -13,6 +13,7 @@ moment (m/s) is the excitation strength and sets the note velocity. When the key
 
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -136,8 +137,11 @@ class PianoKeyboard(Instrument):
 
     def _reset_state(self) -> None:
         self._sounding: dict[int, tuple[float, float]] = {}
-        self._armed = {p: True for p in self.pitches}
+        self._armed = [True] * len(self.pitches)
+        """Per key (in key order): up, ready to sound again."""
         self._all_armed = True
+        self._one_down = -1
+        """The key that is down when it is the only one, else -1."""
         self._prev_angles = [0.0] * len(self.pitches)
         self._strikes: list[tuple[float, int, float]] = []
 
@@ -159,34 +163,60 @@ class PianoKeyboard(Instrument):
         """Detect key strikes (travel threshold crossed downward) and releases from joint states.
 
         Called every physics step: while every key is up (armed) and below the strike angle
-        nothing can happen but the angles' bookkeeping, which is all it then does."""
+        nothing can happen but the angles' bookkeeping, which is all it then does; nor while the
+        one key that is down stays below its release angle and the others below the strike
+        angle (babbling's usual state)."""
         reader = self._reader
         if reader is None or reader.backend is not backend:
             reader = self._reader = JointReader(backend, self._joints)
         angles = reader.positions()
-        if self._all_armed and max(angles) < self._strike_angle:
-            self._prev_angles = angles
-            return ()
-        return self._events(angles, reader.velocities(), reader.time_s())
+        if self._all_armed:
+            if max(angles) < self._strike_angle:
+                self._prev_angles = angles
+                return ()
+        elif self._one_down >= 0:
+            down = self._one_down
+            if angles[down] >= self._release_angles[down]:
+                others = angles.copy()
+                others[down] = -math.inf
+                if max(others) < self._strike_angle:
+                    self._prev_angles = angles
+                    return ()
+        return self._events(angles, reader)
 
-    def _events(self, angles: list[float], speeds: list[float], now: float) -> list[Excitation]:
-        """Strikes and releases of this step (key angles rad, angular speeds rad/s, time s)."""
+    def _events(self, angles: list[float], reader: JointReader) -> list[Excitation]:
+        """Strikes and releases of this step (key angles rad; the keys' angular speeds, rad/s,
+        and the time, s, read from ``reader`` only when a key strikes or releases)."""
         out: list[Excitation] = []
-        strikes, releases, lengths = self._strike_angles, self._release_angles, self._lengths
-        for i, (pitch, q, qd) in enumerate(zip(self.pitches, angles, speeds)):
-            if self._armed[pitch] and q >= strikes[i] > self._prev_angles[i]:
-                speed_m_s = max(0.0, qd) * lengths[i]
+        strikes, releases, armed, prev = (self._strike_angles, self._release_angles, self._armed,
+                                          self._prev_angles)
+        speeds: list[float] | None = None
+        now = 0.0
+        for i, q in enumerate(angles):
+            if armed[i]:
+                if not q >= strikes[i] > prev[i]:
+                    continue
+                if speeds is None:
+                    speeds, now = reader.velocities(), reader.time_s()
+                pitch = self.pitches[i]
+                speed_m_s = max(0.0, speeds[i]) * self._lengths[i]
                 self._sounding[pitch] = (now, speed_m_s)
                 self._strikes.append((now, pitch, speed_m_s))
-                self._armed[pitch] = False
-            elif not self._armed[pitch] and q < releases[i]:
-                self._armed[pitch] = True
+                armed[i] = False
+            elif q < releases[i]:
+                if speeds is None:
+                    speeds, now = reader.velocities(), reader.time_s()
+                pitch = self.pitches[i]
+                armed[i] = True
                 if pitch in self._sounding:
                     t_strike, speed_m_s = self._sounding.pop(pitch)
                     out.append(Excitation(t_strike, pitch, speed_m_s, release_s=now,
                                           params={"midi_velocity": self.midi_velocity(speed_m_s)}))
         self._prev_angles = angles
-        self._all_armed = all(self._armed.values())
+        if speeds is not None:  # a key struck or released
+            self._all_armed = all(armed)
+            down = [i for i, up in enumerate(armed) if not up]
+            self._one_down = down[0] if len(down) == 1 else -1
         return out
 
     def truth(self) -> Mapping[str, Any]:

@@ -28,6 +28,8 @@ class JointReader:
         self._data: Any = None
         self._qpos: Any = None
         self._qvel: Any = None
+        self._both: dict[int, Any] = {}
+        self._addresses: tuple[list[int], list[int]] = ([], [])
         model_data = _mujoco_native(backend)
         if model_data is not None:
             import mujoco
@@ -35,8 +37,10 @@ class JointReader:
             model, self._data = model_data
             ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in self.joints]
             if min(ids) >= 0:
-                self._qpos = _index([int(model.jnt_qposadr[i]) for i in ids])
-                self._qvel = _index([int(model.jnt_dofadr[i]) for i in ids])
+                self._addresses = ([int(model.jnt_qposadr[i]) for i in ids],
+                                   [int(model.jnt_dofadr[i]) for i in ids])
+                self._qpos = _index(self._addresses[0])
+                self._qvel = _index(self._addresses[1])
 
     def positions(self) -> list[float]:
         """Joint positions now (rad or m)."""
@@ -54,16 +58,31 @@ class JointReader:
             return self._data.qvel[self._qvel].tolist()
         return list(self._qvel(self._data.qvel.tolist()))
 
+    def positions_and_velocities(self, first_velocity: int = 0) -> tuple[float, ...]:
+        """The joints' positions, then the velocities of ``joints[first_velocity:]``, in one
+        read of the state (the same floats as ``positions() + velocities()[first_velocity:]``)."""
+        if self._qpos is None:
+            state = self.backend.joint_state(self.joints)
+            return tuple(state.positions.tolist() + state.velocities.tolist()[first_velocity:])
+        getter = self._both.get(first_velocity)
+        if getter is None:
+            nq = len(self._data.qpos)
+            addresses = self._addresses[0] + [nq + a for a in self._addresses[1][first_velocity:]]
+            getter = self._both[first_velocity] = _index(addresses, always_getter=True)
+        data = self._data
+        return getter(data.qpos.tolist() + data.qvel.tolist())
+
     def time_s(self) -> float:
         """Simulated time (s)."""
         return float(self._data.time) if self._qpos is not None else self.backend.time_s
 
 
-def _index(addresses: list[int]) -> Any:
-    """A slice for consecutive addresses (a view, no copy), else a getter of those items from
-    the whole array as a list (faster than numpy's fancy indexing for a few joints)."""
+def _index(addresses: list[int], always_getter: bool = False) -> Any:
+    """A slice for consecutive addresses (a view, no copy), else (or with ``always_getter``) a
+    getter of those items, as a tuple, from the whole array as a list (faster than numpy's fancy
+    indexing for a few joints)."""
     first = addresses[0]
-    if addresses == list(range(first, first + len(addresses))):
+    if not always_getter and addresses == list(range(first, first + len(addresses))):
         return slice(first, first + len(addresses))
     getter = itemgetter(*addresses)
     if len(addresses) == 1:
