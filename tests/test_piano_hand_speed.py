@@ -172,3 +172,35 @@ def test_fast_listening_and_sensing_hear_and_feel_what_the_plain_ones_do():
     assert list(fast_sensors) == list(plain_sensors)
     for name in plain_sensors:
         assert fast_sensors[name].tobytes() == plain_sensors[name].tobytes()
+
+
+def test_the_trainings_adam_gives_torch_optim_adams_weights_without_importing_dynamo():
+    """networks.Adam (torch's functional adam) against torch.optim.Adam: the CNN and the MLP
+    trained bit for bit alike; and a fresh process trains without importing torch._dynamo."""
+    import subprocess
+    import sys
+
+    import torch
+
+    from musician_piano_hand import networks
+
+    rng = np.random.default_rng(0)
+    cases = [(networks.build_cnn(8, 6, 2, 4), rng.normal(size=(40, 2, 8, 6))),
+             (networks.build_mlp(5), rng.normal(size=(40, 5)))]
+    for model, x in cases:
+        y = rng.integers(0, 4, len(x))
+        ours = networks.weights(networks.train(model, x, y, 3, 8, 1e-3, seed=5))
+        original = networks.Adam
+        networks.Adam = lambda params, lr: torch.optim.Adam(params, lr=lr)
+        try:
+            theirs = networks.weights(networks.train(model, x, y, 3, 8, 1e-3, seed=5))
+        finally:
+            networks.Adam = original
+        assert ours.keys() == theirs.keys()
+        assert all(ours[k].tobytes() == theirs[k].tobytes() for k in ours)
+    code = ("import sys, numpy as np\nfrom musician_piano_hand import networks\n"
+            "networks.setup_torch()\n"
+            "networks.train(networks.build_mlp(3), np.ones((8, 3)), np.arange(8) % 4, 2, 4, 1e-3, 0)\n"
+            "print('torch._dynamo' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

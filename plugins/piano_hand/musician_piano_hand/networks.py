@@ -70,7 +70,7 @@ def train(model: Any, x: np.ndarray, y: np.ndarray, epochs: int, batch_size: int
     torch.manual_seed(seed)
     _reset(model, seed)
     gen = np.random.default_rng(seed)
-    opt = torch.optim.Adam(model.parameters(), lr=learning_rate)
+    opt = Adam(list(model.parameters()), learning_rate)
     loss_fn = torch.nn.CrossEntropyLoss()
     xt = torch.from_numpy(np.ascontiguousarray(x, np.float32))
     yt = torch.from_numpy(np.asarray(y, np.int64))
@@ -85,6 +85,51 @@ def train(model: Any, x: np.ndarray, y: np.ndarray, epochs: int, batch_size: int
             opt.step()
     model.eval()
     return model
+
+
+class Adam:
+    """``torch.optim.Adam(params, lr)`` (its defaults: betas 0.9/0.999, eps 1e-8, no weight
+    decay) as torch's own functional ``torch.optim.adam.adam``: the same state, the same update
+    (on the CPU its single-tensor kernel), bit for bit the same weights. The class
+    ``torch.optim.Adam`` imports ``torch._dynamo`` when it is built and at every step's graph
+    break (1-1.5 CPU s in a fresh process, most of a cold fit's imports); the functional form
+    needs none of it."""
+
+    def __init__(self, params: list[Any], lr: float) -> None:
+        self.params, self.lr = params, float(lr)
+        self.state: dict[int, tuple[Any, Any, Any]] = {}
+
+    def zero_grad(self) -> None:
+        """Drop the gradients (``Optimizer.zero_grad``'s default ``set_to_none``)."""
+        for p in self.params:
+            p.grad = None
+
+    def step(self) -> None:
+        """One Adam update of every parameter that has a gradient."""
+        import torch
+        from torch.optim.adam import adam
+
+        params, grads, exp_avgs, exp_avg_sqs, steps = [], [], [], [], []
+        scalar = torch.float64 if torch.get_default_dtype() == torch.float64 else torch.float32
+        with torch.no_grad():  # as Adam.step (not differentiable)
+            for i, p in enumerate(self.params):
+                if p.grad is None:
+                    continue
+                if i not in self.state:  # as Adam._init_group starts a parameter's state
+                    self.state[i] = (torch.tensor(0.0, dtype=scalar, device="cpu"),
+                                     torch.zeros_like(p, memory_format=torch.preserve_format),
+                                     torch.zeros_like(p, memory_format=torch.preserve_format))
+                step, exp_avg, exp_avg_sq = self.state[i]
+                params.append(p)
+                grads.append(p.grad)
+                exp_avgs.append(exp_avg)
+                exp_avg_sqs.append(exp_avg_sq)
+                steps.append(step)
+            adam(params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False,
+                 has_complex=any(torch.is_complex(p) for p in params), beta1=0.9, beta2=0.999,
+                 lr=self.lr, weight_decay=0.0, eps=1e-8, maximize=False, foreach=None,
+                 capturable=False, differentiable=False, fused=None, grad_scale=None,
+                 found_inf=None, decoupled_weight_decay=False)
 
 
 def weights(model: Any) -> dict[str, np.ndarray]:
@@ -124,13 +169,9 @@ def setup_torch() -> None:
 
     The networks train on the CPU, whose convolution, pooling and linear kernels are
     deterministic single-threaded; ``torch.use_deterministic_algorithms`` (which imports
-    ``torch._inductor``: 1-3 s) is only switched on where a GPU could be used.
-
-    ``torch._dynamo``, which ``torch.optim``'s optimisers import on their first step (~1 s
-    cold), is imported here, before the fit forks its training processes, so that they inherit
-    it instead of each importing it again (and a later fit in this process pays nothing)."""
+    ``torch._inductor``: 1-3 s) is only switched on where a GPU could be used. The trainings'
+    :class:`Adam` needs no ``torch._dynamo`` (which ``torch.optim.Adam`` would import)."""
     import torch
-    import torch._dynamo  # noqa: F401
 
     torch.set_num_threads(1)
     if torch.cuda.is_available() and not torch.are_deterministic_algorithms_enabled():
