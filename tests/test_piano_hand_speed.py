@@ -103,7 +103,7 @@ def test_one_read_of_positions_and_velocities_is_the_two_reads():
     for _ in range(60):
         backend.step(1)
         for first in (0, 2, 5):
-            assert reader.positions_and_velocities(first) == tuple(
+            assert reader.positions_and_velocities(first) == (
                 reader.positions() + reader.velocities()[first:])
 
 
@@ -204,3 +204,29 @@ def test_the_trainings_adam_gives_torch_optim_adams_weights_without_importing_dy
             "print('torch._dynamo' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_a_babbling_press_in_plain_floats_is_the_numpy_profile():
+    """The hand's press controls (plain floats, every control period) against the numpy Hill
+    profile of profile_activation, clipped and scaled as the realistic hardware does, over the
+    press's rise, hold and fall, for every profile and a level above full scale."""
+    from musician_piano_hand.actuator import MOTORS, Press, profile_activation
+
+    config = PianoHandConfig()
+    hand = HandActuator(config)
+    World(MujocoBackend(), PianoKeyboard(config), hand, seed=0, timestep_s=config.timestep_s)
+    for profile in range(4):
+        for level in (0.3, 1.0, 1.7):
+            press = Press(finger=profile % 4, profile=profile, level=level)
+            for elapsed in np.arange(0.0, config.action_s, 0.005):
+                out = hand.controls(press, float(elapsed), None)
+                delay, slack, gain = hand._press_scalars[:3]  # this press's drawn hardware
+                t = float(elapsed) - delay - slack
+                expected = 0.0
+                if t >= 0:
+                    a = float(np.clip(level * profile_activation(
+                        t, config.profiles_k[profile], config.profiles_tau_s[profile],
+                        config.hold_s, config.fall_tau_s), 0.0, 1.0))
+                    expected = float(np.clip(a * gain, 0.0, 1.0))
+                assert out[MOTORS[press.finger]] == expected
+                assert all(v == 0.0 for m, v in out.items() if m != MOTORS[press.finger])

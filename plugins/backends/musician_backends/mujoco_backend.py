@@ -274,7 +274,7 @@ class MujocoBackend(PhysicsBackend):
         if data is None:  # closed or never loaded (close() drops the data)
             self._require()
         if n > 0:
-            before = float(data.time)
+            before = data.time
             self._mj_step(self._model, data, int(n))
             counts = self._unstable_counts
             if counts is not None:

@@ -279,9 +279,15 @@ class HandActuator(Actuator):
         out = dict.fromkeys(MOTORS, 0.0)
         t = elapsed_s - delay - slack
         if t >= 0:  # the Hill profile of profile_activation, the same operations in plain floats
-            rise = k * (1.0 - math.exp(-min(t, hold) / tau))
-            a = min(max(level * (rise * math.exp(-max(0.0, t - hold) / fall)), 0.0), 1.0)
-            out[motor] = min(max(a * gain, 0.0), 1.0)
+            # (min/max of two written out as the comparisons they make, NaN included)
+            rise = k * (1.0 - math.exp(-(hold if hold < t else t) / tau))
+            after = t - hold
+            a = level * (rise * math.exp(-(after if after > 0.0 else 0.0) / fall))
+            a = 0.0 if a < 0.0 else a
+            a = 1.0 if a > 1.0 else a
+            a = a * gain
+            a = 0.0 if a < 0.0 else a
+            out[motor] = 1.0 if a > 1.0 else a
         return out
 
     def _realistic_sequence(self, command: ActivationSequence, elapsed_s: float) -> dict[str, float]:
@@ -379,7 +385,7 @@ class HandActuator(Actuator):
         :meth:`sense_values` under them)."""
         return self._sensor_names
 
-    def sense_values(self, backend: PhysicsBackend) -> tuple[float, ...]:
+    def sense_values(self, backend: PhysicsBackend) -> list[float]:
         """:meth:`sense`'s values, in the order of :attr:`sensor_names`."""
         reader = self._reader
         if reader is None or reader.backend is not backend:

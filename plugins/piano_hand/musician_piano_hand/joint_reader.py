@@ -29,6 +29,10 @@ class JointReader:
         self._qpos: Any = None
         self._qvel: Any = None
         self._both: dict[int, Any] = {}
+        self._qpos_all: Any = None
+        self._qvel_all: Any = None
+        self._qpos_view: Any = None
+        self._qvel_view: Any = None
         self._addresses: tuple[list[int], list[int]] = ([], [])
         model_data = _mujoco_native(backend)
         if model_data is not None:
@@ -41,53 +45,83 @@ class JointReader:
                                    [int(model.jnt_dofadr[i]) for i in ids])
                 self._qpos = _index(self._addresses[0])
                 self._qvel = _index(self._addresses[1])
+                # MjData's qpos/qvel stay where they are for its whole life: views read them
+                self._qpos_all, self._qvel_all = self._data.qpos, self._data.qvel
+                if type(self._qpos) is slice:
+                    self._qpos_view = self._qpos_all[self._qpos]
+                if type(self._qvel) is slice:
+                    self._qvel_view = self._qvel_all[self._qvel]
 
     def positions(self) -> list[float]:
         """Joint positions now (rad or m)."""
+        view = self._qpos_view
+        if view is not None:
+            return view.tolist()
         if self._qpos is None:
             return self.backend.joint_state(self.joints).positions.tolist()
-        if type(self._qpos) is slice:
-            return self._data.qpos[self._qpos].tolist()
-        return list(self._qpos(self._data.qpos.tolist()))
+        return list(self._qpos(self._qpos_all.tolist()))
 
     def velocities(self) -> list[float]:
         """Joint velocities now (rad/s or m/s)."""
+        view = self._qvel_view
+        if view is not None:
+            return view.tolist()
         if self._qvel is None:
             return self.backend.joint_state(self.joints).velocities.tolist()
-        if type(self._qvel) is slice:
-            return self._data.qvel[self._qvel].tolist()
-        return list(self._qvel(self._data.qvel.tolist()))
+        return list(self._qvel(self._qvel_all.tolist()))
 
-    def positions_and_velocities(self, first_velocity: int = 0) -> tuple[float, ...]:
-        """The joints' positions, then the velocities of ``joints[first_velocity:]``, in one
-        read of the state (the same floats as ``positions() + velocities()[first_velocity:]``)."""
+    def positions_and_velocities(self, first_velocity: int = 0) -> list[float]:
+        """The joints' positions, then the velocities of ``joints[first_velocity:]`` (the same
+        floats as ``positions() + velocities()[first_velocity:]``, a new list), read as a few
+        strided views of ``qpos``/``qvel`` (runs of evenly spaced addresses: the hand's proximal
+        joints every other one, the keys one after another)."""
         if self._qpos is None:
             state = self.backend.joint_state(self.joints)
-            return tuple(state.positions.tolist() + state.velocities.tolist()[first_velocity:])
-        getter = self._both.get(first_velocity)
-        if getter is None:
-            nq = len(self._data.qpos)
-            addresses = self._addresses[0] + [nq + a for a in self._addresses[1][first_velocity:]]
-            getter = self._both[first_velocity] = _index(addresses, always_getter=True)
-        data = self._data
-        return getter(data.qpos.tolist() + data.qvel.tolist())
+            return state.positions.tolist() + state.velocities.tolist()[first_velocity:]
+        views = self._both.get(first_velocity)
+        if views is None:
+            views = self._both[first_velocity] = (
+                _strided_views(self._qpos_all, self._addresses[0])
+                + _strided_views(self._qvel_all, self._addresses[1][first_velocity:]))
+        out: list[float] = []
+        for view in views:
+            out += view.tolist()
+        return out
 
     def time_s(self) -> float:
         """Simulated time (s)."""
         return float(self._data.time) if self._qpos is not None else self.backend.time_s
 
 
-def _index(addresses: list[int], always_getter: bool = False) -> Any:
-    """A slice for consecutive addresses (a view, no copy), else (or with ``always_getter``) a
-    getter of those items, as a tuple, from the whole array as a list (faster than numpy's fancy
-    indexing for a few joints)."""
+def _index(addresses: list[int]) -> Any:
+    """A slice for consecutive addresses (a view, no copy), else a getter of those items from
+    the whole array as a list (faster than numpy's fancy indexing for a few joints)."""
     first = addresses[0]
-    if not always_getter and addresses == list(range(first, first + len(addresses))):
+    if addresses == list(range(first, first + len(addresses))):
         return slice(first, first + len(addresses))
     getter = itemgetter(*addresses)
     if len(addresses) == 1:
         return lambda values: (getter(values),)
     return getter
+
+
+def _strided_views(array: Any, addresses: list[int]) -> list[Any]:
+    """Views of ``array`` that read ``array[addresses]`` in order: each a slice over a run of
+    evenly spaced addresses."""
+    views = []
+    i = 0
+    while i < len(addresses):
+        j = i + 1
+        if j < len(addresses) and addresses[j] > addresses[i]:
+            step = addresses[j] - addresses[i]
+            while j + 1 < len(addresses) and addresses[j + 1] - addresses[j] == step:
+                j += 1
+            views.append(array[addresses[i]:addresses[j] + 1:step])
+            i = j + 1
+        else:
+            views.append(array[addresses[i]:addresses[i] + 1])
+            i += 1
+    return views
 
 
 def _mujoco_native(backend: PhysicsBackend) -> Any:
