@@ -68,3 +68,57 @@ def test_fixed_sensor_names_record_what_the_readings_would():
     record((1.0, 2.0))  # one value short
     with pytest.raises(PluginError, match="sensor names"):
         fast.arrays()
+
+
+def test_a_duck_typed_actuator_without_sensor_names_still_records_its_sense():
+    """Actuators that do not subclass musician.Actuator (no sensor_names) keep the dict path."""
+    from musician.world import World
+    from musician_backends import MujocoBackend
+    from musician_backends.test_scene import key_scene
+    from musician.types import Audio
+
+    class Part:
+        sample_rate, control_period_s, safety_bodies = 8000, 0.01, None
+
+        def __init__(self, scene):
+            self.scene = scene
+
+        def model(self):
+            from musician.interfaces import ModelPart
+
+            return key_scene() if self.scene else ModelPart("nothing", mjcf={})
+
+        def reset(self, backend, rng):
+            pass
+
+        def listen(self, backend):
+            return []
+
+        def sound(self, excitations, duration_s, rng):
+            return Audio(np.zeros(int(duration_s * 8000), np.float32), 8000)
+
+        def truth(self):
+            return {}
+
+        def finish(self, backend):
+            return []
+
+        def command_duration_s(self, command):
+            return 0.05
+
+        def controls(self, command, elapsed_s, backend):
+            return {}
+
+        def idle_controls(self, backend):
+            return {}
+
+        def sense(self, backend):
+            return {"t": backend.time_s}
+
+        def close(self):
+            pass
+
+    world = World(MujocoBackend(), Part(True), Part(False), seed=0, timestep_s=0.002)
+    take = world.perform([(0.0, None)], duration_s=0.1)
+    assert np.allclose(take.sensors["t"], 0.01 * np.arange(10), atol=1e-12)  # every 10 ms
+    world.close()

@@ -90,9 +90,9 @@ class World:
         # bound once: the loop runs every physics step
         step_physics, listen, contact_force = backend.step, instrument.listen, backend.max_contact_force_n
         set_controls, sense, record = backend.set_controls, actuator.sense, sensors.add
-        if actuator.sensor_names is not None:  # fixed names: their values only
-            names, sense = tuple(actuator.sensor_names), actuator.sense_values
-            record = sensors.values_recorder(names)
+        fixed_names = getattr(actuator, "sensor_names", None)  # duck-typed actuators lack it
+        if fixed_names is not None:  # fixed names: their values only
+            sense, record = actuator.sense_values, sensors.values_recorder(fixed_names)
         n_plan = len(plan)
         for step in range(n_steps):
             if step % steps_per_control == 0:
