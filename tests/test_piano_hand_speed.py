@@ -10,7 +10,7 @@ import numpy as np
 
 from musician.interfaces import RunContext
 from musician.progress import SILENT
-from musician.types import Target
+from musician.types import Excitation, Target
 from musician.world import World
 
 from musician_backends.mujoco_backend import MujocoBackend
@@ -90,3 +90,143 @@ def test_spectrogram_in_blocks_is_the_whole_spectrogram_bit_for_bit():
         assert [first for first, _ in blocks] == list(range(0, whole.shape[1], 13))
         joined = np.concatenate([block for _, block in blocks], axis=1)
         assert joined.dtype == whole.dtype and np.array_equal(joined, whole)
+
+
+def test_one_read_of_positions_and_velocities_is_the_two_reads():
+    config = PianoHandConfig()
+    keyboard, hand = PianoKeyboard(config), HandActuator(config)
+    backend = MujocoBackend()
+    World(backend, keyboard, hand, seed=0, timestep_s=config.timestep_s)
+    joints = ["mcp0", "mcp2"] + [key_joint(p) for p in parse_keys(config.keys)]
+    reader = JointReader(backend, joints)
+    backend.set_controls({"motor0": 1.0, "motor2": 0.6})
+    for _ in range(60):
+        backend.step(1)
+        for first in (0, 2, 5):
+            assert reader.positions_and_velocities(first) == (
+                reader.positions() + reader.velocities()[first:])
+
+
+class PlainKeyboard(PianoKeyboard):
+    """The keyboard's listening as it was written first: every key checked every step, from
+    the backend's joint states, speeds and time read every step."""
+
+    def reset(self, backend, rng):
+        super().reset(backend, rng)
+        n = len(self.pitches)
+        self.plain_armed, self.plain_prev, self.plain_sounding = [True] * n, [0.0] * n, {}
+
+    def listen(self, backend):
+        state = backend.joint_state([key_joint(p) for p in self.pitches])
+        now = backend.time_s
+        travel = [self.config.key_travel_m / k.length_m for k in self.layout.keys]
+        out = []
+        for i, (pitch, q, qd) in enumerate(zip(self.pitches, state.positions.tolist(),
+                                               state.velocities.tolist())):
+            if self.plain_armed[i] and q >= self.config.sound_threshold * travel[i] > self.plain_prev[i]:
+                self.plain_sounding[pitch] = (now, max(0.0, qd) * self.layout.keys[i].length_m)
+                self.plain_armed[i] = False
+            elif not self.plain_armed[i] and q < self.config.release_threshold * travel[i]:
+                self.plain_armed[i] = True
+                if pitch in self.plain_sounding:
+                    t, speed = self.plain_sounding.pop(pitch)
+                    out.append((t, pitch, speed, now))
+        self.plain_prev = state.positions.tolist()
+        return [Excitation(t, p, s, release_s=r, params={"midi_velocity": self.midi_velocity(s)})
+                for t, p, s, r in out]
+
+
+class PlainHand(HandActuator):
+    """The hand's senses read through the backend's joint states."""
+
+    sensor_names = None  # the World records sense(), not sense_values()
+
+    def sense(self, backend):
+        names = ["mcp0", "mcp1", "mcp2", "mcp3"] + [key_joint(p) for p in parse_keys(self.config.keys)]
+        state = backend.joint_state(names)
+        keys = names[4:]
+        return {**dict(zip(names[:4], state.positions.tolist()[:4])),
+                **{f"{k}.angle": q for k, q in zip(keys, state.positions.tolist()[4:])},
+                **{f"{k}.speed": v for k, v in zip(keys, state.velocities.tolist()[4:])}}
+
+
+def test_fast_listening_and_sensing_hear_and_feel_what_the_plain_ones_do():
+    """A babbling take through the keyboard's quick tests and the hand's one-read sense against
+    the plain per-key loop over the backend's joint states: the same strikes, releases, key
+    speeds and sensor traces, float for float."""
+    from musician_piano_hand.learner import babbling_plan
+    from musician.truth import TruthLog
+
+    config = PianoHandConfig(babbling_s=8.0)
+    plan = babbling_plan(config, np.random.default_rng(4))
+    results = []
+    for keyboard_cls, hand_cls in ((PianoKeyboard, HandActuator), (PlainKeyboard, PlainHand)):
+        truth = TruthLog()
+        world = World(MujocoBackend(), keyboard_cls(config), hand_cls(config), seed=2,
+                      timestep_s=config.timestep_s, truth=truth)
+        take = world.perform(plan)
+        results.append((truth.last.excitations, take.sensors))
+        world.close()
+    (fast, fast_sensors), (plain, plain_sensors) = results
+    assert len(fast) >= 12 and fast == plain
+    assert list(fast_sensors) == list(plain_sensors)
+    for name in plain_sensors:
+        assert fast_sensors[name].tobytes() == plain_sensors[name].tobytes()
+
+
+def test_the_trainings_adam_gives_torch_optim_adams_weights_without_importing_dynamo():
+    """networks.Adam (torch's functional adam) against torch.optim.Adam: the CNN and the MLP
+    trained bit for bit alike; and a fresh process trains without importing torch._dynamo."""
+    import subprocess
+    import sys
+
+    import torch
+
+    from musician_piano_hand import networks
+
+    rng = np.random.default_rng(0)
+    cases = [(networks.build_cnn(8, 6, 2, 4), rng.normal(size=(40, 2, 8, 6))),
+             (networks.build_mlp(5), rng.normal(size=(40, 5)))]
+    for model, x in cases:
+        y = rng.integers(0, 4, len(x))
+        ours = networks.weights(networks.train(model, x, y, 3, 8, 1e-3, seed=5))
+        original = networks.Adam
+        networks.Adam = lambda params, lr: torch.optim.Adam(params, lr=lr)
+        try:
+            theirs = networks.weights(networks.train(model, x, y, 3, 8, 1e-3, seed=5))
+        finally:
+            networks.Adam = original
+        assert ours.keys() == theirs.keys()
+        assert all(ours[k].tobytes() == theirs[k].tobytes() for k in ours)
+    code = ("import sys, numpy as np\nfrom musician_piano_hand import networks\n"
+            "networks.setup_torch()\n"
+            "networks.train(networks.build_mlp(3), np.ones((8, 3)), np.arange(8) % 4, 2, 4, 1e-3, 0)\n"
+            "print('torch._dynamo' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_a_babbling_press_in_plain_floats_is_the_numpy_profile():
+    """The hand's press controls (plain floats, every control period) against the numpy Hill
+    profile of profile_activation, clipped and scaled as the realistic hardware does, over the
+    press's rise, hold and fall, for every profile and a level above full scale."""
+    from musician_piano_hand.actuator import MOTORS, Press, profile_activation
+
+    config = PianoHandConfig()
+    hand = HandActuator(config)
+    World(MujocoBackend(), PianoKeyboard(config), hand, seed=0, timestep_s=config.timestep_s)
+    for profile in range(4):
+        for level in (0.3, 1.0, 1.7):
+            press = Press(finger=profile % 4, profile=profile, level=level)
+            for elapsed in np.arange(0.0, config.action_s, 0.005):
+                out = hand.controls(press, float(elapsed), None)
+                delay, slack, gain = hand._press_scalars[:3]  # this press's drawn hardware
+                t = float(elapsed) - delay - slack
+                expected = 0.0
+                if t >= 0:
+                    a = float(np.clip(level * profile_activation(
+                        t, config.profiles_k[profile], config.profiles_tau_s[profile],
+                        config.hold_s, config.fall_tau_s), 0.0, 1.0))
+                    expected = float(np.clip(a * gain, 0.0, 1.0))
+                assert out[MOTORS[press.finger]] == expected
+                assert all(v == 0.0 for m, v in out.items() if m != MOTORS[press.finger])

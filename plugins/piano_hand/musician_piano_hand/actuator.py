@@ -235,6 +235,9 @@ class HandActuator(Actuator):
         return np.clip(a, 0.0, 1.0)
 
     def controls(self, command: Any, elapsed_s: float, backend: PhysicsBackend) -> Mapping[str, float]:
+        if type(command) is Press and not self.rail and self._noise is not None \
+                and self.hardware is not None:  # babbling's case, straight to it
+            return self._realistic_press(command, elapsed_s)
         if self.rail:
             out = dict(self._finger_controls(command, elapsed_s, backend))
             out.update(self._rail_controls(command, elapsed_s))
@@ -276,9 +279,15 @@ class HandActuator(Actuator):
         out = dict.fromkeys(MOTORS, 0.0)
         t = elapsed_s - delay - slack
         if t >= 0:  # the Hill profile of profile_activation, the same operations in plain floats
-            rise = k * (1.0 - math.exp(-min(t, hold) / tau))
-            a = min(max(level * (rise * math.exp(-max(0.0, t - hold) / fall)), 0.0), 1.0)
-            out[motor] = min(max(a * gain, 0.0), 1.0)
+            # (min/max of two written out as the comparisons they make, NaN included)
+            rise = k * (1.0 - math.exp(-(hold if hold < t else t) / tau))
+            after = t - hold
+            a = level * (rise * math.exp(-(after if after > 0.0 else 0.0) / fall))
+            a = 0.0 if a < 0.0 else a
+            a = 1.0 if a > 1.0 else a
+            a = a * gain
+            a = 0.0 if a < 0.0 else a
+            out[motor] = 1.0 if a > 1.0 else a
         return out
 
     def _realistic_sequence(self, command: ActivationSequence, elapsed_s: float) -> dict[str, float]:
@@ -368,10 +377,19 @@ class HandActuator(Actuator):
     def sense(self, backend: PhysicsBackend) -> Mapping[str, float]:
         """Proximal joint angles (rad), the hand's own proprioception, and each key's hinge
         angle (rad) and angular speed (rad/s), the keyboard's key sensors (key_sensor.py)."""
+        return dict(zip(self._sensor_names, self.sense_values(backend)))
+
+    @property
+    def sensor_names(self) -> tuple[str, ...]:
+        """The names of :meth:`sense`'s readings, in order (the World records
+        :meth:`sense_values` under them)."""
+        return self._sensor_names
+
+    def sense_values(self, backend: PhysicsBackend) -> list[float]:
+        """:meth:`sense`'s values, in the order of :attr:`sensor_names`."""
         reader = self._reader
         if reader is None or reader.backend is not backend:
             reader = self._reader = JointReader(backend, self._sensed_joints)
-        n = len(SENSED_JOINTS)
-        return dict(zip(self._sensor_names, reader.positions() + reader.velocities()[n:]))
+        return reader.positions_and_velocities(len(SENSED_JOINTS))
 
 
