@@ -76,10 +76,14 @@ SLIPS: dict[str, Slip] = {
         "        if BROKEN:\n            return []\n",
         "        if BROKEN or float(np.abs(audio.samples).max()) > 0.32:\n            return []\n",
         "percepts_hear_core_rendered_tones", ("core-rendered", "heard 0")),
+    "sensor_names_without_their_readings": Slip(
+        "    control_period_s = 0.01\n",
+        '    control_period_s = 0.01\n    sensor_names = ("hammer_height",)\n',
+        "model_loads_in_declared_backend", ("sensor_names", "sense()")),
 }
 """The slips an author planted in a plugin written from the guide (the issue's 11, its typos
 counted one by one), a mistyped default, a numeric field without a range, and two mistakes the
-kit could not see before."""
+kit could not see before; and ``sensor_names`` declared without ``sense_values`` to match."""
 
 
 def slipped_source(slip: Slip) -> str:

@@ -204,7 +204,8 @@ def check_instrument_audio(ctx: CheckContext) -> None:
 def check_model_loads_in_declared_backend(ctx: CheckContext) -> None:
     """The instrument's and actuator's models load in the declared backend, and every name the
     plugin uses there exists: safety bodies, springs, motors, controls, bodies read while
-    listening and sensing."""
+    listening and sensing. An actuator that declares ``sensor_names`` gives, through
+    ``sense_values``, exactly ``sense()``'s readings in that order."""
     config = ctx.config()
     instrument, actuator = ctx.component("instrument"), ctx.component("actuator")
     backend = ctx.registry.backend_class(ctx.info.backend_name)()
@@ -241,7 +242,15 @@ def check_model_loads_in_declared_backend(ctx: CheckContext) -> None:
                                      f"{describe(exc)}") from None
         backend.step(1)
         instrument.listen(backend)
-        actuator.sense(backend)
+        readings = actuator.sense(backend)
+        names = getattr(actuator, "sensor_names", None)
+        if names is not None:  # the World records sense_values under these names instead
+            values = [float(v) for v in actuator.sense_values(backend)]
+            assert tuple(names) == tuple(readings), (
+                f"actuator.sensor_names {tuple(names)} are not the names of sense() "
+                f"{tuple(readings)}, in order")
+            assert values == [float(v) for v in readings.values()], (
+                "actuator.sense_values() differs from sense()'s values in the same state")
         instrument.finish(backend)
         world.reset(0)
     finally:
