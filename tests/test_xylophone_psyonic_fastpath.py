@@ -231,3 +231,106 @@ def test_environment_0_in_the_main_process_steps_as_sb3s_worker_would():
     assert ends == 4  # both environments finished both episodes
     assert a_attrs[0] == b_attrs[0] and a_attrs[1] == b_attrs[1] == [1]
     assert np.array_equal(a_attrs[2], b_attrs[2])
+
+
+def test_lean_adam_steps_exactly_as_torchs_adam():
+    """The fast policy's optimiser (one pass over flat buffers) against SB3's torch Adam on the
+    same Table III networks: after every one of 60 steps with gradients of many magnitudes and
+    a decaying learning rate, the same weights, moments and step counts; also after both
+    optimisers load the other's state_dict half way (as a resumed run does); and the kept
+    parameter list is the module tree's, in order."""
+    import torch
+    from gymnasium import spaces
+
+    from musician_xylophone_psyonic.fast_optim import LeanAdam
+
+    plain, fast = policy_pair(spaces.MultiDiscrete([6, 7]))
+    assert type(plain.optimizer) is torch.optim.Adam and type(fast.optimizer) is LeanAdam
+    assert fast.optimizer.defaults == plain.optimizer.defaults  # SB3's eps 1e-5 and the rest
+    assert [id(p) for p in fast.parameters()] == [id(p) for p in torch.nn.Module.parameters(fast)]
+    rng = torch.Generator().manual_seed(3)
+    for k in range(60):
+        grads = [torch.randn(p.shape, generator=rng) * 10.0 ** (4 * torch.rand(1, generator=rng) - 3)
+                 for p in plain.parameters()]
+        for policy in (plain, fast):
+            policy.optimizer.param_groups[0]["lr"] = 0.01 * (1 - k / 60)
+            policy.optimizer.zero_grad()
+            for p, g in zip(policy.parameters(), grads):
+                p.grad = g.clone()
+            policy.optimizer.step()
+        if k == 30:  # a resumed run: each optimiser takes the other's state
+            plain_state = plain.optimizer.state_dict()
+            plain.optimizer.load_state_dict(fast.optimizer.state_dict())
+            fast.optimizer.load_state_dict(plain_state)
+        for p, q in zip(plain.parameters(), fast.parameters()):
+            assert torch.equal(p, q)
+            a, b = plain.optimizer.state[p], fast.optimizer.state[q]
+            assert all(torch.equal(a[n], b[n]) for n in ("step", "exp_avg", "exp_avg_sq"))
+    assert float(plain.optimizer.state[next(plain.parameters())]["step"]) == 60
+    assert not torch.equal(next(plain.parameters()), policy_pair(spaces.MultiDiscrete([6, 7]))[0]
+                           .mlp_extractor.policy_net[0].weight)  # the weights did move
+
+
+def plain_dtw_accumulated(X, Y):
+    """The shape term's DTW as first written: one row at a time, fresh arrays each row."""
+    cost = np.sqrt(np.maximum(0.0, (X * X).sum(0)[:, None] + (Y * Y).sum(0)[None, :]
+                              - 2.0 * X.T @ Y))
+    row = np.cumsum(cost[0])
+    for c in cost[1:]:
+        diag_up = c + np.minimum(row, np.concatenate(([np.inf], row[:-1])))
+        prefix = np.cumsum(c)
+        row = prefix + np.minimum.accumulate(diag_up - prefix)
+    return float(row[-1])
+
+
+def test_the_fast_dtw_gives_the_plain_one_bit_for_bit():
+    """Eq. 7's accumulated DTW on the features of real episodes (strikes, silence) and on
+    random sequences of other lengths (one frame included): the same float, to the bit."""
+    from musician_xylophone_psyonic.percepts import dtw_accumulated, log_filterbank
+
+    env = XylophoneEnv("thumb_wrist")
+    reference = env.reference.features
+    features = []
+    for seed, actions in ((1, [[0, 3], [0, 3]] + [[2, 3]] * 43), (2, [[2, 3]] * 45),
+                          (3, [[0, 3], [0, 3], [5, 3], [5, 3]] + [[2, 3]] * 41)):
+        episode(env, seed, actions)
+        features.append(log_filterbank(env.episode_audio(), env.sample_rate))
+    rng = np.random.default_rng(4)
+    pairs = [(f, reference) for f in features] + [(features[0], features[2])]
+    pairs += [(rng.normal(size=(26, n)), rng.normal(size=(26, m)))
+              for n, m in ((1, 1), (1, 7), (7, 1), (13, 40), (150, 90))]
+    values = [dtw_accumulated(x, y) for x, y in pairs]
+    assert values == [plain_dtw_accumulated(x, y) for x, y in pairs]
+    assert len(set(values)) == len(values)  # distinct sequences, distinct costs
+
+
+def test_the_sparse_mel_product_hears_the_same_strikes_and_rewards(monkeypatch):
+    """The mel spectrogram through the sparse filterbank equals the dense product to 1e-12
+    (another summation order), and on 12 episodes (strikes, presses, random moves) every
+    strike heard, every end-of-episode reward term and the evaluator's shape features are as
+    with the dense product: the onsets are frame decisions that rounding does not move."""
+    from musician_xylophone_psyonic import percepts
+
+    env = XylophoneEnv("thumb_wrist")
+    rng = np.random.default_rng(8)
+    down, lift = [0, 3], [5, 3]
+    scripts = [[down, down] + [[2, 3]] * 43, [down, down, lift, lift] + [[2, 3]] * 41,
+               [down, lift, down, lift] + [[2, 3]] * 41]
+    scripts += [rng.integers(0, [6, 7], size=(45, 2)).tolist() for _ in range(9)]
+    audio = []
+    for k, actions in enumerate(scripts):
+        episode(env, 200 + k, actions)
+        audio.append(env.episode_audio())
+    heard = []
+    for filters in (percepts.sparse_mel_filters, percepts.mel_filters):  # fast, then plain
+        monkeypatch.setattr(percepts, "sparse_mel_filters", filters)
+        heard.append([(env.rewards.end_terms(y), percepts.log_mel(y, env.sample_rate, 128))
+                      for y in audio])
+    struck = 0
+    for (fast_terms, fast_mel), (plain_terms, plain_mel) in zip(*heard):
+        assert fast_terms[0] == plain_terms[0]
+        assert np.array_equal(fast_terms[1].times_s, plain_terms[1].times_s)
+        assert np.array_equal(fast_terms[1].amplitudes, plain_terms[1].amplitudes)
+        assert np.allclose(fast_mel, plain_mel, rtol=0, atol=1e-12)  # dB, floored at -100
+        struck += len(fast_terms[1]) > 0
+    assert struck >= 3

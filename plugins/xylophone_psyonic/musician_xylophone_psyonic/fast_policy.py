@@ -46,7 +46,30 @@ def _mlp(layers: Any, x: Any) -> Any:
 
 
 class FastActorCriticPolicy(ActorCriticPolicy):
-    """SB3's ``ActorCriticPolicy`` with a direct :meth:`forward` and :meth:`evaluate_actions`."""
+    """SB3's ``ActorCriticPolicy`` with a direct :meth:`forward` and :meth:`evaluate_actions`,
+    torch's Adam stepped directly (:class:`~musician_xylophone_psyonic.fast_optim.LeanAdam`) and
+    its parameter list kept once built (:meth:`parameters`)."""
+
+    def _build(self, lr_schedule: Any) -> None:
+        """SB3's networks and optimiser; a plain ``torch.optim.Adam`` becomes the same
+        optimiser as a :class:`~musician_xylophone_psyonic.fast_optim.LeanAdam`."""
+        import torch
+
+        from musician_xylophone_psyonic.fast_optim import LeanAdam
+
+        super()._build(lr_schedule)
+        if type(self.optimizer) is torch.optim.Adam:
+            self.optimizer = LeanAdam.like(self.optimizer)
+        self.__dict__["_parameter_list"] = list(super().parameters())
+
+    def parameters(self, recurse: bool = True) -> Any:
+        """``nn.Module.parameters``: the same parameters in the same order; after the networks
+        are built (every module exists then) a kept list, not a walk of the module tree (PPO's
+        gradient clipping asks for them 24 000 times a run)."""
+        kept = self.__dict__.get("_parameter_list")
+        if kept is None or not recurse:
+            return super().parameters(recurse)
+        return iter(kept)
 
     def _fast_dims(self) -> list[int] | None:
         """The action dimensions' sizes if the direct path applies, else None (cached)."""

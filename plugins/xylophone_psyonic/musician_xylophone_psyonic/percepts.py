@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -39,6 +40,17 @@ def mel_filters(sr: int, n_fft: int, n_mels: int) -> np.ndarray:
     return librosa.filters.mel(sr=sr, n_fft=n_fft, n_mels=n_mels).astype(np.float64)
 
 
+@lru_cache(maxsize=8)
+def sparse_mel_filters(sr: int, n_fft: int, n_mels: int) -> Any:
+    """:func:`mel_filters` as a ``scipy.sparse`` CSR matrix: each triangular filter is zero
+    outside its band (about 1.5 % of the 128 x 1025 entries are not), so the product with a
+    power spectrogram is ~4x cheaper than the dense one (the same sums of the same non-zero
+    terms, in another order: equal to about 1e-15 relative, tested)."""
+    from scipy import sparse
+
+    return sparse.csr_matrix(mel_filters(sr, n_fft, n_mels))
+
+
 def power_spectrogram(y: np.ndarray, n_fft: int = N_FFT, hop: int = HOP) -> np.ndarray:
     """|STFT|^2 with a Hann window, centred frames (reflect padding), shape (bins, frames)."""
     y = np.asarray(y, np.float64)
@@ -56,7 +68,7 @@ def log_mel(y: np.ndarray, sr: int, n_mels: int, floor_db: float = -100.0,
     """Log-power mel spectrogram in dB re full scale (floored), shape (n_mels, frames).
     ``power`` is ``power_spectrogram(y)`` if the caller has it already."""
     power = power_spectrogram(y) if power is None else power
-    mel = mel_filters(sr, N_FFT, n_mels) @ power
+    mel = sparse_mel_filters(sr, N_FFT, n_mels) @ power
     return np.maximum(10.0 * np.log10(mel + 1e-12), floor_db)
 
 
@@ -136,11 +148,20 @@ def dtw_accumulated(X: np.ndarray, Y: np.ndarray) -> float:
                               - 2.0 * X.T @ Y))
     # row by row: D[i, j] = min(c[i, j] + min(D[i-1, j], D[i-1, j-1]), D[i, j-1] + c[i, j]);
     # the left recursion is a min-plus prefix scan, D[i] = S + cummin(diag_up - S), S = cumsum(c)
-    row = np.cumsum(cost[0])
-    for c in cost[1:]:
-        diag_up = c + np.minimum(row, np.concatenate(([np.inf], row[:-1])))
-        prefix = np.cumsum(c)
-        row = prefix + np.minimum.accumulate(diag_up - prefix)
+    # (every row's S at once, and the row's steps into reused buffers: the same operations on
+    # the same numbers as one row at a time, so the same result to the bit, tested)
+    prefixes = np.cumsum(cost, axis=1)
+    row = prefixes[0].copy()
+    shifted = np.empty_like(row)
+    shifted[0] = np.inf
+    scan = np.empty_like(row)
+    for c, prefix in zip(cost[1:], prefixes[1:]):
+        shifted[1:] = row[:-1]
+        np.minimum(row, shifted, out=scan)
+        np.add(c, scan, out=scan)  # diag_up
+        np.subtract(scan, prefix, out=scan)
+        np.minimum.accumulate(scan, out=row)
+        np.add(prefix, row, out=row)
     return float(row[-1])
 
 
