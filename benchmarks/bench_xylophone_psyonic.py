@@ -25,7 +25,10 @@ process's CPU plus, during the rollouts, the busier worker's CPU (the main proce
 the workers, which step in parallel). Training environment 0 steps in the main process while
 the worker steps the other (``parallel.main_first_vec_env``): its CPU is shown on its own row
 (``... / env 0 in main``), and the enclosing phase's estimate is the rest of the main process's
-CPU plus the longer of environment 0's and the busier worker's. On a shared, busy machine the wall clock is inflated by
+CPU plus the longer of environment 0's and the busier worker's. The workers play the checkpoint
+trials during the PPO updates (``trials.send_trial_to_workers``): that phase's estimate is the
+longer of the update's and the busier worker's CPU, and the "checkpoint trials" row is what is
+left, the main process waiting for them. On a shared, busy machine the wall clock is inflated by
 the other processes; the CPU seconds are not (much). ``--phases --set KEY=VALUE`` (repeatable,
 JSON values) times a candidate configuration the same way.
 
@@ -303,6 +306,7 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
     clock.wrap(PPO, "collect_rollouts", "rollouts")
     clock.wrap(PPO, "train", "PPO updates")
     clock.wrap(CheckpointSelector, "trial_reward", "checkpoint trials")
+    clock.wrap(CheckpointSelector, "collect_pending", "checkpoint trials")  # waiting for them
     clock.wrap(TrainingCheckpoint, "save", "resume checkpoints")
     clock.wrap(PPOLearner, "perform", "evaluation + Twinkle")
     clock.wrap(StrikeEvaluator, "evaluate", "evaluator")
@@ -341,6 +345,8 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
             continue
         local = clock.cpu.get(phase + OVERLAP, 0.0)
         idle = clock.cpu[phase] + max(max(workers) if workers else 0.0, local)
+        if phase == "PPO updates":  # the workers play the deferred trials meanwhile
+            idle = max(clock.cpu[phase], max(workers) if workers else 0.0)
         idle_total += idle
         print(f"{phase:22s} {clock.wall[phase]:8.1f} {clock.cpu[phase]:11.1f} {shown:>16s} {idle:12.1f}")
     worker_total = sum(sum(v) for v in clock.worker_cpu.values())

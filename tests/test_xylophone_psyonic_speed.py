@@ -97,5 +97,45 @@ def test_checkpoint_trials_in_the_workers_score_exactly_as_the_main_process():
         assert parallel.history == main.history
         assert parallel.history[0]["mean_reward"] == first
         main.close()
+        deferred_trials_record_what_immediate_ones_do(config, target, workers, policy)
     finally:
         workers.close()
+
+
+def deferred_trials_record_what_immediate_ones_do(config, target, workers, policy) -> None:
+    """A due trial kept at a checkpoint, played by the worker while the weights move on (the
+    PPO update), recorded before the next rollout, gives the history and the kept checkpoint of
+    a trial played at once; so does a resumed run whose checkpoint held the kept weights; and
+    nothing else is sent to the worker while it plays."""
+    import json
+
+    import torch
+
+    from musician_xylophone_psyonic.learner import CheckpointSelector
+
+    deferred, immediate = (CheckpointSelector(config, target, seed=4, workers=workers)
+                           for _ in range(2))
+    for steps in (5000, 10000, 15000):
+        deferred.collect_pending()
+        deferred.consider_if_due(policy, steps)
+        immediate.consider(policy, steps)
+        assert len(deferred.history) == len(immediate.history) - 1  # kept, not played yet
+        deferred.send_pending()
+        with pytest.raises(RuntimeError, match="answering an earlier call"):
+            workers.get_attr("rank")
+        with torch.no_grad():  # the update moves the weights while the worker plays
+            next(policy.parameters()).mul_(-1.0 if steps == 5000 else 0.5)
+    figures, best = deferred.state()
+    kept = deferred.pending_state()
+    deferred.collect_pending()
+    assert deferred.history == immediate.history and deferred.best_steps == immediate.best_steps
+    assert len({h["mean_reward"] for h in immediate.history}) == 3  # three different policies
+    resumed = CheckpointSelector(config, target, seed=4, workers=workers)
+    resumed.load_state(json.loads(json.dumps(figures)), best, kept)
+    resumed.collect_pending()  # a resumed run plays the kept trial
+    assert resumed.history == immediate.history and resumed.best_steps == immediate.best_steps
+    for selector in (deferred, resumed):
+        selector.restore_best(policy)
+        weights = [p.clone() for p in policy.parameters()]
+        immediate.restore_best(policy)
+        assert all(torch.equal(a, b) for a, b in zip(weights, policy.parameters()))

@@ -122,7 +122,10 @@ class CheckpointSelector:
     the run's seed) and its mean episode reward is recorded; :meth:`restore_best` loads the
     weights of the best one. The trial episodes are not counted as training steps. Given the
     training ``workers`` (a ``SubprocVecEnv``), they play the trial episodes between them, in
-    parallel, with the same rewards (:mod:`~musician_xylophone_psyonic.trials`).
+    parallel, with the same rewards (:mod:`~musician_xylophone_psyonic.trials`); with workers of
+    :func:`~musician_xylophone_psyonic.parallel.main_first_vec_env` a due trial is played by the
+    worker processes during the next PPO update and recorded before the rollout after it
+    (:meth:`consider_if_due`), which gives the same history and checkpoint.
     """
 
     def __init__(self, config: XylophoneConfig, target_audio: Audio, seed: int,
@@ -138,6 +141,8 @@ class CheckpointSelector:
         self._best_state: dict | None = None
         self._env: Any = None
         self._last_steps = 0
+        self._pending: dict | None = None
+        """A due trial kept for the workers: ``env_steps``, the weights, whether it was sent."""
 
     def trial_reward(self, policy: Any) -> float:
         """Mean episode reward of the deterministic ``policy`` over the trial episodes."""
@@ -155,31 +160,82 @@ class CheckpointSelector:
 
     def consider(self, policy: Any, env_steps: int) -> None:
         """Score ``policy`` now and keep its weights if it is the best so far."""
-        reward = self.trial_reward(policy)
-        self.history.append({"env_steps": float(env_steps), "mean_reward": reward})
+        self._record(self.trial_reward(policy), env_steps, policy.state_dict())
+
+    def _record(self, reward: float, env_steps: int, state: dict) -> None:
+        """Add a trial's mean reward to the history; keep ``state`` (a copy) if it is the best."""
+        self.history.append({"env_steps": float(env_steps), "mean_reward": float(reward)})
         if reward > self.best_reward:
-            self.best_reward, self.best_steps = reward, int(env_steps)
-            self._best_state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+            self.best_reward, self.best_steps = float(reward), int(env_steps)
+            self._best_state = {k: v.detach().clone() for k, v in state.items()}
+
+    def _defers(self) -> bool:
+        """True when the training workers can play a trial while the main process updates
+        (:func:`~musician_xylophone_psyonic.trials.send_trial_to_workers`)."""
+        return (self.workers is not None and hasattr(self.workers, "send_to_workers")
+                and int(self.workers.num_envs) > 1)
 
     def consider_if_due(self, policy: Any, env_steps: int) -> None:
-        """:meth:`consider` once ``checkpoint_every_steps`` have passed since the last trial."""
+        """Once ``checkpoint_every_steps`` have passed since the last trial: :meth:`consider`
+        now, or, with workers that can play it during the next update, keep the weights for
+        :meth:`send_pending` and :meth:`collect_pending` (the same rewards, history and
+        checkpoint kept)."""
         if env_steps - self._last_steps >= self.config.checkpoint_every_steps:
             self._last_steps = env_steps
-            self.consider(policy, env_steps)
+            if self._defers():
+                self._pending = {"env_steps": int(env_steps), "sent": False,
+                                 "state": {k: v.detach().clone()
+                                           for k, v in policy.state_dict().items()}}
+            else:
+                self.consider(policy, env_steps)
+
+    def send_pending(self) -> None:
+        """Hand the kept trial to the worker processes (after a rollout: they play it while
+        the main process runs the update)."""
+        if self._pending is not None and not self._pending["sent"]:
+            from musician_xylophone_psyonic.trials import send_trial_to_workers
+
+            send_trial_to_workers(self.workers, self._pending["state"], self.seeds)
+            self._pending["sent"] = True
+
+    def collect_pending(self) -> None:
+        """Record the kept trial's rewards (played now if it was not handed out yet, e.g. in a
+        resumed run)."""
+        if self._pending is None:
+            return
+        from musician_xylophone_psyonic.trials import collect_trial
+
+        self.send_pending()
+        pending, self._pending = self._pending, None
+        rewards = collect_trial(self.workers, len(self.seeds))
+        self._record(float(np.mean(rewards)), pending["env_steps"], pending["state"])
 
     def state(self) -> tuple[dict, dict | None]:
-        """What a resumed run needs: JSON-serialisable figures and the best weights (or None)."""
+        """What a resumed run needs: JSON-serialisable figures and the best weights (or None);
+        a kept trial's weights are :meth:`pending_state`."""
+        pending = self._pending["env_steps"] if self._pending is not None else None
         return ({"history": [dict(h) for h in self.history], "best_reward": self.best_reward,
-                 "best_steps": self.best_steps, "last_steps": self._last_steps},
+                 "best_steps": self.best_steps, "last_steps": self._last_steps,
+                 "pending_steps": pending},
                 self._best_state)
 
-    def load_state(self, figures: Mapping[str, Any], best_state: dict | None) -> None:
-        """Continue from :meth:`state`."""
+    def pending_state(self) -> dict | None:
+        """The weights of the trial kept for the workers, not yet recorded (or None)."""
+        return self._pending["state"] if self._pending is not None else None
+
+    def load_state(self, figures: Mapping[str, Any], best_state: dict | None,
+                   pending_state: dict | None = None) -> None:
+        """Continue from :meth:`state` (and :meth:`pending_state`)."""
         self.history = [dict(h) for h in figures["history"]]
         self.best_reward = float(figures["best_reward"])
         self.best_steps = int(figures["best_steps"])
         self._last_steps = int(figures["last_steps"])
         self._best_state = best_state
+        pending = figures.get("pending_steps")
+        if pending is not None and pending_state is None:
+            raise ValueError("the checkpoint names a pending trial but holds no weights for it")
+        self._pending = (None if pending is None else
+                         {"env_steps": int(pending), "sent": False, "state": pending_state})
 
     def restore_best(self, policy: Any) -> None:
         """Load the best weights into ``policy`` (no-op if nothing was scored)."""
@@ -198,13 +254,21 @@ class CheckpointSelector:
 
             def _on_rollout_start(self) -> None:
                 # called after each PPO update (and once before the first rollout)
+                selector.collect_pending()
                 selector.consider_if_due(self.model.policy, int(self.model.num_timesteps))
+
+            def _on_rollout_end(self) -> None:
+                selector.send_pending()  # the workers play it during the update
+
+            def _on_training_end(self) -> None:
+                selector.collect_pending()
 
         return _Checkpoint()
 
     def close(self) -> None:
         """Release the trial scene and forget the training workers (they close with the
         training; a later trial plays in this process)."""
+        self.collect_pending()
         self.workers = None
         if self._env is not None:
             self._env.close()

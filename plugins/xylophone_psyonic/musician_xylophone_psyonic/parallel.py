@@ -81,6 +81,7 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
 
         def __init__(self, env_fns: list) -> None:
             self.local = env_fns[0]()
+            self._workers_busy = False
             self._local_action: Any = None
             self._local_reset_info: dict = {}
             try:
@@ -102,8 +103,31 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
                 observation, self._local_reset_info = self.local.reset()
             return observation, reward, done, info, self._local_reset_info
 
+        # a call the workers answer later, while this process does something else
+        def send_to_workers(self, method_name: str, *method_args) -> None:
+            """Call ``method_name(*method_args)`` on every worker's environment (1..n-1) and
+            return at once; :meth:`collect_from_workers` gets the answers. Until then the
+            workers take no other call (anything else sent to them raises)."""
+            self._require_idle_workers()
+            for remote in self.remotes:
+                remote.send(("env_method", (method_name, method_args, {})))
+            self._workers_busy = True
+
+        def collect_from_workers(self) -> list:
+            """The answers to :meth:`send_to_workers`, environment 1 first (waits for them)."""
+            if not self._workers_busy:
+                raise RuntimeError("no call was sent to the workers")
+            answers = [remote.recv() for remote in self.remotes]
+            self._workers_busy = False
+            return answers
+
+        def _require_idle_workers(self) -> None:
+            if self._workers_busy:
+                raise RuntimeError("the workers are answering an earlier call: collect it first")
+
         def step_async(self, actions: np.ndarray) -> None:
             """Send the workers their actions; keep environment 0's."""
+            self._require_idle_workers()
             for remote, action in zip(self.remotes, actions[1:]):
                 remote.send(("step", action))
             self._local_action = np.array(actions[0])  # a copy: the servo queue keeps it
@@ -119,6 +143,7 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
 
         def reset(self):
             """Reset every environment with its seed and options (then forgotten, as SB3)."""
+            self._require_idle_workers()
             for i, remote in enumerate(self.remotes, start=1):
                 remote.send(("reset", (self._seeds[i], self._options[i])))
             options = {"options": self._options[0]} if self._options[0] else {}
@@ -134,6 +159,8 @@ def main_first_vec_env(factories: list[EnvFactory]) -> Any:
             """Send ``message`` to the chosen workers, run ``here(local_env)`` if environment 0
             is chosen, then collect the workers' answers, in the indices' order."""
             chosen = list(self._get_indices(indices))
+            if any(i > 0 for i in chosen):
+                self._require_idle_workers()
             for i in chosen:
                 if i > 0:
                     self.remotes[i - 1].send(message)

@@ -16,7 +16,8 @@ atomically. It holds everything the rest of the training depends on:
   (:meth:`~musician_xylophone_psyonic.env.XylophoneEnv.replay_episode`, through
   :func:`~musician_xylophone_psyonic.parallel.replay_episodes`) rather than by saving MuJoCo's
   and the audio synthesiser's state;
-* the learning curve so far and the checkpoint selector's trials and best weights.
+* the learning curve so far and the checkpoint selector's trials and best weights, and the
+  weights of a due trial the workers have not played yet (played after the resume).
 
 Tensors are stored with ``torch.save`` and read back with ``torch.load(weights_only=True)``; the
 rest is one JSON string. No object is unpickled. A checkpoint written with another config, seed or
@@ -89,7 +90,8 @@ class TrainingCheckpoint:
                    "policy": model.policy.state_dict(),
                    "optimizer": model.policy.optimizer.state_dict(),
                    "torch_rng": torch.get_rng_state(),
-                   "best_policy": best_state}
+                   "best_policy": best_state,
+                   "pending_policy": selector.pending_state()}
         buffer = io.BytesIO()
         torch.save(payload, buffer)
         write_bytes_atomic(self.path, buffer.getvalue())
@@ -157,7 +159,8 @@ class TrainingCheckpoint:
         model._last_obs = last_obs
         model._last_episode_starts = np.asarray(meta["last_episode_starts"], dtype=bool)
         episode_log.load_state(meta["log"])
-        selector.load_state(meta["selector"], payload["best_policy"])
+        selector.load_state(meta["selector"], payload["best_policy"],
+                            payload.get("pending_policy"))
         name, keys, pos, has_gauss, cached = meta["numpy_rng"]
         np.random.set_state((name, np.asarray(keys, dtype=np.uint32), pos, has_gauss, cached))
         version, internal, gauss = meta["python_rng"]

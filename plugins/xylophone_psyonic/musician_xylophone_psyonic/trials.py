@@ -1,5 +1,13 @@
 """Checkpoint trials played by the training environments, all at once (speed, same results).
 
+With workers started by :func:`~musician_xylophone_psyonic.parallel.main_first_vec_env` a due
+trial is not played at once: the policy's weights are kept, and after the next rollout the
+worker processes alone play it (:func:`send_trial_to_workers`) while this process runs the PPO
+update, when they would wait; its rewards are collected before the rollout after that
+(:func:`collect_trial`, from :class:`~musician_xylophone_psyonic.learner.CheckpointSelector`).
+The rewards, their order in the history and the checkpoint kept are the same as playing it at
+once (tested); a resumable checkpoint written meanwhile carries the kept weights.
+
 With ``n_envs`` > 1 the training environments (environment 0 in the main process, the others in
 worker processes, :mod:`~musician_xylophone_psyonic.parallel`) would wait while the main process
 scores a checkpoint (:class:`~musician_xylophone_psyonic.learner.CheckpointSelector`).
@@ -74,12 +82,14 @@ class WorkerEnv(XylophoneEnv):
         self.rank = int(rank)
         self._trials: TrialPlayer | None = None
 
-    def play_trials(self, policy_state: dict, seeds: list[int], workers: int) -> list[float]:
-        """This worker's share of a trial's ``seeds`` (:func:`share`): their episode rewards."""
+    def play_trials(self, policy_state: dict, seeds: list[int], workers: int,
+                    first_rank: int = 0) -> list[float]:
+        """This environment's share of a trial's ``seeds`` when environments ``first_rank`` ..
+        ``first_rank + workers - 1`` share it (:func:`share`): their episode rewards."""
         if self._trials is None:
             self._trials = TrialPlayer(self.config, self.reference.audio, self.observation_space,
                                        self.action_space)
-        return self._trials.play(policy_state, share(seeds, self.rank, workers))
+        return self._trials.play(policy_state, share(seeds, self.rank - first_rank, workers))
 
     def close(self) -> None:
         """Release the trial scene and the training scene."""
@@ -91,6 +101,24 @@ class WorkerEnv(XylophoneEnv):
 def share(seeds: list[int], rank: int, workers: int) -> list[int]:
     """The seeds worker ``rank`` of ``workers`` plays: every ``workers``-th, from ``rank``."""
     return list(seeds[rank::workers])
+
+
+def send_trial_to_workers(workers: Any, policy_state: dict, seeds: list[int]) -> None:
+    """Start a trial of the deterministic policy with ``policy_state`` on the worker processes
+    alone (environments 1..n-1 of :func:`~musician_xylophone_psyonic.parallel.main_first_vec_env`,
+    every ``n - 1``-th seed each) and return at once: they play while this process runs the
+    next PPO update. :func:`collect_trial` gets the rewards."""
+    workers.send_to_workers("play_trials", policy_state, list(seeds), int(workers.num_envs) - 1, 1)
+
+
+def collect_trial(workers: Any, n_seeds: int) -> list[float]:
+    """The episode rewards of the trial :func:`send_trial_to_workers` started, in its seeds'
+    order (waits for the workers)."""
+    parts = workers.collect_from_workers()
+    rewards = np.zeros(n_seeds)
+    for k, part in enumerate(parts):
+        rewards[k::len(parts)] = part
+    return [float(r) for r in rewards]
 
 
 def trial_rewards_in_workers(workers: Any, policy: Any, seeds: list[int]) -> list[float]:
