@@ -334,3 +334,49 @@ def test_the_sparse_mel_product_hears_the_same_strikes_and_rewards(monkeypatch):
         assert np.allclose(fast_mel, plain_mel, rtol=0, atol=1e-12)  # dB, floored at -100
         struck += len(fast_terms[1]) > 0
     assert struck >= 3
+
+
+def test_the_fast_ppo_update_learns_sb3s_weights():
+    """Plain SB3 (its PPO, actor-critic and torch's Adam) against the learner's stack (FastPPO's
+    update with the lean gradient clipping, the fast policy, LeanAdam), each on its own
+    environment from the same seeds, two rollouts and two updates with clipping active: the
+    same weights, the same Adam moments, to the bit."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
+
+    from musician_xylophone_psyonic import fast_ppo
+    from musician_xylophone_psyonic.config import XylophoneConfig
+    from musician_xylophone_psyonic.fast_policy import FastActorCriticPolicy
+    from musician_xylophone_psyonic.fast_torch import unchecked_distributions
+    from musician_xylophone_psyonic.learner import policy_kwargs
+
+    totals = []
+    lean_clip = fast_ppo.clip_grad_norm
+
+    def recording_clip(parameters, max_norm):
+        total = lean_clip(parameters, max_norm)
+        totals.append(float(total))
+        return total
+
+    config = XylophoneConfig()
+    models = []
+    for algo, policy in ((PPO, "MlpPolicy"), (fast_ppo.FastPPO, FastActorCriticPolicy)):
+        env = XylophoneEnv("thumb_wrist")
+        model = algo(policy, env, n_steps=90, batch_size=45, n_epochs=4, learning_rate=0.01,
+                     policy_kwargs=policy_kwargs(config), seed=6, device="cpu", verbose=0)
+        model.set_logger(Logger(folder=None, output_formats=[]))
+        fast_ppo.clip_grad_norm = recording_clip
+        try:
+            with unchecked_distributions():
+                model.learn(total_timesteps=180)
+        finally:
+            fast_ppo.clip_grad_norm = lean_clip
+        models.append(model)
+    plain, fast = models
+    assert type(fast.policy.optimizer).__name__ == "LeanAdam"
+    assert len(totals) == 2 * 4 * 2 and max(totals) > fast.max_grad_norm  # clipping acted
+    for p, q in zip(plain.policy.parameters(), fast.policy.parameters()):
+        assert torch.equal(p, q)
+        a, b = plain.policy.optimizer.state[p], fast.policy.optimizer.state[q]
+        assert all(torch.equal(a[n], b[n]) for n in ("step", "exp_avg", "exp_avg_sq"))

@@ -108,6 +108,16 @@ class LeanAdam(torch.optim.Adam):
             layout = self._layout = self._lay_out()
         return layout
 
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        """``Optimizer.zero_grad``: with ``set_to_none`` (SB3's call) every gradient is dropped
+        directly; otherwise torch's own."""
+        if not set_to_none:
+            return super().zero_grad(set_to_none)
+        for group in self.param_groups:
+            for param in group["params"]:
+                param.grad = None
+        return None
+
     def step(self, closure: Any = None) -> Any:
         """One Adam step (torch's own unless the configuration is plain; see the module)."""
         if closure is not None or not self._plain():

@@ -338,7 +338,7 @@ class PPOLearner(Learner):
 
     def _train(self, env: Any, target: Target, context: RunContext) -> None:
         """PPO on ``env`` (one environment or the workers' ``SubprocVecEnv``)."""
-        from stable_baselines3 import PPO
+        from musician_xylophone_psyonic.fast_ppo import FastPPO as PPO  # SB3's, same results
 
         cfg = self.config
         self._env = env
