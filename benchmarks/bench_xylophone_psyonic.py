@@ -305,6 +305,9 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
     clock = PhaseClock()
     clock.wrap(PPO, "collect_rollouts", "rollouts")
     clock.wrap(PPO, "train", "PPO updates")
+    from musician_xylophone_psyonic.fast_ppo import FastPPO
+
+    clock.wrap(FastPPO, "train", "PPO updates")  # the learner's PPO (its own train)
     clock.wrap(CheckpointSelector, "trial_reward", "checkpoint trials")
     clock.wrap(CheckpointSelector, "collect_pending", "checkpoint trials")  # waiting for them
     clock.wrap(TrainingCheckpoint, "save", "resume checkpoints")
