@@ -302,12 +302,17 @@ class Actuator(abc.ABC):
     sensor_names: tuple[str, ...] | None = None
     """Optional: the names of :meth:`sense`'s readings, in order, where they are the same at
     every control period. With them, the World records :meth:`sense_values` instead of
-    :meth:`sense` (no dict built per control period; the same :attr:`Take.sensors`)."""
+    :meth:`sense` (no dict built per control period; the same :attr:`Take.sensors`). A subclass
+    that overrides :meth:`sense` must override :meth:`sense_values` too, or set this to None.
+    The conformance kit reads both in one state and compares them, so :meth:`sense` must then
+    be a side-effect-free read."""
 
     def sense_values(self, backend: PhysicsBackend) -> Sequence[float]:
         """:meth:`sense`'s values in the order of :attr:`sensor_names` (override it together
-        with them, to skip building the dict)."""
-        return tuple(self.sense(backend).values())
+        with them, to skip building the dict). Return a new sequence of plain floats each call,
+        never a view of the simulation's arrays or a reused list: the World keeps what it is
+        given until the take ends."""
+        return tuple(map(float, self.sense(backend).values()))
 
     def close(self) -> None:
         """Release resources. Safe to call more than once."""

@@ -152,7 +152,7 @@ class SensorRecorder:
     :meth:`arrays` gives each name's readings as a float64 array in the order they came, a name
     that appears only in some readings getting only those (as appending ``float(value)`` to a list
     per name would). Readings with the same names in the same order as the previous one (the
-    usual case) are kept as one tuple of values each and turned into floats once, at the end.
+    usual case) are kept as one tuple of floats per period and turned into arrays once, at the end.
     """
 
     def __init__(self) -> None:
@@ -166,11 +166,12 @@ class SensorRecorder:
         if names != self._names:
             self._names, self._rows = names, []
             self._runs.append((names, self._rows))
-        self._rows.append(tuple(readings.values()))
+        self._rows.append(tuple(map(float, readings.values())))  # now: a view must not move on
 
     def values_recorder(self, names: Sequence[str]) -> Any:
-        """A function that records one control period's values of ``names`` (in that order;
-        a new tuple each period, as :meth:`~musician.interfaces.Actuator.sense_values` gives)."""
+        """A function that records one control period's values of ``names`` (in that order). It
+        keeps the sequence it is given until :meth:`arrays`, so each period's must be a new one of
+        plain floats, as :meth:`~musician.interfaces.Actuator.sense_values` promises."""
         rows: list[Sequence[Any]] = []
         self._names, self._rows = tuple(names), rows
         self._runs.append((self._names, rows))

@@ -245,12 +245,17 @@ def check_model_loads_in_declared_backend(ctx: CheckContext) -> None:
         readings = actuator.sense(backend)
         names = getattr(actuator, "sensor_names", None)
         if names is not None:  # the World records sense_values under these names instead
-            values = [float(v) for v in actuator.sense_values(backend)]
+            given = actuator.sense_values(backend)
+            values = np.array([float(v) for v in given])
             assert tuple(names) == tuple(readings), (
                 f"actuator.sensor_names {tuple(names)} are not the names of sense() "
                 f"{tuple(readings)}, in order")
-            assert values == [float(v) for v in readings.values()], (
+            assert np.array_equal(values, [float(v) for v in readings.values()], equal_nan=True), (
                 "actuator.sense_values() differs from sense()'s values in the same state")
+            is_view = isinstance(given, np.ndarray) and given.base is not None
+            assert given is not actuator.sense_values(backend) and not is_view, (
+                "actuator.sense_values() must return a new sequence of floats each call, not "
+                "a view or a reused one (the World keeps it until the take ends)")
         instrument.finish(backend)
         world.reset(0)
     finally:

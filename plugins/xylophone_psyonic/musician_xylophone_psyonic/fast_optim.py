@@ -22,7 +22,8 @@ the same gradients give the same weights and moments, bit for bit (checked again
 Adam by ``tests/test_xylophone_psyonic_fastpath.py``, over many steps and through a PPO run).
 Any other configuration, a parameter without a gradient, or parameters whose storage was
 replaced since the buffers were laid out, go to torch's own step (on the same state). Optimiser
-step hooks are not called by the direct step (SB3's PPO registers none).
+step hooks run once on the direct step (torch wraps :meth:`LeanAdam.step`) and twice on that
+fallback (torch's Adam step is wrapped too); SB3's PPO registers none.
 """
 
 from __future__ import annotations
