@@ -17,7 +17,7 @@ import pytest
 from musician.audio_io import read_audio, read_score
 from musician.hearing import transcribe
 from musician.matching import transcription_f1
-from musician.types import Audio, NoteEvent, Score
+from musician.types import Audio, NoteEvent, Score, midi_to_hz
 
 FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
 MELODIES = ("piano_f_pentatonic", "koto_c_pentatonic")
@@ -127,23 +127,63 @@ def test_a_decaying_note_struck_again_100_ms_later_is_heard_twice():
 
 
 def test_a_heard_pitch_is_checked_against_the_fundamental_in_the_spectrum():
-    """Session 8's pitch check, on constructed spectra: pYIN's period doubling (nothing at the
-    heard C6, a strong C7) is heard as C7; a pitch pulled a semitone off by a bar's partials takes
-    the neighbour whose fundamental is there; a real note with a weak fundamental stays."""
+    """Session 8's pitch check, on constructed spectra (4 frames before the onset, 4 from its
+    attack peak): pYIN's period doubling (the heard C6's band 43 dB under a C7 that rose, or, a C7
+    struck again while ringing, under one that did not rise while nothing rose at C6) is heard as
+    C7; a pitch pulled a semitone off by a bar's partials takes the neighbour whose fundamental is
+    there; a real note with a weak fundamental stays, and so does a soft note whose fundamental
+    rose under a louder octave ringing on from before (which did not rise)."""
     from musician.hearing import HearingSettings, pitch_with_its_fundamental
     from musician.types import midi_to_hz
 
     freqs = np.linspace(0.0, 11025.0, 2049)
 
-    def spectrum(*peaks: tuple[int, float]) -> tuple[np.ndarray, np.ndarray]:
-        S = np.full((len(freqs), 1), 1e-4)
-        for pitch, db in peaks:
-            S[int(np.argmin(np.abs(freqs - midi_to_hz(pitch)))), 0] = 10 ** (db / 20)
+    def spectrum(*peaks: tuple[int, float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Peaks (MIDI pitch, dB before the onset, dB from the attack peak) over a -80 dB floor."""
+        S = np.full((len(freqs), 8), 1e-4)
+        for pitch, before, after in peaks:
+            row = int(np.argmin(np.abs(freqs - midi_to_hz(pitch))))
+            S[row, :4], S[row, 4:] = 10 ** (before / 20), 10 ** (after / 20)
         return S, freqs
 
     s = HearingSettings()
-    assert pitch_with_its_fundamental(spectrum((96, 28.0)), 84, 0, s) == 96  # C6 empty, C7 there
-    assert pitch_with_its_fundamental(spectrum((70, 28.0), (69, 11.0)), 69, 0, s) == 70
+    start = top = 4
+    # period doubling: C6 43 dB under C7 (not an empty band: a threshold above 43 dB fails)
+    assert pitch_with_its_fundamental(spectrum((96, -80.0, 28.0), (84, -80.0, -15.0)), 84, start, top, s) == 96
+    # the same C7 struck again while it rings: its fundamental does not rise, nor does C6's
+    assert pitch_with_its_fundamental(spectrum((96, 30.0, 28.0), (84, -16.0, -15.0)), 84, start, top, s) == 96
+    # a soft A3 (its fundamental rose 45 dB) under an A4 45 dB louder ringing on: A3 stays
+    assert pitch_with_its_fundamental(spectrum((69, 42.0, 40.0), (57, -50.0, -5.0)), 57, start, top, s) == 57
+    assert pitch_with_its_fundamental(spectrum((70, -80.0, 28.0), (69, -80.0, 11.0)), 69, start, top, s) == 70
     # a low string's fundamental 15 dB under its octave: the note heard is kept
-    assert pitch_with_its_fundamental(spectrum((48, 10.0), (60, 25.0)), 48, 0, s) == 48
-    assert pitch_with_its_fundamental(spectrum((69, 20.0), (70, 25.0)), 69, 0, s) == 69
+    assert pitch_with_its_fundamental(spectrum((48, -80.0, 10.0), (60, -80.0, 25.0)), 48, start, top, s) == 48
+    assert pitch_with_its_fundamental(spectrum((69, -80.0, 20.0), (70, -80.0, 25.0)), 69, start, top, s) == 69
+
+
+def ringing_pair(first: int, second: int, softer_db: float, sr: int = 22050) -> Audio:
+    """A plucked tone at MIDI ``first`` (6 harmonics of amplitude 1/k, partial k decaying with
+    tau 1.5/k s) from 0.3 s, left ringing, and the same tone at ``second``, ``softer_db`` softer,
+    from 0.9 s; 2.6 s with noise at -80 dB."""
+    t = np.arange(int(2.6 * sr)) / sr
+
+    def pluck(pitch: int, t0: float, amplitude: float) -> np.ndarray:
+        f0, tt = midi_to_hz(pitch), np.clip(t - t0, 0.0, None)
+        y = sum(np.sin(2 * np.pi * k * f0 * tt) / k * np.exp(-tt * k / 1.5) for k in range(1, 7))
+        return amplitude * y * (t >= t0) * np.minimum(1.0, tt / 0.003)
+
+    y = pluck(first, 0.3, 0.3) + pluck(second, 0.9, 0.3 * 10 ** (-softer_db / 20)) \
+        + 1e-4 * np.random.default_rng(0).standard_normal(len(t))
+    return Audio(y.astype(np.float32), sr)
+
+
+@pytest.mark.parametrize("first, softer_db", [(69, 30.0), (69, 40.0), (62, 40.0)])
+def test_a_soft_note_an_octave_under_a_louder_one_still_ringing_is_heard(first, softer_db):
+    """A note an octave under a louder one still ringing has its partials 2, 4, 6 on that note's
+    harmonics and a fundamental 40 dB or more under that note's: it is a new note (its own
+    fundamental rose), not pYIN's period doubling nor the ringing note going on. (Session 8's
+    rules lost it; an octave ABOVE a ringing note, all of whose partials lie on its harmonics, is
+    not heard even at equal level: not claimed here.)"""
+    notes = transcribe(ringing_pair(first, first - 12, softer_db)).notes
+    heard = [(round(n.onset_s, 2), n.pitch) for n in notes]
+    assert len(notes) == 2 and notes[0].pitch == first and abs(notes[0].onset_s - 0.3) < 0.05, heard
+    assert notes[1].pitch == first - 12 and abs(notes[1].onset_s - 0.9) < 0.05, heard

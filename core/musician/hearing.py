@@ -383,6 +383,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         pitches = midi[top:end]  # from the attack's peak: the rise before it is noisy
         pitches = pitches[np.isfinite(pitches)]
         unvoiced = len(pitches) < 2
+        under_ringing = False  # pYIN's pitch is under a stronger fundamental of a note ringing on
         if unvoiced:
             # pYIN heard no pitch (a short note under one still ringing): if the sound lasts as
             # long as a settled pitch, the spectrum that rose at the attack names it
@@ -395,13 +396,17 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             if spectrum is not None and start > 0:
                 pitch = newest_pitch(spectrum, pitches, start, top, s)
             if spectrum is not None:
-                pitch = pitch_with_its_fundamental(spectrum, pitch, top, s)
+                heard_pitch = pitch
+                pitch = pitch_with_its_fundamental(spectrum, pitch, start, top, s)
+                under_ringing = pitch == heard_pitch and start > 0 and \
+                    pitch_with_its_fundamental(spectrum, pitch, 0, top, s) != pitch
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
         if (not unvoiced and notes and rise_db < s.rejoin_rise_db
                 and (pitch - notes[-1].pitch in HARMONIC_SEMITONES
                      and int(np.round(np.median(pitches))) == notes[-1].pitch
-                     or pitch == notes[-1].pitch - 12 and bool(chord))
+                     or pitch == notes[-1].pitch - 12 and bool(chord)
+                     and not own_partials_rose(spectrum, pitch, start, top, s))
                 and all(q - notes[-1].pitch in HARMONIC_SEMITONES | {0} for q in chord)
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
             # the last note's own partial swelling (pYIN still hears that note), or pYIN hearing
@@ -419,7 +424,10 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             # a soft note under a louder one still ringing: pYIN hears the mixture, the
             # spectrum that rose at the onset hears the new note
             elif start > 0 and rise_db < s.masked_rise_db:
-                if chord and chord[0] not in {pitch - 12, pitch, pitch + 12} and \
+                # (an octave of pYIN's pitch only when a louder note still ringing there, not
+                # pYIN's octave error, is what held a stronger fundamental at the attack)
+                octaves = {pitch} if under_ringing else {pitch - 12, pitch, pitch + 12}
+                if chord and chord[0] not in octaves and \
                         not pyin_pitch_rose_instead(spectrum, pitch, chord[0], start, top, s):
                     pitch = chord[0]
                 if rise_of(spectrum, pitch, start, top) < s.new_partial_db:
@@ -531,20 +539,37 @@ def pyin_pitch_rose_instead(spectrum: tuple[np.ndarray, np.ndarray], heard: int,
         float(partials_db(spectrum, rose, 1)[top]) - s.legato_range_db
 
 
-def pitch_with_its_fundamental(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, top: int,
-                               s: HearingSettings) -> int:
+def pitch_with_its_fundamental(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start: int,
+                               top: int, s: HearingSettings) -> int:
     """MIDI ``pitch``, or the note whose fundamental the spectrum holds at the attack peak (frame
     ``top``) instead: the octave above if the heard fundamental is ``s.missing_fundamental_db``
     below the octave's (pYIN's period doubling on a high note: a C7 heard as C6 with nothing at
     C6), else a semitone neighbour whose fundamental is ``s.neighbour_fundamental_db`` above the
-    heard one's (pYIN pulled between two semitones by a bar's inharmonic partials)."""
+    heard one's (pYIN pulled between two semitones by a bar's inharmonic partials). The octave
+    only if its fundamental rose ``s.new_partial_db`` from before onset frame ``start``, or the
+    heard one did not (nothing new there: a note struck again while ringing, heard doubled): a
+    louder note ringing on is no evidence against a soft new one whose own fundamental rose at
+    ``pitch``, and the masked note rescue refuses octaves. (A neighbour needs no rise: that rescue undoes a rename to a
+    ringing neighbour, and a note struck again while ringing may not rise, its phase cancelling.)"""
     here = float(partials_db(spectrum, pitch, 1)[top])
-    if float(partials_db(spectrum, pitch + 12, 1)[top]) - here >= s.missing_fundamental_db:
+    if float(partials_db(spectrum, pitch + 12, 1)[top]) - here >= s.missing_fundamental_db \
+            and (start == 0 or rise_of(spectrum, pitch + 12, start, top) >= s.new_partial_db
+                 or rise_of(spectrum, pitch, start, top) < s.new_partial_db):
         return pitch + 12
     for neighbour in (pitch - 1, pitch + 1):
         if float(partials_db(spectrum, neighbour, 1)[top]) - here >= s.neighbour_fundamental_db:
             return neighbour
     return pitch
+
+
+def own_partials_rose(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start: int, top: int,
+                      s: HearingSettings) -> bool:
+    """Whether any odd partial (1, 3, 5) of MIDI ``pitch`` rose ``s.new_partial_db`` from before
+    onset frame ``start`` to the attack peak ``top``: those are none of its upper octave's
+    harmonics, so a note an octave under one still ringing shows there and a swelling partial of
+    the ringing note does not."""
+    return any(rise_of(spectrum, pitch + 12.0 * np.log2(k), start, top) >= s.new_partial_db
+               for k in (1, 3, 5))
 
 
 def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
