@@ -118,7 +118,9 @@ def render(midi_path: Path, flac_path: Path, end_s: float) -> float:
     return peak
 
 
-FIXTURES = Path("tests/fixtures/hearing")
+FIXTURES = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "hearing"
+FIXTURE_SEED = 13
+"""The committed fixtures' seed: they come from it and the next two."""
 
 
 def render_development_melodies(out: Path, seeds: list[int]) -> None:
@@ -147,7 +149,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None,
                         help=f"output folder (default {FIXTURES}; required with --dev-seeds)")
-    parser.add_argument("--seed", type=int, default=13,
+    parser.add_argument("--seed", type=int, default=FIXTURE_SEED,
                         help="seed of the fixtures (it, and the next two, are theirs)")
     parser.add_argument("--dev-seeds", default=None, metavar="S1,S2,...",
                         help="render more development melodies from these seeds instead of the "
@@ -158,11 +160,14 @@ def main() -> None:
             seeds = [int(x) for x in args.dev_seeds.split(",") if x.strip()]
         except ValueError:
             parser.error(f"--dev-seeds takes integers separated by commas, not {args.dev_seeds!r}")
-        taken = sorted(set(seeds) & {args.seed, args.seed + 1, args.seed + 2})
+        if not seeds or min(seeds) < 0:
+            parser.error(f"--dev-seeds takes one or more non-negative integers, not {args.dev_seeds!r}")
+        fixture_seeds = {FIXTURE_SEED + k for k in range(3)} | {args.seed + k for k in range(3)}
+        taken = sorted(set(seeds) & fixture_seeds)
         if taken:
             parser.error(f"--dev-seeds {taken}: the fixtures' seeds (they would render the test "
                          "split's melodies again)")
-        if args.out is None or args.out.resolve() == FIXTURES.resolve():
+        if args.out is None or args.out.resolve() == FIXTURES:
             parser.error("--dev-seeds needs --out, a folder other than the fixtures' (e.g. /tmp/hearing_dev)")
         render_development_melodies(args.out, seeds)
         return

@@ -483,7 +483,9 @@ class GuzhengLearner(Learner):
         """IV-G's heuristic: on a missing onset lower the waypoint and move it along the pluck
         direction; on an invalid onset rotate rho upwards and move the waypoint back. A blocked
         arrival (the guarded transit stopped on a string: the string is nearer or higher than
-        the model, not out of reach) goes the other way, shallower and back."""
+        the model, not out of reach) goes the other way, shallower and back; its start pose does
+        not move, so the retry is blocked again unless its jitter differs (README: a known
+        limitation)."""
         dy, dz, rho = rec["delta_y"], rec["delta_z"], rec["rho"]
         if rec["reason"] == BLOCKED:
             dy, dz = dy - 0.0015, dz + 0.001

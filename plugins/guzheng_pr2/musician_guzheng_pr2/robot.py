@@ -16,7 +16,8 @@
   (across the strings, 5.5 mm, and vertically), a reach-dependent shoulder sag, constant joint
   encoder offsets (several mm, varying with the configuration) and a per-pluck jitter of about
   1 mm; under the pluck's load its links yield behind the encoders (``link_compliance_rad_per_nm``:
-  ``J^T F`` times it per joint: 2.4 mm at 7 N on F#4, more at a long reach); its joint
+  ``J^T F`` times it per joint: 1.26 mm at 7 N on F#4 with the blade's sprung mount, more at
+  a long reach); its joint
   sensors report the commanded joint path (the error is behind the sensors), and their time
   stamps against the pressure sensor scatter by a few ms per pluck.
 * Guarded transit: the transit to the start pose is kinematic, but a guarded command whose start
