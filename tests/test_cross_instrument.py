@@ -33,6 +33,9 @@ def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
         assert heard.pitches == read_score(FIXTURES / "piano_e4_g4.mid").pitches
         assert [n.pitch for n in result.target.percepts] == [p + 2 for p in heard.pitches]
         assert metrics["melody_transposition_semitones"] == 2
+        # every note of this two-string melody re-plucks a string still ringing: each is played
+        # at its own level, not raised above the ringing (performance.REPLUCK_FLOOR), so its rank holds
+        assert result.learner.planned and all(p["raised_db"] == 0.0 for p in result.learner.planned)
         assert metrics["melody_notes_unplayable"] == 0
         assert metrics["melody_note_accuracy"] >= 0.9, metrics
         assert metrics["melody_onset_time_diff_ms"] < 100

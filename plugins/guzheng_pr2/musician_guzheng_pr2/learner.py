@@ -44,9 +44,10 @@ from musician_guzheng_pr2.dynamics import relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
-from musician_guzheng_pr2.performance import (SoundLatency, explored_range, heard_level_db,
-                                              note_level_dba, string_offset_m, string_weight_db,
-                                              surest_pluck, touch_start_s, unweighted_scale)
+from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explored_range,
+                                              heard_level_db, note_level_dba, string_offset_m,
+                                              string_weight_db, surest_pluck, touch_start_s,
+                                              unweighted_scale)
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -729,8 +730,9 @@ class GuzhengLearner(Learner):
                     skipped.add(int(note.pitch))
                 continue
             scaled = note_level_dba(places[k], scale, ranges[s], weight[s])
-            # raised above what its string still rings at from its last note (performance.py)
-            level = heard_level_db(scaled, rung.get(s), float(note.onset_s), ranges[s][1])
+            # raised above what its string still rings at from its last note, if REPLUCK_FLOOR
+            level = (heard_level_db(scaled, rung.get(s), float(note.onset_s), ranges[s][1])
+                     if REPLUCK_FLOOR else scaled)
             rung[s] = (float(note.onset_s), level)
             chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level)
             cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)

@@ -24,9 +24,8 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
   strings' *overlap* was tried first and is too narrow (about 10 dB on the piano melody's
   strings, against a loudness model error of about 3 dB; measured: Spearman 0.22).
 
-* **A re-pluck rises above its ringing string.** A note on a string that still rings from its
-  last note is raised, if need be, to where that string still rings plus the rise a listener
-  needs to hear a new note (:func:`heard_level_db`): no damping touch stops a string here.
+* **A re-pluck rising above its ringing string** (:func:`heard_level_db`, session 8's first
+  round): off since the sprung blade's re-pluck damps its string itself (:data:`REPLUCK_FLOOR`).
 * **Its own sound latency.** Each pluck starts its *predicted* latency before its note
   (:class:`SoundLatency`, learnt from the robot's own plucks), not a fixed 0.28 s.
 * **A damping touch** (:func:`string_offset_m`, :func:`touch_start_s`, robot.py's touch
@@ -139,6 +138,20 @@ REPLUCK_RISE_DB = 6.0
 its own level, so a listener hears a new note only where the level rises (the core's
 transcriber joins two notes of one pitch unless the level rises 6 dB at the second,
 ``HearingSettings.rejoin_rise_db``)."""
+
+
+REPLUCK_FLOOR = False
+"""Whether the melody raises a note on a string still ringing from its last note to
+:func:`heard_level_db`. Off: with the sprung blade and its blocked arrivals (session 8), a
+re-pluck's contact stops the string (a dip to about -70 dB re max for 0.1-0.2 s before the new
+attack, seen in the koto run's B4 at 2.4 s), so a soft re-pluck is heard at its own level, and
+the raise only breaks its rank. Measured on a development melody rendered for it (the 16-note
+piano melody ``dev_piano_g``, not the reported fixtures) on verify s7 avpe cell 1, resumed on
+merged main, noise draws 0-5, the same draws with and without the floor:
+melody_note_accuracy 0.888 -> 0.917 on average (better on 3, worse on 1), melody_dynamics_spearman
+0.788 -> 0.859 (better on 6 of 6). Also measured and worse than no floor: a faster assumed decay
+(8 dB/s) or a smaller rise (3 dB), Spearman 0.822 on draws 0-2 against 0.870; a damping touch of
+the same string before a soft re-pluck (where it fits, 2 of 4), 0.715."""
 
 
 def ringing_floor_db(previous_db: float, gap_s: float) -> float:
