@@ -149,7 +149,10 @@ the raise only breaks its rank. Measured on a development melody rendered for it
 piano melody ``dev_piano_g``, not the reported fixtures) on verify s7 avpe cell 1, resumed on
 merged main, noise draws 0-5, the same draws with and without the floor:
 melody_note_accuracy 0.888 -> 0.917 on average (better on 3, worse on 1), melody_dynamics_spearman
-0.788 -> 0.859 (better on 6 of 6). Also measured and worse than no floor: a faster assumed decay
+0.788 -> 0.859 (better on 6 of 6). On the small test's config (two strings, little exploration)
+with three 8-note E4/G4 melodies rendered for it, seeds 0-1 (6 runs), the floor still helps
+accuracy: 0.817 with it, 0.778 without (worse on 2, the same on 4), Spearman 0.257 -> 0.374; over
+all 12 dev takes accuracy 0.852 -> 0.848. Also measured and worse than no floor: a faster assumed decay
 (8 dB/s) or a smaller rise (3 dB), Spearman 0.822 on draws 0-2 against 0.870; a damping touch of
 the same string before a soft re-pluck (where it fits, 2 of 4), 0.715."""
 
