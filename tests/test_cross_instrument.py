@@ -22,7 +22,8 @@ def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
     """Issue 13's small-config acceptance: melody_note_accuracy >= 0.9. Measured on main after
     session 8's merge (re-plucks raised above their ringing string, the blade's sprung mount):
     1.0 on this test's seed 0; 1.0, 1.0 and 0.727 on seeds 0-2 through the CLI with SMALL, and
-    1.0, 1.0 and 0.8 with session 8's hearing rules merged."""
+    1.0, 1.0 and 0.8 with session 8's hearing rules merged; 1.0, 0.875 and 0.75 with the re-pluck
+    floor off (performance.REPLUCK_FLOOR, session 8's second round)."""
     pytest.importorskip("pybullet")
     target = FIXTURES / "piano_e4_g4.flac"  # G4 E4 G4 E4 ..., pp to ff: 2 up on the guzheng
     out, result = run(PluginRegistry(), "guzheng_pr2", [SMALL], seed=0, out_dir=tmp_path / "r",
@@ -33,6 +34,9 @@ def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
         assert heard.pitches == read_score(FIXTURES / "piano_e4_g4.mid").pitches
         assert [n.pitch for n in result.target.percepts] == [p + 2 for p in heard.pitches]
         assert metrics["melody_transposition_semitones"] == 2
+        # every note of this two-string melody re-plucks a string still ringing: each is played
+        # at its own level, not raised above the ringing (performance.REPLUCK_FLOOR), so its rank holds
+        assert result.learner.planned and all(p["raised_db"] == 0.0 for p in result.learner.planned)
         assert metrics["melody_notes_unplayable"] == 0
         assert metrics["melody_note_accuracy"] >= 0.9, metrics
         assert metrics["melody_onset_time_diff_ms"] < 100
