@@ -147,3 +147,22 @@ def test_a_heard_pitch_is_checked_against_the_fundamental_in_the_spectrum():
     # a low string's fundamental 15 dB under its octave: the note heard is kept
     assert pitch_with_its_fundamental(spectrum((48, 10.0), (60, 25.0)), 48, 0, s) == 48
     assert pitch_with_its_fundamental(spectrum((69, 20.0), (70, 25.0)), 69, 0, s) == 69
+
+
+def test_the_noise_floor_coming_on_at_the_file_start_is_not_a_note():
+    """A robot's microphone: noise with a fan's hum from the first sample, then a note. The hum
+    (G#2, 104 Hz, about 35 dB under the note, as in the guzheng's takes: -46.8 dBFS) is heard by
+    pYIN at 0.00 s but never rises out of the recording's noise floor: no note there. The same
+    hum with a real note under it from the file start is still that note (heard first)."""
+    sr = 44100
+    rng = np.random.default_rng(3)
+    t = np.arange(int(2.0 * sr)) / sr
+    floor = 0.004 * rng.standard_normal(len(t)) + 0.006 * np.sin(2 * np.pi * 103.8 * t)
+    tone = sum(np.sin(2 * np.pi * k * 440.0 * t) / k for k in (1, 2, 3, 4))
+    for begins_s in (0.5, 0.0):
+        envelope = np.exp(-np.clip(t - begins_s, 0, None) / 0.5) * (t >= begins_s)
+        y = (floor + 0.3 * envelope * tone).astype(np.float32)
+        notes = transcribe(Audio(y, sr)).notes
+        heard = [(n.pitch, round(n.onset_s, 1)) for n in notes]
+        assert heard[:1] == [(69, begins_s)] and (begins_s == 0.0 or len(heard) == 1), \
+            (begins_s, [(n.onset_s, n.pitch, n.loudness_db) for n in notes])

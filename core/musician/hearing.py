@@ -111,6 +111,10 @@ class HearingSettings:
     when a real attack follows within ``attack_window_s``."""
     floor_db: float = 45.0
     """Sound this far below the loudest attack is not a note."""
+    noise_floor_margin_db: float = 3.0
+    """A sound from the file's start whose level never rises this far above the recording's noise
+    floor (:func:`noise_floor_db`) is not a note: a microphone's hiss and hum coming on with the
+    recording (the guzheng's takes: a hum heard as G#2 at -46.8 dBFS, 0.00 s)."""
     settle_s: float = 0.1
     """A pitch change without an attack must hold this long, and come this long after the last
     attack (pitch scoops at a note's start are not notes)."""
@@ -358,6 +362,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         kept.append(b)
     bounds = [b for b in kept if b < n] + [n]
     loudest_db = float(level_db.max())
+    noise_floor = noise_floor_db(level_db, frame_s)
     notes: list[NoteEvent] = []
     knock_like: dict[float, tuple[float, float]] = {}  # onset s -> knock_features of its note
     chords = 0
@@ -377,6 +382,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         peak_db = float(level_db[start:min(stop, start + attack)].max())
         if peak_db < loudest_db - s.floor_db:
             continue
+        if start == 0 and float(level_db[:stop].max()) < noise_floor + s.noise_floor_margin_db:
+            continue  # the recording's noise floor from its first sample, never risen out of
         top = start + int(np.argmax(level_db[start:min(stop, start + attack)]))
         quiet = np.nonzero(level_db[top:stop] < peak_db - s.silence_db)[0]
         end = top + int(quiet[0]) if len(quiet) else stop
@@ -458,6 +465,18 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     if chords:
         log.warning("heard %d chord(s); each was reduced to its top voice", chords)
     return without_knocks(notes, knock_like, s)
+
+
+def noise_floor_db(level_db: np.ndarray, frame_s: float, window_s: float = 0.25) -> float:
+    """The recording's noise floor, in dBFS: the lowest median level over any ``window_s`` of it
+    (``level_db``: one level per frame, ``frame_s`` apart). A render's silence gives -120 dB; a
+    microphone's take, its hiss and hum."""
+    width = max(1, int(round(window_s / frame_s)))
+    if len(level_db) <= width:
+        return float(np.median(level_db))
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    return float(np.median(sliding_window_view(level_db, width), axis=1).min())
 
 
 def note_loudness_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start: int, stop: int,
