@@ -166,3 +166,26 @@ def test_the_noise_floor_coming_on_at_the_file_start_is_not_a_note():
         heard = [(n.pitch, round(n.onset_s, 1)) for n in notes]
         assert heard[:1] == [(69, begins_s)] and (begins_s == 0.0 or len(heard) == 1), \
             (begins_s, [(n.onset_s, n.pitch, n.loudness_db) for n in notes])
+
+
+def test_a_soft_swell_begins_where_its_partials_began_rising():
+    """Session 8's second onset rule, on a constructed short-window spectrum: a note whose
+    partials swell 8 dB a frame for 7 frames begins where the swell began (not 50 ms later, where
+    it was last 20 dB below its peak); a one-frame dip before a pluck moves nothing."""
+    from musician.hearing import HearingSettings, swell_start
+    from musician.types import midi_to_hz
+
+    freqs = np.linspace(0.0, 11025.0, 513)
+    frame_s = 256 / 22050
+
+    def short(levels_db: list[float]) -> tuple[np.ndarray, np.ndarray]:
+        S = np.full((len(freqs), len(levels_db)), 1e-6)
+        for k in (1, 2, 3):
+            S[int(np.argmin(np.abs(freqs - k * midi_to_hz(81)))), :] = 10 ** (np.array(levels_db) / 20)
+        return S, freqs
+
+    s = HearingSettings()
+    swell = [-60.0] * 15 + [-56.0, -48, -40, -32, -24, -16, -8] + [0.0] * 10
+    assert swell_start(short(swell), 81, np.nan, 24, 24, 1, frame_s, s) == 14
+    pluck = [-10.0] * 20 + [-40.0] + [0.0] * 10
+    assert swell_start(short(pluck), 81, np.nan, 22, 22, 1, frame_s, s) == 21

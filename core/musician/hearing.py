@@ -132,6 +132,14 @@ class HearingSettings:
     their last minimum before it)."""
     swell_s: float = 0.2
     """How far before its heard onset a note may have begun swelling (:func:`swell_start`)."""
+    swell_step_db: float = 3.0
+    """... and back from where its partials were ``legato_onset_db`` below their peak to where
+    the swell began: along the frames before in which they still rose this much per frame (a
+    soft flute attack rises 45 dB in 70 ms and crosses that mark 50 ms after it began) ..."""
+    swell_min_s: float = 0.02
+    """... if that rise lasted at least this long (two frames: a pluck's one-frame dip, the
+    plectrum damping a string before it sounds, is not a swell). Development renders: flute
+    notes heard over 40 ms late 22 -> 12 of 309, violin 4 -> 4."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
     new_partial_db: float = 3.5
@@ -521,7 +529,8 @@ def swell_start(short: tuple[np.ndarray, np.ndarray], pitch: int, previous: floa
     partials (not shared with the ``previous`` pitch) were last ``s.legato_onset_db`` below
     their level at its peak (within 0.1 s of ``top``), if that is before ``start`` and at most
     ``s.swell_s`` (a blown or bowed note swells under the last one's release before its level
-    peaks); never before frame ``earliest``. Pitches whose partials the short window cannot
+    peaks), or where that swell began (``s.swell_step_db``, ``s.swell_min_s``); never before
+    frame ``earliest``. Pitches whose partials the short window cannot
     resolve keep ``start``."""
     own = own_partials_db(short, pitch, previous)
     first = max(1, earliest, start - int(round(s.swell_s / frame_s)))
@@ -530,7 +539,11 @@ def swell_start(short: tuple[np.ndarray, np.ndarray], pitch: int, previous: floa
     peak = int(top + np.argmax(own[top:top + max(1, int(round(0.1 / frame_s)))]))
     below = np.nonzero(own[first:peak + 1] < own[peak] - s.legato_onset_db)[0]
     if len(below) and first + int(below[-1]) + 1 < start:
-        return first + int(below[-1]) + 1
+        begin = first + int(below[-1]) + 1
+        rose = begin
+        while rose - 1 >= first and own[rose - 1] < own[rose] - s.swell_step_db:
+            rose -= 1  # back along the swell, while it still rose this steeply
+        return rose if (begin - rose) * frame_s >= s.swell_min_s else begin
     return start
 
 
