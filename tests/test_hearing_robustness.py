@@ -189,3 +189,28 @@ def test_a_soft_swell_begins_where_its_partials_began_rising():
     assert swell_start(short(swell), 81, np.nan, 24, 24, 1, frame_s, s) == 14
     pluck = [-10.0] * 20 + [-40.0] + [0.0] * 10
     assert swell_start(short(pluck), 81, np.nan, 22, 22, 1, frame_s, s) == 21
+
+
+def test_a_new_note_heard_as_a_dyads_common_subharmonic_is_the_partial_that_rose():
+    """Session 8's dyad rule, on constructed spectra: D2 heard where only D4 (still ringing) and
+    F#4 (rising 20 dB) sound, nothing at D2, D3, A3, is F#4; a D2 heard with its own low partials
+    stays D2, and so does one where nothing rose (only strings still ringing)."""
+    from musician.hearing import HearingSettings, dyad_note_heard_as_subharmonic
+    from musician.types import midi_to_hz
+
+    freqs = np.linspace(0.0, 11025.0, 2049)
+
+    def spectrum(before: dict[int, float], after: dict[int, float]) -> tuple[np.ndarray, np.ndarray]:
+        S = np.full((len(freqs), 8), 1e-4)
+        for frames, peaks in ((slice(0, 4), before), (slice(4, 8), after)):
+            for pitch, db in peaks.items():
+                S[int(np.argmin(np.abs(freqs - midi_to_hz(pitch)))), frames] = 10 ** (db / 20)
+        return S, freqs
+
+    s = HearingSettings()
+    ringing = {62: 30.0}
+    assert dyad_note_heard_as_subharmonic(spectrum(ringing, {62: 30.0, 66: 32.0}), 38, 4, 4, s) == 66
+    own_low = {38: 20.0, 50: 15.0, 62: 30.0, 66: 32.0}
+    assert dyad_note_heard_as_subharmonic(spectrum(ringing, own_low), 38, 4, 4, s) == 38
+    assert dyad_note_heard_as_subharmonic(spectrum({62: 30.0, 66: 32.0}, {62: 30.0, 66: 32.0}),
+                                          38, 4, 4, s) == 38

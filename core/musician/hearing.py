@@ -17,7 +17,10 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   the last one's release) is searched for back across those frames too;
 * a heard pitch is checked against the spectrum at the attack (:func:`pitch_with_its_fundamental`):
   the octave above if nothing is at its fundamental (pYIN's period doubling), a semitone
-  neighbour if that one's fundamental is far stronger;
+  neighbour if that one's fundamental is far stronger, the partial that rose if nothing is at
+  its partials 1-3 (a dyad's common subharmonic, :func:`dyad_note_heard_as_subharmonic`);
+* a sound from the file's start that never rises out of the recording's noise floor is not a
+  note (a microphone's hum, :func:`noise_floor_db`);
 * a note repeated at the same pitch begins where the level began its unbroken rise
   (:func:`rise_start`), up to ``swell_s`` before the onset detector's backtracked onset;
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
@@ -166,6 +169,11 @@ class HearingSettings:
     """A heard pitch whose semitone neighbour's fundamental is this much stronger at the attack is
     that neighbour (8-12 dB hear the same development renders; at 5 dB a Steinway note is lost,
     at 16 some xylophone notes stay a semitone off)."""
+    subharmonic_db: float = 25.0
+    """A heard pitch whose partials 1-3 are all this far below the strongest of its partials 4-8
+    at the attack is the common subharmonic of two notes (:func:`dyad_note_heard_as_subharmonic`;
+    the guzheng's takes: F#4 over D4 and D5 over A4 heard as D2, a koto D6 heard as D3). No
+    development render changes."""
     own_loudness: bool = False
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
     mixture's RMS. Measured (Spearman of heard loudness against MIDI velocity): development
@@ -411,6 +419,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 pitch = newest_pitch(spectrum, pitches, start, top, s)
             if spectrum is not None:
                 pitch = pitch_with_its_fundamental(spectrum, pitch, top, s)
+                pitch = dyad_note_heard_as_subharmonic(spectrum, pitch, start, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
         if (not unvoiced and notes and rise_db < s.rejoin_rise_db
@@ -577,6 +586,27 @@ def pitch_with_its_fundamental(spectrum: tuple[np.ndarray, np.ndarray], pitch: i
         if float(partials_db(spectrum, neighbour, 1)[top]) - here >= s.neighbour_fundamental_db:
             return neighbour
     return pitch
+
+
+def dyad_note_heard_as_subharmonic(spectrum: tuple[np.ndarray, np.ndarray], pitch: int,
+                                   start: int, top: int, s: HearingSettings) -> int:
+    """MIDI ``pitch``, or, if the spectrum at the attack peak (frame ``top``) holds nothing at its
+    partials 1-3 (all ``s.subharmonic_db`` below the strongest of its partials 4-8), the one of
+    partials 2-8 that rose most since onset frame ``start`` (the lowest within
+    ``s.rise_margin_db`` of the most, and at least ``s.weak_onset_rise_db``): a new note over a
+    string still ringing a third or fourth away, which pYIN hears as their common subharmonic
+    (F#4 over D4 heard as D2)."""
+    low = max(float(partials_db(spectrum, pitch + 12.0 * np.log2(k), 1)[top]) for k in (1, 2, 3))
+    high = {k: float(partials_db(spectrum, pitch + 12.0 * np.log2(k), 1)[top]) for k in range(4, 9)}
+    if max(high.values()) - low < s.subharmonic_db:
+        return pitch
+    rises = {k: rise_of(spectrum, pitch + 12.0 * np.log2(k), start, top) for k in range(2, 9)}
+    most = max(rises.values())
+    if most < s.weak_onset_rise_db:
+        return pitch  # nothing new there: another note's partial still ringing
+    # the lowest that rose about as much (the new note's fundamental, not its own partials)
+    rose = min(k for k, rise in rises.items() if rise >= most - s.rise_margin_db)
+    return int(round(pitch + 12.0 * np.log2(rose)))
 
 
 def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
