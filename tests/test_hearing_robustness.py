@@ -147,3 +147,70 @@ def test_a_heard_pitch_is_checked_against_the_fundamental_in_the_spectrum():
     # a low string's fundamental 15 dB under its octave: the note heard is kept
     assert pitch_with_its_fundamental(spectrum((48, 10.0), (60, 25.0)), 48, 0, s) == 48
     assert pitch_with_its_fundamental(spectrum((69, 20.0), (70, 25.0)), 69, 0, s) == 69
+
+
+def test_the_noise_floor_coming_on_at_the_file_start_is_not_a_note():
+    """A robot's microphone: noise with a fan's hum from the first sample, then a note. The hum
+    (G#2, 104 Hz, about 35 dB under the note, as in the guzheng's takes: -46.8 dBFS) is heard by
+    pYIN at 0.00 s but never rises out of the recording's noise floor: no note there. The same
+    hum with a real note under it from the file start is still that note (heard first)."""
+    sr = 44100
+    rng = np.random.default_rng(3)
+    t = np.arange(int(2.0 * sr)) / sr
+    floor = 0.004 * rng.standard_normal(len(t)) + 0.006 * np.sin(2 * np.pi * 103.8 * t)
+    tone = sum(np.sin(2 * np.pi * k * 440.0 * t) / k for k in (1, 2, 3, 4))
+    for begins_s in (0.5, 0.0):
+        envelope = np.exp(-np.clip(t - begins_s, 0, None) / 0.5) * (t >= begins_s)
+        y = (floor + 0.3 * envelope * tone).astype(np.float32)
+        notes = transcribe(Audio(y, sr)).notes
+        heard = [(n.pitch, round(n.onset_s, 1)) for n in notes]
+        assert heard[:1] == [(69, begins_s)] and (begins_s == 0.0 or len(heard) == 1), \
+            (begins_s, [(n.onset_s, n.pitch, n.loudness_db) for n in notes])
+
+
+def test_a_soft_swell_begins_where_its_partials_began_rising():
+    """Session 8's second onset rule, on a constructed short-window spectrum: a note whose
+    partials swell 8 dB a frame for 7 frames begins where the swell began (not 50 ms later, where
+    it was last 20 dB below its peak); a one-frame dip before a pluck moves nothing."""
+    from musician.hearing import HearingSettings, swell_start
+    from musician.types import midi_to_hz
+
+    freqs = np.linspace(0.0, 11025.0, 513)
+    frame_s = 256 / 22050
+
+    def short(levels_db: list[float]) -> tuple[np.ndarray, np.ndarray]:
+        S = np.full((len(freqs), len(levels_db)), 1e-6)
+        for k in (1, 2, 3):
+            S[int(np.argmin(np.abs(freqs - k * midi_to_hz(81)))), :] = 10 ** (np.array(levels_db) / 20)
+        return S, freqs
+
+    s = HearingSettings()
+    swell = [-60.0] * 15 + [-56.0, -48, -40, -32, -24, -16, -8] + [0.0] * 10
+    assert swell_start(short(swell), 81, np.nan, 24, 24, 1, frame_s, s) == 14
+    pluck = [-10.0] * 20 + [-40.0] + [0.0] * 10
+    assert swell_start(short(pluck), 81, np.nan, 22, 22, 1, frame_s, s) == 21
+
+
+def test_a_new_note_heard_as_a_dyads_common_subharmonic_is_the_partial_that_rose():
+    """Session 8's dyad rule, on constructed spectra: D2 heard where only D4 (still ringing) and
+    F#4 (rising 20 dB) sound, nothing at D2, D3, A3, is F#4; a D2 heard with its own low partials
+    stays D2, and so does one where nothing rose (only strings still ringing)."""
+    from musician.hearing import HearingSettings, dyad_note_heard_as_subharmonic
+    from musician.types import midi_to_hz
+
+    freqs = np.linspace(0.0, 11025.0, 2049)
+
+    def spectrum(before: dict[int, float], after: dict[int, float]) -> tuple[np.ndarray, np.ndarray]:
+        S = np.full((len(freqs), 8), 1e-4)
+        for frames, peaks in ((slice(0, 4), before), (slice(4, 8), after)):
+            for pitch, db in peaks.items():
+                S[int(np.argmin(np.abs(freqs - midi_to_hz(pitch)))), frames] = 10 ** (db / 20)
+        return S, freqs
+
+    s = HearingSettings()
+    ringing = {62: 30.0}
+    assert dyad_note_heard_as_subharmonic(spectrum(ringing, {62: 30.0, 66: 32.0}), 38, 4, 4, s) == 66
+    own_low = {38: 20.0, 50: 15.0, 62: 30.0, 66: 32.0}
+    assert dyad_note_heard_as_subharmonic(spectrum(ringing, own_low), 38, 4, 4, s) == 38
+    assert dyad_note_heard_as_subharmonic(spectrum({62: 30.0, 66: 32.0}, {62: 30.0, 66: 32.0}),
+                                          38, 4, 4, s) == 38

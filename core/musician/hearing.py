@@ -17,7 +17,10 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   the last one's release) is searched for back across those frames too;
 * a heard pitch is checked against the spectrum at the attack (:func:`pitch_with_its_fundamental`):
   the octave above if nothing is at its fundamental (pYIN's period doubling), a semitone
-  neighbour if that one's fundamental is far stronger;
+  neighbour if that one's fundamental is far stronger, the partial that rose if nothing is at
+  its partials 1-3 (a dyad's common subharmonic, :func:`dyad_note_heard_as_subharmonic`);
+* a sound from the file's start that never rises out of the recording's noise floor is not a
+  note (a microphone's hum, :func:`noise_floor_db`);
 * a note repeated at the same pitch begins where the level began its unbroken rise
   (:func:`rise_start`), up to ``swell_s`` before the onset detector's backtracked onset;
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
@@ -111,6 +114,10 @@ class HearingSettings:
     when a real attack follows within ``attack_window_s``."""
     floor_db: float = 45.0
     """Sound this far below the loudest attack is not a note."""
+    noise_floor_margin_db: float = 3.0
+    """A sound from the file's start whose level never rises this far above the recording's noise
+    floor (:func:`noise_floor_db`) is not a note: a microphone's hiss and hum coming on with the
+    recording (the guzheng's takes: a hum heard as G#2 at -46.8 dBFS, 0.00 s)."""
     settle_s: float = 0.1
     """A pitch change without an attack must hold this long, and come this long after the last
     attack (pitch scoops at a note's start are not notes)."""
@@ -128,6 +135,14 @@ class HearingSettings:
     their last minimum before it)."""
     swell_s: float = 0.2
     """How far before its heard onset a note may have begun swelling (:func:`swell_start`)."""
+    swell_step_db: float = 3.0
+    """... and back from where its partials were ``legato_onset_db`` below their peak to where
+    the swell began: along the frames before in which they still rose this much per frame (a
+    soft flute attack rises 45 dB in 70 ms and crosses that mark 50 ms after it began) ..."""
+    swell_min_s: float = 0.02
+    """... if that rise lasted at least this long (two frames: a pluck's one-frame dip, the
+    plectrum damping a string before it sounds, is not a swell). Development renders: flute
+    notes heard over 40 ms late 22 -> 12 of 309, violin 4 -> 4."""
     rise_margin_db: float = 6.0
     """A pitch other than pYIN's is taken if its partials rose this much more at the attack."""
     new_partial_db: float = 3.5
@@ -154,6 +169,11 @@ class HearingSettings:
     """A heard pitch whose semitone neighbour's fundamental is this much stronger at the attack is
     that neighbour (8-12 dB hear the same development renders; at 5 dB a Steinway note is lost,
     at 16 some xylophone notes stay a semitone off)."""
+    subharmonic_db: float = 25.0
+    """A heard pitch whose partials 1-3 are all this far below the strongest of its partials 4-8
+    at the attack is the common subharmonic of two notes (:func:`dyad_note_heard_as_subharmonic`;
+    the guzheng's takes: F#4 over D4 and D5 over A4 heard as D2, a koto D6 heard as D3). No
+    development render changes."""
     own_loudness: bool = False
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
     mixture's RMS. Measured (Spearman of heard loudness against MIDI velocity): development
@@ -358,6 +378,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         kept.append(b)
     bounds = [b for b in kept if b < n] + [n]
     loudest_db = float(level_db.max())
+    noise_floor = noise_floor_db(level_db, frame_s)
     notes: list[NoteEvent] = []
     knock_like: dict[float, tuple[float, float]] = {}  # onset s -> knock_features of its note
     chords = 0
@@ -377,6 +398,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         peak_db = float(level_db[start:min(stop, start + attack)].max())
         if peak_db < loudest_db - s.floor_db:
             continue
+        if start == 0 and float(level_db[:stop].max()) < noise_floor + s.noise_floor_margin_db:
+            continue  # the recording's noise floor from its first sample, never risen out of
         top = start + int(np.argmax(level_db[start:min(stop, start + attack)]))
         quiet = np.nonzero(level_db[top:stop] < peak_db - s.silence_db)[0]
         end = top + int(quiet[0]) if len(quiet) else stop
@@ -396,6 +419,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 pitch = newest_pitch(spectrum, pitches, start, top, s)
             if spectrum is not None:
                 pitch = pitch_with_its_fundamental(spectrum, pitch, top, s)
+                pitch = dyad_note_heard_as_subharmonic(spectrum, pitch, start, top, s)
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
         if (not unvoiced and notes and rise_db < s.rejoin_rise_db
@@ -460,6 +484,18 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     return without_knocks(notes, knock_like, s)
 
 
+def noise_floor_db(level_db: np.ndarray, frame_s: float, window_s: float = 0.25) -> float:
+    """The recording's noise floor, in dBFS: the lowest median level over any ``window_s`` of it
+    (``level_db``: one level per frame, ``frame_s`` apart). A render's silence gives -120 dB; a
+    microphone's take, its hiss and hum."""
+    width = max(1, int(round(window_s / frame_s)))
+    if len(level_db) <= width:
+        return float(np.median(level_db))
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    return float(np.median(sliding_window_view(level_db, width), axis=1).min())
+
+
 def note_loudness_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start: int, stop: int,
                      n_partials: int = 8) -> float:
     """A note's own loudness, in dB re full scale (the RMS of a sinusoid of the same power): the
@@ -502,7 +538,8 @@ def swell_start(short: tuple[np.ndarray, np.ndarray], pitch: int, previous: floa
     partials (not shared with the ``previous`` pitch) were last ``s.legato_onset_db`` below
     their level at its peak (within 0.1 s of ``top``), if that is before ``start`` and at most
     ``s.swell_s`` (a blown or bowed note swells under the last one's release before its level
-    peaks); never before frame ``earliest``. Pitches whose partials the short window cannot
+    peaks), or where that swell began (``s.swell_step_db``, ``s.swell_min_s``); never before
+    frame ``earliest``. Pitches whose partials the short window cannot
     resolve keep ``start``."""
     own = own_partials_db(short, pitch, previous)
     first = max(1, earliest, start - int(round(s.swell_s / frame_s)))
@@ -511,7 +548,11 @@ def swell_start(short: tuple[np.ndarray, np.ndarray], pitch: int, previous: floa
     peak = int(top + np.argmax(own[top:top + max(1, int(round(0.1 / frame_s)))]))
     below = np.nonzero(own[first:peak + 1] < own[peak] - s.legato_onset_db)[0]
     if len(below) and first + int(below[-1]) + 1 < start:
-        return first + int(below[-1]) + 1
+        begin = first + int(below[-1]) + 1
+        rose = begin
+        while rose - 1 >= first and own[rose - 1] < own[rose] - s.swell_step_db:
+            rose -= 1  # back along the swell, while it still rose this steeply
+        return rose if (begin - rose) * frame_s >= s.swell_min_s else begin
     return start
 
 
@@ -545,6 +586,27 @@ def pitch_with_its_fundamental(spectrum: tuple[np.ndarray, np.ndarray], pitch: i
         if float(partials_db(spectrum, neighbour, 1)[top]) - here >= s.neighbour_fundamental_db:
             return neighbour
     return pitch
+
+
+def dyad_note_heard_as_subharmonic(spectrum: tuple[np.ndarray, np.ndarray], pitch: int,
+                                   start: int, top: int, s: HearingSettings) -> int:
+    """MIDI ``pitch``, or, if the spectrum at the attack peak (frame ``top``) holds nothing at its
+    partials 1-3 (all ``s.subharmonic_db`` below the strongest of its partials 4-8), the one of
+    partials 2-8 that rose most since onset frame ``start`` (the lowest within
+    ``s.rise_margin_db`` of the most, and at least ``s.weak_onset_rise_db``): a new note over a
+    string still ringing a third or fourth away, which pYIN hears as their common subharmonic
+    (F#4 over D4 heard as D2)."""
+    low = max(float(partials_db(spectrum, pitch + 12.0 * np.log2(k), 1)[top]) for k in (1, 2, 3))
+    high = {k: float(partials_db(spectrum, pitch + 12.0 * np.log2(k), 1)[top]) for k in range(4, 9)}
+    if max(high.values()) - low < s.subharmonic_db:
+        return pitch
+    rises = {k: rise_of(spectrum, pitch + 12.0 * np.log2(k), start, top) for k in range(2, 9)}
+    most = max(rises.values())
+    if most < s.weak_onset_rise_db:
+        return pitch  # nothing new there: another note's partial still ringing
+    # the lowest that rose about as much (the new note's fundamental, not its own partials)
+    rose = min(k for k, rise in rises.items() if rise >= most - s.rise_margin_db)
+    return int(round(pitch + 12.0 * np.log2(rose)))
 
 
 def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
