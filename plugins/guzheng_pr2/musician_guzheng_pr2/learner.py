@@ -44,9 +44,10 @@ from musician_guzheng_pr2.dynamics import relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
-from musician_guzheng_pr2.performance import (SoundLatency, explored_range, heard_level_db,
-                                              note_level_dba, string_offset_m, string_weight_db,
-                                              surest_pluck, touch_start_s, unweighted_scale)
+from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explored_range,
+                                              heard_level_db, note_level_dba, string_offset_m,
+                                              string_weight_db, surest_pluck, touch_start_s,
+                                              unweighted_scale)
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -483,7 +484,9 @@ class GuzhengLearner(Learner):
         """IV-G's heuristic: on a missing onset lower the waypoint and move it along the pluck
         direction; on an invalid onset rotate rho upwards and move the waypoint back. A blocked
         arrival (the guarded transit stopped on a string: the string is nearer or higher than
-        the model, not out of reach) goes the other way, shallower and back."""
+        the model, not out of reach) goes the other way, shallower and back; its start pose does
+        not move, so the retry is blocked again unless its jitter differs (README: a known
+        limitation)."""
         dy, dz, rho = rec["delta_y"], rec["delta_z"], rec["rho"]
         if rec["reason"] == BLOCKED:
             dy, dz = dy - 0.0015, dz + 0.001
@@ -729,8 +732,9 @@ class GuzhengLearner(Learner):
                     skipped.add(int(note.pitch))
                 continue
             scaled = note_level_dba(places[k], scale, ranges[s], weight[s])
-            # raised above what its string still rings at from its last note (performance.py)
-            level = heard_level_db(scaled, rung.get(s), float(note.onset_s), ranges[s][1])
+            # raised above what its string still rings at from its last note, if REPLUCK_FLOOR
+            level = (heard_level_db(scaled, rung.get(s), float(note.onset_s), ranges[s][1])
+                     if REPLUCK_FLOOR else scaled)
             rung[s] = (float(note.onset_s), level)
             chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level)
             cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
