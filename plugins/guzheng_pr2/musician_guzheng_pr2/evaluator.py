@@ -20,6 +20,7 @@ from musician_guzheng_pr2.config import GuzhengConfig
 from musician_guzheng_pr2.curves import truth_points
 from musician_guzheng_pr2.geometry import point_line_distance, ransac_line
 from musician_guzheng_pr2.learner import SOUND_LATENCY_S
+from musician_guzheng_pr2.validation import BLOCKED
 
 NEXT_ONSETS = 30
 """Fig. 6: the expectation is estimated from the next 30 validated onsets."""
@@ -327,7 +328,7 @@ class GuzhengEvaluator(Evaluator):
         hits, total = 0, 0
         for r in records:
             t = r.get("take")
-            if t is None or t >= len(truth_log) or r.get("reason") in ("no tactile pluck", "several tactile plucks", "no onset", "blocked arrival"):
+            if t is None or t >= len(truth_log) or r.get("reason") in ("no tactile pluck", "several tactile plucks", "no onset", BLOCKED):
                 continue
             sounded = [e for e in truth_log[t].excitations if e.strength >= AUDIBLE_M]
             if len(sounded) != 1 or r.get("note") is None:

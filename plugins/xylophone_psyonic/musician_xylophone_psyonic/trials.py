@@ -103,6 +103,15 @@ def share(seeds: list[int], rank: int, workers: int) -> list[int]:
     return list(seeds[rank::workers])
 
 
+def interleave(parts: list[list[float]], n_seeds: int) -> list[float]:
+    """The inverse of :func:`share`: the episode rewards of ``n_seeds`` seeds in their order,
+    from each environment's share of them (``parts[rank]``, ``len(parts)`` environments)."""
+    rewards = np.zeros(n_seeds)
+    for rank, part in enumerate(parts):
+        rewards[rank::len(parts)] = part
+    return [float(r) for r in rewards]
+
+
 def send_trial_to_workers(workers: Any, policy_state: dict, seeds: list[int]) -> None:
     """Start a trial of the deterministic policy with ``policy_state`` on the worker processes
     alone (environments 1..n-1 of :func:`~musician_xylophone_psyonic.parallel.main_first_vec_env`,
@@ -114,11 +123,7 @@ def send_trial_to_workers(workers: Any, policy_state: dict, seeds: list[int]) ->
 def collect_trial(workers: Any, n_seeds: int) -> list[float]:
     """The episode rewards of the trial :func:`send_trial_to_workers` started, in its seeds'
     order (waits for the workers)."""
-    parts = workers.collect_from_workers()
-    rewards = np.zeros(n_seeds)
-    for k, part in enumerate(parts):
-        rewards[k::len(parts)] = part
-    return [float(r) for r in rewards]
+    return interleave(workers.collect_from_workers(), n_seeds)
 
 
 def trial_rewards_in_workers(workers: Any, policy: Any, seeds: list[int]) -> list[float]:
@@ -126,8 +131,4 @@ def trial_rewards_in_workers(workers: Any, policy: Any, seeds: list[int]) -> lis
     ``SubprocVecEnv`` ``workers`` in parallel (their environments' ``play_trials``)."""
     state = {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()}
     n = int(workers.num_envs)
-    parts = workers.env_method("play_trials", state, list(seeds), n)
-    rewards = np.zeros(len(seeds))
-    for rank, part in enumerate(parts):
-        rewards[rank::n] = part
-    return [float(r) for r in rewards]
+    return interleave(workers.env_method("play_trials", state, list(seeds), n), len(seeds))
