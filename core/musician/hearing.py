@@ -107,6 +107,10 @@ class HearingSettings:
     """Prominence (same scale) of weak onsets, kept where a new pitch starts."""
     weak_onset_rise_db: float = 10.0
     """How much the new pitch's fundamental must rise at a weak onset."""
+    repeat_rise_db: float = 10.0
+    """A weak onset at the pitch pYIN heard just before counts where the level (RMS) rises this
+    much within ``attack_window_s`` from its lowest over the frames before: the same note blown
+    or bowed again out of its own release, without a gap of silence."""
     backtrack_s: float = 0.05
     """An onset moves back at most this far, to where the level starts rising."""
     noise_jump_db: float = 3.0
@@ -247,7 +251,8 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     S = np.abs(librosa.stft(y, n_fft=4096, hop_length=hop))[:, :n]
     spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
     weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold)
-    onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s))
+    onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s,
+                                                      level_db[:n]))
     short = (np.abs(librosa.stft(y, n_fft=1024, hop_length=hop))[:, :n],
              librosa.fft_frequencies(sr=sr, n_fft=1024))
     notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum, short)
@@ -280,11 +285,13 @@ def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings,
 
 def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray,
                           spectrum: tuple[np.ndarray, np.ndarray], frame_s: float,
-                          s: HearingSettings) -> list[int]:
+                          s: HearingSettings, level_db: np.ndarray | None = None) -> list[int]:
     """Weak onsets (flux peaks too small alone) at which a new pitch starts: its fundamental
     rises by ``s.weak_onset_rise_db`` and it is not the pitch pYIN heard just before. These are
-    soft notes under louder ones still ringing."""
+    soft notes under louder ones still ringing. With the per-frame level (dBFS), also those at
+    the pitch heard before where the level rises ``s.repeat_rise_db`` (a note played again)."""
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
+    attack = max(1, int(round(s.attack_window_s / frame_s)))
     n = len(midi)
     confirmed = []
     for c in (int(w) for w in weak):
@@ -300,6 +307,12 @@ def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray
         if level[c + 1:c + 4].mean() - level[c - 3:c].mean() >= s.weak_onset_rise_db and \
                 found[0] != old:
             confirmed.append(c)
+        elif level_db is not None and found[0] == old:
+            # (up to the next strong onset: not the next note's attack)
+            later = strong[strong > c]
+            until = min(c + attack, int(later[0]) if len(later) else n)
+            if level_db[c:until].max() - level_db[c - 3:c + 1].min() >= s.repeat_rise_db:
+                confirmed.append(c)
     return confirmed
 
 
