@@ -254,3 +254,22 @@ def test_a_new_note_heard_as_a_dyads_common_subharmonic_is_the_partial_that_rose
     assert dyad_note_heard_as_subharmonic(spectrum(ringing, own_low), 38, 4, 4, s) == 38
     assert dyad_note_heard_as_subharmonic(spectrum({62: 30.0, 66: 32.0}, {62: 30.0, 66: 32.0}),
                                           38, 4, 4, s) == 38
+
+
+@pytest.mark.parametrize("softer_db", [15.0, 20.0])
+def test_a_held_note_blown_again_softer_out_of_its_own_release_is_heard_twice(softer_db):
+    """A held A5 (blown: 30 ms attack) released at 1.0 s (tau 15 ms) and blown again at the same
+    pitch 0.1 s later, ``softer_db`` softer (50 ms attack), with no silence between: pYIN hears
+    A5 throughout and the flux peak is weak, but the level rises out of the release's dip, so the
+    second note is heard (session 9's ``repeat_rise_db``; before it, one note)."""
+    sr = 44100
+    t = np.arange(int(2.0 * sr)) / sr
+    tone = sum(np.sin(2 * np.pi * k * 880.0 * t) / k for k in (1, 2, 3))
+    first = np.clip((t - 0.3) / 0.03, 0, 1) * np.where(t < 1.0, 1.0, np.exp(-(t - 1.0) / 0.015))
+    again = 10 ** (-softer_db / 20) * np.clip((t - 1.1) / 0.05, 0, 1) \
+        * np.where(t < 1.6, 1.0, np.exp(-(t - 1.6) / 0.015))
+    y = 0.3 * (first + again) * tone + 1e-5 * np.random.default_rng(0).standard_normal(len(t))
+    notes = transcribe(Audio(y.astype(np.float32), sr)).notes
+    heard = [(round(n.onset_s, 3), n.pitch) for n in notes]
+    assert len(notes) == 2 and all(n.pitch == 81 for n in notes), heard
+    assert abs(notes[0].onset_s - 0.3) < 0.05 and abs(notes[1].onset_s - 1.1) < 0.05, heard
