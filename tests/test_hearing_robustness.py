@@ -227,8 +227,12 @@ def test_a_soft_swell_begins_where_its_partials_began_rising():
     s = HearingSettings()
     swell = [-60.0] * 15 + [-56.0, -48, -40, -32, -24, -16, -8] + [0.0] * 10
     assert swell_start(short(swell), 81, np.nan, 24, 24, 1, frame_s, s) == 14
+    # (session 9: also when the onset detector's onset is the frame after the last one 20 dB
+    # below: a soft flute note was heard 46 ms late there)
+    assert swell_start(short(swell), 81, np.nan, 20, 22, 1, frame_s, s) == 14
     pluck = [-10.0] * 20 + [-40.0] + [0.0] * 10
     assert swell_start(short(pluck), 81, np.nan, 22, 22, 1, frame_s, s) == 21
+    assert swell_start(short(pluck), 81, np.nan, 21, 22, 1, frame_s, s) == 21
 
 
 def test_a_new_note_heard_as_a_dyads_common_subharmonic_is_the_partial_that_rose():

@@ -558,7 +558,7 @@ def swell_start(short: tuple[np.ndarray, np.ndarray], pitch: int, previous: floa
     """Where a note heard at onset frame ``start`` (attack peak ``top``) began, from a short-window
     spectrogram ``short`` (46 ms: a long window smears any onset): the frame after its own
     partials (not shared with the ``previous`` pitch) were last ``s.legato_onset_db`` below
-    their level at its peak (within 0.1 s of ``top``), if that is before ``start`` and at most
+    their level at its peak (within 0.1 s of ``top``), if that is not after ``start`` and at most
     ``s.swell_s`` (a blown or bowed note swells under the last one's release before its level
     peaks), or where that swell began (``s.swell_step_db``, ``s.swell_min_s``); never before
     frame ``earliest``. Pitches whose partials the short window cannot
@@ -569,7 +569,7 @@ def swell_start(short: tuple[np.ndarray, np.ndarray], pitch: int, previous: floa
         return start
     peak = int(top + np.argmax(own[top:top + max(1, int(round(0.1 / frame_s)))]))
     below = np.nonzero(own[first:peak + 1] < own[peak] - s.legato_onset_db)[0]
-    if len(below) and first + int(below[-1]) + 1 < start:
+    if len(below) and first + int(below[-1]) + 1 <= start:
         begin = first + int(below[-1]) + 1
         rose = begin
         while rose - 1 >= first and own[rose - 1] < own[rose] - s.swell_step_db:
