@@ -107,6 +107,9 @@ class HearingSettings:
     """Prominence (same scale) of weak onsets, kept where a new pitch starts."""
     weak_onset_rise_db: float = 10.0
     """How much the new pitch's fundamental must rise at a weak onset."""
+    repeat_dip_db: float = 15.0
+    """An attack at the last note's pitch, rising less than ``rejoin_rise_db``, is still a new
+    note where the level fell this much over ``attack_window_s`` into it (a bow change)."""
     repeat_rise_db: float = 10.0
     """A weak onset at the pitch pYIN heard just before counts where the level (RMS) rises this
     much within ``attack_window_s`` from its lowest over the frames before: the same note blown
@@ -480,7 +483,11 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             continue  # nothing new at this pitch: a knock heard through a note still ringing
         if unvoiced and not features[1] >= s.knock_harmonic_db:
             continue  # a pitchless sound named from the spectrum is a note only with harmonics
-        if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
+        # (a note bowed or blown again: the level dipped repeat_dip_db into the onset, then rose)
+        again = rise_db >= s.legato_rise_db and start > 0 and \
+            float(level_db[max(0, start - attack):start].max()
+                  - level_db[max(0, start - 2):start + 1].min()) >= s.repeat_dip_db
+        if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db and not again
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
             last = notes.pop()
             notes.append(NoteEvent(last.onset_s, pitch, last.velocity,
