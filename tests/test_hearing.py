@@ -19,7 +19,9 @@ TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
 F1_BELOW_TARGET = {"flute", "violin"}
 """Instruments whose test-split F1 is still below 0.95 (measured: violin 0.913, flute 0.936 after
-session 8's second round, scored once after freezing f7a4587: a soft swell begins where its
+session 9's three rules, tuned on dev + 288 development renders (seeds 101-116) and scored once
+after freezing f10346b: unchanged, flute_160bpm's G4 still heard 56 ms late and its D5 unheard,
+violin_160bpm still loses 3 notes; the same after session 8's second round, scored once after freezing f7a4587: a soft swell begins where its
 partials began rising, so flute_110bpm's note heard 52 ms late is now on time, 0.917 -> 1.000;
 violin 0.913 and flute 0.894 after session 8's first rules, tuned on 144 more development renders: flute xdev 0.944 -> 0.953, violin
 xdev 0.956 -> 0.966, while the test split's xylophone went 0.958 -> 1.000 and its flute and violin

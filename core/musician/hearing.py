@@ -21,6 +21,9 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   its partials 1-3 (a dyad's common subharmonic, :func:`dyad_note_heard_as_subharmonic`);
 * a sound from the file's start that never rises out of the recording's noise floor is not a
   note (a microphone's hum, :func:`noise_floor_db`);
+* a weak onset at the pitch heard just before counts where the level rises ``repeat_rise_db``
+  before the next strong onset (a note blown again out of its own release), and an attack at the
+  last note's pitch is a new note where the level fell ``repeat_dip_db`` into it (a bow change);
 * a note repeated at the same pitch begins where the level began its unbroken rise
   (:func:`rise_start`), up to ``swell_s`` before the onset detector's backtracked onset;
 * a weak onset counts where a new pitch's fundamental rises (a soft note under a louder one still
@@ -52,7 +55,8 @@ differences mean anything.
 Chords are reduced to their top voice (:func:`chord_pitches`: iterative harmonic salience on the
 spectrum that rose at the onset), with a warning that gives the count. Settings were tuned on the
 development split of ``tests/fixtures/hearing`` (and, from session 7 on, on 72 more development
-melodies rendered the same way from seeds 101-104, from session 8 on 144 from seeds 101-108:
+melodies rendered the same way from seeds 101-104, from session 8 on 144 from seeds 101-108,
+from session 9 on 288 from seeds 101-116:
 ``scripts/render_hearing_fixtures.py --dev-seeds``; never the test split). Units: seconds, Hz, dBFS.
 """
 
