@@ -76,6 +76,20 @@ def test_a_soft_note_on_a_string_still_ringing_louder_is_raised_until_it_is_hear
     assert gp.ringing_floor_db(50.0, 2.0) == pytest.approx(50.0 - 2.0 * decay + rise)
 
 
+def test_the_melody_plays_its_softest_notes_no_softer_than_surely_sounded():
+    from musician_guzheng_pr2 import performance as gp
+
+    raise_db = gp.SOFT_END_RAISE_DB
+    assert raise_db > 0.0
+    assert gp.soft_end_raised((30.0, 56.0)) == (30.0 + raise_db, 56.0)  # the loud end kept
+    assert gp.soft_end_raised((50.0, 52.0)) == (51.0, 52.0)  # a narrow scale keeps a span
+    scale = gp.soft_end_raised((30.0, 56.0))
+    assert gp.level_on_string(0.0, scale, (30.0, 56.0)) == 30.0 + raise_db  # the softest note
+    # the ranks of the melody's notes are kept: the place-to-level map still rises
+    levels = [gp.level_on_string(p, scale, (30.0, 56.0)) for p in (0.0, 0.25, 0.5, 1.0)]
+    assert levels == sorted(levels) and len(set(levels)) == 4
+
+
 def test_the_sound_latency_is_learnt_from_the_plucks():
     rng = np.random.default_rng(0)
     records = []

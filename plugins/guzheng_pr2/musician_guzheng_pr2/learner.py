@@ -45,7 +45,8 @@ from musician_guzheng_pr2.geometry import halton, string_distribution, string_se
 from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
 from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explored_range,
-                                              heard_level_db, note_level_dba, string_offset_m,
+                                              heard_level_db, note_level_dba, soft_end_raised,
+                                              string_offset_m,
                                               string_weight_db, surest_pluck, touch_start_s,
                                               unweighted_scale)
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
@@ -720,7 +721,8 @@ class GuzhengLearner(Learner):
         # one scale for the melody (performance.py), set by the strings whose range was explored
         # (a string without one falls back to its recorded plucks' percentiles, or a single
         # point: it would stretch the whole scale), by all strings only if none was
-        scale = unweighted_scale({s: r for s, r in explored.items() if r} or ranges, weight)
+        scale = soft_end_raised(unweighted_scale({s: r for s, r in explored.items() if r} or ranges,
+                                                 weight))  # no softer than surely sounded
         latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
         previous: PluckCommand | None = None
         rung: dict[int, tuple[float, float]] = {}  # string -> (onset s, level dBA) of its last note

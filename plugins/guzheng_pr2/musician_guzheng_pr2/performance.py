@@ -115,6 +115,28 @@ def unweighted_scale(ranges_dba: dict[int, tuple[float, float]], weights_db: dic
     return common_range([(lo - weights_db[s], hi - weights_db[s]) for s, (lo, hi) in ranges_dba.items()])
 
 
+SOFT_END_RAISE_DB = 6.0
+"""How far above the lowest explored level the melody's scale starts (dB): its softest notes are
+played no softer than the robot sounds them surely. At the explored ranges' low end a pluck's
+deflection is about 0.4-1 mm, no more than the arm's jitter (``jitter_m``, 1 mm), so a planned
+soft note came out at 0.41 or 0.89 mm on some noise draws, drowned by the strings still ringing
+(or, a re-pluck, only stopping its own string). Measured on two development melodies rendered
+for it with the fixtures' generator (a koto and a piano, 16 notes each, not the reported
+fixtures) played by verify s8 avpe cell 1, resumed, noise draws 0-3, the same draws with and
+without the raise: see the guzheng README's V-C row and session 9's note for the figures. Also
+measured and worse: raising a note drowned by the *other* strings still ringing (more than 6, 9
+or 12 dB under their power sum at an assumed 4 dB/s) above them (Spearman lower on most draws,
+accuracy no better at 9 and 12 dB); raising a re-pluck only where it falls more than 10 dB under
+its own ringing string (idea (a): it never applied on these takes)."""
+
+
+def soft_end_raised(scale: tuple[float, float]) -> tuple[float, float]:
+    """The melody's ``scale`` (dB) with its low end raised :data:`SOFT_END_RAISE_DB`, and kept at
+    least 1 dB under its high end."""
+    low, high = scale
+    return float(min(low + SOFT_END_RAISE_DB, high - 1.0)), float(high)
+
+
 def note_level_dba(place: float, scale: tuple[float, float], own_dba: tuple[float, float],
                    weight_db: float) -> float:
     """The level (dBA, as the loudness GP predicts it) of a note at ``place`` of the
