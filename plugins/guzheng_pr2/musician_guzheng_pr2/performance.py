@@ -26,6 +26,9 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
 
 * **A re-pluck rising above its ringing string** (:func:`heard_level_db`, session 8's first
   round): off since the sprung blade's re-pluck damps its string itself (:data:`REPLUCK_FLOOR`).
+* **No softer than surely sounded** (:func:`soft_end_raised`, session 9): the scale's low end is
+  raised :data:`SOFT_END_RAISE_DB`, as the softest explored plucks are no deeper than the arm's
+  jitter.
 * **Its own sound latency.** Each pluck starts its *predicted* latency before its note
   (:class:`SoundLatency`, learnt from the robot's own plucks), not a fixed 0.28 s.
 * **A damping touch** (:func:`string_offset_m`, :func:`touch_start_s`, robot.py's touch
@@ -123,8 +126,9 @@ soft note came out at 0.41 or 0.89 mm on some noise draws, drowned by the string
 (or, a re-pluck, only stopping its own string). Measured on two development melodies rendered
 for it with the fixtures' generator (a koto and a piano, 16 notes each, not the reported
 fixtures) played by verify s8 avpe cell 1, resumed, noise draws 0-3, the same draws with and
-without the raise: see the guzheng README's V-C row and session 9's note for the figures. Also
-measured and worse: raising a note drowned by the *other* strings still ringing (more than 6, 9
+without the raise (8 takes): melody_note_accuracy 0.867 -> 0.902 on average (better on 4, worse
+on 2), melody_dynamics_spearman 0.449 -> 0.602 (better on 8 of 8). A 10 dB raise was worse in
+Spearman on all 4 takes of draws 0-1 (0.429 against 0.618 for 6 dB). Also measured and worse: raising a note drowned by the *other* strings still ringing (more than 6, 9
 or 12 dB under their power sum at an assumed 4 dB/s) above them (Spearman lower on most draws,
 accuracy no better at 9 and 12 dB); raising a re-pluck only where it falls more than 10 dB under
 its own ringing string (idea (a): it never applied on these takes)."""
