@@ -121,17 +121,19 @@ def unweighted_scale(ranges_dba: dict[int, tuple[float, float]], weights_db: dic
 SOFT_END_RAISE_DB = 6.0
 """How far above the lowest explored level the melody's scale starts (dB): its softest notes are
 played no softer than the robot sounds them surely. At the explored ranges' low end a pluck's
-deflection is about 0.4-1 mm, no more than the arm's jitter (``jitter_m``, 1 mm), so a planned
+deflection is about 0.4-1.3 mm, no more than the arm's jitter (``jitter_m``, 1 mm), so a planned
 soft note came out at 0.41 or 0.89 mm on some noise draws, drowned by the strings still ringing
 (or, a re-pluck, only stopping its own string). Measured on two development melodies rendered
 for it with the fixtures' generator (a koto and a piano, 16 notes each, not the reported
 fixtures) played by verify s8 avpe cell 1, resumed, noise draws 0-3, the same draws with and
 without the raise (8 takes): melody_note_accuracy 0.867 -> 0.902 on average (better on 4, worse
 on 2), melody_dynamics_spearman 0.449 -> 0.602 (better on 8 of 8). A 10 dB raise was worse in
-Spearman on all 4 takes of draws 0-1 (0.429 against 0.618 for 6 dB). Also measured and worse: raising a note drowned by the *other* strings still ringing (more than 6, 9
-or 12 dB under their power sum at an assumed 4 dB/s) above them (Spearman lower on most draws,
-accuracy no better at 9 and 12 dB); raising a re-pluck only where it falls more than 10 dB under
-its own ringing string (idea (a): it never applied on these takes)."""
+Spearman on all 4 takes of draws 0-1 (0.429 against 0.618 for 6 dB). Also measured on draws
+0-1, and worse: raising a note that lies more than 6, 9 or 12 dB under what the *other* strings
+still ring at (their power sum, an assumed 4 dB/s decay) to just above it (Spearman lower on 8
+of 12 takes; accuracy better only at 6 dB, 0.821 -> 0.883, with Spearman 0.399 -> 0.019);
+raising a re-pluck only where it falls more than 10 dB under its own string still ringing (it
+applied to no note of these takes)."""
 
 
 def soft_end_raised(scale: tuple[float, float]) -> tuple[float, float]:
