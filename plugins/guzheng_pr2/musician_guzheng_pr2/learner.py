@@ -46,9 +46,8 @@ from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
 from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explored_range,
                                               heard_level_db, note_level_dba, soft_end_raised,
-                                              string_offset_m,
-                                              string_weight_db, surest_pluck, touch_start_s,
-                                              unweighted_scale)
+                                              string_offset_m, string_weight_db, surest_pluck,
+                                              touch_start_s, unweighted_scale)
 from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -690,7 +689,7 @@ class GuzhengLearner(Learner):
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """Plucks for the target notes: their relative dynamics (heard loudness, else MIDI
         velocity; see dynamics.py) map linearly onto one loudness scale for the melody's strings
-        (in unweighted dB); each note is played by the surest pluck of its level (loudness and
+        (in unweighted dB, its soft end raised to what is surely sounded); each note is played by the surest pluck of its level (loudness and
         validity GPs), started its learnt sound latency
         early (performance.py), and, with ``DAMPING_TOUCHES``, the previous string is stopped by
         a damping touch where the arm has the time; notes of unexplored strings move by octaves
