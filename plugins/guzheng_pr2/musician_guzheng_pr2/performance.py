@@ -26,6 +26,9 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
 
 * **A re-pluck rising above its ringing string** (:func:`heard_level_db`, session 8's first
   round): off since the sprung blade's re-pluck damps its string itself (:data:`REPLUCK_FLOOR`).
+* **No softer than surely sounded** (:func:`soft_end_raised`, session 9): the scale's low end is
+  raised :data:`SOFT_END_RAISE_DB`, as the softest explored plucks are no deeper than the arm's
+  jitter.
 * **Its own sound latency.** Each pluck starts its *predicted* latency before its note
   (:class:`SoundLatency`, learnt from the robot's own plucks), not a fixed 0.28 s.
 * **A damping touch** (:func:`string_offset_m`, :func:`touch_start_s`, robot.py's touch
@@ -113,6 +116,31 @@ def unweighted_scale(ranges_dba: dict[int, tuple[float, float]], weights_db: dic
     weightings (:func:`string_weight_db`, keyed alike): :func:`common_range` of the ranges less
     their weighting."""
     return common_range([(lo - weights_db[s], hi - weights_db[s]) for s, (lo, hi) in ranges_dba.items()])
+
+
+SOFT_END_RAISE_DB = 6.0
+"""How far above the lowest explored level the melody's scale starts (dB): its softest notes are
+played no softer than the robot sounds them surely. At the explored ranges' low end a pluck's
+deflection is about 0.4-1.3 mm, no more than the arm's jitter (``jitter_m``, 1 mm), so a planned
+soft note came out at 0.41 or 0.89 mm on some noise draws, drowned by the strings still ringing
+(or, a re-pluck, only stopping its own string). Measured on two development melodies rendered
+for it with the fixtures' generator (a koto and a piano, 16 notes each, not the reported
+fixtures) played by verify s8 avpe cell 1, resumed, noise draws 0-3, the same draws with and
+without the raise (8 takes): melody_note_accuracy 0.867 -> 0.902 on average (better on 4, worse
+on 2), melody_dynamics_spearman 0.449 -> 0.602 (better on 8 of 8). A 10 dB raise was worse on
+the same 8 takes: accuracy 0.882, Spearman 0.475 (lower than with 6 dB on 7 of 8). Also
+measured on draws 0-1, and worse: raising a note that lies more than 6, 9 or 12 dB under what the *other* strings
+still ring at (their power sum, an assumed 4 dB/s decay) to just above it (Spearman lower on 8
+of 12 takes; accuracy better only at 6 dB, 0.821 -> 0.883, with Spearman 0.399 -> 0.019);
+raising a re-pluck only where it falls more than 10 dB under its own string still ringing (it
+applied to no note of these takes)."""
+
+
+def soft_end_raised(scale: tuple[float, float]) -> tuple[float, float]:
+    """The melody's ``scale`` (dB) with its low end raised :data:`SOFT_END_RAISE_DB`, and kept at
+    least 1 dB under its high end."""
+    low, high = scale
+    return float(min(low + SOFT_END_RAISE_DB, high - 1.0)), float(high)
 
 
 def note_level_dba(place: float, scale: tuple[float, float], own_dba: tuple[float, float],
