@@ -22,8 +22,9 @@ PPO updates, checkpoint trials, resume checkpoints, evaluation episodes and Twin
 the rest), its wall seconds, the main process's CPU seconds and the training workers' CPU
 seconds (from ``/proc``), and an estimate of the wall time on an idle 2-core machine: the main
 process's CPU plus, during the rollouts, the busier worker's CPU (the main process waits for
-the workers, which step in parallel). Training environment 0 steps in the main process while
-the worker steps the other (``parallel.main_first_vec_env``): its CPU is shown on its own row
+the workers, which step in parallel), and never less than all the processes' CPU shared by the
+2 cores (with ``n_envs`` > 2 there are more processes than cores). Training environment 0 steps
+in the main process while the worker steps the other (``parallel.main_first_vec_env``): its CPU is shown on its own row
 (``... / env 0 in main``), and the enclosing phase's estimate is the rest of the main process's
 CPU plus the longer of environment 0's and the busier worker's. The workers play the checkpoint
 trials during the PPO updates (``trials.send_trial_to_workers``): that phase's estimate is the
@@ -291,6 +292,10 @@ class PhaseClock:
         setattr(owner, name, timed)
 
 
+IDLE_CORES = 2
+"""Cores of the idle machine the estimate is for (the target's 2-core machine)."""
+
+
 def phase_figures(out: Path, overrides: dict | None = None) -> None:
     """Run the default pipeline (with ``overrides``, config field -> value, e.g. a learner
     candidate's) in this process with every phase timed; print the table."""
@@ -350,6 +355,8 @@ def phase_figures(out: Path, overrides: dict | None = None) -> None:
         idle = clock.cpu[phase] + max(max(workers) if workers else 0.0, local)
         if phase == "PPO updates":  # the workers play the deferred trials meanwhile
             idle = max(clock.cpu[phase], max(workers) if workers else 0.0)
+        # more processes than the machine's cores (n_envs > 2): they share the cores
+        idle = max(idle, (clock.cpu[phase] + local + sum(workers)) / IDLE_CORES)
         idle_total += idle
         print(f"{phase:22s} {clock.wall[phase]:8.1f} {clock.cpu[phase]:11.1f} {shown:>16s} {idle:12.1f}")
     worker_total = sum(sum(v) for v in clock.worker_cpu.values())
