@@ -125,3 +125,67 @@ def test_a_blocked_arrival_is_its_own_outcome_and_its_retry_goes_shallower(pluck
     missed = learner.retry({**rec, "reason": "no tactile pluck"})
     assert blocked.delta_y_m < 0.01 and blocked.delta_z_m > 0.0, blocked
     assert missed.delta_y_m > 0.01 and missed.delta_z_m < 0.0, missed
+
+
+def test_a_blocked_arrivals_retry_moves_the_start_pose_and_escapes(plucking_world):
+    """A retry that keeps the start pose is blocked again (verify s8 seed 3: 9 of 23 retries); the
+    retry of a blocked arrival puts the start pose further beside and above the string, and
+    within the configured retries the guarded transit clears the string and the pluck is
+    played."""
+    from musician_guzheng_pr2.learner import GuzhengLearner
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import PluckCommand
+    from musician_guzheng_pr2.validation import BLOCKED, validate
+
+    config, world, _ = plucking_world
+    actuator = world.actuator
+    head, u, n, w, length = actuator.string_frame(STRING)
+    guard = config.force_guard_share * config.max_string_force_n
+    shift = 0.006 * n - 0.007 * w  # the model puts the start pose on the string
+    learner = GuzhengLearner(config, world.instrument, actuator, GuzhengPercepts(config))
+
+    def play(cmd: PluckCommand) -> str:
+        a = cmd.array()
+        world.reset(seed=7)
+        take = world.perform([(0.0, a)], duration_s=actuator.command_duration_s(a) + 0.2)
+        return validate(take, [], 66, config.tactile_threshold, config.onset_window_s).reason
+
+    rec = {"string": STRING, "direction": 1, "eta": 0.5, "delta_y": 0.01, "delta_z": 0.0,
+           "rho": 0.3, "reason": BLOCKED}
+    reasons = []
+    try:
+        actuator.set_string(STRING, head + shift, head + length * u + shift)
+        same_start = learner.retry(rec)
+        assert play(dataclasses.replace(same_start, start_clearance_m=0.0, guard_n=guard)) == BLOCKED
+        for _ in range(config.retries):
+            cmd = dataclasses.replace(learner.retry(rec), guard_n=guard)
+            reasons.append(play(cmd))
+            rec = {**rec, "delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m,
+                   "start_clearance": cmd.start_clearance_m, "reason": reasons[-1]}
+            if reasons[-1] != BLOCKED:
+                break
+    finally:
+        actuator.set_string(STRING, head, head + length * u)
+    assert reasons and reasons[-1] != BLOCKED, reasons
+    assert rec["start_clearance"] > 0.0
+
+
+def test_blocked_arrivals_inform_neither_validity_loudness_nor_force():
+    """A blocked arrival was not played (no sound, the arm at rest above the string): it enters
+    none of V, D and the force model; a played invalid pluck does enter V and the force model."""
+    from musician_guzheng_pr2.config import GuzhengConfig
+    from musician_guzheng_pr2.learner import force_model_from_records, new_gps, observe_pluck
+    from musician_guzheng_pr2.validation import BLOCKED
+
+    config = GuzhengConfig()
+    base = {"phase": "geometry", "string": STRING, "direction": 1, "eta": 0.5, "delta_y": 0.006,
+            "delta_z": -0.002, "rho": 0.3, "valid": -1.0, "loudness": None, "peak_force_n": 0.03}
+    blocked = {**base, "reason": BLOCKED}
+    missed = {**base, "reason": "no tactile pluck", "peak_force_n": 1.2}
+    v, d = new_gps(config)
+    observe_pluck(config, v, d, blocked)
+    assert (v.n, d.n) == (0, 0)
+    observe_pluck(config, v, d, missed)
+    assert v.n == 1
+    assert force_model_from_records(config, [blocked], (STRING, 1)).gp.n == 0
+    assert force_model_from_records(config, [blocked, missed], (STRING, 1)).gp.n == 1

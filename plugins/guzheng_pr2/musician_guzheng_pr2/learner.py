@@ -48,7 +48,7 @@ from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explo
                                               heard_level_db, note_level_dba, string_offset_m,
                                               string_weight_db, surest_pluck, touch_start_s,
                                               unweighted_scale)
-from musician_guzheng_pr2.robot import Kinematics, KukaPlectrum, PluckCommand
+from musician_guzheng_pr2.robot import MAX_START_CLEARANCE_M, Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
 from musician_guzheng_pr2.validation import BLOCKED, validate
@@ -136,9 +136,25 @@ def validity_label(config: GuzhengConfig, r: dict) -> float:
     return 1.0 if r["valid"] > 0 and safe else -1.0
 
 
+BLOCKED_RETRY_CLEARANCE_M = 0.003
+"""How much further beside and above the string each retry of a blocked arrival puts the start
+pose (m; assumption: about the robot's few-mm model error that put the start pose in the
+string, so that a retry or two clears it)."""
+
+
+def was_played(r: dict) -> bool:
+    """Whether a record's pluck was played: a blocked arrival (the guarded transit stopped on
+    the string before the start pose) never reached its waypoint and made no sound, so it says
+    nothing about the primitive's validity, loudness or force (its ~0.03 N is the arm at rest)."""
+    return r.get("reason") != BLOCKED
+
+
 def observe_pluck(config: GuzhengConfig, v: ValidityGP, d: LoudnessGP, r: dict) -> None:
     """Add one pluck record to V (:func:`validity_label`) and D (every primitive shape: AVPE
-    explores eta, delta_y, delta_z and rho); only valid ones with a loudness inform D."""
+    explores eta, delta_y, delta_z and rho); only valid ones with a loudness inform D. A
+    blocked arrival (:func:`was_played`) informs neither."""
+    if not was_played(r):
+        return
     x = normalise_record(r, config)
     v.add(x, validity_label(config, r))
     if r["valid"] > 0 and r.get("loudness") is not None:
@@ -146,10 +162,12 @@ def observe_pluck(config: GuzhengConfig, v: ValidityGP, d: LoudnessGP, r: dict) 
 
 
 def force_model_from_records(config: GuzhengConfig, records: list[dict], key: tuple[int, int]) -> ForceModel:
-    """The sensed-force model of string and direction ``key`` from every record with a peak force."""
+    """The sensed-force model of string and direction ``key`` from every played record
+    (:func:`was_played`) with a peak force."""
     f = ForceModel(length_scales(config))
     for r in records:
-        if (r.get("string"), r.get("direction")) == key and r.get("peak_force_n") is not None:
+        if ((r.get("string"), r.get("direction")) == key and r.get("peak_force_n") is not None
+                and was_played(r)):
             f.add(normalise_record(r, config), r["delta_y"], r["peak_force_n"])
     return f
 
@@ -327,7 +345,8 @@ class GuzhengLearner(Learner):
                 "peak_force_n": round(float(pressure.max() - 1.0), 3) if len(pressure) else None,
                 "valid": outcome.valid, "note": outcome.note, "loudness": outcome.loudness_db,
                 "projection": projection, "tip": tip, "reason": outcome.reason,
-                "onsets": [[round(o.time_s, 4), o.midi] for o in onsets]}
+                "onsets": [[round(o.time_s, 4), o.midi] for o in onsets],
+                **({"start_clearance": cmd.start_clearance_m} if cmd.start_clearance_m else {})}
 
     @property
     def guard_n(self) -> float:
@@ -484,12 +503,14 @@ class GuzhengLearner(Learner):
         """IV-G's heuristic: on a missing onset lower the waypoint and move it along the pluck
         direction; on an invalid onset rotate rho upwards and move the waypoint back. A blocked
         arrival (the guarded transit stopped on a string: the string is nearer or higher than
-        the model, not out of reach) goes the other way, shallower and back; its start pose does
-        not move, so the retry is blocked again unless its jitter differs (README: a known
-        limitation)."""
+        the model, not out of reach) goes the other way, shallower and back, and its start pose
+        goes ``BLOCKED_RETRY_CLEARANCE_M`` further beside and above the string, so that the
+        transit can stop short of it; the other retries keep the start pose of the pluck."""
         dy, dz, rho = rec["delta_y"], rec["delta_z"], rec["rho"]
+        clearance = float(rec.get("start_clearance", 0.0))
         if rec["reason"] == BLOCKED:
             dy, dz = dy - 0.0015, dz + 0.001
+            clearance += BLOCKED_RETRY_CLEARANCE_M
         elif rec["reason"] in ("no tactile pluck", "no onset"):
             dy, dz = dy + 0.0015, dz - 0.001
         else:
@@ -498,7 +519,8 @@ class GuzhengLearner(Learner):
         lo, hi = c.delta_y_min_m, c.delta_y_max_m
         return PluckCommand(rec["string"], rec["direction"], rec["eta"], float(np.clip(dy, lo, hi)),
                             float(np.clip(dz, c.delta_z_min_m, c.delta_z_max_m)),
-                            float(np.clip(rho, c.rho_min_rad, c.rho_max_rad)))
+                            float(np.clip(rho, c.rho_min_rad, c.rho_max_rad)),
+                            start_clearance_m=float(min(clearance, MAX_START_CLEARANCE_M)))
 
     def _candidates(self, rng: np.random.Generator, force: ForceModel | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
@@ -578,7 +600,7 @@ class GuzhengLearner(Learner):
             self._calibration_records.append(rec)
             self._fit_calibration(self._calibration_records)
         observe_pluck(c, v, d, rec)
-        if rec.get("peak_force_n") is not None:
+        if rec.get("peak_force_n") is not None and was_played(rec):
             force.add(normalise_record(rec, c), rec["delta_y"], rec["peak_force_n"])
 
     def _baseline_and_test(self, world: Any, db: PluckDatabase, advance: Any) -> None:

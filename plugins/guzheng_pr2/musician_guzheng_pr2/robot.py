@@ -85,9 +85,15 @@ REST_POSE = (0.0, 0.6, 0.0, -1.2, 0.0, 1.3, 0.0)
 """Null-space rest pose for inverse kinematics (rad)."""
 KNOT_PERIOD_S = 0.045
 """Spacing of the inverse-kinematics knots along a pluck path."""
-COMMAND_SIZE = 8
+COMMAND_SIZE = 9
 """Length of a command array (an older 6-value array is read with no force guard, a 7-value one
-as a pluck)."""
+as a pluck, an 8-value one with the start pose's usual clearance)."""
+START_POSE_M = (-0.006, 0.007)
+"""The pluck path's start pose in the string frame (m): 6 mm beside the robot's model of the
+string, on the side it plucks from, and 7 mm above it."""
+MAX_START_CLEARANCE_M = 0.02
+"""Largest extra clearance of the start pose a command may ask for (m; assumption: a few retries
+of 3 mm each, well within the 14 mm string spacing's reach above the strings)."""
 TOUCH_HEIGHTS_M = (0.008, 0.004, 0.0, -0.006)
 """The damping touch's path, heights above the robot's model of the string (m): from above down
 to below it; the force guard halts it on the string."""
@@ -119,24 +125,31 @@ class PluckCommand:
     guard) until the next command, as a player stops a string still ringing. ``delta_y`` offsets
     it across the string; ``direction`` is the side of the arm's backlash (that of the string's
     last pluck); ``delta_z`` and ``rho`` are unused."""
+    start_clearance_m: float = 0.0
+    """Extra clearance of a pluck's start pose (m, 0 to ``MAX_START_CLEARANCE_M``): it lies this
+    much further beside and this much higher above the robot's model of the string than
+    ``START_POSE_M``. A retry after a blocked arrival raises it, so that the guarded transit
+    stops short of the string that the model puts too far away (or too low)."""
 
     def array(self) -> np.ndarray:
-        """The command as an element of the action space (8 values; the 8th is 1 for a touch)."""
+        """The command as an element of the action space (9 values; the 8th is 1 for a touch,
+        the 9th the start pose's extra clearance)."""
         values = [self.string + 0.5, float(self.direction), self.eta, self.delta_y_m,
                   self.delta_z_m, self.rho_rad, self.guard_n]
-        return np.array(values + [1.0 if self.touch else 0.0], dtype=np.float64)
+        return np.array(values + [1.0 if self.touch else 0.0, self.start_clearance_m], dtype=np.float64)
 
     @classmethod
     def from_array(cls, a: Any) -> "PluckCommand":
         """Decode an action-space element."""
         a = np.asarray(a, dtype=float).ravel()
-        if a.shape[0] not in (COMMAND_SIZE - 2, COMMAND_SIZE - 1, COMMAND_SIZE):
-            raise SimulationError(f"a pluck command has {COMMAND_SIZE - 2}, {COMMAND_SIZE - 1} or {COMMAND_SIZE} values, got {a.shape[0]}")
-        guard = float(max(a[6], 0.0)) if a.shape[0] >= COMMAND_SIZE - 1 else 0.0
-        touch = bool(a.shape[0] == COMMAND_SIZE and a[7] >= 0.5)
+        if a.shape[0] not in range(COMMAND_SIZE - 3, COMMAND_SIZE + 1):
+            raise SimulationError(f"a pluck command has {COMMAND_SIZE - 3} to {COMMAND_SIZE} values, got {a.shape[0]}")
+        guard = float(max(a[6], 0.0)) if a.shape[0] >= COMMAND_SIZE - 2 else 0.0
+        touch = bool(a.shape[0] >= COMMAND_SIZE - 1 and a[7] >= 0.5)
+        clearance = float(np.clip(a[8], 0.0, MAX_START_CLEARANCE_M)) if a.shape[0] == COMMAND_SIZE else 0.0
         return cls(int(np.clip(np.floor(a[0]), 0, 20)), 1 if a[1] >= 0 else -1,
                    float(np.clip(a[2], 0.0, 1.0)), float(a[3]), float(a[4]), float(a[5]), guard,
-                   touch)
+                   touch, clearance)
 
 
 @lru_cache(maxsize=1)
@@ -204,7 +217,8 @@ def pluck_waypoints(cmd: PluckCommand) -> np.ndarray:
         return np.array([[cmd.delta_y_m, z] for z in TOUCH_HEIGHTS_M])
     c, s = np.cos(cmd.rho_rad), np.sin(cmd.rho_rad)
     p2 = np.array([cmd.delta_y_m, cmd.delta_z_m])
-    return np.array([[-0.006, 0.007], [-0.0045, -0.006], p2, p2 + 0.002 * np.array([c, s]),
+    start = np.asarray(START_POSE_M) + cmd.start_clearance_m * np.array([-1.0, 1.0])
+    return np.array([start, [-0.0045, -0.006], p2, p2 + 0.002 * np.array([c, s]),
                      p2 + 0.016 * np.array([c, s])])
 
 
@@ -273,13 +287,13 @@ class KukaPlectrum(Actuator):
     @property
     def action_space(self):
         """Box ``[string, direction, eta, delta_y (m), delta_z (m), rho (rad), guard (N),
-        touch (>= 0.5: a damping touch)]``."""
+        touch (>= 0.5: a damping touch), start clearance (m)]``."""
         from gymnasium.spaces import Box
 
         c = self.config
-        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, c.delta_z_min_m, c.rho_min_rad, 0.0, 0.0])
+        low = np.array([0.0, -1.0, 0.0, c.delta_y_min_m, c.delta_z_min_m, c.rho_min_rad, 0.0, 0.0, 0.0])
         high = np.array([20.999, 1.0, 1.0, c.delta_y_max_m, c.delta_z_max_m, c.rho_max_rad,
-                         c.max_string_force_n, 1.0])
+                         c.max_string_force_n, 1.0, MAX_START_CLEARANCE_M])
         return Box(low, high, dtype=np.float64)
 
     def model(self) -> ModelPart:
