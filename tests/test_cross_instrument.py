@@ -74,3 +74,27 @@ def test_guzheng_dynamics_follow_heard_loudness_else_velocity():
     assert np.allclose(relative_dynamics(score), [0.0, 1.0])
     assert np.allclose(relative_dynamics(score[:1]), [0.5])
     assert level_db(0.25, (30.0, 50.0)) == 35.0
+
+
+def test_a_melody_on_strings_the_run_never_explored_is_refused_not_a_crash(tmp_path):
+    """A run that explored F#4 and A4 only (SMALL) given B4 D5 B4 D5, untransposed: no note has
+    an explored string of its pitch class, so the target is refused as a user error (exit 2 at
+    the CLI), not a TypeError from the melody's loudness scale (review of session 9)."""
+    pytest.importorskip("pybullet")
+    import numpy as np
+    import soundfile
+
+    from musician.errors import AudioInputError
+
+    sr = 44100
+    t = np.arange(int(0.5 * sr)) / sr
+    notes = []
+    for midi in (71, 74, 71, 74):  # B4 D5 B4 D5
+        f0 = 440.0 * 2.0 ** ((midi - 69) / 12)
+        tone = sum(np.sin(2 * np.pi * k * f0 * t) / k for k in (1, 2, 3)) * np.exp(-4.0 * t)
+        notes.append(0.3 * tone)
+    target = tmp_path / "b_d.wav"
+    soundfile.write(target, np.concatenate(notes).astype(np.float32), sr)
+    with pytest.raises(AudioInputError, match="none of the 4 notes"):
+        run(PluginRegistry(), "guzheng_pr2", [SMALL], seed=0, out_dir=tmp_path / "r",
+            target_path=target, transpose="none")

@@ -83,6 +83,8 @@ def test_the_melody_plays_its_softest_notes_no_softer_than_surely_sounded():
     assert raise_db > 0.0
     assert gp.soft_end_raised((30.0, 56.0)) == (30.0 + raise_db, 56.0)  # the loud end kept
     assert gp.soft_end_raised((50.0, 52.0)) == (51.0, 52.0)  # a narrow scale keeps a span
+    assert gp.soft_end_raised((50.0, 50.5)) == (50.0, 50.5)  # never lowered
+    assert gp.soft_end_raised(None) is None  # no string of the melody has a range
     scale = gp.soft_end_raised((30.0, 56.0))
     assert gp.level_on_string(0.0, scale, (30.0, 56.0)) == 30.0 + raise_db  # the softest note
     # the ranks of the melody's notes are kept: the place-to-level map still rises

@@ -136,11 +136,14 @@ raising a re-pluck only where it falls more than 10 dB under its own string stil
 applied to no note of these takes)."""
 
 
-def soft_end_raised(scale: tuple[float, float]) -> tuple[float, float]:
-    """The melody's ``scale`` (dB) with its low end raised :data:`SOFT_END_RAISE_DB`, and kept at
-    least 1 dB under its high end."""
+def soft_end_raised(scale: tuple[float, float] | None) -> tuple[float, float] | None:
+    """The melody's ``scale`` (dB) with its low end raised :data:`SOFT_END_RAISE_DB`, kept at
+    least 1 dB under its high end but never lowered (a scale under 1 dB wide is kept as it is).
+    ``None`` (no string of the melody has a range) stays ``None``."""
+    if scale is None:
+        return None
     low, high = scale
-    return float(min(low + SOFT_END_RAISE_DB, high - 1.0)), float(high)
+    return float(max(low, min(low + SOFT_END_RAISE_DB, high - 1.0))), float(high)
 
 
 def note_level_dba(place: float, scale: tuple[float, float], own_dba: tuple[float, float],
