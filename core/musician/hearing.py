@@ -111,6 +111,11 @@ class HearingSettings:
     """Prominence (same scale) of weak onsets, kept where a new pitch starts."""
     weak_onset_rise_db: float = 10.0
     """How much the new pitch's fundamental must rise at a weak onset."""
+    early_attack_s: float = 0.093
+    """Half the window of the 4096-sample spectrum (at 22.05 kHz) that names pitches: a strong
+    attack rises in it this long before it sounds. A weak onset this close before a strong one,
+    at which the level (46 ms window) did not rise ``noise_jump_db``, is that attack seen early,
+    not a note (a note heard a semitone off, 70 ms before a pluck)."""
     repeat_dip_db: float = 15.0
     """An attack at the last note's pitch, rising less than ``rejoin_rise_db``, is still a new
     note where the level fell this much over ``attack_window_s`` into it (a bow change)."""
@@ -213,6 +218,13 @@ class HearingSettings:
     half-way between them did (a decaying sinusoid in a click). On the development fixtures no
     note is both; on the guzheng's performances (verify runs of its own melody, room knocks
     0.3/s) most knocks are (their pitch falls 14-54 dB in 0.25 s, a string's 2 dB)."""
+    fast_knock_decay_db: float = 30.0
+    """A sound whose fundamental falls this much more than the median (twice ``knock_decay_db``)
+    is a knock even with harmonics up to ``fast_knock_harmonic_db``: the room's burst of noise
+    over strings still ringing lifts its harmonic bands a little (6-8 dB on the guzheng's
+    performances, decays 38-46 dB), a note's harmonics rise far more."""
+    fast_knock_harmonic_db: float = 12.0
+    """See ``fast_knock_decay_db``."""
 
 
 PitchTracker = Callable[[np.ndarray, int, int, "HearingSettings"], tuple[np.ndarray, np.ndarray]]
@@ -299,11 +311,16 @@ def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray
     the pitch heard before where the level rises ``s.repeat_rise_db`` (a note played again)."""
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
     attack = max(1, int(round(s.attack_window_s / frame_s)))
+    early = int(round(s.early_attack_s / frame_s))
     n = len(midi)
     confirmed = []
     for c in (int(w) for w in weak):
         if c < 3 or c + 4 >= n or (len(strong) and np.min(np.abs(strong - c)) < min_frames):
             continue
+        later = strong[strong > c]
+        if level_db is not None and len(later) and later[0] - c <= early and \
+                level_db[c:later[0]].max() - level_db[c - 3:c + 1].min() < s.noise_jump_db:
+            continue  # the next strong attack, seen early by the long window: no rise of its own
         found = chord_pitches(spectrum, c, c + 1, s, max_notes=1)
         if not found:
             continue
@@ -718,6 +735,9 @@ def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, fl
         decay, harmonic = features.get(note.onset_s, (np.nan, np.nan))
         if np.isfinite(decay) and decay >= limit and harmonic < s.knock_harmonic_db:
             continue
+        if np.isfinite(decay) and decay >= limit - s.knock_decay_db + s.fast_knock_decay_db \
+                and harmonic < s.fast_knock_harmonic_db:
+            continue  # a knock dying far faster still, its harmonic bands lifted by its noise
         kept.append(note)
     return kept
 
