@@ -277,3 +277,24 @@ def test_a_held_note_blown_again_softer_out_of_its_own_release_is_heard_twice(so
     heard = [(round(n.onset_s, 3), n.pitch) for n in notes]
     assert len(notes) == 2 and all(n.pitch == 81 for n in notes), heard
     assert abs(notes[0].onset_s - 0.3) < 0.05 and abs(notes[1].onset_s - 1.1) < 0.05, heard
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_knocks_over_the_guzhengs_ringing_strings_add_no_note(seed):
+    """Seed 1: a knock dying 30 dB faster than the strings, whose click lifts its harmonic bands
+    over 6 dB, was heard as a note (68, 31 ms before it) before ``fast_knock_decay_db``. Seed 0:
+    the long window saw a knock's attack 82 ms early, at a weak onset with no level rise of its
+    own, and heard a note there (55) before ``early_attack_s``."""
+    pytest.importorskip("pybullet")
+    from musician.melody import match_notes
+    from musician_guzheng_pr2.config import GuzhengConfig
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+
+    truth = Score(tuple(NoteEvent(n.onset_s, n.pitch + 2, n.velocity, n.duration_s)
+                        for n in read_score(FIXTURES / "koto_c_pentatonic.mid")))
+    audio = GuzhengInstrument(GuzhengConfig()).render(truth, np.random.default_rng(0))
+    knocked, _ = with_knocks(audio, np.random.default_rng(seed))
+    heard = transcribe(knocked)
+    matched = {j for _, j in match_notes(truth, heard)}
+    extra = [(round(n.onset_s, 3), n.pitch) for j, n in enumerate(heard) if j not in matched]
+    assert extra == [], f"notes heard where only a knock sounded: {extra}"
