@@ -298,3 +298,28 @@ def test_knocks_over_the_guzhengs_ringing_strings_add_no_note(seed):
     matched = {j for _, j in match_notes(truth, heard)}
     extra = [(round(n.onset_s, 3), n.pitch) for j, n in enumerate(heard) if j not in matched]
     assert extra == [], f"notes heard where only a knock sounded: {extra}"
+
+
+# a development melody (scripts/render_cross_instrument_fixtures.melody, seed 62, A pentatonic,
+# shifted +5 onto the guzheng's scale): (onset s, pitch, velocity, duration s)
+DEV_MELODY = ((0.499, 76, 56, 0.51), (1.099, 71, 74, 0.766), (1.999, 74, 38, 1.02),
+              (3.199, 71, 96, 0.766), (4.099, 76, 120, 1.02), (5.299, 74, 20, 1.02),
+              (6.499, 76, 38, 0.51), (7.099, 81, 20, 0.766), (7.999, 78, 38, 0.51),
+              (8.599, 76, 20, 0.51), (9.199, 81, 56, 0.51), (9.799, 83, 56, 0.766),
+              (10.699, 86, 74, 1.02), (11.899, 83, 120, 0.51), (12.499, 86, 38, 0.51),
+              (13.099, 83, 20, 0.766))
+
+
+def test_a_string_plucked_again_softly_under_louder_ones_still_ringing_is_heard():
+    """The pp D5 at 5.3 s, after the ff E5: the mixture's level does not move at its attack,
+    its own fundamental rises 44 dB. Before ``repluck_rise_db`` it was joined to the D5 heard
+    before (and with that attack seen early, ``early_attack_s``, as an extra D#5 before it)."""
+    pytest.importorskip("pybullet")
+    from musician_guzheng_pr2.config import GuzhengConfig
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+
+    truth = Score(tuple(NoteEvent(t, p, v, d) for t, p, v, d in DEV_MELODY))
+    audio = GuzhengInstrument(GuzhengConfig()).render(truth, np.random.default_rng(0))
+    knocked, _ = with_knocks(audio, np.random.default_rng(101))
+    heard = [(round(n.onset_s, 2), n.pitch) for n in transcribe(knocked) if 5.0 <= n.onset_s <= 5.6]
+    assert [p for _, p in heard] == [74] and abs(heard[0][0] - 5.3) <= 0.05, heard

@@ -123,6 +123,11 @@ class HearingSettings:
     """A weak onset at the pitch pYIN heard just before counts where the level (RMS) rises this
     much within ``attack_window_s`` from its lowest over the frames before: the same note blown
     or bowed again out of its own release, without a gap of silence."""
+    repluck_rise_db: float = 25.0
+    """An attack at the last note's pitch whose level rose less than ``rejoin_rise_db`` is still
+    a new note where that pitch's fundamental rose this much over ``attack_window_s``, from its
+    lowest before the onset to its highest after: a string plucked again softly under louder
+    ones still ringing (the mixture's level hardly moves, its own partial rises 40 dB)."""
     backtrack_s: float = 0.05
     """An onset moves back at most this far, to where the level starts rising."""
     noise_jump_db: float = 3.0
@@ -508,7 +513,13 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         again = rise_db >= s.legato_rise_db and start > 0 and \
             float(level_db[max(0, start - attack):start].max()
                   - level_db[max(0, start - 2):start + 1].min()) >= s.repeat_dip_db
+        # (a string plucked again under louder ones: its own fundamental rose from its dip)
+        # (looked back only past the last note's own attack: not that attack's rise)
+        replucked = spectrum is not None and bool(notes) and \
+            fundamental_rise_db(spectrum, pitch, start, attack,
+                                int(round(notes[-1].onset_s / frame_s)) + attack) >= s.repluck_rise_db
         if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db and not again
+                and not replucked
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
             last = notes.pop()
             notes.append(NoteEvent(last.onset_s, pitch, last.velocity,
@@ -843,6 +854,18 @@ def knock_features(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start:
     harmonic = [rise(band_db(12.0 * np.log2(k))) for k in (2, 3, 4)]
     between = [rise(band_db(12.0 * np.log2(k + 0.5))) for k in (1, 2, 3)]
     return decay, float(max(harmonic) - np.median(between)), rise(partials_db(spectrum, pitch, 3))
+
+
+def fundamental_rise_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int,
+                        frames: int, earliest: int = 0) -> float:
+    """How far (dB) the fundamental of ``pitch`` rose from its lowest over the ``frames`` frames
+    before onset frame ``start`` (none before frame ``earliest``) to its highest over the
+    ``frames`` frames from it; 0 if there is no frame to look back on."""
+    lo = max(0, earliest, start - frames)
+    if lo > start:
+        return 0.0
+    fundamental = partials_db(spectrum, pitch, 1)
+    return float(fundamental[start:start + frames].max() - fundamental[lo:start + 1].min())
 
 
 def jump(level_db: np.ndarray, frame: int, n: int, frames: int = 3) -> float:
