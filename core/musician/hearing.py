@@ -42,7 +42,12 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   that added nothing at the pitch heard (a knock over a string still ringing), and a note still
   ringing heard again as a louder one fades (no rise of its partials); a pitch heard whose
   fundamental did not rise is checked against its 3rd and 4th harmonics (pYIN's subharmonic of
-  two strings ringing together).
+  two strings ringing together); a knock dying ``fast_knock_decay_db`` faster than the median
+  is one even with its harmonic bands lifted by its click (``fast_knock_harmonic_db``); a weak
+  onset within ``early_attack_s`` (half the long window) before a strong one, at which the level
+  did not rise, is that attack seen early, not a note;
+* an attack at the last note's pitch is a new note where that pitch's own fundamental rose
+  ``repluck_rise_db`` from its dip (a string plucked again softly under louder ones ringing).
 
 Loudness of a note is the largest RMS level, in dB re full scale (dBFS), in the first
 ``attack_window_s`` seconds after its onset; with ``HearingSettings.own_loudness`` it is the
