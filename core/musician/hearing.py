@@ -42,7 +42,12 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   that added nothing at the pitch heard (a knock over a string still ringing), and a note still
   ringing heard again as a louder one fades (no rise of its partials); a pitch heard whose
   fundamental did not rise is checked against its 3rd and 4th harmonics (pYIN's subharmonic of
-  two strings ringing together).
+  two strings ringing together); a knock dying ``fast_knock_decay_db`` faster than the median
+  is one even with its harmonic bands lifted by its click (``fast_knock_harmonic_db``); a weak
+  onset within ``early_attack_s`` (half the long window) before a strong one, at which the level
+  did not rise, is that attack seen early, not a note;
+* an attack at the last note's pitch is a new note where that pitch's own fundamental rose
+  ``repluck_rise_db`` from its dip (a string plucked again softly under louder ones ringing).
 
 Loudness of a note is the largest RMS level, in dB re full scale (dBFS), in the first
 ``attack_window_s`` seconds after its onset; with ``HearingSettings.own_loudness`` it is the
@@ -111,6 +116,11 @@ class HearingSettings:
     """Prominence (same scale) of weak onsets, kept where a new pitch starts."""
     weak_onset_rise_db: float = 10.0
     """How much the new pitch's fundamental must rise at a weak onset."""
+    early_attack_s: float = 0.093
+    """Half the window of the 4096-sample spectrum (at 22.05 kHz) that names pitches: a strong
+    attack rises in it this long before it sounds. A weak onset this close before a strong one,
+    at which the level (46 ms window) did not rise ``noise_jump_db``, is that attack seen early,
+    not a note (a note heard a semitone off, 70 ms before a pluck)."""
     repeat_dip_db: float = 15.0
     """An attack at the last note's pitch, rising less than ``rejoin_rise_db``, is still a new
     note where the level fell this much over ``attack_window_s`` into it (a bow change)."""
@@ -118,6 +128,11 @@ class HearingSettings:
     """A weak onset at the pitch pYIN heard just before counts where the level (RMS) rises this
     much within ``attack_window_s`` from its lowest over the frames before: the same note blown
     or bowed again out of its own release, without a gap of silence."""
+    repluck_rise_db: float = 25.0
+    """An attack at the last note's pitch whose level rose less than ``rejoin_rise_db`` is still
+    a new note where that pitch's fundamental rose this much over ``attack_window_s``, from its
+    lowest before the onset to its highest after: a string plucked again softly under louder
+    ones still ringing (the mixture's level hardly moves, its own partial rises 40 dB)."""
     backtrack_s: float = 0.05
     """An onset moves back at most this far, to where the level starts rising."""
     noise_jump_db: float = 3.0
@@ -213,6 +228,13 @@ class HearingSettings:
     half-way between them did (a decaying sinusoid in a click). On the development fixtures no
     note is both; on the guzheng's performances (verify runs of its own melody, room knocks
     0.3/s) most knocks are (their pitch falls 14-54 dB in 0.25 s, a string's 2 dB)."""
+    fast_knock_decay_db: float = 30.0
+    """A sound whose fundamental falls this much more than the median (twice ``knock_decay_db``)
+    is a knock even with harmonics up to ``fast_knock_harmonic_db``: the room's burst of noise
+    over strings still ringing lifts its harmonic bands a little (6-8 dB on the guzheng's
+    performances, decays 38-46 dB), a note's harmonics rise far more."""
+    fast_knock_harmonic_db: float = 12.0
+    """See ``fast_knock_decay_db``."""
 
 
 PitchTracker = Callable[[np.ndarray, int, int, "HearingSettings"], tuple[np.ndarray, np.ndarray]]
@@ -299,11 +321,16 @@ def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray
     the pitch heard before where the level rises ``s.repeat_rise_db`` (a note played again)."""
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
     attack = max(1, int(round(s.attack_window_s / frame_s)))
+    early = int(round(s.early_attack_s / frame_s))
     n = len(midi)
     confirmed = []
     for c in (int(w) for w in weak):
         if c < 3 or c + 4 >= n or (len(strong) and np.min(np.abs(strong - c)) < min_frames):
             continue
+        later = strong[strong > c]
+        if level_db is not None and len(later) and later[0] - c <= early and \
+                level_db[c:later[0]].max() - level_db[c - 3:c + 1].min() < s.noise_jump_db:
+            continue  # the next strong attack, seen early by the long window: no rise of its own
         found = chord_pitches(spectrum, c, c + 1, s, max_notes=1)
         if not found:
             continue
@@ -491,7 +518,13 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         again = rise_db >= s.legato_rise_db and start > 0 and \
             float(level_db[max(0, start - attack):start].max()
                   - level_db[max(0, start - 2):start + 1].min()) >= s.repeat_dip_db
+        # (a string plucked again under louder ones: its own fundamental rose from its dip)
+        # (looked back only past the last note's own attack: not that attack's rise)
+        replucked = spectrum is not None and bool(notes) and \
+            fundamental_rise_db(spectrum, pitch, start, attack,
+                                int(round(notes[-1].onset_s / frame_s)) + attack) >= s.repluck_rise_db
         if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db and not again
+                and not replucked
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
             last = notes.pop()
             notes.append(NoteEvent(last.onset_s, pitch, last.velocity,
@@ -718,6 +751,9 @@ def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, fl
         decay, harmonic = features.get(note.onset_s, (np.nan, np.nan))
         if np.isfinite(decay) and decay >= limit and harmonic < s.knock_harmonic_db:
             continue
+        if np.isfinite(decay) and decay >= limit - s.knock_decay_db + s.fast_knock_decay_db \
+                and harmonic < s.fast_knock_harmonic_db:
+            continue  # a knock dying far faster still, its harmonic bands lifted by its noise
         kept.append(note)
     return kept
 
@@ -823,6 +859,18 @@ def knock_features(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start:
     harmonic = [rise(band_db(12.0 * np.log2(k))) for k in (2, 3, 4)]
     between = [rise(band_db(12.0 * np.log2(k + 0.5))) for k in (1, 2, 3)]
     return decay, float(max(harmonic) - np.median(between)), rise(partials_db(spectrum, pitch, 3))
+
+
+def fundamental_rise_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int,
+                        frames: int, earliest: int = 0) -> float:
+    """How far (dB) the fundamental of ``pitch`` rose from its lowest over the ``frames`` frames
+    before onset frame ``start`` (none before frame ``earliest``) to its highest over the
+    ``frames`` frames from it; 0 if there is no frame to look back on."""
+    lo = max(0, earliest, start - frames)
+    if lo > start:
+        return 0.0
+    fundamental = partials_db(spectrum, pitch, 1)
+    return float(fundamental[start:start + frames].max() - fundamental[lo:start + 1].min())
 
 
 def jump(level_db: np.ndarray, frame: int, n: int, frames: int = 3) -> float:
