@@ -24,7 +24,8 @@ def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
     1.0 on this test's seed 0; 1.0, 1.0 and 0.727 on seeds 0-2 through the CLI with SMALL, and
     1.0, 1.0 and 0.8 with session 8's hearing rules merged; 1.0, 0.875 and 0.75 with the re-pluck
     floor off (performance.REPLUCK_FLOOR, session 8's second round); 1.0, 0.889 and 0.889 with the
-    scale's soft end raised (performance.SOFT_END_RAISE_DB, session 9)."""
+    scale's soft end raised (performance.SOFT_END_RAISE_DB, session 9); 1.0, 1.0 and 1.0 with
+    session 9's second-round hearing rules (those runs' performance audio heard again)."""
     pytest.importorskip("pybullet")
     target = FIXTURES / "piano_e4_g4.flac"  # G4 E4 G4 E4 ..., pp to ff: 2 up on the guzheng
     out, result = run(PluginRegistry(), "guzheng_pr2", [SMALL], seed=0, out_dir=tmp_path / "r",
