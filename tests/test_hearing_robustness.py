@@ -323,3 +323,24 @@ def test_a_string_plucked_again_softly_under_louder_ones_still_ringing_is_heard(
     knocked, _ = with_knocks(audio, np.random.default_rng(101))
     heard = [(round(n.onset_s, 2), n.pitch) for n in transcribe(knocked) if 5.0 <= n.onset_s <= 5.6]
     assert [p for _, p in heard] == [74] and abs(heard[0][0] - 5.3) <= 0.05, heard
+
+
+def test_a_soft_note_over_a_louder_string_still_ringing_is_heard_softer_than_a_louder_one():
+    """A loud E4 left ringing, a soft A4 plucked over it 0.6 s later and, once the E4 has died
+    down, a B4 plucked 10 dB louder than that A4: the A4 is heard softer than the B4. From the
+    whole mixture's level (the E4 still ringing) the A4 is heard about 4 dB louder than the B4."""
+    sr = 22050
+    t = np.arange(int(5.0 * sr)) / sr
+
+    def pluck(pitch: int, t0: float, amplitude: float) -> np.ndarray:
+        f0, tt = midi_to_hz(pitch), np.clip(t - t0, 0.0, None)
+        y = sum(np.sin(2 * np.pi * k * f0 * tt) / k * np.exp(-tt * k / 1.5) for k in range(1, 7))
+        return amplitude * y * (t >= t0) * np.minimum(1.0, tt / 0.003)
+
+    y = pluck(64, 0.3, 0.5) + pluck(69, 0.9, 0.06) + pluck(71, 3.9, 0.19) \
+        + 1e-4 * np.random.default_rng(0).standard_normal(len(t))
+    heard = transcribe(Audio(y.astype(np.float32), sr))
+    assert [n.pitch for n in heard] == [64, 69, 71]
+    soft, loud = heard[1], heard[2]
+    assert soft.loudness_db < loud.loudness_db - 5.0, (soft.loudness_db, loud.loudness_db)
+    assert soft.velocity < loud.velocity

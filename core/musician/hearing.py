@@ -49,12 +49,13 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * an attack at the last note's pitch is a new note where that pitch's own fundamental rose
   ``repluck_rise_db`` from its dip (a string plucked again softly under louder ones ringing).
 
-Loudness of a note is the largest RMS level, in dB re full scale (dBFS), in the first
-``attack_window_s`` seconds after its onset; with ``HearingSettings.own_loudness`` it is the
-note's own instead (:func:`note_loudness_db`: its partials' power less what they held before the
-onset), which another note still ringing does not raise. The MIDI velocity is estimated from it by inverting
+Loudness of a note is its own (:func:`note_loudness_db`, ``HearingSettings.own_loudness``, the
+default): the largest power of its partials in the first ``attack_window_s`` seconds after its
+onset, less what they held before the onset, in dB re full scale (dBFS), which another note still
+ringing does not raise; with ``own_loudness=False`` it is the whole mixture's largest RMS level
+in that window. The MIDI velocity is estimated from it by inverting
 the General-MIDI loudness curve ``L = L_127 + 40 log10(v / 127)`` with ``L_127`` =
-:data:`VELOCITY_127_DBFS`; on a recording of arbitrary gain only the velocities' order and
+:data:`OWN_VELOCITY_127_DBFS` (:data:`VELOCITY_127_DBFS` for the mixture); on a recording of arbitrary gain only the velocities' order and
 differences mean anything.
 
 Chords are reduced to their top voice (:func:`chord_pitches`: iterative harmonic salience on the
@@ -200,15 +201,17 @@ class HearingSettings:
     at the attack is the common subharmonic of two notes (:func:`dyad_note_heard_as_subharmonic`;
     the guzheng's takes: F#4 over D4 and D5 over A4 heard as D2, a koto D6 heard as D3). No
     development render changes."""
-    own_loudness: bool = False
+    own_loudness: bool = True
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
-    mixture's RMS. Measured (Spearman of heard loudness against MIDI velocity): development
-    fixtures better on five of six instruments (piano 0.85 -> 0.93, violin 0.91 -> 0.96; the
-    xylophone 0.986 -> 0.981), test split violin 0.82 -> 0.90, marimba 0.96 -> 1.00, piano
-    0.927 -> 0.922; the guzheng's own audio model with strings left
-    ringing 0.78 -> 0.98 (piano melody) and 0.93 -> 0.98 (koto); but on the guzheng's logged
-    performances of its default melody (verify s5, against the score's velocities) lower, e.g.
-    0.77/0.67/0.64 -> 0.66/0.49/0.52 on three cells, so it is off until that is understood."""
+    mixture's RMS, which notes still ringing raise (a soft note over a loud ringing string is
+    heard as loud). On from session 9c. Spearman of heard loudness against MIDI velocity,
+    mixture -> own: development renders dev / xdev 101-108 / xdev2 109-116, piano 0.85 -> 0.93 /
+    0.94 -> 0.93 / 0.94 -> 0.92, violin 0.91 -> 0.96 / 0.91 -> 0.93 / 0.92 -> 0.93, koto, marimba
+    and flute higher or equal, xylophone 0.99 -> 0.98; note F1 unchanged everywhere. The
+    guzheng's audio model, two development melodies with knocks (ground-truth velocities, 20
+    renders): 0.76 -> 0.98. But the guzheng's 15 logged robot takes (against the score, whose
+    loudness the robot planned by its own dBA percept, not against what it played): mean
+    0.666 -> 0.577."""
     rejoin_rise_db: float = 6.0
     """Two same-pitch segments are joined unless the level rises this much at the second."""
     stale_rise_db: float = 0.3
