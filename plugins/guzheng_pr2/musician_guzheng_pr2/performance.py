@@ -93,7 +93,7 @@ UNWEIGHTED_SCALE = True
 less the A-weighting of its fundamental, :func:`string_weight_db`) rather than in the plugin's
 dBA. The plugin hears a string's loudness A-weighted at its fundamental (percepts.py), which
 adds 7 dB more to D6 than to D4 (1175 Hz against 294 Hz); the loudness a heard melody's
-dynamics are given in (the core's attack RMS, dBFS) is not weighted. On one dBA scale, the
+dynamics are given in (the core's heard loudness, dBFS) is not weighted. On one dBA scale, the
 melody's lower strings came out louder than the higher ones planned at the same level (verify
 s5 avpe seed 1: D4 planned 51.7 dBA heard at -12.9 dBFS, F#5 planned 57.9 dBA at -20.1).
 Measured on the same resumed cells as the validity weighting (seeds 1 / 2): melody_note_accuracy
