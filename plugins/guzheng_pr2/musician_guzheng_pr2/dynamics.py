@@ -5,7 +5,8 @@ range of the string that plays it (V-C: the 5th-95th percentile of D, in dBA abo
 floor). A heard target (``musician run --target melody.wav``) has each note's heard loudness in
 dB (the core's transcriber: the note's own partials at its attack, dBFS, whatever instrument
 played it): the place is taken from those levels, so the relative dynamics the robot heard are
-what it plays, dB for dB of the melody's range. A score has MIDI velocities only: the place is taken from them, as in the paper.
+what it plays, dB for dB of the melody's range. A score has MIDI velocities only: the place is
+taken from them, as in the paper.
 """
 
 from __future__ import annotations
