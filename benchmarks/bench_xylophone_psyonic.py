@@ -24,8 +24,8 @@ seconds (from ``/proc``), and an estimate of the wall time on an idle 2-core mac
 process's CPU plus, during the rollouts, the busier worker's CPU (the main process waits for
 the workers, which step in parallel), and never less than all the processes' CPU shared by the
 2 cores (with ``n_envs`` > 2 there are more processes than cores). Training environment 0 steps
-in the main process while the worker steps the other (``parallel.main_first_vec_env``): its CPU is shown on its own row
-(``... / env 0 in main``), and the enclosing phase's estimate is the rest of the main process's
+in the main process while the worker steps the other (``parallel.main_first_vec_env``): its
+CPU is shown on its own row (``... / env 0 in main``), and the enclosing phase's estimate is the rest of the main process's
 CPU plus the longer of environment 0's and the busier worker's. The workers play the checkpoint
 trials during the PPO updates (``trials.send_trial_to_workers``): that phase's estimate is the
 longer of the update's and the busier worker's CPU, and the "checkpoint trials" row is what is

@@ -53,10 +53,10 @@ Loudness of a note is its own (:func:`note_loudness_db`, ``HearingSettings.own_l
 default): the largest power of its partials in the first ``attack_window_s`` seconds after its
 onset, less what they held before the onset, in dB re full scale (dBFS), which another note still
 ringing does not raise; with ``own_loudness=False`` it is the whole mixture's largest RMS level
-in that window. The MIDI velocity is estimated from it by inverting
-the General-MIDI loudness curve ``L = L_127 + 40 log10(v / 127)`` with ``L_127`` =
-:data:`OWN_VELOCITY_127_DBFS` (:data:`VELOCITY_127_DBFS` for the mixture); on a recording of arbitrary gain only the velocities' order and
-differences mean anything.
+in that window. The MIDI velocity is estimated from it by inverting the General-MIDI loudness
+curve ``L = L_127 + 40 log10(v / 127)`` with ``L_127`` = :data:`OWN_VELOCITY_127_DBFS`
+(:data:`VELOCITY_127_DBFS` for the mixture); on a recording of arbitrary gain only the
+velocities' order and differences mean anything.
 
 Chords are reduced to their top voice (:func:`chord_pitches`: iterative harmonic salience on the
 spectrum that rose at the onset), with a warning that gives the count. Settings were tuned on the
@@ -346,7 +346,6 @@ def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray
             confirmed.append(c)
         elif level_db is not None and found[0] == old:
             # (up to the next strong onset: not the next note's attack)
-            later = strong[strong > c]
             until = min(c + attack, int(later[0]) if len(later) else n)
             if level_db[c:until].max() - level_db[c - 3:c + 1].min() >= s.repeat_rise_db:
                 confirmed.append(c)
@@ -517,18 +516,10 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             continue  # nothing new at this pitch: a knock heard through a note still ringing
         if unvoiced and not features[1] >= s.knock_harmonic_db:
             continue  # a pitchless sound named from the spectrum is a note only with harmonics
-        # (a note bowed or blown again: the level dipped repeat_dip_db into the onset, then rose)
-        again = rise_db >= s.legato_rise_db and start > 0 and \
-            float(level_db[max(0, start - attack):start].max()
-                  - level_db[max(0, start - 2):start + 1].min()) >= s.repeat_dip_db
-        # (a string plucked again under louder ones: its own fundamental rose from its dip)
-        # (looked back only past the last note's own attack: not that attack's rise)
-        replucked = spectrum is not None and bool(notes) and \
-            fundamental_rise_db(spectrum, pitch, start, attack,
-                                int(round(notes[-1].onset_s / frame_s)) + attack) >= s.repluck_rise_db
-        if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db and not again
-                and not replucked
-                and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s):
+        if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
+                and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s
+                and not struck_again(level_db, spectrum, pitch, start, rise_db,
+                                     int(round(notes[-1].onset_s / frame_s)), attack, s)):
             last = notes.pop()
             notes.append(NoteEvent(last.onset_s, pitch, last.velocity,
                                    end * frame_s - last.onset_s, None, last.loudness_db))
@@ -748,13 +739,13 @@ def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, fl
     decays = decays[np.isfinite(decays)]
     if len(decays) < 3:
         return notes
-    limit = float(np.median(decays)) + s.knock_decay_db
+    median = float(np.median(decays))
     kept = []
     for note in notes:
         decay, harmonic = features.get(note.onset_s, (np.nan, np.nan))
-        if np.isfinite(decay) and decay >= limit and harmonic < s.knock_harmonic_db:
+        if np.isfinite(decay) and decay >= median + s.knock_decay_db and harmonic < s.knock_harmonic_db:
             continue
-        if np.isfinite(decay) and decay >= limit - s.knock_decay_db + s.fast_knock_decay_db \
+        if np.isfinite(decay) and decay >= median + s.fast_knock_decay_db \
                 and harmonic < s.fast_knock_harmonic_db:
             continue  # a knock dying far faster still, its harmonic bands lifted by its noise
         kept.append(note)
@@ -862,6 +853,23 @@ def knock_features(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start:
     harmonic = [rise(band_db(12.0 * np.log2(k))) for k in (2, 3, 4)]
     between = [rise(band_db(12.0 * np.log2(k + 0.5))) for k in (1, 2, 3)]
     return decay, float(max(harmonic) - np.median(between)), rise(partials_db(spectrum, pitch, 3))
+
+
+def struck_again(level_db: np.ndarray, spectrum: tuple[np.ndarray, np.ndarray] | None,
+                 pitch: int, start: int, rise_db: float, last_onset: int, attack: int,
+                 s: HearingSettings) -> bool:
+    """Whether an attack at onset frame ``start`` (level rise ``rise_db``, dB) at the last note's
+    ``pitch`` (its onset frame ``last_onset``) is a new note rather than that note going on:
+    bowed or blown again (the level, dBFS per frame, dipped ``s.repeat_dip_db`` into the onset,
+    then rose ``s.legato_rise_db``), or a string plucked again under louder ones (its own
+    fundamental rose ``s.repluck_rise_db`` from its dip, looked back only past the last note's
+    own ``attack`` frames: not that attack's rise)."""
+    if rise_db >= s.legato_rise_db and start > 0 and \
+            float(level_db[max(0, start - attack):start].max()
+                  - level_db[max(0, start - 2):start + 1].min()) >= s.repeat_dip_db:
+        return True
+    return spectrum is not None and \
+        fundamental_rise_db(spectrum, pitch, start, attack, last_onset + attack) >= s.repluck_rise_db
 
 
 def fundamental_rise_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int,

@@ -711,11 +711,11 @@ class GuzhengLearner(Learner):
     def plan(self, target: Target) -> list[tuple[float, Any]]:
         """Plucks for the target notes: their relative dynamics (heard loudness, else MIDI
         velocity; see dynamics.py) map linearly onto one loudness scale for the melody's strings
-        (in unweighted dB, its soft end raised to what is surely sounded); each note is played by the surest pluck of its level (loudness and
-        validity GPs), started its learnt sound latency
-        early (performance.py), and, with ``DAMPING_TOUCHES``, the previous string is stopped by
-        a damping touch where the arm has the time; notes of unexplored strings move by octaves
-        to an explored string.
+        (in unweighted dB, its soft end raised to what is surely sounded); each note is played
+        by the surest pluck of its level (loudness and validity GPs), started its learnt sound
+        latency early (performance.py), and, with ``DAMPING_TOUCHES``, the previous string is
+        stopped by a damping touch where the arm has the time; notes of unexplored strings move
+        by octaves to an explored string.
         Notes of unknown pitch are skipped; TargetError for a target with no note of known pitch
         or with a pitch no string has."""
         pitched = tuple(n for n in target.percepts if n.pitch is not None)

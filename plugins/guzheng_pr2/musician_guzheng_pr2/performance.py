@@ -129,9 +129,9 @@ fixtures) played by verify s8 avpe cell 1, resumed, noise draws 0-3, the same dr
 without the raise (8 takes): melody_note_accuracy 0.867 -> 0.902 on average (better on 4, worse
 on 2), melody_dynamics_spearman 0.449 -> 0.602 (better on 8 of 8). A 10 dB raise was worse on
 the same 8 takes: accuracy 0.882, Spearman 0.475 (lower than with 6 dB on 7 of 8). Also
-measured on draws 0-1, and worse: raising a note that lies more than 6, 9 or 12 dB under what the *other* strings
-still ring at (their power sum, an assumed 4 dB/s decay) to just above it (Spearman lower on 8
-of 12 takes; accuracy better only at 6 dB, 0.821 -> 0.883, with Spearman 0.399 -> 0.019);
+measured on draws 0-1, and worse: raising a note that lies more than 6, 9 or 12 dB under what
+the *other* strings still ring at (their power sum, an assumed 4 dB/s decay) to just above it
+(Spearman lower on 8 of 12 takes; accuracy better only at 6 dB, 0.821 -> 0.883, with Spearman 0.399 -> 0.019);
 raising a re-pluck only where it falls more than 10 dB under its own string still ringing (it
 applied to no note of these takes)."""
 
