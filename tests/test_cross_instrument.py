@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from musician.audio_io import read_score
@@ -40,16 +39,6 @@ def test_a_piano_melody_heard_once_is_played_on_the_guzheng(tmp_path):
         # every note of this two-string melody re-plucks a string still ringing: each is played
         # at its own level, not raised above the ringing (performance.REPLUCK_FLOOR), so its rank holds
         assert result.learner.planned and all(p["raised_db"] == 0.0 for p in result.learner.planned)
-        # no note is planned softer than its own string surely sounds (performance.py)
-        from musician_guzheng_pr2.performance import STRING_SOFT_END_RAISE_DB, explored_range
-        learner = result.learner
-        played = {p["pitch"] for p in learner.planned}
-        for s in (s for s in learner.explored if learner.midi[s] in played):
-            own = explored_range(learner.sounded_directions(
-                s, learner.melody_candidates(s, np.random.default_rng([29, s]))))
-            floor = min(own[0] + STRING_SOFT_END_RAISE_DB, own[1] - 1.0)
-            levels = [p["target_db"] for p in learner.planned if p["pitch"] == learner.midi[s]]
-            assert min(levels) >= floor - 1e-9, (learner.midi[s], own, levels)
         assert metrics["melody_notes_unplayable"] == 0
         assert metrics["melody_note_accuracy"] >= 0.9, metrics
         assert metrics["melody_onset_time_diff_ms"] < 100

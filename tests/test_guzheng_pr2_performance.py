@@ -92,24 +92,6 @@ def test_the_melody_plays_its_softest_notes_no_softer_than_surely_sounded():
     assert levels == sorted(levels) and len(set(levels)) == 4
 
 
-def test_a_note_is_played_no_softer_than_its_own_string_surely_sounds():
-    """The melody's raised scale starts under a string's own explored range: its softest note was
-    clipped to that string's 5th percentile, where the surest pluck barely reaches the string
-    (the main piano run's B4 at 6.78 s: 42.2 dBA on a range of 41.9-59.8, unheard)."""
-    from musician_guzheng_pr2 import performance as gp
-
-    raise_db = gp.STRING_SOFT_END_RAISE_DB
-    assert raise_db > 0.0
-    scale = gp.soft_end_raised((39.5, 68.6))  # the piano melody's scale (unweighted dB)
-    b4 = (41.9, 59.8)  # its B4's explored range (dBA), weighting -3.3 dB
-    softest = gp.note_level_dba(0.0, scale, b4, -3.3)
-    assert softest < b4[0] + 1.0  # the scale alone leaves it at the string's low end
-    assert gp.surely_sounded_dba(softest, b4) == pytest.approx(b4[0] + raise_db)
-    assert gp.surely_sounded_dba(55.0, b4) == 55.0  # a louder note is kept
-    assert gp.surely_sounded_dba(40.0, (40.0, 44.0)) == 43.0  # a narrow range: 1 dB under its top
-    assert gp.surely_sounded_dba(50.0, (49.0, 50.5)) == 50.0  # never lowered
-
-
 def test_the_sound_latency_is_learnt_from_the_plucks():
     rng = np.random.default_rng(0)
     records = []

@@ -46,8 +46,8 @@ from musician_guzheng_pr2.gp import LoudnessGP, ValidityGP
 from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
 from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explored_range,
                                               heard_level_db, note_level_dba, soft_end_raised,
-                                              string_offset_m, string_weight_db, surely_sounded_dba,
-                                              surest_pluck, touch_start_s, unweighted_scale)
+                                              string_offset_m, string_weight_db, surest_pluck,
+                                              touch_start_s, unweighted_scale)
 from musician_guzheng_pr2.robot import MAX_START_CLEARANCE_M, Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -754,8 +754,7 @@ class GuzhengLearner(Learner):
                     log.warning("note %s has no explored string of its pitch class; skipped", note.pitch)
                     skipped.add(int(note.pitch))
                 continue
-            # no softer than its own string surely sounds (performance.py)
-            scaled = surely_sounded_dba(note_level_dba(places[k], scale, ranges[s], weight[s]), ranges[s])
+            scaled = note_level_dba(places[k], scale, ranges[s], weight[s])
             # raised above what its string still rings at from its last note, if REPLUCK_FLOOR
             level = (heard_level_db(scaled, rung.get(s), float(note.onset_s), ranges[s][1])
                      if REPLUCK_FLOOR else scaled)

@@ -29,8 +29,6 @@ a recording (issue 13), both measured on the guzheng's performances heard by the
 * **No softer than surely sounded** (:func:`soft_end_raised`, session 9): the scale's low end is
   raised :data:`SOFT_END_RAISE_DB`, as the softest explored plucks are no deeper than the arm's
   jitter.
-* **No softer than its own string surely sounds** (:func:`surely_sounded_dba`, session 10): each
-  note also stays :data:`STRING_SOFT_END_RAISE_DB` above its own string's explored low end.
 * **Its own sound latency.** Each pluck starts its *predicted* latency before its note
   (:class:`SoundLatency`, learnt from the robot's own plucks), not a fixed 0.28 s.
 * **A damping touch** (:func:`string_offset_m`, :func:`touch_start_s`, robot.py's touch
@@ -146,24 +144,6 @@ def soft_end_raised(scale: tuple[float, float] | None) -> tuple[float, float] | 
         return None
     low, high = scale
     return float(max(low, min(low + SOFT_END_RAISE_DB, high - 1.0))), float(high)
-
-
-STRING_SOFT_END_RAISE_DB = 6.0
-"""How far above its *own* explored low end a string's softest melody note is played (dBA).
-The melody's scale (:func:`soft_end_raised`) is raised above the lowest low end of the melody's
-strings, so a string whose own range starts higher still had its softest notes clipped to its
-own 5th percentile: there the surest pluck barely reaches the string (the main piano run's B4
-re-pluck at 6.78 s, planned at 42.2 dBA on a range of 41.9-59.8 dBA: ``delta_y`` -4.6 mm, where
-the string's explored plucks at -8 to -3 mm mostly gave no onset), and the arm's 1 mm jitter
-leaves it a deflection of about 0.1 mm, unheard under the strings still ringing."""
-
-
-def surely_sounded_dba(level_dba: float, own_dba: tuple[float, float]) -> float:
-    """A note's ``level_dba`` raised, if need be, to :data:`STRING_SOFT_END_RAISE_DB` above its
-    string's own explored low end (``own_dba``, dBA), kept at least 1 dB under the string's high
-    end but never lowered below the level asked for."""
-    low, high = own_dba
-    return float(max(level_dba, min(low + STRING_SOFT_END_RAISE_DB, high - 1.0)))
 
 
 def note_level_dba(place: float, scale: tuple[float, float], own_dba: tuple[float, float],
