@@ -133,7 +133,16 @@ measured on draws 0-1, and worse: raising a note that lies more than 6, 9 or 12 
 the *other* strings still ring at (their power sum, an assumed 4 dB/s decay) to just above it
 (Spearman lower on 8 of 12 takes; accuracy better only at 6 dB, 0.821 -> 0.883, with Spearman 0.399 -> 0.019);
 raising a re-pluck only where it falls more than 10 dB under its own string still ringing (it
-applied to no note of these takes)."""
+applied to no note of these takes). Session 10, measured on two more development melodies (a
+koto in E and a piano in D, seeds 71-72) played by verify s9 avpe cells 2 and 3, resumed, the
+same noise draws for each variant, and worse than this scale alone: each note also kept 6 dB
+above its *own* string's explored low end (for the piano run's B4 at 6.78 s, planned at 42.2 dBA
+on its range of 41.9-59.8, whose surest pluck gave 0.07 mm on two runs), draws 0-2:
+melody_dynamics_spearman 0.616 -> 0.440 (lower on 6 of 6), melody_note_accuracy 0.813 -> 0.793;
+3 dB, draws 0-1: 0.556 -> 0.589 and 0.793 -> 0.767; 6 dB on re-plucks only: 0.556 -> 0.388 and
+0.793 -> 0.772; an invalid pluck costing 30 dB instead of :data:`INVALID_PLUCK_COST_DB`:
+0.556 -> 0.462 and 0.793 -> 0.782. A raised soft note comes out among the loud ones (the
+loudness model under-predicts there), which costs more rank than the saved note gains."""
 
 
 def soft_end_raised(scale: tuple[float, float] | None) -> tuple[float, float] | None:
