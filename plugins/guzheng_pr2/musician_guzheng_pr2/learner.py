@@ -142,6 +142,15 @@ pose (m; assumption: about the robot's few-mm model error that put the start pos
 string, so that a retry or two clears it)."""
 
 
+ONSET_GATE_SPACINGS = 1.5
+"""How far across from the robot's kinesthetic estimate of a note's string (in string spacings)
+an onset heard as that note may lie and still move the note's geometry model. Measured on dev
+seeds 11 and 12 (session 9's runs): onsets heard as the plucked string's note lie within 0.86
+and 0.68 spacings of its estimate (its 1.5 mm kinesthetic error, the bridge displacements and
+the arm's few-mm errors), onsets heard as another note either within 1.05 (a neighbour that
+really sounded) or 2.3 to 15.8 spacings off (misheard pitches)."""
+
+
 def was_played(r: dict) -> bool:
     """Whether a record's pluck was played: a blocked arrival (the guarded transit stopped on
     the string before the start pose) never reached its waypoint and made no sound, so it says
@@ -262,18 +271,32 @@ class GuzhengLearner(Learner):
             prior[i] = tuple(held)
         return prior
 
-    def _segments(self, records: list[dict], prior: dict,
+    def string_models(self, records: list[dict], prior: dict,
                   only: set[int] | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         """Current string models from the projected onsets in ``records`` (of the strings in
-        ``only``, default all explored). A string without onsets of its own but whose plucks
-        sounded a neighbour is moved to one string spacing beyond that neighbour's onsets."""
+        ``only``, default all explored). A string's model is fitted to its own onsets: plucks of
+        that string heard as its note. An onset heard as another note says only that the
+        plucked string is elsewhere: a string without onsets of its own but whose plucks sounded
+        a neighbour is moved to one string spacing beyond that neighbour's onsets. Onsets far
+        across from the kinesthetic estimate of their note's string (:meth:`near_own_estimate`)
+        count for neither.
+
+        A neighbour's onset does not move the neighbour's model: the projection assumes that
+        the plectrum released the string it aimed at, ``delta_y`` past it, and a neighbour met
+        on the way is released elsewhere (dev seed 11, A4's onsets from plucks of F#4 outwards
+        and of B4 inwards: 8 mm on one side of A4's estimate and 10 mm on the other, more than a
+        spacing apart; fitted with A4's three own onsets they moved its model 9 mm over, and its
+        plucks then sounded its neighbours)."""
         points: dict[int, list] = {}
         wrong: dict[int, list] = {}
         for r in records:
             if r.get("projection") is None or r.get("note") is None:
                 continue
-            points.setdefault(int(r["note"]), []).append(r["projection"])
-            if r["note"] != self.midi.get(r.get("string")):
+            if not self.near_own_estimate(int(r["note"]), r["projection"], prior):
+                continue  # misheard, or sounded far from the string of that note: no evidence
+            if r["note"] == self.midi.get(r.get("string")):
+                points.setdefault(int(r["note"]), []).append(r["projection"])
+            else:
                 wrong.setdefault(int(r["string"]), []).append((r["projection"], int(r["note"])))
         out = {}
         for i in (self.explored if only is None else only):
@@ -284,6 +307,28 @@ class GuzhengLearner(Learner):
             rng = np.random.default_rng([self._seed, 11, i, len(pts)])
             out[i] = string_segment(pts, head, bridge, self.config.ransac_threshold_m, rng)
         return out
+
+    def near_own_estimate(self, note: int, point: Any, prior: dict) -> bool:
+        """Whether a projected onset heard as ``note`` lies within ``ONSET_GATE_SPACINGS`` string
+        spacings across from the robot's own kinesthetic estimate (``prior``) of that note's
+        string, the spacing being the prior's distance to the nearer neighbour. Farther out it
+        is nearer to another string than to its note's: a misheard pitch (dev seed 11: E5 heard
+        as A4 43 mm from A4's estimate moved A4's model three strings over, for good) or a
+        sound from elsewhere, and it may not move the note's model. An unknown note passes."""
+        j = next((k for k, m in self.midi.items() if m == note and k in prior), None)
+        if j is None:
+            return True
+        head, bridge = prior[j]
+        u = (bridge - head) / np.linalg.norm(bridge - head)
+        n = np.cross([0.0, 0.0, 1.0], u)
+        n /= np.linalg.norm(n)
+        mid = 0.5 * (head + bridge)
+        spacings = [abs(float(np.dot(0.5 * (prior[k][0] + prior[k][1]) - mid, n)))
+                    for k in (j - 1, j + 1) if k in prior]
+        if not spacings:
+            return True
+        across = abs(float(np.dot(np.asarray(point, float) - head, n)))
+        return across <= ONSET_GATE_SPACINGS * min(spacings)
 
     def _beyond_neighbour(self, i: int, wrong: list, prior: dict) -> tuple[np.ndarray, np.ndarray]:
         """The prior segment of string ``i`` moved sideways to one spacing (the prior's distance
@@ -441,7 +486,7 @@ class GuzhengLearner(Learner):
             self._geometry(world, db, prior, advance)
             geometry_records = [r for r in db.records if r["phase"] == "geometry"]
             self._recalibrate(geometry_records)
-            self.frozen = self._segments(geometry_records, prior)
+            self.frozen = self.string_models(geometry_records, prior)
             self._set_actuator(self.frozen)
             self._avpe(world, db, advance)
             self._baseline_and_test(world, db, advance)
@@ -454,7 +499,7 @@ class GuzhengLearner(Learner):
         c = self.config
         recs = [r for r in db.records if r["phase"] == "geometry"]
         self._recalibrate(recs)
-        self._set_actuator(self._segments(recs, prior))
+        self._set_actuator(self.string_models(recs, prior))
         valid = sum(1 for r in recs if r["valid"] > 0 and r.get("retry", 0) >= 0)
         per_string = {i: sum(1 for r in recs if r["string"] == i and r.get("retry", 0) == 0) for i in self.explored}
         evidence = {i: sum(1 for r in recs if r.get("note") == self.midi[i] and r["valid"] > 0)
@@ -496,7 +541,7 @@ class GuzhengLearner(Learner):
                         if self.midi[i] == rec["note"]:
                             evidence[i] += 1
                 self._recalibrate(recs)
-                self._set_actuator(self._segments(recs, prior, touched))
+                self._set_actuator(self.string_models(recs, prior, touched))
             pending = rec if rec["valid"] < 0 and retry < c.retries else None
 
     def retry(self, rec: dict) -> PluckCommand:
