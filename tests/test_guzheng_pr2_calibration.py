@@ -49,3 +49,41 @@ def test_onsets_of_the_geometry_waypoint_need_no_shape_terms():
     tip = np.array([0.5, -0.3, 0.7])
     assert np.allclose(cal.project(tip, 1, DELTA_REF_M + 0.002, n, w, DELTA_Z_REF_M, RHO_REF_RAD),
                        plain.project(tip, 1, DELTA_REF_M + 0.002, n, w))
+
+
+def test_calibration_learns_how_far_past_the_string_the_finger_force_puts_the_tip():
+    """Onsets whose sensed tip lies further past the string the harder the finger pressed (the
+    compliant finger lags the arm, the string deflects before it slips off: 1.5 mm/N on dev seed
+    12), 1 mm scatter, forces of 0.3-6 N as AVPE's plucks sense them: the fitted force term is
+    recovered and brings the projected onsets back onto their strings, where the calibration
+    blind to the force (every onset at the reference force) leaves 1.5 times the error or more
+    (measured 2.7 mm against 1.6)."""
+    from musician_guzheng_pr2.calibration import FORCE_REF_N
+
+    rng = np.random.default_rng(5)
+    strings = list(enumerate(measured_strings()))[8:14]
+    frames = {i: (s.head_m, s.direction, s.lateral, np.cross(s.direction, s.lateral)) for i, s in strings}
+    truth = ProjectionCalibration(0.007, 0.9, -0.001, h_m_per_n=0.0015)
+    samples, on = [], []
+    for i, s in strings:
+        head, u, n, w = frames[i]
+        lateral0, slope = rng.normal(0, 0.003), rng.normal(0, 0.005)
+        for k in range(40):
+            t = rng.uniform(0.05, 0.95) * s.length_m
+            direction = 1 if k % 2 else -1
+            dy, force = rng.uniform(-0.002, 0.02), rng.uniform(0.3, 6.0)
+            point = head + t * u + (lateral0 + slope * t) * n
+            tip = (point + truth.offset(direction, dy, n, w, DELTA_Z_REF_M, RHO_REF_RAD, force)
+                   + rng.normal(0, 0.001, 3))
+            samples.append((i, direction, dy, tip, DELTA_Z_REF_M, RHO_REF_RAD, force))
+            on.append(point)
+    cal = fit_calibration(samples, frames)
+    assert abs(cal.h_m_per_n - truth.h_m_per_n) < 0.0003, cal
+    blind = fit_calibration([s[:6] for s in samples], frames)
+    assert blind.h_m_per_n == 0.0
+    err = [np.linalg.norm(cal.project(tip, d, dy, frames[i][2], frames[i][3], dz, rho, f) - p)
+           for (i, d, dy, tip, dz, rho, f), p in zip(samples, on)]
+    err_blind = [np.linalg.norm(blind.project(tip, d, dy, frames[i][2], frames[i][3], dz, rho,
+                                              FORCE_REF_N) - p)
+                 for (i, d, dy, tip, dz, rho, f), p in zip(samples, on)]
+    assert np.mean(err) < 0.0018 and np.mean(err_blind) > 1.5 * np.mean(err), (np.mean(err), np.mean(err_blind))
