@@ -38,7 +38,7 @@ from musician.store import RecordStore
 from musician.targets import require_playable
 from musician.types import Take, Target
 
-from musician_guzheng_pr2.calibration import ProjectionCalibration, fit_calibration
+from musician_guzheng_pr2.calibration import FORCE_REF_N, ProjectionCalibration, fit_calibration
 from musician_guzheng_pr2.config import GuzhengConfig
 from musician_guzheng_pr2.dynamics import relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
@@ -140,6 +140,22 @@ BLOCKED_RETRY_CLEARANCE_M = 0.003
 """How much further beside and above the string each retry of a blocked arrival puts the start
 pose (m; assumption: about the robot's few-mm model error that put the start pose in the
 string, so that a retry or two clears it)."""
+
+
+ONSET_GATE_SPACINGS = 1.5
+"""How far across from the robot's kinesthetic estimate of a note's string (in string spacings)
+an onset heard as that note may lie and still move the note's geometry model. Measured on dev
+seeds 11 and 12 (session 9's runs): onsets heard as the plucked string's note lie within 0.86
+and 0.68 spacings of its estimate (its 1.5 mm kinesthetic error, the bridge displacements and
+the arm's few-mm errors), onsets heard as another note either within 1.05 (a neighbour that
+really sounded) or 2.3 to 15.8 spacings off (misheard pitches)."""
+
+
+def _force_of(r: dict) -> float:
+    """A record's sensed peak finger force (N) for the projection calibration; a record without
+    one (older databases) counts at the calibration's reference force."""
+    force = r.get("peak_force_n")
+    return FORCE_REF_N if force is None else float(force)
 
 
 def was_played(r: dict) -> bool:
@@ -262,18 +278,32 @@ class GuzhengLearner(Learner):
             prior[i] = tuple(held)
         return prior
 
-    def _segments(self, records: list[dict], prior: dict,
+    def string_models(self, records: list[dict], prior: dict,
                   only: set[int] | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         """Current string models from the projected onsets in ``records`` (of the strings in
-        ``only``, default all explored). A string without onsets of its own but whose plucks
-        sounded a neighbour is moved to one string spacing beyond that neighbour's onsets."""
+        ``only``, default all explored). A string's model is fitted to its own onsets: plucks of
+        that string heard as its note. An onset heard as another note says only that the
+        plucked string is elsewhere: a string without onsets of its own but whose plucks sounded
+        a neighbour is moved to one string spacing beyond that neighbour's onsets. Onsets far
+        across from the kinesthetic estimate of their note's string (:meth:`near_own_estimate`)
+        count for neither.
+
+        A neighbour's onset does not move the neighbour's model: the projection assumes that
+        the plectrum released the string it aimed at, ``delta_y`` past it, and a neighbour met
+        on the way is released elsewhere (dev seed 11, A4's onsets from plucks of F#4 outwards
+        and of B4 inwards: 8 mm on one side of A4's estimate and 10 mm on the other, more than a
+        spacing apart; fitted with A4's three own onsets they moved its model 9 mm over, and its
+        plucks then sounded its neighbours)."""
         points: dict[int, list] = {}
         wrong: dict[int, list] = {}
         for r in records:
             if r.get("projection") is None or r.get("note") is None:
                 continue
-            points.setdefault(int(r["note"]), []).append(r["projection"])
-            if r["note"] != self.midi.get(r.get("string")):
+            if not self.near_own_estimate(int(r["note"]), r["projection"], prior):
+                continue  # misheard, or sounded far from the string of that note: no evidence
+            if r["note"] == self.midi.get(r.get("string")):
+                points.setdefault(int(r["note"]), []).append(r["projection"])
+            else:
                 wrong.setdefault(int(r["string"]), []).append((r["projection"], int(r["note"])))
         out = {}
         for i in (self.explored if only is None else only):
@@ -284,6 +314,28 @@ class GuzhengLearner(Learner):
             rng = np.random.default_rng([self._seed, 11, i, len(pts)])
             out[i] = string_segment(pts, head, bridge, self.config.ransac_threshold_m, rng)
         return out
+
+    def near_own_estimate(self, note: int, point: Any, prior: dict) -> bool:
+        """Whether a projected onset heard as ``note`` lies within ``ONSET_GATE_SPACINGS`` string
+        spacings across from the robot's own kinesthetic estimate (``prior``) of that note's
+        string, the spacing being the prior's distance to the nearer neighbour. Farther out it
+        is nearer to another string than to its note's: a misheard pitch (dev seed 11: E5 heard
+        as A4 43 mm from A4's estimate moved A4's model three strings over, for good) or a
+        sound from elsewhere, and it may not move the note's model. An unknown note passes."""
+        j = next((k for k, m in self.midi.items() if m == note and k in prior), None)
+        if j is None:
+            return True
+        head, bridge = prior[j]
+        u = (bridge - head) / np.linalg.norm(bridge - head)
+        n = np.cross([0.0, 0.0, 1.0], u)
+        n /= np.linalg.norm(n)
+        mid = 0.5 * (head + bridge)
+        spacings = [abs(float(np.dot(0.5 * (prior[k][0] + prior[k][1]) - mid, n)))
+                    for k in (j - 1, j + 1) if k in prior]
+        if not spacings:
+            return True
+        across = abs(float(np.dot(np.asarray(point, float) - head, n)))
+        return across <= ONSET_GATE_SPACINGS * min(spacings)
 
     def _beyond_neighbour(self, i: int, wrong: list, prior: dict) -> tuple[np.ndarray, np.ndarray]:
         """The prior segment of string ``i`` moved sideways to one spacing (the prior's distance
@@ -334,15 +386,16 @@ class GuzhengLearner(Learner):
         outcome = validate(take, onsets, self.midi[cmd.string], self.config.tactile_threshold,
                            self.config.onset_window_s)
         projection = tip = None
+        pressure = np.asarray(take.sensors.get("pressure", [1.0]), float)
+        peak = round(float(pressure.max() - 1.0), 3) if len(pressure) else None
         if outcome.note is not None and outcome.n_onsets == 1 and outcome.tactile_index is not None:
             tip = self.kinematics.tip_m(self._joints_at(take, outcome.tactile_index))
             projection = self._project(cmd.string, cmd.direction, cmd.delta_y_m, tip,
-                                       cmd.delta_z_m, cmd.rho_rad).tolist()
+                                       cmd.delta_z_m, cmd.rho_rad, peak).tolist()
             tip = np.round(tip, 6).tolist()
-        pressure = np.asarray(take.sensors.get("pressure", [1.0]), float)
         return {"phase": phase, "string": cmd.string, "direction": cmd.direction, "eta": cmd.eta,
                 "delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m, "rho": cmd.rho_rad,
-                "peak_force_n": round(float(pressure.max() - 1.0), 3) if len(pressure) else None,
+                "peak_force_n": peak,
                 "valid": outcome.valid, "note": outcome.note, "loudness": outcome.loudness_db,
                 "projection": projection, "tip": tip, "reason": outcome.reason,
                 "onsets": [[round(o.time_s, 4), o.midi] for o in onsets],
@@ -366,16 +419,18 @@ class GuzhengLearner(Learner):
         return head, u, n, w
 
     def _project(self, s: int, direction: int, delta_y_m: float, tip: np.ndarray,
-                 delta_z_m: float, rho_rad: float) -> np.ndarray:
-        """The sensed tip at a release projected onto the string at rest (current calibration)."""
+                 delta_z_m: float, rho_rad: float, force_n: float | None) -> np.ndarray:
+        """The sensed tip at a release projected onto the string at rest (current calibration;
+        ``force_n`` the sensed peak finger force, None: the calibration's reference)."""
         _, _, n, w = self._frame(s)
-        return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad)
+        return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad,
+                                        FORCE_REF_N if force_n is None else force_n)
 
     def _fit_calibration(self, records: list[dict]) -> None:
         """Refit the projection calibration from the validated onsets in ``records``
         (:func:`~musician_guzheng_pr2.calibration.fit_calibration`)."""
         samples = [(int(r["string"]), int(r["direction"]), float(r["delta_y"]), np.asarray(r["tip"]),
-                    float(r["delta_z"]), float(r["rho"]))
+                    float(r["delta_z"]), float(r["rho"]), _force_of(r))
                    for r in records if r.get("tip") is not None and r["valid"] > 0]
         frames = {i: self._frame(i) for i in self.explored}
         self.calibration = fit_calibration(samples, frames)
@@ -389,7 +444,8 @@ class GuzhengLearner(Learner):
             if r.get("tip") is not None:
                 r["projection"] = self._project(int(r["string"]), int(r["direction"]),
                                                 float(r["delta_y"]), np.asarray(r["tip"]),
-                                                float(r["delta_z"]), float(r["rho"])).tolist()
+                                                float(r["delta_z"]), float(r["rho"]),
+                                                _force_of(r)).tolist()
 
     @staticmethod
     def _joints_at(take: Take, index: float) -> np.ndarray:
@@ -441,7 +497,7 @@ class GuzhengLearner(Learner):
             self._geometry(world, db, prior, advance)
             geometry_records = [r for r in db.records if r["phase"] == "geometry"]
             self._recalibrate(geometry_records)
-            self.frozen = self._segments(geometry_records, prior)
+            self.frozen = self.string_models(geometry_records, prior)
             self._set_actuator(self.frozen)
             self._avpe(world, db, advance)
             self._baseline_and_test(world, db, advance)
@@ -454,7 +510,7 @@ class GuzhengLearner(Learner):
         c = self.config
         recs = [r for r in db.records if r["phase"] == "geometry"]
         self._recalibrate(recs)
-        self._set_actuator(self._segments(recs, prior))
+        self._set_actuator(self.string_models(recs, prior))
         valid = sum(1 for r in recs if r["valid"] > 0 and r.get("retry", 0) >= 0)
         per_string = {i: sum(1 for r in recs if r["string"] == i and r.get("retry", 0) == 0) for i in self.explored}
         evidence = {i: sum(1 for r in recs if r.get("note") == self.midi[i] and r["valid"] > 0)
@@ -496,7 +552,7 @@ class GuzhengLearner(Learner):
                         if self.midi[i] == rec["note"]:
                             evidence[i] += 1
                 self._recalibrate(recs)
-                self._set_actuator(self._segments(recs, prior, touched))
+                self._set_actuator(self.string_models(recs, prior, touched))
             pending = rec if rec["valid"] < 0 and retry < c.retries else None
 
     def retry(self, rec: dict) -> PluckCommand:
