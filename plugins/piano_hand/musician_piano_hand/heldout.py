@@ -14,8 +14,10 @@ development never saw:
   plus per-note variation, so velocities fall anywhere in the bins, not at their centres.
 
 Two sets, each a few melodies one after another in one recording (the runner hears one target):
-``dev`` (generator seeds 1000-1003) for tuning and ``test`` (seeds 2000-2003) that is only
-reported. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
+``dev`` (generator seeds 1000-1003) for tuning and a test set that is only reported: ``test``
+(seeds 2000-2003) until it had been scored six times with choices made in between, so that it
+tested nothing unseen any more; since then ``test_s10`` (seeds 5000-5007, eight melodies, 96
+notes), scored once after the configuration was frozen. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
 ``dev_c3c5`` (seeds 3000-3003) and ``test_c3c5`` (4000-4003): chromatic C3-C5, 60-100 BPM. The configuration was frozen (issue 14) before the test set was first scored.
 ``plugins/piano_hand/scripts/render_heldout.py`` renders both from real piano samples.
 """
@@ -31,8 +33,11 @@ MIN_IOI_S = 0.3
 VELOCITY_RANGE = (28.0, 122.0)
 """MIDI velocities of the dynamics contour."""
 SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
-             "dev_c3c5": (3000, 3001, 3002, 3003), "test_c3c5": (4000, 4001, 4002, 4003)}
-"""Generator seeds of the melodies of each held-out set."""
+             "dev_c3c5": (3000, 3001, 3002, 3003), "test_c3c5": (4000, 4001, 4002, 4003),
+             "test_s10": tuple(range(5000, 5008))}
+"""Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
+with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
+used before; eight melodies, 96 notes, so that one note is about 1 point, not 2)."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)
