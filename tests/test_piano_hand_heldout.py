@@ -39,14 +39,14 @@ def test_the_test_set_is_not_the_development_set():
     assert not set(SET_SEEDS["dev"]) & set(SET_SEEDS["test"])
     used = [seed for name, seeds in SET_SEEDS.items() if name != "test_s10" for seed in seeds]
     assert not set(SET_SEEDS["test_s10"]) & set(used)  # the fresh test set: seeds no split used
-    assert len(melody_set("test_s10")) == 96
+    assert len(melody_set("test_s10")) == 48
     dev, test = melody_set("dev"), melody_set("test")
     assert [n.pitch for n in dev] != [n.pitch for n in test]
     with pytest.raises(ValueError):
         melody_set("train")
 
 
-@pytest.mark.parametrize("name", ["dev", "test", "test_s10"])
+@pytest.mark.parametrize("name", ["dev", "test", "test_s10", "dev2"])
 def test_shipped_heldout_renders_are_the_generators(name):
     score, audio = read_score(DATA / f"heldout/{name}.mid"), read_audio(DATA / f"heldout/{name}.flac")
     notes = melody_set(name)

@@ -16,8 +16,9 @@ development never saw:
 Two sets, each a few melodies one after another in one recording (the runner hears one target):
 ``dev`` (generator seeds 1000-1003) for tuning and a test set that is only reported: ``test``
 (seeds 2000-2003) until it had been scored six times with choices made in between, so that it
-tested nothing unseen any more; since then ``test_s10`` (seeds 5000-5007, eight melodies, 96
-notes), scored once after the configuration was frozen. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
+tested nothing unseen any more; since then ``test_s10`` (seeds 5000-5003, 48 notes), scored once
+after the configuration was frozen. ``dev2`` (seeds 6000-6007, 96 notes) is more development
+data. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
 ``dev_c3c5`` (seeds 3000-3003) and ``test_c3c5`` (4000-4003): chromatic C3-C5, 60-100 BPM. The configuration was frozen (issue 14) before the test set was first scored.
 ``plugins/piano_hand/scripts/render_heldout.py`` renders both from real piano samples.
 """
@@ -34,10 +35,13 @@ VELOCITY_RANGE = (28.0, 122.0)
 """MIDI velocities of the dynamics contour."""
 SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "dev_c3c5": (3000, 3001, 3002, 3003), "test_c3c5": (4000, 4001, 4002, 4003),
-             "test_s10": tuple(range(5000, 5008))}
+             "test_s10": (5000, 5001, 5002, 5003), "dev2": tuple(range(6000, 6008))}
 """Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
 with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
-used before; eight melodies, 96 notes, so that one note is about 1 point, not 2)."""
+used before; four melodies, 48 notes like ``test``, so that the default run and ``musician check``,
+which hear the default target, take no longer; one note is 2.1 points of accuracy); ``dev2``
+(eight more development melodies) checks on melodies other than ``dev``'s whether a choice made
+on the development set carries over, before the test set is scored."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)
