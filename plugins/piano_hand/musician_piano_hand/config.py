@@ -276,7 +276,7 @@ class PianoHandConfig:
     measures this on the hand's own keyboard. Chosen on the development set (issue 14, sixth
     pass, seeds 0-1 with even voicing: the heard velocity's error about its mean, dev melodies,
     0.68 dB instead of 1.10)."""
-    timbre_level_offset_db: Annotated[float, Range(ge=-20, le=20)] = 1.0
+    timbre_level_offset_db: Annotated[float, Range(ge=-20, le=20)] = 0.0
     """With ``intensity_reference = "timbre"``: added to every heard note's placed level (dB),
     so to its ``loudness_db`` and, with the loudness law, before the law turns it into a
     velocity (with ``play_dynamics = "heard"`` it also raises the level played). The brightness placement
@@ -287,7 +287,21 @@ class PianoHandConfig:
     0.813 / 0.799 with 0 / 0.5 / 1 / 1.5 dB); an assumption about the target piano, like
     ``reference_percentile``. It did not carry over: on dev seed 2 the variants' mean rose only
     0.729 -> 0.764, and the test set's sixth scoring fell to 0.700 ± 0.176 (fifth: 0.779;
-    plugin README)."""
+    plugin README). Since issue 14's tenth pass the default is 0 again: on eight more
+    development melodies (``dev2``, dev seeds 0, 2, 3) +1 dB heard 0.740 against 0.858 with 0;
+    the brightness placement moves with a recording's overall dynamics (a louder melody is
+    placed louder still), so no constant offset suits every recording.)"""
+    heard_velocity_spread: Annotated[float, Range(ge=0.5, le=2.0)] = 1.15
+    """With the loudness law: a heard note's velocity, in dB, is narrowed by this factor about
+    MIDI velocity 74 (the mp/mf edge; ``learner.narrowed_spread``; 1 = unchanged). Heard
+    through the hand's own keyboard's law (level rising about 1.42 dB per dB of velocity), the
+    development melodies' velocities came out spread 1.12-1.16 times as wide in dB as the score's
+    (seeds 0-4 on ``dev`` and ``dev2``, residual 0.3 dB): their piano's level rises faster with
+    velocity. **Calibrated on the development set** (issue 14, tenth pass; heard intensity on
+    ``dev`` / ``dev2``, seeds 0, 2, 3, with ``timbre_level_offset_db = 0``: 0.826 / 0.858 at 1,
+    0.854 / 0.892 at 1.1, 0.875 / 0.892 at 1.15); an assumption about the target piano, like
+    ``reference_percentile``: a target whose level rises more slowly than the hand's keyboard's
+    (the v^1 dynamics case) is heard worse with it."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

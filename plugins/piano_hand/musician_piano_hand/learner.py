@@ -34,7 +34,7 @@ from musician_piano_hand.keyboard import parse_keys
 from musician_piano_hand.key_sensor import sensed_strikes
 from musician_piano_hand.actuator import N_FINGERS, ActivationSequence, HandActuator, Press
 from musician_piano_hand.config import PianoHandConfig
-from musician_piano_hand.evaluator import velocity_level
+from musician_piano_hand.evaluator import VELOCITY_BIN_EDGES, velocity_level
 from musician_piano_hand.levels import LevelMap, fit_level_map
 from musician_piano_hand.takes import TakeArchive, take_digest
 from musician_piano_hand.training_jobs import run_jobs
@@ -175,6 +175,23 @@ class LoudnessLaw:
         if self.key_offsets_db is not None:
             out["key_offsets_db"] = [float(v) for v in self.key_offsets_db]
         return out
+
+
+SPREAD_PIVOT_VELOCITY = float(VELOCITY_BIN_EDGES[1])
+"""MIDI velocity about which :func:`narrowed_spread` narrows heard velocities (74, the edge
+between mp and mf: the middle of the four dynamics levels)."""
+
+
+def narrowed_spread(velocity: np.ndarray, spread: float) -> np.ndarray:
+    """Heard velocities ``velocity`` (MIDI) with their spread in dB divided by ``spread`` about
+    :data:`SPREAD_PIVOT_VELOCITY` (``spread = 1``: unchanged), clipped to 1-127. The hand hears
+    a note's velocity through its own keyboard's loudness law; a target piano whose level rises
+    faster with velocity is heard with its dynamics spread wider (config
+    ``heard_velocity_spread``)."""
+    v = np.asarray(velocity, float)
+    if spread == 1.0:
+        return v
+    return np.clip(SPREAD_PIVOT_VELOCITY * (v / SPREAD_PIVOT_VELOCITY) ** (1.0 / spread), 1.0, 127.0)
 
 
 LAW_MIN_STRIKES_PER_KEY = 3
@@ -323,6 +340,8 @@ class PerceptModels:
         out: list[NoteEvent] = []
         law = self.loudness_law if c.intensity_hearing == "loudness" else None
         heard_velocity = law.velocity(loudness, heard_keys) if law is not None else None
+        if heard_velocity is not None:
+            heard_velocity = narrowed_spread(heard_velocity, c.heard_velocity_spread)
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])
         for i, (t, cls, level, midi, db) in enumerate(zip(spectra.onsets_s, heard_keys, classes,
