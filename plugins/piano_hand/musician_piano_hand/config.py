@@ -301,7 +301,9 @@ class PianoHandConfig:
     ``dev`` / ``dev2``, seeds 0, 2, 3, with ``timbre_level_offset_db = 0``: 0.826 / 0.858 at 1,
     0.854 / 0.892 at 1.1, 0.875 / 0.892 at 1.15); an assumption about the target piano, like
     ``reference_percentile``: a target whose level rises more slowly than the hand's keyboard's
-    (the v^1 dynamics case) is heard worse with it."""
+    (the v^1 dynamics case) is heard worse with it. The nine dynamics cases (dev melodies, seed
+    0; ``scripts/measure_dynamics.py``) average 0.769 with it and offset 0, 0.759 with offset 0
+    alone, 0.815 with main's offset +1 and no spread (all-loud 0.500 / 0.625 / 0.833)."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0
