@@ -344,3 +344,15 @@ def test_a_soft_note_over_a_louder_string_still_ringing_is_heard_softer_than_a_l
     soft, loud = heard[1], heard[2]
     assert soft.loudness_db < loud.loudness_db - 5.0, (soft.loudness_db, loud.loudness_db)
     assert soft.velocity < loud.velocity
+
+
+def test_a_violin_bowed_again_at_the_same_pitch_after_its_level_dipped_is_heard_twice():
+    """A development render's violin (excerpt, see ``fixtures/hearing_excerpts/PROVENANCE.md``):
+    an E6 (88) at 0.1 s, bowed again at 1.1 s at pp after its level fell about 20 dB, rising only
+    about 4 dB. Its attack is too small to be a new note by level alone; the dip into it makes it
+    one (``repeat_dip_db``; without that rule the two E6 are heard as one)."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_bow_change.flac")
+    notes = [n for n in transcribe(audio).notes if n.pitch == 88]
+    heard = [(round(n.onset_s, 3), n.pitch) for n in notes]
+    assert [min(abs(n.onset_s - t) for n in notes) < 0.05 for t in (0.1, 1.1, 1.6)] == [True] * 3, heard
+    assert len(notes) == 3, heard
