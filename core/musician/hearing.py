@@ -48,6 +48,8 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   did not rise, is that attack seen early, not a note;
 * an attack at the last note's pitch is a new note where that pitch's own fundamental rose
   ``repluck_rise_db`` from its dip (a string plucked again softly under louder ones ringing).
+* a masked note whose own partials are ``faint_masked_db`` below the sound at its attack is the
+  louder note's leak into a neighbouring pitch (a flute's vibrato), not a note.
 
 Loudness of a note is its own (:func:`note_loudness_db`, ``HearingSettings.own_loudness``, the
 default): the largest power of its partials in the first ``attack_window_s`` seconds after its
@@ -178,6 +180,11 @@ class HearingSettings:
     on the fixtures this costs one flute note)."""
     masked_rise_db: float = 6.0
     """An onset whose level rises less than this is a note masked by one still ringing."""
+    faint_masked_db: float = 36.0
+    """A masked note whose own loudness (:func:`note_loudness_db`) is more than this below the
+    sound's level at its attack is the louder note's leak into a neighbouring pitch's partials (its
+    vibrato), not a note (session 10: every masked note of the development renders was within
+    32 dB; six flute extras were 41-64 dB below)."""
     chord_salience: float = 0.5
     """A second pitch starting with a note makes it a chord if its harmonic salience is at least
     this fraction of the first's."""
@@ -475,6 +482,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 pitch = dyad_note_heard_as_subharmonic(spectrum, pitch, start, top, s)
                 under_ringing = under_ringing and pitch == heard_pitch
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
+        masked = False  # a soft note under a louder one still ringing (no level rise of its own)
         chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
         if (not unvoiced and notes and rise_db < s.rejoin_rise_db
                 and (pitch - notes[-1].pitch in HARMONIC_SEMITONES
@@ -498,6 +506,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             # a soft note under a louder one still ringing: pYIN hears the mixture, the
             # spectrum that rose at the onset hears the new note
             elif start > 0 and rise_db < s.masked_rise_db:
+                masked = True
                 # (an octave of pYIN's pitch only when a louder note still ringing there, not
                 # pYIN's octave error, is what held a stronger fundamental at the attack)
                 octaves = {pitch} if under_ringing else {pitch - 12, pitch, pitch + 12}
@@ -524,8 +533,11 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             notes.append(NoteEvent(last.onset_s, pitch, last.velocity,
                                    end * frame_s - last.onset_s, None, last.loudness_db))
             continue
-        loud_db = peak_db if spectrum is None or not s.own_loudness else \
-            note_loudness_db(spectrum, pitch, start, min(stop, start + attack))
+        own_db = note_loudness_db(spectrum, pitch, start, min(stop, start + attack)) \
+            if spectrum is not None and (s.own_loudness or masked) else peak_db
+        if masked and peak_db - own_db > s.faint_masked_db:
+            continue  # nothing of its own at that pitch: the louder note's leak, not a note
+        loud_db = own_db if s.own_loudness else peak_db
         begin = start
         if short is not None and start > 0:
             earliest = int(np.ceil(notes[-1].onset_s / frame_s)) + min_frames if notes else 1
