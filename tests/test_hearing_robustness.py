@@ -356,3 +356,14 @@ def test_a_violin_bowed_again_at_the_same_pitch_after_its_level_dipped_is_heard_
     heard = [(round(n.onset_s, 3), n.pitch) for n in notes]
     assert [min(abs(n.onset_s - t) for n in notes) < 0.05 for t in (0.1, 1.1, 1.6)] == [True] * 3, heard
     assert len(notes) == 3, heard
+
+
+def test_a_held_flutes_vibrato_leaking_into_the_semitone_above_is_not_a_note():
+    """A development render's flute (excerpt, see ``fixtures/hearing_excerpts/PROVENANCE.md``):
+    an E6 (88) held from 0.42 s, whose vibrato makes a flux peak at 0.65 s with no level rise.
+    The partials of the F6 above (89) rise there only by the 88's leak, 42 dB below the sound, so
+    no F6 is heard (``faint_masked_db``; without it, an 89 at 0.65 s)."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "flute_vibrato_leak.flac")
+    heard = [(round(n.onset_s, 3), n.pitch) for n in transcribe(audio).notes]
+    assert not [h for h in heard if h[1] == 89], heard
+    assert [p for t, p in heard if abs(t - 0.424) < 0.05] == [88], heard
