@@ -18,8 +18,11 @@ INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
 F1_BELOW_TARGET = {"flute", "violin"}
-"""Instruments whose test-split F1 is still below 0.95 (measured: violin 0.913, flute 0.936 after
-session 9's three rules, tuned on dev + 288 development renders (seeds 101-116) and scored once
+"""Instruments whose test-split F1 is still below 0.95 (measured: violin 0.889, flute 0.936 after
+session 10's faint_masked_db rule, tuned on dev + 576 development renders (seeds 101-132) and
+scored once after freezing 46b8216: flute unchanged; violin_110bpm lost its 76 at 2.137 s, a masked
+note 36.0 dB below the sound, just over the rule's 36 dB line (dev's masked notes: at most 32.2);
+violin 0.913, flute 0.936 after session 9's three rules, tuned on dev + 288 development renders (seeds 101-116) and scored once
 after freezing f10346b: unchanged, flute_160bpm's G4 still heard 56 ms late and its D5 unheard,
 violin_160bpm still loses 3 notes; the same after session 8's second round, scored once after freezing f7a4587: a soft swell begins where its
 partials began rising, so flute_110bpm's note heard 52 ms late is now on time, 0.917 -> 1.000;
