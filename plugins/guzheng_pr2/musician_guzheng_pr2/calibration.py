@@ -51,10 +51,15 @@ a few millimetres over the explored ``delta_z`` and ``rho``, as the release geom
 ONSET_STD_M = 0.001
 """Expected scatter of one onset about its line (m), which weighs the data against the prior."""
 FORCE_REF_N = 1.0
-"""Sensed peak finger force about which ``h`` is taken (N; about the geometry stage's plucks)."""
+"""Sensed peak finger force about which ``h`` is taken (N). The nominal ``a = 6 mm, b = 1`` hold
+at this force. It is below the geometry stage's typical pluck (a median sensed peak of 2.2-3.0 N
+on development seeds 10-12, session 10), so with ``h`` learnt the fitted ``a`` and ``b`` absorb
+``h (F - 1 N)`` at those plucks (replays: ``b`` 0.45-0.9 instead of about 1); the projections
+still improved. Moving the reference to about 2.3 N is a learner change that needs a verify."""
 FORCE_PRIOR_STD = 0.003
-"""Prior standard deviation of ``h`` about 0 (m/N; assumption: the finger's 1/600 N/m plus a
-string's 1/400 N/m bound it by about 4 mm/N)."""
+"""Prior standard deviation of ``h`` about 0 (m/N; assumption: a compliance of the order of the
+finger spring's, 1 / (600 N/m) = 1.7 mm/N, plus as much again for the string's deflection before
+it slips off, bounds it by about 4 mm/N)."""
 MIN_ONSETS = 4
 """Fewer validated onsets than this leave the nominal calibration."""
 

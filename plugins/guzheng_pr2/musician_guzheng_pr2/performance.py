@@ -135,7 +135,7 @@ the *other* strings still ring at (their power sum, an assumed 4 dB/s decay) to 
 raising a re-pluck only where it falls more than 10 dB under its own string still ringing (it
 applied to no note of these takes). Session 10, measured on two more development melodies (a
 koto in E and a piano in D, seeds 71-72) played by verify s9 avpe cells 2 and 3, resumed, the
-same noise draws for each variant, and worse than this scale alone: each note also kept 6 dB
+same noise draws for each variant, and worse than this scale alone in accuracy (in Spearman too, except at 3 dB): each note also kept 6 dB
 above its *own* string's explored low end (for the piano run's B4 at 6.78 s, planned at 42.2 dBA
 on its range of 41.9-59.8, whose surest pluck gave 0.07 mm on two runs), draws 0-2:
 melody_dynamics_spearman 0.616 -> 0.440 (lower on 6 of 6), melody_note_accuracy 0.813 -> 0.793;
