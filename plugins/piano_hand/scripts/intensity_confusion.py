@@ -24,20 +24,36 @@ import numpy as np
 NAMES = ["pp/p", "mp", "mf", "f/ff"]
 
 
+def _fail(message: str) -> None:
+    """One error line on stderr, exit code 2."""
+    print(f"error: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
 def main() -> None:
     from musician.types import NoteEvent
 
-    from musician_piano_hand.evaluator import match_notes, velocity_level
+    from musician_piano_hand.evaluator import VELOCITY_BIN_EDGES, match_notes, velocity_level
     from musician_piano_hand.percepts import INTENSITY_VELOCITY
 
     def events(d):
         return [NoteEvent(x["t"], x["pitch"], x["v"], 0.0, x["cls"], x["db"]) for x in d]
 
     extra = os.environ.get("SET")
+    if not sys.argv[1:]:
+        _fail("give one or more intensity_dump.py files")
+    dumps = []
+    for path in sys.argv[1:]:
+        try:
+            d = json.load(open(path))
+        except (OSError, ValueError) as exc:
+            _fail(f"{path}: not an intensity_dump.py file ({exc})")
+        if extra and extra not in d.get("extra", {}):
+            _fail(f"{path} heard no set {extra!r} (it holds: {', '.join(d.get('extra', {})) or 'none'})")
+        dumps.append(d)
     heard_t, exec_t, total_t = (np.zeros((4, 4), int) for _ in range(3))
     rows = []  # pitch, score v, score level, heard v, heard class, played level (-1: none)
-    for path in sys.argv[1:]:
-        d = json.load(open(path))
+    for d in dumps:
         src = d["extra"][extra] if extra else d
         score, heard = events(src["score"]), events(src["heard"])
         played = events(d["played1"]) if not extra else []
@@ -92,7 +108,7 @@ def main() -> None:
         m = r[:, 0] == pitch
         print(int(pitch), int(m.sum()), int((r[m, 4] != r[m, 2]).sum()),
               int(((r[m, 5] != r[m, 4]) & (r[m, 5] >= 0)).sum()))
-    edges = np.array([48.0, 74.0, 100.0])
+    edges = np.array(VELOCITY_BIN_EDGES, float)
     near = np.min(np.abs(20 * np.log10(r[:, 1][:, None] / edges[None])), axis=1) < 1.0
     wrong = r[:, 4] != r[:, 2]
     print(f"\nheard in the wrong class: {int(wrong.sum())} of {len(r)}; of them within 1 dB of a bin "

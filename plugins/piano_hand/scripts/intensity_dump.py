@@ -3,12 +3,13 @@
 Runs the pipeline (as ``musician run``) on ``data/heldout/<set>.flac`` with its score, then
 writes, per note, what the score asked, what the hand heard (level, velocity, class), and what it
 played (the key strikes' velocities), twice: the same plan performed again with another noise
-draw (the realistic hardware's trial-to-trial noise). It also hears the extra development sets
+draw (the realistic hardware's trial-to-trial noise; the replay's draw is the fixed
+``default_rng(12345)`` for every seed, the one the tenth pass's figures were made with). It also hears the extra development sets
 given with ``--hear`` with the same ears. Read the result with ``intensity_confusion.py``.
 
 Run from the repository root (development sets only, never a test set)::
 
-    python plugins/piano_hand/scripts/intensity_dump.py SEED OUT.json [--set dev] [--hear dev2] [--config key=value ...]
+    python plugins/piano_hand/scripts/intensity_dump.py SEED OUT.json [--heldout dev] [--hear dev2] [--config key=value ...]
 """
 
 from __future__ import annotations
@@ -27,23 +28,29 @@ DATA = Path(__file__).resolve().parent.parent / "musician_piano_hand" / "data" /
 def main() -> None:
     from musician.audio_io import read_audio, read_score
     from musician.config import build_config, parse_set_options
+    from musician.errors import MusicianError
     from musician.interfaces import RunContext
     from musician.progress import SILENT
     from musician.registry import PluginRegistry
     from musician.runner import run_pipeline
 
     from musician_piano_hand.config import PianoHandConfig
+    from musician_piano_hand.heldout import SET_SEEDS
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("seed", type=int)
     parser.add_argument("out", type=Path)
-    parser.add_argument("--set", dest="name", default="dev")
-    parser.add_argument("--hear", nargs="*", default=["dev2"])
-    parser.add_argument("--config", action="append", default=[], metavar="KEY=VALUE")
+    development = sorted(name for name in SET_SEEDS if not name.startswith("test"))
+    parser.add_argument("--heldout", dest="name", default="dev", choices=development,
+                        help="the development set played (a test set is scored by `musician verify`, once)")
+    parser.add_argument("--hear", nargs="*", default=["dev2"], choices=development)
+    parser.add_argument("--config", action="append", default=[], metavar="KEY=VALUE",
+                        help="a config override, as `musician run --set`")
     args = parser.parse_args()
-    if args.name.startswith("test") or any(h.startswith("test") for h in args.hear):
-        parser.error("development sets only: a test set is scored by `musician verify`, once")
-    config = build_config(PianoHandConfig, parse_set_options(args.config))
+    try:
+        config = build_config(PianoHandConfig, parse_set_options(args.config))
+    except MusicianError as exc:
+        parser.error(str(exc))
     registry = PluginRegistry()
     r = run_pipeline(registry, registry.get("piano_hand"), config, args.seed,
                      Path(tempfile.mkdtemp()), DATA / f"{args.name}.flac", DATA / f"{args.name}.mid")
