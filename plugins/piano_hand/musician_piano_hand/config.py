@@ -290,12 +290,12 @@ class PianoHandConfig:
     plugin README). Since issue 14's tenth pass the default is 0 again: on eight more
     development melodies (``dev2``, dev seeds 0, 2, 3) +1 dB heard 0.740 against 0.858 with 0;
     the brightness placement moves with a recording's overall dynamics (a louder melody is
-    placed louder still), so no constant offset suits every recording.)"""
+    placed louder still), so no constant offset suits every recording."""
     heard_velocity_spread: Annotated[float, Range(ge=0.5, le=2.0)] = 1.15
     """With the loudness law: a heard note's velocity, in dB, is narrowed by this factor about
     MIDI velocity 74 (the mp/mf edge; ``learner.narrowed_spread``; 1 = unchanged). Heard
     through the hand's own keyboard's law (level rising about 1.42 dB per dB of velocity), the
-    development melodies' velocities came out spread 1.12-1.16 times as wide in dB as the score's
+    development melodies' velocities came out spread 1.11-1.16 times as wide in dB as the score's
     (seeds 0-4 on ``dev`` and ``dev2``, residual 0.3 dB): their piano's level rises faster with
     velocity. **Calibrated on the development set** (issue 14, tenth pass; heard intensity on
     ``dev`` / ``dev2``, seeds 0, 2, 3, with ``timbre_level_offset_db = 0``: 0.826 / 0.858 at 1,
@@ -303,7 +303,11 @@ class PianoHandConfig:
     ``reference_percentile``: a target whose level rises more slowly than the hand's keyboard's
     (the v^1 dynamics case) is heard worse with it. The nine dynamics cases (dev melodies, seed
     0; ``scripts/measure_dynamics.py``) average 0.769 with it and offset 0, 0.759 with offset 0
-    alone, 0.815 with main's offset +1 and no spread (all-loud 0.500 / 0.625 / 0.833)."""
+    alone, 0.815 with 6764d02's offset +1 and no spread (all-loud 0.500 / 0.625 / 0.833). It changes the
+    heard class (which the default ``play_dynamics = "velocity"`` plays) and
+    ``NoteEvent.velocity``, not ``loudness_db``: with ``play_dynamics = "heard"`` (played as loud
+    as heard) it leaves the level played unchanged, unlike ``timbre_level_offset_db``. The lead kept it against the nine cases
+    on ``dev2``'s evidence (eight melodies the +1 dB was not calibrated on), session 10."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

@@ -184,7 +184,8 @@ between mp and mf: the middle of the four dynamics levels)."""
 
 def narrowed_spread(velocity: np.ndarray, spread: float) -> np.ndarray:
     """Heard velocities ``velocity`` (MIDI) with their spread in dB divided by ``spread`` about
-    :data:`SPREAD_PIVOT_VELOCITY` (``spread = 1``: unchanged), clipped to 1-127. The hand hears
+    :data:`SPREAD_PIVOT_VELOCITY` (``spread = 1``: returned as given), clipped to 1-127; the input being
+    clipped already (``LoudnessLaw.velocity``), 1.15 hears nothing above about 118. The hand hears
     a note's velocity through its own keyboard's loudness law; a target piano whose level rises
     faster with velocity is heard with its dynamics spread wider (config
     ``heard_velocity_spread``)."""
