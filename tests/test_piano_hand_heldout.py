@@ -37,16 +37,20 @@ def test_generated_melodies_are_seeded_in_range_and_dynamically_continuous():
 
 def test_the_test_set_is_not_the_development_set():
     assert not set(SET_SEEDS["dev"]) & set(SET_SEEDS["test"])
-    used = [seed for name, seeds in SET_SEEDS.items() if name != "test_s10" for seed in seeds]
-    assert not set(SET_SEEDS["test_s10"]) & set(used)  # the fresh test set: seeds no split used
-    assert len(melody_set("test_s10")) == 48
+    for fresh in ("test_s10", "test_s10_c3c5"):  # the fresh test sets: seeds no split used
+        used = [seed for name, seeds in SET_SEEDS.items() if name != fresh for seed in seeds]
+        assert not set(SET_SEEDS[fresh]) & set(used), fresh
+        assert len(melody_set(fresh)) == 48
+    wide = melody_set("test_s10_c3c5")  # the same design as the retired test_c3c5
+    assert {n.pitch for n in wide} <= set(range(48, 73)) and len({n.pitch for n in wide}) > 12
+    assert [n.pitch for n in wide] != [n.pitch for n in melody_set("test_c3c5")]
     dev, test = melody_set("dev"), melody_set("test")
     assert [n.pitch for n in dev] != [n.pitch for n in test]
     with pytest.raises(ValueError):
         melody_set("train")
 
 
-@pytest.mark.parametrize("name", ["dev", "test", "test_s10", "dev2"])
+@pytest.mark.parametrize("name", ["dev", "test", "test_s10", "dev2", "test_c3c5", "test_s10_c3c5"])
 def test_shipped_heldout_renders_are_the_generators(name):
     score, audio = read_score(DATA / f"heldout/{name}.mid"), read_audio(DATA / f"heldout/{name}.flac")
     notes = melody_set(name)

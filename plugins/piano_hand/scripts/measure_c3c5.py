@@ -1,5 +1,6 @@
 """Issue 14's two-octave requirement, measured: the hand on its rail with ``keys = "C3-C5"``
-hears a held-out C3-C5 set (``dev_c3c5`` for tuning, ``test_c3c5`` only reported; 60-100 BPM)
+hears a held-out C3-C5 set (``dev_c3c5`` for tuning, ``test_s10_c3c5`` only reported; the retired
+``test_c3c5`` after three scorings; 60-100 BPM)
 once and replays it, over several seeds; prints each seed's figures and the mean with its 95 %
 t interval (:func:`musician.stats.summarise`), and writes them as ``summary.json`` in ``--out``.
 
@@ -8,7 +9,7 @@ plugin's default target, so neither can score these sets.) Each seed is one
 ``musician run --plugin piano_hand --set keys=C3-C5 ... --target SET.flac --score SET.mid``
 into ``--out/seed=N``, ``--workers`` of them side by side::
 
-    python plugins/piano_hand/scripts/measure_c3c5.py --set test_c3c5 --seeds 0-4 --workers 2 \\
+    python plugins/piano_hand/scripts/measure_c3c5.py --set test_s10_c3c5 --seeds 0-4 --workers 2 \\
         --out /work/verify/piano_c3c5 [--override babbling_s=240 ...]
 """
 
@@ -56,7 +57,8 @@ def main() -> None:
     from musician.stats import summarise
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--set", dest="name", default="dev_c3c5", choices=["dev_c3c5", "test_c3c5"])
+    parser.add_argument("--set", dest="name", default="dev_c3c5",
+                        choices=["dev_c3c5", "test_c3c5", "test_s10_c3c5"])
     parser.add_argument("--seeds", default="0-4")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, required=True)
