@@ -13,7 +13,7 @@ development never saw:
 - continuous dynamics: a phrase contour (a random walk of MIDI velocity, reflected into 28-122)
   plus per-note variation, so velocities fall anywhere in the bins, not at their centres.
 
-Two sets, each a few melodies one after another in one recording (the runner hears one target):
+Each set is a few melodies one after another in one recording (the runner hears one target):
 ``dev`` (generator seeds 1000-1003) for tuning and a test set that is only reported: ``test``
 (seeds 2000-2003) until it had been scored six times with choices made in between, so that it
 tested nothing unseen any more; since then ``test_s10`` (seeds 5000-5003, 48 notes), scored once
@@ -23,7 +23,7 @@ data. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
 ``test_c3c5`` is retired after three scorings (choices made in between); ``test_s10_c3c5``
 (seeds 7000-7003, 48 notes like it) is the fresh two-octave test set, scored once with the
 configuration frozen.
-``plugins/piano_hand/scripts/render_heldout.py`` renders both from real piano samples.
+``plugins/piano_hand/scripts/render_heldout.py`` renders them from real piano samples.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Render the held-out melody sets (dev, test) of :mod:`musician_piano_hand.heldout`.
+"""Render the held-out melody sets (dev, dev2, test_s10 and the rest; ``heldout.SET_SEEDS``) of :mod:`musician_piano_hand.heldout`.
 
 Writes ``plugins/piano_hand/musician_piano_hand/data/heldout/{dev,test,dev_c3c5,test_c3c5,...}.{mid,flac}``
 (every set of ``heldout.SET_SEEDS``)
