@@ -245,6 +245,13 @@ class HearingSettings:
     performances, decays 38-46 dB), a note's harmonics rise far more."""
     fast_knock_harmonic_db: float = 12.0
     """See ``fast_knock_decay_db``."""
+    knock_tone: bool = True
+    """Tell a knock also at the tone that rose at the attack (:func:`chord_pitches`' strongest),
+    where that is not the pitch heard: a pure knock (a sine with no partials) is often heard an
+    octave under it, its tone then lying in the heard pitch's second-harmonic band, which the
+    knock rules above read as harmonics. The sound is a knock if that tone died
+    ``knock_decay_db`` faster than the median and had no harmonics of its own
+    (``knock_harmonic_db``)."""
 
 
 PitchTracker = Callable[[np.ndarray, int, int, "HearingSettings"], tuple[np.ndarray, np.ndarray]]
@@ -521,6 +528,10 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                     pitch = slow
         features = knock_features(spectrum, pitch, start, top, frame_s, s) if spectrum is not None \
             else (np.nan, np.nan, np.nan)
+        # the tone that rose, where the spectrum names another pitch than the one heard (a pure
+        # knock is heard an octave under, its tone in the named pitch's harmonic band)
+        tone = knock_features(spectrum, chord[0], start, top, frame_s, s)[:2] \
+            if s.knock_tone and chord and chord[0] != pitch else (np.nan, np.nan)
         if start > 0 and features[2] < s.stale_rise_db and features[1] < s.knock_harmonic_db:
             continue  # nothing new at this pitch: a knock heard through a note still ringing
         if unvoiced and not features[1] >= s.knock_harmonic_db:
@@ -550,7 +561,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                                velocity=velocity_from_db(loud_db, calibration),
                                duration_s=(end - begin) * frame_s, loudness_db=loud_db))
         if spectrum is not None:
-            knock_like[notes[-1].onset_s] = features[:2]
+            knock_like[notes[-1].onset_s] = features[:2] + tone
     if chords:
         log.warning("heard %d chord(s); each was reduced to its top voice", chords)
     return without_knocks(notes, knock_like, s)
@@ -742,11 +753,13 @@ def slow_attack_pitch(spectrum: tuple[np.ndarray, np.ndarray], midi: np.ndarray,
     return pitch
 
 
-def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, float]],
+def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, ...]],
                    s: HearingSettings) -> list[NoteEvent]:
     """``notes`` less the room's knocks: sounds whose fundamental died ``s.knock_decay_db``
     faster than the recording's median heard sound and that had no harmonics
-    (``features``: :func:`knock_features` by onset time; notes without are kept)."""
+    (``features``: by onset time, :func:`knock_features`' decay and harmonic rise at the heard
+    pitch, optionally followed by the same two at the tone that rose, ``s.knock_tone``; notes
+    without are kept)."""
     decays = np.array([f[0] for f in features.values()], float)
     decays = decays[np.isfinite(decays)]
     if len(decays) < 3:
@@ -754,9 +767,12 @@ def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, fl
     median = float(np.median(decays))
     kept = []
     for note in notes:
-        decay, harmonic = features.get(note.onset_s, (np.nan, np.nan))
+        decay, harmonic, *tone = features.get(note.onset_s, (np.nan, np.nan))
         if np.isfinite(decay) and decay >= median + s.knock_decay_db and harmonic < s.knock_harmonic_db:
             continue
+        if tone and np.isfinite(tone[0]) and tone[0] >= median + s.knock_decay_db \
+                and tone[1] < s.knock_harmonic_db:
+            continue  # the tone that rose (named another pitch) is a knock: a pure, fast-dying one
         if np.isfinite(decay) and decay >= median + s.fast_knock_decay_db \
                 and harmonic < s.fast_knock_harmonic_db:
             continue  # a knock dying far faster still, its harmonic bands lifted by its noise
