@@ -246,12 +246,12 @@ class HearingSettings:
     fast_knock_harmonic_db: float = 12.0
     """See ``fast_knock_decay_db``."""
     knock_tone: bool = True
-    """Tell a knock also at the tone that rose at the attack (:func:`chord_pitches`' strongest),
-    where that is not the pitch heard: a pure knock (a sine with no partials) is often heard an
-    octave under it, its tone then lying in the heard pitch's second-harmonic band, which the
-    knock rules above read as harmonics. The sound is a knock if that tone died
-    ``knock_decay_db`` faster than the median and had no harmonics of its own
-    (``knock_harmonic_db``)."""
+    """Tell a knock also at the tone that rose at the attack, where the spectrum that rose names
+    one pitch (:func:`chord_pitches`) that is not the pitch heard and whose partials 1-3 rose
+    ``new_partial_db``: a pure knock (a sine with no partials) is often heard an octave under
+    it, its tone then lying in the heard pitch's second-harmonic band, which the knock rules
+    above read as harmonics. The sound is a knock if that tone died ``knock_decay_db`` faster
+    than the median and had no harmonics of its own (``knock_harmonic_db``)."""
 
 
 PitchTracker = Callable[[np.ndarray, int, int, "HearingSettings"], tuple[np.ndarray, np.ndarray]]
@@ -528,10 +528,12 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                     pitch = slow
         features = knock_features(spectrum, pitch, start, top, frame_s, s) if spectrum is not None \
             else (np.nan, np.nan, np.nan)
-        # the tone that rose, where the spectrum names another pitch than the one heard (a pure
-        # knock is heard an octave under, its tone in the named pitch's harmonic band)
-        tone = knock_features(spectrum, chord[0], start, top, frame_s, s)[:2] \
-            if s.knock_tone and chord and chord[0] != pitch else (np.nan, np.nan)
+        # the one tone that rose, where the spectrum names another pitch than the one heard (a
+        # pure knock is heard an octave under, its tone in the heard pitch's harmonic band)
+        tone: tuple[float, ...] = (np.nan, np.nan)
+        if s.knock_tone and len(chord) == 1 and chord[0] != pitch:
+            tone = knock_features(spectrum, chord[0], start, top, frame_s, s)
+            tone = tone[:2] if tone[2] >= s.new_partial_db else (np.nan, np.nan)
         if start > 0 and features[2] < s.stale_rise_db and features[1] < s.knock_harmonic_db:
             continue  # nothing new at this pitch: a knock heard through a note still ringing
         if unvoiced and not features[1] >= s.knock_harmonic_db:
