@@ -367,3 +367,15 @@ def test_a_held_flutes_vibrato_leaking_into_the_semitone_above_is_not_a_note():
     heard = [(round(n.onset_s, 3), n.pitch) for n in transcribe(audio).notes]
     assert not [h for h in heard if h[1] == 89], heard
     assert [p for t, p in heard if abs(t - 0.424) < 0.05] == [88], heard
+
+
+def test_a_pure_room_knock_heard_an_octave_under_its_tone_is_not_a_note():
+    """A guzheng robot's recording (excerpt, see ``fixtures/hearing_excerpts/PROVENANCE.md``): a
+    room knock at 0.34 s, a pure 1.4 kHz tone (F6, no partials) dying in about 33 ms, then the
+    melody's D5 at 0.46 s, B4 and D5. pYIN names the knock F5, an octave under its tone, which
+    then lies in F5's second-harmonic band and reads as harmonics; at its own tone it has none
+    and dies 50 dB in 0.25 s, so it is no note (``knock_tone``; without it, a 77 at 0.34 s)."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "guzheng_room_knock.flac")
+    heard = [(round(n.onset_s, 3), n.pitch) for n in transcribe(audio).notes]
+    assert [p for t, p in heard if t < 1.8] == [74, 71, 74], heard
+    assert abs(heard[0][0] - 0.46) < 0.05, heard
