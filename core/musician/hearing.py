@@ -250,8 +250,10 @@ class HearingSettings:
     one pitch (:func:`chord_pitches`) that is not the pitch heard and whose partials 1-3 rose
     ``new_partial_db``: a pure knock (a sine with no partials) is often heard an octave under
     it, its tone then lying in the heard pitch's second-harmonic band, which the knock rules
-    above read as harmonics. The sound is a knock if that tone died ``knock_decay_db`` faster
-    than the median and had no harmonics of its own (``knock_harmonic_db``)."""
+    above read as harmonics. The sound is a knock if both the heard pitch and that tone died
+    ``knock_decay_db`` faster than the median and the tone had no harmonics of its own
+    (``knock_harmonic_db``). (Asking it of the tone alone cost 3 violin notes of xdev2, whose
+    second harmonic dies fast while their fundamental holds.)"""
 
 
 PitchTracker = Callable[[np.ndarray, int, int, "HearingSettings"], tuple[np.ndarray, np.ndarray]]
@@ -772,9 +774,9 @@ def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, ..
         decay, harmonic, *tone = features.get(note.onset_s, (np.nan, np.nan))
         if np.isfinite(decay) and decay >= median + s.knock_decay_db and harmonic < s.knock_harmonic_db:
             continue
-        if tone and np.isfinite(tone[0]) and tone[0] >= median + s.knock_decay_db \
-                and tone[1] < s.knock_harmonic_db:
-            continue  # the tone that rose (named another pitch) is a knock: a pure, fast-dying one
+        if tone and np.isfinite(decay) and np.isfinite(tone[0]) and decay >= median + s.knock_decay_db \
+                and tone[0] >= median + s.knock_decay_db and tone[1] < s.knock_harmonic_db:
+            continue  # a knock whose "harmonics" were its own pure tone
         if np.isfinite(decay) and decay >= median + s.fast_knock_decay_db \
                 and harmonic < s.fast_knock_harmonic_db:
             continue  # a knock dying far faster still, its harmonic bands lifted by its noise
