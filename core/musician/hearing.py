@@ -245,15 +245,21 @@ class HearingSettings:
     performances, decays 38-46 dB), a note's harmonics rise far more."""
     fast_knock_harmonic_db: float = 12.0
     """See ``fast_knock_decay_db``."""
+    knock_tone_db: float = 26.0
+    """See ``knock_tone``: how far (dB) the tone's own band must stand above the heard pitch's
+    fundamental at the attack peak, i.e. the heard pitch holds nothing of its own. The guzheng
+    koto take's knock: 32.8 dB; the development violin notes whose second harmonic rose alone
+    (xdev2, xdev3): 8.3-20.7 dB; the line is midway."""
     knock_tone: bool = True
-    """Tell a knock also at the tone that rose at the attack, where the spectrum that rose names
-    one pitch (:func:`chord_pitches`) that is not the pitch heard and whose partials 1-3 rose
-    ``new_partial_db``: a pure knock (a sine with no partials) is often heard an octave under
-    it, its tone then lying in the heard pitch's second-harmonic band, which the knock rules
-    above read as harmonics. The sound is a knock if both the heard pitch and that tone died
-    ``knock_decay_db`` faster than the median and the tone had no harmonics of its own
-    (``knock_harmonic_db``). (Asking it of the tone alone cost 3 violin notes of xdev2, whose
-    second harmonic dies fast while their fundamental holds.)"""
+    """Tell a knock also at the tone that rose at its attack, where the spectrum that rose names
+    one pitch (:func:`chord_pitches`) that is not the pitch heard, whose partials 1-3 rose
+    ``new_partial_db`` and which stands ``knock_tone_db`` above the heard pitch's fundamental. A
+    pure knock (a sine with no partials) is often heard an octave under its tone, which then lies
+    in the heard pitch's second-harmonic band, where the knock rules above read it as harmonics.
+    The sound is a knock if both the heard pitch and that tone died ``knock_decay_db`` faster
+    than the median and the tone had no harmonics of its own (``knock_harmonic_db``). Asking
+    the decay of the tone alone, or no ``knock_tone_db``, cost 3 violin notes of xdev2 and 4 of
+    xdev3 (a weak fundamental, its second harmonic rising alone and dying with the note)."""
 
 
 PitchTracker = Callable[[np.ndarray, int, int, "HearingSettings"], tuple[np.ndarray, np.ndarray]]
@@ -535,7 +541,10 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         tone: tuple[float, ...] = (np.nan, np.nan)
         if s.knock_tone and len(chord) == 1 and chord[0] != pitch:
             tone = knock_features(spectrum, chord[0], start, top, frame_s, s)
-            tone = tone[:2] if tone[2] >= s.new_partial_db else (np.nan, np.nan)
+            above_db = float(partials_db(spectrum, chord[0], 1)[top:top + 3].mean()
+                             - partials_db(spectrum, pitch, 1)[top:top + 3].mean())
+            tone = tone[:2] if tone[2] >= s.new_partial_db and above_db >= s.knock_tone_db \
+                else (np.nan, np.nan)
         if start > 0 and features[2] < s.stale_rise_db and features[1] < s.knock_harmonic_db:
             continue  # nothing new at this pitch: a knock heard through a note still ringing
         if unvoiced and not features[1] >= s.knock_harmonic_db:
