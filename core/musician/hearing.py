@@ -783,8 +783,9 @@ def without_knocks(notes: list[NoteEvent], features: dict[float, tuple[float, ..
         decay, harmonic, *tone = features.get(note.onset_s, (np.nan, np.nan))
         if np.isfinite(decay) and decay >= median + s.knock_decay_db and harmonic < s.knock_harmonic_db:
             continue
-        if tone and np.isfinite(decay) and np.isfinite(tone[0]) and decay >= median + s.knock_decay_db \
-                and tone[0] >= median + s.knock_decay_db and tone[1] < s.knock_harmonic_db:
+        if tone and np.isfinite(decay) and np.isfinite(tone[0]) \
+                and decay >= median + s.knock_decay_db and tone[0] >= median + s.knock_decay_db \
+                and tone[1] < s.knock_harmonic_db:
             continue  # a knock whose "harmonics" were its own pure tone
         if np.isfinite(decay) and decay >= median + s.fast_knock_decay_db \
                 and harmonic < s.fast_knock_harmonic_db:
