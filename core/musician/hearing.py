@@ -48,8 +48,11 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   did not rise, is that attack seen early, not a note;
 * an attack at the last note's pitch is a new note where that pitch's own fundamental rose
   ``repluck_rise_db`` from its dip (a string plucked again softly under louder ones ringing).
-* a masked note whose own partials are ``faint_masked_db`` below the sound at its attack is the
-  louder note's leak into a neighbouring pitch (a flute's vibrato), not a note.
+* a masked note whose own partials are more than ``faint_masked_db`` below the sound at its
+  attack is the louder note's leak into a neighbouring pitch (a flute's vibrato), not a note;
+* a knock is also read at the one tone that rose where that is not the pitch heard
+  (``knock_tone``: pYIN names a pure tone an octave under, whose harmonic bands then hold the
+  tone itself).
 
 Loudness of a note is its own (:func:`note_loudness_db`, ``HearingSettings.own_loudness``, the
 default): the largest power of its partials in the first ``attack_window_s`` seconds after its
@@ -184,7 +187,10 @@ class HearingSettings:
     """A masked note whose own loudness (:func:`note_loudness_db`) is more than this below the
     sound's level at its attack is the louder note's leak into a neighbouring pitch's partials (its
     vibrato), not a note (session 10: every masked note of the development renders was within
-    32 dB; six flute extras were 41-64 dB below)."""
+    32 dB; six flute extras were 41-64 dB below). Chosen on development renders, frozen, then the
+    test split scored once: it lost one real violin note 36.0 dB below (violin 0.913 -> 0.889) and
+    gained nothing there. Kept: the choice is the development sets' (six files better, none worse,
+    fresh seeds 133-140 unchanged); moving the line after seeing the test note would tune on it."""
     chord_salience: float = 0.5
     """A second pitch starting with a note makes it a chord if its harmonic salience is at least
     this fraction of the first's."""
