@@ -4,31 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from musician_guzheng_pr2.calibration import (DELTA_REF_M, DELTA_Z_REF_M, FORCE_REF_N, RHO_REF_RAD,
+from musician_guzheng_pr2.calibration import (DELTA_REF_M, DELTA_Z_REF_M, RHO_REF_RAD,
                                               ProjectionCalibration, fit_calibration)
 from musician_guzheng_pr2.strings import measured_strings
-
-
-def _onsets(truth: ProjectionCalibration, rng: np.random.Generator, draw_waypoint_and_force):
-    """40 onsets on each of six strings released with ``truth``'s offset, 1 mm scatter:
-    ``(frames, samples (string, direction, delta_y, tip, delta_z, rho, force), points on the
-    strings)``; ``draw_waypoint_and_force()`` gives each pluck's ``(delta_z m, rho rad, force N)``."""
-    strings = list(enumerate(measured_strings()))[8:14]
-    frames = {i: (s.head_m, s.direction, s.lateral, np.cross(s.direction, s.lateral)) for i, s in strings}
-    samples, on = [], []
-    for i, s in strings:
-        head, u, n, w = frames[i]
-        lateral0, slope = rng.normal(0, 0.003), rng.normal(0, 0.005)
-        for k in range(40):
-            t = rng.uniform(0.05, 0.95) * s.length_m
-            direction = 1 if k % 2 else -1
-            dy = rng.uniform(-0.002, 0.02)
-            dz, rho, force = draw_waypoint_and_force()
-            point = head + t * u + (lateral0 + slope * t) * n
-            tip = point + truth.offset(direction, dy, n, w, dz, rho, force) + rng.normal(0, 0.001, 3)
-            samples.append((i, direction, dy, tip, dz, rho, force))
-            on.append(point)
-    return frames, samples, on
 
 
 def test_calibration_learns_the_release_shift_with_waypoint_height_and_angle():
@@ -37,10 +15,21 @@ def test_calibration_learns_the_release_shift_with_waypoint_height_and_angle():
     calibration without them (fitted as if every pluck had the geometry stage's waypoint) leaves
     more than half as much again."""
     rng = np.random.default_rng(4)
+    strings = list(enumerate(measured_strings()))[8:14]
+    frames = {i: (s.head_m, s.direction, s.lateral, np.cross(s.direction, s.lateral)) for i, s in strings}
     truth = ProjectionCalibration(0.007, 0.9, -0.001, -0.4, -0.006, 0.004)
-    frames, samples, on = _onsets(truth, rng, lambda: (rng.uniform(-0.008, 0.001),
-                                                       rng.uniform(0.2, 1.4), FORCE_REF_N))
-    samples = [s[:6] for s in samples]
+    samples, on = [], []
+    for i, s in strings:
+        head, u, n, w = frames[i]
+        lateral0, slope = rng.normal(0, 0.003), rng.normal(0, 0.005)
+        for k in range(40):
+            t = rng.uniform(0.05, 0.95) * s.length_m
+            direction = 1 if k % 2 else -1
+            dy, dz, rho = rng.uniform(-0.002, 0.02), rng.uniform(-0.008, 0.001), rng.uniform(0.2, 1.4)
+            point = head + t * u + (lateral0 + slope * t) * n
+            tip = point + truth.offset(direction, dy, n, w, dz, rho) + rng.normal(0, 0.001, 3)
+            samples.append((i, direction, dy, tip, dz, rho))
+            on.append(point)
     cal = fit_calibration(samples, frames)
     assert abs(cal.e - truth.e) < 0.1 and abs(cal.f_m - truth.f_m) < 0.0015, cal
     shape_blind = fit_calibration([s[:4] for s in samples], frames)
@@ -60,26 +49,3 @@ def test_onsets_of_the_geometry_waypoint_need_no_shape_terms():
     tip = np.array([0.5, -0.3, 0.7])
     assert np.allclose(cal.project(tip, 1, DELTA_REF_M + 0.002, n, w, DELTA_Z_REF_M, RHO_REF_RAD),
                        plain.project(tip, 1, DELTA_REF_M + 0.002, n, w))
-
-
-def test_calibration_learns_how_far_past_the_string_the_finger_force_puts_the_tip():
-    """Onsets whose sensed tip lies further past the string the harder the finger pressed (the
-    compliant finger lags the arm, the string deflects before it slips off: 1.5 mm/N on dev seed
-    12), 1 mm scatter, forces of 0.3-6 N as AVPE's plucks sense them: the fitted force term is
-    recovered and brings the projected onsets back onto their strings, where the calibration
-    blind to the force (every onset at the reference force) leaves 1.5 times the error or more
-    (measured 2.7 mm against 1.6)."""
-    rng = np.random.default_rng(5)
-    truth = ProjectionCalibration(0.007, 0.9, -0.001, h_m_per_n=0.0015)
-    frames, samples, on = _onsets(truth, rng, lambda: (DELTA_Z_REF_M, RHO_REF_RAD,
-                                                       rng.uniform(0.3, 6.0)))
-    cal = fit_calibration(samples, frames)
-    assert abs(cal.h_m_per_n - truth.h_m_per_n) < 0.0003, cal
-    blind = fit_calibration([s[:6] for s in samples], frames)
-    assert blind.h_m_per_n == 0.0
-    err = [np.linalg.norm(cal.project(tip, d, dy, frames[i][2], frames[i][3], dz, rho, f) - p)
-           for (i, d, dy, tip, dz, rho, f), p in zip(samples, on)]
-    err_blind = [np.linalg.norm(blind.project(tip, d, dy, frames[i][2], frames[i][3], dz, rho,
-                                              FORCE_REF_N) - p)
-                 for (i, d, dy, tip, dz, rho, f), p in zip(samples, on)]
-    assert np.mean(err) < 0.0018 and np.mean(err_blind) > 1.5 * np.mean(err), (np.mean(err), np.mean(err_blind))

@@ -7,7 +7,7 @@ learns it from the self-consistency of its own validated onsets:
 
     lateral_i = L0_s + L1_s t_i + dir_i (a + b (delta_y_i - DELTA_REF_M)
                                          + e (delta_z_i - DELTA_Z_REF_M) + f (rho_i - RHO_REF_RAD)
-                                         + g (rho_i - RHO_REF_RAD)^2 + h (F_i - FORCE_REF_N))
+                                         + g (rho_i - RHO_REF_RAD)^2)
     height_i  = H0_s + H1_s t_i + dir_i c
 
 where ``t``, ``lateral`` and ``height`` are the sensed tip at the release in the frame of the
@@ -19,12 +19,7 @@ c = 0``: the tip is at the waypoint, ``delta_y`` past the string). ``e, f, g`` s
 point moves with the waypoint's height and angle (a steep or deep waypoint lets the string slip
 off earlier or later; prior 0): the geometry stage's fixed waypoint leaves them at the prior, and
 they are learnt once AVPE's plucks vary ``delta_z`` and ``rho`` (the learner refits after every
-validated AVPE onset and projects each onset with the calibration of the onsets before it).
-``h`` says how far the sensed tip is past the string per newton of the sensed peak finger force
-``F``: the compliant finger lags the arm by the force over its stiffness, and the string is
-deflected by the force over its own, before it slips off (dev seed 12, session 9's run: fitted to
-the sensed tips of the 394 valid AVPE onsets with per-string lines and the primitive terms, it
-is 1.5 mm/N and lowers their lateral scatter from 3.0 to 2.3 mm; prior 0). Only
+validated AVPE onset and projects each onset with the calibration of the onsets before it). Only
 ``a + a`` (the in/out gap) is
 observable, so the string is assumed midway between the two (a symmetric release). No constant
 is taken from the simulator; :func:`fit_calibration` is the whole procedure, run by the learner
@@ -50,16 +45,6 @@ SHAPE_PRIOR_STD = (0.5, 0.005, 0.005)
 a few millimetres over the explored ``delta_z`` and ``rho``, as the release geometry allows)."""
 ONSET_STD_M = 0.001
 """Expected scatter of one onset about its line (m), which weighs the data against the prior."""
-FORCE_REF_N = 1.0
-"""Sensed peak finger force about which ``h`` is taken (N). The nominal ``a = 6 mm, b = 1`` hold
-at this force. It is below the geometry stage's typical pluck (a median sensed peak of 2.2-3.0 N
-on development seeds 10-12, session 10), so with ``h`` learnt the fitted ``a`` and ``b`` absorb
-``h (F - 1 N)`` at those plucks (replays: ``b`` 0.45-0.9 instead of about 1); the projections
-still improved. Moving the reference to about 2.3 N is a learner change that needs a verify."""
-FORCE_PRIOR_STD = 0.003
-"""Prior standard deviation of ``h`` about 0 (m/N; assumption: a compliance of the order of the
-finger spring's, 1 / (600 N/m) = 1.7 mm/N, plus as much again for the string's deflection before
-it slips off, bounds it by about 4 mm/N)."""
 MIN_ONSETS = 4
 """Fewer validated onsets than this leave the nominal calibration."""
 
@@ -80,25 +65,20 @@ class ProjectionCalibration:
     """Growth of the lateral offset per radian of waypoint angle ``rho`` (m/rad)."""
     g_m: float = 0.0
     """Curvature of the lateral offset in ``rho`` (m/rad^2)."""
-    h_m_per_n: float = 0.0
-    """Growth of the lateral offset per newton of sensed peak finger force (m/N)."""
 
     def offset(self, direction: int, delta_y_m: float, n: np.ndarray, w: np.ndarray,
-               delta_z_m: float = DELTA_Z_REF_M, rho_rad: float = RHO_REF_RAD,
-               force_n: float = FORCE_REF_N) -> np.ndarray:
+               delta_z_m: float = DELTA_Z_REF_M, rho_rad: float = RHO_REF_RAD) -> np.ndarray:
         """Vector from the string's projected point to the sensed tip (m)."""
         r = float(rho_rad) - RHO_REF_RAD
         lateral = (self.a_m + self.b * (float(delta_y_m) - DELTA_REF_M)
-                   + self.e * (float(delta_z_m) - DELTA_Z_REF_M) + self.f_m * r + self.g_m * r * r
-                   + self.h_m_per_n * (float(force_n) - FORCE_REF_N))
+                   + self.e * (float(delta_z_m) - DELTA_Z_REF_M) + self.f_m * r + self.g_m * r * r)
         return direction * (lateral * np.asarray(n, float) + self.c_m * np.asarray(w, float))
 
     def project(self, tip_m: np.ndarray, direction: int, delta_y_m: float, n: np.ndarray,
                 w: np.ndarray, delta_z_m: float = DELTA_Z_REF_M,
-                rho_rad: float = RHO_REF_RAD, force_n: float = FORCE_REF_N) -> np.ndarray:
+                rho_rad: float = RHO_REF_RAD) -> np.ndarray:
         """The onset's point on the string at rest."""
-        return np.asarray(tip_m, float) - self.offset(direction, delta_y_m, n, w, delta_z_m,
-                                                      rho_rad, force_n)
+        return np.asarray(tip_m, float) - self.offset(direction, delta_y_m, n, w, delta_z_m, rho_rad)
 
     def to_dict(self) -> dict:
         """Plain JSON values."""
@@ -110,27 +90,24 @@ def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],
                     ) -> ProjectionCalibration:
     """Least-squares calibration from validated onsets.
 
-    ``samples``: ``(string, direction, delta_y m, sensed tip m[, delta_z m, rho rad[, sensed
-    peak force N]])`` per onset (without the waypoint's two: the geometry stage's waypoint;
-    without the force: ``FORCE_REF_N``); ``frames``: per string the prior frame ``(head, u
-    along, n across, w up)``."""
-    samples = [tuple(s) + (DELTA_Z_REF_M, RHO_REF_RAD, FORCE_REF_N)[len(s) - 4:]
-               for s in samples if s[0] in frames]
+    ``samples``: ``(string, direction, delta_y m, sensed tip m[, delta_z m, rho rad])`` per
+    onset (without the last two: the geometry stage's waypoint); ``frames``: per string the prior
+    frame ``(head, u along, n across, w up)``."""
+    samples = [tuple(s) + (DELTA_Z_REF_M, RHO_REF_RAD)[len(s) - 4:] for s in samples if s[0] in frames]
     if len(samples) < MIN_ONSETS:
         return ProjectionCalibration()
     strings = sorted({s[0] for s in samples})
     col = {s: k for k, s in enumerate(strings)}
     n_s = len(strings)
     rows_lat, y_lat, rows_h, y_h = [], [], [], []
-    for s, direction, dy, tip, dz, rho, force in samples:
+    for s, direction, dy, tip, dz, rho in samples:
         head, u, n, w = frames[s]
         d = np.asarray(tip, float) - head
         t = float(d @ u)
-        r = np.zeros(2 * n_s + 6)
+        r = np.zeros(2 * n_s + 5)
         r[2 * col[s]], r[2 * col[s] + 1] = 1.0, t
         dr = rho - RHO_REF_RAD
-        r[-6:] = direction * np.array([1.0, dy - DELTA_REF_M, dz - DELTA_Z_REF_M, dr, dr * dr,
-                                       float(force) - FORCE_REF_N])
+        r[-5:] = direction * np.array([1.0, dy - DELTA_REF_M, dz - DELTA_Z_REF_M, dr, dr * dr])
         rows_lat.append(r)
         y_lat.append(float(d @ n))
         rh = np.zeros(2 * n_s + 1)
@@ -138,12 +115,11 @@ def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],
         rh[-1] = direction
         rows_h.append(rh)
         y_h.append(float(d @ w))
-    a, b, e, f, g, h = _ridge(np.array(rows_lat), np.array(y_lat), {
-        -6: (DELTA_REF_M, PRIOR_STD[0]), -5: (1.0, PRIOR_STD[1]), -4: (0.0, SHAPE_PRIOR_STD[0]),
-        -3: (0.0, SHAPE_PRIOR_STD[1]), -2: (0.0, SHAPE_PRIOR_STD[2]), -1: (0.0, FORCE_PRIOR_STD)})
+    a, b, e, f, g = _ridge(np.array(rows_lat), np.array(y_lat), {
+        -5: (DELTA_REF_M, PRIOR_STD[0]), -4: (1.0, PRIOR_STD[1]), -3: (0.0, SHAPE_PRIOR_STD[0]),
+        -2: (0.0, SHAPE_PRIOR_STD[1]), -1: (0.0, SHAPE_PRIOR_STD[2])})
     (c,) = _ridge(np.array(rows_h), np.array(y_h), {-1: (0.0, PRIOR_STD[2])})
-    return ProjectionCalibration(float(a), float(b), float(c), float(e), float(f), float(g),
-                                 float(h))
+    return ProjectionCalibration(float(a), float(b), float(c), float(e), float(f), float(g))
 
 
 def _ridge(A: np.ndarray, y: np.ndarray, priors: dict[int, tuple[float, float]]) -> list[float]:
