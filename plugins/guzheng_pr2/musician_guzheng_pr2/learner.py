@@ -151,6 +151,14 @@ the arm's few-mm errors), onsets heard as another note either within 1.05 (a nei
 really sounded) or 2.3 to 15.8 spacings off (misheard pitches)."""
 
 
+def along_and_across(head: np.ndarray, bridge: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors of a string segment (m): along it, head to bridge, and across it in the
+    horizontal plane."""
+    u = (bridge - head) / np.linalg.norm(bridge - head)
+    n = np.cross([0.0, 0.0, 1.0], u)
+    return u, n / np.linalg.norm(n)
+
+
 def was_played(r: dict) -> bool:
     """Whether a record's pluck was played: a blocked arrival (the guarded transit stopped on
     the string before the start pose) never reached its waypoint and made no sound, so it says
@@ -319,9 +327,7 @@ class GuzhengLearner(Learner):
         if j is None:
             return True
         head, bridge = prior[j]
-        u = (bridge - head) / np.linalg.norm(bridge - head)
-        n = np.cross([0.0, 0.0, 1.0], u)
-        n /= np.linalg.norm(n)
+        _, n = along_and_across(head, bridge)
         mid = 0.5 * (head + bridge)
         spacings = [abs(float(np.dot(0.5 * (prior[k][0] + prior[k][1]) - mid, n)))
                     for k in (j - 1, j + 1) if k in prior]
@@ -334,9 +340,7 @@ class GuzhengLearner(Learner):
         """The prior segment of string ``i`` moved sideways to one spacing (the prior's distance
         between the two strings) beyond the onsets of the neighbour it hit instead."""
         head, bridge = prior[i]
-        u = (bridge - head) / np.linalg.norm(bridge - head)
-        n = np.cross([0.0, 0.0, 1.0], u)
-        n /= np.linalg.norm(n)
+        u, n = along_and_across(head, bridge)
         by_note: dict[int, list] = {}
         for p, note in wrong:
             by_note.setdefault(note, []).append(p)
@@ -475,9 +479,7 @@ class GuzhengLearner(Learner):
         self.extractor_ = GuzhengPercepts(c, self.noise)
         prior = self.kinesthetic_prior(self._seed)
         for i, (head, bridge) in prior.items():
-            u = (bridge - head) / np.linalg.norm(bridge - head)
-            n = np.cross([0.0, 0.0, 1.0], u)
-            n /= np.linalg.norm(n)
+            u, n = along_and_across(head, bridge)
             self._prior_frames[i] = (head, u, n, np.cross(u, n))
         total = (c.geometry_valid_plucks * 1.3 + c.avpe_plucks
                  + len(c.focus_strings) * 2 * (c.focus_plucks + c.baseline_plucks + c.test_plucks)
