@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from musician_piano_hand.learner import SPREAD_PIVOT_VELOCITY, narrowed_spread
+from musician_piano_hand.learner import (SPREAD_BRIGHTNESS_BAND, SPREAD_PIVOT_VELOCITY,
+                                         narrowed_spread, recording_spread)
 from musician_piano_hand.evaluator import velocity_level
 
 
@@ -33,3 +34,39 @@ def test_a_mezzo_forte_heard_through_a_too_wide_law_is_heard_mezzo_forte_again()
     too_wide = SPREAD_PIVOT_VELOCITY * (mf / SPREAD_PIVOT_VELOCITY) ** 1.15
     assert velocity_level(too_wide) != velocity_level(mf)
     assert velocity_level(float(narrowed_spread(np.array([too_wide]), 1.15)[0])) == velocity_level(mf)
+
+
+def _recording(law_db_per_brightness_db: float, rng: np.random.Generator, n: int = 48):
+    """Peak levels (dB, arbitrary gain) and six attack shares of ``n`` notes whose 3.2-6.4 kHz
+    share follows the blow and whose level rises ``law_db_per_brightness_db`` per dB of it."""
+    band = rng.uniform(-30.0, -15.0, n)
+    bright = rng.normal(-10.0, 1.0, (n, 6))
+    bright[:, SPREAD_BRIGHTNESS_BAND] = band
+    level = 40.0 + law_db_per_brightness_db * band + rng.normal(0.0, 0.3, n)
+    return level, bright
+
+
+def test_a_recording_whose_level_rises_faster_with_brightness_is_heard_with_a_wider_spread():
+    """The same blows through a steeper loudness law (level rising three times as fast per dB of
+    brightness) give a larger spread than through a gentle one, and both move from the
+    configured constant only the configured part of the way."""
+    rng = np.random.default_rng(0)
+    gentle = recording_spread(*_recording(0.5, rng), 1.15, 0.5, 1.4)
+    steep = recording_spread(*_recording(1.5, rng), 1.15, 0.5, 1.4)
+    assert gentle < 1.15 < steep
+    assert np.isclose(gentle, 1.15 + 0.5 * (1.4 * 0.5 - 1.15), atol=0.03)
+    assert np.isclose(steep, 1.15 + 0.5 * (1.4 * 1.5 - 1.15), atol=0.03)
+
+
+def test_the_spread_stays_the_constant_when_brightness_does_not_follow_the_level():
+    """All notes equally bright (a saturated all-loud melody) or a band filled with noise: the
+    recording tells nothing about its law, and the constant is kept; weight 0 keeps it always."""
+    rng = np.random.default_rng(1)
+    level, bright = _recording(1.0, rng)
+    noisy = bright.copy()
+    noisy[:, SPREAD_BRIGHTNESS_BAND] = rng.normal(-20.0, 3.0, len(level))
+    assert recording_spread(level, noisy, 1.15, 0.5, 1.4) == 1.15
+    flat = bright.copy()
+    flat[:, SPREAD_BRIGHTNESS_BAND] = -20.0
+    assert recording_spread(level, flat, 1.15, 0.5, 1.4) == 1.15
+    assert recording_spread(level, bright, 1.15, 0.0, 1.4) == 1.15

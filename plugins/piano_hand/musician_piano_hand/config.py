@@ -307,7 +307,23 @@ class PianoHandConfig:
     heard class (which the default ``play_dynamics = "velocity"`` plays) and
     ``NoteEvent.velocity``, not ``loudness_db``: with ``play_dynamics = "heard"`` (played as loud
     as heard) it leaves the level played unchanged, unlike ``timbre_level_offset_db``. The lead kept it against the nine cases
-    on ``dev2``'s evidence (eight melodies the +1 dB was not calibrated on), session 10."""
+    on ``dev2``'s evidence (eight melodies the +1 dB was not calibrated on), session 10. Since
+    session 11 each recording moves it by its own level-on-brightness slope
+    (``heard_spread_weight``)."""
+    heard_spread_weight: Annotated[float, Range(ge=0, le=1)] = 0.5
+    """With the loudness law: how far (0-1) each recording's own spread estimate moves
+    ``heard_velocity_spread`` (``learner.recording_spread``: ``heard_spread_scale`` times the
+    slope of its notes' peak levels on their 3.2-6.4 kHz attack share, used when the two
+    correlate by at least 0.75; 0 = the constant alone). The hammer's brightness does not depend
+    on the piano's loudness law, so a steeper law shows as a steeper level-on-brightness slope;
+    this is how the hand hears a target whose law is not its own (the v^1 and v^3 dynamics
+    cases). **Chosen on the development set** (issue 14, session 11; ``dev`` and ``dev2``
+    dynamics cases, dev seeds 1 and 2 for the choice; plugin README)."""
+    heard_spread_scale: Annotated[float, Range(gt=0, le=5)] = 1.4
+    """With ``heard_spread_weight > 0``: the spread per dB of level per dB of 3.2-6.4 kHz share
+    (``learner.recording_spread``). **Chosen on the development set** with
+    ``heard_spread_weight`` (the ratio was 1.18-1.27 on ``dev``'s renders, 1.29-1.82 on
+    ``dev2``'s, louder, where the band's share saturates)."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

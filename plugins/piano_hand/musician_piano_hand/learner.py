@@ -195,6 +195,44 @@ def narrowed_spread(velocity: np.ndarray, spread: float) -> np.ndarray:
     return np.clip(SPREAD_PIVOT_VELOCITY * (v / SPREAD_PIVOT_VELOCITY) ** (1.0 / spread), 1.0, 127.0)
 
 
+SPREAD_BRIGHTNESS_BAND = 4
+"""Index of the octave band (3.2-6.4 kHz, ``percepts.BRIGHTNESS_EDGES_HZ``) whose attack share
+:func:`recording_spread` reads: of the six it follows a melody's velocities most closely on every
+development render (correlation 0.83-0.96 with the score's velocity in dB, whatever the loudness
+law), the hammer's brightness."""
+
+SPREAD_MIN_CORRELATION = 0.75
+"""Least correlation, over a recording's heard notes, of their peak level with that band's share
+for :func:`recording_spread` to trust its slope (below: all loud, or noise filling the band)."""
+
+SPREAD_LIMITS = (0.6, 2.5)
+"""The range of the recording's own spread estimate in :func:`recording_spread`."""
+
+
+def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float, weight: float,
+                     scale: float) -> float:
+    """The heard-velocity spread (:func:`narrowed_spread`) for one recording: the configured
+    ``spread`` moved ``weight`` (0-1) of the way to the recording's own estimate, ``scale`` times
+    the Theil-Sen slope of its notes' peak levels ``level_db`` (dB, any gain) on their attack
+    share of the 3.2-6.4 kHz band (``brightness[:, SPREAD_BRIGHTNESS_BAND]``, dB). The brightness
+    of a blow follows how hard the hammer struck, whatever the piano's loudness law, so a target
+    whose level rises faster with velocity (a steeper law) shows a steeper level-on-brightness
+    slope. Returns ``spread`` when ``weight`` is 0, there are fewer than four notes, or level and
+    brightness correlate less than ``SPREAD_MIN_CORRELATION``."""
+    level = np.asarray(level_db, float)
+    if weight <= 0.0 or len(level) < 4:
+        return spread
+    band = np.asarray(brightness, float)[:, SPREAD_BRIGHTNESS_BAND]
+    if np.std(band) <= 0.0 or np.std(level) <= 0.0:
+        return spread
+    if not float(np.corrcoef(level, band)[0, 1]) >= SPREAD_MIN_CORRELATION:
+        return spread
+    from scipy.stats import theilslopes
+
+    own = float(np.clip(scale * theilslopes(level, band)[0], *SPREAD_LIMITS))
+    return float(spread + weight * (own - spread))
+
+
 LAW_MIN_STRIKES_PER_KEY = 3
 """Fewest sensed strikes of a key for its own intercept (fewer: the common one)."""
 
@@ -342,7 +380,11 @@ class PerceptModels:
         law = self.loudness_law if c.intensity_hearing == "loudness" else None
         heard_velocity = law.velocity(loudness, heard_keys) if law is not None else None
         if heard_velocity is not None:
-            heard_velocity = narrowed_spread(heard_velocity, c.heard_velocity_spread)
+            spread = recording_spread(percept_energy_db(new).max(axis=1),
+                                      brightness_features(spectra, spectra.onsets_s),
+                                      c.heard_velocity_spread, c.heard_spread_weight,
+                                      c.heard_spread_scale)
+            heard_velocity = narrowed_spread(heard_velocity, spread)
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])
         for i, (t, cls, level, midi, db) in enumerate(zip(spectra.onsets_s, heard_keys, classes,

@@ -17,7 +17,10 @@ variant's score) is reported next to the heard one.
 
 Run from the repository root::
 
-    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--play] [--set key=value ...]
+    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2] [--play] [--set key=value ...]
+
+``--melodies`` picks the development melodies the variants are rendered from (``dev``, the
+default, 48 notes; ``dev2``, 96 notes); the learner always babbles and plays ``dev`` as before.
 """
 
 from __future__ import annotations
@@ -80,6 +83,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--melodies", default="dev", choices=("dev", "dev2"),
+                        help="the development melodies the variants are rendered from (never a test set)")
     parser.add_argument("--json", type=Path, help="also write the figures here")
     parser.add_argument("--play", action="store_true", help="also play each heard variant")
     args = parser.parse_args()
@@ -90,7 +95,7 @@ def main() -> None:
                           Path(tempfile.mkdtemp()), data / "dev.flac", data / "dev.mid")
     hearing = result.learner.extractor()
     heldout, melodies = _script("render_heldout"), _script("render_melodies")
-    notes = melody_set("dev")
+    notes = melody_set(args.melodies)
     samples = melodies.voice(melodies.load_samples({n.pitch for n in notes}))
     figures = {}
     for name, (ns, audio) in variants(notes, samples, heldout).items():
@@ -115,7 +120,7 @@ def main() -> None:
     print(line)
     result.components.close()
     if args.json:
-        args.json.write_text(json.dumps({"seed": args.seed, "figures": figures, "mean": mean}, indent=2))
+        args.json.write_text(json.dumps({"seed": args.seed, "melodies": args.melodies, "figures": figures, "mean": mean}, indent=2))
 
 
 if __name__ == "__main__":
