@@ -8,7 +8,8 @@ Prints, all measured in this run:
 
 - the default pipeline (``musician run --plugin piano_hand``: 2 min of babbling, training, hearing
   M1 and replaying it) by stage, in wall seconds and in CPU seconds (this process and its worker
-  processes, user + system: what a shared machine's load does not stretch), its total wall time
+  processes, user + system: what a shared machine's load does not stretch; and the part of it in
+  this process, which on an idle machine runs one stage after another), its total wall time
   and the ratio of the real robot's time for the
   same experience (babbling_s + the performance's length; the paper's hand babbles in real time)
   to that wall time (> 1: faster than the real robot);
@@ -56,7 +57,7 @@ def pipeline(babbling_s: float, target: Path, score: Path, label: str = "default
     parts = build_components(registry, info, config)
     times: dict[str, float] = {}
     cpu: dict[str, float] = {}
-    start, start_cpu = time.perf_counter(), cpu_seconds()
+    start, start_cpu, start_own = time.perf_counter(), cpu_seconds(), own_cpu_seconds()
     streams = np.random.SeedSequence(0).spawn(3)
     with tempfile.TemporaryDirectory() as tmp:
         ctx = [RunContext(0, np.random.default_rng(s), SILENT, Path(tmp)) for s in streams]
@@ -92,12 +93,14 @@ def pipeline(babbling_s: float, target: Path, score: Path, label: str = "default
         times["evaluation"] = time.perf_counter() - t
         cpu["evaluation"] = cpu_seconds() - c
     total, total_cpu = time.perf_counter() - start, cpu_seconds() - start_cpu
+    total_own = own_cpu_seconds() - start_own
     parts.close()
     robot_s = babbling_s + take.audio.duration_s
     print(f"{label} ({babbling_s:.0f} s babbling, target {target.name}):")
     for name, value in times.items():
         print(f"  {name:45s} {value:7.2f} s   (CPU {cpu[name]:6.2f} s)")
-    print(f"  {'total wall time':45s} {total:7.2f} s   (CPU {total_cpu:6.2f} s)")
+    print(f"  {'total wall time':45s} {total:7.2f} s   (CPU {total_cpu:6.2f} s, "
+          f"{total_own:.2f} s of it in this process)")
     print(f"  real robot time for the same experience       {robot_s:7.2f} s "
           f"(babbling + {take.audio.duration_s:.1f} s performance)")
     print(f"  ratio real robot time / wall time             {robot_s / total:7.2f}x")
@@ -108,9 +111,20 @@ def pipeline(babbling_s: float, target: Path, score: Path, label: str = "default
 
 def cpu_seconds() -> float:
     """User + system CPU seconds of this process and its finished worker processes."""
+    return own_cpu_seconds() + worker_cpu_seconds()
+
+
+def own_cpu_seconds() -> float:
+    """User + system CPU seconds of this process alone (on an idle 2-core machine its stages run
+    one after another, so this is most of the wall time; the workers' share runs beside it)."""
     own = resource.getrusage(resource.RUSAGE_SELF)
+    return own.ru_utime + own.ru_stime
+
+
+def worker_cpu_seconds() -> float:
+    """User + system CPU seconds of this process's finished worker processes."""
     workers = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + workers.ru_utime + workers.ru_stime
+    return workers.ru_utime + workers.ru_stime
 
 
 def realtime_factors(sim_s: float, rounds: int = 5) -> None:

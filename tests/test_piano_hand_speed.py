@@ -78,6 +78,41 @@ def test_trainings_side_by_side_give_the_same_networks_and_figures(tmp_path):
         assert all(np.array_equal(sa[k].numpy(), sb[k].numpy()) for k in sa)
 
 
+def _pid_and_square(x: int) -> tuple[int, int]:
+    import os
+
+    return os.getpid(), x * x
+
+
+def _fails(x: int) -> int:
+    raise ValueError(f"no square of {x}")
+
+
+def _dies_in_a_fork(parent: int) -> int:
+    import os
+
+    if os.getpid() != parent:
+        os._exit(3)  # a crash in the forked process, which sends nothing back
+    return 7
+
+
+def test_a_call_in_a_forked_process_gives_its_value_and_its_own_error():
+    """Pending (the fit hears its babbling in a forked process while torch is imported): the
+    value comes from another process; a failing call raises its own exception here, and a child
+    that dies is made up for by the call in this process."""
+    import os
+
+    import pytest
+
+    from musician_piano_hand.training_jobs import Pending
+
+    pid, square = Pending(_pid_and_square, 12).result()
+    assert square == 144 and pid != os.getpid()
+    with pytest.raises(ValueError, match="no square of 5"):
+        Pending(_fails, 5).result()
+    assert Pending(_dies_in_a_fork, os.getpid()).result() == 7
+
+
 def test_spectrogram_in_blocks_is_the_whole_spectrogram_bit_for_bit():
     from musician import dsp
     from musician.dsp_blocks import stft_power_blocks
@@ -175,8 +210,9 @@ def test_fast_listening_and_sensing_hear_and_feel_what_the_plain_ones_do():
 
 
 def test_the_trainings_adam_gives_torch_optim_adams_weights_without_importing_dynamo():
-    """networks.Adam (torch's functional adam) against torch.optim.Adam: the CNN and the MLP
-    trained bit for bit alike; and a fresh process trains without importing torch._dynamo."""
+    """networks.Adam (torch's single-tensor update written out) against torch.optim.Adam: the
+    CNN and the MLP trained bit for bit alike; and a fresh process trains without importing
+    torch._dynamo."""
     import subprocess
     import sys
 

@@ -247,7 +247,9 @@ class PianoHandConfig:
     against 9.1 s, the whole pipeline 11.9 s against 14.0 s); on the machine loaded by
     other work (load 3-9) two processes were slower (15.5 / 16.4 s against 14.4 / 13.9 s per fit
     at load 3-5), so there use 1. Inside a Ray worker (``verify``, ``sweep``) the trainings run
-    in one process whatever this says."""
+    in one process whatever this says. Above 1 the fit also hears its babbling in a forked
+    process while it imports torch and scikit-learn, and finds each key's pitch while the
+    networks train (issue 14's speed item, session 11; the same results)."""
     augment_copies: Annotated[int, Range(ge=0, le=50)] = 3
     """Augmented copies of each babbling percept (random spectral tilt and colouring, noise)."""
     reference_percentile: Annotated[float, Range(ge=0, le=100)] = 75.0

@@ -37,11 +37,12 @@ from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.evaluator import VELOCITY_BIN_EDGES, velocity_level
 from musician_piano_hand.levels import LevelMap, fit_level_map
 from musician_piano_hand.takes import TakeArchive, take_digest
-from musician_piano_hand.training_jobs import run_jobs
+from musician_piano_hand.training_jobs import Pending, run_jobs
 from musician_piano_hand.percepts import (
     INTENSITY_VELOCITY,
     HandListener,
     brightness_features,
+    import_hearing,
     Spectra,
     analyse,
     intensity_input,
@@ -471,10 +472,12 @@ class PlayByEar(Learner):
                             np.asarray(missed, float).reshape(-1, 3), np.asarray(keys, int),
                             np.asarray(velocities, float) if babbling.strikes is not None else None)
 
-    def heard_babbling(self, experience: Babbling) -> "BabblingData":
-        """The labelled babbling percepts (:meth:`label`); PluginError when too few notes were
-        heard to cross-validate (fewer than two per fold, or a finger never heard)."""
-        data = self.label(experience)
+    def heard_babbling(self, experience: Babbling,
+                       pending: Pending | None = None) -> "BabblingData":
+        """The labelled babbling percepts (:meth:`label`, or the value of ``pending``, that call
+        running in a forked process); PluginError when too few notes were heard to
+        cross-validate (fewer than two per fold, or a finger never heard)."""
+        data = self.label(experience) if pending is None else pending.result()
         if (len(data.finger) < 2 * self.config.cv_folds
                 or len(set(data.note_class.tolist())) < n_keys(self.config)):
             raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
@@ -483,12 +486,16 @@ class PlayByEar(Learner):
 
     def fit(self, experience: Babbling, context: RunContext) -> None:
         """Train the CNN and MLP on the labelled babbling percepts (and cross-validate them)."""
+        c = self.config
+        pending = None
+        if c.fit_processes > 1:  # hear the babbling in a forked process while torch is imported
+            import_hearing()
+            pending = Pending(self.label, experience)
         from sklearn.model_selection import StratifiedKFold
 
         networks.setup_torch()
-        c = self.config
         self.seed = int(context.seed)
-        data = self.heard_babbling(experience)
+        data = self.heard_babbling(experience, pending)
         self._timbre = (fit_timbre_level(data, c.intensity_brightness_input)
                         if c.intensity_reference == "timbre" else None)
         note_x = note_input(data.windows_db, data.new_db, c)
@@ -505,8 +512,15 @@ class PlayByEar(Learner):
                          self.seed + 100 * (k + 1), test))
         jobs.append((c, data, self._timbre, everything, *augment_draws(c, aug_rng), self.seed,
                      None))
+        heard: dict[str, Any] = {}
+
+        def meanwhile() -> None:  # what needs no network, done while the networks train
+            heard["class_midi"] = self.class_pitches(experience.audio, data)
+            heard["latency"] = profile_latencies(data)
+
         with context.progress.task("cross-validation", total=c.cv_folds) as advance:
-            results = run_jobs(train_job, jobs[-1:] + jobs[:-1], c.fit_processes)  # longest first
+            results = run_jobs(train_job, jobs[-1:] + jobs[:-1], c.fit_processes,  # longest first
+                               meanwhile)
             advance(c.cv_folds)
         final, folds_done = results[0], results[1:]
         note_acc = [r[0] for r in folds_done]
@@ -515,8 +529,7 @@ class PlayByEar(Learner):
         mlp = networks.build_mlp(int(level_x.shape[1]))
         networks.load_weights(cnn, final[0])
         networks.load_weights(mlp, final[1])
-        class_midi = self.class_pitches(experience.audio, data)
-        latency = profile_latencies(data)
+        class_midi, latency = heard["class_midi"], heard["latency"]
         self.listener.models = PerceptModels(c, cnn, mlp, class_midi, latency,
                                              (int(note_x.shape[2]), int(note_x.shape[3])),
                                              int(level_x.shape[1]), self._timbre)

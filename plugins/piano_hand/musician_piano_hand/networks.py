@@ -89,15 +89,18 @@ def train(model: Any, x: np.ndarray, y: np.ndarray, epochs: int, batch_size: int
 
 class Adam:
     """``torch.optim.Adam(params, lr)`` (its defaults: betas 0.9/0.999, eps 1e-8, no weight
-    decay) as torch's own functional ``torch.optim.adam.adam``: the same state, the same update
-    (on the CPU its single-tensor kernel), bit for bit the same weights. The class
-    ``torch.optim.Adam`` imports ``torch._dynamo`` when it is built and at every step's graph
-    break (1-1.5 CPU s in a fresh process, most of a cold fit's imports); the functional form
-    needs none of it."""
+    decay) as the CPU single-tensor update of torch's ``torch.optim.adam._single_tensor_adam``,
+    written out: the same in-place tensor operations in the same order, so bit for bit the same
+    weights (``tests/test_piano_hand_speed.py``). The class ``torch.optim.Adam`` imports
+    ``torch._dynamo`` when it is built and at every step's graph break (1-1.5 CPU s in a fresh
+    process, most of a cold fit's imports), and the functional ``adam`` checks its arguments at
+    every step (most of the MLP's step, a few hundred parameters); this needs neither."""
+
+    BETA1, BETA2, EPS = 0.9, 0.999, 1e-8
 
     def __init__(self, params: list[Any], lr: float) -> None:
         self.params, self.lr = params, float(lr)
-        self.state: dict[int, tuple[Any, Any, Any]] = {}
+        self.state: dict[int, list[Any]] = {}  # parameter -> [steps, exp_avg, exp_avg_sq]
 
     def zero_grad(self) -> None:
         """Drop the gradients (``Optimizer.zero_grad``'s default ``set_to_none``)."""
@@ -107,29 +110,28 @@ class Adam:
     def step(self) -> None:
         """One Adam update of every parameter that has a gradient."""
         import torch
-        from torch.optim.adam import adam
 
-        params, grads, exp_avgs, exp_avg_sqs, steps = [], [], [], [], []
-        scalar = torch.float64 if torch.get_default_dtype() == torch.float64 else torch.float32
+        beta1, beta2, eps, lr = self.BETA1, self.BETA2, self.EPS, self.lr
         with torch.no_grad():  # as Adam.step (not differentiable)
             for i, p in enumerate(self.params):
-                if p.grad is None:
+                grad = p.grad
+                if grad is None:
                     continue
-                if i not in self.state:  # as Adam._init_group starts a parameter's state
-                    self.state[i] = (torch.tensor(0.0, dtype=scalar, device="cpu"),
-                                     torch.zeros_like(p, memory_format=torch.preserve_format),
-                                     torch.zeros_like(p, memory_format=torch.preserve_format))
-                step, exp_avg, exp_avg_sq = self.state[i]
-                params.append(p)
-                grads.append(p.grad)
-                exp_avgs.append(exp_avg)
-                exp_avg_sqs.append(exp_avg_sq)
-                steps.append(step)
-            adam(params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False,
-                 has_complex=any(torch.is_complex(p) for p in params), beta1=0.9, beta2=0.999,
-                 lr=self.lr, weight_decay=0.0, eps=1e-8, maximize=False, foreach=None,
-                 capturable=False, differentiable=False, fused=None, grad_scale=None,
-                 found_inf=None, decoupled_weight_decay=False)
+                state = self.state.get(i)
+                if state is None:  # as Adam._init_group starts a parameter's state
+                    state = self.state[i] = [
+                        0.0, torch.zeros_like(p, memory_format=torch.preserve_format),
+                        torch.zeros_like(p, memory_format=torch.preserve_format)]
+                state[0] += 1.0  # torch's float32 step tensor holds whole numbers exactly
+                step, exp_avg, exp_avg_sq = state
+                exp_avg.lerp_(grad, 1 - beta1)
+                exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+                bias_correction1 = 1 - beta1 ** step
+                bias_correction2 = 1 - beta2 ** step
+                step_size = lr / bias_correction1
+                bias_correction2_sqrt = bias_correction2 ** 0.5
+                denom = (exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(eps)
+                p.addcdiv_(exp_avg, denom, value=-step_size)
 
 
 def weights(model: Any) -> dict[str, np.ndarray]:

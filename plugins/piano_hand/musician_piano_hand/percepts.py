@@ -110,6 +110,17 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
     return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes, octaves)
 
 
+def import_hearing() -> None:
+    """Import what :func:`analyse` uses (librosa's STFT and frame axes, scipy's filters: 1.5-2 CPU
+    s in a fresh process), so that a process forked afterwards to hear a recording has them."""
+    import librosa
+    from scipy.ndimage import median_filter  # noqa: F401
+    from scipy.signal import find_peaks  # noqa: F401
+
+    for name in ("stft", "frames_to_time", "fft_frequencies"):  # librosa loads these lazily
+        getattr(librosa, name)
+
+
 def _frame_axes(n_samples: int, sr: int, n_fft: int, hop: int) -> tuple[np.ndarray, np.ndarray]:
     """Frame times (s) and bin frequencies (Hz) of :func:`musician.dsp.stft_power`."""
     import librosa

@@ -8,20 +8,29 @@ whether the jobs run in one process or in several: only the wall time changes.
 
 Workers are forked (Linux, macOS: nothing is re-imported). Inside a Ray worker (``musician
 sweep`` / ``verify``) or where ``fork`` is missing the jobs run one after another in this process.
+
+:class:`Pending` runs one such pure call in a forked process while this one goes on with other work
+(the fit hears its babbling there while it imports torch).
 """
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import sys
 from typing import Any, Callable, Sequence
 
+log = logging.getLogger(__name__)
+
 
 def run_jobs(function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
-             processes: int) -> list[Any]:
+             processes: int, meanwhile: Callable[[], None] | None = None) -> list[Any]:
     """``[function(*job) for job in jobs]``, on up to ``processes`` forked worker processes
-    (results in the jobs' order)."""
+    (results in the jobs' order). ``meanwhile``: other work of the caller, done in this process
+    while the workers run (or before the jobs, where they run here)."""
     if processes <= 1 or len(jobs) <= 1 or not _can_fork():
+        if meanwhile is not None:
+            meanwhile()
         return [function(*job) for job in jobs]
     from concurrent.futures import ProcessPoolExecutor
 
@@ -29,6 +38,8 @@ def run_jobs(function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
     pool = ProcessPoolExecutor(max_workers=min(processes, len(jobs)), mp_context=context)
     try:
         futures = [pool.submit(function, *job) for job in jobs]
+        if meanwhile is not None:
+            meanwhile()
         results = [f.result() for f in futures]
     except BaseException:
         # a failed training or Ctrl-C: drop the queued trainings instead of waiting for them
@@ -36,6 +47,71 @@ def run_jobs(function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
         raise
     pool.shutdown(wait=True)
     return results
+
+
+class Pending:
+    """``function(*args)`` computed in a forked process while the caller goes on; :meth:`result`
+    waits for its value (sent back pickled).
+
+    The call must be a pure function of its arguments (the same value in the child as here).
+    Without ``fork`` (or in a Ray worker) it runs in :meth:`result` instead. Should the child fail
+    (an exception, a crash, a value that does not pickle) the call is made again in this process,
+    so its own exception is raised here as it would be without the fork."""
+
+    def __init__(self, function: Callable[..., Any], *args: Any) -> None:
+        self._function, self._args = function, args
+        self._process: Any = None
+        self._receive: Any = None
+        if not _can_fork():
+            return
+        context = multiprocessing.get_context("fork")
+        receive, send = context.Pipe(duplex=False)
+        process = context.Process(target=_send_result, args=(send, function, args), daemon=True)
+        try:
+            process.start()
+        except (AssertionError, OSError) as error:  # e.g. a daemonic process may not fork
+            log.debug("no forked process (%s): the call runs here", error)
+            receive.close()
+            send.close()
+            return
+        send.close()
+        self._process, self._receive = process, receive
+
+    def result(self) -> Any:
+        """The call's value (computed here if the forked process gave none)."""
+        process, receive = self._process, self._receive
+        if process is None:
+            return self._function(*self._args)
+        self._process = self._receive = None
+        try:
+            ok, value = receive.recv()
+        except EOFError:  # the child died before it sent anything
+            ok, value = False, None
+        except BaseException:  # Ctrl-C while waiting: do not leave the child running
+            process.terminate()
+            raise
+        finally:
+            receive.close()
+            process.join()
+        if ok:
+            return value
+        log.debug("the forked call failed: it runs again here")
+        return self._function(*self._args)
+
+
+def _send_result(send: Any, function: Callable[..., Any], args: tuple[Any, ...]) -> None:
+    """The forked process's work: ``(True, value)`` or ``(False, None)`` through ``send``."""
+    try:
+        value = function(*args)
+    except BaseException:
+        send.send((False, None))
+    else:
+        try:
+            send.send((True, value))
+        except Exception:  # a value that does not pickle
+            send.send((False, None))
+    finally:
+        send.close()
 
 
 def _can_fork() -> bool:
