@@ -379,3 +379,23 @@ def test_a_pure_room_knock_heard_an_octave_under_its_tone_is_not_a_note():
     heard = [(round(n.onset_s, 3), n.pitch) for n in transcribe(audio).notes]
     assert [p for t, p in heard if t < 1.8] == [74, 71, 74], heard
     assert abs(heard[0][0] - 0.46) < 0.05, heard
+
+
+def test_a_soft_note_growing_under_a_louder_ones_release_is_heard():
+    """A development render's violin (the first 6.65 s, see
+    ``fixtures/hearing_excerpts/PROVENANCE.md``): a pp F#5 (78, v17) at 5.955 s grows under the
+    release of a G#5 (80, v97) bowed at 4.86 s. Its flux peak is too faint for the
+    weak-onset threshold and pYIN keeps hearing the 80, but its own fundamental rises about
+    30 dB: the soft-onset rule (``faint_onset_threshold``, ``soft_onset_rise_db``) hears it on
+    time; with the rule off it is missed. The notes before are heard as before."""
+    from musician.hearing import HearingSettings
+
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_soft_under_release.flac")
+    truth = [(0.501, 66), (0.774, 73), (1.864, 78), (3.501, 78), (4.592, 75), (4.864, 80), (5.955, 78)]
+
+    def heard_on_time(settings: HearingSettings) -> list[bool]:
+        notes = transcribe(audio, settings).notes
+        return [any(n.pitch == p and abs(n.onset_s - t) <= 0.05 for n in notes) for t, p in truth]
+
+    assert heard_on_time(HearingSettings()) == [True] * len(truth)
+    assert heard_on_time(HearingSettings(faint_onset_threshold=0.0))[-1] is False

@@ -53,6 +53,10 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a knock is also read at the one tone that rose where that is not the pitch heard
   (``knock_tone``: pYIN names a pure tone an octave under, whose harmonic bands then hold the
   tone itself).
+* a soft note growing under a louder one's release, whose flux peak is too faint for the weak
+  onsets (``faint_onset_threshold``) and whose pitch pYIN does not hear settle, begins where its
+  own fundamental is half-way up a rise of ``soft_onset_rise_db``
+  (:func:`soft_onsets_under_release`).
 
 Loudness of a note is its own (:func:`note_loudness_db`, ``HearingSettings.own_loudness``, the
 default): the largest power of its partials in the first ``attack_window_s`` seconds after its
@@ -256,6 +260,17 @@ class HearingSettings:
     fundamental at the attack peak, i.e. the heard pitch holds nothing of its own. The guzheng
     koto take's knock: 32.8 dB; the development violin notes whose second harmonic rose alone
     (xdev2, xdev3): 8.3-20.7 dB; the line is midway."""
+    faint_onset_threshold: float = 0.002
+    """Prominence (same scale as ``onset_threshold``) of the faint onsets searched for a soft
+    note under a louder one's release (:func:`soft_onsets_under_release`); 0 searches none.
+    Session 11, chosen on development renders only (dev fixtures and xdev seeds 101-108, flute
+    and violin: 4 files better, none worse; flute's mean F1 0.965 -> 0.970, violin's 0.963 ->
+    0.965; Steinway m1-m3 and the other instruments' dev files it was run on unchanged). Of the
+    flute and violin errors left there, most are pp notes (v16-24) under an ff note's release
+    with no rise of their own at all (missed, no onset), which no rule here hears."""
+    soft_onset_rise_db: float = 20.0
+    """... kept where a new pitch's fundamental rises this much within ``attack_window_s``
+    (the soft notes found on the development renders rose 24-42 dB)."""
     knock_tone: bool = True
     """Tell a knock also at the tone that rose at its attack, where the spectrum that rose names
     one pitch (:func:`chord_pitches`) that is not the pitch heard, whose partials 1-3 rose
@@ -313,6 +328,10 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold)
     onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s,
                                                       level_db[:n]))
+    if s.faint_onset_threshold > 0:
+        faint = detect_onsets(y, sr, hop, s, s.faint_onset_threshold)
+        onsets = np.union1d(onsets, soft_onsets_under_release(faint, onsets, midi, spectrum,
+                                                              hop / sr, s))
     short = (np.abs(librosa.stft(y, n_fft=1024, hop_length=hop))[:, :n],
              librosa.fft_frequencies(sr=sr, n_fft=1024))
     notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum, short)
@@ -341,6 +360,59 @@ def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings,
     early = librosa.onset.onset_backtrack(peaks, rms)
     limit = max(1, int(round(s.backtrack_s * sr / hop)))
     return np.maximum(np.maximum(early, peaks - limit), 0).astype(int)
+
+
+def soft_onsets_under_release(faint: np.ndarray, onsets: np.ndarray, midi: np.ndarray,
+                              spectrum: tuple[np.ndarray, np.ndarray], frame_s: float,
+                              s: HearingSettings) -> list[int]:
+    """Faint onsets (flux peaks of prominence ``s.faint_onset_threshold``, frames ``faint``) at
+    least ``s.min_note_s`` from every other onset, at which a new pitch's fundamental rises
+    ``s.soft_onset_rise_db`` within ``s.attack_window_s`` (from its lowest over that long before):
+    a soft note growing under a louder one's release, whose flux the release hides. The new pitch
+    is the one that rose most (:func:`chord_pitches`, half an attack window on); it must not be
+    the pitch pYIN heard just before, nor one of that pitch's partials 2-6."""
+    min_frames = max(2, int(round(s.min_note_s / frame_s)))
+    attack = max(1, int(round(s.attack_window_s / frame_s)))
+    early = int(round(s.early_attack_s / frame_s))
+    settle = max(min_frames, int(round(s.settle_s / frame_s)))
+    n = len(midi)
+    found_at = []
+    for c in (int(f) for f in faint):
+        if c < 3 or c + attack >= n or (len(onsets) and np.min(np.abs(onsets - c)) < min_frames):
+            continue
+        earlier = onsets[onsets < c]
+        if not len(earlier) or c - int(earlier[-1]) < attack:
+            continue  # under no release, or within the last note's own attack (its swell)
+        # (up to where the long window begins to hear the next onset's attack)
+        later = onsets[onsets > c]
+        end = min(c + attack, int(later[0]) - early) if len(later) else c + attack
+        if end - c < min_frames:
+            continue
+        found = chord_pitches(spectrum, c, c + (end - c) // 2, s, max_notes=1)
+        if not found:
+            continue
+        before = midi[max(0, c - 4):c]
+        before = before[np.isfinite(before)]
+        old = int(np.round(np.median(before))) if len(before) else None
+        if old is not None and (found[0] == old or found[0] - old in HARMONIC_SEMITONES):
+            continue
+        fundamental = partials_db(spectrum, found[0], 1)
+        lo = max(int(earlier[-1]) + min_frames, c - attack)
+        low = lo + int(np.argmin(fundamental[lo:c + 1]))
+        high = float(fundamental[c:end].max())
+        if high - float(fundamental[low]) < s.soft_onset_rise_db:
+            continue
+        # the note begins where its fundamental (186 ms window, centred) is half-way up in dB
+        mid = 0.5 * (high + float(fundamental[low]))
+        begin = low + int(np.argmax(fundamental[low:end] >= mid))
+        if np.min(np.abs(onsets - begin)) < attack or begin - int(earlier[-1]) < attack:
+            continue  # that is an onset already heard, or the last note's own attack
+        until = int(later[0]) if len(later) else n
+        if max(np.sum(np.round(midi[begin:until]) == q) for q in (found[0], found[0] - 12)) >= settle:
+            continue  # pYIN hears the new pitch (or its octave under) settle: a legato change
+        found_at.append(begin)
+        log.debug("soft onset under a release at %.3f s (%d)", begin * frame_s, found[0])
+    return found_at
 
 
 def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray,
