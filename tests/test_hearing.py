@@ -18,8 +18,13 @@ INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
 F1_BELOW_TARGET = {"flute", "violin"}
-"""Instruments whose test-split F1 is still below 0.95 (measured: violin 0.889, flute 0.936 after
-session 10's faint_masked_db rule, tuned on dev + 576 development renders (seeds 101-132) and
+"""Instruments whose test-split F1 is still below 0.95 (measured: violin 0.889, flute 0.936 as after
+session 10; session 11's soft-onset rule (soft_onsets_under_release, faint_onset_threshold=0.002),
+chosen on development renders only, frozen at 232bb75 and the test split scored once with it:
+flute 0.936 -> 0.958, piano 0.957 -> 0.936 (piano_160bpm 0.870), the others unchanged; it is off
+by default since, as the real xylophone recordings' dev set showed after the freeze, it hears
+extra notes there;
+violin 0.889, flute 0.936 after session 10's faint_masked_db rule, tuned on dev + 576 development renders (seeds 101-132) and
 scored once after freezing 46b8216: flute unchanged; violin_110bpm lost its 76 at 2.137 s, a masked
 note 36.0 dB below the sound, just over the rule's 36 dB line (dev's masked notes: at most 32.2);
 violin 0.913, flute 0.936 after session 9's three rules, tuned on dev + 288 development renders (seeds 101-116) and scored once

@@ -386,8 +386,8 @@ def test_a_soft_note_growing_under_a_louder_ones_release_is_heard():
     ``fixtures/hearing_excerpts/PROVENANCE.md``): a pp F#5 (78, v17) at 5.955 s grows under the
     release of a G#5 (80, v97) bowed at 4.86 s. Its flux peak is too faint for the
     weak-onset threshold and pYIN keeps hearing the 80, but its own fundamental rises about
-    30 dB: the soft-onset rule (``faint_onset_threshold``, ``soft_onset_rise_db``) hears it on
-    time; with the rule off it is missed. The notes before are heard as before."""
+    30 dB: the soft-onset rule (``faint_onset_threshold=0.002``, off by default, see its
+    docstring; ``soft_onset_rise_db``) hears it on time; with the rule off it is missed. The notes before are heard as before."""
     from musician.hearing import HearingSettings
 
     audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_soft_under_release.flac")
@@ -397,5 +397,5 @@ def test_a_soft_note_growing_under_a_louder_ones_release_is_heard():
         notes = transcribe(audio, settings).notes
         return [any(n.pitch == p and abs(n.onset_s - t) <= 0.05 for n in notes) for t, p in truth]
 
-    assert heard_on_time(HearingSettings()) == [True] * len(truth)
+    assert heard_on_time(HearingSettings(faint_onset_threshold=0.002)) == [True] * len(truth)
     assert heard_on_time(HearingSettings(faint_onset_threshold=0.0))[-1] is False

@@ -53,9 +53,9 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a knock is also read at the one tone that rose where that is not the pitch heard
   (``knock_tone``: pYIN names a pure tone an octave under, whose harmonic bands then hold the
   tone itself).
-* a soft note growing under a louder one's release, whose flux peak is too faint for the weak
-  onsets (``faint_onset_threshold``) and whose pitch pYIN does not hear settle, begins where its
-  own fundamental is half-way up a rise of ``soft_onset_rise_db``
+* (off by default, ``faint_onset_threshold``) a soft note growing under a louder one's release,
+  whose flux peak is too faint for the weak onsets and whose pitch pYIN does not hear settle,
+  begins where its own fundamental is half-way up a rise of ``soft_onset_rise_db``
   (:func:`soft_onsets_under_release`).
 
 Loudness of a note is its own (:func:`note_loudness_db`, ``HearingSettings.own_loudness``, the
@@ -260,14 +260,19 @@ class HearingSettings:
     fundamental at the attack peak, i.e. the heard pitch holds nothing of its own. The guzheng
     koto take's knock: 32.8 dB; the development violin notes whose second harmonic rose alone
     (xdev2, xdev3): 8.3-20.7 dB; the line is midway."""
-    faint_onset_threshold: float = 0.002
+    faint_onset_threshold: float = 0.0
     """Prominence (same scale as ``onset_threshold``) of the faint onsets searched for a soft
-    note under a louder one's release (:func:`soft_onsets_under_release`); 0 searches none.
-    Session 11, chosen on development renders only (dev fixtures and xdev seeds 101-108, flute
-    and violin: 4 files better, none worse; flute's mean F1 0.965 -> 0.970, violin's 0.963 ->
-    0.965; Steinway m1-m3 and the other instruments' dev files it was run on unchanged). Of the
-    flute and violin errors left there, most are pp notes (v16-24) under an ff note's release
-    with no rise of their own at all (missed, no onset), which no rule here hears."""
+    note under a louder one's release (:func:`soft_onsets_under_release`); 0 (the default)
+    searches none. Session 11 tried 0.002, chosen on development renders (dev fixtures and xdev
+    seeds 101-108, flute and violin: 4 files better, none worse; flute's mean F1 0.965 -> 0.970,
+    violin's 0.963 -> 0.965; never firing on Steinway m1-m3 and 68 other dev files; fresh seeds
+    141-146: 2 violin files better, none worse) and scored the test split once with it (frozen
+    at 232bb75): flute 0.936 -> 0.958, piano 0.957 -> 0.936, the others unchanged (4 of 6 at
+    0.95 either way). It is off because it hears extra notes in the real xylophone recordings'
+    ``dev/`` set (amp045_013, amp08_05; mean F1 over all 9 recordings 0.889 -> 0.778), a
+    development set it had not been checked on before the freeze. Of the flute and violin errors
+    left on the renders, most are pp notes (v16-24) under an ff note's release with no onset at
+    all, several with no rise of their own at all."""
     soft_onset_rise_db: float = 20.0
     """... kept where a new pitch's fundamental rises this much within ``attack_window_s``
     (the soft notes found on the development renders rose 24-42 dB)."""
