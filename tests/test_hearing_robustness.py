@@ -387,7 +387,8 @@ def test_a_soft_note_growing_under_a_louder_ones_release_is_heard():
     release of a G#5 (80, v97) bowed at 4.86 s. Its flux peak is too faint for the
     weak-onset threshold and pYIN keeps hearing the 80, but its own fundamental rises about
     30 dB: the soft-onset rule (``faint_onset_threshold=0.002``, off by default, see its
-    docstring; ``soft_onset_rise_db``) hears it on time; with the rule off it is missed. The notes before are heard as before."""
+    docstring; ``soft_onset_rise_db``) hears it on time; with the rule off it is missed. The
+    notes before it are heard on time either way."""
     from musician.hearing import HearingSettings
 
     audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_soft_under_release.flac")
