@@ -142,6 +142,18 @@ pose (m; assumption: about the robot's few-mm model error that put the start pos
 string, so that a retry or two clears it)."""
 
 
+AVPE_FROM_MIDDLE = True
+"""Whether AVPE's string choice (IV-G's nearby-string preference, ``string_distribution``)
+measures the distance from the middle of the string last plucked, the point it measures to on
+every string, rather than from that string's head (before session 11). From the head, the long
+bass strings' middles (a3: 400 mm long) always lay 15-20 cm away against the treble's few cm:
+over the 520 AVPE plucks of the 13 upper strings a3, b3 and d4 drew 22-30 each on development
+seeds 10 and 12 and b5, d6 51-55, and the smallest string's loudness range
+(``dynamic_range_db_min``, set by a little-plucked string) was 19.5 and 22.0 dB; from the middle
+every string drew 29-48 and it was 24.8 and 21.7 dB (plugin README, session 11). The geometry
+stage keeps measuring from the head (its frozen models are what the projection figures rest on)."""
+
+
 ONSET_GATE_SPACINGS = 1.5
 """How far across from the robot's kinesthetic estimate of a note's string (in string spacings)
 an onset heard as that note may lie and still move the note's geometry model. Measured on dev
@@ -606,18 +618,15 @@ class GuzhengLearner(Learner):
         # release point moves with them; each onset is projected with the onsets before it
         self._calibration_records = list(own)
         self._fit_calibration(self._calibration_records)
-        current = self.frozen[previous[-1]["string"] if previous else self.explored[0]][0]
+        last = previous[-1]["string"] if previous else None
         while done < c.avpe_plucks:
             rng = np.random.default_rng([self._seed, 5, len(db.records)])
-            mids = np.array([self.frozen[i][0] * 0.5 + self.frozen[i][1] * 0.5 for i in self.explored])
-            probs = string_distribution(mids, current, np.array([counts[i] for i in self.explored]),
-                                        c.distance_scale_m)
-            s = self.explored[int(rng.choice(len(self.explored), p=probs))]
+            s = self.avpe_string(counts, last, rng)
             direction = 1 if rng.random() < 0.5 else -1
             self._avpe_pluck(world, db, gps, s, direction, rng, "avpe")
             counts[s] += 1
             done += 1
-            current = self.frozen[s][0]
+            last = s
             advance(1)
         for key in c.focus_strings:
             s = self.index[key]
@@ -627,6 +636,19 @@ class GuzhengLearner(Learner):
                     rng = np.random.default_rng([self._seed, 5, len(db.records)])
                     self._avpe_pluck(world, db, gps, s, direction, rng, "focus")
                     advance(1)
+
+    def avpe_string(self, counts: dict[int, int], last: int | None, rng: np.random.Generator) -> int:
+        """The string of AVPE's next pluck over the whole instrument (V-C), drawn from IV-G's
+        shaped distribution (``string_distribution``): strings near the one last plucked
+        (``last``; None: the first explored string) and strings with few AVPE plucks so far
+        (``counts``, per explored string) are preferred. Distances run between the middles of the
+        frozen string models (``AVPE_FROM_MIDDLE``; before session 11 from the last string's head)."""
+        mids = np.array([self.frozen[i][0] * 0.5 + self.frozen[i][1] * 0.5 for i in self.explored])
+        last = self.explored[0] if last is None else last
+        current = mids[self.explored.index(last)] if AVPE_FROM_MIDDLE else self.frozen[last][0]
+        probs = string_distribution(mids, current, np.array([counts[i] for i in self.explored]),
+                                    self.config.distance_scale_m)
+        return self.explored[int(rng.choice(len(self.explored), p=probs))]
 
     def next_pluck(self, v: ValidityGP, d: LoudnessGP, rng: np.random.Generator
                    ) -> tuple[float, float, float, float]:

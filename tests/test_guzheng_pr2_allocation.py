@@ -1,0 +1,56 @@
+"""guzheng_pr2's AVPE over the whole instrument (V-C): every string gets its share of the plucks.
+
+The smallest string's explored loudness range (``dynamic_range_db_min``) is set by the string that
+drew the fewest AVPE plucks; before session 11 the long bass strings drew about half the treble's
+(verify s11 seeds 0 and 1: b3 drew 19 and 23 of 520, d6 54 and 58, and b3 was the smallest range).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def _draws(learner, seed: int, plucks: int = 520) -> dict[int, int]:
+    """AVPE's string draws alone (no plucks played), as the learner's loop makes them."""
+    counts = {i: 0 for i in learner.explored}
+    last = None
+    for k in range(plucks):
+        s = learner.avpe_string(counts, last, np.random.default_rng([seed, 5, k]))
+        counts[s] += 1
+        last = s
+    return counts
+
+
+@pytest.fixture(scope="module")
+def learner():
+    """The default run's learner (the 13 upper strings) with the measured geometry frozen."""
+    from musician_guzheng_pr2.config import GuzhengConfig
+    from musician_guzheng_pr2.learner import GuzhengLearner
+    from musician_guzheng_pr2.robot import KukaPlectrum
+    from musician_guzheng_pr2.strings import measured_strings
+
+    config = GuzhengConfig()
+    out = GuzhengLearner(config, None, KukaPlectrum(config), None)
+    strings = measured_strings()
+    out.frozen = {i: (strings[i].head_m.copy(), strings[i].bridge_m.copy()) for i in out.explored}
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_long_bass_strings_draw_their_share_of_the_avpe_plucks(learner, seed):
+    """Over the default 520 AVPE plucks of the 13 upper strings no string draws less than 0.7 of
+    the mean share (40); measured from the last string's head a3-d4 drew 21-26 each."""
+    counts = _draws(learner, seed)
+    assert sum(counts.values()) == 520
+    assert min(counts.values()) >= 0.7 * 520 / len(counts), counts
+
+
+def test_from_the_head_the_bass_strings_drew_half_the_treble(learner, monkeypatch):
+    """The measurement behind the rule: distances from the last string's head (the rule before
+    session 11) leave the three lowest strings fewer than 0.7 of the mean share."""
+    import musician_guzheng_pr2.learner as module
+
+    monkeypatch.setattr(module, "AVPE_FROM_MIDDLE", False)
+    counts = _draws(learner, 0)
+    assert max(counts[i] for i in learner.explored[:3]) < 0.7 * 520 / len(counts), counts
