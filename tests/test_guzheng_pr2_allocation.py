@@ -1,4 +1,4 @@
-"""guzheng_pr2's AVPE over the whole instrument (V-C): every string gets its share of the plucks.
+"""guzheng_pr2's AVPE over the whole instrument (V-C): how its plucks are shared among the strings.
 
 The smallest string's explored loudness range (``dynamic_range_db_min``) is set by the string that
 drew the fewest AVPE plucks; before session 11 the long bass strings drew about half the treble's
@@ -38,19 +38,19 @@ def learner():
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_long_bass_strings_draw_their_share_of_the_avpe_plucks(learner, seed):
-    """Over the default 520 AVPE plucks of the 13 upper strings no string draws less than 0.7 of
-    the mean share (40); measured from the last string's head a3-d4 drew 21-26 each."""
+def test_from_the_middle_the_long_bass_strings_draw_their_share(learner, seed, monkeypatch):
+    """With ``AVPE_FROM_MIDDLE`` (off by default, session 11), over the default 520 AVPE plucks of
+    the 13 upper strings no string draws less than 0.7 of the mean share (40)."""
+    import musician_guzheng_pr2.learner as module
+
+    monkeypatch.setattr(module, "AVPE_FROM_MIDDLE", True)
     counts = _draws(learner, seed)
     assert sum(counts.values()) == 520
     assert min(counts.values()) >= 0.7 * 520 / len(counts), counts
 
 
-def test_from_the_head_the_bass_strings_drew_half_the_treble(learner, monkeypatch):
-    """The measurement behind the rule: distances from the last string's head (the rule before
-    session 11) leave the three lowest strings fewer than 0.7 of the mean share."""
-    import musician_guzheng_pr2.learner as module
-
-    monkeypatch.setattr(module, "AVPE_FROM_MIDDLE", False)
+def test_by_default_the_bass_strings_draw_fewer_than_the_treble(learner):
+    """The default (distances from the last string's head) leaves the three lowest strings fewer
+    than 0.7 of the mean share: what sets the smallest string's loudness range."""
     counts = _draws(learner, 0)
     assert max(counts[i] for i in learner.explored[:3]) < 0.7 * 520 / len(counts), counts

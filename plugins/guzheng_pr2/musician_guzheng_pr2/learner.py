@@ -142,16 +142,19 @@ pose (m; assumption: about the robot's few-mm model error that put the start pos
 string, so that a retry or two clears it)."""
 
 
-AVPE_FROM_MIDDLE = True
-"""Whether AVPE's string choice (IV-G's nearby-string preference, ``string_distribution``)
+AVPE_FROM_MIDDLE = False
+"""Off (main's behaviour kept, session 11): whether AVPE's string choice (IV-G's nearby-string preference, ``string_distribution``)
 measures the distance from the middle of the string last plucked, the point it measures to on
 every string, rather than from that string's head (before session 11). From the head, the long
 bass strings' middles (a3: 400 mm long) always lay 15-20 cm away against the treble's few cm:
 over the 520 AVPE plucks of the 13 upper strings a3, b3 and d4 drew 22-30 each on development
 seeds 10 and 12 and b5, d6 51-55, and the smallest string's loudness range
 (``dynamic_range_db_min``, set by a little-plucked string) was 19.5 and 22.0 dB; from the middle
-every string drew 29-48 and it was 24.8 and 21.7 dB (plugin README, session 11). The geometry
-stage keeps measuring from the head (its frozen models are what the projection figures rest on)."""
+every string drew 29-48 and it was 24.8 and 21.7 dB (plugin README, session 11). It stays off:
+on the same runs the projection error rose 2.13 -> 2.25 and 2.11 -> 2.20 mm, and the melodies'
+dynamics fell on three of four takes (koto recording, seed 12: Spearman 0.747 -> 0.279; the
+treble strings, where the melodies lie, get fewer plucks). The geometry stage measures from the
+head either way."""
 
 
 ONSET_GATE_SPACINGS = 1.5
@@ -641,8 +644,8 @@ class GuzhengLearner(Learner):
         """The string of AVPE's next pluck over the whole instrument (V-C), drawn from IV-G's
         shaped distribution (``string_distribution``): strings near the one last plucked
         (``last``; None: the first explored string) and strings with few AVPE plucks so far
-        (``counts``, per explored string) are preferred. Distances run between the middles of the
-        frozen string models (``AVPE_FROM_MIDDLE``; before session 11 from the last string's head)."""
+        (``counts``, per explored string) are preferred. Distances run from the head of the last
+        string's frozen model to every model's middle, or middle to middle with ``AVPE_FROM_MIDDLE``."""
         mids = np.array([self.frozen[i][0] * 0.5 + self.frozen[i][1] * 0.5 for i in self.explored])
         last = self.explored[0] if last is None else last
         current = mids[self.explored.index(last)] if AVPE_FROM_MIDDLE else self.frozen[last][0]
