@@ -3,6 +3,7 @@ learning and replay, on short configurations (20-24 s of babbling instead of 120
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import subprocess
 import sys
@@ -216,12 +217,37 @@ def test_shipped_melodies_match_their_scores():
     assert 28.0 <= read_score(DATA / "m1.mid").end_s <= 30.5
 
 
-def _render_module():
-    path = ROOT / "plugins/piano_hand/scripts/render_melodies.py"
-    spec = importlib.util.spec_from_file_location("render_melodies", path)
+def _render_module(name: str = "render_melodies"):
+    path = ROOT / f"plugins/piano_hand/scripts/{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def test_a_steeper_loudness_law_is_heard_with_a_wider_spread(short_run):
+    """The hand hears each recording with its own heard-velocity spread (``recording_spread``):
+    the same 16 development notes rendered with level law v^3 (level rising fast with the blow)
+    are heard with a wider spread than with v^1, while the hammer's brightness is the same in
+    both. With the rule off (weight 0) both keep the configured constant."""
+    from musician_piano_hand.heldout import melody_set
+
+    heldout, melodies = _render_module("render_heldout"), _render_module()
+    notes = melody_set("dev")[:16]
+    samples = melodies.voice(melodies.load_samples({n.pitch for n in notes}))
+    models = short_run.learner.listener.models
+    spreads = {}
+    for law in (1.0, 3.0):
+        short_run.learner.extractor().extract(Audio(heldout.render(notes, samples, law), 44100))
+        spreads[law] = models.spread
+    assert spreads[1.0] < models.config.heard_velocity_spread < spreads[3.0]
+    off = dataclasses.replace(models.config, heard_spread_weight=0.0)
+    models.config, kept = off, models.config
+    try:
+        short_run.learner.extractor().extract(Audio(heldout.render(notes, samples, 3.0), 44100))
+        assert models.spread == off.heard_velocity_spread
+    finally:
+        models.config = kept
 
 
 # ---- dynamics heard as a pianist hears them (issue 14, item 2) --------------------------------

@@ -96,21 +96,42 @@ def _dies_in_a_fork(parent: int) -> int:
     return 7
 
 
-def test_a_call_in_a_forked_process_gives_its_value_and_its_own_error():
-    """Pending (the fit hears its babbling in a forked process while torch is imported): the
-    value comes from another process; a failing call raises its own exception here, and a child
-    that dies is made up for by the call in this process."""
+def _hangs_in_a_fork(parent: int) -> int:
     import os
+    import time
+
+    if os.getpid() != parent:
+        time.sleep(60)  # a hung child (e.g. a lock its parent's threads held when it forked)
+    return 9
+
+
+def test_a_call_in_a_forked_process_gives_its_value_and_its_own_error(monkeypatch):
+    """Pending (the fit hears its babbling in a forked process while torch is imported): the
+    value comes from another process; a failing call raises its own exception here, a child
+    that dies is made up for by the call in this process, and so is one that hangs (killed
+    after ``TIMEOUT_S``)."""
+    import multiprocessing
+    import os
+    import sys
+    import time
 
     import pytest
 
     from musician_piano_hand.training_jobs import Pending
+
+    monkeypatch.delitem(sys.modules, "ray", raising=False)  # as outside a Ray worker
 
     pid, square = Pending(_pid_and_square, 12).result()
     assert square == 144 and pid != os.getpid()
     with pytest.raises(ValueError, match="no square of 5"):
         Pending(_fails, 5).result()
     assert Pending(_dies_in_a_fork, os.getpid()).result() == 7
+    monkeypatch.setattr(Pending, "TIMEOUT_S", 1.0)
+    before = set(multiprocessing.active_children())
+    hung, start = Pending(_hangs_in_a_fork, os.getpid()), time.monotonic()
+    assert set(multiprocessing.active_children()) > before  # the child runs
+    assert hung.result() == 9 and time.monotonic() - start < 30
+    assert set(multiprocessing.active_children()) == before  # killed, not left behind
 
 
 def test_spectrogram_in_blocks_is_the_whole_spectrogram_bit_for_bit():

@@ -209,6 +209,13 @@ for :func:`recording_spread` to trust its slope (below: all loud, or noise filli
 SPREAD_LIMITS = (0.6, 2.5)
 """The range of the recording's own spread estimate in :func:`recording_spread`."""
 
+SPREAD_MIN_NOTES = 12
+"""Fewest heard notes (with finite level and brightness) for :func:`recording_spread` to read a
+recording's own slope. With unrelated level and brightness a shorter recording passes the
+correlation check by chance too often (session 11's review: 13.7 % of 4-note draws, 1.3 % of
+8-note ones, mostly moving the spread to its limit); the shipped melodies have 14-37 notes, the
+development and test sets 48-96."""
+
 
 def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float, weight: float,
                      scale: float) -> float:
@@ -218,12 +225,15 @@ def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float
     share of the 3.2-6.4 kHz band (``brightness[:, SPREAD_BRIGHTNESS_BAND]``, dB). The brightness
     of a blow follows how hard the hammer struck, whatever the piano's loudness law, so a target
     whose level rises faster with velocity (a steeper law) shows a steeper level-on-brightness
-    slope. Returns ``spread`` when ``weight`` is 0, there are fewer than four notes, or level and
-    brightness correlate less than ``SPREAD_MIN_CORRELATION``."""
+    slope. Notes whose level or share is not finite are left out. Returns ``spread`` when
+    ``weight`` is 0, fewer than ``SPREAD_MIN_NOTES`` notes are left, or level and brightness
+    correlate less than ``SPREAD_MIN_CORRELATION``."""
     level = np.asarray(level_db, float)
-    if weight <= 0.0 or len(level) < 4:
-        return spread
     band = np.asarray(brightness, float)[:, SPREAD_BRIGHTNESS_BAND]
+    finite = np.isfinite(level) & np.isfinite(band)
+    level, band = level[finite], band[finite]
+    if weight <= 0.0 or len(level) < SPREAD_MIN_NOTES:
+        return spread
     if np.std(band) <= 0.0 or np.std(level) <= 0.0:
         return spread
     if not float(np.corrcoef(level, band)[0, 1]) >= SPREAD_MIN_CORRELATION:
@@ -323,6 +333,8 @@ class PerceptModels:
         """(bands, frames) of the CNN input."""
         self.unknown: dict[float, float] = {}
         """Onset (s, rounded to ms) -> heard MIDI pitch of notes that match no babbled note."""
+        self.spread = config.heard_velocity_spread
+        """The heard-velocity spread (:func:`recording_spread`) used for the recording heard last."""
         self.n_levels_in = n_levels_in
         """Input size of the MLP."""
         self.level_map: LevelMap | None = None
@@ -385,6 +397,7 @@ class PerceptModels:
                                       brightness_features(spectra, spectra.onsets_s),
                                       c.heard_velocity_spread, c.heard_spread_weight,
                                       c.heard_spread_scale)
+            self.spread = spread
             heard_velocity = narrowed_spread(heard_velocity, spread)
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])
@@ -533,9 +546,14 @@ class PlayByEar(Learner):
         if c.fit_processes > 1:  # hear the babbling in a forked process while torch is imported
             import_hearing()
             pending = Pending(self.label, experience)
-        from sklearn.model_selection import StratifiedKFold
+        try:
+            from sklearn.model_selection import StratifiedKFold
 
-        networks.setup_torch()
+            networks.setup_torch()
+        except BaseException:
+            if pending is not None:  # do not leave the forked hearing behind
+                pending.cancel()
+            raise
         self.seed = int(context.seed)
         data = self.heard_babbling(experience, pending)
         self._timbre = (fit_timbre_level(data, c.intensity_brightness_input)

@@ -53,10 +53,18 @@ class Pending:
     """``function(*args)`` computed in a forked process while the caller goes on; :meth:`result`
     waits for its value (sent back pickled).
 
-    The call must be a pure function of its arguments (the same value in the child as here).
+    The call must be a pure function of its arguments (the same value in the child as here) and
+    must not use torch: a forked child that takes a lock torch's threads held in the parent can
+    hang (the fit forks before it sets torch up, but a process may have run torch earlier).
     Without ``fork`` (or in a Ray worker) it runs in :meth:`result` instead. Should the child fail
-    (an exception, a crash, a value that does not pickle) the call is made again in this process,
-    so its own exception is raised here as it would be without the fork."""
+    (an exception, a crash, a value that does not pickle) or give no value within
+    ``timeout_s`` (a hung child: it is killed), the call is made again in this process, so its
+    own exception is raised here as it would be without the fork. :meth:`cancel` kills a child
+    whose value is no longer wanted."""
+
+    TIMEOUT_S = 600.0
+    """Seconds :meth:`result` waits for the child's value before it kills the child and makes the
+    call here (the fit's babbling hearing takes a few CPU seconds; this only ends a hang)."""
 
     def __init__(self, function: Callable[..., Any], *args: Any) -> None:
         self._function, self._args = function, args
@@ -66,7 +74,8 @@ class Pending:
             return
         context = multiprocessing.get_context("fork")
         receive, send = context.Pipe(duplex=False)
-        process = context.Process(target=_send_result, args=(send, function, args), daemon=True)
+        process = context.Process(target=_send_result, args=(receive, send, function, args),
+                                  daemon=True)
         try:
             process.start()
         except (AssertionError, OSError) as error:  # e.g. a daemonic process may not fork
@@ -84,11 +93,17 @@ class Pending:
             return self._function(*self._args)
         self._process = self._receive = None
         try:
-            ok, value = receive.recv()
+            if receive.poll(self.TIMEOUT_S):
+                ok, value = receive.recv()
+            else:  # a hung child
+                log.warning("the forked call gave no value in %.0f s: it runs again here",
+                            self.TIMEOUT_S)
+                process.kill()
+                ok, value = False, None
         except EOFError:  # the child died before it sent anything
             ok, value = False, None
         except BaseException:  # Ctrl-C while waiting: do not leave the child running
-            process.terminate()
+            process.kill()
             raise
         finally:
             receive.close()
@@ -98,9 +113,22 @@ class Pending:
         log.debug("the forked call failed: it runs again here")
         return self._function(*self._args)
 
+    def cancel(self) -> None:
+        """Kill the child, if any, and drop its value (nothing is computed)."""
+        process, receive = self._process, self._receive
+        self._process = self._receive = None
+        if process is not None:
+            process.kill()
+            process.join()
+            receive.close()
 
-def _send_result(send: Any, function: Callable[..., Any], args: tuple[Any, ...]) -> None:
-    """The forked process's work: ``(True, value)`` or ``(False, None)`` through ``send``."""
+
+def _send_result(receive: Any, send: Any, function: Callable[..., Any],
+                 args: tuple[Any, ...]) -> None:
+    """The forked process's work: ``(True, value)`` or ``(False, None)`` through ``send``. It
+    closes its copy of the pipe's read end first, so that its send fails instead of blocking
+    once the parent has closed its own."""
+    receive.close()
     try:
         value = function(*args)
     except BaseException:
