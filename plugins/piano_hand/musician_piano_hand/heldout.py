@@ -22,7 +22,8 @@ data. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
 ``dev_c3c5`` (seeds 3000-3003) and ``test_c3c5`` (4000-4003): chromatic C3-C5, 60-100 BPM. The configuration was frozen (issue 14) before the test set was first scored.
 ``test_c3c5`` is retired after three scorings (choices made in between); ``test_s10_c3c5``
 (seeds 7000-7003, 48 notes like it) is the fresh two-octave test set, scored once with the
-configuration frozen.
+configuration frozen. ``test_s11_dyn`` (seeds 8000-8007, 96 notes like ``dev2``) is the held-out
+source of the nine dynamics cases of ``scripts/measure_dynamics.py``, scored once.
 ``plugins/piano_hand/scripts/render_heldout.py`` renders them from real piano samples.
 """
 
@@ -39,7 +40,8 @@ VELOCITY_RANGE = (28.0, 122.0)
 SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "dev_c3c5": (3000, 3001, 3002, 3003), "test_c3c5": (4000, 4001, 4002, 4003),
              "test_s10": (5000, 5001, 5002, 5003), "dev2": tuple(range(6000, 6008)),
-             "test_s10_c3c5": (7000, 7001, 7002, 7003)}
+             "test_s10_c3c5": (7000, 7001, 7002, 7003),
+             "test_s11_dyn": tuple(range(8000, 8008))}
 """Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
 with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
 used before; four melodies, 48 notes like ``test``, so that the default run and ``musician check``,
@@ -47,7 +49,11 @@ which hear the default target, take no longer; one note is 2.1 points of accurac
 (eight more development melodies) checks on melodies other than ``dev``'s whether a choice made
 on the development set carries over, before the test set is scored. ``test_c3c5`` is retired
 likewise (scored three times, with choices made in between); ``test_s10_c3c5`` replaces it (seeds
-no split used before; four C3-C5 melodies, 48 notes, the same design)."""
+no split used before; four C3-C5 melodies, 48 notes, the same design). ``test_s11_dyn`` (seeds
+no split used before; eight melodies, 96 notes, the keys and tempi of ``dev2``) is the held-out
+source of ``scripts/measure_dynamics.py``'s nine dynamics cases, scored once (``--heldout``) with
+the hearing frozen, after session 11 chose its recording-spread hearing on the cases rendered
+from ``dev`` and ``dev2``."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

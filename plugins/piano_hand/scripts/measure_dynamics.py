@@ -1,7 +1,8 @@
 """Intensity accuracy of the piano hand's hearing on dynamics it was not built for (issue 14).
 
 Learns once (babbling with the given config and seed, as ``musician run``), then hears variants
-of the held-out *development* melodies (never the test set) and reports, for each,
+of the held-out *development* melodies (or, with ``--heldout``, of the held-out set
+``test_s11_dyn``, scored once with the hearing frozen) and reports, for each,
 ``percept_intensity_accuracy`` (heard intensity level against the score's) and
 ``percept_note_accuracy``:
 
@@ -18,9 +19,12 @@ variant's score) is reported next to the heard one.
 Run from the repository root::
 
     python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2] [--play] [--set key=value ...]
+    python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s11_dyn [--seed 0] ...
 
 ``--melodies`` picks the development melodies the variants are rendered from (``dev``, the
 default, 48 notes; ``dev2``, 96 notes); the learner always babbles and plays ``dev`` as before.
+With ``--heldout`` it may instead be the held-out set ``test_s11_dyn`` (96 notes, the design of
+``dev2``): a one-time scoring of a frozen hearing, reported, never used to choose anything.
 """
 
 from __future__ import annotations
@@ -35,6 +39,10 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+DEVELOPMENT = ("dev", "dev2")
+"""Development melody sets the variants may be rendered from, for tuning."""
+HELDOUT = ("test_s11_dyn",)
+"""Held-out melody sets (``--heldout`` only): scored once with the hearing frozen, never tuned on."""
 
 
 def _script(name: str):
@@ -83,11 +91,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    parser.add_argument("--melodies", default="dev", choices=("dev", "dev2"),
-                        help="the development melodies the variants are rendered from (never a test set)")
+    parser.add_argument("--melodies", default="dev", choices=DEVELOPMENT + HELDOUT,
+                        help="the melodies the variants are rendered from: development melodies "
+                             f"({', '.join(DEVELOPMENT)}), or with --heldout the held-out set "
+                             f"({', '.join(HELDOUT)}), which is scored once, with the hearing frozen")
+    parser.add_argument("--heldout", action="store_true",
+                        help="allow a held-out set in --melodies: a one-time scoring after the "
+                             "hearing is frozen, never for tuning")
     parser.add_argument("--json", type=Path, help="also write the figures here")
     parser.add_argument("--play", action="store_true", help="also play each heard variant")
     args = parser.parse_args()
+    if (args.melodies in HELDOUT) != args.heldout:
+        parser.error(f"--melodies {args.melodies} is held out: it needs --heldout (a one-time scoring)"
+                     if args.melodies in HELDOUT else "--heldout needs a held-out set in --melodies "
+                     f"({', '.join(HELDOUT)})")
     config = build_config(PianoHandConfig, parse_set_options(args.set))
     registry = PluginRegistry()
     data = HERE.parent / "musician_piano_hand" / "data" / "heldout"
