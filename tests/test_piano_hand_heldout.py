@@ -4,6 +4,8 @@ are the generator's."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -37,10 +39,13 @@ def test_generated_melodies_are_seeded_in_range_and_dynamically_continuous():
 
 def test_the_test_set_is_not_the_development_set():
     assert not set(SET_SEEDS["dev"]) & set(SET_SEEDS["test"])
-    for fresh in ("test_s10", "test_s10_c3c5"):  # the fresh test sets: seeds no split used
+    for fresh in ("test_s10", "test_s10_c3c5", "test_s11_dyn"):  # fresh test sets: seeds no split used
         used = [seed for name, seeds in SET_SEEDS.items() if name != fresh for seed in seeds]
         assert not set(SET_SEEDS[fresh]) & set(used), fresh
-        assert len(melody_set(fresh)) == 48
+        assert len(melody_set(fresh)) == (96 if fresh == "test_s11_dyn" else 48)
+    dyn, dev2 = melody_set("test_s11_dyn"), melody_set("dev2")  # dev2's design, other melodies
+    assert {n.pitch for n in dyn} == {n.pitch for n in dev2} == set(KEYS)
+    assert [n.pitch for n in dyn] != [n.pitch for n in dev2]
     wide = melody_set("test_s10_c3c5")  # the same design as the retired test_c3c5
     assert {n.pitch for n in wide} <= set(range(48, 73)) and len({n.pitch for n in wide}) > 12
     assert [n.pitch for n in wide] != [n.pitch for n in melody_set("test_c3c5")]
@@ -58,3 +63,15 @@ def test_shipped_heldout_renders_are_the_generators(name):
     assert [n.velocity for n in score] == [n.velocity for n in notes]
     assert np.allclose([n.onset_s for n in score], [n.onset_s for n in notes], atol=0.002)
     assert audio.duration_s >= score.end_s
+
+
+@pytest.mark.parametrize("args", [["--melodies", "test_s11_dyn"], ["--heldout"],
+                                  ["--heldout", "--melodies", "dev2"]])
+def test_measure_dynamics_scores_the_held_out_set_only_when_asked(args):
+    """The nine dynamics cases render from development melodies for tuning; the held-out set
+    needs ``--heldout`` (a one-time scoring), and ``--heldout`` needs the held-out set."""
+    script = Path(__file__).resolve().parents[1] / "plugins/piano_hand/scripts/measure_dynamics.py"
+    done = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "held" in done.stderr.splitlines()[-1]
