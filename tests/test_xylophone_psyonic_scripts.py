@@ -35,3 +35,38 @@ def test_cell_table_groups_a_sweeps_set_values_apart_from_the_default(tmp_path, 
     assert set(by_learner) == {"ppo", "ppo train_steps=60000 weight_shape=2.0"}
     assert "| 2 | 0.087 ±" in by_learner["ppo"]
     assert "| 2 | 0.123 ±" in by_learner["ppo train_steps=60000 weight_shape=2.0"]
+
+
+def _figures(amplitude: float, trial_return: float = 15.0) -> dict[str, float]:
+    return {"amplitude_error": amplitude, "timing_error_ms": 10.0, "hit_count_accuracy": 1.0,
+            "dtw_shape_distance": 0.7, "melody_loudness_error": 0.1,
+            "melody_one_strike_fraction": 1.0, "kept_trial_return": trial_return}
+
+
+def test_paired_cells_reads_a_run_directory_and_applies_the_rule(tmp_path, capsys):
+    import torch
+
+    run = tmp_path / "run"
+    (run / "experience").mkdir(parents=True)
+    metrics = {k: v for k, v in _figures(0.10).items() if k != "kept_trial_return"}
+    (run / "metrics.json").write_text(json.dumps({**metrics, "selected_env_steps": 55000}))
+    selector = {"history": [], "best_reward": 16.25, "best_steps": 55000, "last_steps": 105000,
+                "pending_steps": None}
+    torch.save({"meta": json.dumps({"selector": selector})}, run / "experience" / "ppo_checkpoint.pt")
+    script = _load("paired_cells")
+    assert script.run_figures(run, replay=False)["kept_trial_return"] == 16.25
+
+    def study(candidate_amplitudes: list[float]) -> Path:
+        path = tmp_path / "study.json"
+        path.write_text(json.dumps({
+            "default": {f"r/{s}": _figures(a) for s, a in enumerate([0.10, 0.12, 0.08])},
+            "candidate": {f"r/{s}": _figures(a) for s, a in enumerate(candidate_amplitudes)}}))
+        return path
+
+    assert script.main([str(study([0.09, 0.13, 0.08])), "--rule"]) == 0
+    out = capsys.readouterr().out
+    assert "rule over 3 cells: ACCEPTED" in out and "| r | 1 | 0.120 / 0.130 |" in out
+    assert script.main([str(study([0.15, 0.18, 0.12])), "--rule"]) == 0  # worse on every cell
+    out = capsys.readouterr().out
+    assert "REJECTED" in out and "amplitude_error: paired interval on the worse side" in out
+    assert script.main([str(tmp_path / "missing.json")]) == 2
