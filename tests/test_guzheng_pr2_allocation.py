@@ -7,6 +7,8 @@ drew the fewest AVPE plucks; before session 11 the long bass strings drew about 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -39,18 +41,21 @@ def learner():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_from_the_middle_the_long_bass_strings_draw_their_share(learner, seed, monkeypatch):
-    """With ``AVPE_FROM_MIDDLE`` (off by default, session 11), over the default 520 AVPE plucks of
-    the 13 upper strings no string draws less than 0.7 of the mean share (40)."""
-    import musician_guzheng_pr2.learner as module
-
-    monkeypatch.setattr(module, "AVPE_FROM_MIDDLE", True)
+    """With ``avpe_distance_from = "middle"`` (session 11; the default is ``head``), over the
+    default 520 AVPE plucks of the 13 upper strings no string draws less than 0.7 of the mean
+    share (40)."""
+    monkeypatch.setattr(learner, "config", dataclasses.replace(learner.config,
+                                                                avpe_distance_from="middle"))
     counts = _draws(learner, seed)
     assert sum(counts.values()) == 520
     assert min(counts.values()) >= 0.7 * 520 / len(counts), counts
 
 
-def test_by_default_the_bass_strings_draw_fewer_than_the_treble(learner):
-    """The default (distances from the last string's head) leaves the three lowest strings fewer
-    than 0.7 of the mean share: what sets the smallest string's loudness range."""
+def test_by_default_the_draws_are_those_every_verify_ran_with(learner):
+    """The default (distances from the last string's head) draws, on seed 0, what session 10's
+    inline loop drew (the same rng calls; session 11's review compared 520 draws on seeds 0-2),
+    the bass strings a3, b3, d4 drawing about half the treble's."""
+    assert learner.config.avpe_distance_from == "head"
     counts = _draws(learner, 0)
-    assert max(counts[i] for i in learner.explored[:3]) < 0.7 * 520 / len(counts), counts
+    assert [counts[i] for i in learner.explored] == [21, 23, 24, 32, 36, 38, 36, 45, 43, 49, 50,
+                                                     60, 63]

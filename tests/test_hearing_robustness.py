@@ -387,16 +387,22 @@ def test_a_soft_note_growing_under_a_louder_ones_release_is_heard():
     release of a G#5 (80, v97) bowed at 4.86 s. Its flux peak is too faint for the
     weak-onset threshold and pYIN keeps hearing the 80, but its own fundamental rises about
     30 dB: the soft-onset rule (``faint_onset_threshold=0.002``, off by default, see its
-    docstring; ``soft_onset_rise_db``) hears it on time; with the rule off it is missed. The
-    notes before it are heard on time either way."""
+    docstring; ``soft_onset_rise_db``) hears it on time; with the rule off it is missed. Every
+    other note is heard on time either way, and neither way hears an extra note."""
     from musician.hearing import HearingSettings
 
     audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_soft_under_release.flac")
-    truth = [(0.501, 66), (0.774, 73), (1.864, 78), (3.501, 78), (4.592, 75), (4.864, 80), (5.955, 78)]
+    truth = [(0.501, 66), (0.774, 73), (1.864, 78), (2.41, 76), (3.501, 78), (4.592, 75),
+             (4.864, 80), (5.955, 78), (6.23, 82)]  # PROVENANCE.md: all nine, the 82 cut short
 
-    def heard_on_time(settings: HearingSettings) -> list[bool]:
-        notes = transcribe(audio, settings).notes
-        return [any(n.pitch == p and abs(n.onset_s - t) <= 0.05 for n in notes) for t, p in truth]
+    def heard(settings: HearingSettings) -> list[tuple[float, int]]:
+        """Each heard note as the true note it matches (onset within 50 ms, same pitch), or
+        itself when it matches none (an extra note)."""
+        out = []
+        for n in transcribe(audio, settings).notes:
+            match = [(t, p) for t, p in truth if p == n.pitch and abs(n.onset_s - t) <= 0.05]
+            out.append(match[0] if match else (round(n.onset_s, 3), n.pitch))
+        return out
 
-    assert heard_on_time(HearingSettings(faint_onset_threshold=0.002)) == [True] * len(truth)
-    assert heard_on_time(HearingSettings(faint_onset_threshold=0.0))[-1] is False
+    assert heard(HearingSettings(faint_onset_threshold=0.002)) == truth  # nothing missed or extra
+    assert heard(HearingSettings(faint_onset_threshold=0.0)) == [n for n in truth if n != (5.955, 78)]

@@ -191,3 +191,20 @@ def test_the_embedded_cluster_listens_on_loopback_only():
         assert {n["NodeManagerAddress"] for n in ray.nodes()} == {"127.0.0.1"}
     finally:
         cluster.shutdown()
+
+
+def test_the_hearings_numba_kernels_are_compiled_and_cached_before_workers_start(tmp_path):
+    """``musician sweep`` compiles librosa's numba kernels that the core's hearing runs in the
+    driver, before its workers start: each guvectorized kernel's cache is a pair of files (the
+    kernel and its ``guf-`` wrapper) that workers compiling at once can mix up, crashing every
+    later run (numba issue 10128). In a fresh cache, one call writes every pair pyin and the
+    onset detection need."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    subprocess.run([sys.executable, "-c",
+                    "from musician.hearing import compile_kernels; compile_kernels()"],
+                   env=env, check=True, timeout=600)
+    cached = {p.name for p in tmp_path.rglob("*.nbi")}
+    for kernel in ("pitch._pi_wrapper", "utils.__peak_pick", "utils._localmax"):
+        assert any(name.startswith(kernel) for name in cached), kernel
+        assert any(name.startswith("guf-" + kernel) for name in cached), kernel
+    assert any(name.startswith("sequence._viterbi") for name in cached)

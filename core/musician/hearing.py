@@ -303,6 +303,22 @@ def pyin_pitch(y: np.ndarray, sr: int, hop: int, s: "HearingSettings"
     return f0, voiced
 
 
+def compile_kernels() -> None:
+    """Compile, and cache on disk, the numba kernels of librosa that :func:`transcribe` runs, by
+    transcribing 1.5 s of two synthetic tones (44.1 kHz) in this process.
+
+    Call it once before several worker processes start hearing at the same moment (``musician
+    sweep`` does). numba writes a guvectorized kernel's cache as two files, one at a time, so
+    processes that compile the same kernel at once can leave a pair from two processes, and
+    every later process that loads the pair crashes (numba issue 10128; seen as a segmentation
+    fault in ``librosa.pyin``). Once this process has written the cache, the workers only read
+    it. A second call costs the transcription alone (about 0.1 CPU s)."""
+    t = np.arange(int(1.5 * 44100)) / 44100.0
+    tone = np.where(t < 0.75, np.sin(2 * np.pi * 440.0 * t), np.sin(2 * np.pi * 523.25 * t))
+    envelope = np.exp(-3.0 * (t % 0.75))
+    transcribe(Audio((0.3 * tone * envelope).astype(np.float32), 44100))
+
+
 def transcribe(audio: Audio, settings: HearingSettings | None = None,
                pitch_tracker: PitchTracker = pyin_pitch) -> Score:
     """The notes of a monophonic recording: onset, duration, pitch, loudness (dBFS), velocity.

@@ -393,6 +393,18 @@ def write_sweep_json(spec: SweepSpec, out_dir: Path) -> None:
     write_json(path, spec.to_json(created))
 
 
+def _compile_hearing_kernels() -> None:
+    """:func:`musician.hearing.compile_kernels` in the driver, so that the cells' processes find
+    librosa's numba kernels cached instead of compiling them side by side (which can leave a
+    cache that crashes them). A failure here is logged and the sweep goes on."""
+    from musician.hearing import compile_kernels
+
+    try:
+        compile_kernels()
+    except Exception as exc:  # never a reason to stop a sweep
+        log.debug("could not compile the hearing's kernels first: %s", exception_line(exc, 200))
+
+
 def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | None = None,
               registry: Any = None, report: Reporter | None = None) -> SweepOutcome:
     """Run every unfinished cell of ``spec`` as a Ray task and write the result files."""
@@ -426,6 +438,8 @@ def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], wor
                 prepare: Callable[[], None], write: Callable[[SweepOutcome], None]) -> None:
     """Run ``todo`` on Ray, filling ``outcome``; ``prepare()`` runs beside the cells and
     ``write(outcome)`` (the result files) beside the cluster's shut-down, even after Ctrl-C."""
+    if len(todo) > 1 and workers > 1:
+        _compile_hearing_kernels()  # before several workers compile them at once
     cluster = start_ray(workers, address)  # before this module imports ray (see start_ray)
     import ray
 

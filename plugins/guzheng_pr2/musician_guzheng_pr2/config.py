@@ -8,7 +8,7 @@ says so in its comment.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Literal
 
 from musician.domains import SEED_LIMIT, Range
 from musician.errors import ConfigError
@@ -151,6 +151,20 @@ class GuzhengConfig:
     """Monte Carlo candidates per AVPE decision and per playing decision."""
     distance_scale_m: Annotated[float, Range(gt=0, le=1)] = 0.05
     """Length scale of the nearby-string preference of the string sampling distribution."""
+    avpe_distance_from: Literal["head", "middle"] = "head"
+    """Where AVPE's string choice (IV-G's nearby-string preference, ``string_distribution``)
+    measures the distance from, on the string plucked last: its ``head`` (the default, the
+    behaviour of every verify) or its ``middle``, the point it measures to on every string.
+    From the head the long bass strings' middles (a3: 400 mm long) always lie 15-20 cm away
+    against the treble's few cm: over the 520 AVPE plucks of the 13 upper strings a3, b3 and d4
+    drew 21-30 each on development seeds 10 and 12 and b5, d6 51-55, and the smallest string's
+    loudness range (``dynamic_range_db_min``, set by a little-plucked string) was 19.5 and 22.0
+    dB; from the middle every string drew 29-48 and it was 24.8 and 21.7 dB. Session 11 kept
+    ``head``: on the same runs the projection error rose 2.13 -> 2.25 and 2.11 -> 2.20 mm, and
+    the melodies' dynamics fell on three of four takes (koto recording, seed 12: Spearman 0.747
+    -> 0.279; the treble strings, where the melodies lie, get fewer plucks); plugin README,
+    session 11. The geometry stage measures from the head either way. (The paper prefers
+    strings near the current finger position, i.e. the last pluck's: neither is exactly it.)"""
 
     # -- evaluation (V-A, V-B, V-C) -----------------------------------------------------------
     focus_strings: tuple[str, ...] = ("fis4",)

@@ -142,21 +142,6 @@ pose (m; assumption: about the robot's few-mm model error that put the start pos
 string, so that a retry or two clears it)."""
 
 
-AVPE_FROM_MIDDLE = False
-"""Off (main's behaviour kept, session 11): whether AVPE's string choice (IV-G's nearby-string preference, ``string_distribution``)
-measures the distance from the middle of the string last plucked, the point it measures to on
-every string, rather than from that string's head (before session 11). From the head, the long
-bass strings' middles (a3: 400 mm long) always lay 15-20 cm away against the treble's few cm:
-over the 520 AVPE plucks of the 13 upper strings a3, b3 and d4 drew 22-30 each on development
-seeds 10 and 12 and b5, d6 51-55, and the smallest string's loudness range
-(``dynamic_range_db_min``, set by a little-plucked string) was 19.5 and 22.0 dB; from the middle
-every string drew 29-48 and it was 24.8 and 21.7 dB (plugin README, session 11). It stays off:
-on the same runs the projection error rose 2.13 -> 2.25 and 2.11 -> 2.20 mm, and the melodies'
-dynamics fell on three of four takes (koto recording, seed 12: Spearman 0.747 -> 0.279; the
-treble strings, where the melodies lie, get fewer plucks). The geometry stage measures from the
-head either way."""
-
-
 ONSET_GATE_SPACINGS = 1.5
 """How far across from the robot's kinesthetic estimate of a note's string (in string spacings)
 an onset heard as that note may lie and still move the note's geometry model. Measured on dev
@@ -645,10 +630,12 @@ class GuzhengLearner(Learner):
         shaped distribution (``string_distribution``): strings near the one last plucked
         (``last``; None: the first explored string) and strings with few AVPE plucks so far
         (``counts``, per explored string) are preferred. Distances run from the head of the last
-        string's frozen model to every model's middle, or middle to middle with ``AVPE_FROM_MIDDLE``."""
+        string's frozen model to every model's middle, or middle to middle with
+        ``avpe_distance_from = "middle"``."""
         mids = np.array([self.frozen[i][0] * 0.5 + self.frozen[i][1] * 0.5 for i in self.explored])
         last = self.explored[0] if last is None else last
-        current = mids[self.explored.index(last)] if AVPE_FROM_MIDDLE else self.frozen[last][0]
+        current = (mids[self.explored.index(last)] if self.config.avpe_distance_from == "middle"
+                   else self.frozen[last][0])
         probs = string_distribution(mids, current, np.array([counts[i] for i in self.explored]),
                                     self.config.distance_scale_m)
         return self.explored[int(rng.choice(len(self.explored), p=probs))]

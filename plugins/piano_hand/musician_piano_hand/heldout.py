@@ -16,8 +16,10 @@ development never saw:
 Each set is a few melodies one after another in one recording (the runner hears one target):
 ``dev`` (generator seeds 1000-1003) for tuning and a test set that is only reported: ``test``
 (seeds 2000-2003) until it had been scored six times with choices made in between, so that it
-tested nothing unseen any more; since then ``test_s10`` (seeds 5000-5003, 48 notes), scored once
-after the configuration was frozen. ``dev2`` (seeds 6000-6007, 96 notes) is more development
+tested nothing unseen any more; since then ``test_s10`` (seeds 5000-5003, 48 notes), scored by
+``musician verify`` after the configuration was frozen (session 10) and a second time after
+session 11's per-recording spread. It is also the plugin's default target, so every default run
+reports a figure on it: read those as test figures, and choose nothing by them. ``dev2`` (seeds 6000-6007, 96 notes) is more development
 data. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
 ``dev_c3c5`` (seeds 3000-3003) and ``test_c3c5`` (4000-4003): chromatic C3-C5, 60-100 BPM. The configuration was frozen (issue 14) before the test set was first scored.
 ``test_c3c5`` is retired after three scorings (choices made in between); ``test_s10_c3c5``
