@@ -322,8 +322,10 @@ class PianoHandConfig:
     cases). **Chosen on the development set** (issue 14, session 11; ``dev`` and ``dev2``
     dynamics cases, dev seeds 1 and 2 for the choice; plugin README)."""
     heard_spread_scale: Annotated[float, Range(gt=0, le=5)] = 1.4
-    """With ``heard_spread_weight > 0``: the spread per dB of level per dB of 3.2-6.4 kHz share
-    (``learner.recording_spread``). **Chosen on the development set** with
+    """With ``heard_spread_weight > 0``: the recording's own spread estimate is this factor
+    (dimensionless) times the slope of its notes' peak levels (dB) against their 3.2-6.4 kHz
+    attack share (dB), a slope in dB per dB (``learner.recording_spread``); e.g. a slope of 1
+    gives a spread estimate of 1.4. **Chosen on the development set** with
     ``heard_spread_weight`` (the ratio was 1.18-1.27 on ``dev``'s renders, 1.29-1.82 on
     ``dev2``'s, louder, where the band's share saturates)."""
     intensity_brightness_input: bool = True
