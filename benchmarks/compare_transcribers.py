@@ -73,7 +73,8 @@ def main() -> None:
     parser.add_argument("--only", nargs="*", default=None)
     args = parser.parse_args()
     index = json.loads((FIXTURES / "index.json").read_text())
-    stems = [k for k, v in index.items() if args.split in ("all", v["split"])]
+    stems = [k for k, v in index.items()
+             if v["split"] != "retired" and args.split in ("all", v["split"])]  # retired: no files
     candidates = {"pyin": lambda path, audio: transcribe(audio)}
     try:
         for model in ("tiny", "full"):

@@ -1,7 +1,10 @@
 """Note F1 and loudness/velocity Spearman of ``musician.hearing.transcribe`` on audio+MIDI pairs.
 
 Usage: ``python scripts/evaluate_hearing.py [--split dev|test|all] [FILES.flac ...]``; each audio
-file is scored against the MIDI file of the same stem. Prints one line per file and per instrument.
+file is scored against the MIDI file of the same stem. Prints one line per file and per instrument
+(mean and min F1 over its files, the note F1 pooled over all its files' notes as
+``tests/test_hearing.py`` scores it, and the pooled loudness/velocity Spearman). ``all`` is every
+fixture with files: the retired test split's entries (files removed) are left out.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ def main() -> None:
     if not files:
         index = json.loads((FIXTURES / "index.json").read_text())
         files = [FIXTURES / f"{stem}.flac" for stem, info in index.items()
-                 if args.split in ("all", info["split"])]
+                 if info["split"] != "retired" and args.split in ("all", info["split"])]
     groups: dict[str, list] = defaultdict(list)
     for path in files:
         audio = read_audio(path)
@@ -45,12 +48,22 @@ def main() -> None:
         rho = spearmanr(loud, vel).statistic if len(loud) > 2 else float("nan")
         print(f"{path.stem:24s} F1 {f1:.3f}  notes {len(heard):2d}/{len(truth):2d}  "
               f"spearman {rho:.3f}  {wall:.2f} s wall {cpu:.2f} s cpu for {audio.duration_s:.1f} s")
-        groups[path.stem.split("_")[0]].append((f1, loud, vel))
+        groups[path.stem.split("_")[0]].append((f1, loud, vel, truth, heard))
     for name, rows in groups.items():
         loud = np.concatenate([r[1] for r in rows])
         vel = np.concatenate([r[2] for r in rows])
+        pooled = note_f1(joined([r[3] for r in rows]), joined([r[4] for r in rows]))
         print(f"== {name:12s} mean F1 {np.mean([r[0] for r in rows]):.3f}  min F1 "
-              f"{min(r[0] for r in rows):.3f}  spearman (pooled) {spearmanr(loud, vel).statistic:.3f}")
+              f"{min(r[0] for r in rows):.3f}  pooled F1 {pooled:.3f}  "
+              f"spearman (pooled) {spearmanr(loud, vel).statistic:.3f}")
+
+
+def joined(scores, gap_s: float = 100.0):
+    """Melodies one after another, ``gap_s`` (s) apart: one F1 over all their notes."""
+    from musician.types import NoteEvent, Score
+
+    return Score(tuple(NoteEvent(n.onset_s + k * gap_s, n.pitch, n.velocity, n.duration_s)
+                       for k, score in enumerate(scores) for n in score))
 
 
 def matched_loudness(truth, heard, tolerance_s: float = 0.05):

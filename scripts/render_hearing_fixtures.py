@@ -8,12 +8,21 @@ need neither FluidSynth nor the soundfont.
 
 Usage: ``python scripts/render_hearing_fixtures.py [--out tests/fixtures/hearing] [--seed 13]``
 
+A fresh test split (session 11: the split of ``--seed 13`` had been scored deliberately three
+times, so it tested nothing unseen): ``python scripts/render_hearing_fixtures.py --test-seed 301``
+renders, from that seed, one melody per instrument at each test tempo (110 and 160 BPM) as
+``<instrument>_<tempo>bpm_t<seed>`` into the fixtures' folder, and retires the test split its
+``index.json`` listed before: those entries stay in the index with split ``retired``, their files
+are removed. The development split, its files and the chords are left as they are. The folder as
+committed is ``--seed 13`` followed by ``--test-seed 301``.
+
 More development melodies, never committed (the hearing's settings are tuned on them and on the
 fixtures' development split, never on the test split): ``python scripts/render_hearing_fixtures.py
 --dev-seeds 101,102,103,104 --out /tmp/hearing_dev`` renders, from each seed, one melody per
 instrument per tempo exactly as the fixtures are, as ``<instrument>_<tempo>bpm_x<seed>`` (split
-``xdev`` in that folder's ``index.json``). Seeds the fixtures use (``--seed`` to ``--seed`` + 2)
-are refused: they would render the test melodies again.
+``xdev`` in that folder's ``index.json``). Seeds the fixtures use (``--seed`` to ``--seed`` + 2,
+and every seed of a test or retired split in the fixtures' index) are refused: they would render
+test melodies again.
 """
 
 from __future__ import annotations
@@ -120,7 +129,44 @@ def render(midi_path: Path, flac_path: Path, end_s: float) -> float:
 
 FIXTURES = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "hearing"
 FIXTURE_SEED = 13
-"""The committed fixtures' seed: they come from it and the next two."""
+"""The committed development fixtures' seed: they come from it and the next two."""
+TEST_TEMPOS_BPM = TEMPOS_BPM[1:]
+"""Tempos of the test split's melodies (the 60 BPM melodies are development)."""
+
+
+def fixture_test_seeds(fixtures: Path = FIXTURES) -> set[int]:
+    """Seeds of the test (and retired test) splits the fixtures' ``index.json`` lists."""
+    path = fixtures / "index.json"
+    if not path.exists():
+        return set()
+    return {int(v["seed"]) for v in json.loads(path.read_text()).values()
+            if v.get("split") in ("test", "retired") and "seed" in v}
+
+
+def render_test_split(out: Path, seed: int) -> None:
+    """From ``seed``, one melody per instrument per test tempo (the fixtures' generator and
+    render) as ``<instrument>_<tempo>bpm_t<seed>``, split ``test`` in ``out/index.json``; the
+    test split listed there before becomes ``retired`` (entries kept, files removed)."""
+    index_path = out / "index.json"
+    index = json.loads(index_path.read_text()) if index_path.exists() else {}
+    for stem, info in index.items():
+        if info["split"] == "test":
+            info.update(split="retired", seed=info.get("seed", FIXTURE_SEED),
+                        retired=f"replaced by the test split of seed {seed}; files removed")
+            for suffix in (".mid", ".flac"):
+                (out / f"{stem}{suffix}").unlink(missing_ok=True)
+    rng = np.random.default_rng(seed)
+    for name, (program, low, high) in INSTRUMENTS.items():
+        for tempo in TEST_TEMPOS_BPM:
+            stem = f"{name}_{tempo}bpm_t{seed}"
+            notes = random_melody(rng, low, high, tempo)
+            write_midi(out / f"{stem}.mid", notes, program, tempo)
+            peak = render(out / f"{stem}.mid", out / f"{stem}.flac", notes[-1][1])
+            index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
+                           "notes": len(notes), "split": "test", "peak": round(peak, 3),
+                           "seed": seed}
+            print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
+    index_path.write_text(json.dumps(index, indent=1) + "\n")
 
 
 def render_development_melodies(out: Path, seeds: list[int]) -> None:
@@ -154,7 +200,26 @@ def main() -> None:
     parser.add_argument("--dev-seeds", default=None, metavar="S1,S2,...",
                         help="render more development melodies from these seeds instead of the "
                              "fixtures (e.g. 101,102,103,104)")
+    parser.add_argument("--test-seed", type=int, default=None, metavar="S",
+                        help="render only a fresh test split from this seed into the fixtures' "
+                             "folder (or --out), retiring the test split listed there")
     args = parser.parse_args()
+    if args.test_seed is not None:
+        if args.dev_seeds is not None:
+            parser.error("--test-seed and --dev-seeds are exclusive: render one split at a time")
+        out = args.out or FIXTURES
+        if args.test_seed < 0:
+            parser.error(f"--test-seed takes a non-negative integer, not {args.test_seed}")
+        used = ({FIXTURE_SEED + k for k in range(3)} | {args.seed + k for k in range(3)}
+                | fixture_test_seeds(FIXTURES) | fixture_test_seeds(out))
+        if args.test_seed in used:
+            parser.error(f"--test-seed {args.test_seed}: a seed the fixtures already use "
+                         f"({sorted(used)}); a fresh split needs a fresh seed")
+        if not (out / "index.json").exists():
+            parser.error(f"--test-seed needs a folder with the development fixtures' index.json "
+                         f"(render them first with --seed {FIXTURE_SEED}), not {out}")
+        render_test_split(out, args.test_seed)
+        return
     if args.dev_seeds is not None:
         try:
             seeds = [int(x) for x in args.dev_seeds.split(",") if x.strip()]
@@ -162,7 +227,8 @@ def main() -> None:
             parser.error(f"--dev-seeds takes integers separated by commas, not {args.dev_seeds!r}")
         if not seeds or min(seeds) < 0:
             parser.error(f"--dev-seeds takes one or more non-negative integers, not {args.dev_seeds!r}")
-        fixture_seeds = {FIXTURE_SEED + k for k in range(3)} | {args.seed + k for k in range(3)}
+        fixture_seeds = ({FIXTURE_SEED + k for k in range(3)} | {args.seed + k for k in range(3)}
+                         | fixture_test_seeds())
         taken = sorted(set(seeds) & fixture_seeds)
         if taken:
             parser.error(f"--dev-seeds {taken}: the fixtures' seeds (they would render the test "
@@ -186,7 +252,8 @@ def main() -> None:
                 peak = render(args.out / f"{stem}.mid", args.out / f"{stem}.flac", notes[-1][1])
                 split = "dev" if suffix or tempo == TEMPOS_BPM[0] else "test"
                 index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
-                               "notes": len(notes), "split": split, "peak": round(peak, 3)}
+                               "notes": len(notes), "split": split, "peak": round(peak, 3),
+                               "seed": seed}
                 print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
     rng = np.random.default_rng(args.seed + 2)
     for name in ("piano", "koto"):
@@ -195,7 +262,8 @@ def main() -> None:
         write_midi(args.out / f"{stem}.mid", notes, program, tempo)
         peak = render(args.out / f"{stem}.mid", args.out / f"{stem}.flac", notes[-1][1])
         index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
-                       "notes": len(notes), "split": "chords", "peak": round(peak, 3)}
+                       "notes": len(notes), "split": "chords", "peak": round(peak, 3),
+                       "seed": args.seed + 2}
         print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
     (args.out / "index.json").write_text(json.dumps(index, indent=1) + "\n")
 

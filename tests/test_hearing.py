@@ -17,28 +17,18 @@ FIXTURES = Path(__file__).parent / "fixtures" / "hearing"
 INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
-F1_BELOW_TARGET = {"flute", "violin"}
-"""Instruments whose test-split F1 is still below 0.95 (measured: violin 0.889, flute 0.936 as after
-session 10; session 11's soft-onset rule (soft_onsets_under_release, faint_onset_threshold=0.002),
-chosen on development renders only, frozen at 232bb75 and the test split scored once with it:
-flute 0.936 -> 0.958, piano 0.957 -> 0.936 (piano_160bpm 0.870), the others unchanged; it is off
-by default since, as the real xylophone recordings' dev set showed after the freeze, it hears
-extra notes there;
-violin 0.889, flute 0.936 after session 10's faint_masked_db rule, tuned on dev + 576 development renders (seeds 101-132) and
-scored once after freezing 46b8216: flute unchanged; violin_110bpm lost its 76 at 2.137 s, a masked
-note 36.0 dB below the sound, just over the rule's 36 dB line (dev's masked notes: at most 32.2);
-violin 0.913, flute 0.936 after session 9's three rules, tuned on dev + 288 development renders (seeds 101-116) and scored once
-after freezing f10346b: unchanged, flute_160bpm's G4 still heard 56 ms late and its D5 unheard,
-violin_160bpm still loses 3 notes; the same after session 8's second round, scored once after freezing f7a4587: a soft swell begins where its
-partials began rising, so flute_110bpm's note heard 52 ms late is now on time, 0.917 -> 1.000;
-violin 0.913 and flute 0.894 after session 8's first rules, tuned on 144 more development renders: flute xdev 0.944 -> 0.953, violin
-xdev 0.956 -> 0.966, while the test split's xylophone went 0.958 -> 1.000 and its flute and violin
-notes did not move; violin
-0.844 before session 7's masked-note, onset and partial-swell rules (tuned on development melodies
-only; flute's development F1 went 0.933 -> 0.968 on 72 more development melodies, its test F1 did
-not move), both 0.800 and 0.766 before a swelling note's onset was taken from a short-window spectrogram; koto
-0.936 -> 0.958 with the spectral naming of notes pYIN leaves unvoiced; the hearing issue stays
-open until they reach it)."""
+F1_BELOW_TARGET = {
+    "violin": "pooled F1 0.870 < 0.95 (violin_110bpm_t301 0.783, violin_160bpm_t301 0.957)",
+    "flute": "pooled F1 0.917 < 0.95 (flute_110bpm_t301 0.880, flute_160bpm_t301 0.957)",
+    "koto": "pooled F1 0.864 < 0.95 (koto_110bpm_t301 0.909, koto_160bpm_t301 0.818)",
+}
+"""Instruments whose test-split F1 is below 0.95, with the figures measured when the fresh test
+split (seed 301, session 11, branch s11hearfresh) was scored once with the hearing frozen as on
+main at 4e7016f: piano 0.979, marimba 1.000, xylophone 0.958 reach it (3 of 6); the issue stays
+open until five do. The retired test split (seed 13, files removed, entries ``retired`` in
+index.json) had been scored deliberately three times in sessions 10-11 with choices made in
+between (its last figures: flute 0.936, violin 0.889, koto 0.958, piano 0.957, marimba and
+xylophone 1.000; its history is in the README and in the git log of this file)."""
 
 
 @pytest.fixture(scope="module")
@@ -59,8 +49,7 @@ def matched(truth: Score, estimate: Score) -> list[tuple[NoteEvent, NoteEvent]]:
 
 
 @pytest.mark.parametrize("instrument", [
-    pytest.param(name, marks=pytest.mark.xfail(reason="F1 below the 0.95 target (measured figures above)",
-                                               strict=True))
+    pytest.param(name, marks=pytest.mark.xfail(reason=f"{name}: {F1_BELOW_TARGET[name]}", strict=True))
     if name in F1_BELOW_TARGET else name for name in INSTRUMENTS])
 def test_note_f1_on_each_instrument(heard, instrument):
     stems = [s for s in TEST_STEMS if INDEX[s]["instrument"] == instrument]
@@ -97,11 +86,23 @@ def test_heard_loudness_ranks_like_velocity(heard, instrument):
 
 def test_five_instruments_and_every_tempo_and_dynamic_are_covered():
     assert len(INSTRUMENTS) >= 5
+    assert {INDEX[s]["instrument"] for s in TEST_STEMS} == set(INSTRUMENTS)
     assert {v["tempo_bpm"] for v in INDEX.values()} >= {60, 160}
     velocities = [n.velocity for s in TEST_STEMS for n in read_score(FIXTURES / f"{s}.mid")]
     assert min(velocities) <= 24 and max(velocities) >= 116  # pp and ff
     total = sum(p.stat().st_size for p in FIXTURES.iterdir())
     assert total < 5e6
+
+
+def test_the_test_split_is_fresh_and_the_retired_one_is_gone():
+    """The test split's seed is no development or retired seed, and the retired split (scored
+    three times) left only its index entries: nothing can score it by accident."""
+    test_seeds = {INDEX[s]["seed"] for s in TEST_STEMS}
+    other_seeds = {v["seed"] for v in INDEX.values() if v["split"] != "test"}
+    assert test_seeds and not test_seeds & other_seeds
+    retired = [k for k, v in INDEX.items() if v["split"] == "retired"]
+    assert retired and not any((FIXTURES / f"{k}{x}").exists() for k in retired for x in (".flac", ".mid"))
+    assert all((FIXTURES / f"{k}{x}").exists() for k in INDEX if k not in retired for x in (".flac", ".mid"))
 
 
 def test_every_note_has_pitch_loudness_velocity_and_duration(heard):
