@@ -72,7 +72,10 @@ spectrum that rose at the onset), with a warning that gives the count. Settings 
 development split of ``tests/fixtures/hearing`` (and, from session 7 on, on 72 more development
 melodies rendered the same way from seeds 101-104, from session 8 on 144 from seeds 101-108,
 from session 9 on 288 from seeds 101-116:
-``scripts/render_hearing_fixtures.py --dev-seeds``; never the test split). Units: seconds, Hz, dBFS.
+``scripts/render_hearing_fixtures.py --dev-seeds``; never the test split). Where a docstring
+below quotes "the test split" it is the split of seeds 13-15, retired in session 11 after three
+scorings; the fresh split (seed 301, ``--test-seed``) was scored once with these settings (README).
+Units: seconds, Hz, dBFS.
 """
 
 from __future__ import annotations
