@@ -32,6 +32,7 @@ import json
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -155,18 +156,26 @@ def render_test_split(out: Path, seed: int) -> None:
                         retired=f"replaced by the test split of seed {seed}; files removed")
             for suffix in (".mid", ".flac"):
                 (out / f"{stem}{suffix}").unlink(missing_ok=True)
+    render_seeded_melodies(out, index, seed, TEST_TEMPOS_BPM, f"t{seed}", "test")
+    index_path.write_text(json.dumps(index, indent=1) + "\n")
+
+
+def render_seeded_melodies(out: Path, index: dict, seed: int, tempos: Sequence[int], tag: str,
+                           split: str) -> None:
+    """From ``seed``, one melody per instrument per tempo (BPM) (the fixtures' generator and
+    render), written to ``out`` as ``<instrument>_<tempo>bpm_<tag>`` and entered in ``index``
+    with its ``split``."""
     rng = np.random.default_rng(seed)
     for name, (program, low, high) in INSTRUMENTS.items():
-        for tempo in TEST_TEMPOS_BPM:
-            stem = f"{name}_{tempo}bpm_t{seed}"
+        for tempo in tempos:
+            stem = f"{name}_{tempo}bpm_{tag}"
             notes = random_melody(rng, low, high, tempo)
             write_midi(out / f"{stem}.mid", notes, program, tempo)
             peak = render(out / f"{stem}.mid", out / f"{stem}.flac", notes[-1][1])
             index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
-                           "notes": len(notes), "split": "test", "peak": round(peak, 3),
+                           "notes": len(notes), "split": split, "peak": round(peak, 3),
                            "seed": seed}
             print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
-    index_path.write_text(json.dumps(index, indent=1) + "\n")
 
 
 def render_development_melodies(out: Path, seeds: list[int]) -> None:
@@ -177,17 +186,7 @@ def render_development_melodies(out: Path, seeds: list[int]) -> None:
     index_path = out / "index.json"
     index = json.loads(index_path.read_text()) if index_path.exists() else {}
     for seed in seeds:
-        rng = np.random.default_rng(seed)
-        for name, (program, low, high) in INSTRUMENTS.items():
-            for tempo in TEMPOS_BPM:
-                stem = f"{name}_{tempo}bpm_x{seed}"
-                notes = random_melody(rng, low, high, tempo)
-                write_midi(out / f"{stem}.mid", notes, program, tempo)
-                peak = render(out / f"{stem}.mid", out / f"{stem}.flac", notes[-1][1])
-                index[stem] = {"instrument": name, "program": program, "tempo_bpm": tempo,
-                               "notes": len(notes), "split": "xdev", "peak": round(peak, 3),
-                               "seed": seed}
-                print(f"{stem}: {len(notes)} notes, peak {peak:.2f}")
+        render_seeded_melodies(out, index, seed, TEMPOS_BPM, f"x{seed}", "xdev")
     index_path.write_text(json.dumps(index, indent=1) + "\n")
 
 
