@@ -153,6 +153,23 @@ def test_sweep_user_errors_are_one_line_before_ray_starts(toy, tmp_path):
         assert done.returncode == 2 and text in done.stderr and done.stderr.count("\n") == 1
 
 
+def test_a_sweep_with_a_failed_cell_exits_1_with_one_line_and_keeps_the_others(toy, tmp_path):
+    """`musician sweep` whose cell fails: the other cell is finished and written, the exit code is
+    1 (a script running sweeps notices), and stderr ends with one line that says so."""
+    _, env = toy
+    out = tmp_path / "sw"
+    done = subprocess.run([sys.executable, "-m", "musician.cli", "sweep", "--plugin", "bells",
+                           "--learner", "flaky", "--seeds", "0-1", "--workers", "1", "--out",
+                           str(out), "--quiet"], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 1, done.stderr
+    lines = done.stderr.strip().splitlines()  # the failed cell's warning, then the verdict
+    assert lines[-1].startswith("error: 1 of 2 cells failed"), done.stderr
+    assert "flaky learner fails on seed 1" in lines[0] and len(lines) == 2, done.stderr
+    rows = {r["seed"]: r["status"] for r in read_csv(out / "results.csv")}
+    assert rows == {"0": "finished", "1": "failed"}
+
+
 def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, tmp_path):
     """Ctrl-C (SIGINT) on `musician sweep` after the first cell: exit 130, finished cells kept,
     the rest marked interrupted; the same sweep again runs only the unfinished cells."""

@@ -193,7 +193,8 @@ def sweep_command(plugin: str, learners: str, seeds: str, sets: tuple[str, ...],
                   config_file: Path | None, targets: str, out_dir: Path | None, address: str | None,
                   workers: int, quiet: bool) -> None:
     """Run a grid of runs (learners x --set values x targets x seeds) on Ray; write
-    results.csv, summary.csv, comparisons.csv and plots/ in the sweep directory."""
+    results.csv, summary.csv, comparisons.csv and plots/ in the sweep directory. Exits 1 when a
+    cell failed (the others are kept and written)."""
     from musician.config import read_config_file
     from musician.sweep import SweepSpec, parse_grid_sets, parse_seeds, split_values
 
@@ -203,6 +204,12 @@ def sweep_command(plugin: str, learners: str, seeds: str, sets: tuple[str, ...],
                      read_config_file(config_file) if config_file is not None else {})
     outcome = _run_sweep(spec, out_dir or Path("runs") / plugin / "sweep", workers, address, quiet)
     click.echo(f"sweep directory: {outcome.out_dir}")
+    failed = outcome.count("failed")
+    if failed:  # the finished cells are kept; the same command reruns only the others
+        click.echo(f"error: {failed} of {len(outcome.cells)} cells failed (their errors are in "
+                   f"{outcome.out_dir / 'results.csv'}); the same command again reruns them",
+                   err=True)
+        sys.exit(1)
 
 
 def _run_sweep(spec: Any, out_dir: Path, workers: int, address: str | None, quiet: bool) -> Any:
