@@ -348,17 +348,18 @@ class PerceptModels:
         velocities the key sensors measured (in dB, 20 log10 velocity), for ``play_dynamics =
         "velocity"``."""
 
-    def heard_reference_db(self, new_db: np.ndarray, spectra: Spectra) -> float:
-        """The level in a heard recording that corresponds to the babbling's reference."""
+    def heard_reference_db(self, new_db: np.ndarray, bright: np.ndarray) -> float:
+        """The level in a heard recording that corresponds to the babbling's reference
+        (``bright``: its percepts' :func:`brightness_features`)."""
         if self.timbre is None:
             return loudest_note_db(new_db)
-        return self.timbre.reference_for(new_db, brightness_features(spectra, spectra.onsets_s))
+        return self.timbre.reference_for(new_db, bright)
 
-    def level_input(self, new_db: np.ndarray, spectra: Spectra) -> np.ndarray:
-        """The intensity MLP's input of heard percepts ``new_db`` (background removed)."""
+    def level_input(self, new_db: np.ndarray, bright: np.ndarray) -> np.ndarray:
+        """The intensity MLP's input of heard percepts ``new_db`` (background removed;
+        ``bright``: their :func:`brightness_features`)."""
         if self.timbre is None:
             return intensity_input(new_db, loudest_note_db(new_db), self.config)
-        bright = brightness_features(spectra, spectra.onsets_s)
         x = intensity_input(new_db, self.timbre.reference_for(new_db, bright), self.config)
         return np.concatenate([x, bright], axis=1) if self.timbre.mlp_brightness else x
 
@@ -383,9 +384,11 @@ class PerceptModels:
         new = percept_windows(spectra, spectra.onsets_s, c, subtract_background=True)
         notes = self.note_probabilities(note_input(raw, new, c))
         heard_keys = np.argmax(notes, axis=1)
-        levels = self.level_probabilities(with_register(self.level_input(new, spectra),
+        bright = brightness_features(spectra, spectra.onsets_s)
+        peak_db = percept_energy_db(new).max(axis=1)
+        levels = self.level_probabilities(with_register(self.level_input(new, bright),
                                                         heard_keys, c))
-        loudness = percept_energy_db(new).max(axis=1) - self.heard_reference_db(new, spectra)
+        loudness = peak_db - self.heard_reference_db(new, bright)
         if self.timbre is not None:
             loudness = loudness + c.timbre_level_offset_db
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
@@ -393,12 +396,9 @@ class PerceptModels:
         law = self.loudness_law if c.intensity_hearing == "loudness" else None
         heard_velocity = law.velocity(loudness, heard_keys) if law is not None else None
         if heard_velocity is not None:
-            spread = recording_spread(percept_energy_db(new).max(axis=1),
-                                      brightness_features(spectra, spectra.onsets_s),
-                                      c.heard_velocity_spread, c.heard_spread_weight,
-                                      c.heard_spread_scale)
-            self.spread = spread
-            heard_velocity = narrowed_spread(heard_velocity, spread)
+            self.spread = recording_spread(peak_db, bright, c.heard_velocity_spread,
+                                           c.heard_spread_weight, c.heard_spread_scale)
+            heard_velocity = narrowed_spread(heard_velocity, self.spread)
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])
         for i, (t, cls, level, midi, db) in enumerate(zip(spectra.onsets_s, heard_keys, classes,
