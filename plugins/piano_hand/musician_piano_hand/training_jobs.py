@@ -58,7 +58,7 @@ class Pending:
     hang (the fit forks before it sets torch up, but a process may have run torch earlier).
     Without ``fork`` (or in a Ray worker) it runs in :meth:`result` instead. Should the child fail
     (an exception, a crash, a value that does not pickle) or give no value within
-    ``timeout_s`` (a hung child: it is killed), the call is made again in this process, so its
+    ``TIMEOUT_S`` (a hung child: it is killed), the call is made again in this process, so its
     own exception is raised here as it would be without the fork. :meth:`cancel` kills a child
     whose value is no longer wanted."""
 
