@@ -97,7 +97,11 @@ dynamics are given in (the core's heard loudness, dBFS) is not weighted. On one 
 melody's lower strings came out louder than the higher ones planned at the same level (verify
 s5 avpe seed 1: D4 planned 51.7 dBA heard at -12.9 dBFS, F#5 planned 57.9 dBA at -20.1).
 Measured on the same resumed cells as the validity weighting (seeds 1 / 2): melody_note_accuracy
-0.78 -> 0.72 / 0.94 -> 1.00, melody_dynamics_spearman 0.60 -> 0.76 / 0.47 -> 0.47."""
+0.78 -> 0.72 / 0.94 -> 1.00, melody_dynamics_spearman 0.60 -> 0.76 / 0.47 -> 0.47. Since the
+core hears a note's own partials (session 9) the whole weighting over-corrects: on session 12's
+16 development takes the core's heard level less the plugin's percept of the same note grows by
+0.38 dB per dB of the fundamental's weighting; taking off 0.4 of it instead was no better
+(Spearman 0.650 -> 0.640, better on 5 takes, worse on 8; plugin README, session 12)."""
 
 
 def string_weight_db(midi: int) -> float:
@@ -142,7 +146,9 @@ melody_dynamics_spearman 0.616 -> 0.440 (lower on 6 of 6), melody_note_accuracy 
 3 dB, draws 0-1: 0.556 -> 0.589 and 0.793 -> 0.767; 6 dB on re-plucks only: 0.556 -> 0.388 and
 0.793 -> 0.772; an invalid pluck costing 30 dB instead of :data:`INVALID_PLUCK_COST_DB`:
 0.556 -> 0.462 and 0.793 -> 0.782. A raised soft note comes out among the loud ones (the
-loudness model under-predicts there), which costs more rank than the saved note gains."""
+loudness model under-predicts there), which costs more rank than the saved note gains. Session
+12, 16 takes of four development melodies on development seeds 10 and 12 (plugin README): 3 dB
+instead of 6, Spearman 0.650 -> 0.634 (better on 5, worse on 10), accuracy 0.878 -> 0.847."""
 
 
 def soft_end_raised(scale: tuple[float, float] | None) -> tuple[float, float] | None:
