@@ -406,3 +406,14 @@ def test_a_soft_note_growing_under_a_louder_ones_release_is_heard():
 
     assert heard(HearingSettings(faint_onset_threshold=0.002)) == truth  # nothing missed or extra
     assert heard(HearingSettings(faint_onset_threshold=0.0)) == [n for n in truth if n != (5.955, 78)]
+
+
+def test_a_soft_note_after_a_glide_through_the_semitone_between_is_heard():
+    """A development render's flute (excerpt, see ``fixtures/hearing_excerpts/PROVENANCE.md``): an
+    ff Bb4 (70) at 0.5 s, then a pp Ab4 (68) at 1.0 s with no onset of its own, into which pYIN
+    glides through A4 (69). The A4 is no note; the Ab4 is searched for back across it and heard,
+    and the Bb4 keeps its pitch (before session 12: one note, heard as 69)."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "flute_glide_after_ff.flac")
+    heard = [(round(n.onset_s, 3), n.pitch) for n in transcribe(audio).notes]
+    assert [p for t, p in heard if t < 1.9] == [70, 68], heard
+    assert [abs(t - ref) <= 0.05 for (t, _), ref in zip(heard, (0.5, 1.0, 2.0))] == [True] * 3, heard

@@ -14,7 +14,9 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   their settled level (else at their last minimum), or where the level dips if it has none of
   its own (a note a twelfth above);
 * a legato note whose pitch pYIN hears only after frames with none (a soft note growing out of
-  the last one's release) is searched for back across those frames too;
+  the last one's release) is searched for back across those frames too, and back across a pitch
+  change that was no note (pYIN's glide through the semitone between the two: session 12, a pp
+  flute note after an ff one, both lost before);
 * a heard pitch is checked against the spectrum at the attack (:func:`pitch_with_its_fundamental`):
   the octave above if nothing is at its fundamental (pYIN's period doubling), a semitone
   neighbour if that one's fundamental is far stronger, the partial that rose if nothing is at
@@ -507,10 +509,11 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 gap = unheard_before(loud, change)
                 lo = max(min_frames, previous + min_frames,
                          change - int(round(s.legato_backtrack_s / frame_s)) - gap)
-                previous = change
                 if lo > change:
+                    previous = change
                     continue
                 if spectrum is None:
+                    previous = change
                     bounds.append(start + change)
                     legato[start + change] = (int(np.nanmedian(loud[change:change + settle]).round()),
                                               start + change)
@@ -525,6 +528,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 level = partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1]
                 if level[-1] - level.min() < s.legato_rise_db:
                     continue  # a note still ringing heard again as a louder one fades: not new
+                previous = change  # (a change that was no note does not bound the next one's rise)
                 own = own_partials_db(spectrum, new_pitch, old_pitch)
                 if own is None:  # every partial is one of the old note's: where its sound dips
                     begin = start + lo - 1 + int(np.argmin(level_db[start + lo - 1:start + change + 1]))
