@@ -252,6 +252,9 @@ def test_small_run_explores_plays_and_is_safe(tmp_path):
         # blade's sprung mount of session 8, 5.95, 2.85, 4.51 mm with it); the default run's
         # figure is verify's projection_error claim
         assert m["projection_error_mm"] < 6.5
+        # its 22 own valid onsets do not determine the calibration's force term (standard error
+        # about 0.45 mm/N > calibration.FORCE_SE_MAX_M_PER_N): it stays 0
+        assert result.learner.calibration.h_m_per_n == 0.0, result.learner.calibration
         assert m["note_accuracy"] > 0.8
         assert len(result.performance.audio.samples) > 0
         assert m["melody_note_accuracy"] is not None

@@ -4,9 +4,34 @@ from __future__ import annotations
 
 import numpy as np
 
-from musician_guzheng_pr2.calibration import (DELTA_REF_M, DELTA_Z_REF_M, RHO_REF_RAD,
+from musician_guzheng_pr2.calibration import (DELTA_REF_M, DELTA_Z_REF_M, FORCE_REF_N,
+                                              FORCE_SE_MAX_M_PER_N, RHO_REF_RAD,
                                               ProjectionCalibration, fit_calibration)
 from musician_guzheng_pr2.strings import measured_strings
+
+
+def _onsets(truth: ProjectionCalibration, rng: np.random.Generator, draw_waypoint_and_force,
+            first: int = 8, n_strings: int = 6, per_string: int = 40, scatter_m: float = 0.001):
+    """``per_string`` onsets on each of ``n_strings`` strings from string ``first`` (default 40
+    on six) released with ``truth``'s offset, ``scatter_m`` scatter per axis (default 1 mm):
+    ``(frames, samples (string, direction, delta_y, tip, delta_z, rho, force), points on the
+    strings)``; ``draw_waypoint_and_force()`` gives each pluck's ``(delta_z m, rho rad, force N)``."""
+    strings = list(enumerate(measured_strings()))[first:first + n_strings]
+    frames = {i: (s.head_m, s.direction, s.lateral, np.cross(s.direction, s.lateral)) for i, s in strings}
+    samples, on = [], []
+    for i, s in strings:
+        head, u, n, w = frames[i]
+        lateral0, slope = rng.normal(0, 0.003), rng.normal(0, 0.005)
+        for k in range(per_string):
+            t = rng.uniform(0.05, 0.95) * s.length_m
+            direction = 1 if k % 2 else -1
+            dy = rng.uniform(-0.002, 0.02)
+            dz, rho, force = draw_waypoint_and_force()
+            point = head + t * u + (lateral0 + slope * t) * n
+            tip = point + truth.offset(direction, dy, n, w, dz, rho, force) + rng.normal(0, scatter_m, 3)
+            samples.append((i, direction, dy, tip, dz, rho, force))
+            on.append(point)
+    return frames, samples, on
 
 
 def test_calibration_learns_the_release_shift_with_waypoint_height_and_angle():
@@ -15,21 +40,10 @@ def test_calibration_learns_the_release_shift_with_waypoint_height_and_angle():
     calibration without them (fitted as if every pluck had the geometry stage's waypoint) leaves
     more than half as much again."""
     rng = np.random.default_rng(4)
-    strings = list(enumerate(measured_strings()))[8:14]
-    frames = {i: (s.head_m, s.direction, s.lateral, np.cross(s.direction, s.lateral)) for i, s in strings}
     truth = ProjectionCalibration(0.007, 0.9, -0.001, -0.4, -0.006, 0.004)
-    samples, on = [], []
-    for i, s in strings:
-        head, u, n, w = frames[i]
-        lateral0, slope = rng.normal(0, 0.003), rng.normal(0, 0.005)
-        for k in range(40):
-            t = rng.uniform(0.05, 0.95) * s.length_m
-            direction = 1 if k % 2 else -1
-            dy, dz, rho = rng.uniform(-0.002, 0.02), rng.uniform(-0.008, 0.001), rng.uniform(0.2, 1.4)
-            point = head + t * u + (lateral0 + slope * t) * n
-            tip = point + truth.offset(direction, dy, n, w, dz, rho) + rng.normal(0, 0.001, 3)
-            samples.append((i, direction, dy, tip, dz, rho))
-            on.append(point)
+    frames, samples, on = _onsets(truth, rng, lambda: (rng.uniform(-0.008, 0.001),
+                                                       rng.uniform(0.2, 1.4), FORCE_REF_N))
+    samples = [s[:6] for s in samples]
     cal = fit_calibration(samples, frames)
     assert abs(cal.e - truth.e) < 0.1 and abs(cal.f_m - truth.f_m) < 0.0015, cal
     shape_blind = fit_calibration([s[:4] for s in samples], frames)
@@ -49,3 +63,61 @@ def test_onsets_of_the_geometry_waypoint_need_no_shape_terms():
     tip = np.array([0.5, -0.3, 0.7])
     assert np.allclose(cal.project(tip, 1, DELTA_REF_M + 0.002, n, w, DELTA_Z_REF_M, RHO_REF_RAD),
                        plain.project(tip, 1, DELTA_REF_M + 0.002, n, w))
+
+
+def test_calibration_learns_how_far_past_the_string_the_finger_force_puts_the_tip():
+    """Onsets whose sensed tip lies further past the string the harder the finger pressed (the
+    compliant finger lags the arm, the string deflects before it slips off: 1.5 mm/N on dev seed
+    12), 1 mm scatter, forces of 0.3-6 N as AVPE's plucks sense them: the fitted force term is
+    recovered and brings the projected onsets back onto their strings, where the calibration
+    blind to the force (every onset at the reference force) leaves 1.5 times the error or more
+    (measured 2.7 mm against 1.6)."""
+    rng = np.random.default_rng(5)
+    truth = ProjectionCalibration(0.007, 0.9, -0.001, h_m_per_n=0.0015)
+    frames, samples, on = _onsets(truth, rng, lambda: (DELTA_Z_REF_M, RHO_REF_RAD,
+                                                       rng.uniform(0.3, 6.0)))
+    cal = fit_calibration(samples, frames)
+    assert abs(cal.h_m_per_n - truth.h_m_per_n) < 0.0003, cal
+    blind = fit_calibration([s[:6] for s in samples], frames)
+    assert blind.h_m_per_n == 0.0
+    err = [np.linalg.norm(cal.project(tip, d, dy, frames[i][2], frames[i][3], dz, rho, f) - p)
+           for (i, d, dy, tip, dz, rho, f), p in zip(samples, on)]
+    err_blind = [np.linalg.norm(blind.project(tip, d, dy, frames[i][2], frames[i][3], dz, rho,
+                                              FORCE_REF_N) - p)
+                 for (i, d, dy, tip, dz, rho, f), p in zip(samples, on)]
+    assert np.mean(err) < 0.0018 and np.mean(err_blind) > 1.5 * np.mean(err), (np.mean(err), np.mean(err_blind))
+
+
+def _avpe_like(rng: np.random.Generator):
+    """A draw of ``(delta_z m, rho rad, force N)`` as AVPE's plucks of the small configuration
+    sense them (seed 0: forces 2.3 +- 1.1 N, 0.45-5.6 N)."""
+    return (rng.uniform(-0.008, 0.001), rng.uniform(0.2, 1.4),
+            float(np.clip(rng.normal(2.3, 1.1), 0.3, 6.0)))
+
+
+def test_the_force_term_waits_until_the_onsets_determine_it():
+    """The guard on ``h`` (calibration.FORCE_SE_MAX_M_PER_N): onsets offset by 1.5 mm/N of
+    sensed force, 2 mm scatter per axis. As in the small configuration of the tests (two
+    strings, 11 own valid onsets each; unguarded it fitted about 2 mm/N there and the
+    cross-instrument melody fell to 0.778) the onsets do not determine ``h`` (standard error
+    0.46 mm/N): it stays 0 and the calibration is exactly the one fitted without the forces.
+    With 13 strings of 20 onsets (as the geometry stage's 200 valid onsets, with AVPE's varied
+    waypoints; 0.12 mm/N) ``h`` is fitted and recovered."""
+    from musician_guzheng_pr2.calibration import force_term_se
+
+    truth = ProjectionCalibration(0.007, 0.9, -0.001, h_m_per_n=0.0015)
+    rng = np.random.default_rng(7)
+    frames, samples, _ = _onsets(truth, rng, lambda: _avpe_like(rng), first=12, n_strings=2,
+                                 per_string=11, scatter_m=0.002)
+    small = fit_calibration(samples, frames)
+    assert small.h_m_per_n == 0.0, small
+    assert small == fit_calibration([s[:6] for s in samples], frames)
+    rng = np.random.default_rng(8)
+    frames, samples, _ = _onsets(truth, rng, lambda: _avpe_like(rng), first=8, n_strings=13,
+                                 per_string=20, scatter_m=0.002)
+    large = fit_calibration(samples, frames)
+    assert abs(large.h_m_per_n - truth.h_m_per_n) < 0.0005, large
+    # the standard error the guard reads: none without a spread of forces, small with many onsets
+    A = np.c_[np.ones((30, 1)), np.linspace(0, 1, 30), np.full(30, 2.0)]
+    assert force_term_se(A, np.zeros(30)) == float("inf")
+    assert FORCE_SE_MAX_M_PER_N < 0.0005

@@ -7,7 +7,7 @@ learns it from the self-consistency of its own validated onsets:
 
     lateral_i = L0_s + L1_s t_i + dir_i (a + b (delta_y_i - DELTA_REF_M)
                                          + e (delta_z_i - DELTA_Z_REF_M) + f (rho_i - RHO_REF_RAD)
-                                         + g (rho_i - RHO_REF_RAD)^2)
+                                         + g (rho_i - RHO_REF_RAD)^2 + h (F_i - FORCE_REF_N))
     height_i  = H0_s + H1_s t_i + dir_i c
 
 where ``t``, ``lateral`` and ``height`` are the sensed tip at the release in the frame of the
@@ -19,8 +19,26 @@ c = 0``: the tip is at the waypoint, ``delta_y`` past the string). ``e, f, g`` s
 point moves with the waypoint's height and angle (a steep or deep waypoint lets the string slip
 off earlier or later; prior 0): the geometry stage's fixed waypoint leaves them at the prior, and
 they are learnt once AVPE's plucks vary ``delta_z`` and ``rho`` (the learner refits after every
-validated AVPE onset and projects each onset with the calibration of the onsets before it). Only
-``a + a`` (the in/out gap) is
+validated AVPE onset and projects each onset with the calibration of the onsets before it).
+``h`` says how far the sensed tip is past the string per newton of the sensed peak finger force
+``F``: the compliant finger lags the arm by the force over its stiffness, and the string is
+deflected by the force over its own, before it slips off (dev seed 12, session 9's run: fitted to
+the sensed tips of the 394 valid AVPE onsets with per-string lines and the primitive terms, it
+is 1.5 mm/N and lowers their lateral scatter from 3.0 to 2.3 mm; prior 0); the arm's links,
+which yield under the pluck's load behind the encoders, add to it unsensed.
+
+``h`` is fitted only once the onsets determine it: when its standard error from the onsets
+alone (:func:`force_term_se`: plain least squares with every term, the residual scatter) is at
+most ``FORCE_SE_MAX_M_PER_N``; until then ``h = 0`` and the fit is the one without the force
+column. Measured on the geometry onsets of dev seeds 10 and 12 (session 11's main runs, 13
+strings, 200 valid onsets each, offline): the unguarded fit gives ``h`` 1.3 and 2.4 mm/N after
+20 onsets against 1.1 and 0.9 mm/N after 200; the standard error is infinite below about 35
+onsets (each string's line takes two), 0.39 and 0.46 mm/N at 40, 0.32 and 0.26 at 50, 0.22 and
+0.20 at 60, 0.10 and 0.09 at 200, and at 0.3 mm/N the estimates (1.4 and 1.0 mm/N) lie within
+0.3 mm/N of the 200-onset ones. The small configuration of the tests (two strings, 22 own valid
+onsets on seed 0) stays at 0.45-0.50 mm/N, so its calibration is the one without ``h`` (there,
+unguarded, ``h`` came out at about 2 mm/N and the cross-instrument melody dropped to 0.778).
+Only ``a + a`` (the in/out gap) is
 observable, so the string is assumed midway between the two (a symmetric release). No constant
 is taken from the simulator; :func:`fit_calibration` is the whole procedure, run by the learner
 after every geometry pluck.
@@ -45,6 +63,21 @@ SHAPE_PRIOR_STD = (0.5, 0.005, 0.005)
 a few millimetres over the explored ``delta_z`` and ``rho``, as the release geometry allows)."""
 ONSET_STD_M = 0.001
 """Expected scatter of one onset about its line (m), which weighs the data against the prior."""
+FORCE_REF_N = 1.0
+"""Sensed peak finger force about which ``h`` is taken (N). The nominal ``a = 6 mm, b = 1`` hold
+at this force. It is below the geometry stage's typical pluck (a median sensed peak of 2.2-3.0 N
+on development seeds 10-12, session 10), so with ``h`` learnt the fitted ``a`` and ``b`` absorb
+``h (F - 1 N)`` at those plucks (replays: ``b`` 0.45-0.9 instead of about 1); the projections
+still improved. Moving the reference to about 2.3 N is a learner change that needs a verify."""
+FORCE_PRIOR_STD = 0.003
+"""Prior standard deviation of ``h`` about 0 (m/N; assumption: a compliance of the order of the
+finger spring's, 1 / (600 N/m) = 1.7 mm/N, plus as much again for the string's deflection before
+it slips off, bounds it by about 4 mm/N)."""
+FORCE_SE_MAX_M_PER_N = 0.0003
+"""Largest standard error of ``h`` (from the onsets alone, :func:`force_term_se`) at which the
+calibration fits ``h``; above it ``h`` stays 0 (see the module docstring for the data behind it)."""
+FORCE_MIN_DOF = 8
+"""Fewest degrees of freedom (onsets minus lateral terms) with which ``h`` is considered at all."""
 MIN_ONSETS = 4
 """Fewer validated onsets than this leave the nominal calibration."""
 
@@ -65,20 +98,25 @@ class ProjectionCalibration:
     """Growth of the lateral offset per radian of waypoint angle ``rho`` (m/rad)."""
     g_m: float = 0.0
     """Curvature of the lateral offset in ``rho`` (m/rad^2)."""
+    h_m_per_n: float = 0.0
+    """Growth of the lateral offset per newton of sensed peak finger force (m/N)."""
 
     def offset(self, direction: int, delta_y_m: float, n: np.ndarray, w: np.ndarray,
-               delta_z_m: float = DELTA_Z_REF_M, rho_rad: float = RHO_REF_RAD) -> np.ndarray:
+               delta_z_m: float = DELTA_Z_REF_M, rho_rad: float = RHO_REF_RAD,
+               force_n: float = FORCE_REF_N) -> np.ndarray:
         """Vector from the string's projected point to the sensed tip (m)."""
         r = float(rho_rad) - RHO_REF_RAD
         lateral = (self.a_m + self.b * (float(delta_y_m) - DELTA_REF_M)
-                   + self.e * (float(delta_z_m) - DELTA_Z_REF_M) + self.f_m * r + self.g_m * r * r)
+                   + self.e * (float(delta_z_m) - DELTA_Z_REF_M) + self.f_m * r + self.g_m * r * r
+                   + self.h_m_per_n * (float(force_n) - FORCE_REF_N))
         return direction * (lateral * np.asarray(n, float) + self.c_m * np.asarray(w, float))
 
     def project(self, tip_m: np.ndarray, direction: int, delta_y_m: float, n: np.ndarray,
                 w: np.ndarray, delta_z_m: float = DELTA_Z_REF_M,
-                rho_rad: float = RHO_REF_RAD) -> np.ndarray:
+                rho_rad: float = RHO_REF_RAD, force_n: float = FORCE_REF_N) -> np.ndarray:
         """The onset's point on the string at rest."""
-        return np.asarray(tip_m, float) - self.offset(direction, delta_y_m, n, w, delta_z_m, rho_rad)
+        return np.asarray(tip_m, float) - self.offset(direction, delta_y_m, n, w, delta_z_m,
+                                                      rho_rad, force_n)
 
     def to_dict(self) -> dict:
         """Plain JSON values."""
@@ -90,24 +128,27 @@ def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],
                     ) -> ProjectionCalibration:
     """Least-squares calibration from validated onsets.
 
-    ``samples``: ``(string, direction, delta_y m, sensed tip m[, delta_z m, rho rad])`` per
-    onset (without the last two: the geometry stage's waypoint); ``frames``: per string the prior
-    frame ``(head, u along, n across, w up)``."""
-    samples = [tuple(s) + (DELTA_Z_REF_M, RHO_REF_RAD)[len(s) - 4:] for s in samples if s[0] in frames]
+    ``samples``: ``(string, direction, delta_y m, sensed tip m[, delta_z m, rho rad[, sensed
+    peak force N]])`` per onset (without the waypoint's two: the geometry stage's waypoint;
+    without the force: ``FORCE_REF_N``); ``frames``: per string the prior frame ``(head, u
+    along, n across, w up)``."""
+    samples = [tuple(s) + (DELTA_Z_REF_M, RHO_REF_RAD, FORCE_REF_N)[len(s) - 4:]
+               for s in samples if s[0] in frames]
     if len(samples) < MIN_ONSETS:
         return ProjectionCalibration()
     strings = sorted({s[0] for s in samples})
     col = {s: k for k, s in enumerate(strings)}
     n_s = len(strings)
     rows_lat, y_lat, rows_h, y_h = [], [], [], []
-    for s, direction, dy, tip, dz, rho in samples:
+    for s, direction, dy, tip, dz, rho, force in samples:
         head, u, n, w = frames[s]
         d = np.asarray(tip, float) - head
         t = float(d @ u)
-        r = np.zeros(2 * n_s + 5)
+        r = np.zeros(2 * n_s + 6)
         r[2 * col[s]], r[2 * col[s] + 1] = 1.0, t
         dr = rho - RHO_REF_RAD
-        r[-5:] = direction * np.array([1.0, dy - DELTA_REF_M, dz - DELTA_Z_REF_M, dr, dr * dr])
+        r[-6:] = direction * np.array([1.0, dy - DELTA_REF_M, dz - DELTA_Z_REF_M, dr, dr * dr,
+                                       float(force) - FORCE_REF_N])
         rows_lat.append(r)
         y_lat.append(float(d @ n))
         rh = np.zeros(2 * n_s + 1)
@@ -115,11 +156,40 @@ def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],
         rh[-1] = direction
         rows_h.append(rh)
         y_h.append(float(d @ w))
-    a, b, e, f, g = _ridge(np.array(rows_lat), np.array(y_lat), {
-        -5: (DELTA_REF_M, PRIOR_STD[0]), -4: (1.0, PRIOR_STD[1]), -3: (0.0, SHAPE_PRIOR_STD[0]),
-        -2: (0.0, SHAPE_PRIOR_STD[1]), -1: (0.0, SHAPE_PRIOR_STD[2])})
+    A, y = np.array(rows_lat), np.array(y_lat)
+    shape_priors = [(DELTA_REF_M, PRIOR_STD[0]), (1.0, PRIOR_STD[1]), (0.0, SHAPE_PRIOR_STD[0]),
+                    (0.0, SHAPE_PRIOR_STD[1]), (0.0, SHAPE_PRIOR_STD[2])]
+    if force_term_se(A, y) <= FORCE_SE_MAX_M_PER_N:
+        a, b, e, f, g, h = _ridge(A, y, {j - 6: p for j, p in
+                                         enumerate(shape_priors + [(0.0, FORCE_PRIOR_STD)])})
+    else:  # the onsets do not determine h: leave it at 0 (the fit without the force column)
+        a, b, e, f, g = _ridge(A[:, :-1], y, {j - 5: p for j, p in enumerate(shape_priors)})
+        h = 0.0
     (c,) = _ridge(np.array(rows_h), np.array(y_h), {-1: (0.0, PRIOR_STD[2])})
-    return ProjectionCalibration(float(a), float(b), float(c), float(e), float(f), float(g))
+    return ProjectionCalibration(float(a), float(b), float(c), float(e), float(f), float(g),
+                                 float(h))
+
+
+def force_term_se(A: np.ndarray, y: np.ndarray) -> float:
+    """Standard error (m/N) of the force term ``h`` that the onsets alone give: the lateral
+    design ``A`` (force column last) and offsets ``y`` (m) of :func:`fit_calibration`, fitted
+    by plain least squares with every lateral term that varies (``h`` included; no priors, only
+    a tiny ridge that keeps strings seen from one side well-posed); the scatter is the residual
+    standard deviation of that fit about its degrees of freedom. ``inf`` when the onsets leave
+    fewer than ``FORCE_MIN_DOF`` degrees of freedom (a string with one or two onsets has its
+    line absorb them) or the force does not vary."""
+    A = A[:, np.linalg.norm(A, axis=0) > 1e-9]
+    if A.shape[1] == 0 or np.ptp(A[:, -1]) == 0.0:
+        return float("inf")
+    n, p = A.shape
+    dof = n - p
+    if dof < FORCE_MIN_DOF:
+        return float("inf")
+    info = A.T @ A + np.eye(p) * 1e-12
+    x = np.linalg.solve(info, A.T @ y)
+    sigma = float(np.sqrt(np.sum((A @ x - y) ** 2) / dof))
+    var = float(np.linalg.inv(info)[-1, -1])
+    return sigma * float(np.sqrt(var)) if var > 0 else float("inf")
 
 
 def _ridge(A: np.ndarray, y: np.ndarray, priors: dict[int, tuple[float, float]]) -> list[float]:

@@ -38,7 +38,7 @@ from musician.store import RecordStore
 from musician.targets import require_playable
 from musician.types import Take, Target
 
-from musician_guzheng_pr2.calibration import ProjectionCalibration, fit_calibration
+from musician_guzheng_pr2.calibration import FORCE_REF_N, ProjectionCalibration, fit_calibration
 from musician_guzheng_pr2.config import GuzhengConfig
 from musician_guzheng_pr2.dynamics import relative_dynamics
 from musician_guzheng_pr2.geometry import halton, string_distribution, string_segment
@@ -157,6 +157,13 @@ def along_and_across(head: np.ndarray, bridge: np.ndarray) -> tuple[np.ndarray, 
     u = (bridge - head) / np.linalg.norm(bridge - head)
     n = np.cross([0.0, 0.0, 1.0], u)
     return u, n / np.linalg.norm(n)
+
+
+def _force_of(r: dict) -> float:
+    """A record's sensed peak finger force (N) for the projection calibration; a record without
+    one (older databases) counts at the calibration's reference force."""
+    force = r.get("peak_force_n")
+    return FORCE_REF_N if force is None else float(force)
 
 
 def was_played(r: dict) -> bool:
@@ -383,15 +390,16 @@ class GuzhengLearner(Learner):
         outcome = validate(take, onsets, self.midi[cmd.string], self.config.tactile_threshold,
                            self.config.onset_window_s)
         projection = tip = None
+        pressure = np.asarray(take.sensors.get("pressure", [1.0]), float)
+        peak = round(float(pressure.max() - 1.0), 3) if len(pressure) else None
         if outcome.note is not None and outcome.n_onsets == 1 and outcome.tactile_index is not None:
             tip = self.kinematics.tip_m(self._joints_at(take, outcome.tactile_index))
             projection = self._project(cmd.string, cmd.direction, cmd.delta_y_m, tip,
-                                       cmd.delta_z_m, cmd.rho_rad).tolist()
+                                       cmd.delta_z_m, cmd.rho_rad, peak).tolist()
             tip = np.round(tip, 6).tolist()
-        pressure = np.asarray(take.sensors.get("pressure", [1.0]), float)
         return {"phase": phase, "string": cmd.string, "direction": cmd.direction, "eta": cmd.eta,
                 "delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m, "rho": cmd.rho_rad,
-                "peak_force_n": round(float(pressure.max() - 1.0), 3) if len(pressure) else None,
+                "peak_force_n": peak,
                 "valid": outcome.valid, "note": outcome.note, "loudness": outcome.loudness_db,
                 "projection": projection, "tip": tip, "reason": outcome.reason,
                 "onsets": [[round(o.time_s, 4), o.midi] for o in onsets],
@@ -415,16 +423,18 @@ class GuzhengLearner(Learner):
         return head, u, n, w
 
     def _project(self, s: int, direction: int, delta_y_m: float, tip: np.ndarray,
-                 delta_z_m: float, rho_rad: float) -> np.ndarray:
-        """The sensed tip at a release projected onto the string at rest (current calibration)."""
+                 delta_z_m: float, rho_rad: float, force_n: float | None) -> np.ndarray:
+        """The sensed tip at a release projected onto the string at rest (current calibration;
+        ``force_n`` the sensed peak finger force, None: the calibration's reference)."""
         _, _, n, w = self._frame(s)
-        return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad)
+        return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad,
+                                        FORCE_REF_N if force_n is None else force_n)
 
     def _fit_calibration(self, records: list[dict]) -> None:
         """Refit the projection calibration from the validated onsets in ``records``
         (:func:`~musician_guzheng_pr2.calibration.fit_calibration`)."""
         samples = [(int(r["string"]), int(r["direction"]), float(r["delta_y"]), np.asarray(r["tip"]),
-                    float(r["delta_z"]), float(r["rho"]))
+                    float(r["delta_z"]), float(r["rho"]), _force_of(r))
                    for r in records if r.get("tip") is not None and r["valid"] > 0]
         frames = {i: self._frame(i) for i in self.explored}
         self.calibration = fit_calibration(samples, frames)
@@ -438,7 +448,8 @@ class GuzhengLearner(Learner):
             if r.get("tip") is not None:
                 r["projection"] = self._project(int(r["string"]), int(r["direction"]),
                                                 float(r["delta_y"]), np.asarray(r["tip"]),
-                                                float(r["delta_z"]), float(r["rho"])).tolist()
+                                                float(r["delta_z"]), float(r["rho"]),
+                                                _force_of(r)).tolist()
 
     @staticmethod
     def _joints_at(take: Take, index: float) -> np.ndarray:
