@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from musician_guzheng_pr2.calibration import (DELTA_REF_M, DELTA_Z_REF_M, FORCE_REF_N,
-                                              FORCE_SE_MAX_M_PER_N, RHO_REF_RAD,
+from musician_guzheng_pr2 import calibration
+from musician_guzheng_pr2.calibration import (DELTA_REF_M, DELTA_Z_REF_M, FORCE_REF_N, RHO_REF_RAD,
                                               ProjectionCalibration, fit_calibration)
 from musician_guzheng_pr2.strings import measured_strings
 
@@ -95,7 +96,7 @@ def _avpe_like(rng: np.random.Generator):
             float(np.clip(rng.normal(2.3, 1.1), 0.3, 6.0)))
 
 
-def test_the_force_term_waits_until_the_onsets_determine_it():
+def test_the_force_term_waits_until_the_onsets_determine_it(monkeypatch: pytest.MonkeyPatch) -> None:
     """The guard on ``h`` (calibration.FORCE_SE_MAX_M_PER_N): onsets offset by 1.5 mm/N of
     sensed force, 2 mm scatter per axis. As in the small configuration of the tests (two
     strings, 11 own valid onsets each; unguarded it fitted about 2 mm/N there and the
@@ -112,6 +113,9 @@ def test_the_force_term_waits_until_the_onsets_determine_it():
     small = fit_calibration(samples, frames)
     assert small.h_m_per_n == 0.0, small
     assert small == fit_calibration([s[:6] for s in samples], frames)
+    with monkeypatch.context() as m:  # the guard is what keeps h at 0 here: without it h is fitted
+        m.setattr(calibration, "FORCE_SE_MAX_M_PER_N", float("inf"))
+        assert fit_calibration(samples, frames).h_m_per_n > 0.0008
     rng = np.random.default_rng(8)
     frames, samples, _ = _onsets(truth, rng, lambda: _avpe_like(rng), first=8, n_strings=13,
                                  per_string=20, scatter_m=0.002)
@@ -120,4 +124,5 @@ def test_the_force_term_waits_until_the_onsets_determine_it():
     # the standard error the guard reads: none without a spread of forces, small with many onsets
     A = np.c_[np.ones((30, 1)), np.linspace(0, 1, 30), np.full(30, 2.0)]
     assert force_term_se(A, np.zeros(30)) == float("inf")
-    assert FORCE_SE_MAX_M_PER_N < 0.0005
+    A[:, -1] = 0.0  # every onset at the reference force (logged without one): no force column
+    assert force_term_se(A, np.zeros(30)) == float("inf")

@@ -123,7 +123,7 @@ class ProjectionCalibration:
         return asdict(self)
 
 
-def fit_calibration(samples: list[tuple[int, int, float, np.ndarray]],
+def fit_calibration(samples: list[tuple],
                     frames: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
                     ) -> ProjectionCalibration:
     """Least-squares calibration from validated onsets.
@@ -178,9 +178,9 @@ def force_term_se(A: np.ndarray, y: np.ndarray) -> float:
     standard deviation of that fit about its degrees of freedom. ``inf`` when the onsets leave
     fewer than ``FORCE_MIN_DOF`` degrees of freedom (a string with one or two onsets has its
     line absorb them) or the force does not vary."""
+    if A.shape[1] == 0 or np.ptp(np.abs(A[:, -1])) == 0.0:
+        return float("inf")  # no spread of forces (e.g. onsets logged without one)
     A = A[:, np.linalg.norm(A, axis=0) > 1e-9]
-    if A.shape[1] == 0 or np.ptp(A[:, -1]) == 0.0:
-        return float("inf")
     n, p = A.shape
     dof = n - p
     if dof < FORCE_MIN_DOF:
