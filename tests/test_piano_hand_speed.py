@@ -156,11 +156,15 @@ def test_one_read_of_positions_and_velocities_is_the_two_reads():
     joints = ["mcp0", "mcp2"] + [key_joint(p) for p in parse_keys(config.keys)]
     reader = JointReader(backend, joints)
     backend.set_controls({"motor0": 1.0, "motor2": 0.6})
+    read_positions = reader.positions_reader()
+    read_values = {first: reader.values_reader(first) for first in (0, 2, 5)}
     for _ in range(60):
         backend.step(1)
+        assert read_positions() == reader.positions()
         for first in (0, 2, 5):
             assert reader.positions_and_velocities(first) == (
                 reader.positions() + reader.velocities()[first:])
+            assert read_values[first]() == reader.positions_and_velocities(first)
 
 
 class PlainKeyboard(PianoKeyboard):
@@ -287,3 +291,34 @@ def test_a_babbling_press_in_plain_floats_is_the_numpy_profile():
                     expected = float(np.clip(a * gain, 0.0, 1.0))
                 assert out[MOTORS[press.finger]] == expected
                 assert all(v == 0.0 for m, v in out.items() if m != MOTORS[press.finger])
+
+
+def test_the_sampled_voice_fades_each_released_note_as_the_whole_length_formula():
+    """The damper's fade is computed only after the release; the audio is bit for bit the
+    formula applied over the whole note (exp(-0) = 1 before the release)."""
+    from scipy.signal import lfilter
+
+    from musician_piano_hand.sampled_voice import load_samples, sampled
+
+    config = PianoHandConfig(room_noise_db=float("-inf"))
+    pitches = tuple(parse_keys(config.keys))
+    samples = load_samples(tuple(sorted(pitches)), config.sampled_even_voicing)
+    sr, duration = 44100, 2.0
+    for onset, release in [(0.1, 0.41), (0.25, 0.25 + 1 / sr), (0.5, 0.5), (0.3, None)]:
+        note = (onset, pitches[1], 80.0, release)
+        got = sampled([note], duration, config, np.random.default_rng(0), pitches)
+        start, sample = int(round(onset * sr)), samples[pitches[1]]
+        held = len(sample) if release is None else int((release - onset
+                                                         + 8 * config.release_decay_s) * sr)
+        length = min(int(round(duration * sr)) - start, len(sample), max(1, held))
+        x = 80.0 / 127.0
+        a = np.exp(-2.0 * np.pi * (config.sampled_cutoff_min_hz
+                                   + config.sampled_cutoff_span_hz * x * x) / sr)
+        tone = lfilter([1.0 - a], [1.0, -a], sample[:length])
+        if release is not None:
+            t = np.arange(length) / sr
+            tone = tone * np.exp(-np.maximum(0.0, t - (release - onset)) / config.release_decay_s)
+        want = np.zeros(int(round(duration * sr)))
+        want[start:start + length] += x ** config.sampled_loudness_exponent * tone
+        want = (want * config.sampled_gain).astype(np.float32)
+        assert np.array_equal(got.view(np.int32), want.view(np.int32))

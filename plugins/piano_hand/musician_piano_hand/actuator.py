@@ -122,6 +122,9 @@ class HandActuator(Actuator):
         self._press_scalars: Any = None
         self._sequence_lists: Any = None
         self._reader: JointReader | None = None
+        self._read_sensors: Any = None
+        """``self._reader``'s :meth:`~JointReader.values_reader` (what :meth:`sense_values`
+        gives)."""
         self._sensed_joints = SENSED_JOINTS + key_joints(config)
         angles, speeds = key_sensor_names(config)
         self._sensor_names = SENSED_JOINTS + angles + speeds
@@ -188,7 +191,7 @@ class HandActuator(Actuator):
         """Realistic hardware: the first reset draws this hand's motors and tendons from ``rng``
         (the run's seed) and writes them into the model; every reset starts the take's own
         press-to-press noise from ``rng``."""
-        self._reader = JointReader(backend, self._sensed_joints)
+        self._use_reader(JointReader(backend, self._sensed_joints))
         if self.rail:
             self._rail_ref = rail.axes_m(rail.home(self.config), self.config)
         if not realistic(self.config):
@@ -389,7 +392,13 @@ class HandActuator(Actuator):
         """:meth:`sense`'s values, in the order of :attr:`sensor_names`."""
         reader = self._reader
         if reader is None or reader.backend is not backend:
-            reader = self._reader = JointReader(backend, self._sensed_joints)
-        return reader.positions_and_velocities(len(SENSED_JOINTS))
+            reader = self._use_reader(JointReader(backend, self._sensed_joints))
+        return self._read_sensors()
+
+    def _use_reader(self, reader: JointReader) -> JointReader:
+        """Sense through ``reader`` from now on; returns it."""
+        self._reader = reader
+        self._read_sensors = reader.values_reader(len(SENSED_JOINTS))
+        return reader
 
 

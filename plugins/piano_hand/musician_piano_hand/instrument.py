@@ -59,6 +59,10 @@ class PianoKeyboard(Instrument):
         self.hardware: KeyboardHardware | None = None
         self._reader: JointReader | None = None
         """This keyboard's springs and hinges (``None`` with the ``ideal`` hardware)."""
+        self._read_angles: Any = None
+        """``self._reader``'s :meth:`~JointReader.positions_reader` (the keys' angles, rad)."""
+        self._reader_backend: Any = None
+        """The backend ``self._reader`` reads."""
         self._reset_state()
 
     # -- description ---------------------------------------------------------------------------
@@ -149,7 +153,7 @@ class PianoKeyboard(Instrument):
         """Realistic hardware: the first reset draws each key's spring preload and hinge
         friction from ``rng`` (the run's seed) and writes them into the model."""
         self._reset_state()
-        self._reader = JointReader(backend, self._joints)
+        self._use_reader(JointReader(backend, self._joints))
         if realistic(self.config):
             if self.hardware is None:
                 drawn = draw_keyboard(self.config, rng, len(self.pitches))
@@ -166,10 +170,9 @@ class PianoKeyboard(Instrument):
         nothing can happen but the angles' bookkeeping, which is all it then does; nor while the
         one key that is down stays below its release angle and the others below the strike
         angle (babbling's usual state)."""
-        reader = self._reader
-        if reader is None or reader.backend is not backend:
-            reader = self._reader = JointReader(backend, self._joints)
-        angles = reader.positions()
+        if self._reader_backend is not backend:
+            self._use_reader(JointReader(backend, self._joints))
+        angles = self._read_angles()
         if self._all_armed:
             if max(angles) < self._strike_angle:
                 self._prev_angles = angles
@@ -182,7 +185,12 @@ class PianoKeyboard(Instrument):
                 if max(others) < self._strike_angle:
                     self._prev_angles = angles
                     return ()
-        return self._events(angles, reader)
+        return self._events(angles, self._reader)
+
+    def _use_reader(self, reader: JointReader) -> None:
+        """Read the keys' angles through ``reader`` from now on."""
+        self._reader, self._reader_backend = reader, reader.backend
+        self._read_angles = reader.positions_reader()
 
     def _events(self, angles: list[float], reader: JointReader) -> list[Excitation]:
         """Strikes and releases of this step (key angles rad; the keys' angular speeds, rad/s,

@@ -10,7 +10,7 @@ same numbers, as plain floats. On any other backend it falls back to ``joint_sta
 from __future__ import annotations
 
 from operator import itemgetter
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from musician.errors import MusicianError
 from musician.interfaces import PhysicsBackend
@@ -87,6 +87,33 @@ class JointReader:
         for view in views:
             out += view.tolist()
         return out
+
+    def positions_reader(self) -> Callable[[], list[float]]:
+        """A function of no arguments giving :meth:`positions` (the same floats, a new list each
+        call): on the MuJoCo backend with consecutive joints the view's own ``tolist``, which
+        spares the keyboard's every-step listening one Python call."""
+        view = self._qpos_view
+        return view.tolist if view is not None else self.positions
+
+    def values_reader(self, first_velocity: int = 0) -> Callable[[], list[float]]:
+        """A function of no arguments giving :meth:`positions_and_velocities` of
+        ``first_velocity`` (the same floats, a new list each call), its views looked up once:
+        the hand senses every control period."""
+        if self._qpos is None:
+            return lambda: self.positions_and_velocities(first_velocity)
+        self.positions_and_velocities(first_velocity)  # builds the views
+        views = tuple(view.tolist for view in self._both[first_velocity])
+        if len(views) == 3:  # the hand's proximal joints, the keys' angles, the keys' speeds
+            a, b, c = views
+            return lambda: a() + b() + c()
+
+        def read() -> list[float]:
+            out: list[float] = []
+            for tolist in views:
+                out += tolist()
+            return out
+
+        return read
 
     def time_s(self) -> float:
         """Simulated time (s)."""
