@@ -231,6 +231,18 @@ class XylophoneEnv(gym.Env):
             self._noise[a:b] += burst * hann(b - a)  # a motor winds up and down
         return self._audio[a:b] + self._noise[a:b]
 
+    def _valid_action(self, action: Any) -> bool:
+        """``action_space.contains`` of ``action`` as :meth:`step` checks it (the array, or for
+        the thumb alone the integer). An array of the space's own dtype and shape (what PPO
+        passes, thumb-wrist) is checked against the bounds directly, the same answer with less
+        Python per step; anything else goes to gymnasium."""
+        space = self.action_space
+        if (self.wrist and type(action) is np.ndarray and type(space) is spaces.MultiDiscrete
+                and action.dtype == space.dtype and action.shape == space.shape):
+            return all(lo <= v < lo + n for v, lo, n in
+                       zip(action.tolist(), space.start.tolist(), space.nvec.tolist()))
+        return space.contains(np.asarray(action) if self.wrist else int(np.asarray(action)))
+
     # -- gymnasium API -------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -269,7 +281,7 @@ class XylophoneEnv(gym.Env):
 
     def step(self, action: Any):
         """One 30 Hz step; the 45th also records the remaining 0.5 s and ends the episode."""
-        if not self.action_space.contains(np.asarray(action) if self.wrist else int(np.asarray(action))):
+        if not self._valid_action(action):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         self.episode_actions.append(np.asarray(action).tolist())
         self._q_prev, self._w_prev = self._measured

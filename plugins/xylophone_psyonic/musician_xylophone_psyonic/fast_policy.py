@@ -20,6 +20,11 @@ bit (``tests/test_xylophone_psyonic_fastpath.py`` compares both policies' output
 the end-to-end ``metrics.json`` is unchanged). Anything else (a non-box observation, another
 distribution, a feature extractor that is not shared or not a flatten) goes to SB3's own code.
 ``predict`` (the deterministic trials, evaluation and Twinkle) is SB3's, unchanged.
+
+A rollout's :meth:`forward` (called with gradients off, SB3's ``collect_rollouts``) runs in
+``torch.inference_mode``: the same kernels on the same numbers, less bookkeeping per torch call
+(no version counters, no autograd metadata); SB3 copies what it keeps (``clone()`` into its
+rollout buffer, ``numpy()`` for the actions), so nothing downstream sees an inference tensor.
 """
 
 from __future__ import annotations
@@ -123,6 +128,15 @@ class FastActorCriticPolicy(ActorCriticPolicy):
         dims = self._fast_dims()
         if dims is None:
             return super().forward(obs, deterministic)
+        import torch
+
+        if not torch.is_grad_enabled() and not torch.is_inference_mode_enabled():
+            with torch.inference_mode():  # a rollout step: the same numbers, less overhead
+                return self._forward(obs, deterministic, dims)
+        return self._forward(obs, deterministic, dims)
+
+    def _forward(self, obs: Any, deterministic: bool, dims: list[int]) -> tuple[Any, Any, Any]:
+        """:meth:`forward`'s torch operations (SB3's, issued directly)."""
         import torch
         from torch.nn import functional as F
 

@@ -10,6 +10,13 @@ else goes to torch's function. :class:`FastPPO` is SB3's ``PPO`` whose :meth:`~F
 is SB3's own (copied from stable-baselines3 2.x, whose licence is MIT) with that clipping, so
 the same rollout gives the same weights, bit for bit (``tests/test_xylophone_psyonic_fastpath.py``
 trains both on one rollout and compares).
+
+The update's statistics (policy-gradient, value and entropy losses, the clip fraction, the
+approximate KL) only feed SB3's logger: with a logger that writes nowhere (the learner's
+``Logger(folder=None, output_formats=[])``) and no ``target_kl`` (Table III has none), they are
+not computed (:meth:`FastPPO.logs_statistics`); the losses, gradients and weights are the same
+operations on the same numbers, so nothing the run produces changes (speed: about a fifth of a
+minibatch's torch calls are these statistics and their ``.item()`` reads).
 """
 
 from __future__ import annotations
@@ -43,9 +50,17 @@ def clip_grad_norm(parameters: Any, max_norm: float) -> Any:
 class FastPPO(PPO):
     """SB3's PPO with :func:`clip_grad_norm` in its update (see the module docstring)."""
 
+    def logs_statistics(self) -> bool:
+        """True when the update's statistics are read: the logger writes somewhere, or
+        ``target_kl`` stops the epochs on the approximate KL. Otherwise :meth:`train` skips
+        them (same weights)."""
+        return self.target_kl is not None or bool(getattr(self.logger, "output_formats", True))
+
     def train(self) -> None:
         """SB3's ``PPO.train`` (stable-baselines3 2.x, copied; MIT licence) with the gradient
-        clipping of :func:`clip_grad_norm`."""
+        clipping of :func:`clip_grad_norm`, and without the statistics nobody reads
+        (:meth:`logs_statistics`)."""
+        stats = self.logs_statistics()
         # Switch to train mode (this affects batch norm / dropout)
         self.policy.set_training_mode(True)
         # Update optimizer learning rate
@@ -88,9 +103,10 @@ class FastPPO(PPO):
                 policy_loss = -th.min(policy_loss_1, policy_loss_2).mean()
 
                 # Logging
-                pg_losses.append(policy_loss.item())
-                clip_fraction = th.mean((th.abs(ratio - 1) > clip_range).float()).item()
-                clip_fractions.append(clip_fraction)
+                if stats:
+                    pg_losses.append(policy_loss.item())
+                    clip_fraction = th.mean((th.abs(ratio - 1) > clip_range).float()).item()
+                    clip_fractions.append(clip_fraction)
 
                 if self.clip_range_vf is None:
                     # No clipping
@@ -103,7 +119,8 @@ class FastPPO(PPO):
                     )
                 # Value loss using the TD(gae_lambda) target
                 value_loss = F.mse_loss(rollout_data.returns, values_pred)
-                value_losses.append(value_loss.item())
+                if stats:
+                    value_losses.append(value_loss.item())
 
                 # Entropy loss favor exploration
                 if entropy is None:
@@ -112,7 +129,8 @@ class FastPPO(PPO):
                 else:
                     entropy_loss = -th.mean(entropy)
 
-                entropy_losses.append(entropy_loss.item())
+                if stats:
+                    entropy_losses.append(entropy_loss.item())
 
                 loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
 
@@ -120,10 +138,11 @@ class FastPPO(PPO):
                 # see issue #417: https://github.com/DLR-RM/stable-baselines3/issues/417
                 # and discussion in PR #419: https://github.com/DLR-RM/stable-baselines3/pull/419
                 # and Schulman blog: http://joschu.net/blog/kl-approx.html
-                with th.no_grad():
-                    log_ratio = log_prob - rollout_data.old_log_prob
-                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
-                    approx_kl_divs.append(approx_kl_div)
+                if stats:
+                    with th.no_grad():
+                        log_ratio = log_prob - rollout_data.old_log_prob
+                        approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
+                        approx_kl_divs.append(approx_kl_div)
 
                 if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
                     continue_training = False
@@ -142,6 +161,9 @@ class FastPPO(PPO):
             if not continue_training:
                 break
 
+        if not stats:
+            self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+            return
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
 
         # Logs
