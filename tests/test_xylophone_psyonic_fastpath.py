@@ -9,6 +9,7 @@ every seeded run.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from musician_xylophone_psyonic.env import XylophoneEnv
 
@@ -380,3 +381,21 @@ def test_the_fast_ppo_update_learns_sb3s_weights():
         assert torch.equal(p, q)
         a, b = plain.policy.optimizer.state[p], fast.policy.optimizer.state[q]
         assert all(torch.equal(a[n], b[n]) for n in ("step", "exp_avg", "exp_avg_sq"))
+
+
+def test_step_accepts_exactly_the_actions_the_space_contains():
+    """The environment's own action check (fast for PPO's int64 arrays) accepts and refuses
+    exactly what gymnasium's ``MultiDiscrete.contains`` does: wrong range, dtype or shape raise
+    ValueError, a valid action steps."""
+    env = XylophoneEnv("thumb_wrist")
+    cases = [np.array([0, 0]), np.array([5, 6]), np.array([6, 0]), np.array([-1, 2]),
+             np.array([1, 7]), np.array([1, 2], np.int32), np.array([1, 2], np.uint64),
+             np.array([1.0, 2.0]), np.array([1, 2, 3]), [1, 2], np.array([[1, 2]])]
+    for action in cases:
+        env.reset(seed=0)
+        if env.action_space.contains(np.asarray(action)):
+            env.step(action)
+        else:
+            with pytest.raises(ValueError):
+                env.step(action)
+    env.close()
