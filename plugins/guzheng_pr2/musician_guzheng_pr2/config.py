@@ -166,6 +166,14 @@ class GuzhengConfig:
     session 11. The geometry stage measures from the head either way. (The paper prefers
     strings near the current finger position, i.e. the last pluck's: neither is exactly it.)"""
 
+    calibration_force_term: bool = False
+    """Whether the projection calibration may learn the force term ``h`` (how far past the
+    string the sensed tip is per newton of sensed peak finger force; fitted only once the onsets
+    determine it, ``calibration.FORCE_SE_MAX_M_PER_N``). Off (the default): the fit without it,
+    main's behaviour of verify s11. On, verify s12 (seeds 0-4, plugin README): projection error
+    2.39 -> 1.94 mm, ``iou_at_70`` 0.609 -> 0.683, but target loudness 3.34 -> 3.60 dB (from
+    inconclusive to failing), so by the rule set before that verify it stays off."""
+
     # -- evaluation (V-A, V-B, V-C) -----------------------------------------------------------
     focus_strings: tuple[str, ...] = ("fis4",)
     """Strings whose both directions are explored further for Fig. 7 (the paper used F#4)."""

@@ -436,6 +436,8 @@ class GuzhengLearner(Learner):
         samples = [(int(r["string"]), int(r["direction"]), float(r["delta_y"]), np.asarray(r["tip"]),
                     float(r["delta_z"]), float(r["rho"]), _force_of(r))
                    for r in records if r.get("tip") is not None and r["valid"] > 0]
+        if not self.config.calibration_force_term:
+            samples = [sample[:6] for sample in samples]  # every onset at the reference force: h = 0
         frames = {i: self._frame(i) for i in self.explored}
         self.calibration = fit_calibration(samples, frames)
 
