@@ -65,3 +65,44 @@ def test_step_still_raises_at_the_first_unstable_step_and_not_after_a_reset():
         backend.step(1)
     with pytest.raises(SimulationError, match="no model"):
         MujocoBackend().step(1)
+
+
+def test_blow_up_names_the_time_the_unstable_step_started():
+    """The time of a one-step blow-up comes from MuJoCo's text: the same 4 decimals as the
+    simulated time before the step (which the step no longer reads)."""
+    from musician.errors import SimulationError
+
+    part = ModelPart("ball", mjcf={"worldbody": "<body name='ball'><joint name='j' type='slide'/>"
+                                                "<geom size='0.1' mass='1'/></body>"})
+    backend = MujocoBackend()
+    backend.load([part], timestep_s=0.0013)
+    backend.step(7)
+    before = backend.time_s
+    backend.native[1].qvel[0] = np.inf
+    with pytest.raises(SimulationError, match=f"unstable at t = {before:.4f} s"):
+        backend.step(1)
+    backend.close()
+
+
+def test_controls_are_stored_as_numpy_would_store_them():
+    """set_controls writes through a memoryview of data.ctrl: the same doubles as numpy's item
+    assignment for floats, ints, numpy scalars and numeric strings; numpy's error otherwise."""
+    from musician.errors import SimulationError
+
+    motors = "".join(f"<motor name='m{i}' joint='j'/>" for i in range(5))
+    part = ModelPart("ball", mjcf={"worldbody": "<body name='ball'><joint name='j' type='slide'/>"
+                                                "<geom size='0.1' mass='1'/></body>",
+                                   "actuator": motors})
+    backend = MujocoBackend()
+    backend.load([part])
+    values = [0.1 + 1e-17, 3, np.float32(0.3), np.float64(-2.5e-300), "0.25"]
+    backend.set_controls({f"m{i}": v for i, v in enumerate(values)})
+    expected = np.zeros(5)
+    for i, v in enumerate(values):
+        expected[i] = v
+    assert backend.native[1].ctrl.tobytes() == expected.tobytes()
+    with pytest.raises(ValueError):
+        backend.set_controls({"m0": "loud"})
+    with pytest.raises(SimulationError, match="unknown actuator"):
+        backend.set_controls({"m9": 1.0})
+    backend.close()

@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import logging
 import re
+from collections import deque
+from functools import partial
 from typing import Any, Collection, Mapping, Sequence
 
 import numpy as np
@@ -71,6 +73,10 @@ SECTIONS: tuple[str, ...] = ("default", "asset", "worldbody", "contact", "equali
 
 OPTION_KEY = "option"
 """Pseudo-section: extra attributes of ``<option>`` (a string of ``name="value"`` pairs)."""
+
+_CONSUME = deque(maxlen=0).extend
+"""Runs an iterator to its end, keeping nothing (drives :meth:`MujocoBackend.set_controls`'s
+C-level loop)."""
 
 _SCALAR_CONTACTS = 8
 """Up to this many contacts, :meth:`MujocoBackend.max_contact_force_n` loops in Python (faster than
@@ -161,13 +167,20 @@ class MujocoBackend(PhysicsBackend):
         self._unstable_counts: Any = None
         """Live view of ``data.warning.number`` at the :data:`UNSTABLE_WARNINGS` (``None``:
         :meth:`step` reads ``_unstable`` one by one)."""
-        self._no_unstable = b""
-        """``_unstable_counts.tobytes()`` while none of them has happened."""
+        self._unstable_now: Any = None
+        """A function of no arguments: whether an unstable warning has happened since the last
+        reset (``any`` of a live ``memoryview`` of ``_unstable_counts``, which reads the same
+        MjData memory without numpy's per-call overhead; else the counters one by one)."""
         self._mj_step: Any = None
         self._ctrl: Any = None
         """``data.ctrl``, a view that stays valid as long as the data (set every control period)."""
+        self._store_control: Any = None
+        """``memoryview(data.ctrl).__setitem__``: storing a float through it is about twice as
+        fast as numpy's item assignment and writes the same double."""
         self._mj_contact_force: Any = None
         self._wrench = np.zeros(6)
+        self._wrench_memory = memoryview(self._wrench)
+        """``_wrench`` read as plain floats (its items without numpy scalars)."""
 
     # -- building ------------------------------------------------------------------------------
 
@@ -210,10 +223,13 @@ class MujocoBackend(PhysicsBackend):
         indices = [int(getattr(mujoco.mjtWarning, name)) for name in UNSTABLE_WARNINGS]
         self._unstable = [(name, self._data.warning[i]) for name, i in zip(UNSTABLE_WARNINGS, indices)]
         self._unstable_counts = _counts_view(self._data, indices)
-        self._no_unstable = b"" if self._unstable_counts is None else bytes(
-            self._unstable_counts.nbytes)
+        if self._unstable_counts is None:
+            self._unstable_now = lambda: any(stat.number for _, stat in self._unstable)
+        else:
+            self._unstable_now = partial(any, memoryview(self._unstable_counts))
         self._mj_step, self._mj_contact_force = mujoco.mj_step, mujoco.mj_contactForce
         self._ctrl = self._data.ctrl
+        self._store_control = memoryview(self._ctrl).__setitem__
         mujoco.mj_forward(model, self._data)
         self._report_warnings()
 
@@ -268,20 +284,16 @@ class MujocoBackend(PhysicsBackend):
         """``n`` calls of ``mj_step`` (one C call). Raises :class:`SimulationError` if MuJoCo
         warned that the simulation became unstable (see the module docstring).
 
-        It runs every physics step of a World: the unstable warnings' counters are read as one
-        block of bytes (all zero: none happened) instead of one attribute at a time."""
+        It runs every physics step of a World: the unstable warnings' counters are read through
+        one live ``memoryview`` (all zero: none happened) instead of one attribute at a time, and
+        the simulated time is not read (a blow-up takes it from MuJoCo's own warning text)."""
         data = self._data
         if data is None:  # closed or never loaded (close() drops the data)
             self._require()
         if n > 0:
-            before = data.time
             self._mj_step(self._model, data, int(n))
-            counts = self._unstable_counts
-            if counts is not None:
-                if counts.tobytes() != self._no_unstable:
-                    self._blow_up(before, int(n))
-            elif any(stat.number for _, stat in self._unstable):
-                self._blow_up(before, int(n))
+            if self._unstable_now():
+                self._blow_up()
             if _MESSAGES:
                 self._report_warnings()
 
@@ -291,16 +303,19 @@ class MujocoBackend(PhysicsBackend):
             log.warning("MuJoCo: %s", message)
         _MESSAGES.clear()
 
-    def _blow_up(self, before_s: float, n: int) -> None:
-        """Raise the :class:`SimulationError` of an unstable step that started at ``before_s``."""
+    def _blow_up(self) -> None:
+        """Raise the :class:`SimulationError` of the unstable step that :meth:`step` just ran.
+
+        Its time is the one in MuJoCo's own text of the first warning (``Time = %.4f``: the time
+        at the start of the step that warned, the same 4 decimals the message prints); only if
+        that text is missing (MuJoCo's warning handler replaced by someone else) the time the
+        state holds now (after MuJoCo's reset: within one step of the start, or 0)."""
         import mujoco
 
         bad = [(name, stat) for name, stat in self._unstable if stat.number]
         first = _MESSAGES[0].rstrip(".") if _MESSAGES else f"MuJoCo warning {bad[0][0]}"
-        time_s = before_s
-        if n > 1:  # MuJoCo's own text holds the time of the first event of this call
-            match = re.search(r"Time = (\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)", first)
-            time_s = float(match.group(1)) if match else before_s
+        match = re.search(r"Time = (\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)", first)
+        time_s = float(match.group(1)) if match else float(self._data.time)
         joint = ""
         name, stat = bad[0]
         if name != "mjWARN_BADCTRL" and 0 <= int(stat.lastinfo) < self._model.nv:
@@ -370,6 +385,16 @@ class MujocoBackend(PhysicsBackend):
         """Set ``data.ctrl`` by actuator name; an unknown name raises :class:`SimulationError`."""
         if self._data is None:
             self._require()
+        try:  # every control period of a World: the loop runs in C (map), in the mapping's order
+            _CONSUME(map(self._store_control, map(self._actuator_id.__getitem__, controls),
+                         controls.values()))
+        except (KeyError, TypeError, ValueError, OverflowError):
+            # an unknown name, or a value only numpy converts (a string of a number): name by
+            # name with numpy's rules, as before (the same values; the same error)
+            self._set_controls_one_by_one(controls)
+
+    def _set_controls_one_by_one(self, controls: Mapping[str, float]) -> None:
+        """:meth:`set_controls` by numpy's item assignment, one name at a time."""
         ctrl = self._ctrl
         ids = self._actuator_id
         for name, value in controls.items():
@@ -424,12 +449,16 @@ class MujocoBackend(PhysicsBackend):
         ``bodies`` keeps only contacts that touch one of the named bodies, e.g. the
         instrument's.
         """
-        if self._data is None:
-            self._require()
         d = self._data
+        if d is None:
+            self._require()
         ncon = d.ncon
         if ncon == 0:
             return 0.0
+        if ncon == 1 and bodies is None:  # a World step's usual contact: the loop below, once
+            self._mj_contact_force(self._model, d, 0, self._wrench)
+            value = self._wrench_memory[0]  # wrench[0] as a Python float, the same number
+            return value if value > 0.0 else 0.0
         if bodies is not None:
             forces = self._normal_forces(self._geom_mask(bodies))
             return float(forces.max()) if forces.size else 0.0
@@ -440,10 +469,11 @@ class MujocoBackend(PhysicsBackend):
         # mj_contactForce per contact, whose normal is the sum of a pyramidal contact's edge
         # forces in row order (or an elliptic contact's first row), zero for an excluded one
         model, wrench, contact_force = self._model, self._wrench, self._mj_contact_force
+        normal = self._wrench_memory
         best = 0.0
         for i in range(ncon):
             contact_force(model, d, i, wrench)
-            value = wrench[0]
+            value = normal[0]
             if value > best:
                 best = value
         return float(best)

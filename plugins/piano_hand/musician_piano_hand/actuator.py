@@ -49,6 +49,9 @@ from musician_piano_hand import rail
 N_FINGERS = 4
 MOTORS = tuple(f"motor{i}" for i in range(N_FINGERS))
 """Actuator names (Fig. 3B: Motor0-3); finger i rests above key i (C3, D3, E3, F3)."""
+_MOTORS_OFF: dict[str, float] = dict.fromkeys(MOTORS, 0.0)
+"""Every motor at 0, in :data:`MOTORS` order: copied (faster than building it) each control
+period; never handed out itself."""
 SENSED_JOINTS = tuple(f"mcp{i}" for i in range(N_FINGERS))
 """Joints the hand senses (its proximal joints)."""
 
@@ -122,6 +125,8 @@ class HandActuator(Actuator):
         self._press_scalars: Any = None
         self._sequence_lists: Any = None
         self._reader: JointReader | None = None
+        self._sensed_backend: Any = None
+        """``self._reader``'s backend (``None``: no reader yet)."""
         self._read_sensors: Any = None
         """``self._reader``'s :meth:`~JointReader.values_reader` (what :meth:`sense_values`
         gives)."""
@@ -279,18 +284,25 @@ class HandActuator(Actuator):
             self._start(command)
         self._last_elapsed_s = elapsed_s
         delay, slack, gain, motor, k, tau, hold, fall, level = self._press_scalars
-        out = dict.fromkeys(MOTORS, 0.0)
+        out = _MOTORS_OFF.copy()
         t = elapsed_s - delay - slack
         if t >= 0:  # the Hill profile of profile_activation, the same operations in plain floats
-            # (min/max of two written out as the comparisons they make, NaN included)
-            rise = k * (1.0 - math.exp(-(hold if hold < t else t) / tau))
+            # (min/max of two written out as the comparisons they make, NaN included; each
+            # clip to [0, 1] as two tests: a value inside is left as it is)
+            exp = math.exp
+            rise = k * (1.0 - exp(-(hold if hold < t else t) / tau))
             after = t - hold
-            a = level * (rise * math.exp(-(after if after > 0.0 else 0.0) / fall))
-            a = 0.0 if a < 0.0 else a
-            a = 1.0 if a > 1.0 else a
+            a = level * (rise * exp(-(after if after > 0.0 else 0.0) / fall))
+            if a < 0.0:
+                a = 0.0
+            elif a > 1.0:
+                a = 1.0
             a = a * gain
-            a = 0.0 if a < 0.0 else a
-            out[motor] = 1.0 if a > 1.0 else a
+            if a < 0.0:
+                a = 0.0
+            elif a > 1.0:
+                a = 1.0
+            out[motor] = a
         return out
 
     def _realistic_sequence(self, command: ActivationSequence, elapsed_s: float) -> dict[str, float]:
@@ -372,7 +384,7 @@ class HandActuator(Actuator):
 
     def idle_controls(self, backend: PhysicsBackend) -> Mapping[str, float]:
         """Motors off: the springs extend the fingers; the carriage stays where it was sent."""
-        out = dict.fromkeys(MOTORS, 0.0)
+        out = _MOTORS_OFF.copy()
         if self.rail:
             out.update(zip(rail.AXES, self._rail_ref))
         return out
@@ -390,14 +402,14 @@ class HandActuator(Actuator):
 
     def sense_values(self, backend: PhysicsBackend) -> list[float]:
         """:meth:`sense`'s values, in the order of :attr:`sensor_names`."""
-        reader = self._reader
-        if reader is None or reader.backend is not backend:
-            reader = self._use_reader(JointReader(backend, self._sensed_joints))
+        if backend is not self._sensed_backend:  # also before the first reader
+            self._use_reader(JointReader(backend, self._sensed_joints))
         return self._read_sensors()
 
     def _use_reader(self, reader: JointReader) -> JointReader:
         """Sense through ``reader`` from now on; returns it."""
         self._reader = reader
+        self._sensed_backend = reader.backend
         self._read_sensors = reader.values_reader(len(SENSED_JOINTS))
         return reader
 

@@ -28,6 +28,9 @@ from musician_piano_hand.hardware import KeyboardHardware, apply_keyboard, draw_
 from musician_piano_hand.key_sensor import velocity_of_speed
 from musician_piano_hand.keyboard import KEY_GAP_M, layout, touch_scale
 
+_MINUS_INF = -math.inf
+
+
 def key_joint(pitch: int) -> str:
     """Name of the hinge joint of the key tuned to ``pitch`` (``key_C3``, ``key_Cs3``)."""
     return "key_" + note_name(pitch).replace("#", "s")
@@ -181,7 +184,7 @@ class PianoKeyboard(Instrument):
             down = self._one_down
             if angles[down] >= self._release_angles[down]:
                 others = angles.copy()
-                others[down] = -math.inf
+                others[down] = _MINUS_INF
                 if max(others) < self._strike_angle:
                     self._prev_angles = angles
                     return ()
