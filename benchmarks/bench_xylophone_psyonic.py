@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -207,11 +208,12 @@ def pipeline_figures(run_dir: Path | None) -> dict:
     world = World(MujocoBackend(), xylophone, arm, seed=0, timestep_s=config.timestep_s)
     learner = PPOLearner(config, xylophone, arm, StrikePercepts(config))
     target = Audio(read_reference("amp06_013.wav", 44100).astype(np.float32))
-    ctx = RunContext(0, np.random.default_rng(0), SILENT, Path("."))
-    learner.explore(world, Target(target, ()), ctx)
-    learner.fit(None, ctx)
-    learner.perform(world, learner.plan(Target(target, ())), ctx)
-    wall = time.perf_counter() - start
+    with tempfile.TemporaryDirectory(prefix="bench_xylophone_") as workdir:  # its checkpoint, not in the cwd
+        ctx = RunContext(0, np.random.default_rng(0), SILENT, Path(workdir))
+        learner.explore(world, Target(target, ()), ctx)
+        learner.fit(None, ctx)
+        learner.perform(world, learner.plan(Target(target, ())), ctx)
+        wall = time.perf_counter() - start
     return {"wall_s": wall, "train_episodes": learner.report()["train_episodes"],
             "eval_episodes": config.eval_episodes,
             "trial_episodes": learner.report()["trial_episodes"],
