@@ -159,11 +159,10 @@ def along_and_across(head: np.ndarray, bridge: np.ndarray) -> tuple[np.ndarray, 
     return u, n / np.linalg.norm(n)
 
 
-def _force_of(r: dict) -> float:
-    """A record's sensed peak finger force (N) for the projection calibration; a record without
-    one (older databases) counts at the calibration's reference force."""
-    force = r.get("peak_force_n")
-    return FORCE_REF_N if force is None else float(force)
+def _calibration_force(force_n: float | None) -> float:
+    """A pluck's sensed peak finger force (N) for the projection calibration; none (a take
+    without a pressure sensor, a record of an older database) counts at its reference force."""
+    return FORCE_REF_N if force_n is None else float(force_n)
 
 
 def was_played(r: dict) -> bool:
@@ -395,7 +394,7 @@ class GuzhengLearner(Learner):
         if outcome.note is not None and outcome.n_onsets == 1 and outcome.tactile_index is not None:
             tip = self.kinematics.tip_m(self._joints_at(take, outcome.tactile_index))
             projection = self._project(cmd.string, cmd.direction, cmd.delta_y_m, tip,
-                                       cmd.delta_z_m, cmd.rho_rad, peak).tolist()
+                                       cmd.delta_z_m, cmd.rho_rad, _calibration_force(peak)).tolist()
             tip = np.round(tip, 6).tolist()
         return {"phase": phase, "string": cmd.string, "direction": cmd.direction, "eta": cmd.eta,
                 "delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m, "rho": cmd.rho_rad,
@@ -423,18 +422,17 @@ class GuzhengLearner(Learner):
         return head, u, n, w
 
     def _project(self, s: int, direction: int, delta_y_m: float, tip: np.ndarray,
-                 delta_z_m: float, rho_rad: float, force_n: float | None) -> np.ndarray:
+                 delta_z_m: float, rho_rad: float, force_n: float) -> np.ndarray:
         """The sensed tip at a release projected onto the string at rest (current calibration;
-        ``force_n`` the sensed peak finger force, None: the calibration's reference)."""
+        ``force_n`` the sensed peak finger force, N)."""
         _, _, n, w = self._frame(s)
-        return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad,
-                                        FORCE_REF_N if force_n is None else force_n)
+        return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad, force_n)
 
     def _fit_calibration(self, records: list[dict]) -> None:
         """Refit the projection calibration from the validated onsets in ``records``
         (:func:`~musician_guzheng_pr2.calibration.fit_calibration`)."""
         samples = [(int(r["string"]), int(r["direction"]), float(r["delta_y"]), np.asarray(r["tip"]),
-                    float(r["delta_z"]), float(r["rho"]), _force_of(r))
+                    float(r["delta_z"]), float(r["rho"]), _calibration_force(r.get("peak_force_n")))
                    for r in records if r.get("tip") is not None and r["valid"] > 0]
         if not self.config.calibration_force_term:
             samples = [sample[:6] for sample in samples]  # every onset at the reference force: h = 0
@@ -451,7 +449,7 @@ class GuzhengLearner(Learner):
                 r["projection"] = self._project(int(r["string"]), int(r["direction"]),
                                                 float(r["delta_y"]), np.asarray(r["tip"]),
                                                 float(r["delta_z"]), float(r["rho"]),
-                                                _force_of(r)).tolist()
+                                                _calibration_force(r.get("peak_force_n"))).tolist()
 
     @staticmethod
     def _joints_at(take: Take, index: float) -> np.ndarray:

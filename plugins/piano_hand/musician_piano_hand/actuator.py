@@ -406,11 +406,10 @@ class HandActuator(Actuator):
             self._use_reader(JointReader(backend, self._sensed_joints))
         return self._read_sensors()
 
-    def _use_reader(self, reader: JointReader) -> JointReader:
-        """Sense through ``reader`` from now on; returns it."""
+    def _use_reader(self, reader: JointReader) -> None:
+        """Sense through ``reader`` from now on."""
         self._reader = reader
         self._sensed_backend = reader.backend
         self._read_sensors = reader.values_reader(len(SENSED_JOINTS))
-        return reader
 
 

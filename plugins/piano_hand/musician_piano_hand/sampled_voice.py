@@ -105,13 +105,9 @@ def sampled(notes: Sequence[tuple[float, int, float, float | None]], duration_s:
         tone = lfilter([1.0 - a], [1.0, -a], sample[:length])
         if release_s is not None:  # the damper's fade, computed where it is not exp(-0) = 1
             held_s = release_s - onset_s
-            first = min(length, max(0, int(held_s * sr)))
-            while first > 0 and (first - 1) / sr > held_s:
-                first -= 1
-            while first < length and first / sr <= held_s:
-                first += 1
-            t = np.arange(first, length) / sr
-            tone[first:] *= np.exp(-np.maximum(0.0, t - held_s) / config.release_decay_s)
+            t = np.arange(length) / sr
+            first = int(np.searchsorted(t, held_s, side="right"))  # the first sample after it
+            tone[first:] *= np.exp(-(t[first:] - held_s) / config.release_decay_s)
         out[start:start + length] += x ** config.sampled_loudness_exponent * tone
     out *= config.sampled_gain
     if np.isfinite(config.room_noise_db):
