@@ -417,3 +417,14 @@ def test_a_soft_note_after_a_glide_through_the_semitone_between_is_heard():
     heard = [(round(n.onset_s, 3), n.pitch) for n in transcribe(audio).notes]
     assert [p for t, p in heard if t < 1.9] == [70, 68], heard
     assert [abs(t - ref) <= 0.05 for (t, _), ref in zip(heard, (0.5, 1.0, 2.0))] == [True] * 3, heard
+
+
+def test_a_koto_note_whose_second_partial_is_stronger_is_heard_at_its_fundamental():
+    """A development render's koto (excerpt, see ``fixtures/hearing_excerpts/PROVENANCE.md``): a 75
+    and an 80 whose 2nd partials are stronger than their fundamentals are heard at their own pitch
+    (before session 13: as 87, their 2nd partial, and as 68, the subharmonic); the 70 and 83 around
+    them keep theirs. The pp 82 under the 75's ring is not heard (by either hearing)."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "koto_high_notes_2nd_partial.flac")
+    heard = [(round(n.onset_s, 3), n.pitch) for n in transcribe(audio).notes if n.onset_s > 0.1]
+    assert [p for _, p in heard] == [70, 75, 80, 83], heard
+    assert [abs(t - ref) <= 0.05 for (t, _), ref in zip(heard, (0.249, 0.437, 1.187, 1.374))] == [True] * 4, heard

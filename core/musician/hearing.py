@@ -20,7 +20,10 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a heard pitch is checked against the spectrum at the attack (:func:`pitch_with_its_fundamental`):
   the octave above if nothing is at its fundamental (pYIN's period doubling), a semitone
   neighbour if that one's fundamental is far stronger, the partial that rose if nothing is at
-  its partials 1-3 (a dyad's common subharmonic, :func:`dyad_note_heard_as_subharmonic`);
+  its partials 1-3 (a dyad's common subharmonic, :func:`dyad_note_heard_as_subharmonic`), and
+  the pitch an octave, a twelfth, two octaves or two octaves and a third above if that one has
+  the most harmonic salience in the spectrum that rose (:func:`relative_with_most_salience`:
+  pYIN hearing a subharmonic of a high koto note whose 2nd partial is the stronger; session 13);
 * a sound from the file's start that never rises out of the recording's noise floor is not a
   note (a microphone's hum, :func:`noise_floor_db`);
 * a weak onset at the pitch heard just before counts where the level rises ``repeat_rise_db``
@@ -73,7 +76,7 @@ Chords are reduced to their top voice (:func:`chord_pitches`: iterative harmonic
 spectrum that rose at the onset), with a warning that gives the count. Settings were tuned on the
 development split of ``tests/fixtures/hearing`` (and, from session 7 on, on 72 more development
 melodies rendered the same way from seeds 101-104, from session 8 on 144 from seeds 101-108,
-from session 9 on 288 from seeds 101-116:
+from session 9 on 288 from seeds 101-116, in session 13 also 144 from seeds 141-148:
 ``scripts/render_hearing_fixtures.py --dev-seeds``; never the test split). Where a docstring
 below quotes "the test split" it is the split of seeds 13-15, retired in session 11 after three
 scorings; the split of seed 301 was scored once in session 11 and retired, and the split of
@@ -105,6 +108,9 @@ OWN_VELOCITY_127_DBFS = -21.3
 -21.3 dB, interquartile range -28.1 to -15.8, on the development fixtures."""
 
 HARMONIC_SEMITONES = frozenset({12, 19, 24, 28, 31})
+RELATIVE_SEMITONES = frozenset({12, 19, 24, 28})
+"""Where a harmonic sound's fundamental lies above a pitch pYIN heard at its subharmonic 2-5
+(semitones, rounded)."""
 """Partials 2 to 6 of a harmonic sound, in semitones above its fundamental (rounded)."""
 
 
@@ -224,6 +230,18 @@ class HearingSettings:
     at the attack is the common subharmonic of two notes (:func:`dyad_note_heard_as_subharmonic`;
     the guzheng's takes: F#4 over D4 and D5 over A4 heard as D2, a koto D6 heard as D3). No
     development render changes."""
+    salience_octaves: bool = True
+    """Rename a heard pitch to the pitch of most harmonic salience in the spectrum that rose at
+    the attack, when that one lies an octave, a twelfth, two octaves or two octaves and a major
+    third above the heard pitch (:func:`relative_with_most_salience`): pYIN heard a subharmonic.
+    On from session 13: pYIN names high koto notes, whose 2nd partial is 7-11 dB above the
+    fundamental in this soundfont, at a subharmonic (an 83 heard as 64 or 71). Renaming down as
+    well (pYIN hearing a partial) cost a pp flute and a pp violin note of the development
+    renders and fixed none. Development renders (fixture dev split + seeds 101-116, 51 per
+    instrument), mean F1: koto 0.960 -> 0.977 (8 files better), marimba 0.991 -> 0.994, violin
+    0.950 -> 0.952, piano, xylophone a file better each, no file worse, no true note lost;
+    Steinway m1-m3 and the real xylophone recordings unchanged; checked after on seeds 141-148
+    (144 files): 8 better, none worse (README)."""
     own_loudness: bool = True
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
     mixture's RMS, which notes still ringing raise (a soft note over a loud ringing string is
@@ -602,6 +620,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 under_ringing = pitch == heard_pitch and start > 0 and \
                     pitch_with_its_fundamental(spectrum, pitch, 0, top, s) != pitch
                 pitch = dyad_note_heard_as_subharmonic(spectrum, pitch, start, top, s)
+                if s.salience_octaves:
+                    pitch = relative_with_most_salience(spectrum, pitch, start, top, s)
                 under_ringing = under_ringing and pitch == heard_pitch
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         masked = False  # a soft note under a louder one still ringing (no level rise of its own)
@@ -827,6 +847,43 @@ def dyad_note_heard_as_subharmonic(spectrum: tuple[np.ndarray, np.ndarray], pitc
     # the lowest that rose about as much (the new note's fundamental, not its own partials)
     rose = min(k for k, rise in rises.items() if rise >= most - s.rise_margin_db)
     return int(round(pitch + 12.0 * np.log2(rose)))
+
+
+def relative_with_most_salience(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start: int,
+                                top: int, s: HearingSettings) -> int:
+    """MIDI ``pitch``, or the pitch of most harmonic salience (subharmonic summation, partials
+    1-8 weighted 0.84 ** (k - 1), Klapuri 2006's and Hermes 1988's form) in the magnitude that rose
+    from the 3 frames before onset frame ``start`` to the 3 from the attack peak ``top``, over
+    every MIDI pitch from ``s.fmin_hz`` to ``s.fmax_hz``, if that pitch lies one of
+    :data:`RELATIVE_SEMITONES` above ``pitch`` (pYIN heard its subharmonic); otherwise
+    ``pitch`` (a most salient pitch unrelated to it is left to the masked-note and chord rules).
+    Partials above the spectrum's top bin are not counted."""
+    S, freqs = spectrum
+    before = S[:, max(0, start - 3):start].mean(axis=1) if start > 0 else np.zeros(len(freqs))
+    rose = np.maximum(S[:, top:top + 3].mean(axis=1) - before, 0.0)
+    low = int(np.ceil(69 + 12 * np.log2(s.fmin_hz / 440.0)))
+    high = int(np.floor(69 + 12 * np.log2(s.fmax_hz / 440.0)))
+    pitches, bounds, weights = salience_bins(freqs, low, high)
+    # the largest bin of each band: maximum.reduceat over [lo, hi) pairs (hi may be the end)
+    peaks = np.maximum.reduceat(np.append(rose, 0.0), bounds.ravel())[::2].reshape(weights.shape)
+    best = int(pitches[int(np.argmax((weights * peaks).sum(axis=1)))])
+    return best if best - pitch in RELATIVE_SEMITONES else pitch
+
+
+def salience_bins(freqs: np.ndarray, low: int, high: int, n_partials: int = 8,
+                  decay: float = 0.84) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For MIDI pitches ``low`` to ``high``: the pitches, the ``[lo, hi)`` bin bounds of their
+    partials 1 to ``n_partials`` in ``freqs`` (Hz, sorted: :func:`quarter_tone_band`'s bins),
+    shape ``(pitches, partials, 2)``, and each partial's weight ``decay ** (k - 1)``, 0 from the
+    first partial on that is at or above the top bin or has no bin (as if the sum stopped there)."""
+    pitches = np.arange(low, high + 1)
+    hz = midi_to_hz(pitches.astype(float))[:, None] * np.arange(1, n_partials + 1)[None, :]
+    lo = np.searchsorted(freqs, hz * 2 ** (-1 / 24), "left")
+    hi = np.searchsorted(freqs, hz * 2 ** (1 / 24), "right")
+    valid = np.cumprod((hz < freqs[-1]) & (hi > lo), axis=1).astype(bool)
+    weights = np.where(valid, decay ** np.arange(n_partials)[None, :], 0.0)
+    lo, hi = np.where(valid, lo, 0), np.where(valid, hi, 1)
+    return pitches, np.stack([lo, hi], axis=-1), weights
 
 
 def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float) -> int:
