@@ -18,17 +18,20 @@ INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
 F1_BELOW_TARGET = {
-    "flute": "pooled F1 0.894 < 0.95 (flute_110bpm_t302 0.870, flute_160bpm_t302 0.917)",
+    "violin": "pooled F1 0.864 < 0.95 (violin_110bpm_t303 0.957, violin_160bpm_t303 0.762)",
 }
 """Instruments whose test-split F1 is below 0.95, with the figures measured when the fresh test
-split (seed 302, session 12, branch s12hear) was scored once, with the hearing frozen at ae26dd9
-and with main's at 6848c18 (the same figures: that change moves no note of this split): piano
-1.000, marimba 1.000, xylophone 0.979, violin 0.979, koto 0.958 reach it (5 of 6); flute does not.
-The retired splits (files removed, entries ``retired`` in index.json): seed 301, scored once in
-session 11 with main's hearing at 4e7016f (piano 0.979, marimba 1.000, xylophone 0.958, violin
-0.870, flute 0.917, koto 0.864), and seed 13, scored deliberately three times in sessions 10-11
-(its last figures: flute 0.936, violin 0.889, koto 0.958, piano 0.957, marimba and xylophone
-1.000; its history is in the README and in the git log of this file)."""
+split (seed 303, session 13, branch s13hear) was scored once, with the hearing frozen at f6d797e
+and with main's at 2caf7fc (the same figures: that change moves no note of this split): piano
+0.979, marimba 1.000, xylophone 1.000, flute 0.957, koto 0.979 reach it (5 of 6); violin does not.
+The retired splits (files removed, entries ``retired`` in index.json): seed 302, scored once in
+session 12 with the hearing frozen at ae26dd9 and main's at 6848c18 (piano 1.000, marimba 1.000,
+xylophone 0.979, violin 0.979, koto 0.958, flute 0.894; looked at a second time in session 13
+with f6d797e: koto 1.000, the rest the same), seed 301, scored once in session 11 with main's
+hearing at 4e7016f (piano 0.979, marimba 1.000, xylophone 0.958, violin 0.870, flute 0.917, koto
+0.864), and seed 13, scored deliberately three times in sessions 10-11 (its last figures: flute
+0.936, violin 0.889, koto 0.958, piano 0.957, marimba and xylophone 1.000; its history is in the
+README and in the git log of this file)."""
 
 
 @pytest.fixture(scope="module")
