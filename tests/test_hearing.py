@@ -133,8 +133,8 @@ def test_note_f1_on_the_steinway_melodies(melody):
     assert f1 >= 0.95, f"{melody}: note F1 {f1:.3f}"
 
 
-@pytest.mark.xfail(reason="only 2 of 8 piano triads heard as chords, top voice right in 2",
-                   strict=True)
+@pytest.mark.xfail(reason="only 1 of 8 piano triads heard as a chord, top voice right in 1 "
+                          "(session 13; 2 and 2 before the salience rename)", strict=True)
 def test_chords_are_reduced_to_their_top_voice_with_a_warning(caplog):
     truth = read_score(FIXTURES / "piano_chords.mid")
     tops: dict[float, int] = {}

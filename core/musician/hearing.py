@@ -79,8 +79,9 @@ melodies rendered the same way from seeds 101-104, from session 8 on 144 from se
 from session 9 on 288 from seeds 101-116, in session 13 also 144 from seeds 141-148:
 ``scripts/render_hearing_fixtures.py --dev-seeds``; never the test split). Where a docstring
 below quotes "the test split" it is the split of seeds 13-15, retired in session 11 after three
-scorings; the split of seed 301 was scored once in session 11 and retired, and the split of
-seed 302 (``--test-seed``) was scored once with these settings, frozen at ae26dd9 (README).
+scorings; the split of seed 301 was scored once in session 11 and retired, the split of seed 302
+once in session 12 (frozen at ae26dd9; retired), and the split of seed 303 (``--test-seed``) was
+scored once with these settings, frozen at f6d797e (README).
 Units: seconds, Hz, dBFS.
 """
 
