@@ -109,10 +109,10 @@ OWN_VELOCITY_127_DBFS = -21.3
 -21.3 dB, interquartile range -28.1 to -15.8, on the development fixtures."""
 
 HARMONIC_SEMITONES = frozenset({12, 19, 24, 28, 31})
+"""Partials 2 to 6 of a harmonic sound, in semitones above its fundamental (rounded)."""
 RELATIVE_SEMITONES = frozenset({12, 19, 24, 28})
 """Where a harmonic sound's fundamental lies above a pitch pYIN heard at its subharmonic 2-5
 (semitones, rounded)."""
-"""Partials 2 to 6 of a harmonic sound, in semitones above its fundamental (rounded)."""
 
 
 @dataclass(frozen=True)
