@@ -70,3 +70,37 @@ def test_a_string_never_plucked_validly_falls_back_to_a_range_without_error():
                for u in rng.uniform(0.0, 1.0, (20, 4)) for d in (1, -1)]
     learner.fit(records, None)
     assert learner.loudness_range(12) == (30.0, 30.0)
+
+
+def test_target_std_weight_keeps_a_target_pluck_near_the_loudness_data():
+    """``target_std_weight = 1`` (the least (D mean - level)^2 + D std^2): a level in the
+    middle of a string's range is met by a pluck where D has many plucks, not one where it has few
+    and predicts little more than its prior. Session 13's dev runs: targets chosen far from D's
+    data (D std in the top third) were heard 3.3-3.8 dB louder than D predicted, near it
+    (bottom third) 0.4-1.1 dB."""
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+    from musician_guzheng_pr2.learner import GuzhengLearner, normalise
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import KukaPlectrum
+
+    rng = np.random.default_rng(7)
+    base = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",), mc_candidates=400)
+    units = rng.uniform(0.0, 1.0, (150, 4))
+    units[:120, 0] *= 0.5  # 120 plucks on the head's half of the string, 30 on the other
+    units[120:, 0] = 0.5 + 0.5 * units[120:, 0]
+    records = [{**_record(u, 1, base), "loudness": 40.0 + 20.0 * u[1], "peak_force_n": 3.0}
+               for u in units]
+    chosen = {}
+    for weight in (0.0, 1.0):
+        config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",), mc_candidates=400,
+                               target_std_weight=weight)
+        learner = GuzhengLearner(config, GuzhengInstrument(config), KukaPlectrum(config),
+                                 GuzhengPercepts(config))
+        learner.fit(records, None)
+        stds = []
+        for k in range(8):
+            cmd = learner.choose(12, 50.0, np.random.default_rng(k))
+            x = normalise(cmd.eta, cmd.delta_y_m, cmd.delta_z_m, cmd.rho_rad, config)[None]
+            stds.append(float(learner.models[f"12:{cmd.direction}"][1].predict(x)[1][0]))
+        chosen[weight] = float(np.mean(stds))
+    assert chosen[1.0] < 0.7 * chosen[0.0], chosen

@@ -760,8 +760,11 @@ class GuzhengLearner(Learner):
         return float(np.percentile(values, 1)), float(np.percentile(values, 99))
 
     def choose(self, s: int, level_db: float, rng: np.random.Generator) -> PluckCommand:
-        """argmin (D - psi)^2 subject to V > alpha_play over Monte Carlo candidates (V-C)."""
-        feasible = [(d, A, mean, np.zeros(len(mean))) for d, A, mean in self._feasible(s, rng)]
+        """argmin (D - psi)^2 + w std(D)^2 subject to V > alpha_play over Monte Carlo candidates
+        (V-C: ``w = target_std_weight = 0``, D's mean alone)."""
+        w = np.sqrt(self.config.target_std_weight)
+        feasible = [(d, A, mean, w * std) for d, A, mean, std, _ in
+                    self.sounded_directions(s, self.melody_candidates(s, rng))]
         best = surest_pluck(feasible, level_db)
         c = self.config
         if best is None:
