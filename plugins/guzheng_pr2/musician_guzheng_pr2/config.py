@@ -195,11 +195,13 @@ class GuzhengConfig:
     with this ``w``. 0 is V-C's rule, D's mean alone (main's behaviour up to session 12); 1 the
     expected squared error under D's posterior (its noise taken as constant); larger keeps the
     choice nearer D's data. On the targets of main's dev runs (seeds 10/12/14) those chosen far
-    from D's data (D std 2.4-5.5 dB, the top third) were heard 3.3-3.8 dB louder than D
-    predicted, those near it (std below 1.7-1.8 dB) 0.4-1.1 dB. Chosen on those dev runs,
+    from D's data (D std above 2.3-2.7 dB, the top third) were heard 3.3-3.8 dB louder than
+    D predicted, those near it (std below 1.7 dB, the bottom third) 0.4-1.1 dB. Chosen on those dev runs,
     resumed at the target stage: ``target_loudness_error_db`` 3.00/3.66/4.67 -> 2.99/3.37/4.06
-    (w = 1: 2.81/3.11/4.61), at 20 levels 3.32/3.85/3.72 -> 3.06/3.20/3.36 (plugin README,
-    session 13). The levels (each string's explored range) are the same for every ``w``."""
+    (w = 1: 2.81/3.11/4.61), at 20 levels 3.32/3.85/3.72 -> 3.06/3.20/3.36. Verify s13 (seeds
+    0-4, plugin README): 3.34 -> 3.05 dB, every claim's status as in verify s11, so by the rule
+    set before it 4 is the default. The levels (each string's explored range) are the same for
+    every ``w``."""
 
     def __post_init__(self) -> None:
         if not self.strings:
