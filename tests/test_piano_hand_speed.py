@@ -322,3 +322,31 @@ def test_the_sampled_voice_fades_each_released_note_as_the_whole_length_formula(
         want[start:start + length] += x ** config.sampled_loudness_exponent * tone
         want = (want * config.sampled_gain).astype(np.float32)
         assert np.array_equal(got.view(np.int32), want.view(np.int32))
+
+
+def test_hearing_limits_blas_to_one_thread_and_hears_the_same_numbers(monkeypatch):
+    """After analyse() the process's BLAS runs one thread (a second one only spun while the
+    training processes needed the cores), and a recording heard with two BLAS threads gives
+    bit for bit the spectra heard with one."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from musician.audio_io import read_audio
+    from musician_piano_hand import percepts
+    from musician_piano_hand.plugin import DATA
+
+    config = PianoHandConfig()
+    audio = read_audio(DATA / "heldout" / "dev.flac")
+    audio = type(audio)(audio.samples[: 20 * audio.sample_rate], audio.sample_rate)
+    one = percepts.analyse(audio, config)
+    blas = [i for i in threadpool_info() if i["user_api"] == "blas"]
+    assert blas and all(i["num_threads"] == 1 for i in blas)
+    with threadpool_limits(limits=2, user_api="blas"):
+        monkeypatch.setattr(percepts, "single_threaded_blas", lambda: None)  # keep two here
+        two = percepts.analyse(audio, config)
+        assert all(i["num_threads"] == 2 for i in threadpool_info() if i["user_api"] == "blas")
+    monkeypatch.undo()
+    percepts.analyse(audio, config)
+    assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
+    for field in dataclasses.fields(one):
+        a, b = getattr(one, field.name), getattr(two, field.name)
+        assert (a is None and b is None) or np.asarray(a).tobytes() == np.asarray(b).tobytes(), field.name

@@ -94,7 +94,9 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
 
     Both spectrograms are reduced a block of frames at a time (:mod:`musician.dsp_blocks`: the
     same numbers as the whole-recording :func:`power_and_energy` and
-    :func:`musician.dsp.stft_power`, without holding two minutes of spectrogram at once)."""
+    :func:`musician.dsp.stft_power`, without holding two minutes of spectrogram at once). BLAS
+    is limited to one thread first (:func:`import_hearing`, :func:`single_threaded_blas`)."""
+    import_hearing()
     y, sr = audio.samples, audio.sample_rate
     times, freqs, energy, flux_band, octaves = _reduced_spectrogram(y, sr, config)
     log_s = np.log10(1.0 + flux_band / (np.max(flux_band) * 1e-5 + 1e-20))
@@ -110,15 +112,30 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
     return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes, octaves)
 
 
+def single_threaded_blas() -> None:
+    """Limit the BLAS libraries loaded in this process (numpy's and scipy's OpenBLAS; one loaded
+    later is limited at the next call, about 2 ms) to one thread; a process forked afterwards
+    inherits the limit. The hearing's matrix products (each block's filterbank, librosa's mel
+    bands) are small: a second BLAS thread barely shortens them, and after each one it spins
+    waiting for the next, taking the core that the training processes need (26 products of a
+    hearing's size: 0.6-0.74 CPU s with two threads, 0.15-0.18 s with one). The numbers are the
+    same (``tests/test_piano_hand_speed.py`` hears a recording both ways)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
+
+
 def import_hearing() -> None:
     """Import what :func:`analyse` uses (librosa's STFT and frame axes, scipy's filters: 1.5-2 CPU
-    s in a fresh process), so that a process forked afterwards to hear a recording has them."""
+    s in a fresh process), so that a process forked afterwards to hear a recording has them; and
+    limits BLAS to one thread (:func:`single_threaded_blas`), the libraries they load included."""
     import librosa
     from scipy.ndimage import median_filter  # noqa: F401
     from scipy.signal import find_peaks  # noqa: F401
 
     for name in ("stft", "frames_to_time", "fft_frequencies"):  # librosa loads these lazily
         getattr(librosa, name)
+    single_threaded_blas()
 
 
 def _frame_axes(n_samples: int, sr: int, n_fft: int, hop: int) -> tuple[np.ndarray, np.ndarray]:
