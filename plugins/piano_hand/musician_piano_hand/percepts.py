@@ -117,8 +117,9 @@ def single_threaded_blas() -> None:
     later is limited at the next call, about 2 ms) to one thread; a process forked afterwards
     inherits the limit. The hearing's matrix products (each block's filterbank, librosa's mel
     bands) are small: a second BLAS thread barely shortens them, and after each one it spins
-    waiting for the next, taking the core that the training processes need (26 products of a
-    hearing's size: 0.6-0.74 CPU s with two threads, 0.15-0.18 s with one). The numbers are the
+    waiting for the next, on the core that the forked hearing and training processes need (26
+    products of (104 x 600) @ (600 x 512): 0.61-0.74 CPU s with two threads, 0.15-0.18 s with
+    one; hearing two minutes of babbling: median 0.82 against 0.75 CPU s). The numbers are the
     same (``tests/test_piano_hand_speed.py`` hears a recording both ways)."""
     from threadpoolctl import threadpool_limits
 
