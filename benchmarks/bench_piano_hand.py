@@ -17,12 +17,14 @@ Prints, all measured in this run:
   load swings the wall-time ratio by +-0.15, the same ratio per second of this process's CPU
   time, which waiting for a core does not count) for: raw ``mujoco.mj_step`` in a
   Python loop on the merged keyboard + hand model; ``backend.step(1)``; and the World loop
-  (controls, ``listen`` and contact-force tracking every step, no audio) on a babbling plan.
+  (controls, ``listen`` and contact-force tracking every step, no audio) on a babbling plan;
+- last, both figures of issue 14 item 5 against their targets, with the load average.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import tempfile
 import time
@@ -127,9 +129,10 @@ def worker_cpu_seconds() -> float:
     return workers.ru_utime + workers.ru_stime
 
 
-def realtime_factors(sim_s: float, rounds: int = 5) -> None:
+def realtime_factors(sim_s: float, rounds: int = 5) -> tuple[float, float]:
     """Simulated seconds per wall second: raw mj_step, backend.step(1), the World loop; the best
-    of ``rounds`` interleaved rounds (a busy machine slows all three alike)."""
+    of ``rounds`` interleaved rounds (a busy machine slows all three alike). Returns the World
+    loop's ratio to raw mj_step in wall time and per CPU second."""
     import mujoco
 
     config = PianoHandConfig(babbling_s=max(2.0, sim_s))
@@ -179,6 +182,8 @@ def realtime_factors(sim_s: float, rounds: int = 5) -> None:
         rtf = best[name]
         print(f"  {name:40s} {rtf:8.1f}x real time   ({rtf / base:5.2f} of raw; "
               f"per CPU second {best_cpu[name] / base_cpu:5.2f} of raw)")
+    world_name = runs[2][0]
+    return best[world_name] / base, best_cpu[world_name] / base_cpu
 
 
 def main() -> None:
@@ -195,7 +200,8 @@ def main() -> None:
                              "and final networks trained in N forked processes; identical "
                              "results) in the same run, and print the ratio")
     args = parser.parse_args()
-    realtime_factors(args.rtf_seconds)
+    load_start = os.getloadavg()[0]
+    world_wall, world_cpu = realtime_factors(args.rtf_seconds)
     if args.baseline or args.fit_processes is not None:  # imports paid before either is timed
         import contextlib
         import io
@@ -203,6 +209,13 @@ def main() -> None:
         with contextlib.redirect_stdout(io.StringIO()):
             pipeline(8.0, args.target, args.score, cv_folds=2)
     total = pipeline(args.babbling_s, args.target, args.score)
+    summary = (f"issue 14 item 5 in this run (load average {load_start:.1f} at the start, "
+               f"{os.getloadavg()[0]:.1f} after the default pipeline; 2 cores expected):\n"
+               f"  default pipeline ({args.babbling_s:.0f} s babbling) {total:.2f} s wall "
+               f"(target <= 10 s with 120 s: "
+               f"{'met' if total <= 10.0 else 'not met'})\n"
+               f"  World loop {world_wall:.2f} of raw mj_step in wall time, {world_cpu:.2f} per CPU "
+               f"second (target >= 0.67: {'met' if world_wall >= 0.67 else 'not met'} in wall time)")
     if args.fit_processes is not None:
         n = args.fit_processes
         other = pipeline(args.babbling_s, args.target, args.score,
@@ -215,6 +228,7 @@ def main() -> None:
                           batch_size=16, fit_processes=1)
         print(f"speed-up of the default pipeline over the old training in this run: "
               f"{before / total:.2f}x")
+    print(summary)
 
 
 if __name__ == "__main__":
