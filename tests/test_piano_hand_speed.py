@@ -350,3 +350,43 @@ def test_hearing_limits_blas_to_one_thread_and_hears_the_same_numbers(monkeypatc
     for field in dataclasses.fields(one):
         a, b = getattr(one, field.name), getattr(two, field.name)
         assert (a is None and b is None) or np.asarray(a).tobytes() == np.asarray(b).tobytes(), field.name
+
+
+
+def test_the_fused_relu_and_max_pool_is_torchs_relu_and_max_pool_bit_for_bit():
+    """networks.relu_max_pool2 against nn.ReLU -> nn.MaxPool2d(2): the same outputs and input
+    gradients (odd sizes, ties between positive values, all-zero and all-negative windows, a
+    -0.0 gradient), and the note CNN trained with it gives the plain layers' weights."""
+    import torch
+    import torch.nn as nn
+
+    from musician_piano_hand import networks
+
+    rng = np.random.default_rng(3)
+    for shape in [(5, 3, 8, 7), (4, 2, 9, 6), (2, 1, 2, 5)]:
+        x = torch.from_numpy(rng.normal(size=shape).astype(np.float32))
+        x[0, 0, :2, :2] = 0.5  # a tie of four positive values
+        x[0, 0, :2, 2:4] = torch.tensor([[0.0, 0.7], [0.7, 0.2]])  # a tie, first in row 0
+        x[-1, -1, -2:, :2] = -1.0  # a window the ReLU zeroes
+        x[-1, 0, :2, :2] = torch.tensor([[-0.2, 0.0], [0.0, 0.0]])  # a window of ties at 0
+        ours_x, theirs_x = x.clone().requires_grad_(), x.clone().requires_grad_()
+        ours = networks.relu_max_pool2(ours_x)
+        theirs = nn.MaxPool2d(2)(nn.ReLU()(theirs_x))
+        grad = torch.from_numpy(rng.normal(size=tuple(ours.shape)).astype(np.float32))
+        grad[-1, -1, -1, -1] = -0.0  # (not on the tie windows above)
+        ours.backward(grad)
+        theirs.backward(grad)
+        assert ours.detach().numpy().tobytes() == theirs.detach().numpy().tobytes()
+        assert ours_x.grad.numpy().tobytes() == theirs_x.grad.numpy().tobytes()
+        with torch.no_grad():
+            assert networks.relu_max_pool2(x).numpy().tobytes() == theirs.numpy().tobytes()
+    x, y = rng.normal(size=(40, 2, 9, 7)), rng.integers(0, 4, 40)
+    fused = networks.build_cnn(9, 7, 2, 4)
+    plain = nn.Sequential(*fused)
+    assert type(fused) is not nn.Sequential
+    ours = networks.weights(networks.train(fused, x, y, 3, 8, 1e-3, seed=2))
+    theirs = networks.weights(networks.train(plain, x, y, 3, 8, 1e-3, seed=2))
+    assert ours.keys() == theirs.keys()
+    assert all(ours[k].tobytes() == theirs[k].tobytes() for k in ours)
+    probe = rng.normal(size=(6, 2, 9, 7))
+    assert networks.predict(fused, probe).tobytes() == networks.predict(plain, probe).tobytes()
