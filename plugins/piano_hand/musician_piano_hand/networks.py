@@ -37,8 +37,9 @@ def relu_max_pool2(x: Any) -> Any:
     """``nn.MaxPool2d(2)(nn.ReLU()(x))`` for x of shape (n, channels, h, w), h and w >= 2, bit for
     bit: the same outputs and, in training, the same gradient of x (``tests/test_piano_hand_speed.py``).
 
-    torch's max-pool kernel for this layout (one output at a time, with its index) cost more
-    CPU than the convolutions around it. Here the pool is four strided views and three
+    torch's max-pool kernel for this layout (one output at a time, with its index) cost as much
+    CPU as the convolutions' forward passes (README, "Speed, twelfth pass"). Here the pool is
+    four strided views and three
     elementwise maxima, the ReLU is applied to the quarter-size result (max and ReLU commute),
     and the backward pass sends each output's gradient, where the ReLU passes it, to the first
     maximum of its 2 x 2 window in row-major order, as torch's kernel chooses (ties included);
