@@ -10,7 +10,6 @@ torch is imported inside the functions (it is slow to import).
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import numpy as np
@@ -26,113 +25,11 @@ def build_cnn(n_bands: int, n_frames: int, channels: int = 1, n_classes: int = N
     h, w = n_bands, n_frames
     for _ in range(2):
         h, w = max(1, h // 2), max(1, w // 2)
-    return _note_cnn_class()(
+    return nn.Sequential(
         nn.Conv2d(channels, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, ceil_mode=False),
         nn.Conv2d(32, 64, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, ceil_mode=False),
         nn.Flatten(), nn.Linear(64 * h * w, 64), nn.ReLU(), nn.Linear(64, 64), nn.ReLU(),
         nn.Linear(64, n_classes))
-
-
-def relu_max_pool2(x: Any) -> Any:
-    """``nn.MaxPool2d(2)(nn.ReLU()(x))`` for x of shape (n, channels, h, w), h and w >= 2, bit for
-    bit: the same outputs and, in training, the same gradient of x (``tests/test_piano_hand_speed.py``).
-
-    torch's max-pool kernel for this layout (one output at a time, with its index) cost as much
-    CPU as the convolutions' forward passes (README, "Speed, twelfth pass"). Here the pool is
-    four strided views and three
-    elementwise maxima, the ReLU is applied to the quarter-size result (max and ReLU commute),
-    and the backward pass sends each output's gradient, where the ReLU passes it, to the first
-    maximum of its 2 x 2 window in row-major order, as torch's kernel chooses (ties included);
-    0.0 is added to every gradient as torch's zero-filled accumulation does (no -0.0)."""
-    return _relu_max_pool2_function().apply(x)
-
-
-@functools.lru_cache(maxsize=None)
-def _relu_max_pool2_function() -> Any:
-    """The autograd function of :func:`relu_max_pool2` (made once, torch imported late)."""
-    import torch
-
-    class ReluMaxPool2(torch.autograd.Function):
-        """relu, then 2 x 2 max-pooling with stride 2 (a trailing odd row / column is dropped)."""
-
-        @staticmethod
-        def forward(ctx: Any, x: Any) -> Any:
-            h, w = x.shape[2] // 2 * 2, x.shape[3] // 2 * 2
-            a, b = x[:, :, 0:h:2, 0:w:2], x[:, :, 0:h:2, 1:w:2]
-            c, d = x[:, :, 1:h:2, 0:w:2], x[:, :, 1:h:2, 1:w:2]
-            top, bottom = torch.maximum(a, b), torch.maximum(c, d)
-            peak = torch.maximum(top, bottom)
-            if not ctx.needs_input_grad[0]:
-                return peak.clamp_min_(0.0)
-            # exact 0.0 / 1.0: 1.0 where the window's first maximum is not in its top row, and
-            # where it is not in the left column of its row (the differences are >= 0)
-            below, right_top, right_bottom = (torch.sign(peak - top), torch.sign(top - a),
-                                              torch.sign(bottom - c))
-            out = peak.clamp_min_(0.0)
-            ctx.shape = x.shape
-            ctx.save_for_backward(out, below, right_top, right_bottom)
-            return out
-
-        @staticmethod
-        def backward(ctx: Any, grad_out: Any) -> Any:
-            out, below, right_top, right_bottom = ctx.saved_tensors
-            height, width = ctx.shape[2], ctx.shape[3]
-            h, w = height // 2 * 2, width // 2 * 2
-            passed = grad_out * torch.sign(out)  # the ReLU's gate: out is 0.0 or positive
-            bottom = passed * below
-            top = passed - bottom  # x - x is +0.0, x - (+-0.0) is x: exact
-            grad = grad_out.new_empty(ctx.shape)
-            if w < width:
-                grad[:, :, :, w:] = 0.0
-            if h < height:
-                grad[:, :, h:, :] = 0.0
-            for row, half, right in ((0, top, right_top), (1, bottom, right_bottom)):
-                to_right = half * right
-                torch.add(to_right, 0.0, out=grad[:, :, row:h:2, 1:w:2])
-                torch.add(half.sub_(to_right), 0.0, out=grad[:, :, row:h:2, 0:w:2])
-            return grad
-
-    return ReluMaxPool2
-
-
-@functools.lru_cache(maxsize=None)
-def _note_cnn_class() -> Any:
-    """``nn.Sequential`` that runs each ReLU followed by a 2 x 2 max-pool as one
-    :func:`relu_max_pool2` (the same layers, parameters and state-dict keys)."""
-    import torch.nn as nn
-
-    class NoteCNN(nn.Sequential):
-        """The note detector's layers, the ReLU + max-pool pairs fused (bit for bit the same)."""
-
-        def forward(self, x: Any) -> Any:
-            layers = list(self)
-            i = 0
-            while i < len(layers):
-                layer = layers[i]
-                if (isinstance(layer, nn.ReLU) and i + 1 < len(layers)
-                        and _plain_pool2(layers[i + 1]) and x.dim() == 4
-                        and x.shape[2] >= 2 and x.shape[3] >= 2):
-                    x = relu_max_pool2(x)
-                    i += 2
-                else:
-                    x = layer(x)
-                    i += 1
-            return x
-
-    return NoteCNN
-
-
-def _plain_pool2(layer: Any) -> bool:
-    """Whether ``layer`` is ``nn.MaxPool2d(2)`` (stride 2, no padding, dilation 1, floor)."""
-    import torch.nn as nn
-
-    def pair(v: Any) -> tuple[Any, Any]:
-        return tuple(v) if isinstance(v, (tuple, list)) else (v, v)
-
-    return (isinstance(layer, nn.MaxPool2d) and pair(layer.kernel_size) == (2, 2)
-            and pair(layer.stride) == (2, 2) and pair(layer.padding) == (0, 0)
-            and pair(layer.dilation) == (1, 1) and not layer.ceil_mode
-            and not layer.return_indices)
 
 
 def build_mlp(n_inputs: int) -> Any:
