@@ -209,11 +209,13 @@ def main() -> None:
         with contextlib.redirect_stdout(io.StringIO()):
             pipeline(8.0, args.target, args.score, cv_folds=2)
     total = pipeline(args.babbling_s, args.target, args.score)
+    verdict = ("n/a, not the default 120 s" if args.babbling_s != 120.0
+               else "met" if total <= 10.0 else "not met")
     summary = (f"issue 14 item 5 in this run (load average {load_start:.1f} at the start, "
                f"{os.getloadavg()[0]:.1f} after the default pipeline; 2 cores expected):\n"
                f"  default pipeline ({args.babbling_s:.0f} s babbling) {total:.2f} s wall "
                f"(target <= 10 s with 120 s: "
-               f"{'met' if total <= 10.0 else 'not met'})\n"
+               f"{verdict})\n"
                f"  World loop {world_wall:.2f} of raw mj_step in wall time, {world_cpu:.2f} per CPU "
                f"second (target >= 0.67: {'met' if world_wall >= 0.67 else 'not met'} in wall time)")
     if args.fit_processes is not None:

@@ -97,10 +97,14 @@ def test_target_std_weight_keeps_a_target_pluck_near_the_loudness_data():
         learner = GuzhengLearner(config, GuzhengInstrument(config), KukaPlectrum(config),
                                  GuzhengPercepts(config))
         learner.fit(records, None)
-        stds = []
+        stds, misses = [], []
         for k in range(8):
             cmd = learner.choose(12, 50.0, np.random.default_rng(k))
             x = normalise(cmd.eta, cmd.delta_y_m, cmd.delta_z_m, cmd.rho_rad, config)[None]
-            stds.append(float(learner.models[f"12:{cmd.direction}"][1].predict(x)[1][0]))
-        chosen[weight] = float(np.mean(stds))
-    assert chosen[1.0] < 0.7 * chosen[0.0], chosen
+            mean, std = learner.models[f"12:{cmd.direction}"][1].predict(x)
+            stds.append(float(std[0]))
+            misses.append(abs(float(mean[0]) - 50.0))
+        chosen[weight] = (float(np.mean(stds)), misses)
+    assert chosen[1.0][0] < 0.7 * chosen[0.0][0], chosen
+    # w = 0 is V-C's rule: from the same candidates (the same rng), D's mean nearest the level
+    assert all(m0 <= m1 + 1e-9 for m0, m1 in zip(chosen[0.0][1], chosen[1.0][1])), chosen

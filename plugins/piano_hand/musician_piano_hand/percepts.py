@@ -95,7 +95,8 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
     Both spectrograms are reduced a block of frames at a time (:mod:`musician.dsp_blocks`: the
     same numbers as the whole-recording :func:`power_and_energy` and
     :func:`musician.dsp.stft_power`, without holding two minutes of spectrogram at once). BLAS
-    is limited to one thread first (:func:`import_hearing`, :func:`single_threaded_blas`)."""
+    is limited to one thread first, for the rest of the process (:func:`import_hearing`,
+    :func:`single_threaded_blas`)."""
     import_hearing()
     y, sr = audio.samples, audio.sample_rate
     times, freqs, energy, flux_band, octaves = _reduced_spectrogram(y, sr, config)
