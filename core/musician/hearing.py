@@ -850,6 +850,15 @@ def dyad_note_heard_as_subharmonic(spectrum: tuple[np.ndarray, np.ndarray], pitc
     return int(round(pitch + 12.0 * np.log2(rose)))
 
 
+def rose_at_attack(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int) -> np.ndarray:
+    """The magnitude (one value per bin of ``spectrum``) that rose from the 3 frames before onset
+    frame ``start`` (nothing before the file's first frame) to the 3 from the attack peak
+    ``top``; 0 where it fell."""
+    S, freqs = spectrum
+    before = S[:, max(0, start - 3):start].mean(axis=1) if start > 0 else np.zeros(len(freqs))
+    return np.maximum(S[:, top:top + 3].mean(axis=1) - before, 0.0)
+
+
 def relative_with_most_salience(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, start: int,
                                 top: int, s: HearingSettings) -> int:
     """MIDI ``pitch``, or the pitch of most harmonic salience (subharmonic summation, partials
@@ -859,9 +868,8 @@ def relative_with_most_salience(spectrum: tuple[np.ndarray, np.ndarray], pitch: 
     :data:`RELATIVE_SEMITONES` above ``pitch`` (pYIN heard its subharmonic); otherwise
     ``pitch`` (a most salient pitch unrelated to it is left to the masked-note and chord rules).
     Partials above the spectrum's top bin are not counted."""
-    S, freqs = spectrum
-    before = S[:, max(0, start - 3):start].mean(axis=1) if start > 0 else np.zeros(len(freqs))
-    rose = np.maximum(S[:, top:top + 3].mean(axis=1) - before, 0.0)
+    freqs = spectrum[1]
+    rose = rose_at_attack(spectrum, start, top)
     low = int(np.ceil(69 + 12 * np.log2(s.fmin_hz / 440.0)))
     high = int(np.floor(69 + 12 * np.log2(s.fmax_hz / 440.0)))
     pitches, bounds, weights = salience_bins(freqs, low, high)
@@ -966,9 +974,8 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
     (so notes still ringing from before are not counted). A pitch is kept while its salience is
     at least ``s.chord_salience`` times the first one's; pitches at a harmonic (2 to 6) of another
     found pitch are its partials, not notes."""
-    S, freqs = spectrum
-    before = S[:, max(0, start - 3):start].mean(axis=1) if start > 0 else np.zeros(len(freqs))
-    rose = np.maximum(S[:, top:top + 3].mean(axis=1) - before, 0.0)
+    freqs = spectrum[1]
+    rose = rose_at_attack(spectrum, start, top)
     low = int(np.ceil(69 + 12 * np.log2(s.fmin_hz / 440.0)))
     high = int(np.floor(69 + 12 * np.log2(min(s.fmax_hz, freqs[-1] / 2) / 440.0)))
     bins = {}

@@ -28,6 +28,7 @@ import numpy as np
 from musician import dsp, dsp_blocks
 from musician.errors import AudioInputError, PluginError
 from musician.interfaces import PerceptExtractor
+from musician.threads import single_threaded_blas
 from musician.types import Audio, NoteEvent, hz_to_midi, midi_to_hz
 
 from musician_piano_hand.config import PianoHandConfig
@@ -96,7 +97,7 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
     same numbers as the whole-recording :func:`power_and_energy` and
     :func:`musician.dsp.stft_power`, without holding two minutes of spectrogram at once). BLAS
     is limited to one thread first, for the rest of the process (:func:`import_hearing`,
-    :func:`single_threaded_blas`)."""
+    :func:`musician.threads.single_threaded_blas`)."""
     import_hearing()
     y, sr = audio.samples, audio.sample_rate
     times, freqs, energy, flux_band, octaves = _reduced_spectrogram(y, sr, config)
@@ -113,24 +114,11 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
     return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes, octaves)
 
 
-def single_threaded_blas() -> None:
-    """Limit the BLAS libraries loaded in this process (numpy's and scipy's OpenBLAS; one loaded
-    later is limited at the next call, about 2 ms) to one thread; a process forked afterwards
-    inherits the limit. The hearing's matrix products (each block's filterbank, librosa's mel
-    bands) are small: a second BLAS thread barely shortens them, and after each one it spins
-    waiting for the next, on the core that the forked hearing and training processes need (26
-    products of (104 x 600) @ (600 x 512): 0.61-0.74 CPU s with two threads, 0.15-0.18 s with
-    one; hearing two minutes of babbling: median 0.82 against 0.75 CPU s). The numbers are the
-    same (``tests/test_piano_hand_speed.py`` hears a recording both ways)."""
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(limits=1, user_api="blas")
-
-
 def import_hearing() -> None:
     """Import what :func:`analyse` uses (librosa's STFT and frame axes, scipy's filters: 1.5-2 CPU
     s in a fresh process), so that a process forked afterwards to hear a recording has them; and
-    limits BLAS to one thread (:func:`single_threaded_blas`), the libraries they load included."""
+    limits BLAS to one thread (:func:`musician.threads.single_threaded_blas`), the libraries
+    they load included."""
     import librosa
     from scipy.ndimage import median_filter  # noqa: F401
     from scipy.signal import find_peaks  # noqa: F401

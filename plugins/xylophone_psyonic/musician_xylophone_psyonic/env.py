@@ -96,7 +96,7 @@ class XylophoneEnv(gym.Env):
                  instrument: Any = None, actuator: Any = None, audio_reward: bool = True) -> None:
         from dataclasses import replace
 
-        from musician_xylophone_psyonic.percepts import single_threaded_blas
+        from musician.threads import single_threaded_blas
 
         single_threaded_blas()
         config = config or XylophoneConfig()

@@ -218,19 +218,6 @@ def shape_features(y: np.ndarray, sr: int, n_mels: int,
     return log_mel(y, sr, n_mels, power=power)[:, ::2] / 100.0
 
 
-def single_threaded_blas() -> None:
-    """Limit BLAS to one thread: the small matrix products here run 30x slower when BLAS
-    threads compete with the simulation on a busy machine."""
-    from threadpoolctl import threadpool_limits
-
-    global _BLAS_LIMIT
-    if _BLAS_LIMIT is None:
-        _BLAS_LIMIT = threadpool_limits(limits=1, user_api="blas")
-
-
-_BLAS_LIMIT = None
-
-
 class StrikePercepts(PerceptExtractor):
     """Note events of the strikes in a recording: onset, pitch of the bar, peak amplitude.
 
