@@ -59,14 +59,32 @@ def test_a_recording_whose_level_rises_faster_with_brightness_is_heard_with_a_wi
 
 
 def test_the_spread_stays_the_constant_when_brightness_does_not_follow_the_level():
-    """All notes equally bright (a saturated all-loud melody) or a band filled with noise: the
-    recording tells nothing about its law, and the constant is kept; weight 0 keeps it always."""
+    """A band filled with noise: the recording tells nothing about its law, and the constant is
+    kept (with or without the one-dynamic rule); weight 0 keeps it always."""
     rng = np.random.default_rng(1)
     level, bright = _recording(1.0, rng)
     noisy = bright.copy()
     noisy[:, SPREAD_BRIGHTNESS_BAND] = rng.normal(-20.0, 3.0, len(level))
     assert recording_spread(level, noisy, 1.15, 0.5, 1.4) == 1.15
-    flat = bright.copy()
-    flat[:, SPREAD_BRIGHTNESS_BAND] = -20.0
-    assert recording_spread(level, flat, 1.15, 0.5, 1.4) == 1.15
+    assert recording_spread(level, noisy, 1.15, 0.5, 1.4, 2.5) == 1.15
     assert recording_spread(level, bright, 1.15, 0.0, 1.4) == 1.15
+    assert recording_spread(level, bright, 1.15, 0.0, 1.4, 2.5) == 1.15
+
+
+def test_a_melody_played_at_one_dynamic_is_heard_without_narrowing():
+    """All notes about equally bright (an all-loud melody, its brightness at the hammer's
+    ceiling): with the one-dynamic rule (``flat_db``) it is heard with spread 1, so narrowing
+    about the mp/mf pivot does not pull a forte melody into mezzo-forte; without the rule the
+    constant is kept as before. A melody with dynamics keeps its own estimate either way."""
+    rng = np.random.default_rng(2)
+    level, bright = _recording(1.0, rng)
+    flat = bright.copy()
+    flat[:, SPREAD_BRIGHTNESS_BAND] = rng.normal(-20.0, 1.0, len(level))
+    assert recording_spread(level, flat, 1.15, 0.5, 1.4) == 1.15
+    assert recording_spread(level, flat, 1.15, 0.5, 1.4, 2.5) == 1.0
+    assert recording_spread(level, bright, 1.15, 0.5, 1.4, 2.5) == \
+        recording_spread(level, bright, 1.15, 0.5, 1.4)
+    # what it changes: a note struck at 102 (forte), heard there, stays forte with spread 1
+    v = np.array([102.0])
+    assert velocity_level(float(narrowed_spread(v, 1.15)[0])) == 2
+    assert velocity_level(float(narrowed_spread(v, 1.0)[0])) == 3

@@ -328,6 +328,15 @@ class PianoHandConfig:
     gives a spread estimate of 1.4. **Chosen on the development set** with
     ``heard_spread_weight`` (the ratio was 1.18-1.27 on ``dev``'s renders, 1.29-1.82 on
     ``dev2``'s, louder, where the band's share saturates)."""
+    heard_spread_flat_db: Annotated[float, Range(ge=0, le=20)] = 2.5
+    """With ``heard_spread_weight > 0``: a recording whose notes' 3.2-6.4 kHz attack share
+    varies by less than this (dB, standard deviation over its notes) was played at one dynamic
+    and is heard with spread 1 instead of the constant (``learner.recording_spread``; 0 = never).
+    Narrowing such a melody about the fixed pivot only moved it towards mezzo-forte: an all-loud
+    melody (share sd 1.8-1.9 dB, its brightness at the hammer's ceiling) was heard a class too
+    soft. **Chosen on the development set** (issue 14, session 14; ``dev`` and ``dev2`` dynamics
+    cases, dev seeds 0-3: the same figures for any value from 2.5 to 4; every other case's share
+    varies by 5.3-8.7 dB, all soft by 3.1-3.6; plugin README)."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

@@ -218,7 +218,7 @@ development and test sets 48-96."""
 
 
 def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float, weight: float,
-                     scale: float) -> float:
+                     scale: float, flat_db: float = 0.0) -> float:
     """The heard-velocity spread (:func:`narrowed_spread`) for one recording: the configured
     ``spread`` moved ``weight`` (0-1) of the way to the recording's own estimate, ``scale`` times
     the Theil-Sen slope of its notes' peak levels ``level_db`` (dB, any gain) on their attack
@@ -227,13 +227,24 @@ def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float
     whose level rises faster with velocity (a steeper law) shows a steeper level-on-brightness
     slope. Notes whose level or share is not finite are left out. Returns ``spread`` when
     ``weight`` is 0, fewer than ``SPREAD_MIN_NOTES`` notes are left, or level and brightness
-    correlate less than ``SPREAD_MIN_CORRELATION``."""
+    correlate less than ``SPREAD_MIN_CORRELATION``.
+
+    A recording whose notes are all about equally bright (the band's share varies by less than
+    ``flat_db`` dB, standard deviation; 0: never) was played at one dynamic: it holds no
+    dynamics for a too-wide law to spread, and narrowing it about the fixed pivot
+    (:func:`narrowed_spread`) would only move the whole melody towards mezzo-forte. It is heard
+    with spread 1 (as the hand's own keyboard would sound it). This is checked before the
+    correlation, which such a recording fails (issue 14, session 14: an all-loud melody, its
+    brightness at the hammer's ceiling, share sd 1.8-1.9 dB, was heard a class too soft; every
+    other dynamics case of the development melodies varies by 5.3-8.7 dB, all soft by 3.1-3.6)."""
     level = np.asarray(level_db, float)
     band = np.asarray(brightness, float)[:, SPREAD_BRIGHTNESS_BAND]
     finite = np.isfinite(level) & np.isfinite(band)
     level, band = level[finite], band[finite]
     if weight <= 0.0 or len(level) < SPREAD_MIN_NOTES:
         return spread
+    if flat_db > 0.0 and float(np.std(band)) < flat_db:
+        return 1.0
     if np.std(band) <= 0.0 or np.std(level) <= 0.0:
         return spread
     if not float(np.corrcoef(level, band)[0, 1]) >= SPREAD_MIN_CORRELATION:
@@ -397,7 +408,8 @@ class PerceptModels:
         heard_velocity = law.velocity(loudness, heard_keys) if law is not None else None
         if heard_velocity is not None:
             self.spread = recording_spread(peak_db, bright, c.heard_velocity_spread,
-                                           c.heard_spread_weight, c.heard_spread_scale)
+                                           c.heard_spread_weight, c.heard_spread_scale,
+                                           c.heard_spread_flat_db)
             heard_velocity = narrowed_spread(heard_velocity, self.spread)
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])
