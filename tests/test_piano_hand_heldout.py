@@ -39,13 +39,16 @@ def test_generated_melodies_are_seeded_in_range_and_dynamically_continuous():
 
 def test_the_test_set_is_not_the_development_set():
     assert not set(SET_SEEDS["dev"]) & set(SET_SEEDS["test"])
-    for fresh in ("test_s10", "test_s10_c3c5", "test_s11_dyn"):  # fresh test sets: seeds no split used
+    dynamics = ("test_s11_dyn", "test_s14_dyn")
+    for fresh in ("test_s10", "test_s10_c3c5") + dynamics:  # fresh test sets: seeds no split used
         used = [seed for name, seeds in SET_SEEDS.items() if name != fresh for seed in seeds]
         assert not set(SET_SEEDS[fresh]) & set(used), fresh
-        assert len(melody_set(fresh)) == (96 if fresh == "test_s11_dyn" else 48)
-    dyn, dev2 = melody_set("test_s11_dyn"), melody_set("dev2")  # dev2's design, other melodies
-    assert {n.pitch for n in dyn} == {n.pitch for n in dev2} == set(KEYS)
-    assert [n.pitch for n in dyn] != [n.pitch for n in dev2]
+        assert len(melody_set(fresh)) == (96 if fresh in dynamics else 48)
+    for name in dynamics:
+        dyn, dev2 = melody_set(name), melody_set("dev2")  # dev2's design, other melodies
+        assert {n.pitch for n in dyn} == {n.pitch for n in dev2} == set(KEYS)
+        assert [n.pitch for n in dyn] != [n.pitch for n in dev2]
+    assert [n.pitch for n in melody_set("test_s14_dyn")] != [n.pitch for n in melody_set("test_s11_dyn")]
     wide = melody_set("test_s10_c3c5")  # the same design as the retired test_c3c5
     assert {n.pitch for n in wide} <= set(range(48, 73)) and len({n.pitch for n in wide}) > 12
     assert [n.pitch for n in wide] != [n.pitch for n in melody_set("test_c3c5")]
@@ -65,7 +68,8 @@ def test_shipped_heldout_renders_are_the_generators(name):
     assert audio.duration_s >= score.end_s
 
 
-@pytest.mark.parametrize("args", [["--melodies", "test_s11_dyn"], ["--heldout"],
+@pytest.mark.parametrize("args", [["--melodies", "test_s11_dyn"], ["--melodies", "test_s14_dyn"],
+                                  ["--heldout"],
                                   ["--heldout", "--melodies", "dev2"]])
 def test_measure_dynamics_scores_the_held_out_set_only_when_asked(args):
     """The nine dynamics cases render from development melodies for tuning; the held-out set

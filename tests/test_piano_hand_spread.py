@@ -88,3 +88,23 @@ def test_a_melody_played_at_one_dynamic_is_heard_without_narrowing():
     v = np.array([102.0])
     assert velocity_level(float(narrowed_spread(v, 1.15)[0])) == 2
     assert velocity_level(float(narrowed_spread(v, 1.0)[0])) == 3
+
+
+def test_comparing_each_keys_notes_recovers_a_steep_law_that_the_keys_own_timbres_hide():
+    """Four keys, each with its own share of the 3.2-6.4 kHz band at one blow (up to 6 dB apart,
+    as a piano's pitches are), played through a steep law: pooled, the keys' offsets blur the
+    level-on-brightness slope towards zero and the spread comes out too narrow; compared within
+    each key the law's slope is found."""
+    rng = np.random.default_rng(3)
+    n = 64
+    keys = np.arange(n) % 4
+    blow = rng.uniform(-12.0, 0.0, n)  # how hard each note was struck, as its share moves
+    bright = rng.normal(-10.0, 1.0, (n, 6))
+    bright[:, SPREAD_BRIGHTNESS_BAND] = -38.0 + blow + np.array([3.0, 1.0, -1.0, -3.0])[keys]
+    level = 40.0 + 1.5 * blow + rng.normal(0.0, 0.3, n)
+    pooled = recording_spread(level, bright, 1.15, 0.6, 1.25, 2.5)
+    within = recording_spread(level, bright, 1.15, 0.6, 1.25, 2.5, keys)
+    assert np.isclose(within, 1.15 + 0.6 * (1.25 * 1.5 - 1.15), atol=0.03)
+    assert pooled < within - 0.2
+    # a key heard fewer than three times is left out; too few notes left keeps the constant
+    assert recording_spread(level[:10], bright[:10], 1.15, 0.6, 1.25, 2.5, keys[:10]) == 1.15

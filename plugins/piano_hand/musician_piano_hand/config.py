@@ -312,7 +312,7 @@ class PianoHandConfig:
     on ``dev2``'s evidence (eight melodies the +1 dB was not calibrated on), session 10. Since
     session 11 each recording moves it by its own level-on-brightness slope
     (``heard_spread_weight``)."""
-    heard_spread_weight: Annotated[float, Range(ge=0, le=1)] = 0.5
+    heard_spread_weight: Annotated[float, Range(ge=0, le=1)] = 0.6
     """With the loudness law: how far (0-1) each recording's own spread estimate moves
     ``heard_velocity_spread`` (``learner.recording_spread``: ``heard_spread_scale`` times the
     slope of its notes' peak levels on their 3.2-6.4 kHz attack share, used when the two
@@ -320,14 +320,25 @@ class PianoHandConfig:
     on the piano's loudness law, so a steeper law shows as a steeper level-on-brightness slope;
     this is how the hand hears a target whose law is not its own (the v^1 and v^3 dynamics
     cases). **Chosen on the development set** (issue 14, session 11; ``dev`` and ``dev2``
-    dynamics cases, dev seeds 1 and 2 for the choice; plugin README)."""
-    heard_spread_scale: Annotated[float, Range(gt=0, le=5)] = 1.4
+    dynamics cases, dev seeds 1 and 2 for the choice; plugin README). 0.5 until session 14,
+    which compares each key's notes with each other (``heard_spread_per_key``) and chose 0.6
+    with it (dev seeds 0-3)."""
+    heard_spread_scale: Annotated[float, Range(gt=0, le=5)] = 1.25
     """With ``heard_spread_weight > 0``: the recording's own spread estimate is this factor
     (dimensionless) times the slope of its notes' peak levels (dB) against their 3.2-6.4 kHz
     attack share (dB), a slope in dB per dB (``learner.recording_spread``); e.g. a slope of 1
     gives a spread estimate of 1.4. **Chosen on the development set** with
     ``heard_spread_weight`` (the ratio was 1.18-1.27 on ``dev``'s renders, 1.29-1.82 on
-    ``dev2``'s, louder, where the band's share saturates)."""
+    ``dev2``'s, louder, where the band's share saturates). 1.4 until session 14: within each
+    key (``heard_spread_per_key``) the slope is steeper, no longer blurred by the keys' own
+    shares, and 1.25 was chosen with it (grid 1.2-1.35 x weight 0.4-1, dev seeds 0-3)."""
+    heard_spread_per_key: bool = True
+    """With ``heard_spread_weight > 0``: the recording's level-on-brightness slope compares
+    each key's notes with each other (each key's median taken off; ``learner.recording_spread``),
+    every key of a piano having its own share of the 3.2-6.4 kHz band at one blow. ``False``:
+    all notes pooled (session 11). **Chosen on the development set** (issue 14, session 14,
+    with ``heard_spread_weight = 0.6``, ``heard_spread_scale = 1.25``: the v^3 law of ``dev2``,
+    whose spread was never estimated before, heard 0.633 -> 0.784, dev seeds 0-3)."""
     heard_spread_flat_db: Annotated[float, Range(ge=0, le=20)] = 2.5
     """With ``heard_spread_weight > 0``: a recording whose notes' 3.2-6.4 kHz attack share
     varies by less than this (dB, standard deviation over its notes) was played at one dynamic

@@ -25,7 +25,8 @@ data. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
 ``test_c3c5`` is retired after three scorings (choices made in between); ``test_s10_c3c5``
 (seeds 7000-7003, 48 notes like it) is the fresh two-octave test set, scored once with the
 configuration frozen. ``test_s11_dyn`` (seeds 8000-8007, 96 notes like ``dev2``) is the held-out
-source of the nine dynamics cases of ``scripts/measure_dynamics.py``, scored once.
+source of the nine dynamics cases of ``scripts/measure_dynamics.py``, scored once;
+``test_s14_dyn`` (seeds 9000-9007) is its fresh successor for session 14, scored once.
 ``plugins/piano_hand/scripts/render_heldout.py`` renders them from real piano samples.
 """
 
@@ -43,7 +44,8 @@ SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "dev_c3c5": (3000, 3001, 3002, 3003), "test_c3c5": (4000, 4001, 4002, 4003),
              "test_s10": (5000, 5001, 5002, 5003), "dev2": tuple(range(6000, 6008)),
              "test_s10_c3c5": (7000, 7001, 7002, 7003),
-             "test_s11_dyn": tuple(range(8000, 8008))}
+             "test_s11_dyn": tuple(range(8000, 8008)),
+             "test_s14_dyn": tuple(range(9000, 9008))}
 """Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
 with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
 used before; four melodies, 48 notes like ``test``, so that the default run and ``musician check``,
@@ -55,7 +57,9 @@ no split used before; four C3-C5 melodies, 48 notes, the same design). ``test_s1
 no split used before; eight melodies, 96 notes, the keys and tempi of ``dev2``) is the held-out
 source of ``scripts/measure_dynamics.py``'s nine dynamics cases, scored once (``--heldout``) with
 the hearing frozen, after session 11 chose its recording-spread hearing on the cases rendered
-from ``dev`` and ``dev2``."""
+from ``dev`` and ``dev2``. ``test_s14_dyn`` (seeds 9000-9007, no split used before; the design of
+``test_s11_dyn``) replaces it for session 14's change, which was designed after
+``test_s11_dyn``'s figures had been read; scored once with the hearing frozen."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

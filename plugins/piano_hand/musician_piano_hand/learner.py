@@ -217,17 +217,30 @@ correlation check by chance too often (session 11's review: 13.7 % of 4-note dra
 development and test sets 48-96."""
 
 
+SPREAD_MIN_NOTES_PER_KEY = 3
+"""Fewest heard notes of a key for :func:`recording_spread` to compare that key's notes with
+each other (``keys`` given); a key heard fewer times is left out of the slope."""
+
+
 def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float, weight: float,
-                     scale: float, flat_db: float = 0.0) -> float:
+                     scale: float, flat_db: float = 0.0,
+                     keys: np.ndarray | None = None) -> float:
     """The heard-velocity spread (:func:`narrowed_spread`) for one recording: the configured
     ``spread`` moved ``weight`` (0-1) of the way to the recording's own estimate, ``scale`` times
     the Theil-Sen slope of its notes' peak levels ``level_db`` (dB, any gain) on their attack
     share of the 3.2-6.4 kHz band (``brightness[:, SPREAD_BRIGHTNESS_BAND]``, dB). The brightness
     of a blow follows how hard the hammer struck, whatever the piano's loudness law, so a target
     whose level rises faster with velocity (a steeper law) shows a steeper level-on-brightness
-    slope. Notes whose level or share is not finite are left out. Returns ``spread`` when
-    ``weight`` is 0, fewer than ``SPREAD_MIN_NOTES`` notes are left, or level and brightness
-    correlate less than ``SPREAD_MIN_CORRELATION``.
+    slope. With ``keys`` (the key index each note was heard on) the slope and the correlation
+    compare each key's notes with each other only (each key's median level and median share
+    taken off; keys heard fewer than ``SPREAD_MIN_NOTES_PER_KEY`` times left out): every key of a
+    piano has its own share of that band at one blow (its partials; on the development renders
+    the four keys' loud notes sit up to 4.6 dB apart, C3 at -36.4 dB, F3 at -41.0), which
+    otherwise blurs the slope towards zero and the correlation below the gate (issue 14,
+    session 14: the v^3 law of ``dev2``, whose spread was never estimated). Notes whose level
+    or share is not finite are left out. Returns ``spread`` when ``weight`` is 0, fewer than
+    ``SPREAD_MIN_NOTES`` notes are left, or level and brightness correlate less than
+    ``SPREAD_MIN_CORRELATION``.
 
     A recording whose notes are all about equally bright (the band's share varies by less than
     ``flat_db`` dB, standard deviation; 0: never) was played at one dynamic: it holds no
@@ -245,6 +258,10 @@ def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float
         return spread
     if flat_db > 0.0 and float(np.std(band)) < flat_db:
         return 1.0
+    if keys is not None:
+        level, band = _within_keys(level, band, np.asarray(keys, int)[finite])
+        if len(level) < SPREAD_MIN_NOTES:
+            return spread
     if np.std(band) <= 0.0 or np.std(level) <= 0.0:
         return spread
     if not float(np.corrcoef(level, band)[0, 1]) >= SPREAD_MIN_CORRELATION:
@@ -253,6 +270,21 @@ def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float
 
     own = float(np.clip(scale * theilslopes(level, band)[0], *SPREAD_LIMITS))
     return float(spread + weight * (own - spread))
+
+
+def _within_keys(level: np.ndarray, band: np.ndarray,
+                 keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``level`` and ``band`` (dB) of the notes of keys heard at least
+    ``SPREAD_MIN_NOTES_PER_KEY`` times, each less its key's median."""
+    out_level, out_band = [], []
+    for key in np.unique(keys):
+        mine = keys == key
+        if mine.sum() >= SPREAD_MIN_NOTES_PER_KEY:
+            out_level.append(level[mine] - np.median(level[mine]))
+            out_band.append(band[mine] - np.median(band[mine]))
+    if not out_level:
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate(out_level), np.concatenate(out_band)
 
 
 LAW_MIN_STRIKES_PER_KEY = 3
@@ -409,7 +441,8 @@ class PerceptModels:
         if heard_velocity is not None:
             self.spread = recording_spread(peak_db, bright, c.heard_velocity_spread,
                                            c.heard_spread_weight, c.heard_spread_scale,
-                                           c.heard_spread_flat_db)
+                                           c.heard_spread_flat_db,
+                                           heard_keys if c.heard_spread_per_key else None)
             heard_velocity = narrowed_spread(heard_velocity, self.spread)
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])

@@ -19,12 +19,13 @@ variant's score) is reported next to the heard one.
 Run from the repository root::
 
     python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2] [--play] [--set key=value ...]
-    python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s11_dyn [--seed 0] ...
+    python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s14_dyn [--seed 0] ...
 
 ``--melodies`` picks the development melodies the variants are rendered from (``dev``, the
 default, 48 notes; ``dev2``, 96 notes); the learner always babbles and plays ``dev`` as before.
-With ``--heldout`` it may instead be the held-out set ``test_s11_dyn`` (96 notes, the design of
-``dev2``): a one-time scoring of a frozen hearing, reported, never used to choose anything.
+With ``--heldout`` it may instead be a held-out set, ``test_s11_dyn`` or its fresh successor
+``test_s14_dyn`` (96 notes each, the design of ``dev2``): a one-time scoring of a frozen hearing,
+reported, never used to choose anything.
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 DEVELOPMENT = ("dev", "dev2")
 """Development melody sets the variants may be rendered from, for tuning."""
-HELDOUT = ("test_s11_dyn",)
-"""Held-out melody sets (``--heldout`` only): scored once with the hearing frozen, never tuned on."""
+HELDOUT = ("test_s11_dyn", "test_s14_dyn")
+"""Held-out melody sets (``--heldout`` only): each scored once with the hearing frozen, never
+tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14)."""
 
 
 def _script(name: str):
