@@ -384,11 +384,12 @@ def test_a_pure_room_knock_heard_an_octave_under_its_tone_is_not_a_note():
 def test_a_soft_note_growing_under_a_louder_ones_release_is_heard():
     """A development render's violin (the first 6.65 s, see
     ``fixtures/hearing_excerpts/PROVENANCE.md``): a pp F#5 (78, v17) at 5.955 s grows under the
-    release of a G#5 (80, v97) bowed at 4.86 s. Its flux peak is too faint for the
-    weak-onset threshold and pYIN keeps hearing the 80, but its own fundamental rises about
-    30 dB: the soft-onset rule (``faint_onset_threshold=0.002``, off by default, see its
-    docstring; ``soft_onset_rise_db``) hears it on time; with the rule off it is missed. Every
-    other note is heard on time either way, and neither way hears an extra note."""
+    release of a G#5 (80, v97) bowed at 4.86 s. Its flux peak is too slow to confirm as a weak
+    onset and pYIN keeps hearing the 80, but its own fundamental rises about 30 dB: the
+    soft-onset rule (``faint_onset_threshold``: on by default from session 14 at the weak
+    onsets' 0.015, or session 11's 0.002, see its docstring; ``soft_onset_rise_db``) hears it on
+    time; with the rule off it is missed. Every other note is heard on time either way, and
+    neither way hears an extra note."""
     from musician.hearing import HearingSettings
 
     audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_soft_under_release.flac")
@@ -404,7 +405,8 @@ def test_a_soft_note_growing_under_a_louder_ones_release_is_heard():
             out.append(match[0] if match else (round(n.onset_s, 3), n.pitch))
         return out
 
-    assert heard(HearingSettings(faint_onset_threshold=0.002)) == truth  # nothing missed or extra
+    assert heard(HearingSettings()) == truth  # nothing missed or extra
+    assert heard(HearingSettings(faint_onset_threshold=0.002)) == truth
     assert heard(HearingSettings(faint_onset_threshold=0.0)) == [n for n in truth if n != (5.955, 78)]
 
 
@@ -428,3 +430,17 @@ def test_a_koto_note_whose_second_partial_is_stronger_is_heard_at_its_fundamenta
     heard = [(round(n.onset_s, 3), n.pitch) for n in transcribe(audio).notes if n.onset_s > 0.1]
     assert [p for _, p in heard] == [70, 75, 80, 83], heard
     assert [abs(t - ref) <= 0.05 for (t, _), ref in zip(heard, (0.249, 0.437, 1.187, 1.374))] == [True] * 4, heard
+
+
+def test_a_pp_violin_note_right_after_an_ff_one_is_heard():
+    """A development render's violin (the first 3.25 s, see ``fixtures/hearing_excerpts/PROVENANCE.md``):
+    an ff A4 (69, v120) at 1.59 s, then a pp E4 (64, v16) at 2.68 s, bowed as the A4's release
+    decays. The mixture's level keeps falling and pYIN keeps hearing the A4, so the E4 had no
+    onset (before session 14 it was not heard). Its weak flux peak, where its own fundamental
+    rises more than 20 dB, is now a note: heard on time (50 ms), at its pitch, softer than every
+    other note, and nothing else changes."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_pp_after_ff.flac")
+    heard = transcribe(audio).notes
+    assert [n.pitch for n in heard] == [66, 69, 64, 67], heard
+    assert [abs(n.onset_s - t) <= 0.05 for n, t in zip(heard, (0.501, 1.592, 2.683, 2.955))] == [True] * 4, heard
+    assert heard[2].velocity < min(n.velocity for i, n in enumerate(heard) if i != 2), heard

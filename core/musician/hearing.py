@@ -58,10 +58,11 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a knock is also read at the one tone that rose where that is not the pitch heard
   (``knock_tone``: pYIN names a pure tone an octave under, whose harmonic bands then hold the
   tone itself).
-* (off by default, ``faint_onset_threshold``) a soft note growing under a louder one's release,
-  whose flux peak is too faint for the weak onsets and whose pitch pYIN does not hear settle,
-  begins where its own fundamental is half-way up a rise of ``soft_onset_rise_db``
-  (:func:`soft_onsets_under_release`).
+* a soft note growing under a louder one's release, whose weak flux peak rises too slowly to
+  confirm and whose pitch pYIN does not hear settle at once, begins where its own fundamental
+  is half-way up a rise of ``soft_onset_rise_db`` (:func:`soft_onsets_under_release`, at the
+  flux peaks of ``faint_onset_threshold``; on from session 14: a pp violin or flute note right
+  after an ff one).
 
 Loudness of a note is its own (:func:`note_loudness_db`, ``HearingSettings.own_loudness``, the
 default): the largest power of its partials in the first ``attack_window_s`` seconds after its
@@ -89,6 +90,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
@@ -285,19 +287,21 @@ class HearingSettings:
     fundamental at the attack peak, i.e. the heard pitch holds nothing of its own. The guzheng
     koto take's knock: 32.8 dB; the development violin notes whose second harmonic rose alone
     (xdev2, xdev3): 8.3-20.7 dB; the line is midway."""
-    faint_onset_threshold: float = 0.0
-    """Prominence (same scale as ``onset_threshold``) of the faint onsets searched for a soft
-    note under a louder one's release (:func:`soft_onsets_under_release`); 0 (the default)
-    searches none. Session 11 tried 0.002, chosen on development renders (dev fixtures and xdev
-    seeds 101-108, flute and violin: 4 files better, none worse; flute's mean F1 0.965 -> 0.970,
-    violin's 0.963 -> 0.965; never firing on Steinway m1-m3 and 68 other dev files; fresh seeds
-    141-146: 2 violin files better, none worse) and scored the test split once with it (frozen
-    at 232bb75): flute 0.936 -> 0.958, piano 0.957 -> 0.936, the others unchanged (4 of 6 at
-    0.95 either way). It is off because it hears extra notes in the real xylophone recordings'
-    ``dev/`` set (amp045_013, amp08_05; mean F1 over all 9 recordings 0.889 -> 0.778), a
-    development set it had not been checked on before the freeze. Of the flute and violin errors
-    left on the renders, most are pp notes (v16-24) under an ff note's release with no onset at
-    all, several with no rise of their own at all."""
+    faint_onset_threshold: float = 0.015
+    """Prominence (same scale as ``onset_threshold``) of the flux peaks searched for a soft note
+    under a louder one's release (:func:`soft_onsets_under_release`); 0 searches none. From
+    session 14 on: the weak onsets' (``weak_onset_threshold``), which then are not detected
+    twice. A pp violin or flute note right after an ff one has a weak flux peak, but it rises
+    too slowly for :func:`confirmed_weak_onsets` (10 dB within 4 frames), and pYIN hears its
+    pitch late or never, so neither the weak onsets nor the legato path found it. Development
+    renders (fixture dev split + seeds 101-116, 51 files per instrument), main 2ead7be -> on:
+    flute 0.968 -> 0.974, violin 0.952 -> 0.959 (12 files better, none worse); the other four
+    instruments, Steinway m1-m3 and the real xylophone recordings: README (session 14).
+    History: session 11 tried 0.002 (faint peaks far below the weak ones), chosen on development
+    renders (flute and violin 4 files better, none worse) and scored the test split once with it
+    (frozen at 232bb75): flute 0.936 -> 0.958, piano 0.957 -> 0.936, the others unchanged. It
+    stayed off because it heard extra notes in the real xylophone recordings' ``dev/`` set
+    (amp045_013, amp08_05; mean F1 over all 9 recordings 0.889 -> 0.778)."""
     soft_onset_rise_db: float = 20.0
     """... kept where a new pitch's fundamental rises this much within ``attack_window_s``
     (the soft notes found on the development renders rose 24-42 dB)."""
@@ -375,7 +379,8 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s,
                                                       level_db[:n]))
     if s.faint_onset_threshold > 0:
-        faint = detect_onsets(y, sr, hop, s, s.faint_onset_threshold)
+        faint = weak if s.faint_onset_threshold == s.weak_onset_threshold else \
+            detect_onsets(y, sr, hop, s, s.faint_onset_threshold)
         onsets = np.union1d(onsets, soft_onsets_under_release(faint, onsets, midi, spectrum,
                                                               hop / sr, s))
     short = (np.abs(librosa.stft(y, n_fft=1024, hop_length=hop))[:, :n],
@@ -416,7 +421,12 @@ def soft_onsets_under_release(faint: np.ndarray, onsets: np.ndarray, midi: np.nd
     ``s.soft_onset_rise_db`` within ``s.attack_window_s`` (from its lowest over that long before):
     a soft note growing under a louder one's release, whose flux the release hides. The new pitch
     is the one that rose most (:func:`chord_pitches`, half an attack window on); it must not be
-    the pitch pYIN heard just before, nor one of that pitch's partials 2-6."""
+    the pitch pYIN heard just before, nor one of that pitch's partials 2-6. The note begins
+    where its fundamental is half-way up that rise; it is left to the legato path (no onset
+    here) where pYIN hears the new pitch (or its octave under) settle, for ``s.settle_s``,
+    within ``s.settle_s`` of that frame. (Before session 14: wherever pYIN heard it settle
+    before the next onset; but a pp note under an ff release is heard late, after the legato
+    path's ``legato_range_db`` or ``legato_backtrack_s``, and then by neither rule.)"""
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
     attack = max(1, int(round(s.attack_window_s / frame_s)))
     early = int(round(s.early_attack_s / frame_s))
@@ -434,12 +444,12 @@ def soft_onsets_under_release(faint: np.ndarray, onsets: np.ndarray, midi: np.nd
         end = min(c + attack, int(later[0]) - early) if len(later) else c + attack
         if end - c < min_frames:
             continue
-        found = chord_pitches(spectrum, c, c + (end - c) // 2, s, max_notes=1)
-        if not found:
-            continue
         before = midi[max(0, c - 4):c]
         before = before[np.isfinite(before)]
         old = int(np.round(np.median(before))) if len(before) else None
+        found = chord_pitches(spectrum, c, c + (end - c) // 2, s, max_notes=1)
+        if not found:
+            continue
         if old is not None and (found[0] == old or found[0] - old in HARMONIC_SEMITONES):
             continue
         fundamental = partials_db(spectrum, found[0], 1)
@@ -454,8 +464,9 @@ def soft_onsets_under_release(faint: np.ndarray, onsets: np.ndarray, midi: np.nd
         if np.min(np.abs(onsets - begin)) < attack or begin - int(earlier[-1]) < attack:
             continue  # that is an onset already heard, or the last note's own attack
         until = int(later[0]) if len(later) else n
-        if max(np.sum(np.round(midi[begin:until]) == q) for q in (found[0], found[0] - 12)) >= settle:
-            continue  # pYIN hears the new pitch (or its octave under) settle: a legato change
+        heard = np.isin(np.round(midi[begin:until]), (found[0], found[0] - 12))
+        if (np.convolve(heard, np.ones(settle), "valid")[:settle + 1] >= settle).any():
+            continue  # pYIN hears the new pitch (or its octave under) settle at once: legato
         found_at.append(begin)
         log.debug("soft onset under a release at %.3f s (%d)", begin * frame_s, found[0])
     return found_at
@@ -978,11 +989,7 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
     rose = rose_at_attack(spectrum, start, top)
     low = int(np.ceil(69 + 12 * np.log2(s.fmin_hz / 440.0)))
     high = int(np.floor(69 + 12 * np.log2(min(s.fmax_hz, freqs[-1] / 2) / 440.0)))
-    bins = {}
-    for q in range(low, high + 1):  # bins of each candidate's first six partials
-        f0 = midi_to_hz(q)
-        bins[q] = [np.nonzero(quarter_tone_band(freqs, k * f0))[0]
-                   for k in range(1, 7) if k * f0 < freqs[-1]]
+    bins = partial_bins(freqs, low, high)
     residual, found, first = rose.copy(), [], None
     for _ in range(max_notes):
         salience = {q: sum(residual[b].max() / k for k, b in enumerate(bs, 1) if len(b))
@@ -996,6 +1003,25 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
         for b in bins[q]:
             residual[b] = 0.0
     return [q for q in found if not any(q - f in HARMONIC_SEMITONES for f in found)]
+
+
+def partial_bins(freqs: np.ndarray, low: int, high: int) -> dict[int, tuple[np.ndarray, ...]]:
+    """For MIDI pitches ``low`` to ``high``: the indices of the bins of ``freqs`` (Hz) within a
+    quarter tone of each of its first six partials below the top bin (:func:`quarter_tone_band`).
+    Cached by the frequencies' values: :func:`chord_pitches` asks for the same ones at every
+    attack."""
+    return _partial_bins(np.asarray(freqs, np.float64).tobytes(), low, high)
+
+
+@lru_cache(maxsize=8)
+def _partial_bins(freqs_bytes: bytes, low: int, high: int) -> dict[int, tuple[np.ndarray, ...]]:
+    freqs = np.frombuffer(freqs_bytes, np.float64)
+    bins = {}
+    for q in range(low, high + 1):
+        f0 = midi_to_hz(q)
+        bins[q] = tuple(np.nonzero(quarter_tone_band(freqs, k * f0))[0]
+                        for k in range(1, 7) if k * f0 < freqs[-1])
+    return bins
 
 
 def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, start: int,
