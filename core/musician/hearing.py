@@ -295,8 +295,11 @@ class HearingSettings:
     too slowly for :func:`confirmed_weak_onsets` (10 dB within 4 frames), and pYIN hears its
     pitch late or never, so neither the weak onsets nor the legato path found it. Development
     renders (fixture dev split + seeds 101-116, 51 files per instrument), main 2ead7be -> on:
-    flute 0.968 -> 0.974, violin 0.952 -> 0.959 (12 files better, none worse); the other four
-    instruments, Steinway m1-m3 and the real xylophone recordings: README (session 14).
+    flute 0.968 -> 0.974, violin 0.952 -> 0.956, koto 0.977 -> 0.978 (11 files better, none
+    worse); seeds 141-148: 5 better, none worse; Steinway m1-m3, the real xylophone recordings
+    and the chords unchanged (README, session 14). A soft onset only adds a note the hearing
+    without it missed (none at its pitch within ``attack_window_s``): added where a legato note
+    was heard, it moved or lost that note (two files of seeds 141-148).
     History: session 11 tried 0.002 (faint peaks far below the weak ones), chosen on development
     renders (flute and violin 4 files better, none worse) and scored the test split once with it
     (frozen at 232bb75): flute 0.936 -> 0.958, piano 0.957 -> 0.936, the others unchanged. It
@@ -378,14 +381,22 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold)
     onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s,
                                                       level_db[:n]))
+    soft: list[tuple[int, int]] = []
     if s.faint_onset_threshold > 0:
         faint = weak if s.faint_onset_threshold == s.weak_onset_threshold else \
             detect_onsets(y, sr, hop, s, s.faint_onset_threshold)
-        onsets = np.union1d(onsets, soft_onsets_under_release(faint, onsets, midi, spectrum,
-                                                              hop / sr, s))
+        soft = soft_onsets_under_release(faint, onsets, midi, spectrum, hop / sr, s)
     short = (np.abs(librosa.stft(y, n_fft=1024, hop_length=hop))[:, :n],
              librosa.fft_frequencies(sr=sr, n_fft=1024))
     notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum, short)
+    # a soft onset only adds a note the hearing without it missed: none at its pitch began
+    # within an attack window of it (a legato note, found by pYIN's pitch change, is no onset)
+    missed = [frame for frame, pitch in soft
+              if not any(note.pitch == pitch and abs(note.onset_s - frame * hop / sr) <= s.attack_window_s
+                         for note in notes)]
+    if missed:
+        notes = segment_notes(np.union1d(onsets, missed), midi, level_db[:n], hop / sr, s,
+                              spectrum, short)
     return Score(tuple(notes))
 
 
@@ -415,8 +426,8 @@ def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings,
 
 def soft_onsets_under_release(faint: np.ndarray, onsets: np.ndarray, midi: np.ndarray,
                               spectrum: tuple[np.ndarray, np.ndarray], frame_s: float,
-                              s: HearingSettings) -> list[int]:
-    """Faint onsets (flux peaks of prominence ``s.faint_onset_threshold``, frames ``faint``) at
+                              s: HearingSettings) -> list[tuple[int, int]]:
+    """``(frame, MIDI pitch)`` of faint onsets (flux peaks of prominence ``s.faint_onset_threshold``, frames ``faint``) at
     least ``s.min_note_s`` from every other onset, at which a new pitch's fundamental rises
     ``s.soft_onset_rise_db`` within ``s.attack_window_s`` (from its lowest over that long before):
     a soft note growing under a louder one's release, whose flux the release hides. The new pitch
@@ -467,7 +478,7 @@ def soft_onsets_under_release(faint: np.ndarray, onsets: np.ndarray, midi: np.nd
         heard = np.isin(np.round(midi[begin:until]), (found[0], found[0] - 12))
         if (np.convolve(heard, np.ones(settle), "valid")[:settle + 1] >= settle).any():
             continue  # pYIN hears the new pitch (or its octave under) settle at once: legato
-        found_at.append(begin)
+        found_at.append((begin, found[0]))
         log.debug("soft onset under a release at %.3f s (%d)", begin * frame_s, found[0])
     return found_at
 
