@@ -18,13 +18,17 @@ INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
 F1_BELOW_TARGET = {
-    "violin": "pooled F1 0.864 < 0.95 (violin_110bpm_t303 0.957, violin_160bpm_t303 0.762)",
+    "piano": "pooled F1 0.870 < 0.95 (piano_110bpm_t304 0.870, piano_160bpm_t304 0.870)",
+    "violin": "pooled F1 0.870 < 0.95 (violin_110bpm_t304 0.833, violin_160bpm_t304 0.909)",
 }
 """Instruments whose test-split F1 is below 0.95, with the figures measured when the fresh test
-split (seed 303, session 13, branch s13hear) was scored once, with the hearing frozen at f6d797e
-and with main's at 2caf7fc (the same figures: that change moves no note of this split): piano
-0.979, marimba 1.000, xylophone 1.000, flute 0.957, koto 0.979 reach it (5 of 6); violin does not.
-The retired splits (files removed, entries ``retired`` in index.json): seed 302, scored once in
+split (seed 304, session 14, branch s14hear) was scored once, with the hearing frozen at 2f048e1
+(and with main's at 2ead7be: the same but violin 0.844): marimba 1.000, xylophone 0.979, flute
+0.957, koto 1.000 reach it (4 of 6); piano and violin do not.
+The retired splits (files removed, entries ``retired`` in index.json): seed 303, scored once in
+session 13 with the hearing frozen at f6d797e and main's at 2caf7fc (piano 0.979, marimba 1.000,
+xylophone 1.000, violin 0.864, flute 0.957, koto 0.979), looked at a second time in session 14
+with 2f048e1 (violin 0.889, flute 0.979, the rest the same); seed 302, scored once in
 session 12 with the hearing frozen at ae26dd9 and main's at 6848c18 (piano 1.000, marimba 1.000,
 xylophone 0.979, violin 0.979, koto 0.958, flute 0.894; looked at a second time in session 13
 with f6d797e: koto 1.000, the rest the same), seed 301, scored once in session 11 with main's
