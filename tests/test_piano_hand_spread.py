@@ -106,5 +106,12 @@ def test_comparing_each_keys_notes_recovers_a_steep_law_that_the_keys_own_timbre
     within = recording_spread(level, bright, 1.15, 0.6, 1.25, 2.5, keys)
     assert np.isclose(within, 1.15 + 0.6 * (1.25 * 1.5 - 1.15), atol=0.03)
     assert pooled < within - 0.2
-    # a key heard fewer than three times is left out; too few notes left keeps the constant
-    assert recording_spread(level[:10], bright[:10], 1.15, 0.6, 1.25, 2.5, keys[:10]) == 1.15
+    # a key heard fewer than three times is left out; too few notes left keeps the constant:
+    # 13 notes (enough pooled) on keys heard 3, 3, 3, 2 and 2 times leave 9 within keys
+    few = np.array([0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 4, 4])
+    blow13 = np.linspace(-12.0, 0.0, len(few))
+    bright13 = np.full((len(few), 6), -10.0)
+    bright13[:, SPREAD_BRIGHTNESS_BAND] = -38.0 + blow13
+    level13 = 40.0 + 1.5 * blow13
+    assert recording_spread(level13, bright13, 1.15, 0.6, 1.25, 2.5, few) == 1.15
+    assert recording_spread(level13, bright13, 1.15, 0.6, 1.25, 2.5) != 1.15

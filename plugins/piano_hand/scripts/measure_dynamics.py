@@ -1,8 +1,8 @@
 """Intensity accuracy of the piano hand's hearing on dynamics it was not built for (issue 14).
 
 Learns once (babbling with the given config and seed, as ``musician run``), then hears variants
-of the held-out *development* melodies (or, with ``--heldout``, of the held-out set
-``test_s11_dyn``, scored once with the hearing frozen) and reports, for each,
+of the held-out *development* melodies (or, with ``--heldout``, of the held-out sets
+``test_s11_dyn`` or ``test_s14_dyn``, each scored once with the hearing frozen) and reports, for each,
 ``percept_intensity_accuracy`` (heard intensity level against the score's) and
 ``percept_note_accuracy``:
 
