@@ -444,3 +444,22 @@ def test_a_pp_violin_note_right_after_an_ff_one_is_heard():
     assert [n.pitch for n in heard] == [66, 69, 64, 67], heard
     assert [abs(n.onset_s - t) <= 0.05 for n, t in zip(heard, (0.501, 1.592, 2.683, 2.955))] == [True] * 4, heard
     assert heard[2].velocity < min(n.velocity for i, n in enumerate(heard) if i != 2), heard
+
+
+def test_cached_partial_bins_equal_a_fresh_computation_and_cannot_be_corrupted():
+    """chord_pitches' cached partial bins are the bins of each partial's quarter-tone band, and a
+    caller that writes into them cannot change what the next attack is heard with."""
+    import librosa
+
+    from musician.hearing import partial_bins, quarter_tone_band
+
+    freqs = librosa.fft_frequencies(sr=44100, n_fft=4096)
+    bins = partial_bins(freqs, 60, 62)
+    for q in (60, 61, 62):
+        f0 = midi_to_hz(q)
+        fresh = [np.nonzero(quarter_tone_band(freqs, k * f0))[0] for k in range(1, 7)]
+        assert all(np.array_equal(a, b) for a, b in zip(bins[q], fresh))
+    with pytest.raises(ValueError):
+        bins[60][0][0] = 0
+    bins.clear()
+    assert len(partial_bins(freqs, 60, 62)) == 3

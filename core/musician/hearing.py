@@ -1021,8 +1021,8 @@ def partial_bins(freqs: np.ndarray, low: int, high: int) -> dict[int, tuple[np.n
     """For MIDI pitches ``low`` to ``high``: the indices of the bins of ``freqs`` (Hz) within a
     quarter tone of each of its first six partials below the top bin (:func:`quarter_tone_band`).
     Cached by the frequencies' values: :func:`chord_pitches` asks for the same ones at every
-    attack."""
-    return _partial_bins(np.asarray(freqs, np.float64).tobytes(), low, high)
+    attack. The arrays are shared between calls and read-only; the mapping is a fresh copy."""
+    return dict(_partial_bins(np.asarray(freqs, np.float64).tobytes(), low, high))
 
 
 @lru_cache(maxsize=8)
@@ -1033,6 +1033,8 @@ def _partial_bins(freqs_bytes: bytes, low: int, high: int) -> dict[int, tuple[np
         f0 = midi_to_hz(q)
         bins[q] = tuple(np.nonzero(quarter_tone_band(freqs, k * f0))[0]
                         for k in range(1, 7) if k * f0 < freqs[-1])
+        for b in bins[q]:
+            b.setflags(write=False)
     return bins
 
 
