@@ -202,6 +202,19 @@ class GuzhengConfig:
     0-4, plugin README): 3.34 -> 3.05 dB, every claim's status as in verify s11, so by the rule
     set before it 4 is the default. The levels (each string's explored range) are the same for
     every ``w``."""
+    melody_rehearsals: Annotated[int, Range(ge=0, le=10)] = 3
+    """How often, at most, each note of a melody is tried alone before the take
+    (``GuzhengLearner.rehearse``, rehearsal.py): its surest pluck is played and heard by the
+    robot's own ears, the outcome added to copies of V and D, and, if it was heard more than
+    ``rehearsal.REHEARSAL_TOLERANCE_DB`` off its level, the surest pluck under the updated
+    models is tried next; the take plays, per note, the tried pluck heard nearest its level. 0:
+    no rehearsal (main's behaviour up to session 13). 3 chosen by a rule set before the
+    comparison, on 24 development takes (dev seeds 10/12/14 resumed at the target stage, four
+    development melodies rendered by session 12, two noise draws; plugin README, session 14):
+    melody_dynamics_spearman 0.607 -> 0.728 (17 takes better, 7 worse; per seed 0.674 -> 0.731,
+    0.613 -> 0.722, 0.536 -> 0.731), melody_note_accuracy 0.911 -> 0.913 (per seed 0.901 ->
+    0.914, 0.920 -> 0.925, 0.911 -> 0.899). Costs at most 3 plucks per note, played before
+    the take; none in the exploration."""
 
     def __post_init__(self) -> None:
         if not self.strings:

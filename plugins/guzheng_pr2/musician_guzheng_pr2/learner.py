@@ -24,6 +24,7 @@ Stages, in order (each continues from the records it already has):
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import logging
@@ -48,6 +49,7 @@ from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explo
                                               heard_level_db, note_level_dba, soft_end_raised,
                                               string_offset_m, string_weight_db, surest_pluck,
                                               touch_start_s, unweighted_scale)
+from musician_guzheng_pr2.rehearsal import REHEARSAL_SEED, nearest_heard, settled
 from musician_guzheng_pr2.robot import MAX_START_CLEARANCE_M, Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -371,18 +373,25 @@ class GuzhengLearner(Learner):
     def _pluck(self, world: Any, db: PluckDatabase, cmd: PluckCommand, phase: str,
                extra: dict | None = None) -> dict:
         index = db.next_index
+        record, take_index = self._play_alone(world, cmd, phase, [self._seed, index])
+        record.update({"i": index, "take": take_index, **(extra or {})})
+        db.append(record)
+        return record
+
+    def _play_alone(self, world: Any, cmd: PluckCommand, phase: str, entropy: list[int]
+                    ) -> tuple[dict, int]:
+        """Play one pluck as its own short take (the world reset with a seed drawn from
+        ``entropy``) and judge it with the robot's own ears; returns the record (without
+        ``i``/``take``) and the take's index."""
         if self.guards(phase):
             cmd = dataclasses.replace(cmd, guard_n=self.guard_n)
-        world.reset(seed=int(np.random.SeedSequence([self._seed, index]).generate_state(1)[0]))
+        world.reset(seed=int(np.random.SeedSequence(entropy).generate_state(1)[0]))
         array = cmd.array()
         duration = self.actuator.command_duration_s(array) + TAIL_S
         take = world.perform([(0.0, array)], duration_s=duration)
         take_index = self._takes
         self._takes += 1
-        record = self._judge(take, cmd, phase)
-        record.update({"i": index, "take": take_index, **(extra or {})})
-        db.append(record)
-        return record
+        return self._judge(take, cmd, phase), take_index
 
     def _judge(self, take: Take, cmd: PluckCommand, phase: str) -> dict:
         onsets = analyse(take.audio.samples, take.audio.sample_rate, self.config, self.noise)
@@ -801,9 +810,6 @@ class GuzhengLearner(Learner):
         if not self.models:
             return []
         places = relative_dynamics(notes)  # heard loudness, or MIDI velocity (dynamics.py)
-        plan: list[tuple[float, Any]] = []
-        self.planned = []
-        next_free = 0.0
         skipped: set[int] = set()
         strings = {int(n.pitch): self._string_for(int(n.pitch)) for n in notes}
         candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
@@ -817,8 +823,11 @@ class GuzhengLearner(Learner):
         # point: it would stretch the whole scale), by all strings only if none was
         scale = soft_end_raised(unweighted_scale({s: r for s, r in explored.items() if r} or ranges,
                                                  weight))  # no softer than surely sounded
-        latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
-        previous: PluckCommand | None = None
+        self._latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
+        self._to_play: list[dict] = []  # per note: its index, string, level (dBA), onset (s)
+        self._picked_db: dict[int, float] = {}  # note index -> its pluck's rehearsal loudness
+        self.rehearsed: list[dict] = []
+        commands: list[PluckCommand] = []
         rung: dict[int, tuple[float, float]] = {}  # string -> (onset s, level dBA) of its last note
         for k, note in enumerate(notes):
             s = strings[int(note.pitch)]
@@ -832,14 +841,34 @@ class GuzhengLearner(Learner):
             level = (heard_level_db(scaled, rung.get(s), float(note.onset_s), ranges[s][1])
                      if REPLUCK_FLOOR else scaled)
             rung[s] = (float(note.onset_s), level)
-            chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level)
-            cmd = (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
-                   if chosen is not None else self.choose(s, level, np.random.default_rng([31, k])))
+            self._to_play.append({"k": k, "string": s, "level": level, "scaled": scaled,
+                                  "onset": float(note.onset_s)})
+            commands.append(self._note_pluck(s, level, k))
+        self._planned_plan = self._schedule(commands)
+        return self._planned_plan
+
+    def _note_pluck(self, s: int, level_db: float, k: int) -> PluckCommand:
+        """The surest pluck (performance.surest_pluck) of string ``s`` at ``level_db`` (dBA) over
+        note ``k``'s Monte Carlo candidates under the current V and D."""
+        chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level_db)
+        return (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
+                if chosen is not None else self.choose(s, level_db, np.random.default_rng([31, k])))
+
+    def _schedule(self, commands: list[PluckCommand]) -> list[tuple[float, Any]]:
+        """The take's plan for the notes of :meth:`plan` (``self._to_play``) played by
+        ``commands``: each pluck started its learnt sound latency before its note, no earlier than
+        the arm is free; fills ``self.planned``."""
+        plan: list[tuple[float, Any]] = []
+        self.planned = []
+        next_free = 0.0
+        previous: PluckCommand | None = None
+        for note, cmd in zip(self._to_play, commands):
+            s, level = note["string"], note["level"]
             array = cmd.array()
             duration = self.actuator.command_duration_s(array)
-            sounds_after = latency.predict_s(duration, {"delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m,
-                                                        "rho": cmd.rho_rad, "direction": cmd.direction})
-            start = max(next_free, float(note.onset_s) - sounds_after)
+            sounds_after = self._latency.predict_s(duration, {"delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m,
+                                                              "rho": cmd.rho_rad, "direction": cmd.direction})
+            start = max(next_free, note["onset"] - sounds_after)
             if DAMPING_TOUCHES and previous is not None and previous.string != s:
                 touch = self._damping_touch(previous)
                 when = touch_start_s(next_free, start, self.actuator.command_duration_s(touch.array()))
@@ -848,9 +877,51 @@ class GuzhengLearner(Learner):
             previous = cmd
             plan.append((start, array))
             self.planned.append({"pitch": self.midi[s], "target_db": level, "start_s": start,
-                                 "raised_db": level - scaled})
+                                 "raised_db": level - note["scaled"],
+                                 **({"rehearsed_db": self._picked_db[note["k"]]}
+                                    if note["k"] in self._picked_db else {})})
             next_free = start + duration + 0.05
         return plan
+
+    def rehearse(self, world: Any) -> list[PluckCommand]:
+        """Try each note of the last :meth:`plan` alone before the take (rehearsal.py), at most
+        ``melody_rehearsals`` times: its surest pluck under copies of V and D that every
+        rehearsal pluck so far has been added to, until one is heard within
+        ``REHEARSAL_TOLERANCE_DB`` of the note's level. Returns, per note, the tried pluck heard
+        nearest its level (the surest pluck under the updated models where none was valid);
+        the records are kept in ``self.rehearsed``. The learner's own models are left as they
+        were (the exploration's figures do not see the rehearsal)."""
+        c = self.config
+        saved = self.models
+        keys = {f"{n['string']}:{d}" for n in self._to_play for d in (1, -1)}
+        self.models = {key: (copy.deepcopy(m) if key in keys else m) for key, m in saved.items()}
+        self.rehearsed, self._picked_db = [], {}
+        commands: list[PluckCommand] = []
+        try:
+            for note in self._to_play:
+                s, level, k = note["string"], note["level"], note["k"]
+                tried: list[tuple[PluckCommand, dict]] = []
+                for attempt in range(c.melody_rehearsals):
+                    cmd = self._note_pluck(s, level, k)
+                    record, take = self._play_alone(world, cmd, "rehearsal",
+                                                    [self._seed, REHEARSAL_SEED, len(self.rehearsed)])
+                    record.update({"take": take, "k": k, "attempt": attempt,
+                                   "target_db": level})
+                    self.rehearsed.append(record)
+                    v, d = self.models[f"{s}:{cmd.direction}"]
+                    observe_pluck(c, v, d, record)
+                    tried.append((cmd, record))
+                    if settled(record, level):
+                        break
+                best = nearest_heard([r for _, r in tried], level)
+                if best is None:
+                    commands.append(self._note_pluck(s, level, k))
+                else:
+                    commands.append(tried[best][0])
+                    self._picked_db[k] = float(tried[best][1]["loudness"])
+        finally:
+            self.models = saved
+        return commands
 
     def _damping_touch(self, pluck: PluckCommand) -> PluckCommand:
         """A damping touch (robot.py) of the string ``pluck`` played, at its place, centred where
@@ -871,7 +942,12 @@ class GuzhengLearner(Learner):
         return self.actuator.command_duration_s(cmd.array())
 
     def perform(self, world: Any, plan: list[tuple[float, Any]], context: RunContext) -> Take:
-        """Play the whole plan in one take (transits between plucks are kinematic)."""
+        """Play the whole plan in one take (transits between plucks are kinematic). With
+        ``melody_rehearsals`` on and ``plan`` the last :meth:`plan`'s, each note is first
+        rehearsed (:meth:`rehearse`) and the take plays the rehearsal's plucks."""
+        if (self.config.melody_rehearsals > 0 and getattr(self, "_to_play", None)
+                and plan is getattr(self, "_planned_plan", None)):
+            plan = self._schedule(self.rehearse(world))
         return world.perform(plan, reset=True)
 
     def extractor(self) -> GuzhengPercepts | None:
@@ -915,6 +991,7 @@ class GuzhengLearner(Learner):
         return {"records": self.records,
                 "frozen": {str(i): [h.tolist(), b.tolist()] for i, (h, b) in self.frozen.items()},
                 "planned": list(getattr(self, "planned", [])),
+                "rehearsal": list(getattr(self, "rehearsed", [])),
                 "fig7": fig7_predictions(self, self.records),
                 "calibration": self.calibration.to_dict(),
                 "explored": list(self.explored),

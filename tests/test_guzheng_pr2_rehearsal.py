@@ -1,0 +1,70 @@
+"""guzheng_pr2's melody rehearsal (rehearsal.py, ``melody_rehearsals``): each note's pluck tried
+alone and heard by the robot's own ears before the take, the one heard nearest its level played."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from musician_guzheng_pr2.rehearsal import REHEARSAL_TOLERANCE_DB, nearest_heard, settled
+
+FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
+SMALL = {"strings": ["fis4", "a4"], "focus_strings": ["fis4"], "geometry_valid_plucks": 10,
+         "geometry_max_plucks": 40, "avpe_plucks": 8, "focus_plucks": 10, "baseline_plucks": 6,
+         "test_plucks": 6, "truth_grid": [3, 3], "target_levels": 2, "mc_candidates": 100}
+"""tests/test_cross_instrument.py's small run: two strings, F#4 and A4."""
+
+
+def test_the_pluck_heard_nearest_its_level_is_kept_and_an_unheard_one_never():
+    tries = [{"valid": 1, "loudness": 44.0}, {"valid": -1, "loudness": 50.0},
+             {"valid": 1, "loudness": 51.0}, {"valid": 1, "loudness": None}]
+    assert nearest_heard(tries, 50.0) == 2  # the invalid one at 50.0 does not count
+    assert nearest_heard(tries, 45.0) == 0
+    assert nearest_heard(tries[1:2] + tries[3:], 50.0) is None
+    assert settled({"valid": 1, "loudness": 50.0 + REHEARSAL_TOLERANCE_DB}, 50.0)
+    assert not settled({"valid": 1, "loudness": 52.0 + REHEARSAL_TOLERANCE_DB}, 50.0)
+    assert not settled({"valid": -1, "loudness": 50.0}, 50.0)
+
+
+def test_a_rehearsed_melody_plays_each_note_by_the_pluck_heard_nearest_its_level(tmp_path):
+    """The small run of the cross-instrument test with ``melody_rehearsals = 3``: every note is
+    rehearsed (at most 3 times, stopping once within the tolerance), the take plays the try heard
+    nearest the note's level, and so the played plucks were heard nearer their levels than the
+    first tries (the surest plucks main plays)."""
+    pytest.importorskip("pybullet")
+    from musician.registry import PluginRegistry
+    from musician.runner import run
+
+    out, result = run(PluginRegistry(), "guzheng_pr2", [{**SMALL, "melody_rehearsals": 3}], seed=0,
+                      out_dir=tmp_path / "r", target_path=FIXTURES / "piano_e4_g4.flac")
+    try:
+        report = result.learner.report()
+        tries = report["rehearsal"]
+        planned = report["planned"]
+        assert planned and tries
+        assert all(r["phase"] == "rehearsal" for r in tries)
+        by_note: dict[int, list[dict]] = {}
+        for r in tries:
+            by_note.setdefault(r["k"], []).append(r)
+        assert len(by_note) == len(planned)  # every note rehearsed
+        first, kept = [], []
+        for (k, rs), p in zip(sorted(by_note.items()), planned):
+            assert 1 <= len(rs) <= 3
+            assert all(not settled(r, p["target_db"]) for r in rs[:-1])  # stopped once settled
+            if nearest_heard(rs, p["target_db"]) is None:
+                assert "rehearsed_db" not in p
+                continue
+            best = rs[nearest_heard(rs, p["target_db"])]
+            assert p["rehearsed_db"] == best["loudness"]
+            if rs[0]["valid"] > 0:
+                first.append(abs(rs[0]["loudness"] - p["target_db"]))
+                kept.append(abs(p["rehearsed_db"] - p["target_db"]))
+        assert kept and np.mean(kept) <= np.mean(first)
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["safety_violations"] == 0  # the rehearsal's plucks are guarded too
+        assert metrics["melody_note_accuracy"] >= 0.9, metrics
+    finally:
+        result.components.close()
