@@ -65,6 +65,7 @@ def test_a_rehearsed_melody_plays_each_note_by_the_pluck_heard_nearest_its_level
         assert kept and np.mean(kept) <= np.mean(first)
         metrics = json.loads((out / "metrics.json").read_text())
         assert metrics["safety_violations"] == 0  # the rehearsal's plucks are guarded too
+        assert metrics["melody_rehearsal_plucks"] == len(tries)  # the cost, reported
         assert metrics["melody_note_accuracy"] >= 0.9, metrics
     finally:
         result.components.close()

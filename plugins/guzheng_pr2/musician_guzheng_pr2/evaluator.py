@@ -99,6 +99,9 @@ SPECS = {
                                        "performance with the right pitch within 0.25 s", 1.0),
     "melody_loudness_error_db": MetricSpec("dB", False, "mean absolute difference between the heard "
                                            "and the planned loudness of the melody's notes"),
+    "melody_rehearsal_plucks": MetricSpec("count", None, "plucks played alone before the take to "
+                                          "rehearse the melody's notes (melody_rehearsals; not in "
+                                          "plucks)"),
 }
 
 
@@ -300,6 +303,8 @@ class GuzhengEvaluator(Evaluator):
                                                       if k in random_takes and t.max_contact_force_n > limit))
         metrics["max_contact_force_n"] = float(max((t.max_contact_force_n for t in own), default=0.0))
         metrics["melody_note_accuracy"], metrics["melody_loudness_error_db"] = self._melody(inputs, report)
+        if report.get("planned"):
+            metrics["melody_rehearsal_plucks"] = len(report.get("rehearsal", []))
         records = [r for r in report.get("records", []) if r.get("phase") != "noise"]
         metrics["plucks"] = len(records)
         if not records:
