@@ -186,6 +186,11 @@ def test_transcribe_command_prints_notes_and_writes_midi(tmp_path):
     assert note_name(truth[0].pitch) in result.output and "velocity" in result.output
     written = read_score(midi)
     assert note_f1(truth, written) >= 0.9
+    at = 0  # the MIDI holds the notes the table printed, in order
+    for note in written:
+        at = result.output.find(note_name(note.pitch), at)
+        assert at >= 0, (note_name(note.pitch), result.output)
+        at += 1
     assert png.stat().st_size > 10_000
 
 
