@@ -5,7 +5,12 @@ directories (also while a sweep is still running: only finished cells count) and
 Markdown table of the strike metrics and the Twinkle figures. A sweep's ``--set`` values are
 part of the learner's label (``ppo train_steps=60000 weight_shape=2.0``).
 
-Run: ``python plugins/xylophone_psyonic/scripts/cell_table.py DIR [DIR ...]``
+With ``--paired A,B`` it also prints ``A - B`` paired by seed per reference
+(:func:`musician.stats.paired_difference`: mean [95 % t interval], two-sided Wilcoxon p), and,
+for every learner, the figures over all references: each seed's mean over the references it has
+finished, then mean ± 95 % t half-width over the seeds.
+
+Run: ``python plugins/xylophone_psyonic/scripts/cell_table.py DIR [DIR ...] [--paired ppo,scripted]``
 """
 
 from __future__ import annotations
@@ -35,8 +40,11 @@ def mean_ci(values: list[float]) -> str:
     return f"{v.mean():.3g} ± {(high - low) / 2:.2g}"
 
 
-def main(dirs: list[str]) -> int:
+def main(argv: list[str]) -> int:
+    paired = argv[argv.index("--paired") + 1].split(",") if "--paired" in argv else None
+    dirs = [a for i, a in enumerate(argv) if a != "--paired" and (i == 0 or argv[i - 1] != "--paired")]
     groups: dict[tuple[str, str], list[dict]] = {}
+    seeds: dict[tuple[str, str], list[int]] = {}
     for d in dirs:
         for path in sorted(Path(d).glob("cells/*/metrics.json")):
             match = CELL.match(path.parent.name)
@@ -44,13 +52,63 @@ def main(dirs: list[str]) -> int:
                 label = match.group(1) + match.group(2).replace("__", " ")
                 groups.setdefault((match.group(3), label), []).append(
                     json.loads(path.read_text()))
+                seeds.setdefault((match.group(3), label), []).append(int(match.group(4)))
     print("| reference | learner | n | " + " | ".join(KEYS) + " |")
     print("|---" * (3 + len(KEYS)) + "|")
     for (target, learner), cells in sorted(groups.items()):
         figures = [mean_ci([c[k] for c in cells]) if all(c.get(k) is not None for c in cells)
                    else "-" for k in KEYS]
         print(f"| {target} | {learner} | {len(cells)} | " + " | ".join(figures) + " |")
+    if paired:
+        print_paired(groups, seeds, *paired)
     return 0
+
+
+def by_seed(groups: dict, seeds: dict, target: str, learner: str, key: str) -> dict[int, float]:
+    """``{seed: figure}`` of one reference x learner (cells without the figure left out)."""
+    return {s: c[key] for s, c in zip(seeds.get((target, learner), []),
+                                      groups.get((target, learner), [])) if c.get(key) is not None}
+
+
+def print_paired(groups: dict, seeds: dict, a: str, b: str) -> None:
+    """The ``--paired`` tables (see the module docstring)."""
+    from musician.stats import paired_difference
+
+    keys, targets = KEYS[:3], sorted({t for t, _ in groups})
+    print(f"\n{a} - {b}, paired by seed: mean [95 % t interval], two-sided Wilcoxon p\n")
+    for target in targets:
+        parts = []
+        for key in keys:
+            x, y = by_seed(groups, seeds, target, a, key), by_seed(groups, seeds, target, b, key)
+            common = sorted(set(x) & set(y))
+            d = paired_difference([x[s] for s in common], [y[s] for s in common])
+            if d.ci_low is not None:
+                p = "n/a" if d.p_value is None else f"{d.p_value:.3g}"
+                parts.append(f"{key} {d.mean_diff:+.3g} [{d.ci_low:+.3g}, {d.ci_high:+.3g}] p={p}")
+        if parts:
+            print(f"- {target} (n={len(common)}): " + "; ".join(parts))
+    print("\nOver all references (each seed's mean over the references, then over the seeds):\n")
+    print("| learner | " + " | ".join(keys + ("melody_loudness_error",)) + " |")
+    print("|---" * (2 + len(keys)) + "|")
+    means = {}  # (learner, key) -> {seed: mean over the references}
+    for learner in sorted({lab for _, lab in groups}):
+        row = []
+        for key in keys + ("melody_loudness_error",):
+            per_seed: dict[int, list[float]] = {}
+            for target in targets:
+                for s, v in by_seed(groups, seeds, target, learner, key).items():
+                    per_seed.setdefault(s, []).append(v)
+            means[learner, key] = {s: float(np.mean(v)) for s, v in per_seed.items()}
+            row.append(mean_ci(list(means[learner, key].values())) if per_seed else "-")
+        print(f"| {learner} | " + " | ".join(row) + " |")
+    row = []
+    for key in keys + ("melody_loudness_error",):
+        x, y = means.get((a, key), {}), means.get((b, key), {})
+        common = sorted(set(x) & set(y))
+        d = paired_difference([x[s] for s in common], [y[s] for s in common])
+        row.append("-" if d.ci_low is None else
+                   f"{d.mean_diff:+.3g} [{d.ci_low:+.3g}, {d.ci_high:+.3g}]")
+    print(f"| {a} - {b} (paired) | " + " | ".join(row) + " |")
 
 
 if __name__ == "__main__":
