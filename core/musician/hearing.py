@@ -98,7 +98,7 @@ from typing import Callable
 import numpy as np
 
 from musician.errors import AudioInputError
-from musician.types import Audio, NoteEvent, Score, midi_to_hz
+from musician.types import Audio, NoteEvent, Score, hz_to_midi, midi_to_hz
 
 log = logging.getLogger(__name__)
 
@@ -893,8 +893,7 @@ def relative_with_most_salience(spectrum: tuple[np.ndarray, np.ndarray], pitch: 
     Partials above the spectrum's top bin are not counted."""
     freqs = spectrum[1]
     rose = rose_at_attack(spectrum, start, top)
-    low = int(np.ceil(69 + 12 * np.log2(s.fmin_hz / 440.0)))
-    high = int(np.floor(69 + 12 * np.log2(s.fmax_hz / 440.0)))
+    low, high = int(np.ceil(hz_to_midi(s.fmin_hz))), int(np.floor(hz_to_midi(s.fmax_hz)))
     pitches, bounds, weights = salience_bins(freqs, low, high)
     # the largest bin of each band: maximum.reduceat over [lo, hi) pairs (hi may be the end)
     peaks = np.maximum.reduceat(np.append(rose, 0.0), bounds.ravel())[::2].reshape(weights.shape)
@@ -999,8 +998,8 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
     found pitch are its partials, not notes."""
     freqs = spectrum[1]
     rose = rose_at_attack(spectrum, start, top)
-    low = int(np.ceil(69 + 12 * np.log2(s.fmin_hz / 440.0)))
-    high = int(np.floor(69 + 12 * np.log2(min(s.fmax_hz, freqs[-1] / 2) / 440.0)))
+    low = int(np.ceil(hz_to_midi(s.fmin_hz)))
+    high = int(np.floor(hz_to_midi(min(s.fmax_hz, freqs[-1] / 2))))
     bins = partial_bins(freqs, low, high)
     residual, found, first = rose.copy(), [], None
     for _ in range(max_notes):
