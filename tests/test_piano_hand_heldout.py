@@ -39,7 +39,7 @@ def test_generated_melodies_are_seeded_in_range_and_dynamically_continuous():
 
 def test_the_test_set_is_not_the_development_set():
     assert not set(SET_SEEDS["dev"]) & set(SET_SEEDS["test"])
-    dynamics = ("test_s11_dyn", "test_s14_dyn")
+    dynamics = ("test_s11_dyn", "test_s14_dyn", "test_s15_dyn")
     for fresh in ("test_s10", "test_s10_c3c5") + dynamics:  # fresh test sets: seeds no split used
         used = [seed for name, seeds in SET_SEEDS.items() if name != fresh for seed in seeds]
         assert not set(SET_SEEDS[fresh]) & set(used), fresh
@@ -49,6 +49,8 @@ def test_the_test_set_is_not_the_development_set():
         assert {n.pitch for n in dyn} == {n.pitch for n in dev2} == set(KEYS)
         assert [n.pitch for n in dyn] != [n.pitch for n in dev2]
     assert [n.pitch for n in melody_set("test_s14_dyn")] != [n.pitch for n in melody_set("test_s11_dyn")]
+    assert [n.pitch for n in melody_set("test_s15_dyn")] != [n.pitch for n in melody_set("test_s14_dyn")]
+    assert not set(SET_SEEDS["dev3"]) & {s for n, seeds in SET_SEEDS.items() if n != "dev3" for s in seeds}
     wide = melody_set("test_s10_c3c5")  # the same design as the retired test_c3c5
     assert {n.pitch for n in wide} <= set(range(48, 73)) and len({n.pitch for n in wide}) > 12
     assert [n.pitch for n in wide] != [n.pitch for n in melody_set("test_c3c5")]
@@ -69,6 +71,7 @@ def test_shipped_heldout_renders_are_the_generators(name):
 
 
 @pytest.mark.parametrize("args", [["--melodies", "test_s11_dyn"], ["--melodies", "test_s14_dyn"],
+                                  ["--melodies", "test_s15_dyn"],
                                   ["--heldout"],
                                   ["--heldout", "--melodies", "dev2"]])
 def test_measure_dynamics_scores_the_held_out_set_only_when_asked(args):

@@ -115,3 +115,24 @@ def test_comparing_each_keys_notes_recovers_a_steep_law_that_the_keys_own_timbre
     level13 = 40.0 + 1.5 * blow13
     assert recording_spread(level13, bright13, 1.15, 0.6, 1.25, 2.5, few) == 1.15
     assert recording_spread(level13, bright13, 1.15, 0.6, 1.25, 2.5) != 1.15
+
+
+def test_an_all_loud_melody_on_many_keys_is_heard_as_one_dynamic_within_keys():
+    """17 keys, each with its own share of the band at one blow (spread over 16 dB, as on
+    C3-C5), all struck about equally hard: pooled, the keys' shares look like dynamics (sd
+    above the 2.5 dB rule) and the melody is narrowed; within keys (``flat_per_key``) it is one
+    dynamic and is heard with spread 1. A melody with dynamics is not taken for one."""
+    rng = np.random.default_rng(4)
+    n = 68
+    keys = np.arange(n) % 17
+    bright = rng.normal(-10.0, 1.0, (n, 6))
+    offsets = np.linspace(-8.0, 8.0, 17)
+    bright[:, SPREAD_BRIGHTNESS_BAND] = -38.0 + offsets[keys] + rng.normal(0.0, 0.4, n)
+    level = 60.0 + rng.normal(0.0, 0.5, n)
+    assert np.std(bright[:, SPREAD_BRIGHTNESS_BAND]) > 2.5
+    assert recording_spread(level, bright, 1.15, 0.6, 1.25, 2.5, keys) != 1.0
+    assert recording_spread(level, bright, 1.15, 0.6, 1.25, 2.5, keys, True) == 1.0
+    blow = rng.uniform(-12.0, 0.0, n)
+    dyn = bright.copy()
+    dyn[:, SPREAD_BRIGHTNESS_BAND] += blow
+    assert recording_spread(40.0 + 1.5 * blow, dyn, 1.15, 0.6, 1.25, 2.5, keys, True) != 1.0

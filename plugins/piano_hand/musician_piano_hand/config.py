@@ -348,6 +348,19 @@ class PianoHandConfig:
     soft. **Chosen on the development set** (issue 14, session 14; ``dev`` and ``dev2`` dynamics
     cases, dev seeds 0-3: the same figures for any value from 2.5 to 4; every other case's share
     varies by 5.3-8.7 dB, all soft by 3.1-3.6; plugin README)."""
+    heard_spread_flat_per_key: bool = True
+    """With ``heard_spread_per_key``: ``heard_spread_flat_db`` compares the share's standard
+    deviation within keys (each key's median off; ``learner.recording_spread``), so that the
+    keys' own shares do not count as dynamics (issue 14, session 15: an all-loud C3-C5 melody,
+    17 keys, 4.7 dB pooled, 0.4 dB within keys). ``False``: pooled (session 14)."""
+    placement_snr_db: Annotated[float, Range(ge=0, le=120)] = 30.0
+    """With ``intensity_reference = "timbre"``: a heard recording is placed on the babbling's
+    level scale by the notes whose attack stands at least this far (dB) above the recording's
+    noise floor (``learner.clear_of_noise``, ``percepts.attack_snr_db``; 0 = by all notes, as
+    until session 15). Noise fills a soft note's high octaves and made the brightness place a
+    noisy recording 1-3 dB too soft. **Chosen on the development sets** (``dev``, ``dev2``, seeds
+    0-3, offline: noise 30 dB SNR 0.776 -> 0.885 / 0.828 -> 0.906; 25 dB changed nothing, 35 dB
+    gave 0.870 / 0.904; every clean case unchanged, its attacks 54 dB or more above the floor)."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

@@ -26,7 +26,10 @@ data. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
 (seeds 7000-7003, 48 notes like it) is the fresh two-octave test set, scored once with the
 configuration frozen. ``test_s11_dyn`` (seeds 8000-8007, 96 notes like ``dev2``) is the held-out
 source of the nine dynamics cases of ``scripts/measure_dynamics.py``, scored once;
-``test_s14_dyn`` (seeds 9000-9007) is its fresh successor for session 14, scored once.
+``test_s14_dyn`` (seeds 9000-9007) is its fresh successor for session 14, scored once, and
+``test_s15_dyn`` (seeds 9100-9107) session 15's, scored once. ``dev3`` (seeds 6100-6107, the design
+of ``dev2``) is more development data, first used in session 15 to confirm a choice made on
+``dev`` and ``dev2``.
 ``plugins/piano_hand/scripts/render_heldout.py`` renders them from real piano samples.
 """
 
@@ -43,9 +46,11 @@ VELOCITY_RANGE = (28.0, 122.0)
 SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "dev_c3c5": (3000, 3001, 3002, 3003), "test_c3c5": (4000, 4001, 4002, 4003),
              "test_s10": (5000, 5001, 5002, 5003), "dev2": tuple(range(6000, 6008)),
+             "dev3": tuple(range(6100, 6108)),
              "test_s10_c3c5": (7000, 7001, 7002, 7003),
              "test_s11_dyn": tuple(range(8000, 8008)),
-             "test_s14_dyn": tuple(range(9000, 9008))}
+             "test_s14_dyn": tuple(range(9000, 9008)),
+             "test_s15_dyn": tuple(range(9100, 9108))}
 """Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
 with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
 used before; four melodies, 48 notes like ``test``, so that the default run and ``musician check``,
@@ -59,7 +64,10 @@ source of ``scripts/measure_dynamics.py``'s nine dynamics cases, scored once (``
 the hearing frozen, after session 11 chose its recording-spread hearing on the cases rendered
 from ``dev`` and ``dev2``. ``test_s14_dyn`` (seeds 9000-9007, no split used before; the design of
 ``test_s11_dyn``) replaces it for session 14's change, which was designed after
-``test_s11_dyn``'s figures had been read; scored once with the hearing frozen."""
+``test_s11_dyn``'s figures had been read; scored once with the hearing frozen. ``test_s15_dyn``
+(seeds 9100-9107, no split used before; the same design) likewise for session 15's change;
+``dev3`` (seeds 6100-6107) is development data of that design, the check of a choice made on
+``dev`` and ``dev2`` before the held-out set is scored."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

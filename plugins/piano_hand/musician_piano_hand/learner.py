@@ -41,6 +41,7 @@ from musician_piano_hand.training_jobs import Pending, run_jobs
 from musician_piano_hand.percepts import (
     INTENSITY_VELOCITY,
     HandListener,
+    attack_snr_db,
     brightness_features,
     import_hearing,
     Spectra,
@@ -130,12 +131,15 @@ class TimbreLevel:
     reference_db: float
     mlp_brightness: bool
 
-    def reference_for(self, new_db: np.ndarray, brightness: np.ndarray) -> float:
+    def reference_for(self, new_db: np.ndarray, brightness: np.ndarray,
+                      clear: np.ndarray | None = None) -> float:
         """The level of ``reference_db`` in a heard recording: the median difference between
-        its notes' levels and the levels their brightness predicts, plus the reference."""
+        its notes' levels and the levels their brightness predicts, plus the reference. With
+        ``clear`` (a mask, :func:`clear_of_noise`) the median is over those notes only."""
         levels = percept_energy_db(new_db).max(axis=1)
         predicted = brightness @ np.asarray(self.weights) + self.intercept
-        return float(np.median(levels - predicted)) + self.reference_db
+        offsets = levels - predicted
+        return float(np.median(offsets if clear is None else offsets[clear])) + self.reference_db
 
     def to_json(self) -> dict[str, Any]:
         """The fit as plain JSON values."""
@@ -176,6 +180,34 @@ class LoudnessLaw:
         if self.key_offsets_db is not None:
             out["key_offsets_db"] = [float(v) for v in self.key_offsets_db]
         return out
+
+
+PLACEMENT_MIN_NOTES = 8
+"""Fewest notes clear of the noise floor for :func:`clear_of_noise` to place a recording by
+them alone (fewer: by all its notes)."""
+
+
+def clear_of_noise(snr_db: np.ndarray, min_snr_db: float) -> np.ndarray | None:
+    """Which notes place a heard recording on the babbling's level scale
+    (:meth:`TimbreLevel.reference_for`), from each attack's height above the recording's noise
+    floor ``snr_db`` (dB, :func:`~musician_piano_hand.percepts.attack_snr_db`): those at
+    ``min_snr_db`` or more, and those whose attack adds no power (``-inf``: masked by what still
+    rang, not by noise; they are placed as before). ``None`` (all notes) when ``min_snr_db`` is
+    0, when every note is clear, or when fewer than ``PLACEMENT_MIN_NOTES`` are.
+
+    Broadband noise fills the high octaves of a soft note's attack: on the development melodies
+    at 30 dB SNR the 6.4-16 kHz share of the softest quarter of the notes rose 10-21 dB and
+    their peak level 2-3.5 dB, so the brightness predicted them too soft and, through the
+    median, placed the whole recording 1-3 dB too soft (issue 14, session 15). The attacks of a
+    clean recording stand 54 dB or more above its quietest frames (reverb included), so there
+    nothing changes."""
+    if min_snr_db <= 0.0:
+        return None
+    snr = np.asarray(snr_db, float)
+    clear = (snr >= min_snr_db) | np.isneginf(snr)
+    if clear.all() or int(clear.sum()) < PLACEMENT_MIN_NOTES:
+        return None
+    return clear
 
 
 SPREAD_PIVOT_VELOCITY = float(VELOCITY_BIN_EDGES[1])
@@ -224,7 +256,7 @@ each other (``keys`` given); a key heard fewer times is left out of the slope.""
 
 def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float, weight: float,
                      scale: float, flat_db: float = 0.0,
-                     keys: np.ndarray | None = None) -> float:
+                     keys: np.ndarray | None = None, flat_per_key: bool = False) -> float:
     """The heard-velocity spread (:func:`narrowed_spread`) for one recording: the configured
     ``spread`` moved ``weight`` (0-1) of the way to the recording's own estimate, ``scale`` times
     the Theil-Sen slope of its notes' peak levels ``level_db`` (dB, any gain) on their attack
@@ -249,17 +281,28 @@ def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float
     with spread 1 (as the hand's own keyboard would sound it). This is checked before the
     correlation, which such a recording fails (issue 14, session 14: an all-loud melody, its
     brightness at the hammer's ceiling, share sd 1.8-1.9 dB, was heard a class too soft; every
-    other dynamics case of the development melodies varies by 5.3-8.7 dB, all soft by 3.1-3.6)."""
+    other dynamics case of the development melodies varies by 5.3-8.7 dB, all soft by 3.1-3.6).
+    With ``keys`` and ``flat_per_key`` that sd is taken within keys (each key's median share
+    off, as for the slope; pooled when fewer than ``SPREAD_MIN_NOTES`` notes lie in keys heard
+    ``SPREAD_MIN_NOTES_PER_KEY`` times): pooled, each key's own share counts as dynamics, and an
+    all-loud melody on C3-C5 (``dev_c3c5``, 17 keys) varies by 4.7 dB, within keys by 0.4
+    (session 15; on the four keys of ``dev`` / ``dev2`` all loud 0.5, all soft 2.8 / 3.1, every
+    other case 5.2-8.4, the same decisions as pooled)."""
     level = np.asarray(level_db, float)
     band = np.asarray(brightness, float)[:, SPREAD_BRIGHTNESS_BAND]
     finite = np.isfinite(level) & np.isfinite(band)
     level, band = level[finite], band[finite]
     if weight <= 0.0 or len(level) < SPREAD_MIN_NOTES:
         return spread
-    if flat_db > 0.0 and float(np.std(band)) < flat_db:
+    if keys is not None:
+        level_k, band_k = _within_keys(level, band, np.asarray(keys, int)[finite])
+        flat_band = band_k if flat_per_key and len(band_k) >= SPREAD_MIN_NOTES else band
+    else:
+        flat_band = band
+    if flat_db > 0.0 and float(np.std(flat_band)) < flat_db:
         return 1.0
     if keys is not None:
-        level, band = _within_keys(level, band, np.asarray(keys, int)[finite])
+        level, band = level_k, band_k
         if len(level) < SPREAD_MIN_NOTES:
             return spread
     if np.std(band) <= 0.0 or np.std(level) <= 0.0:
@@ -391,19 +434,23 @@ class PerceptModels:
         velocities the key sensors measured (in dB, 20 log10 velocity), for ``play_dynamics =
         "velocity"``."""
 
-    def heard_reference_db(self, new_db: np.ndarray, bright: np.ndarray) -> float:
+    def heard_reference_db(self, new_db: np.ndarray, bright: np.ndarray,
+                           clear: np.ndarray | None = None) -> float:
         """The level in a heard recording that corresponds to the babbling's reference
-        (``bright``: its percepts' :func:`brightness_features`)."""
+        (``bright``: its percepts' :func:`brightness_features`; ``clear``: the notes that place
+        it, :func:`clear_of_noise`, ``None``: all)."""
         if self.timbre is None:
             return loudest_note_db(new_db)
-        return self.timbre.reference_for(new_db, bright)
+        return self.timbre.reference_for(new_db, bright, clear)
 
-    def level_input(self, new_db: np.ndarray, bright: np.ndarray) -> np.ndarray:
+    def level_input(self, new_db: np.ndarray, bright: np.ndarray,
+                    clear: np.ndarray | None = None) -> np.ndarray:
         """The intensity MLP's input of heard percepts ``new_db`` (background removed;
-        ``bright``: their :func:`brightness_features`)."""
+        ``bright``: their :func:`brightness_features`; ``clear`` as in
+        :meth:`heard_reference_db`)."""
         if self.timbre is None:
             return intensity_input(new_db, loudest_note_db(new_db), self.config)
-        x = intensity_input(new_db, self.timbre.reference_for(new_db, bright), self.config)
+        x = intensity_input(new_db, self.timbre.reference_for(new_db, bright, clear), self.config)
         return np.concatenate([x, bright], axis=1) if self.timbre.mlp_brightness else x
 
     def class_pitch(self, index: int) -> int:
@@ -429,9 +476,11 @@ class PerceptModels:
         heard_keys = np.argmax(notes, axis=1)
         bright = brightness_features(spectra, spectra.onsets_s)
         peak_db = percept_energy_db(new).max(axis=1)
-        levels = self.level_probabilities(with_register(self.level_input(new, bright),
+        clear = (clear_of_noise(attack_snr_db(spectra, spectra.onsets_s), c.placement_snr_db)
+                 if self.timbre is not None and c.placement_snr_db > 0.0 else None)
+        levels = self.level_probabilities(with_register(self.level_input(new, bright, clear),
                                                         heard_keys, c))
-        loudness = peak_db - self.heard_reference_db(new, bright)
+        loudness = peak_db - self.heard_reference_db(new, bright, clear)
         if self.timbre is not None:
             loudness = loudness + c.timbre_level_offset_db
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
@@ -442,7 +491,8 @@ class PerceptModels:
             self.spread = recording_spread(peak_db, bright, c.heard_velocity_spread,
                                            c.heard_spread_weight, c.heard_spread_scale,
                                            c.heard_spread_flat_db,
-                                           heard_keys if c.heard_spread_per_key else None)
+                                           heard_keys if c.heard_spread_per_key else None,
+                                           c.heard_spread_flat_per_key)
             heard_velocity = narrowed_spread(heard_velocity, self.spread)
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])

@@ -173,16 +173,44 @@ def brightness_features(spectra: Spectra, onsets_s: np.ndarray) -> np.ndarray:
     octave band in the power that is new in the ``BRIGHTNESS_S`` after the onset (the spectrum
     ``BRIGHTNESS_LEAD_S`` before it subtracted), floored at ``BRIGHTNESS_FLOOR``: (n, 6). A
     harder blow is brighter."""
+    attack = attack_power(spectra, onsets_s)
+    out = np.zeros(attack.shape, np.float32)
+    for i, new in enumerate(attack):
+        total = max(float(np.maximum(new, 0.0).sum()), 1e-30)
+        out[i] = 10.0 * np.log10(np.maximum(new, BRIGHTNESS_FLOOR * total) / total)
+    return out
+
+
+def attack_power(spectra: Spectra, onsets_s: np.ndarray) -> np.ndarray:
+    """The power (linear, the units of ``spectra.octaves``) of each octave band that is new in
+    the ``BRIGHTNESS_S`` after each onset: the band's mean over the attack less its power
+    ``BRIGHTNESS_LEAD_S`` before the onset (what was still ringing): (n, 6). Negative where the
+    attack adds less than what rang before it."""
     P, times = spectra.octaves, spectra.energy_times_s
-    out = np.zeros((len(onsets_s), P.shape[0]), np.float32)
+    out = np.zeros((len(onsets_s), P.shape[0]), P.dtype)
     width = max(1, int(round(BRIGHTNESS_S / float(times[1] - times[0]))))
     for i, t in enumerate(onsets_s):
         start = int(np.searchsorted(times, t - 1e-9))
         before = int(np.searchsorted(times, t - BRIGHTNESS_LEAD_S))
-        new = P[:, start:start + width].mean(axis=1) - (P[:, before] if before < start else 0.0)
-        total = max(float(np.maximum(new, 0.0).sum()), 1e-30)
-        out[i] = 10.0 * np.log10(np.maximum(new, BRIGHTNESS_FLOOR * total) / total)
+        out[i] = P[:, start:start + width].mean(axis=1) - (P[:, before] if before < start else 0.0)
     return out
+
+
+NOISE_FLOOR_PERCENTILE = 10.0
+"""Percentile of a recording's frames' power (the octave bands of ``BRIGHTNESS_EDGES_HZ``
+summed) that :func:`attack_snr_db` takes as its noise floor: the quietest tenth of the frames,
+the pauses between notes and phrases (room noise, hiss) rather than any note's ringing."""
+
+
+def attack_snr_db(spectra: Spectra, onsets_s: np.ndarray) -> np.ndarray:
+    """How far each note's attack stands above the recording's noise floor (dB, whatever the
+    gain): the power new in its attack (:func:`attack_power`, all octave bands summed) over the
+    ``NOISE_FLOOR_PERCENTILE``-th percentile of the recording's frames' power in the same bands.
+    ``-inf`` where the attack adds no power (what still rang before it masks it, not noise)."""
+    new = attack_power(spectra, onsets_s).sum(axis=1)
+    floor = max(float(np.percentile(spectra.octaves.sum(axis=0), NOISE_FLOOR_PERCENTILE)), 1e-30)
+    with np.errstate(divide="ignore"):
+        return np.where(new > 0.0, 10.0 * np.log10(np.maximum(new, 1e-300) / floor), -np.inf)
 
 
 def _flux_onsets(novelty: np.ndarray, energy: np.ndarray, times: np.ndarray,
