@@ -360,7 +360,7 @@ class PianoHandConfig:
     until session 15). Noise fills a soft note's high octaves and made the brightness place a
     noisy recording 1-3 dB too soft. **Chosen on the development sets** (``dev``, ``dev2``, seeds
     0-3, offline: noise 30 dB SNR 0.776 -> 0.885 / 0.828 -> 0.906; 25 dB changed nothing, 35 dB
-    gave 0.870 / 0.904; every clean case unchanged, its attacks 54 dB or more above the floor)."""
+    gave 0.870 / 0.904; every clean case unchanged, its attacks 44 dB or more above the floor)."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

@@ -199,8 +199,9 @@ def clear_of_noise(snr_db: np.ndarray, min_snr_db: float) -> np.ndarray | None:
     at 30 dB SNR the 6.4-16 kHz share of the softest quarter of the notes rose 10-21 dB and
     their peak level 2-3.5 dB, so the brightness predicted them too soft and, through the
     median, placed the whole recording 1-3 dB too soft (issue 14, session 15). The attacks of a
-    clean recording stand 54 dB or more above its quietest frames (reverb included), so there
-    nothing changes."""
+    clean development render stand 44 dB or more above its quietest frames (1 s of reverb:
+    44-48 dB; dry: 56 dB or more), so there nothing changes; at 30 dB SNR 15-29 of the notes
+    fall below 30 dB."""
     if min_snr_db <= 0.0:
         return None
     snr = np.asarray(snr_db, float)
