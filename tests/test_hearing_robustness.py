@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from musician.audio_io import read_audio, read_score
-from musician.hearing import transcribe
+from musician.hearing import HearingSettings, transcribe
 from musician.matching import transcription_f1
 from musician.types import Audio, NoteEvent, Score, midi_to_hz
 
@@ -463,3 +463,25 @@ def test_cached_partial_bins_equal_a_fresh_computation_and_cannot_be_corrupted()
         bins[60][0][0] = 0
     bins.clear()
     assert len(partial_bins(freqs, 60, 62)) == 3
+
+
+def test_a_pp_piano_note_struck_while_a_louder_one_rings_is_heard():
+    """A development render's piano (the first 1.55 s, see ``fixtures/hearing_excerpts/PROVENANCE.md``):
+    a pp C5 (72, v16) at 1.249 s, struck while the F#5 before it (78, v55) still rings. The level
+    does not rise and the flux peak is weak; the C5's fundamental rises 10 dB only over 50-90 ms
+    (the 186 ms window takes that long to take in the attack), so before session 15 it was not
+    heard. It is now: on time (50 ms), at its pitch, softer than every other note, the others
+    unchanged."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "piano_pp_struck_under_ringing.flac")
+    heard = transcribe(audio).notes
+    assert [n.pitch for n in heard] == [72, 76, 78, 72], heard
+    assert [abs(n.onset_s - t) <= 0.05 for n, t in zip(heard, (0.499, 0.687, 1.062, 1.249))] == [True] * 4, heard
+    assert heard[3].velocity < min(n.velocity for n in heard[:3]), heard
+
+
+def test_the_slower_weak_onset_rise_can_be_turned_off():
+    """``weak_onset_steady_db = 0`` is session 14's hearing: the pp C5 under the ringing F#5 is
+    not heard."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "piano_pp_struck_under_ringing.flac")
+    heard = transcribe(audio, HearingSettings(weak_onset_steady_db=0.0)).notes
+    assert [n.pitch for n in heard] == [72, 76, 78], heard

@@ -63,6 +63,10 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   is half-way up a rise of ``soft_onset_rise_db`` (:func:`soft_onsets_under_release`, at the
   flux peaks of ``faint_onset_threshold``; on from session 14: a pp violin or flute note right
   after an ff one).
+* a weak onset at a new pitch whose fundamental rises ``weak_onset_rise_db`` only over
+  ``early_attack_s`` (the 186 ms window takes that long to take in an attack), from a level that
+  held steady before, is a note too, and begins at its flux peak (:func:`slow_weak_rise`,
+  ``weak_onset_steady_db``; on from session 15: a pp piano note struck while a louder one rings).
 
 Loudness of a note is its own (:func:`note_loudness_db`, ``HearingSettings.own_loudness``, the
 default): the largest power of its partials in the first ``attack_window_s`` seconds after its
@@ -142,6 +146,22 @@ class HearingSettings:
     """Prominence (same scale) of weak onsets, kept where a new pitch starts."""
     weak_onset_rise_db: float = 10.0
     """How much the new pitch's fundamental must rise at a weak onset."""
+    weak_onset_steady_db: float = 6.0
+    """... within 3 frames (35 ms), or (from session 15 on) within ``early_attack_s`` (half the
+    186 ms window that names pitches, which takes that long to take in a new attack), before
+    the long window begins to hear the next strong onset, where the fundamental held steady
+    before the onset: its mean over the 3 frames before lies less than this above its lowest
+    over the ``early_attack_s`` before (not a swell already under way, a blown or bowed note's
+    vibrato leaking into its neighbour), and the new pitch is none of the last one's partials
+    2-6. A pp piano note struck under an ff one still ringing: the level does not rise, the
+    flux peak is weak, and the long window's fundamental rises 10 dB only over 50-90 ms
+    (development renders: 7-9 dB in 3 frames, 11-17 dB in 8). Not where a pitch 12, 19 or 24
+    semitones below rose as much (the pitch that rose is that note's partial: a violin 60 whose
+    2nd partial rose most). Development renders, main 4c9cf7a -> on (fixture dev split + seeds
+    101-116, 306 files): piano 0.972 -> 0.976, violin 0.956 -> 0.960, 6 files better, none worse;
+    seeds 141-148: violin 0.947 -> 0.952, flute 0.962 -> 0.965, xylophone 0.986 -> 0.988, 3
+    better, none worse; Steinway m1-m3, the real xylophone recordings and the chords unchanged
+    (README, session 15). 0 turns the longer rise off (session 14's hearing)."""
     early_attack_s: float = 0.093
     """Half the window of the 4096-sample spectrum (at 22.05 kHz) that names pitches: a strong
     attack rises in it this long before it sounds. A weak onset this close before a strong one,
@@ -380,8 +400,9 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     S = np.abs(librosa.stft(y, n_fft=4096, hop_length=hop))[:, :n]
     spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
     weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold)
+    struck: list[int] = []
     onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s,
-                                                      level_db[:n]))
+                                                      level_db[:n], struck))
     soft: list[tuple[int, int]] = []
     if s.faint_onset_threshold > 0:
         faint = weak if s.faint_onset_threshold == s.weak_onset_threshold else \
@@ -389,7 +410,7 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
         soft = soft_onsets_under_release(faint, onsets, midi, spectrum, hop / sr, s)
     short = (np.abs(librosa.stft(y, n_fft=1024, hop_length=hop))[:, :n],
              librosa.fft_frequencies(sr=sr, n_fft=1024))
-    notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum, short)
+    notes = segment_notes(onsets, midi, level_db[:n], hop / sr, s, spectrum, short, frozenset(struck))
     # a soft onset only adds a note the hearing without it missed: none at its pitch began
     # within an attack window of it (a legato note, found by pYIN's pitch change, is no onset)
     missed = [frame for frame, pitch in soft
@@ -397,7 +418,7 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
                          for note in notes)]
     if missed:
         notes = segment_notes(np.union1d(onsets, missed), midi, level_db[:n], hop / sr, s,
-                              spectrum, short)
+                              spectrum, short, frozenset(struck))
     return Score(tuple(notes))
 
 
@@ -486,11 +507,14 @@ def soft_onsets_under_release(faint: np.ndarray, onsets: np.ndarray, midi: np.nd
 
 def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray,
                           spectrum: tuple[np.ndarray, np.ndarray], frame_s: float,
-                          s: HearingSettings, level_db: np.ndarray | None = None) -> list[int]:
+                          s: HearingSettings, level_db: np.ndarray | None = None,
+                          struck: list[int] | None = None) -> list[int]:
     """Weak onsets (flux peaks too small alone) at which a new pitch starts: its fundamental
     rises by ``s.weak_onset_rise_db`` and it is not the pitch pYIN heard just before. These are
     soft notes under louder ones still ringing. With the per-frame level (dBFS), also those at
-    the pitch heard before where the level rises ``s.repeat_rise_db`` (a note played again)."""
+    the pitch heard before where the level rises ``s.repeat_rise_db`` (a note played again).
+    Those confirmed only by a slower rise from a steady level (:func:`slow_weak_rise`) are also
+    appended to ``struck``, if given: notes that did not swell before their flux peak."""
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
     attack = max(1, int(round(s.attack_window_s / frame_s)))
     early = int(round(s.early_attack_s / frame_s))
@@ -510,9 +534,12 @@ def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray
         before = midi[max(0, c - 4):c]
         before = before[np.isfinite(before)]
         old = int(np.round(np.median(before))) if len(before) else None
-        if level[c + 1:c + 4].mean() - level[c - 3:c].mean() >= s.weak_onset_rise_db and \
-                found[0] != old:
+        if found[0] != old and level[c + 1:c + 4].mean() - level[c - 3:c].mean() >= s.weak_onset_rise_db:
             confirmed.append(c)
+        elif found[0] != old and slow_weak_rise(spectrum, found[0], c, later, early, old, s):
+            confirmed.append(c)
+            if struck is not None:
+                struck.append(c)
         elif level_db is not None and found[0] == old:
             # (up to the next strong onset: not the next note's attack)
             until = min(c + attack, int(later[0]) if len(later) else n)
@@ -521,12 +548,46 @@ def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray
     return confirmed
 
 
+def slow_weak_rise(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, c: int,
+                   later: np.ndarray, early: int, old: int | None, s: HearingSettings) -> bool:
+    """Whether the fundamental of a new ``pitch`` (the magnitude spectrogram ``(S, freqs_hz)`` of
+    the 186 ms window) rose ``s.weak_onset_rise_db`` over the ``early`` frames after frame ``c``
+    (up to ``early`` frames before the next strong onset, ``later[0]``; at least 4 frames), from
+    a steady level: its mean over the 3 frames before lies less than ``s.weak_onset_steady_db``
+    above its lowest over the ``early`` frames before. ``pitch`` must not be one of the last
+    one's (``old``) partials 2-6, nor a partial 2-4 of a pitch whose fundamental rose as much
+    (then it is that note's partial: a note whose 2nd partial rose most). Off where
+    ``s.weak_onset_steady_db`` is 0."""
+    if s.weak_onset_steady_db <= 0 or c < early:
+        return False
+    if old is not None and pitch - old in HARMONIC_SEMITONES:
+        return False
+    end = min(c + 1 + early, int(later[0]) - early if len(later) else spectrum[0].shape[1])
+    if end - (c + 1) < 4:
+        return False
+
+    def rise(q: int) -> float:
+        fundamental = partials_db(spectrum, q, 1)
+        before = float(fundamental[c - 3:c].mean())
+        if before - float(fundamental[c - early:c + 1].min()) >= s.weak_onset_steady_db:
+            return -np.inf  # a swell already under way, not a rise from a steady level
+        return float(fundamental[c + 1:end].max()) - before
+
+    if rise(pitch) < s.weak_onset_rise_db:
+        return False
+    lowest = hz_to_midi(s.fmin_hz)
+    return not any(rise(pitch - k) >= s.weak_onset_rise_db for k in (12, 19, 24) if pitch - k >= lowest)
+
+
 def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, frame_s: float,
                   s: HearingSettings, spectrum: tuple[np.ndarray, np.ndarray] | None = None,
-                  short: tuple[np.ndarray, np.ndarray] | None = None) -> list[NoteEvent]:
+                  short: tuple[np.ndarray, np.ndarray] | None = None,
+                  struck: frozenset[int] = frozenset()) -> list[NoteEvent]:
     """Notes from onset frames, a per-frame fractional MIDI pitch (nan where unvoiced), a
     per-frame level in dBFS and the magnitude spectrogram ``(S, freqs_hz)`` with the same frames
-    (used to place legato notes; without it they start where their pitch is first heard)."""
+    (used to place legato notes; without it they start where their pitch is first heard). A note
+    at an onset frame in ``struck`` (its fundamental steady before it, :func:`slow_weak_rise`)
+    begins there: it is not moved back along a swell (:func:`swell_start`)."""
     n = len(midi)
     attack = max(1, int(round(s.attack_window_s / frame_s)))
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
@@ -714,7 +775,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             continue  # nothing of its own at that pitch: the louder note's leak, not a note
         loud_db = own_db if s.own_loudness else peak_db
         begin = start
-        if short is not None and start > 0:
+        if short is not None and start > 0 and start not in struck:
             earliest = int(np.ceil(notes[-1].onset_s / frame_s)) + min_frames if notes else 1
             begin = swell_start(short, pitch, notes[-1].pitch if notes else np.nan, start, top,
                                 earliest, frame_s, s)
