@@ -18,14 +18,18 @@ INDEX = json.loads((FIXTURES / "index.json").read_text())
 TEST_STEMS = [k for k, v in INDEX.items() if v["split"] == "test"]
 INSTRUMENTS = sorted({v["instrument"] for v in INDEX.values()})
 F1_BELOW_TARGET = {
-    "piano": "pooled F1 0.870 < 0.95 (piano_110bpm_t304 0.870, piano_160bpm_t304 0.870)",
-    "violin": "pooled F1 0.870 < 0.95 (violin_110bpm_t304 0.833, violin_160bpm_t304 0.909)",
+    "koto": "pooled F1 0.818 < 0.95 (koto_110bpm_t305 0.818, koto_160bpm_t305 0.818)",
 }
 """Instruments whose test-split F1 is below 0.95, with the figures measured when the fresh test
-split (seed 304, session 14, branch s14hear) was scored once, with the hearing frozen at 2f048e1
-(and with main's at 2ead7be: the same but violin 0.844): marimba 1.000, xylophone 0.979, flute
-0.957, koto 1.000 reach it (4 of 6); piano and violin do not.
-The retired splits (files removed, entries ``retired`` in index.json): seed 303, scored once in
+split (seed 305, session 15, branch s15hear) was scored once, with the hearing frozen at 89ed599
+and with main's at 4c9cf7a (identical on every file): piano 0.979, marimba 0.979, xylophone
+0.957, violin 0.979, flute 0.960 reach it (5 of 6); koto does not. Pooled with the retired
+seed-304 split (48 notes per instrument, the same with either hearing): piano 0.925, marimba
+0.989, xylophone 0.968, violin 0.925, flute 0.958, koto 0.913 (3 of 6).
+The retired splits (files removed, entries ``retired`` in index.json): seed 304, scored once in
+session 14 with the hearing frozen at 2f048e1 and main's at 2ead7be (piano 0.870, marimba 1.000,
+xylophone 0.979, violin 0.870 (main 0.844), flute 0.957, koto 1.000), looked at a second time in
+session 15 with 89ed599 (the same); seed 303, scored once in
 session 13 with the hearing frozen at f6d797e and main's at 2caf7fc (piano 0.979, marimba 1.000,
 xylophone 1.000, violin 0.864, flute 0.957, koto 0.979), looked at a second time in session 14
 with 2f048e1 (violin 0.889, flute 0.979, the rest the same); seed 302, scored once in
@@ -173,8 +177,8 @@ def test_transcribe_command_prints_notes_and_writes_midi(tmp_path):
     from musician.cli import main
 
     # a development melody: this checks the command (table, MIDI, plot); the held-out split's
-    # accuracy is test_note_f1_on_each_instrument's (its first stem, piano_110bpm_t304, is
-    # heard at 0.870, below this test's 0.9)
+    # accuracy is test_note_f1_on_each_instrument's (session 14: the first stem of split 304,
+    # piano_110bpm_t304, was heard at 0.870, below this test's 0.9)
     stem = next(k for k, v in INDEX.items() if v["split"] == "dev")
     midi, png = tmp_path / "heard.mid", tmp_path / "heard.png"
     result = CliRunner().invoke(main, ["transcribe", str(FIXTURES / f"{stem}.flac"), "-o", str(midi),
