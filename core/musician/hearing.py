@@ -86,8 +86,9 @@ from session 9 on 288 from seeds 101-116, in session 13 also 144 from seeds 141-
 below quotes "the test split" it is the split of seeds 13-15, retired in session 11 after three
 scorings; the split of seed 301 was scored once in session 11 and retired, the split of seed 302
 once in session 12 (frozen at ae26dd9; retired), the split of seed 303 once in session 13
-(frozen at f6d797e; retired), and the split of seed 304 (``--test-seed``) was scored once with
-these settings, frozen at 2f048e1 (README; session 14 tuned on seeds 101-116 and 141-148 too).
+(frozen at f6d797e; retired), the split of seed 304 once in session 14 (frozen at 2f048e1;
+retired), and the split of seed 305 (``--test-seed``) was scored once with these settings,
+frozen at 89ed599 (README; sessions 14-15 tuned on seeds 101-116 and 141-148 too).
 Units: seconds, Hz, dBFS.
 """
 
