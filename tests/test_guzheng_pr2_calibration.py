@@ -126,3 +126,41 @@ def test_the_force_term_waits_until_the_onsets_determine_it(monkeypatch: pytest.
     assert force_term_se(A, np.zeros(30)) == float("inf")
     A[:, -1] = 0.0  # every onset at the reference force (logged without one): no force column
     assert force_term_se(A, np.zeros(30)) == float("inf")
+
+
+def test_the_avpe_fit_learns_the_second_order_release_shift_and_the_height_terms():
+    """Onsets released with a second-order dependence on the waypoint (lateral) and a height
+    that moves with it (as AVPE's varied plucks have, session 15): the AVPE stage's fit
+    (``waypoint_terms=True``) recovers the injected terms and brings the projections back onto
+    their strings; the fit without them (the geometry stage's) leaves a third more error."""
+    rng = np.random.default_rng(7)
+    truth = ProjectionCalibration(0.007, 0.9, -0.001, -0.4, -0.006, 0.004,
+                                  lateral2_m=(0.001, -0.002, -0.002, 0.0015, 0.002),
+                                  height_m=(0.001, 0.0, -0.0005, 0.0))
+    frames, samples, on = _onsets(truth, rng, lambda: (rng.uniform(-0.008, 0.001),
+                                                       rng.uniform(0.2, 1.4), FORCE_REF_N))
+    samples = [s[:6] for s in samples]
+    avpe = fit_calibration(samples, frames, waypoint_terms=True)
+    assert np.allclose(avpe.lateral2_m, truth.lateral2_m, atol=0.0008), avpe
+    assert np.allclose(avpe.height_m[:3], truth.height_m[:3], atol=0.0005), avpe
+    plain = fit_calibration(samples, frames)
+    assert plain.lateral2_m == (0.0,) * 5 and plain.height_m == (0.0,) * 4
+
+    def error(cal):
+        return np.mean([np.linalg.norm(cal.project(tip, d, dy, frames[i][2], frames[i][3], dz, rho) - p)
+                        for (i, d, dy, tip, dz, rho), p in zip(samples, on)])
+
+    assert error(avpe) < 0.0018 and error(plain) > 1.3 * error(avpe), (error(avpe), error(plain))
+
+
+def test_the_waypoint_terms_leave_the_geometry_waypoint_alone():
+    """The second-order and height terms vanish at the geometry stage's waypoint, and a fit
+    without them is the calibration of main's fit, term for term."""
+    cal = ProjectionCalibration(0.007, 0.9, -0.001, lateral2_m=(0.001, -0.002, -0.002, 0.0015, 0.002),
+                                height_m=(0.001, 0.002, -0.0005, 0.0))
+    plain = ProjectionCalibration(0.007, 0.9, -0.001)
+    n, w, tip = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([0.5, -0.3, 0.7])
+    assert np.allclose(cal.project(tip, -1, DELTA_REF_M, n, w, DELTA_Z_REF_M, RHO_REF_RAD),
+                       plain.project(tip, -1, DELTA_REF_M, n, w))
+    assert not np.allclose(cal.project(tip, -1, 0.02, n, w, -0.006, 1.3),
+                           plain.project(tip, -1, 0.02, n, w, -0.006, 1.3))

@@ -38,7 +38,18 @@ onsets (each string's line takes two), 0.39 and 0.46 mm/N at 40, 0.32 and 0.26 a
 0.3 mm/N of the 200-onset ones. The small configuration of the tests (two strings, 22 own valid
 onsets on seed 0) stays at 0.45-0.50 mm/N, so its calibration is the one without ``h`` (there,
 unguarded, ``h`` came out at about 2 mm/N and the cross-instrument melody dropped to 0.778).
-Only ``a + a`` (the in/out gap) is
+The AVPE stage's fit (``waypoint_terms``, config ``calibration_waypoint_terms``, since session 15)
+adds, to the lateral offset, the second-order terms of the scaled waypoint ``y, z, r``
+(:data:`WAYPOINT_SCALES`; ``dir (q1 y^2 + q2 z^2 + q3 y z + q4 y r + q5 z r)``) and, to the
+height, ``k1 y + k2 z + k3 r + k4 (F - F_ref)``: the release happens when the blade's edge rises
+past the string, so where along the spline path through the waypoints the tip is then moves
+non-linearly with the waypoint (dev seed 10, main's run replayed with its per-pluck random
+terms removed: the systematic lateral residual of AVPE's onsets about their geometry lines,
+1.83 mm rms after per-string offsets and the first-order and force terms, is 1.55 mm with the
+second-order ones in-sample; a force term scaled by the string's stiffness at the pluck point
+explains nothing more). They vanish at the geometry
+stage's waypoint and the geometry stage never fits them, so its calibration and every string
+model are unchanged. Only ``a + a`` (the in/out gap) is
 observable, so the string is assumed midway between the two (a symmetric release). No constant
 is taken from the simulator; :func:`fit_calibration` is the whole procedure, run by the learner
 after every geometry pluck.
@@ -80,6 +91,14 @@ FORCE_MIN_DOF = 8
 """Fewest degrees of freedom (onsets minus lateral terms) with which ``h`` is considered at all."""
 MIN_ONSETS = 4
 """Fewer validated onsets than this leave the nominal calibration."""
+WAYPOINT_SCALES = (0.01, 0.005, 0.3)
+"""Scales (m, m, rad) by which ``delta_y - DELTA_REF_M``, ``delta_z - DELTA_Z_REF_M`` and
+``rho - RHO_REF_RAD`` are divided in the second-order and height terms (about the spread of
+AVPE's waypoints), so that their coefficients are lengths."""
+SECOND_ORDER_PRIOR_STD = 0.003
+"""Prior standard deviation (m per unit of the scaled waypoint) of the AVPE stage's second-order
+lateral terms and its height terms about 0 (assumption: a few millimetres over the explored
+waypoints, as the release geometry allows)."""
 
 
 @dataclass(frozen=True)
@@ -100,6 +119,16 @@ class ProjectionCalibration:
     """Curvature of the lateral offset in ``rho`` (m/rad^2)."""
     h_m_per_n: float = 0.0
     """Growth of the lateral offset per newton of sensed peak finger force (m/N)."""
+    lateral2_m: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    """Second-order lateral terms (m), times the direction, of the scaled waypoint ``(y, z, r)``
+    (:data:`WAYPOINT_SCALES`): ``y^2, z^2, y z, y r, z r`` (``r^2`` is ``g``). Learnt only by the
+    AVPE stage's fit (``fit_calibration(..., waypoint_terms=True)``); 0 otherwise."""
+    height_m: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    """Height terms (m; the last m/N), not signed by the direction: how the tip's height above
+    the string at the release moves with the scaled ``y, z, r`` and the sensed force minus
+    ``force_ref_n``. Learnt only by the AVPE stage's fit; 0 otherwise."""
+    force_ref_n: float = FORCE_REF_N
+    """Sensed peak force (N) about which ``h`` and the height's force term are taken."""
 
     def offset(self, direction: int, delta_y_m: float, n: np.ndarray, w: np.ndarray,
                delta_z_m: float = DELTA_Z_REF_M, rho_rad: float = RHO_REF_RAD,
@@ -108,8 +137,13 @@ class ProjectionCalibration:
         r = float(rho_rad) - RHO_REF_RAD
         lateral = (self.a_m + self.b * (float(delta_y_m) - DELTA_REF_M)
                    + self.e * (float(delta_z_m) - DELTA_Z_REF_M) + self.f_m * r + self.g_m * r * r
-                   + self.h_m_per_n * (float(force_n) - FORCE_REF_N))
-        return direction * (lateral * np.asarray(n, float) + self.c_m * np.asarray(w, float))
+                   + self.h_m_per_n * (float(force_n) - self.force_ref_n))
+        height = direction * self.c_m
+        if any(self.lateral2_m) or any(self.height_m):
+            lateral += float(np.dot(self.lateral2_m, _second_order(delta_y_m, delta_z_m, rho_rad)))
+            height += float(np.dot(self.height_m, _height_terms(delta_y_m, delta_z_m, rho_rad,
+                                                                  float(force_n) - self.force_ref_n)))
+        return direction * lateral * np.asarray(n, float) + height * np.asarray(w, float)
 
     def project(self, tip_m: np.ndarray, direction: int, delta_y_m: float, n: np.ndarray,
                 w: np.ndarray, delta_z_m: float = DELTA_Z_REF_M,
@@ -123,15 +157,40 @@ class ProjectionCalibration:
         return asdict(self)
 
 
+def _scaled(delta_y_m: float, delta_z_m: float, rho_rad: float) -> tuple[float, float, float]:
+    """The waypoint about the geometry stage's, divided by :data:`WAYPOINT_SCALES` (1)."""
+    return ((float(delta_y_m) - DELTA_REF_M) / WAYPOINT_SCALES[0],
+            (float(delta_z_m) - DELTA_Z_REF_M) / WAYPOINT_SCALES[1],
+            (float(rho_rad) - RHO_REF_RAD) / WAYPOINT_SCALES[2])
+
+
+def _second_order(delta_y_m: float, delta_z_m: float, rho_rad: float) -> np.ndarray:
+    """The columns of :attr:`ProjectionCalibration.lateral2_m` (before the direction's sign)."""
+    y, z, r = _scaled(delta_y_m, delta_z_m, rho_rad)
+    return np.array([y * y, z * z, y * z, y * r, z * r])
+
+
+def _height_terms(delta_y_m: float, delta_z_m: float, rho_rad: float, force_dev_n: float
+                  ) -> np.ndarray:
+    """The columns of :attr:`ProjectionCalibration.height_m` (``force_dev_n``: the sensed force
+    minus the reference force, N)."""
+    y, z, r = _scaled(delta_y_m, delta_z_m, rho_rad)
+    return np.array([y, z, r, float(force_dev_n)])
+
+
 def fit_calibration(samples: list[tuple],
-                    frames: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+                    frames: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+                    waypoint_terms: bool = False, force_ref_n: float = FORCE_REF_N
                     ) -> ProjectionCalibration:
     """Least-squares calibration from validated onsets.
 
     ``samples``: ``(string, direction, delta_y m, sensed tip m[, delta_z m, rho rad[, sensed
     peak force N]])`` per onset (without the waypoint's two: the geometry stage's waypoint;
     without the force: ``FORCE_REF_N``); ``frames``: per string the prior frame ``(head, u
-    along, n across, w up)``."""
+    along, n across, w up)``. ``waypoint_terms``: also fit the second-order lateral terms and
+    the height terms (:attr:`ProjectionCalibration.lateral2_m`, ``height_m``; priors 0 +-
+    :data:`SECOND_ORDER_PRIOR_STD`), as the AVPE stage does; without it (the geometry stage)
+    the fit is the one without them, column for column."""
     samples = [tuple(s) + (DELTA_Z_REF_M, RHO_REF_RAD, FORCE_REF_N)[len(s) - 4:]
                for s in samples if s[0] in frames]
     if len(samples) < MIN_ONSETS:
@@ -139,35 +198,47 @@ def fit_calibration(samples: list[tuple],
     strings = sorted({s[0] for s in samples})
     col = {s: k for k, s in enumerate(strings)}
     n_s = len(strings)
+    n2 = 5 if waypoint_terms else 0  # second-order lateral columns, before the force's
+    nh = 4 if waypoint_terms else 0  # height columns after the direction's
     rows_lat, y_lat, rows_h, y_h = [], [], [], []
     for s, direction, dy, tip, dz, rho, force in samples:
         head, u, n, w = frames[s]
         d = np.asarray(tip, float) - head
         t = float(d @ u)
-        r = np.zeros(2 * n_s + 6)
+        r = np.zeros(2 * n_s + 6 + n2)
         r[2 * col[s]], r[2 * col[s] + 1] = 1.0, t
         dr = rho - RHO_REF_RAD
-        r[-6:] = direction * np.array([1.0, dy - DELTA_REF_M, dz - DELTA_Z_REF_M, dr, dr * dr,
-                                       float(force) - FORCE_REF_N])
+        shape = [1.0, dy - DELTA_REF_M, dz - DELTA_Z_REF_M, dr, dr * dr]
+        if waypoint_terms:
+            shape += list(_second_order(dy, dz, rho))
+        r[-6 - n2:] = direction * np.array(shape + [float(force) - force_ref_n])
         rows_lat.append(r)
         y_lat.append(float(d @ n))
-        rh = np.zeros(2 * n_s + 1)
+        rh = np.zeros(2 * n_s + 1 + nh)
         rh[2 * col[s]], rh[2 * col[s] + 1] = 1.0, t
-        rh[-1] = direction
+        rh[2 * n_s] = direction
+        if waypoint_terms:
+            rh[2 * n_s + 1:] = _height_terms(dy, dz, rho, float(force) - force_ref_n)
         rows_h.append(rh)
         y_h.append(float(d @ w))
     A, y = np.array(rows_lat), np.array(y_lat)
     shape_priors = [(DELTA_REF_M, PRIOR_STD[0]), (1.0, PRIOR_STD[1]), (0.0, SHAPE_PRIOR_STD[0]),
                     (0.0, SHAPE_PRIOR_STD[1]), (0.0, SHAPE_PRIOR_STD[2])]
+    shape_priors += [(0.0, SECOND_ORDER_PRIOR_STD)] * n2
+    k = len(shape_priors)
     if force_term_se(A, y) <= FORCE_SE_MAX_M_PER_N:
-        a, b, e, f, g, h = _ridge(A, y, {j - 6: p for j, p in
-                                         enumerate(shape_priors + [(0.0, FORCE_PRIOR_STD)])})
+        *shape, h = _ridge(A, y, {j - k - 1: p for j, p in
+                                  enumerate(shape_priors + [(0.0, FORCE_PRIOR_STD)])})
     else:  # the onsets do not determine h: leave it at 0 (the fit without the force column)
-        a, b, e, f, g = _ridge(A[:, :-1], y, {j - 5: p for j, p in enumerate(shape_priors)})
+        shape = _ridge(A[:, :-1], y, {j - k: p for j, p in enumerate(shape_priors)})
         h = 0.0
-    (c,) = _ridge(np.array(rows_h), np.array(y_h), {-1: (0.0, PRIOR_STD[2])})
+    height_priors = {2 * n_s: (0.0, PRIOR_STD[2])}
+    height_priors.update({2 * n_s + 1 + j: (0.0, SECOND_ORDER_PRIOR_STD) for j in range(nh)})
+    c, *height = _ridge(np.array(rows_h), np.array(y_h), height_priors)
+    a, b, e, f, g = shape[:5]
     return ProjectionCalibration(float(a), float(b), float(c), float(e), float(f), float(g),
-                                 float(h))
+                                 float(h), tuple(float(v) for v in shape[5:]) or (0.0,) * 5,
+                                 tuple(float(v) for v in height) or (0.0,) * 4, float(force_ref_n))
 
 
 def force_term_se(A: np.ndarray, y: np.ndarray) -> float:

@@ -174,6 +174,15 @@ class GuzhengConfig:
     2.39 -> 1.94 mm, ``iou_at_70`` 0.609 -> 0.683, but target loudness 3.34 -> 3.60 dB (from
     inconclusive to failing), so by the rule set before that verify it stays off."""
 
+    calibration_waypoint_terms: bool = True
+    """Whether the AVPE stage's projection calibration adds second-order terms of the waypoint
+    (``delta_y``, ``delta_z``, ``rho``: the squares and products, times the direction) to the
+    lateral offset and first-order waypoint and force terms to the height
+    (``calibration.ProjectionCalibration.lateral2_m``, ``height_m``). The geometry stage's fixed
+    waypoint leaves them at 0, so the geometry stage and every string model are unchanged; only
+    the projection of the onsets after it moves (session 15, plugin README). Off: main's fit up
+    to session 14."""
+
     # -- evaluation (V-A, V-B, V-C) -----------------------------------------------------------
     focus_strings: tuple[str, ...] = ("fis4",)
     """Strings whose both directions are explored further for Fig. 7 (the paper used F#4)."""

@@ -437,16 +437,20 @@ class GuzhengLearner(Learner):
         _, _, n, w = self._frame(s)
         return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad, force_n)
 
-    def _fit_calibration(self, records: list[dict]) -> None:
+    def _fit_calibration(self, records: list[dict], avpe: bool = False) -> None:
         """Refit the projection calibration from the validated onsets in ``records``
-        (:func:`~musician_guzheng_pr2.calibration.fit_calibration`)."""
+        (:func:`~musician_guzheng_pr2.calibration.fit_calibration`). ``avpe``: the AVPE stage's
+        fit, which adds the second-order waypoint and height terms when
+        ``config.calibration_waypoint_terms`` is on (the geometry stage's fixed waypoint leaves
+        them at 0, so its fit, and every string model, is the one without them)."""
         samples = [(int(r["string"]), int(r["direction"]), float(r["delta_y"]), np.asarray(r["tip"]),
                     float(r["delta_z"]), float(r["rho"]), _calibration_force(r.get("peak_force_n")))
                    for r in records if r.get("tip") is not None and r["valid"] > 0]
         if not self.config.calibration_force_term:
             samples = [sample[:6] for sample in samples]  # every onset at the reference force: h = 0
         frames = {i: self._frame(i) for i in self.explored}
-        self.calibration = fit_calibration(samples, frames)
+        self.calibration = fit_calibration(samples, frames,
+                                           avpe and self.config.calibration_waypoint_terms)
 
     def _recalibrate(self, records: list[dict]) -> None:
         """Refit the projection calibration from the validated geometry onsets in ``records``
@@ -625,7 +629,7 @@ class GuzhengLearner(Learner):
         # AVPE's plucks vary delta_z and rho: their validated onsets teach the calibration how the
         # release point moves with them; each onset is projected with the onsets before it
         self._calibration_records = list(own)
-        self._fit_calibration(self._calibration_records)
+        self._fit_calibration(self._calibration_records, avpe=True)
         last = previous[-1]["string"] if previous else None
         while done < c.avpe_plucks:
             rng = np.random.default_rng([self._seed, 5, len(db.records)])
@@ -677,7 +681,7 @@ class GuzhengLearner(Learner):
         rec = self._pluck(world, db, PluckCommand(s, direction, eta, dy, dz, rho), phase)
         if rec.get("tip") is not None and rec["valid"] > 0:
             self._calibration_records.append(rec)
-            self._fit_calibration(self._calibration_records)
+            self._fit_calibration(self._calibration_records, avpe=True)
         observe_pluck(c, v, d, rec)
         if rec.get("peak_force_n") is not None and was_played(rec):
             force.add(normalise_record(rec, c), rec["delta_y"], rec["peak_force_n"])
