@@ -164,3 +164,15 @@ def test_the_waypoint_terms_leave_the_geometry_waypoint_alone():
                        plain.project(tip, -1, DELTA_REF_M, n, w))
     assert not np.allclose(cal.project(tip, -1, 0.02, n, w, -0.006, 1.3),
                            plain.project(tip, -1, 0.02, n, w, -0.006, 1.3))
+
+
+def test_the_waypoint_terms_wait_for_enough_of_avpes_onsets():
+    """With fewer than ``WAYPOINT_MIN_ONSETS`` onsets of AVPE's varied waypoint angle (the small
+    configuration has at most 16) the AVPE fit is exactly the one without the new terms."""
+    rng = np.random.default_rng(8)
+    truth = ProjectionCalibration(0.007, 0.9, -0.001, lateral2_m=(0.001, -0.002, -0.002, 0.0015, 0.002))
+    frames, samples, _ = _onsets(truth, rng, lambda: (rng.uniform(-0.008, 0.001), rng.uniform(0.2, 1.4),
+                                                      FORCE_REF_N), n_strings=2, per_string=8)
+    samples = [s[:6] for s in samples]
+    assert len(samples) < calibration.WAYPOINT_MIN_ONSETS
+    assert fit_calibration(samples, frames, waypoint_terms=True) == fit_calibration(samples, frames)

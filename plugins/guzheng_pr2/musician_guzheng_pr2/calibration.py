@@ -95,6 +95,12 @@ WAYPOINT_SCALES = (0.01, 0.005, 0.3)
 """Scales (m, m, rad) by which ``delta_y - DELTA_REF_M``, ``delta_z - DELTA_Z_REF_M`` and
 ``rho - RHO_REF_RAD`` are divided in the second-order and height terms (about the spread of
 AVPE's waypoints), so that their coefficients are lengths."""
+WAYPOINT_MIN_ONSETS = 50
+"""Fewest validated onsets with a waypoint angle other than ``RHO_REF_RAD`` (AVPE's own: the
+geometry stage's retries change only ``delta_y`` and ``delta_z``) with which the AVPE fit adds
+the second-order and height terms (about five per new column); with fewer the fit is the one
+without them (the small test configuration has at most 16: fitted from those, extreme waypoints
+extrapolated the nine terms and its projection error rose to 9.3 mm)."""
 SECOND_ORDER_PRIOR_STD = 0.003
 """Prior standard deviation (m per unit of the scaled waypoint) of the AVPE stage's second-order
 lateral terms and its height terms about 0 (assumption: a few millimetres over the explored
@@ -189,8 +195,10 @@ def fit_calibration(samples: list[tuple],
     without the force: ``FORCE_REF_N``); ``frames``: per string the prior frame ``(head, u
     along, n across, w up)``. ``waypoint_terms``: also fit the second-order lateral terms and
     the height terms (:attr:`ProjectionCalibration.lateral2_m`, ``height_m``; priors 0 +-
-    :data:`SECOND_ORDER_PRIOR_STD`), as the AVPE stage does; without it (the geometry stage)
-    the fit is the one without them, column for column."""
+    :data:`SECOND_ORDER_PRIOR_STD`), as the AVPE stage does, once at least
+    :data:`WAYPOINT_MIN_ONSETS` onsets have AVPE's varied waypoint angle; without it (the
+    geometry stage), or with fewer such onsets, the fit is the one without them, column for
+    column."""
     samples = [tuple(s) + (DELTA_Z_REF_M, RHO_REF_RAD, FORCE_REF_N)[len(s) - 4:]
                for s in samples if s[0] in frames]
     if len(samples) < MIN_ONSETS:
@@ -198,6 +206,8 @@ def fit_calibration(samples: list[tuple],
     strings = sorted({s[0] for s in samples})
     col = {s: k for k, s in enumerate(strings)}
     n_s = len(strings)
+    if waypoint_terms and sum(abs(s[5] - RHO_REF_RAD) > 1e-9 for s in samples) < WAYPOINT_MIN_ONSETS:
+        waypoint_terms = False  # too few of AVPE's varied onsets to determine the new terms
     n2 = 5 if waypoint_terms else 0  # second-order lateral columns, before the force's
     nh = 4 if waypoint_terms else 0  # height columns after the direction's
     rows_lat, y_lat, rows_h, y_h = [], [], [], []
