@@ -177,11 +177,14 @@ class GuzhengConfig:
     calibration_waypoint_terms: bool = True
     """Whether the AVPE stage's projection calibration adds second-order terms of the waypoint
     (``delta_y``, ``delta_z``, ``rho``: the squares and products, times the direction) to the
-    lateral offset and first-order waypoint and force terms to the height
-    (``calibration.ProjectionCalibration.lateral2_m``, ``height_m``). The geometry stage's fixed
-    waypoint leaves them at 0, so the geometry stage and every string model are unchanged; only
-    the projection of the onsets after it moves (session 15, plugin README). Off: main's fit up
-    to session 14."""
+    lateral offset and first-order waypoint terms (and the force's, with
+    ``calibration_force_term``) to the height (``calibration.ProjectionCalibration.lateral2_m``,
+    ``height_m``), once ``calibration.WAYPOINT_MIN_ONSETS`` of AVPE's onsets determine them. The
+    geometry stage never fits them, so it and every string model and command are unchanged; only
+    the projection of the onsets after it moves. Dev seeds 10/12/14 (exact offline emulation):
+    ``projection_error_mm`` 2.131/2.110/2.218 -> 1.994/2.063/2.067 mm; held-out seeds 0-4
+    (verify s13's records, scored once, before the guard): 2.316 -> 2.115 mm (session 15,
+    plugin README). Off: main's fit up to session 14."""
 
     # -- evaluation (V-A, V-B, V-C) -----------------------------------------------------------
     focus_strings: tuple[str, ...] = ("fis4",)
