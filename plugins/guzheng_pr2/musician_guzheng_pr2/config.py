@@ -174,6 +174,18 @@ class GuzhengConfig:
     2.39 -> 1.94 mm, ``iou_at_70`` 0.609 -> 0.683, but target loudness 3.34 -> 3.60 dB (from
     inconclusive to failing), so by the rule set before that verify it stays off."""
 
+    calibration_waypoint_terms: bool = True
+    """Whether the AVPE stage's projection calibration adds second-order terms of the waypoint
+    (``delta_y``, ``delta_z``, ``rho``: the squares and products, times the direction) to the
+    lateral offset and first-order waypoint terms (and the force's, with
+    ``calibration_force_term``) to the height (``calibration.ProjectionCalibration.lateral2_m``,
+    ``height_m``), once ``calibration.WAYPOINT_MIN_ONSETS`` of AVPE's onsets determine them. The
+    geometry stage never fits them, so it and every string model and command are unchanged; only
+    the projection of the onsets after it moves. Dev seeds 10/12/14 (exact offline emulation):
+    ``projection_error_mm`` 2.131/2.110/2.218 -> 1.994/2.063/2.067 mm; held-out seeds 0-4
+    (verify s13's records, scored once, before the guard): 2.316 -> 2.115 mm (session 15,
+    plugin README). Off: main's fit up to session 14."""
+
     # -- evaluation (V-A, V-B, V-C) -----------------------------------------------------------
     focus_strings: tuple[str, ...] = ("fis4",)
     """Strings whose both directions are explored further for Fig. 7 (the paper used F#4)."""
