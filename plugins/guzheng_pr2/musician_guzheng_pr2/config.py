@@ -215,6 +215,13 @@ class GuzhengConfig:
     0.613 -> 0.722, 0.536 -> 0.731), melody_note_accuracy 0.911 -> 0.913 (per seed 0.901 ->
     0.914, 0.920 -> 0.925, 0.911 -> 0.899). Costs at most 3 plucks per note, played before
     the take; none in the exploration."""
+    melody_dress_rehearsals: Annotated[int, Range(ge=0, le=5)] = 0
+    """How many dress rehearsals follow the notes' rehearsal (``GuzhengLearner.rehearse``,
+    rehearsal.py; with ``melody_rehearsals`` on): the whole melody is played once as the take
+    would be and heard by the robot's own ears; a note not heard at its pitch within
+    ``rehearsal.DRESS_SEARCH_S`` of its onset is played ``rehearsal.DRESS_RAISE_DB`` louder
+    (its surest pluck at the raised level), one heard more than ``onset_window_s`` off its
+    onset starts that much earlier or later. 0: none."""
 
     def __post_init__(self) -> None:
         if not self.strings:

@@ -49,7 +49,8 @@ from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explo
                                               heard_level_db, note_level_dba, soft_end_raised,
                                               string_offset_m, string_weight_db, surest_pluck,
                                               touch_start_s, unweighted_scale)
-from musician_guzheng_pr2.rehearsal import REHEARSAL_SEED, nearest_heard, settled
+from musician_guzheng_pr2.rehearsal import (DRESS_RAISE_DB, DRESS_SEED, REHEARSAL_SEED, dress_changes,
+                                             heard_offsets, nearest_heard, settled)
 from musician_guzheng_pr2.robot import MAX_START_CLEARANCE_M, Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -824,7 +825,8 @@ class GuzhengLearner(Learner):
         scale = soft_end_raised(unweighted_scale({s: r for s, r in explored.items() if r} or ranges,
                                                  weight))  # no softer than surely sounded
         self._latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
-        self._to_play: list[dict] = []  # per note: its index, string, level (dBA), onset (s)
+        self._to_play: list[dict] = []  # per note: its index, string, level (dBA), onset (s), high end
+        self.dressed: list[dict] = []  # per dress rehearsal: the notes' heard offsets (s)
         self._picked_db: dict[int, float] = {}  # note index -> its pluck's rehearsal loudness
         self.rehearsed: list[dict] = []
         commands: list[PluckCommand] = []
@@ -842,7 +844,7 @@ class GuzhengLearner(Learner):
                      if REPLUCK_FLOOR else scaled)
             rung[s] = (float(note.onset_s), level)
             self._to_play.append({"k": k, "string": s, "level": level, "scaled": scaled,
-                                  "onset": float(note.onset_s)})
+                                  "onset": float(note.onset_s), "high": ranges[s][1]})
             commands.append(self._note_pluck(s, level, k))
         self._planned_plan = self._schedule(commands)
         return self._planned_plan
@@ -868,7 +870,7 @@ class GuzhengLearner(Learner):
             duration = self.actuator.command_duration_s(array)
             sounds_after = self._latency.predict_s(duration, {"delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m,
                                                               "rho": cmd.rho_rad, "direction": cmd.direction})
-            start = max(next_free, note["onset"] - sounds_after)
+            start = max(next_free, note["onset"] - sounds_after - note.get("shift_s", 0.0))
             if DAMPING_TOUCHES and previous is not None and previous.string != s:
                 touch = self._damping_touch(previous)
                 when = touch_start_s(next_free, start, self.actuator.command_duration_s(touch.array()))
@@ -919,9 +921,35 @@ class GuzhengLearner(Learner):
                 else:
                     commands.append(tried[best][0])
                     self._picked_db[k] = float(tried[best][1]["loudness"])
+            for round_ in range(c.melody_dress_rehearsals):
+                commands = self._dress(world, commands, round_)
         finally:
             self.models = saved
         return commands
+
+    def _dress(self, world: Any, commands: list[PluckCommand], round_: int) -> list[PluckCommand]:
+        """One dress rehearsal (rehearsal.py): the take of ``commands`` played once and heard by
+        the robot's own ears (its percepts, as in the exploration); a note not heard at its
+        pitch near its onset is raised ``DRESS_RAISE_DB`` (not above its string's explored high
+        end) and played by the surest pluck of the raised level under the current models, one
+        heard more than ``onset_window_s`` off has its pluck moved by as much
+        (``self._to_play``'s ``level`` and ``shift_s`` are updated). Returns the commands of the
+        next play."""
+        world.reset(seed=int(np.random.SeedSequence([self._seed, DRESS_SEED, round_]).generate_state(1)[0]))
+        take = world.perform(self._schedule(commands))
+        onsets = analyse(take.audio.samples, take.audio.sample_rate, self.config, self.noise)
+        offsets = heard_offsets([(self.midi[n["string"]], n["onset"]) for n in self._to_play],
+                                [(o.time_s, o.midi) for o in onsets])
+        out = list(commands)
+        for i, (note, (shift, raise_)) in enumerate(zip(self._to_play,
+                                                        dress_changes(offsets, self.config.onset_window_s))):
+            note["shift_s"] = note.get("shift_s", 0.0) + shift
+            if raise_ and note["level"] < note["high"]:
+                note["level"] = min(note["level"] + DRESS_RAISE_DB, note["high"])
+                out[i] = self._note_pluck(note["string"], note["level"], note["k"])
+                self._picked_db.pop(note["k"], None)
+        self.dressed = getattr(self, "dressed", []) + [{"round": round_, "offsets": offsets}]
+        return out
 
     def _damping_touch(self, pluck: PluckCommand) -> PluckCommand:
         """A damping touch (robot.py) of the string ``pluck`` played, at its place, centred where

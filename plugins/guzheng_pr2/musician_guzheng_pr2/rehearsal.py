@@ -52,3 +52,62 @@ def nearest_heard(records: Sequence[dict], level_db: float) -> int | None:
         if off is not None and (best is None or off < best[0]):
             best = (off, i)
     return None if best is None else best[1]
+
+
+# -- the dress rehearsal: the whole melody played once and heard in context --------------------
+
+DRESS_SEED = 23
+"""Mixed into the run seed with the round's number to seed each dress rehearsal's world reset."""
+
+DRESS_SEARCH_S = 0.3
+"""A note is looked for at its pitch within this of its planned onset (s) in the dress
+rehearsal: an onset further off is another note (the melody's notes are 0.3 s or more apart)."""
+
+DRESS_HEARD_S = 0.1
+"""A note heard at its pitch within this of its onset (s) counts as heard (issue 13's melody
+tolerance, 100 ms); one heard further off, within :data:`DRESS_SEARCH_S`, is heard mistimed."""
+
+DRESS_RAISE_DB = 3.0
+"""How much louder (dB) a note not heard at its pitch in the dress rehearsal is played next: two
+rehearsal tolerances, above the arm's jitter (1.4-1.7 dB between two plays of one pluck)."""
+
+
+def heard_offsets(notes: Sequence[tuple[int, float]], onsets: Sequence[tuple[float, int]],
+                  search_s: float = DRESS_SEARCH_S) -> list[float | None]:
+    """Per planned note ``(midi, onset s)``, the time (s) its nearest heard onset of the same
+    pitch (``(time s, midi)``, each used once, the notes taken in order) lies after its onset,
+    within ``search_s``; None where none was heard there."""
+    used: set[int] = set()
+    out: list[float | None] = []
+    for midi, onset in notes:
+        best: tuple[float, int] | None = None
+        for j, (t, m) in enumerate(onsets):
+            if j in used or int(m) != int(midi):
+                continue
+            off = float(t) - float(onset)
+            if abs(off) <= search_s and (best is None or abs(off) < abs(best[0])):
+                best = (off, j)
+        if best is None:
+            out.append(None)
+        else:
+            used.add(best[1])
+            out.append(best[0])
+    return out
+
+
+def dress_changes(offsets: Sequence[float | None], shift_min_s: float,
+                  heard_s: float = DRESS_HEARD_S) -> list[tuple[float, bool]]:
+    """What the next play changes per note, from its dress-rehearsal :func:`heard_offsets`:
+    ``(seconds to start its pluck earlier, whether to raise it)``. A note not heard near its
+    onset at its pitch is raised (:data:`DRESS_RAISE_DB`); one heard more than ``shift_min_s``
+    off its onset starts that much earlier (later for a negative offset), and if it was heard
+    more than ``heard_s`` off it is not raised (it sounded, mistimed)."""
+    out: list[tuple[float, bool]] = []
+    for off in offsets:
+        if off is None:
+            out.append((0.0, True))
+        elif abs(off) > shift_min_s:
+            out.append((float(off), False))
+        else:
+            out.append((0.0, False))
+    return out
