@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from musician_guzheng_pr2.rehearsal import REHEARSAL_TOLERANCE_DB, nearest_heard, settled
+from musician_guzheng_pr2.rehearsal import (DRESS_SEARCH_S, REHEARSAL_TOLERANCE_DB, dress_changes,
+                                            heard_offsets, nearest_heard, settled)
 
 FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
 SMALL = {"strings": ["fis4", "a4"], "focus_strings": ["fis4"], "geometry_valid_plucks": 10,
@@ -27,6 +28,25 @@ def test_the_pluck_heard_nearest_its_level_is_kept_and_an_unheard_one_never():
     assert settled({"valid": 1, "loudness": 50.0 + REHEARSAL_TOLERANCE_DB}, 50.0)
     assert not settled({"valid": 1, "loudness": 52.0 + REHEARSAL_TOLERANCE_DB}, 50.0)
     assert not settled({"valid": -1, "loudness": 50.0}, 50.0)
+
+
+def test_the_dress_rehearsal_finds_each_note_at_its_own_pitch_once_and_near_its_onset():
+    notes = [(62, 1.0), (62, 1.6), (66, 2.2), (69, 3.0)]
+    heard = [(1.02, 62), (1.83, 62), (2.21, 78), (3.0 + DRESS_SEARCH_S + 0.01, 69)]
+    offsets = heard_offsets(notes, heard)
+    assert offsets[0] == pytest.approx(0.02)
+    assert offsets[1] == pytest.approx(0.23)  # the second 62, heard late; the first onset is taken
+    assert offsets[2] is None  # heard only at another pitch
+    assert offsets[3] is None  # too far off to be this note
+    assert heard_offsets([(62, 1.0), (62, 1.1)], [(1.05, 62)]) == [pytest.approx(0.05), None]
+
+
+def test_the_dress_rehearsal_raises_unheard_notes_and_moves_mistimed_ones():
+    changes = dress_changes([0.02, 0.23, None, -0.08], shift_min_s=0.05)
+    assert changes[0] == (0.0, False)  # heard in time: unchanged
+    assert changes[1] == (pytest.approx(0.23), False)  # heard late: started earlier, not raised
+    assert changes[2] == (0.0, True)  # not heard at its pitch: raised
+    assert changes[3] == (pytest.approx(-0.08), False)  # heard early: started later
 
 
 def test_a_rehearsed_melody_plays_each_note_by_the_pluck_heard_nearest_its_level(tmp_path):

@@ -921,8 +921,13 @@ class GuzhengLearner(Learner):
                 else:
                     commands.append(tried[best][0])
                     self._picked_db[k] = float(tried[best][1]["loudness"])
-            for round_ in range(c.melody_dress_rehearsals):
-                commands = self._dress(world, commands, round_)
+            if c.melody_dress_rehearsals > 0:
+                # the take gets the noise draw it would get without the dress rehearsals: the
+                # world's generator is put back as the notes' rehearsal left it
+                state = copy.deepcopy(world.rng.bit_generator.state)
+                for round_ in range(c.melody_dress_rehearsals):
+                    commands = self._dress(world, commands, round_)
+                world.rng.bit_generator.state = state
         finally:
             self.models = saved
         return commands
