@@ -222,12 +222,18 @@ class GuzhengConfig:
     ``rehearsal.DRESS_SEARCH_S`` of its onset is played ``rehearsal.DRESS_RAISE_DB`` louder
     (its surest pluck at the raised level), one heard more than ``onset_window_s`` off its
     onset starts that much earlier or later. 0: none."""
+    melody_dress_ears: str = "own"
+    """Which ears hear the dress rehearsals: ``own`` (the plugin's percepts, which judge its
+    plucks) or ``core`` (``musician.hearing.transcribe``, the core's transcriber, with which the
+    robot heard the target recording)."""
 
     def __post_init__(self) -> None:
         if not self.strings:
             raise ConfigError("strings must name at least one string", hint="e.g. strings=fis4,a4")
         if self.timestep_s <= 0 or self.timestep_s > 0.005:
             raise ConfigError(f"timestep_s must be in (0, 0.005], got {self.timestep_s}")
+        if self.melody_dress_ears not in ("own", "core"):
+            raise ConfigError(f"melody_dress_ears must be own or core, got {self.melody_dress_ears!r}")
         if not 0.0 < self.alpha_explore < 1.0 or not 0.0 < self.alpha_play < 1.0:
             raise ConfigError("alpha_explore and alpha_play must lie in (0, 1)")
         if self.delta_y_min_m >= self.delta_y_max_m:

@@ -942,9 +942,14 @@ class GuzhengLearner(Learner):
         next play."""
         world.reset(seed=int(np.random.SeedSequence([self._seed, DRESS_SEED, round_]).generate_state(1)[0]))
         take = world.perform(self._schedule(commands))
-        onsets = analyse(take.audio.samples, take.audio.sample_rate, self.config, self.noise)
-        offsets = heard_offsets([(self.midi[n["string"]], n["onset"]) for n in self._to_play],
-                                [(o.time_s, o.midi) for o in onsets])
+        if self.config.melody_dress_ears == "core":  # the ears the target was heard with
+            from musician.hearing import transcribe
+
+            heard = [(n.onset_s, n.pitch) for n in transcribe(take.audio).notes if n.pitch is not None]
+        else:  # the robot's own (percepts.py), the ears its plucks are judged with
+            heard = [(o.time_s, o.midi) for o in
+                     analyse(take.audio.samples, take.audio.sample_rate, self.config, self.noise)]
+        offsets = heard_offsets([(self.midi[n["string"]], n["onset"]) for n in self._to_play], heard)
         out = list(commands)
         for i, (note, (shift, raise_)) in enumerate(zip(self._to_play,
                                                         dress_changes(offsets, self.config.onset_window_s))):
