@@ -222,6 +222,9 @@ class GuzhengConfig:
     ``rehearsal.DRESS_SEARCH_S`` of its onset is played ``rehearsal.DRESS_RAISE_DB`` louder
     (its surest pluck at the raised level), one heard more than ``onset_window_s`` off its
     onset starts that much earlier or later. 0: none."""
+    melody_soft_end_raise_db: Annotated[float, Range(ge=0, le=30)] = 6.0
+    """How far above the lowest explored level the melody's loudness scale starts (dB;
+    performance.soft_end_raised, ``performance.SOFT_END_RAISE_DB`` = 6 measured in sessions 9-12)."""
     melody_dress_ears: str = "own"
     """Which ears hear the dress rehearsals: ``own`` (the plugin's percepts, which judge its
     plucks) or ``core`` (``musician.hearing.transcribe``, the core's transcriber, with which the

@@ -823,7 +823,8 @@ class GuzhengLearner(Learner):
         # (a string without one falls back to its recorded plucks' percentiles, or a single
         # point: it would stretch the whole scale), by all strings only if none was
         scale = soft_end_raised(unweighted_scale({s: r for s, r in explored.items() if r} or ranges,
-                                                 weight))  # no softer than surely sounded
+                                                 weight),
+                                 self.config.melody_soft_end_raise_db)  # no softer than surely sounded
         self._latency = SoundLatency.fit(self.records, self._record_duration_s, SOUND_LATENCY_S)
         self._to_play: list[dict] = []  # per note: its index, string, level (dBA), onset (s), high end
         self.dressed: list[dict] = []  # per dress rehearsal: the notes' heard offsets (s)

@@ -151,14 +151,15 @@ loudness model under-predicts there), which costs more rank than the saved note 
 instead of 6, Spearman 0.650 -> 0.634 (better on 5, worse on 10), accuracy 0.878 -> 0.847."""
 
 
-def soft_end_raised(scale: tuple[float, float] | None) -> tuple[float, float] | None:
-    """The melody's ``scale`` (dB) with its low end raised :data:`SOFT_END_RAISE_DB`, kept at
+def soft_end_raised(scale: tuple[float, float] | None, raise_db: float = SOFT_END_RAISE_DB
+                    ) -> tuple[float, float] | None:
+    """The melody's ``scale`` (dB) with its low end raised ``raise_db`` (:data:`SOFT_END_RAISE_DB`), kept at
     least 1 dB under its high end but never lowered (a scale under 1 dB wide is kept as it is).
     ``None`` (no string of the melody has a range) stays ``None``."""
     if scale is None:
         return None
     low, high = scale
-    return float(max(low, min(low + SOFT_END_RAISE_DB, high - 1.0))), float(high)
+    return float(max(low, min(low + raise_db, high - 1.0))), float(high)
 
 
 def note_level_dba(place: float, scale: tuple[float, float], own_dba: tuple[float, float],
