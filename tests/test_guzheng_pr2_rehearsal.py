@@ -89,3 +89,29 @@ def test_a_rehearsed_melody_plays_each_note_by_the_pluck_heard_nearest_its_level
         assert metrics["melody_note_accuracy"] >= 0.9, metrics
     finally:
         result.components.close()
+
+
+def test_a_dress_rehearsal_hears_every_note_and_counts_its_plucks(tmp_path):
+    """The small cross-instrument run with one dress rehearsal (``melody_dress_rehearsals = 1``):
+    the whole melody is played once before the take and each planned note is looked for; its
+    plucks are counted in the rehearsal's cost, are guarded, and the take still plays the melody."""
+    pytest.importorskip("pybullet")
+    from musician.registry import PluginRegistry
+    from musician.runner import run
+
+    out, result = run(PluginRegistry(), "guzheng_pr2",
+                      [{**SMALL, "melody_rehearsals": 3, "melody_dress_rehearsals": 1}], seed=0,
+                      out_dir=tmp_path / "r", target_path=FIXTURES / "piano_e4_g4.flac")
+    try:
+        report = result.learner.report()
+        dress, planned = report["dress"], report["planned"]
+        assert len(dress) == 1 and len(dress[0]["offsets"]) == len(planned) == dress[0]["plucks"]
+        heard = [o for o in dress[0]["offsets"] if o is not None]
+        assert len(heard) >= 0.8 * len(planned)  # the robot's own ears hear its own take
+        assert all(abs(o) <= DRESS_SEARCH_S for o in heard)
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["melody_rehearsal_plucks"] == len(report["rehearsal"]) + len(planned)
+        assert metrics["safety_violations"] == 0
+        assert metrics["melody_note_accuracy"] >= 0.9, metrics
+    finally:
+        result.components.close()

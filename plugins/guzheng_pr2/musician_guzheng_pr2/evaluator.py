@@ -100,8 +100,9 @@ SPECS = {
     "melody_loudness_error_db": MetricSpec("dB", False, "mean absolute difference between the heard "
                                            "and the planned loudness of the melody's notes"),
     "melody_rehearsal_plucks": MetricSpec("count", None, "plucks played alone before the take to "
-                                          "rehearse the melody's notes (melody_rehearsals; not in "
-                                          "plucks)"),
+                                          "rehearse the melody's notes (melody_rehearsals), with "
+                                          "those of its dress rehearsals (melody_dress_rehearsals; "
+                                          "not in plucks)"),
 }
 
 
@@ -304,7 +305,8 @@ class GuzhengEvaluator(Evaluator):
         metrics["max_contact_force_n"] = float(max((t.max_contact_force_n for t in own), default=0.0))
         metrics["melody_note_accuracy"], metrics["melody_loudness_error_db"] = self._melody(inputs, report)
         if report.get("planned"):
-            metrics["melody_rehearsal_plucks"] = len(report.get("rehearsal", []))
+            metrics["melody_rehearsal_plucks"] = (len(report.get("rehearsal", []))
+                                                  + sum(int(d.get("plucks", 0)) for d in report.get("dress", [])))
         records = [r for r in report.get("records", []) if r.get("phase") != "noise"]
         metrics["plucks"] = len(records)
         if not records:

@@ -959,7 +959,8 @@ class GuzhengLearner(Learner):
                 note["level"] = min(note["level"] + DRESS_RAISE_DB, note["high"])
                 out[i] = self._note_pluck(note["string"], note["level"], note["k"])
                 self._picked_db.pop(note["k"], None)
-        self.dressed = getattr(self, "dressed", []) + [{"round": round_, "offsets": offsets}]
+        self.dressed = getattr(self, "dressed", []) + [{"round": round_, "offsets": offsets,
+                                                         "plucks": len(commands)}]
         return out
 
     def _damping_touch(self, pluck: PluckCommand) -> PluckCommand:
@@ -1031,6 +1032,7 @@ class GuzhengLearner(Learner):
                 "frozen": {str(i): [h.tolist(), b.tolist()] for i, (h, b) in self.frozen.items()},
                 "planned": list(getattr(self, "planned", [])),
                 "rehearsal": list(getattr(self, "rehearsed", [])),
+                "dress": list(getattr(self, "dressed", [])),
                 "fig7": fig7_predictions(self, self.records),
                 "calibration": self.calibration.to_dict(),
                 "explored": list(self.explored),
