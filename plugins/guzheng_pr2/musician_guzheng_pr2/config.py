@@ -221,10 +221,16 @@ class GuzhengConfig:
     would be and heard by the robot's own ears; a note not heard at its pitch within
     ``rehearsal.DRESS_SEARCH_S`` of its onset is played ``rehearsal.DRESS_RAISE_DB`` louder
     (its surest pluck at the raised level), one heard more than ``onset_window_s`` off its
-    onset starts that much earlier or later. 0: none."""
+    onset starts that much earlier or later; the take keeps the noise draw it would get
+    without them. 0: none (the default). Measured with 1 on session 14's 24 development takes
+    (plugin README, session 15): melody_note_accuracy 0.915 -> 0.900, melody_dynamics_spearman
+    0.730 -> 0.723; the robot's ears heard nearly every note in the dress rehearsal, and the
+    take's losses are drawn in the take (the arm's jitter at the soft end), so it is off."""
     melody_soft_end_raise_db: Annotated[float, Range(ge=0, le=30)] = 6.0
     """How far above the lowest explored level the melody's loudness scale starts (dB;
-    performance.soft_end_raised, ``performance.SOFT_END_RAISE_DB`` = 6 measured in sessions 9-12)."""
+    performance.soft_end_raised, ``performance.SOFT_END_RAISE_DB`` = 6 measured in sessions 9-12).
+    9 with the rehearsal, on session 14's 24 development takes (plugin README, session 15):
+    melody_note_accuracy 0.915 -> 0.896, melody_dynamics_spearman 0.730 -> 0.609."""
     melody_dress_ears: str = "own"
     """Which ears hear the dress rehearsals: ``own`` (the plugin's percepts, which judge its
     plucks) or ``core`` (``musician.hearing.transcribe``, the core's transcriber, with which the
