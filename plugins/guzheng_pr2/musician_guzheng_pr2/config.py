@@ -227,12 +227,34 @@ class GuzhengConfig:
     0.613 -> 0.722, 0.536 -> 0.731), melody_note_accuracy 0.911 -> 0.913 (per seed 0.901 ->
     0.914, 0.920 -> 0.925, 0.911 -> 0.899). Costs at most 3 plucks per note, played before
     the take; none in the exploration."""
+    melody_dress_rehearsals: Annotated[int, Range(ge=0, le=5)] = 0
+    """How many dress rehearsals follow the notes' rehearsal (``GuzhengLearner.rehearse``,
+    rehearsal.py; with ``melody_rehearsals`` on): the whole melody is played once as the take
+    would be and heard by the robot's own ears; a note not heard at its pitch within
+    ``rehearsal.DRESS_SEARCH_S`` of its onset is played ``rehearsal.DRESS_RAISE_DB`` louder
+    (its surest pluck at the raised level), one heard more than ``onset_window_s`` off its
+    onset starts that much earlier or later; the take keeps the noise draw it would get
+    without them. 0: none (the default). Measured with 1 on session 14's 24 development takes
+    (plugin README, session 15): melody_note_accuracy 0.915 -> 0.900, melody_dynamics_spearman
+    0.730 -> 0.723; the robot's ears heard nearly every note in the dress rehearsal, and the
+    take's losses are drawn in the take (the arm's jitter at the soft end), so it is off."""
+    melody_soft_end_raise_db: Annotated[float, Range(ge=0, le=30)] = 6.0
+    """How far above the lowest explored level the melody's loudness scale starts (dB;
+    performance.soft_end_raised, ``performance.SOFT_END_RAISE_DB`` = 6 measured in sessions 9-12).
+    9 with the rehearsal, on session 14's 24 development takes (plugin README, session 15):
+    melody_note_accuracy 0.915 -> 0.896, melody_dynamics_spearman 0.730 -> 0.609."""
+    melody_dress_ears: str = "own"
+    """Which ears hear the dress rehearsals: ``own`` (the plugin's percepts, which judge its
+    plucks) or ``core`` (``musician.hearing.transcribe``, the core's transcriber, with which the
+    robot heard the target recording)."""
 
     def __post_init__(self) -> None:
         if not self.strings:
             raise ConfigError("strings must name at least one string", hint="e.g. strings=fis4,a4")
         if self.timestep_s <= 0 or self.timestep_s > 0.005:
             raise ConfigError(f"timestep_s must be in (0, 0.005], got {self.timestep_s}")
+        if self.melody_dress_ears not in ("own", "core"):
+            raise ConfigError(f"melody_dress_ears must be own or core, got {self.melody_dress_ears!r}")
         if not 0.0 < self.alpha_explore < 1.0 or not 0.0 < self.alpha_play < 1.0:
             raise ConfigError("alpha_explore and alpha_play must lie in (0, 1)")
         if self.delta_y_min_m >= self.delta_y_max_m:
