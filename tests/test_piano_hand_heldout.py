@@ -50,7 +50,9 @@ def test_the_test_set_is_not_the_development_set():
         assert [n.pitch for n in dyn] != [n.pitch for n in dev2]
     assert [n.pitch for n in melody_set("test_s14_dyn")] != [n.pitch for n in melody_set("test_s11_dyn")]
     assert [n.pitch for n in melody_set("test_s15_dyn")] != [n.pitch for n in melody_set("test_s14_dyn")]
-    assert not set(SET_SEEDS["dev3"]) & {s for n, seeds in SET_SEEDS.items() if n != "dev3" for s in seeds}
+    for more in ("dev3", "dev4"):  # more development data of dev2's design, seeds no other split uses
+        assert not set(SET_SEEDS[more]) & {s for n, seeds in SET_SEEDS.items() if n != more for s in seeds}
+        assert len(melody_set(more)) == 96 and {n.pitch for n in melody_set(more)} == set(KEYS)
     wide = melody_set("test_s10_c3c5")  # the same design as the retired test_c3c5
     assert {n.pitch for n in wide} <= set(range(48, 73)) and len({n.pitch for n in wide}) > 12
     assert [n.pitch for n in wide] != [n.pitch for n in melody_set("test_c3c5")]

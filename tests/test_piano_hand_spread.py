@@ -136,3 +136,24 @@ def test_an_all_loud_melody_on_many_keys_is_heard_as_one_dynamic_within_keys():
     dyn = bright.copy()
     dyn[:, SPREAD_BRIGHTNESS_BAND] += blow
     assert recording_spread(40.0 + 1.5 * blow, dyn, 1.15, 0.6, 1.25, 2.5, keys, True) != 1.0
+
+
+def test_floored_shares_are_left_out_of_the_gate_only_when_asked():
+    """Notes whose 3.2-6.4 kHz share sits at the -60 dB floor (their attack adds no measurable
+    power there) are no measurement of the blow. A steep law with a fifth of its notes floored
+    fails the correlation gate and keeps the constant; with ``gate_measured`` the gate reads the
+    measured notes and the recording gets its own, wider spread. A band filled with noise is still
+    rejected either way."""
+    rng = np.random.default_rng(5)
+    level, bright = _recording(1.5, rng, n=60)
+    floored = bright.copy()
+    floored[:12, SPREAD_BRIGHTNESS_BAND] = -60.0
+    assert recording_spread(level, floored, 1.15, 0.6, 1.25, 2.5) == 1.15
+    own = recording_spread(level, floored, 1.15, 0.6, 1.25, 2.5, gate_measured=True)
+    assert own > 1.4
+    noisy = floored.copy()
+    noisy[12:, SPREAD_BRIGHTNESS_BAND] = rng.normal(-20.0, 3.0, 48)
+    assert recording_spread(level, noisy, 1.15, 0.6, 1.25, 2.5, gate_measured=True) == 1.15
+    # nothing floored: the option changes nothing
+    assert (recording_spread(level, bright, 1.15, 0.6, 1.25, 2.5, gate_measured=True)
+            == recording_spread(level, bright, 1.15, 0.6, 1.25, 2.5))

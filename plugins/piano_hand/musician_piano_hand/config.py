@@ -353,6 +353,15 @@ class PianoHandConfig:
     deviation within keys (each key's median off; ``learner.recording_spread``), so that the
     keys' own shares do not count as dynamics (issue 14, session 15: an all-loud C3-C5 melody,
     17 keys, 4.7 dB pooled, 0.4 dB within keys). ``False``: pooled (session 14)."""
+    heard_spread_gate_measured: bool = False
+    """With ``heard_spread_weight > 0``: the spread's correlation gate reads only the notes whose
+    3.2-6.4 kHz share is above its -60 dB floor (``learner.recording_spread``; the slope still
+    reads every note). A floored share is no measurement of the blow (the attack adds no
+    measurable power in that band); on ``dev2`` / ``dev3``'s v^3 renders such notes pulled the
+    within-key correlation from 0.87 / 0.89 down to 0.80 / 0.83, near the 0.75 gate (issue 14,
+    session 15, second round). Off: not kept (the gate accepts v^3 on dev, dev2, dev3 and dev4, so
+    it changes nothing there; resampling their melodies it would lower the gate's rejections of
+    v^3 but raise those of random velocities and let noise through; plugin README)."""
     placement_snr_db: Annotated[float, Range(ge=0, le=120)] = 30.0
     """With ``intensity_reference = "timbre"``: a heard recording is placed on the babbling's
     level scale by the notes whose attack stands at least this far (dB) above the recording's

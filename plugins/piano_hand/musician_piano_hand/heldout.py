@@ -29,7 +29,8 @@ source of the nine dynamics cases of ``scripts/measure_dynamics.py``, scored onc
 ``test_s14_dyn`` (seeds 9000-9007) is its fresh successor for session 14, scored once, and
 ``test_s15_dyn`` (seeds 9100-9107) session 15's, scored once. ``dev3`` (seeds 6100-6107, the design
 of ``dev2``) is more development data, first used in session 15 to confirm a choice made on
-``dev`` and ``dev2``.
+``dev`` and ``dev2``; ``dev4`` (seeds 6200-6207, the same design) likewise, first used in session
+15's second round.
 ``plugins/piano_hand/scripts/render_heldout.py`` renders them from real piano samples.
 """
 
@@ -46,7 +47,7 @@ VELOCITY_RANGE = (28.0, 122.0)
 SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "dev_c3c5": (3000, 3001, 3002, 3003), "test_c3c5": (4000, 4001, 4002, 4003),
              "test_s10": (5000, 5001, 5002, 5003), "dev2": tuple(range(6000, 6008)),
-             "dev3": tuple(range(6100, 6108)),
+             "dev3": tuple(range(6100, 6108)), "dev4": tuple(range(6200, 6208)),
              "test_s10_c3c5": (7000, 7001, 7002, 7003),
              "test_s11_dyn": tuple(range(8000, 8008)),
              "test_s14_dyn": tuple(range(9000, 9008)),
@@ -67,7 +68,7 @@ from ``dev`` and ``dev2``. ``test_s14_dyn`` (seeds 9000-9007, no split used befo
 ``test_s11_dyn``'s figures had been read; scored once with the hearing frozen. ``test_s15_dyn``
 (seeds 9100-9107, no split used before; the same design) likewise for session 15's change;
 ``dev3`` (seeds 6100-6107) is development data of that design, the check of a choice made on
-``dev`` and ``dev2`` before the held-out set is scored."""
+``dev`` and ``dev2`` before the held-out set is scored; ``dev4`` (seeds 6200-6207) more of it."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

@@ -39,6 +39,7 @@ from musician_piano_hand.levels import LevelMap, fit_level_map
 from musician_piano_hand.takes import TakeArchive, take_digest
 from musician_piano_hand.training_jobs import Pending, run_jobs
 from musician_piano_hand.percepts import (
+    BRIGHTNESS_FLOOR,
     INTENSITY_VELOCITY,
     HandListener,
     attack_snr_db,
@@ -257,7 +258,8 @@ each other (``keys`` given); a key heard fewer times is left out of the slope.""
 
 def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float, weight: float,
                      scale: float, flat_db: float = 0.0,
-                     keys: np.ndarray | None = None, flat_per_key: bool = False) -> float:
+                     keys: np.ndarray | None = None, flat_per_key: bool = False,
+                     gate_measured: bool = False) -> float:
     """The heard-velocity spread (:func:`narrowed_spread`) for one recording: the configured
     ``spread`` moved ``weight`` (0-1) of the way to the recording's own estimate, ``scale`` times
     the Theil-Sen slope of its notes' peak levels ``level_db`` (dB, any gain) on their attack
@@ -288,7 +290,14 @@ def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float
     ``SPREAD_MIN_NOTES_PER_KEY`` times): pooled, each key's own share counts as dynamics, and an
     all-loud melody on C3-C5 (``dev_c3c5``, 17 keys) varies by 4.7 dB, within keys by 0.4
     (session 15; on the four keys of ``dev`` / ``dev2`` all loud 0.5, all soft 2.8 / 3.1, every
-    other case 5.2-8.4, the same decisions as pooled)."""
+    other case 5.2-8.4, the same decisions as pooled).
+
+    With ``gate_measured`` the correlation gate reads only the notes whose share is above its
+    floor (``percepts.BRIGHTNESS_FLOOR``, -60 dB: the attack adds no measurable power in that
+    band, masked by what still rang; within keys, each key's medians taken over those notes), when
+    ``SPREAD_MIN_NOTES`` of them are left; the slope still reads every note. A floored share is no
+    measurement of the blow, and such notes pulled the within-key correlation of ``dev2``'s and
+    ``dev3``'s v^3 renders down from 0.87 / 0.89 to 0.80 / 0.83, near the 0.75 gate (session 15)."""
     level = np.asarray(level_db, float)
     band = np.asarray(brightness, float)[:, SPREAD_BRIGHTNESS_BAND]
     finite = np.isfinite(level) & np.isfinite(band)
@@ -302,13 +311,23 @@ def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float
         flat_band = band
     if flat_db > 0.0 and float(np.std(flat_band)) < flat_db:
         return 1.0
+    gate_level, gate_band = (level_k, band_k) if keys is not None else (level, band)
+    if gate_measured:
+        measured = band > 10.0 * np.log10(BRIGHTNESS_FLOOR) + 1e-3
+        if int(measured.sum()) >= SPREAD_MIN_NOTES:
+            own_level, own_band = level[measured], band[measured]
+            if keys is not None:
+                own_level, own_band = _within_keys(own_level, own_band,
+                                                   np.asarray(keys, int)[finite][measured])
+            if len(own_level) >= SPREAD_MIN_NOTES:
+                gate_level, gate_band = own_level, own_band
     if keys is not None:
         level, band = level_k, band_k
         if len(level) < SPREAD_MIN_NOTES:
             return spread
-    if np.std(band) <= 0.0 or np.std(level) <= 0.0:
+    if min(np.std(band), np.std(level), np.std(gate_band), np.std(gate_level)) <= 0.0:
         return spread
-    if not float(np.corrcoef(level, band)[0, 1]) >= SPREAD_MIN_CORRELATION:
+    if not float(np.corrcoef(gate_level, gate_band)[0, 1]) >= SPREAD_MIN_CORRELATION:
         return spread
     from scipy.stats import theilslopes
 
@@ -493,7 +512,8 @@ class PerceptModels:
                                            c.heard_spread_weight, c.heard_spread_scale,
                                            c.heard_spread_flat_db,
                                            heard_keys if c.heard_spread_per_key else None,
-                                           c.heard_spread_flat_per_key)
+                                           c.heard_spread_flat_per_key,
+                                           c.heard_spread_gate_measured)
             heard_velocity = narrowed_spread(heard_velocity, self.spread)
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])

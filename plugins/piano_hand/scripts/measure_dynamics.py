@@ -18,11 +18,11 @@ variant's score) is reported next to the heard one.
 
 Run from the repository root::
 
-    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2] [--play] [--set key=value ...]
+    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2|dev3|dev4] [--play] [--set key=value ...]
     python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s15_dyn [--seed 0] ...
 
 ``--melodies`` picks the development melodies the variants are rendered from (``dev``, the
-default, 48 notes; ``dev2`` and ``dev3``, 96 notes each); the learner always babbles and plays ``dev`` as before.
+default, 48 notes; ``dev2``, ``dev3`` and ``dev4``, 96 notes each); the learner always babbles and plays ``dev`` as before.
 With ``--heldout`` it may instead be a held-out set, ``test_s11_dyn`` or its fresh successors
 ``test_s14_dyn`` and ``test_s15_dyn`` (96 notes each, the design of ``dev2``): a one-time scoring of a frozen hearing,
 reported, never used to choose anything.
@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-DEVELOPMENT = ("dev", "dev2", "dev3")
+DEVELOPMENT = ("dev", "dev2", "dev3", "dev4")
 """Development melody sets the variants may be rendered from, for tuning."""
 HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s15_dyn")
 """Held-out melody sets (``--heldout`` only): each scored once with the hearing frozen, never
