@@ -146,9 +146,11 @@ class HearingSettings:
     weak_onset_threshold: float = 0.015
     """Prominence (same scale) of weak onsets, kept where a new pitch starts."""
     weak_onset_rise_db: float = 10.0
-    """How much the new pitch's fundamental must rise at a weak onset."""
+    """How much (dB) the new pitch's fundamental must rise at a weak onset: within 3 frames
+    (35 ms), or, with ``weak_onset_steady_db``, over ``early_attack_s``."""
     weak_onset_steady_db: float = 6.0
-    """... within 3 frames (35 ms), or (from session 15 on) within ``early_attack_s`` (half the
+    """dB; 0 or less turns this off. A weak onset is also kept where the new pitch's fundamental
+    rises ``weak_onset_rise_db`` within ``early_attack_s`` (half the
     186 ms window that names pitches, which takes that long to take in a new attack), before
     the long window begins to hear the next strong onset, where the fundamental held steady
     before the onset: its mean over the 3 frames before lies less than this above its lowest

@@ -352,7 +352,9 @@ class PianoHandConfig:
     """With ``heard_spread_per_key``: ``heard_spread_flat_db`` compares the share's standard
     deviation within keys (each key's median off; ``learner.recording_spread``), so that the
     keys' own shares do not count as dynamics (issue 14, session 15: an all-loud C3-C5 melody,
-    17 keys, 4.7 dB pooled, 0.4 dB within keys). ``False``: pooled (session 14)."""
+    17 keys, 4.7 dB pooled, 0.4 dB within keys). ``False``: pooled (session 14). On the four-key
+    development sets it makes the same decisions as pooled; its effect on a C3-C5 learner's
+    intensity accuracy has not been measured."""
     heard_spread_gate_measured: bool = False
     """With ``heard_spread_weight > 0``: the spread's correlation gate reads only the notes whose
     3.2-6.4 kHz share is above its -60 dB floor (``learner.recording_spread``; the slope still
