@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from musician_guzheng_pr2.rehearsal import (DRESS_SEARCH_S, REHEARSAL_TOLERANCE_DB, dress_changes,
-                                            heard_offsets, nearest_heard, settled)
+                                            heard_offsets, nearest_heard, settled, worse_play)
 
 FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
 SMALL = {"strings": ["fis4", "a4"], "focus_strings": ["fis4"], "geometry_valid_plucks": 10,
@@ -111,6 +111,47 @@ def test_a_dress_rehearsal_hears_every_note_and_counts_its_plucks(tmp_path):
         assert all(abs(o) <= DRESS_SEARCH_S for o in heard)
         metrics = json.loads((out / "metrics.json").read_text())
         assert metrics["melody_rehearsal_plucks"] == len(report["rehearsal"]) + len(planned)
+        assert metrics["safety_violations"] == 0
+        assert metrics["melody_note_accuracy"] >= 0.9, metrics
+    finally:
+        result.components.close()
+
+
+def test_a_pluck_is_as_sure_as_its_worse_play():
+    near, far, unheard = {"valid": 1, "loudness": 40.0}, {"valid": 1, "loudness": 44.0}, {"valid": 0}
+    assert worse_play(near, far, 40.5) is far and worse_play(far, near, 40.5) is far
+    assert worse_play(near, unheard, 40.0) is unheard and worse_play(unheard, near, 40.0) is unheard
+    assert not settled(worse_play(near, far, 40.5), 40.5)  # one play off its level: tried again
+
+
+def test_a_soft_note_rehearsed_twice_is_kept_only_if_both_plays_are_heard_at_its_level(tmp_path):
+    """The small cross-instrument run with every note counted soft (``melody_soft_repeat_place =
+    1``): each rehearsal pluck is played twice, the rehearsal stops only once both plays of a
+    pluck were within the tolerance, the repeats are guarded and counted, and the take plays."""
+    pytest.importorskip("pybullet")
+    from musician.registry import PluginRegistry
+    from musician.runner import run
+
+    out, result = run(PluginRegistry(), "guzheng_pr2",
+                      [{**SMALL, "melody_rehearsals": 3, "melody_soft_repeat_place": 1.0}], seed=0,
+                      out_dir=tmp_path / "r", target_path=FIXTURES / "piano_e4_g4.flac")
+    try:
+        report = result.learner.report()
+        tries, planned = report["rehearsal"], report["planned"]
+        by_note: dict[int, list[dict]] = {}
+        for r in tries:
+            by_note.setdefault(r["k"], []).append(r)
+        assert len(by_note) == len(planned)
+        for (k, rs), p in zip(sorted(by_note.items()), planned):
+            assert len(rs) % 2 == 0 and 2 <= len(rs) <= 6
+            firsts, repeats = rs[0::2], rs[1::2]
+            assert all(r.get("repeat") == 1 for r in repeats) and not any(r.get("repeat") for r in firsts)
+            for a, b in zip(firsts, repeats):  # the same pluck played again
+                assert (a["eta"], a["delta_y"], a["delta_z"], a["rho"]) == (b["eta"], b["delta_y"], b["delta_z"], b["rho"])
+            worse = [worse_play(a, b, p["target_db"]) for a, b in zip(firsts, repeats)]
+            assert all(not settled(w, p["target_db"]) for w in worse[:-1])  # stopped once both settled
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["melody_rehearsal_plucks"] == len(tries)
         assert metrics["safety_violations"] == 0
         assert metrics["melody_note_accuracy"] >= 0.9, metrics
     finally:

@@ -48,9 +48,11 @@ from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
 from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explored_range,
                                               heard_level_db, note_level_dba, soft_end_raised,
                                               string_offset_m, string_weight_db, surest_pluck,
+                                              jitter_offsets,
                                               touch_start_s, unweighted_scale)
-from musician_guzheng_pr2.rehearsal import (DRESS_RAISE_DB, DRESS_SEED, REHEARSAL_SEED, dress_changes,
-                                             heard_offsets, nearest_heard, settled)
+from musician_guzheng_pr2.rehearsal import (DRESS_RAISE_DB, DRESS_SEED, REHEARSAL_SEED, REPEAT_SEED,
+                                             dress_changes, heard_offsets, nearest_heard, settled,
+                                             worse_play)
 from musician_guzheng_pr2.robot import MAX_START_CLEARANCE_M, Kinematics, KukaPlectrum, PluckCommand
 from musician_guzheng_pr2.safety import ForceModel
 from musician_guzheng_pr2.strings import measured_strings
@@ -745,12 +747,19 @@ class GuzhengLearner(Learner):
         whose direction has a valid pluck of string ``s``: its loudness GP D has data."""
         return [entry for entry in candidates if self.models[f"{s}:{entry[0]}"][1].n > 0]
 
-    def melody_candidates(self, s: int, rng: np.random.Generator
+    def melody_candidates(self, s: int, rng: np.random.Generator, jitter_m: float = 0.0
                           ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         """:meth:`_feasible` with the loudness GP's posterior std (dB) and the predicted validity
         of each candidate. A direction with no valid pluck is kept here: the melody's surest
-        pluck weighs its validity, and :meth:`plan` leaves it out of the string's range."""
+        pluck weighs its validity, and :meth:`plan` leaves it out of the string's range.
+
+        With ``jitter_m`` > 0 the mean, std and validity are each candidate's at the
+        :func:`performance.jitter_offsets` of its waypoint (``delta_y``, ``delta_z`` moved by
+        +-``jitter_m``), one column per offset, for :func:`performance.surest_pluck` to average
+        its cost over; the candidates themselves (which are predicted valid) are the same."""
         out = []
+        lo, hi = _bounds(self.config)
+        offsets = jitter_offsets(jitter_m, hi - lo) if jitter_m > 0 else None
         for d in (1, -1):
             v, g = self.models[f"{s}:{d}"]
             X, A = self._candidates(rng, self.force_models.get(f"{s}:{d}"))
@@ -759,8 +768,14 @@ class GuzhengLearner(Learner):
             if ok.sum() < MIN_FEASIBLE and len(validity) >= MIN_FEASIBLE:
                 # little explored: the most certainly valid candidates rather than none
                 ok = validity >= np.sort(validity)[-MIN_FEASIBLE]
-            mean, std = g.predict(X)
-            out.append((d, A[ok], mean[ok], std[ok], validity[ok]))
+            if offsets is None:
+                mean, std = g.predict(X)
+                out.append((d, A[ok], mean[ok], std[ok], validity[ok]))
+                continue
+            Xj = (X[ok][:, None, :] + offsets[None, :, :]).reshape(-1, X.shape[1])
+            n, k = int(ok.sum()), len(offsets)
+            mean, std = g.predict(Xj)
+            out.append((d, A[ok], mean.reshape(n, k), std.reshape(n, k), v.validity(Xj).reshape(n, k)))
         return out
 
     def loudness_range(self, s: int) -> tuple[float, float]:
@@ -849,6 +864,7 @@ class GuzhengLearner(Learner):
                      if REPLUCK_FLOOR else scaled)
             rung[s] = (float(note.onset_s), level)
             self._to_play.append({"k": k, "string": s, "level": level, "scaled": scaled,
+                                  "place": float(places[k]),
                                   "onset": float(note.onset_s), "high": ranges[s][1]})
             commands.append(self._note_pluck(s, level, k))
         self._planned_plan = self._schedule(commands)
@@ -856,8 +872,10 @@ class GuzhengLearner(Learner):
 
     def _note_pluck(self, s: int, level_db: float, k: int) -> PluckCommand:
         """The surest pluck (performance.surest_pluck) of string ``s`` at ``level_db`` (dBA) over
-        note ``k``'s Monte Carlo candidates under the current V and D."""
-        chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level_db)
+        note ``k``'s Monte Carlo candidates under the current V and D; its cost averaged over the
+        arm's jitter (``melody_pluck_jitter_m``) if that is set."""
+        chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k]),
+                                                     self.config.melody_pluck_jitter_m), level_db)
         return (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
                 if chosen is not None else self.choose(s, level_db, np.random.default_rng([31, k])))
 
@@ -904,6 +922,7 @@ class GuzhengLearner(Learner):
         self.models = {key: (copy.deepcopy(m) if key in keys else m) for key, m in saved.items()}
         self.rehearsed, self._picked_db = [], {}
         commands: list[PluckCommand] = []
+        firsts = 0  # rehearsal plucks played so far, repeats not counted
         try:
             for note in self._to_play:
                 s, level, k = note["string"], note["level"], note["k"]
@@ -911,12 +930,15 @@ class GuzhengLearner(Learner):
                 for attempt in range(c.melody_rehearsals):
                     cmd = self._note_pluck(s, level, k)
                     record, take = self._play_alone(world, cmd, "rehearsal",
-                                                    [self._seed, REHEARSAL_SEED, len(self.rehearsed)])
+                                                    [self._seed, REHEARSAL_SEED, firsts])
+                    firsts += 1  # a soft note's repeated plays are seeded apart
                     record.update({"take": take, "k": k, "attempt": attempt,
                                    "target_db": level})
                     self.rehearsed.append(record)
                     v, d = self.models[f"{s}:{cmd.direction}"]
                     observe_pluck(c, v, d, record)
+                    if note.get("place", 1.0) <= c.melody_soft_repeat_place:
+                        record = self._replay_soft(world, cmd, record, note, attempt)
                     tried.append((cmd, record))
                     if settled(record, level):
                         break
@@ -936,6 +958,23 @@ class GuzhengLearner(Learner):
         finally:
             self.models = saved
         return commands
+
+    def _replay_soft(self, world: Any, cmd: PluckCommand, first: dict, note: dict, attempt: int) -> dict:
+        """A soft note's rehearsal pluck ``cmd`` played a second time (``melody_soft_repeat_place``):
+        the record added to ``self.rehearsed`` and to the rehearsal's copies of V and D; returns the
+        worse of the two plays (rehearsal.worse_play), by which the pluck is judged. The play has
+        its own seed and the world's generator is put back after it, so the rest of the
+        rehearsal and the take get the draws they would get without it."""
+        rng, seed = world.rng, world.seed
+        record, take = self._play_alone(world, cmd, "rehearsal",
+                                        [self._seed, REHEARSAL_SEED, REPEAT_SEED, note["k"], attempt])
+        world.rng, world.seed = rng, seed
+        record.update({"take": take, "k": note["k"], "attempt": attempt, "repeat": 1,
+                       "target_db": note["level"]})
+        self.rehearsed.append(record)
+        v, d = self.models[f"{note['string']}:{cmd.direction}"]
+        observe_pluck(self.config, v, d, record)
+        return worse_play(first, record, note["level"])
 
     def _dress(self, world: Any, commands: list[PluckCommand], round_: int) -> list[PluckCommand]:
         """One dress rehearsal (rehearsal.py): the take of ``commands`` played once and heard by

@@ -43,6 +43,23 @@ def settled(record: dict, level_db: float, tolerance_db: float = REHEARSAL_TOLER
     return off is not None and off <= tolerance_db
 
 
+REPEAT_SEED = 29
+"""Mixed into the run seed with the note's index and attempt to seed a soft note's repeated
+rehearsal play (``melody_soft_repeat_place``)."""
+
+
+def worse_play(first: dict, second: dict, level_db: float) -> dict:
+    """Of two plays of one rehearsal pluck, the one heard further from ``level_db`` (dB): an
+    invalid play (not heard as its string's note alone, :func:`heard_off_db` None) is the worse;
+    the first on a tie. A pluck is as sure as its worse play."""
+    a, b = heard_off_db(first, level_db), heard_off_db(second, level_db)
+    if a is None:
+        return first
+    if b is None or b > a:
+        return second
+    return first
+
+
 def nearest_heard(records: Sequence[dict], level_db: float) -> int | None:
     """Index of the valid rehearsal record heard nearest ``level_db`` (the first on a tie);
     None if none was valid."""
