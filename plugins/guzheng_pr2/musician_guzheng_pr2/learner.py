@@ -937,7 +937,7 @@ class GuzhengLearner(Learner):
                     self.rehearsed.append(record)
                     v, d = self.models[f"{s}:{cmd.direction}"]
                     observe_pluck(c, v, d, record)
-                    if note.get("place", 1.0) <= c.melody_soft_repeat_place:
+                    if c.melody_soft_repeat_place > 0 and note.get("place", 1.0) <= c.melody_soft_repeat_place:
                         record = self._replay_soft(world, cmd, record, note, attempt)
                     tried.append((cmd, record))
                     if settled(record, level):
