@@ -249,14 +249,19 @@ class GuzhengConfig:
     performance.jitter_offsets): each candidate's expected cost is averaged over its waypoint
     moved +-this in ``delta_y`` and in ``delta_z`` under V and D, so a soft note is played by a
     pluck that stays valid and near its level when the arm lands a little off. 0: the cost at
-    the commanded waypoint alone (main up to session 15)."""
+    the commanded waypoint alone (the default). 0.001 on session 14's 24 development takes
+    (plugin README, session 15): melody_note_accuracy 0.915 -> 0.904, melody_dynamics_spearman
+    0.730 -> 0.670; not kept (a pluck heard at the soft end has about 1 mm deflection whichever
+    pluck it is)."""
     melody_soft_repeat_place: Annotated[float, Range(ge=0, le=1)] = 0.0
     """Notes at or below this place of the melody's dynamic range (dynamics.py, 0 the softest
     note, 1 the loudest) have each rehearsal pluck played twice (``GuzhengLearner._replay_soft``):
     the pluck is settled only if both plays are heard within the rehearsal's tolerance, and is
     judged by its worse play (rehearsal.worse_play), so a soft pluck that the arm's jitter
-    sometimes leaves unheard is found out before the take. 0: no note is repeated (main up to
-    session 15)."""
+    sometimes leaves unheard is found out before the take. 0: no note is repeated (the
+    default). 0.25 on session 14's 24 development takes (plugin README, session 15):
+    melody_note_accuracy 0.915 -> 0.926 (missed notes 19 -> 15), melody_dynamics_spearman
+    0.730 -> 0.699; not kept (the rule asked +1/32 with Spearman within 0.02)."""
     melody_dress_ears: str = "own"
     """Which ears hear the dress rehearsals: ``own`` (the plugin's percepts, which judge its
     plucks) or ``core`` (``musician.hearing.transcribe``, the core's transcriber, with which the
