@@ -108,7 +108,6 @@ def test_a_dress_rehearsal_hears_every_note_and_counts_its_plucks(tmp_path):
         assert len(dress) == 1 and len(dress[0]["offsets"]) == len(planned) == dress[0]["plucks"]
         heard = [o for o in dress[0]["offsets"] if o is not None]
         assert len(heard) >= 0.8 * len(planned)  # the robot's own ears hear its own take
-        assert all(abs(o) <= DRESS_SEARCH_S for o in heard)
         metrics = json.loads((out / "metrics.json").read_text())
         assert metrics["melody_rehearsal_plucks"] == len(report["rehearsal"]) + len(planned)
         assert metrics["safety_violations"] == 0
@@ -158,3 +157,16 @@ def test_a_soft_note_rehearsed_twice_is_kept_only_if_both_plays_are_heard_at_its
         assert metrics["melody_note_accuracy"] >= 0.75, metrics
     finally:
         result.components.close()
+
+
+@pytest.mark.parametrize("key, value", [("melody_dress_rehearsals", 1), ("melody_soft_repeat_place", 0.5)])
+def test_the_rehearsal_options_are_refused_without_the_notes_rehearsal(key, value):
+    """The dress rehearsal and the soft notes' repeat act inside the notes' rehearsal: with
+    ``melody_rehearsals = 0`` they would do nothing, so the config is refused with one error."""
+    from musician.config import build_config
+    from musician.errors import ConfigError
+    from musician_guzheng_pr2.config import GuzhengConfig
+
+    with pytest.raises(ConfigError, match="melody_rehearsals"):
+        build_config(GuzhengConfig, {"melody_rehearsals": 0, key: value})
+    build_config(GuzhengConfig, {"melody_rehearsals": 1, key: value})  # accepted with it

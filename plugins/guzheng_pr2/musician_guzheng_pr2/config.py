@@ -272,6 +272,10 @@ class GuzhengConfig:
             raise ConfigError("strings must name at least one string", hint="e.g. strings=fis4,a4")
         if self.timestep_s <= 0 or self.timestep_s > 0.005:
             raise ConfigError(f"timestep_s must be in (0, 0.005], got {self.timestep_s}")
+        if self.melody_rehearsals == 0 and (self.melody_dress_rehearsals > 0
+                                            or self.melody_soft_repeat_place > 0):
+            raise ConfigError("melody_dress_rehearsals and melody_soft_repeat_place need "
+                              "melody_rehearsals > 0 (they act in the notes' rehearsal)")
         if self.melody_dress_ears not in ("own", "core"):
             raise ConfigError(f"melody_dress_ears must be own or core, got {self.melody_dress_ears!r}")
         if not 0.0 < self.alpha_explore < 1.0 or not 0.0 < self.alpha_play < 1.0:

@@ -920,7 +920,10 @@ class GuzhengLearner(Learner):
         saved = self.models
         keys = {f"{n['string']}:{d}" for n in self._to_play for d in (1, -1)}
         self.models = {key: (copy.deepcopy(m) if key in keys else m) for key, m in saved.items()}
-        self.rehearsed, self._picked_db = [], {}
+        self.rehearsed, self._picked_db, self.dressed = [], {}, []
+        for note in self._to_play:  # a dress rehearsal of an earlier take changed these
+            note["level"] = note.setdefault("planned_level", note["level"])
+            note.pop("shift_s", None)
         commands: list[PluckCommand] = []
         firsts = 0  # rehearsal plucks played so far, repeats not counted
         try:
@@ -1002,8 +1005,7 @@ class GuzhengLearner(Learner):
                 note["level"] = min(note["level"] + DRESS_RAISE_DB, note["high"])
                 out[i] = self._note_pluck(note["string"], note["level"], note["k"])
                 self._picked_db.pop(note["k"], None)
-        self.dressed = getattr(self, "dressed", []) + [{"round": round_, "offsets": offsets,
-                                                         "plucks": len(commands)}]
+        self.dressed.append({"round": round_, "offsets": offsets, "plucks": len(commands)})
         return out
 
     def _damping_touch(self, pluck: PluckCommand) -> PluckCommand:

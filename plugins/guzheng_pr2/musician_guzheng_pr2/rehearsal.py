@@ -80,10 +80,6 @@ DRESS_SEARCH_S = 0.3
 """A note is looked for at its pitch within this of its planned onset (s) in the dress
 rehearsal: an onset further off is another note (the melody's notes are 0.3 s or more apart)."""
 
-DRESS_HEARD_S = 0.1
-"""A note heard at its pitch within this of its onset (s) counts as heard (issue 13's melody
-tolerance, 100 ms); one heard further off, within :data:`DRESS_SEARCH_S`, is heard mistimed."""
-
 DRESS_RAISE_DB = 3.0
 """How much louder (dB) a note not heard at its pitch in the dress rehearsal is played next: two
 rehearsal tolerances, above the arm's jitter (1.4-1.7 dB between two plays of one pluck)."""
@@ -112,13 +108,12 @@ def heard_offsets(notes: Sequence[tuple[int, float]], onsets: Sequence[tuple[flo
     return out
 
 
-def dress_changes(offsets: Sequence[float | None], shift_min_s: float,
-                  heard_s: float = DRESS_HEARD_S) -> list[tuple[float, bool]]:
+def dress_changes(offsets: Sequence[float | None], shift_min_s: float) -> list[tuple[float, bool]]:
     """What the next play changes per note, from its dress-rehearsal :func:`heard_offsets`:
-    ``(seconds to start its pluck earlier, whether to raise it)``. A note not heard near its
-    onset at its pitch is raised (:data:`DRESS_RAISE_DB`); one heard more than ``shift_min_s``
-    off its onset starts that much earlier (later for a negative offset), and if it was heard
-    more than ``heard_s`` off it is not raised (it sounded, mistimed)."""
+    ``(seconds to start its pluck earlier, whether to raise it)``. A note not heard at its pitch
+    within :data:`DRESS_SEARCH_S` of its onset is raised (:data:`DRESS_RAISE_DB`); one heard
+    more than ``shift_min_s`` off its onset starts that much earlier (later for a negative
+    offset) and is not raised (it sounded, mistimed)."""
     out: list[tuple[float, bool]] = []
     for off in offsets:
         if off is None:
