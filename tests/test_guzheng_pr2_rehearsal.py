@@ -3,6 +3,7 @@ alone and heard by the robot's own ears before the take, the one heard nearest i
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
@@ -17,6 +18,31 @@ SMALL = {"strings": ["fis4", "a4"], "focus_strings": ["fis4"], "geometry_valid_p
          "geometry_max_plucks": 40, "avpe_plucks": 8, "focus_plucks": 10, "baseline_plucks": 6,
          "test_plucks": 6, "truth_grid": [3, 3], "target_levels": 2, "mc_candidates": 100}
 """tests/test_cross_instrument.py's small run: two strings, F#4 and A4."""
+
+
+@contextlib.contextmanager
+def small_rehearsed_run(tmp_path: Path, **config):
+    """The small run (``SMALL``, seed 0, the E4-G4 piano fixture as its target) with ``config``
+    on top: yields its ``metrics.json`` and the learner's report, and closes the run's
+    components afterwards."""
+    pytest.importorskip("pybullet")
+    from musician.registry import PluginRegistry
+    from musician.runner import run
+
+    out, result = run(PluginRegistry(), "guzheng_pr2", [{**SMALL, **config}], seed=0,
+                      out_dir=tmp_path / "r", target_path=FIXTURES / "piano_e4_g4.flac")
+    try:
+        yield json.loads((out / "metrics.json").read_text()), result.learner.report()
+    finally:
+        result.components.close()
+
+
+def tries_by_note(tries: list[dict]) -> dict[int, list[dict]]:
+    """The rehearsal's records grouped by their note's index ``k``, in the order played."""
+    by_note: dict[int, list[dict]] = {}
+    for r in tries:
+        by_note.setdefault(r["k"], []).append(r)
+    return by_note
 
 
 def test_the_pluck_heard_nearest_its_level_is_kept_and_an_unheard_one_never():
@@ -54,21 +80,12 @@ def test_a_rehearsed_melody_plays_each_note_by_the_pluck_heard_nearest_its_level
     rehearsed (at most 3 times, stopping once within the tolerance), the take plays the try heard
     nearest the note's level, and so the played plucks were heard nearer their levels than the
     first tries (the surest plucks main plays)."""
-    pytest.importorskip("pybullet")
-    from musician.registry import PluginRegistry
-    from musician.runner import run
-
-    out, result = run(PluginRegistry(), "guzheng_pr2", [{**SMALL, "melody_rehearsals": 3}], seed=0,
-                      out_dir=tmp_path / "r", target_path=FIXTURES / "piano_e4_g4.flac")
-    try:
-        report = result.learner.report()
+    with small_rehearsed_run(tmp_path, melody_rehearsals=3) as (metrics, report):
         tries = report["rehearsal"]
         planned = report["planned"]
         assert planned and tries
         assert all(r["phase"] == "rehearsal" for r in tries)
-        by_note: dict[int, list[dict]] = {}
-        for r in tries:
-            by_note.setdefault(r["k"], []).append(r)
+        by_note = tries_by_note(tries)
         assert len(by_note) == len(planned)  # every note rehearsed
         first, kept = [], []
         for (k, rs), p in zip(sorted(by_note.items()), planned):
@@ -83,37 +100,23 @@ def test_a_rehearsed_melody_plays_each_note_by_the_pluck_heard_nearest_its_level
                 first.append(abs(rs[0]["loudness"] - p["target_db"]))
                 kept.append(abs(p["rehearsed_db"] - p["target_db"]))
         assert kept and np.mean(kept) <= np.mean(first)
-        metrics = json.loads((out / "metrics.json").read_text())
         assert metrics["safety_violations"] == 0  # the rehearsal's plucks are guarded too
         assert metrics["melody_rehearsal_plucks"] == len(tries)  # the cost, reported
         assert metrics["melody_note_accuracy"] >= 0.9, metrics
-    finally:
-        result.components.close()
 
 
 def test_a_dress_rehearsal_hears_every_note_and_counts_its_plucks(tmp_path):
     """The small cross-instrument run with one dress rehearsal (``melody_dress_rehearsals = 1``):
     the whole melody is played once before the take and each planned note is looked for; its
     plucks are counted in the rehearsal's cost, are guarded, and the take still plays the melody."""
-    pytest.importorskip("pybullet")
-    from musician.registry import PluginRegistry
-    from musician.runner import run
-
-    out, result = run(PluginRegistry(), "guzheng_pr2",
-                      [{**SMALL, "melody_rehearsals": 3, "melody_dress_rehearsals": 1}], seed=0,
-                      out_dir=tmp_path / "r", target_path=FIXTURES / "piano_e4_g4.flac")
-    try:
-        report = result.learner.report()
+    with small_rehearsed_run(tmp_path, melody_rehearsals=3, melody_dress_rehearsals=1) as (metrics, report):
         dress, planned = report["dress"], report["planned"]
         assert len(dress) == 1 and len(dress[0]["offsets"]) == len(planned) == dress[0]["plucks"]
         heard = [o for o in dress[0]["offsets"] if o is not None]
         assert len(heard) >= 0.8 * len(planned)  # the robot's own ears hear its own take
-        metrics = json.loads((out / "metrics.json").read_text())
         assert metrics["melody_rehearsal_plucks"] == len(report["rehearsal"]) + len(planned)
         assert metrics["safety_violations"] == 0
         assert metrics["melody_note_accuracy"] >= 0.9, metrics
-    finally:
-        result.components.close()
 
 
 def test_a_pluck_is_as_sure_as_its_worse_play():
@@ -127,19 +130,9 @@ def test_a_soft_note_rehearsed_twice_is_kept_only_if_both_plays_are_heard_at_its
     """The small cross-instrument run with every note counted soft (``melody_soft_repeat_place =
     1``): each rehearsal pluck is played twice, the rehearsal stops only once both plays of a
     pluck were within the tolerance, the repeats are guarded and counted, and the take plays."""
-    pytest.importorskip("pybullet")
-    from musician.registry import PluginRegistry
-    from musician.runner import run
-
-    out, result = run(PluginRegistry(), "guzheng_pr2",
-                      [{**SMALL, "melody_rehearsals": 3, "melody_soft_repeat_place": 1.0}], seed=0,
-                      out_dir=tmp_path / "r", target_path=FIXTURES / "piano_e4_g4.flac")
-    try:
-        report = result.learner.report()
+    with small_rehearsed_run(tmp_path, melody_rehearsals=3, melody_soft_repeat_place=1.0) as (metrics, report):
         tries, planned = report["rehearsal"], report["planned"]
-        by_note: dict[int, list[dict]] = {}
-        for r in tries:
-            by_note.setdefault(r["k"], []).append(r)
+        by_note = tries_by_note(tries)
         assert len(by_note) == len(planned)
         for (k, rs), p in zip(sorted(by_note.items()), planned):
             assert len(rs) % 2 == 0 and 2 <= len(rs) <= 6
@@ -149,14 +142,11 @@ def test_a_soft_note_rehearsed_twice_is_kept_only_if_both_plays_are_heard_at_its
                 assert (a["eta"], a["delta_y"], a["delta_z"], a["rho"]) == (b["eta"], b["delta_y"], b["delta_z"], b["rho"])
             worse = [worse_play(a, b, p["target_db"]) for a, b in zip(firsts, repeats)]
             assert all(not settled(w, p["target_db"]) for w in worse[:-1])  # stopped once both settled
-        metrics = json.loads((out / "metrics.json").read_text())
         assert metrics["melody_rehearsal_plucks"] == len(tries)
         assert metrics["safety_violations"] == 0
         # the take plays (this option is off by default and was not kept: the small run's
         # accuracy with every note repeated is 0.875, against >= 0.9 without, session 15)
         assert metrics["melody_note_accuracy"] >= 0.75, metrics
-    finally:
-        result.components.close()
 
 
 @pytest.mark.parametrize("key, value", [("melody_dress_rehearsals", 1), ("melody_soft_repeat_place", 0.5)])

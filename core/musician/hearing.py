@@ -403,9 +403,8 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     S = np.abs(librosa.stft(y, n_fft=4096, hop_length=hop))[:, :n]
     spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
     weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold)
-    struck: list[int] = []
-    onsets = np.union1d(onsets, confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s,
-                                                      level_db[:n], struck))
+    confirmed, struck = confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s, level_db[:n])
+    onsets = np.union1d(onsets, confirmed)
     soft: list[tuple[int, int]] = []
     if s.faint_onset_threshold > 0:
         faint = weak if s.faint_onset_threshold == s.weak_onset_threshold else \
@@ -510,19 +509,19 @@ def soft_onsets_under_release(faint: np.ndarray, onsets: np.ndarray, midi: np.nd
 
 def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray,
                           spectrum: tuple[np.ndarray, np.ndarray], frame_s: float,
-                          s: HearingSettings, level_db: np.ndarray | None = None,
-                          struck: list[int] | None = None) -> list[int]:
+                          s: HearingSettings, level_db: np.ndarray | None = None
+                          ) -> tuple[list[int], list[int]]:
     """Weak onsets (flux peaks too small alone) at which a new pitch starts: its fundamental
     rises by ``s.weak_onset_rise_db`` and it is not the pitch pYIN heard just before. These are
     soft notes under louder ones still ringing. With the per-frame level (dBFS), also those at
     the pitch heard before where the level rises ``s.repeat_rise_db`` (a note played again).
-    Those confirmed only by a slower rise from a steady level (:func:`slow_weak_rise`) are also
-    appended to ``struck``, if given: notes that did not swell before their flux peak."""
+    Returns those frames, and apart those of them confirmed only by a slower rise from a steady
+    level (:func:`slow_weak_rise`): notes that did not swell before their flux peak."""
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
     attack = max(1, int(round(s.attack_window_s / frame_s)))
     early = int(round(s.early_attack_s / frame_s))
     n = len(midi)
-    confirmed = []
+    confirmed, struck = [], []
     for c in (int(w) for w in weak):
         if c < 3 or c + 4 >= n or (len(strong) and np.min(np.abs(strong - c)) < min_frames):
             continue
@@ -541,14 +540,13 @@ def confirmed_weak_onsets(weak: np.ndarray, strong: np.ndarray, midi: np.ndarray
             confirmed.append(c)
         elif found[0] != old and slow_weak_rise(spectrum, found[0], c, later, early, old, s):
             confirmed.append(c)
-            if struck is not None:
-                struck.append(c)
+            struck.append(c)
         elif level_db is not None and found[0] == old:
             # (up to the next strong onset: not the next note's attack)
             until = min(c + attack, int(later[0]) if len(later) else n)
             if level_db[c:until].max() - level_db[c - 3:c + 1].min() >= s.repeat_rise_db:
                 confirmed.append(c)
-    return confirmed
+    return confirmed, struck
 
 
 def slow_weak_rise(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, c: int,

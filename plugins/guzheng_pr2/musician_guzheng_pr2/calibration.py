@@ -186,8 +186,7 @@ def _height_terms(delta_y_m: float, delta_z_m: float, rho_rad: float, force_dev_
 
 def fit_calibration(samples: list[tuple],
                     frames: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
-                    waypoint_terms: bool = False, force_ref_n: float = FORCE_REF_N
-                    ) -> ProjectionCalibration:
+                    waypoint_terms: bool = False) -> ProjectionCalibration:
     """Least-squares calibration from validated onsets.
 
     ``samples``: ``(string, direction, delta_y m, sensed tip m[, delta_z m, rho rad[, sensed
@@ -221,14 +220,14 @@ def fit_calibration(samples: list[tuple],
         shape = [1.0, dy - DELTA_REF_M, dz - DELTA_Z_REF_M, dr, dr * dr]
         if waypoint_terms:
             shape += list(_second_order(dy, dz, rho))
-        r[-6 - n2:] = direction * np.array(shape + [float(force) - force_ref_n])
+        r[-6 - n2:] = direction * np.array(shape + [float(force) - FORCE_REF_N])
         rows_lat.append(r)
         y_lat.append(float(d @ n))
         rh = np.zeros(2 * n_s + 1 + nh)
         rh[2 * col[s]], rh[2 * col[s] + 1] = 1.0, t
         rh[2 * n_s] = direction
         if waypoint_terms:
-            rh[2 * n_s + 1:] = _height_terms(dy, dz, rho, float(force) - force_ref_n)
+            rh[2 * n_s + 1:] = _height_terms(dy, dz, rho, float(force) - FORCE_REF_N)
         rows_h.append(rh)
         y_h.append(float(d @ w))
     A, y = np.array(rows_lat), np.array(y_lat)
@@ -248,7 +247,7 @@ def fit_calibration(samples: list[tuple],
     a, b, e, f, g = shape[:5]
     return ProjectionCalibration(float(a), float(b), float(c), float(e), float(f), float(g),
                                  float(h), tuple(float(v) for v in shape[5:]) or (0.0,) * 5,
-                                 tuple(float(v) for v in height) or (0.0,) * 4, float(force_ref_n))
+                                 tuple(float(v) for v in height) or (0.0,) * 4)
 
 
 def force_term_se(A: np.ndarray, y: np.ndarray) -> float:

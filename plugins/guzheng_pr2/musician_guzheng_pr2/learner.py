@@ -24,10 +24,12 @@ Stages, in order (each continues from the records it already has):
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import json
 import logging
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -246,6 +248,18 @@ def _check_record(record: dict) -> str | None:
     missing = [k for k in ("phase", "string", "direction", "eta", "delta_y", "delta_z", "rho",
                            "valid") if k not in record]
     return f"missing {', '.join(missing)}" if missing else None
+
+
+@contextlib.contextmanager
+def draws_kept(world: Any) -> Iterator[None]:
+    """Plays inside leave the world's random draws as they were: its generator (and seed) are
+    put back afterwards, so what follows gets the draws it would get without them (a world
+    ``reset(seed=...)`` inside replaces the generator, which is left untouched)."""
+    rng, seed = world.rng, world.seed
+    try:
+        yield
+    finally:
+        world.rng, world.seed = rng, seed
 
 
 class GuzhengLearner(Learner):
@@ -952,12 +966,10 @@ class GuzhengLearner(Learner):
                     commands.append(tried[best][0])
                     self._picked_db[k] = float(tried[best][1]["loudness"])
             if c.melody_dress_rehearsals > 0:
-                # the take gets the noise draw it would get without the dress rehearsals: the
-                # world's generator is put back as the notes' rehearsal left it
-                state = copy.deepcopy(world.rng.bit_generator.state)
-                for round_ in range(c.melody_dress_rehearsals):
-                    commands = self._dress(world, commands, round_)
-                world.rng.bit_generator.state = state
+                # the take gets the noise draw it would get without the dress rehearsals
+                with draws_kept(world):
+                    for round_ in range(c.melody_dress_rehearsals):
+                        commands = self._dress(world, commands, round_)
         finally:
             self.models = saved
         return commands
@@ -968,10 +980,9 @@ class GuzhengLearner(Learner):
         worse of the two plays (rehearsal.worse_play), by which the pluck is judged. The play has
         its own seed and the world's generator is put back after it, so the rest of the
         rehearsal and the take get the draws they would get without it."""
-        rng, seed = world.rng, world.seed
-        record, take = self._play_alone(world, cmd, "rehearsal",
-                                        [self._seed, REHEARSAL_SEED, REPEAT_SEED, note["k"], attempt])
-        world.rng, world.seed = rng, seed
+        with draws_kept(world):
+            record, take = self._play_alone(world, cmd, "rehearsal",
+                                            [self._seed, REHEARSAL_SEED, REPEAT_SEED, note["k"], attempt])
         record.update({"take": take, "k": note["k"], "attempt": attempt, "repeat": 1,
                        "target_db": note["level"]})
         self.rehearsed.append(record)
