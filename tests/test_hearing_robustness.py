@@ -432,6 +432,28 @@ def test_a_koto_note_whose_second_partial_is_stronger_is_heard_at_its_fundamenta
     assert [abs(t - ref) <= 0.05 for (t, _), ref in zip(heard, (0.249, 0.437, 1.187, 1.374))] == [True] * 4, heard
 
 
+def test_a_koto_note_whose_fundamental_a_ringing_neighbour_masks_is_not_heard_at_its_partials():
+    """A development render's koto (excerpt, see ``fixtures/hearing_excerpts/PROVENANCE.md``): an
+    F4 (65, v34) plucked while an ff E4 (64) rings, then the E4 again (v54). At each attack the
+    spectrum that rose shows only the new note's 3rd and 5th partials, which salience names as two
+    pitches; they are partials of one pitch, and the note is heard at it (session 16,
+    ``chord_common_fundamental``; before, as a "chord" reduced to its top voice: 93 and 92, each
+    a miss and an extra). Every note is heard on time and nothing extra is heard, either way
+    but those two."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" /
+                       "koto_fundamental_masked_by_neighbour.flac")
+    truth = [65, 64, 65, 64, 59]  # at 0 (the cut), 0.162, 0.537, 0.724, 1.099 s
+
+    def heard(settings: HearingSettings) -> list[tuple[float, int]]:
+        return [(round(n.onset_s, 3), n.pitch) for n in transcribe(audio, settings).notes]
+
+    now = heard(HearingSettings())
+    assert [p for _, p in now] == truth, now
+    assert [abs(t - ref) <= 0.05 for (t, _), ref in zip(now, (0.0, 0.162, 0.537, 0.724, 1.099))] == [True] * 5, now
+    before = heard(HearingSettings(chord_common_fundamental=False))
+    assert [p for _, p in before] == [65, 64, 93, 92, 59], before
+
+
 def test_a_pp_violin_note_right_after_an_ff_one_is_heard():
     """A development render's violin (the first 3.25 s, see ``fixtures/hearing_excerpts/PROVENANCE.md``):
     an ff A4 (69, v120) at 1.59 s, then a pp E4 (64, v16) at 2.68 s, bowed as the A4's release

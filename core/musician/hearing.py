@@ -269,6 +269,13 @@ class HearingSettings:
     0.950 -> 0.952, piano, xylophone a file better each, no file worse, no true note lost;
     Steinway m1-m3 and the real xylophone recordings unchanged; checked after on seeds 141-148
     (144 files): 8 better, none worse (README)."""
+    chord_common_fundamental: bool = True
+    """Where the spectrum that rose at an attack names two or more pitches (a chord) that are all
+    partials 2-6 of one pitch whose own low partials rose (:func:`common_fundamental`), the note
+    is that pitch, not the chord's top voice: a note whose fundamental a semitone neighbour
+    still ringing masks (koto, 160 BPM: an F4 under a ringing E4 heard as A6, its 5th partial;
+    session 15's dev diagnosis, s15koto class 3). False restores session 15's hearing. Session 16
+    (README): development renders, 594 files, figures there."""
     own_loudness: bool = True
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
     mixture's RMS, which notes still ringing raise (a soft note over a loud ringing string is
@@ -729,8 +736,13 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
             # a chord, whose notes pYIN did not hear (it hears their common subharmonic):
             # keep its top voice
             if len(chord) > 1 and not {pitch - 12, pitch, pitch + 12} & set(chord):
-                pitch = max(chord)
-                chords += 1
+                common = common_fundamental(spectrum, chord, start, top, s) \
+                    if s.chord_common_fundamental else None
+                if common is not None:  # one note's partials, its fundamental masked
+                    pitch = common
+                else:
+                    pitch = max(chord)
+                    chords += 1
             # a soft note under a louder one still ringing: pYIN hears the mixture, the
             # spectrum that rose at the onset hears the new note
             elif start > 0 and rise_db < s.masked_rise_db:
@@ -1076,6 +1088,28 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
         for b in bins[q]:
             residual[b] = 0.0
     return [q for q in found if not any(q - f in HARMONIC_SEMITONES for f in found)]
+
+
+def common_fundamental(spectrum: tuple[np.ndarray, np.ndarray], chord: list[int], start: int,
+                       top: int, s: HearingSettings) -> int | None:
+    """The one MIDI pitch of which every pitch of ``chord`` (:func:`chord_pitches` at onset frame
+    ``start``, attack peak ``top``) is a partial 2-6 (:data:`HARMONIC_SEMITONES`), if its own
+    low partials rose: one of the chord's pitches is its 2nd or 3rd partial, or its fundamental
+    rose ``s.new_partial_db``. None if there is no such pitch (the highest, if several) within
+    ``s.fmin_hz`` to ``s.fmax_hz``. A note whose fundamental a semitone neighbour still ringing
+    masks shows, in the spectrum that rose, only its upper partials, which salience names as
+    two pitches (a koto F4 under a ringing E4 heard as [C6, A6], its 3rd and 5th partials);
+    a triad's notes, partials 4-6 of a pitch two octaves under its root, with nothing at that
+    pitch's partials 1-3, stay a chord."""
+    low, high = hz_to_midi(s.fmin_hz), hz_to_midi(s.fmax_hz)
+    candidates = {c - h for c in chord for h in HARMONIC_SEMITONES}
+    for q in sorted(candidates, reverse=True):
+        if not low <= q <= high or not all(c - q in HARMONIC_SEMITONES for c in chord):
+            continue
+        if any(c - q in (12, 19) for c in chord) or \
+                rise_of(spectrum, q, start, top) >= s.new_partial_db:
+            return int(q)
+    return None
 
 
 def partial_bins(freqs: np.ndarray, low: int, high: int) -> dict[int, tuple[np.ndarray, ...]]:
