@@ -87,8 +87,10 @@ below quotes "the test split" it is the split of seeds 13-15, retired in session
 scorings; the split of seed 301 was scored once in session 11 and retired, the split of seed 302
 once in session 12 (frozen at ae26dd9; retired), the split of seed 303 once in session 13
 (frozen at f6d797e; retired), the split of seed 304 once in session 14 (frozen at 2f048e1;
-retired), and the split of seed 305 (``--test-seed``) was scored once with these settings,
-frozen at 89ed599 (README; sessions 14-15 tuned on seeds 101-116 and 141-148 too).
+retired), and the split of seed 305 (``--test-seed``, the committed one) was scored once,
+frozen at 89ed599 (README; sessions 14-15 tuned on seeds 101-116 and 141-148 too); the split of
+seed 306 (not committed) once in session 16 with these settings (frozen at a0fffe5; session 16
+tuned on seeds 101-116, 141-148 and 161-168).
 Units: seconds, Hz, dBFS.
 """
 
@@ -274,8 +276,11 @@ class HearingSettings:
     partials 2-6 of one pitch whose own low partials rose (:func:`common_fundamental`), the note
     is that pitch, not the chord's top voice: a note whose fundamental a semitone neighbour
     still ringing masks (koto, 160 BPM: an F4 under a ringing E4 heard as A6, its 5th partial;
-    session 15's dev diagnosis, s15koto class 3). False restores session 15's hearing. Session 16
-    (README): development renders, 594 files, figures there."""
+    session 15's dev diagnosis, s15koto class 3). False restores session 15's hearing.
+    Development renders (fixture dev split + seeds 101-116, 141-148, 161-168; 99 files per
+    instrument), main f3f4641 -> on: koto 0.9705 -> 0.9745, flute 0.9676 -> 0.9680, 5 files
+    better, none worse; Steinway m1-m3, the real xylophone recordings and the chords unchanged
+    (README, session 16)."""
     own_loudness: bool = True
     """Hear a note's loudness from its own partials (:func:`note_loudness_db`), not the whole
     mixture's RMS, which notes still ringing raise (a soft note over a loud ringing string is
