@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from musician_piano_hand.learner import (SPREAD_BRIGHTNESS_BAND, SPREAD_PIVOT_VELOCITY,
-                                         narrowed_spread, recording_spread)
+                                         LoudnessLaw, heard_velocities, narrowed_spread,
+                                         recording_spread)
 from musician_piano_hand.evaluator import velocity_level
 
 
@@ -157,3 +158,35 @@ def test_floored_shares_are_left_out_of_the_gate_only_when_asked():
     # nothing floored: the option changes nothing
     assert (recording_spread(level, bright, 1.15, 0.6, 1.25, 2.5, gate_measured=True)
             == recording_spread(level, bright, 1.15, 0.6, 1.25, 2.5))
+
+
+def test_a_note_louder_than_the_keyboards_loudest_is_heard_forte_through_a_wide_spread():
+    """A target piano whose level in dB rises 1.96x as fast with velocity as the hand's
+    keyboard's, heard through the keyboard's loudness law and narrowed by that spread (1.96, the
+    spread ``test_s15_dyn``'s v^3 render was heard with, session 16): its forte notes sound
+    louder than the keyboard's velocity 127 and are heard forte, every level in its bin, when the
+    law's velocity is clipped to MIDI only after the narrowing. Clipped before, the loudest that
+    spread 1.96 can hear is about 97, and no forte note is heard forte."""
+    law = LoudnessLaw(intercept_db=-40.0, slope=2.0)  # the keyboard: level = -40 + 40 log10 v
+    score = np.array([30.0, 40.0, 55.0, 65.0, 80.0, 95.0, 105.0, 115.0, 122.0])
+    # the target, placed so that its pivot velocity sounds where the keyboard's does
+    pivot_db = law.intercept_db + 20 * law.slope * np.log10(SPREAD_PIVOT_VELOCITY)
+    heard_db = pivot_db + 1.96 * 20 * law.slope * np.log10(score / SPREAD_PIVOT_VELOCITY)
+    raw = law.velocity(heard_db, clip=False)
+    assert raw.max() > 127.0 and np.allclose(law.velocity(heard_db), np.clip(raw, 1, 127))
+    heard = heard_velocities(law, heard_db, None, 1.96)
+    assert 1.0 <= heard.min() and heard.max() <= 127.0
+    levels = [velocity_level(v) for v in score]
+    assert [velocity_level(v) for v in heard] == levels
+    clipped_first = narrowed_spread(law.velocity(heard_db), 1.96)
+    assert clipped_first.max() < 100.0
+    assert [velocity_level(v) for v in clipped_first].count(3) == 0 < levels.count(3)
+
+
+def test_the_narrowing_clips_to_midi_whatever_the_spread():
+    v = np.array([0.2, 1.0, 74.0, 127.0, 400.0])
+    for spread in (0.8, 1.0, 1.15, 1.96):
+        out = narrowed_spread(v, spread)
+        assert out.min() >= 1.0 and out.max() <= 127.0
+        assert out[2] == SPREAD_PIVOT_VELOCITY
+    assert narrowed_spread(v, 1.0).tolist() == [1.0, 1.0, 74.0, 127.0, 127.0]

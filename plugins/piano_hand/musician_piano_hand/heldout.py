@@ -27,7 +27,9 @@ data. For the two-octave keyboard (``keys = "C3-C5"``, issue 14 item 4) likewise
 configuration frozen. ``test_s11_dyn`` (seeds 8000-8007, 96 notes like ``dev2``) is the held-out
 source of the nine dynamics cases of ``scripts/measure_dynamics.py``, scored once;
 ``test_s14_dyn`` (seeds 9000-9007) is its fresh successor for session 14, scored once, and
-``test_s15_dyn`` (seeds 9100-9107) session 15's, scored once. ``dev3`` (seeds 6100-6107, the design
+``test_s15_dyn`` (seeds 9100-9107) session 15's, scored once and since session 16 development data
+(its notes were read to find why it heard v^3 at 0.44); ``test_s16_dyn`` (seeds 9200-9207) is the
+fresh one for session 16. ``dev3`` (seeds 6100-6107, the design
 of ``dev2``) is more development data, first used in session 15 to confirm a choice made on
 ``dev`` and ``dev2``; ``dev4`` (seeds 6200-6207, the same design) likewise, first used in session
 15's second round.
@@ -51,7 +53,8 @@ SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "test_s10_c3c5": (7000, 7001, 7002, 7003),
              "test_s11_dyn": tuple(range(8000, 8008)),
              "test_s14_dyn": tuple(range(9000, 9008)),
-             "test_s15_dyn": tuple(range(9100, 9108))}
+             "test_s15_dyn": tuple(range(9100, 9108)),
+             "test_s16_dyn": tuple(range(9200, 9208))}
 """Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
 with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
 used before; four melodies, 48 notes like ``test``, so that the default run and ``musician check``,
@@ -68,7 +71,10 @@ from ``dev`` and ``dev2``. ``test_s14_dyn`` (seeds 9000-9007, no split used befo
 ``test_s11_dyn``'s figures had been read; scored once with the hearing frozen. ``test_s15_dyn``
 (seeds 9100-9107, no split used before; the same design) likewise for session 15's change;
 ``dev3`` (seeds 6100-6107) is development data of that design, the check of a choice made on
-``dev`` and ``dev2`` before the held-out set is scored; ``dev4`` (seeds 6200-6207) more of it."""
+``dev`` and ``dev2`` before the held-out set is scored; ``dev4`` (seeds 6200-6207) more of it.
+``test_s15_dyn`` has been development data since session 16, which read its notes after its one
+scoring; ``test_s16_dyn`` (seeds 9200-9207, no split used before; the same design) is session 16's
+fresh held-out set."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

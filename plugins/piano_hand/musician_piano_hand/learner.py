@@ -166,14 +166,18 @@ class LoudnessLaw:
     key_offsets_db: list[float] | None = None
     """Each key's intercept less ``intercept_db`` (dB; ``None``: one intercept for all keys)."""
 
-    def velocity(self, heard_db: np.ndarray, key: np.ndarray | int | None = None) -> np.ndarray:
+    def velocity(self, heard_db: np.ndarray, key: np.ndarray | int | None = None,
+                 clip: bool = True) -> np.ndarray:
         """The MIDI velocity (1-127) whose strike of ``key`` (index into the keys; ``None``:
-        the keys' common intercept) this keyboard sounds at ``heard_db``."""
+        the keys' common intercept) this keyboard sounds at ``heard_db``. With ``clip=False``
+        the law is extrapolated beyond its range (a level louder than the keyboard's velocity
+        127 gives more than 127, a softer one than its velocity 1 less than 1), for
+        :func:`narrowed_spread` to narrow before the one clip to MIDI."""
         intercept = self.intercept_db
         if key is not None and self.key_offsets_db is not None:
             intercept = intercept + np.asarray(self.key_offsets_db, float)[np.asarray(key, int)]
         v = 10.0 ** ((np.asarray(heard_db, float) - intercept) / (20.0 * self.slope))
-        return np.clip(v, 1.0, 127.0)
+        return np.clip(v, 1.0, 127.0) if clip else v
 
     def to_json(self) -> dict[str, Any]:
         """The fit as plain JSON values."""
@@ -218,16 +222,31 @@ between mp and mf: the middle of the four dynamics levels)."""
 
 
 def narrowed_spread(velocity: np.ndarray, spread: float) -> np.ndarray:
-    """Heard velocities ``velocity`` (MIDI) with their spread in dB divided by ``spread`` about
-    :data:`SPREAD_PIVOT_VELOCITY` (``spread = 1``: returned as given), clipped to 1-127; the input being
-    clipped already (``LoudnessLaw.velocity``), 1.15 hears nothing above about 118. The hand hears
-    a note's velocity through its own keyboard's loudness law; a target piano whose level rises
-    faster with velocity is heard with its dynamics spread wider (config
-    ``heard_velocity_spread``)."""
+    """Heard velocities ``velocity`` (MIDI; may lie beyond 1-127, ``LoudnessLaw.velocity``
+    unclipped) with their spread in dB divided by ``spread`` about
+    :data:`SPREAD_PIVOT_VELOCITY`, then clipped to 1-127 (``spread = 1``: only clipped). The hand
+    hears a note's velocity through its own keyboard's loudness law; a target piano whose level
+    rises faster with velocity is heard with its dynamics spread wider (config
+    ``heard_velocity_spread``).
+
+    The clip comes once, after the narrowing: a note louder than the keyboard's own velocity 127
+    is heard as louder than it, and narrowed from there. Clipped first, the loudest note that
+    spread ``s`` could hear was ``74 (127/74)^(1/s)``: under forte's 100 for every ``s`` above
+    1.80, so a recording heard that wide had no forte at all (issue 14, session 16: the v^3 law
+    of ``test_s15_dyn``, spread 1.96, heard all 35 of its forte notes mezzo-forte)."""
     v = np.asarray(velocity, float)
-    if spread == 1.0:
-        return v
-    return np.clip(SPREAD_PIVOT_VELOCITY * (v / SPREAD_PIVOT_VELOCITY) ** (1.0 / spread), 1.0, 127.0)
+    if spread != 1.0:
+        v = SPREAD_PIVOT_VELOCITY * (v / SPREAD_PIVOT_VELOCITY) ** (1.0 / spread)
+    return np.clip(v, 1.0, 127.0)
+
+
+def heard_velocities(law: LoudnessLaw, loudness_db: np.ndarray, keys: np.ndarray | None,
+                     spread: float) -> np.ndarray:
+    """The MIDI velocity (1-127) at which the hand hears each note of a recording: the velocity
+    its own keyboard's ``law`` would strike ``keys`` (heard key indices) to sound ``loudness_db``
+    (dB re the babbling reference), extrapolated beyond 1-127, narrowed by the recording's
+    ``spread`` (:func:`narrowed_spread`) and only then clipped to MIDI."""
+    return narrowed_spread(law.velocity(loudness_db, keys, clip=False), spread)
 
 
 SPREAD_BRIGHTNESS_BAND = 4
@@ -506,15 +525,15 @@ class PerceptModels:
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
         law = self.loudness_law if c.intensity_hearing == "loudness" else None
-        heard_velocity = law.velocity(loudness, heard_keys) if law is not None else None
-        if heard_velocity is not None:
+        heard_velocity = None
+        if law is not None:
             self.spread = recording_spread(peak_db, bright, c.heard_velocity_spread,
                                            c.heard_spread_weight, c.heard_spread_scale,
                                            c.heard_spread_flat_db,
                                            heard_keys if c.heard_spread_per_key else None,
                                            c.heard_spread_flat_per_key,
                                            c.heard_spread_gate_measured)
-            heard_velocity = narrowed_spread(heard_velocity, self.spread)
+            heard_velocity = heard_velocities(law, loudness, heard_keys, self.spread)
         classes = (np.argmax(levels, axis=1) if law is None else
                    [velocity_level(v) for v in heard_velocity])
         for i, (t, cls, level, midi, db) in enumerate(zip(spectra.onsets_s, heard_keys, classes,

@@ -2,7 +2,7 @@
 
 Learns once (babbling with the given config and seed, as ``musician run``), then hears variants
 of the held-out *development* melodies (or, with ``--heldout``, of the held-out sets
-``test_s11_dyn``, ``test_s14_dyn`` or ``test_s15_dyn``, each scored once with the hearing frozen) and reports, for each,
+``test_s11_dyn``, ``test_s14_dyn`` or ``test_s16_dyn``, each scored once with the hearing frozen) and reports, for each,
 ``percept_intensity_accuracy`` (heard intensity level against the score's) and
 ``percept_note_accuracy``:
 
@@ -18,13 +18,15 @@ variant's score) is reported next to the heard one.
 
 Run from the repository root::
 
-    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2|dev3|dev4] [--play] [--set key=value ...]
-    python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s15_dyn [--seed 0] ...
+    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2|dev3|dev4|test_s15_dyn] [--play] [--set key=value ...]
+    python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s16_dyn [--seed 0] ...
 
 ``--melodies`` picks the development melodies the variants are rendered from (``dev``, the
-default, 48 notes; ``dev2``, ``dev3`` and ``dev4``, 96 notes each); the learner always babbles and plays ``dev`` as before.
+default, 48 notes; ``dev2``, ``dev3``, ``dev4`` and ``test_s15_dyn``, 96 notes each; ``test_s15_dyn``
+has been development data since session 16 read its notes after its one held-out scoring); the
+learner always babbles and plays ``dev`` as before.
 With ``--heldout`` it may instead be a held-out set, ``test_s11_dyn`` or its fresh successors
-``test_s14_dyn`` and ``test_s15_dyn`` (96 notes each, the design of ``dev2``): a one-time scoring of a frozen hearing,
+``test_s14_dyn`` and ``test_s16_dyn`` (96 notes each, the design of ``dev2``): a one-time scoring of a frozen hearing,
 reported, never used to choose anything.
 """
 
@@ -40,12 +42,13 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-DEVELOPMENT = ("dev", "dev2", "dev3", "dev4")
-"""Development melody sets the variants may be rendered from, for tuning."""
-HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s15_dyn")
+DEVELOPMENT = ("dev", "dev2", "dev3", "dev4", "test_s15_dyn")
+"""Development melody sets the variants may be rendered from, for tuning (``test_s15_dyn`` since
+session 16: scored once held out in session 15, then read note by note)."""
+HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s16_dyn")
 """Held-out melody sets (``--heldout`` only): each scored once with the hearing frozen, never
-tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14, ``test_s15_dyn`` by
-session 15)."""
+tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14, ``test_s16_dyn`` by
+session 16; ``test_s15_dyn``, session 15's, is development data now)."""
 
 
 def _script(name: str):
