@@ -134,6 +134,110 @@ def test_a_call_in_a_forked_process_gives_its_value_and_its_own_error(monkeypatc
     assert set(multiprocessing.active_children()) == before  # killed, not left behind
 
 
+def _pid() -> int:
+    import os
+
+    return os.getpid()
+
+
+def _prepare_fails() -> int:
+    raise RuntimeError("nothing prepared")
+
+
+def test_a_process_forked_before_its_argument_gives_its_value_and_what_it_prepared(monkeypatch):
+    """Awaiting (the ear forked when the babbling starts): it prepares at once, in another
+    process; given its argument later, it sends the call's value and what it prepared. A failing
+    preparation gives None and the value still comes; a failing call raises its own exception
+    here; a child that dies is made up for here; one never given its argument is not left
+    behind (cancelled, or dropped)."""
+    import gc
+    import multiprocessing
+    import os
+    import sys
+    import time
+
+    import pytest
+
+    from musician_piano_hand.training_jobs import Awaiting
+
+    monkeypatch.delitem(sys.modules, "ray", raising=False)  # as outside a Ray worker
+    before = set(multiprocessing.active_children())
+
+    ear = Awaiting(_pid, _pid_and_square)
+    assert ear.forked
+    time.sleep(0.2)  # the argument arrives after the preparation, as the babbling does
+    ear.give(12)
+    (pid, square), prepared = ear.result()
+    assert square == 144 and pid != os.getpid() and prepared == pid  # both from the child
+
+    ear = Awaiting(_prepare_fails, _pid_and_square)
+    ear.give(3)
+    (pid, square), prepared = ear.result()
+    assert square == 9 and pid != os.getpid() and prepared is None
+
+    ear = Awaiting(_pid, _fails)
+    ear.give(5)
+    with pytest.raises(ValueError, match="no square of 5"):
+        ear.result()
+    ear = Awaiting(_pid, _dies_in_a_fork)
+    ear.give(os.getpid())
+    assert ear.result() == (7, None)  # computed here, nothing prepared
+    with pytest.raises(RuntimeError):
+        ear.give(1)  # once only
+
+    monkeypatch.setattr(Awaiting, "TIMEOUT_S", 1.0)
+    hung = Awaiting(_pid, _hangs_in_a_fork)
+    hung.give(os.getpid())
+    start = time.monotonic()
+    assert hung.result() == (9, None) and time.monotonic() - start < 30
+
+    cancelled = Awaiting(_pid, _pid_and_square)
+    assert set(multiprocessing.active_children()) > before
+    cancelled.cancel()
+    assert set(multiprocessing.active_children()) == before
+    dropped = Awaiting(_pid, _pid_and_square)
+    assert set(multiprocessing.active_children()) > before
+    del dropped
+    gc.collect()
+    assert set(multiprocessing.active_children()) == before
+
+
+def test_the_fit_hears_the_target_analysed_while_it_babbled_as_it_would_itself(tmp_path):
+    """The ear forked when the babbling starts analyses the target meanwhile: the listener uses
+    those spectra for that recording only (the same samples and config), they are its own
+    analysis bit for bit, and what it hears from them is what it hears without them."""
+    from musician.audio_io import read_audio
+    from musician.types import Audio
+
+    from musician_piano_hand import percepts
+    from musician_piano_hand.plugin import DATA
+
+    whole = read_audio(DATA / "heldout" / "dev.flac")
+    target = Audio(whole.samples[: 12 * whole.sample_rate], whole.sample_rate)  # <= half the babbling
+    config = PianoHandConfig(babbling_s=30.0, cv_folds=2, augment_copies=1, fit_processes=2)
+    keyboard, hand = PianoKeyboard(config), HandActuator(config)
+    world = World(MujocoBackend(), keyboard, hand, seed=0, timestep_s=config.timestep_s)
+    learner = PlayByEar(config, keyboard, hand, HandListener(config))
+    babbling = learner.explore(world, Target(target), RunContext(
+        0, np.random.default_rng(0), SILENT, tmp_path))
+    learner.fit(babbling, RunContext(0, np.random.default_rng(1), SILENT, tmp_path))
+    listener = learner.extractor()
+    kept = listener._kept_spectra(target)
+    assert kept is not None  # analysed by the ear
+    own = percepts.analyse(target, config)
+    for field in dataclasses.fields(own):
+        assert np.array_equal(getattr(kept, field.name), getattr(own, field.name))
+    assert listener._kept_spectra(Audio(target.samples[:-1], target.sample_rate)) is None
+    assert listener._kept_spectra(Audio(target.samples.copy(), target.sample_rate)) is kept
+    other = HandListener(dataclasses.replace(config, onset_threshold_db=config.onset_threshold_db - 1))
+    other._kept = listener._kept
+    assert other._kept_spectra(target) is None  # another config: analysed anew
+    heard = [(e.onset_s, e.pitch, e.intensity) for e in listener.extract(target)]
+    listener._kept = None
+    assert heard == [(e.onset_s, e.pitch, e.intensity) for e in listener.extract(target)]
+    assert len(heard) >= 5
+
+
 def test_spectrogram_in_blocks_is_the_whole_spectrogram_bit_for_bit():
     from musician import dsp
     from musician.dsp_blocks import stft_power_blocks

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ import numpy as np
 
 from musician.errors import AudioInputError, PluginError, TargetError
 from musician.interfaces import Learner, RunContext
+from musician.threads import single_threaded_blas
 from musician.types import Audio, NoteEvent, Target, hz_to_midi, midi_to_hz, note_name
 
 from musician_piano_hand import networks, rail
@@ -37,7 +39,7 @@ from musician_piano_hand.config import PianoHandConfig
 from musician_piano_hand.evaluator import VELOCITY_BIN_EDGES, velocity_level
 from musician_piano_hand.levels import LevelMap, fit_level_map
 from musician_piano_hand.takes import TakeArchive, take_digest
-from musician_piano_hand.training_jobs import Pending, run_jobs
+from musician_piano_hand.training_jobs import Awaiting, Pending, run_jobs
 from musician_piano_hand.percepts import (
     BRIGHTNESS_FLOOR,
     INTENSITY_VELOCITY,
@@ -55,6 +57,7 @@ from musician_piano_hand.percepts import (
     percept_pitch_hz,
     percept_windows,
     pitch_class_distance,
+    prepare_hearing,
     with_register,
 )
 
@@ -66,6 +69,10 @@ BABBLING_DIR = "babbling"
 """Subdirectory of the run's ``experience/`` holding the babbling takes."""
 TAKE_TAIL_S = 1.0
 """Recording after a take's last press (s): the ringing, added to the next take's start."""
+PREHEARD_TARGET_SHARE = 0.5
+"""The ear forked when the babbling starts analyses the target only if the target lasts at most
+this share of ``babbling_s`` (so it is done before the babbling is: it waits for the babbling's
+hearing; about 1 CPU s per 100 s of audio)."""
 
 
 def _take_seed(seed: int, index: int) -> int:
@@ -548,6 +555,12 @@ class PlayByEar(Learner):
         self._babbling_audio: Audio | None = None
         self._timbre: TimbreLevel | None = None
         self.seed = 0
+        self._ear: Awaiting | None = None
+        """The hearing process forked when the babbling started (``fit_processes`` > 1): it
+        imports the hearing and analyses the target while this process babbles, then hears the
+        babbling that :meth:`fit` gives it."""
+        self._ear_target: tuple[Audio, PianoHandConfig] | None = None
+        """The target recording the ear analyses, and the config it analyses it with."""
 
     # -- 1. babbling ---------------------------------------------------------------------------
 
@@ -564,6 +577,7 @@ class PlayByEar(Learner):
         uninterrupted one.
         """
         c = self.config
+        self._fork_ear(target)
         plan = babbling_plan(c, context.rng)
         per_take = max(1, int(round(c.babbling_take_s / c.action_s)))
         starts = list(range(0, len(plan), per_take))
@@ -602,6 +616,43 @@ class PlayByEar(Learner):
         audio = Audio(np.clip(track[:n], -1.0, 1.0).astype(np.float32), rate)
         self._babbling_audio = audio
         return Babbling(audio, plan, np.concatenate(strikes) if strikes else np.zeros((0, 3)))
+
+    def _fork_ear(self, target: Target) -> None:
+        """With ``fit_processes`` > 1, fork the process that hears the babbling for :meth:`fit`
+        (:class:`~musician_piano_hand.training_jobs.Awaiting`): while this process babbles on one
+        core it imports the hearing (librosa, scipy; 1-2 CPU s) and analyses the target's
+        spectra on the other (what needs no network), then waits for the babbling."""
+        if self._ear is not None:  # a previous exploration's, never fitted
+            self._ear.cancel()
+        self._ear = self._ear_target = None
+        if self.config.fit_processes <= 1:
+            return
+        audio = target.audio if target is not None else None
+        if audio is not None and audio.duration_s > PREHEARD_TARGET_SHARE * self.config.babbling_s:
+            audio = None
+        ear = Awaiting(functools.partial(prepare_hearing, audio, self.config), self._label_given)
+        if ear.forked:
+            self._ear = ear
+            self._ear_target = (audio, self.config) if audio is not None else None
+
+    def _label_given(self, argument: tuple[PianoHandConfig, "Babbling"]) -> "BabblingData":
+        """:meth:`label` of the babbling given to the ear, with the config given with it (the ear
+        was forked before :meth:`fit`)."""
+        self.config, babbling = argument
+        return self.label(babbling)
+
+    def _start_hearing(self, experience: "Babbling") -> Awaiting | Pending | None:
+        """The babbling's hearing, started in a forked process: the ear forked when the babbling
+        began (given ``experience`` now), else (``fit_processes`` > 1) a :class:`Pending`
+        forked now; None where it is heard here."""
+        ear, self._ear = self._ear, None
+        if ear is not None:
+            ear.give((self.config, experience))
+            return ear
+        if self.config.fit_processes > 1:
+            import_hearing()
+            return Pending(self.label, experience)
+        return None
 
     # -- 2. learning to hear -------------------------------------------------------------------
 
@@ -644,11 +695,21 @@ class PlayByEar(Learner):
                             np.asarray(velocities, float) if babbling.strikes is not None else None)
 
     def heard_babbling(self, experience: Babbling,
-                       pending: Pending | None = None) -> "BabblingData":
+                       pending: Awaiting | Pending | None = None) -> "BabblingData":
         """The labelled babbling percepts (:meth:`label`, or the value of ``pending``, that call
-        running in a forked process); PluginError when too few notes were heard to
-        cross-validate (fewer than two per fold, or a finger never heard)."""
-        data = self.label(experience) if pending is None else pending.result()
+        running in a forked process; without ``pending``, the ear forked when the babbling began,
+        if any); PluginError when too few notes were heard to cross-validate (fewer than two per
+        fold, or a finger never heard). The target's spectra the ear analysed are kept for the
+        listener."""
+        if pending is None and self._ear is not None:
+            pending = self._start_hearing(experience)
+        if isinstance(pending, Awaiting):
+            data, spectra = pending.result()
+            if spectra is not None and self._ear_target is not None:
+                self.listener.keep_spectra(*self._ear_target, spectra)
+            self._ear_target = None
+        else:
+            data = self.label(experience) if pending is None else pending.result()
         if (len(data.finger) < 2 * self.config.cv_folds
                 or len(set(data.note_class.tolist())) < n_keys(self.config)):
             raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
@@ -658,11 +719,9 @@ class PlayByEar(Learner):
     def fit(self, experience: Babbling, context: RunContext) -> None:
         """Train the CNN and MLP on the labelled babbling percepts (and cross-validate them)."""
         c = self.config
-        pending = None
-        if c.fit_processes > 1:  # hear the babbling in a forked process while torch is imported
-            import_hearing()
-            pending = Pending(self.label, experience)
+        pending = self._start_hearing(experience)  # heard in a forked process while torch is imported
         try:
+            single_threaded_blas()  # here and in the trainings' processes, as the hearing does
             from sklearn.model_selection import StratifiedKFold
 
             networks.setup_torch()
@@ -691,6 +750,7 @@ class PlayByEar(Learner):
         heard: dict[str, Any] = {}
 
         def meanwhile() -> None:  # what needs no network, done while the networks train
+            import_hearing()  # the ear imported it for itself: now here too, for the pitches
             heard["class_midi"] = self.class_pitches(experience.audio, data)
             heard["latency"] = profile_latencies(data)
 

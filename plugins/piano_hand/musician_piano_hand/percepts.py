@@ -128,6 +128,16 @@ def import_hearing() -> None:
     single_threaded_blas()
 
 
+def prepare_hearing(audio: Audio | None, config: PianoHandConfig) -> Spectra | None:
+    """:func:`import_hearing`, then ``analyse(audio, config)`` (None without ``audio``, or for a
+    silent or empty one, which :meth:`HandListener.extract` refuses): what a process that will
+    hear can do before it has the babbling (:meth:`musician_piano_hand.learner.PlayByEar.explore`)."""
+    import_hearing()
+    if audio is None or len(audio.samples) == 0 or dsp.is_silent(audio.samples):
+        return None
+    return analyse(audio, config)
+
+
 def _frame_axes(n_samples: int, sr: int, n_fft: int, hop: int) -> tuple[np.ndarray, np.ndarray]:
     """Frame times (s) and bin frequencies (Hz) of :func:`musician.dsp.stft_power`."""
     import librosa
@@ -385,6 +395,7 @@ class HandListener(PerceptExtractor):
         self.config = config
         self.models: Any = None
         """The fitted :class:`musician_piano_hand.learner.PerceptModels`, set by the learner."""
+        self._kept: tuple[Audio, PianoHandConfig, Spectra] | None = None
 
     def hears_target(self, audio: Audio) -> bool:
         """A melody on the hand's keys is heard by its own CNN/MLP, anything else by the core's
@@ -399,6 +410,24 @@ class HandListener(PerceptExtractor):
         """True once the learner has fitted the networks."""
         return self.models is not None
 
+    def keep_spectra(self, audio: Audio, config: PianoHandConfig, spectra: Spectra) -> None:
+        """``spectra`` = ``analyse(audio, config)``, computed elsewhere (the learner's ear, while
+        the babbling played): :meth:`extract` uses them for the same recording under the same
+        config instead of analysing it again."""
+        self._kept = (audio, config, spectra)
+
+    def _kept_spectra(self, audio: Audio) -> Spectra | None:
+        """The kept spectra, if they are of ``audio`` (the same samples and rate) and of this
+        listener's config; else None."""
+        if self._kept is None:
+            return None
+        kept_audio, config, spectra = self._kept
+        if config != self.config or kept_audio.sample_rate != audio.sample_rate:
+            return None
+        if kept_audio is audio or np.array_equal(kept_audio.samples, audio.samples):
+            return spectra
+        return None
+
     def extract(self, audio: Audio) -> list[NoteEvent]:
         """Note events heard in ``audio``: onset, pitch (None if never babbled), intensity 0-3."""
         if len(audio.samples) == 0 or dsp.is_silent(audio.samples):
@@ -407,7 +436,9 @@ class HandListener(PerceptExtractor):
         if not self.trained:
             raise PluginError("the piano hand's listener is not trained yet",
                               hint="run the learner's explore and fit first")
-        spectra = analyse(audio, self.config)
+        spectra = self._kept_spectra(audio)
+        if spectra is None:
+            spectra = analyse(audio, self.config)
         if len(spectra.onsets_s) == 0:
             raise AudioInputError("no note onsets found in the target audio",
                                   hint="is it a recording of a melody?")

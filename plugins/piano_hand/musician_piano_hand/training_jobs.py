@@ -10,7 +10,9 @@ Workers are forked (Linux, macOS: nothing is re-imported). Inside a Ray worker (
 sweep`` / ``verify``) or where ``fork`` is missing the jobs run one after another in this process.
 
 :class:`Pending` runs one such pure call in a forked process while this one goes on with other work
-(the fit hears its babbling there while it imports torch).
+(the fit hears its babbling there while it imports torch). :class:`Awaiting` forks its process
+before the call's argument exists: the child does the work known in advance (imports, hearing the
+target) while this process makes the argument (the babbling), then computes the call on it.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import sys
+import threading
+import weakref
 from typing import Any, Callable, Sequence
 
 log = logging.getLogger(__name__)
@@ -121,6 +125,159 @@ class Pending:
             process.kill()
             process.join()
             receive.close()
+
+
+class Awaiting:
+    """A forked process started before its call's argument exists.
+
+    The child runs ``prepare()`` at once (work known in advance: imports, a recording already
+    given), then waits for one argument (:meth:`give`) and sends back ``(function(argument),
+    prepared)``, where ``prepared`` is ``prepare()``'s value, or None where it raised. Both must
+    be pure functions (the same values in the child as here) that do not use torch (see
+    :class:`Pending`). :meth:`result` waits for that pair; should the child fail, die, be missing
+    (no ``fork``, a Ray worker) or give nothing within ``TIMEOUT_S``, it returns
+    ``(function(argument), None)`` computed here, so ``function``'s own exception is raised here
+    as it would be without the fork. A child that is never given its argument ends when this
+    process drops it (:meth:`cancel`, or when this process exits)."""
+
+    TIMEOUT_S = Pending.TIMEOUT_S
+    """Seconds :meth:`result` waits for the child's pair before it kills the child."""
+
+    def __init__(self, prepare: Callable[[], Any], function: Callable[[Any], Any]) -> None:
+        self._function = function
+        self._process: Any = None
+        self._receive: Any = None
+        self._give: Any = None
+        self._sender: threading.Thread | None = None
+        self._argument: Any = None
+        self._given = False
+        if not _can_fork():
+            return
+        context = multiprocessing.get_context("fork")
+        receive, send = context.Pipe(duplex=False)  # child -> here: the pair
+        take, give = context.Pipe(duplex=False)  # here -> child: the argument
+        process = context.Process(target=_serve, args=(receive, send, take, give, prepare,
+                                                       function), daemon=True)
+        try:
+            process.start()
+        except (AssertionError, OSError) as error:  # e.g. a daemonic process may not fork
+            log.debug("no forked process (%s): the call runs here", error)
+            for end in (receive, send, take, give):
+                end.close()
+            return
+        send.close()
+        take.close()
+        self._process, self._receive, self._give = process, receive, give
+        weakref.finalize(self, _end, process)  # dropped unused: the child ends too
+
+    @property
+    def forked(self) -> bool:
+        """True while a child process waits for its argument (or computes with it)."""
+        return self._process is not None
+
+    def give(self, argument: Any) -> None:
+        """Send ``argument`` to the child (from a thread: this process goes on at once while the
+        child may still be preparing)."""
+        if self._given:
+            raise RuntimeError("Awaiting.give may be called once")
+        self._given, self._argument = True, argument
+        give = self._give
+        if give is None:
+            return
+
+        def send() -> None:
+            try:
+                give.send(argument)
+            except Exception:  # the child gone, or an argument that does not pickle: the child
+                give.close()  # ends at the closed pipe, and result() computes the call here
+
+        self._sender = threading.Thread(target=send, name="awaiting-give", daemon=True)
+        self._sender.start()
+
+    def result(self) -> tuple[Any, Any]:
+        """``(function(argument), prepared)``; ``prepared`` is None where the child gave none."""
+        if not self._given:
+            raise RuntimeError("Awaiting.result before give")
+        process, receive = self._process, self._receive
+        argument, self._argument = self._argument, None
+        if process is None:
+            return self._function(argument), None
+        self._process = self._receive = None
+        try:
+            if receive.poll(self.TIMEOUT_S):
+                ok, value = receive.recv()
+            else:  # a hung child
+                log.warning("the forked call gave no value in %.0f s: it runs again here",
+                            self.TIMEOUT_S)
+                process.kill()
+                ok, value = False, None
+        except EOFError:  # the child died before it sent anything
+            ok, value = False, None
+        except BaseException:  # Ctrl-C while waiting: do not leave the child running
+            process.kill()
+            raise
+        finally:
+            self._close(process, receive)
+        if ok:
+            return value
+        log.debug("the forked call failed: it runs again here")
+        return self._function(argument), None
+
+    def cancel(self) -> None:
+        """Kill the child, if any (nothing more is computed)."""
+        process, receive = self._process, self._receive
+        self._process = self._receive = None
+        self._argument = None
+        if process is not None:
+            process.kill()
+            self._close(process, receive)
+
+    def _close(self, process: Any, receive: Any) -> None:
+        """Close both pipes, wait for the sending thread and the child."""
+        receive.close()
+        if self._give is not None:
+            if self._sender is not None:
+                self._sender.join(timeout=self.TIMEOUT_S)
+            self._give.close()
+            self._give = None
+        process.join()
+
+
+def _end(process: Any) -> None:
+    """Kill ``process`` if it still runs, and reap it."""
+    if process.exitcode is None:
+        process.kill()
+        process.join(timeout=5.0)
+
+
+def _serve(receive: Any, send: Any, take: Any, give: Any, prepare: Callable[[], Any],
+           function: Callable[[Any], Any]) -> None:
+    """:class:`Awaiting`'s child: ``prepare()``, then the argument from ``take``, then
+    ``(True, (function(argument), prepared))`` or ``(False, None)`` through ``send``. It ends
+    quietly when the parent closes ``take`` without an argument."""
+    receive.close()
+    give.close()
+    try:
+        try:
+            prepared = prepare()
+        except Exception:
+            prepared = None
+        try:
+            argument = take.recv()
+        except (EOFError, OSError):  # dropped before it was given an argument
+            return
+        try:
+            value = function(argument)
+        except BaseException:
+            send.send((False, None))
+            return
+        try:
+            send.send((True, (value, prepared)))
+        except Exception:  # a value that does not pickle
+            send.send((False, None))
+    finally:
+        take.close()
+        send.close()
 
 
 def _send_result(receive: Any, send: Any, function: Callable[..., Any],
