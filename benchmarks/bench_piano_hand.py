@@ -59,11 +59,12 @@ def pipeline(babbling_s: float, target: Path, score: Path, label: str = "default
     parts = build_components(registry, info, config)
     times: dict[str, float] = {}
     cpu: dict[str, float] = {}
+    own: dict[str, float] = {}
     start, start_cpu, start_own = time.perf_counter(), cpu_seconds(), own_cpu_seconds()
     streams = np.random.SeedSequence(0).spawn(3)
     with tempfile.TemporaryDirectory() as tmp:
         ctx = [RunContext(0, np.random.default_rng(s), SILENT, Path(tmp)) for s in streams]
-        t, c = time.perf_counter(), cpu_seconds()
+        t, c, o = time.perf_counter(), cpu_seconds(), own_cpu_seconds()
         audio, score_notes = read_audio(target), read_score(score)
         from musician.truth import TruthLog
 
@@ -73,20 +74,24 @@ def pipeline(babbling_s: float, target: Path, score: Path, label: str = "default
         experience = parts.learner.explore(world, Target(audio), ctx[0])
         times["babbling (simulation + audio)"] = time.perf_counter() - t
         cpu["babbling (simulation + audio)"] = cpu_seconds() - c
-        t, c = time.perf_counter(), cpu_seconds()
+        own["babbling (simulation + audio)"] = own_cpu_seconds() - o
+        t, c, o = time.perf_counter(), cpu_seconds(), own_cpu_seconds()
         parts.learner.fit(experience, ctx[1])
         times["hearing own babbling + CNN/MLP + 5-fold CV"] = time.perf_counter() - t
         cpu["hearing own babbling + CNN/MLP + 5-fold CV"] = cpu_seconds() - c
-        t, c = time.perf_counter(), cpu_seconds()
+        own["hearing own babbling + CNN/MLP + 5-fold CV"] = own_cpu_seconds() - o
+        t, c, o = time.perf_counter(), cpu_seconds(), own_cpu_seconds()
         percepts = parts.learner.extractor().extract(audio)
         plan = parts.learner.plan(Target(audio, tuple(percepts)))
         times["hearing the target + G"] = time.perf_counter() - t
         cpu["hearing the target + G"] = cpu_seconds() - c
-        t, c = time.perf_counter(), cpu_seconds()
+        own["hearing the target + G"] = own_cpu_seconds() - o
+        t, c, o = time.perf_counter(), cpu_seconds(), own_cpu_seconds()
         take = parts.learner.perform(world, plan, ctx[2])
         times["performance (simulation + audio)"] = time.perf_counter() - t
         cpu["performance (simulation + audio)"] = cpu_seconds() - c
-        t, c = time.perf_counter(), cpu_seconds()
+        own["performance (simulation + audio)"] = own_cpu_seconds() - o
+        t, c, o = time.perf_counter(), cpu_seconds(), own_cpu_seconds()
         from musician.interfaces import EvaluationInputs
 
         inputs = EvaluationInputs(Target(audio, tuple(percepts)), take, truth.last,
@@ -94,13 +99,15 @@ def pipeline(babbling_s: float, target: Path, score: Path, label: str = "default
         metrics = parts.evaluator.evaluate(inputs)
         times["evaluation"] = time.perf_counter() - t
         cpu["evaluation"] = cpu_seconds() - c
+        own["evaluation"] = own_cpu_seconds() - o
     total, total_cpu = time.perf_counter() - start, cpu_seconds() - start_cpu
     total_own = own_cpu_seconds() - start_own
     parts.close()
     robot_s = babbling_s + take.audio.duration_s
     print(f"{label} ({babbling_s:.0f} s babbling, target {target.name}):")
     for name, value in times.items():
-        print(f"  {name:45s} {value:7.2f} s   (CPU {cpu[name]:6.2f} s)")
+        print(f"  {name:45s} {value:7.2f} s   (CPU {cpu[name]:6.2f} s, {own[name]:5.2f} s in "
+              f"this process)")
     print(f"  {'total wall time':45s} {total:7.2f} s   (CPU {total_cpu:6.2f} s, "
           f"{total_own:.2f} s of it in this process)")
     print(f"  real robot time for the same experience       {robot_s:7.2f} s "

@@ -454,3 +454,36 @@ def test_hearing_limits_blas_to_one_thread_and_hears_the_same_numbers(monkeypatc
     for field in dataclasses.fields(one):
         a, b = getattr(one, field.name), getattr(two, field.name)
         assert (a is None and b is None) or np.asarray(a).tobytes() == np.asarray(b).tobytes(), field.name
+
+
+def test_the_similarity_metrics_side_by_side_are_the_ones_in_one_process(monkeypatch):
+    """With ``fit_processes`` > 1 the evaluator computes ``mfcc_cosine`` in a forked process
+    while it computes ``ssim``: the same two numbers, bit for bit, as one after another here."""
+    import os
+    import sys
+
+    from musician.types import Audio
+
+    from musician_piano_hand import evaluator
+
+    monkeypatch.delitem(sys.modules, "ray", raising=False)  # as outside a Ray worker
+    rng = np.random.default_rng(3)
+    rate = 44100
+    t = np.arange(3 * rate) / rate
+    target = Audio((0.3 * np.sin(2 * np.pi * 130.8 * t) * np.exp(-t)).astype(np.float32), rate)
+    played = Audio((target.samples[:-2000] + 0.01 * rng.standard_normal(len(t) - 2000))
+                   .astype(np.float32), rate)
+    one = evaluator.PianoHandEvaluator(PianoHandConfig(fit_processes=1), None)
+    two = evaluator.PianoHandEvaluator(PianoHandConfig(fit_processes=2), None)
+    expected = (evaluator.spectrogram_ssim(target, played), evaluator.mfcc_cosine(target, played))
+    assert one._similarity(target, played) == expected
+    pids = []
+    real = evaluator.mfcc_cosine
+
+    def mfcc_where(a, b):
+        pids.append(os.getpid())
+        return real(a, b)
+
+    monkeypatch.setattr(evaluator, "mfcc_cosine", mfcc_where)
+    assert two._similarity(target, played) == expected
+    assert pids == []  # computed in the child, whose list this process never sees

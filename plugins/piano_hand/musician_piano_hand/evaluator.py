@@ -154,8 +154,8 @@ class PianoHandEvaluator(Evaluator):
         metrics["onset_time_diff_ms_std"] = _finite(q["diff_std_ms"])
         target_audio = inputs.target.audio
         if target_audio is not None:
-            metrics["ssim"] = spectrogram_ssim(target_audio, inputs.performance.audio)
-            metrics["mfcc_cosine"] = mfcc_cosine(target_audio, inputs.performance.audio)
+            metrics["ssim"], metrics["mfcc_cosine"] = self._similarity(target_audio,
+                                                                       inputs.performance.audio)
         else:
             metrics["ssim"] = metrics["mfcc_cosine"] = None
         metrics.update(transcription_scores(reference, performed))
@@ -165,6 +165,23 @@ class PianoHandEvaluator(Evaluator):
         metrics["notes_performed"] = len(performed)
         metrics["notes_in_score"] = len(reference)
         return metrics
+
+    def _similarity(self, target: Audio, performance: Audio) -> tuple[float, float]:
+        """``spectrogram_ssim`` and ``mfcc_cosine`` of the two recordings. With ``fit_processes``
+        > 1 the MFCCs are computed in a forked process while this one computes the SSIM (two
+        pure functions: the same numbers; :class:`~musician_piano_hand.training_jobs.Pending`
+        computes them here should the child fail)."""
+        if self.config.fit_processes <= 1:
+            return spectrogram_ssim(target, performance), mfcc_cosine(target, performance)
+        from musician_piano_hand.training_jobs import Pending
+
+        pending = Pending(mfcc_cosine, target, performance)
+        try:
+            ssim = spectrogram_ssim(target, performance)
+        except BaseException:
+            pending.cancel()
+            raise
+        return ssim, pending.result()
 
     # -- plots (Fig. 5 and 6) -----------------------------------------------------------------
 

@@ -115,11 +115,12 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
 
 
 def import_hearing() -> None:
-    """Import what :func:`analyse` uses (librosa's STFT and frame axes, scipy's filters: 1.5-2 CPU
-    s in a fresh process), so that a process forked afterwards to hear a recording has them; and
-    limits BLAS to one thread (:func:`musician.threads.single_threaded_blas`), the libraries
-    they load included."""
+    """Import what :func:`analyse` uses (librosa's STFT and the utilities it loads on its first
+    call, its frame axes, scipy's filters: 1.5-2 CPU s in a fresh process), so that a process
+    forked afterwards to hear a recording has them; and limits BLAS to one thread
+    (:func:`musician.threads.single_threaded_blas`), the libraries they load included."""
     import librosa
+    import librosa.util.utils  # noqa: F401  (what stft calls: its numba functions, 0.3-0.5 CPU s)
     from scipy.ndimage import median_filter  # noqa: F401
     from scipy.signal import find_peaks  # noqa: F401
 
