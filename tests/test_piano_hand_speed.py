@@ -213,7 +213,7 @@ def test_the_fit_hears_the_target_analysed_while_it_babbled_as_it_would_itself(t
     from musician_piano_hand.plugin import DATA
 
     whole = read_audio(DATA / "heldout" / "dev.flac")
-    target = Audio(whole.samples[: 12 * whole.sample_rate], whole.sample_rate)  # <= half the babbling
+    target = Audio(whole.samples[: 12 * whole.sample_rate], whole.sample_rate)  # < babbling / 2
     config = PianoHandConfig(babbling_s=30.0, cv_folds=2, augment_copies=1, fit_processes=2)
     keyboard, hand = PianoKeyboard(config), HandActuator(config)
     world = World(MujocoBackend(), keyboard, hand, seed=0, timestep_s=config.timestep_s)
@@ -229,7 +229,8 @@ def test_the_fit_hears_the_target_analysed_while_it_babbled_as_it_would_itself(t
         assert np.array_equal(getattr(kept, field.name), getattr(own, field.name))
     assert listener._kept_spectra(Audio(target.samples[:-1], target.sample_rate)) is None
     assert listener._kept_spectra(Audio(target.samples.copy(), target.sample_rate)) is kept
-    other = HandListener(dataclasses.replace(config, onset_threshold_db=config.onset_threshold_db - 1))
+    other = HandListener(dataclasses.replace(config,
+                                             onset_threshold_db=config.onset_threshold_db - 1))
     other._kept = listener._kept
     assert other._kept_spectra(target) is None  # another config: analysed anew
     heard = [(e.onset_s, e.pitch, e.intensity) for e in listener.extract(target)]

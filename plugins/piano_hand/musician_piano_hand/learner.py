@@ -719,7 +719,7 @@ class PlayByEar(Learner):
     def fit(self, experience: Babbling, context: RunContext) -> None:
         """Train the CNN and MLP on the labelled babbling percepts (and cross-validate them)."""
         c = self.config
-        pending = self._start_hearing(experience)  # heard in a forked process while torch is imported
+        pending = self._start_hearing(experience)  # heard in a fork while torch is imported
         try:
             single_threaded_blas()  # here and in the trainings' processes, as the hearing does
             from sklearn.model_selection import StratifiedKFold

@@ -132,7 +132,8 @@ def import_hearing() -> None:
 def prepare_hearing(audio: Audio | None, config: PianoHandConfig) -> Spectra | None:
     """:func:`import_hearing`, then ``analyse(audio, config)`` (None without ``audio``, or for a
     silent or empty one, which :meth:`HandListener.extract` refuses): what a process that will
-    hear can do before it has the babbling (:meth:`musician_piano_hand.learner.PlayByEar.explore`)."""
+    hear can do before it has the babbling
+    (:meth:`musician_piano_hand.learner.PlayByEar.explore`)."""
     import_hearing()
     if audio is None or len(audio.samples) == 0 or dsp.is_silent(audio.samples):
         return None
