@@ -89,3 +89,67 @@ def test_melody_closed_loop_from_rest_scored_per_note():
     with pytest.raises(ValueError):
         env.reset(seed=0, options={"note": 60})
     env.close()
+
+
+def _firm_actor():
+    """A fresh firm open-loop strike (the scripted candidates' first steps) per episode."""
+    firm = [(2, 3), (2, 3), (0, 3), (0, 3), (5, 3), (5, 3)]
+
+    def actor():
+        steps = iter(firm)
+        return lambda obs: next(steps, (2, 3))
+    return actor
+
+
+def test_arm_height_changes_where_and_how_hard_the_mallet_meets_the_bar():
+    """The melody's lift: the same strike with the same draws of the hand, 12 mm lower over G6,
+    meets the bar earlier and sounds at another loudness; lift 0 is the trained posture."""
+    from musician_xylophone_psyonic.env import XylophoneEnv
+    from musician_xylophone_psyonic.learner import play_episode
+    from musician_xylophone_psyonic.percepts import detect_strikes
+
+    env = XylophoneEnv("thumb_wrist")
+    heard = {}
+    for lift in (0.0, -0.012):
+        play_episode(env, _firm_actor()(), 2, {"note": 91, "lift_m": lift})
+        heard[lift] = detect_strikes(env.episode_audio(), env.sample_rate, env.config)
+    play_episode(env, _firm_actor()(), 2, {"note": 91})
+    plain = detect_strikes(env.episode_audio(), env.sample_rate, env.config)
+    env.close()
+    assert len(heard[0.0]) and len(heard[-0.012])
+    assert heard[-0.012].times_s[0] < heard[0.0].times_s[0]
+    assert abs(heard[-0.012].amplitudes[0] - heard[0.0].amplitudes[0]) > 0.02
+    assert plain.amplitudes[0] == heard[0.0].amplitudes[0]
+
+
+def test_lift_calibration_finds_the_height_that_sounds_at_the_target():
+    """calibrate_lifts tries every height on the same trial seeds and keeps the one whose
+    strikes sound nearest the target peak (per bar, or one for the melody's bars pooled); the
+    melody then plays each bar at its height (the note on the calibration's seed sounds exactly
+    there); no trials: every bar at 0."""
+    from musician_xylophone_psyonic.env import XylophoneEnv
+    from musician_xylophone_psyonic.learner import play_episode
+    from musician_xylophone_psyonic.melody import calibrate_lifts, play_melody, trial_error
+    from musician_xylophone_psyonic.percepts import detect_strikes
+
+    env = XylophoneEnv("thumb_wrist")
+    lifts = (0.0, -0.012, -0.008, 0.004)
+    peaks = {}
+    for lift in lifts:
+        play_episode(env, _firm_actor()(), 7, {"note": 84, "lift_m": lift})
+        peaks[lift] = float(detect_strikes(env.episode_audio(), env.sample_rate,
+                                           env.config).amplitudes[0])
+    assert len(set(peaks.values())) == len(lifts)  # the heights sound differently
+    target = peaks[-0.008]
+    chosen = calibrate_lifts(env, _firm_actor(), (84, 84, 91), lifts, [7], target, per_bar=True)
+    assert set(chosen) == {84, 91} and chosen[84] == -0.008
+    # pooled (the default): one height for the whole melody, the same on a single bar
+    pooled = calibrate_lifts(env, _firm_actor(), (84, 91), lifts, [7], target)
+    assert set(pooled) == {84, 91} and pooled[84] == pooled[91] in lifts
+    assert calibrate_lifts(env, _firm_actor(), (84,), lifts, [7], target) == {84: -0.008}
+    _, scores = play_melody(env, _firm_actor(), (84,), (7,), target, 0.2, chosen)
+    assert scores[0].loudness_error == pytest.approx(0.0, abs=1e-9)
+    assert calibrate_lifts(env, _firm_actor(), (84, 91), lifts, [], target) == {84: 0.0, 91: 0.0}
+    # a trial that does not strike exactly once counts as a miss
+    assert trial_error(np.zeros(88200), env.sample_rate, target, env.config) == 1.0
+    env.close()

@@ -70,3 +70,61 @@ def test_paired_cells_reads_a_run_directory_and_applies_the_rule(tmp_path, capsy
     out = capsys.readouterr().out
     assert "REJECTED" in out and "amplitude_error: paired interval on the worse side" in out
     assert script.main([str(tmp_path / "missing.json")]) == 2
+
+
+def test_melody_replay_plays_a_saved_policy_and_refuses_bad_input(tmp_path, capsys):
+    """melody_replay.py: a saved strike (a scripted one here, standing in for a cell's PPO
+    policy) replays the dev melody from its cell and prints its per-note scores; a cell that was
+    never trained or an unknown melody is one error line and exit 2."""
+    import json
+
+    import numpy as np
+
+    from musician.audio_io import write_audio
+    from musician.types import Audio
+
+    from musician_xylophone_psyonic.config import XylophoneConfig
+    from musician_xylophone_psyonic.env import read_reference
+
+    script = _load("melody_replay")
+    assert script.main([str(tmp_path), "--targets", "amp06_013", "--seeds", "0"]) == 2
+    assert "no trained cell" in capsys.readouterr().err
+    assert script.main([str(tmp_path), "--targets", "x", "--melody", "scale"]) == 2
+    assert "--melody" in capsys.readouterr().err
+    notes, _ = script.melody_and_rng("random:16", 3, 5, XylophoneConfig())
+    assert len(notes) == 5 and set(notes) <= set(XylophoneConfig().bar_notes)
+    assert script.melody_and_rng("random:16", 4, 5, XylophoneConfig())[0] == notes
+    assert script.parse_seeds("0-2") == [0, 1, 2] and script.parse_seeds("1,3") == [1, 3]
+    twinkle, _ = script.melody_and_rng("twinkle", 0, 1, XylophoneConfig())
+    assert twinkle[:4] == (84, 84, 91, 91) and len(twinkle) == XylophoneConfig().twinkle_notes
+    # a cell with a saved (untrained) policy: the melody is played and scored note by note
+    from musician_xylophone_psyonic.env import XylophoneEnv
+    from musician_xylophone_psyonic.instrument import Xylophone
+    from musician_xylophone_psyonic.learner import PPOLearner, new_policy
+    from musician_xylophone_psyonic.percepts import StrikePercepts
+    from musician_xylophone_psyonic.robot import PsyonicArm
+
+    config = XylophoneConfig()
+    cell = tmp_path / "cells" / "learner=ppo__target=amp06_013__seed=0"
+    (cell / "model").mkdir(parents=True)
+    (cell / "audio").mkdir()
+    write_audio(cell / "audio" / "target.wav",
+                Audio(read_reference("amp06_013.wav", 44100).astype(np.float32), 44100))
+    env = XylophoneEnv(config=config)
+    learner = PPOLearner(config, Xylophone(config), PsyonicArm(config), StrikePercepts(config))
+    learner.policy = new_policy(config, env.observation_space, env.action_space)
+    env.close()
+    learner.save(cell / "model")
+    out = tmp_path / "rows.json"
+    args = [str(tmp_path), "--targets", "amp06_013", "--seeds", "0", "--melody", "random:16",
+            "--notes", "3"]
+    assert script.main(args + ["--out", str(out)]) == 0
+    row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert [n[0] for n in row["notes"]] == list(script.melody_and_rng("random:16", 0, 3, config)[0])
+    assert set(row["lifts_mm"].values()) == {0.0}
+    assert json.loads(out.read_text())[0]["melody_loudness_error"] == row["melody_loudness_error"]
+    assert 0.0 <= row["melody_loudness_error"] <= 1.0
+    assert script.main(args + ["--lift-trials", "1"]) == 0
+    calibrated = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert len(set(calibrated["lifts_mm"].values())) == 1  # pooled: one height for the melody
+    assert set(calibrated["lifts_mm"].values()) <= set(script.LIFTS_MM)

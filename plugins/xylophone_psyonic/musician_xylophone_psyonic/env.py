@@ -247,7 +247,8 @@ class XylophoneEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode: mallet raised over the B bar (or over the bar of
-        ``options["note"]``), everything uncertain drawn for it."""
+        ``options["note"]``, and ``options["lift_m"]`` metres above the trained height),
+        everything uncertain drawn for it."""
         super().reset(seed=seed)
         self.episode_start_rng = self.np_random.bit_generator.state
         self.episode_actions = []
@@ -258,7 +259,8 @@ class XylophoneEnv(gym.Env):
         note = (options or {}).get("note")
         if note is not None and note not in self.instrument.notes:
             raise ValueError(f"note {note} is not one of the bars {self.instrument.notes}")
-        self.actuator.reset(self.backend, self._sim_rng, note=note)
+        self.actuator.reset(self.backend, self._sim_rng, note=note,
+                            lift_m=float((options or {}).get("lift_m", 0.0)))
         self.synth.reset()
         self._audio = np.zeros(self.n_samples)
         floor_db = self.config.noise_db + self.config.noise_spread_db * float(

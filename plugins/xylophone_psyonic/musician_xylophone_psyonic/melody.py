@@ -13,12 +13,16 @@ simulated here: each note starts from rest over its bar.
 peak error of the note's first strike against the target strike's peak, 1 for no strike), the
 timing (the strike's time within its 2 s against the target's strike time), one strike per
 note, the pitch heard, and clipping (a sample at full scale).
+
+:func:`calibrate_lifts` (a study tool, used by ``scripts/melody_replay.py``; no run calls it) picks
+the arm's height over the bars from the learned strike's own trials; tried in session 16 as a
+way to bring each bar's loudness to the target and not kept (README, "Twinkle per note").
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -56,17 +60,61 @@ def score_note(y: np.ndarray, sr: int, note: int, target_peak: float, target_tim
                      bool(np.max(np.abs(y)) >= CLIP_LEVEL))
 
 
+def trial_error(y: np.ndarray, sr: int, target_peak: float, config: Any) -> float:
+    """One calibration trial's error: ``|peak - target| / target`` of its first strike, 1 for a
+    trial not struck exactly once (a margin against missed and double-struck notes)."""
+    from musician_xylophone_psyonic.percepts import detect_strikes
+
+    heard = detect_strikes(y, sr, config)
+    if len(heard) != 1:
+        return 1.0
+    return float(abs(float(heard.amplitudes[0]) - target_peak) / target_peak)
+
+
+def calibrate_lifts(env: Any, actor: Callable[[], Callable[[np.ndarray], Any]], bars: Sequence[int],
+                    lifts_m: Sequence[float], seeds: Sequence[int], target_peak: float,
+                    per_bar: bool = False) -> dict[int, float]:
+    """The arm's height over each of ``bars`` (metres above the trained posture, one of
+    ``lifts_m``) at which the learned strike sounds nearest ``target_peak``: every lift is tried
+    closed loop on every bar with the same ``seeds`` (one episode each, every uncertainty of the
+    hand drawn as in a note) and the lift of least mean :func:`trial_error` is kept (ties: the
+    earlier in ``lifts_m``): one lift for all the bars, their trials pooled, or with
+    ``per_bar`` one per bar from its own trials. Why: the learned strike's loudness depends on
+    where in its swing the mallet meets the bar, the bars do not all sound alike, and the
+    strike was learnt on one bar at one height. No ``seeds`` or no lifts: every bar at 0."""
+    from musician_xylophone_psyonic.learner import play_episode
+
+    unique = list(dict.fromkeys(int(b) for b in bars))
+    if not seeds or not lifts_m:
+        return dict.fromkeys(unique, 0.0)
+    errors = np.zeros((len(unique), len(lifts_m)))
+    for i, bar in enumerate(unique):
+        for j, lift in enumerate(lifts_m):
+            trials = []
+            for seed in seeds:
+                play_episode(env, actor(), int(seed), {"note": bar, "lift_m": float(lift)})
+                trials.append(trial_error(env.episode_audio(), env.sample_rate, target_peak,
+                                          env.config))
+            errors[i, j] = float(np.mean(trials))
+    if per_bar:
+        return {bar: float(lifts_m[int(np.argmin(errors[i]))]) for i, bar in enumerate(unique)}
+    best = float(lifts_m[int(np.argmin(errors.mean(axis=0)))])
+    return dict.fromkeys(unique, best)
+
+
 def play_melody(env: Any, actor: Callable[[], Callable[[np.ndarray], Any]], notes: Sequence[int],
-                seeds: Sequence[int], target_peak: float,
-                target_time_s: float) -> tuple[np.ndarray, list[NoteScore]]:
+                seeds: Sequence[int], target_peak: float, target_time_s: float,
+                lifts_m: Mapping[int, float] | None = None) -> tuple[np.ndarray, list[NoteScore]]:
     """Play ``notes`` on ``env`` (a :class:`~musician_xylophone_psyonic.env.XylophoneEnv`), one
-    closed-loop episode each from rest over the note's bar; ``actor()`` gives a fresh actor
-    (observation -> action) per note. Returns the audio (float64) and the per-note scores."""
+    closed-loop episode each from rest over the note's bar (``lifts_m[note]`` metres above the
+    trained posture, e.g. from :func:`calibrate_lifts`; default 0); ``actor()`` gives a fresh
+    actor (observation -> action) per note. Returns the audio (float64) and the per-note scores."""
     from musician_xylophone_psyonic.learner import play_episode
 
     pieces, scores = [], []
     for note, seed in zip(notes, seeds):
-        play_episode(env, actor(), int(seed), {"note": int(note)})
+        lift = float((lifts_m or {}).get(int(note), 0.0))
+        play_episode(env, actor(), int(seed), {"note": int(note), "lift_m": lift})
         y = env.episode_audio()
         pieces.append(y)
         scores.append(score_note(y, env.sample_rate, note, target_peak, target_time_s, env.config))

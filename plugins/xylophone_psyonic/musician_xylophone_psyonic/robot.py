@@ -147,7 +147,7 @@ class PsyonicArm(Actuator):
         self.control_period_s = config.control_period_s
         self.thumb_moves_rad = np.deg2rad(np.asarray(THUMB_MOVES_DEG))
         self.wrist_moves_rad = np.asarray(WRIST_MOVES_RAD)
-        self._ik_cache: dict[int, np.ndarray] = {}
+        self._ik_cache: dict[tuple[int, float], np.ndarray] = {}
         self._model: Any = None
         self._rng = np.random.default_rng(0)
         self.thumb_target = np.deg2rad(config.thumb_rest_deg)
@@ -210,13 +210,14 @@ class PsyonicArm(Actuator):
         self.palm_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "palm")
 
     def reset(self, backend: PhysicsBackend, rng: np.random.Generator,
-              note: int | None = None) -> None:
-        """Arm over the strike bar (or the bar of ``note``), thumb raised to its rest angle,
-        wrist at 0; draw this episode's thumb friction and grip angle."""
+              note: int | None = None, lift_m: float = 0.0) -> None:
+        """Arm over the strike bar (or the bar of ``note``), ``lift_m`` metres higher than the
+        trained posture (a melody's per-bar loudness calibration; 0: the trained one), thumb
+        raised to its rest angle, wrist at 0; draw this episode's thumb friction and grip angle."""
         self._bind(backend)
         self._rng = rng
         self.bar = self.config.strike_note if note is None else int(note)
-        self.arm_target = self.arm_posture(backend, self.bar)
+        self.arm_target = self.arm_posture(backend, self.bar, lift_m)
         self.thumb_target = np.deg2rad(self.config.thumb_rest_deg)
         self.wrist_target = 0.0
         self.arm_target[ARM_JOINTS.index(WRIST)] = 0.0
@@ -247,16 +248,19 @@ class PsyonicArm(Actuator):
         self.grip_offset_rad = float(np.clip(self.grip_offset_rad + turn.sum(), -0.25, 0.25))
         model.qpos_spring[self.qadr[GRIP]] = self.grip_offset_rad
 
-    def arm_posture(self, backend: PhysicsBackend, note: int) -> np.ndarray:
-        """Arm joint angles (rad) that put the mallet over the bar of ``note`` (IK, cached)."""
+    def arm_posture(self, backend: PhysicsBackend, note: int, lift_m: float = 0.0) -> np.ndarray:
+        """Arm joint angles (rad) that put the mallet over the bar of ``note``, ``lift_m``
+        metres above the trained height (IK, cached)."""
         self._bind(backend)
-        if note not in self._ik_cache:
-            self._ik_cache[note] = self._solve_ik(note)
-        return self._ik_cache[note].copy()
+        key = (int(note), float(lift_m))
+        if key not in self._ik_cache:
+            self._ik_cache[key] = self._solve_ik(note, lift_m)
+        return self._ik_cache[key].copy()
 
-    def _solve_ik(self, note: int) -> np.ndarray:
+    def _solve_ik(self, note: int, lift_m: float = 0.0) -> np.ndarray:
         """Damped least squares: the mallet head (thumb at 0) over the bar, at the height it has
-        over the B6 bar in the zero posture, with the thumb axis and the mallet level."""
+        over the B6 bar in the zero posture plus ``lift_m``, with the thumb axis and the mallet
+        level."""
         import mujoco
 
         model = self._model
@@ -264,6 +268,7 @@ class PsyonicArm(Actuator):
         mujoco.mj_forward(model, data)
         target = data.site_xpos[self.head_site].copy()
         target[0] += bar_x_m(self.config, note)
+        target[2] += float(lift_m)
         jac_p = np.zeros((3, model.nv))
         jac_r = np.zeros((3, model.nv))
         dofs = np.array([self.dadr[j] for j in ARM_JOINTS])
