@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from musician_guzheng_pr2.performance import (SoundLatency, common_range, explored_range,
-                                              heard_level_db, jitter_offsets, level_on_string,
+                                              heard_level_db, level_on_string,
                                               surest_pluck, touch_start_s)
 
 
@@ -30,29 +30,6 @@ def test_a_pluck_the_validity_model_doubts_loses_to_a_sure_one_near_the_level():
     assert np.allclose(surest_pluck(sure, 40.0)[1], actions[0])  # both sound: the level wins
     far = [(1, actions, np.array([40.0, 55.0]), std, np.array([0.80, 0.999]))]
     assert np.allclose(surest_pluck(far, 40.0)[1], actions[0])  # not at any price in loudness
-
-
-def test_a_soft_pluck_that_fails_when_the_arm_lands_off_loses_to_a_steady_one():
-    """Two plucks predicted at the level where commanded: one that goes unheard (V 0.1) when its
-    waypoint lands 1 mm higher, one that stays valid and near its level; averaged over the
-    jitter the steady one wins, at the commanded waypoint alone the first (nearer) does."""
-    actions = np.array([[0.3, 0.01, -0.001, 0.9], [0.6, 0.02, -0.004, 0.5]])
-    at_command = [(1, actions, np.array([40.0, 40.8]), np.array([1.0, 1.0]), np.array([0.95, 0.95]))]
-    assert np.allclose(surest_pluck(at_command, 40.0)[1], actions[0])
-    # columns: delta_y +, delta_y -, delta_z + (shallower), delta_z - (jitter_offsets' order)
-    mean = np.array([[40.0, 40.0, 30.0, 44.0], [40.5, 41.0, 39.0, 42.0]])
-    valid = np.array([[0.95, 0.95, 0.10, 0.95], [0.95, 0.95, 0.90, 0.95]])
-    jittered = [(1, actions, mean, np.ones((2, 4)), valid)]
-    assert np.allclose(surest_pluck(jittered, 40.0)[1], actions[1])
-
-
-def test_the_jitter_points_move_the_waypoint_by_the_jitter_in_the_gps_unit_input():
-    span = np.array([1.0, 0.048, 0.009, 1.2])  # eta, delta_y (m), delta_z (m), rho (rad)
-    points = jitter_offsets(0.001, span)
-    assert points.shape == (4, 4) and np.allclose(points.mean(axis=0), 0.0)
-    assert np.allclose(np.abs(points * span).sum(axis=1), 0.001)  # 1 mm, one axis at a time
-    assert np.allclose(points[:, [0, 3]], 0.0)  # eta and rho are not moved
-    assert np.allclose(jitter_offsets(0.0, span), 0.0)
 
 
 def test_the_melody_scale_is_unweighted_so_a_low_string_is_not_played_louder():

@@ -243,16 +243,6 @@ class GuzhengConfig:
     performance.soft_end_raised, ``performance.SOFT_END_RAISE_DB`` = 6 measured in sessions 9-12).
     9 with the rehearsal, on session 14's 24 development takes (plugin README, session 15):
     melody_note_accuracy 0.915 -> 0.896, melody_dynamics_spearman 0.730 -> 0.609."""
-    melody_pluck_jitter_m: Annotated[float, Range(ge=0, le=0.01)] = 0.0
-    """The per-pluck path jitter (m, an assumed standard deviation of the arm's waypoint) that
-    the melody's surest pluck is made robust to (``GuzhengLearner._note_pluck``,
-    performance.jitter_offsets): each candidate's expected cost is averaged over its waypoint
-    moved +-this in ``delta_y`` and in ``delta_z`` under V and D, so a soft note is played by a
-    pluck that stays valid and near its level when the arm lands a little off. 0: the cost at
-    the commanded waypoint alone (the default). 0.001 on session 14's 24 development takes
-    (plugin README, session 15): melody_note_accuracy 0.915 -> 0.904, melody_dynamics_spearman
-    0.730 -> 0.670; not kept (a pluck heard at the soft end has about 1 mm deflection whichever
-    pluck it is)."""
     melody_soft_repeat_place: Annotated[float, Range(ge=0, le=1)] = 0.0
     """Notes at or below this place of the melody's dynamic range (dynamics.py, 0 the softest
     note, 1 the loudest) have each rehearsal pluck played twice (``GuzhengLearner._replay_soft``):

@@ -50,7 +50,6 @@ from musician_guzheng_pr2.percepts import GuzhengPercepts, NoiseFloor, analyse
 from musician_guzheng_pr2.performance import (REPLUCK_FLOOR, SoundLatency, explored_range,
                                               heard_level_db, note_level_dba, soft_end_raised,
                                               string_offset_m, string_weight_db, surest_pluck,
-                                              jitter_offsets,
                                               touch_start_s, unweighted_scale)
 from musician_guzheng_pr2.rehearsal import (DRESS_RAISE_DB, DRESS_SEED, REHEARSAL_SEED, REPEAT_SEED,
                                              dress_changes, heard_offsets, nearest_heard, settled,
@@ -761,19 +760,12 @@ class GuzhengLearner(Learner):
         whose direction has a valid pluck of string ``s``: its loudness GP D has data."""
         return [entry for entry in candidates if self.models[f"{s}:{entry[0]}"][1].n > 0]
 
-    def melody_candidates(self, s: int, rng: np.random.Generator, jitter_m: float = 0.0
+    def melody_candidates(self, s: int, rng: np.random.Generator
                           ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         """:meth:`_feasible` with the loudness GP's posterior std (dB) and the predicted validity
         of each candidate. A direction with no valid pluck is kept here: the melody's surest
-        pluck weighs its validity, and :meth:`plan` leaves it out of the string's range.
-
-        With ``jitter_m`` > 0 the mean, std and validity are each candidate's at the
-        :func:`performance.jitter_offsets` of its waypoint (``delta_y``, ``delta_z`` moved by
-        +-``jitter_m``), one column per offset, for :func:`performance.surest_pluck` to average
-        its cost over; the candidates themselves (which are predicted valid) are the same."""
+        pluck weighs its validity, and :meth:`plan` leaves it out of the string's range."""
         out = []
-        lo, hi = _bounds(self.config)
-        offsets = jitter_offsets(jitter_m, hi - lo) if jitter_m > 0 else None
         for d in (1, -1):
             v, g = self.models[f"{s}:{d}"]
             X, A = self._candidates(rng, self.force_models.get(f"{s}:{d}"))
@@ -782,14 +774,8 @@ class GuzhengLearner(Learner):
             if ok.sum() < MIN_FEASIBLE and len(validity) >= MIN_FEASIBLE:
                 # little explored: the most certainly valid candidates rather than none
                 ok = validity >= np.sort(validity)[-MIN_FEASIBLE]
-            if offsets is None:
-                mean, std = g.predict(X)
-                out.append((d, A[ok], mean[ok], std[ok], validity[ok]))
-                continue
-            Xj = (X[ok][:, None, :] + offsets[None, :, :]).reshape(-1, X.shape[1])
-            n, k = int(ok.sum()), len(offsets)
-            mean, std = g.predict(Xj)
-            out.append((d, A[ok], mean.reshape(n, k), std.reshape(n, k), v.validity(Xj).reshape(n, k)))
+            mean, std = g.predict(X)
+            out.append((d, A[ok], mean[ok], std[ok], validity[ok]))
         return out
 
     def loudness_range(self, s: int) -> tuple[float, float]:
@@ -886,10 +872,8 @@ class GuzhengLearner(Learner):
 
     def _note_pluck(self, s: int, level_db: float, k: int) -> PluckCommand:
         """The surest pluck (performance.surest_pluck) of string ``s`` at ``level_db`` (dBA) over
-        note ``k``'s Monte Carlo candidates under the current V and D; its cost averaged over the
-        arm's jitter (``melody_pluck_jitter_m``) if that is set."""
-        chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k]),
-                                                     self.config.melody_pluck_jitter_m), level_db)
+        note ``k``'s Monte Carlo candidates under the current V and D."""
+        chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level_db)
         return (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
                 if chosen is not None else self.choose(s, level_db, np.random.default_rng([31, k])))
 

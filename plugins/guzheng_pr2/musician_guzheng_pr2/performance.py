@@ -229,25 +229,11 @@ def heard_level_db(level_db: float, previous: tuple[float, float] | None, onset_
     return float(max(level_db, min(floor, high_db)))
 
 
-def jitter_offsets(jitter_m: float, span: np.ndarray) -> np.ndarray:
-    """Where the arm's per-pluck jitter may put a pluck's waypoint, in the GP's unit input
-    ``(eta, delta_y, delta_z, rho)`` (``span``: each input's range, m or rad): ``delta_y`` and
-    ``delta_z`` each moved by +-``jitter_m`` (m), four rows. Their mean of any quadratic function
-    of the waypoint is its expectation under a jitter of standard deviation ``jitter_m`` on
-    those two axes (the sigma points of the unscented transform, without the centre)."""
-    out = np.zeros((4, len(span)))
-    for row, (axis, sign) in enumerate(((1, 1.0), (1, -1.0), (2, 1.0), (2, -1.0))):
-        out[row, axis] = sign * float(jitter_m) / float(span[axis])
-    return out
-
-
 def surest_pluck(feasible: Feasible, psi_db: float) -> tuple[int, np.ndarray] | None:
     """The direction and action whose loudness is expected nearest ``psi_db``: the least
     expected squared error ``V ((mean - level)^2 + std^2) + (1 - V) c^2`` over the feasible
     candidates, ``V`` the predicted validity (1 where not given) and ``c`` the
-    :data:`INVALID_PLUCK_COST_DB`; None if there is none. Where ``mean``, ``std`` and ``V`` are
-    2-D (a candidate per row, a :func:`jitter_offsets` point per column) the cost is averaged
-    over each row: the expected cost under the arm's jitter."""
+    :data:`INVALID_PLUCK_COST_DB`; None if there is none."""
     best = None
     for entry in feasible:
         direction, actions, mean, std = entry[:4]
@@ -256,8 +242,6 @@ def surest_pluck(feasible: Feasible, psi_db: float) -> tuple[int, np.ndarray] | 
         valid = np.clip(np.asarray(entry[4], float), 0.0, 1.0) if len(entry) > 4 else 1.0
         cost = (valid * ((np.asarray(mean, float) - psi_db) ** 2 + np.asarray(std, float) ** 2)
                 + (1.0 - valid) * INVALID_PLUCK_COST_DB ** 2)
-        if cost.ndim == 2:
-            cost = cost.mean(axis=1)
         k = int(np.argmin(cost))
         if best is None or cost[k] < best[0]:
             best = (float(cost[k]), int(direction), np.asarray(actions[k], float))
