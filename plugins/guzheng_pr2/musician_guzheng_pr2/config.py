@@ -134,7 +134,11 @@ class GuzhengConfig:
     ransac_threshold_m: Annotated[float, Range(gt=0, le=0.1)] = 0.01
     """RANSAC inlier threshold (1 cm, IV-E)."""
     avpe_plucks: Annotated[int, Range(ge=1, le=10000)] = 520
-    """AVPE plucks over the whole instrument after the geometry stage (V-C)."""
+    """AVPE plucks over the whole instrument after the geometry stage (V-C). With the geometry
+    stage's ~312 plucks the V-C run has ~832, the paper's Fig. 8 1300; 988 (1300 in all) on
+    session 16's dev seeds: dynamic_range_db_min 20.4 -> 22.6 dB, target_loudness_error_db
+    3.47 -> 3.02 dB, but one seed's range -0.7 dB and Fig. 7's loudness MAE at 50 worse on all
+    three, so not the default (plugin README, "Session 16"; not verified)."""
     alpha_explore: Annotated[float, Range(gt=0, lt=1)] = 0.7
     """Validity threshold while exploring (IV-H)."""
     alpha_play: Annotated[float, Range(gt=0, lt=1)] = 0.95
