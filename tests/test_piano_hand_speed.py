@@ -202,6 +202,45 @@ def test_a_process_forked_before_its_argument_gives_its_value_and_what_it_prepar
     assert set(multiprocessing.active_children()) == before
 
 
+def test_ctrl_c_reaches_the_ear_quietly_and_a_failing_babbling_leaves_no_ear(monkeypatch, tmp_path,
+                                                                             capfd):
+    """Ctrl-C goes to the whole process group: the ear forked for the babbling ignores it (the
+    parent handles it; no second traceback from the child) and still gives its value. A
+    babbling that fails (an error, or Ctrl-C) does not leave the ear waiting."""
+    import multiprocessing
+    import os
+    import signal
+    import sys
+    import time
+    from types import SimpleNamespace
+
+    import pytest
+
+    from musician_piano_hand.training_jobs import Awaiting
+
+    monkeypatch.delitem(sys.modules, "ray", raising=False)  # as outside a Ray worker
+    before = set(multiprocessing.active_children())
+    ear = Awaiting(_pid, _pid_and_square)
+    (child,) = set(multiprocessing.active_children()) - before
+    time.sleep(0.3)  # the child waits for its argument
+    os.kill(child.pid, signal.SIGINT)
+    time.sleep(0.5)
+    assert child.is_alive()
+    ear.give(4)
+    assert ear.result()[0][1] == 16
+    assert "Traceback" not in capfd.readouterr().err
+
+    def reset(seed: int) -> None:
+        raise RuntimeError("the world broke")
+
+    world = SimpleNamespace(instrument=SimpleNamespace(sample_rate=44100), reset=reset)
+    config = PianoHandConfig(babbling_s=30.0, cv_folds=2, augment_copies=1, fit_processes=2)
+    learner = PlayByEar(config, PianoKeyboard(config), HandActuator(config), HandListener(config))
+    with pytest.raises(RuntimeError, match="the world broke"):
+        learner.explore(world, None, RunContext(0, np.random.default_rng(0), SILENT, tmp_path))
+    assert set(multiprocessing.active_children()) == before
+
+
 def test_the_fit_hears_the_target_analysed_while_it_babbled_as_it_would_itself(tmp_path):
     """The ear forked when the babbling starts analyses the target meanwhile: the listener uses
     those spectra for that recording only (the same samples and config), they are its own

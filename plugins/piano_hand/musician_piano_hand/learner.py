@@ -595,8 +595,16 @@ class PlayByEar(Learner):
         whether takes were played or read, so a resumed run continues exactly as an
         uninterrupted one.
         """
-        c = self.config
         self._fork_ear(target)
+        try:
+            return self._babble(world, context)
+        except BaseException:  # an error or Ctrl-C while babbling: the ear is not left waiting
+            self._cancel_ear()
+            raise
+
+    def _babble(self, world: Any, context: RunContext) -> "Babbling":
+        """The babbling takes of :meth:`explore`, played or read back, laid end to end."""
+        c = self.config
         plan = babbling_plan(c, context.rng)
         per_take = max(1, int(round(c.babbling_take_s / c.action_s)))
         starts = list(range(0, len(plan), per_take))
@@ -641,9 +649,7 @@ class PlayByEar(Learner):
         (:class:`~musician_piano_hand.training_jobs.Awaiting`): while this process babbles on one
         core it imports the hearing (librosa, scipy; 1-2 CPU s) and analyses the target's
         spectra on the other (what needs no network), then waits for the babbling."""
-        if self._ear is not None:  # a previous exploration's, never fitted
-            self._ear.cancel()
-        self._ear = self._ear_target = None
+        self._cancel_ear()  # a previous exploration's, never fitted
         if self.config.fit_processes <= 1:
             return
         audio = target.audio if target is not None else None
@@ -653,6 +659,12 @@ class PlayByEar(Learner):
         if ear.forked:
             self._ear = ear
             self._ear_target = (audio, self.config) if audio is not None else None
+
+    def _cancel_ear(self) -> None:
+        """Kill the forked ear, if any, and forget the target it analysed."""
+        if self._ear is not None:
+            self._ear.cancel()
+        self._ear = self._ear_target = None
 
     def _label_given(self, argument: tuple[PianoHandConfig, "Babbling"]) -> "BabblingData":
         """:meth:`label` of the babbling given to the ear, with the config given with it (the ear

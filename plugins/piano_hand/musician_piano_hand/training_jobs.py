@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import signal
 import sys
 import threading
 import weakref
@@ -254,7 +255,10 @@ def _serve(receive: Any, send: Any, take: Any, give: Any, prepare: Callable[[], 
            function: Callable[[Any], Any]) -> None:
     """:class:`Awaiting`'s child: ``prepare()``, then the argument from ``take``, then
     ``(True, (function(argument), prepared))`` or ``(False, None)`` through ``send``. It ends
-    quietly when the parent closes ``take`` without an argument."""
+    quietly when the parent closes ``take`` without an argument. It ignores Ctrl-C (SIGINT, which
+    the terminal sends to the whole process group): the parent handles it and kills this child,
+    so the user sees the CLI's one line, not this process's traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     receive.close()
     give.close()
     try:
