@@ -94,7 +94,9 @@ def test_melody_replay_plays_a_saved_policy_and_refuses_bad_input(tmp_path, caps
     notes, _ = script.melody_and_rng("random:16", 3, 5, XylophoneConfig())
     assert len(notes) == 5 and set(notes) <= set(XylophoneConfig().bar_notes)
     assert script.melody_and_rng("random:16", 4, 5, XylophoneConfig())[0] == notes
-    assert script.parse_seeds("0-2") == [0, 1, 2] and script.parse_seeds("1,3") == [1, 3]
+    for bad in (["--seeds", "3-1"], ["--seeds", "0-2,x"], ["--notes", "0"]):
+        assert script.main([str(tmp_path), "--targets", "amp06_013"] + bad) == 2
+        assert capsys.readouterr().err.startswith("error: ")
     twinkle, _ = script.melody_and_rng("twinkle", 0, 1, XylophoneConfig())
     assert twinkle[:4] == (84, 84, 91, 91) and len(twinkle) == XylophoneConfig().twinkle_notes
     # a cell with a saved (untrained) policy: the melody is played and scored note by note
@@ -115,6 +117,12 @@ def test_melody_replay_plays_a_saved_policy_and_refuses_bad_input(tmp_path, caps
     learner.policy = new_policy(config, env.observation_space, env.action_space)
     env.close()
     learner.save(cell / "model")
+    assert script.main([str(tmp_path), "--targets", "amp06_013", "--seeds", "0"]) == 2
+    assert "cannot read the cell's configuration" in capsys.readouterr().err
+    from musician.config import to_dict
+
+    (cell / "config.json").write_text(json.dumps(to_dict(config)))
+    assert script.cell_config(cell) == config
     out = tmp_path / "rows.json"
     args = [str(tmp_path), "--targets", "amp06_013", "--seeds", "0", "--melody", "random:16",
             "--notes", "3"]

@@ -11,7 +11,8 @@ either
 * ``--melody random:N``: a development melody of ``--notes`` notes drawn uniformly from the bars
   with ``numpy.random.default_rng(N)``, note seeds from ``default_rng([N, S])``;
 
-every note's target the cell's reference strike (peak and time), as Twinkle's. With
+every note's target the cell's reference strike (peak and time), as Twinkle's. Each cell is
+replayed with the configuration it ran with (its ``config.json``). With
 ``--lift-trials K`` the arm's height over each bar is first calibrated on the policy's own
 strikes (``melody.calibrate_lifts`` over ``LIFTS_MM``, its K trial seeds drawn after the note
 seeds; one height for the melody, its bars' trials pooled, or ``--lift-per-bar`` one per bar;
@@ -36,12 +37,30 @@ LIFTS_MM = (0.0, -12.0, -8.0, -4.0, 4.0)
 """Heights tried by ``--lift-trials`` (mm above the trained posture; the first wins ties)."""
 
 
-def parse_seeds(text: str) -> list[int]:
-    """``"0-4"`` or ``"0,2,3"`` as a list of seeds."""
-    if "-" in text:
-        low, high = (int(x) for x in text.split("-", 1))
-        return list(range(low, high + 1))
-    return [int(x) for x in text.split(",") if x]
+def cell_config(cell: Path):
+    """The configuration the cell ran with (its ``config.json``, as the runner wrote it)."""
+    from musician.config import build_config
+    from musician.errors import ConfigError
+
+    from musician_xylophone_psyonic.config import XylophoneConfig
+
+    path = cell / "config.json"
+    try:
+        values = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read the cell's configuration {path}: {exc}") from None
+    return build_config(XylophoneConfig, values, plugin="xylophone_psyonic")
+
+
+def check_melody(kind: str) -> None:
+    """Refuse (``ConfigError``) a ``--melody`` other than ``twinkle`` or ``random:N``."""
+    from musician.errors import ConfigError
+
+    if kind == "twinkle":
+        return
+    base = kind.split(":", 1)[1] if kind.startswith("random:") else ""
+    if not base.isdigit():
+        raise ConfigError(f"--melody must be 'twinkle' or 'random:N' (N a seed), got {kind!r}")
 
 
 def melody_and_rng(kind: str, seed: int, n_notes: int, config) -> tuple[tuple[int, ...], np.random.Generator]:
@@ -53,8 +72,7 @@ def melody_and_rng(kind: str, seed: int, n_notes: int, config) -> tuple[tuple[in
         for _ in range(config.eval_episodes):  # the evaluation episodes' draws come first
             rng.integers(2 ** 31 - 1)
         return tuple(TWINKLE[:config.twinkle_notes]), rng
-    if not kind.startswith("random:"):
-        raise ValueError(f"--melody must be 'twinkle' or 'random:N', got {kind!r}")
+    check_melody(kind)
     base = int(kind.split(":", 1)[1])
     notes = np.random.default_rng(base).choice(np.asarray(config.bar_notes), size=n_notes)
     return tuple(int(n) for n in notes), np.random.default_rng([base, seed])
@@ -106,29 +124,30 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--lift-per-bar", action="store_true", help="one height per bar")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args(argv)
-    from musician.errors import MusicianError
-
-    from musician_xylophone_psyonic.config import XylophoneConfig
+    from musician.errors import ConfigError, MusicianError
+    from musician.sweep import parse_seeds
 
     try:
         if args.lift_trials < 0:
-            raise ValueError("--lift-trials must be >= 0")
-        config = XylophoneConfig()
-        melody_and_rng(args.melody, 0, 1, config)
+            raise ConfigError("--lift-trials must be >= 0")
+        if args.notes < 1:
+            raise ConfigError("--notes must be >= 1")
+        check_melody(args.melody)
         cells = [(args.sweep_dir / "cells" / f"learner={args.learner}__target={t}__seed={s}", s)
                  for t in args.targets.split(",") for s in parse_seeds(args.seeds)]
         missing = [str(c) for c, _ in cells if not (c / "model").is_dir()]
         if missing:
-            raise ValueError(f"no trained cell at {missing[0]}")
-        rows = []
-        for cell, seed in cells:
-            row = replay_cell(cell, seed, args.melody, args.notes, config, args.lift_trials,
-                              args.lift_per_bar)
-            rows.append(row)
-            print(json.dumps(row), flush=True)
-    except (ValueError, MusicianError) as exc:
+            raise ConfigError(f"no trained cell at {missing[0]}")
+        configs = [cell_config(cell) for cell, _ in cells]  # every cell's, before any replay
+    except MusicianError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    rows = []
+    for (cell, seed), config in zip(cells, configs):
+        row = replay_cell(cell, seed, args.melody, args.notes, config, args.lift_trials,
+                          args.lift_per_bar)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
     if args.out is not None:
         args.out.write_text(json.dumps(rows, indent=1), encoding="utf-8")
     return 0
