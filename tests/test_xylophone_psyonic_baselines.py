@@ -115,6 +115,9 @@ def test_arm_height_changes_where_and_how_hard_the_mallet_meets_the_bar():
         heard[lift] = detect_strikes(env.episode_audio(), env.sample_rate, env.config)
     play_episode(env, _firm_actor()(), 2, {"note": 91})
     plain = detect_strikes(env.episode_audio(), env.sample_rate, env.config)
+    for bad in (0.5, float("nan")):
+        with pytest.raises(ValueError, match="lift_m"):
+            env.reset(seed=0, options={"note": 91, "lift_m": bad})
     env.close()
     assert len(heard[0.0]) and len(heard[-0.012])
     assert heard[-0.012].times_s[0] < heard[0.0].times_s[0]

@@ -45,6 +45,11 @@ THUMB_WRIST_ID = "musician/XylophoneThumbWrist-v0"
 DEFAULT_TARGETS = {"thumb": "amp043_05.wav", "thumb_wrist": "amp06_013.wav"}
 
 
+MAX_LIFT_M = 0.03
+"""Largest height offset over a bar that ``reset(options={"lift_m": ...})`` accepts (m; a stated
+bound, not a measured one: session 16's calibration tried -12 to +4 mm)."""
+
+
 @lru_cache(maxsize=8)
 def hann(n: int) -> np.ndarray:
     """``np.hanning(n)``, computed once per length (read-only)."""
@@ -259,8 +264,11 @@ class XylophoneEnv(gym.Env):
         note = (options or {}).get("note")
         if note is not None and note not in self.instrument.notes:
             raise ValueError(f"note {note} is not one of the bars {self.instrument.notes}")
-        self.actuator.reset(self.backend, self._sim_rng, note=note,
-                            lift_m=float((options or {}).get("lift_m", 0.0)))
+        lift_m = float((options or {}).get("lift_m", 0.0))
+        if not abs(lift_m) <= MAX_LIFT_M:  # NaN fails too
+            raise ValueError(f"lift_m {lift_m} must lie within +-{MAX_LIFT_M} m of the trained "
+                             "height")
+        self.actuator.reset(self.backend, self._sim_rng, note=note, lift_m=lift_m)
         self.synth.reset()
         self._audio = np.zeros(self.n_samples)
         floor_db = self.config.noise_db + self.config.noise_spread_db * float(
