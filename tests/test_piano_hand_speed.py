@@ -132,6 +132,10 @@ def test_a_call_in_a_forked_process_gives_its_value_and_its_own_error(monkeypatc
     assert set(multiprocessing.active_children()) > before  # the child runs
     assert hung.result() == 9 and time.monotonic() - start < 30
     assert set(multiprocessing.active_children()) == before  # killed, not left behind
+    monkeypatch.setattr(Pending, "TIMEOUT_S", 600.0)
+    start = time.monotonic()  # a short call's own timeout (the evaluator's MFCCs)
+    assert Pending(_hangs_in_a_fork, os.getpid(), timeout_s=1.0).result() == 9
+    assert time.monotonic() - start < 30
 
 
 def _pid() -> int:
@@ -261,20 +265,22 @@ def test_the_fit_hears_the_target_analysed_while_it_babbled_as_it_would_itself(t
         0, np.random.default_rng(0), SILENT, tmp_path))
     learner.fit(babbling, RunContext(0, np.random.default_rng(1), SILENT, tmp_path))
     listener = learner.extractor()
-    kept = listener._kept_spectra(target)
+    kept = listener.kept_spectra(target)
     assert kept is not None  # analysed by the ear
     own = percepts.analyse(target, config)
     for field in dataclasses.fields(own):
         assert np.array_equal(getattr(kept, field.name), getattr(own, field.name))
-    assert listener._kept_spectra(Audio(target.samples[:-1], target.sample_rate)) is None
-    assert listener._kept_spectra(Audio(target.samples.copy(), target.sample_rate)) is kept
+    assert listener.kept_spectra(Audio(target.samples[:-1], target.sample_rate)) is None
+    assert listener.kept_spectra(Audio(target.samples.copy(), target.sample_rate)) is kept
     other = HandListener(dataclasses.replace(config,
                                              onset_threshold_db=config.onset_threshold_db - 1))
-    other._kept = listener._kept
-    assert other._kept_spectra(target) is None  # another config: analysed anew
+    other.keep_spectra(target, config, kept)
+    assert other.kept_spectra(target) is None  # another config: analysed anew
     heard = [(e.onset_s, e.pitch, e.intensity) for e in listener.extract(target)]
-    listener._kept = None
-    assert heard == [(e.onset_s, e.pitch, e.intensity) for e in listener.extract(target)]
+    plain = HandListener(config)  # the same networks, nothing kept: it analyses the target itself
+    plain.models = listener.models
+    assert plain.kept_spectra(target) is None
+    assert heard == [(e.onset_s, e.pitch, e.intensity) for e in plain.extract(target)]
     assert len(heard) >= 5
 
 
@@ -516,7 +522,7 @@ def test_the_similarity_metrics_side_by_side_are_the_ones_in_one_process(monkeyp
     one = evaluator.PianoHandEvaluator(PianoHandConfig(fit_processes=1), None)
     two = evaluator.PianoHandEvaluator(PianoHandConfig(fit_processes=2), None)
     expected = (evaluator.spectrogram_ssim(target, played), evaluator.mfcc_cosine(target, played))
-    assert one._similarity(target, played) == expected
+    assert one.similarity(target, played) == expected
     pids = []
     real = evaluator.mfcc_cosine
 
@@ -525,5 +531,5 @@ def test_the_similarity_metrics_side_by_side_are_the_ones_in_one_process(monkeyp
         return real(a, b)
 
     monkeypatch.setattr(evaluator, "mfcc_cosine", mfcc_where)
-    assert two._similarity(target, played) == expected
+    assert two.similarity(target, played) == expected
     assert pids == []  # computed in the child, whose list this process never sees

@@ -80,6 +80,12 @@ def _level(note: NoteEvent) -> int:
     return int(note.intensity) if note.intensity is not None else velocity_level(note.velocity)
 
 
+MFCC_TIMEOUT_S = 60.0
+"""Seconds the evaluation waits for the forked MFCC comparison (a fraction of a second at idle)
+before it kills the child and computes it itself (a hung fork must not stall the run for
+``Pending.TIMEOUT_S``)."""
+
+
 class PianoHandEvaluator(Evaluator):
     """Metrics of paper 000, Fig. 6 (quantitative and qualitative), and mir_eval scores."""
 
@@ -154,8 +160,8 @@ class PianoHandEvaluator(Evaluator):
         metrics["onset_time_diff_ms_std"] = _finite(q["diff_std_ms"])
         target_audio = inputs.target.audio
         if target_audio is not None:
-            metrics["ssim"], metrics["mfcc_cosine"] = self._similarity(target_audio,
-                                                                       inputs.performance.audio)
+            metrics["ssim"], metrics["mfcc_cosine"] = self.similarity(target_audio,
+                                                                      inputs.performance.audio)
         else:
             metrics["ssim"] = metrics["mfcc_cosine"] = None
         metrics.update(transcription_scores(reference, performed))
@@ -166,7 +172,7 @@ class PianoHandEvaluator(Evaluator):
         metrics["notes_in_score"] = len(reference)
         return metrics
 
-    def _similarity(self, target: Audio, performance: Audio) -> tuple[float, float]:
+    def similarity(self, target: Audio, performance: Audio) -> tuple[float, float]:
         """``spectrogram_ssim`` and ``mfcc_cosine`` of the two recordings. With ``fit_processes``
         > 1 the MFCCs are computed in a forked process while this one computes the SSIM (two
         pure functions: the same numbers; :class:`~musician_piano_hand.training_jobs.Pending`
@@ -175,7 +181,7 @@ class PianoHandEvaluator(Evaluator):
             return spectrogram_ssim(target, performance), mfcc_cosine(target, performance)
         from musician_piano_hand.training_jobs import Pending
 
-        pending = Pending(mfcc_cosine, target, performance)
+        pending = Pending(mfcc_cosine, target, performance, timeout_s=MFCC_TIMEOUT_S)
         try:
             ssim = spectrogram_ssim(target, performance)
         except BaseException:

@@ -415,10 +415,10 @@ class HandListener(PerceptExtractor):
     def keep_spectra(self, audio: Audio, config: PianoHandConfig, spectra: Spectra) -> None:
         """``spectra`` = ``analyse(audio, config)``, computed elsewhere (the learner's ear, while
         the babbling played): :meth:`extract` uses them for the same recording under the same
-        config instead of analysing it again."""
+        config instead of analysing it again (:meth:`kept_spectra`)."""
         self._kept = (audio, config, spectra)
 
-    def _kept_spectra(self, audio: Audio) -> Spectra | None:
+    def kept_spectra(self, audio: Audio) -> Spectra | None:
         """The kept spectra, if they are of ``audio`` (the same samples and rate) and of this
         listener's config; else None."""
         if self._kept is None:
@@ -438,7 +438,7 @@ class HandListener(PerceptExtractor):
         if not self.trained:
             raise PluginError("the piano hand's listener is not trained yet",
                               hint="run the learner's explore and fit first")
-        spectra = self._kept_spectra(audio)
+        spectra = self.kept_spectra(audio)
         if spectra is None:
             spectra = analyse(audio, self.config)
         if len(spectra.onsets_s) == 0:

@@ -71,8 +71,12 @@ class Pending:
     """Seconds :meth:`result` waits for the child's value before it kills the child and makes the
     call here (the fit's babbling hearing takes a few CPU seconds; this only ends a hang)."""
 
-    def __init__(self, function: Callable[..., Any], *args: Any) -> None:
+    def __init__(self, function: Callable[..., Any], *args: Any,
+                 timeout_s: float | None = None) -> None:
+        """``function(*args)`` started in a forked process; ``timeout_s`` (s) replaces
+        ``TIMEOUT_S`` for a call known to be short."""
         self._function, self._args = function, args
+        self._timeout_s = self.TIMEOUT_S if timeout_s is None else float(timeout_s)
         self._process: Any = None
         self._receive: Any = None
         if not _can_fork():
@@ -98,11 +102,11 @@ class Pending:
             return self._function(*self._args)
         self._process = self._receive = None
         try:
-            if receive.poll(self.TIMEOUT_S):
+            if receive.poll(self._timeout_s):
                 ok, value = receive.recv()
             else:  # a hung child
                 log.warning("the forked call gave no value in %.0f s: it runs again here",
-                            self.TIMEOUT_S)
+                            self._timeout_s)
                 process.kill()
                 ok, value = False, None
         except EOFError:  # the child died before it sent anything
