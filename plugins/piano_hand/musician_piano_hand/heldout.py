@@ -54,7 +54,8 @@ SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "test_s11_dyn": tuple(range(8000, 8008)),
              "test_s14_dyn": tuple(range(9000, 9008)),
              "test_s15_dyn": tuple(range(9100, 9108)),
-             "test_s16_dyn": tuple(range(9200, 9208))}
+             "test_s16_dyn": tuple(range(9200, 9208)),
+             "test_s17_dyn": tuple(range(9300, 9308))}
 """Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
 with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
 used before; four melodies, 48 notes like ``test``, so that the default run and ``musician check``,
@@ -74,7 +75,9 @@ from ``dev`` and ``dev2``. ``test_s14_dyn`` (seeds 9000-9007, no split used befo
 ``dev`` and ``dev2`` before the held-out set is scored; ``dev4`` (seeds 6200-6207) more of it.
 ``test_s15_dyn`` has been development data since session 16, which read its notes after its one
 scoring; ``test_s16_dyn`` (seeds 9200-9207, no split used before; the same design) is session 16's
-fresh held-out set."""
+fresh held-out set, scored once for the clip after the spread; ``test_s17_dyn`` (seeds 9300-9307, the
+same design) is reserved as the next fresh one (not rendered or scored yet: session 16's weak-onset
+confirmation, which it was added for, was not kept on development data)."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

@@ -109,7 +109,7 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
                                 threshold=float(e_db.max()) + config.onset_threshold_db,
                                 prominence=config.onset_prominence_db)
     else:
-        onsets = _flux_onsets(novelty, energy, times, config)
+        onsets = _flux_onsets(novelty, energy, times, config, flux_band)
     bands_db, ptimes = _band_levels_db(y, sr, config)
     return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes, octaves)
 
@@ -214,8 +214,10 @@ def attack_snr_db(spectra: Spectra, onsets_s: np.ndarray) -> np.ndarray:
 
 
 def _flux_onsets(novelty: np.ndarray, energy: np.ndarray, times: np.ndarray,
-                 config: PianoHandConfig) -> np.ndarray:
-    """Peaks of the onset strength that stand out of its running median, in loud enough frames."""
+                 config: PianoHandConfig, flux_band: np.ndarray | None = None) -> np.ndarray:
+    """Peaks of the onset strength that stand out of its running median, in loud enough frames;
+    with the flux band's power (bins x frames), also the weaker peaks at which a new note rises
+    (:func:`_rising_weak_peaks`): a soft note struck while louder ones ring."""
     from scipy.ndimage import median_filter
 
     frame_s = float(times[1] - times[0]) if len(times) > 1 else 1.0
@@ -232,7 +234,38 @@ def _flux_onsets(novelty: np.ndarray, energy: np.ndarray, times: np.ndarray,
     # a note's energy peaks within a few frames of its onset
     win = max(1, int(round(0.03 / frame_s)))
     keep = [loud[max(0, f - 1):f + win].any() for f in frames]
-    return peaks[np.asarray(keep, bool)] if len(peaks) else peaks
+    onsets = peaks[np.asarray(keep, bool)] if len(peaks) else peaks
+    if flux_band is None or config.weak_onset_bins <= 0:
+        return onsets
+    weak = _rising_weak_peaks(strength, flux_band, times, onsets, config)
+    return np.sort(np.concatenate([onsets, weak])) if len(weak) else onsets
+
+
+FLUX_FLOOR = 1e-5
+"""The flux's log compression floor, relative to the recording's loudest flux-band bin (-50 dB)."""
+
+
+def _rising_weak_peaks(strength: np.ndarray, flux_band: np.ndarray, times: np.ndarray,
+                       onsets_s: np.ndarray, config: PianoHandConfig) -> np.ndarray:
+    """Times (s) of the onset-strength peaks that ``onsets_s`` lacks (none within
+    ``onset_min_separation_s`` of one) at which at least ``weak_onset_bins`` bins of the flux
+    band, each above ``FLUX_FLOOR`` of its loudest bin, rise ``weak_onset_rise_db`` from the 3
+    frames before the peak to the 3 after: a new note (fundamental and partials) too soft for
+    ``flux_threshold`` or the energy gate. One bin rising alone is a room's tail or noise."""
+    peaks = dsp.pick_peaks(strength, times, config.onset_min_separation_s, threshold=0.0)
+    level_db = 10.0 * np.log10(flux_band + 1e-30)
+    floor_db = float(level_db.max()) + 10.0 * np.log10(FLUX_FLOOR)
+    out = []
+    for t in peaks:
+        f = int(np.searchsorted(times, t))
+        if f < 3 or f + 4 > len(times) or \
+                (len(onsets_s) and np.min(np.abs(onsets_s - t)) < config.onset_min_separation_s):
+            continue
+        after = level_db[:, f + 1:f + 4].mean(axis=1)
+        rise = after - level_db[:, f - 3:f].mean(axis=1)
+        if int(np.sum((after >= floor_db) & (rise >= config.weak_onset_rise_db))) >= config.weak_onset_bins:
+            out.append(t)
+    return np.asarray(out, float)
 
 
 def percept_windows(spectra: Spectra, onsets_s: np.ndarray, config: PianoHandConfig,

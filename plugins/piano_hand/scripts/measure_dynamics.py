@@ -2,7 +2,7 @@
 
 Learns once (babbling with the given config and seed, as ``musician run``), then hears variants
 of the held-out *development* melodies (or, with ``--heldout``, of the held-out sets
-``test_s11_dyn``, ``test_s14_dyn`` or ``test_s16_dyn``, each scored once with the hearing frozen) and reports, for each,
+``test_s11_dyn``, ``test_s14_dyn``, ``test_s16_dyn`` or ``test_s17_dyn``, each scored once with the hearing frozen) and reports, for each,
 ``percept_intensity_accuracy`` (heard intensity level against the score's) and
 ``percept_note_accuracy``:
 
@@ -45,10 +45,10 @@ HERE = Path(__file__).resolve().parent
 DEVELOPMENT = ("dev", "dev2", "dev3", "dev4", "test_s15_dyn")
 """Development melody sets the variants may be rendered from, for tuning (``test_s15_dyn`` since
 session 16: scored once held out in session 15, then read note by note)."""
-HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s16_dyn")
+HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s16_dyn", "test_s17_dyn")
 """Held-out melody sets (``--heldout`` only): each scored once with the hearing frozen, never
 tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14, ``test_s16_dyn`` by
-session 16; ``test_s15_dyn``, session 15's, is development data now)."""
+session 16; ``test_s17_dyn`` fresh, not scored yet; ``test_s15_dyn``, session 15's, is development data now)."""
 
 
 def _script(name: str):
