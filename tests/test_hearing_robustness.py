@@ -507,3 +507,50 @@ def test_the_slower_weak_onset_rise_can_be_turned_off():
     audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "piano_pp_struck_under_ringing.flac")
     heard = transcribe(audio, HearingSettings(weak_onset_steady_db=0.0)).notes
     assert [n.pitch for n in heard] == [72, 76, 78], heard
+
+
+def test_a_soft_legato_violin_note_a_fourth_above_a_louder_one_fading_is_heard_with_legato_own_rise():
+    """A development render's violin (the first 4.85 s, see ``fixtures/hearing_excerpts/PROVENANCE.md``):
+    a C5 (72, v56) bowed at 4.046 s, then, without a new attack, a pp F5 (77, v24) at 4.319 s.
+    pYIN hears the step to 77; the three partials of 77 the hearing checked for a rise include
+    2093 Hz, the C5's 4th partial, which falls with the louder C5, so the F5 is taken for an older
+    note heard again and dropped (the default: the option failed its keep rule on marimba). With
+    ``legato_own_rise`` (and ``legato_own_begin``) its own partials (those the C5 does not share)
+    show the rise, and it is heard on time, at its pitch; every other note is heard as before."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_soft_fourth_legato.flac")
+    onsets = (0.501, 1.046, 1.592, 2.683, 3.228, 3.501, 4.046, 4.319, 4.592)
+
+    def heard(settings: HearingSettings) -> list[tuple[float, int]]:
+        return [(n.onset_s, n.pitch) for n in transcribe(audio, settings).notes]
+
+    now = heard(HearingSettings(legato_own_rise=True, legato_own_begin=True))
+    assert [p for _, p in now] == [67, 62, 65, 72, 76, 77, 72, 77, 79], now
+    assert [abs(t - ref) <= 0.05 for (t, _), ref in zip(now, onsets)] == [True] * 9, now
+    default = heard(HearingSettings())
+    assert [p for _, p in default] == [67, 62, 65, 72, 76, 77, 72, 79], default
+
+
+def test_legato_rise_is_measured_on_the_new_notes_own_partials():
+    """A synthetic spectrogram: a C5 (523 Hz, harmonics 1-6) fading 1 dB a frame, and an F5
+    (698 Hz) whose own partials rise 12 dB over the same frames, its 3rd (2093 Hz) hidden under
+    the C5's 4th. On all three of the F5's first partials the level falls (the fading note's
+    share dominates); on its own partials it rises, by the 12 dB that was put there."""
+    from musician.hearing import legato_rise_level
+    freqs = np.linspace(0.0, 11025.0, 2049)
+    frames = 20
+    S = np.full((len(freqs), frames), 1e-6)
+    t = np.arange(frames)
+
+    def put(hz: float, db: np.ndarray) -> None:
+        S[int(np.argmin(np.abs(freqs - hz)))] += 10.0 ** (db / 20.0)
+
+    for k in range(1, 7):
+        put(k * midi_to_hz(72), 40.0 - 3.0 * k - 1.0 * t)
+    for k in range(1, 7):
+        if k != 3:
+            put(k * midi_to_hz(77), 0.0 - 3.0 * k + 12.0 * t / (frames - 1))
+    spectrum = (S, freqs)
+    on = legato_rise_level(spectrum, 77.0, 77.0, 72.0, HearingSettings(legato_own_rise=True))
+    off = legato_rise_level(spectrum, 77.0, 77.0, 72.0, HearingSettings())
+    assert on[-1] - on[0] == pytest.approx(12.0, abs=0.5), on
+    assert off[-1] < off[0], off

@@ -206,6 +206,18 @@ class HearingSettings:
     """... and only if that pitch's partials rose this much before it is heard (else it is an
     older note still ringing, heard again as the louder one fades: a guzheng string nobody
     damped)."""
+    legato_own_rise: bool = False
+    """Measure that rise on the partials of the semitone pYIN changed to that the note before
+    does not share (:func:`legato_rise_level`), not on all of the first three partials of
+    pYIN's fractional pitch (which fall with the louder note fading: a soft violin note a
+    semitone or a fourth above a louder one is dropped). Off: judged on the development renders
+    (594 files, with ``legato_own_begin``; session 16, s16hear2, README) violin 0.9481 -> 0.9554,
+    flute +0.0016, piano +0.0009, but marimba 0.9918 -> 0.9914 (one extra 64 in a ringing 63), so
+    it failed its keep rule (no instrument may fall)."""
+    legato_own_begin: bool = False
+    """Place such a note's start (``legato_onset_db``) on the partials of the semitone pYIN
+    changed to, not of pYIN's fractional pitch (which, between the two notes, follows the old
+    one down). Off (see ``legato_own_rise``)."""
     legato_onset_db: float = 20.0
     """A legato note begins where its own partials were last this far below their settled level
     (the highest within ``settle_s`` of when its pitch is heard; else, if they never were, at
@@ -642,11 +654,13 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 heard_before = heard_before[np.isfinite(heard_before)
                                             & (np.round(heard_before) != np.round(new_pitch))]
                 old_pitch = float(np.round(np.median(heard_before))) if len(heard_before) else np.nan
-                level = partials_db(spectrum, new_pitch)[start + lo - 1:start + change + 1]
+                level = legato_rise_level(spectrum, new_pitch, float(loud[change]), old_pitch,
+                                          s)[start + lo - 1:start + change + 1]
                 if level[-1] - level.min() < s.legato_rise_db:
                     continue  # a note still ringing heard again as a louder one fades: not new
                 previous = change  # (a change that was no note does not bound the next one's rise)
-                own = own_partials_db(spectrum, new_pitch, old_pitch)
+                own = own_partials_db(spectrum, float(np.round(loud[change])) if s.legato_own_begin
+                                      else new_pitch, old_pitch)
                 if own is None:  # every partial is one of the old note's: where its sound dips
                     begin = start + lo - 1 + int(np.argmin(level_db[start + lo - 1:start + change + 1]))
                 else:  # where its own partials were last legato_onset_db below their level then
@@ -1292,6 +1306,23 @@ def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other
         if used == n_partials:
             break
     return 10.0 * np.log10(np.maximum(total, 1e-12)) if used else None
+
+
+def legato_rise_level(spectrum: tuple[np.ndarray, np.ndarray], new_pitch: float, heard: float,
+                      old_pitch: float, s: HearingSettings) -> np.ndarray:
+    """Per frame, the level in dB on which a pitch change without an attack must show that a new
+    note rose (``s.legato_rise_db``): the first three partials of ``new_pitch`` (the median
+    fractional MIDI pitch pYIN heard after the change), or, with ``s.legato_own_rise``, the
+    first three partials of the semitone pYIN changed to (``heard``, fractional MIDI, rounded)
+    that no harmonic of the note heard before (MIDI ``old_pitch``) shares (:func:`own_partials_db`).
+    A soft legato note a fourth above a louder one fading shares its partials (F5 after C5:
+    2093 Hz), and pYIN first hears a semitone step as the mixture between the two (72.5): those
+    partials fall with the old note while the new note's own rise."""
+    if s.legato_own_rise and np.isfinite(heard):
+        own = own_partials_db(spectrum, float(np.round(heard)), old_pitch)
+        if own is not None:
+            return own
+    return partials_db(spectrum, new_pitch)
 
 
 def unheard_before(midi: np.ndarray, frame: int) -> int:
