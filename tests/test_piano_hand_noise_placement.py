@@ -78,3 +78,34 @@ def test_a_clean_recording_or_too_few_clear_notes_change_nothing():
     assert clear_of_noise(few, 30.0) is None  # too few to place by: all notes
     enough = np.r_[np.full(20, 10.0), np.full(PLACEMENT_MIN_NOTES, 40.0)]
     assert clear_of_noise(enough, 30.0).sum() == PLACEMENT_MIN_NOTES
+
+
+def test_weak_onsets_do_not_place_the_recording() -> None:
+    """The notes only the weak-onset rule found (soft notes under ringing) are left out of the
+    placement; the clearly struck notes place it, the noise check applied to them alone."""
+    from musician_piano_hand.learner import PLACEMENT_MIN_NOTES, placing_notes
+
+    n = 2 * PLACEMENT_MIN_NOTES
+    weak = np.zeros(n, bool)
+    weak[:3] = True
+    assert placing_notes(None, None, 30.0) is None
+    assert placing_notes(np.zeros(n, bool), None, 30.0) is None
+    assert placing_notes(weak, None, 30.0).tolist() == (~weak).tolist()
+    snr = np.full(n, 50.0)
+    snr[:3] = 5.0  # the weak notes are also under the noise margin: the strong ones are all clear
+    assert placing_notes(weak, snr, 30.0).tolist() == (~weak).tolist()
+    snr[5] = 10.0  # one strong note in the noise: left out too
+    expect = ~weak
+    expect[5] = False
+    assert placing_notes(weak, snr, 30.0).tolist() == expect.tolist()
+    # the median placement no longer moves with how many soft notes were found
+    from musician_piano_hand.learner import TimbreLevel
+
+    timbre = TimbreLevel([0.0] * 6, 0.0, 0.0, False)
+    levels = np.r_[np.full(3, -40.0), np.linspace(-10.0, -1.0, n - 3)]
+    new_db = np.full((n, 1, 4), -80.0)
+    new_db[:, 0, 1] = levels
+    bright = np.zeros((n, 6))
+    placed = timbre.reference_for(new_db, bright, placing_notes(weak, None, 30.0))
+    assert placed == timbre.reference_for(new_db[3:], bright[3:])
+    assert placed > timbre.reference_for(new_db, bright) + 0.5

@@ -1,5 +1,5 @@
 """The hand's onset picker (``percepts._flux_onsets``): with the weak-onset confirmation on
-(``weak_onset_bins``: several flux-band bins rise ``weak_onset_rise_db``; off by default) a soft
+(``weak_onset_bins``: several flux-band bins rise ``weak_onset_rise_db``; 3 by default, 0 off) a soft
 note struck while louder ones ring is heard as a note, and noise or a decaying tail adds no onsets."""
 
 from __future__ import annotations
@@ -40,8 +40,19 @@ def test_soft_note_under_ringing_notes_is_found() -> None:
     found = _onsets(y, weak_onset_bins=3)
     assert len(found) == 3
     assert np.all(np.abs(found - np.array([0.5, 2.0, 3.5])) < 0.03)
-    # the default picker (no confirmation) drops it: what the cases with soft notes lose
-    assert len(_onsets(y)) == 2
+    # the picker without the confirmation drops it: what the cases with soft notes lost
+    assert len(_onsets(y, weak_onset_bins=0)) == 2
+    assert len(_onsets(y)) == 3  # on by default
+
+
+def test_found_soft_note_is_marked_weak() -> None:
+    # the note only the weak-onset rule finds is marked, for the placement to leave it out
+    y = _loud_pair() + _note(55, 3.5, 0.5 * 10 ** (-35 / 20))
+    spectra = percepts.analyse(Audio(y.astype(np.float32), SR), PianoHandConfig())
+    assert spectra.weak is not None
+    assert spectra.weak.tolist() == [False, False, True]
+    off = percepts.analyse(Audio(y.astype(np.float32), SR), PianoHandConfig(weak_onset_bins=0))
+    assert off.weak is None and len(off.onsets_s) == 2
 
 
 def test_noise_and_tails_add_no_onsets() -> None:

@@ -212,13 +212,15 @@ class PianoHandConfig:
     """An E(t) peak must be within this many dB of the recording's largest one."""
     onset_prominence_db: Annotated[float, Range(ge=0, le=100)] = 6.0
     """... and rise this many dB above the preceding valley."""
-    weak_onset_bins: Annotated[int, Range(ge=0, le=64)] = 0
+    weak_onset_bins: Annotated[int, Range(ge=0, le=64)] = 3
     """With N > 0, a flux peak too weak for ``flux_threshold`` (or in frames below
     ``onset_threshold_db``) is an onset where at least N bins of the flux band rise
-    ``weak_onset_rise_db`` (a soft note struck while louder ones ring). Off (0) by default:
-    session 16 tried 3 on five development sets (52 of 108 missed notes found, no false onset,
-    random velocities 0.752 -> 0.781 over the five sets) and did not keep it, as ``dev``'s random
-    velocities fell 0.005 (one found note widened the recording's spread; see the README)."""
+    ``weak_onset_rise_db`` (a soft note struck while louder ones ring); 0: off. Such a note is
+    heard on the placement and spread the clearly struck notes set, and moves neither
+    (``learner.PerceptModels.hear``). Session 16 (s16onset) found 52 of 108 missed notes with 3 on
+    five development sets, no false onset; without that placement rule ``dev``'s random
+    velocities fell 0.005 (one found note widened the spread); s16place made both the default
+    (see the README)."""
     weak_onset_rise_db: Annotated[float, Range(ge=0, le=100)] = 10.0
     """... rising this many dB from the 3 frames before the peak to the 3 after (the core
     hearing's ``weak_onset_rise_db``)."""

@@ -223,6 +223,32 @@ def clear_of_noise(snr_db: np.ndarray, min_snr_db: float) -> np.ndarray | None:
     return clear
 
 
+def placing_notes(weak: np.ndarray | None, snr_db: np.ndarray | None,
+                  min_snr_db: float) -> np.ndarray | None:
+    """Which notes of a heard recording place it (:meth:`PerceptModels.heard_reference_db`): the
+    notes whose onsets stand clear in the flux (``weak``: the mask of those only the weak-onset
+    rule found, ``percepts.Spectra.weak``; ``None``: none), and of them those
+    :func:`clear_of_noise` keeps (``snr_db``: each note's attack SNR, dB; ``None``: no noise
+    check). ``None``: every note.
+
+    A soft note found only by the weak-onset rule is heard on the scale the clearly struck notes
+    set; it does not move it. Through the median it otherwise did: on ``test_s16_dyn``'s random
+    velocities (seed 0) five such pp notes placed the recording softer, and the forte notes
+    heard forte fell 11 -> 2 of 28 (issue 14, session 16)."""
+    strong = None if weak is None or not np.any(weak) else ~np.asarray(weak, bool)
+    if snr_db is None:
+        return strong
+    snr = np.asarray(snr_db, float)
+    if strong is None:
+        return clear_of_noise(snr, min_snr_db)
+    clear = clear_of_noise(snr[strong], min_snr_db)
+    if clear is None:
+        return strong
+    out = np.zeros(len(snr), bool)
+    out[np.flatnonzero(strong)[clear]] = True
+    return out
+
+
 SPREAD_PIVOT_VELOCITY = float(VELOCITY_BIN_EDGES[1])
 """MIDI velocity about which :func:`narrowed_spread` narrows heard velocities (74, the edge
 between mp and mf: the middle of the four dynamics levels)."""
@@ -522,8 +548,9 @@ class PerceptModels:
         heard_keys = np.argmax(notes, axis=1)
         bright = brightness_features(spectra, spectra.onsets_s)
         peak_db = percept_energy_db(new).max(axis=1)
-        clear = (clear_of_noise(attack_snr_db(spectra, spectra.onsets_s), c.placement_snr_db)
-                 if self.timbre is not None and c.placement_snr_db > 0.0 else None)
+        clear = placing_notes(spectra.weak, attack_snr_db(spectra, spectra.onsets_s)
+                              if self.timbre is not None and c.placement_snr_db > 0.0 else None,
+                              c.placement_snr_db)
         levels = self.level_probabilities(with_register(self.level_input(new, bright, clear),
                                                         heard_keys, c))
         loudness = peak_db - self.heard_reference_db(new, bright, clear)
@@ -534,10 +561,13 @@ class PerceptModels:
         law = self.loudness_law if c.intensity_hearing == "loudness" else None
         heard_velocity = None
         if law is not None:
-            self.spread = recording_spread(peak_db, bright, c.heard_velocity_spread,
+            strong = (slice(None) if spectra.weak is None or not spectra.weak.any()
+                      else ~spectra.weak)
+            self.spread = recording_spread(peak_db[strong], bright[strong],
+                                           c.heard_velocity_spread,
                                            c.heard_spread_weight, c.heard_spread_scale,
                                            c.heard_spread_flat_db,
-                                           heard_keys if c.heard_spread_per_key else None,
+                                           heard_keys[strong] if c.heard_spread_per_key else None,
                                            c.heard_spread_flat_per_key,
                                            c.heard_spread_gate_measured)
             heard_velocity = heard_velocities(law, loudness, heard_keys, self.spread)

@@ -66,6 +66,10 @@ class Spectra:
     band_times_s: np.ndarray
     octaves: np.ndarray | None = None
     """Power in each octave band of ``BRIGHTNESS_EDGES_HZ`` (6 x frames, at ``energy_times_s``)."""
+    weak: np.ndarray | None = None
+    """Which of ``onsets_s`` only the weak-onset rule found (:func:`_rising_weak_peaks`; a bool
+    mask; ``None``: none): too weak for the flux threshold, they are heard on the scale the
+    clearly struck notes set and do not set it (``learner.PerceptModels.hear``)."""
 
 
 def band_matrix(freqs_hz: np.ndarray, config: PianoHandConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -110,8 +114,13 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
                                 prominence=config.onset_prominence_db)
     else:
         onsets = _flux_onsets(novelty, energy, times, config, flux_band)
+    weak = None
+    if config.onset_method != "energy" and config.weak_onset_bins > 0:
+        strong = _flux_onsets(novelty, energy, times, config)
+        weak = ~np.isin(onsets, strong)
     bands_db, ptimes = _band_levels_db(y, sr, config)
-    return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes, octaves)
+    return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes, octaves,
+                   weak)
 
 
 def import_hearing() -> None:
