@@ -76,8 +76,8 @@ from ``dev`` and ``dev2``. ``test_s14_dyn`` (seeds 9000-9007, no split used befo
 ``test_s15_dyn`` has been development data since session 16, which read its notes after its one
 scoring; ``test_s16_dyn`` (seeds 9200-9207, no split used before; the same design) is session 16's
 fresh held-out set, scored once for the clip after the spread; ``test_s17_dyn`` (seeds 9300-9307, the
-same design) is reserved as the next fresh one (not rendered or scored yet: session 16's weak-onset
-confirmation, which it was added for, was not kept on development data)."""
+same design) was scored once in session 16 (s16place, frozen f565cb8: the weak-onset confirmation with
+the found soft notes left out of the placement); ``test_s16_dyn`` counts as development data since."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

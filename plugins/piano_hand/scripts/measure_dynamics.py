@@ -48,7 +48,8 @@ session 16: scored once held out in session 15, then read note by note)."""
 HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s16_dyn", "test_s17_dyn")
 """Held-out melody sets (``--heldout`` only): each scored once with the hearing frozen, never
 tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14, ``test_s16_dyn`` by
-session 16; ``test_s17_dyn`` fresh, not scored yet; ``test_s15_dyn``, session 15's, is development data now)."""
+session 16, ``test_s17_dyn`` by session 16's s16place; ``test_s15_dyn`` and ``test_s16_dyn`` are development data
+now, read note by note after their one scoring)."""
 
 
 def _script(name: str):
