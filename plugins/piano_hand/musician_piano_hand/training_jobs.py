@@ -102,18 +102,7 @@ class Pending:
             return self._function(*self._args)
         self._process = self._receive = None
         try:
-            if receive.poll(self._timeout_s):
-                ok, value = receive.recv()
-            else:  # a hung child
-                log.warning("the forked call gave no value in %.0f s: it runs again here",
-                            self._timeout_s)
-                process.kill()
-                ok, value = False, None
-        except EOFError:  # the child died before it sent anything
-            ok, value = False, None
-        except BaseException:  # Ctrl-C while waiting: do not leave the child running
-            process.kill()
-            raise
+            ok, value = _received(process, receive, self._timeout_s)
         finally:
             receive.close()
             process.join()
@@ -209,18 +198,7 @@ class Awaiting:
             return self._function(argument), None
         self._process = self._receive = None
         try:
-            if receive.poll(self.TIMEOUT_S):
-                ok, value = receive.recv()
-            else:  # a hung child
-                log.warning("the forked call gave no value in %.0f s: it runs again here",
-                            self.TIMEOUT_S)
-                process.kill()
-                ok, value = False, None
-        except EOFError:  # the child died before it sent anything
-            ok, value = False, None
-        except BaseException:  # Ctrl-C while waiting: do not leave the child running
-            process.kill()
-            raise
+            ok, value = _received(process, receive, self.TIMEOUT_S)
         finally:
             self._close(process, receive)
         if ok:
@@ -246,6 +224,23 @@ class Awaiting:
             self._give.close()
             self._give = None
         process.join()
+
+
+def _received(process: Any, receive: Any, timeout_s: float) -> tuple[bool, Any]:
+    """The forked ``process``'s ``(ok, value)`` from ``receive``, waiting at most ``timeout_s``
+    (s): ``(False, None)`` when it hangs (it is killed) or died before it sent anything. Ctrl-C
+    while waiting kills it too, and is raised."""
+    try:
+        if receive.poll(timeout_s):
+            return receive.recv()
+        log.warning("the forked call gave no value in %.0f s: it runs again here", timeout_s)
+        process.kill()
+        return False, None
+    except EOFError:  # the child died before it sent anything
+        return False, None
+    except BaseException:  # Ctrl-C while waiting: do not leave the child running
+        process.kill()
+        raise
 
 
 def _end(process: Any) -> None:
