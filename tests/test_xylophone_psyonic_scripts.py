@@ -131,7 +131,9 @@ def test_melody_replay_plays_a_saved_policy_and_refuses_bad_input(tmp_path, caps
     assert [n[0] for n in row["notes"]] == list(script.melody_and_rng("random:16", 0, 3, config)[0])
     assert set(row["lifts_mm"].values()) == {0.0}
     assert json.loads(out.read_text())[0]["melody_loudness_error"] == row["melody_loudness_error"]
-    assert 0.0 <= row["melody_loudness_error"] <= 1.0
+    # the melody's error is its notes' mean |peak / target - 1| (an unstruck note: 1)
+    relative = [n[2] for n in row["notes"]]
+    assert abs(row["melody_loudness_error"] - np.mean([abs(r - 1.0) for r in relative])) < 1e-4
     assert script.main(args + ["--lift-trials", "1"]) == 0
     calibrated = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert len(set(calibrated["lifts_mm"].values())) == 1  # pooled: one height for the melody
