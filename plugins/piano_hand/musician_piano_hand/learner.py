@@ -223,6 +223,13 @@ def clear_of_noise(snr_db: np.ndarray, min_snr_db: float) -> np.ndarray | None:
     return clear
 
 
+def clearly_struck(weak: np.ndarray | None) -> np.ndarray | None:
+    """The notes whose onsets stand clear in the flux: the complement of ``weak`` (the mask of
+    the notes only the weak-onset rule found, ``percepts.Spectra.weak``); None (every note) when
+    there are none of those."""
+    return None if weak is None or not np.any(weak) else ~np.asarray(weak, bool)
+
+
 def placing_notes(weak: np.ndarray | None, snr_db: np.ndarray | None,
                   min_snr_db: float) -> np.ndarray | None:
     """Which notes of a heard recording place it (:meth:`PerceptModels.heard_reference_db`): the
@@ -235,7 +242,7 @@ def placing_notes(weak: np.ndarray | None, snr_db: np.ndarray | None,
     set; it does not move it. Through the median it otherwise did: on ``test_s16_dyn``'s random
     velocities (seed 0) five such pp notes placed the recording softer, and the forte notes
     heard forte fell 11 -> 2 of 28 (issue 14, session 16)."""
-    strong = None if weak is None or not np.any(weak) else ~np.asarray(weak, bool)
+    strong = clearly_struck(weak)
     if snr_db is None:
         return strong
     snr = np.asarray(snr_db, float)
@@ -561,8 +568,9 @@ class PerceptModels:
         law = self.loudness_law if c.intensity_hearing == "loudness" else None
         heard_velocity = None
         if law is not None:
-            strong = (slice(None) if spectra.weak is None or not spectra.weak.any()
-                      else ~spectra.weak)
+            strong = clearly_struck(spectra.weak)
+            if strong is None:
+                strong = slice(None)
             self.spread = recording_spread(peak_db[strong], bright[strong],
                                            c.heard_velocity_spread,
                                            c.heard_spread_weight, c.heard_spread_scale,

@@ -112,12 +112,9 @@ def analyse(audio: Audio, config: PianoHandConfig) -> Spectra:
         onsets = dsp.pick_peaks(e_db, times, config.onset_min_separation_s,
                                 threshold=float(e_db.max()) + config.onset_threshold_db,
                                 prominence=config.onset_prominence_db)
+        weak = None
     else:
-        onsets = _flux_onsets(novelty, energy, times, config, flux_band)
-    weak = None
-    if config.onset_method != "energy" and config.weak_onset_bins > 0:
-        strong = _flux_onsets(novelty, energy, times, config)
-        weak = ~np.isin(onsets, strong)
+        onsets, weak = _flux_onsets(novelty, energy, times, config, flux_band)
     bands_db, ptimes = _band_levels_db(y, sr, config)
     return Spectra(energy, times, novelty, onsets, bands_db.astype(np.float32), ptimes, octaves,
                    weak)
@@ -235,10 +232,14 @@ def attack_snr_db(spectra: Spectra, onsets_s: np.ndarray) -> np.ndarray:
 
 
 def _flux_onsets(novelty: np.ndarray, energy: np.ndarray, times: np.ndarray,
-                 config: PianoHandConfig, flux_band: np.ndarray | None = None) -> np.ndarray:
-    """Peaks of the onset strength that stand out of its running median, in loud enough frames;
-    with the flux band's power (bins x frames), also the weaker peaks at which a new note rises
-    (:func:`_rising_weak_peaks`): a soft note struck while louder ones ring."""
+                 config: PianoHandConfig, flux_band: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(onsets s, weak)``: peaks of the onset strength that stand out of its running median,
+    in loud enough frames; with the flux band's power (bins x frames) and ``weak_onset_bins`` >
+    0, also the weaker peaks at which a new note rises (:func:`_rising_weak_peaks`: a soft note
+    struck while louder ones ring), ``weak`` marking those (a bool mask over the onsets; None
+    without the rule)."""
+    rule = flux_band is not None and config.weak_onset_bins > 0
     from scipy.ndimage import median_filter
 
     frame_s = float(times[1] - times[0]) if len(times) > 1 else 1.0
@@ -246,7 +247,7 @@ def _flux_onsets(novelty: np.ndarray, energy: np.ndarray, times: np.ndarray,
     baseline = median_filter(smooth, size=max(3, int(round(0.5 / frame_s))), mode="nearest")
     strength = smooth - baseline
     if strength.max() <= 0:
-        return np.zeros(0)
+        return np.zeros(0), (np.zeros(0, bool) if rule else None)
     peaks = dsp.pick_peaks(strength, times, config.onset_min_separation_s,
                            threshold=config.flux_threshold * float(strength.max()))
     e_db = 10.0 * np.log10(energy + 1e-20)
@@ -256,10 +257,11 @@ def _flux_onsets(novelty: np.ndarray, energy: np.ndarray, times: np.ndarray,
     win = max(1, int(round(0.03 / frame_s)))
     keep = [loud[max(0, f - 1):f + win].any() for f in frames]
     onsets = peaks[np.asarray(keep, bool)] if len(peaks) else peaks
-    if flux_band is None or config.weak_onset_bins <= 0:
-        return onsets
-    weak = _rising_weak_peaks(strength, flux_band, times, onsets, config)
-    return np.sort(np.concatenate([onsets, weak])) if len(weak) else onsets
+    if not rule:
+        return onsets, None
+    found = _rising_weak_peaks(strength, flux_band, times, onsets, config)
+    every = np.sort(np.concatenate([onsets, found]))
+    return every, np.isin(every, found)
 
 
 FLUX_FLOOR = 1e-5
