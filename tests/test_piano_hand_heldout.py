@@ -39,7 +39,8 @@ def test_generated_melodies_are_seeded_in_range_and_dynamically_continuous():
 
 def test_the_test_set_is_not_the_development_set():
     assert not set(SET_SEEDS["dev"]) & set(SET_SEEDS["test"])
-    dynamics = ("test_s11_dyn", "test_s14_dyn", "test_s15_dyn", "test_s16_dyn", "test_s17_dyn")
+    dynamics = ("test_s11_dyn", "test_s14_dyn", "test_s15_dyn", "test_s16_dyn", "test_s17_dyn",
+                "test_s18_dyn")
     for fresh in ("test_s10", "test_s10_c3c5") + dynamics:  # fresh test sets: seeds no split used
         used = [seed for name, seeds in SET_SEEDS.items() if name != fresh for seed in seeds]
         assert not set(SET_SEEDS[fresh]) & set(used), fresh
@@ -52,6 +53,7 @@ def test_the_test_set_is_not_the_development_set():
     assert [n.pitch for n in melody_set("test_s15_dyn")] != [n.pitch for n in melody_set("test_s14_dyn")]
     assert [n.pitch for n in melody_set("test_s16_dyn")] != [n.pitch for n in melody_set("test_s15_dyn")]
     assert [n.pitch for n in melody_set("test_s17_dyn")] != [n.pitch for n in melody_set("test_s16_dyn")]
+    assert [n.pitch for n in melody_set("test_s18_dyn")] != [n.pitch for n in melody_set("test_s17_dyn")]
     for more in ("dev3", "dev4"):  # more development data of dev2's design, seeds no other split uses
         assert not set(SET_SEEDS[more]) & {s for n, seeds in SET_SEEDS.items() if n != more for s in seeds}
         assert len(melody_set(more)) == 96 and {n.pitch for n in melody_set(more)} == set(KEYS)
@@ -75,8 +77,9 @@ def test_shipped_heldout_renders_are_the_generators(name):
 
 
 @pytest.mark.parametrize("args", [["--melodies", "test_s11_dyn"], ["--melodies", "test_s14_dyn"],
-                                  ["--melodies", "test_s16_dyn"], ["--melodies", "test_s17_dyn"],
+                                  ["--melodies", "test_s18_dyn"],
                                   ["--heldout", "--melodies", "test_s15_dyn"],
+                                  ["--heldout", "--melodies", "test_s17_dyn"],
                                   ["--heldout"],
                                   ["--heldout", "--melodies", "dev2"]])
 def test_measure_dynamics_scores_the_held_out_set_only_when_asked(args):
@@ -87,3 +90,23 @@ def test_measure_dynamics_scores_the_held_out_set_only_when_asked(args):
                           timeout=120)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "held" in done.stderr.splitlines()[-1]
+
+
+def test_one_dynamic_baseline_is_the_best_single_level_over_the_heard_notes():
+    """measure_dynamics' "always one dynamic" column: the heard notes (the same matching) all at
+    the best single level; a missed or extra note counts against it as in ``compare``."""
+    import importlib.util
+
+    from musician.types import NoteEvent
+
+    script = Path(__file__).resolve().parents[1] / "plugins/piano_hand/scripts/measure_dynamics.py"
+    spec = importlib.util.spec_from_file_location("measure_dynamics", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    score = [NoteEvent(float(t), 48, float(v), 0.3) for t, v in
+             enumerate([20, 30, 60, 110, 115, 120])]  # pp pp p ff ff ff
+    heard = [NoteEvent(float(t), 48, 64.0, 0.0) for t in range(5)] + [NoteEvent(9.0, 48, 64.0, 0.0)]
+    # 5 matched (pp pp p ff ff), one missed (ff at 5 s), one extra (9 s): ff best, 2 of 7
+    assert module.one_dynamic(score, heard) == pytest.approx(2 / 7)
+    assert list(module.level_shares(score, heard)) == pytest.approx([2 / 7, 1 / 7, 0.0, 2 / 7])
+    assert module.one_dynamic(score, []) == 0.0

@@ -55,7 +55,8 @@ SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "test_s14_dyn": tuple(range(9000, 9008)),
              "test_s15_dyn": tuple(range(9100, 9108)),
              "test_s16_dyn": tuple(range(9200, 9208)),
-             "test_s17_dyn": tuple(range(9300, 9308))}
+             "test_s17_dyn": tuple(range(9300, 9308)),
+             "test_s18_dyn": tuple(range(9400, 9408))}
 """Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
 with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
 used before; four melodies, 48 notes like ``test``, so that the default run and ``musician check``,
@@ -77,7 +78,10 @@ from ``dev`` and ``dev2``. ``test_s14_dyn`` (seeds 9000-9007, no split used befo
 scoring; ``test_s16_dyn`` (seeds 9200-9207, no split used before; the same design) is session 16's
 fresh held-out set, scored once for the clip after the spread; ``test_s17_dyn`` (seeds 9300-9307, the
 same design) was scored once in session 16 (s16place, frozen f565cb8: the weak-onset confirmation with
-the found soft notes left out of the placement); ``test_s16_dyn`` counts as development data since."""
+the found soft notes left out of the placement). ``test_s16_dyn`` and ``test_s17_dyn`` count as
+development data since (session 17 read them note by note); ``test_s18_dyn`` (seeds 9400-9407, no
+split used before; the same design) is session 17's fresh held-out set, rendered and scored once
+after the freeze."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

@@ -16,18 +16,27 @@ With ``--play`` the robot also plays what it heard of each variant (the generato
 configured ``play_dynamics``) and the played ``intensity_accuracy`` (key strikes against the
 variant's score) is reported next to the heard one.
 
+The column ``one dynamic`` is the intensity accuracy the learner's own heard notes (the same onsets
+and the same matching, so the same missed and extra notes) would get if every one of them were
+heard at one level, the level of the four that scores best on that case. Choosing that level
+reads the score, so the column is an upper bound of the "always one dynamic" strategy: where the
+learner does not beat it, its hearing adds nothing to a constant. The summary line also gives
+the best single level held for all nine cases at once (chosen with the scores of all nine: the
+bound of a listener that always answers the same level).
+
 Run from the repository root::
 
-    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2|dev3|dev4|test_s15_dyn] [--play] [--set key=value ...]
-    python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s16_dyn [--seed 0] ...
+    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2|dev3|dev4|test_s15_dyn|test_s16_dyn|test_s17_dyn] [--play] [--set key=value ...]
+    python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s18_dyn [--seed 0] ...
 
 ``--melodies`` picks the development melodies the variants are rendered from (``dev``, the
-default, 48 notes; ``dev2``, ``dev3``, ``dev4`` and ``test_s15_dyn``, 96 notes each; ``test_s15_dyn``
-has been development data since session 16 read its notes after its one held-out scoring); the
+default, 48 notes; ``dev2``, ``dev3``, ``dev4``, ``test_s15_dyn``, ``test_s16_dyn`` and
+``test_s17_dyn``, 96 notes each; the last three are development data since their one held-out
+scoring, in sessions 15, 16 and 16, after which sessions 16 and 17 read them note by note); the
 learner always babbles and plays ``dev`` as before.
-With ``--heldout`` it may instead be a held-out set, ``test_s11_dyn`` or its fresh successors
-``test_s14_dyn`` and ``test_s16_dyn`` (96 notes each, the design of ``dev2``): a one-time scoring of a frozen hearing,
-reported, never used to choose anything.
+With ``--heldout`` it may instead be a held-out set, ``test_s11_dyn``, ``test_s14_dyn`` or the
+fresh ``test_s18_dyn`` (96 notes each, the design of ``dev2``): a one-time scoring of a frozen
+hearing, reported, never used to choose anything.
 """
 
 from __future__ import annotations
@@ -42,14 +51,38 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-DEVELOPMENT = ("dev", "dev2", "dev3", "dev4", "test_s15_dyn")
-"""Development melody sets the variants may be rendered from, for tuning (``test_s15_dyn`` since
-session 16: scored once held out in session 15, then read note by note)."""
-HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s16_dyn", "test_s17_dyn")
+LEVEL_NAMES = ("pp/p", "mp", "mf", "f/ff")
+"""The four intensity levels (MIDI velocity 1-47, 48-73, 74-99, 100-127; `evaluator.velocity_level`)."""
+DEVELOPMENT = ("dev", "dev2", "dev3", "dev4", "test_s15_dyn", "test_s16_dyn", "test_s17_dyn")
+"""Development melody sets the variants may be rendered from, for tuning (``test_s15_dyn``,
+``test_s16_dyn`` and ``test_s17_dyn``: each scored once held out, in session 15, 16 and 16 (s16place),
+then read note by note in sessions 16 and 17; development data since)."""
+HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s18_dyn")
 """Held-out melody sets (``--heldout`` only): each scored once with the hearing frozen, never
-tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14, ``test_s16_dyn`` by
-session 16, ``test_s17_dyn`` by session 16's s16place; ``test_s15_dyn`` and ``test_s16_dyn`` are development data
-now, read note by note after their one scoring)."""
+tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14; ``test_s18_dyn``,
+generator seeds 9400-9407, is session 17's fresh set)."""
+
+
+def level_shares(score, heard) -> np.ndarray:
+    """For each of the four intensity levels, the intensity accuracy (as
+    :func:`~musician_piano_hand.evaluator.compare` counts it: matched notes heard at the score's
+    level, over the score's notes plus the extra heard ones) that ``heard`` (note events) would
+    get with every heard note at that level: (4,)."""
+    from musician_piano_hand.evaluator import match_notes, velocity_level
+
+    pairs = match_notes(score, heard)
+    denominator = len(score) + len(heard) - len(pairs)
+    if denominator == 0:
+        return np.zeros(4)
+    counts = np.bincount([velocity_level(score[i].velocity) for i, _ in pairs], minlength=4)
+    return counts / denominator
+
+
+def one_dynamic(score, heard) -> float:
+    """The "always one dynamic" baseline of one recording: :func:`level_shares` at the level
+    that scores best against ``score``. The choice reads the score: an upper bound of hearing
+    every note at one constant dynamic."""
+    return float(level_shares(score, heard).max())
 
 
 def _script(name: str):
@@ -126,8 +159,12 @@ def main() -> None:
         score = [NoteEvent(n.onset_s, n.pitch, float(n.velocity), n.duration_s) for n in ns]
         heard = hearing.extract(Audio(audio, 44100))
         c = compare(score, heard)
-        figures[name] = {"intensity": c["intensity"], "note": c["note"]}
-        line = f"{name:20s} intensity {c['intensity']:.3f}  notes {c['note']:.3f}"
+        shares = level_shares(score, heard)
+        constant = float(shares.max())
+        figures[name] = {"intensity": c["intensity"], "note": c["note"], "one_dynamic": constant,
+                         "level_shares": [float(v) for v in shares]}
+        line = (f"{name:20s} intensity {c['intensity']:.3f}  notes {c['note']:.3f}"
+                f"  one dynamic {constant:.3f}")
         if args.play:
             plan = result.learner.plan(Target(Audio(audio, 44100), tuple(heard)))
             result.learner.perform(result.world, plan, RunContext(args.seed, np.random.default_rng(0),
@@ -138,13 +175,19 @@ def main() -> None:
             line += f"  played intensity {played['intensity']:.3f}  notes {played['note']:.3f}"
         print(line, flush=True)
     mean = float(np.mean([f["intensity"] for f in figures.values()]))
-    line = f"{'mean':20s} intensity {mean:.3f}"
+    constant = float(np.mean([f["one_dynamic"] for f in figures.values()]))
+    fixed = np.mean([f["level_shares"] for f in figures.values()], axis=0)
+    line = (f"{'mean':20s} intensity {mean:.3f}  {'':12s}  one dynamic {constant:.3f}"
+            f"  (one level for all nine cases: best {LEVEL_NAMES[int(np.argmax(fixed))]} "
+            f"{fixed.max():.3f})")
     if args.play:
         line += f"  played intensity {np.mean([f['played_intensity'] for f in figures.values()]):.3f}"
     print(line)
     result.components.close()
     if args.json:
-        args.json.write_text(json.dumps({"seed": args.seed, "melodies": args.melodies, "figures": figures, "mean": mean}, indent=2))
+        args.json.write_text(json.dumps({"seed": args.seed, "melodies": args.melodies, "figures": figures,
+                                          "mean": mean, "one_dynamic_mean": constant,
+                                          "one_level_for_all": float(fixed.max())}, indent=2))
 
 
 if __name__ == "__main__":
