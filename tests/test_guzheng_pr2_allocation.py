@@ -3,6 +3,9 @@
 The smallest string's explored loudness range (``dynamic_range_db_min``) is set by the string that
 drew the fewest AVPE plucks; before session 11 the long bass strings drew about half the treble's
 (verify s11 seeds 0 and 1: b3 drew 19 and 23 of 520, d6 54 and 58, and b3 was the smallest range).
+These tests draw 520 strings, the fixed AVPE budget of every verify up to session 15; since session
+17 the default AVPE stage fills the paper's 1300 V-C plucks (870-994 AVPE plucks on verify s15's
+seeds), so a run draws more.
 """
 
 from __future__ import annotations
@@ -42,8 +45,8 @@ def learner():
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_from_the_middle_the_long_bass_strings_draw_their_share(learner, seed, monkeypatch):
     """With ``avpe_distance_from = "middle"`` (session 11; the default is ``head``), over the
-    default 520 AVPE plucks of the 13 upper strings no string draws less than 0.7 of the mean
-    share (40)."""
+    520 AVPE plucks of the 13 upper strings (the budget before session 17) no string draws less
+    than 0.7 of the mean share (40)."""
     monkeypatch.setattr(learner, "config", dataclasses.replace(learner.config,
                                                                 avpe_distance_from="middle"))
     counts = _draws(learner, seed)

@@ -133,12 +133,21 @@ class GuzhengConfig:
     """Heuristic retries after an invalid pluck (IV-G)."""
     ransac_threshold_m: Annotated[float, Range(gt=0, le=0.1)] = 0.01
     """RANSAC inlier threshold (1 cm, IV-E)."""
-    avpe_plucks: Annotated[int, Range(ge=1, le=10000)] = 520
-    """AVPE plucks over the whole instrument after the geometry stage (V-C). With the geometry
-    stage's ~312 plucks the V-C run has ~832, the paper's Fig. 8 1300; 988 (1300 in all) on
-    session 16's dev seeds: dynamic_range_db_min 20.4 -> 22.6 dB, target_loudness_error_db
-    3.47 -> 3.02 dB, but one seed's range -0.7 dB and Fig. 7's loudness MAE at 50 worse on all
-    three, so not the default (plugin README, "Session 16"; not verified)."""
+    vc_plucks: Annotated[int, Range(ge=1, le=20000)] = 1300
+    """Plucks of the V-C exploration in all, geometry stage plus AVPE stage: the paper's budget,
+    adopted as its specification (Sec. V-C, Fig. 8: "after 1300 plucks of autonomous
+    exploration"; the switch to AVPE after 200 valid plucks is ``geometry_valid_plucks``). The
+    AVPE stage takes ``vc_plucks`` minus the geometry stage's records (every attempt: retries and
+    blocked arrivals included), at least 0: 870-994 on verify s15's seeds 0-4 (306-430 geometry
+    plucks). The focus, baseline, test and target stages come after it and are not counted.
+    Until session 16 the AVPE stage took a fixed 520 (about 832 V-C plucks in all); session 16's
+    dev keep rule for 1300 (``avpe_plucks = 988``) failed on one clause: seed 12's
+    ``dynamic_range_db_min`` fell 0.70 dB (rule: no seed by more than 0.5; mean 20.39 -> 22.62 dB,
+    target_loudness_error_db 3.47 -> 3.02 dB). Plugin README, "Session 17"."""
+    avpe_plucks: Annotated[int | None, Range(ge=1, le=10000)] = None
+    """A fixed number of AVPE plucks over the whole instrument after the geometry stage, instead
+    of ``vc_plucks`` minus the geometry plucks (None, the default). 520 is the budget of every
+    verify up to session 15; small test configurations set a few."""
     alpha_explore: Annotated[float, Range(gt=0, lt=1)] = 0.7
     """Validity threshold while exploring (IV-H)."""
     alpha_play: Annotated[float, Range(gt=0, lt=1)] = 0.95
@@ -278,7 +287,7 @@ class GuzhengConfig:
             raise ConfigError("delta_y_min_m must be below delta_y_max_m")
         if self.delta_z_min_m >= self.delta_z_max_m or self.rho_min_rad >= self.rho_max_rad:
             raise ConfigError("delta_z_min_m/rho_min_rad must be below delta_z_max_m/rho_max_rad")
-        if self.geometry_valid_plucks < 0 or self.avpe_plucks < 0:
+        if self.geometry_valid_plucks < 0 or (self.avpe_plucks is not None and self.avpe_plucks < 0):
             raise ConfigError("pluck counts must be non-negative")
         if len(self.truth_grid) != 2 or min(self.truth_grid) < 2:
             raise ConfigError("truth_grid needs two sizes of at least 2, e.g. 12,10")

@@ -521,7 +521,9 @@ class GuzhengLearner(Learner):
         for i, (head, bridge) in prior.items():
             u, n = along_and_across(head, bridge)
             self._prior_frames[i] = (head, u, n, np.cross(u, n))
-        total = (c.geometry_valid_plucks * 1.3 + c.avpe_plucks
+        vc = ((c.geometry_valid_plucks * 1.3 + c.avpe_plucks) if c.avpe_plucks is not None
+              else max(float(c.vc_plucks), c.geometry_valid_plucks * 1.3))
+        total = (vc
                  + len(c.focus_strings) * 2 * (c.focus_plucks + c.baseline_plucks + c.test_plucks)
                  + len(self.explored) * c.target_levels)
         with context.progress.task("plucking", total=total) as advance:
@@ -647,7 +649,8 @@ class GuzhengLearner(Learner):
         self._calibration_records = list(own)
         self._fit_calibration(self._calibration_records, avpe=True)
         last = previous[-1]["string"] if previous else None
-        while done < c.avpe_plucks:
+        budget = self.avpe_budget(sum(1 for r in db.records if r["phase"] == "geometry"))
+        while done < budget:
             rng = np.random.default_rng([self._seed, 5, len(db.records)])
             s = self.avpe_string(counts, last, rng)
             direction = 1 if rng.random() < 0.5 else -1
@@ -664,6 +667,15 @@ class GuzhengLearner(Learner):
                     rng = np.random.default_rng([self._seed, 5, len(db.records)])
                     self._avpe_pluck(world, db, gps, s, direction, rng, "focus")
                     advance(1)
+
+    def avpe_budget(self, geometry_plucks: int) -> int:
+        """How many AVPE plucks the V-C stage makes after a geometry stage of ``geometry_plucks``
+        records: ``avpe_plucks`` when set, else ``vc_plucks - geometry_plucks`` (the paper's 1300
+        V-C plucks in all, Fig. 8), at least 0."""
+        c = self.config
+        if c.avpe_plucks is not None:
+            return int(c.avpe_plucks)
+        return max(0, int(c.vc_plucks) - int(geometry_plucks))
 
     def avpe_string(self, counts: dict[int, int], last: int | None, rng: np.random.Generator) -> int:
         """The string of AVPE's next pluck over the whole instrument (V-C), drawn from IV-G's
