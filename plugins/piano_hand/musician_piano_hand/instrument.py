@@ -66,6 +66,8 @@ class PianoKeyboard(Instrument):
         """``self._reader``'s :meth:`~JointReader.positions_reader` (the keys' angles, rad)."""
         self._reader_backend: Any = None
         """The backend ``self._reader`` reads."""
+        self._voice_prepared = False
+        """Whether the first :meth:`reset` has prepared the sampled voice."""
         self._reset_state()
 
     # -- description ---------------------------------------------------------------------------
@@ -154,9 +156,18 @@ class PianoKeyboard(Instrument):
 
     def reset(self, backend: PhysicsBackend, rng: np.random.Generator) -> None:
         """Realistic hardware: the first reset draws each key's spring preload and hinge
-        friction from ``rng`` (the run's seed) and writes them into the model."""
+        friction from ``rng`` (the run's seed) and writes them into the model. The first reset
+        also prepares the sampled voice (:func:`~musician_piano_hand.sampled_voice.prepare`):
+        what the first take's sound needs is then loaded before the learner forks its ear, which
+        inherits scipy's filters instead of importing them (0.7 CPU s)."""
         self._reset_state()
         self._use_reader(JointReader(backend, self._joints))
+        if not self._voice_prepared:  # once, before any take (a World resets when it is built)
+            self._voice_prepared = True
+            if self.config.voice == "sampled":
+                from musician_piano_hand.sampled_voice import prepare
+
+                prepare(self.config, self.pitches)
         if realistic(self.config):
             if self.hardware is None:
                 drawn = draw_keyboard(self.config, rng, len(self.pitches))
