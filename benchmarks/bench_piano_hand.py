@@ -17,7 +17,10 @@ Prints, all measured in this run:
   load swings the wall-time ratio by +-0.15, the same ratio per second of this process's CPU
   time, which waiting for a core does not count) for: raw ``mujoco.mj_step`` in a
   Python loop on the merged keyboard + hand model; ``backend.step(1)``; and the World loop
-  (controls, ``listen`` and contact-force tracking every step, no audio) on a babbling plan;
+  (controls, ``listen`` and contact-force tracking every step, no audio) on a babbling plan.
+  It is measured first, with the synthesizer's voice, so that the default pipeline pays what
+  the sampled voice loads (``scipy.signal``, the samples) as ``musician run`` does (before
+  session 17 this part loaded them, out of the pipeline's time);
 - last, both figures of issue 14 item 5 against their targets, with the load average.
 """
 
@@ -142,7 +145,9 @@ def realtime_factors(sim_s: float, rounds: int = 5) -> tuple[float, float]:
     loop's ratio to raw mj_step in wall time and per CPU second."""
     import mujoco
 
-    config = PianoHandConfig(babbling_s=max(2.0, sim_s))
+    # the synthesizer's voice: the loop makes no sound, and the sampled voice's filter and
+    # samples, loaded here, would be loaded before the default pipeline is timed after it
+    config = PianoHandConfig(babbling_s=max(2.0, sim_s), voice="synth")
     keyboard, hand = PianoKeyboard(config), HandActuator(config)
     backend = MujocoBackend()
     world = World(backend, keyboard, hand, seed=0, timestep_s=config.timestep_s)
