@@ -70,7 +70,7 @@ def load_samples(pitches: tuple[int, ...], even: bool = False) -> dict[int, np.n
     out = {}
     n = int(VOICING_S * SAMPLE_RATE)
     rms = {}
-    for p in pitches:
+    for p in list(raw):  # in the order read, as before
         data, rate = raw.pop(p)  # the stereo decoding freed as soon as its mono is made
         if rate != SAMPLE_RATE:
             raise PluginError(f"sample {_file_name(p)} is at {rate} Hz, not {SAMPLE_RATE}")
