@@ -514,20 +514,21 @@ def test_a_soft_legato_violin_note_a_fourth_above_a_louder_one_fading_is_heard_w
     a C5 (72, v56) bowed at 4.046 s, then, without a new attack, a pp F5 (77, v24) at 4.319 s.
     pYIN hears the step to 77; the three partials of 77 the hearing checked for a rise include
     2093 Hz, the C5's 4th partial, which falls with the louder C5, so the F5 is taken for an older
-    note heard again and dropped (the default: the option failed its keep rule on marimba). With
-    ``legato_own_rise`` (and ``legato_own_begin``) its own partials (those the C5 does not share)
-    show the rise, and it is heard on time, at its pitch; every other note is heard as before."""
+    note heard again and dropped (so it is with ``legato_own_rise`` off, as before session 17).
+    With ``legato_own_rise`` (and ``legato_own_begin``; the defaults since session 17) its own
+    partials (those the C5 does not share) show the rise, and it is heard on time, at its pitch;
+    every other note is heard as before."""
     audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_soft_fourth_legato.flac")
     onsets = (0.501, 1.046, 1.592, 2.683, 3.228, 3.501, 4.046, 4.319, 4.592)
 
     def heard(settings: HearingSettings) -> list[tuple[float, int]]:
         return [(n.onset_s, n.pitch) for n in transcribe(audio, settings).notes]
 
-    now = heard(HearingSettings(legato_own_rise=True, legato_own_begin=True))
+    now = heard(HearingSettings())
     assert [p for _, p in now] == [67, 62, 65, 72, 76, 77, 72, 77, 79], now
     assert [abs(t - ref) <= 0.05 for (t, _), ref in zip(now, onsets)] == [True] * 9, now
-    default = heard(HearingSettings())
-    assert [p for _, p in default] == [67, 62, 65, 72, 76, 77, 72, 79], default
+    before = heard(HearingSettings(legato_own_rise=False, legato_own_begin=False))
+    assert [p for _, p in before] == [67, 62, 65, 72, 76, 77, 72, 79], before
 
 
 def test_legato_rise_is_measured_on_the_new_notes_own_partials():
@@ -550,7 +551,54 @@ def test_legato_rise_is_measured_on_the_new_notes_own_partials():
         if k != 3:
             put(k * midi_to_hz(77), 0.0 - 3.0 * k + 12.0 * t / (frames - 1))
     spectrum = (S, freqs)
-    on = legato_rise_level(spectrum, 77.0, 77.0, 72.0, HearingSettings(legato_own_rise=True))
-    off = legato_rise_level(spectrum, 77.0, 77.0, 72.0, HearingSettings())
+    on = legato_rise_level(spectrum, 77.0, 77.0, 72.0, HearingSettings())
+    off = legato_rise_level(spectrum, 77.0, 77.0, 72.0, HearingSettings(legato_own_rise=False))
     assert on[-1] - on[0] == pytest.approx(12.0, abs=0.5), on
     assert off[-1] < off[0], off
+
+
+def test_a_struck_marimba_note_heard_sharp_as_it_decays_is_not_a_legato_note_above_it():
+    """A development render's marimba (the first 5.0 s, see ``fixtures/hearing_excerpts/PROVENANCE.md``):
+    a D#4 (63, v59) struck at 4.319 s and an E4 (64) struck at 4.864 s. As the 63 decays, pYIN hears
+    it sharp (63.5-63.8), a "pitch change" to 64 without an attack, and the 64's own partials (its
+    band holds the 63's skirt, 25 dB under the 63) ripple up 10 dB: the own-partials rise alone
+    lets an extra 64 through at 4.49 s. The check ``legato_own_below_db`` (on) throws it away: the
+    new semitone's own partials lie far below the old note's own, so they are its leak."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "marimba_struck_note_heard_sharp.flac")
+    onsets = (0.501, 1.592, 1.864, 2.410, 3.501, 4.046, 4.319, 4.864)
+
+    def heard(settings: HearingSettings) -> list[tuple[float, int]]:
+        return [(n.onset_s, n.pitch) for n in transcribe(audio, settings).notes]
+
+    now = heard(HearingSettings())
+    assert [p for _, p in now] == [68, 73, 71, 70, 68, 66, 63, 64], now
+    assert [abs(t - ref) <= 0.05 for (t, _), ref in zip(now, onsets)] == [True] * 8, now
+    without_check = heard(HearingSettings(legato_own_below_db=float("inf")))
+    assert [p for _, p in without_check] == [68, 73, 71, 70, 68, 66, 63, 64, 64], without_check
+
+
+def test_a_legato_change_far_below_the_old_notes_own_partials_is_its_leak():
+    """A synthetic spectrogram: a note at MIDI 63 (harmonics 1-6) decaying 1 dB a frame, its skirt
+    in the next semitone's bands 25 dB under it, rippling +-5 dB. Heard as a change to 64 at frame
+    10, it is the 63's leak (25 dB below, more than ``legato_own_below_db`` = 15); a 64 of its own,
+    6 dB under the 63, is not. A change to the octave below is never called a leak: every partial
+    of the 63 is one of the 51's, so the 63 has none of its own to compare with."""
+    from musician.hearing import is_harmonic_of, legato_leak_of_old_note
+    freqs = np.linspace(0.0, 11025.0, 2049)
+    frames = 20
+    t = np.arange(frames)
+
+    def spectrum_with(below_db: float, ripple_db: float) -> tuple[np.ndarray, np.ndarray]:
+        S = np.full((len(freqs), frames), 1e-6)
+        for k in range(1, 7):
+            old = 40.0 - 3.0 * k - 1.0 * t
+            S[int(np.argmin(np.abs(freqs - k * midi_to_hz(63))))] += 10.0 ** (old / 20.0)
+            new = old - below_db + ripple_db * np.sin(t)
+            S[int(np.argmin(np.abs(freqs - k * midi_to_hz(64))))] += 10.0 ** (new / 20.0)
+        return S, freqs
+
+    s = HearingSettings()
+    assert legato_leak_of_old_note(spectrum_with(25.0, 5.0), 63.6, 63.0, 10, 9, s)
+    assert not legato_leak_of_old_note(spectrum_with(6.0, 0.0), 64.0, 63.0, 10, 9, s)
+    assert not legato_leak_of_old_note(spectrum_with(25.0, 5.0), 51.0, 63.0, 10, 9, s)
+    assert is_harmonic_of(63.0, 51.0) and is_harmonic_of(82.0, 63.0) and not is_harmonic_of(64.0, 63.0)

@@ -9,6 +9,10 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a pitch change without an attack (legato) starts a note where the new pitch's partials rise;
 * an attacked note whose own partials swelled before its onset (blown, bowed) begins where they
   did, on a 46 ms-window spectrogram (:func:`swell_start`; the 186 ms one smears onsets);
+* a legato note's rise is measured on its *own* partials (those the note before does not share;
+  ``legato_own_rise``), and a legato "change" whose own partials lie more than
+  ``legato_own_below_db`` under the old note's own is that note's leak into the next semitone (a
+  struck note decaying that pYIN hears sharp), not a note;
 * a legato note begins where its *own* partials (those not shared with the note it follows, whose
   pitch is the one pYIN heard before the new pitch's glide) were last ``legato_onset_db`` below
   their settled level (else at their last minimum), or where the level dips if it has none of
@@ -206,18 +210,29 @@ class HearingSettings:
     """... and only if that pitch's partials rose this much before it is heard (else it is an
     older note still ringing, heard again as the louder one fades: a guzheng string nobody
     damped)."""
-    legato_own_rise: bool = False
+    legato_own_rise: bool = True
     """Measure that rise on the partials of the semitone pYIN changed to that the note before
     does not share (:func:`legato_rise_level`), not on all of the first three partials of
     pYIN's fractional pitch (which fall with the louder note fading: a soft violin note a
-    semitone or a fourth above a louder one is dropped). Off: judged on the development renders
-    (594 files, with ``legato_own_begin``; session 16, s16hear2, README) violin 0.9481 -> 0.9554,
-    flute +0.0016, piano +0.0009, but marimba 0.9918 -> 0.9914 (one extra 64 in a ringing 63), so
-    it failed its keep rule (no instrument may fall)."""
-    legato_own_begin: bool = False
+    semitone or a fourth above a louder one is dropped). Where the note before is a partial 2-6
+    of the new semitone (pYIN's subharmonic), the rise is measured as without it. On from session
+    17 (with ``legato_own_begin`` and ``legato_own_below_db``; development renders, 594 files,
+    README): violin 0.9481 -> 0.9566, flute 0.9680 -> 0.9704, piano +0.0009, marimba +0.0004, koto
+    and xylophone unchanged. Session 16 (s16hear2) had it off: without ``legato_own_below_db``
+    marimba fell 0.9918 -> 0.9914 (one extra 64 in a ringing 63)."""
+    legato_own_below_db: float = 15.0
+    """With ``legato_own_rise``: a pitch change is a new note only if the new semitone's own
+    partials, settled (the highest within ``settle_s`` of when its pitch is heard), are at most
+    this far below the own partials of the note heard before, at that frame
+    (:func:`legato_leak_of_old_note`). Further below, what pYIN heard is the old note's leak
+    into the next semitone: a struck marimba 63 that pYIN hears sharp (63.5-63.8) as it decays,
+    whose 64 band holds only the 63's skirt, 25 dB under it, rippling 10 dB (designed on the
+    development renders, session 17: the true legato notes the rise lets through lie at most
+    6.6 dB under the note before them)."""
+    legato_own_begin: bool = True
     """Place such a note's start (``legato_onset_db``) on the partials of the semitone pYIN
     changed to, not of pYIN's fractional pitch (which, between the two notes, follows the old
-    one down). Off (see ``legato_own_rise``)."""
+    one down). On from session 17 (see ``legato_own_rise``)."""
     legato_onset_db: float = 20.0
     """A legato note begins where its own partials were last this far below their settled level
     (the highest within ``settle_s`` of when its pitch is heard; else, if they never were, at
@@ -658,6 +673,9 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                                           s)[start + lo - 1:start + change + 1]
                 if level[-1] - level.min() < s.legato_rise_db:
                     continue  # a note still ringing heard again as a louder one fades: not new
+                if s.legato_own_rise and legato_leak_of_old_note(
+                        spectrum, float(loud[change]), old_pitch, start + change, settle, s):
+                    continue  # the old note's skirt in the next semitone, not a note of its own
                 previous = change  # (a change that was no note does not bound the next one's rise)
                 own = own_partials_db(spectrum, float(np.round(loud[change])) if s.legato_own_begin
                                       else new_pitch, old_pitch)
@@ -1318,11 +1336,40 @@ def legato_rise_level(spectrum: tuple[np.ndarray, np.ndarray], new_pitch: float,
     A soft legato note a fourth above a louder one fading shares its partials (F5 after C5:
     2093 Hz), and pYIN first hears a semitone step as the mixture between the two (72.5): those
     partials fall with the old note while the new note's own rise."""
-    if s.legato_own_rise and np.isfinite(heard):
+    if s.legato_own_rise and np.isfinite(heard) and not is_harmonic_of(old_pitch, float(np.round(heard))):
         own = own_partials_db(spectrum, float(np.round(heard)), old_pitch)
         if own is not None:
             return own
     return partials_db(spectrum, new_pitch)
+
+
+def is_harmonic_of(pitch: float, fundamental: float, highest: int = 6) -> bool:
+    """Whether MIDI ``pitch`` is within a quarter tone of partial 2 to ``highest`` of MIDI
+    ``fundamental`` (an octave, a twelfth, two octaves ... above it). False for a nan."""
+    if not (np.isfinite(pitch) and np.isfinite(fundamental)):
+        return False
+    return any(abs(pitch - fundamental - 12.0 * np.log2(k)) < 0.5 for k in range(2, highest + 1))
+
+
+def legato_leak_of_old_note(spectrum: tuple[np.ndarray, np.ndarray], heard: float, old_pitch: float,
+                            frame: int, settle: int, s: HearingSettings) -> bool:
+    """Whether a pitch change without an attack, to the semitone of ``heard`` (fractional MIDI,
+    rounded) at ``frame``, is only the note heard before (MIDI ``old_pitch``) leaking into that
+    semitone: the new semitone's own partials (those the old note does not share), at their
+    highest over the ``settle`` frames from ``frame``, lie more than ``s.legato_own_below_db``
+    below the old note's own partials at ``frame``. A struck note decaying that pYIN hears sharp
+    (a marimba 63 heard at 63.5-63.8) shows such a "change"; its own partials' skirt in the next
+    semitone ripples as it decays, so the rise alone lets it through. False where either note
+    has no partials of its own (an octave or a twelfth apart)."""
+    if not (np.isfinite(heard) and np.isfinite(old_pitch)):
+        return False
+    new = float(np.round(heard))
+    own_new = own_partials_db(spectrum, new, old_pitch)
+    own_old = own_partials_db(spectrum, old_pitch, new)
+    if own_new is None or own_old is None:
+        return False
+    settled = float(own_new[frame:frame + max(1, settle)].max())
+    return settled < float(own_old[frame]) - s.legato_own_below_db
 
 
 def unheard_before(midi: np.ndarray, frame: int) -> int:
