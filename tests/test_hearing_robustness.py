@@ -502,10 +502,13 @@ def test_a_pp_piano_note_struck_while_a_louder_one_rings_is_heard():
 
 
 def test_the_slower_weak_onset_rise_can_be_turned_off():
-    """``weak_onset_steady_db = 0`` is session 14's hearing: the pp C5 under the ringing F#5 is
-    not heard."""
+    """``weak_onset_steady_db = 0`` with session 17's legato options off is session 14's hearing:
+    the pp C5 under the ringing F#5 is not heard. (With the weak-onset rule alone off, the legato
+    rise of session 17 hears that C5 as its subharmonic, a 60 at 1.196 s: pYIN's pitch there is
+    60, and the 60's own partials, the C5 among them, rose. The default hears the C5.)"""
     audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "piano_pp_struck_under_ringing.flac")
-    heard = transcribe(audio, HearingSettings(weak_onset_steady_db=0.0)).notes
+    heard = transcribe(audio, HearingSettings(weak_onset_steady_db=0.0, legato_own_rise=False,
+                                              legato_own_begin=False)).notes
     assert [n.pitch for n in heard] == [72, 76, 78], heard
 
 
