@@ -220,6 +220,12 @@ def main() -> None:
 
         with contextlib.redirect_stdout(io.StringIO()):
             pipeline(8.0, args.target, args.score, cv_folds=2)
+        # The warm-up filled the sampled voice's cache: clear it, so that the timed default
+        # pipeline loads the samples as `musician run` does (scipy.signal's import, 0.5-0.7 CPU
+        # s, cannot be undone: with these flags the default figure leaves it out).
+        from musician_piano_hand.sampled_voice import load_samples
+
+        load_samples.cache_clear()
     total = pipeline(args.babbling_s, args.target, args.score)
     verdict = ("n/a, not the default 120 s" if args.babbling_s != 120.0
                else "met" if total <= 10.0 else "not met")

@@ -519,28 +519,11 @@ def test_channel_mean_is_numpys_mean_signed_zeros_included():
         assert got.dtype == np.float64 and np.array_equal(got.view(np.int64), want.view(np.int64))
 
 
-def test_the_fade_starts_where_searchsorted_puts_it():
-    """The first faded sample, found without the note's time array, is searchsorted's on it:
-    at sample boundaries, one ulp either side, before the note and after it."""
-    from musician_piano_hand.sampled_voice import _first_after
-
-    rng = np.random.default_rng(5)
-    cases = [(-1.0, 10, 44100), (0.0, 10, 44100), (1.0, 10, 44100), (float("nan"), 10, 44100)]
-    for _ in range(3000):
-        length, sr = int(rng.integers(1, 2000)), int(rng.choice([22050, 44100, 48000]))
-        k = int(rng.integers(0, length + 2))
-        for held in (k / sr, np.nextafter(k / sr, 1.0), np.nextafter(k / sr, -1.0),
-                     float(rng.uniform(-0.01, 1.2 * length / sr))):
-            cases.append((float(held), length, sr))
-    for held, length, sr in cases:
-        want = int(np.searchsorted(np.arange(length) / sr, held, side="right"))
-        assert _first_after(held, length, sr) == want
-
-
 def test_the_keyboard_prepares_its_sampled_voice_once_before_the_first_take(monkeypatch):
     """The first reset (a World resets when it is built, before the learner forks its ear)
     loads the sampled voice's filter and samples, once; the synthesizer needs nothing; a
     missing sample is left to the first sound to report."""
+    import subprocess
     import sys
 
     from musician.errors import PluginError
@@ -560,9 +543,25 @@ def test_the_keyboard_prepares_its_sampled_voice_once_before_the_first_take(monk
     World(MujocoBackend(), PianoKeyboard(synth), HandActuator(synth), 0, synth.timestep_s).close()
     assert calls == []
     monkeypatch.undo()
-    real(config, parse_keys(config.keys))
-    assert "scipy.signal" in sys.modules
-    assert sampled_voice.load_samples.cache_info().currsize >= 1
+    # In a fresh interpreter (in the suite, earlier tests have imported scipy.signal and filled
+    # the cache): building a World, before any take, loads the filter and the samples.
+    probe = (
+        "import sys\n"
+        "from musician.world import World\n"
+        "from musician_backends.mujoco_backend import MujocoBackend\n"
+        "from musician_piano_hand.actuator import HandActuator\n"
+        "from musician_piano_hand.config import PianoHandConfig\n"
+        "from musician_piano_hand.instrument import PianoKeyboard\n"
+        "from musician_piano_hand import sampled_voice\n"
+        "def state():\n"
+        "    return ('scipy.signal' in sys.modules, sampled_voice.load_samples.cache_info().currsize)\n"
+        "config = PianoHandConfig()\n"
+        "before = state()\n"
+        "World(MujocoBackend(), PianoKeyboard(config), HandActuator(config), 0, config.timestep_s).close()\n"
+        "print(before, state())\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "(False, 0) (True, 1)"
 
     def missing(*args):
         raise PluginError("no samples")

@@ -143,11 +143,15 @@ class GuzhengConfig:
     Until session 16 the AVPE stage took a fixed 520 (about 832 V-C plucks in all); session 16's
     dev keep rule for 1300 (``avpe_plucks = 988``) failed on one clause: seed 12's
     ``dynamic_range_db_min`` fell 0.70 dB (rule: no seed by more than 0.5; mean 20.39 -> 22.62 dB,
-    target_loudness_error_db 3.47 -> 3.02 dB). Plugin README, "Session 17"."""
+    target_loudness_error_db 3.47 -> 3.02 dB). The geometry stage is never cut short by it (its
+    own caps are ``geometry_valid_plucks`` and ``geometry_max_plucks``): when it alone uses more,
+    the AVPE stage makes none. Ignored when ``avpe_plucks`` is set. Plugin README, "Session 17"."""
     avpe_plucks: Annotated[int | None, Range(ge=1, le=10000)] = None
     """A fixed number of AVPE plucks over the whole instrument after the geometry stage, instead
     of ``vc_plucks`` minus the geometry plucks (None, the default). 520 is the budget of every
-    verify up to session 15; small test configurations set a few."""
+    verify up to session 15 (the same plucks; a run directory made before session 17 is still
+    refused as another configuration, its config hash lacking ``vc_plucks``); small test
+    configurations set a few."""
     alpha_explore: Annotated[float, Range(gt=0, lt=1)] = 0.7
     """Validity threshold while exploring (IV-H)."""
     alpha_play: Annotated[float, Range(gt=0, lt=1)] = 0.95
@@ -169,7 +173,7 @@ class GuzhengConfig:
     measures the distance from, on the string plucked last: its ``head`` (the default, the
     behaviour of every verify) or its ``middle``, the point it measures to on every string.
     From the head the long bass strings' middles (a3: 400 mm long) always lie 15-20 cm away
-    against the treble's few cm: over the 520 AVPE plucks of the 13 upper strings a3, b3 and d4
+    against the treble's few cm: over session 11's 520 AVPE plucks of the 13 upper strings a3, b3 and d4
     drew 21-30 each on development seeds 10 and 12 and b5, d6 51-55, and the smallest string's
     loudness range (``dynamic_range_db_min``, set by a little-plucked string) was 19.5 and 22.0
     dB; from the middle every string drew 29-48 and it was 24.8 and 21.7 dB. Session 11 kept

@@ -15,7 +15,8 @@ Stages, in order (each continues from the records it already has):
               and fitted per note by RANSAC. Ends after ``geometry_valid_plucks`` valid plucks.
 ``avpe``      IV-H over the whole instrument (V-C): per string and direction a validity GP and a
               loudness GP; the next pluck maximises the loudness GP's posterior standard deviation
-              over Monte Carlo candidates whose validity exceeds ``alpha_explore``.
+              over Monte Carlo candidates whose validity exceeds ``alpha_explore``. Ends when
+              geometry and AVPE records make ``vc_plucks`` (or after ``avpe_plucks`` AVPE plucks).
 ``focus``     AVPE continued on the focus strings until each direction has ``focus_plucks``.
 ``baseline``  an independent random exploration of the focus strings (Fig. 7's baseline).
 ``test``      held-out random plucks of the focus strings (loudness MAE).

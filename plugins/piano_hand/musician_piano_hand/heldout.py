@@ -28,8 +28,9 @@ configuration frozen. ``test_s11_dyn`` (seeds 8000-8007, 96 notes like ``dev2``)
 source of the nine dynamics cases of ``scripts/measure_dynamics.py``, scored once;
 ``test_s14_dyn`` (seeds 9000-9007) is its fresh successor for session 14, scored once, and
 ``test_s15_dyn`` (seeds 9100-9107) session 15's, scored once and since session 16 development data
-(its notes were read to find why it heard v^3 at 0.44); ``test_s16_dyn`` (seeds 9200-9207) is the
-fresh one for session 16. ``dev3`` (seeds 6100-6107, the design
+(its notes were read to find why it heard v^3 at 0.44); ``test_s16_dyn`` (seeds 9200-9207) and
+``test_s17_dyn`` (9300-9307) session 16's two, each scored once and since session 17 development
+data; ``test_s18_dyn`` (9400-9407) is the fresh one, reserved by session 17 and not yet rendered. ``dev3`` (seeds 6100-6107, the design
 of ``dev2``) is more development data, first used in session 15 to confirm a choice made on
 ``dev`` and ``dev2``; ``dev4`` (seeds 6200-6207, the same design) likewise, first used in session
 15's second round.

@@ -148,8 +148,9 @@ def sampled(notes: Sequence[tuple[float, int, float, float | None]], duration_s:
         tone = lfilter([1.0 - a], [1.0, -a], sample[:length])
         if release_s is not None:  # the damper's fade, computed where it is not exp(-0) = 1
             held_s = release_s - onset_s
-            first = _first_after(held_s, length, sr)
-            fade = np.arange(first, length) / sr  # t[first:] of t = np.arange(length) / sr
+            t = np.arange(length) / sr
+            first = int(np.searchsorted(t, held_s, side="right"))  # the first sample after it
+            fade = t[first:]
             fade -= held_s  # in place: exp(-(t - held_s) / release_decay_s), the same numbers
             np.negative(fade, out=fade)
             fade /= config.release_decay_s
@@ -163,17 +164,3 @@ def sampled(notes: Sequence[tuple[float, int, float, float | None]], duration_s:
         noise *= 10.0 ** (config.room_noise_db / 20.0)
         out += noise
     return out.astype(np.float32)
-
-
-def _first_after(held_s: float, length: int, sr: int) -> int:
-    """``np.searchsorted(np.arange(length) / sr, held_s, side="right")`` without the array: the
-    number of samples i < ``length`` whose time i / sr (the same float64 division) is at most
-    ``held_s``."""
-    if not np.isfinite(held_s):
-        return int(np.searchsorted(np.arange(length) / sr, held_s, side="right"))
-    first = min(length, max(0, int(held_s * sr)))
-    while first < length and first / sr <= held_s:
-        first += 1
-    while first > 0 and (first - 1) / sr > held_s:
-        first -= 1
-    return first

@@ -2,7 +2,7 @@
 
 Learns once (babbling with the given config and seed, as ``musician run``), then hears variants
 of the held-out *development* melodies (or, with ``--heldout``, of the held-out sets
-``test_s11_dyn``, ``test_s14_dyn``, ``test_s16_dyn`` or ``test_s17_dyn``, each scored once with the hearing frozen) and reports, for each,
+``test_s11_dyn``, ``test_s14_dyn`` or ``test_s18_dyn``, each scored once with the hearing frozen) and reports, for each,
 ``percept_intensity_accuracy`` (heard intensity level against the score's) and
 ``percept_note_accuracy``:
 
@@ -46,9 +46,14 @@ import dataclasses
 import importlib.util
 import json
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from musician.types import NoteEvent
 
 HERE = Path(__file__).resolve().parent
 LEVEL_NAMES = ("pp/p", "mp", "mf", "f/ff")
@@ -63,7 +68,7 @@ tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14; ``test
 generator seeds 9400-9407, is session 17's fresh set)."""
 
 
-def level_shares(score, heard) -> np.ndarray:
+def level_shares(score: Sequence[NoteEvent], heard: Sequence[NoteEvent]) -> np.ndarray:
     """For each of the four intensity levels, the intensity accuracy (as
     :func:`~musician_piano_hand.evaluator.compare` counts it: matched notes heard at the score's
     level, over the score's notes plus the extra heard ones) that ``heard`` (note events) would
@@ -78,7 +83,7 @@ def level_shares(score, heard) -> np.ndarray:
     return counts / denominator
 
 
-def one_dynamic(score, heard) -> float:
+def one_dynamic(score: Sequence[NoteEvent], heard: Sequence[NoteEvent]) -> float:
     """The "always one dynamic" baseline of one recording: :func:`level_shares` at the level
     that scores best against ``score``. The choice reads the score: an upper bound of hearing
     every note at one constant dynamic."""
