@@ -618,6 +618,9 @@ class PlayByEar(Learner):
         babbling that :meth:`fit` gives it."""
         self._ear_target: tuple[Audio, PianoHandConfig] | None = None
         """The target recording the ear analyses, and the config it analyses it with."""
+        self._ear_pitches: list[float] | None = None
+        """:meth:`class_pitches` of the babbling the ear heard, computed there after the
+        percepts (None: not computed there, e.g. no ear, or it raised: it is computed here)."""
 
     # -- 1. babbling ---------------------------------------------------------------------------
 
@@ -704,11 +707,22 @@ class PlayByEar(Learner):
             self._ear.cancel()
         self._ear = self._ear_target = None
 
-    def _label_given(self, argument: tuple[PianoHandConfig, "Babbling"]) -> "BabblingData":
+    def _label_given(self, argument: tuple[PianoHandConfig, "Babbling"]
+                     ) -> tuple["BabblingData", list[float] | None]:
         """:meth:`label` of the babbling given to the ear, with the config given with it (the ear
-        was forked before :meth:`fit`)."""
+        was forked before :meth:`fit`), and the note classes' pitches (:meth:`class_pitches`, YIN
+        on the babbling: the ear has librosa and the audio, while the parent imports torch), or
+        None where the percepts are too few to fit or a pitch raises (the parent then fails, or
+        computes them, at the same point as without the ear)."""
         self.config, babbling = argument
-        return self.label(babbling)
+        data = self.label(babbling)
+        pitches = None
+        if self._enough_heard(data):
+            try:
+                pitches = self.class_pitches(babbling.audio, data)
+            except PluginError:
+                pitches = None
+        return data, pitches
 
     def _start_hearing(self, experience: "Babbling") -> Awaiting | Pending | None:
         """The babbling's hearing, started in a forked process: the ear forked when the babbling
@@ -772,24 +786,40 @@ class PlayByEar(Learner):
         listener."""
         if pending is None and self._ear is not None:
             pending = self._start_hearing(experience)
+        self._ear_pitches = None
         if isinstance(pending, Awaiting):
-            data, spectra = pending.result()
+            (data, self._ear_pitches), spectra = pending.result()
             if spectra is not None and self._ear_target is not None:
                 self.listener.keep_spectra(*self._ear_target, spectra)
             self._ear_target = None
         else:
             data = self.label(experience) if pending is None else pending.result()
-        if (len(data.finger) < 2 * self.config.cv_folds
-                or len(set(data.note_class.tolist())) < n_keys(self.config)):
+        if not self._enough_heard(data):
             raise PluginError(f"babbling produced only {len(data.finger)} heard notes "
                               f"(of {data.n_actions} actions)", hint="babble longer (babbling_s)")
         return data
+
+    def _enough_heard(self, data: "BabblingData") -> bool:
+        """Enough heard notes to cross-validate: two per fold, and every key heard."""
+        return (len(data.finger) >= 2 * self.config.cv_folds
+                and len(set(data.note_class.tolist())) >= n_keys(self.config))
+
+    def babbling_pitches(self, audio: Audio, data: BabblingData) -> list[float]:
+        """:meth:`class_pitches` of the babbling just heard by :meth:`heard_babbling`: the ear's,
+        where the ear computed them, else computed here (the same values: the same pure
+        function of the same audio and percepts)."""
+        pitches, self._ear_pitches = self._ear_pitches, None
+        return pitches if pitches is not None else self.class_pitches(audio, data)
 
     def fit(self, experience: Babbling, context: RunContext) -> None:
         """Train the CNN and MLP on the labelled babbling percepts (and cross-validate them)."""
         c = self.config
         pending = self._start_hearing(experience)  # heard in a fork while torch is imported
         try:
+            # the hearing's imports (which the listener and the evaluator use later) before torch's,
+            # not beside the trainings: a process without torch's modules imports librosa faster
+            # (lazy_loader's inspect.stack() walks sys.modules), and the trainings get both cores
+            import_hearing()
             single_threaded_blas()  # here and in the trainings' processes, as the hearing does
             from sklearn.model_selection import StratifiedKFold
 
@@ -819,8 +849,7 @@ class PlayByEar(Learner):
         heard: dict[str, Any] = {}
 
         def meanwhile() -> None:  # what needs no network, done while the networks train
-            import_hearing()  # the ear imported it for itself: now here too, for the pitches
-            heard["class_midi"] = self.class_pitches(experience.audio, data)
+            heard["class_midi"] = self.babbling_pitches(experience.audio, data)
             heard["latency"] = profile_latencies(data)
 
         with context.progress.task("cross-validation", total=c.cv_folds) as advance:

@@ -100,7 +100,7 @@ class NearestBabble(PlayByEar):
             note_acc.append(float(np.mean(notes.predict(note_x[test].reshape(len(test), -1))
                                           == data.note_class[test])))
             level_acc.append(float(np.mean(levels.predict(level_x[test]) == data.profile[test])))
-        class_midi = self.class_pitches(experience.audio, data)
+        class_midi = self.babbling_pitches(experience.audio, data)
         latency = profile_latencies(data)
         self.listener.models = NearestModels(c, note_x, data.note_class, level_x, data.profile,
                                              class_midi, latency)
