@@ -284,6 +284,37 @@ def test_the_fit_hears_the_target_analysed_while_it_babbled_as_it_would_itself(t
     assert len(heard) >= 5
 
 
+def test_the_ear_finds_the_keys_pitches_and_they_are_the_ones_found_here(tmp_path, monkeypatch):
+    """The ear forked for the babbling also finds each key's pitch (YIN on the babbling), so the
+    fit's process does not: the learned pitches are the ones this process finds from the same
+    percepts, and only the ear computed them during the fit."""
+    import os
+
+    from musician_piano_hand import learner as learner_module
+
+    config = PianoHandConfig(babbling_s=30.0, cv_folds=2, augment_copies=1, fit_processes=2)
+    keyboard, hand = PianoKeyboard(config), HandActuator(config)
+    world = World(MujocoBackend(), keyboard, hand, seed=0, timestep_s=config.timestep_s)
+    learner = PlayByEar(config, keyboard, hand, HandListener(config))
+    calls = tmp_path / "pitch_calls.txt"
+    plain = learner_module.PlayByEar.class_pitches
+
+    def recorded(self, audio, data):
+        with open(calls, "a") as out:
+            out.write(f"{os.getpid()}\n")
+        return plain(self, audio, data)
+
+    monkeypatch.setattr(learner_module.PlayByEar, "class_pitches", recorded)
+    babbling = learner.explore(world, None, RunContext(0, np.random.default_rng(0), SILENT,
+                                                       tmp_path))
+    learner.fit(babbling, RunContext(0, np.random.default_rng(1), SILENT, tmp_path))
+    pids = calls.read_text().split()
+    assert len(pids) == 1 and int(pids[0]) != os.getpid()  # the ear's, not this process's
+    data = learner.label(babbling)
+    assert learner.listener.models.class_midi == plain(learner, babbling.audio, data)
+    assert len(learner.listener.models.class_midi) == 4
+
+
 def test_spectrogram_in_blocks_is_the_whole_spectrogram_bit_for_bit():
     from musician import dsp
     from musician.dsp_blocks import stft_power_blocks
