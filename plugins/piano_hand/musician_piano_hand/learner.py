@@ -28,6 +28,7 @@ import numpy as np
 
 from musician.errors import AudioInputError, PluginError, TargetError
 from musician.interfaces import Learner, RunContext
+from musician.memory import no_transparent_huge_pages
 from musician.threads import single_threaded_blas
 from musician.types import Audio, NoteEvent, Target, hz_to_midi, midi_to_hz, note_name
 
@@ -636,6 +637,7 @@ class PlayByEar(Learner):
         whether takes were played or read, so a resumed run continues exactly as an
         uninterrupted one.
         """
+        no_transparent_huge_pages()  # large arrays from here on (the ear's, the trainings' too)
         self._fork_ear(target)
         try:
             return self._babble(world, context)
