@@ -818,10 +818,6 @@ class PlayByEar(Learner):
         c = self.config
         pending = self._start_hearing(experience)  # heard in a fork while torch is imported
         try:
-            # the hearing's imports (which the listener and the evaluator use later) before torch's,
-            # not beside the trainings: a process without torch's modules imports librosa faster
-            # (lazy_loader's inspect.stack() walks sys.modules), and the trainings get both cores
-            import_hearing()
             single_threaded_blas()  # here and in the trainings' processes, as the hearing does
             from sklearn.model_selection import StratifiedKFold
 
@@ -851,6 +847,7 @@ class PlayByEar(Learner):
         heard: dict[str, Any] = {}
 
         def meanwhile() -> None:  # what needs no network, done while the networks train
+            import_hearing()  # the ear imported it for itself: now here too, for what follows
             heard["class_midi"] = self.babbling_pitches(experience.audio, data)
             heard["latency"] = profile_latencies(data)
 
