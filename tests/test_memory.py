@@ -20,6 +20,8 @@ def thp():
             return line.split()[1]
     return None
 
+import ctypes
+ctypes.CDLL(None).prctl(41, 0, 0, 0, 0)  # on, whatever the test process set (execve keeps it)
 before = thp()
 x = np.random.default_rng(0).normal(size=(2000, 1500))
 first = (np.log10(np.abs(x) + 1e-3) * 10.0).sum()
