@@ -522,9 +522,8 @@ class GuzhengLearner(Learner):
         for i, (head, bridge) in prior.items():
             u, n = along_and_across(head, bridge)
             self._prior_frames[i] = (head, u, n, np.cross(u, n))
-        vc = ((c.geometry_valid_plucks * 1.3 + c.avpe_plucks) if c.avpe_plucks is not None
-              else max(float(c.vc_plucks), c.geometry_valid_plucks * 1.3))
-        total = (vc
+        geometry = round(c.geometry_valid_plucks * 1.3)  # about as many records as that stage makes
+        total = (geometry + self.avpe_budget(geometry)
                  + len(c.focus_strings) * 2 * (c.focus_plucks + c.baseline_plucks + c.test_plucks)
                  + len(self.explored) * c.target_levels)
         with context.progress.task("plucking", total=total) as advance:
