@@ -605,3 +605,58 @@ def test_a_legato_change_far_below_the_old_notes_own_partials_is_its_leak():
     assert not legato_leak_of_old_note(spectrum_with(6.0, 0.0), 64.0, 63.0, 10, 9, s)
     assert not legato_leak_of_old_note(spectrum_with(25.0, 5.0), 51.0, 63.0, 10, 9, s)
     assert is_harmonic_of(63.0, 51.0) and is_harmonic_of(82.0, 63.0) and not is_harmonic_of(64.0, 63.0)
+
+
+def test_a_soft_legato_note_a_semitone_above_a_louder_one_starts_when_the_louder_gives_way():
+    """A development render's violin (the first 3.5 s, see ``fixtures/hearing_excerpts/PROVENANCE.md``):
+    a C#6 (85, v99) bowed at 1.437 s and a soft D6 (86, v35) that follows it without an attack at
+    1.812 s. The D6's band holds the louder C#6's skirt, so the D6's own partials were last 20 dB
+    below their settled level long before the C#6 gives way: without ``legato_after_old_peak``
+    the D6 is placed at 1.66 s (152 ms early, a miss); with it (the default) it starts no earlier
+    than the C#6's own partials peak, within 50 ms of the truth. (The pp C#6 at 2.749 s is missed
+    either way.)"""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts" / "violin_soft_semitone_after_loud.flac")
+    d6 = 1.812
+
+    def heard(settings: HearingSettings) -> list[tuple[float, int]]:
+        return [(n.onset_s, n.pitch) for n in transcribe(audio, settings).notes]
+
+    now = heard(HearingSettings())
+    assert [p for _, p in now] == [78, 76, 81, 85, 86, 88, 86, 86], now
+    assert abs(now[4][0] - d6) <= 0.05, now
+    before = heard(HearingSettings(legato_after_old_peak=False))
+    assert [p for _, p in before] == [78, 76, 81, 85, 86, 88, 86, 86], before
+    assert before[4][0] < d6 - 0.10, before
+
+
+def test_a_legato_start_waits_for_the_louder_semitone_neighbour_only():
+    """A synthetic spectrogram: an old note at MIDI 73 whose own partials swell to a peak at frame
+    8 and then fade, and a new note at 74 whose own partials rise from frame 10. The start search
+    from frame 0 begins at the old note's peak when the old note is the louder and the new one
+    is still quiet there; not when the old note is the softer, nor when the new note already
+    sounds at that peak, nor when the step is larger than a semitone."""
+    from musician.hearing import after_old_notes_peak, own_partials_db
+    freqs = np.linspace(0.0, 11025.0, 4097)
+    frames = 20
+    t = np.arange(frames)
+
+    def spectrum_with(old_db: float, new_from: int, old: float = 73.0) -> tuple[np.ndarray, np.ndarray]:
+        S = np.full((len(freqs), frames), 1e-6)
+        for k in range(1, 4):
+            level = old_db - 3.0 * k - 2.0 * np.abs(t - 8)
+            S[int(np.argmin(np.abs(freqs - k * midi_to_hz(old))))] += 10.0 ** (level / 20.0)
+            new = np.where(t >= new_from, 20.0 - 3.0 * k, -40.0)
+            S[int(np.argmin(np.abs(freqs - k * midi_to_hz(74))))] += 10.0 ** (new / 20.0)
+        return S, freqs
+
+    s = HearingSettings()
+
+    def start(spectrum: tuple[np.ndarray, np.ndarray], old: float = 73.0) -> int:
+        own = own_partials_db(spectrum, 74.0, old)
+        settled = float(own[12:18].max())
+        return after_old_notes_peak(spectrum, 74.0, old, own, settled, 0, 12, s)
+
+    assert start(spectrum_with(40.0, 10)) == 8  # louder old note, new one quiet at its peak
+    assert start(spectrum_with(0.0, 10)) == 0  # the old note is the softer
+    assert start(spectrum_with(40.0, 5)) == 0  # the new note already sounds at the old one's peak
+    assert start(spectrum_with(40.0, 10, old=72.0), old=72.0) == 0  # a whole tone: no bound

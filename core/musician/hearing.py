@@ -16,7 +16,8 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 * a legato note begins where its *own* partials (those not shared with the note it follows, whose
   pitch is the one pYIN heard before the new pitch's glide) were last ``legato_onset_db`` below
   their settled level (else at their last minimum), or where the level dips if it has none of
-  its own (a note a twelfth above);
+  its own (a note a twelfth above); a semitone step after a louder note, no earlier than where
+  that note's own partials peak (``legato_after_old_peak``: its skirt fills the new band till then);
 * a legato note whose pitch pYIN hears only after frames with none (a soft note growing out of
   the last one's release) is searched for back across those frames too, and back across a pitch
   change that was no note (pYIN's glide through the semitone between the two: session 12, a pp
@@ -233,6 +234,14 @@ class HearingSettings:
     """Place such a note's start (``legato_onset_db``) on the partials of the semitone pYIN
     changed to, not of pYIN's fractional pitch (which, between the two notes, follows the old
     one down). On from session 17 (see ``legato_own_rise``)."""
+    legato_after_old_peak: bool = True
+    """With ``legato_own_begin``: a legato note a semitone from the note heard before starts no
+    earlier than the frame where that note's own partials (those the new one does not share)
+    peak within the start search window, where that note is the louder and the new one has not
+    yet risen there (:func:`after_old_notes_peak`). The new semitone's band holds the louder
+    note's skirt until it gives way, so its "last ``legato_onset_db`` below" point, or its last
+    minimum, can lie before that: a soft violin note a semitone above a louder one was placed
+    0.14-0.15 s early (development renders, session 18; README)."""
     legato_onset_db: float = 20.0
     """A legato note begins where its own partials were last this far below their settled level
     (the highest within ``settle_s`` of when its pitch is heard; else, if they never were, at
@@ -682,11 +691,16 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 if own is None:  # every partial is one of the old note's: where its sound dips
                     begin = start + lo - 1 + int(np.argmin(level_db[start + lo - 1:start + change + 1]))
                 else:  # where its own partials were last legato_onset_db below their level then
-                    window = own[start + lo - 1:start + change + 1]
+                    first = start + lo - 1
                     settled = float(own[start + change:start + change + settle].max())
+                    if s.legato_own_begin and s.legato_after_old_peak:
+                        first = after_old_notes_peak(spectrum, float(np.round(loud[change])),
+                                                     old_pitch, own, settled, first,
+                                                     start + change, s)
+                    window = own[first:start + change + 1]
                     below = np.nonzero(window < settled - s.legato_onset_db)[0]
-                    begin = start + lo - 1 + (int(below[-1]) + 1 if len(below) else
-                                              len(window) - 1 - int(np.argmin(window[::-1])))
+                    begin = first + (int(below[-1]) + 1 if len(below) else
+                                     len(window) - 1 - int(np.argmin(window[::-1])))
                 bounds.append(begin)
                 legato[begin] = (semitone_that_rose(spectrum, new_pitch, begin, start + change, s),
                                  start + change)
@@ -1324,6 +1338,29 @@ def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other
         if used == n_partials:
             break
     return 10.0 * np.log10(np.maximum(total, 1e-12)) if used else None
+
+
+def after_old_notes_peak(spectrum: tuple[np.ndarray, np.ndarray], new: float, old: float,
+                         own: np.ndarray, settled: float, first: int, last: int,
+                         s: HearingSettings) -> int:
+    """Where, from frame ``first`` to ``last`` (inclusive), the own partials of the note heard
+    before (MIDI ``old``, those not shared with MIDI ``new``: :func:`own_partials_db`) peak, if
+    ``new`` is a semitone from ``old``, that peak is at least the new note's ``settled`` level
+    (dB; the old note is the louder, so its skirt fills the new semitone's band), and there the
+    new note's own partials (``own``, dB per frame) are still ``s.legato_rise_db`` below it (the
+    new note has not risen yet); else ``first``. Such a legato note does not begin before the
+    louder note it follows gives way. (Development renders, session 18: where the old note is
+    the softer one, or the new note already sounds at that peak, the peak is no bound: a flute 87
+    after a pp 88 was put 69 ms late, a violin 77 heard twice.)"""
+    if not (np.isfinite(old) and np.isfinite(new)) or abs(new - old) != 1 or last < first:
+        return first
+    old_own = own_partials_db(spectrum, old, new)
+    if old_own is None:
+        return first
+    peak = first + int(np.argmax(old_own[first:last + 1]))
+    if old_own[peak] < settled or own[peak] > settled - s.legato_rise_db:
+        return first
+    return peak
 
 
 def legato_rise_level(spectrum: tuple[np.ndarray, np.ndarray], new_pitch: float, heard: float,
