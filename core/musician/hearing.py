@@ -991,7 +991,7 @@ def dyad_note_heard_as_subharmonic(spectrum: tuple[np.ndarray, np.ndarray], pitc
         return pitch
     rises = {k: rise_of(spectrum, pitch + 12.0 * np.log2(k), start, top) for k in range(2, 9)}
     most = max(rises.values())
-    if most < s.weak_onset_rise_db:
+    if not np.isfinite(most) or most < s.weak_onset_rise_db:
         return pitch  # nothing new there: another note's partial still ringing
     # the lowest that rose about as much (the new note's fundamental, not its own partials)
     rose = min(k for k, rise in rises.items() if rise >= most - s.rise_margin_db)
@@ -1055,7 +1055,10 @@ def rise_start(level_db: np.ndarray, start: int, earliest: int, floor_db: float)
 
 def rise_of(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int, top: int) -> float:
     """How much (dB) the fundamental of MIDI ``pitch`` rose from the 3 frames before onset frame
-    ``start`` to the 3 from the attack peak ``top``."""
+    ``start`` to the 3 from the attack peak ``top``; NaN where there is no frame before ``start``
+    (a note at the recording's first frame: nothing to rise from)."""
+    if start <= 0:
+        return float("nan")
     level = partials_db(spectrum, pitch, 1)
     return float(level[top:top + 3].mean() - level[max(0, start - 3):start].mean())
 
