@@ -384,6 +384,19 @@ class PianoHandConfig:
     noisy recording 1-3 dB too soft. **Chosen on the development sets** (``dev``, ``dev2``, seeds
     0-3, offline: noise 30 dB SNR 0.776 -> 0.885 / 0.828 -> 0.906; 25 dB changed nothing, 35 dB
     gave 0.870 / 0.904; every clean case unchanged, its attacks 44 dB or more above the floor)."""
+    placement_measured_bands: bool = True
+    """With ``intensity_reference = "timbre"``: a heard recording is placed only by its notes
+    whose attack share is measured (above ``percepts.BRIGHTNESS_FLOOR``) in every octave band
+    that each babbled percept measured (``learner.TimbreLevel.measured_bands``; fewer than
+    ``learner.PLACEMENT_MIN_NOTES`` such notes: as without it). The babbling never floors the
+    four bands 100 Hz-3.2 kHz (its lowest shares -4 / -15 / -23 / -30 dB), but in a melody a
+    note whose attack adds less power in a band than what still rang there is floored at
+    -60 dB, far outside what the brightness-to-level map was fit on, and the map turns it into
+    a far-off offset that moves the median placement (on the development sets 1 % of the
+    all-loud notes, 3-11 % of the other cases', 17 % of random velocities'). ``False``: every
+    placing note, as until session 18. **Checked on the development sets** (issue 14, session
+    18; seven dev sets, seeds 0-3: nine-case mean 0.856 -> 0.865, random velocities 0.777 ->
+    0.815; plugin README)."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

@@ -139,21 +139,63 @@ class TimbreLevel:
     intercept: float
     reference_db: float
     mlp_brightness: bool
+    measured_bands: list[bool] | None = None
+    """Which octave bands of the brightness every babbled percept measured (its share above
+    ``percepts.BRIGHTNESS_FLOOR``); ``None``: not recorded (a model saved before session 18)."""
 
     def reference_for(self, new_db: np.ndarray, brightness: np.ndarray,
-                      clear: np.ndarray | None = None) -> float:
+                      clear: np.ndarray | None = None, measured_only: bool = False) -> float:
         """The level of ``reference_db`` in a heard recording: the median difference between
         its notes' levels and the levels their brightness predicts, plus the reference. With
-        ``clear`` (a mask, :func:`clear_of_noise`) the median is over those notes only."""
+        ``clear`` (a mask, :func:`clear_of_noise`) the median is over those notes only; with
+        ``measured_only``, over those of them :func:`measured_notes` keeps."""
         levels = percept_energy_db(new_db).max(axis=1)
         predicted = brightness @ np.asarray(self.weights) + self.intercept
         offsets = levels - predicted
+        if measured_only and self.measured_bands is not None:
+            clear = measured_notes(brightness, self.measured_bands, clear)
         return float(np.median(offsets if clear is None else offsets[clear])) + self.reference_db
 
     def to_json(self) -> dict[str, Any]:
         """The fit as plain JSON values."""
-        return {"weights": list(self.weights), "intercept": self.intercept,
-                "reference_db": self.reference_db, "mlp_brightness": self.mlp_brightness}
+        out: dict[str, Any] = {"weights": list(self.weights), "intercept": self.intercept,
+                               "reference_db": self.reference_db,
+                               "mlp_brightness": self.mlp_brightness}
+        if self.measured_bands is not None:
+            out["measured_bands"] = [bool(b) for b in self.measured_bands]
+        return out
+
+
+def floored_shares(brightness: np.ndarray) -> np.ndarray:
+    """Which octave shares (dB, :func:`~musician_piano_hand.percepts.brightness_features`) lie at
+    ``percepts.BRIGHTNESS_FLOOR``: the attack added no measurable power in that band (a bool
+    array of ``brightness``'s shape)."""
+    return np.asarray(brightness, float) <= 10.0 * np.log10(BRIGHTNESS_FLOOR) + 1e-3
+
+
+def measured_notes(brightness: np.ndarray, bands: list[bool],
+                   clear: np.ndarray | None = None) -> np.ndarray | None:
+    """The notes that place a heard recording (:meth:`TimbreLevel.reference_for`) when only
+    measured brightness may: of ``clear`` (a mask; ``None``: every note), those whose share is
+    above the floor in every band of ``bands`` (``TimbreLevel.measured_bands``: the bands every
+    babbled percept measured). ``clear`` itself when fewer than ``PLACEMENT_MIN_NOTES`` are left
+    or none is dropped.
+
+    The brightness-to-level map is fit on babbled blows, whose shares in those bands are never
+    floored; a melody's note whose attack adds less power in such a band than what still rang
+    there is floored at -60 dB, 30-56 dB below any babbled share, and the linear map turns that
+    into an offset far from the other notes', which moved the median placement (issue 14,
+    session 18: on the development sets 1 % of the all-loud notes, 3-11 % of the other cases', 17 %
+    of random velocities')."""
+    n = len(brightness)
+    base = np.ones(n, bool) if clear is None else np.asarray(clear, bool)
+    used = np.asarray(bands, bool)
+    if not used.any() or n == 0:
+        return clear
+    keep = base & ~floored_shares(brightness)[:, used].any(axis=1)
+    if int(keep.sum()) < PLACEMENT_MIN_NOTES or int(keep.sum()) == int(base.sum()):
+        return clear
+    return keep
 
 
 @dataclass
@@ -452,14 +494,15 @@ def fit_loudness_law(data: "BabblingData", per_key: bool = False) -> LoudnessLaw
 
 def fit_timbre_level(data: "BabblingData", mlp_brightness: bool) -> TimbreLevel:
     """Ridge regression (penalty 1) of the babbling percepts' peak levels (dB) on their
-    brightness features (dB)."""
+    brightness features (dB), and the bands whose share no babbled percept had floored."""
     x = np.asarray(data.brightness, float)
     y = percept_energy_db(data.new_db).max(axis=1)
     mean_x, mean_y = x.mean(axis=0), float(y.mean())
     xc = x - mean_x
     w = np.linalg.solve(xc.T @ xc + 1.0 * np.eye(x.shape[1]), xc.T @ (y - mean_y))
+    measured = [bool(b) for b in ~floored_shares(x).any(axis=0)]
     return TimbreLevel([float(v) for v in w], float(mean_y - mean_x @ w), float(data.reference_db),
-                       bool(mlp_brightness))
+                       bool(mlp_brightness), measured)
 
 
 def babbling_plan(config: PianoHandConfig, rng: np.random.Generator) -> list[tuple[float, Press]]:
@@ -521,7 +564,8 @@ class PerceptModels:
         it, :func:`clear_of_noise`, ``None``: all)."""
         if self.timbre is None:
             return loudest_note_db(new_db)
-        return self.timbre.reference_for(new_db, bright, clear)
+        return self.timbre.reference_for(new_db, bright, clear,
+                                         self.config.placement_measured_bands)
 
     def level_input(self, new_db: np.ndarray, bright: np.ndarray,
                     clear: np.ndarray | None = None) -> np.ndarray:
@@ -530,7 +574,9 @@ class PerceptModels:
         :meth:`heard_reference_db`)."""
         if self.timbre is None:
             return intensity_input(new_db, loudest_note_db(new_db), self.config)
-        x = intensity_input(new_db, self.timbre.reference_for(new_db, bright, clear), self.config)
+        x = intensity_input(new_db, self.timbre.reference_for(new_db, bright, clear,
+                                                              self.config.placement_measured_bands),
+                            self.config)
         return np.concatenate([x, bright], axis=1) if self.timbre.mlp_brightness else x
 
     def class_pitch(self, index: int) -> int:
