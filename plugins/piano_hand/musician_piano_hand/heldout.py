@@ -30,7 +30,8 @@ source of the nine dynamics cases of ``scripts/measure_dynamics.py``, scored onc
 ``test_s15_dyn`` (seeds 9100-9107) session 15's, scored once and since session 16 development data
 (its notes were read to find why it heard v^3 at 0.44); ``test_s16_dyn`` (seeds 9200-9207) and
 ``test_s17_dyn`` (9300-9307) session 16's two, each scored once and since session 17 development
-data; ``test_s18_dyn`` (9400-9407) is the fresh one, reserved by session 17 and not yet rendered. ``dev3`` (seeds 6100-6107, the design
+data; ``test_s18_dyn`` (9400-9407), reserved by session 17, was rendered and scored once in session
+18 (s18piano, frozen a483b1f). ``dev3`` (seeds 6100-6107, the design
 of ``dev2``) is more development data, first used in session 15 to confirm a choice made on
 ``dev`` and ``dev2``; ``dev4`` (seeds 6200-6207, the same design) likewise, first used in session
 15's second round.
@@ -81,8 +82,8 @@ fresh held-out set, scored once for the clip after the spread; ``test_s17_dyn`` 
 same design) was scored once in session 16 (s16place, frozen f565cb8: the weak-onset confirmation with
 the found soft notes left out of the placement). ``test_s16_dyn`` and ``test_s17_dyn`` count as
 development data since (session 17 read them note by note); ``test_s18_dyn`` (seeds 9400-9407, no
-split used before; the same design) is session 17's fresh held-out set, rendered and scored once
-after the freeze."""
+split used before; the same design) is session 17's fresh held-out set, rendered and scored once in
+session 18 after the freeze a483b1f (``placement_measured_bands``)."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

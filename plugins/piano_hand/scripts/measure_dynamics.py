@@ -35,8 +35,8 @@ default, 48 notes; ``dev2``, ``dev3``, ``dev4``, ``test_s15_dyn``, ``test_s16_dy
 scoring, in sessions 15, 16 and 16, after which sessions 16 and 17 read them note by note); the
 learner always babbles and plays ``dev`` as before.
 With ``--heldout`` it may instead be a held-out set, ``test_s11_dyn``, ``test_s14_dyn`` or the
-fresh ``test_s18_dyn`` (96 notes each, the design of ``dev2``): a one-time scoring of a frozen
-hearing, reported, never used to choose anything.
+``test_s18_dyn`` (96 notes each, the design of ``dev2``; scored once in session 18): a one-time
+scoring of a frozen hearing, reported, never used to choose anything.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ then read note by note in sessions 16 and 17; development data since)."""
 HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s18_dyn")
 """Held-out melody sets (``--heldout`` only): each scored once with the hearing frozen, never
 tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14; ``test_s18_dyn``,
-generator seeds 9400-9407, is session 17's fresh set)."""
+generator seeds 9400-9407, session 17's fresh set, scored once by session 18 with frozen a483b1f)."""
 
 
 def level_shares(score: Sequence[NoteEvent], heard: Sequence[NoteEvent]) -> np.ndarray:
