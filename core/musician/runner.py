@@ -14,6 +14,8 @@ writes the run directory::
         plots/         the evaluator's figures
         model/         the fitted learner
         experience/    the learner's resumable state
+        truth.jsonl    the ground truth of every take, one line each (musician.truth), so that a
+                       resumed run's evaluator also judges the takes of earlier sessions
         notes.json     the notes heard in the target and in the performance
         run.log        the log
         report.html    the page to look at and listen to (musician.report), even for a failed run
@@ -57,6 +59,9 @@ from musician.report.notes import NOTES_FILE, notes_record
 from musician.types import Audio, GroundTruth, MetricSpec, Score, Take, Target, flatten_metrics
 from musician.truth import TruthLog
 from musician.world import World
+
+TRUTH_FILE = "truth.jsonl"
+"""The run directory's ground truth of every take (:class:`~musician.truth.TruthLog`)."""
 
 log = logging.getLogger(__name__)
 
@@ -152,10 +157,13 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
                  target_path: Path | None = None, score_path: Path | None = None,
                  progress: Progress = SILENT, model_dir: Path | None = None,
                  plots_dir: Path | None = None, learner: str | None = None,
-                 transpose: str | int = "auto", unplayable: str = "error") -> RunResult:
+                 transpose: str | int = "auto", unplayable: str = "error",
+                 truth_path: Path | None = None) -> RunResult:
     """Run explore, fit, hear, plan, perform and evaluate for one plugin; returns the results.
     ``learner`` names one of the plugin's learners (``None``: its default). ``transpose`` and
-    ``unplayable`` fit the target melody onto the instrument (:mod:`musician.melody_fit`)."""
+    ``unplayable`` fit the target melody onto the instrument (:mod:`musician.melody_fit`).
+    ``truth_path``: where the ground truth of every take is kept (and that of earlier sessions
+    read from), :class:`~musician.truth.TruthLog`; ``None``: in memory only."""
     melody_fit.check_modes(transpose, unplayable)
     parts = build_components(registry, info, config, learner)
     try:
@@ -177,7 +185,7 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
         streams = np.random.SeedSequence(seed).spawn(3)
         contexts = [RunContext(seed, np.random.default_rng(s), progress, workdir) for s in streams]
         timestep = float(getattr(config, "timestep_s", 0.001))
-        truth = TruthLog()  # the learner gets the world, never this log
+        truth = TruthLog(truth_path)  # the learner gets the world, never this log
         world = World(parts.backend, parts.instrument, parts.actuator, seed=seed, timestep_s=timestep,
                       truth=truth)
         log.info("exploring")
@@ -221,7 +229,7 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
                                   truth=truth.last if len(truth) else GroundTruth(),
                                   score=score, performance_percepts=performance_percepts,
                                   learner_report=parts.learner.report(),
-                                  truth_log=truth.takes)
+                                  truth_log=truth.takes, earlier_truth_log=truth.earlier)
         metrics = flatten_metrics(parts.evaluator.evaluate(inputs))
         specs: Mapping[str, MetricSpec] = parts.evaluator.metric_specs
         reference = score.notes if score is not None else percepts
@@ -346,7 +354,8 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         result = run_pipeline(registry, info, config, seed, run_dir / "experience", target_path,
                               score_path, progress, model_dir=run_dir / "model",
                               plots_dir=run_dir / "plots", learner=learner_name,
-                              transpose=transpose, unplayable=unplayable)
+                              transpose=transpose, unplayable=unplayable,
+                              truth_path=run_dir / TRUTH_FILE)
         try:
             audio_dir = run_dir / "audio"
             target_audio = result.target.audio

@@ -5,25 +5,57 @@ into a :class:`TruthLog` that whoever built the world holds (the runner, an eval
 the world itself exposes none of it, so a learner that explores and performs in the world cannot
 read what the simulation knows (true excitations, contact forces, geometry). The runner hands the
 log only to the evaluator, as :attr:`EvaluationInputs.truth` and :attr:`EvaluationInputs.truth_log`.
+
+A log given a ``path`` (the runner's ``truth.jsonl`` in the run directory) also appends each take's
+truth there as one JSON line, as it happens, and loads the lines of earlier sessions into the same
+run directory (a resumed run) as :attr:`TruthLog.earlier`: so an evaluator can judge the takes of
+the experience a learner resumed from as a fresh run's evaluator judges them. A line keeps the
+excitations, the largest contact force and the duration; :attr:`GroundTruth.extra` (true geometry,
+the same for every take) is not kept, so the earlier takes have an empty ``extra``.
 """
 
 from __future__ import annotations
 
-from typing import Iterator
+from pathlib import Path
+from typing import Any, Iterator
 
 from musician.errors import SimulationError, TruthAccessError
-from musician.types import GroundTruth
+from musician.store import RecordStore
+from musician.types import Excitation, GroundTruth
 
 
 class TruthLog:
-    """The ground truth of every take of one world, in order."""
+    """The ground truth of every take of one world, in order.
 
-    def __init__(self) -> None:
+    ``path``: a JSON-lines file (:class:`~musician.store.RecordStore`) that keeps each take's
+    truth (without ``extra``) as it is recorded; the takes already in it, from earlier sessions
+    into the same run directory, are :attr:`earlier`. ``None``: in memory only."""
+
+    def __init__(self, path: str | Path | None = None) -> None:
         self._takes: list[GroundTruth] = []
+        self._store = RecordStore(path, check=_check_line) if path is not None else None
+        self._earlier: tuple[GroundTruth, ...] = ()
+        if self._store is not None:
+            lines, _ = self._store.load(repair=True)
+            self._earlier = tuple(truth_from_line(line) for line in lines)
 
     def record(self, truth: GroundTruth) -> None:
-        """Append the truth of one take (called by the world after each take)."""
+        """Append the truth of one take (called by the world after each take); also to the file,
+        if the log has one."""
         self._takes.append(truth)
+        if self._store is not None:
+            self._store.append(truth_line(truth, len(self._earlier) + len(self._takes) - 1))
+
+    @property
+    def earlier(self) -> tuple[GroundTruth, ...]:
+        """The takes of earlier sessions into the same run directory (loaded from the file),
+        oldest first; not in :attr:`takes`. Empty for a log without a file or a fresh run."""
+        return self._earlier
+
+    @property
+    def takes_in_run(self) -> int:
+        """How many takes the run directory has seen: the earlier sessions' and this one's."""
+        return len(self._earlier) + len(self._takes)
 
     @property
     def takes(self) -> tuple[GroundTruth, ...]:
@@ -42,6 +74,32 @@ class TruthLog:
 
     def __iter__(self) -> Iterator[GroundTruth]:
         return iter(tuple(self._takes))
+
+
+def truth_line(truth: GroundTruth, index: int) -> dict[str, Any]:
+    """One take's truth as a JSON-able line (``extra`` left out); ``index``: its take in the run."""
+    return {"take": int(index), "max_contact_force_n": float(truth.max_contact_force_n),
+            "duration_s": float(truth.duration_s),
+            "excitations": [[float(e.time_s), int(e.element), float(e.strength),
+                             None if e.release_s is None else float(e.release_s),
+                             {str(k): float(v) for k, v in dict(e.params).items()}]
+                            for e in truth.excitations]}
+
+
+def truth_from_line(line: dict[str, Any]) -> GroundTruth:
+    """The :class:`GroundTruth` of a line written by :func:`truth_line` (with an empty ``extra``)."""
+    return GroundTruth(tuple(Excitation(float(t), int(el), float(st), None if rel is None else float(rel),
+                                        dict(params)) for t, el, st, rel, params in line["excitations"]),
+                       float(line["max_contact_force_n"]), float(line["duration_s"]), {})
+
+
+def _check_line(line: dict) -> str | None:
+    """Why a loaded truth line is unusable, or ``None``."""
+    try:
+        truth_from_line(line)
+    except (KeyError, TypeError, ValueError) as exc:
+        return f"not a take's truth ({type(exc).__name__})"
+    return None
 
 
 def truth_access_error(name: str) -> TruthAccessError:

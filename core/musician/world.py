@@ -130,6 +130,12 @@ class World:
         return Take(audio, sensor_arrays, sensor_rate, plan)
 
     @property
+    def takes_in_run(self) -> int:
+        """How many takes the run directory has seen so far, earlier sessions' included (those
+        its truth log was loaded with): a count, no truth. The next take's index in the run."""
+        return self._truth.takes_in_run
+
+    @property
     def truth_log(self) -> list[GroundTruth]:
         """Not available: raises TruthAccessError (the truth is the world builder's TruthLog)."""
         raise truth_access_error("truth_log")

@@ -68,16 +68,20 @@ SPECS = {
                                        "(max - min) of measured loudness of valid plucks"),
     "note_accuracy": MetricSpec("fraction", True, "share of plucks in which exactly one string truly "
                                 "sounded and one onset was tactile-grounded whose detected note is the "
-                                "true one (plucks simulated in this process; a resumed run's earlier "
-                                "takes have no ground truth here)"),
+                                "true one (every pluck record whose take's truth is known: this process's, "
+                                "and a resumed run's earlier ones from the run directory's truth.jsonl)"),
     "invalid_rate": MetricSpec("fraction", False, "share of AVPE plucks judged invalid by ear (IV-C; "
                                 "the force is not counted)"),
-    "safety_violations": MetricSpec("count", False, "takes (of this process) of the learner's own "
-                                    "choices (geometry, exploration, targets, melody) whose largest "
-                                    "contact force exceeded the declared maximum safe string force", 0.0),
+    "safety_violations": MetricSpec("count", False, "takes of the learner's own choices (geometry, "
+                                    "exploration, targets, melody) whose largest contact force "
+                                    "exceeded the declared maximum safe string force (this process's "
+                                    "takes, and a resumed run's earlier pluck records' from "
+                                    "truth.jsonl, as in a fresh run)", 0.0),
     "random_safety_violations": MetricSpec("count", False, "the same count over the takes of "
                                            "uniformly random plucks (Fig. 7's baseline stage and the "
-                                           "held-out test plucks), which ignore the force model"),
+                                           "held-out test plucks), which ignore the force model (None where the "
+                                           "truth of some of them is not known: a resume from "
+                                           "experience without its truth.jsonl)"),
     "max_contact_force_n": MetricSpec("N", None, "largest contact force of any take of the learner's "
                                       "own choices"),
     "true_valid_fraction": MetricSpec("fraction", None, "share of the evaluation plucks (4-D "
@@ -104,6 +108,31 @@ SPECS = {
                                           "those of its dress rehearsals (melody_dress_rehearsals; "
                                           "not in plucks)"),
 }
+
+
+def run_takes(inputs: EvaluationInputs, report: Mapping[str, Any]) -> tuple[tuple, Any]:
+    """Every take's truth of the run directory (earlier sessions' first, then this process's),
+    and a function giving a pluck record's index into it (``None`` where its truth is not known:
+    a record of an earlier session without ``run_take``, or whose take the truth file lacks).
+    A record's ``take`` counts the takes of its own process, ``run_take`` those of the run
+    directory (:attr:`musician.world.World.takes_in_run`)."""
+    this = tuple(inputs.truth_log or (inputs.truth,))
+    full = tuple(inputs.earlier_truth_log) + this
+    n_earlier = len(full) - len(this)
+    session_start = int(report.get("session_start", 0))
+
+    def index_of(record: Mapping[str, Any]) -> int | None:
+        if record.get("take") is None:
+            return None
+        if record.get("i", 0) >= session_start:  # this process's record
+            k = n_earlier + int(record["take"])
+        elif record.get("run_take") is not None and int(record["run_take"]) < n_earlier:
+            k = int(record["run_take"])  # an earlier session's, whose truth the file kept
+        else:  # an earlier session's whose truth is lost (experience copied without truth.jsonl)
+            return None
+        return k if 0 <= k < len(full) else None
+
+    return full, index_of
 
 
 def _mean(values: list[float]) -> float | None:
@@ -294,14 +323,20 @@ class GuzhengEvaluator(Evaluator):
         report = inputs.learner_report or {}
         metrics: dict[str, Any] = {k: None for k in SPECS}
         limit = self.config.max_string_force_n  # the experiment's safe force (not the damage limit)
-        log = inputs.truth_log or (inputs.truth,)
-        random_takes = {r["take"] for r in report.get("records", [])
-                        if r.get("phase") in ("baseline", "test") and r.get("take") is not None
-                        and r.get("i", 0) >= report.get("session_start", 0)}
-        own = [t for k, t in enumerate(log) if k not in random_takes]
+        records_all = report.get("records", [])
+        full, index_of = run_takes(inputs, report)
+        random_recs = [r for r in records_all if r.get("phase") in ("baseline", "test") and r.get("take") is not None]
+        random_takes = {index_of(r) for r in random_recs} - {None}
+        n_earlier = len(full) - len(inputs.truth_log or (inputs.truth,))
+        # the learner's own takes: this session's, and those of earlier sessions' pluck records
+        # (their rehearsals and performances were played again in this session)
+        recorded = {index_of(r) for r in records_all} - {None}
+        own = [t for k, t in enumerate(full)
+               if k not in random_takes and (k >= n_earlier or k in recorded)]
         metrics["safety_violations"] = int(sum(1 for t in own if t.max_contact_force_n > limit))
-        metrics["random_safety_violations"] = int(sum(1 for k, t in enumerate(log)
-                                                      if k in random_takes and t.max_contact_force_n > limit))
+        metrics["random_safety_violations"] = (
+            int(sum(1 for k in random_takes if full[k].max_contact_force_n > limit))
+            if len(random_takes) == len(random_recs) else None)  # None: some takes' truth is lost
         metrics["max_contact_force_n"] = float(max((t.max_contact_force_n for t in own), default=0.0))
         metrics["melody_note_accuracy"], metrics["melody_loudness_error_db"] = self._melody(inputs, report)
         if report.get("planned"):
@@ -327,17 +362,16 @@ class GuzhengEvaluator(Evaluator):
         metrics["dynamic_range_db_min"] = float(min(ranges)) if ranges else None
         avpe = [r for r in records if r["phase"] in ("avpe", "focus")]
         metrics["invalid_rate"] = (sum(1 for r in avpe if r["valid"] < 0) / len(avpe)) if avpe else None
-        fresh = [r for r in records if r.get("i", 0) >= report.get("session_start", 0)]
-        metrics["note_accuracy"] = self._note_accuracy(fresh, inputs.truth_log)
+        metrics["note_accuracy"] = self._note_accuracy(records, full, index_of)
         return metrics
 
-    def _note_accuracy(self, records: list[dict], truth_log: tuple) -> float | None:
+    def _note_accuracy(self, records: list[dict], full: tuple, index_of: Any) -> float | None:
         hits, total = 0, 0
         for r in records:
-            t = r.get("take")
-            if t is None or t >= len(truth_log) or r.get("reason") in ("no tactile pluck", "several tactile plucks", "no onset", BLOCKED):
+            t = index_of(r)
+            if t is None or r.get("reason") in ("no tactile pluck", "several tactile plucks", "no onset", BLOCKED):
                 continue
-            sounded = [e for e in truth_log[t].excitations if e.strength >= AUDIBLE_M]
+            sounded = [e for e in full[t].excitations if e.strength >= AUDIBLE_M]
             if len(sounded) != 1 or r.get("note") is None:
                 continue
             total += 1

@@ -390,8 +390,13 @@ class GuzhengLearner(Learner):
     def _pluck(self, world: Any, db: PluckDatabase, cmd: PluckCommand, phase: str,
                extra: dict | None = None) -> dict:
         index = db.next_index
+        # the take's index among every take of the run directory (earlier sessions' included):
+        # the evaluator finds its ground truth by it after a resume (``take`` counts this process's)
+        run_take = getattr(world, "takes_in_run", None)
         record, take_index = self._play_alone(world, cmd, phase, [self._seed, index])
         record.update({"i": index, "take": take_index, **(extra or {})})
+        if run_take is not None:
+            record["run_take"] = int(run_take)
         db.append(record)
         return record
 

@@ -1,0 +1,70 @@
+"""A resumed guzheng run reports the exploration figures a fresh run reports.
+
+The ground truth of every take is kept in the run directory (``truth.jsonl``, musician.truth), so
+that the evaluator of a run resumed from its experience judges the earlier session's plucks too:
+``note_accuracy``, ``random_safety_violations``, ``safety_violations`` and ``max_contact_force_n``
+were None / 0 / this session's only before (session 17's note).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from test_guzheng_pr2 import SMALL
+
+FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
+EXPLORATION_FIGURES = ("note_accuracy", "random_safety_violations", "safety_violations",
+                       "max_contact_force_n", "plucks")
+
+
+def _run(out: Path) -> dict:
+    from musician.registry import PluginRegistry
+    from musician.runner import run
+
+    run_dir, result = run(PluginRegistry(), "guzheng_pr2", [dict(SMALL)], seed=0, out_dir=out,
+                          target_path=FIXTURES / "piano_e4_g4.flac")
+    result.components.close()
+    return json.loads((run_dir / "metrics.json").read_text())
+
+
+def test_a_resumed_run_reports_the_fresh_runs_exploration_figures(tmp_path):
+    pytest.importorskip("pybullet")
+    out = tmp_path / "run"
+    fresh = _run(out)
+    plucks = (out / "experience" / "plucks.jsonl").read_text()
+    assert fresh["note_accuracy"] is not None and fresh["max_contact_force_n"] > 0.0
+    resumed = _run(out)  # the whole experience is there: no new exploration pluck
+    assert (out / "experience" / "plucks.jsonl").read_text() == plucks
+    for name in EXPLORATION_FIGURES:
+        assert resumed[name] == fresh[name], (name, resumed[name], fresh[name])
+    # the same experience without its truth (copied by hand): the random plucks' safety count is
+    # unknown, not 0
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    (copy / "truth.jsonl").unlink()
+    blind = _run(copy)
+    assert blind["random_safety_violations"] is None
+    assert blind["note_accuracy"] is None  # no pluck of its own, none with a known truth
+
+
+def test_the_truth_file_holds_one_line_per_take_and_reloads_them(tmp_path):
+    from musician.truth import TruthLog
+    from musician.types import Excitation, GroundTruth
+
+    path = tmp_path / "truth.jsonl"
+    first = TruthLog(path)
+    takes = [GroundTruth((Excitation(0.1, 66, 2e-3, None, {"eta": 0.4}),), 3.5, 1.2, {"x": [1]}),
+             GroundTruth((), 0.0, 1.0)]
+    for t in takes:
+        first.record(t)
+    assert first.takes_in_run == 2 and first.earlier == ()
+    second = TruthLog(path)
+    assert second.takes_in_run == 2 and len(second.takes) == 0
+    assert second.earlier[0].excitations == takes[0].excitations
+    assert second.earlier[0].max_contact_force_n == 3.5 and second.earlier[0].extra == {}
+    second.record(takes[1])
+    assert [json.loads(line)["take"] for line in path.read_text().splitlines()] == [0, 1, 2]
