@@ -68,3 +68,19 @@ def test_the_truth_file_holds_one_line_per_take_and_reloads_them(tmp_path):
     assert second.earlier[0].max_contact_force_n == 3.5 and second.earlier[0].extra == {}
     second.record(takes[1])
     assert [json.loads(line)["take"] for line in path.read_text().splitlines()] == [0, 1, 2]
+
+
+def test_a_lost_line_leaves_its_take_unknown_not_the_next_takes_moved(tmp_path):
+    from musician.truth import TruthLog
+    from musician.types import GroundTruth
+
+    path = tmp_path / "truth.jsonl"
+    log = TruthLog(path)
+    for force in (1.0, 2.0, 3.0):
+        log.record(GroundTruth((), force, 1.0))
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join([lines[0], "{not json", lines[2]]) + "\n")
+    again = TruthLog(path)
+    assert again.takes_in_run == 3
+    assert again.earlier[1] is None
+    assert [t.max_contact_force_n for t in (again.earlier[0], again.earlier[2])] == [1.0, 3.0]

@@ -436,9 +436,10 @@ class EvaluationInputs:
     learner_report: Mapping[str, Any] = field(default_factory=dict)
     truth_log: tuple[GroundTruth, ...] = ()
     """Ground truth of every take of the run (exploration included), in order."""
-    earlier_truth_log: tuple[GroundTruth, ...] = ()
+    earlier_truth_log: tuple[GroundTruth | None, ...] = ()
     """Ground truth of the takes of earlier sessions into the same run directory (a resumed run),
-    in order, without ``extra`` (:class:`~musician.truth.TruthLog`); ``truth_log`` holds this
+    in order, without ``extra``, None for a take whose line was lost
+    (:class:`~musician.truth.TruthLog`); ``truth_log`` holds this
     session's. A take's index in the run is its index in ``earlier_truth_log + truth_log``
     (:attr:`musician.world.World.takes_in_run` before it)."""
 

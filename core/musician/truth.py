@@ -7,7 +7,7 @@ read what the simulation knows (true excitations, contact forces, geometry). The
 log only to the evaluator, as :attr:`EvaluationInputs.truth` and :attr:`EvaluationInputs.truth_log`.
 
 A log given a ``path`` (the runner's ``truth.jsonl`` in the run directory) also appends each take's
-truth there as one JSON line, as it happens, and loads the lines of earlier sessions into the same
+truth there as one JSON line, as it happens (numeric ``params`` only), and loads the lines of earlier sessions into the same
 run directory (a resumed run) as :attr:`TruthLog.earlier`: so an evaluator can judge the takes of
 the experience a learner resumed from as a fresh run's evaluator judges them. A line keeps the
 excitations, the largest contact force and the duration; :attr:`GroundTruth.extra` (true geometry,
@@ -34,10 +34,15 @@ class TruthLog:
     def __init__(self, path: str | Path | None = None) -> None:
         self._takes: list[GroundTruth] = []
         self._store = RecordStore(path, check=_check_line) if path is not None else None
-        self._earlier: tuple[GroundTruth, ...] = ()
+        self._earlier: tuple[GroundTruth | None, ...] = ()
         if self._store is not None:
-            lines, _ = self._store.load(repair=True)
-            self._earlier = tuple(truth_from_line(line) for line in lines)
+            lines, problems = self._store.load(repair=True)
+            # by each line's take index: a bad line skipped on loading leaves its take None
+            # rather than moving the takes after it (no take lies beyond the file's lines)
+            n_lines = len(lines) + len(problems)
+            by_take = {int(line["take"]): truth_from_line(line) for line in lines
+                       if int(line["take"]) < n_lines}
+            self._earlier = tuple(by_take.get(k) for k in range(max(by_take, default=-1) + 1))
 
     def record(self, truth: GroundTruth) -> None:
         """Append the truth of one take (called by the world after each take); also to the file,
@@ -47,9 +52,10 @@ class TruthLog:
             self._store.append(truth_line(truth, len(self._earlier) + len(self._takes) - 1))
 
     @property
-    def earlier(self) -> tuple[GroundTruth, ...]:
+    def earlier(self) -> tuple[GroundTruth | None, ...]:
         """The takes of earlier sessions into the same run directory (loaded from the file),
-        oldest first; not in :attr:`takes`. Empty for a log without a file or a fresh run."""
+        oldest first, indexed by take (None for a take whose line was lost); not in
+        :attr:`takes`. Empty for a log without a file or a fresh run."""
         return self._earlier
 
     @property
@@ -82,7 +88,8 @@ def truth_line(truth: GroundTruth, index: int) -> dict[str, Any]:
             "duration_s": float(truth.duration_s),
             "excitations": [[float(e.time_s), int(e.element), float(e.strength),
                              None if e.release_s is None else float(e.release_s),
-                             {str(k): float(v) for k, v in dict(e.params).items()}]
+                             {str(k): float(v) for k, v in dict(e.params).items()
+                              if isinstance(v, (int, float))}]
                             for e in truth.excitations]}
 
 
@@ -96,6 +103,8 @@ def truth_from_line(line: dict[str, Any]) -> GroundTruth:
 def _check_line(line: dict) -> str | None:
     """Why a loaded truth line is unusable, or ``None``."""
     try:
+        if int(line["take"]) < 0:
+            raise ValueError("negative take")
         truth_from_line(line)
     except (KeyError, TypeError, ValueError) as exc:
         return f"not a take's truth ({type(exc).__name__})"

@@ -130,7 +130,7 @@ def run_takes(inputs: EvaluationInputs, report: Mapping[str, Any]) -> tuple[tupl
             k = int(record["run_take"])  # an earlier session's, whose truth the file kept
         else:  # an earlier session's whose truth is lost (experience copied without truth.jsonl)
             return None
-        return k if 0 <= k < len(full) else None
+        return k if 0 <= k < len(full) and full[k] is not None else None
 
     return full, index_of
 
@@ -332,7 +332,7 @@ class GuzhengEvaluator(Evaluator):
         # (their rehearsals and performances were played again in this session)
         recorded = {index_of(r) for r in records_all} - {None}
         own = [t for k, t in enumerate(full)
-               if k not in random_takes and (k >= n_earlier or k in recorded)]
+               if t is not None and k not in random_takes and (k >= n_earlier or k in recorded)]
         metrics["safety_violations"] = int(sum(1 for t in own if t.max_contact_force_n > limit))
         metrics["random_safety_violations"] = (
             int(sum(1 for k in random_takes if full[k].max_contact_force_n > limit))
