@@ -287,3 +287,9 @@ def test_killed_run_resumes_without_losing_plucks(tmp_path):
     assert indices == list(range(len(after)))
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["plucks"] == len(after) - 1
+    # the killed session's takes kept their truth: every pluck record of both sessions has its own
+    # take in truth.jsonl, so the random plucks' safety count covers them all (None if one lacked it)
+    takes = [json.loads(line)["run_take"] for line in after if "run_take" in line]
+    assert len(takes) == len(after) - 1 and len(set(takes)) == len(takes)
+    assert max(takes) < len((out / "truth.jsonl").read_text().splitlines())
+    assert metrics["random_safety_violations"] is not None and metrics["note_accuracy"] is not None
