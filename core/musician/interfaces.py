@@ -442,6 +442,10 @@ class EvaluationInputs:
     (:class:`~musician.truth.TruthLog`); ``truth_log`` holds this
     session's. A take's index in the run is its index in ``earlier_truth_log + truth_log``
     (:attr:`musician.world.World.takes_in_run` before it)."""
+    earlier_world_seeds: tuple[int | None, ...] = ()
+    """The seed the world was reset with before each take of ``earlier_truth_log`` (None where
+    not recorded): a learner's record of an earlier take that kept its world seed matches its
+    truth only where the two agree (experience copied into another run directory does not)."""
 
 
 class Evaluator(abc.ABC):

@@ -229,7 +229,8 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
                                   truth=truth.last if len(truth) else GroundTruth(),
                                   score=score, performance_percepts=performance_percepts,
                                   learner_report=parts.learner.report(),
-                                  truth_log=truth.takes, earlier_truth_log=truth.earlier)
+                                  truth_log=truth.takes, earlier_truth_log=truth.earlier,
+                                  earlier_world_seeds=truth.earlier_world_seeds)
         metrics = flatten_metrics(parts.evaluator.evaluate(inputs))
         specs: Mapping[str, MetricSpec] = parts.evaluator.metric_specs
         reference = score.notes if score is not None else percepts

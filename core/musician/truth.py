@@ -16,12 +16,15 @@ the same for every take) is not kept, so the earlier takes have an empty ``extra
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any, Iterator
 
 from musician.errors import SimulationError, TruthAccessError
 from musician.store import RecordStore
 from musician.types import Excitation, GroundTruth
+
+log = logging.getLogger(__name__)
 
 
 class TruthLog:
@@ -35,21 +38,40 @@ class TruthLog:
         self._takes: list[GroundTruth] = []
         self._store = RecordStore(path, check=_check_line) if path is not None else None
         self._earlier: tuple[GroundTruth | None, ...] = ()
+        self._seeds: dict[int, int] = {}
         if self._store is not None:
-            lines, problems = self._store.load(repair=True)
-            # by each line's take index: a bad line skipped on loading leaves its take None
-            # rather than moving the takes after it (no take lies beyond the file's lines)
-            n_lines = len(lines) + len(problems)
-            by_take = {int(line["take"]): truth_from_line(line) for line in lines
-                       if int(line["take"]) < n_lines}
-            self._earlier = tuple(by_take.get(k) for k in range(max(by_take, default=-1) + 1))
+            lines, _problems = self._store.load(repair=True)
+            # by each line's take index: a bad line skipped on loading (and dropped from the file
+            # by the repair) leaves its take None rather than moving the takes after it. Take
+            # indices only grow in the file; a line whose index does not (a damaged one) is
+            # skipped, so a take number is never handed out twice.
+            by_take: dict[int, GroundTruth] = {}
+            last = -1
+            for line in lines:
+                take = int(line["take"])
+                if take <= last:
+                    log.warning("%s: skipped a truth line whose take %d does not follow take %d",
+                                self._store.path, take, last)
+                    continue
+                by_take[take] = truth_from_line(line)
+                if line.get("world_seed") is not None:
+                    self._seeds[take] = int(line["world_seed"])
+                last = take
+            self._earlier = tuple(by_take.get(k) for k in range(last + 1))
 
-    def record(self, truth: GroundTruth) -> None:
+    def record(self, truth: GroundTruth, world_seed: int | None = None) -> None:
         """Append the truth of one take (called by the world after each take); also to the file,
-        if the log has one."""
+        if the log has one. ``world_seed``: the seed the world was last reset with, kept in the
+        file so that a learner's record of the take can be matched to it after a resume."""
         self._takes.append(truth)
         if self._store is not None:
-            self._store.append(truth_line(truth, len(self._earlier) + len(self._takes) - 1))
+            self._store.append(truth_line(truth, len(self._earlier) + len(self._takes) - 1,
+                                          world_seed))
+
+    @property
+    def earlier_world_seeds(self) -> tuple[int | None, ...]:
+        """The world seed recorded with each of :attr:`earlier` (None: not recorded or lost)."""
+        return tuple(self._seeds.get(k) for k in range(len(self._earlier)))
 
     @property
     def earlier(self) -> tuple[GroundTruth | None, ...]:
@@ -82,9 +104,15 @@ class TruthLog:
         return iter(tuple(self._takes))
 
 
-def truth_line(truth: GroundTruth, index: int) -> dict[str, Any]:
-    """One take's truth as a JSON-able line (``extra`` left out); ``index``: its take in the run."""
-    return {"take": int(index), "max_contact_force_n": float(truth.max_contact_force_n),
+MAX_TAKES = 10_000_000
+"""The largest take index a truth line may hold (a damaged line's absurd index is refused)."""
+
+
+def truth_line(truth: GroundTruth, index: int, world_seed: int | None = None) -> dict[str, Any]:
+    """One take's truth as a JSON-able line (``extra`` left out); ``index``: its take in the run;
+    ``world_seed``: the seed the world was reset with before it (None: not known)."""
+    return {"take": int(index), "world_seed": None if world_seed is None else int(world_seed),
+            "max_contact_force_n": float(truth.max_contact_force_n),
             "duration_s": float(truth.duration_s),
             "excitations": [[float(e.time_s), int(e.element), float(e.strength),
                              None if e.release_s is None else float(e.release_s),
@@ -103,10 +131,12 @@ def truth_from_line(line: dict[str, Any]) -> GroundTruth:
 def _check_line(line: dict) -> str | None:
     """Why a loaded truth line is unusable, or ``None``."""
     try:
-        if int(line["take"]) < 0:
-            raise ValueError("negative take")
+        if not 0 <= int(line["take"]) <= MAX_TAKES:
+            raise ValueError("take out of range")
+        if line.get("world_seed") is not None:
+            int(line["world_seed"])
         truth_from_line(line)
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         return f"not a take's truth ({type(exc).__name__})"
     return None
 

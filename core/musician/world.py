@@ -125,7 +125,7 @@ class World:
                                   hint="reduce the timestep or the command strength")
         audio = instrument.sound(excitations, duration_s, self.rng)
         self._truth.record(GroundTruth(tuple(excitations), max_force, duration_s,
-                                       dict(instrument.truth())))
+                                       dict(instrument.truth())), world_seed=self.seed)
         sensor_rate = 1.0 / (steps_per_control * dt)
         return Take(audio, sensor_arrays, sensor_rate, plan)
 

@@ -76,14 +76,15 @@ SPECS = {
                                     "exploration, targets, melody) whose largest contact force "
                                     "exceeded the declared maximum safe string force (this process's "
                                     "takes, and a resumed run's earlier pluck records' from "
-                                    "truth.jsonl, as in a fresh run)", 0.0),
+                                    "truth.jsonl, as in a fresh run; None where the truth of "
+                                    "some of them is not known)", 0.0),
     "random_safety_violations": MetricSpec("count", False, "the same count over the takes of "
                                            "uniformly random plucks (Fig. 7's baseline stage and the "
                                            "held-out test plucks), which ignore the force model (None where the "
                                            "truth of some of them is not known: a resume from "
                                            "experience without its truth.jsonl)"),
     "max_contact_force_n": MetricSpec("N", None, "largest contact force of any take of the learner's "
-                                      "own choices"),
+                                      "own choices (None where the truth of some is not known)"),
     "true_valid_fraction": MetricSpec("fraction", None, "share of the evaluation plucks (4-D "
                                       "stratified sample of eta, delta_y, delta_z, rho) that are truly "
                                       "valid: only the intended string released, audibly, and the "
@@ -119,6 +120,7 @@ def run_takes(inputs: EvaluationInputs, report: Mapping[str, Any]) -> tuple[tupl
     this = tuple(inputs.truth_log or (inputs.truth,))
     full = tuple(inputs.earlier_truth_log) + this
     n_earlier = len(full) - len(this)
+    seeds = tuple(inputs.earlier_world_seeds)
     session_start = int(report.get("session_start", 0))
 
     def index_of(record: Mapping[str, Any]) -> int | None:
@@ -128,6 +130,10 @@ def run_takes(inputs: EvaluationInputs, report: Mapping[str, Any]) -> tuple[tupl
             k = n_earlier + int(record["take"])
         elif record.get("run_take") is not None and int(record["run_take"]) < n_earlier:
             k = int(record["run_take"])  # an earlier session's, whose truth the file kept
+            seed = seeds[k] if k < len(seeds) else None
+            if record.get("world_seed") is not None and seed is not None \
+                    and int(record["world_seed"]) != seed:
+                return None  # another run directory's take (experience copied without its truth)
         else:  # an earlier session's whose truth is lost (experience copied without truth.jsonl)
             return None
         return k if 0 <= k < len(full) and full[k] is not None else None
@@ -333,11 +339,17 @@ class GuzhengEvaluator(Evaluator):
         recorded = {index_of(r) for r in records_all} - {None}
         own = [t for k, t in enumerate(full)
                if t is not None and k not in random_takes and (k >= n_earlier or k in recorded)]
-        metrics["safety_violations"] = int(sum(1 for t in own if t.max_contact_force_n > limit))
+        # None where some earlier pluck record's truth is lost (a resume from experience
+        # without its truth.jsonl): a count over the rest would read as a fresh run's
+        own_known = all(index_of(r) is not None for r in records_all
+                        if r.get("take") is not None and r.get("phase") not in ("baseline", "test"))
+        metrics["safety_violations"] = (int(sum(1 for t in own if t.max_contact_force_n > limit))
+                                        if own_known else None)
         metrics["random_safety_violations"] = (
             int(sum(1 for k in random_takes if full[k].max_contact_force_n > limit))
             if len(random_takes) == len(random_recs) else None)  # None: some takes' truth is lost
-        metrics["max_contact_force_n"] = float(max((t.max_contact_force_n for t in own), default=0.0))
+        metrics["max_contact_force_n"] = (float(max((t.max_contact_force_n for t in own), default=0.0))
+                                          if own_known else None)
         metrics["melody_note_accuracy"], metrics["melody_loudness_error_db"] = self._melody(inputs, report)
         if report.get("planned"):
             metrics["melody_rehearsal_plucks"] = (len(report.get("rehearsal", []))

@@ -397,6 +397,7 @@ class GuzhengLearner(Learner):
         record.update({"i": index, "take": take_index, **(extra or {})})
         if run_take is not None:
             record["run_take"] = int(run_take)
+            record["world_seed"] = int(world.seed)  # matches the take's truth line after a resume
         db.append(record)
         return record
 
