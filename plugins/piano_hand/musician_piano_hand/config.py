@@ -397,6 +397,21 @@ class PianoHandConfig:
     placing note, as until session 18. **Checked on the development sets** (issue 14, session
     18; seven dev sets, seeds 0-3: nine-case mean 0.856 -> 0.865, random velocities 0.777 ->
     0.815; plugin README)."""
+    placement_one_dynamic_calibrated: bool = True
+    """With ``intensity_reference = "timbre"`` and ``intensity_hearing = "loudness"``: a heard
+    recording that the flat rule marks as played at one dynamic (``learner.one_dynamic``, the
+    rule of ``heard_spread_flat_db``) is placed by the classical calibration estimate of its notes'
+    levels instead of the regression's (``learner.TimbreLevel.reference_for``): each note's
+    predicted level ``ybar + (pred - ybar) / k``, ``ybar`` the babbled percepts' mean peak level
+    and ``k`` the slope of the brightness-to-level map's prediction on the babbled level (about
+    its R^2, 0.85-0.89), both from the babbling. The map's least-squares prediction is shrunk
+    towards the babbling's mean; in a recording that spans the dynamics that cancels about its
+    median note, but an all-loud recording's notes all sit at the hand's brightness ceiling and
+    were placed 2-3 dB too soft (``dev3``: every key heard under velocity 100). A model saved
+    without ``ybar`` / ``k`` (before session 18's second round): as before. ``False``: as until
+    then. **Checked on the development sets** (issue 14, session 18, second round; seven dev
+    sets, seeds 0-3: all loud 0.847 -> 0.948, nine-case mean 0.865 -> 0.876, no other case
+    moves; plugin README)."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

@@ -142,19 +142,45 @@ class TimbreLevel:
     measured_bands: list[bool] | None = None
     """Which octave bands of the brightness every babbled percept measured (its share above
     ``percepts.BRIGHTNESS_FLOOR``); ``None``: not recorded (a model saved before session 18)."""
+    babbled_mean_db: float | None = None
+    """The babbled percepts' mean peak level (dB in the babbling recording); ``None``: not
+    recorded (a model saved before session 18's second round)."""
+    calibration_slope: float | None = None
+    """The least-squares slope of the map's predicted level on the babbled percepts' peak level
+    (dB per dB; about the fit's R^2): how much the prediction is shrunk towards
+    ``babbled_mean_db``; ``None``: not recorded."""
 
     def reference_for(self, new_db: np.ndarray, brightness: np.ndarray,
-                      clear: np.ndarray | None = None, measured_only: bool = False) -> float:
+                      clear: np.ndarray | None = None, measured_only: bool = False,
+                      one_dynamic: bool = False) -> float:
         """The level of ``reference_db`` in a heard recording: the median difference between
         its notes' levels and the levels their brightness predicts, plus the reference. With
         ``clear`` (a mask, :func:`clear_of_noise`) the median is over those notes only; with
-        ``measured_only``, over those of them :func:`measured_notes` keeps."""
+        ``measured_only``, over those of them :func:`measured_notes` keeps. With ``one_dynamic``
+        (the recording was played at one dynamic, :func:`one_dynamic`) the predicted levels are
+        the classical calibration estimates (:meth:`calibrated`)."""
         levels = percept_energy_db(new_db).max(axis=1)
         predicted = brightness @ np.asarray(self.weights) + self.intercept
+        if one_dynamic:
+            predicted = self.calibrated(predicted)
         offsets = levels - predicted
         if measured_only and self.measured_bands is not None:
             clear = measured_notes(brightness, self.measured_bands, clear)
         return float(np.median(offsets if clear is None else offsets[clear])) + self.reference_db
+
+    def calibrated(self, predicted_db: np.ndarray) -> np.ndarray:
+        """The map's predicted levels (dB) moved from the regression's estimate to the classical
+        calibration estimate, ``babbled_mean_db + (predicted - babbled_mean_db) /
+        calibration_slope``: the level whose babbled blows the map predicts, on average, at that
+        level. A least-squares prediction is shrunk towards the babbling's mean level; across a
+        recording that spans the dynamics this cancels about its median note, but not when every
+        note was played at one dynamic (an all-loud melody, at the hand's brightness ceiling, was
+        placed 2-3 dB too soft; issue 14, session 18, second round). Unchanged when the two were
+        not recorded or the slope is not in (0, 1]."""
+        k, mean = self.calibration_slope, self.babbled_mean_db
+        if k is None or mean is None or not 0.0 < k <= 1.0:
+            return predicted_db
+        return mean + (np.asarray(predicted_db, float) - mean) / k
 
     def to_json(self) -> dict[str, Any]:
         """The fit as plain JSON values."""
@@ -163,6 +189,9 @@ class TimbreLevel:
                                "mlp_brightness": self.mlp_brightness}
         if self.measured_bands is not None:
             out["measured_bands"] = [bool(b) for b in self.measured_bands]
+        if self.babbled_mean_db is not None and self.calibration_slope is not None:
+            out["babbled_mean_db"] = float(self.babbled_mean_db)
+            out["calibration_slope"] = float(self.calibration_slope)
         return out
 
 
@@ -408,10 +437,7 @@ def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float
         return spread
     if keys is not None:
         level_k, band_k = _within_keys(level, band, np.asarray(keys, int)[finite])
-        flat_band = band_k if flat_per_key and len(band_k) >= SPREAD_MIN_NOTES else band
-    else:
-        flat_band = band
-    if flat_db > 0.0 and float(np.std(flat_band)) < flat_db:
+    if one_dynamic(level_db, brightness, flat_db, keys, flat_per_key):
         return 1.0
     gate_level, gate_band = (level_k, band_k) if keys is not None else (level, band)
     if gate_measured:
@@ -435,6 +461,28 @@ def recording_spread(level_db: np.ndarray, brightness: np.ndarray, spread: float
 
     own = float(np.clip(scale * theilslopes(level, band)[0], *SPREAD_LIMITS))
     return float(spread + weight * (own - spread))
+
+
+def one_dynamic(level_db: np.ndarray, brightness: np.ndarray, flat_db: float,
+                keys: np.ndarray | None = None, flat_per_key: bool = False) -> bool:
+    """Whether a recording was played at one dynamic (the flat rule of
+    :func:`recording_spread`): of its notes with finite peak level ``level_db`` (dB) and
+    brightness, at least ``SPREAD_MIN_NOTES``, the attack share of the 3.2-6.4 kHz band
+    (``brightness[:, SPREAD_BRIGHTNESS_BAND]``, dB) varies by less than ``flat_db`` dB (standard
+    deviation; ``flat_db`` 0: never), taken within keys with ``keys`` and ``flat_per_key`` (pooled
+    when fewer than ``SPREAD_MIN_NOTES`` notes lie in keys heard ``SPREAD_MIN_NOTES_PER_KEY``
+    times)."""
+    level = np.asarray(level_db, float)
+    band = np.asarray(brightness, float)[:, SPREAD_BRIGHTNESS_BAND]
+    finite = np.isfinite(level) & np.isfinite(band)
+    if flat_db <= 0.0 or int(finite.sum()) < SPREAD_MIN_NOTES:
+        return False
+    flat_band = band[finite]
+    if keys is not None and flat_per_key:
+        _, band_k = _within_keys(level[finite], flat_band, np.asarray(keys, int)[finite])
+        if len(band_k) >= SPREAD_MIN_NOTES:
+            flat_band = band_k
+    return bool(float(np.std(flat_band)) < flat_db)
 
 
 def _within_keys(level: np.ndarray, band: np.ndarray,
@@ -494,15 +542,19 @@ def fit_loudness_law(data: "BabblingData", per_key: bool = False) -> LoudnessLaw
 
 def fit_timbre_level(data: "BabblingData", mlp_brightness: bool) -> TimbreLevel:
     """Ridge regression (penalty 1) of the babbling percepts' peak levels (dB) on their
-    brightness features (dB), and the bands whose share no babbled percept had floored."""
+    brightness features (dB), the bands whose share no babbled percept had floored, and the
+    babbled levels' mean and the slope of the prediction on them (:meth:`TimbreLevel.calibrated`)."""
     x = np.asarray(data.brightness, float)
     y = percept_energy_db(data.new_db).max(axis=1)
     mean_x, mean_y = x.mean(axis=0), float(y.mean())
     xc = x - mean_x
     w = np.linalg.solve(xc.T @ xc + 1.0 * np.eye(x.shape[1]), xc.T @ (y - mean_y))
     measured = [bool(b) for b in ~floored_shares(x).any(axis=0)]
+    predicted = xc @ w + mean_y
+    var_y = float(np.var(y))
+    slope = float(np.mean((y - mean_y) * (predicted - predicted.mean())) / var_y) if var_y > 0 else None
     return TimbreLevel([float(v) for v in w], float(mean_y - mean_x @ w), float(data.reference_db),
-                       bool(mlp_brightness), measured)
+                       bool(mlp_brightness), measured, mean_y, slope)
 
 
 def babbling_plan(config: PianoHandConfig, rng: np.random.Generator) -> list[tuple[float, Press]]:
@@ -558,14 +610,15 @@ class PerceptModels:
         "velocity"``."""
 
     def heard_reference_db(self, new_db: np.ndarray, bright: np.ndarray,
-                           clear: np.ndarray | None = None) -> float:
+                           clear: np.ndarray | None = None, one_dynamic: bool = False) -> float:
         """The level in a heard recording that corresponds to the babbling's reference
         (``bright``: its percepts' :func:`brightness_features`; ``clear``: the notes that place
-        it, :func:`clear_of_noise`, ``None``: all)."""
+        it, :func:`clear_of_noise`, ``None``: all; ``one_dynamic``: the recording was played at
+        one dynamic, placed by the calibration estimate, :meth:`TimbreLevel.calibrated`)."""
         if self.timbre is None:
             return loudest_note_db(new_db)
         return self.timbre.reference_for(new_db, bright, clear,
-                                         self.config.placement_measured_bands)
+                                         self.config.placement_measured_bands, one_dynamic)
 
     def level_input(self, new_db: np.ndarray, bright: np.ndarray,
                     clear: np.ndarray | None = None) -> np.ndarray:
@@ -607,22 +660,25 @@ class PerceptModels:
                               c.placement_snr_db)
         levels = self.level_probabilities(with_register(self.level_input(new, bright, clear),
                                                         heard_keys, c))
-        loudness = peak_db - self.heard_reference_db(new, bright, clear)
+        law = self.loudness_law if c.intensity_hearing == "loudness" else None
+        strong = clearly_struck(spectra.weak)
+        if strong is None:
+            strong = slice(None)
+        strong_keys = heard_keys[strong] if c.heard_spread_per_key else None
+        flat = (law is not None and c.placement_one_dynamic_calibrated and
+                one_dynamic(peak_db[strong], bright[strong], c.heard_spread_flat_db, strong_keys,
+                            c.heard_spread_flat_per_key))
+        loudness = peak_db - self.heard_reference_db(new, bright, clear, flat)
         if self.timbre is not None:
             loudness = loudness + c.timbre_level_offset_db
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)
         out: list[NoteEvent] = []
-        law = self.loudness_law if c.intensity_hearing == "loudness" else None
         heard_velocity = None
         if law is not None:
-            strong = clearly_struck(spectra.weak)
-            if strong is None:
-                strong = slice(None)
             self.spread = recording_spread(peak_db[strong], bright[strong],
                                            c.heard_velocity_spread,
                                            c.heard_spread_weight, c.heard_spread_scale,
-                                           c.heard_spread_flat_db,
-                                           heard_keys[strong] if c.heard_spread_per_key else None,
+                                           c.heard_spread_flat_db, strong_keys,
                                            c.heard_spread_flat_per_key,
                                            c.heard_spread_gate_measured)
             heard_velocity = heard_velocities(law, loudness, heard_keys, self.spread)
