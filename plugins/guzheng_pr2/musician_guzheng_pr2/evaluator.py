@@ -9,12 +9,12 @@ here by simulating a grid of plucks in a fresh world (the learner never sees it)
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
 from musician.interfaces import EvaluationInputs, Evaluator
-from musician.types import MetricSpec
+from musician.types import GroundTruth, MetricSpec
 
 from musician_guzheng_pr2.config import GuzhengConfig
 from musician_guzheng_pr2.curves import truth_points
@@ -111,7 +111,11 @@ SPECS = {
 }
 
 
-def run_takes(inputs: EvaluationInputs, report: Mapping[str, Any]) -> tuple[tuple, Any]:
+TakeIndex = Callable[[Mapping[str, Any]], Optional[int]]
+"""A pluck record's index into the run directory's takes (None: its truth is not known)."""
+
+
+def run_takes(inputs: EvaluationInputs, report: Mapping[str, Any]) -> tuple[tuple[GroundTruth | None, ...], TakeIndex]:
     """Every take's truth of the run directory (earlier sessions' first, then this process's),
     and a function giving a pluck record's index into it (``None`` where its truth is not known:
     a record of an earlier session without ``run_take``, or whose take the truth file lacks).
@@ -377,7 +381,8 @@ class GuzhengEvaluator(Evaluator):
         metrics["note_accuracy"] = self._note_accuracy(records, full, index_of)
         return metrics
 
-    def _note_accuracy(self, records: list[dict], full: tuple, index_of: Any) -> float | None:
+    def _note_accuracy(self, records: list[dict], full: tuple[GroundTruth | None, ...],
+                       index_of: TakeIndex) -> float | None:
         hits, total = 0, 0
         for r in records:
             t = index_of(r)
