@@ -660,3 +660,43 @@ def test_a_legato_start_waits_for_the_louder_semitone_neighbour_only():
     assert start(spectrum_with(0.0, 10)) == 0  # the old note is the softer
     assert start(spectrum_with(40.0, 5)) == 0  # the new note already sounds at the old one's peak
     assert start(spectrum_with(40.0, 10, old=72.0), old=72.0) == 0  # a whole tone: no bound
+
+
+def test_a_soft_repluck_of_a_ringing_koto_string_is_a_new_note():
+    """0-2.3 s excerpt of dev render koto_60bpm_x143 (6.3-8.6 s; fixtures/hearing_excerpts/
+    PROVENANCE.md): a C6 (84) plucked ff at 0.7 s, re-plucked pp at 1.2 s and mp at 1.7 s. At the
+    pp re-pluck the old sound, decayed 14 dB, stops and the new one sounds under it: no level
+    rise, no new partial. With ``stopped_repluck`` (the default) it is heard within 50 ms; without
+    it, it is dropped as a flux peak in noise (three C6 become two)."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts"
+                       / "koto_soft_repluck_of_ringing_string.flac")
+
+    def c6s(settings: HearingSettings) -> list[float]:
+        return [n.onset_s for n in transcribe(audio, settings).notes if n.pitch == 84]
+
+    now = c6s(HearingSettings())
+    assert len(now) == 3 and all(abs(t - truth) <= 0.05 for t, truth in zip(now, (0.7, 1.2, 1.7))), now
+    before = c6s(HearingSettings(stopped_repluck=False))
+    assert len(before) == 2 and not any(abs(t - 1.2) <= 0.05 for t in before), before
+
+
+def test_a_stopped_and_replucked_string_needs_a_decayed_falling_sound_that_stops():
+    """Per-frame levels: a pluck at frame 0 (peak -10 dBFS) decaying 0.5 dB a frame; at frame 40
+    (an onset) the level falls 8 dB within the attack window. That is a string stopped and
+    plucked again more softly; not so for a held note (no decay before), nor where the level
+    holds after the onset (a new sound as loud as the old), nor within the last note's own
+    attack."""
+    from musician.hearing import stopped_and_plucked_again
+    s = HearingSettings()
+    attack = 13
+    decaying = -10.0 - 0.5 * np.arange(80)
+    stopped = decaying.copy()
+    stopped[40:] = decaying[40] - np.minimum(np.arange(40), 4) * 2.0  # falls 8 dB, then holds
+    assert stopped_and_plucked_again(stopped, 40, 0, attack, s)
+    holding = decaying.copy()
+    holding[40:] = decaying[40]
+    assert not stopped_and_plucked_again(holding, 40, 0, attack, s)  # a new sound as loud
+    held = np.full(80, -10.0)
+    held[40:] = -10.0 - np.minimum(np.arange(40), 4) * 2.0
+    assert not stopped_and_plucked_again(held, 40, 0, attack, s)  # a held note that stops
+    assert not stopped_and_plucked_again(stopped, 40, 30, attack, s)  # within the last attack

@@ -57,7 +57,9 @@ to the nearest MIDI number. On top of that, from the magnitude spectrogram:
   onset within ``early_attack_s`` (half the long window) before a strong one, at which the level
   did not rise, is that attack seen early, not a note;
 * an attack at the last note's pitch is a new note where that pitch's own fundamental rose
-  ``repluck_rise_db`` from its dip (a string plucked again softly under louder ones ringing).
+  ``repluck_rise_db`` from its dip (a string plucked again softly under louder ones ringing),
+  or where the sound had decayed freely and stops at the attack (``stopped_repluck``: a ringing
+  string stopped and plucked again more softly, its new sound under the old one's).
 * a masked note whose own partials are more than ``faint_masked_db`` below the sound at its
   attack is the louder note's leak into a neighbouring pitch (a flute's vibrato), not a note;
 * a knock is also read at the one tone that rose where that is not the pitch heard
@@ -189,6 +191,24 @@ class HearingSettings:
     a new note where that pitch's fundamental rose this much over ``attack_window_s``, from its
     lowest before the onset to its highest after: a string plucked again softly under louder
     ones still ringing (the mixture's level hardly moves, its own partial rises 40 dB)."""
+    stopped_repluck: bool = True
+    """An attack at the last note's pitch with no level rise, no new partial and no other pitch
+    swelling (:func:`slow_attack_pitch`), dropped as a flux peak in noise (or as a knock through
+    the ringing note, or joined to it), is still a new note where the old sound had
+    decayed freely and then stopped (:func:`stopped_and_plucked_again`): a ringing string
+    stopped by the plectrum and plucked again more softly (koto's soft re-plucks of a high note,
+    whose new sound lies under the old one's; session 18)."""
+    repluck_decayed_db: float = 6.0
+    """... the level at the onset lies at least this far under the last note's attack peak
+    (a decayed string, not a sustained blown or bowed note: on dev the re-plucks 8.7-25 dB,
+    flute's flux peaks at a held note 0.9-2.8 dB), ..."""
+    repluck_falling_db: float = 2.5
+    """... it fell at least this much over the 6 frames (70 ms) before the onset, ..."""
+    repluck_stop_db: float = 6.0
+    """... and it falls at least this much more from the frame before the onset within
+    ``attack_window_s`` after it (no new sound louder than the old: on dev the re-plucks fall
+    6.1-13 dB, about as fast as the string decayed before; the flux peak is the only sign of
+    the new pluck)."""
     backtrack_s: float = 0.05
     """An onset moves back at most this far, to where the level starts rising."""
     noise_jump_db: float = 3.0
@@ -769,6 +789,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 under_ringing = under_ringing and pitch == heard_pitch
         rise_db = peak_db - float(level_db[max(0, start - 2):start + 1].min())
         masked = False  # a soft note under a louder one still ringing (no level rise of its own)
+        restruck = False  # a ringing string stopped and plucked again more softly
         chord = chord_pitches(spectrum, start, top, s) if spectrum is not None else []
         if (not unvoiced and notes and rise_db < s.rejoin_rise_db
                 and (pitch - notes[-1].pitch in HARMONIC_SEMITONES
@@ -808,8 +829,14 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                     # unless a bowed or blown note swells there (no attack peak of its own)
                     slow = slow_attack_pitch(spectrum, midi, start, end, frame_s, s)
                     if slow is None or (notes and notes[-1].pitch == slow):
-                        continue  # no level rise and no new partial: a flux peak in noise
-                    pitch = slow
+                        # (or a ringing string at that pitch was stopped and plucked again)
+                        restruck = bool(notes) and notes[-1].pitch == pitch and s.stopped_repluck \
+                            and stopped_and_plucked_again(level_db, start,
+                                                          int(round(notes[-1].onset_s / frame_s)), attack, s)
+                        if not restruck:
+                            continue  # no level rise and no new partial: a flux peak in noise
+                    else:
+                        pitch = slow
         features = knock_features(spectrum, pitch, start, top, frame_s, s) if spectrum is not None \
             else (np.nan, np.nan, np.nan)
         # the one tone that rose, where the spectrum names another pitch than the one heard (a
@@ -821,12 +848,14 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                              - partials_db(spectrum, pitch, 1)[top:top + 3].mean())
             tone = tone[:2] if tone[2] >= s.new_partial_db and above_db >= s.knock_tone_db \
                 else (np.nan, np.nan)
-        if start > 0 and features[2] < s.stale_rise_db and features[1] < s.knock_harmonic_db:
+        if start > 0 and features[2] < s.stale_rise_db and features[1] < s.knock_harmonic_db \
+                and not restruck:
             continue  # nothing new at this pitch: a knock heard through a note still ringing
         if unvoiced and not features[1] >= s.knock_harmonic_db:
             continue  # a pitchless sound named from the spectrum is a note only with harmonics
         if (notes and notes[-1].pitch == pitch and rise_db < s.rejoin_rise_db
                 and notes[-1].onset_s + notes[-1].duration_s >= start * frame_s - frame_s
+                and not restruck
                 and not struck_again(level_db, spectrum, pitch, start, rise_db,
                                      int(round(notes[-1].onset_s / frame_s)), attack, s)):
             last = notes.pop()
@@ -1270,6 +1299,24 @@ def struck_again(level_db: np.ndarray, spectrum: tuple[np.ndarray, np.ndarray] |
         return True
     return spectrum is not None and \
         fundamental_rise_db(spectrum, pitch, start, attack, last_onset + attack) >= s.repluck_rise_db
+
+
+def stopped_and_plucked_again(level_db: np.ndarray, start: int, last_onset: int, attack: int,
+                              s: HearingSettings) -> bool:
+    """Whether the sound (``level_db``, dBFS per frame) at onset frame ``start`` is a ringing
+    string stopped and plucked again more softly: at the onset it lies ``s.repluck_decayed_db``
+    under the last note's attack peak (``attack`` frames from ``last_onset``), it fell
+    ``s.repluck_falling_db`` over the 6 frames before, and it falls ``s.repluck_stop_db`` from the
+    frame before the onset within ``attack`` frames after it (its level does not rise: the new
+    note sounds under the old one, which the onset stopped). The onset's flux peak is the only
+    sign of the new pluck; a held note (no decay before) or a sound that rises or holds after
+    the onset is not one."""
+    if start < 6 or last_onset + attack >= start:
+        return False
+    peak = float(level_db[last_onset:last_onset + attack].max())
+    return (peak - float(level_db[start]) >= s.repluck_decayed_db
+            and float(level_db[start - 6] - level_db[start]) >= s.repluck_falling_db
+            and float(level_db[start - 1] - level_db[start:start + attack].min()) >= s.repluck_stop_db)
 
 
 def fundamental_rise_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int,
