@@ -35,16 +35,18 @@ kit's config holds the threshold at its mean."""
 
 @musician.hookimpl
 def register_components(registrar) -> None:
-    """Register config, xylophone, hand, strike percepts, PPO learner and evaluator."""
+    """Register config, xylophone, hand, strike percepts, the learners (the authors' PPO configuration the default) and evaluator."""
     registrar.config(XylophoneConfig)
     registrar.instrument(Xylophone)
     registrar.actuator(PsyonicArm)
     registrar.percept_extractor(StrikePercepts)
-    registrar.learner(PPOLearner, name="ppo", default=True)
+    registrar.learner(PPOLearner, name="ppo")
     registrar.learner(ScriptedStrike, name="scripted")
     registrar.learner(RandomStrikes, name="random")
     registrar.learner(PaperPPO, name="ppo_paper")
-    registrar.learner(AuthorsPPO, name="ppo_authors")
+    # the default since session 18: over the ten references it meets the timing and hit-count
+    # targets where ``ppo`` (the project's earlier configuration) does not (plugin README)
+    registrar.learner(AuthorsPPO, name="ppo_authors", default=True)
     registrar.learner(StrikeRepertoire, name="repertoire")
     registrar.learner(ScriptedRepertoire, name="repertoire_scripted")
     registrar.evaluator(StrikeEvaluator)
