@@ -700,3 +700,30 @@ def test_a_stopped_and_replucked_string_needs_a_decayed_falling_sound_that_stops
     held[40:] = -10.0 - np.minimum(np.arange(40), 4) * 2.0
     assert not stopped_and_plucked_again(held, 40, 0, attack, s)  # a held note that stops
     assert not stopped_and_plucked_again(stopped, 40, 30, attack, s)  # within the last attack
+
+
+def test_a_partial_of_a_ringing_note_named_as_a_note_is_dropped_only_where_it_did_not_rise():
+    """A spectrogram (frames of 11.6 ms) with A4 (440 Hz) ringing from frame 0, decaying, and a
+    note heard 0.5 s later an octave up (A5, 880 Hz = A4's 2nd partial). Where nothing new
+    sounds at 880 Hz (the ringing note's partial only), ``partial_echo_rise_db`` drops it; where
+    a new A5 is plucked there (880 Hz rises 20 dB) it stays; a note at an unrelated pitch (C6)
+    and everything with the option off (the default) stay."""
+    from musician.hearing import without_partial_echoes
+    frame_s = 256 / 22050
+    freqs = np.fft.rfftfreq(4096, 1 / 22050)
+    n = 200
+    decay = 10 ** (-0.01 * np.arange(n))  # 0.2 dB a frame
+    S = np.zeros((len(freqs), n))
+    for k in (1, 2, 3):
+        S[np.argmin(np.abs(freqs - 440.0 * k))] = decay / k
+    c = int(round(0.5 / frame_s))
+    S[np.argmin(np.abs(freqs - 1046.5))] = np.where(np.arange(n) >= c + 1, 0.5, 0.005)
+    plucked = S.copy()
+    plucked[np.argmin(np.abs(freqs - 880.0))] += np.where(np.arange(n) >= c + 1, 5.0, 0.0)
+    ringing = [NoteEvent(0.0, 69, 80, 0.4), NoteEvent(c * frame_s, 81, 40, 0.3)]
+    unrelated = [NoteEvent(0.0, 69, 80, 0.4), NoteEvent(c * frame_s, 84, 40, 0.3)]
+    on = HearingSettings(partial_echo_rise_db=10.0, partial_echo_s=1.5)
+    assert [x.pitch for x in without_partial_echoes(ringing, (S, freqs), frame_s, on)] == [69]
+    assert [x.pitch for x in without_partial_echoes(ringing, (plucked, freqs), frame_s, on)] == [69, 81]
+    assert [x.pitch for x in without_partial_echoes(unrelated, (S, freqs), frame_s, on)] == [69, 84]
+    assert HearingSettings().partial_echo_rise_db <= 0  # off by default (not kept on dev, session 18)

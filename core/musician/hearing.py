@@ -191,6 +191,19 @@ class HearingSettings:
     a new note where that pitch's fundamental rose this much over ``attack_window_s``, from its
     lowest before the onset to its highest after: a string plucked again softly under louder
     ones still ringing (the mixture's level hardly moves, its own partial rises 40 dB)."""
+    partial_echo_rise_db: float = 0.0
+    """dB; 0 or less turns this off. A heard note whose pitch is a partial 2-6 of a note heard
+    within ``partial_echo_s`` before it (12, 19, 24, 28 or 31 semitones above), or one such
+    subharmonic of it (as far below), is dropped where its own fundamental rose less than this
+    at its onset (the most over ``early_attack_s`` after it against the 3 frames before): the
+    ringing note's partial, or a subharmonic artefact, named as a note, not a new one (the core
+    hearing a guzheng take; session 18, :func:`without_partial_echoes`). Not kept: at 10 dB with
+    ``partial_echo_s`` = 1.5 s, the 24 guzheng dev takes' mean melody note accuracy 0.9115 ->
+    0.9204, but on the 594 hearing dev files koto's F1 0.9805 -> 0.9794 and one file -0.099 (a
+    koto 84 an octave over a 72, struck twice, dropped: a real note whose fundamental hardly
+    rose over the ringing partial; README, session 18 third round)."""
+    partial_echo_s: float = 3.0
+    """How long (s) a heard note counts as still ringing for ``partial_echo_rise_db``."""
     stopped_repluck: bool = True
     """An attack at the last note's pitch with no level rise, no new partial and no other pitch
     swelling (:func:`slow_attack_pitch`), dropped as a flux peak in noise (or as a knock through
@@ -489,7 +502,32 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     if missed:
         notes = segment_notes(np.union1d(onsets, missed), midi, level_db[:n], hop / sr, s,
                               spectrum, short, frozenset(struck))
+    if s.partial_echo_rise_db > 0:
+        notes = without_partial_echoes(notes, spectrum, hop / sr, s)
     return Score(tuple(notes))
+
+
+def without_partial_echoes(notes: list[NoteEvent], spectrum: tuple[np.ndarray, np.ndarray],
+                           frame_s: float, s: HearingSettings) -> list[NoteEvent]:
+    """``notes`` less those whose pitch is a partial 2-6 (or as far below: a subharmonic) of a
+    note heard up to ``s.partial_echo_s`` before and whose own fundamental, in the magnitude
+    spectrogram ``(S, freqs_hz)`` with frames of ``frame_s`` s, rose less than
+    ``s.partial_echo_rise_db`` from the 3 frames before its onset to its highest over
+    ``s.early_attack_s`` after (:func:`partials_db`)."""
+    early = max(4, int(round(s.early_attack_s / frame_s)))
+    n = spectrum[0].shape[1]
+    kept: list[NoteEvent] = []
+    for j, note in enumerate(notes):
+        related = any(0 < note.onset_s - other.onset_s <= s.partial_echo_s
+                      and abs(note.pitch - other.pitch) in HARMONIC_SEMITONES for other in notes[:j])
+        c = int(round(note.onset_s / frame_s))
+        if related and 3 <= c < n - 2:
+            fundamental = partials_db(spectrum, note.pitch, 1)
+            rise = float(fundamental[c + 1:c + 1 + early].max() - fundamental[c - 3:c].mean())
+            if rise < s.partial_echo_rise_db:
+                continue
+        kept.append(note)
+    return kept
 
 
 def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings,
