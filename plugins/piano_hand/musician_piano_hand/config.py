@@ -412,6 +412,14 @@ class PianoHandConfig:
     then. **Checked on the development sets** (issue 14, session 18, second round; seven dev
     sets, seeds 0-3: all loud 0.847 -> 0.948, nine-case mean 0.865 -> 0.876, no other case
     moves; plugin README)."""
+    placement_room_pcr: bool = True
+    """With ``intensity_reference = "timbre"`` and ``intensity_hearing = "loudness"``: a heard
+    recording whose quiet frames ring within ``percepts.ROOM_FLOOR_DB`` of its loud frames
+    (``percepts.reverberant``: heard in a room) and that the flat rule does not mark as one
+    dynamic is placed at the mean of the brightness map's placement and that of the same map
+    refit without the babbling's smallest principal direction of brightness
+    (``learner.room_map``), which a room colours (issue 14, session 18, third round; plugin
+    README). A model saved without the room map: as before. ``False``: as before."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

@@ -58,6 +58,7 @@ from musician_piano_hand.percepts import (
     percept_pitch_hz,
     percept_windows,
     pitch_class_distance,
+    reverberant,
     prepare_hearing,
     with_register,
 )
@@ -149,23 +150,38 @@ class TimbreLevel:
     """The least-squares slope of the map's predicted level on the babbled percepts' peak level
     (dB per dB; about the fit's R^2): how much the prediction is shrunk towards
     ``babbled_mean_db``; ``None``: not recorded."""
+    room_weights: list[float] | None = None
+    """The same ridge map refit without the babbling brightness's smallest principal direction
+    (the one the babbling hardly varies, which a room colours; :func:`fit_timbre_level`): dB per
+    dB of share; ``None``: not recorded (a model saved before session 18's third round)."""
+    room_intercept: float | None = None
+    """Its intercept (dB); ``None``: not recorded."""
 
     def reference_for(self, new_db: np.ndarray, brightness: np.ndarray,
                       clear: np.ndarray | None = None, measured_only: bool = False,
-                      one_dynamic: bool = False) -> float:
+                      one_dynamic: bool = False, room: bool = False) -> float:
         """The level of ``reference_db`` in a heard recording: the median difference between
         its notes' levels and the levels their brightness predicts, plus the reference. With
         ``clear`` (a mask, :func:`clear_of_noise`) the median is over those notes only; with
         ``measured_only``, over those of them :func:`measured_notes` keeps. With ``one_dynamic``
         (the recording was played at one dynamic, :func:`one_dynamic`) the predicted levels are
-        the classical calibration estimates (:meth:`calibrated`)."""
+        the classical calibration estimates (:meth:`calibrated`). With ``room`` (the recording
+        was heard in a room, :func:`~musician_piano_hand.percepts.reverberant`) and the room map
+        recorded, the mean of this placement and the one ``room_weights`` give."""
         levels = percept_energy_db(new_db).max(axis=1)
         predicted = brightness @ np.asarray(self.weights) + self.intercept
         if one_dynamic:
             predicted = self.calibrated(predicted)
-        offsets = levels - predicted
         if measured_only and self.measured_bands is not None:
             clear = measured_notes(brightness, self.measured_bands, clear)
+        ref = self._placement(levels - predicted, clear)
+        if room and self.room_weights is not None and self.room_intercept is not None:
+            room_pred = brightness @ np.asarray(self.room_weights) + self.room_intercept
+            ref = 0.5 * (ref + self._placement(levels - room_pred, clear))
+        return ref
+
+    def _placement(self, offsets: np.ndarray, clear: np.ndarray | None) -> float:
+        """The median of ``offsets`` (dB; over ``clear`` if given) plus ``reference_db``."""
         return float(np.median(offsets if clear is None else offsets[clear])) + self.reference_db
 
     def calibrated(self, predicted_db: np.ndarray) -> np.ndarray:
@@ -192,6 +208,9 @@ class TimbreLevel:
         if self.babbled_mean_db is not None and self.calibration_slope is not None:
             out["babbled_mean_db"] = float(self.babbled_mean_db)
             out["calibration_slope"] = float(self.calibration_slope)
+        if self.room_weights is not None and self.room_intercept is not None:
+            out["room_weights"] = [float(v) for v in self.room_weights]
+            out["room_intercept"] = float(self.room_intercept)
         return out
 
 
@@ -553,8 +572,26 @@ def fit_timbre_level(data: "BabblingData", mlp_brightness: bool) -> TimbreLevel:
     predicted = xc @ w + mean_y
     var_y = float(np.var(y))
     slope = float(np.mean((y - mean_y) * (predicted - predicted.mean())) / var_y) if var_y > 0 else None
+    room = room_map(xc, y - mean_y)
     return TimbreLevel([float(v) for v in w], float(mean_y - mean_x @ w), float(data.reference_db),
-                       bool(mlp_brightness), measured, mean_y, slope)
+                       bool(mlp_brightness), measured, mean_y, slope,
+                       None if room is None else [float(v) for v in room],
+                       None if room is None else float(mean_y - mean_x @ room))
+
+
+def room_map(xc: np.ndarray, yc: np.ndarray) -> np.ndarray | None:
+    """Ridge (penalty 1) weights of centred levels ``yc`` (dB) on centred brightness ``xc``
+    (dB) restricted to all but the smallest principal direction of ``xc``: a direction the
+    babbling hardly varies, on which a learner's map may put a large weight that a room's
+    colouring of the attack then turns into a placement error (issue 14, s17piano's diagnosis).
+    ``None`` with fewer than two features or percepts."""
+    if xc.shape[1] < 2 or xc.shape[0] < 2:
+        return None
+    _, _, vt = np.linalg.svd(xc, full_matrices=False)
+    v = vt[: xc.shape[1] - 1].T
+    z = xc @ v
+    a = np.linalg.solve(z.T @ z + 1.0 * np.eye(z.shape[1]), z.T @ yc)
+    return v @ a
 
 
 def babbling_plan(config: PianoHandConfig, rng: np.random.Generator) -> list[tuple[float, Press]]:
@@ -610,15 +647,17 @@ class PerceptModels:
         "velocity"``."""
 
     def heard_reference_db(self, new_db: np.ndarray, bright: np.ndarray,
-                           clear: np.ndarray | None = None, one_dynamic: bool = False) -> float:
+                           clear: np.ndarray | None = None, one_dynamic: bool = False,
+                           room: bool = False) -> float:
         """The level in a heard recording that corresponds to the babbling's reference
         (``bright``: its percepts' :func:`brightness_features`; ``clear``: the notes that place
         it, :func:`clear_of_noise`, ``None``: all; ``one_dynamic``: the recording was played at
-        one dynamic, placed by the calibration estimate, :meth:`TimbreLevel.calibrated`)."""
+        one dynamic, placed by the calibration estimate, :meth:`TimbreLevel.calibrated`;
+        ``room``: heard in a room, :meth:`TimbreLevel.reference_for`)."""
         if self.timbre is None:
             return loudest_note_db(new_db)
         return self.timbre.reference_for(new_db, bright, clear,
-                                         self.config.placement_measured_bands, one_dynamic)
+                                         self.config.placement_measured_bands, one_dynamic, room)
 
     def level_input(self, new_db: np.ndarray, bright: np.ndarray,
                     clear: np.ndarray | None = None) -> np.ndarray:
@@ -668,7 +707,9 @@ class PerceptModels:
         flat = (law is not None and c.placement_one_dynamic_calibrated and
                 one_dynamic(peak_db[strong], bright[strong], c.heard_spread_flat_db, strong_keys,
                             c.heard_spread_flat_per_key))
-        loudness = peak_db - self.heard_reference_db(new, bright, clear, flat)
+        room = (law is not None and self.timbre is not None and c.placement_room_pcr and
+                not flat and reverberant(spectra))
+        loudness = peak_db - self.heard_reference_db(new, bright, clear, flat, room)
         if self.timbre is not None:
             loudness = loudness + c.timbre_level_offset_db
         frames = percept_pitch_frames(audio, spectra.onsets_s, c)

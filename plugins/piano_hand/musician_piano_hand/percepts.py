@@ -220,6 +220,43 @@ summed) that :func:`attack_snr_db` takes as its noise floor: the quietest tenth 
 the pauses between notes and phrases (room noise, hiss) rather than any note's ringing."""
 
 
+ROOM_FLOOR_DB = -78.4
+"""A recording whose quiet frames (the ``NOISE_FLOOR_PERCENTILE``-th percentile of its frames'
+power) stand less than this far (dB) below its loud frames (``LOUD_FRAME_PERCENTILE``) while
+ringing (:func:`reverberant`) is taken to be heard in a room. On the development renders a 1 s
+room puts them at -63.5..-77.6 dB, the dry cases at -79.2 dB or lower (issue 14, session 18,
+third round; a constant chosen there, the gap's middle)."""
+
+LOUD_FRAME_PERCENTILE = 95.0
+"""Percentile of a recording's frames' power taken as its loud frames (:func:`quiet_floor`)."""
+
+
+def quiet_floor(spectra: Spectra) -> tuple[float, float]:
+    """``(floor_db, tilt_db)``: how far the recording's quiet frames (the
+    ``NOISE_FLOOR_PERCENTILE``-th percentile of its frames' power, the octave bands of
+    ``BRIGHTNESS_EDGES_HZ`` summed) lie below its loud frames (``LOUD_FRAME_PERCENTILE``-th; dB,
+    whatever the gain), and the slope (dB per octave band) of those quiet frames' mean octave
+    spectrum: white noise rises (about +3 dB per octave), ringing strings fall."""
+    power = spectra.octaves.sum(axis=0)
+    e_db = 10.0 * np.log10(np.maximum(power, 1e-30))
+    quiet_db = float(np.percentile(e_db, NOISE_FLOOR_PERCENTILE))
+    floor_db = quiet_db - float(np.percentile(e_db, LOUD_FRAME_PERCENTILE))
+    quiet = e_db <= quiet_db
+    spectrum = 10.0 * np.log10(np.maximum(spectra.octaves[:, quiet].mean(axis=1), 1e-30))
+    tilt_db = float(np.polyfit(np.arange(len(spectrum)), spectrum, 1)[0])
+    return floor_db, tilt_db
+
+
+def reverberant(spectra: Spectra) -> bool:
+    """Whether the recording sounds heard in a room: its quiet frames ring (their octave
+    spectrum falls with frequency, unlike hiss) less than ``ROOM_FLOOR_DB`` below its loud
+    frames: what a room's decay leaves between the notes (:func:`quiet_floor`)."""
+    if spectra.octaves is None or spectra.octaves.shape[1] < 2:
+        return False
+    floor_db, tilt_db = quiet_floor(spectra)
+    return floor_db > ROOM_FLOOR_DB and tilt_db < 0.0
+
+
 def attack_snr_db(spectra: Spectra, onsets_s: np.ndarray) -> np.ndarray:
     """How far each note's attack stands above the recording's noise floor (dB, whatever the
     gain): the power new in its attack (:func:`attack_power`, all octave bands summed) over the
