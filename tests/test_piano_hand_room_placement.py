@@ -91,8 +91,9 @@ def test_a_room_colouring_that_direction_moves_the_placement_half_as_much():
 def test_the_config_switch_passes_the_room_to_the_placement():
     timbre = fit_timbre_level(_babbling(), False)
     data = _babbling(60, 1)
-    models = PerceptModels(PianoHandConfig(), None, None, [48.0], [0.0], (1, 3), 3, timbre)
+    models = PerceptModels(PianoHandConfig(placement_room_pcr=True), None, None, [48.0], [0.0], (1, 3),
+                           3, timbre)
     assert models.heard_reference_db(data.new_db, data.brightness, None, False, True) == \
         timbre.reference_for(data.new_db, data.brightness, None, True, room=True)
-    assert PianoHandConfig().placement_room_pcr
-    assert not PianoHandConfig(placement_room_pcr=False).placement_room_pcr
+    assert not PianoHandConfig().placement_room_pcr  # off by default (the C3-C5 dev target is flagged)
+    assert PianoHandConfig(placement_room_pcr=True).placement_room_pcr

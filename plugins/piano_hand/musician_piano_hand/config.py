@@ -412,14 +412,16 @@ class PianoHandConfig:
     then. **Checked on the development sets** (issue 14, session 18, second round; seven dev
     sets, seeds 0-3: all loud 0.847 -> 0.948, nine-case mean 0.865 -> 0.876, no other case
     moves; plugin README)."""
-    placement_room_pcr: bool = True
+    placement_room_pcr: bool = False
     """With ``intensity_reference = "timbre"`` and ``intensity_hearing = "loudness"``: a heard
     recording whose quiet frames ring within ``percepts.ROOM_FLOOR_DB`` of its loud frames
     (``percepts.reverberant``: heard in a room) and that the flat rule does not mark as one
     dynamic is placed at the mean of the brightness map's placement and that of the same map
     refit without the babbling's smallest principal direction of brightness
     (``learner.room_map``), which a room colours (issue 14, session 18, third round; plugin
-    README). A model saved without the room map: as before. ``False``: as before."""
+    README). A model saved without the room map: as before. **Off by default**: on the seven dev
+    sets (seeds 0-3) reverb 0.760 -> 0.821, nine-case 0.876 -> 0.883, but the C3-C5 development target
+    (``dev_c3c5``) is flagged too (quiet floor -74.0 dB, tilt -1.7) and its intensity falls 0.958 -> 0.604."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0

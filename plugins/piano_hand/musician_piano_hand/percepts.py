@@ -225,7 +225,9 @@ ROOM_FLOOR_DB = -78.4
 power) stand less than this far (dB) below its loud frames (``LOUD_FRAME_PERCENTILE``) while
 ringing (:func:`reverberant`) is taken to be heard in a room. On the development renders a 1 s
 room puts them at -63.5..-77.6 dB, the dry cases at -79.2 dB or lower (issue 14, session 18,
-third round; a constant chosen there, the gap's middle)."""
+third round; a constant chosen there, the gap's middle). Not specific: the two-octave development
+target ``dev_c3c5`` (the renders' usual short room, 0.4 s RT60 at -20 dB wet, which the all-soft,
+all-loud and random cases also have) sits at -74.0 dB, so ``placement_room_pcr`` is off by default."""
 
 LOUD_FRAME_PERCENTILE = 95.0
 """Percentile of a recording's frames' power taken as its loud frames (:func:`quiet_floor`)."""
