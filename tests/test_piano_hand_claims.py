@@ -83,7 +83,7 @@ def _learn_and_plan(config: PianoHandConfig, tmp_path: Path, poison: bool, monke
     if poison:
         rng = np.random.default_rng(99)
 
-        def lying_record(self, truth):
+        def lying_record(self, truth, world_seed=None):
             fake = tuple(type(e)(float(rng.uniform(0, 5)), int(rng.choice([48, 50, 52, 53])),
                                  float(rng.uniform(0, 2)), None, {}) for e in truth.excitations)
             self._takes.append(GroundTruth(fake, 1e6, truth.duration_s, {"strikes": []}))
