@@ -38,14 +38,14 @@ class TruthLog:
         self._takes: list[GroundTruth] = []
         self._store = RecordStore(path, check=_check_line) if path is not None else None
         self._earlier: tuple[GroundTruth | None, ...] = ()
-        self._seeds: dict[int, int] = {}
+        self._earlier_seeds: tuple[int | None, ...] = ()
         if self._store is not None:
             lines, _problems = self._store.load(repair=True)
             # by each line's take index: a bad line skipped on loading (and dropped from the file
             # by the repair) leaves its take None rather than moving the takes after it. Take
             # indices only grow in the file; a line whose index does not (a damaged one) is
             # skipped, so a take number is never handed out twice.
-            by_take: dict[int, GroundTruth] = {}
+            by_take: dict[int, dict[str, Any]] = {}
             last = -1
             for line in lines:
                 take = int(line["take"])
@@ -53,11 +53,12 @@ class TruthLog:
                     log.warning("%s: skipped a truth line whose take %d does not follow take %d",
                                 self._store.path, take, last)
                     continue
-                by_take[take] = truth_from_line(line)
-                if line.get("world_seed") is not None:
-                    self._seeds[take] = int(line["world_seed"])
+                by_take[take] = line
                 last = take
-            self._earlier = tuple(by_take.get(k) for k in range(last + 1))
+            found = [by_take.get(k) for k in range(last + 1)]
+            self._earlier = tuple(None if line is None else truth_from_line(line) for line in found)
+            self._earlier_seeds = tuple(None if line is None or line.get("world_seed") is None
+                                        else int(line["world_seed"]) for line in found)
 
     def record(self, truth: GroundTruth, world_seed: int | None = None) -> None:
         """Append the truth of one take (called by the world after each take); also to the file,
@@ -71,7 +72,7 @@ class TruthLog:
     @property
     def earlier_world_seeds(self) -> tuple[int | None, ...]:
         """The world seed recorded with each of :attr:`earlier` (None: not recorded or lost)."""
-        return tuple(self._seeds.get(k) for k in range(len(self._earlier)))
+        return self._earlier_seeds
 
     @property
     def earlier(self) -> tuple[GroundTruth | None, ...]:

@@ -121,9 +121,8 @@ def run_takes(inputs: EvaluationInputs, report: Mapping[str, Any]) -> tuple[tupl
     a record of an earlier session without ``run_take``, or whose take the truth file lacks).
     A record's ``take`` counts the takes of its own process, ``run_take`` those of the run
     directory (:attr:`musician.world.World.takes_in_run`)."""
-    this = tuple(inputs.truth_log or (inputs.truth,))
-    full = tuple(inputs.earlier_truth_log) + this
-    n_earlier = len(full) - len(this)
+    n_earlier = len(inputs.earlier_truth_log)
+    full = tuple(inputs.earlier_truth_log) + tuple(inputs.truth_log or (inputs.truth,))
     seeds = tuple(inputs.earlier_world_seeds)
     session_start = int(report.get("session_start", 0))
 
@@ -335,23 +334,24 @@ class GuzhengEvaluator(Evaluator):
         limit = self.config.max_string_force_n  # the experiment's safe force (not the damage limit)
         records_all = report.get("records", [])
         full, index_of = run_takes(inputs, report)
-        random_recs = [r for r in records_all if r.get("phase") in ("baseline", "test") and r.get("take") is not None]
-        random_takes = {index_of(r) for r in random_recs} - {None}
-        n_earlier = len(full) - len(inputs.truth_log or (inputs.truth,))
+        # each pluck record that played a take, with that take's index (None: its truth is lost)
+        played = [(r, index_of(r)) for r in records_all if r.get("take") is not None]
+        random_ks = [k for r, k in played if r.get("phase") in ("baseline", "test")]
+        random_takes = set(random_ks) - {None}
+        n_earlier = len(inputs.earlier_truth_log)
         # the learner's own takes: this session's, and those of earlier sessions' pluck records
         # (their rehearsals and performances were played again in this session)
-        recorded = {index_of(r) for r in records_all} - {None}
+        recorded = {k for _, k in played} - {None}
         own = [t for k, t in enumerate(full)
                if t is not None and k not in random_takes and (k >= n_earlier or k in recorded)]
         # None where some earlier pluck record's truth is lost (a resume from experience
         # without its truth.jsonl): a count over the rest would read as a fresh run's
-        own_known = all(index_of(r) is not None for r in records_all
-                        if r.get("take") is not None and r.get("phase") not in ("baseline", "test"))
+        own_known = all(k is not None for r, k in played if r.get("phase") not in ("baseline", "test"))
         metrics["safety_violations"] = (int(sum(1 for t in own if t.max_contact_force_n > limit))
                                         if own_known else None)
         metrics["random_safety_violations"] = (
             int(sum(1 for k in random_takes if full[k].max_contact_force_n > limit))
-            if len(random_takes) == len(random_recs) else None)  # None: some takes' truth is lost
+            if len(random_takes) == len(random_ks) else None)  # None: some takes' truth is lost
         metrics["max_contact_force_n"] = (float(max((t.max_contact_force_n for t in own), default=0.0))
                                           if own_known else None)
         metrics["melody_note_accuracy"], metrics["melody_loudness_error_db"] = self._melody(inputs, report)
