@@ -10,6 +10,7 @@ from musician.errors import (
     AudioInputError,
     ConfigError,
     MusicianError,
+    OutputError,
     PluginError,
     SimulationError,
     TargetError,
@@ -47,7 +48,7 @@ __version__ = "0.1.0"
 __all__ = [
     "__version__", "hookimpl",
     "MusicianError", "ConfigError", "PluginError", "AudioInputError", "SimulationError",
-    "TargetError", "TruthAccessError",
+    "OutputError", "TargetError", "TruthAccessError",
     "Actuator", "Evaluator", "EvaluationInputs", "Instrument", "JointSpring", "Learner",
     "ModelPart", "PerceptExtractor", "PhysicsBackend", "RunContext",
     "Audio", "Contact", "Excitation", "GroundTruth", "JointState", "MetricSpec", "NoteEvent",

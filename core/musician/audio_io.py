@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from musician import dsp
-from musician.errors import AudioInputError
+from musician.errors import AudioInputError, OutputError, exception_line
 from musician.types import DEFAULT_SAMPLE_RATE, Audio, NoteEvent, Score
 
 log = logging.getLogger(__name__)
@@ -114,18 +114,26 @@ def default_file_mode() -> int:
 def atomic_write(path: Path, write) -> Path:
     """Call ``write(tmp_path)`` then rename the temporary file to ``path``.
 
-    The file gets the permissions of any other new file (``mkstemp`` alone would leave 0600)."""
+    The file gets the permissions of any other new file (``mkstemp`` alone would leave 0600).
+    An :class:`OSError` on the way (a folder that cannot be made, a read-only place, a full disk)
+    is an :class:`~musician.errors.OutputError` naming ``path``; ``path`` is then left as it was.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    tmp: Path | None = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix,
+                                        dir=path.parent)
+        os.close(fd)
+        tmp = Path(tmp_name)
         write(tmp)
         os.chmod(tmp, default_file_mode())
         os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exception_line(exc)}",
+                          hint="choose a path in a folder you can write") from None
     finally:
-        if tmp.exists():
+        if tmp is not None and tmp.exists():
             tmp.unlink()
     return path
 

@@ -47,6 +47,11 @@ class AudioInputError(MusicianError):
     """An audio or MIDI input is missing, corrupt, empty, silent or otherwise unusable."""
 
 
+class OutputError(MusicianError):
+    """An output file cannot be written: its folder cannot be made, is read-only, or the disk is
+    full."""
+
+
 class SimulationError(MusicianError):
     """The physics simulation failed: a model did not load, a state became NaN, a limit broke."""
 

@@ -15,7 +15,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from musician import audio_io
-from musician.errors import AudioInputError, PluginError, TargetError
+from musician.errors import PluginError, TargetError
 from musician.registry import PluginRegistry
 from musician.types import Audio, note_name
 
@@ -25,7 +25,9 @@ def render_score(registry: PluginRegistry, plugin: str, score_path: Path, out_pa
                  tail_s: float = 1.0) -> Audio:
     """Render ``score_path`` through ``plugin``'s instrument to ``out_path``; returns the audio.
 
-    Raises :class:`AudioInputError` for an unreadable score, :class:`TargetError` for one with
+    Raises :class:`~musician.errors.AudioInputError` for an unreadable score,
+    :class:`~musician.errors.OutputError` for an ``out_path`` that cannot be written,
+    :class:`TargetError` for one with
     pitches the instrument does not have (naming them and the instrument's notes, as ``plan()``
     does for such a target), :class:`PluginError` for a plugin without an instrument or config.
     """
@@ -49,10 +51,5 @@ def render_score(registry: PluginRegistry, plugin: str, score_path: Path, out_pa
         audio = instrument.render(score, np.random.default_rng(seed), tail_s=tail_s)
     finally:
         instrument.close()
-    try:
-        Path(out_path).parent.mkdir(parents=True, exist_ok=True)
-        audio_io.write_audio(out_path, audio)
-    except OSError as error:
-        raise AudioInputError(f"cannot write {str(out_path)!r}: {error.strerror or error}",
-                              hint="choose a writable path ending in .wav or .flac") from None
+    audio_io.write_audio(out_path, audio)
     return audio
