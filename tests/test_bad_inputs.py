@@ -469,7 +469,7 @@ def test_files_written_atomically_have_normal_permissions(tmp_path):
     assert (path.stat().st_mode & 0o777) == 0o644
 
 
-@pytest.mark.parametrize("command", ["transcribe -o", "transcribe --plot", "render"])
+@pytest.mark.parametrize("command", ["transcribe -o", "transcribe --plot", "render", "new-plugin"])
 def test_an_output_path_that_cannot_be_written_is_one_line_naming_it(command, tmp_path):
     blocker = tmp_path / "a_file"  # a regular file where the output's folder would have to be
     blocker.write_text("not a folder")
@@ -477,12 +477,14 @@ def test_an_output_path_that_cannot_be_written_is_one_line_naming_it(command, tm
     if command == "render":
         score = audio_io.write_score(tmp_path / "c3.mid", Score((NoteEvent(0.0, 48, 80.0, 0.5),)))
         args = ["render", "--plugin", "piano_hand", "--score", str(score), "-o", str(out)]
+    elif command == "new-plugin":
+        args = ["new-plugin", "blocked_harp", "--dir", str(blocker)]
     else:
         audio = ROOT / "tests" / "fixtures" / "cross_instrument" / "koto_c_pentatonic.flac"
         args = ["transcribe", str(audio), command.split()[1], str(out)]
     result = _cli(args)
     _assert_one_line_error(result, needle="OutputError")
-    assert repr(str(out)) in result.stderr, result.stderr
+    assert f"'{blocker}/" in result.stderr, result.stderr
     assert blocker.read_text() == "not a folder"
 
 

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import keyword
 import re
+import shutil
 import string
 from importlib import resources
 from pathlib import Path
 
-from musician.errors import ConfigError
+from musician.errors import ConfigError, OutputError
 
 BACKENDS = ("mujoco", "pybullet")
 """Engines the scaffold can target."""
@@ -44,7 +45,9 @@ def package_names(name: str) -> dict[str, str]:
 def write_plugin(name: str, directory: Path, backend: str = "mujoco") -> Path:
     """Write the package of plugin ``name`` into ``directory / name``; returns that folder.
 
-    Raises :class:`ConfigError` for a bad name or backend, or a folder that already exists.
+    Raises :class:`ConfigError` for a bad name or backend, or a folder that already exists, and
+    :class:`~musician.errors.OutputError` for a ``directory`` that cannot be written (then nothing
+    of the package is left behind).
     """
     if backend not in BACKENDS:
         raise ConfigError(f"unknown backend {backend!r}", hint=f"choose one of {', '.join(BACKENDS)}")
@@ -54,17 +57,22 @@ def write_plugin(name: str, directory: Path, backend: str = "mujoco") -> Path:
     root = Path(directory) / name
     if root.exists():
         raise ConfigError(f"{str(root)!r} already exists", hint="choose another --dir or name")
+    from musician.audio_io import atomic_write_text
+
     templates = resources.files("musician.scaffold") / "templates"
-    for source, relative in _walk(templates, ""):
-        if relative.endswith(".py.tmpl") and "/model_" in f"/{relative}":
-            if not relative.endswith(f"model_{backend}.py.tmpl"):
-                continue
-            relative = relative.replace(f"model_{backend}.py.tmpl", "model.py.tmpl")
-        target = root / relative.replace("PACKAGE", values["package"]).removesuffix(".tmpl")
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(string.Template(source.read_text(encoding="utf-8")).substitute(values),
-                          encoding="utf-8")
-    write_target(root / values["package"] / "data" / "target.mid")
+    try:
+        for source, relative in _walk(templates, ""):
+            if relative.endswith(".py.tmpl") and "/model_" in f"/{relative}":
+                if not relative.endswith(f"model_{backend}.py.tmpl"):
+                    continue
+                relative = relative.replace(f"model_{backend}.py.tmpl", "model.py.tmpl")
+            target = root / relative.replace("PACKAGE", values["package"]).removesuffix(".tmpl")
+            atomic_write_text(target, string.Template(source.read_text(encoding="utf-8"))
+                              .substitute(values))
+        write_target(root / values["package"] / "data" / "target.mid")
+    except OutputError:
+        shutil.rmtree(root, ignore_errors=True)  # no half-written package to refuse next time
+        raise
     return root
 
 
@@ -74,7 +82,6 @@ def write_target(path: Path, pitch: int = 69) -> Path:
     from musician.audio_io import write_score
     from musician.types import NoteEvent, Score
 
-    path.parent.mkdir(parents=True, exist_ok=True)
     notes = [NoteEvent(0.3 + 0.4 * i, pitch, float(v), 0.3) for i, v in enumerate(TARGET_VELOCITIES)]
     return write_score(path, Score(tuple(notes)))
 
