@@ -243,6 +243,18 @@ def test_bad_out_directories_are_refused(make_out, needle, tmp_path):
     _assert_one_line_error(result, needle=needle)
 
 
+@pytest.mark.parametrize("command", [["sweep", "--seeds", "0", "--quiet"], ["verify", "--seeds", "1"]])
+@pytest.mark.parametrize("make_out, needle", [
+    (lambda t: (t / "g").write_text("x") and str(t / "g" / "sweep"), "which is a file"),
+    (lambda t: "/proc/x/sweep", "cannot create"),
+])
+def test_bad_sweep_and_verify_directories_are_refused_before_any_cell(command, make_out, needle,
+                                                                       tmp_path):
+    result = _cli([command[0], "--plugin", "piano_hand", *command[1:], "--out", make_out(tmp_path)],
+                  cwd=tmp_path)
+    _assert_one_line_error(result, needle=needle)
+
+
 def test_out_into_a_foreign_non_empty_directory_is_refused(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
     result = _cli(["run", "--plugin", "bell_nope", "--out", str(tmp_path)])

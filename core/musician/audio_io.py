@@ -130,7 +130,10 @@ def atomic_write(path: Path, write) -> Path:
         os.chmod(tmp, default_file_mode())
         os.replace(tmp, path)
     except OSError as exc:
-        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exception_line(exc)}",
+        blocker = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+        cause = (f"{str(blocker)!r} is a file, not a folder" if blocker is not None
+                 else exc.strerror or exception_line(exc))
+        raise OutputError(f"cannot write {str(path)!r}: {cause}",
                           hint="choose a path in a folder you can write") from None
     finally:
         if tmp is not None and tmp.exists():

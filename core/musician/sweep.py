@@ -410,12 +410,13 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     """Run every unfinished cell of ``spec`` as a Ray task and write the result files."""
     from musician import sweep_results
     from musician.registry import PluginRegistry
+    from musician.rundir import check_out_dir
 
     if workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
     registry = registry or PluginRegistry()
     info = validate(spec, registry)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    check_out_dir(out_dir)  # made here, or one line naming why not (a file in the way, read-only)
     (out_dir / "cells").mkdir(exist_ok=True)
     write_sweep_json(spec, out_dir)
     cells = spec.cells()
