@@ -156,3 +156,71 @@ def test_lift_calibration_finds_the_height_that_sounds_at_the_target():
     # a trial that does not strike exactly once counts as a miss
     assert trial_error(np.zeros(88200), env.sample_rate, target, env.config) == 1.0
     env.close()
+
+
+class _LuckEnv:
+    """A stand-in environment for the scripted grid: each candidate (its thumb index, the first
+    action's) earns ``reward(candidate, seed)`` for an episode of three steps."""
+
+    wrist = True
+
+    def __init__(self, reward) -> None:
+        self.reward = reward
+
+    def reset(self, seed=None, options=None):
+        self.seed, self.first, self.t = seed, None, 0
+        return np.zeros(4, np.float32), {}
+
+    def step(self, action):
+        if self.first is None:
+            self.first = int(np.asarray(action)[0])
+        self.t += 1
+        done = self.t >= 3
+        info = {"episode_reward": float(self.reward(self.first, self.seed))} if done else {}
+        return np.zeros(4, np.float32), 0.0, done, False, info
+
+
+def test_scripted_confirmation_keeps_the_sure_strike_not_the_lucky_one():
+    from musician_xylophone_psyonic.scripted import OpenLoopStrike, confirm
+
+    grid = [OpenLoopStrike(0, 1, thumb, 3) for thumb in range(3)]
+    screened = [10.0, 9.0, 1.0]  # candidate 0 was lucky in its two screening episodes
+    # on fresh episodes candidate 0 misses every other time (reward -20), candidate 1 always strikes
+    env = _LuckEnv(lambda c, seed: {0: 10.0 if seed % 2 else -20.0, 1: 9.0, 2: 1.0}[c])
+    actions = lambda c: [[c.thumb, 3]] * 3  # noqa: E731
+    best, reward, fresh = confirm(env, grid, screened, 2, list(range(10)), actions)
+    assert best == grid[1] and reward == pytest.approx(9.0)
+    assert fresh == pytest.approx([-5.0, 9.0])  # in screening order; the third was not replayed
+    best, _, _ = confirm(env, grid, screened, 1, list(range(10)), actions)
+    assert best == grid[0]  # with one candidate confirmed, the screening's best
+
+
+def test_scripted_learner_confirms_its_best_candidates_on_fresh_episodes(tmp_path):
+    from musician_xylophone_psyonic.scripted import ScriptedStrike
+
+    small = dict(scripted_lead_steps=(1,), scripted_hold_steps=(2,), scripted_trials=1,
+                 twinkle=False, control="thumb")
+    y = read_reference("amp043_05.wav", 44100)
+    target = Target(audio=Audio(y.astype(np.float32), 44100))
+    from musician.world import World
+    from musician_backends.mujoco_backend import MujocoBackend
+
+    picks = {}
+    for top in (0, 3):
+        config = XylophoneConfig(scripted_confirm_top=top, scripted_confirm_trials=2, **small)
+        xylophone, arm = Xylophone(config), PsyonicArm(config)
+        world = World(MujocoBackend(), xylophone, arm, seed=0, timestep_s=config.timestep_s)
+        learner = ScriptedStrike(config, xylophone, arm, StrikePercepts(config))
+        out = learner.explore(world, target, RunContext(0, np.random.default_rng(0), SILENT, tmp_path))
+        world.close()
+        report = learner.report()
+        picks[top] = report
+        if top:  # the kept strike is the confirmed candidate of the best fresh mean
+            assert out["best_reward"] == max(report["scripted_confirm_rewards"])
+        assert report["scripted_candidates"] == 5  # the five non-zero thumb moves
+        assert len(report["scripted_confirm_rewards"]) == top
+        # the screening's 5 episodes plus 2 fresh ones per confirmed candidate, 45 steps each
+        assert learner.env_steps == (5 + 2 * top) * config.action_steps
+    # the same screening (the same seeds) either way; without confirmation its best is kept
+    assert picks[0]["scripted_screen_strike"] == picks[3]["scripted_screen_strike"] \
+        == picks[0]["scripted_strike"]

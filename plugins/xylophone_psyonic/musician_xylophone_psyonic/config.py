@@ -234,6 +234,17 @@ class XylophoneConfig:
     """Baseline ``scripted``: steps of the down move and as many of the mirrored up move (grid)."""
     scripted_trials: Annotated[int, Range(ge=1, le=100)] = 2
     """Baseline ``scripted``: episodes that score each open-loop candidate (mean reward)."""
+    scripted_confirm_top: Annotated[int, Range(ge=0, le=1000)] = 0
+    """Baseline ``scripted``: this many candidates of the best screening reward (``scripted_trials``
+    episodes each) are scored again on ``scripted_confirm_trials`` fresh episodes, and the best
+    of those fresh means is kept (0, the default: the screening's best, as before). Why: with the
+    uncertain hand two episodes do not tell a sure strike from one that misses one time in five,
+    so the screening's best is often a lucky one (a winner's curse); fresh trials are not biased
+    by the choice. Off by default: its keep rule (session 19, ten references x 5 seeds) could not
+    be completed (README, "Session 19"); 10 with ``scripted_confirm_trials`` 10 is the setting
+    measured there."""
+    scripted_confirm_trials: Annotated[int, Range(ge=1, le=100)] = 10
+    """Baseline ``scripted``: fresh episodes per confirmed candidate (see ``scripted_confirm_top``)."""
     twinkle: bool = True
     """Play "Twinkle Twinkle Little Star" with the learned strike after evaluation (V-D)."""
     twinkle_notes: Annotated[int, Range(ge=1, le=1000)] = 14
@@ -267,6 +278,8 @@ class XylophoneConfig:
                               f"got {self.learning_rate_schedule!r}")
         if self.checkpoint_every_steps < 0 or self.checkpoint_episodes < 1:
             raise ConfigError("checkpoint_every_steps must be >= 0 and checkpoint_episodes >= 1")
+        if self.scripted_confirm_top < 0 or self.scripted_confirm_trials < 1:
+            raise ConfigError("scripted_confirm_top must be >= 0 and scripted_confirm_trials >= 1")
         if (self.scripted_trials < 1 or not self.scripted_lead_steps or not self.scripted_hold_steps
                 or min(self.scripted_lead_steps) < 0 or min(self.scripted_hold_steps) < 1):
             raise ConfigError("scripted_trials and scripted_hold_steps must be >= 1, "

@@ -7,7 +7,11 @@ wrist) by one of Table I's (II's) moves for ``hold`` steps and back by the mirro
 many steps. :meth:`ScriptedStrike.explore` scores every candidate of the small grid (all leads of
 ``scripted_lead_steps`` x all holds of ``scripted_hold_steps`` x every non-zero thumb move x every
 wrist move) by the plugin's own reward (Eq. 3-8, Table III) over ``scripted_trials`` episodes of
-the target, and keeps the best; evaluation, Twinkle and the metrics are those of the PPO learner.
+the target (the screening) and keeps the best; with ``scripted_confirm_top`` > 0 (off by
+default) it scores that many of the best screened candidates again on ``scripted_confirm_trials``
+fresh episodes and keeps the best of those fresh means instead (two episodes of the uncertain hand
+do not tell a sure strike from one that often misses: the screening's best alone is often a lucky
+draw). Evaluation, Twinkle and the metrics are those of the PPO learner.
 """
 
 from __future__ import annotations
@@ -94,6 +98,20 @@ def open_loop_actor(sequence: list[list[int]], wrist: bool) -> Any:
     return act
 
 
+def confirm(env: Any, grid: list[OpenLoopStrike], rewards: list[float], top: int, seeds: list[int],
+            actions: Any) -> tuple[OpenLoopStrike, float, list[float]]:
+    """The second stage of the grid search: the ``top`` candidates of the highest screening
+    ``rewards`` (ties: the earlier in ``grid``) each play the fresh episodes ``seeds``
+    (``actions(candidate)`` is its action sequence); returns the candidate of the highest mean
+    fresh reward (ties: the better screened), that mean, and the fresh means in screening order."""
+    order = sorted(range(len(grid)), key=lambda i: (-rewards[i], i))[:top]
+    wrist = bool(env.wrist)
+    fresh = [float(np.mean([play_episode(env, open_loop_actor(actions(grid[i]), wrist), seed)
+                            ["episode_reward"] for seed in seeds])) for i in order]
+    k = int(np.argmax(fresh))
+    return grid[order[k]], fresh[k], fresh
+
+
 class ScriptedStrike(PPOLearner):
     """The best open-loop strike of a small grid, scored by the reward on the target."""
 
@@ -102,6 +120,8 @@ class ScriptedStrike(PPOLearner):
         self.strike: OpenLoopStrike | None = None
         self.sequence: list[list[int]] = []
         self.grid_rewards: list[float] = []
+        self.screen_strike: OpenLoopStrike | None = None
+        self.confirm_rewards: list[float] = []
 
     def explore(self, world: Any, target: Target, context: RunContext) -> Any:
         """Score every candidate on the target (``scripted_trials`` episodes each) and keep the best."""
@@ -125,9 +145,17 @@ class ScriptedStrike(PPOLearner):
                 if reward > best_reward:
                     best, best_reward = candidate, reward
                 advance(1)
+        self.screen_strike = best
+        episodes = len(grid) * len(seeds)
+        if cfg.scripted_confirm_top > 0:
+            fresh = [int(s) for s in context.rng.integers(2 ** 31 - 1, size=cfg.scripted_confirm_trials)]
+            best, best_reward, self.confirm_rewards = confirm(
+                env, grid, rewards, cfg.scripted_confirm_top, fresh,
+                lambda candidate: candidate.actions(cfg, strike_times))
+            episodes += len(self.confirm_rewards) * len(fresh)
         self.strike, self.grid_rewards = best, rewards
         self.sequence = best.actions(cfg, strike_times)
-        self.env_steps = len(grid) * len(seeds) * cfg.action_steps
+        self.env_steps = episodes * cfg.action_steps
         return {"candidates": len(grid), "best_reward": best_reward}
 
     def fit(self, experience: Any, context: RunContext) -> None:
@@ -185,5 +213,8 @@ class ScriptedStrike(PPOLearner):
         out = super().report()
         out.update({"scripted_candidates": len(self.grid_rewards),
                     "scripted_best_reward": max(self.grid_rewards) if self.grid_rewards else None,
-                    "scripted_strike": asdict(self.strike) if self.strike else None})
+                    "scripted_strike": asdict(self.strike) if self.strike else None,
+                    "scripted_screen_strike": (asdict(self.screen_strike) if self.screen_strike
+                                               else None),
+                    "scripted_confirm_rewards": list(self.confirm_rewards)})
         return out
