@@ -50,13 +50,14 @@ def _spectra(tail_db: float | None, noise_db: float | None, seconds: float = 20.
 
 def test_a_room_is_told_from_a_dry_or_a_noisy_recording():
     dry, room, noisy = _spectra(None, None), _spectra(-20.0, None), _spectra(None, -35.0)
-    assert not reverberant(dry) and reverberant(room) and not reverberant(noisy)
+    assert not reverberant(dry, "floor") and reverberant(room, "floor")  # session 18's rule
+    assert not reverberant(noisy, "floor")
     floor_db, tilt_db = quiet_floor(room)
     assert ROOM_FLOOR_DB < floor_db < 0.0 and tilt_db < 0.0
     assert quiet_floor(noisy)[1] > 0.0  # hiss rises with frequency
     assert quiet_floor(dry)[0] < ROOM_FLOOR_DB
     assert not reverberant(Spectra(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(0),
-                                   np.zeros((1, 1)), np.zeros(1), None))
+                                   np.zeros((1, 1)), np.zeros(1), None), "floor")
 
 
 def test_the_room_map_leaves_out_the_direction_the_babbling_hardly_varies():
@@ -95,5 +96,5 @@ def test_the_config_switch_passes_the_room_to_the_placement():
                            3, timbre)
     assert models.heard_reference_db(data.new_db, data.brightness, None, False, True) == \
         timbre.reference_for(data.new_db, data.brightness, None, True, room=True)
-    assert not PianoHandConfig().placement_room_pcr  # off by default (the C3-C5 dev target is flagged)
-    assert PianoHandConfig(placement_room_pcr=True).placement_room_pcr
+    assert PianoHandConfig().placement_room_pcr  # on by default since session 19 (decay detector)
+    assert not PianoHandConfig(placement_room_pcr=False).placement_room_pcr

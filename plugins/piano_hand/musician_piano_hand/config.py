@@ -412,16 +412,24 @@ class PianoHandConfig:
     then. **Checked on the development sets** (issue 14, session 18, second round; seven dev
     sets, seeds 0-3: all loud 0.847 -> 0.948, nine-case mean 0.865 -> 0.876, no other case
     moves; plugin README)."""
-    placement_room_pcr: bool = False
+    placement_room_pcr: bool = True
     """With ``intensity_reference = "timbre"`` and ``intensity_hearing = "loudness"``: a heard
-    recording whose quiet frames ring within ``percepts.ROOM_FLOOR_DB`` of its loud frames
-    (``percepts.reverberant``: heard in a room) and that the flat rule does not mark as one
-    dynamic is placed at the mean of the brightness map's placement and that of the same map
-    refit without the babbling's smallest principal direction of brightness
-    (``learner.room_map``), which a room colours (issue 14, session 18, third round; plugin
-    README). A model saved without the room map: as before. **Off by default**: on the seven dev
-    sets (seeds 0-3) reverb 0.760 -> 0.821, nine-case 0.876 -> 0.883, but the C3-C5 development target
-    (``dev_c3c5``) is flagged too (quiet floor -74.0 dB, tilt -1.7) and its intensity falls 0.958 -> 0.604."""
+    recording that sounds heard in a room (``percepts.reverberant`` with ``room_detector``) and
+    that the flat rule does not mark as one dynamic is placed at the mean of the brightness map's
+    placement and that of the same map refit without the babbling's smallest principal direction
+    of brightness (``learner.room_map``), which a room colours (issue 14, session 18, third round;
+    plugin README). A model saved without the room map: as before. **On by default since session
+    19**, with the ``"decay"`` detector (nine dev sets, seeds 0-3: reverb 0.758 -> 0.795, nine-case
+    0.8646 -> 0.8686, no other case moves; ``dev_c3c5`` is not flagged). Session 18 left it off:
+    its ``"floor"`` detector also flagged the dense C3-C5 development target (quiet floor -74.0 dB,
+    tilt -1.7), whose intensity fell 0.958 -> 0.604."""
+    room_detector: str = "decay"
+    """How ``placement_room_pcr`` tells a recording heard in a room (``percepts.reverberant``):
+    ``"decay"`` (session 19): at least ``percepts.ROOM_MIN_SILENCES`` of its silences were
+    measured and none dies away faster than ``percepts.ROOM_DECAY_DB_S`` (75 dB/s, a
+    reverberation time of 0.8 s; ``percepts.silence_decays``), whatever how densely it is
+    played; ``"floor"`` (session 18's rule): its quiet tenth of frames rings within
+    ``percepts.ROOM_FLOOR_DB`` of its loud frames, which also flags the dense, dry ``dev_c3c5``."""
     intensity_brightness_input: bool = True
     """With ``intensity_reference = "timbre"``: the MLP also reads each percept's brightness."""
     level_jitter_db: Annotated[float, Range(ge=0, le=20)] = 1.0
@@ -477,6 +485,9 @@ class PianoHandConfig:
             raise ConfigError("profiles_tau_s must be positive")
         if not 0 < self.release_threshold < self.sound_threshold < 1:
             raise ConfigError("need 0 < release_threshold < sound_threshold < 1")
+        if self.room_detector not in ("decay", "floor"):
+            raise ConfigError("room_detector must be 'decay' or 'floor', "
+                              f"got {self.room_detector!r}")
         if self.intensity_reference not in ("timbre", "loudest"):
             raise ConfigError("intensity_reference must be 'timbre' or 'loudest', "
                               f"got {self.intensity_reference!r}")

@@ -708,7 +708,7 @@ class PerceptModels:
                 one_dynamic(peak_db[strong], bright[strong], c.heard_spread_flat_db, strong_keys,
                             c.heard_spread_flat_per_key))
         room = (law is not None and self.timbre is not None and c.placement_room_pcr and
-                not flat and reverberant(spectra))
+                not flat and reverberant(spectra, c.room_detector))
         loudness = peak_db - self.heard_reference_db(new, bright, clear, flat, room)
         if self.timbre is not None:
             loudness = loudness + c.timbre_level_offset_db

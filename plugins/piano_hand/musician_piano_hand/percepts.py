@@ -227,7 +227,8 @@ ringing (:func:`reverberant`) is taken to be heard in a room. On the development
 room puts them at -63.5..-77.6 dB, the dry cases at -79.2 dB or lower (issue 14, session 18,
 third round; a constant chosen there, the gap's middle). Not specific: the two-octave development
 target ``dev_c3c5`` (the renders' usual short room, 0.4 s RT60 at -20 dB wet, which the all-soft,
-all-loud and random cases also have) sits at -74.0 dB, so ``placement_room_pcr`` is off by default."""
+all-loud and random cases also have) sits at -74.0 dB: only ``room_detector = "floor"`` uses this rule;
+the default ``"decay"`` rule (:data:`ROOM_DECAY_DB_S`) does not flag it."""
 
 LOUD_FRAME_PERCENTILE = 95.0
 """Percentile of a recording's frames' power taken as its loud frames (:func:`quiet_floor`)."""
@@ -249,12 +250,81 @@ def quiet_floor(spectra: Spectra) -> tuple[float, float]:
     return floor_db, tilt_db
 
 
-def reverberant(spectra: Spectra) -> bool:
-    """Whether the recording sounds heard in a room: its quiet frames ring (their octave
-    spectrum falls with frequency, unlike hiss) less than ``ROOM_FLOOR_DB`` below its loud
-    frames: what a room's decay leaves between the notes (:func:`quiet_floor`)."""
+ROOM_SILENCE_S = 1.0
+"""An onset followed by at least this long (s) without another opens a silence in which
+:func:`silence_decays` measures how the sound dies away."""
+ROOM_SPAN_DB = 30.0
+"""The fall (dB) over which a silence's decay rate is measured (:func:`silence_decays`)."""
+ROOM_BELOW_PEAK_DB = 6.0
+"""A silence's decay is measured only from this far (dB) under its note's peak on."""
+ROOM_FLOOR_MARGIN_DB = 6.0
+"""...and only down to this far (dB) above the recording's noise floor (the
+``NOISE_FLOOR_PERCENTILE``-th percentile of its frames), so that hiss does not slow it."""
+ROOM_PEAK_S = 0.3
+"""A silence's peak is looked for this long (s) after its onset."""
+ROOM_MIN_SILENCES = 3
+"""At least this many measured silences before a recording is taken to be heard in a room."""
+ROOM_DECAY_DB_S = 75.0
+"""A recording none of whose measured silences dies away faster than this (dB/s) is heard in a
+room (:func:`reverberant`): a room's tail cannot fall faster than 60 / RT60 dB/s once the
+instrument's own sound is gone, so this is a reverberation time of 0.8 s. A dry piano's damper
+falls faster (the renders' 0.12 s damper with the samples' own decay: 80-95 dB/s on the
+development sets; a real piano's damper faster still); a 1 s room's tail at 60-66 dB/s (issue 14,
+session 19; chosen on the development sets, between the two)."""
+
+
+def silence_decays(spectra: Spectra) -> np.ndarray:
+    """How fast (dB/s) the sound dies away in each silence of the recording (an onset followed
+    by ``ROOM_SILENCE_S`` without another): the fastest fall by ``ROOM_SPAN_DB`` of the running
+    minimum of its energy (the octave bands of ``BRIGHTNESS_EDGES_HZ`` summed, dB) from
+    ``ROOM_BELOW_PEAK_DB`` under its peak down to ``ROOM_FLOOR_MARGIN_DB`` above the recording's
+    noise floor; silences with no such fall (too short, too noisy) are left out. A dry note's
+    damper shows its own rate; in a room the slowest of the damper and the room's tail."""
+    if spectra.octaves is None or spectra.octaves.shape[1] < 2 or len(spectra.onsets_s) == 0:
+        return np.zeros(0)
+    times = spectra.energy_times_s
+    e_db = 10.0 * np.log10(np.maximum(spectra.octaves.sum(axis=0), 1e-30))
+    lowest = float(np.percentile(e_db, NOISE_FLOOR_PERCENTILE)) + ROOM_FLOOR_MARGIN_DB
+    frame_s = float(times[1] - times[0])
+    ends = np.append(spectra.onsets_s[1:], times[-1])
+    rates = []
+    for start_s, end_s in zip(spectra.onsets_s, ends):
+        if end_s - start_s < ROOM_SILENCE_S:
+            continue
+        a, b = np.searchsorted(times, [start_s, end_s])
+        seg = e_db[a:b]
+        if len(seg) < 2:
+            continue
+        peak = int(np.argmax(seg[:max(1, int(round(ROOM_PEAK_S / frame_s)))]))
+        fall = np.minimum.accumulate(seg[peak:])
+        first = np.flatnonzero(fall <= fall[0] - ROOM_BELOW_PEAK_DB)
+        first = first[fall[first] - ROOM_SPAN_DB >= lowest]
+        if len(first) == 0:
+            continue
+        # frames until the running minimum (non-increasing) lies ROOM_SPAN_DB under each start
+        reach = np.searchsorted(-fall, -(fall[first] - ROOM_SPAN_DB), side="left")
+        ok = reach < len(fall)
+        if not ok.any():
+            continue
+        frames = np.maximum(reach[ok] - first[ok], 1)
+        rates.append(ROOM_SPAN_DB / (float(frames.min()) * frame_s))
+    return np.asarray(rates, float)
+
+
+def reverberant(spectra: Spectra, rule: str = "decay") -> bool:
+    """Whether the recording sounds heard in a room. ``rule = "decay"`` (the default): at least
+    ``ROOM_MIN_SILENCES`` of its silences were measured and none dies away faster than
+    ``ROOM_DECAY_DB_S`` (:func:`silence_decays`). ``"floor"`` (session 18's rule): its quiet
+    frames ring (their octave spectrum falls with frequency, unlike hiss) less than
+    ``ROOM_FLOOR_DB`` below its loud frames (:func:`quiet_floor`); that rule also flags a dry
+    recording whose notes are dense enough."""
     if spectra.octaves is None or spectra.octaves.shape[1] < 2:
         return False
+    if rule == "decay":
+        rates = silence_decays(spectra)
+        return len(rates) >= ROOM_MIN_SILENCES and float(rates.max()) < ROOM_DECAY_DB_S
+    if rule != "floor":
+        raise ValueError(f"unknown room rule {rule!r}; rules: decay, floor")
     floor_db, tilt_db = quiet_floor(spectra)
     return floor_db > ROOM_FLOOR_DB and tilt_db < 0.0
 
