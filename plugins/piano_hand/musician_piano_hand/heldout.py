@@ -33,8 +33,9 @@ source of the nine dynamics cases of ``scripts/measure_dynamics.py``, scored onc
 data; ``test_s18_dyn`` (9400-9407), reserved by session 17, was rendered and scored once in session
 18 (s18piano, frozen a483b1f), development data since; ``test_s19_dyn`` (9500-9507), reserved by
 session 18's second round, was rendered and scored once at the end of session 18 (the lead, main
-57ca579), development data since; ``test_s20_dyn`` (9600-9607) is reserved as the next fresh set, not
-rendered and not scored. ``dev3`` (seeds 6100-6107, the design
+57ca579), development data since; ``test_s20_dyn`` (9600-9607), reserved by session 18, was rendered
+and scored once in session 19 (s19piano, frozen 6e8f08a), development data since; ``test_s21_dyn``
+(9700-9707) is reserved as the next fresh set, not rendered and not scored. ``dev3`` (seeds 6100-6107, the design
 of ``dev2``) is more development data, first used in session 15 to confirm a choice made on
 ``dev`` and ``dev2``; ``dev4`` (seeds 6200-6207, the same design) likewise, first used in session
 15's second round.
@@ -63,7 +64,8 @@ SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "test_s17_dyn": tuple(range(9300, 9308)),
              "test_s18_dyn": tuple(range(9400, 9408)),
              "test_s19_dyn": tuple(range(9500, 9508)),
-             "test_s20_dyn": tuple(range(9600, 9608))}
+             "test_s20_dyn": tuple(range(9600, 9608)),
+             "test_s21_dyn": tuple(range(9700, 9708))}
 """Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
 with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
 used before; four melodies, 48 notes like ``test``, so that the default run and ``musician check``,
@@ -92,9 +94,11 @@ session 18 after the freeze a483b1f (``placement_measured_bands``), and developm
 18's second round read it note by note). ``test_s19_dyn`` (seeds 9500-9507, no split used before; the
 same design), reserved by session 18's second round, was rendered and scored once at the end of
 session 18 (main 57ca579, both placement changes) and is development data since. ``test_s20_dyn``
-(seeds 9600-9607, no split used before; the same design) is reserved as the next fresh held-out set:
-**not rendered, not scored** (render it alone, ``render_heldout.py --sets test_s20_dyn``, after a
-freeze)."""
+(seeds 9600-9607, no split used before; the same design), reserved by session 18, was rendered and
+scored once in session 19 (s19piano, frozen 6e8f08a, the room told by its decays) and is development
+data since. ``test_s21_dyn`` (seeds 9700-9707, no split used before; the same design) is reserved as
+the next fresh held-out set: **not rendered, not scored** (render it alone, ``render_heldout.py
+--sets test_s21_dyn``, after a freeze)."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)
