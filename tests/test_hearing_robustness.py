@@ -727,3 +727,31 @@ def test_a_partial_of_a_ringing_note_named_as_a_note_is_dropped_only_where_it_di
     assert [x.pitch for x in without_partial_echoes(ringing, (plucked, freqs), frame_s, on)] == [69, 81]
     assert [x.pitch for x in without_partial_echoes(unrelated, (S, freqs), frame_s, on)] == [69, 84]
     assert HearingSettings().partial_echo_rise_db <= 0  # off by default (not kept on dev, session 18)
+
+
+def test_a_bowed_note_whose_second_partial_is_strongest_keeps_its_pitch_with_the_odd_partial_check():
+    """A development render's violin (excerpt, see ``fixtures/hearing_excerpts/PROVENANCE.md``):
+    G3 bowed again at 0.46 s and A3 at 1.21 s, each with a 2nd partial far above its fundamental.
+    With ``salience_own_partials_db`` (off by default: not kept on the development renders,
+    session 19) the octave-up rename of ``relative_with_most_salience`` is refused where the
+    note's odd partials rose within 15 dB of its even ones: both are heard at their own pitch,
+    not an octave up (G4, A4)."""
+    audio = read_audio(Path(__file__).parent / "fixtures" / "hearing_excerpts"
+                       / "violin_g3_strong_second_partial.flac")
+    heard = transcribe(audio, HearingSettings(salience_own_partials_db=15.0))
+    pitches = [n.pitch for n in heard]
+    assert 67 not in pitches and 69 not in pitches, [(round(n.onset_s, 3), n.pitch) for n in heard]
+    assert any(n.pitch == 57 and abs(n.onset_s - 1.212) <= 0.05 for n in heard)
+    assert any(n.pitch == 55 and 0.4 <= n.onset_s <= 0.6 for n in heard)
+    assert HearingSettings().salience_own_partials_db <= 0  # off by default (session 19's rule)
+
+
+def test_own_partials_heard_db_compares_the_partials_a_relative_does_not_share():
+    """Partials 1-8 of a pitch: against its octave (ratio 2) the odd ones are its own."""
+    from musician.hearing import own_partials_heard_db
+    valid = np.ones(8, bool)
+    only_even = np.array([0.0, 1.0, 0.0, 0.5, 0.0, 0.3, 0.0, 0.2])
+    with_odd = np.array([0.1, 1.0, 0.3, 0.5, 0.0, 0.3, 0.0, 0.2])
+    assert own_partials_heard_db(only_even, valid, 2) == float("-inf")
+    assert own_partials_heard_db(with_odd, valid, 2) == pytest.approx(20 * np.log10(0.3))
+    assert own_partials_heard_db(np.zeros(8), valid, 2) == float("inf")

@@ -340,6 +340,15 @@ class HearingSettings:
     0.950 -> 0.952, piano, xylophone a file better each, no file worse, no true note lost;
     Steinway m1-m3 and the real xylophone recordings unchanged; checked after on seeds 141-148
     (144 files): 8 better, none worse (README)."""
+    salience_own_partials_db: float = 0.0
+    """With :attr:`salience_octaves`, where the most salient pitch lies an octave above pYIN's:
+    keep pYIN's pitch if the strongest of its odd partials (1, 3, 5, 7: none is a partial of the
+    octave) rose to within this many dB of the strongest even one at the attack
+    (:func:`own_partials_heard_db`): the note has partials of its own, so pYIN heard no
+    subharmonic (a bowed G3 or blown C#4 whose 2nd partial is the strongest is no G4 or C#5).
+    Only the octave: for a twelfth or more, pYIN's other partials include those of the pitches
+    between (and of louder notes near them: two right koto renames of the development renders
+    have them within 3 dB). 0 turns the check off (session 18's hearing)."""
     chord_common_fundamental: bool = True
     """Where the spectrum that rose at an attack names two or more pitches (a chord) that are all
     partials 2-6 of one pitch whose own low partials rose (:func:`common_fundamental`), the note
@@ -1090,7 +1099,31 @@ def relative_with_most_salience(spectrum: tuple[np.ndarray, np.ndarray], pitch: 
     # the largest bin of each band: maximum.reduceat over [lo, hi) pairs (hi may be the end)
     peaks = np.maximum.reduceat(np.append(rose, 0.0), bounds.ravel())[::2].reshape(weights.shape)
     best = int(pitches[int(np.argmax((weights * peaks).sum(axis=1)))])
-    return best if best - pitch in RELATIVE_SEMITONES else pitch
+    if best - pitch not in RELATIVE_SEMITONES:
+        return pitch
+    if s.salience_own_partials_db > 0 and best - pitch == 12 and low <= pitch <= high and \
+            own_partials_heard_db(peaks[pitch - low], weights[pitch - low] > 0, 2) \
+            >= -s.salience_own_partials_db:
+        return pitch  # pYIN's pitch has odd partials: its own note, its 2nd partial the strongest
+    return best
+
+
+def own_partials_heard_db(peaks: np.ndarray, valid: np.ndarray, ratio: int) -> float:
+    """How loud (dB) the strongest of a pitch's partials that are *not* partials of its
+    relative ``ratio`` times higher is, against the strongest that are (partials 1 to
+    ``len(peaks)``: ``peaks`` their magnitudes, ``valid`` those counted); -inf where the relative's
+    partials hold everything, +inf where nothing was heard at them. A sound ``ratio`` times higher
+    has nothing at the others: pYIN heard its subharmonic."""
+    partial = np.arange(1, len(peaks) + 1)
+    shared = valid & (partial % ratio == 0)
+    own = valid & (partial % ratio != 0)
+    top_shared = float(peaks[shared].max(initial=0.0))
+    top_own = float(peaks[own].max(initial=0.0))
+    if top_shared <= 0:
+        return float("inf")
+    if top_own <= 0:
+        return float("-inf")
+    return 20.0 * float(np.log10(top_own / top_shared))
 
 
 def salience_bins(freqs: np.ndarray, low: int, high: int, n_partials: int = 8,
