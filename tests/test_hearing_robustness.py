@@ -755,3 +755,23 @@ def test_own_partials_heard_db_compares_the_partials_a_relative_does_not_share()
     assert own_partials_heard_db(only_even, valid, 2) == float("-inf")
     assert own_partials_heard_db(with_odd, valid, 2) == pytest.approx(20 * np.log10(0.3))
     assert own_partials_heard_db(np.zeros(8), valid, 2) == float("inf")
+
+
+def test_newest_pitch_keeps_a_slow_attack_begun_before_the_flux_peak_with_newest_swell_db():
+    """A spectrogram (11.6 ms frames): G#4 (415 Hz) swelling 60 dB over the 0.2 s before a flux
+    peak at frame 50, flat across it, and its octave (831 Hz) rising 34 dB at the peak. By
+    default ``newest_pitch`` names the octave (the one that rose across the peak); with
+    ``newest_swell_db`` (off by default: not kept on the development renders, session 19) the
+    swell keeps G#4."""
+    from musician.hearing import newest_pitch
+    freqs = np.fft.rfftfreq(4096, 1 / 22050)
+    n = 100
+    S = np.zeros((len(freqs), n))
+    frames = np.arange(n)
+    S[np.argmin(np.abs(freqs - midi_to_hz(68)))] = np.where(
+        frames < 35, 0.001, np.minimum(1.0, 0.001 * 10 ** ((frames - 35) * 0.25)))
+    S[np.argmin(np.abs(freqs - midi_to_hz(80)))] = np.where(frames > 50, 0.5, 0.01)
+    pitches = np.full(10, 68.0)
+    assert newest_pitch((S, freqs), pitches, 50, 51, HearingSettings()) == 80
+    assert newest_pitch((S, freqs), pitches, 50, 51, HearingSettings(newest_swell_db=20.0)) == 68
+    assert HearingSettings().newest_swell_db <= 0  # off by default (session 19's rule)

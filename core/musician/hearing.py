@@ -340,6 +340,11 @@ class HearingSettings:
     0.950 -> 0.952, piano, xylophone a file better each, no file worse, no true note lost;
     Steinway m1-m3 and the real xylophone recordings unchanged; checked after on seeds 141-148
     (144 files): 8 better, none worse (README)."""
+    newest_swell_db: float = 0.0
+    """In :func:`newest_pitch`: keep pYIN's pitch where its fundamental rose this many dB from
+    ``swell_s`` before the onset to the attack peak (a blown note whose slow attack began before
+    the flux peak, so it barely rose across it while its octave did). 0 = off (the default;
+    session 19, not kept)."""
     salience_own_partials_db: float = 0.0
     """With :attr:`salience_octaves`, where the most salient pitch lies an octave above pYIN's:
     keep pYIN's pitch if the strongest of its odd partials (1, 3, 5, 7: none is a partial of the
@@ -1307,6 +1312,11 @@ def newest_pitch(spectrum: tuple[np.ndarray, np.ndarray], pitches: np.ndarray, s
 
     if rise(median) > s.new_partial_db:  # pYIN's pitch is a new sound: keep it
         return median
+    if s.newest_swell_db > 0:  # a slow attack begun before the flux peak: pYIN's pitch is new
+        level = partials_db(spectrum, median, 1)
+        back = max(0, start - int(round(s.swell_s / (s.hop_s or 1.0))))
+        if back >= 3 and level[after].mean() - level[back - 3:back].mean() >= s.newest_swell_db:
+            return median
     rises = {p: rise(p) for p in candidates if s.fmin_hz <= midi_to_hz(p) <= s.fmax_hz}
     if not rises:
         return median
