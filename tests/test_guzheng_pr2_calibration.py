@@ -176,3 +176,58 @@ def test_the_waypoint_terms_wait_for_enough_of_avpes_onsets():
     samples = [s[:6] for s in samples]
     assert len(samples) < calibration.WAYPOINT_MIN_ONSETS
     assert fit_calibration(samples, frames, waypoint_terms=True) == fit_calibration(samples, frames)
+
+
+def _late_release_onsets(rng: np.random.Generator, drop_m: float = 0.00165, slope: float = 0.8,
+                         jitter_m: float = 0.001, per_string: int = 24):
+    """Geometry-stage onsets on six strings whose release is triggered by height, as in the
+    simulator: the true tip runs ``drop_m`` lower in one direction (the one-way vertical
+    backlash) and ``jitter_m`` up or down per pluck, so the string slips off that much later on
+    the rising path: the sensed tip is that much higher and ``slope`` times that much further
+    past the string. ``(frames, samples, slopes, points on the strings)``."""
+    strings = list(enumerate(measured_strings()))[8:14]
+    frames = {i: (s.head_m, s.direction, s.lateral, np.cross(s.direction, s.lateral)) for i, s in strings}
+    samples, slopes, on = [], [], []
+    for i, s in strings:
+        head, u, n, w = frames[i]
+        lateral0, height0 = rng.normal(0, 0.003), rng.normal(0, 0.002)
+        for k in range(per_string):
+            t = rng.uniform(0.05, 0.95) * s.length_m
+            direction = 1 if k % 2 else -1
+            late = (drop_m if direction < 0 else 0.0) + rng.normal(0, jitter_m)
+            point = head + t * u + lateral0 * n + height0 * w
+            tip = point + direction * (DELTA_REF_M + slope * late) * n + late * w
+            samples.append((i, direction, DELTA_REF_M, tip))
+            slopes.append(slope)
+            on.append(point)
+    return frames, samples, slopes, on
+
+
+def _lateral_bias_m(cal: ProjectionCalibration, frames, samples, slopes, on) -> tuple[float, float]:
+    """Mean signed and mean absolute lateral error (m) of the projected onsets."""
+    errors = []
+    for (i, d, dy, tip), k, p in zip(samples, slopes, on):
+        head, u, n, w = frames[i]
+        q = cal.project(tip, d, dy, n, w, slope=k, string=i, head=head, u=u)
+        errors.append(float((q - p) @ n))
+    return float(np.mean(errors)), float(np.mean(np.abs(errors)))
+
+
+def test_the_release_slide_removes_the_late_release_bias_of_one_direction():
+    """Onsets released later on their rising path in one direction (sensed higher and further
+    past the string) shift every string by half that lateral difference under the
+    symmetric-release fit (0.8 x 1.65 mm / 2 = 0.66 mm, the same sign on every string: what
+    walks the string models at each refit); the release slide, which moves each sensed tip back
+    along its own path to its string's height line, leaves under 0.15 mm, and its per-pluck
+    lateral scatter is also smaller (the vertical jitter's share of it is removed)."""
+    rng = np.random.default_rng(19)
+    frames, samples, slopes, on = _late_release_onsets(rng)
+    plain = fit_calibration(samples, frames)
+    slid = fit_calibration(samples, frames, slopes=slopes)
+    bias_plain, scatter_plain = _lateral_bias_m(plain, frames, samples, [None] * len(slopes), on)
+    bias_slid, scatter_slid = _lateral_bias_m(slid, frames, samples, slopes, on)
+    assert abs(bias_plain) > 0.0005, bias_plain
+    assert abs(bias_slid) < 0.00015, bias_slid
+    assert scatter_slid < 0.5 * scatter_plain, (scatter_slid, scatter_plain)
+    assert dict((s, h0) for s, h0, _ in slid.height_lines).keys() == frames.keys()
+    assert plain.height_lines == ()

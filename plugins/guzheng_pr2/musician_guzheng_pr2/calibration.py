@@ -135,6 +135,25 @@ class ProjectionCalibration:
     ``force_ref_n``. Learnt only by the AVPE stage's fit; 0 otherwise."""
     force_ref_n: float = FORCE_REF_N
     """Sensed peak force (N) about which ``h`` and the height's force term are taken."""
+    height_lines: tuple[tuple[int, float, float], ...] = ()
+    """Per string ``(string, H0 m, H1)``: the height of its onsets' line above the robot's prior
+    model, ``H0 + H1 t`` at ``t`` metres along it, without the direction's and the waypoint's
+    terms. Only a fit with release slopes (:func:`fit_calibration`'s ``slopes``) has them; the
+    release slide (:meth:`slide`) moves an onset along its path to this line."""
+
+    def slide(self, tip_m: np.ndarray, direction: int, slope: float | None, string: int | None,
+              head: np.ndarray | None, u: np.ndarray | None, n: np.ndarray, w: np.ndarray
+              ) -> np.ndarray:
+        """The sensed tip moved back along its own rising path to the string's height line:
+        ``-direction * slope * rise * n``, ``rise`` its height above :attr:`height_lines`
+        (m); the tip itself without a slope, a string line or the prior frame."""
+        tip = np.asarray(tip_m, float)
+        line = next((ln for ln in self.height_lines if ln[0] == string), None)
+        if slope is None or line is None or head is None or u is None:
+            return tip
+        d = tip - np.asarray(head, float)
+        rise = float(d @ np.asarray(w, float)) - (line[1] + line[2] * float(d @ np.asarray(u, float)))
+        return tip - direction * float(slope) * rise * np.asarray(n, float)
 
     def offset(self, direction: int, delta_y_m: float, n: np.ndarray, w: np.ndarray,
                delta_z_m: float = DELTA_Z_REF_M, rho_rad: float = RHO_REF_RAD,
@@ -153,10 +172,13 @@ class ProjectionCalibration:
 
     def project(self, tip_m: np.ndarray, direction: int, delta_y_m: float, n: np.ndarray,
                 w: np.ndarray, delta_z_m: float = DELTA_Z_REF_M,
-                rho_rad: float = RHO_REF_RAD, force_n: float = FORCE_REF_N) -> np.ndarray:
-        """The onset's point on the string at rest."""
-        return np.asarray(tip_m, float) - self.offset(direction, delta_y_m, n, w, delta_z_m,
-                                                      rho_rad, force_n)
+                rho_rad: float = RHO_REF_RAD, force_n: float = FORCE_REF_N,
+                slope: float | None = None, string: int | None = None,
+                head: np.ndarray | None = None, u: np.ndarray | None = None) -> np.ndarray:
+        """The onset's point on the string at rest (with ``slope``, ``string`` and the prior
+        frame's ``head`` and ``u``: after the release slide, :meth:`slide`)."""
+        tip = self.slide(tip_m, direction, slope, string, head, u, n, w)
+        return tip - self.offset(direction, delta_y_m, n, w, delta_z_m, rho_rad, force_n)
 
     def to_dict(self) -> dict:
         """Plain JSON values."""
@@ -186,7 +208,8 @@ def _height_terms(delta_y_m: float, delta_z_m: float, rho_rad: float, force_dev_
 
 def fit_calibration(samples: list[tuple],
                     frames: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
-                    waypoint_terms: bool = False) -> ProjectionCalibration:
+                    waypoint_terms: bool = False,
+                    slopes: list[float] | None = None) -> ProjectionCalibration:
     """Least-squares calibration from validated onsets.
 
     ``samples``: ``(string, direction, delta_y m, sensed tip m[, delta_z m, rho rad[, sensed
@@ -197,7 +220,16 @@ def fit_calibration(samples: list[tuple],
     :data:`SECOND_ORDER_PRIOR_STD`), as the AVPE stage does, once at least
     :data:`WAYPOINT_MIN_ONSETS` onsets have AVPE's varied waypoint angle; without it (the
     geometry stage), or with fewer such onsets, the fit is the one without them, column for
-    column."""
+    column.
+
+    ``slopes`` (one per sample, the sensed path's advance in the pluck direction per unit rise
+    at the release): the release slide. The height is fitted first; each onset's lateral offset
+    is then taken after moving its tip back along its path by its height above its string's
+    height line (:attr:`ProjectionCalibration.height_lines`), so that onsets released higher up
+    their rising path (the one-way vertical backlash, the vertical jitter) do not shift the
+    string. Without them the lateral offset is the sensed tip's (the symmetric-release fit)."""
+    if slopes is not None:
+        slopes = [k for k, s in zip(slopes, samples) if s[0] in frames]
     samples = [tuple(s) + (DELTA_Z_REF_M, RHO_REF_RAD, FORCE_REF_N)[len(s) - 4:]
                for s in samples if s[0] in frames]
     if len(samples) < MIN_ONSETS:
@@ -230,6 +262,15 @@ def fit_calibration(samples: list[tuple],
             rh[2 * n_s + 1:] = _height_terms(dy, dz, rho, float(force) - FORCE_REF_N)
         rows_h.append(rh)
         y_h.append(float(d @ w))
+    height_priors = {2 * n_s: (0.0, PRIOR_STD[2])}
+    height_priors.update({2 * n_s + 1 + j: (0.0, SECOND_ORDER_PRIOR_STD) for j in range(nh)})
+    xh = _solve(np.array(rows_h), np.array(y_h), height_priors)
+    lines: tuple[tuple[int, float, float], ...] = ()
+    if slopes is not None:
+        lines = tuple((s, float(xh[2 * col[s]]), float(xh[2 * col[s] + 1])) for s in strings)
+        for i, (s, direction, *_rest) in enumerate(samples):
+            rise = y_h[i] - (xh[2 * col[s]] + xh[2 * col[s] + 1] * rows_h[i][2 * col[s] + 1])
+            y_lat[i] -= direction * float(slopes[i]) * rise
     A, y = np.array(rows_lat), np.array(y_lat)
     shape_priors = [(DELTA_REF_M, PRIOR_STD[0]), (1.0, PRIOR_STD[1]), (0.0, SHAPE_PRIOR_STD[0]),
                     (0.0, SHAPE_PRIOR_STD[1]), (0.0, SHAPE_PRIOR_STD[2])]
@@ -241,13 +282,12 @@ def fit_calibration(samples: list[tuple],
     else:  # the onsets do not determine h: leave it at 0 (the fit without the force column)
         shape = _ridge(A[:, :-1], y, {j - k: p for j, p in enumerate(shape_priors)})
         h = 0.0
-    height_priors = {2 * n_s: (0.0, PRIOR_STD[2])}
-    height_priors.update({2 * n_s + 1 + j: (0.0, SECOND_ORDER_PRIOR_STD) for j in range(nh)})
-    c, *height = _ridge(np.array(rows_h), np.array(y_h), height_priors)
+    c, *height = [float(xh[j]) for j in height_priors]
     a, b, e, f, g = shape[:5]
     return ProjectionCalibration(float(a), float(b), float(c), float(e), float(f), float(g),
                                  float(h), tuple(float(v) for v in shape[5:]) or (0.0,) * 5,
-                                 tuple(float(v) for v in height) or (0.0,) * 4)
+                                 tuple(float(v) for v in height) or (0.0,) * 4,
+                                 height_lines=lines)
 
 
 def force_term_se(A: np.ndarray, y: np.ndarray) -> float:
@@ -275,6 +315,12 @@ def force_term_se(A: np.ndarray, y: np.ndarray) -> float:
 def _ridge(A: np.ndarray, y: np.ndarray, priors: dict[int, tuple[float, float]]) -> list[float]:
     """Least squares ``A x = y`` (scatter ``ONSET_STD_M``) with Gaussian priors on some columns
     (``column: (mean, std)``); returns the prior columns' estimates in the order given."""
+    x = _solve(A, y, priors)
+    return [float(x[j]) for j in priors]
+
+
+def _solve(A: np.ndarray, y: np.ndarray, priors: dict[int, tuple[float, float]]) -> np.ndarray:
+    """Every column's estimate of :func:`_ridge`'s least squares (m or 1)."""
     extra_rows, extra_y = [], []
     for j, (mean, std) in priors.items():
         r = np.zeros(A.shape[1])
@@ -286,4 +332,4 @@ def _ridge(A: np.ndarray, y: np.ndarray, priors: dict[int, tuple[float, float]])
     M = np.vstack([A, np.array(extra_rows), tiny])
     v = np.r_[y, extra_y, np.zeros(A.shape[1])]
     x, *_ = np.linalg.lstsq(M, v, rcond=None)
-    return [float(x[j]) for j in priors]
+    return x

@@ -191,6 +191,15 @@ class GuzhengConfig:
     2.39 -> 1.94 mm, ``iou_at_70`` 0.609 -> 0.683, but target loudness 3.34 -> 3.60 dB (from
     inconclusive to failing), so by the rule set before that verify it stays off."""
 
+    calibration_release_slide: bool = False
+    """Whether the projection calibration slides each onset's sensed tip along its own sensed
+    path to the string's height line before its lateral offset is taken
+    (``calibration.fit_calibration(..., slopes=...)``): the string slips off when the blade
+    rises past it, so an onset sensed higher than the string's line (the one-way vertical
+    backlash, the vertical jitter) was released further along the rising path, and its lateral
+    point is moved back by the rise times the path's slope there. Off: the symmetric-release fit
+    (session 19, plugin README)."""
+
     calibration_waypoint_terms: bool = True
     """Whether the AVPE stage's projection calibration adds second-order terms of the waypoint
     (``delta_y``, ``delta_z``, ``rho``: the squares and products, times the direction) to the

@@ -149,6 +149,11 @@ pose (m; assumption: about the robot's few-mm model error that put the start pos
 string, so that a retry or two clears it)."""
 
 
+MAX_RELEASE_SLOPE = 3.0
+"""Largest advance in the pluck direction per unit rise of the sensed path at a release that
+the projection's release slide uses (1; the geometry stage's waypoint angle of 0.9 rad gives
+about 0.8, a waypoint angle of 0.3 rad about 3.2)."""
+
 ONSET_GATE_SPACINGS = 1.5
 """How far across from the robot's kinesthetic estimate of a note's string (in string spacings)
 an onset heard as that note may lie and still move the note's geometry model. Measured on dev
@@ -170,6 +175,14 @@ def _calibration_force(force_n: float | None) -> float:
     """A pluck's sensed peak finger force (N) for the projection calibration; none (a take
     without a pressure sensor, a record of an older database) counts at its reference force."""
     return FORCE_REF_N if force_n is None else float(force_n)
+
+
+def record_slope(r: dict) -> float:
+    """The release slope of a pluck record (:meth:`GuzhengLearner._release_slope`); records
+    written before it was logged use ``cot(rho)``, the commanded path's at its waypoint."""
+    if r.get("slope") is not None:
+        return float(r["slope"])
+    return float(np.clip(1.0 / np.tan(float(r["rho"])), 0.0, MAX_RELEASE_SLOPE))
 
 
 def was_played(r: dict) -> bool:
@@ -420,19 +433,23 @@ class GuzhengLearner(Learner):
         onsets = analyse(take.audio.samples, take.audio.sample_rate, self.config, self.noise)
         outcome = validate(take, onsets, self.midi[cmd.string], self.config.tactile_threshold,
                            self.config.onset_window_s)
-        projection = tip = None
+        projection = tip = slope = None
         pressure = np.asarray(take.sensors.get("pressure", [1.0]), float)
         peak = round(float(pressure.max() - 1.0), 3) if len(pressure) else None
         if outcome.note is not None and outcome.n_onsets == 1 and outcome.tactile_index is not None:
             tip = self.kinematics.tip_m(self._joints_at(take, outcome.tactile_index))
+            if self.config.calibration_release_slide:
+                slope = self._release_slope(take, outcome.tactile_index, cmd)
             projection = self._project(cmd.string, cmd.direction, cmd.delta_y_m, tip,
-                                       cmd.delta_z_m, cmd.rho_rad, _calibration_force(peak)).tolist()
+                                       cmd.delta_z_m, cmd.rho_rad, _calibration_force(peak),
+                                       slope).tolist()
             tip = np.round(tip, 6).tolist()
         return {"phase": phase, "string": cmd.string, "direction": cmd.direction, "eta": cmd.eta,
                 "delta_y": cmd.delta_y_m, "delta_z": cmd.delta_z_m, "rho": cmd.rho_rad,
                 "peak_force_n": peak,
                 "valid": outcome.valid, "note": outcome.note, "loudness": outcome.loudness_db,
                 "projection": projection, "tip": tip, "reason": outcome.reason,
+                **({"slope": round(slope, 4)} if slope is not None else {}),
                 "onsets": [[round(o.time_s, 4), o.midi] for o in onsets],
                 **({"start_clearance": cmd.start_clearance_m} if cmd.start_clearance_m else {})}
 
@@ -454,11 +471,30 @@ class GuzhengLearner(Learner):
         return head, u, n, w
 
     def _project(self, s: int, direction: int, delta_y_m: float, tip: np.ndarray,
-                 delta_z_m: float, rho_rad: float, force_n: float) -> np.ndarray:
+                 delta_z_m: float, rho_rad: float, force_n: float,
+                 slope: float | None = None) -> np.ndarray:
         """The sensed tip at a release projected onto the string at rest (current calibration;
-        ``force_n`` the sensed peak finger force, N)."""
-        _, _, n, w = self._frame(s)
-        return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad, force_n)
+        ``force_n`` the sensed peak finger force, N; ``slope`` the sensed path's advance in the
+        pluck direction per unit rise at the release, :meth:`_release_slope`)."""
+        head, u, n, w = self._frame(s)
+        if not self.config.calibration_release_slide:
+            slope = None
+        return self.calibration.project(tip, direction, delta_y_m, n, w, delta_z_m, rho_rad, force_n,
+                                        slope=slope, string=s, head=head, u=u)
+
+    def _release_slope(self, take: Take, index: float, cmd: PluckCommand) -> float:
+        """How far the sensed tip advances in the pluck direction per metre it rises at the
+        detected release (1): the tangent of the sensed path, from the sensed tips half a sensor
+        sample either side of the release, in the frame of the robot's prior model of the string.
+        Its own path, known to the robot; ``cot(rho)`` when the path does not rise there."""
+        _, _, n, w = self._frame(cmd.string)
+        before = self.kinematics.tip_m(self._joints_at(take, max(0.0, index - 0.5)))
+        after = self.kinematics.tip_m(self._joints_at(take, index + 0.5))
+        v = after - before
+        rise = float(v @ w)
+        if rise <= 1e-5:
+            return float(np.clip(1.0 / np.tan(cmd.rho_rad), 0.0, MAX_RELEASE_SLOPE))
+        return float(np.clip(cmd.direction * float(v @ n) / rise, 0.0, MAX_RELEASE_SLOPE))
 
     def _fit_calibration(self, records: list[dict], avpe: bool = False) -> None:
         """Refit the projection calibration from the validated onsets in ``records``
@@ -466,14 +502,17 @@ class GuzhengLearner(Learner):
         fit, which adds the second-order waypoint and height terms when
         ``config.calibration_waypoint_terms`` is on (the geometry stage's fixed waypoint leaves
         them at 0, so its fit, and every string model, is the one without them)."""
+        used = [r for r in records if r.get("tip") is not None and r["valid"] > 0]
         samples = [(int(r["string"]), int(r["direction"]), float(r["delta_y"]), np.asarray(r["tip"]),
                     float(r["delta_z"]), float(r["rho"]), _calibration_force(r.get("peak_force_n")))
-                   for r in records if r.get("tip") is not None and r["valid"] > 0]
+                   for r in used]
         if not self.config.calibration_force_term:
             samples = [sample[:6] for sample in samples]  # every onset at the reference force: h = 0
         frames = {i: self._frame(i) for i in self.explored}
+        slopes = ([record_slope(r) for r in used] if self.config.calibration_release_slide else None)
         self.calibration = fit_calibration(samples, frames,
-                                           avpe and self.config.calibration_waypoint_terms)
+                                           avpe and self.config.calibration_waypoint_terms,
+                                           slopes=slopes)
 
     def _recalibrate(self, records: list[dict]) -> None:
         """Refit the projection calibration from the validated geometry onsets in ``records``
@@ -485,7 +524,8 @@ class GuzhengLearner(Learner):
                 r["projection"] = self._project(int(r["string"]), int(r["direction"]),
                                                 float(r["delta_y"]), np.asarray(r["tip"]),
                                                 float(r["delta_z"]), float(r["rho"]),
-                                                _calibration_force(r.get("peak_force_n"))).tolist()
+                                                _calibration_force(r.get("peak_force_n")),
+                                                record_slope(r)).tolist()
 
     @staticmethod
     def _joints_at(take: Take, index: float) -> np.ndarray:
