@@ -197,8 +197,12 @@ class GuzhengConfig:
     (``calibration.fit_calibration(..., slopes=...)``): the string slips off when the blade
     rises past it, so an onset sensed higher than the string's line (the one-way vertical
     backlash, the vertical jitter) was released further along the rising path, and its lateral
-    point is moved back by the rise times the path's slope there. Off: the symmetric-release fit
-    (session 19, plugin README)."""
+    point is moved back by the rise times the path's slope there. Off (the default): the
+    symmetric-release fit, main's. Dev seeds 10-19, geometry stage (session 19, plugin README):
+    the models' same-sign walk goes (signed mean -2.47 -> +0.32 mm, mean absolute model error
+    3.00 -> 2.39 mm, one-sided string/direction pairs 12 -> 7, Fig. 6 on the geometry records
+    1.22 -> 0.91 mm), but seeds 16 and 18 get an outward one-sided pair each, so by the rule set
+    before the comparison it stays off."""
 
     calibration_waypoint_terms: bool = True
     """Whether the AVPE stage's projection calibration adds second-order terms of the waypoint
