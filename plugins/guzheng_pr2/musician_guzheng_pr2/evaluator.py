@@ -24,6 +24,10 @@ from musician_guzheng_pr2.validation import BLOCKED
 
 NEXT_ONSETS = 30
 """Fig. 6: the expectation is estimated from the next 30 validated onsets."""
+GEOMETRY_MIN_NEXT = 5
+"""Fig. 6 on the paper's onsets (``projection_curves(..., geometry_only=True)``): a point whose
+expectation would rest on fewer than this many later geometry onsets is left undefined (near the
+end of a string's exploration few follow; an assumption, not tuned)."""
 AUDIBLE_M = 1e-4
 """A true excitation counts as a sounding note above this deflection."""
 VALID_LEVEL = 0.75
@@ -37,12 +41,34 @@ def valid_set_iou(validity: Any, truth: np.ndarray) -> float:
     return float(np.sum(model & truth) / union) if union else 1.0
 
 
+def fig6_figures(curves: Mapping[int, list[float]]) -> tuple[float | None, float | None]:
+    """Fig. 6's two figures from per-string projection curves (mm per attempted pluck, NaN where
+    undefined): the median over strings of each curve's last defined value (mm), and the median
+    over strings of the attempted plucks until the curve is within 1 mm (its length + 1 if
+    never); ``None`` where no string has one."""
+    finals, to_1mm = [], []
+    for curve in curves.values():
+        values = [v for v in curve if np.isfinite(v)]
+        if values:
+            finals.append(values[-1])
+        hit = [i + 1 for i, v in enumerate(curve) if np.isfinite(v) and v <= 1.0]
+        to_1mm.append(hit[0] if hit else len(curve) + 1)
+    return (float(np.median(finals)) if finals else None,
+            float(np.median(to_1mm)) if to_1mm else None)
+
+
 SPECS = {
     "projection_error_mm": MetricSpec("mm", False, "Fig. 6 at the end of geometry exploration: mean "
                                       "distance of the next 30 validated onset projections to each "
                                       "string's RANSAC line (robot frame), median over strings"),
     "plucks_to_1mm": MetricSpec("plucks", False, "median over strings of the attempted plucks on a "
                                 "string until its Fig. 6 projection error is within 1 mm"),
+    "projection_error_geometry_mm": MetricSpec(
+        "mm", False, "projection_error_mm on the paper's onsets: only the geometry exploration's "
+        "own validated plucks are fitted and scored (Fig. 6 plots geometry-exploration episodes), "
+        "not the AVPE stage's that follow it"),
+    "plucks_to_1mm_geometry": MetricSpec("plucks", False, "plucks_to_1mm on the paper's onsets "
+                                         "(as projection_error_geometry_mm)"),
     "geometry_error_mm": MetricSpec("mm", False, "mean distance of the frozen string models to the "
                                     "true strings in the world frame (includes the arm's unsensed "
                                     "sag and backlash, which the robot cannot observe)"),
@@ -164,9 +190,14 @@ class GuzhengEvaluator(Evaluator):
 
     # -- geometry ----------------------------------------------------------------------------
 
-    def projection_curves(self, report: Mapping[str, Any]) -> dict[int, list[float]]:
+    def projection_curves(self, report: Mapping[str, Any],
+                          geometry_only: bool = False) -> dict[int, list[float]]:
         """Fig. 6: per explored string, the expected projection error (mm) after each attempted
-        geometry pluck on it."""
+        geometry pluck on it: the mean distance of the next ``NEXT_ONSETS`` validated onset
+        projections of its note to the RANSAC line through those so far. ``geometry_only``: only
+        the geometry exploration's onsets count, as in the paper's figure (otherwise the AVPE
+        stage's, which follow the last geometry pluck, are most of the next ones), and a point
+        needs ``GEOMETRY_MIN_NEXT`` of them after it."""
         from musician_guzheng_pr2.strings import measured_strings
 
         records = report["records"]
@@ -175,13 +206,14 @@ class GuzhengEvaluator(Evaluator):
         for s in report["explored"]:
             note = midi[s]
             proj = [(k, r["projection"]) for k, r in enumerate(records)
-                    if r.get("projection") is not None and r.get("note") == note and r["valid"] > 0]
+                    if r.get("projection") is not None and r.get("note") == note and r["valid"] > 0
+                    and (not geometry_only or r["phase"] == "geometry")]
             attempts = [k for k, r in enumerate(records) if r["phase"] == "geometry" and r["string"] == s]
             curve = []
             for k in attempts:
                 seen = np.array([p for j, p in proj if j <= k]).reshape(-1, 3)
                 nxt = np.array([p for j, p in proj if j > k][:NEXT_ONSETS]).reshape(-1, 3)
-                if len(seen) < 2 or len(nxt) == 0:
+                if len(seen) < 2 or len(nxt) < (GEOMETRY_MIN_NEXT if geometry_only else 1):
                     curve.append(float("nan"))
                     continue
                 fit = ransac_line(seen, self.config.ransac_threshold_m, np.random.default_rng([s, len(seen)]))
@@ -193,14 +225,8 @@ class GuzhengEvaluator(Evaluator):
         return curves
 
     def _geometry_metrics(self, report: Mapping[str, Any]) -> dict[str, Any]:
-        curves = self.projection_curves(report)
-        finals, to_1mm = [], []
-        for curve in curves.values():
-            values = [v for v in curve if np.isfinite(v)]
-            if values:
-                finals.append(values[-1])
-            hit = [i + 1 for i, v in enumerate(curve) if np.isfinite(v) and v <= 1.0]
-            to_1mm.append(hit[0] if hit else len(curve) + 1)
+        final, to_1mm = fig6_figures(self.projection_curves(report))
+        final_geometry, to_1mm_geometry = fig6_figures(self.projection_curves(report, True))
         truth = {t["key"]: t for t in self.instrument.truth()["strings"]}
         from musician_guzheng_pr2.strings import measured_strings
 
@@ -212,8 +238,9 @@ class GuzhengEvaluator(Evaluator):
             u = (tb - th) / np.linalg.norm(tb - th)
             pts = np.asarray(head) + np.linspace(0, 1, 11)[:, None] * (np.asarray(bridge) - np.asarray(head))
             errors.append(float(np.mean(point_line_distance(pts, th, u))) * 1000.0)
-        return {"projection_error_mm": float(np.median(finals)) if finals else None,
-                "plucks_to_1mm": float(np.median(to_1mm)) if to_1mm else None,
+        return {"projection_error_mm": final, "plucks_to_1mm": to_1mm,
+                "projection_error_geometry_mm": final_geometry,
+                "plucks_to_1mm_geometry": to_1mm_geometry,
                 "geometry_error_mm": _mean(errors)}
 
     # -- the true valid set ------------------------------------------------------------------
