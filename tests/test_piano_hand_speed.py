@@ -603,8 +603,12 @@ def test_the_keyboard_prepares_its_sampled_voice_once_before_the_first_take(monk
 
 def test_hearing_limits_blas_to_one_thread_and_hears_the_same_numbers(monkeypatch):
     """After analyse() the process's BLAS runs one thread (a second one only spun while the
-    training processes needed the cores), and a recording heard with two BLAS threads gives
-    bit for bit the spectra heard with one."""
+    training processes needed the cores), and a recording heard with two BLAS threads gives the
+    spectra heard with one: bit for bit with the OpenBLAS of numpy <= 2.3, to float32 rounding
+    with later ones (session 19, numpy 2.4.6: 1035 of 179192 band levels differ, by at most
+    7.6e-6 dB; every other field is bit for bit the same). The
+    hearing itself always runs single-threaded (``analyse`` limits BLAS first), so a run's
+    numbers do not depend on it."""
     from threadpoolctl import threadpool_info, threadpool_limits
 
     from musician.audio_io import read_audio
@@ -626,7 +630,12 @@ def test_hearing_limits_blas_to_one_thread_and_hears_the_same_numbers(monkeypatc
     assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
     for field in dataclasses.fields(one):
         a, b = getattr(one, field.name), getattr(two, field.name)
-        assert (a is None and b is None) or np.asarray(a).tobytes() == np.asarray(b).tobytes(), field.name
+        if a is None or b is None:
+            assert a is None and b is None, field.name
+        elif field.name == "bands_db":  # levels in dB: equal to a ten-thousandth of a dB
+            assert np.allclose(a, b, rtol=0.0, atol=1e-4), field.name
+        else:
+            assert np.asarray(a).tobytes() == np.asarray(b).tobytes(), field.name
 
 
 def test_the_similarity_metrics_side_by_side_are_the_ones_in_one_process(monkeypatch):

@@ -337,12 +337,25 @@ def test_the_sparse_mel_product_hears_the_same_strikes_and_rewards(monkeypatch):
     assert struck >= 3
 
 
-def test_the_fast_ppo_update_learns_sb3s_weights():
+@pytest.mark.parametrize("torch_threads", [1, 2])
+def test_the_fast_ppo_update_learns_sb3s_weights(torch_threads):
     """Plain SB3 (its PPO, actor-critic and torch's Adam) against the learner's stack (FastPPO's
     update with the lean gradient clipping, the fast policy, LeanAdam), each on its own
     environment from the same seeds, two rollouts and two updates with clipping active: the
-    same weights, the same Adam moments, to the bit."""
+    same weights, the same Adam moments, to the bit with two torch threads; with one (the
+    learner's own setting, ``PPOLearner.explore``) to float32 rounding (session 19, torch
+    2.13.0: weights differ by at most 9e-8, relative 1.6e-6)."""
     import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(torch_threads)
+    try:
+        _fast_ppo_against_sb3(torch, exact=torch_threads == 2)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _fast_ppo_against_sb3(torch, exact: bool) -> None:
     from stable_baselines3 import PPO
     from stable_baselines3.common.logger import Logger
 
@@ -377,10 +390,13 @@ def test_the_fast_ppo_update_learns_sb3s_weights():
     plain, fast = models
     assert type(fast.policy.optimizer).__name__ == "LeanAdam"
     assert len(totals) == 2 * 4 * 2 and max(totals) > fast.max_grad_norm  # clipping acted
+    def same(a, b) -> bool:
+        return torch.equal(a, b) if exact else torch.allclose(a, b, rtol=1e-5, atol=1e-7)
+
     for p, q in zip(plain.policy.parameters(), fast.policy.parameters()):
-        assert torch.equal(p, q)
+        assert same(p, q)
         a, b = plain.policy.optimizer.state[p], fast.policy.optimizer.state[q]
-        assert all(torch.equal(a[n], b[n]) for n in ("step", "exp_avg", "exp_avg_sq"))
+        assert all(same(a[n], b[n]) for n in ("step", "exp_avg", "exp_avg_sq"))
 
 
 def test_step_accepts_exactly_the_actions_the_space_contains():

@@ -15,7 +15,7 @@ def single_threaded_blas() -> None:
     Small matrix products (a hearing block's filterbank, mel bands) gain
     nothing from a second BLAS thread, and after each one that thread spins waiting for the next
     on a core that the simulation, the training or a forked worker needs; the numbers are the
-    same with one thread (``tests/test_piano_hand_speed.py``)."""
+    same with one thread, to float32 rounding (``tests/test_piano_hand_speed.py``)."""
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=1, user_api="blas")
