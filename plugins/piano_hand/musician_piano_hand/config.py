@@ -423,6 +423,14 @@ class PianoHandConfig:
     0.8646 -> 0.8686, no other case moves; ``dev_c3c5`` is not flagged). Session 18 left it off:
     its ``"floor"`` detector also flagged the dense C3-C5 development target (quiet floor -74.0 dB,
     tilt -1.7), whose intensity fell 0.958 -> 0.604."""
+    placement_room_weight: Annotated[float, Range(ge=0, le=1)] = 0.5
+    """With ``placement_room_pcr``: the room map's share of a room recording's placement (0.5:
+    half-way between the brightness map's placement and the room map's, as since session 18; 1:
+    the room map's alone)."""
+    room_decay_db_s: Annotated[float, Range(gt=0, le=1000)] = 75.0
+    """The ``"decay"`` detector's threshold (dB/s): a recording none of whose measured silences
+    dies away faster than this is heard in a room (``percepts.reverberant``; 75: a reverberation
+    time of 0.8 s, ``percepts.ROOM_DECAY_DB_S``)."""
     room_detector: str = "decay"
     """How ``placement_room_pcr`` tells a recording heard in a room (``percepts.reverberant``):
     ``"decay"`` (session 19): at least ``percepts.ROOM_MIN_SILENCES`` of its silences were

@@ -159,7 +159,8 @@ class TimbreLevel:
 
     def reference_for(self, new_db: np.ndarray, brightness: np.ndarray,
                       clear: np.ndarray | None = None, measured_only: bool = False,
-                      one_dynamic: bool = False, room: bool = False) -> float:
+                      one_dynamic: bool = False, room: bool = False,
+                      room_weight: float = 0.5) -> float:
         """The level of ``reference_db`` in a heard recording: the median difference between
         its notes' levels and the levels their brightness predicts, plus the reference. With
         ``clear`` (a mask, :func:`clear_of_noise`) the median is over those notes only; with
@@ -167,7 +168,8 @@ class TimbreLevel:
         (the recording was played at one dynamic, :func:`one_dynamic`) the predicted levels are
         the classical calibration estimates (:meth:`calibrated`). With ``room`` (the recording
         was heard in a room, :func:`~musician_piano_hand.percepts.reverberant`) and the room map
-        recorded, the mean of this placement and the one ``room_weights`` give."""
+        recorded, the mean of this placement and the one ``room_weights`` give, the latter weighted
+        ``room_weight`` (0.5: their plain mean; 1: the room map's placement alone)."""
         levels = percept_energy_db(new_db).max(axis=1)
         predicted = brightness @ np.asarray(self.weights) + self.intercept
         if one_dynamic:
@@ -177,7 +179,9 @@ class TimbreLevel:
         ref = self._placement(levels - predicted, clear)
         if room and self.room_weights is not None and self.room_intercept is not None:
             room_pred = brightness @ np.asarray(self.room_weights) + self.room_intercept
-            ref = 0.5 * (ref + self._placement(levels - room_pred, clear))
+            room_ref = self._placement(levels - room_pred, clear)
+            ref = (0.5 * (ref + room_ref) if room_weight == 0.5
+                   else (1.0 - room_weight) * ref + room_weight * room_ref)
         return ref
 
     def _placement(self, offsets: np.ndarray, clear: np.ndarray | None) -> float:
@@ -657,7 +661,8 @@ class PerceptModels:
         if self.timbre is None:
             return loudest_note_db(new_db)
         return self.timbre.reference_for(new_db, bright, clear,
-                                         self.config.placement_measured_bands, one_dynamic, room)
+                                         self.config.placement_measured_bands, one_dynamic, room,
+                                         self.config.placement_room_weight)
 
     def level_input(self, new_db: np.ndarray, bright: np.ndarray,
                     clear: np.ndarray | None = None) -> np.ndarray:
@@ -708,7 +713,7 @@ class PerceptModels:
                 one_dynamic(peak_db[strong], bright[strong], c.heard_spread_flat_db, strong_keys,
                             c.heard_spread_flat_per_key))
         room = (law is not None and self.timbre is not None and c.placement_room_pcr and
-                not flat and reverberant(spectra, c.room_detector))
+                not flat and reverberant(spectra, c.room_detector, c.room_decay_db_s))
         loudness = peak_db - self.heard_reference_db(new, bright, clear, flat, room)
         if self.timbre is not None:
             loudness = loudness + c.timbre_level_offset_db

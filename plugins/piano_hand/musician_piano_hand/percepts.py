@@ -311,10 +311,11 @@ def silence_decays(spectra: Spectra) -> np.ndarray:
     return np.asarray(rates, float)
 
 
-def reverberant(spectra: Spectra, rule: str = "decay") -> bool:
+def reverberant(spectra: Spectra, rule: str = "decay",
+                decay_db_s: float = ROOM_DECAY_DB_S) -> bool:
     """Whether the recording sounds heard in a room. ``rule = "decay"`` (the default): at least
     ``ROOM_MIN_SILENCES`` of its silences were measured and none dies away faster than
-    ``ROOM_DECAY_DB_S`` (:func:`silence_decays`). ``"floor"`` (session 18's rule): its quiet
+    ``decay_db_s`` (dB/s; default ``ROOM_DECAY_DB_S``; :func:`silence_decays`). ``"floor"`` (session 18's rule): its quiet
     frames ring (their octave spectrum falls with frequency, unlike hiss) less than
     ``ROOM_FLOOR_DB`` below its loud frames (:func:`quiet_floor`); that rule also flags a dry
     recording whose notes are dense enough."""
@@ -322,7 +323,7 @@ def reverberant(spectra: Spectra, rule: str = "decay") -> bool:
         return False
     if rule == "decay":
         rates = silence_decays(spectra)
-        return len(rates) >= ROOM_MIN_SILENCES and float(rates.max()) < ROOM_DECAY_DB_S
+        return len(rates) >= ROOM_MIN_SILENCES and float(rates.max()) < decay_db_s
     if rule != "floor":
         raise ValueError(f"unknown room rule {rule!r}; rules: decay, floor")
     floor_db, tilt_db = quiet_floor(spectra)
