@@ -204,6 +204,18 @@ class GuzhengConfig:
     1.22 -> 0.91 mm), but seeds 16 and 18 get an outward one-sided pair each, so by the rule set
     before the comparison it stays off."""
 
+    geometry_model_deoffset: bool = False
+    """Whether the geometry stage fits each string model to its onsets de-offset by the model
+    that commanded them: every geometry pluck records ``model_across`` (m), the across offset
+    of the commanding model from the robot's kinesthetic prior of its string at the pluck's
+    ``eta`` (along the prior's across axis), and the line fit of that string's own onsets uses
+    ``projection - model_across * n``. The projections follow the model that commanded them
+    (sessions 18-19), so fitting the projections themselves feeds each refit's bias back into
+    the next model (a walk); de-offset, a model's across place is the prior plus the mean
+    innovation of its onsets about their commanding models. Height and along, the calibration,
+    the records' projections and the evaluator are unchanged. Off (the default): main's fit
+    (session 20, plugin README)."""
+
     calibration_waypoint_terms: bool = True
     """Whether the AVPE stage's projection calibration adds second-order terms of the waypoint
     (``delta_y``, ``delta_z``, ``rho``: the squares and products, times the direction) to the

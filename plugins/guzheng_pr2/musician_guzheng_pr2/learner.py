@@ -317,6 +317,13 @@ class GuzhengLearner(Learner):
             prior[i] = tuple(held)
         return prior
 
+    def use_prior(self, prior: dict[int, tuple[np.ndarray, np.ndarray]]) -> None:
+        """Take ``prior`` (per string its kinesthetic head and bridge, m, in the robot's frame)
+        as the frames of the projection calibration and of the models' offsets."""
+        for i, (head, bridge) in prior.items():
+            u, n = along_and_across(head, bridge)
+            self._prior_frames[i] = (head, u, n, np.cross(u, n))
+
     def string_models(self, records: list[dict], prior: dict,
                   only: set[int] | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         """Current string models from the projected onsets in ``records`` (of the strings in
@@ -341,7 +348,7 @@ class GuzhengLearner(Learner):
             if not self.near_own_estimate(int(r["note"]), r["projection"], prior):
                 continue  # misheard, or sounded far from the string of that note: no evidence
             if r["note"] == self.midi.get(r.get("string")):
-                points.setdefault(int(r["note"]), []).append(r["projection"])
+                points.setdefault(int(r["note"]), []).append(self._fit_point(r))
             else:
                 wrong.setdefault(int(r["string"]), []).append((r["projection"], int(r["note"])))
         out = {}
@@ -353,6 +360,28 @@ class GuzhengLearner(Learner):
             rng = np.random.default_rng([self._seed, 11, i, len(pts)])
             out[i] = string_segment(pts, head, bridge, self.config.ransac_threshold_m, rng)
         return out
+
+    def _fit_point(self, r: dict) -> list:
+        """The point (m) that an own onset adds to its string's line fit: its projection, or with
+        ``config.geometry_model_deoffset`` and a recorded ``model_across`` (geometry plucks) the
+        projection moved back across by the commanding model's offset from the prior."""
+        if not self.config.geometry_model_deoffset or r.get("model_across") is None:
+            return r["projection"]
+        s = int(r["string"])
+        if s not in self._prior_frames:
+            return r["projection"]
+        n = self._prior_frames[s][2]
+        return (np.asarray(r["projection"], float) - float(r["model_across"]) * n).tolist()
+
+    def model_across_m(self, s: int, eta: float) -> float | None:
+        """Across offset (m) of the robot's current model of string ``s`` from its kinesthetic
+        prior at ``eta`` along the model, on the prior's across axis (None without a prior)."""
+        if s not in self._prior_frames:
+            return None
+        head, u, _, _, length = self.actuator.string_frame(s)
+        point = head + float(eta) * length * u
+        p_head, _, p_n, _ = self._prior_frames[s]
+        return float(np.dot(point - p_head, p_n))
 
     def near_own_estimate(self, note: int, point: Any, prior: dict) -> bool:
         """Whether a projected onset heard as ``note`` lies within ``ONSET_GATE_SPACINGS`` string
@@ -565,9 +594,7 @@ class GuzhengLearner(Learner):
         self.noise = NoiseFloor.from_dict(noise_rec["noise"])
         self.extractor_ = GuzhengPercepts(c, self.noise)
         prior = self.kinesthetic_prior(self._seed)
-        for i, (head, bridge) in prior.items():
-            u, n = along_and_across(head, bridge)
-            self._prior_frames[i] = (head, u, n, np.cross(u, n))
+        self.use_prior(prior)
         geometry = round(c.geometry_valid_plucks * 1.3)  # about as many records as that stage makes
         total = (geometry + self.avpe_budget(geometry)
                  + len(c.focus_strings) * 2 * (c.focus_plucks + c.baseline_plucks + c.test_plucks)
@@ -616,7 +643,12 @@ class GuzhengLearner(Learner):
                 direction = (1 if rng.random() < 0.5 else -1) if ins == outs else (1 if ins < outs else -1)
                 cmd = PluckCommand(s, direction, eta, c.delta_y_m, c.delta_z_m, c.rho_rad)
                 retry = 0
-            rec = self._pluck(world, db, cmd, "geometry", {"retry": retry})
+            extra: dict = {"retry": retry}
+            if c.geometry_model_deoffset:
+                across = self.model_across_m(cmd.string, cmd.eta)
+                if across is not None:
+                    extra["model_across"] = round(across, 7)
+            rec = self._pluck(world, db, cmd, "geometry", extra)
             advance(1)
             recs.append(rec)
             current = self.actuator.string_frame(cmd.string)[0]
