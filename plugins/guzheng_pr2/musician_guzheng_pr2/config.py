@@ -213,8 +213,12 @@ class GuzhengConfig:
     (sessions 18-19), so fitting the projections themselves feeds each refit's bias back into
     the next model (a walk); de-offset, a model's across place is the prior plus the mean
     innovation of its onsets about their commanding models. Height and along, the calibration,
-    the records' projections and the evaluator are unchanged. Off (the default): main's fit
-    (session 20, plugin README)."""
+    the records' projections and the evaluator are unchanged. Off (the default): main's fit.
+    Dev seeds 10-19, geometry stage (session 20, plugin README): mean absolute model error
+    3.00 -> 1.48 mm, worst 6.76 -> 3.34 mm, one-sided string/direction pairs 12 -> 0, 314 ->
+    268 geometry records, but the projection figure on the geometry records (Fig. 6's
+    self-consistency, raw projections) 1.221 -> 1.347 mm, so by the rule set before the
+    comparison it stays off."""
 
     calibration_waypoint_terms: bool = True
     """Whether the AVPE stage's projection calibration adds second-order terms of the waypoint
