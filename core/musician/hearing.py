@@ -354,6 +354,19 @@ class HearingSettings:
     Only the octave: for a twelfth or more, pYIN's other partials include those of the pitches
     between (and of louder notes near them: two right koto renames of the development renders
     have them within 3 dB). 0 turns the check off (session 18's hearing)."""
+    reattack_flux_db: float = 0.0
+    """dB; 0 or less turns this off (the default). An onset is heard inside a heard note where
+    one pitch's own harmonic flux (:func:`harmonic_flux_db`: the mean over its partials 1-10 of
+    each partial's rise in dB, in the 46 ms window, over its highest in the 3 frames before)
+    reaches this much, at least ``attack_window_s`` after the note's onset
+    (:func:`flux_onsets`): all that pitch's partials rose at once, as at an attack, though the
+    mixture's level and flux need not (a soft note under a louder one's release). The pitch is
+    the note's own (it was played again: that note is not joined to the last one, nor moved
+    back along a swell) or any other semitone, over its partials the note does not share (a
+    soft note at another pitch, named as any onset's note is). Inside held notes of the
+    development renders a note's own flux stays under 2.8 dB (flute, violin, koto; 3527 notes)
+    and 3.6 dB (xylophone; marimba 2.2, piano 1.7); the flux of pitches 1, 2 and 5 semitones
+    from it under 4 dB but 2 times in 9087 (flute, violin, koto). Session 20."""
     chord_common_fundamental: bool = True
     """Where the spectrum that rose at an attack names two or more pitches (a chord) that are all
     partials 2-6 of one pitch whose own low partials rose (:func:`common_fundamental`), the note
@@ -516,9 +529,113 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     if missed:
         notes = segment_notes(np.union1d(onsets, missed), midi, level_db[:n], hop / sr, s,
                               spectrum, short, frozenset(struck))
+    if s.reattack_flux_db > 0:
+        heard_onsets = np.union1d(onsets, np.asarray(missed, int))
+        named = flux_onsets(notes, short, heard_onsets, hop / sr, s)
+        if named:
+            notes = segment_notes(heard_onsets, midi, level_db[:n], hop / sr, s, spectrum, short,
+                                  frozenset(struck), named)
     if s.partial_echo_rise_db > 0:
         notes = without_partial_echoes(notes, spectrum, hop / sr, s)
     return Score(tuple(notes))
+
+
+def partial_rises_db(short: tuple[np.ndarray, np.ndarray], pitch: float,
+                     n_partials: int = 10, range_db: float = 50.0) -> dict[int, np.ndarray]:
+    """Harmonic number -> per frame of the magnitude spectrogram ``short`` ``(S, freqs_hz)``,
+    how far (dB) that harmonic of MIDI ``pitch`` (:func:`partials_db`, floored ``range_db``
+    under the spectrogram's loudest bin) rose over its highest in the 3 frames before: rises
+    only (a fall counts 0), 0 over the first 3 frames. Harmonics 1..``n_partials`` below 90 %
+    of the top frequency."""
+    S, freqs = short
+    floor = 20.0 * np.log10(max(float(S.max()), 1e-6)) - range_db
+    f0 = midi_to_hz(pitch)
+    rises: dict[int, np.ndarray] = {}
+    for k in range(1, n_partials + 1):
+        if k * f0 >= 0.9 * freqs[-1]:
+            break
+        level = np.maximum(partials_db(short, pitch, 1, k), floor)
+        before = np.full_like(level, -np.inf)
+        for lag in (1, 2, 3):
+            before[lag:] = np.maximum(before[lag:], level[:-lag])
+        rise = np.maximum(0.0, level - before)
+        rise[:3] = 0.0
+        rises[k] = rise
+    return rises
+
+
+def harmonic_flux_db(rises: dict[int, np.ndarray], pitch: float, other: float | None = None
+                     ) -> np.ndarray | None:
+    """Per frame, the mean over the harmonics of MIDI ``pitch`` in ``rises``
+    (:func:`partial_rises_db`) of their rise in dB, less those within a quarter tone of a
+    harmonic of MIDI ``other`` (a note sounding: the new pitch's own partials). A note's attack lifts all its partials at once; a held note's
+    partials move one by one. None where no harmonic is left."""
+    used = []
+    for k, rise in rises.items():
+        if other is not None:
+            ratio = k * midi_to_hz(pitch) / midi_to_hz(other)
+            j = max(1, int(round(ratio)))
+            if abs(12.0 * np.log2(ratio / j)) < 0.5:
+                continue
+        used.append(rise)
+    return np.mean(used, axis=0) if used else None
+
+
+def flux_onsets(notes: list[NoteEvent], short: tuple[np.ndarray, np.ndarray],
+                onsets: np.ndarray, frame_s: float, s: HearingSettings) -> dict[int, int]:
+    """Onsets that the mixture's flux missed, heard in one pitch's own partials: frames (of
+    ``frame_s`` s, the 46 ms spectrogram ``short``) inside heard ``notes`` at which the
+    :func:`harmonic_flux_db` of the note's own pitch, or of another semitone between
+    ``s.fmin_hz`` and ``s.fmax_hz`` over its partials that are not the note's, reaches
+    ``s.reattack_flux_db``. Only from ``s.attack_window_s`` after the note's onset (its own
+    attack) to ``s.min_note_s`` before its end, at least ``s.min_note_s`` from every frame in
+    ``onsets`` and from each other (the highest flux first). Returns frame -> MIDI pitch: of
+    the semitones whose harmonic sum of rises there (each harmonic k's rise in dB weighted 1/k,
+    all harmonics) is at least 3/4 of the highest, the lowest (all partials of the new pitch
+    and of its harmonics rose; of its subharmonic only the even ones: 0.39 of its sum)."""
+    attack = max(1, int(round(s.attack_window_s / frame_s)))
+    min_frames = max(2, int(round(s.min_note_s / frame_s)))
+    n = short[0].shape[1]
+    semitones = range(int(np.ceil(hz_to_midi(s.fmin_hz))), int(np.floor(hz_to_midi(s.fmax_hz))) + 1)
+    rises = {q: partial_rises_db(short, q) for q in semitones}
+    sums: dict[int, np.ndarray] = {}
+
+    def harmonic_sum(q: int) -> np.ndarray:
+        if q not in sums:
+            sums[q] = sum((rise / k for k, rise in (rises.get(q) or partial_rises_db(short, q)).items()),
+                          np.zeros(n))
+        return sums[q]
+
+    named: dict[int, int] = {}
+    for note in notes:
+        first = int(round(note.onset_s / frame_s)) + attack
+        last = min(n, int(round((note.onset_s + note.duration_s) / frame_s)) - min_frames)
+        if last <= first:
+            continue
+        pitches, fluxes = [], []
+        for q in set(semitones) | {note.pitch}:
+            flux = harmonic_flux_db(rises.get(q) or partial_rises_db(short, q), q,
+                                    None if q == note.pitch else note.pitch)
+            if flux is not None:
+                pitches.append(q)
+                fluxes.append(flux[first:last])
+        if not pitches:
+            continue
+        table = np.stack(fluxes)  # pitch x frame
+        highest = table.max(axis=0)
+        for i in np.argsort(-highest):
+            if highest[i] < s.reattack_flux_db:
+                break
+            frame = first + int(i)
+            if (len(onsets) and np.min(np.abs(onsets - frame)) < min_frames) or \
+                    any(abs(frame - other) < min_frames for other in named):
+                continue
+            salience = {q: float(harmonic_sum(q)[frame]) for q in pitches}
+            top = max(salience.values())
+            pitch = min(q for q, v in salience.items() if v >= 0.75 * top)
+            named[frame] = int(pitch)
+            log.debug("an onset in the partials of %d at %.3f s", pitch, frame * frame_s)
+    return named
 
 
 def without_partial_echoes(notes: list[NoteEvent], spectrum: tuple[np.ndarray, np.ndarray],
@@ -703,12 +820,15 @@ def slow_weak_rise(spectrum: tuple[np.ndarray, np.ndarray], pitch: int, c: int,
 def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, frame_s: float,
                   s: HearingSettings, spectrum: tuple[np.ndarray, np.ndarray] | None = None,
                   short: tuple[np.ndarray, np.ndarray] | None = None,
-                  struck: frozenset[int] = frozenset()) -> list[NoteEvent]:
+                  struck: frozenset[int] = frozenset(),
+                  named: dict[int, int] | None = None) -> list[NoteEvent]:
     """Notes from onset frames, a per-frame fractional MIDI pitch (nan where unvoiced), a
     per-frame level in dBFS and the magnitude spectrogram ``(S, freqs_hz)`` with the same frames
     (used to place legato notes; without it they start where their pitch is first heard). A note
     at an onset frame in ``struck`` (its fundamental steady before it, :func:`slow_weak_rise`)
-    begins there: it is not moved back along a swell (:func:`swell_start`)."""
+    begins there: it is not moved back along a swell (:func:`swell_start`). ``named`` maps
+    onset frames to the MIDI pitch heard there (:func:`flux_onsets`): each begins a note of
+    that pitch, as a legato note does (its pitch is known)."""
     n = len(midi)
     attack = max(1, int(round(s.attack_window_s / frame_s)))
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
@@ -776,6 +896,9 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 bounds.append(begin)
                 legato[begin] = (semitone_that_rose(spectrum, new_pitch, begin, start + change, s),
                                  start + change)
+    for frame, pitch in (named or {}).items():
+        bounds.append(frame)
+        legato[frame] = (pitch, frame)
     kept: list[int] = []
     for b in sorted(set(bounds)):
         if kept and b - kept[-1] < min_frames:
