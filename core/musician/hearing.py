@@ -361,12 +361,16 @@ class HearingSettings:
     reaches this much, at least ``attack_window_s`` after the note's onset
     (:func:`flux_onsets`): all that pitch's partials rose at once, as at an attack, though the
     mixture's level and flux need not (a soft note under a louder one's release). The pitch is
-    the note's own (it was played again: that note is not joined to the last one, nor moved
-    back along a swell) or any other semitone, over its partials the note does not share (a
-    soft note at another pitch, named as any onset's note is). Inside held notes of the
+    the note's own (played again) or any other semitone, over its partials the note does not
+    share (a soft note at another pitch); the note begun there has the pitch that
+    :func:`flux_onsets` names (as a legato note, it is neither joined to the last one nor moved
+    back along a swell). Inside held notes of the
     development renders a note's own flux stays under 2.8 dB (flute, violin, koto; 3527 notes)
     and 3.6 dB (xylophone; marimba 2.2, piano 1.7); the flux of pitches 1, 2 and 5 semitones
-    from it under 4 dB but 2 times in 9087 (flute, violin, koto). Session 20."""
+    from it under 4 dB but 2 times in 9087 (flute, violin, koto). Session 20, at 5 dB, not
+    kept: the dev renders' 594 files, mean F1 0.9797 -> 0.9734 (10 notes found, 128 extras, 86
+    of them violin, most at pitches unrelated to the note: a few high partials of some other
+    semitone rise 5 dB in a vibrato); Steinway m3 0.923 -> 0.774 (README)."""
     chord_common_fundamental: bool = True
     """Where the spectrum that rose at an attack names two or more pitches (a chord) that are all
     partials 2-6 of one pitch whose own low partials rose (:func:`common_fundamental`), the note
@@ -568,8 +572,9 @@ def harmonic_flux_db(rises: dict[int, np.ndarray], pitch: float, other: float | 
                      ) -> np.ndarray | None:
     """Per frame, the mean over the harmonics of MIDI ``pitch`` in ``rises``
     (:func:`partial_rises_db`) of their rise in dB, less those within a quarter tone of a
-    harmonic of MIDI ``other`` (a note sounding: the new pitch's own partials). A note's attack lifts all its partials at once; a held note's
-    partials move one by one. None where no harmonic is left."""
+    harmonic of MIDI ``other`` (a note sounding: the new pitch's own partials). A note's attack
+    lifts all its partials at once; a held note's partials move one by one. None where no
+    harmonic is left."""
     used = []
     for k, rise in rises.items():
         if other is not None:
@@ -602,8 +607,8 @@ def flux_onsets(notes: list[NoteEvent], short: tuple[np.ndarray, np.ndarray],
 
     def harmonic_sum(q: int) -> np.ndarray:
         if q not in sums:
-            sums[q] = sum((rise / k for k, rise in (rises.get(q) or partial_rises_db(short, q)).items()),
-                          np.zeros(n))
+            own = rises.get(q) or partial_rises_db(short, q)
+            sums[q] = sum((rise / k for k, rise in own.items()), np.zeros(n))
         return sums[q]
 
     named: dict[int, int] = {}
