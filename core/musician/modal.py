@@ -106,6 +106,22 @@ class ModalModel:
         return self.ring_decays * max(self.decays_s)
 
 
+def subsample_onset(time_s: float, sample_rate: int, first_sample: int = 0) -> tuple[int, float]:
+    """Where an onset at ``time_s`` (s, continuous) falls on the sample grid.
+
+    Returns ``(start, delay)``: ``start`` the index (counted from ``first_sample``) of the first
+    sample at or after the onset, and ``delay`` = ``start + first_sample - time_s * sample_rate``
+    in samples, in [0, 1). A partial ``exp((-sigma + i omega) n)`` started at the onset has at
+    sample ``start`` already run ``delay`` samples: a synthesiser that multiplies its initial
+    state by ``exp((-sigma + i omega) delay)`` samples the continuous sound exactly, rather than
+    one started at zero phase on a whole sample (whose sampled peak depends on the partials'
+    frequencies: a bias between objects of different pitch).
+    """
+    position = float(time_s) * int(sample_rate) - int(first_sample)
+    start = int(np.ceil(position - 1e-9))
+    return start, float(max(0.0, start - position))
+
+
 def modal_sound(excitations: Sequence[Excitation], duration_s: float, rng: np.random.Generator,
                 model: ModalModel | Callable[[Excitation], ModalModel],
                 sample_rate: int = DEFAULT_SAMPLE_RATE) -> Audio:

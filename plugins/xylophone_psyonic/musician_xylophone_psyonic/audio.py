@@ -29,6 +29,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from musician.modal import subsample_onset
+
 DATA_DIR = Path(__file__).parent / "data"
 CALIBRATION_FILE = DATA_DIR / "calibration.json"
 
@@ -121,10 +123,17 @@ class BarSynth:
     take; each call renders ``[self.time_s, end_s)``.
     """
 
-    def __init__(self, modes: BarModes, sample_rate: int, rest_damping_per_s: float) -> None:
+    def __init__(self, modes: BarModes, sample_rate: int, rest_damping_per_s: float,
+                 subsample_onsets: bool = False) -> None:
         self.modes = modes
         self.sample_rate = int(sample_rate)
         self.rest_damping_per_s = float(rest_damping_per_s)
+        self.subsample_onsets = bool(subsample_onsets)
+        """Start each impact at its exact (continuous) time: its partials enter the first sample
+        after it with the phase and decay they have run since (:func:`musician.modal.
+        subsample_onset`). ``False``: zero phase on the nearest whole sample (before session 20),
+        which makes each bar's sampled peak a fixed fraction of its true peak (B6 0.945, the other
+        bars 0.970-0.997: B sounded 3-6 % softer than the others for the same strike)."""
         n_bars, n_partials = modes.freqs_hz.shape
         self.omega = 2.0 * np.pi * modes.freqs_hz / self.sample_rate
         self.sigma = modes.decay_per_s / self.sample_rate
@@ -166,6 +175,14 @@ class BarSynth:
         k = np.arange(count + 1, dtype=float)[None, :]
         return np.exp(-log_decay + 1j * omega * k)
 
+    def _onset(self, time_s: float, n0: int, count: int) -> tuple[int, float]:
+        """(first sample of the impact within the segment, its delay in samples)."""
+        if not self.subsample_onsets:
+            return max(0, min(count - 1, int(round(time_s * self.sample_rate)) - n0)), 0.0
+        start, _ = subsample_onset(time_s, self.sample_rate, n0)
+        start = max(0, min(count, start))
+        return start, start + n0 - float(time_s) * self.sample_rate
+
     def advance(self, end_s: float, impacts: Iterable[tuple[float, int, float]] = (),
                 rests: Iterable[tuple[int, float, float]] = ()) -> np.ndarray:
         """Render samples up to ``end_s``; ``impacts`` and ``rests`` are those that fall in it."""
@@ -176,9 +193,8 @@ class BarSynth:
         if count == 0:
             return out
         index = self.modes.index
-        impact_list = [(max(0, min(count - 1, int(round(t * self.sample_rate)) - n0)), index[n], v)
-                       for t, n, v in impacts]
-        for _, bar, _ in impact_list:
+        impact_list = [self._onset(t, n0, count) + (index[n], v) for t, n, v in impacts]
+        for _, _, bar, _ in impact_list:
             self.active[bar] = True
         rest_by_bar: dict[int, list[tuple[int, int]]] = {}
         for note, start, end in rests:
@@ -192,10 +208,12 @@ class BarSynth:
             # amp * exp(-(L[n] - L[s])) * sin(omega (n - s)) = Im(amp / P[s] * P[n]) for n >= s
             out += np.imag(self.state[bar] @ phase[:, :count])
             end_state = self.state[bar] * phase[:, count]
-            for start, b_index, speed in impact_list:
+            for start, delay, b_index, speed in impact_list:
                 if b_index != bar:
                     continue
                 amp = self.modes.amplitudes(self.modes.notes[bar], speed)
+                if delay:  # the partials have run `delay` samples since the impact
+                    amp = amp * np.exp((-self.sigma[bar] + 1j * self.omega[bar]) * delay)
                 coefficient = amp / phase[:, start]
                 out[start:] += np.imag(coefficient @ phase[:, start:count])
                 end_state = end_state + coefficient * phase[:, count]
@@ -209,9 +227,10 @@ class BarSynth:
 
 def render(modes: BarModes, impacts: Sequence[tuple[float, int, float]],
            rests: Sequence[tuple[int, float, float]], duration_s: float, sample_rate: int,
-           rest_damping_per_s: float, segment_s: float = 1.0 / 30.0) -> np.ndarray:
+           rest_damping_per_s: float, segment_s: float = 1.0 / 30.0,
+           subsample_onsets: bool = False) -> np.ndarray:
     """Audio (float64) of a whole take, through :class:`BarSynth` segment by segment."""
-    synth = BarSynth(modes, sample_rate, rest_damping_per_s)
+    synth = BarSynth(modes, sample_rate, rest_damping_per_s, subsample_onsets)
     pieces = []
     n_segments = int(np.ceil(duration_s / segment_s - 1e-9))
     for i in range(n_segments):

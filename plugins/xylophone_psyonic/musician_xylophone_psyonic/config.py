@@ -90,6 +90,16 @@ class XylophoneConfig:
     while the thumb presses it onto the bar (its rests damp the bar instead)."""
     mallet_modulus_pa: Annotated[float, Range(gt=0, le=1e12)] = 4.0e9
     """Effective Young's modulus E* of the Hertz contact of mallet head and bar."""
+    subsample_onsets: bool = False
+    """Impacts at their continuous contact time: the contact's start is interpolated within the
+    physics step (from the penetration and the approach speed), and the synthesiser starts the
+    partials with the phase they have run by the first sample (``audio.BarSynth``). ``False`` is
+    the model before session 20 and still the default (zero phase on a whole sample, contacts on
+    the 600 Hz grid), under which B6 sounds 3-6 % softer than the other bars for the same strike.
+    Session 20's keep rule for making it the default was not met (plugin README): ``True``
+    halves that bias (+4.5 % to +2.3 % over Twinkle's bars) but does not remove it, since a
+    44.1 kHz sampling of B6's 10.4 kHz partial still loses more of its peak than the others'.
+    ``strike_gain`` is fitted with ``False``."""
     # --- the real robot's sound chain (scripts/calibrate_robot.py -> data/robot_calibration.json;
     # fitted on the authors' recordings of the real hand, not on the human targets) -----------
     noise_db: Annotated[float, Range(ge=-200, le=-20)] = -58.1

@@ -131,7 +131,8 @@ class XylophoneEnv(gym.Env):
         self.action_space = actuator.action_space
         dim = 4 if self.wrist else 2
         self.observation_space = spaces.Box(-3.0, 3.0, shape=(dim,), dtype=np.float32)
-        self.synth = BarSynth(instrument.modes, self.sample_rate, config.rest_damping_per_s)
+        self.synth = BarSynth(instrument.modes, self.sample_rate, config.rest_damping_per_s,
+                               config.subsample_onsets)
         self.n_samples = int(round(config.episode_s * self.sample_rate))
         self.period_samples = int(round(self.sample_rate / config.control_hz))
         self._audio = np.zeros(self.n_samples)

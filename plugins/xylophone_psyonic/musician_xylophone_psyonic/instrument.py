@@ -119,6 +119,8 @@ class ContactTracker:
         self._prev_head: float | None = None
         """Height (m) of the mallet head after the previous physics step."""
         self._prev_time_s = 0.0
+        self._depth_m = 0.0
+        """Penetration (m) of the head-bar contact last seen by :meth:`touching`."""
         self.max_force_n = 0.0
         self.impacts: list[tuple[float, int, float]] = []
         """(time_s, note, speed_m_s) of every impact since the reset."""
@@ -133,10 +135,24 @@ class ContactTracker:
             c = data.contact[i]
             g1, g2 = int(c.geom1), int(c.geom2)
             if g1 == head and g2 in self._bar_of_geom:
+                self._depth_m = -float(c.dist)
                 return self._bar_of_geom[g2]
             if g2 == head and g1 in self._bar_of_geom:
+                self._depth_m = -float(c.dist)
                 return self._bar_of_geom[g1]
         return None
+
+    def contact_start_s(self, time_s: float, speed_m_s: float) -> float:
+        """When a contact found after the physics step ending at ``time_s`` began (s).
+
+        With ``subsample_onsets`` the head is taken to approach the bar at ``speed_m_s`` through
+        the step: it began ``depth / speed`` before ``time_s``, ``depth`` the contact's
+        penetration (m, MuJoCo's ``-dist``), at most one step earlier. Otherwise (before session
+        20) the step's start, ``time_s - dt``: every impact then fell on the 600 Hz grid."""
+        if not self.config.subsample_onsets or speed_m_s <= 0:
+            return time_s - self._dt
+        lag = min(self._dt, max(0.0, self._depth_m) / speed_m_s)
+        return time_s - lag
 
     def update(self, data: Any, time_s: float) -> tuple[list[tuple[float, int, float]], list[tuple[int, float, float]]]:
         """Call after each physics step with the take's time; returns the new impacts and the
@@ -154,7 +170,7 @@ class ContactTracker:
             else:
                 speed = 0.0
             self._in_contact = touching
-            self._contact_start_s = time_s - self._dt
+            self._contact_start_s = self.contact_start_s(time_s, speed)
             if speed >= self.config.min_impact_speed_m_s:
                 impact = (self._contact_start_s, touching, float(speed))
                 self.impacts.append(impact)
@@ -248,7 +264,8 @@ class Xylophone(Instrument):
         rests = [(e.element, e.time_s, e.release_s if e.release_s is not None else duration_s)
                  for e in excitations if e.params.get("rest")]
         y = render(self.modes, impacts, rests, duration_s, self.sample_rate,
-                   self.config.rest_damping_per_s)
+                   self.config.rest_damping_per_s,
+                   subsample_onsets=self.config.subsample_onsets)
         y = y + noise(rng, len(y), self.config.noise_db)
         return Audio(np.clip(y, -1.0, 1.0).astype(np.float32), self.sample_rate)
 

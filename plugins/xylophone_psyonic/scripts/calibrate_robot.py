@@ -30,6 +30,8 @@ seeds per candidate, and pressed strikes for the resting decay) and both are wri
 decay rates: real against simulated).
 
 Run: ``python plugins/xylophone_psyonic/scripts/calibrate_robot.py [--data DIR] [--trials 2]``
+(``--subsample-onsets``: fit for the config's ``subsample_onsets=True``; write it elsewhere with
+``--out`` / ``--plot``, the package's file is the default's fit).
 """
 
 from __future__ import annotations
@@ -198,6 +200,9 @@ def main() -> int:
     parser.add_argument("--refine", type=int, default=2,
                         help="rounds that rescale strike_gain and rest_damping_per_s to the "
                              "recordings after measuring the fitted simulation")
+    parser.add_argument("--subsample-onsets", action="store_true",
+                        help="fit with the config's subsample_onsets=True (impacts at their "
+                             "continuous contact time; default: the config's default, False)")
     parser.add_argument("--out", type=Path, default=PACKAGE / "data" / "robot_calibration.json")
     parser.add_argument("--plot", type=Path, default=HERE.parent / "docs" / "robot_calibration.png")
     args = parser.parse_args()
@@ -207,7 +212,9 @@ def main() -> int:
     real = real_measurements(args.data.resolve())
     measured = summary(real)
     # the simulated hand's own reach, with no robot sound chain on it yet
-    bare = dataclasses.replace(XylophoneConfig(), strike_gain=1.0, servo_latency_s=0.0,
+    base = dataclasses.replace(XylophoneConfig(), subsample_onsets=True) if args.subsample_onsets \
+        else XylophoneConfig()
+    bare = dataclasses.replace(base, strike_gain=1.0, servo_latency_s=0.0,
                                servo_latency_jitter_s=0.0)
     bare_sim = simulate(bare, strike_grid(), 1)
     fit = {"noise_db": round(measured["floor_db_median"], 1),
@@ -219,7 +226,7 @@ def main() -> int:
            "rest_damping_per_s": round(measured["decay_resting_per_s_median"]
                                        - measured["decay_lifted_per_s_median"], 1)}
     for _ in range(args.refine + 1):
-        fitted = dataclasses.replace(XylophoneConfig(), **fit)
+        fitted = dataclasses.replace(base, **fit)
         sim = simulate(fitted, strike_grid(), args.trials)
         sim_rest = simulate(fitted, pressed_strikes(), args.trials, lead=3)
         simulated = summary(sim, resting=sim_rest)
@@ -236,6 +243,7 @@ def main() -> int:
                                           / max(extra_sim, 1e-3), 1)
     result = {"source": "../shared/data/xylophone_psyonic/robot (jiaweiz9/Learning-Tone), key B, "
                         "real Psyonic hand",
+              "subsample_onsets": bool(base.subsample_onsets),
               "fit": fit, "measured": measured, "simulated_with_fit": simulated,
               "bare_simulation": {"max_peak": float(max(peaks(bare_sim))),
                                   "earliest_strike_s": float(np.min(first_times(bare_sim)))},
