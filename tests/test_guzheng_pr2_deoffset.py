@@ -30,10 +30,10 @@ def _learner(deoffset: bool):
 
 
 def _across(prior: dict, i: int) -> np.ndarray:
-    head, bridge = prior[i]
-    u = (bridge - head) / np.linalg.norm(bridge - head)
-    n = np.cross([0.0, 0.0, 1.0], u)
-    return n / np.linalg.norm(n)
+    """The unit vector across string ``i``'s prior, in the horizontal plane."""
+    from musician_guzheng_pr2.learner import along_and_across
+
+    return along_and_across(*prior[i])[1]
 
 
 def _walk(deoffset: bool, plucks: int = 30) -> list[float]:
