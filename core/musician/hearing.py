@@ -602,13 +602,17 @@ def flux_onsets(notes: list[NoteEvent], short: tuple[np.ndarray, np.ndarray],
     min_frames = max(2, int(round(s.min_note_s / frame_s)))
     n = short[0].shape[1]
     semitones = range(int(np.ceil(hz_to_midi(s.fmin_hz))), int(np.floor(hz_to_midi(s.fmax_hz))) + 1)
-    rises = {q: partial_rises_db(short, q) for q in semitones}
+    rises: dict[int, dict[int, np.ndarray]] = {}
     sums: dict[int, np.ndarray] = {}
+
+    def rises_of(q: int) -> dict[int, np.ndarray]:
+        if q not in rises:
+            rises[q] = partial_rises_db(short, q)
+        return rises[q]
 
     def harmonic_sum(q: int) -> np.ndarray:
         if q not in sums:
-            own = rises.get(q) or partial_rises_db(short, q)
-            sums[q] = sum((rise / k for k, rise in own.items()), np.zeros(n))
+            sums[q] = sum((rise / k for k, rise in rises_of(q).items()), np.zeros(n))
         return sums[q]
 
     named: dict[int, int] = {}
@@ -619,8 +623,7 @@ def flux_onsets(notes: list[NoteEvent], short: tuple[np.ndarray, np.ndarray],
             continue
         pitches, fluxes = [], []
         for q in set(semitones) | {note.pitch}:
-            flux = harmonic_flux_db(rises.get(q) or partial_rises_db(short, q), q,
-                                    None if q == note.pitch else note.pitch)
+            flux = harmonic_flux_db(rises_of(q), q, None if q == note.pitch else note.pitch)
             if flux is not None:
                 pitches.append(q)
                 fluxes.append(flux[first:last])
