@@ -215,7 +215,7 @@ def test_the_hearings_numba_kernels_are_compiled_and_cached_before_workers_start
     driver, before its workers start: each guvectorized kernel's cache is a pair of files (the
     kernel and its ``guf-`` wrapper) that workers compiling at once can mix up, crashing every
     later run (numba issue 10128). In a fresh cache, one call writes every pair pyin and the
-    onset detection need."""
+    onset detection need, and the core's own Viterbi decoder (``musician.pyin``, session 21)."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     subprocess.run([sys.executable, "-c",
                     "from musician.hearing import compile_kernels; compile_kernels()"],

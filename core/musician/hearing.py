@@ -463,23 +463,25 @@ fundamental in Hz and whether the frame is voiced."""
 
 def pyin_pitch(y: np.ndarray, sr: int, hop: int, s: "HearingSettings"
                ) -> tuple[np.ndarray, np.ndarray]:
-    """The default :data:`PitchTracker`: librosa's pYIN (46 ms frames at 22.05 kHz)."""
-    import librosa
+    """The default :data:`PitchTracker`: pYIN (46 ms frames at 22.05 kHz) as librosa computes
+    it, bit for bit, in a fraction of its time (:func:`musician.pyin.pyin`)."""
+    from musician.pyin import pyin
 
-    f0, voiced, _ = librosa.pyin(y, fmin=s.fmin_hz, fmax=s.fmax_hz, sr=sr, frame_length=1024,
-                                 hop_length=hop, resolution=s.pitch_resolution, n_thresholds=50)
+    f0, voiced, _ = pyin(y, fmin=s.fmin_hz, fmax=s.fmax_hz, sr=sr, frame_length=1024,
+                         hop_length=hop, resolution=s.pitch_resolution, n_thresholds=50)
     return f0, voiced
 
 
 def compile_kernels() -> None:
-    """Compile, and cache on disk, the numba kernels of librosa that :func:`transcribe` runs, by
-    transcribing 1.5 s of two synthetic tones (44.1 kHz) in this process.
+    """Compile, and cache on disk, the numba kernels that :func:`transcribe` runs (librosa's, and
+    the Viterbi decoder of :mod:`musician.pyin`), by transcribing 1.5 s of two synthetic tones
+    (44.1 kHz) in this process.
 
     Call it once before several worker processes start hearing at the same moment (``musician
     sweep`` does). numba writes a guvectorized kernel's cache as two files, one at a time, so
     processes that compile the same kernel at once can leave a pair from two processes, and
     every later process that loads the pair crashes (numba issue 10128; seen as a segmentation
-    fault in ``librosa.pyin``). Once this process has written the cache, the workers only read
+    fault in librosa's pYIN). Once this process has written the cache, the workers only read
     it. A second call costs the transcription alone (about 0.1 CPU s)."""
     t = np.arange(int(1.5 * 44100)) / 44100.0
     tone = np.where(t < 0.75, np.sin(2 * np.pi * 440.0 * t), np.sin(2 * np.pi * 523.25 * t))
@@ -505,22 +507,23 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
         raise AudioInputError(f"audio of {audio.duration_s:.3f} s is too short to transcribe",
                               hint="give at least 0.1 s of sound")
     f0, voiced = pitch_tracker(y, sr, hop, s)
-    rms = librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
+    rms = frame_rms(y, hop)
     level_db = 20.0 * np.log10(np.maximum(rms, 1e-6))
-    onsets = detect_onsets(y, sr, hop, s)
+    flux = onset_envelope(y, sr, hop)  # (one flux for every threshold below)
+    onsets = detect_onsets(y, sr, hop, s, envelope=flux, rms=rms)
     n = min(len(f0), len(level_db))
     midi = np.full(n, np.nan)
     good = voiced[:n] & np.isfinite(f0[:n])
     midi[good] = 69.0 + 12.0 * np.log2(f0[:n][good] / 440.0)
     S = np.abs(librosa.stft(y, n_fft=4096, hop_length=hop))[:, :n]
     spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
-    weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold)
+    weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold, envelope=flux, rms=rms)
     confirmed, struck = confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s, level_db[:n])
     onsets = np.union1d(onsets, confirmed)
     soft: list[tuple[int, int]] = []
     if s.faint_onset_threshold > 0:
         faint = weak if s.faint_onset_threshold == s.weak_onset_threshold else \
-            detect_onsets(y, sr, hop, s, s.faint_onset_threshold)
+            detect_onsets(y, sr, hop, s, s.faint_onset_threshold, envelope=flux, rms=rms)
         soft = soft_onsets_under_release(faint, onsets, midi, spectrum, hop / sr, s)
     short = (np.abs(librosa.stft(y, n_fft=1024, hop_length=hop))[:, :n],
              librosa.fft_frequencies(sr=sr, n_fft=1024))
@@ -669,15 +672,32 @@ def without_partial_echoes(notes: list[NoteEvent], spectrum: tuple[np.ndarray, n
     return kept
 
 
+def onset_envelope(y: np.ndarray, sr: int, hop: int) -> np.ndarray:
+    """Per frame (``hop`` samples apart), the mel spectral flux of ``y`` (rate ``sr`` Hz):
+    librosa's ``onset_strength`` with lag 1 and a 3-band maximum filter."""
+    import librosa
+
+    return librosa.onset.onset_strength(y=y, sr=sr, hop_length=hop, lag=1, max_size=3)
+
+
+def frame_rms(y: np.ndarray, hop: int) -> np.ndarray:
+    """Per frame (``hop`` samples apart, 1024-sample windows), the RMS level of ``y`` (linear)."""
+    import librosa
+
+    return librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
+
+
 def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings,
-                  threshold: float | None = None) -> np.ndarray:
-    """Frame indices of note onsets: peaks of the mel spectral flux (librosa ``onset_strength``),
+                  threshold: float | None = None, envelope: np.ndarray | None = None,
+                  rms: np.ndarray | None = None) -> np.ndarray:
+    """Frame indices of note onsets: peaks of the mel spectral flux (:func:`onset_envelope`),
     at least ``s.min_note_s`` apart, of prominence above ``threshold`` (default
-    ``s.onset_threshold``) times the largest peak."""
+    ``s.onset_threshold``) times the largest peak. ``envelope`` and ``rms`` (:func:`frame_rms`)
+    are computed from ``y`` unless given (one recording's, shared by several thresholds)."""
     import librosa
     from scipy.signal import find_peaks
 
-    envelope = librosa.onset.onset_strength(y=y, sr=sr, hop_length=hop, lag=1, max_size=3)
+    envelope = onset_envelope(y, sr, hop) if envelope is None else envelope
     if envelope.max() <= 0:
         return np.zeros(0, int)
     distance = max(1, int(round(s.min_note_s * sr / hop)))
@@ -687,7 +707,7 @@ def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings,
     if s.backtrack_s <= 0 or len(peaks) == 0:
         return peaks.astype(int)
     # An attack is heard where the sound starts to rise, not where it rises fastest.
-    rms = librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
+    rms = frame_rms(y, hop) if rms is None else rms
     early = librosa.onset.onset_backtrack(peaks, rms)
     limit = max(1, int(round(s.backtrack_s * sr / hop)))
     return np.maximum(np.maximum(early, peaks - limit), 0).astype(int)
@@ -1365,19 +1385,61 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
     low = int(np.ceil(hz_to_midi(s.fmin_hz)))
     high = int(np.floor(hz_to_midi(min(s.fmax_hz, freqs[-1] / 2))))
     bins = partial_bins(freqs, low, high)
+    pitches, flat, starts, rows, harmonics = _salience_layout(np.asarray(freqs, np.float64).tobytes(),
+                                                              low, high)
     residual, found, first = rose.copy(), [], None
     for _ in range(max_notes):
-        salience = {q: sum(residual[b].max() / k for k, b in enumerate(bs, 1) if len(b))
-                    for q, bs in bins.items()}
-        q = max(salience, key=salience.get)
+        salience = harmonic_salience(residual, flat, starts, rows, harmonics, len(pitches))
+        best = int(np.argmax(salience))  # (the lowest pitch of the most salience)
+        q = int(pitches[best])
         if first is None:
-            first = salience[q]
-        if first <= 0 or salience[q] < s.chord_salience * first:
+            first = salience[best]
+        if first <= 0 or salience[best] < s.chord_salience * first:
             break
         found.append(q)
         for b in bins[q]:
             residual[b] = 0.0
     return [q for q in found if not any(q - f in HARMONIC_SEMITONES for f in found)]
+
+
+def harmonic_salience(residual: np.ndarray, flat: np.ndarray, starts: np.ndarray,
+                      rows: np.ndarray, harmonics: np.ndarray, n_pitches: int) -> np.ndarray:
+    """Per pitch of :func:`_salience_layout`, the sum over its partials k = 1, 2, ... of the
+    largest magnitude of ``residual`` (one per bin) in partial k's band, divided by k; summed
+    in the order of k and in ``residual``'s precision, as :func:`chord_pitches` has always
+    summed them (a partial with no bin adds nothing)."""
+    if not len(starts):
+        return np.zeros(n_pitches, dtype=residual.dtype)
+    largest = np.maximum.reduceat(residual[flat], starts)
+    table = np.zeros((int(harmonics.max(initial=0)), n_pitches), dtype=residual.dtype)
+    table[harmonics - 1, rows] = largest
+    total = np.zeros(n_pitches, dtype=residual.dtype)
+    for k, row in enumerate(table, 1):
+        total = total + row / k
+    return total
+
+
+@lru_cache(maxsize=8)
+def _salience_layout(freqs_bytes: bytes, low: int, high: int
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(pitches, flat, starts, rows, harmonics)`` of :func:`partial_bins` laid out for
+    :func:`harmonic_salience`: the bins of every nonempty partial band one after the other
+    (``flat``), where each band starts in it, and each band's pitch (row) and harmonic number."""
+    bins = _partial_bins(freqs_bytes, low, high)
+    pitches = np.array(sorted(bins))
+    flat, starts, rows, harmonics = [], [], [], []
+    for row, q in enumerate(pitches):
+        for k, b in enumerate(bins[int(q)], 1):
+            if len(b):
+                starts.append(sum(len(f) for f in flat))
+                flat.append(b)
+                rows.append(row)
+                harmonics.append(k)
+    layout = (pitches, np.concatenate(flat) if flat else np.zeros(0, np.intp), np.array(starts, np.intp),
+              np.array(rows, np.intp), np.array(harmonics, np.intp))
+    for a in layout:
+        a.setflags(write=False)
+    return layout
 
 
 def common_fundamental(spectrum: tuple[np.ndarray, np.ndarray], chord: list[int], start: int,
@@ -1567,8 +1629,8 @@ def partials_power(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
     f0 = midi_to_hz(pitch)
     total = np.zeros(S.shape[1])
     for k in range(first, first + n_partials):
-        band = quarter_tone_band(freqs, k * f0)
-        if band.any():
+        band = quarter_tone_slice(freqs, k * f0)
+        if band.stop > band.start:
             total += S[band].max(axis=0) ** 2
     return total
 
@@ -1576,6 +1638,13 @@ def partials_power(spectrum: tuple[np.ndarray, np.ndarray], pitch: float,
 def quarter_tone_band(freqs: np.ndarray, hz: float) -> np.ndarray:
     """Which of ``freqs`` (Hz) lie within a quarter tone of ``hz``."""
     return (freqs >= hz * 2 ** (-1 / 24)) & (freqs <= hz * 2 ** (1 / 24))
+
+
+def quarter_tone_slice(freqs: np.ndarray, hz: float) -> slice:
+    """The bins of ``freqs`` (Hz, ascending) within a quarter tone of ``hz``, as a slice: the
+    bins of :func:`quarter_tone_band`, read from a spectrogram as a view, not a copy."""
+    return slice(int(np.searchsorted(freqs, hz * 2 ** (-1 / 24), "left")),
+                 int(np.searchsorted(freqs, hz * 2 ** (1 / 24), "right")))
 
 
 def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other: float,
@@ -1592,8 +1661,8 @@ def own_partials_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, other
         j = max(1, int(round(k * f0 / g0)))
         if j <= 12 and abs(12.0 * np.log2(k * f0 / (j * g0))) < 0.5:
             continue
-        band = quarter_tone_band(freqs, k * f0)
-        if not band.any():
+        band = quarter_tone_slice(freqs, k * f0)
+        if band.stop <= band.start:
             break
         total += S[band].max(axis=0) ** 2
         used += 1
