@@ -221,7 +221,7 @@ def test_the_hearings_numba_kernels_are_compiled_and_cached_before_workers_start
                     "from musician.hearing import compile_kernels; compile_kernels()"],
                    env=env, check=True, timeout=600)
     cached = {p.name for p in tmp_path.rglob("*.nbi")}
-    for kernel in ("pitch._pi_wrapper", "utils.__peak_pick", "utils._localmax"):
+    for kernel in ("pitch._pi_wrapper", "utils.__peak_pick", "utils._localmax", "utils._localmin"):
         assert any(name.startswith(kernel) for name in cached), kernel
         assert any(name.startswith("guf-" + kernel) for name in cached), kernel
-    assert any(name.startswith("sequence._viterbi") for name in cached)
+    assert any(name.startswith("pyin._viterbi_kernel") for name in cached)

@@ -1,10 +1,11 @@
 """Hearing in the core: transcribe a monophonic recording of any instrument into a :class:`Score`.
 
 The transcriber is librosa's probabilistic YIN (pYIN, Mauch & Dixon 2014) for the fundamental
-frequency, and an onset detector on the spectral flux of a log-magnitude mel spectrogram
-(librosa's ``onset_strength``) for where notes begin. Each note runs from one onset to the next
-(or to where the sound fades); its pitch is the median pYIN pitch over its voiced frames, rounded
-to the nearest MIDI number. On top of that, from the magnitude spectrogram:
+frequency (computed by :mod:`musician.pyin`: the same track bit for bit, in about a sixth of
+librosa's time; session 21), and an onset detector on the spectral flux of a log-magnitude mel
+spectrogram (librosa's ``onset_strength``) for where notes begin. Each note runs from one onset
+to the next (or to where the sound fades); its pitch is the median pYIN pitch over its voiced
+frames, rounded to the nearest MIDI number. On top of that, from the magnitude spectrogram:
 
 * a pitch change without an attack (legato) starts a note where the new pitch's partials rise;
 * an attacked note whose own partials swelled before its onset (blown, bowed) begins where they
@@ -1385,8 +1386,8 @@ def chord_pitches(spectrum: tuple[np.ndarray, np.ndarray], start: int, top: int,
     low = int(np.ceil(hz_to_midi(s.fmin_hz)))
     high = int(np.floor(hz_to_midi(min(s.fmax_hz, freqs[-1] / 2))))
     bins = partial_bins(freqs, low, high)
-    pitches, flat, starts, rows, harmonics = _salience_layout(np.asarray(freqs, np.float64).tobytes(),
-                                                              low, high)
+    layout = _salience_layout(np.asarray(freqs, np.float64).tobytes(), low, high)
+    pitches, flat, starts, rows, harmonics = layout
     residual, found, first = rose.copy(), [], None
     for _ in range(max_notes):
         salience = harmonic_salience(residual, flat, starts, rows, harmonics, len(pitches))
@@ -1435,8 +1436,8 @@ def _salience_layout(freqs_bytes: bytes, low: int, high: int
                 flat.append(b)
                 rows.append(row)
                 harmonics.append(k)
-    layout = (pitches, np.concatenate(flat) if flat else np.zeros(0, np.intp), np.array(starts, np.intp),
-              np.array(rows, np.intp), np.array(harmonics, np.intp))
+    layout = (pitches, np.concatenate(flat) if flat else np.zeros(0, np.intp),
+              np.array(starts, np.intp), np.array(rows, np.intp), np.array(harmonics, np.intp))
     for a in layout:
         a.setflags(write=False)
     return layout
