@@ -427,6 +427,17 @@ class PianoHandConfig:
     """With ``placement_room_pcr``: the room map's share of a room recording's placement (0.5:
     half-way between the brightness map's placement and the room map's, as since session 18; 1:
     the room map's alone)."""
+    placement_room_line: str = "siegel"
+    """With ``placement_room_pcr``: how a room recording's notes place it. ``"off"`` (sessions
+    18-20): each map's placement is the median of its notes' offsets (peak level less the level
+    the map predicts from the attack's brightness). ``"siegel"`` (default since session 21),
+    ``"lstsq"``, ``"theilsen"``: the offset that a line through them against the predicted level
+    (Siegel's repeated medians, least squares, Theil-Sen) gives at the level at which the hand's
+    keyboard sounds its spread's pivot velocity (74; ``learner.line_placement``). In a room the
+    offsets fall 0.5-0.74 dB per dB of predicted level, so the median placement moved with the
+    melody's dynamics; read at the pivot it does not. **Kept on the development sets** (issue
+    14, session 21, s21piano: ten dev sets, keep-rule seeds 2-3, reverb 0.793 -> 0.841, no
+    other case moves; plugin README)."""
     room_decay_db_s: Annotated[float, Range(gt=0, le=1000)] = 75.0
     """The ``"decay"`` detector's threshold (dB/s): a recording none of whose measured silences
     dies away faster than this is heard in a room (``percepts.reverberant``; 75: a reverberation
@@ -496,6 +507,9 @@ class PianoHandConfig:
         if self.room_detector not in ("decay", "floor"):
             raise ConfigError("room_detector must be 'decay' or 'floor', "
                               f"got {self.room_detector!r}")
+        if self.placement_room_line not in ("off", "lstsq", "theilsen", "siegel"):
+            raise ConfigError("placement_room_line must be 'off', 'lstsq', 'theilsen' or "
+                              f"'siegel', got {self.placement_room_line!r}")
         if self.intensity_reference not in ("timbre", "loudest"):
             raise ConfigError("intensity_reference must be 'timbre' or 'loudest', "
                               f"got {self.intensity_reference!r}")

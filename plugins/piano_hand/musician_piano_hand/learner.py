@@ -160,7 +160,8 @@ class TimbreLevel:
     def reference_for(self, new_db: np.ndarray, brightness: np.ndarray,
                       clear: np.ndarray | None = None, measured_only: bool = False,
                       one_dynamic: bool = False, room: bool = False,
-                      room_weight: float = 0.5) -> float:
+                      room_weight: float = 0.5, room_line: str = "off",
+                      pivot_db: float | None = None) -> float:
         """The level of ``reference_db`` in a heard recording: the median difference between
         its notes' levels and the levels their brightness predicts, plus the reference. With
         ``clear`` (a mask, :func:`clear_of_noise`) the median is over those notes only; with
@@ -169,17 +170,25 @@ class TimbreLevel:
         the classical calibration estimates (:meth:`calibrated`). With ``room`` (the recording
         was heard in a room, :func:`~musician_piano_hand.percepts.reverberant`) and the room map
         recorded, the mean of this placement and the one ``room_weights`` give, the latter weighted
-        ``room_weight`` (0.5: their plain mean; 1: the room map's placement alone)."""
+        ``room_weight`` (0.5: their plain mean; 1: the room map's placement alone). With ``room``,
+        ``room_line`` other than ``"off"`` and ``pivot_db`` (dB in the babbling recording: the
+        level the hand's keyboard sounds a blow of the spread's pivot velocity at,
+        :meth:`PerceptModels.heard_reference_db`), each map's offsets are read at ``pivot_db`` on
+        a line through them against the map's predicted levels (:func:`line_placement`,
+        ``room_line`` its fit) instead of at their median."""
         levels = percept_energy_db(new_db).max(axis=1)
         predicted = brightness @ np.asarray(self.weights) + self.intercept
         if one_dynamic:
             predicted = self.calibrated(predicted)
         if measured_only and self.measured_bands is not None:
             clear = measured_notes(brightness, self.measured_bands, clear)
-        ref = self._placement(levels - predicted, clear)
+        line = room and room_line != "off" and pivot_db is not None
+        ref = (self._line(levels, predicted, clear, room_line, pivot_db) if line
+               else self._placement(levels - predicted, clear))
         if room and self.room_weights is not None and self.room_intercept is not None:
             room_pred = brightness @ np.asarray(self.room_weights) + self.room_intercept
-            room_ref = self._placement(levels - room_pred, clear)
+            room_ref = (self._line(levels, room_pred, clear, room_line, pivot_db) if line
+                        else self._placement(levels - room_pred, clear))
             ref = (0.5 * (ref + room_ref) if room_weight == 0.5
                    else (1.0 - room_weight) * ref + room_weight * room_ref)
         return ref
@@ -187,6 +196,16 @@ class TimbreLevel:
     def _placement(self, offsets: np.ndarray, clear: np.ndarray | None) -> float:
         """The median of ``offsets`` (dB; over ``clear`` if given) plus ``reference_db``."""
         return float(np.median(offsets if clear is None else offsets[clear])) + self.reference_db
+
+    def _line(self, levels: np.ndarray, predicted: np.ndarray, clear: np.ndarray | None,
+              fit: str, pivot_db: float | None) -> float:
+        """:func:`line_placement` of the offsets ``levels - predicted`` (dB; over ``clear``) at
+        ``pivot_db``, plus ``reference_db``; their median placement when the line cannot be fit."""
+        sel = slice(None) if clear is None else np.asarray(clear, bool)
+        at = line_placement(levels[sel] - predicted[sel], predicted[sel], float(pivot_db), fit)
+        if at is None:
+            return self._placement(levels - predicted, clear)
+        return at + self.reference_db
 
     def calibrated(self, predicted_db: np.ndarray) -> np.ndarray:
         """The map's predicted levels (dB) moved from the regression's estimate to the classical
@@ -216,6 +235,44 @@ class TimbreLevel:
             out["room_weights"] = [float(v) for v in self.room_weights]
             out["room_intercept"] = float(self.room_intercept)
         return out
+
+
+ROOM_LINE_FITS = ("off", "lstsq", "theilsen", "siegel")
+"""The fits of config ``placement_room_line`` (``"off"``: the median placement)."""
+
+
+def line_placement(offsets_db: np.ndarray, predicted_db: np.ndarray, pivot_db: float,
+                   fit: str = "lstsq") -> float | None:
+    """The offset (dB: a note's peak level less the level the brightness map predicts for it)
+    that a line through ``offsets_db`` against ``predicted_db`` gives at ``pivot_db`` (dB, on
+    the map's scale): ``fit`` ``"lstsq"`` least squares, ``"theilsen"`` / ``"siegel"`` the robust
+    slopes of scipy. Notes whose offset or prediction is not finite are left out. ``None``: fewer
+    than ``PLACEMENT_MIN_NOTES`` notes, or all predicted at one level.
+
+    The median placement reads the recording at its median note. Where the offsets slope with
+    the predicted level (a target whose brightness grows with the blow otherwise than the hand's
+    keyboard's, or a room that colours soft and loud attacks differently), that reading moves with
+    the melody's dynamics and keys; read at one fixed level, the spread's pivot, it does not (issue
+    14, session 21: config ``placement_room_line``)."""
+    off = np.asarray(offsets_db, float)
+    pred = np.asarray(predicted_db, float)
+    ok = np.isfinite(off) & np.isfinite(pred)
+    off, pred = off[ok], pred[ok]
+    if len(off) < PLACEMENT_MIN_NOTES or float(np.ptp(pred)) <= 0.0:
+        return None
+    if fit == "lstsq":
+        slope, intercept = np.polyfit(pred, off, 1)
+    elif fit == "theilsen":
+        from scipy.stats import theilslopes
+
+        slope, intercept = theilslopes(off, pred)[:2]
+    elif fit == "siegel":
+        from scipy.stats import siegelslopes
+
+        slope, intercept = siegelslopes(off, pred)[:2]
+    else:
+        raise ValueError(f"unknown line fit {fit!r} (one of {ROOM_LINE_FITS[1:]})")
+    return float(intercept + slope * pivot_db)
 
 
 def floored_shares(brightness: np.ndarray) -> np.ndarray:
@@ -660,9 +717,20 @@ class PerceptModels:
         ``room``: heard in a room, :meth:`TimbreLevel.reference_for`)."""
         if self.timbre is None:
             return loudest_note_db(new_db)
-        return self.timbre.reference_for(new_db, bright, clear,
-                                         self.config.placement_measured_bands, one_dynamic, room,
-                                         self.config.placement_room_weight)
+        c = self.config
+        return self.timbre.reference_for(new_db, bright, clear, c.placement_measured_bands,
+                                         one_dynamic, room, c.placement_room_weight,
+                                         c.placement_room_line, self.pivot_db())
+
+    def pivot_db(self) -> float | None:
+        """The level (dB in the babbling recording) at which the hand's keyboard sounds a blow of
+        the spread's pivot velocity (:data:`SPREAD_PIVOT_VELOCITY`), by its loudness law's
+        common intercept; ``None`` without the law or the brightness map."""
+        law = self.loudness_law
+        if law is None or self.timbre is None:
+            return None
+        return float(self.timbre.reference_db + law.intercept_db
+                     + law.slope * 20.0 * np.log10(SPREAD_PIVOT_VELOCITY))
 
     def level_input(self, new_db: np.ndarray, bright: np.ndarray,
                     clear: np.ndarray | None = None) -> np.ndarray:
