@@ -437,7 +437,9 @@ class PianoHandConfig:
     offsets fall 0.5-0.74 dB per dB of predicted level, so the median placement moved with the
     melody's dynamics; read at the pivot it does not. **Kept on the development sets** (issue
     14, session 21, s21piano: ten dev sets, keep-rule seeds 2-3, reverb 0.793 -> 0.841, no
-    other case moves; plugin README)."""
+    other case moves; plugin README). **Worse held out**: on ``test_s21_dyn``, scored once after
+    the freeze (277f7a7), reverb 0.863 with ``"off"`` against 0.729, nine-case mean 0.870 against
+    0.856 (seeds 0-4)."""
     room_decay_db_s: Annotated[float, Range(gt=0, le=1000)] = 75.0
     """The ``"decay"`` detector's threshold (dB/s): a recording none of whose measured silences
     dies away faster than this is heard in a room (``percepts.reverberant``; 75: a reverberation

@@ -2,8 +2,8 @@
 
 Learns once (babbling with the given config and seed, as ``musician run``), then hears variants
 of the held-out *development* melodies (or, with ``--heldout``, of the held-out sets
-``test_s11_dyn`` or ``test_s14_dyn``, each scored once with the hearing frozen, or ``test_s21_dyn``, reserved,
-not yet rendered or scored) and reports, for each,
+``test_s11_dyn``, ``test_s14_dyn`` or ``test_s21_dyn``, each scored once with the hearing frozen; ``test_s21_dyn``
+in session 21 by s21piano, frozen 277f7a7) and reports, for each,
 ``percept_intensity_accuracy`` (heard intensity level against the score's) and
 ``percept_note_accuracy``:
 
@@ -36,10 +36,10 @@ default, 48 notes; ``dev2``, ``dev3``, ``dev4``, ``test_s15_dyn``, ``test_s16_dy
 are development data since their one held-out scoring, in sessions 15, 16, 16, 18, 18 and 19, after
 which sessions 16, 17 and 18 read the first four note by note); the
 learner always babbles and plays ``dev`` as before.
-With ``--heldout`` it may instead be a held-out set, ``test_s11_dyn``, ``test_s14_dyn`` or the
-fresh ``test_s21_dyn`` (96 notes each, the design of ``dev2``; reserved in session 19,
-not rendered, not scored; render it alone with ``render_heldout.py --sets test_s21_dyn``): a one-time
-scoring of a frozen hearing, reported, never used to choose anything.
+With ``--heldout`` it may instead be a held-out set, ``test_s11_dyn``, ``test_s14_dyn`` or
+``test_s21_dyn`` (96 notes each, the design of ``dev2``; reserved in session 19 and scored once in
+session 21, s21piano, frozen 277f7a7; no fresh set is reserved after it): a one-time scoring of a
+frozen hearing, reported, never used to choose anything.
 """
 
 from __future__ import annotations
@@ -71,8 +71,8 @@ note by note in sessions 16, 17 and 18; development data since)."""
 HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s21_dyn")
 """Held-out melody sets (``--heldout`` only): each scored once with the hearing frozen, never
 tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14). ``test_s21_dyn``
-(generator seeds 9700-9707) is the fresh set reserved in session 19: **not rendered, not scored
-yet**; its one scoring comes after the next freeze."""
+(generator seeds 9700-9707), reserved in session 19, was scored once in session 21 (s21piano,
+frozen 277f7a7, with main's placement beside it); it is spent: development data from now on."""
 
 
 def level_shares(score: Sequence[NoteEvent], heard: Sequence[NoteEvent]) -> np.ndarray:
