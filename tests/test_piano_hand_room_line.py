@@ -91,7 +91,7 @@ def test_the_line_needs_enough_notes_at_more_than_one_level():
         line_placement(np.arange(20.0), np.arange(20.0), 0.0, "cubic")
 
 
-def test_the_line_is_the_default_and_checked():
-    assert PianoHandConfig().placement_room_line == "siegel"
+def test_the_line_is_an_option_off_by_default_and_checked():
+    assert PianoHandConfig().placement_room_line == "off"  # worse on test_s21_dyn (session 21)
     with pytest.raises(ConfigError):
         build_config(PianoHandConfig, {"placement_room_line": "median"})

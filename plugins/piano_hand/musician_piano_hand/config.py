@@ -427,10 +427,10 @@ class PianoHandConfig:
     """With ``placement_room_pcr``: the room map's share of a room recording's placement (0.5:
     half-way between the brightness map's placement and the room map's, as since session 18; 1:
     the room map's alone)."""
-    placement_room_line: str = "siegel"
-    """With ``placement_room_pcr``: how a room recording's notes place it. ``"off"`` (sessions
-    18-20): each map's placement is the median of its notes' offsets (peak level less the level
-    the map predicts from the attack's brightness). ``"siegel"`` (default since session 21),
+    placement_room_line: str = "off"
+    """With ``placement_room_pcr``: how a room recording's notes place it. ``"off"`` (the
+    default, as in sessions 18-20): each map's placement is the median of its notes' offsets (peak
+    level less the level the map predicts from the attack's brightness). ``"siegel"``,
     ``"lstsq"``, ``"theilsen"``: the offset that a line through them against the predicted level
     (Siegel's repeated medians, least squares, Theil-Sen) gives at the level at which the hand's
     keyboard sounds its spread's pivot velocity (74; ``learner.line_placement``). In a room the
@@ -439,7 +439,9 @@ class PianoHandConfig:
     14, session 21, s21piano: ten dev sets, keep-rule seeds 2-3, reverb 0.793 -> 0.841, no
     other case moves; plugin README). **Worse held out**: on ``test_s21_dyn``, scored once after
     the freeze (277f7a7), reverb 0.863 with ``"off"`` against 0.729, nine-case mean 0.870 against
-    0.856 (seeds 0-4)."""
+    0.856 (seeds 0-4), down on every seed; so the lead left it off by default (a decision taken
+    after that scoring, which is why ``test_s22_dyn`` is reserved to test main's placement
+    afresh)."""
     room_decay_db_s: Annotated[float, Range(gt=0, le=1000)] = 75.0
     """The ``"decay"`` detector's threshold (dB/s): a recording none of whose measured silences
     dies away faster than this is heard in a room (``percepts.reverberant``; 75: a reverberation
