@@ -191,20 +191,23 @@ class GuzhengConfig:
     2.39 -> 1.94 mm, ``iou_at_70`` 0.609 -> 0.683, but target loudness 3.34 -> 3.60 dB (from
     inconclusive to failing), so by the rule set before that verify it stays off."""
 
-    calibration_release_slide: bool = False
+    calibration_release_slide: bool = True
     """Whether the projection calibration slides each onset's sensed tip along its own sensed
     path to the string's height line before its lateral offset is taken
     (``calibration.fit_calibration(..., slopes=...)``): the string slips off when the blade
     rises past it, so an onset sensed higher than the string's line (the one-way vertical
     backlash, the vertical jitter) was released further along the rising path, and its lateral
-    point is moved back by the rise times the path's slope there. Off (the default): the
-    symmetric-release fit, main's. Dev seeds 10-19, geometry stage (session 19, plugin README):
-    the models' same-sign walk goes (signed mean -2.47 -> +0.32 mm, mean absolute model error
-    3.00 -> 2.39 mm, one-sided string/direction pairs 12 -> 7, Fig. 6 on the geometry records
-    1.22 -> 0.91 mm), but seeds 16 and 18 get an outward one-sided pair each, so by the rule set
-    before the comparison it stays off."""
+    point is moved back by the rise times the path's slope there. On (the default since session
+    21, together with ``geometry_model_deoffset``); off: the symmetric-release fit, main's
+    before. Alone, dev seeds 10-19, geometry stage (session 19, plugin README): signed mean
+    model error -2.47 -> +0.32 mm, mean absolute 3.00 -> 2.39 mm, one-sided string/direction
+    pairs 12 -> 7, Fig. 6 on the geometry records 1.22 -> 0.91 mm, but seeds 16 and 18 got an
+    outward one-sided pair each (not kept alone). With the de-offset (session 21, the same
+    seeds, plugin README "Session 21"): one-sided pairs 12 -> 0, worst model error 6.76 -> 2.70
+    mm, mean absolute 3.00 -> 1.11 mm, Fig. 6 on the geometry records 1.221 -> 1.152 mm,
+    plucks_to_1mm 20.3 -> 16.1: kept by the rule set before that comparison."""
 
-    geometry_model_deoffset: bool = False
+    geometry_model_deoffset: bool = True
     """Whether the geometry stage fits each string model to its onsets de-offset by the model
     that commanded them: every geometry pluck records ``model_across`` (m), the across offset
     of the commanding model from the robot's kinesthetic prior of its string at the pluck's
@@ -213,12 +216,13 @@ class GuzhengConfig:
     (sessions 18-19), so fitting the projections themselves feeds each refit's bias back into
     the next model (a walk); de-offset, a model's across place is the prior plus the mean
     innovation of its onsets about their commanding models. Height and along, the calibration,
-    the records' projections and the evaluator are unchanged. Off (the default): main's fit.
-    Dev seeds 10-19, geometry stage (session 20, plugin README): mean absolute model error
-    3.00 -> 1.48 mm, worst 6.76 -> 3.34 mm, one-sided string/direction pairs 12 -> 0, 314 ->
-    268 geometry records, but the projection figure on the geometry records (Fig. 6's
-    self-consistency, raw projections) 1.221 -> 1.347 mm, so by the rule set before the
-    comparison it stays off."""
+    the records' projections and the evaluator are unchanged. On (the default since session
+    21, together with ``calibration_release_slide``; figures there); off: main's fit before.
+    Alone, dev seeds 10-19, geometry stage (session 20, plugin README): mean absolute model
+    error 3.00 -> 1.48 mm, worst 6.76 -> 3.34 mm, one-sided string/direction pairs 12 -> 0, 314
+    -> 268 geometry records, but the projection figure on the geometry records (Fig. 6's
+    self-consistency, raw projections) 1.221 -> 1.347 mm (not kept alone: the raw projections
+    follow the moving commanding model, 0.72 mm per mm, session 21's diagnosis)."""
 
     calibration_waypoint_terms: bool = True
     """Whether the AVPE stage's projection calibration adds second-order terms of the waypoint
