@@ -137,16 +137,16 @@ def test_avpe_stays_safe_where_random_plucks_do_not(fig7_runs):
         assert 0.2 <= m["true_valid_fraction"] <= 0.75, m
 
 
-@pytest.mark.xfail(strict=True, reason="session 8's physics (the blade's sprung mount): on this "
-                   "small config AVPE's iou_final 0.560 against random's 0.571 over seeds 0-2 "
-                   "(0.615/0.533, 0.472/0.480, 0.594/0.700); the default config's figure is verify's")
 def test_avpe_beats_random_over_seeds(fig7_runs):
     """Fig. 7: after the same plucks AVPE's valid set is closer to the truth than random's. This was
     a strict xfail up to session 6 (mean 0.431 against 0.472 over seeds 0-2); it passes at 8391712
     (the link compliance, and V's latent prior variance 0.25: learner.VALIDITY_SIGNAL_VAR): 0.438
     against 0.368 (seeds 0-2: 0.475/0.406, 0.507/0.479, 0.333/0.219). On the default config,
     verify s7 shows AVPE above the random learner at 70 plucks (+0.094, p = 0.031) but not
-    clearly above its own random stage (+0.082, p = 0.16; seeds 0 and 1 below it)."""
+    clearly above its own random stage (+0.082, p = 0.16; seeds 0 and 1 below it). Session 8's
+    physics (the blade's sprung mount) made it a strict xfail again (0.560 against 0.571); since
+    session 21's geometry-stage defaults (``calibration_release_slide``, ``geometry_model_deoffset``)
+    it passes: 0.629 against 0.471 (seeds 0-2: 0.581/0.388, 0.638/0.464, 0.667/0.562)."""
     avpe = [m["iou_final"] for m in fig7_runs]
     random = [m["iou_final_random"] for m in fig7_runs]
     assert np.mean(avpe) > np.mean(random), (avpe, random)
