@@ -440,8 +440,9 @@ class PianoHandConfig:
     other case moves; plugin README). **Worse held out**: on ``test_s21_dyn``, scored once after
     the freeze (277f7a7), reverb 0.863 with ``"off"`` against 0.729, nine-case mean 0.870 against
     0.856 (seeds 0-4), down on every seed; so the lead left it off by default (a decision taken
-    after that scoring, which is why ``test_s22_dyn`` is reserved to test main's placement
-    afresh)."""
+    after that scoring, which is why ``test_s22_dyn`` was reserved to test main's placement
+    afresh: scored once in session 22, main a33f7ff, nine-case mean 0.848 [0.821, 0.875],
+    reverb 0.808, every case's mean >= 0.75, the target met on 2 of 5 seeds)."""
     room_decay_db_s: Annotated[float, Range(gt=0, le=1000)] = 75.0
     """The ``"decay"`` detector's threshold (dB/s): a recording none of whose measured silences
     dies away faster than this is heard in a room (``percepts.reverberant``; 75: a reverberation
