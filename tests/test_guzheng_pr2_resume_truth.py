@@ -32,10 +32,22 @@ def _run(out: Path) -> dict:
     return json.loads((run_dir / "metrics.json").read_text())
 
 
-def test_a_resumed_run_reports_the_fresh_runs_exploration_figures(tmp_path):
+@pytest.fixture(scope="module")
+def fresh_run(tmp_path_factory) -> tuple[Path, dict, Path]:
+    """One fresh small run (``SMALL``, seed 0, the E4-G4 piano target), made once for both tests
+    that start from it: ``(its run directory, its metrics, a copy of its experience taken before
+    any test resumes the run)``."""
     pytest.importorskip("pybullet")
-    out = tmp_path / "run"
-    fresh = _run(out)
+    root = tmp_path_factory.mktemp("fresh")
+    out = root / "run"
+    metrics = _run(out)
+    pristine = root / "experience_as_written"
+    shutil.copytree(out / "experience", pristine)
+    return out, metrics, pristine
+
+
+def test_a_resumed_run_reports_the_fresh_runs_exploration_figures(fresh_run, tmp_path):
+    out, fresh, _ = fresh_run
     plucks = (out / "experience" / "plucks.jsonl").read_text()
     assert fresh["note_accuracy"] is not None and fresh["max_contact_force_n"] > 0.0
     resumed = _run(out)  # the whole experience is there: no new exploration pluck
@@ -108,16 +120,15 @@ def test_a_damaged_line_with_an_infinite_number_is_skipped_not_fatal(tmp_path):
     assert log.takes_in_run == 1 and log.earlier[0].max_contact_force_n == 1.0
 
 
-def test_experience_copied_without_its_truth_and_resumed_twice_judges_no_take_by_anothers_truth(tmp_path):
+def test_experience_copied_without_its_truth_and_resumed_twice_judges_no_take_by_anothers_truth(
+        fresh_run, tmp_path):
     """The copied records' takes were numbered in another run directory: after two resumes
     into the copy, the second session's truth file holds takes with those numbers, which are
     other takes (their world seeds differ), so the copied records stay unknown."""
-    pytest.importorskip("pybullet")
-    out = tmp_path / "run"
-    _run(out)
+    _, _, experience = fresh_run  # the fresh run's experience, as it wrote it
     copy = tmp_path / "copy"
     copy.mkdir()
-    shutil.copytree(out / "experience", copy / "experience")
+    shutil.copytree(experience, copy / "experience")
     records = [json.loads(line) for line in (copy / "experience" / "plucks.jsonl").read_text().splitlines()]
     # drop the last plucks so that the resumes play new ones and write a truth file of their own
     kept = records[: len(records) - 12]
