@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import importlib.metadata as md
+import json
+import shutil
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -77,3 +80,43 @@ def one_string_guzheng_world():
     world = World(PybulletBackend(), instrument, actuator, seed=0, timestep_s=config.timestep_s,
                   truth=truth)
     return config, world, truth
+
+
+@dataclass(frozen=True)
+class SmallGuzhengRun:
+    """The figures of one finished small guzheng run, kept from before any test resumes it."""
+
+    out: Path
+    """Its run directory (a test may resume it in place: read the fresh run's figures below)."""
+    experience: Path
+    """A copy of its ``experience/`` as the fresh run wrote it."""
+    config: dict
+    """Its resolved config (``config.json``)."""
+    metrics: dict
+    """Its ``metrics.json``."""
+    report: dict
+    """Its learner's ``report()``."""
+
+
+@pytest.fixture(scope="session")
+def small_guzheng_e4_g4_run(tmp_path_factory) -> SmallGuzhengRun:
+    """tests/test_guzheng_pr2.py's small run (``SMALL``, seed 0, the defaults otherwise, so
+    ``melody_rehearsals = 3``) with the E4-G4 piano fixture as its target, made once for the
+    tests that start from that very run (test_guzheng_pr2_resume_truth.py and
+    test_guzheng_pr2_rehearsal.py made it three times)."""
+    pytest.importorskip("pybullet")
+    from musician.registry import PluginRegistry
+    from musician.runner import run
+    from test_guzheng_pr2 import SMALL
+
+    root = tmp_path_factory.mktemp("small_guzheng")
+    out, result = run(PluginRegistry(), "guzheng_pr2", [dict(SMALL)], seed=0, out_dir=root / "run",
+                      target_path=FIXTURES / "cross_instrument" / "piano_e4_g4.flac")
+    try:
+        report = result.learner.report()
+    finally:
+        result.components.close()
+    shutil.copytree(out / "experience", root / "experience_as_written")
+    return SmallGuzhengRun(out, root / "experience_as_written",
+                           json.loads((out / "config.json").read_text()),
+                           json.loads((out / "metrics.json").read_text()), report)

@@ -75,34 +75,37 @@ def test_the_dress_rehearsal_raises_unheard_notes_and_moves_mistimed_ones():
     assert changes[3] == (pytest.approx(-0.08), False)  # heard early: started later
 
 
-def test_a_rehearsed_melody_plays_each_note_by_the_pluck_heard_nearest_its_level(tmp_path):
+def test_a_rehearsed_melody_plays_each_note_by_the_pluck_heard_nearest_its_level(
+        small_guzheng_e4_g4_run):
     """The small run of the cross-instrument test with ``melody_rehearsals = 3``: every note is
     rehearsed (at most 3 times, stopping once within the tolerance), the take plays the try heard
     nearest the note's level, and so the played plucks were heard nearer their levels than the
-    first tries (the surest plucks main plays)."""
-    with small_rehearsed_run(tmp_path, melody_rehearsals=3) as (metrics, report):
-        tries = report["rehearsal"]
-        planned = report["planned"]
-        assert planned and tries
-        assert all(r["phase"] == "rehearsal" for r in tries)
-        by_note = tries_by_note(tries)
-        assert len(by_note) == len(planned)  # every note rehearsed
-        first, kept = [], []
-        for (k, rs), p in zip(sorted(by_note.items()), planned):
-            assert 1 <= len(rs) <= 3
-            assert all(not settled(r, p["target_db"]) for r in rs[:-1])  # stopped once settled
-            if nearest_heard(rs, p["target_db"]) is None:
-                assert "rehearsed_db" not in p
-                continue
-            best = rs[nearest_heard(rs, p["target_db"])]
-            assert p["rehearsed_db"] == best["loudness"]
-            if rs[0]["valid"] > 0:
-                first.append(abs(rs[0]["loudness"] - p["target_db"]))
-                kept.append(abs(p["rehearsed_db"] - p["target_db"]))
-        assert kept and np.mean(kept) <= np.mean(first)
-        assert metrics["safety_violations"] == 0  # the rehearsal's plucks are guarded too
-        assert metrics["melody_rehearsal_plucks"] == len(tries)  # the cost, reported
-        assert metrics["melody_note_accuracy"] >= 0.9, metrics
+    first tries (the surest plucks main plays). ``melody_rehearsals = 3`` is the default: the run
+    is conftest's ``small_guzheng_e4_g4_run``, shared with test_guzheng_pr2_resume_truth.py."""
+    assert small_guzheng_e4_g4_run.config["melody_rehearsals"] == 3
+    metrics, report = small_guzheng_e4_g4_run.metrics, small_guzheng_e4_g4_run.report
+    tries = report["rehearsal"]
+    planned = report["planned"]
+    assert planned and tries
+    assert all(r["phase"] == "rehearsal" for r in tries)
+    by_note = tries_by_note(tries)
+    assert len(by_note) == len(planned)  # every note rehearsed
+    first, kept = [], []
+    for (k, rs), p in zip(sorted(by_note.items()), planned):
+        assert 1 <= len(rs) <= 3
+        assert all(not settled(r, p["target_db"]) for r in rs[:-1])  # stopped once settled
+        if nearest_heard(rs, p["target_db"]) is None:
+            assert "rehearsed_db" not in p
+            continue
+        best = rs[nearest_heard(rs, p["target_db"])]
+        assert p["rehearsed_db"] == best["loudness"]
+        if rs[0]["valid"] > 0:
+            first.append(abs(rs[0]["loudness"] - p["target_db"]))
+            kept.append(abs(p["rehearsed_db"] - p["target_db"]))
+    assert kept and np.mean(kept) <= np.mean(first)
+    assert metrics["safety_violations"] == 0  # the rehearsal's plucks are guarded too
+    assert metrics["melody_rehearsal_plucks"] == len(tries)  # the cost, reported
+    assert metrics["melody_note_accuracy"] >= 0.9, metrics
 
 
 def test_a_dress_rehearsal_hears_every_note_and_counts_its_plucks(tmp_path):

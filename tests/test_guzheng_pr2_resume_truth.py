@@ -13,7 +13,6 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from test_guzheng_pr2 import SMALL
 
@@ -32,22 +31,8 @@ def _run(out: Path) -> dict:
     return json.loads((run_dir / "metrics.json").read_text())
 
 
-@pytest.fixture(scope="module")
-def fresh_run(tmp_path_factory) -> tuple[Path, dict, Path]:
-    """One fresh small run (``SMALL``, seed 0, the E4-G4 piano target), made once for both tests
-    that start from it: ``(its run directory, its metrics, a copy of its experience taken before
-    any test resumes the run)``."""
-    pytest.importorskip("pybullet")
-    root = tmp_path_factory.mktemp("fresh")
-    out = root / "run"
-    metrics = _run(out)
-    pristine = root / "experience_as_written"
-    shutil.copytree(out / "experience", pristine)
-    return out, metrics, pristine
-
-
-def test_a_resumed_run_reports_the_fresh_runs_exploration_figures(fresh_run, tmp_path):
-    out, fresh, _ = fresh_run
+def test_a_resumed_run_reports_the_fresh_runs_exploration_figures(small_guzheng_e4_g4_run, tmp_path):
+    out, fresh = small_guzheng_e4_g4_run.out, small_guzheng_e4_g4_run.metrics  # resumed in place
     plucks = (out / "experience" / "plucks.jsonl").read_text()
     assert fresh["note_accuracy"] is not None and fresh["max_contact_force_n"] > 0.0
     resumed = _run(out)  # the whole experience is there: no new exploration pluck
@@ -121,11 +106,11 @@ def test_a_damaged_line_with_an_infinite_number_is_skipped_not_fatal(tmp_path):
 
 
 def test_experience_copied_without_its_truth_and_resumed_twice_judges_no_take_by_anothers_truth(
-        fresh_run, tmp_path):
+        small_guzheng_e4_g4_run, tmp_path):
     """The copied records' takes were numbered in another run directory: after two resumes
     into the copy, the second session's truth file holds takes with those numbers, which are
     other takes (their world seeds differ), so the copied records stay unknown."""
-    _, _, experience = fresh_run  # the fresh run's experience, as it wrote it
+    experience = small_guzheng_e4_g4_run.experience  # the fresh run's, as it wrote it
     copy = tmp_path / "copy"
     copy.mkdir()
     shutil.copytree(experience, copy / "experience")
