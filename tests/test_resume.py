@@ -24,9 +24,19 @@ XYLO_SMALL = {"train_steps": 600, "n_steps": 100, "batch_size": 50, "n_epochs": 
 """Six PPO rollouts of 100 steps (a resumable checkpoint after each), three trial checkpoints."""
 
 
-def command(plugin: str, config: Path, out: Path) -> list[str]:
+def command(plugin: str, config: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "musician.cli", "run", "--plugin", plugin, "--config",
-            str(config), "--out", str(out), "--quiet"]
+            str(config), "--out", str(out), "--quiet", *extra]
+
+
+def piano_m3(config: Path, out: Path) -> list[str]:
+    """The small piano run with M3 (10 s) as its target instead of the default 43-s test set:
+    what is resumed is the babbling, which the target does not change (the resumed run still
+    performs and is scored; about a quarter of the performing and scoring)."""
+    from musician_piano_hand.plugin import DATA
+
+    return command("piano_hand", config, out, "--target", str(DATA / "m3.flac"),
+                   "--score", str(DATA / "m3.mid"))
 
 
 def kill_when(cmd: list[str], ready, timeout_s: float = 120.0) -> None:
@@ -50,13 +60,13 @@ def test_piano_killed_while_babbling_resumes_to_the_same_metrics(tmp_path):
     config = tmp_path / "small.json"
     config.write_text(json.dumps(PIANO_SMALL))
     whole, killed = tmp_path / "whole", tmp_path / "killed"
-    finish(command("piano_hand", config, whole))
+    finish(piano_m3(config, whole))
     takes = killed / "experience" / "babbling"
-    kill_when(command("piano_hand", config, killed), lambda: (takes / "take_0002.npz").is_file())
+    kill_when(piano_m3(config, killed), lambda: (takes / "take_0002.npz").is_file())
     kept = sorted(p.name for p in takes.glob("take_*.npz"))
     assert 3 <= len(kept) < 8, kept  # killed in the middle of babbling
     assert not (killed / "metrics.json").exists()
-    finish(command("piano_hand", config, killed))
+    finish(piano_m3(config, killed))
     assert json.loads((killed / "metrics.json").read_text()) == \
         json.loads((whole / "metrics.json").read_text())
     for name in ("babbling.wav", "performance.wav"):  # the audio too, sample for sample
