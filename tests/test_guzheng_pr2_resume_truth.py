@@ -13,7 +13,6 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from test_guzheng_pr2 import SMALL
 
@@ -32,10 +31,8 @@ def _run(out: Path) -> dict:
     return json.loads((run_dir / "metrics.json").read_text())
 
 
-def test_a_resumed_run_reports_the_fresh_runs_exploration_figures(tmp_path):
-    pytest.importorskip("pybullet")
-    out = tmp_path / "run"
-    fresh = _run(out)
+def test_a_resumed_run_reports_the_fresh_runs_exploration_figures(small_guzheng_e4_g4_run, tmp_path):
+    out, fresh = small_guzheng_e4_g4_run.out, small_guzheng_e4_g4_run.metrics  # resumed in place
     plucks = (out / "experience" / "plucks.jsonl").read_text()
     assert fresh["note_accuracy"] is not None and fresh["max_contact_force_n"] > 0.0
     resumed = _run(out)  # the whole experience is there: no new exploration pluck
@@ -108,16 +105,15 @@ def test_a_damaged_line_with_an_infinite_number_is_skipped_not_fatal(tmp_path):
     assert log.takes_in_run == 1 and log.earlier[0].max_contact_force_n == 1.0
 
 
-def test_experience_copied_without_its_truth_and_resumed_twice_judges_no_take_by_anothers_truth(tmp_path):
+def test_experience_copied_without_its_truth_and_resumed_twice_judges_no_take_by_anothers_truth(
+        small_guzheng_e4_g4_run, tmp_path):
     """The copied records' takes were numbered in another run directory: after two resumes
     into the copy, the second session's truth file holds takes with those numbers, which are
     other takes (their world seeds differ), so the copied records stay unknown."""
-    pytest.importorskip("pybullet")
-    out = tmp_path / "run"
-    _run(out)
+    experience = small_guzheng_e4_g4_run.experience  # the fresh run's, as it wrote it
     copy = tmp_path / "copy"
     copy.mkdir()
-    shutil.copytree(out / "experience", copy / "experience")
+    shutil.copytree(experience, copy / "experience")
     records = [json.loads(line) for line in (copy / "experience" / "plucks.jsonl").read_text().splitlines()]
     # drop the last plucks so that the resumes play new ones and write a truth file of their own
     kept = records[: len(records) - 12]
