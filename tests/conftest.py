@@ -98,6 +98,18 @@ class SmallGuzhengRun:
     """Its learner's ``report()``."""
 
 
+def run_small_guzheng_e4_g4(out_dir: Path, **config):
+    """tests/test_guzheng_pr2.py's small run (``SMALL``, seed 0, ``config`` on top) with the E4-G4
+    piano fixture as its target, into ``out_dir`` (a fresh run, or a resume of one there):
+    ``musician.runner.run``'s (run directory, result); the caller closes ``result.components``."""
+    from musician.registry import PluginRegistry
+    from musician.runner import run
+    from test_guzheng_pr2 import SMALL
+
+    return run(PluginRegistry(), "guzheng_pr2", [{**SMALL, **config}], seed=0, out_dir=out_dir,
+               target_path=FIXTURES / "cross_instrument" / "piano_e4_g4.flac")
+
+
 @pytest.fixture(scope="session")
 def small_guzheng_e4_g4_run(tmp_path_factory) -> SmallGuzhengRun:
     """tests/test_guzheng_pr2.py's small run (``SMALL``, seed 0, the defaults otherwise, so
@@ -105,13 +117,8 @@ def small_guzheng_e4_g4_run(tmp_path_factory) -> SmallGuzhengRun:
     tests that start from that very run (test_guzheng_pr2_resume_truth.py and
     test_guzheng_pr2_rehearsal.py made it three times)."""
     pytest.importorskip("pybullet")
-    from musician.registry import PluginRegistry
-    from musician.runner import run
-    from test_guzheng_pr2 import SMALL
-
     root = tmp_path_factory.mktemp("small_guzheng")
-    out, result = run(PluginRegistry(), "guzheng_pr2", [dict(SMALL)], seed=0, out_dir=root / "run",
-                      target_path=FIXTURES / "cross_instrument" / "piano_e4_g4.flac")
+    out, result = run_small_guzheng_e4_g4(root / "run")
     try:
         report = result.learner.report()
     finally:

@@ -10,14 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import run_small_guzheng_e4_g4
 from musician_guzheng_pr2.rehearsal import (DRESS_SEARCH_S, REHEARSAL_TOLERANCE_DB, dress_changes,
                                             heard_offsets, nearest_heard, settled, worse_play)
 
-FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
-SMALL = {"strings": ["fis4", "a4"], "focus_strings": ["fis4"], "geometry_valid_plucks": 10,
-         "geometry_max_plucks": 40, "avpe_plucks": 8, "focus_plucks": 10, "baseline_plucks": 6,
-         "test_plucks": 6, "truth_grid": [3, 3], "target_levels": 2, "mc_candidates": 100}
-"""tests/test_cross_instrument.py's small run: two strings, F#4 and A4."""
 
 
 @contextlib.contextmanager
@@ -26,11 +22,7 @@ def small_rehearsed_run(tmp_path: Path, **config):
     on top: yields its ``metrics.json`` and the learner's report, and closes the run's
     components afterwards."""
     pytest.importorskip("pybullet")
-    from musician.registry import PluginRegistry
-    from musician.runner import run
-
-    out, result = run(PluginRegistry(), "guzheng_pr2", [{**SMALL, **config}], seed=0,
-                      out_dir=tmp_path / "r", target_path=FIXTURES / "piano_e4_g4.flac")
+    out, result = run_small_guzheng_e4_g4(tmp_path / "r", **config)
     try:
         yield json.loads((out / "metrics.json").read_text()), result.learner.report()
     finally:

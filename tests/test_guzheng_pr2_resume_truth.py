@@ -14,19 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from test_guzheng_pr2 import SMALL
+from conftest import run_small_guzheng_e4_g4
 
-FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
 EXPLORATION_FIGURES = ("note_accuracy", "random_safety_violations", "safety_violations",
                        "max_contact_force_n", "plucks")
 
 
 def _run(out: Path) -> dict:
-    from musician.registry import PluginRegistry
-    from musician.runner import run
-
-    run_dir, result = run(PluginRegistry(), "guzheng_pr2", [dict(SMALL)], seed=0, out_dir=out,
-                          target_path=FIXTURES / "piano_e4_g4.flac")
+    run_dir, result = run_small_guzheng_e4_g4(out)
     result.components.close()
     return json.loads((run_dir / "metrics.json").read_text())
 
