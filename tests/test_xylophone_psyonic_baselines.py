@@ -10,8 +10,8 @@ from musician.interfaces import RunContext
 from musician.progress import SILENT
 from musician.types import Audio, Target
 
-from musician_xylophone_psyonic.baselines import (AUTHORS_PRESET, PAPER_PRESET, AuthorsPPO, PaperPPO,
-                                                  RandomStrikes)
+from musician_xylophone_psyonic.baselines import (AUTHORS_AMPLITUDE_PRESET, AUTHORS_PRESET, PAPER_PRESET,
+                                                  AuthorsAmplitudePPO, AuthorsPPO, PaperPPO, RandomStrikes)
 from musician_xylophone_psyonic.config import XylophoneConfig
 from musician_xylophone_psyonic.env import read_reference
 from musician_xylophone_psyonic.instrument import Xylophone
@@ -29,6 +29,22 @@ def test_presets_are_the_papers_and_the_authors_configurations():
         (0.003, 40.0, 1.0)
     assert paper.train_steps == authors.train_steps == 1000  # the rest as given
     assert set(PAPER_PRESET) <= set(vars(config)) and set(AUTHORS_PRESET) <= set(vars(config))
+
+
+def test_the_default_learner_is_the_authors_configuration_with_amplitude_weight_30():
+    from musician.registry import PluginRegistry
+
+    config = XylophoneConfig(train_steps=1000)
+    default = AuthorsAmplitudePPO(config, None, None, None).config
+    authors = AuthorsPPO(config, None, None, None).config
+    assert (authors.weight_amplitude, default.weight_amplitude) == (10.0, 30.0)
+    assert default.weight_amplitude == config.weight_amplitude_double  # Table III's double-hit weight
+    assert {k: v for k, v in vars(default).items() if k != "weight_amplitude"} == \
+        {k: v for k, v in vars(authors).items() if k != "weight_amplitude"}
+    assert set(AUTHORS_AMPLITUDE_PRESET) <= set(vars(config))
+    info = PluginRegistry().get("xylophone_psyonic")
+    assert info.default_learner == "ppo_authors_amp30"
+    assert {"ppo", "ppo_authors", "ppo_paper", "scripted", "random"} <= set(info.learners)
 
 
 def test_random_baseline_is_seeded_and_sounds_like_chance(tmp_path):

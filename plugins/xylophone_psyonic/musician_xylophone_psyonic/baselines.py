@@ -10,6 +10,12 @@
   that sets one), timing weight 40 with the time error over 1 s (the issue's reading of their
   timing term), step weight 1 (their ``amplitude_step``) and movement weight 0.0025 (theirs,
   "divided by 2 for adding wrist movements"); the learning rate constant as in SB3's default.
+* ``ppo_authors_amp30`` (:class:`AuthorsAmplitudePPO`), the default learner since session 23: the
+  authors' configuration with the amplitude weight (Eq. 3) raised from 10 to 30, Table III's
+  double-hit amplitude weight (``weight_amplitude_double``'s default), a paper value, not a tuned
+  one. It was kept by a rule written before its comparison runs (plugin README, sessions 21-22):
+  over 7 development pairs (seeds 10-11) the amplitude error fell from 0.236 to 0.133 with the
+  timing and hit count unchanged.
 
 The ``scripted`` baseline (the best open-loop strike of a small grid) is in
 :mod:`~musician_xylophone_psyonic.scripted`.
@@ -40,6 +46,8 @@ AUTHORS_PRESET: dict[str, Any] = {"learning_rate": 0.003, "learning_rate_schedul
                                   "weight_timing": 40.0, "timing_scale_s": 1.0,
                                   "weight_step": 1.0, "weight_movement": 0.0025}
 """The authors' repository configuration (see the module docstring)."""
+AUTHORS_AMPLITUDE_PRESET: dict[str, Any] = {**AUTHORS_PRESET, "weight_amplitude": 30.0}
+"""The authors' configuration with Table III's double-hit amplitude weight, 30 (the default learner's)."""
 
 FORMAT = "musician-xylophone-psyonic-random-1"
 MODEL_FILE = "random_strikes.json"
@@ -62,6 +70,13 @@ class AuthorsPPO(PPOLearner):
 
     def __init__(self, config: XylophoneConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
         super().__init__(with_preset(config, AUTHORS_PRESET), instrument, actuator, extractor)
+
+
+class AuthorsAmplitudePPO(PPOLearner):
+    """The authors' configuration with the amplitude weight 30 (``AUTHORS_AMPLITUDE_PRESET``): the default."""
+
+    def __init__(self, config: XylophoneConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
+        super().__init__(with_preset(config, AUTHORS_AMPLITUDE_PRESET), instrument, actuator, extractor)
 
 
 class RandomStrikes(PPOLearner):

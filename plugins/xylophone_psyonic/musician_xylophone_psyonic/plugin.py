@@ -11,7 +11,7 @@ from pathlib import Path
 
 import musician
 
-from musician_xylophone_psyonic.baselines import AuthorsPPO, PaperPPO, RandomStrikes
+from musician_xylophone_psyonic.baselines import AuthorsAmplitudePPO, AuthorsPPO, PaperPPO, RandomStrikes
 from musician_xylophone_psyonic.config import XylophoneConfig
 from musician_xylophone_psyonic.evaluator import StrikeEvaluator
 from musician_xylophone_psyonic.instrument import Xylophone
@@ -35,7 +35,7 @@ kit's config holds the threshold at its mean."""
 
 @musician.hookimpl
 def register_components(registrar) -> None:
-    """Register config, xylophone, hand, strike percepts, the learners (the authors' PPO configuration the default) and evaluator."""
+    """Register config, xylophone, hand, strike percepts, the learners (the authors' PPO configuration with amplitude weight 30 the default) and evaluator."""
     registrar.config(XylophoneConfig)
     registrar.instrument(Xylophone)
     registrar.actuator(PsyonicArm)
@@ -44,9 +44,12 @@ def register_components(registrar) -> None:
     registrar.learner(ScriptedStrike, name="scripted")
     registrar.learner(RandomStrikes, name="random")
     registrar.learner(PaperPPO, name="ppo_paper")
-    # the default since session 18: over the ten references it meets the timing and hit-count
+    # the default in sessions 18-22: over the ten references it meets the timing and hit-count
     # targets where ``ppo`` (the project's earlier configuration) does not (plugin README)
-    registrar.learner(AuthorsPPO, name="ppo_authors", default=True)
+    registrar.learner(AuthorsPPO, name="ppo_authors")
+    # the default since session 23: the same with the amplitude weight 30, kept by a rule
+    # written before its development pairs ran (plugin README, sessions 21-22)
+    registrar.learner(AuthorsAmplitudePPO, name="ppo_authors_amp30", default=True)
     registrar.learner(StrikeRepertoire, name="repertoire")
     registrar.learner(ScriptedRepertoire, name="repertoire_scripted")
     registrar.evaluator(StrikeEvaluator)
