@@ -170,6 +170,10 @@ def test_a_sweep_with_a_failed_cell_exits_1_with_one_line_and_keeps_the_others(t
     assert rows == {"0": "finished", "1": "failed"}
 
 
+def _sigint_as_at_a_terminal() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, tmp_path):
     """Ctrl-C (SIGINT) on `musician sweep` after the first cell: exit 130, finished cells kept,
     the rest marked interrupted; the same sweep again runs only the unfinished cells."""
@@ -177,8 +181,10 @@ def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, t
     out = tmp_path / "sw"
     command = [sys.executable, "-m", "musician.cli", "sweep", "--plugin", "bells", "--learner",
                "slow", "--seeds", "0-3", "--workers", "1", "--out", str(out), "--quiet"]
+    # a suite started in the background by a non-interactive shell inherits SIGINT ignored,
+    # which a Python child keeps (no KeyboardInterrupt): give the sweep Ctrl-C as a terminal does
     proc = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_sigint_as_at_a_terminal)
     deadline = time.time() + 120
     while not list((out / "cells").glob("*/metrics.json")) and time.time() < deadline:
         time.sleep(0.2)
