@@ -15,7 +15,6 @@ from musician_guzheng_pr2.rehearsal import (DRESS_SEARCH_S, REHEARSAL_TOLERANCE_
                                             heard_offsets, nearest_heard, settled, worse_play)
 
 
-
 @contextlib.contextmanager
 def small_rehearsed_run(tmp_path: Path, **config):
     """The small run (``SMALL``, seed 0, the E4-G4 piano fixture as its target) with ``config``

@@ -46,7 +46,8 @@ AUTHORS_PRESET: dict[str, Any] = {"learning_rate": 0.003, "learning_rate_schedul
                                   "weight_timing": 40.0, "timing_scale_s": 1.0,
                                   "weight_step": 1.0, "weight_movement": 0.0025}
 """The authors' repository configuration (see the module docstring)."""
-AUTHORS_AMPLITUDE_PRESET: dict[str, Any] = {**AUTHORS_PRESET, "weight_amplitude": 30.0}
+AUTHORS_AMPLITUDE_PRESET: dict[str, Any] = {**AUTHORS_PRESET,
+                                            "weight_amplitude": XylophoneConfig.weight_amplitude_double}
 """The authors' configuration with Table III's double-hit amplitude weight, 30 (the default learner's)."""
 
 FORMAT = "musician-xylophone-psyonic-random-1"
