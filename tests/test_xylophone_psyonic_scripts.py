@@ -138,3 +138,26 @@ def test_melody_replay_plays_a_saved_policy_and_refuses_bad_input(tmp_path, caps
     calibrated = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert len(set(calibrated["lifts_mm"].values())) == 1  # pooled: one height for the melody
     assert set(calibrated["lifts_mm"].values()) <= set(script.LIFTS_MM)
+
+
+def test_cell_table_pairs_two_learners_over_the_references_both_have_finished(tmp_path, capsys):
+    """While one learner's sweep is still running, the paired row over all references compares
+    the same references: here only amp045_013, where ppo is 0.05 below scripted on each seed
+    (on amp06_05, which scripted has not reached, ppo's error is 0.5)."""
+    amplitudes = {("ppo", "amp045_013"): (0.10, 0.12, 0.14),
+                  ("scripted", "amp045_013"): (0.15, 0.17, 0.19),
+                  ("ppo", "amp06_05"): (0.5, 0.5, 0.5)}
+    for (learner, target), per_seed in amplitudes.items():
+        for seed, amplitude in enumerate(per_seed):
+            cell = tmp_path / "cells" / f"learner={learner}__target={target}__seed={seed}"
+            cell.mkdir(parents=True)
+            metrics = {"amplitude_error": amplitude, "timing_error_ms": 10.0,
+                       "hit_count_accuracy": 1.0, "dtw_shape_distance": 0.7,
+                       "melody_loudness_error": 0.1, "melody_one_strike_fraction": 1.0,
+                       "melody_clipped_notes": 0}
+            (cell / "metrics.json").write_text(json.dumps(metrics))
+    assert _load("cell_table").main([str(tmp_path), "--paired", "ppo,scripted"]) == 0
+    paired = [line for line in capsys.readouterr().out.splitlines()
+              if line.startswith("| ppo - scripted (paired)")]
+    assert len(paired) == 1
+    assert paired[0].split(" | ")[1].startswith("-0.05 [")

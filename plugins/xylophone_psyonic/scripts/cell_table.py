@@ -8,7 +8,8 @@ part of the learner's label (``ppo train_steps=60000 weight_shape=2.0``).
 With ``--paired A,B`` it also prints ``A - B`` paired by seed per reference
 (:func:`musician.stats.paired_difference`: mean [95 % t interval], two-sided Wilcoxon p), and,
 for every learner, the figures over all references: each seed's mean over the references it has
-finished, then mean ± 95 % t half-width over the seeds.
+finished, then mean ± 95 % t half-width over the seeds. The paired row over all references
+compares, per seed, the two learners' means over the references that both have finished.
 
 Run: ``python plugins/xylophone_psyonic/scripts/cell_table.py DIR [DIR ...] [--paired ppo,scripted]``
 """
@@ -90,7 +91,6 @@ def print_paired(groups: dict, seeds: dict, a: str, b: str) -> None:
     print("\nOver all references (each seed's mean over the references, then over the seeds):\n")
     print("| learner | " + " | ".join(keys + ("melody_loudness_error",)) + " |")
     print("|---" * (2 + len(keys)) + "|")
-    means = {}  # (learner, key) -> {seed: mean over the references}
     for learner in sorted({lab for _, lab in groups}):
         row = []
         for key in keys + ("melody_loudness_error",):
@@ -98,17 +98,35 @@ def print_paired(groups: dict, seeds: dict, a: str, b: str) -> None:
             for target in targets:
                 for s, v in by_seed(groups, seeds, target, learner, key).items():
                     per_seed.setdefault(s, []).append(v)
-            means[learner, key] = {s: float(np.mean(v)) for s, v in per_seed.items()}
-            row.append(mean_ci(list(means[learner, key].values())) if per_seed else "-")
+            row.append(mean_ci([float(np.mean(v)) for v in per_seed.values()]) if per_seed else "-")
         print(f"| {learner} | " + " | ".join(row) + " |")
     row = []
     for key in keys + ("melody_loudness_error",):
-        x, y = means.get((a, key), {}), means.get((b, key), {})
-        common = sorted(set(x) & set(y))
-        d = paired_difference([x[s] for s in common], [y[s] for s in common])
+        x, y = paired_reference_means(groups, seeds, targets, a, b, key)
+        d = paired_difference(x, y)
         row.append("-" if d.ci_low is None else
                    f"{d.mean_diff:+.3g} [{d.ci_low:+.3g}, {d.ci_high:+.3g}]")
     print(f"| {a} - {b} (paired) | " + " | ".join(row) + " |")
+
+
+def paired_reference_means(groups: dict, seeds: dict, targets: list[str], a: str, b: str,
+                           key: str) -> tuple[list[float], list[float]]:
+    """Per seed, ``a``'s and ``b``'s mean figure over the references that both finished on that
+    seed (seeds where they share none left out), so that the paired difference compares the
+    same references even while one learner's sweep is still running."""
+    x: list[float] = []
+    y: list[float] = []
+    for seed in sorted({s for (_, lab), ss in seeds.items() if lab in (a, b) for s in ss}):
+        xs, ys = [], []
+        for target in targets:
+            xa, xb = by_seed(groups, seeds, target, a, key), by_seed(groups, seeds, target, b, key)
+            if seed in xa and seed in xb:
+                xs.append(xa[seed])
+                ys.append(xb[seed])
+        if xs:
+            x.append(float(np.mean(xs)))
+            y.append(float(np.mean(ys)))
+    return x, y
 
 
 if __name__ == "__main__":
