@@ -18,6 +18,12 @@ PEEKING_TOY = toy_source().replace(
     "heard = self.extractor_.extract(take.audio)", "heard = world.last_truth.excitations")
 """The good toy, but its learner reads the simulation's ground truth."""
 
+TUNED_TOY = toy_source().replace(
+    "    registrar.learner(BellLearner)\n",
+    "    registrar.learner(BellLearner)\n"
+    "    registrar.learner(BellLearner, name=\"brief\", config={\"trials\": 3})\n")
+"""The good toy with a second learner, ``brief``, registered with a config setting of its own."""
+
 
 @pytest.fixture
 def site(tmp_path):
@@ -25,9 +31,10 @@ def site(tmp_path):
     root = write_distribution(
         tmp_path / "site", "toy-bells",
         {"bell": "toy_bell_good", "bad_bell": "toy_bell_broken", "crash": "toy_crash",
-         "peek": "toy_bell_peek"},
+         "peek": "toy_bell_peek", "tuned": "toy_bell_tuned"},
         {"toy_bell_good": toy_source(), "toy_bell_broken": toy_source(broken=True),
-         "toy_crash": "import no_such_module_anywhere\n", "toy_bell_peek": PEEKING_TOY})
+         "toy_crash": "import no_such_module_anywhere\n", "toy_bell_peek": PEEKING_TOY,
+         "toy_bell_tuned": TUNED_TOY})
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
     return root, env
 
@@ -89,6 +96,24 @@ def test_run_writes_the_run_directory_under_runs_by_default(site, tmp_path):
     assert result.returncode == 0, result.stderr
     runs = list((tmp_path / "runs" / "bell").iterdir())
     assert len(runs) == 1 and (runs[0] / "metrics.json").is_file()
+
+
+def test_a_learners_own_settings_show_in_config_json_and_give_way_to_set(site, tmp_path):
+    import json
+
+    _, env = site
+    runs = {"default": (), "brief": ("--learner", "brief"),
+            "brief_set": ("--learner", "brief", "--set", "trials=5")}
+    for name, args in runs.items():
+        result = musician(env, "run", "--plugin", "tuned", "--quiet", *args,
+                          "--out", str(tmp_path / name))
+        assert result.returncode == 0, result.stderr
+    trials = {name: json.loads((tmp_path / name / "config.json").read_text())["trials"]
+              for name in runs}
+    assert trials == {"default": 6, "brief": 3, "brief_set": 5}
+    keys = musician(env, "run", "--plugin", "tuned", "--keys", "--learner", "brief").stdout
+    assert "trials\tint\t3\t" in keys
+    assert "trials\tint\t6\t" in musician(env, "run", "--plugin", "tuned", "--keys").stdout
 
 
 def test_check_passes_the_good_toy_and_fails_the_broken_one(site):

@@ -68,6 +68,9 @@ SLIPS: dict[str, Slip] = {
         "plan_rejects_foreign_targets", ("KeyError", "not one of the instrument's notes")),
     "misspelt_check_overrides_key": Slip('check_overrides({"trials": 2})', 'check_overrides({"trails": 2})',
                                          "plugin_loads", ("check_overrides", "'trails'")),
+    "misspelt_learner_config_key": Slip("registrar.learner(BellLearner)",
+                                        'registrar.learner(BellLearner, config={"trails": 2})',
+                                        "plugin_loads", ("learner 'default'", "'trails'")),
     "evaluator_prefers_heard_notes_over_the_score": Slip(
         "want = [n.onset_s for n in (inputs.score or inputs.target.percepts)]",
         "want = [n.onset_s for n in (inputs.target.percepts or inputs.score)]",

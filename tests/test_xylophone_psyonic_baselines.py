@@ -11,7 +11,7 @@ from musician.progress import SILENT
 from musician.types import Audio, Target
 
 from musician_xylophone_psyonic.baselines import (AUTHORS_AMPLITUDE_PRESET, AUTHORS_PRESET, PAPER_PRESET,
-                                                  AuthorsAmplitudePPO, AuthorsPPO, PaperPPO, RandomStrikes)
+                                                  RandomStrikes)
 from musician_xylophone_psyonic.config import XylophoneConfig
 from musician_xylophone_psyonic.env import read_reference
 from musician_xylophone_psyonic.instrument import Xylophone
@@ -19,32 +19,49 @@ from musician_xylophone_psyonic.percepts import StrikePercepts
 from musician_xylophone_psyonic.robot import PsyonicArm
 
 
+def _learner_config(learner: str, **settings):
+    """The config a run of ``learner`` trains with, given ``--set`` settings."""
+    from musician.registry import PluginRegistry
+    from musician.runner import resolve_config
+
+    return resolve_config(PluginRegistry().get("xylophone_psyonic"), settings, learner=learner)
+
+
 def test_presets_are_the_papers_and_the_authors_configurations():
-    config = XylophoneConfig(train_steps=1000)
-    paper = PaperPPO(config, None, None, None).config
-    authors = AuthorsPPO(config, None, None, None).config
+    paper = _learner_config("ppo_paper", train_steps=1000)
+    authors = _learner_config("ppo_authors", train_steps=1000)
     assert (paper.learning_rate, paper.learning_rate_schedule, paper.timing_scale_s) == \
         (0.03, "constant", 2.0)
     assert (authors.learning_rate, authors.weight_timing, authors.timing_scale_s) == \
         (0.003, 40.0, 1.0)
     assert paper.train_steps == authors.train_steps == 1000  # the rest as given
-    assert set(PAPER_PRESET) <= set(vars(config)) and set(AUTHORS_PRESET) <= set(vars(config))
+    plain = _learner_config("ppo", train_steps=1000)
+    assert set(PAPER_PRESET) <= set(vars(plain)) and set(AUTHORS_PRESET) <= set(vars(plain))
+    assert (plain.learning_rate, plain.timing_scale_s) == (0.01, 0.5)  # ppo: the config as it is
 
 
 def test_the_default_learner_is_the_authors_configuration_with_amplitude_weight_30():
     from musician.registry import PluginRegistry
 
-    config = XylophoneConfig(train_steps=1000)
-    default = AuthorsAmplitudePPO(config, None, None, None).config
-    authors = AuthorsPPO(config, None, None, None).config
+    default = _learner_config("ppo_authors_amp30", train_steps=1000)
+    authors = _learner_config("ppo_authors", train_steps=1000)
     assert (authors.weight_amplitude, default.weight_amplitude) == (10.0, 30.0)
-    assert default.weight_amplitude == config.weight_amplitude_double  # Table III's double-hit weight
+    assert default.weight_amplitude == default.weight_amplitude_double  # Table III's double-hit weight
     assert {k: v for k, v in vars(default).items() if k != "weight_amplitude"} == \
         {k: v for k, v in vars(authors).items() if k != "weight_amplitude"}
-    assert set(AUTHORS_AMPLITUDE_PRESET) <= set(vars(config))
+    assert set(AUTHORS_AMPLITUDE_PRESET) <= set(vars(default))
     info = PluginRegistry().get("xylophone_psyonic")
     assert info.default_learner == "ppo_authors_amp30"
     assert {"ppo", "ppo_authors", "ppo_paper", "scripted", "random"} <= set(info.learners)
+    assert _learner_config(None) == _learner_config("ppo_authors_amp30")
+
+
+def test_a_users_settings_change_a_named_configuration():
+    """``--set`` on a key that a named configuration sets takes effect (it was silently reset
+    by the preset before session 24); the preset's other settings stay."""
+    default = _learner_config("ppo_authors_amp30", learning_rate=0.03, weight_amplitude=12.0)
+    assert (default.learning_rate, default.weight_amplitude) == (0.03, 12.0)
+    assert (default.weight_timing, default.timing_scale_s) == (40.0, 1.0)
 
 
 def test_random_baseline_is_seeded_and_sounds_like_chance(tmp_path):

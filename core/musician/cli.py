@@ -107,7 +107,8 @@ def plugins_command() -> None:
 @click.option("--force", is_flag=True,
               help="Start afresh in --out even if it holds another run (moved aside first).")
 @click.option("--keys", "list_keys", is_flag=True,
-              help="List the plugin's config keys with type, default and allowed range; exit.")
+              help="List the plugin's config keys with type, default (as --learner sets it) and "
+                   "allowed range; exit.")
 @click.option("--learner", "learner", default=None, metavar="NAME",
               help="One of the plugin's learners (see `musician plugins`) [default: its default].")
 @click.option("--target", "target", type=click.Path(path_type=Path), default=None,
@@ -147,7 +148,7 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
         raise MusicianError(registry.unknown_message(plugin),
                             hint="install it, or choose one of those")
     if list_keys:
-        _print_keys(registry, plugin)
+        _print_keys(registry, plugin, learner)
         return
     layers = []
     if config_file is not None:
@@ -263,14 +264,17 @@ def verify_command(plugin: str, seeds: str | None, out_dir: Path | None, claims_
         sys.exit(1)
 
 
-def _print_keys(registry: Any, plugin: str) -> None:
-    """``key  type  default  range`` of every config key of ``plugin``."""
+def _print_keys(registry: Any, plugin: str, learner: str | None = None) -> None:
+    """``key  type  default  range`` of every config key of ``plugin``, the defaults as learner
+    ``learner`` (``None``: the default learner) sets them."""
     from musician.config import key_table
+    from musician.runner import resolve_config
 
     info = registry.get(plugin)
     if info.config_class is None:
         raise MusicianError(f"plugin {plugin!r} registers no config")
-    for key, type_name, default, domain in key_table(info.config_class):
+    for key, type_name, default, domain in key_table(info.config_class,
+                                                     resolve_config(info, learner=learner)):
         click.echo(f"{key}\t{type_name}\t{default}\t{domain}".rstrip())
 
 

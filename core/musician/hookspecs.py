@@ -78,10 +78,13 @@ def register_components(registrar: "Registrar") -> None:
     ``registrar.instrument(cls)``, ``registrar.actuator(cls)``,
     ``registrar.percept_extractor(cls)``, ``registrar.learner(cls)``, ``registrar.evaluator(cls)``
         Subclasses of the interfaces in :mod:`musician.interfaces`.
-    ``registrar.learner(cls, name="default", default=None)``
+    ``registrar.learner(cls, name="default", default=None, config=None)``
         May be called several times, each learner with its own ``name`` (the plugin's method and
         its baselines); ``default=True`` marks the one ``musician run`` uses without
-        ``--learner`` (else the first registered).
+        ``--learner`` (else the first registered). ``config`` is a dict of config settings (keys
+        as for ``--set``) the learner makes on top of the config's defaults, e.g. a paper's
+        hyperparameters, so that one class serves under several names; the user's ``--config``
+        and ``--set`` apply after them, and ``config.json`` records them.
     ``registrar.cpus_per_run(n)``
         CPU cores one run keeps busy (default 1): ``musician sweep`` schedules cells by it.
     ``registrar.uses_backend(name)``

@@ -82,6 +82,9 @@ class PluginInfo:
     """Every registered learner by name, in registration order."""
     default_learner: str | None = None
     """The name of the learner ``musician run`` uses without ``--learner``."""
+    learner_configs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Config settings a learner makes before the user's own (``registrar.learner(config=...)``),
+    by learner name; learners without any are absent."""
     cpus_per_run: float = 1.0
     """CPU cores one run of this plugin keeps busy (a sweep schedules its cells by it)."""
 
@@ -113,6 +116,14 @@ class PluginInfo:
     def learner_class(self, name: str | None = None) -> type:
         """The learner class registered as ``name`` (``None``: the default learner)."""
         return self.learners[self.learner_name(name)]
+
+    def learner_config(self, name: str | None = None) -> dict[str, Any]:
+        """The config settings learner ``name`` (``None``: the default learner) makes before the
+        user's ``--config`` and ``--set``; empty for a learner without any, or a plugin without
+        learners."""
+        if not self.learners:
+            return {}
+        return dict(self.learner_configs.get(self.learner_name(name), {}))
 
 
 class Registrar:
@@ -152,13 +163,19 @@ class Registrar:
         self._component("percept_extractor", cls)
 
     def learner(self, cls: type[Learner], name: str | None = None,
-                default: bool | None = None) -> None:
+                default: bool | None = None, config: Mapping[str, Any] | None = None) -> None:
         """Register a :class:`~musician.interfaces.Learner` class under ``name``.
 
         A plugin may register several learners (its method and honest baselines); one is the
         default, which ``musician run`` uses without ``--learner``: the one registered with
         ``default=True``, else the first registered. A single unnamed learner is named
         ``"default"``.
+
+        ``config`` holds config settings (keys as for ``--set``) that this learner makes on top of
+        the config's defaults, e.g. a paper's published hyperparameters: the same class may be
+        registered under several names with different settings. They apply before the user's
+        ``--config`` and ``--set``, which may change them, and they show in the run's
+        ``config.json`` and in ``musician run --keys --learner NAME``.
         """
         self._check_component("learner", cls)
         info = self._info
@@ -170,6 +187,12 @@ class Registrar:
         if default and self._explicit_default is not None:
             raise PluginError(f"registered two default learners: "
                               f"{self._explicit_default!r} and {name!r}")
+        if config is not None:
+            if not isinstance(config, Mapping) or not all(isinstance(k, str) for k in config):
+                raise PluginError(f"learner {name!r}: config must be a mapping of config keys "
+                                  f"to values, got {config!r}")
+            if config:
+                info.learner_configs[name] = dict(config)
         info.learners[name] = cls
         if default:
             self._explicit_default = name
@@ -250,18 +273,26 @@ class Registrar:
         self._info.longest_target_s = float(seconds)
 
     def finish(self) -> None:
-        """Called once every hook has registered: the check overrides must be valid config."""
+        """Called once every hook has registered: the check overrides and each learner's config
+        settings must be valid config."""
         from musician.config import build_config
         from musician.errors import ConfigError
 
         cls = self._info.config_class
-        if not self._info.check_overrides or cls is None:
+        if cls is None:
             return
-        try:
-            build_config(cls, self._info.check_overrides)
-        except ConfigError as exc:
-            raise PluginError(f"check_overrides: {exc.message}",
-                              hint="check_overrides takes keys of the registered config") from None
+        if self._info.check_overrides:
+            try:
+                build_config(cls, self._info.check_overrides)
+            except ConfigError as exc:
+                raise PluginError(f"check_overrides: {exc.message}",
+                                  hint="check_overrides takes keys of the registered config") from None
+        for name, settings in self._info.learner_configs.items():
+            try:
+                build_config(cls, settings)
+            except ConfigError as exc:
+                raise PluginError(f"learner {name!r}'s config: {exc.message}",
+                                  hint="a learner's config takes keys of the registered config") from None
 
 
 def _check_name(name: Any, what: str, plugin: str) -> None:

@@ -111,11 +111,13 @@ class RunResult:
     """The target melody fitted onto the instrument (shift, skipped notes), if there is one."""
 
 
-def resolve_config(info: PluginInfo, *layers: Mapping[str, Any]) -> Any:
-    """The plugin's config dataclass with the override layers applied (validated)."""
+def resolve_config(info: PluginInfo, *layers: Mapping[str, Any], learner: str | None = None) -> Any:
+    """The plugin's config dataclass with learner ``learner``'s settings (``None``: the default
+    learner's; see :meth:`~musician.registry.Registrar.learner`), then the override layers,
+    applied in that order (validated)."""
     if info.config_class is None:
         raise PluginError(f"plugin {info.name!r} registers no config", hint="it cannot be run")
-    return build_config(info.config_class, *layers, plugin=info.name)
+    return build_config(info.config_class, info.learner_config(learner), *layers, plugin=info.name)
 
 
 def build_components(registry: PluginRegistry, info: PluginInfo, config: Any,
@@ -326,7 +328,7 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     aside)."""
     info = registry.get(plugin)
     learner_name = info.learner_name(learner)
-    config = resolve_config(info, *overrides)
+    config = resolve_config(info, *overrides, learner=learner_name)
     run_dir = check_out_dir(out_dir if out_dir is not None else default_run_dir(plugin))
     provider = registry.backend_provider(info.backend_name) if info.backend_name else None
     guard = RunDirectory(run_dir, force=force)

@@ -181,8 +181,8 @@ def validate(spec: SweepSpec, registry: Any) -> Any:
         raise ConfigError(f"--learner names a learner twice: {','.join(spec.learners)}")
     if not spec.seeds:
         raise ConfigError("a sweep needs at least one seed")
-    for cell in {(c.sets): c for c in spec.cells()}.values():
-        resolve_config(info, spec.base, cell.overrides())
+    for cell in {(c.learner, c.sets): c for c in spec.cells()}.values():
+        resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
     for target in spec.targets:
         if target and not Path(target).is_file():
             raise AudioInputError(f"target file {target!r} does not exist")

@@ -95,9 +95,11 @@ class CheckContext:
     cache: dict[str, Any] = field(default_factory=dict)
     """Values several checks share (probe takes, a saved model)."""
 
-    def config(self) -> Any:
-        """The plugin's config with its check overrides (small and fast)."""
-        return build_config(self.info.config_class, self.info.check_overrides)
+    def config(self, learner: str | None = None) -> Any:
+        """The plugin's config with learner ``learner``'s settings (``None``: the default
+        learner's) and its check overrides (small and fast)."""
+        return build_config(self.info.config_class, self.info.learner_config(learner),
+                            self.info.check_overrides)
 
     def component(self, kind: str) -> Any:
         """A fresh ``kind`` component (``instrument``, ``actuator``, ...) built from the check
@@ -120,7 +122,7 @@ class CheckContext:
             workdir = self.workdir / (f"run{index}" if key == index else f"run{index}-{name}")
             workdir.mkdir(parents=True, exist_ok=True)
             try:
-                self._runs[key] = run_pipeline(self.registry, self.info, self.config(), seed=0,
+                self._runs[key] = run_pipeline(self.registry, self.info, self.config(name), seed=0,
                                                workdir=workdir / "experience", learner=name)
             except Exception as exc:
                 self._failures[key] = PipelineFailure(exc, root_check_of(exc))

@@ -3,19 +3,23 @@
 * ``random`` (:class:`RandomStrikes`): learns nothing; every step takes a uniformly random
   action (Table I, or Tables I and II), drawn from the run's seed. Its evaluation episodes are
   what chance sounds like on the realistic hand: the floor any learner must beat.
-* ``ppo_paper`` (:class:`PaperPPO`): PPO with Table III exactly: learning rate 0.03, constant
+* ``ppo_paper`` (:data:`PAPER_PRESET`): PPO with Table III exactly: learning rate 0.03, constant
   (the paper gives one value), Eq. 6 with the printed normaliser (2 s), every weight Table III's.
-* ``ppo_authors`` (:class:`AuthorsPPO`): PPO with the authors' repository configuration
+* ``ppo_authors`` (:data:`AUTHORS_PRESET`): PPO with the authors' repository configuration
   (``psyonic_playing_xylophone/conf/*/train.yaml``): learning rate 0.003 (every config of theirs
   that sets one), timing weight 40 with the time error over 1 s (the issue's reading of their
   timing term), step weight 1 (their ``amplitude_step``) and movement weight 0.0025 (theirs,
   "divided by 2 for adding wrist movements"); the learning rate constant as in SB3's default.
-* ``ppo_authors_amp30`` (:class:`AuthorsAmplitudePPO`), the default learner since session 23: the
-  authors' configuration with the amplitude weight (Eq. 3) raised from 10 to 30, Table III's
+* ``ppo_authors_amp30`` (:data:`AUTHORS_AMPLITUDE_PRESET`), the default learner since session 23:
+  the authors' configuration with the amplitude weight (Eq. 3) raised from 10 to 30, Table III's
   double-hit amplitude weight (``weight_amplitude_double``'s default), a paper value, not a tuned
   one. It was kept by a rule written before its comparison runs (plugin README, sessions 21-22):
   over 7 development pairs (seeds 10-11) the amplitude error fell from 0.236 to 0.133 with the
   timing and hit count unchanged.
+
+The three PPO configurations are :class:`~musician_xylophone_psyonic.learner.PPOLearner`
+registered with a preset as the learner's config settings (``plugin.py``): a run's
+``config.json`` shows them, and ``--set`` / ``--config`` may change any of them.
 
 The ``scripted`` baseline (the best open-loop strike of a small grid) is in
 :mod:`~musician_xylophone_psyonic.scripted`.
@@ -23,7 +27,6 @@ The ``scripted`` baseline (the best open-loop strike of a small grid) is in
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -48,36 +51,10 @@ AUTHORS_PRESET: dict[str, Any] = {"learning_rate": 0.003, "learning_rate_schedul
 """The authors' repository configuration (see the module docstring)."""
 AUTHORS_AMPLITUDE_PRESET: dict[str, Any] = {**AUTHORS_PRESET,
                                             "weight_amplitude": XylophoneConfig.weight_amplitude_double}
-"""The authors' configuration with Table III's double-hit amplitude weight, 30 (the default learner's)."""
+"""The authors' configuration with Table III's double-hit amplitude weight, 30 (the default learner)."""
 
 FORMAT = "musician-xylophone-psyonic-random-1"
 MODEL_FILE = "random_strikes.json"
-
-
-def with_preset(config: XylophoneConfig, preset: dict[str, Any]) -> XylophoneConfig:
-    """``config`` with the preset's fields (the rest, e.g. ``train_steps``, as given)."""
-    return dataclasses.replace(config, **preset)
-
-
-class PaperPPO(PPOLearner):
-    """PPO with Table III's configuration (``PAPER_PRESET``)."""
-
-    def __init__(self, config: XylophoneConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
-        super().__init__(with_preset(config, PAPER_PRESET), instrument, actuator, extractor)
-
-
-class AuthorsPPO(PPOLearner):
-    """PPO with the authors' repository configuration (``AUTHORS_PRESET``)."""
-
-    def __init__(self, config: XylophoneConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
-        super().__init__(with_preset(config, AUTHORS_PRESET), instrument, actuator, extractor)
-
-
-class AuthorsAmplitudePPO(PPOLearner):
-    """The authors' configuration with the amplitude weight 30 (``AUTHORS_AMPLITUDE_PRESET``): the default."""
-
-    def __init__(self, config: XylophoneConfig, instrument: Any, actuator: Any, extractor: Any) -> None:
-        super().__init__(with_preset(config, AUTHORS_AMPLITUDE_PRESET), instrument, actuator, extractor)
 
 
 class RandomStrikes(PPOLearner):

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import musician
 
-from musician_xylophone_psyonic.baselines import AuthorsAmplitudePPO, AuthorsPPO, PaperPPO, RandomStrikes
+from musician_xylophone_psyonic.baselines import (AUTHORS_AMPLITUDE_PRESET, AUTHORS_PRESET, PAPER_PRESET,
+                                                  RandomStrikes)
 from musician_xylophone_psyonic.config import XylophoneConfig
 from musician_xylophone_psyonic.evaluator import StrikeEvaluator
 from musician_xylophone_psyonic.instrument import Xylophone
@@ -43,13 +44,15 @@ def register_components(registrar) -> None:
     registrar.learner(PPOLearner, name="ppo")
     registrar.learner(ScriptedStrike, name="scripted")
     registrar.learner(RandomStrikes, name="random")
-    registrar.learner(PaperPPO, name="ppo_paper")
+    # PPO with Table III's and the authors' settings (baselines.py); --set may change them
+    registrar.learner(PPOLearner, name="ppo_paper", config=PAPER_PRESET)
     # the default in sessions 18-22: over the ten references it meets the timing and hit-count
     # targets where ``ppo`` (the project's earlier configuration) does not (plugin README)
-    registrar.learner(AuthorsPPO, name="ppo_authors")
+    registrar.learner(PPOLearner, name="ppo_authors", config=AUTHORS_PRESET)
     # the default since session 23: the same with the amplitude weight 30, kept by a rule
     # written before its development pairs ran (plugin README, sessions 21-22)
-    registrar.learner(AuthorsAmplitudePPO, name="ppo_authors_amp30", default=True)
+    registrar.learner(PPOLearner, name="ppo_authors_amp30", default=True,
+                      config=AUTHORS_AMPLITUDE_PRESET)
     registrar.learner(StrikeRepertoire, name="repertoire")
     registrar.learner(ScriptedRepertoire, name="repertoire_scripted")
     registrar.evaluator(StrikeEvaluator)
