@@ -281,18 +281,15 @@ class Registrar:
         cls = self._info.config_class
         if cls is None:
             return
-        if self._info.check_overrides:
-            try:
-                build_config(cls, self._info.check_overrides)
-            except ConfigError as exc:
-                raise PluginError(f"check_overrides: {exc.message}",
-                                  hint="check_overrides takes keys of the registered config") from None
-        for name, settings in self._info.learner_configs.items():
+        checked = [("check_overrides", "check_overrides", self._info.check_overrides)]
+        checked += [(f"learner {name!r}'s config", "a learner's config", settings)
+                     for name, settings in self._info.learner_configs.items()]
+        for what, kind, settings in checked:
             try:
                 build_config(cls, settings)
             except ConfigError as exc:
-                raise PluginError(f"learner {name!r}'s config: {exc.message}",
-                                  hint="a learner's config takes keys of the registered config") from None
+                raise PluginError(f"{what}: {exc.message}",
+                                  hint=f"{kind} takes keys of the registered config") from None
 
 
 def _check_name(name: Any, what: str, plugin: str) -> None:

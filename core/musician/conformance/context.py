@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from musician.config import build_config
 from musician.errors import MusicianError, TruthAccessError
 from musician.registry import PluginInfo, PluginRegistry
 
@@ -98,8 +97,9 @@ class CheckContext:
     def config(self, learner: str | None = None) -> Any:
         """The plugin's config with learner ``learner``'s settings (``None``: the default
         learner's) and its check overrides (small and fast)."""
-        return build_config(self.info.config_class, self.info.learner_config(learner),
-                            self.info.check_overrides)
+        from musician.runner import resolve_config
+
+        return resolve_config(self.info, self.info.check_overrides, learner=learner)
 
     def component(self, kind: str) -> Any:
         """A fresh ``kind`` component (``instrument``, ``actuator``, ...) built from the check

@@ -114,19 +114,13 @@ def paired_reference_means(groups: dict, seeds: dict, targets: list[str], a: str
     """Per seed, ``a``'s and ``b``'s mean figure over the references that both finished on that
     seed (seeds where they share none left out), so that the paired difference compares the
     same references even while one learner's sweep is still running."""
-    x: list[float] = []
-    y: list[float] = []
-    for seed in sorted({s for (_, lab), ss in seeds.items() if lab in (a, b) for s in ss}):
-        xs, ys = [], []
-        for target in targets:
-            xa, xb = by_seed(groups, seeds, target, a, key), by_seed(groups, seeds, target, b, key)
-            if seed in xa and seed in xb:
-                xs.append(xa[seed])
-                ys.append(xb[seed])
-        if xs:
-            x.append(float(np.mean(xs)))
-            y.append(float(np.mean(ys)))
-    return x, y
+    both: dict[int, list[tuple[float, float]]] = {}  # seed -> (a, b) per shared reference
+    for target in targets:
+        xa, xb = by_seed(groups, seeds, target, a, key), by_seed(groups, seeds, target, b, key)
+        for seed in set(xa) & set(xb):
+            both.setdefault(seed, []).append((xa[seed], xb[seed]))
+    pairs = [np.mean(both[seed], axis=0) for seed in sorted(both)]
+    return [float(p[0]) for p in pairs], [float(p[1]) for p in pairs]
 
 
 if __name__ == "__main__":
