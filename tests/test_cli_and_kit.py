@@ -103,14 +103,20 @@ def test_a_learners_own_settings_show_in_config_json_and_give_way_to_set(site, t
 
     _, env = site
     runs = {"default": (), "brief": ("--learner", "brief"),
-            "brief_set": ("--learner", "brief", "--set", "trials=5")}
+            "brief_set": ("--learner", "brief", "--set", "trials=5"),
+            "brief_back": ("--learner", "brief", "--set", "trials=6")}
     for name, args in runs.items():
         result = musician(env, "run", "--plugin", "tuned", "--quiet", *args,
                           "--out", str(tmp_path / name))
         assert result.returncode == 0, result.stderr
     trials = {name: json.loads((tmp_path / name / "config.json").read_text())["trials"]
               for name in runs}
-    assert trials == {"default": 6, "brief": 3, "brief_set": 5}
+    assert trials == {"default": 6, "brief": 3, "brief_set": 5, "brief_back": 6}
+    # the report's "changed from the defaults" is against what the learner gets by default: a
+    # user's --set back to the config class's value is a change, the learner's own setting is not
+    changed = {name: "(1 changed from the defaults)" in (tmp_path / name / "report.html").read_text()
+               for name in runs}
+    assert changed == {"default": False, "brief": False, "brief_set": True, "brief_back": True}
     keys = musician(env, "run", "--plugin", "tuned", "--keys", "--learner", "brief").stdout
     assert "trials\tint\t3\t" in keys
     assert "trials\tint\t6\t" in musician(env, "run", "--plugin", "tuned", "--keys").stdout

@@ -168,6 +168,30 @@ def test_run_writes_a_complete_run_directory_and_is_deterministic(fake_plugins, 
     assert json.loads(metrics[0])["onset_error_ms"] < 15.0
 
 
+
+def test_meta_records_the_inputs_a_run_used_and_a_rerun_leaves_none_of_the_last_ones_files(
+        fake_plugins, tmp_path):
+    """A target alone is the run's only input: meta.json (and so the report) does not name the
+    plugin's default score beside it. A score-only rerun into the same directory hears no audio:
+    the first run's ``heard.mid`` does not stay there as if it had."""
+    eps = fake_plugins("toy-dist", {"bell": "toy_bell_m"}, {"toy_bell_m": toy_source()})
+    from toy_bell_m import Bell, BellConfig
+
+    score = Score((NoteEvent(0.5, 69, 100, 0.3), NoteEvent(1.5, 69, 100, 0.3)))
+    target, score_path = tmp_path / "target.wav", tmp_path / "only.mid"
+    write_audio(target, Bell(BellConfig()).render(score, np.random.default_rng(0)))
+    write_score(score_path, score)
+    out, _ = run(PluginRegistry(eps), "bell", [], seed=1, out_dir=tmp_path / "r", target_path=target)
+    meta = json.loads((out / "meta.json").read_text())
+    assert (meta["target"], meta["score"]) == (str(target), "")
+    assert (out / "heard.mid").is_file()
+    run(PluginRegistry(eps), "bell", [], seed=1, out_dir=out, score_path=score_path)
+    meta = json.loads((out / "meta.json").read_text())
+    assert (meta["target"], meta["score"]) == ("", str(score_path))
+    assert not (out / "heard.mid").exists()
+    default, _ = run(PluginRegistry(eps), "bell", [], seed=1, out_dir=tmp_path / "d")
+    assert json.loads((default / "meta.json").read_text())["score"].endswith(".mid")
+
 def test_a_score_only_target_is_rendered_for_listening(fake_plugins, tmp_path):
     eps = fake_plugins("toy-dist", {"bell": "toy_bell_e"}, {"toy_bell_e": toy_source()})
     score_path = tmp_path / "only.mid"

@@ -178,6 +178,21 @@ def test_the_waypoint_terms_wait_for_enough_of_avpes_onsets():
     assert fit_calibration(samples, frames, waypoint_terms=True) == fit_calibration(samples, frames)
 
 
+
+def test_the_waypoint_terms_wait_for_avpes_onsets_whatever_the_geometry_stages_angle():
+    """The geometry stage plucks at the config's ``rho_rad``: with ``--set rho_rad=0.8`` its many
+    onsets (none of AVPE's) are not AVPE's varied angles, so the AVPE fit stays the one without the
+    new terms (it counted every onset away from 0.9 as AVPE's, and fitted the nine terms from the
+    geometry stage alone)."""
+    rng = np.random.default_rng(9)
+    truth = ProjectionCalibration(0.007, 0.9, -0.001)
+    frames, samples, _ = _onsets(truth, rng, lambda: (DELTA_Z_REF_M, 0.8, FORCE_REF_N))
+    samples = [s[:6] for s in samples]
+    assert len(samples) >= calibration.WAYPOINT_MIN_ONSETS
+    cal = fit_calibration(samples, frames, waypoint_terms=True, geometry_rho_rad=0.8)
+    assert cal == fit_calibration(samples, frames, geometry_rho_rad=0.8)
+    assert cal.lateral2_m == (0.0,) * 5 and cal.height_m == (0.0,) * 4
+
 def _late_release_onsets(rng: np.random.Generator, drop_m: float = 0.00165, slope: float = 0.8,
                          jitter_m: float = 0.001, per_string: int = 24):
     """Geometry-stage onsets on six strings whose release is triggered by height, as in the

@@ -142,6 +142,43 @@ test = "bell < late"
     assert all((out / "cells" / c / "report.html").is_file() for c in os.listdir(out / "cells"))
 
 
+
+def test_a_sweep_into_cells_run_with_other_settings_is_refused_before_anything_changes(swept, tmp_path):
+    """The same cells with another ``--config`` (the sweep's base) into the same ``--out``: the
+    finished cells were skipped and their results reported as the new settings' (sweep.json
+    rewritten to say so); now one line names a cell and what differs, and nothing is written.
+    The same sweep again still resumes: its finished cells are skipped, not run."""
+    import shutil
+
+    from musician.errors import ConfigError
+
+    out = tmp_path / "sw"
+    shutil.copytree(swept[0], out, symlinks=True)
+    before = (out / "sweep.json").read_text()
+    other = SweepSpec("bells", ["bell", "late"], [0, 1], base={"trials": 5})
+    with pytest.raises(ConfigError, match=r"learner=bell__target=default__seed=0.*another config"
+                                          r".*\(and 3 more cells\)"):
+        run_sweep(other, out, workers=1, registry=PluginRegistry())
+    assert (out / "sweep.json").read_text() == before
+    again = run_sweep(SweepSpec("bells", ["bell", "late"], [0, 1]), out, workers=1,
+                      registry=PluginRegistry())
+    assert again.count("skipped") == 4 and again.count("finished") == 0
+
+
+def test_two_cells_that_would_share_a_directory_are_refused(toy, tmp_path):
+    """Cell names keep a target's file stem: ``a/take.wav`` and ``b/take.wav`` would be one cell
+    (both rows reporting one run's metrics); the sweep is refused before it starts."""
+    from musician.errors import ConfigError
+    from musician.sweep import validate
+
+    targets = []
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "take.wav").write_bytes(b"")
+        targets.append(str(tmp_path / folder / "take.wav"))
+    with pytest.raises(ConfigError, match="share one directory.*a/take.wav.*b/take.wav"):
+        validate(SweepSpec("bells", ["bell"], [0], targets=targets), PluginRegistry())
+
 def test_sweep_user_errors_are_one_line_before_ray_starts(toy, tmp_path):
     _, env = toy
     for args, text in ((["--learner", "bell,nope"], "no learner named 'nope'"),

@@ -224,3 +224,16 @@ def test_timing_reward_scale_without_cap():
         assert len(strikes) == 1
         assert abs(terms["timing"] - expected) < 0.05, (scale_s, delay_s, terms["timing"])
         assert rewards.end_terms(y)[0]["timing"] == pytest.approx(1.0)
+
+
+def test_twinkle_notes_past_the_melodys_end_are_refused_not_cut():
+    """``--set twinkle_notes=100`` was accepted and played the melody's 42 notes without a word
+    (config.json said 100): the key's range ends at the melody's length."""
+    from musician.config import build_config
+    from musician.errors import ConfigError
+    from musician_xylophone_psyonic.learner import TWINKLE
+
+    whole = build_config(XylophoneConfig, {"twinkle_notes": str(len(TWINKLE))})
+    assert whole.twinkle_notes == len(TWINKLE) == 42
+    with pytest.raises(ConfigError, match="twinkle_notes"):
+        build_config(XylophoneConfig, {"twinkle_notes": str(len(TWINKLE) + 1)})

@@ -381,7 +381,11 @@ class Learner(abc.ABC):
         given for learners whose reward depends on it (its ``percepts`` are empty at this point);
         others ignore it. The world holds no ground truth: ``world.truth_log`` and
         ``world.last_truth`` raise :class:`~musician.errors.TruthAccessError`. Returns the
-        experience, which :meth:`fit` receives."""
+        experience, which :meth:`fit` receives. A rerun into the same run directory resumes
+        from the experience kept in ``context.workdir`` whenever the plugin, version, resolved
+        config, seed and learner are the same (``experience/manifest.json``); the target is not
+        part of that check, so a learner whose experience depends on the target must key what
+        it keeps on the target itself (xylophone_psyonic's PPO checkpoints hash its samples)."""
 
     @abc.abstractmethod
     def fit(self, experience: Any, context: RunContext) -> None:

@@ -38,8 +38,8 @@ log = logging.getLogger(__name__)
 
 LOCK_NAME = "run.lock"
 MANIFEST = Path("experience") / "manifest.json"
-STALE_OUTPUTS = ("metrics.json", "metric_specs.json", "audio", "plots", "model", "report.html",
-                 "report.md")
+STALE_OUTPUTS = ("metrics.json", "metric_specs.json", "notes.json", "heard.mid", "audio", "plots",
+                 "model", "report.html", "report.md")
 """What a run writes that a rerun must not find left over from the previous one."""
 RUN_MARKERS = ("meta.json", "config.json", "experience", LOCK_NAME)
 """Entries by which a directory is recognised as a run directory."""
@@ -134,6 +134,28 @@ def _atomic_json(path: Path, data: Any) -> None:
     from musician.audio_io import atomic_write_text
 
     atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def read_manifest(run_dir: Path, hint: str = "choose another --out") -> Manifest | None:
+    """The manifest of ``run_dir``'s experience (``experience/manifest.json``), ``None`` if the
+    directory holds no experience yet. RunDirectoryError (with ``hint``) if the manifest cannot
+    be read, or if there is experience without one (made by an older musician?): such a
+    directory cannot be checked."""
+    path = Path(run_dir) / MANIFEST
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise RunDirectoryError(f"{str(path)!r} is not a regular file", hint=hint)
+    if not path.exists():
+        experience = Path(run_dir) / MANIFEST.parent
+        if experience.is_dir() and any(experience.iterdir()):
+            raise RunDirectoryError(f"{str(run_dir)!r} holds experience without a manifest "
+                                    "(made by an older musician?): it cannot be checked",
+                                    hint=hint)
+        return None
+    try:
+        return Manifest(**json.loads(path.read_text(encoding="utf-8")))
+    except (OSError, ValueError, TypeError) as exc:
+        raise RunDirectoryError(f"{str(path)!r} cannot be read: {exception_line(exc)}",
+                                hint=hint) from None
 
 
 class RunDirectory:
@@ -267,23 +289,11 @@ class RunDirectory:
         return True
 
     def _check_manifest(self, manifest: Manifest) -> None:
-        path = self.path / MANIFEST
         hint = ("use --force to start afresh (the old directory is moved aside), or choose "
                 "another --out")
-        if path.is_symlink() or (path.exists() and not path.is_file()):
-            raise RunDirectoryError(f"{str(path)!r} is not a regular file", hint=hint)
-        if not path.exists():
-            experience = self.path / MANIFEST.parent
-            if experience.is_dir() and any(experience.iterdir()):
-                raise RunDirectoryError(f"{str(self.path)!r} holds experience without a manifest "
-                                        "(made by an older musician?): it cannot be checked",
-                                        hint=hint)
+        old = read_manifest(self.path, hint=hint)
+        if old is None:
             return
-        try:
-            old = Manifest(**json.loads(path.read_text(encoding="utf-8")))
-        except (OSError, ValueError, TypeError) as exc:
-            raise RunDirectoryError(f"{str(path)!r} cannot be read: {exception_line(exc)}",
-                                    hint=hint) from None
         differences = manifest.differences(old)
         if differences:
             raise RunDirectoryError(f"{str(self.path)!r} holds the experience of a run with "

@@ -142,11 +142,27 @@ def build_components(registry: PluginRegistry, info: PluginInfo, config: Any,
     return Components(config, instrument, actuator, extractor, learner_obj, evaluator, backend_cls())
 
 
+def inputs_used(info: PluginInfo, target_path: Path | None,
+                score_path: Path | None) -> tuple[Path | None, Path | None]:
+    """The target audio and score a run uses: those given, or, when neither is, the plugin's
+    defaults (both of them). One given and not the other: the other stays ``None``."""
+    if target_path is None and score_path is None:
+        return info.default_target_audio, info.default_score
+    return target_path, score_path
+
+
+def run_manifest(info: PluginInfo, config: Any, seed: int, learner: str) -> Manifest:
+    """What a run's experience is made with (``experience/manifest.json``): the plugin, its
+    version, the SHA-256 of the resolved ``config``, the seed and the learner's name. A rerun
+    into the directory, or a sweep resuming its cell, must match it."""
+    return Manifest(info.name, info.version, config_hash(to_dict(config)), seed, learner)
+
+
 def load_inputs(info: PluginInfo, target_path: Path | None, score_path: Path | None,
                 sample_rate: int) -> tuple[Audio | None, Score | None, str]:
-    """Read the target audio and score, falling back to the plugin's defaults."""
-    if target_path is None and score_path is None:
-        target_path, score_path = info.default_target_audio, info.default_score
+    """Read the target audio and score, falling back to the plugin's defaults
+    (:func:`inputs_used`)."""
+    target_path, score_path = inputs_used(info, target_path, score_path)
     if target_path is not None:  # refused from its header before it is decoded
         input_checks.check_audio_file(target_path, info.longest_target_s, info.name)
     audio = audio_io.read_audio(target_path, sample_rate) if target_path is not None else None
@@ -331,8 +347,9 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     config = resolve_config(info, *overrides, learner=learner_name)
     run_dir = check_out_dir(out_dir if out_dir is not None else default_run_dir(plugin))
     provider = registry.backend_provider(info.backend_name) if info.backend_name else None
+    target_path, score_path = inputs_used(info, target_path, score_path)
     guard = RunDirectory(run_dir, force=force)
-    guard.open(Manifest(plugin, info.version, config_hash(to_dict(config)), seed, learner_name))
+    guard.open(run_manifest(info, config, seed, learner_name))
     handler = logging.FileHandler(run_dir / "run.log", encoding="utf-8")
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     root = logging.getLogger()
@@ -342,8 +359,7 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     meta: dict[str, Any] = {"plugin": plugin, "learner": learner_name, "seed": seed,
                             "versions": versions(info),
                             "start_time": start.isoformat(), "status": "running",
-                            "target": str(target_path or info.default_target_audio or ""),
-                            "score": str(score_path or info.default_score or ""),
+                            "target": str(target_path or ""), "score": str(score_path or ""),
                             "pid": os.getpid(), "after_interrupted_run": guard.was_interrupted}
     if provider is not None:
         meta["backend"] = {"name": info.backend_name, "plugin": provider.name,

@@ -186,7 +186,69 @@ def validate(spec: SweepSpec, registry: Any) -> Any:
     for target in spec.targets:
         if target and not Path(target).is_file():
             raise AudioInputError(f"target file {target!r} does not exist")
+    seen: dict[str, Cell] = {}
+    for cell in spec.cells():
+        other = seen.setdefault(cell.cell_id, cell)
+        if other is not cell:
+            raise ConfigError(f"two cells of the sweep would share one directory, "
+                              f"{cell.cell_id!r}: {_describe(other)} and {_describe(cell)}",
+                              hint="cell names keep letters, digits and . _ - of each value and "
+                                   "a target's file stem: give the values or files other names")
     return info
+
+
+def _describe(cell: Cell) -> str:
+    """The cell's settings and target, as the user gave them."""
+    parts = [f"{k}={v!r}" for k, v in cell.sets]
+    parts.append(f"target {cell.target!r}" if cell.target else "the default target")
+    return ", ".join(parts)
+
+
+def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
+    """Refuse a sweep into a directory whose cells were run with other settings.
+
+    A cell directory already there (finished or not) must hold the experience of the run this
+    sweep would make: the same plugin, version, resolved config (the learner's settings, the
+    sweep's ``base`` and the cell's overrides), seed and learner (its manifest, as
+    :func:`musician.runner.run_manifest` makes it), and, if it finished, the same target audio
+    (meta.json's). Otherwise its results would be reported as this sweep's (a finished cell is not
+    run again) or its run would be refused. ConfigError names the first such cell, what differs,
+    and how many there are."""
+    from musician.rundir import read_manifest
+    from musician.runner import inputs_used, resolve_config, run_manifest
+
+    hint = "choose another --out, or delete those cells' directories to run them again"
+    mismatched: list[tuple[str, str]] = []
+    for cell in spec.cells():
+        cell_dir = cells_dir / cell.cell_id
+        if not cell_dir.is_dir():
+            continue
+        differences: list[str] = []
+        old = read_manifest(cell_dir, hint=hint)
+        if old is not None:
+            config = resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
+            differences += run_manifest(info, config, cell.seed, cell.learner).differences(old)
+        if cell_finished(cell_dir):
+            target, _ = inputs_used(info, Path(cell.target).resolve() if cell.target else None, None)
+            recorded = _recorded_target(cell_dir)
+            if recorded is not None and recorded != str(target or ""):
+                differences.append(f"target {recorded!r} (now {str(target or '')!r})")
+        if differences:
+            mismatched.append((cell.cell_id, ", ".join(differences)))
+    if mismatched:
+        first, why = mismatched[0]
+        more = f" (and {len(mismatched) - 1} more cells)" if len(mismatched) > 1 else ""
+        raise ConfigError(f"cell {first!r} in {str(cells_dir)!r} was run with {why}{more}; "
+                          "its results would be reported as this sweep's", hint=hint)
+
+
+def _recorded_target(cell_dir: Path) -> str | None:
+    """The target audio meta.json records, ``None`` if it cannot be read."""
+    try:
+        value = json.loads((cell_dir / "meta.json").read_text(encoding="utf-8")).get("target")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return value if isinstance(value, str) else None
 
 
 # ---- one cell (runs inside a Ray task) ---------------------------------------------------------
@@ -417,6 +479,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     registry = registry or PluginRegistry()
     info = validate(spec, registry)
     check_out_dir(out_dir)  # made here, or one line naming why not (a file in the way, read-only)
+    check_earlier_cells(spec, info, out_dir / "cells")  # before sweep.json says anything new
     (out_dir / "cells").mkdir(exist_ok=True)
     write_sweep_json(spec, out_dir)
     cells = spec.cells()

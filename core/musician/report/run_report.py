@@ -148,7 +148,7 @@ def read_run(run_dir: Path, plugin: Any = None) -> RunView:
     config = read_json_object(run_dir / "config.json")
     if plugin is None:
         plugin = _installed_plugin(str(meta.get("plugin", "")))
-    defaults = _config_defaults(plugin)
+    defaults = _config_defaults(plugin, meta.get("learner"))
     claims = _claims(plugin)
     figures = run_dir / FIGURES_DIR
     audio = [_audio_item(p, figures) for p in _audio_files(run_dir / "audio")]
@@ -182,13 +182,19 @@ def _installed_plugin(name: str) -> Any:
         return None
 
 
-def _config_defaults(plugin: Any) -> dict[str, Any] | None:
+def _config_defaults(plugin: Any, learner: Any = None) -> dict[str, Any] | None:
+    """The config the run's learner gets when the user sets nothing (the config class's
+    defaults under the learner's own settings: ``musician run --keys --learner NAME``), flat;
+    the class's defaults if the learner is not the plugin's (any more)."""
     cls = getattr(plugin, "config_class", None)
     if cls is None:
         return None
     try:
         from musician.config import flatten, to_dict
+        from musician.runner import resolve_config
 
+        if isinstance(learner, str) and learner in getattr(plugin, "learners", {}):
+            return flatten(to_dict(resolve_config(plugin, learner=learner)))
         return flatten(to_dict(cls()))
     except Exception as exc:
         log.info("no config defaults for the report (%s)", exc)

@@ -96,8 +96,9 @@ WAYPOINT_SCALES = (0.01, 0.005, 0.3)
 ``rho - RHO_REF_RAD`` are divided in the second-order and height terms (about the spread of
 AVPE's waypoints), so that their coefficients are lengths."""
 WAYPOINT_MIN_ONSETS = 50
-"""Fewest validated onsets with a waypoint angle other than ``RHO_REF_RAD`` (AVPE's own: the
-geometry stage's retries change only ``delta_y`` and ``delta_z``) with which the AVPE fit adds
+"""Fewest validated onsets with a waypoint angle other than the geometry stage's
+(``fit_calibration``'s ``geometry_rho_rad``, the config's ``rho_rad``: mostly AVPE's own; a
+geometry retry after an invalid onset also raises the angle) with which the AVPE fit adds
 the second-order and height terms (about five per new column); with fewer the fit is the one
 without them (the small test configuration has at most 16: fitted from those, extreme waypoints
 extrapolated the nine terms and its projection error rose to 9.3 mm)."""
@@ -209,7 +210,8 @@ def _height_terms(delta_y_m: float, delta_z_m: float, rho_rad: float, force_dev_
 def fit_calibration(samples: list[tuple],
                     frames: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
                     waypoint_terms: bool = False,
-                    slopes: list[float] | None = None) -> ProjectionCalibration:
+                    slopes: list[float] | None = None,
+                    geometry_rho_rad: float = RHO_REF_RAD) -> ProjectionCalibration:
     """Least-squares calibration from validated onsets.
 
     ``samples``: ``(string, direction, delta_y m, sensed tip m[, delta_z m, rho rad[, sensed
@@ -218,9 +220,9 @@ def fit_calibration(samples: list[tuple],
     along, n across, w up)``. ``waypoint_terms``: also fit the second-order lateral terms and
     the height terms (:attr:`ProjectionCalibration.lateral2_m`, ``height_m``; priors 0 +-
     :data:`SECOND_ORDER_PRIOR_STD`), as the AVPE stage does, once at least
-    :data:`WAYPOINT_MIN_ONSETS` onsets have AVPE's varied waypoint angle; without it (the
-    geometry stage), or with fewer such onsets, the fit is the one without them, column for
-    column.
+    :data:`WAYPOINT_MIN_ONSETS` onsets have a waypoint angle other than ``geometry_rho_rad``
+    (the geometry stage's, the config's ``rho_rad``; AVPE varies it); without it (the geometry
+    stage), or with fewer such onsets, the fit is the one without them, column for column.
 
     ``slopes`` (one per sample, the sensed path's advance in the pluck direction per unit rise
     at the release): the release slide. The height is fitted first; each onset's lateral offset
@@ -237,7 +239,7 @@ def fit_calibration(samples: list[tuple],
     strings = sorted({s[0] for s in samples})
     col = {s: k for k, s in enumerate(strings)}
     n_s = len(strings)
-    if waypoint_terms and sum(abs(s[5] - RHO_REF_RAD) > 1e-9 for s in samples) < WAYPOINT_MIN_ONSETS:
+    if waypoint_terms and sum(abs(s[5] - geometry_rho_rad) > 1e-9 for s in samples) < WAYPOINT_MIN_ONSETS:
         waypoint_terms = False  # too few of AVPE's varied onsets to determine the new terms
     n2 = 5 if waypoint_terms else 0  # second-order lateral columns, before the force's
     nh = 4 if waypoint_terms else 0  # height columns after the direction's

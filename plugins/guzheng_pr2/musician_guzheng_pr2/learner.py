@@ -541,7 +541,7 @@ class GuzhengLearner(Learner):
         slopes = ([record_slope(r) for r in used] if self.config.calibration_release_slide else None)
         self.calibration = fit_calibration(samples, frames,
                                            avpe and self.config.calibration_waypoint_terms,
-                                           slopes=slopes)
+                                           slopes=slopes, geometry_rho_rad=self.config.rho_rad)
 
     def _recalibrate(self, records: list[dict]) -> None:
         """Refit the projection calibration from the validated geometry onsets in ``records``

@@ -204,7 +204,9 @@ class XylophoneConfig:
     strike_min_amplitude: Annotated[float, Range(ge=0, le=10)] = 0.1
     """An onset counts as a strike if the peak amplitude after it exceeds this (Eq. 3's 0.1)."""
     n_mels: Annotated[int, Range(ge=1, le=256)] = 40
-    """Eq. 7: mel filterbanks for the DTW shape reward."""
+    """Mel bands of the evaluator's ``dtw_shape_distance`` (log mel energies compared by DTW).
+    Not the reward's: Eq. 7's shape reward, which PPO and the scripted search optimise, uses the
+    authors' 26 log filterbank energies (``percepts.log_filterbank``), whatever this is."""
 
     # --- learner (PPO, Table III) -------------------------------------------------------------
     net_arch: Annotated[tuple[int, ...], Range(ge=1, le=4096, min_items=1, max_items=8)] = (64, 64)
@@ -257,10 +259,13 @@ class XylophoneConfig:
     """Baseline ``scripted``: fresh episodes per confirmed candidate (see ``scripted_confirm_top``)."""
     twinkle: bool = True
     """Play "Twinkle Twinkle Little Star" with the learned strike after evaluation (V-D)."""
-    twinkle_notes: Annotated[int, Range(ge=1, le=1000)] = 14
-    """How many notes of the melody to play (14: the first two phrases)."""
+    twinkle_notes: Annotated[int, Range(ge=1, le=42)] = 14
+    """How many notes of the melody to play (14: the first two phrases; the melody,
+    ``learner.TWINKLE``, has 42)."""
     note_interval_s: Annotated[float, Range(gt=0, le=60)] = 2.0
-    """One note every 2 s (V-D)."""
+    """One note every 2 s (V-D), in the open-loop demo ``PPOLearner.play_twinkle`` and the
+    benchmark's real-robot time only: the Twinkle a run plays and scores is one closed-loop
+    ``episode_s`` episode per note, so its notes are ``episode_s`` apart whatever this is."""
     repertoire_peaks: Annotated[tuple[float, ...], Range(gt=0, le=0.95, min_items=1, max_items=8)] = (
         0.3, 0.45, 0.6)
     """Learners ``repertoire`` / ``repertoire_scripted``: the loudness levels of the strike

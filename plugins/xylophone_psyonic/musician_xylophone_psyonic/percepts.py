@@ -5,8 +5,9 @@
   normalised envelope and at least ``onset_wait_s`` apart; an onset is a strike when the peak
   amplitude right after it exceeds ``strike_min_amplitude`` (0.1, as in Eq. 3).
 * Strike amplitude ``d_s``: the peak absolute sample in the 80 ms after the onset.
-* Shape: log mel filterbank energies (``n_mels`` bands, dB re full scale, floored at -100 dB,
-  divided by 100) compared by DTW (Eq. 7).
+* Shape: the evaluator's ``dtw_shape_distance`` compares log mel filterbank energies
+  (``n_mels`` bands, dB re full scale, floored at -100 dB, divided by 100) by DTW; Eq. 7's
+  shape reward compares the authors' 26 log filterbank energies (:func:`log_filterbank`).
 
 Everything here is plain numpy (the mel filterbank comes from ``librosa.filters.mel``): it runs
 every episode, so it avoids librosa's numba-compiled peak picking and DTW (and their caches).
