@@ -422,14 +422,52 @@ def test_a_rerun_with_another_seed_or_config_is_refused_and_force_moves_it_aside
     assert json.loads((out / "meta.json").read_text())["seed"] == 1
 
 
-def test_stale_outputs_are_removed_when_a_rerun_fails(toys, tmp_path):
+def test_stale_outputs_are_removed_when_a_rerun_fails_after_its_inputs_are_accepted(
+        toys, tmp_path, monkeypatch):
     out = tmp_path / "run"
     assert _bell(out).exit_code == 0
     assert (out / "metrics.json").is_file() and (out / "audio" / "performance.wav").is_file()
-    failing = _bell(out, "--target", str(tmp_path / "missing.wav"))
-    assert failing.exit_code == 2
+    import t10_bell
+
+    def explore_with_a_bug(self, world, target, context):
+        raise ZeroDivisionError("a bug in explore")
+
+    monkeypatch.setattr(t10_bell.BellLearner, "explore", explore_with_a_bug)
+    failing = _bell(out)
+    assert failing.exit_code == 1
     assert not (out / "metrics.json").exists() and not (out / "audio").exists()
     assert not (out / "plots").exists()
+    assert json.loads((out / "meta.json").read_text())["status"].startswith("failed")
+
+
+def test_a_rerun_refused_for_its_inputs_leaves_the_finished_run_as_it_was(toys, tmp_path):
+    """A typo in --target (or a file that is no audio, a score that is no MIDI, a transposition
+    past the MIDI range) is refused in one line, and the finished run in --out keeps its
+    metrics, audio, report and meta.json: nothing already collected is lost."""
+    out = tmp_path / "run"
+    assert _bell(out).exit_code == 0
+    kept = ("meta.json", "config.json", "metrics.json", "audio/performance.wav", "report.html",
+            "notes.json")
+    before = {name: (out / name).read_bytes() for name in kept}
+    (tmp_path / "text.wav").write_text("not audio")
+    (tmp_path / "text.mid").write_text("not midi")
+    for extra in (["--target", str(tmp_path / "missing.wav")], ["--target", str(tmp_path / "text.wav")],
+                  ["--score", str(tmp_path / "text.mid")], ["--transpose", "1000"]):
+        _assert_one_line_error(_bell(out, *extra))
+        assert {name: (out / name).read_bytes() for name in kept} == before, extra
+
+
+def test_a_folder_holding_its_own_config_json_is_not_taken_for_a_run_directory(toys, tmp_path):
+    """A user's project folder with a file called config.json (and audio/, model/) is refused as
+    --out like any other folder that musician did not make: nothing in it is overwritten."""
+    folder = tmp_path / "project"
+    (folder / "audio").mkdir(parents=True)
+    (folder / "config.json").write_text('{"name": "mine"}')
+    (folder / "audio" / "voice.wav").write_bytes(b"RIFF")
+    _assert_one_line_error(_bell(folder), needle="is not a musician run directory")
+    assert (folder / "config.json").read_text() == '{"name": "mine"}'
+    assert (folder / "audio" / "voice.wav").read_bytes() == b"RIFF"
+    assert sorted(p.name for p in folder.iterdir()) == ["audio", "config.json"]
 
 
 def test_a_concurrent_run_into_the_same_out_is_refused(toys, tmp_path):
@@ -493,6 +531,7 @@ def test_an_output_path_that_cannot_be_written_is_one_line_naming_it(command, tm
         args = ["new-plugin", "blocked_harp", "--dir", str(blocker)]
     else:
         audio = ROOT / "tests" / "fixtures" / "cross_instrument" / "koto_c_pentatonic.flac"
+        out = out.with_suffix(".mid" if command.endswith("-o") else ".png")
         args = ["transcribe", str(audio), command.split()[1], str(out)]
     result = _cli(args)
     _assert_one_line_error(result, needle="OutputError")
@@ -517,3 +556,60 @@ def test_no_mujoco_log_file_is_dropped_into_the_current_directory(tmp_path, monk
     finally:
         backend.close()
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_bad_samples_and_sample_rates_are_one_line_whatever_the_rate(tmp_path):
+    """NaN at 8 kHz was resampled first and crashed in librosa (exit 1); a 1 Hz "recording"
+    was read as 3 s of sound, and the piano hand heard a note in it and scored 1.0."""
+    nan8k = tmp_path / "nan8k.wav"
+    sf.write(str(nan8k), np.full(8000, np.nan, np.float32), 8000, subtype="FLOAT")
+    hz1 = tmp_path / "hz1.wav"
+    sf.write(str(hz1), np.array([0.5, -0.5, 0.5], np.float32), 1, subtype="FLOAT")
+    _assert_one_line_error(_cli(["transcribe", str(nan8k)]), needle="NaN or infinite")
+    for plugin in ("piano_hand", "guzheng_pr2", "xylophone_psyonic"):
+        result = _cli(["run", "--plugin", plugin, "--quiet", "--target", str(hz1),
+                       "--out", str(tmp_path / plugin)])
+        _assert_one_line_error(result, needle="sampled at 1 Hz")
+        assert result.seconds < 30, plugin
+
+
+def test_a_target_too_short_or_without_notes_is_refused_before_the_hand_babbles(tmp_path):
+    """The piano hand handed a target in which the core heard nothing (or which was too short
+    for it) to its own ears, and refused it only after babbling (26 s), or not at all."""
+    one = tmp_path / "one.wav"
+    sf.write(str(one), np.array([0.5], np.float32), 44100, subtype="FLOAT")
+    noise = tmp_path / "noise.wav"
+    sf.write(str(noise), (np.random.default_rng(0).standard_normal(44100) * 1e-3 + 0.2)
+             .astype(np.float32), 44100, subtype="FLOAT")
+    for target, needle in ((one, "too short"), (noise, "no notes were heard")):
+        result = _cli(["run", "--plugin", "piano_hand", "--quiet", "--target", str(target),
+                       "--out", str(tmp_path / target.stem)])
+        _assert_one_line_error(result, needle=needle)
+        assert result.seconds < 15, target.stem
+        assert not (tmp_path / target.stem / "experience" / "babbling").exists()
+
+
+def test_paths_that_are_not_files_say_what_they_are(tmp_path):
+    folder = tmp_path / "take.wav"
+    folder.mkdir()
+    loop = tmp_path / "loop.toml"
+    loop.symlink_to(loop)
+    _assert_one_line_error(_cli(["transcribe", str(folder)]), needle="is a directory, not a file")
+    _assert_one_line_error(_cli(["run", "--plugin", "piano_hand", "--quiet", "--score", str(folder),
+                                 "--out", str(tmp_path / "r1")]), needle="is a directory")
+    _assert_one_line_error(_cli(["run", "--plugin", "piano_hand", "--quiet", "--config", str(loop),
+                                 "--out", str(tmp_path / "r2")]), needle="loop.toml' is a broken symbolic link")
+
+
+def test_config_numbers_are_ascii_and_a_byte_order_mark_is_no_error(tmp_path):
+    """``int()`` reads Arabic-Indic digits and ``1_6``; a config file saved by Notepad starts
+    with a byte-order mark, which tomllib refused at line 1."""
+    from musician.config import build_config, read_config_file
+    from musician_piano_hand.config import PianoHandConfig
+
+    for text in ("١٦", "1_6"):
+        with pytest.raises(ConfigError, match="expects an integer"):
+            build_config(PianoHandConfig, {"batch_size": text})
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes("\ufeffbabbling_s = 10\n".encode("utf-8"))
+    assert read_config_file(bom) == {"babbling_s": 10}

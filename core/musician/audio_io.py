@@ -15,10 +15,13 @@ from pathlib import Path
 import numpy as np
 
 from musician import dsp
-from musician.errors import AudioInputError, OutputError, exception_line
+from musician.errors import AudioInputError, OutputError, exception_line, file_problem
 from musician.types import DEFAULT_SAMPLE_RATE, Audio, NoteEvent, Score
 
 log = logging.getLogger(__name__)
+
+MIN_SAMPLE_RATE = 4000
+"""Hz: the lowest sample rate read (below it a file holds no audible sound: 2 kHz at most)."""
 
 
 def read_audio(path: str | Path, sample_rate: int = DEFAULT_SAMPLE_RATE,
@@ -27,9 +30,9 @@ def read_audio(path: str | Path, sample_rate: int = DEFAULT_SAMPLE_RATE,
     import soundfile as sf
 
     path = Path(path)
-    if not path.is_file():
-        raise AudioInputError(f"audio file {str(path)!r} does not exist",
-                              hint="give a WAV or FLAC file")
+    problem = file_problem(path)
+    if problem:
+        raise AudioInputError(f"audio file {str(path)!r} {problem}", hint="give a WAV or FLAC file")
     try:
         data, rate = sf.read(str(path), dtype="float32", always_2d=True)
     except Exception as exc:  # soundfile raises LibsndfileError, RuntimeError, TypeError...
@@ -40,14 +43,22 @@ def read_audio(path: str | Path, sample_rate: int = DEFAULT_SAMPLE_RATE,
         raise AudioInputError(f"audio file {str(path)!r} is empty (0 samples)")
     if data.shape[1] > 1:
         log.info("%s: mixed %d channels down to mono", path.name, data.shape[1])
+    if not np.all(np.isfinite(data)):  # before resampling, which refuses them with a traceback
+        raise AudioInputError(f"audio file {str(path)!r} contains NaN or infinite samples")
+    if rate < MIN_SAMPLE_RATE:
+        raise AudioInputError(f"audio file {str(path)!r} is sampled at {rate} Hz; at least "
+                              f"{MIN_SAMPLE_RATE} Hz is needed to hold audible sound",
+                              hint="record or export it at 44.1 kHz")
     samples = data.mean(axis=1).astype(np.float32)
+    peak = float(np.max(np.abs(samples)))
+    if peak > 1.0:
+        log.warning("audio file %s has samples beyond full scale (peak %.3g): its levels in dBFS "
+                    "are not comparable to a recording's", path, peak)
     if rate != sample_rate:
         import librosa
 
         log.info("%s: resampled from %d Hz to %d Hz", path.name, rate, sample_rate)
         samples = librosa.resample(samples, orig_sr=rate, target_sr=sample_rate).astype(np.float32)
-    if not np.all(np.isfinite(samples)):
-        raise AudioInputError(f"audio file {str(path)!r} contains NaN or infinite samples")
     if not allow_silent and dsp.is_silent(samples):
         raise AudioInputError(f"audio file {str(path)!r} is silent (peak below -60 dBFS)",
                               hint="record or choose a file with sound in it")
@@ -74,8 +85,9 @@ def read_score(path: str | Path) -> Score:
     import pretty_midi
 
     path = Path(path)
-    if not path.is_file():
-        raise AudioInputError(f"MIDI file {str(path)!r} does not exist")
+    problem = file_problem(path)
+    if problem:
+        raise AudioInputError(f"MIDI file {str(path)!r} {problem}")
     try:
         midi = pretty_midi.PrettyMIDI(str(path))
     except Exception as exc:

@@ -38,6 +38,7 @@ Verdicts (95 % level, seeds 0..n-1, :mod:`musician.stats`):
 
 from __future__ import annotations
 
+import math
 import operator
 import re
 import tomllib
@@ -46,7 +47,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from musician import stats
-from musician.errors import ConfigError
+from musician.errors import ConfigError, exception_line, file_problem
 
 CLAIMS_FILE = "claims.toml"
 OPERATORS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
@@ -119,13 +120,15 @@ def parse_claim(entry: Mapping[str, Any], learners: list[str], source: str) -> C
     learner = entry.get("learner")
     if learner is not None and learner not in learners:
         raise ConfigError(f"{where}: no learner named {learner!r} (learners: {', '.join(learners)})")
-    try:
-        float(right)
+    if _is_number(right):
         kind = "threshold"
         if left != metric:
             raise ConfigError(f"{where}: a threshold test must be on its metric {metric!r}, "
                               f"got {left!r}")
-    except ValueError:
+        if not math.isfinite(float(right)):
+            raise ConfigError(f"{where}: the threshold of test {entry['test']!r} must be a finite "
+                              f"number, got {right!r}")
+    else:
         kind = "comparison"
         if (left in learners) != (right in learners):
             raise ConfigError(f"{where}: compare two learners or two metrics, got {left!r} "
@@ -135,26 +138,113 @@ def parse_claim(entry: Mapping[str, Any], learners: list[str], source: str) -> C
                  right, learner)
 
 
-def read_claims(path: Path, learners: list[str]) -> ClaimsFile:
-    """Read and check a ``claims.toml``; ConfigError for a malformed one."""
+def _is_number(text: str) -> bool:
+    """True if ``text`` reads as a float (a threshold), ``nan`` and ``inf`` included."""
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read claims file {str(path)!r}: {exc}") from None
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _shown(value: Any, limit: int = 40) -> str:
+    """``value``'s repr, cut to ``limit`` characters (an error line stays short)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def read_claims_text(path: Path) -> str:
+    """The text of the claims file ``path``; ConfigError if it is missing, a directory, or not
+    UTF-8."""
+    shown = repr(str(path))
+    hint = "give a claims.toml file (UTF-8 TOML)"
+    problem = file_problem(path)
+    if problem:
+        raise ConfigError(f"claims file {shown} {problem}", hint=hint)
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"claims file {shown} is not UTF-8 text (byte {exc.start} is "
+                          f"{exc.object[exc.start:exc.start + 1]!r})", hint=hint) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read claims file {shown}: "
+                          f"{exc.strerror or exception_line(exc)}", hint=hint) from None
+
+
+def _sweep_table(data: Mapping[str, Any], source: str) -> Mapping[str, Any]:
+    """``[sweep]`` (empty if absent); ConfigError if it is not a table."""
     sweep = data.get("sweep", {})
-    claims = [parse_claim(entry, learners, str(path)) for entry in data.get("claims", [])]
+    if not isinstance(sweep, dict):
+        raise ConfigError(f"{source}: 'sweep' must be a [sweep] table, got {_shown(sweep)}",
+                          hint="write [sweep] on a line of its own, its keys below it")
+    return sweep
+
+
+def _claim_tables(data: Mapping[str, Any], source: str) -> list[Mapping[str, Any]]:
+    """The ``[[claims]]`` tables; ConfigError if ``claims`` is not a list of tables."""
+    entries = data.get("claims", [])
+    hint = "declare each claim as a [[claims]] table"
+    if not isinstance(entries, list):
+        raise ConfigError(f"{source}: 'claims' must be [[claims]] tables, got {_shown(entries)}",
+                          hint=hint)
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{source}: claims[{i}] must be a [[claims]] table, got "
+                              f"{_shown(entry)}", hint=hint)
+    return entries
+
+
+def _seed_count(sweep: Mapping[str, Any], source: str) -> int:
+    """``[sweep] seeds``: a count of seeds in [1, MAX_SEEDS] (default :data:`DEFAULT_SEEDS`)."""
+    from musician.sweep import MAX_SEEDS
+
+    seeds = sweep.get("seeds", DEFAULT_SEEDS)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
+        raise ConfigError(f"{source}: [sweep] seeds must be a count of seeds, an integer in "
+                          f"[1, {MAX_SEEDS}], got {_shown(seeds)}",
+                          hint="seeds = 5 runs seeds 0-4; verify --seeds picks others")
+    return seeds
+
+
+def _set_table(sweep: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """``[sweep] set``: a table of config overrides (empty if absent)."""
+    sets = sweep.get("set", {})
+    if not isinstance(sets, dict):
+        raise ConfigError(f"{source}: [sweep] set must be a table of config overrides, got "
+                          f"{_shown(sets)}", hint="write set = { key = value }")
+    return dict(sets)
+
+
+def _extra_learners(sweep: Mapping[str, Any], learners: list[str], source: str) -> list[str]:
+    """``[sweep] learners``: a list of the plugin's learner names (empty if absent)."""
+    extra = sweep.get("learners", [])
+    if not isinstance(extra, list) or not all(isinstance(name, str) for name in extra):
+        raise ConfigError(f"{source}: [sweep] learners must be a list of learner names, got "
+                          f"{_shown(extra)}", hint='write learners = ["name", ...]')
+    unknown = [name for name in extra if name not in learners]
+    if unknown:
+        raise ConfigError(f"{source}: [sweep] learners names no learner {unknown[0]!r} (learners: "
+                          f"{', '.join(learners)})")
+    return extra
+
+
+def read_claims(path: Path, learners: list[str]) -> ClaimsFile:
+    """Read and check a ``claims.toml``; ConfigError naming the file and the field if malformed."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(read_claims_text(path))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"cannot read claims file {str(path)!r}: {exc}") from None
+    source = str(path)
+    sweep = _sweep_table(data, source)
+    claims = [parse_claim(entry, learners, source) for entry in _claim_tables(data, source)]
     if not claims:
         raise ConfigError(f"{path} declares no [[claims]]")
     ids = [c.id for c in claims]
     if len(set(ids)) != len(ids):
         raise ConfigError(f"{path}: claim ids must be unique")
-    extra = [str(name) for name in sweep.get("learners", [])]
-    unknown = [name for name in extra if name not in learners]
-    if unknown:
-        raise ConfigError(f"{path}: [sweep] learners names no learner {unknown[0]!r} (learners: "
-                          f"{', '.join(learners)})")
-    return ClaimsFile(claims, int(sweep.get("seeds", DEFAULT_SEEDS)), dict(sweep.get("set", {})),
-                      str(path), extra)
+    return ClaimsFile(claims, _seed_count(sweep, source), _set_table(sweep, source), source,
+                      _extra_learners(sweep, learners, source))
 
 
 def plugin_claims_path(info: Any) -> Path:

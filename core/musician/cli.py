@@ -36,6 +36,8 @@ def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
         except KeyboardInterrupt:
             click.echo("interrupted: what was written so far is kept", err=True)
             sys.exit(130)
+        except click.ClickException:  # a usage error: OneLineGroup prints it in one line, exit 2
+            raise
         except Exception as exc:  # the last resort: a bug, said in one line (exit 1)
             if debug:
                 raise
@@ -57,6 +59,55 @@ def _setup_logging(quiet: bool) -> None:
     handler.setLevel(logging.WARNING if quiet else logging.INFO)
     for noisy in ("numba", "matplotlib", "PIL", "h5py", "toppra"):
         logging.getLogger(noisy).setLevel(logging.WARNING)
+
+
+TRANSCRIBE_LONGEST_S = 600.0
+"""The longest recording ``musician transcribe`` hears (seconds), refused from its header: the
+transcriber holds the whole recording and its spectrograms in memory (1.3 GB for 10 minutes)."""
+
+
+def _output_file(text: str | None, option: str, suffixes: tuple[str, ...],
+                 inputs: tuple[Path | None, ...] = ()) -> Path | None:
+    """The output file ``text`` of ``option`` as a Path, checked before any work (``None``
+    passes): OutputError for an empty path, for the path of one of ``inputs`` (it would be
+    overwritten) or for a suffix not in ``suffixes``."""
+    from musician.errors import OutputError
+    from musician.render import check_output_file
+
+    if text is None:
+        return None
+    if not text.strip():
+        raise OutputError(f"{option} is an empty path", hint=f"name a {' or '.join(suffixes)} file"
+                          if suffixes else "name a file to write")
+    return check_output_file(Path(text), f"{option} {text!r}", suffixes, inputs)
+
+
+def _folder(text: str, option: str) -> Path:
+    """The folder ``text`` of ``option`` as a Path; OutputError for an empty path (which would
+    silently mean the current directory)."""
+    from musician.errors import OutputError
+
+    if not text.strip():
+        raise OutputError(f"{option} is an empty path",
+                          hint=f"name a folder, or leave {option} out for the current directory")
+    return Path(text)
+
+
+def _check_transcribe_length(audio_file: Path) -> float:
+    """The duration (s) of ``audio_file`` from its header (see
+    :func:`musician.inputs.check_audio_file`); AudioInputError above
+    :data:`TRANSCRIBE_LONGEST_S`, before the file is decoded."""
+    import math
+
+    from musician.errors import AudioInputError
+    from musician.inputs import check_audio_file
+
+    duration = check_audio_file(audio_file, math.inf)
+    if duration > TRANSCRIBE_LONGEST_S:
+        raise AudioInputError(f"audio file {str(audio_file)!r} lasts {duration:.1f} s; transcribe "
+                              f"hears recordings of at most {TRANSCRIBE_LONGEST_S:g} s",
+                              hint="cut the recording into shorter parts")
+    return duration
 
 
 @click.group(cls=OneLineGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -169,7 +220,8 @@ def _sweep_options(func: Callable[..., Any]) -> Callable[..., Any]:
                         help="An existing Ray cluster (auto, host:port) [default: an embedded "
                              "local Ray].")(func)
     func = click.option("--workers", type=int, default=2, show_default=True,
-                        help="CPU cores of the embedded Ray (cells run side by side).")(func)
+                        help="CPU cores of the embedded Ray (cells run side by side; at most "
+                             "4 per core of this machine, or 64).")(func)
     func = click.option("--quiet", is_flag=True, help="No progress bar, warnings only.")(func)
     return func
 
@@ -179,7 +231,7 @@ def _sweep_options(func: Callable[..., Any]) -> Callable[..., Any]:
 @click.option("--learner", "learners", default="", metavar="A,B",
               help="Learners, comma-separated [default: the plugin's default].")
 @click.option("--seeds", default="0", show_default=True, metavar="0-4",
-              help="Seeds: ranges and numbers (0-4, 0,2,5).")
+              help="Seeds: ranges and numbers (0-4, 0,2,5), each in [0, 2^63), at most 10 000.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=V1,V2",
               help="Config values to sweep (repeatable; the grid is their Cartesian product).")
 @click.option("--config", "config_file", type=click.Path(path_type=Path), default=None,
@@ -280,16 +332,18 @@ def _print_keys(registry: Any, plugin: str, learner: str | None = None) -> None:
 
 @main.command("report")
 @click.argument("dirs", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("-o", "--out", "out", type=click.Path(path_type=Path), default=None,
+@click.option("-o", "--out", "out", type=click.Path(), default=None,
               help="Page to write [default: DIR/report.html; compare.html for several runs].")
 @click.option("--embed", is_flag=True, help="Inline images and audio: one file to mail.")
 @_handle_errors
-def report_command(dirs: tuple[Path, ...], out: Path | None, embed: bool) -> None:
-    """Write report.html of a run, sweep or verify directory, or compare several runs."""
+def report_command(dirs: tuple[Path, ...], out: str | None, embed: bool) -> None:
+    """Write report.html of a run, sweep or verify directory, or compare several runs (each
+    directory once)."""
     from musician.report import write_report
 
+    out_path = _output_file(out, "-o", ())
     _setup_logging(quiet=True)
-    click.echo(f"report: {write_report(list(dirs), out, embed=embed)}")
+    click.echo(f"report: {write_report(list(dirs), out_path, embed=embed)}")
 
 
 @main.command("check")
@@ -299,15 +353,21 @@ def report_command(dirs: tuple[Path, ...], out: Path | None, embed: bool) -> Non
 @_handle_errors
 def check_command(plugin: str | None, list_only: bool) -> None:
     """Run the conformance kit on a plugin: one line per check (with the cause and a hint when
-    it fails); exit 1 if any failed."""
+    it fails); exit 1 if any failed. --list (alone) prints the checks, the same for every plugin."""
     from musician.conformance import check_plugin, list_checks
+    from musician.errors import ConfigError
 
+    if list_only and plugin is not None:
+        raise ConfigError("--list prints the kit's checks, which are the same for every plugin; "
+                          "it takes no --plugin", hint="give --list alone, or --plugin NAME to run "
+                                                       "the checks on that plugin")
     if list_only:
         for name, stage, guards in list_checks():
             click.echo(f"{name} [{stage}]: {guards}")
         return
     if plugin is None:
-        raise click.UsageError("give --plugin NAME (or --list)")
+        raise ConfigError("give --plugin NAME to check a plugin, or --list to see the checks",
+                          hint="see `musician check --help`")
     _setup_logging(quiet=True)
     failed = not_run = 0
     for result in check_plugin(plugin):
@@ -326,8 +386,8 @@ def check_command(plugin: str | None, list_only: bool) -> None:
 @click.option("--plugin", "plugin", required=True, help="Plugin whose audio model renders.")
 @click.option("--score", "score", required=True, type=click.Path(path_type=Path),
               help="MIDI file to render.")
-@click.option("-o", "--out", "out", required=True, type=click.Path(path_type=Path),
-              help="Audio file to write (.wav or .flac).")
+@click.option("-o", "--out", "out", required=True, type=click.Path(),
+              help="Audio file to write (.wav or .flac; not the score).")
 @click.option("--config", "config_file", type=click.Path(path_type=Path), default=None,
               help="TOML or JSON file of config overrides.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override one config key.")
@@ -335,15 +395,17 @@ def check_command(plugin: str | None, list_only: bool) -> None:
 @click.option("--tail", "tail_s", type=float, default=1.0, show_default=True,
               help="Seconds of audio after the score ends.")
 @_handle_errors
-def render_command(plugin: str, score: Path, out: Path, config_file: Path | None,
+def render_command(plugin: str, score: Path, out: str, config_file: Path | None,
                    sets: tuple[str, ...], seed: int, tail_s: float) -> None:
-    """Render a score through a plugin's audio model (no physics) to a WAV or FLAC file."""
+    """Render a score through a plugin's audio model (no physics) to a WAV or FLAC file. The
+    score with its tail may last as long as the plugin's longest target."""
     from musician.config import parse_set_options, read_config_file
     from musician.domains import check_seed
     from musician.errors import ConfigError
     from musician.registry import PluginRegistry
-    from musician.render import render_score
+    from musician.render import RENDER_SUFFIXES, render_score
 
+    out_path = _output_file(out, "-o", RENDER_SUFFIXES, (score, config_file))
     check_seed(seed)
     if not 0 <= tail_s <= 60:  # also refuses NaN
         raise ConfigError(f"--tail must be between 0 and 60 s, got {tail_s}")
@@ -353,35 +415,37 @@ def render_command(plugin: str, score: Path, out: Path, config_file: Path | None
                             hint="install it, or choose one of those")
     layers = [read_config_file(config_file)] if config_file is not None else []
     layers.append(parse_set_options(sets))
-    audio = render_score(registry, plugin, score, out, layers, seed, tail_s)
-    click.echo(f"wrote {out} ({audio.duration_s:.2f} s at {audio.sample_rate} Hz)")
+    audio = render_score(registry, plugin, score, out_path, layers, seed, tail_s)
+    click.echo(f"wrote {out_path} ({audio.duration_s:.2f} s at {audio.sample_rate} Hz)")
 
 
 @main.command("new-plugin")
 @click.argument("name")
 @click.option("--backend", type=click.Choice(["mujoco", "pybullet"]), default="mujoco",
               show_default=True, help="Physics engine of the new plugin.")
-@click.option("--dir", "directory", type=click.Path(path_type=Path), default=Path("."),
+@click.option("--dir", "directory", type=click.Path(), default=".",
               show_default=True, help="Folder in which the package folder NAME is written.")
 @_handle_errors
-def new_plugin_command(name: str, backend: str, directory: Path) -> None:
-    """Write a new plugin package NAME that passes `musician check` untouched."""
+def new_plugin_command(name: str, backend: str, directory: str) -> None:
+    """Write a new plugin package NAME that passes `musician check` untouched (NAME: a
+    lower-case identifier of at most 64 characters, not the name of an installed plugin)."""
     from musician.scaffold import write_plugin
 
-    root = write_plugin(name, directory, backend)
+    root = write_plugin(name, _folder(directory, "--dir"), backend)
     click.echo(f"wrote {root}")
     click.echo(f"next: pip install -e {root} && musician check --plugin {name}")
 
 
 @main.command("transcribe")
 @click.argument("audio_file", type=click.Path(path_type=Path))
-@click.option("-o", "--output", "midi_out", type=click.Path(path_type=Path), default=None,
-              help="Write the heard notes to this MIDI file.")
-@click.option("--plot", "plot_out", type=click.Path(path_type=Path), default=None,
-              help="Write a PNG of the spectrogram with the heard notes.")
+@click.option("-o", "--output", "midi_out", type=click.Path(), default=None,
+              help="Write the heard notes to this MIDI file (.mid or .midi).")
+@click.option("--plot", "plot_out", type=click.Path(), default=None,
+              help="Write a PNG (.png) of the spectrogram with the heard notes.")
 @_handle_errors
-def transcribe_command(audio_file: Path, midi_out: Path | None, plot_out: Path | None) -> None:
-    """Hear a monophonic recording (WAV/FLAC): print its notes, optionally write MIDI."""
+def transcribe_command(audio_file: Path, midi_out: str | None, plot_out: str | None) -> None:
+    """Hear a monophonic recording (WAV/FLAC, at most 600 s): print its notes, optionally
+    write MIDI."""
     from rich.console import Console
     from rich.table import Table
 
@@ -389,7 +453,10 @@ def transcribe_command(audio_file: Path, midi_out: Path | None, plot_out: Path |
     from musician.hearing import plot_transcription, transcribe
     from musician.types import note_name
 
+    midi_path = _output_file(midi_out, "-o", (".mid", ".midi"), (audio_file,))
+    plot_path = _output_file(plot_out, "--plot", (".png",), (audio_file,))
     _setup_logging(quiet=True)
+    _check_transcribe_length(audio_file)
     audio = read_audio(audio_file)
     score = transcribe(audio)
     table = Table(title=f"{audio_file.name}: {len(score)} notes")
@@ -400,10 +467,10 @@ def transcribe_command(audio_file: Path, midi_out: Path | None, plot_out: Path |
                       f"{n.velocity:.0f}", f"{n.loudness_db:.1f}" if n.loudness_db is not None
                       else "-", f"{n.duration_s:.3f}")
     Console(width=100).print(table)
-    if midi_out is not None:
-        click.echo(f"MIDI written: {write_score(midi_out, score)}")
-    if plot_out is not None:
-        click.echo(f"plot written: {plot_transcription(audio, score, plot_out)}")
+    if midi_path is not None:
+        click.echo(f"MIDI written: {write_score(midi_path, score)}")
+    if plot_path is not None:
+        click.echo(f"plot written: {plot_transcription(audio, score, plot_path)}")
 
 
 if __name__ == "__main__":  # pragma: no cover

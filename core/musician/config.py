@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Literal, Mapping, Union, get_args, get_origin, get_type_hints
 
 from musician.domains import Range, check_domains, domain_fields
-from musician.errors import ConfigError
+from musician.errors import ConfigError, file_problem
 
 MAX_CONFIG_FILE_BYTES = 1_000_000
 """A config file larger than this is refused (a config is a few kilobytes)."""
@@ -40,8 +40,9 @@ def valid_keys(cls: type) -> list[str]:
 def read_config_file(path: str | Path) -> dict[str, Any]:
     """Read a TOML or JSON config file into a (possibly nested) dict."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file {str(path)!r} does not exist")
+    problem = file_problem(path)
+    if problem:
+        raise ConfigError(f"config file {str(path)!r} {problem}")
     if path.suffix.lower() not in (".json", ".toml"):
         raise ConfigError(f"config file {str(path)!r} is neither .toml nor .json")
     size = path.stat().st_size
@@ -49,7 +50,7 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"config file {str(path)!r} is {size} bytes, more than a config can be "
                           f"({MAX_CONFIG_FILE_BYTES} bytes at most)")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark, as Notepad writes, is no error
         if path.suffix.lower() == ".json":
             data = json.loads(text, parse_constant=_refuse_constant)
         else:
@@ -230,6 +231,12 @@ def _type_name(hint: Any) -> str:
     return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
 
 
+def _plain_number(text: str) -> bool:
+    """True for a number written with ASCII characters and no ``_`` (Python's ``int`` and
+    ``float`` also read other scripts' digits and ``1_000``, which a config should not)."""
+    return text.isascii() and "_" not in text
+
+
 def coerce(value: Any, hint: Any, key: str) -> Any:
     """``value`` as type ``hint``; ConfigError naming ``key`` and the expected type otherwise."""
     origin = get_origin(hint)
@@ -285,7 +292,7 @@ def coerce(value: Any, hint: Any, key: str) -> Any:
             return value
         if isinstance(value, float) and value.is_integer():
             return int(value)
-        if isinstance(value, str):
+        if isinstance(value, str) and _plain_number(value):
             try:
                 return int(value)
             except ValueError:
@@ -296,7 +303,7 @@ def coerce(value: Any, hint: Any, key: str) -> Any:
             raise ConfigError(f"config key {key!r} expects a number, got {value!r}")
         if isinstance(value, (int, float)):
             return float(value)
-        if isinstance(value, str):
+        if isinstance(value, str) and _plain_number(value):
             try:
                 return float(value)
             except ValueError:

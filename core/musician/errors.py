@@ -8,6 +8,8 @@ code 2; ``--debug`` shows the traceback instead. Anything else is a bug.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 
 class MusicianError(Exception):
     """Base class of every error the framework raises on purpose.
@@ -54,6 +56,22 @@ class OutputError(MusicianError):
 
 class SimulationError(MusicianError):
     """The physics simulation failed: a model did not load, a state became NaN, a limit broke."""
+
+
+def file_problem(path: str | Path) -> str | None:
+    """Why ``path`` cannot be read as a file, as the end of a sentence (``"is a directory, not a
+    file"``, ``"is a broken symbolic link"``, ``"does not exist"``), or ``None`` if it is a file."""
+    path = Path(path)
+    try:
+        if path.is_file():
+            return None
+        if path.is_dir():
+            return "is a directory, not a file"
+        if path.is_symlink():
+            return "is a broken symbolic link"
+    except OSError as exc:  # a symbolic-link loop, a name too long
+        return f"cannot be opened ({exception_line(exc, 80)})"
+    return "does not exist"
 
 
 def exception_line(error: BaseException, limit: int = 300) -> str:

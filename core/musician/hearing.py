@@ -1776,6 +1776,8 @@ def velocity_from_db(level_db: float, velocity_127_db: float = VELOCITY_127_DBFS
 
 def plot_transcription(audio: Audio, score: Score, path: str | Path) -> Path:
     """Write a PNG: the recording's constant-Q spectrogram with the heard notes drawn on it."""
+    import warnings
+
     import librosa
     import matplotlib
 
@@ -1788,8 +1790,10 @@ def plot_transcription(audio: Audio, score: Score, path: str | Path) -> Path:
     if audio.sample_rate != ANALYSIS_RATE_HZ:
         y = librosa.resample(y, orig_sr=audio.sample_rate, target_sr=ANALYSIS_RATE_HZ)
     hop, low = 256, 24  # C1
-    C = np.abs(librosa.cqt(y, sr=ANALYSIS_RATE_HZ, hop_length=hop, fmin=librosa.midi_to_hz(low),
-                           n_bins=84))
+    with warnings.catch_warnings():  # a short recording: librosa warns that n_fft exceeds it
+        warnings.filterwarnings("ignore", message=r"n_fft=\d+ is too large", category=UserWarning)
+        C = np.abs(librosa.cqt(y, sr=ANALYSIS_RATE_HZ, hop_length=hop,
+                               fmin=librosa.midi_to_hz(low), n_bins=84))
     db = librosa.amplitude_to_db(C, ref=np.max)
     fig, ax = plt.subplots(figsize=(max(6.0, audio.duration_s * 0.8), 4.0))
     ax.imshow(db, origin="lower", aspect="auto", cmap="magma", vmin=-80, vmax=0,

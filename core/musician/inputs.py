@@ -13,7 +13,7 @@ import logging
 from pathlib import Path
 from typing import Iterable
 
-from musician.errors import AudioInputError, exception_line
+from musician.errors import AudioInputError, exception_line, file_problem
 from musician.interfaces import Instrument
 from musician.types import NoteEvent, note_name
 
@@ -26,9 +26,9 @@ def check_audio_file(path: str | Path, longest_s: float, plugin: str = "") -> fl
     import soundfile as sf
 
     path = Path(path)
-    if not path.is_file():
-        raise AudioInputError(f"audio file {str(path)!r} does not exist",
-                              hint="give a WAV or FLAC file")
+    problem = file_problem(path)
+    if problem:
+        raise AudioInputError(f"audio file {str(path)!r} {problem}", hint="give a WAV or FLAC file")
     try:
         info = sf.info(str(path))
     except Exception as exc:  # soundfile raises LibsndfileError, RuntimeError, TypeError...

@@ -71,6 +71,8 @@ def choose_transposition(pitches: Iterable[int], playable: Iterable[int],
         except (TypeError, ValueError):
             raise ConfigError(f"transpose must be auto, none or a number of semitones, "
                               f"got {mode!r}") from None
+        if abs(shift) > 127:  # more than the whole MIDI range moves every note off it
+            raise ConfigError(f"transpose must be within -127..127 semitones, got {shift}")
     shifted = tuple(p + shift for p in melody)
     return Transposition(shift, shifted, tuple(i for i, p in enumerate(shifted) if p not in allowed))
 

@@ -5,19 +5,64 @@ MIDI file is read into a :class:`~musician.types.Score`, and
 :meth:`Instrument.render <musician.interfaces.Instrument.render>` turns it into audio (each note
 as the instrument's nominal excitation), written as float32 mono WAV/FLAC at the instrument's
 rate. Every random draw of the audio model comes from ``seed``.
+
+Refused before anything is rendered: an output that is not ``.wav``/``.flac`` or is the score
+itself (:func:`check_output_file`), and a score whose end plus the tail lasts longer than the
+plugin's longest target (``registrar.longest_target``, the bound ``musician run`` applies).
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from musician import audio_io
-from musician.errors import PluginError, TargetError
+from musician.errors import AudioInputError, OutputError, PluginError, TargetError
 from musician.registry import PluginRegistry
-from musician.types import Audio, note_name
+from musician.types import Audio, Score, note_name
+
+RENDER_SUFFIXES = (".wav", ".flac")
+"""The audio files ``musician render`` writes (:func:`~musician.audio_io.write_audio`)."""
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """True if paths ``a`` and ``b`` name one file (through symbolic links, ``..`` or hard
+    links); False when either cannot be resolved."""
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+        return a.resolve() == b.resolve()
+    except (OSError, RuntimeError):  # a symbolic-link loop, a name too long
+        return False
+
+
+def check_output_file(path: Path, what: str, suffixes: Sequence[str] = (),
+                      inputs: Sequence[Path | None] = ()) -> Path:
+    """``path`` if a command may write its output there; OutputError if it is one of
+    ``inputs`` (writing would destroy that input) or its suffix is not one of ``suffixes``
+    (any suffix when empty). ``what`` names the path in the message, e.g. ``"-o 'x.mp3'"``."""
+    for source in inputs:
+        if source is not None and same_file(path, Path(source)):
+            raise OutputError(f"{what} is the input file {str(source)!r}; writing it would "
+                              f"overwrite that input", hint="choose another output path")
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise OutputError(f"{what} must end in {' or '.join(suffixes)}"
+                          f"{f', not {path.suffix}' if path.suffix else ''}",
+                          hint=f"name a {' or '.join(suffixes)} file")
+    return path
+
+
+def check_render_length(score: Score, tail_s: float, longest_s: float, source: str,
+                        plugin: str) -> None:
+    """AudioInputError if ``score`` with its tail lasts longer than ``plugin`` accepts."""
+    total = score.end_s + tail_s
+    if total > longest_s:
+        raise AudioInputError(f"the score {source!r} ends at {score.end_s:.1f} s, {total:.1f} s "
+                              f"with the {tail_s:g} s tail; plugin {plugin!r} renders at most "
+                              f"{longest_s:g} s", hint="give a shorter score or a shorter --tail")
 
 
 def render_score(registry: PluginRegistry, plugin: str, score_path: Path, out_path: Path,
@@ -25,17 +70,22 @@ def render_score(registry: PluginRegistry, plugin: str, score_path: Path, out_pa
                  tail_s: float = 1.0) -> Audio:
     """Render ``score_path`` through ``plugin``'s instrument to ``out_path``; returns the audio.
 
-    Raises :class:`~musician.errors.AudioInputError` for an unreadable score,
-    :class:`~musician.errors.OutputError` for an ``out_path`` that cannot be written,
+    Raises :class:`~musician.errors.AudioInputError` for an unreadable score or one longer
+    than the plugin's longest target (with the tail),
+    :class:`~musician.errors.OutputError` for an ``out_path`` that cannot be written, is the
+    score or is not ``.wav``/``.flac``,
     :class:`TargetError` for one with
     pitches the instrument does not have (naming them and the instrument's notes, as ``plan()``
     does for such a target), :class:`PluginError` for a plugin without an instrument or config.
     """
     from musician.runner import resolve_config
 
+    check_output_file(Path(out_path), f"the output {str(out_path)!r}", RENDER_SUFFIXES,
+                      (score_path,))
     info = registry.get(plugin)
     config = resolve_config(info, *layers)
     score = audio_io.read_score(score_path)
+    check_render_length(score, tail_s, info.longest_target_s, str(score_path), plugin)
     if "instrument" not in info.components:
         raise PluginError(f"plugin {plugin!r} registers no instrument", hint="it cannot render")
     instrument = info.component("instrument")(config)

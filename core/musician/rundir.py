@@ -13,8 +13,11 @@ existing file, a path under a file, a place that cannot be written) before any w
   config and the seed. A rerun into the directory with any of them different is refused (its
   experience would be reused under another config); ``force=True`` moves the old directory
   aside (``<name>.old-<timestamp>``) and starts afresh.
-- The outputs of the previous run (metrics, audio, plots, model, report) are removed at start,
-  so that a failed rerun never leaves them beside the new config.
+- The outputs of the previous run (metrics, audio, plots, model, report) are removed once the
+  rerun's inputs are accepted (the runner calls :meth:`RunDirectory.remove_stale_outputs` just
+  before exploring), so that a failed rerun never leaves them beside the new config, and a
+  rerun refused for its inputs (a missing target, an unplayable score) leaves the last run as
+  it was.
 """
 
 from __future__ import annotations
@@ -41,8 +44,6 @@ MANIFEST = Path("experience") / "manifest.json"
 STALE_OUTPUTS = ("metrics.json", "metric_specs.json", "notes.json", "heard.mid", "audio", "plots",
                  "model", "report.html", "report.md")
 """What a run writes that a rerun must not find left over from the previous one."""
-RUN_MARKERS = ("meta.json", "config.json", "experience", LOCK_NAME)
-"""Entries by which a directory is recognised as a run directory."""
 
 
 class RunDirectoryError(MusicianError):
@@ -136,6 +137,20 @@ def _atomic_json(path: Path, data: Any) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
 
 
+def is_run_directory(path: Path) -> bool:
+    """True if ``path`` was made by a musician run: it holds a run's lock file, its experience's
+    manifest, or a ``meta.json`` naming the plugin that ran. A folder that merely holds a file
+    called ``config.json`` (or ``meta.json``, or an ``experience/`` folder) of its own is not."""
+    path = Path(path)
+    if (path / LOCK_NAME).exists() or (path / MANIFEST).is_file():
+        return True
+    try:
+        meta = json.loads((path / "meta.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(meta, dict) and isinstance(meta.get("plugin"), str)
+
+
 def read_manifest(run_dir: Path, hint: str = "choose another --out") -> Manifest | None:
     """The manifest of ``run_dir``'s experience (``experience/manifest.json``), ``None`` if the
     directory holds no experience yet. RunDirectoryError (with ``hint``) if the manifest cannot
@@ -222,8 +237,10 @@ class RunDirectory:
 
     # -- the run's life ------------------------------------------------------------------------
 
-    def open(self, manifest: Manifest) -> None:
-        """Check, lock and prepare the directory for a run with ``manifest``."""
+    def open(self, manifest: Manifest, clean: bool = True) -> None:
+        """Check, lock and prepare the directory for a run with ``manifest``. ``clean=False``
+        leaves the previous run's outputs in place until :meth:`remove_stale_outputs` (a run
+        whose inputs may still be refused must not lose the last run's results first)."""
         self.path.mkdir(parents=True, exist_ok=True)
         self._refuse_foreign()
         interrupted = self._acquire()
@@ -233,12 +250,18 @@ class RunDirectory:
                 self._move_aside()
             else:
                 self._check_manifest(manifest)
-            self._remove_stale_outputs()
+            if clean:
+                self.remove_stale_outputs()
             (self.path / MANIFEST.parent).mkdir(parents=True, exist_ok=True)
             _atomic_json(self.path / MANIFEST, asdict(manifest))
         except BaseException:
             self._release()
             raise
+
+    def holds_earlier_run(self) -> bool:
+        """True if the directory holds the meta.json of an earlier run (after :meth:`open`;
+        ``--force`` moved any aside)."""
+        return (self.path / "meta.json").is_file()
 
     def close(self) -> None:
         """Release the lock (safe twice)."""
@@ -262,7 +285,7 @@ class RunDirectory:
         """A non-empty directory that is no run directory (the current directory, a home
         directory) is never written into, nor moved aside."""
         entries = self._entries()
-        if entries and not any(name in RUN_MARKERS for name in entries):
+        if entries and not is_run_directory(self.path):
             shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
             raise RunDirectoryError(f"{str(self.path)!r} holds files ({shown}) and is not a "
                                     "musician run directory",
@@ -320,7 +343,8 @@ class RunDirectory:
         self.moved_aside = aside
         log.warning("--force: the previous run directory was moved to %s", aside)
 
-    def _remove_stale_outputs(self) -> None:
+    def remove_stale_outputs(self) -> None:
+        """Remove the previous run's outputs (:data:`STALE_OUTPUTS`)."""
         for name in STALE_OUTPUTS:
             path = self.path / name
             if path.is_symlink() or path.is_file():
@@ -330,4 +354,4 @@ class RunDirectory:
 
 
 __all__ = ["RunDirectory", "RunDirectoryError", "Manifest", "check_out_dir", "config_hash",
-           "LOCK_NAME", "MANIFEST", "STALE_OUTPUTS"]
+           "is_run_directory", "read_manifest", "LOCK_NAME", "MANIFEST", "STALE_OUTPUTS"]

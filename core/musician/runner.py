@@ -33,7 +33,7 @@ import platform
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -176,12 +176,15 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
                  progress: Progress = SILENT, model_dir: Path | None = None,
                  plots_dir: Path | None = None, learner: str | None = None,
                  transpose: str | int = "auto", unplayable: str = "error",
-                 truth_path: Path | None = None) -> RunResult:
+                 truth_path: Path | None = None,
+                 before_exploring: Callable[[], None] | None = None) -> RunResult:
     """Run explore, fit, hear, plan, perform and evaluate for one plugin; returns the results.
     ``learner`` names one of the plugin's learners (``None``: its default). ``transpose`` and
     ``unplayable`` fit the target melody onto the instrument (:mod:`musician.melody_fit`).
     ``truth_path``: where the ground truth of every take is kept (and that of earlier sessions
-    read from), :class:`~musician.truth.TruthLog`; ``None``: in memory only."""
+    read from), :class:`~musician.truth.TruthLog`; ``None``: in memory only.
+    ``before_exploring()`` is called once the inputs are read and checked (the score fitted, the
+    target heard where that needs no training), just before exploring."""
     melody_fit.check_modes(transpose, unplayable)
     parts = build_components(registry, info, config, learner)
     try:
@@ -200,6 +203,8 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
         if early is not None:
             early_fit = melody_fit.fit_melody(early, parts.instrument, _shift(fitted, transpose),
                                               unplayable, source, "target")
+        if before_exploring is not None:
+            before_exploring()
         streams = np.random.SeedSequence(seed).spawn(3)
         contexts = [RunContext(seed, np.random.default_rng(s), progress, workdir) for s in streams]
         timestep = float(getattr(config, "timestep_s", 0.001))
@@ -349,7 +354,8 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     provider = registry.backend_provider(info.backend_name) if info.backend_name else None
     target_path, score_path = inputs_used(info, target_path, score_path)
     guard = RunDirectory(run_dir, force=force)
-    guard.open(run_manifest(info, config, seed, learner_name))
+    guard.open(run_manifest(info, config, seed, learner_name), clean=False)
+    earlier_run = guard.holds_earlier_run()  # kept as it was if this run's inputs are refused
     handler = logging.FileHandler(run_dir / "run.log", encoding="utf-8")
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     root = logging.getLogger()
@@ -366,15 +372,27 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
                            "distribution": provider.distribution, "version": provider.version}
     if guard.moved_aside is not None:
         meta["previous_run_moved_to"] = str(guard.moved_aside)
-    try:
+    started = False
+
+    def start() -> None:
+        """The inputs are accepted: clear the last run's outputs, record this run's."""
+        nonlocal started
+        if started:
+            return
+        guard.remove_stale_outputs()
         write_json(run_dir / "config.json", to_dict(config))
         write_json(run_dir / "meta.json", meta)
+        started = True
+
+    try:
+        if not earlier_run:
+            start()
         log.info("running plugin %s with seed %d into %s", plugin, seed, run_dir)
         result = run_pipeline(registry, info, config, seed, run_dir / "experience", target_path,
                               score_path, progress, model_dir=run_dir / "model",
                               plots_dir=run_dir / "plots", learner=learner_name,
                               transpose=transpose, unplayable=unplayable,
-                              truth_path=run_dir / TRUTH_FILE)
+                              truth_path=run_dir / TRUTH_FILE, before_exploring=start)
         try:
             audio_dir = run_dir / "audio"
             target_audio = result.target.audio
@@ -404,11 +422,12 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
                           else f"failed: {type(exc).__name__}: {exc}")
         raise
     finally:
-        end = dt.datetime.now(dt.timezone.utc)
-        meta["end_time"] = end.isoformat()
-        meta["wall_time_s"] = round(time.time() - start_wall, 3)
-        write_json(run_dir / "meta.json", meta)
-        write_report(run_dir, info)
+        if started:  # a rerun refused before exploring leaves the earlier run's files as they were
+            end = dt.datetime.now(dt.timezone.utc)
+            meta["end_time"] = end.isoformat()
+            meta["wall_time_s"] = round(time.time() - start_wall, 3)
+            write_json(run_dir / "meta.json", meta)
+            write_report(run_dir, info)
         root.removeHandler(handler)
         handler.close()
         guard.close()

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from musician.errors import AudioInputError, ConfigError, MusicianError, exception_line
+from musician.errors import AudioInputError, ConfigError, MusicianError, exception_line, file_problem
 
 log = logging.getLogger(__name__)
 
@@ -45,17 +45,71 @@ OBJECT_STORE_BYTES = 128 * 1024 ** 2
 # ---- the grid --------------------------------------------------------------------------------
 
 
-def parse_seeds(text: str) -> list[int]:
-    """``"0-4"``, ``"0,2,5"`` or ``"0-2,7"`` to a sorted list of distinct non-negative seeds."""
-    seeds: set[int] = set()
+MAX_SEEDS = 10_000
+"""The most seeds one sweep (or verify) takes: more is a typo, not an experiment."""
+
+SEED_PART = re.compile(r"([0-9]+)(?:-([0-9]+))?")
+"""One part of ``--seeds``: a number or a range, ASCII digits only."""
+
+
+def _shown(text: str, limit: int = 40) -> str:
+    """``text`` quoted, cut to ``limit`` characters (an error line stays short)."""
+    return repr(text if len(text) <= limit else text[:limit] + "...")
+
+
+def seed_value(digits: str, what: str = "each seed of --seeds") -> int:
+    """The seed ``digits`` (ASCII digits) names; ConfigError outside [0, 2^63), as ``run --seed``.
+
+    A number too long to be a seed is refused from its length, before ``int`` reads it."""
+    from musician.domains import SEED_LIMIT, check_seed
+
+    if len(digits.lstrip("0")) > len(str(SEED_LIMIT)):
+        raise ConfigError(f"{what} must be an integer in [0, 2^63), got {digits[:30]}... "
+                          f"({len(digits)} digits)")
+    return check_seed(int(digits), what)
+
+
+def check_seed_count(count: int, what: str) -> None:
+    """ConfigError if ``count`` seeds are more than :data:`MAX_SEEDS`."""
+    if count > MAX_SEEDS:
+        raise ConfigError(f"{what} names {count} seeds; a sweep takes at most {MAX_SEEDS}",
+                          hint="give fewer seeds (0-4 is five)")
+
+
+def _seed_ranges(text: str) -> list[tuple[int, int]]:
+    """The ``(low, high)`` ranges of ``--seeds`` text, each bound checked; ConfigError if
+    malformed."""
+    ranges = []
     for part in (p.strip() for p in str(text).split(",")):
-        match = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        match = SEED_PART.fullmatch(part)
         if not match:
-            raise ConfigError(f"--seeds expects ranges and numbers like 0-4 or 0,2,5, got {text!r}")
-        low = int(match.group(1))
-        high = int(match.group(2)) if match.group(2) is not None else low
+            raise ConfigError(f"--seeds expects ranges and numbers like 0-4 or 0,2,5 (digits "
+                              f"0-9), got {_shown(str(text))}")
+        low = seed_value(match.group(1))
+        high = seed_value(match.group(2)) if match.group(2) is not None else low
         if high < low:
-            raise ConfigError(f"--seeds range {part!r} runs backwards")
+            raise ConfigError(f"--seeds range {_shown(part)} runs backwards")
+        ranges.append((low, high))
+    return ranges
+
+
+def _distinct_count(ranges: list[tuple[int, int]]) -> int:
+    """How many distinct integers the inclusive ``ranges`` hold (without listing them)."""
+    count, reached = 0, -1
+    for low, high in sorted(ranges):
+        if high > reached:
+            count += high - max(low, reached + 1) + 1
+            reached = high
+    return count
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"``, ``"0,2,5"`` or ``"0-2,7"`` to a sorted list of distinct seeds, each in
+    [0, 2^63), at most :data:`MAX_SEEDS` of them (counted before the list is built)."""
+    ranges = _seed_ranges(text)
+    check_seed_count(_distinct_count(ranges), f"--seeds {_shown(str(text))}")
+    seeds: set[int] = set()
+    for low, high in ranges:
         seeds.update(range(low, high + 1))
     return sorted(seeds)
 
@@ -169,8 +223,6 @@ class SweepSpec:
 def validate(spec: SweepSpec, registry: Any) -> Any:
     """Check the plugin, learners, every override combination and every target before anything
     runs; returns the plugin's :class:`~musician.registry.PluginInfo`. Raises MusicianError."""
-    from musician.runner import resolve_config
-
     if spec.plugin not in registry.plugins:
         raise MusicianError(registry.unknown_message(spec.plugin), hint="install it, or choose one of those")
     info = registry.get(spec.plugin)
@@ -181,11 +233,39 @@ def validate(spec: SweepSpec, registry: Any) -> Any:
         raise ConfigError(f"--learner names a learner twice: {','.join(spec.learners)}")
     if not spec.seeds:
         raise ConfigError("a sweep needs at least one seed")
-    for cell in {(c.learner, c.sets): c for c in spec.cells()}.values():
-        resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
+    check_seed_count(len(spec.seeds), "the sweep")
+    check_distinct_configs(spec, info)
+    check_distinct_cells(spec)
     for target in spec.targets:
-        if target and not Path(target).is_file():
-            raise AudioInputError(f"target file {target!r} does not exist")
+        if target:
+            check_target(target, info)
+    return info
+
+
+def check_distinct_configs(spec: SweepSpec, info: Any) -> None:
+    """Resolve (and so check) the config of every learner and override combination; ConfigError
+    if two combinations give one learner the same config (``trials=2,02``: one run, twice)."""
+    from musician.config import to_dict
+    from musician.rundir import config_hash
+    from musician.runner import resolve_config
+
+    seen: dict[tuple[str, str], Cell] = {}
+    for cell in {(c.learner, c.sets): c for c in spec.cells()}.values():
+        config = resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
+        other = seen.setdefault((cell.learner, config_hash(to_dict(config))), cell)
+        if other is not cell:
+            raise ConfigError(f"--set {_spelling(other)} and {_spelling(cell)} give learner "
+                              f"{cell.learner!r} the same config: the sweep would run it twice "
+                              "under two names", hint="give each value once")
+
+
+def _spelling(cell: Cell) -> str:
+    """The cell's overrides as the user spelled them."""
+    return ", ".join(f"{k}={v!r}" for k, v in cell.sets) or "(none)"
+
+
+def check_distinct_cells(spec: SweepSpec) -> None:
+    """ConfigError if two cells of the sweep would share one directory."""
     seen: dict[str, Cell] = {}
     for cell in spec.cells():
         other = seen.setdefault(cell.cell_id, cell)
@@ -194,7 +274,18 @@ def validate(spec: SweepSpec, registry: Any) -> Any:
                               f"{cell.cell_id!r}: {_describe(other)} and {_describe(cell)}",
                               hint="cell names keep letters, digits and . _ - of each value and "
                                    "a target's file stem: give the values or files other names")
-    return info
+
+
+def check_target(target: str, info: Any) -> None:
+    """AudioInputError unless ``target`` is an audio file the plugin accepts (from its header,
+    as ``musician run`` checks it): it exists, is a file, can be read and is not too long."""
+    from musician.inputs import check_audio_file
+
+    problem = file_problem(target)
+    if problem:
+        raise AudioInputError(f"target {target!r} {problem}",
+                              hint="give WAV or FLAC files to --target")
+    check_audio_file(target, info.longest_target_s, info.name)
 
 
 def _describe(cell: Cell) -> str:
@@ -467,6 +558,53 @@ def _compile_hearing_kernels() -> None:
         log.debug("could not compile the hearing's kernels first: %s", exception_line(exc, 200))
 
 
+RAY_RESOURCE_LIMIT = 10 ** 14
+"""The largest resource quantity Ray takes (``ray.init`` refuses more CPUs than this)."""
+
+SWEEP_MARKERS = {"sweep.json": Path.is_file, "claims.json": Path.is_file, "cells": Path.is_dir}
+"""What a sweep (``sweep.json``, ``cells/``) or verify (also ``claims.json``) directory holds
+from its first start on: a non-empty directory without any of them is someone else's."""
+
+
+def embedded_workers_limit() -> int:
+    """The most ``--workers`` of an embedded Ray: four per core of this machine, at least 64."""
+    return max(64, 4 * (os.cpu_count() or 1))
+
+
+def check_workers(workers: int, address: str | None) -> None:
+    """ConfigError unless ``workers`` lies in [1, :func:`embedded_workers_limit`] (an embedded
+    Ray), or in [1, :data:`RAY_RESOURCE_LIMIT`] with ``address`` (a cluster of any size)."""
+    if address:
+        limit, where = RAY_RESOURCE_LIMIT, "with --address (Ray's largest resource quantity)"
+    else:
+        limit = embedded_workers_limit()
+        where = f"for the embedded Ray on this machine's {os.cpu_count() or 1} cores"
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= limit:
+        shown = str(workers) if len(str(workers)) <= 30 else str(workers)[:30] + "..."
+        raise ConfigError(f"--workers must be an integer in [1, {limit}] {where}, got {shown}",
+                          hint=None if address else "give a cluster with --address for more")
+
+
+def check_sweep_dir(out_dir: Path) -> None:
+    """RunDirectoryError if ``out_dir`` holds files but is no sweep or verify directory (none of
+    :data:`SWEEP_MARKERS`): a folder of the user's (results.csv, a thesis) is not written into.
+    An empty directory, or one a sweep wrote before (to resume it), passes."""
+    from musician.rundir import RunDirectoryError
+
+    if not out_dir.is_dir():
+        return
+    cells = out_dir / "cells"
+    if cells.exists() and not cells.is_dir():
+        raise RunDirectoryError(f"{str(cells)!r} is a file, not the sweep's cells directory",
+                                hint="choose a new or empty directory for --out")
+    entries = sorted(p.name for p in out_dir.iterdir())
+    if entries and not any(check(out_dir / name) for name, check in SWEEP_MARKERS.items()):
+        shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+        raise RunDirectoryError(f"{str(out_dir)!r} holds files ({shown}) and is not a musician "
+                                "sweep directory (it has no sweep.json, cells/ nor claims.json)",
+                                hint="choose a new or empty directory for --out")
+
+
 def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | None = None,
               registry: Any = None, report: Reporter | None = None) -> SweepOutcome:
     """Run every unfinished cell of ``spec`` as a Ray task and write the result files."""
@@ -474,11 +612,11 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     from musician.registry import PluginRegistry
     from musician.rundir import check_out_dir
 
-    if workers < 1:
-        raise ConfigError(f"--workers must be at least 1, got {workers}")
+    check_workers(workers, address)  # before Ray is imported or started
     registry = registry or PluginRegistry()
     info = validate(spec, registry)
     check_out_dir(out_dir)  # made here, or one line naming why not (a file in the way, read-only)
+    check_sweep_dir(out_dir)  # a user's folder that holds other files is never written into
     check_earlier_cells(spec, info, out_dir / "cells")  # before sweep.json says anything new
     (out_dir / "cells").mkdir(exist_ok=True)
     write_sweep_json(spec, out_dir)

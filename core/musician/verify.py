@@ -9,6 +9,7 @@ The sweep directory gets, besides the sweep's files, ``claims.json``:
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -39,18 +40,23 @@ def _set_string(value: Any) -> str:
 
 
 def verify_seeds(text: str | int | None, default: int) -> list[int]:
-    """``--seeds`` of ``musician verify``: a count ``N`` (seeds 0..N-1), or seeds as
-    ``musician sweep`` takes them (``0-4``, ``0,2,5``); None gives seeds 0..default-1."""
-    from musician.sweep import parse_seeds
+    """``--seeds`` of ``musician verify``: a count ``N`` (seeds 0..N-1, ASCII digits), or seeds
+    as ``musician sweep`` takes them (``0-4``, ``0,2,5``); None gives seeds 0..default-1. At most
+    :data:`~musician.sweep.MAX_SEEDS` seeds, counted before they are listed."""
+    from musician.sweep import check_seed_count, parse_seeds, seed_value
 
     if text is None:
         text = default
-    if isinstance(text, int) or str(text).strip().isdigit():
-        n = int(text)
-        if n < 1:
-            raise ConfigError(f"--seeds must be at least 1, got {n}")
-        return list(range(n))
-    return parse_seeds(str(text))
+    if isinstance(text, int):
+        n = text
+    elif re.fullmatch(r"[0-9]+", str(text).strip()):
+        n = seed_value(str(text).strip(), "--seeds (a count)")
+    else:
+        return parse_seeds(str(text))
+    if n < 1:
+        raise ConfigError(f"--seeds must be at least 1, got {n}")
+    check_seed_count(n, f"--seeds {n}")
+    return list(range(n))
 
 
 def verify_spec(plugin: str, info: Any, claims: ClaimsFile,
@@ -65,6 +71,18 @@ def verify_spec(plugin: str, info: Any, claims: ClaimsFile,
                      seed_list, scalars, [""], others)
 
 
+def claims_file(plugin: str, info: Any, claims_path: Path | None) -> Path:
+    """The user's ``--claims`` file (checked when read), or the plugin's own; PluginError if the
+    plugin ships none."""
+    if claims_path is not None:
+        return Path(claims_path)
+    path = plugin_claims_path(info)
+    if not path.is_file():
+        raise PluginError(f"plugin {plugin!r} ships no claims file ({path})",
+                          hint="write a claims.toml next to its plugin.py, or pass --claims FILE")
+    return path
+
+
 def verify(plugin: str, out_dir: Path, run_sweep: Callable[[SweepSpec, Path], Any],
            seeds: str | int | None = None, claims_path: Path | None = None,
            registry: Any = None) -> Verification:
@@ -76,11 +94,7 @@ def verify(plugin: str, out_dir: Path, run_sweep: Callable[[SweepSpec, Path], An
 
     registry = registry or PluginRegistry()
     info = registry.get(plugin)
-    path = claims_path or plugin_claims_path(info)
-    if not Path(path).is_file():
-        raise PluginError(f"plugin {plugin!r} ships no claims file ({path})",
-                          hint="write a claims.toml next to its plugin.py, or pass --claims FILE")
-    claims = read_claims(Path(path), list(info.learners))
+    claims = read_claims(claims_file(plugin, info, claims_path), list(info.learners))
     spec = verify_spec(plugin, info, claims, seeds)
     outcome = run_sweep(spec, out_dir)
     runs = finished_runs(collect_rows(outcome))

@@ -36,10 +36,28 @@ COMPARE_FILE = "compare.html"
 """Default name of a comparison page, in the current directory."""
 
 
+def _refuse_duplicates(dirs: Sequence[Path]) -> None:
+    """ReportError if one directory is given twice (also as ``a`` and ``./a``, or through a
+    link): a run compared with itself shows nothing."""
+    seen: dict[Path, Path] = {}
+    for d in dirs:
+        try:
+            key = d.resolve()
+        except (OSError, RuntimeError):  # a symbolic-link loop: refused below as no directory
+            key = d
+        if key in seen:
+            what = (f"{d} is given twice" if str(seen[key]) == str(d)
+                    else f"{seen[key]} and {d} are the same directory")
+            raise ReportError(what, hint="give each directory once; compare different runs")
+        seen[key] = d
+
+
 def write_report(dirs: Sequence[Path], out: Path | None = None, *, embed: bool = False) -> Path:
     """Write the report that fits ``dirs``: a sweep or verify report for one sweep directory, a
-    run report for one run directory, a comparison for several run directories."""
+    run report for one run directory, a comparison for several run directories (each given
+    once: ReportError for a directory given twice)."""
     dirs = [Path(d) for d in dirs]
+    _refuse_duplicates(dirs)
     for d in dirs:
         if not d.is_dir():
             raise ReportError(f"no such directory: {d}")

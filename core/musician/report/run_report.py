@@ -92,6 +92,15 @@ class RunView:
         return text.split(":", 1)[1].strip() if self.status == "failed" and ":" in text else ""
 
     @property
+    def versions(self) -> dict[str, str] | None:
+        """``meta.json``'s package versions, or ``None`` (shown as unknown) when they are
+        missing or not an object of names."""
+        versions = self.meta.get("versions")
+        if not isinstance(versions, dict) or not versions:
+            return None
+        return {str(name): str(version) for name, version in versions.items()}
+
+    @property
     def title(self) -> str:
         """A short name of the run: plugin, learner, seed."""
         return f"{self.meta.get('plugin', '?')} · {self.learner} · seed {self.meta.get('seed', '?')}"
@@ -277,8 +286,9 @@ def _piano_roll(run_dir: Path, meta: Mapping[str, Any], figures: Path) -> Path |
             from musician.audio_io import read_score
 
             lanes["score"] = [asdict(n) for n in read_score(score_path)]
-        except Exception as exc:
-            log.warning("the score %s could not be read for the piano roll: %s", score_path, exc)
+        except Exception as exc:  # the run's own error already says it: no second line then
+            level = logging.DEBUG if _failed_on(meta, str(meta["score"])) else logging.WARNING
+            log.log(level, "the score %s could not be read for the piano roll: %s", score_path, exc)
     if notes["target"]:
         lanes["heard"] = notes["target"]
     if notes["performance"]:
@@ -290,6 +300,13 @@ def _piano_roll(run_dir: Path, meta: Mapping[str, Any], figures: Path) -> Path |
     except Exception as exc:
         log.warning("no piano roll: %s", exc)
         return None
+
+
+def _failed_on(meta: Mapping[str, Any], path: str) -> bool:
+    """True if the run failed on input ``path`` (meta's status is a failure naming it, as the
+    run was given it)."""
+    status = str(meta.get("status", ""))
+    return status.startswith("failed") and (path in status or str(Path(path)) in status)
 
 
 def _log_tail(path: Path, lines: int = LOG_TAIL_LINES) -> list[str]:

@@ -12,6 +12,7 @@ once their CSVs are written.
 from __future__ import annotations
 
 import csv
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,8 @@ from typing import Any
 
 from musician.report.links import Linker
 from musician.report.run_report import FIGURES_DIR, REPORT_FILE, is_run_dir, read_json_object
+
+log = logging.getLogger(__name__)
 
 RESULT_FIXED = ("cell", "learner", "target", "seed", "status", "wall_time_s", "error")
 """Columns of results.csv that are neither overrides (``set.*``) nor metrics."""
@@ -63,15 +66,16 @@ def write_sweep_report(sweep_dir: Path, out: Path | None = None, *, embed: bool 
 
     sweep_dir = Path(sweep_dir)
     out = Path(out) if out is not None else sweep_dir / REPORT_FILE
-    sweep = read_json_object(sweep_dir / "sweep.json")
+    sweep = _sweep_header(read_json_object(sweep_dir / "sweep.json"))
     results = _read_csv(sweep_dir / "results.csv")
     summary = _read_csv(sweep_dir / "summary.csv")
     metrics = _metric_names(results, summary)
     specs = _first_specs(sweep_dir, results)
     claims = read_json_object(sweep_dir / "claims.json").get("claims", [])
-    cells = [dict(row, report=_cell_page(sweep_dir, row.get("cell", ""))) for row in results]
+    cells = [_cell_row(sweep_dir, row) for row in results]
     return write_page(
-        "sweep.html", out, sweep=sweep, sweep_dir=sweep_dir, claims=claims if isinstance(claims, list) else [],
+        "sweep.html", out, sweep=sweep, sweep_dir=sweep_dir,
+        claims=[c for c in claims if isinstance(c, dict)] if isinstance(claims, list) else [],
         metrics=metrics, specs=specs, summary=summary,
         estimates={(row.get("group", ""), m): _estimate(row, m) for row in summary for m in metrics},
         group_columns=[c for c in (summary[0] if summary else {}) if c == "learner" or c.startswith("set.") or c == "target"],
@@ -83,11 +87,39 @@ def write_sweep_report(sweep_dir: Path, out: Path | None = None, *, embed: bool 
 
 
 def _read_csv(path: Path) -> list[dict[str, str]]:
+    """The rows of a CSV file as text; a cell missing from a short row is ``""``, the extra
+    cells of a long row are dropped. ``[]`` (with a warning) for a file that cannot be read."""
     try:
         with path.open(newline="", encoding="utf-8") as handle:
-            return list(csv.DictReader(handle))
-    except OSError:
+            rows = list(csv.DictReader(handle))
+    except FileNotFoundError:
         return []
+    except (OSError, csv.Error, UnicodeDecodeError) as exc:
+        log.warning("%s could not be read for the report: %s", path, exc)
+        return []
+    return [{key: "" if value is None else str(value) for key, value in row.items()
+             if isinstance(key, str)} for row in rows]
+
+
+def _sweep_header(sweep: dict[str, Any]) -> dict[str, Any]:
+    """The fields of ``sweep.json`` the page's header shows; an ill-typed one is left out."""
+    header: dict[str, Any] = {key: sweep[key] for key in ("plugin", "created")
+                              if isinstance(sweep.get(key), str)}
+    for key in ("learners", "seeds", "targets"):
+        if isinstance(sweep.get(key), list):
+            header[key] = sweep[key]
+    sets = sweep.get("sets")
+    if isinstance(sets, dict):
+        header["sets"] = {str(k): v if isinstance(v, list) else [v] for k, v in sets.items()}
+    return header
+
+
+def _cell_row(sweep_dir: Path, row: dict[str, str]) -> dict[str, Any]:
+    """A results row as the cells table shows it, with the link to the cell's report; a
+    damaged file's row without a status is ``unknown``."""
+    cell = dict(row, report=_cell_page(sweep_dir, row.get("cell", "")))
+    cell["status"] = row.get("status") or "unknown"
+    return cell
 
 
 def number(text: Any) -> float | None:

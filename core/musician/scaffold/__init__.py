@@ -28,6 +28,12 @@ FULL_SCALE_VELOCITY_M_S = {"mujoco": 0.5, "pybullet": 1.2}
 """Bar velocity that sounds at full scale, per engine (a full strike gives 0.33 m/s in MuJoCo,
 0.80 m/s in PyBullet, whose contacts are stiffer)."""
 
+MAX_NAME_LENGTH = 64
+"""The longest plugin name (characters): it names a folder, a package and a distribution."""
+
+RESERVED_NAMES = ("backends",)
+"""Names taken by the core itself (its ``musician_backends`` package), installed or not."""
+
 TARGET_VELOCITIES = (100, 50, 80, 30, 120, 60)
 """MIDI velocities of the default target's notes, one every 0.4 s from 0.3 s."""
 
@@ -35,6 +41,9 @@ TARGET_VELOCITIES = (100, 50, 80, 30, 120, 60)
 def package_names(name: str) -> dict[str, str]:
     """Template values for plugin ``name``: ``name`` (the entry point), ``package``
     (``musician_<name>``) and ``dist`` (``musician-<name>`` with dashes)."""
+    if len(name) > MAX_NAME_LENGTH:
+        raise ConfigError(f"plugin name {name[:20]!r}... is {len(name)} characters long; at most "
+                          f"{MAX_NAME_LENGTH} are allowed", hint="choose a shorter name, e.g. glass_harp")
     if not re.fullmatch(r"[a-z][a-z0-9_]*", name) or keyword.iskeyword(name):
         raise ConfigError(f"plugin name {name!r} is not a lower-case Python identifier",
                           hint="use letters, digits and underscores, e.g. glass_harp")
@@ -42,10 +51,29 @@ def package_names(name: str) -> dict[str, str]:
             "title": name.replace("_", " ")}
 
 
+def check_name_is_free(name: str) -> None:
+    """ConfigError if ``name`` is reserved by the core or is the name (or package,
+    ``musician_<name>``) of an installed plugin: a second package under that name would clash."""
+    import importlib.util
+
+    from musician.registry import PluginRegistry
+
+    taken = name in RESERVED_NAMES or name in PluginRegistry().plugins
+    try:
+        taken = taken or importlib.util.find_spec(f"musician_{name}") is not None
+    except (ImportError, ValueError):  # a broken package of that name is taken too
+        taken = True
+    if taken:
+        raise ConfigError(f"plugin name {name!r} is already taken by an installed plugin or the "
+                          f"core (package musician_{name})", hint="choose another name; "
+                          "`musician plugins` lists the installed ones")
+
+
 def write_plugin(name: str, directory: Path, backend: str = "mujoco") -> Path:
     """Write the package of plugin ``name`` into ``directory / name``; returns that folder.
 
-    Raises :class:`ConfigError` for a bad name or backend, or a folder that already exists, and
+    Raises :class:`ConfigError` for a bad, overlong or taken name (:func:`check_name_is_free`)
+    or backend, or a folder that already exists, and
     :class:`~musician.errors.OutputError` for a ``directory`` that cannot be written (then nothing
     of the package is left behind).
     """
@@ -54,6 +82,7 @@ def write_plugin(name: str, directory: Path, backend: str = "mujoco") -> Path:
     values = {**package_names(name), "backend": backend,
               "max_force": repr(MAX_CONTACT_FORCE_N[backend]),
               "full_scale": repr(FULL_SCALE_VELOCITY_M_S[backend])}
+    check_name_is_free(name)
     root = Path(directory) / name
     if root.exists():
         raise ConfigError(f"{str(root)!r} already exists", hint="choose another --dir or name")

@@ -21,13 +21,12 @@ OWN_EARS_SHARE = 0.9
 
 
 def own_ears_hear(audio: Audio, keys: Iterable[int]) -> bool:
-    """Whether the hand's own CNN/MLP should hear target ``audio`` (see the module docstring)."""
-    from musician.errors import AudioInputError
+    """Whether the hand's own CNN/MLP should hear target ``audio`` (see the module docstring).
+    A target in which the core hears no note is not a melody for them either (the core's path
+    then refuses it, before babbling); one too short for the core to hear raises its
+    AudioInputError, before babbling too."""
     from musician.hearing import transcribe
 
-    try:
-        pitches = [p for p in transcribe(audio).pitches if p is not None]
-    except AudioInputError:
-        return True  # too short for the core: the hand's own ears say what is wrong with it
+    pitches = [p for p in transcribe(audio).pitches if p is not None]
     keys = set(keys)
-    return not pitches or sum(p in keys for p in pitches) >= OWN_EARS_SHARE * len(pitches)
+    return bool(pitches) and sum(p in keys for p in pitches) >= OWN_EARS_SHARE * len(pitches)
