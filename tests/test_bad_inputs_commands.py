@@ -118,7 +118,7 @@ def test_transcribe_of_a_short_tone_writes_midi_and_png_without_warnings(tmp_pat
 
 def test_transcribe_refuses_a_30_minute_file_from_its_header(tmp_path):
     path = tmp_path / "long.wav"
-    sf.write(str(path), np.full(1800 * 1000, 0.1, np.float32), 1000, subtype="PCM_16")
+    sf.write(str(path), np.full(1800 * 4000, 0.1, np.float32), 4000, subtype="PCM_16")
     result = musician("transcribe", str(path))
     assert_one_error(result, "at most 600 s")
     assert result.seconds < 30

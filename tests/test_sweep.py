@@ -165,6 +165,41 @@ def test_a_sweep_into_cells_run_with_other_settings_is_refused_before_anything_c
     assert again.count("skipped") == 4 and again.count("finished") == 0
 
 
+def test_a_finished_cell_of_another_target_file_is_refused_and_a_moved_one_resumes(swept, tmp_path):
+    """Cell names keep a target's stem: a finished cell of ``a/take.wav`` is not the cell of
+    ``b/take.wav`` (refused while the file it recorded is there), but the same recordings moved
+    to another folder resume (the file it recorded is gone)."""
+    import shutil
+
+    from musician.errors import ConfigError
+
+    out = tmp_path / "sw"
+    (out / "cells").mkdir(parents=True)
+    take = tmp_path / "b" / "take.wav"
+    take.parent.mkdir()
+    shutil.copy(swept[0] / "cells" / "learner=bell__target=default__seed=0" / "audio" / "target.wav", take)
+    cell = out / "cells" / "learner=bell__target=take__seed=0"
+    shutil.copytree(swept[0] / "cells" / "learner=bell__target=default__seed=0", cell, symlinks=True)
+    meta = json.loads((cell / "meta.json").read_text())
+    other = tmp_path / "a" / "take.wav"
+    other.parent.mkdir()
+    shutil.copy(take, other)
+    meta["target"] = str(other)
+    (cell / "meta.json").write_text(json.dumps(meta))
+    spec = SweepSpec("bells", ["bell"], [0], targets=[str(take)])
+    with pytest.raises(ConfigError, match=r"target '.*a/take.wav' \(now '.*b/take.wav'\)"):
+        run_sweep(spec, out, workers=1, registry=PluginRegistry())
+    other.unlink()  # the data moved: the cell is the same recording's
+    assert run_sweep(spec, out, workers=1, registry=PluginRegistry()).count("skipped") == 1
+
+
+def test_cell_names_keep_the_sign_of_a_negative_value():
+    ids = {c.cell_id for c in SweepSpec("p", ["l"], [0], {"offset_db": ["-3", "3", "-0.5"]}).cells()}
+    assert ids == {"learner=l__offset_db=m3__target=default__seed=0",
+                   "learner=l__offset_db=3__target=default__seed=0",
+                   "learner=l__offset_db=m0.5__target=default__seed=0"}
+
+
 def test_two_cells_that_would_share_a_directory_are_refused(toy, tmp_path):
     """Cell names keep a target's file stem: ``a/take.wav`` and ``b/take.wav`` would be one cell
     (both rows reporting one run's metrics); the sweep is refused before it starts."""

@@ -221,7 +221,7 @@ def _sweep_options(func: Callable[..., Any]) -> Callable[..., Any]:
                              "local Ray].")(func)
     func = click.option("--workers", type=int, default=2, show_default=True,
                         help="CPU cores of the embedded Ray (cells run side by side; at most "
-                             "4 per core of this machine, or 64).")(func)
+                             "4 per core of this machine, and at least 64 are allowed).")(func)
     func = click.option("--quiet", is_flag=True, help="No progress bar, warnings only.")(func)
     return func
 

@@ -69,7 +69,7 @@ def file_problem(path: str | Path) -> str | None:
             return "is a directory, not a file"
         if path.is_symlink():
             return "is a broken symbolic link"
-    except OSError as exc:  # a symbolic-link loop, a name too long
+    except OSError as exc:  # a name too long, a folder that cannot be searched
         return f"cannot be opened ({exception_line(exc, 80)})"
     return "does not exist"
 

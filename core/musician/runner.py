@@ -379,10 +379,10 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         nonlocal started
         if started:
             return
-        guard.remove_stale_outputs()
-        write_json(run_dir / "config.json", to_dict(config))
+        started = True  # from here on, meta.json says how this run ended
         write_json(run_dir / "meta.json", meta)
-        started = True
+        write_json(run_dir / "config.json", to_dict(config))
+        guard.remove_stale_outputs()
 
     try:
         if not earlier_run:

@@ -147,8 +147,10 @@ def parse_grid_sets(items: Sequence[str]) -> dict[str, list[str]]:
 
 
 def _safe(text: str) -> str:
-    """A filesystem-safe, readable piece of a cell id."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "-", str(text)).strip("-") or "x"
+    """A filesystem-safe, readable piece of a cell id (a negative number keeps its sign as
+    ``m``: ``-3`` is ``m3``, not ``3``)."""
+    text = re.sub(r"^-(?=[0-9.])", "m", str(text).strip())
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-") or "x"
 
 
 @dataclass(frozen=True)
@@ -301,12 +303,15 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
     A cell directory already there (finished or not) must hold the experience of the run this
     sweep would make: the same plugin, version, resolved config (the learner's settings, the
     sweep's ``base`` and the cell's overrides), seed and learner (its manifest, as
-    :func:`musician.runner.run_manifest` makes it), and, if it finished, the same target audio
-    (meta.json's). Otherwise its results would be reported as this sweep's (a finished cell is not
-    run again) or its run would be refused. ConfigError names the first such cell, what differs,
-    and how many there are."""
+    :func:`musician.runner.run_manifest` makes it), and, if it finished with a target of the
+    user's, the same file (meta.json's; a file of the same stem in another folder is another
+    target, refused while the recorded file is still there, so that a moved data folder
+    resumes; the plugin's default target is its own wherever the plugin is installed).
+    Otherwise its results would be reported as this sweep's (a finished cell is not run again)
+    or its run would be refused. ConfigError names the first such cell, what differs, and how
+    many there are."""
     from musician.rundir import read_manifest
-    from musician.runner import inputs_used, resolve_config, run_manifest
+    from musician.runner import resolve_config, run_manifest
 
     hint = "choose another --out, or delete those cells' directories to run them again"
     mismatched: list[tuple[str, str]] = []
@@ -319,11 +324,11 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
         if old is not None:
             config = resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
             differences += run_manifest(info, config, cell.seed, cell.learner).differences(old)
-        if cell_finished(cell_dir):
-            target, _ = inputs_used(info, Path(cell.target).resolve() if cell.target else None, None)
+        if cell.target and cell_finished(cell_dir):
+            target = str(Path(cell.target).resolve())
             recorded = _recorded_target(cell_dir)
-            if recorded is not None and recorded != str(target or ""):
-                differences.append(f"target {recorded!r} (now {str(target or '')!r})")
+            if recorded and recorded != target and Path(recorded).is_file():
+                differences.append(f"target {recorded!r} (now {target!r})")
         if differences:
             mismatched.append((cell.cell_id, ", ".join(differences)))
     if mismatched:

@@ -43,10 +43,10 @@ def package_names(name: str) -> dict[str, str]:
     (``musician_<name>``) and ``dist`` (``musician-<name>`` with dashes)."""
     if len(name) > MAX_NAME_LENGTH:
         raise ConfigError(f"plugin name {name[:20]!r}... is {len(name)} characters long; at most "
-                          f"{MAX_NAME_LENGTH} are allowed", hint="choose a shorter name, e.g. glass_harp")
+                          f"{MAX_NAME_LENGTH} are allowed", hint="choose a shorter name, e.g. glass_bells")
     if not re.fullmatch(r"[a-z][a-z0-9_]*", name) or keyword.iskeyword(name):
         raise ConfigError(f"plugin name {name!r} is not a lower-case Python identifier",
-                          hint="use letters, digits and underscores, e.g. glass_harp")
+                          hint="use letters, digits and underscores, e.g. glass_bells")
     return {"name": name, "package": f"musician_{name}", "dist": f"musician-{name.replace('_', '-')}",
             "title": name.replace("_", " ")}
 
