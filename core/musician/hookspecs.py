@@ -95,7 +95,8 @@ def register_components(registrar: "Registrar") -> None:
         What ``musician run`` hears and scores when ``--target``/``--score`` are not given (paths).
     ``registrar.longest_target(seconds)``
         The longest target audio or score the plugin accepts (default 300 s). A longer file is
-        refused from its header, before it is decoded.
+        refused from its header, before it is decoded; ``musician render`` refuses a score
+        whose end plus ``--tail`` is longer.
     ``registrar.check_overrides(mapping)``
         Config overrides that make a run small enough for the conformance kit (seconds, not
         minutes).

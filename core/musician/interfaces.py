@@ -341,7 +341,9 @@ class PerceptExtractor(abc.ABC):
         core's transcriber (:func:`musician.hearing.transcribe`, any monophonic instrument)
         hears it, once, before exploring; the runner then refuses unplayable notes before any
         exploration. Ears that hear the target themselves and need training (they raise
-        :class:`~musician.errors.PluginError` until trained) are checked after fitting."""
+        :class:`~musician.errors.PluginError` until trained) are checked after fitting. May
+        raise :class:`~musician.errors.AudioInputError` for a target nobody can hear (too short
+        for the core's transcriber): the run is refused before exploring."""
         return True
 
 

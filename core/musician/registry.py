@@ -265,7 +265,8 @@ class Registrar:
 
     def longest_target(self, seconds: float) -> None:
         """The longest target audio or score (seconds) the plugin accepts; a longer one is
-        refused before any work (and before the audio is decoded)."""
+        refused before any work (and before the audio is decoded), and ``musician render``
+        renders no longer score (its end plus the tail)."""
         if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) \
                 or not 0 < seconds < 1e6:
             raise PluginError(f"longest_target {seconds!r} is not a "
