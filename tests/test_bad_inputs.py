@@ -613,3 +613,17 @@ def test_config_numbers_are_ascii_and_a_byte_order_mark_is_no_error(tmp_path):
     bom = tmp_path / "bom.toml"
     bom.write_bytes("\ufeffbabbling_s = 10\n".encode("utf-8"))
     assert read_config_file(bom) == {"babbling_s": 10}
+
+
+def test_an_unknown_key_of_a_large_config_names_the_nearest_not_all_of_them(tmp_path):
+    """A misspelt key (or a table where a value belongs) on a plugin with ~100 keys gave one
+    4 000-character line listing them all; it names the nearest keys and where the list is."""
+    nested = tmp_path / "nested.toml"
+    nested.write_text("[babbling_s]\nx = 1\n")
+    for plugin, args, needle in (
+            ("xylophone_psyonic", ["--set", "weight_amplitud=3"], "the nearest: weight_amplitude"),
+            ("piano_hand", ["--config", str(nested)], "unknown config key 'babbling_s.x'")):
+        result = _cli(["run", "--plugin", plugin, "--quiet", *args, "--out", str(tmp_path / plugin)])
+        _assert_one_line_error(result, needle=needle)
+        assert f"musician run --plugin {plugin} --keys" in result.stderr
+        assert len(result.stderr) < 400, result.stderr

@@ -123,17 +123,37 @@ def build_config(cls: type, *layers: Mapping[str, Any], plugin: str | None = Non
     keys = valid_keys(cls)
     for key in merged:
         if key not in keys:
-            raise ConfigError(f"unknown config key {key!r}; valid keys: {describe_keys(cls)}")
+            raise ConfigError(f"unknown config key {key!r}; {_valid_keys_text(cls, key, plugin)}")
     config = _build(cls, merged, "", plugin)
     check_domains(config, plugin=plugin)
     return config
 
 
-def describe_keys(cls: type) -> str:
-    """Every key of ``cls``, those with a declared domain with it: ``a (float in (0, 1]), b``."""
+LISTED_KEYS = 20
+"""Configs with at most this many keys list them all in an unknown-key error; larger ones name
+the nearest keys and point to ``--keys`` (an error stays one readable line)."""
+
+
+def _valid_keys_text(cls: type, key: str, plugin: str | None) -> str:
+    """What an unknown-key error says of the valid keys: all of them (with their domains) for a
+    small config, else the nearest few and where the whole list is."""
+    import difflib
+
+    keys = valid_keys(cls)
+    if len(keys) <= LISTED_KEYS:
+        return f"valid keys: {describe_keys(cls)}"
+    near = difflib.get_close_matches(key, keys, n=5, cutoff=0.6)
+    where = f"`musician run --plugin {plugin} --keys`" if plugin else "`musician run --keys`"
+    told = f"the nearest: {describe_keys(cls, near)}; " if near else ""
+    return f"{told}{where} lists all {len(keys)} valid keys with their ranges"
+
+
+def describe_keys(cls: type, keys: list[str] | None = None) -> str:
+    """Every key of ``cls`` (or those of ``keys``), those with a declared domain with it:
+    ``a (float in (0, 1]), b``."""
     domains = {fd.key: fd for fd in domain_fields(cls)}
     parts = []
-    for key in valid_keys(cls):
+    for key in (valid_keys(cls) if keys is None else keys):
         fd = domains.get(key)
         parts.append(f"{key} ({_type_name(fd.hint)} in {fd.domain.describe()})"
                      if fd and fd.declared else key)

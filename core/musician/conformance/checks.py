@@ -95,7 +95,8 @@ def check_config_validation(ctx: CheckContext) -> None:
     try:
         build_config(cls, {"no_such_key_for_conformance": 1})
     except ConfigError as exc:
-        assert "valid keys" in exc.message, "an unknown key must list the valid keys"
+        assert "valid keys" in exc.message, ("an unknown key must list the valid keys (or, for a "
+                                             "large config, the nearest and where all are)")
     else:
         raise AssertionError("an unknown config key was accepted")
     numeric = [fd for fd in domain_fields(cls) if fd.hint in (int, float)]
