@@ -447,7 +447,7 @@ def test_a_rerun_refused_for_its_inputs_leaves_the_finished_run_as_it_was(toys, 
     out = tmp_path / "run"
     assert _bell(out).exit_code == 0
     kept = ("meta.json", "config.json", "metrics.json", "audio/performance.wav", "report.html",
-            "notes.json")
+            "notes.json", "run.log")
     before = {name: (out / name).read_bytes() for name in kept}
     (tmp_path / "text.wav").write_text("not audio")
     (tmp_path / "text.mid").write_text("not midi")

@@ -356,10 +356,9 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     guard = RunDirectory(run_dir, force=force)
     guard.open(run_manifest(info, config, seed, learner_name), clean=False)
     earlier_run = guard.holds_earlier_run()  # kept as it was if this run's inputs are refused
-    handler = logging.FileHandler(run_dir / "run.log", encoding="utf-8")
+    handler = logging.FileHandler(run_dir / "run.log", encoding="utf-8", delay=True)
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     root = logging.getLogger()
-    root.addHandler(handler)
     start_wall = time.time()
     start = dt.datetime.now(dt.timezone.utc)
     meta: dict[str, Any] = {"plugin": plugin, "learner": learner_name, "seed": seed,
@@ -374,8 +373,9 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         meta["previous_run_moved_to"] = str(guard.moved_aside)
     started = False
 
-    def start() -> None:
-        """The inputs are accepted: clear the last run's outputs, record this run's."""
+    def begin_outputs() -> None:
+        """The inputs are accepted: clear the last run's outputs, record this run's (meta.json,
+        config.json, run.log from here on; a rerun refused before this adds nothing to them)."""
         nonlocal started
         if started:
             return
@@ -383,16 +383,17 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         write_json(run_dir / "meta.json", meta)
         write_json(run_dir / "config.json", to_dict(config))
         guard.remove_stale_outputs()
+        root.addHandler(handler)
+        log.info("running plugin %s with seed %d into %s", plugin, seed, run_dir)
 
     try:
         if not earlier_run:
-            start()
-        log.info("running plugin %s with seed %d into %s", plugin, seed, run_dir)
+            begin_outputs()
         result = run_pipeline(registry, info, config, seed, run_dir / "experience", target_path,
                               score_path, progress, model_dir=run_dir / "model",
                               plots_dir=run_dir / "plots", learner=learner_name,
                               transpose=transpose, unplayable=unplayable,
-                              truth_path=run_dir / TRUTH_FILE, before_exploring=start)
+                              truth_path=run_dir / TRUTH_FILE, before_exploring=begin_outputs)
         try:
             audio_dir = run_dir / "audio"
             target_audio = result.target.audio
