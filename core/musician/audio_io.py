@@ -24,6 +24,15 @@ MIN_SAMPLE_RATE = 4000
 """Hz: the lowest sample rate read (below it a file holds no audible sound: 2 kHz at most)."""
 
 
+def check_sample_rate(path: str | Path, rate: int) -> None:
+    """AudioInputError if audio file ``path`` is sampled at ``rate`` Hz below
+    :data:`MIN_SAMPLE_RATE`."""
+    if rate < MIN_SAMPLE_RATE:
+        raise AudioInputError(f"audio file {str(path)!r} is sampled at {rate} Hz; at least "
+                              f"{MIN_SAMPLE_RATE} Hz is needed to hold audible sound",
+                              hint="record or export it at 44.1 kHz")
+
+
 def read_audio(path: str | Path, sample_rate: int = DEFAULT_SAMPLE_RATE,
                allow_silent: bool = False) -> Audio:
     """Read a WAV or FLAC file as float32 mono at ``sample_rate`` Hz."""
@@ -45,10 +54,7 @@ def read_audio(path: str | Path, sample_rate: int = DEFAULT_SAMPLE_RATE,
         log.info("%s: mixed %d channels down to mono", path.name, data.shape[1])
     if not np.all(np.isfinite(data)):  # before resampling, which refuses them with a traceback
         raise AudioInputError(f"audio file {str(path)!r} contains NaN or infinite samples")
-    if rate < MIN_SAMPLE_RATE:
-        raise AudioInputError(f"audio file {str(path)!r} is sampled at {rate} Hz; at least "
-                              f"{MIN_SAMPLE_RATE} Hz is needed to hold audible sound",
-                              hint="record or export it at 44.1 kHz")
+    check_sample_rate(path, rate)
     samples = data.mean(axis=1).astype(np.float32)
     peak = float(np.max(np.abs(samples)))
     if peak > 1.0:

@@ -72,7 +72,7 @@ def _output_file(text: str | None, option: str, suffixes: tuple[str, ...],
     passes): OutputError for an empty path, for the path of one of ``inputs`` (it would be
     overwritten) or for a suffix not in ``suffixes``."""
     from musician.errors import OutputError
-    from musician.render import check_output_file
+    from musician.outputs import check_output_file
 
     if text is None:
         return None

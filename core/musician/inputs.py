@@ -13,7 +13,7 @@ import logging
 from pathlib import Path
 from typing import Iterable
 
-from musician.audio_io import MIN_SAMPLE_RATE
+from musician.audio_io import check_sample_rate
 from musician.errors import AudioInputError, exception_line, file_problem
 from musician.interfaces import Instrument
 from musician.types import NoteEvent, note_name
@@ -41,10 +41,7 @@ def check_audio_file(path: str | Path, longest_s: float, plugin: str = "") -> fl
         raise AudioInputError(f"audio file {str(path)!r} lasts {duration:.1f} s; {who} accepts "
                               f"targets of at most {longest_s:g} s",
                               hint="cut the target shorter")
-    if info.samplerate < MIN_SAMPLE_RATE:
-        raise AudioInputError(f"audio file {str(path)!r} is sampled at {info.samplerate} Hz; at "
-                              f"least {MIN_SAMPLE_RATE} Hz is needed to hold audible sound",
-                              hint="record or export it at 44.1 kHz")
+    check_sample_rate(path, info.samplerate)
     if "should be" in (info.extra_info or ""):
         log.warning("audio file %s is truncated (its header promises more than the file holds); "
                     "using the %.2f s that are there", path, duration)

@@ -7,52 +7,25 @@ as the instrument's nominal excitation), written as float32 mono WAV/FLAC at the
 rate. Every random draw of the audio model comes from ``seed``.
 
 Refused before anything is rendered: an output that is not ``.wav``/``.flac`` or is the score
-itself (:func:`check_output_file`), and a score whose end plus the tail lasts longer than the
+itself (:func:`musician.outputs.check_output_file`), and a score whose end plus the tail lasts longer than the
 plugin's longest target (``registrar.longest_target``, the bound ``musician run`` applies).
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from musician import audio_io
-from musician.errors import AudioInputError, OutputError, PluginError, TargetError
+from musician.errors import AudioInputError, PluginError, TargetError
+from musician.outputs import check_output_file
 from musician.registry import PluginRegistry
 from musician.types import Audio, Score, note_name
 
 RENDER_SUFFIXES = (".wav", ".flac")
 """The audio files ``musician render`` writes (:func:`~musician.audio_io.write_audio`)."""
-
-
-def same_file(a: Path, b: Path) -> bool:
-    """True if paths ``a`` and ``b`` name one file (through symbolic links, ``..`` or hard
-    links); False when either cannot be resolved."""
-    try:
-        if a.exists() and b.exists():
-            return os.path.samefile(a, b)
-        return a.resolve() == b.resolve()
-    except (OSError, RuntimeError):  # a symbolic-link loop, a name too long
-        return False
-
-
-def check_output_file(path: Path, what: str, suffixes: Sequence[str] = (),
-                      inputs: Sequence[Path | None] = ()) -> Path:
-    """``path`` if a command may write its output there; OutputError if it is one of
-    ``inputs`` (writing would destroy that input) or its suffix is not one of ``suffixes``
-    (any suffix when empty). ``what`` names the path in the message, e.g. ``"-o 'x.mp3'"``."""
-    for source in inputs:
-        if source is not None and same_file(path, Path(source)):
-            raise OutputError(f"{what} is the input file {str(source)!r}; writing it would "
-                              f"overwrite that input", hint="choose another output path")
-    if suffixes and path.suffix.lower() not in suffixes:
-        raise OutputError(f"{what} must end in {' or '.join(suffixes)}"
-                          f"{f', not {path.suffix}' if path.suffix else ''}",
-                          hint=f"name a {' or '.join(suffixes)} file")
-    return path
 
 
 def check_render_length(score: Score, tail_s: float, longest_s: float, source: str,

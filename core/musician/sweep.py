@@ -315,6 +315,7 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
 
     hint = "choose another --out, or delete those cells' directories to run them again"
     mismatched: list[tuple[str, str]] = []
+    configs: dict[tuple, Any] = {}  # one resolved config per learner and overrides, not per seed
     for cell in spec.cells():
         cell_dir = cells_dir / cell.cell_id
         if not cell_dir.is_dir():
@@ -322,8 +323,10 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
         differences: list[str] = []
         old = read_manifest(cell_dir, hint=hint)
         if old is not None:
-            config = resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
-            differences += run_manifest(info, config, cell.seed, cell.learner).differences(old)
+            key = (cell.learner, cell.sets)
+            if key not in configs:
+                configs[key] = resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
+            differences += run_manifest(info, configs[key], cell.seed, cell.learner).differences(old)
         if cell.target and cell_finished(cell_dir):
             target = str(Path(cell.target).resolve())
             recorded = _recorded_target(cell_dir)

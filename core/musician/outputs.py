@@ -1,0 +1,44 @@
+"""Checks of a file a command is about to write, made before any work.
+
+``musician transcribe``, ``render`` and ``report`` write files the user names: such a path must
+not be one of the command's inputs (writing would destroy it) and must carry a suffix the
+command writes.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+from musician.errors import OutputError
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """True if paths ``a`` and ``b`` name one file (through symbolic links, ``..`` or hard
+    links); False when either cannot be resolved."""
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+        return a.resolve() == b.resolve()
+    except (OSError, RuntimeError):  # a symbolic-link loop, a name too long
+        return False
+
+
+def check_output_file(path: Path, what: str, suffixes: Sequence[str] = (),
+                      inputs: Sequence[Path | None] = ()) -> Path:
+    """``path`` if a command may write its output there; OutputError if it is one of
+    ``inputs`` (writing would destroy that input) or its suffix is not one of ``suffixes``
+    (any suffix when empty). ``what`` names the path in the message, e.g. ``"-o 'x.mp3'"``."""
+    for source in inputs:
+        if source is not None and same_file(path, Path(source)):
+            raise OutputError(f"{what} is the input file {str(source)!r}; writing it would "
+                              f"overwrite that input", hint="choose another output path")
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise OutputError(f"{what} must end in {' or '.join(suffixes)}"
+                          f"{f', not {path.suffix}' if path.suffix else ''}",
+                          hint=f"name a {' or '.join(suffixes)} file")
+    return path
+
+
+__all__ = ["check_output_file", "same_file"]
