@@ -10,7 +10,7 @@ import pytest
 import soundfile as sf
 
 from conftest import toy_source
-from musician import Audio, AudioInputError, ConfigError, NoteEvent, Score
+from musician import Audio, AudioInputError, ConfigError, NoteEvent, PluginError, Score
 from musician.audio_io import read_audio, read_score, write_audio, write_score
 from musician.config import build_config, parse_set_options, read_config_file, valid_keys
 from musician.registry import PluginRegistry
@@ -134,6 +134,27 @@ def test_registrar_rejects_wrong_component_types(fake_plugins):
     registry = PluginRegistry(fake_plugins("bad-dist", {"bad": "bad_types"}, {"bad_types": source}))
     info = registry.load("bad")
     assert info.status == "broken" and "not a subclass of musician.Instrument" in info.reason
+
+
+def test_cpus_per_run_is_a_positive_number_or_a_function_of_config_and_learner(fake_plugins):
+    """A plugin's ``cpus_per_run`` (the cores a sweep gives each of its cells): a number above 0,
+    or a function of the resolved config and learner whose answer is checked when asked."""
+    head = "import musician\n@musician.hookimpl\ndef register_components(registrar):\n"
+    for i, value in enumerate(("0", "float('nan')", "'2'", "True", "float('inf')")):
+        source = head + f"    registrar.cpus_per_run({value})\n"
+        info = PluginRegistry(fake_plugins(f"cpus-dist{i}", {f"cpus{i}": f"cpus_bad{i}"},
+                                           {f"cpus_bad{i}": source})).load(f"cpus{i}")
+        assert info.status == "broken" and "cpus_per_run must be a positive number" in info.reason
+    source = ("def cores(config, learner):\n    if learner == 'oops':\n        1 / 0\n"
+              "    return {'two': 2, 'none': 0}.get(learner, 1)\n"
+              + head + "    registrar.cpus_per_run(cores)\n")
+    info = PluginRegistry(fake_plugins("cpus-dist-fn", {"cpusfn": "cpus_fn"},
+                                       {"cpus_fn": source})).load("cpusfn")
+    assert info.cpus_for(None, "two") == 2.0 and info.cpus_for(None, "other") == 1.0
+    with pytest.raises(PluginError, match="gave 0 for learner 'none', not a positive number"):
+        info.cpus_for(None, "none")
+    with pytest.raises(PluginError, match="function failed for learner 'oops': ZeroDivisionError"):
+        info.cpus_for(None, "oops")
 
 
 # ---- runner ----------------------------------------------------------------------------------

@@ -200,6 +200,28 @@ def test_cell_names_keep_the_sign_of_a_negative_value():
                    "learner=l__offset_db=m0.5__target=default__seed=0"}
 
 
+def test_a_cell_asks_ray_for_the_cores_its_run_keeps_busy():
+    """The built-in plugins' cells ask for the processes their runs start: a xylophone PPO cell
+    for its ``n_envs`` training environments, its scripted baseline for one; a piano cell for
+    ``fit_processes``. The embedded Ray gives a cell at most its ``--workers``; a user's cluster
+    gives what the cell asks for."""
+    from musician.sweep import cell_cpus, fit_largest_node, validate
+
+    registry = PluginRegistry()
+    spec = SweepSpec("xylophone_psyonic", ["ppo_authors_amp30", "scripted"], [0], {"n_envs": ["1", "4"]})
+    info = validate(spec, registry)
+    asked = {(c.learner, dict(c.sets)["n_envs"]): n
+             for c, n in zip(spec.cells(), cell_cpus(spec, info, spec.cells(), 2, None).values())}
+    assert asked == {("ppo_authors_amp30", "1"): 1.0, ("ppo_authors_amp30", "4"): 2.0,
+                     ("scripted", "1"): 1.0, ("scripted", "4"): 1.0}
+    on_cluster = cell_cpus(spec, info, spec.cells(), 2, "auto")
+    assert sorted(on_cluster.values()) == [1.0, 1.0, 1.0, 4.0]
+    nodes = [{"Alive": True, "Resources": {"CPU": 3.0}}, {"Alive": False, "Resources": {"CPU": 8.0}}]
+    assert sorted(fit_largest_node(on_cluster, nodes).values()) == [1.0, 1.0, 1.0, 3.0]  # never waits
+    piano = SweepSpec("piano_hand", ["play_by_ear"], [0, 1])
+    assert set(cell_cpus(piano, validate(piano, registry), piano.cells(), 2, None).values()) == {2.0}
+
+
 def test_two_cells_that_would_share_a_directory_are_refused(toy, tmp_path):
     """Cell names keep a target's file stem: ``a/take.wav`` and ``b/take.wav`` would be one cell
     (both rows reporting one run's metrics); the sweep is refused before it starts."""

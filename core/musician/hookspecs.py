@@ -86,7 +86,11 @@ def register_components(registrar: "Registrar") -> None:
         hyperparameters, so that one class serves under several names; the user's ``--config``
         and ``--set`` apply after them, and ``config.json`` records them.
     ``registrar.cpus_per_run(n)``
-        CPU cores one run keeps busy (default 1): ``musician sweep`` schedules cells by it.
+        CPU cores one run keeps busy (default 1): ``musician sweep`` schedules cells by it. ``n``
+        is a number, or a function ``n(config, learner) -> float`` of the run's resolved config
+        and learner name when a setting chooses how many processes a run starts (e.g.
+        ``lambda config, learner: config.n_envs``). The embedded Ray gives a cell at most its
+        ``--workers`` cores.
     ``registrar.uses_backend(name)``
         The physics backend the plugin runs on (a name some plugin registers).
     ``registrar.backend(name, cls)``

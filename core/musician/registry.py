@@ -14,7 +14,7 @@ import keyword
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import pluggy
 
@@ -85,8 +85,9 @@ class PluginInfo:
     learner_configs: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Config settings a learner makes before the user's own (``registrar.learner(config=...)``),
     by learner name; learners without any are absent."""
-    cpus_per_run: float = 1.0
-    """CPU cores one run of this plugin keeps busy (a sweep schedules its cells by it)."""
+    cpus_per_run: float | Callable[[Any, str], float] = 1.0
+    """CPU cores one run of this plugin keeps busy (a sweep schedules its cells by it): a number,
+    or a function of the run's resolved config and learner name (:meth:`cpus_for`)."""
 
     @property
     def runnable(self) -> bool:
@@ -99,6 +100,22 @@ class PluginInfo:
             raise PluginError(f"plugin {self.name!r} registers no {kind}",
                               hint="see `musician plugins` for what each plugin provides")
         return self.components[kind]
+
+    def cpus_for(self, config: Any, learner: str) -> float:
+        """CPU cores a run of ``learner`` with the resolved ``config`` keeps busy
+        (``registrar.cpus_per_run``); PluginError if the plugin's function gives no positive
+        number."""
+        cpus = self.cpus_per_run
+        if callable(cpus):
+            try:
+                cpus = cpus(config, learner)
+            except Exception as exc:
+                raise PluginError(f"plugin {self.name!r}: its cpus_per_run function failed for "
+                                  f"learner {learner!r}: {type(exc).__name__}: {exc}") from exc
+            if not _positive_number(cpus):
+                raise PluginError(f"plugin {self.name!r}: its cpus_per_run function gave "
+                                  f"{cpus!r} for learner {learner!r}, not a positive number")
+        return float(cpus)
 
     def learner_name(self, name: str | None = None) -> str:
         """``name`` checked against the registered learners (``None``: the default learner);
@@ -200,11 +217,17 @@ class Registrar:
             info.default_learner = name
             info.components["learner"] = cls
 
-    def cpus_per_run(self, cpus: float) -> None:
-        """CPU cores one run keeps busy (default 1); a sweep gives each cell this many."""
-        if not isinstance(cpus, (int, float)) or isinstance(cpus, bool) or cpus <= 0:
-            raise PluginError(f"cpus_per_run must be a positive "
-                              f"number, got {cpus!r}")
+    def cpus_per_run(self, cpus: float | Callable[[Any, str], float]) -> None:
+        """CPU cores one run keeps busy (default 1); a sweep gives each cell this many. A number,
+        or a function ``cpus(config, learner) -> float`` of the run's resolved config and
+        learner name, for runs whose processes a setting chooses (e.g. ``lambda config,
+        learner: config.n_envs``)."""
+        if callable(cpus):
+            self._info.cpus_per_run = cpus
+            return
+        if not _positive_number(cpus):
+            raise PluginError(f"cpus_per_run must be a positive number or a function of "
+                              f"(config, learner), got {cpus!r}")
         self._info.cpus_per_run = float(cpus)
 
     def evaluator(self, cls: type[Evaluator]) -> None:
@@ -291,6 +314,12 @@ class Registrar:
             except ConfigError as exc:
                 raise PluginError(f"{what}: {exc.message}",
                                   hint=f"{kind} takes keys of the registered config") from None
+
+
+def _positive_number(value: Any) -> bool:
+    """True for a finite number above 0 (not a bool)."""
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and 0 < value < float("inf"))
 
 
 def _check_name(name: Any, what: str, plugin: str) -> None:

@@ -7,7 +7,9 @@ the system temp directory, removed with every Ray process when the sweep ends); 
 connects to an existing cluster instead (``auto`` or ``host:port``, started by the user with
 ``ray start --head`` and ``ray start --address=...`` on other machines, each with musician and the
 plugins installed). A plugin declares how many cores one run keeps busy
-(``registrar.cpus_per_run``); each task asks Ray for that many.
+(``registrar.cpus_per_run``: a number, or a function of the run's config and learner); each task
+asks Ray for that many (:func:`cell_cpus`), so cells whose runs use several processes do not
+share cores.
 
 A failing cell is recorded with its one-line error and does not stop the others; Ctrl-C cancels
 the outstanding tasks and keeps the finished cells; running the same sweep again skips finished
@@ -244,16 +246,30 @@ def validate(spec: SweepSpec, registry: Any) -> Any:
     return info
 
 
+def cell_configs(spec: SweepSpec, info: Any) -> dict[tuple, Any]:
+    """The resolved config of every learner and overrides combination of the grid (the
+    learner's settings, the sweep's ``base``, the cell's overrides), keyed by
+    ``(cell.learner, cell.sets)``: one per combination, not per seed or target."""
+    from musician.runner import resolve_config
+
+    configs: dict[tuple, Any] = {}
+    for cell in spec.cells():
+        key = (cell.learner, cell.sets)
+        if key not in configs:
+            configs[key] = resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
+    return configs
+
+
 def check_distinct_configs(spec: SweepSpec, info: Any) -> None:
     """Resolve (and so check) the config of every learner and override combination; ConfigError
     if two combinations give one learner the same config (``trials=2,02``: one run, twice)."""
     from musician.config import to_dict
     from musician.rundir import config_hash
-    from musician.runner import resolve_config
 
     seen: dict[tuple[str, str], Cell] = {}
+    configs = cell_configs(spec, info)
     for cell in {(c.learner, c.sets): c for c in spec.cells()}.values():
-        config = resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
+        config = configs[(cell.learner, cell.sets)]
         other = seen.setdefault((cell.learner, config_hash(to_dict(config))), cell)
         if other is not cell:
             raise ConfigError(f"--set {_spelling(other)} and {_spelling(cell)} give learner "
@@ -311,11 +327,11 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
     or its run would be refused. ConfigError names the first such cell, what differs, and how
     many there are."""
     from musician.rundir import read_manifest
-    from musician.runner import resolve_config, run_manifest
+    from musician.runner import run_manifest
 
     hint = "choose another --out, or delete those cells' directories to run them again"
     mismatched: list[tuple[str, str]] = []
-    configs: dict[tuple, Any] = {}  # one resolved config per learner and overrides, not per seed
+    configs = cell_configs(spec, info)
     for cell in spec.cells():
         cell_dir = cells_dir / cell.cell_id
         if not cell_dir.is_dir():
@@ -323,10 +339,8 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
         differences: list[str] = []
         old = read_manifest(cell_dir, hint=hint)
         if old is not None:
-            key = (cell.learner, cell.sets)
-            if key not in configs:
-                configs[key] = resolve_config(info, spec.base, cell.overrides(), learner=cell.learner)
-            differences += run_manifest(info, configs[key], cell.seed, cell.learner).differences(old)
+            config = configs[(cell.learner, cell.sets)]
+            differences += run_manifest(info, config, cell.seed, cell.learner).differences(old)
         if cell.target and cell_finished(cell_dir):
             target = str(Path(cell.target).resolve())
             recorded = _recorded_target(cell_dir)
@@ -623,6 +637,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     check_workers(workers, address)  # before Ray is imported or started
     registry = registry or PluginRegistry()
     info = validate(spec, registry)
+    cpus = cell_cpus(spec, info, spec.cells(), workers, address)  # a plugin's error: nothing written
     check_out_dir(out_dir)  # made here, or one line naming why not (a file in the way, read-only)
     check_sweep_dir(out_dir)  # a user's folder that holds other files is never written into
     check_earlier_cells(spec, info, out_dir / "cells")  # before sweep.json says anything new
@@ -635,7 +650,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     outcome = SweepOutcome(spec, out_dir, cells, outcomes)
     if todo:
         log.info("%d of %d cells to run (%d finished earlier)", len(todo), len(cells), len(outcomes))
-        _run_on_ray(spec, info, out_dir, todo, workers, address, outcome, report,
+        _run_on_ray(spec, out_dir, todo, cpus, workers, address, outcome, report,
                     prepare=sweep_results.prepare, write=sweep_results.write_all)
     else:
         log.info("all %d cells finished earlier; nothing to run", len(cells))
@@ -643,11 +658,36 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     return outcome
 
 
-def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], workers: int,
-                address: str | None, outcome: SweepOutcome, report: Reporter | None,
-                prepare: Callable[[], None], write: Callable[[SweepOutcome], None]) -> None:
-    """Run ``todo`` on Ray, filling ``outcome``; ``prepare()`` runs beside the cells and
-    ``write(outcome)`` (the result files) beside the cluster's shut-down, even after Ctrl-C."""
+def cell_cpus(spec: SweepSpec, info: Any, cells: Sequence[Cell], workers: int,
+              address: str | None) -> dict[str, float]:
+    """The CPU cores each cell asks Ray for, by cell id: the plugin's ``cpus_per_run`` for the
+    cell's resolved config and learner (:meth:`~musician.registry.PluginInfo.cpus_for`), at most
+    ``workers`` on the embedded Ray (whose cores they are), as asked on a user's cluster."""
+    by_config = {key: info.cpus_for(config, key[0])
+                 for key, config in cell_configs(spec, info).items()}
+    return {cell.cell_id: by_config[(cell.learner, cell.sets)] if address
+            else min(by_config[(cell.learner, cell.sets)], float(workers)) for cell in cells}
+
+
+def fit_largest_node(cpus: Mapping[str, float], nodes: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """``cpus`` (cores per cell id) at most the CPUs of the cluster's largest live node (Ray
+    runs a task on one node: a task asking for more would wait for ever), with a warning."""
+    largest = max((float(n.get("Resources", {}).get("CPU", 0.0)) for n in nodes if n.get("Alive")),
+                  default=0.0)
+    if largest <= 0.0 or max(cpus.values(), default=0.0) <= largest:
+        return dict(cpus)
+    log.warning("a cell asks for %g CPU cores, more than the cluster's largest node has (%g): "
+                "those cells get %g", max(cpus.values()), largest, largest)
+    return {cell_id: min(n, largest) for cell_id, n in cpus.items()}
+
+
+def _run_on_ray(spec: SweepSpec, out_dir: Path, todo: list[Cell], cpus: Mapping[str, float],
+                workers: int, address: str | None, outcome: SweepOutcome,
+                report: Reporter | None, prepare: Callable[[], None],
+                write: Callable[[SweepOutcome], None]) -> None:
+    """Run ``todo`` on Ray, each cell asking for ``cpus[cell_id]`` cores (:func:`cell_cpus`),
+    filling ``outcome``; ``prepare()`` runs beside the cells and ``write(outcome)`` (the result
+    files) beside the cluster's shut-down, even after Ctrl-C."""
     if len(todo) > 1 and workers > 1:
         _compile_hearing_kernels()  # before several workers compile them at once
     cluster = start_ray(workers, address)  # before this module imports ray (see start_ray)
@@ -655,12 +695,14 @@ def _run_on_ray(spec: SweepSpec, info: Any, out_dir: Path, todo: list[Cell], wor
 
     outcome.ray_start_s = cluster.start_s
     try:
-        cpus = info.cpus_per_run if address else min(info.cpus_per_run, float(workers))
-        task = ray.remote(num_cpus=cpus, max_retries=0)(run_cell)
+        if address:
+            cpus = fit_largest_node(cpus, ray.nodes())
+        task = ray.remote(max_retries=0)(run_cell)
         cells_dir = out_dir.resolve() / "cells"  # workers may run in another directory
-        pending = {task.remote(spec.plugin, c.learner, spec.base, c.overrides(), c.seed,
-                               str(Path(c.target).resolve()) if c.target else "",
-                               str(cells_dir / c.cell_id)): c for c in todo}
+        pending = {task.options(num_cpus=cpus[c.cell_id]).remote(
+            spec.plugin, c.learner, spec.base, c.overrides(), c.seed,
+            str(Path(c.target).resolve()) if c.target else "",
+            str(cells_dir / c.cell_id)): c for c in todo}
         BackgroundCall(prepare).start()  # the driver is idle while cells run
         total = len(outcome.cells)
         try:

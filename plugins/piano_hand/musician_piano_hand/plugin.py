@@ -38,3 +38,5 @@ def register_components(registrar) -> None:
     # short babbling has few percepts: small batches keep enough Adam steps (see batch_size)
     registrar.check_overrides({"babbling_s": 16.0, "cv_folds": 2, "augment_copies": 2,
                                "batch_size": 16})
+    # the babbling's hearing, the trainings and the evaluator run in fit_processes processes
+    registrar.cpus_per_run(lambda config, learner: float(config.fit_processes))

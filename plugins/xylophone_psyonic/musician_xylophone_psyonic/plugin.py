@@ -33,6 +33,15 @@ reset; with the trial-to-trial strike threshold the strongest single action stri
 half the trials (the thumb problem, tested in ``tests/test_xylophone_psyonic_robot.py``), so the
 kit's config holds the threshold at its mean."""
 
+PPO_LEARNERS = ("ppo", "ppo_paper", "ppo_authors", "ppo_authors_amp30", "repertoire")
+"""The learners that train PPO on ``n_envs`` environments, one process each (parallel.py)."""
+
+
+def cpus_per_run(config: XylophoneConfig, learner: str) -> float:
+    """CPU cores one run keeps busy: ``n_envs`` for a PPO learner (its training environments'
+    processes), 1 for the scripted and random ones (a sweep schedules its cells by it)."""
+    return float(config.n_envs) if learner in PPO_LEARNERS else 1.0
+
 
 @musician.hookimpl
 def register_components(registrar) -> None:
@@ -61,3 +70,4 @@ def register_components(registrar) -> None:
     registrar.default_target(audio=DATA / "amp06_013.wav")
     registrar.longest_target(10.0)  # seconds: the strike recordings last 2-2.5 s (episode_s)
     registrar.check_overrides(CHECK_OVERRIDES)
+    registrar.cpus_per_run(cpus_per_run)
