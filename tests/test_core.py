@@ -182,11 +182,20 @@ def test_run_writes_a_complete_run_directory_and_is_deterministic(fake_plugins, 
     meta = json.loads((outs[0] / "meta.json").read_text())
     assert meta["seed"] == 7 and meta["status"] == "finished" and meta["wall_time_s"] > 0
     assert "musician" in meta["versions"] and "toy-dist" in meta["versions"]
+    assert set(meta["code"]) == {"musician", "toy_bell_d"}  # the code's fingerprints
+    assert meta["code"] == json.loads((outs[1] / "meta.json").read_text())["code"]
     assert json.loads((outs[0] / "config.json").read_text())["trials"] == 3
     metrics = [(o / "metrics.json").read_text() for o in outs]
     assert metrics[0] == metrics[1]
     assert json.loads(metrics[0])["count_ok"] == 1.0
     assert json.loads(metrics[0])["onset_error_ms"] < 15.0
+    meta["code"]["toy_bell_d"] = "0" * 64  # as if the plugin had been edited since
+    (outs[0] / "meta.json").write_text(json.dumps(meta))
+    run(PluginRegistry(eps), "bell", [{"trials": "3"}], seed=7, out_dir=outs[0],
+        target_path=target, score_path=score_path)
+    log_text = (outs[0] / "run.log").read_text()
+    assert "was made with other code (toy_bell_d differs)" in log_text
+    assert (outs[0] / "metrics.json").read_text() == metrics[0]
 
 
 

@@ -165,6 +165,52 @@ def test_a_sweep_into_cells_run_with_other_settings_is_refused_before_anything_c
     assert again.count("skipped") == 4 and again.count("finished") == 0
 
 
+def test_a_sweep_resuming_cells_made_with_other_code_says_so(swept, tmp_path, caplog):
+    """Every run's meta.json records its code's fingerprints (the core's, the plugin's); a sweep
+    that resumes finished cells of other code (here: one cell's core fingerprint is another's)
+    still skips them (an edit need not change a result) and says, in one warning, how many
+    cells and which package."""
+    import json
+    import logging
+    import shutil
+
+    out = tmp_path / "sw"
+    shutil.copytree(swept[0], out, symlinks=True)
+    cell = out / "cells" / "learner=late__target=default__seed=1"
+    meta = json.loads((cell / "meta.json").read_text())
+    assert set(meta["code"]) >= {"musician", "toy_bells_learners"}
+    assert all(len(sha) == 64 for sha in meta["code"].values())
+    meta["code"]["musician"] = "0" * 64
+    (cell / "meta.json").write_text(json.dumps(meta))
+    with caplog.at_level(logging.WARNING, logger="musician.sweep"):
+        again = run_sweep(SweepSpec("bells", ["bell", "late"], [0, 1]), out, workers=1,
+                          registry=PluginRegistry())
+    assert again.count("skipped") == 4
+    warned = [r.getMessage() for r in caplog.records if "other code" in r.getMessage()]
+    assert len(warned) == 1 and warned[0].startswith("1 finished cells") and "musician differs" in warned[0]
+
+
+def test_a_packages_fingerprint_follows_its_files_not_its_bytecode(tmp_path, monkeypatch):
+    from musician.provenance import code_differences, package_fingerprint
+
+    package = tmp_path / "fp_pkg"
+    (package / "data").mkdir(parents=True)
+    (package / "__init__.py").write_text("X = 1\n")
+    (package / "data" / "table.json").write_text("[1]")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    first = package_fingerprint("fp_pkg")
+    (package / "__pycache__").mkdir()
+    (package / "__pycache__" / "x.pyc").write_bytes(b"junk")
+    package_fingerprint.cache_clear()
+    assert package_fingerprint("fp_pkg") == first
+    (package / "data" / "table.json").write_text("[2]")
+    package_fingerprint.cache_clear()
+    second = package_fingerprint("fp_pkg")
+    assert second != first and package_fingerprint("no_such_package_here") is None
+    assert code_differences({"fp_pkg": first, "old": "x"}, {"fp_pkg": second, "new": "y"}) == ["fp_pkg"]
+    assert code_differences(None, {"fp_pkg": second}) == []
+
+
 def test_a_finished_cell_of_another_target_file_is_refused_and_a_moved_one_resumes(swept, tmp_path):
     """Cell names keep a target's stem: a finished cell of ``a/take.wav`` is not the cell of
     ``b/take.wav`` (refused while the file it recorded is there), but the same recordings moved

@@ -151,6 +151,16 @@ def is_run_directory(path: Path) -> bool:
     return isinstance(meta, dict) and isinstance(meta.get("plugin"), str)
 
 
+def meta_value(run_dir: Path, key: str) -> Any:
+    """What ``run_dir``'s ``meta.json`` records under ``key``; ``None`` if the file or the key is
+    missing or cannot be read."""
+    try:
+        meta = json.loads((Path(run_dir) / "meta.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return meta.get(key) if isinstance(meta, dict) else None
+
+
 def read_manifest(run_dir: Path, hint: str = "choose another --out") -> Manifest | None:
     """The manifest of ``run_dir``'s experience (``experience/manifest.json``), ``None`` if the
     directory holds no experience yet. RunDirectoryError (with ``hint``) if the manifest cannot

@@ -40,6 +40,7 @@ import numpy as np
 from musician import audio_io
 from musician import inputs as input_checks
 from musician import melody_fit
+from musician import provenance
 from musician.config import build_config, to_dict
 from musician.errors import AudioInputError, PluginError, exception_line
 from musician.interfaces import (
@@ -54,7 +55,7 @@ from musician.interfaces import (
 )
 from musician.progress import SILENT, Progress
 from musician.registry import PluginInfo, PluginRegistry
-from musician.rundir import Manifest, RunDirectory, check_out_dir, config_hash
+from musician.rundir import Manifest, RunDirectory, check_out_dir, config_hash, meta_value
 from musician.report.notes import NOTES_FILE, notes_record
 from musician.types import Audio, GroundTruth, MetricSpec, Score, Take, Target, flatten_metrics
 from musician.truth import TruthLog
@@ -356,13 +357,15 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     guard = RunDirectory(run_dir, force=force)
     guard.open(run_manifest(info, config, seed, learner_name), clean=False)
     earlier_run = guard.holds_earlier_run()  # kept as it was if this run's inputs are refused
+    code = provenance.code_fingerprints(info.module, provider.module if provider else None)
+    other_code = provenance.code_differences(meta_value(run_dir, "code"), code) if earlier_run else []
     handler = logging.FileHandler(run_dir / "run.log", encoding="utf-8", delay=True)
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     root = logging.getLogger()
     start_wall = time.time()
     start = dt.datetime.now(dt.timezone.utc)
     meta: dict[str, Any] = {"plugin": plugin, "learner": learner_name, "seed": seed,
-                            "versions": versions(info),
+                            "versions": versions(info), "code": code,
                             "start_time": start.isoformat(), "status": "running",
                             "target": str(target_path or ""), "score": str(score_path or ""),
                             "pid": os.getpid(), "after_interrupted_run": guard.was_interrupted}
@@ -384,7 +387,12 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         write_json(run_dir / "config.json", to_dict(config))
         guard.remove_stale_outputs()
         root.addHandler(handler)
+        (run_dir / "run.log").touch()  # there even where logging's level lets no record through
         log.info("running plugin %s with seed %d into %s", plugin, seed, run_dir)
+        if other_code:
+            log.warning("the earlier run in %s was made with other code (%s differs): what this "
+                        "run reuses of its experience comes from that code", run_dir,
+                        ", ".join(other_code))
 
     try:
         if not earlier_run:

@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from musician.errors import AudioInputError, ConfigError, MusicianError, exception_line, file_problem
+from musician.rundir import meta_value
 
 log = logging.getLogger(__name__)
 
@@ -313,7 +314,8 @@ def _describe(cell: Cell) -> str:
     return ", ".join(parts)
 
 
-def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
+def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path,
+                        code: Mapping[str, str] | None = None) -> None:
     """Refuse a sweep into a directory whose cells were run with other settings.
 
     A cell directory already there (finished or not) must hold the experience of the run this
@@ -325,12 +327,18 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
     resumes; the plugin's default target is its own wherever the plugin is installed).
     Otherwise its results would be reported as this sweep's (a finished cell is not run again)
     or its run would be refused. ConfigError names the first such cell, what differs, and how
-    many there are."""
+    many there are.
+
+    ``code`` (the fingerprints of this installation's code, :mod:`musician.provenance`): finished
+    cells whose ``meta.json`` records other code are resumed, not refused (an edit need not change
+    a result), with one warning naming how many and which packages differ."""
+    from musician.provenance import code_differences
     from musician.rundir import read_manifest
     from musician.runner import run_manifest
 
     hint = "choose another --out, or delete those cells' directories to run them again"
     mismatched: list[tuple[str, str]] = []
+    other_code: dict[str, list[str]] = {}  # package -> finished cells made with other code
     configs = cell_configs(spec, info)
     for cell in spec.cells():
         cell_dir = cells_dir / cell.cell_id
@@ -348,19 +356,24 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path) -> None:
                 differences.append(f"target {recorded!r} (now {target!r})")
         if differences:
             mismatched.append((cell.cell_id, ", ".join(differences)))
+        elif code and cell_finished(cell_dir):
+            for package in code_differences(meta_value(cell_dir, "code"), code):
+                other_code.setdefault(package, []).append(cell.cell_id)
     if mismatched:
         first, why = mismatched[0]
         more = f" (and {len(mismatched) - 1} more cells)" if len(mismatched) > 1 else ""
         raise ConfigError(f"cell {first!r} in {str(cells_dir)!r} was run with {why}{more}; "
                           "its results would be reported as this sweep's", hint=hint)
+    if other_code:
+        cells = {c for ids in other_code.values() for c in ids}
+        log.warning("%d finished cells in %s were run with other code (%s differs; first %s): "
+                    "their metrics are reported beside this code's; delete them to run them "
+                    "again", len(cells), cells_dir, ", ".join(other_code), min(cells))
 
 
 def _recorded_target(cell_dir: Path) -> str | None:
     """The target audio meta.json records, ``None`` if it cannot be read."""
-    try:
-        value = json.loads((cell_dir / "meta.json").read_text(encoding="utf-8")).get("target")
-    except (OSError, ValueError, AttributeError):
-        return None
+    value = meta_value(cell_dir, "target")
     return value if isinstance(value, str) else None
 
 
@@ -369,20 +382,13 @@ def _recorded_target(cell_dir: Path) -> str | None:
 
 def cell_finished(cell_dir: Path) -> bool:
     """True if ``cell_dir`` holds a finished run (meta.json says so and metrics.json exists)."""
-    try:
-        meta = json.loads((cell_dir / "meta.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return meta.get("status") == "finished" and (cell_dir / "metrics.json").is_file()
+    return meta_value(cell_dir, "status") == "finished" and (cell_dir / "metrics.json").is_file()
 
 
 def finished_wall_time_s(cell_dir: Path) -> float | None:
     """The runner's ``wall_time_s`` of a finished cell (meta.json), None if it has none."""
-    try:
-        value = json.loads((cell_dir / "meta.json").read_text(encoding="utf-8")).get("wall_time_s")
-    except (OSError, ValueError):
-        return None
-    return float(value) if isinstance(value, (int, float)) else None
+    value = meta_value(cell_dir, "wall_time_s")
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
 
 
 def run_cell(plugin: str, learner: str, base: Mapping[str, Any], overrides: Mapping[str, str],
@@ -631,6 +637,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
               registry: Any = None, report: Reporter | None = None) -> SweepOutcome:
     """Run every unfinished cell of ``spec`` as a Ray task and write the result files."""
     from musician import sweep_results
+    from musician.provenance import code_fingerprints
     from musician.registry import PluginRegistry
     from musician.rundir import check_out_dir
 
@@ -640,7 +647,9 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     cpus = cell_cpus(spec, info, spec.cells(), workers, address)  # a plugin's error: nothing written
     check_out_dir(out_dir)  # made here, or one line naming why not (a file in the way, read-only)
     check_sweep_dir(out_dir)  # a user's folder that holds other files is never written into
-    check_earlier_cells(spec, info, out_dir / "cells")  # before sweep.json says anything new
+    provider = registry.backend_provider(info.backend_name) if info.backend_name else None
+    code = code_fingerprints(info.module, provider.module if provider else None)
+    check_earlier_cells(spec, info, out_dir / "cells", code)  # before sweep.json says anything new
     (out_dir / "cells").mkdir(exist_ok=True)
     write_sweep_json(spec, out_dir)
     cells = spec.cells()

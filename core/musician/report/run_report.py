@@ -101,6 +101,15 @@ class RunView:
         return {str(name): str(version) for name, version in versions.items()}
 
     @property
+    def code(self) -> dict[str, str] | None:
+        """``meta.json``'s code fingerprints (:mod:`musician.provenance`), each shortened to its
+        first 12 hex digits, or ``None`` when the run recorded none."""
+        code = self.meta.get("code")
+        if not isinstance(code, dict) or not code:
+            return None
+        return {str(name): str(sha)[:12] for name, sha in code.items()}
+
+    @property
     def title(self) -> str:
         """A short name of the run: plugin, learner, seed."""
         return f"{self.meta.get('plugin', '?')} · {self.learner} · seed {self.meta.get('seed', '?')}"
