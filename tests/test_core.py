@@ -157,6 +157,38 @@ def test_cpus_per_run_is_a_positive_number_or_a_function_of_config_and_learner(f
         info.cpus_for(None, "oops")
 
 
+def test_registrar_refuses_repeated_calls_unknown_backends_and_default_targets_it_cannot_find(
+        fake_plugins, tmp_path):
+    """Mistakes a plugin author makes in ``register_components`` show in ``musician plugins``
+    (the plugin broken, with the reason), not first when the plugin runs somewhere else."""
+    take = tmp_path / "take.wav"
+    take.write_bytes(b"")
+    head = ("import musician\nfrom musician.interfaces import PhysicsBackend\n"
+            "class Half(PhysicsBackend):\n    pass\n"
+            "@musician.hookimpl\ndef register_components(registrar):\n")
+    cases = {
+        "registrar.uses_backend('mujoco')\n    registrar.uses_backend('pybullet')":
+            "registrar.uses_backend was called twice",
+        "registrar.longest_target(5.0)\n    registrar.longest_target(6.0)":
+            "registrar.longest_target was called twice",
+        "registrar.default_target(audio='data/take.wav')": "is a relative path",
+        f"registrar.default_target(audio={str(tmp_path / 'gone.wav')!r})": "no such file",
+        f"registrar.default_target(score={str(take)!r})": "a score is a MIDI file",
+        "registrar.backend('half_engine', Half)": "backend Half does not implement",
+        "registrar.check_overrides(['trials'])": "check_overrides must be a mapping",
+        "registrar.melody_metrics('no')": "melody_metrics takes True or False",
+    }
+    for i, (calls, reason) in enumerate(cases.items()):
+        module = f"reg_slip{i}"
+        info = PluginRegistry(fake_plugins(f"slip-dist{i}", {f"slip{i}": module},
+                                           {module: head + "    " + calls + "\n"})).load(f"slip{i}")
+        assert info.status == "broken" and reason in info.reason, (calls, info.reason)
+    source = head + "    registrar.uses_backend('no_such_engine')\n"
+    registry = PluginRegistry(fake_plugins("slip-dist-b", {"slipb": "reg_slip_b"}, {"reg_slip_b": source}))
+    with pytest.raises(PluginError, match="is broken: no physics backend named 'no_such_engine'"):
+        registry.get("slipb")
+
+
 # ---- runner ----------------------------------------------------------------------------------
 
 
@@ -198,6 +230,26 @@ def test_run_writes_a_complete_run_directory_and_is_deterministic(fake_plugins, 
     assert (outs[0] / "metrics.json").read_text() == metrics[0]
 
 
+
+def test_an_unpitched_instrument_turns_the_cores_melody_metrics_off(fake_plugins, tmp_path):
+    """The core adds its melody metrics (its transcriber's hearing) to a run of pitched notes;
+    ``registrar.melody_metrics(False)`` (a drum) keeps only the plugin's own."""
+    source = toy_source() + "    registrar.melody_metrics(False)\n"
+    eps = fake_plugins("toy-dist", {"bell": "toy_bell_d", "drum": "toy_drum_u"},
+                       {"toy_bell_d": toy_source(), "toy_drum_u": source})
+    from musician.runner import resolve_config, run_pipeline
+
+    results = {}
+    for name in ("bell", "drum"):
+        registry = PluginRegistry(eps)
+        info = registry.get(name)
+        results[name] = run_pipeline(registry, info, resolve_config(info, {"trials": 2}), 1,
+                                     tmp_path / name)
+        results[name].components.close()
+    pitched, unpitched = results["bell"], results["drum"]
+    assert "melody_note_accuracy" in pitched.metrics
+    assert not any(k.startswith("melody_") for k in unpitched.metrics)
+    assert unpitched.metrics["count_ok"] == pitched.metrics["count_ok"]
 
 def test_meta_records_the_inputs_a_run_used_and_a_rerun_leaves_none_of_the_last_ones_files(
         fake_plugins, tmp_path):

@@ -49,7 +49,7 @@ def test_new_plugin_is_conforming_untouched(tmp_path, backend):
     assert metrics["onset_f1"] == 1.0 and metrics["within_safety_limit"] is True
     if backend == "mujoco":  # its own tests (the conformance ones repeat the check above)
         tests = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                                "tests/test_plugin.py"], cwd=root, env=env, capture_output=True,
+                                f"tests/test_{name}_plugin.py"], cwd=root, env=env, capture_output=True,
                                text=True, timeout=300)
         assert tests.returncode == 0, tests.stdout[-2000:]
 
@@ -61,3 +61,9 @@ def test_new_plugin_refuses_bad_names_and_existing_folders(tmp_path):
     assert again.returncode == 2 and "already exists" in again.stderr and "Traceback" not in again.stderr
     bad = musician(env, "new-plugin", "Glass-Harp", "--dir", str(tmp_path))
     assert bad.returncode == 2 and "not a lower-case Python identifier" in bad.stderr
+    trailing = musician(env, "new-plugin", "bell_", "--dir", str(tmp_path))  # musician-bell-: no pip
+    assert trailing.returncode == 2 and "ends with an underscore" in trailing.stderr
+    assert not (tmp_path / "bell_").exists()
+    # each plugin's tests are named after it: two scaffolds' tests run in one pytest session
+    assert sorted(p.name for p in (tmp_path / "bar" / "tests").iterdir()) == [
+        "test_bar_conformance.py", "test_bar_plugin.py"]

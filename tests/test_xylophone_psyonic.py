@@ -237,3 +237,23 @@ def test_twinkle_notes_past_the_melodys_end_are_refused_not_cut():
     assert whole.twinkle_notes == len(TWINKLE) == 42
     with pytest.raises(ConfigError, match="twinkle_notes"):
         build_config(XylophoneConfig, {"twinkle_notes": str(len(TWINKLE) + 1)})
+
+
+def test_a_seed_above_two_to_the_32_trains(tmp_path):
+    """The core accepts seeds in [0, 2^63); stable-baselines3 seeds numpy's legacy generator,
+    which takes 32-bit seeds only: a PPO run with seed 2^40 trains (with a 32-bit seed derived
+    from it) instead of failing in its learner, and seeds below 2^32 are SB3's as before."""
+    from musician.registry import PluginRegistry
+    from musician.runner import run
+
+    from musician_xylophone_psyonic.learner import sb3_seed
+    from musician_xylophone_psyonic.plugin import CHECK_OVERRIDES
+
+    assert sb3_seed(0) == 0 and sb3_seed(2 ** 32 - 1) == 2 ** 32 - 1
+    derived = {sb3_seed(2 ** 40 + k) for k in range(3)}
+    assert len(derived) == 3 and all(0 <= s < 2 ** 32 for s in derived)
+    overrides = {k: json.dumps(v) if isinstance(v, list) else str(v) for k, v in CHECK_OVERRIDES.items()}
+    out, result = run(PluginRegistry(), "xylophone_psyonic", [overrides], seed=2 ** 40,
+                      out_dir=tmp_path / "run")
+    assert json.loads((out / "meta.json").read_text())["status"] == "finished"
+    assert 0.0 <= result.metrics["amplitude_error"] <= 1.0

@@ -64,8 +64,11 @@ def toy_learners_source(score: Path | None = None) -> str:
                         "    registrar.learner(BellLearner, name='bell', default=True)\n"
                         "    registrar.learner(LateLearner, name='late')\n"
                         "    registrar.learner(FlakyLearner, name='flaky')\n"
-                        "    registrar.learner(SlowLearner, name='slow')\n"
-                        + (f"    registrar.default_target(score={str(score)!r})\n" if score else ""))
+                        "    registrar.learner(SlowLearner, name='slow')\n")
+    if score:  # in place of the toy's own default target (a second call would break it)
+        own = "    registrar.default_target(score=Path(__file__).with_name(SCORE_FILE))\n"
+        assert own in tail
+        tail = tail.replace(own, f"    registrar.default_target(score={str(score)!r})\n")
     return head + EXTRA + "\n\n" + hook + tail
 
 

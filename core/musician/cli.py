@@ -120,7 +120,7 @@ def main(debug: bool) -> None:
 @main.command("plugins")
 @_handle_errors
 def plugins_command() -> None:
-    """List installed plugins: name, version, distribution, components, backend, status."""
+    """List installed plugins: name, version, distribution, components, learners, backend, status."""
     from rich.console import Console
     from rich.markup import escape
     from rich.table import Table

@@ -29,7 +29,9 @@ from typing import Annotated, Any, get_args, get_origin, get_type_hints
 from musician.errors import ConfigError
 
 SEED_LIMIT = 2 ** 63
-"""Seeds lie in ``[0, SEED_LIMIT)`` (numpy and torch take 64-bit signed seeds)."""
+"""Seeds lie in ``[0, SEED_LIMIT)`` (numpy's Generators and torch take 64-bit signed seeds; a
+plugin handing one to a library that takes 32-bit seeds only, such as numpy's legacy
+``np.random.seed`` inside stable-baselines3, derives one from it)."""
 
 
 @dataclass(frozen=True)

@@ -91,6 +91,11 @@ def register_components(registrar: "Registrar") -> None:
         and learner name when a setting chooses how many processes a run starts (e.g.
         ``lambda config, learner: config.n_envs``). The embedded Ray gives a cell at most its
         ``--workers`` cores.
+    ``registrar.melody_metrics(enabled)``
+        Whether runs get the core's common melody metrics (default True): its transcriber hears
+        the performance against the reference melody (``melody_note_accuracy``,
+        ``melody_onset_time_diff_ms``, ``melody_dynamics_spearman``, ...). ``False`` for an
+        unpitched instrument, whose pitch a pitch tracker cannot hear.
     ``registrar.uses_backend(name)``
         The physics backend the plugin runs on (a name some plugin registers).
     ``registrar.backend(name, cls)``

@@ -12,6 +12,7 @@ import dataclasses
 import importlib.metadata as md
 import keyword
 import logging
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
@@ -49,6 +50,8 @@ name is a backend name, its value the name of the plugin (``musician`` entry poi
 registers it, e.g. ``mujoco = "backends"``."""
 
 DEFAULT_LONGEST_TARGET_S = 300.0
+MIDI_SUFFIXES = (".mid", ".midi")
+"""Suffixes of a score file (``registrar.default_target(score=...)``)."""
 """The longest target (seconds) of a plugin that declares none (``registrar.longest_target``)."""
 
 
@@ -85,6 +88,10 @@ class PluginInfo:
     learner_configs: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Config settings a learner makes before the user's own (``registrar.learner(config=...)``),
     by learner name; learners without any are absent."""
+    melody_metrics: bool = True
+    """Whether the core adds its common melody metrics (``melody_note_accuracy`` ...: its
+    transcriber's hearing of the performance against the reference melody) to the plugin's
+    (``registrar.melody_metrics``)."""
     cpus_per_run: float | Callable[[Any, str], float] = 1.0
     """CPU cores one run of this plugin keeps busy (a sweep schedules its cells by it): a number,
     or a function of the run's resolved config and learner name (:meth:`cpus_for`)."""
@@ -150,6 +157,15 @@ class Registrar:
         self._info = info
         self._registry = registry
         self._explicit_default: str | None = None
+        self._called: set[str] = set()
+
+    def _once(self, call: str) -> None:
+        """PluginError on a second call of a registrar method a plugin makes once (a second
+        ``config`` or ``uses_backend`` would silently replace the first)."""
+        if call in self._called:
+            raise PluginError(f"registrar.{call} was called twice",
+                              hint=f"call registrar.{call} once")
+        self._called.add(call)
 
     def _component(self, kind: str, cls: Any) -> None:
         self._check_component(kind, cls)
@@ -222,6 +238,7 @@ class Registrar:
         or a function ``cpus(config, learner) -> float`` of the run's resolved config and
         learner name, for runs whose processes a setting chooses (e.g. ``lambda config,
         learner: config.n_envs``)."""
+        self._once("cpus_per_run")
         if callable(cpus):
             self._info.cpus_per_run = cpus
             return
@@ -230,12 +247,24 @@ class Registrar:
                               f"(config, learner), got {cpus!r}")
         self._info.cpus_per_run = float(cpus)
 
+    def melody_metrics(self, enabled: bool) -> None:
+        """Whether a run's metrics include the core's common melody metrics (default True):
+        ``melody_note_accuracy``, ``melody_onset_time_diff_ms``, ``melody_dynamics_spearman`` and
+        the rest, the core's transcriber (pitch tracking) hearing the performance against the
+        reference melody, added whenever the reference has pitched notes. An unpitched
+        instrument (a drum), whose pitch the transcriber cannot hear, turns them off."""
+        self._once("melody_metrics")
+        if not isinstance(enabled, bool):
+            raise PluginError(f"melody_metrics takes True or False, got {enabled!r}")
+        self._info.melody_metrics = enabled
+
     def evaluator(self, cls: type[Evaluator]) -> None:
         """Register the plugin's :class:`~musician.interfaces.Evaluator` class."""
         self._component("evaluator", cls)
 
     def config(self, cls: type) -> None:
         """Register the plugin's configuration dataclass (every field with a default)."""
+        self._once("config")
         if not dataclasses.is_dataclass(cls) or not isinstance(cls, type):
             raise PluginError(f"config {cls!r} is not a dataclass")
         for f in dataclasses.fields(cls):
@@ -246,7 +275,9 @@ class Registrar:
         self._info.config_class = cls
 
     def uses_backend(self, name: str) -> None:
-        """Name the physics backend the plugin runs on."""
+        """Name the physics backend the plugin runs on (one some installed plugin registers;
+        else ``musician plugins`` shows the plugin broken, naming the known backends)."""
+        self._once("uses_backend")
         _check_name(name, "backend", self._info.name)
         self._info.backend_name = name
 
@@ -255,6 +286,9 @@ class Registrar:
         _check_name(name, "backend", self._info.name)
         if not (isinstance(cls, type) and issubclass(cls, PhysicsBackend)):
             raise PluginError(f"backend {cls!r} is not a subclass of musician.PhysicsBackend")
+        if getattr(cls, "__abstractmethods__", None):
+            missing = ", ".join(sorted(cls.__abstractmethods__))
+            raise PluginError(f"backend {cls.__name__} does not implement {missing}")
         owner = self._registry.backend_owner(name)
         if owner is not None and owner.name != self._info.name:
             self._registry.backend_clashes.setdefault(name, []).extend(
@@ -268,9 +302,13 @@ class Registrar:
         self._info.backends[name] = cls
 
     def default_target(self, audio: str | Path | None = None, score: str | Path | None = None) -> None:
-        """Files ``musician run`` uses when ``--target``/``--score`` are not given."""
-        self._info.default_target_audio = Path(audio) if audio is not None else None
-        self._info.default_score = Path(score) if score is not None else None
+        """Files ``musician run`` uses when ``--target``/``--score`` are not given: absolute
+        paths of files that exist (e.g. ``Path(__file__).parent / "data" / "take.wav"``; a
+        relative one would be found only from the plugin's own folder), the audio not a MIDI
+        file, the score a ``.mid``/``.midi`` file."""
+        self._once("default_target")
+        self._info.default_target_audio = _default_file(audio, "audio", midi=False)
+        self._info.default_score = _default_file(score, "score", midi=True)
 
     def requires(self, *modules: str) -> None:
         """Name modules the plugin imports lazily at run time (e.g. ``"torch"``); if one is not
@@ -284,12 +322,17 @@ class Registrar:
     def check_overrides(self, overrides: Mapping[str, Any]) -> None:
         """Config overrides that make a run small enough for the conformance kit (checked against
         the config when registration ends)."""
+        self._once("check_overrides")
+        if not isinstance(overrides, Mapping) or not all(isinstance(k, str) for k in overrides):
+            raise PluginError(f"check_overrides must be a mapping of config keys to values, "
+                              f"got {overrides!r}")
         self._info.check_overrides = dict(overrides)
 
     def longest_target(self, seconds: float) -> None:
         """The longest target audio or score (seconds) the plugin accepts; a longer one is
         refused before any work (and before the audio is decoded), and ``musician render``
         renders no longer score (its end plus the tail)."""
+        self._once("longest_target")
         if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) \
                 or not 0 < seconds < 1e6:
             raise PluginError(f"longest_target {seconds!r} is not a "
@@ -314,6 +357,28 @@ class Registrar:
             except ConfigError as exc:
                 raise PluginError(f"{what}: {exc.message}",
                                   hint=f"{kind} takes keys of the registered config") from None
+
+
+def _default_file(path: Any, what: str, midi: bool) -> Path | None:
+    """``registrar.default_target``'s ``path`` checked: ``None``, or an absolute path of an
+    existing file, a MIDI file (``.mid``, ``.midi``) if ``midi`` else not one; PluginError
+    naming what is wrong otherwise."""
+    if path is None:
+        return None
+    if not isinstance(path, (str, os.PathLike)):
+        raise PluginError(f"default_target({what}={path!r}): not a path")
+    file = Path(path)
+    if not file.is_absolute():
+        raise PluginError(f"default_target({what}={str(file)!r}) is a relative path, found only "
+                          "from the plugin's own folder",
+                          hint='give Path(__file__).parent / "data" / ... (an absolute path)')
+    if not file.is_file():
+        raise PluginError(f"default_target({what}={str(file)!r}): no such file",
+                          hint="ship the file with the plugin (package data) or leave it out")
+    if (file.suffix.lower() in MIDI_SUFFIXES) != midi:
+        raise PluginError(f"default_target({what}={str(file)!r}) is not {what}: "
+                          f"{'a score is a MIDI file' if midi else 'that is a MIDI file (score=)'}")
+    return file
 
 
 def _positive_number(value: Any) -> bool:
@@ -417,7 +482,9 @@ class PluginRegistry:
         return [self.plugins[n] for n in sorted(self.plugins)]
 
     def check_requirements(self, info: PluginInfo) -> None:
-        """Mark a loaded plugin ``"needs"`` if a module it requires, or its backend requires
+        """Mark a loaded plugin ``"broken"`` if no installed plugin provides the backend it uses
+        (``registrar.uses_backend``: a misspelt name shows in ``musician plugins``, not only when
+        it runs), ``"needs"`` if a module it requires, or its backend requires
         (:attr:`PhysicsBackend.requires`), is not installed."""
         if info.status != "ok" or info.requirements_checked:
             return
@@ -426,8 +493,9 @@ class PluginRegistry:
         if info.backend_name:
             try:
                 modules += list(getattr(self.backend_class(info.backend_name), "requires", ()))
-            except PluginError:
-                pass  # an unknown backend is reported when the plugin runs
+            except PluginError as exc:
+                info.status, info.reason, info.hint = "broken", exc.message, exc.hint or ""
+                return
         missing = extras.missing_modules(modules)
         if missing:
             info.status, info.reason = "needs", extras.needs_message(missing)

@@ -258,7 +258,7 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
         metrics = flatten_metrics(parts.evaluator.evaluate(inputs))
         specs: Mapping[str, MetricSpec] = parts.evaluator.metric_specs
         reference = score.notes if score is not None else percepts
-        if any(n.pitch is not None for n in reference):  # the common melody metrics
+        if info.melody_metrics and any(n.pitch is not None for n in reference):  # the core's
             metrics, specs = melody_fit.merge_metrics(metrics, specs, melody_fit.common_melody_metrics(
                 reference, performance.audio, fitted))
         if plots_dir is not None:

@@ -47,6 +47,10 @@ def package_names(name: str) -> dict[str, str]:
     if not re.fullmatch(r"[a-z][a-z0-9_]*", name) or keyword.iskeyword(name):
         raise ConfigError(f"plugin name {name!r} is not a lower-case Python identifier",
                           hint="use letters, digits and underscores, e.g. glass_bells")
+    if name.endswith("_"):  # musician-<name> with dashes would end in one: not a distribution name
+        raise ConfigError(f"plugin name {name!r} ends with an underscore, which its distribution "
+                          f"name (musician-{name.replace('_', '-')}) may not",
+                          hint=f"e.g. {name.rstrip('_')}")
     return {"name": name, "package": f"musician_{name}", "dist": f"musician-{name.replace('_', '-')}",
             "title": name.replace("_", " ")}
 
@@ -95,7 +99,9 @@ def write_plugin(name: str, directory: Path, backend: str = "mujoco") -> Path:
                 if not relative.endswith(f"model_{backend}.py.tmpl"):
                     continue
                 relative = relative.replace(f"model_{backend}.py.tmpl", "model.py.tmpl")
-            target = root / relative.replace("PACKAGE", values["package"]).removesuffix(".tmpl")
+            relative = relative.replace("PACKAGE", values["package"]).replace("NAME", name)
+            target = root / relative.removesuffix(".tmpl")  # tests/test_<name>_*.py: no clash
+            # with another plugin's tests in one pytest run
             atomic_write_text(target, string.Template(source.read_text(encoding="utf-8"))
                               .substitute(values))
         write_target(root / values["package"] / "data" / "target.mid")

@@ -28,3 +28,4 @@ def register_components(registrar) -> None:
     registrar.default_target(audio=DATA / "target.wav")  # written by make_target.py
     registrar.longest_target(60.0)  # seconds of target audio
     registrar.check_overrides({"babble_strikes": 4})
+    registrar.melody_metrics(False)  # a drum: the core's pitch tracker cannot hear its notes

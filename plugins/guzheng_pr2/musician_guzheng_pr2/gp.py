@@ -17,8 +17,9 @@ from-scratch Cholesky solve the test and the benchmark compare against.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_triangular
-from scipy.special import ndtr
+
+# scipy.linalg and scipy.special are imported where they are used (about 0.8 s), not when
+# `musician plugins` imports the plugin
 
 BLOCK_ROWS = 512
 """Rows of ``W`` per block of the candidate product: block ``j`` needs only ``W``'s first
@@ -39,6 +40,8 @@ def direct_posterior(X: np.ndarray, y: np.ndarray, Xs: np.ndarray, length_scales
     and triangular solves (``O(n^3 + n^2 m)``): the reference the incremental model must match."""
     K = rbf_kernel(X, X, length_scales, signal_var) + noise_var * np.eye(len(X))
     L = np.linalg.cholesky(K)
+    from scipy.linalg import solve_triangular
+
     v = solve_triangular(L, rbf_kernel(Xs, X, length_scales, signal_var).T, lower=True, check_finite=False)
     z = solve_triangular(L, np.asarray(y, float), lower=True, check_finite=False)
     return v.T @ z, np.maximum(signal_var - np.sum(v * v, axis=0), 1e-12)
@@ -98,6 +101,8 @@ class IncrementalGP:
         """Rebuild ``W`` and the whitened targets from scratch (O(n^3))."""
         n = self._n
         K = self.kernel(self._X[:n], self._X[:n]) + self.noise_var * np.eye(n)
+        from scipy.linalg import solve_triangular
+
         W = solve_triangular(np.linalg.cholesky(K), np.eye(n), lower=True, check_finite=False)
         self._W[:n, :n] = W
         self._zy[:n], self._z1[:n] = W @ self._y[:n], W @ np.ones(n)
@@ -142,4 +147,6 @@ class ValidityGP(IncrementalGP):
     def validity(self, Xs: np.ndarray) -> np.ndarray:
         """``Phi(mu / sigma)`` at ``Xs``."""
         mean, std = self.predict(Xs)
+        from scipy.special import ndtr
+
         return ndtr(mean / std)

@@ -275,6 +275,14 @@ class CheckpointSelector:
             self._env = None
 
 
+
+def sb3_seed(seed: int) -> int:
+    """The seed given to stable-baselines3 for the run's ``seed``: the seed itself below 2^32
+    (SB3 seeds numpy's legacy global generator, which takes no larger one), above it a 32-bit
+    number derived from it (``numpy.random.SeedSequence``), so every seed the core accepts,
+    [0, 2^63), trains."""
+    return seed if 0 <= seed < 2 ** 32 else int(np.random.SeedSequence(seed).generate_state(1)[0])
+
 class PPOLearner(Learner):
     """Learns the strike with PPO; see the module docstring."""
 
@@ -351,7 +359,8 @@ class PPOLearner(Learner):
                     n_steps=cfg.n_steps // cfg.n_envs,
                     batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
-                    policy_kwargs=policy_kwargs(cfg), seed=context.seed, device="cpu", verbose=0)
+                    policy_kwargs=policy_kwargs(cfg), seed=sb3_seed(context.seed), device="cpu",
+                    verbose=0)
         from stable_baselines3.common.logger import Logger
 
         model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-* folder in /tmp
