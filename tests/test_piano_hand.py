@@ -365,3 +365,14 @@ def test_the_learnt_loudness_law_hears_the_dynamics_better_than_the_mlp(short_ru
     # measured: heard intensity 0.571 with the MLP, 0.786 with the loudness law; notes 1.0 both
     assert heard["loudness"]["note"] == heard["mlp"]["note"]
     assert heard["loudness"]["intensity"] >= heard["mlp"]["intensity"] + 0.1, heard
+
+
+def test_cross_validation_folds_follow_the_whole_seed():
+    """Seeds below 2^31 keep their folds; above, ``s`` and ``s - 2^31`` (which ``seed % 2**31``
+    gave one set of folds) get their own, inside scikit-learn's 32-bit ``random_state``."""
+    from musician_piano_hand.learner import fold_seed
+
+    assert [fold_seed(s) for s in (0, 7, 2 ** 31 - 1)] == [0, 7, 2 ** 31 - 1]
+    high = [fold_seed(2 ** 31 + s) for s in (0, 7)] + [fold_seed(2 ** 62)]
+    assert high[0] != 0 and high[1] != 7 and len(set(high)) == 3
+    assert all(0 <= s < 2 ** 32 for s in high)

@@ -77,6 +77,14 @@ this share of ``babbling_s`` (so it is done before the babbling is: it waits for
 hearing; about 1 CPU s per 100 s of audio)."""
 
 
+def fold_seed(seed: int) -> int:
+    """The cross-validation folds' ``random_state`` for the run's ``seed`` (scikit-learn takes
+    [0, 2^32)): the seed itself below 2^31, as before, above it a 32-bit number derived from it
+    (``numpy.random.SeedSequence``), so seeds ``s`` and ``s + 2^31`` do not share their folds."""
+    seed = int(seed)
+    return seed if 0 <= seed < 2 ** 31 else int(np.random.SeedSequence([seed, 0xF01D]).generate_state(1)[0])
+
+
 def _take_seed(seed: int, index: int) -> int:
     """Seed of the world before babbling take ``index`` (and after the last take)."""
     return int(np.random.SeedSequence([int(seed), 0xBABB1E, int(index)]).generate_state(1)[0])
@@ -1050,7 +1058,7 @@ class PlayByEar(Learner):
         level_x = self._level_x(data, np.arange(len(data.finger)), 0.0)
         aug_rng = np.random.default_rng(self.seed + 17)
         strat = data.note_class * N_PROFILES + data.profile
-        folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
+        folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=fold_seed(self.seed))
         split_labels = strat if np.bincount(strat).min() >= c.cv_folds else data.note_class
         everything = np.arange(len(data.finger))
         # every training's random draws in the order of one training after another

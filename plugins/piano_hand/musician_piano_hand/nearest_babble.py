@@ -29,6 +29,7 @@ from musician_piano_hand.learner import (
     PlayByEar,
     babbling_level_map,
     babbling_velocity_map,
+    fold_seed,
     learning_figures,
     n_keys,
     profile_latencies,
@@ -92,7 +93,7 @@ class NearestBabble(PlayByEar):
         note_x = note_input(data.windows_db, data.new_db, c).astype(np.float32)
         level_x = with_register(intensity_input(data.new_db, data.reference_db, c),
                                 data.note_class, c)
-        folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=self.seed % 2**31)
+        folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=fold_seed(self.seed))
         note_acc, level_acc = [], []
         for train, test in folds.split(note_x, data.note_class):
             notes = nearest_classifier(note_x[train], data.note_class[train])
