@@ -173,6 +173,14 @@ def test_an_empty_missing_or_earlier_sweep_directory_is_accepted(tmp_path):
 
     check_sweep_dir(tmp_path / "new")
     check_sweep_dir(tmp_path)  # empty
+    browsed = tmp_path / "browsed"  # empty but for what a file manager left there
+    browsed.mkdir()
+    for name in (".DS_Store", "Thumbs.db"):
+        (browsed / name).write_bytes(b"\0")
+    check_sweep_dir(browsed)
+    (browsed / "notes.txt").write_text("the user's")
+    with pytest.raises(MusicianError, match=r"holds files \(notes\.txt\) and is not a musician sweep"):
+        check_sweep_dir(browsed)
     for marker in ("sweep.json", "claims.json", "cells"):
         folder = tmp_path / f"with_{marker}"
         folder.mkdir()

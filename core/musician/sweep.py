@@ -613,10 +613,15 @@ def check_workers(workers: int, address: str | None) -> None:
                           hint=None if address else "give a cluster with --address for more")
 
 
+FILE_MANAGER_FILES = frozenset({".DS_Store", "Thumbs.db", "desktop.ini", ".directory"})
+"""Files a file manager leaves in any folder it shows (macOS, Windows, KDE)."""
+
+
 def check_sweep_dir(out_dir: Path) -> None:
     """RunDirectoryError if ``out_dir`` holds files but is no sweep or verify directory (none of
     :data:`SWEEP_MARKERS`): a folder of the user's (results.csv, a thesis) is not written into.
-    An empty directory, or one a sweep wrote before (to resume it), passes."""
+    An empty directory (a file manager's :data:`FILE_MANAGER_FILES` aside), or one a sweep wrote
+    before (to resume it), passes."""
     from musician.rundir import RunDirectoryError
 
     if not out_dir.is_dir():
@@ -625,7 +630,8 @@ def check_sweep_dir(out_dir: Path) -> None:
     if cells.exists() and not cells.is_dir():
         raise RunDirectoryError(f"{str(cells)!r} is a file, not the sweep's cells directory",
                                 hint="choose a new or empty directory for --out")
-    entries = sorted(p.name for p in out_dir.iterdir())
+    # a file manager's own files (.DS_Store, Thumbs.db, desktop.ini) do not make a folder the user's
+    entries = sorted(p.name for p in out_dir.iterdir() if p.name not in FILE_MANAGER_FILES)
     if entries and not any(check(out_dir / name) for name, check in SWEEP_MARKERS.items()):
         shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
         raise RunDirectoryError(f"{str(out_dir)!r} holds files ({shown}) and is not a musician "
