@@ -124,9 +124,12 @@ def test_bad_transpose_and_unplayable_values_are_one_line_errors(tmp_path):
         result = CliRunner().invoke(main, ["run", "--plugin", "guzheng_pr2", "--quiet", *args,
                                            "--out", str(tmp_path / "r")])
         assert result.exit_code == 2 and "Traceback" not in result.stderr, result.stderr
-    with pytest.raises(ConfigError):
-        from musician.melody_fit import check_modes
-        check_modes("1.5", "error")
+    from musician.melody_fit import check_modes
+
+    for bad in ("1.5", "\u0661\u0662", "1_2"):  # Arabic-Indic digits, an underscore: int() reads both
+        with pytest.raises(ConfigError, match="transpose must be auto, none or a number"):
+            check_modes(bad, "error")
+    check_modes(" -3 ", "error")
 
 
 def test_a_guzheng_score_off_its_scale_is_refused_in_seconds(tmp_path):

@@ -9,6 +9,8 @@ against the score transposed by that shift. Times are in seconds, differences in
 
 from __future__ import annotations
 
+import re
+
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
@@ -66,7 +68,11 @@ def choose_transposition(pitches: Iterable[int], playable: Iterable[int],
     elif mode == "none":
         shift = 0
     else:
-        try:
+        try:  # a string: ASCII digits only (int() also reads other scripts' digits and 1_2)
+            if isinstance(mode, str) and not re.fullmatch(r"\s*[+-]?[0-9]+\s*", mode):
+                raise ValueError(mode)
+            if isinstance(mode, bool):
+                raise TypeError(mode)
             shift = int(mode)
         except (TypeError, ValueError):
             raise ConfigError(f"transpose must be auto, none or a number of semitones, "
