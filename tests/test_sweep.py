@@ -89,6 +89,19 @@ def test_sweep_writes_one_row_per_cell_and_compares_learners_on_the_same_seeds(s
     assert json.loads((out / "sweep.json").read_text())["learners"] == ["bell", "late", "flaky"]
 
 
+def test_a_sweep_cell_gives_the_metrics_of_musician_run_with_its_seed(swept, tmp_path):
+    """The same seed gives the same metrics on one worker or many: a cell that ran in a Ray
+    worker (two side by side) and ``musician run`` of its learner and seed in this process."""
+    from musician.runner import run
+
+    out, _ = swept
+    for learner, seed in (("bell", 1), ("late", 0)):
+        here, _ = run(PluginRegistry(), "bells", [], seed=seed, out_dir=tmp_path / f"{learner}{seed}",
+                      learner=learner)
+        cell = out / "cells" / f"learner={learner}__target=default__seed={seed}"
+        assert (here / "metrics.json").read_text() == (cell / "metrics.json").read_text()
+
+
 def test_a_failing_cell_is_recorded_and_the_others_finish(swept):
     out, _ = swept
     failed = [r for r in read_csv(out / "results.csv") if r["status"] == "failed"]
