@@ -64,6 +64,20 @@ def test_judge_reads_learners_and_metrics_of_the_runs():
     assert (c["kind"], c["status"]) == ("threshold", "fails")
 
 
+def test_a_claim_on_a_metric_no_finished_run_reports_says_so():
+    """A misspelt metric reads as "no finished runs (n=0)" though the runs finished; the verdict
+    names the metric and what the runs report (still inconclusive: nothing was measured)."""
+    runs = {"avpe": {s: {"iou": 0.8, "loudness_db": 3.0} for s in range(3)}}
+    typo = parse_claim({"id": "t", "metric": "iuo", "test": "iuo >= 0.5"}, ["avpe"], "t")
+    pair = parse_claim({"id": "p", "metric": "iou", "test": "iou > iou_randm"}, ["avpe"], "t")
+    for claim, name in ((typo, "'iuo'"), (pair, "'iou_randm'")):
+        entry = judge(claim, runs, "avpe")
+        assert entry["status"] == "inconclusive" and entry["n"] == 0
+        assert entry["ours"] == (f"no finished run reports {name} (3 runs finished; they report "
+                                 "iou, loudness_db)")
+    assert judge(typo, {}, "avpe")["ours"] == "no finished runs (n=0)"
+
+
 def test_malformed_claims_are_config_errors():
     for entry, text in (({"id": "x", "metric": "m", "test": "m ~ 3"}, "is not 'A OP B'"),
                         ({"id": "x", "metric": "m", "test": "other >= 3"}, "on its metric"),

@@ -155,6 +155,15 @@ def test_cpus_per_run_is_a_positive_number_or_a_function_of_config_and_learner(f
         info.cpus_for(None, "none")
     with pytest.raises(PluginError, match="function failed for learner 'oops': ZeroDivisionError"):
         info.cpus_for(None, "oops")
+    # a slip in the function shows when the plugin loads (each learner's config), not in a sweep
+    slip = toy_source() + "    registrar.cpus_per_run(lambda config, learner: config.trails)\n"
+    info = PluginRegistry(fake_plugins("cpus-dist-slip", {"cpusslip": "cpus_slip"},
+                                       {"cpus_slip": slip})).load("cpusslip")
+    assert info.status == "broken" and "cpus_per_run function failed" in info.reason
+    numpy_count = toy_source() + "    registrar.cpus_per_run(lambda config, learner: __import__('numpy').int64(2))\n"
+    info = PluginRegistry(fake_plugins("cpus-dist-np", {"cpusnp": "cpus_np"},
+                                       {"cpus_np": numpy_count})).load("cpusnp")
+    assert info.status == "ok" and info.cpus_for(None, "default") == 2.0
 
 
 def test_registrar_refuses_repeated_calls_unknown_backends_and_default_targets_it_cannot_find(
@@ -172,8 +181,9 @@ def test_registrar_refuses_repeated_calls_unknown_backends_and_default_targets_i
         "registrar.longest_target(5.0)\n    registrar.longest_target(6.0)":
             "registrar.longest_target was called twice",
         "registrar.default_target(audio='data/take.wav')": "is a relative path",
-        f"registrar.default_target(audio={str(tmp_path / 'gone.wav')!r})": "no such file",
-        f"registrar.default_target(score={str(take)!r})": "a score is a MIDI file",
+        f"registrar.default_target(audio={str(tmp_path / 'tune.mid')!r})": "is a MIDI file, not audio",
+        f"registrar.default_target(score={str(take)!r})": "is an audio file; a score is a MIDI file",
+        "registrar.cpus_per_run(0.00001)": "at least 0.01",
         "registrar.backend('half_engine', Half)": "backend Half does not implement",
         "registrar.check_overrides(['trials'])": "check_overrides must be a mapping",
         "registrar.melody_metrics('no')": "melody_metrics takes True or False",
@@ -183,6 +193,11 @@ def test_registrar_refuses_repeated_calls_unknown_backends_and_default_targets_i
         info = PluginRegistry(fake_plugins(f"slip-dist{i}", {f"slip{i}": module},
                                            {module: head + "    " + calls + "\n"})).load(f"slip{i}")
         assert info.status == "broken" and reason in info.reason, (calls, info.reason)
+    # a default target missing from the installation breaks only the runs that would use it
+    missing = head + f"    registrar.default_target(audio={str(tmp_path / 'gone.wav')!r})\n"
+    info = PluginRegistry(fake_plugins("slip-dist-m", {"slipm": "reg_slip_m"},
+                                       {"reg_slip_m": missing})).load("slipm")
+    assert info.status == "ok" and info.default_target_audio == tmp_path / "gone.wav"
     source = head + "    registrar.uses_backend('no_such_engine')\n"
     registry = PluginRegistry(fake_plugins("slip-dist-b", {"slipb": "reg_slip_b"}, {"reg_slip_b": source}))
     with pytest.raises(PluginError, match="is broken: no physics backend named 'no_such_engine'"):

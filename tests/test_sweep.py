@@ -220,6 +220,10 @@ def test_a_packages_fingerprint_follows_its_files_not_its_bytecode(tmp_path, mon
     package_fingerprint.cache_clear()
     second = package_fingerprint("fp_pkg")
     assert second != first and package_fingerprint("no_such_package_here") is None
+    (package / "data" / "table.json").chmod(0)  # unreadable (but to root): counted, never fatal
+    package_fingerprint.cache_clear()
+    assert package_fingerprint("fp_pkg") is not None
+    (package / "data" / "table.json").chmod(0o644)
     assert code_differences({"fp_pkg": first, "old": "x"}, {"fp_pkg": second, "new": "y"}) == ["fp_pkg"]
     assert code_differences(None, {"fp_pkg": second}) == []
 

@@ -22,14 +22,21 @@ log = logging.getLogger(__name__)
 
 MIN_SAMPLE_RATE = 4000
 """Hz: the lowest sample rate read (below it a file holds no audible sound: 2 kHz at most)."""
+MAX_SAMPLE_RATE = 768_000
+"""Hz: the highest sample rate read (the highest of studio converters; a header claiming more is
+damaged, and resampling it would leave a few samples)."""
 
 
 def check_sample_rate(path: str | Path, rate: int) -> None:
-    """AudioInputError if audio file ``path`` is sampled at ``rate`` Hz below
-    :data:`MIN_SAMPLE_RATE`."""
+    """AudioInputError if audio file ``path`` is sampled at ``rate`` Hz outside
+    [:data:`MIN_SAMPLE_RATE`, :data:`MAX_SAMPLE_RATE`]."""
     if rate < MIN_SAMPLE_RATE:
         raise AudioInputError(f"audio file {str(path)!r} is sampled at {rate} Hz; at least "
                               f"{MIN_SAMPLE_RATE} Hz is needed to hold audible sound",
+                              hint="record or export it at 44.1 kHz")
+    if rate > MAX_SAMPLE_RATE:
+        raise AudioInputError(f"audio file {str(path)!r} is sampled at {rate} Hz; at most "
+                              f"{MAX_SAMPLE_RATE} Hz is read (is its header damaged?)",
                               hint="record or export it at 44.1 kHz")
 
 

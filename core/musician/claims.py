@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from musician import stats
-from musician.errors import ConfigError, exception_line, file_problem
+from musician.errors import ConfigError, exception_line, file_problem, shorten
 
 CLAIMS_FILE = "claims.toml"
 OPERATORS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
@@ -149,8 +149,7 @@ def _is_number(text: str) -> bool:
 
 def _shown(value: Any, limit: int = 40) -> str:
     """``value``'s repr, cut to ``limit`` characters (an error line stays short)."""
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + "..."
+    return shorten(repr(value), limit)
 
 
 def read_claims_text(path: Path) -> str:
@@ -323,19 +322,37 @@ def judge(claim: Claim, runs: Mapping[str, Mapping[int, Mapping[str, float]]],
     if claim.kind == "threshold":
         mine = runs.get(learner, {})
         values = [m[claim.metric] for _, m in sorted(mine.items()) if claim.metric in m]
-        return {**base, **threshold_verdict(values, claim.op, claim.threshold)}
+        return _unreported({**base, **threshold_verdict(values, claim.op, claim.threshold)},
+                           list(mine.values()), [claim.metric])
     if claim.left in runs or claim.right in runs:  # two learners on one metric
         left, right = runs.get(claim.left, {}), runs.get(claim.right, {})
         seeds = sorted(s for s in set(left) & set(right)
                        if claim.metric in left[s] and claim.metric in right[s])
         a = [left[s][claim.metric] for s in seeds]
         b = [right[s][claim.metric] for s in seeds]
+        finished, names = [*left.values(), *right.values()], [claim.metric]
     else:  # two metrics of one learner's runs
         mine = runs.get(learner, {})
         seeds = sorted(s for s, m in mine.items() if claim.left in m and claim.right in m)
         a = [mine[s][claim.left] for s in seeds]
         b = [mine[s][claim.right] for s in seeds]
-    return {**base, **comparison_verdict(a, b, claim.op)}
+        finished, names = list(mine.values()), [claim.left, claim.right]
+    return _unreported({**base, **comparison_verdict(a, b, claim.op)}, finished, names)
+
+
+def _unreported(entry: dict[str, Any], finished: list[Mapping[str, float]],
+                metrics: list[str]) -> dict[str, Any]:
+    """``entry`` of a claim judged on no run, saying why when runs finished but none reports one
+    of ``metrics`` (a misspelt metric name reads as "no finished runs" otherwise)."""
+    if entry.get("n") or not finished:
+        return entry
+    missing = [m for m in metrics if not any(m in run for run in finished)]
+    if not missing:
+        return entry
+    known = sorted({k for run in finished for k in run})
+    shown = ", ".join(known[:8]) + (", ..." if len(known) > 8 else "")
+    return {**entry, "ours": f"no finished run reports {', '.join(repr(m) for m in missing)} "
+                             f"({len(finished)} runs finished; they report {shown})"}
 
 
 def finished_runs(rows: list[Any]) -> dict[str, dict[int, dict[str, float]]]:

@@ -41,7 +41,8 @@ def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
         except Exception as exc:  # the last resort: a bug, said in one line (exit 1)
             if debug:
                 raise
-            bug = plugin_bug(exc, kwargs.get("plugin"))
+            context = click.get_current_context(silent=True)
+            bug = plugin_bug(exc, kwargs.get("plugin"), context.info_name if context else None)
             click.echo(f"error: {bug.one_line()}", err=True)
             sys.exit(bug.exit_code)
     return wrapper
@@ -220,8 +221,9 @@ def _sweep_options(func: Callable[..., Any]) -> Callable[..., Any]:
                         help="An existing Ray cluster (auto, host:port) [default: an embedded "
                              "local Ray].")(func)
     func = click.option("--workers", type=int, default=2, show_default=True,
-                        help="CPU cores of the embedded Ray (cells run side by side; at most "
-                             "4 per core of this machine, and at least 64 are allowed).")(func)
+                        help="CPU cores of the embedded Ray (cells run side by side, each on "
+                             "the cores its run keeps busy; at most 4 per core of this machine, "
+                             "and at least 64 are allowed).")(func)
     func = click.option("--quiet", is_flag=True, help="No progress bar, warnings only.")(func)
     return func
 
@@ -333,7 +335,7 @@ def _print_keys(registry: Any, plugin: str, learner: str | None = None) -> None:
 @main.command("report")
 @click.argument("dirs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("-o", "--out", "out", type=click.Path(), default=None,
-              help="Page to write [default: DIR/report.html; compare.html for several runs].")
+              help="Page to write, an .html file [default: DIR/report.html; compare.html for several runs].")
 @click.option("--embed", is_flag=True, help="Inline images and audio: one file to mail.")
 @_handle_errors
 def report_command(dirs: tuple[Path, ...], out: str | None, embed: bool) -> None:
@@ -341,9 +343,27 @@ def report_command(dirs: tuple[Path, ...], out: str | None, embed: bool) -> None
     directory once)."""
     from musician.report import write_report
 
-    out_path = _output_file(out, "-o", ())
+    out_path = _output_file(out, "-o", (".html", ".htm"))  # never a run's own file, a user's MIDI
+    _check_report_dirs(dirs)
     _setup_logging(quiet=True)
     click.echo(f"report: {write_report(list(dirs), out_path, embed=embed)}")
+
+
+def _check_report_dirs(dirs: tuple[Path, ...]) -> None:
+    """RunDirectoryError for a ``musician report`` directory whose name the page cannot show
+    (not UTF-8) or the file system cannot look up (a name too long)."""
+    from musician.errors import utf8_name
+    from musician.rundir import RunDirectoryError
+
+    for folder in dirs:
+        if not utf8_name(str(folder)):
+            raise RunDirectoryError(f"{str(folder)!r} is not a UTF-8 name (the page names it)",
+                                    hint="rename the directory in UTF-8")
+        try:
+            folder.is_dir()
+        except OSError as exc:
+            raise RunDirectoryError(f"cannot look up {str(folder)[:80]!r}: {exc.strerror or exc}",
+                                    hint="give a shorter path") from None
 
 
 @main.command("check")

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Literal, Mapping, Union, get_args, get_origin, get_type_hints
 
 from musician.domains import Range, check_domains, domain_fields
-from musician.errors import ConfigError, file_problem
+from musician.errors import ConfigError, file_problem, shorten
 
 MAX_CONFIG_FILE_BYTES = 1_000_000
 """A config file larger than this is refused (a config is a few kilobytes)."""
@@ -52,9 +52,13 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
     try:
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark, as Notepad writes, is no error
         if path.suffix.lower() == ".json":
-            data = json.loads(text, parse_constant=_refuse_constant)
+            data = json.loads(text, parse_constant=_refuse_constant,
+                              object_pairs_hook=_refuse_duplicates)
         else:
             data = tomllib.loads(text)
+    except _DuplicateKey as exc:
+        raise ConfigError(f"config file {str(path)!r} gives key {shorten(repr(exc.key))} twice",
+                          hint="give each key once (JSON would silently keep the last)") from None
     except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError, ValueError) as exc:
         raise ConfigError(f"config file {str(path)!r} is not valid: "
                           f"{' '.join(str(exc).split())[:200]}") from None
@@ -66,6 +70,25 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
     if _depth(data) > MAX_CONFIG_DEPTH:
         raise ConfigError(f"config file {str(path)!r} is nested too deeply "
                           f"({MAX_CONFIG_DEPTH} levels at most)")
+    return data
+
+
+class _DuplicateKey(Exception):
+    """A JSON object of a config file names ``key`` twice (raised by :func:`_refuse_duplicates`)."""
+
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _refuse_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object as a dict, as ``json`` makes it, but :class:`_DuplicateKey` for a key given
+    twice, which ``json`` would silently take the last of (TOML refuses it; so does this)."""
+    data: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in data:
+            raise _DuplicateKey(key)
+        data[key] = value
     return data
 
 
@@ -94,7 +117,7 @@ def parse_set_options(items: list[str] | tuple[str, ...]) -> dict[str, str]:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise ConfigError(f"--set expects key=value, got {item!r}")
+            raise ConfigError(f"--set expects key=value, got {_got(item)}")
         out[key.strip()] = value.strip()
     return out
 
@@ -123,7 +146,8 @@ def build_config(cls: type, *layers: Mapping[str, Any], plugin: str | None = Non
     keys = valid_keys(cls)
     for key in merged:
         if key not in keys:
-            raise ConfigError(f"unknown config key {key!r}; {_valid_keys_text(cls, key, plugin)}")
+            raise ConfigError(f"unknown config key {_got(key)}; "
+                              f"{_valid_keys_text(cls, key, plugin)}")
     config = _build(cls, merged, "", plugin)
     check_domains(config, plugin=plugin)
     return config
@@ -206,7 +230,8 @@ def _build(cls: type, values: Mapping[str, Any], prefix: str, plugin: str | None
     except ConfigError:
         raise
     except (TypeError, ValueError, ArithmeticError) as exc:
-        raise ConfigError(f"invalid configuration: {type(exc).__name__}: {exc}") from None
+        raise ConfigError(f"invalid configuration: {type(exc).__name__}: "
+                          f"{shorten(str(exc), 200)}") from None
 
 
 def _field_domain(cls: type, name: str, hint: Any) -> Range:
@@ -257,6 +282,18 @@ def _plain_number(text: str) -> bool:
     return text.isascii() and "_" not in text
 
 
+def _got(value: Any) -> str:
+    """``value`` as an error line says what it got: its repr, cut to 40 characters and its
+    length when longer (:func:`~musician.errors.shorten`), so that the line stays short."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int of more digits than Python writes (sys.get_int_max_str_digits)
+        if isinstance(value, int):
+            return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+        return f"a {type(value).__name__} too large to write out"
+    return shorten(text)
+
+
 def coerce(value: Any, hint: Any, key: str) -> Any:
     """``value`` as type ``hint``; ConfigError naming ``key`` and the expected type otherwise."""
     origin = get_origin(hint)
@@ -273,22 +310,22 @@ def coerce(value: Any, hint: Any, key: str) -> Any:
                 return coerce(value, arg, key)
             except ConfigError as exc:
                 errors.append(exc)
-        raise ConfigError(f"config key {key!r} expects {_type_name(hint)}, got {value!r}")
+        raise ConfigError(f"config key {key!r} expects {_type_name(hint)}, got {_got(value)}")
     if origin is Literal:
         for arg in args:
             if value == arg or (isinstance(value, str) and str(arg) == value):
                 return arg
-        raise ConfigError(f"config key {key!r} expects one of {list(args)}, got {value!r}")
+        raise ConfigError(f"config key {key!r} expects one of {list(args)}, got {_got(value)}")
     if origin in (tuple, list):
         if isinstance(value, str):
             text = value.strip()
             try:
                 parsed = json.loads(text) if text.startswith("[") else [v for v in text.split(",") if v.strip()]
             except json.JSONDecodeError:
-                raise ConfigError(f"config key {key!r} expects a list, got {value!r}") from None
+                raise ConfigError(f"config key {key!r} expects a list, got {_got(value)}") from None
             value = parsed
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"config key {key!r} expects a list, got {value!r}")
+            raise ConfigError(f"config key {key!r} expects a list, got {_got(value)}")
         if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
             return tuple(coerce(v, args[0], key) for v in value)
         if origin is tuple and args:
@@ -304,10 +341,10 @@ def coerce(value: Any, hint: Any, key: str) -> Any:
             return value
         if isinstance(value, str) and value.lower() in ("true", "1", "yes", "on", "false", "0", "no", "off"):
             return value.lower() in ("true", "1", "yes", "on")
-        raise ConfigError(f"config key {key!r} expects a boolean (true/false), got {value!r}")
+        raise ConfigError(f"config key {key!r} expects a boolean (true/false), got {_got(value)}")
     if hint is int:
         if isinstance(value, bool):
-            raise ConfigError(f"config key {key!r} expects an integer, got {value!r}")
+            raise ConfigError(f"config key {key!r} expects an integer, got {_got(value)}")
         if isinstance(value, int):
             return value
         if isinstance(value, float) and value.is_integer():
@@ -317,29 +354,33 @@ def coerce(value: Any, hint: Any, key: str) -> Any:
                 return int(value)
             except ValueError:
                 pass
-        raise ConfigError(f"config key {key!r} expects an integer, got {value!r}")
+        raise ConfigError(f"config key {key!r} expects an integer, got {_got(value)}")
     if hint is float:
         if isinstance(value, bool):
-            raise ConfigError(f"config key {key!r} expects a number, got {value!r}")
+            raise ConfigError(f"config key {key!r} expects a number, got {_got(value)}")
         if isinstance(value, (int, float)):
-            return float(value)
+            try:
+                return float(value)
+            except OverflowError:  # an integer of 10^309 or more (a JSON or TOML file)
+                raise ConfigError(f"config key {key!r} expects a number a float can hold (below "
+                                  f"about 1.8e308), got {_got(value)}") from None
         if isinstance(value, str) and _plain_number(value):
             try:
                 return float(value)
             except ValueError:
                 pass
-        raise ConfigError(f"config key {key!r} expects a number, got {value!r}")
+        raise ConfigError(f"config key {key!r} expects a number, got {_got(value)}")
     if hint is str:
         if isinstance(value, str):
             return value
-        raise ConfigError(f"config key {key!r} expects a string, got {value!r}")
+        raise ConfigError(f"config key {key!r} expects a string, got {_got(value)}")
     if hint is Path:
         if isinstance(value, (str, Path)):
             return Path(value)
-        raise ConfigError(f"config key {key!r} expects a path, got {value!r}")
+        raise ConfigError(f"config key {key!r} expects a path, got {_got(value)}")
     if isinstance(hint, type) and isinstance(value, hint):
         return value
-    raise ConfigError(f"config key {key!r} expects {_type_name(hint)}, got {value!r}")
+    raise ConfigError(f"config key {key!r} expects {_type_name(hint)}, got {_got(value)}")
 
 
 __all__ = ["valid_keys", "read_config_file", "parse_set_options", "build_config", "to_dict",

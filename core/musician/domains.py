@@ -24,9 +24,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from decimal import Decimal
 from typing import Annotated, Any, get_args, get_origin, get_type_hints
 
-from musician.errors import ConfigError
+from musician.errors import ConfigError, shorten
 
 SEED_LIMIT = 2 ** 63
 """Seeds lie in ``[0, SEED_LIMIT)`` (numpy's Generators and torch take 64-bit signed seeds; a
@@ -129,8 +130,21 @@ def _num(value: Any) -> str:
             return str(int(value))
         return f"{value:g}"
     if isinstance(value, int) and abs(value) >= 10 ** 15:
-        return f"{value:.3g}"
+        try:
+            return f"{value:.3g}"
+        except OverflowError:  # 10^309 or more: no float holds it
+            return _big_int(value)
     return str(value)
+
+
+def _big_int(value: int) -> str:
+    """An integer too large for a float in three significant digits, as ``:.3g`` writes a float
+    (``1e+309``, ``-1.23e+404``): from a :class:`~decimal.Decimal`, which holds it exactly and,
+    unlike ``str``, writes one of any number of digits."""
+    mantissa, _, exponent = format(Decimal(value), ".3g").partition("e")
+    if "." in mantissa:
+        mantissa = mantissa.rstrip("0").rstrip(".")
+    return f"{mantissa}e{exponent}"
 
 
 def _is_numeric(hint: Any) -> bool:
@@ -199,7 +213,9 @@ def check_domains(config: Any, cls: type | None = None, plugin: str | None = Non
 def check_seed(seed: Any, what: str = "--seed") -> int:
     """``seed`` if it is an integer in [0, 2^63); ConfigError otherwise."""
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:
-        raise ConfigError(f"{what} must be an integer in [0, 2^63), got {seed!r}")
+        huge = isinstance(seed, int) and abs(seed) >= 10 ** 40  # its digits in full are no use
+        shown = _num(seed) if huge else shorten(repr(seed))
+        raise ConfigError(f"{what} must be an integer in [0, 2^63), got {shown}")
     return seed
 
 

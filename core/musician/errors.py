@@ -8,6 +8,7 @@ code 2; ``--debug`` shows the traceback instead. Anything else is a bug.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 
@@ -58,15 +59,30 @@ class SimulationError(MusicianError):
     """The physics simulation failed: a model did not load, a state became NaN, a limit broke."""
 
 
+def utf8_name(text: str) -> bool:
+    """True if the path ``text`` can be written as UTF-8 (a name read from a file system in
+    another encoding holds surrogates that cannot: no log line, page or audio library takes it)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
 def file_problem(path: str | Path) -> str | None:
     """Why ``path`` cannot be read as a file, as the end of a sentence (``"is a directory, not a
-    file"``, ``"is a broken symbolic link"``, ``"does not exist"``), or ``None`` if it is a file."""
+    file"``, ``"is a broken symbolic link"``, ``"does not exist"``, ``"is not a regular file"``,
+    ``"is not readable"``), or ``None`` if it is a readable file."""
     path = Path(path)
+    if not utf8_name(str(path)):
+        return "has a name that is not UTF-8 (rename it)"
     try:
         if path.is_file():
-            return None
+            return None if os.access(path, os.R_OK) else "is not readable (permission denied)"
         if path.is_dir():
             return "is a directory, not a file"
+        if path.exists():  # a named pipe, a device, a process substitution's /dev/fd/N
+            return "is not a regular file (a named pipe or a device); give a file on disk"
         if path.is_symlink():
             return "is a broken symbolic link"
     except OSError as exc:  # a name too long, a folder that cannot be searched
@@ -79,6 +95,15 @@ def exception_line(error: BaseException, limit: int = 300) -> str:
     characters, or its type name if it has no message: for quoting in a :class:`MusicianError`."""
     text = " ".join(str(error).split())
     return text[:limit] if text else type(error).__name__
+
+
+def shorten(text: str, limit: int = 40) -> str:
+    """``text`` as an error line quotes it: itself when it has at most ``limit`` characters, else
+    its first ``limit``, ``...`` and its length (``'xxxx... (5002 characters)``), so that a value
+    of thousands of characters (pasted into ``--set``, say) keeps the line short."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
 
 
 class TargetError(MusicianError):

@@ -77,19 +77,24 @@ def raised_at(tb: TracebackType | None) -> str:
     return f"{path.parent.name}/{path.name}:{line} in {frame.f_code.co_name}"
 
 
-def plugin_bug(exc: BaseException, plugin: str | None) -> PluginBugError:
-    """The one-line description of an unexpected exception during a run of ``plugin``."""
+def plugin_bug(exc: BaseException, plugin: str | None,
+               command: str | None = None) -> PluginBugError:
+    """The one-line description of an unexpected exception during ``musician COMMAND`` of
+    ``plugin``: in one of its components (a plugin's bug), or outside them (the plugin's own
+    code elsewhere, or musician's)."""
     where = failing_method(exc.__traceback__)
     who = f"plugin {plugin!r}" if plugin else "musician"
     if where is not None:
         kind, method = where
         head = f"{who} failed in its {kind} ({method})"
+    elif plugin:
+        head = f"musician {command or 'run'} of plugin {plugin!r} failed outside its components"
     else:
-        head = f"{who} failed outside its components"
+        head = "musician failed"
     message = (f"{head}: {type(exc).__name__}: {exception_line(exc, 200)} "
                f"[raised at {raised_at(exc.__traceback__)}]")
-    return PluginBugError(message, hint="this is a bug; `musician --debug run ...` shows the "
-                                        "traceback for its report")
+    return PluginBugError(message, hint=f"this is a bug; `musician --debug {command or 'run'} ...` "
+                                        "shows the traceback for its report")
 
 
 class OneLineGroup(click.Group):

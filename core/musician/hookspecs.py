@@ -101,7 +101,10 @@ def register_components(registrar: "Registrar") -> None:
     ``registrar.backend(name, cls)``
         A :class:`musician.PhysicsBackend` subclass under a global name.
     ``registrar.default_target(audio=None, score=None)``
-        What ``musician run`` hears and scores when ``--target``/``--score`` are not given (paths).
+        What ``musician run`` hears and scores when ``--target``/``--score`` are not given:
+        absolute paths (e.g. ``Path(__file__).parent / "data" / "take.wav"``; a relative one
+        would be found only from the plugin's folder), audio not a MIDI file, a score not an
+        audio file.
     ``registrar.longest_target(seconds)``
         The longest target audio or score the plugin accepts (default 300 s). A longer file is
         refused from its header, before it is decoded; ``musician render`` refuses a score
@@ -115,5 +118,9 @@ def register_components(registrar: "Registrar") -> None:
         (:mod:`musician.extras`) instead of it failing during a run.
 
     Each call is checked at once; a wrong type or name raises :class:`musician.PluginError`,
-    which marks the plugin broken with that reason.
+    which marks the plugin broken with that reason. ``learner``, ``backend`` and ``requires``
+    may be called several times; every other call once (a second ``config`` or
+    ``uses_backend`` would replace the first: it marks the plugin broken). A plugin whose
+    ``uses_backend`` names a backend no installed plugin registers is broken too, naming the
+    known backends.
     """

@@ -71,8 +71,8 @@ def choose_transposition(pitches: Iterable[int], playable: Iterable[int],
         try:  # a string: ASCII digits only (int() also reads other scripts' digits and 1_2)
             if isinstance(mode, str) and not re.fullmatch(r"\s*[+-]?[0-9]+\s*", mode):
                 raise ValueError(mode)
-            if isinstance(mode, bool):
-                raise TypeError(mode)
+            if isinstance(mode, bool) or (isinstance(mode, float) and not mode.is_integer()):
+                raise TypeError(mode)  # int(True), int(1.5) would be a shift nobody asked for
             shift = int(mode)
         except (TypeError, ValueError):
             raise ConfigError(f"transpose must be auto, none or a number of semitones, "

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 from typing import Sequence
 
-from musician.errors import OutputError
+from musician.errors import OutputError, utf8_name
 
 
 def same_file(a: Path, b: Path) -> bool:
@@ -29,7 +29,10 @@ def check_output_file(path: Path, what: str, suffixes: Sequence[str] = (),
                       inputs: Sequence[Path | None] = ()) -> Path:
     """``path`` if a command may write its output there; OutputError if it is one of
     ``inputs`` (writing would destroy that input) or its suffix is not one of ``suffixes``
-    (any suffix when empty). ``what`` names the path in the message, e.g. ``"-o 'x.mp3'"``."""
+    (any suffix when empty), or if its name is not UTF-8 (no library here can open it).
+    ``what`` names the path in the message, e.g. ``"-o 'x.mp3'"``."""
+    if not utf8_name(str(path)):
+        raise OutputError(f"{what} is not a UTF-8 name", hint="choose a name in UTF-8")
     for source in inputs:
         if source is not None and same_file(path, Path(source)):
             raise OutputError(f"{what} is the input file {str(source)!r}; writing it would "

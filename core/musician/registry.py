@@ -12,6 +12,7 @@ import dataclasses
 import importlib.metadata as md
 import keyword
 import logging
+import numbers
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,9 +51,13 @@ name is a backend name, its value the name of the plugin (``musician`` entry poi
 registers it, e.g. ``mujoco = "backends"``."""
 
 DEFAULT_LONGEST_TARGET_S = 300.0
-MIDI_SUFFIXES = (".mid", ".midi")
-"""Suffixes of a score file (``registrar.default_target(score=...)``)."""
 """The longest target (seconds) of a plugin that declares none (``registrar.longest_target``)."""
+MIDI_SUFFIXES = (".mid", ".midi", ".kar", ".smf")
+"""Suffixes of MIDI files: not an audio target (``registrar.default_target(audio=...)``)."""
+AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".mp3", ".aif", ".aiff")
+"""Suffixes of audio files: not a score (``registrar.default_target(score=...)``)."""
+MIN_CPUS_PER_RUN = 0.01
+"""The smallest ``cpus_per_run`` (Ray refuses requests finer than 0.0001 of a core)."""
 
 
 @dataclass
@@ -119,9 +124,10 @@ class PluginInfo:
             except Exception as exc:
                 raise PluginError(f"plugin {self.name!r}: its cpus_per_run function failed for "
                                   f"learner {learner!r}: {type(exc).__name__}: {exc}") from exc
-            if not _positive_number(cpus):
+            if not _positive_number(cpus, MIN_CPUS_PER_RUN):
                 raise PluginError(f"plugin {self.name!r}: its cpus_per_run function gave "
-                                  f"{cpus!r} for learner {learner!r}, not a positive number")
+                                  f"{cpus!r} for learner {learner!r}, not a positive number "
+                                  f"(at least {MIN_CPUS_PER_RUN})")
         return float(cpus)
 
     def learner_name(self, name: str | None = None) -> str:
@@ -242,9 +248,9 @@ class Registrar:
         if callable(cpus):
             self._info.cpus_per_run = cpus
             return
-        if not _positive_number(cpus):
-            raise PluginError(f"cpus_per_run must be a positive number or a function of "
-                              f"(config, learner), got {cpus!r}")
+        if not _positive_number(cpus, MIN_CPUS_PER_RUN):
+            raise PluginError(f"cpus_per_run must be a positive number (at least "
+                              f"{MIN_CPUS_PER_RUN}) or a function of (config, learner), got {cpus!r}")
         self._info.cpus_per_run = float(cpus)
 
     def melody_metrics(self, enabled: bool) -> None:
@@ -357,12 +363,16 @@ class Registrar:
             except ConfigError as exc:
                 raise PluginError(f"{what}: {exc.message}",
                                   hint=f"{kind} takes keys of the registered config") from None
+        if callable(self._info.cpus_per_run):  # a slip shows here, not first in a sweep's cells
+            for name in self._info.learners:
+                self._info.cpus_for(build_config(cls, self._info.learner_configs.get(name, {})), name)
 
 
 def _default_file(path: Any, what: str, midi: bool) -> Path | None:
-    """``registrar.default_target``'s ``path`` checked: ``None``, or an absolute path of an
-    existing file, a MIDI file (``.mid``, ``.midi``) if ``midi`` else not one; PluginError
-    naming what is wrong otherwise."""
+    """``registrar.default_target``'s ``path`` checked: ``None``, or an absolute path, for a
+    score (``midi``) not an audio file's name, for audio not a MIDI file's; PluginError naming
+    what is wrong otherwise. A file missing from the installation is not checked here: only a run
+    that uses the default (no ``--target``/``--score``) needs it, and says so then."""
     if path is None:
         return None
     if not isinstance(path, (str, os.PathLike)):
@@ -372,19 +382,20 @@ def _default_file(path: Any, what: str, midi: bool) -> Path | None:
         raise PluginError(f"default_target({what}={str(file)!r}) is a relative path, found only "
                           "from the plugin's own folder",
                           hint='give Path(__file__).parent / "data" / ... (an absolute path)')
-    if not file.is_file():
-        raise PluginError(f"default_target({what}={str(file)!r}): no such file",
-                          hint="ship the file with the plugin (package data) or leave it out")
-    if (file.suffix.lower() in MIDI_SUFFIXES) != midi:
-        raise PluginError(f"default_target({what}={str(file)!r}) is not {what}: "
-                          f"{'a score is a MIDI file' if midi else 'that is a MIDI file (score=)'}")
+    suffix = file.suffix.lower()
+    if midi and suffix in AUDIO_SUFFIXES:
+        raise PluginError(f"default_target(score={str(file)!r}) is an audio file; a score is a "
+                          "MIDI file", hint="give it as audio=")
+    if not midi and suffix in MIDI_SUFFIXES:
+        raise PluginError(f"default_target(audio={str(file)!r}) is a MIDI file, not audio",
+                          hint="give it as score=")
     return file
 
 
-def _positive_number(value: Any) -> bool:
-    """True for a finite number above 0 (not a bool)."""
-    return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and 0 < value < float("inf"))
+def _positive_number(value: Any, least: float = 0.0) -> bool:
+    """True for a finite real number above 0 and at least ``least`` (numpy's too; not a bool)."""
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and 0 < value < float("inf") and value >= least)
 
 
 def _check_name(name: Any, what: str, plugin: str) -> None:

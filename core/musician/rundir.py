@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from musician.errors import MusicianError, exception_line
+from musician.errors import MusicianError, exception_line, shorten, utf8_name
 
 log = logging.getLogger(__name__)
 
@@ -60,14 +60,25 @@ def check_out_dir(out: str | Path | None, create: bool = True) -> Path | None:
     text = str(out)
     if not text.strip():
         raise RunDirectoryError("--out is an empty path", hint="name a new or empty directory")
+    if not utf8_name(text):
+        raise RunDirectoryError(f"--out {text!r} is not a UTF-8 name (its run files, log and page "
+                                "name it)", hint="choose a name in UTF-8")
     path = Path(text)
-    if path.exists() and not path.is_dir():
-        raise RunDirectoryError(f"--out {text!r} is an existing file, not a directory",
-                                hint="name a new or empty directory")
-    for parent in path.parents:
-        if parent.exists() and not parent.is_dir():
-            raise RunDirectoryError(f"--out {text!r} lies under {str(parent)!r}, which is a file",
-                                    hint="name a directory whose parents are directories")
+    try:
+        if path.is_symlink() and not path.exists():
+            raise RunDirectoryError(f"--out {text!r} is a broken symbolic link (to "
+                                    f"{os.readlink(path)!r})", hint="remove the link or name another directory")
+        if path.exists() and not path.is_dir():
+            raise RunDirectoryError(f"--out {text!r} is an existing file, not a directory",
+                                    hint="name a new or empty directory")
+        for parent in path.parents:
+            if parent.exists() and not parent.is_dir():
+                raise RunDirectoryError(f"--out {text!r} lies under {str(parent)!r}, which is a "
+                                        "file", hint="name a directory whose parents are directories")
+    except OSError as exc:  # a name too long for the file system, a folder that cannot be searched
+        raise RunDirectoryError(f"cannot use --out {shorten(repr(text), 80)}: "
+                                f"{exc.strerror or exception_line(exc)}",
+                                hint="choose a shorter name or another directory") from None
     if not create:
         existing = next((p for p in (path, *path.parents) if p.exists()), Path("."))
         if not os.access(existing, os.W_OK | os.X_OK):
@@ -333,7 +344,13 @@ class RunDirectory:
                                     f"{', '.join(differences)}; it would be reused", hint=hint)
 
     def _move_aside(self) -> None:
-        """Rename the directory to ``<name>.old-<timestamp>`` and lock a fresh one."""
+        """Rename the directory to ``<name>.old-<timestamp>`` and lock a fresh one.
+        RunDirectoryError (nothing moved) for the current directory or one above it, which the
+        process is in, and for a rename the system refuses."""
+        here, path = Path.cwd().resolve(), self.path.resolve()
+        if path == here or path in here.parents:
+            raise RunDirectoryError(f"--force cannot move {str(self.path)!r} aside: this command "
+                                    "runs inside it", hint="run it from another directory")
         stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         aside = self.path.with_name(f"{self.path.name}.old-{stamp}")
         n = 1
@@ -341,7 +358,12 @@ class RunDirectory:
             aside = self.path.with_name(f"{self.path.name}.old-{stamp}-{n}")
             n += 1
         old_fd = self._fd
-        os.rename(self.path, aside)
+        try:
+            os.rename(self.path, aside)
+        except OSError as exc:  # a read-only parent, a mount point
+            raise RunDirectoryError(f"--force cannot move {str(self.path)!r} aside: "
+                                    f"{exc.strerror or exception_line(exc)}",
+                                    hint="move it yourself, or choose another --out") from None
         self.path.mkdir()
         self._fd = None
         try:

@@ -354,12 +354,13 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     run_dir = check_out_dir(out_dir if out_dir is not None else default_run_dir(plugin))
     provider = registry.backend_provider(info.backend_name) if info.backend_name else None
     target_path, score_path = inputs_used(info, target_path, score_path)
+    code = provenance.code_fingerprints(info.module, provider.module if provider else None)
     guard = RunDirectory(run_dir, force=force)
     guard.open(run_manifest(info, config, seed, learner_name), clean=False)
     earlier_run = guard.holds_earlier_run()  # kept as it was if this run's inputs are refused
-    code = provenance.code_fingerprints(info.module, provider.module if provider else None)
     other_code = provenance.code_differences(meta_value(run_dir, "code"), code) if earlier_run else []
-    handler = logging.FileHandler(run_dir / "run.log", encoding="utf-8", delay=True)
+    handler = logging.FileHandler(run_dir / "run.log", encoding="utf-8", delay=True,
+                                  errors="backslashreplace")  # an odd name in a message
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     root = logging.getLogger()
     start_wall = time.time()

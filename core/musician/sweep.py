@@ -36,7 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from musician.errors import AudioInputError, ConfigError, MusicianError, exception_line, file_problem
+from musician.errors import (AudioInputError, ConfigError, MusicianError, exception_line,
+                             file_problem, shorten)
 from musician.rundir import meta_value
 
 log = logging.getLogger(__name__)
@@ -57,7 +58,7 @@ SEED_PART = re.compile(r"([0-9]+)(?:-([0-9]+))?")
 
 def _shown(text: str, limit: int = 40) -> str:
     """``text`` quoted, cut to ``limit`` characters (an error line stays short)."""
-    return repr(text if len(text) <= limit else text[:limit] + "...")
+    return shorten(repr(text), limit)
 
 
 def seed_value(digits: str, what: str = "each seed of --seeds") -> int:
@@ -145,6 +146,9 @@ def parse_grid_sets(items: Sequence[str]) -> dict[str, list[str]]:
         values = split_values(value)
         if not values:
             raise ConfigError(f"--set {key} has no values")
+        if key in out:  # the last would silently replace the first
+            raise ConfigError(f"--set {key} is given twice", hint=f"give its values once: "
+                              f"--set {key}={','.join(out[key] + values)}")
         out[key] = values
     return out
 
@@ -561,17 +565,40 @@ Reporter = Callable[[str, CellOutcome, int, int, int], None]
 """Called after each cell: ``(cell_id, outcome, done, failed, total)``."""
 
 
+def check_earlier_sweep(spec: SweepSpec, out_dir: Path) -> None:
+    """A sweep directory belongs to one plugin: ConfigError if its ``sweep.json`` names another
+    (its cells' results would be reported under this sweep's title). Another grid of the same
+    plugin is resumed, with a warning that the result files will describe this grid (the
+    earlier cells stay in ``cells/``)."""
+    earlier = _read_sweep_json(out_dir)
+    if earlier is None:
+        return
+    if earlier.get("plugin") != spec.plugin:
+        raise ConfigError(f"{str(out_dir)!r} holds a sweep of plugin {earlier.get('plugin')!r}, "
+                          f"not {spec.plugin!r}", hint="choose another --out")
+    now = spec.to_json("")
+    grid = ("learners", "seeds", "sets", "targets", "base")  # base: only when there is one
+    changed = [key for key in grid if earlier.get(key, {}) != now.get(key, {})]
+    if changed:
+        log.warning("%s held a sweep of other %s: its result files now describe this sweep's "
+                    "grid (the earlier cells stay in cells/)", out_dir, ", ".join(changed))
+
+
+def _read_sweep_json(out_dir: Path) -> dict | None:
+    """``DIR/sweep.json`` as a dict, ``None`` if there is none or it cannot be read."""
+    try:
+        data = json.loads((out_dir / "sweep.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
 def write_sweep_json(spec: SweepSpec, out_dir: Path) -> None:
     """``DIR/sweep.json`` (its ``created`` time kept from an earlier run of the same directory)."""
     from musician.runner import write_json
 
-    path = out_dir / "sweep.json"
-    created = dt.datetime.now(dt.timezone.utc).isoformat()
-    try:
-        created = json.loads(path.read_text(encoding="utf-8")).get("created", created)
-    except (OSError, ValueError):
-        pass
-    write_json(path, spec.to_json(created))
+    created = (_read_sweep_json(out_dir) or {}).get("created") or dt.datetime.now(dt.timezone.utc).isoformat()
+    write_json(out_dir / "sweep.json", spec.to_json(str(created)))
 
 
 def _compile_hearing_kernels() -> None:
@@ -656,8 +683,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     provider = registry.backend_provider(info.backend_name) if info.backend_name else None
     code = code_fingerprints(info.module, provider.module if provider else None)
     check_earlier_cells(spec, info, out_dir / "cells", code)  # before sweep.json says anything new
+    check_earlier_sweep(spec, out_dir)
     (out_dir / "cells").mkdir(exist_ok=True)
-    write_sweep_json(spec, out_dir)
     cells = spec.cells()
     outcomes = {c.cell_id: CellOutcome("skipped") for c in cells
                 if cell_finished(out_dir / "cells" / c.cell_id)}
@@ -669,6 +696,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
                     prepare=sweep_results.prepare, write=sweep_results.write_all)
     else:
         log.info("all %d cells finished earlier; nothing to run", len(cells))
+        write_sweep_json(spec, out_dir)
         sweep_results.write_all(outcome)
     return outcome
 
@@ -687,8 +715,8 @@ def cell_cpus(spec: SweepSpec, info: Any, cells: Sequence[Cell], workers: int,
 def fit_largest_node(cpus: Mapping[str, float], nodes: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     """``cpus`` (cores per cell id) at most the CPUs of the cluster's largest live node (Ray
     runs a task on one node: a task asking for more would wait for ever), with a warning."""
-    largest = max((float(n.get("Resources", {}).get("CPU", 0.0)) for n in nodes if n.get("Alive")),
-                  default=0.0)
+    largest = max((float((n.get("Resources") or {}).get("CPU") or 0.0) for n in nodes
+                   if n.get("Alive")), default=0.0)
     if largest <= 0.0 or max(cpus.values(), default=0.0) <= largest:
         return dict(cpus)
     log.warning("a cell asks for %g CPU cores, more than the cluster's largest node has (%g): "
@@ -707,6 +735,8 @@ def _run_on_ray(spec: SweepSpec, out_dir: Path, todo: list[Cell], cpus: Mapping[
         _compile_hearing_kernels()  # before several workers compile them at once
     cluster = start_ray(workers, address)  # before this module imports ray (see start_ray)
     import ray
+
+    write_sweep_json(spec, out_dir)  # once the cells can run: a failed start changes nothing
 
     outcome.ray_start_s = cluster.start_s
     try:

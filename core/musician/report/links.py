@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import base64
+import logging
 import mimetypes
 import os
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import quote
+
+log = logging.getLogger(__name__)
 
 MIME_TYPES = {".png": "image/png", ".wav": "audio/wav", ".flac": "audio/flac",
               ".html": "text/html", ".svg": "image/svg+xml"}
@@ -21,16 +24,29 @@ class Linker:
     embed: bool = False
 
     def url(self, path: Path) -> str:
-        """A data URI of ``path`` when embedding media, else its relative, percent-quoted URL."""
+        """A data URI of ``path`` when embedding media, else its relative, percent-quoted URL;
+        a file that cannot be read for embedding is linked instead, with a warning."""
         path = Path(path)
         if self.embed and path.suffix.lower() in (".png", ".wav", ".flac"):
-            return data_uri(path)
+            try:
+                return data_uri(path)
+            except OSError as exc:
+                log.warning("%s could not be embedded in the report (linked instead): %s",
+                            path, exc)
         return self.href(path)
 
     def href(self, path: Path) -> str:
         """The relative, percent-quoted URL of ``path`` (never inlined: for links to pages)."""
-        rel = os.path.relpath(Path(path).resolve(), Path(self.page_dir).resolve())
+        rel = os.path.relpath(_resolved(Path(path)), _resolved(Path(self.page_dir)))
         return quote(Path(rel).as_posix())
+
+
+def _resolved(path: Path) -> Path:
+    """``path`` with its links resolved; its absolute path when they cannot be (a link loop)."""
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError):
+        return path.absolute()
 
 
 def data_uri(path: Path) -> str:

@@ -174,7 +174,7 @@ def read_run(run_dir: Path, plugin: Any = None) -> RunView:
         run_dir=run_dir, meta=meta, metrics=metrics,
         metric_rows=[_metric_row(k, v, specs.get(k), claims) for k, v in sorted(metrics.items())],
         config_rows=_config_rows(config, defaults), audio=audio,
-        plots=sorted((run_dir / "plots").glob("*.png")),
+        plots=_files(run_dir / "plots", "*.png"),
         piano_roll=_piano_roll(run_dir, meta, figures), log_tail=_log_tail(run_dir / "run.log"),
         has_claims=bool(claims))
 
@@ -231,8 +231,22 @@ def _ordered(names: set[str]) -> list[str]:
     return [n for n in FIRST_AUDIO if n in names] + sorted(names - set(FIRST_AUDIO))
 
 
+def _files(folder: Path, pattern: str) -> list[Path]:
+    """The regular files (or links to one) in ``folder`` matching ``pattern``, sorted; a
+    directory, a dangling link or a link loop of that name is left out with a warning."""
+    if not folder.is_dir():
+        return []
+    files = []
+    for path in sorted(folder.glob(pattern)):
+        if path.is_file():
+            files.append(path)
+        else:
+            log.warning("%s is not a readable file: left out of the report", path)
+    return files
+
+
 def _audio_files(folder: Path) -> list[Path]:
-    files = {p.stem: p for p in sorted(folder.glob("*.wav"))} if folder.is_dir() else {}
+    files = {p.stem: p for p in _files(folder, "*.wav")}
     return [files[name] for name in _ordered(set(files))]
 
 

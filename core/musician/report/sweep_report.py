@@ -146,9 +146,12 @@ def _estimate(row: dict[str, str], metric: str) -> Estimate:
                     number(row.get(f"{metric}.ci_high")))
 
 
-def _first_specs(sweep_dir: Path, results: list[dict]) -> dict[str, Any]:
+def _first_specs(sweep_dir: Path, results: list[dict]) -> dict[str, dict[str, Any]]:
+    """The metric specs of the first cell that has any: ``{metric: spec object}``; a metric
+    whose spec is not an object (a damaged file) is left out, so its unit shows empty."""
     for row in results:
         specs = read_json_object(sweep_dir / "cells" / row.get("cell", "") / "metric_specs.json")
+        specs = {name: spec for name, spec in specs.items() if isinstance(spec, dict)}
         if specs:
             return specs
     return {}

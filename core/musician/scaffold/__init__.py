@@ -88,8 +88,15 @@ def write_plugin(name: str, directory: Path, backend: str = "mujoco") -> Path:
               "full_scale": repr(FULL_SCALE_VELOCITY_M_S[backend])}
     check_name_is_free(name)
     root = Path(directory) / name
-    if root.exists():
-        raise ConfigError(f"{str(root)!r} already exists", hint="choose another --dir or name")
+    try:
+        if root.is_symlink() and not root.exists():
+            raise ConfigError(f"{str(root)!r} is a broken symbolic link",
+                              hint="remove the link or choose another --dir")
+        if root.exists():
+            raise ConfigError(f"{str(root)!r} already exists", hint="choose another --dir or name")
+    except OSError as exc:  # a --dir name too long for the file system
+        raise OutputError(f"cannot use --dir {str(directory)[:80]!r}: {exc.strerror or exc}",
+                          hint="choose a shorter path") from None
     from musician.audio_io import atomic_write_text
 
     templates = resources.files("musician.scaffold") / "templates"

@@ -85,6 +85,27 @@ def fold_seed(seed: int) -> int:
     return seed if 0 <= seed < 2 ** 31 else int(np.random.SeedSequence([seed, 0xF01D]).generate_state(1)[0])
 
 
+def cv_splits(x: np.ndarray, labels: np.ndarray, n_splits: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """scikit-learn's shuffled ``StratifiedKFold`` splits of ``x`` by ``labels`` (seeded by
+    :func:`fold_seed`). A class with fewer members than folds (a short babbling) is said once in
+    the log; scikit-learn's own UserWarning, which prints its file and line past ``--quiet``,
+    is not shown. The splits are the same either way."""
+    import warnings
+
+    from sklearn.model_selection import StratifiedKFold
+
+    counts = np.bincount(np.asarray(labels, int))
+    fewest = int(counts[counts > 0].min()) if counts.size else 0
+    if fewest < n_splits:
+        log.warning("a class of the babbled percepts has only %d members, fewer than the %d "
+                    "cross-validation folds: some folds hold none of it (a longer babbling_s, or "
+                    "fewer cv_folds)", fewest, n_splits)
+    folds = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=fold_seed(seed))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="The least populated class", category=UserWarning)
+        return list(folds.split(x, labels))
+
+
 def _take_seed(seed: int, index: int) -> int:
     """Seed of the world before babbling take ``index`` (and after the last take)."""
     return int(np.random.SeedSequence([int(seed), 0xBABB1E, int(index)]).generate_state(1)[0])
@@ -1043,7 +1064,7 @@ class PlayByEar(Learner):
         pending = self._start_hearing(experience)  # heard in a fork while torch is imported
         try:
             single_threaded_blas()  # here and in the trainings' processes, as the hearing does
-            from sklearn.model_selection import StratifiedKFold
+            import sklearn.model_selection  # noqa: F401 (imported while the ear hears)
 
             networks.setup_torch()
         except BaseException:
@@ -1058,12 +1079,11 @@ class PlayByEar(Learner):
         level_x = self._level_x(data, np.arange(len(data.finger)), 0.0)
         aug_rng = np.random.default_rng(self.seed + 17)
         strat = data.note_class * N_PROFILES + data.profile
-        folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=fold_seed(self.seed))
         split_labels = strat if np.bincount(strat).min() >= c.cv_folds else data.note_class
         everything = np.arange(len(data.finger))
         # every training's random draws in the order of one training after another
         jobs = []
-        for k, (train, test) in enumerate(folds.split(note_x, split_labels)):
+        for k, (train, test) in enumerate(cv_splits(note_x, split_labels, c.cv_folds, self.seed)):
             jobs.append((c, data, self._timbre, train, *augment_draws(c, aug_rng),
                          self.seed + 100 * (k + 1), test))
         jobs.append((c, data, self._timbre, everything, *augment_draws(c, aug_rng), self.seed,

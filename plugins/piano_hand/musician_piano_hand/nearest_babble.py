@@ -29,7 +29,7 @@ from musician_piano_hand.learner import (
     PlayByEar,
     babbling_level_map,
     babbling_velocity_map,
-    fold_seed,
+    cv_splits,
     learning_figures,
     n_keys,
     profile_latencies,
@@ -85,17 +85,14 @@ class NearestBabble(PlayByEar):
 
     def fit(self, experience: Babbling, context: RunContext) -> None:
         """Keep the labelled babbling percepts (and cross-validate the nearest-neighbour rule)."""
-        from sklearn.model_selection import StratifiedKFold
-
         c = self.config
         self.seed = int(context.seed)
         data = self.heard_babbling(experience)
         note_x = note_input(data.windows_db, data.new_db, c).astype(np.float32)
         level_x = with_register(intensity_input(data.new_db, data.reference_db, c),
                                 data.note_class, c)
-        folds = StratifiedKFold(n_splits=c.cv_folds, shuffle=True, random_state=fold_seed(self.seed))
         note_acc, level_acc = [], []
-        for train, test in folds.split(note_x, data.note_class):
+        for train, test in cv_splits(note_x, data.note_class, c.cv_folds, self.seed):
             notes = nearest_classifier(note_x[train], data.note_class[train])
             levels = nearest_classifier(level_x[train], data.profile[train])
             note_acc.append(float(np.mean(notes.predict(note_x[test].reshape(len(test), -1))
