@@ -41,7 +41,7 @@ def test_the_test_set_is_not_the_development_set():
     assert not set(SET_SEEDS["dev"]) & set(SET_SEEDS["test"])
     dynamics = ("test_s11_dyn", "test_s14_dyn", "test_s15_dyn", "test_s16_dyn", "test_s17_dyn",
                 "test_s18_dyn", "test_s19_dyn", "test_s20_dyn", "test_s21_dyn", "test_s22_dyn",
-                "test_s23_dyn")
+                "test_s23_dyn", "test_s24_dyn")
     for fresh in ("test_s10", "test_s10_c3c5") + dynamics:  # fresh test sets: seeds no split used
         used = [seed for name, seeds in SET_SEEDS.items() if name != fresh for seed in seeds]
         assert not set(SET_SEEDS[fresh]) & set(used), fresh
@@ -60,6 +60,7 @@ def test_the_test_set_is_not_the_development_set():
     assert [n.pitch for n in melody_set("test_s21_dyn")] != [n.pitch for n in melody_set("test_s20_dyn")]
     assert [n.pitch for n in melody_set("test_s22_dyn")] != [n.pitch for n in melody_set("test_s21_dyn")]
     assert [n.pitch for n in melody_set("test_s23_dyn")] != [n.pitch for n in melody_set("test_s22_dyn")]
+    assert [n.pitch for n in melody_set("test_s24_dyn")] != [n.pitch for n in melody_set("test_s23_dyn")]
     for more in ("dev3", "dev4"):  # more development data of dev2's design, seeds no other split uses
         assert not set(SET_SEEDS[more]) & {s for n, seeds in SET_SEEDS.items() if n != more for s in seeds}
         assert len(melody_set(more)) == 96 and {n.pitch for n in melody_set(more)} == set(KEYS)
@@ -83,7 +84,8 @@ def test_shipped_heldout_renders_are_the_generators(name):
 
 
 @pytest.mark.parametrize("args", [["--melodies", "test_s11_dyn"], ["--melodies", "test_s14_dyn"],
-                                  ["--melodies", "test_s23_dyn"],
+                                  ["--melodies", "test_s24_dyn"],
+                                  ["--heldout", "--melodies", "test_s23_dyn"],
                                   ["--heldout", "--melodies", "test_s22_dyn"],
                                   ["--heldout", "--melodies", "test_s21_dyn"],
                                   ["--heldout", "--melodies", "test_s20_dyn"],

@@ -38,7 +38,9 @@ and scored once in session 19 (s19piano, frozen 6e8f08a), development data since
 (9700-9707), reserved by session 19, was rendered and scored once in session 21 (s21piano, frozen
 277f7a7), development data since; ``test_s22_dyn`` (9800-9807), reserved by session 21, was rendered
 and scored once in session 22 (the lead, main a33f7ff), development data since; ``test_s23_dyn``
-(9900-9907) is reserved as the next fresh set, not rendered and not scored. ``dev3`` (seeds 6100-6107, the design
+(9900-9907), reserved by session 22, was scored once in session 26 (the lead, main 0a1a5b2),
+development data since; ``test_s24_dyn`` (10000-10007) is reserved as the next fresh set, not rendered
+and not scored. ``dev3`` (seeds 6100-6107, the design
 of ``dev2``) is more development data, first used in session 15 to confirm a choice made on
 ``dev`` and ``dev2``; ``dev4`` (seeds 6200-6207, the same design) likewise, first used in session
 15's second round.
@@ -70,7 +72,8 @@ SET_SEEDS = {"dev": (1000, 1001, 1002, 1003), "test": (2000, 2001, 2002, 2003),
              "test_s20_dyn": tuple(range(9600, 9608)),
              "test_s21_dyn": tuple(range(9700, 9708)),
              "test_s22_dyn": tuple(range(9800, 9808)),
-             "test_s23_dyn": tuple(range(9900, 9908))}
+             "test_s23_dyn": tuple(range(9900, 9908)),
+             "test_s24_dyn": tuple(range(10000, 10008))}
 """Generator seeds of the melodies of each held-out set. ``test`` is retired (scored six times,
 with choices made in between); ``test_s10`` is the fresh test set that replaced it (seeds no split
 used before; four melodies, 48 notes like ``test``, so that the default run and ``musician check``,
@@ -106,8 +109,10 @@ fresh held-out set, was rendered and scored once in session 21 (s21piano, frozen
 development data since. ``test_s22_dyn`` (seeds 9800-9807, no split used before; the same design),
 reserved by session 21, was rendered and scored once in session 22 (the lead, main a33f7ff, main's
 placement) and is development data since. ``test_s23_dyn`` (seeds 9900-9907, no split used before;
-the same design) is reserved as the next fresh held-out set: **not rendered, not scored** (render it
-alone, ``render_heldout.py --sets test_s23_dyn``, after a freeze)."""
+the same design), reserved by session 22, was scored once in session 26 (the lead, main 0a1a5b2) and is
+development data since. ``test_s24_dyn`` (seeds 10000-10007, no split used before; the same design) is
+reserved as the next fresh held-out set: **not rendered, not scored** (render it alone,
+``render_heldout.py --sets test_s24_dyn``, after a freeze)."""
 WIDE_KEYS = tuple(range(48, 73))
 """Keys of the two-octave sets (``keys = "C3-C5"``, chromatic)."""
 WIDE_BPM = (60.0, 100.0)

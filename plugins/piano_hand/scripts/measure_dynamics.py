@@ -2,7 +2,7 @@
 
 Learns once (babbling with the given config and seed, as ``musician run``), then hears variants
 of the held-out *development* melodies (or, with ``--heldout``, of the held-out sets
-``test_s11_dyn`` or ``test_s14_dyn``, each scored once with the hearing frozen, or ``test_s23_dyn``,
+``test_s11_dyn`` or ``test_s14_dyn``, each scored once with the hearing frozen, or ``test_s24_dyn``,
 reserved, not yet rendered or scored) and reports, for each,
 ``percept_intensity_accuracy`` (heard intensity level against the score's) and
 ``percept_note_accuracy``:
@@ -27,8 +27,8 @@ bound of a listener that always answers the same level).
 
 Run from the repository root::
 
-    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2|dev3|dev4|test_s15_dyn|test_s16_dyn|test_s17_dyn|test_s18_dyn|test_s19_dyn|test_s20_dyn|test_s21_dyn|test_s22_dyn] [--play] [--set key=value ...]
-    python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s23_dyn [--seed 0] ...   # once, after a freeze
+    python plugins/piano_hand/scripts/measure_dynamics.py [--seed 0] [--melodies dev|dev2|dev3|dev4|test_s15_dyn|test_s16_dyn|test_s17_dyn|test_s18_dyn|test_s19_dyn|test_s20_dyn|test_s21_dyn|test_s22_dyn|test_s23_dyn] [--play] [--set key=value ...]
+    python plugins/piano_hand/scripts/measure_dynamics.py --heldout --melodies test_s24_dyn [--seed 0] ...   # once, after a freeze
 
 ``--melodies`` picks the development melodies the variants are rendered from (``dev``, the
 default, 48 notes; ``dev2``, ``dev3``, ``dev4``, ``test_s15_dyn``, ``test_s16_dyn``,
@@ -37,8 +37,8 @@ are development data since their one held-out scoring, in sessions 15, 16, 16, 1
 which sessions 16, 17 and 18 read the first four note by note); the
 learner always babbles and plays ``dev`` as before.
 With ``--heldout`` it may instead be a held-out set, ``test_s11_dyn``, ``test_s14_dyn`` or
-the fresh ``test_s23_dyn`` (96 notes each, the design of ``dev2``; reserved in session 22, not
-rendered, not scored; render it alone with ``render_heldout.py --sets test_s23_dyn``): a one-time
+the fresh ``test_s24_dyn`` (96 notes each, the design of ``dev2``; reserved in session 26, not
+rendered, not scored; render it alone with ``render_heldout.py --sets test_s24_dyn``): a one-time
 scoring of a frozen hearing, reported, never used to choose anything.
 """
 
@@ -62,17 +62,18 @@ HERE = Path(__file__).resolve().parent
 LEVEL_NAMES = ("pp/p", "mp", "mf", "f/ff")
 """The four intensity levels (MIDI velocity 1-47, 48-73, 74-99, 100-127; `evaluator.velocity_level`)."""
 DEVELOPMENT = ("dev", "dev2", "dev3", "dev4", "test_s15_dyn", "test_s16_dyn", "test_s17_dyn",
-               "test_s18_dyn", "test_s19_dyn", "test_s20_dyn", "test_s21_dyn", "test_s22_dyn")
+               "test_s18_dyn", "test_s19_dyn", "test_s20_dyn", "test_s21_dyn", "test_s22_dyn",
+               "test_s23_dyn")
 """Development melody sets the variants may be rendered from, for tuning (``test_s15_dyn``,
 ``test_s16_dyn``, ``test_s17_dyn``, ``test_s18_dyn``, ``test_s19_dyn``, ``test_s20_dyn``,
-``test_s21_dyn`` and ``test_s22_dyn``: each scored once held out, in sessions 15, 16, 16 (s16place),
-18 (frozen a483b1f), 18 (main 57ca579), 19 (s19piano, frozen 6e8f08a), 21 (s21piano, frozen 277f7a7)
-and 22 (the lead, main a33f7ff), the first four then read
+``test_s21_dyn``, ``test_s22_dyn`` and ``test_s23_dyn``: each scored once held out, in sessions 15, 16,
+16 (s16place), 18 (frozen a483b1f), 18 (main 57ca579), 19 (s19piano, frozen 6e8f08a), 21 (s21piano,
+frozen 277f7a7), 22 (the lead, main a33f7ff) and 26 (the lead, main 0a1a5b2), the first four then read
 note by note in sessions 16, 17 and 18; development data since)."""
-HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s23_dyn")
+HELDOUT = ("test_s11_dyn", "test_s14_dyn", "test_s24_dyn")
 """Held-out melody sets (``--heldout`` only): each scored once with the hearing frozen, never
-tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14). ``test_s23_dyn``
-(generator seeds 9900-9907) is the fresh set reserved in session 22: **not rendered, not scored
+tuned on (``test_s11_dyn`` by session 11, ``test_s14_dyn`` by session 14). ``test_s24_dyn``
+(generator seeds 10000-10007) is the fresh set reserved in session 26: **not rendered, not scored
 yet**; its one scoring comes after the next freeze."""
 
 
