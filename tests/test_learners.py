@@ -22,7 +22,7 @@ def test_registry_keeps_every_learner_and_the_default(fake_plugins):
     eps = fake_plugins("toy-l", {"bells": "toy_l", "bell": "toy_single"},
                        {"toy_l": toy_learners_source(), "toy_single": toy_source()})
     info = PluginRegistry([e for e in eps if e.name == "bells"]).get("bells")
-    assert list(info.learners) == ["bell", "late", "flaky", "slow"]
+    assert list(info.learners) == ["bell", "late", "flaky", "slow", "wide"]
     assert info.default_learner == "bell"
     assert info.learner_class("late").__name__ == "LateLearner"
     assert info.learner_class(None).__name__ == "BellLearner"

@@ -102,6 +102,16 @@ def test_a_sweep_cell_gives_the_metrics_of_musician_run_with_its_seed(swept, tmp
         assert (here / "metrics.json").read_text() == (cell / "metrics.json").read_text()
 
 
+def test_ray_gives_each_cell_the_cores_its_plugin_asks_for(toy, tmp_path):
+    """The toy asks 2 cores for a ``wide`` run and 1 for the others: on the embedded Ray of
+    ``--workers 2`` the wide cell's task holds both (``ray.get_assigned_resources``)."""
+    out = tmp_path / "sw"
+    outcome = run_sweep(SweepSpec("bells", ["wide"], [0]), out, workers=2, registry=PluginRegistry())
+    assert outcome.count("finished") == 1
+    cell = out / "cells" / "learner=wide__target=default__seed=0"
+    assert json.loads((cell / "experience" / "assigned.json").read_text()).get("CPU") == 2.0
+
+
 def test_a_failing_cell_is_recorded_and_the_others_finish(swept):
     out, _ = swept
     failed = [r for r in read_csv(out / "results.csv") if r["status"] == "failed"]

@@ -1,7 +1,8 @@
 """The toy bell with three named learners, for the tests of named learners, sweeps and claims.
 
 ``bell`` (default) is the toy's learner; ``late`` plays ``30 + 5 * seed`` ms late (a worse
-baseline whose lateness varies over seeds); ``flaky`` fails on seed 1 (a failing cell); ``slow`` takes 2 s longer.
+baseline whose lateness varies over seeds); ``flaky`` fails on seed 1 (a failing cell); ``slow`` takes 2 s longer; ``wide`` asks a sweep for 2
+cores (``cpus_per_run``) and records what Ray gave it.
 """
 
 from __future__ import annotations
@@ -28,6 +29,20 @@ class SlowLearner(BellLearner):
         import time
 
         time.sleep(2.0)
+        return super().explore(world, target, context)
+
+
+class WideLearner(BellLearner):
+    """The toy learner, whose runs ask a sweep for 2 cores (the plugin's cpus_per_run); it
+    records what Ray gave its cell in ``experience/assigned.json``."""
+
+    def explore(self, world, target, context):
+        import sys
+
+        ray = sys.modules.get("ray")  # a Ray worker has it; importing it here would set Ray up
+        if ray is not None and ray.is_initialized():  # before a test's own start_ray
+            given = ray.get_runtime_context().get_assigned_resources()
+            (Path(context.workdir) / "assigned.json").write_text(json.dumps(given))
         return super().explore(world, target, context)
 
 
@@ -64,7 +79,9 @@ def toy_learners_source(score: Path | None = None) -> str:
                         "    registrar.learner(BellLearner, name='bell', default=True)\n"
                         "    registrar.learner(LateLearner, name='late')\n"
                         "    registrar.learner(FlakyLearner, name='flaky')\n"
-                        "    registrar.learner(SlowLearner, name='slow')\n")
+                        "    registrar.learner(SlowLearner, name='slow')\n"
+                        "    registrar.learner(WideLearner, name='wide')\n"
+                        "    registrar.cpus_per_run(lambda config, learner: 2.0 if learner == 'wide' else 1.0)\n")
     if score:  # in place of the toy's own default target (a second call would break it)
         own = "    registrar.default_target(score=Path(__file__).with_name(SCORE_FILE))\n"
         assert own in tail
