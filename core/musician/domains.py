@@ -32,7 +32,20 @@ from musician.errors import ConfigError, shorten
 SEED_LIMIT = 2 ** 63
 """Seeds lie in ``[0, SEED_LIMIT)`` (numpy's Generators and torch take 64-bit signed seeds; a
 plugin handing one to a library that takes 32-bit seeds only, such as numpy's legacy
-``np.random.seed`` inside stable-baselines3, derives one from it)."""
+``np.random.seed`` inside stable-baselines3, derives one from it: :func:`narrow_seed`)."""
+
+
+def narrow_seed(seed: int, below: int, *salt: int) -> int:
+    """``seed`` for a library that takes smaller seeds than the core (``np.random.seed`` inside
+    stable-baselines3, scikit-learn's ``random_state``: [0, 2^32)): the seed itself below
+    ``below``, so those runs keep their numbers; above it a 32-bit number derived from the seed
+    and ``salt`` (``numpy.random.SeedSequence``), so that no two seeds share one by wrapping."""
+    seed = int(seed)
+    if 0 <= seed < below:
+        return seed
+    import numpy as np
+
+    return int(np.random.SeedSequence([seed, *salt]).generate_state(1)[0])
 
 
 @dataclass(frozen=True)

@@ -309,9 +309,9 @@ class Registrar:
 
     def default_target(self, audio: str | Path | None = None, score: str | Path | None = None) -> None:
         """Files ``musician run`` uses when ``--target``/``--score`` are not given: absolute
-        paths of files that exist (e.g. ``Path(__file__).parent / "data" / "take.wav"``; a
-        relative one would be found only from the plugin's own folder), the audio not a MIDI
-        file, the score a ``.mid``/``.midi`` file."""
+        paths (e.g. ``Path(__file__).parent / "data" / "take.wav"``; a relative one would be
+        found only from the plugin's own folder), the audio not a MIDI file, the score not an
+        audio file (:func:`_default_file`)."""
         self._once("default_target")
         self._info.default_target_audio = _default_file(audio, "audio", midi=False)
         self._info.default_score = _default_file(score, "score", midi=True)

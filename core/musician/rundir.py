@@ -162,14 +162,19 @@ def is_run_directory(path: Path) -> bool:
     return isinstance(meta, dict) and isinstance(meta.get("plugin"), str)
 
 
+def read_json_object(path: Path) -> dict[str, Any]:
+    """The JSON object in ``path``, or ``{}`` when it is missing, unreadable or not an object."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
 def meta_value(run_dir: Path, key: str) -> Any:
     """What ``run_dir``'s ``meta.json`` records under ``key``; ``None`` if the file or the key is
     missing or cannot be read."""
-    try:
-        meta = json.loads((Path(run_dir) / "meta.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return meta.get(key) if isinstance(meta, dict) else None
+    return read_json_object(Path(run_dir) / "meta.json").get(key)
 
 
 def read_manifest(run_dir: Path, hint: str = "choose another --out") -> Manifest | None:

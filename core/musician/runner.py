@@ -159,6 +159,13 @@ def run_manifest(info: PluginInfo, config: Any, seed: int, learner: str) -> Mani
     return Manifest(info.name, info.version, config_hash(to_dict(config)), seed, learner)
 
 
+def run_code(registry: PluginRegistry, info: PluginInfo) -> dict[str, str]:
+    """The fingerprints of the code a run of ``info`` runs (``meta.json``'s ``code``): the core's,
+    the plugin's and its backend provider's packages (:func:`musician.provenance.code_fingerprints`)."""
+    provider = registry.backend_provider(info.backend_name) if info.backend_name else None
+    return provenance.code_fingerprints(info.module, provider.module if provider else None)
+
+
 def load_inputs(info: PluginInfo, target_path: Path | None, score_path: Path | None,
                 sample_rate: int) -> tuple[Audio | None, Score | None, str]:
     """Read the target audio and score, falling back to the plugin's defaults
@@ -354,7 +361,7 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     run_dir = check_out_dir(out_dir if out_dir is not None else default_run_dir(plugin))
     provider = registry.backend_provider(info.backend_name) if info.backend_name else None
     target_path, score_path = inputs_used(info, target_path, score_path)
-    code = provenance.code_fingerprints(info.module, provider.module if provider else None)
+    code = run_code(registry, info)
     guard = RunDirectory(run_dir, force=force)
     guard.open(run_manifest(info, config, seed, learner_name), clean=False)
     earlier_run = guard.holds_earlier_run()  # kept as it was if this run's inputs are refused

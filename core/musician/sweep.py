@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import datetime as dt
 import itertools
-import json
 import logging
 import os
 import re
@@ -38,7 +37,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from musician.errors import (AudioInputError, ConfigError, MusicianError, exception_line,
                              file_problem, shorten)
-from musician.rundir import meta_value
+from musician.rundir import meta_value, read_json_object
 
 log = logging.getLogger(__name__)
 
@@ -319,7 +318,8 @@ def _describe(cell: Cell) -> str:
 
 
 def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path,
-                        code: Mapping[str, str] | None = None) -> None:
+                        code: Mapping[str, str] | None = None,
+                        configs: Mapping[tuple, Any] | None = None) -> None:
     """Refuse a sweep into a directory whose cells were run with other settings.
 
     A cell directory already there (finished or not) must hold the experience of the run this
@@ -335,7 +335,8 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path,
 
     ``code`` (the fingerprints of this installation's code, :mod:`musician.provenance`): finished
     cells whose ``meta.json`` records other code are resumed, not refused (an edit need not change
-    a result), with one warning naming how many and which packages differ."""
+    a result), with one warning naming how many and which packages differ. ``configs``: the
+    grid's resolved configs (:func:`cell_configs`), resolved here when not given."""
     from musician.provenance import code_differences
     from musician.rundir import read_manifest
     from musician.runner import run_manifest
@@ -343,7 +344,7 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path,
     hint = "choose another --out, or delete those cells' directories to run them again"
     mismatched: list[tuple[str, str]] = []
     other_code: dict[str, list[str]] = {}  # package -> finished cells made with other code
-    configs = cell_configs(spec, info)
+    configs = cell_configs(spec, info) if configs is None else configs
     for cell in spec.cells():
         cell_dir = cells_dir / cell.cell_id
         if not cell_dir.is_dir():
@@ -353,14 +354,15 @@ def check_earlier_cells(spec: SweepSpec, info: Any, cells_dir: Path,
         if old is not None:
             config = configs[(cell.learner, cell.sets)]
             differences += run_manifest(info, config, cell.seed, cell.learner).differences(old)
-        if cell.target and cell_finished(cell_dir):
+        finished = cell_finished(cell_dir)
+        if cell.target and finished:
             target = str(Path(cell.target).resolve())
             recorded = _recorded_target(cell_dir)
             if recorded and recorded != target and Path(recorded).is_file():
                 differences.append(f"target {recorded!r} (now {target!r})")
         if differences:
             mismatched.append((cell.cell_id, ", ".join(differences)))
-        elif code and cell_finished(cell_dir):
+        elif code and finished:
             for package in code_differences(meta_value(cell_dir, "code"), code):
                 other_code.setdefault(package, []).append(cell.cell_id)
     if mismatched:
@@ -570,8 +572,8 @@ def check_earlier_sweep(spec: SweepSpec, out_dir: Path) -> None:
     (its cells' results would be reported under this sweep's title). Another grid of the same
     plugin is resumed, with a warning that the result files will describe this grid (the
     earlier cells stay in ``cells/``)."""
-    earlier = _read_sweep_json(out_dir)
-    if earlier is None:
+    earlier = read_json_object(out_dir / "sweep.json")
+    if not earlier:
         return
     if earlier.get("plugin") != spec.plugin:
         raise ConfigError(f"{str(out_dir)!r} holds a sweep of plugin {earlier.get('plugin')!r}, "
@@ -584,20 +586,12 @@ def check_earlier_sweep(spec: SweepSpec, out_dir: Path) -> None:
                     "grid (the earlier cells stay in cells/)", out_dir, ", ".join(changed))
 
 
-def _read_sweep_json(out_dir: Path) -> dict | None:
-    """``DIR/sweep.json`` as a dict, ``None`` if there is none or it cannot be read."""
-    try:
-        data = json.loads((out_dir / "sweep.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
-
-
 def write_sweep_json(spec: SweepSpec, out_dir: Path) -> None:
     """``DIR/sweep.json`` (its ``created`` time kept from an earlier run of the same directory)."""
     from musician.runner import write_json
 
-    created = (_read_sweep_json(out_dir) or {}).get("created") or dt.datetime.now(dt.timezone.utc).isoformat()
+    created = (read_json_object(out_dir / "sweep.json").get("created")
+               or dt.datetime.now(dt.timezone.utc).isoformat())
     write_json(out_dir / "sweep.json", spec.to_json(str(created)))
 
 
@@ -670,19 +664,19 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
               registry: Any = None, report: Reporter | None = None) -> SweepOutcome:
     """Run every unfinished cell of ``spec`` as a Ray task and write the result files."""
     from musician import sweep_results
-    from musician.provenance import code_fingerprints
     from musician.registry import PluginRegistry
     from musician.rundir import check_out_dir
+    from musician.runner import run_code
 
     check_workers(workers, address)  # before Ray is imported or started
     registry = registry or PluginRegistry()
     info = validate(spec, registry)
-    cpus = cell_cpus(spec, info, spec.cells(), workers, address)  # a plugin's error: nothing written
+    configs = cell_configs(spec, info)  # one resolution for the two checks below
+    cpus = cell_cpus(spec, info, spec.cells(), workers, address, configs)  # a plugin's error: nothing written
     check_out_dir(out_dir)  # made here, or one line naming why not (a file in the way, read-only)
     check_sweep_dir(out_dir)  # a user's folder that holds other files is never written into
-    provider = registry.backend_provider(info.backend_name) if info.backend_name else None
-    code = code_fingerprints(info.module, provider.module if provider else None)
-    check_earlier_cells(spec, info, out_dir / "cells", code)  # before sweep.json says anything new
+    check_earlier_cells(spec, info, out_dir / "cells", run_code(registry, info),  # before
+                        configs)  # sweep.json says anything new
     check_earlier_sweep(spec, out_dir)
     (out_dir / "cells").mkdir(exist_ok=True)
     cells = spec.cells()
@@ -702,12 +696,13 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
 
 
 def cell_cpus(spec: SweepSpec, info: Any, cells: Sequence[Cell], workers: int,
-              address: str | None) -> dict[str, float]:
+              address: str | None, configs: Mapping[tuple, Any] | None = None) -> dict[str, float]:
     """The CPU cores each cell asks Ray for, by cell id: the plugin's ``cpus_per_run`` for the
     cell's resolved config and learner (:meth:`~musician.registry.PluginInfo.cpus_for`), at most
-    ``workers`` on the embedded Ray (whose cores they are), as asked on a user's cluster."""
-    by_config = {key: info.cpus_for(config, key[0])
-                 for key, config in cell_configs(spec, info).items()}
+    ``workers`` on the embedded Ray (whose cores they are), as asked on a user's cluster.
+    ``configs``: the grid's resolved configs (:func:`cell_configs`), resolved here when not given."""
+    configs = cell_configs(spec, info) if configs is None else configs
+    by_config = {key: info.cpus_for(config, key[0]) for key, config in configs.items()}
     return {cell.cell_id: by_config[(cell.learner, cell.sets)] if address
             else min(by_config[(cell.learner, cell.sets)], float(workers)) for cell in cells}
 

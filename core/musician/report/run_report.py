@@ -17,6 +17,7 @@ from typing import Any, Mapping, Sequence
 from musician.report.claims import Claim, plugin_claims_file, read_claims
 from musician.report.links import Linker
 from musician.report.notes import read_notes
+from musician.rundir import read_json_object
 
 log = logging.getLogger(__name__)
 
@@ -177,15 +178,6 @@ def read_run(run_dir: Path, plugin: Any = None) -> RunView:
         plots=_files(run_dir / "plots", "*.png"),
         piano_roll=_piano_roll(run_dir, meta, figures), log_tail=_log_tail(run_dir / "run.log"),
         has_claims=bool(claims))
-
-
-def read_json_object(path: Path) -> dict[str, Any]:
-    """The JSON object in ``path``, or ``{}`` when it is missing, unreadable or not an object."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-    return data if isinstance(data, dict) else {}
 
 
 def _installed_plugin(name: str) -> Any:

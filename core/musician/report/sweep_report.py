@@ -19,7 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from musician.report.links import Linker
-from musician.report.run_report import FIGURES_DIR, REPORT_FILE, is_run_dir, read_json_object
+from musician.report.run_report import FIGURES_DIR, REPORT_FILE, is_run_dir
+from musician.rundir import read_json_object
 
 log = logging.getLogger(__name__)
 

@@ -5,15 +5,11 @@ Units: seconds (``_s``), metres (``_m``), newtons (``_n``), Hz (``_hz``), dB (``
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from typing import Annotated
 
 from musician.domains import Range
-from musician.errors import ConfigError, shorten
-
-_QUOTED = re.compile(r"'(?:[^'\\]|\\.)*'|\"(?:[^\"\\]|\\.)*\"")
-"""A Python string literal (a ``!r`` value) inside an error message."""
+from musician.errors import ConfigError
 
 
 @dataclass
@@ -492,11 +488,7 @@ class PianoHandConfig:
     def __post_init__(self) -> None:
         from musician_piano_hand.keyboard import parse_keys
 
-        try:
-            parse_keys(self.keys)
-        except ConfigError as exc:  # its message quotes the keys, a pasted 6 000 characters too
-            message = _QUOTED.sub(lambda quoted: shorten(quoted.group()), exc.message)
-            raise ConfigError(message, hint=exc.hint) from None
+        parse_keys(self.keys)
         if self.timestep_s <= 0 or self.timestep_s > 0.005:
             raise ConfigError(f"timestep_s must be in (0, 0.005], got {self.timestep_s}")
         if self.control_period_s < self.timestep_s:

@@ -30,7 +30,7 @@ import functools
 import re
 from dataclasses import dataclass
 
-from musician.errors import ConfigError
+from musician.errors import ConfigError, shorten
 
 LETTERS = {"C": 0, "D": 2, "E": 4, "F": 5, "G": 7, "A": 9, "B": 11}
 ACCIDENTALS = {"": 0, "#": 1, "s": 1, "b": -1}
@@ -63,7 +63,7 @@ def parse_note(text: str) -> int:
     """MIDI number of a note name (``C3`` = 48, ``F#3`` = 54, ``Bb4`` = 70)."""
     m = NOTE_RE.match(text.strip())
     if not m:
-        raise ConfigError(f"keys: {text!r} is not a note name (use names like C3, F#3, Bb4, or "
+        raise ConfigError(f"keys: {shorten(repr(text))} is not a note name (use names like C3, F#3, Bb4, or "
                           f"a range like C3-C5)")
     letter, accidental, octave = m.groups()
     midi = 12 * (int(octave) + 1) + LETTERS[letter.upper()] + ACCIDENTALS[accidental]
@@ -99,7 +99,7 @@ def _parse_keys_text(text: str) -> tuple[int, ...]:
         else:
             pitches.append(parse_note(item))
     if len(set(pitches)) != len(pitches):
-        raise ConfigError(f"keys: {text!r} names a key twice")
+        raise ConfigError(f"keys: {shorten(repr(text))} names a key twice")
     if len(pitches) > MAX_KEYS:
         raise ConfigError(f"keys: {len(pitches)} keys, more than a piano's {MAX_KEYS}")
     return tuple(sorted(pitches))

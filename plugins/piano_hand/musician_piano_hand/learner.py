@@ -26,6 +26,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from musician.domains import narrow_seed
 from musician.errors import AudioInputError, PluginError, TargetError
 from musician.interfaces import Learner, RunContext
 from musician.memory import no_transparent_huge_pages
@@ -80,9 +81,8 @@ hearing; about 1 CPU s per 100 s of audio)."""
 def fold_seed(seed: int) -> int:
     """The cross-validation folds' ``random_state`` for the run's ``seed`` (scikit-learn takes
     [0, 2^32)): the seed itself below 2^31, as before, above it a 32-bit number derived from it
-    (``numpy.random.SeedSequence``), so seeds ``s`` and ``s + 2^31`` do not share their folds."""
-    seed = int(seed)
-    return seed if 0 <= seed < 2 ** 31 else int(np.random.SeedSequence([seed, 0xF01D]).generate_state(1)[0])
+    (:func:`musician.domains.narrow_seed`), so seeds ``s`` and ``s + 2^31`` do not share their folds."""
+    return narrow_seed(seed, 2 ** 31, 0xF01D)
 
 
 def cv_splits(x: np.ndarray, labels: np.ndarray, n_splits: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:

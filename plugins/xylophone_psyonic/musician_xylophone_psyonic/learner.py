@@ -27,6 +27,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from musician.domains import narrow_seed
 from musician.errors import PluginError, TargetError
 from musician.interfaces import Learner, RunContext
 from musician.targets import require_playable
@@ -275,13 +276,13 @@ class CheckpointSelector:
             self._env = None
 
 
-
 def sb3_seed(seed: int) -> int:
     """The seed given to stable-baselines3 for the run's ``seed``: the seed itself below 2^32
     (SB3 seeds numpy's legacy global generator, which takes no larger one), above it a 32-bit
-    number derived from it (``numpy.random.SeedSequence``), so every seed the core accepts,
-    [0, 2^63), trains."""
-    return seed if 0 <= seed < 2 ** 32 else int(np.random.SeedSequence(seed).generate_state(1)[0])
+    number derived from it (:func:`musician.domains.narrow_seed`), so every seed the core
+    accepts, [0, 2^63), trains."""
+    return narrow_seed(seed, 2 ** 32)
+
 
 class PPOLearner(Learner):
     """Learns the strike with PPO; see the module docstring."""
