@@ -108,3 +108,36 @@ def test_target_std_weight_keeps_a_target_pluck_near_the_loudness_data():
     assert chosen[1.0][0] < 0.7 * chosen[0.0][0], chosen
     # w = 0 is V-C's rule: from the same candidates (the same rng), D's mean nearest the level
     assert all(m0 <= m1 + 1e-9 for m0, m1 in zip(chosen[0.0][1], chosen[1.0][1])), chosen
+
+
+def test_the_planners_monte_carlo_candidates_come_from_the_runs_seed(tmp_path):
+    """The explored range (the target stage's levels) and the melody's plucks are searched over
+    Monte-Carlo candidates drawn from the run's seed: the same seed gives the same range, another
+    seed another draw (before session 27 every seed drew the same candidates, so the spread over
+    seeds in ``musician verify`` left that variance out)."""
+    import json
+
+    from musician_guzheng_pr2.instrument import GuzhengInstrument
+    from musician_guzheng_pr2.learner import MODEL_NAME, GuzhengLearner
+    from musician_guzheng_pr2.percepts import GuzhengPercepts
+    from musician_guzheng_pr2.robot import KukaPlectrum
+
+    config = GuzhengConfig(strings=("fis4",), focus_strings=("fis4",), mc_candidates=200)
+
+    def learner_of_seed(seed):
+        learner = GuzhengLearner(config, GuzhengInstrument(config), KukaPlectrum(config),
+                                 GuzhengPercepts(config))
+        rng = np.random.default_rng(5)
+        records = [{**_record(u, 1, config, 40.0 + 20.0 * u[1]), "peak_force_n": 3.0}
+                   for u in rng.uniform(0.0, 1.0, (40, 4))]
+        learner.fit(records, None)
+        learner.save(tmp_path)
+        model = json.loads((tmp_path / MODEL_NAME).read_text(encoding="utf-8"))
+        (tmp_path / MODEL_NAME).write_text(json.dumps({**model, "seed": seed}), encoding="utf-8")
+        learner.load(tmp_path)
+        return learner
+
+    first, again, other = (learner_of_seed(s).loudness_range(12) for s in (0, 0, 1))
+    assert first == again
+    assert first != other
+    assert all(38.0 <= v <= 62.0 for v in first + other), (first, other)

@@ -871,7 +871,7 @@ class GuzhengLearner(Learner):
     def loudness_range(self, s: int) -> tuple[float, float]:
         """The explored loudness range of string ``s``: 1st to 99th percentile of D over the safe
         plucks predicted valid with probability above ``alpha_play``."""
-        means = [m for _, _, m in self._feasible(s, np.random.default_rng([29, s]))]
+        means = [m for _, _, m in self._feasible(s, np.random.default_rng([self._seed, 29, s]))]
         values = np.concatenate(means) if means else np.zeros(0)
         if len(values) == 0:  # no direction with a valid pluck: the heard loudness, else 30 dB
             loud = [r["loudness"] for r in self.records if r.get("string") == s and r.get("valid", 0) > 0]
@@ -922,7 +922,7 @@ class GuzhengLearner(Learner):
         places = relative_dynamics(notes)  # heard loudness, or MIDI velocity (dynamics.py)
         skipped: set[int] = set()
         strings = {int(n.pitch): self._string_for(int(n.pitch)) for n in notes}
-        candidates = {s: self.melody_candidates(s, np.random.default_rng([29, s]))
+        candidates = {s: self.melody_candidates(s, np.random.default_rng([self._seed, 29, s]))
                       for s in set(strings.values()) if s is not None}
         explored = {s: explored_range(self.sounded_directions(s, f))
                     for s, f in candidates.items()}  # D with data only
@@ -963,9 +963,9 @@ class GuzhengLearner(Learner):
     def _note_pluck(self, s: int, level_db: float, k: int) -> PluckCommand:
         """The surest pluck (performance.surest_pluck) of string ``s`` at ``level_db`` (dBA) over
         note ``k``'s Monte Carlo candidates under the current V and D."""
-        chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([31, k])), level_db)
+        chosen = surest_pluck(self.melody_candidates(s, np.random.default_rng([self._seed, 31, k])), level_db)
         return (PluckCommand(s, chosen[0], *(float(a) for a in chosen[1]), self.guard_n)
-                if chosen is not None else self.choose(s, level_db, np.random.default_rng([31, k])))
+                if chosen is not None else self.choose(s, level_db, np.random.default_rng([self._seed, 31, k])))
 
     def _schedule(self, commands: list[PluckCommand]) -> list[tuple[float, Any]]:
         """The take's plan for the notes of :meth:`plan` (``self._to_play``) played by
