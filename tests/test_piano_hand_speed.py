@@ -448,6 +448,44 @@ def test_the_trainings_adam_gives_torch_optim_adams_weights_without_importing_dy
     assert out.stdout.strip() == "False"
 
 
+def test_the_cnns_fast_max_pooling_trains_nn_maxpool2ds_weights_bit_for_bit():
+    """pooling.MaxPool2x2 (the channels-last kernel, a scatter-add backward) in place of
+    ``nn.MaxPool2d(2)``, and each ReLU after its pooling instead of before: the same pooled
+    values, the same gradients, so the note detector trains to the weights of the plain
+    conv -> ReLU -> nn.MaxPool2d network, bit for bit; on the percepts' shape and on odd sizes
+    (the last row and column dropped), with ties (floored percepts: a window of equal values)."""
+    import torch
+
+    from musician_piano_hand import networks
+    from musician_piano_hand.pooling import MaxPool2x2
+
+    rng = np.random.default_rng(3)
+    for bands, frames in [(24, 34), (7, 9)]:
+        x = np.maximum(rng.normal(size=(96, 2, bands, frames)), 0.3).astype(np.float32)
+        y = rng.integers(0, 4, len(x))
+        ours = networks.build_cnn(bands, frames, 2, 4)
+        nn = torch.nn
+        theirs = nn.Sequential(  # the plain network, in the order of the paper's description
+            nn.Conv2d(2, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2),
+            nn.Conv2d(32, 64, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2),
+            nn.Flatten(), nn.Linear(64 * (bands // 4) * (frames // 4), 64), nn.ReLU(),
+            nn.Linear(64, 64), nn.ReLU(), nn.Linear(64, 4))
+        assert ours.state_dict().keys() == theirs.state_dict().keys()  # saved models still load
+        a = networks.weights(networks.train(ours, x, y, 2, 32, 1e-3, seed=5))
+        b = networks.weights(networks.train(theirs, x, y, 2, 32, 1e-3, seed=5))
+        assert a.keys() == b.keys()
+        assert all(a[k].tobytes() == b[k].tobytes() for k in a)
+        probe = torch.from_numpy(x[:8])
+        assert networks.predict(ours, x).tobytes() == networks.predict(theirs, x).tobytes()
+        grads = []
+        for pool in (MaxPool2x2(), torch.nn.MaxPool2d(2)):
+            leaf = probe.clone().requires_grad_(True)
+            out = pool(leaf)
+            out.backward(torch.arange(out.numel(), dtype=torch.float32).view(out.shape) - 7.0)
+            grads.append((out.detach(), leaf.grad))
+        assert torch.equal(grads[0][0], grads[1][0]) and torch.equal(grads[0][1], grads[1][1])
+
+
 def test_a_babbling_press_in_plain_floats_is_the_numpy_profile():
     """The hand's press controls (plain floats, every control period) against the numpy Hill
     profile of profile_activation, clipped and scaled as the realistic hardware does, over the

@@ -1,7 +1,7 @@
 """The two perception networks of paper 000 (Methods, "Structure of the ANN"), in torch.
 
 * Note detector: conv(32) -> max-pool -> conv(64) -> max-pool -> dense(64, ReLU) -> dense(64, ReLU)
-  -> softmax over the keys (the paper's four; one class per key of the ``keys`` config); 5 epochs.
+  -> softmax over the keys (each convolution's ReLU applied after its pooling, the same numbers) (the paper's four; one class per key of the ``keys`` config); 5 epochs.
 * Intensity estimator: dense(32, ReLU) -> 4-way softmax; 20 epochs.
 
 Both: Adam, categorical cross-entropy (softmax is folded into the loss; :func:`predict` applies it).
@@ -22,12 +22,16 @@ def build_cnn(n_bands: int, n_frames: int, channels: int = 1, n_classes: int = N
     key (``n_classes``; the paper's four)."""
     import torch.nn as nn
 
+    from musician_piano_hand.pooling import MaxPool2x2  # nn.MaxPool2d(2)'s numbers, faster
+
     h, w = n_bands, n_frames
     for _ in range(2):
         h, w = max(1, h // 2), max(1, w // 2)
+    # each convolution's ReLU after its pooling: max and ReLU commute (both values and
+    # gradients), and the ReLU then runs on a quarter of the numbers
     return nn.Sequential(
-        nn.Conv2d(channels, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, ceil_mode=False),
-        nn.Conv2d(32, 64, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, ceil_mode=False),
+        nn.Conv2d(channels, 32, 3, padding=1), MaxPool2x2(), nn.ReLU(),
+        nn.Conv2d(32, 64, 3, padding=1), MaxPool2x2(), nn.ReLU(),
         nn.Flatten(), nn.Linear(64 * h * w, 64), nn.ReLU(), nn.Linear(64, 64), nn.ReLU(),
         nn.Linear(64, n_classes))
 
