@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import importlib
 import json
+import logging
 import os
 import signal
 import subprocess
@@ -273,7 +274,7 @@ def test_cell_names_keep_the_sign_of_a_negative_value():
                    "learner=l__offset_db=m0.5__target=default__seed=0"}
 
 
-def test_a_cell_asks_ray_for_the_cores_its_run_keeps_busy():
+def test_a_cell_asks_ray_for_the_cores_its_run_keeps_busy(caplog):
     """The built-in plugins' cells ask for the processes their runs start: a xylophone PPO cell
     for its ``n_envs`` training environments, its scripted baseline for one; a piano cell for
     ``fit_processes``. The embedded Ray gives a cell at most its ``--workers``; a user's cluster
@@ -291,6 +292,9 @@ def test_a_cell_asks_ray_for_the_cores_its_run_keeps_busy():
     assert sorted(on_cluster.values()) == [1.0, 1.0, 1.0, 4.0]
     nodes = [{"Alive": True, "Resources": {"CPU": 3.0}}, {"Alive": False, "Resources": {"CPU": 8.0}}]
     assert sorted(fit_largest_node(on_cluster, nodes).values()) == [1.0, 1.0, 1.0, 3.0]  # never waits
+    with caplog.at_level(logging.WARNING, logger="musician.sweep"):  # no live CPU node: said so
+        assert fit_largest_node(on_cluster, nodes[1:]) == on_cluster
+    assert "no live node with CPUs" in caplog.text
     piano = SweepSpec("piano_hand", ["play_by_ear"], [0, 1])
     assert set(cell_cpus(piano, validate(piano, registry), piano.cells(), 2, None).values()) == {2.0}
 

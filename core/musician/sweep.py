@@ -709,10 +709,17 @@ def cell_cpus(spec: SweepSpec, info: Any, cells: Sequence[Cell], workers: int,
 
 def fit_largest_node(cpus: Mapping[str, float], nodes: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     """``cpus`` (cores per cell id) at most the CPUs of the cluster's largest live node (Ray
-    runs a task on one node: a task asking for more would wait for ever), with a warning."""
+    runs a task on one node: a task asking for more would wait for ever), with a warning. A
+    cluster with no live CPU node keeps the requests (a node may join: an autoscaler's), with a
+    warning that the cells wait for one."""
     largest = max((float((n.get("Resources") or {}).get("CPU") or 0.0) for n in nodes
                    if n.get("Alive")), default=0.0)
-    if largest <= 0.0 or max(cpus.values(), default=0.0) <= largest:
+    if largest <= 0.0:
+        if cpus:
+            log.warning("the cluster has no live node with CPUs: the cells wait until one joins "
+                        "(Ctrl-C stops the sweep; the finished cells are kept)")
+        return dict(cpus)
+    if max(cpus.values(), default=0.0) <= largest:
         return dict(cpus)
     log.warning("a cell asks for %g CPU cores, more than the cluster's largest node has (%g): "
                 "those cells get %g", max(cpus.values()), largest, largest)
