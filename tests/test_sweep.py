@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -345,11 +346,9 @@ def _sigint_as_at_a_terminal() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, tmp_path):
-    """Ctrl-C (SIGINT) on `musician sweep` after the first cell: exit 130, finished cells kept,
-    the rest marked interrupted; the same sweep again runs only the unfinished cells."""
-    _, env = toy
-    out = tmp_path / "sw"
+def _signalled_after_the_first_cell(env: dict, out: Path, signum: int) -> tuple[int, str]:
+    """`musician sweep` of the toy's slow learner on seeds 0-3 into ``out``, sent ``signum`` once
+    its first cell has finished: ``(exit code, stderr)``."""
     command = [sys.executable, "-m", "musician.cli", "sweep", "--plugin", "bells", "--learner",
                "slow", "--seeds", "0-3", "--workers", "1", "--out", str(out), "--quiet"]
     # a suite started in the background by a non-interactive shell inherits SIGINT ignored,
@@ -359,9 +358,17 @@ def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, t
     deadline = time.time() + 120
     while not list((out / "cells").glob("*/metrics.json")) and time.time() < deadline:
         time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)
     _, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stderr
+    return proc.returncode, stderr
+
+
+def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, tmp_path):
+    """Ctrl-C (SIGINT) on `musician sweep` after the first cell: exit 130, finished cells kept,
+    the rest marked interrupted; the same sweep again runs only the unfinished cells."""
+    out = tmp_path / "sw"
+    returncode, stderr = _signalled_after_the_first_cell(toy[1], out, signal.SIGINT)
+    assert returncode == 130, stderr
     rows = read_csv(out / "results.csv")
     finished = [r["cell"] for r in rows if r["status"] == "finished"]
     assert 1 <= len(finished) < 4
@@ -372,6 +379,43 @@ def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, t
     assert outcome.count("finished") == 4 - len(finished)
     assert {c: (out / "cells" / c / "metrics.json").stat().st_mtime_ns for c in finished} == stamps
     assert [r["status"] for r in read_csv(out / "results.csv")] == ["finished"] * 4
+
+
+def test_sigterm_stops_a_sweep_as_ctrl_c_does(toy, tmp_path):
+    """SIGTERM (``kill``, ``timeout``, a batch scheduler) on `musician sweep`: the one
+    ``interrupted`` line and exit 130 as for Ctrl-C, the cells' outcomes written, and neither
+    Ray's stack dump nor its temporary folder left behind (session 27's fuzzing, finding 5)."""
+    import glob
+
+    out = tmp_path / "sw"
+    before = set(glob.glob(os.path.join(tempfile.gettempdir(), "musician-ray-*")))
+    returncode, stderr = _signalled_after_the_first_cell(toy[1], out, signal.SIGTERM)
+    assert returncode == 130, stderr
+    assert [line for line in stderr.splitlines() if line.strip()] == [
+        "interrupted: what was written so far is kept"], stderr
+    statuses = {r["status"] for r in read_csv(out / "results.csv")}
+    assert "finished" in statuses and "interrupted" in statuses
+    left = set(glob.glob(os.path.join(tempfile.gettempdir(), "musician-ray-*"))) - before
+    assert not left, left
+
+
+def test_a_finished_cell_whose_metrics_cannot_be_read_runs_again(swept, tmp_path, caplog):
+    """Resuming a sweep whose finished cell lost its metrics.json (cut short, emptied, not an
+    object): the cell runs again, with a warning, instead of a finished row without metrics
+    (session 27's fuzzing, finding 6)."""
+    import shutil
+
+    out = tmp_path / "sw"
+    shutil.copytree(swept[0], out)
+    cell = "learner=bell__target=default__seed=1"
+    (out / "cells" / cell / "metrics.json").write_text('{"a":', encoding="utf-8")
+    with caplog.at_level(logging.WARNING, logger="musician.sweep"):
+        outcome = run_sweep(SweepSpec("bells", ["bell", "late", "flaky"], [0, 1]), out, workers=1)
+    assert "metrics.json that cannot be read" in caplog.text and cell in caplog.text
+    assert outcome.outcomes[cell].status == "finished" and outcome.count("finished") == 1
+    row = next(r for r in read_csv(out / "results.csv") if r["cell"] == cell)
+    assert row["status"] == "finished"
+    assert [k for k, v in row.items() if v == ""] == ["error"]  # its metrics are back
 
 
 def test_the_embedded_cluster_listens_on_loopback_only():

@@ -47,11 +47,14 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from musician import stats
+from musician.config import plain_number
 from musician.errors import ConfigError, exception_line, file_problem, shorten
 
 CLAIMS_FILE = "claims.toml"
 OPERATORS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
 TEST_PATTERN = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*(>=|<=|>|<)\s*(\S+)\s*$")
+NAME_PATTERN = re.compile(r"[A-Za-z_][\w.]*", re.ASCII)
+"""A metric or learner name on a test's right-hand side (its left-hand side's pattern)."""
 DEFAULT_SEEDS = 5
 
 
@@ -130,6 +133,10 @@ def parse_claim(entry: Mapping[str, Any], learners: list[str], source: str) -> C
                               f"number, got {right!r}")
     else:
         kind = "comparison"
+        if not NAME_PATTERN.fullmatch(right):
+            raise ConfigError(f"{where}: {right!r} in test {_shown(entry['test'])} is neither a "
+                              f"number nor a metric or learner name",
+                              hint=f"write a plain number, e.g. {left} {op} 0.5")
         if (left in learners) != (right in learners):
             raise ConfigError(f"{where}: compare two learners or two metrics, got {left!r} "
                               f"and {right!r} (learners: {', '.join(learners)})")
@@ -139,7 +146,10 @@ def parse_claim(entry: Mapping[str, Any], learners: list[str], source: str) -> C
 
 
 def _is_number(text: str) -> bool:
-    """True if ``text`` reads as a float (a threshold), ``nan`` and ``inf`` included."""
+    """True if ``text`` reads as a float (a threshold), ``nan`` and ``inf`` included, written as
+    a config value is (ASCII digits, no ``_``)."""
+    if not plain_number(text):
+        return False
     try:
         float(text)
     except ValueError:
@@ -161,7 +171,7 @@ def read_claims_text(path: Path) -> str:
     if problem:
         raise ConfigError(f"claims file {shown} {problem}", hint=hint)
     try:
-        return path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8-sig")  # a byte-order mark (Notepad's) is no error
     except UnicodeDecodeError as exc:
         raise ConfigError(f"claims file {shown} is not UTF-8 text (byte {exc.start} is "
                           f"{exc.object[exc.start:exc.start + 1]!r})", hint=hint) from None
@@ -233,7 +243,9 @@ def read_claims(path: Path, learners: list[str]) -> ClaimsFile:
     try:
         data = tomllib.loads(read_claims_text(path))
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"cannot read claims file {str(path)!r}: {exc}") from None
+        raise ConfigError(f"cannot read claims file {str(path)!r}: {exc}",
+                          hint="fix the TOML there (the README's `musician verify` section shows "
+                               "a claims file)") from None
     source = str(path)
     sweep = _sweep_table(data, source)
     claims = [parse_claim(entry, learners, source) for entry in _claim_tables(data, source)]

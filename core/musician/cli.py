@@ -16,7 +16,7 @@ from typing import Any, Callable
 import click
 
 from musician import __version__
-from musician.errors import MusicianError
+from musician.errors import ConfigError, MusicianError
 from musician.failures import OneLineGroup, plugin_bug
 
 log = logging.getLogger("musician")
@@ -85,12 +85,15 @@ def _output_file(text: str | None, option: str, suffixes: tuple[str, ...],
 
 def _folder(text: str, option: str) -> Path:
     """The folder ``text`` of ``option`` as a Path; OutputError for an empty path (which would
-    silently mean the current directory)."""
-    from musician.errors import OutputError
+    silently mean the current directory) and for a name that is not UTF-8 (pip, and the command
+    printed to install what is written there, cannot name it)."""
+    from musician.errors import OutputError, utf8_name
 
     if not text.strip():
         raise OutputError(f"{option} is an empty path",
                           hint=f"name a folder, or leave {option} out for the current directory")
+    if not utf8_name(text):
+        raise OutputError(f"{option} {text!r} is not a UTF-8 name", hint="choose a name in UTF-8")
     return Path(text)
 
 
@@ -139,9 +142,9 @@ def plugins_command() -> None:
         status = {"ok": "ok", "needs": info.reason}.get(info.status, f"broken: {info.reason}")
         learners = ", ".join(f"{n} (default)" if n == info.default_learner else n
                              for n in info.learners)
-        table.add_row(info.name, info.version, info.distribution, ", ".join(components) or "-",
-                      learners or "-", info.backend_name or "-",
-                      escape(status))  # "musician[rl]" is not markup
+        table.add_row(*(escape(str(text)) for text in (  # "musician[rl]" is not markup
+            info.name, info.version, info.distribution, ", ".join(components) or "-",
+            learners or "-", info.backend_name or "-", status)))
     Console(width=200).print(table)
 
 
@@ -194,6 +197,13 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
     _setup_logging(quiet)
     check_seed(seed)
     check_modes(transpose, unplayable)
+    if learner is not None and not learner.strip():
+        raise ConfigError("--learner is empty",
+                          hint="leave it out for the plugin's default, or name one of its learners")
+    if list_keys and (sets or config_file is not None):
+        raise ConfigError("--keys lists the config's keys and defaults; it takes no --set or "
+                          "--config", hint="leave them out (--learner NAME shows a learner's own "
+                                           "settings), or run without --keys")
     out_path = check_out_dir(out_dir, create=False)
     registry = PluginRegistry()
     if plugin not in registry.plugins:
@@ -254,6 +264,10 @@ def sweep_command(plugin: str, learners: str, seeds: str, sets: tuple[str, ...],
     from musician.sweep import SweepSpec, parse_grid_sets, parse_seeds, split_values
 
     _setup_logging(quiet)
+    for text, option, what in ((learners, "--learner", "learner"), (targets, "--target", "file")):
+        if text.strip() and not split_values(text):
+            raise ConfigError(f"{option} {text!r} names no {what}",
+                              hint=f"leave {option} out for the default, or name one")
     spec = SweepSpec(plugin, split_values(learners), parse_seeds(seeds), parse_grid_sets(sets),
                      split_values(targets) or [""],
                      read_config_file(config_file) if config_file is not None else {})
@@ -375,7 +389,6 @@ def check_command(plugin: str | None, list_only: bool) -> None:
     """Run the conformance kit on a plugin: one line per check (with the cause and a hint when
     it fails); exit 1 if any failed. --list (alone) prints the checks, the same for every plugin."""
     from musician.conformance import check_plugin, list_checks
-    from musician.errors import ConfigError
 
     if list_only and plugin is not None:
         raise ConfigError("--list prints the kit's checks, which are the same for every plugin; "
@@ -421,7 +434,6 @@ def render_command(plugin: str, score: Path, out: str, config_file: Path | None,
     score with its tail may last as long as the plugin's longest target."""
     from musician.config import parse_set_options, read_config_file
     from musician.domains import check_seed
-    from musician.errors import ConfigError
     from musician.registry import PluginRegistry
     from musician.render import RENDER_SUFFIXES, render_score
 

@@ -141,13 +141,16 @@ def build_config(cls: type, *layers: Mapping[str, Any], plugin: str | None = Non
     ``plugin`` (its name, when known) goes into the hint of an out-of-range error.
     """
     merged: dict[str, Any] = {}
-    for layer in layers:
-        merged.update(flatten(layer))
+    flat_layers = [flatten(layer) for layer in layers]
+    for flat in flat_layers:
+        merged.update(flat)
     keys = valid_keys(cls)
     for key in merged:
         if key not in keys:
             raise ConfigError(f"unknown config key {_got(key)}; "
                               f"{_valid_keys_text(cls, key, plugin)}")
+    for flat in flat_layers[:-1]:  # a value a later layer replaces is checked all the same
+        _build(cls, flat, "", plugin, construct=False)
     config = _build(cls, merged, "", plugin)
     check_domains(config, plugin=plugin)
     return config
@@ -212,7 +215,11 @@ def _flat_hints(cls: type, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _build(cls: type, values: Mapping[str, Any], prefix: str, plugin: str | None = None) -> Any:
+def _build(cls: type, values: Mapping[str, Any], prefix: str, plugin: str | None = None,
+           construct: bool = True) -> Any:
+    """``cls`` from the dotted ``values`` under ``prefix``, each value coerced to its field's
+    type and checked against its domain; ``construct=False`` only checks them (one layer of
+    overrides on its own: the config is built once, from all layers) and returns None."""
     hints = get_type_hints(cls)
     kwargs: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
@@ -221,10 +228,12 @@ def _build(cls: type, values: Mapping[str, Any], prefix: str, plugin: str | None
         if _is_dataclass_type(hint):
             sub = {k: v for k, v in values.items() if k.startswith(dotted + ".")}
             if sub:
-                kwargs[f.name] = _build(hint, values, dotted + ".", plugin)
+                kwargs[f.name] = _build(hint, values, dotted + ".", plugin, construct)
         elif dotted in values:
             kwargs[f.name] = coerce(values[dotted], hint, dotted)
             _field_domain(cls, f.name, hint).check(dotted, kwargs[f.name], plugin)
+    if not construct:
+        return None
     try:
         return cls(**kwargs)
     except ConfigError:
@@ -276,7 +285,7 @@ def _type_name(hint: Any) -> str:
     return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
 
 
-def _plain_number(text: str) -> bool:
+def plain_number(text: str) -> bool:
     """True for a number written with ASCII characters and no ``_`` (Python's ``int`` and
     ``float`` also read other scripts' digits and ``1_000``, which a config should not)."""
     return text.isascii() and "_" not in text
@@ -349,7 +358,7 @@ def coerce(value: Any, hint: Any, key: str) -> Any:
             return value
         if isinstance(value, float) and value.is_integer():
             return int(value)
-        if isinstance(value, str) and _plain_number(value):
+        if isinstance(value, str) and plain_number(value):
             try:
                 return int(value)
             except ValueError:
@@ -364,7 +373,7 @@ def coerce(value: Any, hint: Any, key: str) -> Any:
             except OverflowError:  # an integer of 10^309 or more (a JSON or TOML file)
                 raise ConfigError(f"config key {key!r} expects a number a float can hold (below "
                                   f"about 1.8e308), got {_got(value)}") from None
-        if isinstance(value, str) and _plain_number(value):
+        if isinstance(value, str) and plain_number(value):
             try:
                 return float(value)
             except ValueError:

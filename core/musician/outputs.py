@@ -29,10 +29,17 @@ def check_output_file(path: Path, what: str, suffixes: Sequence[str] = (),
                       inputs: Sequence[Path | None] = ()) -> Path:
     """``path`` if a command may write its output there; OutputError if it is one of
     ``inputs`` (writing would destroy that input) or its suffix is not one of ``suffixes``
-    (any suffix when empty), or if its name is not UTF-8 (no library here can open it).
-    ``what`` names the path in the message, e.g. ``"-o 'x.mp3'"``."""
+    (any suffix when empty), if its name is not UTF-8 (no library here can open it), if it is
+    a folder, or if a folder above it is a file. ``what`` names the path in the message, e.g.
+    ``"-o 'x.mp3'"``."""
     if not utf8_name(str(path)):
         raise OutputError(f"{what} is not a UTF-8 name", hint="choose a name in UTF-8")
+    if path.is_dir():
+        raise OutputError(f"{what} is a folder", hint="name a file to write")
+    above = next((p for p in path.parents if p.exists() or p.is_symlink()), None)
+    if above is not None and not above.is_dir():
+        raise OutputError(f"{what} lies under {str(above)!r}, which is a file, not a folder",
+                          hint="choose another output path")
     for source in inputs:
         if source is not None and same_file(path, Path(source)):
             raise OutputError(f"{what} is the input file {str(source)!r}; writing it would "

@@ -22,11 +22,13 @@ from __future__ import annotations
 
 import datetime as dt
 import itertools
+import json
 import logging
 import os
 import re
 import secrets
 import shutil
+import signal
 import sys
 import tempfile
 import threading
@@ -286,10 +288,25 @@ def _spelling(cell: Cell) -> str:
     return ", ".join(f"{k}={v!r}" for k, v in cell.sets) or "(none)"
 
 
+CELL_NAME_MAX_BYTES = 255
+"""The longest cell directory name (bytes of UTF-8): what common file systems allow a name."""
+
+
 def check_distinct_cells(spec: SweepSpec) -> None:
-    """ConfigError if two cells of the sweep would share one directory."""
+    """ConfigError if two cells of the sweep would share one directory, if a cell's name would
+    be longer than a file system allows, or if a target is given twice."""
+    twice = [t for i, t in enumerate(spec.targets) if t and t in spec.targets[:i]]
+    if twice:
+        raise ConfigError(f"target {twice[0]!r} is given twice",
+                          hint="name each --target file once")
     seen: dict[str, Cell] = {}
     for cell in spec.cells():
+        size = len(cell.cell_id.encode("utf-8"))
+        if size > CELL_NAME_MAX_BYTES:
+            raise ConfigError(f"a cell's directory name would be {size} bytes, more than the "
+                              f"{CELL_NAME_MAX_BYTES} a file system allows: "
+                              f"{shorten(cell.cell_id, 80)}",
+                              hint="shorten the --set values or the target's file name")
         other = seen.setdefault(cell.cell_id, cell)
         if other is not cell:
             raise ConfigError(f"two cells of the sweep would share one directory, "
@@ -387,8 +404,31 @@ def _recorded_target(cell_dir: Path) -> str | None:
 
 
 def cell_finished(cell_dir: Path) -> bool:
-    """True if ``cell_dir`` holds a finished run (meta.json says so and metrics.json exists)."""
-    return meta_value(cell_dir, "status") == "finished" and (cell_dir / "metrics.json").is_file()
+    """True if ``cell_dir`` holds a finished run: meta.json says so and metrics.json holds a JSON
+    object (a damaged or emptied one makes the cell unfinished: it runs again, resuming its
+    experience, instead of reporting a finished run without metrics)."""
+    return meta_value(cell_dir, "status") == "finished" and _metrics_readable(cell_dir)
+
+
+def _metrics_readable(cell_dir: Path) -> bool:
+    """True if ``cell_dir/metrics.json`` is a file holding a JSON object."""
+    path = cell_dir / "metrics.json"
+    if not path.is_file():
+        return False
+    try:
+        return isinstance(json.loads(path.read_text(encoding="utf-8")), dict)
+    except (OSError, ValueError):
+        return False
+
+
+def warn_unreadable_metrics(cells_dir: Path, cells: Sequence[Cell]) -> None:
+    """Say which finished cells run again because their metrics.json cannot be read."""
+    damaged = [c.cell_id for c in cells
+               if meta_value(cells_dir / c.cell_id, "status") == "finished"
+               and not _metrics_readable(cells_dir / c.cell_id)]
+    if damaged:
+        log.warning("%d finished cells have a metrics.json that cannot be read (first %s): they "
+                    "run again, resuming their experience", len(damaged), min(damaged))
 
 
 def finished_wall_time_s(cell_dir: Path) -> float | None:
@@ -431,12 +471,17 @@ class RayCluster:
     """Seconds ``ray.init`` took."""
     token_set: bool = False
     """True if this process pointed RAY_AUTH_TOKEN_PATH at the embedded cluster's token."""
+    sigterm: Any = None
+    """The SIGTERM handler before the cluster started (:func:`terminate_as_interrupt`), or None."""
 
     def shutdown(self) -> None:
-        """Disconnect (and, for an embedded cluster, stop its processes and remove its files)."""
+        """Disconnect (and, for an embedded cluster, stop its processes and remove its files);
+        the SIGTERM handler before the cluster started is put back."""
         import ray
 
         ray.shutdown()
+        if self.sigterm is not None:
+            signal.signal(signal.SIGTERM, self.sigterm)
         if self.token_set:
             os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
         if self.temp_dir is not None:
@@ -444,6 +489,23 @@ class RayCluster:
 
 
 _TOKEN: list[str] = []
+
+
+def terminate_as_interrupt() -> Any:
+    """From now on SIGTERM (``kill``, ``timeout``, a batch scheduler) stops this process as
+    Ctrl-C does: KeyboardInterrupt, so the sweep keeps what it wrote, shuts Ray down, removes the
+    embedded cluster's files and says so in one line (Ray's own handler, installed by
+    ``ray.init``, would print a stack dump and leave them). Returns the handler to put back
+    afterwards (the default action where the one it replaced was not Python's: Ray's), or None
+    off the main thread (where Python cannot set one)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    return signal.SIG_DFL if previous is None else previous
 
 
 def _process_token() -> str:
@@ -486,7 +548,8 @@ def start_ray(workers: int, address: str | None = None) -> RayCluster:
             raise MusicianError(f"cannot connect to the Ray cluster at {address!r}: "
                                 f"{exception_line(exc, 200)}",
                                 hint="start one with `ray start --head`, or leave out --address") from None
-        return RayCluster(False, None, time.perf_counter() - start)
+        return RayCluster(False, None, time.perf_counter() - start,
+                          sigterm=terminate_as_interrupt())
     temp_dir = Path(tempfile.mkdtemp(prefix="musician-ray-"))
     saved = os.environ.get("PYTHONPATH")
     paths = [p for p in sys.path if p and Path(p).exists()]
@@ -512,7 +575,8 @@ def start_ray(workers: int, address: str | None = None) -> RayCluster:
             os.environ.pop("PYTHONPATH", None)
         else:
             os.environ["PYTHONPATH"] = saved
-    return RayCluster(True, temp_dir, time.perf_counter() - start, token_set)
+    return RayCluster(True, temp_dir, time.perf_counter() - start, token_set,
+                      terminate_as_interrupt())
 
 
 # ---- the sweep ---------------------------------------------------------------------------------
@@ -620,6 +684,33 @@ def embedded_workers_limit() -> int:
     return max(64, 4 * (os.cpu_count() or 1))
 
 
+def check_address(address: str | None) -> None:
+    """ConfigError for an ``--address`` that cannot name a Ray cluster (empty, no port, a port
+    outside 1-65535); MusicianError when nothing answers at a ``host:port`` (a TCP connection
+    tried for up to 5 s), before Ray is started and before anything is written. ``None``
+    (embedded Ray) and ``auto`` (the cluster this machine runs) pass unchecked."""
+    if address is None or address == "auto":
+        return
+    if not address.strip():
+        raise ConfigError("--address is empty",
+                          hint="give HOST:PORT of the cluster's head, or leave out --address")
+    where = address.split("://", 1)[1] if "://" in address else address
+    host, _, port = where.rpartition(":")
+    if not host or not port.isascii() or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise ConfigError(f"--address {shorten(address, 80)!r} is not HOST:PORT with a port in "
+                          f"1-65535", hint="e.g. --address 10.0.0.5:6379, ray://10.0.0.5:10001 "
+                                           "or auto")
+    import socket
+
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=5.0).close()
+    except OSError as exc:
+        raise MusicianError(f"nothing answers at {shorten(address, 80)!r}: "
+                            f"{exc.strerror or type(exc).__name__}",
+                            hint="start the cluster's head there (`ray start --head`), or leave "
+                                 "out --address") from None
+
+
 def check_workers(workers: int, address: str | None) -> None:
     """ConfigError unless ``workers`` lies in [1, :func:`embedded_workers_limit`] (an embedded
     Ray), or in [1, :data:`RAY_RESOURCE_LIMIT`] with ``address`` (a cluster of any size)."""
@@ -673,13 +764,21 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     info = validate(spec, registry)
     configs = cell_configs(spec, info)  # one resolution for the two checks below
     cpus = cell_cpus(spec, info, spec.cells(), workers, address, configs)  # a plugin's error: nothing written
+    made = not out_dir.exists()
     check_out_dir(out_dir)  # made here, or one line naming why not (a file in the way, read-only)
     check_sweep_dir(out_dir)  # a user's folder that holds other files is never written into
     check_earlier_cells(spec, info, out_dir / "cells", run_code(registry, info),  # before
                         configs)  # sweep.json says anything new
     check_earlier_sweep(spec, out_dir)
+    try:
+        check_address(address)  # the inputs and the directory first, then the cluster
+    except MusicianError:
+        if made:  # nothing is left of a sweep that never started
+            shutil.rmtree(out_dir, ignore_errors=True)
+        raise
     (out_dir / "cells").mkdir(exist_ok=True)
     cells = spec.cells()
+    warn_unreadable_metrics(out_dir / "cells", cells)
     outcomes = {c.cell_id: CellOutcome("skipped") for c in cells
                 if cell_finished(out_dir / "cells" / c.cell_id)}
     todo = [c for c in cells if c.cell_id not in outcomes]

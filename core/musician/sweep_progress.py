@@ -35,6 +35,6 @@ def sweep_progress(total: int, already: int, enabled: bool | None = None) -> Ite
         def report(cell_id: str, outcome: CellOutcome, done: int, failed: int, n: int) -> None:
             bar.update(task, completed=done + failed, done=done, failed=failed)
             if outcome.status == "failed":
-                bar.console.print(f"failed: {cell_id}: {outcome.error}")
+                bar.console.print(f"failed: {cell_id}: {outcome.error}", markup=False)
 
         yield report

@@ -105,7 +105,9 @@ def verify(plugin: str, out_dir: Path, run_sweep: Callable[[SweepSpec, Path], An
 
 
 def claims_table(entries: list[dict[str, Any]]) -> Any:
-    """A rich table: claim, paper's figure, test, ours, verdict."""
+    """A rich table: claim, paper's figure, test, ours, verdict. The claims' own text is shown as
+    written (a citation such as "[12]" is not rich markup)."""
+    from rich.markup import escape
     from rich.table import Table
 
     table = Table(show_lines=False)
@@ -113,7 +115,7 @@ def claims_table(entries: list[dict[str, Any]]) -> Any:
         table.add_column(column)
     colours = {"holds": "green", "fails": "red", "inconclusive": "yellow"}
     for e in entries:
-        table.add_row(e["id"], e["paper_figure"], e["test"], e["ours"],
+        table.add_row(*(escape(str(e[k])) for k in ("id", "paper_figure", "test", "ours")),
                       f"[{colours[e['status']]}]{e['status']}[/]")
     return table
 

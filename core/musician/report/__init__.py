@@ -59,6 +59,9 @@ def write_report(dirs: Sequence[Path], out: Path | None = None, *, embed: bool =
     dirs = [Path(d) for d in dirs]
     _refuse_duplicates(dirs)
     for d in dirs:
+        if d.exists() and not d.is_dir():
+            raise ReportError(f"{d} is a file, not a run, sweep or verify directory",
+                              hint="give the directory of a run, a sweep or a verify")
         if not d.is_dir():
             raise ReportError(f"no such directory: {d}")
         if not (is_sweep_dir(d) or is_run_dir(d)):
