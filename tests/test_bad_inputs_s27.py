@@ -60,25 +60,35 @@ def test_a_target_given_twice_is_named(tmp_path):
 @pytest.mark.parametrize("address, needle", [("", "--address is empty"),
                                              ("127.0.0.1:99999", "port in 1-65535"),
                                              ("127.0.0.1", "HOST:PORT"),
-                                             ("127.0.0.1:abc", "HOST:PORT")])
+                                             ("127.0.0.1:abc", "HOST:PORT"),
+                                             (" 127.0.0.1:6379", "spaces around it")])
 def test_an_address_that_is_no_host_and_port_is_a_config_error(address, needle):
     with pytest.raises(ConfigError, match=needle):
         check_address(address)
 
 
-def test_an_address_where_nothing_answers_is_said_so_before_ray_starts(tmp_path):
+def test_an_address_where_nothing_answers_is_said_so_before_ray_starts(tmp_path, monkeypatch):
+    from musician import sweep
+
+    monkeypatch.setattr(sweep, "ADDRESS_WAIT_S", 1.0)  # a refused port is tried again for 1 s
     with socket.socket() as s:  # a port that was free a moment ago: nothing listens there now
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     with pytest.raises(MusicianError, match="nothing answers at"):
         check_address(f"127.0.0.1:{port}")
-    out = tmp_path / "sw"
+    with pytest.raises(MusicianError, match="nothing answers at"):  # Ray's client address
+        check_address(f"ray://127.0.0.1:{port}")
+    out = tmp_path / "new" / "sw"
     result = invoke("sweep", "--plugin", "piano_hand", "--address", f"127.0.0.1:{port}",
                     "--out", str(out), "--quiet")
     one_error_line(result, "MusicianError", "nothing answers")
-    assert not out.exists()
-    check_address(None)
-    check_address("auto")
+    assert not (tmp_path / "new").exists()  # the folders it would have made are gone
+    for left_to_ray in (None, "auto", "local", "anyscale://my-cluster"):
+        check_address(left_to_ray)
+    with socket.socket() as server:  # a port that listens: accepted
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        check_address(f"127.0.0.1:{server.getsockname()[1]}")
 
 
 # ---- 3: a claim's text is shown as written, never read as rich markup ------------------------

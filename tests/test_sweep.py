@@ -383,14 +383,14 @@ def test_a_sweep_killed_half_way_resumes_without_rerunning_finished_cells(toy, t
 
 def test_sigterm_stops_a_sweep_as_ctrl_c_does(toy, tmp_path):
     """SIGTERM (``kill``, ``timeout``, a batch scheduler) on `musician sweep`: the one
-    ``interrupted`` line and exit 130 as for Ctrl-C, the cells' outcomes written, and neither
+    ``interrupted`` line as for Ctrl-C (exit 143), the cells' outcomes written, and neither
     Ray's stack dump nor its temporary folder left behind (session 27's fuzzing, finding 5)."""
     import glob
 
     out = tmp_path / "sw"
     before = set(glob.glob(os.path.join(tempfile.gettempdir(), "musician-ray-*")))
     returncode, stderr = _signalled_after_the_first_cell(toy[1], out, signal.SIGTERM)
-    assert returncode == 130, stderr
+    assert returncode == 143, stderr  # 128 + SIGTERM
     assert [line for line in stderr.splitlines() if line.strip()] == [
         "interrupted: what was written so far is kept"], stderr
     statuses = {r["status"] for r in read_csv(out / "results.csv")}

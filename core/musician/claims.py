@@ -53,7 +53,7 @@ from musician.errors import ConfigError, exception_line, file_problem, shorten
 CLAIMS_FILE = "claims.toml"
 OPERATORS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
 TEST_PATTERN = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*(>=|<=|>|<)\s*(\S+)\s*$")
-NAME_PATTERN = re.compile(r"[A-Za-z_][\w.]*", re.ASCII)
+NAME_PATTERN = re.compile(r"[A-Za-z_][\w.]*")
 """A metric or learner name on a test's right-hand side (its left-hand side's pattern)."""
 DEFAULT_SEEDS = 5
 

@@ -16,7 +16,7 @@ from typing import Any, Callable
 import click
 
 from musician import __version__
-from musician.errors import ConfigError, MusicianError
+from musician.errors import ConfigError, MusicianError, Terminated
 from musician.failures import OneLineGroup, plugin_bug
 
 log = logging.getLogger("musician")
@@ -33,9 +33,9 @@ def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
                 raise
             click.echo(f"error: {exc.one_line()}", err=True)
             sys.exit(exc.exit_code)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM where a sweep turned it into one
             click.echo("interrupted: what was written so far is kept", err=True)
-            sys.exit(130)
+            sys.exit(143 if isinstance(exc, Terminated) or Terminated.received else 130)
         except click.ClickException:  # a usage error: OneLineGroup prints it in one line, exit 2
             raise
         except Exception as exc:  # the last resort: a bug, said in one line (exit 1)
@@ -80,7 +80,9 @@ def _output_file(text: str | None, option: str, suffixes: tuple[str, ...],
     if not text.strip():
         raise OutputError(f"{option} is an empty path", hint=f"name a {' or '.join(suffixes)} file"
                           if suffixes else "name a file to write")
-    return check_output_file(Path(text), f"{option} {text!r}", suffixes, inputs)
+    from musician.errors import shorten
+
+    return check_output_file(Path(text), f"{option} {shorten(repr(text), 80)}", suffixes, inputs)
 
 
 def _folder(text: str, option: str) -> Path:
@@ -479,6 +481,7 @@ def transcribe_command(audio_file: Path, midi_out: str | None, plot_out: str | N
     """Hear a monophonic recording (WAV/FLAC, at most 600 s): print its notes, optionally
     write MIDI."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from musician.audio_io import read_audio, write_score
@@ -491,7 +494,7 @@ def transcribe_command(audio_file: Path, midi_out: str | None, plot_out: str | N
     _check_transcribe_length(audio_file)
     audio = read_audio(audio_file)
     score = transcribe(audio)
-    table = Table(title=f"{audio_file.name}: {len(score)} notes")
+    table = Table(title=f"{escape(audio_file.name)}: {len(score)} notes")  # a file's "[x]" is no markup
     for column in ("time (s)", "note", "velocity", "loudness (dBFS)", "duration (s)"):
         table.add_column(column, justify="right")
     for n in score:

@@ -114,3 +114,12 @@ class TargetError(MusicianError):
 class TruthAccessError(MusicianError):
     """Code that learns or performs asked for the simulation's ground truth, which only
     evaluators receive (through :class:`~musician.interfaces.EvaluationInputs`)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, ``timeout``, a batch scheduler) where musician stops as for Ctrl-C: a
+    KeyboardInterrupt, so every clean-up for Ctrl-C runs, that the CLI ends with exit code 143
+    (128 + SIGTERM) instead of Ctrl-C's 130. ``received`` says a SIGTERM came even where the
+    exception reached the CLI as a plain KeyboardInterrupt (Ray's waits turn one into that)."""
+
+    received = False

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 from typing import Sequence
 
-from musician.errors import OutputError, utf8_name
+from musician.errors import OutputError, exception_line, utf8_name
 
 
 def same_file(a: Path, b: Path) -> bool:
@@ -25,6 +25,16 @@ def same_file(a: Path, b: Path) -> bool:
         return False
 
 
+def file_above(path: Path) -> Path | None:
+    """The nearest existing folder above ``path`` if it is not a folder (a file: nothing can be
+    written under it), else None. OSError where the file system cannot say (a name too long, a
+    folder that cannot be searched)."""
+    for parent in path.parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
 def check_output_file(path: Path, what: str, suffixes: Sequence[str] = (),
                       inputs: Sequence[Path | None] = ()) -> Path:
     """``path`` if a command may write its output there; OutputError if it is one of
@@ -34,10 +44,14 @@ def check_output_file(path: Path, what: str, suffixes: Sequence[str] = (),
     ``"-o 'x.mp3'"``."""
     if not utf8_name(str(path)):
         raise OutputError(f"{what} is not a UTF-8 name", hint="choose a name in UTF-8")
-    if path.is_dir():
-        raise OutputError(f"{what} is a folder", hint="name a file to write")
-    above = next((p for p in path.parents if p.exists() or p.is_symlink()), None)
-    if above is not None and not above.is_dir():
+    try:
+        if path.is_dir():
+            raise OutputError(f"{what} is a folder", hint="name a file to write")
+        above = file_above(path)
+    except OSError as exc:  # a name too long for the file system, a folder that cannot be searched
+        raise OutputError(f"cannot write {what}: {exc.strerror or exception_line(exc)}",
+                          hint="choose a shorter name or another folder") from None
+    if above is not None:
         raise OutputError(f"{what} lies under {str(above)!r}, which is a file, not a folder",
                           hint="choose another output path")
     for source in inputs:
@@ -51,4 +65,4 @@ def check_output_file(path: Path, what: str, suffixes: Sequence[str] = (),
     return path
 
 
-__all__ = ["check_output_file", "same_file"]
+__all__ = ["check_output_file", "file_above", "same_file"]

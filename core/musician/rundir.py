@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from musician.errors import MusicianError, exception_line, shorten, utf8_name
+from musician.outputs import file_above
 
 log = logging.getLogger(__name__)
 
@@ -71,10 +72,10 @@ def check_out_dir(out: str | Path | None, create: bool = True) -> Path | None:
         if path.exists() and not path.is_dir():
             raise RunDirectoryError(f"--out {text!r} is an existing file, not a directory",
                                     hint="name a new or empty directory")
-        for parent in path.parents:
-            if parent.exists() and not parent.is_dir():
-                raise RunDirectoryError(f"--out {text!r} lies under {str(parent)!r}, which is a "
-                                        "file", hint="name a directory whose parents are directories")
+        parent = file_above(path)
+        if parent is not None:
+            raise RunDirectoryError(f"--out {text!r} lies under {str(parent)!r}, which is a "
+                                    "file", hint="name a directory whose parents are directories")
     except OSError as exc:  # a name too long for the file system, a folder that cannot be searched
         raise RunDirectoryError(f"cannot use --out {shorten(repr(text), 80)}: "
                                 f"{exc.strerror or exception_line(exc)}",
@@ -162,12 +163,17 @@ def is_run_directory(path: Path) -> bool:
     return isinstance(meta, dict) and isinstance(meta.get("plugin"), str)
 
 
+def read_json(path: Path) -> Any:
+    """The JSON value in ``path``, or None when it is missing or cannot be read or parsed."""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
 def read_json_object(path: Path) -> dict[str, Any]:
     """The JSON object in ``path``, or ``{}`` when it is missing, unreadable or not an object."""
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
+    data = read_json(path)
     return data if isinstance(data, dict) else {}
 
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import datetime as dt
 import itertools
-import json
 import logging
 import os
 import re
@@ -37,9 +36,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from musician.errors import (AudioInputError, ConfigError, MusicianError, exception_line,
-                             file_problem, shorten)
-from musician.rundir import meta_value, read_json_object
+from musician.errors import (AudioInputError, ConfigError, MusicianError, Terminated,
+                             exception_line, file_problem, shorten)
+from musician.rundir import meta_value, read_json, read_json_object
 
 log = logging.getLogger(__name__)
 
@@ -411,14 +410,8 @@ def cell_finished(cell_dir: Path) -> bool:
 
 
 def _metrics_readable(cell_dir: Path) -> bool:
-    """True if ``cell_dir/metrics.json`` is a file holding a JSON object."""
-    path = cell_dir / "metrics.json"
-    if not path.is_file():
-        return False
-    try:
-        return isinstance(json.loads(path.read_text(encoding="utf-8")), dict)
-    except (OSError, ValueError):
-        return False
+    """True if ``cell_dir/metrics.json`` holds a JSON object."""
+    return isinstance(read_json(cell_dir / "metrics.json"), dict)
 
 
 def warn_unreadable_metrics(cells_dir: Path, cells: Sequence[Cell]) -> None:
@@ -472,39 +465,46 @@ class RayCluster:
     token_set: bool = False
     """True if this process pointed RAY_AUTH_TOKEN_PATH at the embedded cluster's token."""
     sigterm: Any = None
-    """The SIGTERM handler before the cluster started (:func:`terminate_as_interrupt`), or None."""
+    """The SIGTERM handler from before ``ray.init`` (see :func:`terminate_as_interrupt`), put
+    back by :meth:`shutdown`; None where none was replaced."""
 
     def shutdown(self) -> None:
-        """Disconnect (and, for an embedded cluster, stop its processes and remove its files);
-        the SIGTERM handler before the cluster started is put back."""
+        """Disconnect (and, for an embedded cluster, stop its processes and remove its files,
+        even if a signal stops the disconnection); then the SIGTERM handler from before the
+        cluster started is put back."""
         import ray
 
-        ray.shutdown()
-        if self.sigterm is not None:
-            signal.signal(signal.SIGTERM, self.sigterm)
-        if self.token_set:
-            os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
-        if self.temp_dir is not None:
-            shutil.rmtree(self.temp_dir, ignore_errors=True)
+        try:
+            ray.shutdown()
+        finally:
+            if self.token_set:
+                os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+            if self.temp_dir is not None:
+                shutil.rmtree(self.temp_dir, ignore_errors=True)
+            if self.sigterm is not None:
+                signal.signal(signal.SIGTERM, self.sigterm)
 
 
 _TOKEN: list[str] = []
 
 
-def terminate_as_interrupt() -> Any:
-    """From now on SIGTERM (``kill``, ``timeout``, a batch scheduler) stops this process as
-    Ctrl-C does: KeyboardInterrupt, so the sweep keeps what it wrote, shuts Ray down, removes the
-    embedded cluster's files and says so in one line (Ray's own handler, installed by
-    ``ray.init``, would print a stack dump and leave them). Returns the handler to put back
-    afterwards (the default action where the one it replaced was not Python's: Ray's), or None
-    off the main thread (where Python cannot set one)."""
+def terminate_as_interrupt(previous: Any) -> Any:
+    """From now on (called after ``ray.init``, which installs Ray's own handler) SIGTERM
+    (``kill``, ``timeout``, a batch scheduler) stops this process as Ctrl-C does:
+    :class:`~musician.errors.Terminated`, a KeyboardInterrupt, so the sweep keeps what it wrote,
+    shuts Ray down, removes the embedded cluster's files and says so in one line (Ray's handler
+    would print a stack dump and leave them). ``previous``: the handler from before
+    ``ray.init`` (``signal.getsignal``). Returns the handler to put back after the cluster (the
+    default action where ``previous`` was not set from Python), or None off the main thread,
+    where Python sets no handler."""
     if threading.current_thread() is not threading.main_thread():
         return None
 
-    def interrupt(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
+    def terminate(signum: int, frame: Any) -> None:
+        Terminated.received = True
+        raise Terminated
 
-    previous = signal.signal(signal.SIGTERM, interrupt)
+    signal.signal(signal.SIGTERM, terminate)
     return signal.SIG_DFL if previous is None else previous
 
 
@@ -541,6 +541,7 @@ def start_ray(workers: int, address: str | None = None) -> RayCluster:
     except ImportError:  # pragma: no cover - the 'sweep' extra (in 'all') installs it
         raise MusicianError("ray is not installed", hint="pip install 'musician[sweep]'") from None
     start = time.perf_counter()
+    sigterm = signal.getsignal(signal.SIGTERM)  # before ray.init replaces it
     if address:
         try:
             ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
@@ -549,7 +550,7 @@ def start_ray(workers: int, address: str | None = None) -> RayCluster:
                                 f"{exception_line(exc, 200)}",
                                 hint="start one with `ray start --head`, or leave out --address") from None
         return RayCluster(False, None, time.perf_counter() - start,
-                          sigterm=terminate_as_interrupt())
+                          sigterm=terminate_as_interrupt(sigterm))
     temp_dir = Path(tempfile.mkdtemp(prefix="musician-ray-"))
     saved = os.environ.get("PYTHONPATH")
     paths = [p for p in sys.path if p and Path(p).exists()]
@@ -565,7 +566,7 @@ def start_ray(workers: int, address: str | None = None) -> RayCluster:
         ray.init(num_cpus=workers, include_dashboard=False, _temp_dir=str(temp_dir),
                  object_store_memory=OBJECT_STORE_BYTES, log_to_driver=False,
                  logging_level=logging.WARNING)
-    except Exception:
+    except BaseException:  # a failed start, or Ctrl-C / SIGTERM during it: no files left
         if token_set:
             os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
         shutil.rmtree(temp_dir, ignore_errors=True)
@@ -576,7 +577,7 @@ def start_ray(workers: int, address: str | None = None) -> RayCluster:
         else:
             os.environ["PYTHONPATH"] = saved
     return RayCluster(True, temp_dir, time.perf_counter() - start, token_set,
-                      terminate_as_interrupt())
+                      terminate_as_interrupt(sigterm))
 
 
 # ---- the sweep ---------------------------------------------------------------------------------
@@ -684,31 +685,58 @@ def embedded_workers_limit() -> int:
     return max(64, 4 * (os.cpu_count() or 1))
 
 
+ADDRESS_WAIT_S = 10.0
+"""Seconds :func:`check_address` keeps trying a ``host:port`` that refuses the connection (a head
+node that is still starting), as ``ray.init`` would wait for it."""
+
+
 def check_address(address: str | None) -> None:
-    """ConfigError for an ``--address`` that cannot name a Ray cluster (empty, no port, a port
-    outside 1-65535); MusicianError when nothing answers at a ``host:port`` (a TCP connection
-    tried for up to 5 s), before Ray is started and before anything is written. ``None``
-    (embedded Ray) and ``auto`` (the cluster this machine runs) pass unchecked."""
-    if address is None or address == "auto":
+    """ConfigError for an ``--address`` that cannot name a Ray cluster (empty, spaces around it,
+    ``host:port`` or ``ray://host:port`` without a port in 1-65535); MusicianError when that host
+    cannot be reached or nothing answers there within :data:`ADDRESS_WAIT_S`, before Ray is
+    started. ``None`` (embedded Ray), Ray's words ``auto`` and ``local`` and other schemes'
+    addresses (``anyscale://...``) are left to Ray."""
+    if address is None or address in ("auto", "local"):
         return
     if not address.strip():
         raise ConfigError("--address is empty",
                           hint="give HOST:PORT of the cluster's head, or leave out --address")
-    where = address.split("://", 1)[1] if "://" in address else address
+    if address != address.strip():
+        raise ConfigError(f"--address {shorten(repr(address), 80)} has spaces around it",
+                          hint="give HOST:PORT without spaces")
+    scheme, sep, where = address.partition("://")
+    if sep and scheme != "ray":
+        return
+    where = where if sep else address
     host, _, port = where.rpartition(":")
     if not host or not port.isascii() or not port.isdigit() or not 1 <= int(port) <= 65535:
-        raise ConfigError(f"--address {shorten(address, 80)!r} is not HOST:PORT with a port in "
-                          f"1-65535", hint="e.g. --address 10.0.0.5:6379, ray://10.0.0.5:10001 "
-                                           "or auto")
+        raise ConfigError(f"--address {shorten(repr(address), 80)} is not HOST:PORT with a port "
+                          f"in 1-65535", hint="e.g. --address 10.0.0.5:6379, ray://10.0.0.5:10001 "
+                                              "or auto")
+    _reach(host.strip("[]"), int(port), address)
+
+
+def _reach(host: str, port: int, address: str) -> None:
+    """MusicianError unless a TCP connection to ``host:port`` opens; a refused one is tried
+    again for :data:`ADDRESS_WAIT_S` (a head node that is still starting)."""
     import socket
 
-    try:
-        socket.create_connection((host.strip("[]"), int(port)), timeout=5.0).close()
-    except OSError as exc:
-        raise MusicianError(f"nothing answers at {shorten(address, 80)!r}: "
-                            f"{exc.strerror or type(exc).__name__}",
-                            hint="start the cluster's head there (`ray start --head`), or leave "
-                                 "out --address") from None
+    deadline = time.monotonic() + ADDRESS_WAIT_S
+    while True:
+        try:
+            socket.create_connection((host, port), timeout=5.0).close()
+            return
+        except ConnectionRefusedError as exc:
+            if time.monotonic() >= deadline:
+                raise MusicianError(f"nothing answers at {shorten(repr(address), 80)} (tried for "
+                                    f"{ADDRESS_WAIT_S:.0f} s): {exc.strerror}",
+                                    hint="start the cluster's head there (`ray start --head`), "
+                                         "or leave out --address") from None
+            time.sleep(0.5)
+        except OSError as exc:  # an unknown host, no route, a timeout
+            raise MusicianError(f"cannot reach {shorten(repr(address), 80)}: "
+                                f"{exc.strerror or exception_line(exc)}",
+                                hint="check the cluster's address, or leave out --address") from None
 
 
 def check_workers(workers: int, address: str | None) -> None:
@@ -764,7 +792,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     info = validate(spec, registry)
     configs = cell_configs(spec, info)  # one resolution for the two checks below
     cpus = cell_cpus(spec, info, spec.cells(), workers, address, configs)  # a plugin's error: nothing written
-    made = not out_dir.exists()
+    # the topmost folder check_out_dir makes (None: out_dir exists), removed if Ray cannot start
+    made = next((p for p in reversed([out_dir, *out_dir.parents]) if not p.exists()), None)
     check_out_dir(out_dir)  # made here, or one line naming why not (a file in the way, read-only)
     check_sweep_dir(out_dir)  # a user's folder that holds other files is never written into
     check_earlier_cells(spec, info, out_dir / "cells", run_code(registry, info),  # before
@@ -773,8 +802,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     try:
         check_address(address)  # the inputs and the directory first, then the cluster
     except MusicianError:
-        if made:  # nothing is left of a sweep that never started
-            shutil.rmtree(out_dir, ignore_errors=True)
+        if made is not None:  # nothing is left of a sweep that never started
+            shutil.rmtree(made, ignore_errors=True)
         raise
     (out_dir / "cells").mkdir(exist_ok=True)
     cells = spec.cells()

@@ -22,7 +22,6 @@
 from __future__ import annotations
 
 import csv
-import json
 import logging
 import math
 import re
@@ -31,6 +30,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from musician import stats
+from musician.rundir import read_json, read_json_object
 
 log = logging.getLogger(__name__)
 
@@ -57,13 +57,6 @@ def numeric(value: Any) -> float | None:
     return None
 
 
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-
-
 def collect_rows(outcome: Any) -> list[Row]:
     """Every cell of the sweep with its status, wall time, error and metrics (from disk for
     finished cells)."""
@@ -74,8 +67,8 @@ def collect_rows(outcome: Any) -> list[Row]:
         cell_dir = outcome.out_dir / "cells" / cell.cell_id
         this_time = outcome.outcomes.get(cell.cell_id)
         if cell_finished(cell_dir):
-            meta = _read_json(cell_dir / "meta.json") or {}
-            metrics = _read_json(cell_dir / "metrics.json") or {}
+            meta = read_json_object(cell_dir / "meta.json")
+            metrics = read_json_object(cell_dir / "metrics.json")
             values = {k: v for k, v in ((k, numeric(v)) for k, v in metrics.items()) if v is not None}
             rows.append(Row(cell, "finished", meta.get("wall_time_s"), "", values))
         elif this_time is not None and this_time.status == "failed":
@@ -89,7 +82,7 @@ def collect_rows(outcome: Any) -> list[Row]:
 def metric_specs(outcome: Any) -> dict[str, dict[str, Any]]:
     """metric_specs.json of the first finished cell that has one (``{}`` if none)."""
     for cell in outcome.cells:
-        specs = _read_json(outcome.out_dir / "cells" / cell.cell_id / "metric_specs.json")
+        specs = read_json(outcome.out_dir / "cells" / cell.cell_id / "metric_specs.json")
         if isinstance(specs, dict):
             return specs
     return {}

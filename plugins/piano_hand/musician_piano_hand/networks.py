@@ -1,7 +1,8 @@
 """The two perception networks of paper 000 (Methods, "Structure of the ANN"), in torch.
 
 * Note detector: conv(32) -> max-pool -> conv(64) -> max-pool -> dense(64, ReLU) -> dense(64, ReLU)
-  -> softmax over the keys (each convolution's ReLU applied after its pooling, the same numbers) (the paper's four; one class per key of the ``keys`` config); 5 epochs.
+  -> softmax over the keys (the paper's four; one class per key of the ``keys`` config); 5 epochs.
+  Each convolution's ReLU is applied after its pooling (the same numbers, see ``pooling.py``).
 * Intensity estimator: dense(32, ReLU) -> 4-way softmax; 20 epochs.
 
 Both: Adam, categorical cross-entropy (softmax is folded into the loss; :func:`predict` applies it).

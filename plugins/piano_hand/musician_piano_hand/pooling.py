@@ -7,8 +7,8 @@ channels-last kernel does the same comparisons (each window read row by row, the
 value kept, windows that do not fit dropped) vectorised over the channels. :class:`MaxPool2x2`
 uses it on a channels-last copy, hands the next layer a contiguous result again (so its
 convolution, and every number after it, is unchanged) and, in the backward pass, adds each
-output's gradient into zeros at its window's largest input, as torch's backward does. Values,
-indices and gradients equal ``nn.MaxPool2d(2)``'s bit for bit (``tests/test_piano_hand_speed.py``).
+output's gradient into zeros at its window's largest input, as torch's backward does. Values and
+gradients equal ``nn.MaxPool2d(2)``'s bit for bit (``tests/test_piano_hand_speed.py``).
 
 This module imports torch: import it where torch is wanted (the networks import it lazily).
 """
@@ -38,7 +38,7 @@ class _FirstMaxPool2x2(torch.autograd.Function):
     def backward(ctx: Any, grad: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
         (index,) = ctx.saved_tensors
         n, channels, height, width = ctx.input_shape
-        out = torch.zeros((n, channels, height * width), dtype=grad.dtype)
+        out = torch.zeros((n, channels, height * width), dtype=grad.dtype, device=grad.device)
         # index: each output's largest input as a flat position in its (H, W) plane
         out.scatter_add_(2, index.contiguous().view(n, channels, -1),
                          grad.contiguous().view(n, channels, -1))
