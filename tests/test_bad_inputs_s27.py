@@ -130,6 +130,8 @@ def test_an_output_file_that_is_a_folder_or_under_a_file_is_refused(tmp_path):
     with pytest.raises(OutputError, match="is a folder"):
         check_output_file(tmp_path / "dir.mid", "-o", (".mid",))
     assert check_output_file(tmp_path / "new.mid", "-o", (".mid",)) == tmp_path / "new.mid"
+    with pytest.raises(OutputError, match="cannot write"):  # the file system's own refusal
+        check_output_file(tmp_path / ("a" * 300 + ".mid"), "-o", (".mid",))
     wav = Path(__file__).parent / "fixtures" / "cross_instrument" / "piano_e4_g4.flac"
     result = invoke("transcribe", str(wav), "-o", str(tmp_path / "afile" / "x.mid"))
     one_error_line(result, "OutputError", "which is a file")
