@@ -156,11 +156,7 @@ def is_run_directory(path: Path) -> bool:
     path = Path(path)
     if (path / LOCK_NAME).exists() or (path / MANIFEST).is_file():
         return True
-    try:
-        meta = json.loads((path / "meta.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return isinstance(meta, dict) and isinstance(meta.get("plugin"), str)
+    return isinstance(meta_value(path, "plugin"), str)
 
 
 def read_json(path: Path) -> Any:
@@ -326,13 +322,9 @@ class RunDirectory:
     def _mark_interrupted(self, lock_left_behind: bool) -> bool:
         """Mark a dead run's meta.json ``"interrupted"``; True if there was one."""
         meta_path = self.path / "meta.json"
-        meta: dict[str, Any] = {}
-        if meta_path.is_file() and not meta_path.is_symlink():
-            try:
-                meta = json.loads(meta_path.read_text(encoding="utf-8"))
-            except (OSError, ValueError):
-                meta = {}
-        running = isinstance(meta, dict) and meta.get("status") == "running"
+        meta = (read_json_object(meta_path)
+                if meta_path.is_file() and not meta_path.is_symlink() else {})
+        running = meta.get("status") == "running"
         if not (running or lock_left_behind):
             return False
         if running:

@@ -414,11 +414,11 @@ def _metrics_readable(cell_dir: Path) -> bool:
     return isinstance(read_json(cell_dir / "metrics.json"), dict)
 
 
-def warn_unreadable_metrics(cells_dir: Path, cells: Sequence[Cell]) -> None:
-    """Say which finished cells run again because their metrics.json cannot be read."""
-    damaged = [c.cell_id for c in cells
-               if meta_value(cells_dir / c.cell_id, "status") == "finished"
-               and not _metrics_readable(cells_dir / c.cell_id)]
+def warn_unreadable_metrics(cells_dir: Path, unfinished: Sequence[Cell]) -> None:
+    """Say which of the ``unfinished`` cells (not :func:`cell_finished`) run again although
+    their meta.json says finished: their metrics.json cannot be read."""
+    damaged = [c.cell_id for c in unfinished
+               if meta_value(cells_dir / c.cell_id, "status") == "finished"]
     if damaged:
         log.warning("%d finished cells have a metrics.json that cannot be read (first %s): they "
                     "run again, resuming their experience", len(damaged), min(damaged))
@@ -807,10 +807,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
         raise
     (out_dir / "cells").mkdir(exist_ok=True)
     cells = spec.cells()
-    warn_unreadable_metrics(out_dir / "cells", cells)
     outcomes = {c.cell_id: CellOutcome("skipped") for c in cells
                 if cell_finished(out_dir / "cells" / c.cell_id)}
     todo = [c for c in cells if c.cell_id not in outcomes]
+    warn_unreadable_metrics(out_dir / "cells", todo)
     outcome = SweepOutcome(spec, out_dir, cells, outcomes)
     if todo:
         log.info("%d of %d cells to run (%d finished earlier)", len(todo), len(cells), len(outcomes))
