@@ -161,3 +161,23 @@ def test_cell_table_pairs_two_learners_over_the_references_both_have_finished(tm
               if line.startswith("| ppo - scripted (paired)")]
     assert len(paired) == 1
     assert paired[0].split(" | ")[1].startswith("-0.05 [")
+
+
+def test_training_episodes_records_one_episode_per_mark_from_the_seed(monkeypatch):
+    """The training-episode recorder (the real robot's training episodes' counterpart) measures
+    the episode that ends after each mark, as many as asked, and the same seed gives the same
+    episodes; the simulated floor sits near the calibrated noise floor."""
+    monkeypatch.syspath_prepend(str(SCRIPTS))  # it imports calibrate_robot beside it
+    script = _load("training_episodes")
+    first = script.record_training("ppo_authors", 3, last_step=270, every=90)
+    assert [e["step"] for e in first] == [90, 180, 270]
+    assert all(e["seed"] == 3 for e in first)
+    from musician_xylophone_psyonic.config import XylophoneConfig
+
+    config = XylophoneConfig()
+    for entry in first:
+        assert abs(entry["floor_db"] - config.noise_db) < 4 * config.noise_spread_db
+        assert all(0.0 < p <= 1.0 for p in entry["strike_peaks"])
+    again = script.record_training("ppo_authors", 3, last_step=270, every=90)
+    assert [e["floor_db"] for e in again] == [e["floor_db"] for e in first]
+    assert [e["strike_peaks"] for e in again] == [e["strike_peaks"] for e in first]
