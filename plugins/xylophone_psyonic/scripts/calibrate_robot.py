@@ -175,22 +175,25 @@ def plot(real: list[dict], sim: list[dict], sim_rest: list[dict], out: Path) -> 
     ax.set_xlabel("first strike (s)")
     ax.set_title("strike-to-sound latency")
     ax.legend(fontsize=7)
-    ax = axes[3]
     lifted, rest = split_decays([e["decay_per_s"] for e in real])
     sim_lifted = [e["decay_per_s"] for e in sim if e["decay_per_s"]]
     sim_resting = [e["decay_per_s"] for e in sim_rest if e["decay_per_s"]]
-    for k, (values, label) in enumerate(((lifted, "real lifted"), (rest, "real resting"),
-                                         (sim_lifted, "sim lifted"), (sim_resting, "sim resting"))):
-        ax.scatter(np.full(len(values), k) + np.random.default_rng(k).uniform(-0.15, 0.15,
-                                                                              len(values)),
-                   values, s=12, label=label)
-    ax.set_yscale("log")
-    ax.set_xticks(range(4), ["real\nlifted", "real\nresting", "sim\nlifted", "sim\nresting"])
-    ax.set_ylabel("fundamental decay (1/s)")
-    ax.set_title("decay, mallet lifted / resting")
+    plot_decays(axes[3], (lifted, rest, sim_lifted, sim_resting), "decay, mallet lifted / resting")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
+
+
+def plot_decays(ax, groups: tuple[list[float], ...], title: str) -> None:
+    """Fundamental decays (1/s) on a log axis, one column of jittered points per group: real
+    lifted, real resting, simulated lifted, simulated resting."""
+    for k, values in enumerate(groups):
+        jitter = np.random.default_rng(k).uniform(-0.15, 0.15, len(values))
+        ax.scatter(np.full(len(values), k) + jitter, values, s=12)
+    ax.set_yscale("log")
+    ax.set_xticks(range(4), ["real\nlifted", "real\nresting", "sim\nlifted", "sim\nresting"])
+    ax.set_ylabel("fundamental decay (1/s)")
+    ax.set_title(title)
 
 
 def main() -> int:

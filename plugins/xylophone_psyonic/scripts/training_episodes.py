@@ -36,8 +36,8 @@ from typing import Any
 
 import numpy as np
 
-from calibrate_robot import (DEFAULT_DATA, first_times, peaks, real_measurements, simulate,
-                             strike_grid, summary)
+from calibrate_robot import (DEFAULT_DATA, first_times, peaks, plot_decays, real_measurements,
+                             simulate, strike_grid, summary)
 
 
 class EnoughEpisodes(Exception):
@@ -174,17 +174,9 @@ def plot(real: list[dict], training: list[dict], grid_peaks: list[float], out: P
     ax.set_xlabel("first strike (s)")
     ax.set_title("first strike of each episode")
     ax.legend(fontsize=7)
-    ax = axes[3]
-    groups = (*split_decays([e["decay_per_s"] for e in real]),
-              *split_decays([e["decay_per_s"] for e in training]))
-    labels = ["real\nlifted", "real\nresting", "sim\nlifted", "sim\nresting"]
-    for k, values in enumerate(groups):
-        jitter = np.random.default_rng(k).uniform(-0.15, 0.15, len(values))
-        ax.scatter(np.full(len(values), k) + jitter, values, s=12)
-    ax.set_yscale("log")
-    ax.set_xticks(range(4), labels)
-    ax.set_ylabel("fundamental decay (1/s)")
-    ax.set_title("decay after the last strike")
+    plot_decays(axes[3], (*split_decays([e["decay_per_s"] for e in real]),
+                          *split_decays([e["decay_per_s"] for e in training])),
+                "decay after the last strike")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
