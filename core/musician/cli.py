@@ -41,11 +41,29 @@ def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
         except Exception as exc:  # the last resort: a bug, said in one line (exit 1)
             if debug:
                 raise
+            _exit_if_stdout_failed(exc)
             context = click.get_current_context(silent=True)
             bug = plugin_bug(exc, kwargs.get("plugin"), context.info_name if context else None)
             click.echo(f"error: {bug.one_line()}", err=True)
             sys.exit(bug.exit_code)
     return wrapper
+
+
+def _exit_if_stdout_failed(error: Exception) -> None:
+    """Exit when ``error`` was an output failing: quietly with 141 (a shell's code for SIGPIPE)
+    when standard output's reader has gone (``| head``), with one line and 2 when a write was
+    refused for lack of space (``> /dev/full``, a full disk). Anything else returns: a bug."""
+    from musician import streams
+
+    failure = streams.stdout_failure(error)
+    if failure is None:
+        return
+    streams.silence_stdout()
+    if failure == streams.CLOSED:
+        sys.exit(141)
+    click.echo(f"error: cannot write: {failure} (hint: free space on the device written to)",
+               err=True)
+    sys.exit(2)
 
 
 def _setup_logging(quiet: bool) -> None:
@@ -121,6 +139,9 @@ def _check_transcribe_length(audio_file: Path) -> float:
 @click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
 def main(debug: bool) -> None:
     """Simulated robots that learn to play real instruments by ear."""
+    from musician import streams
+
+    streams.prepare()
 
 
 @main.command("plugins")
@@ -270,6 +291,9 @@ def sweep_command(plugin: str, learners: str, seeds: str, sets: tuple[str, ...],
         if text.strip() and not split_values(text):
             raise ConfigError(f"{option} {text!r} names no {what}",
                               hint=f"leave {option} out for the default, or name one")
+        if text.strip() and "" in split_values(text, keep_empty=True):
+            raise ConfigError(f"{option} {text!r} has an empty item",
+                              hint=f"{option} {','.join(split_values(text))}")
     spec = SweepSpec(plugin, split_values(learners), parse_seeds(seeds), parse_grid_sets(sets),
                      split_values(targets) or [""],
                      read_config_file(config_file) if config_file is not None else {})
@@ -439,6 +463,7 @@ def render_command(plugin: str, score: Path, out: str, config_file: Path | None,
     from musician.registry import PluginRegistry
     from musician.render import RENDER_SUFFIXES, render_score
 
+    _setup_logging(quiet=True)  # warnings as "WARNING: ...", as the other commands say them
     out_path = _output_file(out, "-o", RENDER_SUFFIXES, (score, config_file))
     check_seed(seed)
     if not 0 <= tail_s <= 60:  # also refuses NaN

@@ -112,13 +112,18 @@ def _depth(value: Any, level: int = 0) -> int:
 
 
 def parse_set_options(items: list[str] | tuple[str, ...]) -> dict[str, str]:
-    """``["a=1", "b.c=x"]`` to ``{"a": "1", "b.c": "x"}`` (values stay strings)."""
+    """``["a=1", "b.c=x"]`` to ``{"a": "1", "b.c": "x"}`` (values stay strings). ConfigError
+    for a key given twice: the last would silently replace the first, unchecked."""
     out: dict[str, str] = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError(f"--set expects key=value, got {_got(item)}")
-        out[key.strip()] = value.strip()
+        key = key.strip()
+        if key in out:
+            raise ConfigError(f"--set {_got(key)} is given twice ({_got(out[key])} and "
+                              f"{_got(value.strip())})", hint="give it once")
+        out[key] = value.strip()
     return out
 
 
@@ -132,6 +137,15 @@ def flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
         else:
             flat[dotted] = value
     return flat
+
+
+def empty_tables(data: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """The dotted names of the empty tables (mappings) in ``data``, which :func:`flatten` drops."""
+    names: list[str] = []
+    for key, value in data.items():
+        if isinstance(value, Mapping):
+            names += empty_tables(value, f"{prefix}{key}.") if value else [f"{prefix}{key}"]
+    return names
 
 
 def build_config(cls: type, *layers: Mapping[str, Any], plugin: str | None = None) -> Any:
@@ -149,6 +163,11 @@ def build_config(cls: type, *layers: Mapping[str, Any], plugin: str | None = Non
         if key not in keys:
             raise ConfigError(f"unknown config key {_got(key)}; "
                               f"{_valid_keys_text(cls, key, plugin)}")
+    for layer in layers:  # an empty table flattens to nothing: it must still name a section
+        for table in empty_tables(layer):
+            if not any(k.startswith(table + ".") for k in keys):
+                raise ConfigError(f"unknown config table {_got(table)} (it is empty); "
+                                  f"{_valid_keys_text(cls, table, plugin)}")
     for flat in flat_layers[:-1]:  # a value a later layer replaces is checked all the same
         _build(cls, flat, "", plugin, construct=False)
     config = _build(cls, merged, "", plugin)
@@ -363,6 +382,12 @@ def coerce(value: Any, hint: Any, key: str) -> Any:
                 return int(value)
             except ValueError:
                 pass
+            try:  # "2.0" is 2, as 2.0 in a config file is
+                number = float(value)
+            except ValueError:
+                number = math.nan
+            if number.is_integer():
+                return int(number)
         raise ConfigError(f"config key {key!r} expects an integer, got {_got(value)}")
     if hint is float:
         if isinstance(value, bool):

@@ -105,6 +105,7 @@ Units: seconds, Hz, dBFS.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -119,6 +120,12 @@ log = logging.getLogger(__name__)
 
 ANALYSIS_RATE_HZ = 22050
 """Audio is resampled to this rate before analysis (pitches up to C7 stay well below Nyquist)."""
+ABOVE_BAND_LOST_DB = 40.0
+"""A recording that loses more than this (dB of RMS) when it is resampled to
+:data:`ANALYSIS_RATE_HZ` holds its sound above the analysed band (:func:`above_analysis_band`)."""
+LONG_WINDOW = 4096
+"""Samples of the long (186 ms) window of the spectrogram that names notes: the shortest
+recording :func:`transcribe` hears holds at least this many at :data:`ANALYSIS_RATE_HZ`."""
 VELOCITY_127_DBFS = -17.5
 """Attack RMS level, in dBFS, heard as MIDI velocity 127: the median over the development
 fixtures of ``L - 40 log10(v / 127)`` (-17.6 dB, interquartile range -22.5 to -13.8)."""
@@ -504,9 +511,15 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
         y = librosa.resample(y, orig_sr=audio.sample_rate, target_sr=ANALYSIS_RATE_HZ)
     sr = ANALYSIS_RATE_HZ
     hop = max(1, int(round(s.hop_s * sr)))
-    if len(y) < 4 * hop + 1024:
+    shortest = max(4 * hop + 1024, LONG_WINDOW)
+    if len(y) < shortest:
         raise AudioInputError(f"audio of {audio.duration_s:.3f} s is too short to transcribe",
-                              hint="give at least 0.1 s of sound")
+                              hint=f"give at least {math.ceil(100 * shortest / sr) / 100:g} s of "
+                                   "sound")
+    if above_analysis_band(np.asarray(audio.samples, np.float32), y):
+        raise AudioInputError(f"the recording's sound lies above {sr / 2000:g} kHz, where the "
+                              "hearing does not listen",
+                              hint="give a recording of notes in the audible range")
     f0, voiced = pitch_tracker(y, sr, hop, s)
     rms = frame_rms(y, hop)
     level_db = 20.0 * np.log10(np.maximum(rms, 1e-6))
@@ -516,8 +529,8 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     midi = np.full(n, np.nan)
     good = voiced[:n] & np.isfinite(f0[:n])
     midi[good] = 69.0 + 12.0 * np.log2(f0[:n][good] / 440.0)
-    S = np.abs(librosa.stft(y, n_fft=4096, hop_length=hop))[:, :n]
-    spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=4096))
+    S = np.abs(librosa.stft(y, n_fft=LONG_WINDOW, hop_length=hop))[:, :n]
+    spectrum = (S, librosa.fft_frequencies(sr=sr, n_fft=LONG_WINDOW))
     weak = detect_onsets(y, sr, hop, s, s.weak_onset_threshold, envelope=flux, rms=rms)
     confirmed, struck = confirmed_weak_onsets(weak, onsets, midi, spectrum, hop / sr, s, level_db[:n])
     onsets = np.union1d(onsets, confirmed)
@@ -546,6 +559,16 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     if s.partial_echo_rise_db > 0:
         notes = without_partial_echoes(notes, spectrum, hop / sr, s)
     return Score(tuple(notes))
+
+
+def above_analysis_band(original: np.ndarray, analysed: np.ndarray,
+                        lost_db: float = ABOVE_BAND_LOST_DB) -> bool:
+    """Whether resampling to :data:`ANALYSIS_RATE_HZ` took all but ``lost_db`` (dB of RMS) of a
+    recording's sound: what it holds lies above the analysed band (a 20 kHz tone), and what is
+    left is the resampler's remains, not notes."""
+    before = float(np.sqrt(np.mean(np.square(original, dtype=np.float64)))) if original.size else 0.0
+    after = float(np.sqrt(np.mean(np.square(analysed, dtype=np.float64)))) if analysed.size else 0.0
+    return before > 0.0 and after < before * 10.0 ** (-lost_db / 20.0)
 
 
 def partial_rises_db(short: tuple[np.ndarray, np.ndarray], pitch: float,

@@ -87,10 +87,16 @@ def fit_melody(notes: Iterable[NoteEvent], instrument: Instrument, transpose: st
     if bad and (unplayable == "error" or len(bad) == len(pitched)):
         extent = ("none of its notes" if len(bad) == len(pitched)
                   else f"{len(bad)} of its {len(pitched)} notes")
+        if len(bad) < len(pitched):
+            hint = "pass --unplayable skip to play the others, or another --transpose"
+        elif transpose == "auto":
+            hint = (f"no shift that --transpose auto tries brings a note of it onto {plays}: "
+                    f"give a {what} nearer that range")
+        else:
+            hint = "try --transpose auto, or another --transpose"
         raise AudioInputError(
             f"the {what} {source!r} asks for notes the instrument cannot play{by} ({extent}): "
-            f"{_names(bad)}; it plays {plays}",
-            hint="pass --unplayable skip to play the others, or another --transpose")
+            f"{_names(bad)}; it plays {plays}", hint=hint)
     if shift:
         log.info("the %s is transposed by %+d semitones to fit the instrument", what, shift)
     if bad:

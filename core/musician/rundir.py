@@ -76,6 +76,10 @@ def check_out_dir(out: str | Path | None, create: bool = True) -> Path | None:
         if parent is not None:
             raise RunDirectoryError(f"--out {text!r} lies under {str(parent)!r}, which is a "
                                     "file", hint="name a directory whose parents are directories")
+        host = run_directory_above(path)
+        if host is not None:  # its files would mix with the run's, and move with its --force
+            raise RunDirectoryError(f"--out {text!r} lies inside the run directory {str(host)!r}",
+                                    hint="choose a directory outside it")
     except OSError as exc:  # a name too long for the file system, a folder that cannot be searched
         raise RunDirectoryError(f"cannot use --out {shorten(repr(text), 80)}: "
                                 f"{exc.strerror or exception_line(exc)}",
@@ -147,6 +151,14 @@ def _atomic_json(path: Path, data: Any) -> None:
     from musician.audio_io import atomic_write_text
 
     atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def run_directory_above(path: Path) -> Path | None:
+    """The nearest existing folder above ``path`` that is a run directory, if any."""
+    for parent in Path(os.path.abspath(path)).parents:
+        if parent.is_dir() and is_run_directory(parent):
+            return parent
+    return None
 
 
 def is_run_directory(path: Path) -> bool:

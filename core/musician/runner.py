@@ -269,14 +269,25 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
             metrics, specs = melody_fit.merge_metrics(metrics, specs, melody_fit.common_melody_metrics(
                 reference, performance.audio, fitted))
         if plots_dir is not None:
-            plots_dir.mkdir(parents=True, exist_ok=True)
-            parts.evaluator.plot(inputs, metrics, plots_dir)
+            draw_plots(parts.evaluator, inputs, metrics, plots_dir)
         return RunResult(config, target, score, performance, metrics, specs,
                          parts.learner, inputs, parts, world, dict(parts.learner.artifacts()), truth,
                          heard, fitted)
     except BaseException:
         parts.close()
         raise
+
+
+def draw_plots(evaluator: Evaluator, inputs: EvaluationInputs, metrics: Mapping[str, float],
+               plots_dir: Path) -> None:
+    """The evaluator's plots, into ``plots_dir``. A plot that cannot be drawn (a plotting bug, a
+    full disk) is one warning, not the run's end: the metrics are measured, and are written."""
+    try:
+        plots_dir.mkdir(parents=True, exist_ok=True)
+        evaluator.plot(inputs, metrics, plots_dir)
+    except Exception as exc:  # noqa: BLE001 (anything a plugin's plotting raises)
+        log.warning("the plots could not be drawn (%s: %s); the run's results are kept",
+                    type(exc).__name__, exception_line(exc, 200))
 
 
 def _shift(fitted: "melody_fit.FittedMelody | None", transpose: str | int) -> str | int:

@@ -118,8 +118,9 @@ def parse_seeds(text: str) -> list[int]:
     return sorted(seeds)
 
 
-def split_values(text: str) -> list[str]:
-    """Comma-separated values, commas inside brackets kept (``[a,b],[c]`` is two values)."""
+def split_values(text: str, keep_empty: bool = False) -> list[str]:
+    """Comma-separated values, commas inside brackets kept (``[a,b],[c]`` is two values); empty
+    ones dropped unless ``keep_empty``."""
     values, depth, current = [], 0, ""
     for char in text:
         if char in "[(":
@@ -132,7 +133,7 @@ def split_values(text: str) -> list[str]:
         else:
             current += char
     values.append(current.strip())
-    return [v for v in values if v != ""]
+    return values if keep_empty else [v for v in values if v != ""]
 
 
 def parse_grid_sets(items: Sequence[str]) -> dict[str, list[str]]:
@@ -146,6 +147,10 @@ def parse_grid_sets(items: Sequence[str]) -> dict[str, list[str]]:
         values = split_values(value)
         if not values:
             raise ConfigError(f"--set {key} has no values")
+        given = split_values(value, keep_empty=True)
+        if "" in given:  # "8,,9": a value left out by mistake, not two values
+            raise ConfigError(f"--set {key}: value {given.index('') + 1} of {value.strip()!r} is "
+                              "empty", hint=f"--set {key}={','.join(values)}")
         if key in out:  # the last would silently replace the first
             raise ConfigError(f"--set {key} is given twice", hint=f"give its values once: "
                               f"--set {key}={','.join(out[key] + values)}")
@@ -632,20 +637,25 @@ Reporter = Callable[[str, CellOutcome, int, int, int], None]
 """Called after each cell: ``(cell_id, outcome, done, failed, total)``."""
 
 
-def check_earlier_sweep(spec: SweepSpec, out_dir: Path) -> None:
+def check_earlier_sweep(spec: SweepSpec, out_dir: Path) -> list[str]:
     """A sweep directory belongs to one plugin: ConfigError if its ``sweep.json`` names another
     (its cells' results would be reported under this sweep's title). Another grid of the same
-    plugin is resumed, with a warning that the result files will describe this grid (the
-    earlier cells stay in ``cells/``)."""
+    plugin is resumed: returns what differs of its grid (:func:`warn_other_grid` says so once
+    the sweep starts; the earlier cells stay in ``cells/``)."""
     earlier = read_json_object(out_dir / "sweep.json")
     if not earlier:
-        return
+        return []
     if earlier.get("plugin") != spec.plugin:
         raise ConfigError(f"{str(out_dir)!r} holds a sweep of plugin {earlier.get('plugin')!r}, "
                           f"not {spec.plugin!r}", hint="choose another --out")
     now = spec.to_json("")
     grid = ("learners", "seeds", "sets", "targets", "base")  # base: only when there is one
-    changed = [key for key in grid if earlier.get(key, {}) != now.get(key, {})]
+    return [key for key in grid if earlier.get(key, {}) != now.get(key, {})]
+
+
+def warn_other_grid(out_dir: Path, changed: Sequence[str]) -> None:
+    """Warn that the result files of ``out_dir`` will describe this sweep's grid, which differs
+    from the earlier one in ``changed`` (:func:`check_earlier_sweep`)."""
     if changed:
         log.warning("%s held a sweep of other %s: its result files now describe this sweep's "
                     "grid (the earlier cells stay in cells/)", out_dir, ", ".join(changed))
@@ -798,13 +808,14 @@ def run_sweep(spec: SweepSpec, out_dir: Path, workers: int = 2, address: str | N
     check_sweep_dir(out_dir)  # a user's folder that holds other files is never written into
     check_earlier_cells(spec, info, out_dir / "cells", run_code(registry, info),  # before
                         configs)  # sweep.json says anything new
-    check_earlier_sweep(spec, out_dir)
+    other_grid = check_earlier_sweep(spec, out_dir)
     try:
         check_address(address)  # the inputs and the directory first, then the cluster
     except MusicianError:
         if made is not None:  # nothing is left of a sweep that never started
             shutil.rmtree(made, ignore_errors=True)
         raise
+    warn_other_grid(out_dir, other_grid)  # only now: a refused sweep changes nothing
     (out_dir / "cells").mkdir(exist_ok=True)
     cells = spec.cells()
     outcomes = {c.cell_id: CellOutcome("skipped") for c in cells

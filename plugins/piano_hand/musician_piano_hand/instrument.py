@@ -13,6 +13,7 @@ moment (m/s) is the excitation strength and sets the note velocity. When the key
 
 from __future__ import annotations
 
+import logging
 import math
 from typing import Any, Mapping, Sequence
 
@@ -27,6 +28,8 @@ from musician_piano_hand.joint_reader import JointReader
 from musician_piano_hand.hardware import KeyboardHardware, apply_keyboard, draw_keyboard, realistic
 from musician_piano_hand.key_sensor import velocity_of_speed
 from musician_piano_hand.keyboard import KEY_GAP_M, layout, touch_scale
+
+log = logging.getLogger(__name__)
 
 _MINUS_INF = -math.inf
 
@@ -48,6 +51,11 @@ class PianoKeyboard(Instrument):
 
     def __init__(self, config: PianoHandConfig) -> None:
         self.config = config
+        ignored = config.ignored_synth_settings()
+        if ignored:
+            log.warning("%s %s of the synth voice only: the sampled voice (the default) ignores "
+                        "%s", ", ".join(ignored), "is a setting" if len(ignored) == 1
+                        else "are settings", "it" if len(ignored) == 1 else "them")
         self.sample_rate = int(config.sample_rate)
         self.layout = layout(config)
         self.pitches = self.layout.pitches

@@ -90,7 +90,9 @@ def _parse_keys_text(text: str) -> tuple[int, ...]:
     pitches: list[int] = []
     for item in items:
         if "-" in item.lstrip("-")[1:] and not NOTE_RE.match(item):
-            low_text, _, high_text = item.partition("-")
+            # split after the low note's octave digit: "C-1-G9" is C-1 to G9
+            bounds = re.fullmatch(r"(.+?\d)-(.+)", item)
+            low_text, high_text = bounds.groups() if bounds else item.partition("-")[::2]
             low, high = parse_note(low_text), parse_note(high_text)
             if high < low:
                 raise ConfigError(f"keys: the range {item} is reversed (write it low to high, "

@@ -1,0 +1,75 @@
+"""The command line's standard streams: names any terminal can show, and a closed or full
+standard output told apart from a bug.
+
+* :func:`prepare` makes standard output and error escape what their encoding cannot show (a
+  file name in ``PYTHONIOENCODING=ascii``) and has matplotlib draw with its file backend, Agg,
+  whatever ``MPLBACKEND`` says: musician writes its plots to files and never opens a window, and
+  an ``MPLBACKEND`` matplotlib does not know would stop the import of matplotlib at the end of a
+  run.
+* :func:`stdout_failure` says whether an exception was an output failing rather than a bug:
+  standard output's reader gone (``musician ... | head``), or a device refusing a write for lack
+  of space (``> /dev/full``, a full disk or quota).
+* :func:`silence_stdout` points standard output at ``/dev/null``, so that the interpreter's last
+  flush of what is still buffered does not fail again at exit.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import select
+import sys
+
+from musician.errors import exception_line
+
+CLOSED = "closed"
+""":func:`stdout_failure`'s answer when the reader of standard output has gone."""
+
+NO_SPACE = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+"""The error numbers of a write refused for lack of space: the device's, not the program's."""
+
+
+def prepare() -> None:
+    """Escape unencodable characters on standard output and error (backslash escapes); draw
+    plots with matplotlib's Agg backend."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)  # a test's captured stream may lack it
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):  # a detached or closed stream: leave it
+                pass
+    os.environ["MPLBACKEND"] = "Agg"
+
+
+def stdout_failure(error: BaseException) -> str | None:
+    """:data:`CLOSED` when ``error`` is standard output's reader having gone, the system's
+    message when a write was refused for lack of space (:data:`NO_SPACE`), else ``None`` (a bug,
+    or another pipe failing: not the output's doing)."""
+    if not isinstance(error, OSError):
+        return None
+    if isinstance(error, BrokenPipeError) and reader_gone():
+        return CLOSED
+    if error.errno in NO_SPACE:
+        return exception_line(error, 120)
+    return None
+
+
+def reader_gone() -> bool:
+    """Whether standard output is a pipe whose reading end is closed."""
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(event & select.POLLERR for _, event in poller.poll(0))
+    except (OSError, ValueError, AttributeError):  # no poll, or no real file behind stdout
+        return False
+
+
+def silence_stdout() -> None:
+    """Send standard output to ``/dev/null`` from now on (its file descriptor too)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
