@@ -23,6 +23,11 @@ A plugin ships ``claims.toml`` next to its ``plugin.py``::
     ...
     # or a comparison of two metrics of one learner's runs: "iou_at_70 > iou_at_70_random"
 
+A key other than these (``seed`` for ``seeds``, ``learnr`` for ``learner``) is refused with the
+nearest keys, and ``musician verify`` refuses a claim on a metric the plugin's runs never report
+(:func:`reportable_metrics`: its evaluator's ``metric_specs`` and the core's common melody
+metrics) before any cell runs.
+
 Verdicts (95 % level, seeds 0..n-1, :mod:`musician.stats`):
 
 * a threshold **holds** when the whole t confidence interval of the mean lies on the claimed side
@@ -38,19 +43,31 @@ Verdicts (95 % level, seeds 0..n-1, :mod:`musician.stats`):
 
 from __future__ import annotations
 
+import difflib
+import logging
 import math
 import operator
 import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Collection, Iterable, Mapping
 
 from musician import stats
 from musician.config import plain_number
 from musician.errors import ConfigError, exception_line, file_problem, shorten
 
+log = logging.getLogger(__name__)
+
 CLAIMS_FILE = "claims.toml"
+FILE_KEYS = ("sweep", "claims")
+"""The top-level keys of a claims file: a ``[sweep]`` table and ``[[claims]]`` tables."""
+SWEEP_KEYS = ("seeds", "set", "learners")
+"""The keys of ``[sweep]``."""
+CLAIM_KEYS = ("id", "paper", "paper_figure", "where", "metric", "test", "learner")
+"""The keys of a ``[[claims]]`` table."""
+LISTED_METRICS = 20
+"""An unknown metric with no near name lists at most this many of the plugin's metrics."""
 OPERATORS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
 TEST_PATTERN = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*(>=|<=|>|<)\s*(\S+)\s*$")
 NAME_PATTERN = re.compile(r"[A-Za-z_][\w.]*")
@@ -107,10 +124,33 @@ class ClaimsFile:
         return [default] + [name for name in known if name in wanted and name != default]
 
 
+def nearest(name: str, known: Iterable[str]) -> list[str]:
+    """The names of ``known`` closest to ``name`` (at most three, closest first), as an
+    unknown config key's error names them."""
+    return difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
+
+
+def check_keys(table: Mapping[str, Any], known: tuple[str, ...], where: str) -> None:
+    """ConfigError if ``table`` holds a key not in ``known`` (a misspelt key would be ignored):
+    ``WHERE has no key 'seed' (the nearest: seeds)``, every unknown key of the table named."""
+    unknown = [key for key in table if key not in known]
+    if not unknown:
+        return
+    parts = []
+    for key in unknown:
+        near = nearest(key, known)
+        told = f"the nearest: {', '.join(near)}" if near else f"keys: {', '.join(known)}"
+        parts.append(f"no key {_shown(key)} ({told})")
+    raise ConfigError(f"{where} has {', '.join(parts)}",
+                      hint="the README's `musician verify` section shows a claims file")
+
+
 def parse_claim(entry: Mapping[str, Any], learners: list[str], source: str) -> Claim:
-    """One ``[[claims]]`` table; ConfigError naming the claim if malformed."""
+    """One ``[[claims]]`` table; ConfigError naming the claim if malformed or if it holds a key
+    a claim has not (:data:`CLAIM_KEYS`)."""
     cid = str(entry.get("id", "")).strip()
     where = f"{source}: claim {cid or '?'}"
+    check_keys(entry, CLAIM_KEYS, where)
     for key in ("id", "metric", "test"):
         if not str(entry.get(key, "")).strip():
             raise ConfigError(f"{where} has no {key!r}")
@@ -247,7 +287,9 @@ def read_claims(path: Path, learners: list[str]) -> ClaimsFile:
                           hint="fix the TOML there (the README's `musician verify` section shows "
                                "a claims file)") from None
     source = str(path)
+    check_keys(data, FILE_KEYS, source)
     sweep = _sweep_table(data, source)
+    check_keys(sweep, SWEEP_KEYS, f"{source}: [sweep]")
     claims = [parse_claim(entry, learners, source) for entry in _claim_tables(data, source)]
     if not claims:
         raise ConfigError(f"{path} declares no [[claims]]")
@@ -271,6 +313,94 @@ def plugin_claims_path(info: Any) -> Path:
     else:
         folder = Path(list(spec.submodule_search_locations)[0])
     return folder / CLAIMS_FILE
+
+
+# ---- the metrics a run reports ------------------------------------------------------------------
+
+
+def reportable_metrics(info: Any, configs: Iterable[Any]) -> set[str] | None:
+    """Every metric name a run of plugin ``info`` with one of ``configs`` can report: its
+    evaluator's ``metric_specs`` (which document every metric it returns), and where the core
+    adds its common melody metrics (``info.melody_metrics``) those and ``plugin_<name>`` for a
+    plugin metric of a common name (:func:`musician.melody_fit.merge_metrics`). None if they
+    cannot be listed for certain (an evaluator that cannot be built, or that documents no
+    metric)."""
+    from musician.melody import MELODY_METRIC_SPECS
+    from musician.melody_fit import PLUGIN_PREFIX
+
+    names: set[str] = set()
+    for config in configs:
+        documented = evaluator_metrics(info, config)
+        if not documented:
+            return None
+        names |= documented
+    if not names:
+        return None
+    if getattr(info, "melody_metrics", True):
+        common = set(MELODY_METRIC_SPECS)
+        names |= {PLUGIN_PREFIX + name for name in names & common} | common
+    return names
+
+
+def evaluator_metrics(info: Any, config: Any) -> set[str] | None:
+    """The names of the metrics the evaluator of ``info`` built with ``config`` documents; None
+    (with a warning) if it cannot be built or asked."""
+    try:
+        instrument = info.component("instrument")(config)
+    except Exception as exc:  # a plugin's own error: its runs will say it in their words
+        _cannot_list(info, exc)
+        return None
+    try:
+        return set(info.component("evaluator")(config, instrument).metric_specs)
+    except Exception as exc:
+        _cannot_list(info, exc)
+        return None
+    finally:
+        try:
+            instrument.close()
+        except Exception as exc:
+            log.debug("closing the instrument of %s: %s", info.name, exc)
+
+
+def _cannot_list(info: Any, exc: BaseException) -> None:
+    """The one warning that the metrics of ``info`` could not be listed (so none is checked)."""
+    log.warning("cannot list the metrics of plugin %s (%s: %s): the claims' metric names are "
+                "checked only once the runs report them", info.name, type(exc).__name__,
+                exception_line(exc, 120))
+
+
+def claim_metrics(claim: Claim, learners: Collection[str]) -> list[str]:
+    """The metric names ``claim`` reads: its ``metric``, and both sides of a comparison of two
+    metrics (a comparison of two ``learners`` reads its ``metric`` only)."""
+    names = [claim.metric]
+    if claim.kind == "comparison" and claim.left not in learners:
+        names += [claim.left, claim.right]
+    return list(dict.fromkeys(names))
+
+
+def check_metrics(claims: ClaimsFile, known: Collection[str], learners: Collection[str],
+                  plugin: str) -> None:
+    """ConfigError naming the file, the claim and the metric if a claim reads a metric not in
+    ``known`` (the plugin's runs never report it: the sweep would run for nothing), with the
+    nearest known names."""
+    for claim in claims.claims:
+        for name in claim_metrics(claim, learners):
+            if name not in known:
+                raise ConfigError(f"{claims.source}: claim {claim.id} names metric "
+                                  f"{_shown(name)}, which plugin {plugin!r} does not report "
+                                  f"({_known_text(name, known)})",
+                                  hint="a run's metric_specs.json lists every metric it reports")
+
+
+def _known_text(name: str, known: Collection[str]) -> str:
+    """What an unknown-metric error says of the known names: the nearest, else the first
+    :data:`LISTED_METRICS` of them."""
+    near = nearest(name, sorted(known))
+    if near:
+        return f"the nearest: {', '.join(near)}"
+    listed = sorted(known)
+    more = f", ... ({len(listed)} in all)" if len(listed) > LISTED_METRICS else ""
+    return f"it reports {', '.join(listed[:LISTED_METRICS])}{more}"
 
 
 # ---- verdicts -----------------------------------------------------------------------------------

@@ -14,8 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from musician.claims import ClaimsFile, finished_runs, judge, plugin_claims_path, read_claims
-from musician.errors import ConfigError, PluginError
+from musician.claims import (
+    ClaimsFile, check_metrics, finished_runs, judge, plugin_claims_path, read_claims,
+    reportable_metrics,
+)
+from musician.errors import ConfigError, MusicianError, PluginError
 from musician.sweep import SweepSpec
 
 
@@ -83,11 +86,28 @@ def claims_file(plugin: str, info: Any, claims_path: Path | None) -> Path:
     return path
 
 
+def check_claimed_metrics(plugin: str, info: Any, claims: ClaimsFile, spec: SweepSpec) -> None:
+    """ConfigError if a claim reads a metric that no run of the sweep ``spec`` can report (before
+    any cell runs). The names are those the evaluator documents under each cell's config; where
+    those configs or names cannot be had, nothing is checked here (the sweep refuses a bad
+    override in its own words; a claim's ``ours`` names a metric no finished run reports)."""
+    from musician.sweep import cell_configs
+
+    try:
+        configs = list(cell_configs(spec, info).values())
+    except MusicianError:
+        return
+    known = reportable_metrics(info, configs)
+    if known is not None:
+        check_metrics(claims, known, list(info.learners), plugin)
+
+
 def verify(plugin: str, out_dir: Path, run_sweep: Callable[[SweepSpec, Path], Any],
            seeds: str | int | None = None, claims_path: Path | None = None,
            registry: Any = None) -> Verification:
-    """Read the plugin's claims, run their sweep with ``run_sweep(spec, out_dir)``, judge each
-    claim and write ``out_dir/claims.json``."""
+    """Read the plugin's claims (and check that the plugin reports every metric they read), run
+    their sweep with ``run_sweep(spec, out_dir)``, judge each claim and write
+    ``out_dir/claims.json``."""
     from musician.registry import PluginRegistry
     from musician.runner import write_json
     from musician.sweep_results import collect_rows, write_sweep_page
@@ -96,6 +116,7 @@ def verify(plugin: str, out_dir: Path, run_sweep: Callable[[SweepSpec, Path], An
     info = registry.get(plugin)
     claims = read_claims(claims_file(plugin, info, claims_path), list(info.learners))
     spec = verify_spec(plugin, info, claims, seeds)
+    check_claimed_metrics(plugin, info, claims, spec)
     outcome = run_sweep(spec, out_dir)
     runs = finished_runs(collect_rows(outcome))
     entries = [judge(c, runs, info.default_learner) for c in claims.claims]

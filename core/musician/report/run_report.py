@@ -2,8 +2,11 @@
 
 Everything comes from the run directory's files (``meta.json``, ``config.json``,
 ``metrics.json``, ``metric_specs.json``, ``notes.json``, ``audio/*.wav``, ``plots/*.png``,
-``run.log``); a missing file leaves its section out. The report's own figures (spectrograms,
-piano roll) are written to ``report/`` inside the run directory.
+``run.log``); a missing file leaves its section out. A damaged JSON file (not valid JSON, not
+UTF-8, not an object), or a finished run without ``metrics.json``, is one warning and a note on
+the page where its section would be, so that a damaged run does not read as one without metrics.
+The report's own figures (spectrograms, piano roll) are written to ``report/`` inside the run
+directory.
 """
 
 from __future__ import annotations
@@ -14,10 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from musician.errors import file_problem
 from musician.report.claims import Claim, plugin_claims_file, read_claims
 from musician.report.links import Linker
 from musician.report.notes import read_notes
-from musician.rundir import read_json_object
 
 log = logging.getLogger(__name__)
 
@@ -26,6 +29,15 @@ FIGURES_DIR = "report"
 LOG_TAIL_LINES = 80
 FIRST_AUDIO = ("target", "performance")
 """Audio shown first, in this order; the learner's artifacts follow by name."""
+RUN_JSON_FILES = ("meta.json", "metrics.json", "metric_specs.json", "config.json")
+"""The JSON files of a run the report reads, in this order."""
+SHOWN_INSTEAD = {"meta.json": "the run's plugin, learner, seed and status as unknown",
+                 "metrics.json": "no metrics", "metric_specs.json": "no units or descriptions "
+                 "of the metrics", "config.json": "no config"}
+"""What the page shows in place of each JSON file of a run when that file is damaged."""
+JSON_KINDS = {list: "a list", str: "a string", int: "a number", float: "a number",
+              bool: "true or false", type(None): "null"}
+"""How a warning names a JSON value that is not an object."""
 
 
 @dataclass
@@ -74,6 +86,9 @@ class RunView:
     piano_roll: Path | None
     log_tail: list[str]
     has_claims: bool
+    damaged: dict[str, str] = field(default_factory=dict)
+    """What is wrong with each damaged JSON file of the run (``{"metrics.json": "is not valid
+    JSON (line 1 column 31)"}``): the page says it where the file's section would be."""
 
     @property
     def learner(self) -> str:
@@ -160,11 +175,14 @@ def write_compare_report(run_dirs: Sequence[Path], out: Path, *, embed: bool = F
 
 
 def read_run(run_dir: Path, plugin: Any = None) -> RunView:
-    """Read a run directory and draw its figures into ``run_dir/report/``."""
-    meta = read_json_object(run_dir / "meta.json")
-    metrics = read_json_object(run_dir / "metrics.json")
-    specs = read_json_object(run_dir / "metric_specs.json")
-    config = read_json_object(run_dir / "config.json")
+    """Read a run directory and draw its figures into ``run_dir/report/``; one warning per
+    damaged JSON file (:func:`read_run_json`)."""
+    damaged: dict[str, str] = {}
+    meta, metrics, specs, config = (read_run_json(run_dir, name, damaged)
+                                    for name in RUN_JSON_FILES)
+    if "metrics.json" not in damaged and _finished_without_metrics(run_dir, meta):
+        damaged["metrics.json"] = "is missing, though meta.json says the run finished"
+        _warn_damaged(run_dir, "metrics.json", damaged["metrics.json"])
     if plugin is None:
         plugin = _installed_plugin(str(meta.get("plugin", "")))
     defaults = _config_defaults(plugin, meta.get("learner"))
@@ -177,7 +195,60 @@ def read_run(run_dir: Path, plugin: Any = None) -> RunView:
         config_rows=_config_rows(config, defaults), audio=audio,
         plots=_files(run_dir / "plots", "*.png"),
         piano_roll=_piano_roll(run_dir, meta, figures), log_tail=_log_tail(run_dir / "run.log"),
-        has_claims=bool(claims))
+        has_claims=bool(claims), damaged=damaged)
+
+
+def read_run_json(run_dir: Path, name: str, damaged: dict[str, str]) -> dict[str, Any]:
+    """The JSON object of ``run_dir/name``: ``{}`` when the file is missing (an unfinished run
+    has not written it yet), and ``{}`` with a warning and ``damaged[name]`` set to the reason
+    when it cannot be read as a JSON object."""
+    path = run_dir / name
+    if not path.exists() and not path.is_symlink():
+        return {}
+    data, problem = _json_object(path)
+    if problem is not None:
+        damaged[name] = problem
+        _warn_damaged(run_dir, name, problem)
+    return data
+
+
+def _json_object(path: Path) -> tuple[dict[str, Any], str | None]:
+    """``path``'s JSON object and None, or ``{}`` and why it holds none (the end of a sentence:
+    ``"is not valid JSON (line 1 column 31)"``)."""
+    problem = file_problem(path)
+    if problem is not None:
+        return {}, problem
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        return {}, f"is not UTF-8 text (byte {exc.start})"
+    except OSError as exc:
+        return {}, f"cannot be read ({exc.strerror or type(exc).__name__})"
+    if not text.strip():
+        return {}, "is empty"
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        return {}, f"is not valid JSON (line {exc.lineno} column {exc.colno})"
+    except ValueError as exc:  # a number too long to convert
+        return {}, f"is not valid JSON ({str(exc)[:80]})"
+    if not isinstance(data, dict):
+        return {}, f"holds {JSON_KINDS.get(type(data), 'a value')}, not a JSON object"
+    return data, None
+
+
+def _warn_damaged(run_dir: Path, name: str, problem: str) -> None:
+    """The one warning of a damaged file ``name`` of ``run_dir``: what is wrong, what the page
+    shows instead."""
+    log.warning("%s of %s %s: the page shows %s", name, run_dir, problem, SHOWN_INSTEAD[name])
+
+
+def _finished_without_metrics(run_dir: Path, meta: Mapping[str, Any]) -> bool:
+    """True if meta.json says the run finished but it has no metrics.json (the runner writes
+    it before it marks a run finished; an unfinished run has none yet)."""
+    status = str(meta.get("status", "")).split(":", 1)[0].strip()
+    path = run_dir / "metrics.json"
+    return status == "finished" and not path.exists() and not path.is_symlink()
 
 
 def _installed_plugin(name: str) -> Any:
