@@ -14,6 +14,16 @@ import pytest
 FIXTURES = Path(__file__).parent / "fixtures"
 
 
+def one_error_line(result, kind: str, *needles: str) -> str:
+    """Exit 2 and one ``error: KIND`` line on stderr holding every needle; the line."""
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert result.exit_code == 2, (result.exit_code, result.stderr[-2000:], result.exception)
+    assert len(lines) == 1 and lines[0].startswith(f"error: {kind}"), result.stderr[-2000:]
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
 def write_distribution(root: Path, dist: str, plugins: dict[str, str], modules: dict[str, str]) -> Path:
     """Write modules and a ``<dist>-0.1.dist-info`` declaring ``musician`` entry points into root."""
     root.mkdir(parents=True, exist_ok=True)

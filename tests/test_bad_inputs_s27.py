@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from conftest import one_error_line
 from rich.console import Console
 
 from musician.claims import parse_claim, read_claims
@@ -21,16 +22,6 @@ from musician.outputs import check_output_file
 from musician.sweep import check_address
 from musician.verify import claims_table
 from musician_piano_hand.config import PianoHandConfig
-
-
-def one_error_line(result, kind: str, *needles: str) -> str:
-    """Exit 2 and one ``error: KIND`` line on stderr holding every needle; the line."""
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert result.exit_code == 2, (result.exit_code, result.stderr[-2000:], result.exception)
-    assert len(lines) == 1 and lines[0].startswith(f"error: {kind}"), result.stderr[-2000:]
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
 
 
 def invoke(*args: str):

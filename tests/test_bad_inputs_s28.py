@@ -19,6 +19,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import one_error_line
 
 from musician import sweep
 from musician.audio_io import write_score
@@ -33,16 +34,6 @@ from musician_piano_hand.config import PianoHandConfig
 
 FIXTURES = Path(__file__).parent / "fixtures" / "cross_instrument"
 CLI = [sys.executable, "-m", "musician.cli"]
-
-
-def one_error_line(result, kind: str, *needles: str) -> str:
-    """Exit 2 and one ``error: KIND`` line on stderr holding every needle; the line."""
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert result.exit_code == 2, (result.exit_code, result.stderr[-2000:], result.exception)
-    assert len(lines) == 1 and lines[0].startswith(f"error: {kind}"), result.stderr[-2000:]
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
 
 
 def invoke(*args: str):

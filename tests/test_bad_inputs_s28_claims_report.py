@@ -16,6 +16,7 @@ from types import SimpleNamespace
 
 import pytest
 from click.testing import CliRunner
+from conftest import one_error_line
 
 from musician.claims import (
     ClaimsFile, check_metrics, parse_claim, plugin_claims_path, read_claims, reportable_metrics,
@@ -33,16 +34,6 @@ NOWHERE = ["--address", "127.0.0.1:1"]
 """An address nothing listens at: a claims file refused there was checked too late."""
 
 PLUGINS = ("piano_hand", "guzheng_pr2", "xylophone_psyonic")
-
-
-def one_error_line(result, kind: str, *needles: str) -> str:
-    """Exit 2 and one ``error: KIND`` line on stderr holding every needle; the line."""
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert result.exit_code == 2, (result.exit_code, result.stderr[-2000:], result.exception)
-    assert len(lines) == 1 and lines[0].startswith(f"error: {kind}"), result.stderr[-2000:]
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
 
 
 @pytest.fixture
