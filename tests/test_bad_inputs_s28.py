@@ -59,6 +59,41 @@ def test_a_failing_plot_is_one_warning_and_the_metrics_are_kept(tmp_path, caplog
     assert len(warned) == 1 and "could not be drawn" in warned[0] and "kept" in warned[0]
 
 
+def test_a_run_whose_plots_fail_finishes_with_its_metrics(tmp_path, monkeypatch):
+    from musician_piano_hand.evaluator import PianoHandEvaluator
+
+    def broken(self, inputs, metrics, plots_dir):
+        raise RuntimeError("a plotting bug")
+
+    monkeypatch.setattr(PianoHandEvaluator, "plot", broken)
+    out = tmp_path / "run"
+    result = invoke("run", "--plugin", "piano_hand", "--quiet", "--set", "babbling_s=8",
+                    "--set", "cv_folds=2", "--out", str(out))
+    assert result.exit_code == 0, result.stderr[-2000:]
+    assert [line for line in result.stderr.splitlines() if "could not be drawn" in line]
+    assert json.loads((out / "meta.json").read_text())["status"] == "finished"
+    assert "note_accuracy" in json.loads((out / "metrics.json").read_text())
+
+
+def test_a_full_disk_at_the_end_of_a_run_names_the_run_and_keeps_its_metrics(tmp_path,
+                                                                            monkeypatch):
+    import errno
+
+    from musician import audio_io
+
+    def full(path, audio, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(audio_io, "write_audio", full)
+    out = tmp_path / "run"
+    result = invoke("run", "--plugin", "piano_hand", "--quiet", "--set", "babbling_s=8",
+                    "--set", "cv_folds=2", "--out", str(out))
+    one_error_line(result, "OutputError", "cannot write the run's files in", str(out),
+                   "No space left", "goes on from the run's experience")
+    assert "note_accuracy" in json.loads((out / "metrics.json").read_text())  # written first
+    assert json.loads((out / "meta.json").read_text())["status"].startswith("failed")
+
+
 def test_transcribe_plots_whatever_mplbackend_says(tmp_path):
     png = tmp_path / "heard.png"
     done = shell(f"{' '.join(CLI)} transcribe {FIXTURES / 'piano_e4_g4.flac'} --plot {png}",
@@ -116,13 +151,13 @@ def test_a_tone_above_the_analysed_band_is_not_heard_as_a_note():
 # ---- 6, 7: standard output closed, full, or unable to show a name ----------------------------
 
 def test_a_closed_pipe_ends_quietly_and_a_full_device_is_one_line():
-    closed = shell(f"{' '.join(CLI)} run --plugin piano_hand --keys | head -1 > /dev/null; "
+    closed = shell(f"{' '.join(CLI)} run --plugin piano_hand --keys | true; "  # read by no one
                    "echo \"rc=${PIPESTATUS[0]}\" >&2")
     assert closed.stderr.strip().splitlines() == ["rc=141"], closed.stderr[-2000:]
     full = shell(f"{' '.join(CLI)} run --plugin piano_hand --keys > /dev/full")
     lines = full.stderr.strip().splitlines()
     assert full.returncode == 2 and len(lines) == 1, full.stderr[-2000:]
-    assert lines[0].startswith("error: cannot write:") and "No space left" in lines[0]
+    assert lines[0].startswith("error: cannot write to standard output:") and "No space" in lines[0]
 
 
 def test_a_file_name_the_terminal_cannot_encode_is_escaped(tmp_path):
@@ -208,14 +243,16 @@ def test_an_empty_unknown_table_is_refused_and_an_integral_decimal_is_an_integer
         build_config(PianoHandConfig, {"cv_folds": "2.5"})
 
 
-def test_synth_settings_with_the_sampled_voice_are_said_to_do_nothing(caplog):
-    from musician_piano_hand.instrument import PianoKeyboard
+def test_synth_settings_with_the_sampled_voice_are_said_once_to_do_nothing(caplog):
+    from musician_piano_hand.instrument import PianoKeyboard, warn_ignored_synth_settings
 
+    warn_ignored_synth_settings.cache_clear()
     with caplog.at_level(logging.WARNING, logger="musician_piano_hand.instrument"):
         PianoKeyboard(PianoHandConfig(output_gain=1.0))
+        PianoKeyboard(PianoHandConfig(output_gain=1.0))  # every cell builds one: said once
         PianoKeyboard(PianoHandConfig(output_gain=1.0, voice="synth"))
         PianoKeyboard(PianoHandConfig())
     warned = [r.getMessage() for r in caplog.records]
     assert warned == ["output_gain is a setting of the synth voice only: the sampled voice "
-                      "(the default) ignores it"]
+                      "ignores it"]
 

@@ -58,11 +58,10 @@ def _exit_if_stdout_failed(error: Exception) -> None:
     failure = streams.stdout_failure(error)
     if failure is None:
         return
-    streams.silence_stdout()
     if failure == streams.CLOSED:
+        streams.silence_stdout()
         sys.exit(141)
-    click.echo(f"error: cannot write: {failure} (hint: free space on the device written to)",
-               err=True)
+    click.echo(f"error: {failure} (hint: free space on the device written to)", err=True)
     sys.exit(2)
 
 

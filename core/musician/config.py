@@ -165,6 +165,9 @@ def build_config(cls: type, *layers: Mapping[str, Any], plugin: str | None = Non
                               f"{_valid_keys_text(cls, key, plugin)}")
     for layer in layers:  # an empty table flattens to nothing: it must still name a section
         for table in empty_tables(layer):
+            if table in keys:  # a key given a table where it takes a value
+                raise ConfigError(f"config key {_got(table)} is given an empty table",
+                                  hint="give it a value")
             if not any(k.startswith(table + ".") for k in keys):
                 raise ConfigError(f"unknown config table {_got(table)} (it is empty); "
                                   f"{_valid_keys_text(cls, table, plugin)}")

@@ -8,6 +8,7 @@ code 2; ``--debug`` shows the traceback instead. Anything else is a bug.
 
 from __future__ import annotations
 
+import errno
 import os
 from pathlib import Path
 
@@ -57,6 +58,16 @@ class OutputError(MusicianError):
 
 class SimulationError(MusicianError):
     """The physics simulation failed: a model did not load, a state became NaN, a limit broke."""
+
+
+NO_SPACE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+"""The error numbers of a write refused for lack of space (a full disk or device, a quota, a
+file-size limit): the machine's state, not a bug."""
+
+
+def out_of_space(error: BaseException) -> bool:
+    """Whether ``error`` is a write refused for lack of space (:data:`NO_SPACE_ERRNOS`)."""
+    return isinstance(error, OSError) and error.errno in NO_SPACE_ERRNOS
 
 
 def utf8_name(text: str) -> bool:

@@ -42,7 +42,8 @@ from musician import inputs as input_checks
 from musician import melody_fit
 from musician import provenance
 from musician.config import build_config, to_dict
-from musician.errors import AudioInputError, PluginError, exception_line
+from musician.errors import (AudioInputError, OutputError, PluginError, exception_line,
+                             out_of_space)
 from musician.interfaces import (
     Actuator,
     EvaluationInputs,
@@ -422,6 +423,7 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
                               transpose=transpose, unplayable=unplayable,
                               truth_path=run_dir / TRUTH_FILE, before_exploring=begin_outputs)
         try:
+            write_json(run_dir / "metrics.json", result.metrics)  # first: what was measured
             audio_dir = run_dir / "audio"
             target_audio = result.target.audio
             if target_audio is None and result.target.percepts:
@@ -440,7 +442,6 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
                        {k: dataclasses.asdict(v) for k, v in result.metric_specs.items()})
             write_json(run_dir / NOTES_FILE, notes_record(
                 result.target.percepts, result.evaluation.performance_percepts))
-            write_json(run_dir / "metrics.json", result.metrics)
         finally:
             result.components.close()
         meta["status"] = "finished"
@@ -448,6 +449,11 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
     except BaseException as exc:
         meta["status"] = ("interrupted" if isinstance(exc, KeyboardInterrupt)
                           else f"failed: {type(exc).__name__}: {exc}")
+        if out_of_space(exc):  # the machine's state, not a bug: say where, and how to go on
+            raise OutputError(f"cannot write the run's files in {str(run_dir)!r}: "
+                              f"{exc.strerror or exception_line(exc)}",
+                              hint="free space on that device; the same command then goes on "
+                                   "from the run's experience") from exc
         raise
     finally:
         if started:  # a rerun refused before exploring leaves the earlier run's files as they were

@@ -7,26 +7,24 @@ standard output told apart from a bug.
   an ``MPLBACKEND`` matplotlib does not know would stop the import of matplotlib at the end of a
   run.
 * :func:`stdout_failure` says whether an exception was an output failing rather than a bug:
-  standard output's reader gone (``musician ... | head``), or a device refusing a write for lack
-  of space (``> /dev/full``, a full disk or quota).
+  standard output's reader gone (``musician ... | head``), or a write refused for lack of space
+  (``> /dev/full``, a full disk or quota), standard output's (:func:`stdout_full`) or another
+  file's.
 * :func:`silence_stdout` points standard output at ``/dev/null``, so that the interpreter's last
   flush of what is still buffered does not fail again at exit.
 """
 
 from __future__ import annotations
 
-import errno
 import os
 import select
+import stat
 import sys
 
-from musician.errors import exception_line
+from musician.errors import exception_line, out_of_space
 
 CLOSED = "closed"
 """:func:`stdout_failure`'s answer when the reader of standard output has gone."""
-
-NO_SPACE = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
-"""The error numbers of a write refused for lack of space: the device's, not the program's."""
 
 
 def prepare() -> None:
@@ -43,16 +41,30 @@ def prepare() -> None:
 
 
 def stdout_failure(error: BaseException) -> str | None:
-    """:data:`CLOSED` when ``error`` is standard output's reader having gone, the system's
-    message when a write was refused for lack of space (:data:`NO_SPACE`), else ``None`` (a bug,
-    or another pipe failing: not the output's doing)."""
+    """:data:`CLOSED` when ``error`` is standard output's reader having gone; for a write
+    refused for lack of space, the line that says so (``cannot write to standard output: ...``
+    when standard output is what is full, else ``cannot write: ...``); else ``None`` (a bug, or
+    another pipe failing: not the output's doing)."""
     if not isinstance(error, OSError):
         return None
     if isinstance(error, BrokenPipeError) and reader_gone():
         return CLOSED
-    if error.errno in NO_SPACE:
-        return exception_line(error, 120)
+    if out_of_space(error):
+        where = " to standard output" if stdout_full() else ""
+        return f"cannot write{where}: {exception_line(error, 120)}"
     return None
+
+
+def stdout_full() -> bool:
+    """Whether standard output is ``/dev/full`` or a file on a file system with no space left."""
+    try:
+        fd = sys.stdout.fileno()
+        status = os.fstat(fd)
+        if stat.S_ISCHR(status.st_mode):
+            return status.st_rdev == os.stat("/dev/full").st_rdev
+        return stat.S_ISREG(status.st_mode) and os.fstatvfs(fd).f_bavail == 0
+    except (OSError, ValueError, AttributeError):  # no real file behind stdout
+        return False
 
 
 def reader_gone() -> bool:

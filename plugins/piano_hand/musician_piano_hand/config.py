@@ -5,6 +5,7 @@ Units: seconds (``_s``), metres (``_m``), newtons (``_n``), Hz (``_hz``), dB (``
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Annotated
@@ -551,27 +552,27 @@ class PianoHandConfig:
         while the sampled voice plays, which ignores them."""
         if self.voice != "sampled":
             return []
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
         return [key for key in SYNTH_VOICE_KEYS
-                if getattr(self, key) != self.__dataclass_fields__[key].default]
+                if getattr(self, key) != defaults[key]]
 
     def _check_percept_length(self) -> None:
         """ConfigError for a ``percept_s`` too short, at this ``sample_rate``, for the note
-        network's spectrogram frames or for the pitch tracker's frame (percepts.py)."""
-        from musician_piano_hand import percepts
+        network's spectrogram frames or for the pitch tracker's frame (percept_sizes.py)."""
+        from musician_piano_hand import percept_sizes as sizes
 
-        frame_s = percepts.HOP_PERCEPT / self.sample_rate
-        if percepts.percept_frames(self.percept_s, frame_s) < percepts.MIN_PERCEPT_FRAMES:
-            shortest = (percepts.MIN_PERCEPT_FRAMES - 0.5) * frame_s
+        frame_s = sizes.HOP_PERCEPT / self.sample_rate
+        if sizes.percept_frames(self.percept_s, frame_s) < sizes.MIN_PERCEPT_FRAMES:
+            shortest = (sizes.MIN_PERCEPT_FRAMES - 0.5) * frame_s
             raise ConfigError(f"percept_s {self.percept_s:g} s holds fewer than the note network's "
-                              f"{percepts.MIN_PERCEPT_FRAMES} spectrogram frames of "
+                              f"{sizes.MIN_PERCEPT_FRAMES} spectrogram frames of "
                               f"{1e3 * frame_s:.1f} ms at sample_rate {self.sample_rate} Hz",
                               hint=f"use percept_s >= {math.ceil(shortest * 1e3) / 1e3:g}")
-        heard = percepts.pitch_segment_s(self) * self.sample_rate
-        if heard < percepts.PITCH_FRAME:
-            raise ConfigError(f"at sample_rate {self.sample_rate} Hz the {percepts.pitch_segment_s(self):g} s "
-                              f"after an onset hold {heard:.0f} samples, fewer than the pitch "
-                              f"tracker's frame of {percepts.PITCH_FRAME}",
-                              hint=f"use sample_rate >= "
-                                   f"{math.ceil(percepts.PITCH_FRAME / percepts.pitch_segment_s(self))}"
-                                   f" or percept_s >= "
-                                   f"{math.ceil(percepts.PITCH_FRAME / self.sample_rate * 1e3) / 1e3:g}")
+        segment_s = sizes.pitch_segment_s(self.percept_s)
+        if segment_s * self.sample_rate < sizes.PITCH_FRAME:
+            rate = math.ceil(sizes.PITCH_FRAME / segment_s)
+            percept = math.ceil(sizes.PITCH_FRAME / self.sample_rate * 1e3) / 1e3
+            raise ConfigError(f"at sample_rate {self.sample_rate} Hz the {segment_s:g} s after an "
+                              f"onset hold {segment_s * self.sample_rate:.0f} samples, fewer than "
+                              f"the pitch tracker's frame of {sizes.PITCH_FRAME}",
+                              hint=f"use sample_rate >= {rate} or percept_s >= {percept:g}")

@@ -13,6 +13,7 @@ moment (m/s) is the excitation strength and sets the note velocity. When the key
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from typing import Any, Mapping, Sequence
@@ -34,6 +35,16 @@ log = logging.getLogger(__name__)
 _MINUS_INF = -math.inf
 
 
+@functools.lru_cache(maxsize=16)
+def warn_ignored_synth_settings(ignored: tuple[str, ...]) -> None:
+    """Warn, once per process for the same settings, that the synth voice's ``ignored``
+    settings do nothing while the sampled voice plays (every cell and check builds a keyboard)."""
+    if ignored:
+        log.warning("%s %s of the synth voice only: the sampled voice ignores %s",
+                    ", ".join(ignored), "is a setting" if len(ignored) == 1 else "are settings",
+                    "it" if len(ignored) == 1 else "them")
+
+
 def key_joint(pitch: int) -> str:
     """Name of the hinge joint of the key tuned to ``pitch`` (``key_C3``, ``key_Cs3``)."""
     return "key_" + note_name(pitch).replace("#", "s")
@@ -51,11 +62,7 @@ class PianoKeyboard(Instrument):
 
     def __init__(self, config: PianoHandConfig) -> None:
         self.config = config
-        ignored = config.ignored_synth_settings()
-        if ignored:
-            log.warning("%s %s of the synth voice only: the sampled voice (the default) ignores "
-                        "%s", ", ".join(ignored), "is a setting" if len(ignored) == 1
-                        else "are settings", "it" if len(ignored) == 1 else "them")
+        warn_ignored_synth_settings(tuple(config.ignored_synth_settings()))
         self.sample_rate = int(config.sample_rate)
         self.layout = layout(config)
         self.pitches = self.layout.pitches

@@ -98,9 +98,11 @@ def cv_splits(x: np.ndarray, labels: np.ndarray, n_splits: int, seed: int) -> li
     fewest = int(counts[counts > 0].min()) if counts.size else 0
     most = int(counts.max()) if counts.size else 0
     if most < n_splits:  # scikit-learn cannot split: no class fills every fold
-        raise PluginError(f"the babbling gave at most {most} heard notes of any key, fewer than "
+        notes = "heard note" if most == 1 else "heard notes"
+        raise PluginError(f"the babbling gave at most {most} {notes} of any key, fewer than "
                           f"the {n_splits} cross-validation folds (cv_folds)",
-                          hint=f"babble longer (babbling_s), or use cv_folds <= {max(2, most)}")
+                          hint="babble longer (babbling_s)"
+                               + (f", or use cv_folds <= {most}" if most >= 2 else ""))
     if fewest < n_splits:
         log.warning("a class of the babbled percepts has only %d members, fewer than the %d "
                     "cross-validation folds: some folds hold none of it (a longer babbling_s, or "

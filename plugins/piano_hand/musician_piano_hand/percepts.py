@@ -32,17 +32,11 @@ from musician.threads import single_threaded_blas
 from musician.types import Audio, NoteEvent, hz_to_midi, midi_to_hz
 
 from musician_piano_hand.config import PianoHandConfig
+from musician_piano_hand.percept_sizes import (HOP_PERCEPT, PITCH_FRAME, percept_frames,
+                                              pitch_segment_s)
 
 N_FFT_PERCEPT = 4096
 """STFT length of the percept spectrogram (10.8 Hz bins: a semitone at C3 is 7.8 Hz wide)."""
-HOP_PERCEPT = 512
-MIN_PERCEPT_FRAMES = 4
-"""The fewest spectrogram frames a percept may hold: the note network halves them twice (two
-2 x 2 max-poolings), which must leave one."""
-PITCH_FRAME = 2048
-"""Samples of the YIN frame that hears a babbled percept's pitch (:func:`percept_pitch_hz`)."""
-PITCH_SEGMENT_MIN_S = 0.1
-"""The shortest stretch after an onset whose pitch is heard (s), whatever ``percept_s``."""
 
 BRIGHTNESS_EDGES_HZ = (100.0, 400.0, 800.0, 1600.0, 3200.0, 6400.0, 16000.0)
 """Edges of the octave bands whose shares of a note's attack describe its brightness."""
@@ -517,21 +511,11 @@ def loudest_note_db(new_db: np.ndarray) -> float:
     return float(percept_energy_db(new_db).max()) if new_db.size else 0.0
 
 
-def percept_frames(percept_s: float, frame_s: float) -> int:
-    """Spectrogram frames (at ``frame_s`` seconds each) of a percept of ``percept_s`` seconds."""
-    return max(1, int(round(percept_s / frame_s)))
-
-
-def pitch_segment_s(config: PianoHandConfig) -> float:
-    """How long after an onset a babbled percept's pitch is heard (s)."""
-    return max(config.percept_s, PITCH_SEGMENT_MIN_S)
-
-
 def percept_pitch_hz(audio: Audio, onsets_s: np.ndarray, config: PianoHandConfig) -> np.ndarray:
     """YIN fundamental (Hz) of the ``percept_s`` after each onset (nan if too short)."""
     out = np.full(len(onsets_s), np.nan)
     for i, t in enumerate(onsets_s):
-        seg = audio.segment(t, t + pitch_segment_s(config)).samples
+        seg = audio.segment(t, t + pitch_segment_s(config.percept_s)).samples
         out[i] = dsp.estimate_pitch_hz(seg, audio.sample_rate, 60.0, yin_fmax_hz(config),
                                        frame_length=PITCH_FRAME)
     return out
@@ -544,7 +528,7 @@ def percept_pitch_frames(audio: Audio, onsets_s: np.ndarray, config: PianoHandCo
 
     out = []
     for t in onsets_s:
-        seg = audio.segment(t, t + pitch_segment_s(config)).samples
+        seg = audio.segment(t, t + pitch_segment_s(config.percept_s)).samples
         if len(seg) < PITCH_FRAME:
             out.append(np.zeros(0))
             continue

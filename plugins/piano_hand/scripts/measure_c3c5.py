@@ -45,7 +45,8 @@ def _seeds(text: str) -> list[int]:
 def run_seed(seed: int, name: str, out: Path, overrides: list[str]) -> dict:
     """One ``musician run`` (niced); its metrics.json."""
     run_dir = out / f"seed={seed}"
-    sets = [a for item in (*CONFIG, *overrides) for a in ("--set", item)]
+    merged = dict(item.partition("=")[::2] for item in (*CONFIG, *overrides))  # an override wins
+    sets = [a for key, value in merged.items() for a in ("--set", f"{key}={value}")]
     cmd = ["nice", sys.executable, "-m", "musician.cli", "run", "--plugin", "piano_hand", "--quiet",
            *sets, "--seed", str(seed), "--target", str(DATA / f"{name}.flac"),
            "--score", str(DATA / f"{name}.mid"), "--out", str(run_dir), "--force"]

@@ -43,10 +43,10 @@ def main() -> int:
             continue
         run_dir = args.out / name
         cmd = [musician, "run", "--plugin", "xylophone_psyonic", "--target", str(DATA / wav),
-               "--set", f"control={control}", "--seed", str(args.seed), "--out", str(run_dir),
-               "--quiet"]
-        for item in args.sets:
-            cmd += ["--set", item]
+               "--seed", str(args.seed), "--out", str(run_dir), "--quiet"]
+        settings = dict(item.partition("=")[::2] for item in [f"control={control}", *args.sets])
+        for key, value in settings.items():  # a --set of control replaces the experiment's
+            cmd += ["--set", f"{key}={value}"]
         start = time.perf_counter()
         subprocess.run(cmd, check=True)
         wall = time.perf_counter() - start

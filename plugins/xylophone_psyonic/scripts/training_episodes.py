@@ -24,7 +24,7 @@ simulated again, first strikes, decays).
 
 Run: ``python plugins/xylophone_psyonic/scripts/training_episodes.py [--seeds 0 1]
 [--last-steps 36000 28000] [--every 2000] [--out FILE.json] [--plot FILE.png]``
-(about 1-2 min of one core per 10 000 training steps).
+(about 2.5 min of one core for the default 64 000 training steps).
 """
 
 from __future__ import annotations
