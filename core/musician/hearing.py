@@ -516,7 +516,7 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
         raise AudioInputError(f"audio of {audio.duration_s:.3f} s is too short to transcribe",
                               hint=f"give at least {math.ceil(100 * shortest / sr) / 100:g} s of "
                                    "sound")
-    if above_analysis_band(np.asarray(audio.samples, np.float32), y):
+    if audio.sample_rate != ANALYSIS_RATE_HZ and above_analysis_band(audio.samples, y):
         raise AudioInputError(f"the recording's sound lies above {sr / 2000:g} kHz, where the "
                               "hearing does not listen",
                               hint="give a recording of notes in the audible range")
@@ -566,9 +566,11 @@ def above_analysis_band(original: np.ndarray, analysed: np.ndarray,
     """Whether resampling to :data:`ANALYSIS_RATE_HZ` took all but ``lost_db`` (dB of RMS) of a
     recording's sound: what it holds lies above the analysed band (a 20 kHz tone), and what is
     left is the resampler's remains, not notes."""
-    before = float(np.sqrt(np.mean(np.square(original, dtype=np.float64)))) if original.size else 0.0
-    after = float(np.sqrt(np.mean(np.square(analysed, dtype=np.float64)))) if analysed.size else 0.0
-    return before > 0.0 and after < before * 10.0 ** (-lost_db / 20.0)
+    def rms(y: np.ndarray) -> float:  # no squared copy: a 10-minute recording is 26 M samples
+        return float(np.linalg.norm(y)) / np.sqrt(y.size) if y.size else 0.0
+
+    before = rms(np.asarray(original))
+    return before > 0.0 and rms(np.asarray(analysed)) < before * 10.0 ** (-lost_db / 20.0)
 
 
 def partial_rises_db(short: tuple[np.ndarray, np.ndarray], pitch: float,
