@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from musician.errors import MusicianError, exception_line, shorten, utf8_name
+from musician.errors import MusicianError, exception_line, file_problem, shorten, utf8_name
 from musician.outputs import file_above
 
 log = logging.getLogger(__name__)
@@ -173,10 +173,30 @@ def is_run_directory(path: Path) -> bool:
 
 def read_json(path: Path) -> Any:
     """The JSON value in ``path``, or None when it is missing or cannot be read or parsed."""
+    return read_json_saying_why(path)[0]
+
+
+def read_json_saying_why(path: Path) -> tuple[Any, str | None]:
+    """The JSON value in ``path`` and None, or None and why there is none (the end of a
+    sentence: ``"is not valid JSON (line 1 column 31)"``, ``"does not exist"``)."""
+    path = Path(path)
+    problem = file_problem(path)
+    if problem is not None:
+        return None, problem
     try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        return None, f"is not UTF-8 text (byte {exc.start})"
+    except OSError as exc:
+        return None, f"cannot be read ({exc.strerror or type(exc).__name__})"
+    if not text.strip():
+        return None, "is empty"
+    try:
+        return json.loads(text), None
+    except json.JSONDecodeError as exc:
+        return None, f"is not valid JSON (line {exc.lineno} column {exc.colno})"
+    except ValueError as exc:  # a number too long to convert
+        return None, f"is not valid JSON ({str(exc)[:80]})"
 
 
 def read_json_object(path: Path) -> dict[str, Any]:

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from musician.errors import file_problem
 from musician.report.claims import Claim, plugin_claims_file, read_claims
 from musician.report.links import Linker
 from musician.report.notes import read_notes
+from musician.rundir import read_json_saying_why
 
 log = logging.getLogger(__name__)
 
@@ -215,23 +215,9 @@ def read_run_json(run_dir: Path, name: str, damaged: dict[str, str]) -> dict[str
 def _json_object(path: Path) -> tuple[dict[str, Any], str | None]:
     """``path``'s JSON object and None, or ``{}`` and why it holds none (the end of a sentence:
     ``"is not valid JSON (line 1 column 31)"``)."""
-    problem = file_problem(path)
+    data, problem = read_json_saying_why(path)
     if problem is not None:
         return {}, problem
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        return {}, f"is not UTF-8 text (byte {exc.start})"
-    except OSError as exc:
-        return {}, f"cannot be read ({exc.strerror or type(exc).__name__})"
-    if not text.strip():
-        return {}, "is empty"
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        return {}, f"is not valid JSON (line {exc.lineno} column {exc.colno})"
-    except ValueError as exc:  # a number too long to convert
-        return {}, f"is not valid JSON ({str(exc)[:80]})"
     if not isinstance(data, dict):
         return {}, f"holds {JSON_KINDS.get(type(data), 'a value')}, not a JSON object"
     return data, None

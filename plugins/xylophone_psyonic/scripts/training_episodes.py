@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -95,10 +96,10 @@ def record_training(learner_name: str, seed: int, last_step: int, every: int,
 
     learner.make_env = recording_env
     audio = Audio(read_reference(target, 44100).astype(np.float32))
-    with TemporaryWorkdir() as workdir:
-        try:
+    with tempfile.TemporaryDirectory(prefix="xylophone-training-episodes-") as workdir:
+        try:  # the learner's resume file goes to the temporary workdir
             learner.explore(world, Target(audio, ()),
-                            RunContext(seed, np.random.default_rng(seed), SILENT, workdir))
+                            RunContext(seed, np.random.default_rng(seed), SILENT, Path(workdir)))
         except EnoughEpisodes:
             pass
     world.close()
@@ -126,19 +127,6 @@ def compared(real: list[dict], simulated: list[dict]) -> dict[str, dict[str, flo
                      "real_n": len(a), "sim_n": len(b), "ks_statistic": float(test.statistic),
                      "ks_p": float(test.pvalue)}
     return out
-
-
-class TemporaryWorkdir:
-    """A temporary directory for the learner's resume file, removed afterwards."""
-
-    def __enter__(self) -> Path:
-        import tempfile
-
-        self._dir = tempfile.TemporaryDirectory(prefix="xylophone-training-episodes-")
-        return Path(self._dir.name)
-
-    def __exit__(self, *exc: object) -> None:
-        self._dir.cleanup()
 
 
 def plot(real: list[dict], training: list[dict], grid_peaks: list[float], out: Path) -> None:
