@@ -138,6 +138,26 @@ def test_a_call_in_a_forked_process_gives_its_value_and_its_own_error(monkeypatc
     assert time.monotonic() - start < 30
 
 
+def test_the_fit_forks_unless_ray_runs_in_this_process(monkeypatch):
+    """Importing ray (a test or a notebook that used it before) does not stop the trainings from
+    forking; a Ray worker or a driver after ``ray.init`` (``is_initialized()``) does, and so does
+    a ray module without ``is_initialized`` (half imported)."""
+    import sys
+    import types
+
+    from musician_piano_hand.training_jobs import _can_fork
+
+    monkeypatch.delitem(sys.modules, "ray", raising=False)
+    assert _can_fork()
+    fake = types.ModuleType("ray")
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    assert not _can_fork()
+    fake.is_initialized = lambda: False
+    assert _can_fork()
+    fake.is_initialized = lambda: True
+    assert not _can_fork()
+
+
 def _pid() -> int:
     import os
 

@@ -303,5 +303,13 @@ def _send_result(receive: Any, send: Any, function: Callable[..., Any],
 
 
 def _can_fork() -> bool:
-    """``fork`` exists and this is not a Ray worker (forking its threads is unsafe)."""
-    return "fork" in multiprocessing.get_all_start_methods() and "ray" not in sys.modules
+    """``fork`` exists and Ray is not running in this process: a Ray worker (``musician sweep``,
+    ``verify``) or a driver after ``ray.init``, whose threads make forking unsafe. A process that
+    only imported ray (a test or a notebook that used it earlier) still forks."""
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return False
+    ray = sys.modules.get("ray")
+    if ray is None:
+        return True
+    is_initialized = getattr(ray, "is_initialized", None)  # None: ray half imported, be safe
+    return is_initialized is not None and not is_initialized()
