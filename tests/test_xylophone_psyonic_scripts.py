@@ -181,3 +181,37 @@ def test_training_episodes_records_one_episode_per_mark_from_the_seed(monkeypatc
     again = script.record_training("ppo_authors", 3, last_step=270, every=90)
     assert [e["floor_db"] for e in again] == [e["floor_db"] for e in first]
     assert [e["strike_peaks"] for e in again] == [e["strike_peaks"] for e in first]
+
+
+def test_mallet_buzz_hears_a_bar_struck_again_every_28_ms_and_counts_the_buzzs_impacts(
+        tmp_path, monkeypatch):
+    """A bar struck again and again every 28 ms ripples at about 35 Hz in its fundamental's
+    envelope; the same decay without the re-strikes does not. The buzz's impacts are the soft
+    ones 24-32 ms after the impact before; a run directory that is not one is refused in a line."""
+    import numpy as np
+    import pytest
+
+    monkeypatch.syspath_prepend(str(SCRIPTS))  # it imports calibrate_robot and melody_replay
+    buzz_script = _load("mallet_buzz")
+    sr, f0 = 44100, 1989.0
+    t = np.arange(int(1.5 * sr)) / sr
+    rng = np.random.default_rng(0)
+
+    def strike(start_s: float, amplitude: float, phase: float) -> np.ndarray:
+        on = t >= start_s
+        out = np.zeros_like(t)
+        out[on] = amplitude * np.exp(-2.0 * (t[on] - start_s)) * np.sin(
+            2 * np.pi * f0 * (t[on] - start_s) + phase)
+        return out
+
+    plain = strike(0.1, 0.5, 0.0) + 1e-3 * rng.standard_normal(len(t))
+    buzzing = plain + sum(strike(0.1 + 0.028 * k, 0.06, rng.uniform(0, 2 * np.pi))
+                          for k in range(1, 12))
+    smooth, rippled = (buzz_script.envelope_ripple(y, sr, f0) for y in (plain, buzzing))
+    assert smooth < 2.5 and rippled > 2 * smooth
+    assert buzz_script.envelope_ripple(plain[:int(0.2 * sr)], sr, f0) is None  # too short
+    impacts = [(0.1, 95, 3.0), (0.128, 95, 0.4), (0.156, 95, 0.35), (0.3, 95, 0.4),
+               (0.328, 95, 1.2)]
+    assert buzz_script.buzz_impacts(impacts) == 2  # not the one 144 ms later, nor the fast one
+    with pytest.raises(SystemExit, match="cannot replay .*config.json"):
+        buzz_script.play_run(tmp_path, 1, 0, {})
