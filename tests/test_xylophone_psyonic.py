@@ -257,3 +257,50 @@ def test_a_seed_above_two_to_the_32_trains(tmp_path):
                       out_dir=tmp_path / "run")
     assert json.loads((out / "meta.json").read_text())["status"] == "finished"
     assert 0.0 <= result.metrics["amplitude_error"] <= 1.0
+
+
+def test_contact_merge_keeps_a_mallet_that_lands_again_at_once_resting_not_striking():
+    """The simulated mallet lying on a bar leaves it for a step and lands again at 0.3-0.6 m/s
+    (plugin README, "The mallet buzzes on the bar"). By default (``contact_merge_s`` 0) that
+    landing is a new impact and the damping starts again ``rest_after_s`` into it; with
+    ``contact_merge_s`` it continues the last contact: no impact, and the rest goes on at once.
+    A landing after a longer flight strikes either way."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    import mujoco
+
+    from musician_xylophone_psyonic.instrument import HEAD_GEOM, HEAD_SITE, bar_name
+
+    def landings(merge_s: float):
+        env = XylophoneEnv("thumb", config=replace(XylophoneConfig(), contact_merge_s=merge_s))
+        env.reset(seed=0)
+        tracker, (model, _) = env.instrument.tracker, env.backend.native
+        head = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, HEAD_GEOM)
+        bar = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{bar_name(95)}_geom")
+        site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, HEAD_SITE)
+        dt = float(model.opt.timestep)
+        tracker.reset_state()
+        # (touching?, head height m) per physics step: a 3 m/s strike, 20 steps on the bar, one
+        # step off and a landing at 0.4 m/s, 20 steps on, then 30 steps in the air and 0.4 m/s
+        lift = 0.4 * dt  # one step of a 0.4 m/s landing (m)
+        flight = [lift * k for k in range(1, 16)] + [lift * k for k in range(15, 0, -1)]
+        heights = [0.01, 0.005] + [0.0] * 20 + [lift, 0.0] + [0.0] * 20 + flight + [0.0] * 5
+        touching = [False, False] + [True] * 20 + [False, True] + [True] * 20 + \
+            [False] * len(flight) + [True] * 5
+        rests = []
+        for step, (z, on) in enumerate(zip(heights, touching)):
+            xpos = np.zeros((model.nsite, 3))
+            xpos[site, 2] = z
+            contacts = [SimpleNamespace(geom1=head, geom2=bar, dist=-1e-4)] if on else []
+            data = SimpleNamespace(ncon=len(contacts), contact=contacts, site_xpos=xpos)
+            rests += tracker.update(data, (step + 1) * dt)[1]
+        env.close()
+        return [round(v, 2) for _, _, v in tracker.impacts], sum(b - a for _, a, b in rests), dt
+
+    speeds, rested_s, dt = landings(0.0)
+    assert speeds == [3.0, 0.4, 0.4]  # the strike, the landing after one step, the one after 50 ms
+    merged_speeds, merged_rested_s, _ = landings(0.005)
+    assert merged_speeds == [3.0, 0.4]  # the landing after one step continues the rest
+    rest_after = XylophoneConfig().rest_after_s
+    assert merged_rested_s == pytest.approx(rested_s + rest_after, abs=1.5 * dt)

@@ -77,6 +77,15 @@ class XylophoneConfig:
     m v / tau = 300 N; rosewood bars take far more)."""
     rest_after_s: Annotated[float, Range(ge=0, le=1)] = 0.012
     """A mallet still touching a bar this long after impact rests on it and damps it."""
+    contact_merge_s: Annotated[float, Range(ge=0, le=0.1)] = 0.0
+    """A contact with the bar the mallet just left that begins less than this (s) after the last
+    one ended continues it: no impact of its own, and the rest goes on at once. The simulated
+    mallet lying on a bar leaves it for 1.7-3.3 ms and lands again every 26-30 ms at 0.30-0.58
+    m/s, where the real one stays on the bar (plugin README, "The mallet buzzes on the bar"). 0
+    (the default, the model before session 29): every contact is a new one. An option, off:
+    adopting it changes every episode's sound after a strike, and ``rest_damping_per_s`` was
+    fitted without it (with 0.005 s, ``calibrate_robot.py --contact-merge-s 0.005`` refits it at
+    17.4)."""
     rest_damping_per_s: Annotated[float, Range(ge=0, le=1e4)] = 31.7
     """Extra decay rate (1/s) of every partial while the mallet rests on the bar, fitted
     (``scripts/calibrate_robot.py``) so that pressed strikes decay as the real robot's resting

@@ -8,6 +8,10 @@ ratio below 1, so the mallet bounces and can strike twice, as a real one does.
 Hearing the simulation (:class:`ContactTracker`): an impact is the first physics step of a
 head-bar contact; its speed is the head's normal speed just before it. A contact that lasts longer
 than ``rest_after_s`` is the mallet resting on the bar, which damps it until the mallet lifts.
+With ``contact_merge_s`` > 0 a contact with the bar just left that begins within that time of the
+last one's end continues it: no impact of its own, and a rest goes on at once (the simulated
+mallet lying on a bar leaves it for a physics step or two and lands again every 26-30 ms, faster
+than ``min_impact_speed_m_s``: plugin README, "The mallet buzzes on the bar").
 The audio model is :mod:`musician_xylophone_psyonic.audio`.
 """
 
@@ -116,6 +120,11 @@ class ContactTracker:
         """Forget contacts (after a reset)."""
         self._in_contact: int | None = None
         self._contact_start_s = 0.0
+        self._rest_from_s = 0.0
+        """When the ongoing contact starts to count as a rest (s)."""
+        self._last_bar: int | None = None
+        """The bar of the last contact that ended, and when it ended (s)."""
+        self._last_end_s = -np.inf
         self._prev_head: float | None = None
         """Height (m) of the mallet head after the previous physics step."""
         self._prev_time_s = 0.0
@@ -170,19 +179,26 @@ class ContactTracker:
             else:
                 speed = 0.0
             self._in_contact = touching
-            self._contact_start_s = self.contact_start_s(time_s, speed)
-            if speed >= self.config.min_impact_speed_m_s:
-                impact = (self._contact_start_s, touching, float(speed))
-                self.impacts.append(impact)
-                new_impacts.append(impact)
+            start_s = self.contact_start_s(time_s, speed)
+            if touching == self._last_bar and start_s - self._last_end_s < self.config.contact_merge_s:
+                # the last contact goes on: resting at once if it rested, else from its start
+                self._rest_from_s = max(start_s, self._rest_from_s)
+            else:
+                self._rest_from_s = start_s + self.config.rest_after_s
+                if speed >= self.config.min_impact_speed_m_s:
+                    impact = (start_s, touching, float(speed))
+                    self.impacts.append(impact)
+                    new_impacts.append(impact)
+            self._contact_start_s = start_s
         elif touching is None and self._in_contact is not None:
             self.contact_durations_s.append(time_s - self._contact_start_s)
-            rest_start = self._contact_start_s + self.config.rest_after_s
+            rest_start = self._rest_from_s
             if time_s > rest_start:
                 self.rests.append((self._in_contact, rest_start, time_s))
+            self._last_bar, self._last_end_s = self._in_contact, time_s
             self._in_contact = None
         if self._in_contact is not None:
-            rest_start = self._contact_start_s + self.config.rest_after_s
+            rest_start = self._rest_from_s
             if time_s > rest_start:
                 new_rests.append((self._in_contact, max(rest_start, time_s - self._dt), time_s))
         self._prev_head = head_z
@@ -192,7 +208,7 @@ class ContactTracker:
         """The rest still in progress at ``time_s`` (the mallet lying on a bar), if any."""
         if self._in_contact is None:
             return []
-        rest_start = self._contact_start_s + self.config.rest_after_s
+        rest_start = self._rest_from_s
         return [(self._in_contact, rest_start, time_s)] if time_s > rest_start else []
 
 

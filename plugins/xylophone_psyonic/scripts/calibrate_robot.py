@@ -49,6 +49,20 @@ DEFAULT_DATA = HERE.parents[2] / ".." / "shared" / "data" / "xylophone_psyonic" 
 HOLD = (2, 3)
 
 
+def parse_sets(pairs: list[str]) -> dict:
+    """``KEY=VALUE`` pairs (JSON values; a bare word is a string) as a dict."""
+    out: dict = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"error: --set takes KEY=VALUE, got {pair!r}")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
 def real_measurements(data: Path) -> list[dict]:
     """Every non-silent recording of ``data`` measured (with its name)."""
     import soundfile
@@ -206,6 +220,10 @@ def main() -> int:
     parser.add_argument("--subsample-onsets", action="store_true",
                         help="fit with the config's subsample_onsets=True (impacts at their "
                              "continuous contact time; default: the config's default, False)")
+    parser.add_argument("--contact-merge-s", type=float, default=None, metavar="S",
+                        help="fit with the config's contact_merge_s=S (a contact that begins "
+                             "within S of the last one's end continues it; default: the "
+                             "config's default, 0)")
     parser.add_argument("--out", type=Path, default=PACKAGE / "data" / "robot_calibration.json")
     parser.add_argument("--plot", type=Path, default=HERE.parent / "docs" / "robot_calibration.png")
     args = parser.parse_args()
@@ -217,6 +235,10 @@ def main() -> int:
     # the simulated hand's own reach, with no robot sound chain on it yet
     base = dataclasses.replace(XylophoneConfig(), subsample_onsets=True) if args.subsample_onsets \
         else XylophoneConfig()
+    if args.contact_merge_s is not None:
+        if not 0.0 <= args.contact_merge_s <= 0.1:
+            raise SystemExit(f"error: --contact-merge-s must lie in 0..0.1 s, got {args.contact_merge_s}")
+        base = dataclasses.replace(base, contact_merge_s=args.contact_merge_s)
     bare = dataclasses.replace(base, strike_gain=1.0, servo_latency_s=0.0,
                                servo_latency_jitter_s=0.0)
     bare_sim = simulate(bare, strike_grid(), 1)
@@ -247,6 +269,7 @@ def main() -> int:
     result = {"source": "../shared/data/xylophone_psyonic/robot (jiaweiz9/Learning-Tone), key B, "
                         "real Psyonic hand",
               "subsample_onsets": bool(base.subsample_onsets),
+              "contact_merge_s": float(base.contact_merge_s),
               "fit": fit, "measured": measured, "simulated_with_fit": simulated,
               "bare_simulation": {"max_peak": float(max(peaks(bare_sim))),
                                   "earliest_strike_s": float(np.min(first_times(bare_sim)))},

@@ -32,7 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from calibrate_robot import DEFAULT_DATA
+from calibrate_robot import DEFAULT_DATA, parse_sets
 from melody_replay import cell_config
 
 SOFT_IMPACT_M_S = 0.7
@@ -80,27 +80,16 @@ def buzz_impacts(impacts: Sequence[tuple[float, Any, float]]) -> int:
                and BUZZ_SPACING_S[0] <= now[0] - before[0] <= BUZZ_SPACING_S[1])
 
 
-def parse_sets(pairs: Sequence[str]) -> dict[str, Any]:
-    """``KEY=VALUE`` pairs (JSON values; a bare word is a string) as a dict."""
-    out: dict[str, Any] = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"error: --set takes KEY=VALUE, got {pair!r}")
-        try:
-            out[key] = json.loads(value)
-        except ValueError:
-            out[key] = value
-    return out
-
-
 def play_run(run_dir: Path, episodes: int, seed: int,
              overrides: dict[str, Any]) -> list[tuple[np.ndarray, list]]:
     """``episodes`` deterministic episodes of the run's learner on its reference (episode
     ``k`` seeded ``seed + k``): each one's audio and the contact tracker's impacts."""
     from musician.audio_io import read_audio
+    from musician.config import build_config
     from musician.errors import MusicianError
     from musician.registry import PluginRegistry
+
+    from musician_xylophone_psyonic.config import XylophoneConfig
 
     from musician_xylophone_psyonic.env import XylophoneEnv
     from musician_xylophone_psyonic.instrument import Xylophone
@@ -109,7 +98,9 @@ def play_run(run_dir: Path, episodes: int, seed: int,
 
     try:
         config = cell_config(run_dir)
-        config = replace(config, **overrides) if overrides else config
+        if overrides:  # each value checked against its field's type and range first
+            build_config(XylophoneConfig, overrides, plugin="xylophone_psyonic")
+            config = replace(config, **overrides)
         meta = json.loads((run_dir / "meta.json").read_text(encoding="utf-8"))
         info = PluginRegistry().get("xylophone_psyonic")
         name = meta.get("learner", info.default_learner)

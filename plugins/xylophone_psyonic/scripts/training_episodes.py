@@ -23,7 +23,7 @@ against the simulated ones: floors, strike peaks beside calibrate_robot's open-l
 simulated again, first strikes, decays).
 
 Run: ``python plugins/xylophone_psyonic/scripts/training_episodes.py [--seeds 0 1]
-[--last-steps 36000 28000] [--every 2000] [--out FILE.json] [--plot FILE.png]``
+[--last-steps 36000 28000] [--every 2000] [--set KEY=VALUE] [--out FILE.json] [--plot FILE.png]``
 (about 2.5 min of one core for the default 64 000 training steps).
 """
 
@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from calibrate_robot import (DEFAULT_DATA, first_times, peaks, plot_decays, real_measurements,
-                             simulate, strike_grid, summary)
+from calibrate_robot import (DEFAULT_DATA, first_times, parse_sets, peaks, plot_decays,
+                             real_measurements, simulate, strike_grid, summary)
 
 
 class EnoughEpisodes(Exception):
@@ -46,10 +46,12 @@ class EnoughEpisodes(Exception):
 
 
 def record_training(learner_name: str, seed: int, last_step: int, every: int,
-                    target: str = "amp06_013.wav") -> list[dict[str, Any]]:
+                    target: str = "amp06_013.wav",
+                    overrides: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """Train ``learner_name`` with ``seed`` on one environment and measure the first training
     episode that ends at or after each multiple of ``every`` steps, up to ``last_step``; each
-    entry is :func:`measure_recording`'s dict with its ``step`` and ``seed``."""
+    entry is :func:`measure_recording`'s dict with its ``step`` and ``seed``. ``overrides``
+    (config field -> value) change the learner's configuration."""
     from musician.interfaces import RunContext
     from musician.progress import SILENT
     from musician.registry import PluginRegistry
@@ -65,8 +67,8 @@ def record_training(learner_name: str, seed: int, last_step: int, every: int,
     from musician_xylophone_psyonic.robot_sound import measure_recording
 
     info = PluginRegistry().get("xylophone_psyonic")
-    settings = {**info.learner_config(learner_name), "n_envs": 1, "checkpoint_every_steps": 0,
-                "twinkle": False}
+    settings = {**info.learner_config(learner_name), **(overrides or {}), "n_envs": 1,
+                "checkpoint_every_steps": 0, "twinkle": False}
     config = XylophoneConfig(**settings)
     xylophone, arm = Xylophone(config), PsyonicArm(config)
     world = World(MujocoBackend(), xylophone, arm, seed=seed, timestep_s=config.timestep_s)
@@ -180,20 +182,30 @@ def main() -> int:
     parser.add_argument("--every", type=int, default=2000)
     parser.add_argument("--out", type=Path, default=Path("training_episodes.json"))
     parser.add_argument("--plot", type=Path, default=Path("training_episodes.png"))
+    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                        help="a config field for the training runs and the grid (JSON value), "
+                             "e.g. contact_merge_s=0.005; repeatable")
     args = parser.parse_args()
     if len(args.last_steps) != len(args.seeds) or args.every < 1:
         parser.error("give one --last-steps per seed, and --every >= 1")
 
+    overrides = parse_sets(args.sets)
+    from musician.config import build_config
+    from musician.errors import MusicianError
+    from musician_xylophone_psyonic.config import XylophoneConfig
+
+    try:  # each value checked against its field's type and range, as musician run --set does
+        build_config(XylophoneConfig, overrides, plugin="xylophone_psyonic")
+    except MusicianError as exc:
+        parser.error(f"--set: {exc}")
     real = [e for e in real_measurements(args.data.resolve())
             if e["recording"].startswith("training_")]
     training = []
     for seed, last in zip(args.seeds, args.last_steps):
-        training += record_training(args.learner, seed, last, args.every)
-    from musician_xylophone_psyonic.config import XylophoneConfig
-
-    grid = simulate(XylophoneConfig(), strike_grid(), 2)  # calibrate_robot's grid, as fitted
+        training += record_training(args.learner, seed, last, args.every, overrides=overrides)
+    grid = simulate(XylophoneConfig(**overrides), strike_grid(), 2)  # calibrate_robot's grid
     result = {"learner": args.learner, "seeds": args.seeds, "last_steps": args.last_steps,
-              "every": args.every,
+              "every": args.every, "overrides": overrides,
               "real_training_episodes": summary(real),
               "simulated_training_episodes": summary(training),
               "open_loop_grid": summary(grid),
