@@ -47,6 +47,13 @@ class PluginError(MusicianError):
     """A plugin is unknown, broken, registers something invalid, or clashes with another."""
 
 
+class PluginContractError(PluginError):
+    """A plugin's component returned what its interface does not allow (``Class.method returned
+    ...``): a bug in the plugin, found where the core receives the value (exit code 1)."""
+
+    exit_code = 1
+
+
 class AudioInputError(MusicianError):
     """An audio or MIDI input is missing, corrupt, empty, silent or otherwise unusable."""
 

@@ -37,7 +37,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from musician import audio_io
+from musician import audio_io, contracts
 from musician import inputs as input_checks
 from musician import melody_fit
 from musician import provenance
@@ -58,7 +58,7 @@ from musician.progress import SILENT, Progress
 from musician.registry import PluginInfo, PluginRegistry
 from musician.rundir import Manifest, RunDirectory, check_out_dir, config_hash, meta_value
 from musician.report.notes import NOTES_FILE, notes_record
-from musician.types import Audio, GroundTruth, MetricSpec, Score, Take, Target, flatten_metrics
+from musician.types import Audio, GroundTruth, MetricSpec, Score, Take, Target
 from musician.truth import TruthLog
 from musician.world import World
 
@@ -246,7 +246,7 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
         else:
             percepts = ()
         target = Target(audio, percepts, source)
-        plan = parts.learner.plan(target)
+        plan = contracts.checked_plan(parts.learner.plan(target), parts.learner)
         if percepts and not plan:
             raise AudioInputError(f"none of the {len(percepts)} notes of the target {source!r} "
                                   "can be played", hint="give a target on the instrument's notes")
@@ -263,8 +263,8 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
                                   learner_report=parts.learner.report(),
                                   truth_log=truth.takes, earlier_truth_log=truth.earlier,
                                   earlier_world_seeds=truth.earlier_world_seeds)
-        metrics = flatten_metrics(parts.evaluator.evaluate(inputs))
         specs: Mapping[str, MetricSpec] = parts.evaluator.metric_specs
+        metrics = contracts.checked_metrics(parts.evaluator.evaluate(inputs), parts.evaluator, specs)
         reference = score.notes if score is not None else percepts
         if info.melody_metrics and any(n.pitch is not None for n in reference):  # the core's
             metrics, specs = melody_fit.merge_metrics(metrics, specs, melody_fit.common_melody_metrics(

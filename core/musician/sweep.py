@@ -450,9 +450,11 @@ def run_cell(plugin: str, learner: str, base: Mapping[str, Any], overrides: Mapp
     except MusicianError as exc:
         return {"status": "failed", "wall_time_s": time.perf_counter() - start,
                 "error": exc.one_line()}
-    except Exception as exc:  # a plugin's bug fails its cell, not the sweep
+    except Exception as exc:  # a plugin's bug fails its cell, not the sweep: said as run says it
+        from musician.failures import plugin_bug
+
         return {"status": "failed", "wall_time_s": time.perf_counter() - start,
-                "error": f"{type(exc).__name__}: {exception_line(exc)}"}
+                "error": plugin_bug(exc, plugin, "run").one_line()}
     return {"status": "finished", "wall_time_s": time.perf_counter() - start, "error": ""}
 
 

@@ -17,6 +17,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from musician.contracts import checked_audio
 from musician.errors import PluginError, SimulationError
 from musician.interfaces import Actuator, Instrument, PhysicsBackend
 from musician.truth import TruthLog, truth_access_error
@@ -123,7 +124,7 @@ class World:
         if not (np.all(np.isfinite(state.positions)) and np.all(np.isfinite(state.velocities))):
             raise SimulationError("the simulation produced NaN joint states",
                                   hint="reduce the timestep or the command strength")
-        audio = instrument.sound(excitations, duration_s, self.rng)
+        audio = checked_audio(instrument.sound(excitations, duration_s, self.rng), instrument)
         self._truth.record(GroundTruth(tuple(excitations), max_force, duration_s,
                                        dict(instrument.truth())), world_seed=self.seed)
         sensor_rate = 1.0 / (steps_per_control * dt)

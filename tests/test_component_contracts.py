@@ -1,0 +1,109 @@
+"""A component that returns what its interface does not allow is named where the core receives
+the value (``musician.contracts``), not where the value breaks something later: each variant of
+the toy bell (tests/fixtures/toy_bell.py) below is run by the ordinary runner and the command line."""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+import json
+import logging
+import sys
+
+import pytest
+from click.testing import CliRunner
+
+from conftest import toy_source, write_distribution
+from musician.errors import PluginContractError
+from musician.registry import PluginRegistry
+from musician.runner import run
+
+PLAN = ("return [(max(0.0, n.onset_s - self.delay_s), np.array([1.0], np.float32)) "
+        "for n in target.percepts]")
+METRICS = 'return {"onset_error_ms": round(err, 6), "count_ok": float(len(want) == len(got))}'
+SOUND = "return Audio(y.astype(np.float32), self.sample_rate)"
+
+VARIANTS = {
+    "plan_dict": (PLAN, PLAN.replace("return [", 'return {"plan": [').replace(
+        "target.percepts]", "target.percepts]}")),
+    "plan_triples": (PLAN, PLAN.replace("np.float32))", "np.float32), 0)")),
+    "evaluate_none": (METRICS, METRICS.removeprefix("return ")),
+    "array_metric": (METRICS, METRICS.replace("float(len(want) == len(got))",
+                                              "np.array([1.0, 2.0])")),
+    "nan_metric": (METRICS, METRICS.replace("round(err, 6)", 'float("nan")')),
+    "extra_metric": (METRICS, METRICS.replace('"count_ok"', '"peak_force": 1.0, "count_ok"')),
+    "sound_list": (SOUND, "return list(y)"),
+}
+
+
+@pytest.fixture(scope="module")
+def registry(tmp_path_factory):
+    """A registry holding the good toy (which provides the toy backend) and every variant."""
+    modules = {"toy_good": toy_source()}
+    for name, (old, new) in VARIANTS.items():
+        source = toy_source()
+        assert source.count(old) == 1, old
+        modules[f"toy_{name}"] = source.replace(old, new).replace(
+            'registrar.backend("toy_slide", SlideBackend)', "pass")
+    root = write_distribution(tmp_path_factory.mktemp("contracts"), "toy-contracts",
+                              {m.removeprefix("toy_"): m for m in modules}, modules)
+    sys.path.insert(0, str(root))
+    try:
+        eps = [ep for d in md.distributions(path=[str(root)]) for ep in d.entry_points
+               if ep.group == "musician"]
+        yield PluginRegistry(eps)
+    finally:
+        sys.path.remove(str(root))
+        for module in modules:
+            sys.modules.pop(module, None)
+
+
+@pytest.mark.parametrize("name, words", [
+    ("plan_dict", ("BellLearner.plan returned a dict", "(start_s, command) pairs")),
+    ("plan_triples", ("BellLearner.plan returned entry 0 with 3 items",)),
+    ("evaluate_none", ("BellEvaluator.evaluate returned a NoneType, not a dict of metrics",)),
+    ("array_metric", ("BellEvaluator.evaluate returned metric 'count_ok' as a ndarray",)),
+    ("sound_list", ("Bell.sound returned a list, not a musician.Audio",)),
+])
+def test_a_component_that_breaks_its_interface_is_named_where_the_core_receives_it(
+        registry, tmp_path, name, words):
+    with pytest.raises(PluginContractError) as caught:
+        run(registry, name, [{}], 0, tmp_path / name)
+    for word in words:
+        assert word in caught.value.message
+    assert caught.value.exit_code == 1  # a bug in the plugin, not the user's input
+
+
+def test_the_command_line_says_it_in_one_line_with_exit_code_1(registry, tmp_path, monkeypatch):
+    from musician import cli
+
+    monkeypatch.setattr("musician.registry.PluginRegistry", lambda *a, **k: registry)
+    result = CliRunner().invoke(cli.main, ["run", "--plugin", "evaluate_none", "--quiet",
+                                           "--out", str(tmp_path / "run")])
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert result.exit_code == 1, (result.exit_code, result.stderr, result.exception)
+    assert len(lines) == 1 and lines[0].startswith("error: PluginContractError: BellEvaluator"
+                                                   ".evaluate returned a NoneType"), lines
+
+
+def test_a_nan_metric_is_recorded_as_null_with_a_warning_and_metrics_json_stays_json(
+        registry, tmp_path, caplog):
+    with caplog.at_level(logging.WARNING):
+        run_dir, result = run(registry, "nan_metric", [{}], 0, tmp_path / "nan")
+    assert result.metrics["onset_error_ms"] is None
+    text = (run_dir / "metrics.json").read_text()
+    strict = json.loads(text, parse_constant=lambda token: pytest.fail(f"{token} in metrics.json"))
+    assert strict["onset_error_ms"] is None and strict["count_ok"] == 1.0
+    assert any("BellEvaluator.evaluate returned onset_error_ms (nan): recorded as null"
+               in r.getMessage() for r in caplog.records)
+
+
+def test_a_metric_without_a_spec_is_kept_with_a_warning(registry, tmp_path, caplog):
+    with caplog.at_level(logging.WARNING):
+        _, result = run(registry, "extra_metric", [{}], 0, tmp_path / "extra")
+    assert result.metrics["peak_force"] == 1.0
+    assert any("metric(s) peak_force that its metric_specs does not describe" in r.getMessage()
+               for r in caplog.records)
+    with caplog.at_level(logging.WARNING):
+        caplog.clear()
+        run(registry, "good", [{}], 0, tmp_path / "good")
+    assert not [r for r in caplog.records if "metric_specs" in r.getMessage()]
