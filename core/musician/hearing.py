@@ -241,6 +241,10 @@ class HearingSettings:
     """A sound from the file's start whose level never rises this far above the recording's noise
     floor (:func:`noise_floor_db`) is not a note: a microphone's hiss and hum coming on with the
     recording (the guzheng's takes: a hum heard as G#2 at -46.8 dBFS, 0.00 s)."""
+    noise_below_loudest_db: float = 20.0
+    """... and only when it lies at least this far below the recording's loudest sound: a
+    recording that is one steady note from its first sample has no quieter stretch to be its
+    noise floor, and that note is not its own hum."""
     settle_s: float = 0.1
     """A pitch change without an attack must hold this long, and come this long after the last
     attack (pitch scoops at a note's start are not notes)."""
@@ -513,7 +517,8 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
     hop = max(1, int(round(s.hop_s * sr)))
     shortest = max(4 * hop + 1024, LONG_WINDOW)
     if len(y) < shortest:
-        raise AudioInputError(f"audio of {audio.duration_s:.3f} s is too short to transcribe",
+        raise AudioInputError(f"audio of {len(audio.samples)} samples ({audio.duration_s:.3g} s) "
+                              "is too short to hear",
                               hint=f"give at least {math.ceil(100 * shortest / sr) / 100:g} s of "
                                    "sound")
     if audio.sample_rate != ANALYSIS_RATE_HZ and above_analysis_band(audio.samples, y):
@@ -987,7 +992,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         peak_db = float(level_db[start:min(stop, start + attack)].max())
         if peak_db < loudest_db - s.floor_db:
             continue
-        if start == 0 and float(level_db[:stop].max()) < noise_floor + s.noise_floor_margin_db:
+        if start == 0 and float(level_db[:stop].max()) < noise_floor + s.noise_floor_margin_db \
+                and peak_db < loudest_db - s.noise_below_loudest_db:
             continue  # the recording's noise floor from its first sample, never risen out of
         top = start + int(np.argmax(level_db[start:min(stop, start + attack)]))
         quiet = np.nonzero(level_db[top:stop] < peak_db - s.silence_db)[0]

@@ -749,6 +749,10 @@ def _reach(host: str, port: int, address: str) -> None:
             raise MusicianError(f"cannot reach {shorten(repr(address), 80)}: "
                                 f"{exc.strerror or exception_line(exc)}",
                                 hint="check the cluster's address, or leave out --address") from None
+        except UnicodeError:  # a host name the IDNA codec refuses: an empty or 64+ letter label
+            raise MusicianError(f"cannot reach {shorten(repr(address), 80)}: {host!r} is not a "
+                                "valid host name (an empty part, or a part over 63 characters)",
+                                hint="check the cluster's address, or leave out --address") from None
 
 
 def check_workers(workers: int, address: str | None) -> None:

@@ -69,6 +69,8 @@ def write_sweep_report(sweep_dir: Path, out: Path | None = None, *, embed: bool 
     out = Path(out) if out is not None else sweep_dir / REPORT_FILE
     sweep = _sweep_header(read_json_object(sweep_dir / "sweep.json"))
     results = _read_csv(sweep_dir / "results.csv")
+    if not results and not (sweep_dir / "results.csv").exists():
+        results = rows_from_cells(sweep_dir)
     summary = _read_csv(sweep_dir / "summary.csv")
     metrics = _metric_names(results, summary)
     specs = _first_specs(sweep_dir, results)
@@ -85,6 +87,45 @@ def write_sweep_report(sweep_dir: Path, out: Path | None = None, *, embed: bool 
         is_verify=(sweep_dir / "claims.json").is_file(),
         page_title=f"musician {'verify' if (sweep_dir / 'claims.json').is_file() else 'sweep'}: "
                    f"{sweep.get('plugin', sweep_dir.name)}")
+
+
+def rows_from_cells(sweep_dir: Path) -> list[dict[str, str]]:
+    """results.csv's rows rebuilt from ``cells/``, for a sweep stopped before it wrote
+    results.csv (killed, or its machine went down): each cell's learner, ``set.*`` values, target
+    and seed from its folder name (``learner=L__KEY=V__target=T__seed=S``), its status from its
+    meta.json (``unfinished`` without one), and a finished cell's numeric metrics. ``[]`` when
+    there are no cells; otherwise one warning says where the rows came from."""
+    from musician.rundir import meta_value, read_json
+
+    cells_dir = sweep_dir / "cells"
+    folders = sorted(p for p in cells_dir.iterdir() if p.is_dir()) if cells_dir.is_dir() else []
+    rows: list[dict[str, str]] = []
+    metric_names: dict[str, None] = {}
+    for folder in folders:
+        parts = dict(part.partition("=")[::2] for part in folder.name.split("__"))
+        row = {"cell": folder.name, "learner": parts.pop("learner", ""),
+               **{f"set.{key}": value for key, value in parts.items()
+                  if key not in ("target", "seed")},
+               "target": parts.get("target", ""), "seed": parts.get("seed", ""),
+               "status": str(meta_value(folder, "status") or "unfinished"),
+               "wall_time_s": "", "error": ""}
+        metrics = read_json(folder / "metrics.json") if row["status"] == "finished" else None
+        if not isinstance(metrics, dict):
+            row["status"] = "unfinished" if row["status"] == "finished" else row["status"]
+            metrics = {}
+        for key, value in metrics.items():
+            if number(value) is not None and not isinstance(value, bool):
+                row[str(key)] = str(value)
+                metric_names.setdefault(str(key))
+        rows.append(row)
+    if rows:
+        log.warning("%s has no results.csv (the sweep stopped before writing it): its %d cells "
+                    "are listed from their own files; run the same `musician sweep` again to "
+                    "finish it", sweep_dir, len(rows))
+    sets = sorted({key for row in rows for key in row if key.startswith("set.")})
+    columns = ["cell", "learner", *sets, "target", "seed", "status", "wall_time_s", "error"]
+    return [{**{c: row.get(c, "") for c in columns}, **{m: row.get(m, "") for m in metric_names}}
+            for row in rows]
 
 
 def _read_csv(path: Path) -> list[dict[str, str]]:

@@ -338,6 +338,16 @@ class GuzhengConfig:
         if missing:
             raise ConfigError(f"focus string(s) {', '.join(missing)} are not explored",
                               hint="add them to strings or change focus_strings")
+        for name, keys in (("strings", self.strings), ("focus_strings", self.focus_strings)):
+            twice = sorted({k for k in keys if list(keys).count(k) > 1})
+            if twice:
+                raise ConfigError(f"{name} names {', '.join(twice)} more than once",
+                                  hint=f"give each string once, e.g. {name}={','.join(dict.fromkeys(keys))}")
+        if self.geometry_valid_plucks > self.geometry_max_plucks:
+            raise ConfigError(f"geometry_valid_plucks ({self.geometry_valid_plucks}) exceeds "
+                              f"geometry_max_plucks ({self.geometry_max_plucks}): the geometry "
+                              "stage would stop before it could reach its valid plucks",
+                              hint="raise geometry_max_plucks or lower geometry_valid_plucks")
 
 
 ALL_KEYS = ("d2", "e2", "fis2", "a2", "b2", "d3", "e3", "fis3", "a3", "b3", "d4", "e4", "fis4",
