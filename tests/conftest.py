@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata as md
 import json
 import shutil
@@ -50,6 +51,31 @@ def toy_source(broken: bool = False) -> str:
     """Source of the toy bell plugin, optionally the broken variant."""
     text = (FIXTURES / "toy_bell.py").read_text()
     return text.replace("BROKEN = False", "BROKEN = True") if broken else text
+
+
+def toy_variant(old: str, new: str) -> str:
+    """The toy bell's source with ``old`` (which must occur once) replaced by ``new``, registering
+    no backend of its own: the good toy installed beside it provides ``toy_slide``."""
+    source = toy_source()
+    assert source.count(old) == 1, f"{old!r} must occur once in the toy"
+    return source.replace(old, new).replace('registrar.backend("toy_slide", SlideBackend)', "pass")
+
+
+@contextlib.contextmanager
+def toy_registry(root: Path, dist: str, modules: dict[str, str]):
+    """A :class:`~musician.registry.PluginRegistry` of ``modules`` (module ``toy_NAME`` is plugin
+    ``NAME``) installed as distribution ``dist`` in ``root``; the modules are forgotten after."""
+    from musician.registry import PluginRegistry
+
+    root = write_distribution(root, dist, {m.removeprefix("toy_"): m for m in modules}, modules)
+    sys.path.insert(0, str(root))
+    try:
+        yield PluginRegistry([ep for d in md.distributions(path=[str(root)])
+                              for ep in d.entry_points if ep.group == "musician"])
+    finally:
+        sys.path.remove(str(root))
+        for module in modules:
+            sys.modules.pop(module, None)
 
 
 @pytest.fixture

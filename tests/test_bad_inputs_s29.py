@@ -82,3 +82,18 @@ def test_a_sweep_stopped_before_its_results_csv_is_reported_from_its_cells(tmp_p
     assert any("has no results.csv" in r.getMessage() for r in caplog.records)
     page = write_sweep_report(sweep).read_text()
     assert "3 (1 finished, 0 failed)" in " ".join(page.split())
+
+
+@pytest.mark.parametrize("args", [
+    ["render", "--plugin", "piano_hand", "--score", "{score}", "-o", "{tmp}/dir.wav/"],
+    ["transcribe", "{fixture}", "-o", "{tmp}/heard.mid/"],
+])
+def test_an_output_file_that_ends_with_a_slash_is_refused_not_written_as_a_file(tmp_path, args):
+    from pathlib import Path
+
+    fixture = Path(__file__).parent / "fixtures" / "cross_instrument" / "piano_f_pentatonic.flac"
+    args = [a.format(tmp=tmp_path, fixture=fixture, score=fixture.with_suffix(".mid"))
+            for a in args]
+    result = CliRunner().invoke(main, args)
+    one_error_line(result, "OutputError", "ends with a slash: a folder, not a file")
+    assert not list(tmp_path.iterdir())

@@ -4,17 +4,14 @@ the toy bell (tests/fixtures/toy_bell.py) below is run by the ordinary runner an
 
 from __future__ import annotations
 
-import importlib.metadata as md
 import json
 import logging
-import sys
 
 import pytest
 from click.testing import CliRunner
 
-from conftest import toy_source, write_distribution
+from conftest import toy_registry, toy_source, toy_variant
 from musician.errors import PluginContractError
-from musician.registry import PluginRegistry
 from musician.runner import run
 
 PLAN = ("return [(max(0.0, n.onset_s - self.delay_s), np.array([1.0], np.float32)) "
@@ -38,23 +35,10 @@ VARIANTS = {
 @pytest.fixture(scope="module")
 def registry(tmp_path_factory):
     """A registry holding the good toy (which provides the toy backend) and every variant."""
-    modules = {"toy_good": toy_source()}
-    for name, (old, new) in VARIANTS.items():
-        source = toy_source()
-        assert source.count(old) == 1, old
-        modules[f"toy_{name}"] = source.replace(old, new).replace(
-            'registrar.backend("toy_slide", SlideBackend)', "pass")
-    root = write_distribution(tmp_path_factory.mktemp("contracts"), "toy-contracts",
-                              {m.removeprefix("toy_"): m for m in modules}, modules)
-    sys.path.insert(0, str(root))
-    try:
-        eps = [ep for d in md.distributions(path=[str(root)]) for ep in d.entry_points
-               if ep.group == "musician"]
-        yield PluginRegistry(eps)
-    finally:
-        sys.path.remove(str(root))
-        for module in modules:
-            sys.modules.pop(module, None)
+    modules = {"toy_good": toy_source(),
+               **{f"toy_{name}": toy_variant(old, new) for name, (old, new) in VARIANTS.items()}}
+    with toy_registry(tmp_path_factory.mktemp("contracts"), "toy-contracts", modules) as registry:
+        yield registry
 
 
 @pytest.mark.parametrize("name, words", [

@@ -4,15 +4,12 @@ that guards it, with a message naming the cause; the good toy passes every check
 
 from __future__ import annotations
 
-import importlib.metadata as md
-import sys
 from dataclasses import dataclass
 
 import pytest
 
-from conftest import toy_source, write_distribution
+from conftest import toy_registry, toy_source, toy_variant
 from musician.conformance import check_plugin
-from musician.registry import PluginRegistry
 
 
 @dataclass(frozen=True)
@@ -42,13 +39,18 @@ SLIPS: dict[str, Slip] = {
         "plan_is_deterministic", ("deterministic",)),
     "list_valued_metric": Slip('"count_ok": float(len(want) == len(got))',
                                '"count_ok": [float(len(want) == len(got))]',
-                               "metrics_documented_and_serialisable", ("count_ok", "list")),
+                               "pipeline_runs", ("BellEvaluator.evaluate returned metric 'count_ok' "
+                                                 "as a list",)),
+    "nan_metric": Slip('return {"onset_error_ms": round(err, 6)', 'return {"onset_error_ms": float("nan")',
+                       "metrics_documented_and_serialisable",
+                       ("metric 'onset_error_ms' is nan", "return None")),
     "config_field_without_default": Slip("trials: Annotated[int, Range(ge=1, le=64)] = 6",
                                          "trials: Annotated[int, Range(ge=1, le=64)]", "plugin_loads",
                                          ("config field 'trials' has no default",)),
     "config_default_of_the_wrong_type": Slip("strike_speed_m_s: Annotated[float, Range(gt=0, le=10)] = 1.0",
-                                             'strike_speed_m_s: float = "fast"', "config_validation",
-                                             ("default of 'strike_speed_m_s' expects a number",)),
+                                             'strike_speed_m_s: float = "fast"', "plugin_loads",
+                                             ("the default of BellConfig.strike_speed_m_s is a str "
+                                              "('fast'), expected float",)),
     "numeric_field_without_a_range": Slip("strike_speed_m_s: Annotated[float, Range(gt=0, le=10)] = 1.0",
                                           "strike_speed_m_s: float = 1.0", "config_validation",
                                           ("without a declared range: strike_speed_m_s", "Range(")),
@@ -92,10 +94,7 @@ kit could not see before; and ``sensor_names`` declared without ``sense_values``
 def slipped_source(slip: Slip) -> str:
     """The toy's source with one slip; it runs on the good toy's backend (a backend name is
     registered once)."""
-    source = toy_source()
-    assert source.count(slip.old) == 1, f"{slip.old!r} must occur once in the toy"
-    source = source.replace(slip.old, slip.new)
-    return source.replace('registrar.backend("toy_slide", SlideBackend)', "pass")
+    return toy_variant(slip.old, slip.new)
 
 
 @pytest.fixture(scope="module")
@@ -103,19 +102,9 @@ def results(tmp_path_factory):
     """The kit's results for the good toy and every slipped toy, by plugin name (one install)."""
     modules = {"toy_good": toy_source()}
     modules.update({f"toy_{name}": slipped_source(slip) for name, slip in SLIPS.items()})
-    root = write_distribution(tmp_path_factory.mktemp("slips"), "toy-slips",
-                              {m.removeprefix("toy_"): m for m in modules}, modules)
-    sys.path.insert(0, str(root))
-    try:
-        eps = [ep for d in md.distributions(path=[str(root)]) for ep in d.entry_points
-               if ep.group == "musician"]
-        registry = PluginRegistry(eps)
+    with toy_registry(tmp_path_factory.mktemp("slips"), "toy-slips", modules) as registry:
         return {name: {r.name: r for r in check_plugin(name, registry)}
                 for name in ["good", *SLIPS]}
-    finally:
-        sys.path.remove(str(root))
-        for module in modules:
-            sys.modules.pop(module, None)
 
 
 def test_the_good_toy_passes_every_check(results):

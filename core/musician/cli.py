@@ -8,6 +8,7 @@ hint and exits with code 2; ``--debug`` shows the traceback instead.
 from __future__ import annotations
 
 import functools
+import os
 import logging
 import sys
 from pathlib import Path
@@ -25,7 +26,7 @@ log = logging.getLogger("musician")
 def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        debug = click.get_current_context().find_root().params.get("debug", False)
+        debug = _debugging()
         try:
             return func(*args, **kwargs)
         except MusicianError as exc:
@@ -47,6 +48,11 @@ def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
             click.echo(f"error: {bug.one_line()}", err=True)
             sys.exit(bug.exit_code)
     return wrapper
+
+
+def _debugging() -> bool:
+    """Whether ``musician --debug`` was given (tracebacks instead of one-line errors)."""
+    return bool(click.get_current_context().find_root().params.get("debug", False))
 
 
 def _exit_if_stdout_failed(error: Exception) -> None:
@@ -99,6 +105,10 @@ def _output_file(text: str | None, option: str, suffixes: tuple[str, ...],
                           if suffixes else "name a file to write")
     from musician.errors import shorten
 
+    if text.endswith(("/", os.sep)):  # Path() drops the slash: "out.wav/" would be a file
+        raise OutputError(f"{option} {shorten(repr(text), 80)} ends with a slash: a folder, not "
+                          "a file", hint=f"name a {' or '.join(suffixes)} file" if suffixes
+                          else "name a file to write")
     return check_output_file(Path(text), f"{option} {shorten(repr(text), 80)}", suffixes, inputs)
 
 
@@ -229,8 +239,7 @@ def run_command(plugin: str, config_file: Path | None, sets: tuple[str, ...], se
     out_path = check_out_dir(out_dir, create=False)
     registry = PluginRegistry()
     if plugin not in registry.plugins:
-        raise MusicianError(registry.unknown_message(plugin),
-                            hint="install it, or choose one of those")
+        raise registry.unknown_plugin(plugin)
     if list_keys:
         _print_keys(registry, plugin, learner)
         return
@@ -414,6 +423,7 @@ def check_command(plugin: str | None, list_only: bool) -> None:
     """Run the conformance kit on a plugin: one line per check (with the cause and a hint when
     it fails); exit 1 if any failed. --list (alone) prints the checks, the same for every plugin."""
     from musician.conformance import check_plugin, list_checks
+    from musician.registry import PluginRegistry
 
     if list_only and plugin is not None:
         raise ConfigError("--list prints the kit's checks, which are the same for every plugin; "
@@ -427,8 +437,11 @@ def check_command(plugin: str | None, list_only: bool) -> None:
         raise ConfigError("give --plugin NAME to check a plugin, or --list to see the checks",
                           hint="see `musician check --help`")
     _setup_logging(quiet=True)
+    registry = PluginRegistry()
+    if _debugging():  # a plugin that does not load raises, with the traceback of what broke it
+        registry.get(plugin)
     failed = not_run = 0
-    for result in check_plugin(plugin):
+    for result in check_plugin(plugin, registry):
         line = f"{result.status.upper():7s} {result.name}"
         if result.reason:
             line += f": {result.reason}"
@@ -469,8 +482,7 @@ def render_command(plugin: str, score: Path, out: str, config_file: Path | None,
         raise ConfigError(f"--tail must be between 0 and 60 s, got {tail_s}")
     registry = PluginRegistry()
     if plugin not in registry.plugins:
-        raise MusicianError(registry.unknown_message(plugin),
-                            hint="install it, or choose one of those")
+        raise registry.unknown_plugin(plugin)
     layers = [read_config_file(config_file)] if config_file is not None else []
     layers.append(parse_set_options(sets))
     audio = render_score(registry, plugin, score, out_path, layers, seed, tail_s)

@@ -115,6 +115,11 @@ def exception_line(error: BaseException, limit: int = 300) -> str:
     return text[:limit] if text else type(error).__name__
 
 
+def with_article(noun: str) -> str:
+    """``noun`` with its indefinite article, for messages: ``"an int"``, ``"a str"``."""
+    return f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun}"
+
+
 def shorten(text: str, limit: int = 40) -> str:
     """``text`` as an error line quotes it: itself when it has at most ``limit`` characters, else
     its first ``limit``, ``...`` and its length (``'xxxx... (5002 characters)``), so that a value

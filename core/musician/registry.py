@@ -9,6 +9,7 @@ instead of failing.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import importlib.metadata as md
 import keyword
 import logging
@@ -21,7 +22,10 @@ from typing import Any, Callable, Iterable, Mapping
 import pluggy
 
 from musician import extras, hookspecs
-from musician.errors import MusicianError, PluginError, exception_line
+from musician.config_defaults import check_config_defaults
+from musician.errors import PluginError, with_article
+from musician.load_failures import (CORE_DISTRIBUTION, distributions_without_plugins,
+                                    load_failure, no_hook_error)
 from musician.interfaces import (
     Actuator,
     Evaluator,
@@ -74,6 +78,9 @@ class PluginInfo:
     reason: str = ""
     hint: str = ""
     """What to do about :attr:`reason` (a broken plugin)."""
+    error: BaseException | None = None
+    """The exception that broke the plugin, with its traceback (what ``musician --debug``
+    shows: :meth:`PluginRegistry.get` raises from it); ``None`` if none did."""
     components: dict[str, type] = field(default_factory=dict)
     config_class: type | None = None
     backend_name: str | None = None
@@ -346,14 +353,17 @@ class Registrar:
         self._info.longest_target_s = float(seconds)
 
     def finish(self) -> None:
-        """Called once every hook has registered: the check overrides and each learner's config
-        settings must be valid config."""
+        """Called once every hook has registered: the config's bare defaults must build, each of
+        its field's type and in its range (:func:`check_config_defaults`: a bad default is the
+        default's fault, not that of the settings below), then the check overrides and each
+        learner's config settings must be valid config."""
         from musician.config import build_config
         from musician.errors import ConfigError
 
         cls = self._info.config_class
         if cls is None:
             return
+        check_config_defaults(cls)
         checked = [("check_overrides", "check_overrides", self._info.check_overrides)]
         checked += [(f"learner {name!r}'s config", "a learner's config", settings)
                      for name, settings in self._info.learner_configs.items()]
@@ -411,6 +421,7 @@ class PluginRegistry:
         self.pm.add_hookspecs(hookspecs)
         self.plugins: dict[str, PluginInfo] = {}
         self._entry_points: dict[str, md.EntryPoint] = {}
+        self._installed = entry_points is None
         self.duplicates: list[str] = []
         self.backend_clashes: dict[str, list[str]] = {}
         """Backend name -> the plugins (with distributions) that registered it, when two did."""
@@ -423,10 +434,7 @@ class PluginRegistry:
             dist_name = dist.metadata["Name"] if dist is not None else "?"
             version = dist.version if dist is not None else "?"
             if ep.name in self.plugins:
-                first = self.plugins[ep.name]
-                message = (f"plugin name {ep.name!r} is registered twice: by distribution "
-                           f"{first.distribution!r} and by distribution {dist_name!r}")
-                first.status, first.reason = "broken", message
+                _mark_clash(self.plugins[ep.name], dist_name)
                 self.duplicates.append(ep.name)
                 continue
             self.plugins[ep.name] = PluginInfo(ep.name, dist_name, version, ep.value)
@@ -435,54 +443,54 @@ class PluginRegistry:
     # -- loading -----------------------------------------------------------------------------
 
     def load(self, name: str) -> PluginInfo:
-        """Import and register one plugin (once). Broken plugins are marked, not raised."""
+        """Import and register one plugin (once). Broken plugins are marked, not raised: the
+        reason says what broke, where the plugin's own code raised, and (``hint``) what to do."""
         info = self.plugins.get(name)
         if info is None:
-            raise PluginError(self.unknown_message(name),
-                              hint="install the plugin, then check `musician plugins`")
+            raise self.unknown_plugin(name)
         if info.status != "not loaded":
             return info
+        ep = self._entry_points[name]
         imported = False
         try:
-            module = self._entry_points[name].load()
+            module = ep.load()
             imported = True
-            self.pm.register(module, name=name)
-            self.pm.check_pending()
-            impls = [i for i in self.pm.hook.register_components.get_hookimpls()
-                     if i.plugin_name == name]
-            if not impls:
-                raise PluginError("it implements no register_components hook")
-            registrar = Registrar(info, self)
-            for impl in impls:
-                impl.function(registrar=registrar)
-            registrar.finish()
-        except MusicianError as exc:
-            info.status, info.reason = "broken", exc.message
-            info.hint = exc.hint or "fix the plugin's register_components hook"
+            self._register(ep, module, info)
         except KeyboardInterrupt:
             raise
-        except ModuleNotFoundError as exc:
-            needs = extras.extra_of_missing_import(exc)
-            if needs:
-                info.status, info.reason = "needs", needs
-            else:
-                info.status, info.reason = "broken", f"{type(exc).__name__}: {exception_line(exc, 200)}"
-                info.hint = "reinstall it (a dependency may be missing)"
         except BaseException as exc:  # import or registration failed (even sys.exit): report
-            info.status, info.reason = "broken", f"{type(exc).__name__}: {exception_line(exc, 200)}"
-            info.hint = ("fix the plugin's register_components hook" if imported
-                         else "reinstall it (a dependency may be missing)")
+            info.status, info.reason, info.hint = load_failure(exc, ep, info.distribution, imported)
+            info.error = exc
         else:
             info.status = "ok"
         if info.status in ("broken", "needs"):
             log.debug("plugin %s is %s: %s", name, info.status, info.reason)
-            info.components.clear()
-            info.backends.clear()
-            info.learners.clear()
-            info.default_learner = None
+            _forget_registrations(info)
             if self.pm.is_registered(self.pm.get_plugin(name)):
                 self.pm.unregister(name=name)
         return info
+
+    def _register(self, ep: md.EntryPoint, module: Any, info: PluginInfo) -> None:
+        """Register the entry point's loaded ``module`` with pluggy and call its
+        register_components hook; PluginError when it has none, or it called no registrar
+        method (registered nothing)."""
+        self.pm.register(module, name=ep.name)
+        self.pm.check_pending()
+        impls = [i for i in self.pm.hook.register_components.get_hookimpls()
+                 if i.plugin_name == ep.name]
+        if not impls:
+            raise no_hook_error(ep, module, info.distribution)
+        registrar = Registrar(info, self)
+        untouched = PluginInfo(info.name, info.distribution, info.version, info.module)
+        returned = [impl.function(registrar=registrar) for impl in impls]
+        if info == untouched:  # no registrar method was called
+            said = [with_article(type(r).__name__) for r in returned if r is not None]
+            raise PluginError(
+                "register_components registered nothing"
+                + (f" (it returned {said[0]}, which is ignored)" if said else ""),
+                hint="call the registrar's methods in it (registrar.config(Config), "
+                     "registrar.instrument(Instrument), ...)")
+        registrar.finish()
 
     def load_all(self) -> list[PluginInfo]:
         """Load every installed plugin; returns them sorted by name."""
@@ -495,8 +503,8 @@ class PluginRegistry:
     def check_requirements(self, info: PluginInfo) -> None:
         """Mark a loaded plugin ``"broken"`` if no installed plugin provides the backend it uses
         (``registrar.uses_backend``: a misspelt name shows in ``musician plugins``, not only when
-        it runs), ``"needs"`` if a module it requires, or its backend requires
-        (:attr:`PhysicsBackend.requires`), is not installed."""
+        it runs) or its provider is broken, ``"needs"`` if a module it requires, or its backend
+        requires (:attr:`PhysicsBackend.requires`), is not installed."""
         if info.status != "ok" or info.requirements_checked:
             return
         info.requirements_checked = True
@@ -506,28 +514,46 @@ class PluginRegistry:
                 modules += list(getattr(self.backend_class(info.backend_name), "requires", ()))
             except PluginError as exc:
                 info.status, info.reason, info.hint = "broken", exc.message, exc.hint or ""
+                _forget_registrations(info)
                 return
         missing = extras.missing_modules(modules)
         if missing:
             info.status, info.reason = "needs", extras.needs_message(missing)
 
     def get(self, name: str) -> PluginInfo:
-        """A loaded, working plugin; PluginError if unknown or broken."""
+        """A loaded, working plugin; PluginError if unknown or broken (raised from the exception
+        that broke it, so that ``musician --debug`` shows that one's traceback)."""
         info = self.load(name)
         self.check_requirements(info)
         if info.status == "needs":
             raise PluginError(f"plugin {name!r} {info.reason}",
                               hint="install that optional dependency group, then check "
-                                   "`musician plugins`")
+                                   "`musician plugins`") from info.error
         if info.status != "ok":
             raise PluginError(f"plugin {name!r} is broken: {info.reason}",
-                              hint=info.hint or "reinstall it or see `musician plugins`")
+                              hint=info.hint or "reinstall it or see `musician plugins`") from info.error
         return info
 
     def unknown_message(self, name: str) -> str:
         """One line naming the installed plugins."""
         installed = ", ".join(sorted(self.plugins)) or "none"
         return f"no plugin named {name!r}; installed plugins: {installed}"
+
+    def unknown_plugin(self, name: str) -> PluginError:
+        """The error for a plugin name no installed entry point declares, the same from every
+        command (raise it): the installed plugins, the closest name if one is close, an
+        installed distribution that requires musician but declares no entry point in the group
+        ``musician`` (a misspelt group), and where plugins come from."""
+        message = self.unknown_message(name)
+        near = difflib.get_close_matches(name, sorted(self.plugins), n=1)
+        if near:
+            message += f"; did you mean {near[0]!r}?"
+        if self._installed:
+            message += "".join(f"; {text}" for text in distributions_without_plugins())
+        return PluginError(message, hint="plugins are found through the entry-point group "
+                                         "`musician` of installed distributions: pip install the "
+                                         "plugin, with its name under [project.entry-points.musician] "
+                                         "in its pyproject.toml")
 
     # -- backends ----------------------------------------------------------------------------
 
@@ -551,12 +577,14 @@ class PluginRegistry:
 
         Loads only the plugins that declare it (entry-point group ``musician.backends``); if no
         installed distribution declares it, every plugin (each load is isolated). Two plugins
-        registering the name is a PluginError naming both distributions. A backend registered
-        by a plugin already loaded (the one asked for) and declared by none needs no search."""
+        registering the name is a PluginError naming both distributions; a declared provider
+        that does not load is one naming it and why. A backend registered by a plugin already
+        loaded (the one asked for) and declared by none needs no search."""
         declared = [p for p in self.backend_declarations.get(name, ()) if p in self.plugins]
+        searched = declared
         if not declared and self.backend_owner(name) is None:
-            declared = list(self.plugins)  # fallback: nobody declares it, look everywhere
-        for other in declared:
+            searched = list(self.plugins)  # fallback: nobody declares it, look everywhere
+        for other in searched:
             if self.plugins[other].status == "not loaded":
                 self.load(other)
         if name in self.backend_clashes:
@@ -565,11 +593,42 @@ class PluginRegistry:
                               hint="uninstall one of them")
         owner = self.backend_owner(name)
         if owner is None:
-            known = sorted(n for i in self.plugins.values() for n in i.backends)
-            raise PluginError(f"no physics backend named {name!r}; known backends: "
-                              f"{', '.join(known) or 'none'}",
-                              hint="install the plugin that provides it (e.g. musician's backends)")
+            raise self._no_backend(name, declared)
         return owner.backends[name]
+
+    def _no_backend(self, name: str, declared: list[str]) -> PluginError:
+        """The error for backend ``name`` that no loaded plugin registers: its declared
+        provider's failure when there is one, else the known backends."""
+        for provider in (self.plugins[p] for p in declared):
+            if provider.status in ("broken", "needs"):
+                said = f"is broken: {provider.reason}" if provider.status == "broken" else provider.reason
+                return PluginError(f"backend {name!r} comes from plugin {provider.name!r}, which {said}",
+                                   hint=provider.hint or "see `musician plugins`")
+        known = sorted(n for i in self.plugins.values() for n in i.backends)
+        return PluginError(f"no physics backend named {name!r}; known backends: "
+                           f"{', '.join(known) or 'none'}",
+                           hint="install the plugin that provides it (e.g. musician's backends)")
+
+
+def _mark_clash(first: PluginInfo, other: str) -> None:
+    """Mark ``first`` broken: distribution ``other`` declares a plugin of the same name."""
+    first.status = "broken"
+    first.reason = (f"plugin name {first.name!r} is registered twice: by distribution "
+                    f"{first.distribution!r} and by distribution {other!r}")
+    newcomer = first.distribution if other == CORE_DISTRIBUTION else other
+    first.hint = f"uninstall one of them or rename the entry point in {newcomer}"
+
+
+def _forget_registrations(info: PluginInfo) -> None:
+    """Drop what a plugin that turned out broken had registered (``musician plugins`` must not
+    list it as provided)."""
+    info.components.clear()
+    info.backends.clear()
+    info.learners.clear()
+    info.learner_configs.clear()
+    info.default_learner = None
+    info.config_class = None
+    info.backend_name = None
 
 
 def _backend_declarations(eps: list[md.EntryPoint], installed: bool) -> dict[str, list[str]]:

@@ -238,7 +238,7 @@ def validate(spec: SweepSpec, registry: Any) -> Any:
     """Check the plugin, learners, every override combination and every target before anything
     runs; returns the plugin's :class:`~musician.registry.PluginInfo`. Raises MusicianError."""
     if spec.plugin not in registry.plugins:
-        raise MusicianError(registry.unknown_message(spec.plugin), hint="install it, or choose one of those")
+        raise registry.unknown_plugin(spec.plugin)
     info = registry.get(spec.plugin)
     if not spec.learners:
         spec.learners = [info.learner_name(None)]

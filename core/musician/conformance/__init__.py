@@ -36,6 +36,11 @@ from musician.registry import PluginRegistry
 
 log = logging.getLogger(__name__)
 
+NOTHING_TO_CHECK = ("the plugin registers no component, config or backend, so there is nothing "
+                    "to check (hint: its register_components must call registrar.config(...), "
+                    "registrar.instrument(...), ... or registrar.backend(...))")
+"""The failure of a plugin that loads but registers nothing the kit checks."""
+
 
 @dataclass(frozen=True)
 class CheckResult:
@@ -83,8 +88,11 @@ def iter_checks(name: str, registry: PluginRegistry | None = None) -> Iterator[C
         yield CheckResult("plugin_loads", "failed", f"plugin {name!r} does not load: {reason}")
         return
     yield CheckResult("plugin_loads", "passed")
-    ctx = new_context(registry, info)
     specs = generate_checks(info)
+    if not specs:  # nothing to check is no pass
+        yield CheckResult("components_registered", "failed", NOTHING_TO_CHECK)
+        return
+    ctx = new_context(registry, info)
     by_name = {s.name: s for s in specs}
     try:
         for spec in specs:
@@ -136,11 +144,9 @@ def parametrize_with_checks(name: str) -> Callable:
     info = registry.load(name)
     if info.status != "ok":
         reason = info.reason + (f" (hint: {info.hint})" if info.hint else "")
-
-        def broken() -> None:
-            raise AssertionError(f"plugin {name!r} does not load: {reason}")
-
-        return pytest.mark.parametrize("check", [broken], ids=["plugin_loads"])
+        return _one_failing_test("plugin_loads", f"plugin {name!r} does not load: {reason}")
+    if not generate_checks(info):
+        return _one_failing_test("components_registered", NOTHING_TO_CHECK)
     params = []
     for spec in generate_checks(info):
         def bound(spec=spec) -> None:
@@ -153,6 +159,16 @@ def parametrize_with_checks(name: str) -> Callable:
                 pytest.skip(f"{result.status}: {result.reason}")
         params.append(pytest.param(bound, id=spec.name))
     return pytest.mark.parametrize("check", params)
+
+
+def _one_failing_test(name: str, reason: str) -> Callable:
+    """A pytest parametrization of one test, ``name``, that fails with ``reason``."""
+    import pytest
+
+    def failing() -> None:
+        raise AssertionError(reason)
+
+    return pytest.mark.parametrize("check", [failing], ids=[name])
 
 
 __all__ = ["CheckResult", "check_plugin", "iter_checks", "list_checks", "parametrize_with_checks",

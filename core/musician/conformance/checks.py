@@ -19,17 +19,18 @@ import math
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, get_type_hints
+from typing import Any, Callable
 
 import numpy as np
 
-from musician.config import build_config, coerce, to_dict
+from musician.config import build_config, to_dict
 from musician.domains import domain_fields
 from musician.errors import AudioInputError, ConfigError, MusicianError, SimulationError, TruthAccessError
 from musician.interfaces import Instrument, Learner, ModelPart, PhysicsBackend
 from musician.conformance.context import CheckContext, CheckSkipped, NotRun, describe
 from musician.conformance import probes
 from musician.reference_audio import harmonic_tones
+from musician.config_defaults import config_default_problem
 from musician.registry import COMPONENT_KINDS, PluginInfo, PluginRegistry
 from musician.types import Audio, GroundTruth, MetricSpec, NoteEvent, Score, Take
 
@@ -86,7 +87,8 @@ def check_config_validation(ctx: CheckContext) -> None:
     if cls is None:
         raise NotRun("no config is registered (see components_registered)")
     defaults = build_config(cls)
-    _check_defaults_typed(defaults, "")
+    problem = config_default_problem(defaults)  # strict: the registry's own check at load
+    assert problem is None, problem
     try:
         again = build_config(cls, to_dict(defaults))
     except ConfigError as exc:
@@ -120,19 +122,6 @@ def check_config_validation(ctx: CheckContext) -> None:
         f"numeric config field(s) of {cls.__name__} without a declared range: {', '.join(bare)} "
         "(declare each in its hint, e.g. `mass_kg: Annotated[float, Range(gt=0, le=1)] = 0.05`, "
         "with `from typing import Annotated` and `from musician.domains import Range`)")
-
-
-def _check_defaults_typed(config: Any, prefix: str) -> None:
-    hints = get_type_hints(type(config))
-    for f in dataclasses.fields(config):
-        value, key = getattr(config, f.name), prefix + f.name
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            _check_defaults_typed(value, key + ".")
-            continue
-        try:
-            coerce(value, hints[f.name], key)
-        except ConfigError as exc:
-            raise AssertionError(f"the default of {exc.message.removeprefix('config key ')}") from None
 
 
 def check_overrides_are_config_keys(ctx: CheckContext) -> None:
@@ -495,8 +484,13 @@ def check_metrics_documented_and_serialisable(ctx: CheckContext, learner: str | 
             f"booleans, strings or None")
         assert key in specs, f"metric {key!r} is not documented in metric_specs"
         assert specs[key].unit, f"metric {key!r} has no unit"
-    back = json.loads(json.dumps(result.metrics, allow_nan=True))
+    back = json.loads(json.dumps(result.metrics, allow_nan=False))
     assert back.keys() == result.metrics.keys()
+    raw = result.components.evaluator.evaluate(result.evaluation)  # before NaN became null
+    for key, value in raw.items():
+        assert not (isinstance(value, (float, np.floating)) and not np.isfinite(value)), (
+            f"metric {key!r} is {float(value)}: return None for a metric that cannot be measured "
+            "(JSON has no NaN; the runner records it as null with a warning)")
 
 
 def check_same_seed_same_audio_and_metrics(ctx: CheckContext) -> None:

@@ -63,11 +63,10 @@ def parse_sets(pairs: list[str]) -> dict:
     return out
 
 
-def real_measurements(data: Path) -> list[dict]:
-    """Every non-silent recording of ``data`` measured (with its name)."""
+def robot_recordings(data: Path) -> list[tuple[Path, np.ndarray, int]]:
+    """``(path, first channel, sample rate)`` of every real robot recording under ``data``: the
+    reference strikes (``ref/*.wav``), then the training episodes (``training_*/episode_*.wav``)."""
     import soundfile
-
-    from musician_xylophone_psyonic.robot_sound import is_silent, measure_recording
 
     files = sorted(data.glob("ref/*.wav")) + sorted(data.glob("training_*/episode_*.wav"))
     if not files:
@@ -75,7 +74,16 @@ def real_measurements(data: Path) -> list[dict]:
     out = []
     for path in files:
         y, sr = soundfile.read(path, dtype="float64", always_2d=True)
-        y = y[:, 0]
+        out.append((path, y[:, 0], sr))
+    return out
+
+
+def real_measurements(data: Path) -> list[dict]:
+    """Every non-silent recording of ``data`` measured (with its name)."""
+    from musician_xylophone_psyonic.robot_sound import is_silent, measure_recording
+
+    out = []
+    for path, y, sr in robot_recordings(data):
         if sr != 44100:
             raise SystemExit(f"error: {path} is sampled at {sr} Hz, not 44100")
         if is_silent(y):  # read directly: musician's reader refuses silent files

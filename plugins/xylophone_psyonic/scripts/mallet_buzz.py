@@ -32,7 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from calibrate_robot import DEFAULT_DATA, parse_sets
+from calibrate_robot import DEFAULT_DATA, parse_sets, robot_recordings
 from melody_replay import cell_config
 
 SOFT_IMPACT_M_S = 0.7
@@ -127,17 +127,11 @@ def play_run(run_dir: Path, episodes: int, seed: int,
 
 def real_ripples(data: Path) -> list[float]:
     """:func:`envelope_ripple` of every real robot recording under ``data`` that has one."""
-    import soundfile
-
     from musician_xylophone_psyonic.robot_sound import bar_partials_hz
 
-    files = sorted(data.glob("ref/*.wav")) + sorted(data.glob("training_*/episode_*.wav"))
-    if not files:
-        raise SystemExit(f"error: no robot recordings under {data}")
     values = []
-    for path in files:
-        y, sr = soundfile.read(path, dtype="float64", always_2d=True)
-        value = envelope_ripple(y[:, 0], sr, float(bar_partials_hz()[0]))
+    for _, y, sr in robot_recordings(data):
+        value = envelope_ripple(y, sr, float(bar_partials_hz()[0]))
         if value is not None:
             values.append(value)
     return values
