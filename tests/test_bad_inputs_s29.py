@@ -66,22 +66,26 @@ def test_a_sweep_stopped_before_its_results_csv_is_reported_from_its_cells(tmp_p
     sweep = tmp_path / "sweep"
     cells = {"learner=avpe__delta=2__target=default__seed=0": ("finished", {"iou": 0.7}),
              "learner=avpe__delta=2__target=default__seed=1": ("running", None),
-             "learner=avpe__delta=2__target=default__seed=2": ("finished", None)}  # no metrics
+             "learner=avpe__delta=2__target=default__seed=2": ("finished", None),  # no metrics
+             "learner=avpe__delta=2__target=default__seed=10": ("finished", {"iou": 0.5,
+                                                                             "safe": True})}
     for name, (status, metrics) in cells.items():
         (sweep / "cells" / name).mkdir(parents=True)
         (sweep / "cells" / name / "meta.json").write_text(json.dumps({"status": status}))
         if metrics is not None:
             (sweep / "cells" / name / "metrics.json").write_text(json.dumps(metrics))
-    (sweep / "sweep.json").write_text(json.dumps({"plugin": "guzheng_pr2", "seeds": [0, 1, 2]}))
+    (sweep / "cells" / "notes").mkdir()  # a folder of the user's: no meta.json, no cell
+    (sweep / "sweep.json").write_text(json.dumps({"plugin": "guzheng_pr2", "seeds": [0, 1, 2, 10]}))
     with caplog.at_level(logging.WARNING):
         rows = rows_from_cells(sweep)
-    assert [(r["seed"], r["status"], r.get("iou", "")) for r in rows] == [
-        ("0", "finished", "0.7"), ("1", "running", ""), ("2", "unfinished", "")]
+    assert [(r["seed"], r["status"], r["iou"], r["safe"]) for r in rows] == [
+        ("0", "finished", "0.7", ""), ("1", "running", "", ""), ("2", "unfinished", "", ""),
+        ("10", "finished", "0.5", "1.0")]  # seeds in order; a bool as results.csv writes it
     assert rows[0]["learner"] == "avpe" and rows[0]["set.delta"] == "2"
-    assert list(rows[0])[-2:] == ["error", "iou"]  # metrics after the fixed columns
+    assert list(rows[0])[-3:] == ["error", "iou", "safe"]  # metrics after the fixed columns
     assert any("has no results.csv" in r.getMessage() for r in caplog.records)
     page = write_sweep_report(sweep).read_text()
-    assert "3 (1 finished, 0 failed)" in " ".join(page.split())
+    assert "4 (2 finished, 0 failed)" in " ".join(page.split())
 
 
 @pytest.mark.parametrize("args", [

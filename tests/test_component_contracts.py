@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import logging
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -29,6 +30,8 @@ VARIANTS = {
     "nan_metric": (METRICS, METRICS.replace("round(err, 6)", 'float("nan")')),
     "extra_metric": (METRICS, METRICS.replace('"count_ok"', '"peak_force": 1.0, "count_ok"')),
     "sound_list": (SOUND, "return list(y)"),
+    "numpy_values": (PLAN, PLAN.replace("(max(0.0, n.onset_s - self.delay_s), ",
+                                        "(np.float64(max(0.0, n.onset_s - self.delay_s)), ")),
 }
 
 
@@ -91,3 +94,18 @@ def test_a_metric_without_a_spec_is_kept_with_a_warning(registry, tmp_path, capl
         caplog.clear()
         run(registry, "good", [{}], 0, tmp_path / "good")
     assert not [r for r in caplog.records if "metric_specs" in r.getMessage()]
+
+
+def test_numpy_starts_and_metrics_are_what_the_interfaces_allow(registry, tmp_path):
+    """A plan starting at numpy floats is a plan; the toy's metrics (Python floats from numpy
+    arithmetic) come back as plain Python values."""
+    _, result = run(registry, "numpy_values", [{}], 0, tmp_path / "numpy")
+    assert result.metrics["count_ok"] == 1.0
+    assert all(type(v) in (bool, int, float, str, type(None)) for v in result.metrics.values())
+    from musician.contracts import checked_metrics, checked_plan
+
+    evaluator, learner = result.components.evaluator, result.learner
+    assert checked_metrics({"count_ok": np.bool_(True), "n": np.int64(3)}, evaluator,
+                           {"count_ok": None, "n": None}) == {"count_ok": True, "n": 3}
+    assert checked_plan([(np.array(0.5), "cmd"), [1, "cmd"]], learner) == [
+        (np.array(0.5), "cmd"), [1, "cmd"]]

@@ -105,6 +105,7 @@ def test_a_default_of_the_wrong_type_is_refused_at_load_naming_field_value_and_t
 
 
 def test_an_int_default_for_a_float_field_loads_and_set_still_parses_strings(fake_plugins):
+    assert SPEED in toy_source()  # else the replacement below would change nothing
     source = toy_source().replace(SPEED, SPEED.replace("= 1.0", "= 1"))
     info = PluginRegistry(fake_plugins("dist-int", {"whole": "t5_whole"},
                                        {"t5_whole": source})).get("whole")

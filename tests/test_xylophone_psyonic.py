@@ -272,7 +272,7 @@ def test_contact_merge_keeps_a_mallet_that_lands_again_at_once_resting_not_strik
 
     from musician_xylophone_psyonic.instrument import HEAD_GEOM, HEAD_SITE, bar_name
 
-    def landings(merge_s: float):
+    def landings(merge_s: float, start_step: int = 0):
         env = XylophoneEnv("thumb", config=replace(XylophoneConfig(), contact_merge_s=merge_s))
         env.reset(seed=0)
         tracker, (model, _) = env.instrument.tracker, env.backend.native
@@ -288,16 +288,20 @@ def test_contact_merge_keeps_a_mallet_that_lands_again_at_once_resting_not_strik
         heights = [0.01, 0.005] + [0.0] * 20 + [lift, 0.0] + [0.0] * 20 + flight + [0.0] * 5
         touching = [False, False] + [True] * 20 + [False, True] + [True] * 20 + \
             [False] * len(flight) + [True] * 5
-        rests = []
-        for step, (z, on) in enumerate(zip(heights, touching)):
+        rests, time_s = [], float(start_step) * dt
+        for z, on in zip(heights, touching):
+            time_s += dt  # accumulated as mj_step does: (t + dt) - dt may fall 1 ulp short of t
             xpos = np.zeros((model.nsite, 3))
             xpos[site, 2] = z
             contacts = [SimpleNamespace(geom1=head, geom2=bar, dist=-1e-4)] if on else []
             data = SimpleNamespace(ncon=len(contacts), contact=contacts, site_xpos=xpos)
-            rests += tracker.update(data, (step + 1) * dt)[1]
+            rests += tracker.update(data, time_s)[1]
         env.close()
         return [round(v, 2) for _, _, v in tracker.impacts], sum(b - a for _, a, b in rests), dt
 
+    for start_step in range(0, 1200, 7):  # the one-step flight ends at every kind of float time
+        speeds, _, _ = landings(0.0, start_step)
+        assert speeds == [3.0, 0.4, 0.4], start_step  # off: the strike and both landings strike
     speeds, rested_s, dt = landings(0.0)
     assert speeds == [3.0, 0.4, 0.4]  # the strike, the landing after one step, the one after 50 ms
     merged_speeds, merged_rested_s, _ = landings(0.005)

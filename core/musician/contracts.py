@@ -15,8 +15,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from musician.errors import PluginContractError
-from musician.types import Audio
+from musician.errors import PluginContractError, with_article
+from musician.types import Audio, flatten_metrics
 
 log = logging.getLogger(__name__)
 
@@ -38,16 +38,17 @@ def checked_plan(plan: Any, learner: Any) -> list[tuple[float, Any]]:
     where = _method(learner, "plan")
     hint = "plan() returns a list of (start_s, command) pairs"
     if isinstance(plan, (str, bytes, Mapping)) or not isinstance(plan, Sequence):
-        raise PluginContractError(f"{where} returned a {_kind(plan)}, not a list of "
-                                  "(start_s, command) pairs", hint=hint)
+        raise PluginContractError(f"{where} returned {with_article(_kind(plan))}, not a list "
+                                  "of (start_s, command) pairs", hint=hint)
     for index, item in enumerate(plan):
         if isinstance(item, (str, bytes)) or not isinstance(item, Sequence):
-            raise PluginContractError(f"{where} returned entry {index} as a {_kind(item)}, "
-                                      "not a (start_s, command) pair", hint=hint)
+            raise PluginContractError(f"{where} returned entry {index} as "
+                                      f"{with_article(_kind(item))}, not a (start_s, command) "
+                                      "pair", hint=hint)
         if len(item) != 2:
             raise PluginContractError(f"{where} returned entry {index} with {len(item)} items, "
                                       "not a (start_s, command) pair", hint=hint)
-        start = item[0]
+        start = item[0].item() if isinstance(item[0], np.ndarray) and item[0].ndim == 0 else item[0]
         if isinstance(start, bool) or not isinstance(start, (int, float, np.integer, np.floating)) \
                 or not math.isfinite(float(start)):
             raise PluginContractError(f"{where} returned entry {index} starting at {start!r}, "
@@ -58,8 +59,8 @@ def checked_plan(plan: Any, learner: Any) -> list[tuple[float, Any]]:
 def checked_audio(audio: Any, instrument: Any) -> Audio:
     """``audio`` as :meth:`Instrument.sound` promises it: a :class:`~musician.types.Audio`."""
     if not isinstance(audio, Audio):
-        raise PluginContractError(f"{_method(instrument, 'sound')} returned a {_kind(audio)}, "
-                                  "not a musician.Audio",
+        raise PluginContractError(f"{_method(instrument, 'sound')} returned "
+                                  f"{with_article(_kind(audio))}, not a musician.Audio",
                                   hint="sound() returns musician.Audio(samples, sample_rate)")
     return audio
 
@@ -73,22 +74,21 @@ def checked_metrics(metrics: Any, evaluator: Any,
     warning."""
     where = _method(evaluator, "evaluate")
     if not isinstance(metrics, Mapping):
-        raise PluginContractError(f"{where} returned a {_kind(metrics)}, not a dict of metrics",
+        raise PluginContractError(f"{where} returned {with_article(_kind(metrics))}, not a dict "
+                                  "of metrics",
                                   hint="evaluate() returns {metric name: value}")
     flat: dict[str, Any] = {}
     undefined = []
-    for key, value in metrics.items():
-        if isinstance(value, np.generic):
-            value = value.item()
+    for key, value in flatten_metrics(metrics).items():  # numpy scalars made plain
         if not isinstance(value, METRIC_TYPES):
             raise PluginContractError(
-                f"{where} returned metric {str(key)!r} as a {_kind(value)}, not a number",
+                f"{where} returned metric {key!r} as {with_article(_kind(value))}, not a number",
                 hint="a metric is a number, a bool, a string or None; give arrays to plot() or "
                      "the learner's report")
         if isinstance(value, float) and not math.isfinite(value):
             undefined.append(f"{key} ({value})")
             value = None
-        flat[str(key)] = value
+        flat[key] = value
     if undefined:
         log.warning("%s returned %s: recorded as null (undefined); return None for a metric that "
                     "cannot be measured", where, ", ".join(undefined))

@@ -244,7 +244,8 @@ class HearingSettings:
     noise_below_loudest_db: float = 20.0
     """... and only when it lies at least this far below the recording's loudest sound: a
     recording that is one steady note from its first sample has no quieter stretch to be its
-    noise floor, and that note is not its own hum."""
+    noise floor, and that note is not its own hum. A stated margin: the hum of the guzheng's ten
+    takes of session 27 lies 30.6-33.8 dB under their loudest 100 ms (RMS)."""
     settle_s: float = 0.1
     """A pitch change without an attack must hold this long, and come this long after the last
     attack (pitch scoops at a note's start are not notes)."""

@@ -404,7 +404,9 @@ class Learner(abc.ABC):
 
     @abc.abstractmethod
     def plan(self, target: Target) -> list[tuple[float, Any]]:
-        """Commands that reproduce ``target``: ``(start_s, command)`` pairs, deterministic.
+        """Commands that reproduce ``target``: a list of ``(start_s, command)`` pairs (tuples or
+        lists of two; ``start_s`` a finite number of seconds, Python or numpy), deterministic; the
+        runner refuses anything else (:func:`musician.contracts.checked_plan`).
         A target it cannot play (no notes, a pitch outside the instrument's notes, an unpitched
         note for a pitched instrument) raises :class:`~musician.errors.TargetError` (see
         :func:`musician.targets.require_playable`)."""

@@ -19,6 +19,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from musician import audio_io
+from musician.contracts import checked_audio
 from musician.errors import AudioInputError, PluginError, TargetError
 from musician.outputs import check_output_file
 from musician.registry import PluginRegistry
@@ -71,7 +72,8 @@ def render_score(registry: PluginRegistry, plugin: str, score_path: Path, out_pa
             raise TargetError(
                 f"score {str(score_path)!r} has notes the {plugin} instrument lacks: {names}",
                 hint=f"its notes are {', '.join(instrument.note_names)}")
-        audio = instrument.render(score, np.random.default_rng(seed), tail_s=tail_s)
+        audio = checked_audio(instrument.render(score, np.random.default_rng(seed), tail_s=tail_s),
+                              instrument)
     finally:
         instrument.close()
     audio_io.write_audio(out_path, audio)

@@ -92,7 +92,8 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
-def _fmt(value: Any) -> str:
+def csv_value(value: Any) -> str:
+    """A value as results.csv writes it: empty for None, a float to 10 decimals."""
     if value is None:
         return ""
     if isinstance(value, float):
@@ -122,8 +123,8 @@ def write_results(path: Path, rows: list[Row], keys: list[str], metrics: list[st
         for r in rows:
             sets = dict(r.cell.sets)
             w.writerow([r.cell.cell_id, r.cell.learner, *[sets.get(k, "") for k in keys],
-                        r.cell.target_label, r.cell.seed, r.status, _fmt(r.wall_time_s), r.error,
-                        *[_fmt(r.metrics.get(m)) for m in metrics]])
+                        r.cell.target_label, r.cell.seed, r.status, csv_value(r.wall_time_s), r.error,
+                        *[csv_value(r.metrics.get(m)) for m in metrics]])
 
 
 def write_summary(path: Path, rows: list[Row], keys: list[str], metrics: list[str]) -> None:
@@ -139,7 +140,7 @@ def write_summary(path: Path, rows: list[Row], keys: list[str], metrics: list[st
             values = []
             for m in metrics:
                 summary = stats.summarise([r.metrics[m] for r in finished if m in r.metrics])
-                values += [_fmt(getattr(summary, s)) for s in SUMMARY_FIELDS]
+                values += [csv_value(getattr(summary, s)) for s in SUMMARY_FIELDS]
             w.writerow([group, cell.learner, *[sets.get(k, "") for k in keys], cell.target_label,
                         len(finished), *values])
 
@@ -196,7 +197,7 @@ def write_comparisons(path: Path, comparisons: list[dict[str, Any]]) -> None:
         w = csv.writer(f)
         w.writerow(COMPARISON_FIELDS)
         for c in comparisons:
-            w.writerow([_fmt(c[k]) for k in COMPARISON_FIELDS])
+            w.writerow([csv_value(c[k]) for k in COMPARISON_FIELDS])
 
 
 def write_plots(plots_dir: Path, rows: list[Row], metrics: list[str],

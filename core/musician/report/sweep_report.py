@@ -93,35 +93,42 @@ def rows_from_cells(sweep_dir: Path) -> list[dict[str, str]]:
     """results.csv's rows rebuilt from ``cells/``, for a sweep stopped before it wrote
     results.csv (killed, or its machine went down): each cell's learner, ``set.*`` values, target
     and seed from its folder name (``learner=L__KEY=V__target=T__seed=S``), its status from its
-    meta.json (``unfinished`` without one), and a finished cell's numeric metrics. ``[]`` when
-    there are no cells; otherwise one warning says where the rows came from."""
-    from musician.rundir import meta_value, read_json
+    meta.json (``unfinished`` when it is not finished, :func:`musician.sweep.cell_finished`), and a
+    finished cell's metrics as results.csv writes them (:func:`musician.sweep_results.numeric`,
+    :func:`~musician.sweep_results.csv_value`). Folders without a meta.json are no cells. ``[]``
+    when there are none; otherwise one warning says where the rows came from."""
+    from musician.rundir import meta_value, read_json_object
+    from musician.sweep import cell_finished
+    from musician.sweep_results import csv_value, numeric
 
     cells_dir = sweep_dir / "cells"
-    folders = sorted(p for p in cells_dir.iterdir() if p.is_dir()) if cells_dir.is_dir() else []
+    folders = [p for p in cells_dir.iterdir() if (p / "meta.json").is_file()] \
+        if cells_dir.is_dir() else []
     rows: list[dict[str, str]] = []
     metric_names: dict[str, None] = {}
     for folder in folders:
         parts = dict(part.partition("=")[::2] for part in folder.name.split("__"))
+        finished = cell_finished(folder)
+        status = meta_value(folder, "status")
         row = {"cell": folder.name, "learner": parts.pop("learner", ""),
                **{f"set.{key}": value for key, value in parts.items()
                   if key not in ("target", "seed")},
                "target": parts.get("target", ""), "seed": parts.get("seed", ""),
-               "status": str(meta_value(folder, "status") or "unfinished"),
+               "status": "finished" if finished else str(status if status not in (None, "finished")
+                                                          else "unfinished"),
                "wall_time_s": "", "error": ""}
-        metrics = read_json(folder / "metrics.json") if row["status"] == "finished" else None
-        if not isinstance(metrics, dict):
-            row["status"] = "unfinished" if row["status"] == "finished" else row["status"]
-            metrics = {}
+        metrics = read_json_object(folder / "metrics.json") if finished else {}
         for key, value in metrics.items():
-            if number(value) is not None and not isinstance(value, bool):
-                row[str(key)] = str(value)
+            if numeric(value) is not None:
+                row[str(key)] = csv_value(numeric(value))
                 metric_names.setdefault(str(key))
         rows.append(row)
     if rows:
         log.warning("%s has no results.csv (the sweep stopped before writing it): its %d cells "
                     "are listed from their own files; run the same `musician sweep` again to "
                     "finish it", sweep_dir, len(rows))
+    rows.sort(key=lambda row: (row["cell"].rsplit("__seed=", 1)[0],
+                               int(row["seed"]) if row["seed"].isdigit() else -1))
     sets = sorted({key for row in rows for key in row if key.startswith("set.")})
     columns = ["cell", "learner", *sets, "target", "seed", "status", "wall_time_s", "error"]
     return [{**{c: row.get(c, "") for c in columns}, **{m: row.get(m, "") for m in metric_names}}

@@ -83,7 +83,8 @@ class XylophoneConfig:
     mallet lying on a bar leaves it for 1.7-3.3 ms and lands again every 26-30 ms at 0.30-0.58
     m/s, where the real one stays on the bar (plugin README, "The mallet buzzes on the bar"). 0
     (the default, the model before session 29): every contact is a new one. An option, off:
-    adopting it changes every episode's sound after a strike, and ``rest_damping_per_s`` was
+    adopting it changes every episode after a strike (its sound, and its motion: a merged landing
+    makes no slip in the grasp), and ``rest_damping_per_s`` was
     fitted without it (with 0.005 s, ``calibrate_robot.py --contact-merge-s 0.005`` refits it at
     17.4)."""
     rest_damping_per_s: Annotated[float, Range(ge=0, le=1e4)] = 31.7

@@ -136,6 +136,8 @@ class ContactTracker:
         self.rests: list[tuple[int, float, float]] = []
         """(note, start_s, end_s) of every closed rest since the reset."""
         self.contact_durations_s: list[float] = []
+        """Duration (s) of every MuJoCo contact since the reset; a contact that
+        ``contact_merge_s`` continues counts as a contact of its own here."""
 
     def touching(self, data: Any) -> int | None:
         """The bar (MIDI note) the head touches now, or ``None``."""
@@ -180,7 +182,8 @@ class ContactTracker:
                 speed = 0.0
             self._in_contact = touching
             start_s = self.contact_start_s(time_s, speed)
-            if touching == self._last_bar and start_s - self._last_end_s < self.config.contact_merge_s:
+            merge_s = self.config.contact_merge_s  # 0: never (not even at -1 ulp of float time)
+            if merge_s > 0 and touching == self._last_bar and start_s - self._last_end_s < merge_s:
                 # the last contact goes on: resting at once if it rested, else from its start
                 self._rest_from_s = max(start_s, self._rest_from_s)
             else:

@@ -15,7 +15,10 @@ measures:
   and the two sets are compared by a two-sample Kolmogorov-Smirnov test.
 
 ``--set KEY=VALUE`` (repeatable, JSON values) plays the episodes with a changed configuration,
-e.g. ``--set min_impact_speed_m_s=0.7``: the same motions with the soft contacts silent.
+e.g. ``--set min_impact_speed_m_s=0.7``: the same policy and seeds with the soft contacts silent
+(not quite the same motions: every impact also slips the mallet in the grasp). The ripple is a
+rough measure: it also moves with how fast the bar decays inside its window, and it reads about
+as far from the real recordings with ``--set contact_merge_s=0.005``, where no buzz is left.
 
 Run: ``python plugins/xylophone_psyonic/scripts/mallet_buzz.py --run-dir RUN [--episodes 10]
 [--seed 1000] [--set KEY=VALUE] [--data DIR]`` (seconds per episode).
@@ -50,7 +53,7 @@ def envelope_ripple(y: np.ndarray, sr: int, f0_hz: float, start_s: float = 0.02,
     """Ripple of the fundamental's envelope after the loudest moment: ``y`` band-passed to
     +-10 % of ``f0_hz`` (4th-order Butterworth, zero phase), its Hilbert envelope from
     ``start_s`` after its maximum for ``length_s``, in dB-like log units detrended by a parabola
-    and sampled at 1 kHz; returns the peak of its spectrum in :data:`BUZZ_BAND_HZ` over the
+    and sampled at about 1 kHz; returns the peak of its spectrum in :data:`BUZZ_BAND_HZ` over the
     median in :data:`REFERENCE_BAND_HZ` (about 1-3 for a smooth decay in noise). ``None``: the
     recording ends too soon after its maximum, or is silent."""
     from scipy.signal import butter, hilbert, sosfiltfilt
@@ -62,11 +65,13 @@ def envelope_ripple(y: np.ndarray, sr: int, f0_hz: float, start_s: float = 0.02,
     segment = envelope[top + int(start_s * sr): top + int((start_s + length_s) * sr)]
     if envelope[top] < 1e-3 or len(segment) < int(0.75 * length_s * sr):
         return None
-    log_env = np.log(np.maximum(segment[::sr // 1000], 1e-9))
-    t = np.arange(len(log_env)) / 1000.0
+    step = max(1, sr // 1000)
+    rate_hz = sr / step  # about 1 kHz (1002.3 Hz at 44.1 kHz)
+    log_env = np.log(np.maximum(segment[::step], 1e-9))
+    t = np.arange(len(log_env)) / rate_hz
     log_env = log_env - np.polyval(np.polyfit(t, log_env, 2), t)
     spectrum = np.abs(np.fft.rfft(log_env * np.hanning(len(log_env))))
-    freqs = np.fft.rfftfreq(len(log_env), 1.0 / 1000.0)
+    freqs = np.fft.rfftfreq(len(log_env), 1.0 / rate_hz)
     buzz = (freqs >= BUZZ_BAND_HZ[0]) & (freqs <= BUZZ_BAND_HZ[1])
     reference = (freqs >= REFERENCE_BAND_HZ[0]) & (freqs <= REFERENCE_BAND_HZ[1])
     return float(spectrum[buzz].max() / np.median(spectrum[reference]))
@@ -80,10 +85,24 @@ def buzz_impacts(impacts: Sequence[tuple[float, Any, float]]) -> int:
                and BUZZ_SPACING_S[0] <= now[0] - before[0] <= BUZZ_SPACING_S[1])
 
 
+def buzz_summary(episodes: Sequence[Sequence[tuple[float, Any, float]]]) -> dict[str, float]:
+    """Over episodes' impacts (each episode's ``(time s, bar, speed m/s)`` in time order): the
+    episodes with any, the impacts, those slower than :data:`SOFT_IMPACT_M_S` and their median
+    speed (m/s), the buzz's (:func:`buzz_impacts`), and the episodes holding 3 or more of these."""
+    struck = [list(e) for e in episodes if e]
+    speeds = [v for e in struck for _, _, v in e]
+    soft = [v for v in speeds if v < SOFT_IMPACT_M_S]
+    buzz = [buzz_impacts(e) for e in struck]
+    return {"episodes": len(struck), "impacts": len(speeds), "soft": len(soft),
+            "soft_median_m_s": float(np.median(soft)) if soft else float("nan"),
+            "buzz": int(sum(buzz)), "episodes_with_3_buzz": sum(1 for b in buzz if b >= 3)}
+
+
 def play_run(run_dir: Path, episodes: int, seed: int,
-             overrides: dict[str, Any]) -> list[tuple[np.ndarray, list]]:
+             overrides: dict[str, Any]) -> tuple[int, list[tuple[np.ndarray, list]]]:
     """``episodes`` deterministic episodes of the run's learner on its reference (episode
-    ``k`` seeded ``seed + k``): each one's audio and the contact tracker's impacts."""
+    ``k`` seeded ``seed + k``): the sample rate (Hz), and each episode's audio and the contact
+    tracker's impacts."""
     from musician.audio_io import read_audio
     from musician.config import build_config
     from musician.errors import MusicianError
@@ -122,7 +141,7 @@ def play_run(run_dir: Path, episodes: int, seed: int,
             out.append((env.episode_audio(), list(env.instrument.tracker.impacts)))
     finally:
         env.close()
-    return out
+    return config.sample_rate, out
 
 
 def real_ripples(data: Path) -> list[float]:
@@ -160,11 +179,11 @@ def main(argv: list[str]) -> int:
     if args.episodes < 1:
         raise SystemExit("error: --episodes must be at least 1")
     real = real_ripples(args.data)
-    played = play_run(args.run_dir, args.episodes, args.seed, parse_sets(args.sets))
+    sr, played = play_run(args.run_dir, args.episodes, args.seed, parse_sets(args.sets))
     f0 = float(bar_partials_hz()[0])
     simulated = []
     for k, (audio, impacts) in enumerate(played):
-        ripple = envelope_ripple(audio, 44100, f0)
+        ripple = envelope_ripple(audio, sr, f0)
         if ripple is not None:
             simulated.append(ripple)
         shown = ", ".join(f"{t:.3f} s {v:.2f}" for t, _, v in impacts[:12])

@@ -39,6 +39,7 @@ import numpy as np
 
 from calibrate_robot import (DEFAULT_DATA, first_times, parse_sets, peaks, plot_decays,
                              real_measurements, simulate, strike_grid, summary)
+from mallet_buzz import buzz_summary
 
 
 class EnoughEpisodes(Exception):
@@ -50,7 +51,8 @@ def record_training(learner_name: str, seed: int, last_step: int, every: int,
                     overrides: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """Train ``learner_name`` with ``seed`` on one environment and measure the first training
     episode that ends at or after each multiple of ``every`` steps, up to ``last_step``; each
-    entry is :func:`measure_recording`'s dict with its ``step`` and ``seed``. ``overrides``
+    entry is :func:`measure_recording`'s dict with its ``step``, ``seed`` and ``impacts`` (the
+    contact tracker's, ``[time s, speed m/s]``, as ``mallet_buzz.buzz_summary`` reads them). ``overrides``
     (config field -> value) change the learner's configuration."""
     from musician.interfaces import RunContext
     from musician.progress import SILENT
@@ -86,7 +88,8 @@ def record_training(learner_name: str, seed: int, last_step: int, every: int,
             steps[0] += 1
             if out[2] and steps[0] >= due[0]:  # an episode ended past the next mark
                 entry = measure_recording(env.episode_audio(), env.sample_rate, config)
-                entry.update(step=due[0], seed=seed)
+                entry.update(step=due[0], seed=seed, impacts=[  # (time s, speed m/s) synthesised
+                    [round(t, 5), round(v, 4)] for t, _, v in env.instrument.tracker.impacts])
                 recorded.append(entry)
                 due[0] = (steps[0] // every + 1) * every
                 if due[0] > last_step:
@@ -219,6 +222,8 @@ def main() -> int:
     print(json.dumps({**brief, "open_loop_grid": {k: result["open_loop_grid"][k]
                                                    for k in ("peak_range", "peak_5_95")}},
                      indent=1))
+    print("impacts of the training episodes:", json.dumps(buzz_summary(
+        [[(t, None, v) for t, v in e["impacts"]] for e in training])))
     for name in ("real_against_training", "real_against_grid"):
         print(name)
         for figure, row in result[name].items():
