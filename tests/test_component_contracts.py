@@ -107,5 +107,6 @@ def test_numpy_starts_and_metrics_are_what_the_interfaces_allow(registry, tmp_pa
     evaluator, learner = result.components.evaluator, result.learner
     assert checked_metrics({"count_ok": np.bool_(True), "n": np.int64(3)}, evaluator,
                            {"count_ok": None, "n": None}) == {"count_ok": True, "n": 3}
-    assert checked_plan([(np.array(0.5), "cmd"), [1, "cmd"]], learner) == [
-        (np.array(0.5), "cmd"), [1, "cmd"]]
+    plan = [(np.array(0.5), "cmd"), [1, "cmd"]]
+    assert checked_plan(plan, learner) is plan  # the learner's own object (guzheng's perform
+    # tells its planned plan by identity: a copy lost its rehearsal)

@@ -32,9 +32,10 @@ def _kind(value: Any) -> str:
     return type(value).__name__
 
 
-def checked_plan(plan: Any, learner: Any) -> list[tuple[float, Any]]:
-    """``plan`` as :meth:`Learner.plan` promises it: a sequence of ``(start_s, command)`` pairs
-    whose start is a finite number of seconds."""
+def checked_plan(plan: Any, learner: Any) -> Any:
+    """``plan`` itself (the same object: a learner's ``perform`` may tell its own plan by
+    identity), once it is what :meth:`Learner.plan` promises: a sequence of ``(start_s,
+    command)`` pairs whose start is a finite number of seconds."""
     where = _method(learner, "plan")
     hint = "plan() returns a list of (start_s, command) pairs"
     if isinstance(plan, (str, bytes, Mapping)) or not isinstance(plan, Sequence):
@@ -53,7 +54,7 @@ def checked_plan(plan: Any, learner: Any) -> list[tuple[float, Any]]:
                 or not math.isfinite(float(start)):
             raise PluginContractError(f"{where} returned entry {index} starting at {start!r}, "
                                       "not a finite number of seconds", hint=hint)
-    return list(plan)
+    return plan  # the learner's own object: its perform() may recognise it
 
 
 def checked_audio(audio: Any, instrument: Any) -> Audio:
