@@ -8,8 +8,8 @@ hint and exits with code 2; ``--debug`` shows the traceback instead.
 from __future__ import annotations
 
 import functools
-import os
 import logging
+import os
 import sys
 from pathlib import Path
 from typing import Any, Callable
