@@ -30,7 +30,6 @@ from musician.interfaces import Instrument, Learner, ModelPart, PhysicsBackend
 from musician.conformance.context import CheckContext, CheckSkipped, NotRun, describe
 from musician.conformance import probes
 from musician.reference_audio import harmonic_tones
-from musician.config_defaults import config_default_problem
 from musician.registry import COMPONENT_KINDS, PluginInfo, PluginRegistry
 from musician.types import Audio, GroundTruth, MetricSpec, NoteEvent, Score, Take
 
@@ -86,9 +85,9 @@ def check_config_validation(ctx: CheckContext) -> None:
     cls = ctx.info.config_class
     if cls is None:
         raise NotRun("no config is registered (see components_registered)")
+    # the defaults' types and ranges were checked when the plugin loaded (a plugin that got
+    # here passed musician.config_defaults.check_config_defaults)
     defaults = build_config(cls)
-    problem = config_default_problem(defaults)  # strict: the registry's own check at load
-    assert problem is None, problem
     try:
         again = build_config(cls, to_dict(defaults))
     except ConfigError as exc:

@@ -49,20 +49,6 @@ DEFAULT_DATA = HERE.parents[2] / ".." / "shared" / "data" / "xylophone_psyonic" 
 HOLD = (2, 3)
 
 
-def parse_sets(pairs: list[str]) -> dict:
-    """``KEY=VALUE`` pairs (JSON values; a bare word is a string) as a dict."""
-    out: dict = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"error: --set takes KEY=VALUE, got {pair!r}")
-        try:
-            out[key] = json.loads(value)
-        except ValueError:
-            out[key] = value
-    return out
-
-
 def robot_recordings(data: Path) -> list[tuple[Path, np.ndarray, int]]:
     """``(path, first channel, sample rate)`` of every real robot recording under ``data``: the
     reference strikes (``ref/*.wav``), then the training episodes (``training_*/episode_*.wav``)."""

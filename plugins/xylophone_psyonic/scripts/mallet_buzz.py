@@ -29,13 +29,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from calibrate_robot import DEFAULT_DATA, parse_sets, robot_recordings
+from calibrate_robot import DEFAULT_DATA, robot_recordings
 from melody_replay import cell_config
 
 SOFT_IMPACT_M_S = 0.7
@@ -99,12 +98,12 @@ def buzz_summary(episodes: Sequence[Sequence[tuple[float, Any, float]]]) -> dict
 
 
 def play_run(run_dir: Path, episodes: int, seed: int,
-             overrides: dict[str, Any]) -> tuple[int, list[tuple[np.ndarray, list]]]:
+             overrides: dict[str, str]) -> tuple[int, list[tuple[np.ndarray, list]]]:
     """``episodes`` deterministic episodes of the run's learner on its reference (episode
     ``k`` seeded ``seed + k``): the sample rate (Hz), and each episode's audio and the contact
     tracker's impacts."""
     from musician.audio_io import read_audio
-    from musician.config import build_config
+    from musician.config import build_config, to_dict
     from musician.errors import MusicianError
     from musician.registry import PluginRegistry
 
@@ -116,10 +115,8 @@ def play_run(run_dir: Path, episodes: int, seed: int,
     from musician_xylophone_psyonic.robot import PsyonicArm
 
     try:
-        config = cell_config(run_dir)
-        if overrides:  # each value checked against its field's type and range first
-            build_config(XylophoneConfig, overrides, plugin="xylophone_psyonic")
-            config = replace(config, **overrides)
+        config = build_config(XylophoneConfig, to_dict(cell_config(run_dir)), overrides,
+                              plugin="xylophone_psyonic")  # --set values parsed and checked
         meta = json.loads((run_dir / "meta.json").read_text(encoding="utf-8"))
         info = PluginRegistry().get("xylophone_psyonic")
         name = meta.get("learner", info.default_learner)
@@ -179,7 +176,14 @@ def main(argv: list[str]) -> int:
     if args.episodes < 1:
         raise SystemExit("error: --episodes must be at least 1")
     real = real_ripples(args.data)
-    sr, played = play_run(args.run_dir, args.episodes, args.seed, parse_sets(args.sets))
+    from musician.config import parse_set_options
+    from musician.errors import ConfigError
+
+    try:
+        overrides = parse_set_options(args.sets)
+    except ConfigError as exc:
+        raise SystemExit(f"error: {exc.message}") from None
+    sr, played = play_run(args.run_dir, args.episodes, args.seed, overrides)
     f0 = float(bar_partials_hz()[0])
     simulated = []
     for k, (audio, impacts) in enumerate(played):

@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from calibrate_robot import (DEFAULT_DATA, first_times, parse_sets, peaks, plot_decays,
-                             real_measurements, simulate, strike_grid, summary)
+from calibrate_robot import (DEFAULT_DATA, first_times, peaks, plot_decays, real_measurements,
+                             simulate, strike_grid, summary)
 from mallet_buzz import buzz_summary
 
 
@@ -48,12 +48,13 @@ class EnoughEpisodes(Exception):
 
 def record_training(learner_name: str, seed: int, last_step: int, every: int,
                     target: str = "amp06_013.wav",
-                    overrides: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+                    overrides: dict[str, str] | None = None) -> list[dict[str, Any]]:
     """Train ``learner_name`` with ``seed`` on one environment and measure the first training
     episode that ends at or after each multiple of ``every`` steps, up to ``last_step``; each
     entry is :func:`measure_recording`'s dict with its ``step``, ``seed`` and ``impacts`` (the
     contact tracker's, ``[time s, speed m/s]``, as ``mallet_buzz.buzz_summary`` reads them). ``overrides``
-    (config field -> value) change the learner's configuration."""
+    (config key -> value, as ``--set`` gives them) change the learner's configuration."""
+    from musician.config import build_config
     from musician.interfaces import RunContext
     from musician.progress import SILENT
     from musician.registry import PluginRegistry
@@ -69,9 +70,9 @@ def record_training(learner_name: str, seed: int, last_step: int, every: int,
     from musician_xylophone_psyonic.robot_sound import measure_recording
 
     info = PluginRegistry().get("xylophone_psyonic")
-    settings = {**info.learner_config(learner_name), **(overrides or {}), "n_envs": 1,
-                "checkpoint_every_steps": 0, "twinkle": False}
-    config = XylophoneConfig(**settings)
+    config = build_config(XylophoneConfig, info.learner_config(learner_name), overrides or {},
+                          {"n_envs": 1, "checkpoint_every_steps": 0, "twinkle": False},
+                          plugin="xylophone_psyonic")
     xylophone, arm = Xylophone(config), PsyonicArm(config)
     world = World(MujocoBackend(), xylophone, arm, seed=seed, timestep_s=config.timestep_s)
     learner = info.learner_class(learner_name)(config, xylophone, arm, StrikePercepts(config))
@@ -192,21 +193,21 @@ def main() -> int:
     if len(args.last_steps) != len(args.seeds) or args.every < 1:
         parser.error("give one --last-steps per seed, and --every >= 1")
 
-    overrides = parse_sets(args.sets)
-    from musician.config import build_config
+    from musician.config import build_config, parse_set_options
     from musician.errors import MusicianError
     from musician_xylophone_psyonic.config import XylophoneConfig
 
-    try:  # each value checked against its field's type and range, as musician run --set does
-        build_config(XylophoneConfig, overrides, plugin="xylophone_psyonic")
+    try:  # each value parsed and checked against its field, as musician run --set does
+        overrides = parse_set_options(args.sets)
+        grid_config = build_config(XylophoneConfig, overrides, plugin="xylophone_psyonic")
     except MusicianError as exc:
-        parser.error(f"--set: {exc}")
+        parser.error(f"--set: {exc.message}")
     real = [e for e in real_measurements(args.data.resolve())
             if e["recording"].startswith("training_")]
     training = []
     for seed, last in zip(args.seeds, args.last_steps):
         training += record_training(args.learner, seed, last, args.every, overrides=overrides)
-    grid = simulate(XylophoneConfig(**overrides), strike_grid(), 2)  # calibrate_robot's grid
+    grid = simulate(grid_config, strike_grid(), 2)  # calibrate_robot's grid
     result = {"learner": args.learner, "seeds": args.seeds, "last_steps": args.last_steps,
               "every": args.every, "overrides": overrides,
               "real_training_episodes": summary(real),
