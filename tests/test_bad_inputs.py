@@ -301,6 +301,19 @@ def test_a_truncated_file_gives_a_warning(tmp_path, caplog):
     assert any("truncated" in r.getMessage() for r in caplog.records)
 
 
+def test_an_8_bit_file_of_odd_length_is_not_called_truncated(tmp_path, caplog):
+    """libsndfile remarks that an 8-bit mono file's odd-length data chunk "should be an even
+    number of bytes"; the file holds every sample its header promises."""
+    from musician.inputs import check_audio_file
+
+    path = tmp_path / "u8.wav"
+    sf.write(str(path), 0.5 * np.sin(np.arange(22051) * 0.05), 22050, subtype="PCM_U8")
+    with caplog.at_level("WARNING"):
+        duration = check_audio_file(path, 60.0)
+    assert duration == pytest.approx(22051 / 22050)
+    assert not any("truncated" in r.getMessage() for r in caplog.records)
+
+
 @pytest.mark.parametrize("plugin, pitches, needle", [
     ("piano_hand", (48, 60, 61), "C4, C#4"),          # the hand's keys are C3-F3
     ("guzheng_pr2", (60, 65, 60), "none of its notes"),   # no C or F on a D-pentatonic guzheng

@@ -1070,6 +1070,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                             and stopped_and_plucked_again(level_db, start,
                                                           int(round(notes[-1].onset_s / frame_s)), attack, s)
                         if not restruck:
+                            ran_on(notes, pitch, start, end, frame_s)
                             continue  # no level rise and no new partial: a flux peak in noise
                     else:
                         pitch = slow
@@ -1086,6 +1087,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                 else (np.nan, np.nan)
         if start > 0 and features[2] < s.stale_rise_db and features[1] < s.knock_harmonic_db \
                 and not restruck:
+            ran_on(notes, pitch, start, end, frame_s)
             continue  # nothing new at this pitch: a knock heard through a note still ringing
         if unvoiced and not features[1] >= s.knock_harmonic_db:
             continue  # a pitchless sound named from the spectrum is a note only with harmonics
@@ -1101,6 +1103,7 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
         own_db = note_loudness_db(spectrum, pitch, start, min(stop, start + attack)) \
             if spectrum is not None and (s.own_loudness or masked) else peak_db
         if masked and peak_db - own_db > s.faint_masked_db:
+            ran_on(notes, pitch, start, end, frame_s)
             continue  # nothing of its own at that pitch: the louder note's leak, not a note
         loud_db = own_db if s.own_loudness else peak_db
         begin = start
@@ -1119,6 +1122,22 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
     if chords:
         log.warning("heard %d chord(s); each was reduced to its top voice", chords)
     return without_knocks(notes, knock_like, s)
+
+
+def ran_on(notes: list[NoteEvent], pitch: int, start: int, end: int, frame_s: float) -> None:
+    """Let the last of ``notes`` sound on to frame ``end`` when the onset at frame ``start`` was
+    found to be no note of its own and the last note, at the same ``pitch``, lasted up to it (it
+    ended there only because that onset bounded it): a steady tone with a flux peak in its first
+    frames, or a knock through a ringing note, does not cut the note short. ``frame_s``: seconds
+    per frame."""
+    if not notes or notes[-1].pitch != pitch:
+        return
+    last = notes[-1]
+    if last.onset_s + last.duration_s < start * frame_s - 0.5 * frame_s:
+        return  # it had gone quiet before that onset
+    notes[-1] = NoteEvent(last.onset_s, last.pitch, last.velocity,
+                          max(last.duration_s, end * frame_s - last.onset_s), last.intensity,
+                          last.loudness_db)
 
 
 def noise_floor_db(level_db: np.ndarray, frame_s: float, window_s: float = 0.25) -> float:

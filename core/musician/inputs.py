@@ -10,6 +10,7 @@ instrument cannot play, naming them; a score with no playable note at all is ref
 from __future__ import annotations
 
 import logging
+import re
 from pathlib import Path
 from typing import Iterable
 
@@ -19,6 +20,11 @@ from musician.interfaces import Instrument
 from musician.types import NoteEvent, note_name
 
 log = logging.getLogger(__name__)
+
+TRUNCATED = re.compile(r"\(should be \d+\)")
+"""How libsndfile's header report (``soundfile.info(...).extra_info``) marks a chunk that holds
+less than its header promises, e.g. ``data : 359414 (should be 99956)``; its other remarks (an
+8-bit mono file's odd-length data chunk "should be an even number of bytes") are not truncation."""
 
 
 def check_audio_file(path: str | Path, longest_s: float, plugin: str = "") -> float:
@@ -42,7 +48,7 @@ def check_audio_file(path: str | Path, longest_s: float, plugin: str = "") -> fl
                               f"targets of at most {longest_s:g} s",
                               hint="cut the target shorter")
     check_sample_rate(path, info.samplerate)
-    if "should be" in (info.extra_info or ""):
+    if TRUNCATED.search(info.extra_info or ""):
         log.warning("audio file %s is truncated (its header promises more than the file holds); "
                     "using the %.2f s that are there", path, duration)
     return duration
