@@ -48,7 +48,7 @@ def registry(tmp_path_factory):
     ("plan_dict", ("BellLearner.plan returned a dict", "(start_s, command) pairs")),
     ("plan_triples", ("BellLearner.plan returned entry 0 with 3 items",)),
     ("evaluate_none", ("BellEvaluator.evaluate returned a NoneType, not a dict of metrics",)),
-    ("array_metric", ("BellEvaluator.evaluate returned metric 'count_ok' as a ndarray",)),
+    ("array_metric", ("BellEvaluator.evaluate returned metric 'count_ok' as an ndarray",)),
     ("sound_list", ("Bell.sound returned a list, not a musician.Audio",)),
 ])
 def test_a_component_that_breaks_its_interface_is_named_where_the_core_receives_it(

@@ -116,8 +116,10 @@ def exception_line(error: BaseException, limit: int = 300) -> str:
 
 
 def with_article(noun: str) -> str:
-    """``noun`` with its indefinite article, for messages: ``"an int"``, ``"a str"``."""
-    return f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun}"
+    """``noun`` with its indefinite article, for messages: ``"an int"``, ``"a str"``, ``"an
+    ndarray"`` (said "en-d-array": the names NumPy's types begin with, ``nd``, take "an")."""
+    vowel_sound = noun[:1].lower() in "aeiou" or noun[:2].lower() == "nd"
+    return f"{'an' if vowel_sound else 'a'} {noun}"
 
 
 def shorten(text: str, limit: int = 40) -> str:
