@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from musician.audio_io import read_audio
-from musician.hearing import transcribe
+from musician.hearing import HearingSettings, transcribe
 from musician.pyin import banded_viterbi, pyin
 
 FIXTURES = Path(__file__).parent / "fixtures" / "hearing"
@@ -75,10 +75,12 @@ def test_transcribe_hears_the_same_notes_as_before_the_faster_pyin():
     """Two fixtures, a bowed melody and plucked chords (chords reduced to their top voice): the
     notes ``transcribe`` heard on main 9429e53, before this session's speed-ups, stored in
     ``heard_before_s21.json``: the same onsets, durations and pitches exactly, the same
-    velocities and loudness within 1e-9."""
+    velocities and loudness within 1e-9. (With the onsets on their frames: from session 30 a
+    sudden attack's reported onset moves within its frames, :func:`musician.hearing.attack_time`,
+    after every analysis, which this pins, has run on the frames.)"""
     stored = json.loads((FIXTURES / "heard_before_s21.json").read_text())
     for name, notes in stored["notes"].items():
-        heard = transcribe(read_audio(FIXTURES / name))
+        heard = transcribe(read_audio(FIXTURES / name), HearingSettings(attack_short_s=0.0))
         assert len(heard) == len(notes), name
         for note, (onset_s, duration_s, pitch, velocity, loudness_db) in zip(heard, notes):
             assert (note.onset_s, note.duration_s, note.pitch) == (onset_s, duration_s, pitch), name

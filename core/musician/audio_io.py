@@ -73,22 +73,38 @@ def read_audio(path: str | Path, sample_rate: int = DEFAULT_SAMPLE_RATE,
         log.info("%s: resampled from %d Hz to %d Hz", path.name, rate, sample_rate)
         samples = librosa.resample(samples, orig_sr=rate, target_sr=sample_rate).astype(np.float32)
     if not allow_silent and dsp.is_silent(samples):
+        if data.shape[1] > 1 and not dsp.is_silent(data.reshape(-1)):
+            raise AudioInputError(f"audio file {str(path)!r} is silent when its {data.shape[1]} "
+                                  "channels are mixed to mono: they cancel (one is the others' "
+                                  "inverse)", hint="give one channel of it, or a mono file")
         raise AudioInputError(f"audio file {str(path)!r} is silent (peak below -60 dBFS)",
                               hint="record or choose a file with sound in it")
     return Audio(samples, sample_rate)
 
 
 def write_audio(path: str | Path, audio: Audio) -> Path:
-    """Write audio as WAV (or FLAC by suffix) atomically; samples are clipped to [-1, 1]."""
+    """Write audio as WAV (or FLAC by suffix) atomically; samples are clipped to [-1, 1], with
+    one warning that counts them. The file is encoded in memory and written by Python, so that a
+    full disk is an :class:`~musician.errors.OutputError` (libsndfile's own writes fail with
+    "System error", which names no cause)."""
+    import io
+
     import soundfile as sf
 
     path = Path(path)
     fmt = "FLAC" if path.suffix.lower() == ".flac" else "WAV"
     subtype = "PCM_24" if fmt == "FLAC" else "FLOAT"
+    beyond = int(np.count_nonzero(np.abs(audio.samples) > 1.0))
+    if beyond:
+        log.warning("%s: %d samples beyond full scale (peak %.3g) were clipped to it", path.name,
+                    beyond, float(np.max(np.abs(audio.samples))))
     samples = np.clip(audio.samples, -1.0, 1.0)
+    encoded = io.BytesIO()
+    sf.write(encoded, samples, audio.sample_rate, format=fmt, subtype=subtype)
 
     def _write(tmp: Path) -> None:
-        sf.write(str(tmp), samples, audio.sample_rate, format=fmt, subtype=subtype)
+        with open(tmp, "wb") as f:
+            f.write(encoded.getbuffer())
 
     return atomic_write(path, _write)
 

@@ -106,7 +106,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Callable
@@ -126,6 +126,8 @@ ABOVE_BAND_LOST_DB = 40.0
 LONG_WINDOW = 4096
 """Samples of the long (186 ms) window of the spectrogram that names notes: the shortest
 recording :func:`transcribe` hears holds at least this many at :data:`ANALYSIS_RATE_HZ`."""
+FRAME_RMS_WINDOW = 1024
+"""Samples of the level's RMS frames (:func:`frame_rms`), each centred on its frame."""
 VELOCITY_127_DBFS = -17.5
 """Attack RMS level, in dBFS, heard as MIDI velocity 127: the median over the development
 fixtures of ``L - 40 log10(v / 127)`` (-17.6 dB, interquartile range -22.5 to -13.8)."""
@@ -232,6 +234,20 @@ class HearingSettings:
     the new pluck)."""
     backtrack_s: float = 0.05
     """An onset moves back at most this far, to where the level starts rising."""
+    attack_short_s: float = 0.006
+    """Length (s) of the short windows on which a detected onset is placed within its frames
+    (:func:`attack_time`): the backtracking stops at a minimum of the level's 1024-sample
+    centred RMS frames, which lies about half a window (23 ms) before a sudden attack. 0 leaves
+    every onset on its frame. On from session 30 (dev split, median signed onset error: koto
+    -24.5 -> +2.3 ms, marimba -24.8 -> +1.7, piano -21.9 -> +1.5, xylophone -24.8 -> +1.4, flute
+    -4.5 -> +1.9, violin -3.9 -> +1.4; F1 unchanged)."""
+    attack_step_db: float = 8.0
+    """... only where the level steps up this much from one short window to the next (a sudden
+    attack: struck or plucked). A bowed or blown note's swell steps less, and there the frame is
+    kept (dev split, session 30: of the 48 flute and violin onsets stepping less, 39 would have
+    been placed more than 3 ms further from the truth, 27 ms late in the median; of the 143
+    onsets of every instrument stepping 8 dB or more, 139 came more than 3 ms closer, 2 went
+    further)."""
     noise_jump_db: float = 3.0
     """An onset after which the level rises less than this within 35 ms is a noise, not an attack,
     when a real attack follows within ``attack_window_s``."""
@@ -526,6 +542,15 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
         raise AudioInputError(f"the recording's sound lies above {sr / 2000:g} kHz, where the "
                               "hearing does not listen",
                               hint="give a recording of notes in the audible range")
+    y = without_dc_offset(y)
+    if below_analysis_band(y, sr, s.fmin_hz):
+        raise AudioInputError(f"the recording's sound lies below {s.fmin_hz:g} Hz, the lowest "
+                              "pitch the hearing names",
+                              hint="give a recording of notes of C2 or higher")
+    length_s = len(y) / sr
+    lead = lead_in_samples(y, hop)
+    if lead:
+        y = np.concatenate([np.zeros(lead, np.float32), y])
     f0, voiced = pitch_tracker(y, sr, hop, s)
     rms = frame_rms(y, hop)
     level_db = 20.0 * np.log10(np.maximum(rms, 1e-6))
@@ -564,7 +589,114 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
                                   frozenset(struck), named)
     if s.partial_echo_rise_db > 0:
         notes = without_partial_echoes(notes, spectrum, hop / sr, s)
-    return Score(tuple(notes))
+    if s.attack_short_s > 0:
+        notes = at_attack_times(notes, y, sr, hop, {int(f) for f in onsets}, s)
+    if lead:
+        notes = [replace(n, onset_s=max(0.0, n.onset_s - lead / sr),
+                         duration_s=n.duration_s - max(0.0, lead / sr - n.onset_s)) for n in notes]
+    return Score(tuple(ended_within(notes, length_s)))
+
+
+BEGUN_WITHIN_DB = 6.0
+"""A recording whose first 1024 samples are at most this far (dB of RMS) under its loudest 1024
+begins at about its loudest, inside a note (:func:`lead_in_samples`): the first frame, centred on
+sample 0, is half padding and reads 3 dB under a steady sound. Piano renders cut at a note's
+attack read 4.9-5.3 dB under, a square wave from sample 0 3.0; excerpts cut inside a softer
+sound, whose loudest attack comes later and sets the onset threshold as usual, 8-18 dB
+(``tests/fixtures/hearing_excerpts``: a ringing guzheng note 4.0, violin and koto excerpts
+8.0-17.9)."""
+
+
+def lead_in_samples(y: np.ndarray, hop: int, within_db: float = BEGUN_WITHIN_DB) -> int:
+    """How many samples of silence to hear before ``y`` (a whole number of ``hop``-sample frames,
+    at least :data:`LONG_WINDOW`): none unless the recording begins at about its loudest, its
+    first frame within ``within_db`` of its loudest. Then its first note has no attack to hear, and the
+    onset detector, which keeps flux peaks above a share of the largest, held that note's window
+    filling up for the largest peak: in a piano C3 cut at its attack and followed by a D3, every
+    ripple passed, the D3 was judged one more and lost, or named an A#5."""
+    rms = frame_rms(y, hop)
+    if len(rms) == 0 or rms.max() <= 0.0:
+        return 0
+    if 20.0 * np.log10(max(float(rms[0]), 1e-12) / float(rms.max())) < -within_db:
+        return 0
+    return hop * int(math.ceil(LONG_WINDOW / hop))
+
+
+def ended_within(notes: list[NoteEvent], length_s: float) -> list[NoteEvent]:
+    """``notes`` with any that ran past the recording's end (``length_s``, s: the last frame's
+    centred window reaches half a window beyond it) ending there."""
+    return [replace(n, duration_s=max(0.0, length_s - n.onset_s))
+            if n.onset_s + n.duration_s > length_s else n for n in notes]
+
+
+def at_attack_times(notes: list[NoteEvent], y: np.ndarray, sr: int, hop: int,
+                    onsets: set[int], s: HearingSettings) -> list[NoteEvent]:
+    """``notes`` with each one that begins at a detected onset frame (``onsets``: the onset
+    detector's backtracked frames, ``hop`` samples apart in ``y`` at ``sr`` Hz) moved on to
+    its :func:`attack_time` where it has one, its end kept. Only the times reported move:
+    every analysis before works on the frames."""
+    moved = []
+    for note in notes:
+        frame = int(round(note.onset_s * sr / hop))
+        at = attack_time(y, sr, hop, frame, s) if frame in onsets else None
+        if at is None or at <= note.onset_s:
+            moved.append(note)
+            continue
+        end = note.onset_s + note.duration_s
+        moved.append(replace(note, onset_s=at, duration_s=max(end - at, 0.0)))
+    return moved
+
+
+def attack_time(y: np.ndarray, sr: int, hop: int, frame: int, s: HearingSettings) -> float | None:
+    """Where, in seconds, a sudden attack at onset ``frame`` (backtracked to a minimum of the
+    1024-sample centred RMS frames, :func:`frame_rms`) begins: the sample, from that frame's
+    centre to the trailing edge of the window two frames on (the sound entering there made the
+    next frames louder), at which the level of the ``s.attack_short_s`` window after it steps
+    highest above the level of the one before, if that step is ``s.attack_step_db`` or more;
+    else ``None`` (no sudden attack: a swell, or a note under a louder one)."""
+    w = max(1, int(round(s.attack_short_s * sr)))
+    lo = frame * hop
+    hi = min(len(y) - w, lo + FRAME_RMS_WINDOW)
+    if lo < w or hi <= lo:
+        return None
+    power = np.concatenate(([0.0], np.cumsum(np.square(y[lo - w:hi + w], dtype=np.float64))))
+    level = 10.0 * np.log10((power[w:] - power[:-w]) / w + 1e-10)  # windows from lo - w + k
+    step = level[w:w + hi - lo + 1] - level[:hi - lo + 1]  # after minus before, at lo..hi
+    k = int(np.argmax(step))
+    return (lo + k) / sr if step[k] >= s.attack_step_db else None
+
+
+DC_OFFSET_FULL_SCALE = 1e-3
+"""A recording's mean (its constant offset, full scale 1) beyond this (-60 dBFS) is taken off
+before it is heard (:func:`without_dc_offset`)."""
+BELOW_BAND_HELD_DB = 20.0
+"""A recording whose power above the hearing's lowest pitch is this much (dB) or more under its
+power below it holds its sound below the analysed band (:func:`below_analysis_band`). A pure
+50 Hz tone leaks 29 dB under into the band above 60 Hz (Welch, Hann window; 27.5 Hz: 39 dB),
+a 60 Hz one lies 2.6 dB under; a note of C2 (65 Hz) or above, or one whose harmonics carry it,
+holds most of its power above."""
+
+
+def without_dc_offset(y: np.ndarray) -> np.ndarray:
+    """``y`` less its mean where that exceeds :data:`DC_OFFSET_FULL_SCALE`: a constant offset is
+    inaudible, but it dominates the RMS level from which attacks are heard (an A4 on a 0.3
+    offset was heard as no note). Smaller offsets leave ``y`` as it is."""
+    offset = float(np.mean(y, dtype=np.float64)) if len(y) else 0.0
+    return (y - np.float32(offset)).astype(np.float32) if abs(offset) > DC_OFFSET_FULL_SCALE else y
+
+
+def below_analysis_band(y: np.ndarray, sr: int, fmin_hz: float,
+                        held_db: float = BELOW_BAND_HELD_DB) -> bool:
+    """Whether nearly all of the sound of ``y`` (at ``sr`` Hz; its offset removed) lies below
+    ``fmin_hz``: its power (Welch's estimate, 8192-sample segments) above that frequency is
+    ``held_db`` or more under its power below. pYIN names no pitch down there, and the spectrum's
+    rules named such a tone a fifth or an octave off (27.5 Hz heard as F2, 50 Hz as A#1)."""
+    from scipy.signal import welch
+
+    freqs, power = welch(y, fs=sr, nperseg=min(8192, len(y)))
+    below = float(power[freqs < fmin_hz].sum())
+    above = float(power[freqs >= fmin_hz].sum())
+    return below > 0.0 and above < below * 10.0 ** (-held_db / 10.0)
 
 
 def above_analysis_band(original: np.ndarray, analysed: np.ndarray,
@@ -716,7 +848,7 @@ def frame_rms(y: np.ndarray, hop: int) -> np.ndarray:
     """Per frame (``hop`` samples apart, 1024-sample windows), the RMS level of ``y`` (linear)."""
     import librosa
 
-    return librosa.feature.rms(y=y, frame_length=1024, hop_length=hop)[0]
+    return librosa.feature.rms(y=y, frame_length=FRAME_RMS_WINDOW, hop_length=hop)[0]
 
 
 def detect_onsets(y: np.ndarray, sr: int, hop: int, s: HearingSettings,
