@@ -191,6 +191,14 @@ def test_issue_config_case(plugin, setting, tmp_path):
     assert not (tmp_path / "run").exists(), "a refused config must not create the run directory"
 
 
+def test_a_hop_longer_than_the_window_is_refused(tmp_path):
+    """Frames 4096 samples apart with a 256-sample window would skip 94 % of the audio."""
+    result = _cli(["run", "--plugin", "piano_hand", "--quiet", "--set", "hop_length=4096",
+                   "--set", "n_fft=256", "--out", str(tmp_path / "run")])
+    _assert_one_line_error(result, needle="hop_length (4096) must not exceed n_fft (256)")
+    assert not (tmp_path / "run").exists()
+
+
 def test_the_unknown_key_message_shows_the_domains(tmp_path):
     result = _cli(["run", "--plugin", "piano_hand", "--set", "babling_s=1"])
     _assert_one_line_error(result, needle="babbling_s (float in (0, 1800])")

@@ -543,6 +543,10 @@ class PianoHandConfig:
             raise ConfigError(f"onset_method must be 'flux' or 'energy', got {self.onset_method!r}")
         if self.cv_folds < 2:
             raise ConfigError("cv_folds must be at least 2")
+        if self.hop_length > self.n_fft:
+            raise ConfigError(f"hop_length ({self.hop_length}) must not exceed n_fft ({self.n_fft}): "
+                              "the frames would skip audio between them",
+                              hint=f"use hop_length <= {self.n_fft}, e.g. n_fft / 4")
         if self.percept_s <= 0 or self.fmin_hz >= self.fmax_hz:
             raise ConfigError("percept_s must be positive and fmin_hz < fmax_hz")
         self._check_percept_length()

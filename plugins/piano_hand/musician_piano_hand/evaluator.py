@@ -117,10 +117,12 @@ class PianoHandEvaluator(Evaluator):
                                    "against the score (50 ms).", 1.0),
             "note_f1": MetricSpec(frac, True, "mir_eval onset-only note F-measure of the key "
                                   "strikes against the score (50 ms, 50 cents).", 1.0),
-            "cv_note_accuracy": MetricSpec(frac, True, "5-fold cross-validated accuracy of the "
-                                           "note CNN on babbling (paper: 0.984)."),
-            "cv_intensity_accuracy": MetricSpec(frac, True, "5-fold cross-validated accuracy of "
-                                                "the intensity MLP on babbling (paper: 0.862)."),
+            "cv_note_accuracy": MetricSpec(frac, True, "Cross-validated accuracy (cv_folds folds, "
+                                           "5 by default) of the note CNN on babbling (paper: "
+                                           "0.984)."),
+            "cv_intensity_accuracy": MetricSpec(frac, True, "Cross-validated accuracy (cv_folds "
+                                                "folds, 5 by default) of the intensity MLP on "
+                                                "babbling (paper: 0.862)."),
             "notes_performed": MetricSpec("count", None, "Key strikes in the performance."),
             "notes_in_score": MetricSpec("count", None, "Notes of the score (or of the heard "
                                          "target when there is no score)."),
