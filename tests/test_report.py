@@ -3,6 +3,7 @@ toy run (escaping, relative or embedded media, the config diff, claims, a failed
 
 from __future__ import annotations
 
+import base64
 import csv
 import json
 import logging
@@ -307,3 +308,19 @@ def test_a_report_that_cannot_be_written_only_warns(bell, tmp_path, monkeypatch,
     run_dir, result = runner.run(bell, "bell", [{"trials": 2}], 0, tmp_path / "ok")
     assert (run_dir / "metrics.json").is_file() and result.metrics
     assert "report.html could not be written: disk full" in caplog.text
+
+
+def test_a_sweep_plot_linked_out_of_the_sweep_is_drawn_again_not_inlined(tmp_path, caplog):
+    """``plots/<metric>.png`` pointing at a file outside the sweep directory (a received sweep):
+    the page draws the metric from results.csv instead of showing or inlining that file."""
+    sweep = write_sweep(tmp_path / "sweep", with_claims=False)
+    secret = tmp_path / "secret.txt"
+    secret.write_bytes(b"the secret every page would carry\n" * 4)
+    (sweep / "plots").mkdir()
+    (sweep / "plots" / "accuracy.png").symlink_to(secret)
+    with caplog.at_level("WARNING"):
+        page_path = write_sweep_report(sweep, embed=True)
+    page = page_path.read_text()
+    assert base64.b64encode(secret.read_bytes())[:40].decode() not in page
+    assert any("outside the sweep directory" in r.getMessage() for r in caplog.records)
+    assert (sweep / "report" / "accuracy.png").stat().st_size > 1000

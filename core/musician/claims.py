@@ -156,9 +156,14 @@ def parse_claim(entry: Mapping[str, Any], learners: list[str], source: str) -> C
             raise ConfigError(f"{where} has no {key!r}")
     match = TEST_PATTERN.match(str(entry["test"]))
     if not match:
+        _refuse_number_on_the_left(str(entry["test"]), where)
         raise ConfigError(f"{where}: test {entry['test']!r} is not 'A OP B' with OP one of "
                           ">=, <=, >, <")
     left, op, right = match.groups()
+    if left == right:
+        raise ConfigError(f"{where}: test {_shown(entry['test'])} compares {left!r} with "
+                          "itself (its verdict could only be inconclusive)",
+                          hint="compare two learners, two metrics, or a metric with a number")
     metric = str(entry["metric"])
     learner = entry.get("learner")
     if learner is not None and learner not in learners:
@@ -183,6 +188,20 @@ def parse_claim(entry: Mapping[str, Any], learners: list[str], source: str) -> C
     return Claim(cid, str(entry.get("paper", "")), str(entry.get("paper_figure", "")),
                  str(entry.get("where", "")), metric, str(entry["test"]).strip(), kind, left, op,
                  right, learner)
+
+
+FLIPPED = {">=": "<=", "<=": ">=", ">": "<", "<": ">"}
+"""Each operator with its sides swapped (``0.5 < x`` is ``x > 0.5``)."""
+
+
+def _refuse_number_on_the_left(test: str, where: str) -> None:
+    """ConfigError for a threshold test written with its number on the left (``0.5 <
+    note_accuracy``), showing it written the other way; nothing for any other test."""
+    match = re.fullmatch(r"\s*(\S+?)\s*(>=|<=|>|<)\s*([A-Za-z_][\w.]*)\s*", test)
+    if match and _is_number(match.group(1)):
+        number, op, name = match.groups()
+        raise ConfigError(f"{where}: test {_shown(test)} has its number on the left; write the "
+                          f"metric on the left", hint=f"test = \"{name} {FLIPPED[op]} {number}\"")
 
 
 def _is_number(text: str) -> bool:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import logging
 import os
+import shlex
 import sys
 from pathlib import Path
 from typing import Any, Callable
@@ -18,7 +19,7 @@ import click
 
 from musician import __version__
 from musician.errors import ConfigError, MusicianError, Terminated
-from musician.failures import OneLineGroup, plugin_bug
+from musician.failures import OneLineGroup, exit_if_stdout_failed, plugin_bug
 
 log = logging.getLogger("musician")
 
@@ -42,7 +43,7 @@ def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
         except Exception as exc:  # the last resort: a bug, said in one line (exit 1)
             if debug:
                 raise
-            _exit_if_stdout_failed(exc)
+            exit_if_stdout_failed(exc)
             context = click.get_current_context(silent=True)
             bug = plugin_bug(exc, kwargs.get("plugin"), context.info_name if context else None)
             click.echo(f"error: {bug.one_line()}", err=True)
@@ -53,22 +54,6 @@ def _handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
 def _debugging() -> bool:
     """Whether ``musician --debug`` was given (tracebacks instead of one-line errors)."""
     return bool(click.get_current_context().find_root().params.get("debug", False))
-
-
-def _exit_if_stdout_failed(error: Exception) -> None:
-    """Exit when ``error`` was an output failing: quietly with 141 (a shell's code for SIGPIPE)
-    when standard output's reader has gone (``| head``), with one line and 2 when a write was
-    refused for lack of space (``> /dev/full``, a full disk). Anything else returns: a bug."""
-    from musician import streams
-
-    failure = streams.stdout_failure(error)
-    if failure is None:
-        return
-    if failure == streams.CLOSED:
-        streams.silence_stdout()
-        sys.exit(141)
-    click.echo(f"error: {failure} (hint: free space on the device written to)", err=True)
-    sys.exit(2)
 
 
 def _setup_logging(quiet: bool) -> None:
@@ -373,10 +358,8 @@ def _print_keys(registry: Any, plugin: str, learner: str | None = None) -> None:
     from musician.runner import resolve_config
 
     info = registry.get(plugin)
-    if info.config_class is None:
-        raise MusicianError(f"plugin {plugin!r} registers no config")
-    for key, type_name, default, domain in key_table(info.config_class,
-                                                     resolve_config(info, learner=learner)):
+    defaults = resolve_config(info, learner=learner)  # PluginError for a plugin with no config
+    for key, type_name, default, domain in key_table(info.config_class, defaults):
         click.echo(f"{key}\t{type_name}\t{default}\t{domain}".rstrip())
 
 
@@ -393,6 +376,7 @@ def report_command(dirs: tuple[Path, ...], out: str | None, embed: bool) -> None
 
     out_path = _output_file(out, "-o", (".html", ".htm"))  # never a run's own file, a user's MIDI
     _check_report_dirs(dirs)
+    _check_not_another_runs_page(out_path, dirs)
     _setup_logging(quiet=True)
     click.echo(f"report: {write_report(list(dirs), out_path, embed=embed)}")
 
@@ -412,6 +396,24 @@ def _check_report_dirs(dirs: tuple[Path, ...]) -> None:
         except OSError as exc:
             raise RunDirectoryError(f"cannot look up {str(folder)[:80]!r}: {exc.strerror or exc}",
                                     hint="give a shorter path") from None
+
+
+def _check_not_another_runs_page(out: Path | None, dirs: tuple[Path, ...]) -> None:
+    """OutputError if ``out`` is the ``report.html`` of a run, sweep or verify directory other
+    than ``dirs`` (it would silently become a page of another run)."""
+    from musician.errors import OutputError
+    from musician.outputs import same_file
+    from musician.report import is_run_dir, is_sweep_dir
+    from musician.report.run_report import REPORT_FILE
+
+    if out is None or out.name != REPORT_FILE:
+        return
+    home = out.parent
+    if not (is_run_dir(home) or is_sweep_dir(home)) or any(same_file(home, d) for d in dirs):
+        return
+    raise OutputError(f"-o {str(out)!r} is the page of another run directory, {str(home)!r}; "
+                      "writing it would replace that run's own report",
+                      hint="choose another output path, or leave -o out to write DIR/report.html")
 
 
 @main.command("check")
@@ -503,7 +505,8 @@ def new_plugin_command(name: str, backend: str, directory: str) -> None:
 
     root = write_plugin(name, _folder(directory, "--dir"), backend)
     click.echo(f"wrote {root}")
-    click.echo(f"next: pip install -e {root} && musician check --plugin {name}")
+    click.echo(f"next: pip install -e {shlex.quote(str(root))} && musician check --plugin "
+               f"{shlex.quote(name)}")
 
 
 @main.command("transcribe")

@@ -8,6 +8,7 @@ ones; a value of the wrong type names the key and the expected type. Both raise
 from __future__ import annotations
 
 import dataclasses
+import datetime as dt
 import json
 import math
 import tomllib
@@ -315,7 +316,10 @@ def plain_number(text: str) -> bool:
 
 def _got(value: Any) -> str:
     """``value`` as an error line says what it got: its repr, cut to 40 characters and its
-    length when longer (:func:`~musician.errors.shorten`), so that the line stays short."""
+    length when longer (:func:`~musician.errors.shorten`), so that the line stays short. A
+    TOML date or time is shown as TOML writes it (``1979-05-27``), not as Python's repr."""
+    if isinstance(value, (dt.date, dt.time)):  # a datetime is a date
+        return shorten(value.isoformat())
     try:
         text = repr(value)
     except ValueError:  # an int of more digits than Python writes (sys.get_int_max_str_digits)

@@ -97,9 +97,27 @@ def plugin_bug(exc: BaseException, plugin: str | None,
                                         "shows the traceback for its report")
 
 
+def exit_if_stdout_failed(error: BaseException) -> None:
+    """Exit when ``error`` was an output failing: quietly with 141 (a shell's code for SIGPIPE)
+    when standard output's reader has gone (``| head``), with one line and 2 when a write was
+    refused for lack of space (``> /dev/full``, a full disk). Anything else returns: a bug."""
+    from musician import streams
+
+    failure = streams.stdout_failure(error)
+    if failure is None:
+        return
+    if failure == streams.CLOSED:
+        streams.silence_stdout()
+        sys.exit(141)
+    click.echo(f"error: {failure} (hint: free space on the device written to)", err=True)
+    sys.exit(2)
+
+
 class OneLineGroup(click.Group):
     """A click group whose usage errors (bad option value, missing option) print one line
-    ``error: ...`` and exit 2, like every other user error."""
+    ``error: ...`` and exit 2, like every other user error; so does its own output failing
+    (``musician --help > /dev/full``: the help and ``--version`` are printed before any command
+    runs), as every command's does (:func:`exit_if_stdout_failed`)."""
 
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
@@ -118,7 +136,11 @@ class OneLineGroup(click.Group):
         except click.Abort:
             click.echo("aborted", err=True)
             sys.exit(1)
+        except OSError as exc:  # --help or --version into a full or closed standard output
+            exit_if_stdout_failed(exc)
+            raise
         sys.exit(result if isinstance(result, int) else 0)
 
 
-__all__ = ["PluginBugError", "plugin_bug", "failing_method", "raised_at", "OneLineGroup"]
+__all__ = ["PluginBugError", "plugin_bug", "failing_method", "raised_at", "OneLineGroup",
+           "exit_if_stdout_failed"]

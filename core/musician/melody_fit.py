@@ -25,7 +25,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
 
-from musician.errors import AudioInputError, ConfigError
+from musician.errors import AudioInputError, ConfigError, PluginError
 from musician.interfaces import Instrument
 from musician.melody import MELODY_METRIC_SPECS, Transposition, choose_transposition, match_notes
 from musician.types import Audio, MetricSpec, NoteEvent, Score, note_name
@@ -70,9 +70,14 @@ def _names(notes: Iterable[NoteEvent]) -> str:
 
 
 def fit_melody(notes: Iterable[NoteEvent], instrument: Instrument, transpose: str | int = "auto",
-               unplayable: str = "error", source: str = "", what: str = "score") -> FittedMelody:
+               unplayable: str = "error", source: str = "", what: str = "score",
+               shift_from: str | None = None, heard_by: str | None = None) -> FittedMelody:
     """The notes shifted onto the instrument; AudioInputError (exit 2) naming the notes still
-    unplayable with ``unplayable="error"``, or when no note at all could be played."""
+    unplayable with ``unplayable="error"``, or when no note at all could be played.
+    ``shift_from`` names what fixed a number ``transpose`` when the user did not (``"the
+    score"``: a target moves with its score), for the hint. ``heard_by`` names a hearing learnt
+    while exploring that heard ``notes`` (``"the learner's hearing"``): when none of them can be
+    played, that hearing is what failed, a PluginError that says so."""
     check_modes(transpose, unplayable)
     notes = tuple(notes)
     pitched = [n for n in notes if n.pitch is not None]
@@ -87,16 +92,27 @@ def fit_melody(notes: Iterable[NoteEvent], instrument: Instrument, transpose: st
     if bad and (unplayable == "error" or len(bad) == len(pitched)):
         extent = ("none of its notes" if len(bad) == len(pitched)
                   else f"{len(bad)} of its {len(pitched)} notes")
+        message = (f"the {what} {source!r} asks for notes the instrument cannot play{by} "
+                   f"({extent}): {_names(bad)}; it plays {plays}")
         if len(bad) < len(pitched):
-            hint = "pass --unplayable skip to play the others, or another --transpose"
+            raise AudioInputError(message, hint="pass --unplayable skip to play the others, or "
+                                                "another --transpose")
+        if heard_by is not None:
+            raise PluginError(
+                f"{heard_by} heard none of the notes of the {what} {source!r} on the instrument: "
+                f"it heard {_names(bad)}, and the instrument plays {plays}",
+                hint="that hearing is learnt while exploring: explore longer or with other "
+                     "settings (`musician run --keys`); `musician transcribe TARGET` shows the "
+                     "notes the core hears in the target")
+        if shift_from is not None:
+            hint = (f"the {what} is transposed as {shift_from} is ({shift:+d} semitones): give "
+                    f"a {what} that matches {shift_from}")
         elif transpose == "auto":
             hint = (f"no shift that --transpose auto tries brings a note of it onto {plays}: "
                     f"give a {what} nearer that range")
         else:
             hint = "try --transpose auto, or another --transpose"
-        raise AudioInputError(
-            f"the {what} {source!r} asks for notes the instrument cannot play{by} ({extent}): "
-            f"{_names(bad)}; it plays {plays}", hint=hint)
+        raise AudioInputError(message, hint=hint)
     if shift:
         log.info("the %s is transposed by %+d semitones to fit the instrument", what, shift)
     if bad:

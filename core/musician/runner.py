@@ -33,7 +33,7 @@ import platform
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -58,7 +58,7 @@ from musician.progress import SILENT, Progress
 from musician.registry import PluginInfo, PluginRegistry
 from musician.rundir import Manifest, RunDirectory, check_out_dir, config_hash, meta_value
 from musician.report.notes import NOTES_FILE, notes_record
-from musician.types import Audio, GroundTruth, MetricSpec, Score, Take, Target
+from musician.types import Audio, GroundTruth, MetricSpec, NoteEvent, Score, Take, Target
 from musician.truth import TruthLog
 from musician.world import World
 
@@ -172,12 +172,24 @@ def load_inputs(info: PluginInfo, target_path: Path | None, score_path: Path | N
     """Read the target audio and score, falling back to the plugin's defaults
     (:func:`inputs_used`)."""
     target_path, score_path = inputs_used(info, target_path, score_path)
-    if target_path is not None:  # refused from its header before it is decoded
-        input_checks.check_audio_file(target_path, info.longest_target_s, info.name)
-    audio = audio_io.read_audio(target_path, sample_rate) if target_path is not None else None
+    audio = read_target(info, target_path, sample_rate) if target_path is not None else None
     score = audio_io.read_score(score_path) if score_path is not None else None
     source = str(target_path) if target_path is not None else (str(score_path) if score_path else "")
     return audio, score, source
+
+
+def read_target(info: PluginInfo, path: str | Path, sample_rate: int | None = None) -> Audio:
+    """The target audio ``path`` of a run of ``info``, at ``sample_rate`` Hz (``None``: the
+    file's own rate); AudioInputError if ``info`` cannot take it: refused from its header (it
+    cannot be read, or lasts too long) before it is decoded, then if it is empty, silent or not
+    finite (:func:`musician.audio_io.read_audio`). ``musician sweep`` checks its targets with
+    it before any cell starts."""
+    input_checks.check_audio_file(path, info.longest_target_s, info.name)
+    if sample_rate is None:
+        import soundfile as sf
+
+        sample_rate = int(sf.info(str(path)).samplerate)
+    return audio_io.read_audio(path, sample_rate)
 
 
 def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: int, workdir: Path,
@@ -210,8 +222,7 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
         early, early_is_final = hear_before_exploring(parts.extractor, audio, source)
         early_fit = None  # refused now, before any exploration, if it cannot be played
         if early is not None:
-            early_fit = melody_fit.fit_melody(early, parts.instrument, _shift(fitted, transpose),
-                                              unplayable, source, "target")
+            early_fit = fit_target(early, parts.instrument, fitted, transpose, unplayable, source)
         if before_exploring is not None:
             before_exploring()
         streams = np.random.SeedSequence(seed).spawn(3)
@@ -236,9 +247,8 @@ def run_pipeline(registry: PluginRegistry, info: PluginInfo, config: Any, seed: 
                 log.info("hearing the target once")
                 heard = tuple(hearing.extract(audio))
                 _require_notes(heard, source)
-                target_fit = melody_fit.fit_melody(heard, parts.instrument,
-                                                   _shift(fitted, transpose), unplayable, source,
-                                                   "target")
+                target_fit = fit_heard_target(heard, parts.instrument, fitted, transpose,
+                                              unplayable, source)
             fitted = fitted or target_fit
             percepts = target_fit.notes
         elif score is not None:
@@ -294,6 +304,29 @@ def draw_plots(evaluator: Evaluator, inputs: EvaluationInputs, metrics: Mapping[
 def _shift(fitted: "melody_fit.FittedMelody | None", transpose: str | int) -> str | int:
     """The score's shift once a score fixed it (heard notes move with the score), else the mode."""
     return fitted.transposition.shift_semitones if fitted is not None else transpose
+
+
+def fit_target(heard: Sequence[NoteEvent], instrument: Instrument,
+               fitted: "melody_fit.FittedMelody | None", transpose: str | int, unplayable: str,
+               source: str, heard_by: str | None = None) -> "melody_fit.FittedMelody":
+    """The notes ``heard`` in the target, fitted onto the instrument (:func:`_shift`: by the
+    score's shift once a score ``fitted`` it); AudioInputError (or, with ``heard_by``,
+    PluginError) as :func:`~musician.melody_fit.fit_melody` says it."""
+    return melody_fit.fit_melody(heard, instrument, _shift(fitted, transpose), unplayable, source,
+                                 "target", shift_from="the score" if fitted is not None else None,
+                                 heard_by=heard_by)
+
+
+def fit_heard_target(heard: Sequence[NoteEvent], instrument: Instrument,
+                     fitted: "melody_fit.FittedMelody | None", transpose: str | int,
+                     unplayable: str, source: str) -> "melody_fit.FittedMelody":
+    """:func:`fit_target` of the notes the learner's own hearing heard in the target after
+    exploring. When not one of them can be played though the shift was not the user's own
+    number (``auto``, or the score's), that hearing, learnt while exploring, is what failed: a
+    PluginError that says so, not a hint at --transpose, which neither causes nor mends it."""
+    users_shift = fitted is None and transpose != "auto"  # then the user's number may be the cause
+    return fit_target(heard, instrument, fitted, transpose, unplayable, source,
+                      None if users_shift else "the learner's hearing")
 
 
 def _require_notes(heard: tuple, source: str) -> None:
@@ -447,7 +480,7 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         meta["status"] = "finished"
         return run_dir, result
     except BaseException as exc:
-        meta["status"] = ("interrupted" if isinstance(exc, KeyboardInterrupt)
+        meta["status"] = ("interrupted" if stopped_from_outside(exc)
                           else f"failed: {type(exc).__name__}: {exc}")
         if out_of_space(exc):  # the machine's state, not a bug: say where, and how to go on
             raise OutputError(f"cannot write the run's files in {str(run_dir)!r}: "
@@ -465,6 +498,13 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         root.removeHandler(handler)
         handler.close()
         guard.close()
+
+
+def stopped_from_outside(error: BaseException) -> bool:
+    """Whether ``error`` is a run being stopped rather than failing: Ctrl-C, SIGTERM
+    (:class:`~musician.errors.Terminated`, a KeyboardInterrupt), or a SystemExit (Ray ends a
+    sweep cell's worker with one when the sweep is interrupted)."""
+    return isinstance(error, (KeyboardInterrupt, SystemExit))
 
 
 def write_report(run_dir: Path, info: PluginInfo) -> None:

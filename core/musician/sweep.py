@@ -320,15 +320,17 @@ def check_distinct_cells(spec: SweepSpec) -> None:
 
 
 def check_target(target: str, info: Any) -> None:
-    """AudioInputError unless ``target`` is an audio file the plugin accepts (from its header,
-    as ``musician run`` checks it): it exists, is a file, can be read and is not too long."""
-    from musician.inputs import check_audio_file
+    """AudioInputError unless ``target`` is an audio file the plugin accepts, read and checked
+    as ``musician run`` reads it (:func:`musician.runner.read_target`): it exists, is a file,
+    can be read, is not too long, and is neither empty nor silent nor NaN. Once per target,
+    before Ray starts: else every cell of it would fail the same way."""
+    from musician.runner import read_target
 
     problem = file_problem(target)
     if problem:
         raise AudioInputError(f"target {target!r} {problem}",
                               hint="give WAV or FLAC files to --target")
-    check_audio_file(target, info.longest_target_s, info.name)
+    read_target(info, target)
 
 
 def _describe(cell: Cell) -> str:

@@ -38,7 +38,7 @@ class Linker:
     def href(self, path: Path) -> str:
         """The relative, percent-quoted URL of ``path`` (never inlined: for links to pages)."""
         rel = os.path.relpath(_resolved(Path(path)), _resolved(Path(self.page_dir)))
-        return quote(Path(rel).as_posix())
+        return quote(os.fsencode(Path(rel).as_posix()))  # the name's bytes, UTF-8 or not
 
 
 def _resolved(path: Path) -> Path:
@@ -47,6 +47,22 @@ def _resolved(path: Path) -> Path:
         return path.resolve()
     except (OSError, RuntimeError):
         return path.absolute()
+
+
+def lies_outside(path: Path, folder: Path) -> bool:
+    """True if ``path``, its links resolved, lies outside ``folder`` (a link in a run's plots/
+    to ``/etc/passwd``: a page must neither show nor inline such a file); also for a link that
+    cannot be resolved (a loop)."""
+    try:
+        return not Path(path).resolve(strict=True).is_relative_to(Path(folder).resolve())
+    except (OSError, RuntimeError):
+        return True
+
+
+def printable_name(path: Path) -> str:
+    """``path`` as a warning can show it: a name that is not UTF-8 with its odd bytes escaped
+    (``bad\\xff.png``)."""
+    return os.fsencode(str(path)).decode("utf-8", "backslashreplace")
 
 
 def data_uri(path: Path) -> str:

@@ -11,9 +11,7 @@ numbers, loudness in the plugin's dB (see :class:`musician.types.NoteEvent`)::
 from __future__ import annotations
 
 import dataclasses
-import json
-from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Mapping
 
 NOTES_FILE = "notes.json"
 """Name of the notes file inside a run directory."""
@@ -26,12 +24,12 @@ def notes_record(target: Iterable[Any], performance: Iterable[Any]) -> dict[str,
     return {"target": rows(target), "performance": rows(performance)}
 
 
-def read_notes(run_dir: Path) -> dict[str, list[dict]]:
-    """``notes.json`` of a run directory; empty lists when it is missing or unreadable."""
-    try:
-        data = json.loads((Path(run_dir) / NOTES_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {"target": [], "performance": []}
-    return {key: [n for n in data.get(key, []) if isinstance(n, dict)]
-            for key in ("target", "performance")} if isinstance(data, dict) else \
-        {"target": [], "performance": []}
+def note_lists(data: Mapping[str, Any]) -> dict[str, list[dict]]:
+    """The ``target`` and ``performance`` notes of a ``notes.json`` object (read by the report
+    with :func:`~musician.report.run_report.read_run_json`, which warns once of a damaged file);
+    an entry that is not a list of objects is empty."""
+    lists = {}
+    for key in ("target", "performance"):
+        rows = data.get(key)
+        lists[key] = [n for n in rows if isinstance(n, dict)] if isinstance(rows, list) else []
+    return lists

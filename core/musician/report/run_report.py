@@ -17,9 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from musician.errors import utf8_name
 from musician.report.claims import Claim, plugin_claims_file, read_claims
-from musician.report.links import Linker
-from musician.report.notes import read_notes
+from musician.report.links import Linker, lies_outside, printable_name
+from musician.report.notes import NOTES_FILE, note_lists
 from musician.rundir import read_json_saying_why
 
 log = logging.getLogger(__name__)
@@ -33,7 +34,8 @@ RUN_JSON_FILES = ("meta.json", "metrics.json", "metric_specs.json", "config.json
 """The JSON files of a run the report reads, in this order."""
 SHOWN_INSTEAD = {"meta.json": "the run's plugin, learner, seed and status as unknown",
                  "metrics.json": "no metrics", "metric_specs.json": "no units or descriptions "
-                 "of the metrics", "config.json": "no config"}
+                 "of the metrics", "config.json": "no config",
+                 NOTES_FILE: "no heard or played notes in the piano roll"}
 """What the page shows in place of each JSON file of a run when that file is damaged."""
 JSON_KINDS = {list: "a list", str: "a string", int: "a number", float: "a number",
               bool: "true or false", type(None): "null"}
@@ -188,13 +190,14 @@ def read_run(run_dir: Path, plugin: Any = None) -> RunView:
     defaults = _config_defaults(plugin, meta.get("learner"))
     claims = _claims(plugin)
     figures = run_dir / FIGURES_DIR
+    notes = note_lists(read_run_json(run_dir, NOTES_FILE, damaged))
     audio = [_audio_item(p, figures) for p in _audio_files(run_dir / "audio")]
     return RunView(
         run_dir=run_dir, meta=meta, metrics=metrics,
         metric_rows=[_metric_row(k, v, specs.get(k), claims) for k, v in sorted(metrics.items())],
         config_rows=_config_rows(config, defaults), audio=audio,
         plots=_files(run_dir / "plots", "*.png"),
-        piano_roll=_piano_roll(run_dir, meta, figures), log_tail=_log_tail(run_dir / "run.log"),
+        piano_roll=_piano_roll(meta, notes, figures), log_tail=_log_tail(run_dir / "run.log"),
         has_claims=bool(claims), damaged=damaged)
 
 
@@ -281,17 +284,32 @@ def _ordered(names: set[str]) -> list[str]:
 
 
 def _files(folder: Path, pattern: str) -> list[Path]:
-    """The regular files (or links to one) in ``folder`` matching ``pattern``, sorted; a
-    directory, a dangling link or a link loop of that name is left out with a warning."""
+    """The regular files (or links to one inside the run directory, ``folder``'s parent) in
+    ``folder`` matching ``pattern``, sorted. Left out, each with one warning: a directory, a
+    dangling link or a link loop of that name, a name that is not UTF-8 (no page or audio
+    library takes it), and a link to a file outside the run directory (the page, and above all
+    one made with ``--embed``, would show or inline whatever file it points at)."""
     if not folder.is_dir():
         return []
     files = []
     for path in sorted(folder.glob(pattern)):
-        if path.is_file():
+        problem = _file_problem(path, folder.parent)
+        if problem is None:
             files.append(path)
         else:
-            log.warning("%s is not a readable file: left out of the report", path)
+            log.warning("%s %s: left out of the report", printable_name(path), problem)
     return files
+
+
+def _file_problem(path: Path, run_dir: Path) -> str | None:
+    """Why the report leaves file ``path`` of ``run_dir`` out (the end of a sentence), or None."""
+    if not utf8_name(path.name):
+        return "has a name that is not UTF-8 (rename it)"
+    if not path.is_file():
+        return "is not a readable file"
+    if lies_outside(path, run_dir):
+        return f"is a link to {printable_name(path.resolve())}, outside the run directory"
+    return None
 
 
 def _audio_files(folder: Path) -> list[Path]:
@@ -345,10 +363,12 @@ def _config_rows(config: Mapping[str, Any], defaults: Mapping[str, Any] | None) 
     return rows
 
 
-def _piano_roll(run_dir: Path, meta: Mapping[str, Any], figures: Path) -> Path | None:
+def _piano_roll(meta: Mapping[str, Any], notes: Mapping[str, list[dict]],
+                figures: Path) -> Path | None:
+    """The piano roll of the run's score and of ``notes`` (:func:`note_lists`), drawn into
+    ``figures``; None when no lane holds a pitched note or it cannot be drawn."""
     from musician.report.figures import piano_roll_png
 
-    notes = read_notes(run_dir)
     lanes: dict[str, list[dict]] = {}
     score_path = Path(str(meta.get("score") or ""))
     if meta.get("score") and score_path.is_file():

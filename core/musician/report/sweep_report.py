@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from musician.report.links import Linker
+from musician.report.links import Linker, lies_outside, printable_name
 from musician.report.run_report import FIGURES_DIR, REPORT_FILE, is_run_dir
 from musician.rundir import read_json_object
 
@@ -227,7 +227,10 @@ def _metric_plots(sweep_dir: Path, results: list[dict], metrics: list[str]) -> l
     plots = []
     for metric in metrics:
         written = sweep_dir / "plots" / f"{metric}.png"
-        if written.is_file():
+        if written.is_file() and lies_outside(written, sweep_dir):
+            log.warning("%s is a link to %s, outside the sweep directory: drawn again from "
+                        "results.csv instead", written, printable_name(written.resolve()))
+        elif written.is_file():
             plots.append(written)
             continue
         groups: dict[str, list[float]] = {}
