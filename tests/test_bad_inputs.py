@@ -648,3 +648,14 @@ def test_an_unknown_key_of_a_large_config_names_the_nearest_not_all_of_them(tmp_
         _assert_one_line_error(result, needle=needle)
         assert f"musician run --plugin {plugin} --keys" in result.stderr
         assert len(result.stderr) < 400, result.stderr
+
+
+@pytest.mark.parametrize("args", [["plugins"], ["check", "--list"]])
+def test_a_command_whose_product_is_printed_refuses_a_closed_standard_output(args):
+    """``musician plugins >&-`` exited 0 having printed nothing (Python drops every print)."""
+    result = subprocess.run([sys.executable, "-m", "musician.cli", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, close_fds=True,
+                            preexec_fn=lambda: os.close(1))
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip().splitlines() == [result.stderr.strip()]
+    assert "standard output is closed" in result.stderr

@@ -142,6 +142,10 @@ def main(debug: bool) -> None:
 @_handle_errors
 def plugins_command() -> None:
     """List installed plugins: name, version, distribution, components, learners, backend, status."""
+    from musician.streams import require_stdout
+
+    require_stdout("the plugins")  # its product is what it prints
+
     from rich.console import Console
     from rich.markup import escape
     from rich.table import Table
@@ -424,6 +428,10 @@ def _check_not_another_runs_page(out: Path | None, dirs: tuple[Path, ...]) -> No
 def check_command(plugin: str | None, list_only: bool) -> None:
     """Run the conformance kit on a plugin: one line per check (with the cause and a hint when
     it fails); exit 1 if any failed. --list (alone) prints the checks, the same for every plugin."""
+    from musician.streams import require_stdout
+
+    require_stdout("the checks")  # its product is what it prints
+
     from musician.conformance import check_plugin, list_checks
     from musician.registry import PluginRegistry
 
@@ -519,6 +527,11 @@ def new_plugin_command(name: str, backend: str, directory: str) -> None:
 def transcribe_command(audio_file: Path, midi_out: str | None, plot_out: str | None) -> None:
     """Hear a monophonic recording (WAV/FLAC, at most 600 s): print its notes, optionally
     write MIDI."""
+    from musician.streams import require_stdout
+
+    if midi_out is None and plot_out is None:  # then its product is what it prints
+        require_stdout("the notes")
+
     from rich.console import Console
     from rich.markup import escape
     from rich.table import Table

@@ -12,6 +12,8 @@ standard output told apart from a bug.
   file's.
 * :func:`silence_stdout` points standard output at ``/dev/null``, so that the interpreter's last
   flush of what is still buffered does not fail again at exit.
+* :func:`require_stdout` refuses to start a command whose product is what it prints when
+  standard output is closed (``musician plugins >&-``): Python then drops every print.
 """
 
 from __future__ import annotations
@@ -85,3 +87,14 @@ def silence_stdout() -> None:
         os.close(devnull)
     except (OSError, ValueError, AttributeError):
         pass
+
+
+def require_stdout(what: str) -> None:
+    """OutputError (exit 2) when standard output is closed (the shell's ``>&-``: Python sets
+    ``sys.stdout`` to None and drops what is printed), for a command whose product is ``what``
+    it prints (``"the plugins"``), as ``ls >&-`` says it cannot write."""
+    if sys.stdout is None:
+        from musician.errors import OutputError
+
+        raise OutputError(f"standard output is closed: nowhere to print {what}",
+                          hint="leave standard output open, or send it to a file")
