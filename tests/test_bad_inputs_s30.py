@@ -192,10 +192,12 @@ def registry(tmp_path_factory):
         yield registry
 
 
-def test_a_run_ended_by_a_system_exit_is_interrupted_not_failed(registry, tmp_path):
+def test_a_plugins_own_system_exit_is_a_failure_not_an_interruption(registry, tmp_path):
+    """A plugin (or a library in it) calling sys.exit(1) failed; only Ctrl-C or SIGTERM stop a
+    run from outside (review of session 30: an "interrupted" status hid the failure)."""
     with pytest.raises(SystemExit):
         run(registry, "exits", [{}], 0, tmp_path / "cell")
-    assert json.loads((tmp_path / "cell" / "meta.json").read_text())["status"] == "interrupted"
+    assert json.loads((tmp_path / "cell" / "meta.json").read_text())["status"] == "failed: SystemExit: 1"
 
 
 def test_a_learner_that_hears_none_of_its_targets_notes_is_blamed_not_the_target(registry,

@@ -61,7 +61,7 @@ def test_a_piano_melody_heard_once_is_played_on_the_guzheng(takes):
     assert specs["melody_dynamics_spearman"]["unit"] == "rank correlation"
 
 
-@pytest.mark.xfail(strict=True, reason=(
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
     "small config, seeds 0-4 (session 30, onsets at their attacks): melody_note_accuracy "
     "0.875 / 1.0 / 1.0 / 0.889 / 0.667, mean 0.886 < 0.9; with session 29's hearing 1.0 / 0.875 / "
     "0.778 / 0.889 / 0.556, mean 0.820 (the old test asked seed 0 alone)"))

@@ -41,6 +41,7 @@ def test_the_end_of_a_moved_note_stays():
     y, _ = _melody()
     on = transcribe(Audio(y, SR)).notes
     off = transcribe(Audio(y, SR), HearingSettings(attack_short_s=0.0)).notes
+    assert len(on) == len(off) == 3
     for a, b in zip(on, off):
         assert a.onset_s >= b.onset_s
         assert abs((a.onset_s + a.duration_s) - (b.onset_s + b.duration_s)) < 1e-9

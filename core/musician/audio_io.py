@@ -75,8 +75,8 @@ def read_audio(path: str | Path, sample_rate: int = DEFAULT_SAMPLE_RATE,
     if not allow_silent and dsp.is_silent(samples):
         if data.shape[1] > 1 and not dsp.is_silent(data.reshape(-1)):
             raise AudioInputError(f"audio file {str(path)!r} is silent when its {data.shape[1]} "
-                                  "channels are mixed to mono: they cancel (one is the others' "
-                                  "inverse)", hint="give one channel of it, or a mono file")
+                                  "channels are mixed to mono: they cancel",
+                                  hint="give one channel of it, or a mono file")
         raise AudioInputError(f"audio file {str(path)!r} is silent (peak below -60 dBFS)",
                               hint="record or choose a file with sound in it")
     return Audio(samples, sample_rate)
@@ -94,11 +94,12 @@ def write_audio(path: str | Path, audio: Audio) -> Path:
     path = Path(path)
     fmt = "FLAC" if path.suffix.lower() == ".flac" else "WAV"
     subtype = "PCM_24" if fmt == "FLAC" else "FLOAT"
-    beyond = int(np.count_nonzero(np.abs(audio.samples) > 1.0))
-    if beyond:
+    samples = audio.samples
+    beyond = int(np.count_nonzero(samples > 1.0)) + int(np.count_nonzero(samples < -1.0))
+    if beyond:  # (no copy of the samples unless some must be clipped)
         log.warning("%s: %d samples beyond full scale (peak %.3g) were clipped to it", path.name,
-                    beyond, float(np.max(np.abs(audio.samples))))
-    samples = np.clip(audio.samples, -1.0, 1.0)
+                    beyond, max(float(samples.max()), -float(samples.min())))
+        samples = np.clip(samples, -1.0, 1.0)
     encoded = io.BytesIO()
     sf.write(encoded, samples, audio.sample_rate, format=fmt, subtype=subtype)
 

@@ -410,7 +410,7 @@ def _check_not_another_runs_page(out: Path | None, dirs: tuple[Path, ...]) -> No
     from musician.report import is_run_dir, is_sweep_dir
     from musician.report.run_report import REPORT_FILE
 
-    if out is None or out.name != REPORT_FILE:
+    if out is None or out.name.lower() != REPORT_FILE:  # (a case-insensitive disk: the same file)
         return
     home = out.parent
     if not (is_run_dir(home) or is_sweep_dir(home)) or any(same_file(home, d) for d in dirs):

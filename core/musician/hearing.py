@@ -109,12 +109,12 @@ import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
 from musician.errors import AudioInputError
-from musician.types import Audio, NoteEvent, Score, hz_to_midi, midi_to_hz
+from musician.types import Audio, NoteEvent, Score, hz_to_midi, midi_to_hz, note_name
 
 log = logging.getLogger(__name__)
 
@@ -221,6 +221,21 @@ class HearingSettings:
     decayed freely and then stopped (:func:`stopped_and_plucked_again`): a ringing string
     stopped by the plectrum and plucked again more softly (koto's soft re-plucks of a high note,
     whose new sound lies under the old one's; session 18)."""
+    string_repluck_dip_db: float = 6.0
+    """A flux peak dropped as no note of its own (no level rise, no new partial) is still a new
+    note at the pitch that rose most there (:func:`chord_pitches`) when that pitch was heard
+    before and its own fundamental, in the short (46 ms) spectrogram, dipped this far (dB) at the
+    onset and rose again (:func:`replucked_under_others`): a string still ringing, stopped by the
+    plectrum and plucked again, under another note sounding louder since
+    (:func:`stopped_and_plucked_again` hears this only when the ringing note is the last one
+    heard). 0: off. Session 30, chosen on development data only: guzheng renders of the
+    plugin's own sound model (a pluck's contact damps its ringing string 50 ms before the new
+    tone, as in its robot's takes), seeds 1000-1019, a string plucked loud, another, then the
+    first again at 0.7-2.7 mm: soft re-plucks heard 28 -> 47 of 107, every note 198 -> 218 of
+    300, extra notes 19 -> 19; 4 dB (rise 2) heard 51 but added a note to the dev fixture
+    flute_110bpm_dev; at 6 dB no dev fixture changes."""
+    string_repluck_rise_db: float = 3.0
+    """... and rose again at least this much (dB) from that dip within ``attack_window_s``."""
     repluck_decayed_db: float = 6.0
     """... the level at the onset lies at least this far under the last note's attack peak
     (a decayed string, not a sustained blown or bowed note: on dev the re-plucks 8.7-25 dB,
@@ -542,11 +557,11 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
         raise AudioInputError(f"the recording's sound lies above {sr / 2000:g} kHz, where the "
                               "hearing does not listen",
                               hint="give a recording of notes in the audible range")
-    y = without_dc_offset(y)
+    y = without_dc_offset(y, sr)
     if below_analysis_band(y, sr, s.fmin_hz):
-        raise AudioInputError(f"the recording's sound lies below {s.fmin_hz:g} Hz, the lowest "
-                              "pitch the hearing names",
-                              hint="give a recording of notes of C2 or higher")
+        log.warning("most of the recording's sound lies below %g Hz, the lowest pitch the hearing "
+                    "names (a hum, or notes under %s): what is heard there may be named an octave "
+                    "or a fifth off", s.fmin_hz, note_name(int(math.ceil(hz_to_midi(s.fmin_hz)))))
     length_s = len(y) / sr
     lead = lead_in_samples(y, hop)
     if lead:
@@ -593,7 +608,8 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
         notes = at_attack_times(notes, y, sr, hop, {int(f) for f in onsets}, s)
     if lead:
         notes = [replace(n, onset_s=max(0.0, n.onset_s - lead / sr),
-                         duration_s=n.duration_s - max(0.0, lead / sr - n.onset_s)) for n in notes]
+                         duration_s=max(0.0, n.duration_s - max(0.0, lead / sr - n.onset_s)))
+                 for n in notes]
     return Score(tuple(ended_within(notes, length_s)))
 
 
@@ -625,8 +641,9 @@ def lead_in_samples(y: np.ndarray, hop: int, within_db: float = BEGUN_WITHIN_DB)
 def ended_within(notes: list[NoteEvent], length_s: float) -> list[NoteEvent]:
     """``notes`` with any that ran past the recording's end (``length_s``, s: the last frame's
     centred window reaches half a window beyond it) ending there."""
-    return [replace(n, duration_s=max(0.0, length_s - n.onset_s))
-            if n.onset_s + n.duration_s > length_s else n for n in notes]
+    ended = [replace(n, duration_s=max(0.0, length_s - n.onset_s))
+             if n.onset_s + n.duration_s > length_s else n for n in notes]
+    return [n for n in ended if n.onset_s < length_s]
 
 
 def at_attack_times(notes: list[NoteEvent], y: np.ndarray, sr: int, hop: int,
@@ -656,7 +673,7 @@ def attack_time(y: np.ndarray, sr: int, hop: int, frame: int, s: HearingSettings
     else ``None`` (no sudden attack: a swell, or a note under a louder one)."""
     w = max(1, int(round(s.attack_short_s * sr)))
     lo = frame * hop
-    hi = min(len(y) - w, lo + FRAME_RMS_WINDOW)
+    hi = min(len(y) - w, lo + 2 * hop + FRAME_RMS_WINDOW // 2)
     if lo < w or hi <= lo:
         return None
     power = np.concatenate(([0.0], np.cumsum(np.square(y[lo - w:hi + w], dtype=np.float64))))
@@ -667,22 +684,32 @@ def attack_time(y: np.ndarray, sr: int, hop: int, frame: int, s: HearingSettings
 
 
 DC_OFFSET_FULL_SCALE = 1e-3
-"""A recording's mean (its constant offset, full scale 1) beyond this (-60 dBFS) is taken off
-before it is heard (:func:`without_dc_offset`)."""
+"""A recording whose mean (its offset, full scale 1) lies beyond this (-60 dBFS) is high-passed
+at :data:`DC_HIGH_PASS_HZ` before it is heard (:func:`without_dc_offset`)."""
+DC_HIGH_PASS_HZ = 20.0
+"""Corner (Hz) of the 2nd-order Butterworth high-pass, run forwards and backwards (no phase
+shift), that takes an offset off: below every pitch the hearing names (60 Hz)."""
 BELOW_BAND_HELD_DB = 20.0
 """A recording whose power above the hearing's lowest pitch is this much (dB) or more under its
 power below it holds its sound below the analysed band (:func:`below_analysis_band`). A pure
 50 Hz tone leaks 29 dB under into the band above 60 Hz (Welch, Hann window; 27.5 Hz: 39 dB),
 a 60 Hz one lies 2.6 dB under; a note of C2 (65 Hz) or above, or one whose harmonics carry it,
-holds most of its power above."""
+holds most of its power above; notes 20-26 dB under a pure 50 Hz hum hold 27 dB under."""
 
 
-def without_dc_offset(y: np.ndarray) -> np.ndarray:
-    """``y`` less its mean where that exceeds :data:`DC_OFFSET_FULL_SCALE`: a constant offset is
-    inaudible, but it dominates the RMS level from which attacks are heard (an A4 on a 0.3
-    offset was heard as no note). Smaller offsets leave ``y`` as it is."""
+def without_dc_offset(y: np.ndarray, sr: int) -> np.ndarray:
+    """``y`` (at ``sr`` Hz) high-passed at :data:`DC_HIGH_PASS_HZ` where its mean exceeds
+    :data:`DC_OFFSET_FULL_SCALE`: an offset is inaudible, but it dominates the RMS level from
+    which attacks are heard (an A4 on a 0.3 offset was heard as no note). A filter, not the
+    mean taken off: an offset that comes and goes, or a lopsided wave, would leave a constant in
+    the silence that holds notes open. Smaller offsets leave ``y`` as it is."""
     offset = float(np.mean(y, dtype=np.float64)) if len(y) else 0.0
-    return (y - np.float32(offset)).astype(np.float32) if abs(offset) > DC_OFFSET_FULL_SCALE else y
+    if abs(offset) <= DC_OFFSET_FULL_SCALE:
+        return y
+    from scipy.signal import butter, sosfiltfilt
+
+    sos = butter(2, DC_HIGH_PASS_HZ, "highpass", fs=sr, output="sos")
+    return sosfiltfilt(sos, y.astype(np.float64)).astype(np.float32)
 
 
 def below_analysis_band(y: np.ndarray, sr: int, fmin_hz: float,
@@ -690,7 +717,8 @@ def below_analysis_band(y: np.ndarray, sr: int, fmin_hz: float,
     """Whether nearly all of the sound of ``y`` (at ``sr`` Hz; its offset removed) lies below
     ``fmin_hz``: its power (Welch's estimate, 8192-sample segments) above that frequency is
     ``held_db`` or more under its power below. pYIN names no pitch down there, and the spectrum's
-    rules named such a tone a fifth or an octave off (27.5 Hz heard as F2, 50 Hz as A#1)."""
+    rules name such a tone a fifth or an octave off (27.5 Hz heard as F2, 50 Hz as A#1):
+    :func:`transcribe` warns. It does not refuse: notes 20-26 dB under a mains hum are heard."""
     from scipy.signal import welch
 
     freqs, power = welch(y, fs=sr, nperseg=min(8192, len(y)))
@@ -1201,6 +1229,8 @@ def segment_notes(onsets: np.ndarray, midi: np.ndarray, level_db: np.ndarray, fr
                         restruck = bool(notes) and notes[-1].pitch == pitch and s.stopped_repluck \
                             and stopped_and_plucked_again(level_db, start,
                                                           int(round(notes[-1].onset_s / frame_s)), attack, s)
+                        if not restruck and s.string_repluck_dip_db > 0 and short is not None:
+                            restruck = replucked_under_others(short, pitch, start, attack, notes, s)
                         if not restruck:
                             ran_on(notes, pitch, start, end, frame_s)
                             continue  # no level rise and no new partial: a flux peak in noise
@@ -1778,6 +1808,24 @@ def stopped_and_plucked_again(level_db: np.ndarray, start: int, last_onset: int,
     return (peak - float(level_db[start]) >= s.repluck_decayed_db
             and float(level_db[start - 6] - level_db[start]) >= s.repluck_falling_db
             and float(level_db[start - 1] - level_db[start:start + attack].min()) >= s.repluck_stop_db)
+
+
+def replucked_under_others(short: tuple[np.ndarray, np.ndarray], pitch: int, start: int,
+                           attack: int, notes: Sequence[NoteEvent], s: HearingSettings) -> bool:
+    """Whether onset frame ``start`` is a string of ``pitch``, heard before among ``notes`` (so
+    ringing still), stopped and plucked again: its fundamental in the short spectrogram
+    ``short`` (``(S, freqs_hz)``, the long one's frames) fell ``s.string_repluck_dip_db`` from
+    its highest over the 6 frames before to its lowest within 3 frames of the onset, and rose
+    ``s.string_repluck_rise_db`` from there within ``attack`` frames."""
+    if start < 6 or not any(n.pitch == pitch for n in notes):
+        return False
+    fundamental = partials_db(short, pitch, 1)
+    lo, hi = start - 3, min(len(fundamental), start + 4)
+    dip = lo + int(np.argmin(fundamental[lo:hi]))
+    before = float(fundamental[start - 6:start - 2].max())
+    after = float(fundamental[dip:min(len(fundamental), dip + attack)].max())
+    low = float(fundamental[dip])
+    return before - low >= s.string_repluck_dip_db and after - low >= s.string_repluck_rise_db
 
 
 def fundamental_rise_db(spectrum: tuple[np.ndarray, np.ndarray], pitch: float, start: int,

@@ -501,10 +501,11 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
 
 
 def stopped_from_outside(error: BaseException) -> bool:
-    """Whether ``error`` is a run being stopped rather than failing: Ctrl-C, SIGTERM
-    (:class:`~musician.errors.Terminated`, a KeyboardInterrupt), or a SystemExit (Ray ends a
-    sweep cell's worker with one when the sweep is interrupted)."""
-    return isinstance(error, (KeyboardInterrupt, SystemExit))
+    """Whether ``error`` is a run being stopped rather than failing: Ctrl-C, or SIGTERM
+    (:class:`~musician.errors.Terminated`, a KeyboardInterrupt). A SystemExit is not: a
+    plugin's own ``sys.exit(1)`` is a failure, and an interrupted sweep's cells are marked
+    interrupted in its results.csv whatever their meta.json says."""
+    return isinstance(error, KeyboardInterrupt)
 
 
 def write_report(run_dir: Path, info: PluginInfo) -> None:
