@@ -614,8 +614,8 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
 
 
 BEGUN_WITHIN_DB = 6.0
-"""A recording whose first 1024 samples are at most this far (dB of RMS) under its loudest 1024
-begins at about its loudest, inside a note (:func:`lead_in_samples`): the first frame, centred on
+"""A recording whose first RMS frame (1024 samples centred on sample 0) is at most this far (dB)
+under its loudest frame begins at about its loudest, inside a note (:func:`lead_in_samples`): the first frame, centred on
 sample 0, is half padding and reads 3 dB under a steady sound. Piano renders cut at a note's
 attack read 4.9-5.3 dB under, a square wave from sample 0 3.0; excerpts cut inside a softer
 sound, whose loudest attack comes later and sets the onset threshold as usual, 8-18 dB
@@ -626,10 +626,10 @@ sound, whose loudest attack comes later and sets the onset threshold as usual, 8
 def lead_in_samples(y: np.ndarray, hop: int, within_db: float = BEGUN_WITHIN_DB) -> int:
     """How many samples of silence to hear before ``y`` (a whole number of ``hop``-sample frames,
     at least :data:`LONG_WINDOW`): none unless the recording begins at about its loudest, its
-    first frame within ``within_db`` of its loudest. Then its first note has no attack to hear, and the
-    onset detector, which keeps flux peaks above a share of the largest, held that note's window
-    filling up for the largest peak: in a piano C3 cut at its attack and followed by a D3, every
-    ripple passed, the D3 was judged one more and lost, or named an A#5."""
+    first frame within ``within_db`` of its loudest. Then its first note has no attack to hear,
+    and the onset detector, which keeps flux peaks above a share of the largest, held that
+    note's window filling up for the largest peak: in a piano C3 cut at its attack and followed
+    by a D3, every ripple passed, the D3 was judged one more and lost, or named an A#5."""
     rms = frame_rms(y, hop)
     if len(rms) == 0 or rms.max() <= 0.0:
         return 0
