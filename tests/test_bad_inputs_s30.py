@@ -263,3 +263,26 @@ def test_a_toml_date_in_a_config_is_shown_as_toml_writes_it(value, shown):
     with pytest.raises(ConfigError) as caught:
         build_config(PianoHandConfig, {"babbling_s": value}, plugin="piano_hand")
     assert caught.value.message.endswith(f"got {shown}") and "datetime" not in caught.value.message
+
+
+def test_an_interrupted_sweeps_cells_say_interrupted_in_their_own_meta(tmp_path):
+    """An interrupted sweep's embedded cluster ends its workers with a SystemExit, which the cell's
+    run records as ``failed: SystemExit: 1`` (a plugin's own sys.exit is a failure): once the
+    workers are gone, the driver writes ``interrupted`` into the cells it stopped, and leaves a
+    cell that failed on its own or finished as it is."""
+    from musician.sweep import CellOutcome, mark_interrupted_cells
+
+    statuses = {"stopped": "failed: SystemExit: 1", "broke": "failed: ValueError: bad",
+                "done": "finished", "stopped_late": "failed: SystemExit: 1"}
+    for cell, status in statuses.items():
+        (tmp_path / cell).mkdir()
+        (tmp_path / cell / "meta.json").write_text(json.dumps({"status": status, "seed": 3}))
+    outcomes = {"stopped": CellOutcome("interrupted", None, "interrupted"),
+                "broke": CellOutcome("interrupted", None, "interrupted"),
+                "done": CellOutcome("finished", 1.0),
+                "stopped_late": CellOutcome("failed", None, "SystemExit: 1")}
+    assert mark_interrupted_cells(tmp_path, outcomes) == ["stopped"]
+    after = {cell: json.loads((tmp_path / cell / "meta.json").read_text()) for cell in statuses}
+    assert after["stopped"] == {"status": "interrupted", "seed": 3}
+    assert [after[c]["status"] for c in ("broke", "done", "stopped_late")] == [
+        "failed: ValueError: bad", "finished", "failed: SystemExit: 1"]

@@ -333,6 +333,32 @@ def check_target(target: str, info: Any) -> None:
     read_target(info, target)
 
 
+STOPPED_WITH_ITS_WORKER = ("failed: SystemExit", "failed: KeyboardInterrupt")
+"""How a cell's own meta.json can record a run that an interrupted sweep stopped: its worker
+ended it with a SystemExit (or a KeyboardInterrupt) as the cluster shut down."""
+
+
+def mark_interrupted_cells(cells_dir: Path, outcomes: Mapping[str, "CellOutcome"]) -> list[str]:
+    """Record in each cell's meta.json that the sweep was interrupted while the cell ran (status
+    ``interrupted``, as a plain ``musician run`` stopped by Ctrl-C writes, not the ``failed:
+    SystemExit: 1`` its worker's shutdown left there), for the cells ``outcomes`` calls
+    interrupted; a cell that failed on its own, or finished, is left as it is. Call it once the
+    workers are gone. Returns the cells changed."""
+    from musician.runner import write_json
+
+    changed = []
+    for cell_id, done in outcomes.items():
+        meta_path = Path(cells_dir) / cell_id / "meta.json"
+        meta = read_json_object(meta_path)
+        if done.status != "interrupted" or not str(meta.get("status", "")).startswith(
+                STOPPED_WITH_ITS_WORKER):
+            continue
+        meta["status"] = "interrupted"
+        write_json(meta_path, meta)
+        changed.append(cell_id)
+    return changed
+
+
 def _describe(cell: Cell) -> str:
     """The cell's settings and target, as the user gave them."""
     parts = [f"{k}={v!r}" for k, v in cell.sets]
@@ -937,5 +963,7 @@ def _run_on_ray(spec: SweepSpec, out_dir: Path, todo: list[Cell], cpus: Mapping[
         writing.start()
         try:
             cluster.shutdown()
+            if outcome.interrupted:  # the workers are gone: nothing writes the cells any more
+                mark_interrupted_cells(cells_dir, outcome.outcomes)
         finally:
             writing.join_or_raise()
