@@ -563,11 +563,12 @@ def transcribe(audio: Audio, settings: HearingSettings | None = None,
                     "names (a hum, or notes under %s): what is heard there may be named an octave "
                     "or a fifth off", s.fmin_hz, note_name(int(math.ceil(hz_to_midi(s.fmin_hz)))))
     length_s = len(y) / sr
-    lead = lead_in_samples(y, hop)
+    rms = frame_rms(y, hop)
+    lead = lead_in_samples(rms, hop)
     if lead:
         y = np.concatenate([np.zeros(lead, np.float32), y])
+        rms = frame_rms(y, hop)
     f0, voiced = pitch_tracker(y, sr, hop, s)
-    rms = frame_rms(y, hop)
     level_db = 20.0 * np.log10(np.maximum(rms, 1e-6))
     flux = onset_envelope(y, sr, hop)  # (one flux for every threshold below)
     onsets = detect_onsets(y, sr, hop, s, envelope=flux, rms=rms)
@@ -623,14 +624,14 @@ sound, whose loudest attack comes later and sets the onset threshold as usual, 8
 8.0-17.9)."""
 
 
-def lead_in_samples(y: np.ndarray, hop: int, within_db: float = BEGUN_WITHIN_DB) -> int:
-    """How many samples of silence to hear before ``y`` (a whole number of ``hop``-sample frames,
-    at least :data:`LONG_WINDOW`): none unless the recording begins at about its loudest, its
-    first frame within ``within_db`` of its loudest. Then its first note has no attack to hear,
+def lead_in_samples(rms: np.ndarray, hop: int, within_db: float = BEGUN_WITHIN_DB) -> int:
+    """How many samples of silence to hear before a recording whose RMS frames (:func:`frame_rms`,
+    ``hop`` samples apart) are ``rms``: a whole number of frames, at least :data:`LONG_WINDOW`;
+    none unless the recording begins at about its loudest, its first frame within ``within_db``
+    of its loudest. Then its first note has no attack to hear,
     and the onset detector, which keeps flux peaks above a share of the largest, held that
     note's window filling up for the largest peak: in a piano C3 cut at its attack and followed
     by a D3, every ripple passed, the D3 was judged one more and lost, or named an A#5."""
-    rms = frame_rms(y, hop)
     if len(rms) == 0 or rms.max() <= 0.0:
         return 0
     if 20.0 * np.log10(max(float(rms[0]), 1e-12) / float(rms.max())) < -within_db:

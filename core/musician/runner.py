@@ -480,7 +480,9 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         meta["status"] = "finished"
         return run_dir, result
     except BaseException as exc:
-        meta["status"] = ("interrupted" if stopped_from_outside(exc)
+        # Ctrl-C or SIGTERM (Terminated) stop a run; a SystemExit is a failure (a plugin's own
+        # sys.exit(1)); an interrupted sweep marks the cells it stopped itself
+        meta["status"] = ("interrupted" if isinstance(exc, KeyboardInterrupt)
                           else f"failed: {type(exc).__name__}: {exc}")
         if out_of_space(exc):  # the machine's state, not a bug: say where, and how to go on
             raise OutputError(f"cannot write the run's files in {str(run_dir)!r}: "
@@ -498,14 +500,6 @@ def run(registry: PluginRegistry, plugin: str, overrides: list[Mapping[str, Any]
         root.removeHandler(handler)
         handler.close()
         guard.close()
-
-
-def stopped_from_outside(error: BaseException) -> bool:
-    """Whether ``error`` is a run being stopped rather than failing: Ctrl-C, or SIGTERM
-    (:class:`~musician.errors.Terminated`, a KeyboardInterrupt). A SystemExit is not: a
-    plugin's own ``sys.exit(1)`` is a failure, and an interrupted sweep's cells are marked
-    interrupted in its results.csv whatever their meta.json says."""
-    return isinstance(error, KeyboardInterrupt)
 
 
 def write_report(run_dir: Path, info: PluginInfo) -> None:
